@@ -1,0 +1,54 @@
+"""Pieces every stage's click command shares: engine options and error handling."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from typing import Any, Callable
+
+import click
+
+from sas_pipe.engine import ENGINES, EngineConfig
+from sas_pipe.errors import SasPipeError
+
+
+def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """Add --workers, --engine and --ray-address; the command receives `engine: EngineConfig`."""
+
+    @click.option("--workers", "-w", type=int, default=1, show_default=True,
+                  help="Parallel workers (processes, or Ray tasks in flight).")
+    @click.option("--engine", type=click.Choice(ENGINES), default="local", show_default=True,
+                  help="local: a process pool on this machine; ray: Ray tasks.")
+    @click.option("--ray-address", default=None,
+                  help="Ray cluster address for --engine ray (default: a local instance).")
+    @functools.wraps(f)
+    def wrapper(*args: Any, workers: int, engine: str, ray_address: str | None,
+                **kwargs: Any) -> Any:
+        if workers < 1:
+            fail(f"--workers must be >= 1, got {workers}")
+        return f(*args, engine=EngineConfig(workers=workers, engine=engine,
+                                            ray_address=ray_address,
+                                            progress=sys.stderr.isatty()), **kwargs)
+
+    return wrapper
+
+
+def fail(message: str, code: int = 1) -> None:
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+def reports_errors(f: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn SasPipeError into one line on stderr and a non-zero exit; Ctrl-C into a resume hint."""
+
+    @functools.wraps(f)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return f(*args, **kwargs)
+        except SasPipeError as exc:
+            fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__,
+                 getattr(exc, "exit_code", 1))
+        except KeyboardInterrupt:
+            fail("interrupted; run the same command again to finish what is missing", 130)
+
+    return wrapper

@@ -1,0 +1,77 @@
+"""Names shared between stages: topics, frames, joints, segments, column prefixes, file names.
+
+The MCAP channel table and the feature-table layout of DESIGN.md live here, once, so that the
+recorder that writes a name and the featurizer that reads it cannot drift apart.
+"""
+
+from __future__ import annotations
+
+# --- skill segments, in the order the demonstrator performs them --------------------------------
+SEGMENTS: tuple[str, ...] = ("approach", "grasp", "turn", "reposition", "push", "traverse")
+
+# --- MCAP topics (ROS 2 message types, ros2msg schemas, CDR encoding) ------------------------
+TOPIC_CAMERA_LEFT_IMAGE = "/spangle/camera/left/image/compressed"
+TOPIC_CAMERA_RIGHT_IMAGE = "/spangle/camera/right/image/compressed"
+TOPIC_CAMERA_LEFT_INFO = "/spangle/camera/left/camera_info"
+TOPIC_CAMERA_RIGHT_INFO = "/spangle/camera/right/camera_info"
+TOPIC_SONAR = "/spangle/sonar"
+TOPIC_JOINT_STATES = "/spangle/joint_states"
+TOPIC_CMD_VEL = "/spangle/cmd_vel"
+TOPIC_ARM_COMMAND = "/spangle/arm/command"
+TOPIC_CONTACTS = "/spangle/contacts"
+TOPIC_SEGMENT = "/spangle/segment"
+TOPIC_TF = "/tf"
+
+# ROS 2 type of each topic (the schema name written to the log).
+TOPIC_TYPES: dict[str, str] = {
+    TOPIC_CAMERA_LEFT_IMAGE: "sensor_msgs/msg/CompressedImage",
+    TOPIC_CAMERA_RIGHT_IMAGE: "sensor_msgs/msg/CompressedImage",
+    TOPIC_CAMERA_LEFT_INFO: "sensor_msgs/msg/CameraInfo",
+    TOPIC_CAMERA_RIGHT_INFO: "sensor_msgs/msg/CameraInfo",
+    TOPIC_SONAR: "sensor_msgs/msg/LaserScan",
+    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_CMD_VEL: "geometry_msgs/msg/Twist",
+    TOPIC_ARM_COMMAND: "sensor_msgs/msg/JointState",
+    TOPIC_CONTACTS: "sas_pipe_msgs/msg/Contacts",
+    TOPIC_SEGMENT: "sas_pipe_msgs/msg/Segment",
+    TOPIC_TF: "tf2_msgs/msg/TFMessage",
+}
+
+# --- TF frames (all poses are published as world -> child) ---------------------------------------
+FRAME_WORLD = "world"
+FRAME_BASE = "base_link"
+FRAME_DOOR = "door"
+FRAME_HANDLE = "handle"
+FRAME_WRIST = "wrist_marker"
+FRAME_CAMERA_LEFT = "camera_left_optical"  # optical convention: z forward, x right, y down
+FRAME_CAMERA_RIGHT = "camera_right_optical"
+
+# --- joints, as named in /spangle/joint_states and /spangle/arm/command ------------------------
+WHEEL_JOINTS: tuple[str, ...] = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
+ARM_JOINTS: tuple[str, ...] = ("shoulder_yaw", "shoulder_pitch", "elbow_pitch")
+WRIST_JOINT = "wrist_roll"
+FINGER_JOINTS: tuple[str, ...] = ("finger_left", "finger_right")
+# /spangle/arm/command carries one entry per commanded arm degree of freedom, in this order;
+# "gripper" is the symmetric finger opening command (both fingers move together).
+ARM_COMMAND_NAMES: tuple[str, ...] = ARM_JOINTS + (WRIST_JOINT, "gripper")
+
+# --- contact sensors, as named in /spangle/contacts --------------------------------------------
+CONTACT_SENSORS: tuple[str, ...] = ("upper_arm", "forearm", "wrist", "finger_left", "finger_right")
+
+# --- MCAP metadata and attachments -----------------------------------------------------------
+METADATA_NAME = "sas_pipe"  # one metadata record: seed, config (JSON), version, success
+ATTACHMENT_MEDIA_URDF = "application/xml"
+
+# --- feature table -----------------------------------------------------------------------------
+SENSOR_PREFIX = "s."
+MOTOR_PREFIX = "m."
+KEY_COLUMNS: tuple[str, ...] = ("demo_id", "step", "t", "segment", "segment_index")
+REWARD_COLUMN = "reward"
+RANGES_METADATA_KEY = "sas_pipe.ranges"
+
+# --- run directory layout ----------------------------------------------------------------------
+LOGS_DIR = "logs"
+FEATURES_DIR = "features"
+SELECTION_DIR = "selection"
+REPORT_DIR = "report"
+MANIFEST_FILE = "manifest.json"

@@ -1,0 +1,51 @@
+"""The project's errors. Each says what was wrong, where, and what to do about it.
+
+The CLI turns any SasPipeError into one line on stderr and a non-zero exit; nothing else
+should reach the user as a traceback.
+"""
+
+from __future__ import annotations
+
+
+class SasPipeError(Exception):
+    """Root of every error the pipeline reports to the user."""
+
+    exit_code = 1
+
+
+class ConfigError(SasPipeError):
+    """A configuration value is out of range or of the wrong kind."""
+
+    exit_code = 2
+
+    def __init__(self, field: str, value: object, expected: str):
+        self.field, self.value, self.expected = field, value, expected
+        super().__init__(f"bad config value {field}={value!r}: expected {expected}")
+
+
+class RunDirError(SasPipeError):
+    """The run directory is missing, unwritable, or lacks a stage's inputs."""
+
+    def __init__(self, path: object, problem: str, fix: str = ""):
+        self.path, self.problem, self.fix = path, problem, fix
+        msg = f"{path}: {problem}"
+        super().__init__(f"{msg}; {fix}" if fix else msg)
+
+
+class InputFileError(SasPipeError):
+    """An input file (log, table, library) cannot be used."""
+
+    def __init__(self, path: object, problem: str):
+        self.path, self.problem = path, problem
+        super().__init__(f"{path}: {problem}")
+
+
+class BatchError(SasPipeError):
+    """Some items of a batch failed; the others were processed."""
+
+    def __init__(self, stage: str, failures: dict[str, str]):
+        self.stage, self.failures = stage, dict(failures)
+        first = next(iter(self.failures.items()), ("?", "?"))
+        super().__init__(
+            f"{stage}: {len(self.failures)} item(s) failed (first: {first[0]}: {first[1]})"
+        )
