@@ -75,3 +75,26 @@ FEATURES_DIR = "features"
 SELECTION_DIR = "selection"
 REPORT_DIR = "report"
 MANIFEST_FILE = "manifest.json"
+
+# --- Spangle's physical limits ------------------------------------------------------------------
+# Shared by the robot model (the URDF must declare the same limits), the demonstrator (it must
+# stay within them) and the abstraction programs (their declared column ranges come from here,
+# never from data, so every demonstration is tiled by the same basis).
+ARM_JOINT_LIMITS_RAD: dict[str, tuple[float, float]] = {
+    "shoulder_yaw": (-1.5708, 1.5708),
+    "shoulder_pitch": (-1.5708, 1.5708),
+    "elbow_pitch": (-2.6, 2.6),
+    "wrist_roll": (-3.1416, 3.1416),
+}
+GRIPPER_OPENING_LIMITS_M: tuple[float, float] = (0.0, 0.08)  # distance between the fingers
+# Command limits: the arm is velocity-commanded (the PID's output), the base by speed and turn.
+ARM_VELOCITY_LIMIT_RAD_S: dict[str, float] = {
+    "shoulder_yaw": 1.0, "shoulder_pitch": 1.0, "elbow_pitch": 1.0, "wrist_roll": 1.5,
+}
+GRIPPER_VELOCITY_LIMIT_M_S = 0.05
+BASE_SPEED_LIMIT_M_S = 0.5
+BASE_TURN_LIMIT_RAD_S = 1.0
+SONAR_COUNT = 24
+SONAR_MAX_RANGE_M = 5.0
+CAMERA_WIDTH_PX = 160
+CAMERA_HEIGHT_PX = 120
