@@ -98,3 +98,12 @@ SONAR_COUNT = 24
 SONAR_MAX_RANGE_M = 5.0
 CAMERA_WIDTH_PX = 160
 CAMERA_HEIGHT_PX = 120
+
+# --- colours that make the blob bindings findable by colour segmentation ---------------------
+# Each is used by exactly one thing in the world (the recorder's models) and is what the blob
+# program segments for (in HSV, with tolerance for shading). No other object may use these hues.
+BLOB_COLOURS_RGB: dict[str, tuple[float, float, float]] = {
+    "door": (0.10, 0.35, 0.90),    # blue door panel
+    "handle": (0.95, 0.80, 0.05),  # yellow lever handle
+    "wrist": (0.90, 0.10, 0.75),   # magenta marker on the wrist
+}
