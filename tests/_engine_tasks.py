@@ -1,0 +1,17 @@
+"""Top-level task functions for the engine tests (spawned workers must be able to import them)."""
+
+from sas_pipe.errors import SasPipeError
+
+
+def square(x: int) -> int:
+    return x * x
+
+
+def fails_on_three(x: int) -> int:
+    if x == 3:
+        raise SasPipeError(f"item {x} is bad")
+    return x
+
+
+def crashes(x: int) -> int:
+    raise ZeroDivisionError("a bug, not a user error")

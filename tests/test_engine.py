@@ -1,0 +1,65 @@
+import pytest
+
+from sas_pipe.engine import EngineConfig, iter_tasks, run_tasks
+from sas_pipe.errors import ConfigError, SasPipeError
+from tests import _engine_tasks as tasks
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_results_come_back_in_item_order(workers):
+    out = run_tasks(tasks.square, range(7), EngineConfig(workers=workers, progress=False))
+    assert [o.item for o in out] == list(range(7))
+    assert [o.result for o in out] == [i * i for i in range(7)]
+    assert all(o.ok for o in out)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_failing_item_does_not_stop_the_batch(workers):
+    out = run_tasks(tasks.fails_on_three, range(5), EngineConfig(workers=workers, progress=False))
+    assert [o.ok for o in out] == [True, True, True, False, True]
+    assert out[3].error == "item 3 is bad"
+    assert [o.result for o in out if o.ok] == [0, 1, 2, 4]
+
+
+def test_bugs_are_not_swallowed():
+    with pytest.raises(ZeroDivisionError):
+        run_tasks(tasks.crashes, [1], EngineConfig(progress=False))
+
+
+def test_iter_tasks_bounds_work_in_flight_and_covers_every_item():
+    seen = sorted(i for i, _ in iter_tasks(tasks.square, list(range(20)),
+                                           EngineConfig(workers=2, progress=False)))
+    assert seen == list(range(20))
+
+
+def test_bad_engine_settings_are_rejected():
+    with pytest.raises(ConfigError, match="workers"):
+        EngineConfig(workers=0)
+    with pytest.raises(ConfigError, match="engine"):
+        EngineConfig(engine="spark")
+
+
+def test_ray_engine_gives_the_local_results():
+    ray = pytest.importorskip("ray")
+    try:
+        out = run_tasks(tasks.fails_on_three, range(5),
+                        EngineConfig(workers=2, engine="ray", progress=False))
+    finally:
+        ray.shutdown()
+    assert [o.result for o in out] == [0, 1, 2, None, 4]
+    assert out[3].error == "item 3 is bad"
+
+
+def test_missing_ray_says_how_to_install(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray":
+            raise ImportError("no ray")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(SasPipeError, match=r"pip install 'sas-pipe\[ray\]'"):
+        run_tasks(tasks.square, [1], EngineConfig(engine="ray", progress=False))
