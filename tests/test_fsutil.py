@@ -1,0 +1,57 @@
+import json
+
+import pytest
+
+from sas_pipe.errors import RunDirError
+from sas_pipe.fsutil import (atomic_output, ensure_writable_dir, remove_stale_temps,
+                             update_manifest)
+
+
+def test_atomic_output_renames_only_on_success(tmp_path):
+    target = tmp_path / "out" / "a.bin"
+    with atomic_output(target) as tmp:
+        tmp.write_bytes(b"done")
+        assert not target.exists()
+    assert target.read_bytes() == b"done"
+    assert list(target.parent.iterdir()) == [target]
+
+
+def test_atomic_output_leaves_nothing_when_interrupted(tmp_path):
+    target = tmp_path / "a.bin"
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_output(target) as tmp:
+            tmp.write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_output_keeps_the_old_file_when_a_rewrite_fails(tmp_path):
+    target = tmp_path / "a.bin"
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with atomic_output(target) as tmp:
+            tmp.write_bytes(b"new")
+            raise RuntimeError
+    assert target.read_bytes() == b"old"
+
+
+def test_stale_temps_of_a_killed_process_are_removed(tmp_path):
+    (tmp_path / ".tmp-demo.mcap.abc").write_bytes(b"x")
+    (tmp_path / "demo.mcap").write_bytes(b"x")
+    assert remove_stale_temps(tmp_path) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["demo.mcap"]
+
+
+def test_unwritable_run_dir_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    with pytest.raises(RunDirError, match="cannot write here"):
+        ensure_writable_dir(blocker / "run")
+
+
+def test_manifest_keeps_each_stage_under_its_own_key(tmp_path):
+    update_manifest(tmp_path, "record", {"seed": 1})
+    update_manifest(tmp_path, "select", {"rho": 0.95})
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["stages"] == {"record": {"seed": 1}, "select": {"rho": 0.95}}
+    assert "sas_pipe_version" in manifest
