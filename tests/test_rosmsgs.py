@@ -59,12 +59,12 @@ def test_round_trip(datatype):
         if isinstance(value, bytes):
             got = bytes(got)
         # LaserScan fields are float32 on the wire: compare at float32 precision.
-        if isinstance(value, list):
+        if isinstance(value, list) and value and isinstance(value[0], float):
             assert list(got) == pytest.approx(value, rel=1e-6)
         elif isinstance(value, float):
             assert got == pytest.approx(value, rel=1e-6)
         else:
-            assert got == value
+            assert (list(got) if isinstance(value, list) else got) == value
 
 
 def test_stamp_splits_seconds_exactly():
