@@ -1,0 +1,172 @@
+"""Basis functions Phi(s) for one abstraction's state space.
+
+Two kinds (DESIGN.md "select"):
+
+- `rbf` (default): every sensor variable is tiled separately over its *declared* range
+  `[lo, hi]` (from the table's `sas_pipe.ranges` metadata, never from the data) by `m` Gaussian
+  RBFs, `m = max(2, n_rbf // n_vars)` (200 in all: 4 variables -> 50 each, 8 -> 25), plus one
+  constant function. Centres sit at `lo + i * delta`, `delta = (hi - lo) / (m - 1)`; the width
+  (standard deviation) is `width_spacings * delta` (default 1: neighbours cross at exp(-1/8)).
+  Each Gaussian is truncated to zero beyond `cutoff_widths` widths (default 3, where it has
+  fallen to exp(-4.5) = 0.011), so a sample activates a fixed band of at most
+  `ceil(2 * cutoff_widths * width_spacings)` functions per variable (6 by default). The truncated
+  function *is* the basis: the dense and the banded accumulations compute the same numbers.
+  A null (NaN) variable contributes zeros.
+- `linear`: the raw columns (nulls as 0), no scaling, plus a constant 1.
+
+The constant is always the last function. `band(X)` gives the sparse form used by the fast
+accumulation (column indices and values, a fixed number per sample), `dense(X)` the full matrix.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sas_pipe.errors import ConfigError
+
+BASES = ("rbf", "linear")
+DEFAULT_N_RBF = 200
+DEFAULT_WIDTH_SPACINGS = 1.0
+DEFAULT_CUTOFF_WIDTHS = 3.0
+
+
+@dataclass(frozen=True)
+class Basis:
+    """A basis over the sensor `columns` of one abstraction.
+
+    kind: "rbf" or "linear".
+    columns: the sensor column names, in the order of the rows of X.
+    ranges: declared (lo, hi) per column (rbf only; empty for linear).
+    n_per_var: RBFs per column (rbf only).
+    width_spacings: Gaussian standard deviation in units of the centre spacing.
+    cutoff_widths: truncation radius in units of the standard deviation.
+    """
+
+    kind: str
+    columns: tuple[str, ...]
+    ranges: tuple[tuple[float, float], ...] = ()
+    n_per_var: tuple[int, ...] = ()
+    width_spacings: float = DEFAULT_WIDTH_SPACINGS
+    cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS
+    _offsets: tuple[int, ...] = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.kind not in BASES:
+            raise ConfigError("basis", self.kind, f"one of {', '.join(BASES)}")
+        if self.kind == "rbf":
+            if len(self.ranges) != len(self.columns) or len(self.n_per_var) != len(self.columns):
+                raise ValueError("rbf basis needs one range and one count per column")
+            offsets = np.concatenate([[0], np.cumsum(self.n_per_var)]).astype(int)
+            object.__setattr__(self, "_offsets", tuple(int(o) for o in offsets))
+
+    # --- construction -------------------------------------------------------------------------
+    @classmethod
+    def rbf(cls, columns: list[str] | tuple[str, ...], ranges: dict[str, tuple[float, float]],
+            n_rbf: int = DEFAULT_N_RBF, width_spacings: float = DEFAULT_WIDTH_SPACINGS,
+            cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS) -> "Basis":
+        """Tile each column over ranges[column] with max(2, n_rbf // len(columns)) RBFs."""
+        m = max(2, n_rbf // max(1, len(columns)))
+        rs = tuple((float(ranges[c][0]), float(ranges[c][1])) for c in columns)
+        return cls("rbf", tuple(columns), rs, (m,) * len(columns), float(width_spacings),
+                   float(cutoff_widths))
+
+    @classmethod
+    def linear(cls, columns: list[str] | tuple[str, ...]) -> "Basis":
+        return cls("linear", tuple(columns))
+
+    # --- description --------------------------------------------------------------------------
+    @property
+    def n_basis(self) -> int:
+        if self.kind == "linear":
+            return len(self.columns) + 1
+        return self._offsets[-1] + 1
+
+    @property
+    def band_width(self) -> int:
+        """Functions a sample can activate per variable (rbf)."""
+        return int(math.ceil(2 * self.cutoff_widths * self.width_spacings))
+
+    @property
+    def nnz_per_sample(self) -> int:
+        """Entries of the banded form per sample (fixed; some may hold zeros)."""
+        if self.kind == "linear":
+            return self.n_basis
+        return len(self.columns) * self.band_width + 1
+
+    def to_dict(self) -> dict:
+        d = {"kind": self.kind, "columns": list(self.columns), "n_basis": self.n_basis,
+             "constant_index": self.n_basis - 1}
+        if self.kind == "rbf":
+            d.update(ranges=[list(r) for r in self.ranges], n_per_var=list(self.n_per_var),
+                     width_spacings=self.width_spacings, cutoff_widths=self.cutoff_widths)
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Basis":
+        if d["kind"] == "linear":
+            return cls.linear(d["columns"])
+        return cls("rbf", tuple(d["columns"]), tuple(tuple(map(float, r)) for r in d["ranges"]),
+                   tuple(int(m) for m in d["n_per_var"]), float(d["width_spacings"]),
+                   float(d["cutoff_widths"]))
+
+    @classmethod
+    def from_json(cls, text: str) -> "Basis":
+        return cls.from_dict(json.loads(text))
+
+    # --- evaluation ---------------------------------------------------------------------------
+    def band(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Sparse form of Phi(X).
+
+        X: (T, n_vars) float64, NaN for null. Returns (cols, vals), both (T, nnz_per_sample):
+        Phi[t, cols[t, k]] += vals[t, k]. Inactive slots hold value 0 at a valid column, and
+        no column repeats within a row with a non-zero value.
+        """
+        X = np.asarray(X, dtype=np.float64)
+        T = X.shape[0]
+        if self.kind == "linear":
+            cols = np.broadcast_to(np.arange(self.n_basis), (T, self.n_basis)).copy()
+            vals = np.ones((T, self.n_basis))
+            vals[:, :-1] = np.nan_to_num(X, nan=0.0)
+            return cols, vals
+        L = self.band_width
+        r = self.cutoff_widths * self.width_spacings
+        cols = np.empty((T, len(self.columns) * L + 1), dtype=np.int64)
+        vals = np.empty((T, len(self.columns) * L + 1))
+        k = np.arange(L)
+        for v, ((lo, hi), m) in enumerate(zip(self.ranges, self.n_per_var)):
+            delta = (hi - lo) / (m - 1)
+            x = X[:, v]
+            null = np.isnan(x)
+            # u: position in units of the centre spacing; clipped far outside the tiling so
+            # the integer band stays small (every function there is zero anyway).
+            u = np.clip(np.where(null, -1e6, (x - lo) / delta), -r - 2.0, m + r + 1.0)
+            start = np.floor(u - r).astype(np.int64) + 1        # first i with i > u - r
+            idx = start[:, None] + k[None, :]                   # (T, L)
+            dist = idx - u[:, None]                             # i - u, in spacings
+            keep = (idx >= 0) & (idx < m) & (dist <= r) & (dist > -r) & ~null[:, None]
+            g = np.exp(-0.5 * (dist / self.width_spacings) ** 2)
+            vals[:, v * L:(v + 1) * L] = np.where(keep, g, 0.0)
+            cols[:, v * L:(v + 1) * L] = self._offsets[v] + np.clip(idx, 0, m - 1)
+            # clipped slots are zero-valued, but must not collide with a live column of the
+            # same row: park them on the band's own valid ends is unsafe, so move zeros to
+            # the constant's column, which no variable's band uses.
+            cols[:, v * L:(v + 1) * L] = np.where(keep, cols[:, v * L:(v + 1) * L],
+                                                  self.n_basis - 1)
+        cols[:, -1] = self.n_basis - 1
+        vals[:, -1] = 1.0
+        return cols, vals
+
+    def dense(self, X: np.ndarray) -> np.ndarray:
+        """Phi(X): (T, n_basis) float64."""
+        cols, vals = self.band(X)
+        T = cols.shape[0]
+        out = np.zeros((T, self.n_basis))
+        np.add.at(out, (np.repeat(np.arange(T), cols.shape[1]), cols.ravel()), vals.ravel())
+        return out

@@ -1,0 +1,151 @@
+"""The files select writes into RUN/selection/, and readers for the stages after it.
+
+Layout (docs/select.md has the column-by-column description):
+
+- `selection.parquet`: one row per (segment, abstraction): the summed fit's errors, the three
+  criteria side by side, eligibility, rank, margin, flags. Written last: its presence means
+  the selection is complete.
+- `trends.parquet`: (segment, abstraction, step, error, n_samples): the value error after every
+  step of the segment, from the statistics summed over demonstrations.
+- `fits.parquet`: one row per (segment, abstraction): the basis description (JSON), the value
+  weights and the policy weights, enough to evaluate V(s) and pi(s) on new samples.
+- `selection.json`: the chosen abstraction per segment and the configuration of the run.
+
+The readers below are the stable API for report and for users: `load_selection`,
+`load_trends`, `load_fits` (-> `Fits`, a mapping (segment, abstraction) -> `Fit` with
+`value(df)` and `policy(df)`), `load_summary`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.constants import SELECTION_DIR
+from sas_pipe.errors import RunDirError
+from sas_pipe.select.basis import Basis
+
+SELECTION_FILE = "selection.parquet"
+TRENDS_FILE = "trends.parquet"
+FITS_FILE = "fits.parquet"
+SUMMARY_FILE = "selection.json"
+
+
+def selection_dir(run_dir: str | Path) -> Path:
+    return Path(run_dir) / SELECTION_DIR
+
+
+def _need(path: Path) -> Path:
+    if not path.is_file():
+        raise RunDirError(path.parent.parent, f"no {SELECTION_DIR}/{path.name}",
+                          "run `sas-pipe select RUN_DIR` first")
+    return path
+
+
+def load_selection(run_dir: str | Path) -> pl.DataFrame:
+    """selection.parquet, rows ordered by (segment_index, abstraction library order)."""
+    return pl.read_parquet(_need(selection_dir(run_dir) / SELECTION_FILE))
+
+
+def load_trends(run_dir: str | Path) -> pl.DataFrame:
+    """trends.parquet: columns segment, abstraction, step (int64, from 0), error, n_samples."""
+    return pl.read_parquet(_need(selection_dir(run_dir) / TRENDS_FILE))
+
+
+def load_summary(run_dir: str | Path) -> dict:
+    """selection.json: {"chosen": {segment: abstraction or null}, "config": {...}, ...}."""
+    return json.loads(_need(selection_dir(run_dir) / SUMMARY_FILE).read_text())
+
+
+def chosen(run_dir: str | Path) -> dict[str, str | None]:
+    """The selected abstraction per segment (None where no abstraction was eligible)."""
+    return dict(load_summary(run_dir)["chosen"])
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The fitted value function and policy of one abstraction in one segment.
+
+    basis: the Basis over `basis.columns` (the abstraction's sensor columns).
+    motor_columns: the policy's outputs, in the column order of `w_policy`.
+    w_value: (n_basis,) value weights: V(s) = Phi(s) . w_value (return units).
+    w_policy: (n_basis, n_motor) policy weights: pi(s) = Phi(s) @ w_policy (motor units).
+    """
+
+    segment: str
+    abstraction: str
+    motor: str
+    basis: Basis
+    motor_columns: tuple[str, ...]
+    w_value: np.ndarray
+    w_policy: np.ndarray
+
+    def features(self, df: pl.DataFrame) -> np.ndarray:
+        """Phi of the rows of `df` (any frame holding the basis' sensor columns): (n, n_basis)."""
+        missing = [c for c in self.basis.columns if c not in df.columns]
+        if missing:
+            raise KeyError(f"feature frame lacks column(s) {', '.join(missing)}")
+        X = df.select(self.basis.columns).cast(pl.Float64).to_numpy().astype(np.float64)
+        return self.basis.dense(X)
+
+    def value(self, df: pl.DataFrame) -> np.ndarray:
+        """Fitted value (return) of each row: (n,) float64."""
+        return self.features(df) @ self.w_value
+
+    def policy(self, df: pl.DataFrame) -> np.ndarray:
+        """Fitted action of each row: (n, n_motor) float64, columns as `motor_columns`."""
+        return self.features(df) @ self.w_policy
+
+
+class Fits(Mapping[tuple[str, str], Fit]):
+    """Every fit of a selection, keyed by (segment, abstraction)."""
+
+    def __init__(self, fits: dict[tuple[str, str], Fit]):
+        self._fits = fits
+
+    def __getitem__(self, key: tuple[str, str]) -> Fit:
+        try:
+            return self._fits[key]
+        except KeyError:
+            raise KeyError(f"no fit for segment {key[0]!r}, abstraction {key[1]!r}") from None
+
+    def __iter__(self) -> Iterator[tuple[str, str]]:
+        return iter(self._fits)
+
+    def __len__(self) -> int:
+        return len(self._fits)
+
+
+def fits_frame(fits: list[Fit]) -> pl.DataFrame:
+    """The fits.parquet table for `fits` (the writer's half of `load_fits`)."""
+    return pl.DataFrame({
+        "segment": [f.segment for f in fits],
+        "abstraction": [f.abstraction for f in fits],
+        "motor": [f.motor for f in fits],
+        "basis": [f.basis.to_json() for f in fits],
+        "motor_columns": [list(f.motor_columns) for f in fits],
+        "w_value": [np.asarray(f.w_value, np.float64).tolist() for f in fits],
+        # row-major (n_basis, n_motor)
+        "w_policy": [np.asarray(f.w_policy, np.float64).ravel().tolist() for f in fits],
+    }, schema={"segment": pl.String, "abstraction": pl.String, "motor": pl.String,
+               "basis": pl.String, "motor_columns": pl.List(pl.String),
+               "w_value": pl.List(pl.Float64), "w_policy": pl.List(pl.Float64)})
+
+
+def load_fits(run_dir: str | Path) -> Fits:
+    """fits.parquet as a Fits mapping."""
+    df = pl.read_parquet(_need(selection_dir(run_dir) / FITS_FILE))
+    out: dict[tuple[str, str], Fit] = {}
+    for row in df.iter_rows(named=True):
+        basis = Basis.from_json(row["basis"])
+        motors = tuple(row["motor_columns"])
+        wv = np.asarray(row["w_value"], dtype=np.float64)
+        wp = np.asarray(row["w_policy"], dtype=np.float64).reshape(basis.n_basis, len(motors))
+        out[(row["segment"], row["abstraction"])] = Fit(
+            row["segment"], row["abstraction"], row["motor"], basis, motors, wv, wp)
+    return Fits(out)
