@@ -1,0 +1,124 @@
+"""Colour-blob detection with OpenCV: HSV thresholds, morphological opening, largest component.
+
+The blob colours are the shared `BLOB_COLOURS_RGB` (nothing else in the world uses those hues).
+Shading in the renderer scales brightness (V) and specular highlights lower saturation, but the
+hue stays put, so the threshold is a hue window around the target hue with generous floors on S
+and V rather than an RGB box.
+
+A camera frame is decoded and converted to HSV once, however many programs ask about it: the
+last frame's results are cached by message identity, so the `blob` bindings and the
+`blob_distance` pairs of one step share one decode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from sas_pipe.constants import BLOB_COLOURS_RGB
+
+HUE_TOLERANCE = 10  # OpenCV hue units (0..179, i.e. 2 degrees each): +-20 degrees
+MIN_SATURATION = 90  # of 255; the blob colours have saturation >= 0.89 * 255
+MIN_VALUE = 40  # of 255; darker pixels have no reliable hue
+OPEN_KERNEL = np.ones((2, 2), np.uint8)  # removes 1-pixel specks and lines, keeps >= 2 px blobs
+
+
+class ImageDecodeError(ValueError):
+    """The image bytes are not a decodable image."""
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A blob in image-normalised units: h, w (bounding box / image size), x, y (centroid /
+    image size, pixel i covering [i, i+1)), all in [0, 1]; area in pixels."""
+
+    h: float
+    w: float
+    x: float
+    y: float
+    area_px: int
+    bbox_px: tuple[int, int, int, int]  # x, y, width, height
+
+    def as_dict(self) -> dict[str, float]:
+        return {"h": self.h, "w": self.w, "x": self.x, "y": self.y}
+
+
+def _hue_of(rgb: tuple[float, float, float]) -> int:
+    pixel = np.uint8([[[round(255 * c) for c in reversed(rgb)]]])  # BGR
+    return int(cv2.cvtColor(pixel, cv2.COLOR_BGR2HSV)[0, 0, 0])
+
+
+TARGET_HUES: dict[str, int] = {name: _hue_of(rgb) for name, rgb in BLOB_COLOURS_RGB.items()}
+
+
+def colour_mask(hsv: np.ndarray, hue: int) -> np.ndarray:
+    """uint8 mask (255 = inside) of pixels within HUE_TOLERANCE of `hue` (wrapping at 180)."""
+    lo, hi = hue - HUE_TOLERANCE, hue + HUE_TOLERANCE
+    mask = cv2.inRange(hsv, (max(lo, 0), MIN_SATURATION, MIN_VALUE),
+                       (min(hi, 179), 255, 255))
+    if lo < 0:
+        mask |= cv2.inRange(hsv, (180 + lo, MIN_SATURATION, MIN_VALUE), (179, 255, 255))
+    if hi > 179:
+        mask |= cv2.inRange(hsv, (0, MIN_SATURATION, MIN_VALUE), (hi - 180, 255, 255))
+    return mask
+
+
+def open_mask(mask: np.ndarray) -> np.ndarray:
+    """Morphological opening by a 2x2 square: drops specks and lines 1 px thin, keeps the rest
+    exactly. Done as erode + dilate with mirrored anchors because cv2.morphologyEx with an even
+    kernel uses the same anchor for both and shifts the result by a pixel."""
+    return cv2.dilate(cv2.erode(mask, OPEN_KERNEL, anchor=(0, 0)), OPEN_KERNEL, anchor=(1, 1))
+
+
+def largest_blob(mask: np.ndarray) -> Blob | None:
+    """The largest 8-connected component of `mask` after opening, or None if nothing is left."""
+    mask = open_mask(mask)
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    height, width = mask.shape
+    bx, by, bw, bh, area = (int(v) for v in stats[k])
+    cx, cy = centroids[k]
+    return Blob(h=bh / height, w=bw / width, x=(cx + 0.5) / width, y=(cy + 0.5) / height,
+                area_px=area, bbox_px=(bx, by, bw, bh))
+
+
+def decode_bgr(data: Any) -> np.ndarray:
+    """CompressedImage bytes (png or jpeg) -> BGR uint8 image (H, W, 3)."""
+    buf = np.frombuffer(bytes(data), dtype=np.uint8) if not isinstance(data, np.ndarray) else data
+    image = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+    if image is None:
+        raise ImageDecodeError(f"image of {buf.size} bytes does not decode")
+    return image
+
+
+def detect_blobs(bgr: np.ndarray, names: tuple[str, ...] = tuple(TARGET_HUES)) -> dict[str, Blob | None]:
+    """Blob of each named colour in a BGR image (None where the colour is not visible)."""
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    return {name: largest_blob(colour_mask(hsv, TARGET_HUES[name])) for name in names}
+
+
+class FrameBlobs:
+    """Blobs of the latest camera message, detected lazily per colour and cached by message."""
+
+    def __init__(self) -> None:
+        self._msg: Any = None
+        self._hsv: np.ndarray | None = None
+        self._blobs: dict[str, Blob | None] = {}
+
+    def get(self, msg: Any, name: str) -> Blob | None:
+        if msg is not self._msg:
+            # Hold the message itself (not its id) so its identity cannot be reused.
+            self._hsv = cv2.cvtColor(decode_bgr(msg.data), cv2.COLOR_BGR2HSV)
+            self._msg, self._blobs = msg, {}
+        if name not in self._blobs:
+            self._blobs[name] = largest_blob(colour_mask(self._hsv, TARGET_HUES[name]))
+        return self._blobs[name]
+
+
+# One cache per process: programs of a step share it; a new message replaces it.
+FRAME_BLOBS = FrameBlobs()

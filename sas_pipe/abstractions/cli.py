@@ -1,0 +1,38 @@
+"""`sas-pipe featurize RUN_DIR`: parse options, call `featurize`, print one summary line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sas_pipe.abstractions.config import load_config
+from sas_pipe.abstractions.featurize import FeaturizeBatchError, featurize
+from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.engine import EngineConfig
+
+
+@click.command("featurize")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--abstractions", "library_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Abstraction library TOML (default: the packaged 20). Only "
+              "the programs it uses are run.")
+@click.option("--all-programs", is_flag=True, default=None,
+              help="Run every registered program, whatever the library uses.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="TOML file with a [featurize] table (e.g. [featurize.topics] "
+              "camera = \"/spangle/camera/right/image/compressed\").")
+@engine_options
+@reports_errors
+def command(run_dir: Path, library_path: Path | None, all_programs: bool | None,
+            config_path: Path | None, engine: EngineConfig) -> None:
+    """Replay RUN_DIR/logs/*.mcap through the abstraction programs into RUN_DIR/features/."""
+    cfg = load_config(config_path, library_path=library_path, all_programs=all_programs)
+    try:
+        summary = featurize(run_dir, cfg, engine)
+    except FeaturizeBatchError as exc:
+        click.echo(exc.summary.line())
+        for name, message in list(exc.summary.failures.items())[1:]:
+            click.echo(f"error: {name}: {message}", err=True)
+        raise
+    click.echo(summary.line())

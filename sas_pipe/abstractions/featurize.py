@@ -1,0 +1,209 @@
+"""The featurize stage: every log of a run through the abstraction programs, one table per log.
+
+`featurize(run_dir, cfg, engine)` is the stage; `featurize_log(...)` does one log (the engine's
+work item) and `featurize_stream(...)` is the core over an already open stream, so tests and
+benchmarks can run it in memory.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, Sequence
+
+from sas_pipe import __version__
+from sas_pipe.abstractions.choose import programs_for
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.library import load_library
+from sas_pipe.abstractions.logfile import LogInfo, LogStream, log_summary
+from sas_pipe.abstractions.program import Program, ProgramInputError
+from sas_pipe.abstractions.registry import MOTORS, SENSORS
+from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.abstractions.table import (
+    PROVENANCE_METADATA_KEY,
+    build_frame,
+    n_rows,
+    read_metadata,
+    write_table,
+)
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.engine import EngineConfig, run_tasks
+from sas_pipe.errors import BatchError, InputFileError, RunDirError
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+
+ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
+
+
+def program_specs(programs: Sequence[Program]) -> list[ProgramSpec]:
+    return [(p.kind, p.name, p.binding) for p in programs]
+
+
+def build_programs(specs: Sequence[ProgramSpec]) -> list[Program]:
+    import sas_pipe.abstractions.motors  # noqa: F401  (registers the built-ins)
+    import sas_pipe.abstractions.sensors  # noqa: F401
+
+    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding)
+            for kind, name, binding in specs]
+
+
+@dataclass
+class StreamResult:
+    """Column lists of one log's table, plus what the log said about itself."""
+
+    columns: dict[str, list[Any]]
+    feature_columns: list[str]
+    info: LogInfo
+
+
+def featurize_stream(path: Path, stream: IO[bytes], featurizer: StepFeaturizer) -> StreamResult:
+    """Replay one log through `featurizer`, one row per message on the segment topic.
+
+    All messages with the same log time are applied before that step's row is taken, whatever
+    their order in the file; slower topics (the cameras) keep their latest message.
+    """
+    log = LogStream(path, stream, featurizer.input_topics, featurizer.topics["segment"])
+    demo_id = log.info.demo_id
+    feature_columns = list(featurizer.columns())
+    columns: dict[str, list[Any]] = {c: [] for c in (*KEY_COLUMNS, *feature_columns)}
+    featurizer.reset()
+    clock = featurizer.topics["segment"]
+    pending: int | None = None  # log time of a clock message whose row is not yet taken
+
+    def take_row(t_ns: int) -> None:
+        columns["demo_id"].append(demo_id)
+        columns["step"].append(len(columns["step"]))
+        columns["t"].append(t_ns / 1e9)
+        columns["segment"].append(featurizer.segment)
+        columns["segment_index"].append(featurizer.segment_index)
+        for c, v in featurizer.features().items():
+            columns[c].append(v)
+
+    for topic, t_ns, msg in log.messages():
+        if pending is not None and t_ns > pending:
+            take_row(pending)
+            pending = None
+        try:
+            featurizer.update(topic, msg)
+        except ProgramInputError as exc:
+            raise InputFileError(path, f"channel {topic} at t={t_ns / 1e9:.3f} s: {exc}") from None
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise InputFileError(path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
+                                 f"does not have the expected fields ({exc})") from None
+        if topic == clock:
+            pending = t_ns
+    if pending is not None:
+        take_row(pending)
+    return StreamResult(columns, feature_columns, log.info)
+
+
+def table_path(run_dir: Path, log: Path) -> Path:
+    return run_dir / FEATURES_DIR / f"{log.stem}.parquet"
+
+
+def is_complete(table: Path, log: Path, info: LogInfo, feature_columns: Sequence[str],
+                topics: dict[str, str]) -> bool:
+    """A table is complete when it is newer than its log, was made from a log of the same size
+    with the same topics and columns, and has one row per control step of the log."""
+    if not table.exists() or table.stat().st_mtime_ns < log.stat().st_mtime_ns:
+        return False
+    import json
+
+    try:
+        prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
+    except ValueError:
+        return False
+    return (prov.get("log_size") == log.stat().st_size
+            and prov.get("columns") == list(feature_columns)
+            and prov.get("topics") == topics
+            and prov.get("n_steps") == info.n_steps
+            and n_rows(table) == info.n_steps)
+
+
+def featurize_log(log: Path, table: Path, topics: dict[str, str],
+                  specs: Sequence[ProgramSpec]) -> dict[str, Any]:
+    """One log -> its table (atomically); skipped if already complete. Returns a small summary."""
+    featurizer = StepFeaturizer(build_programs(specs), topics)
+    feature_columns = list(featurizer.columns())
+    info = log_summary(log, featurizer.input_topics, topics["segment"])
+    if is_complete(table, log, info, feature_columns, topics):
+        return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps}
+    try:
+        with log.open("rb") as f:
+            result = featurize_stream(log, f, featurizer)
+    except OSError as exc:
+        raise InputFileError(log, f"cannot read the log ({exc.strerror or exc})") from None
+    n = len(result.columns["step"])
+    if n == 0:
+        raise InputFileError(log, f"no messages on the step clock {topics['segment']}")
+    frame = build_frame(result.columns, result.feature_columns)
+    provenance = {"log": log.name, "log_size": log.stat().st_size, "n_steps": n,
+                  "columns": feature_columns, "topics": topics, "version": __version__,
+                  "demo_id": info.demo_id}
+    with atomic_output(table) as tmp:
+        write_table(frame, tmp, featurizer.columns(), provenance)
+    return {"demo_id": info.demo_id, "status": "written", "n_steps": n}
+
+
+def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec]]) -> dict[str, Any]:
+    log, table, topics, specs = item
+    return featurize_log(Path(log), Path(table), topics, specs)
+
+
+@dataclass
+class FeaturizeSummary:
+    out_dir: Path
+    written: int = 0
+    up_to_date: int = 0
+    steps: int = 0
+    failures: dict[str, str] = field(default_factory=dict)
+
+    def line(self) -> str:
+        return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
+                f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
+
+
+class FeaturizeBatchError(BatchError):
+    """Some logs failed; `summary` tells what happened to the others."""
+
+    def __init__(self, summary: FeaturizeSummary):
+        self.summary = summary
+        super().__init__("featurize", summary.failures)
+
+
+def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = None,
+              engine: EngineConfig | None = None) -> FeaturizeSummary:
+    """RUN/logs/*.mcap -> RUN/features/<log stem>.parquet; raises FeaturizeBatchError (after
+    processing every other log) if any log failed."""
+    cfg = cfg or FeaturizeConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    logs_dir = run_dir / LOGS_DIR
+    if not logs_dir.is_dir():
+        raise RunDirError(run_dir, f"no {LOGS_DIR}/ directory", "run `sas-pipe record` first")
+    logs = sorted(logs_dir.glob("*.mcap"))
+    if not logs:
+        raise RunDirError(logs_dir, "no .mcap logs", "run `sas-pipe record` first")
+    library = None if cfg.all_programs else load_library(cfg.library_path)
+    specs = program_specs(programs_for(library))
+    out_dir = ensure_writable_dir(run_dir / FEATURES_DIR)
+    remove_stale_temps(out_dir)
+    topics = dict(cfg.topics)
+    items = [(str(log), str(table_path(run_dir, log)), topics, specs) for log in logs]
+    summary = FeaturizeSummary(out_dir)
+    for log, outcome in zip(logs, run_tasks(_featurize_item, items, engine, "featurize")):
+        if not outcome.ok:
+            summary.failures[log.name] = outcome.error or "failed"
+            continue
+        summary.steps += outcome.result["n_steps"]
+        if outcome.result["status"] == "written":
+            summary.written += 1
+        else:
+            summary.up_to_date += 1
+    update_manifest(run_dir, "featurize", {
+        "config": cfg.to_json(), "programs": [list(s) for s in specs],
+        "library": str(library.path) if library is not None else None,
+        "logs": len(logs), "failed": sorted(summary.failures)})
+    if summary.failures:
+        raise FeaturizeBatchError(summary)
+    return summary

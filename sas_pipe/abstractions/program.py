@@ -1,0 +1,117 @@
+"""The step API every abstraction program implements, offline and online alike.
+
+A program is fed the messages of one control step (`update(role, msg)`, any order, any subset:
+it keeps the latest message of each role it reads) and then asked for that step's features
+(`features()`). The offline featurizer replays a log through exactly this API, and a fitted
+policy running in the simulator (one control step at a time) uses the same code, so the two can
+never disagree about what a feature means.
+
+Messages are ROS 2 messages as the mcap_ros2 decoder returns them (attribute access:
+`msg.ranges`, `msg.linear.x`); anything with the same attributes works (see `as_message`).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any, ClassVar, Mapping
+
+from sas_pipe.constants import MOTOR_PREFIX, SENSOR_PREFIX
+from sas_pipe.errors import SasPipeError
+
+# Roles: what a program reads, independent of topic names. The config maps each role to a
+# topic (Spangle's by default), so another robot with the same ROS 2 types needs no code change.
+ROLE_SEGMENT = "segment"
+ROLE_JOINT_STATES = "joint_states"
+ROLE_SONAR = "sonar"
+ROLE_CAMERA = "camera"
+ROLE_CMD_VEL = "cmd_vel"
+ROLE_ARM_COMMAND = "arm_command"
+
+# The ROS 2 type each role must carry (checked against the log's channel schema).
+ROLE_TYPES: dict[str, str] = {
+    ROLE_SEGMENT: "sas_pipe_msgs/msg/Segment",
+    ROLE_JOINT_STATES: "sensor_msgs/msg/JointState",
+    ROLE_SONAR: "sensor_msgs/msg/LaserScan",
+    ROLE_CAMERA: "sensor_msgs/msg/CompressedImage",
+    ROLE_CMD_VEL: "geometry_msgs/msg/Twist",
+    ROLE_ARM_COMMAND: "sensor_msgs/msg/JointState",
+}
+
+Range = tuple[float, float]
+Features = dict[str, float | None]
+
+
+class ProgramInputError(SasPipeError):
+    """A message a program was fed cannot be used (wrong content, undecodable image)."""
+
+    def __init__(self, program: str, role: str, problem: str):
+        self.program, self.role, self.problem = program, role, problem
+        super().__init__(f"{program} ({role}): {problem}")
+
+
+class Program:
+    """Base of sensor and motor programs.
+
+    Subclasses set `name`, `kind` ("sensor" or "motor"), `roles` (the inputs they read),
+    optionally `bindings` (e.g. the blob program's "door", "handle", "wrist"; one instance per
+    binding), and implement `_ranges()`, `update()` and `features()`.
+    """
+
+    name: ClassVar[str]
+    kind: ClassVar[str]
+    roles: ClassVar[tuple[str, ...]]
+    bindings: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, binding: str | None = None) -> None:
+        if self.bindings and binding not in self.bindings:
+            raise ValueError(f"program {self.name!r} needs a binding, one of "
+                             f"{', '.join(self.bindings)}; got {binding!r}")
+        if not self.bindings and binding is not None:
+            raise ValueError(f"program {self.name!r} takes no binding, got {binding!r}")
+        self.binding = binding
+        self.reset()
+
+    @property
+    def prefix(self) -> str:
+        """Column prefix, e.g. 's.blob.door.' or 'm.navigation.'."""
+        base = SENSOR_PREFIX if self.kind == "sensor" else MOTOR_PREFIX
+        return f"{base}{self.name}." + (f"{self.binding}." if self.binding else "")
+
+    @property
+    def label(self) -> str:
+        """'sensor blob[door]', for messages."""
+        return f"{self.kind} {self.name}" + (f"[{self.binding}]" if self.binding else "")
+
+    def columns(self) -> dict[str, Range]:
+        """Column name -> declared [lo, hi], in table order. Never reads data."""
+        return {self.prefix + k: (float(lo), float(hi)) for k, (lo, hi) in self._ranges().items()}
+
+    def _ranges(self) -> dict[str, Range]:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget every message seen (start of a new demonstration)."""
+
+    def update(self, role: str, msg: Any) -> None:
+        raise NotImplementedError
+
+    def features(self) -> Features:
+        """This step's features, keyed by the full column names; None where there is no reading."""
+        raise NotImplementedError
+
+    def _named(self, values: Mapping[str, float | None] | None) -> Features:
+        if values is None:
+            return {c: None for c in self.columns()}
+        return {self.prefix + k: (None if v is None else float(v)) for k, v in values.items()}
+
+
+def as_message(value: Any) -> Any:
+    """A plain dict (as written with mcap_ros2) -> an object with the decoder's attribute access.
+
+    For running programs online on messages built in Python rather than decoded from a log.
+    """
+    if isinstance(value, Mapping):
+        return SimpleNamespace(**{k: as_message(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return [as_message(v) for v in value]
+    return value

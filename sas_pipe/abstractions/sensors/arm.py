@@ -1,0 +1,35 @@
+"""Sensor program `arm`: the arm's joint positions, q0..q2 the arm joints and q3 the wrist roll."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sas_pipe.abstractions.joints import named_values
+from sas_pipe.abstractions.program import ROLE_JOINT_STATES, Features, Program, Range
+from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.constants import ARM_JOINT_LIMITS_RAD, ARM_JOINTS, WRIST_JOINT
+
+
+@SENSORS.register
+class ArmSensor(Program):
+    """s.arm.{q0,q1,q2,q3} (rad), from the joint_states positions, ranges the joint limits."""
+
+    name = "arm"
+    kind = "sensor"
+    roles = (ROLE_JOINT_STATES,)
+    joints: tuple[str, ...] = ARM_JOINTS + (WRIST_JOINT,)
+
+    def _ranges(self) -> dict[str, Range]:
+        return {f"q{i}": ARM_JOINT_LIMITS_RAD[j] for i, j in enumerate(self.joints)}
+
+    def reset(self) -> None:
+        self._q: list[float] | None = None
+
+    def update(self, role: str, msg: Any) -> None:
+        if role == ROLE_JOINT_STATES:
+            self._q = named_values(msg, "position", self.joints, self.label, role)
+
+    def features(self) -> Features:
+        if self._q is None:
+            return self._named(None)
+        return self._named({f"q{i}": q for i, q in enumerate(self._q)})

@@ -1,0 +1,50 @@
+"""Sensor program `blob_distance`, pairs door_handle and handle_wrist: blob a, and b relative to a.
+
+Columns h, w, x, y are blob a's; dh, dw, dx, dy are b's minus a's. While a is not visible every
+column is null; while only b is missing, h..y hold a and the deltas are null.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sas_pipe.abstractions.blob_detect import Blob
+from sas_pipe.abstractions.program import ROLE_CAMERA, Features, Program, Range
+from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.abstractions.sensors.blob import BLOB_FEATURES, blob_of
+
+PAIRS: dict[str, tuple[str, str]] = {"door_handle": ("door", "handle"),
+                                     "handle_wrist": ("handle", "wrist")}
+
+
+@SENSORS.register
+class BlobDistanceSensor(Program):
+    """s.blob_distance.<a>_<b>.{h,w,x,y} in [0, 1] and .{dh,dw,dx,dy} in [-1, 1]."""
+
+    name = "blob_distance"
+    kind = "sensor"
+    roles = (ROLE_CAMERA,)
+    bindings = tuple(PAIRS)
+
+    def _ranges(self) -> dict[str, Range]:
+        out = {f: (0.0, 1.0) for f in BLOB_FEATURES}
+        out.update({f"d{f}": (-1.0, 1.0) for f in BLOB_FEATURES})
+        return out
+
+    def reset(self) -> None:
+        self._a: Blob | None = None
+        self._b: Blob | None = None
+
+    def update(self, role: str, msg: Any) -> None:
+        if role == ROLE_CAMERA:
+            a, b = PAIRS[self.binding]
+            self._a, self._b = blob_of(self, msg, a), blob_of(self, msg, b)
+
+    def features(self) -> Features:
+        if self._a is None:
+            return self._named(None)
+        a = self._a.as_dict()
+        b = self._b.as_dict() if self._b is not None else None
+        out: dict[str, float | None] = dict(a)
+        out.update({f"d{f}": (None if b is None else b[f] - a[f]) for f in BLOB_FEATURES})
+        return self._named(out)

@@ -1,0 +1,154 @@
+"""Segmenting the sonar ring into objects and holes (shared by `sonar_object` and `sonar_hole`).
+
+The rule (docs/featurize.md has the pictures in words):
+
+1. A sonar has an echo when its range is finite, >= range_min and < range_max; otherwise it
+   saw nothing (no echo; the recorder writes +inf).
+2. Walking round the ring, neighbouring sonars i and i+1 (mod n) belong to the same segment
+   unless one has an echo and the other has not, or both have echoes more than `jump_m` apart
+   (a depth discontinuity: an edge of an object). No break at all -> one segment, the ring.
+3. An **object** is a segment of echoes. The nearest object is the one with the smallest
+   single reading. Its right / left edge are the bearings of its first / last sonar in
+   counter-clockwise order, its centre the bearing midway between them, its distance the
+   reading at the centre (the mean of the two middle readings for an even count).
+4. A **hole** is a segment (echoes or no echo) bounded on both sides by echoes that are nearer
+   than its own edge readings (no echo counts as infinitely far) and no more than
+   `max_hole_width_m` apart: a gap between two nearer things narrow enough to be an opening,
+   such as a doorway between its jambs (not the open space between two far-apart walls). The hole is defined by those two bounding
+   echoes (the jambs): angle_right / angle_left are their bearings, and the hole's centre is the
+   midpoint of the two echo points, angle_center and dist_center its bearing and distance. The
+   nearest hole (smallest dist_center) is reported.
+
+Bearings are counter-clockwise from the base's forward axis, wrapped to [-pi, pi).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_JUMP_M = 0.5  # larger than the recorder's sonar noise, smaller than a doorway's depth
+DEFAULT_MAX_HOLE_WIDTH_M = 2.0  # wider than a doorway, narrower than the gap between two walls
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Sonars start, start+1, ..., start+length-1 (mod n), all with or all without echoes."""
+
+    start: int
+    length: int
+    echo: bool
+
+    def index(self, k: int, n: int) -> int:
+        return (self.start + k) % n
+
+    @property
+    def last_offset(self) -> int:
+        return self.length - 1
+
+
+@dataclass(frozen=True)
+class RingFeature:
+    """angle_center, angle_left, angle_right (rad), dist_center (m)."""
+
+    angle_center: float
+    angle_left: float
+    angle_right: float
+    dist_center: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"angle_center": self.angle_center, "angle_left": self.angle_left,
+                "angle_right": self.angle_right, "dist_center": self.dist_center}
+
+
+def wrap(angle: float) -> float:
+    """An angle in rad wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Ring:
+    """One scan: ranges r (m, n,), echo mask, bearing of sonar i = angle_min + i * increment."""
+
+    def __init__(self, ranges: np.ndarray, angle_min: float, increment: float,
+                 range_min: float, range_max: float, jump_m: float = DEFAULT_JUMP_M,
+                 max_hole_width_m: float = DEFAULT_MAX_HOLE_WIDTH_M) -> None:
+        r = np.asarray(ranges, dtype=np.float64)
+        self.n = len(r)
+        self.echo = np.isfinite(r) & (r >= range_min) & (r < range_max)
+        self.r = np.where(self.echo, r, np.inf)
+        self.angle_min, self.increment = float(angle_min), float(increment)
+        self.max_hole_width_m = float(max_hole_width_m)
+        self.segments = self._segment(jump_m)
+
+    def bearing(self, i: float) -> float:
+        return wrap(self.angle_min + i * self.increment)
+
+    def _segment(self, jump_m: float) -> list[Segment]:
+        n = self.n
+        if n == 0:
+            return []
+        nxt = np.roll(np.arange(n), -1)
+        with np.errstate(invalid="ignore"):
+            gap = np.abs(self.r - self.r[nxt])
+        breaks = (self.echo != self.echo[nxt]) | (self.echo & self.echo[nxt] & (gap > jump_m))
+        cut = np.flatnonzero(breaks)  # a segment ends at each index in `cut`
+        if len(cut) == 0:
+            return [Segment(0, n, bool(self.echo[0]))]
+        segments = []
+        for a, b in zip(cut, np.roll(cut, -1)):
+            start = (a + 1) % n
+            length = (b - a) % n or n
+            segments.append(Segment(int(start), int(length), bool(self.echo[start])))
+        return sorted(segments, key=lambda s: s.start)
+
+    def nearest_object(self) -> RingFeature | None:
+        best, best_r = None, math.inf
+        for s in self.segments:
+            if not s.echo:
+                continue
+            r_min = min(self.r[s.index(k, self.n)] for k in range(s.length))
+            if r_min < best_r:
+                best, best_r = s, r_min
+        if best is None:
+            return None
+        mid = best.last_offset / 2.0
+        lo, hi = best.index(math.floor(mid), self.n), best.index(math.ceil(mid), self.n)
+        return RingFeature(
+            angle_center=self.bearing(best.start + mid),
+            angle_left=self.bearing(best.start + best.last_offset),
+            angle_right=self.bearing(best.start),
+            dist_center=float((self.r[lo] + self.r[hi]) / 2.0),
+        )
+
+    def nearest_hole(self) -> RingFeature | None:
+        best: RingFeature | None = None
+        n = self.n
+        if len(self.segments) < 2:
+            return None
+        for s in self.segments:
+            right, left = (s.start - 1) % n, s.index(s.last_offset + 1, n)
+            first, last = s.start, s.index(s.last_offset, n)
+            if not (self.echo[right] and self.echo[left]):
+                continue
+            if not (self.r[right] < self.r[first] and self.r[left] < self.r[last]):
+                continue
+            p_right = self._point(right)
+            p_left = self._point(left)
+            if float(np.hypot(*(p_left - p_right))) > self.max_hole_width_m:
+                continue
+            mid = (p_right + p_left) / 2.0
+            hole = RingFeature(
+                angle_center=wrap(math.atan2(mid[1], mid[0])),
+                angle_left=self.bearing(left),
+                angle_right=self.bearing(right),
+                dist_center=float(math.hypot(mid[0], mid[1])),
+            )
+            if best is None or hole.dist_center < best.dist_center:
+                best = hole
+        return best
+
+    def _point(self, i: int) -> np.ndarray:
+        a = self.angle_min + i * self.increment
+        return self.r[i] * np.array([math.cos(a), math.sin(a)])

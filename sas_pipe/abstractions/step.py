@@ -1,0 +1,64 @@
+"""The online featurizer: programs fed one control step at a time, topics routed by role.
+
+`StepFeaturizer` is what a fitted policy in the simulator uses (feed the step's messages with
+`update(topic, msg)`, then read `features()`), and the offline featurizer is a loop over a log
+that drives this same object, so both produce the same numbers for the same messages.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable, Mapping
+
+from sas_pipe.abstractions.program import ROLE_SEGMENT, Features, Program, Range
+
+
+class StepFeaturizer:
+    """A set of programs plus the role -> topic map that feeds them.
+
+    programs: program instances (from `select_programs`); topics: role -> topic.
+    """
+
+    def __init__(self, programs: Iterable[Program], topics: Mapping[str, str]) -> None:
+        self.programs = list(programs)
+        self.topics = dict(topics)
+        self._routes: dict[str, list[tuple[str, Program]]] = {}
+        for p in self.programs:
+            for role in p.roles:
+                self._routes.setdefault(self.topics[role], []).append((role, p))
+        self._segment_topic = self.topics[ROLE_SEGMENT]
+        self._columns: dict[str, Range] = {}
+        for p in sorted(self.programs, key=lambda p: p.kind != "sensor"):
+            self._columns.update(p.columns())
+        self.reset()
+
+    @property
+    def input_topics(self) -> dict[str, str]:
+        """topic -> role of every topic this featurizer reads (the segment clock included)."""
+        out = {self._segment_topic: ROLE_SEGMENT}
+        for topic, routes in self._routes.items():
+            out[topic] = routes[0][0]
+        return out
+
+    def columns(self) -> dict[str, Range]:
+        """Every feature column with its declared range, sensors then motors, program order."""
+        return dict(self._columns)
+
+    def reset(self) -> None:
+        for p in self.programs:
+            p.reset()
+        self.segment_index: int | None = None
+        self.segment: str | None = None
+
+    def update(self, topic: str, msg: Any) -> None:
+        """Feed one message; topics no program reads are ignored."""
+        if topic == self._segment_topic:
+            self.segment_index, self.segment = int(msg.index), str(msg.name)
+        for role, p in self._routes.get(topic, ()):
+            p.update(role, msg)
+
+    def features(self) -> Features:
+        """The current step's features, every column of `columns()` (None: no reading)."""
+        out: Features = {}
+        for p in self.programs:
+            out.update(p.features())
+        return {c: out[c] for c in self._columns}

@@ -1,0 +1,164 @@
+"""Small synthetic Spangle logs for the featurize tests, written with the real MCAP writer.
+
+Everything a step carries is a simple function of the step index, so tests can compute the
+expected features independently: the arm moves linearly, the door rectangle slides right one
+pixel per step (drawn only on camera steps, every second step), and the sonar ring is a wall
+with a doorway gap.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+
+from sas_pipe import constants as C
+from sas_pipe import rosmsgs
+
+DT_NS = 50_000_000  # 20 Hz
+W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
+
+
+def bgr(name: str) -> tuple[int, int, int]:
+    r, g, b = C.BLOB_COLOURS_RGB[name]
+    return (round(255 * b), round(255 * g), round(255 * r))
+
+
+def door_rect(step: int) -> tuple[int, int, int, int]:
+    """x0, y0, width, height (px) of the door rectangle in the frame of camera step `step`."""
+    return (20 + step, 10, 40, 80)
+
+
+HANDLE_RECT = (70, 50, 6, 4)
+WRIST_RECT = (120, 90, 10, 10)
+
+
+def image(step: int) -> np.ndarray:
+    """Grey background, a shaded door, the handle; the wrist marker only in the first 4 frames."""
+    img = np.full((H, W, 3), 128, np.uint8)
+    x, y, w, h = door_rect(step)
+    # Shading: the door's colour darkened to 70 % over its lower half (hue unchanged).
+    cv2.rectangle(img, (x, y), (x + w - 1, y + h // 2 - 1), bgr("door"), -1)
+    dark = tuple(int(0.7 * c) for c in bgr("door"))
+    cv2.rectangle(img, (x, y + h // 2), (x + w - 1, y + h - 1), dark, -1)
+    x, y, w, h = HANDLE_RECT
+    cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), bgr("handle"), -1)
+    if step < 8:
+        x, y, w, h = WRIST_RECT
+        cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), bgr("wrist"), -1)
+    img[5, 5] = bgr("handle")  # a one-pixel speck the clean-up must remove
+    return img
+
+
+def sonar_ranges(step: int) -> list[float]:
+    """A wall at 2 m across sonars 20..4 (through 0), no echo at 1..2 (the doorway) and at
+    5..19 except an object at 1 m on sonars 9..11."""
+    r = [math.inf] * C.SONAR_COUNT
+    for i in (20, 21, 22, 23, 0, 3, 4):
+        r[i] = 2.0
+    for i in (9, 10, 11):
+        r[i] = 1.0 + 0.01 * step
+    return r
+
+
+def joint_positions(step: int) -> dict[str, float]:
+    names = C.WHEEL_JOINTS + C.ARM_JOINTS + (C.WRIST_JOINT,) + C.FINGER_JOINTS
+    return {n: 0.01 * step + 0.1 * k for k, n in enumerate(names)}
+
+
+def arm_command(step: int) -> dict[str, float]:
+    return {n: -0.02 * step + 0.05 * k for k, n in enumerate(C.ARM_COMMAND_NAMES)}
+
+
+def segment_of(step: int, n_steps: int) -> int:
+    return min(len(C.SEGMENTS) - 1, step * len(C.SEGMENTS) // n_steps)
+
+
+@dataclass
+class LogSpec:
+    """What to write; the fields that break things are for the bad-input tests."""
+
+    n_steps: int = 12
+    demo_id: str = "demo_0000"
+    omit: tuple[str, ...] = ()  # topics not to write
+    schema_override: dict[str, str] = field(default_factory=dict)  # topic -> wrong type
+    bad_image_step: int | None = None  # this camera step gets undecodable bytes
+    image_fn: Callable[[int], np.ndarray] = image
+
+
+def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
+    t = step * DT_NS / 1e9
+    q = joint_positions(step)
+    u = arm_command(step)
+    seg = segment_of(step, spec.n_steps)
+    out: list[tuple[str, dict[str, Any]]] = []
+    if step % 2 == 0:
+        for side, topic in (("left", C.TOPIC_CAMERA_LEFT_IMAGE), ("right", C.TOPIC_CAMERA_RIGHT_IMAGE)):
+            img = spec.image_fn(step) if side == "left" else spec.image_fn(step)[:, ::-1]
+            data = cv2.imencode(".png", img)[1].tobytes()
+            if spec.bad_image_step == step and side == "left":
+                data = b"\x89PNG\r\n\x1a\n" + b"garbage" * 10
+            out.append((topic, {"header": rosmsgs.header(t, f"camera_{side}_optical"),
+                                "format": "png", "data": data}))
+    out += [
+        (C.TOPIC_JOINT_STATES, {"header": rosmsgs.header(t), "name": list(q),
+                                "position": list(q.values()), "velocity": [0.0] * len(q),
+                                "effort": [0.0] * len(q)}),
+        (C.TOPIC_SONAR, {"header": rosmsgs.header(t, C.FRAME_BASE), "angle_min": 0.0,
+                         "angle_max": 2 * math.pi * 23 / 24,
+                         "angle_increment": 2 * math.pi / 24, "time_increment": 0.0,
+                         "scan_time": 0.05, "range_min": 0.05,
+                         "range_max": C.SONAR_MAX_RANGE_M, "ranges": sonar_ranges(step),
+                         "intensities": []}),
+        (C.TOPIC_CMD_VEL, {"linear": {"x": 0.3 - 0.01 * step, "y": 0.0, "z": 0.0},
+                           "angular": {"x": 0.0, "y": 0.0, "z": 0.02 * step}}),
+        (C.TOPIC_ARM_COMMAND, {"header": rosmsgs.header(t), "name": list(u),
+                               "position": [0.0] * len(u), "velocity": list(u.values()),
+                               "effort": []}),
+        (C.TOPIC_CONTACTS, {"header": rosmsgs.header(t), "gripper_touch": False,
+                            "gripper_beam": False, "name": list(C.CONTACT_SENSORS),
+                            "in_contact": [False] * 5, "normal_force": [0.0] * 5}),
+        (C.TOPIC_TF, {"transforms": [{"header": rosmsgs.header(t, C.FRAME_WORLD),
+                                      "child_frame_id": C.FRAME_BASE,
+                                      "transform": {"translation": {"x": 0.0, "y": 0.0, "z": 0.0},
+                                                    "rotation": {"x": 0.0, "y": 0.0, "z": 0.0,
+                                                                 "w": 1.0}}}]}),
+    ]
+    # The segment message last for odd steps, first for even ones: the featurizer must not
+    # depend on the order within a step.
+    seg_msg = (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg,
+                                 "name": C.SEGMENTS[seg]})
+    return [seg_msg] + out if step % 2 == 0 else out + [seg_msg]
+
+
+
+
+def write_log(target: Path | io.BytesIO, spec: LogSpec | None = None) -> Path | io.BytesIO:
+    spec = spec or LogSpec()
+    stream = target.open("wb") if isinstance(target, Path) else target
+    try:
+        writer = rosmsgs.make_writer(stream)
+        schemas: dict[str, Any] = {}
+        for step in range(spec.n_steps):
+            for topic, msg in _messages(spec, step):
+                if topic in spec.omit:
+                    continue
+                datatype = spec.schema_override.get(topic, C.TOPIC_TYPES[topic])
+                if topic not in schemas:
+                    schemas[topic] = writer.register_msgdef(datatype, rosmsgs.msgdef(datatype))
+                if datatype != C.TOPIC_TYPES[topic]:
+                    msg = {"header": rosmsgs.header(0.0), "index": 0, "name": "x"}
+                writer.write_message(topic, schemas[topic], msg, log_time=step * DT_NS,
+                                     publish_time=step * DT_NS)
+        writer.add_metadata(C.METADATA_NAME, {"demo_id": spec.demo_id, "seed": "0",
+                                              "version": "test", "success": "true"})
+        writer.finish()
+    finally:
+        if isinstance(target, Path):
+            stream.close()
+    return target
