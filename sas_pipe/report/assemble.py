@@ -1,0 +1,67 @@
+"""Turn the stage outputs into what the report draws (`model.ReportContent`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+
+from sas_pipe import constants as C
+from sas_pipe.report.features import FeatureTable
+from sas_pipe.report.model import PolicyTrace, ReportContent, Trend
+from sas_pipe.report.selection import SelectionOutputs
+from sas_pipe.report.summary import summarise, summary_markdown
+
+
+def segment_order(table: pl.DataFrame) -> tuple[str, ...]:
+    """The demonstrator's order (constants.SEGMENTS) first, then any others in table order."""
+    present = list(dict.fromkeys(table["segment"].to_list()))
+    return tuple([s for s in C.SEGMENTS if s in present] + [s for s in present
+                                                             if s not in C.SEGMENTS])
+
+
+def segment_times(frame: pl.DataFrame, segment: str) -> np.ndarray:
+    """Times (s) of the demonstration's samples in `segment`, in step order."""
+    rows = frame.filter(pl.col("segment") == segment)
+    if "step" in rows.columns:
+        rows = rows.sort("step")
+    return rows["t"].to_numpy().astype(np.float64)
+
+
+def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run_dir: str,
+             blob_camera: str = "left") -> ReportContent:
+    table, frame = sel.table, features.frame
+    segments = segment_order(table)
+    summaries = summarise(table, segments, sel.deciding)
+    chosen = {s.segment: s.chosen for s in summaries}
+    trends: list[Trend] = []
+    policies: list[PolicyTrace] = []
+    for seg in segments:
+        t_seg = segment_times(frame, seg)
+        seg_rows = table.filter(pl.col("segment") == seg)
+        eligible = dict(zip(seg_rows["abstraction"].to_list(),
+                            seg_rows["eligible"].to_list() if "eligible" in seg_rows.columns
+                            else [True] * seg_rows.height))
+        seg_trends = sel.trends.filter(pl.col("segment") == seg)
+        for (name,), g in seg_trends.group_by(["abstraction"], maintain_order=True):
+            g = g.sort("step")
+            step = g["step"].to_numpy().astype(np.int64)
+            t = np.full(step.shape, np.nan)
+            on = (step >= 0) & (step < len(t_seg))
+            t[on] = t_seg[step[on]]
+            trends.append(Trend(seg, name, step, g["error"].to_numpy().astype(np.float64), t,
+                                chosen=name == chosen.get(seg),
+                                eligible=bool(eligible.get(name, True))))
+        name = chosen.get(seg)
+        if name is None or len(t_seg) == 0:
+            continue
+        rows = frame.filter(pl.col("segment") == seg)
+        if "step" in rows.columns:
+            rows = rows.sort("step")
+        variables, fitted = sel.policy_outputs(seg, name, rows)
+        for j, var in enumerate(variables):
+            demonstrated = rows[var].cast(pl.Float64).to_numpy()
+            policies.append(PolicyTrace(seg, name, var, t_seg, demonstrated,
+                                        np.asarray(fitted[:, j], dtype=np.float64)))
+    markdown = summary_markdown(summaries, table, demo_id=demo_id, run_dir=run_dir,
+                                deciding=sel.deciding)
+    return ReportContent(demo_id, segments, trends, policies, summaries, markdown, blob_camera)

@@ -1,0 +1,44 @@
+"""`sas-pipe report RUN_DIR [--demo ID] [--spawn]`: parses options, calls `report()`."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import click
+
+from sas_pipe.cliutil import reports_errors
+
+
+def has_display() -> bool:
+    """A viewer window can open: a display on Linux, or macOS / Windows."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+@click.command(name="report")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=str))
+@click.option("--demo", "demo_id", default=None, metavar="ID",
+              help="Demonstration to show on the timeline (default: the first one).")
+@click.option("--spawn", is_flag=True,
+              help="Open the Rerun viewer on the recording (where there is a display).")
+@click.option("--blob-camera", type=click.Choice(["left", "right"]), default=None,
+              help="The camera featurize's blob program read (default: as its tables record).")
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@reports_errors
+def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
+            no_figures: bool) -> None:
+    """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+
+    open_viewer = spawn and has_display()
+    result = report(run_dir, ReportConfig(demo_id=demo_id, spawn=open_viewer,
+                                          blob_camera=blob_camera, figures=not no_figures))
+    if spawn and not open_viewer:
+        click.echo("no display: not opening the viewer; open the recording with "
+                   f"`rerun {result.recording}`", err=True)
+    click.echo(f"summary: {result.summary}")
+    click.echo(f"figures: {len(result.figures)} in {result.summary.parent / 'figures'}")
+    click.echo(str(result.recording))

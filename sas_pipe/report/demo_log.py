@@ -1,0 +1,193 @@
+"""Read what the report shows from one demonstration's MCAP log into plain arrays.
+
+Only the channels the recording draws are read: both cameras (PNG bytes, not decoded: Rerun
+decodes them in the viewer), their intrinsics, the sonar scans, the `/tf` poses and the segment
+labels. Times are the messages' log times, which DESIGN.md fixes as simulation time, in seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from sas_pipe import constants as C
+from sas_pipe.errors import InputFileError
+from sas_pipe.rosmsgs import make_reader
+
+CAMERA_SIDES: tuple[str, ...] = ("left", "right")
+_IMAGE_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
+_INFO_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_INFO, "right": C.TOPIC_CAMERA_RIGHT_INFO}
+
+
+@dataclass(frozen=True)
+class CameraStream:
+    """One camera: n frames.
+
+    t_s: (n,) s. images: n encoded images (bytes, `media_type`). width_px/height_px and the
+    intrinsic matrix k (3, 3), from the first CameraInfo (None when the log has none).
+    """
+
+    t_s: np.ndarray
+    images: list[bytes]
+    media_type: str
+    width_px: int | None
+    height_px: int | None
+    k: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class SonarStream:
+    """The sonar ring: n scans of m ranges.
+
+    t_s: (n,) s. ranges_m: (n, m), +inf where a sonar had no echo. The i-th range points at
+    angle_min_rad + i * angle_increment_rad, counter-clockwise from the base's forward axis.
+    """
+
+    t_s: np.ndarray
+    ranges_m: np.ndarray
+    angle_min_rad: float
+    angle_increment_rad: float
+    range_max_m: float
+
+
+@dataclass(frozen=True)
+class PoseTrack:
+    """A frame's pose in `world` over time: t_s (n,) s, translation_m (n, 3), quaternion_xyzw (n, 4)."""
+
+    t_s: np.ndarray
+    translation_m: np.ndarray
+    quaternion_xyzw: np.ndarray
+
+
+@dataclass(frozen=True)
+class SegmentTrack:
+    """The segment label each time it was published: t_s (n,) s, index (n,) int, names (n,)."""
+
+    t_s: np.ndarray
+    index: np.ndarray
+    names: list[str]
+
+    def changes(self) -> "SegmentTrack":
+        """Only the messages where the segment differs from the one before."""
+        keep = [i for i in range(len(self.names)) if i == 0 or self.names[i] != self.names[i - 1]]
+        return SegmentTrack(self.t_s[keep], self.index[keep], [self.names[i] for i in keep])
+
+
+@dataclass(frozen=True)
+class DemoLog:
+    demo_id: str
+    cameras: dict[str, CameraStream]
+    sonar: SonarStream | None
+    poses: dict[str, PoseTrack]
+    segments: SegmentTrack
+    metadata: dict[str, str] = field(default_factory=dict)
+
+
+def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
+    """Read RUN/logs/<demo_id>.mcap; a file that is not a readable MCAP is an InputFileError."""
+    path = Path(path)
+    try:
+        with path.open("rb") as stream:
+            return read_demo_log(stream, demo_id or path.stem)
+    except InputFileError:
+        raise
+    except Exception as exc:  # mcap raises several unrelated types for a damaged file
+        raise InputFileError(path, f"cannot read this MCAP log ({type(exc).__name__}: {exc}); "
+                                   "record it again with `sas-pipe record`") from None
+
+
+def read_demo_log(stream: IO[bytes], demo_id: str) -> DemoLog:
+    """Read one demonstration from an open MCAP stream."""
+    reader = make_reader(stream)
+    topics = [*_IMAGE_TOPICS.values(), *_INFO_TOPICS.values(), C.TOPIC_SONAR, C.TOPIC_TF,
+              C.TOPIC_SEGMENT]
+    images: dict[str, list[tuple[float, bytes, str]]] = {s: [] for s in CAMERA_SIDES}
+    infos: dict[str, object] = {}
+    sonar_t: list[float] = []
+    sonar_r: list[np.ndarray] = []
+    sonar_geom: tuple[float, float, float] | None = None
+    tf: dict[str, list[tuple[float, tuple[float, ...], tuple[float, ...]]]] = {}
+    seg: list[tuple[float, int, str]] = []
+    image_side = {v: k for k, v in _IMAGE_TOPICS.items()}
+    info_side = {v: k for k, v in _INFO_TOPICS.items()}
+
+    for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics):
+        t = message.log_time * 1e-9
+        topic = channel.topic
+        if topic in image_side:
+            fmt = (msg.format or "png").lower()
+            images[image_side[topic]].append((t, bytes(msg.data), _media_type(fmt)))
+        elif topic in info_side:
+            infos.setdefault(info_side[topic], msg)
+        elif topic == C.TOPIC_SONAR:
+            sonar_t.append(t)
+            sonar_r.append(np.asarray(msg.ranges, dtype=np.float64))
+            if sonar_geom is None:
+                sonar_geom = (float(msg.angle_min), float(msg.angle_increment),
+                              float(msg.range_max))
+        elif topic == C.TOPIC_TF:
+            for tr in msg.transforms:
+                tt, rot = tr.transform.translation, tr.transform.rotation
+                tf.setdefault(tr.child_frame_id, []).append(
+                    (t, (tt.x, tt.y, tt.z), (rot.x, rot.y, rot.z, rot.w)))
+        elif topic == C.TOPIC_SEGMENT:
+            seg.append((t, int(msg.index), str(msg.name)))
+
+    if not seg:
+        raise InputFileError(f"log of {demo_id}", f"no messages on {C.TOPIC_SEGMENT}; "
+                             "record the demonstration again with `sas-pipe record`")
+    cameras = {}
+    for side in CAMERA_SIDES:
+        if not images[side]:
+            continue
+        info = infos.get(side)
+        cameras[side] = CameraStream(
+            t_s=np.array([x[0] for x in images[side]], dtype=np.float64),
+            images=[x[1] for x in images[side]],
+            media_type=images[side][0][2],
+            width_px=int(info.width) if info is not None else None,
+            height_px=int(info.height) if info is not None else None,
+            k=np.asarray(info.k, dtype=np.float64).reshape(3, 3) if info is not None else None,
+        )
+    sonar = None
+    if sonar_t:
+        assert sonar_geom is not None
+        n = max(len(r) for r in sonar_r)
+        ranges = np.full((len(sonar_r), n), np.inf)
+        for i, r in enumerate(sonar_r):
+            ranges[i, : len(r)] = r
+        sonar = SonarStream(np.asarray(sonar_t), ranges, *sonar_geom)
+    poses = {
+        frame: PoseTrack(
+            t_s=np.array([x[0] for x in rows], dtype=np.float64),
+            translation_m=np.array([x[1] for x in rows], dtype=np.float64),
+            quaternion_xyzw=np.array([x[2] for x in rows], dtype=np.float64),
+        )
+        for frame, rows in tf.items()
+    }
+    metadata: dict[str, str] = {}
+    try:
+        for record in reader.iter_metadata():
+            if record.name == C.METADATA_NAME:
+                metadata = dict(record.metadata)
+    except Exception:  # metadata is informative only; a log without it still draws
+        metadata = {}
+    return DemoLog(
+        demo_id=demo_id,
+        cameras=cameras,
+        sonar=sonar,
+        poses=poses,
+        segments=SegmentTrack(np.array([x[0] for x in seg]), np.array([x[1] for x in seg]),
+                              [x[2] for x in seg]),
+        metadata=metadata,
+    )
+
+
+def _media_type(fmt: str) -> str:
+    # CompressedImage.format is e.g. "png" or "rgb8; png compressed bgr8" (image_transport).
+    if "jpeg" in fmt or "jpg" in fmt:
+        return "image/jpeg"
+    return "image/png"

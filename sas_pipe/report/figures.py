@@ -1,0 +1,127 @@
+"""Static PNG figures of the report's plots (matplotlib, Agg: no display needed).
+
+trends_<k>_<segment>.png: (a) the value error after every sample of the segment for every
+eligible space, (b) the last samples, the lowest-error spaces only (the paper's Figs. 4 to 6).
+policy_<k>_<segment>.png: the demonstrated action (thick) against the fitted policy's output, one
+panel per motor variable of the chosen space (the paper's Figs. 7 and 8).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # before pyplot: figures are files, never windows
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sas_pipe.fsutil import atomic_output  # noqa: E402
+from sas_pipe.report.model import PolicyTrace, ReportContent, Trend  # noqa: E402
+
+TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
+TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
+CHOSEN_COLOUR = "#e62828"
+DPI = 110
+
+# Units of the motor variables (DESIGN.md: the arm is velocity-commanded, the base by speed/turn).
+_UNITS = {"speed": "m/s", "turn": "rad/s", "gripper": "m/s"}
+
+
+def unit_of(variable: str) -> str:
+    return _UNITS.get(variable.rsplit(".", 1)[-1], "rad/s")
+
+
+def _save(fig, path: Path) -> Path:
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _file_part(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def trend_figure(segment: str, trends: list[Trend], n_demos: int, path: Path) -> Path:
+    """Save the error trends of one segment; the chosen space is thick, red and labelled."""
+    shown = [t for t in trends if t.eligible] or trends
+    chosen = [t for t in shown if t.chosen]
+    others = [t for t in shown if not t.chosen]
+    fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(12.5, 4.6),
+                                          gridspec_kw={"width_ratios": [3, 2]})
+    cmap = plt.get_cmap("tab20")
+    for i, t in enumerate(others):
+        ax_all.plot(t.step, t.error, lw=1.0, color=cmap(i % 20), label=t.abstraction)
+    for t in chosen:
+        ax_all.plot(t.step, t.error, lw=3.2, color=CHOSEN_COLOUR, label=f"{t.abstraction} (chosen)",
+                    zorder=5)
+    ax_all.set_title(f"(a) {segment}: value error after each sample")
+    ax_all.set_xlabel("sample in segment")
+    ax_all.set_ylabel(f"value error e_value (summed over {n_demos} demo{'s' * (n_demos != 1)})")
+    ax_all.grid(alpha=0.3)
+    ax_all.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+
+    # (b) the paper's Fig. 4b: the last samples, the spaces lowest at the segment's end (and
+    # always the chosen one). The errors share a large negative offset (the dropped R^2 term),
+    # so this panel plots each one's excess over the lowest error at that step: the ranking.
+    def last(t: Trend) -> float:
+        f = t.error[np.isfinite(t.error)]
+        return float(f[-1]) if f.size else np.inf
+
+    best = sorted(shown, key=last)[:TAIL_SHOWN]
+    best += [t for t in chosen if t not in best]
+    n_max = max((len(t.step) for t in shown), default=0)
+    start = max(0, n_max - TAIL_SAMPLES)
+    steps = np.arange(start, n_max)
+    grid = np.full((len(best), len(steps)), np.nan)
+    for i, t in enumerate(best):
+        keep = (t.step >= start) & (t.step < n_max)
+        grid[i, t.step[keep] - start] = t.error[keep]
+    # fmin skips NaN (a space with no value at a step) without warning about all-NaN steps.
+    floor = np.fmin.reduce(grid, axis=0) if best else np.zeros(len(steps))
+    for i, t in sorted(enumerate(best), key=lambda it: last(it[1])):
+        style = (dict(lw=3.2, color=CHOSEN_COLOUR, zorder=5) if t.chosen
+                 else dict(lw=1.2, color=cmap(others.index(t) % 20)))
+        ax_tail.plot(steps, grid[i] - floor,
+                     label=f"{t.abstraction}{' (chosen)' if t.chosen else ''}", **style)
+    ax_tail.set_title(f"(b) last {len(steps)} samples, {len(best)} lowest at the end")
+    ax_tail.set_xlabel("sample in segment")
+    ax_tail.set_ylabel("e_value minus the lowest e_value at that sample")
+    ax_tail.grid(alpha=0.3)
+    ax_tail.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def policy_figure(segment: str, traces: list[PolicyTrace], demo_id: str, path: Path) -> Path:
+    """Save the sample against the policy fit, one panel per motor variable."""
+    n = len(traces)
+    fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    for ax, tr in zip(axes[:, 0], traces):
+        ax.plot(tr.t_s, tr.demonstrated, lw=3.0, color="#202020", label="demonstrated (sample)")
+        ax.plot(tr.t_s, tr.fitted, lw=1.4, color=CHOSEN_COLOUR, label="policy fit")
+        ax.set_ylabel(f"{tr.variable}\n({unit_of(tr.variable)})", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel(f"simulation time (s), demonstration {demo_id}")
+    fig.suptitle(f"{segment}: sample and policy fit in the chosen space {traces[0].abstraction}")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int) -> list[Path]:
+    """All figures of the report into `out_dir`; returns their paths in segment order."""
+    out_dir = Path(out_dir)
+    paths = []
+    for k, seg in enumerate(content.segments, start=1):
+        trends = content.trends_of(seg)
+        if trends:
+            paths.append(trend_figure(seg, trends, n_demos,
+                                      out_dir / f"trends_{k}_{_file_part(seg)}.png"))
+        traces = content.policies_of(seg)
+        if traces:
+            paths.append(policy_figure(seg, traces, content.demo_id,
+                                       out_dir / f"policy_{k}_{_file_part(seg)}.png"))
+    return paths

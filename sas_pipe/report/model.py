@@ -1,0 +1,100 @@
+"""What the report draws, as plain arrays: the same objects feed the Rerun recording and the PNGs.
+
+Building these from the stage outputs (`assemble.py`) is kept apart from drawing them
+(`recording.py`, `figures.py`), so each drawing can be tested on small exact inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Trend:
+    """One abstraction's error after every sample of one segment (the paper's Figs. 4 to 6).
+
+    step: (n,) int, sample index within the segment, from 0. error: (n,) the value error after
+    that sample. t_s: (n,) s, the shown demonstration's time of that sample where it has one
+    (NaN past the end of its segment), so the trend lines up with the demonstration's timeline.
+    """
+
+    segment: str
+    abstraction: str
+    step: np.ndarray
+    error: np.ndarray
+    t_s: np.ndarray
+    chosen: bool
+    eligible: bool
+
+
+@dataclass(frozen=True)
+class PolicyTrace:
+    """One motor variable of a segment's chosen space: the demonstration against the fitted policy.
+
+    t_s: (n,) s, the steps of the shown demonstration inside the segment; demonstrated and
+    fitted: (n,) in the motor variable's units (m/s, rad/s, rad/s for arm joints, m/s gripper).
+    """
+
+    segment: str
+    abstraction: str
+    variable: str
+    t_s: np.ndarray
+    demonstrated: np.ndarray
+    fitted: np.ndarray
+
+
+@dataclass(frozen=True)
+class SegmentSummary:
+    """The decision for one segment, and the numbers behind it.
+
+    criteria: {criterion: value of the chosen space}; winners: {criterion: abstraction that
+    criterion ranks first}; near_ties: abstractions within the tie tolerance of the chosen one.
+    """
+
+    segment: str
+    chosen: str | None
+    motor: str | None
+    error: float
+    runner_up: str | None
+    runner_up_error: float
+    criteria: dict[str, float] = field(default_factory=dict)
+    winners: dict[str, str | None] = field(default_factory=dict)
+    near_ties: tuple[str, ...] = ()
+    n_eligible: int = 0
+    n_demos: int = 0
+    n_samples: int = 0
+
+    @property
+    def margin(self) -> float:
+        """runner-up's error minus the chosen space's (>= 0; NaN without a runner-up)."""
+        return self.runner_up_error - self.error
+
+    @property
+    def relative_margin(self) -> float:
+        denom = abs(self.error)
+        return self.margin / denom if denom > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class ReportContent:
+    """Everything one report shows, for one demonstration."""
+
+    demo_id: str
+    segments: tuple[str, ...]
+    trends: list[Trend]
+    policies: list[PolicyTrace]
+    summaries: list[SegmentSummary]
+    summary_markdown: str
+    blob_camera: str
+
+    def trends_of(self, segment: str) -> list[Trend]:
+        return [t for t in self.trends if t.segment == segment]
+
+    def policies_of(self, segment: str) -> list[PolicyTrace]:
+        return [p for p in self.policies if p.segment == segment]
+
+
+def finite(a: np.ndarray) -> np.ndarray:
+    return np.isfinite(np.asarray(a, dtype=np.float64))

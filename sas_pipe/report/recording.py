@@ -1,0 +1,288 @@
+"""The Rerun recording: every Rerun call of the project is in this module and `readback.py`.
+
+Layout (entity paths), all on the `sim_time` timeline (the demonstration's simulation time, s):
+  /world                              3D scene, z up, from /tf
+  /world/<tf frame>                   Transform3D over time (base_link, door, handle, ...)
+  /world/path                         the base's path on the floor (static line strip)
+  /world/base_link/sonar              one arrow per sonar, from the base to the echo
+  /world/<camera frame>               Pinhole (from CameraInfo); /image the PNGs, /blobs boxes
+  /segment                            the current skill segment (a text document per change)
+  /trends/<segment>/<abstraction>     error after every sample (also on `segment_step`)
+  /policy/<segment>/<var>/{demonstrated,fitted}
+  /summary                            the summary table (markdown)
+Series (images, poses, scans, boxes, trends, policies) go in with `send_columns`, one call per
+entity, never one `log` per row.
+"""
+
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from sas_pipe import constants as C
+from sas_pipe.fsutil import atomic_output
+from sas_pipe.report.demo_log import DemoLog
+from sas_pipe.report.features import BlobBoxes
+from sas_pipe.report.model import ReportContent, Trend
+
+APPLICATION_ID = "sas_pipe_report"
+TIMELINE = "sim_time"
+STEP_TIMELINE = "segment_step"
+
+WORLD = "/world"
+PATH_ENTITY = "/world/path"
+SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
+SEGMENT_ENTITY = "/segment"
+SUMMARY_ENTITY = "/summary"
+TRENDS_ROOT = "/trends"
+POLICY_ROOT = "/policy"
+_CAMERA_FRAMES = {"left": C.FRAME_CAMERA_LEFT, "right": C.FRAME_CAMERA_RIGHT}
+
+_BLOB_RGB = {k: tuple(int(round(255 * c)) for c in v) for k, v in C.BLOB_COLOURS_RGB.items()}
+_CHOSEN_RGB = (230, 40, 40)
+# Series colours for the other abstractions: matplotlib's tab10 minus its red (the chosen one's).
+_OTHER_RGB = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
+              (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+
+
+def part(name: str) -> str:
+    """An entity path part for a name that may hold characters paths reserve ('@', '.')."""
+    return rr.escape_entity_path_part(name)
+
+
+def camera_entity(side: str, demo: DemoLog) -> str:
+    """Under its TF frame when the log has one (so it sits in the 3D scene), else on its own."""
+    frame = _CAMERA_FRAMES[side]
+    return f"{WORLD}/{frame}" if frame in demo.poses else f"/cameras/{side}"
+
+
+def trend_entity(segment: str, abstraction: str) -> str:
+    return f"{TRENDS_ROOT}/{part(segment)}/{part(abstraction)}"
+
+
+def policy_entity(segment: str, variable: str, which: str) -> str:
+    return f"{POLICY_ROOT}/{part(segment)}/{part(variable)}/{which}"
+
+
+def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
+    """Four tabs: the demonstration, the error trends, the policy fits, the summary."""
+    cameras = [rrb.Spatial2DView(origin=camera_entity(side, demo), name=f"{side} camera")
+               for side in demo.cameras]
+    demonstration = rrb.Horizontal(
+        rrb.Vertical(*cameras) if cameras else rrb.TextDocumentView(origin=SEGMENT_ENTITY),
+        rrb.Spatial3DView(origin=WORLD, name="world (from /tf)"),
+        rrb.Vertical(
+            rrb.TextDocumentView(origin=SEGMENT_ENTITY, name="segment"),
+            rrb.TimeSeriesView(origin=TRENDS_ROOT, name="error trends, all segments"),
+            row_shares=[1, 3],
+        ),
+        column_shares=[1, 2, 1.2],
+        name="Demonstration",
+    )
+    trend_views = [
+        rrb.TimeSeriesView(origin=f"{TRENDS_ROOT}/{part(seg)}", name=f"{seg}: value error",
+                           plot_legend=rrb.PlotLegend(corner="RightTop"))
+        for seg in content.segments if content.trends_of(seg)
+    ]
+    policy_tabs = []
+    for seg in content.segments:
+        traces = content.policies_of(seg)
+        if traces:
+            views = [rrb.TimeSeriesView(origin=f"{POLICY_ROOT}/{part(seg)}/{part(p.variable)}",
+                                        name=f"{seg}: {p.variable} ({p.abstraction})")
+                     for p in traces]
+            policy_tabs.append(rrb.Grid(*views, name=seg))
+    tabs = [demonstration]
+    if trend_views:
+        tabs.append(rrb.Grid(*trend_views, name="Error trends (Figs. 4-6)"))
+    if policy_tabs:
+        tabs.append(rrb.Tabs(*policy_tabs, name="Policy fits (Figs. 7-8)"))
+    tabs.append(rrb.TextDocumentView(origin=SUMMARY_ENTITY, name="Summary"))
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
+
+
+def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes],
+                    content: ReportContent) -> Path:
+    """Write the recording to `path` atomically (a temp file renamed when complete).
+
+    boxes: the blob boxes to draw on each camera ("left"/"right"), in that camera's pixels.
+    """
+    path = Path(path)
+    # A recording id derived from the demonstration: the same inputs give the same ids.
+    rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"sas-pipe/report/{demo.demo_id}")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=rec_id, send_properties=False)
+    # Only simulation time means anything here; wall-clock timelines would only add noise.
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+    with atomic_output(path) as tmp:
+        rec.save(tmp, default_blueprint=build_blueprint(content, demo))
+        rec.send_recording_name(f"sas-pipe report: {demo.demo_id}")
+        _send_world(rec, demo)
+        _send_cameras(rec, demo, boxes)
+        _send_sonar(rec, demo)
+        _send_segments(rec, demo)
+        for trend in content.trends:
+            _send_trend(rec, trend, _trend_style(trend, content))
+        for trace in content.policies:
+            _send_policy(rec, trace)
+        rec.log(SUMMARY_ENTITY, rr.TextDocument(content.summary_markdown,
+                                                media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.flush()
+        rec.disconnect()  # closes the file and writes its footer before the rename
+    return path
+
+
+def _time(t_s: np.ndarray) -> rr.TimeColumn:
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=np.float64))
+
+
+def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
+    rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for frame, track in demo.poses.items():
+        entity = f"{WORLD}/{part(frame)}"
+        rec.send_columns(entity, indexes=[_time(track.t_s)],
+                         columns=rr.Transform3D.columns(translation=track.translation_m,
+                                                        quaternion=track.quaternion_xyzw))
+        rec.log(entity, rr.TransformAxes3D(0.25), static=True)
+        if frame not in _CAMERA_FRAMES.values():
+            rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.03, labels=[frame],
+                                                   colors=[_frame_rgb(frame)]), static=True)
+    base = demo.poses.get(C.FRAME_BASE)
+    if base is not None:
+        floor = base.translation_m.copy()
+        floor[:, 2] = 0.0
+        rec.log(PATH_ENTITY, rr.LineStrips3D([floor], radii=0.01, colors=[(60, 60, 60)],
+                                             labels=["base path"]), static=True)
+
+
+def _frame_rgb(frame: str) -> tuple[int, int, int]:
+    binding = {C.FRAME_DOOR: "door", C.FRAME_HANDLE: "handle", C.FRAME_WRIST: "wrist"}.get(frame)
+    return _BLOB_RGB.get(binding, (90, 90, 90)) if binding else (90, 90, 90)
+
+
+def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobBoxes]) -> None:
+    for side, cam in demo.cameras.items():
+        entity = camera_entity(side, demo)
+        if cam.k is not None and cam.width_px and cam.height_px:
+            rec.log(entity, rr.Pinhole(image_from_camera=cam.k,
+                                       resolution=[cam.width_px, cam.height_px],
+                                       camera_xyz=rr.ViewCoordinates.RDF,
+                                       image_plane_distance=0.3), static=True)
+        rec.send_columns(f"{entity}/image", indexes=[_time(cam.t_s)],
+                         columns=rr.EncodedImage.columns(blob=cam.images,
+                                                         media_type=[cam.media_type] * len(cam.images)))
+        if side in boxes:
+            _send_boxes(rec, f"{entity}/blobs", boxes[side])
+
+
+def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes) -> None:
+    """One row per feature step with a box for every blob seen then (none: the row is empty)."""
+    n = len(boxes.t_s)
+    bindings = list(boxes.centers_px)
+    if not bindings:
+        return
+    seen = np.column_stack([np.isfinite(boxes.centers_px[b]).all(axis=1)
+                            & np.isfinite(boxes.half_sizes_px[b]).all(axis=1) for b in bindings])
+    rows, which = np.nonzero(seen)  # row-major: boxes grouped by step, in binding order
+    centers = np.array([boxes.centers_px[bindings[j]][i] for i, j in zip(rows, which)]).reshape(-1, 2)
+    halves = np.array([boxes.half_sizes_px[bindings[j]][i] for i, j in zip(rows, which)]).reshape(-1, 2)
+    labels = [bindings[j] for j in which]
+    colors = [_BLOB_RGB.get(b, (255, 255, 255)) for b in labels]
+    lengths = seen.sum(axis=1)
+    assert lengths.shape == (n,)
+    rec.send_columns(entity, indexes=[_time(boxes.t_s)],
+                     columns=rr.Boxes2D.columns(centers=centers, half_sizes=halves,
+                                                labels=labels, colors=colors).partition(lengths))
+
+
+def sonar_vectors(demo: DemoLog) -> tuple[np.ndarray, np.ndarray]:
+    """Each sonar's reading as a vector in base_link: (n, m, 3) m, and (n, m) bool echo.
+
+    No echo (+inf) is drawn at the maximum range, flagged False so it can be drawn faintly.
+    """
+    s = demo.sonar
+    assert s is not None
+    m = s.ranges_m.shape[1]
+    angles = s.angle_min_rad + s.angle_increment_rad * np.arange(m)
+    echo = np.isfinite(s.ranges_m)
+    r = np.where(echo, s.ranges_m, s.range_max_m)
+    vec = np.stack([r * np.cos(angles), r * np.sin(angles), np.zeros_like(r)], axis=-1)
+    return vec, echo
+
+
+def _send_sonar(rec: rr.RecordingStream, demo: DemoLog) -> None:
+    if demo.sonar is None:
+        return
+    vec, echo = sonar_vectors(demo)
+    n, m, _ = vec.shape
+    colors = np.where(echo.reshape(-1, 1), np.array([[0, 170, 255, 255]]),
+                      np.array([[160, 160, 160, 60]])).astype(np.uint8)
+    rec.send_columns(SONAR_ENTITY, indexes=[_time(demo.sonar.t_s)],
+                     columns=rr.Arrows3D.columns(vectors=vec.reshape(-1, 3),
+                                                 origins=np.zeros((n * m, 3)),
+                                                 colors=colors, radii=np.full(n * m, 0.008))
+                     .partition(np.full(n, m)))
+
+
+def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
+    seg = demo.segments.changes()
+    total = len(C.SEGMENTS)
+    texts = [f"## {name}\n\nsegment {int(i) + 1} of {total}, from t = {t:.2f} s"
+             for t, i, name in zip(seg.t_s, seg.index, seg.names)]
+    rec.send_columns(SEGMENT_ENTITY, indexes=[_time(seg.t_s)],
+                     columns=rr.TextDocument.columns(text=texts,
+                                                     media_type=["text/markdown"] * len(texts)))
+
+
+def _trend_style(trend: Trend, content: ReportContent) -> rr.SeriesLines:
+    others = [t.abstraction for t in content.trends_of(trend.segment) if not t.chosen]
+    if trend.chosen:
+        return rr.SeriesLines(colors=[_CHOSEN_RGB], widths=[4.0],
+                              names=[f"{trend.abstraction} (chosen)"])
+    rgb = _OTHER_RGB[others.index(trend.abstraction) % len(_OTHER_RGB)]
+    # Spaces whose motor program was idle in the segment are not candidates: hidden by default.
+    return rr.SeriesLines(colors=[rgb], widths=[1.25], names=[trend.abstraction],
+                          visible_series=[trend.eligible])
+
+
+def _send_trend(rec: rr.RecordingStream, trend: Trend, style: rr.SeriesLines) -> None:
+    entity = trend_entity(trend.segment, trend.abstraction)
+    rec.log(entity, style, static=True)
+    on_demo = np.isfinite(trend.t_s)
+    if on_demo.any():
+        rec.send_columns(entity,
+                         indexes=[_time(trend.t_s[on_demo]),
+                                  rr.TimeColumn(STEP_TIMELINE, sequence=trend.step[on_demo])],
+                         columns=rr.Scalars.columns(scalars=trend.error[on_demo]))
+    if (~on_demo).any():  # steps past the end of this demonstration's segment
+        rec.send_columns(entity, indexes=[rr.TimeColumn(STEP_TIMELINE,
+                                                        sequence=trend.step[~on_demo])],
+                         columns=rr.Scalars.columns(scalars=trend.error[~on_demo]))
+
+
+def _send_policy(rec: rr.RecordingStream, trace) -> None:
+    demo_e = policy_entity(trace.segment, trace.variable, "demonstrated")
+    fit_e = policy_entity(trace.segment, trace.variable, "fitted")
+    rec.log(demo_e, rr.SeriesLines(colors=[(20, 20, 20)], widths=[3.5],
+                                   names=[f"{trace.variable}: demonstrated"]), static=True)
+    rec.log(fit_e, rr.SeriesLines(colors=[_CHOSEN_RGB], widths=[1.5],
+                                  names=[f"{trace.variable}: policy fit ({trace.abstraction})"]),
+            static=True)
+    idx = [_time(trace.t_s)]
+    rec.send_columns(demo_e, indexes=idx, columns=rr.Scalars.columns(scalars=trace.demonstrated))
+    rec.send_columns(fit_e, indexes=idx, columns=rr.Scalars.columns(scalars=trace.fitted))
+
+
+def spawn_viewer(path: str | Path) -> None:
+    """Open the Rerun viewer on a saved recording (needs a display)."""
+    import subprocess
+    import sys
+
+    # The viewer ships with rerun-sdk as the `rerun` command; run it beside this interpreter.
+    exe = Path(sys.executable).with_name("rerun")
+    subprocess.Popen([str(exe) if exe.exists() else "rerun", str(path)],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

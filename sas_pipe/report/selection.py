@@ -1,0 +1,77 @@
+"""The selection stage's outputs, as the report needs them.
+
+The report never re-implements the fit: the fitted policy is evaluated with select's own reader
+(`sas_pipe.select.outputs`), so what is drawn is what select computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.errors import InputFileError
+
+# (segment, abstraction, feature rows of that segment) -> (motor columns, fitted (n, k))
+PolicyFn = Callable[[str, str, pl.DataFrame], tuple[list[str], np.ndarray]]
+
+SELECTION_COLUMNS = ("segment", "abstraction", "motor", "e_value", "eligible", "rank", "selected")
+TREND_COLUMNS = ("segment", "abstraction", "step", "error")
+
+
+@dataclass(frozen=True)
+class SelectionOutputs:
+    """table: selection.parquet; trends: trends.parquet (segment, abstraction, step, error);
+    policy_outputs: the fitted policy in a space, on feature rows; deciding: the criterion column
+    that chose."""
+
+    table: pl.DataFrame
+    trends: pl.DataFrame
+    policy_outputs: PolicyFn
+    deciding: str = "e_value"
+
+
+def check_columns(frame: pl.DataFrame, needed: tuple[str, ...], path: Path) -> None:
+    missing = [c for c in needed if c not in frame.columns]
+    if missing:
+        raise InputFileError(path, f"no column {missing[0]!r} (columns: "
+                                   f"{', '.join(frame.columns)}); run `sas-pipe select` again")
+
+
+# selection.parquet's `criterion` value -> the column holding that criterion's score.
+CRITERION_COLUMNS = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}
+
+
+def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
+    """Read RUN/selection/ with select's own readers (`sas_pipe.select.outputs`)."""
+    from sas_pipe.select import outputs
+
+    run_dir = Path(run_dir)
+    table = outputs.load_selection(run_dir)
+    trends = outputs.load_trends(run_dir)
+    sel_dir = outputs.selection_dir(run_dir)
+    check_columns(table, SELECTION_COLUMNS, sel_dir / outputs.SELECTION_FILE)
+    check_columns(trends, TREND_COLUMNS, sel_dir / outputs.TRENDS_FILE)
+    fits = outputs.load_fits(run_dir)
+    deciding = "e_value"
+    if "criterion" in table.columns and table.height:
+        deciding = CRITERION_COLUMNS.get(str(table["criterion"][0]), "e_value")
+
+    def policy_outputs(segment: str, abstraction: str, rows: pl.DataFrame
+                       ) -> tuple[list[str], np.ndarray]:
+        try:
+            fit = fits[(segment, abstraction)]
+        except KeyError as exc:
+            raise InputFileError(sel_dir / outputs.FITS_FILE,
+                                 f"{exc.args[0]}; run `sas-pipe select` again") from None
+        try:
+            return list(fit.motor_columns), fit.policy(rows)
+        except KeyError as exc:
+            raise InputFileError(sel_dir / outputs.FITS_FILE,
+                                 f"the fit of {abstraction} in {segment}: {exc.args[0]}; "
+                                 "featurize and select the same run") from None
+
+    return SelectionOutputs(table, trends, policy_outputs, deciding)

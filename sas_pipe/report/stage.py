@@ -1,0 +1,90 @@
+"""The report stage: `report(run_dir, cfg)` -> RUN/report/{report.rrd, figures/, summary.md}."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from sas_pipe import constants as C
+from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest, write_bytes_atomic
+from sas_pipe.report.assemble import assemble
+from sas_pipe.report.config import ReportConfig
+from sas_pipe.report.demo_log import read_demo_log_file
+from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, read_features
+from sas_pipe.report.inputs import find_inputs
+from sas_pipe.report.selection import load_selection_outputs
+
+RECORDING_FILE = "report.rrd"
+SUMMARY_FILE = "summary.md"
+FIGURES_DIR = "figures"
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What report() wrote, and how long each part took (s)."""
+
+    recording: Path
+    summary: Path
+    figures: list[Path]
+    demo_id: str
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def camera_side(topic: str | None) -> str:
+    """'left' or 'right' for a camera image topic (left when unknown: featurize's default)."""
+    return "right" if topic == C.TOPIC_CAMERA_RIGHT_IMAGE else "left"
+
+
+def report(run_dir: str | Path, cfg: ReportConfig = ReportConfig()) -> ReportResult:
+    """Write the Rerun recording, the PNG figures and summary.md for one demonstration."""
+    from sas_pipe.report import recording  # Rerun is imported only when a report is made
+
+    clock = time.perf_counter()
+    seconds: dict[str, float] = {}
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        seconds[name] = now - clock
+        clock = now
+
+    inputs = find_inputs(run_dir, cfg.demo_id)
+    out_dir = ensure_writable_dir(Path(run_dir) / C.REPORT_DIR)
+    remove_stale_temps(out_dir)
+    remove_stale_temps(out_dir / FIGURES_DIR)
+    sel = load_selection_outputs(run_dir)
+    features = read_features(inputs.features_path)
+    demo = read_demo_log_file(inputs.log_path, inputs.demo_id)
+    lap("read")
+    blob_camera = cfg.blob_camera or camera_side(features.camera_topic)
+    content = assemble(features, sel, demo_id=inputs.demo_id, run_dir=str(run_dir),
+                       blob_camera=blob_camera)
+    lap("assemble")
+    boxes = {}
+    bindings = blob_bindings(features.frame.columns)
+    for side, cam in demo.cameras.items():
+        if side == blob_camera:
+            boxes[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
+                                     cam.height_px or C.CAMERA_HEIGHT_PX)
+        elif bindings:
+            boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
+                                         f"{inputs.log_path} ({side} camera)")
+    lap("blobs")
+    rrd = recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content)
+    lap("recording")
+    figures = []
+    if cfg.figures:
+        from sas_pipe.report.figures import write_figures
+
+        n_demos = max((s.n_demos for s in content.summaries), default=0)
+        figures = write_figures(content, out_dir / FIGURES_DIR, n_demos)
+    lap("figures")
+    summary = out_dir / SUMMARY_FILE
+    write_bytes_atomic(summary, content.summary_markdown.encode())
+    update_manifest(run_dir, "report", {"config": asdict(cfg), "demo_id": inputs.demo_id,
+                                        "files": [str(p.relative_to(run_dir)) for p in
+                                                  [rrd, summary, *figures]]})
+    if cfg.spawn:
+        recording.spawn_viewer(rrd)
+    return ReportResult(rrd, summary, figures, inputs.demo_id, seconds)

@@ -1,0 +1,175 @@
+"""Small synthetic Spangle demonstrations for the report tests, written with the real MCAP writer.
+
+Every message is a simple function of the step, so tests know what the report must contain:
+the base drives along +x towards a door at x = 3 m (20 Hz), the cameras (10 Hz) see a blue door
+rectangle that grows and a yellow handle, the wrist marker shows in the arm segments, the sonar
+ring has a wall ahead, and the six segments take `n_steps // 6` steps each (the last takes the
+rest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from sas_pipe import constants as C
+from sas_pipe import rosmsgs
+
+DT_NS = 50_000_000  # 20 Hz control rate
+W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
+K = [100.0, 0.0, W / 2, 0.0, 100.0, H / 2, 0.0, 0.0, 1.0]
+FRAMES = (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST, C.FRAME_CAMERA_LEFT,
+          C.FRAME_CAMERA_RIGHT)
+
+
+def _bgr(name: str) -> tuple[int, int, int]:
+    r, g, b = C.BLOB_COLOURS_RGB[name]
+    return (round(255 * b), round(255 * g), round(255 * r))
+
+
+def segment_of(step: int, n_steps: int) -> int:
+    return min(len(C.SEGMENTS) - 1, step // max(1, n_steps // len(C.SEGMENTS)))
+
+
+def door_rect(step: int) -> tuple[int, int, int, int]:
+    """x0, y0, width, height (px) of the door in the left image at `step`."""
+    return (40, 10, 30 + step // 2, 60 + step // 2)
+
+
+HANDLE_RECT = (90, 60, 8, 4)
+WRIST_RECT = (110, 90, 10, 8)
+
+
+def image(step: int, n_steps: int, side: str) -> np.ndarray:
+    img = np.full((H, W, 3), 128, np.uint8)
+    shift = 0 if side == "left" else -10  # the right camera sees everything 10 px to the left
+    x, y, w, h = door_rect(step)
+    cv2.rectangle(img, (x + shift, y), (x + shift + w - 1, y + h - 1), _bgr("door"), -1)
+    x, y, w, h = HANDLE_RECT
+    cv2.rectangle(img, (x + shift, y), (x + shift + w - 1, y + h - 1), _bgr("handle"), -1)
+    if 1 <= segment_of(step, n_steps) <= 3:
+        x, y, w, h = WRIST_RECT
+        cv2.rectangle(img, (x + shift, y), (x + shift + w - 1, y + h - 1), _bgr("wrist"), -1)
+    return img
+
+
+def base_x(step: int) -> float:
+    return 0.02 * step
+
+
+def sonar_ranges(step: int) -> list[float]:
+    """A wall ahead at 3 - x on sonars 23, 0, 1; no echo elsewhere."""
+    r = [math.inf] * C.SONAR_COUNT
+    for i in (23, 0, 1):
+        r[i] = 3.0 - base_x(step)
+    r[6] = 1.5  # something on the left
+    return r
+
+
+def _tf(t: float, frame: str, xyz: tuple[float, float, float],
+        quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)) -> dict[str, Any]:
+    return {"header": rosmsgs.header(t, C.FRAME_WORLD), "child_frame_id": frame,
+            "transform": {"translation": dict(zip("xyz", xyz)),
+                          "rotation": dict(zip("xyzw", quat))}}
+
+
+def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
+    t = step * DT_NS / 1e9
+    seg = segment_of(step, n_steps)
+    x = base_x(step)
+    q = {n: 0.01 * step * (k + 1) for k, n in enumerate(C.ARM_JOINTS + (C.WRIST_JOINT,))}
+    q.update({n: 0.0 for n in C.WHEEL_JOINTS + C.FINGER_JOINTS})
+    u = {n: math.sin(0.2 * step + k) for k, n in enumerate(C.ARM_COMMAND_NAMES)}
+    out: list[tuple[str, dict[str, Any]]] = [
+        (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg, "name": C.SEGMENTS[seg]}),
+    ]
+    if step % 2 == 0:
+        for side, img_topic, info_topic in (
+                ("left", C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO),
+                ("right", C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO)):
+            data = cv2.imencode(".png", image(step, n_steps, side))[1].tobytes()
+            frame = f"camera_{side}_optical"
+            out.append((img_topic, {"header": rosmsgs.header(t, frame), "format": "png",
+                                    "data": data}))
+            out.append((info_topic, {
+                "header": rosmsgs.header(t, frame), "height": H, "width": W,
+                "distortion_model": "plumb_bob", "d": [0.0] * 5, "k": K,
+                "r": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+                "p": [100.0, 0, W / 2, 0, 0, 100.0, H / 2, 0, 0, 0, 1.0, 0],
+                "binning_x": 0, "binning_y": 0,
+                "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0,
+                        "do_rectify": False}}))
+    # Optical frames look along +x of the base: z forward, x right (-y), y down (-z).
+    optical = (-0.5, 0.5, -0.5, 0.5)
+    out += [
+        (C.TOPIC_JOINT_STATES, {"header": rosmsgs.header(t), "name": list(q),
+                                "position": list(q.values()), "velocity": [0.0] * len(q),
+                                "effort": [0.0] * len(q)}),
+        (C.TOPIC_SONAR, {"header": rosmsgs.header(t, C.FRAME_BASE), "angle_min": 0.0,
+                         "angle_max": 2 * math.pi * 23 / 24,
+                         "angle_increment": 2 * math.pi / 24, "time_increment": 0.0,
+                         "scan_time": 0.05, "range_min": 0.05,
+                         "range_max": C.SONAR_MAX_RANGE_M, "ranges": sonar_ranges(step),
+                         "intensities": []}),
+        (C.TOPIC_CMD_VEL, {"linear": {"x": 0.4 * math.cos(0.1 * step), "y": 0.0, "z": 0.0},
+                           "angular": {"x": 0.0, "y": 0.0, "z": 0.3 * math.sin(0.15 * step)}}),
+        (C.TOPIC_ARM_COMMAND, {"header": rosmsgs.header(t), "name": list(u),
+                               "position": [0.0] * len(u), "velocity": list(u.values()),
+                               "effort": []}),
+        (C.TOPIC_CONTACTS, {"header": rosmsgs.header(t), "gripper_touch": False,
+                            "gripper_beam": False, "name": list(C.CONTACT_SENSORS),
+                            "in_contact": [False] * 5, "normal_force": [0.0] * 5}),
+        (C.TOPIC_TF, {"transforms": [
+            _tf(t, C.FRAME_BASE, (x, 0.0, 0.0)),
+            _tf(t, C.FRAME_DOOR, (3.0, 0.0, 1.0)),
+            _tf(t, C.FRAME_HANDLE, (2.95, -0.35, 0.9)),
+            _tf(t, C.FRAME_WRIST, (x + 0.5, -0.2, 0.8)),
+            _tf(t, C.FRAME_CAMERA_LEFT, (x + 0.2, 0.05, 0.5), optical),
+            _tf(t, C.FRAME_CAMERA_RIGHT, (x + 0.2, -0.05, 0.5), optical),
+        ]}),
+    ]
+    return out
+
+
+@dataclass(frozen=True)
+class DemoSpec:
+    demo_id: str = "demo_0000"
+    n_steps: int = 60
+
+    @property
+    def n_frames(self) -> int:
+        return (self.n_steps + 1) // 2
+
+    def steps_in(self, segment: str) -> int:
+        k = C.SEGMENTS.index(segment)
+        return sum(1 for s in range(self.n_steps) if segment_of(s, self.n_steps) == k)
+
+
+def write_log(path: Path, spec: DemoSpec = DemoSpec()) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as stream:
+        writer = rosmsgs.make_writer(stream)
+        schemas: dict[str, Any] = {}
+        for step in range(spec.n_steps):
+            for topic, msg in _messages(step, spec.n_steps):
+                if topic not in schemas:
+                    datatype = C.TOPIC_TYPES[topic]
+                    schemas[topic] = writer.register_msgdef(datatype, rosmsgs.msgdef(datatype))
+                writer.write_message(topic, schemas[topic], msg, log_time=step * DT_NS,
+                                     publish_time=step * DT_NS)
+        writer.add_metadata(C.METADATA_NAME, {"demo_id": spec.demo_id, "seed": "0",
+                                              "version": "test", "success": "true"})
+        writer.finish()
+    return path
+
+
+def make_run(run_dir: Path, specs: tuple[DemoSpec, ...] = (DemoSpec(),)) -> Path:
+    """A run directory with logs for `specs` (no features, no selection yet)."""
+    for spec in specs:
+        write_log(run_dir / C.LOGS_DIR / f"{spec.demo_id}.mcap", spec)
+    return run_dir

@@ -1,0 +1,115 @@
+"""A small selection in select's output layout (docs/select.md), computed here from the tables.
+
+Independent of select's algorithm on purpose: the report must draw whatever select wrote, so
+these tests fix the numbers themselves. Fits are plain least squares in select's own `Basis`
+(so `load_fits` evaluates them), the error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and
+b = Phi^T R (R the undiscounted return to go), trends are that error on every prefix.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe import constants as C
+from sas_pipe.select.basis import Basis
+from sas_pipe.select.outputs import (FITS_FILE, SELECTION_FILE, SUMMARY_FILE, TRENDS_FILE, Fit,
+                                     fits_frame)
+
+# name -> (sensor columns, motor program)
+SPACES: dict[str, tuple[tuple[str, ...], str]] = {
+    "DoorBlob": (tuple(f"s.blob.door.{p}" for p in "hwxy"), "navigation"),
+    "HandleBlob": (tuple(f"s.blob.handle.{p}" for p in "hwxy"), "navigation"),
+    "Arm": (tuple(f"s.arm.q{i}" for i in range(4)), "arm"),
+    "HandleBlob@arm": (tuple(f"s.blob.handle.{p}" for p in "hwxy"), "arm"),
+}
+MOTORS = {"navigation": ("m.navigation.speed", "m.navigation.turn"),
+          "arm": ("m.arm.q0", "m.arm.q1", "m.arm.q2", "m.arm.wrist", "m.arm.gripper")}
+N_RBF = 16
+
+
+def _returns(n: int) -> np.ndarray:
+    r = np.full(n, -1.0)
+    r[-1] += 1000.0
+    return np.cumsum(r[::-1])[::-1]
+
+
+def _error(phi: np.ndarray, ret: np.ndarray) -> float:
+    A = phi.T @ phi + 1e-6 * np.eye(phi.shape[1])
+    b = phi.T @ ret
+    w = np.linalg.solve(A, b)
+    return float(w @ A @ w - 2 * w @ b)
+
+
+def write_selection(run_dir: Path, *, criterion: str = "paper",
+                    motors_active: dict[str, tuple[str, ...]] | None = None) -> pl.DataFrame:
+    """Fit every space of SPACES in every segment of the run's tables; write RUN/selection/.
+
+    motors_active: segment -> motor programs counted active (default: navigation in approach,
+    push and traverse, arm elsewhere), so eligibility is known to the tests.
+    """
+    tables = sorted((run_dir / C.FEATURES_DIR).glob("*.parquet"))
+    frames = [pl.read_parquet(p) for p in tables]
+    ranges = {k: tuple(v) for k, v in json.loads(
+        pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
+    active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
+                               else ("arm",) for s in C.SEGMENTS}
+    rows, fits, trends = [], [], []
+    for k, seg in enumerate(C.SEGMENTS):
+        parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
+        parts = [p for p in parts if p.height]
+        for name, (cols, motor) in SPACES.items():
+            basis = Basis.rbf(cols, ranges, n_rbf=N_RBF)
+            phis = [basis.dense(p.select(cols).cast(pl.Float64).to_numpy()) for p in parts]
+            rets = [_returns(p.height) for p in parts]
+            phi, ret = np.vstack(phis), np.concatenate(rets)
+            acts = np.vstack([p.select(MOTORS[motor]).to_numpy() for p in parts])
+            w_pi = np.linalg.lstsq(phi, acts, rcond=None)[0]
+            w_v = np.linalg.lstsq(phi, ret, rcond=None)[0]
+            e = _error(phi, ret)
+            resid = float(((phi @ w_pi - acts) ** 2).sum())
+            n = len(ret)
+            rows.append({"segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
+                         "n_basis": basis.n_basis, "n_demos": len(parts), "n_samples": n,
+                         "e_value": e, "e_policy": resid,
+                         "bic": n * np.log(max(e + ret @ ret, 1e-12) / n)
+                         + basis.n_basis * np.log(n),
+                         "heldout": e * 1.1, "eligible": motor in active[seg]})
+            fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
+            longest = max(p.height for p in parts)
+            for step in range(longest):
+                pre = [(ph[: step + 1], rt[: step + 1]) for ph, rt in zip(phis, rets)]
+                trends.append({"segment": seg, "abstraction": name, "step": step,
+                               "error": _error(np.vstack([a for a, _ in pre]),
+                                               np.concatenate([b for _, b in pre])),
+                               "n_samples": sum(len(b) for _, b in pre)})
+    table = pl.DataFrame(rows)
+    score_col = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}[criterion]
+    ranked = []
+    for seg in C.SEGMENTS:
+        part = table.filter(pl.col("segment") == seg)
+        elig = part.filter(pl.col("eligible")).sort(score_col)
+        order = {a: i + 1 for i, a in enumerate(elig["abstraction"])}
+        best = elig[score_col][0] if elig.height else None
+        second = elig[score_col][1] if elig.height > 1 else None
+        for r in part.iter_rows(named=True):
+            rank = order.get(r["abstraction"])
+            sel = rank == 1
+            margin = ((second - best) if sel and second is not None
+                      else (r[score_col] - best) if best is not None else None)
+            ranked.append({**r, "rank": rank, "selected": sel, "criterion": criterion,
+                           "score": r[score_col], "margin": margin,
+                           "near_tie": False})
+    table = pl.DataFrame(ranked, schema_overrides={"rank": pl.Int64})
+    out = run_dir / C.SELECTION_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
+    fits_frame(fits).write_parquet(out / FITS_FILE)
+    chosen = {r["segment"]: r["abstraction"] for r in table.iter_rows(named=True)
+              if r["selected"]}
+    (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion}))
+    table.write_parquet(out / SELECTION_FILE)
+    return table
