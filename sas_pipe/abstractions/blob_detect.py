@@ -76,21 +76,38 @@ def open_mask(mask: np.ndarray) -> np.ndarray:
 def largest_blob(mask: np.ndarray) -> Blob | None:
     """The largest 8-connected component of `mask` after opening, or None if nothing is left."""
     mask = open_mask(mask)
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n <= 1:
+    # Work inside the bounding box of what is left: labelling is the costly step, and a
+    # lone blob (the usual case) then needs no labels at all.
+    rx, ry, rw, rh = cv2.boundingRect(mask)
+    if rw == 0:
         return None
-    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    roi = mask[ry:ry + rh, rx:rx + rw]
+    n, labels = cv2.connectedComponents(roi, connectivity=8)
+    if n > 2:
+        areas = np.bincount(labels.ravel(), minlength=n)
+        areas[0] = 0
+        roi = np.where(labels == int(np.argmax(areas)), np.uint8(255), np.uint8(0))
+        bx, by, bw, bh = cv2.boundingRect(roi)
+    else:
+        bx, by, bw, bh = 0, 0, rw, rh
+    m = cv2.moments(roi, binaryImage=True)
+    cx, cy = rx + m["m10"] / m["m00"], ry + m["m01"] / m["m00"]
     height, width = mask.shape
-    bx, by, bw, bh, area = (int(v) for v in stats[k])
-    cx, cy = centroids[k]
     return Blob(h=bh / height, w=bw / width, x=(cx + 0.5) / width, y=(cy + 0.5) / height,
-                area_px=area, bbox_px=(bx, by, bw, bh))
+                area_px=int(round(m["m00"])), bbox_px=(rx + bx, ry + by, bw, bh))
 
 
 def decode_bgr(data: Any) -> np.ndarray:
     """CompressedImage bytes (png or jpeg) -> BGR uint8 image (H, W, 3)."""
     buf = np.frombuffer(bytes(data), dtype=np.uint8) if not isinstance(data, np.ndarray) else data
-    image = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+    # OpenCV's own log is silenced while decoding: its warnings about broken bytes would go
+    # straight to stderr, beside the one error line the user gets from us.
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        image = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+    finally:
+        cv2.utils.logging.setLogLevel(level)
     if image is None:
         raise ImageDecodeError(f"image of {buf.size} bytes does not decode")
     return image

@@ -40,9 +40,6 @@ def program_specs(programs: Sequence[Program]) -> list[ProgramSpec]:
 
 
 def build_programs(specs: Sequence[ProgramSpec]) -> list[Program]:
-    import sas_pipe.abstractions.motors  # noqa: F401  (registers the built-ins)
-    import sas_pipe.abstractions.sensors  # noqa: F401
-
     return [(SENSORS if kind == "sensor" else MOTORS)[name](binding)
             for kind, name, binding in specs]
 

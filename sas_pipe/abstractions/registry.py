@@ -7,15 +7,22 @@ that exist.
 
 from __future__ import annotations
 
+import importlib
 from typing import Iterator
 
 from sas_pipe.abstractions.program import Program
 
 
 class Registry:
-    def __init__(self, kind: str) -> None:
+    def __init__(self, kind: str, builtins: str | None = None) -> None:
         self.kind = kind
         self._programs: dict[str, type[Program]] = {}
+        self._builtins = builtins  # package whose import registers the built-in programs
+
+    def _load(self) -> None:
+        if self._builtins is not None:
+            name, self._builtins = self._builtins, None
+            importlib.import_module(name)
 
     def register(self, cls: type[Program]) -> type[Program]:
         """Class decorator: add a program class under its `name`."""
@@ -28,6 +35,7 @@ class Registry:
         return cls
 
     def __getitem__(self, name: str) -> type[Program]:
+        self._load()
         try:
             return self._programs[name]
         except KeyError:
@@ -35,29 +43,30 @@ class Registry:
                            f"{', '.join(sorted(self._programs))}") from None
 
     def __contains__(self, name: object) -> bool:
+        self._load()
         return name in self._programs
 
     def __iter__(self) -> Iterator[str]:
+        self._load()
         return iter(self._programs)
 
     def names(self) -> list[str]:
+        self._load()
         return list(self._programs)
 
     def instances(self) -> list[Program]:
         """One instance of every program, one per binding for bound programs."""
+        self._load()
         out: list[Program] = []
         for cls in self._programs.values():
             out.extend(cls(b) for b in cls.bindings) if cls.bindings else out.append(cls())
         return out
 
 
-SENSORS = Registry("sensor")
-MOTORS = Registry("motor")
+SENSORS = Registry("sensor", "sas_pipe.abstractions.sensors")
+MOTORS = Registry("motor", "sas_pipe.abstractions.motors")
 
 
 def all_programs() -> list[Program]:
-    """Fresh instances of every registered program (sensors first), importing the built-ins."""
-    import sas_pipe.abstractions.motors  # noqa: F401  (registers on import)
-    import sas_pipe.abstractions.sensors  # noqa: F401
-
+    """Fresh instances of every registered program (sensors first)."""
     return SENSORS.instances() + MOTORS.instances()

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
-import numpy as np
 
 DEFAULT_JUMP_M = 0.5  # larger than the recorder's sonar noise, smaller than a doorway's depth
 DEFAULT_MAX_HOLE_WIDTH_M = 2.0  # wider than a doorway, narrower than the gap between two walls
@@ -69,38 +69,41 @@ def wrap(angle: float) -> float:
 
 
 class Ring:
-    """One scan: ranges r (m, n,), echo mask, bearing of sonar i = angle_min + i * increment."""
+    """One scan: ranges r (m, n,), echo mask, bearing of sonar i = angle_min + i * increment.
 
-    def __init__(self, ranges: np.ndarray, angle_min: float, increment: float,
+    Plain Python over 24 numbers: faster here than numpy's per-call overhead.
+    """
+
+    def __init__(self, ranges: Sequence[float], angle_min: float, increment: float,
                  range_min: float, range_max: float, jump_m: float = DEFAULT_JUMP_M,
                  max_hole_width_m: float = DEFAULT_MAX_HOLE_WIDTH_M) -> None:
-        r = np.asarray(ranges, dtype=np.float64)
+        r = [float(v) for v in ranges]
         self.n = len(r)
-        self.echo = np.isfinite(r) & (r >= range_min) & (r < range_max)
-        self.r = np.where(self.echo, r, np.inf)
+        self.echo = [math.isfinite(v) and range_min <= v < range_max for v in r]
+        self.r = [v if e else math.inf for v, e in zip(r, self.echo)]
         self.angle_min, self.increment = float(angle_min), float(increment)
         self.max_hole_width_m = float(max_hole_width_m)
-        self.segments = self._segment(jump_m)
+        self.segments = self._segment(float(jump_m))
 
     def bearing(self, i: float) -> float:
         return wrap(self.angle_min + i * self.increment)
 
     def _segment(self, jump_m: float) -> list[Segment]:
-        n = self.n
+        n, r, echo = self.n, self.r, self.echo
         if n == 0:
             return []
-        nxt = np.roll(np.arange(n), -1)
-        with np.errstate(invalid="ignore"):
-            gap = np.abs(self.r - self.r[nxt])
-        breaks = (self.echo != self.echo[nxt]) | (self.echo & self.echo[nxt] & (gap > jump_m))
-        cut = np.flatnonzero(breaks)  # a segment ends at each index in `cut`
-        if len(cut) == 0:
-            return [Segment(0, n, bool(self.echo[0]))]
+        cut = []  # a segment ends at each index in `cut`
+        for i in range(n):
+            j = (i + 1) % n
+            if echo[i] != echo[j] or (echo[i] and abs(r[i] - r[j]) > jump_m):
+                cut.append(i)
+        if not cut:
+            return [Segment(0, n, echo[0])]
         segments = []
-        for a, b in zip(cut, np.roll(cut, -1)):
+        for a, b in zip(cut, cut[1:] + cut[:1]):
             start = (a + 1) % n
             length = (b - a) % n or n
-            segments.append(Segment(int(start), int(length), bool(self.echo[start])))
+            segments.append(Segment(start, length, echo[start]))
         return sorted(segments, key=lambda s: s.start)
 
     def nearest_object(self) -> RingFeature | None:
@@ -119,36 +122,55 @@ class Ring:
             angle_center=self.bearing(best.start + mid),
             angle_left=self.bearing(best.start + best.last_offset),
             angle_right=self.bearing(best.start),
-            dist_center=float((self.r[lo] + self.r[hi]) / 2.0),
+            dist_center=(self.r[lo] + self.r[hi]) / 2.0,
         )
 
     def nearest_hole(self) -> RingFeature | None:
         best: RingFeature | None = None
-        n = self.n
+        n, r, echo = self.n, self.r, self.echo
         if len(self.segments) < 2:
             return None
         for s in self.segments:
             right, left = (s.start - 1) % n, s.index(s.last_offset + 1, n)
             first, last = s.start, s.index(s.last_offset, n)
-            if not (self.echo[right] and self.echo[left]):
+            if not (echo[right] and echo[left] and r[right] < r[first] and r[left] < r[last]):
                 continue
-            if not (self.r[right] < self.r[first] and self.r[left] < self.r[last]):
+            xr, yr = self._point(right)
+            xl, yl = self._point(left)
+            if math.hypot(xl - xr, yl - yr) > self.max_hole_width_m:
                 continue
-            p_right = self._point(right)
-            p_left = self._point(left)
-            if float(np.hypot(*(p_left - p_right))) > self.max_hole_width_m:
-                continue
-            mid = (p_right + p_left) / 2.0
+            mx, my = (xr + xl) / 2.0, (yr + yl) / 2.0
             hole = RingFeature(
-                angle_center=wrap(math.atan2(mid[1], mid[0])),
+                angle_center=wrap(math.atan2(my, mx)),
                 angle_left=self.bearing(left),
                 angle_right=self.bearing(right),
-                dist_center=float(math.hypot(mid[0], mid[1])),
+                dist_center=math.hypot(mx, my),
             )
             if best is None or hole.dist_center < best.dist_center:
                 best = hole
         return best
 
-    def _point(self, i: int) -> np.ndarray:
+    def _point(self, i: int) -> tuple[float, float]:
         a = self.angle_min + i * self.increment
-        return self.r[i] * np.array([math.cos(a), math.sin(a)])
+        return self.r[i] * math.cos(a), self.r[i] * math.sin(a)
+
+
+class RingCache:
+    """The ring of the latest scan message, shared by the sonar programs of one step."""
+
+    def __init__(self) -> None:
+        self._msg: object = None
+        self._params: tuple[float, float] | None = None
+        self._ring: Ring | None = None
+
+    def get(self, msg, jump_m: float, max_hole_width_m: float) -> Ring:
+        params = (jump_m, max_hole_width_m)
+        # Hold the message itself (not its id) so its identity cannot be reused.
+        if msg is not self._msg or params != self._params or self._ring is None:
+            self._ring = Ring(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min,
+                              msg.range_max, jump_m, max_hole_width_m)
+            self._msg, self._params = msg, params
+        return self._ring
+
+
+RING_CACHE = RingCache()

@@ -57,11 +57,11 @@ def image(step: int) -> np.ndarray:
 
 def sonar_ranges(step: int) -> list[float]:
     """A wall at 2 m across sonars 20..4 (through 0), no echo at 1..2 (the doorway) and at
-    5..19 except an object at 1 m on sonars 9..11."""
+    5..19 except an object at 1 m on sonars 10..12."""
     r = [math.inf] * C.SONAR_COUNT
     for i in (20, 21, 22, 23, 0, 3, 4):
         r[i] = 2.0
-    for i in (9, 10, 11):
+    for i in (10, 11, 12):
         r[i] = 1.0 + 0.01 * step
     return r
 

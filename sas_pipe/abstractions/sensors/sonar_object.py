@@ -10,6 +10,7 @@ from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.abstractions.sonar_ring import (
     DEFAULT_JUMP_M,
     DEFAULT_MAX_HOLE_WIDTH_M,
+    RING_CACHE,
     Ring,
     RingFeature,
 )
@@ -36,8 +37,7 @@ class SonarObject(Program):
 
     def update(self, role: str, msg: Any) -> None:
         if role == ROLE_SONAR:
-            ring = Ring(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min,
-                        msg.range_max, self.jump_m, self.max_hole_width_m)
+            ring = RING_CACHE.get(msg, self.jump_m, self.max_hole_width_m)
             self._value = self._pick(ring)
 
     def _pick(self, ring: Ring) -> RingFeature | None:
