@@ -16,7 +16,7 @@ from sas_pipe import __version__
 from sas_pipe.abstractions.choose import programs_for
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.library import load_library
-from sas_pipe.abstractions.logfile import LogInfo, LogStream, log_summary
+from sas_pipe.abstractions.logfile import LogInfo, LogStream, OutOfOrder, log_summary
 from sas_pipe.abstractions.program import Program, ProgramInputError
 from sas_pipe.abstractions.registry import MOTORS, SENSORS
 from sas_pipe.abstractions.step import StepFeaturizer
@@ -60,6 +60,13 @@ def featurize_stream(path: Path, stream: IO[bytes], featurizer: StepFeaturizer) 
     their order in the file; slower topics (the cameras) keep their latest message.
     """
     log = LogStream(path, stream, featurizer.input_topics, featurizer.topics["segment"])
+    try:
+        return _replay(log, featurizer, file_order=True)
+    except OutOfOrder:
+        return _replay(log, featurizer, file_order=False)
+
+
+def _replay(log: LogStream, featurizer: StepFeaturizer, file_order: bool) -> StreamResult:
     demo_id = log.info.demo_id
     feature_columns = list(featurizer.columns())
     columns: dict[str, list[Any]] = {c: [] for c in (*KEY_COLUMNS, *feature_columns)}
@@ -76,16 +83,17 @@ def featurize_stream(path: Path, stream: IO[bytes], featurizer: StepFeaturizer) 
         for c, v in featurizer.features().items():
             columns[c].append(v)
 
-    for topic, t_ns, msg in log.messages():
+    for topic, t_ns, msg in log.messages(file_order):
         if pending is not None and t_ns > pending:
             take_row(pending)
             pending = None
         try:
             featurizer.update(topic, msg)
         except ProgramInputError as exc:
-            raise InputFileError(path, f"channel {topic} at t={t_ns / 1e9:.3f} s: {exc}") from None
+            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: "
+                                 f"{exc}") from None
         except (AttributeError, TypeError, ValueError) as exc:
-            raise InputFileError(path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
+            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
                                  f"does not have the expected fields ({exc})") from None
         if topic == clock:
             pending = t_ns

@@ -72,9 +72,16 @@ class LogStream:
                 return dict(record.metadata)
         return {}
 
-    def messages(self) -> Iterator[tuple[str, int, Any]]:
-        """(topic, log_time_ns, decoded message) in log-time order, for the input topics only."""
-        it = self._reader.iter_decoded_messages(topics=list(self.inputs), log_time_order=True)
+    def messages(self, file_order: bool = False) -> Iterator[tuple[str, int, Any]]:
+        """(topic, log_time_ns, decoded message) in log-time order, for the input topics only.
+
+        file_order=True reads in file order, skipping the reader's time-ordering heap (a
+        recorder writes in time order, so this is usually the same order, and faster); it
+        raises OutOfOrder at the first message older than the one before it.
+        """
+        it = self._reader.iter_decoded_messages(topics=list(self.inputs),
+                                                log_time_order=not file_order)
+        last = -1
         while True:
             try:
                 _, channel, message, decoded = next(it)
@@ -82,7 +89,14 @@ class LogStream:
                 return
             except Exception as exc:  # damaged chunk, bad CRC, undecodable CDR
                 raise _broken(self.path, exc) from None
+            if message.log_time < last:
+                raise OutOfOrder(self.path)
+            last = message.log_time
             yield channel.topic, message.log_time, decoded
+
+
+class OutOfOrder(Exception):
+    """Messages in the file are not in log-time order (read it again time-ordered)."""
 
 
 def log_summary(path: Path, inputs: Mapping[str, str], clock_topic: str) -> LogInfo:

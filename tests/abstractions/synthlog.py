@@ -89,6 +89,7 @@ class LogSpec:
     schema_override: dict[str, str] = field(default_factory=dict)  # topic -> wrong type
     bad_image_step: int | None = None  # this camera step gets undecodable bytes
     image_fn: Callable[[int], np.ndarray] = image
+    reversed_order: bool = False  # write the steps last to first (log times unchanged)
 
 
 def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
@@ -144,7 +145,8 @@ def write_log(target: Path | io.BytesIO, spec: LogSpec | None = None) -> Path | 
     try:
         writer = rosmsgs.make_writer(stream)
         schemas: dict[str, Any] = {}
-        for step in range(spec.n_steps):
+        steps = range(spec.n_steps)
+        for step in reversed(steps) if spec.reversed_order else steps:
             for topic, msg in _messages(spec, step):
                 if topic in spec.omit:
                     continue

@@ -160,3 +160,16 @@ def test_online_step_api_gives_the_offline_table():
     rows.append(online.features())
     for c in offline.feature_columns:
         assert offline.columns[c] == [r[c] for r in rows], c
+
+
+def test_a_log_written_out_of_time_order_gives_the_same_table():
+    tables = []
+    for reversed_order in (False, True):
+        buf = io.BytesIO()
+        write_log(buf, LogSpec(n_steps=8, reversed_order=reversed_order))
+        buf.seek(0)
+        result = featurize_stream(Path("mem.mcap"), buf,
+                                  StepFeaturizer(all_programs(), FeaturizeConfig().topics))
+        tables.append(result.columns)
+    assert tables[0] == tables[1]
+    assert tables[1]["step"] == list(range(8))
