@@ -165,8 +165,7 @@ class Basis:
 
     def dense(self, X: np.ndarray) -> np.ndarray:
         """Phi(X): (T, n_basis) float64."""
+        from sas_pipe.select.stats import dense_from_band
+
         cols, vals = self.band(X)
-        T = cols.shape[0]
-        out = np.zeros((T, self.n_basis))
-        np.add.at(out, (np.repeat(np.arange(T), cols.shape[1]), cols.ravel()), vals.ravel())
-        return out
+        return dense_from_band(cols, vals, self.n_basis)

@@ -1,0 +1,61 @@
+"""`sas-pipe select RUN_DIR`: parse options, call select(), print the chosen space per segment."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.engine import EngineConfig
+from sas_pipe.select.basis import BASES
+from sas_pipe.select.config import CRITERIA, REWARDS, SelectConfig
+
+
+@click.command("select")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--features", "features_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Feature tables to read (default RUN_DIR/features).")
+@click.option("--abstractions", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Abstraction library TOML (default: the packaged 20-abstraction library).")
+@click.option("--basis", type=click.Choice(BASES), default="rbf", show_default=True,
+              help="rbf: ~200 Gaussian RBFs per abstraction tiled per variable; linear: raw "
+                   "columns plus a constant.")
+@click.option("--rho", type=float, default=0.95, show_default=True,
+              help="Weighting factor: sample j of a segment of T weighs rho^(T-1-j).")
+@click.option("--ridge", type=float, default=1e-8, show_default=True,
+              help="Ridge added to A's diagonal for the solve only, relative to mean(diag A).")
+@click.option("--criterion", type=click.Choice(CRITERIA), default="paper", show_default=True,
+              help="paper: lowest e_value; bic: Bayesian information criterion of the value "
+                   "fit; heldout: leave-one-demonstration-out value error.")
+@click.option("--reward", type=click.Choice(REWARDS), default="segments", show_default=True,
+              help="segments: -1 a step, +1000 on the segment's last step; column: the "
+                   "table's reward column.")
+@click.option("--no-trends", is_flag=True, help="Skip the per-step error trends.")
+@engine_options
+@reports_errors
+def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, basis: str,
+            rho: float, ridge: float, criterion: str, reward: str, no_trends: bool,
+            engine: EngineConfig) -> None:
+    """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
+    from sas_pipe.select.stage import select
+
+    cfg = SelectConfig(features_dir=features_dir, abstractions=abstractions, basis=basis,
+                       rho=rho, ridge=ridge, criterion=criterion, reward=reward,
+                       trends=not no_trends)
+    res = select(run_dir, cfg, engine)
+    sel = res.selection
+    for segment in dict.fromkeys(sel["segment"].to_list()):
+        rows = sel.filter(sel["segment"] == segment)
+        best = rows.filter(rows["selected"])
+        if best.height == 0:
+            why = "empty segment" if rows["n_samples"].max() == 0 else "no eligible abstraction"
+            click.echo(f"{segment}: none ({why})")
+            continue
+        b = best.row(0, named=True)
+        ties = rows.filter(rows["near_tie"] & ~rows["selected"])["abstraction"].to_list()
+        margin = f"margin {b['margin']:.6g}" if b["margin"] == b["margin"] else "no runner-up"
+        tie = f", near-tie with {', '.join(ties)}" if ties else ""
+        click.echo(f"{segment}: {b['abstraction']} ({criterion} {b['score']:.6g}, {margin}"
+                   f"{tie})")
+    click.echo(f"wrote {res.out_dir}")

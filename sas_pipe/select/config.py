@@ -1,0 +1,89 @@
+"""SelectConfig: every setting of the select stage, checked when built."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from sas_pipe.errors import ConfigError
+from sas_pipe.select.basis import (BASES, DEFAULT_CUTOFF_WIDTHS, DEFAULT_N_RBF,
+                                   DEFAULT_WIDTH_SPACINGS)
+
+CRITERIA = ("paper", "bic", "heldout")
+REWARDS = ("segments", "column")
+ACCUMULATIONS = ("banded", "dense")
+
+
+@dataclass(frozen=True)
+class SelectConfig:
+    """Settings of `select`.
+
+    features_dir: feature tables to read (default RUN/features).
+    abstractions: abstraction library TOML (default: the packaged 20-abstraction library).
+    basis: "rbf" (Gaussian RBFs tiled per variable over its declared range) or "linear".
+    n_rbf: RBF budget per abstraction, shared equally by its variables (plus one constant).
+    width_spacings: RBF standard deviation, in centre spacings.
+    cutoff_widths: RBFs are truncated to zero beyond this many standard deviations.
+    rho: the paper's weighting factor, 0 < rho <= 1 (weight rho^(T-1-j) on sample j).
+    ridge: added to A's diagonal only for solving, relative to mean(diag(A)).
+    criterion: which criterion selects: "paper" (e_value), "bic" or "heldout".
+    reward: "segments" (-1 a step, +1000 on the segment's last step) or "column" (the
+        table's `reward` column).
+    near_tie_rel: a score within this fraction of |best score| is reported as a near-tie.
+    motor_active_frac: a motor program is active in a segment when some motor variable's
+        standard deviation over the segment exceeds this fraction of its declared range.
+    heldout_folds: at most this many held-out folds (leave one demonstration out when there
+        are no more demonstrations than folds; otherwise demonstration i is in fold i mod K).
+    trends: compute trends.parquet (the error after every step).
+    trend_memory_mb: memory budget of one trend task (it groups abstractions to fit).
+    accumulation: "banded" (scatter of each sample's few non-zero products) or "dense"
+        (one dense matrix product) for A; the same numbers either way.
+    """
+
+    features_dir: Path | None = None
+    abstractions: Path | None = None
+    basis: str = "rbf"
+    n_rbf: int = DEFAULT_N_RBF
+    width_spacings: float = DEFAULT_WIDTH_SPACINGS
+    cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS
+    rho: float = 0.95
+    ridge: float = 1e-8
+    criterion: str = "paper"
+    reward: str = "segments"
+    near_tie_rel: float = 1e-3
+    motor_active_frac: float = 1e-3
+    heldout_folds: int = 10
+    trends: bool = True
+    trend_memory_mb: float = 1024.0
+    accumulation: str = "dense"
+
+    def __post_init__(self) -> None:
+        if self.basis not in BASES:
+            raise ConfigError("basis", self.basis, f"one of {', '.join(BASES)}")
+        if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
+            raise ConfigError("n_rbf", self.n_rbf, "a whole number >= 2")
+        if not (0.0 < self.rho <= 1.0):
+            raise ConfigError("rho", self.rho, "a number in (0, 1]")
+        if not (self.ridge >= 0.0):
+            raise ConfigError("ridge", self.ridge, "a number >= 0")
+        if self.criterion not in CRITERIA:
+            raise ConfigError("criterion", self.criterion, f"one of {', '.join(CRITERIA)}")
+        if self.reward not in REWARDS:
+            raise ConfigError("reward", self.reward, f"one of {', '.join(REWARDS)}")
+        if not (self.width_spacings > 0 and self.cutoff_widths > 0):
+            raise ConfigError("width_spacings/cutoff_widths",
+                              (self.width_spacings, self.cutoff_widths), "positive numbers")
+        if not (self.near_tie_rel >= 0 and self.motor_active_frac >= 0):
+            raise ConfigError("near_tie_rel/motor_active_frac",
+                              (self.near_tie_rel, self.motor_active_frac), "numbers >= 0")
+        if not (isinstance(self.heldout_folds, int) and self.heldout_folds >= 2):
+            raise ConfigError("heldout_folds", self.heldout_folds, "a whole number >= 2")
+        if not self.trend_memory_mb > 0:
+            raise ConfigError("trend_memory_mb", self.trend_memory_mb, "a positive number")
+        if self.accumulation not in ACCUMULATIONS:
+            raise ConfigError("accumulation", self.accumulation,
+                              f"one of {', '.join(ACCUMULATIONS)}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in d.items()}

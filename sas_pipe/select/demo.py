@@ -1,0 +1,156 @@
+"""The map step: one demonstration's Fig. 2 statistics for every (segment, abstraction).
+
+`demo_task` is the engine's task function (top level, picklable item and result). It reads one
+feature table, checks it against the run's reference table, and returns small results: per
+(segment, abstraction) a `Stats`, per (segment, motor column) the moments that decide whether
+the motor program is active, and each segment's length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.constants import REWARD_COLUMN
+from sas_pipe.errors import InputFileError
+from sas_pipe.select.basis import Basis
+from sas_pipe.select.stats import Stats, batch_stats, segment_rewards
+from sas_pipe.select.tables import (TableSpec, check_finite, read_rows, read_spec, to_array)
+
+
+@dataclass(frozen=True)
+class AbstractionPlan:
+    """One candidate space bound to the run's columns, with its basis."""
+
+    name: str
+    motor: str
+    basis: Basis
+    motor_columns: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What every map task needs: the reference table, the abstractions, the fit settings."""
+
+    ref_path: Path
+    ref_spec: TableSpec
+    abstractions: tuple[AbstractionPlan, ...]
+    rho: float
+    reward: str            # "segments" or "column"
+    accumulation: str      # "banded" or "dense"
+
+    @property
+    def sensor_columns(self) -> list[str]:
+        return list(dict.fromkeys(c for a in self.abstractions for c in a.basis.columns))
+
+    @property
+    def motor_columns(self) -> list[str]:
+        return list(dict.fromkeys(c for a in self.abstractions for c in a.motor_columns))
+
+
+@dataclass(frozen=True)
+class DemoItem:
+    path: Path
+    plan: RunPlan
+
+
+@dataclass
+class Moments:
+    """Count, mean and sum of squared deviations of one motor column (Chan et al. combine)."""
+
+    n: int = 0
+    mean: float = 0.0
+    m2: float = 0.0
+
+    @classmethod
+    def of(cls, x: np.ndarray) -> "Moments":
+        if len(x) == 0:
+            return cls()
+        mu = float(x.mean())
+        return cls(len(x), mu, float(((x - mu) ** 2).sum()))
+
+    def add(self, o: "Moments") -> "Moments":
+        if o.n == 0:
+            return self
+        if self.n == 0:
+            self.n, self.mean, self.m2 = o.n, o.mean, o.m2
+            return self
+        n = self.n + o.n
+        delta = o.mean - self.mean
+        self.mean += delta * o.n / n
+        self.m2 += o.m2 + delta * delta * self.n * o.n / n
+        self.n = n
+        return self
+
+    @property
+    def std(self) -> float:
+        return float(np.sqrt(self.m2 / self.n)) if self.n else 0.0
+
+
+@dataclass
+class DemoResult:
+    demo_id: str
+    path: Path
+    lengths: dict[str, int] = field(default_factory=dict)          # segment -> samples
+    segment_index: dict[str, int] = field(default_factory=dict)    # segment -> index
+    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
+    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
+
+
+def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
+    """Read and check one table against the plan's reference table."""
+    spec = read_spec(path)
+    diff = plan.ref_spec.difference(spec)
+    if diff:
+        raise InputFileError(path, f"schema disagrees with {plan.ref_path.name} ({diff}); "
+                             "every feature table of a run must have the same columns and "
+                             "declared ranges")
+    sensors, motors = plan.sensor_columns, plan.motor_columns
+    extra = [REWARD_COLUMN] if plan.reward == "column" else []
+    df = read_rows(path, sensors + motors + extra)
+    check_finite(path, df, sensors + motors + extra, nullable=set(sensors))
+    ids = df["demo_id"].unique().to_list()
+    if len(ids) > 1:
+        raise InputFileError(path, f"holds several demo_id values ({ids[:3]}); one "
+                             "demonstration per table")
+    return (ids[0] if ids else path.stem), df
+
+
+def segments_of(df: pl.DataFrame) -> list[tuple[str, int]]:
+    """(segment, segment_index) in order of first appearance by step."""
+    seen = df.select("segment", "segment_index").unique(maintain_order=True)
+    return [(s, int(i)) for s, i in seen.iter_rows()]
+
+
+def segment_arrays(df: pl.DataFrame, segment: str, plan: RunPlan) -> tuple[pl.DataFrame,
+                                                                            np.ndarray]:
+    """The segment's rows in step order and their rewards (T,)."""
+    rows = df.filter(pl.col("segment") == segment)
+    if plan.reward == "column":
+        r = rows[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
+    else:
+        r = segment_rewards(rows.height)
+    return rows, r
+
+
+def demo_task(item: DemoItem) -> DemoResult:
+    """Map: one demonstration -> its statistics (see module doc)."""
+    plan = item.plan
+    demo_id, df = load_demo(item.path, plan)
+    out = DemoResult(demo_id, item.path)
+    for segment, index in segments_of(df):
+        rows, r = segment_arrays(df, segment, plan)
+        out.lengths[segment] = rows.height
+        out.segment_index[segment] = index
+        for col in plan.motor_columns:
+            out.moments[(segment, col)] = Moments.of(to_array(rows, [col])[:, 0])
+        for a in plan.abstractions:
+            X = to_array(rows, list(a.basis.columns))
+            act = to_array(rows, list(a.motor_columns))
+            cols, vals = a.basis.band(X)
+            out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis, act, r,
+                                                       plan.rho, plan.accumulation)
+    return out

@@ -1,0 +1,333 @@
+"""select(run_dir, cfg, engine): the stage, as a map-reduce over demonstrations.
+
+map: per demonstration, the Fig. 2 statistics of every (segment, abstraction) (demo.demo_task).
+reduce: their sum, folded strictly in the sorted order of the feature tables whatever order the
+engine returns them in (so 1 worker, N workers and Ray give the same floating-point sums), into
+at most `heldout_folds` fold accumulators: memory does not grow with the number of
+demonstrations. Then one solve per (segment, abstraction), the criteria, the selection, the
+trends (a second pass, trends.trend_task) and the outputs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.abstractions.library import load_library
+from sas_pipe.constants import REWARD_COLUMN, SEGMENTS
+from sas_pipe.engine import EngineConfig, iter_tasks
+from sas_pipe.errors import InputFileError, SasPipeError
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, \
+    update_manifest, write_json_atomic
+from sas_pipe.select import outputs as O
+from sas_pipe.select.basis import Basis
+from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.criteria import bic, heldout_error, rank_scores
+from sas_pipe.select.demo import (AbstractionPlan, DemoItem, DemoResult, Moments, RunPlan,
+                                  demo_task)
+from sas_pipe.select.stats import Stats, solve
+from sas_pipe.select.tables import (check_numeric, feature_tables, read_spec, sensor_and_motor)
+from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
+
+
+def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
+    """Bind the library to the first table's columns and build every abstraction's basis."""
+    ref = paths[0]
+    spec = read_spec(ref)
+    library = load_library(cfg.abstractions)
+    resolved = library.resolve(spec.names)
+    _, _, has_reward = sensor_and_motor(spec)
+    if cfg.reward == "column" and not has_reward:
+        raise InputFileError(ref, f"--reward column asked for, but the table has no "
+                             f"{REWARD_COLUMN!r} column")
+    ranges = spec.range_map
+    plans = []
+    for r in resolved:
+        check_numeric(ref, spec, list(r.sensor_columns) + list(r.motor_columns))
+        if cfg.basis == "rbf":
+            missing = [c for c in r.sensor_columns if c not in ranges]
+            if missing:
+                raise InputFileError(ref, f"column {missing[0]!r} (abstraction {r.name!r}) has "
+                                     "no declared range in the 'sas_pipe.ranges' metadata; the "
+                                     "rbf basis needs one (or use --basis linear)")
+            bad = [c for c in r.sensor_columns if not ranges[c][1] > ranges[c][0]]
+            if bad:
+                raise InputFileError(ref, f"declared range of {bad[0]!r} is {ranges[bad[0]]}: "
+                                     "needs lo < hi")
+            basis = Basis.rbf(r.sensor_columns, ranges, cfg.n_rbf, cfg.width_spacings,
+                              cfg.cutoff_widths)
+        else:
+            basis = Basis.linear(r.sensor_columns)
+        plans.append(AbstractionPlan(r.name, r.motor, basis, r.motor_columns))
+    return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation)
+
+
+@dataclass
+class Reduced:
+    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data)."""
+
+    n_folds: int
+    folds: list[dict[tuple[str, str], Stats]]
+    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
+    t_max: dict[str, int] = field(default_factory=dict)
+    segment_index: dict[str, int] = field(default_factory=dict)
+    n_demos: int = 0
+    demo_ids: set[str] = field(default_factory=set)
+
+    def fold_in(self, i: int, res: DemoResult) -> None:
+        if res.demo_id in self.demo_ids:
+            raise InputFileError(res.path, f"demo_id {res.demo_id!r} appears in two tables")
+        self.demo_ids.add(res.demo_id)
+        f = self.folds[i % self.n_folds]
+        for key, s in res.stats.items():
+            if key in f:
+                f[key].add(s)
+            else:
+                f[key] = s
+        for key, m in res.moments.items():
+            self.moments.setdefault(key, Moments()).add(m)
+        for seg, T in res.lengths.items():
+            self.t_max[seg] = max(self.t_max.get(seg, 0), T)
+            self.segment_index.setdefault(seg, res.segment_index[seg])
+        self.n_demos += 1
+
+
+def reduce_demos(paths: list[Path], plan: RunPlan, cfg: SelectConfig,
+                 engine: EngineConfig, on_result: Callable[[int], None] | None = None
+                 ) -> Reduced:
+    """Run the map over `paths` and fold the results in index order."""
+    n_folds = min(len(paths), cfg.heldout_folds)
+    red = Reduced(n_folds, [dict() for _ in range(n_folds)])
+    items = [DemoItem(p, plan) for p in paths]
+    pending: dict[int, DemoResult] = {}
+    nxt = 0
+    for i, outcome in iter_tasks(demo_task, items, engine, "select: fitting"):
+        if not outcome.ok:
+            raise SasPipeError(outcome.error)
+        pending[i] = outcome.result
+        # Fold strictly in file order: an out-of-order result waits (at most 2 x workers do).
+        while nxt in pending:
+            red.fold_in(nxt, pending.pop(nxt))
+            if on_result is not None:
+                on_result(nxt)
+            nxt += 1
+    return red
+
+
+def ordered_segments(red: Reduced) -> list[tuple[str, int]]:
+    """Segments to report: the data's, and the standard six when the data uses their names (a
+    standard segment absent from every demonstration is reported as empty, not dropped)."""
+    seen = sorted(red.segment_index.items(), key=lambda kv: (kv[1], kv[0]))
+    names = {s for s, _ in seen}
+    if names <= set(SEGMENTS):
+        return [(s, red.segment_index.get(s, i)) for i, s in enumerate(SEGMENTS)]
+    return seen
+
+
+def _activity(red: Reduced, plan: RunPlan, segment: str, a: AbstractionPlan) -> float:
+    ranges = plan.ref_spec.range_map
+    best = 0.0
+    for c in a.motor_columns:
+        m = red.moments.get((segment, c))
+        if m is None or m.n == 0:
+            continue
+        lo, hi = ranges.get(c, (0.0, 1.0))  # no declared range: the std in the column's units
+        best = max(best, m.std / (hi - lo) if hi > lo else m.std)
+    return best
+
+
+def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig
+              ) -> tuple[pl.DataFrame, list[O.Fit], dict[str, str | None]]:
+    rows: list[dict] = []
+    fits: list[O.Fit] = []
+    chosen: dict[str, str | None] = {}
+    for segment, seg_index in ordered_segments(red):
+        seg_rows = []
+        for a in plan.abstractions:
+            key = (segment, a.name)
+            parts = [f[key] for f in red.folds if key in f]
+            p, m = a.basis.n_basis, len(a.motor_columns)
+            total = Stats.zeros(p, m)
+            for s in parts:          # fold order: deterministic
+                total.add(s)
+            row = dict(segment=segment, segment_index=seg_index, abstraction=a.name,
+                       motor=a.motor, basis=a.basis.kind, n_basis=p, n_demos=total.n_demos,
+                       n_samples=total.n, weight_sum=total.sw)
+            activity = _activity(red, plan, segment, a)
+            flags = []
+            if total.n == 0:
+                flags.append("empty")
+                row.update(e_value=math.nan, e_policy=math.nan, rss_value=math.nan,
+                           bic=math.nan, heldout=math.nan, singular=False, rank_A=0,
+                           ridge_abs=0.0)
+            else:
+                sol = solve(total, cfg.ridge)
+                folds = [f.get(key, Stats.zeros(p, m)) for f in red.folds]
+                row.update(e_value=sol.e_value, e_policy=sol.e_policy, rss_value=sol.rss,
+                           bic=bic(sol.rss, total.q, total.sw, p),
+                           heldout=heldout_error(folds, total, cfg.ridge) if red.n_folds > 1
+                           else math.nan,
+                           singular=sol.singular, rank_A=sol.rank, ridge_abs=sol.ridge_abs)
+                if sol.singular:
+                    flags.append("singular")
+                fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
+                                  sol.w, sol.w_pi))
+            eligible = total.n > 0 and activity > cfg.motor_active_frac
+            if total.n > 0 and not eligible:
+                flags.append("inactive_motor")
+            row.update(eligible=eligible, motor_activity=activity, flags=flags)
+            seg_rows.append(row)
+        chosen[segment] = _rank_segment(seg_rows, cfg)
+        rows.extend(seg_rows)
+    for r in rows:
+        r["flags"] = ",".join(r["flags"])
+    return _frame(rows), fits, chosen
+
+
+def _rank_segment(seg_rows: list[dict], cfg: SelectConfig) -> str | None:
+    eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
+    for crit, col in (("paper", "e_value"), ("bic", "bic"), ("heldout", "heldout")):
+        ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
+        for r, k in zip(seg_rows, ranks):
+            r[f"rank_{crit}"] = int(k) if k else None
+    col = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}[cfg.criterion]
+    scores = np.array([r[col] for r in seg_rows], dtype=np.float64)
+    ranks = np.array([r[f"rank_{cfg.criterion}"] or 0 for r in seg_rows])
+    best_i = np.flatnonzero(ranks == 1)
+    second = np.flatnonzero(ranks == 2)
+    best = scores[best_i[0]] if len(best_i) else math.nan
+    # The scale a margin is judged on: e_value carries the common offset -sum rho^. R^2, so
+    # the paper's margins are measured against the error actually left (the best fit's
+    # weighted residual); held-out errors are errors already; BIC differences are
+    # log-likelihood units, judged absolutely (a difference under 2 is "not worth more than a
+    # bare mention", Kass & Raftery 1995).
+    if not len(best_i):
+        reference = math.nan
+    elif cfg.criterion == "paper":
+        reference = abs(seg_rows[best_i[0]]["rss_value"])
+    elif cfg.criterion == "heldout":
+        reference = abs(best)
+    else:
+        reference = math.nan
+    tie_limit = NEAR_TIE_BIC if cfg.criterion == "bic" else cfg.near_tie_rel * reference
+    for i, r in enumerate(seg_rows):
+        r["criterion"] = cfg.criterion
+        r["score"] = float(scores[i])
+        r["rank"] = int(ranks[i]) if ranks[i] else None
+        r["selected"] = bool(ranks[i] == 1)
+        if not len(best_i) or not ranks[i]:
+            r["margin"], r["margin_rel"], r["near_tie"] = math.nan, math.nan, False
+            continue
+        if ranks[i] == 1:
+            margin = float(scores[second[0]] - best) if len(second) else math.nan
+        else:
+            margin = float(scores[i] - best)
+        r["margin"] = margin
+        r["margin_rel"] = margin / reference if reference and np.isfinite(reference) else math.nan
+        r["near_tie"] = bool(np.isfinite(margin) and margin <= tie_limit)
+        if r["near_tie"]:
+            r["flags"].append("near_tie")
+    return seg_rows[best_i[0]]["abstraction"] if len(best_i) else None
+
+
+NEAR_TIE_BIC = 2.0
+
+_SCHEMA = {
+    "segment": pl.String, "segment_index": pl.Int32, "abstraction": pl.String,
+    "motor": pl.String, "basis": pl.String, "n_basis": pl.Int64, "n_demos": pl.Int64,
+    "n_samples": pl.Int64, "weight_sum": pl.Float64, "e_value": pl.Float64,
+    "e_policy": pl.Float64, "rss_value": pl.Float64, "bic": pl.Float64, "heldout": pl.Float64,
+    "eligible": pl.Boolean, "motor_activity": pl.Float64, "rank": pl.Int64,
+    "selected": pl.Boolean, "criterion": pl.String, "score": pl.Float64, "margin": pl.Float64,
+    "margin_rel": pl.Float64, "near_tie": pl.Boolean, "rank_paper": pl.Int64,
+    "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
+    "rank_A": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
+}
+
+
+def _frame(rows: list[dict]) -> pl.DataFrame:
+    return pl.DataFrame([{k: r.get(k) for k in _SCHEMA} for r in rows], schema=_SCHEMA,
+                        orient="row") if rows else pl.DataFrame(schema=_SCHEMA)
+
+
+def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
+                   engine: EngineConfig) -> pl.DataFrame:
+    """The second pass: trend tasks over (segment, group of abstractions)."""
+    items = []
+    budget = cfg.trend_memory_mb * 2 ** 20
+    for segment, _ in ordered_segments(red):
+        t_max = red.t_max.get(segment, 0)
+        if t_max == 0:
+            continue
+        group: list[int] = []
+        used = 0
+        for i, a in enumerate(plan.abstractions):
+            need = bytes_per_abstraction(t_max, a.basis.n_basis)
+            if group and used + need > budget:
+                items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan,
+                                       cfg.ridge))
+                group, used = [], 0
+            group.append(i)
+            used += need
+        if group:
+            items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge))
+    frames: dict[int, pl.DataFrame] = {}
+    for i, outcome in iter_tasks(trend_task, items, engine, "select: trends"):
+        if not outcome.ok:
+            raise SasPipeError(outcome.error)
+        res = outcome.result
+        parts = []
+        for name, err in res.errors.items():
+            parts.append(pl.DataFrame({
+                "segment": [res.segment] * len(err), "abstraction": [name] * len(err),
+                "step": np.arange(len(err), dtype=np.int64), "error": err,
+                "n_samples": res.n_samples}))
+        frames[i] = pl.concat(parts)
+    schema = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
+              "error": pl.Float64, "n_samples": pl.Int64}
+    if not frames:
+        return pl.DataFrame(schema=schema)
+    return pl.concat([frames[i] for i in sorted(frames)]).cast(schema)
+
+
+@dataclass(frozen=True)
+class SelectResult:
+    selection: pl.DataFrame
+    chosen: dict[str, str | None]
+    out_dir: Path
+
+
+def select(run_dir: str | Path, cfg: SelectConfig | None = None,
+           engine: EngineConfig | None = None) -> SelectResult:
+    """Fit every abstraction in every segment over all demonstrations and choose one per
+    segment; write RUN/selection/ (see sas_pipe.select.outputs)."""
+    cfg = cfg or SelectConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    paths = feature_tables(run_dir, cfg.features_dir)
+    plan = build_plan(paths, cfg)
+    red = reduce_demos(paths, plan, cfg, engine)
+    selection, fits, chosen = summarise(red, plan, cfg)
+    trends = compute_trends(paths, plan, red, cfg, engine) if cfg.trends else pl.DataFrame(
+        schema={"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
+                "error": pl.Float64, "n_samples": pl.Int64})
+    out = ensure_writable_dir(O.selection_dir(run_dir))
+    remove_stale_temps(out)
+    with atomic_output(out / O.FITS_FILE) as tmp:
+        O.fits_frame(fits).write_parquet(tmp)
+    with atomic_output(out / O.TRENDS_FILE) as tmp:
+        trends.write_parquet(tmp)
+    summary = {"chosen": chosen, "criterion": cfg.criterion, "config": cfg.to_dict(),
+               "n_demos": red.n_demos, "heldout_folds": red.n_folds,
+               "files": [p.name for p in paths]}
+    write_json_atomic(out / O.SUMMARY_FILE, summary)
+    with atomic_output(out / O.SELECTION_FILE) as tmp:   # last: marks completion
+        selection.write_parquet(tmp)
+    update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
+                                        "chosen": chosen})
+    return SelectResult(selection, chosen, out)

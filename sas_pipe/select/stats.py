@@ -1,0 +1,236 @@
+"""The statistics of the paper's Fig. 2 for one demonstration's samples of one segment.
+
+For samples j = 0..T-1 (the segment's steps in order) with features Phi_j (n_basis,), actions
+a_j (n_motor,) and rewards r_j, Fig. 2 run to the segment's last sample gives
+
+    A = sum_j rho^(T-1-j) Phi_j Phi_j^T          b = sum_j rho^(T-1-j) R_j Phi_j
+    z = sum_j rho^(T-1-j) Phi_j                  c = sum_j rho^(T-1-j) Phi_j a_j^T
+    d = sum_j rho^(T-1-j) a_j * a_j              R_j = r_j + r_{j+1} + ... + r_{T-1}
+
+(R_j is the undiscounted return to the segment's end: the b recursion of Fig. 2 adds r_t to the
+return of every earlier sample.) Besides the paper's five we keep three scalars that make the
+other criteria possible without another pass: q = sum_j rho^(T-1-j) R_j^2 (the R^2 term the
+paper drops, so e_value + q is the weighted residual), y = sum_j rho^(T-1-j) R_j (needed to
+update q one sample at a time) and the weight sum sw = sum_j rho^(T-1-j).
+
+`sequential_stats` is the literal one-sample-at-a-time algorithm (what a robot runs online);
+`batch_stats` computes the same numbers from whole arrays. Statistics of several
+demonstrations are summed (`Stats.add`) before the single solve in `solve`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Stats:
+    """Fig. 2 statistics (float64), or their sum over demonstrations.
+
+    A: (p, p), b: (p,), z: (p,), c: (p, m), d: (m,), q, y, sw: scalars,
+    n: samples, n_demos: demonstrations that contributed at least one sample.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    z: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    q: float = 0.0
+    y: float = 0.0
+    sw: float = 0.0
+    n: int = 0
+    n_demos: int = 0
+
+    @classmethod
+    def zeros(cls, p: int, m: int) -> "Stats":
+        return cls(np.zeros((p, p)), np.zeros(p), np.zeros(p), np.zeros((p, m)), np.zeros(m))
+
+    def add(self, other: "Stats") -> "Stats":
+        """In-place sum (the reduce); returns self."""
+        self.A += other.A
+        self.b += other.b
+        self.z += other.z
+        self.c += other.c
+        self.d += other.d
+        self.q += other.q
+        self.y += other.y
+        self.sw += other.sw
+        self.n += other.n
+        self.n_demos += other.n_demos
+        return self
+
+    def copy(self) -> "Stats":
+        return Stats(self.A.copy(), self.b.copy(), self.z.copy(), self.c.copy(), self.d.copy(),
+                     self.q, self.y, self.sw, self.n, self.n_demos)
+
+    def minus(self, other: "Stats") -> "Stats":
+        """self - other, a new Stats (for held-out fits)."""
+        return Stats(self.A - other.A, self.b - other.b, self.z - other.z, self.c - other.c,
+                     self.d - other.d, self.q - other.q, self.y - other.y, self.sw - other.sw,
+                     self.n - other.n, self.n_demos - other.n_demos)
+
+
+def segment_rewards(T: int) -> np.ndarray:
+    """The paper's default reward for a segment of T samples: -1 a step, +1000 on the last."""
+    r = -np.ones(T)
+    if T:
+        r[-1] += 1000.0
+    return r
+
+
+def returns(r: np.ndarray) -> np.ndarray:
+    """R_j = sum_{k >= j} r_k: (T,) undiscounted return to the segment's end."""
+    return np.cumsum(np.asarray(r, np.float64)[::-1])[::-1].copy()
+
+
+def weights(T: int, rho: float) -> np.ndarray:
+    """rho^(T-1-j) for j = 0..T-1: each sample's weight relative to the last one."""
+    return rho ** np.arange(T - 1, -1, -1, dtype=np.float64)
+
+
+def sequential_stats(Phi: np.ndarray, a: np.ndarray, r: np.ndarray, rho: float) -> Stats:
+    """The literal Fig. 2 loop, one sample at a time.
+
+    Phi: (T, p), a: (T, m), r: (T,). Also updates q and y with the same recursion shape:
+    adding r_t to every earlier return gives q_t = rho (q + 2 r_t y + r_t^2 sw) + r_t^2 and
+    y_t = rho (y + r_t sw) + r_t, with sw the weight sum before sample t.
+    """
+    Phi = np.asarray(Phi, np.float64)
+    a = np.asarray(a, np.float64).reshape(len(Phi), -1)
+    T, p = Phi.shape
+    s = Stats.zeros(p, a.shape[1])
+    A, b, z, c, d = s.A, s.b, s.z, s.c, s.d
+    q = y = sw = 0.0
+    for t in range(T):
+        phi, at, rt = Phi[t], a[t], float(r[t])
+        A *= rho
+        A += np.outer(phi, phi)
+        b *= rho
+        b += rho * rt * z + rt * phi          # uses z_{t-1}: update z after b
+        z *= rho
+        z += phi
+        c *= rho
+        c += np.outer(phi, at)
+        d *= rho
+        d += at * at
+        q = rho * (q + 2.0 * rt * y + rt * rt * sw) + rt * rt
+        y = rho * (y + rt * sw) + rt
+        sw = rho * sw + 1.0
+    s.q, s.y, s.sw, s.n, s.n_demos = q, y, sw, T, int(T > 0)
+    return s
+
+
+def dense_from_band(cols: np.ndarray, vals: np.ndarray, p: int) -> np.ndarray:
+    """(T, p) Phi from the banded form. Live columns never repeat within a row; zero-valued
+    slots are parked on the constant (last) column, which the last slot then sets."""
+    T = cols.shape[0]
+    Phi = np.zeros((T, p))
+    Phi[np.arange(T)[:, None], cols] = vals
+    Phi[:, p - 1] = vals[:, -1]
+    return Phi
+
+
+def gram_dense(Phi: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """sum_j w_j Phi_j Phi_j^T as one dense matrix product (the BLAS bound)."""
+    return (Phi * w[:, None]).T @ Phi
+
+
+def gram_banded(cols: np.ndarray, vals: np.ndarray, w: np.ndarray, p: int) -> np.ndarray:
+    """sum_j w_j Phi_j Phi_j^T from the banded form (cols, vals), each (T, K): a scatter of the
+    T K^2 products, never touching the p^2 - K^2 zeros of each sample's outer product."""
+    T, K = cols.shape
+    if T == 0:
+        return np.zeros((p, p))
+    sv = vals * np.sqrt(w)[:, None]
+    flat = (cols[:, :, None] * p + cols[:, None, :]).ravel()
+    prod = (sv[:, :, None] * sv[:, None, :]).ravel()
+    return np.bincount(flat, prod, minlength=p * p).reshape(p, p)
+
+
+def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np.ndarray,
+                rho: float, method: str = "dense") -> Stats:
+    """The Fig. 2 statistics from whole arrays (same numbers as `sequential_stats`).
+
+    cols, vals: (T, K) banded features (Basis.band), p: n_basis, a: (T, m), r: (T,).
+    method: "dense" (scatter to Phi, one matrix product) or "banded" (scatter of products).
+    """
+    T = cols.shape[0]
+    a = np.asarray(a, np.float64).reshape(T, -1)
+    m = a.shape[1]
+    if T == 0:
+        return Stats.zeros(p, m)
+    w = weights(T, rho)
+    R = returns(r)
+    Phi = dense_from_band(cols, vals, p)
+    A = gram_dense(Phi, w) if method == "dense" else gram_banded(cols, vals, w, p)
+    wPhi = Phi * w[:, None]
+    return Stats(A=A, b=wPhi.T @ R, z=wPhi.sum(axis=0), c=wPhi.T @ a,
+                 d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
+                 sw=float(w.sum()), n=T, n_demos=1)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """The solve of summed statistics.
+
+    w: (p,) value weights, w_pi: (p, m) policy weights, e_value, e_policy: the paper's errors,
+    rss: e_value + q (weighted residual of the value fit), ridge_abs: the ridge used,
+    rank: numerical rank of A, singular: rank < p.
+    """
+
+    w: np.ndarray
+    w_pi: np.ndarray
+    e_value: float
+    e_policy: float
+    rss: float
+    ridge_abs: float
+    rank: int
+    singular: bool
+
+
+# Eigenvalues of A below this fraction of the largest count as zero (numerical rank).
+RANK_RTOL = 1e-12
+
+
+def ridge_for(A: np.ndarray, ridge: float) -> float:
+    """The absolute ridge: `ridge` times the mean diagonal of A (scale-free)."""
+    p = A.shape[0]
+    scale = float(np.trace(A)) / p if p else 0.0
+    return ridge * scale if scale > 0 else ridge
+
+
+def solve(s: Stats, ridge: float, with_rank: bool = True) -> Solution:
+    """w = (A + lam I)^-1 b, w_pi = (A + lam I)^-1 c, and the errors of Fig. 2 with the plain A.
+
+    The ridge lam = ridge * trace(A)/p is added only for the solve; the errors use A itself,
+    as in the paper. A singular A (rank < p, e.g. a segment shorter than the basis or basis
+    functions the data never reaches) is solved with the ridge alone and flagged.
+    """
+    p = s.A.shape[0]
+    lam = ridge_for(s.A, ridge)
+    if with_rank:
+        ev = np.linalg.eigvalsh(s.A)
+        top = max(float(ev[-1]), 0.0)
+        rank = int((ev > RANK_RTOL * top).sum()) if top > 0 else 0
+    else:
+        rank = p
+    M = s.A + lam * np.eye(p)
+    rhs = np.column_stack([s.b, s.c])
+    try:
+        sol = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    w, w_pi = sol[:, 0], sol[:, 1:]
+    e_value = float(w @ s.A @ w - 2.0 * w @ s.b)
+    Aw = s.A @ w_pi
+    e_policy = float(np.sum(np.einsum("pk,pk->k", w_pi, Aw) - 2.0 * np.einsum("pk,pk->k", w_pi,
+                                                                                s.c) + s.d))
+    return Solution(w, w_pi, e_value, e_policy, e_value + s.q, lam, rank, rank < p)
+
+
+def evaluate(w: np.ndarray, s: Stats) -> float:
+    """Weighted value error of weights w on the samples summarised by s: w'Aw - 2 w.b + q."""
+    return float(w @ s.A @ w - 2.0 * w @ s.b + s.q)
