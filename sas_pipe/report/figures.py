@@ -46,6 +46,11 @@ def _file_part(name: str) -> str:
 
 def trend_figure(segment: str, trends: list[Trend], n_demos: int, path: Path) -> Path:
     """Save the error trends of one segment; the chosen space is thick, red and labelled."""
+    return _save(trend_plot(segment, trends, n_demos), path)
+
+
+def trend_plot(segment: str, trends: list[Trend], n_demos: int):
+    """The trend figure (a matplotlib Figure with two axes, (a) and (b))."""
     shown = [t for t in trends if t.eligible] or trends
     chosen = [t for t in shown if t.chosen]
     others = [t for t in shown if not t.chosen]
@@ -92,11 +97,16 @@ def trend_figure(segment: str, trends: list[Trend], n_demos: int, path: Path) ->
     ax_tail.grid(alpha=0.3)
     ax_tail.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 def policy_figure(segment: str, traces: list[PolicyTrace], demo_id: str, path: Path) -> Path:
     """Save the sample against the policy fit, one panel per motor variable."""
+    return _save(policy_plot(segment, traces, demo_id), path)
+
+
+def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
+    """The policy figure (a matplotlib Figure, one axis per motor variable)."""
     n = len(traces)
     fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.9 * n + 0.8), sharex=True, squeeze=False)
     for ax, tr in zip(axes[:, 0], traces):
@@ -108,7 +118,7 @@ def policy_figure(segment: str, traces: list[PolicyTrace], demo_id: str, path: P
     axes[-1, 0].set_xlabel(f"simulation time (s), demonstration {demo_id}")
     fig.suptitle(f"{segment}: sample and policy fit in the chosen space {traces[0].abstraction}")
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int) -> list[Path]:

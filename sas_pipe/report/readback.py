@@ -40,3 +40,28 @@ def read_recording(path: str | Path) -> RecordingContents:
         timelines.setdefault(entity, set()).update(chunk.timeline_names)
     return RecordingContents(dict(rows), dict(static), components, timelines,
                              len(reader.blueprints()), recordings[0].application_id)
+
+
+def component_values(path: str | Path, entity: str, component: str, *, static: bool = False,
+                     timeline: str | None = "sim_time") -> list:
+    """The values of one component of one entity, one entry per row, in `timeline` order
+    (rows without that timeline are left out; static rows when `static`)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    rows: list[tuple[object, object]] = []
+    for chunk in RrdReader(Path(path)).stream():
+        if chunk.entity_path != entity or chunk.is_static != static:
+            continue
+        batch = chunk.to_record_batch()
+        if component not in batch.schema.names:
+            continue
+        values = batch.column(component).to_pylist()
+        if static or timeline is None:
+            rows += [(0, v) for v in values]
+        elif timeline in batch.schema.names:
+            # durations as integer nanoseconds (datetime.timedelta cannot hold them exactly)
+            times = batch.column(timeline).cast(pa.int64()).to_pylist()
+            rows += list(zip(times, values))
+    rows.sort(key=lambda r: r[0])
+    return [v for _, v in rows]

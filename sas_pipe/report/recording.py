@@ -137,7 +137,10 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
 
 
 def _time(t_s: np.ndarray) -> rr.TimeColumn:
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=np.float64))
+    # Whole nanoseconds, rounded: Rerun truncates float seconds, which turns 2.05 s into
+    # 2.049999999 s and would put a row one nanosecond before the log message it came from.
+    ns = np.round(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
 
 def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:

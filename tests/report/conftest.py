@@ -1,0 +1,40 @@
+"""Shared fixtures: one small synthetic run (2 demonstrations), featurized by the real stage,
+with a selection in select's layout, reported once per test session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.engine import EngineConfig
+from tests.report.synth import DemoSpec, make_run
+from tests.report.synth_selection import write_selection
+
+DEMOS = (DemoSpec("demo_0000", 60), DemoSpec("demo_0001", 66))
+
+
+def build_run(run_dir: Path, *, selection: bool = True) -> Path:
+    make_run(run_dir, DEMOS)
+    featurize(run_dir, FeaturizeConfig(), EngineConfig(progress=False))
+    if selection:
+        write_selection(run_dir)
+    return run_dir
+
+
+@pytest.fixture(scope="session")
+def reported_run(tmp_path_factory):
+    """(run_dir, ReportResult) for the shared run, figures included."""
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+
+    run_dir = build_run(tmp_path_factory.mktemp("report_run"))
+    return run_dir, report(run_dir, ReportConfig())
+
+
+@pytest.fixture(scope="session")
+def unreported_run(tmp_path_factory):
+    """A run with logs, features and a selection, not yet reported (copy it before writing)."""
+    return build_run(tmp_path_factory.mktemp("base_run"))

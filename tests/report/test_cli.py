@@ -1,0 +1,85 @@
+"""`sas-pipe report`: missing inputs name the stage to run, in one line, and write nothing."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from click.testing import CliRunner
+
+from sas_pipe import constants as C
+from sas_pipe.cli import main
+from tests.report.conftest import DEMOS
+
+
+def _run(*args):
+    return CliRunner().invoke(main, ["report", *map(str, args)])
+
+
+def _one_line_error(result, *needles):
+    assert result.exit_code != 0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ")
+    assert "Traceback" not in result.output
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+@pytest.fixture
+def run_copy(unreported_run, tmp_path):
+    return shutil.copytree(unreported_run, tmp_path / "run")
+
+
+def test_without_selection_says_run_select_first(run_copy):
+    shutil.rmtree(run_copy / C.SELECTION_DIR)
+    result = _run(run_copy)
+    _one_line_error(result, "sas-pipe select", "first")
+    assert not (run_copy / C.REPORT_DIR).exists()
+
+
+def test_incomplete_selection_says_run_select_first(run_copy):
+    (run_copy / C.SELECTION_DIR / "selection.parquet").unlink()
+    _one_line_error(_run(run_copy), "sas-pipe select")
+
+
+def test_without_features_says_run_featurize_first(run_copy):
+    shutil.rmtree(run_copy / C.FEATURES_DIR)
+    _one_line_error(_run(run_copy), "sas-pipe featurize", "first")
+
+
+def test_without_logs_says_run_record_first(run_copy):
+    shutil.rmtree(run_copy / C.LOGS_DIR)
+    _one_line_error(_run(run_copy), "sas-pipe record", "first")
+
+
+def test_missing_run_dir(tmp_path):
+    _one_line_error(_run(tmp_path / "nope"), "no such run directory")
+
+
+def test_unknown_demo_lists_the_known_ones(run_copy):
+    _one_line_error(_run(run_copy, "--demo", "demo_9999"), "demo_9999", DEMOS[0].demo_id)
+
+
+def test_damaged_log_is_named(run_copy):
+    log = run_copy / C.LOGS_DIR / f"{DEMOS[0].demo_id}.mcap"
+    log.write_bytes(log.read_bytes()[:200])
+    _one_line_error(_run(run_copy), str(log))
+    assert not (run_copy / C.REPORT_DIR / "report.rrd").exists()
+
+
+def test_writes_the_recording_and_prints_its_path(run_copy, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    result = _run(run_copy, "--demo", DEMOS[1].demo_id, "--no-figures", "--spawn")
+    assert result.exit_code == 0, result.output
+    rrd = run_copy / C.REPORT_DIR / "report.rrd"
+    assert result.stdout.strip().splitlines()[-1] == str(rrd)
+    assert "no display" in result.stderr  # --spawn without a display: says so, does not fail
+    assert rrd.stat().st_size > 0
+    assert (run_copy / C.REPORT_DIR / "summary.md").read_text().startswith("# sas-pipe")
+    leftovers = [p for p in (run_copy / C.REPORT_DIR).rglob(".tmp-*")]
+    assert not leftovers
+    import json
+    manifest = json.loads((run_copy / C.MANIFEST_FILE).read_text())
+    assert manifest["stages"]["report"]["demo_id"] == DEMOS[1].demo_id

@@ -1,0 +1,155 @@
+"""The recording: Rerun's CLI accepts it, and Rerun's own reader finds every entity with the
+number of rows the inputs imply, and the values drawn match the inputs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+
+from sas_pipe import constants as C
+from sas_pipe.report import recording as R
+from sas_pipe.report.readback import component_values, read_recording
+from tests.report.conftest import DEMOS
+
+SHOWN = DEMOS[0]  # report() shows the first demonstration by default
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+@pytest.fixture(scope="module")
+def contents(reported_run):
+    return read_recording(reported_run[1].recording)
+
+
+def test_rerun_verify_accepts_the_recording(reported_run):
+    out = subprocess.run([str(RERUN), "rrd", "verify", str(reported_run[1].recording)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "verified without error" in out.stdout + out.stderr
+
+
+def test_one_blueprint_and_the_application(contents):
+    assert contents.blueprints == 1
+    assert contents.application_id == R.APPLICATION_ID
+
+
+def test_demonstration_entities_have_one_row_per_message(contents):
+    n, frames = SHOWN.n_steps, SHOWN.n_frames
+    for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
+        assert contents.rows[f"/world/{frame}/image"] == frames
+        assert "EncodedImage:blob" in contents.components[f"/world/{frame}/image"]
+    # left: the feature table's blobs, one row per control step; right: detected per frame
+    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/blobs"] == n
+    assert contents.rows[f"/world/{C.FRAME_CAMERA_RIGHT}/blobs"] == frames
+    assert contents.rows[R.SONAR_ENTITY] == n
+    for frame in (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST):
+        assert contents.rows[f"/world/{frame}"] == n
+        assert "Transform3D:translation" in contents.components[f"/world/{frame}"]
+    assert contents.static[R.PATH_ENTITY] == 1
+    assert contents.rows[R.SEGMENT_ENTITY] == len(C.SEGMENTS)
+    assert contents.static[R.SUMMARY_ENTITY] == 1
+    assert {"sim_time"} == contents.timelines[R.SONAR_ENTITY]
+
+
+def test_trend_rows_cover_every_step_and_align_with_the_demo(reported_run, contents):
+    run_dir = reported_run[0]
+    trends = pl.read_parquet(run_dir / C.SELECTION_DIR / "trends.parquet")
+    for (seg, name), g in trends.group_by(["segment", "abstraction"]):
+        entity = R.trend_entity(seg, name)
+        assert contents.rows[entity] == g.height
+        on_demo = component_values(reported_run[1].recording, entity, "Scalars:scalars")
+        assert len(on_demo) == SHOWN.steps_in(seg)  # the rest only on segment_step
+        expect = g.sort("step")["error"].to_numpy()[: len(on_demo)]
+        np.testing.assert_allclose(np.concatenate(on_demo), expect, rtol=1e-12)
+
+
+def test_the_chosen_trend_stands_out(reported_run):
+    table = pl.read_parquet(reported_run[0] / C.SELECTION_DIR / "selection.parquet")
+    for r in table.iter_rows(named=True):
+        entity = R.trend_entity(r["segment"], r["abstraction"])
+        names = component_values(reported_run[1].recording, entity, "SeriesLines:names",
+                                 static=True)
+        widths = component_values(reported_run[1].recording, entity, "SeriesLines:widths",
+                                  static=True)
+        assert ("(chosen)" in names[0][0]) == r["selected"]
+        assert (widths[0][0] > 3) == r["selected"]
+
+
+def test_policy_rows_for_every_motor_variable_of_the_chosen_space(reported_run, contents):
+    table = pl.read_parquet(reported_run[0] / C.SELECTION_DIR / "selection.parquet")
+    chosen = table.filter(pl.col("selected"))
+    assert chosen.height == len(C.SEGMENTS)
+    for r in chosen.iter_rows(named=True):
+        n_vars = {"navigation": 2, "arm": 5}[r["motor"]]
+        entities = [e for e in contents.rows
+                    if e.startswith(f"{R.POLICY_ROOT}/{r['segment']}/")]
+        assert len(entities) == 2 * n_vars
+        for e in entities:
+            assert contents.rows[e] == SHOWN.steps_in(r["segment"])
+
+
+def test_demonstrated_action_is_the_feature_table(reported_run):
+    run_dir, result = reported_run
+    frame = pl.read_parquet(run_dir / C.FEATURES_DIR / f"{SHOWN.demo_id}.parquet")
+    seg = frame.filter(pl.col("segment") == "approach").sort("step")
+    got = component_values(result.recording,
+                           R.policy_entity("approach", "m.navigation.speed", "demonstrated"),
+                           "Scalars:scalars")
+    np.testing.assert_allclose(np.concatenate(got), seg["m.navigation.speed"].to_numpy())
+
+
+def test_blob_boxes_are_the_rectangles_drawn(reported_run):
+    """Step 0: the door fills x 40..69, y 10..69 in the left image and sits 10 px left in the
+    right one: centre (55, 40) / (45, 40), half size (15, 30) in both."""
+    rec = reported_run[1].recording
+    left = f"/world/{C.FRAME_CAMERA_LEFT}/blobs"
+    right = f"/world/{C.FRAME_CAMERA_RIGHT}/blobs"
+    for entity, cx in ((left, 55.0), (right, 45.0)):
+        labels = component_values(rec, entity, "Boxes2D:labels")[0]
+        centers = component_values(rec, entity, "Boxes2D:centers")[0]
+        halves = component_values(rec, entity, "Boxes2D:half_sizes")[0]
+        door = labels.index("door")
+        np.testing.assert_allclose(centers[door], [cx, 40.0], atol=1e-9)
+        np.testing.assert_allclose(halves[door], [15.0, 30.0], atol=1e-9)
+        assert "wrist" not in labels  # the wrist marker shows only in the arm segments
+
+
+def test_sonar_vectors_point_where_the_ranges_say():
+    from tests.report.synth import base_x
+    from sas_pipe.report.demo_log import read_demo_log_file
+    import tempfile
+    from tests.report.synth import DemoSpec, write_log
+
+    with tempfile.TemporaryDirectory() as d:
+        demo = read_demo_log_file(write_log(Path(d) / "x.mcap", DemoSpec(n_steps=6)))
+    vec, echo = R.sonar_vectors(demo)
+    assert vec.shape == (6, C.SONAR_COUNT, 3)
+    np.testing.assert_allclose(vec[2, 0], [3.0 - base_x(2), 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(vec[0, 6], [0.0, 1.5, 0.0], atol=1e-6)  # 90 degrees CCW: +y
+    assert not echo[0, 12]  # no echo: drawn at the maximum range, flagged
+    np.testing.assert_allclose(np.linalg.norm(vec[0, 12]), C.SONAR_MAX_RANGE_M)
+
+
+def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
+    """Same content written twice: `rerun rrd compare` finds the same data."""
+    from sas_pipe.report.assemble import assemble
+    from sas_pipe.report.demo_log import read_demo_log_file
+    from sas_pipe.report.features import blob_boxes, read_features
+    from sas_pipe.report.selection import load_selection_outputs
+
+    run_dir = reported_run[0]
+    features = read_features(run_dir / C.FEATURES_DIR / f"{SHOWN.demo_id}.parquet")
+    demo = read_demo_log_file(run_dir / C.LOGS_DIR / f"{SHOWN.demo_id}.mcap")
+    content = assemble(features, load_selection_outputs(run_dir), demo_id=SHOWN.demo_id,
+                       run_dir=str(run_dir))
+    boxes = {"left": blob_boxes(features, 160, 120)}
+    a = R.write_recording(tmp_path / "a.rrd", demo, boxes, content)
+    b = R.write_recording(tmp_path / "b.rrd", demo, boxes, content)
+    out = subprocess.run([str(RERUN), "rrd", "compare", str(a), str(b)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]

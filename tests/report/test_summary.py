@@ -1,0 +1,66 @@
+"""The decision per segment and summary.md, on small exact tables."""
+
+from __future__ import annotations
+
+import math
+
+import polars as pl
+
+from sas_pipe.report.summary import summarise, summary_markdown
+
+
+def _table(rows):
+    cols = ("segment", "abstraction", "motor", "e_value", "bic", "heldout", "e_policy",
+            "eligible", "selected", "n_demos", "n_samples")
+    return pl.DataFrame([dict(zip(cols, r)) for r in rows])
+
+
+TABLE = _table([
+    # segment, space, motor, e_value, bic, heldout, e_policy, eligible, selected, demos, samples
+    ("approach", "A", "navigation", -10.0, 5.0, 3.0, 1.0, True, True, 2, 40),
+    ("approach", "B", "navigation", -7.5, 4.0, 3.5, 2.0, True, False, 2, 40),
+    ("approach", "C", "arm", -99.0, 1.0, 1.0, 0.5, False, False, 2, 40),  # idle motor
+    ("grasp", "C", "arm", -3.0, 1.0, 1.0, 0.5, True, True, 2, 30),
+    ("grasp", "A", "navigation", -1.0, 2.0, 2.0, 0.5, False, False, 2, 30),
+])
+
+
+def test_chosen_runner_up_and_margin():
+    s = {x.segment: x for x in summarise(TABLE, ["approach", "grasp"])}
+    a = s["approach"]
+    assert (a.chosen, a.motor, a.runner_up) == ("A", "navigation", "B")
+    assert a.error == -10.0 and a.runner_up_error == -7.5
+    assert a.margin == 2.5 and math.isclose(a.relative_margin, 0.25)
+    assert a.n_eligible == 2 and a.n_demos == 2 and a.n_samples == 40
+    # an ineligible space never wins, even with a lower error
+    assert a.winners == {"e_value": "A", "bic": "B", "heldout": "A"}
+    g = s["grasp"]
+    assert g.chosen == "C" and g.runner_up is None and math.isnan(g.margin)
+
+
+def test_near_ties_are_reported():
+    t = TABLE.with_columns(pl.when(pl.col("abstraction") == "B").then(-9.99999)
+                           .otherwise(pl.col("e_value")).alias("e_value"))
+    a = summarise(t, ["approach"])[0]
+    assert a.near_ties == ("B",)
+    flagged = t.with_columns(near_tie=pl.lit(False))
+    assert summarise(flagged, ["approach"])[0].near_ties == ()  # select's own flag wins
+
+
+def test_no_eligible_space():
+    t = TABLE.filter(pl.col("segment") == "grasp").with_columns(eligible=pl.lit(False),
+                                                                 selected=pl.lit(False))
+    g = summarise(t, ["grasp"])[0]
+    assert g.chosen is None and g.runner_up is None
+
+
+def test_markdown_tables():
+    md = summary_markdown(summarise(TABLE, ["approach", "grasp"]), TABLE, demo_id="d0",
+                          run_dir="RUN")
+    assert "| approach | A | navigation | -10 | B | -7.5 | 2.5 | 0.25 | - |" in md
+    assert "| grasp | C | arm | -3 | none | n/a | n/a | n/a | - |" in md
+    assert "| approach | A | B * | A |" in md  # bic disagrees: marked
+    assert "| **A** | navigation | yes |" in md
+    assert "| C | arm | no (motor idle) |" in md
+    # every row of the table appears in the rankings
+    assert md.count("| navigation |") + md.count("| arm |") >= TABLE.height
