@@ -1,0 +1,39 @@
+"""`sas-pipe record RUN_DIR`: parse options, call `record`, print the failures and one summary line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.engine import EngineConfig
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.pipeline import record
+
+
+@click.command("record", epilog="Config keys (--config KEY=VALUE):\n\n"
+               + "\n\n".join(RecordConfig.help_text().splitlines()))
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--demos", "-n", type=int, default=20, show_default=True,
+              help="Number of demonstrations (seeds SEED, SEED+1, ...).")
+@click.option("--seed", "-s", type=int, default=0, show_default=True,
+              help="Seed of the first demonstration.")
+@click.option("--keep-failed", is_flag=True,
+              help="Keep the logs of failed demonstrations (metadata success=false).")
+@click.option("--config", "-c", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override a RecordConfig field, e.g. --config cameras=false. Repeatable.")
+@engine_options
+@reports_errors
+def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, overrides: tuple[str, ...],
+            engine: EngineConfig) -> None:
+    """Simulate Spangle opening the door and write RUN_DIR/logs/<demo_id>.mcap per seed."""
+    cfg = RecordConfig.from_overrides(overrides)
+    summary = record(run_dir, cfg, engine, demos=demos, seed=seed, keep_failed=keep_failed)
+    for r in summary.results:
+        if not r.success:
+            note = "kept" if r.status == "kept-failed" else "left out"
+            click.echo(f"failed: {r.demo_id} ({note}): {r.failure}", err=True)
+    for demo_id, message in summary.errors.items():
+        click.echo(f"failed: {demo_id}: {message}", err=True)
+    click.echo(summary.line())

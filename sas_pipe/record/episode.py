@@ -1,0 +1,135 @@
+"""One demonstration: build the world for a seed, run the demonstrator, read the sensors.
+
+`Episode` owns a fresh PyBullet DIRECT client (nothing is shared between demonstrations, so a
+seed gives the same simulation whatever ran before it). `run(sink)` calls `sink.control_step`
+once per control step with everything the log needs; the sink decides what to write.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.demonstrator import Command, Demonstrator
+from sas_pipe.record.robot import Robot
+from sas_pipe.record.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
+from sas_pipe.record.world import World, WorldLayout, random_layout
+
+
+@dataclass
+class StepData:
+    """Everything observed and commanded at one control step (time t = step / rate)."""
+
+    step: int
+    t: float
+    joint_position: np.ndarray   # (len(ALL_JOINTS),) with encoder noise
+    joint_velocity: np.ndarray
+    joint_effort: np.ndarray
+    sonar_m: np.ndarray          # (24,)
+    contacts: ContactReading
+    command: Command
+    images: dict[str, np.ndarray] | None   # {"left": HxWx3 RGB, "right": ...} on camera steps
+
+
+class Sink(Protocol):
+    def control_step(self, episode: "Episode", data: StepData) -> None: ...
+
+    def segment_start(self, episode: "Episode", segment: int, step: int) -> None: ...
+
+
+def start_pose(rng: np.random.Generator, cfg: RecordConfig) -> tuple[float, float, float]:
+    return (float(rng.uniform(-1, 1) * cfg.start_jitter_m),
+            float(rng.uniform(-1, 1) * cfg.start_jitter_m),
+            float(rng.uniform(-1, 1) * cfg.start_yaw_jitter_rad))
+
+
+class Episode:
+    """The simulation of one seeded demonstration."""
+
+    def __init__(self, seed: int, cfg: RecordConfig, layout: WorldLayout | None = None,
+                 start: tuple[float, float, float] | None = None):
+        from pybullet_utils.bullet_client import BulletClient
+        import pybullet
+
+        self.seed, self.cfg = seed, cfg
+        seq = np.random.SeedSequence(seed)
+        world_rng, noise_rng = (np.random.default_rng(s) for s in seq.spawn(2))
+        self.layout = layout or random_layout(world_rng, cfg)
+        self.start = start or start_pose(world_rng, cfg)
+        self.p = BulletClient(connection_mode=pybullet.DIRECT)
+        self.p.setPhysicsEngineParameter(fixedTimeStep=1.0 / cfg.physics_rate_hz,
+                                         numSolverIterations=50, deterministicOverlappingPairs=1)
+        self.p.setGravity(0, 0, -9.81)
+        self.world = World(self.p, self.layout)
+        self.robot = Robot(self.p, *self.start)
+        self.noise_rng = noise_rng
+        self.sonar = SonarRing(self.p, self.robot, cfg, noise_rng)
+        self.contacts = ContactSensors(self.p, self.robot)
+        self.camera = StereoCamera(self.p, self.robot, cfg, noise_rng) if cfg.cameras else None
+        self.demo = Demonstrator(self.robot, self.world, cfg)
+        self.step_count = 0
+        self.settle()
+
+    def settle(self, seconds: float = 0.5) -> None:
+        """Let the robot come to rest on its wheels before t = 0 (not logged)."""
+        for _ in range(int(seconds * self.cfg.physics_rate_hz)):
+            self.p.stepSimulation()
+
+    def physics(self, n: int) -> None:
+        for _ in range(n):
+            self.p.stepSimulation()
+            self.world.update_latch()
+
+    def observe(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          ContactReading, dict | None]:
+        q, dq, eff = self.robot.joint_states()
+        q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
+        sonar = self.sonar.read()
+        contacts = self.contacts.read()
+        images = None
+        if self.camera is not None and step % self.cfg.camera_every == 0:
+            images = {side: self.camera.render(side) for side in ("left", "right")}
+        return q, dq, eff, sonar, contacts, images
+
+    def run(self, sink: Sink | None = None) -> bool:
+        """Run to the end (success, failure or max_duration_s); returns success."""
+        max_steps = int(math.ceil(self.cfg.max_duration_s * self.cfg.control_rate_hz))
+        segment = -1
+        while not self.demo.done and self.step_count < max_steps:
+            step = self.step_count
+            t = step / self.cfg.control_rate_hz
+            if self.demo.segment != segment:
+                segment = self.demo.segment
+                if sink is not None:
+                    sink.segment_start(self, segment, step)
+            q, dq, eff, sonar, contacts, images = self.observe(step)
+            cmd = self.demo.step(step)
+            # log what the wheels were actually asked for, after the base's limits
+            cmd.speed_m_s, cmd.turn_rad_s = self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+            self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+            if sink is not None:
+                sink.control_step(self, StepData(step, t, q, dq, eff, sonar, contacts, cmd,
+                                                 images))
+            self.physics(self.cfg.substeps)
+            self.step_count += 1
+        if not self.demo.done:
+            self.demo.failure = f"did not finish within max_duration_s={self.cfg.max_duration_s}"
+        return self.demo.success
+
+    def snapshot(self, step: int) -> dict:
+        """Everything besides the simulator's own state needed to resume at `step`: the
+        demonstrator's controller state, the latch and the noise generator."""
+        return {"step": step, "seed": self.seed, "latched": self.world.latched,
+                "demonstrator": self.demo.state_dict(),
+                "noise_rng": self.noise_rng.bit_generator.state}
+
+    @property
+    def last_step(self) -> int:
+        return self.step_count - 1
+
+    def close(self) -> None:
+        self.p.disconnect()

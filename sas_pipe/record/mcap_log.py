@@ -1,0 +1,198 @@
+"""Write one demonstration to an mcap_ros2 Writer it is handed (tests use an in-memory stream).
+
+Log time = simulation time (ns, round(t * 1e9)); every header stamp is the same time. Nothing in
+the file depends on the wall clock, so a seed gives the same bytes every time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from sas_pipe import __version__
+from sas_pipe import constants as C
+from sas_pipe.record.episode import Episode, StepData
+from sas_pipe.record.robot import ALL_JOINTS
+from sas_pipe.record.sensors import SONAR_RANGE_MIN_M
+from sas_pipe.rosmsgs import header, msgdef
+
+CAMERA_BASELINE_M = 0.10   # left/right camera separation (spangle.urdf camera joints)
+MEDIA_JSON = "application/json"
+MEDIA_BULLET = "application/octet-stream"
+
+
+def log_time_ns(t_s: float) -> int:
+    return int(round(t_s * 1e9))
+
+
+def _vec(v) -> dict[str, float]:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+def _quat(q) -> dict[str, float]:
+    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
+
+
+def encode_png(rgb: np.ndarray) -> bytes:
+    """(H, W, 3) RGB uint8 -> PNG bytes (OpenCV writes BGR, so convert first)."""
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                           [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise RuntimeError("OpenCV could not encode a camera frame as PNG")
+    return buf.tobytes()
+
+
+class McapSink:
+    """Receives an Episode's control steps and writes them to `writer` (mcap_ros2 Writer)."""
+
+    def __init__(self, writer, demo_id: str, seed: int, cfg):
+        self.writer, self.demo_id, self.seed, self.cfg = writer, demo_id, seed, cfg
+        self.schemas = {topic: writer.register_msgdef(dtype, msgdef(dtype))
+                        for topic, dtype in C.TOPIC_TYPES.items()}
+        self.sequence = 0
+
+    def _write(self, topic: str, msg: dict[str, Any], t_ns: int) -> None:
+        self.writer.write_message(topic, self.schemas[topic], msg, log_time=t_ns,
+                                  publish_time=t_ns, sequence=self.sequence)
+        self.sequence += 1
+
+    # --- Sink protocol ----------------------------------------------------------------------
+    def segment_start(self, ep: Episode, segment: int, step: int) -> None:
+        """Store the simulator's full state and the demonstrator's at the segment's start."""
+        if not self.cfg.save_segment_states:
+            return
+        name = C.SEGMENTS[segment]
+        t_ns = log_time_ns(step / self.cfg.control_rate_hz)
+        fd, tmp = tempfile.mkstemp(suffix=".bullet")
+        os.close(fd)
+        try:
+            ep.p.saveBullet(tmp)
+            data = Path(tmp).read_bytes()
+        finally:
+            os.unlink(tmp)
+        self.writer.add_attachment(0, t_ns, f"state/{name}.bullet", MEDIA_BULLET, data)
+        self.writer.add_attachment(0, t_ns, f"state/{name}.json", MEDIA_JSON,
+                                   json.dumps(ep.snapshot(step), sort_keys=True).encode())
+
+    def control_step(self, ep: Episode, d: StepData) -> None:
+        t = d.t
+        t_ns = log_time_ns(t)
+        cmd = d.command
+        self._write(C.TOPIC_JOINT_STATES, {
+            "header": header(t, C.FRAME_BASE), "name": list(ALL_JOINTS),
+            "position": d.joint_position.tolist(), "velocity": d.joint_velocity.tolist(),
+            "effort": d.joint_effort.tolist()}, t_ns)
+        self._write(C.TOPIC_SONAR, {
+            "header": header(t, C.FRAME_BASE), "angle_min": 0.0,
+            "angle_max": 2 * math.pi * (C.SONAR_COUNT - 1) / C.SONAR_COUNT,
+            "angle_increment": 2 * math.pi / C.SONAR_COUNT, "time_increment": 0.0,
+            "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
+            "range_max": C.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
+            "intensities": []}, t_ns)
+        self._write(C.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
+                                      "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t_ns)
+        self._write(C.TOPIC_ARM_COMMAND, {
+            "header": header(t, C.FRAME_BASE), "name": list(C.ARM_COMMAND_NAMES),
+            "position": [float(x) for x in cmd.arm_target_rad] + [float(cmd.gripper_target_m)],
+            "velocity": [float(x) for x in cmd.arm_rad_s] + [float(cmd.gripper_m_s)],
+            "effort": []}, t_ns)
+        c = d.contacts
+        self._write(C.TOPIC_CONTACTS, {
+            "header": header(t, C.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
+            "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
+            "in_contact": [bool(x) for x in c.in_contact],
+            "normal_force": [float(x) for x in c.normal_force_n]}, t_ns)
+        self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
+                                      "name": C.SEGMENTS[cmd.segment]}, t_ns)
+        self._write(C.TOPIC_TF, {"transforms": [
+            {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
+             "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
+            for child, pos, quat in tf_frames(ep)]}, t_ns)
+        if d.images is not None:
+            for side, (img_topic, info_topic, frame) in {
+                    "left": (C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO,
+                             C.FRAME_CAMERA_LEFT),
+                    "right": (C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO,
+                              C.FRAME_CAMERA_RIGHT)}.items():
+                self._write(img_topic, {"header": header(t, frame), "format": "png",
+                                        "data": encode_png(d.images[side])}, t_ns)
+                self._write(info_topic, camera_info(ep, side, t, frame), t_ns)
+
+    # --- end of the log ---------------------------------------------------------------------
+    def finish(self, ep: Episode) -> None:
+        """Metadata (seed, config, version, success, segments) and the model files."""
+        demo = ep.demo
+        self.writer.add_metadata(C.METADATA_NAME, {
+            "demo_id": self.demo_id, "seed": str(self.seed), "config": self.cfg.to_json(),
+            "version": __version__, "success": "true" if demo.success else "false",
+            "failure": demo.failure,
+            "segments": json.dumps([list(s) for s in demo.segment_spans(ep.last_step)]),
+            "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
+            "start_pose": json.dumps(list(ep.start)),
+            "control_rate_hz": repr(self.cfg.control_rate_hz),
+            "steps": str(ep.step_count),
+        })
+        self.writer.add_attachment(0, 0, "model/spangle.urdf", C.ATTACHMENT_MEDIA_URDF,
+                                   Path(ep.robot.urdf_path).read_bytes())
+        self.writer.add_attachment(0, 0, "model/door.urdf", C.ATTACHMENT_MEDIA_URDF,
+                                   ep.world.door_urdf.encode())
+        self.writer.add_attachment(0, 0, "model/room.json", MEDIA_JSON,
+                                   json.dumps(ep.world.room_description(), sort_keys=True,
+                                              indent=1).encode())
+
+
+def tf_frames(ep: Episode) -> list[tuple[str, Any, Any]]:
+    """(child frame, position, quaternion xyzw) of every frame published on /tf."""
+    robot, world = ep.robot, ep.world
+    frames = [(C.FRAME_BASE, *robot.link_frame("base_link")),
+              (C.FRAME_DOOR, *world.panel_centre_pose()),
+              (C.FRAME_HANDLE, *world.handle_pose()),
+              (C.FRAME_WRIST, *robot.link_frame("wrist_marker_link"))]
+    if ep.camera is not None:
+        for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
+            pos, rot = ep.camera.optical_pose(side)
+            frames.append((frame, pos, Rotation.from_matrix(rot).as_quat()))
+    return frames
+
+
+def camera_info(ep: Episode, side: str, t: float, frame: str) -> dict[str, Any]:
+    """CameraInfo of the pinhole the camera renders with; the pair is rectified (same
+    orientation, offset along the optical x axis), so the right P carries Tx = -f * baseline."""
+    ph = ep.camera.pinhole
+    k = ph.K
+    p = np.zeros((3, 4))
+    p[:, :3] = k
+    if side == "right":
+        p[0, 3] = -k[0, 0] * CAMERA_BASELINE_M
+    return {"header": header(t, frame), "height": ph.height_px, "width": ph.width_px,
+            "distortion_model": "plumb_bob", "d": [0.0] * 5,
+            "k": [float(x) for x in k.ravel()], "r": [float(x) for x in np.eye(3).ravel()],
+            "p": [float(x) for x in p.ravel()], "binning_x": 0, "binning_y": 0,
+            "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0,
+                    "do_rectify": False}}
+
+
+def record_demo(writer, seed: int, cfg, demo_id: str | None = None) -> Episode:
+    """Simulate the demonstration of `seed` and write it through `writer` (not finished here:
+    the caller owns the writer). Returns the finished Episode (success in .demo.success)."""
+    demo_id = demo_id or demo_name(seed)
+    ep = Episode(seed, cfg)
+    try:
+        sink = McapSink(writer, demo_id, seed, cfg)
+        ep.run(sink)
+        sink.finish(ep)
+    finally:
+        ep.close()
+    return ep
+
+
+def demo_name(seed: int) -> str:
+    return f"demo-{seed:06d}"

@@ -1,0 +1,126 @@
+"""Spangle in PyBullet: loading data/spangle.urdf, and its actuators.
+
+Base: skid steer. A (speed m/s, turn rad/s) command becomes one wheel speed per side, sent to the
+four wheel motors (velocity control, torque-limited), so the base moves only through wheel-ground
+friction. Arm, wrist and fingers: velocity-commanded motors (the demonstrator's PID output), each
+with the URDF's torque/force limit. The gripper is one "opening" degree of freedom: both fingers
+move symmetrically, each at half the opening rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sas_pipe.constants import (ARM_JOINTS, BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S,
+                                FINGER_JOINTS, WHEEL_JOINTS, WRIST_JOINT)
+from sas_pipe.data_files import data_path
+
+WHEEL_RADIUS_M = 0.07
+TRACK_WIDTH_M = 0.35          # distance between the left and right wheel centres
+BASE_HEIGHT_M = 0.09          # base_link above the floor when resting on its wheels
+WHEEL_TORQUE_NM = 6.0
+ALL_JOINTS: tuple[str, ...] = WHEEL_JOINTS + ARM_JOINTS + (WRIST_JOINT,) + FINGER_JOINTS
+ARM_DOF: tuple[str, ...] = ARM_JOINTS + (WRIST_JOINT,)
+# Arm geometry the demonstrator's inverse kinematics uses (metres, from the URDF).
+SHOULDER_IN_BASE_M = (0.10, 0.0, 0.28)   # shoulder pitch axis in base_link
+UPPER_ARM_M = 0.32
+FOREARM_M = 0.22                         # elbow to wrist roll joint
+GRASP_FROM_WRIST_M = 0.10                # wrist roll joint to the point between the finger pads
+FINGER_LENGTH_M = 0.06
+SENSOR_LINKS = {"upper_arm": "upper_arm", "forearm": "forearm", "wrist": "wrist",
+                "finger_left": "finger_left_link", "finger_right": "finger_right_link"}
+
+
+class Robot:
+    """Spangle loaded into a client at a start pose (x, y in m, yaw in rad)."""
+
+    def __init__(self, client, x: float, y: float, yaw: float):
+        p = self.p = client
+        self.urdf_path = data_path("spangle.urdf")
+        self.body = p.loadURDF(str(self.urdf_path), [x, y, BASE_HEIGHT_M + 0.005],
+                               p.getQuaternionFromEuler([0, 0, yaw]))
+        self.joint: dict[str, int] = {}
+        self.link: dict[str, int] = {}
+        self.limits: dict[str, tuple[float, float, float, float]] = {}
+        for j in range(p.getNumJoints(self.body)):
+            info = p.getJointInfo(self.body, j)
+            self.joint[info[1].decode()] = j
+            self.link[info[12].decode()] = j
+            self.limits[info[1].decode()] = (info[8], info[9], info[10], info[11])
+        self.link["base_link"] = -1
+        self.joint_ids = [self.joint[n] for n in ALL_JOINTS]
+        for name in WHEEL_JOINTS:
+            p.changeDynamics(self.body, self.joint[name], lateralFriction=1.0,
+                             rollingFriction=0.0, spinningFriction=0.0)
+        for name in FINGER_JOINTS:
+            p.changeDynamics(self.body, self.joint[name], lateralFriction=1.2)
+        # Rays (sonar, beam) must not see the robot itself: it gets its own collision group,
+        # which still collides with everything else (the world keeps group 1, mask all).
+        for link in [-1] + list(range(p.getNumJoints(self.body))):
+            p.setCollisionFilterGroupMask(self.body, link, 2, 0xFFFF)
+        # PyBullet's default velocity motors would brake every joint: start them all at rest.
+        self.command_base(0.0, 0.0)
+        self.command_arm(np.zeros(4), 0.0)
+
+    # --- actuation --------------------------------------------------------------------------
+    def command_base(self, speed_m_s: float, turn_rad_s: float) -> tuple[float, float]:
+        """Skid-steer: returns the (speed, turn) actually sent, after the limits."""
+        v = float(np.clip(speed_m_s, -BASE_SPEED_LIMIT_M_S, BASE_SPEED_LIMIT_M_S))
+        w = float(np.clip(turn_rad_s, -BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S))
+        left = (v - w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
+        right = (v + w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
+        for name, rate in zip(WHEEL_JOINTS, (left, right, left, right)):
+            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
+                                         targetVelocity=rate, force=WHEEL_TORQUE_NM)
+        return v, w
+
+    def command_arm(self, arm_rad_s: np.ndarray, gripper_m_s: float) -> None:
+        """Velocities for the 3 arm joints + wrist (rad/s) and the gripper opening rate (m/s)."""
+        for name, rate in zip(ARM_DOF, arm_rad_s):
+            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
+                                         targetVelocity=float(rate),
+                                         force=self.limits[name][2])
+        for name in FINGER_JOINTS:
+            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
+                                         targetVelocity=float(gripper_m_s) / 2,
+                                         force=self.limits[name][2])
+
+    # --- state ------------------------------------------------------------------------------
+    def joint_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, effort) of ALL_JOINTS (rad or m, rad/s or m/s, Nm or N)."""
+        states = self.p.getJointStates(self.body, self.joint_ids)
+        return (np.array([s[0] for s in states]), np.array([s[1] for s in states]),
+                np.array([s[3] for s in states]))
+
+    def arm_positions(self) -> np.ndarray:
+        """The 3 arm joints and the wrist, rad."""
+        return np.array([s[0] for s in self.p.getJointStates(
+            self.body, [self.joint[n] for n in ARM_DOF])])
+
+    def gripper_opening(self) -> float:
+        """Distance between the finger pads, m."""
+        return float(sum(s[0] for s in self.p.getJointStates(
+            self.body, [self.joint[n] for n in FINGER_JOINTS])))
+
+    def base_pose(self) -> tuple[np.ndarray, float]:
+        """((x, y, z) of base_link, yaw) in the world."""
+        pos, orn = self.p.getBasePositionAndOrientation(self.body)
+        return np.asarray(pos), self.p.getEulerFromQuaternion(orn)[2]
+
+    def link_frame(self, link_name: str):
+        """(position, quaternion xyzw) of a link's URDF frame in the world."""
+        idx = self.link[link_name]
+        if idx == -1:
+            return self.p.getBasePositionAndOrientation(self.body)
+        s = self.p.getLinkState(self.body, idx, computeForwardKinematics=True)
+        return s[4], s[5]
+
+    def link_matrix(self, link_name: str) -> tuple[np.ndarray, np.ndarray]:
+        pos, orn = self.link_frame(link_name)
+        return np.asarray(pos), np.array(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
