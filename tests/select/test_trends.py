@@ -1,0 +1,56 @@
+"""The error after every step equals a fit recomputed from scratch on each prefix."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pytest
+
+from sas_pipe.engine import EngineConfig
+from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.demo import load_demo, segment_arrays
+from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos
+from sas_pipe.select.stats import Stats, batch_stats, solve
+from sas_pipe.select.tables import feature_tables, to_array
+from sas_pipe.select.trends import decayed_cumsum
+
+
+def test_decayed_cumsum_matches_loop(rng):
+    X = rng.normal(size=(300, 3))
+    Y = decayed_cumsum(X, 0.9)
+    want = np.zeros(3)
+    for k in range(300):
+        want = 0.9 * want + X[k]
+        np.testing.assert_allclose(Y[k], want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("basis", ["rbf", "linear"])
+def test_trend_equals_prefix_refit(synthetic_run, basis):
+    run, lib, spec = synthetic_run
+    cfg = SelectConfig(abstractions=lib, basis=basis, n_rbf=12)
+    eng = EngineConfig(progress=False)
+    paths = feature_tables(run)
+    plan = build_plan(paths, cfg)
+    red = reduce_demos(paths, plan, cfg, eng)
+    trends = compute_trends(paths, plan, red, cfg, eng)
+    demos = [load_demo(p, plan)[1] for p in paths]
+    for segment in spec.segments:
+        per_demo = [segment_arrays(df, segment, plan) for df in demos]
+        lengths = [rows.height for rows, _ in per_demo]
+        assert len(set(lengths)) > 1          # demonstrations of different lengths
+        for a in plan.abstractions[:2]:
+            got = trends.filter((pl.col("segment") == segment)
+                                & (pl.col("abstraction") == a.name)).sort("step")
+            assert got.height == max(lengths)
+            for k in range(max(lengths)):
+                total = Stats.zeros(a.basis.n_basis, len(a.motor_columns))
+                for rows, r in per_demo:
+                    n = min(k + 1, rows.height)     # shorter demos contribute all theirs
+                    pre = rows.head(n)
+                    cols, vals = a.basis.band(to_array(pre, list(a.basis.columns)))
+                    total.add(batch_stats(cols, vals, a.basis.n_basis,
+                                          to_array(pre, list(a.motor_columns)), r[:n], cfg.rho))
+                want = solve(total, cfg.ridge).e_value
+                err = got["error"][k]
+                assert abs(err - want) <= 1e-8 * max(abs(want), total.q), (segment, a.name, k)
+                assert got["n_samples"][k] == total.n
