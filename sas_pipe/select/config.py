@@ -37,7 +37,8 @@ class SelectConfig:
     trends: compute trends.parquet (the error after every step).
     trend_memory_mb: memory budget of one trend task (it groups abstractions to fit).
     accumulation: "banded" (scatter of each sample's few non-zero products) or "dense"
-        (one dense matrix product) for A; the same numbers either way.
+        (one dense matrix product) for A; the same numbers either way. The linear basis
+        always uses the dense product (it has no band to exploit).
     """
 
     features_dir: Path | None = None
@@ -55,7 +56,7 @@ class SelectConfig:
     heldout_folds: int = 10
     trends: bool = True
     trend_memory_mb: float = 1024.0
-    accumulation: str = "dense"
+    accumulation: str = "banded"
 
     def __post_init__(self) -> None:
         if self.basis not in BASES:

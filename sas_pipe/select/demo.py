@@ -151,6 +151,7 @@ def demo_task(item: DemoItem) -> DemoResult:
             X = to_array(rows, list(a.basis.columns))
             act = to_array(rows, list(a.motor_columns))
             cols, vals = a.basis.band(X)
+            method = plan.accumulation if a.basis.kind == "rbf" else "dense"
             out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis, act, r,
-                                                       plan.rho, plan.accumulation)
+                                                       plan.rho, method)
     return out

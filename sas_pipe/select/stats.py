@@ -138,16 +138,48 @@ def gram_dense(Phi: np.ndarray, w: np.ndarray) -> np.ndarray:
     return (Phi * w[:, None]).T @ Phi
 
 
-def gram_banded(cols: np.ndarray, vals: np.ndarray, w: np.ndarray, p: int) -> np.ndarray:
-    """sum_j w_j Phi_j Phi_j^T from the banded form (cols, vals), each (T, K): a scatter of the
-    T K^2 products, never touching the p^2 - K^2 zeros of each sample's outer product."""
+BLOCK_SAMPLES = 32  # samples per block of the banded accumulation
+
+
+def gram_banded(cols: np.ndarray, vals: np.ndarray, w: np.ndarray, p: int,
+                block: int = BLOCK_SAMPLES) -> np.ndarray:
+    """sum_j w_j Phi_j Phi_j^T from the banded form (cols, vals), each (T, K).
+
+    Each sample activates at most K of the p functions (a band of a few per variable), and a
+    trajectory moves little within a few samples, so the `block` consecutive samples of a
+    block together touch few functions. Each block is compacted to the functions it touches
+    (at most P of them), the compact Gram matrices of all blocks are one batched matrix
+    product (n_blocks, P, block) @ (n_blocks, block, P), and they are scattered into A once.
+    Cost about T P^2 instead of the dense T p^2; the same sums up to rounding.
+    """
     T, K = cols.shape
     if T == 0:
         return np.zeros((p, p))
+    nb = -(-T // block)
+    pad = nb * block - T
     sv = vals * np.sqrt(w)[:, None]
-    flat = (cols[:, :, None] * p + cols[:, None, :]).ravel()
-    prod = (sv[:, :, None] * sv[:, None, :]).ravel()
-    return np.bincount(flat, prod, minlength=p * p).reshape(p, p)
+    if pad:   # padding samples: zero values on the constant's column
+        cols = np.vstack([cols, np.full((pad, K), p - 1, dtype=cols.dtype)])
+        sv = np.vstack([sv, np.zeros((pad, K))])
+    cols3 = cols.reshape(nb, block, K)
+    bidx = np.broadcast_to(np.arange(nb)[:, None, None], cols3.shape)
+    present = np.zeros((nb, p), dtype=bool)
+    present[bidx, cols3] = True
+    rank = np.cumsum(present, axis=1) - 1            # compact position of each function
+    P = int(present.sum(axis=1).max())
+    sv3 = sv.reshape(nb, block, K)
+    live = sv3 != 0.0                                # live columns never repeat in a row
+    bi, ti, ki = np.nonzero(live)
+    C = np.zeros((nb, block, P))
+    C[bi, ti, rank[bi, cols3[bi, ti, ki]]] = sv3[bi, ti, ki]
+    G = np.matmul(C.transpose(0, 2, 1), C)           # (nb, P, P)
+    # global index of each compact position; unused positions go to a dummy row/column p
+    gidx = np.full((nb, P), p, dtype=np.int64)
+    pb, pc = np.nonzero(present)
+    gidx[pb, rank[pb, pc]] = pc
+    flat = (gidx[:, :, None] * (p + 1) + gidx[:, None, :]).ravel()
+    A = np.bincount(flat, G.ravel(), minlength=(p + 1) ** 2).reshape(p + 1, p + 1)
+    return A[:p, :p].copy()
 
 
 def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np.ndarray,
@@ -164,12 +196,22 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         return Stats.zeros(p, m)
     w = weights(T, rho)
     R = returns(r)
-    Phi = dense_from_band(cols, vals, p)
-    A = gram_dense(Phi, w) if method == "dense" else gram_banded(cols, vals, w, p)
-    wPhi = Phi * w[:, None]
-    return Stats(A=A, b=wPhi.T @ R, z=wPhi.sum(axis=0), c=wPhi.T @ a,
-                 d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
-                 sw=float(w.sum()), n=T, n_demos=1)
+    if method == "dense":
+        Phi = dense_from_band(cols, vals, p)
+        wPhi = Phi * w[:, None]
+        A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
+    else:
+        A = gram_banded(cols, vals, w, p)
+        flat = cols.ravel()
+        wv = vals * w[:, None]
+
+        def spread(x: np.ndarray) -> np.ndarray:   # sum_j x_j Phi_j, from the band
+            return np.bincount(flat, (wv * x[:, None]).ravel(), minlength=p)
+
+        b, z = spread(R), np.bincount(flat, wv.ravel(), minlength=p)
+        c = np.stack([spread(a[:, k]) for k in range(m)], axis=1) if m else np.zeros((p, 0))
+    return Stats(A=A, b=b, z=z, c=c, d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)),
+                 y=float(w @ R), sw=float(w.sum()), n=T, n_demos=1)
 
 
 @dataclass(frozen=True)

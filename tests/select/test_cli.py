@@ -1,0 +1,143 @@
+"""`sas-pipe select` through click: the chosen spaces printed, bad inputs as one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import polars as pl
+from click.testing import CliRunner
+
+from sas_pipe.constants import RANGES_METADATA_KEY
+from sas_pipe.select.cli import command
+from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo, write_demo
+
+
+def run(*args):
+    return CliRunner().invoke(command, [str(a) for a in args])
+
+
+def one_line_error(res, *needles):
+    assert res.exit_code != 0
+    assert res.exception is None or isinstance(res.exception, SystemExit)
+    err = res.stderr if hasattr(res, "stderr") else res.output
+    lines = [ln for ln in err.strip().splitlines() if ln]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in res.output
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def make_run(tmp_path, n=3, spec=SyntheticSpec(), edit=None):
+    feats = tmp_path / "run" / "features"
+    for k in range(n):
+        df = synthetic_demo(spec, f"d{k}", k)
+        ranges = spec.ranges()
+        if edit:
+            df, ranges = edit(k, df, ranges)
+        write_demo(df, feats / f"d{k}.parquet", ranges)
+    lib = tmp_path / "lib.toml"
+    lib.write_text(spec.library_toml())
+    return tmp_path / "run", lib
+
+
+def test_prints_chosen_space_per_segment(tmp_path):
+    runp, lib = make_run(tmp_path)
+    res = run(runp, "--abstractions", lib, "--basis", "linear", "--workers", 1)
+    assert res.exit_code == 0, res.output
+    assert "one: sig (paper" in res.output and "two: sig (paper" in res.output
+    assert (runp / "selection" / "selection.parquet").is_file()
+
+
+def test_no_feature_tables(tmp_path):
+    (tmp_path / "run").mkdir()
+    line = one_line_error(run(tmp_path / "run"), "no feature tables", "featurize")
+    assert not (tmp_path / "run" / "selection").exists(), line
+
+
+def test_nan_names_column_and_demonstration(tmp_path):
+    def edit(k, df, ranges):
+        if k == 1:
+            df = df.with_columns(pl.when(pl.col("step") == 7).then(float("nan"))
+                                 .otherwise(pl.col("s.noise_b.v2")).alias("s.noise_b.v2"))
+        return df, ranges
+    runp, lib = make_run(tmp_path, edit=edit)
+    one_line_error(run(runp, "--abstractions", lib), "s.noise_b.v2", "'d1'", "NaN")
+    assert not (runp / "selection").exists()
+
+
+def test_infinity_in_motor_column(tmp_path):
+    def edit(k, df, ranges):
+        if k == 2:
+            df = df.with_columns(pl.when(pl.col("step") == 3).then(float("inf"))
+                                 .otherwise(pl.col("m.drive.turn")).alias("m.drive.turn"))
+        return df, ranges
+    runp, lib = make_run(tmp_path, edit=edit)
+    one_line_error(run(runp, "--abstractions", lib), "m.drive.turn", "'d2'")
+
+
+def test_schemas_disagree_names_both_files(tmp_path):
+    def edit(k, df, ranges):
+        if k == 2:
+            df = df.drop("s.noise_a.v1")
+            ranges = {c: r for c, r in ranges.items() if c != "s.noise_a.v1"}
+        return df, ranges
+    runp, lib = make_run(tmp_path, edit=edit)
+    one_line_error(run(runp, "--abstractions", lib), "d2.parquet", "d0.parquet",
+                   "s.noise_a.v1")
+
+
+def test_declared_ranges_disagree(tmp_path):
+    def edit(k, df, ranges):
+        if k == 1:
+            ranges = dict(ranges, **{"s.sig.v0": [0.0, 2.0]})
+        return df, ranges
+    runp, lib = make_run(tmp_path, edit=edit)
+    one_line_error(run(runp, "--abstractions", lib), "d1.parquet", "d0.parquet", "s.sig.v0")
+
+
+def test_missing_declared_range_for_rbf(tmp_path):
+    def edit(k, df, ranges):
+        return df, {c: r for c, r in ranges.items() if c != "s.sig.v1"}
+    runp, lib = make_run(tmp_path, edit=edit)
+    one_line_error(run(runp, "--abstractions", lib), "s.sig.v1", "declared range")
+    # the linear basis needs no ranges
+    assert run(runp, "--abstractions", lib, "--basis", "linear").exit_code == 0
+
+
+def test_library_pattern_matching_nothing(tmp_path):
+    runp, lib = make_run(tmp_path)
+    lib.write_text('[[abstraction]]\nname = "X"\nsensors = ["s.nothing.*"]\nmotor = "drive"\n')
+    one_line_error(run(runp, "--abstractions", lib), "'X'", "s.nothing.*")
+
+
+def test_default_library_on_foreign_tables(tmp_path):
+    runp, _ = make_run(tmp_path)
+    one_line_error(run(runp), "abstraction", "matches no column")
+
+
+def test_bad_options(tmp_path):
+    runp, lib = make_run(tmp_path)
+    one_line_error(run(runp, "--abstractions", lib, "--rho", "1.5"), "rho")
+    one_line_error(run(runp, "--abstractions", lib, "--reward", "column"), "reward")
+    res = run(runp, "--criterion", "magic")
+    assert res.exit_code != 0
+
+
+def test_not_parquet(tmp_path):
+    feats = tmp_path / "run" / "features"
+    feats.mkdir(parents=True)
+    (feats / "bad.parquet").write_text("not parquet")
+    one_line_error(run(tmp_path / "run"), "bad.parquet")
+
+
+def test_ranges_metadata_not_json(tmp_path):
+    spec = SyntheticSpec()
+    feats = tmp_path / "run" / "features"
+    feats.mkdir(parents=True)
+    synthetic_demo(spec, "d0", 0).write_parquet(feats / "d0.parquet",
+                                                 metadata={RANGES_METADATA_KEY: "{oops"})
+    lib = tmp_path / "lib.toml"
+    lib.write_text(spec.library_toml())
+    one_line_error(run(tmp_path / "run", "--abstractions", lib), RANGES_METADATA_KEY)
+    assert json.loads(json.dumps(spec.ranges()))
