@@ -57,9 +57,9 @@
     <limit lower="0" upper="0" effort="6.0" velocity="20.0"/>
   </joint>
   <link name="mast">
-    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.005905" ixy="0" ixz="0" iyy="0.005905" iyz="0" izz="0.00025"/></inertial>
-    <visual><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.05 0.05 0.34"/></geometry><material name="steel"/></visual>
-    <collision><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.05 0.05 0.34"/></geometry></collision>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.019345" ixy="0" ixz="0" iyy="0.019345" iyz="0" izz="0.00025"/></inertial>
+    <visual><origin xyz="0 0 0.31" rpy="0 0 0"/><geometry><box size="0.05 0.05 0.62"/></geometry><material name="steel"/></visual>
+    <collision><origin xyz="0 0 0.31" rpy="0 0 0"/><geometry><box size="0.05 0.05 0.62"/></geometry></collision>
   </link>
   <joint name="mast_joint" type="fixed">
     <parent link="base_link"/><child link="mast"/>
@@ -72,7 +72,7 @@
   </link>
   <joint name="camera_head_joint" type="fixed">
     <parent link="mast"/><child link="camera_head"/>
-    <origin xyz="0 0 0.36" rpy="0 0 0"/>
+    <origin xyz="0 0 0.64" rpy="0 0 0"/>
   </joint>
   <link name="camera_left">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.02"/><inertia ixx="3.33333e-07" ixy="0" ixz="0" iyy="3.33333e-07" iyz="0" izz="3.33333e-07"/></inertial>
@@ -80,7 +80,7 @@
   </link>
   <joint name="camera_left_joint" type="fixed">
     <parent link="camera_head"/><child link="camera_left"/>
-    <origin xyz="0.025 0.05 0" rpy="0 -0.1745 0"/>
+    <origin xyz="0.025 0.05 0" rpy="0 0.2618 0"/>
   </joint>
   <link name="camera_right">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.02"/><inertia ixx="3.33333e-07" ixy="0" ixz="0" iyy="3.33333e-07" iyz="0" izz="3.33333e-07"/></inertial>
@@ -88,7 +88,7 @@
   </link>
   <joint name="camera_right_joint" type="fixed">
     <parent link="camera_head"/><child link="camera_right"/>
-    <origin xyz="0.025 -0.05 0" rpy="0 -0.1745 0"/>
+    <origin xyz="0.025 -0.05 0" rpy="0 0.2618 0"/>
   </joint>
   <link name="turret">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="1.0"/><inertia ixx="0.00453958" ixy="0" ixz="0" iyy="0.00453958" iyz="0" izz="0.0010125"/></inertial>
@@ -142,7 +142,7 @@
   </joint>
   <link name="wrist_marker_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.02"/><inertia ixx="1e-05" ixy="0" ixz="0" iyy="1e-05" iyz="0" izz="1e-05"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.032" length="0.03"/></geometry><material name="magenta"/></visual>
+    <visual><origin xyz="0 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.038" length="0.045"/></geometry><material name="magenta"/></visual>
   </link>
   <joint name="wrist_marker_joint" type="fixed">
     <parent link="wrist"/><child link="wrist_marker_link"/>

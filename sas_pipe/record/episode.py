@@ -19,6 +19,10 @@ from sas_pipe.record.robot import Robot
 from sas_pipe.record.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
 from sas_pipe.record.world import World, WorldLayout, random_layout
 
+# Contact solver iterations per physics step: 20 holds the grasp and the wheel contacts as well
+# as Bullet's default 50 did in the 20-seed check, at half the cost.
+SOLVER_ITERATIONS = 20
+
 
 @dataclass
 class StepData:
@@ -62,7 +66,8 @@ class Episode:
         self.start = start or start_pose(world_rng, cfg)
         self.p = BulletClient(connection_mode=pybullet.DIRECT)
         self.p.setPhysicsEngineParameter(fixedTimeStep=1.0 / cfg.physics_rate_hz,
-                                         numSolverIterations=50, deterministicOverlappingPairs=1)
+                                         numSolverIterations=SOLVER_ITERATIONS,
+                                         deterministicOverlappingPairs=1)
         self.p.setGravity(0, 0, -9.81)
         self.world = World(self.p, self.layout)
         self.robot = Robot(self.p, *self.start)

@@ -1,0 +1,54 @@
+"""Shared fixtures: one full default demonstration recorded in memory (seed 0), decoded once."""
+
+from __future__ import annotations
+
+import collections
+import io
+import json
+
+import pytest
+
+from sas_pipe.constants import METADATA_NAME
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.mcap_log import record_demo
+from sas_pipe.rosmsgs import make_reader, make_writer
+
+
+class DecodedLog:
+    """A log read back with the mcap reader and the ROS 2 decoder."""
+
+    def __init__(self, data: bytes):
+        self.data = data
+        self.messages = collections.defaultdict(list)   # topic -> [(log_time_ns, msg)]
+        with io.BytesIO(data) as f:
+            reader = make_reader(f)
+            for _schema, channel, message, msg in reader.iter_decoded_messages():
+                self.messages[channel.topic].append((message.log_time, msg))
+        with io.BytesIO(data) as f:
+            reader = make_reader(f)
+            self.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        with io.BytesIO(data) as f:
+            reader = make_reader(f)
+            self.attachments = {a.name: a for a in reader.iter_attachments()}
+
+    @property
+    def meta(self) -> dict[str, str]:
+        return self.metadata[METADATA_NAME]
+
+    @property
+    def segments(self) -> list[list]:
+        return json.loads(self.meta["segments"])
+
+
+def record_bytes(seed: int, cfg: RecordConfig) -> tuple[bytes, object]:
+    buf = io.BytesIO()
+    writer = make_writer(buf)
+    ep = record_demo(writer, seed, cfg)
+    writer.finish()
+    return buf.getvalue(), ep
+
+
+@pytest.fixture(scope="session")
+def full_log() -> DecodedLog:
+    data, _ = record_bytes(0, RecordConfig())
+    return DecodedLog(data)
