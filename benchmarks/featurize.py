@@ -17,7 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# The repository root, in place of this script's folder: benchmarks/select.py would shadow the
+# standard library's select module.
+sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 from sas_pipe.abstractions.config import FeaturizeConfig  # noqa: E402
 from sas_pipe.abstractions.featurize import featurize_log, program_specs  # noqa: E402

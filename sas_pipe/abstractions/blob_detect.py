@@ -1,4 +1,4 @@
-"""Colour-blob detection with OpenCV: HSV thresholds, morphological opening, largest component.
+"""Colour-blob detection with OpenCV: HSV thresholds, morphological closing, largest component.
 
 The blob colours are the shared `BLOB_COLOURS_RGB` (nothing else in the world uses those hues).
 Shading in the renderer scales brightness (V) and specular highlights lower saturation, but the
@@ -23,7 +23,8 @@ from sas_pipe.constants import BLOB_COLOURS_RGB
 HUE_TOLERANCE = 10  # OpenCV hue units (0..179, i.e. 2 degrees each): +-20 degrees
 MIN_SATURATION = 90  # of 255; the blob colours have saturation >= 0.89 * 255
 MIN_VALUE = 40  # of 255; darker pixels have no reliable hue
-OPEN_KERNEL = np.ones((2, 2), np.uint8)  # removes 1-pixel specks and lines, keeps >= 2 px blobs
+CLOSE_KERNEL = np.ones((3, 3), np.uint8)  # bridges gaps of up to 2 px inside a blob
+MIN_AREA_PX = 3  # smaller components are specks; a far handle is a 1-px-tall line of >= 3 px
 
 
 class ImageDecodeError(ValueError):
@@ -66,18 +67,20 @@ def colour_mask(hsv: np.ndarray, hue: int) -> np.ndarray:
     return mask
 
 
-def open_mask(mask: np.ndarray) -> np.ndarray:
-    """Morphological opening by a 2x2 square: drops specks and lines 1 px thin, keeps the rest
-    exactly. Done as erode + dilate with mirrored anchors because cv2.morphologyEx with an even
-    kernel uses the same anchor for both and shifts the result by a pixel."""
-    return cv2.dilate(cv2.erode(mask, OPEN_KERNEL, anchor=(0, 0)), OPEN_KERNEL, anchor=(1, 1))
+def close_mask(mask: np.ndarray) -> np.ndarray:
+    """Morphological closing by a 3x3 square: joins the parts of a blob split by a thin
+    occluder or a shading edge and fills pinholes, and leaves rectangles (and anything without
+    gaps of <= 2 px) exactly as they are. An opening would also drop specks, but it erases
+    1-px-thin structures, and at 2.4 m Spangle's handle is a single row of pixels."""
+    return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, CLOSE_KERNEL)
 
 
 def largest_blob(mask: np.ndarray) -> Blob | None:
-    """The largest 8-connected component of `mask` after opening, or None if nothing is left."""
-    mask = open_mask(mask)
-    # Work inside the bounding box of what is left: labelling is the costly step, and a
-    # lone blob (the usual case) then needs no labels at all.
+    """The largest 8-connected component of `mask` after closing, or None if none has at least
+    MIN_AREA_PX pixels."""
+    mask = close_mask(mask)
+    # Work inside the bounding box of what is set: labelling is the costly step, and a lone
+    # blob (the usual case) then needs no labels at all.
     rx, ry, rw, rh = cv2.boundingRect(mask)
     if rw == 0:
         return None
@@ -91,6 +94,8 @@ def largest_blob(mask: np.ndarray) -> Blob | None:
     else:
         bx, by, bw, bh = 0, 0, rw, rh
     m = cv2.moments(roi, binaryImage=True)
+    if m["m00"] < MIN_AREA_PX:
+        return None
     cx, cy = rx + m["m10"] / m["m00"], ry + m["m01"] / m["m00"]
     height, width = mask.shape
     return Blob(h=bh / height, w=bw / width, x=(cx + 0.5) / width, y=(cy + 0.5) / height,

@@ -11,13 +11,16 @@ The rule (docs/featurize.md has the pictures in words):
    single reading. Its right / left edge are the bearings of its first / last sonar in
    counter-clockwise order, its centre the bearing midway between them, its distance the
    reading at the centre (the mean of the two middle readings for an even count).
-4. A **hole** is a segment (echoes or no echo) bounded on both sides by echoes that are nearer
-   than its own edge readings (no echo counts as infinitely far) and no more than
-   `max_hole_width_m` apart: a gap between two nearer things narrow enough to be an opening,
-   such as a doorway between its jambs (not the open space between two far-apart walls). The hole is defined by those two bounding
-   echoes (the jambs): angle_right / angle_left are their bearings, and the hole's centre is the
-   midpoint of the two echo points, angle_center and dist_center its bearing and distance. The
-   nearest hole (smallest dist_center) is reported.
+4. A **hole** is a gap between two echoes, its jambs: sonar a (right) and sonar b (left, less
+   than half the ring counter-clockwise from a, with at least one sonar between them) such that
+   the ring steps away by more than `jump_m` just inside each jamb (r[a+1] - r[a] > jump_m and
+   r[b-1] - r[b] > jump_m, no echo counting as infinitely far), every sonar between them sees
+   beyond the line joining the two jamb echo points by more than `jump_m` (it looks through
+   the opening), and the jamb points are at most `max_hole_width_m` apart (an opening such as a
+   doorway, not the open space between two walls metres apart). angle_right / angle_left are
+   the jambs' bearings; the hole's centre is the midpoint of the two jamb echo points, and
+   angle_center / dist_center are its bearing and distance. The nearest hole (smallest
+   dist_center) is reported.
 
 Bearings are counter-clockwise from the base's forward axis, wrapped to [-pi, pi).
 """
@@ -83,7 +86,8 @@ class Ring:
         self.r = [v if e else math.inf for v, e in zip(r, self.echo)]
         self.angle_min, self.increment = float(angle_min), float(increment)
         self.max_hole_width_m = float(max_hole_width_m)
-        self.segments = self._segment(float(jump_m))
+        self.jump_m = float(jump_m)
+        self.segments = self._segment(self.jump_m)
 
     def bearing(self, i: float) -> float:
         return wrap(self.angle_min + i * self.increment)
@@ -127,28 +131,39 @@ class Ring:
 
     def nearest_hole(self) -> RingFeature | None:
         best: RingFeature | None = None
-        n, r, echo = self.n, self.r, self.echo
-        if len(self.segments) < 2:
-            return None
-        for s in self.segments:
-            right, left = (s.start - 1) % n, s.index(s.last_offset + 1, n)
-            first, last = s.start, s.index(s.last_offset, n)
-            if not (echo[right] and echo[left] and r[right] < r[first] and r[left] < r[last]):
+        n, r, echo, jump = self.n, self.r, self.echo, self.jump_m
+        for a in range(n):  # a: the right jamb, with a depth edge on its counter-clockwise side
+            if not echo[a] or not r[(a + 1) % n] - r[a] > jump:
                 continue
-            xr, yr = self._point(right)
-            xl, yl = self._point(left)
-            if math.hypot(xl - xr, yl - yr) > self.max_hole_width_m:
-                continue
-            mx, my = (xr + xl) / 2.0, (yr + yl) / 2.0
-            hole = RingFeature(
-                angle_center=wrap(math.atan2(my, mx)),
-                angle_left=self.bearing(left),
-                angle_right=self.bearing(right),
-                dist_center=math.hypot(mx, my),
-            )
-            if best is None or hole.dist_center < best.dist_center:
-                best = hole
+            for k in range(2, (n + 1) // 2):  # b = a + k: the left jamb, less than pi away
+                b = (a + k) % n
+                if not echo[b] or not r[(b - 1) % n] - r[b] > jump:
+                    continue
+                hole = self._hole(a, b, k)
+                if hole is not None and (best is None or hole.dist_center < best.dist_center):
+                    best = hole
         return best
+
+    def _hole(self, a: int, b: int, k: int) -> RingFeature | None:
+        """The hole between jambs a and b = a + k, if every sonar between them sees beyond the
+        line joining the jambs (by more than jump_m) and the jambs are close enough."""
+        xa, ya = self._point(a)
+        xb, yb = self._point(b)
+        dx, dy = xb - xa, yb - ya
+        if math.hypot(dx, dy) > self.max_hole_width_m:
+            return None
+        for j in range(1, k):
+            i = (a + j) % self.n
+            if self.echo[i]:
+                th = self.angle_min + i * self.increment
+                ux, uy = math.cos(th), math.sin(th)
+                denom = ux * dy - uy * dx  # range along the ray to the jamb line
+                along = (xa * dy - ya * dx) / denom if abs(denom) > 1e-12 else math.inf
+                if not self.r[i] > along + self.jump_m:
+                    return None
+        mx, my = (xa + xb) / 2.0, (ya + yb) / 2.0
+        return RingFeature(angle_center=wrap(math.atan2(my, mx)), angle_left=self.bearing(b),
+                           angle_right=self.bearing(a), dist_center=math.hypot(mx, my))
 
     def _point(self, i: int) -> tuple[float, float]:
         a = self.angle_min + i * self.increment

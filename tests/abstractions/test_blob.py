@@ -47,12 +47,28 @@ def test_shading_specks_and_other_colours_do_not_change_the_blob():
     rect(img, "door", 30, 40, 50, 30, scale=0.45)  # the shaded lower half
     rect(img, "handle", 90, 60, 8, 4)  # another colour next to it
     img[100, 5] = bgr("door")  # a one-pixel speck
-    img[110, 0:60] = bgr("door")  # a one-pixel line
+    img[110, 0:40] = bgr("door")  # a one-pixel line, smaller than the door
     rect(img, "door", 140, 100, 4, 4)  # a smaller second door-coloured blob
+    img[5, 150] = img[7, 152] = bgr("wrist")  # specks of the wrist's colour: not a blob
     blobs = detect_blobs(img)
     assert blobs["door"].as_dict() == pytest.approx(expected(30, 10, 50, 60), abs=1e-12)
     assert blobs["handle"].as_dict() == pytest.approx(expected(90, 60, 8, 4), abs=1e-12)
     assert blobs["wrist"] is None
+
+
+def test_a_thin_far_handle_is_still_a_blob():
+    img = canvas()
+    img[71, 99:103] = bgr("handle")  # what Spangle sees of the handle from 2.4 m: 1 x 4 px
+    assert detect_blobs(img)["handle"].as_dict() == pytest.approx(expected(99, 71, 4, 1))
+
+
+def test_a_thin_occluder_does_not_split_the_blob():
+    img = canvas()
+    rect(img, "door", 20, 20, 60, 60)
+    img[20:80, 50:52] = (60, 60, 60)  # a 2-px arm link in front of the door
+    got = detect_blobs(img)["door"]
+    assert got.bbox_px == (20, 20, 60, 60)
+    assert got.as_dict() == pytest.approx(expected(20, 20, 60, 60), abs=1e-12)
 
 
 def test_grey_and_unsaturated_colours_are_not_blobs():

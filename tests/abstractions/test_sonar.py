@@ -102,3 +102,15 @@ def test_segmentation_splits_at_echo_changes_and_depth_jumps():
     ring = Ring(r, 0.0, INC, 0.05, 5.0, jump_m=0.5)
     assert [(s.start, s.length, s.echo) for s in ring.segments] == [
         (0, 2, True), (2, 2, True), (4, 20, False)]
+
+
+def test_the_room_behind_two_near_things_is_not_a_hole():
+    # Near echoes at 0 and 60 deg (0.5 m), nothing echoes anywhere else: the "gap" from 60 deg
+    # round the back to 0 spans more than half the ring, the one between them (15..45) is a hole.
+    r = [INF] * 24
+    r[0], r[4] = 0.5, 0.5
+    got = run("sonar_hole", r)
+    assert got["angle_right"] == pytest.approx(0.0)
+    assert got["angle_left"] == pytest.approx(4 * INC)
+    r[1:4] = [0.5, 0.5, 0.5]  # close the front gap: only the room behind is left
+    assert set(run("sonar_hole", r).values()) == {None}
