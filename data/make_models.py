@@ -1,4 +1,9 @@
-# one-off generator for data/spangle.urdf and data/door.urdf (inertias from primitive shapes)
+"""Regenerates data/spangle.urdf and data/door.urdf (inertias from the primitive shapes).
+
+Run: python data/make_models.py. The URDFs are committed; this script is how they were made.
+"""
+from pathlib import Path
+HERE = Path(__file__).resolve().parent
 import math
 def box_inertia(m, x, y, z):
     return (m*(y*y+z*z)/12, m*(x*x+z*z)/12, m*(x*x+y*y)/12)
@@ -73,7 +78,7 @@ for side, sign in (("left", 1), ("right", -1)):
     s += link(f"finger_{side}_link", 0.05, box_inertia(0.05, 0.06, 0.03, 0.015), g, "dark", com=f"0.03 0 {sign*0.0075}")
     s += joint(f"finger_{side}", "prismatic", "wrist", f"finger_{side}_link", "0.07 0 0", f"0 0 {sign}", (0.0, 0.04, 20.0, 0.025), damping=0.5)
 s += '</robot>\n'
-open("/work/main/data/spangle.urdf", "w").write(s)
+open(HERE / "spangle.urdf", "w").write(s)
 
 # ---------------- door (template: world.py rewrites panel size and handle height) ---------
 W, H, T = 0.87, 1.20, 0.04
@@ -90,4 +95,4 @@ d += f'    <collision>{hub}</collision>\n    <collision>{lever}</collision>\n  <
 # handle frame: x into the room (away from the panel's inner face), so the joint axis is +x here
 d += joint("handle_joint", "revolute", "door_panel", "handle", f"{-T} {-(W + 0.005) + 0.12} 0.60", "1 0 0", (0.0, 0.815, 5.0, 3.0), rpy="0 0 3.14159265", damping=0.02)
 d += '</robot>\n'
-open("/work/main/data/door.urdf", "w").write(d)
+open(HERE / "door.urdf", "w").write(d)

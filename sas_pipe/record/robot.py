@@ -21,6 +21,7 @@ WHEEL_RADIUS_M = 0.07
 TRACK_WIDTH_M = 0.35          # distance between the left and right wheel centres
 BASE_HEIGHT_M = 0.09          # base_link above the floor when resting on its wheels
 WHEEL_TORQUE_NM = 6.0
+ROBOT_GROUP = 4
 ALL_JOINTS: tuple[str, ...] = WHEEL_JOINTS + ARM_JOINTS + (WRIST_JOINT,) + FINGER_JOINTS
 ARM_DOF: tuple[str, ...] = ARM_JOINTS + (WRIST_JOINT,)
 # Arm geometry the demonstrator's inverse kinematics uses (metres, from the URDF).
@@ -56,10 +57,11 @@ class Robot:
                              rollingFriction=0.0, spinningFriction=0.0)
         for name in FINGER_JOINTS:
             p.changeDynamics(self.body, self.joint[name], lateralFriction=1.2)
-        # Rays (sonar, beam) must not see the robot itself: it gets its own collision group,
-        # which still collides with everything else (the world keeps group 1, mask all).
+        # Rays (sonar, beam) must not see the robot itself: it gets a collision group of its
+        # own (ROBOT_GROUP) that still collides with everything. Bullet puts static bodies in
+        # group 2 and moving ones in group 1; the sensors' rays test groups 1 and 2 only.
         for link in [-1] + list(range(p.getNumJoints(self.body))):
-            p.setCollisionFilterGroupMask(self.body, link, 2, 0xFFFF)
+            p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, 0xFFFF)
         # PyBullet's default velocity motors would brake every joint: start them all at rest.
         self.command_base(0.0, 0.0)
         self.command_arm(np.zeros(4), 0.0)

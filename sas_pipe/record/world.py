@@ -167,8 +167,10 @@ class World:
     def _apply_latch_motors(self) -> None:
         p = self.p
         if self.latched:
-            p.setJointMotorControl2(self.door, self.hinge_joint, p.VELOCITY_CONTROL,
-                                    targetVelocity=0.0, force=LATCH_HOLD_NM)
+            # a stiff position hold (not just zero velocity) so solver drift cannot creep it open
+            p.setJointMotorControl2(self.door, self.hinge_joint, p.POSITION_CONTROL,
+                                    targetPosition=0.0, positionGain=1.0, velocityGain=1.0,
+                                    force=LATCH_HOLD_NM)
             p.setJointMotorControl2(self.door, self.handle_joint, p.POSITION_CONTROL,
                                     targetPosition=0.0, positionGain=0.05,
                                     force=HANDLE_SPRING_NM)
