@@ -18,6 +18,7 @@ from sas_pipe.errors import InputFileError
 from sas_pipe.rosmsgs import make_reader
 
 CAMERA_SIDES: tuple[str, ...] = ("left", "right")
+MODEL_PREFIX = "model/"  # attachments with the room and the URDFs (record's mcap_log)
 _IMAGE_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
 _INFO_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_INFO, "right": C.TOPIC_CAMERA_RIGHT_INFO}
 
@@ -84,6 +85,7 @@ class DemoLog:
     poses: dict[str, PoseTrack]
     segments: SegmentTrack
     metadata: dict[str, str] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)  # model/* files record attached
 
 
 def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
@@ -175,6 +177,13 @@ def read_demo_log(stream: IO[bytes], demo_id: str) -> DemoLog:
                 metadata = dict(record.metadata)
     except Exception:  # metadata is informative only; a log without it still draws
         metadata = {}
+    attachments: dict[str, bytes] = {}
+    try:
+        for att in reader.iter_attachments():
+            if att.name.startswith(MODEL_PREFIX):
+                attachments[att.name] = bytes(att.data)
+    except Exception:  # the models only add shapes to the 3D view
+        attachments = {}
     return DemoLog(
         demo_id=demo_id,
         cameras=cameras,
@@ -183,6 +192,7 @@ def read_demo_log(stream: IO[bytes], demo_id: str) -> DemoLog:
         segments=SegmentTrack(np.array([x[0] for x in seg]), np.array([x[1] for x in seg]),
                               [x[2] for x in seg]),
         metadata=metadata,
+        attachments=attachments,
     )
 
 

@@ -29,6 +29,11 @@ DPI = 110
 _UNITS = {"speed": "m/s", "turn": "rad/s", "gripper": "m/s"}
 
 
+# tab20 without its two reds, so no other space can be mistaken for the chosen one.
+_TAB20 = plt.get_cmap("tab20")
+OTHER_COLOURS = [_TAB20(i) for i in range(20) if i not in (6, 7)]
+
+
 def unit_of(variable: str) -> str:
     return _UNITS.get(variable.rsplit(".", 1)[-1], "rad/s")
 
@@ -56,9 +61,11 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     others = [t for t in shown if not t.chosen]
     fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(12.5, 4.6),
                                           gridspec_kw={"width_ratios": [3, 2]})
-    cmap = plt.get_cmap("tab20")
-    for i, t in enumerate(others):
-        ax_all.plot(t.step, t.error, lw=1.0, color=cmap(i % 20), label=t.abstraction)
+    def colour(t: Trend):
+        return OTHER_COLOURS[others.index(t) % len(OTHER_COLOURS)]
+
+    for t in others:
+        ax_all.plot(t.step, t.error, lw=1.0, color=colour(t), label=t.abstraction)
     for t in chosen:
         ax_all.plot(t.step, t.error, lw=3.2, color=CHOSEN_COLOUR, label=f"{t.abstraction} (chosen)",
                     zorder=5)
@@ -88,7 +95,7 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     floor = np.fmin.reduce(grid, axis=0) if best else np.zeros(len(steps))
     for i, t in sorted(enumerate(best), key=lambda it: last(it[1])):
         style = (dict(lw=3.2, color=CHOSEN_COLOUR, zorder=5) if t.chosen
-                 else dict(lw=1.2, color=cmap(others.index(t) % 20)))
+                 else dict(lw=1.2, color=colour(t)))
         ax_tail.plot(steps, grid[i] - floor,
                      label=f"{t.abstraction}{' (chosen)' if t.chosen else ''}", **style)
     ax_tail.set_title(f"(b) last {len(steps)} samples, {len(best)} lowest at the end")

@@ -4,6 +4,8 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
   /world                              3D scene, z up, from /tf
   /world/<tf frame>                   Transform3D over time (base_link, door, handle, ...)
   /world/path                         the base's path on the floor (static line strip)
+  /world/room                         walls and floor (wireframe), from the log's room model
+  /world/<tf frame>/model             the link that frame follows (door panel, base, ...)
   /world/base_link/sonar              one arrow per sonar, from the base to the echo
   /world/<camera frame>               Pinhole (from CameraInfo); /image the PNGs, /blobs boxes
   /segment                            the current skill segment (a text document per change)
@@ -28,6 +30,7 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.demo_log import DemoLog
 from sas_pipe.report.features import BlobBoxes
 from sas_pipe.report.model import ReportContent, Trend
+from sas_pipe.report.scene import ROOM_ATTACHMENT, Shapes, frame_shapes, room_shapes
 
 APPLICATION_ID = "sas_pipe_report"
 TIMELINE = "sim_time"
@@ -35,6 +38,7 @@ STEP_TIMELINE = "segment_step"
 
 WORLD = "/world"
 PATH_ENTITY = "/world/path"
+ROOM_ENTITY = "/world/room"
 SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
 SUMMARY_ENTITY = "/summary"
@@ -143,14 +147,45 @@ def _time(t_s: np.ndarray) -> rr.TimeColumn:
     return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
 
+def _rgba8(rgba: np.ndarray) -> np.ndarray:
+    return np.clip(np.round(np.asarray(rgba) * 255), 0, 255).astype(np.uint8)
+
+
+def _send_shapes(rec: rr.RecordingStream, entity: str, shapes: Shapes, solid: bool) -> None:
+    fill = rr.components.FillMode.Solid if solid else rr.components.FillMode.MajorWireframe
+    if len(shapes.box_centres):
+        rec.log(f"{entity}/boxes", rr.Boxes3D(centers=shapes.box_centres,
+                                              half_sizes=shapes.box_half_sizes,
+                                              quaternions=shapes.box_quats,
+                                              colors=_rgba8(shapes.box_rgba), fill_mode=fill),
+                static=True)
+    if len(shapes.cyl_centres):
+        rec.log(f"{entity}/cylinders", rr.Cylinders3D(lengths=shapes.cyl_lengths,
+                                                      radii=shapes.cyl_radii,
+                                                      centers=shapes.cyl_centres,
+                                                      quaternions=shapes.cyl_quats,
+                                                      colors=_rgba8(shapes.cyl_rgba),
+                                                      fill_mode=fill), static=True)
+
+
 def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
     rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    if ROOM_ATTACHMENT in demo.attachments:
+        try:
+            room = room_shapes(demo.attachments[ROOM_ATTACHMENT])
+        except (ValueError, KeyError, TypeError):
+            room = None  # a damaged room model only costs the walls in the picture
+        if room is not None:
+            _send_shapes(rec, ROOM_ENTITY, room, solid=False)
+    models = frame_shapes(demo.attachments)
     for frame, track in demo.poses.items():
         entity = f"{WORLD}/{part(frame)}"
         rec.send_columns(entity, indexes=[_time(track.t_s)],
                          columns=rr.Transform3D.columns(translation=track.translation_m,
                                                         quaternion=track.quaternion_xyzw))
         rec.log(entity, rr.TransformAxes3D(0.25), static=True)
+        if frame in models:
+            _send_shapes(rec, f"{entity}/model", models[frame], solid=True)
         if frame not in _CAMERA_FRAMES.values():
             rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.03, labels=[frame],
                                                    colors=[_frame_rgb(frame)]), static=True)

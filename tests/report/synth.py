@@ -19,6 +19,7 @@ import numpy as np
 
 from sas_pipe import constants as C
 from sas_pipe import rosmsgs
+from sas_pipe.data_files import data_path
 
 DT_NS = 50_000_000  # 20 Hz control rate
 W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
@@ -42,6 +43,10 @@ def door_rect(step: int) -> tuple[int, int, int, int]:
 
 
 HANDLE_RECT = (90, 60, 8, 4)
+# Two walls of the room model: the door wall and a side wall (record's room.json layout).
+ROOM_JSON = (b'{"boxes": [{"centre": [3.05, -1.2, 0.7], "half_extents": [0.05, 0.7, 0.7], '
+             b'"rgba": [0.78, 0.76, 0.72, 1.0]}, {"centre": [1.0, 2.0, 0.7], '
+             b'"half_extents": [2.0, 0.05, 0.7]}]}')
 WRIST_RECT = (110, 90, 10, 8)
 
 
@@ -140,6 +145,7 @@ def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
 class DemoSpec:
     demo_id: str = "demo_0000"
     n_steps: int = 60
+    models: bool = True
 
     @property
     def n_frames(self) -> int:
@@ -164,6 +170,11 @@ def write_log(path: Path, spec: DemoSpec = DemoSpec()) -> Path:
                                      publish_time=step * DT_NS)
         writer.add_metadata(C.METADATA_NAME, {"demo_id": spec.demo_id, "seed": "0",
                                               "version": "test", "success": "true"})
+        if spec.models:  # what record attaches: the room and the two URDFs
+            writer.add_attachment(0, 0, "model/room.json", "application/json", ROOM_JSON)
+            for name in ("door.urdf", "spangle.urdf"):
+                writer.add_attachment(0, 0, f"model/{name}", C.ATTACHMENT_MEDIA_URDF,
+                                      data_path(name).read_bytes())
         writer.finish()
     return path
 
