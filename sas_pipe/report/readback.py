@@ -65,3 +65,22 @@ def component_values(path: str | Path, entity: str, component: str, *, static: b
             rows += list(zip(times, values))
     rows.sort(key=lambda r: r[0])
     return [v for _, v in rows]
+
+
+def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:
+    """The views of the file's blueprint: (kind, e.g. "2D" or "TimeSeries", name, origin)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(Path(path))
+    views = []
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            cols = {n.split(":")[-1]: n for n in batch.schema.names
+                    if n.startswith("ViewBlueprint:")}
+            if {"class_identifier", "display_name", "space_origin"} <= set(cols):
+                for kind, name, origin in zip(*(batch.column(cols[k]).to_pylist() for k in
+                                                 ("class_identifier", "display_name",
+                                                  "space_origin"))):
+                    views.append((kind[0], name[0], origin[0]))
+    return views

@@ -153,3 +153,20 @@ def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
                          text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_blueprint_has_the_views(reported_run):
+    from sas_pipe.report.readback import blueprint_views
+
+    views = blueprint_views(reported_run[1].recording)
+    by_origin = {origin: kind for kind, _, origin in views}
+    assert by_origin[f"/world/{C.FRAME_CAMERA_LEFT}"] == "2D"
+    assert by_origin[f"/world/{C.FRAME_CAMERA_RIGHT}"] == "2D"
+    assert by_origin["/world"] == "3D"
+    assert by_origin[R.SEGMENT_ENTITY] == "TextDocument"
+    assert by_origin[R.SUMMARY_ENTITY] == "TextDocument"
+    for seg in C.SEGMENTS:
+        assert by_origin[f"{R.TRENDS_ROOT}/{seg}"] == "TimeSeries"
+    policy_views = [o for o in by_origin if o.startswith(R.POLICY_ROOT + "/")]
+    # chosen spaces in the fixture: navigation (2 variables) x 3 segments, arm (5) x 3
+    assert len(policy_views) == 3 * 2 + 3 * 5
