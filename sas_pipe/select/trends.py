@@ -1,20 +1,23 @@
 """The error after every step (the paper's Figs. 4 to 6), summed over demonstrations.
 
-Definition. At step k of a segment (k = 0, 1, ...), the trend is the e_value of the fit from
-the statistics summed over demonstrations, where demonstration d contributes Fig. 2 run over
-its first min(k + 1, T_d) samples of the segment (with the rewards as they were logged, so
-the +1000 of the segment's end arrives only at each demonstration's last sample; that is what
-a robot running Fig. 2 online would see after k + 1 samples). The last point therefore
-equals the final e_value.
+Definition. The demonstrations of a segment are aligned at their *end*: with T_max the longest
+demonstration's length, sample j of a demonstration of length T_d sits at step
+k = j + (T_max - T_d), so every demonstration's last sample is at step T_max - 1 (the goal,
+which the paper's weighting emphasises). At step k the trend is the e_value of the fit from the
+statistics summed over demonstrations, each contributing Fig. 2 run over its samples up to
+step k, i.e. its first T_d - (T_max - 1 - k) samples (none if that is <= 0), with the rewards
+as logged: what Fig. 2 run online would give after that many samples, so the +1000 of the
+segment's end arrives only at the last step. The last point is therefore exactly the final
+e_value of selection.parquet. (Aligned at the end, no demonstration stops before the last
+step, which is what makes the recursion below a plain Fig. 2 recursion.)
 
 How, with memory flat in the number of demonstrations. Every Fig. 2 statistic X follows
-X^d_k = rho X^d_{k-1} + inc^d_k. Let S_k = sum_d X^d_{min(k, T_d - 1)}, Inc_k the sum of the
-increments of the demonstrations still running at k, and F_k the sum of the final X^d of
-those that ended before k. Then S_k = rho S_{k-1} + Inc_k + (1 - rho) F_k. So one pass over
-the demonstrations accumulates Inc_k (one (p, p) matrix per step for A, a p-vector for b) and
-the finals by end step; a recursion then gives every S_k and a batched solve every error.
-Memory is O(T_max p^2) per abstraction, independent of the number of demonstrations; a trend
-task holds as many abstractions of one segment as fit in `trend_memory_mb`.
+X^d_k = rho X^d_{k-1} + inc^d_k, and before a demonstration starts X^d = 0. So the sum
+S_k = sum_d X^d_k obeys S_k = rho S_{k-1} + Inc_k, with Inc_k the sum of the increments
+arriving at step k. One pass over the demonstrations accumulates Inc_k (a (p, p) matrix per
+step for A, a p-vector for b); the recursion gives every S_k and a batched Cholesky solve every
+error. Memory is O(T_max p^2) per abstraction, independent of the number of demonstrations; a
+trend task holds as many abstractions of one segment as fit in `trend_memory_mb`.
 """
 
 from __future__ import annotations
@@ -25,10 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from sas_pipe.select.demo import RunPlan, load_demo, segment_arrays
-from sas_pipe.select.stats import dense_from_band, gram_dense, ridge_for, weights
+from scipy.linalg import solve_triangular
+from scipy.linalg.blas import dsyrk
+
+from sas_pipe.select.stats import dense_from_band, ridge_for, segment_rewards
 from sas_pipe.select.tables import to_array
 
-SOLVE_CHUNK = 16  # steps solved per batched LAPACK call (bounds the extra copies)
 
 
 @dataclass(frozen=True)
@@ -67,76 +72,125 @@ def decayed_cumsum(X: np.ndarray, rho: float) -> np.ndarray:
     return Y
 
 
+DEMO_BATCH = 64  # demonstrations whose step-k outer products are summed by one matrix product
+STEP_CHUNK = 16  # steps per batched Cholesky
+
+
 def bytes_per_abstraction(t_max: int, p: int) -> int:
-    """Trend memory of one abstraction: Inc_A (t_max p^2) and Inc_b (t_max p), float64."""
-    return 8 * t_max * (p * p + p)
+    """Trend memory of one abstraction: Inc_A (t_max p^2), Inc_b, and the batch buffer."""
+    return 8 * t_max * (p * p + p + DEMO_BATCH * p)
 
 
 class _Accumulator:
-    """Inc_k and end-step finals of A and b for one abstraction."""
+    """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
 
-    def __init__(self, t_max: int, p: int):
+    Inc_A[k] is the sum over the demonstrations with a sample at step k of Phi Phi^T. Rather
+    than scattering each demonstration's products one by one, up to DEMO_BATCH demonstrations
+    are buffered (their banded features only) and, for every step k, their Phi rows form a
+    (DEMO_BATCH, p) matrix D_k, and D_k^T D_k is one symmetric rank-k update per step. Only
+    the lower triangle of Inc_A (and so of S_k) is kept: the Cholesky reads nothing else.
+    """
+
+    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None):
+        """common_rewards: (t_max,) when every demonstration's reward at aligned step k is the
+        same (the default segment rewards, aligned at the end: -1, ..., -1, +999), which lets
+        Inc_b be formed from summed features alone (see errors())."""
         self.p = p
+        self.t_max = t_max
         self.inc_A = np.zeros((t_max, p, p))
         self.inc_b = np.zeros((t_max, p))
-        self.end_A: dict[int, np.ndarray] = {}
-        self.end_b: dict[int, np.ndarray] = {}
+        self.common_rewards = common_rewards
+        self.phi_sum = np.zeros((t_max, p))
+        self._buffer: list[tuple[int, np.ndarray, np.ndarray]] = []
 
     def add_demo(self, cols: np.ndarray, vals: np.ndarray, r: np.ndarray, rho: float) -> None:
-        T, K = cols.shape
+        T = cols.shape[0]
         if T == 0:
             return
-        p = self.p
-        Phi = dense_from_band(cols, vals, p)
-        # Inc_A: each live product lands once per step (live columns never repeat in a row).
-        live = vals != 0.0
-        both = live[:, :, None] & live[:, None, :]
-        t = np.broadcast_to(np.arange(T)[:, None, None], both.shape)
-        flat = (t * p + cols[:, :, None]) * p + cols[:, None, :]
-        prod = vals[:, :, None] * vals[:, None, :]
-        self.inc_A.reshape(-1)[flat[both]] += prod[both]
-        # Inc_b: rho r_t z_{t-1} + r_t Phi_t.
-        z = decayed_cumsum(Phi, rho)
-        z_prev = np.vstack([np.zeros((1, p)), z[:-1]])
-        inc_b = r[:, None] * (rho * z_prev + Phi)
-        self.inc_b[:T] += inc_b
-        w = weights(T, rho)
-        k = T - 1
-        A_end = gram_dense(Phi, w)
-        b_end = w @ inc_b
-        if k in self.end_A:
-            self.end_A[k] += A_end
-            self.end_b[k] += b_end
+        p, off = self.p, self.t_max - T
+        if self.common_rewards is not None:
+            flat = (np.arange(off, self.t_max)[:, None] * p + cols).ravel()
+            self.phi_sum += np.bincount(flat, vals.ravel(),
+                                        minlength=self.t_max * p).reshape(self.t_max, p)
         else:
-            self.end_A[k], self.end_b[k] = A_end, b_end
+            Phi = dense_from_band(cols, vals, p)
+            # Inc_b: rho r_j z_{j-1} + r_j Phi_j, at step j + off.
+            z = decayed_cumsum(Phi, rho)
+            z_prev = np.vstack([np.zeros((1, p)), z[:-1]])
+            self.inc_b[off:] += r[:, None] * (rho * z_prev + Phi)
+        self._buffer.append((off, cols, vals))
+        if len(self._buffer) >= DEMO_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._buffer:
+            return
+        p, B = self.p, len(self._buffer)
+        first = min(off for off, _, _ in self._buffer)
+        D = np.zeros((self.t_max - first, B, p))
+        for i, (off, cols, vals) in enumerate(self._buffer):
+            T = cols.shape[0]
+            rows = np.arange(off - first, off - first + T)
+            D[rows[:, None], i, cols] = vals
+            D[rows, i, p - 1] = vals[:, -1]      # the constant (parked zeros share its column)
+        for k in range(len(D)):
+            # In-place symmetric rank-B update of the lower triangle (C order) of Inc_A[k]: the
+            # Fortran view of a C array is its transpose, so BLAS' "upper" is our lower.
+            dsyrk(1.0, D[k].T, beta=1.0, c=self.inc_A[first + k].T, trans=0, lower=0,
+                  overwrite_c=1)
+        self._buffer.clear()
 
     def errors(self, rho: float, ridge: float) -> np.ndarray:
-        """e_value at every step; overwrites inc_A with S_k (the memory is reused)."""
+        """e_value at every step; overwrites inc_A with S_k (the memory is reused).
+
+        With M = S + lam I = L L^T: w = M^-1 b and e = w'Sw - 2 w.b = -b'M^-1 b - lam |w|^2,
+        so one Cholesky factorisation and two triangular solves per step give the error. Only
+        the functions with a non-zero diagonal so far take part (the others have b = 0, so
+        w = 0 there exactly); the set only grows with k, so a chunk of steps uses its last's.
+        """
+        self.flush()
         t_max, p = self.inc_b.shape
-        F_A, F_b = np.zeros((p, p)), np.zeros(p)
+        if self.common_rewards is not None:
+            # sum_d r_k (rho z^d_{k-1} + Phi^d_k) = r_k (rho Z_{k-1} + Phi_k summed), with
+            # Z the summed z (demonstrations not yet started have z = 0).
+            Z = decayed_cumsum(self.phi_sum, rho)
+            Z_prev = np.vstack([np.zeros((1, p)), Z[:-1]])
+            self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
         S_A, S_b = np.zeros((p, p)), np.zeros(p)
         Sb_all = np.empty((t_max, p))
         for k in range(t_max):
-            if k - 1 in self.end_A:
-                F_A += self.end_A[k - 1]
-                F_b += self.end_b[k - 1]
-            S_A = rho * S_A + self.inc_A[k] + (1.0 - rho) * F_A
-            S_b = rho * S_b + self.inc_b[k] + (1.0 - rho) * F_b
+            S_A *= rho
+            S_A += self.inc_A[k]
+            S_b = rho * S_b + self.inc_b[k]
             self.inc_A[k] = S_A
             Sb_all[k] = S_b
         out = np.empty(t_max)
-        eye = np.eye(p)
-        for s in range(0, t_max, SOLVE_CHUNK):
-            A = self.inc_A[s:s + SOLVE_CHUNK]
-            b = Sb_all[s:s + SOLVE_CHUNK]
+        for s in range(0, t_max, STEP_CHUNK):
+            A = self.inc_A[s:s + STEP_CHUNK]
+            n = len(A)
             lam = np.array([ridge_for(Ak, ridge) for Ak in A])
-            M = A + lam[:, None, None] * eye
+            act = np.flatnonzero(np.diagonal(A[-1]) > 0)
+            if len(act) == 0:
+                out[s:s + n] = 0.0
+                continue
+            M = A[:, act[:, None], act[None, :]]
+            b = Sb_all[s:s + n][:, act]
+            ii = np.arange(len(act))
+            M[:, ii, ii] += lam[:, None]
             try:
-                w = np.linalg.solve(M, b[:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:
-                w = np.stack([np.linalg.lstsq(Mk, bk, rcond=None)[0] for Mk, bk in zip(M, b)])
-            out[s:s + len(A)] = (np.einsum("ki,kij,kj->k", w, A, w)
-                                 - 2.0 * np.einsum("ki,ki->k", w, b))
+                L = np.linalg.cholesky(M)
+                y = solve_triangular(L, b[:, :, None], lower=True)
+                w = solve_triangular(L.transpose(0, 2, 1), y, lower=False)[:, :, 0]
+                out[s:s + n] = (-np.einsum("ki,ki->k", y[:, :, 0], y[:, :, 0])
+                                - lam * np.einsum("ki,ki->k", w, w))
+            except np.linalg.LinAlgError:   # not positive definite (ridge 0 on a singular S)
+                Asub = A[:, act[:, None], act[None, :]]
+                Asub = np.tril(Asub) + np.tril(Asub, -1).transpose(0, 2, 1)
+                M = Asub.copy()
+                M[:, ii, ii] += lam[:, None]
+                for j in range(n):
+                    wk = np.linalg.lstsq(M[j], b[j], rcond=None)[0]
+                    out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
         return out
 
 
@@ -145,7 +199,9 @@ def trend_task(item: TrendItem) -> TrendResult:
     item.abstractions for item.segment; return the error per step."""
     plan = item.plan
     abst = [plan.abstractions[i] for i in item.abstractions]
-    accs = [_Accumulator(item.t_max, a.basis.n_basis) for a in abst]
+    # Default rewards aligned at the end are the same for every demonstration at each step.
+    common = segment_rewards(item.t_max) if plan.reward == "segments" else None
+    accs = [_Accumulator(item.t_max, a.basis.n_basis, common) for a in abst]
     n_samples = np.zeros(item.t_max, dtype=np.int64)
     for path in item.paths:
         _, df = load_demo(path, plan)
@@ -153,8 +209,8 @@ def trend_task(item: TrendItem) -> TrendResult:
         T = rows.height
         if T == 0:
             continue
-        # sum_d min(k + 1, T_d)
-        n_samples += np.minimum(np.arange(1, item.t_max + 1), T)
+        # samples at or before step k: max(0, T - (t_max - 1 - k))
+        n_samples += np.maximum(0, T - (item.t_max - 1 - np.arange(item.t_max)))
         for a, acc in zip(abst, accs):
             cols, vals = a.basis.band(to_array(rows, list(a.basis.columns)))
             acc.add_demo(cols, vals, r, plan.rho)

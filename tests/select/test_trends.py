@@ -24,10 +24,17 @@ def test_decayed_cumsum_matches_loop(rng):
         np.testing.assert_allclose(Y[k], want, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("basis", ["rbf", "linear"])
-def test_trend_equals_prefix_refit(synthetic_run, basis):
+@pytest.mark.parametrize("basis,reward", [("rbf", "segments"), ("linear", "segments"),
+                                          ("rbf", "column")])
+def test_trend_equals_prefix_refit(synthetic_run, basis, reward):
     run, lib, spec = synthetic_run
-    cfg = SelectConfig(abstractions=lib, basis=basis, n_rbf=12)
+    if reward == "column":   # a reward of the table's own: differs between demonstrations
+        for path in sorted((run / "features").glob("*.parquet")):
+            meta = pl.read_parquet_metadata(path)
+            df = pl.read_parquet(path).with_columns(
+                reward=(pl.col("m.drive.speed") * 7.0 - 1.0))
+            df.write_parquet(path, metadata={k: v for k, v in meta.items() if k != "ARROW:schema"})
+    cfg = SelectConfig(abstractions=lib, basis=basis, n_rbf=12, reward=reward)
     eng = EngineConfig(progress=False)
     paths = feature_tables(run)
     plan = build_plan(paths, cfg)
@@ -45,7 +52,10 @@ def test_trend_equals_prefix_refit(synthetic_run, basis):
             for k in range(max(lengths)):
                 total = Stats.zeros(a.basis.n_basis, len(a.motor_columns))
                 for rows, r in per_demo:
-                    n = min(k + 1, rows.height)     # shorter demos contribute all theirs
+                    # aligned at the end: a demo's samples up to step k
+                    n = rows.height - (max(lengths) - 1 - k)
+                    if n <= 0:
+                        continue
                     pre = rows.head(n)
                     cols, vals = a.basis.band(to_array(pre, list(a.basis.columns)))
                     total.add(batch_stats(cols, vals, a.basis.n_basis,
