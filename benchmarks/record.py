@@ -1,0 +1,72 @@
+"""Record-stage benchmark: real-time factor of one demonstration (one core), and the success
+rate over many seeds.
+
+    python benchmarks/record.py                 # RTF (all sensors, cameras off) + 20-seed check
+    python benchmarks/record.py --seeds 0       # RTF only
+
+The real-time factor is simulated seconds / seconds spent, for the whole recorder: physics at
+240 Hz, sensors, rendering, PNG encoding and MCAP/CDR writing into memory. It is printed for
+wall time and for this process's CPU time (the machine may be shared; CPU time is what one core
+would need on its own). The success check runs the same seeds the default `sas-pipe record`
+would, with cameras off (the cameras do not change the physics or the demonstrator).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+import time
+from pathlib import Path
+
+# Run as a script, Python puts benchmarks/ first on sys.path, where benchmarks/select.py would
+# shadow the standard library's `select` module (imported by subprocess, hence by scipy).
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+
+from sas_pipe.record.config import RecordConfig  # noqa: E402
+from sas_pipe.record.mcap_log import record_demo  # noqa: E402
+from sas_pipe.rosmsgs import make_writer  # noqa: E402
+
+
+def one(seed: int, cfg: RecordConfig) -> dict:
+    buf = io.BytesIO()
+    w0, c0 = time.perf_counter(), time.process_time()
+    writer = make_writer(buf)
+    ep = record_demo(writer, seed, cfg)
+    writer.finish()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    sim = ep.step_count / cfg.control_rate_hz
+    return {"seed": seed, "success": ep.demo.success, "failure": ep.demo.failure,
+            "sim_s": round(sim, 2), "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+            "rtf_wall": round(sim / wall, 2), "rtf_cpu": round(sim / cpu, 2),
+            "log_mb": round(len(buf.getvalue()) / 1e6, 2),
+            "segments": [[n, b - a + 1] for n, a, b in ep.demo.segment_spans(ep.last_step)]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0, help="seed of the timed demonstration")
+    ap.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 for the success check")
+    args = ap.parse_args()
+    for label, cfg in (("all sensors (defaults)", RecordConfig()),
+                       ("cameras off", RecordConfig(cameras=False)),
+                       ("cameras at 5 Hz", RecordConfig(camera_rate_hz=5.0))):
+        r = one(args.seed, cfg)
+        print(f"{label:24s} seed {r['seed']}: {r['sim_s']} s simulated, {r['wall_s']} s wall "
+              f"(RTF {r['rtf_wall']}x), {r['cpu_s']} s CPU (RTF {r['rtf_cpu']}x), "
+              f"log {r['log_mb']} MB", flush=True)
+    if args.seeds > 0:
+        ok, short = 0, 0
+        for seed in range(args.seeds):
+            r = one(seed, RecordConfig(cameras=False))
+            ok += r["success"]
+            short += any(n < 40 for _, n in r["segments"])
+            print(json.dumps(r), flush=True)
+        print(f"success: {ok} of {args.seeds} seeds; demonstrations with a segment < 40 steps: "
+              f"{short}")
+
+
+if __name__ == "__main__":
+    main()
