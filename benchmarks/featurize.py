@@ -21,9 +21,9 @@ from pathlib import Path
 # standard library's select module.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 
-from sas_pipe.abstractions.config import FeaturizeConfig  # noqa: E402
-from sas_pipe.abstractions.featurize import featurize_log, program_specs  # noqa: E402
-from sas_pipe.abstractions.registry import all_programs  # noqa: E402
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.featurize import featurize_log, program_specs
+from sas_pipe.abstractions.registry import all_programs
 
 
 def time_log(log: Path, out: Path, repeats: int) -> tuple[int, float]:

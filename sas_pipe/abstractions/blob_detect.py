@@ -99,7 +99,7 @@ def largest_blob(mask: np.ndarray) -> Blob | None:
     cx, cy = rx + m["m10"] / m["m00"], ry + m["m01"] / m["m00"]
     height, width = mask.shape
     return Blob(h=bh / height, w=bw / width, x=(cx + 0.5) / width, y=(cy + 0.5) / height,
-                area_px=int(round(m["m00"])), bbox_px=(rx + bx, ry + by, bw, bh))
+                area_px=round(m["m00"]), bbox_px=(rx + bx, ry + by, bw, bh))
 
 
 def decode_bgr(data: Any) -> np.ndarray:

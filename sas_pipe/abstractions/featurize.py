@@ -8,9 +8,10 @@ benchmarks can run it in memory.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Sequence
+from typing import IO, Any
 
 from sas_pipe import __version__
 from sas_pipe.abstractions.choose import programs_for

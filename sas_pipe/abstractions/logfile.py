@@ -7,9 +7,10 @@ mistyped channel) becomes an InputFileError naming the file and, where there is 
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Iterator, Mapping
+from typing import IO, Any
 
 from sas_pipe.abstractions.program import ROLE_TYPES
 from sas_pipe.constants import METADATA_NAME
@@ -46,7 +47,7 @@ class LogStream:
             self._reader = make_reader(stream)
             summary = self._reader.get_summary()
             metadata = self._metadata()
-        except Exception as exc:  # the mcap reader raises many types for a damaged file
+        except Exception as exc:  # noqa: BLE001  (mcap raises many types for a damaged file)
             raise _broken(path, exc) from None
         if summary is None:
             raise InputFileError(path, "MCAP log has no summary section (it was not closed "
@@ -87,7 +88,7 @@ class LogStream:
                 _, channel, message, decoded = next(it)
             except StopIteration:
                 return
-            except Exception as exc:  # damaged chunk, bad CRC, undecodable CDR
+            except Exception as exc:  # noqa: BLE001  (damaged chunk, bad CRC, undecodable CDR)
                 raise _broken(self.path, exc) from None
             if message.log_time < last:
                 raise OutOfOrder(self.path)

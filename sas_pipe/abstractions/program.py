@@ -12,8 +12,9 @@ Messages are ROS 2 messages as the mcap_ros2 decoder returns them (attribute acc
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from types import SimpleNamespace
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 from sas_pipe.constants import MOTOR_PREFIX, SENSOR_PREFIX
 from sas_pipe.errors import SasPipeError

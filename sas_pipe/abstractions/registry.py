@@ -8,7 +8,7 @@ that exist.
 from __future__ import annotations
 
 import importlib
-from typing import Iterator
+from collections.abc import Iterator
 
 from sas_pipe.abstractions.program import Program
 

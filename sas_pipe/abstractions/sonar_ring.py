@@ -28,9 +28,8 @@ Bearings are counter-clockwise from the base's forward axis, wrapped to [-pi, pi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
-
 
 DEFAULT_JUMP_M = 0.5  # larger than the recorder's sonar noise, smaller than a doorway's depth
 DEFAULT_MAX_HOLE_WIDTH_M = 2.0  # wider than a doorway, narrower than the gap between two walls

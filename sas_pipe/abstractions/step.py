@@ -7,7 +7,8 @@ that drives this same object, so both produce the same numbers for the same mess
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 from sas_pipe.abstractions.program import ROLE_SEGMENT, Features, Program, Range
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import polars as pl
 
@@ -37,7 +38,7 @@ def read_metadata(path: Path) -> dict[str, str]:
     """The table's key-value metadata (empty if the file is not a readable Parquet file)."""
     try:
         return dict(pl.read_parquet_metadata(path))
-    except Exception:  # a damaged or foreign file is simply not complete
+    except Exception:  # noqa: BLE001  (a damaged or foreign file is simply not complete)
         return {}
 
 
@@ -48,7 +49,8 @@ def read_ranges(path: Path) -> dict[str, tuple[float, float]]:
 
 
 def n_rows(path: Path) -> int | None:
+    """Row count from the file's footer (None if it is not a readable Parquet file)."""
     try:
         return int(pl.scan_parquet(path).select(pl.len()).collect().item())
-    except Exception:
+    except Exception:  # noqa: BLE001  (unreadable means not complete)
         return None

@@ -57,7 +57,7 @@ def test_values_follow_the_log_and_the_latest_camera_frame(make_run):
         assert row["m.navigation.speed"] == pytest.approx(0.3 - 0.01 * step)
         # Camera frames exist on even steps only; odd steps keep the previous frame.
         frame = step - step % 2
-        x, y, w, h = synthlog.door_rect(frame)
+        x, _, w, h = synthlog.door_rect(frame)
         assert row["s.blob.door.x"] == pytest.approx((x + w / 2) / synthlog.W)
         assert row["s.blob.door.h"] == pytest.approx(h / synthlog.H)
         # The wrist marker is drawn in frames 0..6 only: null from step 8 on.
@@ -137,7 +137,7 @@ def test_another_topic_map_needs_no_code_change(make_run, tmp_path):
                         f'camera = "{C.TOPIC_CAMERA_RIGHT_IMAGE}"\n')
     run = make_run(LogSpec(n_steps=2))
     featurize(run, load_config(cfg_file))
-    x, y, w, h = synthlog.door_rect(0)
+    x, _, w, _ = synthlog.door_rect(0)
     assert table(run)["s.blob.door.x"][0] == pytest.approx(1 - (x + w / 2) / synthlog.W)
 
 
@@ -151,7 +151,7 @@ def test_online_step_api_gives_the_offline_table():
     # messages (steps are delimited by log time, as a controller loop would see them).
     buf.seek(0)
     online = StepFeaturizer(all_programs(), topics)
-    rows, current, last = [], None, None
+    rows, current = [], None
     for _, channel, message, decoded in make_reader(buf).iter_decoded_messages():
         if current is not None and message.log_time != current:
             rows.append(online.features())

@@ -1,0 +1,79 @@
+"""The programs on a real recorded demonstration against the simulator's truth in its /tf.
+
+One default demonstration (seed 0) is recorded with the real recorder (PyBullet, ~15 s), then
+featurized by the stage and checked by tests/abstractions/truth.py, which the featurizer does
+not use: door blob centroid vs the door panel's centre projected through the camera, nulls vs
+the panel's visibility, sonar hole vs the true bearing of the doorway's open part.
+"""
+
+import io
+
+import polars as pl
+import pytest
+
+from sas_pipe import constants as C
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.mcap_log import record_demo
+from sas_pipe.rosmsgs import make_writer
+from tests.abstractions.truth import check_log
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("real")
+    (run / C.LOGS_DIR).mkdir()
+    buf = io.BytesIO()
+    writer = make_writer(buf)
+    record_demo(writer, 0, RecordConfig())
+    writer.finish()
+    (run / C.LOGS_DIR / "demo-000000.mcap").write_bytes(buf.getvalue())
+    return run
+
+
+@pytest.fixture(scope="module")
+def truth(real_run):
+    return check_log(real_run / C.LOGS_DIR / "demo-000000.mcap", "left")
+
+
+def test_featurize_a_real_log(real_run, truth):
+    summary = featurize(real_run, FeaturizeConfig())
+    assert summary.written == 1 and not summary.failures
+    df = pl.read_parquet(real_run / C.FEATURES_DIR / "demo-000000.parquet")
+    assert df.height == truth["steps"]
+    assert df["segment"].unique(maintain_order=True).to_list() == list(C.SEGMENTS)
+    # The door is in view throughout, the arm always has a reading, commands vary.
+    assert df["s.blob.door.x"].null_count() == 0 and df["s.arm.q0"].null_count() == 0
+    assert df["m.navigation.speed"].std() > 0 and df["m.arm.q1"].std() > 0
+
+
+def test_door_blob_centroid_is_the_projected_door_within_5_percent(truth):
+    door = truth["door"]
+    assert door["both"] > 0.9 * truth["steps"]
+    assert door["median_err_pct_width"] < 5.0  # vs the panel's centre
+    # Near the door only part of the panel is in view: against the centroid of the part that
+    # projects into the image the blob is much closer still.
+    visible = truth["door_visible"]
+    assert visible["steps"] > 0.9 * truth["steps"]
+    assert visible["median_err_pct_width"] < 3.0
+
+
+def test_door_blob_is_null_exactly_when_no_part_of_the_panel_is_in_view(truth):
+    door = truth["door"]
+    assert door["null_panel_in_view"] == 0  # never missed while in view
+    assert door["pred_only"] == 0  # never null while its centre is in view
+    assert door["blob_only"] == door["blob_only_panel_in_view"]  # seen -> part is in view
+
+
+def test_handle_blob_tracks_the_handle(truth):
+    handle = truth["handle"]
+    assert handle["median_err_pct_width"] < 5.0
+    assert handle["both"] > 0.9 * truth["steps"]
+
+
+def test_sonar_hole_points_at_the_open_part_of_the_doorway(truth):
+    hole = truth["opening_bearing"]
+    assert hole["open_steps"] > 20
+    assert hole["hole_seen"] >= 0.5 * hole["open_steps"]
+    assert hole["median_err_deg"] < 10.0  # the sonars are 15 degrees apart
