@@ -6,6 +6,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import constants as C
+from sas_pipe.errors import InputFileError
 from sas_pipe.report.features import FeatureTable
 from sas_pipe.report.model import PolicyTrace, ReportContent, Trend
 from sas_pipe.report.selection import SelectionOutputs
@@ -58,6 +59,11 @@ def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run
         if "step" in rows.columns:
             rows = rows.sort("step")
         variables, fitted = sel.policy_outputs(seg, name, rows)
+        missing = [v for v in variables if v not in rows.columns]
+        if missing:
+            raise InputFileError(f"feature table of {demo_id}",
+                                 f"no column {missing[0]!r}, a motor variable of {name} in {seg}; "
+                                 "featurize and select the same run")
         for j, var in enumerate(variables):
             demonstrated = rows[var].cast(pl.Float64).to_numpy()
             policies.append(PolicyTrace(seg, name, var, t_seg, demonstrated,

@@ -83,3 +83,25 @@ def test_writes_the_recording_and_prints_its_path(run_copy, monkeypatch):
     import json
     manifest = json.loads((run_copy / C.MANIFEST_FILE).read_text())
     assert manifest["stages"]["report"]["demo_id"] == DEMOS[1].demo_id
+
+
+def test_features_without_the_fitted_columns_are_named(run_copy):
+    import polars as pl
+
+    path = run_copy / C.FEATURES_DIR / f"{DEMOS[0].demo_id}.parquet"
+    frame = pl.read_parquet(path)
+    meta = pl.read_parquet_metadata(path)
+    meta.pop("ARROW:schema", None)
+    frame.drop("s.blob.door.x").write_parquet(path, metadata=meta)
+    _one_line_error(_run(run_copy), "s.blob.door.x", "featurize and select the same run")
+    assert not (run_copy / C.REPORT_DIR / "report.rrd").exists()
+
+
+def test_config_is_checked():
+    from sas_pipe.errors import ConfigError
+    from sas_pipe.report.config import ReportConfig
+
+    with pytest.raises(ConfigError, match="blob_camera"):
+        ReportConfig(blob_camera="middle")
+    with pytest.raises(ConfigError, match="demo_id"):
+        ReportConfig(demo_id="../x")
