@@ -125,18 +125,19 @@ def detect_blobs(bgr: np.ndarray, names: tuple[str, ...] = tuple(TARGET_HUES)) -
 
 
 class FrameBlobs:
-    """Blobs of the latest camera message, detected lazily per colour and cached by message."""
+    """Blobs of the latest camera frame, detected lazily per colour, cached by the image bytes
+    (by content, not identity, so a caller that refills one message object online is safe)."""
 
     def __init__(self) -> None:
-        self._msg: Any = None
+        self._data: bytes | None = None
         self._hsv: np.ndarray | None = None
         self._blobs: dict[str, Blob | None] = {}
 
     def get(self, msg: Any, name: str) -> Blob | None:
-        if msg is not self._msg:
-            # Hold the message itself (not its id) so its identity cannot be reused.
-            self._hsv = cv2.cvtColor(decode_bgr(msg.data), cv2.COLOR_BGR2HSV)
-            self._msg, self._blobs = msg, {}
+        data = msg.data if isinstance(msg.data, bytes) else bytes(msg.data)
+        if data != self._data:  # the same bytes object compares by identity first: free
+            self._hsv = cv2.cvtColor(decode_bgr(data), cv2.COLOR_BGR2HSV)
+            self._data, self._blobs = data, {}
         if name not in self._blobs:
             self._blobs[name] = largest_blob(colour_mask(self._hsv, TARGET_HUES[name]))
         return self._blobs[name]

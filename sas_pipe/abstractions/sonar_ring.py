@@ -173,17 +173,17 @@ class RingCache:
     """The ring of the latest scan message, shared by the sonar programs of one step."""
 
     def __init__(self) -> None:
-        self._msg: object = None
-        self._params: tuple[float, float] | None = None
+        self._key: tuple | None = None
         self._ring: Ring | None = None
 
     def get(self, msg, jump_m: float, max_hole_width_m: float) -> Ring:
-        params = (jump_m, max_hole_width_m)
-        # Hold the message itself (not its id) so its identity cannot be reused.
-        if msg is not self._msg or params != self._params or self._ring is None:
-            self._ring = Ring(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min,
-                              msg.range_max, jump_m, max_hole_width_m)
-            self._msg, self._params = msg, params
+        # Keyed by the scan's values (24 numbers), not the message's identity, so a caller that
+        # refills one message object online still gets a fresh ring.
+        key = (tuple(msg.ranges), msg.angle_min, msg.angle_increment, msg.range_min,
+               msg.range_max, jump_m, max_hole_width_m)
+        if key != self._key or self._ring is None:
+            self._ring = Ring(*key)
+            self._key = key
         return self._ring
 
 

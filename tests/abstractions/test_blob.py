@@ -124,3 +124,19 @@ def test_undecodable_image_is_an_input_error():
     prog = SENSORS["blob"]("door")
     with pytest.raises(ProgramInputError, match="does not decode"):
         prog.update("camera", as_message({"format": "png", "data": b"not an image"}))
+
+
+def test_a_refilled_message_object_is_decoded_again():
+    # Online, a caller may reuse one message object and refill its data every frame.
+    img = canvas()
+    rect(img, "door", 10, 10, 20, 20)
+    m = msg(img)
+    prog = SENSORS["blob"]("door")
+    prog.update("camera", m)
+    first = prog.features()["s.blob.door.x"]
+    img2 = canvas()
+    rect(img2, "door", 100, 10, 20, 20)
+    m.data = cv2.imencode(".png", img2)[1].tobytes()
+    prog.update("camera", m)
+    assert first == pytest.approx(20 / W)
+    assert prog.features()["s.blob.door.x"] == pytest.approx(110 / W)

@@ -114,3 +114,13 @@ def test_the_room_behind_two_near_things_is_not_a_hole():
     assert got["angle_left"] == pytest.approx(4 * INC)
     r[1:4] = [0.5, 0.5, 0.5]  # close the front gap: only the room behind is left
     assert set(run("sonar_hole", r).values()) == {None}
+
+
+def test_a_refilled_scan_object_is_segmented_again():
+    m = scan([INF] * 24)
+    prog = SENSORS["sonar_object"]()
+    prog.update("sonar", m)
+    assert prog.features()["s.sonar_object.dist_center"] is None
+    m.ranges[5] = 1.25
+    prog.update("sonar", m)
+    assert prog.features()["s.sonar_object.dist_center"] == 1.25
