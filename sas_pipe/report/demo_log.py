@@ -56,7 +56,10 @@ class SonarStream:
 
 @dataclass(frozen=True)
 class PoseTrack:
-    """A frame's pose in `world` over time: t_s (n,) s, translation_m (n, 3), quaternion_xyzw (n, 4)."""
+    """A frame's pose in `world` over time.
+
+    t_s (n,) s, translation_m (n, 3), quaternion_xyzw (n, 4).
+    """
 
     t_s: np.ndarray
     translation_m: np.ndarray
@@ -71,7 +74,7 @@ class SegmentTrack:
     index: np.ndarray
     names: list[str]
 
-    def changes(self) -> "SegmentTrack":
+    def changes(self) -> SegmentTrack:
         """Only the messages where the segment differs from the one before."""
         keep = [i for i in range(len(self.names)) if i == 0 or self.names[i] != self.names[i - 1]]
         return SegmentTrack(self.t_s[keep], self.index[keep], [self.names[i] for i in keep])
@@ -96,7 +99,7 @@ def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
             return read_demo_log(stream, demo_id or path.stem)
     except InputFileError:
         raise
-    except Exception as exc:  # mcap raises several unrelated types for a damaged file
+    except Exception as exc:  # noqa: BLE001 - mcap raises several unrelated types here
         raise InputFileError(path, f"cannot read this MCAP log ({type(exc).__name__}: {exc}); "
                                    "record it again with `sas-pipe record`") from None
 
@@ -175,14 +178,14 @@ def read_demo_log(stream: IO[bytes], demo_id: str) -> DemoLog:
         for record in reader.iter_metadata():
             if record.name == C.METADATA_NAME:
                 metadata = dict(record.metadata)
-    except Exception:  # metadata is informative only; a log without it still draws
+    except Exception:  # noqa: BLE001 - metadata is informative only; a log without it still draws
         metadata = {}
     attachments: dict[str, bytes] = {}
     try:
         for att in reader.iter_attachments():
             if att.name.startswith(MODEL_PREFIX):
                 attachments[att.name] = bytes(att.data)
-    except Exception:  # the models only add shapes to the 3D view
+    except Exception:  # noqa: BLE001 - the models only add shapes to the 3D view
         attachments = {}
     return DemoLog(
         demo_id=demo_id,

@@ -32,7 +32,7 @@ def read_features(path: str | Path) -> FeatureTable:
     try:
         frame = pl.read_parquet(path)
         meta = pl.read_parquet_metadata(path)
-    except Exception as exc:  # polars raises several types for a damaged file
+    except Exception as exc:  # noqa: BLE001 - polars raises several types for a damaged file
         raise InputFileError(path, f"cannot read this feature table ({exc}); "
                                    "run `sas-pipe featurize` again") from None
     missing = [c for c in ("t", "segment") if c not in frame.columns]
@@ -92,17 +92,11 @@ def blob_boxes(table: FeatureTable, width_px: int, height_px: int) -> BlobBoxes:
         cols = {p: f"{C.SENSOR_PREFIX}blob.{b}.{p}" for p in "hwxy"}
         val = {p: frame[c].cast(pl.Float64).fill_null(np.nan).to_numpy() for p, c in cols.items()}
         span = {p: table.ranges.get(c, (0.0, 1.0)) for p, c in cols.items()}
-
-        def frac(p: str) -> np.ndarray:
-            lo, hi = span[p]
-            return (val[p] - lo) / (hi - lo)
-
-        def size(p: str) -> np.ndarray:
-            lo, hi = span[p]
-            return val[p] / (hi - lo)
-
-        centers[b] = np.column_stack([frac("x") * width_px, frac("y") * height_px])
-        halves[b] = np.column_stack([size("w") * width_px / 2, size("h") * height_px / 2])
+        # position: lo..hi -> 0..1 of the image; size: a length in units of (hi - lo)
+        frac = {p: (val[p] - span[p][0]) / (span[p][1] - span[p][0]) for p in "xy"}
+        size = {p: val[p] / (span[p][1] - span[p][0]) for p in "hw"}
+        centers[b] = np.column_stack([frac["x"] * width_px, frac["y"] * height_px])
+        halves[b] = np.column_stack([size["w"] * width_px / 2, size["h"] * height_px / 2])
     return BlobBoxes(t, centers, halves)
 
 

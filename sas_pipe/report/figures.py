@@ -14,11 +14,11 @@ import matplotlib
 
 matplotlib.use("Agg")  # before pyplot: figures are files, never windows
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from sas_pipe.fsutil import atomic_output  # noqa: E402
-from sas_pipe.report.model import PolicyTrace, ReportContent, Trend  # noqa: E402
+from sas_pipe.fsutil import atomic_output
+from sas_pipe.report.model import PolicyTrace, ReportContent, Trend
 
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
@@ -40,7 +40,9 @@ def unit_of(variable: str) -> str:
 
 def _save(fig, path: Path) -> Path:
     with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI, bbox_inches="tight")
+        # No bbox_inches="tight": it draws the figure twice; constrained layout already makes
+        # room for the labels and for the legend outside the axes.
+        fig.savefig(tmp, format="png", dpi=DPI)
     plt.close(fig)
     return path
 
@@ -59,7 +61,7 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     shown = [t for t in trends if t.eligible] or trends
     chosen = [t for t in shown if t.chosen]
     others = [t for t in shown if not t.chosen]
-    fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(12.5, 4.6),
+    fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(13.5, 4.8), layout="constrained",
                                           gridspec_kw={"width_ratios": [3, 2]})
     def colour(t: Trend):
         return OTHER_COLOURS[others.index(t) % len(OTHER_COLOURS)]
@@ -94,8 +96,8 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     # fmin skips NaN (a space with no value at a step) without warning about all-NaN steps.
     floor = np.fmin.reduce(grid, axis=0) if best else np.zeros(len(steps))
     for i, t in sorted(enumerate(best), key=lambda it: last(it[1])):
-        style = (dict(lw=3.2, color=CHOSEN_COLOUR, zorder=5) if t.chosen
-                 else dict(lw=1.2, color=colour(t)))
+        style = ({"lw": 3.2, "color": CHOSEN_COLOUR, "zorder": 5} if t.chosen
+                 else {"lw": 1.2, "color": colour(t)})
         ax_tail.plot(steps, grid[i] - floor,
                      label=f"{t.abstraction}{' (chosen)' if t.chosen else ''}", **style)
     ax_tail.set_title(f"(b) last {len(steps)} samples, {len(best)} lowest at the end")
@@ -103,7 +105,6 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     ax_tail.set_ylabel("e_value minus the lowest e_value at that sample")
     ax_tail.grid(alpha=0.3)
     ax_tail.legend(fontsize=7, loc="best")
-    fig.tight_layout()
     return fig
 
 
@@ -115,7 +116,8 @@ def policy_figure(segment: str, traces: list[PolicyTrace], demo_id: str, path: P
 def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
     """The policy figure (a matplotlib Figure, one axis per motor variable)."""
     n = len(traces)
-    fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.9 * n + 0.8), sharex=True, squeeze=False,
+                             layout="constrained")
     for ax, tr in zip(axes[:, 0], traces):
         ax.plot(tr.t_s, tr.demonstrated, lw=3.0, color="#202020", label="demonstrated (sample)")
         ax.plot(tr.t_s, tr.fitted, lw=1.4, color=CHOSEN_COLOUR, label="policy fit")
@@ -124,7 +126,6 @@ def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
     axes[0, 0].legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel(f"simulation time (s), demonstration {demo_id}")
     fig.suptitle(f"{segment}: sample and policy fit in the chosen space {traces[0].abstraction}")
-    fig.tight_layout()
     return fig
 
 

@@ -46,7 +46,7 @@ TRENDS_ROOT = "/trends"
 POLICY_ROOT = "/policy"
 _CAMERA_FRAMES = {"left": C.FRAME_CAMERA_LEFT, "right": C.FRAME_CAMERA_RIGHT}
 
-_BLOB_RGB = {k: tuple(int(round(255 * c)) for c in v) for k, v in C.BLOB_COLOURS_RGB.items()}
+_BLOB_RGB = {k: tuple(round(255 * c) for c in v) for k, v in C.BLOB_COLOURS_RGB.items()}
 _CHOSEN_RGB = (230, 40, 40)
 # Series colours for the other abstractions: matplotlib's tab10 minus its red (the chosen one's).
 _OTHER_RGB = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
@@ -210,9 +210,9 @@ def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobB
                                        resolution=[cam.width_px, cam.height_px],
                                        camera_xyz=rr.ViewCoordinates.RDF,
                                        image_plane_distance=0.3), static=True)
+        media = [cam.media_type] * len(cam.images)
         rec.send_columns(f"{entity}/image", indexes=[_time(cam.t_s)],
-                         columns=rr.EncodedImage.columns(blob=cam.images,
-                                                         media_type=[cam.media_type] * len(cam.images)))
+                         columns=rr.EncodedImage.columns(blob=cam.images, media_type=media))
         if side in boxes:
             _send_boxes(rec, f"{entity}/blobs", boxes[side])
 
@@ -226,8 +226,9 @@ def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes) -> None:
     seen = np.column_stack([np.isfinite(boxes.centers_px[b]).all(axis=1)
                             & np.isfinite(boxes.half_sizes_px[b]).all(axis=1) for b in bindings])
     rows, which = np.nonzero(seen)  # row-major: boxes grouped by step, in binding order
-    centers = np.array([boxes.centers_px[bindings[j]][i] for i, j in zip(rows, which)]).reshape(-1, 2)
-    halves = np.array([boxes.half_sizes_px[bindings[j]][i] for i, j in zip(rows, which)]).reshape(-1, 2)
+    pairs = list(zip(rows, which))
+    centers = np.array([boxes.centers_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
+    halves = np.array([boxes.half_sizes_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
     labels = [bindings[j] for j in which]
     colors = [_BLOB_RGB.get(b, (255, 255, 255)) for b in labels]
     lengths = seen.sum(axis=1)

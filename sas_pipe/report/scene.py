@@ -66,7 +66,8 @@ def _shapes(boxes: list[tuple], cyls: list[tuple]) -> Shapes:
 def room_shapes(data: bytes) -> Shapes:
     """model/room.json: {"boxes": [{"centre", "half_extents", "rgba"}, ...]} in world."""
     doc = json.loads(data)
-    boxes = [(b["centre"], b["half_extents"], (0.0, 0.0, 0.0, 1.0), b.get("rgba", (0.7,) * 3 + (1,)))
+    grey = (0.7, 0.7, 0.7, 1.0)
+    boxes = [(b["centre"], b["half_extents"], (0.0, 0.0, 0.0, 1.0), b.get("rgba", grey))
              for b in doc.get("boxes", [])]
     return _shapes(boxes, [])
 

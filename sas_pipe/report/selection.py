@@ -6,9 +6,9 @@ The report never re-implements the fit: the fitted policy is evaluated with sele
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import polars as pl

@@ -7,7 +7,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from sas_pipe import constants as C
-from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest, write_bytes_atomic
+from sas_pipe.fsutil import (
+    ensure_writable_dir,
+    remove_stale_temps,
+    update_manifest,
+    write_bytes_atomic,
+)
 from sas_pipe.report.assemble import assemble
 from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
@@ -36,8 +41,9 @@ def camera_side(topic: str | None) -> str:
     return "right" if topic == C.TOPIC_CAMERA_RIGHT_IMAGE else "left"
 
 
-def report(run_dir: str | Path, cfg: ReportConfig = ReportConfig()) -> ReportResult:
+def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult:
     """Write the Rerun recording, the PNG figures and summary.md for one demonstration."""
+    cfg = cfg or ReportConfig()
     from sas_pipe.report import recording  # Rerun is imported only when a report is made
 
     clock = time.perf_counter()

@@ -8,7 +8,7 @@ side by side so a disagreement between criteria is visible, not hidden.
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 import polars as pl
 
@@ -101,13 +101,13 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
         "# sas-pipe: sensorimotor abstraction selection",
         "",
         f"Run `{run_dir}`: {n_demos} demonstration(s); the timeline shows `{demo_id}`.",
-        f"Deciding criterion: `{deciding}` (lower is better). Margin = runner-up's `{deciding}` "
-        "minus the chosen space's.",
+        (f"Deciding criterion: `{deciding}` (lower is better). Margin = runner-up's `{deciding}` "
+        "minus the chosen space's."),
         "",
         "## Chosen space per segment",
         "",
-        f"| segment | chosen space | motor | {deciding} | runner-up | runner-up {deciding} "
-        "| margin | margin / abs(error) | near-ties |",
+        (f"| segment | chosen space | motor | {deciding} | runner-up | runner-up {deciding} "
+        "| margin | margin / abs(error) | near-ties |"),
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in summaries:
@@ -116,8 +116,8 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
             f"| {s.runner_up or 'none'} | {_num(s.runner_up_error)} | {_num(s.margin)} "
             f"| {_num(s.relative_margin)} | {', '.join(s.near_ties) or '-'} |")
     lines += ["", "## The criteria side by side", "",
-              "Winner under each criterion (eligible spaces only); * marks a disagreement "
-              f"with `{deciding}`.", "",
+              ("Winner under each criterion (eligible spaces only); * marks a disagreement "
+              f"with `{deciding}`."), "",
               "| segment | " + " | ".join(crits) + " |",
               "| --- |" + " --- |" * len(crits)]
     for s in summaries:

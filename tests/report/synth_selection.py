@@ -16,8 +16,14 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.outputs import (FITS_FILE, SELECTION_FILE, SUMMARY_FILE, TRENDS_FILE, Fit,
-                                     fits_frame)
+from sas_pipe.select.outputs import (
+    FITS_FILE,
+    SELECTION_FILE,
+    SUMMARY_FILE,
+    TRENDS_FILE,
+    Fit,
+    fits_frame,
+)
 
 # name -> (sensor columns, motor program)
 SPACES: dict[str, tuple[tuple[str, ...], str]] = {

@@ -37,7 +37,7 @@ def real_run(tmp_path_factory):
 def test_recording_verifies(real_run):
     rerun = Path(sys.executable).with_name("rerun")
     out = subprocess.run([str(rerun), "rrd", "verify", str(real_run[1].recording)],
-                         capture_output=True, text=True, timeout=60)
+                         check=False, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
 
 

@@ -11,8 +11,13 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
-from sas_pipe.report.features import (FeatureTable, blob_bindings, blob_boxes, detected_boxes,
-                                      read_features)
+from sas_pipe.report.features import (
+    FeatureTable,
+    blob_bindings,
+    blob_boxes,
+    detected_boxes,
+    read_features,
+)
 
 
 def _table(ranges=None):

@@ -27,7 +27,7 @@ def contents(reported_run):
 
 def test_rerun_verify_accepts_the_recording(reported_run):
     out = subprocess.run([str(RERUN), "rrd", "verify", str(reported_run[1].recording)],
-                         capture_output=True, text=True, timeout=60)
+                         check=False, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "verified without error" in out.stdout + out.stderr
 
@@ -119,10 +119,10 @@ def test_blob_boxes_are_the_rectangles_drawn(reported_run):
 
 
 def test_sonar_vectors_point_where_the_ranges_say():
-    from tests.report.synth import base_x
-    from sas_pipe.report.demo_log import read_demo_log_file
     import tempfile
-    from tests.report.synth import DemoSpec, write_log
+
+    from sas_pipe.report.demo_log import read_demo_log_file
+    from tests.report.synth import DemoSpec, base_x, write_log
 
     with tempfile.TemporaryDirectory() as d:
         demo = read_demo_log_file(write_log(Path(d) / "x.mcap", DemoSpec(n_steps=6)))
@@ -149,8 +149,8 @@ def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
     boxes = {"left": blob_boxes(features, 160, 120)}
     a = R.write_recording(tmp_path / "a.rrd", demo, boxes, content)
     b = R.write_recording(tmp_path / "b.rrd", demo, boxes, content)
-    out = subprocess.run([str(RERUN), "rrd", "compare", str(a), str(b)], capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run([str(RERUN), "rrd", "compare", str(a), str(b)], check=False,
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
 
