@@ -1,5 +1,8 @@
-"""Write one demonstration to an mcap_ros2 Writer it is handed (tests use an in-memory stream).
+"""Write one demonstration to an MCAP Writer it is handed (tests use an in-memory stream).
 
+The writer is a plain `mcap.writer.Writer` with the ros2 profile (`make_log_writer`): schemas are
+the ros2msg texts of `sas_pipe.rosmsgs.msgdef`, messages are CDR packed by `sas_pipe.record.cdr`
+(checked byte for byte against mcap-ros2-support's encoder, and about 10x faster).
 Log time = simulation time (ns, round(t * 1e9)); every header stamp is the same time. Nothing in
 the file depends on the wall clock, so a seed gives the same bytes every time.
 """
@@ -11,14 +14,18 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import cv2
+import mcap
 import numpy as np
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
 from scipy.spatial.transform import Rotation
 
 from sas_pipe import __version__
 from sas_pipe import constants as C
+from sas_pipe.record.cdr import encode
 from sas_pipe.record.episode import Episode, StepData
 from sas_pipe.record.robot import ALL_JOINTS
 from sas_pipe.record.sensors import SONAR_RANGE_MIN_M
@@ -50,18 +57,32 @@ def encode_png(rgb: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-class McapSink:
-    """Receives an Episode's control steps and writes them to `writer` (mcap_ros2 Writer)."""
+def make_log_writer(stream: IO[bytes]) -> McapWriter:
+    """An MCAP writer (ros2 profile, zstd chunks) on an open binary stream; caller finishes it."""
+    writer = McapWriter(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+    writer.start(profile="ros2", library=f"sas-pipe {__version__} (mcap {mcap.__version__})")
+    return writer
 
-    def __init__(self, writer, demo_id: str, seed: int, cfg):
+
+class McapSink:
+    """Receives an Episode's control steps and writes them to `writer` (`make_log_writer`)."""
+
+    def __init__(self, writer: McapWriter, demo_id: str, seed: int, cfg):
         self.writer, self.demo_id, self.seed, self.cfg = writer, demo_id, seed, cfg
-        self.schemas = {topic: writer.register_msgdef(dtype, msgdef(dtype))
-                        for topic, dtype in C.TOPIC_TYPES.items()}
+        schema_ids: dict[str, int] = {}
+        self.channels: dict[str, tuple[int, str]] = {}
+        for topic, dtype in C.TOPIC_TYPES.items():
+            if dtype not in schema_ids:
+                schema_ids[dtype] = writer.register_schema(dtype, "ros2msg",
+                                                           msgdef(dtype).encode())
+            self.channels[topic] = (writer.register_channel(topic, "cdr", schema_ids[dtype]),
+                                    dtype)
         self.sequence = 0
 
     def _write(self, topic: str, msg: dict[str, Any], t_ns: int) -> None:
-        self.writer.write_message(topic, self.schemas[topic], msg, log_time=t_ns,
-                                  publish_time=t_ns, sequence=self.sequence)
+        channel, dtype = self.channels[topic]
+        self.writer.add_message(channel_id=channel, log_time=t_ns, data=encode(dtype, msg),
+                                publish_time=t_ns, sequence=self.sequence)
         self.sequence += 1
 
     # --- Sink protocol ----------------------------------------------------------------------

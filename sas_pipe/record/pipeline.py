@@ -13,8 +13,7 @@ from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, \
     update_manifest
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import demo_name, record_demo
-from sas_pipe.rosmsgs import make_writer
+from sas_pipe.record.mcap_log import demo_name, make_log_writer, record_demo
 
 
 class _DemoFailed(Exception):
@@ -86,7 +85,7 @@ def record_one(task: DemoTask) -> DemoResult:
     try:
         with atomic_output(target) as tmp:
             with open(tmp, "wb") as stream:
-                writer = make_writer(stream)
+                writer = make_log_writer(stream)
                 ep = record_demo(writer, task.seed, task.cfg, demo_id)
                 writer.finish()
             if not ep.demo.success and not task.keep_failed:

@@ -120,17 +120,28 @@ class World:
 
     # --- construction -----------------------------------------------------------------------
     def _box(self, half: tuple[float, float, float], pos: tuple[float, float, float],
-             rgba: tuple[float, ...]) -> int:
+             rgba: tuple[float, ...], visual_half: tuple[float, float, float] | None = None,
+             visual_pos: tuple[float, float, float] | None = None) -> int:
         col = self.p.createCollisionShape(self.p.GEOM_BOX, halfExtents=half)
-        vis = self.p.createVisualShape(self.p.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+        offset = [0.0, 0.0, 0.0] if visual_pos is None else [a - b for a, b in zip(visual_pos, pos)]
+        vis = self.p.createVisualShape(self.p.GEOM_BOX, halfExtents=visual_half or half,
+                                       rgbaColor=rgba, visualFramePosition=offset)
         body = self.p.createMultiBody(0.0, col, vis, pos)
         self.static_bodies.append(body)
-        self.boxes.append({"half_extents": list(half), "centre": list(pos), "rgba": list(rgba)})
+        self.boxes.append({"half_extents": list(half), "centre": list(pos), "rgba": list(rgba),
+                           "visual_half_extents": list(visual_half or half),
+                           "visual_centre": list(visual_pos or pos)})
         return body
 
     def _build_room(self) -> None:
         lay = self.layout
-        self.floor = self._box((8.0, 8.0, 0.05), (lay.wall_x_m, 0.0, -0.05), FLOOR_RGBA)
+        # The floor's collision box is large; its visual only covers the room and the area
+        # outside the door up to the far wall: TinyRenderer's cost grows with the screen extent
+        # of big triangles reaching behind the camera (a 16 m floor cost 3.7 ms per image).
+        x0, x1 = -ROOM_BACK_M, lay.wall_x_m + OUTSIDE_WALL_M
+        self.floor = self._box((8.0, 8.0, 0.05), (lay.wall_x_m, 0.0, -0.05), FLOOR_RGBA,
+                               visual_half=((x1 - x0) / 2, ROOM_HALF_WIDTH_M, 0.05),
+                               visual_pos=((x0 + x1) / 2, 0.0, -0.05))
         self.p.changeDynamics(self.floor, -1, lateralFriction=1.0)
         t, h = WALL_THICKNESS_M / 2, WALL_HEIGHT_M / 2
         y0, y1 = lay.door_y_m - DOOR_WIDTH_M / 2, lay.door_y_m + DOOR_WIDTH_M / 2

@@ -10,8 +10,8 @@ import pytest
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import record_demo
-from sas_pipe.rosmsgs import make_reader, make_writer
+from sas_pipe.record.mcap_log import make_log_writer, record_demo
+from sas_pipe.rosmsgs import make_reader
 
 
 class DecodedLog:
@@ -42,7 +42,7 @@ class DecodedLog:
 
 def record_bytes(seed: int, cfg: RecordConfig) -> tuple[bytes, object]:
     buf = io.BytesIO()
-    writer = make_writer(buf)
+    writer = make_log_writer(buf)
     ep = record_demo(writer, seed, cfg)
     writer.finish()
     return buf.getvalue(), ep
