@@ -1,0 +1,80 @@
+"""`run`: record, featurize, select and report on the built-in default, one stage after another.
+
+Every stage skips what is already complete, so `run` stopped at any point (Ctrl-C, a killed
+process) and run again finishes only what is missing and ends with the same results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from sas_pipe.engine import EngineConfig
+from sas_pipe.errors import ConfigError
+
+DEFAULT_RUN_DIR = Path("runs/default")
+DEFAULT_DEMOS = 10
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The default pipeline, end to end.
+
+    demos: demonstrations to record (seeds seed .. seed+demos-1).
+    seed: the first demonstration's seed.
+    """
+
+    demos: int = DEFAULT_DEMOS
+    seed: int = 0
+    keep_failed: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.demos, bool) or not isinstance(self.demos, int) or self.demos < 1:
+            raise ConfigError("demos", self.demos, "a whole number >= 1")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError("seed", self.seed, "a whole number >= 0")
+
+
+@dataclass
+class RunResult:
+    lines: list[str] = field(default_factory=list)
+    chosen: dict[str, str | None] = field(default_factory=dict)
+    recording: Path | None = None
+
+
+def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
+        engine: EngineConfig | None = None,
+        echo: Callable[[str], None] = lambda line: None) -> RunResult:
+    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends."""
+    from sas_pipe.abstractions.featurize import featurize
+    from sas_pipe.record.pipeline import record
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+    from sas_pipe.select.choices import choice_lines
+    from sas_pipe.select.config import SelectConfig
+    from sas_pipe.select.stage import select
+
+    cfg = cfg or RunConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    result = RunResult()
+
+    def say(line: str) -> None:
+        result.lines.append(line)
+        echo(line)
+
+    rec = record(run_dir, None, engine, demos=cfg.demos, seed=cfg.seed,
+                 keep_failed=cfg.keep_failed)
+    say(rec.line())
+    say(featurize(run_dir, None, engine).line())
+    select_cfg = SelectConfig()
+    sel = select(run_dir, select_cfg, engine)
+    result.chosen = dict(sel.chosen)
+    for line in choice_lines(sel.selection, select_cfg.criterion):
+        say(line)
+    rep = report(run_dir, ReportConfig())
+    result.recording = rep.recording
+    say(f"summary: {rep.summary}")
+    say(f"recording: {rep.recording}")
+    return result

@@ -1,0 +1,28 @@
+"""`sas-pipe run [RUN_DIR] [--demos N]`: the whole pipeline on the built-in default."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.engine import EngineConfig
+from sas_pipe.run import DEFAULT_DEMOS, DEFAULT_RUN_DIR, RunConfig, run
+
+
+@click.command("run")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path),
+                default=DEFAULT_RUN_DIR)
+@click.option("--demos", type=int, default=DEFAULT_DEMOS, show_default=True,
+              help="Demonstrations to record.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the first demonstration (then seed+1, ...).")
+@engine_options
+@reports_errors
+def command(run_dir: Path, demos: int, seed: int, engine: EngineConfig) -> None:
+    """Record, featurize, select and report into RUN_DIR (default runs/default).
+
+    Ends with the chosen state space per skill segment and the path of the Rerun recording.
+    Run again after an interruption: only what is missing is done."""
+    run(run_dir, RunConfig(demos=demos, seed=seed), engine, echo=click.echo)
