@@ -14,6 +14,7 @@ _COMMANDS = (
     ("featurize", "sas_pipe.abstractions.cli"),
     ("select", "sas_pipe.select.cli"),
     ("report", "sas_pipe.report.cli"),
+    ("evaluate", "sas_pipe.evaluate.cli"),
     ("run", "sas_pipe.run_cli"),
 )
 
