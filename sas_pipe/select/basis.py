@@ -137,28 +137,27 @@ class Basis:
             return cols, vals
         L = self.band_width
         r = self.cutoff_widths * self.width_spacings
-        cols = np.empty((T, len(self.columns) * L + 1), dtype=np.int64)
-        vals = np.empty((T, len(self.columns) * L + 1))
-        k = np.arange(L)
-        for v, ((lo, hi), m) in enumerate(zip(self.ranges, self.n_per_var)):
-            delta = (hi - lo) / (m - 1)
-            x = X[:, v]
-            null = np.isnan(x)
-            # u: position in units of the centre spacing; clipped far outside the tiling so
-            # the integer band stays small (every function there is zero anyway).
-            u = np.clip(np.where(null, -1e6, (x - lo) / delta), -r - 2.0, m + r + 1.0)
-            start = np.floor(u - r).astype(np.int64) + 1        # first i with i > u - r
-            idx = start[:, None] + k[None, :]                   # (T, L)
-            dist = idx - u[:, None]                             # i - u, in spacings
-            keep = (idx >= 0) & (idx < m) & (dist <= r) & (dist > -r) & ~null[:, None]
-            g = np.exp(-0.5 * (dist / self.width_spacings) ** 2)
-            vals[:, v * L:(v + 1) * L] = np.where(keep, g, 0.0)
-            cols[:, v * L:(v + 1) * L] = self._offsets[v] + np.clip(idx, 0, m - 1)
-            # clipped slots are zero-valued, but must not collide with a live column of the
-            # same row: park them on the band's own valid ends is unsafe, so move zeros to
-            # the constant's column, which no variable's band uses.
-            cols[:, v * L:(v + 1) * L] = np.where(keep, cols[:, v * L:(v + 1) * L],
-                                                  self.n_basis - 1)
+        nv = len(self.columns)
+        lo = np.array([a for a, _ in self.ranges])
+        m = np.array(self.n_per_var)
+        delta = (np.array([b for _, b in self.ranges]) - lo) / (m - 1)
+        null = np.isnan(X)
+        # u: position in units of the centre spacing, per variable; clipped far outside the
+        # tiling so the integer band stays small (every function there is zero anyway).
+        u = np.clip(np.where(null, -1e6, (X - lo) / delta), -r - 2.0, m + r + 1.0)
+        start = np.floor(u - r).astype(np.int64) + 1           # first i with i > u - r
+        idx = start[:, :, None] + np.arange(L)                  # (T, nv, L)
+        dist = idx - u[:, :, None]                              # i - u, in spacings
+        keep = ((idx >= 0) & (idx < m[None, :, None]) & (dist <= r) & (dist > -r)
+                & ~null[:, :, None])
+        g = np.exp(-0.5 * (dist / self.width_spacings) ** 2)
+        offsets = np.array(self._offsets[:-1])[None, :, None]
+        # Zero slots are parked on the constant's column, which no variable's band uses, so a
+        # live column never repeats within a row.
+        cols = np.empty((T, nv * L + 1), dtype=np.int64)
+        vals = np.empty((T, nv * L + 1))
+        cols[:, :-1] = np.where(keep, offsets + idx, self.n_basis - 1).reshape(T, nv * L)
+        vals[:, :-1] = np.where(keep, g, 0.0).reshape(T, nv * L)
         cols[:, -1] = self.n_basis - 1
         vals[:, -1] = 1.0
         return cols, vals

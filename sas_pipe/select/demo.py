@@ -136,22 +136,46 @@ def segment_arrays(df: pl.DataFrame, segment: str, plan: RunPlan) -> tuple[pl.Da
     return rows, r
 
 
+class DemoArrays:
+    """One demonstration's rows as float64 arrays, column lookups by name (no per-abstraction
+    DataFrame work: converting once is most of the cost of a short segment)."""
+
+    def __init__(self, df: pl.DataFrame, plan: RunPlan):
+        self.columns = plan.sensor_columns + plan.motor_columns
+        self.index = {c: i for i, c in enumerate(self.columns)}
+        self.values = to_array(df, self.columns)
+        self.segment = df["segment"].to_numpy()
+        self.reward = (df[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
+                       if plan.reward == "column" else None)
+        self.plan = plan
+
+    def segment_rows(self, segment: str) -> tuple[np.ndarray, np.ndarray]:
+        """(rows (T, n_columns), rewards (T,)) of one segment, in step order."""
+        mask = self.segment == segment
+        rows = self.values[mask]
+        r = self.reward[mask] if self.reward is not None else segment_rewards(len(rows))
+        return rows, r
+
+    def take(self, rows: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
+        return rows[:, [self.index[c] for c in columns]]
+
+
 def demo_task(item: DemoItem) -> DemoResult:
     """Map: one demonstration -> its statistics (see module doc)."""
     plan = item.plan
     demo_id, df = load_demo(item.path, plan)
+    arr = DemoArrays(df, plan)
     out = DemoResult(demo_id, item.path)
     for segment, index in segments_of(df):
-        rows, r = segment_arrays(df, segment, plan)
-        out.lengths[segment] = rows.height
+        rows, r = arr.segment_rows(segment)
+        out.lengths[segment] = len(rows)
         out.segment_index[segment] = index
         for col in plan.motor_columns:
-            out.moments[(segment, col)] = Moments.of(to_array(rows, [col])[:, 0])
+            out.moments[(segment, col)] = Moments.of(rows[:, arr.index[col]])
         for a in plan.abstractions:
-            X = to_array(rows, list(a.basis.columns))
-            act = to_array(rows, list(a.motor_columns))
-            cols, vals = a.basis.band(X)
+            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
             method = plan.accumulation if a.basis.kind == "rbf" else "dense"
-            out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis, act, r,
+            out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis,
+                                                       arr.take(rows, a.motor_columns), r,
                                                        plan.rho, method)
     return out

@@ -5,8 +5,9 @@ Layout (docs/select.md has the column-by-column description):
 - `selection.parquet`: one row per (segment, abstraction): the summed fit's errors, the three
   criteria side by side, eligibility, rank, margin, flags. Written last: its presence means
   the selection is complete.
-- `trends.parquet`: (segment, abstraction, step, error, n_samples): the value error after every
-  step of the segment, from the statistics summed over demonstrations.
+- `trends.parquet`: (segment, abstraction, step, steps_to_end, error, n_samples): the value
+  error after every step of the segment, from the statistics summed over demonstrations, the
+  demonstrations aligned at the segment's end (sas_pipe.select.trends has the definition).
 - `fits.parquet`: one row per (segment, abstraction): the basis description (JSON), the value
   weights and the policy weights, enough to evaluate V(s) and pi(s) on new samples.
 - `selection.json`: the chosen abstraction per segment and the configuration of the run.
@@ -53,7 +54,8 @@ def load_selection(run_dir: str | Path) -> pl.DataFrame:
 
 
 def load_trends(run_dir: str | Path) -> pl.DataFrame:
-    """trends.parquet: columns segment, abstraction, step (int64, from 0), error, n_samples."""
+    """trends.parquet: columns segment, abstraction, step (int64, from 0; the last step of every
+    demonstration is the segment's last step), steps_to_end, error, n_samples."""
     return pl.read_parquet(_need(selection_dir(run_dir) / TRENDS_FILE))
 
 

@@ -255,6 +255,10 @@ def _frame(rows: list[dict]) -> pl.DataFrame:
                         orient="row") if rows else pl.DataFrame(schema=_SCHEMA)
 
 
+TRENDS_SCHEMA = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
+                 "steps_to_end": pl.Int64, "error": pl.Float64, "n_samples": pl.Int64}
+
+
 def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
                    engine: EngineConfig) -> pl.DataFrame:
     """The second pass: trend tasks over (segment, group of abstractions)."""
@@ -285,11 +289,11 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
         for name, err in res.errors.items():
             parts.append(pl.DataFrame({
                 "segment": [res.segment] * len(err), "abstraction": [name] * len(err),
-                "step": np.arange(len(err), dtype=np.int64), "error": err,
+                "step": np.arange(len(err), dtype=np.int64),
+                "steps_to_end": np.arange(len(err) - 1, -1, -1, dtype=np.int64), "error": err,
                 "n_samples": res.n_samples}))
         frames[i] = pl.concat(parts)
-    schema = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
-              "error": pl.Float64, "n_samples": pl.Int64}
+    schema = TRENDS_SCHEMA
     if not frames:
         return pl.DataFrame(schema=schema)
     return pl.concat([frames[i] for i in sorted(frames)]).cast(schema)
@@ -314,8 +318,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     red = reduce_demos(paths, plan, cfg, engine)
     selection, fits, chosen = summarise(red, plan, cfg)
     trends = compute_trends(paths, plan, red, cfg, engine) if cfg.trends else pl.DataFrame(
-        schema={"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
-                "error": pl.Float64, "n_samples": pl.Int64})
+        schema=TRENDS_SCHEMA)
     out = ensure_writable_dir(O.selection_dir(run_dir))
     remove_stale_temps(out)
     with atomic_output(out / O.FITS_FILE) as tmp:

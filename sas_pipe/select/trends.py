@@ -27,12 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sas_pipe.select.demo import RunPlan, load_demo, segment_arrays
+import polars as pl
+
+from sas_pipe.select.demo import DemoArrays, RunPlan, load_demo
 from scipy.linalg import solve_triangular
 from scipy.linalg.blas import dsyrk
 
 from sas_pipe.select.stats import dense_from_band, ridge_for, segment_rewards
-from sas_pipe.select.tables import to_array
 
 
 
@@ -205,14 +206,15 @@ def trend_task(item: TrendItem) -> TrendResult:
     n_samples = np.zeros(item.t_max, dtype=np.int64)
     for path in item.paths:
         _, df = load_demo(path, plan)
-        rows, r = segment_arrays(df, item.segment, plan)
-        T = rows.height
+        arr = DemoArrays(df.filter(pl.col("segment") == item.segment), plan)
+        rows, r = arr.segment_rows(item.segment)
+        T = len(rows)
         if T == 0:
             continue
         # samples at or before step k: max(0, T - (t_max - 1 - k))
         n_samples += np.maximum(0, T - (item.t_max - 1 - np.arange(item.t_max)))
         for a, acc in zip(abst, accs):
-            cols, vals = a.basis.band(to_array(rows, list(a.basis.columns)))
+            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
             acc.add_demo(cols, vals, r, plan.rho)
     errors = {}
     for a, acc in zip(abst, accs):
