@@ -7,7 +7,8 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
   /world/room                         walls and floor (wireframe), from the log's room model
   /world/<tf frame>/model             the link that frame follows (door panel, base, ...)
   /world/base_link/sonar              one arrow per sonar, from the base to the echo
-  /world/<camera frame>               Pinhole (from CameraInfo); /image the PNGs, /blobs boxes
+  /world/<camera frame>               Pinhole (from CameraInfo); /image the PNGs, /blobs the
+                                      blob detector's boxes, /blob_features the table's centroids
   /segment                            the current skill segment (a text document per change)
   /trends/<segment>/<abstraction>     error after every sample (also on `segment_step`)
   /policy/<segment>/<var>/{demonstrated,fitted}
@@ -39,6 +40,8 @@ STEP_TIMELINE = "segment_step"
 WORLD = "/world"
 PATH_ENTITY = "/world/path"
 ROOM_ENTITY = "/world/room"
+BLOBS = "blobs"  # under a camera: the blob detector's bounding boxes
+BLOB_FEATURES = "blob_features"  # under the blob program's camera: the table's centroids
 SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
 SUMMARY_ENTITY = "/summary"
@@ -110,10 +113,12 @@ def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
 
 
 def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes],
-                    content: ReportContent) -> Path:
+                    content: ReportContent, centroids: dict[str, BlobBoxes] | None = None
+                    ) -> Path:
     """Write the recording to `path` atomically (a temp file renamed when complete).
 
     boxes: the blob boxes to draw on each camera ("left"/"right"), in that camera's pixels.
+    centroids: the feature table's blob centroids, on the camera the blob program read.
     """
     path = Path(path)
     # A recording id derived from the demonstration: the same inputs give the same ids.
@@ -126,7 +131,7 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
         rec.save(tmp, default_blueprint=build_blueprint(content, demo))
         rec.send_recording_name(f"sas-pipe report: {demo.demo_id}")
         _send_world(rec, demo)
-        _send_cameras(rec, demo, boxes)
+        _send_cameras(rec, demo, boxes, centroids or {})
         _send_sonar(rec, demo)
         _send_segments(rec, demo)
         for trend in content.trends:
@@ -202,7 +207,8 @@ def _frame_rgb(frame: str) -> tuple[int, int, int]:
     return _BLOB_RGB.get(binding, (90, 90, 90)) if binding else (90, 90, 90)
 
 
-def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobBoxes]) -> None:
+def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobBoxes],
+                  centroids: dict[str, BlobBoxes]) -> None:
     for side, cam in demo.cameras.items():
         entity = camera_entity(side, demo)
         if cam.k is not None and cam.width_px and cam.height_px:
@@ -214,28 +220,48 @@ def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobB
         rec.send_columns(f"{entity}/image", indexes=[_time(cam.t_s)],
                          columns=rr.EncodedImage.columns(blob=cam.images, media_type=media))
         if side in boxes:
-            _send_boxes(rec, f"{entity}/blobs", boxes[side])
+            _send_boxes(rec, f"{entity}/{BLOBS}", boxes[side])
+        if side in centroids:
+            _send_centroids(rec, f"{entity}/{BLOB_FEATURES}", centroids[side])
+
+
+def _seen(boxes: BlobBoxes, with_size: bool) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Bindings, and per row the blobs seen: (rows, bindings) index pairs grouped by row."""
+    bindings = list(boxes.centers_px)
+    seen = np.column_stack([np.isfinite(boxes.centers_px[b]).all(axis=1)
+                            & (np.isfinite(boxes.half_sizes_px[b]).all(axis=1) if with_size
+                               else True) for b in bindings])
+    rows, which = np.nonzero(seen)  # row-major: grouped by row, in binding order
+    return bindings, np.stack([rows, which], axis=1), seen.sum(axis=1)
 
 
 def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes) -> None:
-    """One row per feature step with a box for every blob seen then (none: the row is empty)."""
-    n = len(boxes.t_s)
-    bindings = list(boxes.centers_px)
-    if not bindings:
+    """One row per frame with a box for every blob seen then (none: the row is empty)."""
+    if not boxes.centers_px:
         return
-    seen = np.column_stack([np.isfinite(boxes.centers_px[b]).all(axis=1)
-                            & np.isfinite(boxes.half_sizes_px[b]).all(axis=1) for b in bindings])
-    rows, which = np.nonzero(seen)  # row-major: boxes grouped by step, in binding order
-    pairs = list(zip(rows, which))
+    bindings, pairs, lengths = _seen(boxes, with_size=True)
     centers = np.array([boxes.centers_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
     halves = np.array([boxes.half_sizes_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
-    labels = [bindings[j] for j in which]
+    labels = [bindings[j] for _, j in pairs]
     colors = [_BLOB_RGB.get(b, (255, 255, 255)) for b in labels]
-    lengths = seen.sum(axis=1)
-    assert lengths.shape == (n,)
     rec.send_columns(entity, indexes=[_time(boxes.t_s)],
                      columns=rr.Boxes2D.columns(centers=centers, half_sizes=halves,
                                                 labels=labels, colors=colors).partition(lengths))
+
+
+def _send_centroids(rec: rr.RecordingStream, entity: str, blobs: BlobBoxes) -> None:
+    """One row per feature step: a point at each blob's centroid as the feature table has it."""
+    if not blobs.centers_px:
+        return
+    bindings, pairs, lengths = _seen(blobs, with_size=False)
+    points = np.array([blobs.centers_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
+    names = [bindings[j] for _, j in pairs]
+    rec.send_columns(entity, indexes=[_time(blobs.t_s)],
+                     columns=rr.Points2D.columns(positions=points,
+                                                 colors=[(255, 255, 255)] * len(names),
+                                                 radii=[2.0] * len(names),
+                                                 labels=[f"{b} (features)" for b in names])
+                     .partition(lengths))
 
 
 def sonar_vectors(demo: DemoLog) -> tuple[np.ndarray, np.ndarray]:

@@ -67,17 +67,20 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
     content = assemble(features, sel, demo_id=inputs.demo_id, run_dir=str(run_dir),
                        blob_camera=blob_camera)
     lap("assemble")
-    boxes = {}
+    # Boxes: the blob program's detector on every frame of both cameras (the table holds only
+    # centroids and sizes, and a centroid is not a box's centre once a blob is clipped by the
+    # image edge or foreshortened). Points: the table's centroids, on the camera it read.
+    boxes, centroids = {}, {}
     bindings = blob_bindings(features.frame.columns)
     for side, cam in demo.cameras.items():
-        if side == blob_camera:
-            boxes[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
-                                     cam.height_px or C.CAMERA_HEIGHT_PX)
-        elif bindings:
+        if bindings:
             boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
                                          f"{inputs.log_path} ({side} camera)")
+        if side == blob_camera:
+            centroids[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
+                                         cam.height_px or C.CAMERA_HEIGHT_PX)
     lap("blobs")
-    rrd = recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content)
+    rrd = recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids)
     lap("recording")
     figures = []
     if cfg.figures:

@@ -42,9 +42,12 @@ def test_demonstration_entities_have_one_row_per_message(contents):
     for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
         assert contents.rows[f"/world/{frame}/image"] == frames
         assert "EncodedImage:blob" in contents.components[f"/world/{frame}/image"]
-    # left: the feature table's blobs, one row per control step; right: detected per frame
-    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/blobs"] == n
-    assert contents.rows[f"/world/{C.FRAME_CAMERA_RIGHT}/blobs"] == frames
+    # boxes: the detector, one row per frame of each camera; the feature table's centroids,
+    # one row per control step, on the camera the blob program read (left)
+    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOBS}"] == frames
+    assert contents.rows[f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOBS}"] == frames
+    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"] == n
+    assert f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOB_FEATURES}" not in contents.rows
     assert contents.rows[R.SONAR_ENTITY] == n
     for frame in (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST):
         assert contents.rows[f"/world/{frame}"] == n
@@ -106,8 +109,8 @@ def test_blob_boxes_are_the_rectangles_drawn(reported_run):
     """Step 0: the door fills x 40..69, y 10..69 in the left image and sits 10 px left in the
     right one: centre (55, 40) / (45, 40), half size (15, 30) in both."""
     rec = reported_run[1].recording
-    left = f"/world/{C.FRAME_CAMERA_LEFT}/blobs"
-    right = f"/world/{C.FRAME_CAMERA_RIGHT}/blobs"
+    left = f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOBS}"
+    right = f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOBS}"
     for entity, cx in ((left, 55.0), (right, 45.0)):
         labels = component_values(rec, entity, "Boxes2D:labels")[0]
         centers = component_values(rec, entity, "Boxes2D:centers")[0]
@@ -116,6 +119,11 @@ def test_blob_boxes_are_the_rectangles_drawn(reported_run):
         np.testing.assert_allclose(centers[door], [cx, 40.0], atol=1e-9)
         np.testing.assert_allclose(halves[door], [15.0, 30.0], atol=1e-9)
         assert "wrist" not in labels  # the wrist marker shows only in the arm segments
+    # the feature table's centroid of a filled rectangle is its centre
+    feats = f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"
+    labels = component_values(rec, feats, "Points2D:labels")[0]
+    points = component_values(rec, feats, "Points2D:positions")[0]
+    np.testing.assert_allclose(points[labels.index("door (features)")], [55.0, 40.0], atol=1e-9)
 
 
 def test_sonar_vectors_point_where_the_ranges_say():
@@ -147,8 +155,8 @@ def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
     content = assemble(features, load_selection_outputs(run_dir), demo_id=SHOWN.demo_id,
                        run_dir=str(run_dir))
     boxes = {"left": blob_boxes(features, 160, 120)}
-    a = R.write_recording(tmp_path / "a.rrd", demo, boxes, content)
-    b = R.write_recording(tmp_path / "b.rrd", demo, boxes, content)
+    a = R.write_recording(tmp_path / "a.rrd", demo, boxes, content, boxes)
+    b = R.write_recording(tmp_path / "b.rrd", demo, boxes, content, boxes)
     out = subprocess.run([str(RERUN), "rrd", "compare", str(a), str(b)], check=False,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
