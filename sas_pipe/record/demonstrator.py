@@ -311,6 +311,24 @@ class Demonstrator:
                 else self.pid.prev_error.tolist(),
                 "trajectory": traj, "boundaries": list(self.boundaries)}
 
+    def load_state_dict(self, state: dict) -> None:
+        """Inverse of state_dict."""
+        self.segment, self.seg_steps, self.phase = state["segment"], state["seg_steps"], \
+            state["phase"]
+        self.phase_t0 = state["phase_t0"]
+        self.arm_target = np.array(state["arm_target"])
+        self.gripper_target = state["gripper_target"]
+        self.wrist_grasp = state["wrist_grasp"]
+        self.pid.integral = np.array(state["pid_integral"])
+        self.pid.prev_error = None if state["pid_prev_error"] is None \
+            else np.array(state["pid_prev_error"])
+        traj = state["trajectory"]
+        self.traj = None
+        if traj is not None:
+            self.traj = Trajectory(np.array(traj["start"]), np.array(traj["goal"]), traj["t0"])
+            self.traj.duration = traj["duration"]
+        self.boundaries = list(state["boundaries"])
+
     def check_success(self) -> bool:
         """Door open and the whole base beyond the door wall."""
         pos, _ = self.robot.base_pose()

@@ -132,6 +132,19 @@ class Episode:
                 "demonstrator": self.demo.state_dict(),
                 "noise_rng": self.noise_rng.bit_generator.state}
 
+    def restore(self, bullet_file, snapshot: dict) -> None:
+        """Resume at a stored segment start: `bullet_file` is a log's `state/<segment>.bullet`
+        attachment written to disk, `snapshot` its `state/<segment>.json`. The episode must have
+        been built with the same seed and config (the same world)."""
+        if snapshot["seed"] != self.seed:
+            raise ValueError(f"snapshot of seed {snapshot['seed']} restored into seed {self.seed}")
+        self.p.restoreState(fileName=str(bullet_file))
+        self.world.latched = bool(snapshot["latched"])
+        self.world._apply_latch_motors()
+        self.demo.load_state_dict(snapshot["demonstrator"])
+        self.noise_rng.bit_generator.state = snapshot["noise_rng"]
+        self.step_count = int(snapshot["step"])
+
     @property
     def last_step(self) -> int:
         return self.step_count - 1
