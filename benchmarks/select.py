@@ -26,7 +26,7 @@ import sys
 _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
-import argparse  # noqa: E402
+import argparse
 
 
 def _args() -> argparse.Namespace:
@@ -49,18 +49,17 @@ if ARGS is not None:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = ARGS.threads
 
-import resource  # noqa: E402
-import subprocess  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import resource
+import subprocess
+import tempfile
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from sas_pipe.select.basis import Basis  # noqa: E402
-from sas_pipe.select.stats import (Stats, batch_stats, segment_rewards,  # noqa: E402
-                                   sequential_stats, solve)
-from sas_pipe.select.trends import _Accumulator  # noqa: E402
+from sas_pipe.select.basis import Basis
+from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
+from sas_pipe.select.trends import _Accumulator
 
 RHO = 0.95
 
@@ -102,25 +101,38 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
             total.add(batch_stats(c, v, p, a, r, RHO, method))
         return total
 
-    def fit_and_solve() -> None:
-        solve(fit("banded"), 1e-8, with_rank=False)
+    def trend_ratio(n: int) -> tuple[float, float]:
+        """(fit + solve, fit with per-step trends) in us per sample, on n demonstrations."""
+        more = trajectories(np.random.default_rng(n), n, args.steps, n_vars)
+        nb = [basis.band(X) for X in more]
+        na = [rng.normal(size=(args.steps, 2)) for _ in more]
 
-    def trends() -> None:
-        acc = _Accumulator(args.steps, p, segment_rewards(args.steps))
-        for c, v in bands:
-            acc.add_demo(c, v, r, RHO)
-        acc.errors(RHO, 1e-8)
+        def fit_solve() -> None:
+            total = Stats.zeros(p, 2)
+            for (c, v), a in zip(nb, na):
+                total.add(batch_stats(c, v, p, a, r, RHO, "banded"))
+            solve(total, 1e-8, with_rank=False)
+
+        def with_trends() -> None:
+            fit_solve()
+            acc = _Accumulator(args.steps, p, segment_rewards(args.steps))
+            for c, v in nb:
+                acc.add_demo(c, v, r, RHO)
+            acc.errors(RHO, 1e-8)
+
+        reps = max(1, args.repeats // 2)
+        t_fit = min(best_time(fit_solve, 1) for _ in range(reps))
+        t_tr = min(best_time(with_trends, 1) for _ in range(reps))
+        return 1e6 * t_fit / (n * args.steps), 1e6 * t_tr / (n * args.steps)
 
     Phi0 = basis.dense(demos[0])
     n_lit = min(args.steps, 100)
-    timings = {"literal": [], "dense": [], "banded": [], "fit+solve": [], "trends": []}
+    timings = {"literal": [], "dense": [], "banded": []}
     for _ in range(args.repeats):
         timings["literal"].append(best_time(lambda: sequential_stats(Phi0[:n_lit], acts[0][:n_lit],
                                                                      r[:n_lit], RHO), 1) / n_lit)
         timings["dense"].append(best_time(lambda: fit("dense"), 1) / n_samples)
         timings["banded"].append(best_time(lambda: fit("banded"), 1) / n_samples)
-        timings["fit+solve"].append(best_time(fit_and_solve, 1) / n_samples)
-        timings["trends"].append(best_time(trends, 1) / n_samples)
     us = {k: 1e6 * min(v) for k, v in timings.items()}
     sd, sb = solve(fit("dense"), 1e-8), solve(fit("banded"), 1e-8)
     agree_v = abs(sd.e_value - sb.e_value) / abs(sd.e_value)
@@ -137,8 +149,10 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
     print(f"  banded / dense time: {us['banded'] / us['dense']:.2f}  "
           f"(literal / dense: {us['literal'] / us['dense']:.1f})")
     print(f"  e_value banded vs dense: {agree_v:.1e} relative; e_policy: {agree_p:.1e}")
-    print(f"  fit + solve {us['fit+solve']:.2f} us/sample; with per-step trends "
-          f"{us['trends']:.2f} us/sample: trends / fit = {us['trends'] / us['fit+solve']:.2f}")
+    for n in args.trend_demos:
+        f, t = trend_ratio(n)
+        print(f"  {n:4d} demonstrations: fit + solve {f:.2f} us/sample; fit + solve + per-step "
+              f"trends {t:.2f} us/sample: ratio {t / f:.2f}")
 
 
 def memory(args: argparse.Namespace) -> None:
@@ -149,8 +163,8 @@ def memory(args: argparse.Namespace) -> None:
     groups = tuple((f"g{i:02d}", 2 + i % 7) for i in range(20))
     spec = SyntheticSpec(groups=groups, signal="g03", segments=SEGMENTS, min_len=8,
                          max_len=16)
-    print(f"\nmemory: 20 abstractions (+1 on an inactive motor), 6 segments of 8-16 samples, "
-          f"rbf basis")
+    print("\nmemory: 20 abstractions (+1 on an inactive motor), 6 segments of 8-16 samples, "
+          "rbf basis")
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.memory_demos:
             run = Path(tmp) / f"run{n}"
@@ -161,7 +175,7 @@ def memory(args: argparse.Namespace) -> None:
                     " 'SECONDS', round(time.time()-t, 1), 'RC', rc)")
             cmd = [sys.executable, "-c", code, "select", str(run), "--abstractions", str(lib),
                    "--workers", "1"]
-            out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ)
+            out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ, check=False)
             line = [ln for ln in out.stdout.splitlines() if ln.startswith("PEAK_KB")]
             print(f"  {n:5d} demonstrations: {line[0] if line else out.stderr[-300:]}")
 

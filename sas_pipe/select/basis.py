@@ -67,7 +67,7 @@ class Basis:
     @classmethod
     def rbf(cls, columns: list[str] | tuple[str, ...], ranges: dict[str, tuple[float, float]],
             n_rbf: int = DEFAULT_N_RBF, width_spacings: float = DEFAULT_WIDTH_SPACINGS,
-            cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS) -> "Basis":
+            cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS) -> Basis:
         """Tile each column over ranges[column] with max(2, n_rbf // len(columns)) RBFs."""
         m = max(2, n_rbf // max(1, len(columns)))
         rs = tuple((float(ranges[c][0]), float(ranges[c][1])) for c in columns)
@@ -75,7 +75,7 @@ class Basis:
                    float(cutoff_widths))
 
     @classmethod
-    def linear(cls, columns: list[str] | tuple[str, ...]) -> "Basis":
+    def linear(cls, columns: list[str] | tuple[str, ...]) -> Basis:
         return cls("linear", tuple(columns))
 
     # --- description --------------------------------------------------------------------------
@@ -88,7 +88,7 @@ class Basis:
     @property
     def band_width(self) -> int:
         """Functions a sample can activate per variable (rbf)."""
-        return int(math.ceil(2 * self.cutoff_widths * self.width_spacings))
+        return math.ceil(2 * self.cutoff_widths * self.width_spacings)
 
     @property
     def nnz_per_sample(self) -> int:
@@ -109,7 +109,7 @@ class Basis:
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Basis":
+    def from_dict(cls, d: dict) -> Basis:
         if d["kind"] == "linear":
             return cls.linear(d["columns"])
         return cls("rbf", tuple(d["columns"]), tuple(tuple(map(float, r)) for r in d["ranges"]),
@@ -117,7 +117,7 @@ class Basis:
                    float(d["cutoff_widths"]))
 
     @classmethod
-    def from_json(cls, text: str) -> "Basis":
+    def from_json(cls, text: str) -> Basis:
         return cls.from_dict(json.loads(text))
 
     # --- evaluation ---------------------------------------------------------------------------

@@ -38,24 +38,13 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
             rho: float, ridge: float, criterion: str, reward: str, no_trends: bool,
             engine: EngineConfig) -> None:
     """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
+    from sas_pipe.select.choices import choice_lines
     from sas_pipe.select.stage import select
 
     cfg = SelectConfig(features_dir=features_dir, abstractions=abstractions, basis=basis,
                        rho=rho, ridge=ridge, criterion=criterion, reward=reward,
                        trends=not no_trends)
     res = select(run_dir, cfg, engine)
-    sel = res.selection
-    for segment in dict.fromkeys(sel["segment"].to_list()):
-        rows = sel.filter(sel["segment"] == segment)
-        best = rows.filter(rows["selected"])
-        if best.height == 0:
-            why = "empty segment" if rows["n_samples"].max() == 0 else "no eligible abstraction"
-            click.echo(f"{segment}: none ({why})")
-            continue
-        b = best.row(0, named=True)
-        ties = rows.filter(rows["near_tie"] & ~rows["selected"])["abstraction"].to_list()
-        margin = f"margin {b['margin']:.6g}" if b["margin"] == b["margin"] else "no runner-up"
-        tie = f", near-tie with {', '.join(ties)}" if ties else ""
-        click.echo(f"{segment}: {b['abstraction']} ({criterion} {b['score']:.6g}, {margin}"
-                   f"{tie})")
+    for line in choice_lines(res.selection, criterion):
+        click.echo(line)
     click.echo(f"wrote {res.out_dir}")

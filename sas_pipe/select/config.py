@@ -6,8 +6,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
-from sas_pipe.select.basis import (BASES, DEFAULT_CUTOFF_WIDTHS, DEFAULT_N_RBF,
-                                   DEFAULT_WIDTH_SPACINGS)
+from sas_pipe.select.basis import (
+    BASES,
+    DEFAULT_CUTOFF_WIDTHS,
+    DEFAULT_N_RBF,
+    DEFAULT_WIDTH_SPACINGS,
+)
 
 CRITERIA = ("paper", "bic", "heldout")
 REWARDS = ("segments", "column")

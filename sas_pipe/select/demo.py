@@ -18,7 +18,7 @@ from sas_pipe.constants import REWARD_COLUMN
 from sas_pipe.errors import InputFileError
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.stats import Stats, batch_stats, segment_rewards
-from sas_pipe.select.tables import (TableSpec, check_finite, read_rows, read_spec, to_array)
+from sas_pipe.select.tables import TableSpec, check_finite, read_rows, read_spec, to_array
 
 
 @dataclass(frozen=True)
@@ -66,13 +66,13 @@ class Moments:
     m2: float = 0.0
 
     @classmethod
-    def of(cls, x: np.ndarray) -> "Moments":
+    def of(cls, x: np.ndarray) -> Moments:
         if len(x) == 0:
             return cls()
         mu = float(x.mean())
         return cls(len(x), mu, float(((x - mu) ** 2).sum()))
 
-    def add(self, o: "Moments") -> "Moments":
+    def add(self, o: Moments) -> Moments:
         if o.n == 0:
             return self
         if self.n == 0:

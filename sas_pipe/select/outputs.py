@@ -20,9 +20,9 @@ The readers below are the stable API for report and for users: `load_selection`,
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Mapping
 
 import numpy as np
 import polars as pl

@@ -11,9 +11,9 @@ trends (a second pass, trends.trend_task) and the outputs.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import polars as pl
@@ -22,16 +22,20 @@ from sas_pipe.abstractions.library import load_library
 from sas_pipe.constants import REWARD_COLUMN, SEGMENTS
 from sas_pipe.engine import EngineConfig, iter_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, \
-    update_manifest, write_json_atomic
+from sas_pipe.fsutil import (
+    atomic_output,
+    ensure_writable_dir,
+    remove_stale_temps,
+    update_manifest,
+    write_json_atomic,
+)
 from sas_pipe.select import outputs as O
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.config import SelectConfig
 from sas_pipe.select.criteria import bic, heldout_error, rank_scores
-from sas_pipe.select.demo import (AbstractionPlan, DemoItem, DemoResult, Moments, RunPlan,
-                                  demo_task)
+from sas_pipe.select.demo import AbstractionPlan, DemoItem, DemoResult, Moments, RunPlan, demo_task
 from sas_pipe.select.stats import Stats, solve
-from sas_pipe.select.tables import (check_numeric, feature_tables, read_spec, sensor_and_motor)
+from sas_pipe.select.tables import check_numeric, feature_tables, read_spec, sensor_and_motor
 from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
 
 
@@ -102,7 +106,7 @@ def reduce_demos(paths: list[Path], plan: RunPlan, cfg: SelectConfig,
                  ) -> Reduced:
     """Run the map over `paths` and fold the results in index order."""
     n_folds = min(len(paths), cfg.heldout_folds)
-    red = Reduced(n_folds, [dict() for _ in range(n_folds)])
+    red = Reduced(n_folds, [{} for _ in range(n_folds)])
     items = [DemoItem(p, plan) for p in paths]
     pending: dict[int, DemoResult] = {}
     nxt = 0
@@ -155,9 +159,9 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig
             total = Stats.zeros(p, m)
             for s in parts:          # fold order: deterministic
                 total.add(s)
-            row = dict(segment=segment, segment_index=seg_index, abstraction=a.name,
-                       motor=a.motor, basis=a.basis.kind, n_basis=p, n_demos=total.n_demos,
-                       n_samples=total.n, weight_sum=total.sw)
+            row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
+                   "motor": a.motor, "basis": a.basis.kind, "n_basis": p,
+                   "n_demos": total.n_demos, "n_samples": total.n, "weight_sum": total.sw}
             activity = _activity(red, plan, segment, a)
             flags = []
             if total.n == 0:

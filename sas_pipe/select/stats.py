@@ -45,10 +45,10 @@ class Stats:
     n_demos: int = 0
 
     @classmethod
-    def zeros(cls, p: int, m: int) -> "Stats":
+    def zeros(cls, p: int, m: int) -> Stats:
         return cls(np.zeros((p, p)), np.zeros(p), np.zeros(p), np.zeros((p, m)), np.zeros(m))
 
-    def add(self, other: "Stats") -> "Stats":
+    def add(self, other: Stats) -> Stats:
         """In-place sum (the reduce); returns self."""
         self.A += other.A
         self.b += other.b
@@ -62,11 +62,11 @@ class Stats:
         self.n_demos += other.n_demos
         return self
 
-    def copy(self) -> "Stats":
+    def copy(self) -> Stats:
         return Stats(self.A.copy(), self.b.copy(), self.z.copy(), self.c.copy(), self.d.copy(),
                      self.q, self.y, self.sw, self.n, self.n_demos)
 
-    def minus(self, other: "Stats") -> "Stats":
+    def minus(self, other: Stats) -> Stats:
         """self - other, a new Stats (for held-out fits)."""
         return Stats(self.A - other.A, self.b - other.b, self.z - other.z, self.c - other.c,
                      self.d - other.d, self.q - other.q, self.y - other.y, self.sw - other.sw,

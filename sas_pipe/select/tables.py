@@ -14,8 +14,14 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from sas_pipe.constants import (FEATURES_DIR, KEY_COLUMNS, MOTOR_PREFIX, RANGES_METADATA_KEY,
-                                REWARD_COLUMN, SENSOR_PREFIX)
+from sas_pipe.constants import (
+    FEATURES_DIR,
+    KEY_COLUMNS,
+    MOTOR_PREFIX,
+    RANGES_METADATA_KEY,
+    REWARD_COLUMN,
+    SENSOR_PREFIX,
+)
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
 
@@ -35,7 +41,7 @@ class TableSpec:
     def range_map(self) -> dict[str, tuple[float, float]]:
         return {c: (lo, hi) for c, lo, hi in self.ranges}
 
-    def difference(self, other: "TableSpec") -> str:
+    def difference(self, other: TableSpec) -> str:
         """A short description of how `other` differs from self ('' when equal)."""
         mine, theirs = dict(self.columns), dict(other.columns)
         only_a = [c for c in mine if c not in theirs]
@@ -44,9 +50,9 @@ class TableSpec:
             return f"column {only_a[0]!r} missing"
         if only_b:
             return f"extra column {only_b[0]!r}"
-        for c in mine:
-            if mine[c] != theirs[c]:
-                return f"column {c!r} is {theirs[c]} instead of {mine[c]}"
+        for c, kind in mine.items():
+            if kind != theirs[c]:
+                return f"column {c!r} is {theirs[c]} instead of {kind}"
         ra, rb = self.range_map, other.range_map
         for c in sorted(set(ra) | set(rb)):
             if ra.get(c) != rb.get(c):
@@ -70,7 +76,7 @@ def read_spec(path: Path) -> TableSpec:
     try:
         schema = pl.read_parquet_schema(path)
         meta = pl.read_parquet_metadata(path)
-    except Exception as exc:  # polars raises several kinds for a non-Parquet file
+    except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
         raise InputFileError(path, f"not a readable Parquet table ({exc})") from None
     missing = [c for c in KEY_COLUMNS if c not in schema and c != "t"]
     if missing:
@@ -80,8 +86,7 @@ def read_spec(path: Path) -> TableSpec:
     if raw is not None:
         try:
             obj = json.loads(raw)
-            for c in sorted(obj):
-                lo, hi = obj[c]
+            for c, (lo, hi) in sorted(obj.items()):
                 ranges.append((c, float(lo), float(hi)))
         except (ValueError, TypeError) as exc:
             raise InputFileError(path, f"metadata {RANGES_METADATA_KEY!r} is not a JSON object "
@@ -95,7 +100,7 @@ def check_numeric(path: Path, spec: TableSpec, columns: list[str]) -> None:
     kinds = dict(spec.columns)
     for c in columns:
         t = kinds[c]
-        if not (t.startswith("Float") or t.startswith("Int") or t.startswith("UInt")):
+        if not t.startswith(("Float", "Int", "UInt")):
             raise InputFileError(path, f"column {c!r} is {t}, expected float64")
 
 
@@ -104,7 +109,7 @@ def read_rows(path: Path, columns: list[str]) -> pl.DataFrame:
     keys = ["demo_id", "step", "segment", "segment_index"]
     try:
         df = pl.read_parquet(path, columns=list(dict.fromkeys(keys + columns)))
-    except Exception as exc:
+    except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
         raise InputFileError(path, f"cannot read the table ({exc})") from None
     return df.sort("step")
 

@@ -26,15 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 import polars as pl
-
-from sas_pipe.select.demo import DemoArrays, RunPlan, load_demo
 from scipy.linalg import solve_triangular
 from scipy.linalg.blas import dsyrk
 
+from sas_pipe.select.demo import DemoArrays, RunPlan, load_demo
 from sas_pipe.select.stats import dense_from_band, ridge_for, segment_rewards
-
 
 
 @dataclass(frozen=True)

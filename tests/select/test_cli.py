@@ -28,7 +28,8 @@ def one_line_error(res, *needles):
     return lines[0]
 
 
-def make_run(tmp_path, n=3, spec=SyntheticSpec(), edit=None):
+def make_run(tmp_path, n=3, spec=None, edit=None):
+    spec = spec or SyntheticSpec()
     feats = tmp_path / "run" / "features"
     for k in range(n):
         df = synthetic_demo(spec, f"d{k}", k)

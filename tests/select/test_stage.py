@@ -56,7 +56,7 @@ def test_outputs_round_trip_and_agree(synthetic_run):
     # fits evaluate V and pi on samples: consistent with the errors stored
     fits = O.load_fits(run)
     assert len(fits) == sel.height
-    df = pl.read_parquet(sorted((run / "features").glob("*.parquet"))[0])
+    df = pl.read_parquet(min((run / "features").glob("*.parquet")))
     seg = df.filter(pl.col("segment") == spec.segments[0])
     fit = fits[(spec.segments[0], spec.signal)]
     v, pi = fit.value(seg), fit.policy(seg)

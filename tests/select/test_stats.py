@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import (Stats, batch_stats, returns, segment_rewards,
-                                   sequential_stats, solve)
+from sas_pipe.select.stats import (
+    Stats,
+    batch_stats,
+    returns,
+    segment_rewards,
+    sequential_stats,
+    solve,
+)
 
 from .conftest import random_demo
 

@@ -1,0 +1,40 @@
+"""Memory does not grow with the number of demonstrations (the reduce keeps no per-demo data).
+
+Peak traced allocations (numpy reports to tracemalloc) of the map-reduce and the trend pass on
+12 and on 120 synthetic demonstrations with a 201-function basis: were per-demonstration
+statistics kept, the larger run would hold ~2.6 MB more per extra demonstration (~120 MB).
+The benchmark (`python benchmarks/select.py --memory`) shows the same at 10 vs 1000, in RSS.
+"""
+
+from __future__ import annotations
+
+import tracemalloc
+
+from sas_pipe.engine import EngineConfig
+from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos, summarise
+from sas_pipe.select.synthetic import SyntheticSpec, write_run
+from sas_pipe.select.tables import feature_tables
+
+
+def _peak(run, lib) -> int:
+    cfg = SelectConfig(abstractions=lib)
+    eng = EngineConfig(progress=False)
+    paths = feature_tables(run)
+    plan = build_plan(paths, cfg)
+    tracemalloc.start()
+    try:
+        red = reduce_demos(paths, plan, cfg, eng)
+        summarise(red, plan, cfg)
+        compute_trends(paths, plan, red, cfg, eng)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_peak_memory_flat_in_demonstrations(tmp_path):
+    spec = SyntheticSpec(min_len=6, max_len=10)
+    small = _peak(tmp_path / "a", write_run(tmp_path / "a", spec, 12, seed=2))
+    large = _peak(tmp_path / "b", write_run(tmp_path / "b", spec, 60, seed=2))
+    print(f"peak traced memory: 12 demos {small / 1e6:.1f} MB, 60 demos {large / 1e6:.1f} MB")
+    assert large < 1.15 * small + 4e6, (small, large)
