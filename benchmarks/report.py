@@ -71,11 +71,12 @@ def main() -> None:
     from sas_pipe.report.readback import read_recording
     from sas_pipe.report.stage import report
 
-    totals = []
+    totals, cpu = [], []
     for _ in range(args.repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = report(args.run_dir, ReportConfig(demo_id=args.demo))
         totals.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     frame = pl.read_parquet(args.run_dir / C.FEATURES_DIR / f"{result.demo_id}.parquet")
     trends = pl.read_parquet(args.run_dir / C.SELECTION_DIR / "trends.parquet")
     contents = read_recording(result.recording)
@@ -87,7 +88,8 @@ def main() -> None:
           f"{len(result.figures)} figures")
     print("phases (last run): " + ", ".join(f"{k} {v:.2f} s" for k, v in result.seconds.items()))
     print(f"report, one demonstration with its trends, one core: best {min(totals):.2f} s "
-          f"of {len(totals)} (target <= 30 s)")
+          f"wall of {len(totals)}, {min(cpu):.2f} s CPU (target <= 30 s; "
+          f"load average {os.getloadavg()[0]:.1f})")
     if tmp is not None:
         tmp.cleanup()
 

@@ -8,7 +8,7 @@ import polars as pl
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.features import FeatureTable
-from sas_pipe.report.model import PolicyTrace, ReportContent, Trend
+from sas_pipe.report.model import PolicyTrace, ReportContent, Trend, with_excess
 from sas_pipe.report.selection import SelectionOutputs
 from sas_pipe.report.summary import summarise, summary_markdown
 
@@ -43,15 +43,17 @@ def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run
                             seg_rows["eligible"].to_list() if "eligible" in seg_rows.columns
                             else [True] * seg_rows.height))
         seg_trends = sel.trends.filter(pl.col("segment") == seg)
+        these: list[Trend] = []
         for (name,), g in seg_trends.group_by(["abstraction"], maintain_order=True):
             g = g.sort("step")
             step = g["step"].to_numpy().astype(np.int64)
             t = np.full(step.shape, np.nan)
             on = (step >= 0) & (step < len(t_seg))
             t[on] = t_seg[step[on]]
-            trends.append(Trend(seg, name, step, g["error"].to_numpy().astype(np.float64), t,
-                                chosen=name == chosen.get(seg),
-                                eligible=bool(eligible.get(name, True))))
+            these.append(Trend(seg, name, step, g["error"].to_numpy().astype(np.float64), t,
+                               chosen=name == chosen.get(seg),
+                               eligible=bool(eligible.get(name, True))))
+        trends += with_excess(these)
         name = chosen.get(seg)
         if name is None or len(t_seg) == 0:
             continue

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from sas_pipe.fsutil import atomic_output
-from sas_pipe.report.model import PolicyTrace, ReportContent, Trend
+from sas_pipe.report.model import PolicyTrace, ReportContent, Trend, with_excess
 
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
@@ -58,11 +58,14 @@ def trend_figure(segment: str, trends: list[Trend], n_demos: int, path: Path) ->
 
 def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     """The trend figure (a matplotlib Figure with two axes, (a) and (b))."""
+    if any(t.excess is None for t in trends):
+        trends = with_excess(trends)
     shown = [t for t in trends if t.eligible] or trends
     chosen = [t for t in shown if t.chosen]
     others = [t for t in shown if not t.chosen]
     fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(13.5, 4.8), layout="constrained",
                                           gridspec_kw={"width_ratios": [3, 2]})
+
     def colour(t: Trend):
         return OTHER_COLOURS[others.index(t) % len(OTHER_COLOURS)]
 
@@ -79,28 +82,22 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
 
     # (b) the paper's Fig. 4b: the last samples, the spaces lowest at the segment's end (and
     # always the chosen one). The errors share a large negative offset (the dropped R^2 term),
-    # so this panel plots each one's excess over the lowest error at that step: the ranking.
+    # so this panel plots each one's excess over the lowest eligible error at that step.
     def last(t: Trend) -> float:
         f = t.error[np.isfinite(t.error)]
         return float(f[-1]) if f.size else np.inf
 
     best = sorted(shown, key=last)[:TAIL_SHOWN]
     best += [t for t in chosen if t not in best]
-    n_max = max((len(t.step) for t in shown), default=0)
+    n_max = max((int(t.step.max()) + 1 for t in shown if len(t.step)), default=0)
     start = max(0, n_max - TAIL_SAMPLES)
-    steps = np.arange(start, n_max)
-    grid = np.full((len(best), len(steps)), np.nan)
-    for i, t in enumerate(best):
-        keep = (t.step >= start) & (t.step < n_max)
-        grid[i, t.step[keep] - start] = t.error[keep]
-    # fmin skips NaN (a space with no value at a step) without warning about all-NaN steps.
-    floor = np.fmin.reduce(grid, axis=0) if best else np.zeros(len(steps))
-    for i, t in sorted(enumerate(best), key=lambda it: last(it[1])):
+    for t in sorted(best, key=last):
         style = ({"lw": 3.2, "color": CHOSEN_COLOUR, "zorder": 5} if t.chosen
                  else {"lw": 1.2, "color": colour(t)})
-        ax_tail.plot(steps, grid[i] - floor,
+        keep = t.step >= start
+        ax_tail.plot(t.step[keep], t.excess[keep],
                      label=f"{t.abstraction}{' (chosen)' if t.chosen else ''}", **style)
-    ax_tail.set_title(f"(b) last {len(steps)} samples, {len(best)} lowest at the end")
+    ax_tail.set_title(f"(b) last {n_max - start} samples, {len(best)} lowest at the end")
     ax_tail.set_xlabel("sample in segment")
     ax_tail.set_ylabel("e_value minus the lowest e_value at that sample")
     ax_tail.grid(alpha=0.3)

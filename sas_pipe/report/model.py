@@ -6,7 +6,7 @@ Building these from the stage outputs (`assemble.py`) is kept apart from drawing
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -27,6 +27,24 @@ class Trend:
     t_s: np.ndarray
     chosen: bool
     eligible: bool
+    excess: np.ndarray | None = None  # (n,) error minus the lowest eligible error at that step
+
+
+def with_excess(trends: list[Trend]) -> list[Trend]:
+    """The same trends, each with its excess over the lowest eligible error at every step.
+
+    The errors of one segment share a large offset (e_value omits the sum of squared returns),
+    so their differences, the ranking, are invisible on the raw scale; the excess shows them.
+    """
+    if not trends:
+        return []
+    n = max(int(t.step.max()) + 1 if len(t.step) else 0 for t in trends)
+    grid = np.full((len(trends), n), np.nan)
+    for i, t in enumerate(trends):
+        grid[i, t.step] = t.error
+    pool = [i for i, t in enumerate(trends) if t.eligible] or list(range(len(trends)))
+    floor = np.fmin.reduce(grid[pool], axis=0)  # fmin skips steps a space has no value for
+    return [replace(t, excess=t.error - floor[t.step]) for t in trends]
 
 
 @dataclass(frozen=True)
@@ -94,7 +112,3 @@ class ReportContent:
 
     def policies_of(self, segment: str) -> list[PolicyTrace]:
         return [p for p in self.policies if p.segment == segment]
-
-
-def finite(a: np.ndarray) -> np.ndarray:
-    return np.isfinite(np.asarray(a, dtype=np.float64))

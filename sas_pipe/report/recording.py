@@ -11,6 +11,7 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
                                       blob detector's boxes, /blob_features the table's centroids
   /segment                            the current skill segment (a text document per change)
   /trends/<segment>/<abstraction>     error after every sample (also on `segment_step`)
+  /trend_excess/<segment>/<abstraction>  the same minus the lowest eligible error at that sample
   /policy/<segment>/<var>/{demonstrated,fitted}
   /summary                            the summary table (markdown)
 Series (images, poses, scans, boxes, trends, policies) go in with `send_columns`, one call per
@@ -46,6 +47,7 @@ SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
 SUMMARY_ENTITY = "/summary"
 TRENDS_ROOT = "/trends"
+EXCESS_ROOT = "/trend_excess"
 POLICY_ROOT = "/policy"
 _CAMERA_FRAMES = {"left": C.FRAME_CAMERA_LEFT, "right": C.FRAME_CAMERA_RIGHT}
 
@@ -67,8 +69,8 @@ def camera_entity(side: str, demo: DemoLog) -> str:
     return f"{WORLD}/{frame}" if frame in demo.poses else f"/cameras/{side}"
 
 
-def trend_entity(segment: str, abstraction: str) -> str:
-    return f"{TRENDS_ROOT}/{part(segment)}/{part(abstraction)}"
+def trend_entity(segment: str, abstraction: str, root: str = TRENDS_ROOT) -> str:
+    return f"{root}/{part(segment)}/{part(abstraction)}"
 
 
 def policy_entity(segment: str, variable: str, which: str) -> str:
@@ -90,9 +92,16 @@ def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
         column_shares=[1, 2, 1.2],
         name="Demonstration",
     )
+    # Per segment: the error (the paper's plot) over its excess over the lowest eligible error
+    # at each sample (the ranking, which the errors' shared offset hides on the raw scale).
     trend_views = [
-        rrb.TimeSeriesView(origin=f"{TRENDS_ROOT}/{part(seg)}", name=f"{seg}: value error",
-                           plot_legend=rrb.PlotLegend(corner="RightTop"))
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"{TRENDS_ROOT}/{part(seg)}", name=f"{seg}: value error",
+                               plot_legend=rrb.PlotLegend(corner="RightTop")),
+            rrb.TimeSeriesView(origin=f"{EXCESS_ROOT}/{part(seg)}",
+                               name=f"{seg}: error minus the lowest at each sample",
+                               plot_legend=rrb.PlotLegend(visible=False)),
+            name=seg)
         for seg in content.segments if content.trends_of(seg)
     ]
     policy_tabs = []
@@ -315,18 +324,22 @@ def _trend_style(trend: Trend, content: ReportContent) -> rr.SeriesLines:
 
 
 def _send_trend(rec: rr.RecordingStream, trend: Trend, style: rr.SeriesLines) -> None:
-    entity = trend_entity(trend.segment, trend.abstraction)
-    rec.log(entity, style, static=True)
+    series = [(TRENDS_ROOT, trend.error)]
+    if trend.excess is not None:
+        series.append((EXCESS_ROOT, trend.excess))
     on_demo = np.isfinite(trend.t_s)
-    if on_demo.any():
-        rec.send_columns(entity,
-                         indexes=[_time(trend.t_s[on_demo]),
-                                  rr.TimeColumn(STEP_TIMELINE, sequence=trend.step[on_demo])],
-                         columns=rr.Scalars.columns(scalars=trend.error[on_demo]))
-    if (~on_demo).any():  # steps past the end of this demonstration's segment
-        rec.send_columns(entity, indexes=[rr.TimeColumn(STEP_TIMELINE,
-                                                        sequence=trend.step[~on_demo])],
-                         columns=rr.Scalars.columns(scalars=trend.error[~on_demo]))
+    for root, values in series:
+        entity = trend_entity(trend.segment, trend.abstraction, root)
+        rec.log(entity, style, static=True)
+        if on_demo.any():
+            rec.send_columns(entity,
+                             indexes=[_time(trend.t_s[on_demo]),
+                                      rr.TimeColumn(STEP_TIMELINE, sequence=trend.step[on_demo])],
+                             columns=rr.Scalars.columns(scalars=values[on_demo]))
+        if (~on_demo).any():  # steps past the end of this demonstration's segment
+            rec.send_columns(entity, indexes=[rr.TimeColumn(STEP_TIMELINE,
+                                                            sequence=trend.step[~on_demo])],
+                             columns=rr.Scalars.columns(scalars=values[~on_demo]))
 
 
 def _send_policy(rec: rr.RecordingStream, trace) -> None:

@@ -178,3 +178,23 @@ def test_blueprint_has_the_views(reported_run):
     policy_views = [o for o in by_origin if o.startswith(R.POLICY_ROOT + "/")]
     # chosen spaces in the fixture: navigation (2 variables) x 3 segments, arm (5) x 3
     assert len(policy_views) == 3 * 2 + 3 * 5
+
+
+def test_excess_trends_are_errors_minus_the_lowest_eligible(reported_run):
+    import polars as pl
+
+    run_dir, result = reported_run
+    table = pl.read_parquet(run_dir / C.SELECTION_DIR / "selection.parquet")
+    trends = pl.read_parquet(run_dir / C.SELECTION_DIR / "trends.parquet")
+    seg = "grasp"
+    rows = table.filter((pl.col("segment") == seg) & pl.col("eligible"))
+    eligible = rows["abstraction"].to_list()
+    floor = (trends.filter((pl.col("segment") == seg) & pl.col("abstraction").is_in(eligible))
+             .group_by("step").agg(pl.col("error").min().alias("floor")))
+    for name in table.filter(pl.col("segment") == seg)["abstraction"]:
+        got = np.concatenate(component_values(
+            result.recording, R.trend_entity(seg, name, R.EXCESS_ROOT), "Scalars:scalars"))
+        want = (trends.filter((pl.col("segment") == seg) & (pl.col("abstraction") == name))
+                .join(floor, on="step").sort("step")
+                .select(pl.col("error") - pl.col("floor"))).to_series().to_numpy()
+        np.testing.assert_allclose(got, want[: len(got)], rtol=1e-12, atol=1e-6)
