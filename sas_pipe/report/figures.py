@@ -74,7 +74,10 @@ def trend_plot(segment: str, trends: list[Trend], n_demos: int):
     for t in chosen:
         ax_all.plot(t.step, t.error, lw=3.2, color=CHOSEN_COLOUR, label=f"{t.abstraction} (chosen)",
                     zorder=5)
-    ax_all.set_title(f"(a) {segment}: value error after each sample")
+    # The segment's last step adds its +1000 reward, which moves every error by orders of
+    # magnitude; a symmetric log axis keeps the steps before it readable.
+    ax_all.set_yscale("symlog", linthresh=1.0)
+    ax_all.set_title(f"(a) {segment}: value error after each sample (symmetric log axis)")
     ax_all.set_xlabel("sample in segment")
     ax_all.set_ylabel(f"value error e_value (summed over {n_demos} demo{'s' * (n_demos != 1)})")
     ax_all.grid(alpha=0.3)
