@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import click
+from threadpoolctl import threadpool_limits
 
 from sas_pipe.errors import ConfigError, SasPipeError
 
@@ -55,11 +56,19 @@ class Outcome:
 
 
 def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
-    # Runs in the worker: turn the project's own errors into data, let bugs propagate.
-    try:
-        return Outcome(item, fn(item))
-    except SasPipeError as exc:
-        return Outcome(item, None, str(exc))
+    """Run one item in a worker (or in this process when workers == 1).
+
+    BLAS runs single-threaded inside every task, whatever the engine: a multi-threaded BLAS
+    splits its sums differently with the thread count (Ray's workers get 1 thread, a local
+    pool's get all cores), which moves results in the last bits, and the ill-conditioned
+    solves of select amplify that past 1e-12. Parallelism comes from the workers instead.
+    The project's own errors become data (the batch goes on); bugs propagate.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        try:
+            return Outcome(item, fn(item))
+        except SasPipeError as exc:
+            return Outcome(item, None, str(exc))
 
 
 def _bar(n: int, label: str, enabled: bool):
