@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
+from threadpoolctl import threadpool_limits
 
 from sas_pipe.abstractions.library import load_library
 from sas_pipe.constants import REWARD_COLUMN, SEGMENTS
@@ -320,7 +321,11 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     paths = feature_tables(run_dir, cfg.features_dir)
     plan = build_plan(paths, cfg)
     red = reduce_demos(paths, plan, cfg, engine)
-    selection, fits, chosen = summarise(red, plan, cfg)
+    # The solves run here, in the driver: single-threaded BLAS like the engine's tasks, so the
+    # numbers do not depend on the machine's core count (and a loaded machine is not
+    # oversubscribed by BLAS threads spinning).
+    with threadpool_limits(limits=1, user_api="blas"):
+        selection, fits, chosen = summarise(red, plan, cfg)
     trends = compute_trends(paths, plan, red, cfg, engine) if cfg.trends else pl.DataFrame(
         schema=TRENDS_SCHEMA)
     out = ensure_writable_dir(O.selection_dir(run_dir))

@@ -1,8 +1,9 @@
 """Memory does not grow with the number of demonstrations (the reduce keeps no per-demo data).
 
-Peak traced allocations (numpy reports to tracemalloc) of the map-reduce and the trend pass on
-12 and on 120 synthetic demonstrations with a 201-function basis: were per-demonstration
-statistics kept, the larger run would hold ~2.6 MB more per extra demonstration (~120 MB).
+Peak traced allocations (numpy reports to tracemalloc) of the map-reduce, the solves and the
+trend pass on 10 and on 50 synthetic demonstrations with a 101-function basis (4 abstractions x
+2 segments): were per-demonstration statistics kept, the larger run would hold ~0.65 MB more
+per extra demonstration (~26 MB, against a limit of 15 % + 4 MB).
 The benchmark (`python benchmarks/select.py --memory`) shows the same at 10 vs 1000, in RSS.
 """
 
@@ -18,7 +19,7 @@ from sas_pipe.select.tables import feature_tables
 
 
 def _peak(run, lib) -> int:
-    cfg = SelectConfig(abstractions=lib)
+    cfg = SelectConfig(abstractions=lib, n_rbf=100)
     eng = EngineConfig(progress=False)
     paths = feature_tables(run)
     plan = build_plan(paths, cfg)
@@ -34,7 +35,7 @@ def _peak(run, lib) -> int:
 
 def test_peak_memory_flat_in_demonstrations(tmp_path):
     spec = SyntheticSpec(min_len=6, max_len=10)
-    small = _peak(tmp_path / "a", write_run(tmp_path / "a", spec, 12, seed=2))
-    large = _peak(tmp_path / "b", write_run(tmp_path / "b", spec, 60, seed=2))
-    print(f"peak traced memory: 12 demos {small / 1e6:.1f} MB, 60 demos {large / 1e6:.1f} MB")
+    small = _peak(tmp_path / "a", write_run(tmp_path / "a", spec, 10, seed=2))
+    large = _peak(tmp_path / "b", write_run(tmp_path / "b", spec, 50, seed=2))
+    print(f"peak traced memory: 10 demos {small / 1e6:.1f} MB, 50 demos {large / 1e6:.1f} MB")
     assert large < 1.15 * small + 4e6, (small, large)
