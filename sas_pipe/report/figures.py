@@ -142,4 +142,9 @@ def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int) -> 
         if traces:
             paths.append(policy_figure(seg, traces, content.demo_id,
                                        out_dir / f"policy_{k}_{_file_part(seg)}.png"))
+    # A figure of an earlier report that this one did not redraw (a segment no longer in the
+    # selection) would pass for a current one: remove it.
+    for old in [*out_dir.glob("trends_*.png"), *out_dir.glob("policy_*.png")]:
+        if old not in paths:
+            old.unlink(missing_ok=True)
     return paths

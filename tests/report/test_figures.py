@@ -74,3 +74,18 @@ def test_policy_plot_one_panel_per_variable():
         "demonstrated (sample)", "policy fit"]
     np.testing.assert_allclose(fig.axes[1].get_lines()[1].get_ydata(), t + 0.1)
     plt.close(fig)
+
+
+def test_figures_of_an_earlier_report_are_removed(tmp_path):
+    from sas_pipe.report.figures import write_figures
+    from sas_pipe.report.model import ReportContent
+
+    stale = tmp_path / "trends_9_gone.png"
+    stale.write_bytes(b"old")
+    other = tmp_path / "notes.txt"
+    other.write_text("mine")
+    content = ReportContent("d", ("approach",), [_trend("Door", [-1, -2], chosen=True)], [], [],
+                            "", "left")
+    paths = write_figures(content, tmp_path, 1)
+    assert [p.name for p in paths] == ["trends_1_approach.png"]
+    assert not stale.exists() and other.exists()
