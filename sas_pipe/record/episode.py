@@ -97,6 +97,7 @@ class Episode:
         contacts = self.contacts.read()
         images = None
         if self.camera is not None and step % self.cfg.camera_every == 0:
+            self.world.show_floor_from(self.camera.floor_start_x())
             images = {side: self.camera.render(side) for side in ("left", "right")}
         return q, dq, eff, sonar, contacts, images
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -128,7 +129,7 @@ def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineC
         else:
             summary.errors[demo_name(task.seed)] = out.error or "unknown error"
     update_manifest(run_dir, "record", {
-        "version": __version__, "config": cfg.to_json(), "seeds": [t.seed for t in tasks],
+        "version": __version__, "config": json.loads(cfg.to_json()), "seeds": [t.seed for t in tasks],
         "keep_failed": keep_failed,
         "succeeded": [r.demo_id for r in summary.results if r.success],
         "failed": {**{r.demo_id: r.failure for r in summary.results if not r.success},

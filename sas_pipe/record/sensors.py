@@ -133,6 +133,26 @@ class StereoCamera:
         self.pinhole = Pinhole(cfg.image_width_px, cfg.image_height_px, cfg.camera_vfov_deg)
         self.proj = self.pinhole.projection_matrix(client)
 
+    def floor_start_x(self) -> float:
+        """Smallest world x of floor either camera can see (the frustum's downward edges
+        meet the floor there), less a margin; -inf if a camera faces backwards."""
+        ph = self.pinhole
+        k_inv = np.linalg.inv(ph.K)
+        corners = np.array([[-0.5, -0.5, 1.0], [ph.width_px - 0.5, -0.5, 1.0],
+                            [-0.5, ph.height_px - 0.5, 1.0],
+                            [ph.width_px - 0.5, ph.height_px - 0.5, 1.0]]) @ k_inv.T
+        xs = []
+        for side in ("left", "right"):
+            pos, rot = self.optical_pose(side)
+            rays = corners @ rot.T
+            # The visible floor is the polygon where the frustum meets the floor plane; its
+            # smallest x is at a corner ray that goes down, or (if a corner ray points back,
+            # -x) unbounded: then draw the whole floor.
+            if np.any(rays[:, 0] <= 0.0):
+                return -np.inf
+            xs += [pos[0] + ray[0] * (-pos[2] / ray[2]) for ray in rays if ray[2] < -1e-9]
+        return float(min(xs)) - 0.05 if xs else np.inf
+
     def optical_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of the camera's optical frame in the world."""
         pos, rot = self.robot.link_matrix(f"camera_{side}")

@@ -120,28 +120,39 @@ class World:
 
     # --- construction -----------------------------------------------------------------------
     def _box(self, half: tuple[float, float, float], pos: tuple[float, float, float],
-             rgba: tuple[float, ...], visual_half: tuple[float, float, float] | None = None,
-             visual_pos: tuple[float, float, float] | None = None) -> int:
+             rgba: tuple[float, ...], visual: bool = True) -> int:
         col = self.p.createCollisionShape(self.p.GEOM_BOX, halfExtents=half)
-        offset = [0.0, 0.0, 0.0] if visual_pos is None else [a - b for a, b in zip(visual_pos, pos)]
-        vis = self.p.createVisualShape(self.p.GEOM_BOX, halfExtents=visual_half or half,
-                                       rgbaColor=rgba, visualFramePosition=offset)
+        # without a visual shape PyBullet would draw the collision shape; alpha 0 draws nothing
+        vis = self.p.createVisualShape(self.p.GEOM_BOX, halfExtents=half,
+                                       rgbaColor=rgba if visual else (0.0, 0.0, 0.0, 0.0))
         body = self.p.createMultiBody(0.0, col, vis, pos)
         self.static_bodies.append(body)
         self.boxes.append({"half_extents": list(half), "centre": list(pos), "rgba": list(rgba),
-                           "visual_half_extents": list(visual_half or half),
-                           "visual_centre": list(visual_pos or pos)})
+                           "drawn": "as is" if visual else
+                           "from where the cameras' view of the floor starts, to the far wall"})
         return body
+
+    def show_floor_from(self, x_m: float) -> None:
+        """Start the drawn floor at world x = x_m (clamped to the room), up to the far wall."""
+        x0 = min(max(x_m, -ROOM_BACK_M), self._floor_x1)
+        self.p.resetBasePositionAndOrientation(
+            self.floor_view, (x0 + self._floor_len / 2, 0.0, -0.05), (0.0, 0.0, 0.0, 1.0))
 
     def _build_room(self) -> None:
         lay = self.layout
-        # The floor's collision box is large; its visual only covers the room and the area
-        # outside the door up to the far wall: TinyRenderer's cost grows with the screen extent
-        # of big triangles reaching behind the camera (a 16 m floor cost 3.7 ms per image).
-        x0, x1 = -ROOM_BACK_M, lay.wall_x_m + OUTSIDE_WALL_M
+        # The floor is a large collision box without a visual; what the cameras see of it is a
+        # separate visual-only box (`floor_view`) that `show_floor_from` slides so that it starts
+        # where the cameras' view of the floor starts. TinyRenderer's cost grows with the screen
+        # extent of triangles, and a floor reaching behind the camera covers the whole screen
+        # twice (2.5 ms of a 7.5 ms image); the picture is the same (tested pixel for pixel).
         self.floor = self._box((8.0, 8.0, 0.05), (lay.wall_x_m, 0.0, -0.05), FLOOR_RGBA,
-                               visual_half=((x1 - x0) / 2, ROOM_HALF_WIDTH_M, 0.05),
-                               visual_pos=((x0 + x1) / 2, 0.0, -0.05))
+                               visual=False)
+        self._floor_x1 = lay.wall_x_m + OUTSIDE_WALL_M
+        self._floor_len = self._floor_x1 + ROOM_BACK_M
+        vis = self.p.createVisualShape(self.p.GEOM_BOX, rgbaColor=FLOOR_RGBA,
+                                       halfExtents=(self._floor_len / 2, ROOM_HALF_WIDTH_M, 0.05))
+        self.floor_view = self.p.createMultiBody(0.0, -1, vis, (0.0, 0.0, -0.05))
+        self.show_floor_from(-ROOM_BACK_M)
         self.p.changeDynamics(self.floor, -1, lateralFriction=1.0)
         t, h = WALL_THICKNESS_M / 2, WALL_HEIGHT_M / 2
         y0, y1 = lay.door_y_m - DOOR_WIDTH_M / 2, lay.door_y_m + DOOR_WIDTH_M / 2
