@@ -1,0 +1,49 @@
+"""`sas-pipe evaluate RUN_DIR`: parse options, call evaluate(), print the success table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.engine import EngineConfig
+
+
+def _names(value: str | None) -> list[str] | None:
+    if not value:
+        return None
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+@click.command("evaluate")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--demos", default=None,
+              help="Comma-separated demonstration ids to start from (in RUN_DIR/evaluate/logs "
+                   "or RUN_DIR/logs); default: the held-out ones.")
+@click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
+@click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
+              help="Held-out demonstrations to start from; missing ones are recorded into "
+                   "RUN_DIR/evaluate/logs.")
+@click.option("--heldout-seed", type=int, default=None,
+              help="Seed of the first held-out demonstration (default: one past the run's "
+                   "largest seed).")
+@click.option("--horizon", "horizon_factor", type=float, default=1.5, show_default=True,
+              help="A rollout runs at most this many times the demonstrated segment length.")
+@click.option("--save-rollouts", is_flag=True,
+              help="Also write every rollout as an MCAP log under RUN_DIR/evaluate/rollouts.")
+@engine_options
+@reports_errors
+def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
+            heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
+            engine: EngineConfig) -> None:
+    """Run the fitted policies of the chosen, runner-up and worst abstraction of every segment
+    in the simulator from held-out segment start states; print success rates per segment."""
+    from sas_pipe.evaluate.config import EvaluateConfig
+    from sas_pipe.evaluate.stage import evaluate
+
+    cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
+                         horizon_factor=horizon_factor, save_rollouts=save_rollouts)
+    result = evaluate(run_dir, cfg, engine, demos=_names(demos), segments=_names(segments))
+    for line in result.lines():
+        click.echo(line)

@@ -1,0 +1,42 @@
+"""EvaluateConfig: every setting of the evaluate stage, checked when built."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from sas_pipe.errors import ConfigError
+
+ROLES = ("chosen", "runner_up", "worst")
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Settings of `evaluate`.
+
+    heldout_demos: held-out demonstrations to evaluate from (their segment start states are
+        the rollouts' start states); missing ones are recorded into RUN/evaluate/logs.
+    heldout_seed: seed of the first held-out demonstration to record (None: one past the
+        largest seed the run recorded).
+    horizon_factor: a rollout runs at most ceil(horizon_factor x the demonstrated segment
+        length) control steps.
+    save_rollouts: also write every rollout as an MCAP log (RUN/evaluate/rollouts/), the
+        recorder's channels with the policy's commands.
+    """
+
+    heldout_demos: int = 10
+    heldout_seed: int | None = None
+    horizon_factor: float = 1.5
+    save_rollouts: bool = False
+
+    def __post_init__(self) -> None:
+        n = self.heldout_demos
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ConfigError("heldout_demos", n, "a whole number >= 0")
+        s = self.heldout_seed
+        if s is not None and (isinstance(s, bool) or not isinstance(s, int) or s < 0):
+            raise ConfigError("heldout_seed", s, "a whole number >= 0")
+        if not (isinstance(self.horizon_factor, (int, float)) and self.horizon_factor > 0):
+            raise ConfigError("horizon_factor", self.horizon_factor, "a number > 0")
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,126 @@
+"""Sensors -> the recorder's messages -> the abstraction programs, one control step at a time.
+
+The messages are built by the recorder's own `McapSink.control_step` (the code that writes
+every log), CDR-encoded by it, and decoded again with mcap_ros2's decoder, so a program sees
+exactly the objects featurize would read back from a log of this rollout. They then go to a
+`StepFeaturizer`, the object featurize's offline loop drives.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+
+from sas_pipe import constants as C
+from sas_pipe.abstractions.program import Features
+from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.record.demonstrator import Command
+from sas_pipe.record.episode import Episode, StepData
+from sas_pipe.record.mcap_log import McapSink
+
+
+class _Capture:
+    """The part of an mcap Writer that McapSink uses, keeping the step's messages in memory."""
+
+    def __init__(self) -> None:
+        self.schemas: dict[int, Schema] = {}
+        self.channel_schema: dict[int, tuple[str, int]] = {}
+        self.messages: list[tuple[int, bytes]] = []
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self.schemas) + 1
+        self.schemas[sid] = Schema(id=sid, name=name, encoding=encoding, data=data)
+        return sid
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        cid = len(self.channel_schema) + 1
+        self.channel_schema[cid] = (topic, schema_id)
+        return cid
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        self.messages.append((channel_id, data))
+
+
+def idle_command(segment: int) -> Command:
+    """A placeholder command for building a step's sensor messages before the policy has
+    chosen its action (command topics are never fed to sensor programs)."""
+    return Command(segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
+
+
+def prime(featurizer: StepFeaturizer, log_path, before_ns: int) -> int:
+    """Feed `featurizer` the log's latest message of each of its input topics logged before
+    `before_ns`, as featurize's replay would have them at that time (a camera running slower
+    than the control rate leaves the last frame before a segment's start in use). Returns the
+    number of messages fed."""
+    from sas_pipe.rosmsgs import make_reader
+
+    if before_ns <= 0:
+        return 0
+    latest: dict[str, tuple[Any, Any]] = {}
+    with open(log_path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(
+                topics=list(featurizer.input_topics), ending_before=before_ns):
+            latest[channel.topic] = (schema, message.data)
+        decoders = DecoderFactory()
+        for topic, (schema, data) in latest.items():
+            featurizer.update(topic, decoders.decoder_for("cdr", schema)(data))
+    return len(latest)
+
+
+class OnlineFeatures:
+    """Reads `ep`'s sensors each step and returns the featurizer's features.
+
+    featurizer: a StepFeaturizer over sensor programs; only its input topics are decoded and
+    fed. The cameras are rendered only when a program reads the camera topic.
+    """
+
+    def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str) -> None:
+        self.ep, self.featurizer = ep, featurizer
+        self._capture = _Capture()
+        self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
+        self._decoders = DecoderFactory()
+        inputs = featurizer.input_topics
+        self._wanted = {cid for cid, (topic, _) in self._capture.channel_schema.items()
+                        if topic in inputs}
+        self.needs_camera = any(t in inputs for t in (C.TOPIC_CAMERA_LEFT_IMAGE,
+                                                      C.TOPIC_CAMERA_RIGHT_IMAGE))
+        featurizer.reset()
+
+    def observe(self, step: int) -> StepData:
+        """The recorder's observation at `step` (Episode.observe), cameras only if needed."""
+        ep = self.ep
+        q, dq, eff = ep.robot.joint_states()
+        q = q + ep.noise_rng.normal(0.0, ep.cfg.joint_noise_rad, q.shape)
+        sonar = ep.sonar.read()
+        contacts = ep.contacts.read()
+        images = None
+        if self.needs_camera and ep.camera is not None and step % ep.cfg.camera_every == 0:
+            images = {side: ep.camera.render(side) for side in ("left", "right")}
+        return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
+                        idle_command(ep.demo.segment), images)
+
+    def messages(self, data: StepData) -> list[tuple[str, Any]]:
+        """(topic, decoded message) of the step, for the featurizer's input topics, in the
+        order the recorder writes them."""
+        self._capture.messages.clear()
+        self._sink.control_step(self.ep, data)
+        out = []
+        for cid, raw in self._capture.messages:
+            if cid not in self._wanted:
+                continue
+            topic, sid = self._capture.channel_schema[cid]
+            decode = self._decoders.decoder_for("cdr", self._capture.schemas[sid])
+            out.append((topic, decode(raw)))
+        return out
+
+    def step(self, step: int) -> tuple[StepData, Features]:
+        """Observe, feed every message of the step, return (observation, features)."""
+        data = self.observe(step)
+        for topic, msg in self.messages(data):
+            self.featurizer.update(topic, msg)
+        return data, self.featurizer.features()

@@ -1,0 +1,197 @@
+"""One closed-loop rollout of a fitted policy from a segment's saved start state.
+
+Each control step: goal test on the state -> sensors -> the recorder's messages -> the
+abstraction programs (`OnlineFeatures`) -> the fit's basis -> the fitted policy -> motor
+commands within the limits (`Actuator`) -> the recorder's physics step. At most
+ceil(horizon_factor x the demonstrated length) steps.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sas_pipe import __version__
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.registry import all_programs
+from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.constants import METADATA_NAME, SEGMENTS
+from sas_pipe.evaluate.actuate import Actuator, RobotCommand
+from sas_pipe.evaluate.demotrack import DemoTrack
+from sas_pipe.evaluate.goals import GoalTest
+from sas_pipe.evaluate.online import OnlineFeatures, prime
+from sas_pipe.evaluate.startstate import DemoLog, restore_segment_start
+from sas_pipe.fsutil import atomic_output
+from sas_pipe.record.demonstrator import Command
+from sas_pipe.record.episode import Episode, StepData
+from sas_pipe.record.mcap_log import McapSink, make_log_writer
+from sas_pipe.select.outputs import Fit
+
+
+def sensor_featurizer(columns: list[str] | tuple[str, ...],
+                      topics: dict[str, str] | None = None) -> StepFeaturizer:
+    """A StepFeaturizer over the registered sensor programs that produce `columns`."""
+    progs = [p for p in all_programs()
+             if p.kind == "sensor" and any(c in columns for c in p.columns())]
+    fz = StepFeaturizer(progs, topics or dict(FeaturizeConfig().topics))
+    missing = [c for c in columns if c not in fz.columns()]
+    if missing:
+        raise KeyError(f"no registered program produces {', '.join(missing)}")
+    return fz
+
+
+@dataclass
+class RolloutResult:
+    """What one rollout did. Arrays have one row per executed control step."""
+
+    success: bool
+    steps: int                    # steps until the goal held (or all steps run)
+    max_steps: int
+    residual: float               # GoalTest.residual at the end
+    actions: np.ndarray           # (steps, n_vars) the executed (clipped) motor variables
+    features: list[dict]          # the online features of every step
+    base_xyz: np.ndarray          # (steps + 1, 3) the state at every step, and the end state
+    wrist_xyz: np.ndarray
+    log_path: Path | None = None
+
+
+def push_pose(track: DemoTrack, log: DemoLog) -> np.ndarray:
+    """The demonstrator's final arm target of the reposition segment (the push pose)."""
+    return track.arm_target[log.spans["reposition"].last_step, :4]
+
+
+def _command_msg(segment: int, cmd: RobotCommand) -> Command:
+    nan4 = np.full(4, np.nan)   # a policy has no PID targets: logged as NaN
+    return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
+                   cmd.gripper_m_s, nan4, float("nan"))
+
+
+def _held_gripper(track: DemoTrack, first_step: int) -> float:
+    from sas_pipe.constants import TOPIC_ARM_COMMAND
+
+    msg = track.commands[TOPIC_ARM_COMMAND][first_step]
+    return 0.0 if msg is None else float(msg.velocity[-1])
+
+
+def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
+            horizon_factor: float = 1.5, save_log: Path | None = None,
+            topics: dict[str, str] | None = None) -> RolloutResult:
+    """Run `fit`'s policy from the segment's start state of `log` (see module docstring)."""
+    span = log.spans[segment]
+    max_steps = int(math.ceil(horizon_factor * span.n_steps))
+    fz = sensor_featurizer(fit.basis.columns, topics)
+    actuator = Actuator(fit.motor, _held_gripper(track, span.first_step))
+    goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
+    ep = restore_segment_start(log, segment)
+    writer = stream = sink = None
+    files = ExitStack()
+    try:
+        online = OnlineFeatures(ep, fz, log.demo_id)
+        prime(fz, log.path, int(round(span.first_step / ep.cfg.control_rate_hz * 1e9)))
+        if save_log is not None:
+            save_log.parent.mkdir(parents=True, exist_ok=True)
+            # renamed into place only when complete (closed before the rename below)
+            stream = files.enter_context(files.enter_context(atomic_output(save_log)).open("wb"))
+            writer = make_log_writer(stream)
+            sink = McapSink(writer, f"{log.demo_id}/{segment}/{fit.abstraction}", log.seed,
+                            ep.cfg)
+        actions, feats, base, wrist = [], [], [], []
+        success, steps = False, max_steps
+        cols = list(fit.basis.columns)
+        seg_index = SEGMENTS.index(segment)
+        for i in range(max_steps):
+            step = span.first_step + i
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            if goal.reached(ep):
+                success, steps = True, i + 1
+                break
+            data, phi = online.step(step)
+            x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
+            u = actuator.clip((fit.basis.dense(x) @ fit.w_policy)[0])
+            cmd = actuator.command(u)
+            ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+            ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+            if sink is not None:
+                sink.control_step(ep, StepData(data.step, data.t, data.joint_position,
+                                               data.joint_velocity, data.joint_effort,
+                                               data.sonar_m, data.contacts,
+                                               _command_msg(seg_index, cmd), data.images))
+            actions.append(u)
+            feats.append(phi)
+            ep.physics(ep.cfg.substeps)
+        else:
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+        residual = goal.residual(ep)
+        if writer is not None:
+            writer.add_metadata(METADATA_NAME, {
+                "demo_id": f"{log.demo_id}/{segment}/{fit.abstraction}", "seed": str(log.seed),
+                "config": ep.cfg.to_json(), "version": __version__,
+                "success": "true" if success else "false", "abstraction": fit.abstraction,
+                "segments": json.dumps([[segment, span.first_step,
+                                         span.first_step + len(actions) - 1]]),
+                "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
+                "control_rate_hz": repr(ep.cfg.control_rate_hz), "steps": str(len(actions))})
+            writer.finish()
+    except BaseException:
+        files.__exit__(*sys.exc_info())
+        raise
+    else:
+        files.close()
+    finally:
+        ep.close()
+    n_vars = len(fit.motor_columns)
+    return RolloutResult(success, steps, max_steps, float(residual),
+                         np.array(actions).reshape(-1, n_vars), feats, np.array(base),
+                         np.array(wrist), save_log)
+
+
+def replay_commands(log: DemoLog, track: DemoTrack, segment: str) -> Episode:
+    """Restore the segment's start and apply the logged commands of its steps open loop, as
+    the recorder applied them; returns the Episode at the next segment's first step (the caller
+    closes it)."""
+    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
+
+    span = log.spans[segment]
+    ep = restore_segment_start(log, segment)
+    try:
+        for step in range(span.first_step, span.last_step + 1):
+            vel = track.commands[TOPIC_CMD_VEL][step]
+            arm = track.commands[TOPIC_ARM_COMMAND][step]
+            ep.robot.command_base(vel.linear.x, vel.angular.z)
+            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+            ep.physics(ep.cfg.substeps)
+            ep.step_count += 1
+    except BaseException:
+        ep.close()
+        raise
+    return ep
+
+
+def path_distance(executed: np.ndarray, demonstrated: np.ndarray) -> float:
+    """Mean over executed points of the distance to the nearest demonstrated point (m)."""
+    ex = np.asarray(executed, float)
+    de = np.asarray(demonstrated, float)
+    de = de[~np.isnan(de).any(axis=1)]
+    if len(ex) == 0 or len(de) == 0:
+        return float("nan")
+    d = np.linalg.norm(ex[:, None, :] - de[None, :, :], axis=2)
+    return float(d.min(axis=1).mean())
+
+
+def action_distance(executed: np.ndarray, demonstrated: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> float:
+    """RMS difference of executed and demonstrated actions over their common steps, each
+    variable divided by its command range (hi - lo), so 1.0 = a full range apart."""
+    n = min(len(executed), len(demonstrated))
+    if n == 0:
+        return float("nan")
+    diff = (np.asarray(executed[:n]) - np.asarray(demonstrated[:n])) / (hi - lo)
+    return float(np.sqrt(np.nanmean(diff ** 2)))

@@ -1,0 +1,296 @@
+"""The evaluate stage: fitted policies run closed loop from held-out segment start states.
+
+`evaluate(run_dir, cfg, engine, demos=, segments=)`:
+1. the selection (RUN/selection) gives, per segment, the chosen abstraction, the runner-up and
+   the worst eligible one, and their fits;
+2. the start states come from held-out demonstrations: logs whose feature tables were not in
+   the selection's input list. By default evaluate records `heldout_demos` new seeds into
+   RUN/evaluate/logs (with the run's record config), unless they are there already;
+3. one task per (demonstration, segment, compared abstraction) restores the segment's start
+   state and runs the policy (`rollout.rollout`); results go to RUN/evaluate/evaluation.parquet.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe import __version__
+from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS, TOPIC_ARM_COMMAND
+from sas_pipe.engine import EngineConfig, run_tasks
+from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.evaluate.config import ROLES, EvaluateConfig
+from sas_pipe.evaluate.demotrack import DemoTrack, read_track
+from sas_pipe.evaluate.startstate import DemoLog, read_demo_log
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
+
+EVALUATE_DIR = "evaluate"
+EVALUATION_FILE = "evaluation.parquet"
+ROLLOUTS_DIR = "rollouts"
+
+SCHEMA = {
+    "demo_id": pl.String, "seed": pl.Int64, "heldout": pl.Boolean, "segment": pl.String,
+    "segment_index": pl.Int32, "role": pl.String, "abstraction": pl.String,
+    "motor": pl.String, "rank": pl.Int64, "success": pl.Boolean, "steps": pl.Int64,
+    "demo_steps": pl.Int64, "max_steps": pl.Int64, "step_ratio": pl.Float64,
+    "goal_residual": pl.Float64, "action_dist": pl.Float64, "path_dist_base_m": pl.Float64,
+    "path_dist_wrist_m": pl.Float64, "end_dist_base_m": pl.Float64,
+    "end_dist_wrist_m": pl.Float64, "wall_s": pl.Float64, "rollout_log": pl.String,
+}
+
+
+class EvaluateError(ConfigError):
+    """A demonstration or segment name that the run does not have."""
+
+    def __init__(self, kind: str, name: str, known: Sequence[str]):
+        self.kind, self.name = kind, name
+        shown = ", ".join(list(known)[:8]) + (", ..." if len(known) > 8 else "")
+        Exception.__init__(self, f"unknown {kind} {name!r}; known: {shown or 'none'}")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One rollout: a fit, run from one demonstration's start of one segment."""
+
+    log: str
+    heldout: bool
+    segment: str
+    role: str
+    rank: int
+    fit: Fit
+    horizon_factor: float
+    save_log: str | None
+
+
+@functools.lru_cache(maxsize=4)
+def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
+    """A log's start states and demonstrated track, cached per worker (tasks of one log run
+    back to back)."""
+    log = read_demo_log(log_path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n)
+
+
+def run_one(task: Task) -> dict:
+    """One rollout and its measurements (a top-level function: the engine's work item)."""
+    from sas_pipe.abstractions.registry import MOTORS
+    from sas_pipe.evaluate.rollout import action_distance, path_distance, rollout
+
+    t0 = time.perf_counter()
+    log, track = _load(task.log)
+    span = log.spans[task.segment]
+    fit = task.fit
+    res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
+                  save_log=None if task.save_log is None else Path(task.save_log))
+    cols, demo_u = track.actions(fit.motor, span.first_step, span.last_step)
+    ranges = list(MOTORS[fit.motor]().columns().values())
+    lo, hi = np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+    end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
+    demo_base = track.base_xyz[span.first_step:end + 1, :2]
+    demo_wrist = track.wrist_xyz[span.first_step:end + 1]
+    return {
+        "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
+        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment),
+        "role": task.role, "abstraction": fit.abstraction, "motor": fit.motor,
+        "rank": task.rank, "success": res.success, "steps": res.steps,
+        "demo_steps": span.n_steps, "max_steps": res.max_steps,
+        "step_ratio": res.steps / span.n_steps, "goal_residual": res.residual,
+        "action_dist": action_distance(res.actions, demo_u, lo, hi),
+        "path_dist_base_m": path_distance(res.base_xyz[:, :2], demo_base),
+        "path_dist_wrist_m": path_distance(res.wrist_xyz, demo_wrist),
+        "end_dist_base_m": float(np.linalg.norm(res.base_xyz[-1, :2] - track.base_xyz[end, :2])),
+        "end_dist_wrist_m": float(np.linalg.norm(res.wrist_xyz[-1] - track.wrist_xyz[end])),
+        "wall_s": time.perf_counter() - t0,
+        "rollout_log": None if res.log_path is None else str(res.log_path),
+    }
+
+
+def compared(selection: pl.DataFrame, segment: str) -> list[tuple[str, str, int]]:
+    """(role, abstraction, rank) of the chosen, runner-up and worst eligible abstraction of a
+    segment (fewer when fewer are eligible; each abstraction once)."""
+    rows = selection.filter((pl.col("segment") == segment) & pl.col("eligible")
+                            & pl.col("rank").is_not_null()).sort("rank")
+    if rows.height == 0:
+        return []
+    picks = [("chosen", 0), ("runner_up", 1), ("worst", rows.height - 1)]
+    out, seen = [], set()
+    for role, i in picks:
+        if i < rows.height and i not in seen:
+            seen.add(i)
+            out.append((role, rows["abstraction"][i], int(rows["rank"][i])))
+    return out
+
+
+def _run_seeds(run_dir: Path) -> list[int]:
+    manifest = run_dir / MANIFEST_FILE
+    if manifest.is_file():
+        rec = json.loads(manifest.read_text()).get("record", {})
+        if rec.get("seeds"):
+            return [int(s) for s in rec["seeds"]]
+    return [read_demo_log(p).seed for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))]
+
+
+def _record_config(run_dir: Path):
+    from sas_pipe.record.config import RecordConfig
+
+    manifest = run_dir / MANIFEST_FILE
+    if manifest.is_file():
+        rec = json.loads(manifest.read_text()).get("record", {})
+        if rec.get("config"):
+            return RecordConfig(**json.loads(rec["config"]))
+    return RecordConfig()
+
+
+def record_heldout(run_dir: Path, n: int, first_seed: int, engine: EngineConfig) -> list[Path]:
+    """Make sure RUN/evaluate/logs holds n successful demonstrations with seeds >= first_seed
+    (records missing ones with the run's record config, at most 2n seeds tried)."""
+    from sas_pipe.record.pipeline import DemoTask, log_path, record_one
+
+    eval_dir = run_dir / EVALUATE_DIR
+    logs = ensure_writable_dir(eval_dir / LOGS_DIR)
+    remove_stale_temps(logs)
+    cfg = _record_config(run_dir)
+    seed, tried = first_seed, 0
+    have: list[Path] = []
+    while len(have) < n and tried < 2 * n:
+        want = n - len(have)
+        tasks = [DemoTask(str(eval_dir), s, cfg) for s in range(seed, seed + want)]
+        for task, out in zip(tasks, run_tasks(record_one, tasks, engine, "record held-out")):
+            if out.ok and out.result.success:
+                have.append(log_path(eval_dir, task.seed))
+        seed += want
+        tried += want
+    return have
+
+
+def start_logs(run_dir: Path, cfg: EvaluateConfig, engine: EngineConfig,
+               demos: Sequence[str] | None, fit_ids: set[str]) -> list[tuple[Path, bool]]:
+    """(log, held out?) of the demonstrations whose start states are evaluated."""
+    eval_logs = {p.stem: p for p in sorted((run_dir / EVALUATE_DIR / LOGS_DIR).glob("*.mcap"))}
+    run_logs = {p.stem: p for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))}
+    if demos:
+        known = {**run_logs, **eval_logs}
+        for name in demos:
+            if name not in known:
+                raise EvaluateError("demonstration", name, sorted(known))
+        return [(known[name], name not in fit_ids) for name in demos]
+    pool = {**{k: p for k, p in run_logs.items() if k not in fit_ids}, **eval_logs}
+    if len(pool) < cfg.heldout_demos:
+        seeds = _run_seeds(run_dir) + [read_demo_log(p).seed for p in eval_logs.values()]
+        first = cfg.heldout_seed if cfg.heldout_seed is not None else max(seeds, default=-1) + 1
+        for p in record_heldout(run_dir, cfg.heldout_demos - len(pool), first, engine):
+            pool[p.stem] = p
+    if not pool:
+        raise RunDirError(run_dir, "no held-out demonstrations to start from",
+                          "give --heldout N (N >= 1) or --demos NAME")
+    return [(p, True) for _, p in sorted(pool.items())][:max(cfg.heldout_demos, 1)]
+
+
+@dataclass
+class EvaluateResult:
+    table: pl.DataFrame
+    path: Path
+    failures: dict[str, str]
+
+    def success_table(self) -> pl.DataFrame:
+        """Per segment and role: successes, rollouts, success rate, mean step ratio of the
+        successful ones (held-out start states only when there are any)."""
+        t = self.table
+        if t.filter(pl.col("heldout")).height:
+            t = t.filter(pl.col("heldout"))
+        return (t.group_by("segment_index", "segment", "role", "abstraction")
+                .agg(pl.col("success").sum().alias("successes"), pl.len().alias("rollouts"),
+                     pl.col("success").mean().alias("rate"),
+                     pl.col("step_ratio").filter(pl.col("success")).mean().alias("step_ratio"),
+                     pl.col("action_dist").mean().alias("action_dist"),
+                     pl.col("path_dist_base_m").mean().alias("path_dist_base_m"),
+                     pl.col("path_dist_wrist_m").mean().alias("path_dist_wrist_m"))
+                .with_columns(pl.col("role").replace_strict(
+                    {r: i for i, r in enumerate(ROLES)}, return_dtype=pl.Int32).alias("_r"))
+                .sort("segment_index", "_r").drop("_r"))
+
+    def lines(self) -> list[str]:
+        """The printed table: one line per segment, chosen vs runner-up vs worst."""
+        st = self.success_table()
+        held = self.table.filter(pl.col("heldout")).height > 0
+        out = [f"evaluate: {self.table.height} rollouts from "
+               f"{self.table['demo_id'].n_unique()} {'held-out ' if held else 'in-fit '}"
+               f"demonstration(s) -> {self.path}"]
+        head = f"{'segment':<11} " + " ".join(f"{r:<34}" for r in ROLES)
+        out.append(head.rstrip())
+        for seg in dict.fromkeys(st["segment"].to_list()):
+            rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
+                named=True)}
+            cells = []
+            for role in ROLES:
+                r = rows.get(role)
+                cells.append("-" if r is None else
+                             f"{r['abstraction']} {r['successes']}/{r['rollouts']} "
+                             f"({100 * r['rate']:.0f}%)")
+            out.append(f"{seg:<11} " + " ".join(f"{c:<34}" for c in cells).rstrip())
+        if self.failures:
+            out.append(f"{len(self.failures)} rollout(s) failed to run, first: "
+                       f"{next(iter(self.failures.items()))}")
+        return out
+
+
+def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
+             engine: EngineConfig | None = None, *, demos: Sequence[str] | None = None,
+             segments: Sequence[str] | None = None) -> EvaluateResult:
+    """Run the compared fits of every segment from the start states of held-out
+    demonstrations; write RUN/evaluate/evaluation.parquet (atomically)."""
+    cfg = cfg or EvaluateConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunDirError(run_dir, "is not a directory", "give a run directory")
+    for name in segments or ():
+        if name not in SEGMENTS:
+            raise EvaluateError("segment", name, SEGMENTS)
+    selection = load_selection(run_dir)   # one-line error if there is no selection
+    fits = load_fits(run_dir)
+    fit_ids = {Path(f).stem for f in load_summary(run_dir).get("files", [])}
+    logs = start_logs(run_dir, cfg, engine, demos, fit_ids)
+    out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
+    remove_stale_temps(out_dir)
+    tasks: list[Task] = []
+    for seg in segments or SEGMENTS:
+        for role, name, rank in compared(selection, seg):
+            for log, heldout in logs:
+                save = (str(out_dir / ROLLOUTS_DIR / log.stem / f"{seg}__{name}.mcap")
+                        if cfg.save_rollouts else None)
+                tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
+                                  cfg.horizon_factor, save))
+    if not tasks:
+        raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "
+                          "segment(s)", "check RUN/selection/selection.parquet")
+    rows, failures = [], {}
+    for task, out in zip(tasks, run_tasks(run_one, tasks, engine, "evaluate")):
+        if out.ok:
+            rows.append(out.result)
+        else:
+            failures[f"{Path(task.log).stem}/{task.segment}/{task.fit.abstraction}"] = \
+                out.error or "unknown error"
+    if not rows:
+        raise BatchError("evaluate", failures)
+    table = pl.DataFrame(rows, schema=SCHEMA)
+    path = out_dir / EVALUATION_FILE
+    with atomic_output(path) as tmp:
+        table.write_parquet(tmp)
+    result = EvaluateResult(table, path, failures)
+    st = result.success_table()
+    update_manifest(run_dir, "evaluate", {
+        "version": __version__, "config": cfg.to_dict(),
+        "demos": [p.stem for p, _ in logs], "segments": list(segments or SEGMENTS),
+        "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
+                    for r in st.iter_rows(named=True)},
+        "failures": failures})
+    return result

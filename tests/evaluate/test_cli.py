@@ -1,0 +1,66 @@
+"""`sas-pipe evaluate` end to end on the tiny run, and its one-line errors."""
+
+from __future__ import annotations
+
+import shutil
+
+import polars as pl
+from click.testing import CliRunner
+
+from sas_pipe.cli import main
+from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, SCHEMA
+
+from .conftest import DEMO
+
+
+def _fails_with_one_line(result, needle: str) -> None:
+    assert result.exit_code != 0
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
+    assert needle in lines[0], lines[0]
+    assert "Traceback" not in result.output
+
+
+def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
+    result = CliRunner().invoke(main, ["evaluate", str(run_dir), "--demos", DEMO,
+                                       "--segments", "turn", "--horizon", "0.6"])
+    assert result.exit_code == 0, result.output
+    table = pl.read_parquet(run_dir / EVALUATE_DIR / EVALUATION_FILE)
+    assert dict(table.schema) == SCHEMA
+    sel = pl.read_parquet(run_dir / "selection" / "selection.parquet").filter(
+        (pl.col("segment") == "turn") & pl.col("eligible"))
+    assert table["role"].to_list() == ["chosen", "runner_up", "worst"][:min(3, sel.height)]
+    chosen = sel.filter(pl.col("selected"))["abstraction"][0]
+    assert table.filter(pl.col("role") == "chosen")["abstraction"][0] == chosen
+    assert table["heldout"].to_list() == [False] * table.height   # the fit's own demo
+    assert (table["max_steps"] == int(-(-0.6 * table["demo_steps"][0] // 1))).all()
+    assert (table["steps"] <= table["max_steps"]).all()
+    assert table["action_dist"].is_not_nan().all()
+    out = result.output.splitlines()
+    assert out[0].startswith(f"evaluate: {table.height} rollouts from 1 in-fit")
+    assert out[2].startswith("turn") and chosen in out[2]
+
+
+def test_unknown_segment_is_one_line(run_dir):
+    r = CliRunner().invoke(main, ["evaluate", str(run_dir), "--segments", "dance"])
+    _fails_with_one_line(r, "unknown segment 'dance'; known: approach")
+
+
+def test_unknown_demonstration_is_one_line(run_dir):
+    r = CliRunner().invoke(main, ["evaluate", str(run_dir), "--demos", "demo-999999"])
+    _fails_with_one_line(r, f"unknown demonstration 'demo-999999'; known: {DEMO}")
+
+
+def test_run_without_selection_is_one_line_and_writes_nothing(run_dir, tmp_path):
+    bare = tmp_path / "bare"
+    shutil.copytree(run_dir / "logs", bare / "logs")
+    r = CliRunner().invoke(main, ["evaluate", str(bare), "--demos", DEMO])
+    _fails_with_one_line(r, "no selection/selection.parquet; run `sas-pipe select RUN_DIR`")
+    assert not (bare / EVALUATE_DIR).exists()
+
+
+def test_bad_option_values_are_one_line(run_dir):
+    r = CliRunner().invoke(main, ["evaluate", str(run_dir), "--heldout", "-2"])
+    _fails_with_one_line(r, "heldout_demos")
+    r = CliRunner().invoke(main, ["evaluate", str(run_dir / "nope")])
+    _fails_with_one_line(r, "is not a directory")

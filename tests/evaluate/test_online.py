@@ -1,0 +1,72 @@
+"""The online feature path (simulator -> recorder's messages -> StepFeaturizer) gives what
+featurize computes offline from the same messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.abstractions.featurize import featurize_stream
+from sas_pipe.evaluate.online import OnlineFeatures, prime
+from sas_pipe.evaluate.rollout import rollout, sensor_featurizer
+from sas_pipe.evaluate.startstate import restore_segment_start
+from sas_pipe.select.outputs import load_fits, load_selection
+
+SENSORS = ["s.blob.handle.x", "s.blob.handle.y", "s.blob.handle.w", "s.blob.handle.h",
+           "s.blob.door.x", "s.sonar_hole.dist_center", "s.sonar_object.angle_center",
+           "s.arm.q0", "s.arm.q3", "s.grasped_arm.q1"]
+
+
+def _same(a, b) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None
+                                         and abs(a - b) <= 1e-12 * max(1.0, abs(b)))
+
+
+def test_online_features_at_a_segment_start_equal_the_feature_table(run_dir, demo):
+    """The restored state, noise generator included, observed online, gives the recorded
+    step's messages, hence featurize's row for that step."""
+    log, _ = demo
+    table = pl.read_parquet(run_dir / "features" / f"{log.demo_id}.parquet")
+    for segment in ("grasp", "push"):
+        step = log.spans[segment].first_step
+        ep = restore_segment_start(log, segment)
+        try:
+            fz = sensor_featurizer(SENSORS)
+            online = OnlineFeatures(ep, fz, log.demo_id)
+            assert online.needs_camera
+            # the recorder's cameras run at half the control rate: the last frame before the
+            # segment's start is what featurize holds at an odd first step
+            prime(fz, log.path, round(step / ep.cfg.control_rate_hz * 1e9))
+            _, phi = online.step(step)
+        finally:
+            ep.close()
+        row = table.filter(pl.col("step") == step).row(0, named=True)
+        for c in SENSORS:
+            assert _same(phi[c], row[c]), (segment, c, phi[c], row[c])
+
+
+def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_path):
+    log, track = demo
+    sel = load_selection(run_dir)
+    name = sel.filter((pl.col("segment") == "turn") & pl.col("selected"))["abstraction"][0]
+    fit = load_fits(run_dir)[("turn", name)]
+    path = tmp_path / "rollout.mcap"
+    res = rollout(log, track, "turn", fit, horizon_factor=0.5, save_log=path)
+    assert path.is_file() and len(res.features) > 0
+    fz = sensor_featurizer(fit.basis.columns)
+    with path.open("rb") as f:
+        offline = featurize_stream(path, f, fz).columns
+    assert len(offline["step"]) == len(res.features)
+    for c in fit.basis.columns:
+        for i, phi in enumerate(res.features):
+            assert _same(phi[c], offline[c][i]), (c, i, phi[c], offline[c][i])
+    # the logged commands are the policy's executed (clipped) actions
+    with path.open("rb") as f:
+        from sas_pipe.abstractions.registry import MOTORS
+        from sas_pipe.abstractions.step import StepFeaturizer
+        from sas_pipe.abstractions.config import FeaturizeConfig
+
+        motor = StepFeaturizer([MOTORS[fit.motor]()], FeaturizeConfig().topics)
+        logged = featurize_stream(path, f, motor).columns
+    got = np.column_stack([logged[c] for c in fit.motor_columns])
+    np.testing.assert_allclose(got, res.actions, rtol=0, atol=1e-12)

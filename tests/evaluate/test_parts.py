@@ -1,0 +1,62 @@
+"""Small exact checks of evaluate's parts: distances, the actuator, the compared picks."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pytest
+
+from sas_pipe.constants import ARM_VELOCITY_LIMIT_RAD_S, BASE_SPEED_LIMIT_M_S, \
+    GRIPPER_VELOCITY_LIMIT_M_S
+from sas_pipe.errors import ConfigError, SasPipeError
+from sas_pipe.evaluate.actuate import Actuator
+from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.rollout import action_distance, path_distance
+from sas_pipe.evaluate.stage import compared
+
+
+def test_path_distance_is_the_mean_nearest_point_distance():
+    demo = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    executed = np.array([[0.0, 1.0], [2.0, 0.5], [1.0, 0.0]])
+    assert path_distance(executed, demo) == pytest.approx((1.0 + 0.5 + 0.0) / 3)
+    assert path_distance(demo, demo) == 0.0
+
+
+def test_action_distance_is_range_normalised_rms_over_common_steps():
+    lo, hi = np.array([-1.0, -2.0]), np.array([1.0, 2.0])
+    ex = np.array([[0.0, 0.0], [1.0, 4.0], [9.0, 9.0]])     # the third step has no partner
+    de = np.array([[0.0, 0.0], [0.0, 0.0]])
+    expect = np.sqrt(np.mean(np.array([0, 0, 0.5, 1.0]) ** 2))
+    assert action_distance(ex, de, lo, hi) == pytest.approx(expect)
+
+
+def test_actuator_clips_to_limits_and_holds_what_it_does_not_command():
+    nav = Actuator("navigation", held_gripper_m_s=-0.05)
+    cmd = nav.command(np.array([9.0, np.nan]))
+    assert cmd.speed_m_s == BASE_SPEED_LIMIT_M_S and cmd.turn_rad_s == 0.0
+    assert np.all(cmd.arm_rad_s == 0.0) and cmd.gripper_m_s == -0.05
+    arm = Actuator("grasped_arm", held_gripper_m_s=-0.05)
+    cmd = arm.command(np.array([-5.0, 0.2, 0.3]))
+    assert cmd.arm_rad_s.tolist() == [-ARM_VELOCITY_LIMIT_RAD_S["shoulder_yaw"], 0.2, 0.3, 0.0]
+    assert cmd.gripper_m_s == -0.05 and cmd.speed_m_s == 0.0
+    cmd = Actuator("arm").command(np.array([0, 0, 0, 0.5, 1.0]))
+    assert cmd.arm_rad_s[3] == 0.5 and cmd.gripper_m_s == GRIPPER_VELOCITY_LIMIT_M_S
+    with pytest.raises(SasPipeError, match="cannot drive motor program 'legs'"):
+        Actuator("legs")
+
+
+def test_compared_picks_chosen_runner_up_and_worst_eligible():
+    sel = pl.DataFrame({"segment": ["a"] * 5 + ["b"] * 2,
+                        "abstraction": ["P", "Q", "R", "S", "T", "P", "Q"],
+                        "eligible": [True, True, True, False, True, True, False],
+                        "rank": [2, 1, 4, None, 3, 1, None]})
+    assert compared(sel, "a") == [("chosen", "Q", 1), ("runner_up", "P", 2), ("worst", "R", 4)]
+    assert compared(sel, "b") == [("chosen", "P", 1)]
+    assert compared(sel, "c") == []
+
+
+@pytest.mark.parametrize("field,value", [("heldout_demos", -1), ("heldout_demos", 1.5),
+                                         ("heldout_seed", -3), ("horizon_factor", 0.0)])
+def test_config_rejects_bad_values(field, value):
+    with pytest.raises(ConfigError, match=field):
+        EvaluateConfig(**{field: value})

@@ -1,0 +1,53 @@
+"""Restoring a saved segment start state is exact: the demonstration's own commands, replayed
+open loop from it, end in the state the demonstration ended the segment in."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sas_pipe.evaluate.goals import GoalTest
+from sas_pipe.evaluate.rollout import push_pose, replay_commands
+from sas_pipe.evaluate.startstate import restore_segment_start
+from sas_pipe.errors import InputFileError
+
+
+@pytest.mark.parametrize("segment", ["turn", "reposition"])
+def test_replay_of_logged_commands_reaches_the_logged_end_state(demo, segment):
+    log, track = demo
+    span = log.spans[segment]
+    end = span.last_step + 1       # the next segment's first step: the state after the last
+    ep = replay_commands(log, track, segment)
+    try:
+        base = np.asarray(ep.robot.base_pose()[0])
+        wrist = np.asarray(ep.robot.link_frame("wrist_marker_link")[0])
+        np.testing.assert_allclose(base, track.base_xyz[end], atol=1e-6)
+        np.testing.assert_allclose(wrist, track.wrist_xyz[end], atol=1e-6)
+        goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
+        assert goal.reached(ep), f"{segment}: the demonstrator's goal does not hold after replay"
+    finally:
+        ep.close()
+
+
+def test_restore_starts_where_the_log_says_and_idle_does_not_reach_the_goal(demo):
+    log, track = demo
+    span = log.spans["turn"]
+    ep = restore_segment_start(log, "turn")
+    try:
+        np.testing.assert_allclose(ep.robot.base_pose()[0], track.base_xyz[span.first_step],
+                                   atol=1e-9)
+        assert ep.world.latched
+        ep.robot.command_arm(np.zeros(4), 0.0)   # doing nothing must not turn the handle
+        ep.physics(ep.cfg.substeps * span.n_steps)
+        assert ep.world.latched
+        assert not GoalTest("turn").reached(ep)
+    finally:
+        ep.close()
+
+
+def test_a_log_without_saved_states_is_a_clear_error(demo):
+    log, _ = demo
+    stripped = type(log)(log.path, log.demo_id, log.seed, log.config_json, log.layout,
+                         log.success, log.spans, {})
+    with pytest.raises(InputFileError, match="no saved start state for segment 'push'"):
+        restore_segment_start(stripped, "push")
