@@ -86,7 +86,10 @@ def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
         rrb.Spatial3DView(origin=WORLD, name="world (from /tf)"),
         rrb.Vertical(
             rrb.TextDocumentView(origin=SEGMENT_ENTITY, name="segment"),
-            rrb.TimeSeriesView(origin=TRENDS_ROOT, name="error trends, all segments"),
+            # Only each segment's chosen space here: all of them are in the trends tab.
+            rrb.TimeSeriesView(origin=TRENDS_ROOT, name="error of the chosen space",
+                               contents=[trend_entity(t.segment, t.abstraction)
+                                         for t in content.trends if t.chosen] or "$origin/**"),
             row_shares=[1, 3],
         ),
         column_shares=[1, 2, 1.2],

@@ -16,6 +16,17 @@ from tests.report.synth_selection import write_selection
 DEMOS = (DemoSpec("demo_0000", 60), DemoSpec("demo_0001", 66))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def rerun_strict():
+    """Anything Rerun would only warn about (a mismatched column, a bad value) fails a test."""
+    import rerun as rr
+
+    was = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(was)
+
+
 def build_run(run_dir: Path, *, selection: bool = True) -> Path:
     make_run(run_dir, DEMOS)
     featurize(run_dir, FeaturizeConfig(), EngineConfig(progress=False))
