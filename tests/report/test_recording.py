@@ -198,3 +198,29 @@ def test_excess_trends_are_errors_minus_the_lowest_eligible(reported_run):
                 .join(floor, on="step").sort("step")
                 .select(pl.col("error") - pl.col("floor"))).to_series().to_numpy()
         np.testing.assert_allclose(got, want[: len(got)], rtol=1e-12, atol=1e-6)
+
+
+def test_a_log_without_cameras_or_sonar_still_records(reported_run, tmp_path):
+    """record --config cameras=false: no images, no boxes; the rest of the report is there."""
+    import dataclasses
+
+    from sas_pipe.report.assemble import assemble
+    from sas_pipe.report.demo_log import read_demo_log_file
+    from sas_pipe.report.features import read_features
+    from sas_pipe.report.readback import blueprint_views
+    from sas_pipe.report.selection import load_selection_outputs
+
+    run_dir = reported_run[0]
+    features = read_features(run_dir / C.FEATURES_DIR / f"{SHOWN.demo_id}.parquet")
+    demo = dataclasses.replace(read_demo_log_file(run_dir / C.LOGS_DIR / f"{SHOWN.demo_id}.mcap"),
+                               cameras={}, sonar=None, attachments={})
+    content = assemble(features, load_selection_outputs(run_dir), demo_id=SHOWN.demo_id,
+                       run_dir=str(run_dir))
+    path = R.write_recording(tmp_path / "r.rrd", demo, {}, content)
+    out = subprocess.run([str(RERUN), "rrd", "verify", str(path)], check=False,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    rows = read_recording(path).rows
+    assert not [e for e in rows if e.endswith("/image") or e == R.SONAR_ENTITY]
+    assert rows[R.SEGMENT_ENTITY] == len(C.SEGMENTS)
+    assert not [v for v in blueprint_views(path) if v[0] == "2D"]
