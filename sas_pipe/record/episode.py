@@ -7,9 +7,13 @@ once per control step with everything the log needs; the sink decides what to wr
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
+import os
+import sys
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Iterator, Protocol
 
 import numpy as np
 
@@ -45,6 +49,30 @@ class Sink(Protocol):
     def segment_start(self, episode: "Episode", segment: int, step: int) -> None: ...
 
 
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Send file descriptors 1 and 2 to /dev/null for a moment (C-level output included):
+    importing pybullet and connecting print a build banner and 'argv[0]=' on every call."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:              # no usable descriptors: nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)   # C stdio buffers go to /dev/null, not later
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [devnull]:
+            os.close(fd)
+
+
 def start_pose(rng: np.random.Generator, cfg: RecordConfig) -> tuple[float, float, float]:
     return (float(rng.uniform(-1, 1) * cfg.start_jitter_m),
             float(rng.uniform(-1, 1) * cfg.start_jitter_m),
@@ -56,15 +84,16 @@ class Episode:
 
     def __init__(self, seed: int, cfg: RecordConfig, layout: WorldLayout | None = None,
                  start: tuple[float, float, float] | None = None):
-        from pybullet_utils.bullet_client import BulletClient
-        import pybullet
-
         self.seed, self.cfg = seed, cfg
         seq = np.random.SeedSequence(seed)
         world_rng, noise_rng = (np.random.default_rng(s) for s in seq.spawn(2))
         self.layout = layout or random_layout(world_rng, cfg)
         self.start = start or start_pose(world_rng, cfg)
-        self.p = BulletClient(connection_mode=pybullet.DIRECT)
+        with _quiet_stdout():
+            import pybullet
+            from pybullet_utils.bullet_client import BulletClient
+
+            self.p = BulletClient(connection_mode=pybullet.DIRECT)
         self.p.setPhysicsEngineParameter(fixedTimeStep=1.0 / cfg.physics_rate_hz,
                                          numSolverIterations=SOLVER_ITERATIONS,
                                          deterministicOverlappingPairs=1)

@@ -212,3 +212,20 @@ def test_same_seed_same_bytes_other_seed_differs():
     c, _ = record_bytes(4, cfg)
     assert a == b
     assert a != c
+
+
+def test_log_structure_crcs_and_summary(full_log: DecodedLog):
+    """Chunk CRCs check out, the summary's statistics match, the profile is ros2."""
+    import io
+
+    from mcap.reader import make_reader
+
+    reader = make_reader(io.BytesIO(full_log.data), validate_crcs=True)
+    n = sum(1 for _ in reader.iter_messages())
+    summary = make_reader(io.BytesIO(full_log.data)).get_summary()
+    assert summary.statistics.message_count == n == sum(map(len, full_log.messages.values()))
+    assert make_reader(io.BytesIO(full_log.data)).get_header().profile == "ros2"
+    assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+    assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+    assert {c.topic for c in summary.channels.values()} == set(C.TOPIC_TYPES)
+    assert {s.name for s in summary.schemas.values()} == set(C.TOPIC_TYPES.values())
