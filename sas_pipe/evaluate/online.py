@@ -76,10 +76,11 @@ class OnlineFeatures:
     """Reads `ep`'s sensors each step and returns the featurizer's features.
 
     featurizer: a StepFeaturizer over sensor programs; only its input topics are decoded and
-    fed. The cameras are rendered only when a program reads the camera topic.
+    fed. A camera is rendered only when a program reads its topic (or all_cameras).
     """
 
-    def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str) -> None:
+    def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str,
+                 all_cameras: bool = False) -> None:
         self.ep, self.featurizer = ep, featurizer
         self._capture = _Capture()
         self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
@@ -87,8 +88,11 @@ class OnlineFeatures:
         inputs = featurizer.input_topics
         self._wanted = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                         if topic in inputs}
-        self.needs_camera = any(t in inputs for t in (C.TOPIC_CAMERA_LEFT_IMAGE,
-                                                      C.TOPIC_CAMERA_RIGHT_IMAGE))
+        # Rendering dominates the cost of a step, so only the cameras a program reads are
+        # rendered (all of them when the messages are also logged: `all_cameras`).
+        sides = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
+        self.sides = [s for s, t in sides.items() if all_cameras or t in inputs]
+        self.needs_camera = bool(self.sides)
         featurizer.reset()
 
     def observe(self, step: int) -> StepData:
@@ -100,7 +104,11 @@ class OnlineFeatures:
         contacts = ep.contacts.read()
         images = None
         if self.needs_camera and ep.camera is not None and step % ep.cfg.camera_every == 0:
-            images = {side: ep.camera.render(side) for side in ("left", "right")}
+            images = {side: ep.camera.render(side) for side in self.sides}
+            for side in ("left", "right"):
+                # the recorder's sink writes both sides; an unread, unrendered side repeats
+                # the rendered one (its message is built, never fed and never logged)
+                images.setdefault(side, images[self.sides[0]])
         return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
                         idle_command(ep.demo.segment), images)
 

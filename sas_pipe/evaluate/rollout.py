@@ -92,7 +92,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     writer = stream = sink = None
     files = ExitStack()
     try:
-        online = OnlineFeatures(ep, fz, log.demo_id)
+        online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
         prime(fz, log.path, int(round(span.first_step / ep.cfg.control_rate_hz * 1e9)))
         if save_log is not None:
             save_log.parent.mkdir(parents=True, exist_ok=True)

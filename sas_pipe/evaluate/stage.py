@@ -129,23 +129,30 @@ def compared(selection: pl.DataFrame, segment: str) -> list[tuple[str, str, int]
     return out
 
 
-def _run_seeds(run_dir: Path) -> list[int]:
+def _record_manifest(run_dir: Path) -> dict:
+    """The record stage's entry of RUN/manifest.json ({} if there is none)."""
     manifest = run_dir / MANIFEST_FILE
-    if manifest.is_file():
-        rec = json.loads(manifest.read_text()).get("record", {})
-        if rec.get("seeds"):
-            return [int(s) for s in rec["seeds"]]
+    if not manifest.is_file():
+        return {}
+    try:
+        return json.loads(manifest.read_text()).get("stages", {}).get("record", {})
+    except (OSError, ValueError):
+        return {}
+
+
+def _run_seeds(run_dir: Path) -> list[int]:
+    rec = _record_manifest(run_dir)
+    if rec.get("seeds"):
+        return [int(s) for s in rec["seeds"]]
     return [read_demo_log(p).seed for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))]
 
 
 def _record_config(run_dir: Path):
     from sas_pipe.record.config import RecordConfig
 
-    manifest = run_dir / MANIFEST_FILE
-    if manifest.is_file():
-        rec = json.loads(manifest.read_text()).get("record", {})
-        if rec.get("config"):
-            return RecordConfig(**json.loads(rec["config"]))
+    conf = _record_manifest(run_dir).get("config")
+    if conf:   # an object, or (older manifests) its JSON text
+        return RecordConfig(**(json.loads(conf) if isinstance(conf, str) else conf))
     return RecordConfig()
 
 

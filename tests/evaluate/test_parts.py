@@ -60,3 +60,26 @@ def test_compared_picks_chosen_runner_up_and_worst_eligible():
 def test_config_rejects_bad_values(field, value):
     with pytest.raises(ConfigError, match=field):
         EvaluateConfig(**{field: value})
+
+
+def test_start_states_come_from_logs_the_selection_did_not_fit(run_dir, tmp_path):
+    """A log whose feature table was not in the selection's input list is held out; the fit's
+    own log is not (unless named with --demos, and then it is marked in-fit)."""
+    import shutil
+
+    from sas_pipe.engine import EngineConfig
+    from sas_pipe.evaluate.stage import start_logs
+
+    run = tmp_path / "run"
+    (run / "logs").mkdir(parents=True)
+    src = run_dir / "logs" / "demo-000000.mcap"
+    shutil.copy(src, run / "logs" / "demo-000000.mcap")
+    shutil.copy(src, run / "logs" / "spare.mcap")
+    fit_ids = {"demo-000000"}
+    got = start_logs(run, EvaluateConfig(heldout_demos=1), EngineConfig(progress=False), None,
+                     fit_ids)
+    assert got == [(run / "logs" / "spare.mcap", True)]
+    got = start_logs(run, EvaluateConfig(heldout_demos=1), EngineConfig(progress=False),
+                     ["demo-000000"], fit_ids)
+    assert got == [(run / "logs" / "demo-000000.mcap", False)]
+    assert not (run / "evaluate").exists()    # nothing had to be recorded
