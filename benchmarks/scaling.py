@@ -27,8 +27,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-import pyarrow.parquet as pq
-import pyarrow as pa
+import polars as pl
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -90,11 +89,10 @@ def replicate_tables(base: Path, run: Path, n: int) -> None:
         dst = out / f"demo-{900000 + i:06d}.parquet"
         if dst.exists():
             continue
-        table = pq.read_table(tables[i % len(tables)])
-        idx = table.schema.get_field_index("demo_id")
-        table = table.set_column(idx, table.schema.field(idx),
-                                 pa.array([dst.stem] * table.num_rows, table.schema.field(idx).type))
-        pq.write_table(table, dst)
+        src = tables[i % len(tables)]
+        meta = {k: v for k, v in pl.read_parquet_metadata(src).items() if k != "ARROW:schema"}
+        df = pl.read_parquet(src).with_columns(pl.lit(dst.stem).alias("demo_id"))
+        df.write_parquet(dst, metadata=meta)
 
 
 def main() -> None:

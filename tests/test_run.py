@@ -113,7 +113,13 @@ def test_a_killed_run_resumes_to_the_same_results(reference, real_run):
 def test_ctrl_c_says_how_to_resume(real_run):
     proc = subprocess.Popen(_sas_pipe("featurize", str(real_run)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)  # let it import and start on the first log
+    features = real_run / C.FEATURES_DIR
+    deadline = time.monotonic() + 120
+    # Interrupt while the first table is being written (its temp file exists).
+    while proc.poll() is None and time.monotonic() < deadline:
+        if features.is_dir() and any(features.glob(".tmp-*")):
+            break
+        time.sleep(0.005)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:
@@ -121,6 +127,7 @@ def test_ctrl_c_says_how_to_resume(real_run):
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1].startswith("error: interrupted; run the same command")
     assert "Traceback" not in err
+    assert not list(features.glob(".tmp-*")), "the interrupted table's temp file survived"
 
 
 def _ranked(selection: pl.DataFrame, segment: str) -> list[str]:
@@ -160,20 +167,16 @@ def test_shuffling_a_segments_states_changes_the_choice_or_raises_its_error(refe
     out = tmp_path / "shuffled"
     (out / C.FEATURES_DIR).mkdir(parents=True)
     rng = np.random.default_rng(7)
-    import pyarrow.parquet as pq
-
     for src in sorted((run / C.FEATURES_DIR).glob("*.parquet")):
-        table = pq.read_table(src)
-        df = pl.from_arrow(table)
+        df = pl.read_parquet(src)
         sensors = [c for c in df.columns if c.startswith(C.SENSOR_PREFIX)]
         parts = []
         for seg in df["segment"].unique(maintain_order=True):
             part = df.filter(pl.col("segment") == seg)
             perm = rng.permutation(part.height)
             parts.append(part.with_columns([part[c].gather(perm) for c in sensors]))
-        shuffled = pl.concat(parts).to_arrow().cast(table.schema)
-        pq.write_table(shuffled.replace_schema_metadata(table.schema.metadata),
-                       out / C.FEATURES_DIR / src.name)
+        meta = {k: v for k, v in pl.read_parquet_metadata(src).items() if k != "ARROW:schema"}
+        pl.concat(parts).write_parquet(out / C.FEATURES_DIR / src.name, metadata=meta)
     after = select(out, SelectConfig(trends=False)).selection
     for seg in C.SEGMENTS:
         ranked = _ranked(before, seg)
