@@ -25,8 +25,8 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
-from sas_pipe.record.config import RecordConfig  # noqa: E402
-from sas_pipe.record.mcap_log import make_log_writer, record_demo  # noqa: E402
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.mcap_log import make_log_writer, record_demo
 
 
 def one(seed: int, cfg: RecordConfig) -> dict:

@@ -9,7 +9,8 @@ against mcap-ros2-support for every type, so the logs decode with any ROS 2 read
 from __future__ import annotations
 
 import struct
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 _HEADER = b"\x00\x01\x00\x00"   # CDR_LE encapsulation, options 0
 

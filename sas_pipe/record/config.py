@@ -86,11 +86,11 @@ class RecordConfig:
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
 
-    def replace(self, **changes: Any) -> "RecordConfig":
+    def replace(self, **changes: Any) -> RecordConfig:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_overrides(cls, pairs: list[str] | tuple[str, ...]) -> "RecordConfig":
+    def from_overrides(cls, pairs: list[str] | tuple[str, ...]) -> RecordConfig:
         """Build from 'KEY=VALUE' strings (the CLI's --config), converting each to its field type."""
         known = {f.name: f for f in fields(cls)}
         changes: dict[str, Any] = {}

@@ -14,12 +14,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sas_pipe.constants import (ARM_JOINT_LIMITS_RAD, ARM_VELOCITY_LIMIT_RAD_S,
-                                BASE_SPEED_LIMIT_M_S, GRIPPER_OPENING_LIMITS_M,
-                                GRIPPER_VELOCITY_LIMIT_M_S, SEGMENTS)
-from sas_pipe.record.robot import (ARM_DOF, FOREARM_M, GRASP_FROM_WRIST_M, SHOULDER_IN_BASE_M,
-                                   UPPER_ARM_M, Robot, wrap_angle)
-from sas_pipe.record.world import DOOR_THICKNESS_M, HANDLE_UNLATCH_RAD, World
+from sas_pipe.constants import (
+    ARM_JOINT_LIMITS_RAD,
+    ARM_VELOCITY_LIMIT_RAD_S,
+    GRIPPER_OPENING_LIMITS_M,
+    GRIPPER_VELOCITY_LIMIT_M_S,
+    SEGMENTS,
+)
+from sas_pipe.record.robot import (
+    ARM_DOF,
+    FOREARM_M,
+    GRASP_FROM_WRIST_M,
+    SHOULDER_IN_BASE_M,
+    UPPER_ARM_M,
+    Robot,
+    wrap_angle,
+)
+from sas_pipe.record.world import HANDLE_UNLATCH_RAD, World
 
 STOW_RAD = np.array([0.0, 1.25, -2.5, 0.0])   # arm folded up and back over the base
 GRIPPER_OPEN_M = 0.07
@@ -272,7 +283,7 @@ class Demonstrator:
         elif self.phase == 2 and self.traj.done(t):          # to the push pose, fingers shut
             self.gripper_target = GRIPPER_OPENING_LIMITS_M[0]
             hub = self.world.handle_grasp_point(0.0)
-            pos, yaw = self.robot.base_pose()
+            pos, _ = self.robot.base_pose()
             target = np.array([hub[0] - PUSH_GAP_M - FINGERTIP_BEYOND_GRASP_M,
                                pos[1], PUSH_HEIGHT_M])
             self._plan(self.ik(target, 0.0), t, 1.5)

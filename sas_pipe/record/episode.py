@@ -12,8 +12,9 @@ import ctypes
 import math
 import os
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -44,9 +45,9 @@ class StepData:
 
 
 class Sink(Protocol):
-    def control_step(self, episode: "Episode", data: StepData) -> None: ...
+    def control_step(self, episode: Episode, data: StepData) -> None: ...
 
-    def segment_start(self, episode: "Episode", segment: int, step: int) -> None: ...
+    def segment_start(self, episode: Episode, segment: int, step: int) -> None: ...
 
 
 @contextlib.contextmanager

@@ -11,8 +11,7 @@ from sas_pipe import __version__
 from sas_pipe.constants import LOGS_DIR
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, \
-    update_manifest
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.mcap_log import demo_name, make_log_writer, record_demo
 

@@ -13,8 +13,14 @@ import math
 
 import numpy as np
 
-from sas_pipe.constants import (ARM_JOINTS, BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S,
-                                FINGER_JOINTS, WHEEL_JOINTS, WRIST_JOINT)
+from sas_pipe.constants import (
+    ARM_JOINTS,
+    BASE_SPEED_LIMIT_M_S,
+    BASE_TURN_LIMIT_RAD_S,
+    FINGER_JOINTS,
+    WHEEL_JOINTS,
+    WRIST_JOINT,
+)
 from sas_pipe.data_files import data_path
 
 WHEEL_RADIUS_M = 0.07

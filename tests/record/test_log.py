@@ -186,7 +186,7 @@ def test_blob_hues_used_only_by_their_objects(full_log: DecodedLog):
                 if rgba[:3] not in C.BLOB_COLOURS_RGB.values():
                     colours.append(rgba[:3])
     for colour in colours:
-        h, s, _ = colorsys.rgb_to_hsv(*colour)
+        _, s, _ = colorsys.rgb_to_hsv(*colour)
         assert s < 0.6, f"{colour} is saturated enough to be confused with a blob colour"
 
 

@@ -42,7 +42,7 @@ def test_floor_culling_hides_no_visible_floor():
     ep = Episode(7, RecordConfig())
     try:
         checked = floor_px = 0
-        for step in range(0, 400):
+        for step in range(400):
             cmd = ep.demo.step(step)
             ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
             ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)

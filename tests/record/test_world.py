@@ -3,8 +3,6 @@ opens when pushed. All forces here are physical (external forces, the robot's wh
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
