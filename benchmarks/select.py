@@ -119,6 +119,7 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
             for c, v in nb:
                 acc.add_demo(c, v, r, RHO)
             acc.errors(RHO, 1e-8)
+            acc.release()
 
         reps = max(1, args.repeats // 2)
         t_fit = min(best_time(fit_solve, 1) for _ in range(reps))

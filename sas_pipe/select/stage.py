@@ -37,7 +37,7 @@ from sas_pipe.select.criteria import bic, heldout_error, rank_scores
 from sas_pipe.select.demo import AbstractionPlan, DemoItem, DemoResult, Moments, RunPlan, demo_task
 from sas_pipe.select.stats import Stats, solve
 from sas_pipe.select.tables import check_numeric, feature_tables, read_spec, sensor_and_motor
-from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
+from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, release_pool, trend_task
 
 
 def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
@@ -260,6 +260,13 @@ def _frame(rows: list[dict]) -> pl.DataFrame:
                         orient="row") if rows else pl.DataFrame(schema=_SCHEMA)
 
 
+def _trend_results(items: list[TrendItem], engine: EngineConfig):
+    for i, outcome in iter_tasks(trend_task, items, engine, "select: trends"):
+        if not outcome.ok:
+            raise SasPipeError(outcome.error)
+        yield i, outcome.result
+
+
 TRENDS_SCHEMA = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
                  "steps_to_end": pl.Int64, "error": pl.Float64, "n_samples": pl.Int64}
 
@@ -286,10 +293,11 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
         if group:
             items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge))
     frames: dict[int, pl.DataFrame] = {}
-    for i, outcome in iter_tasks(trend_task, items, engine, "select: trends"):
-        if not outcome.ok:
-            raise SasPipeError(outcome.error)
-        res = outcome.result
+    try:
+        results = list(_trend_results(items, engine))
+    finally:
+        release_pool()      # the driver's own pool (workers == 1); worker processes exit
+    for i, res in results:
         parts = []
         for name, err in res.errors.items():
             parts.append(pl.DataFrame({

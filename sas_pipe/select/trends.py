@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 from scipy.linalg import solve_triangular
-from scipy.linalg.blas import dsyrk
+from scipy.linalg.blas import daxpy, dsyrk
 
 from sas_pipe.select.demo import DemoArrays, RunPlan, load_demo
 from sas_pipe.select.stats import dense_from_band, ridge_for, segment_rewards
@@ -79,6 +79,33 @@ def bytes_per_abstraction(t_max: int, p: int) -> int:
     return 8 * t_max * (p * p + p + DEMO_BATCH * p)
 
 
+# Freed Inc_A arrays, by shape, for the next trend task in this process. Fresh memory costs a
+# page fault per 4 kB on first touch, which for a (T_max, p, p) array was most of the trend
+# time; zeroing a reused array is a plain memset. `release_pool` empties it.
+_POOL: dict[tuple[int, ...], list[np.ndarray]] = {}
+
+
+def _zeros(shape: tuple[int, ...]) -> np.ndarray:
+    free = _POOL.get(shape)
+    if free:
+        arr = free.pop()
+        arr.fill(0.0)
+        return arr
+    # A new segment length: the pooled arrays of other lengths will not be asked for again
+    # soon, so they go (the pool never holds more than one task's arrays).
+    for other in [k for k in _POOL if k[0] != shape[0]]:
+        del _POOL[other]
+    return np.zeros(shape)
+
+
+def _give_back(arr: np.ndarray) -> None:
+    _POOL.setdefault(arr.shape, []).append(arr)
+
+
+def release_pool() -> None:
+    _POOL.clear()
+
+
 class _Accumulator:
     """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
 
@@ -95,7 +122,7 @@ class _Accumulator:
         Inc_b be formed from summed features alone (see errors())."""
         self.p = p
         self.t_max = t_max
-        self.inc_A = np.zeros((t_max, p, p))
+        self.inc_A = _zeros((t_max, p, p))
         self.inc_b = np.zeros((t_max, p))
         self.common_rewards = common_rewards
         self.phi_sum = np.zeros((t_max, p))
@@ -154,14 +181,11 @@ class _Accumulator:
             Z = decayed_cumsum(self.phi_sum, rho)
             Z_prev = np.vstack([np.zeros((1, p)), Z[:-1]])
             self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
-        S_A, S_b = np.zeros((p, p)), np.zeros(p)
-        Sb_all = np.empty((t_max, p))
-        for k in range(t_max):
-            S_A *= rho
-            S_A += self.inc_A[k]
-            S_b = rho * S_b + self.inc_b[k]
-            self.inc_A[k] = S_A
-            Sb_all[k] = S_b
+        # S_k = rho S_{k-1} + Inc_k, in place (Inc_A becomes S): one axpy per step.
+        flat = self.inc_A.reshape(t_max, p * p)
+        for k in range(1, t_max):
+            daxpy(flat[k - 1], flat[k], a=rho)
+        Sb_all = decayed_cumsum(self.inc_b, rho)
         out = np.empty(t_max)
         for s in range(0, t_max, STEP_CHUNK):
             A = self.inc_A[s:s + STEP_CHUNK]
@@ -191,6 +215,11 @@ class _Accumulator:
                     out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
         return out
 
+    def release(self) -> None:
+        """Hand Inc_A back to the pool (the accumulator is unusable afterwards)."""
+        _give_back(self.inc_A)
+        del self.inc_A
+
 
 def trend_task(item: TrendItem) -> TrendResult:
     """Stream every demonstration (in item.paths order) through the accumulators of
@@ -216,5 +245,5 @@ def trend_task(item: TrendItem) -> TrendResult:
     errors = {}
     for a, acc in zip(abst, accs):
         errors[a.name] = acc.errors(plan.rho, item.ridge)
-        del acc.inc_A
+        acc.release()
     return TrendResult(item.segment, errors, n_samples)
