@@ -12,7 +12,12 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "paper") -> list[str]
         rows = selection.filter(selection["segment"] == segment)
         best = rows.filter(rows["selected"])
         if best.height == 0:
-            why = "empty segment" if rows["n_samples"].max() == 0 else "no eligible abstraction"
+            if rows["n_samples"].max() == 0:
+                why = "empty segment"
+            elif rows["eligible"].any():
+                why = f"no {criterion} score: the held-out error needs 2 or more demonstrations"
+            else:
+                why = "no eligible abstraction"
             lines.append(f"{segment}: none ({why})")
             continue
         b = best.row(0, named=True)

@@ -142,3 +142,12 @@ def test_ranges_metadata_not_json(tmp_path):
     lib.write_text(spec.library_toml())
     one_line_error(run(tmp_path / "run", "--abstractions", lib), RANGES_METADATA_KEY)
     assert json.loads(json.dumps(spec.ranges()))
+
+
+def test_heldout_with_one_demonstration_selects_nothing_and_says_why(tmp_path):
+    runp, lib = make_run(tmp_path, n=1)
+    res = run(runp, "--abstractions", lib, "--basis", "linear", "--criterion", "heldout")
+    assert res.exit_code == 0, res.output
+    assert "one: none (no heldout score" in res.output
+    ok = run(runp, "--abstractions", lib, "--basis", "linear")
+    assert "one: sig (paper" in ok.output
