@@ -34,6 +34,13 @@ from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
 
 EVALUATE_DIR = "evaluate"
 EVALUATION_FILE = "evaluation.parquet"
+PATHS_FILE = "paths.parquet"
+PATH_KEY = "_path"
+PATHS_SCHEMA = {
+    "demo_id": pl.String, "segment": pl.String, "role": pl.String, "abstraction": pl.String,
+    "step": pl.Int64, "base_x": pl.Float64, "base_y": pl.Float64, "base_z": pl.Float64,
+    "wrist_x": pl.Float64, "wrist_y": pl.Float64, "wrist_z": pl.Float64,
+}
 ROLLOUTS_DIR = "rollouts"
 
 SCHEMA = {
@@ -110,7 +117,27 @@ def run_one(task: Task) -> dict:
         "end_dist_wrist_m": float(np.linalg.norm(res.wrist_xyz[-1] - track.wrist_xyz[end])),
         "wall_s": time.perf_counter() - t0,
         "rollout_log": None if res.log_path is None else str(res.log_path),
+        PATH_KEY: {"base": res.base_xyz.tolist(), "wrist": res.wrist_xyz.tolist()},
     }
+
+
+def paths_frame(rows: list[dict]) -> pl.DataFrame:
+    """paths.parquet: the executed base and wrist-marker positions (world, m) of every rollout,
+    one row per state (step 0 = the segment's start state), for drawing beside the
+    demonstration."""
+    parts = []
+    for r in rows:
+        base = np.asarray(r[PATH_KEY]["base"], float).reshape(-1, 3)
+        wrist = np.asarray(r[PATH_KEY]["wrist"], float).reshape(-1, 3)
+        n = len(base)
+        parts.append(pl.DataFrame({
+            "demo_id": [r["demo_id"]] * n, "segment": [r["segment"]] * n,
+            "role": [r["role"]] * n, "abstraction": [r["abstraction"]] * n,
+            "step": np.arange(n, dtype=np.int64),
+            "base_x": base[:, 0], "base_y": base[:, 1], "base_z": base[:, 2],
+            "wrist_x": wrist[:, 0], "wrist_y": wrist[:, 1], "wrist_z": wrist[:, 2]},
+            schema=PATHS_SCHEMA))
+    return pl.concat(parts) if parts else pl.DataFrame(schema=PATHS_SCHEMA)
 
 
 def compared(selection: pl.DataFrame, segment: str) -> list[tuple[str, str, int]]:
@@ -224,6 +251,24 @@ class EvaluateResult:
                     {r: i for i, r in enumerate(ROLES)}, return_dtype=pl.Int32).alias("_r"))
                 .sort("segment_index", "_r").drop("_r"))
 
+    def markdown(self) -> str:
+        """A summary.md section: success rate per segment, chosen vs runner-up vs worst."""
+        st = self.success_table()
+        held = self.table.filter(pl.col("heldout")).height > 0
+        n_demos = self.table.filter(pl.col("heldout") == held)["demo_id"].n_unique()
+        out = ["## Fitted policies in the simulator", "",
+               f"Closed-loop rollouts from the segment start states of {n_demos} "
+               f"{'held-out' if held else 'in-fit'} demonstration(s) (`sas-pipe evaluate`); "
+               "success = the demonstrator's goal test within 1.5x the demonstrated length.",
+               "", "| segment | chosen | runner-up | worst |", "| --- | --- | --- | --- |"]
+        for seg in dict.fromkeys(st["segment"].to_list()):
+            rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
+                named=True)}
+            cells = ["-" if (r := rows.get(role)) is None else
+                     f"{r['abstraction']}: {r['successes']}/{r['rollouts']}" for role in ROLES]
+            out.append(f"| {seg} | " + " | ".join(cells) + " |")
+        return "\n".join(out) + "\n"
+
     def lines(self) -> list[str]:
         """The printed table: one line per segment, chosen vs runner-up vs worst."""
         st = self.success_table()
@@ -247,6 +292,15 @@ class EvaluateResult:
             out.append(f"{len(self.failures)} rollout(s) failed to run, first: "
                        f"{next(iter(self.failures.items()))}")
         return out
+
+
+def load_evaluation(run_dir: str | Path) -> EvaluateResult:
+    """RUN/evaluate/evaluation.parquet as an EvaluateResult (for report and users)."""
+    path = Path(run_dir) / EVALUATE_DIR / EVALUATION_FILE
+    if not path.is_file():
+        raise RunDirError(run_dir, f"no {EVALUATE_DIR}/{EVALUATION_FILE}",
+                          "run `sas-pipe evaluate RUN_DIR` first")
+    return EvaluateResult(pl.read_parquet(path), path, {})
 
 
 def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
@@ -288,9 +342,12 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                 out.error or "unknown error"
     if not rows:
         raise BatchError("evaluate", failures)
-    table = pl.DataFrame(rows, schema=SCHEMA)
+    with atomic_output(out_dir / PATHS_FILE) as tmp:
+        paths_frame(rows).write_parquet(tmp)
+    table = pl.DataFrame([{k: v for k, v in r.items() if k != PATH_KEY} for r in rows],
+                         schema=SCHEMA)
     path = out_dir / EVALUATION_FILE
-    with atomic_output(path) as tmp:
+    with atomic_output(path) as tmp:   # last: its presence marks a complete evaluation
         table.write_parquet(tmp)
     result = EvaluateResult(table, path, failures)
     st = result.success_table()

@@ -8,7 +8,8 @@ import polars as pl
 from click.testing import CliRunner
 
 from sas_pipe.cli import main
-from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, SCHEMA
+from sas_pipe.evaluate.stage import (EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE, SCHEMA,
+                                     load_evaluation)
 
 from .conftest import DEMO
 
@@ -36,6 +37,15 @@ def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
     assert (table["max_steps"] == int(-(-0.6 * table["demo_steps"][0] // 1))).all()
     assert (table["steps"] <= table["max_steps"]).all()
     assert table["action_dist"].is_not_nan().all()
+    paths = pl.read_parquet(run_dir / EVALUATE_DIR / PATHS_FILE)
+    for row in table.iter_rows(named=True):   # the start state, then one state per step run
+        mine = paths.filter(pl.col("abstraction") == row["abstraction"])
+        assert mine["step"].to_list() == list(range(mine.height))
+        assert mine.height in (row["steps"], row["steps"] + 1)
+    loaded = load_evaluation(run_dir)
+    assert loaded.table.equals(table)
+    md = loaded.markdown()
+    assert f"| turn | {chosen}: " in md and md.startswith("## Fitted policies")
     out = result.output.splitlines()
     assert out[0].startswith(f"evaluate: {table.height} rollouts from 1 in-fit")
     assert out[2].startswith("turn") and chosen in out[2]
