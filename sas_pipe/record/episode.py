@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.demonstrator import Command, Demonstrator
+from sas_pipe.record.demonstrator import STOW_RAD, Command, Demonstrator
 from sas_pipe.record.robot import Robot
 from sas_pipe.record.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
 from sas_pipe.record.world import World, WorldLayout, random_layout
@@ -100,7 +100,7 @@ class Episode:
                                          deterministicOverlappingPairs=1)
         self.p.setGravity(0, 0, -9.81)
         self.world = World(self.p, self.layout)
-        self.robot = Robot(self.p, *self.start)
+        self.robot = Robot(self.p, *self.start, arm_start_rad=STOW_RAD)
         self.noise_rng = noise_rng
         self.sonar = SonarRing(self.p, self.robot, cfg, noise_rng)
         self.contacts = ContactSensors(self.p, self.robot)

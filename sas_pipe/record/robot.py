@@ -43,7 +43,8 @@ SENSOR_LINKS = {"upper_arm": "upper_arm", "forearm": "forearm", "wrist": "wrist"
 class Robot:
     """Spangle loaded into a client at a start pose (x, y in m, yaw in rad)."""
 
-    def __init__(self, client, x: float, y: float, yaw: float):
+    def __init__(self, client, x: float, y: float, yaw: float,
+                 arm_start_rad: np.ndarray | None = None):
         p = self.p = client
         self.urdf_path = data_path("spangle.urdf")
         self.body = p.loadURDF(str(self.urdf_path), [x, y, BASE_HEIGHT_M + 0.005],
@@ -68,6 +69,9 @@ class Robot:
         # group 2 and moving ones in group 1; the sensors' rays test groups 1 and 2 only.
         for link in [-1] + list(range(p.getNumJoints(self.body))):
             p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, 0xFFFF)
+        if arm_start_rad is not None:   # start with the arm stowed, not stretched out
+            for name, q in zip(ARM_DOF, arm_start_rad):
+                p.resetJointState(self.body, self.joint[name], float(q))
         # PyBullet's default velocity motors would brake every joint: start them all at rest.
         self.command_base(0.0, 0.0)
         self.command_arm(np.zeros(4), 0.0)
