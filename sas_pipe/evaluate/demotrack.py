@@ -74,7 +74,7 @@ def read_track(path: Path, control_rate_hz: float, n_steps: int) -> DemoTrack:
     try:
         with path.open("rb") as f:
             for _, channel, message, msg in make_reader(f).iter_decoded_messages(topics=topics):
-                step = int(round(message.log_time * control_rate_hz / 1e9))
+                step = round(message.log_time * control_rate_hz / 1e9)
                 if not 0 <= step < n_steps:
                     continue
                 if channel.topic == C.TOPIC_TF:

@@ -84,7 +84,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             topics: dict[str, str] | None = None) -> RolloutResult:
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring)."""
     span = log.spans[segment]
-    max_steps = int(math.ceil(horizon_factor * span.n_steps))
+    max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.basis.columns, topics)
     actuator = Actuator(fit.motor, _held_gripper(track, span.first_step))
     goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
@@ -93,7 +93,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     files = ExitStack()
     try:
         online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
-        prime(fz, log.path, int(round(span.first_step / ep.cfg.control_rate_hz * 1e9)))
+        prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
         if save_log is not None:
             save_log.parent.mkdir(parents=True, exist_ok=True)
             # renamed into place only when complete (closed before the rename below)

@@ -23,7 +23,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
-from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS, TOPIC_ARM_COMMAND
+from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
 from sas_pipe.evaluate.config import ROLES, EvaluateConfig
@@ -97,7 +97,7 @@ def run_one(task: Task) -> dict:
     fit = task.fit
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log))
-    cols, demo_u = track.actions(fit.motor, span.first_step, span.last_step)
+    _, demo_u = track.actions(fit.motor, span.first_step, span.last_step)
     ranges = list(MOTORS[fit.motor]().columns().values())
     lo, hi = np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
@@ -256,11 +256,12 @@ class EvaluateResult:
         st = self.success_table()
         held = self.table.filter(pl.col("heldout")).height > 0
         n_demos = self.table.filter(pl.col("heldout") == held)["demo_id"].n_unique()
-        out = ["## Fitted policies in the simulator", "",
-               f"Closed-loop rollouts from the segment start states of {n_demos} "
-               f"{'held-out' if held else 'in-fit'} demonstration(s) (`sas-pipe evaluate`); "
-               "success = the demonstrator's goal test within 1.5x the demonstrated length.",
-               "", "| segment | chosen | runner-up | worst |", "| --- | --- | --- | --- |"]
+        horizon = float((self.table["max_steps"] / self.table["demo_steps"]).max())
+        intro = (f"Closed-loop rollouts from the segment start states of {n_demos} "
+                 f"{'held-out' if held else 'in-fit'} demonstration(s) (`sas-pipe evaluate`); "
+                 "success = the demonstrator's goal test within "
+                 f"{horizon:.2g}x the demonstrated length.")
+        out = ["## Fitted policies in the simulator", "", intro, "", "| segment | chosen | runner-up | worst |", "| --- | --- | --- | --- |"]
         for seg in dict.fromkeys(st["segment"].to_list()):
             rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
                 named=True)}
@@ -273,9 +274,11 @@ class EvaluateResult:
         """The printed table: one line per segment, chosen vs runner-up vs worst."""
         st = self.success_table()
         held = self.table.filter(pl.col("heldout")).height > 0
-        out = [f"evaluate: {self.table.height} rollouts from "
-               f"{self.table['demo_id'].n_unique()} {'held-out ' if held else 'in-fit '}"
-               f"demonstration(s) -> {self.path}"]
+        kind = "held-out" if held else "in-fit"
+        n_demos = self.table["demo_id"].n_unique()
+        first = (f"evaluate: {self.table.height} rollouts from {n_demos} {kind} "
+                 f"demonstration(s) -> {self.path}")
+        out = [first]
         head = f"{'segment':<11} " + " ".join(f"{r:<34}" for r in ROLES)
         out.append(head.rstrip())
         for seg in dict.fromkeys(st["segment"].to_list()):

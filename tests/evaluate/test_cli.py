@@ -8,8 +8,13 @@ import polars as pl
 from click.testing import CliRunner
 
 from sas_pipe.cli import main
-from sas_pipe.evaluate.stage import (EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE, SCHEMA,
-                                     load_evaluation)
+from sas_pipe.evaluate.stage import (
+    EVALUATE_DIR,
+    EVALUATION_FILE,
+    PATHS_FILE,
+    SCHEMA,
+    load_evaluation,
+)
 
 from .conftest import DEMO
 

@@ -62,9 +62,9 @@ def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_
             assert _same(phi[c], offline[c][i]), (c, i, phi[c], offline[c][i])
     # the logged commands are the policy's executed (clipped) actions
     with path.open("rb") as f:
+        from sas_pipe.abstractions.config import FeaturizeConfig
         from sas_pipe.abstractions.registry import MOTORS
         from sas_pipe.abstractions.step import StepFeaturizer
-        from sas_pipe.abstractions.config import FeaturizeConfig
 
         motor = StepFeaturizer([MOTORS[fit.motor]()], FeaturizeConfig().topics)
         logged = featurize_stream(path, f, motor).columns

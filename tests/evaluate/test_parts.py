@@ -6,8 +6,11 @@ import numpy as np
 import polars as pl
 import pytest
 
-from sas_pipe.constants import ARM_VELOCITY_LIMIT_RAD_S, BASE_SPEED_LIMIT_M_S, \
-    GRIPPER_VELOCITY_LIMIT_M_S
+from sas_pipe.constants import (
+    ARM_VELOCITY_LIMIT_RAD_S,
+    BASE_SPEED_LIMIT_M_S,
+    GRIPPER_VELOCITY_LIMIT_M_S,
+)
 from sas_pipe.errors import ConfigError, SasPipeError
 from sas_pipe.evaluate.actuate import Actuator
 from sas_pipe.evaluate.config import EvaluateConfig

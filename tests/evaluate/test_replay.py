@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sas_pipe.errors import InputFileError
 from sas_pipe.evaluate.goals import GoalTest
 from sas_pipe.evaluate.rollout import push_pose, replay_commands
 from sas_pipe.evaluate.startstate import restore_segment_start
-from sas_pipe.errors import InputFileError
 
 
 @pytest.mark.parametrize("segment", ["turn", "reposition"])
