@@ -65,24 +65,36 @@ def make_log_writer(stream: IO[bytes]) -> McapWriter:
 
 
 class McapSink:
-    """Receives an Episode's control steps and writes them to `writer` (`make_log_writer`)."""
+    """Receives an Episode's control steps and writes them to `writer`.
 
-    def __init__(self, writer: McapWriter, demo_id: str, seed: int, cfg):
+    writer: a `make_log_writer` (mcap Writer; messages packed by `record.cdr`, the default) or
+    an mcap-ros2-support Writer from `sas_pipe.rosmsgs.make_writer` (its own generic encoder,
+    about 10x slower; the same message bytes, tested)."""
+
+    def __init__(self, writer, demo_id: str, seed: int, cfg):
         self.writer, self.demo_id, self.seed, self.cfg = writer, demo_id, seed, cfg
-        schema_ids: dict[str, int] = {}
-        self.channels: dict[str, tuple[int, str]] = {}
+        self.ros2_writer = hasattr(writer, "register_msgdef")
+        schema_ids: dict[str, Any] = {}
+        self.channels: dict[str, tuple[Any, str]] = {}
         for topic, dtype in C.TOPIC_TYPES.items():
             if dtype not in schema_ids:
-                schema_ids[dtype] = writer.register_schema(dtype, "ros2msg",
-                                                           msgdef(dtype).encode())
-            self.channels[topic] = (writer.register_channel(topic, "cdr", schema_ids[dtype]),
-                                    dtype)
+                schema_ids[dtype] = (writer.register_msgdef(dtype, msgdef(dtype))
+                                     if self.ros2_writer else
+                                     writer.register_schema(dtype, "ros2msg",
+                                                            msgdef(dtype).encode()))
+            channel = schema_ids[dtype] if self.ros2_writer else \
+                writer.register_channel(topic, "cdr", schema_ids[dtype])
+            self.channels[topic] = (channel, dtype)
         self.sequence = 0
 
     def _write(self, topic: str, msg: dict[str, Any], t_ns: int) -> None:
         channel, dtype = self.channels[topic]
-        self.writer.add_message(channel_id=channel, log_time=t_ns, data=encode(dtype, msg),
-                                publish_time=t_ns, sequence=self.sequence)
+        if self.ros2_writer:
+            self.writer.write_message(topic, channel, msg, log_time=t_ns, publish_time=t_ns,
+                                      sequence=self.sequence)
+        else:
+            self.writer.add_message(channel_id=channel, log_time=t_ns, data=encode(dtype, msg),
+                                    publish_time=t_ns, sequence=self.sequence)
         self.sequence += 1
 
     # --- Sink protocol ----------------------------------------------------------------------

@@ -56,3 +56,23 @@ def test_recorded_messages_match_the_reference_encoder(monkeypatch):
     record_demo(writer, 2, RecordConfig(max_duration_s=5.0))
     writer.finish()
     assert set(seen) == set(C.TOPIC_TYPES)
+
+
+def test_same_messages_through_mcap_ros2_support_writer():
+    """The recorder also writes through mcap-ros2-support's Writer; every message's topic, time
+    and bytes are the same as through the fast path."""
+    from mcap.reader import make_reader
+
+    from sas_pipe.rosmsgs import make_writer
+
+    cfg = RecordConfig(max_duration_s=5.0)
+    logs = []
+    for factory in (make_log_writer, make_writer):
+        buf = io.BytesIO()
+        writer = factory(buf)
+        record_demo(writer, 1, cfg)
+        writer.finish()
+        reader = make_reader(io.BytesIO(buf.getvalue()))
+        logs.append([(ch.topic, m.log_time, m.publish_time, m.sequence, m.data)
+                     for _, ch, m in reader.iter_messages(log_time_order=False)])
+    assert len(logs[0]) > 500 and logs[0] == logs[1]
