@@ -24,7 +24,7 @@ def _names(value: str | None) -> list[str] | None:
 @click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
 @click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
               help="Held-out demonstrations to start from; missing ones are recorded into "
-                   "RUN_DIR/evaluate/logs.")
+                   "RUN_DIR/evaluate/logs (0: all there are, none recorded).")
 @click.option("--heldout-seed", type=int, default=None,
               help="Seed of the first held-out demonstration (default: one past the run's "
                    "largest seed).")

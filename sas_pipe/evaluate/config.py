@@ -15,6 +15,7 @@ class EvaluateConfig:
 
     heldout_demos: held-out demonstrations to evaluate from (their segment start states are
         the rollouts' start states); missing ones are recorded into RUN/evaluate/logs.
+        0: every held-out log already there, none recorded.
     heldout_seed: seed of the first held-out demonstration to record (None: one past the
         largest seed the run recorded).
     horizon_factor: a rollout runs at most ceil(horizon_factor x the demonstrated segment

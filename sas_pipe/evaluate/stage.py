@@ -217,7 +217,7 @@ def start_logs(run_dir: Path, cfg: EvaluateConfig, engine: EngineConfig,
                 raise EvaluateError("demonstration", name, sorted(known))
         return [(known[name], name not in fit_ids) for name in demos]
     pool = {**{k: p for k, p in run_logs.items() if k not in fit_ids}, **eval_logs}
-    if len(pool) < cfg.heldout_demos:
+    if 0 < cfg.heldout_demos and len(pool) < cfg.heldout_demos:
         seeds = _run_seeds(run_dir) + [read_demo_log(p).seed for p in eval_logs.values()]
         first = cfg.heldout_seed if cfg.heldout_seed is not None else max(seeds, default=-1) + 1
         for p in record_heldout(run_dir, cfg.heldout_demos - len(pool), first, engine):
@@ -225,7 +225,10 @@ def start_logs(run_dir: Path, cfg: EvaluateConfig, engine: EngineConfig,
     if not pool:
         raise RunDirError(run_dir, "no held-out demonstrations to start from",
                           "give --heldout N (N >= 1) or --demos NAME")
-    return [(p, True) for _, p in sorted(pool.items())][:max(cfg.heldout_demos, 1)]
+    chosen = sorted(pool.items())
+    if cfg.heldout_demos:          # 0: every held-out log there is, none recorded
+        chosen = chosen[:cfg.heldout_demos]
+    return [(p, True) for _, p in chosen]
 
 
 @dataclass

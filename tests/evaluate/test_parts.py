@@ -85,4 +85,7 @@ def test_start_states_come_from_logs_the_selection_did_not_fit(run_dir, tmp_path
     got = start_logs(run, EvaluateConfig(heldout_demos=1), EngineConfig(progress=False),
                      ["demo-000000"], fit_ids)
     assert got == [(run / "logs" / "demo-000000.mcap", False)]
+    got = start_logs(run, EvaluateConfig(heldout_demos=0), EngineConfig(progress=False), None,
+                     fit_ids)
+    assert got == [(run / "logs" / "spare.mcap", True)]
     assert not (run / "evaluate").exists()    # nothing had to be recorded
