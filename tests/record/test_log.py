@@ -229,3 +229,9 @@ def test_log_structure_crcs_and_summary(full_log: DecodedLog):
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
     assert {c.topic for c in summary.channels.values()} == set(C.TOPIC_TYPES)
     assert {s.name for s in summary.schemas.values()} == set(C.TOPIC_TYPES.values())
+
+
+def test_full_demonstration_is_byte_identical(full_log: DecodedLog):
+    """The whole default log (cameras, stored simulator states, attachments) repeats exactly."""
+    again, _ = record_bytes(0, RecordConfig())
+    assert again == full_log.data
