@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -44,6 +45,32 @@ def one(seed: int, cfg: RecordConfig) -> dict:
             "segments": [[n, b - a + 1] for n, a, b in ep.demo.segment_spans(ep.last_step)]}
 
 
+def render_cost(seed: int, every: int = 20) -> tuple[float, int]:
+    """Mean CPU ms of one stereo pair (render + noise, no PNG), over poses of a demonstration."""
+    from sas_pipe.record.episode import Episode
+
+    ep = Episode(seed, RecordConfig())
+    total, n = 0.0, 0
+    try:
+        for step in range(int(RecordConfig().max_duration_s * 20)):
+            if ep.demo.done:
+                break
+            cmd = ep.demo.step(step)
+            ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+            ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+            if step % every == 0:
+                c0 = time.process_time()
+                ep.world.show_floor_from(ep.camera.floor_start_x())
+                for side in ("left", "right"):
+                    ep.camera.render(side)
+                total += time.process_time() - c0
+                n += 1
+            ep.physics(ep.cfg.substeps)
+    finally:
+        ep.close()
+    return 1000 * total / n, n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="seed of the timed demonstration")
@@ -56,6 +83,9 @@ def main() -> None:
         print(f"{label:24s} seed {r['seed']}: {r['sim_s']} s simulated, {r['wall_s']} s wall "
               f"(RTF {r['rtf_wall']}x), {r['cpu_s']} s CPU (RTF {r['rtf_cpu']}x), "
               f"log {r['log_mb']} MB", flush=True)
+    ms, n = render_cost(args.seed)
+    print(f"rendering: {ms:.1f} ms CPU per stereo pair (160x120 x 2, TinyRenderer), mean of {n} "
+          f"poses along seed {args.seed}", flush=True)
     if args.seeds > 0:
         ok, short = 0, 0
         for seed in range(args.seeds):
@@ -65,6 +95,7 @@ def main() -> None:
             print(json.dumps(r), flush=True)
         print(f"success: {ok} of {args.seeds} seeds; demonstrations with a segment < 40 steps: "
               f"{short}")
+    print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":
