@@ -3,6 +3,8 @@ opens when pushed. All forces here are physical (external forces, the robot's wh
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -63,14 +65,19 @@ def test_latched_door_stays_shut_under_a_strong_push(episode):
 
 
 def test_handle_part_turned_springs_back_and_door_stays_latched(episode):
-    _turn_handle(episode, 0.45, 0.5)           # beats the spring, but only for a moment
-    assert 0.05 < episode.world.handle_angle() < HANDLE_UNLATCH_RAD - 0.05 or \
-        episode.world.handle_angle() > 0.05
+    w = episode.world
+    _turn_handle(episode, 0.2, 1.0)            # weaker than the return spring: no turn
+    assert w.handle_angle() < 0.05
+    steps = 0
+    while w.handle_angle() < math.pi / 8:     # turn it halfway, then let go
+        _turn_handle(episode, 0.6, 1.0 / episode.cfg.physics_rate_hz)
+        steps += 1
+        assert steps < 2000
+    assert w.latched
     _turn_handle(episode, 0.0, 2.0)
-    if episode.world.latched:
-        assert episode.world.handle_angle() < 0.05
-        _push_panel(episode, 50.0, 1.0)
-        assert abs(episode.world.door_angle()) < 0.01
+    assert w.latched and w.handle_angle() < 0.05     # sprang back
+    _push_panel(episode, 50.0, 1.0)
+    assert abs(w.door_angle()) < 0.01
 
 
 def test_handle_turned_quarter_pi_stays_turned_then_door_opens(episode):
