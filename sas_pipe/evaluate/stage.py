@@ -282,7 +282,7 @@ class EvaluateResult:
         first = (f"evaluate: {self.table.height} rollouts from {n_demos} {kind} "
                  f"demonstration(s) -> {self.path}")
         out = [first]
-        head = f"{'segment':<11} " + " ".join(f"{r:<34}" for r in ROLES)
+        head = f"{'segment':<11} " + " ".join(f"{r:<38}" for r in ROLES)
         out.append(head.rstrip())
         for seg in dict.fromkeys(st["segment"].to_list()):
             rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
@@ -293,7 +293,7 @@ class EvaluateResult:
                 cells.append("-" if r is None else
                              f"{r['abstraction']} {r['successes']}/{r['rollouts']} "
                              f"({100 * r['rate']:.0f}%)")
-            out.append(f"{seg:<11} " + " ".join(f"{c:<34}" for c in cells).rstrip())
+            out.append(f"{seg:<11} " + " ".join(f"{c:<38}" for c in cells).rstrip())
         if self.failures:
             out.append(f"{len(self.failures)} rollout(s) failed to run, first: "
                        f"{next(iter(self.failures.items()))}")
