@@ -7,7 +7,7 @@ same condition on the state alone, so it can judge any controller:
 | segment | goal (demonstrator's thresholds) |
 | --- | --- |
 | approach | base within 0.004 m of the approach distance along x (`approach_goal()`), heading within 0.03 rad of the door normal |
-| grasp | gripper opening < 0.036 m with both finger pads touching the handle, for 0.8 s |
+| grasp | gripper opening < 0.036 m with both finger pads touching the handle |
 | turn | the latch has released (handle turned to pi/4) |
 | reposition | all four arm joints within 0.02 rad of the push pose (the demonstrator's final arm target, from the log) |
 | push | door open > 1.0 rad, or the base within 0.05 m of the wall plane |
@@ -15,7 +15,10 @@ same condition on the state alone, so it can judge any controller:
 
 The grasp test adds "touching the handle" to the demonstrator's "closed" because the
 demonstrator only closes once it is at the hub (its phase says so); a policy closing elsewhere
-must not count. `residual()` is a distance to the goal (0 when reached), for graded comparison.
+must not count. The demonstrator's 0.8 s is a wait since it began to close (its own timing:
+the fingers take about that long to close, and in the demonstrations both pads touch the hub
+only in the last one or two steps), so it is not a hold time here. `residual()` is a
+distance to the goal (0 when reached), for graded comparison.
 """
 
 from __future__ import annotations
@@ -31,7 +34,6 @@ from sas_pipe.record.robot import wrap_angle
 APPROACH_TOL_M = 0.004
 APPROACH_HEADING_TOL_RAD = 0.03
 GRASP_CLOSED_M = 0.036
-GRASP_HOLD_S = 0.8
 SETTLED_TOL_RAD = 0.02
 PUSH_DOOR_RAD = 1.0
 PUSH_WALL_GAP_M = 0.05
@@ -39,7 +41,7 @@ TRAVERSE_PAST_M = 0.75
 
 
 class GoalTest:
-    """Call `reached(ep)` once per control step (on the state observed at that step).
+    """`reached(ep)`: the goal holds in the state `ep` is in (call it once per control step).
 
     push_pose: (4,) the reposition segment's arm target (rad), needed for that segment only.
     """
@@ -49,10 +51,10 @@ class GoalTest:
             raise ValueError(f"unknown segment {segment!r}")
         self.segment = segment
         self.push_pose = None if push_pose is None else np.asarray(push_pose, float)[:4]
-        self._held_steps = 0
 
     def residual(self, ep: Episode) -> float:
-        """How far from the goal (m, rad or s, per segment; 0 when the goal holds)."""
+        """How far from the goal (m or rad per segment; grasp: m above closed plus the number
+        of finger pads not touching the handle; 0 when the goal holds)."""
         robot, world = ep.robot, ep.world
         pos, yaw = robot.base_pose()
         wall = world.layout.wall_x_m
@@ -60,8 +62,9 @@ class GoalTest:
             x_goal, _ = ep.demo.approach_goal()
             return max(0.0, abs(x_goal - pos[0]) - APPROACH_TOL_M) + max(
                 0.0, abs(wrap_angle(-yaw)) - APPROACH_HEADING_TOL_RAD)
-        if self.segment == "grasp":
-            return max(0.0, GRASP_HOLD_S - self._held_steps / ep.cfg.control_rate_hz)
+        if self.segment == "grasp":   # opening above closed, plus one per finger not touching
+            return (max(0.0, robot.gripper_opening() - GRASP_CLOSED_M)
+                    + sum(not t for t in self._touching(ep)))
         if self.segment == "turn":
             return 0.0 if not world.latched else max(0.0, math.pi / 4 - world.handle_angle())
         if self.segment == "reposition":
@@ -72,22 +75,17 @@ class GoalTest:
                                 (wall - PUSH_WALL_GAP_M) - pos[0]))
         return max(0.0, wall + TRAVERSE_PAST_M - pos[0])
 
-    def _holding(self, ep: Episode) -> bool:
-        robot, world = ep.robot, ep.world
-        if robot.gripper_opening() >= GRASP_CLOSED_M:
-            return False
-        for finger in FINGER_JOINTS:
-            touching = ep.p.getContactPoints(bodyA=robot.body, bodyB=world.door,
-                                             linkIndexA=robot.joint[finger],
-                                             linkIndexB=world.handle_link)
-            if not touching:
-                return False
-        return True
+    @staticmethod
+    def _touching(ep: Episode) -> list[bool]:
+        """Whether each finger pad is in contact with the handle."""
+        return [bool(ep.p.getContactPoints(bodyA=ep.robot.body, bodyB=ep.world.door,
+                                           linkIndexA=ep.robot.joint[finger],
+                                           linkIndexB=ep.world.handle_link))
+                for finger in FINGER_JOINTS]
 
     def reached(self, ep: Episode) -> bool:
         if self.segment == "grasp":
-            self._held_steps = self._held_steps + 1 if self._holding(ep) else 0
-            return self._held_steps > GRASP_HOLD_S * ep.cfg.control_rate_hz
+            return ep.robot.gripper_opening() < GRASP_CLOSED_M and all(self._touching(ep))
         if self.segment == "reposition" and self.push_pose is None:
             raise ValueError("the reposition goal needs the push pose")
         return self.residual(ep) == 0.0

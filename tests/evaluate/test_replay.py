@@ -12,18 +12,23 @@ from sas_pipe.evaluate.rollout import push_pose, replay_commands
 from sas_pipe.evaluate.startstate import restore_segment_start
 
 
-@pytest.mark.parametrize("segment", ["turn", "reposition"])
+@pytest.mark.parametrize("segment", ["grasp", "turn", "reposition"])
 def test_replay_of_logged_commands_reaches_the_logged_end_state(demo, segment):
     log, track = demo
     span = log.spans[segment]
     end = span.last_step + 1       # the next segment's first step: the state after the last
+    goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
+    ep = restore_segment_start(log, segment)
+    try:
+        assert not goal.reached(ep), f"{segment}: the goal already holds at the start"
+    finally:
+        ep.close()
     ep = replay_commands(log, track, segment)
     try:
         base = np.asarray(ep.robot.base_pose()[0])
         wrist = np.asarray(ep.robot.link_frame("wrist_marker_link")[0])
         np.testing.assert_allclose(base, track.base_xyz[end], atol=1e-6)
         np.testing.assert_allclose(wrist, track.wrist_xyz[end], atol=1e-6)
-        goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
         assert goal.reached(ep), f"{segment}: the demonstrator's goal does not hold after replay"
     finally:
         ep.close()
