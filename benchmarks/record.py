@@ -3,6 +3,7 @@ rate over many seeds.
 
     python benchmarks/record.py                 # RTF (all sensors, cameras off) + 20-seed check
     python benchmarks/record.py --seeds 0       # RTF only
+    python benchmarks/record.py --no-timing --first-seed 20 --seeds 20   # seeds 20-39 only
 
 The real-time factor is simulated seconds / seconds spent, for the whole recorder: physics at
 240 Hz, sensors, rendering, PNG encoding and MCAP/CDR writing into memory. It is printed for
@@ -74,27 +75,32 @@ def render_cost(seed: int, every: int = 20) -> tuple[float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="seed of the timed demonstration")
-    ap.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 for the success check")
+    ap.add_argument("--seeds", type=int, default=20, help="how many seeds the success check runs")
+    ap.add_argument("--first-seed", type=int, default=0, help="first seed of the success check")
+    ap.add_argument("--no-timing", action="store_true", help="only the success check")
     args = ap.parse_args()
-    for label, cfg in (("all sensors (defaults)", RecordConfig()),
-                       ("cameras off", RecordConfig(cameras=False)),
-                       ("cameras at 5 Hz", RecordConfig(camera_rate_hz=5.0))):
+    timed = () if args.no_timing else (("all sensors (defaults)", RecordConfig()),
+                                       ("cameras off", RecordConfig(cameras=False)),
+                                       ("cameras at 5 Hz", RecordConfig(camera_rate_hz=5.0)))
+    for label, cfg in timed:
         r = one(args.seed, cfg)
         print(f"{label:24s} seed {r['seed']}: {r['sim_s']} s simulated, {r['wall_s']} s wall "
               f"(RTF {r['rtf_wall']}x), {r['cpu_s']} s CPU (RTF {r['rtf_cpu']}x), "
               f"log {r['log_mb']} MB", flush=True)
-    ms, n = render_cost(args.seed)
-    print(f"rendering: {ms:.1f} ms CPU per stereo pair (160x120 x 2, TinyRenderer), mean of {n} "
-          f"poses along seed {args.seed}", flush=True)
+    if not args.no_timing:
+        ms, n = render_cost(args.seed)
+        print(f"rendering: {ms:.1f} ms CPU per stereo pair (160x120 x 2, TinyRenderer), mean of "
+              f"{n} poses along seed {args.seed}", flush=True)
     if args.seeds > 0:
         ok, short = 0, 0
-        for seed in range(args.seeds):
+        seeds = range(args.first_seed, args.first_seed + args.seeds)
+        for seed in seeds:
             r = one(seed, RecordConfig(cameras=False))
             ok += r["success"]
             short += any(n < 40 for _, n in r["segments"])
             print(json.dumps(r), flush=True)
-        print(f"success: {ok} of {args.seeds} seeds; demonstrations with a segment < 40 steps: "
-              f"{short}")
+        print(f"success: {ok} of {args.seeds} seeds ({seeds.start}-{seeds.stop - 1}); "
+              f"demonstrations with a segment < 40 steps: {short}")
     print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
 
 
