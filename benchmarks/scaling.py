@@ -18,16 +18,22 @@ that neither grows with the number of demonstrations.
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import shutil
-import subprocess
 import sys
-import textwrap
-from pathlib import Path
 
-import polars as pl
+# benchmarks/select.py would shadow the standard library's `select` (subprocess imports it)
+# when this folder is first on sys.path, as it is for a script run from here: drop the folder.
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import textwrap  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import polars as pl  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 

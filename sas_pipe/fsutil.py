@@ -20,12 +20,20 @@ from sas_pipe.errors import RunDirError
 TMP_PREFIX = ".tmp-"
 
 
+def _file_mode() -> int:
+    """The mode a plain open() would give a new file: 0666 less the umask (mkstemp uses 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 @contextlib.contextmanager
 def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temp path beside `target`; on success rename it to `target`, else delete it."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}{target.name}.", dir=target.parent)
+    os.fchmod(fd, _file_mode())  # outputs are shared files, not secrets
     os.close(fd)
     tmp_path = Path(tmp)
     try:

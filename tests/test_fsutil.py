@@ -1,4 +1,6 @@
 import json
+import os
+import stat
 
 import pytest
 
@@ -14,6 +16,16 @@ def test_atomic_output_renames_only_on_success(tmp_path):
         assert not target.exists()
     assert target.read_bytes() == b"done"
     assert list(target.parent.iterdir()) == [target]
+
+
+def test_outputs_get_the_mode_of_an_ordinary_new_file(tmp_path):
+    old = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "a.bin") as tmp:
+            tmp.write_bytes(b"x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.bin").stat().st_mode) == 0o644
 
 
 def test_atomic_output_leaves_nothing_when_interrupted(tmp_path):
