@@ -278,9 +278,9 @@ class EvaluateResult:
         st = self.success_table()
         held = self.table.filter(pl.col("heldout")).height > 0
         kind = "held-out" if held else "in-fit"
-        n_demos = self.table["demo_id"].n_unique()
-        first = (f"evaluate: {self.table.height} rollouts from {n_demos} {kind} "
-                 f"demonstration(s) -> {self.path}")
+        shown = self.table.filter(pl.col("heldout") == held)
+        first = (f"evaluate: {shown.height} rollouts from {shown['demo_id'].n_unique()} "
+                 f"{kind} demonstration(s) -> {self.path}")
         out = [first]
         head = f"{'segment':<11} " + " ".join(f"{r:<38}" for r in ROLES)
         out.append(head.rstrip())
