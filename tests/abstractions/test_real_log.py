@@ -1,12 +1,12 @@
 """The programs on a real recorded demonstration against the simulator's truth in its /tf.
 
-One default demonstration (seed 0) is recorded with the real recorder (PyBullet, ~15 s), then
-featurized by the stage and checked by tests/abstractions/truth.py, which the featurizer does
+One default demonstration (seed 0), recorded by the real recorder (PyBullet) once per suite, is
+then featurized by the stage and checked by tests/abstractions/truth.py, which the featurizer does
 not use: door blob centroid vs the door panel's centre projected through the camera, nulls vs
 the panel's visibility, sonar hole vs the true bearing of the doorway's open part.
 """
 
-import io
+import shutil
 
 import polars as pl
 import pytest
@@ -14,21 +14,15 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.featurize import featurize
-from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import record_demo
-from sas_pipe.rosmsgs import make_writer
 from tests.abstractions.truth import check_log
 
 
 @pytest.fixture(scope="module")
-def real_run(tmp_path_factory):
+def real_run(recorded_logs, tmp_path_factory):
+    """One real default demonstration (seed 0, recorded once for the suite in tests/conftest.py)."""
     run = tmp_path_factory.mktemp("real")
     (run / C.LOGS_DIR).mkdir()
-    buf = io.BytesIO()
-    writer = make_writer(buf)
-    record_demo(writer, 0, RecordConfig())
-    writer.finish()
-    (run / C.LOGS_DIR / "demo-000000.mcap").write_bytes(buf.getvalue())
+    shutil.copy(recorded_logs / "demo-000000.mcap", run / C.LOGS_DIR / "demo-000000.mcap")
     return run
 
 

@@ -1,4 +1,4 @@
-"""Shared fixtures: one full default demonstration recorded in memory (seed 0), decoded once."""
+"""Shared fixtures: one full default demonstration (seed 0), decoded once."""
 
 from __future__ import annotations
 
@@ -49,6 +49,7 @@ def record_bytes(seed: int, cfg: RecordConfig) -> tuple[bytes, object]:
 
 
 @pytest.fixture(scope="session")
-def full_log() -> DecodedLog:
-    data, _ = record_bytes(0, RecordConfig())
-    return DecodedLog(data)
+def full_log(recorded_logs) -> DecodedLog:
+    """Seed 0 at the defaults, as the batch stage wrote it (tests/conftest.py records it once
+    for the whole suite); test_log.py checks an in-process recording repeats it byte for byte."""
+    return DecodedLog((recorded_logs / "demo-000000.mcap").read_bytes())
