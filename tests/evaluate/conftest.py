@@ -1,25 +1,29 @@
-"""One tiny real run, made once per session: one recorded demonstration (seed 0, the default
-config with cameras), its feature table and a selection over it."""
+"""One tiny real run, made once per session from the suite's shared recordings (seeds 0 and 1,
+the default config with cameras): demo-000000 is featurized and selected on; demo-000001 is
+the held-out demonstration, in RUN/evaluate/logs."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
 
 from sas_pipe.abstractions.featurize import featurize
-from sas_pipe.record.pipeline import record
 from sas_pipe.select.config import SelectConfig
 from sas_pipe.select.stage import select
 
 DEMO = "demo-000000"
+HELDOUT = "demo-000001"
 
 
 @pytest.fixture(scope="session")
-def run_dir(tmp_path_factory) -> Path:
+def run_dir(recorded_logs, tmp_path_factory) -> Path:
     run = tmp_path_factory.mktemp("evaluate") / "run"
-    summary = record(run, demos=1, seed=0)
-    assert summary.succeeded == 1, summary.line()
+    (run / "logs").mkdir(parents=True)
+    (run / "evaluate" / "logs").mkdir(parents=True)
+    shutil.copy(recorded_logs / f"{DEMO}.mcap", run / "logs")
+    shutil.copy(recorded_logs / f"{HELDOUT}.mcap", run / "evaluate" / "logs")
     featurize(run)
     select(run, SelectConfig(trends=False))
     return run
@@ -27,7 +31,7 @@ def run_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def demo(run_dir):
-    """(DemoLog, DemoTrack) of the run's demonstration."""
+    """(DemoLog, DemoTrack) of the run's fitted demonstration."""
     from sas_pipe.evaluate.stage import _load
 
     return _load(str(run_dir / "logs" / f"{DEMO}.mcap"))

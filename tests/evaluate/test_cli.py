@@ -16,7 +16,7 @@ from sas_pipe.evaluate.stage import (
     load_evaluation,
 )
 
-from .conftest import DEMO
+from .conftest import DEMO, HELDOUT
 
 
 def _fails_with_one_line(result, needle: str) -> None:
@@ -28,7 +28,7 @@ def _fails_with_one_line(result, needle: str) -> None:
 
 
 def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
-    result = CliRunner().invoke(main, ["evaluate", str(run_dir), "--demos", DEMO,
+    result = CliRunner().invoke(main, ["evaluate", str(run_dir), "--heldout", "1",
                                        "--segments", "turn", "--horizon", "0.6"])
     assert result.exit_code == 0, result.output
     table = pl.read_parquet(run_dir / EVALUATE_DIR / EVALUATION_FILE)
@@ -38,7 +38,8 @@ def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
     assert table["role"].to_list() == ["chosen", "runner_up", "worst"][:min(3, sel.height)]
     chosen = sel.filter(pl.col("selected"))["abstraction"][0]
     assert table.filter(pl.col("role") == "chosen")["abstraction"][0] == chosen
-    assert table["heldout"].to_list() == [False] * table.height   # the fit's own demo
+    assert table["demo_id"].to_list() == [HELDOUT] * table.height   # nothing recorded
+    assert table["heldout"].all()
     assert (table["max_steps"] == int(-(-0.6 * table["demo_steps"][0] // 1))).all()
     assert (table["steps"] <= table["max_steps"]).all()
     assert table["action_dist"].is_not_nan().all()
@@ -52,7 +53,7 @@ def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
     md = loaded.markdown()
     assert f"| turn | {chosen}: " in md and md.startswith("## Fitted policies")
     out = result.output.splitlines()
-    assert out[0].startswith(f"evaluate: {table.height} rollouts from 1 in-fit")
+    assert out[0].startswith(f"evaluate: {table.height} rollouts from 1 held-out")
     assert out[2].startswith("turn") and chosen in out[2]
 
 
@@ -63,7 +64,7 @@ def test_unknown_segment_is_one_line(run_dir):
 
 def test_unknown_demonstration_is_one_line(run_dir):
     r = CliRunner().invoke(main, ["evaluate", str(run_dir), "--demos", "demo-999999"])
-    _fails_with_one_line(r, f"unknown demonstration 'demo-999999'; known: {DEMO}")
+    _fails_with_one_line(r, f"unknown demonstration 'demo-999999'; known: {DEMO}, {HELDOUT}")
 
 
 def test_run_without_selection_is_one_line_and_writes_nothing(run_dir, tmp_path):
