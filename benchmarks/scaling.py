@@ -26,14 +26,14 @@ import sys
 _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import shutil  # noqa: E402
-import subprocess  # noqa: E402
-import textwrap  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import json
+import shutil
+import subprocess
+import textwrap
+from pathlib import Path
 
-import polars as pl  # noqa: E402
+import polars as pl
 
 ROOT = Path(__file__).resolve().parent.parent
 

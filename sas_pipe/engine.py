@@ -11,8 +11,9 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 import click
 from threadpoolctl import threadpool_limits

@@ -11,8 +11,9 @@ import contextlib
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from sas_pipe.constants import MANIFEST_FILE
 from sas_pipe.errors import RunDirError

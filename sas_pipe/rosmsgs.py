@@ -83,7 +83,7 @@ def msgdef(datatype: str) -> str:
 
 def stamp(t_s: float) -> dict[str, int]:
     """A builtin_interfaces/Time for a simulation time in seconds."""
-    ns = int(round(t_s * 1e9))
+    ns = round(t_s * 1e9)
     return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 

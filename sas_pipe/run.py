@@ -6,9 +6,9 @@ process) and run again finishes only what is missing and ends with the same resu
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import ConfigError

@@ -5,8 +5,7 @@ import stat
 import pytest
 
 from sas_pipe.errors import RunDirError
-from sas_pipe.fsutil import (atomic_output, ensure_writable_dir, remove_stale_temps,
-                             update_manifest)
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 
 
 def test_atomic_output_renames_only_on_success(tmp_path):
@@ -30,20 +29,18 @@ def test_outputs_get_the_mode_of_an_ordinary_new_file(tmp_path):
 
 def test_atomic_output_leaves_nothing_when_interrupted(tmp_path):
     target = tmp_path / "a.bin"
-    with pytest.raises(KeyboardInterrupt):
-        with atomic_output(target) as tmp:
-            tmp.write_bytes(b"half")
-            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt), atomic_output(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise KeyboardInterrupt
     assert list(tmp_path.iterdir()) == []
 
 
 def test_atomic_output_keeps_the_old_file_when_a_rewrite_fails(tmp_path):
     target = tmp_path / "a.bin"
     target.write_bytes(b"old")
-    with pytest.raises(RuntimeError):
-        with atomic_output(target) as tmp:
-            tmp.write_bytes(b"new")
-            raise RuntimeError
+    with pytest.raises(RuntimeError), atomic_output(target) as tmp:
+        tmp.write_bytes(b"new")
+        raise RuntimeError
     assert target.read_bytes() == b"old"
 
 

@@ -40,8 +40,8 @@ def stage_outputs(run: Path) -> dict[str, pl.DataFrame]:
 
 def assert_same(a: dict[str, pl.DataFrame], b: dict[str, pl.DataFrame], rel: float) -> None:
     assert a.keys() == b.keys()
-    for name in a:
-        x, y = a[name], b[name]
+    for name, x in a.items():
+        y = b[name]
         assert x.columns == y.columns and x.height == y.height, name
         for col in x.columns:
             if x[col].dtype.is_float():
@@ -130,6 +130,11 @@ def test_ctrl_c_says_how_to_resume(real_run):
     assert not list(features.glob(".tmp-*")), "the interrupted table's temp file survived"
 
 
+def _e_value(selection: pl.DataFrame, segment: str, abstraction: str) -> float:
+    row = selection.filter((pl.col("segment") == segment) & (pl.col("abstraction") == abstraction))
+    return row["e_value"].item()
+
+
 def _ranked(selection: pl.DataFrame, segment: str) -> list[str]:
     rows = selection.filter((pl.col("segment") == segment) & pl.col("eligible"))
     return rows.sort("rank")["abstraction"].to_list()
@@ -151,7 +156,7 @@ def test_removing_the_winner_makes_the_best_of_the_rest_win(reference, tmp_path)
     shutil.copytree(run / C.FEATURES_DIR, out / C.FEATURES_DIR)
     after = select(out, SelectConfig(abstractions=path, trends=False)).selection
     runner_up_won = 0
-    for seg, winner in winners.items():
+    for seg in winners:
         rest = [a for a in _ranked(before, seg) if a not in winners.values()]
         chosen = after.filter((pl.col("segment") == seg) & pl.col("selected"))
         assert chosen["abstraction"].to_list() == rest[:1], seg
@@ -184,9 +189,5 @@ def test_shuffling_a_segments_states_changes_the_choice_or_raises_its_error(refe
             continue
         winner = ranked[0]
         new_winner = _ranked(after, seg)[0]
-
-        def e_value(sel: pl.DataFrame) -> float:
-            row = sel.filter((pl.col("segment") == seg) & (pl.col("abstraction") == winner))
-            return row["e_value"].item()
-
-        assert new_winner != winner or e_value(after) > e_value(before), seg
+        assert (new_winner != winner
+                or _e_value(after, seg, winner) > _e_value(before, seg, winner)), seg

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import fnmatch
 import tomllib
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from sas_pipe.constants import MOTOR_PREFIX, SENSOR_PREFIX
 from sas_pipe.data_files import data_path
@@ -72,7 +72,7 @@ class Library:
                 return a
         raise KeyError(f"no abstraction {name!r} in {self.path}; known: {', '.join(self.names)}")
 
-    def without(self, names: Iterable[str]) -> "Library":
+    def without(self, names: Iterable[str]) -> Library:
         drop = set(names)
         return Library(self.path, tuple(a for a in self.abstractions if a.name not in drop))
 

@@ -133,7 +133,7 @@ class Episode:
 
     def run(self, sink: Sink | None = None) -> bool:
         """Run to the end (success, failure or max_duration_s); returns success."""
-        max_steps = int(math.ceil(self.cfg.max_duration_s * self.cfg.control_rate_hz))
+        max_steps = math.ceil(self.cfg.max_duration_s * self.cfg.control_rate_hz)
         segment = -1
         while not self.demo.done and self.step_count < max_steps:
             step = self.step_count

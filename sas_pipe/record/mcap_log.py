@@ -37,7 +37,7 @@ MEDIA_BULLET = "application/octet-stream"
 
 
 def log_time_ns(t_s: float) -> int:
-    return int(round(t_s * 1e9))
+    return round(t_s * 1e9)
 
 
 def _vec(v) -> dict[str, float]:

@@ -4,6 +4,7 @@ metadata, attachments, and byte-for-byte determinism."""
 from __future__ import annotations
 
 import colorsys
+import itertools
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -86,7 +87,7 @@ def test_segment_sequence(full_log: DecodedLog):
     seq = [(msg.index, msg.name) for _, msg in full_log.messages[C.TOPIC_SEGMENT]]
     assert all(name == C.SEGMENTS[i] for i, name in seq)
     idx = [i for i, _ in seq]
-    assert idx[0] == 0 and idx[-1] == 5 and all(b - a in (0, 1) for a, b in zip(idx, idx[1:]))
+    assert idx[0] == 0 and idx[-1] == 5 and all(b - a in (0, 1) for a, b in itertools.pairwise(idx))
     spans = full_log.segments
     assert [s[0] for s in spans] == list(C.SEGMENTS)
     for (name, first, last), i in zip(spans, range(6)):
@@ -96,7 +97,7 @@ def test_segment_sequence(full_log: DecodedLog):
 
 
 def _tf_at(full_log: DecodedLog, t_ns: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    step = int(round(t_ns / 5e7))
+    step = round(t_ns / 5e7)
     _, tf = full_log.messages[C.TOPIC_TF][step]
     assert tf.transforms[0].header.stamp.nanosec + tf.transforms[0].header.stamp.sec * 10**9 == t_ns
     return {x.child_frame_id: (
@@ -167,7 +168,7 @@ def test_camera_shows_blob_where_geometry_says(full_log, blob, frame, segment, o
             continue
         checked += 1
         mask = _hue_mask(rgb, C.BLOB_COLOURS_RGB[blob])
-        r, c = int(round(v)), int(round(u))
+        r, c = round(v), round(u)
         # the marker band is seen from behind the forearm, which hides its centre: look nearby
         hits += bool(mask[r - 4:r + 5, c - 4:c + 5].any())
     assert checked >= 5
