@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import time
 from collections.abc import Sequence
@@ -29,7 +30,13 @@ from sas_pipe.errors import BatchError, ConfigError, RunDirError
 from sas_pipe.evaluate.config import ROLES, EvaluateConfig
 from sas_pipe.evaluate.demotrack import DemoTrack, read_track
 from sas_pipe.evaluate.startstate import DemoLog, read_demo_log
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.fsutil import (
+    atomic_output,
+    ensure_writable_dir,
+    remove_stale_temps,
+    update_manifest,
+    write_json_atomic,
+)
 from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
 
 EVALUATE_DIR = "evaluate"
@@ -42,6 +49,7 @@ PATHS_SCHEMA = {
     "wrist_x": pl.Float64, "wrist_y": pl.Float64, "wrist_z": pl.Float64,
 }
 ROLLOUTS_DIR = "rollouts"
+PARTS_DIR = "parts"
 
 SCHEMA = {
     "demo_id": pl.String, "seed": pl.Int64, "heldout": pl.Boolean, "segment": pl.String,
@@ -75,6 +83,7 @@ class Task:
     fit: Fit
     horizon_factor: float
     save_log: str | None
+    out_dir: str = ""
 
 
 @functools.lru_cache(maxsize=4)
@@ -86,8 +95,48 @@ def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
     return log, read_track(log.path, log.record_config().control_rate_hz, n)
 
 
+def task_key(task: Task) -> str:
+    """What a rollout's result depends on: the code version, the log (path, size, mtime), the
+    segment, the fit (basis and weights) and the horizon. A stored result with another key is
+    stale."""
+    log = Path(task.log)
+    st = log.stat()
+    h = hashlib.sha256()
+    for part in (__version__, str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
+                 task.role, task.fit.abstraction, task.fit.basis.to_json(),
+                 task.horizon_factor, task.save_log):
+        h.update(repr(part).encode())
+    h.update(np.ascontiguousarray(task.fit.w_policy, np.float64).tobytes())
+    return h.hexdigest()
+
+
+def part_path(task: Task) -> Path:
+    """Where one rollout's result is kept (RUN/evaluate/parts/<demo>/<segment>__<name>.json)."""
+    log = Path(task.log)
+    run_eval = Path(task.out_dir)
+    return run_eval / PARTS_DIR / log.stem / f"{task.segment}__{task.fit.abstraction}.json"
+
+
 def run_one(task: Task) -> dict:
-    """One rollout and its measurements (a top-level function: the engine's work item)."""
+    """One rollout and its measurements (a top-level function: the engine's work item).
+
+    The result is also stored atomically under RUN/evaluate/parts/ with its `task_key`, and a
+    rerun returns a stored result with the same key instead of running again, so an
+    interrupted evaluation resumes where it stopped."""
+    part, key = part_path(task), task_key(task)
+    if part.is_file():
+        try:
+            stored = json.loads(part.read_text())
+        except (OSError, ValueError):
+            stored = {}
+        if stored.get("key") == key:
+            return {**stored["row"], "heldout": task.heldout, "rank": task.rank}
+    row = _run_one(task)
+    write_json_atomic(part, {"key": key, "row": row})
+    return row
+
+
+def _run_one(task: Task) -> dict:
     from sas_pipe.abstractions.registry import MOTORS
     from sas_pipe.evaluate.rollout import action_distance, path_distance, rollout
 
@@ -335,7 +384,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                 save = (str(out_dir / ROLLOUTS_DIR / log.stem / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
-                                  cfg.horizon_factor, save))
+                                  cfg.horizon_factor, save, str(out_dir)))
     if not tasks:
         raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "
                           "segment(s)", "check RUN/selection/selection.parquet")

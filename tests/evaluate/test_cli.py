@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import polars as pl
@@ -80,3 +81,24 @@ def test_bad_option_values_are_one_line(run_dir):
     _fails_with_one_line(r, "heldout_demos")
     r = CliRunner().invoke(main, ["evaluate", str(run_dir / "nope")])
     _fails_with_one_line(r, "is not a directory")
+
+
+def test_a_rerun_reuses_complete_rollouts_and_redoes_stale_ones(run_dir):
+    args = ["evaluate", str(run_dir), "--heldout", "1", "--segments", "traverse",
+            "--horizon", "0.3"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    first = pl.read_parquet(run_dir / EVALUATE_DIR / EVALUATION_FILE)
+    parts = sorted((run_dir / EVALUATE_DIR / "parts" / HELDOUT).glob("traverse__*.json"))
+    assert len(parts) == first.height
+    stale = json.loads(parts[0].read_text())
+    stale["key"] = "from an older fit"
+    parts[0].write_text(json.dumps(stale))
+    assert CliRunner().invoke(main, args).exit_code == 0
+    second = pl.read_parquet(run_dir / EVALUATE_DIR / EVALUATION_FILE)
+    redone = parts[0].name.removeprefix("traverse__").removesuffix(".json")
+    same = second["abstraction"] != redone
+    # reused rows are the stored ones, wall time included; the stale one ran again
+    assert second.filter(same).equals(first.filter(first["abstraction"] != redone))
+    assert (second.filter(~same)["wall_s"] != first.filter(first["abstraction"] == redone)
+            ["wall_s"]).all()
+    assert json.loads(parts[0].read_text())["key"] != "from an older fit"
