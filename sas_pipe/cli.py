@@ -29,11 +29,7 @@ def main() -> None:
 
 
 for _name, _module in _COMMANDS:
-    try:
-        main.add_command(importlib.import_module(_module).command, _name)
-    except ModuleNotFoundError as _exc:  # a stage still being built: leave its command out
-        if _exc.name != _module:
-            raise
+    main.add_command(importlib.import_module(_module).command, _name)
 
 if __name__ == "__main__":
     main()
