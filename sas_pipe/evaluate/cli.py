@@ -32,18 +32,21 @@ def _names(value: str | None) -> list[str] | None:
               help="A rollout runs at most this many times the demonstrated segment length.")
 @click.option("--save-rollouts", is_flag=True,
               help="Also write every rollout as an MCAP log under RUN_DIR/evaluate/rollouts.")
+@click.option("--no-replay", is_flag=True,
+              help="Skip the baseline that replays each demonstration's own commands.")
 @engine_options
 @reports_errors
 def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
             heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
-            engine: EngineConfig) -> None:
+            no_replay: bool, engine: EngineConfig) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction of every segment
     in the simulator from held-out segment start states; print success rates per segment."""
     from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
 
     cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
-                         horizon_factor=horizon_factor, save_rollouts=save_rollouts)
+                         horizon_factor=horizon_factor, save_rollouts=save_rollouts,
+                         replay=not no_replay)
     result = evaluate(run_dir, cfg, engine, demos=_names(demos), segments=_names(segments))
     for line in result.lines():
         click.echo(line)

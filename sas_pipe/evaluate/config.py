@@ -22,12 +22,16 @@ class EvaluateConfig:
         length) control steps.
     save_rollouts: also write every rollout as an MCAP log (RUN/evaluate/rollouts/), the
         recorder's channels with the policy's commands.
+    replay: also replay each demonstration's own logged commands open loop from every
+        segment start (role "replay"), judged by the same goal test: the baseline showing the
+        goal is reachable from that start.
     """
 
     heldout_demos: int = 10
     heldout_seed: int | None = None
     horizon_factor: float = 1.5
     save_rollouts: bool = False
+    replay: bool = True
 
     def __post_init__(self) -> None:
         n = self.heldout_demos

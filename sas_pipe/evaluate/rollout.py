@@ -153,6 +153,39 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                          np.array(wrist), save_log)
 
 
+def replay_rollout(log: DemoLog, track: DemoTrack, segment: str) -> RolloutResult:
+    """The demonstration's own logged commands, open loop from the segment's restored start,
+    judged by the same goal test as a policy (the baseline that shows the goal is reachable
+    from that start). Runs at most the segment's logged steps."""
+    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
+
+    span = log.spans[segment]
+    goal = GoalTest(segment, push_pose(track, log) if segment == "reposition" else None)
+    ep = restore_segment_start(log, segment)
+    base, wrist = [], []
+    success, steps = False, span.n_steps
+    try:
+        for i, step in enumerate(range(span.first_step, span.last_step + 1)):
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            if goal.reached(ep):
+                success, steps = True, i + 1
+                break
+            vel = track.commands[TOPIC_CMD_VEL][step]
+            arm = track.commands[TOPIC_ARM_COMMAND][step]
+            ep.robot.command_base(vel.linear.x, vel.angular.z)
+            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+            ep.physics(ep.cfg.substeps)
+        else:
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+        residual = goal.residual(ep)
+    finally:
+        ep.close()
+    return RolloutResult(success, steps, span.n_steps, float(residual), np.zeros((0, 0)), [],
+                         np.array(base), np.array(wrist))
+
+
 def replay_commands(log: DemoLog, track: DemoTrack, segment: str) -> Episode:
     """Restore the segment's start and apply the logged commands of its steps open loop, as
     the recorder applied them; returns the Episode at the next segment's first step (the caller

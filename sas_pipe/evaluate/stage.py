@@ -50,6 +50,9 @@ PATHS_SCHEMA = {
 }
 ROLLOUTS_DIR = "rollouts"
 PARTS_DIR = "parts"
+REPLAY_ROLE = "replay"
+REPLAY_NAME = "demonstration"   # the replay's "abstraction": the logged commands themselves
+SHOWN_ROLES = (*ROLES, REPLAY_ROLE)
 
 SCHEMA = {
     "demo_id": pl.String, "seed": pl.Int64, "heldout": pl.Boolean, "segment": pl.String,
@@ -80,7 +83,7 @@ class Task:
     segment: str
     role: str
     rank: int
-    fit: Fit
+    fit: Fit | None               # None: replay the demonstration's own commands
     horizon_factor: float
     save_log: str | None
     out_dir: str = ""
@@ -102,19 +105,25 @@ def task_key(task: Task) -> str:
     log = Path(task.log)
     st = log.stat()
     h = hashlib.sha256()
+    fit = task.fit
     for part in (__version__, str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
-                 task.role, task.fit.abstraction, task.fit.basis.to_json(),
+                 task.role, task_name(task), None if fit is None else fit.basis.to_json(),
                  task.horizon_factor, task.save_log):
         h.update(repr(part).encode())
-    h.update(np.ascontiguousarray(task.fit.w_policy, np.float64).tobytes())
+    if fit is not None:
+        h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
     return h.hexdigest()
+
+
+def task_name(task: Task) -> str:
+    return REPLAY_NAME if task.fit is None else task.fit.abstraction
 
 
 def part_path(task: Task) -> Path:
     """Where one rollout's result is kept (RUN/evaluate/parts/<demo>/<segment>__<name>.json)."""
     log = Path(task.log)
     run_eval = Path(task.out_dir)
-    return run_eval / PARTS_DIR / log.stem / f"{task.segment}__{task.fit.abstraction}.json"
+    return run_eval / PARTS_DIR / log.stem / f"{task.segment}__{task_name(task)}.json"
 
 
 def run_one(task: Task) -> dict:
@@ -130,7 +139,8 @@ def run_one(task: Task) -> dict:
         except (OSError, ValueError):
             stored = {}
         if stored.get("key") == key:
-            return {**stored["row"], "heldout": task.heldout, "rank": task.rank}
+            return {**stored["row"], "heldout": task.heldout,
+                    "rank": None if task.fit is None else task.rank}
     row = _run_one(task)
     write_json_atomic(part, {"key": key, "row": row})
     return row
@@ -144,6 +154,8 @@ def _run_one(task: Task) -> dict:
     log, track = _load(task.log)
     span = log.spans[task.segment]
     fit = task.fit
+    if fit is None:
+        return _replay_row(task, log, track, t0)
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log))
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step)
@@ -187,6 +199,30 @@ def paths_frame(rows: list[dict]) -> pl.DataFrame:
             "wrist_x": wrist[:, 0], "wrist_y": wrist[:, 1], "wrist_z": wrist[:, 2]},
             schema=PATHS_SCHEMA))
     return pl.concat(parts) if parts else pl.DataFrame(schema=PATHS_SCHEMA)
+
+
+def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
+    from sas_pipe.evaluate.rollout import path_distance, replay_rollout
+
+    span = log.spans[task.segment]
+    res = replay_rollout(log, track, task.segment)
+    end = min(span.last_step + 1, track.n_steps - 1)
+    return {
+        "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
+        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment),
+        "role": REPLAY_ROLE, "abstraction": REPLAY_NAME, "motor": "all", "rank": None,
+        "success": res.success, "steps": res.steps, "demo_steps": span.n_steps,
+        "max_steps": res.max_steps, "step_ratio": res.steps / span.n_steps,
+        "goal_residual": res.residual, "action_dist": float("nan"),
+        "path_dist_base_m": path_distance(res.base_xyz[:, :2],
+                                          track.base_xyz[span.first_step:end + 1, :2]),
+        "path_dist_wrist_m": path_distance(res.wrist_xyz,
+                                           track.wrist_xyz[span.first_step:end + 1]),
+        "end_dist_base_m": float(np.linalg.norm(res.base_xyz[-1, :2] - track.base_xyz[end, :2])),
+        "end_dist_wrist_m": float(np.linalg.norm(res.wrist_xyz[-1] - track.wrist_xyz[end])),
+        "wall_s": time.perf_counter() - t0, "rollout_log": None,
+        PATH_KEY: {"base": res.base_xyz.tolist(), "wrist": res.wrist_xyz.tolist()},
+    }
 
 
 def compared(selection: pl.DataFrame, segment: str) -> list[tuple[str, str, int]]:
@@ -300,7 +336,8 @@ class EvaluateResult:
                      pl.col("path_dist_base_m").mean().alias("path_dist_base_m"),
                      pl.col("path_dist_wrist_m").mean().alias("path_dist_wrist_m"))
                 .with_columns(pl.col("role").replace_strict(
-                    {r: i for i, r in enumerate(ROLES)}, return_dtype=pl.Int32).alias("_r"))
+                    {r: i for i, r in enumerate(SHOWN_ROLES)}, return_dtype=pl.Int32)
+                    .alias("_r"))
                 .sort("segment_index", "_r").drop("_r"))
 
     def markdown(self) -> str:
@@ -313,12 +350,15 @@ class EvaluateResult:
                  f"{'held-out' if held else 'in-fit'} demonstration(s) (`sas-pipe evaluate`); "
                  "success = the demonstrator's goal test within "
                  f"{horizon:.2g}x the demonstrated length.")
-        out = ["## Fitted policies in the simulator", "", intro, "", "| segment | chosen | runner-up | worst |", "| --- | --- | --- | --- |"]
+        out = ["## Fitted policies in the simulator", "", intro, "",
+               "| segment | chosen | runner-up | worst | demonstration replayed |",
+               "| --- | --- | --- | --- | --- |"]
         for seg in dict.fromkeys(st["segment"].to_list()):
             rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
                 named=True)}
             cells = ["-" if (r := rows.get(role)) is None else
-                     f"{r['abstraction']}: {r['successes']}/{r['rollouts']}" for role in ROLES]
+                     f"{r['abstraction']}: {r['successes']}/{r['rollouts']}"
+                     for role in SHOWN_ROLES]
             out.append(f"| {seg} | " + " | ".join(cells) + " |")
         return "\n".join(out) + "\n"
 
@@ -331,16 +371,18 @@ class EvaluateResult:
         first = (f"evaluate: {shown.height} rollouts from {shown['demo_id'].n_unique()} "
                  f"{kind} demonstration(s) -> {self.path}")
         out = [first]
-        head = f"{'segment':<11} " + " ".join(f"{r:<38}" for r in ROLES)
+        head = f"{'segment':<11} " + " ".join(f"{r:<38}" for r in SHOWN_ROLES[:-1]) + \
+            " replay"
         out.append(head.rstrip())
         for seg in dict.fromkeys(st["segment"].to_list()):
             rows = {r["role"]: r for r in st.filter(pl.col("segment") == seg).iter_rows(
                 named=True)}
             cells = []
-            for role in ROLES:
+            for role in SHOWN_ROLES:
                 r = rows.get(role)
+                name = "" if role == REPLAY_ROLE or r is None else f"{r['abstraction']} "
                 cells.append("-" if r is None else
-                             f"{r['abstraction']} {r['successes']}/{r['rollouts']} "
+                             f"{name}{r['successes']}/{r['rollouts']} "
                              f"({100 * r['rate']:.0f}%)")
             out.append(f"{seg:<11} " + " ".join(f"{c:<38}" for c in cells).rstrip())
         if self.failures:
@@ -379,6 +421,10 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     remove_stale_temps(out_dir)
     tasks: list[Task] = []
     for seg in segments or SEGMENTS:
+        if cfg.replay:
+            for log, heldout in logs:
+                tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
+                                  cfg.horizon_factor, None, str(out_dir)))
         for role, name, rank in compared(selection, seg):
             for log, heldout in logs:
                 save = (str(out_dir / ROLLOUTS_DIR / log.stem / f"{seg}__{name}.mcap")
@@ -393,7 +439,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         if out.ok:
             rows.append(out.result)
         else:
-            failures[f"{Path(task.log).stem}/{task.segment}/{task.fit.abstraction}"] = \
+            failures[f"{Path(task.log).stem}/{task.segment}/{task_name(task)}"] = \
                 out.error or "unknown error"
     if not rows:
         raise BatchError("evaluate", failures)

@@ -36,14 +36,21 @@ def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
     assert dict(table.schema) == SCHEMA
     sel = pl.read_parquet(run_dir / "selection" / "selection.parquet").filter(
         (pl.col("segment") == "turn") & pl.col("eligible"))
-    assert table["role"].to_list() == ["chosen", "runner_up", "worst"][:min(3, sel.height)]
+    policies = table.filter(pl.col("role") != "replay")
+    assert policies["role"].to_list() == ["chosen", "runner_up", "worst"][:min(3, sel.height)]
+    replay = table.filter(pl.col("role") == "replay").row(0, named=True)
+    # the demonstration's own commands from its restored start reach the goal, in the
+    # demonstrated number of steps or fewer (turn's goal holds before its trajectory ends)
+    assert replay["success"] and replay["steps"] <= replay["demo_steps"]
+    assert replay["end_dist_wrist_m"] < 0.02
     chosen = sel.filter(pl.col("selected"))["abstraction"][0]
     assert table.filter(pl.col("role") == "chosen")["abstraction"][0] == chosen
     assert table["demo_id"].to_list() == [HELDOUT] * table.height   # nothing recorded
     assert table["heldout"].all()
-    assert (table["max_steps"] == int(-(-0.6 * table["demo_steps"][0] // 1))).all()
+    assert (policies["max_steps"] == int(-(-0.6 * table["demo_steps"][0] // 1))).all()
+    assert replay["max_steps"] == replay["demo_steps"]
     assert (table["steps"] <= table["max_steps"]).all()
-    assert table["action_dist"].is_not_nan().all()
+    assert policies["action_dist"].is_not_nan().all()
     paths = pl.read_parquet(run_dir / EVALUATE_DIR / PATHS_FILE)
     for row in table.iter_rows(named=True):   # the start state, then one state per step run
         mine = paths.filter(pl.col("abstraction") == row["abstraction"])
