@@ -7,7 +7,7 @@ same condition on the state alone, so it can judge any controller:
 | segment | goal (demonstrator's thresholds) |
 | --- | --- |
 | approach | base within 0.004 m of the approach distance along x (`approach_goal()`), heading within 0.03 rad of the door normal |
-| grasp | gripper opening < 0.036 m with both finger pads touching the handle |
+| grasp | gripper opening < 0.036 m with a finger pad touching the handle |
 | turn | the latch has released (handle turned to pi/4) |
 | reposition | all four arm joints within 0.02 rad of the push pose (the demonstrator's final arm target, from the log) |
 | push | door open > 1.0 rad, or the base within 0.05 m of the wall plane |
@@ -15,9 +15,10 @@ same condition on the state alone, so it can judge any controller:
 
 The grasp test adds "touching the handle" to the demonstrator's "closed" because the
 demonstrator only closes once it is at the hub (its phase says so); a policy closing elsewhere
-must not count. The demonstrator's 0.8 s is a wait since it began to close (its own timing:
-the fingers take about that long to close, and in the demonstrations both pads touch the hub
-only in the last one or two steps), so it is not a hold time here. `residual()` is a
+must not count. One pad, not both: when the demonstrator's test holds, the second pad often
+touches the 0.03 m hub only a step or two later, or (seeds 13 and 17) not before the segment
+ends. The demonstrator's 0.8 s is a wait since it began to close (its own timing), not a
+hold time. `residual()` is a
 distance to the goal (0 when reached), for graded comparison.
 """
 
@@ -53,8 +54,8 @@ class GoalTest:
         self.push_pose = None if push_pose is None else np.asarray(push_pose, float)[:4]
 
     def residual(self, ep: Episode) -> float:
-        """How far from the goal (m or rad per segment; grasp: m above closed plus the number
-        of finger pads not touching the handle; 0 when the goal holds)."""
+        """How far from the goal (m or rad per segment; grasp: m above closed, plus 1 if no
+        finger pad touches the handle; 0 when the goal holds)."""
         robot, world = ep.robot, ep.world
         pos, yaw = robot.base_pose()
         wall = world.layout.wall_x_m
@@ -62,9 +63,9 @@ class GoalTest:
             x_goal, _ = ep.demo.approach_goal()
             return max(0.0, abs(x_goal - pos[0]) - APPROACH_TOL_M) + max(
                 0.0, abs(wrap_angle(-yaw)) - APPROACH_HEADING_TOL_RAD)
-        if self.segment == "grasp":   # opening above closed, plus one per finger not touching
+        if self.segment == "grasp":   # opening above closed, plus 1 if no pad touches
             return (max(0.0, robot.gripper_opening() - GRASP_CLOSED_M)
-                    + sum(not t for t in self._touching(ep)))
+                    + float(not any(self._touching(ep))))
         if self.segment == "turn":
             return 0.0 if not world.latched else max(0.0, math.pi / 4 - world.handle_angle())
         if self.segment == "reposition":
@@ -85,7 +86,7 @@ class GoalTest:
 
     def reached(self, ep: Episode) -> bool:
         if self.segment == "grasp":
-            return ep.robot.gripper_opening() < GRASP_CLOSED_M and all(self._touching(ep))
+            return ep.robot.gripper_opening() < GRASP_CLOSED_M and any(self._touching(ep))
         if self.segment == "reposition" and self.push_pose is None:
             raise ValueError("the reposition goal needs the push pose")
         return self.residual(ep) == 0.0

@@ -99,19 +99,29 @@ def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
 
 
 def task_key(task: Task) -> str:
-    """What a rollout's result depends on: the code version, the log (path, size, mtime), the
-    segment, the fit (basis and weights) and the horizon. A stored result with another key is
-    stale."""
+    """What a rollout's result depends on: the code (version and evaluate's source), the log
+    (path, size, mtime), the segment, the fit (basis and weights) and the horizon. A stored
+    result with another key is stale."""
     log = Path(task.log)
     st = log.stat()
     h = hashlib.sha256()
     fit = task.fit
-    for part in (__version__, str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
+    for part in (__version__, _code_digest(), str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
                  task.role, task_name(task), None if fit is None else fit.basis.to_json(),
                  task.horizon_factor, task.save_log):
         h.update(repr(part).encode())
     if fit is not None:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """Digest of this package's source: a stored rollout made by other evaluate code (another
+    goal test, say) is stale even when the version number did not change."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.read_bytes())
     return h.hexdigest()
 
 
