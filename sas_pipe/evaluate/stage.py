@@ -410,6 +410,13 @@ def load_evaluation(run_dir: str | Path) -> EvaluateResult:
     return EvaluateResult(pl.read_parquet(path), path, {})
 
 
+def summary_section(run_dir: str | Path) -> str:
+    """The markdown section report appends to summary.md: "" if the run was not evaluated."""
+    if not (Path(run_dir) / EVALUATE_DIR / EVALUATION_FILE).is_file():
+        return ""
+    return "\n" + load_evaluation(run_dir).markdown()
+
+
 def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
              engine: EngineConfig | None = None, *, demos: Sequence[str] | None = None,
              segments: Sequence[str] | None = None) -> EvaluateResult:

@@ -109,3 +109,15 @@ def test_a_rerun_reuses_complete_rollouts_and_redoes_stale_ones(run_dir):
     assert (second.filter(~same)["wall_s"] != first.filter(first["abstraction"] == redone)
             ["wall_s"]).all()
     assert json.loads(parts[0].read_text())["key"] != "from an older fit"
+
+
+def test_summary_section_is_empty_without_an_evaluation_and_the_table_with_one(run_dir,
+                                                                               tmp_path):
+    from sas_pipe.evaluate.stage import summary_section
+
+    assert summary_section(tmp_path) == ""
+    CliRunner().invoke(main, ["evaluate", str(run_dir), "--heldout", "1", "--segments",
+                              "traverse", "--horizon", "0.3"])
+    section = summary_section(run_dir)
+    assert section.startswith("\n## Fitted policies in the simulator")
+    assert "| traverse | " in section and "demonstration replayed" in section
