@@ -89,8 +89,10 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
         n_demos = max((s.n_demos for s in content.summaries), default=0)
         figures = write_figures(content, out_dir / FIGURES_DIR, n_demos)
     lap("figures")
+    from sas_pipe.evaluate.stage import summary_section  # "" unless the run was evaluated
+
     summary = out_dir / SUMMARY_FILE
-    write_bytes_atomic(summary, content.summary_markdown.encode())
+    write_bytes_atomic(summary, (content.summary_markdown + summary_section(run_dir)).encode())
     update_manifest(run_dir, "report", {"config": asdict(cfg), "demo_id": inputs.demo_id,
                                         "files": [str(p.relative_to(run_dir)) for p in
                                                   [rrd, summary, *figures]]})
