@@ -448,6 +448,8 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
                                   cfg.horizon_factor, save, str(out_dir)))
+    # one log's tasks back to back, so each worker's log cache (_load) hits
+    tasks.sort(key=lambda t: t.log)
     if not tasks:
         raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "
                           "segment(s)", "check RUN/selection/selection.parquet")
