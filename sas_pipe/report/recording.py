@@ -14,6 +14,9 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
   /trend_excess/<segment>/<abstraction>  the same minus the lowest eligible error at that sample
   /policy/<segment>/<var>/{demonstrated,fitted}
   /summary                            the summary table (markdown)
+  /rollouts/<segment>/<demo>/<role>/{base,wrist}   evaluate's rollouts (static line strips):
+                                      the replayed demonstration beside each fitted policy's
+                                      executed path, from every held-out start state
 Series (images, poses, scans, boxes, trends, policies) go in with `send_columns`, one call per
 entity, never one `log` per row.
 """
@@ -32,6 +35,7 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.demo_log import DemoLog
 from sas_pipe.report.features import BlobBoxes
 from sas_pipe.report.model import ReportContent, Trend
+from sas_pipe.report.rollouts import Rollout
 from sas_pipe.report.scene import ROOM_ATTACHMENT, Shapes, frame_shapes, room_shapes
 
 APPLICATION_ID = "sas_pipe_report"
@@ -49,6 +53,11 @@ SUMMARY_ENTITY = "/summary"
 TRENDS_ROOT = "/trends"
 EXCESS_ROOT = "/trend_excess"
 POLICY_ROOT = "/policy"
+ROLLOUTS_ROOT = "/rollouts"
+# Rollout colours by role: the demonstration dark, the chosen space's policy red (as in the
+# trends), runner-up blue, worst grey.
+_ROLE_RGB = {"replay": (30, 30, 30), "chosen": (230, 40, 40), "runner_up": (31, 119, 180),
+             "worst": (150, 150, 150)}
 _CAMERA_FRAMES = {"left": C.FRAME_CAMERA_LEFT, "right": C.FRAME_CAMERA_RIGHT}
 
 _BLOB_RGB = {k: tuple(round(255 * c) for c in v) for k, v in C.BLOB_COLOURS_RGB.items()}
@@ -77,8 +86,14 @@ def policy_entity(segment: str, variable: str, which: str) -> str:
     return f"{POLICY_ROOT}/{part(segment)}/{part(variable)}/{which}"
 
 
-def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
-    """Four tabs: the demonstration, the error trends, the policy fits, the summary."""
+def rollout_entity(r: Rollout) -> str:
+    return f"{ROLLOUTS_ROOT}/{part(r.segment)}/{part(r.demo_id)}/{part(r.role)}"
+
+
+def build_blueprint(content: ReportContent, demo: DemoLog,
+                    rollouts: list[Rollout] | None = None) -> rrb.Blueprint:
+    """Tabs: the demonstration, the error trends, the policy fits, the evaluation rollouts (when
+    the run was evaluated), the summary."""
     cameras = [rrb.Spatial2DView(origin=camera_entity(side, demo), name=f"{side} camera")
                for side in demo.cameras]
     demonstration = rrb.Horizontal(
@@ -120,17 +135,25 @@ def build_blueprint(content: ReportContent, demo: DemoLog) -> rrb.Blueprint:
         tabs.append(rrb.Grid(*trend_views, name="Error trends (Figs. 4-6)"))
     if policy_tabs:
         tabs.append(rrb.Tabs(*policy_tabs, name="Policy fits (Figs. 7-8)"))
+    segments = list(dict.fromkeys(r.segment for r in rollouts or []))
+    if segments:
+        # Each held-out start is its own world (door placement, start pose), so the rollouts get
+        # their own 3D views, one per segment, not the shown demonstration's room.
+        tabs.append(rrb.Grid(*[rrb.Spatial3DView(origin=f"{ROLLOUTS_ROOT}/{part(seg)}",
+                                                 name=f"{seg}: rollouts")
+                               for seg in segments], name="Evaluation rollouts"))
     tabs.append(rrb.TextDocumentView(origin=SUMMARY_ENTITY, name="Summary"))
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
 
 
 def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes],
-                    content: ReportContent, centroids: dict[str, BlobBoxes] | None = None
-                    ) -> Path:
+                    content: ReportContent, centroids: dict[str, BlobBoxes] | None = None,
+                    rollouts: list[Rollout] | None = None) -> Path:
     """Write the recording to `path` atomically (a temp file renamed when complete).
 
     boxes: the blob boxes to draw on each camera ("left"/"right"), in that camera's pixels.
     centroids: the feature table's blob centroids, on the camera the blob program read.
+    rollouts: evaluate's rollouts (none when the run was not evaluated).
     """
     path = Path(path)
     # A recording id derived from the demonstration: the same inputs give the same ids.
@@ -140,7 +163,7 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
     with atomic_output(path) as tmp:
-        rec.save(tmp, default_blueprint=build_blueprint(content, demo))
+        rec.save(tmp, default_blueprint=build_blueprint(content, demo, rollouts))
         rec.send_recording_name(f"sas-pipe report: {demo.demo_id}")
         _send_world(rec, demo)
         _send_cameras(rec, demo, boxes, centroids or {})
@@ -150,6 +173,8 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
             _send_trend(rec, trend, _trend_style(trend, content))
         for trace in content.policies:
             _send_policy(rec, trace)
+        for rollout in rollouts or []:
+            _send_rollout(rec, rollout)
         rec.log(SUMMARY_ENTITY, rr.TextDocument(content.summary_markdown,
                                                 media_type=rr.MediaType.MARKDOWN), static=True)
         rec.flush()
@@ -356,6 +381,17 @@ def _send_policy(rec: rr.RecordingStream, trace) -> None:
     idx = [_time(trace.t_s)]
     rec.send_columns(demo_e, indexes=idx, columns=rr.Scalars.columns(scalars=trace.demonstrated))
     rec.send_columns(fit_e, indexes=idx, columns=rr.Scalars.columns(scalars=trace.fitted))
+
+
+def _send_rollout(rec: rr.RecordingStream, r: Rollout) -> None:
+    """Two static line strips (the base on the floor, the wrist marker), labelled with the space
+    and whether the goal was reached."""
+    label = f"{r.role}: {r.abstraction} ({'goal reached' if r.success else 'goal missed'})"
+    colour = _ROLE_RGB.get(r.role, (127, 127, 127))
+    for name, xyz, radius in (("base", r.base_xyz, 0.01), ("wrist", r.wrist_xyz, 0.005)):
+        rec.log(f"{rollout_entity(r)}/{name}",
+                rr.LineStrips3D([xyz], colors=[colour], radii=[radius], labels=[label]),
+                static=True)
 
 
 def spawn_viewer(path: str | Path) -> None:

@@ -18,6 +18,7 @@ from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, read_features
 from sas_pipe.report.inputs import find_inputs
+from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
 
 RECORDING_FILE = "report.rrd"
@@ -80,7 +81,9 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
             centroids[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
                                          cam.height_px or C.CAMERA_HEIGHT_PX)
     lap("blobs")
-    rrd = recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids)
+    rollouts = read_rollouts(run_dir)
+    rrd = recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids,
+                                    rollouts)
     lap("recording")
     figures = []
     if cfg.figures:
