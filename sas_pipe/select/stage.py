@@ -1,17 +1,17 @@
 """select(run_dir, cfg, engine): the stage, as a map-reduce over demonstrations.
 
-map: per demonstration, the Fig. 2 statistics of every (segment, abstraction) (demo.demo_task).
-reduce: their sum, folded strictly in the sorted order of the feature tables whatever order the
-engine returns them in (so 1 worker, N workers and Ray give the same floating-point sums), into
-at most `heldout_folds` fold accumulators: memory does not grow with the number of
-demonstrations. Then one solve per (segment, abstraction), the criteria, the selection, the
+map: per chunk of up to DEMOS_PER_TASK demonstrations of one held-out fold, the Fig. 2
+statistics of every (segment, abstraction) of each (demo.demo_task), summed in file order
+(chunk_task). reduce: the chunks' sums, folded strictly in task order whatever order the engine
+returns them in (the chunks depend only on the sorted file list, so 1 worker, N workers and Ray
+give the same floating-point sums), into at most `heldout_folds` fold accumulators: memory does
+not grow with the number of demonstrations. Then one solve per (segment, abstraction), the criteria, the selection, the
 trends (a second pass, trends.trend_task) and the outputs.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -72,6 +72,71 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
     return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation)
 
 
+# Demonstrations per map task. A task folds its demonstrations (all of one held-out fold, in
+# file order) into one partial sum and returns that, so the driver receives one set of
+# statistics per task (about n_pairs x n_basis^2 floats, ~40 MB for the default library), not
+# one per demonstration: with a process pool or Ray every result is pickled across, and per
+# demonstration that transfer, not the fit, bounded the speed-up from more workers. The chunks
+# depend only on the sorted file list, never on the engine or the number of workers, so the
+# sums are added in the same order (and agree to the last bit) however the batch is run.
+DEMOS_PER_TASK = 16
+
+
+@dataclass(frozen=True)
+class ChunkItem:
+    """One map task: demonstrations `indices` (positions in the sorted file list) of one fold."""
+
+    fold: int
+    indices: tuple[int, ...]
+    paths: tuple[Path, ...]
+    plan: RunPlan
+
+
+@dataclass
+class Partial:
+    """The statistics of one chunk of demonstrations, summed in file order."""
+
+    fold: int
+    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
+    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
+    t_max: dict[str, int] = field(default_factory=dict)
+    segment_index: dict[str, int] = field(default_factory=dict)
+    demo_ids: list[tuple[str, Path]] = field(default_factory=list)
+
+    def add(self, res: DemoResult) -> None:
+        self.demo_ids.append((res.demo_id, res.path))
+        for key, s in res.stats.items():
+            if key in self.stats:
+                self.stats[key].add(s)
+            else:
+                self.stats[key] = s
+        for key, m in res.moments.items():
+            self.moments.setdefault(key, Moments()).add(m)
+        for seg, T in res.lengths.items():
+            self.t_max[seg] = max(self.t_max.get(seg, 0), T)
+            self.segment_index.setdefault(seg, res.segment_index[seg])
+
+
+def chunk_task(item: ChunkItem) -> Partial:
+    """Map: a chunk of one fold's demonstrations -> their summed statistics."""
+    out = Partial(item.fold)
+    for path in item.paths:
+        out.add(demo_task(DemoItem(path, item.plan)))
+    return out
+
+
+def chunk_items(paths: list[Path], plan: RunPlan, n_folds: int) -> list[ChunkItem]:
+    """Demonstration i goes to fold i mod n_folds; each fold's list is cut into chunks of
+    DEMOS_PER_TASK, in file order."""
+    items = []
+    for fold in range(n_folds):
+        idx = list(range(fold, len(paths), n_folds))
+        for start in range(0, len(idx), DEMOS_PER_TASK):
+            chunk = tuple(idx[start:start + DEMOS_PER_TASK])
+            items.append(ChunkItem(fold, chunk, tuple(paths[i] for i in chunk), plan))
+    return items
+
+
 @dataclass
 class Reduced:
     """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data)."""
@@ -82,44 +147,44 @@ class Reduced:
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
     n_demos: int = 0
-    demo_ids: set[str] = field(default_factory=set)
+    demo_ids: dict[str, Path] = field(default_factory=dict)
 
-    def fold_in(self, i: int, res: DemoResult) -> None:
-        if res.demo_id in self.demo_ids:
-            raise InputFileError(res.path, f"demo_id {res.demo_id!r} appears in two tables")
-        self.demo_ids.add(res.demo_id)
-        f = self.folds[i % self.n_folds]
-        for key, s in res.stats.items():
+    def fold_in(self, part: Partial) -> None:
+        for demo_id, path in part.demo_ids:
+            if demo_id in self.demo_ids:
+                raise InputFileError(path, f"demo_id {demo_id!r} appears in two tables "
+                                     f"(also {self.demo_ids[demo_id].name})")
+            self.demo_ids[demo_id] = path
+        f = self.folds[part.fold]
+        for key, s in part.stats.items():
             if key in f:
                 f[key].add(s)
             else:
                 f[key] = s
-        for key, m in res.moments.items():
+        for key, m in part.moments.items():
             self.moments.setdefault(key, Moments()).add(m)
-        for seg, T in res.lengths.items():
+        for seg, T in part.t_max.items():
             self.t_max[seg] = max(self.t_max.get(seg, 0), T)
-            self.segment_index.setdefault(seg, res.segment_index[seg])
-        self.n_demos += 1
+            self.segment_index.setdefault(seg, part.segment_index[seg])
+        self.n_demos += len(part.demo_ids)
 
 
 def reduce_demos(paths: list[Path], plan: RunPlan, cfg: SelectConfig,
-                 engine: EngineConfig, on_result: Callable[[int], None] | None = None
-                 ) -> Reduced:
-    """Run the map over `paths` and fold the results in index order."""
+                 engine: EngineConfig) -> Reduced:
+    """Run the map over `paths` (chunks of one fold each) and fold the partial sums in task
+    order."""
     n_folds = min(len(paths), cfg.heldout_folds)
     red = Reduced(n_folds, [{} for _ in range(n_folds)])
-    items = [DemoItem(p, plan) for p in paths]
-    pending: dict[int, DemoResult] = {}
+    items = chunk_items(paths, plan, n_folds)
+    pending: dict[int, Partial] = {}
     nxt = 0
-    for i, outcome in iter_tasks(demo_task, items, engine, "select: fitting"):
+    for i, outcome in iter_tasks(chunk_task, items, engine, "select: fitting"):
         if not outcome.ok:
             raise SasPipeError(outcome.error)
         pending[i] = outcome.result
-        # Fold strictly in file order: an out-of-order result waits (at most 2 x workers do).
+        # Fold strictly in task order: an out-of-order result waits (at most 2 x workers do).
         while nxt in pending:
-            red.fold_in(nxt, pending.pop(nxt))
-            if on_result is not None:
-                on_result(nxt)
+            red.fold_in(pending.pop(nxt))
             nxt += 1
     return red
 
