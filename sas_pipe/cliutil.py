@@ -27,9 +27,12 @@ def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
                 **kwargs: Any) -> Any:
         if workers < 1:
             fail(f"--workers must be >= 1, got {workers}")
-        return f(*args, engine=EngineConfig(workers=workers, engine=engine,
-                                            ray_address=ray_address,
-                                            progress=sys.stderr.isatty()), **kwargs)
+        try:
+            cfg = EngineConfig(workers=workers, engine=engine, ray_address=ray_address,
+                               progress=sys.stderr.isatty())
+        except SasPipeError as exc:  # e.g. --engine ray without Ray installed
+            fail(str(exc), getattr(exc, "exit_code", 1))
+        return f(*args, engine=cfg, **kwargs)
 
     return wrapper
 

@@ -9,6 +9,7 @@ A failing item does not stop the others: its SasPipeError message is returned in
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib.util
 import multiprocessing
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -21,6 +22,7 @@ from threadpoolctl import threadpool_limits
 from sas_pipe.errors import ConfigError, SasPipeError
 
 ENGINES = ("local", "ray")
+RAY_MISSING = "--engine ray needs Ray, which is not installed: pip install 'sas-pipe[ray]'"
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,9 @@ class EngineConfig:
             raise ConfigError("workers", self.workers, "a whole number >= 1")
         if self.engine not in ENGINES:
             raise ConfigError("engine", self.engine, f"one of {', '.join(ENGINES)}")
+        # Say so before a stage creates anything, not when its first batch starts.
+        if self.engine == "ray" and importlib.util.find_spec("ray") is None:
+            raise SasPipeError(RAY_MISSING)
 
 
 @dataclass
@@ -149,9 +154,7 @@ def _iter_ray(fn: Callable[[Any], Any], items: Sequence[Any], cfg: EngineConfig,
     try:
         import ray
     except ImportError:
-        raise SasPipeError(
-            "--engine ray needs Ray, which is not installed: pip install 'sas-pipe[ray]'"
-        ) from None
+        raise SasPipeError(RAY_MISSING) from None
     if not ray.is_initialized():
         kwargs: dict[str, Any] = {"log_to_driver": False, "include_dashboard": False}
         if cfg.ray_address:

@@ -63,3 +63,21 @@ def test_missing_ray_says_how_to_install(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_ray)
     with pytest.raises(SasPipeError, match=r"pip install 'sas-pipe\[ray\]'"):
         run_tasks(tasks.square, [1], EngineConfig(engine="ray", progress=False))
+
+
+def test_cli_without_ray_fails_before_creating_anything(monkeypatch, tmp_path):
+    import importlib.util
+
+    from click.testing import CliRunner
+
+    from sas_pipe.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "ray" else real(name, *a))
+    result = CliRunner().invoke(main, ["record", str(tmp_path / "run"), "--demos", "1",
+                                       "--engine", "ray"])
+    assert result.exit_code != 0
+    assert result.output.strip() == ("error: --engine ray needs Ray, which is not installed: "
+                                      "pip install 'sas-pipe[ray]'")
+    assert not (tmp_path / "run").exists()
