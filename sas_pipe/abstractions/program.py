@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from types import SimpleNamespace
 from typing import Any, ClassVar
 
+from sas_pipe import constants as C
 from sas_pipe.constants import MOTOR_PREFIX, SENSOR_PREFIX
 from sas_pipe.errors import SasPipeError
 
@@ -28,14 +29,15 @@ ROLE_CAMERA = "camera"
 ROLE_CMD_VEL = "cmd_vel"
 ROLE_ARM_COMMAND = "arm_command"
 
-# The ROS 2 type each role must carry (checked against the log's channel schema).
+# The ROS 2 type each role must carry (checked against the log's channel schema): the type of
+# the Spangle topic that plays the role, from the one channel table in constants.
 ROLE_TYPES: dict[str, str] = {
-    ROLE_SEGMENT: "sas_pipe_msgs/msg/Segment",
-    ROLE_JOINT_STATES: "sensor_msgs/msg/JointState",
-    ROLE_SONAR: "sensor_msgs/msg/LaserScan",
-    ROLE_CAMERA: "sensor_msgs/msg/CompressedImage",
-    ROLE_CMD_VEL: "geometry_msgs/msg/Twist",
-    ROLE_ARM_COMMAND: "sensor_msgs/msg/JointState",
+    ROLE_SEGMENT: C.TOPIC_TYPES[C.TOPIC_SEGMENT],
+    ROLE_JOINT_STATES: C.TOPIC_TYPES[C.TOPIC_JOINT_STATES],
+    ROLE_SONAR: C.TOPIC_TYPES[C.TOPIC_SONAR],
+    ROLE_CAMERA: C.TOPIC_TYPES[C.TOPIC_CAMERA_LEFT_IMAGE],
+    ROLE_CMD_VEL: C.TOPIC_TYPES[C.TOPIC_CMD_VEL],
+    ROLE_ARM_COMMAND: C.TOPIC_TYPES[C.TOPIC_ARM_COMMAND],
 }
 
 Range = tuple[float, float]
