@@ -20,6 +20,7 @@ import numpy as np
 from sas_pipe import constants as C
 from sas_pipe import rosmsgs
 from sas_pipe.data_files import data_path
+from tests import messages as M
 
 DT_NS = 50_000_000  # 20 Hz control rate
 W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
@@ -112,23 +113,12 @@ def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
     # Optical frames look along +x of the base: z forward, x right (-y), y down (-z).
     optical = (-0.5, 0.5, -0.5, 0.5)
     out += [
-        (C.TOPIC_JOINT_STATES, {"header": rosmsgs.header(t), "name": list(q),
-                                "position": list(q.values()), "velocity": [0.0] * len(q),
-                                "effort": [0.0] * len(q)}),
-        (C.TOPIC_SONAR, {"header": rosmsgs.header(t, C.FRAME_BASE), "angle_min": 0.0,
-                         "angle_max": 2 * math.pi * 23 / 24,
-                         "angle_increment": 2 * math.pi / 24, "time_increment": 0.0,
-                         "scan_time": 0.05, "range_min": 0.05,
-                         "range_max": C.SONAR_MAX_RANGE_M, "ranges": sonar_ranges(step),
-                         "intensities": []}),
+        (C.TOPIC_JOINT_STATES, M.joint_states(t, q)),
+        (C.TOPIC_SONAR, M.sonar_scan(t, sonar_ranges(step))),
         (C.TOPIC_CMD_VEL, {"linear": {"x": 0.4 * math.cos(0.1 * step), "y": 0.0, "z": 0.0},
                            "angular": {"x": 0.0, "y": 0.0, "z": 0.3 * math.sin(0.15 * step)}}),
-        (C.TOPIC_ARM_COMMAND, {"header": rosmsgs.header(t), "name": list(u),
-                               "position": [0.0] * len(u), "velocity": list(u.values()),
-                               "effort": []}),
-        (C.TOPIC_CONTACTS, {"header": rosmsgs.header(t), "gripper_touch": False,
-                            "gripper_beam": False, "name": list(C.CONTACT_SENSORS),
-                            "in_contact": [False] * 5, "normal_force": [0.0] * 5}),
+        (C.TOPIC_ARM_COMMAND, M.arm_command(t, u)),
+        (C.TOPIC_CONTACTS, M.no_contacts(t)),
         (C.TOPIC_TF, {"transforms": [
             _tf(t, C.FRAME_BASE, (x, 0.0, 0.0)),
             _tf(t, C.FRAME_DOOR, (3.0, 0.0, 1.0)),
