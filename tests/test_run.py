@@ -83,18 +83,22 @@ def _sas_pipe(*args: str) -> list[str]:
     return [sys.executable, "-c", "from sas_pipe.cli import main; main()", *args]
 
 
+def _wait_for(proc: subprocess.Popen, directory: Path, pattern: str, limit_s: float = 120) -> None:
+    """Poll until a file matching `pattern` appears in `directory` or `proc` ends."""
+    deadline = time.monotonic() + limit_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        if directory.is_dir() and any(directory.glob(pattern)):
+            return
+        time.sleep(0.005)
+
+
 def test_a_killed_run_resumes_to_the_same_results(reference, real_run):
     """SIGKILL `sas-pipe run` part-way (after its first feature table), run it again: it
     finishes what is missing and the outputs equal an uninterrupted run's."""
     demos = ["--demos", str(len(RECORDED_SEEDS)), "--seed", str(RECORDED_SEEDS[0])]
     proc = subprocess.Popen(_sas_pipe("run", str(real_run), *demos),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    features = real_run / C.FEATURES_DIR
-    deadline = time.monotonic() + 120
-    while proc.poll() is None and time.monotonic() < deadline:
-        if features.is_dir() and any(features.glob("*.parquet")):
-            break
-        time.sleep(0.02)
+    _wait_for(proc, real_run / C.FEATURES_DIR, "*.parquet")
     assert proc.poll() is None, "the run ended before it could be interrupted"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
@@ -114,12 +118,8 @@ def test_ctrl_c_says_how_to_resume(real_run):
     proc = subprocess.Popen(_sas_pipe("featurize", str(real_run)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     features = real_run / C.FEATURES_DIR
-    deadline = time.monotonic() + 120
     # Interrupt while the first table is being written (its temp file exists).
-    while proc.poll() is None and time.monotonic() < deadline:
-        if features.is_dir() and any(features.glob(".tmp-*")):
-            break
-        time.sleep(0.005)
+    _wait_for(proc, features, ".tmp-*")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:
