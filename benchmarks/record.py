@@ -27,14 +27,15 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
+from sas_pipe.logs import LogWriter
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import make_log_writer, record_demo
+from sas_pipe.record.mcap_log import record_demo
 
 
 def one(seed: int, cfg: RecordConfig) -> dict:
     buf = io.BytesIO()
     w0, c0 = time.perf_counter(), time.process_time()
-    writer = make_log_writer(buf)
+    writer = LogWriter(buf)
     ep = record_demo(writer, seed, cfg)
     writer.finish()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0

@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from sas_pipe import __version__
 from sas_pipe.constants import MANIFEST_FILE
 from sas_pipe.errors import OutputWriteError, RunDirError
 
@@ -188,8 +189,6 @@ def ensure_writable_dir(path: str | os.PathLike[str]) -> Path:
 
 def update_manifest(run_dir: str | os.PathLike[str], stage: str, info: dict[str, Any]) -> None:
     """Record a stage's versions, config and seeds under its own key in RUN/manifest.json."""
-    from sas_pipe import __version__
-
     path = Path(run_dir) / MANIFEST_FILE
     manifest: dict[str, Any] = {}
     if path.exists():

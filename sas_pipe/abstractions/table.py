@@ -42,10 +42,14 @@ def read_metadata(path: Path) -> dict[str, str]:
         return {}
 
 
-def read_ranges(path: Path) -> dict[str, tuple[float, float]]:
-    """The declared ranges stored in a table, column -> (lo, hi)."""
-    raw = read_metadata(path).get(RANGES_METADATA_KEY)
-    return {} if raw is None else {c: (float(lo), float(hi)) for c, (lo, hi) in json.loads(raw).items()}
+def read_topics(path: Path) -> dict[str, str] | None:
+    """The topic config (role -> topic) featurize made the table with, from its provenance
+    metadata; None for a table that does not record one (not written by featurize)."""
+    try:
+        topics = json.loads(read_metadata(path).get(PROVENANCE_METADATA_KEY, "{}")).get("topics")
+    except (ValueError, AttributeError):   # damaged or foreign metadata: none recorded
+        return None
+    return dict(topics) if isinstance(topics, dict) else None
 
 
 def n_rows(path: Path) -> int | None:

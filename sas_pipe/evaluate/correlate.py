@@ -14,10 +14,14 @@ import warnings
 
 import numpy as np
 import polars as pl
+from scipy.stats import spearmanr
+
+from sas_pipe.select.config import CRITERION_COLUMNS as SELECT_COLUMNS
 
 # criterion name -> selection.parquet column (lower is better); e_policy and heldout_policy
 # choose nothing, but whether the policy fit's own error predicts success is worth seeing.
-CRITERION_COLUMNS = {"heldout": "heldout", "paper": "e_value", "bic": "bic",
+# (select's default criterion first, the order of the printed and stored rows)
+CRITERION_COLUMNS = {**{c: SELECT_COLUMNS[c] for c in ("heldout", "paper", "bic")},
                      "e_policy": "e_policy", "heldout_policy": "heldout_policy"}
 SCHEMA = {"segment": pl.String, "segment_index": pl.Int32, "criterion": pl.String,
           "n_spaces": pl.Int64, "spearman": pl.Float64, "p_value": pl.Float64}
@@ -37,8 +41,6 @@ def success_rates(table: pl.DataFrame) -> pl.DataFrame:
 
 def spearman(score: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
     """(rho, p) between -score and rate; NaN where undefined."""
-    from scipy.stats import spearmanr
-
     ok = np.isfinite(score) & np.isfinite(rate)
     if ok.sum() < 3 or np.ptp(rate[ok]) == 0 or np.ptp(score[ok]) == 0:
         return math.nan, math.nan

@@ -17,9 +17,10 @@ from mcap.records import Schema
 from sas_pipe import constants as C
 from sas_pipe.abstractions.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL, Features
 from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.errors import ConfigError
 from sas_pipe.logs import decode, open_log
 from sas_pipe.record.demonstrator import Command
-from sas_pipe.record.episode import Episode, StepData
+from sas_pipe.record.episode import CAMERA_SIDES, Episode, StepData
 from sas_pipe.record.mcap_log import McapSink
 
 COMMAND_ROLES = (ROLE_CMD_VEL, ROLE_ARM_COMMAND)  # what the policy sends, not what it observes
@@ -94,6 +95,11 @@ class OnlineFeatures:
         self._capture = _Capture()
         self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
         inputs = featurizer.input_topics
+        written = {topic for topic, _ in self._capture.channel_schema.values()}
+        unknown = sorted(t for t in inputs if t not in written)
+        if unknown:   # a featurize topic config for another robot: nothing would be fed
+            raise ConfigError(f"featurize.topics.{inputs[unknown[0]]}", unknown[0],
+                              "a topic the simulator publishes: " + ", ".join(sorted(written)))
         commands = {featurizer.topics[r] for r in COMMAND_ROLES if r in featurizer.topics}
         self._wanted = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                         if topic in inputs and topic not in commands}
@@ -102,21 +108,17 @@ class OnlineFeatures:
         # Rendering dominates the cost of a step, so only the cameras a program reads are
         # rendered (all of them when the messages are also logged: `all_cameras`).
         sides = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
-        self.sides = [s for s, t in sides.items() if all_cameras or t in inputs]
+        self.sides = tuple(s for s, t in sides.items() if all_cameras or t in inputs)
         self.needs_camera = bool(self.sides)
         featurizer.reset()
 
     def observe(self, step: int) -> StepData:
-        """The recorder's observation at `step` (Episode.observe), cameras only if needed."""
+        """The recorder's observation at `step` (`Episode.observe`), rendering only the cameras
+        a program reads."""
         ep = self.ep
-        q, dq, eff = ep.robot.joint_states()
-        q = q + ep.noise_rng.normal(0.0, ep.cfg.joint_noise_rad, q.shape)
-        sonar = ep.sonar.read()
-        contacts = ep.contacts.read()
-        images = None
-        if self.needs_camera and ep.camera is not None and step % ep.cfg.camera_every == 0:
-            images = {side: ep.camera.render(side) for side in self.sides}
-            for side in ("left", "right"):
+        q, dq, eff, sonar, contacts, images = ep.observe(step, self.sides)
+        if images is not None:
+            for side in CAMERA_SIDES:
                 # the recorder's sink writes both sides; an unread, unrendered side repeats
                 # the rendered one (its message is built, never fed and never logged)
                 images.setdefault(side, images[self.sides[0]])

@@ -10,29 +10,26 @@ absolute-command fit) -> the new levels, integrated and clipped to the command l
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from sas_pipe import __version__
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.registry import all_programs
 from sas_pipe.abstractions.step import StepFeaturizer
-from sas_pipe.constants import SEGMENTS
+from sas_pipe.constants import SEGMENTS, TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 from sas_pipe.evaluate.actuate import Actuator, RobotCommand
 from sas_pipe.evaluate.demotrack import DemoTrack
 from sas_pipe.evaluate.goals import GoalTest
 from sas_pipe.evaluate.online import OnlineFeatures, prime
 from sas_pipe.evaluate.startstate import DemoLog, restore_segment_start
 from sas_pipe.fsutil import atomic_output
+from sas_pipe.logs import LogWriter
 from sas_pipe.record.demonstrator import Command
-from sas_pipe.record.episode import Episode, StepData
-from sas_pipe.record.mcap_log import McapSink, make_log_writer
+from sas_pipe.record.mcap_log import McapSink
 from sas_pipe.select.outputs import Fit
 
 
@@ -75,8 +72,6 @@ def _command_msg(segment: int, cmd: RobotCommand) -> Command:
 
 def _held_gripper(track: DemoTrack, first_step: int) -> float:
     """The gripper set-point in force at the segment's start (the last command before it)."""
-    from sas_pipe.constants import TOPIC_ARM_COMMAND
-
     for step in range(first_step - 1, -1, -1):
         msg = track.commands[TOPIC_ARM_COMMAND][step]
         if msg is not None:
@@ -87,71 +82,65 @@ def _held_gripper(track: DemoTrack, first_step: int) -> float:
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
             topics: dict[str, str] | None = None) -> RolloutResult:
-    """Run `fit`'s policy from the segment's start state of `log` (see module docstring)."""
+    """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
+
+    topics: featurize's topic config (role -> topic) that the fit's feature tables were made
+    with, so the programs read the same topics (the same camera) online; default Spangle's."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.basis.columns, topics, fit.motor)
     actuator = Actuator(fit.motor, fit.motor_columns, _held_gripper(track, span.first_step))
     goal = GoalTest(segment)
     ep = restore_segment_start(log, segment)
-    writer = stream = sink = None
-    files = ExitStack()
     try:
-        online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
-        prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
-        if save_log is not None:
-            save_log.parent.mkdir(parents=True, exist_ok=True)
-            # renamed into place only when complete (closed before the rename below)
-            stream = files.enter_context(files.enter_context(atomic_output(save_log)).open("wb"))
-            writer = make_log_writer(stream)
-            sink = McapSink(writer, f"{log.demo_id}/{segment}/{fit.abstraction}", log.seed,
-                            ep.cfg)
-        actions, feats, base, wrist = [], [], [], []
-        success, steps = False, max_steps
-        cols = list(fit.basis.columns)
-        seg_index = SEGMENTS.index(segment)
-        for i in range(max_steps):
-            step = span.first_step + i
-            base.append(ep.robot.base_pose()[0])
-            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
-            if goal.reached(ep):
-                success, steps = True, i + 1
-                break
-            data, phi = online.step(step)
-            x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
-            m = np.array([phi[c] for c in actuator.level_columns])
-            level = actuator.next_levels(m, (fit.basis.dense(x) @ fit.w_policy)[0])
-            cmd = actuator.command(level, ep.robot.gripper_opening())
-            ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-            ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-            sent = _command_msg(seg_index, cmd)
-            online.command(data, sent)
+        # the rollout's log, if asked for: renamed into place only when complete (the stream
+        # is closed before atomic_output renames; an exception discards both)
+        with ExitStack() as files:
+            online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
+            prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
+            sink = None
+            if save_log is not None:
+                save_log.parent.mkdir(parents=True, exist_ok=True)
+                stream = files.enter_context(
+                    files.enter_context(atomic_output(save_log)).open("wb"))
+                sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
+                                log.seed, ep.cfg)
+            actions, feats, base, wrist = [], [], [], []
+            success, steps = False, max_steps
+            cols = list(fit.basis.columns)
+            seg_index = SEGMENTS.index(segment)
+            for i in range(max_steps):
+                step = span.first_step + i
+                base.append(ep.robot.base_pose()[0])
+                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                if goal.reached(ep):
+                    success, steps = True, i + 1
+                    break
+                data, phi = online.step(step)
+                x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
+                m = np.array([phi[c] for c in actuator.level_columns])
+                level = actuator.next_levels(m, (fit.basis.dense(x) @ fit.w_policy)[0])
+                cmd = actuator.command(level, ep.robot.gripper_opening())
+                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                sent = _command_msg(seg_index, cmd)
+                online.command(data, sent)
+                if sink is not None:
+                    sink.control_step(ep, replace(data, command=sent))
+                actions.append(level - m if actuator.increments else level)
+                feats.append(phi)
+                ep.physics(ep.cfg.substeps)
+            else:
+                base.append(ep.robot.base_pose()[0])
+                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            residual = goal.residual(ep)
             if sink is not None:
-                sink.control_step(ep, StepData(data.step, data.t, data.joint_position,
-                                               data.joint_velocity, data.joint_effort,
-                                               data.sonar_m, data.contacts, sent, data.images))
-            actions.append(level - m if actuator.increments else level)
-            feats.append(phi)
-            ep.physics(ep.cfg.substeps)
-        else:
-            base.append(ep.robot.base_pose()[0])
-            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
-        residual = goal.residual(ep)
-        if writer is not None:
-            writer.write_metadata({
-                "demo_id": f"{log.demo_id}/{segment}/{fit.abstraction}", "seed": str(log.seed),
-                "config": ep.cfg.to_json(), "version": __version__,
-                "success": "true" if success else "false", "abstraction": fit.abstraction,
-                "segments": json.dumps([[segment, span.first_step,
-                                         span.first_step + len(actions) - 1]]),
-                "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
-                "control_rate_hz": repr(ep.cfg.control_rate_hz), "steps": str(len(actions))})
-            writer.finish()
-    except BaseException:
-        files.__exit__(*sys.exc_info())
-        raise
-    else:
-        files.close()
+                sink.write_metadata(
+                    ep, success=success,
+                    failure="" if success else f"goal not reached in {max_steps} steps",
+                    segments=[[segment, span.first_step, span.first_step + len(actions) - 1]],
+                    steps=len(actions), abstraction=fit.abstraction)
+                sink.log.finish()
     finally:
         ep.close()
     n_vars = len(fit.motor_columns)
@@ -160,12 +149,13 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                          np.array(wrist), save_log)
 
 
-def replay_rollout(log: DemoLog, track: DemoTrack, segment: str) -> RolloutResult:
-    """The demonstration's own logged commands, open loop from the segment's restored start,
-    judged by the same goal test as a policy (the baseline that shows the goal is reachable
-    from that start). Runs at most the segment's logged steps."""
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
-
+def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
+                   until_goal: bool = True) -> RolloutResult:
+    """The demonstration's own logged commands, open loop from the segment's restored start
+    (as the recorder applied them), judged by the same goal test as a policy: the baseline that
+    shows the goal is reachable from that start. Runs at most the segment's logged steps; it
+    stops when the goal holds, unless until_goal=False (then every logged step runs, and the
+    last row of base_xyz / wrist_xyz is the state the logged commands end the segment in)."""
     span = log.spans[segment]
     goal = GoalTest(segment)
     ep = restore_segment_start(log, segment)
@@ -175,9 +165,10 @@ def replay_rollout(log: DemoLog, track: DemoTrack, segment: str) -> RolloutResul
         for i, step in enumerate(range(span.first_step, span.last_step + 1)):
             base.append(ep.robot.base_pose()[0])
             wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
-            if goal.reached(ep):
+            if not success and goal.reached(ep):
                 success, steps = True, i + 1
-                break
+                if until_goal:
+                    break
             vel = track.commands[TOPIC_CMD_VEL][step]
             arm = track.commands[TOPIC_ARM_COMMAND][step]
             ep.robot.command_base(vel.linear.x, vel.angular.z)
@@ -191,28 +182,6 @@ def replay_rollout(log: DemoLog, track: DemoTrack, segment: str) -> RolloutResul
         ep.close()
     return RolloutResult(success, steps, span.n_steps, float(residual), np.zeros((0, 0)), [],
                          np.array(base), np.array(wrist))
-
-
-def replay_commands(log: DemoLog, track: DemoTrack, segment: str) -> Episode:
-    """Restore the segment's start and apply the logged commands of its steps open loop, as
-    the recorder applied them; returns the Episode at the next segment's first step (the caller
-    closes it)."""
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
-
-    span = log.spans[segment]
-    ep = restore_segment_start(log, segment)
-    try:
-        for step in range(span.first_step, span.last_step + 1):
-            vel = track.commands[TOPIC_CMD_VEL][step]
-            arm = track.commands[TOPIC_ARM_COMMAND][step]
-            ep.robot.command_base(vel.linear.x, vel.angular.z)
-            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-            ep.physics(ep.cfg.substeps)
-            ep.step_count += 1
-    except BaseException:
-        ep.close()
-        raise
-    return ep
 
 
 def path_distance(executed: np.ndarray, demonstrated: np.ndarray) -> float:

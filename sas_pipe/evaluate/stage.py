@@ -26,13 +26,17 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
+from sas_pipe.abstractions.config import FeaturizeConfig
+from sas_pipe.abstractions.table import read_topics
 from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.evaluate.actuate import column_ranges
 from sas_pipe.evaluate.config import OTHER_ROLE, ROLES, SPACE_KEYWORDS, EvaluateConfig
 from sas_pipe.evaluate.correlate import correlations, success_rates
 from sas_pipe.evaluate.correlate import markdown as markdown_correlation
 from sas_pipe.evaluate.demotrack import DemoTrack, read_track
+from sas_pipe.evaluate.rollout import action_distance, path_distance, replay_rollout, rollout
 from sas_pipe.evaluate.startstate import DemoLog, read_demo_log
 from sas_pipe.fsutil import (
     atomic_output,
@@ -41,8 +45,10 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_json_atomic,
 )
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.pipeline import DemoTask, log_path, record_one
 from sas_pipe.runlock import locks_run
-from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
+from sas_pipe.select.outputs import Fit, fitted_tables, load_fits, load_selection
 
 EVALUATE_DIR = "evaluate"
 EVALUATION_FILE = "evaluation.parquet"
@@ -94,6 +100,7 @@ class Task:
     horizon_factor: float
     save_log: str | None
     out_dir: str = ""
+    topics: dict[str, str] | None = None   # featurize's topic config of the fit's tables
 
 
 @functools.lru_cache(maxsize=4)
@@ -107,7 +114,8 @@ def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
 
 def task_key(task: Task) -> str:
     """What a rollout's result depends on: the code (version and evaluate's source), the log
-    (path, size, mtime), the segment, the fit (basis and weights) and the horizon. A stored
+    (path, size, mtime), the segment, the fit (basis and weights), the topics its programs
+    read and the horizon. A stored
     result with another key is stale. The role is not part of it: the same fit run as
     "chosen" by one invocation and as one of "all" by another is the same rollout."""
     log = Path(task.log)
@@ -116,7 +124,8 @@ def task_key(task: Task) -> str:
     fit = task.fit
     for part in (__version__, _code_digest(), str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
                  task_name(task), None if fit is None else fit.basis.to_json(),
-                 task.horizon_factor, task.save_log):
+                 task.horizon_factor, task.save_log,
+                 None if task.topics is None else sorted(task.topics.items())):
         h.update(repr(part).encode())
     if fit is not None:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
@@ -175,9 +184,6 @@ def run_one(task: Task) -> dict:
 
 
 def _run_one(task: Task) -> dict:
-    from sas_pipe.evaluate.actuate import column_ranges
-    from sas_pipe.evaluate.rollout import action_distance, path_distance, rollout
-
     t0 = time.perf_counter()
     log, track = _load(task.log)
     span = log.spans[task.segment]
@@ -185,7 +191,8 @@ def _run_one(task: Task) -> dict:
     if fit is None:
         return _replay_row(task, log, track, t0)
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
-                  save_log=None if task.save_log is None else Path(task.save_log))
+                  save_log=None if task.save_log is None else Path(task.save_log),
+                  topics=task.topics)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
     lo, hi = column_ranges(fit.motor, fit.motor_columns)
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
@@ -229,8 +236,6 @@ def paths_frame(rows: list[dict]) -> pl.DataFrame:
 
 
 def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
-    from sas_pipe.evaluate.rollout import path_distance, replay_rollout
-
     span = log.spans[task.segment]
     res = replay_rollout(log, track, task.segment)
     end = min(span.last_step + 1, track.n_steps - 1)
@@ -279,6 +284,27 @@ def compared(selection: pl.DataFrame, segment: str,
             for i, n in enumerate(names) if n in want]
 
 
+def fit_topics(run_dir: Path) -> dict[str, str]:
+    """featurize's topic config (role -> topic) of the feature tables the selection was
+    fitted on, as their provenance records it, so that a policy fitted on one camera's blobs
+    runs on that camera. Spangle's default topics when no table records one; a one-line
+    error when the tables disagree (no single program set could feed the fit)."""
+    found: dict[str, dict[str, str]] = {}
+    for path in fitted_tables(run_dir):
+        topics = read_topics(path) if path.is_file() else None
+        if topics is not None:
+            found[path.name] = topics
+    distinct = {json.dumps(t, sort_keys=True): name for name, t in found.items()}
+    if len(distinct) > 1:
+        a, b = list(distinct.values())[:2]
+        diff = sorted(k for k in {*found[a], *found[b]}
+                      if found[a].get(k) != found[b].get(k))
+        raise RunDirError(run_dir, f"the selection's feature tables were featurized with "
+                          f"different topics ({a} and {b} differ in {', '.join(diff)})",
+                          "featurize them with one config and select again")
+    return next(iter(found.values())) if found else dict(FeaturizeConfig().topics)
+
+
 def check_spaces(selection: pl.DataFrame, spaces: Sequence[str]) -> None:
     """Every name in `spaces` is a keyword or one of the selection's abstractions."""
     known = selection["abstraction"].unique(maintain_order=True).to_list()
@@ -305,20 +331,14 @@ def _run_seeds(run_dir: Path) -> list[int]:
     return [read_demo_log(p).seed for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))]
 
 
-def _record_config(run_dir: Path):
-    from sas_pipe.record.config import RecordConfig
-
+def _record_config(run_dir: Path) -> RecordConfig:
     conf = _record_manifest(run_dir).get("config")
-    if conf:   # an object, or (older manifests) its JSON text
-        return RecordConfig(**(json.loads(conf) if isinstance(conf, str) else conf))
-    return RecordConfig()
+    return RecordConfig(**conf) if conf else RecordConfig()
 
 
 def record_heldout(run_dir: Path, n: int, first_seed: int, engine: EngineConfig) -> list[Path]:
     """Make sure RUN/evaluate/logs holds n successful demonstrations with seeds >= first_seed
     (records missing ones with the run's record config, at most 2n seeds tried)."""
-    from sas_pipe.record.pipeline import DemoTask, log_path, record_one
-
     eval_dir = run_dir / EVALUATE_DIR
     logs = ensure_writable_dir(eval_dir / LOGS_DIR)
     remove_stale_temps(logs)
@@ -508,7 +528,8 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     selection = load_selection(run_dir)   # one-line error if there is no selection
     check_spaces(selection, cfg.spaces)
     fits = load_fits(run_dir)
-    fit_ids = {Path(f).stem for f in load_summary(run_dir).get("files", [])}
+    fit_ids = {p.stem for p in fitted_tables(run_dir)}
+    topics = fit_topics(run_dir)
     logs = start_logs(run_dir, cfg, engine, demos, fit_ids)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
@@ -517,13 +538,13 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         if cfg.replay:
             for log, heldout in logs:
                 tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
-                                  cfg.horizon_factor, None, str(out_dir)))
+                                  cfg.horizon_factor, None, str(out_dir), topics))
         for role, name, rank in compared(selection, seg, cfg.spaces):
             for log, heldout in logs:
                 save = (str(out_dir / ROLLOUTS_DIR / log.stem / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
-                                  cfg.horizon_factor, save, str(out_dir)))
+                                  cfg.horizon_factor, save, str(out_dir), topics))
     # one log's tasks back to back, so each worker's log cache (_load) hits
     tasks.sort(key=lambda t: t.log)
     if not tasks:

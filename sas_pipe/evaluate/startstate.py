@@ -3,22 +3,24 @@
 The recorder attaches, at the first step of every segment, `state/<segment>.bullet` (PyBullet
 `saveBullet`) and `state/<segment>.json` (latch, noise generator, demonstrator). Restoring means:
 build the seed's world again exactly as the recorder did (`Episode(seed, cfg)`: same bodies in
-the same order, so the saved state fits), then `restoreState` the bullet file and put the latch
-and the noise generator back. The demonstrator's own controller state is not restored: a rollout
-replaces the demonstrator by a fitted policy (or, in the replay test, by the logged commands).
+the same order, so the saved state fits), then the recorder's `Episode.restore` puts the
+simulator, the latch and the noise generator back. The demonstrator's own controller state is not
+restored: a rollout replaces the demonstrator by a fitted policy (or, in the replay, by the logged
+commands).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sas_pipe.constants import METADATA_NAME, SEGMENTS
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import open_log
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.record.episode import Episode
 
 
 @dataclass(frozen=True)
@@ -48,9 +50,7 @@ class DemoLog:
     spans: dict[str, SegmentSpan]
     states: dict[str, tuple[bytes, dict]] = field(repr=False, default_factory=dict)
 
-    def record_config(self):
-        from sas_pipe.record.config import RecordConfig
-
+    def record_config(self) -> RecordConfig:
         return RecordConfig(**json.loads(self.config_json))
 
 
@@ -73,13 +73,11 @@ def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
                    json.loads(meta["layout"]), meta.get("success") == "true", spans, states)
 
 
-def restore_segment_start(log: DemoLog, segment: str):
-    """A new `Episode` of the log's seed, its simulation at the segment's first step.
-
-    Returns the Episode (the caller closes it); `step_count` is the segment's first step.
-    """
-    from sas_pipe.record.episode import Episode
-
+def restore_segment_start(log: DemoLog, segment: str) -> Episode:
+    """A new `Episode` of the log's seed, its simulation at the segment's first step (the
+    recorder's own `Episode.restore`; the demonstrator's controller state is left out, a
+    rollout replaces it). The caller closes the Episode; `step_count` is the segment's first
+    step."""
     if segment not in log.states:
         have = ", ".join(log.states) or "none"
         raise InputFileError(log.path, f"no saved start state for segment {segment!r} (saved: "
@@ -90,18 +88,10 @@ def restore_segment_start(log: DemoLog, segment: str):
         if ep.layout.to_dict() != log.layout:
             raise InputFileError(log.path, f"seed {log.seed} builds a different world than the "
                                  "log records (recorder version changed?): record it again")
-        fd, tmp = tempfile.mkstemp(suffix=".bullet")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(bullet)
-            ep.p.restoreState(fileName=tmp)
-        finally:
-            os.unlink(tmp)
-        ep.world.latched = bool(snap["latched"])
-        ep.world._apply_latch_motors()   # the latch's motors are not part of Bullet's state
-        ep.noise_rng.bit_generator.state = snap["noise_rng"]
-        ep.step_count = int(snap["step"])
-        ep.demo.segment = SEGMENTS.index(segment)
+        ep.restore(bullet, snap, controller=False)
+        if ep.demo.segment != SEGMENTS.index(segment):
+            raise InputFileError(log.path, f"the saved state/{segment}.json is of segment "
+                                 f"{SEGMENTS[ep.demo.segment]!r}")
     except BaseException:
         ep.close()
         raise

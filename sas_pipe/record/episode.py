@@ -12,7 +12,8 @@ import ctypes
 import math
 import os
 import sys
-from collections.abc import Iterator
+import tempfile
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -27,6 +28,7 @@ from sas_pipe.record.world import World, WorldLayout, random_layout
 # Contact solver iterations per physics step: 20 holds the grasp and the wheel contacts as well
 # as Bullet's default 50 did in the 20-seed check, at half the cost.
 SOLVER_ITERATIONS = 20
+CAMERA_SIDES = ("left", "right")
 
 
 @dataclass
@@ -119,16 +121,20 @@ class Episode:
             self.p.stepSimulation()
             self.world.update_latch()
 
-    def observe(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                          ContactReading, dict | None]:
+    def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, ContactReading,
+                           dict | None]:
+        """The sensors at `step`: joints (with encoder noise), sonar, contacts, and on camera
+        steps the images of `cameras` (rendering is most of a step's cost, so evaluate asks
+        only for the cameras its programs read; the recorder renders both)."""
         q, dq, eff = self.robot.joint_states()
         q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
         sonar = self.sonar.read()
         contacts = self.contacts.read()
         images = None
-        if self.camera is not None and step % self.cfg.camera_every == 0:
+        if self.camera is not None and cameras and step % self.cfg.camera_every == 0:
             self.world.show_floor_from(self.camera.floor_start_x())
-            images = {side: self.camera.render(side) for side in ("left", "right")}
+            images = {side: self.camera.render(side) for side in cameras}
         return q, dq, eff, sonar, contacts, images
 
     def run(self, sink: Sink | None = None) -> bool:
@@ -163,16 +169,36 @@ class Episode:
                 "demonstrator": self.demo.state_dict(),
                 "noise_rng": self.noise_rng.bit_generator.state}
 
-    def restore(self, bullet_file, snapshot: dict) -> None:
-        """Resume at a stored segment start: `bullet_file` is a log's `state/<segment>.bullet`
-        attachment written to disk, `snapshot` its `state/<segment>.json`. The episode must have
-        been built with the same seed and config (the same world)."""
+    def restore(self, bullet: bytes | str | os.PathLike[str], snapshot: dict, *,
+                controller: bool = True) -> None:
+        """Resume at a stored segment start: `bullet` is a log's `state/<segment>.bullet`
+        attachment (its bytes, or a file holding them), `snapshot` its `state/<segment>.json`.
+        The episode must have been built with the same seed and config (the same world).
+
+        Restored: the simulator's state, the latch (its motors are not part of Bullet's state),
+        the noise generator, the step count and the demonstrator's segment. controller=False
+        leaves the demonstrator's controller state (PID, phase, targets) alone: a rollout that
+        replaces the demonstrator needs only its segment, and a log's controller state follows
+        the version of the demonstrator that recorded it."""
         if snapshot["seed"] != self.seed:
             raise ValueError(f"snapshot of seed {snapshot['seed']} restored into seed {self.seed}")
-        self.p.restoreState(fileName=str(bullet_file))
+        if isinstance(bullet, bytes):
+            fd, tmp = tempfile.mkstemp(suffix=".bullet")
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    f.write(bullet)
+                self.p.restoreState(fileName=tmp)
+            finally:
+                os.unlink(tmp)
+        else:
+            self.p.restoreState(fileName=str(bullet))
         self.world.latched = bool(snapshot["latched"])
+        # World (the lead's module) has no public setter for the latch yet; record owns both
         self.world._apply_latch_motors()
-        self.demo.load_state_dict(snapshot["demonstrator"])
+        if controller:
+            self.demo.load_state_dict(snapshot["demonstrator"])
+        else:
+            self.demo.segment = int(snapshot["demonstrator"]["segment"])
         self.noise_rng.bit_generator.state = snapshot["noise_rng"]
         self.step_count = int(snapshot["step"])
 

@@ -14,7 +14,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import cv2
 import numpy as np
@@ -49,15 +49,10 @@ def encode_png(rgb: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-def make_log_writer(stream: IO[bytes]) -> LogWriter:
-    """The log writer on an open binary stream; the caller calls finish() (the sink does not)."""
-    return LogWriter(stream)
-
-
 class McapSink:
     """Receives an Episode's control steps and writes them through `writer`.
 
-    writer: a `LogWriter` (`make_log_writer`), or an object with the mcap Writer's methods,
+    writer: a `LogWriter` (on an open stream), or an object with the mcap Writer's methods,
     which is wrapped in one (evaluate's in-memory capture of a step's messages). Its clock
     starts at `start_time_ns(seed)`."""
 
@@ -135,19 +130,24 @@ class McapSink:
                 self._write(info_topic, camera_info(ep, side, header(t, frame)), t)
 
     # --- end of the log ---------------------------------------------------------------------
+    def write_metadata(self, ep: Episode, *, success: bool, failure: str,
+                       segments: list[list], steps: int, **extra: str) -> None:
+        """The log's metadata record (every sas-pipe log has these fields; featurize, report
+        and evaluate read them): `segments` [[name, first step, last step], ...], `steps` the
+        control steps logged; `extra` adds fields (a rollout's abstraction)."""
+        self.log.write_metadata({
+            "demo_id": self.demo_id, "seed": str(self.seed), "config": self.cfg.to_json(),
+            "version": __version__, "success": "true" if success else "false",
+            "failure": failure, "segments": json.dumps([list(s) for s in segments]),
+            "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
+            "start_pose": json.dumps(list(ep.start)),
+            "control_rate_hz": repr(self.cfg.control_rate_hz), "steps": str(steps), **extra})
+
     def finish(self, ep: Episode) -> None:
         """Metadata (seed, config, version, success, segments) and the model files."""
         demo = ep.demo
-        self.log.write_metadata({
-            "demo_id": self.demo_id, "seed": str(self.seed), "config": self.cfg.to_json(),
-            "version": __version__, "success": "true" if demo.success else "false",
-            "failure": demo.failure,
-            "segments": json.dumps([list(s) for s in demo.segment_spans(ep.last_step)]),
-            "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
-            "start_pose": json.dumps(list(ep.start)),
-            "control_rate_hz": repr(self.cfg.control_rate_hz),
-            "steps": str(ep.step_count),
-        })
+        self.write_metadata(ep, success=demo.success, failure=demo.failure,
+                            segments=demo.segment_spans(ep.last_step), steps=ep.step_count)
         self.log.attach("model/spangle.urdf", C.ATTACHMENT_MEDIA_URDF,
                         Path(ep.robot.urdf_path).read_bytes())
         self.log.attach("model/door.urdf", C.ATTACHMENT_MEDIA_URDF, ep.world.door_urdf.encode())

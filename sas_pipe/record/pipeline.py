@@ -14,8 +14,9 @@ from sas_pipe.constants import LOGS_DIR, METADATA_NAME
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.logs import LogWriter
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import demo_name, make_log_writer, record_demo
+from sas_pipe.record.mcap_log import demo_name, record_demo
 from sas_pipe.runlock import run_lock
 
 
@@ -151,7 +152,7 @@ def record_one(task: DemoTask) -> DemoResult:
     try:
         with atomic_output(target) as tmp:
             with open(tmp, "wb") as stream:
-                writer = make_log_writer(stream)
+                writer = LogWriter(stream)
                 ep = record_demo(writer, task.seed, task.cfg, demo_id)
                 writer.finish()
             if not ep.demo.success and not task.keep_failed:

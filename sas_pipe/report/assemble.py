@@ -39,9 +39,7 @@ def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run
     for seg in segments:
         t_seg = segment_times(frame, seg)
         seg_rows = table.filter(pl.col("segment") == seg)
-        eligible = dict(zip(seg_rows["abstraction"].to_list(),
-                            seg_rows["eligible"].to_list() if "eligible" in seg_rows.columns
-                            else [True] * seg_rows.height))
+        eligible = dict(zip(seg_rows["abstraction"].to_list(), seg_rows["eligible"].to_list()))
         seg_trends = sel.trends.filter(pl.col("segment") == seg)
         these: list[Trend] = []
         for (name,), g in seg_trends.group_by(["abstraction"], maintain_order=True):

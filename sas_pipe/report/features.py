@@ -11,9 +11,10 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import constants as C
+from sas_pipe.abstractions.blob_detect import decode_bgr, detect_blobs
+from sas_pipe.abstractions.table import read_topics
 from sas_pipe.errors import InputFileError
 
-PROVENANCE_KEY = "sas_pipe.featurize"
 _BLOB_COLUMN = re.compile(r"^s\.blob\.([^.]+)\.(h|w|x|y)$")
 
 
@@ -46,11 +47,8 @@ def read_features(path: str | Path) -> FeatureTable:
         except (ValueError, TypeError, IndexError):
             raise InputFileError(path, f"metadata {C.RANGES_METADATA_KEY} is not a JSON "
                                        "object of [lo, hi] pairs") from None
-    camera_topic = None
-    try:  # featurize records its topics (docs/featurize: provenance metadata); optional
-        camera_topic = json.loads(meta.get(PROVENANCE_KEY, "{}")).get("topics", {}).get("camera")
-    except (ValueError, AttributeError):
-        camera_topic = None
+    # featurize records its topics (docs/featurize: provenance metadata); optional
+    camera_topic = (read_topics(path) or {}).get("camera")
     return FeatureTable(frame.sort("t"), ranges, camera_topic)
 
 
@@ -107,8 +105,6 @@ def detected_boxes(t_s: np.ndarray, images: list[bytes], bindings: list[str],
     For the camera the feature table did not use: the same OpenCV colour segmentation, so both
     images show what the blob program sees. Boxes are the blob's bounding box; NaN when unseen.
     """
-    from sas_pipe.abstractions.blob_detect import decode_bgr, detect_blobs
-
     n = len(images)
     centers = {b: np.full((n, 2), np.nan) for b in bindings}
     halves = {b: np.full((n, 2), np.nan) for b in bindings}

@@ -67,11 +67,14 @@ class PolicyTrace:
 
 @dataclass(frozen=True)
 class SegmentSummary:
-    """The decision for one segment, and the numbers behind it.
+    """The decision for one segment and the numbers behind it, all as select wrote them.
 
-    criteria: {criterion: value of the chosen space}; winners: {criterion: abstraction that
-    criterion ranks first}; near_ties: abstractions select flagged as near-ties of the chosen one
-    (by their bootstrap win rate, or the margin without a bootstrap).
+    error, runner_up_error: the deciding criterion's score of the chosen space and of the
+    runner-up (select's rank 2); margin, relative_margin: select's `margin` and `margin_rel` of
+    the chosen row (runner-up minus chosen; relative to the scale select judges near-ties on);
+    criteria: {criterion column: value of the chosen space}; winners: {criterion column:
+    abstraction select ranks first by it}; near_ties: abstractions select flagged as near-ties
+    of the chosen one (by their bootstrap win rate, or the margin without a bootstrap).
     """
 
     segment: str
@@ -80,6 +83,8 @@ class SegmentSummary:
     error: float
     runner_up: str | None
     runner_up_error: float
+    margin: float = float("nan")
+    relative_margin: float = float("nan")
     criteria: dict[str, float] = field(default_factory=dict)
     winners: dict[str, str | None] = field(default_factory=dict)
     near_ties: tuple[str, ...] = ()
@@ -87,16 +92,6 @@ class SegmentSummary:
     n_demos: int = 0
     n_samples: int = 0
     win_rate: float = float("nan")   # share of bootstrap resamples the chosen space wins
-
-    @property
-    def margin(self) -> float:
-        """runner-up's error minus the chosen space's (>= 0; NaN without a runner-up)."""
-        return self.runner_up_error - self.error
-
-    @property
-    def relative_margin(self) -> float:
-        denom = abs(self.error)
-        return self.margin / denom if denom > 0 else float("nan")
 
 
 @dataclass(frozen=True)

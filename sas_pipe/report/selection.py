@@ -14,11 +14,16 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.errors import InputFileError
+from sas_pipe.select import outputs
+from sas_pipe.select.config import CRITERIA, CRITERION_COLUMNS
 
 # (segment, abstraction, feature rows of that segment) -> (motor columns, fitted (n, k))
 PolicyFn = Callable[[str, str, pl.DataFrame], tuple[list[str], np.ndarray]]
 
-SELECTION_COLUMNS = ("segment", "abstraction", "motor", "e_value", "eligible", "rank", "selected")
+# select's decision, read as select wrote it (report recomputes none of it)
+SELECTION_COLUMNS = ("segment", "abstraction", "motor", "e_value", "eligible", "rank", "selected",
+                     "criterion", "score", "margin", "margin_rel", "near_tie",
+                     *(f"rank_{c}" for c in CRITERIA))
 TREND_COLUMNS = ("segment", "abstraction", "step", "error")
 
 
@@ -41,14 +46,8 @@ def check_columns(frame: pl.DataFrame, needed: tuple[str, ...], path: Path) -> N
                                    f"{', '.join(frame.columns)}); run `sas-pipe select` again")
 
 
-# selection.parquet's `criterion` value -> the column holding that criterion's score.
-CRITERION_COLUMNS = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}
-
-
 def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
     """Read RUN/selection/ with select's own readers (`sas_pipe.select.outputs`)."""
-    from sas_pipe.select import outputs
-
     run_dir = Path(run_dir)
     table = outputs.load_selection(run_dir)
     trends = outputs.load_trends(run_dir)
@@ -56,9 +55,7 @@ def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
     check_columns(table, SELECTION_COLUMNS, sel_dir / outputs.SELECTION_FILE)
     check_columns(trends, TREND_COLUMNS, sel_dir / outputs.TRENDS_FILE)
     fits = outputs.load_fits(run_dir)
-    deciding = "e_value"
-    if "criterion" in table.columns and table.height:
-        deciding = CRITERION_COLUMNS.get(str(table["criterion"][0]), "e_value")
+    deciding = CRITERION_COLUMNS[str(table["criterion"][0])] if table.height else "e_value"
 
     def policy_outputs(segment: str, abstraction: str, rows: pl.DataFrame
                        ) -> tuple[list[str], np.ndarray]:

@@ -24,7 +24,7 @@ from sas_pipe.report.inputs import find_inputs
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
-from sas_pipe.select.outputs import load_summary
+from sas_pipe.select.outputs import fitted_tables
 
 RECORDING_FILE = "report.rrd"
 SUMMARY_FILE = "summary.md"
@@ -51,12 +51,9 @@ def check_selection_current(run_dir: Path) -> None:
     """Refuse a selection made from another set of feature tables than the run now holds
     (a demonstration added or removed since select ran): its counts and choices would be
     reported as if they were this run's."""
-    summary = load_summary(run_dir)
-    used = summary.get("files")
-    if not isinstance(used, list):
-        return  # a selection from before the file list was recorded: nothing to compare
-    features_dir = Path(summary.get("config", {}).get("features_dir") or
-                        run_dir / C.FEATURES_DIR)
+    tables = fitted_tables(run_dir)
+    used = [p.name for p in tables]
+    features_dir = tables[0].parent if tables else run_dir / C.FEATURES_DIR
     present = sorted(p.name for p in features_dir.glob("*.parquet")
                      if p.is_file() and not p.name.startswith(TMP_PREFIX))
     if sorted(used) != present:

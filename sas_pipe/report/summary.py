@@ -1,8 +1,10 @@
-"""The decision per segment, from the selection table, and its markdown summary.
+"""The decision per segment, as select wrote it in the selection table, and its markdown summary.
 
-Every criterion in the table is lower-is-better (the paper's e_value, e_policy, a BIC, a held-out
-error), so the winner under each is the eligible space with the smallest value; they are shown
-side by side so a disagreement between criteria is visible, not hidden.
+Nothing of the decision is recomputed here: the chosen space is select's `selected` row, the
+runner-up its rank 2, the margin and relative margin its `margin` and `margin_rel`, the
+near-ties its `near_tie` flags, the winner under each criterion its `rank_<criterion>` 1. Every
+criterion is lower-is-better (the paper's e_value, a BIC, a held-out error); they are shown side
+by side so a disagreement between criteria is visible, not hidden.
 """
 
 from __future__ import annotations
@@ -13,18 +15,18 @@ from collections.abc import Iterable
 import polars as pl
 
 from sas_pipe.report.model import SegmentSummary
+from sas_pipe.select.config import CRITERION_COLUMNS
 
 DECIDING = "e_value"
-# The selection criteria select reports side by side (docs/select.md): the paper's value error,
-# a BIC of the value fit, the leave-one-demonstration-out error. e_policy scores the policy fit
+# The selection criteria select reports side by side (docs/select.md), by column: the paper's
+# value error, a BIC of the value fit, the held-out error. e_policy scores the policy fit
 # and is shown in the rankings, but it chooses nothing.
-CRITERIA = ("e_value", "bic", "heldout")
+CRITERIA = tuple(CRITERION_COLUMNS.values())
+RANK_COLUMNS = {col: f"rank_{crit}" for crit, col in CRITERION_COLUMNS.items()}
 # Shown in the rankings where the table has them: the policy fit's errors and ridge, the value
 # fit's effective degrees of freedom, and the bootstrap win rates (higher is better).
 EXTRA = ("e_policy", "heldout_policy", "policy_ridge", "edf_value", "win_rate")
 SHOWN = CRITERIA + EXTRA
-# Used only when the table has no `near_tie` column of its own.
-NEAR_TIE_RELATIVE = 1e-3
 
 
 def criteria_columns(table: pl.DataFrame, deciding: str = DECIDING,
@@ -35,48 +37,38 @@ def criteria_columns(table: pl.DataFrame, deciding: str = DECIDING,
                                                                  if c != deciding]
 
 
+def _first(rows: pl.DataFrame) -> dict | None:
+    return rows.row(0, named=True) if rows.height else None
+
+
 def summarise(table: pl.DataFrame, segments: Iterable[str], deciding: str = DECIDING
               ) -> list[SegmentSummary]:
     """One SegmentSummary per segment of `segments` found in the selection table."""
     crits = criteria_columns(table, deciding)
     out = []
     for seg in segments:
-        rows = table.filter(pl.col("segment") == seg)
+        rows = table.filter(pl.col("segment") == seg).sort("rank", nulls_last=True,
+                                                          maintain_order=True)
         if rows.height == 0:
             continue
-        eligible = rows.filter(pl.col("eligible")) if "eligible" in rows.columns else rows
-        ranked = eligible.sort(deciding, nulls_last=True)
-        chosen_rows = rows.filter(pl.col("selected")) if "selected" in rows.columns else ranked[:1]
-        chosen = chosen_rows.row(0, named=True) if chosen_rows.height else None
-        runner = None
-        if chosen is not None:
-            rest = ranked.filter(pl.col("abstraction") != chosen["abstraction"])
-            runner = rest.row(0, named=True) if rest.height else None
-        err = _f(chosen, deciding)
-        winners: dict[str, str | None] = {}
-        for c in crits:
-            best = eligible.filter(pl.col(c).is_not_null() & pl.col(c).is_not_nan()).sort(c)
-            winners[c] = best["abstraction"][0] if best.height else None
-        ties: tuple[str, ...] = ()
-        if chosen is not None and "near_tie" in ranked.columns:
-            ties = tuple(r["abstraction"] for r in ranked.iter_rows(named=True)
-                         if r["near_tie"] and r["abstraction"] != chosen["abstraction"])
-        elif chosen is not None and math.isfinite(err):
-            tol = NEAR_TIE_RELATIVE * max(abs(err), 1e-300)
-            ties = tuple(r["abstraction"] for r in ranked.iter_rows(named=True)
-                         if r["abstraction"] != chosen["abstraction"]
-                         and _f(r, deciding) - err <= tol)
+        chosen = _first(rows.filter(pl.col("selected")))
+        runner = _first(rows.filter(pl.col("rank") == 2))
+        winners = {c: (_first(rows.filter(pl.col(RANK_COLUMNS[c]) == 1)) or {}).get(
+            "abstraction") for c in crits}
+        ties = tuple(rows.filter(pl.col("near_tie") & ~pl.col("selected"))["abstraction"])
         out.append(SegmentSummary(
             segment=seg,
             chosen=chosen["abstraction"] if chosen else None,
             motor=chosen.get("motor") if chosen else None,
-            error=err,
+            error=_f(chosen, "score"),
             runner_up=runner["abstraction"] if runner else None,
-            runner_up_error=_f(runner, deciding),
+            runner_up_error=_f(runner, "score"),
+            margin=_f(chosen, "margin"),
+            relative_margin=_f(chosen, "margin_rel"),
             criteria={c: _f(chosen, c) for c in crits},
             winners=winners,
-            near_ties=ties,
-            n_eligible=eligible.height,
+            near_ties=ties if chosen else (),
+            n_eligible=int(rows["eligible"].sum()),
             n_demos=int(chosen.get("n_demos") or 0) if chosen else 0,
             n_samples=int(chosen.get("n_samples") or 0) if chosen else 0,
             win_rate=_f(chosen, "win_rate"),
@@ -110,7 +102,9 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
         "",
         f"Run `{run_dir}`: {n_demos} demonstration(s); the timeline shows `{demo_id}`.",
         (f"Deciding criterion: `{deciding}` (lower is better). Margin = runner-up's `{deciding}` "
-        "minus the chosen space's."),
+         "minus the chosen space's; relative margin = select's `margin_rel`, the margin over "
+         "the scale select judges near-ties on (the chosen fit's weighted residual for "
+         "e_value, its score for heldout, none for bic)."),
         "",
         "## Chosen space per segment",
         "",
@@ -119,7 +113,7 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
          "wins a fair share of them."),
         "",
         (f"| segment | chosen space | motor | {deciding} | win rate | runner-up "
-         f"| runner-up {deciding} | margin | margin / abs(error) | near-ties |"),
+         f"| runner-up {deciding} | margin | relative margin | near-ties |"),
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in summaries:
@@ -142,13 +136,14 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
     shown = criteria_columns(table, deciding, SHOWN)
     lines += ["", "## Ranking per segment", ""]
     for s in summaries:
-        rows = table.filter(pl.col("segment") == s.segment).sort(deciding, nulls_last=True)
+        rows = table.filter(pl.col("segment") == s.segment).sort(["rank", deciding],
+                                                                 nulls_last=True)
         lines += [f"### {s.segment}", "",
                   "| space | motor | eligible | " + " | ".join(shown) + " |",
                   "| --- | --- | --- |" + " --- |" * len(shown)]
         for r in rows.iter_rows(named=True):
             name = f"**{r['abstraction']}**" if r["abstraction"] == s.chosen else r["abstraction"]
-            elig = "yes" if r.get("eligible", True) else "no (motor idle)"
+            elig = "yes" if r["eligible"] else "no (motor idle)"
             lines.append(f"| {name} | {r.get('motor', '')} | {elig} | "
                          + " | ".join(_pct(_f(r, c)) if c == "win_rate" else _num(_f(r, c))
                                       for c in shown) + " |")

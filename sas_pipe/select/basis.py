@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.select.stats import dense_from_band
 
 BASES = ("rbf", "linear")
 DEFAULT_N_RBF = 200
@@ -164,7 +165,5 @@ class Basis:
 
     def dense(self, X: np.ndarray) -> np.ndarray:
         """Phi(X): (T, n_basis) float64."""
-        from sas_pipe.select.stats import dense_from_band
-
         cols, vals = self.band(X)
         return dense_from_band(cols, vals, self.n_basis)

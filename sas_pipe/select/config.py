@@ -15,6 +15,9 @@ from sas_pipe.select.basis import (
 )
 
 CRITERIA = ("paper", "bic", "heldout")
+# criterion -> the selection.parquet column holding its score (lower is better); select ranks
+# by it (rank_<criterion>), report and evaluate read it
+CRITERION_COLUMNS = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}
 REWARDS = ("segments", "column")
 ACCUMULATIONS = ("banded", "dense")
 ACTIONS = ("increment", "absolute")

@@ -16,6 +16,7 @@ import polars as pl
 
 from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
 from sas_pipe.errors import InputFileError
+from sas_pipe.segment.labels import apply as apply_segments
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.stats import Stats, batch_stats, segment_rewards
 from sas_pipe.select.tables import TableSpec, check_finite, read_rows, read_spec, to_array
@@ -155,8 +156,7 @@ def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
     extra = [REWARD_COLUMN] if plan.reward == "column" else []
     df = read_rows(path, columns + extra)
     if plan.segments_file is not None:  # --segments auto: the detected segments, not the labels
-        from sas_pipe.segment.labels import apply
-        df = apply(df, pl.read_parquet(plan.segments_file)).sort("step")
+        df = apply_segments(df, pl.read_parquet(plan.segments_file)).sort("step")
     # only a sensor may lack a reading; a motor program always has a level and a change
     check_finite(path, df, columns + extra,
                  nullable={c for c in columns if c.startswith(SENSOR_PREFIX)})

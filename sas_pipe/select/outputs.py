@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from sas_pipe.constants import SELECTION_DIR
+from sas_pipe.constants import FEATURES_DIR, SELECTION_DIR
 from sas_pipe.errors import RunDirError
 from sas_pipe.select.basis import Basis
 
@@ -62,6 +62,15 @@ def load_trends(run_dir: str | Path) -> pl.DataFrame:
 def load_summary(run_dir: str | Path) -> dict:
     """selection.json: {"chosen": {segment: abstraction or null}, "config": {...}, ...}."""
     return json.loads(_need(selection_dir(run_dir) / SUMMARY_FILE).read_text())
+
+
+def fitted_tables(run_dir: str | Path) -> list[Path]:
+    """The feature tables the selection was fitted on: selection.json's `files`, in the
+    directory select read them from (its `features_dir`, default RUN/features)."""
+    summary = load_summary(run_dir)
+    features_dir = summary.get("config", {}).get("features_dir")
+    d = Path(features_dir) if features_dir else Path(run_dir) / FEATURES_DIR
+    return [d / name for name in summary.get("files", [])]
 
 
 def chosen(run_dir: str | Path) -> dict[str, str | None]:

@@ -32,10 +32,11 @@ from sas_pipe.fsutil import (
     write_json_atomic,
 )
 from sas_pipe.runlock import locks_run
+from sas_pipe.segment.labels import SEGMENTS_PATH, load_segments
 from sas_pipe.select import outputs as O
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.bootstrap import BOOT_CRITERIA, draw_task, draws, win_rates
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.config import CRITERION_COLUMNS, SelectConfig
 from sas_pipe.select.criteria import HeldOut, bic, heldout_scores, rank_scores
 from sas_pipe.select.demo import (
     AbstractionPlan,
@@ -324,11 +325,11 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
 
 def _rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> str | None:
     eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
-    for crit, col in (("paper", "e_value"), ("bic", "bic"), ("heldout", "heldout")):
+    for crit, col in CRITERION_COLUMNS.items():
         ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
         for r, k in zip(seg_rows, ranks):
             r[f"rank_{crit}"] = int(k) if k else None
-    col = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}[criterion]
+    col = CRITERION_COLUMNS[criterion]
     scores = np.array([r[col] for r in seg_rows], dtype=np.float64)
     ranks = np.array([r[f"rank_{criterion}"] or 0 for r in seg_rows])
     best_i = np.flatnonzero(ranks == 1)
@@ -472,7 +473,6 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     paths = feature_tables(run_dir, cfg.features_dir)
     plan = build_plan(paths, cfg)
     if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
-        from sas_pipe.segment.labels import SEGMENTS_PATH, load_segments
         load_segments(run_dir)
         plan = dataclasses.replace(plan, segments_file=Path(run_dir) / SEGMENTS_PATH)
     out = O.selection_dir(run_dir)

@@ -8,7 +8,7 @@ import pytest
 
 from sas_pipe.errors import InputFileError
 from sas_pipe.evaluate.goals import GoalTest
-from sas_pipe.evaluate.rollout import replay_commands
+from sas_pipe.evaluate.rollout import replay_rollout
 from sas_pipe.evaluate.startstate import restore_segment_start
 
 
@@ -23,15 +23,11 @@ def test_replay_of_logged_commands_reaches_the_logged_end_state(demo, segment):
         assert not goal.reached(ep), f"{segment}: the goal already holds at the start"
     finally:
         ep.close()
-    ep = replay_commands(log, track, segment)
-    try:
-        base = np.asarray(ep.robot.base_pose()[0])
-        wrist = np.asarray(ep.robot.link_frame("wrist_marker_link")[0])
-        np.testing.assert_allclose(base, track.base_xyz[end], atol=1e-6)
-        np.testing.assert_allclose(wrist, track.wrist_xyz[end], atol=1e-6)
-        assert goal.reached(ep), f"{segment}: the demonstrator's goal does not hold after replay"
-    finally:
-        ep.close()
+    res = replay_rollout(log, track, segment, until_goal=False)
+    np.testing.assert_allclose(res.base_xyz[-1], track.base_xyz[end], atol=1e-6)
+    np.testing.assert_allclose(res.wrist_xyz[-1], track.wrist_xyz[end], atol=1e-6)
+    assert len(res.base_xyz) == span.n_steps + 1
+    assert res.residual == 0.0, f"{segment}: the demonstrator's goal does not hold after replay"
 
 
 def test_restore_starts_where_the_log_says_and_idle_does_not_reach_the_goal(demo):

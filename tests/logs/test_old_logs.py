@@ -98,11 +98,12 @@ def test_the_new_writer_packs_an_old_logs_messages_into_the_same_bytes():
 
 
 def test_seed_0_recorded_now_decodes_to_the_old_logs_messages(tmp_path):
-    from sas_pipe.record.mcap_log import make_log_writer, record_demo
+    from sas_pipe.logs import LogWriter
+    from sas_pipe.record.mcap_log import record_demo
 
     new_path = tmp_path / "new_seed0.mcap"
     with new_path.open("wb") as f:
-        writer = make_log_writer(f)
+        writer = LogWriter(f)
         record_demo(writer, 0, CFG)
         writer.finish()
     old = {}

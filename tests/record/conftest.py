@@ -9,8 +9,9 @@ import json
 import pytest
 
 from sas_pipe.constants import METADATA_NAME
+from sas_pipe.logs import LogWriter
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import make_log_writer, record_demo
+from sas_pipe.record.mcap_log import record_demo
 from tests.messages import make_reader
 
 
@@ -44,7 +45,7 @@ class DecodedLog:
 
 def record_bytes(seed: int, cfg: RecordConfig) -> tuple[bytes, object]:
     buf = io.BytesIO()
-    writer = make_log_writer(buf)
+    writer = LogWriter(buf)
     ep = record_demo(writer, seed, cfg)
     writer.finish()
     return buf.getvalue(), ep

@@ -16,6 +16,7 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.select.basis import Basis
+from sas_pipe.select.config import CRITERION_COLUMNS
 from sas_pipe.select.outputs import (
     FITS_FILE,
     SELECTION_FILE,
@@ -97,12 +98,15 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
                                                np.concatenate([b for _, b in pre])),
                                "n_samples": sum(len(b) for _, b in pre)})
     table = pl.DataFrame(rows)
-    score_col = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}[criterion]
+    score_col = CRITERION_COLUMNS[criterion]
     ranked = []
     for seg in C.SEGMENTS:
         part = table.filter(pl.col("segment") == seg)
         elig = part.filter(pl.col("eligible")).sort(score_col)
         order = {a: i + 1 for i, a in enumerate(elig["abstraction"])}
+        by = {crit: {a: i + 1 for i, a in enumerate(
+            part.filter(pl.col("eligible")).sort(col)["abstraction"])}
+            for crit, col in CRITERION_COLUMNS.items()}
         best = elig[score_col][0] if elig.height else None
         second = elig[score_col][1] if elig.height > 1 else None
         for r in part.iter_rows(named=True):
@@ -112,14 +116,18 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
                       else (r[score_col] - best) if best is not None else None)
             ranked.append({**r, "rank": rank, "selected": sel, "criterion": criterion,
                            "score": r[score_col], "margin": margin,
-                           "near_tie": False})
-    table = pl.DataFrame(ranked, schema_overrides={"rank": pl.Int64})
+                           "margin_rel": None if margin is None else margin / abs(best),
+                           "near_tie": False,
+                           **{f"rank_{c}": by[c].get(r["abstraction"]) for c in by}})
+    table = pl.DataFrame(ranked, schema_overrides={
+        "rank": pl.Int64, **{f"rank_{c}": pl.Int64 for c in CRITERION_COLUMNS}})
     out = run_dir / C.SELECTION_DIR
     out.mkdir(parents=True, exist_ok=True)
     pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
     fits_frame(fits).write_parquet(out / FITS_FILE)
     chosen = {r["segment"]: r["abstraction"] for r in table.iter_rows(named=True)
               if r["selected"]}
-    (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion}))
+    (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion,
+                                                "files": [p.name for p in tables]}))
     table.write_parquet(out / SELECTION_FILE)
     return table
