@@ -40,7 +40,7 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
 
     from sas_pipe.constants import SEGMENTS
     from sas_pipe.evaluate.rollout import rollout
-    from sas_pipe.evaluate.stage import EVALUATE_DIR, _load
+    from sas_pipe.evaluate.stage import EVALUATE_DIR, load_start_log
     from sas_pipe.select.outputs import load_fits, load_selection
 
     logs = sorted((run_dir / EVALUATE_DIR / "logs").glob("*.mcap"))
@@ -49,7 +49,7 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
                  "`sas-pipe evaluate RUN_DIR` once")
     sel = load_selection(run_dir)
     fits = load_fits(run_dir)
-    log, track = _load(str(logs[0]))
+    log, track = load_start_log(str(logs[0]))
     out = []
     for seg in SEGMENTS:
         ranked = sel.filter((pl.col("segment") == seg) & pl.col("eligible")

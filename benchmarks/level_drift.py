@@ -25,7 +25,7 @@ import polars as pl
 from sas_pipe.abstractions.registry import MOTORS
 from sas_pipe.evaluate.actuate import column_ranges
 from sas_pipe.evaluate.rollout import rollout
-from sas_pipe.evaluate.stage import _load
+from sas_pipe.evaluate.stage import load_start_log
 from sas_pipe.select.outputs import load_fits, load_selection
 
 
@@ -43,7 +43,7 @@ def main() -> None:
     logs = sorted((args.run_dir / "evaluate" / "logs").glob("*.mcap"))[: args.demos]
     quarters: list[list[float]] = [[], [], [], []]
     for path in logs:
-        log, track = _load(str(path))
+        log, track = load_start_log(str(path))
         span = log.spans[args.segment]
         _, demo_m = track.actions(fit.motor, span.first_step, span.last_step, levels)
         res = rollout(log, track, args.segment, fit, horizon_factor=1.0)

@@ -29,7 +29,8 @@ def main() -> None:
     from sas_pipe.engine import EngineConfig
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
-    from tests.select.padded import PADDED, SEGMENTS, write_padded_run
+    from sas_pipe.select.synthetic import PADDED, write_padded_run
+    from sas_pipe.select.synthetic import PADDED_SEGMENTS as SEGMENTS
 
     for basis in ("rbf", "linear"):
         count = {"heldout": 0, "paper": 0, "bic": 0}

@@ -9,7 +9,7 @@ basis (4 variables x 50, and 8 variables x 25), measured in one run for
   (b) the same accumulations as dense matrix products (batch_stats, method="dense": the BLAS
       bound),
   (c) the blocked banded accumulation (batch_stats, method="banded", the default),
-and the per-step trends (trends._Accumulator over the same demonstrations) against the fit
+and the per-step trends (trends.TrendAccumulator over the same demonstrations) against the fit
 without them (batch_stats + one solve). Trajectories are smooth random walks (a robot's
 features move a little each control step). BLAS is pinned to one thread (--threads) because
 this machine's two cores are shared: the figures are then stable and per core.
@@ -59,7 +59,7 @@ import numpy as np
 
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
-from sas_pipe.select.trends import _Accumulator
+from sas_pipe.select.trends import ArrayPool, TrendAccumulator
 
 RHO = 0.95
 
@@ -113,9 +113,11 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
                 total.add(batch_stats(c, v, p, a, r, RHO, "banded"))
             solve(total, 1e-8, with_rank=False)
 
+        pool = ArrayPool()    # as select's trend tasks: Inc_A reused from one run to the next
+
         def with_trends() -> None:
             fit_solve()
-            acc = _Accumulator(args.steps, p, segment_rewards(args.steps))
+            acc = TrendAccumulator(args.steps, p, segment_rewards(args.steps), pool)
             for c, v in nb:
                 acc.add_demo(c, v, r, RHO)
             acc.errors(RHO, 1e-8)

@@ -22,6 +22,7 @@ from sas_pipe import constants as C
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
+from sas_pipe.select import outputs
 
 
 def _tables(directory: Path, suffix: str) -> list[Path]:
@@ -63,27 +64,20 @@ class Run:
         return pl.scan_parquet(tables, missing_columns="insert", extra_columns="ignore")
 
     def selection(self) -> pl.DataFrame:
-        from sas_pipe.select.outputs import load_selection
-
-        return load_selection(self.path)
+        return outputs.load_selection(self.path)
 
     def trends(self) -> pl.DataFrame:
-        from sas_pipe.select.outputs import load_trends
-
-        return load_trends(self.path)
+        return outputs.load_trends(self.path)
 
     def fits(self):
         """select's fitted value functions and policies (`sas_pipe.select.outputs.Fits`)."""
-        from sas_pipe.select.outputs import load_fits
-
-        return load_fits(self.path)
+        return outputs.load_fits(self.path)
 
     def chosen(self) -> dict[str, str | None]:
-        from sas_pipe.select.outputs import chosen
-
-        return chosen(self.path)
+        return outputs.chosen(self.path)
 
     def evaluation(self) -> pl.DataFrame:
+        # the stages' modules load when a stage is asked for: a Run that reads loads none
         from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE
 
         path = self.path / EVALUATE_DIR / EVALUATION_FILE
@@ -93,6 +87,7 @@ class Run:
         return pl.read_parquet(path)
 
     # --- the stages ---------------------------------------------------------------------------
+    # (each imported when called, not with the API: a notebook that reads a run loads none)
     def record(self, cfg=None, *, demos: int = 20, seed: int = 0, keep_failed: bool = False):
         from sas_pipe.record.pipeline import record
 

@@ -49,6 +49,7 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         engine: EngineConfig | None = None,
         echo: Callable[[str], None] = lambda line: None) -> RunResult:
     """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.abstractions.featurize import featurize
     from sas_pipe.record.pipeline import record
     from sas_pipe.report.config import ReportConfig

@@ -7,6 +7,7 @@ without writing a table (tests and evaluate use it).
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -112,8 +113,6 @@ def is_complete(table: Path, log: LogSource, info: LogInfo, feature_columns: Seq
     with the same topics and columns, and has one row per control step of the log."""
     if not table.exists() or table.stat().st_mtime_ns < log.mtime_ns:
         return False
-    import json
-
     try:
         prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
     except ValueError:

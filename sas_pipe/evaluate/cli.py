@@ -51,6 +51,7 @@ def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demo
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
 

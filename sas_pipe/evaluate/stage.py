@@ -36,7 +36,13 @@ from sas_pipe.evaluate.config import OTHER_ROLE, ROLES, SPACE_KEYWORDS, Evaluate
 from sas_pipe.evaluate.correlate import correlations, success_rates
 from sas_pipe.evaluate.correlate import markdown as markdown_correlation
 from sas_pipe.evaluate.demotrack import DemoTrack, read_track
-from sas_pipe.evaluate.rollout import action_distance, path_distance, replay_rollout, rollout
+from sas_pipe.evaluate.rollout import (
+    RolloutResult,
+    action_distance,
+    path_distance,
+    replay_rollout,
+    rollout,
+)
 from sas_pipe.evaluate.startstate import DemoLog, read_demo_log
 from sas_pipe.fsutil import (
     atomic_output,
@@ -104,7 +110,7 @@ class Task:
 
 
 @functools.lru_cache(maxsize=4)
-def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
+def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
     """A log's start states and demonstrated track, cached per worker (tasks of one log run
     back to back)."""
     log = read_demo_log(log_path)
@@ -147,7 +153,7 @@ def _code_digest() -> str:
     for path in sorted(Path(__file__).parent.glob("*.py")):
         if path.name not in NOT_ROLLOUT_CODE:
             h.update(path.read_bytes())
-    for fn in (_run_one, _replay_row):
+    for fn in (_run_one, _measured_row, _replay_row):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()
 
@@ -185,7 +191,7 @@ def run_one(task: Task) -> dict:
 
 def _run_one(task: Task) -> dict:
     t0 = time.perf_counter()
-    log, track = _load(task.log)
+    log, track = load_start_log(task.log)
     span = log.spans[task.segment]
     fit = task.fit
     if fit is None:
@@ -195,19 +201,27 @@ def _run_one(task: Task) -> dict:
                   topics=task.topics)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
     lo, hi = column_ranges(fit.motor, fit.motor_columns)
+    return _measured_row(task, log, track, res, t0, role=task.role,
+                         abstraction=fit.abstraction, motor=fit.motor, rank=task.rank,
+                         action_dist=action_distance(res.actions, demo_u, lo, hi))
+
+
+def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult, t0: float,
+                  **what: object) -> dict:
+    """One row of evaluation.parquet: the rollout's start, `what` ran (role, abstraction,
+    motor, rank, action_dist) and what it did, measured against the demonstration."""
+    span = log.spans[task.segment]
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
-    demo_base = track.base_xyz[span.first_step:end + 1, :2]
-    demo_wrist = track.wrist_xyz[span.first_step:end + 1]
     return {
         "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment),
-        "role": task.role, "abstraction": fit.abstraction, "motor": fit.motor,
-        "rank": task.rank, "success": res.success, "steps": res.steps,
-        "demo_steps": span.n_steps, "max_steps": res.max_steps,
-        "step_ratio": res.steps / span.n_steps, "goal_residual": res.residual,
-        "action_dist": action_distance(res.actions, demo_u, lo, hi),
-        "path_dist_base_m": path_distance(res.base_xyz[:, :2], demo_base),
-        "path_dist_wrist_m": path_distance(res.wrist_xyz, demo_wrist),
+        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment), **what,
+        "success": res.success, "steps": res.steps, "demo_steps": span.n_steps,
+        "max_steps": res.max_steps, "step_ratio": res.steps / span.n_steps,
+        "goal_residual": res.residual,
+        "path_dist_base_m": path_distance(res.base_xyz[:, :2],
+                                          track.base_xyz[span.first_step:end + 1, :2]),
+        "path_dist_wrist_m": path_distance(res.wrist_xyz,
+                                           track.wrist_xyz[span.first_step:end + 1]),
         "end_dist_base_m": float(np.linalg.norm(res.base_xyz[-1, :2] - track.base_xyz[end, :2])),
         "end_dist_wrist_m": float(np.linalg.norm(res.wrist_xyz[-1] - track.wrist_xyz[end])),
         "wall_s": time.perf_counter() - t0,
@@ -236,25 +250,9 @@ def paths_frame(rows: list[dict]) -> pl.DataFrame:
 
 
 def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
-    span = log.spans[task.segment]
     res = replay_rollout(log, track, task.segment)
-    end = min(span.last_step + 1, track.n_steps - 1)
-    return {
-        "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment),
-        "role": REPLAY_ROLE, "abstraction": REPLAY_NAME, "motor": "all", "rank": None,
-        "success": res.success, "steps": res.steps, "demo_steps": span.n_steps,
-        "max_steps": res.max_steps, "step_ratio": res.steps / span.n_steps,
-        "goal_residual": res.residual, "action_dist": float("nan"),
-        "path_dist_base_m": path_distance(res.base_xyz[:, :2],
-                                          track.base_xyz[span.first_step:end + 1, :2]),
-        "path_dist_wrist_m": path_distance(res.wrist_xyz,
-                                           track.wrist_xyz[span.first_step:end + 1]),
-        "end_dist_base_m": float(np.linalg.norm(res.base_xyz[-1, :2] - track.base_xyz[end, :2])),
-        "end_dist_wrist_m": float(np.linalg.norm(res.wrist_xyz[-1] - track.wrist_xyz[end])),
-        "wall_s": time.perf_counter() - t0, "rollout_log": None,
-        PATH_KEY: {"base": res.base_xyz.tolist(), "wrist": res.wrist_xyz.tolist()},
-    }
+    return _measured_row(task, log, track, res, t0, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
+                         motor="all", rank=None, action_dist=float("nan"))
 
 
 def compared(selection: pl.DataFrame, segment: str,
@@ -545,7 +543,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
                                   cfg.horizon_factor, save, str(out_dir), topics))
-    # one log's tasks back to back, so each worker's log cache (_load) hits
+    # one log's tasks back to back, so each worker's log cache (load_start_log) hits
     tasks.sort(key=lambda t: t.log)
     if not tasks:
         raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "

@@ -10,6 +10,7 @@ from sas_pipe.errors import RunDirError, SasPipeError
 
 def describe(run_dir: str | Path) -> list[str]:
     """Lines saying which stages are done, the demonstrations, configs and chosen spaces."""
+    # polars and the stages' readers load when `info` runs, not for `sas-pipe info --help`
     from sas_pipe.api import Run
 
     run = Run(run_dir)
@@ -52,6 +53,6 @@ def describe(run_dir: str | Path) -> list[str]:
 
 
 def _selection_summary(run_dir: Path) -> dict:
-    from sas_pipe.select.outputs import load_summary
+    from sas_pipe.select.outputs import load_summary  # as in describe
 
     return load_summary(run_dir)

@@ -14,6 +14,7 @@ from sas_pipe.cliutil import reports_errors
 @reports_errors
 def command(run_dir: Path) -> None:
     """Say what RUN_DIR holds: stages done, demonstrations, configs and chosen spaces."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.info import describe
 
     for line in describe(run_dir):

@@ -18,6 +18,9 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, Self
 
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader
 
 from sas_pipe.constants import METADATA_NAME
@@ -59,8 +62,6 @@ def broken(path: Path, exc: BaseException) -> InputFileError:
 def _mcap_metadata(path: Path) -> dict[str, str]:
     """The sas_pipe metadata record of one MCAP file (rosbags' reader does not read metadata
     records; mcap's seeks to it through the summary's index)."""
-    from mcap.reader import make_reader
-
     with path.open("rb") as f:
         meta: dict[str, str] = {}
         for record in make_reader(f).iter_metadata():
@@ -72,10 +73,6 @@ def _mcap_metadata(path: Path) -> dict[str, str]:
 def bad_chunks(path: Path, start_ns: int) -> list[str]:
     """The time ranges (s since the log's start) of the chunks of an MCAP file that fail their
     CRC: rosbags' error says only "Chunk checksum mismatch", not where."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap.stream_reader import StreamReader
-
     out = []
     with path.open("rb") as f:
         try:
@@ -182,8 +179,6 @@ class Log:
 
     def attachments(self, prefix: str = "") -> dict[str, bytes]:
         """Attachments whose names start with `prefix` (MCAP storage only: rosbag2 has none)."""
-        from mcap.reader import make_reader
-
         out: dict[str, bytes] = {}
         try:
             for path in self._mcap_files():

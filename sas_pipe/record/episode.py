@@ -92,7 +92,7 @@ class Episode:
         world_rng, noise_rng = (np.random.default_rng(s) for s in seq.spawn(2))
         self.layout = layout or random_layout(world_rng, cfg)
         self.start = start or start_pose(world_rng, cfg)
-        with _quiet_stdout():
+        with _quiet_stdout():   # imported here: its import prints a banner to fd 1
             import pybullet
             from pybullet_utils.bullet_client import BulletClient
 

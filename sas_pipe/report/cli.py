@@ -30,6 +30,7 @@ def has_display() -> bool:
 def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
             no_figures: bool) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
 

@@ -13,9 +13,7 @@ from pathlib import Path
 from sas_pipe import constants as C
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
-
-SELECTION_FILE = "selection.parquet"
-TRENDS_FILE = "trends.parquet"
+from sas_pipe.select.outputs import SELECTION_FILE, TRENDS_FILE
 
 
 @dataclass(frozen=True)

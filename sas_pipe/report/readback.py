@@ -6,6 +6,9 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+import pyarrow as pa
+from rerun.chunk import RrdReader
+
 
 @dataclass(frozen=True)
 class RecordingContents:
@@ -21,7 +24,6 @@ class RecordingContents:
 
 
 def read_recording(path: str | Path) -> RecordingContents:
-    from rerun.chunk import RrdReader
 
     reader = RrdReader(Path(path))
     recordings = reader.recordings()
@@ -46,8 +48,6 @@ def component_values(path: str | Path, entity: str, component: str, *, static: b
                      timeline: str | None = "sim_time") -> list:
     """The values of one component of one entity, one entry per row, in `timeline` order
     (rows without that timeline are left out; static rows when `static`)."""
-    import pyarrow as pa
-    from rerun.chunk import RrdReader
 
     rows: list[tuple[object, object]] = []
     for chunk in RrdReader(Path(path)).stream():
@@ -69,7 +69,6 @@ def component_values(path: str | Path, entity: str, component: str, *, static: b
 
 def blueprint_views(path: str | Path) -> list[tuple[str, str, str]]:
     """The views of the file's blueprint: (kind, e.g. "2D" or "TimeSeries", name, origin)."""
-    from rerun.chunk import RrdReader
 
     reader = RrdReader(Path(path))
     views = []

@@ -23,6 +23,8 @@ entity, never one `log` per row.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import uuid
 from pathlib import Path
 
@@ -396,9 +398,6 @@ def _send_rollout(rec: rr.RecordingStream, r: Rollout) -> None:
 
 def spawn_viewer(path: str | Path) -> None:
     """Open the Rerun viewer on a saved recording (needs a display)."""
-    import subprocess
-    import sys
-
     # The viewer ships with rerun-sdk as the `rerun` command; run it beside this interpreter.
     exe = Path(sys.executable).with_name("rerun")
     subprocess.Popen([str(exe) if exe.exists() else "rerun", str(path)],

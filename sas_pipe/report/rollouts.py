@@ -15,6 +15,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.errors import InputFileError
+from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE
 
 KEYS = ["demo_id", "segment", "role", "abstraction"]
 # The order rollouts are drawn and listed in: the demonstration first, then best to worst.
@@ -36,8 +37,6 @@ class Rollout:
 
 def read_rollouts(run_dir: str | Path) -> list[Rollout]:
     """Every evaluated rollout of the run, ordered by segment order, demonstration and role."""
-    from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE
-
     eval_dir = Path(run_dir) / EVALUATE_DIR
     paths_file, table_file = eval_dir / PATHS_FILE, eval_dir / EVALUATION_FILE
     if not (paths_file.exists() and table_file.exists()):

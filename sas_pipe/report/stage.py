@@ -8,6 +8,7 @@ from pathlib import Path
 
 from sas_pipe import constants as C
 from sas_pipe.errors import RunDirError
+from sas_pipe.evaluate.stage import summary_section
 from sas_pipe.fsutil import (
     TMP_PREFIX,
     atomic_directory,
@@ -108,8 +109,6 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
                                          cam.height_px or C.CAMERA_HEIGHT_PX)
     lap("blobs")
     rollouts = read_rollouts(run_dir)
-    from sas_pipe.evaluate.stage import summary_section  # "" unless the run was evaluated
-
     # The recording, the figures and the summary are one report: they are built in a temp
     # directory that replaces report/ whole, so a failed report keeps the previous one, and a
     # report without figures leaves none of an earlier report's behind.
@@ -119,7 +118,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
         lap("recording")
         figure_names = []
         if cfg.figures:
-            from sas_pipe.report.figures import write_figures
+            from sas_pipe.report.figures import write_figures  # matplotlib: only for figures
 
             n_demos = max((s.n_demos for s in content.summaries), default=0)
             figure_names = [p.name for p in write_figures(content, out_dir / FIGURES_DIR,

@@ -33,6 +33,7 @@ from sas_pipe.segment.viterbi import MOTOR_MODES
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
             reward: str, max_particles: int, merge_on: str, engine: EngineConfig) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.segment.stage import segment
 
     cfg = SegmentConfig(features_dir=features_dir, abstractions=abstractions, motor=motor,

@@ -55,6 +55,7 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
             bootstrap_draws: int, reward: str, actions: str, no_trends: bool, segments: str,
             engine: EngineConfig) -> None:
     """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
+    # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.select.choices import choice_lines
     from sas_pipe.select.stage import select
 

@@ -79,34 +79,48 @@ def bytes_per_abstraction(t_max: int, p: int) -> int:
     return 8 * t_max * (p * p + p + DEMO_BATCH * p)
 
 
-# Freed Inc_A arrays, by shape, for the next trend task in this process. Fresh memory costs a
-# page fault per 4 kB on first touch, which for a (T_max, p, p) array was most of the trend
-# time; zeroing a reused array is a plain memset. `release_pool` empties it.
-_POOL: dict[tuple[int, ...], list[np.ndarray]] = {}
+class ArrayPool:
+    """Zeroed float64 arrays by shape, handed back and reused.
+
+    Fresh memory costs a page fault per 4 kB on first touch: a (T_max, p, p) Inc_A of 62 MiB
+    took 353 ms fresh and 65 ms reused (zeroed with a memset) when filled, 120 such arrays in a
+    20-abstraction select. The pool holds at most one segment length's arrays.
+    """
+
+    def __init__(self) -> None:
+        self._free: dict[tuple[int, ...], list[np.ndarray]] = {}
+
+    def zeros(self, shape: tuple[int, ...]) -> np.ndarray:
+        free = self._free.get(shape)
+        if free:
+            arr = free.pop()
+            arr.fill(0.0)
+            return arr
+        # A new segment length: the pooled arrays of other lengths will not be asked for again
+        # soon, so they go (the pool never holds more than one task's arrays).
+        for other in [k for k in self._free if k[0] != shape[0]]:
+            del self._free[other]
+        return np.zeros(shape)
+
+    def give_back(self, arr: np.ndarray) -> None:
+        self._free.setdefault(arr.shape, []).append(arr)
+
+    def clear(self) -> None:
+        self._free.clear()
 
 
-def _zeros(shape: tuple[int, ...]) -> np.ndarray:
-    free = _POOL.get(shape)
-    if free:
-        arr = free.pop()
-        arr.fill(0.0)
-        return arr
-    # A new segment length: the pooled arrays of other lengths will not be asked for again
-    # soon, so they go (the pool never holds more than one task's arrays).
-    for other in [k for k in _POOL if k[0] != shape[0]]:
-        del _POOL[other]
-    return np.zeros(shape)
-
-
-def _give_back(arr: np.ndarray) -> None:
-    _POOL.setdefault(arr.shape, []).append(arr)
+# The pool trend tasks share within one process: the engine runs a worker's tasks one after
+# another (and the driver's, with one worker), so a task's arrays serve the next task of the
+# same segment. The one piece of state kept between tasks; the driver empties it after the
+# trend phase (`release_pool`), and a worker's goes with its process.
+PROCESS_POOL = ArrayPool()
 
 
 def release_pool() -> None:
-    _POOL.clear()
+    PROCESS_POOL.clear()
 
 
-class _Accumulator:
+class TrendAccumulator:
     """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
 
     Inc_A[k] is the sum over the demonstrations with a sample at step k of Phi Phi^T. Rather
@@ -116,13 +130,16 @@ class _Accumulator:
     the lower triangle of Inc_A (and so of S_k) is kept: the Cholesky reads nothing else.
     """
 
-    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None):
+    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None,
+                 pool: ArrayPool | None = None):
         """common_rewards: (t_max,) when every demonstration's reward at aligned step k is the
         same (the default segment rewards, aligned at the end: -1, ..., -1, +999), which lets
-        Inc_b be formed from summed features alone (see errors())."""
+        Inc_b be formed from summed features alone (see errors()). pool: where Inc_A comes
+        from and goes back to (`release`); default a pool of its own."""
         self.p = p
         self.t_max = t_max
-        self.inc_A = _zeros((t_max, p, p))
+        self.pool = pool if pool is not None else ArrayPool()
+        self.inc_A = self.pool.zeros((t_max, p, p))
         self.inc_b = np.zeros((t_max, p))
         self.common_rewards = common_rewards
         self.phi_sum = np.zeros((t_max, p))
@@ -217,7 +234,7 @@ class _Accumulator:
 
     def release(self) -> None:
         """Hand Inc_A back to the pool (the accumulator is unusable afterwards)."""
-        _give_back(self.inc_A)
+        self.pool.give_back(self.inc_A)
         del self.inc_A
 
 
@@ -228,7 +245,7 @@ def trend_task(item: TrendItem) -> TrendResult:
     abst = [plan.abstractions[i] for i in item.abstractions]
     # Default rewards aligned at the end are the same for every demonstration at each step.
     common = segment_rewards(item.t_max) if plan.reward == "segments" else None
-    accs = [_Accumulator(item.t_max, a.basis.n_basis, common) for a in abst]
+    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common, PROCESS_POOL) for a in abst]
     n_samples = np.zeros(item.t_max, dtype=np.int64)
     for path in item.paths:
         _, df = load_demo(path, plan)

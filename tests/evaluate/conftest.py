@@ -32,9 +32,9 @@ def run_dir(recorded_logs, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def demo(run_dir):
     """(DemoLog, DemoTrack) of the run's fitted demonstration."""
-    from sas_pipe.evaluate.stage import _load
+    from sas_pipe.evaluate.stage import load_start_log
 
-    return _load(str(run_dir / "logs" / f"{DEMO}.mcap"))
+    return load_start_log(str(run_dir / "logs" / f"{DEMO}.mcap"))
 
 
 def policy_segment(run_dir: Path) -> str:

@@ -22,9 +22,9 @@ from ..conftest import RECORDED_SEEDS
 
 @pytest.fixture(scope="module")
 def demos(recorded_logs):
-    from sas_pipe.evaluate.stage import _load
+    from sas_pipe.evaluate.stage import load_start_log
 
-    return [_load(str(recorded_logs / f"demo-{seed:06d}.mcap")) for seed in RECORDED_SEEDS]
+    return [load_start_log(str(recorded_logs / f"demo-{seed:06d}.mcap")) for seed in RECORDED_SEEDS]
 
 
 @pytest.mark.parametrize("segment", SEGMENTS)

@@ -24,9 +24,9 @@ from sas_pipe.select.bootstrap import draw_scores, draws
 from sas_pipe.select.config import SelectConfig
 from sas_pipe.select.stage import build_plan, reduce_demos, select
 from sas_pipe.select.stats import Stats, returns, segment_rewards, weights
+from sas_pipe.select.synthetic import PADDED, write_padded_run
+from sas_pipe.select.synthetic import PADDED_SEGMENTS as SEGMENTS
 from sas_pipe.select.tables import feature_tables
-
-from .padded import PADDED, SEGMENTS, write_padded_run
 
 ENG = EngineConfig(progress=False)
 
