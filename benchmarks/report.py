@@ -30,6 +30,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 def _prepare(run_dir: Path) -> None:
     from sas_pipe import constants as C
+    from sas_pipe.select.outputs import SELECTION_FILE
 
     if not any((run_dir / C.FEATURES_DIR).glob("*.parquet")):
         from sas_pipe.abstractions.featurize import featurize
@@ -37,7 +38,7 @@ def _prepare(run_dir: Path) -> None:
         t = time.perf_counter()
         featurize(run_dir)
         print(f"featurize (not counted): {time.perf_counter() - t:.1f} s")
-    if not (run_dir / C.SELECTION_DIR / "selection.parquet").exists():
+    if not (run_dir / C.SELECTION_DIR / SELECTION_FILE).exists():
         from sas_pipe.select.stage import select
 
         t = time.perf_counter()
@@ -70,6 +71,7 @@ def main() -> None:
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.readback import read_recording
     from sas_pipe.report.stage import report
+    from sas_pipe.select.outputs import TRENDS_FILE
 
     totals, cpu = [], []
     for _ in range(args.repeat):
@@ -78,7 +80,7 @@ def main() -> None:
         totals.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     frame = pl.read_parquet(args.run_dir / C.FEATURES_DIR / f"{result.demo_id}.parquet")
-    trends = pl.read_parquet(args.run_dir / C.SELECTION_DIR / "trends.parquet")
+    trends = pl.read_parquet(args.run_dir / C.SELECTION_DIR / TRENDS_FILE)
     contents = read_recording(result.recording)
     print(f"demonstration {result.demo_id}: {frame.height} steps, "
           f"{frame['t'].max():.1f} s simulated; trends: {trends.height} rows "

@@ -119,7 +119,8 @@ def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
 
 
 def task_key(task: Task) -> str:
-    """What a rollout's result depends on: the code (version and evaluate's source), the log
+    """What a rollout's result depends on: the code (version and the source it runs,
+    `rollout_sources`), the log
     (path, size, mtime), the segment, the fit (basis and weights), the topics its programs
     read and the horizon. A stored
     result with another key is stale. The role is not part of it: the same fit run as
@@ -144,15 +145,37 @@ def task_key(task: Task) -> str:
 NOT_ROLLOUT_CODE = ("stage.py", "cli.py", "config.py", "correlate.py", "__init__.py")
 
 
+# What else a rollout runs (relative to sas_pipe/): the simulator, robot, sensors and message
+# building of record (restore and observe are record's own), the abstraction programs, the log
+# encoding and decoding, the fit's basis and reader, the constants. Their command-line modules
+# and batch drivers (which no rollout runs; a re-recorded log changes its key by its mtime)
+# are left out.
+ROLLOUT_PACKAGES = ("record", "abstractions", "logs")
+ROLLOUT_MODULES = ("constants.py", "select/basis.py", "select/outputs.py")
+NOT_ROLLOUT_MODULES = ("record/pipeline.py", "abstractions/featurize.py")
+
+
+def rollout_sources() -> list[Path]:
+    """The source files whose text a stored rollout's key covers (see _code_digest)."""
+    root = Path(__file__).parent.parent
+    files = [p for p in Path(__file__).parent.glob("*.py") if p.name not in NOT_ROLLOUT_CODE]
+    for pkg in ROLLOUT_PACKAGES:
+        files += [p for p in (root / pkg).rglob("*.py") if p.name != "cli.py"
+                  and str(p.relative_to(root)) not in NOT_ROLLOUT_MODULES]
+    files += [root / m for m in ROLLOUT_MODULES]
+    return sorted(files)
+
+
 @functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
     """Digest of the source that runs and measures a rollout: a stored rollout made by other
-    evaluate code (another goal test, say) is stale even when the version number did not
-    change."""
+    code (another goal test, a change in how record restores or observes) is stale even when
+    the version number did not change."""
     h = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        if path.name not in NOT_ROLLOUT_CODE:
-            h.update(path.read_bytes())
+    root = Path(__file__).parent.parent
+    for path in rollout_sources():
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
     for fn in (_run_one, _measured_row, _replay_row):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()

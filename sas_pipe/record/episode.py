@@ -193,7 +193,7 @@ class Episode:
         else:
             self.p.restoreState(fileName=str(bullet))
         self.world.latched = bool(snapshot["latched"])
-        # World (the lead's module) has no public setter for the latch yet; record owns both
+        # World has no public way to set the latch: a use inside record, where World lives
         self.world._apply_latch_motors()
         if controller:
             self.demo.load_state_dict(snapshot["demonstrator"])

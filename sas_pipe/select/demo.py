@@ -173,17 +173,6 @@ def segments_of(df: pl.DataFrame) -> list[tuple[str, int]]:
     return [(s, int(i)) for s, i in seen.iter_rows()]
 
 
-def segment_arrays(df: pl.DataFrame, segment: str, plan: RunPlan) -> tuple[pl.DataFrame,
-                                                                            np.ndarray]:
-    """The segment's rows in step order and their rewards (T,)."""
-    rows = df.filter(pl.col("segment") == segment)
-    if plan.reward == "column":
-        r = rows[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
-    else:
-        r = segment_rewards(rows.height)
-    return rows, r
-
-
 class DemoArrays:
     """One demonstration's rows as float64 arrays, column lookups by name (no per-abstraction
     DataFrame work: converting once is most of the cost of a short segment)."""

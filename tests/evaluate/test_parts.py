@@ -175,3 +175,30 @@ def test_start_states_come_from_logs_the_selection_did_not_fit(run_dir, tmp_path
                      fit_ids)
     assert got == [(run / "logs" / "spare.mcap", True)]
     assert not (run / "evaluate").exists()    # nothing had to be recorded
+
+
+def test_a_stored_rollouts_key_covers_the_record_code_it_runs(monkeypatch):
+    """Restore and observe are record's: a change there must make stored rollouts stale."""
+    from pathlib import Path
+
+    from sas_pipe.evaluate import stage
+
+    names = {str(p.relative_to(Path(stage.__file__).parent.parent))
+             for p in stage.rollout_sources()}
+    for module in ("record/episode.py", "record/world.py", "record/sensors.py",
+                   "record/mcap_log.py", "abstractions/step.py", "logs/writer.py",
+                   "evaluate/rollout.py", "evaluate/goals.py", "select/basis.py"):
+        assert module in names, module
+    assert "evaluate/stage.py" not in names and "record/cli.py" not in names
+    before = stage._code_digest()
+    episode = Path(stage.__file__).parent.parent / "record" / "episode.py"
+    real_read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes", lambda p: real_read(p) + (b"#" if p == episode
+                                                                       else b""))
+    stage._code_digest.cache_clear()
+    try:
+        assert stage._code_digest() != before
+    finally:
+        monkeypatch.undo()
+        stage._code_digest.cache_clear()
+    assert stage._code_digest() == before

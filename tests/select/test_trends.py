@@ -6,13 +6,24 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.constants import REWARD_COLUMN
 from sas_pipe.engine import EngineConfig
 from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.demo import load_demo, segment_arrays
+from sas_pipe.select.demo import load_demo
 from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos
-from sas_pipe.select.stats import Stats, batch_stats, solve
+from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, solve
 from sas_pipe.select.tables import feature_tables, to_array
 from sas_pipe.select.trends import decayed_cumsum
+
+
+def segment_arrays(df: pl.DataFrame, segment: str, reward: str) -> tuple[pl.DataFrame,
+                                                                          np.ndarray]:
+    """The segment's rows in step order and their rewards (T,), read with polars here, apart
+    from the trend task's own row extraction (select.demo.DemoArrays)."""
+    rows = df.filter(pl.col("segment") == segment)
+    if reward == "column":
+        return rows, rows[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
+    return rows, segment_rewards(rows.height)
 
 
 def test_decayed_cumsum_matches_loop(rng):
@@ -42,7 +53,7 @@ def test_trend_equals_prefix_refit(synthetic_run, basis, reward):
     trends = compute_trends(paths, plan, red, cfg, eng)
     demos = [load_demo(p, plan)[1] for p in paths]
     for segment in spec.segments:
-        per_demo = [segment_arrays(df, segment, plan) for df in demos]
+        per_demo = [segment_arrays(df, segment, plan.reward) for df in demos]
         lengths = [rows.height for rows, _ in per_demo]
         assert len(set(lengths)) > 1          # demonstrations of different lengths
         for a in plan.abstractions[:2]:
