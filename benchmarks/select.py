@@ -59,7 +59,7 @@ import numpy as np
 
 from sas_pipe.select.basis import Basis
 from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
-from sas_pipe.select.trends import ArrayPool, TrendAccumulator
+from sas_pipe.select.trends import TrendAccumulator
 
 RHO = 0.95
 
@@ -113,15 +113,12 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
                 total.add(batch_stats(c, v, p, a, r, RHO, "banded"))
             solve(total, 1e-8, with_rank=False)
 
-        pool = ArrayPool()    # as select's trend tasks: Inc_A reused from one run to the next
-
         def with_trends() -> None:
             fit_solve()
-            acc = TrendAccumulator(args.steps, p, segment_rewards(args.steps), pool)
+            acc = TrendAccumulator(args.steps, p, segment_rewards(args.steps))
             for c, v in nb:
                 acc.add_demo(c, v, r, RHO)
             acc.errors(RHO, 1e-8)
-            acc.release()
 
         reps = max(1, args.repeats // 2)
         t_fit = min(best_time(fit_solve, 1) for _ in range(reps))

@@ -55,7 +55,7 @@ from sas_pipe.select.tables import (
     sensor_and_motor,
     state_and_actions,
 )
-from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, release_pool, trend_task
+from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
 
 
 def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
@@ -435,10 +435,7 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
         if group:
             items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge))
     frames: dict[int, pl.DataFrame] = {}
-    try:
-        results = list(_trend_results(items, engine))
-    finally:
-        release_pool()      # the driver's own pool (workers == 1); worker processes exit
+    results = list(_trend_results(items, engine))
     for i, res in results:
         parts = []
         for name, err in res.errors.items():

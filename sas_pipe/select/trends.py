@@ -79,47 +79,6 @@ def bytes_per_abstraction(t_max: int, p: int) -> int:
     return 8 * t_max * (p * p + p + DEMO_BATCH * p)
 
 
-class ArrayPool:
-    """Zeroed float64 arrays by shape, handed back and reused.
-
-    Fresh memory costs a page fault per 4 kB on first touch: a (T_max, p, p) Inc_A of 62 MiB
-    took 353 ms fresh and 65 ms reused (zeroed with a memset) when filled, 120 such arrays in a
-    20-abstraction select. The pool holds at most one segment length's arrays.
-    """
-
-    def __init__(self) -> None:
-        self._free: dict[tuple[int, ...], list[np.ndarray]] = {}
-
-    def zeros(self, shape: tuple[int, ...]) -> np.ndarray:
-        free = self._free.get(shape)
-        if free:
-            arr = free.pop()
-            arr.fill(0.0)
-            return arr
-        # A new segment length: the pooled arrays of other lengths will not be asked for again
-        # soon, so they go (the pool never holds more than one task's arrays).
-        for other in [k for k in self._free if k[0] != shape[0]]:
-            del self._free[other]
-        return np.zeros(shape)
-
-    def give_back(self, arr: np.ndarray) -> None:
-        self._free.setdefault(arr.shape, []).append(arr)
-
-    def clear(self) -> None:
-        self._free.clear()
-
-
-# The pool trend tasks share within one process: the engine runs a worker's tasks one after
-# another (and the driver's, with one worker), so a task's arrays serve the next task of the
-# same segment. The one piece of state kept between tasks; the driver empties it after the
-# trend phase (`release_pool`), and a worker's goes with its process.
-PROCESS_POOL = ArrayPool()
-
-
-def release_pool() -> None:
-    PROCESS_POOL.clear()
-
-
 class TrendAccumulator:
     """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
 
@@ -130,16 +89,13 @@ class TrendAccumulator:
     the lower triangle of Inc_A (and so of S_k) is kept: the Cholesky reads nothing else.
     """
 
-    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None,
-                 pool: ArrayPool | None = None):
+    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None):
         """common_rewards: (t_max,) when every demonstration's reward at aligned step k is the
         same (the default segment rewards, aligned at the end: -1, ..., -1, +999), which lets
-        Inc_b be formed from summed features alone (see errors()). pool: where Inc_A comes
-        from and goes back to (`release`); default a pool of its own."""
+        Inc_b be formed from summed features alone (see errors())."""
         self.p = p
         self.t_max = t_max
-        self.pool = pool if pool is not None else ArrayPool()
-        self.inc_A = self.pool.zeros((t_max, p, p))
+        self.inc_A = np.zeros((t_max, p, p))
         self.inc_b = np.zeros((t_max, p))
         self.common_rewards = common_rewards
         self.phi_sum = np.zeros((t_max, p))
@@ -232,11 +188,6 @@ class TrendAccumulator:
                     out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
         return out
 
-    def release(self) -> None:
-        """Hand Inc_A back to the pool (the accumulator is unusable afterwards)."""
-        self.pool.give_back(self.inc_A)
-        del self.inc_A
-
 
 def trend_task(item: TrendItem) -> TrendResult:
     """Stream every demonstration (in item.paths order) through the accumulators of
@@ -245,7 +196,7 @@ def trend_task(item: TrendItem) -> TrendResult:
     abst = [plan.abstractions[i] for i in item.abstractions]
     # Default rewards aligned at the end are the same for every demonstration at each step.
     common = segment_rewards(item.t_max) if plan.reward == "segments" else None
-    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common, PROCESS_POOL) for a in abst]
+    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common) for a in abst]
     n_samples = np.zeros(item.t_max, dtype=np.int64)
     for path in item.paths:
         _, df = load_demo(path, plan)
@@ -262,5 +213,4 @@ def trend_task(item: TrendItem) -> TrendResult:
     errors = {}
     for a, acc in zip(abst, accs):
         errors[a.name] = acc.errors(plan.rho, item.ridge)
-        acc.release()
     return TrendResult(item.segment, errors, n_samples)
