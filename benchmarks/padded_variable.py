@@ -2,10 +2,10 @@
 
     python benchmarks/padded_variable.py [--seeds 4] [--demos 12]
 
-The run of tests/select/padded.py (a progress variable that does not tell the steps left, a
-per-demonstration constant "pad", a random walk; each with and without the pad), selected with
-the rbf and the linear basis; prints, per basis, how many of seeds x segments each criterion's
-rank-1 space is a padded one.
+The run of sas_pipe.select.synthetic.write_padded_run (a progress variable that does not tell
+the steps left, a per-demonstration constant "pad", a random walk; each with and without the
+pad), selected with the rbf and the linear basis; prints, per basis, how many of seeds x
+segments each criterion's rank-1 space is a padded one.
 """
 
 from __future__ import annotations
