@@ -69,9 +69,10 @@ class Probe:
 
     def segment_start(self, ep, segment, step):
         if segment == C.SEGMENTS.index("push"):   # the state reposition ended in
-            tips = task.fingertip_point(ep.robot)
-            radius, gap = task.panel_coordinates(ep.world.layout, ep.world.door_angle(), tips)
-            self.reposition_end = {"gap_m": gap, "radius_m": radius, "height_m": float(tips[2])}
+            f, left, z = task.in_base_frame(ep.robot, task.fingertip_point(ep.robot))
+            self.reposition_end = {"forward_m": float(f), "left_past_min_m": float(
+                left - task.push_min_left(ep.world.layout)), "height_m": float(
+                z + task.BASE_HEIGHT_M)}
 
     def control_step(self, ep, data):
         contacts = ep.p.getContactPoints(bodyA=ep.robot.body, bodyB=ep.world.door)

@@ -49,19 +49,16 @@ GRASP_DEPTH_M = 0.085      # grasp point on the hub, out from the panel's face (
 PREGRASP_BACK_M = 0.07     # the pre-grasp point is this much further back along the hub axis
 BACKOFF_M = 0.10           # after letting go, back off this far along the hub axis
 TURN_EXTRA_RAD = 0.15      # aim past pi/4: the fingers slip ~0.1 rad on the hub (the stop at pi/4 + 0.05 holds it)
-PUSH_LEAD_RAD = 0.10       # the push set-point is on the panel as it will be this much further open
-PUSH_REACH_M = 0.50        # shoulder to fingertips (horizontal) the base keeps while pushing
 KP, KI, KD = 6.0, 1.5, 0.05
 GRIPPER_KP = 4.0
 MIN_TURN_RAD_S = 0.3       # skid steer: below ~0.3 rad/s a turn in place stalls on friction
 # Fraction of each joint's velocity limit the PID may use, per arm phase: the PID's output
 # vector is scaled down as a whole (its direction kept) when a joint would exceed it.
 ARM_RATE = {"reach": 0.5, "insert": 0.25, "turn": 0.2, "backoff": 0.3, "to_panel": 0.4,
-            "push": 0.6, "stow": 0.5, "hold": 0.5}
+            "hold": 0.5}
+ARRIVED_WRIST_RAD = 0.03   # the wrist back level before the push
 # Distances (m) at which a reaching phase counts as arrived.
-ARRIVED_M = {"pregrasp": 0.012, "hub": 0.01, "backoff": 0.02, "off_panel": 0.015,
-             "panel_clear": 0.05}
-LOWER_OFF_PANEL_M = 0.06   # reposition first brings the fingertips this far off the panel
+ARRIVED_M = {"pregrasp": 0.012, "hub": 0.01, "backoff": 0.02, "push_pose": 0.01}
 
 # Segments that take longer than this fail (a stuck controller, not a phase timer).
 MAX_SEGMENT_S = {"approach": 40.0, "grasp": 15.0, "turn": 10.0, "reposition": 15.0,
@@ -310,7 +307,6 @@ class Demonstrator:
         return None
 
     def _reposition(self):
-        lay = self.world.layout
         if self.phase == "release":    # let go of the handle
             self.gripper_target = GRIPPER_OPEN_M
             r = self.sensors.read()
@@ -322,56 +318,64 @@ class Demonstrator:
             self._aim(self.ik(back, self.arm_target[3]), "backoff")
             d = float(np.linalg.norm(task.grasp_point(self.robot) - back))
             if d < ARRIVED_M["backoff"]:
-                self._to("lower", "distance", f"grasp point {d:.4f} m from the back-off point")
-        elif self.phase == "lower":     # fingers shut, fingertips to a point off the panel
+                self._to("push_pose", "distance", f"grasp point {d:.4f} m from the back-off point")
+        elif self.phase == "push_pose":  # fingers shut, fingertips to the push pose
             self.gripper_target = GRIPPER_OPENING_LIMITS_M[0]
-            off = task.panel_point(lay, self.world.door_angle(), task.PUSH_RADIUS_M,
-                                   task.PUSH_HEIGHT_M, LOWER_OFF_PANEL_M)
-            self._aim(self.ik(off, 0.0, task.FINGERTIP_FROM_WRIST_M), "to_panel")
-            d = float(np.linalg.norm(task.fingertip_point(self.robot) - off))
-            if d < ARRIVED_M["off_panel"]:
-                self._to("touch", "distance", f"fingertips {d:.4f} m from the point off the panel")
-        elif self.phase == "touch":     # ... then straight in, against the panel
-            target = task.panel_point(lay, self.world.door_angle(), task.PUSH_RADIUS_M,
-                                      task.PUSH_HEIGHT_M, task.PUSH_GAP_M)
-            self._aim(self.ik(target, 0.0, task.FINGERTIP_FROM_WRIST_M), "insert")
+            pose = self.push_pose_point()
+            self._aim(self.ik(pose, 0.0, task.FINGERTIP_FROM_WRIST_M), "to_panel")
             tips = task.fingertip_point(self.robot)
-            if task.push_ready(lay, self.world.door_angle(), tips, self.robot.gripper_opening()):
-                _, gap = task.panel_coordinates(lay, self.world.door_angle(), tips)
-                return ("distance", f"fingertips {gap:+.4f} m off the panel")
+            d = float(np.linalg.norm(tips - pose))
+            wrist = float(self.robot.arm_positions()[3])   # the fingers level (the tips don't show it)
+            if d < ARRIVED_M["push_pose"] and abs(wrist) < ARRIVED_WRIST_RAD and task.push_ready(
+                    self.world.layout, task.in_base_frame(self.robot, tips),
+                    self.robot.gripper_opening()):
+                return ("distance", f"fingertips {d:.4f} m from the push pose, wrist {wrist:+.3f}")
         return None
 
+    def push_pose_point(self) -> np.ndarray:
+        """World point of the fingertips' push pose: PUSH_FORWARD_M ahead of base_link,
+        push_min_left + PUSH_LEFT_MARGIN_M to its left, at push height."""
+        pos, rot = self.robot.link_matrix("base_link")
+        left = task.push_min_left(self.world.layout) + task.PUSH_LEFT_MARGIN_M
+        p = pos + rot @ np.array([task.PUSH_FORWARD_M, left, 0.0])
+        return np.array([p[0], p[1], task.PUSH_HEIGHT_M])
+
     def _push(self):
-        """The fingertips' set-point is a point of the panel as it would be PUSH_LEAD_RAD
-        further open, so the arm presses the panel round its hinge; the base follows on the
-        traverse line, keeping the shoulder PUSH_REACH_M from the fingertips."""
+        """The arm holds its pose (the PID keeps reposition's last set-point); the base drives
+        straight along the traverse line, and the fingertips open the door as it goes. At the
+        pass angle the base turns in place, clockwise, until the fingertips are below the free
+        edge: it has let go of the door, and nothing of the robot touches it from then on."""
         lay = self.world.layout
         angle = self.world.door_angle()
-        pass_angle = task.pass_angle(lay)
-        # the lead shrinks near the pass angle, so the door arrives slowly and does not swing on
-        lead = float(np.clip(pass_angle + 0.02 - angle, 0.03, PUSH_LEAD_RAD))
-        target = task.panel_point(lay, angle + lead, task.PUSH_RADIUS_M, task.PUSH_HEIGHT_M,
-                                  -0.01)
-        self._aim(self.ik(target, 0.0, task.FINGERTIP_FROM_WRIST_M), "push")
-        y_line = task.traverse_line_y(lay)
-        dy = min(abs(target[1] - y_line), PUSH_REACH_M - 0.05)
-        x_base = target[0] - math.sqrt(PUSH_REACH_M ** 2 - dy ** 2) - SHOULDER_IN_BASE_M[0]
-        v, w = self._line_follow(y_line, x_base, 0.12, k_lat=1.5, max_heading=0.4)
-        if task.door_passable(lay, angle):
-            detail = f"door {angle:.3f} rad >= pass angle {pass_angle:.3f}"
-            return 0.0, 0.0, ("door_angle", detail)
-        return v, w, None
+        tips = task.fingertip_point(self.robot)
+        self.arm_rate = ARM_RATE["hold"]
+        if self.phase == "push":
+            if task.door_passable(lay, angle):
+                self._to("let_go", "door_angle",
+                         f"door {angle:.3f} rad >= pass angle {task.pass_angle(lay):.3f}")
+                return 0.0, 0.0, None
+            # slow down near the pass angle, so the base stops there and the door stays
+            v_max = float(np.clip(1.5 * (task.pass_angle(lay) + 0.03 - angle), 0.03, 0.15))
+            y_line = task.traverse_line_y(lay)
+            v, w = self._line_follow(y_line, lay.wall_x_m + 1.5, v_max, k_lat=1.5,
+                                     max_heading=0.2)
+            return v, w, None
+        if task.let_go_of_door(lay, angle, tips):
+            y_edge = task.free_edge_y(lay, angle)
+            return 0.0, 0.0, ("distance", f"fingertips {y_edge - tips[1]:.3f} m below the free "
+                              "edge")
+        return 0.0, -MIN_TURN_RAD_S, None
 
     def _traverse(self):
+        """Drive straight on until the fingertips are past the panel's free edge (turning back
+        onto the line before would swing them into it), then along the traverse line."""
         lay = self.world.layout
+        self.arm_rate = ARM_RATE["hold"]
+        if self.phase == "clear":
+            if task.past_free_edge(lay, self.world.door_angle(), task.fingertip_point(self.robot)):
+                self._to("drive", "distance", "fingertips past the free edge")
+            return 0.15, 0.0, None
         y_line = task.traverse_line_y(lay)
-        self._aim(STOW_RAD, "stow")
-        if self.phase == "clear":     # fold the arm back off the panel before driving on
-            _, gap = task.panel_coordinates(lay, self.world.door_angle(),
-                                            task.fingertip_point(self.robot))
-            if gap > ARRIVED_M["panel_clear"]:
-                self._to("drive", "distance", f"fingertips {gap:.3f} m off the panel")
-            return 0.0, 0.0, None
         x_goal = lay.wall_x_m + task.TRAVERSE_PAST_M
         v, w = self._line_follow(y_line, x_goal + 0.3, 0.2, k_lat=2.0, max_heading=0.3)
         pos, _ = self.robot.base_pose()

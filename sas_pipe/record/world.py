@@ -28,7 +28,12 @@ DOOR_WIDTH_M = 0.90          # clear width of the doorway
 DOOR_THICKNESS_M = 0.04
 DOOR_HEIGHT_M = 1.20
 PANEL_GAP_M = 0.015          # gap between the panel's edges and the jambs
-HANDLE_FROM_EDGE_M = 0.12    # handle pivot from the panel's free edge
+# The handle pivot from the panel's free edge. It puts the hub on the line the robot drives
+# through the doorway (record/task.py traverse_line_y: its side 0.06 m off the latch-side jamb),
+# so approach, grasp, push and traverse share one line: the push is then a straight drive with
+# the arm held still, a navigation skill as in the paper (tests/record/test_task.py checks it).
+HANDLE_FROM_EDGE_M = 0.23
+PANEL_FROM_HINGE_M = 0.005   # the panel's hinge-side edge is this far off the hinge axis
 HUB_LENGTH_M = 0.10          # the square hub sticks out of the panel this far into the room
 HANDLE_UNLATCH_RAD = math.pi / 4
 HANDLE_SPRING_NM = 0.3       # return spring on the handle until it is turned
@@ -67,21 +72,27 @@ class WorldLayout:
 
     @property
     def hub_y_m(self) -> float:
-        return self.door_y_m - DOOR_WIDTH_M / 2 + PANEL_GAP_M + HANDLE_FROM_EDGE_M
+        return self.hinge_xy[1] - handle_from_hinge_m()
 
     def to_dict(self) -> dict[str, float]:
         return {"wall_x_m": self.wall_x_m, "door_y_m": self.door_y_m,
                 "handle_height_m": self.handle_height_m}
 
 
+def handle_from_hinge_m() -> float:
+    """The handle pivot's distance from the hinge axis along the closed panel."""
+    return PANEL_FROM_HINGE_M + DOOR_WIDTH_M - 2 * PANEL_GAP_M - HANDLE_FROM_EDGE_M
+
+
 def door_urdf_text(layout: WorldLayout) -> str:
-    """data/door.urdf with the handle at this layout's height (the panel is a fixed size)."""
+    """data/door.urdf with the handle at this layout's height and HANDLE_FROM_EDGE_M from the
+    panel's free edge (the panel is a fixed size)."""
     tree = ET.parse(data_path("door.urdf"))
     for joint in tree.getroot().iter("joint"):
         if joint.get("name") == "handle_joint":
             origin = joint.find("origin")
-            x, y, _ = origin.get("xyz").split()
-            origin.set("xyz", f"{x} {y} {layout.handle_height_m:.6f}")
+            x = origin.get("xyz").split()[0]
+            origin.set("xyz", f"{x} {-handle_from_hinge_m():.6f} {layout.handle_height_m:.6f}")
     return ET.tostring(tree.getroot(), encoding="unicode") + "\n"
 
 
