@@ -2,6 +2,7 @@
 
     python benchmarks/world_conditions.py RUN_DIR [--workers N]
     python benchmarks/world_conditions.py --handle-range     # the handle's detection range
+    python benchmarks/world_conditions.py --push-tolerance   # push outcome vs the arm's pose
 
 For every log in RUN/logs it prints, per demonstration:
 
@@ -10,11 +11,18 @@ For every log in RUN/logs it prints, per demonstration:
   reached goal was held back by min_segment_steps (0 = no segment needed the minimum);
 - traverse: the door angle's change (max - min over the segment) and the control steps with any
   robot-door contact point;
-- reposition's end: where the fingertips are against the panel (gap off the room face, radius
-  from the hinge, height), the spread the reposition goal's tolerances must cover;
+- reposition's end: where the fingertips are relative to the base (ahead, left offset past
+  `task.push_min_left`, height), the spread the reposition goal's tolerances must cover;
+- the arm's commanded joint velocities in push and traverse (RMS over the segment, as a
+  fraction of each joint's limit: the arm is held, so these are navigation-only skills);
 - the handle blob at the start of the approach: the fraction of the approach before the first
   step with a handle blob (the featurizer's own `blob[handle]` program over the log's images,
   as `sas-pipe featurize` computes it), and the null fraction over the approach's first 20 %.
+
+`--push-tolerance` runs seed 0 with the demonstrator's push pose moved left or right of
+`task.push_min_left` (the reposition goal's band widened so every pose is accepted) and prints
+whether the push still opens the door to the pass angle with the fingertips on the panel, and
+whether the traverse then touches the door: the evidence for PUSH_READY_LEFT_M.
 
 `--handle-range` renders, with the recorder's own left camera and the blob detector, the world of
 seed 0 with the robot placed facing the door at camera-to-handle distances 3.6 m down to 1.1 m
@@ -65,6 +73,7 @@ class Probe:
 
     def __init__(self):
         self.rows: list[tuple[int, int, float, int]] = []
+        self.arm: list[tuple[int, ...]] = []
         self.reposition_end = None
 
     def segment_start(self, ep, segment, step):
@@ -77,6 +86,7 @@ class Probe:
     def control_step(self, ep, data):
         contacts = ep.p.getContactPoints(bodyA=ep.robot.body, bodyB=ep.world.door)
         self.rows.append((data.step, data.command.segment, ep.world.door_angle(), len(contacts)))
+        self.arm.append((data.command.segment, *data.command.arm_rad_s))
 
 
 def simulate(seed: int, cfg: RecordConfig) -> dict:
@@ -92,6 +102,10 @@ def simulate(seed: int, cfg: RecordConfig) -> dict:
         ep.close()
     rows = np.array(probe.rows, float)
     trav = rows[rows[:, 1] == C.SEGMENTS.index("traverse")]
+    arm = np.array(probe.arm, float)
+    limits = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*C.ARM_JOINTS, C.WRIST_JOINT)])
+    arm_rms = {name: float((np.sqrt((arm[arm[:, 0] == k, 1:] ** 2).mean(axis=0)) / limits).max())
+               for k, name in enumerate(C.SEGMENTS) if (arm[:, 0] == k).any()}
     return {"success": success, "spans": [list(s) for s in spans], "transitions": transitions,
             "held_steps": held, "pass_angle": pass_angle,
             "traverse_door_change": float(trav[:, 2].max() - trav[:, 2].min()) if len(trav)
@@ -99,7 +113,7 @@ def simulate(seed: int, cfg: RecordConfig) -> dict:
             "traverse_contact_steps": int((trav[:, 3] > 0).sum()) if len(trav) else None,
             "door_at_push_start": float(rows[rows[:, 1] == C.SEGMENTS.index("push")][0, 2])
             if (rows[:, 1] == C.SEGMENTS.index("push")).any() else None,
-            "reposition_end": probe.reposition_end}
+            "reposition_end": probe.reposition_end, "arm_rms": arm_rms}
 
 
 def handle_blob_start(path: Path, approach: tuple[int, int]) -> dict:
@@ -154,6 +168,29 @@ def handle_range() -> None:
         ep.close()
 
 
+def push_tolerance() -> None:
+    band, fwd = task.PUSH_READY_LEFT_M, task.PUSH_READY_FORWARD_M
+    left0, fwd0 = task.PUSH_LEFT_MARGIN_M, task.PUSH_FORWARD_M
+    print(f"reposition goal band: left past push_min_left {band[0]:+.3f} .. {band[1]:+.3f} m, "
+          f"ahead {fwd[0]:.2f} .. {fwd[1]:.2f} m")
+    poses = [(left, fwd0) for left in (-0.03, -0.01, 0.0, 0.005, 0.025, 0.05, 0.07, 0.09, 0.12)]
+    poses += [(left0, f) for f in (0.45, 0.50, 0.56, 0.68)]
+    try:
+        task.PUSH_READY_LEFT_M, task.PUSH_READY_FORWARD_M = (-1.0, 1.0), (0.0, 1.0)
+        for left, forward in poses:
+            task.PUSH_LEFT_MARGIN_M, task.PUSH_FORWARD_M = left, forward
+            r = simulate(0, RecordConfig())
+            push = [t for t in r["transitions"] if t["segment"] == "push"]
+            opened = any(t["event"] == "door_angle" for t in push)
+            print(f"  pose {left:+.3f} m left, {forward:.2f} m ahead: demonstration success {r['success']}, door to the pass "
+                  f"angle by the push {opened}, traverse door change "
+                  f"{r['traverse_door_change'] if r['traverse_door_change'] is not None else 'n/a'}"
+                  f", traverse contact steps {r['traverse_contact_steps']}")
+    finally:
+        task.PUSH_READY_LEFT_M, task.PUSH_READY_FORWARD_M = band, fwd
+        task.PUSH_LEFT_MARGIN_M, task.PUSH_FORWARD_M = left0, fwd0
+
+
 def one(path: Path) -> dict:
     meta = log_metadata(path)
     cfg = RecordConfig(**json.loads(meta["config"]))
@@ -173,9 +210,13 @@ def main() -> None:
     ap.add_argument("run", type=Path, nargs="?")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--handle-range", action="store_true")
+    ap.add_argument("--push-tolerance", action="store_true")
     args = ap.parse_args()
     if args.handle_range:
         handle_range()
+        return
+    if args.push_tolerance:
+        push_tolerance()
         return
     if args.run is None:
         sys.exit("error: give RUN_DIR (or --handle-range)")
@@ -200,8 +241,11 @@ def main() -> None:
                   f"{r['pass_angle']:.3f} rad; door at push start {r['door_at_push_start']:.4f}")
         if r["reposition_end"] is not None:
             e = r["reposition_end"]
-            print(f"  reposition end: fingertips {e['gap_m']:+.4f} m off the panel, "
-                  f"{e['radius_m']:.3f} m from the hinge, {e['height_m']:.3f} m high")
+            print(f"  reposition end: fingertips {e['forward_m']:.3f} m ahead, "
+                  f"{e['left_past_min_m']:+.4f} m left of push_min_left, {e['height_m']:.3f} m "
+                  "high")
+        print("  arm command RMS / limit: " + ", ".join(
+            f"{k} {v:.3f}" for k, v in r["arm_rms"].items()))
         b = r["handle_blob"]
         if b is not None:
             print(f"  handle blob: null over the first {100 * b['null_prefix_fraction']:.1f} % of "
@@ -224,7 +268,7 @@ def main() -> None:
               f"{sum(r['traverse_contact_steps'] > 0 for r in trav)} of {len(trav)}")
     ends = [r["reposition_end"] for r in results if r["reposition_end"] is not None]
     if ends:
-        for key in ("gap_m", "radius_m", "height_m"):
+        for key in ("forward_m", "left_past_min_m", "height_m"):
             v = [e[key] for e in ends]
             print(f"reposition end {key}: min {min(v):+.4f} max {max(v):+.4f} "
                   f"(mean {statistics.mean(v):+.4f}, sd {statistics.pstdev(v):.4f})")
@@ -234,6 +278,11 @@ def main() -> None:
         print(f"handle blob null over at least the first 20 % of the approach: "
               f"{sum(p >= BLOB_NULL_PREFIX for p in pre)} of {len(blobs)} (null prefix min "
               f"{100 * min(pre):.1f} %, median {100 * statistics.median(pre):.1f} %)")
+    for seg in ("reposition", "push", "traverse"):
+        v = [r["arm_rms"][seg] for r in results if seg in r["arm_rms"]]
+        if v:
+            print(f"arm command RMS / limit in {seg}: max {max(v):.4f} (median "
+                  f"{statistics.median(v):.4f}) over {len(v)} demonstrations")
     held = sum(r["held_steps"] for r in results)
     print(f"phase transitions by triggering event: {dict(sorted(events.items()))}; steps a "
           f"reached goal waited for min_segment_steps: {held}")

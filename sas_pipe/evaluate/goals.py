@@ -9,8 +9,8 @@ the demonstrator's route to it, and can judge any controller:
 | approach | base within APPROACH_TOL_M of the approach distance along x (`approach_goal()`), heading within APPROACH_HEADING_TOL_RAD of the door normal |
 | grasp | closed with the handle between the fingers: opening in (GRASP_MIN_OPENING_M, GRASP_CLOSED_M), the beam across the fingers broken, both pads touching |
 | turn | the latch has released (handle turned to pi/4) |
-| reposition | the closed fingertips against the panel's room face (PUSH_READY_GAP_M), at the handle side (PUSH_READY_RADIUS_M from the hinge), at push height (PUSH_READY_HEIGHT_TOL_M) |
-| push | the door open to `pass_angle`: wide enough for the robot to pass on the traverse line |
+| reposition | the arm in the push pose: fingers shut, the fingertips (in base_link's frame) at push height (PUSH_READY_HEIGHT_TOL_M), PUSH_READY_FORWARD_M ahead, and left of the base by PUSH_READY_LEFT_M past `push_min_left` (where, driven straight, they still press the panel at the pass angle) |
+| push | the door open to `pass_angle` (wide enough for the robot to pass on the traverse line) and the robot let go of it: the fingertips TIP_CLEAR_M below the open panel's free edge |
 | traverse | base TRAVERSE_PAST_M past the wall plane |
 
 `residual()` is a distance to the goal (0 when reached), for graded comparison.
@@ -38,7 +38,8 @@ class GoalTest:
     def residual(self, ep: Episode) -> float:
         """How far from the goal (m or rad per segment; grasp: m above closed, plus 1 if the
         beam is clear, plus 1 per pad not touching; reposition: m of fingertip distance outside
-        the push-ready box; 0 when the goal holds)."""
+        the push-ready box; push: rad short of the pass angle plus m of fingertips above the
+        let-go line; 0 when the goal holds)."""
         robot, world = ep.robot, ep.world
         pos, yaw = robot.base_pose()
         lay = world.layout
@@ -59,15 +60,20 @@ class GoalTest:
         if self.segment == "reposition":
             if self.reached(ep):
                 return 0.0
-            tips = task.fingertip_point(robot)
-            radius, gap = task.panel_coordinates(lay, world.door_angle(), tips)
+            f, left, z = task.in_base_frame(robot, task.fingertip_point(robot))
             out = lambda v, lo, hi: max(0.0, lo - v, v - hi)
-            return (out(gap, *task.PUSH_READY_GAP_M) + out(radius, *task.PUSH_READY_RADIUS_M)
-                    + out(float(tips[2]) - task.PUSH_HEIGHT_M, -task.PUSH_READY_HEIGHT_TOL_M,
-                          task.PUSH_READY_HEIGHT_TOL_M)
+            return (out(float(f), *task.PUSH_READY_FORWARD_M)
+                    + out(float(left) - task.push_min_left(lay), *task.PUSH_READY_LEFT_M)
+                    + out(float(z) + task.BASE_HEIGHT_M - task.PUSH_HEIGHT_M,
+                          -task.PUSH_READY_HEIGHT_TOL_M, task.PUSH_READY_HEIGHT_TOL_M)
                     + max(0.0, robot.gripper_opening() - task.GRASP_MIN_OPENING_M) + 1e-6)
         if self.segment == "push":
-            return max(0.0, task.pass_angle(lay) - world.door_angle())
+            if self.reached(ep):
+                return 0.0
+            angle = world.door_angle()
+            above = float(task.fingertip_point(robot)[1]) - (task.free_edge_y(lay, angle)
+                                                             - task.TIP_CLEAR_M)
+            return max(0.0, task.pass_angle(lay) - angle) + max(0.0, above) + 1e-6
         return max(0.0, lay.wall_x_m + task.TRAVERSE_PAST_M - pos[0])
 
     def reached(self, ep: Episode) -> bool:
@@ -82,8 +88,8 @@ class GoalTest:
         if self.segment == "turn":
             return not world.latched
         if self.segment == "reposition":
-            return task.push_ready(lay, world.door_angle(), task.fingertip_point(robot),
+            return task.push_ready(lay, task.in_base_frame(robot, task.fingertip_point(robot)),
                                    robot.gripper_opening())
         if self.segment == "push":
-            return task.door_passable(lay, world.door_angle())
+            return task.push_done(lay, world.door_angle(), task.fingertip_point(robot))
         return task.traversed(lay, robot.base_pose()[0][0])

@@ -360,7 +360,7 @@ class Demonstrator:
             v, w = self._line_follow(y_line, lay.wall_x_m + 1.5, v_max, k_lat=1.5,
                                      max_heading=0.2)
             return v, w, None
-        if task.let_go_of_door(lay, angle, tips):
+        if task.push_done(lay, angle, tips):
             y_edge = task.free_edge_y(lay, angle)
             return 0.0, 0.0, ("distance", f"fingertips {y_edge - tips[1]:.3f} m below the free "
                               "edge")

@@ -1,7 +1,7 @@
 """The goal tests judge the task: every recorded demonstration's own commands, replayed from each
 segment's saved start, pass its segment's test, and scripted near misses (closed on nothing,
-closed beside the hub, the arm parked short of the panel, the door open less than the robot
-needs) fail it."""
+closed beside the hub, the arm parked where the push cannot use it, the door open less than the
+robot needs, the door open but still pressed) fail it."""
 
 from __future__ import annotations
 
@@ -95,26 +95,66 @@ def test_grasp_accepts_the_scripted_grasp_on_the_hub(demos):
         ep.close()
 
 
-def test_reposition_rejects_the_arm_parked_short_of_the_panel(demos):
+def _pose_point(ep, forward: float, left_past_min: float) -> np.ndarray:
+    """World point `forward` ahead of base_link and `left_past_min` left of push_min_left, at
+    push height."""
+    pos, rot = ep.robot.link_matrix("base_link")
+    left = task.push_min_left(ep.world.layout) + left_past_min
+    p = pos + rot @ np.array([forward, left, 0.0])
+    return np.array([p[0], p[1], task.PUSH_HEIGHT_M])
+
+
+def test_reposition_rejects_arm_poses_the_push_cannot_use(demos):
     log, _ = demos[0]
     ep = restore_segment_start(log, "reposition")
     try:
-        lay, goal = ep.world.layout, GoalTest("reposition")
+        goal = GoalTest("reposition")
         # let go of the handle where it is, and back off along the hub's axis
         wrist = float(ep.robot.arm_positions()[3])
         for depth, n in ((GRASP_DEPTH_M, 30), (GRASP_DEPTH_M + 0.10, 60)):
             assert not _scripted(ep, goal, ep.world.handle_grasp_point(depth), OPEN_M, n,
                                  wrist=wrist)
-        short = task.panel_point(lay, ep.world.door_angle(), task.PUSH_RADIUS_M,
-                                 task.PUSH_HEIGHT_M, 0.05)
-        assert not _scripted(ep, goal, short, 0.0, 200, task.FINGERTIP_FROM_WRIST_M)
-        radius, gap = task.panel_coordinates(lay, ep.world.door_angle(),
-                                             task.fingertip_point(ep.robot))
-        assert 0.03 < gap < 0.07 and abs(radius - task.PUSH_RADIUS_M) < 0.05   # parked there
-        # ... and accepts the same arm moved on against the panel
-        at = task.panel_point(lay, ep.world.door_angle(), task.PUSH_RADIUS_M,
-                              task.PUSH_HEIGHT_M, task.PUSH_GAP_M)
-        assert _scripted(ep, goal, at, 0.0, 200, task.FINGERTIP_FROM_WRIST_M)
+        tip = task.FINGERTIP_FROM_WRIST_M
+        # the push pose with the fingers open
+        assert not _scripted(ep, goal, _pose_point(ep, task.PUSH_FORWARD_M, 0.03), OPEN_M, 150,
+                             tip)
+        # shut, but right of push_min_left: driven straight, the fingertips would slide off
+        # the panel's free edge before the pass angle
+        assert not _scripted(ep, goal, _pose_point(ep, task.PUSH_FORWARD_M, -0.03), 0.0, 150,
+                             tip)
+        _, left, _ = task.in_base_frame(ep.robot, task.fingertip_point(ep.robot))
+        assert left - task.push_min_left(ep.world.layout) < 0.0      # parked there
+        # shut and far enough left, but up at the hub's height
+        high = _pose_point(ep, task.PUSH_FORWARD_M, 0.03)
+        high[2] += 0.12
+        assert not _scripted(ep, goal, high, 0.0, 150, tip)
+        # ... and accepts the same arm moved to the push pose
+        assert _scripted(ep, goal, _pose_point(ep, task.PUSH_FORWARD_M, 0.03), 0.0, 200, tip)
+    finally:
+        ep.close()
+
+
+def test_push_needs_the_robot_to_let_go_of_the_open_door(demos):
+    """At the pass angle with the fingertips still on the panel the push has not ended: driving
+    on would push the door further during traverse."""
+    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
+
+    log, track = demos[0]
+    ep = restore_segment_start(log, "push")
+    try:
+        goal, lay = GoalTest("push"), ep.world.layout
+        span = log.spans["push"]
+        for step in range(span.first_step, span.last_step + 1):   # the demonstration's drive
+            if task.door_passable(lay, ep.world.door_angle()):
+                break
+            vel = track.commands[TOPIC_CMD_VEL][step]
+            arm = track.commands[TOPIC_ARM_COMMAND][step]
+            ep.robot.command_base(vel.linear.x, vel.angular.z)
+            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+            ep.physics(ep.cfg.substeps)
+        assert task.door_passable(lay, ep.world.door_angle())
+        contacts = ep.p.getContactPoints(bodyA=ep.robot.body, bodyB=ep.world.door)
+        assert contacts and not goal.reached(ep) and goal.residual(ep) > 0.0
     finally:
         ep.close()
 

@@ -72,10 +72,12 @@ def test_the_turn_ends_when_the_latch_releases_not_before(full_log: DecodedLog):
     assert _handle_angle(full_log, end["step"] - 5) < math.pi / 4 - 0.01
 
 
-def test_the_push_ends_at_the_pass_angle(full_log: DecodedLog):
+def test_the_push_opens_the_door_to_the_pass_angle_then_lets_go(full_log: DecodedLog):
     transitions, _ = _transitions(full_log)
-    end = next(t for t in transitions if t["segment"] == "push" and t["after"] == "end")
-    assert end["event"] == "door_angle"
+    push = [t for t in transitions if t["segment"] == "push"]
+    assert [(t["before"], t["after"], t["event"]) for t in push] == [
+        ("push", "let_go", "door_angle"), ("let_go", "end", "distance")]
+    end = push[0]
     layout = json.loads(full_log.meta["layout"])
     from sas_pipe.record.world import WorldLayout
 
@@ -92,3 +94,21 @@ def test_the_push_ends_at_the_pass_angle(full_log: DecodedLog):
     final = (door(0).inv() * door(last)).magnitude()
     assert abs(final - angles[1]) <= 0.02
     assert np.isfinite(final)
+
+
+def test_push_and_traverse_drive_the_base_only(full_log: DecodedLog):
+    """The paper's push and traverse are navigation skills: while the base drives, the arm's
+    PID holds its pose, so its commanded joint velocities stay near zero (RMS under 2% of each
+    joint's limit), while in reposition they do not."""
+    spans = {name: (a, b) for name, a, b in full_log.segments}
+    arm = full_log.messages[C.TOPIC_ARM_COMMAND]
+    limits = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*C.ARM_JOINTS, C.WRIST_JOINT)])
+
+    def rms(segment):
+        a, b = spans[segment]
+        v = np.array([arm[k][1].velocity[:4] for k in range(a, b + 1)])
+        return np.sqrt((v ** 2).mean(axis=0)) / limits
+
+    for segment in ("push", "traverse"):
+        assert rms(segment).max() < 0.02, (segment, rms(segment))
+    assert rms("reposition").max() > 0.05
