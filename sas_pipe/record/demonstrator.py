@@ -362,8 +362,8 @@ class Demonstrator:
             return v, w, None
         if task.push_done(lay, angle, tips):
             y_edge = task.free_edge_y(lay, angle)
-            return 0.0, 0.0, ("distance", f"fingertips {y_edge - tips[1]:.3f} m below the free "
-                              "edge")
+            below = y_edge - tips[1]
+            return 0.0, 0.0, ("distance", f"fingertips {below:.3f} m below the free edge")
         return 0.0, -MIN_TURN_RAD_S, None
 
     def _traverse(self):
