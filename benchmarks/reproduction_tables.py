@@ -18,7 +18,7 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
-import polars as pl  # noqa: E402
+import polars as pl
 
 # The paper's reported choices (Konidaris and Barto, Section V.A): what this page compares with.
 PAPER = {"approach": "DoorBlob", "grasp": "ArmHandleBlob", "turn": "ArmHandleBlob",
