@@ -13,6 +13,8 @@ last frame's results are cached by message identity, so the `blob` bindings and 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +28,21 @@ MIN_SATURATION = 90  # of 255; the blob colours have saturation >= 0.89 * 255
 MIN_VALUE = 40  # of 255; darker pixels have no reliable hue
 CLOSE_KERNEL = np.ones((3, 3), np.uint8)  # bridges gaps of up to 2 px inside a blob
 MIN_AREA_PX = 3  # smaller components are specks; a far handle is a 1-px-tall line of >= 3 px
+
+
+@contextmanager
+def opencv_single_threaded() -> Iterator[None]:
+    """OpenCV on the calling thread only, for the block (its thread count is process-wide;
+    restored after). On a 160x120 frame its thread pool costs more CPU than it saves: featurize
+    of a recorded log took 0.40 s CPU (0.28 s wall) with OpenCV's default 2 threads on this
+    machine's 2 cores and 0.26 s CPU (0.26 s wall) with 1 (benchmarks/featurize.py
+    --opencv-threads). Parallelism comes from the engine's workers, one log each."""
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
 
 
 class ImageDecodeError(ValueError):

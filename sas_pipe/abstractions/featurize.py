@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sas_pipe import __version__
+from sas_pipe.abstractions.blob_detect import opencv_single_threaded
 from sas_pipe.abstractions.choose import programs_for
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.library import load_library
@@ -68,6 +69,11 @@ def featurize_stream(path: Path, featurizer: StepFeaturizer) -> StreamResult:
 
 
 def _replay(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+    with opencv_single_threaded():
+        return _replay_steps(log, featurizer)
+
+
+def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
     demo_id = log.info.demo_id
     feature_columns = list(featurizer.columns())
     rows: list[tuple[Any, ...]] = []  # one per step: the key columns, then the features

@@ -19,6 +19,9 @@ from pathlib import Path
 from typing import Any, Self
 
 from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import reader as _rosbag2_reader
+from rosbags.rosbag2 import storage_mcap as _storage_mcap
+from rosbags.rosbag2 import storage_sqlite3 as _storage_sqlite3
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
@@ -27,6 +30,30 @@ from sas_pipe.logs.writer import START_TIME_KEY
 
 BAG_METADATA = "metadata.yaml"
 CUSTOM_PREFIX = f"{METADATA_NAME}."  # custom_data keys of a bag that carry sas_pipe metadata
+
+
+def _parse_each_qos_once(parse: Any) -> Any:
+    """rosbags' parse_qos, remembering what each YAML text parsed to. rosbags parses every
+    channel's offered_qos_profiles YAML with ruamel's pure-Python parser as it opens a log:
+    15 ms of an MCAP log's open (11 channels; 2 different profiles), 6 % of its featurize.
+    Qos values are immutable named tuples, so handing out the same ones is safe; a text that
+    fails to parse is not remembered (it raises again)."""
+    parsed: dict[str, tuple[Any, ...]] = {}
+
+    def parse_qos(dcts: Any) -> list[Any]:
+        if not isinstance(dcts, str):
+            return parse(dcts)
+        if dcts not in parsed:
+            parsed[dcts] = tuple(parse(dcts))
+        return list(parsed[dcts])
+
+    parse_qos.__wrapped__ = parse  # type: ignore[attr-defined]
+    return parse_qos
+
+
+for _module in (_rosbag2_reader, _storage_mcap, _storage_sqlite3):
+    if not hasattr(_module.parse_qos, "__wrapped__"):
+        _module.parse_qos = _parse_each_qos_once(_module.parse_qos)
 
 
 def is_bag(path: Path) -> bool:
