@@ -96,6 +96,8 @@ def close_mask(mask: np.ndarray) -> np.ndarray:
 def largest_blob(mask: np.ndarray) -> Blob | None:
     """The largest 8-connected component of `mask` after closing, or None if none has at least
     MIN_AREA_PX pixels."""
+    if not cv2.hasNonZero(mask):  # the colour is not in view (closing keeps an empty mask empty)
+        return None
     mask = close_mask(mask)
     # Work inside the bounding box of what is set: labelling is the costly step, and a lone
     # blob (the usual case) then needs no labels at all.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Any
 
 from sas_pipe.abstractions.program import ProgramInputError
@@ -16,13 +17,12 @@ def named_values(msg: Any, field: str, names: Sequence[str], program: str,
     error naming what is missing (a robot whose joints are named differently needs its own
     program, not silent zeros).
     """
-    index = {n: i for i, n in enumerate(msg.name)}
+    positions = _positions(tuple(msg.name), tuple(names))
     values = getattr(msg, field)
     if hasattr(values, "tolist"):  # a decoded log's numpy array: one C call, then list speed
         values = values.tolist()
     out = []
-    for n in names:
-        i = index.get(n)
+    for n, i in zip(names, positions):
         if i is None:
             raise ProgramInputError(program, role, f"no joint {n!r} in the message (it has "
                                     f"{', '.join(msg.name) or 'no names'})")
@@ -31,3 +31,11 @@ def named_values(msg: Any, field: str, names: Sequence[str], program: str,
                                     f"({len(values)} values for {len(msg.name)} names)")
         out.append(float(values[i]))
     return out
+
+
+@lru_cache(maxsize=256)
+def _positions(have: tuple[str, ...], names: tuple[str, ...]) -> tuple[int | None, ...]:
+    """Where each of `names` is in a message's name list (None: not there). Remembered: a
+    robot's joint messages name the same joints in the same order every time."""
+    index = {n: i for i, n in enumerate(have)}
+    return tuple(index.get(n) for n in names)

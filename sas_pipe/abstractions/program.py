@@ -59,7 +59,9 @@ class Program:
 
     Subclasses set `name`, `kind` ("sensor" or "motor"), `roles` (the inputs they read),
     optionally `bindings` (e.g. the blob program's "door", "handle", "wrist"; one instance per
-    binding), and implement `_ranges()`, `update()` and `features()`.
+    binding), and implement `_ranges()`, `update()` and either `features()` (a dict by column
+    name) or `feature_values()` (a list in `columns()` order: featurize's rows, built without a
+    dict per step; `features()` then follows from it).
     """
 
     name: ClassVar[str]
@@ -107,7 +109,15 @@ class Program:
 
     def features(self) -> Features:
         """This step's features, keyed by the full column names; None where there is no reading."""
-        raise NotImplementedError
+        return dict(zip(self._column_names, self.feature_values()))
+
+    def feature_values(self) -> list[float | None]:
+        """This step's features as a list in `columns()` order (None: no reading)."""
+        if type(self).features is Program.features:
+            raise NotImplementedError(f"{type(self).__name__} implements neither features() "
+                                      "nor feature_values()")
+        values = self.features()
+        return [values[c] for c in self._column_names]
 
     @cached_property
     def _column_names(self) -> tuple[str, ...]:

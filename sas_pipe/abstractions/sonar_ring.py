@@ -98,11 +98,10 @@ class Ring:
         n, r, echo = self.n, self.r, self.echo
         if n == 0:
             return []
-        cut = []  # a segment ends at each index in `cut`
-        for i in range(n):
-            j = (i + 1) % n
-            if echo[i] != echo[j] or (echo[i] and abs(r[i] - r[j]) > jump_m):
-                cut.append(i)
+        # a segment ends at each index in `cut`: i and its counter-clockwise neighbour differ
+        cut = [i for i, (e, e_next, v, v_next)
+               in enumerate(zip(echo, echo[1:] + echo[:1], r, r[1:] + r[:1]))
+               if e != e_next or (e and abs(v - v_next) > jump_m)]
         if not cut:
             return [Segment(0, n, echo[0])]
         segments = []
@@ -117,7 +116,7 @@ class Ring:
         for s in self.segments:
             if not s.echo:
                 continue
-            r_min = min(self.r[s.index(k, self.n)] for k in range(s.length))
+            r_min = min(self._readings(s))
             if r_min < best_r:
                 best, best_r = s, r_min
         if best is None:
@@ -130,6 +129,10 @@ class Ring:
             angle_right=self.bearing(best.start),
             dist_center=(self.r[lo] + self.r[hi]) / 2.0,
         )
+
+    def _readings(self, s: Segment) -> list[float]:
+        end = s.start + s.length
+        return self.r[s.start:end] if end <= self.n else self.r[s.start:] + self.r[:end - self.n]
 
     def holes(self) -> list[tuple[int, int]]:
         """Every hole as (right jamb sonar a, left jamb sonar b), in order of a."""
@@ -190,8 +193,11 @@ class RingCache:
     def get(self, msg, jump_m: float, max_hole_width_m: float) -> Ring:
         # Keyed by the scan's values (24 numbers), not the message's identity, so a caller that
         # refills one message object online still gets a fresh ring.
-        key = (tuple(msg.ranges), msg.angle_min, msg.angle_increment, msg.range_min,
-               msg.range_max, jump_m, max_hole_width_m)
+        ranges = msg.ranges
+        # a decoded scan's numpy array: one C call to Python floats (the values Ring takes)
+        ranges = tuple(ranges.tolist() if hasattr(ranges, "tolist") else ranges)
+        key = (ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+               jump_m, max_hole_width_m)
         if key != self._key or self._ring is None:
             self._ring = Ring(*key)
             self._key = key

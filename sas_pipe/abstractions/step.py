@@ -28,9 +28,15 @@ class StepFeaturizer:
             for role in p.roles:
                 self._routes.setdefault(self.topics[role], []).append((role, p))
         self._segment_topic = self.topics[ROLE_SEGMENT]
+        # the programs that do something at the end of a step (motor programs)
+        self._ending = [p for p in self.programs if type(p).end_step is not Program.end_step]
         self._columns: dict[str, Range] = {}
-        for p in sorted(self.programs, key=lambda p: p.kind != "sensor"):
+        self._in_column_order = sorted(self.programs, key=lambda p: p.kind != "sensor")
+        for p in self._in_column_order:
             self._columns.update(p.columns())
+        # Each program's values in its columns' order, one program after the other, are the
+        # row in columns() order, unless two programs share a column (the same program twice).
+        self._concatenate = (sum(len(p.columns()) for p in self.programs) == len(self._columns))
         self.reset()
 
     @property
@@ -64,6 +70,11 @@ class StepFeaturizer:
 
     def feature_values(self) -> list[float | None]:
         """The current step's features as a list in `columns()` order (featurize's rows)."""
+        if self._concatenate:
+            row: list[float | None] = []
+            for p in self._in_column_order:
+                row += p.feature_values()
+            return row
         out: Features = {}
         for p in self.programs:
             out.update(p.features())
@@ -73,5 +84,5 @@ class StepFeaturizer:
         """Close the control step whose features were just taken: the commands sent in it
         become the motor programs' levels in force (m) for the next step. Offline, after each
         row; online, after the step's command messages have been fed."""
-        for p in self.programs:
+        for p in self._ending:
             p.end_step()

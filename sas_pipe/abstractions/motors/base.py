@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sas_pipe.abstractions.program import Features, Program, Range
+from sas_pipe.abstractions.program import Program, Range
 from sas_pipe.constants import ACTION_PREFIX
 
 
@@ -82,12 +82,12 @@ class MotorProgram(Program):
             if values is not None:
                 self._command = values
 
-    def features(self) -> Features:
-        out: Features = {self.prefix + v: m for v, m in zip(self.variables, self._level)}
-        changes = ([None] * len(self.variables) if self._command is None
-                   else [u - m for u, m in zip(self._command, self._level)])
-        out.update({self.action_prefix + v: a for v, a in zip(self.variables, changes)})
-        return out
+    def feature_values(self) -> list[float | None]:
+        """The levels m, then the changes a (columns()' order)."""
+        level, command = self._level, self._command
+        if command is None:
+            return [*level, *([None] * len(level))]
+        return [*level, *(u - m for u, m in zip(command, level))]
 
     def end_step(self) -> None:
         if self._command is not None:

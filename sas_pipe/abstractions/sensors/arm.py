@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from sas_pipe.abstractions.joints import named_values
-from sas_pipe.abstractions.program import ROLE_JOINT_STATES, Features, Program, Range
+from sas_pipe.abstractions.program import ROLE_JOINT_STATES, Program, Range
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.constants import ARM_JOINT_LIMITS_RAD, ARM_JOINTS, WRIST_JOINT
 
@@ -29,7 +29,5 @@ class ArmSensor(Program):
         if role == ROLE_JOINT_STATES:
             self._q = named_values(msg, "position", self.joints, self.label, role)
 
-    def features(self) -> Features:
-        if self._q is None:
-            return self._named(None)
-        return self._named({f"q{i}": q for i, q in enumerate(self._q)})
+    def feature_values(self) -> list[float | None]:
+        return [None] * len(self.joints) if self._q is None else list(self._q)

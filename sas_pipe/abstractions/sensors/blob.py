@@ -13,7 +13,6 @@ from typing import Any
 from sas_pipe.abstractions.blob_detect import FRAME_BLOBS, Blob, ImageDecodeError
 from sas_pipe.abstractions.program import (
     ROLE_CAMERA,
-    Features,
     Program,
     ProgramInputError,
     Range,
@@ -51,5 +50,6 @@ class BlobSensor(Program):
         if role == ROLE_CAMERA:
             self._blob = blob_of(self, msg, self.binding)
 
-    def features(self) -> Features:
-        return self._named(None if self._blob is None else self._blob.as_dict())
+    def feature_values(self) -> list[float | None]:
+        b = self._blob
+        return [None] * 4 if b is None else [b.h, b.w, b.x, b.y]  # BLOB_FEATURES' order

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from sas_pipe.abstractions.blob_detect import Blob
-from sas_pipe.abstractions.program import ROLE_CAMERA, Features, Program, Range
+from sas_pipe.abstractions.program import ROLE_CAMERA, Program, Range
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.abstractions.sensors.blob import BLOB_FEATURES, blob_of
 
@@ -40,11 +40,10 @@ class BlobDistanceSensor(Program):
             a, b = PAIRS[self.binding]
             self._a, self._b = blob_of(self, msg, a), blob_of(self, msg, b)
 
-    def features(self) -> Features:
-        if self._a is None:
-            return self._named(None)
-        a = self._a.as_dict()
-        b = self._b.as_dict() if self._b is not None else None
-        out: dict[str, float | None] = dict(a)
-        out.update({f"d{f}": (None if b is None else b[f] - a[f]) for f in BLOB_FEATURES})
-        return self._named(out)
+    def feature_values(self) -> list[float | None]:
+        a, b = self._a, self._b  # columns: a's h, w, x, y, then b - a of each
+        if a is None:
+            return [None] * 8
+        if b is None:
+            return [a.h, a.w, a.x, a.y, None, None, None, None]
+        return [a.h, a.w, a.x, a.y, b.h - a.h, b.w - a.w, b.x - a.x, b.y - a.y]

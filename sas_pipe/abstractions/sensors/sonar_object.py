@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sas_pipe.abstractions.program import ROLE_SONAR, Features, Program, Range
+from sas_pipe.abstractions.program import ROLE_SONAR, Program, Range
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.abstractions.sonar_ring import (
     DEFAULT_JUMP_M,
@@ -43,5 +43,7 @@ class SonarObject(Program):
     def _pick(self, ring: Ring) -> RingFeature | None:
         return ring.nearest_object()
 
-    def features(self) -> Features:
-        return self._named(None if self._value is None else self._value.as_dict())
+    def feature_values(self) -> list[float | None]:
+        v = self._value  # columns: angle_center, angle_left, angle_right, dist_center
+        return ([None] * 4 if v is None
+                else [v.angle_center, v.angle_left, v.angle_right, v.dist_center])
