@@ -1,7 +1,7 @@
 """Featurize throughput: control steps per second per core for whole logs, before and after.
 
-    python benchmarks/featurize.py [--steps N] [--log PATH ...] [--before REV] [--profile N]
-                                   [--no-crc-check]
+    python benchmarks/featurize.py [--steps N] [--log PATH ...] [--before REV] [--rounds R]
+                                   [--profile N] [--crc] [--breakdown] [--opencv-threads]
 
 Without --log it writes a synthetic Spangle log (tests/abstractions/synthlog.py: every topic at
 its real rate, 160x120 PNG frames from both cameras at 10 Hz, TF and contacts too) of N control
@@ -12,7 +12,10 @@ Every measurement runs in one process, so steps/s is per core (CPU time, best of
 --before REV also times the code of git revision REV (its sas_pipe/ exported to a temporary
 folder, run in a subprocess) on the same logs in the same run, checks that both write the
 same table (frame equality), and prints both profiles' top lines (--profile N of them, by own
-time). --crc prints the cost of the chunk CRC checks rosbags' reader makes: the same
+time). --rounds R alternates the two R times (after, before, after, ...) and keeps each one's
+best, so a change in the machine's load during the run reaches both. --opencv-threads times
+the replay with OpenCV's own thread pool as well (what featurize did before it ran OpenCV
+single-threaded), CPU and wall time. --crc prints the cost of the chunk CRC checks rosbags' reader makes: the same
 featurize with the check switched off, and the crc32 of every chunk timed alone.
 --breakdown times reading, reading+decoding and the whole replay of each log separately. Target: >= 3000 steps/s per core.
 """
@@ -49,12 +52,13 @@ def time_log(log: Path, out: Path, repeats: int, profile_lines: int = 0) -> dict
 
     specs = program_specs(all_programs())
     topics = dict(FeaturizeConfig().topics)
-    best, n = float("inf"), 0
+    best, best_wall, n = float("inf"), float("inf"), 0
     for _ in range(repeats):
         out.unlink(missing_ok=True)
-        t0 = time.process_time()  # CPU time of this process: per core, whatever else runs
+        t0, w0 = time.process_time(), time.perf_counter()  # CPU: every thread of the process
         n = featurize_log(log, out, topics, specs)["n_steps"]
         best = min(best, time.process_time() - t0)
+        best_wall = min(best_wall, time.perf_counter() - w0)
     lines = ""
     if profile_lines:
         out.unlink(missing_ok=True)
@@ -64,7 +68,24 @@ def time_log(log: Path, out: Path, repeats: int, profile_lines: int = 0) -> dict
         pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(profile_lines)
         lines = "\n".join(x for x in buf.getvalue().splitlines()
                           if x.strip() and not x.startswith(("   Ordered", "   List")))
-    return {"n": n, "cpu_s": best, "profile": lines}
+    return {"n": n, "cpu_s": best, "wall_s": best_wall, "profile": lines}
+
+
+def opencv_threads_cost(log: Path, out: Path, repeats: int) -> tuple[dict, dict]:
+    """(as featurize runs, with OpenCV's default thread pool): time_log with featurize's
+    opencv_single_threaded() replaced by a block that leaves OpenCV's threads alone."""
+    import contextlib
+
+    import sas_pipe.abstractions.featurize as fz
+
+    single = time_log(log, out, repeats)
+    original = fz.opencv_single_threaded
+    fz.opencv_single_threaded = contextlib.nullcontext
+    try:
+        pooled = time_log(log, out, repeats)
+    finally:
+        fz.opencv_single_threaded = original
+    return single, pooled
 
 
 def export_revision(rev: str, dest: Path) -> Path:
@@ -199,6 +220,10 @@ def main() -> None:
     ap.add_argument("--log", type=Path, nargs="*", default=[], help="recorded logs to time")
     ap.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     ap.add_argument("--before", help="git revision to compare with (e.g. main)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate after and before this many times, keep each one's best")
+    ap.add_argument("--opencv-threads", action="store_true",
+                    help="also time the replay with OpenCV's default thread pool")
     ap.add_argument("--profile", type=int, default=0, help="print this many profile lines")
     ap.add_argument("--crc", action="store_true", help="measure the chunk CRC checks' cost")
     ap.add_argument("--breakdown", action="store_true",
@@ -218,11 +243,19 @@ def main() -> None:
             from sas_pipe.logs.sources import LogSource
 
             size_mb = LogSource(log).size / 1e6
-            after = time_log(log, tmp / "after.parquet", args.repeats, args.profile)
+            after = before = None
+            for r in range(max(1, args.rounds)):
+                prof = args.profile if r == 0 else 0
+                a = time_log(log, tmp / "after.parquet", args.repeats, prof)
+                after = a if after is None else {**after, "cpu_s": min(after["cpu_s"],
+                                                                       a["cpu_s"])}
+                if before_src is not None:
+                    b = time_revision(before_src, log, tmp / "before.parquet", args.repeats,
+                                      prof)
+                    before = b if before is None else {**before, "cpu_s": min(before["cpu_s"],
+                                                                              b["cpu_s"])}
             print(line(f"{log.name} after", after, size_mb))
             if before_src is not None:
-                before = time_revision(before_src, log, tmp / "before.parquet", args.repeats,
-                                       args.profile)
                 print(line(f"{log.name} before ({args.before})", before, size_mb))
                 print(f"{log.name}: speed-up {before['cpu_s'] / after['cpu_s']:.2f}x, tables "
                       + ("identical" if same_table(tmp / "after.parquet",
@@ -235,6 +268,11 @@ def main() -> None:
                     size, crc_s = crc_only(log)
                     print(f"{log.name}: the CRC checks alone: {crc_s * 1e3:.2f} ms CPU for "
                           f"{size / 1e6:.1f} MB of chunks")
+            if args.opencv_threads:
+                single, pooled = opencv_threads_cost(log, tmp / "cv.parquet", args.repeats)
+                print(f"{log.name}: OpenCV single-threaded {single['cpu_s']:.3f} s CPU "
+                      f"({single['wall_s']:.3f} s wall), with its default thread pool "
+                      f"{pooled['cpu_s']:.3f} s CPU ({pooled['wall_s']:.3f} s wall)")
             if args.breakdown:
                 b = breakdown(log, args.repeats)
                 print(f"{log.name}: read {b['read']:.3f} s, read+decode {b['read+decode']:.3f}"

@@ -49,7 +49,10 @@ class Run:
         return json.loads(path.read_text()) if path.is_file() else {}
 
     def logs(self) -> list[Path]:
-        return _tables(self.path / C.LOGS_DIR, ".mcap")
+        """RUN/logs/'s logs: .mcap files and rosbag2 directories, by demonstration id."""
+        from sas_pipe.logs.sources import logs_by_id
+
+        return [p for _, p in sorted(logs_by_id(self.path / C.LOGS_DIR).items())]
 
     def feature_tables(self) -> list[Path]:
         return _tables(self.path / C.FEATURES_DIR, ".parquet")

@@ -29,11 +29,11 @@ from sas_pipe.abstractions.table import (
     read_metadata,
     write_table,
 )
-from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import BatchError, InputFileError, RunDirError
+from sas_pipe.errors import BatchError, InputFileError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
-from sas_pipe.logs.sources import LogSource, collect, logs_in
+from sas_pipe.logs.sources import LogSource, run_logs
 from sas_pipe.runlock import locks_run
 
 ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
@@ -183,17 +183,9 @@ class FeaturizeBatchError(BatchError):
 
 
 def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
-    """RUN/logs/ (its .mcap files and bag directories) plus the `extra` paths (files, bags or
-    folders of them), one per demonstration id; a RunDirError if there are none."""
-    logs_dir = run_dir / LOGS_DIR
-    if not extra and not logs_dir.is_dir():
-        raise RunDirError(run_dir, f"no {LOGS_DIR}/ directory", "run `sas-pipe record` first "
-                          "or name logs with --logs")
-    paths = [logs_dir] if logs_dir.is_dir() and logs_in(logs_dir) else []
-    if not paths and not extra:
-        raise RunDirError(logs_dir, "no logs (.mcap files or rosbag2 directories)",
-                          "run `sas-pipe record` first")
-    return collect([*paths, *(Path(p) for p in extra)])
+    """RUN/logs/ plus the `extra` paths, one per demonstration id (`sas_pipe.logs.sources.
+    run_logs`, shared by every stage that reads logs); a RunDirError if there are none."""
+    return run_logs(run_dir, extra)
 
 
 @locks_run("featurize")

@@ -43,11 +43,15 @@ def _names(value: str | None, option: str = "") -> list[str] | None:
                    "chosen, runner_up, worst, or abstraction names.")
 @click.option("--no-replay", is_flag=True,
               help="Skip the baseline that replays each demonstration's own commands.")
+@click.option("--logs", "logs", type=click.Path(path_type=Path), multiple=True,
+              help="More logs to start from, besides RUN_DIR/logs/, as featurize --logs "
+              "takes them: .mcap files, rosbag2 bag directories or folders of them (sas-pipe "
+              "recordings: the start states are in their metadata and attachments).")
 @engine_options
 @reports_errors
 def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
             heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
-            spaces: str, no_replay: bool, engine: EngineConfig) -> None:
+            spaces: str, no_replay: bool, logs: tuple[Path, ...], engine: EngineConfig) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
@@ -58,7 +62,7 @@ def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demo
                          horizon_factor=horizon_factor, save_rollouts=save_rollouts,
                          replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
     result = evaluate(run_dir, cfg, engine, demos=_names(demos, "--demos"),
-                      segments=_names(segments, "--segments"))
+                      segments=_names(segments, "--segments"), logs=logs)
     for line in result.lines():
         click.echo(line)
     if result.failures:

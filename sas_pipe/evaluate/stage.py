@@ -17,6 +17,7 @@ import hashlib
 import inspect
 import json
 import math
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,6 +42,8 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_json_atomic,
 )
+from sas_pipe.logs.sources import LogSource, logs_by_id
+from sas_pipe.logs.sources import run_logs as find_run_logs
 from sas_pipe.runlock import locks_run
 from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
 
@@ -302,7 +305,7 @@ def _run_seeds(run_dir: Path) -> list[int]:
     rec = _record_manifest(run_dir)
     if rec.get("seeds"):
         return [int(s) for s in rec["seeds"]]
-    return [read_demo_log(p).seed for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))]
+    return [read_demo_log(p).seed for _, p in sorted(logs_by_id(run_dir / LOGS_DIR).items())]
 
 
 def _record_config(run_dir: Path):
@@ -337,10 +340,16 @@ def record_heldout(run_dir: Path, n: int, first_seed: int, engine: EngineConfig)
 
 
 def start_logs(run_dir: Path, cfg: EvaluateConfig, engine: EngineConfig,
-               demos: Sequence[str] | None, fit_ids: set[str]) -> list[tuple[Path, bool]]:
-    """(log, held out?) of the demonstrations whose start states are evaluated."""
-    eval_logs = {p.stem: p for p in sorted((run_dir / EVALUATE_DIR / LOGS_DIR).glob("*.mcap"))}
-    run_logs = {p.stem: p for p in sorted((run_dir / LOGS_DIR).glob("*.mcap"))}
+               demos: Sequence[str] | None, fit_ids: set[str],
+               extra: Sequence[str | os.PathLike[str]] = ()) -> list[tuple[Path, bool]]:
+    """(log, held out?) of the demonstrations whose start states are evaluated. The logs are
+    found as featurize finds them (`sas_pipe.logs.sources`: .mcap files and rosbag2
+    directories) in RUN/evaluate/logs, RUN/logs and the `extra` paths (--logs)."""
+    eval_logs = logs_by_id(run_dir / EVALUATE_DIR / LOGS_DIR)
+    try:
+        run_logs = {src.demo_id: src.path for src in find_run_logs(run_dir, extra)}
+    except RunDirError:   # no RUN/logs/ and no --logs: the held-out logs may still do
+        run_logs = {}
     if demos:
         known = {**run_logs, **eval_logs}
         for name in demos:
@@ -352,7 +361,7 @@ def start_logs(run_dir: Path, cfg: EvaluateConfig, engine: EngineConfig,
         seeds = _run_seeds(run_dir) + [read_demo_log(p).seed for p in eval_logs.values()]
         first = cfg.heldout_seed if cfg.heldout_seed is not None else max(seeds, default=-1) + 1
         for p in record_heldout(run_dir, cfg.heldout_demos - len(pool), first, engine):
-            pool[p.stem] = p
+            pool[LogSource(p).demo_id] = p
     if not pool:
         raise RunDirError(run_dir, "no held-out demonstrations to start from",
                           "give --heldout N (N >= 1) or --demos NAME")
@@ -494,9 +503,11 @@ def summary_section(run_dir: str | Path) -> str:
 @locks_run("evaluate")
 def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
              engine: EngineConfig | None = None, *, demos: Sequence[str] | None = None,
-             segments: Sequence[str] | None = None) -> EvaluateResult:
+             segments: Sequence[str] | None = None,
+             logs: Sequence[str | os.PathLike[str]] = ()) -> EvaluateResult:
     """Run the compared fits of every segment from the start states of held-out
-    demonstrations; write RUN/evaluate/evaluation.parquet (atomically)."""
+    demonstrations; write RUN/evaluate/evaluation.parquet (atomically). `logs`: more logs
+    besides RUN/logs/ (as featurize's --logs)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
@@ -509,7 +520,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     check_spaces(selection, cfg.spaces)
     fits = load_fits(run_dir)
     fit_ids = {Path(f).stem for f in load_summary(run_dir).get("files", [])}
-    logs = start_logs(run_dir, cfg, engine, demos, fit_ids)
+    logs = start_logs(run_dir, cfg, engine, demos, fit_ids, logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
     tasks: list[Task] = []
@@ -520,7 +531,8 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                                   cfg.horizon_factor, None, str(out_dir)))
         for role, name, rank in compared(selection, seg, cfg.spaces):
             for log, heldout in logs:
-                save = (str(out_dir / ROLLOUTS_DIR / log.stem / f"{seg}__{name}.mcap")
+                save = (str(out_dir / ROLLOUTS_DIR / LogSource(log).demo_id
+                            / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
                                   cfg.horizon_factor, save, str(out_dir)))
@@ -534,7 +546,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         if out.ok:
             rows.append(out.result)
         else:
-            failures[f"{Path(task.log).stem}/{task.segment}/{task_name(task)}"] = \
+            failures[f"{LogSource(Path(task.log)).demo_id}/{task.segment}/{task_name(task)}"] = \
                 out.error or "unknown error"
     if not rows:
         raise BatchError("evaluate", failures)
@@ -552,7 +564,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     st = result.success_table()
     update_manifest(run_dir, "evaluate", {
         "version": __version__, "config": cfg.to_dict(),
-        "demos": [p.stem for p, _ in logs], "segments": list(segments or SEGMENTS),
+        "demos": [LogSource(p).demo_id for p, _ in logs], "segments": list(segments or SEGMENTS),
         "spaces": list(cfg.spaces),
         "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
                     for r in st.iter_rows(named=True)},

@@ -2,15 +2,19 @@
 
 Each log is one demonstration; its id is its name (a file's stem, a bag directory's name), so
 two logs with the same name would write the same feature table and are refused together.
+Every stage that reads logs finds them here: `run_logs(RUN, extra)` (RUN/logs/ plus the paths
+given with --logs), `logs_by_id(folder)` (e.g. RUN/evaluate/logs).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from sas_pipe.errors import InputFileError
+from sas_pipe.constants import LOGS_DIR
+from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.logs.reader import is_bag, storage_files
 
 
@@ -70,3 +74,22 @@ def collect(paths: Iterable[Path]) -> list[LogSource]:
                                      f"id of {other.path}; rename one of the two logs")
             by_id[src.demo_id] = src
     return [by_id[k] for k in sorted(by_id)]
+
+
+def logs_by_id(folder: Path) -> dict[str, Path]:
+    """demo_id -> path of the logs directly inside `folder` ({} if it is not a folder)."""
+    return {src.demo_id: src.path for src in logs_in(folder)} if folder.is_dir() else {}
+
+
+def run_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
+    """RUN/logs/ (its .mcap files and bag directories) plus the `extra` paths (files, bags or
+    folders of them), one per demonstration id; a RunDirError if there are none."""
+    logs_dir = Path(run_dir) / LOGS_DIR
+    if not extra and not logs_dir.is_dir():
+        raise RunDirError(run_dir, f"no {LOGS_DIR}/ directory", "run `sas-pipe record` first "
+                          "or name logs with --logs")
+    paths = [logs_dir] if logs_dir.is_dir() and logs_in(logs_dir) else []
+    if not paths and not extra:
+        raise RunDirError(logs_dir, "no logs (.mcap files or rosbag2 directories)",
+                          "run `sas-pipe record` first")
+    return collect([*paths, *(Path(p) for p in extra)])

@@ -26,16 +26,20 @@ def has_display() -> bool:
 @click.option("--blob-camera", type=click.Choice(["left", "right"]), default=None,
               help="The camera featurize's blob program read (default: as its tables record).")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--logs", "logs", type=click.Path(path_type=str), multiple=True,
+              help="More logs, besides RUN_DIR/logs/, as featurize --logs takes them: .mcap "
+              "files, rosbag2 bag directories or folders of them. Repeat the option.")
 @reports_errors
 def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
-            no_figures: bool) -> None:
+            no_figures: bool, logs: tuple[str, ...]) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
 
     open_viewer = spawn and has_display()
     result = report(run_dir, ReportConfig(demo_id=demo_id, spawn=open_viewer,
-                                          blob_camera=blob_camera, figures=not no_figures))
+                                          blob_camera=blob_camera, figures=not no_figures,
+                                          logs=logs))
     if spawn and not open_viewer:
         click.echo("no display: not opening the viewer; open the recording with "
                    f"`rerun {result.recording}`", err=True)

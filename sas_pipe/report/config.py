@@ -16,12 +16,15 @@ class ReportConfig:
     names (featurize records its topics), else "left" (featurize's default). The table's blobs
     are drawn on it; the other camera gets the blob program's detector run on its own images.
     figures: also write the PNG figures.
+    logs: more logs besides RUN/logs/, as featurize's --logs takes them (.mcap files, rosbag2
+    directories, folders of them); the shown demonstration's log is found among them by id.
     """
 
     demo_id: str | None = None
     spawn: bool = False
     blob_camera: str | None = None
     figures: bool = True
+    logs: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.blob_camera is not None and self.blob_camera not in CAMERA_SIDES:

@@ -7,12 +7,15 @@ the earliest stage that has not been run.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe import constants as C
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
+from sas_pipe.logs.sources import run_logs
 
 SELECTION_FILE = "selection.parquet"
 TRENDS_FILE = "trends.parquet"
@@ -36,8 +39,11 @@ def _stems(directory: Path, suffix: str) -> list[str]:
                   if p.is_file() and not p.name.startswith(TMP_PREFIX))
 
 
-def find_inputs(run_dir: str | Path, demo_id: str | None = None) -> ReportInputs:
+def find_inputs(run_dir: str | Path, demo_id: str | None = None,
+                logs: Sequence[str | os.PathLike[str]] = ()) -> ReportInputs:
     """Locate the log, feature table and selection for `demo_id` (default: the first demo).
+    The logs are RUN/logs/ and `logs` (bare .mcap files, rosbag2 directories, folders of
+    them: `sas_pipe.logs.sources.run_logs`, as featurize reads them).
 
     Raises RunDirError naming the stage to run first when an input is missing.
     """
@@ -45,10 +51,12 @@ def find_inputs(run_dir: str | Path, demo_id: str | None = None) -> ReportInputs
     if not run_dir.is_dir():
         raise RunDirError(run_dir, "no such run directory",
                           "run `sas-pipe record RUN_DIR` first, or give an existing run directory")
-    logs = _stems(run_dir / C.LOGS_DIR, ".mcap")
-    if not logs:
+    try:
+        log_paths = {src.demo_id: src.path for src in run_logs(run_dir, logs)}
+    except RunDirError:
         raise RunDirError(run_dir, f"no logs in {C.LOGS_DIR}/",
-                          f"run `sas-pipe record {run_dir}` first")
+                          f"run `sas-pipe record {run_dir}` first") from None
+    logs = sorted(log_paths)
     features = _stems(run_dir / C.FEATURES_DIR, ".parquet")
     if not features:
         raise RunDirError(run_dir, f"no feature tables in {C.FEATURES_DIR}/",
@@ -73,7 +81,7 @@ def find_inputs(run_dir: str | Path, demo_id: str | None = None) -> ReportInputs
     return ReportInputs(
         run_dir=run_dir,
         demo_id=demo_id,
-        log_path=run_dir / C.LOGS_DIR / f"{demo_id}.mcap",
+        log_path=log_paths[demo_id],
         features_path=run_dir / C.FEATURES_DIR / f"{demo_id}.parquet",
         selection_dir=selection_dir,
     )

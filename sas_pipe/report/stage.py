@@ -84,7 +84,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
         seconds[name] = now - clock
         clock = now
 
-    inputs = find_inputs(run_dir, cfg.demo_id)
+    inputs = find_inputs(run_dir, cfg.demo_id, cfg.logs)
     check_selection_current(Path(run_dir))
     final_dir = Path(run_dir) / C.REPORT_DIR
     ensure_writable_dir(final_dir.parent)

@@ -65,3 +65,13 @@ def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
     with (dest / "metadata.yaml").open("w") as f:
         yaml.dump(merged, f)
     return dest
+
+
+def reindexed_bag(src: Path, dest: Path) -> Path:
+    """`src` itself as the storage file of a rosbag2 directory, beside the metadata.yaml
+    rosbag2 keeps for it (what `ros2 bag reindex` makes of a bare .mcap): the sas_pipe
+    metadata record and the saved start states (MCAP attachments) stay in the storage file."""
+    bag = rewrite_as_bag(src, dest)
+    (stored,) = [p for p in bag.iterdir() if p.suffix == ".mcap"]
+    shutil.copyfile(src, stored)
+    return bag
