@@ -123,11 +123,6 @@ class Program:
     def _column_names(self) -> tuple[str, ...]:
         return tuple(self.columns())
 
-    def _named(self, values: Mapping[str, float | None] | None) -> Features:
-        if values is None:
-            return dict.fromkeys(self._column_names)
-        return {self.prefix + k: (None if v is None else float(v)) for k, v in values.items()}
-
 
 def as_message(value: Any) -> Any:
     """A plain dict (shaped like the ROS 2 type) -> an object with the decoder's attribute access.

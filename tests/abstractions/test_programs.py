@@ -113,3 +113,34 @@ def test_bound_program_needs_a_known_binding():
         SENSORS["blob"]("knob")
     with pytest.raises(ValueError, match="takes no binding"):
         MOTORS["navigation"]("door")
+
+
+def test_a_program_gives_its_values_by_name_or_in_column_order():
+    """A program implements features() or feature_values(); the base class derives the other
+    (featurize's rows come from feature_values, the online API reads features); neither is an
+    error naming the class."""
+
+    class ByName(Program):
+        name, kind, roles = "by_name", "sensor", ()
+
+        def _ranges(self):
+            return {"a": (0.0, 1.0), "b": (0.0, 1.0)}
+
+        def features(self):
+            return {"s.by_name.b": 0.25, "s.by_name.a": 0.5}   # any key order
+
+    class InOrder(ByName):
+        name = "in_order"
+        features = Program.features
+
+        def feature_values(self):
+            return [0.5, None]
+
+    class Neither(ByName):
+        name = "neither"
+        features = Program.features
+
+    assert ByName().feature_values() == [0.5, 0.25]
+    assert InOrder().features() == {"s.in_order.a": 0.5, "s.in_order.b": None}
+    with pytest.raises(NotImplementedError, match="Neither implements neither"):
+        Neither().feature_values()
