@@ -96,6 +96,23 @@ def _mcap_metadata(path: Path) -> dict[str, str]:
     return meta
 
 
+def finished_mcap_metadata(path: Path) -> tuple[dict[str, dict[str, str]] | None, str]:
+    """(every metadata record of a bare MCAP file by name, "") if its writer finished it (the
+    summary section, written last, is there), else (None, why not). record's check of its own
+    logs before it adds to a run: it needs the summary section itself, which rosbags' reader
+    does not expose."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            if reader.get_summary() is None:
+                return None, "it has no summary section (cut short)"
+            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}, ""
+    except Exception as exc:  # noqa: BLE001  (mcap raises many types for a damaged file)
+        return None, f"it does not open ({type(exc).__name__}: {str(exc)[:80]})"
+
+
 def bad_chunks(path: Path, start_ns: int) -> list[str]:
     """The time ranges (s since the log's start) of the chunks of an MCAP file that fail their
     CRC: rosbags' error says only "Chunk checksum mismatch", not where."""

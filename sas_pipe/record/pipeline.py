@@ -7,13 +7,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.reader import make_reader
-
 from sas_pipe import __version__
 from sas_pipe.constants import LOGS_DIR, METADATA_NAME
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.logs.reader import finished_mcap_metadata
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.mcap_log import demo_name, make_log_writer, record_demo
 from sas_pipe.runlock import run_lock
@@ -89,14 +88,9 @@ def existing_log(path: Path) -> tuple[dict[str, str] | None, str]:
     metadata record that record writes at the end. A log cut short (a full disk, a copy
     interrupted) fails this and is recorded again; the chunks' CRCs are featurize's check.
     """
-    try:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            if reader.get_summary() is None:
-                return None, "it has no summary section (cut short)"
-            meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    except Exception as exc:  # noqa: BLE001  (mcap raises many types for a damaged file)
-        return None, f"it does not open ({type(exc).__name__}: {str(exc)[:80]})"
+    meta, why = finished_mcap_metadata(path)
+    if meta is None:
+        return None, why
     ours = meta.get(METADATA_NAME)
     if not ours or "config" not in ours:
         return None, f"it has no {METADATA_NAME} metadata record"
