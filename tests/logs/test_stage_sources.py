@@ -102,3 +102,16 @@ def test_the_held_out_folder_holds_bags_too(recorded_logs, tmp_path):
     bag = reindexed_bag(recorded_logs / f"{OTHER}.mcap", run / "evaluate" / C.LOGS_DIR / OTHER)
     got = start_logs(run, EvaluateConfig(heldout_demos=0), None, None, set())
     assert got == [(run / "evaluate" / C.LOGS_DIR / f"{DEMO}.mcap", True), (bag, True)]
+
+
+def test_report_names_a_missing_logs_path_in_one_line(tmp_path):
+    from click.testing import CliRunner
+
+    from sas_pipe.cli import main
+
+    run = _run_with_selection(tmp_path)
+    missing = tmp_path / "nowhere"
+    result = CliRunner().invoke(main, ["report", str(run), "--logs", str(missing)])
+    lines = result.output.strip().splitlines()
+    assert result.exit_code != 0 and len(lines) == 1, result.output
+    assert lines[0].startswith("error:") and str(missing) in lines[0], lines
