@@ -13,6 +13,8 @@ last frame's results are cached by message identity, so the `blob` bindings and 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +28,21 @@ MIN_SATURATION = 90  # of 255; the blob colours have saturation >= 0.89 * 255
 MIN_VALUE = 40  # of 255; darker pixels have no reliable hue
 CLOSE_KERNEL = np.ones((3, 3), np.uint8)  # bridges gaps of up to 2 px inside a blob
 MIN_AREA_PX = 3  # smaller components are specks; a far handle is a 1-px-tall line of >= 3 px
+
+
+@contextmanager
+def opencv_single_threaded() -> Iterator[None]:
+    """OpenCV on the calling thread only, for the block (its thread count is process-wide;
+    restored after). On a 160x120 frame its thread pool costs more CPU than it saves (seed 0's
+    log: 0.240 s CPU with OpenCV's default 2 threads, 0.232 s with 1, at load 14;
+    `benchmarks/featurize.py --opencv-threads`). Parallelism comes from the engine's workers,
+    one log each."""
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
 
 
 class ImageDecodeError(ValueError):
@@ -79,6 +96,8 @@ def close_mask(mask: np.ndarray) -> np.ndarray:
 def largest_blob(mask: np.ndarray) -> Blob | None:
     """The largest 8-connected component of `mask` after closing, or None if none has at least
     MIN_AREA_PX pixels."""
+    if not cv2.hasNonZero(mask):  # the colour is not in view (closing keeps an empty mask empty)
+        return None
     mask = close_mask(mask)
     # Work inside the bounding box of what is set: labelling is the costly step, and a lone
     # blob (the usual case) then needs no labels at all.

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from sas_pipe import __version__
+from sas_pipe.abstractions.blob_detect import opencv_single_threaded
 from sas_pipe.abstractions.choose import programs_for
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.library import load_library
@@ -29,11 +30,11 @@ from sas_pipe.abstractions.table import (
     read_metadata,
     write_table,
 )
-from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import BatchError, InputFileError, RunDirError
+from sas_pipe.errors import BatchError, InputFileError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
-from sas_pipe.logs.sources import LogSource, collect, logs_in
+from sas_pipe.logs.sources import LogSource, run_logs
 from sas_pipe.runlock import locks_run
 
 ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
@@ -69,6 +70,11 @@ def featurize_stream(path: Path, featurizer: StepFeaturizer) -> StreamResult:
 
 
 def _replay(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+    with opencv_single_threaded():
+        return _replay_steps(log, featurizer)
+
+
+def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
     demo_id = log.info.demo_id
     feature_columns = list(featurizer.columns())
     rows: list[tuple[Any, ...]] = []  # one per step: the key columns, then the features
@@ -176,17 +182,9 @@ class FeaturizeBatchError(BatchError):
 
 
 def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
-    """RUN/logs/ (its .mcap files and bag directories) plus the `extra` paths (files, bags or
-    folders of them), one per demonstration id; a RunDirError if there are none."""
-    logs_dir = run_dir / LOGS_DIR
-    if not extra and not logs_dir.is_dir():
-        raise RunDirError(run_dir, f"no {LOGS_DIR}/ directory", "run `sas-pipe record` first "
-                          "or name logs with --logs")
-    paths = [logs_dir] if logs_dir.is_dir() and logs_in(logs_dir) else []
-    if not paths and not extra:
-        raise RunDirError(logs_dir, "no logs (.mcap files or rosbag2 directories)",
-                          "run `sas-pipe record` first")
-    return collect([*paths, *(Path(p) for p in extra)])
+    """RUN/logs/ plus the `extra` paths, one per demonstration id (`sas_pipe.logs.sources.
+    run_logs`, shared by every stage that reads logs); a RunDirError if there are none."""
+    return run_logs(run_dir, extra)
 
 
 @locks_run("featurize")
