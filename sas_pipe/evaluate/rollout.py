@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,8 +87,13 @@ def _held_gripper(track: DemoTrack, first_step: int) -> float:
 
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
-            topics: dict[str, str] | None = None) -> RolloutResult:
-    """Run `fit`'s policy from the segment's start state of `log` (see module docstring)."""
+            topics: dict[str, str] | None = None,
+            observer: Callable[[int, Episode], None] | None = None) -> RolloutResult:
+    """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
+
+    observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
+    restored start, before its goal test, ..., and the end state), to measure what the
+    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.basis.columns, topics, fit.motor)
@@ -114,6 +120,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             step = span.first_step + i
             base.append(ep.robot.base_pose()[0])
             wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            if observer is not None:
+                observer(i, ep)
             if goal.reached(ep):
                 success, steps = True, i + 1
                 break
@@ -136,6 +144,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
         else:
             base.append(ep.robot.base_pose()[0])
             wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            if observer is not None:
+                observer(max_steps, ep)
         residual = goal.residual(ep)
         if writer is not None:
             writer.write_metadata({

@@ -10,6 +10,7 @@ from sas_pipe.cliutil import engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.select.basis import BASES
 from sas_pipe.select.config import ACTIONS, CRITERIA, REWARDS, SEGMENT_SOURCES, SelectConfig
+from sas_pipe.select.stats import POLICY_WEIGHTINGS
 
 
 @click.command("select")
@@ -29,6 +30,11 @@ from sas_pipe.select.config import ACTIONS, CRITERIA, REWARDS, SEGMENT_SOURCES, 
 @click.option("--policy-ridge", type=float, default=None,
               help="Ridge of the policy fit (relative, like --ridge); default: chosen per "
                    "space and segment from a grid by held-out action error.")
+@click.option("--policy-weighting", type=click.Choice(POLICY_WEIGHTINGS),
+              default=SelectConfig.policy_weighting, show_default=True,
+              help="Weights of the policy fit's samples: rho (the value fit's, the paper's) "
+                   "or uniform (every sample of the segment alike). The value fit stays the "
+                   "paper's.")
 @click.option("--criterion", type=click.Choice(CRITERIA), default="heldout", show_default=True,
               help="heldout: value error on held-out demonstrations (folds by "
                    "demonstration); paper: the paper's in-sample e_value; bic: Bayesian "
@@ -51,7 +57,8 @@ from sas_pipe.select.config import ACTIONS, CRITERIA, REWARDS, SEGMENT_SOURCES, 
 @engine_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, basis: str,
-            rho: float, ridge: float, policy_ridge: float | None, criterion: str,
+            rho: float, ridge: float, policy_ridge: float | None,
+            policy_weighting: str, criterion: str,
             bootstrap_draws: int, reward: str, actions: str, no_trends: bool, segments: str,
             engine: EngineConfig) -> None:
     """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
@@ -61,7 +68,8 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
     cfg = SelectConfig(features_dir=features_dir, abstractions=abstractions, basis=basis,
                        rho=rho, ridge=ridge, policy_ridge=policy_ridge, criterion=criterion,
                        bootstrap_draws=bootstrap_draws, reward=reward, actions=actions,
-                       trends=not no_trends, segments=segments)
+                       trends=not no_trends, segments=segments,
+                       policy_weighting=policy_weighting)
     res = select(run_dir, cfg, engine)
     for line in choice_lines(res.selection, criterion):
         click.echo(line)

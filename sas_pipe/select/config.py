@@ -13,6 +13,7 @@ from sas_pipe.select.basis import (
     DEFAULT_N_RBF,
     DEFAULT_WIDTH_SPACINGS,
 )
+from sas_pipe.select.stats import POLICY_WEIGHTINGS
 
 CRITERIA = ("paper", "bic", "heldout")
 REWARDS = ("segments", "column")
@@ -48,6 +49,10 @@ class SelectConfig:
         abstraction) from `policy_ridges` by the held-out action error across demonstrations
         (folds as for the heldout criterion; with one demonstration, `ridge` is used).
     policy_ridges: the grid the policy's ridge is chosen from.
+    policy_weighting: how the policy fit weighs a segment's samples: "rho" (as the value fit,
+        rho^(T-1-j), the paper's) or "uniform" (every sample 1). The value fit, e_value and
+        e_policy stay the paper's (rho-weighted); docs/select.md has the measurement behind
+        the default.
     criterion: which criterion selects: "heldout" (value error on held-out demonstrations;
         with one demonstration there is none and the paper's e_value selects, said in the
         output), "paper" (the paper's in-sample e_value) or "bic".
@@ -86,6 +91,7 @@ class SelectConfig:
     ridge: float = 1e-8
     policy_ridge: float | None = None
     policy_ridges: tuple[float, ...] = (1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
+    policy_weighting: str = "rho"
     criterion: str = "heldout"
     reward: str = "segments"
     near_tie_rel: float = 1e-3
@@ -125,6 +131,9 @@ class SelectConfig:
         if not (0.0 <= self.near_tie_win_rate <= 1.0):
             raise ConfigError("near_tie_win_rate", self.near_tie_win_rate,
                               "a number in [0, 1]")
+        if self.policy_weighting not in POLICY_WEIGHTINGS:
+            raise ConfigError("policy_weighting", self.policy_weighting,
+                              f"one of {', '.join(POLICY_WEIGHTINGS)}")
         if self.criterion not in CRITERIA:
             raise ConfigError("criterion", self.criterion, f"one of {', '.join(CRITERIA)}")
         if self.reward not in REWARDS:

@@ -13,7 +13,8 @@
 All three rank the same samples within a segment, so they are comparable across abstractions.
 
 The same fold solves give the policy's held-out action error for each ridge of a grid
-(`heldout_scores`), from which the policy's ridge is chosen.
+(`heldout_scores`), from which the policy's ridge is chosen; it is weighted as the policy fit
+is (rho, or uniform when the statistics keep the policy's own).
 """
 
 from __future__ import annotations
@@ -61,6 +62,14 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
         train = total.minus(f)
         if train.n_demos <= 0 or train.n <= 0:
             return nan
+        if train.separate_policy:   # the policy has its own (uniform) statistics
+            v_err += evaluate(ridge_solve(train.A, train.b, ridge_for(train.A, ridge)), f)
+            Ap, cp, _ = train.policy_stats()
+            for g, r in enumerate(grid):
+                sol = ridge_solve(Ap, cp, ridge_for(Ap, r))
+                p_err[g] += policy_error(sol, f, own=True)
+            used += 1
+            continue
         for r in dict.fromkeys((ridge, *grid)):
             lam = ridge_for(train.A, r)
             want_v = r == ridge

@@ -48,6 +48,7 @@ class RunPlan:
     reward: str            # "segments" or "column"
     accumulation: str      # "banded" or "dense"
     segments_file: Path | None = None  # --segments auto: segment's segments.parquet
+    policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
 
     @property
     def state_columns(self) -> list[str]:
@@ -225,5 +226,6 @@ def demo_task(item: DemoItem) -> DemoResult:
             method = plan.accumulation if a.basis.kind == "rbf" else "dense"
             out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis,
                                                        arr.take(rows, a.motor_columns), r,
-                                                       plan.rho, method)
+                                                       plan.rho, method,
+                                                       plan.policy_weighting)
     return out

@@ -91,7 +91,8 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
         else:
             basis = Basis.linear(state)
         plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns))
-    return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation)
+    return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation,
+                   policy_weighting=cfg.policy_weighting)
 
 
 # Demonstrations per map task. A task folds its demonstrations (all of one held-out fold, in

@@ -13,6 +13,12 @@ other criteria possible without another pass: q = sum_j rho^(T-1-j) R_j^2 (the R
 paper drops, so e_value + q is the weighted residual), y = sum_j rho^(T-1-j) R_j (needed to
 update q one sample at a time) and the weight sum sw = sum_j rho^(T-1-j).
 
+The policy fit may be weighted differently from the value fit (`policy_weighting`,
+docs/select.md): with "uniform" every sample of the segment weighs 1 in the policy's
+statistics Ap = sum_j Phi_j Phi_j^T, cp = sum_j Phi_j a_j^T, dp = sum_j a_j * a_j, kept beside
+the paper's rho-weighted A, c, d (the value fit and the paper's e_policy keep those). With
+"rho" (the paper's) the policy uses A, c, d themselves and nothing extra is kept.
+
 `sequential_stats` is the literal one-sample-at-a-time algorithm (what a robot runs online);
 `batch_stats` computes the same numbers from whole arrays. Statistics of several
 demonstrations are summed (`Stats.add`) before the single solve in `solve`.
@@ -31,6 +37,8 @@ class Stats:
 
     A: (p, p), b: (p,), z: (p,), c: (p, m), d: (m,), q, y, sw: scalars,
     n: samples, n_demos: demonstrations that contributed at least one sample.
+    Ap, cp, dp: the policy fit's own statistics when it is weighted otherwise than the value
+    fit (uniform weights); None: the policy uses A, c, d (`policy_stats()`).
     """
 
     A: np.ndarray
@@ -43,13 +51,38 @@ class Stats:
     sw: float = 0.0
     n: int = 0
     n_demos: int = 0
+    Ap: np.ndarray | None = None
+    cp: np.ndarray | None = None
+    dp: np.ndarray | None = None
 
     @classmethod
     def zeros(cls, p: int, m: int) -> Stats:
         return cls(np.zeros((p, p)), np.zeros(p), np.zeros(p), np.zeros((p, m)), np.zeros(m))
 
+    @property
+    def separate_policy(self) -> bool:
+        return self.Ap is not None
+
+    def policy_stats(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, c, d) the policy is fitted to: its own when kept, else the value fit's."""
+        if self.Ap is None:
+            return self.A, self.c, self.d
+        return self.Ap, self.cp, self.dp
+
+    def _own_policy(self) -> None:
+        """Keep separate policy statistics, equal to the value fit's so far (right for zeros,
+        and for statistics whose policy was weighted like the value fit)."""
+        if self.Ap is None:
+            self.Ap, self.cp, self.dp = self.A.copy(), self.c.copy(), self.d.copy()
+
     def add(self, other: Stats) -> Stats:
         """In-place sum (the reduce); returns self."""
+        if self.separate_policy or other.separate_policy:
+            self._own_policy()
+            oA, oc, od = other.policy_stats()
+            self.Ap += oA
+            self.cp += oc
+            self.dp += od
         self.A += other.A
         self.b += other.b
         self.z += other.z
@@ -63,14 +96,20 @@ class Stats:
         return self
 
     def copy(self) -> Stats:
+        pol = ((self.Ap.copy(), self.cp.copy(), self.dp.copy()) if self.separate_policy
+               else (None, None, None))
         return Stats(self.A.copy(), self.b.copy(), self.z.copy(), self.c.copy(), self.d.copy(),
-                     self.q, self.y, self.sw, self.n, self.n_demos)
+                     self.q, self.y, self.sw, self.n, self.n_demos, *pol)
 
     def minus(self, other: Stats) -> Stats:
         """self - other, a new Stats (for held-out fits)."""
+        pol: tuple = (None, None, None)
+        if self.separate_policy or other.separate_policy:
+            (sA, sc, sd), (oA, oc, od) = self.policy_stats(), other.policy_stats()
+            pol = (sA - oA, sc - oc, sd - od)
         return Stats(self.A - other.A, self.b - other.b, self.z - other.z, self.c - other.c,
                      self.d - other.d, self.q - other.q, self.y - other.y, self.sw - other.sw,
-                     self.n - other.n, self.n_demos - other.n_demos)
+                     self.n - other.n, self.n_demos - other.n_demos, *pol)
 
 
 def segment_rewards(T: int) -> np.ndarray:
@@ -182,18 +221,42 @@ def gram_banded(cols: np.ndarray, vals: np.ndarray, w: np.ndarray, p: int,
     return A[:p, :p].copy()
 
 
+POLICY_WEIGHTINGS = ("rho", "uniform")
+
+
+def _weighted_sums(cols: np.ndarray, vals: np.ndarray, p: int, w: np.ndarray,
+                   x: np.ndarray, method: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sum_j w_j Phi_j Phi_j^T, sum_j w_j Phi_j x_j^T) for x (T, k)."""
+    if method == "dense":
+        Phi = dense_from_band(cols, vals, p)
+        return gram_dense(Phi, w), (Phi * w[:, None]).T @ x
+    flat = cols.ravel()
+    wv = vals * w[:, None]
+    cx = (np.stack([np.bincount(flat, (wv * x[:, k:k + 1]).ravel(), minlength=p)
+                    for k in range(x.shape[1])], axis=1) if x.shape[1] else np.zeros((p, 0)))
+    return gram_banded(cols, vals, w, p), cx
+
+
 def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np.ndarray,
-                rho: float, method: str = "dense") -> Stats:
+                rho: float, method: str = "dense", policy_weighting: str = "rho") -> Stats:
     """The Fig. 2 statistics from whole arrays (same numbers as `sequential_stats`).
 
     cols, vals: (T, K) banded features (Basis.band), p: n_basis, a: (T, m), r: (T,).
     method: "dense" (scatter to Phi, one matrix product) or "banded" (scatter of products).
+    policy_weighting: "rho" (the policy shares A, c, d) or "uniform" (Ap, cp, dp with every
+    sample weighted 1 are kept too; see the module doc).
     """
+    if policy_weighting not in POLICY_WEIGHTINGS:
+        raise ValueError(f"policy_weighting must be one of {POLICY_WEIGHTINGS}")
     T = cols.shape[0]
     a = np.asarray(a, np.float64).reshape(T, -1)
     m = a.shape[1]
+    uniform = policy_weighting == "uniform"
     if T == 0:
-        return Stats.zeros(p, m)
+        s = Stats.zeros(p, m)
+        if uniform:
+            s._own_policy()
+        return s
     w = weights(T, rho)
     R = returns(r)
     if method == "dense":
@@ -210,8 +273,12 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
 
         b, z = spread(R), np.bincount(flat, wv.ravel(), minlength=p)
         c = np.stack([spread(a[:, k]) for k in range(m)], axis=1) if m else np.zeros((p, 0))
-    return Stats(A=A, b=b, z=z, c=c, d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)),
-                 y=float(w @ R), sw=float(w.sum()), n=T, n_demos=1)
+    s = Stats(A=A, b=b, z=z, c=c, d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)),
+              y=float(w @ R), sw=float(w.sum()), n=T, n_demos=1)
+    if uniform:
+        s.Ap, s.cp = _weighted_sums(cols, vals, p, np.ones(T), a, method)
+        s.dp = (a * a).sum(axis=0)
+    return s
 
 
 @dataclass(frozen=True)
@@ -262,12 +329,14 @@ def value_error(w: np.ndarray, s: Stats) -> float:
     return float(w @ s.A @ w - 2.0 * w @ s.b)
 
 
-def policy_error(w_pi: np.ndarray, s: Stats) -> float:
+def policy_error(w_pi: np.ndarray, s: Stats, own: bool = False) -> float:
     """The weighted squared action error of policy weights w_pi (p, m) on statistics s:
-    sum_k w_k'A w_k - 2 w_k.c_k + d_k."""
-    Aw = s.A @ w_pi
+    sum_k w_k'A w_k - 2 w_k.c_k + d_k, with the paper's rho-weighted A, c, d, or with the
+    policy's own statistics (`own`: uniform weights when kept)."""
+    A, c, d = s.policy_stats() if own else (s.A, s.c, s.d)
+    Aw = A @ w_pi
     return float(np.sum(np.einsum("pk,pk->k", w_pi, Aw)
-                        - 2.0 * np.einsum("pk,pk->k", w_pi, s.c) + s.d))
+                        - 2.0 * np.einsum("pk,pk->k", w_pi, c) + d))
 
 
 def solve(s: Stats, ridge: float, with_rank: bool = True,
@@ -276,13 +345,16 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
     plain A.
 
     The ridge lam = ridge * trace(A)/p is added only for the solve; the errors use A itself,
-    as in the paper. The policy's ridge is `policy_ridge` (relative in the same way), or the
-    value's when None. A singular A (rank < p, e.g. a segment shorter than the basis or basis
+    as in the paper. The policy's ridge is `policy_ridge` (relative in the same way, to the
+    policy's own A), or the value's when None. The policy is fitted to the policy's
+    statistics (`Stats.policy_stats`: uniform weights when kept); e_policy is the paper's,
+    rho-weighted, either way. A singular A (rank < p, e.g. a segment shorter than the basis or basis
     functions the data never reaches) is solved with the ridge alone and flagged.
     """
     p = s.A.shape[0]
     lam = ridge_for(s.A, ridge)
-    lam_pi = lam if policy_ridge is None else ridge_for(s.A, policy_ridge)
+    Ap, cp, _ = s.policy_stats()
+    lam_pi = ridge_for(Ap, ridge if policy_ridge is None else policy_ridge)
     edf = float("nan")
     if with_rank:
         ev = np.linalg.eigvalsh(s.A)
@@ -292,14 +364,14 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
         edf = float(np.sum(pos / (pos + lam))) if lam > 0 else float(rank)
     else:
         rank = p
-    if lam_pi == lam:
+    if lam_pi == lam and not s.separate_policy:
         sol = ridge_solve(s.A, np.column_stack([s.b, s.c]), lam)
         w, w_pi = sol[:, 0], sol[:, 1:]
     else:
         w = ridge_solve(s.A, s.b, lam)
-        w_pi = ridge_solve(s.A, s.c, lam_pi)
+        w_pi = ridge_solve(Ap, cp, lam_pi)
     e_value = value_error(w, s)
-    e_policy = policy_error(w_pi, s)
+    e_policy = policy_error(w_pi, s)     # the paper's (rho-weighted), whatever the fit's weights
     return Solution(w, w_pi, e_value, e_policy, e_value + s.q, lam, rank, rank < p, edf,
                     lam_pi)
 
