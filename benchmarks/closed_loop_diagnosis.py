@@ -27,11 +27,14 @@ true state at every step. Prints, per segment:
    fit's state columns scaled by their declared ranges to [0, 1]; a null sensor value is put at
    -0.5), beside the same figure for each training demonstration against the other ones
    (leave one demonstration out), the spread that is normal between demonstrations.
-3. **What the next skill needs** (segment approach): the grasp replay (the demonstration's own
-   logged grasp commands, open loop, judged by evaluate's grasp goal test) from the saved grasp
-   start with the base moved by dx along the door normal, dy along the wall and dyaw; and from
-   the approach rollouts' own end poses (the base put where the rollout ended, the arm as at
-   the grasp start: approach does not move the arm).
+3. **What the next skill needs**: for approach, where the demonstrator ended the approach
+   (every log's saved grasp start against the approach goal), and the grasp replay (the
+   demonstration's own logged grasp commands, open loop, judged by evaluate's grasp goal test)
+   from the saved grasp start with the base placed at given approach errors (ex = x_goal - x,
+   ey = y_goal - y, heading off the door normal, one at a time), and from each approach
+   rollout's own end pose (the arm as at the grasp start: approach does not move the arm);
+   for grasp, the turn replay (the logged turn commands, open loop, judged by the turn goal
+   test) from each grasp rollout's end state.
 """
 
 from __future__ import annotations
@@ -130,12 +133,45 @@ def loo_distances(demos: list[pl.DataFrame], columns, ranges) -> tuple[float, fl
 
 
 # --- 2. one rollout, observed ---------------------------------------------------------------
-class Observer:
-    """Reads the true state at every step of a rollout (`rollout(..., observer=)`)."""
+def turn_replay_here(ep, log, track) -> bool:
+    """From the state `ep` is in: the demonstration's logged turn commands, open loop for the
+    logged turn length, judged by evaluate's turn goal test; then the state is put back (the
+    simulation, the latch and its motors), so the rollout's own measurement is unchanged."""
+    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
-    def __init__(self, segment: str):
+    span = log.spans["turn"]
+    world = ep.world
+    saved, latched = ep.p.saveState(), world.latched
+    goal = GoalTest("turn")
+    ok = False
+    try:
+        for step in range(span.first_step, span.last_step + 1):
+            if goal.reached(ep):
+                ok = True
+                break
+            vel = track.commands[TOPIC_CMD_VEL][step]
+            arm = track.commands[TOPIC_ARM_COMMAND][step]
+            ep.robot.command_base(vel.linear.x, vel.angular.z)
+            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+            ep.physics(ep.cfg.substeps)
+        ok = ok or goal.reached(ep)
+    finally:
+        ep.p.restoreState(stateId=saved)
+        ep.p.removeState(saved)
+        world.latched = latched
+        world._apply_latch_motors()
+    return ok
+
+
+class Observer:
+    """Reads the true state at every step of a rollout (`rollout(..., observer=)`); for grasp,
+    runs the turn replay from the rollout's end state (`turn_from_end`)."""
+
+    def __init__(self, segment: str, max_steps: int = 0, log=None, track=None):
         self.segment = segment
         self.rows: list[dict] = []
+        self.max_steps, self.log, self.track = max_steps, log, track
+        self.turn_from_end: bool | None = None
 
     def __call__(self, i: int, ep) -> None:
         robot, world = ep.robot, ep.world
@@ -151,6 +187,9 @@ class Observer:
             row.update(opening=robot.gripper_opening(), beam=bool(r.gripper_beam),
                        pads=sum(task.pads_touching(r)),
                        hub_dist=float(np.linalg.norm(task.grasp_point(robot) - hub)))
+            end = i >= self.max_steps or GoalTest("grasp").reached(ep)
+            if end and self.log is not None and self.turn_from_end is None:
+                self.turn_from_end = turn_replay_here(ep, self.log, self.track)
         self.rows.append(row)
 
 
@@ -173,7 +212,7 @@ def saturated(levels: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
 def diagnose_rollout(run, log_path, segment, fit, tree, columns, ranges) -> dict:
     log, track = _load(str(log_path))
     span = log.spans[segment]
-    obs = Observer(segment)
+    obs = Observer(segment, math.ceil(1.5 * span.n_steps), log, track)
     res = rollout(log, track, segment, fit, horizon_factor=1.5, observer=obs)
     levels_cols = [c.replace("a.", "m.", 1) for c in fit.motor_columns]
     lo, hi = column_ranges(fit.motor, levels_cols)
@@ -203,13 +242,15 @@ def diagnose_rollout(run, log_path, segment, fit, tree, columns, ranges) -> dict
     elif segment == "grasp":
         out["min_hub_dist"] = float(st["hub_dist"].min())
         out["steps_beam"] = int(st["beam"].sum())
+        out["turn_from_end"] = obs.turn_from_end
     return out
 
 
 # --- 3. what the grasp needs of the approach --------------------------------------------------
-def grasp_replay_from(log_path, base_shift=None, base_pose=None) -> tuple[bool, float]:
+def grasp_replay_from(log_path, goal_errors=None, base_pose=None) -> tuple[bool, float]:
     """The grasp replay (logged commands, open loop) from the saved grasp start with the base
-    moved (dx along the door normal +x, dy, dyaw) or put at `base_pose` (x, y, yaw)."""
+    put where the approach's errors are `goal_errors` (ex, ey, heading: x_goal - x, y_goal - y,
+    -yaw, as the observer measures them) or at `base_pose` (x, y, yaw)."""
     log, track = _load(str(log_path))
     from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
@@ -217,13 +258,13 @@ def grasp_replay_from(log_path, base_shift=None, base_pose=None) -> tuple[bool, 
     ep = restore_segment_start(log, "grasp")
     try:
         p, body = ep.p, ep.robot.body
-        pos, orn = p.getBasePositionAndOrientation(body)
-        yaw = p.getEulerFromQuaternion(orn)[2]
+        pos, _ = p.getBasePositionAndOrientation(body)
         if base_pose is not None:
             x, y, new_yaw = base_pose
         else:
-            dx, dy, dyaw = base_shift
-            x, y, new_yaw = pos[0] + dx, pos[1] + dy, yaw + dyaw
+            x_goal, y_goal = ep.demo.approach_goal()
+            ex, ey, eh = goal_errors
+            x, y, new_yaw = x_goal - ex, y_goal - ey, -eh
         p.resetBasePositionAndOrientation(body, [x, y, pos[2]],
                                           p.getQuaternionFromEuler([0.0, 0.0, new_yaw]))
         goal = GoalTest("grasp")
@@ -240,19 +281,45 @@ def grasp_replay_from(log_path, base_shift=None, base_pose=None) -> tuple[bool, 
         ep.close()
 
 
+def demonstrated_approach_ends(logs: list[Path]) -> None:
+    """Where the demonstrator ended the approach: the base at each log's saved grasp start
+    against the approach goal (x, y) and the door normal."""
+    rows = []
+    for lp in logs:
+        log, _ = _load(str(lp))
+        ep = restore_segment_start(log, "grasp")
+        try:
+            pos, yaw = ep.robot.base_pose()
+            x_goal, y_goal = ep.demo.approach_goal()
+            rows.append((x_goal - pos[0], y_goal - pos[1], wrap_angle(-yaw)))
+        finally:
+            ep.close()
+    e = np.abs(np.array(rows))
+    print(f"\n  the demonstrations' approach ends ({len(logs)} logs): max |ex| {e[:, 0].max():.4f} m, "
+          f"max |ey| {e[:, 1].max():.4f} m, max |heading| {e[:, 2].max():.4f} rad "
+          f"(goal test: |ex| < {task.APPROACH_TOL_M}, |heading| < "
+          f"{task.APPROACH_HEADING_TOL_RAD}, y not tested)")
+
+
 def tolerance_grid(logs: list[Path]) -> None:
-    dxs = (-0.03, -0.02, -0.01, -0.004, 0.0, 0.004, 0.01, 0.02, 0.03)
-    print("\n  grasp replay from the saved grasp start, base moved (successes of "
-          f"{len(logs)} starts):")
-    print("    dx (m) along the door normal, dy = dyaw = 0: "
-          + "  ".join(f"{dx:+.3f}: {sum(grasp_replay_from(lp, (dx, 0, 0))[0] for lp in logs)}"
-                      for dx in dxs))
-    print("    dy (m) along the wall, dx = dyaw = 0:        "
-          + "  ".join(f"{dy:+.3f}: {sum(grasp_replay_from(lp, (0, dy, 0))[0] for lp in logs)}"
-                      for dy in dxs))
-    for dyaw in (-0.1, -0.06, -0.03, 0.03, 0.06, 0.1):
-        ok = sum(grasp_replay_from(lp, (0, 0, dyaw))[0] for lp in logs)
-        print(f"    dyaw {dyaw:+.2f} rad: {ok}")
+    """Grasp replay successes with the base placed at approach errors along one axis at a
+    time (the others 0: exactly on the goal)."""
+    dxs = (-0.03, -0.02, -0.015, -0.01, -0.004, 0.0, 0.004, 0.01, 0.015, 0.02, 0.03)
+    dhs = (-0.03, -0.02, -0.015, -0.01, -0.005, 0.0, 0.005, 0.01, 0.015, 0.02, 0.03)
+
+    def line(k: int, values) -> str:
+        cells = []
+        for v in values:
+            e = [0.0, 0.0, 0.0]
+            e[k] = v
+            cells.append(f"{v:+.3f}: {sum(grasp_replay_from(lp, tuple(e))[0] for lp in logs)}")
+        return "  ".join(cells)
+
+    print(f"\n  grasp replay (the demonstration's logged grasp commands) from the saved grasp "
+          f"start, the base placed at approach errors (successes of {len(logs)} starts):")
+    print("    ex = x_goal - x (m), ey = heading = 0: " + line(0, dxs))
+    print("    ey = y_goal - y (m), ex = heading = 0: " + line(1, dxs))
+    print("    heading (rad), ex = ey = 0:           " + line(2, dhs))
 
 
 # --- the report -------------------------------------------------------------------------------
@@ -326,7 +393,8 @@ def main() -> None:
                 elif segment == "grasp":
                     goal = (f"end opening {e['opening']:.4f} m, beam {e['beam']}, pads "
                             f"{e['pads']}, grasp point-hub {e['hub_dist']:.3f} m (min "
-                            f"{r['min_hub_dist']:.3f}); beam broken {r['steps_beam']} steps")
+                            f"{r['min_hub_dist']:.3f}); beam broken {r['steps_beam']} steps; "
+                            f"turn replay from the end state: success {r['turn_from_end']}")
                 else:
                     goal = ""
                 print(f"   {r['demo']}: success {r['success']}, {r['steps']}/{r['demo_steps']} "
@@ -342,6 +410,9 @@ def main() -> None:
                     print(f"      grasp replay from this end pose: success {ok}, residual "
                           f"{res:.3f}")
         if segment == "approach" and not args.no_tolerance:
+            every = sorted((run / "logs").glob("*.mcap")) + sorted(
+                (run / "evaluate" / "logs").glob("*.mcap"))
+            demonstrated_approach_ends(every)
             tolerance_grid(logs[: args.tolerance_demos])
 
 
