@@ -301,6 +301,26 @@ def demonstrated_approach_ends(logs: list[Path]) -> None:
           f"{task.APPROACH_HEADING_TOL_RAD}, y not tested)")
 
 
+def hub_spread(logs: list[Path]) -> None:
+    """How far the hub's grasp point moves between starts, seen from the base (what a space
+    that observes only the arm cannot know): its position in the base frame at each saved grasp
+    start, the spread across the logs."""
+    pts = []
+    for lp in logs:
+        log, _ = _load(str(lp))
+        ep = restore_segment_start(log, "grasp")
+        try:
+            pos, rot = ep.robot.link_matrix("base_link")
+            pts.append(rot.T @ (ep.world.handle_grasp_point(GRASP_DEPTH_M) - pos))
+        finally:
+            ep.close()
+    P = np.array(pts)
+    d = np.linalg.norm(P - P.mean(axis=0), axis=1)
+    print(f"\n  the hub's grasp point in the base frame at the grasp start ({len(logs)} logs): "
+          f"std x/y/z {' / '.join(f'{v:.3f}' for v in P.std(axis=0))} m, distance from the mean "
+          f"median {np.median(d):.3f} m, max {d.max():.3f} m")
+
+
 def tolerance_grid(logs: list[Path]) -> None:
     """Grasp replay successes with the base placed at approach errors along one axis at a
     time (the others 0: exactly on the goal)."""
@@ -352,6 +372,9 @@ def main() -> None:
     ap.add_argument("--segment", action="append", default=None)
     ap.add_argument("--spaces", default="chosen,runner_up,worst")
     ap.add_argument("--demos", type=int, default=3, help="held-out starts per space")
+    ap.add_argument("--demo-ids", default=None,
+                    help="comma-separated held-out logs to start from (instead of the first "
+                         "--demos)")
     ap.add_argument("--tolerance-demos", type=int, default=2)
     ap.add_argument("--no-tolerance", action="store_true")
     args = ap.parse_args()
@@ -361,7 +384,12 @@ def main() -> None:
     cfg = load_summary(run)["config"]
     rho = float(cfg["rho"])
     print(f"run {run}: policy weighting {cfg.get('policy_weighting', 'rho')}, rho {rho}")
-    logs = sorted((run / "evaluate" / "logs").glob("*.mcap"))[: args.demos]
+    logs = sorted((run / "evaluate" / "logs").glob("*.mcap"))
+    if args.demo_ids:
+        want = args.demo_ids.split(",")
+        logs = [lp for lp in logs if lp.stem in want]
+    else:
+        logs = logs[: args.demos]
     for segment in args.segment or ["approach", "grasp"]:
         demos = training_segments(run, segment)
         lengths = [d.height for d in demos]
@@ -414,6 +442,9 @@ def main() -> None:
                 (run / "evaluate" / "logs").glob("*.mcap"))
             demonstrated_approach_ends(every)
             tolerance_grid(logs[: args.tolerance_demos])
+        if segment == "grasp":
+            hub_spread(sorted((run / "logs").glob("*.mcap")) + sorted(
+                (run / "evaluate" / "logs").glob("*.mcap")))
 
 
 if __name__ == "__main__":
