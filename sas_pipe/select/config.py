@@ -91,7 +91,7 @@ class SelectConfig:
     ridge: float = 1e-8
     policy_ridge: float | None = None
     policy_ridges: tuple[float, ...] = (1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
-    policy_weighting: str = "rho"
+    policy_weighting: str = "uniform"
     criterion: str = "heldout"
     reward: str = "segments"
     near_tie_rel: float = 1e-3

@@ -73,14 +73,20 @@ def _ridge_lstsq(Phi, y, w, ridge):
     return np.linalg.lstsq(X, Y, rcond=None)[0]
 
 
+@pytest.mark.parametrize("weighting", ["rho", "uniform"])
 @pytest.mark.parametrize("basis,ridge,pol_ridge", [("linear", 0.0, 0.0),
                                                    ("rbf", 1e-6, 1e-2)])
-def test_heldout_errors_match_an_independent_refit_on_rows(tmp_path, basis, ridge, pol_ridge):
+def test_heldout_errors_match_an_independent_refit_on_rows(tmp_path, basis, ridge, pol_ridge,
+                                                           weighting):
     n, folds, rho = 7, 3, 0.9
     lib = write_padded_run(tmp_path / "run", n, 5)
     cfg = SelectConfig(abstractions=lib, basis=basis, n_rbf=30, ridge=ridge, rho=rho,
                        policy_ridge=pol_ridge, policy_ridges=(pol_ridge,), heldout_folds=folds,
-                       trends=False, bootstrap_draws=0)
+                       trends=False, bootstrap_draws=0, policy_weighting=weighting)
+
+    def policy_weights(T: int) -> np.ndarray:   # the policy fit's sample weights
+        return weights(T, rho) if weighting == "rho" else np.ones(T)
+
     res = select(tmp_path / "run", cfg, ENG)
     fits = O.load_fits(tmp_path / "run")
     for seg in SEGMENTS:
@@ -94,11 +100,13 @@ def test_heldout_errors_match_an_independent_refit_on_rows(tmp_path, basis, ridg
                 Phi = np.vstack([d[0] for d in train])
                 w = np.concatenate([weights(len(d[2]), rho) for d in train])
                 wv = _ridge_lstsq(Phi, np.concatenate([d[2] for d in train]), w, ridge)[:, 0]
-                wp = _ridge_lstsq(Phi, np.vstack([d[1] for d in train]), w, pol_ridge)
+                wpol = np.concatenate([policy_weights(len(d[2])) for d in train])
+                wp = _ridge_lstsq(Phi, np.vstack([d[1] for d in train]), wpol, pol_ridge)
                 for P, a, R in test:
                     wt = weights(len(R), rho)
                     v_err += float(wt @ (P @ wv - R) ** 2)
-                    p_err += float((wt[:, None] * (P @ wp - a) ** 2).sum())
+                    pt = policy_weights(len(R))
+                    p_err += float((pt[:, None] * (P @ wp - a) ** 2).sum())
             row = res.selection.filter((pl.col("segment") == seg)
                                        & (pl.col("abstraction") == name)).row(0, named=True)
             assert row["heldout"] == pytest.approx(v_err, rel=1e-6), (seg, name)
