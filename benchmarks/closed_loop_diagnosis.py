@@ -116,7 +116,7 @@ def fit_errors(fit, demos: list[pl.DataFrame]) -> dict[str, float]:
         parts["first sample"].append(err[:1])
         first_demo_a.append(np.abs(a[0]) / (hi - lo))
     out = {name: float(np.sqrt(np.mean(np.concatenate(v) ** 2))) for name, v in parts.items()}
-    out["|a| demonstrated, first sample"] = float(np.mean(first_demo_a))
+    out["|action| demonstrated, first sample"] = float(np.mean(first_demo_a))
     return out
 
 
@@ -133,16 +133,17 @@ def loo_distances(demos: list[pl.DataFrame], columns, ranges) -> tuple[float, fl
 
 
 # --- 2. one rollout, observed ---------------------------------------------------------------
-def turn_replay_here(ep, log, track) -> bool:
-    """From the state `ep` is in: the demonstration's logged turn commands, open loop for the
-    logged turn length, judged by evaluate's turn goal test; then the state is put back (the
-    simulation, the latch and its motors), so the rollout's own measurement is unchanged."""
+def replay_here(ep, log, track, segment: str) -> bool:
+    """From the state `ep` is in (its velocities included): the demonstration's logged commands
+    of `segment`, open loop for the logged length, judged by evaluate's goal test of that
+    segment; then the state is put back (the simulation, the latch and its motors), so the
+    rollout's own measurement is unchanged."""
     from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
-    span = log.spans["turn"]
+    span = log.spans[segment]
     world = ep.world
     saved, latched = ep.p.saveState(), world.latched
-    goal = GoalTest("turn")
+    goal = GoalTest(segment)
     ok = False
     try:
         for step in range(span.first_step, span.last_step + 1):
@@ -163,15 +164,19 @@ def turn_replay_here(ep, log, track) -> bool:
     return ok
 
 
+NEXT = {"approach": "grasp", "grasp": "turn"}
+
+
 class Observer:
-    """Reads the true state at every step of a rollout (`rollout(..., observer=)`); for grasp,
-    runs the turn replay from the rollout's end state (`turn_from_end`)."""
+    """Reads the true state at every step of a rollout (`rollout(..., observer=)`); at the
+    rollout's end state (the goal reached, or the horizon) runs the next segment's replay from
+    it (`next_from_end`: approach -> grasp replay, grasp -> turn replay)."""
 
     def __init__(self, segment: str, max_steps: int = 0, log=None, track=None):
         self.segment = segment
         self.rows: list[dict] = []
         self.max_steps, self.log, self.track = max_steps, log, track
-        self.turn_from_end: bool | None = None
+        self.next_from_end: bool | None = None
 
     def __call__(self, i: int, ep) -> None:
         robot, world = ep.robot, ep.world
@@ -179,17 +184,19 @@ class Observer:
         row = {"i": i, "x": float(pos[0]), "y": float(pos[1]), "yaw": float(yaw)}
         if self.segment == "approach":
             x_goal, y_goal = ep.demo.approach_goal()
+            lin, _ = ep.p.getBaseVelocity(robot.body)
             row.update(ex=x_goal - float(pos[0]), ey=y_goal - float(pos[1]),
-                       eh=wrap_angle(-yaw))
+                       eh=wrap_angle(-yaw), speed=float(np.hypot(lin[0], lin[1])))
         elif self.segment == "grasp":
             r = ContactSensors(ep.p, robot).read()
             hub = world.handle_grasp_point(GRASP_DEPTH_M)
             row.update(opening=robot.gripper_opening(), beam=bool(r.gripper_beam),
                        pads=sum(task.pads_touching(r)),
                        hub_dist=float(np.linalg.norm(task.grasp_point(robot) - hub)))
-            end = i >= self.max_steps or GoalTest("grasp").reached(ep)
-            if end and self.log is not None and self.turn_from_end is None:
-                self.turn_from_end = turn_replay_here(ep, self.log, self.track)
+        pending = (self.segment in NEXT and self.log is not None
+                   and self.next_from_end is None)
+        if pending and (i >= self.max_steps or GoalTest(self.segment).reached(ep)):
+            self.next_from_end = replay_here(ep, self.log, self.track, NEXT[self.segment])
         self.rows.append(row)
 
 
@@ -239,10 +246,11 @@ def diagnose_rollout(run, log_path, segment, fit, tree, columns, ranges) -> dict
         out["min_abs_ex"] = float(st["ex"].abs().min())
         out["steps_in_x_tol"] = int(inside_x.sum())
         out["steps_in_both"] = both.height
+        out["next_from_end"] = obs.next_from_end
     elif segment == "grasp":
         out["min_hub_dist"] = float(st["hub_dist"].min())
         out["steps_beam"] = int(st["beam"].sum())
-        out["turn_from_end"] = obs.turn_from_end
+        out["next_from_end"] = obs.next_from_end
     return out
 
 
@@ -416,13 +424,15 @@ def main() -> None:
                 e = r["end"]
                 if segment == "approach":
                     goal = (f"end ex {e['ex']:+.4f} m, heading {e['eh']:+.4f} rad, ey "
-                            f"{e['ey']:+.4f} m; min |ex| {r['min_abs_ex']:.4f} m; steps in x "
-                            f"tol {r['steps_in_x_tol']}, in both {r['steps_in_both']}")
+                            f"{e['ey']:+.4f} m, base speed {e['speed']:.3f} m/s; min |ex| "
+                            f"{r['min_abs_ex']:.4f} m; steps in x tol {r['steps_in_x_tol']}, "
+                            f"in both {r['steps_in_both']}; grasp replay from the end state "
+                            f"(its velocity kept): success {r['next_from_end']}")
                 elif segment == "grasp":
                     goal = (f"end opening {e['opening']:.4f} m, beam {e['beam']}, pads "
                             f"{e['pads']}, grasp point-hub {e['hub_dist']:.3f} m (min "
                             f"{r['min_hub_dist']:.3f}); beam broken {r['steps_beam']} steps; "
-                            f"turn replay from the end state: success {r['turn_from_end']}")
+                            f"turn replay from the end state: success {r['next_from_end']}")
                 else:
                     goal = ""
                 print(f"   {r['demo']}: success {r['success']}, {r['steps']}/{r['demo_steps']} "
@@ -435,8 +445,8 @@ def main() -> None:
                         f"p90 {r['dist_p90']:.3f}")
                 if segment == "approach" and not args.no_tolerance:
                     ok, res = grasp_replay_from(lp, base_pose=(e["x"], e["y"], e["yaw"]))
-                    print(f"      grasp replay from this end pose: success {ok}, residual "
-                          f"{res:.3f}")
+                    print(f"      grasp replay from this end pose at rest: success {ok}, "
+                          f"residual {res:.3f}")
         if segment == "approach" and not args.no_tolerance:
             every = sorted((run / "logs").glob("*.mcap")) + sorted(
                 (run / "evaluate" / "logs").glob("*.mcap"))

@@ -82,3 +82,24 @@ def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_
     got = np.column_stack([logged[c] for c in fit.motor_columns])
     assert all(c.startswith("a.") for c in fit.motor_columns)
     np.testing.assert_allclose(got[1:], res.actions[1:], rtol=0, atol=1e-12)
+
+
+def test_rollout_observer_sees_every_state_and_changes_nothing(run_dir, demo):
+    """`rollout(observer=)` is called with each visited state (0 = the restored start, then one
+    per step, then the end state) and the rollout's result is the same without it."""
+    log, track = demo
+    sel = load_selection(run_dir)
+    segment = policy_segment(run_dir)
+    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
+    fit = load_fits(run_dir)[(segment, name)]
+    seen: list[tuple[int, np.ndarray]] = []
+    res = rollout(log, track, segment, fit, horizon_factor=0.3,
+                  observer=lambda i, ep: seen.append((i, ep.robot.base_pose()[0])))
+    plain = rollout(log, track, segment, fit, horizon_factor=0.3)
+    n = len(res.base_xyz)
+    assert [i for i, _ in seen] == (list(range(n - 1)) + [res.max_steps] if not res.success
+                                    else list(range(n)))
+    np.testing.assert_array_equal(np.array([p for _, p in seen]), res.base_xyz)
+    np.testing.assert_array_equal(res.base_xyz, plain.base_xyz)
+    np.testing.assert_array_equal(res.actions, plain.actions)
+    assert res.residual == plain.residual and res.success == plain.success
