@@ -31,10 +31,12 @@ true state at every step. Prints, per segment:
    (every log's saved grasp start against the approach goal), and the grasp replay (the
    demonstration's own logged grasp commands, open loop, judged by evaluate's grasp goal test)
    from the saved grasp start with the base placed at given approach errors (ex = x_goal - x,
-   ey = y_goal - y, heading off the door normal, one at a time), and from each approach
-   rollout's own end pose (the arm as at the grasp start: approach does not move the arm);
-   for grasp, the turn replay (the logged turn commands, open loop, judged by the turn goal
-   test) from each grasp rollout's end state.
+   ey = y_goal - y, heading off the door normal, one at a time); from each approach
+   rollout's end state, the grasp replay run in place (the simulation as the rollout left it,
+   velocities included; then put back), and from its end pose at rest (the base placed there in
+   the saved grasp start); for grasp, the turn replay (the logged turn commands, open loop,
+   judged by the turn goal test) run in place from each grasp rollout's end state.
+   For grasp also the spread of the hub's grasp point in the base frame across the logs.
 """
 
 from __future__ import annotations
