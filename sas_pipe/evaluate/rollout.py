@@ -11,6 +11,7 @@ absolute-command fit) -> the new levels, integrated and clipped to the command l
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,6 +30,7 @@ from sas_pipe.evaluate.startstate import DemoLog, restore_segment_start
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
 from sas_pipe.record.demonstrator import Command
+from sas_pipe.record.episode import Episode
 from sas_pipe.record.mcap_log import McapSink
 from sas_pipe.select.outputs import Fit
 
@@ -81,11 +83,15 @@ def _held_gripper(track: DemoTrack, first_step: int) -> float:
 
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
-            topics: dict[str, str] | None = None) -> RolloutResult:
+            topics: dict[str, str] | None = None,
+            observer: Callable[[int, Episode], None] | None = None) -> RolloutResult:
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
 
     topics: featurize's topic config (role -> topic) that the fit's feature tables were made
-    with, so the programs read the same topics (the same camera) online; default Spangle's."""
+    with, so the programs read the same topics (the same camera) online; default Spangle's.
+    observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
+    restored start, before its goal test, ..., and the end state), to measure what the
+    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.basis.columns, topics, fit.motor)
@@ -113,6 +119,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 step = span.first_step + i
                 base.append(ep.robot.base_pose()[0])
                 wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                if observer is not None:
+                    observer(i, ep)
                 if goal.reached(ep):
                     success, steps = True, i + 1
                     break
@@ -133,6 +141,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             else:
                 base.append(ep.robot.base_pose()[0])
                 wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                if observer is not None:
+                    observer(max_steps, ep)
             residual = goal.residual(ep)
             if sink is not None:
                 sink.write_metadata(
