@@ -5,12 +5,14 @@ from __future__ import annotations
 import functools
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import click
 
 from sas_pipe.engine import ENGINES, EngineConfig
-from sas_pipe.errors import SasPipeError
+from sas_pipe.errors import BatchError, SasPipeError
+
+T = TypeVar("T")
 
 
 def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -49,6 +51,10 @@ def reports_errors(f: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return f(*args, **kwargs)
+        except BatchError as exc:   # the batch policy (sas_pipe.batch): a line per failed item
+            for line in exc.lines():
+                click.echo(f"error: {line}", err=True)
+            sys.exit(exc.exit_code)
         except SasPipeError as exc:
             fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__,
                  getattr(exc, "exit_code", 1))
@@ -56,3 +62,20 @@ def reports_errors(f: Callable[..., Any]) -> Callable[..., Any]:
             fail("interrupted; run the same command again to finish what is missing", 130)
 
     return wrapper
+
+
+def batch_result(stage: Callable[..., T], *args: Any, **kwargs: Any) -> tuple[T, BatchError | None]:
+    """Call a stage; on BatchError with a partial result return (that result, the error), so
+    the command prints what was done before `end_batch` reports the failures and exits."""
+    try:
+        return stage(*args, **kwargs), None
+    except BatchError as exc:
+        if exc.result is None:
+            raise
+        return exc.result, exc  # type: ignore[return-value]
+
+
+def end_batch(failed: BatchError | None) -> None:
+    """Re-raise a batch's failures (inside `reports_errors`: one line each, exit 4)."""
+    if failed is not None:
+        raise failed

@@ -52,12 +52,30 @@ class OutputWriteError(SasPipeError):
         super().__init__(f"cannot write {path}: {reason}")
 
 
-class BatchError(SasPipeError):
-    """Some items of a batch failed; the others were processed."""
+# Some items of a batch failed and the others were written (sas_pipe.batch); the same code in
+# every stage. 1 is a stage that failed as a whole.
+BATCH_FAILED_EXIT = 4
 
-    def __init__(self, stage: str, failures: dict[str, str]):
-        self.stage, self.failures = stage, dict(failures)
+
+class BatchError(SasPipeError):
+    """Some items of a batch failed; the others were processed and written.
+
+    `failures` maps each failed item to its one-line cause; `result` is what the stage
+    returns for the items that succeeded (None when none did).
+    """
+
+    exit_code = BATCH_FAILED_EXIT
+
+    def __init__(self, stage: str, failures: dict[str, str], result: object = None):
+        self.stage, self.failures, self.result = stage, dict(failures), result
         first = next(iter(self.failures.items()), ("?", "?"))
         super().__init__(
-            f"{stage}: {len(self.failures)} item(s) failed (first: {first[0]}: {first[1]})"
+            f"{stage}: {len(self.failures)} item(s) failed (first: {first[0]}: {first[1]}); "
+            "the others are written; fix the failed ones and run again"
         )
+
+    def lines(self) -> list[str]:
+        """One line per failed item, as the CLI prints them: `ITEM: CAUSE`, or the cause alone
+        when it starts by naming the item already (an InputFileError's `PATH: problem`)."""
+        return [cause if item in cause.split(": ", 1)[0] else f"{item}: {cause}"
+                for item, cause in self.failures.items()]

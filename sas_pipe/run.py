@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sas_pipe.engine import EngineConfig
-from sas_pipe.errors import ConfigError
+from sas_pipe.errors import BatchError, ConfigError
 from sas_pipe.runlock import locks_run
 
 DEFAULT_RUN_DIR = Path("runs/default")
@@ -48,7 +48,10 @@ class RunResult:
 def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         engine: EngineConfig | None = None,
         echo: Callable[[str], None] = lambda line: None) -> RunResult:
-    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends."""
+    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends.
+
+    Items that fail in a stage (sas_pipe.batch) do not stop the job: the later stages run on
+    what was written, and BatchError names every failed item at the end (exit 4)."""
     from sas_pipe.abstractions.featurize import featurize
     from sas_pipe.record.pipeline import record
     from sas_pipe.report.config import ReportConfig
@@ -66,12 +69,25 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         result.lines.append(line)
         echo(line)
 
-    rec = record(run_dir, None, engine, demos=cfg.demos, seed=cfg.seed,
-                 keep_failed=cfg.keep_failed)
+    failures: dict[str, str] = {}
+
+    def partial(stage, *args, **kwargs):
+        """The batch policy across stages: a stage's failed items are kept for the end and
+        the next stage runs on what the stage wrote; a stage that wrote nothing stops run."""
+        try:
+            return stage(*args, **kwargs)
+        except BatchError as exc:
+            if exc.result is None:
+                raise BatchError("run", {**failures, **exc.failures}) from None
+            failures.update(exc.failures)
+            return exc.result
+
+    rec = partial(record, run_dir, None, engine, demos=cfg.demos, seed=cfg.seed,
+                  keep_failed=cfg.keep_failed)
     say(rec.line())
-    say(featurize(run_dir, None, engine).line())
+    say(partial(featurize, run_dir, None, engine).line())
     select_cfg = SelectConfig()
-    sel = select(run_dir, select_cfg, engine)
+    sel = partial(select, run_dir, select_cfg, engine)
     result.chosen = dict(sel.chosen)
     for line in choice_lines(sel.selection, select_cfg.criterion):
         say(line)
@@ -79,4 +95,6 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     result.recording = rep.recording
     say(f"summary: {rep.summary}")
     say(f"recording: {rep.recording}")
+    if failures:
+        raise BatchError("run", failures, result)
     return result

@@ -25,4 +25,5 @@ def command(run_dir: Path, demos: int, seed: int, engine: EngineConfig) -> None:
 
     Ends with the chosen state space per skill segment and the path of the Rerun recording.
     Run again after an interruption: only what is missing is done."""
+    # echo prints as the stages go; failed items are named at the end (one line each, exit 4)
     run(run_dir, RunConfig(demos=demos, seed=seed), engine, echo=click.echo)

@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 
 from sas_pipe.abstractions.config import load_config
-from sas_pipe.abstractions.featurize import FeaturizeBatchError, featurize
-from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 
 
@@ -40,11 +40,6 @@ def command(run_dir: Path, library_path: Path | None, all_programs: bool | None,
         raise click.UsageError(f"unexpected argument {more_logs[0]}: paths after RUN_DIR go "
                                "with --logs")
     cfg = load_config(config_path, library_path=library_path, all_programs=all_programs)
-    try:
-        summary = featurize(run_dir, cfg, engine, logs=[*logs, *more_logs])
-    except FeaturizeBatchError as exc:
-        click.echo(exc.summary.line())
-        for name, message in list(exc.summary.failures.items())[1:]:
-            click.echo(f"error: {name}: {message}", err=True)
-        raise
+    summary, failed = batch_result(featurize, run_dir, cfg, engine, logs=[*logs, *more_logs])
     click.echo(summary.line())
+    end_batch(failed)   # a line per failed log, exit 4 (sas_pipe.batch)

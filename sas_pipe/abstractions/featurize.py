@@ -7,6 +7,7 @@ without writing a table (tests and evaluate use it).
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,9 +29,11 @@ from sas_pipe.abstractions.table import (
     read_metadata,
     write_table,
 )
+from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import BatchError, InputFileError, RunDirError
+from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.logs.sources import LogSource, collect, logs_in
 from sas_pipe.runlock import locks_run
@@ -106,19 +109,18 @@ def table_path(run_dir: Path, demo_id: str) -> Path:
     return run_dir / FEATURES_DIR / f"{demo_id}.parquet"
 
 
-def is_complete(table: Path, log: LogSource, info: LogInfo, feature_columns: Sequence[str],
+def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
                 topics: dict[str, str]) -> bool:
-    """A table is complete when it is newer than its log, was made from a log of the same size
-    with the same topics and columns, and has one row per control step of the log."""
-    if not table.exists() or table.stat().st_mtime_ns < log.mtime_ns:
+    """A table is complete when it was made from a log with the same content (SHA-256: a
+    touched log is not stale, a log with other bytes of the same size is), with the same
+    topics and columns, and has one row per control step of the log."""
+    if not table.exists():
         return False
-    import json
-
     try:
         prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
     except ValueError:
         return False
-    return (prov.get("log_size") == log.size
+    return (prov.get("log_digest") == log_digest
             and prov.get("columns") == list(feature_columns)
             and prov.get("topics") == topics
             and prov.get("n_steps") == info.n_steps
@@ -132,22 +134,25 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
     featurizer = StepFeaturizer(build_programs(specs), topics)
     feature_columns = list(featurizer.columns())
     source = LogSource(Path(log))
+    digest = source.digest
     # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
     with LogStream(source.path, featurizer.input_topics, topics["segment"]) as stream:
         info = stream.info
-        if is_complete(table, source, info, feature_columns, topics):
-            return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps}
+        if is_complete(table, digest, info, feature_columns, topics):
+            return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
+                    "table_digest": file_digest(table)}
         result = _replay(stream, featurizer)
     n = len(result.columns["step"])
     if n == 0:
         raise InputFileError(log, f"no messages on the step clock {topics['segment']}")
     frame = build_frame(result.columns, result.feature_columns)
-    provenance = {"log": source.path.name, "log_size": source.size, "n_steps": n,
+    provenance = {"log": source.path.name, "log_digest": digest, "n_steps": n,
                   "columns": feature_columns, "topics": topics, "version": __version__,
                   "demo_id": info.demo_id}
     with atomic_output(table) as tmp:
         write_table(frame, tmp, featurizer.columns(), provenance)
-    return {"demo_id": info.demo_id, "status": "written", "n_steps": n}
+    return {"demo_id": info.demo_id, "status": "written", "n_steps": n,
+            "table_digest": file_digest(table)}
 
 
 def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec]]) -> dict[str, Any]:
@@ -162,18 +167,11 @@ class FeaturizeSummary:
     up_to_date: int = 0
     steps: int = 0
     failures: dict[str, str] = field(default_factory=dict)
+    tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
 
     def line(self) -> str:
         return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
                 f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
-
-
-class FeaturizeBatchError(BatchError):
-    """Some logs failed; `summary` tells what happened to the others."""
-
-    def __init__(self, summary: FeaturizeSummary):
-        self.summary = summary
-        super().__init__("featurize", summary.failures)
 
 
 def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
@@ -194,8 +192,9 @@ def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> l
 def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = None,
               engine: EngineConfig | None = None,
               logs: Sequence[str | os.PathLike[str]] = ()) -> FeaturizeSummary:
-    """RUN/logs/ and `logs` -> RUN/features/<demo_id>.parquet; raises FeaturizeBatchError
-    (after processing every other log) if any log failed."""
+    """RUN/logs/ and `logs` -> RUN/features/<demo_id>.parquet. A log that fails does not stop
+    the others; after writing them, BatchError (sas_pipe.batch) names the failed logs and
+    carries this summary."""
     cfg = cfg or FeaturizeConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
@@ -208,26 +207,28 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs)
              for src in sources]
     summary = FeaturizeSummary(out_dir)
+    batch = Batch("featurize")
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize")):
-        if not outcome.ok:
-            why = outcome.error or "failed"
+        done = batch.result(src.path.name, outcome)
+        if done is None:
             stale = table_path(run_dir, src.demo_id)
             if stale.exists():
                 # The table was made from this log as it was before (it no longer reads, or
                 # it changed): select must not go on using it without a word.
                 stale.unlink()
-                why += f" (its old table {stale.name} was removed)"
-            summary.failures[src.path.name] = why
+                batch.fail(src.path.name, f"{outcome.error} (its old table {stale.name} was "
+                           "removed)")
             continue
-        summary.steps += outcome.result["n_steps"]
-        if outcome.result["status"] == "written":
+        summary.steps += done["n_steps"]
+        summary.tables[done["demo_id"]] = done["table_digest"]
+        if done["status"] == "written":
             summary.written += 1
         else:
             summary.up_to_date += 1
+    summary.failures = batch.failures
     update_manifest(run_dir, "featurize", {
         "config": cfg.to_json(), "programs": [list(s) for s in specs],
         "library": str(library.path) if library is not None else None,
-        "logs": len(sources), "failed": sorted(summary.failures)})
-    if summary.failures:
-        raise FeaturizeBatchError(summary)
-    return summary
+        "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
+        "failed": dict(batch.failures)})
+    return batch.finish(summary)

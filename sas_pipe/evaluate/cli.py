@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import engine_options, fail, reports_errors
+from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 
 
@@ -57,11 +57,8 @@ def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demo
     cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
                          horizon_factor=horizon_factor, save_rollouts=save_rollouts,
                          replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
-    result = evaluate(run_dir, cfg, engine, demos=_names(demos, "--demos"),
-                      segments=_names(segments, "--segments"))
+    result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
+                                  segments=_names(segments, "--segments"))
     for line in result.lines():
         click.echo(line)
-    if result.failures:
-        # the rollouts that ran are written; the batch still failed (the one error policy)
-        fail(f"evaluate: {len(result.failures)} rollout(s) failed to run (the first is named "
-             "above); the others are in evaluation.parquet")
+    end_batch(failed)   # the rollouts that ran are written; a line per failed one, exit 4

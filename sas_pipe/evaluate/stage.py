@@ -26,7 +26,10 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
+from sas_pipe.batch import Batch
 from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS
+from sas_pipe.data_files import data_path
+from sas_pipe.digests import cached_file_digest, source_closure, source_digest
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
 from sas_pipe.evaluate.config import OTHER_ROLE, ROLES, SPACE_KEYWORDS, EvaluateConfig
@@ -106,16 +109,16 @@ def _load(log_path: str) -> tuple[DemoLog, DemoTrack]:
 
 
 def task_key(task: Task) -> str:
-    """What a rollout's result depends on: the code (version and evaluate's source), the log
-    (path, size, mtime), the segment, the fit (basis and weights) and the horizon. A stored
-    result with another key is stale. The role is not part of it: the same fit run as
-    "chosen" by one invocation and as one of "all" by another is the same rollout."""
+    """What a rollout's result depends on: the code that runs it (`_code_digest`), the log's
+    content (its SHA-256: a touched log keeps its rollouts, a log with other bytes of the same
+    size does not), the segment, the fit (basis and weights) and the horizon. A stored result
+    with another key is stale. The role is not part of it: the same fit run as "chosen" by one
+    invocation and as one of "all" by another is the same rollout."""
     log = Path(task.log)
-    st = log.stat()
     h = hashlib.sha256()
     fit = task.fit
-    for part in (__version__, _code_digest(), str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
-                 task_name(task), None if fit is None else fit.basis.to_json(),
+    for part in (__version__, _code_digest(), str(log.resolve()), cached_file_digest(log),
+                 task.segment, task_name(task), None if fit is None else fit.basis.to_json(),
                  task.horizon_factor, task.save_log):
         h.update(repr(part).encode())
     if fit is not None:
@@ -127,17 +130,24 @@ def task_key(task: Task) -> str:
 # module, whose rollout code is hashed function by function below), options, the criterion
 # correlation. Editing them keeps stored rollouts valid.
 NOT_ROLLOUT_CODE = ("stage.py", "cli.py", "config.py", "correlate.py", "__init__.py")
+# The models the simulator loads (record/robot.py and world.py read them by name).
+MODEL_FILES = ("spangle.urdf", "door.urdf")
 
 
 @functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
-    """Digest of the source that runs and measures a rollout: a stored rollout made by other
-    evaluate code (another goal test, say) is stale even when the version number did not
-    change."""
-    h = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        if path.name not in NOT_ROLLOUT_CODE:
-            h.update(path.read_bytes())
+    """Digest of the code that runs and measures a rollout: evaluate's rollout modules and
+    every sas_pipe module they import, transitively (record's world, robot, demonstrator,
+    task and sensors; featurize's programs; select's basis), plus the simulator's model
+    files. A stored rollout made by other code (another goal test, a changed contact model in
+    record) is stale even when the version number did not change. (It hashed only
+    evaluate/*.py, so a change in record served stale rollouts.)"""
+    here = Path(__file__).parent
+    driver = [here / name for name in NOT_ROLLOUT_CODE]
+    roots = [p for p in here.glob("*.py") if p not in driver]
+    h = hashlib.sha256(source_digest(source_closure(roots, exclude=driver)).encode())
+    for name in MODEL_FILES:
+        h.update(data_path(name).read_bytes())
     for fn in (_run_one, _replay_row):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()
@@ -468,8 +478,8 @@ class EvaluateResult:
                     f"{r['criterion']} {r['spearman']:+.2f}" if math.isfinite(r["spearman"])
                     else f"{r['criterion']} n/a" for r in c.iter_rows(named=True)))
         if self.failures:
-            out.append(f"{len(self.failures)} rollout(s) failed to run, first: "
-                       f"{next(iter(self.failures.items()))}")
+            out.append(f"{len(self.failures)} rollout(s) failed to run (one line each on "
+                       "stderr); the others are in evaluation.parquet")
         return out
 
 
@@ -529,13 +539,12 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     if not tasks:
         raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "
                           "segment(s)", "check RUN/selection/selection.parquet")
-    rows, failures = [], {}
+    rows, batch = [], Batch("evaluate")
     for task, out in zip(tasks, run_tasks(run_one, tasks, engine, "evaluate")):
-        if out.ok:
-            rows.append(out.result)
-        else:
-            failures[f"{Path(task.log).stem}/{task.segment}/{task_name(task)}"] = \
-                out.error or "unknown error"
+        row = batch.result(f"{Path(task.log).stem}/{task.segment}/{task_name(task)}", out)
+        if row is not None:
+            rows.append(row)
+    failures = batch.failures
     if not rows:
         raise BatchError("evaluate", failures)
     with atomic_output(out_dir / PATHS_FILE) as tmp:
@@ -556,5 +565,5 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "spaces": list(cfg.spaces),
         "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
                     for r in st.iter_rows(named=True)},
-        "failures": failures})
-    return result
+        "failed": failures})
+    return batch.finish(result)

@@ -10,6 +10,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from sas_pipe.digests import file_digest
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs.reader import is_bag, storage_files
 
@@ -28,9 +29,10 @@ class LogSource:
         return sum(p.stat().st_size for p in storage_files(self.path))
 
     @property
-    def mtime_ns(self) -> int:
-        """The newest modification time of its files."""
-        return max(p.stat().st_mtime_ns for p in storage_files(self.path))
+    def digest(self) -> str:
+        """SHA-256 of the log's content (a bag's metadata and storage files): what featurize
+        compares to decide that a table is up to date (not sizes or times)."""
+        return file_digest(self.path, storage_files(self.path) if self.path.is_dir() else None)
 
 
 def logs_in(folder: Path) -> list[LogSource]:

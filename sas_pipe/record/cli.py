@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.pipeline import record
@@ -29,13 +29,13 @@ def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, overrides: 
             engine: EngineConfig) -> None:
     """Simulate Spangle opening the door and write RUN_DIR/logs/<demo_id>.mcap per seed."""
     cfg = RecordConfig.from_overrides(overrides)
-    summary = record(run_dir, cfg, engine, demos=demos, seed=seed, keep_failed=keep_failed)
+    summary, failed = batch_result(record, run_dir, cfg, engine, demos=demos, seed=seed,
+                                   keep_failed=keep_failed)
     for note in summary.repaired:
         click.echo(f"repaired: {note}", err=True)
     for r in summary.results:
-        if not r.success and r.status != "existing":
-            note = "kept" if r.status == "kept-failed" else "left out"
-            click.echo(f"failed: {r.demo_id} ({note}): {r.failure}", err=True)
-    for demo_id, message in summary.errors.items():
-        click.echo(f"failed: {demo_id}: {message}", err=True)
+        if r.status == "kept-failed":   # asked for: data, not a failed item
+            click.echo(f"kept: {r.demo_id} failed its task ({r.failure}); its log is kept "
+                       "with success=false", err=True)
     click.echo(summary.line())
+    end_batch(failed)   # a line per demonstration left out, exit 4 (sas_pipe.batch)

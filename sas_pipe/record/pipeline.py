@@ -10,6 +10,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from sas_pipe import __version__
+from sas_pipe.batch import Batch
 from sas_pipe.constants import LOGS_DIR, METADATA_NAME
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
@@ -49,7 +50,7 @@ class RecordSummary:
     """What a record batch did; `line()` is the one-line report the CLI prints."""
 
     results: list[DemoResult] = field(default_factory=list)
-    errors: dict[str, str] = field(default_factory=dict)   # demo_id -> error inside a worker
+    failures: dict[str, str] = field(default_factory=dict)  # demo_id -> cause (left out)
     wall_s: float = 0.0
     repaired: list[str] = field(default_factory=list)      # broken logs recorded again
 
@@ -60,8 +61,9 @@ class RecordSummary:
 
     @property
     def failed(self) -> int:
-        return (sum(not r.success and r.status != "existing" for r in self.results)
-                + len(self.errors))
+        """Demonstrations of this batch that failed: an error, or a failed task left out."""
+        kept = sum(r.status == "kept-failed" for r in self.results)
+        return len(self.failures) + kept
 
     @property
     def sim_s(self) -> float:
@@ -172,7 +174,10 @@ def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineC
     """Record `demos` demonstrations with seeds seed, seed+1, ... into RUN/logs.
 
     Logs that already exist are complete (they are renamed into place only when finished) and
-    are skipped, so an interrupted batch run again records only what is missing."""
+    are skipped, so an interrupted batch run again records only what is missing. A
+    demonstration that fails (an error, or its task not done, unless `keep_failed`) does not
+    stop the others; after writing them, BatchError (sas_pipe.batch) names it and carries
+    this summary."""
     cfg = cfg or RecordConfig()
     engine = engine or EngineConfig(progress=False)
     if isinstance(demos, bool) or not isinstance(demos, int) or demos <= 0:
@@ -190,16 +195,24 @@ def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineC
         t0 = time.perf_counter()
         outcomes = run_tasks(record_one, tasks, engine, label="record")
         summary = RecordSummary(wall_s=time.perf_counter() - t0, repaired=repaired)
+        batch = Batch("record")
         for task, out in zip(tasks, outcomes):
-            if out.ok:
-                summary.results.append(out.result)
-            else:
-                summary.errors[demo_name(task.seed)] = out.error or "unknown error"
+            res = batch.result(demo_name(task.seed), out)
+            if res is None:
+                continue
+            summary.results.append(res)
+            if res.status == "failed":
+                # The batch policy: the demonstration is an item that failed (its log is not
+                # written), whatever the reason. --keep-failed asks for such logs as data.
+                batch.fail(res.demo_id, f"{res.failure} (left out; --keep-failed keeps it)")
+        summary.failures = batch.failures
         update_manifest(run_dir, "record", {
-            "version": __version__, "config": json.loads(cfg.to_json()), "seeds": [t.seed for t in tasks],
-            "keep_failed": keep_failed,
+            "version": __version__, "config": json.loads(cfg.to_json()),
+            "seeds": [t.seed for t in tasks], "keep_failed": keep_failed,
             "succeeded": [r.demo_id for r in summary.results if r.success],
-            "failed": {**{r.demo_id: r.failure for r in summary.results if not r.success},
-                       **summary.errors},
+            "kept_failed": {r.demo_id: r.failure for r in summary.results
+                            if r.status == "kept-failed" or (r.status == "existing"
+                                                             and not r.success)},
+            "failed": dict(batch.failures),
         })
-    return summary
+    return batch.finish(summary)

@@ -7,6 +7,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from sas_pipe import constants as C
+from sas_pipe.abstractions.library import load_library
+from sas_pipe.digests import file_digest
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import (
     TMP_PREFIX,
@@ -48,23 +50,32 @@ def camera_side(topic: str | None) -> str:
 
 
 def check_selection_current(run_dir: Path) -> None:
-    """Refuse a selection made from another set of feature tables than the run now holds
-    (a demonstration added or removed since select ran): its counts and choices would be
-    reported as if they were this run's."""
+    """Refuse a selection made from other inputs than the run now holds: a feature table
+    added, removed or changed in content (SHA-256, so a touched table is current and a table
+    with other bytes of the same size is not), or another abstraction library. Its counts and
+    choices would be reported as if they were this run's. A table select left out (the batch
+    policy) counts as an input: it is named in the selection."""
     summary = load_summary(run_dir)
-    used = summary.get("files")
-    if not isinstance(used, list):
-        return  # a selection from before the file list was recorded: nothing to compare
-    features_dir = Path(summary.get("config", {}).get("features_dir") or
-                        run_dir / C.FEATURES_DIR)
-    present = sorted(p.name for p in features_dir.glob("*.parquet")
-                     if p.is_file() and not p.name.startswith(TMP_PREFIX))
-    if sorted(used) != present:
-        gone = sorted(set(used) - set(present))
-        new = sorted(set(present) - set(used))
-        what = "; ".join(part for part in (
-            f"{len(gone)} table(s) removed since (first {gone[0]})" if gone else "",
-            f"{len(new)} added since (first {new[0]})" if new else "") if part)
+    config = summary.get("config", {})
+    features_dir = Path(config.get("features_dir") or run_dir / C.FEATURES_DIR)
+    present = {p.name: p for p in sorted(features_dir.glob("*.parquet"))
+               if p.is_file() and not p.name.startswith(TMP_PREFIX)}
+    inputs = summary.get("inputs", {})
+    # A selection from before digests were recorded: its file names are all there is to compare.
+    recorded = inputs.get("tables") or dict.fromkeys(summary.get("files", present), None)
+    gone = sorted(set(recorded) - set(present))
+    new = sorted(set(present) - set(recorded))
+    changed = sorted(n for n, digest in recorded.items()
+                     if digest is not None and n in present and file_digest(present[n]) != digest)
+    library = inputs.get("library")
+    library_changed = library is not None and file_digest(
+        load_library(config.get("abstractions")).path) != library
+    what = "; ".join(part for part in (
+        f"{len(gone)} table(s) removed since (first {gone[0]})" if gone else "",
+        f"{len(new)} added since (first {new[0]})" if new else "",
+        f"{len(changed)} changed since (first {changed[0]})" if changed else "",
+        "the abstraction library changed since" if library_changed else "") if part)
+    if what:
         raise RunDirError(run_dir, f"the selection is out of date ({what})",
                           f"run `sas-pipe select {run_dir}` again first")
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
 from sas_pipe.segment.viterbi import MOTOR_MODES
@@ -37,7 +37,8 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
 
     cfg = SegmentConfig(features_dir=features_dir, abstractions=abstractions, motor=motor,
                         reward=reward, max_particles=max_particles, merge_on=merge_on)
-    res = segment(run_dir, cfg, engine)
+    res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
     click.echo(f"{res.n_demos} demonstrations, {seg.height} segments, "
                f"{seg['skill'].n_unique()} skills; wrote {res.out_path}")
+    end_batch(failed)   # a line per failed table, exit 4 (sas_pipe.batch)

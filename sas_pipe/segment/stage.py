@@ -5,8 +5,11 @@ map (demo_task, one per feature table): the MAP segmentation of the demonstratio
 RUN/segmentation/demos/<table>.parquet; a table whose file exists with the same settings is
 skipped (resume). reduce: the chains, read back one file at a time in file order, merged into
 one chain of skills (merge.py), then RUN/segmentation/segments.parquet (DESIGN.md "segment")
-written atomically. A table that fails (a one-line error naming it) does not stop the others;
-segments.parquet is then not written, so what exists is always complete.
+written atomically. A table that fails does not stop the others (the batch policy,
+sas_pipe.batch): it is named in one line, segments.parquet is written over the others and the
+stage exits 4; `select --segments auto` then leaves that table out in a line of its own (it has
+no detected segments). A per-table file is reused only when its settings and its table's
+content digest match.
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR
+from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, iter_tasks
-from sas_pipe.errors import BatchError, InputFileError, RunDirError
+from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
@@ -33,6 +38,7 @@ SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
+TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
                    "end_step": pl.Int64, "skill": pl.String, "abstraction": pl.String,
                    "log_evidence": pl.Float64}
@@ -66,7 +72,8 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
 
 def demo_task(item: DemoItem) -> int:
     """Map: segment one table and write its chain; returns the number of segments."""
-    if _complete(item.out, item.settings):
+    digest = file_digest(item.path)
+    if _complete(item.out, item.settings, digest):
         return -1
     d = load_demo(item.path, item.plan, item.cfg)
     R = returns(d.reward)
@@ -88,15 +95,17 @@ def demo_task(item: DemoItem) -> int:
                      "stats_yy": st.yy, "stats_n": st.n})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
     with atomic_output(item.out) as tmp:
-        df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings})
+        df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
+                                        TABLE_DIGEST_KEY: digest})
     return len(rows)
 
 
-def _complete(path: Path, settings: str) -> bool:
+def _complete(path: Path, settings: str, table_digest: str) -> bool:
     if not path.is_file():
         return False
     try:
-        return pl.read_parquet_metadata(path).get(SETTINGS_KEY) == settings
+        meta = pl.read_parquet_metadata(path)
+        return meta.get(SETTINGS_KEY) == settings and meta.get(TABLE_DIGEST_KEY) == table_digest
     except (OSError, ValueError, pl.exceptions.PolarsError):
         return False
 
@@ -118,22 +127,25 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
     remove_stale_temps(demo_dir)
     settings = settings_fingerprint(cfg)
     items = [DemoItem(p, demo_dir / p.name, plan, cfg, settings) for p in paths]
-    failures: dict[str, str] = {}
+    batch = Batch("segment")
     skipped = 0
+    done: list[int] = []
     for i, outcome in iter_tasks(demo_task, items, engine, "segment"):
-        if not outcome.ok:
-            failures[paths[i].name] = outcome.error or "failed"
-        elif outcome.result == -1:
-            skipped += 1
-    if failures:
-        raise BatchError("segment", failures)
-    segments = merge_chains([it.out for it in items], plan, cfg)
+        n = batch.result(paths[i].name, outcome)
+        if n is not None:
+            done.append(i)
+            skipped += n == -1
+    if not done:
+        raise batch.error()
+    good = [items[i].out for i in sorted(done)]   # file order, whatever order they finished in
+    segments = merge_chains(good, plan, cfg)
     out_path = out_dir / SEGMENTS_FILE
     with atomic_output(out_path) as tmp:
         segments.write_parquet(tmp)
-    update_manifest(run_dir, "segment", {"config": cfg.to_dict(), "n_demos": len(paths),
-                                         "n_skills": segments["skill"].n_unique()})
-    return SegmentResult(out_path, segments, len(paths), skipped)
+    update_manifest(run_dir, "segment", {"config": cfg.to_dict(), "n_demos": len(good),
+                                         "n_skills": segments["skill"].n_unique(),
+                                         "failed": dict(batch.failures)})
+    return batch.finish(SegmentResult(out_path, segments, len(good), skipped))
 
 
 def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl.DataFrame:

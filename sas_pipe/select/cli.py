@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.select.basis import BASES
 from sas_pipe.select.config import ACTIONS, CRITERIA, REWARDS, SEGMENT_SOURCES, SelectConfig
@@ -62,7 +62,11 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                        rho=rho, ridge=ridge, policy_ridge=policy_ridge, criterion=criterion,
                        bootstrap_draws=bootstrap_draws, reward=reward, actions=actions,
                        trends=not no_trends, segments=segments)
-    res = select(run_dir, cfg, engine)
+    res, failed = batch_result(select, run_dir, cfg, engine)
     for line in choice_lines(res.selection, criterion):
         click.echo(line)
+    if res.left_out:
+        click.echo(f"select: over {res.n_demos} demonstration(s); {len(res.left_out)} feature "
+                   "table(s) left out (one line each on stderr)")
     click.echo(f"wrote {res.out_dir}")
+    end_batch(failed)   # exit 4 (sas_pipe.batch)

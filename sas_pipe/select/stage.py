@@ -21,7 +21,9 @@ import polars as pl
 from threadpoolctl import threadpool_limits
 
 from sas_pipe.abstractions.library import load_library
+from sas_pipe.batch import Batch
 from sas_pipe.constants import REWARD_COLUMN, SEGMENTS
+from sas_pipe.digests import file_digest
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
 from sas_pipe.fsutil import (
@@ -124,6 +126,7 @@ class Partial:
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
     demo_ids: list[tuple[str, Path]] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)    # table name -> why it is left out
 
     def add(self, res: DemoResult) -> None:
         self.demo_ids.append((res.demo_id, res.path))
@@ -143,7 +146,10 @@ def chunk_task(item: ChunkItem) -> Partial:
     """Map: a chunk of one fold's demonstrations -> their summed statistics."""
     out = Partial(item.fold)
     for path in item.paths:
-        out.add(demo_task(DemoItem(path, item.plan)))
+        try:
+            out.add(demo_task(DemoItem(path, item.plan)))
+        except SasPipeError as exc:   # this table only: the chunk's others go on
+            out.failed[path.name] = str(exc)
     return out
 
 
@@ -170,12 +176,15 @@ class Reduced:
     segment_index: dict[str, int] = field(default_factory=dict)
     n_demos: int = 0
     demo_ids: dict[str, Path] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)     # table name -> cause
 
     def fold_in(self, part: Partial) -> None:
+        self.failed.update(part.failed)
         for demo_id, path in part.demo_ids:
             if demo_id in self.demo_ids:
-                raise InputFileError(path, f"demo_id {demo_id!r} appears in two tables "
-                                     f"(also {self.demo_ids[demo_id].name})")
+                self.failed[path.name] = str(InputFileError(
+                    path, f"demo_id {demo_id!r} appears in two tables (also "
+                    f"{self.demo_ids[demo_id].name})"))
             self.demo_ids[demo_id] = path
         f = self.folds[part.fold]
         for key, s in part.stats.items():
@@ -459,6 +468,8 @@ class SelectResult:
     chosen: dict[str, str | None]
     out_dir: Path
     criterion: str = "heldout"     # the criterion that selected (see effective_criterion)
+    n_demos: int = 0               # the demonstrations (tables) the selection is over
+    left_out: dict[str, str] = field(default_factory=dict)   # tables that failed, and why
 
 
 @locks_run("select")
@@ -469,7 +480,9 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
-    paths = feature_tables(run_dir, cfg.features_dir)
+    every = feature_tables(run_dir, cfg.features_dir)
+    batch = Batch("select")
+    paths = _from_first_readable(every, batch)
     plan = build_plan(paths, cfg)
     if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
         from sas_pipe.segment.labels import SEGMENTS_PATH, load_segments
@@ -479,9 +492,24 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     # Before the minutes of fitting: can the outputs be written at all?
     check_directory_target(out)
     remove_stale_temps(out.parent)
+    inputs = input_digests(every, cfg)   # before reading: what this selection is made from
     # One pool for both phases: the spawned workers import numpy, polars and scipy once.
     with Engine(engine) as pool:
         red = reduce_demos(paths, plan, cfg, pool)
+        if red.failed:
+            # The batch policy: a table that cannot be used is left out, and the selection is
+            # the one over the others, exactly (folds and sums as if it were not there), so
+            # the map runs again without it.
+            for name, cause in red.failed.items():
+                batch.fail(name, cause)
+            paths = [p for p in paths if p.name not in red.failed]
+            if not paths:
+                raise batch.error()
+            red = reduce_demos(paths, plan, cfg, pool)
+            if red.failed:
+                name, cause = next(iter(red.failed.items()))
+                raise SasPipeError(f"{cause} (it read on the first pass: changed during "
+                                   "select?)")
         # The solves run here, in the driver: single-threaded BLAS like the engine's tasks, so
         # the numbers do not depend on the machine's core count (and a loaded machine is not
         # oversubscribed by BLAS threads spinning).
@@ -493,7 +521,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     summary = {"chosen": chosen, "criterion": criterion, "criterion_asked": cfg.criterion,
                "config": cfg.to_dict(),
                "n_demos": red.n_demos, "heldout_folds": red.n_folds,
-               "files": [p.name for p in paths]}
+               "files": [p.name for p in paths], "left_out": dict(batch.failures),
+               "inputs": inputs}
     # The fits, trends, summary and selection of one run belong together: selection/ is
     # replaced whole or not at all (a failed write used to leave new fits beside old choices).
     with atomic_directory(out) as tmp:
@@ -502,5 +531,26 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         write_json_atomic(tmp / O.SUMMARY_FILE, summary)
         selection.write_parquet(tmp / O.SELECTION_FILE)
     update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
-                                        "criterion": criterion, "chosen": chosen})
-    return SelectResult(selection, chosen, out, criterion)
+                                        "criterion": criterion, "chosen": chosen,
+                                        "inputs": inputs, "failed": dict(batch.failures)})
+    return batch.finish(SelectResult(selection, chosen, out, criterion, red.n_demos,
+                                     dict(batch.failures)))
+
+
+def _from_first_readable(paths: list[Path], batch: Batch) -> list[Path]:
+    """`paths` from the first table whose columns read (the plan's reference; the ones before
+    it are left out as failed items). None reads: the batch fails as a whole."""
+    for i, p in enumerate(paths):
+        try:
+            read_spec(p)
+            return paths[i:]
+        except InputFileError as exc:
+            batch.fail(p.name, str(exc))
+    raise batch.error()
+
+
+def input_digests(tables: list[Path], cfg: SelectConfig) -> dict:
+    """The SHA-256 of every feature table considered and of the abstraction library: report
+    compares them with the run's files to tell a current selection from a stale one."""
+    return {"tables": {p.name: file_digest(p) for p in tables},
+            "library": file_digest(load_library(cfg.abstractions).path)}

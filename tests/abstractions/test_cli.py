@@ -49,9 +49,9 @@ def test_damaged_log_is_named_and_the_others_still_processed(make_run, damage, n
     run = make_run(LogSpec(n_steps=4, demo_id="bad"), LogSpec(n_steps=4, demo_id="good"))
     damage(run / "logs" / "bad.mcap")
     result = invoke(run)
-    assert result.exit_code != 0
+    assert result.exit_code == 4   # the batch policy: one log failed, the other is written
     (line,) = error_lines(result)
-    assert line.startswith("error: featurize: 1 item(s) failed") and "bad.mcap" in line
+    assert line.startswith("error: ") and "bad.mcap: " in line
     assert needle in line and "Traceback" not in result.output
     assert features(run) == ["good.parquet"]
     assert "1 table(s) written, 0 up to date, 1 failed" in result.stdout

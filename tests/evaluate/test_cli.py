@@ -156,7 +156,7 @@ def test_unknown_space_is_one_line(run_dir):
 
 def test_a_rollout_that_fails_leaves_the_others_written_and_exits_non_zero(run_dir, tmp_path,
                                                                            monkeypatch):
-    """The one error policy: the rollouts that ran are written, the failure is named, exit 1."""
+    """The batch policy: the rollouts that ran are written, the failure is named, exit 4."""
     from sas_pipe.errors import SasPipeError
     from sas_pipe.evaluate import stage
 
@@ -173,8 +173,9 @@ def test_a_rollout_that_fails_leaves_the_others_written_and_exits_non_zero(run_d
     segment = policy_segment(run)
     result = CliRunner().invoke(main, ["evaluate", str(run), "--heldout", "1", "--segments",
                                        segment, "--horizon", "0.6", "--spaces", "chosen"])
-    assert result.exit_code == 1
-    assert result.stderr.strip().splitlines()[-1].startswith(
-        "error: evaluate: 1 rollout(s) failed to run")
+    assert result.exit_code == 4   # the batch policy: the others are written
+    (line,) = result.stderr.strip().splitlines()
+    assert line.endswith(f"/{segment}/demonstration: the replay's start state does not restore")
+    assert "1 rollout(s) failed to run (one line each on stderr)" in result.stdout
     table = pl.read_parquet(run / EVALUATE_DIR / EVALUATION_FILE)
     assert table["role"].to_list() == ["chosen"]

@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from sas_pipe import constants as C
+from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.abstractions.synthlog import LogSpec
@@ -30,7 +31,7 @@ def test_a_channel_without_messages_is_named(make_run):  # noqa: F811
     run = make_run(LogSpec(n_steps=4, demo_id="quiet", empty=(C.TOPIC_SONAR,)),
                    LogSpec(n_steps=4, demo_id="good"))
     result = _featurize(run)
-    assert result.exit_code == 1
+    assert result.exit_code == BATCH_FAILED_EXIT
     (line,) = result.stderr.strip().splitlines()
     assert f"channel {C.TOPIC_SONAR} (sonar) has no messages" in line and "quiet.mcap" in line
     assert _tables(run) == ["good.parquet"]
@@ -45,7 +46,7 @@ def test_a_failed_refeaturize_removes_the_stale_table(make_run):  # noqa: F811
     log = run / "logs" / "a.mcap"
     log.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
     result = _featurize(run)
-    assert result.exit_code == 1
+    assert result.exit_code == BATCH_FAILED_EXIT
     assert "its old table a.parquet was removed" in result.stderr
     assert _tables(run) == ["b.parquet"]
 
@@ -83,20 +84,20 @@ def test_a_failed_table_write_is_one_line_and_the_batch_goes_on(make_run, monkey
 
     monkeypatch.setattr(stage, "write_table", fills_on_a)
     result = _featurize(run, "--workers", "1")
-    assert result.exit_code == 1
+    assert result.exit_code == BATCH_FAILED_EXIT
     (line,) = result.stderr.strip().splitlines()
     assert "a.parquet: No space left on device" in line and "Traceback" not in result.output
     assert _tables(run) == ["b.parquet"]
     assert not list((run / "features").glob(".tmp-*"))
     import json
-    assert json.loads((run / "manifest.json").read_text())["stages"]["featurize"]["failed"] == [
-        "a.mcap"]
+    assert list(json.loads((run / "manifest.json").read_text())["stages"]["featurize"][
+        "failed"]) == ["a.mcap"]
 
 
 @pytest.mark.fault("a feature column dropped from every table after featurize "
                    "(m.navigation.turn)",
-                   "select refuses in one line naming the column, instead of fitting smaller "
-                   "spaces")
+                   "select names the column in one line per table, instead of fitting smaller "
+                   "spaces; no table left to use, so nothing is written (exit 4)")
 def test_a_dropped_column_is_named_not_silently_skipped(make_run):  # noqa: F811
     import polars as pl
 
@@ -107,9 +108,12 @@ def test_a_dropped_column_is_named_not_silently_skipped(make_run):  # noqa: F811
         meta.pop("ARROW:schema", None)
         pl.read_parquet(table).drop("m.navigation.turn").write_parquet(table, metadata=meta)
     result = CliRunner().invoke(main, ["select", str(run), "--no-trends"])
-    assert result.exit_code != 0
-    (line,) = result.stderr.strip().splitlines()
-    assert "declares 1 column(s) it does not have (m.navigation.turn)" in line
+    assert result.exit_code == BATCH_FAILED_EXIT
+    lines = result.stderr.strip().splitlines()
+    assert [line.split(": ")[1].rsplit("/", 1)[-1] for line in lines] == ["a.parquet",
+                                                                           "b.parquet"]
+    assert all("declares 1 column(s) it does not have (m.navigation.turn)" in line
+               for line in lines)
     assert not (run / "selection").exists()
 
 
@@ -123,7 +127,7 @@ def test_flipped_bytes_name_the_damaged_chunk(real_run):
     data[mid:mid + 64] = b"\xff" * 64
     log.write_bytes(bytes(data))
     result = _featurize(real_run, "--workers", "1")
-    assert result.exit_code == 1
+    assert result.exit_code == BATCH_FAILED_EXIT
     (line,) = result.stderr.strip().splitlines()
     assert f"{log.name}: the chunk of t=" in line and "fails its CRC check" in line
     assert not (real_run / "features" / f"{log.stem}.parquet").exists()

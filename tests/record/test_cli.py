@@ -38,12 +38,14 @@ def test_failed_demos_left_out_unless_kept(tmp_path):
     args = ["record", str(run), "--demos", "1", "--config", "cameras=false",
             "--config", "max_duration_s=5"]
     result = CliRunner().invoke(main, args)
-    assert result.exit_code == 0
-    assert "failed: demo-000000 (left out)" in result.stderr
+    assert result.exit_code == 4   # the batch policy: an item failed, the others written
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("error: demo-000000: ") and "(left out;" in line
     assert "0 succeeded, 1 failed" in result.stdout
     assert not list((run / "logs").iterdir())
     result = CliRunner().invoke(main, args + ["--keep-failed"])
-    assert "(kept)" in result.stderr
+    assert result.exit_code == 0   # asked for as data: not a failed item
+    assert "kept: demo-000000 failed its task" in result.stderr
     log = run / "logs" / "demo-000000.mcap"
     assert DecodedLog(log.read_bytes()).meta["success"] == "false"
 

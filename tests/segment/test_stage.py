@@ -53,8 +53,8 @@ def test_two_workers_give_the_same_segments_and_a_rerun_resumes(tmp_path):
                                 .otherwise(pl.col("s.a.x")).alias("s.a.x")), "NaN"),
     (lambda df: df.head(12), "fewer than the minimum segment"),
 ])
-def test_a_bad_table_is_named_others_are_processed_nothing_half_written(tmp_path, damage,
-                                                                         message):
+def test_a_bad_table_is_named_the_others_are_processed_and_written(tmp_path, damage,
+                                                                   message):
     run, cfg = make_run(tmp_path)
     bad = run / "features" / "demo-000001.parquet"
     write_table(damage(pl.read_parquet(bad)), bad)
@@ -63,7 +63,10 @@ def test_a_bad_table_is_named_others_are_processed_nothing_half_written(tmp_path
     assert "demo-000001.parquet" in str(err.value) and message in str(err.value)
     assert "\n" not in str(err.value)
     out = run / "segmentation"
-    assert not (out / "segments.parquet").exists()
+    # the batch policy: the others' segments are written, and the error carries them
+    assert sorted(pl.read_parquet(out / "segments.parquet")["demo_id"].unique()) == [
+        "demo-000000", "demo-000002"]
+    assert err.value.result.n_demos == 2
     assert sorted(p.name for p in (out / "demos").iterdir()) == [
         "demo-000000.parquet", "demo-000002.parquet"]
 

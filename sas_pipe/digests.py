@@ -1,0 +1,102 @@
+"""Content digests: what "an input changed" means for every stage's up-to-date checks.
+
+Names, sizes and modification times are not content: `touch` changes the time and nothing
+else, and a byte flipped in place keeps the size. Each stage records the SHA-256 of the inputs
+it read (a log, a feature table, an abstraction library) and compares digests, never stat
+fields, to decide that an output is stale. Hashing is cheap beside the work it saves: 2 ms for
+a 2 MB recorded log (featurizing it takes about 0.6 s).
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+_PACKAGE_DIR = Path(__file__).parent
+
+
+def file_digest(path: str | os.PathLike[str], files: Iterable[Path] | None = None) -> str:
+    """SHA-256 (hex) of a file's bytes; of a directory (a rosbag2 bag), of its files' relative
+    names and bytes in name order (`files`: only those of its files)."""
+    path = Path(path)
+    if path.is_dir():
+        h = hashlib.sha256()
+        members = files if files is not None else (q for q in path.rglob("*") if q.is_file())
+        for p in sorted(members):
+            h.update(str(p.relative_to(path)).encode() + b"\0")
+            with open(p, "rb") as f:
+                h.update(hashlib.file_digest(f, "sha256").digest())
+        return h.hexdigest()
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+@functools.lru_cache(maxsize=256)
+def _cached(path: str, size: int, mtime_ns: int) -> str:
+    return file_digest(path)
+
+
+def cached_file_digest(path: str | os.PathLike[str]) -> str:
+    """file_digest, computed once per process for a file whose size and time did not change
+    (evaluate keys 850 rollouts on a few dozen logs). Only a cache: a digest is still what is
+    compared, and a new process hashes again."""
+    p = Path(path).resolve()
+    st = p.stat()
+    return _cached(str(p), st.st_size, st.st_mtime_ns)
+
+
+def _module_file(name: str) -> Path | None:
+    """The source file of sas_pipe module `name` (dotted), or None if it is not one."""
+    parts = name.split(".")
+    if parts[0] != "sas_pipe":
+        return None
+    base = _PACKAGE_DIR.joinpath(*parts[1:])
+    for cand in (base.with_suffix(".py"), base / "__init__.py"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _imports(path: Path) -> Iterable[str]:
+    """The sas_pipe modules `path` imports anywhere: function-local imports included, and
+    module names in strings (the program registries import their packages by name)."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) \
+                and node.value.startswith("sas_pipe."):
+            yield node.value
+        elif isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            yield node.module
+            yield from (f"{node.module}.{a.name}" for a in node.names)  # submodules
+
+
+def source_closure(roots: Iterable[Path], exclude: Iterable[Path] = ()) -> list[Path]:
+    """`roots` and every sas_pipe source file they import, transitively, less `exclude`."""
+    skip = {p.resolve() for p in exclude}
+    todo = [p.resolve() for p in roots]
+    seen: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in seen or path in skip:
+            continue
+        seen.add(path)
+        if path == _PACKAGE_DIR.resolve() / "__init__.py":
+            continue  # the version string, and the notebook API imported lazily: a leaf
+        for name in _imports(path):
+            found = _module_file(name)
+            if found is not None:
+                todo.append(found.resolve())
+    return sorted(seen)
+
+
+def source_digest(paths: Iterable[Path]) -> str:
+    """SHA-256 over source files' package-relative names and bytes, in name order."""
+    h = hashlib.sha256()
+    for p in sorted(paths):
+        h.update(str(p.relative_to(_PACKAGE_DIR)).encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
