@@ -63,8 +63,13 @@ def test_nan_names_column_and_demonstration(tmp_path):
                                  .otherwise(pl.col("s.noise_b.v2")).alias("s.noise_b.v2"))
         return df, ranges
     runp, lib = make_run(tmp_path, edit=edit)
-    one_line_error(run(runp, "--abstractions", lib), "s.noise_b.v2", "'d1'", "NaN")
-    assert not (runp / "selection").exists()
+    res = run(runp, "--abstractions", lib)
+    one_line_error(res, "s.noise_b.v2", "'d1'", "NaN")
+    # the batch policy: d1 is left out, the selection is over the other two (exit 4)
+    assert res.exit_code == 4
+    summary = json.loads((runp / "selection" / "selection.json").read_text())
+    assert summary["files"] == ["d0.parquet", "d2.parquet"] and list(summary["left_out"]) == [
+        "d1.parquet"]
 
 
 def test_infinity_in_motor_column(tmp_path):
