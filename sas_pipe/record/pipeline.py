@@ -62,8 +62,12 @@ class RecordSummary:
     @property
     def failed(self) -> int:
         """Demonstrations of this batch that failed: an error, or a failed task left out."""
-        kept = sum(r.status == "kept-failed" for r in self.results)
-        return len(self.failures) + kept
+        return len(self.failures)
+
+    @property
+    def kept_failed(self) -> int:
+        """Failed tasks kept as data (--keep-failed): not failed items."""
+        return sum(r.status == "kept-failed" for r in self.results)
 
     @property
     def sim_s(self) -> float:
@@ -71,7 +75,8 @@ class RecordSummary:
 
     def line(self) -> str:
         existing = sum(r.status == "existing" for r in self.results)
-        extra = f", {existing} already recorded" if existing else ""
+        extra = f", {self.kept_failed} kept with success=false" if self.kept_failed else ""
+        extra += f", {existing} already recorded" if existing else ""
         if self.sim_s > 0 and self.wall_s > 0:
             speed = (f"; {self.sim_s:.1f} s simulated in {self.wall_s:.1f} s wall, "
                      f"real-time factor {self.sim_s / self.wall_s:.1f}x")

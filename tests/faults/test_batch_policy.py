@@ -41,7 +41,10 @@ def _bytes(d, pattern="*"):
 def test_record_batch_with_one_failed_demonstration(tmp_path, monkeypatch):
     from sas_pipe.record import pipeline
 
-    args = ["--demos", "2", "--seed", "3", "--config", "cameras=false"]
+    # 5 s demonstrations (they stop short of the goal) kept as data: fast, and a failed task
+    # that is kept is not a failed item; the error below is
+    args = ["--demos", "2", "--seed", "3", "--config", "cameras=false", "--config",
+            "max_duration_s=5", "--keep-failed"]
     real = pipeline.record_demo
 
     def seed_4_breaks(writer, seed, *rest, **kw):
@@ -53,14 +56,17 @@ def test_record_batch_with_one_failed_demonstration(tmp_path, monkeypatch):
     monkeypatch.setattr(pipeline, "record_demo", seed_4_breaks)
     result = _invoke("record", run, *args)
     assert result.exit_code == BATCH_FAILED_EXIT
-    assert result.stderr.strip().splitlines() == ["error: demo-000004: the simulation diverged"]
+    errors = [ln for ln in result.stderr.splitlines() if ln.startswith("error: ")]
+    assert errors == ["error: demo-000004: the simulation diverged"]
     assert sorted(_bytes(run / "logs")) == ["demo-000003.mcap"]
     assert _manifest(run, "record")["failed"] == {"demo-000004": "the simulation diverged"}
 
     monkeypatch.setattr(pipeline, "record_demo", real)
     again = _invoke("record", run, *args)
     assert again.exit_code == 0, again.output
-    assert again.stdout.startswith("record: 1 succeeded, 0 failed, 1 already recorded")
+    assert again.stdout.startswith("record: 0 succeeded, 0 failed, 1 kept with success=false, 1 already "
+                                 "recorded")
+    assert "error: " not in again.stderr
     assert _manifest(run, "record")["failed"] == {}
     clean = tmp_path / "clean"
     assert _invoke("record", clean, *args).exit_code == 0
