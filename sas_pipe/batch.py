@@ -5,19 +5,41 @@ logs, select's and segment's feature tables, evaluate's rollouts (one fit run fr
 segment's start state). Whatever the stage:
 
 1. A failed item does not stop the others (the engine returns an item's SasPipeError as data).
-2. Each failed item is one line, `error: ITEM: CAUSE`, on stderr.
-3. Everything that succeeded is written, atomically, and recorded in RUN/manifest.json, with the
-   failed items and their causes under the stage's "failed" key.
-4. The stage then exits with BATCH_FAILED_EXIT (4) -- the same code in every stage, and not
-   1, which means the stage as a whole failed and wrote nothing (no run directory, an
-   unwritable output, a library that does not bind).
+2. Each failed item is one line on stderr, `error: ITEM: CAUSE` (or the cause alone when it
+   starts with the item's path).
+3. Everything that succeeded is written, atomically, and recorded in RUN/manifest.json, with
+   the failed items and their causes under the stage's "failed" key.
+4. The stage then exits with code 4 (BATCH_FAILED_EXIT), the same in every stage. Exit 1
+   means the stage failed as a whole and wrote nothing (no run directory, an unwritable
+   output, a library that does not bind); 2 a bad option; 3 the run is in use; 130 Ctrl-C.
+   `sas-pipe run` goes on to the next stage with what was written, and exits 4 at the end.
 5. Run again (after fixing the items) and only the failed and missing items are done: each
    stage skips an item whose output is up to date with its input's content digest
    (sas_pipe.digests). select and segment, whose output is one aggregate over every table,
-   compute that aggregate again (from the per-table results segment keeps).
+   compute that aggregate again (segment from the per-table chains it keeps).
+
+What counts as a failed item:
+- record: a demonstration whose simulation raises, or whose task fails (its log is not
+  written). `--keep-failed` asks for failed tasks as data: their logs are kept with
+  success=false, and they are not failed items.
+- select: a feature table that cannot be used (unreadable, NaN or infinite values, columns or
+  declared ranges that disagree with the first readable table, a demo_id already seen) is
+  left out, and the selection is the one over the other tables, exactly: the map runs again
+  without it, so the folds and sums are those of a run that never saw it. selection.json
+  says how many demonstrations it is over and lists the tables left out with their causes.
+  Why not refuse the whole batch, as select did: featurize already leaves out a log that
+  cannot be read, and select then (rightly) selects over the tables there are; refusing a
+  table that exists but cannot be used, while accepting one that is missing, was two answers
+  to one fault. Leaving it out is visible (a line, exit 4, the count in the selection and the
+  manifest) and repaired by a re-run, whose selection is byte-identical to a clean run's.
+  Refused as a whole (exit 1): no table at all, a library that does not bind, an output that
+  cannot be written.
+- segment: a table that fails is left out of segments.parquet; `select --segments auto` then
+  leaves that table out in its own line (it has no detected segments).
+- evaluate: a rollout that fails to run; the table holds the others.
 
 From Python the stage raises BatchError after writing; its `result` is what the stage would
-have returned, over the items that succeeded.
+have returned, over the items that succeeded (None when none did, and nothing was written).
 """
 
 from __future__ import annotations

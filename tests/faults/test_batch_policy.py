@@ -16,8 +16,8 @@ from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from sas_pipe.errors import SasPipeError
 from tests.abstractions.synthlog import LogSpec, write_log
-from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
 from tests.evaluate.conftest import policy_segment
+from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
 from tests.select.test_cli import make_run as make_select_run
 
 
@@ -201,3 +201,30 @@ def test_evaluate_rerun_does_only_the_failed_rollout(evaluated_run, tmp_path,  #
 def _chosen(run, segment):
     sel = pl.read_parquet(run / C.SELECTION_DIR / "selection.parquet")
     return sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
+
+
+@pytest.mark.fault("segment: one feature table of three cut to 12 rows; then `select "
+                   "--segments auto`",
+                   "segment writes segments.parquet over the other two, names the table in one "
+                   "line, exit 4; select leaves the table out in one line (no detected "
+                   "segments) and selects over the two")
+def test_segment_then_select_auto_leave_the_same_table_out(tmp_path):
+    from tests.segment.test_stage import make_run as make_segment_run
+    from tests.segment.test_stage import write_table
+
+    run, cfg = make_segment_run(tmp_path)
+    bad = run / "features" / "demo-000001.parquet"
+    write_table(pl.read_parquet(bad).head(12), bad)
+    lib = ["--abstractions", cfg.abstractions]
+    seg = _invoke("segment", run, *lib)
+    assert seg.exit_code == BATCH_FAILED_EXIT
+    (line,) = seg.stderr.strip().splitlines()
+    assert "demo-000001.parquet: " in line
+    found = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    assert sorted(found["demo_id"].unique()) == ["demo-000000", "demo-000002"]
+    sel = _invoke("select", run, *lib, "--segments", "auto", "--no-trends")
+    assert sel.exit_code == BATCH_FAILED_EXIT
+    (line,) = sel.stderr.strip().splitlines()
+    assert "demo-000001.parquet: " in line and "no detected segments" in line
+    summary = json.loads((run / C.SELECTION_DIR / "selection.json").read_text())
+    assert summary["files"] == ["demo-000000.parquet", "demo-000002.parquet"]
