@@ -26,7 +26,7 @@ def describe(run_dir: str | Path) -> list[str]:
     if tables:
         steps = run.features().select("step").collect().height
         lines.append(f"featurize: {len(tables)} table(s), {steps} control steps in "
-                     f"{C.FEATURES_DIR}/")
+                     f"{C.FEATURES_DIR}/" + _failed(stages.get("featurize", {}), "log"))
     else:
         lines.append("featurize: not run")
     try:
@@ -34,8 +34,10 @@ def describe(run_dir: str | Path) -> list[str]:
     except SasPipeError:
         lines.append("select: not run")
     else:
+        left_out = summary.get("left_out") or {}
         lines.append(f"select: criterion {summary.get('criterion')}, "
-                     f"{summary.get('n_demos')} demonstration(s)")
+                     f"{summary.get('n_demos')} demonstration(s)"
+                     + (f", {len(left_out)} table(s) left out" if left_out else ""))
         for segment, name in summary.get("chosen", {}).items():
             lines.append(f"  {segment}: {name or '(none eligible)'}")
     report = stages.get("report")
@@ -47,8 +49,15 @@ def describe(run_dir: str | Path) -> list[str]:
     except SasPipeError:
         lines.append("evaluate: not run")
     else:
-        lines.append(f"evaluate: {ev.height} rollout(s)")
+        lines.append(f"evaluate: {ev.height} rollout(s)"
+                     + _failed(stages.get("evaluate", {}), "rollout"))
     return lines
+
+
+def _failed(entry: dict, noun: str) -> str:
+    """The suffix "; N noun(s) failed" from a stage's manifest entry (the batch policy's list)."""
+    failed = entry.get("failed") or {}
+    return f"; {len(failed)} {noun}(s) failed in the last run" if failed else ""
 
 
 def _selection_summary(run_dir: Path) -> dict:

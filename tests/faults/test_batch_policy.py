@@ -228,3 +228,30 @@ def test_segment_then_select_auto_leave_the_same_table_out(tmp_path):
     assert "demo-000001.parquet: " in line and "no detected segments" in line
     summary = json.loads((run / C.SELECTION_DIR / "selection.json").read_text())
     assert summary["files"] == ["demo-000000.parquet", "demo-000002.parquet"]
+
+
+@pytest.mark.slow   # the whole pipeline: record (one log copied), featurize, select, report
+@pytest.mark.fault("`sas-pipe run` where one demonstration of two fails to record",
+                   "featurize, select and report run on the other; the failed one is named in "
+                   "one line at the end, exit 4")
+def test_run_goes_on_with_what_was_recorded(recorded_logs, tmp_path, monkeypatch):
+    from sas_pipe.record import pipeline
+
+    run = tmp_path / "run"
+    (run / "logs").mkdir(parents=True)
+    shutil.copy(recorded_logs / "demo-000000.mcap", run / "logs")   # seed 0: already there
+    real = pipeline.record_demo
+
+    def seed_1_breaks(writer, seed, *rest, **kw):
+        if seed == 1:
+            raise SasPipeError("the simulation diverged")
+        return real(writer, seed, *rest, **kw)
+
+    monkeypatch.setattr(pipeline, "record_demo", seed_1_breaks)
+    result = _invoke("run", run, "--demos", "2")
+    assert result.exit_code == BATCH_FAILED_EXIT, result.output
+    assert result.stderr.strip().splitlines() == ["error: demo-000001: the simulation diverged"]
+    assert sorted(_bytes(run / C.FEATURES_DIR)) == ["demo-000000.parquet"]
+    summary = json.loads((run / C.SELECTION_DIR / "selection.json").read_text())
+    assert summary["files"] == ["demo-000000.parquet"]
+    assert (run / C.REPORT_DIR / "report.rrd").is_file()
