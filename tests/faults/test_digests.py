@@ -91,11 +91,11 @@ def test_report_compares_input_digests(selected_copy):
     assert "the abstraction library changed since" in refused.stderr
 
 
-@pytest.mark.fault("evaluate's stored rollout after its log is touched, after the log is "
-                   "replaced by one of the same size, and after record's code changes",
+@pytest.mark.fault("evaluate's stored-rollout key after its log is touched, and after the log "
+                   "is replaced by one of the same size; which code the key hashes",
                    "touched: the same key (reused); other bytes of the same size: another key "
-                   "(run again); the key covers record's world, robot, demonstrator and task "
-                   "code, which it did not")
+                   "(run again); the code hashed includes record's world, robot, "
+                   "demonstrator, task and sensors (it was evaluate/*.py only)")
 def test_rollout_key_is_the_log_digest_and_the_code_it_runs(tmp_path):
     from sas_pipe.digests import source_closure
     from sas_pipe.evaluate import stage
