@@ -93,6 +93,8 @@ class Run:
         return pl.read_parquet(path)
 
     # --- the stages ---------------------------------------------------------------------------
+    # As the CLI runs them. A batch with failed items (sas_pipe.batch) raises BatchError after
+    # the others are written: its `failures` name the items, its `result` is the stage's.
     def record(self, cfg=None, *, demos: int = 20, seed: int = 0, keep_failed: bool = False):
         from sas_pipe.record.pipeline import record
 

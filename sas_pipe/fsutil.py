@@ -64,7 +64,6 @@ def _file_mode() -> int:
 
 @contextlib.contextmanager
 def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temp path beside `target`; on success rename it to `target`, else delete it."""
     """Yield a temp path beside `target`; on success rename it to `target`, else delete it.
 
     A failed write (full disk, no permission, a directory standing at `target`) raises
