@@ -5,7 +5,8 @@ up-to-date featurize that now hashes the logs instead of comparing their sizes a
 
 Only reads RUN (hashes its files; the featurize it times is of a copy under a temp folder, so
 RUN is never written). Prints per-file medians and MB/s, and the wall time of an up-to-date
-`featurize` (every table current: hashing is then its main work) on that copy.
+`featurize` on that copy (every table current: the logs are opened, hashed and compared with
+their tables' provenance, nothing replayed).
 """
 
 from __future__ import annotations
