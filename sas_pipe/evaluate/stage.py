@@ -31,7 +31,7 @@ from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS
 from sas_pipe.data_files import data_path
 from sas_pipe.digests import cached_file_digest, source_closure, source_digest
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate.config import OTHER_ROLE, ROLES, SPACE_KEYWORDS, EvaluateConfig
 from sas_pipe.evaluate.correlate import correlations, success_rates
 from sas_pipe.evaluate.correlate import markdown as markdown_correlation
@@ -546,7 +546,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             rows.append(row)
     failures = batch.failures
     if not rows:
-        raise BatchError("evaluate", failures)
+        raise batch.error()   # nothing ran: nothing is written
     with atomic_output(out_dir / PATHS_FILE) as tmp:
         paths_frame(rows).write_parquet(tmp)
     table = pl.DataFrame([{k: v for k, v in r.items() if k != PATH_KEY} for r in rows],
