@@ -90,7 +90,9 @@ class Run:
         return pl.read_parquet(path)
 
     # --- the stages ---------------------------------------------------------------------------
-    # (each imported when called, not with the API: a notebook that reads a run loads none)
+    # As the CLI runs them (each imported when called, not with the API: a notebook that reads
+    # a run loads none). A batch with failed items (sas_pipe.batch) raises BatchError after
+    # the others are written: its `failures` name the items, its `result` is the stage's.
     def record(self, cfg=None, *, demos: int = 20, seed: int = 0, keep_failed: bool = False):
         from sas_pipe.record.pipeline import record
 

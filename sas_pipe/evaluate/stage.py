@@ -29,9 +29,12 @@ import polars as pl
 from sas_pipe import __version__
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.table import read_topics
+from sas_pipe.batch import Batch
 from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE, SEGMENTS
+from sas_pipe.data_files import data_path
+from sas_pipe.digests import cached_file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate.actuate import column_ranges
 from sas_pipe.evaluate.config import OTHER_ROLE, ROLES, SPACE_KEYWORDS, EvaluateConfig
 from sas_pipe.evaluate.correlate import correlations, success_rates
@@ -122,18 +125,17 @@ def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
 
 
 def task_key(task: Task) -> str:
-    """What a rollout's result depends on: the code (version and the source it runs,
-    `rollout_sources`), the log
-    (path, size, mtime), the segment, the fit (basis and weights), the topics its programs
-    read and the horizon. A stored
-    result with another key is stale. The role is not part of it: the same fit run as
-    "chosen" by one invocation and as one of "all" by another is the same rollout."""
+    """What a rollout's result depends on: the code that runs it (`_code_digest`), the log's
+    content (its SHA-256: a touched log keeps its rollouts, a log with other bytes of the same
+    size does not), the segment, the fit (basis and weights), the topics its programs read and
+    the horizon. A stored result with another key is stale. The role is not part of it: the
+    same fit run as "chosen" by one invocation and as one of "all" by another is the same
+    rollout."""
     log = Path(task.log)
-    st = log.stat()
     h = hashlib.sha256()
     fit = task.fit
-    for part in (__version__, _code_digest(), str(log.resolve()), st.st_size, st.st_mtime_ns, task.segment,
-                 task_name(task), None if fit is None else fit.basis.to_json(),
+    for part in (__version__, _code_digest(), str(log.resolve()), cached_file_digest(log),
+                 task.segment, task_name(task), None if fit is None else fit.basis.to_json(),
                  task.horizon_factor, task.save_log,
                  None if task.topics is None else sorted(task.topics.items())):
         h.update(repr(part).encode())
@@ -146,6 +148,8 @@ def task_key(task: Task) -> str:
 # module, whose rollout code is hashed function by function below), options, the criterion
 # correlation. Editing them keeps stored rollouts valid.
 NOT_ROLLOUT_CODE = ("stage.py", "cli.py", "config.py", "correlate.py", "__init__.py")
+# The models the simulator loads (record/robot.py and world.py read them by name).
+MODEL_FILES = ("spangle.urdf", "door.urdf")
 
 
 # What else a rollout runs (relative to sas_pipe/): the simulator, robot, sensors and message
@@ -171,14 +175,18 @@ def rollout_sources() -> list[Path]:
 
 @functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
-    """Digest of the source that runs and measures a rollout: a stored rollout made by other
-    code (another goal test, a change in how record restores or observes) is stale even when
-    the version number did not change."""
+    """Digest of the source that runs and measures a rollout (`rollout_sources`, and the
+    simulator's model files): a stored rollout made by other code (another goal test, a change
+    in how record restores or observes, a changed contact model) is stale even when the version
+    number did not change. (It hashed only evaluate/*.py, so a change in record served stale
+    rollouts.)"""
     h = hashlib.sha256()
     root = Path(__file__).parent.parent
     for path in rollout_sources():
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
+    for name in MODEL_FILES:
+        h.update(data_path(name).read_bytes())
     for fn in (_run_one, _measured_row, _replay_row):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()
@@ -518,8 +526,8 @@ class EvaluateResult:
                     f"{r['criterion']} {r['spearman']:+.2f}" if math.isfinite(r["spearman"])
                     else f"{r['criterion']} n/a" for r in c.iter_rows(named=True)))
         if self.failures:
-            out.append(f"{len(self.failures)} rollout(s) failed to run, first: "
-                       f"{next(iter(self.failures.items()))}")
+            out.append(f"{len(self.failures)} rollout(s) failed to run (one line each on "
+                       "stderr); the others are in evaluation.parquet")
         return out
 
 
@@ -583,15 +591,15 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     if not tasks:
         raise RunDirError(run_dir, "the selection has no eligible abstraction in the chosen "
                           "segment(s)", "check RUN/selection/selection.parquet")
-    rows, failures = [], {}
+    rows, batch = [], Batch("evaluate")
     for task, out in zip(tasks, run_tasks(run_one, tasks, engine, "evaluate")):
-        if out.ok:
-            rows.append(out.result)
-        else:
-            failures[f"{LogSource(Path(task.log)).demo_id}/{task.segment}/{task_name(task)}"] = \
-                out.error or "unknown error"
+        row = batch.result(f"{LogSource(Path(task.log)).demo_id}/{task.segment}/"
+                           f"{task_name(task)}", out)
+        if row is not None:
+            rows.append(row)
+    failures = batch.failures
     if not rows:
-        raise BatchError("evaluate", failures)
+        raise batch.error()   # nothing ran: nothing is written
     with atomic_output(out_dir / PATHS_FILE) as tmp:
         paths_frame(rows).write_parquet(tmp)
     table = pl.DataFrame([{k: v for k, v in r.items() if k != PATH_KEY} for r in rows],
@@ -610,5 +618,5 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "spaces": list(cfg.spaces),
         "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
                     for r in st.iter_rows(named=True)},
-        "failures": failures})
-    return result
+        "failed": failures})
+    return batch.finish(result)

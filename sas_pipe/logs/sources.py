@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.constants import LOGS_DIR
+from sas_pipe.digests import file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.logs.reader import is_bag, storage_files
 
@@ -32,9 +33,10 @@ class LogSource:
         return sum(p.stat().st_size for p in storage_files(self.path))
 
     @property
-    def mtime_ns(self) -> int:
-        """The newest modification time of its files."""
-        return max(p.stat().st_mtime_ns for p in storage_files(self.path))
+    def digest(self) -> str:
+        """SHA-256 of the log's content (a bag's metadata and storage files): what featurize
+        compares to decide that a table is up to date (not sizes or times)."""
+        return file_digest(self.path, storage_files(self.path) if self.path.is_dir() else None)
 
 
 def logs_in(folder: Path) -> list[LogSource]:
