@@ -28,7 +28,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.constants import FEATURES_DIR, SELECTION_DIR
-from sas_pipe.errors import RunDirError
+from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.select.basis import Basis
 
 SELECTION_FILE = "selection.parquet"
@@ -48,20 +48,36 @@ def _need(path: Path) -> Path:
     return path
 
 
+def _read_parquet(path: Path) -> pl.DataFrame:
+    """A selection table, or one line naming it when it is damaged (truncated, empty, not
+    Parquet): the later stages cannot use a part of it."""
+    try:
+        return pl.read_parquet(_need(path))
+    except (pl.exceptions.PolarsError, OSError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputFileError(path, f"unreadable ({reason}); run `sas-pipe select RUN_DIR` "
+                             "again") from None
+
+
 def load_selection(run_dir: str | Path) -> pl.DataFrame:
     """selection.parquet, rows ordered by (segment_index, abstraction library order)."""
-    return pl.read_parquet(_need(selection_dir(run_dir) / SELECTION_FILE))
+    return _read_parquet(selection_dir(run_dir) / SELECTION_FILE)
 
 
 def load_trends(run_dir: str | Path) -> pl.DataFrame:
     """trends.parquet: columns segment, abstraction, step (int64, from 0; the last step of every
     demonstration is the segment's last step), steps_to_end, error, n_samples."""
-    return pl.read_parquet(_need(selection_dir(run_dir) / TRENDS_FILE))
+    return _read_parquet(selection_dir(run_dir) / TRENDS_FILE)
 
 
 def load_summary(run_dir: str | Path) -> dict:
     """selection.json: {"chosen": {segment: abstraction or null}, "config": {...}, ...}."""
-    return json.loads(_need(selection_dir(run_dir) / SUMMARY_FILE).read_text())
+    path = _need(selection_dir(run_dir) / SUMMARY_FILE)
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputFileError(path, f"unreadable ({exc}); run `sas-pipe select RUN_DIR` "
+                             "again") from None
 
 
 def fitted_tables(run_dir: str | Path) -> list[Path]:
@@ -151,7 +167,7 @@ def fits_frame(fits: list[Fit]) -> pl.DataFrame:
 
 def load_fits(run_dir: str | Path) -> Fits:
     """fits.parquet as a Fits mapping."""
-    df = pl.read_parquet(_need(selection_dir(run_dir) / FITS_FILE))
+    df = _read_parquet(selection_dir(run_dir) / FITS_FILE)
     out: dict[tuple[str, str], Fit] = {}
     for row in df.iter_rows(named=True):
         basis = Basis.from_json(row["basis"])

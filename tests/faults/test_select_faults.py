@@ -123,3 +123,20 @@ def test_an_underdetermined_fit_is_noted():
     lines = choice_lines(sel)
     assert lines[1] == ("note: grasp: the fit rests on 9 samples for 201 basis functions; "
                         "record more demonstrations, or use --basis linear")
+
+
+@pytest.mark.fault("a damaged selection (selection.parquet emptied, selection.json cut short) "
+                   "read by evaluate and report",
+                   "one line naming the file and `sas-pipe select` again, exit 1, nothing "
+                   "written (it was a polars traceback)")
+@pytest.mark.parametrize(("name", "content"), [("selection.parquet", b""),
+                                              ("selection.json", b"{")])
+def test_a_damaged_selection_is_one_line(run_copy, name, content):
+    assert _select(run_copy).exit_code == 0
+    (run_copy / C.SELECTION_DIR / name).write_bytes(content)
+    for command in (["evaluate", str(run_copy), "--heldout", "0"], ["report", str(run_copy)]):
+        result = CliRunner().invoke(main, command)
+        assert result.exit_code == 1, (command, result.output)
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and name in lines[0] and "sas-pipe select" in lines[0], lines
+        assert not (run_copy / "evaluate").exists() and not (run_copy / "report").exists()
