@@ -23,6 +23,7 @@ _COMMANDS = (
     ("segment", "sas_pipe.segment.cli"),
     ("report", "sas_pipe.report.cli"),
     ("evaluate", "sas_pipe.evaluate.cli"),
+    ("refine", "sas_pipe.refine.cli"),
     ("run", "sas_pipe.run_cli"),
     ("info", "sas_pipe.info.cli"),
 )

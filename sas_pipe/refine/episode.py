@@ -1,0 +1,61 @@
+"""One episode in the simulator: evaluate's rollout of a policy with given weights.
+
+The engine's work item. The weights (theta, or theta + the episode's exploration noise) go in
+as a copy of the space's `Fit` with `w_policy` replaced, and evaluate's `rollout` runs it from
+the held-out demonstration's saved segment start exactly as evaluate runs a fitted policy
+(restore, online features, actuator, goal test, horizon); nothing of the rollout is copied here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sas_pipe.select.outputs import Fit
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    log: str               # the held-out log whose segment start the episode starts from
+    segment: str
+    fit: Fit               # the space's fit; its w_policy is ignored (weights below)
+    weights: np.ndarray    # (n_basis, n_motor) the policy's weights for this episode
+    horizon_factor: float
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    success: bool
+    steps: int
+    max_steps: int
+    residual: float
+    wall_s: float
+
+
+@functools.lru_cache(maxsize=4)
+def _load(log_path: str):
+    """A log's start states and demonstrated track, cached per worker (a round's episodes are
+    sorted by log, so consecutive tasks share one)."""
+    from sas_pipe.evaluate.demotrack import read_track
+    from sas_pipe.evaluate.startstate import read_demo_log
+
+    log = read_demo_log(log_path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n)
+
+
+def run_episode(task: EpisodeTask) -> EpisodeOutcome:
+    """Run one episode (a top-level function: the engine's task)."""
+    from sas_pipe.evaluate.rollout import rollout
+
+    t0 = time.perf_counter()
+    log, track = _load(str(Path(task.log)))
+    fit = dataclasses.replace(task.fit, w_policy=np.asarray(task.weights, np.float64))
+    res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor)
+    return EpisodeOutcome(bool(res.success), int(res.steps), int(res.max_steps),
+                          float(res.residual), time.perf_counter() - t0)

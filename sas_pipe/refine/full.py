@@ -1,0 +1,89 @@
+"""The `full` space: every sensor feature of the library plus a motor program's features.
+
+The paper's baseline for learning "directly in the robot's sensor and motor spaces". It is
+built as one more abstraction of the library (its sensors: every sensor column any library
+abstraction reads, in table order; its motor: the segment's chosen space's program) and fitted
+by select's own code: `build_plan` (the same state, actions and basis rule as every other
+space: ~n_rbf RBFs shared by its variables, so with ~45 variables 4 per variable),
+`reduce_demos` (the Fig. 2 statistics summed over the same training tables, in the same folds)
+and `solve` with the policy ridge chosen by the held-out action error (`_policy_ridge`), so
+its fitted policy is what select would have written had the library held it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tempfile
+from pathlib import Path
+
+from threadpoolctl import threadpool_limits
+
+from sas_pipe.abstractions.library import load_library
+from sas_pipe.engine import Engine, EngineConfig
+from sas_pipe.errors import RunDirError
+from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.criteria import heldout_scores
+from sas_pipe.select.outputs import Fit
+from sas_pipe.select.stage import _policy_ridge, build_plan, reduce_demos
+from sas_pipe.select.stats import Stats, solve
+from sas_pipe.select.tables import read_spec
+
+FULL_PREFIX = "full@"
+
+
+def full_name(motor: str) -> str:
+    return f"{FULL_PREFIX}{motor}"
+
+
+def library_sensor_columns(table: Path, abstractions: Path | None) -> list[str]:
+    """Every sensor column some abstraction of the library reads, in the table's order."""
+    spec = read_spec(table)
+    used = {c for r in load_library(abstractions).resolve(spec.names) for c in r.sensor_columns}
+    return [c for c in spec.names if c in used]
+
+
+def full_library_text(sensors: list[str], motors: list[str]) -> str:
+    """A library TOML of one full space per motor program."""
+    out = []
+    for m in motors:
+        out += ["[[abstraction]]", f"name = {json.dumps(full_name(m))}",
+                f"sensors = {json.dumps(sensors)}", f"motor = {json.dumps(m)}", ""]
+    return "\n".join(out)
+
+
+def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str],
+             engine: EngineConfig | Engine) -> dict[str, Fit]:
+    """segment -> the full space's fit with that segment's motor program (`segment_motor`),
+    from the training tables `paths` under the selection's config `scfg`."""
+    if not paths:
+        raise RunDirError("", "the selection lists no feature tables", "run select again")
+    motors = sorted(set(segment_motor.values()))
+    sensors = library_sensor_columns(paths[0], scfg.abstractions)
+    with tempfile.TemporaryDirectory(prefix="sas-pipe-full-") as tmp:
+        lib = Path(tmp) / "full.toml"
+        lib.write_text(full_library_text(sensors, motors))
+        # trends are not needed; the library is the full spaces alone
+        cfg = dataclasses.replace(scfg, abstractions=lib, trends=False)
+        plan = build_plan(paths, cfg)
+    red = reduce_demos(paths, plan, cfg, engine)
+    by_name = {a.name: a for a in plan.abstractions}
+    out: dict[str, Fit] = {}
+    with threadpool_limits(limits=1, user_api="blas"):   # as select's solves
+        for segment, motor in segment_motor.items():
+            a = by_name[full_name(motor)]
+            key = (segment, a.name)
+            p, m = a.basis.n_basis, len(a.motor_columns)
+            folds = [f.get(key, Stats.zeros(p, m)) for f in red.folds]
+            total = Stats.zeros(p, m)
+            for s in folds:
+                total.add(s)
+            if total.n == 0:
+                continue
+            held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges)
+                    if red.n_folds > 1 else None)
+            ridge, _ = _policy_ridge(cfg, held)
+            sol = solve(total, cfg.ridge, with_rank=False, policy_ridge=ridge)
+            out[segment] = Fit(segment, a.name, a.motor, a.basis, a.motor_columns, sol.w,
+                               sol.w_pi)
+    return out

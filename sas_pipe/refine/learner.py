@@ -1,0 +1,64 @@
+"""PoWER (Kober and Peters, 2009/2011) for a linear policy with Gaussian parameter exploration.
+
+The policy is u = Phi(s) @ theta (theta: (n_basis, n_motor), the fit's own weights). An episode
+runs with theta + eps, eps ~ N(0, diag(sigma^2)) drawn once per episode and held for all its
+steps (exploration in parameter space: the same state gets the same perturbed action, so the
+episode's return is a fair measure of one parameter vector). After each batch,
+
+    theta <- theta + sum_k w_k (theta_k - theta) / sum_k w_k
+
+over the `n_best` episodes k of highest weight w_k seen so far (from every batch: PoWER's
+importance sampler; theta_k is the parameter vector episode k ran with). w_k >= 0 is the
+episode's return made non-negative (`goal_weight`). This is the EM update for the
+reward-weighted likelihood of the explored parameters: no learning rate, each update a weighted
+average of parameters that were actually run (it cannot leave their span), and it converges to a
+local optimum of the expected return (Kober and Peters 2011, section 3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def explore(theta: np.ndarray, sigma: np.ndarray, k: int,
+            rng: np.random.Generator) -> np.ndarray:
+    """k perturbed copies of theta: (k, *theta.shape); sigma broadcasts against theta (one
+    standard deviation per weight, or per motor column)."""
+    theta = np.asarray(theta, float)
+    noise = rng.standard_normal((k, *theta.shape))
+    return theta[None] + noise * np.broadcast_to(np.asarray(sigma, float), theta.shape)[None]
+
+
+def power_update(theta: np.ndarray, params: Sequence[np.ndarray] | np.ndarray,
+                 weights: Sequence[float] | np.ndarray, n_best: int) -> np.ndarray:
+    """One PoWER update of theta from the explored `params` (n, *theta.shape) and their weights
+    (n,) >= 0: the weighted mean of (params - theta) over the n_best highest weights (ties: the
+    earlier episode first). No positive weight among them: theta unchanged (a copy)."""
+    theta = np.asarray(theta, float)
+    w = np.asarray(weights, float)
+    if w.size == 0:
+        return theta.copy()
+    if (w < 0).any() or not np.isfinite(w).all():
+        raise ValueError("PoWER weights must be finite and >= 0")
+    p = np.asarray(params, float).reshape(len(w), *theta.shape)
+    best = np.argsort(-w, kind="stable")[:n_best]
+    wb = w[best]
+    total = wb.sum()
+    if total <= 0:
+        return theta.copy()
+    step = np.tensordot(wb, p[best] - theta[None], axes=1) / total
+    return theta + step
+
+
+def goal_return(success: bool, steps: int, goal_reward: float) -> float:
+    """The segment's return: -1 for every step run, plus the goal reward if the goal held."""
+    return -float(steps) + (goal_reward if success else 0.0)
+
+
+def goal_weight(ret: float, max_steps: int) -> float:
+    """PoWER needs weights >= 0: the return minus the lowest return an episode can have (all
+    max_steps run, no goal), so a failed episode weighs 0 and a success max_steps - steps +
+    the goal reward (a fixed shift, not a tuned temperature)."""
+    return max(0.0, float(ret) + float(max_steps))

@@ -1,0 +1,307 @@
+"""The refine stage: each segment's policy improved by PoWER in the simulator.
+
+`refine(run_dir, cfg, engine, segments=)`:
+1. the selection gives, per segment, the chosen, runner-up and worst eligible spaces and
+   their fits; `full` (every sensor feature of the library and the chosen space's motor
+   program) is fitted here by select's own code (`full.py`);
+2. the starts are evaluate's held-out segment starts (`evaluate.stage.start_logs`: logs the
+   selection did not read, RUN/evaluate/logs, missing ones recorded);
+3. per (segment, space, start in fitted|zero) a learning curve (`loop.run_curves`): rounds
+   of noiseless evaluations and explored episodes, every episode evaluate's rollout as an
+   engine task (`episode.run_episode`), PoWER's update after each batch (`learner.py`), each
+   completed round stored (resume);
+4. RUN/refine/: curves.parquet, weights.parquet, summary.parquet, summary.md, figures/.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe import __version__
+from sas_pipe.constants import SEGMENTS
+from sas_pipe.engine import Engine, EngineConfig, run_tasks
+from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.stage import EvaluateError, compared, start_logs
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.refine import outputs as O
+from sas_pipe.refine.config import FULL_SPACE, RefineConfig
+from sas_pipe.refine.episode import EpisodeTask, run_episode
+from sas_pipe.refine.learner import goal_return, goal_weight
+from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves
+from sas_pipe.refine.store import FileRoundStore
+from sas_pipe.runlock import locks_run
+from sas_pipe.select.config import SelectConfig
+from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
+from sas_pipe.select.stats import segment_rewards
+from sas_pipe.select.tables import feature_tables
+
+ROLES = ("chosen", "runner_up", "worst")
+# The modules whose code decides a curve's numbers: a stored round made by other code is stale.
+_CODE = ("refine/learner.py", "refine/loop.py", "refine/episode.py", "evaluate/rollout.py",
+         "evaluate/actuate.py", "evaluate/goals.py", "evaluate/online.py",
+         "evaluate/startstate.py")
+
+
+def goal_reward() -> float:
+    """select's goal reward (the +1000 of `segment_rewards` on a segment's last step)."""
+    return float(segment_rewards(1)[0] - segment_rewards(2)[0])
+
+
+@dataclass(frozen=True)
+class Space:
+    segment: str
+    space: str          # chosen, runner_up, worst or full
+    fit: Fit
+
+
+@dataclass
+class RefineResult:
+    curves: pl.DataFrame
+    summary: pl.DataFrame
+    out_dir: Path
+    figures: list[Path]
+
+    def lines(self) -> list[str]:
+        out = [(f"refine: {self.curves.height} evaluations of "
+               f"{self.summary.height} curve(s) -> {self.out_dir / O.CURVES_FILE}")]
+        for r in self.summary.iter_rows(named=True):
+            e = r["episodes_to_threshold"]
+            out.append(f"  {r['segment']:<11} {r['space']:<10} {r['abstraction']:<24} "
+                       f"{r['start']:<6} success {r['first_success_rate']:.2f} -> "
+                       f"{r['last_success_rate']:.2f}, episodes to "
+                       f"{100 * O.THRESHOLD:.0f}%: {'-' if e is None else e}")
+        return out
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> str:
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for rel in _CODE:
+        h.update((root / rel).read_bytes())
+    return h.hexdigest()
+
+
+def select_config(summary: dict) -> SelectConfig:
+    """The SelectConfig the selection was made with (selection.json)."""
+    conf = dict(summary.get("config", {}))
+    for k in ("features_dir", "abstractions"):
+        if conf.get(k) is not None:
+            conf[k] = Path(conf[k])
+    names = {f.name for f in dataclasses.fields(SelectConfig)}
+    return SelectConfig(**{k: v for k, v in conf.items() if k in names})
+
+
+def training_tables(run_dir: Path, scfg: SelectConfig, summary: dict) -> list[Path]:
+    files = set(summary.get("files", []))
+    return [p for p in feature_tables(run_dir, scfg.features_dir) if p.name in files]
+
+
+def exploration_sigma(paths: list[Path], segment: str, fit: Fit, explore: float) -> np.ndarray:
+    """Per motor variable, the per-weight standard deviation that makes the policy's output
+    noise at a demonstrated state `explore` x the demonstrated action's RMS in the segment:
+    Var(Phi(s) @ eps) = sigma^2 ||Phi(s)||^2, averaged over the segment's training samples."""
+    cols = list(dict.fromkeys([*fit.basis.columns, *fit.motor_columns]))
+    df = (pl.concat([pl.scan_parquet(p).select(["segment", *cols]) for p in paths])
+          .filter(pl.col("segment") == segment).collect())
+    if df.height == 0:
+        raise RunDirError(paths[0].parent, f"no training samples of segment {segment!r}",
+                          "check the selection's feature tables")
+    X = df.select([pl.col(c).cast(pl.Float64) for c in fit.basis.columns]).to_numpy()
+    phi_sq = float(np.mean(np.sum(fit.basis.dense(X) ** 2, axis=1)))
+    A = df.select([pl.col(c).cast(pl.Float64) for c in fit.motor_columns]).to_numpy()
+    rms = np.sqrt(np.mean(A ** 2, axis=0))
+    # a variable the demonstrator never changed in the segment: explore on the scale of the
+    # others (all zero: 1e-3 of a unit), not not at all
+    floor = rms[rms > 0].min() if (rms > 0).any() else 1e-3
+    rms = np.where(rms > 0, rms, floor)
+    return explore * rms / np.sqrt(max(phi_sq, 1e-12))
+
+
+def spaces_of(run_dir: Path, selection: pl.DataFrame, cfg: RefineConfig,
+              segments: Sequence[str], paths: list[Path], scfg: SelectConfig,
+              engine: EngineConfig | Engine) -> list[Space]:
+    fits = load_fits(run_dir)
+    out: list[Space] = []
+    chosen_motor: dict[str, str] = {}
+    for seg in segments:
+        roles = [r for r in cfg.spaces if r in ROLES]
+        picked = compared(selection, seg, ROLES)
+        for role, name, _ in picked:
+            if role == "chosen":
+                chosen_motor[seg] = fits[(seg, name)].motor
+            if role in roles:
+                out.append(Space(seg, role, fits[(seg, name)]))
+    if FULL_SPACE in cfg.spaces and chosen_motor:
+        from sas_pipe.refine.full import fit_full
+
+        for seg, fit in fit_full(paths, scfg, chosen_motor, engine).items():
+            out.append(Space(seg, FULL_SPACE, fit))
+    order = {s: i for i, s in enumerate(SEGMENTS)}
+    role_order = {r: i for i, r in enumerate((*ROLES, FULL_SPACE))}
+    return sorted(out, key=lambda s: (order[s.segment], role_order[s.space]))
+
+
+def _log_ids(logs: Sequence[Path]) -> list:
+    return [(str(p.resolve()), p.stat().st_size, p.stat().st_mtime_ns) for p in logs]
+
+
+def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray,
+                 cfg: RefineConfig, train: Sequence[Path], evals: Sequence[Path]) -> str:
+    h = hashlib.sha256()
+    for part in (__version__, _code_digest(), space.segment, space.space, start,
+                 space.fit.abstraction, space.fit.basis.to_json(), list(space.fit.motor_columns),
+                 cfg.batch_episodes, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
+                 goal_reward(), _log_ids(train), _log_ids(evals)):
+        h.update(repr(part).encode())
+    h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
+    h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _episode_runner(spaces: list[tuple[Space, str]], train: list[Path], evals: list[Path],
+                    cfg: RefineConfig, engine: Engine):
+    g = goal_reward()
+
+    def run(requests: list[Request]) -> list[Result]:
+        tasks = []
+        for q in requests:
+            sp, _ = spaces[q.curve]
+            log = (train if q.explored else evals)[q.start]
+            tasks.append(EpisodeTask(str(log), sp.segment, sp.fit, q.params,
+                                     cfg.horizon_factor))
+        order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)   # worker log cache
+        outs = run_tasks(run_episode, [tasks[i] for i in order], engine, "refine")
+        results: list[Result | None] = [None] * len(tasks)
+        failures = {}
+        for i, out in zip(order, outs):
+            if not out.ok:
+                sp, st = spaces[requests[i].curve]
+                failures[f"{Path(tasks[i].log).stem}/{sp.segment}/{sp.space}/{st}"] = out.error
+                continue
+            o = out.result
+            ret = goal_return(o.success, o.steps, g)
+            results[i] = Result(o.success, ret, goal_weight(ret, o.max_steps), o.steps)
+        if failures:
+            raise BatchError("refine", failures)
+        return results  # type: ignore[return-value]
+
+    return run
+
+
+def _curve_rows(space: Space, start: str, rounds: list[Round], k: int) -> list[dict]:
+    rows = []
+    for r in rounds:
+        rows.append({"segment": space.segment, "space": space.space,
+                     "abstraction": space.fit.abstraction, "motor": space.fit.motor,
+                     "start": start, "batch": r.index, "episode": r.index * k,
+                     "success_rate": float(np.mean(r.eval_success)),
+                     "mean_return": float(np.mean(r.eval_return)),
+                     "n_eval": len(r.eval_success),
+                     "explore_success_rate": (float(np.mean(r.success)) if len(r.success)
+                                              else None)})
+    return rows
+
+
+@locks_run("refine")
+def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
+           engine: EngineConfig | None = None, *,
+           segments: Sequence[str] | None = None) -> RefineResult:
+    """Learning curves of every asked segment, space and start; write RUN/refine/."""
+    cfg = cfg or RefineConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunDirError(run_dir, "is not a directory", "give a run directory")
+    for name in segments or ():
+        if name not in SEGMENTS:
+            raise EvaluateError("segment", name, SEGMENTS)
+    segs = [s for s in SEGMENTS if s in (segments or SEGMENTS)]
+    selection = load_selection(run_dir)        # one-line error if there is no selection
+    summary = load_summary(run_dir)
+    scfg = select_config(summary)
+    if scfg.reward != "segments":
+        raise ConfigError("reward", scfg.reward, "the selection's reward 'segments' (-1 a "
+                          "step, the goal reward at the goal): refine has no per-step reward "
+                          "column in the simulator")
+    paths = training_tables(run_dir, scfg, summary)
+    if not paths:
+        raise RunDirError(run_dir, "the feature tables the selection read are gone",
+                          "run `sas-pipe featurize` and `sas-pipe select` again")
+    fit_ids = {Path(f).stem for f in summary.get("files", [])}
+    ecfg = EvaluateConfig(heldout_demos=cfg.heldout_demos, heldout_seed=cfg.heldout_seed)
+    out_dir = ensure_writable_dir(run_dir / O.REFINE_DIR)
+    remove_stale_temps(out_dir)
+    with Engine(engine) as pool:
+        train = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
+        if len(train) < cfg.eval_starts:
+            raise ConfigError("eval_starts", cfg.eval_starts,
+                              f"at most the {len(train)} held-out start(s) there are "
+                              "(or give --heldout N to record more)")
+        evals = train[:cfg.eval_starts]
+        spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool)
+        if not spaces:
+            raise RunDirError(run_dir, "no eligible space in the chosen segment(s)",
+                              "check RUN/selection/selection.parquet")
+        curves: list[tuple[Space, str]] = []
+        specs: list[CurveSpec] = []
+        for sp in spaces:
+            sigma = exploration_sigma(paths, sp.segment, sp.fit, cfg.explore)
+            for start in cfg.starts:
+                theta0 = (np.asarray(sp.fit.w_policy, float) if start == "fitted"
+                          else np.zeros_like(sp.fit.w_policy, dtype=float))
+                digest = curve_digest(sp, start, theta0, sigma, cfg, train, evals)
+                curves.append((sp, start))
+                specs.append(CurveSpec((sp.segment, sp.space, start), theta0,
+                                       np.broadcast_to(sigma, theta0.shape).copy(),
+                                       len(train), len(evals), digest))
+        store = FileRoundStore(out_dir)
+        rounds = run_curves(specs, cfg.batches, cfg.batch_episodes, cfg.n_best, cfg.seed,
+                            _episode_runner(curves, train, evals, cfg, pool), store)
+    rows, weights = [], []
+    for (sp, start), rs in zip(curves, rounds):
+        rows += _curve_rows(sp, start, rs, cfg.batch_episodes)
+        weights.append((sp.space, start, dataclasses.replace(sp.fit, w_policy=rs[-1].theta)))
+    table = O.curves_frame(rows)
+    summ = O.summary_frame(table)
+    with atomic_output(out_dir / O.WEIGHTS_FILE) as tmp:
+        O.weights_frame(weights).write_parquet(tmp)
+    with atomic_output(out_dir / O.SUMMARY_FILE) as tmp:
+        summ.write_parquet(tmp)
+    with atomic_output(out_dir / O.SUMMARY_MD) as tmp:
+        tmp.write_text("# refine\n\n" + O.markdown_table(summ))
+    figures = O.write_figures(table, out_dir)
+    path = out_dir / O.CURVES_FILE
+    with atomic_output(path) as tmp:       # last: its presence marks a complete refine
+        table.write_parquet(tmp)
+    update_manifest(run_dir, "refine", {
+        "version": __version__, "config": cfg.to_dict(), "segments": segs,
+        "train_starts": [p.stem for p in train], "eval_starts": [p.stem for p in evals],
+        "episodes_to_threshold": {f"{r['segment']}/{r['space']}/{r['start']}":
+                                  r["episodes_to_threshold"] for r in summ.iter_rows(named=True)},
+    })
+    return RefineResult(table, summ, out_dir, figures)
+
+
+def load_curves(run_dir: str | Path) -> pl.DataFrame:
+    path = Path(run_dir) / O.REFINE_DIR / O.CURVES_FILE
+    if not path.is_file():
+        raise RunDirError(run_dir, f"no {O.REFINE_DIR}/{O.CURVES_FILE}",
+                          "run `sas-pipe refine RUN_DIR` first")
+    return pl.read_parquet(path)
+
+
+def markdown(run_dir: str | Path) -> str:
+    """The summary table of a refined run (docs/refine.md's table)."""
+    return O.markdown_table(O.summary_frame(load_curves(run_dir)))
+
+
