@@ -17,23 +17,23 @@ from sas_pipe.evaluate.cli import _names
 @click.option("--spaces", default="chosen,runner_up,worst,full", show_default=True,
               help="Spaces refined in each segment, comma-separated: chosen, runner_up, worst "
                    "(the selection's ranking), full (every sensor feature of the library).")
-@click.option("--starts", default="fitted,zero", show_default=True,
+@click.option("--from", "initial", default="fitted,zero", show_default=True,
               help="Initial policies, comma-separated: fitted (the fit's weights), zero.")
-@click.option("--episodes", type=int, default=40, show_default=True,
-              help="Explored episodes per curve (segment, space, start).")
-@click.option("--batch", "batch_episodes", type=int, default=8, show_default=True,
-              help="Explored episodes per batch (one PoWER update, then an evaluation).")
-@click.option("--eval-starts", type=int, default=10, show_default=True,
-              help="Held-out starts every evaluation runs the noiseless policy from.")
+@click.option("--episodes", type=int, default=120, show_default=True,
+              help="Explored episodes (rollouts) per curve (segment, space, start).")
+@click.option("--samples", "batch_samples", type=int, default=6, show_default=True,
+              help="Explored parameter vectors per batch, each run from every start (one "
+                   "PoWER update per batch, then an evaluation).")
 @click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
-              help="Held-out demonstrations to start from (evaluate's pool; missing ones are "
-                   "recorded into RUN_DIR/evaluate/logs; 0: all there are).")
+              help="Held-out demonstrations whose segment starts are explored from and "
+                   "evaluated on (evaluate's pool; missing ones are recorded into "
+                   "RUN_DIR/evaluate/logs; 0: all there are).")
 @click.option("--heldout-seed", type=int, default=None,
               help="Seed of the first held-out demonstration to record.")
-@click.option("--explore", type=float, default=0.5, show_default=True,
+@click.option("--explore", type=float, default=0.2, show_default=True,
               help="Exploration: the policy's output noise at a demonstrated state, in units "
                    "of the demonstrated action's RMS.")
-@click.option("--n-best", type=int, default=8, show_default=True,
+@click.option("--n-best", type=int, default=6, show_default=True,
               help="PoWER's importance sampler: the best episodes so far the update averages.")
 @click.option("--horizon", "horizon_factor", type=float, default=1.5, show_default=True,
               help="An episode runs at most this many times the demonstrated segment length.")
@@ -41,8 +41,8 @@ from sas_pipe.evaluate.cli import _names
               help="Seed of the exploration noise and of the training starts' order.")
 @engine_options
 @reports_errors
-def command(run_dir: Path, segments: str | None, spaces: str, starts: str, episodes: int,
-            batch_episodes: int, eval_starts: int, heldout_demos: int,
+def command(run_dir: Path, segments: str | None, spaces: str, initial: str, episodes: int,
+            batch_samples: int, heldout_demos: int,
             heldout_seed: int | None, explore: float, n_best: int, horizon_factor: float,
             seed: int, engine: EngineConfig) -> None:
     """Refine each segment's fitted policy (chosen, runner-up, worst, full; and from zero) by
@@ -50,12 +50,12 @@ def command(run_dir: Path, segments: str | None, spaces: str, starts: str, episo
     from sas_pipe.refine.config import RefineConfig
     from sas_pipe.refine.stage import refine
 
-    cfg = RefineConfig(episodes=episodes, batch_episodes=batch_episodes,
-                       eval_starts=eval_starts, heldout_demos=heldout_demos,
+    cfg = RefineConfig(episodes=episodes, batch_samples=batch_samples,
+                       heldout_demos=heldout_demos,
                        heldout_seed=heldout_seed, explore=explore, n_best=n_best,
                        horizon_factor=horizon_factor, seed=seed,
                        spaces=tuple(_names(spaces, "--spaces")),
-                       starts=tuple(_names(starts, "--starts")))
+                       initial=tuple(_names(initial, "--from")))
     result = refine(run_dir, cfg, engine, segments=_names(segments, "--segments"))
     for line in result.lines():
         click.echo(line)

@@ -53,13 +53,16 @@ def full_library_text(sensors: list[str], motors: list[str]) -> str:
 
 
 def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str],
-             engine: EngineConfig | Engine) -> dict[str, Fit]:
+             engine: EngineConfig | Engine, sensors: list[str] | None = None) -> dict[str, Fit]:
     """segment -> the full space's fit with that segment's motor program (`segment_motor`),
-    from the training tables `paths` under the selection's config `scfg`."""
+    from the training tables `paths` under the selection's config `scfg`. `sensors`: the
+    space's sensor columns (default: every one the library reads; the tests give one
+    abstraction's, whose fit must then be select's)."""
     if not paths:
         raise RunDirError("", "the selection lists no feature tables", "run select again")
     motors = sorted(set(segment_motor.values()))
-    sensors = library_sensor_columns(paths[0], scfg.abstractions)
+    if sensors is None:
+        sensors = library_sensor_columns(paths[0], scfg.abstractions)
     with tempfile.TemporaryDirectory(prefix="sas-pipe-full-") as tmp:
         lib = Path(tmp) / "full.toml"
         lib.write_text(full_library_text(sensors, motors))

@@ -1,4 +1,4 @@
-"""PoWER (Kober and Peters, 2009/2011) for a linear policy with Gaussian parameter exploration.
+"""PoWER's update (Kober and Peters, 2009/2011) for a linear policy, Gaussian exploration.
 
 The policy is u = Phi(s) @ theta (theta: (n_basis, n_motor), the fit's own weights). An episode
 runs with theta + eps, eps ~ N(0, diag(sigma^2)) drawn once per episode and held for all its
@@ -7,12 +7,17 @@ episode's return is a fair measure of one parameter vector). After each batch,
 
     theta <- theta + sum_k w_k (theta_k - theta) / sum_k w_k
 
-over the `n_best` episodes k of highest weight w_k seen so far (from every batch: PoWER's
-importance sampler; theta_k is the parameter vector episode k ran with). w_k >= 0 is the
-episode's return made non-negative (`goal_weight`). This is the EM update for the
-reward-weighted likelihood of the explored parameters: no learning rate, each update a weighted
-average of parameters that were actually run (it cannot leave their span), and it converges to a
-local optimum of the expected return (Kober and Peters 2011, section 3).
+over the `n_best` episodes k of highest weight w_k >= 0 (theta_k: the parameters episode k ran
+with): the EM step for the reward-weighted likelihood of the explored parameters, with no
+learning rate, each update a weighted average of parameters that were actually run.
+
+The weight of a sample is its return minus the lowest return it could have had
+(`shifted_weight`): PoWER treats returns as an improper probability and needs them >= 0, and a
+fixed shift keeps that without a tuned temperature. With the segment's reward (-1 a step, the
+goal reward at the goal) a sample that failed from every start weighs 0 and one that succeeded
+weighs the goal reward plus the steps it saved. The update keeps the `n_best` samples of highest
+weight from every batch so far (PoWER's importance sampler: good samples are not forgotten
+because one batch was unlucky), with theta_k - theta taken against the current theta.
 """
 
 from __future__ import annotations
@@ -57,8 +62,6 @@ def goal_return(success: bool, steps: int, goal_reward: float) -> float:
     return -float(steps) + (goal_reward if success else 0.0)
 
 
-def goal_weight(ret: float, max_steps: int) -> float:
-    """PoWER needs weights >= 0: the return minus the lowest return an episode can have (all
-    max_steps run, no goal), so a failed episode weighs 0 and a success max_steps - steps +
-    the goal reward (a fixed shift, not a tuned temperature)."""
-    return max(0.0, float(ret) + float(max_steps))
+def shifted_weight(ret: float, floor: float) -> float:
+    """PoWER's non-negative weight: the return minus the lowest return possible (`floor`)."""
+    return max(0.0, float(ret) - float(floor))

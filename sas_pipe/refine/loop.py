@@ -1,59 +1,68 @@
 """The batch loop of every learning curve, independent of what runs an episode.
 
-A curve (one segment, space and start) goes through rounds r = 0, 1, ..., batches: round r
-evaluates theta_r from every evaluation start without noise (the curve's point at episode
-r x batch_episodes) and, while r < batches, runs batch_episodes explored episodes from
-theta_r; theta_{r+1} is PoWER's update over every explored episode so far. All curves advance
-one round at a time and the episodes of a round, over all curves, go to `run_episodes` in one
-call (the stage hands them to the engine as tasks). A completed round is stored (`RoundStore`)
-before the next starts, so a stopped run resumes at its first missing round; the noise of
-round r depends only on the seed, the curve and r, so a resumed curve equals an unbroken one.
+A curve (one segment, space and start) goes through rounds r = 0, 1, ..., batches. Round r
+runs theta_r without noise from every start (the curve's point after r batches) and, while
+r < batches, `batch_samples` explored parameter vectors theta_r + eps_k, each from every
+start: a sample's return is its mean over the same fixed starts, so two samples (of this round
+or an earlier one) are compared on the same task, not on one easier or harder start each
+(with one start per sample the 1-D goal task of tests/refine/test_learner.py lost a third of
+its successes: the update followed whichever start a sample happened to get).
+theta_{r+1} is PoWER's update over every sample so far, theta_0..theta_r themselves included
+(their noiseless runs are samples with eps = 0, so a batch whose every sample is worse than
+theta_r pulls theta only part of the way towards them), the best `n_best` by weight
+(`learner.power_update`: PoWER's importance sampler).
+
+All curves advance one round at a time and the episodes of a round, over all curves, go to
+`run_episodes` in one call (the stage hands them to the engine as tasks). A completed round is
+stored (`RoundStore`) before the next starts, so a stopped run resumes at its first missing
+round; the noise of round r depends only on the seed, the curve and r, so a resumed curve
+equals an unbroken one.
 """
 
 from __future__ import annotations
 
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from sas_pipe.refine.learner import explore, power_update
+from sas_pipe.refine.learner import explore, power_update, shifted_weight
 
 
 @dataclass(frozen=True)
 class CurveSpec:
     """What a curve learns: its key (segment, space, start), initial weights (n_basis,
     n_motor), exploration standard deviation per weight (broadcast against theta), how many
-    starts it trains and evaluates on, and a digest of everything its numbers depend on (a
-    stored round with another digest is stale)."""
+    starts every parameter vector runs from, and a digest of everything its numbers depend on
+    (a stored round with another digest is stale)."""
 
     key: tuple[str, str, str]
     theta0: np.ndarray
     sigma: np.ndarray
-    n_train_starts: int
-    n_eval_starts: int
+    n_starts: int
     digest: str = ""
 
 
 @dataclass(frozen=True)
 class Request:
-    """One episode: curve index, the weights to run, the start (index into the curve's starts),
-    and whether it explores (False: an evaluation of theta_r)."""
+    """One episode: curve index, the weights to run, the start (index into the starts), and
+    which sample of the round it belongs to (-1: theta_r itself, no noise)."""
 
     curve: int
     params: np.ndarray
     start: int
-    explored: bool
+    sample: int
 
 
 @dataclass(frozen=True)
 class Result:
-    """What an episode gave: the goal held, its return, its PoWER weight (>= 0), steps run."""
+    """What an episode gave: the goal held, its return, and the lowest return it could have
+    had (the stage: -max_steps, every step run and no goal), steps run."""
 
     success: bool
     ret: float
-    weight: float
+    floor: float = 0.0
     steps: int = 0
 
 
@@ -63,13 +72,13 @@ class Round:
 
     index: int
     theta: np.ndarray                    # theta_r
-    eval_success: np.ndarray             # (n_eval,) bool
-    eval_return: np.ndarray              # (n_eval,)
-    params: np.ndarray                   # (k, *theta.shape) the explored weights (k may be 0)
-    weights: np.ndarray                  # (k,)
-    success: np.ndarray                  # (k,) bool
-    returns: np.ndarray                  # (k,)
-    starts: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (k,)
+    eval_success: np.ndarray             # (n_starts,) bool: theta_r from every start
+    eval_return: np.ndarray              # (n_starts,)
+    params: np.ndarray                   # (k, *theta.shape) the explored samples (k may be 0)
+    returns: np.ndarray                  # (k,) each sample's mean return over the starts
+    success: np.ndarray                  # (k,) each sample's success rate over the starts
+    weights: np.ndarray                  # (k,) PoWER's weights (learner.shifted_weight)
+    eval_weight: float = 0.0             # theta_r's own weight, from eval_return
 
 
 class RoundStore:
@@ -93,42 +102,47 @@ def round_rng(seed: int, key: Sequence[str], index: int) -> np.random.Generator:
 
 
 def round_requests(spec: CurveSpec, curve: int, theta: np.ndarray, index: int, k: int,
-                   seed: int) -> list[Request]:
-    """The episodes of round `index`: evaluations of theta from every evaluation start, then k
-    explored ones; the explored episodes take the training starts in turn (a permutation per
-    pass, from the round's generator), so every start is used equally often."""
-    out = [Request(curve, theta, s, False) for s in range(spec.n_eval_starts)]
-    if k:
-        rng = round_rng(seed, spec.key, index)
-        params = explore(theta, spec.sigma, k, rng)
-        first = index * k
-        starts = [_start_of(spec, seed, first + j) for j in range(k)]
-        out += [Request(curve, params[j], starts[j], True) for j in range(k)]
-    return out
-
-
-def _start_of(spec: CurveSpec, seed: int, episode: int) -> int:
-    """The training start of explored episode `episode` (0-based over the whole curve)."""
-    n = spec.n_train_starts
-    perm = np.random.default_rng([seed, zlib.crc32("/".join(spec.key).encode()),
-                                  10**6 + episode // n]).permutation(n)
-    return int(perm[episode % n])
+                   seed: int) -> tuple[list[Request], np.ndarray]:
+    """The episodes of round `index` (theta from every start, then k explored samples from
+    every start) and the samples' parameters (k, *theta.shape)."""
+    starts = range(spec.n_starts)
+    out = [Request(curve, theta, s, -1) for s in starts]
+    params = (explore(theta, spec.sigma, k, round_rng(seed, spec.key, index)) if k
+              else np.zeros((0, *np.shape(theta))))
+    out += [Request(curve, params[j], s, j) for j in range(k) for s in starts]
+    return out, params
 
 
 def next_theta(theta0: np.ndarray, rounds: Sequence[Round], n_best: int) -> np.ndarray:
-    """theta after the rounds so far: PoWER from theta_r over every explored episode of rounds
-    0..r (the importance sampler's pool)."""
+    """theta after the rounds so far: PoWER from the last theta over every sample so far and
+    every earlier theta (a sample with no noise), oldest first (ties keep the older)."""
     if not rounds:
         return np.asarray(theta0, float).copy()
-    last = rounds[-1]
-    params = [r.params for r in rounds if len(r.weights)]
-    if not params:
-        return last.theta.copy()
-    return power_update(last.theta, np.concatenate(params),
-                        np.concatenate([r.weights for r in rounds]), n_best)
+    params, weights = [], []
+    for r in rounds:
+        params += [r.theta[None], r.params]
+        weights += [np.array([r.eval_weight]), r.weights]
+    return power_update(rounds[-1].theta, np.concatenate(params), np.concatenate(weights),
+                        n_best)
 
 
-def run_curves(specs: Sequence[CurveSpec], batches: int, batch_episodes: int, n_best: int,
+def _round(index: int, theta: np.ndarray, params: np.ndarray,
+           done: list[tuple[Request, Result]]) -> Round:
+    ev = sorted((q.start, x) for q, x in done if q.sample < 0)
+    k = len(params)
+    rets, succ, weights = np.zeros(k), np.zeros(k), np.zeros(k)
+    for j in range(k):
+        mine = [x for q, x in done if q.sample == j]
+        rets[j] = np.mean([x.ret for x in mine])
+        succ[j] = np.mean([x.success for x in mine])
+        weights[j] = shifted_weight(rets[j], float(np.mean([x.floor for x in mine])))
+    ev_ret = np.array([x.ret for _, x in ev], float)
+    ev_weight = shifted_weight(float(ev_ret.mean()), float(np.mean([x.floor for _, x in ev])))
+    return Round(index, theta, np.array([x.success for _, x in ev], bool), ev_ret, params,
+                 rets, succ, weights, ev_weight)
+
+
+def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_best: int,
                seed: int, run_episodes: Callable[[list[Request]], list[Result]],
                store: RoundStore, on_round: Callable[[int, int], None] | None = None,
                ) -> list[list[Round]]:
@@ -137,7 +151,7 @@ def run_curves(specs: Sequence[CurveSpec], batches: int, batch_episodes: int, n_
     for i, spec in enumerate(specs):
         for r in range(batches + 1):
             got = store.load(spec, r)
-            want_k = batch_episodes if r < batches else 0
+            want_k = batch_samples if r < batches else 0
             if got is None or len(got.weights) != want_k:
                 break
             rounds[i].append(got)
@@ -146,30 +160,21 @@ def run_curves(specs: Sequence[CurveSpec], batches: int, batch_episodes: int, n_
         if not todo:
             return rounds
         requests: list[Request] = []
-        plan: dict[int, tuple[int, np.ndarray]] = {}
+        plan: dict[int, tuple[int, np.ndarray, np.ndarray]] = {}
         for i in todo:
             r = len(rounds[i])
             theta = next_theta(specs[i].theta0, rounds[i], n_best)
-            plan[i] = (r, theta)
-            requests += round_requests(specs[i], i, theta, r,
-                                       batch_episodes if r < batches else 0, seed)
+            reqs, params = round_requests(specs[i], i, theta, r,
+                                          batch_samples if r < batches else 0, seed)
+            plan[i] = (r, theta, params)
+            requests += reqs
         results = run_episodes(requests)
         by_curve: dict[int, list[tuple[Request, Result]]] = {i: [] for i in todo}
         for req, res in zip(requests, results, strict=True):
             by_curve[req.curve].append((req, res))
         for i in todo:
-            r, theta = plan[i]
-            ev = [res for req, res in by_curve[i] if not req.explored]
-            ex = [(req, res) for req, res in by_curve[i] if req.explored]
-            rnd = Round(
-                r, theta, np.array([x.success for x in ev], bool),
-                np.array([x.ret for x in ev], float),
-                (np.stack([q.params for q, _ in ex]) if ex
-                 else np.zeros((0, *np.shape(theta)))),
-                np.array([x.weight for _, x in ex], float),
-                np.array([x.success for _, x in ex], bool),
-                np.array([x.ret for _, x in ex], float),
-                np.array([q.start for q, _ in ex], np.int64))
+            r, theta, params = plan[i]
+            rnd = _round(r, theta, params, by_curve[i])
             store.save(specs[i], rnd)
             rounds[i].append(rnd)
             if on_round is not None:

@@ -1,8 +1,9 @@
 """refine's outputs in RUN/refine/: the curves, the refined weights, the summary, the figures.
 
-- `curves.parquet`: one row per (segment, space, start, evaluation): `episode` (explored
-  episodes run before it), `success_rate` and `mean_return` of the policy without noise over
-  the fixed evaluation starts, and the batch's own exploration success rate.
+- `curves.parquet`: one row per (segment, space, start, batch): `episode` (explored episodes
+  run before it: samples x starts), `samples` (explored parameter vectors before it),
+  `success_rate` and `mean_return` of the policy without noise over the fixed starts, and the
+  batch's own explored samples' success rate and best mean return (null after the last).
 - `weights.parquet`: every curve's last policy, in fits.parquet's form (basis JSON, motor
   columns, row-major weights) with `space` and `start`, so `load_weights` gives `Fit`s that
   evaluate's rollout runs.
@@ -35,8 +36,9 @@ THRESHOLD = 0.9
 
 CURVES_SCHEMA = {
     "segment": pl.String, "space": pl.String, "abstraction": pl.String, "motor": pl.String,
-    "start": pl.String, "batch": pl.Int64, "episode": pl.Int64, "success_rate": pl.Float64,
-    "mean_return": pl.Float64, "n_eval": pl.Int64, "explore_success_rate": pl.Float64,
+    "start": pl.String, "batch": pl.Int64, "samples": pl.Int64, "episode": pl.Int64,
+    "success_rate": pl.Float64, "mean_return": pl.Float64, "n_eval": pl.Int64,
+    "explore_success_rate": pl.Float64, "explore_best_return": pl.Float64,
 }
 
 

@@ -35,7 +35,7 @@ from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_tem
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
 from sas_pipe.refine.episode import EpisodeTask, run_episode
-from sas_pipe.refine.learner import goal_return, goal_weight
+from sas_pipe.refine.learner import goal_return
 from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves
 from sas_pipe.refine.store import FileRoundStore
 from sas_pipe.runlock import locks_run
@@ -156,27 +156,27 @@ def _log_ids(logs: Sequence[Path]) -> list:
 
 
 def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray,
-                 cfg: RefineConfig, train: Sequence[Path], evals: Sequence[Path]) -> str:
+                 cfg: RefineConfig, starts: Sequence[Path]) -> str:
     h = hashlib.sha256()
     for part in (__version__, _code_digest(), space.segment, space.space, start,
                  space.fit.abstraction, space.fit.basis.to_json(), list(space.fit.motor_columns),
-                 cfg.batch_episodes, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
-                 goal_reward(), _log_ids(train), _log_ids(evals)):
+                 cfg.batch_samples, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
+                 goal_reward(), _log_ids(starts)):
         h.update(repr(part).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
     h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
     return h.hexdigest()
 
 
-def _episode_runner(spaces: list[tuple[Space, str]], train: list[Path], evals: list[Path],
-                    cfg: RefineConfig, engine: Engine):
+def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: RefineConfig,
+                    engine: Engine):
     g = goal_reward()
 
     def run(requests: list[Request]) -> list[Result]:
         tasks = []
         for q in requests:
             sp, _ = spaces[q.curve]
-            log = (train if q.explored else evals)[q.start]
+            log = starts[q.start]
             tasks.append(EpisodeTask(str(log), sp.segment, sp.fit, q.params,
                                      cfg.horizon_factor))
         order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)   # worker log cache
@@ -190,7 +190,7 @@ def _episode_runner(spaces: list[tuple[Space, str]], train: list[Path], evals: l
                 continue
             o = out.result
             ret = goal_return(o.success, o.steps, g)
-            results[i] = Result(o.success, ret, goal_weight(ret, o.max_steps), o.steps)
+            results[i] = Result(o.success, ret, -float(o.max_steps), o.steps)
         if failures:
             raise BatchError("refine", failures)
         return results  # type: ignore[return-value]
@@ -198,17 +198,21 @@ def _episode_runner(spaces: list[tuple[Space, str]], train: list[Path], evals: l
     return run
 
 
-def _curve_rows(space: Space, start: str, rounds: list[Round], k: int) -> list[dict]:
+def _curve_rows(space: Space, start: str, rounds: list[Round], k: int,
+                n_starts: int) -> list[dict]:
     rows = []
     for r in rounds:
         rows.append({"segment": space.segment, "space": space.space,
                      "abstraction": space.fit.abstraction, "motor": space.fit.motor,
-                     "start": start, "batch": r.index, "episode": r.index * k,
+                     "start": start, "batch": r.index, "samples": r.index * k,
+                     "episode": r.index * k * n_starts,
                      "success_rate": float(np.mean(r.eval_success)),
                      "mean_return": float(np.mean(r.eval_return)),
                      "n_eval": len(r.eval_success),
                      "explore_success_rate": (float(np.mean(r.success)) if len(r.success)
-                                              else None)})
+                                              else None),
+                     "explore_best_return": (float(np.max(r.returns)) if len(r.returns)
+                                             else None)})
     return rows
 
 
@@ -239,15 +243,10 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
                           "run `sas-pipe featurize` and `sas-pipe select` again")
     fit_ids = {Path(f).stem for f in summary.get("files", [])}
     ecfg = EvaluateConfig(heldout_demos=cfg.heldout_demos, heldout_seed=cfg.heldout_seed)
-    out_dir = ensure_writable_dir(run_dir / O.REFINE_DIR)
-    remove_stale_temps(out_dir)
     with Engine(engine) as pool:
-        train = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
-        if len(train) < cfg.eval_starts:
-            raise ConfigError("eval_starts", cfg.eval_starts,
-                              f"at most the {len(train)} held-out start(s) there are "
-                              "(or give --heldout N to record more)")
-        evals = train[:cfg.eval_starts]
+        starts = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
+        out_dir = ensure_writable_dir(run_dir / O.REFINE_DIR)
+        remove_stale_temps(out_dir)
         spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool)
         if not spaces:
             raise RunDirError(run_dir, "no eligible space in the chosen segment(s)",
@@ -256,20 +255,21 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         specs: list[CurveSpec] = []
         for sp in spaces:
             sigma = exploration_sigma(paths, sp.segment, sp.fit, cfg.explore)
-            for start in cfg.starts:
+            for start in cfg.initial:
                 theta0 = (np.asarray(sp.fit.w_policy, float) if start == "fitted"
                           else np.zeros_like(sp.fit.w_policy, dtype=float))
-                digest = curve_digest(sp, start, theta0, sigma, cfg, train, evals)
+                digest = curve_digest(sp, start, theta0, sigma, cfg, starts)
                 curves.append((sp, start))
                 specs.append(CurveSpec((sp.segment, sp.space, start), theta0,
                                        np.broadcast_to(sigma, theta0.shape).copy(),
-                                       len(train), len(evals), digest))
+                                       len(starts), digest))
         store = FileRoundStore(out_dir)
-        rounds = run_curves(specs, cfg.batches, cfg.batch_episodes, cfg.n_best, cfg.seed,
-                            _episode_runner(curves, train, evals, cfg, pool), store)
+        rounds = run_curves(specs, cfg.batches(len(starts)), cfg.batch_samples, cfg.n_best,
+                            cfg.seed,
+                            _episode_runner(curves, starts, cfg, pool), store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
-        rows += _curve_rows(sp, start, rs, cfg.batch_episodes)
+        rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts))
         weights.append((sp.space, start, dataclasses.replace(sp.fit, w_policy=rs[-1].theta)))
     table = O.curves_frame(rows)
     summ = O.summary_frame(table)
@@ -285,7 +285,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         table.write_parquet(tmp)
     update_manifest(run_dir, "refine", {
         "version": __version__, "config": cfg.to_dict(), "segments": segs,
-        "train_starts": [p.stem for p in train], "eval_starts": [p.stem for p in evals],
+        "starts": [p.stem for p in starts],
         "episodes_to_threshold": {f"{r['segment']}/{r['space']}/{r['start']}":
                                   r["episodes_to_threshold"] for r in summ.iter_rows(named=True)},
     })

@@ -39,8 +39,8 @@ class FileRoundStore(RoundStore):
                 if str(z["digest"]) != spec.digest:
                     return None
                 return Round(int(z["index"]), z["theta"], z["eval_success"], z["eval_return"],
-                             z["params"], z["weights"], z["success"], z["returns"],
-                             z["starts"])
+                             z["params"], z["returns"], z["success"], z["weights"],
+                             float(z["eval_weight"]))
         except (OSError, ValueError, KeyError):
             return None     # unreadable: run the round again
 
@@ -49,5 +49,5 @@ class FileRoundStore(RoundStore):
         np.savez(buf, digest=np.array(spec.digest), index=np.array(rnd.index),
                  theta=rnd.theta, eval_success=rnd.eval_success, eval_return=rnd.eval_return,
                  params=rnd.params, weights=rnd.weights, success=rnd.success,
-                 returns=rnd.returns, starts=rnd.starts)
+                 returns=rnd.returns, eval_weight=np.array(rnd.eval_weight))
         write_bytes_atomic(self.path(spec, rnd.index), buf.getvalue())
