@@ -98,3 +98,29 @@ def test_a_run_without_a_selection_is_one_line(tmp_path):
     _one_line_error(result, "sas-pipe select")
     result = CliRunner().invoke(main, ["refine", str(tmp_path / "missing")])
     _one_line_error(result, "is not a directory")
+
+
+HOLD = """
+import sys, time
+from sas_pipe.runlock import run_lock
+with run_lock(sys.argv[1], "select"):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_refine_refuses_a_run_in_use(run_copy):
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run_copy)], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        result = CliRunner().invoke(main, ["refine", str(run_copy), "--segments", "turn"])
+    finally:
+        proc.kill()
+        proc.wait()
+    assert result.exit_code == 3
+    _one_line_error(result, f"in use by select (pid {proc.pid}")
+    assert not (run_copy / O.REFINE_DIR).exists()
