@@ -19,12 +19,12 @@ from sas_pipe.evaluate.cli import _names
                    "(the selection's ranking), full (every sensor feature of the library).")
 @click.option("--from", "initial", default="fitted,zero", show_default=True,
               help="Initial policies, comma-separated: fitted (the fit's weights), zero.")
-@click.option("--episodes", type=int, default=120, show_default=True,
+@click.option("--episodes", type=int, default=100, show_default=True,
               help="Explored episodes (rollouts) per curve (segment, space, start).")
-@click.option("--samples", "batch_samples", type=int, default=6, show_default=True,
+@click.option("--samples", "batch_samples", type=int, default=4, show_default=True,
               help="Explored parameter vectors per batch, each run from every start (one "
                    "PoWER update per batch, then an evaluation).")
-@click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
+@click.option("--heldout", "heldout_demos", type=int, default=5, show_default=True,
               help="Held-out demonstrations whose segment starts are explored from and "
                    "evaluated on (evaluate's pool; missing ones are recorded into "
                    "RUN_DIR/evaluate/logs; 0: all there are).")

@@ -44,9 +44,9 @@ class RefineConfig:
         `start` column of the outputs.
     """
 
-    episodes: int = 120
-    batch_samples: int = 6
-    heldout_demos: int = 10
+    episodes: int = 100
+    batch_samples: int = 4
+    heldout_demos: int = 5
     heldout_seed: int | None = None
     explore: float = 0.2
     n_best: int = 6
