@@ -245,12 +245,12 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     ecfg = EvaluateConfig(heldout_demos=cfg.heldout_demos, heldout_seed=cfg.heldout_seed)
     with Engine(engine) as pool:
         starts = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
-        out_dir = ensure_writable_dir(run_dir / O.REFINE_DIR)
-        remove_stale_temps(out_dir)
         spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool)
         if not spaces:
             raise RunDirError(run_dir, "no eligible space in the chosen segment(s)",
                               "check RUN/selection/selection.parquet")
+        out_dir = ensure_writable_dir(run_dir / O.REFINE_DIR)
+        remove_stale_temps(out_dir)
         curves: list[tuple[Space, str]] = []
         specs: list[CurveSpec] = []
         for sp in spaces:
