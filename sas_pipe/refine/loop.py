@@ -1,0 +1,181 @@
+"""The batch loop of every learning curve, independent of what runs an episode.
+
+A curve (one segment, space and start) goes through rounds r = 0, 1, ..., batches. Round r
+runs theta_r without noise from every start (the curve's point after r batches) and, while
+r < batches, `batch_samples` explored parameter vectors theta_r + eps_k, each from every
+start: a sample's return is its mean over the same fixed starts, so two samples (of this round
+or an earlier one) are compared on the same task, not on one easier or harder start each
+(with one start per sample the 1-D goal task of tests/refine/test_learner.py lost a third of
+its successes: the update followed whichever start a sample happened to get).
+theta_{r+1} is PoWER's update over every sample so far, theta_0..theta_r themselves included
+(their noiseless runs are samples with eps = 0, so a batch whose every sample is worse than
+theta_r pulls theta only part of the way towards them), the best `n_best` by weight
+(`learner.power_update`: PoWER's importance sampler).
+
+All curves advance one round at a time and the episodes of a round, over all curves, go to
+`run_episodes` in one call (the stage hands them to the engine as tasks). A completed round is
+stored (`RoundStore`) before the next starts, so a stopped run resumes at its first missing
+round; the noise of round r depends only on the seed, the curve and r, so a resumed curve
+equals an unbroken one.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.refine.learner import explore, power_update, shifted_weight
+
+
+@dataclass(frozen=True)
+class CurveSpec:
+    """What a curve learns: its key (segment, space, start), initial weights (n_basis,
+    n_motor), exploration standard deviation per weight (broadcast against theta), how many
+    starts every parameter vector runs from, and a digest of everything its numbers depend on
+    (a stored round with another digest is stale)."""
+
+    key: tuple[str, str, str]
+    theta0: np.ndarray
+    sigma: np.ndarray
+    n_starts: int
+    digest: str = ""
+
+
+@dataclass(frozen=True)
+class Request:
+    """One episode: curve index, the weights to run, the start (index into the starts), and
+    which sample of the round it belongs to (-1: theta_r itself, no noise)."""
+
+    curve: int
+    params: np.ndarray
+    start: int
+    sample: int
+
+
+@dataclass(frozen=True)
+class Result:
+    """What an episode gave: the goal held, its return, and the lowest return it could have
+    had (the stage: -max_steps, every step run and no goal), steps run."""
+
+    success: bool
+    ret: float
+    floor: float = 0.0
+    steps: int = 0
+
+
+@dataclass
+class Round:
+    """A completed round of one curve."""
+
+    index: int
+    theta: np.ndarray                    # theta_r
+    eval_success: np.ndarray             # (n_starts,) bool: theta_r from every start
+    eval_return: np.ndarray              # (n_starts,)
+    params: np.ndarray                   # (k, *theta.shape) the explored samples (k may be 0)
+    returns: np.ndarray                  # (k,) each sample's mean return over the starts
+    success: np.ndarray                  # (k,) each sample's success rate over the starts
+    weights: np.ndarray                  # (k,) PoWER's weights (learner.shifted_weight)
+    eval_weight: float = 0.0             # theta_r's own weight, from eval_return
+
+
+class RoundStore:
+    """Where completed rounds are kept (the stage's is files; tests may use memory)."""
+
+    def __init__(self) -> None:
+        self._mem: dict[tuple[tuple[str, str, str], int], tuple[str, Round]] = {}
+
+    def load(self, spec: CurveSpec, index: int) -> Round | None:
+        got = self._mem.get((spec.key, index))
+        return got[1] if got is not None and got[0] == spec.digest else None
+
+    def save(self, spec: CurveSpec, rnd: Round) -> None:
+        self._mem[(spec.key, rnd.index)] = (spec.digest, rnd)
+
+
+def round_rng(seed: int, key: Sequence[str], index: int) -> np.random.Generator:
+    """The generator of one round of one curve: depends on nothing else (resume-safe)."""
+    tag = zlib.crc32("/".join(key).encode())
+    return np.random.default_rng([seed, tag, index])
+
+
+def round_requests(spec: CurveSpec, curve: int, theta: np.ndarray, index: int, k: int,
+                   seed: int) -> tuple[list[Request], np.ndarray]:
+    """The episodes of round `index` (theta from every start, then k explored samples from
+    every start) and the samples' parameters (k, *theta.shape)."""
+    starts = range(spec.n_starts)
+    out = [Request(curve, theta, s, -1) for s in starts]
+    params = (explore(theta, spec.sigma, k, round_rng(seed, spec.key, index)) if k
+              else np.zeros((0, *np.shape(theta))))
+    out += [Request(curve, params[j], s, j) for j in range(k) for s in starts]
+    return out, params
+
+
+def next_theta(theta0: np.ndarray, rounds: Sequence[Round], n_best: int) -> np.ndarray:
+    """theta after the rounds so far: PoWER from the last theta over every sample so far and
+    every earlier theta (a sample with no noise), oldest first (ties keep the older)."""
+    if not rounds:
+        return np.asarray(theta0, float).copy()
+    params, weights = [], []
+    for r in rounds:
+        params += [r.theta[None], r.params]
+        weights += [np.array([r.eval_weight]), r.weights]
+    return power_update(rounds[-1].theta, np.concatenate(params), np.concatenate(weights),
+                        n_best)
+
+
+def _round(index: int, theta: np.ndarray, params: np.ndarray,
+           done: list[tuple[Request, Result]]) -> Round:
+    ev = sorted((q.start, x) for q, x in done if q.sample < 0)
+    k = len(params)
+    rets, succ, weights = np.zeros(k), np.zeros(k), np.zeros(k)
+    for j in range(k):
+        mine = [x for q, x in done if q.sample == j]
+        rets[j] = np.mean([x.ret for x in mine])
+        succ[j] = np.mean([x.success for x in mine])
+        weights[j] = shifted_weight(rets[j], float(np.mean([x.floor for x in mine])))
+    ev_ret = np.array([x.ret for _, x in ev], float)
+    ev_weight = shifted_weight(float(ev_ret.mean()), float(np.mean([x.floor for _, x in ev])))
+    return Round(index, theta, np.array([x.success for _, x in ev], bool), ev_ret, params,
+                 rets, succ, weights, ev_weight)
+
+
+def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_best: int,
+               seed: int, run_episodes: Callable[[list[Request]], list[Result]],
+               store: RoundStore, on_round: Callable[[int, int], None] | None = None,
+               ) -> list[list[Round]]:
+    """Every curve's rounds 0..batches (stored ones reused, the missing ones run)."""
+    rounds: list[list[Round]] = [[] for _ in specs]
+    for i, spec in enumerate(specs):
+        for r in range(batches + 1):
+            got = store.load(spec, r)
+            want_k = batch_samples if r < batches else 0
+            if got is None or len(got.weights) != want_k:
+                break
+            rounds[i].append(got)
+    while True:
+        todo = [i for i in range(len(specs)) if len(rounds[i]) <= batches]
+        if not todo:
+            return rounds
+        requests: list[Request] = []
+        plan: dict[int, tuple[int, np.ndarray, np.ndarray]] = {}
+        for i in todo:
+            r = len(rounds[i])
+            theta = next_theta(specs[i].theta0, rounds[i], n_best)
+            reqs, params = round_requests(specs[i], i, theta, r,
+                                          batch_samples if r < batches else 0, seed)
+            plan[i] = (r, theta, params)
+            requests += reqs
+        results = run_episodes(requests)
+        by_curve: dict[int, list[tuple[Request, Result]]] = {i: [] for i in todo}
+        for req, res in zip(requests, results, strict=True):
+            by_curve[req.curve].append((req, res))
+        for i in todo:
+            r, theta, params = plan[i]
+            rnd = _round(r, theta, params, by_curve[i])
+            store.save(specs[i], rnd)
+            rounds[i].append(rnd)
+            if on_round is not None:
+                on_round(i, r)
