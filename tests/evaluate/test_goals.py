@@ -165,8 +165,13 @@ def test_push_needs_the_door_open_wide_enough_for_the_robot(demos):
     try:
         goal, lay = GoalTest("push"), ep.world.layout
         need = task.pass_angle(lay)
+        # the fingertips let go of the panel (the base moved 0.3 m to the latch side, so they
+        # are far below its free edge): the door angle alone decides
+        pos, orn = ep.p.getBasePositionAndOrientation(ep.robot.body)
+        ep.p.resetBasePositionAndOrientation(ep.robot.body, [pos[0], pos[1] - 0.3, pos[2]], orn)
         for angle, ok in ((1.0, False), (need - 0.01, False), (need + 0.01, True)):
             ep.p.resetJointState(ep.world.door, ep.world.hinge_joint, angle)
+            assert task.let_go_of_door(lay, angle, task.fingertip_point(ep.robot))
             assert goal.reached(ep) is ok, angle
         # the free edge then clears the robot's side on the traverse line by the margin
         clear = task.free_edge_y(lay, need) - (task.traverse_line_y(lay)
