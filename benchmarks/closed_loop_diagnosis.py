@@ -54,7 +54,7 @@ from scipy.spatial import cKDTree
 
 from sas_pipe.evaluate.actuate import column_ranges
 from sas_pipe.evaluate.goals import GoalTest
-from sas_pipe.evaluate.rollout import rollout
+from sas_pipe.evaluate.rollout import apply_logged_command, rollout
 from sas_pipe.evaluate.stage import _load
 from sas_pipe.evaluate.startstate import restore_segment_start
 from sas_pipe.record import task
@@ -140,7 +140,6 @@ def replay_here(ep, log, track, segment: str) -> bool:
     of `segment`, open loop for the logged length, judged by evaluate's goal test of that
     segment; then the state is put back (the simulation, the latch and its motors), so the
     rollout's own measurement is unchanged."""
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
     span = log.spans[segment]
     world = ep.world
@@ -152,11 +151,7 @@ def replay_here(ep, log, track, segment: str) -> bool:
             if goal.reached(ep):
                 ok = True
                 break
-            vel = track.commands[TOPIC_CMD_VEL][step]
-            arm = track.commands[TOPIC_ARM_COMMAND][step]
-            ep.robot.command_base(vel.linear.x, vel.angular.z)
-            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-            ep.physics(ep.cfg.substeps)
+            apply_logged_command(ep, track, step)
         ok = ok or goal.reached(ep)
     finally:
         ep.p.restoreState(stateId=saved)
@@ -262,7 +257,6 @@ def grasp_replay_from(log_path, goal_errors=None, base_pose=None) -> tuple[bool,
     put where the approach's errors are `goal_errors` (ex, ey, heading: x_goal - x, y_goal - y,
     -yaw, as the observer measures them) or at `base_pose` (x, y, yaw)."""
     log, track = _load(str(log_path))
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
     span = log.spans["grasp"]
     ep = restore_segment_start(log, "grasp")
@@ -281,11 +275,7 @@ def grasp_replay_from(log_path, goal_errors=None, base_pose=None) -> tuple[bool,
         for step in range(span.first_step, span.last_step + 1):
             if goal.reached(ep):
                 return True, 0.0
-            vel = track.commands[TOPIC_CMD_VEL][step]
-            arm = track.commands[TOPIC_ARM_COMMAND][step]
-            ep.robot.command_base(vel.linear.x, vel.angular.z)
-            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-            ep.physics(ep.cfg.substeps)
+            apply_logged_command(ep, track, step)
         return goal.reached(ep), goal.residual(ep)
     finally:
         ep.close()

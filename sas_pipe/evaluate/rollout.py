@@ -159,6 +159,16 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                          np.array(wrist), save_log)
 
 
+def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
+    """Send the demonstration's logged base and arm commands of `step`, as the recorder sent
+    them, and advance the simulation one control step."""
+    vel = track.commands[TOPIC_CMD_VEL][step]
+    arm = track.commands[TOPIC_ARM_COMMAND][step]
+    ep.robot.command_base(vel.linear.x, vel.angular.z)
+    ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+    ep.physics(ep.cfg.substeps)
+
+
 def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
                    until_goal: bool = True) -> RolloutResult:
     """The demonstration's own logged commands, open loop from the segment's restored start
@@ -179,11 +189,7 @@ def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
                 success, steps = True, i + 1
                 if until_goal:
                     break
-            vel = track.commands[TOPIC_CMD_VEL][step]
-            arm = track.commands[TOPIC_ARM_COMMAND][step]
-            ep.robot.command_base(vel.linear.x, vel.angular.z)
-            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-            ep.physics(ep.cfg.substeps)
+            apply_logged_command(ep, track, step)
         else:
             base.append(ep.robot.base_pose()[0])
             wrist.append(ep.robot.link_frame("wrist_marker_link")[0])

@@ -549,6 +549,18 @@ def summary_section(run_dir: str | Path) -> str:
     return "\n" + load_evaluation(run_dir).markdown()
 
 
+def checked_run(run_dir: str | Path, segments: Sequence[str] | None) -> Path:
+    """The run directory, after checking it is one and that every asked segment exists (one
+    line otherwise): what evaluate and refine check before reading anything."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunDirError(run_dir, "is not a directory", "give a run directory")
+    for name in segments or ():
+        if name not in SEGMENTS:
+            raise EvaluateError("segment", name, SEGMENTS)
+    return run_dir
+
+
 @locks_run("evaluate")
 def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
              engine: EngineConfig | None = None, *, demos: Sequence[str] | None = None,
@@ -559,12 +571,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     besides RUN/logs/ (as featurize's --logs)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise RunDirError(run_dir, "is not a directory", "give a run directory")
-    for name in segments or ():
-        if name not in SEGMENTS:
-            raise EvaluateError("segment", name, SEGMENTS)
+    run_dir = checked_run(run_dir, segments)
     selection = load_selection(run_dir)   # one-line error if there is no selection
     check_spaces(selection, cfg.spaces)
     fits = load_fits(run_dir)

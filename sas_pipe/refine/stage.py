@@ -30,7 +30,7 @@ from sas_pipe.constants import SEGMENTS
 from sas_pipe.engine import Engine, EngineConfig, run_tasks
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
 from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.stage import EvaluateError, compared, start_logs
+from sas_pipe.evaluate.stage import checked_run, compared, start_logs
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
@@ -223,12 +223,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     """Learning curves of every asked segment, space and start; write RUN/refine/."""
     cfg = cfg or RefineConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise RunDirError(run_dir, "is not a directory", "give a run directory")
-    for name in segments or ():
-        if name not in SEGMENTS:
-            raise EvaluateError("segment", name, SEGMENTS)
+    run_dir = checked_run(run_dir, segments)
     segs = [s for s in SEGMENTS if s in (segments or SEGMENTS)]
     selection = load_selection(run_dir)        # one-line error if there is no selection
     summary = load_summary(run_dir)

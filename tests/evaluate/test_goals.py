@@ -10,7 +10,7 @@ import pytest
 
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.evaluate.goals import GoalTest
-from sas_pipe.evaluate.rollout import replay_rollout
+from sas_pipe.evaluate.rollout import apply_logged_command, replay_rollout
 from sas_pipe.evaluate.startstate import restore_segment_start
 from sas_pipe.record import task
 from sas_pipe.record.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M, ArmPID
@@ -137,8 +137,6 @@ def test_reposition_rejects_arm_poses_the_push_cannot_use(demos):
 def test_push_needs_the_robot_to_let_go_of_the_open_door(demos):
     """At the pass angle with the fingertips still on the panel the push has not ended: driving
     on would push the door further during traverse."""
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
-
     log, track = demos[0]
     ep = restore_segment_start(log, "push")
     try:
@@ -147,11 +145,7 @@ def test_push_needs_the_robot_to_let_go_of_the_open_door(demos):
         for step in range(span.first_step, span.last_step + 1):   # the demonstration's drive
             if task.door_passable(lay, ep.world.door_angle()):
                 break
-            vel = track.commands[TOPIC_CMD_VEL][step]
-            arm = track.commands[TOPIC_ARM_COMMAND][step]
-            ep.robot.command_base(vel.linear.x, vel.angular.z)
-            ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-            ep.physics(ep.cfg.substeps)
+            apply_logged_command(ep, track, step)
         assert task.door_passable(lay, ep.world.door_angle())
         contacts = ep.p.getContactPoints(bodyA=ep.robot.body, bodyB=ep.world.door)
         assert contacts and not goal.reached(ep) and goal.residual(ep) > 0.0
