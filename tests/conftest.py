@@ -30,6 +30,25 @@ def recorded_logs(tmp_path_factory) -> Path:
     return run / C.LOGS_DIR
 
 
+@pytest.fixture(scope="session")
+def selected_run(recorded_logs, tmp_path_factory) -> Path:
+    """A tiny real run made once per session (read-only; copy it to write into it):
+    demo-000000 featurized and selected on (no trends), demo-000001 the held-out
+    demonstration in RUN/evaluate/logs. evaluate's and refine's tests share it."""
+    from sas_pipe.abstractions.featurize import featurize
+    from sas_pipe.select.config import SelectConfig
+    from sas_pipe.select.stage import select
+
+    run = tmp_path_factory.mktemp("selected") / "run"
+    (run / C.LOGS_DIR).mkdir(parents=True)
+    (run / "evaluate" / C.LOGS_DIR).mkdir(parents=True)
+    shutil.copy(recorded_logs / "demo-000000.mcap", run / C.LOGS_DIR)
+    shutil.copy(recorded_logs / "demo-000001.mcap", run / "evaluate" / C.LOGS_DIR)
+    featurize(run)
+    select(run, SelectConfig(trends=False))
+    return run
+
+
 @pytest.fixture
 def real_run(recorded_logs, tmp_path) -> Path:
     """A fresh run directory holding copies of the recorded logs."""

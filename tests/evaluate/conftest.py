@@ -9,24 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from sas_pipe.abstractions.featurize import featurize
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.stage import select
-
 DEMO = "demo-000000"
 HELDOUT = "demo-000001"
 
 
 @pytest.fixture(scope="session")
-def run_dir(recorded_logs, tmp_path_factory) -> Path:
-    run = tmp_path_factory.mktemp("evaluate") / "run"
-    (run / "logs").mkdir(parents=True)
-    (run / "evaluate" / "logs").mkdir(parents=True)
-    shutil.copy(recorded_logs / f"{DEMO}.mcap", run / "logs")
-    shutil.copy(recorded_logs / f"{HELDOUT}.mcap", run / "evaluate" / "logs")
-    featurize(run)
-    select(run, SelectConfig(trends=False))
-    return run
+def run_dir(selected_run, tmp_path_factory) -> Path:
+    """The session's selected run (tests/conftest.py), copied: evaluate's tests write into it."""
+    return Path(shutil.copytree(selected_run, tmp_path_factory.mktemp("evaluate") / "run"))
 
 
 @pytest.fixture(scope="session")
