@@ -46,6 +46,12 @@ class RecordConfig:
     handle_height_jitter_m: float = _f(0.04, "uniform +- jitter of the handle height", 0.0, 0.05)
     start_jitter_m: float = _f(0.3, "uniform +- jitter of the start position (x and y)", 0.0, 0.5)
     start_yaw_jitter_rad: float = _f(0.35, "uniform +- jitter of the start heading", 0.0, 0.8)
+    command_noise_frac: float = _f(0.0, "std of white Gaussian noise added each control step to the "
+                                        "commands of the controller the demonstrator is running "
+                                        "(the base's in approach, push and traverse, the arm "
+                                        "joints' in grasp and reposition), as a fraction "
+                                        "of each command's limit; logged as sent (DART)",
+                                   0.0, 0.5)
     min_segment_steps: int = _f(40, "minimum length of every skill segment, in control steps",
                                 1, 1000)
     max_duration_s: float = _f(90.0, "a demonstration that has not finished by then fails",

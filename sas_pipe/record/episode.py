@@ -19,9 +19,15 @@ from typing import Protocol
 
 import numpy as np
 
+from sas_pipe.constants import (
+    ARM_VELOCITY_LIMIT_RAD_S,
+    BASE_SPEED_LIMIT_M_S,
+    BASE_TURN_LIMIT_RAD_S,
+    SEGMENTS,
+)
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.demonstrator import STOW_RAD, Command, Demonstrator
-from sas_pipe.record.robot import Robot
+from sas_pipe.record.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
+from sas_pipe.record.robot import ARM_DOF, Robot
 from sas_pipe.record.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
 from sas_pipe.record.world import World, WorldLayout, random_layout
 
@@ -89,7 +95,9 @@ class Episode:
                  start: tuple[float, float, float] | None = None):
         self.seed, self.cfg = seed, cfg
         seq = np.random.SeedSequence(seed)
-        world_rng, noise_rng = (np.random.default_rng(s) for s in seq.spawn(2))
+        # a third child for the command noise: the first two (and so the world and the sensor
+        # noise of a seed) are the same whether or not the commands are perturbed
+        world_rng, noise_rng, command_rng = (np.random.default_rng(s) for s in seq.spawn(3))
         self.layout = layout or random_layout(world_rng, cfg)
         self.start = start or start_pose(world_rng, cfg)
         with _quiet_stdout():   # imported here: its import prints a banner to fd 1
@@ -104,6 +112,7 @@ class Episode:
         self.world = World(self.p, self.layout)
         self.robot = Robot(self.p, *self.start, arm_start_rad=STOW_RAD)
         self.noise_rng = noise_rng
+        self.command_rng = command_rng
         self.sonar = SonarRing(self.p, self.robot, cfg, noise_rng)
         self.contacts = ContactSensors(self.p, self.robot)
         self.camera = StereoCamera(self.p, self.robot, cfg, noise_rng) if cfg.cameras else None
@@ -150,6 +159,7 @@ class Episode:
                     sink.segment_start(self, segment, step)
             q, dq, eff, sonar, contacts, images = self.observe(step)
             cmd = self.demo.step(step)
+            self.perturb(cmd)
             # log what the wheels were actually asked for, after the base's limits
             cmd.speed_m_s, cmd.turn_rad_s = self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
             self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
@@ -162,12 +172,33 @@ class Episode:
             self.demo.failure = f"did not finish within max_duration_s={self.cfg.max_duration_s}"
         return self.demo.success
 
+    def perturb(self, cmd: Command) -> None:
+        """Add RecordConfig.command_noise_frac's white noise to the commands of the controller
+        the demonstrator runs in this segment (DART: Laskey et al., "DART: Noise Injection for
+        Robust Imitation Learning", CoRL 2017). The demonstrator's next command answers the
+        disturbance from the state it causes, so the logs show how a command level off the
+        demonstrated one is brought back: a policy fitted on increments (DESIGN.md, featurize)
+        cannot learn that from noise-free demonstrations, where the level is always on it."""
+        frac = self.cfg.command_noise_frac
+        if frac <= 0.0:
+            return
+        drives = DRIVES[SEGMENTS[cmd.segment]]
+        if drives == "base":
+            dv, dw = self.command_rng.normal(0.0, frac, 2)
+            cmd.speed_m_s += float(dv) * BASE_SPEED_LIMIT_M_S
+            cmd.turn_rad_s += float(dw) * BASE_TURN_LIMIT_RAD_S
+        elif drives == "arm":
+            limits = np.array([ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
+            noisy = cmd.arm_rad_s + self.command_rng.normal(0.0, frac, 4) * limits
+            cmd.arm_rad_s = np.clip(noisy, -limits, limits)
+
     def snapshot(self, step: int) -> dict:
         """Everything besides the simulator's own state needed to resume at `step`: the
         demonstrator's controller state, the latch and the noise generator."""
         return {"step": step, "seed": self.seed, "latched": self.world.latched,
                 "demonstrator": self.demo.state_dict(),
-                "noise_rng": self.noise_rng.bit_generator.state}
+                "noise_rng": self.noise_rng.bit_generator.state,
+                "command_rng": self.command_rng.bit_generator.state}
 
     def restore(self, bullet: bytes | str | os.PathLike[str], snapshot: dict, *,
                 controller: bool = True) -> None:
@@ -200,6 +231,8 @@ class Episode:
         else:
             self.demo.segment = int(snapshot["demonstrator"]["segment"])
         self.noise_rng.bit_generator.state = snapshot["noise_rng"]
+        if "command_rng" in snapshot:   # logs recorded before the command noise lack it
+            self.command_rng.bit_generator.state = snapshot["command_rng"]
         self.step_count = int(snapshot["step"])
 
     @property
