@@ -17,6 +17,8 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
   /rollouts/<segment>/<demo>/<role>/{base,wrist}   evaluate's rollouts (static line strips):
                                       the replayed demonstration beside each fitted policy's
                                       executed path, from every held-out start state
+  /refine/<segment>/<space>/<start>/{success_rate,mean_return}   refine's learning curves, on
+                                      the `episode` timeline (explored episodes run)
 Series (images, poses, scans, boxes, trends, policies) go in with `send_columns`, one call per
 entity, never one `log` per row.
 """
@@ -37,12 +39,14 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.demo_log import DemoLog
 from sas_pipe.report.features import BlobBoxes
 from sas_pipe.report.model import ReportContent, Trend
+from sas_pipe.report.refine_curves import Curve
 from sas_pipe.report.rollouts import Rollout
 from sas_pipe.report.scene import ROOM_ATTACHMENT, Shapes, frame_shapes, room_shapes
 
 APPLICATION_ID = "sas_pipe_report"
 TIMELINE = "sim_time"
 STEP_TIMELINE = "segment_step"
+EPISODE_TIMELINE = "episode"
 
 WORLD = "/world"
 PATH_ENTITY = "/world/path"
@@ -56,6 +60,11 @@ TRENDS_ROOT = "/trends"
 EXCESS_ROOT = "/trend_excess"
 POLICY_ROOT = "/policy"
 ROLLOUTS_ROOT = "/rollouts"
+REFINE_ROOT = "/refine"
+# Curve colours by space, as the rollouts': chosen red, runner-up blue, worst grey, full green;
+# from the fitted policy solid and wide, from zero thin.
+_SPACE_RGB = {"chosen": (230, 40, 40), "runner_up": (31, 119, 180), "worst": (150, 150, 150),
+              "full": (44, 160, 44)}
 # Rollout colours by role: the demonstration dark, the chosen space's policy red (as in the
 # trends), runner-up blue, worst grey.
 _ROLE_RGB = {"replay": (30, 30, 30), "chosen": (230, 40, 40), "runner_up": (31, 119, 180),
@@ -92,10 +101,15 @@ def rollout_entity(r: Rollout) -> str:
     return f"{ROLLOUTS_ROOT}/{part(r.segment)}/{part(r.demo_id)}/{part(r.role)}"
 
 
+def curve_entity(c: Curve, series: str) -> str:
+    return f"{REFINE_ROOT}/{part(c.segment)}/{part(c.space)}/{part(c.start)}/{series}"
+
+
 def build_blueprint(content: ReportContent, demo: DemoLog,
-                    rollouts: list[Rollout] | None = None) -> rrb.Blueprint:
+                    rollouts: list[Rollout] | None = None,
+                    curves: list[Curve] | None = None) -> rrb.Blueprint:
     """Tabs: the demonstration, the error trends, the policy fits, the evaluation rollouts (when
-    the run was evaluated), the summary."""
+    the run was evaluated), the learning curves (when it was refined), the summary."""
     cameras = [rrb.Spatial2DView(origin=camera_entity(side, demo), name=f"{side} camera")
                for side in demo.cameras]
     demonstration = rrb.Horizontal(
@@ -144,18 +158,28 @@ def build_blueprint(content: ReportContent, demo: DemoLog,
         tabs.append(rrb.Grid(*[rrb.Spatial3DView(origin=f"{ROLLOUTS_ROOT}/{part(seg)}",
                                                  name=f"{seg}: rollouts")
                                for seg in segments], name="Evaluation rollouts"))
+    refined = list(dict.fromkeys(c.segment for c in curves or []))
+    if refined:
+        tabs.append(rrb.Grid(*[
+            rrb.Vertical(*[rrb.TimeSeriesView(origin=f"{REFINE_ROOT}/{part(seg)}",
+                                              name=f"{seg}: {series.replace('_', ' ')}",
+                                              contents=[f"$origin/*/*/{series}"])
+                           for series in ("success_rate", "mean_return")], name=seg)
+            for seg in refined], name="Learning curves (refine)"))
     tabs.append(rrb.TextDocumentView(origin=SUMMARY_ENTITY, name="Summary"))
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
 
 
 def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes],
                     content: ReportContent, centroids: dict[str, BlobBoxes] | None = None,
-                    rollouts: list[Rollout] | None = None) -> Path:
+                    rollouts: list[Rollout] | None = None,
+                    curves: list[Curve] | None = None) -> Path:
     """Write the recording to `path` atomically (a temp file renamed when complete).
 
     boxes: the blob boxes to draw on each camera ("left"/"right"), in that camera's pixels.
     centroids: the feature table's blob centroids, on the camera the blob program read.
     rollouts: evaluate's rollouts (none when the run was not evaluated).
+    curves: refine's learning curves (none when the run was not refined).
     """
     path = Path(path)
     # A recording id derived from the demonstration: the same inputs give the same ids.
@@ -165,7 +189,7 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
     with atomic_output(path) as tmp:
-        rec.save(tmp, default_blueprint=build_blueprint(content, demo, rollouts))
+        rec.save(tmp, default_blueprint=build_blueprint(content, demo, rollouts, curves))
         rec.send_recording_name(f"sas-pipe report: {demo.demo_id}")
         _send_world(rec, demo)
         _send_cameras(rec, demo, boxes, centroids or {})
@@ -177,6 +201,8 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
             _send_policy(rec, trace)
         for rollout in rollouts or []:
             _send_rollout(rec, rollout)
+        for curve in curves or []:
+            _send_curve(rec, curve)
         rec.log(SUMMARY_ENTITY, rr.TextDocument(content.summary_markdown,
                                                 media_type=rr.MediaType.MARKDOWN), static=True)
         rec.flush()
@@ -394,6 +420,18 @@ def _send_rollout(rec: rr.RecordingStream, r: Rollout) -> None:
         rec.log(f"{rollout_entity(r)}/{name}",
                 rr.LineStrips3D([xyz], colors=[colour], radii=[radius], labels=[label]),
                 static=True)
+
+
+def _send_curve(rec: rr.RecordingStream, c: Curve) -> None:
+    """The curve's success rate and mean return against the episodes run, one series each."""
+    rgb = _SPACE_RGB.get(c.space, (127, 127, 127))
+    width = 3.0 if c.start == "fitted" else 1.25
+    name = f"{c.space} {c.abstraction} (from {c.start})"
+    index = [rr.TimeColumn(EPISODE_TIMELINE, sequence=c.episode)]
+    for series, values in (("success_rate", c.success_rate), ("mean_return", c.mean_return)):
+        entity = curve_entity(c, series)
+        rec.log(entity, rr.SeriesLines(colors=[rgb], widths=[width], names=[name]), static=True)
+        rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=values))
 
 
 def spawn_viewer(path: str | Path) -> None:

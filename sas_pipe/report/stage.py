@@ -24,6 +24,7 @@ from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, read_features
 from sas_pipe.report.inputs import find_inputs
+from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
@@ -123,12 +124,13 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
                                          cam.height_px or C.CAMERA_HEIGHT_PX)
     lap("blobs")
     rollouts = read_rollouts(run_dir)
+    curves = read_curves(run_dir)
     # The recording, the figures and the summary are one report: they are built in a temp
     # directory that replaces report/ whole, so a failed report keeps the previous one, and a
     # report without figures leaves none of an earlier report's behind.
     with atomic_directory(final_dir) as out_dir:
         recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids,
-                                  rollouts)
+                                  rollouts, curves)
         lap("recording")
         figure_names = []
         if cfg.figures:
