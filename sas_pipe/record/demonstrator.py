@@ -146,6 +146,7 @@ class Demonstrator:
         self.arm_rate = ARM_RATE["hold"]
         self.gripper_target = 0.0
         self.wrist_grasp = 0.0
+        self.turn_extra = TURN_EXTRA_RAD   # how far past pi/4 the turn aims the wrist
         self.done = False
         self.success = False
         self.failure = ""
@@ -306,11 +307,18 @@ class Demonstrator:
     def _turn(self):
         # roll the wrist down past pi/4 while the fingers squeeze; the handle's axis points into
         # the room, the wrist's out of it: a negative wrist roll turns the lever down
-        goal = self.arm_target.copy()
-        goal[3] = self.wrist_grasp - (HANDLE_UNLATCH_RAD + TURN_EXTRA_RAD)
-        self._aim(goal, "turn")
         if not self.world.latched:
             return ("latch_released", f"handle at {self.world.handle_angle():.3f} rad")
+        wrist = float(self.robot.arm_positions()[3])
+        if abs(wrist - self.arm_target[3]) < ARRIVED_WRIST_RAD and self.seg_steps > 1:
+            # the wrist is at its set-point and the latch still holds: the fingers slipped more
+            # than TURN_EXTRA_RAD on the hub (a grasp a little off the hub's axis), roll on
+            self.turn_extra += TURN_EXTRA_RAD
+            self._to("turn", "distance", f"wrist at {wrist:+.3f}, handle at "
+                     f"{self.world.handle_angle():.3f} rad, still latched")
+        goal = self.arm_target.copy()
+        goal[3] = self.wrist_grasp - (HANDLE_UNLATCH_RAD + self.turn_extra)
+        self._aim(goal, "turn")
         return None
 
     def _reposition(self):
@@ -395,6 +403,7 @@ class Demonstrator:
         return {"segment": self.segment, "seg_steps": self.seg_steps, "phase": self.phase,
                 "arm_target": self.arm_target.tolist(), "arm_rate": self.arm_rate,
                 "gripper_target": self.gripper_target, "wrist_grasp": self.wrist_grasp,
+                "turn_extra": self.turn_extra,
                 "pid_integral": self.pid.integral.tolist(),
                 "pid_prev_error": None if self.pid.prev_error is None
                 else self.pid.prev_error.tolist(),
@@ -410,6 +419,8 @@ class Demonstrator:
         self.arm_rate = state["arm_rate"]
         self.gripper_target = state["gripper_target"]
         self.wrist_grasp = state["wrist_grasp"]
+        # logs from before the turn rolled on when the latch held have no turn_extra
+        self.turn_extra = state.get("turn_extra", TURN_EXTRA_RAD)
         self.pid.integral = np.array(state["pid_integral"])
         self.pid.prev_error = None if state["pid_prev_error"] is None \
             else np.array(state["pid_prev_error"])

@@ -50,7 +50,7 @@ def refined(unreported_run, tmp_path_factory):
 
 
 def test_curves_are_read_whole_and_in_episode_order(refined):
-    run, frame, _ = refined
+    run, _, _ = refined
     curves = read_curves(run)
     assert len(curves) == 2 * 2 * 2
     c = next(c for c in curves if (c.segment, c.space, c.start) == ("grasp", "worst", "zero"))
