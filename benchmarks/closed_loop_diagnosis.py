@@ -55,7 +55,7 @@ from scipy.spatial import cKDTree
 from sas_pipe.evaluate.actuate import column_ranges
 from sas_pipe.evaluate.goals import GoalTest
 from sas_pipe.evaluate.rollout import apply_logged_command, rollout
-from sas_pipe.evaluate.stage import _load
+from sas_pipe.evaluate.stage import load_start_log as _load
 from sas_pipe.evaluate.startstate import restore_segment_start
 from sas_pipe.record import task
 from sas_pipe.record.demonstrator import GRASP_DEPTH_M
