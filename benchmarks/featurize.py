@@ -3,7 +3,7 @@
     python benchmarks/featurize.py [--steps N] [--log PATH ...] [--before REV] [--rounds R]
                                    [--profile N] [--crc] [--breakdown] [--opencv-threads]
 
-Without --log it writes a synthetic Spangle log (tests/abstractions/synthlog.py: every topic at
+Without --log it writes a synthetic Spangle log (sas_pipe/testing/featurize_log.py: every topic at
 its real rate, 160x120 PNG frames from both cameras at 10 Hz, TF and contacts too) of N control
 steps and times `featurize_log` on it: open, check, stream, every registered program, Parquet
 write. With --log it times the given recorded logs (bare .mcap files or rosbag2 directories).
@@ -233,7 +233,7 @@ def main() -> None:
         tmp = Path(tmp)
         logs = list(args.log)
         if not logs:
-            from tests.abstractions.synthlog import LogSpec, write_log
+            from sas_pipe.testing.featurize_log import LogSpec, write_log
 
             logs = [write_log(tmp / "synthetic.mcap", LogSpec(n_steps=args.steps))]
         before_src = None

@@ -2,7 +2,7 @@
 
     python benchmarks/featurize_truth.py RUN_DIR_OR_LOG [...] [--camera left]
 
-Prints, per log, the figures computed by tests/abstractions/truth.py (see its docstring): door
+Prints, per log, the figures computed by sas_pipe/testing/featurize_truth.py (see its docstring): door
 and handle blob centroid vs the TF origin projected through the camera (% of image width),
 visibility cases. The sonar hole's figures per phase of going through the doorway are
 benchmarks/sonar_hole_truth.py's.
@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 from sas_pipe import constants as C
-from tests.abstractions.truth import check_log
+from sas_pipe.testing.featurize_truth import check_log
 
 
 def main() -> None:

@@ -33,7 +33,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 def main() -> None:
     from sas_pipe.refine.learner import explore, power_update, shifted_weight
     from sas_pipe.refine.loop import CurveSpec, Request, RoundStore, run_curves
-    from tests.refine.test_learner import HORIZON, STARTS, goal_episodes
+    from sas_pipe.testing.toy_tasks import HORIZON, STARTS, goal_episodes
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)

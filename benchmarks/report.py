@@ -56,11 +56,12 @@ def main() -> None:
     args = ap.parse_args()
     tmp = None
     if args.synthetic:
-        from tests.report.synth import DemoSpec, make_run
+        from sas_pipe.testing.report_log import DemoSpec
+        from sas_pipe.testing.runs import make_run
 
         tmp = tempfile.TemporaryDirectory()
-        args.run_dir = make_run(Path(tmp.name), (DemoSpec("demo_0000", args.steps),
-                                                 DemoSpec("demo_0001", args.steps)))
+        args.run_dir = make_run(Path(tmp.name), logs=(DemoSpec("demo_0000", args.steps),
+                                                      DemoSpec("demo_0001", args.steps)))
     if args.run_dir is None:
         ap.error("give RUN_DIR or --synthetic")
     _prepare(args.run_dir)

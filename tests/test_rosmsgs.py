@@ -16,7 +16,7 @@ from sas_pipe import constants as C
 from sas_pipe.logs import decode, msgdef, type_hash, typestore
 from sas_pipe.logs.types import build, msg_dir, qos_yaml
 from sas_pipe.logs.writer import stamp
-from tests import messages as M
+from sas_pipe.testing import messages as M
 
 ROOT = Path(__file__).resolve().parents[1]
 

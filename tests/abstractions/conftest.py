@@ -1,4 +1,4 @@
-"""Factories for synthetic runs: RUN/logs/*.mcap written by tests/abstractions/synthlog.py."""
+"""Factories for synthetic runs: RUN/logs/*.mcap written by sas_pipe/testing/featurize_log.py."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.abstractions.synthlog import LogSpec, write_log
+from sas_pipe.testing import runs
+from sas_pipe.testing.featurize_log import LogSpec
 
 
 @pytest.fixture
@@ -14,10 +15,6 @@ def make_run(tmp_path):
     """make_run(spec, spec, ...) -> a run directory with one log per spec (named by demo_id)."""
 
     def make(*specs: LogSpec) -> Path:
-        run = tmp_path / "run"
-        (run / "logs").mkdir(parents=True, exist_ok=True)
-        for spec in specs or (LogSpec(),):
-            write_log(run / "logs" / f"{spec.demo_id}.mcap", spec)
-        return run
+        return runs.make_run(tmp_path / "run", logs=specs or (LogSpec(),))
 
     return make

@@ -7,7 +7,7 @@ import pytest
 from sas_pipe.abstractions.blob_detect import detect_blobs
 from sas_pipe.abstractions.program import ProgramInputError, as_message
 from sas_pipe.abstractions.registry import SENSORS
-from tests.abstractions.synthlog import H, W, bgr
+from sas_pipe.testing.featurize_log import H, W, bgr
 
 
 def canvas():

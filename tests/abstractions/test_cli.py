@@ -5,7 +5,7 @@ from click.testing import CliRunner
 
 from sas_pipe import constants as C
 from sas_pipe.cli import main
-from tests.abstractions.synthlog import LogSpec
+from sas_pipe.testing.featurize_log import LogSpec
 
 
 def invoke(*args):

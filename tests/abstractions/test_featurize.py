@@ -16,9 +16,9 @@ from sas_pipe.abstractions.config import FeaturizeConfig, load_config
 from sas_pipe.abstractions.featurize import featurize, featurize_stream
 from sas_pipe.abstractions.registry import all_programs
 from sas_pipe.abstractions.step import StepFeaturizer
-from tests.abstractions import synthlog
-from tests.abstractions.synthlog import LogSpec, write_log
-from tests.messages import make_reader
+from sas_pipe.testing import featurize_log as synthlog
+from sas_pipe.testing.featurize_log import LogSpec, write_log
+from sas_pipe.testing.messages import make_reader
 
 ALL = FeaturizeConfig(all_programs=True)
 

@@ -1,7 +1,7 @@
 """The programs on a real recorded demonstration against the simulator's truth in its /tf.
 
 One default demonstration (seed 0), recorded by the real recorder (PyBullet) once per suite, is
-then featurized by the stage and checked by tests/abstractions/truth.py, which the featurizer does
+then featurized by the stage and checked by sas_pipe/testing/featurize_truth.py, which the featurizer does
 not use: door blob centroid vs the door panel's centre projected through the camera, nulls vs
 the panel's visibility, sonar hole vs the true bearing of the doorway's open part.
 """
@@ -14,7 +14,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.featurize import featurize
-from tests.abstractions.truth import check_log
+from sas_pipe.testing.featurize_truth import check_log
 
 
 @pytest.fixture(scope="module")

@@ -15,10 +15,10 @@ from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from sas_pipe.errors import SasPipeError
-from tests.abstractions.synthlog import LogSpec, write_log
+from sas_pipe.testing.featurize_log import LogSpec, write_log
 from tests.evaluate.conftest import policy_segment
 from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
-from tests.select.test_cli import make_run as make_select_run
+from tests.select.test_cli import select_run
 
 
 def _invoke(*args):
@@ -117,7 +117,7 @@ def _nan_in(df):
                    "says so; after the fix the re-run's selection/ is byte-identical to a clean "
                    "run's")
 def test_select_leaves_a_bad_table_out(tmp_path):
-    run, lib = make_select_run(tmp_path)
+    run, lib = select_run(tmp_path)
     table = run / "features" / "d1.parquet"
     good = table.read_bytes()
     meta = pl.read_parquet_metadata(table)

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
+from sas_pipe.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
-from tests.abstractions.synthlog import LogSpec
 
 
 def _featurize(run, *extra):

@@ -18,7 +18,7 @@ from ruamel.yaml import YAML
 from sas_pipe import constants as C
 from sas_pipe.logs import open_log, type_hash
 from sas_pipe.logs.writer import EPOCH_NS, start_time_ns
-from tests.messages import make_reader as mcap_ros2_reader
+from sas_pipe.testing.messages import make_reader as mcap_ros2_reader
 
 DEMO = "demo-000000.mcap"
 

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from sas_pipe.refine.learner import explore, goal_return, power_update, shifted_weight
-from sas_pipe.refine.loop import CurveSpec, Result, RoundStore, run_curves
-
-STARTS = np.linspace(-1.0, 1.0, 8)
+from sas_pipe.refine.loop import CurveSpec, RoundStore, run_curves
+from sas_pipe.testing.toy_tasks import STARTS, goal_episodes, lq_episodes
 
 
 def test_power_update_is_the_weighted_mean_of_the_best_samples():
@@ -46,18 +45,6 @@ def test_exploration_noise_has_the_asked_spread_per_column():
     np.testing.assert_allclose(eps.std(axis=(0, 1)), [0.1, 2.0], rtol=0.03)
 
 
-def lq_episodes(requests):
-    """1-D linear-Gaussian control, one step: x1 = x0 + u, u = theta . [x0, 1], reward
-    exp(-x1^2 / (2 0.3^2)) >= 0 (lowest possible 0). Optimum theta = [-1, 0] (x1 = 0 from every
-    start)."""
-    out = []
-    for q in requests:
-        x0 = STARTS[q.start]
-        x1 = (1.0 + q.params[0, 0]) * x0 + q.params[1, 0]
-        out.append(Result(abs(x1) < 0.1, float(np.exp(-x1 ** 2 / (2 * 0.3 ** 2))), 0.0))
-    return out
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_known_answer_linear_gaussian_control(seed):
     spec = CurveSpec(("lq", "linear", "zero"), np.zeros((2, 1)), np.full((2, 1), 0.3),
@@ -66,24 +53,6 @@ def test_known_answer_linear_gaussian_control(seed):
     np.testing.assert_allclose(rounds[-1].theta.ravel(), [-1.0, 0.0], atol=0.05)
     assert rounds[0].eval_return.mean() < 0.4 and rounds[-1].eval_return.mean() > 0.99
     assert rounds[-1].eval_success.all()
-
-
-HORIZON = 20
-
-
-def goal_episodes(requests):
-    """A 1-D reaching task with the segment's reward: x_{t+1} = x_t + theta . [x_t, 1], the goal
-    |x| < 0.05, -1 a step, +1000 at the goal, at most HORIZON steps."""
-    out = []
-    for q in requests:
-        x, steps, ok = 2.0 * STARTS[q.start], HORIZON, False
-        for i in range(HORIZON):
-            if abs(x) < 0.05:
-                ok, steps = True, i + 1
-                break
-            x = x + q.params[0, 0] * x + q.params[1, 0]
-        out.append(Result(ok, goal_return(ok, steps, 1000.0), -HORIZON, steps))
-    return out
 
 
 def test_refining_a_policy_that_always_succeeds_does_not_make_it_worse_on_average():

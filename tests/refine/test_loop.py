@@ -9,8 +9,7 @@ import pytest
 
 from sas_pipe.refine.loop import CurveSpec, RoundStore, run_curves
 from sas_pipe.refine.store import FileRoundStore
-
-from .test_learner import STARTS, lq_episodes
+from sas_pipe.testing.toy_tasks import STARTS, lq_episodes
 
 
 def _specs(digest: str = "d") -> list[CurveSpec]:

@@ -10,7 +10,8 @@ import pytest
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.featurize import featurize
 from sas_pipe.engine import EngineConfig
-from tests.report.synth import DemoSpec, make_run
+from sas_pipe.testing.report_log import DemoSpec
+from sas_pipe.testing.runs import make_run
 from tests.report.synth_selection import write_selection
 
 DEMOS = (DemoSpec("demo_0000", 60), DemoSpec("demo_0001", 66))
@@ -28,7 +29,7 @@ def rerun_strict():
 
 
 def build_run(run_dir: Path, *, selection: bool = True) -> Path:
-    make_run(run_dir, DEMOS)
+    make_run(run_dir, logs=DEMOS)
     featurize(run_dir, FeaturizeConfig(), EngineConfig(progress=False))
     if selection:
         write_selection(run_dir)

@@ -8,7 +8,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.demo_log import read_demo_log_file
-from tests.report.synth import DemoSpec, K, base_x, write_log
+from sas_pipe.testing.report_log import DemoSpec, K, base_x, write_log
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_segments_and_metadata(demo):
 
 
 def test_log_without_segments_is_rejected(tmp_path):
-    from tests import messages as rosmsgs
+    from sas_pipe.testing import messages as rosmsgs
 
     path = tmp_path / "empty.mcap"
     with path.open("wb") as f:

@@ -9,7 +9,7 @@ from sas_pipe import constants as C
 from sas_pipe.report import recording as R
 from sas_pipe.report.readback import component_values
 from sas_pipe.report.scene import frame_shapes, link_shapes, room_shapes
-from tests.report.synth import ROOM_JSON
+from sas_pipe.testing.report_log import ROOM_JSON
 
 URDF = b"""<robot name="t">
   <material name="blue"><color rgba="0 0 1 1"/></material>

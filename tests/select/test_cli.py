@@ -9,7 +9,8 @@ from click.testing import CliRunner
 
 from sas_pipe.constants import RANGES_METADATA_KEY
 from sas_pipe.select.cli import command
-from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo, write_demo
+from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo
+from sas_pipe.testing.runs import make_run
 
 
 def run(*args):
@@ -28,22 +29,20 @@ def one_line_error(res, *needles):
     return lines[0]
 
 
-def make_run(tmp_path, n=3, spec=None, edit=None):
+def select_run(tmp_path, n=3, spec=None, edit=None):
+    """(run, library): n synthetic feature tables d0.. (edit(k, df, ranges) may damage one)."""
     spec = spec or SyntheticSpec()
-    feats = tmp_path / "run" / "features"
+    tables = []
     for k in range(n):
-        df = synthetic_demo(spec, f"d{k}", k)
-        ranges = spec.ranges()
-        if edit:
-            df, ranges = edit(k, df, ranges)
-        write_demo(df, feats / f"d{k}.parquet", ranges)
+        df, ranges = synthetic_demo(spec, f"d{k}", k), spec.ranges()
+        tables.append((f"d{k}", *(edit(k, df, ranges) if edit else (df, ranges))))
     lib = tmp_path / "lib.toml"
     lib.write_text(spec.library_toml())
-    return tmp_path / "run", lib
+    return make_run(tmp_path / "run", tables=tables), lib
 
 
 def test_prints_chosen_space_per_segment(tmp_path):
-    runp, lib = make_run(tmp_path)
+    runp, lib = select_run(tmp_path)
     res = run(runp, "--abstractions", lib, "--basis", "linear", "--workers", 1)
     assert res.exit_code == 0, res.output
     assert "one: sig (heldout" in res.output and "two: sig (heldout" in res.output
@@ -62,7 +61,7 @@ def test_nan_names_column_and_demonstration(tmp_path):
             df = df.with_columns(pl.when(pl.col("step") == 7).then(float("nan"))
                                  .otherwise(pl.col("s.noise_b.v2")).alias("s.noise_b.v2"))
         return df, ranges
-    runp, lib = make_run(tmp_path, edit=edit)
+    runp, lib = select_run(tmp_path, edit=edit)
     res = run(runp, "--abstractions", lib)
     one_line_error(res, "s.noise_b.v2", "'d1'", "NaN")
     # the batch policy: d1 is left out, the selection is over the other two (exit 4)
@@ -78,7 +77,7 @@ def test_infinity_in_motor_column(tmp_path):
             df = df.with_columns(pl.when(pl.col("step") == 3).then(float("inf"))
                                  .otherwise(pl.col("m.drive.turn")).alias("m.drive.turn"))
         return df, ranges
-    runp, lib = make_run(tmp_path, edit=edit)
+    runp, lib = select_run(tmp_path, edit=edit)
     one_line_error(run(runp, "--abstractions", lib), "m.drive.turn", "'d2'")
 
 
@@ -88,7 +87,7 @@ def test_schemas_disagree_names_both_files(tmp_path):
             df = df.drop("s.noise_a.v1")
             ranges = {c: r for c, r in ranges.items() if c != "s.noise_a.v1"}
         return df, ranges
-    runp, lib = make_run(tmp_path, edit=edit)
+    runp, lib = select_run(tmp_path, edit=edit)
     one_line_error(run(runp, "--abstractions", lib), "d2.parquet", "d0.parquet",
                    "s.noise_a.v1")
 
@@ -98,32 +97,32 @@ def test_declared_ranges_disagree(tmp_path):
         if k == 1:
             ranges = dict(ranges, **{"s.sig.v0": [0.0, 2.0]})
         return df, ranges
-    runp, lib = make_run(tmp_path, edit=edit)
+    runp, lib = select_run(tmp_path, edit=edit)
     one_line_error(run(runp, "--abstractions", lib), "d1.parquet", "d0.parquet", "s.sig.v0")
 
 
 def test_missing_declared_range_for_rbf(tmp_path):
     def edit(k, df, ranges):
         return df, {c: r for c, r in ranges.items() if c != "s.sig.v1"}
-    runp, lib = make_run(tmp_path, edit=edit)
+    runp, lib = select_run(tmp_path, edit=edit)
     one_line_error(run(runp, "--abstractions", lib), "s.sig.v1", "declared range")
     # the linear basis needs no ranges
     assert run(runp, "--abstractions", lib, "--basis", "linear").exit_code == 0
 
 
 def test_library_pattern_matching_nothing(tmp_path):
-    runp, lib = make_run(tmp_path)
+    runp, lib = select_run(tmp_path)
     lib.write_text('[[abstraction]]\nname = "X"\nsensors = ["s.nothing.*"]\nmotor = "drive"\n')
     one_line_error(run(runp, "--abstractions", lib), "'X'", "s.nothing.*")
 
 
 def test_default_library_on_foreign_tables(tmp_path):
-    runp, _ = make_run(tmp_path)
+    runp, _ = select_run(tmp_path)
     one_line_error(run(runp), "abstraction", "matches no column")
 
 
 def test_bad_options(tmp_path):
-    runp, lib = make_run(tmp_path)
+    runp, lib = select_run(tmp_path)
     one_line_error(run(runp, "--abstractions", lib, "--rho", "1.5"), "rho")
     one_line_error(run(runp, "--abstractions", lib, "--reward", "column"), "reward")
     res = run(runp, "--criterion", "magic")
@@ -150,7 +149,7 @@ def test_ranges_metadata_not_json(tmp_path):
 
 
 def test_one_demonstration_falls_back_to_paper_and_says_so(tmp_path):
-    runp, lib = make_run(tmp_path, n=1)
+    runp, lib = select_run(tmp_path, n=1)
     res = run(runp, "--abstractions", lib, "--basis", "linear")   # default: heldout
     assert res.exit_code == 0, res.output
     assert "note: the heldout criterion needs 2 or more demonstrations; chosen by paper" \

@@ -1,4 +1,5 @@
-"""Small synthetic Spangle logs for the featurize tests, written with the real MCAP writer.
+"""Small synthetic Spangle logs for the featurize tests (and benchmarks/featurize.py), written
+by sas_pipe.testing.logwriter.
 
 Everything a step carries is a simple function of the step index, so tests can compute the
 expected features independently: the arm moves linearly, the door rectangle slides right one
@@ -19,10 +20,11 @@ import cv2
 import numpy as np
 
 from sas_pipe import constants as C
-from tests import messages as M
-from tests import messages as rosmsgs
+from sas_pipe.testing import logwriter
+from sas_pipe.testing import messages as M
+from sas_pipe.testing import messages as rosmsgs
 
-DT_NS = 50_000_000  # 20 Hz
+DT_NS = logwriter.DT_NS  # 20 Hz
 W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
 
 
@@ -99,6 +101,9 @@ class LogSpec:
     reversed_order: bool = False  # write the steps last to first (log times unchanged)
     empty: tuple[str, ...] = ()  # topics whose channel is in the log with no message on it
 
+    def write(self, target: Path | io.BytesIO) -> Path | io.BytesIO:
+        return write_log(target, self)
+
 
 def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
     t = step * DT_NS / 1e9
@@ -134,36 +139,20 @@ def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
     return [seg_msg] + out if step % 2 == 0 else out + [seg_msg]
 
 
+def _steps(spec: LogSpec):
+    steps = range(spec.n_steps)
+    for step in reversed(steps) if spec.reversed_order else steps:
+        messages = []
+        for topic, msg in _messages(spec, step):
+            if topic in spec.omit or topic in spec.empty:
+                continue
+            if topic in spec.schema_override:   # a message of the wrong type's layout
+                msg = {"header": rosmsgs.header(0.0), "index": 0, "name": "x"}
+            messages.append((topic, msg))
+        yield step, messages
 
 
 def write_log(target: Path | io.BytesIO, spec: LogSpec | None = None) -> Path | io.BytesIO:
     spec = spec or LogSpec()
-    if isinstance(target, Path):
-        target.parent.mkdir(parents=True, exist_ok=True)
-    stream = target.open("wb") if isinstance(target, Path) else target
-    try:
-        writer = rosmsgs.make_writer(stream)
-        schemas: dict[str, Any] = {}
-        for topic in spec.empty:  # a channel nobody published on: mcap's own writer below
-            schema = writer.register_msgdef(C.TOPIC_TYPES[topic],
-                                            rosmsgs.msgdef(C.TOPIC_TYPES[topic]))
-            writer._writer.register_channel(topic, "cdr", schema.id)
-        steps = range(spec.n_steps)
-        for step in reversed(steps) if spec.reversed_order else steps:
-            for topic, msg in _messages(spec, step):
-                if topic in spec.omit or topic in spec.empty:
-                    continue
-                datatype = spec.schema_override.get(topic, C.TOPIC_TYPES[topic])
-                if topic not in schemas:
-                    schemas[topic] = writer.register_msgdef(datatype, rosmsgs.msgdef(datatype))
-                if datatype != C.TOPIC_TYPES[topic]:
-                    msg = {"header": rosmsgs.header(0.0), "index": 0, "name": "x"}
-                writer.write_message(topic, schemas[topic], msg, log_time=step * DT_NS,
-                                     publish_time=step * DT_NS)
-        writer.add_metadata(C.METADATA_NAME, {"demo_id": spec.demo_id, "seed": "0",
-                                              "version": "test", "success": "true"})
-        writer.finish()
-    finally:
-        if isinstance(target, Path):
-            stream.close()
-    return target
+    return logwriter.write_log(target, _steps(spec), demo_id=spec.demo_id,
+                               datatypes=spec.schema_override, empty=spec.empty)

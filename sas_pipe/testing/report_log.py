@@ -1,4 +1,5 @@
-"""Small synthetic Spangle demonstrations for the report tests, written with the real MCAP writer.
+"""Small synthetic Spangle demonstrations for the report tests (and benchmarks/report.py),
+written by sas_pipe.testing.logwriter.
 
 Every message is a simple function of the step, so tests know what the report must contain:
 the base drives along +x towards a door at x = 3 m (20 Hz), the cameras (10 Hz) see a blue door
@@ -19,10 +20,11 @@ import numpy as np
 
 from sas_pipe import constants as C
 from sas_pipe.data_files import data_path
-from tests import messages as M
-from tests import messages as rosmsgs
+from sas_pipe.testing import logwriter
+from sas_pipe.testing import messages as M
+from sas_pipe.testing import messages as rosmsgs
 
-DT_NS = 50_000_000  # 20 Hz control rate
+DT_NS = logwriter.DT_NS  # 20 Hz control rate
 W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
 K = [100.0, 0.0, W / 2, 0.0, 100.0, H / 2, 0.0, 0.0, 1.0]
 FRAMES = (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST, C.FRAME_CAMERA_LEFT,
@@ -137,6 +139,9 @@ class DemoSpec:
     n_steps: int = 60
     models: bool = True
 
+    def write(self, path: Path) -> Path:
+        return write_log(path, self)
+
     @property
     def n_frames(self) -> int:
         return (self.n_steps + 1) // 2
@@ -147,30 +152,10 @@ class DemoSpec:
 
 
 def write_log(path: Path, spec: DemoSpec = DemoSpec()) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("wb") as stream:
-        writer = rosmsgs.make_writer(stream)
-        schemas: dict[str, Any] = {}
-        for step in range(spec.n_steps):
-            for topic, msg in _messages(step, spec.n_steps):
-                if topic not in schemas:
-                    datatype = C.TOPIC_TYPES[topic]
-                    schemas[topic] = writer.register_msgdef(datatype, rosmsgs.msgdef(datatype))
-                writer.write_message(topic, schemas[topic], msg, log_time=step * DT_NS,
-                                     publish_time=step * DT_NS)
-        writer.add_metadata(C.METADATA_NAME, {"demo_id": spec.demo_id, "seed": "0",
-                                              "version": "test", "success": "true"})
-        if spec.models:  # what record attaches: the room and the two URDFs
-            writer.add_attachment(0, 0, "model/room.json", "application/json", ROOM_JSON)
-            for name in ("door.urdf", "spangle.urdf"):
-                writer.add_attachment(0, 0, f"model/{name}", C.ATTACHMENT_MEDIA_URDF,
-                                      data_path(name).read_bytes())
-        writer.finish()
-    return path
-
-
-def make_run(run_dir: Path, specs: tuple[DemoSpec, ...] = (DemoSpec(),)) -> Path:
-    """A run directory with logs for `specs` (no features, no selection yet)."""
-    for spec in specs:
-        write_log(run_dir / C.LOGS_DIR / f"{spec.demo_id}.mcap", spec)
-    return run_dir
+    # what record attaches: the room and the two URDFs
+    models = ([("model/room.json", "application/json", ROOM_JSON)]
+              + [(f"model/{name}", C.ATTACHMENT_MEDIA_URDF, data_path(name).read_bytes())
+                 for name in ("door.urdf", "spangle.urdf")]) if spec.models else []
+    return logwriter.write_log(path, ((step, _messages(step, spec.n_steps))
+                                      for step in range(spec.n_steps)),
+                               demo_id=spec.demo_id, attachments=models)

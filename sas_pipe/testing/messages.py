@@ -1,7 +1,7 @@
-"""Plain-dict ROS 2 messages of the Spangle channels, as the tests' synthetic logs write them.
+"""Plain-dict ROS 2 messages of the Spangle channels, as the synthetic logs write them.
 
-One place for the message layout the synthetic-log writers of several test packages share
-(tests/abstractions/synthlog.py, tests/report/synth.py); each keeps its own values. The
+One place for the message layout the two synthetic demonstrations share (featurize_log,
+report_log); each keeps its own values. The
 synthetic logs are written, and test logs read back, with mcap-ros2-support's own encoder and
 decoder (`make_writer`, `make_reader`): an implementation independent of the project's
 rosbags-based reader and writer (sas_pipe.logs), from the same .msg definitions (`msgdef`).

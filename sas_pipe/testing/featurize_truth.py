@@ -1,6 +1,7 @@
 """Featurize against the simulator's truth on recorded logs (the issue's "must show" item 2).
 
-Used by tests/abstractions/test_real_log.py and benchmarks/featurize_truth.py. For a log: replays it through the same StepFeaturizer the stage uses (programs blob[door],
+Used by tests/abstractions/test_real_log.py and benchmarks/featurize_truth.py. For a log:
+replays it through the same StepFeaturizer the stage uses (programs blob[door],
 blob[handle], sonar_hole) and, from the log's /tf and camera_info (the recorder's true poses,
 which the featurizer itself never reads), computes per control step:
 
@@ -36,7 +37,7 @@ from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.abstractions.step import StepFeaturizer
-from tests.messages import make_reader
+from sas_pipe.testing.messages import make_reader
 
 OPEN_YAW_RAD = math.radians(30)
 try:  # the recorder's door geometry (truth only; the featurizer never uses it)
