@@ -37,10 +37,14 @@ SAMPLES = {
     "sensor_msgs/msg/JointState": {"header": M.header(0.1), "name": ["a", "b"],
                                    "position": [0.1, 0.2], "velocity": [0.0, 1.0],
                                    "effort": [3.0, 4.0]},
-    "geometry_msgs/msg/Twist": {"linear": VEC, "angular": VEC},
+    # distinct vectors, so that a decoder swapping fields or dropping one is caught
+    "geometry_msgs/msg/Twist": {"linear": VEC, "angular": {"x": 0.25, "y": 0.0, "z": -1.5}},
     "tf2_msgs/msg/TFMessage": {"transforms": [{
         "header": M.header(0.1, "world"), "child_frame_id": "base_link",
-        "transform": {"translation": VEC, "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}]},
+        "transform": {"translation": VEC, "rotation": {"x": 0.0, "y": 0.0, "z": 0.6, "w": 0.8}}},
+        {"header": M.header(0.2, "world"), "child_frame_id": "door",
+         "transform": {"translation": {"x": 3.0, "y": 0.5, "z": 1.0},
+                       "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}]},
     "sas_pipe_msgs/msg/Contacts": {"header": M.header(0.1), "gripper_touch": True,
                                    "gripper_beam": False, "name": ["wrist"],
                                    "in_contact": [True], "normal_force": [2.5]},
@@ -82,23 +86,43 @@ def test_round_trip_through_both_decoders(datatype):
     schema = Schema(id=1, name=datatype, encoding="ros2msg", data=msgdef(datatype).encode())
     theirs = DecoderFactory().decoder_for("cdr", schema)(data)
     ours = decode(datatype, data)
-    for key, value in SAMPLES[datatype].items():
-        if key in ("header", "linear", "angular", "transforms", "roi"):
-            continue
-        got, other = getattr(ours, key), getattr(theirs, key)
-        if isinstance(value, bytes):
-            assert bytes(got) == bytes(other) == value
-        elif isinstance(value, list):
-            assert list(np.asarray(got).tolist()) == list(other)
-            if all(isinstance(v, str) for v in value):
-                assert list(other) == value     # names: exact (approx refuses strings)
-            else:
-                # LaserScan fields are float32 on the wire: compare at float32 precision.
-                assert list(other) == pytest.approx(value, rel=1e-6)
-        elif isinstance(value, str):
-            assert got == other == value
+    _same(SAMPLES[datatype], ours, theirs, datatype)
+
+
+def _same(value, got, other, where: str) -> None:
+    """Both decoded messages hold `value`, recursing into nested messages and sequences of
+    them (Twist's vectors, TFMessage's transforms, headers, CameraInfo's roi)."""
+    if isinstance(value, dict):
+        for key, sub in value.items():
+            _same(sub, getattr(got, key), getattr(other, key), f"{where}.{key}")
+    elif isinstance(value, bytes):
+        assert bytes(got) == bytes(other) == value, where
+    elif isinstance(value, list) and value and isinstance(value[0], dict):
+        assert len(got) == len(other) == len(value), where
+        for k, sub in enumerate(value):
+            _same(sub, got[k], other[k], f"{where}[{k}]")
+    elif isinstance(value, list):
+        assert len(got) == len(other) == len(value), where
+        if all(isinstance(v, str) for v in value):
+            assert list(got) == list(other) == value, where  # names: exact
         else:
-            assert got == other == pytest.approx(value, rel=1e-6)
+            # LaserScan fields are float32 on the wire: compare at float32 precision.
+            assert list(np.asarray(got).tolist()) == list(other), where
+            assert list(other) == pytest.approx(value, rel=1e-6), where
+    elif isinstance(value, (str, bool)):
+        assert got == other == value, where
+    else:
+        assert got == other == pytest.approx(value, rel=1e-6), where
+
+
+def test_nested_fields_are_compared():
+    """The comparison above reaches the nested values: a Twist whose angular.z differs fails."""
+    datatype = "geometry_msgs/msg/Twist"
+    data = _mcap_ros2_bytes(datatype, SAMPLES[datatype])
+    changed = {"linear": VEC, "angular": {"x": 0.25, "y": 0.0, "z": 7.0}}
+    ours = decode(datatype, data)
+    with pytest.raises(AssertionError, match="angular.z"):
+        _same(changed, ours, ours, datatype)
 
 
 def test_own_types_come_from_the_ros_package_msg_files():

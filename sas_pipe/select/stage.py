@@ -326,14 +326,18 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
         for i, r in enumerate(seg_rows):
             for c in BOOT_CRITERIA:
                 r[f"win_rate_{c}"] = float(rates[c][i]) if rates is not None else math.nan
-        chosen[segment] = _rank_segment(seg_rows, cfg, effective_criterion(cfg, red.n_folds))
+        chosen[segment] = rank_segment(seg_rows, cfg, effective_criterion(cfg, red.n_folds))
         rows.extend(seg_rows)
     for r in rows:
         r["flags"] = ",".join(r["flags"])
-    return _frame(rows), fits, chosen
+    return selection_frame(rows), fits, chosen
 
 
-def _rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> str | None:
+def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> str | None:
+    """Rank one segment's rows (dicts with `eligible`, the CRITERION_COLUMNS scores,
+    `rss_value`, `win_rate_<criterion>`, a `flags` list) in place: rank_<criterion> for every
+    criterion, then rank, selected, score, margin, margin_rel, near_tie by `criterion`.
+    Returns the chosen abstraction (None when no row is eligible)."""
     eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
     for crit, col in CRITERION_COLUMNS.items():
         ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
@@ -407,7 +411,8 @@ _SCHEMA = {
 }
 
 
-def _frame(rows: list[dict]) -> pl.DataFrame:
+def selection_frame(rows: list[dict]) -> pl.DataFrame:
+    """selection.parquet's table from ranked rows (flags joined by commas)."""
     return pl.DataFrame([{k: r.get(k) for k in _SCHEMA} for r in rows], schema=_SCHEMA,
                         orient="row") if rows else pl.DataFrame(schema=_SCHEMA)
 

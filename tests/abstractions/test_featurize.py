@@ -45,35 +45,40 @@ def test_one_row_per_step_with_key_columns_and_float64_features(make_run):
     assert len(features) == 63 and all(schema[c] == pl.Float64 for c in features)
 
 
+def check_row(step: int, row: dict) -> None:
+    """The features of `step` of a synthetic log, against the closed forms the log was drawn
+    from (sas_pipe.testing.featurize_log): an independent computation, not the featurizer."""
+    q = synthlog.joint_positions(step)
+    assert row["s.arm.q3"] == q["wrist_roll"] and row["s.grasped_arm.q1"] == q["shoulder_pitch"]
+    # motor programs: m = the previous step's command (0 before the first), a = the change
+    u = synthlog.arm_command(step)
+    u0 = synthlog.arm_command(step - 1) if step else dict.fromkeys(u, 0.0)
+    assert row["m.arm.q2"] == u0["elbow_pitch"]
+    assert row["a.arm.q2"] == pytest.approx(u["elbow_pitch"] - u0["elbow_pitch"])
+    g, g0 = synthlog.gripper_setpoint(step), synthlog.gripper_setpoint(step - 1) * (step > 0)
+    assert row["m.arm.gripper"] == g0 and row["a.arm.gripper"] == pytest.approx(g - g0)
+    speed0 = 0.3 - 0.01 * (step - 1) if step else 0.0
+    assert row["m.navigation.speed"] == pytest.approx(speed0)
+    assert row["m.navigation.speed"] + row["a.navigation.speed"] == pytest.approx(
+        0.3 - 0.01 * step)
+    # Camera frames exist on even steps only; odd steps keep the previous frame.
+    frame = step - step % 2
+    x, _, w, h = synthlog.door_rect(frame)
+    assert row["s.blob.door.x"] == pytest.approx((x + w / 2) / synthlog.W)
+    assert row["s.blob.door.h"] == pytest.approx(h / synthlog.H)
+    # The wrist marker is drawn in frames 0..6 only: null from step 8 on.
+    assert (row["s.blob.wrist.x"] is None) == (step >= 8)
+    assert (row["s.blob_distance.handle_wrist.dx"] is None) == (step >= 8)
+    # The doorway between sonars 0 and 3 (the wall is at 2 m).
+    assert row["s.sonar_hole.angle_center"] == pytest.approx(1.5 * 2 * math.pi / 24)
+    assert row["s.sonar_object.dist_center"] == pytest.approx(1.0 + 0.01 * step, abs=1e-6)
+
+
 def test_values_follow_the_log_and_the_latest_camera_frame(make_run):
     run = make_run(LogSpec(n_steps=12))
     featurize(run, ALL)
-    df = table(run)
-    for step, row in enumerate(df.iter_rows(named=True)):
-        q = synthlog.joint_positions(step)
-        assert row["s.arm.q3"] == q["wrist_roll"] and row["s.grasped_arm.q1"] == q["shoulder_pitch"]
-        # motor programs: m = the previous step's command (0 before the first), a = the change
-        u = synthlog.arm_command(step)
-        u0 = synthlog.arm_command(step - 1) if step else dict.fromkeys(u, 0.0)
-        assert row["m.arm.q2"] == u0["elbow_pitch"]
-        assert row["a.arm.q2"] == pytest.approx(u["elbow_pitch"] - u0["elbow_pitch"])
-        g, g0 = synthlog.gripper_setpoint(step), synthlog.gripper_setpoint(step - 1) * (step > 0)
-        assert row["m.arm.gripper"] == g0 and row["a.arm.gripper"] == pytest.approx(g - g0)
-        speed0 = 0.3 - 0.01 * (step - 1) if step else 0.0
-        assert row["m.navigation.speed"] == pytest.approx(speed0)
-        assert row["m.navigation.speed"] + row["a.navigation.speed"] == pytest.approx(
-            0.3 - 0.01 * step)
-        # Camera frames exist on even steps only; odd steps keep the previous frame.
-        frame = step - step % 2
-        x, _, w, h = synthlog.door_rect(frame)
-        assert row["s.blob.door.x"] == pytest.approx((x + w / 2) / synthlog.W)
-        assert row["s.blob.door.h"] == pytest.approx(h / synthlog.H)
-        # The wrist marker is drawn in frames 0..6 only: null from step 8 on.
-        assert (row["s.blob.wrist.x"] is None) == (step >= 8)
-        assert (row["s.blob_distance.handle_wrist.dx"] is None) == (step >= 8)
-        # The doorway between sonars 0 and 3 (the wall is at 2 m).
-        assert row["s.sonar_hole.angle_center"] == pytest.approx(1.5 * 2 * math.pi / 24)
-        assert row["s.sonar_object.dist_center"] == pytest.approx(1.0 + 0.01 * step, abs=1e-6)
+    for step, row in enumerate(table(run).iter_rows(named=True)):
+        check_row(step, row)
 
 
 def test_tables_open_in_pyarrow_and_duckdb_with_the_declared_ranges(make_run):
@@ -168,7 +173,10 @@ def test_online_step_api_gives_the_offline_table(tmp_path):
         current = message.log_time
         online.update(channel.topic, decoded)
     rows.append(online.features())
-    for c in offline.feature_columns:
+    assert len(rows) == 10
+    for step, row in enumerate(rows):    # online, against the log's closed forms
+        check_row(step, row)
+    for c in offline.feature_columns:    # and every column exactly as the offline table
         assert offline.columns[c] == [r[c] for r in rows], c
 
 

@@ -1,7 +1,8 @@
 """A small selection in select's output layout (docs/select.md), computed here from the tables.
 
-Independent of select's algorithm on purpose: the report must draw whatever select wrote, so
-these tests fix the numbers themselves. Fits are plain least squares in select's own `Basis`
+Independent of select's fitting on purpose: the report must draw whatever select wrote, so
+these tests fix the numbers themselves; the ranking (rank, margin, near-tie) is select's own
+`rank_segment`, so no second definition of the decision exists to drift. Fits are plain least squares in select's own `Basis`
 (so `load_fits` evaluates them), the error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and
 b = Phi^T R (R the undiscounted return to go), trends are that error on every prefix.
 """
@@ -16,7 +17,7 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.config import CRITERION_COLUMNS
+from sas_pipe.select.config import CRITERION_COLUMNS, SelectConfig
 from sas_pipe.select.outputs import (
     FITS_FILE,
     SELECTION_FILE,
@@ -25,6 +26,7 @@ from sas_pipe.select.outputs import (
     Fit,
     fits_frame,
 )
+from sas_pipe.select.stage import rank_segment, selection_frame
 
 # name -> (sensor columns, motor program)
 SPACES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -82,13 +84,16 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
             w_v = np.linalg.lstsq(phi, ret, rcond=None)[0]
             e = _error(phi, ret)
             resid = float(((phi @ w_pi - acts) ** 2).sum())
+            resid_v = float(((phi @ w_v - ret) ** 2).sum())
             n = len(ret)
             rows.append({"segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
                          "n_basis": basis.n_basis, "n_demos": len(parts), "n_samples": n,
                          "e_value": e, "e_policy": resid,
                          "bic": n * np.log(max(e + ret @ ret, 1e-12) / n)
                          + basis.n_basis * np.log(n),
-                         "heldout": e * 1.1, "eligible": motor in active[seg]})
+                         "heldout": e * 1.1, "rss_value": resid_v, "eligible": motor in active[seg],
+                         **{f"win_rate_{c}": float("nan") for c in CRITERION_COLUMNS},
+                         "flags": []})
             fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
             longest = max(p.height for p in parts)
             for step in range(longest):
@@ -97,30 +102,14 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
                                "error": _error(np.vstack([a for a, _ in pre]),
                                                np.concatenate([b for _, b in pre])),
                                "n_samples": sum(len(b) for _, b in pre)})
-    table = pl.DataFrame(rows)
-    score_col = CRITERION_COLUMNS[criterion]
-    ranked = []
+    # Ranked by select's own rule (the numbers are this module's, the decision select's), so
+    # the report is tested on exactly the decision columns select writes.
+    cfg = SelectConfig(criterion=criterion, bootstrap_draws=0)
     for seg in C.SEGMENTS:
-        part = table.filter(pl.col("segment") == seg)
-        elig = part.filter(pl.col("eligible")).sort(score_col)
-        order = {a: i + 1 for i, a in enumerate(elig["abstraction"])}
-        by = {crit: {a: i + 1 for i, a in enumerate(
-            part.filter(pl.col("eligible")).sort(col)["abstraction"])}
-            for crit, col in CRITERION_COLUMNS.items()}
-        best = elig[score_col][0] if elig.height else None
-        second = elig[score_col][1] if elig.height > 1 else None
-        for r in part.iter_rows(named=True):
-            rank = order.get(r["abstraction"])
-            sel = rank == 1
-            margin = ((second - best) if sel and second is not None
-                      else (r[score_col] - best) if best is not None else None)
-            ranked.append({**r, "rank": rank, "selected": sel, "criterion": criterion,
-                           "score": r[score_col], "margin": margin,
-                           "margin_rel": None if margin is None else margin / abs(best),
-                           "near_tie": False,
-                           **{f"rank_{c}": by[c].get(r["abstraction"]) for c in by}})
-    table = pl.DataFrame(ranked, schema_overrides={
-        "rank": pl.Int64, **{f"rank_{c}": pl.Int64 for c in CRITERION_COLUMNS}})
+        rank_segment([r for r in rows if r["segment"] == seg], cfg, criterion)
+    for r in rows:
+        r["flags"] = ",".join(r["flags"])
+    table = selection_frame(rows)
     out = run_dir / C.SELECTION_DIR
     out.mkdir(parents=True, exist_ok=True)
     pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
