@@ -13,9 +13,27 @@ from pathlib import Path
 import pytest
 
 from sas_pipe import constants as C
+from sas_pipe import engine as engine_module
 from sas_pipe.engine import EngineConfig
 
 RECORDED_SEEDS = (0, 1)
+
+
+@pytest.fixture(autouse=True)
+def ray_only_in_slow_tests(request, monkeypatch):
+    """Starting Ray takes seconds: a test that does must carry the `slow` marker (so that
+    `-m "not slow"` is a quick pass), and one that does not fails here instead."""
+    if request.node.get_closest_marker("slow") is None:
+        original = engine_module._ray_backend
+
+        def refuse(*args, **kwargs):
+            try:
+                import ray  # noqa: F401
+            except ImportError:   # the missing-Ray path starts nothing: let it say so
+                return original(*args, **kwargs)
+            raise AssertionError(f"{request.node.nodeid} starts Ray: mark it @pytest.mark.slow")
+
+        monkeypatch.setattr(engine_module, "_ray_backend", refuse)
 
 
 @pytest.fixture(scope="session")

@@ -81,19 +81,29 @@ def _frames_close(a: pl.DataFrame, b: pl.DataFrame) -> None:
             assert a[c].to_list() == b[c].to_list(), c
 
 
-def test_workers_and_ray_agree(tmp_path):
+def _engines_run(tmp_path):
     spec = SyntheticSpec(min_len=10, max_len=16)
     lib = write_run(tmp_path / "run", spec, 7, seed=5)
     cfg = SelectConfig(abstractions=lib, n_rbf=30)
     one = select(tmp_path / "run", cfg, ENG).selection
-    t1 = O.load_trends(tmp_path / "run")
+    return cfg, one, O.load_trends(tmp_path / "run")
+
+
+def test_one_and_two_workers_agree(tmp_path):
+    cfg, one, t1 = _engines_run(tmp_path)
     two = select(tmp_path / "run", cfg, EngineConfig(workers=2, progress=False)).selection
     _frames_close(one, two)
     _frames_close(t1, O.load_trends(tmp_path / "run"))
+
+
+@pytest.mark.slow   # starts Ray
+def test_ray_agrees_with_one_worker(tmp_path):
     pytest.importorskip("ray")
+    cfg, one, t1 = _engines_run(tmp_path)
     ray = select(tmp_path / "run", cfg, EngineConfig(workers=2, engine="ray",
                                                      progress=False)).selection
     _frames_close(one, ray)
+    _frames_close(t1, O.load_trends(tmp_path / "run"))
 
 
 def test_short_segment_flagged_singular_and_missing_segment_reported_empty(tmp_path):
