@@ -1,10 +1,12 @@
-"""Pieces every stage's click command shares: engine options and error handling."""
+"""Pieces every stage's click command shares: engine and verbosity options, error handling."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import click
@@ -13,6 +15,56 @@ from sas_pipe.engine import ENGINES, EngineConfig
 from sas_pipe.errors import BatchError, SasPipeError
 
 T = TypeVar("T")
+
+QUIET, NORMAL, VERBOSE = -1, 0, 1
+_OUTPUT_KEY = "sas_pipe.output"
+
+
+@dataclass(frozen=True)
+class Output:
+    """What a command prints at its verbosity (-q / -v). Errors are not this object's: they are
+    always printed (stderr, one line each), whatever the verbosity."""
+
+    level: int = NORMAL
+
+    @property
+    def progress(self) -> bool:
+        """A progress bar on stderr: on a terminal, unless -q."""
+        return self.level >= NORMAL and sys.stderr.isatty()
+
+    def summary(self, line: str, err: bool = False) -> None:
+        """A summary line (what the stage did, where it wrote): silenced by -q."""
+        if self.level >= NORMAL:
+            click.echo(line, err=err)
+
+    def items(self, lines: Iterable[str]) -> None:
+        """One line per item (a demonstration, log, table, rollout...): printed with -v only."""
+        if self.level >= VERBOSE:
+            for line in lines:
+                click.echo(line)
+
+
+def output_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """Add -q/--quiet and -v/--verbose; the command receives `out: Output`. With engine_options
+    (in either order) -q also turns the progress bar off."""
+
+    @click.option("--quiet", "-q", is_flag=True,
+                  help="Print only errors: no progress bar, no summary lines.")
+    @click.option("--verbose", "-v", is_flag=True,
+                  help="Also print one line per item (demonstration, log, table, rollout).")
+    @functools.wraps(f)
+    def wrapper(*args: Any, quiet: bool, verbose: bool, **kwargs: Any) -> Any:
+        if quiet and verbose:
+            fail("--quiet and --verbose together: give one of them", 2)
+        out = Output(QUIET if quiet else VERBOSE if verbose else NORMAL)
+        ctx = click.get_current_context(silent=True)
+        if ctx is not None:
+            ctx.meta[_OUTPUT_KEY] = out
+        if isinstance(kwargs.get("engine"), EngineConfig):   # engine_options ran first
+            kwargs["engine"] = dataclasses.replace(kwargs["engine"], progress=out.progress)
+        return f(*args, out=out, **kwargs)
+
+    return wrapper
 
 
 def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -29,9 +81,11 @@ def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
                 **kwargs: Any) -> Any:
         if workers < 1:
             fail(f"--workers must be >= 1, got {workers}", 2)
+        ctx = click.get_current_context(silent=True)
+        out = ctx.meta.get(_OUTPUT_KEY, Output()) if ctx is not None else Output()
         try:
             cfg = EngineConfig(workers=workers, engine=engine, ray_address=ray_address,
-                               progress=sys.stderr.isatty())
+                               progress=out.progress)
         except SasPipeError as exc:  # e.g. --engine ray without Ray installed
             fail(str(exc), getattr(exc, "exit_code", 1))
         return f(*args, engine=cfg, **kwargs)

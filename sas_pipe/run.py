@@ -47,8 +47,10 @@ class RunResult:
 @locks_run("run")
 def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         engine: EngineConfig | None = None,
-        echo: Callable[[str], None] = lambda line: None) -> RunResult:
-    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends.
+        echo: Callable[[str], None] = lambda line: None,
+        echo_items: Callable[[list[str]], None] = lambda lines: None) -> RunResult:
+    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends,
+    `echo_items` its lines per item (demonstration, table, space: `sas-pipe run -v`).
 
     Items that fail in a stage (sas_pipe.batch) do not stop the job: the later stages run on
     what was written, and BatchError names every failed item at the end (exit 4)."""
@@ -57,7 +59,7 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     from sas_pipe.record.pipeline import record
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
-    from sas_pipe.select.choices import choice_lines
+    from sas_pipe.select.choices import choice_lines, space_lines
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
@@ -85,15 +87,20 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
 
     rec = partial(record, run_dir, None, engine, demos=cfg.demos, seed=cfg.seed,
                   keep_failed=cfg.keep_failed)
+    echo_items(rec.item_lines())
     say(rec.line())
-    say(partial(featurize, run_dir, None, engine).line())
+    feat = partial(featurize, run_dir, None, engine)
+    echo_items(feat.item_lines())
+    say(feat.line())
     select_cfg = SelectConfig()
     sel = partial(select, run_dir, select_cfg, engine)
     result.chosen = dict(sel.chosen)
+    echo_items(space_lines(sel.selection))
     for line in choice_lines(sel.selection, select_cfg.criterion):
         say(line)
     rep = report(run_dir, ReportConfig())
     result.recording = rep.recording
+    echo_items([f"  {path}" for path in rep.figures])
     say(f"summary: {rep.summary}")
     say(f"recording: {rep.recording}")
     if failures:

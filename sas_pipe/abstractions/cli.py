@@ -9,7 +9,14 @@ import click
 
 from sas_pipe.abstractions.config import load_config
 from sas_pipe.abstractions.featurize import featurize
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
 
 
@@ -30,10 +37,11 @@ from sas_pipe.engine import EngineConfig
               "give several paths.")
 @click.argument("more_logs", nargs=-1, type=click.Path(path_type=Path))
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, library_path: Path | None, all_programs: bool | None,
             config_path: Path | None, logs: tuple[Path, ...], more_logs: tuple[Path, ...],
-            engine: EngineConfig) -> None:
+            engine: EngineConfig, out: Output) -> None:
     """Replay RUN_DIR/logs/ (and --logs) through the abstraction programs into
     RUN_DIR/features/<demo_id>.parquet."""
     if more_logs and not logs:
@@ -41,5 +49,6 @@ def command(run_dir: Path, library_path: Path | None, all_programs: bool | None,
                                "with --logs")
     cfg = load_config(config_path, library_path=library_path, all_programs=all_programs)
     summary, failed = batch_result(featurize, run_dir, cfg, engine, logs=[*logs, *more_logs])
-    click.echo(summary.line())
+    out.items(summary.item_lines())
+    out.summary(summary.line())
     end_batch(failed)   # a line per failed log, exit 4 (sas_pipe.batch)

@@ -174,10 +174,16 @@ class FeaturizeSummary:
     steps: int = 0
     failures: dict[str, str] = field(default_factory=dict)
     tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
+    statuses: dict[str, tuple[str, int]] = field(default_factory=dict)  # demo_id -> (status, steps)
 
     def line(self) -> str:
         return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
                 f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
+
+    def item_lines(self) -> list[str]:
+        """One line per log (`-v`): its table written or up to date, its steps."""
+        return [f"  {demo_id}: {status}, {steps} steps"
+                for demo_id, (status, steps) in self.statuses.items()]
 
 
 def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
@@ -219,6 +225,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
             continue
         summary.steps += done["n_steps"]
         summary.tables[done["demo_id"]] = done["table_digest"]
+        summary.statuses[done["demo_id"]] = (done["status"].replace("_", " "), done["n_steps"])
         if done["status"] == "written":
             summary.written += 1
         else:

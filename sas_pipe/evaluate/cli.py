@@ -6,7 +6,14 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
 
 
@@ -20,6 +27,13 @@ def _names(value: str | None, option: str = "") -> list[str] | None:
         raise click.BadParameter(f"{value!r} names nothing; leave the option out for the default",
                                  param_hint=option)
     return names
+
+
+def rollout_lines(table) -> list[str]:
+    """One line per rollout (`-v`): start, segment, role, space, outcome, steps."""
+    return [f"  {r['demo_id']} {r['segment']} {r['role']} {r['abstraction']}: "
+            f"{'success' if r['success'] else 'failure'} in {r['steps']} of {r['max_steps']} "
+            "steps" for r in table.iter_rows(named=True)]
 
 
 @click.command("evaluate")
@@ -48,10 +62,12 @@ def _names(value: str | None, option: str = "") -> list[str] | None:
               "takes them: .mcap files, rosbag2 bag directories or folders of them (sas-pipe "
               "recordings: the start states are in their metadata and attachments).")
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
             heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
-            spaces: str, no_replay: bool, logs: tuple[Path, ...], engine: EngineConfig) -> None:
+            spaces: str, no_replay: bool, logs: tuple[Path, ...], engine: EngineConfig,
+            out: Output) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
@@ -64,6 +80,7 @@ def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demo
                          replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
     result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
                                   segments=_names(segments, "--segments"), logs=logs)
+    out.items(rollout_lines(result.table))
     for line in result.lines():
-        click.echo(line)
+        out.summary(line)
     end_batch(failed)   # the rollouts that ran are written; a line per failed one, exit 4

@@ -55,6 +55,18 @@ def describe(run_dir: str | Path) -> list[str]:
     return lines
 
 
+def demonstration_lines(run_dir: str | Path) -> list[str]:
+    """One line per demonstration (`info -v`): its log and whether its feature table exists."""
+    from sas_pipe.api import Run
+    from sas_pipe.logs.sources import logs_by_id
+
+    run = Run(run_dir)
+    tables = {p.stem for p in run.feature_tables()}
+    return [f"  {demo_id}: log {log.name}, "
+            + ("feature table" if demo_id in tables else "no feature table")
+            for demo_id, log in sorted(logs_by_id(run.path / C.LOGS_DIR).items())]
+
+
 def _failed(entry: dict, noun: str) -> str:
     """The suffix "; N noun(s) failed" from a stage's manifest entry (the batch policy's list)."""
     failed = entry.get("failed") or {}

@@ -6,7 +6,14 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.pipeline import record
@@ -24,18 +31,20 @@ from sas_pipe.record.pipeline import record
 @click.option("--config", "-c", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a RecordConfig field, e.g. --config cameras=false. Repeatable.")
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, overrides: tuple[str, ...],
-            engine: EngineConfig) -> None:
+            engine: EngineConfig, out: Output) -> None:
     """Simulate Spangle opening the door and write RUN_DIR/logs/<demo_id>.mcap per seed."""
     cfg = RecordConfig.from_overrides(overrides)
     summary, failed = batch_result(record, run_dir, cfg, engine, demos=demos, seed=seed,
                                    keep_failed=keep_failed)
     for note in summary.repaired:
-        click.echo(f"repaired: {note}", err=True)
+        out.summary(f"repaired: {note}", err=True)
     for r in summary.results:
         if r.status == "kept-failed":   # asked for: data, not a failed item
-            click.echo(f"kept: {r.demo_id} failed its task ({r.failure}); its log is kept "
-                       "with success=false", err=True)
-    click.echo(summary.line())
+            out.summary(f"kept: {r.demo_id} failed its task ({r.failure}); its log is kept "
+                        "with success=false", err=True)
+    out.items(summary.item_lines())
+    out.summary(summary.line())
     end_batch(failed)   # a line per demonstration left out, exit 4 (sas_pipe.batch)

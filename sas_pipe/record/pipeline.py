@@ -84,6 +84,17 @@ class RecordSummary:
             speed = ""  # nothing was simulated: no speed to report
         return f"record: {self.succeeded} succeeded, {self.failed} failed{extra}{speed}"
 
+    def item_lines(self) -> list[str]:
+        """One line per demonstration of the batch (`-v`)."""
+        out = []
+        for r in self.results:
+            what = {"recorded": "recorded", "existing": "already recorded",
+                    "kept-failed": "kept with success=false", "failed": "left out"}[r.status]
+            why = f" ({r.failure})" if r.failure else ""
+            time = f", {r.sim_s:.1f} s simulated in {r.wall_s:.1f} s" if r.sim_s else ""
+            out.append(f"  {r.demo_id} (seed {r.seed}): {what}{why}{time}")
+        return out
+
 
 def log_path(run_dir: str | Path, seed: int) -> Path:
     return Path(run_dir) / LOGS_DIR / f"{demo_name(seed)}.mcap"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import engine_options, reports_errors
+from sas_pipe.cliutil import Output, engine_options, output_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.evaluate.cli import _names
 
@@ -40,11 +40,12 @@ from sas_pipe.evaluate.cli import _names
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the exploration noise and of the training starts' order.")
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, segments: str | None, spaces: str, initial: str, episodes: int,
             batch_samples: int, heldout_demos: int,
             heldout_seed: int | None, explore: float, n_best: int, horizon_factor: float,
-            seed: int, engine: EngineConfig) -> None:
+            seed: int, engine: EngineConfig, out: Output) -> None:
     """Refine each segment's fitted policy (chosen, runner-up, worst, full; and from zero) by
     PoWER in the simulator from held-out starts; write learning curves to RUN_DIR/refine."""
     from sas_pipe.refine.config import RefineConfig
@@ -57,5 +58,8 @@ def command(run_dir: Path, segments: str | None, spaces: str, initial: str, epis
                        spaces=tuple(_names(spaces, "--spaces")),
                        initial=tuple(_names(initial, "--from")))
     result = refine(run_dir, cfg, engine, segments=_names(segments, "--segments"))
+    out.items(f"  {r['segment']} {r['space']} {r['start']} episode {r['episode']}: success "
+              f"{r['success_rate']:.2f}, return {r['mean_return']:.4g}"
+              for r in result.curves.iter_rows(named=True))
     for line in result.lines():
-        click.echo(line)
+        out.summary(line)

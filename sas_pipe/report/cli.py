@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from sas_pipe.cliutil import reports_errors
+from sas_pipe.cliutil import Output, output_options, reports_errors
 
 
 def has_display() -> bool:
@@ -29,9 +29,10 @@ def has_display() -> bool:
 @click.option("--logs", "logs", type=click.Path(path_type=str), multiple=True,
               help="More logs, besides RUN_DIR/logs/, as featurize --logs takes them: .mcap "
               "files, rosbag2 bag directories or folders of them. Repeat the option.")
+@output_options
 @reports_errors
 def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
-            no_figures: bool, logs: tuple[str, ...]) -> None:
+            no_figures: bool, logs: tuple[str, ...], out: Output) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.report.config import ReportConfig
@@ -42,8 +43,9 @@ def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | N
                                           blob_camera=blob_camera, figures=not no_figures,
                                           logs=logs))
     if spawn and not open_viewer:
-        click.echo("no display: not opening the viewer; open the recording with "
-                   f"`rerun {result.recording}`", err=True)
-    click.echo(f"summary: {result.summary}")
-    click.echo(f"figures: {len(result.figures)} in {result.summary.parent / 'figures'}")
-    click.echo(str(result.recording))
+        out.summary("no display: not opening the viewer; open the recording with "
+                    f"`rerun {result.recording}`", err=True)
+    out.items(f"  {path}" for path in result.figures)
+    out.summary(f"summary: {result.summary}")
+    out.summary(f"figures: {len(result.figures)} in {result.summary.parent / 'figures'}")
+    out.summary(str(result.recording))

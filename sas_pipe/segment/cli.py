@@ -6,7 +6,14 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
 from sas_pipe.segment.viterbi import MOTOR_MODES
@@ -29,9 +36,11 @@ from sas_pipe.segment.viterbi import MOTOR_MODES
               show_default=True, help="Segments of several demonstrations share a skill when "
               "their abstraction (CST) or only their motor program is the same.")
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
-            reward: str, max_particles: int, merge_on: str, engine: EngineConfig) -> None:
+            reward: str, max_particles: int, merge_on: str, engine: EngineConfig,
+            out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.segment.stage import segment
@@ -40,6 +49,9 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                         reward=reward, max_particles=max_particles, merge_on=merge_on)
     res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
-    click.echo(f"{res.n_demos} demonstrations, {seg.height} segments, "
+    out.items(f"  {demo}: {part.height} segment(s): {' '.join(part['skill'].to_list())}"
+              for (demo,), part in seg.sort("demo_id", "segment_index")
+              .partition_by("demo_id", as_dict=True, maintain_order=True).items())
+    out.summary(f"{res.n_demos} demonstrations, {seg.height} segments, "
                f"{seg['skill'].n_unique()} skills; wrote {res.out_path}")
     end_batch(failed)   # a line per failed table, exit 4 (sas_pipe.batch)

@@ -48,3 +48,20 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
                          f"{b['n_basis']} basis functions; record more demonstrations, or use "
                          "--basis linear")
     return lines
+
+
+def space_lines(selection: pl.DataFrame) -> list[str]:
+    """One line per (segment, abstraction) (`-v`): its rank and score by the criterion that
+    selected, or why it was not ranked."""
+    lines = []
+    for r in selection.iter_rows(named=True):
+        if r["rank"] is not None:
+            what = f"rank {r['rank']}, {r['criterion']} {r['score']:.6g}"
+        elif not r["n_samples"]:
+            what = "no samples"
+        elif not r["eligible"]:
+            what = "not eligible (motor program inactive)"
+        else:
+            what = f"no {r['criterion']} score"
+        lines.append(f"  {r['segment']}: {r['abstraction']}: {what}")
+    return lines

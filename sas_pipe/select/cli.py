@@ -6,7 +6,14 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
 from sas_pipe.select.basis import BASES
 from sas_pipe.select.config import ACTIONS, CRITERIA, REWARDS, SEGMENT_SOURCES, SelectConfig
@@ -55,15 +62,16 @@ from sas_pipe.select.stats import POLICY_WEIGHTINGS
               show_default=True, help="recorded: the tables' segment labels; auto: the "
               "segments found by `sas-pipe segment`.")
 @engine_options
+@output_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, basis: str,
             rho: float, ridge: float, policy_ridge: float | None,
             policy_weighting: str, criterion: str,
             bootstrap_draws: int, reward: str, actions: str, no_trends: bool, segments: str,
-            engine: EngineConfig) -> None:
+            engine: EngineConfig, out: Output) -> None:
     """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.select.choices import choice_lines
+    from sas_pipe.select.choices import choice_lines, space_lines
     from sas_pipe.select.stage import select
 
     cfg = SelectConfig(features_dir=features_dir, abstractions=abstractions, basis=basis,
@@ -72,10 +80,11 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                        trends=not no_trends, segments=segments,
                        policy_weighting=policy_weighting)
     res, failed = batch_result(select, run_dir, cfg, engine)
+    out.items(space_lines(res.selection))
     for line in choice_lines(res.selection, criterion):
-        click.echo(line)
+        out.summary(line)
     if res.left_out:
-        click.echo(f"select: over {res.n_demos} demonstration(s); {len(res.left_out)} feature "
+        out.summary(f"select: over {res.n_demos} demonstration(s); {len(res.left_out)} feature "
                    "table(s) left out (one line each on stderr)")
-    click.echo(f"wrote {res.out_dir}")
+    out.summary(f"wrote {res.out_dir}")
     end_batch(failed)   # exit 4 (sas_pipe.batch)
