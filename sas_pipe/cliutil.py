@@ -5,14 +5,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import sys
-from collections.abc import Callable, Iterable
+import typing
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 import click
 
 from sas_pipe.engine import ENGINES, EngineConfig
 from sas_pipe.errors import BatchError, SasPipeError
+from sas_pipe.settings import StageSettings, default_of, field_types, unwrap_optional
 
 T = TypeVar("T")
 
@@ -91,6 +94,92 @@ def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
         return f(*args, engine=cfg, **kwargs)
 
     return wrapper
+
+
+def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
+                   ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """One option per field of the stage's config `cls` (sas_pipe.settings), generated from
+    the dataclass: --field-name (or the field's `option`, with its `aliases`), its help and
+    the dataclass's default in the help text (the option itself defaults to unset, so a
+    --config file's value stands unless the option is given); booleans as --x/--no-x. Plus
+    `--config FILE.toml|KEY=VALUE` (repeatable). The command receives `cfg`, built as:
+    the dataclass defaults < --config files and KEY=VALUE in order < the options given."""
+
+    kinds = field_types(cls)
+    chosen = [f for f in dataclasses.fields(cls)
+              if f.name not in skip and f.metadata.get("cli", True)]
+
+    def option_for(f: dataclasses.Field) -> Callable[[Callable[..., Any]], Any]:
+        base, _ = unwrap_optional(kinds[f.name])
+        origin = typing.get_origin(base)
+        name = f.metadata.get("option") or "--" + f.name.replace("_", "-")
+        default = default_of(f)
+        shown = "" if default is None or default == {} else f" [default: {_text(default)}]"
+        help_ = (f.metadata.get("help") or "") + shown
+        aliases = tuple(f.metadata.get("aliases") or ())
+        if base is bool:
+            return click.option(f"{name}/--no-{name[2:]}", f.name, default=None, help=help_)
+        if f.metadata.get("choices"):
+            kind: Any = click.Choice(f.metadata["choices"])
+        elif base is int:
+            kind = int
+        elif base is float:
+            kind = float
+        elif base is Path:
+            kind = click.Path(path_type=Path)
+        else:
+            kind = str
+        if origin in (Mapping, dict):
+            return click.option(name, *aliases, f.name, multiple=True, metavar="KEY=VALUE",
+                                help=help_ + " Repeatable.")
+        metavar = "A,B,..." if origin is tuple else None
+        return click.option(name, *aliases, f.name, type=kind, default=None, metavar=metavar,
+                            help=help_)
+
+    def decorate(f: Callable[..., Any]) -> Callable[..., Any]:
+        @functools.wraps(f)
+        def wrapper(*args: Any, config: tuple[str, ...], **kwargs: Any) -> Any:
+            explicit: dict[str, Any] = {}
+            for fld in chosen:
+                value = kwargs.pop(fld.name)
+                if isinstance(value, tuple) and typing.get_origin(
+                        unwrap_optional(kinds[fld.name])[0]) in (Mapping, dict):
+                    value = _pairs(fld.name, value) if value else None
+                explicit[fld.name] = value
+            try:
+                cfg = cls.load(config, **explicit)
+            except SasPipeError as exc:
+                fail(str(exc).splitlines()[0], getattr(exc, "exit_code", 2))
+            return f(*args, cfg=cfg, **kwargs)
+
+        wrapped: Callable[..., Any] = wrapper
+        for fld in reversed(chosen):
+            wrapped = option_for(fld)(wrapped)
+        return click.option(
+            "--config", "-c", "config", multiple=True, metavar="FILE.toml|KEY=VALUE",
+            help=f"Settings from a TOML file of {cls.__name__}'s fields (top level or a "
+                 f"[{cls.SECTION}] table), or one KEY=VALUE; repeatable, applied in order, "
+                 "the options above win.")(wrapped)
+
+    return decorate
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, tuple):
+        return ",".join(str(v) for v in value)
+    if isinstance(value, bool):
+        return str(value).lower()
+    return str(value)
+
+
+def _pairs(name: str, values: tuple[str, ...]) -> dict[str, str]:
+    out = {}
+    for pair in values:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            fail(f"bad config value {name}={pair!r}: expected KEY=VALUE", 2)
+        out[key.strip()] = value.strip()
+    return out
 
 
 def fail(message: str, code: int = 1) -> None:

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from sas_pipe import constants as C
 from sas_pipe.abstractions.program import (
@@ -18,7 +16,8 @@ from sas_pipe.abstractions.program import (
     ROLE_SONAR,
     ROLE_TYPES,
 )
-from sas_pipe.errors import ConfigError, InputFileError
+from sas_pipe.errors import ConfigError
+from sas_pipe.settings import StageSettings, setting
 
 # Spangle's topics. The camera role is the left camera (see sensors/blob.py for why one camera).
 DEFAULT_TOPICS: dict[str, str] = {
@@ -32,20 +31,21 @@ DEFAULT_TOPICS: dict[str, str] = {
 
 
 @dataclass(frozen=True)
-class FeaturizeConfig:
-    """Settings of the featurize stage.
+class FeaturizeConfig(StageSettings):
+    """Settings of the featurize stage (each field's help is its metadata)."""
 
-    topics: role -> topic (roles: segment, joint_states, sonar, camera, cmd_vel, arm_command);
-        missing roles take Spangle's topics. The segment topic is the control-step clock: one
-        table row per message on it.
-    library_path: the abstraction library (None: the packaged data/abstractions.toml); only the
-        programs whose columns it names are run.
-    all_programs: run every registered program whatever the library names.
-    """
+    SECTION = "featurize"
 
-    topics: Mapping[str, str] = field(default_factory=dict)
-    library_path: Path | None = None
-    all_programs: bool = False
+    topics: Mapping[str, str] = setting(
+        default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
+        "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
+        "missing roles take Spangle's topics. The segment topic is the control-step clock: "
+        "one table row per message on it.", option="--topic")
+    abstractions: Path | None = setting(
+        None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
+        "uses are run.")
+    all_programs: bool = setting(
+        False, "Run every registered program, whatever the library uses.")
 
     def __post_init__(self) -> None:
         unknown = set(self.topics) - set(ROLE_TYPES)
@@ -61,41 +61,3 @@ class FeaturizeConfig:
     @property
     def clock_topic(self) -> str:
         return self.topics[ROLE_SEGMENT]
-
-    def to_json(self) -> dict[str, Any]:
-        return {"topics": dict(self.topics), "all_programs": self.all_programs,
-                "library_path": None if self.library_path is None else str(self.library_path)}
-
-
-def load_config(path: str | Path | None = None, **overrides: Any) -> FeaturizeConfig:
-    """A FeaturizeConfig from a TOML file's [featurize] table (or its top level), then overrides.
-
-    Example file:
-        [featurize.topics]
-        camera = "/spangle/camera/right/image/compressed"
-    """
-    values: dict[str, Any] = {}
-    if path is not None:
-        path = Path(path)
-        try:
-            doc = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputFileError(path, "config file not found") from None
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise InputFileError(path, f"cannot read the config ({exc})") from None
-        section = doc.get("featurize", doc)
-        if not isinstance(section, dict):
-            raise InputFileError(path, "[featurize] must be a table")
-        allowed = {"topics", "library_path", "all_programs"}
-        extra = set(section) - allowed - ({"featurize"} if "featurize" in doc else set())
-        # Other stages' tables may share the file; only keys in [featurize] are ours to check.
-        if "featurize" in doc and extra:
-            raise InputFileError(path, f"unknown key(s) in [featurize]: {', '.join(sorted(extra))}"
-                                 f"; known: {', '.join(sorted(allowed))}")
-        values = {k: v for k, v in section.items() if k in allowed}
-        if "library_path" in values:
-            values["library_path"] = (path.parent / values["library_path"]).resolve()
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    if "library_path" in values and values["library_path"] is not None:
-        values["library_path"] = Path(values["library_path"])
-    return FeaturizeConfig(**values)

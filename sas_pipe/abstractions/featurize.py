@@ -203,7 +203,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
     sources = stage_logs(run_dir, logs)
-    library = None if cfg.all_programs else load_library(cfg.library_path)
+    library = None if cfg.all_programs else load_library(cfg.abstractions)
     specs = program_specs(programs_for(library))
     out_dir = ensure_writable_dir(run_dir / FEATURES_DIR)
     remove_stale_temps(out_dir)
@@ -232,7 +232,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
             summary.up_to_date += 1
     summary.failures = batch.failures
     update_manifest(run_dir, "featurize", {
-        "config": cfg.to_json(), "programs": [list(s) for s in specs],
+        "config": cfg.to_dict(), "programs": [list(s) for s in specs],
         "library": str(library.path) if library is not None else None,
         "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
         "failed": dict(batch.failures)})

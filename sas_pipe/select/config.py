@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
@@ -14,6 +14,7 @@ from sas_pipe.select.basis import (
     DEFAULT_WIDTH_SPACINGS,
 )
 from sas_pipe.select.stats import POLICY_WEIGHTINGS
+from sas_pipe.settings import StageSettings, setting
 
 CRITERIA = ("paper", "bic", "heldout")
 # criterion -> the selection.parquet column holding its score (lower is better); select ranks
@@ -37,77 +38,82 @@ def _within(x: object, lo: float, hi: float, open_lo: bool = False) -> bool:
 
 
 @dataclass(frozen=True)
-class SelectConfig:
-    """Settings of `select`.
+class SelectConfig(StageSettings):
+    """Settings of `select` (each field's help is its metadata: `sas-pipe select --help`)."""
 
-    features_dir: feature tables to read (default RUN/features).
-    abstractions: abstraction library TOML (default: the packaged 20-abstraction library).
-    basis: "rbf" (Gaussian RBFs tiled per variable over its declared range) or "linear".
-    n_rbf: RBF budget per abstraction, shared equally by its variables (plus one constant).
-    width_spacings: RBF standard deviation, in centre spacings.
-    cutoff_widths: RBFs are truncated to zero beyond this many standard deviations.
-    rho: the paper's weighting factor, 0 < rho <= 1 (weight rho^(T-1-j) on sample j).
-    ridge: added to A's diagonal only for solving the value fit, relative to mean(diag(A)).
-    policy_ridge: the policy fit's ridge (relative, like `ridge`); None: chosen per (segment,
-        abstraction) from `policy_ridges` by the held-out action error across demonstrations
-        (folds as for the heldout criterion; with one demonstration, `ridge` is used).
-    policy_ridges: the grid the policy's ridge is chosen from.
-    policy_weighting: how the policy fit weighs a segment's samples: "rho" (as the value fit,
-        rho^(T-1-j), the paper's) or "uniform" (every sample 1). The value fit, e_value and
-        e_policy stay the paper's (rho-weighted); docs/select.md has the measurement behind
-        the default.
-    criterion: which criterion selects: "heldout" (value error on held-out demonstrations;
-        with one demonstration there is none and the paper's e_value selects, said in the
-        output), "paper" (the paper's in-sample e_value) or "bic".
-    bootstrap_draws: resamples of the held-out folds behind each space's win rate (0: none).
-    bootstrap_seed: seed of those resamples.
-    near_tie_win_rate: with a bootstrap, a space that wins at least this fraction of the
-        draws is a near-tie of the chosen one (without one, `near_tie_rel` on the margin).
-    reward: "segments" (-1 a step, +1000 on the segment's last step) or "column" (the
-        table's `reward` column).
-    near_tie_rel: a score within this fraction of |best score| is reported as a near-tie.
-    motor_active_frac: a motor program is active in a segment when some command level m of
-        it, over the segment's samples, has a root mean square (about zero: non-zero or
-        varying) above this fraction of the largest magnitude its declared range allows
-        (docs/select.md has the measurement that set it).
-    actions: "increment" (the paper's: the state is the sensor columns plus the motor
-        program's m columns, the actions its a columns, the change of m per step) or
-        "absolute" (the actions are the m columns, and m is not in the state).
-    heldout_folds: at most this many held-out folds (leave one demonstration out when there
-        are no more demonstrations than folds; otherwise demonstration i is in fold i mod K).
-    trends: compute trends.parquet (the error after every step).
-    trend_memory_mb: memory budget of one trend task (it groups abstractions to fit).
-    accumulation: "banded" (scatter of each sample's few non-zero products) or "dense"
-        (one dense matrix product) for A; the same numbers either way. The linear basis
-        always uses the dense product (it has no band to exploit).
-    segments: "recorded" (the tables' segment labels) or "auto" (RUN/segmentation/
-        segments.parquet from `sas-pipe segment`, via sas_pipe.segment.labels.apply).
-    """
+    SECTION = "select"
 
-    features_dir: Path | None = None
-    abstractions: Path | None = None
-    basis: str = "rbf"
-    n_rbf: int = DEFAULT_N_RBF
-    width_spacings: float = DEFAULT_WIDTH_SPACINGS
-    cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS
-    rho: float = 0.95
-    ridge: float = 1e-8
-    policy_ridge: float | None = None
-    policy_ridges: tuple[float, ...] = (1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
-    policy_weighting: str = "uniform"
-    criterion: str = "heldout"
-    reward: str = "segments"
-    near_tie_rel: float = 1e-3
-    motor_active_frac: float = 0.05
-    heldout_folds: int = 10
-    trends: bool = True
-    trend_memory_mb: float = 1024.0
-    accumulation: str = "banded"
-    actions: str = "increment"
-    segments: str = "recorded"
-    bootstrap_draws: int = 200
-    bootstrap_seed: int = 0
-    near_tie_win_rate: float = 0.1
+    features_dir: Path | None = setting(
+        None, "Feature tables to read (default RUN_DIR/features).", option="--features",
+        aliases=("--features-dir",))
+    abstractions: Path | None = setting(
+        None, "Abstraction library TOML (default: the packaged 20-abstraction library).")
+    basis: str = setting(
+        "rbf", "rbf: Gaussian RBFs tiled per variable over its declared range; linear: the raw "
+        "columns plus a constant.", choices=BASES)
+    n_rbf: int = setting(
+        DEFAULT_N_RBF, "RBF budget per abstraction, shared equally by its variables (plus one "
+        "constant).")
+    width_spacings: float = setting(
+        DEFAULT_WIDTH_SPACINGS, "RBF standard deviation, in centre spacings.")
+    cutoff_widths: float = setting(
+        DEFAULT_CUTOFF_WIDTHS, "RBFs are truncated to zero beyond this many standard "
+        "deviations.")
+    rho: float = setting(
+        0.95, "The paper's weighting factor, 0 < rho <= 1: sample j of a segment of T weighs "
+        "rho^(T-1-j).")
+    ridge: float = setting(
+        1e-8, "Ridge of the value fit, added to A's diagonal for the solve only, relative to "
+        "mean(diag A).")
+    policy_ridge: float | None = setting(
+        None, "Ridge of the policy fit (relative, like --ridge); default: chosen per segment "
+        "and space from --policy-ridges by the held-out action error across demonstrations "
+        "(with one demonstration, --ridge).")
+    policy_ridges: tuple[float, ...] = setting(
+        (1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1), "The grid the policy's ridge is chosen from.")
+    policy_weighting: str = setting(
+        "uniform", "Weights of the policy fit's samples: rho (the value fit's, the paper's) or "
+        "uniform (every sample 1). The value fit, e_value and e_policy stay the paper's "
+        "(docs/select.md has the measurement behind the default).", choices=POLICY_WEIGHTINGS)
+    criterion: str = setting(
+        "heldout", "heldout: value error on held-out demonstrations (folds by demonstration; "
+        "with one demonstration the paper's e_value selects, said in the output); paper: the "
+        "paper's in-sample e_value; bic: BIC with the fit's effective degrees of freedom.",
+        choices=CRITERIA)
+    reward: str = setting(
+        "segments", "segments: -1 a step, +1000 on the segment's last step; column: the "
+        "table's reward column.", choices=REWARDS)
+    near_tie_rel: float = setting(
+        1e-3, "Without a bootstrap, a score within this fraction of the reference is a "
+        "near-tie.")
+    motor_active_frac: float = setting(
+        0.05, "A motor program is active in a segment when the RMS of one of its command "
+        "levels m exceeds this fraction of the largest magnitude its declared range allows "
+        "(docs/select.md).")
+    heldout_folds: int = setting(
+        10, "At most this many held-out folds (leave one demonstration out when there are no "
+        "more demonstrations; else demonstration i is in fold i mod K).")
+    trends: bool = setting(True, "Compute trends.parquet (the error after every step).")
+    trend_memory_mb: float = setting(
+        1024.0, "Memory budget of one trend task (it groups abstractions to fit).")
+    accumulation: str = setting(
+        "banded", "banded: scatter each sample's few non-zero products into A; dense: one "
+        "dense product (the same numbers; the linear basis is always dense).",
+        choices=ACCUMULATIONS)
+    actions: str = setting(
+        "increment", "increment: the paper's motor programs, state = sensors + the command "
+        "levels m, actions = their change a per step; absolute: actions = m, m not in the "
+        "state.", choices=ACTIONS)
+    segments: str = setting(
+        "recorded", "recorded: the tables' segment labels; auto: RUN_DIR/segmentation/"
+        "segments.parquet from `sas-pipe segment`.", choices=SEGMENT_SOURCES)
+    bootstrap_draws: int = setting(
+        200, "Resamples of the held-out folds behind each space's win rate (0: none).",
+        option="--bootstrap", aliases=("--bootstrap-draws",))
+    bootstrap_seed: int = setting(0, "Seed of the bootstrap's resamples.")
+    near_tie_win_rate: float = setting(
+        0.1, "With a bootstrap, a rival that wins at least this fraction of the draws is a "
+        "near-tie of the chosen space.")
 
     def __post_init__(self) -> None:
         if self.basis not in BASES:
@@ -160,7 +166,3 @@ class SelectConfig:
                               f"one of {', '.join(ACCUMULATIONS)}")
         if self.segments not in SEGMENT_SOURCES:
             raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in d.items()}

@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig, load_config
+from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.featurize import featurize, featurize_stream
 from sas_pipe.abstractions.registry import all_programs
 from sas_pipe.abstractions.step import StepFeaturizer
@@ -107,7 +107,7 @@ def test_only_the_programs_the_library_needs_are_run(make_run, tmp_path):
     lib.write_text('[[abstraction]]\nname = "D"\nsensors = ["s.blob.door.x", "s.sonar_hole.*"]\n'
                    'motor = "navigation"\n')
     run = make_run(LogSpec(n_steps=4))
-    featurize(run, FeaturizeConfig(library_path=lib))
+    featurize(run, FeaturizeConfig(abstractions=lib))
     cols = table(run).columns
     assert [c for c in cols if c.startswith(("s.", "m.", "a."))] == (
         [f"s.blob.door.{f}" for f in "hwxy"]
@@ -140,7 +140,7 @@ def test_complete_tables_are_skipped_and_stale_ones_redone(make_run):
     # A library that needs other columns redoes every table.
     lib = run / "lib.toml"
     lib.write_text('[[abstraction]]\nname = "A"\nsensors = ["s.arm.*"]\nmotor = "arm"\n')
-    assert featurize(run, FeaturizeConfig(library_path=lib)).written == 2
+    assert featurize(run, FeaturizeConfig(abstractions=lib)).written == 2
     assert not list((run / "features").glob(".tmp-*"))
 
 
@@ -150,7 +150,7 @@ def test_another_topic_map_needs_no_code_change(make_run, tmp_path):
     cfg_file.write_text('[featurize]\nall_programs = true\n[featurize.topics]\n'
                         f'camera = "{C.TOPIC_CAMERA_RIGHT_IMAGE}"\n')
     run = make_run(LogSpec(n_steps=2))
-    featurize(run, load_config(cfg_file))
+    featurize(run, FeaturizeConfig.load([str(cfg_file)]))
     x, _, w, _ = synthlog.door_rect(0)
     assert table(run)["s.blob.door.x"][0] == pytest.approx(1 - (x + w / 2) / synthlog.W)
 
