@@ -93,7 +93,8 @@ class Run:
     # As the CLI runs them (each imported when called, not with the API: a notebook that reads
     # a run loads none). A batch with failed items (sas_pipe.batch) raises BatchError after
     # the others are written: its `failures` name the items, its `result` is the stage's.
-    def record(self, cfg=None, *, demos: int = 20, seed: int = 0, keep_failed: bool = False):
+    def record(self, cfg=None, *, demos: int = C.DEFAULT_DEMOS, seed: int = 0,
+               keep_failed: bool = False):
         from sas_pipe.record.pipeline import record
 
         return record(self.path, cfg, self.engine, demos=demos, seed=seed,

@@ -114,7 +114,7 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
         origin = typing.get_origin(base)
         name = f.metadata.get("option") or "--" + f.name.replace("_", "-")
         default = default_of(f)
-        shown = "" if default is None or default == {} else f" [default: {_text(default)}]"
+        shown = "" if default is None or default in ({}, ()) else f" [default: {_text(default)}]"
         help_ = (f.metadata.get("help") or "") + shown
         aliases = tuple(f.metadata.get("aliases") or ())
         if base is bool:
@@ -132,6 +132,9 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
         if origin in (Mapping, dict):
             return click.option(name, *aliases, f.name, multiple=True, metavar="KEY=VALUE",
                                 help=help_ + " Repeatable.")
+        if origin is tuple and f.metadata.get("multiple"):   # --logs A --logs B
+            return click.option(name, *aliases, f.name, type=kind, multiple=True,
+                                help=help_ + " Repeatable.")
         metavar = "A,B,..." if origin is tuple else None
         return click.option(name, *aliases, f.name, type=kind, default=None, metavar=metavar,
                             help=help_)
@@ -142,9 +145,11 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
             explicit: dict[str, Any] = {}
             for fld in chosen:
                 value = kwargs.pop(fld.name)
-                if isinstance(value, tuple) and typing.get_origin(
-                        unwrap_optional(kinds[fld.name])[0]) in (Mapping, dict):
+                origin = typing.get_origin(unwrap_optional(kinds[fld.name])[0])
+                if isinstance(value, tuple) and origin in (Mapping, dict):
                     value = _pairs(fld.name, value) if value else None
+                elif isinstance(value, tuple) and not value:   # a repeatable option not given
+                    value = None
                 explicit[fld.name] = value
             try:
                 cfg = cls.load(config, **explicit)
@@ -159,7 +164,7 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
             "--config", "-c", "config", multiple=True, metavar="FILE.toml|KEY=VALUE",
             help=f"Settings from a TOML file of {cls.__name__}'s fields (top level or a "
                  f"[{cls.SECTION}] table), or one KEY=VALUE; repeatable, applied in order, "
-                 "the options above win.")(wrapped)
+                 "options given by name win.")(wrapped)
 
     return decorate
 

@@ -71,6 +71,10 @@ REWARD_COLUMN = "reward"
 RANGES_METADATA_KEY = "sas_pipe.ranges"
 
 # --- run directory layout ----------------------------------------------------------------------
+# the stereo pair's sides, as option values and in topic names
+CAMERA_SIDES: tuple[str, ...] = ("left", "right")
+# demonstrations a batch records when not told (record, run and the Python API alike)
+DEFAULT_DEMOS = 10
 LOGS_DIR = "logs"
 FEATURES_DIR = "features"
 SELECTION_DIR = "selection"

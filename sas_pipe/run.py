@@ -10,25 +10,26 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from sas_pipe.constants import DEFAULT_DEMOS
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import BatchError, ConfigError
 from sas_pipe.runlock import locks_run
+from sas_pipe.settings import StageSettings, setting
 
 DEFAULT_RUN_DIR = Path("runs/default")
-DEFAULT_DEMOS = 10
 
 
 @dataclass(frozen=True)
-class RunConfig:
-    """The default pipeline, end to end.
+class RunConfig(StageSettings):
+    """The default pipeline, end to end (each field's help is its metadata)."""
 
-    demos: demonstrations to record (seeds seed .. seed+demos-1).
-    seed: the first demonstration's seed.
-    """
+    SECTION = "run"
 
-    demos: int = DEFAULT_DEMOS
-    seed: int = 0
-    keep_failed: bool = False
+    demos: int = setting(DEFAULT_DEMOS, "Demonstrations to record (seeds SEED .. SEED+DEMOS-1).")
+    seed: int = setting(0, "Seed of the first demonstration.")
+    keep_failed: bool = setting(
+        False, "Keep the logs of demonstrations that fail their task (success=false) and use "
+        "them as data.")
 
     def __post_init__(self) -> None:
         if isinstance(self.demos, bool) or not isinstance(self.demos, int) or self.demos < 1:

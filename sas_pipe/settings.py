@@ -35,16 +35,18 @@ _FALSE = ("false", "0", "no", "off")
 def setting(default: Any = dataclasses.MISSING, help: str = "", *,
             default_factory: Any = dataclasses.MISSING, option: str | None = None,
             aliases: tuple[str, ...] = (), choices: Iterable[str] | None = None,
-            cli: bool = True, **extra: Any) -> Any:
+            multiple: bool = False, cli: bool = True, **extra: Any) -> Any:
     """A config field: its default, its help text (one sentence or two, with units) and how the
     command line shows it.
 
     option: the option's name (default: --field-name); aliases: older spellings kept working;
-    choices: the allowed strings (shown in the help, checked by click); cli: False for a field
+    choices: the allowed strings (shown in the help, checked by click); multiple: a tuple
+    field given as a repeatable option (--logs A --logs B) instead of A,B; cli: False for a field
     the command line cannot express (none yet); extra: more metadata (record's lo/hi bounds).
     """
     meta = {"help": help, "option": option, "aliases": tuple(aliases),
-            "choices": tuple(choices) if choices is not None else None, "cli": cli, **extra}
+            "choices": tuple(choices) if choices is not None else None, "multiple": multiple,
+            "cli": cli, **extra}
     if default_factory is not dataclasses.MISSING:
         return field(default_factory=default_factory, metadata=meta)
     return field(default=default, metadata=meta)

@@ -9,12 +9,14 @@ import click
 from sas_pipe.cliutil import (
     Output,
     batch_result,
+    config_options,
     end_batch,
     engine_options,
     output_options,
     reports_errors,
 )
 from sas_pipe.engine import EngineConfig
+from sas_pipe.evaluate.config import EvaluateConfig
 
 
 def _names(value: str | None, option: str = "") -> list[str] | None:
@@ -42,21 +44,7 @@ def rollout_lines(table) -> list[str]:
               help="Comma-separated demonstration ids to start from (in RUN_DIR/evaluate/logs "
                    "or RUN_DIR/logs); default: the held-out ones.")
 @click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
-@click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
-              help="Held-out demonstrations to start from; missing ones are recorded into "
-                   "RUN_DIR/evaluate/logs (0: all there are, none recorded).")
-@click.option("--heldout-seed", type=int, default=None,
-              help="Seed of the first held-out demonstration (default: one past the run's "
-                   "largest seed).")
-@click.option("--horizon", "horizon_factor", type=float, default=1.5, show_default=True,
-              help="A rollout runs at most this many times the demonstrated segment length.")
-@click.option("--save-rollouts", is_flag=True,
-              help="Also write every rollout as an MCAP log under RUN_DIR/evaluate/rollouts.")
-@click.option("--spaces", default="chosen,runner_up,worst", show_default=True,
-              help="Spaces run in each segment, comma-separated: all (every eligible space), "
-                   "chosen, runner_up, worst, or abstraction names.")
-@click.option("--no-replay", is_flag=True,
-              help="Skip the baseline that replays each demonstration's own commands.")
+@config_options(EvaluateConfig)
 @click.option("--logs", "logs", type=click.Path(path_type=Path), multiple=True,
               help="More logs to start from, besides RUN_DIR/logs/, as featurize --logs "
               "takes them: .mcap files, rosbag2 bag directories or folders of them (sas-pipe "
@@ -64,20 +52,14 @@ def rollout_lines(table) -> list[str]:
 @engine_options
 @output_options
 @reports_errors
-def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
-            heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
-            spaces: str, no_replay: bool, logs: tuple[Path, ...], engine: EngineConfig,
-            out: Output) -> None:
+def command(run_dir: Path, demos: str | None, segments: str | None, cfg: EvaluateConfig,
+            logs: tuple[Path, ...], engine: EngineConfig, out: Output) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
 
-    cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
-                         horizon_factor=horizon_factor, save_rollouts=save_rollouts,
-                         replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
     result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
                                   segments=_names(segments, "--segments"), logs=logs)
     out.items(rollout_lines(result.table))

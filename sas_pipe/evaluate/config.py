@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.settings import StageSettings, setting
 
 ROLES = ("chosen", "runner_up", "worst")
 OTHER_ROLE = "other"      # an evaluated space that is neither chosen, runner-up nor worst
@@ -12,32 +13,33 @@ SPACE_KEYWORDS = ("all", *ROLES)
 
 
 @dataclass(frozen=True)
-class EvaluateConfig:
-    """Settings of `evaluate`.
+class EvaluateConfig(StageSettings):
+    """Settings of `evaluate` (each field's help is its metadata)."""
 
-    heldout_demos: held-out demonstrations to evaluate from (their segment start states are
-        the rollouts' start states); missing ones are recorded into RUN/evaluate/logs.
-        0: every held-out log already there, none recorded.
-    heldout_seed: seed of the first held-out demonstration to record (None: one past the
-        largest seed the run recorded).
-    horizon_factor: a rollout runs at most ceil(horizon_factor x the demonstrated segment
-        length) control steps.
-    save_rollouts: also write every rollout as an MCAP log (RUN/evaluate/rollouts/), the
-        recorder's channels with the policy's commands.
-    replay: also replay each demonstration's own logged commands open loop from every
-        segment start (role "replay"), judged by the same goal test: the baseline showing the
-        goal is reachable from that start.
-    spaces: which spaces of each segment run: "all" (every eligible space), "chosen",
-        "runner_up", "worst" (by the selecting criterion's ranking), or abstraction names
-        (run in every segment where they are eligible); any mix.
-    """
+    SECTION = "evaluate"
 
-    heldout_demos: int = 10
-    heldout_seed: int | None = None
-    horizon_factor: float = 1.5
-    save_rollouts: bool = False
-    replay: bool = True
-    spaces: tuple[str, ...] = ROLES
+    heldout_demos: int = setting(
+        10, "Held-out demonstrations to evaluate from (their segment start states are the "
+        "rollouts' starts); missing ones are recorded into RUN_DIR/evaluate/logs. 0: every "
+        "held-out log already there, none recorded.", option="--heldout",
+        aliases=("--heldout-demos",))
+    heldout_seed: int | None = setting(
+        None, "Seed of the first held-out demonstration to record (default: one past the "
+        "largest seed the run recorded).")
+    horizon_factor: float = setting(
+        1.5, "A rollout runs at most ceil(this x the demonstrated segment length) control "
+        "steps.", option="--horizon", aliases=("--horizon-factor",))
+    save_rollouts: bool = setting(
+        False, "Also write every rollout as an MCAP log (RUN_DIR/evaluate/rollouts/): the "
+        "recorder's channels with the policy's commands.")
+    replay: bool = setting(
+        True, "Also replay each demonstration's own logged commands open loop from every "
+        "segment start (role replay), judged by the same goal test: the baseline showing the "
+        "goal is reachable from that start.")
+    spaces: tuple[str, ...] = setting(
+        ROLES, "Which spaces of each segment run: all (every eligible space), chosen, "
+        "runner_up, worst (by the selecting criterion's ranking), or abstraction names (run "
+        "in every segment where they are eligible); any mix.")
 
     def __post_init__(self) -> None:
         n = self.heldout_demos
@@ -55,6 +57,3 @@ class EvaluateConfig:
                 isinstance(x, str) and x for x in self.spaces):
             raise ConfigError("spaces", self.spaces, "a non-empty list of names")
         object.__setattr__(self, "spaces", tuple(self.spaces))
-
-    def to_dict(self) -> dict:
-        return asdict(self)

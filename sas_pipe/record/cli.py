@@ -9,34 +9,33 @@ import click
 from sas_pipe.cliutil import (
     Output,
     batch_result,
+    config_options,
     end_batch,
     engine_options,
     output_options,
     reports_errors,
 )
+from sas_pipe.constants import DEFAULT_DEMOS
 from sas_pipe.engine import EngineConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.pipeline import record
 
 
-@click.command("record", epilog="Config keys (--config KEY=VALUE):\n\n"
-               + "\n\n".join(RecordConfig.help_text().splitlines()))
+@click.command("record")
 @click.argument("run_dir", type=click.Path(path_type=Path))
-@click.option("--demos", "-n", type=int, default=20, show_default=True,
+@click.option("--demos", "-n", type=int, default=DEFAULT_DEMOS, show_default=True,
               help="Number of demonstrations (seeds SEED, SEED+1, ...).")
 @click.option("--seed", "-s", type=int, default=0, show_default=True,
               help="Seed of the first demonstration.")
 @click.option("--keep-failed", is_flag=True,
               help="Keep the logs of failed demonstrations (metadata success=false).")
-@click.option("--config", "-c", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override a RecordConfig field, e.g. --config cameras=false. Repeatable.")
+@config_options(RecordConfig)
 @engine_options
 @output_options
 @reports_errors
-def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, overrides: tuple[str, ...],
+def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, cfg: RecordConfig,
             engine: EngineConfig, out: Output) -> None:
     """Simulate Spangle opening the door and write RUN_DIR/logs/<demo_id>.mcap per seed."""
-    cfg = RecordConfig.from_overrides(overrides)
     summary, failed = batch_result(record, run_dir, cfg, engine, demos=demos, seed=seed,
                                    keep_failed=keep_failed)
     for note in summary.repaired:

@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 from sas_pipe.constants import CAMERA_HEIGHT_PX, CAMERA_WIDTH_PX
 from sas_pipe.errors import ConfigError
+from sas_pipe.settings import StageSettings, setting
 
 
 def _f(default: Any, help: str, lo: float | None = None, hi: float | None = None) -> Any:
-    return field(default=default, metadata={"help": help, "lo": lo, "hi": hi})
+    """A setting (sas_pipe.settings) with the bounds __post_init__ checks."""
+    return setting(default, help[:1].upper() + help[1:] + "."
+                   + (f" In [{lo:g}, {hi:g}]." if lo is not None else ""), lo=lo, hi=hi)
 
 
 @dataclass(frozen=True)
-class RecordConfig:
+class RecordConfig(StageSettings):
     """Settings of one recording batch. Every field is validated in __post_init__."""
+
+    SECTION = "record"
 
     control_rate_hz: float = _f(20.0, "control (and logging) rate of the demonstrator", 1.0, 240.0)
     physics_rate_hz: float = _f(240.0, "fixed physics time step rate; a multiple of the control rate",
@@ -84,40 +89,5 @@ class RecordConfig:
         return max(1, round(self.control_rate_hz / self.camera_rate_hz))
 
     def to_json(self) -> str:
+        """The log metadata's config text (sorted keys: logs compare it byte for byte)."""
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
-
-    def replace(self, **changes: Any) -> RecordConfig:
-        return dataclasses.replace(self, **changes)
-
-    @classmethod
-    def from_overrides(cls, pairs: list[str] | tuple[str, ...]) -> RecordConfig:
-        """Build from 'KEY=VALUE' strings (the CLI's --config), converting each to its field type."""
-        known = {f.name: f for f in fields(cls)}
-        changes: dict[str, Any] = {}
-        for pair in pairs:
-            key, sep, text = pair.partition("=")
-            key = key.strip().replace("-", "_")
-            if not sep:
-                raise ConfigError(pair, pair, "KEY=VALUE")
-            if key not in known:
-                raise ConfigError(key, text, f"one of the known keys ({', '.join(sorted(known))})")
-            kind = known[key].type
-            text = text.strip()
-            try:
-                if kind in ("bool", bool):
-                    low = text.lower()
-                    if low not in ("true", "false", "1", "0", "yes", "no", "on", "off"):
-                        raise ValueError
-                    changes[key] = low in ("true", "1", "yes", "on")
-                elif kind in ("int", int):
-                    changes[key] = int(text)
-                else:
-                    changes[key] = float(text)
-            except ValueError:
-                raise ConfigError(key, text, f"a value of type {getattr(kind, '__name__', kind)}") \
-                    from None
-        return cls(**changes)
-
-    @classmethod
-    def help_text(cls) -> str:
-        return "\n".join(f"{f.name} (default {f.default}): {f.metadata['help']}" for f in fields(cls))

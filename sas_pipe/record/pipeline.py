@@ -9,7 +9,7 @@ from pathlib import Path
 
 from sas_pipe import __version__
 from sas_pipe.batch import Batch
-from sas_pipe.constants import LOGS_DIR, METADATA_NAME
+from sas_pipe.constants import DEFAULT_DEMOS, LOGS_DIR, METADATA_NAME
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
@@ -181,7 +181,8 @@ def record_one(task: DemoTask) -> DemoResult:
 
 
 def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineConfig | None = None,
-           *, demos: int = 20, seed: int = 0, keep_failed: bool = False) -> RecordSummary:
+           *, demos: int = DEFAULT_DEMOS, seed: int = 0, keep_failed: bool = False
+           ) -> RecordSummary:
     """Record `demos` demonstrations with seeds seed, seed+1, ... into RUN/logs.
 
     Logs that already exist are complete (they are renamed into place only when finished) and

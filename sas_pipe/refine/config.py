@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.settings import StageSettings, setting
 
 FULL_SPACE = "full"          # every sensor feature of the library plus the motor features
 SPACE_KEYWORDS = ("chosen", "runner_up", "worst", FULL_SPACE)
@@ -17,43 +18,43 @@ def _whole(x: object, lo: int) -> bool:
 
 
 @dataclass(frozen=True)
-class RefineConfig:
-    """Settings of `refine`.
+class RefineConfig(StageSettings):
+    """Settings of `refine` (each field's help is its metadata; docs/refine.md)."""
 
-    episodes: explored episodes (rollouts) per curve (segment, space, start). A batch is
-        `batch_samples` explored parameter vectors, each run from every start, so there are
-        ceil(episodes / (batch_samples x starts)) batches. Raising it later resumes the stored
-        curves and adds batches.
-    batch_samples: explored parameter vectors per batch; the policy is updated after each
-        batch and then evaluated.
-    heldout_demos: held-out demonstrations whose segment starts the search explores from and
-        every evaluation runs the policy from without noise (the curve's success_rate and
-        mean_return): evaluate's pool (logs the selection did not read, RUN/evaluate/logs,
-        missing ones recorded), the first `heldout_demos` by name; 0: every one there is.
-    heldout_seed: seed of the first held-out demonstration to record (None: one past the run's
-        largest seed), as evaluate's --heldout-seed.
-    explore: exploration noise, as the standard deviation of the policy's output at a
-        demonstrated state in units of the demonstrated action's RMS in the segment (per motor
-        variable); the per-weight standard deviation follows from the basis (docs/refine.md).
-    n_best: PoWER's importance sampler: the update averages the n_best samples of highest
-        weight from every batch so far.
-    horizon_factor: an episode runs at most ceil(horizon_factor x the demonstrated length).
-    seed: seed of the exploration noise and of the order of the training starts.
-    spaces: "chosen", "runner_up", "worst" (by the selection's ranking) and/or "full".
-    initial: "fitted" (the fitted policy's weights) and/or "zero" (all weights zero): the
-        `start` column of the outputs.
-    """
+    SECTION = "refine"
 
-    episodes: int = 100
-    batch_samples: int = 4
-    heldout_demos: int = 5
-    heldout_seed: int | None = None
-    explore: float = 0.2
-    n_best: int = 6
-    horizon_factor: float = 1.5
-    seed: int = 0
-    spaces: tuple[str, ...] = SPACE_KEYWORDS
-    initial: tuple[str, ...] = INITIAL
+    episodes: int = setting(
+        100, "Explored episodes (rollouts) per curve (segment, space, start). A batch is "
+        "--samples explored parameter vectors, each run from every start; raising it later "
+        "resumes the stored curves and adds batches.")
+    batch_samples: int = setting(
+        4, "Explored parameter vectors per batch; the policy is updated after each batch and "
+        "then evaluated.", option="--samples", aliases=("--batch-samples",))
+    heldout_demos: int = setting(
+        5, "Held-out demonstrations whose segment starts the search explores from and every "
+        "evaluation runs from without noise: evaluate's pool (RUN_DIR/evaluate/logs, missing "
+        "ones recorded), the first ones by name; 0: every one there is.", option="--heldout",
+        aliases=("--heldout-demos",))
+    heldout_seed: int | None = setting(
+        None, "Seed of the first held-out demonstration to record (default: one past the "
+        "run's largest seed).")
+    explore: float = setting(
+        0.2, "Exploration noise: the standard deviation of the policy's output at a "
+        "demonstrated state, in units of the demonstrated action's RMS in the segment (per "
+        "motor variable).")
+    n_best: int = setting(
+        6, "PoWER's importance sampler: the update averages the n_best samples of highest "
+        "weight from every batch so far.")
+    horizon_factor: float = setting(
+        1.5, "An episode runs at most ceil(this x the demonstrated length) control steps.",
+        option="--horizon", aliases=("--horizon-factor",))
+    seed: int = setting(0, "Seed of the exploration noise and of the training starts' order.")
+    spaces: tuple[str, ...] = setting(
+        SPACE_KEYWORDS, "Spaces to refine: chosen, runner_up, worst (by the selection's "
+        "ranking) and/or full.")
+    initial: tuple[str, ...] = setting(
+        INITIAL, "Start from fitted (the fitted policy's weights) and/or zero (all weights "
+        "zero): the start column of the outputs.", option="--from", aliases=("--initial",))
 
     def __post_init__(self) -> None:
         for name, lo in (("episodes", 0), ("batch_samples", 1),
@@ -79,6 +80,3 @@ class RefineConfig:
     def batches(self, n_starts: int) -> int:
         """Batches that spend the episode budget with `n_starts` starts."""
         return math.ceil(self.episodes / (self.batch_samples * max(1, n_starts)))
-
-    def to_dict(self) -> dict:
-        return asdict(self)

@@ -7,7 +7,8 @@ import sys
 
 import click
 
-from sas_pipe.cliutil import Output, output_options, reports_errors
+from sas_pipe.cliutil import Output, config_options, output_options, reports_errors
+from sas_pipe.report.config import ReportConfig
 
 
 def has_display() -> bool:
@@ -19,30 +20,17 @@ def has_display() -> bool:
 
 @click.command(name="report")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=str))
-@click.option("--demo", "demo_id", default=None, metavar="ID",
-              help="Demonstration to show on the timeline (default: the first one).")
-@click.option("--spawn", is_flag=True,
-              help="Open the Rerun viewer on the recording (where there is a display).")
-@click.option("--blob-camera", type=click.Choice(["left", "right"]), default=None,
-              help="The camera featurize's blob program read (default: as its tables record).")
-@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
-@click.option("--logs", "logs", type=click.Path(path_type=str), multiple=True,
-              help="More logs, besides RUN_DIR/logs/, as featurize --logs takes them: .mcap "
-              "files, rosbag2 bag directories or folders of them. Repeat the option.")
+@config_options(ReportConfig)
 @output_options
 @reports_errors
-def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
-            no_figures: bool, logs: tuple[str, ...], out: Output) -> None:
+def command(run_dir: str, cfg: ReportConfig, out: Output) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
 
-    open_viewer = spawn and has_display()
-    result = report(run_dir, ReportConfig(demo_id=demo_id, spawn=open_viewer,
-                                          blob_camera=blob_camera, figures=not no_figures,
-                                          logs=logs))
-    if spawn and not open_viewer:
+    open_viewer = cfg.spawn and has_display()
+    result = report(run_dir, cfg.replace(spawn=open_viewer))
+    if cfg.spawn and not open_viewer:
         out.summary("no display: not opening the viewer; open the recording with "
                     f"`rerun {result.recording}`", err=True)
     out.items(f"  {path}" for path in result.figures)

@@ -1,30 +1,34 @@
-"""The report stage's settings."""
+"""ReportConfig: every setting of the report stage, checked when built."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sas_pipe.constants import CAMERA_SIDES
 from sas_pipe.errors import ConfigError
-from sas_pipe.report.demo_log import CAMERA_SIDES
+from sas_pipe.settings import StageSettings, setting
 
 
 @dataclass(frozen=True)
-class ReportConfig:
-    """demo_id: the demonstration shown on the timeline (None: the first with a log and features).
-    spawn: open the Rerun viewer on the recording when done (needs a display).
-    blob_camera: the camera the blob program read; None: the one the feature table's metadata
-    names (featurize records its topics), else "left" (featurize's default). The table's blobs
-    are drawn on it; the other camera gets the blob program's detector run on its own images.
-    figures: also write the PNG figures.
-    logs: more logs besides RUN/logs/, as featurize's --logs takes them (.mcap files, rosbag2
-    directories, folders of them); the shown demonstration's log is found among them by id.
-    """
+class ReportConfig(StageSettings):
+    """Settings of `report` (each field's help is its metadata)."""
 
-    demo_id: str | None = None
-    spawn: bool = False
-    blob_camera: str | None = None
-    figures: bool = True
-    logs: tuple[str, ...] = ()
+    SECTION = "report"
+
+    demo_id: str | None = setting(
+        None, "Demonstration to show on the timeline (default: the first with a log and "
+        "features).", option="--demo", aliases=("--demo-id",))
+    spawn: bool = setting(
+        False, "Open the Rerun viewer on the recording when done (where there is a display).")
+    blob_camera: str | None = setting(
+        None, "The camera featurize's blob program read (default: the one the feature "
+        "table's metadata names, else left). The table's blobs are drawn on it; the other "
+        "camera gets the blob detector run on its own images.", choices=CAMERA_SIDES)
+    figures: bool = setting(True, "Also write the PNG figures.")
+    logs: tuple[str, ...] = setting(
+        (), "More logs, besides RUN_DIR/logs/, as featurize's --logs takes them (.mcap "
+        "files, rosbag2 directories, folders of them); the shown demonstration's log is found "
+        "among them by id.", multiple=True)
 
     def __post_init__(self) -> None:
         if self.blob_camera is not None and self.blob_camera not in CAMERA_SIDES:

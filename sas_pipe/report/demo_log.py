@@ -17,7 +17,7 @@ from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import Log, open_log
 
-CAMERA_SIDES: tuple[str, ...] = ("left", "right")
+CAMERA_SIDES = C.CAMERA_SIDES
 MODEL_PREFIX = "model/"  # attachments with the room and the URDFs (record's mcap_log)
 _IMAGE_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
 _INFO_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_INFO, "right": C.TOPIC_CAMERA_RIGHT_INFO}

@@ -101,13 +101,13 @@ def test_interrupted_batch_leaves_no_partial_log_and_resumes(tmp_path, monkeypat
 
 
 def test_config_overrides_and_validation():
-    cfg = RecordConfig.from_overrides(["cameras=false", "camera_rate_hz=5", "sonar_rays_per_cone=3"])
+    cfg = RecordConfig.load(["cameras=false", "camera_rate_hz=5", "sonar_rays_per_cone=3"])
     assert cfg.cameras is False and cfg.camera_every == 4 and cfg.sonar_rays_per_cone == 3
     assert RecordConfig().substeps == 12 and RecordConfig().camera_every == 2
     from sas_pipe.errors import ConfigError
     for bad in (["sonar_rays_per_cone=2.5"], ["physics_rate_hz=250"], ["image_width_px=0"],
                 ["sonar_noise_m=nan"]):
         with pytest.raises(ConfigError):
-            RecordConfig.from_overrides(bad)
+            RecordConfig.load(bad)
     with pytest.raises(ConfigError):
         RecordConfig(cameras="yes")
