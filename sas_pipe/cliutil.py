@@ -130,10 +130,10 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
         else:
             kind = str
         if origin in (Mapping, dict):
-            return click.option(name, *aliases, f.name, multiple=True, metavar="KEY=VALUE",
-                                help=help_ + " Repeatable.")
+            return click.option(name, *aliases, f.name, multiple=True, default=(),
+                                metavar="KEY=VALUE", help=help_ + " Repeatable.")
         if origin is tuple and f.metadata.get("multiple"):   # --logs A --logs B
-            return click.option(name, *aliases, f.name, type=kind, multiple=True,
+            return click.option(name, *aliases, f.name, type=kind, multiple=True, default=(),
                                 help=help_ + " Repeatable.")
         metavar = "A,B,..." if origin is tuple else None
         return click.option(name, *aliases, f.name, type=kind, default=None, metavar=metavar,
@@ -153,8 +153,8 @@ def config_options(cls: type[StageSettings], *, skip: tuple[str, ...] = ()
                 explicit[fld.name] = value
             try:
                 cfg = cls.load(config, **explicit)
-            except SasPipeError as exc:
-                fail(str(exc).splitlines()[0], getattr(exc, "exit_code", 2))
+            except SasPipeError as exc:   # a bad setting or config file: exit 2, as a bad option
+                fail(str(exc).splitlines()[0], 2)
             return f(*args, cfg=cfg, **kwargs)
 
         wrapped: Callable[..., Any] = wrapper
