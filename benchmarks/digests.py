@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if sys.path and Path(sys.path[0] or ".").resolve() == ROOT / "benchmarks":
     sys.path[0] = str(ROOT)
 
-from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.digests import file_digest
 
 

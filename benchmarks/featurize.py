@@ -47,8 +47,12 @@ def time_log(log: Path, out: Path, repeats: int, profile_lines: int = 0) -> dict
     """Best-of-`repeats` CPU time of featurize_log on `log` (importing whatever sas_pipe is on
     the path), the table written, and optionally the profile's top lines of one more run."""
     from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.abstractions.featurize import featurize_log, program_specs
     from sas_pipe.abstractions.registry import all_programs
+
+    try:
+        from sas_pipe.abstractions.stage import featurize_log, program_specs
+    except ImportError:   # a --before revision older than the stage's rename
+        from sas_pipe.abstractions.stage import featurize_log, program_specs
 
     specs = program_specs(all_programs())
     topics = dict(FeaturizeConfig().topics)
@@ -76,7 +80,7 @@ def opencv_threads_cost(log: Path, out: Path, repeats: int) -> tuple[dict, dict]
     opencv_single_threaded() replaced by a block that leaves OpenCV's threads alone."""
     import contextlib
 
-    import sas_pipe.abstractions.featurize as fz
+    import sas_pipe.abstractions.stage as fz
 
     single = time_log(log, out, repeats)
     original = fz.opencv_single_threaded
@@ -171,8 +175,8 @@ def breakdown(log: Path, repeats: int) -> dict[str, float]:
     """Best CPU s of the parts of one log's featurize: reading the programs' topics (raw CDR),
     reading and decoding them, and the whole replay through every program (no Parquet)."""
     from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.abstractions.featurize import featurize_stream
     from sas_pipe.abstractions.registry import all_programs
+    from sas_pipe.abstractions.stage import featurize_stream
     from sas_pipe.abstractions.step import StepFeaturizer
     from sas_pipe.logs import open_log
 

@@ -33,7 +33,7 @@ def _prepare(run_dir: Path) -> None:
     from sas_pipe.select.outputs import SELECTION_FILE
 
     if not any((run_dir / C.FEATURES_DIR).glob("*.parquet")):
-        from sas_pipe.abstractions.featurize import featurize
+        from sas_pipe.abstractions.stage import featurize
 
         t = time.perf_counter()
         featurize(run_dir)

@@ -44,7 +44,7 @@ CHILD = textwrap.dedent("""
     engine = EngineConfig(workers=workers, progress=False)
     t0 = time.perf_counter()
     if stage == "featurize":
-        from sas_pipe.abstractions.featurize import featurize
+        from sas_pipe.abstractions.stage import featurize
         featurize(run_dir, None, engine)
     else:
         from sas_pipe.select.stage import select
@@ -65,9 +65,9 @@ def measure(stage: str, run_dir: Path, workers: int) -> dict:
 
 def base_run(work: Path, demos: int) -> Path:
     """Record and featurize `demos` real demonstrations once (reused on later runs)."""
-    from sas_pipe.abstractions.featurize import featurize
+    from sas_pipe.abstractions.stage import featurize
     from sas_pipe.engine import EngineConfig
-    from sas_pipe.record.pipeline import record
+    from sas_pipe.record.stage import record
 
     base = work / "base"
     engine = EngineConfig(workers=2, progress=sys.stderr.isatty())

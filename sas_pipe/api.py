@@ -95,13 +95,13 @@ class Run:
     # the others are written: its `failures` name the items, its `result` is the stage's.
     def record(self, cfg=None, *, demos: int = C.DEFAULT_DEMOS, seed: int = 0,
                keep_failed: bool = False):
-        from sas_pipe.record.pipeline import record
+        from sas_pipe.record.stage import record
 
         return record(self.path, cfg, self.engine, demos=demos, seed=seed,
                       keep_failed=keep_failed)
 
     def featurize(self, cfg=None):
-        from sas_pipe.abstractions.featurize import featurize
+        from sas_pipe.abstractions.stage import featurize
 
         return featurize(self.path, cfg, self.engine)
 

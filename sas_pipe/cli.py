@@ -24,7 +24,7 @@ _COMMANDS = (
     ("report", "sas_pipe.report.cli"),
     ("evaluate", "sas_pipe.evaluate.cli"),
     ("refine", "sas_pipe.refine.cli"),
-    ("run", "sas_pipe.run_cli"),
+    ("run", "sas_pipe.run.cli"),
     ("info", "sas_pipe.info.cli"),
 )
 

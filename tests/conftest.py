@@ -39,7 +39,7 @@ def ray_only_in_slow_tests(request, monkeypatch):
 @pytest.fixture(scope="session")
 def recorded_logs(tmp_path_factory) -> Path:
     """RUN/logs of a run with the default demonstrations of RECORDED_SEEDS (read-only)."""
-    from sas_pipe.record.pipeline import record
+    from sas_pipe.record.stage import record
 
     run = tmp_path_factory.mktemp("recorded")
     summary = record(run, None, EngineConfig(workers=2, progress=False),
@@ -53,7 +53,7 @@ def selected_run(recorded_logs, tmp_path_factory) -> Path:
     """A tiny real run made once per session (read-only; copy it to write into it):
     demo-000000 featurized and selected on (no trends), demo-000001 the held-out
     demonstration in RUN/evaluate/logs. evaluate's and refine's tests share it."""
-    from sas_pipe.abstractions.featurize import featurize
+    from sas_pipe.abstractions.stage import featurize
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 

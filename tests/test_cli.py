@@ -22,6 +22,8 @@ def test_help_imports_no_stage():
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
             "heavy = [m for m in ('pybullet', 'cv2', 'scipy', 'mcap', 'polars', 'numpy') "
             "if m in sys.modules]\n"
+            # a stage package's __init__ is lazy (sas_pipe/lazy.py): none of its modules loads
+            "heavy += [m for m in sys.modules if m.startswith('sas_pipe.') and m.count('.') > 1]\n"
             "print(','.join(heavy) or 'none', file=sys.stderr)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)

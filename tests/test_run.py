@@ -17,8 +17,8 @@ import pytest
 from click.testing import CliRunner
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.featurize import featurize
 from sas_pipe.abstractions.library import load_library
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.cli import main
 from sas_pipe.engine import EngineConfig
 from sas_pipe.select.config import SelectConfig

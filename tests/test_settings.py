@@ -19,7 +19,7 @@ from sas_pipe.evaluate.config import EvaluateConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.refine.config import RefineConfig
 from sas_pipe.report.config import ReportConfig
-from sas_pipe.run import RunConfig
+from sas_pipe.run.config import RunConfig
 from sas_pipe.select.config import SelectConfig
 from sas_pipe.settings import StageSettings, default_of
 

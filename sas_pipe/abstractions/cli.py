@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.cliutil import (
     Output,
     batch_result,

@@ -58,7 +58,7 @@ from sas_pipe.fsutil import (
 from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.logs.sources import run_logs as find_run_logs
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.pipeline import DemoTask, log_path, record_one
+from sas_pipe.record.stage import DemoTask, log_path, record_one
 from sas_pipe.runlock import locks_run
 from sas_pipe.select.outputs import Fit, fitted_tables, load_fits, load_selection
 
@@ -159,7 +159,7 @@ MODEL_FILES = ("spangle.urdf", "door.urdf")
 # are left out.
 ROLLOUT_PACKAGES = ("record", "abstractions", "logs")
 ROLLOUT_MODULES = ("constants.py", "select/basis.py", "select/outputs.py")
-NOT_ROLLOUT_MODULES = ("record/pipeline.py", "abstractions/featurize.py")
+NOT_ROLLOUT_MODULES = ("record/stage.py", "abstractions/stage.py")
 
 
 def rollout_sources() -> list[Path]:

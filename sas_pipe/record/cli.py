@@ -18,7 +18,7 @@ from sas_pipe.cliutil import (
 from sas_pipe.constants import DEFAULT_DEMOS
 from sas_pipe.engine import EngineConfig
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.pipeline import record
+from sas_pipe.record.stage import record
 
 
 @click.command("record")

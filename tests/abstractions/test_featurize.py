@@ -13,8 +13,8 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize, featurize_stream
 from sas_pipe.abstractions.registry import all_programs
+from sas_pipe.abstractions.stage import featurize, featurize_stream
 from sas_pipe.abstractions.step import StepFeaturizer
 from sas_pipe.testing import featurize_log as synthlog
 from sas_pipe.testing.featurize_log import LogSpec, write_log

@@ -13,7 +13,7 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.testing.featurize_truth import check_log
 
 

@@ -17,8 +17,8 @@ import polars as pl
 import pyarrow.parquet as pq
 
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize_log, program_specs
 from sas_pipe.abstractions.registry import all_programs
+from sas_pipe.abstractions.stage import featurize_log, program_specs
 from sas_pipe.constants import RANGES_METADATA_KEY
 
 DATA = Path(__file__).with_name("data")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-from sas_pipe.abstractions.featurize import featurize_stream
+from sas_pipe.abstractions.stage import featurize_stream
 from sas_pipe.evaluate.online import OnlineFeatures, prime
 from sas_pipe.evaluate.rollout import rollout, sensor_featurizer
 from sas_pipe.evaluate.startstate import restore_segment_start

@@ -11,7 +11,7 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.abstractions.table import write_table
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate import stage

@@ -11,8 +11,8 @@ import polars as pl
 import pytest
 
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize_log, program_specs
 from sas_pipe.abstractions.registry import all_programs
+from sas_pipe.abstractions.stage import featurize_log, program_specs
 from sas_pipe.logs import open_log
 from tests.logs.bags import rewrite_as_bag
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.featurize import featurize
+from sas_pipe.abstractions.stage import featurize
 from sas_pipe.engine import EngineConfig
 from sas_pipe.testing.report_log import DemoSpec
 from sas_pipe.testing.runs import make_run

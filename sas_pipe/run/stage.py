@@ -10,32 +10,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sas_pipe.constants import DEFAULT_DEMOS
 from sas_pipe.engine import EngineConfig
-from sas_pipe.errors import BatchError, ConfigError
+from sas_pipe.errors import BatchError
+from sas_pipe.run.config import RunConfig
 from sas_pipe.runlock import locks_run
-from sas_pipe.settings import StageSettings, setting
 
 DEFAULT_RUN_DIR = Path("runs/default")
-
-
-@dataclass(frozen=True)
-class RunConfig(StageSettings):
-    """The default pipeline, end to end (each field's help is its metadata)."""
-
-    SECTION = "run"
-
-    demos: int = setting(DEFAULT_DEMOS, "Demonstrations to record (seeds SEED .. SEED+DEMOS-1).")
-    seed: int = setting(0, "Seed of the first demonstration.")
-    keep_failed: bool = setting(
-        False, "Keep the logs of demonstrations that fail their task (success=false) and use "
-        "them as data.")
-
-    def __post_init__(self) -> None:
-        if isinstance(self.demos, bool) or not isinstance(self.demos, int) or self.demos < 1:
-            raise ConfigError("demos", self.demos, "a whole number >= 1")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError("seed", self.seed, "a whole number >= 0")
 
 
 @dataclass
@@ -56,8 +36,8 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     Items that fail in a stage (sas_pipe.batch) do not stop the job: the later stages run on
     what was written, and BatchError names every failed item at the end (exit 4)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.abstractions.featurize import featurize
-    from sas_pipe.record.pipeline import record
+    from sas_pipe.abstractions.stage import featurize
+    from sas_pipe.record.stage import record
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
     from sas_pipe.select.choices import choice_lines, space_lines

@@ -14,7 +14,8 @@ from sas_pipe.cliutil import (
     reports_errors,
 )
 from sas_pipe.engine import EngineConfig
-from sas_pipe.run import DEFAULT_RUN_DIR, RunConfig, run
+from sas_pipe.run.config import RunConfig
+from sas_pipe.run.stage import DEFAULT_RUN_DIR, run
 
 
 @click.command("run")
