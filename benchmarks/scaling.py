@@ -13,7 +13,8 @@ recording the figures is worth); select at every size.
 
 Each measurement runs in a fresh subprocess: wall time is the stage call's, peak memory is the
 largest resident set of the driver and of any one worker (ru_maxrss), so "flat memory" means
-that neither grows with the number of demonstrations.
+that neither grows with the number of demonstrations; CPU time of the driver and of all workers
+(ru_utime + ru_stime) is the load-independent figure on a shared machine.
 """
 
 from __future__ import annotations
@@ -51,8 +52,11 @@ CHILD = textwrap.dedent("""
         select(run_dir, None, engine)
     wall = time.perf_counter() - t0
     kib = lambda who: resource.getrusage(who).ru_maxrss
+    cpu = lambda who: resource.getrusage(who).ru_utime + resource.getrusage(who).ru_stime
     print(json.dumps({"wall_s": wall, "driver_mib": kib(resource.RUSAGE_SELF) / 1024,
-                      "worker_mib": kib(resource.RUSAGE_CHILDREN) / 1024}))
+                      "worker_mib": kib(resource.RUSAGE_CHILDREN) / 1024,
+                      "driver_cpu_s": cpu(resource.RUSAGE_SELF),
+                      "worker_cpu_s": cpu(resource.RUSAGE_CHILDREN)}))
 """)
 
 
@@ -134,12 +138,20 @@ def main() -> None:
             return "-"
         return f"{m['wall_s']:.1f} s, {m['driver_mib']:.0f} / {m['worker_mib']:.0f} MiB"
 
+    def cpu(m: dict | None) -> str:
+        # CPU seconds of the driver and of all its workers: unlike wall time, not inflated by
+        # other jobs on a shared machine; the driver's is the serial part a second worker
+        # cannot shorten (Amdahl: speed-up <= total / (driver + workers / n)).
+        if m is None or "driver_cpu_s" not in m:
+            return "-"
+        return f"{m['driver_cpu_s']:.1f} / {m['worker_cpu_s']:.1f} s"
+
     print("| demos | workers | featurize: wall, peak driver / worker RSS "
-          "| select: wall, peak driver / worker RSS |")
-    print("| ---: | ---: | --- | --- |")
+          "| select: wall, peak driver / worker RSS | select: CPU driver / workers |")
+    print("| ---: | ---: | --- | --- | --- |")
     for r in rows:
         print(f"| {r['demos']} | {r['workers']} | {cell(r.get('featurize'))} "
-              f"| {cell(r['select'])} |")
+              f"| {cell(r['select'])} | {cpu(r['select'])} |")
 
 
 if __name__ == "__main__":

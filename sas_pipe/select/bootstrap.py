@@ -75,13 +75,6 @@ def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
     return out
 
 
-def draw_task(item: tuple[list[Stats], np.ndarray, float, float]) -> dict[str, np.ndarray]:
-    """`draw_scores` as an engine work item (folds, draws, ridge, edf): one abstraction of one
-    segment per task, so the draws run on the workers instead of serially in the driver."""
-    folds, mult, ridge, edf = item
-    return draw_scores(folds, mult, ridge, edf)
-
-
 def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
               ) -> dict[str, np.ndarray]:
     """{criterion: (n_abstractions,) win rate} from each abstraction's draw scores (None for

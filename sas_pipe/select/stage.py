@@ -37,7 +37,7 @@ from sas_pipe.runlock import locks_run
 from sas_pipe.segment.labels import SEGMENTS_PATH, load_segments
 from sas_pipe.select import outputs as O
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.bootstrap import BOOT_CRITERIA, draw_task, draws, win_rates
+from sas_pipe.select.bootstrap import BOOT_CRITERIA, draw_scores, draws, win_rates
 from sas_pipe.select.config import CRITERION_COLUMNS, SelectConfig
 from sas_pipe.select.criteria import HeldOut, bic, heldout_scores, rank_scores
 from sas_pipe.select.demo import (
@@ -255,6 +255,53 @@ def _policy_ridge(cfg: SelectConfig, held: HeldOut | None) -> tuple[float, float
     return cfg.policy_ridges[g], float(held.policy[g])
 
 
+@dataclass(frozen=True)
+class FitItem:
+    """One (segment, abstraction)'s solves as an engine task: its per-fold statistics (zeros
+    where a fold has none of its samples; `present` marks the others), and the settings."""
+
+    folds: tuple[Stats, ...]
+    present: tuple[bool, ...]
+    cfg: SelectConfig
+    boot: np.ndarray | None        # the bootstrap's fold multiplicities, or None: no draws
+
+
+@dataclass(frozen=True)
+class FitResult:
+    row: dict
+    w: np.ndarray
+    w_pi: np.ndarray
+    draws: dict[str, np.ndarray] | None
+
+
+def fit_task(item: FitItem) -> FitResult:
+    """The held-out folds, the summed fit and the bootstrap draws of one (segment,
+    abstraction). They ran serially in the driver (the held-out folds alone are a value and a
+    policy-grid solve per fold: 8400 solves of 200 x 200 for 20 abstractions in 6 segments at
+    10 folds); as tasks they spread over the workers, with the same numbers (BLAS is
+    single-threaded in every task and in the driver, sas_pipe.engine)."""
+    cfg = item.cfg
+    first = item.folds[0]
+    total = Stats.zeros(first.A.shape[0], first.c.shape[1])
+    for f, here in zip(item.folds, item.present):   # fold order: deterministic
+        if here:
+            total.add(f)
+    folds = list(item.folds)
+    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges)
+            if len(folds) > 1 else None)
+    pol_ridge, pol_err = _policy_ridge(cfg, held)
+    sol = solve(total, cfg.ridge, policy_ridge=pol_ridge)
+    row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
+           "bic": bic(sol.rss, total.q, total.sw, sol.edf),
+           "heldout": held.value if held is not None else math.nan,
+           "heldout_policy": pol_err, "policy_ridge": pol_ridge,
+           "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
+           "singular": sol.singular, "rank_A": sol.rank, "ridge_abs": sol.ridge_abs}
+    drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
+             if item.boot is not None else None)
+    return FitResult(row, sol.w, sol.w_pi, drawn)
+
+
 def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
               engine: EngineConfig | Engine | None = None
               ) -> tuple[pl.DataFrame, list[O.Fit], dict[str, str | None]]:
@@ -263,65 +310,63 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
     chosen: dict[str, str | None] = {}
     boot = (draws(red.n_folds, cfg.bootstrap_draws, cfg.bootstrap_seed)
             if red.n_folds > 1 and cfg.bootstrap_draws > 0 else None)
-    boot_jobs: list[tuple[list[Stats], np.ndarray, float, float]] = []
+    jobs: list[FitItem] = []
     segments: list[tuple[str, list[dict], list[int | None]]] = []
     for segment, seg_index in ordered_segments(red):
-        seg_rows, seg_boot = [], []
+        seg_rows, seg_jobs = [], []
         for a in plan.abstractions:
             key = (segment, a.name)
-            parts = [f[key] for f in red.folds if key in f]
             p, m = a.basis.n_basis, len(a.motor_columns)
-            total = Stats.zeros(p, m)
-            for s in parts:          # fold order: deterministic
-                total.add(s)
+            present = tuple(key in f for f in red.folds)
+            n = sum(f[key].n for f in red.folds if key in f)
+            n_demos = sum(f[key].n_demos for f in red.folds if key in f)
+            sw = 0.0
+            for f in red.folds:      # fold order, as the total's sum
+                if key in f:
+                    sw += f[key].sw
             row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
                    "motor": a.motor, "basis": a.basis.kind, "n_basis": p,
-                   "n_demos": total.n_demos, "n_samples": total.n, "weight_sum": total.sw}
+                   "n_demos": n_demos, "n_samples": n, "weight_sum": sw}
             activity = _activity(red, plan, segment, a)
-            eligible = total.n > 0 and activity > cfg.motor_active_frac
+            eligible = n > 0 and activity > cfg.motor_active_frac
             flags = []
-            folds = [f.get(key, Stats.zeros(p, m)) for f in red.folds]
-            if total.n == 0:
+            if n == 0:
                 flags.append("empty")
                 row.update(e_value=math.nan, e_policy=math.nan, rss_value=math.nan,
                            bic=math.nan, heldout=math.nan, heldout_policy=math.nan,
                            policy_ridge=math.nan, policy_ridge_abs=0.0, edf_value=math.nan,
                            singular=False, rank_A=0, ridge_abs=0.0)
-                seg_boot.append(None)
+                seg_jobs.append(None)
             else:
-                held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges)
-                        if red.n_folds > 1 else None)
-                pol_ridge, pol_err = _policy_ridge(cfg, held)
-                sol = solve(total, cfg.ridge, policy_ridge=pol_ridge)
-                row.update(e_value=sol.e_value, e_policy=sol.e_policy, rss_value=sol.rss,
-                           bic=bic(sol.rss, total.q, total.sw, sol.edf),
-                           heldout=held.value if held is not None else math.nan,
-                           heldout_policy=pol_err, policy_ridge=pol_ridge,
-                           policy_ridge_abs=sol.policy_ridge_abs, edf_value=sol.edf,
-                           singular=sol.singular, rank_A=sol.rank, ridge_abs=sol.ridge_abs)
-                if sol.singular:
-                    flags.append("singular")
-                fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
-                                  sol.w, sol.w_pi))
-                if boot is not None and eligible:   # drawn on the engine, below
-                    boot_jobs.append((folds, boot, cfg.ridge, sol.edf))
-                    seg_boot.append(len(boot_jobs) - 1)
-                else:
-                    seg_boot.append(None)
-            if total.n > 0 and not eligible:
+                folds = tuple(f.get(key, Stats.zeros(p, m)) for f in red.folds)
+                jobs.append(FitItem(folds, present, cfg,
+                                    boot if boot is not None and eligible else None))
+                seg_jobs.append(len(jobs) - 1)
+            if n > 0 and not eligible:
                 flags.append("inactive_motor")
             row.update(eligible=eligible, motor_activity=activity, flags=flags)
             seg_rows.append(row)
-        segments.append((segment, seg_rows, seg_boot))
-    # The bootstrap was most of the driver's serial time (17.5 of 44.7 s for 20 demonstrations,
-    # cProfile); its draws per abstraction are independent, so they run as engine tasks (BLAS
-    # single-threaded there as here: the same numbers whatever the engine).
-    drawn = [o.result for o in run_tasks(draw_task, boot_jobs,
-                                         engine or EngineConfig(progress=False),
-                                         "select: bootstrap")] if boot_jobs else []
-    for segment, seg_rows, seg_boot in segments:
+        segments.append((segment, seg_rows, seg_jobs))
+    # One task per (segment, abstraction): the held-out folds, the fit and the bootstrap were
+    # most of select's serial time (the bootstrap alone 17.5 of 44.7 s for 20 demonstrations,
+    # cProfile, before it moved to the workers).
+    done = [o for o in run_tasks(fit_task, jobs, engine or EngineConfig(progress=False),
+                                 "select: solving")]
+    for o in done:
+        if not o.ok:
+            raise SasPipeError(o.error)
+    for segment, seg_rows, seg_jobs in segments:
+        for a, r, j in zip(plan.abstractions, seg_rows, seg_jobs):
+            if j is None:
+                continue
+            res = done[j].result
+            r.update(res.row)
+            if res.row["singular"]:
+                r["flags"].insert(0, "singular")
+            fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
+                              res.w, res.w_pi))
         elig = np.array([r["eligible"] for r in seg_rows], dtype=bool)
-        scores = [drawn[j] if j is not None else None for j in seg_boot]
+        scores = [done[j].result.draws if j is not None else None for j in seg_jobs]
         rates = win_rates(scores, elig) if boot is not None else None
         for i, r in enumerate(seg_rows):
             for c in BOOT_CRITERIA:

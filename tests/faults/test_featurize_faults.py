@@ -72,7 +72,7 @@ def test_a_damaged_png_gives_one_line_on_the_real_stderr(tmp_path):
                    "one line naming the table and the OS error; the other logs' tables are "
                    "written and the manifest updated")
 def test_a_failed_table_write_is_one_line_and_the_batch_goes_on(make_run, monkeypatch):  # noqa: F811
-    from sas_pipe.abstractions import featurize as stage
+    from sas_pipe.abstractions import stage
 
     run = make_run(LogSpec(n_steps=4, demo_id="a"), LogSpec(n_steps=4, demo_id="b"))
     real = stage.write_table
