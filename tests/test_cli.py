@@ -33,3 +33,18 @@ def test_help_imports_no_stage():
 def test_every_command_is_present():
     for name, _module in _COMMANDS:
         assert main.get_command(None, name) is not None, name
+
+
+def test_every_stage_package_exports_its_function_and_config():
+    import importlib
+
+    for package, function, config in (
+            ("record", "record", "RecordConfig"), ("abstractions", "featurize", "FeaturizeConfig"),
+            ("select", "select", "SelectConfig"), ("segment", "segment", "SegmentConfig"),
+            ("report", "report", "ReportConfig"), ("evaluate", "evaluate", "EvaluateConfig"),
+            ("refine", "refine", "RefineConfig"), ("run", "run", "RunConfig")):
+        pkg = importlib.import_module(f"sas_pipe.{package}")
+        assert callable(getattr(pkg, function)), package
+        assert getattr(pkg, config).__module__ == f"sas_pipe.{package}.config", package
+        assert getattr(pkg, function).__module__ == f"sas_pipe.{package}.stage", package
+        assert {function, config} <= set(pkg.__all__) and {function, config} <= set(dir(pkg))
