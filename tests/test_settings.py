@@ -37,6 +37,8 @@ def test_every_field_has_help_and_an_option_defaulting_to_unset(name):
     assert "config" in params
     for f in dataclasses.fields(cls):
         assert f.metadata.get("help"), (name, f.name)
+        if not f.metadata.get("cli", True):       # the command sets it from its own option
+            continue
         opt = params[f.name]                      # every setting reachable from the CLI
         assert opt.default in (None, ()), (name, f.name, opt.default)   # not written twice
         shown = default_of(f)
