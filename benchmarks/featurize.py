@@ -3,7 +3,7 @@
     python benchmarks/featurize.py [--steps N] [--log PATH ...] [--before REV] [--rounds R]
                                    [--profile N] [--crc] [--breakdown] [--opencv-threads]
 
-Without --log it writes a synthetic Spangle log (tests/abstractions/synthlog.py: every topic at
+Without --log it writes a synthetic Spangle log (sas_pipe/testing/featurize_log.py: every topic at
 its real rate, 160x120 PNG frames from both cameras at 10 Hz, TF and contacts too) of N control
 steps and times `featurize_log` on it: open, check, stream, every registered program, Parquet
 write. With --log it times the given recorded logs (bare .mcap files or rosbag2 directories).
@@ -47,8 +47,12 @@ def time_log(log: Path, out: Path, repeats: int, profile_lines: int = 0) -> dict
     """Best-of-`repeats` CPU time of featurize_log on `log` (importing whatever sas_pipe is on
     the path), the table written, and optionally the profile's top lines of one more run."""
     from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.abstractions.featurize import featurize_log, program_specs
     from sas_pipe.abstractions.registry import all_programs
+
+    try:
+        from sas_pipe.abstractions.stage import featurize_log, program_specs
+    except ImportError:   # a --before revision older than the stage's rename
+        from sas_pipe.abstractions.stage import featurize_log, program_specs
 
     specs = program_specs(all_programs())
     topics = dict(FeaturizeConfig().topics)
@@ -76,7 +80,7 @@ def opencv_threads_cost(log: Path, out: Path, repeats: int) -> tuple[dict, dict]
     opencv_single_threaded() replaced by a block that leaves OpenCV's threads alone."""
     import contextlib
 
-    import sas_pipe.abstractions.featurize as fz
+    import sas_pipe.abstractions.stage as fz
 
     single = time_log(log, out, repeats)
     original = fz.opencv_single_threaded
@@ -171,8 +175,8 @@ def breakdown(log: Path, repeats: int) -> dict[str, float]:
     """Best CPU s of the parts of one log's featurize: reading the programs' topics (raw CDR),
     reading and decoding them, and the whole replay through every program (no Parquet)."""
     from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.abstractions.featurize import featurize_stream
     from sas_pipe.abstractions.registry import all_programs
+    from sas_pipe.abstractions.stage import featurize_stream
     from sas_pipe.abstractions.step import StepFeaturizer
     from sas_pipe.logs import open_log
 
@@ -233,7 +237,7 @@ def main() -> None:
         tmp = Path(tmp)
         logs = list(args.log)
         if not logs:
-            from tests.abstractions.synthlog import LogSpec, write_log
+            from sas_pipe.testing.featurize_log import LogSpec, write_log
 
             logs = [write_log(tmp / "synthetic.mcap", LogSpec(n_steps=args.steps))]
         before_src = None

@@ -13,15 +13,33 @@ from pathlib import Path
 import pytest
 
 from sas_pipe import constants as C
+from sas_pipe import engine as engine_module
 from sas_pipe.engine import EngineConfig
 
 RECORDED_SEEDS = (0, 1)
 
 
+@pytest.fixture(autouse=True)
+def ray_only_in_slow_tests(request, monkeypatch):
+    """Starting Ray takes seconds: a test that does must carry the `slow` marker (so that
+    `-m "not slow"` is a quick pass), and one that does not fails here instead."""
+    if request.node.get_closest_marker("slow") is None:
+        original = engine_module._ray_backend
+
+        def refuse(*args, **kwargs):
+            try:
+                import ray  # noqa: F401
+            except ImportError:   # the missing-Ray path starts nothing: let it say so
+                return original(*args, **kwargs)
+            raise AssertionError(f"{request.node.nodeid} starts Ray: mark it @pytest.mark.slow")
+
+        monkeypatch.setattr(engine_module, "_ray_backend", refuse)
+
+
 @pytest.fixture(scope="session")
 def recorded_logs(tmp_path_factory) -> Path:
     """RUN/logs of a run with the default demonstrations of RECORDED_SEEDS (read-only)."""
-    from sas_pipe.record.pipeline import record
+    from sas_pipe.record.stage import record
 
     run = tmp_path_factory.mktemp("recorded")
     summary = record(run, None, EngineConfig(workers=2, progress=False),
@@ -35,7 +53,7 @@ def selected_run(recorded_logs, tmp_path_factory) -> Path:
     """A tiny real run made once per session (read-only; copy it to write into it):
     demo-000000 featurized and selected on (no trends), demo-000001 the held-out
     demonstration in RUN/evaluate/logs. evaluate's and refine's tests share it."""
-    from sas_pipe.abstractions.featurize import featurize
+    from sas_pipe.abstractions.stage import featurize
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 

@@ -22,6 +22,8 @@ def test_help_imports_no_stage():
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
             "heavy = [m for m in ('pybullet', 'cv2', 'scipy', 'mcap', 'polars', 'numpy') "
             "if m in sys.modules]\n"
+            # a stage package's __init__ is lazy (sas_pipe/lazy.py): none of its modules loads
+            "heavy += [m for m in sys.modules if m.startswith('sas_pipe.') and m.count('.') > 1]\n"
             "print(','.join(heavy) or 'none', file=sys.stderr)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
@@ -31,3 +33,18 @@ def test_help_imports_no_stage():
 def test_every_command_is_present():
     for name, _module in _COMMANDS:
         assert main.get_command(None, name) is not None, name
+
+
+def test_every_stage_package_exports_its_function_and_config():
+    import importlib
+
+    for package, function, config in (
+            ("record", "record", "RecordConfig"), ("abstractions", "featurize", "FeaturizeConfig"),
+            ("select", "select", "SelectConfig"), ("segment", "segment", "SegmentConfig"),
+            ("report", "report", "ReportConfig"), ("evaluate", "evaluate", "EvaluateConfig"),
+            ("refine", "refine", "RefineConfig"), ("run", "run", "RunConfig")):
+        pkg = importlib.import_module(f"sas_pipe.{package}")
+        assert callable(getattr(pkg, function)), package
+        assert getattr(pkg, config).__module__ == f"sas_pipe.{package}.config", package
+        assert getattr(pkg, function).__module__ == f"sas_pipe.{package}.stage", package
+        assert {function, config} <= set(pkg.__all__) and {function, config} <= set(dir(pkg))

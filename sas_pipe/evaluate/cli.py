@@ -6,8 +6,17 @@ from pathlib import Path
 
 import click
 
-from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
+from sas_pipe.cliutil import (
+    Output,
+    batch_result,
+    config_options,
+    end_batch,
+    engine_options,
+    output_options,
+    reports_errors,
+)
 from sas_pipe.engine import EngineConfig
+from sas_pipe.evaluate.config import EvaluateConfig
 
 
 def _names(value: str | None, option: str = "") -> list[str] | None:
@@ -22,48 +31,38 @@ def _names(value: str | None, option: str = "") -> list[str] | None:
     return names
 
 
+def rollout_lines(table) -> list[str]:
+    """One line per rollout (`-v`): start, segment, role, space, outcome, steps."""
+    return [f"  {r['demo_id']} {r['segment']} {r['role']} {r['abstraction']}: "
+            f"{'success' if r['success'] else 'failure'} in {r['steps']} of {r['max_steps']} "
+            "steps" for r in table.iter_rows(named=True)]
+
+
 @click.command("evaluate")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--demos", default=None,
               help="Comma-separated demonstration ids to start from (in RUN_DIR/evaluate/logs "
                    "or RUN_DIR/logs); default: the held-out ones.")
 @click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
-@click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
-              help="Held-out demonstrations to start from; missing ones are recorded into "
-                   "RUN_DIR/evaluate/logs (0: all there are, none recorded).")
-@click.option("--heldout-seed", type=int, default=None,
-              help="Seed of the first held-out demonstration (default: one past the run's "
-                   "largest seed).")
-@click.option("--horizon", "horizon_factor", type=float, default=1.5, show_default=True,
-              help="A rollout runs at most this many times the demonstrated segment length.")
-@click.option("--save-rollouts", is_flag=True,
-              help="Also write every rollout as an MCAP log under RUN_DIR/evaluate/rollouts.")
-@click.option("--spaces", default="chosen,runner_up,worst", show_default=True,
-              help="Spaces run in each segment, comma-separated: all (every eligible space), "
-                   "chosen, runner_up, worst, or abstraction names.")
-@click.option("--no-replay", is_flag=True,
-              help="Skip the baseline that replays each demonstration's own commands.")
+@config_options(EvaluateConfig)
 @click.option("--logs", "logs", type=click.Path(path_type=Path), multiple=True,
               help="More logs to start from, besides RUN_DIR/logs/, as featurize --logs "
               "takes them: .mcap files, rosbag2 bag directories or folders of them (sas-pipe "
               "recordings: the start states are in their metadata and attachments).")
 @engine_options
+@output_options
 @reports_errors
-def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demos: int,
-            heldout_seed: int | None, horizon_factor: float, save_rollouts: bool,
-            spaces: str, no_replay: bool, logs: tuple[Path, ...], engine: EngineConfig) -> None:
+def command(run_dir: Path, demos: str | None, segments: str | None, cfg: EvaluateConfig,
+            logs: tuple[Path, ...], engine: EngineConfig, out: Output) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
 
-    cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
-                         horizon_factor=horizon_factor, save_rollouts=save_rollouts,
-                         replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
     result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
                                   segments=_names(segments, "--segments"), logs=logs)
+    out.items(rollout_lines(result.table))
     for line in result.lines():
-        click.echo(line)
+        out.summary(line)
     end_batch(failed)   # the rollouts that ran are written; a line per failed one, exit 4

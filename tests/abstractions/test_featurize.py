@@ -12,13 +12,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig, load_config
-from sas_pipe.abstractions.featurize import featurize, featurize_stream
+from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.abstractions.registry import all_programs
+from sas_pipe.abstractions.stage import featurize, featurize_stream
 from sas_pipe.abstractions.step import StepFeaturizer
-from tests.abstractions import synthlog
-from tests.abstractions.synthlog import LogSpec, write_log
-from tests.messages import make_reader
+from sas_pipe.testing import featurize_log as synthlog
+from sas_pipe.testing.featurize_log import LogSpec, write_log
+from sas_pipe.testing.messages import make_reader
 
 ALL = FeaturizeConfig(all_programs=True)
 
@@ -45,35 +45,40 @@ def test_one_row_per_step_with_key_columns_and_float64_features(make_run):
     assert len(features) == 63 and all(schema[c] == pl.Float64 for c in features)
 
 
+def check_row(step: int, row: dict) -> None:
+    """The features of `step` of a synthetic log, against the closed forms the log was drawn
+    from (sas_pipe.testing.featurize_log): an independent computation, not the featurizer."""
+    q = synthlog.joint_positions(step)
+    assert row["s.arm.q3"] == q["wrist_roll"] and row["s.grasped_arm.q1"] == q["shoulder_pitch"]
+    # motor programs: m = the previous step's command (0 before the first), a = the change
+    u = synthlog.arm_command(step)
+    u0 = synthlog.arm_command(step - 1) if step else dict.fromkeys(u, 0.0)
+    assert row["m.arm.q2"] == u0["elbow_pitch"]
+    assert row["a.arm.q2"] == pytest.approx(u["elbow_pitch"] - u0["elbow_pitch"])
+    g, g0 = synthlog.gripper_setpoint(step), synthlog.gripper_setpoint(step - 1) * (step > 0)
+    assert row["m.arm.gripper"] == g0 and row["a.arm.gripper"] == pytest.approx(g - g0)
+    speed0 = 0.3 - 0.01 * (step - 1) if step else 0.0
+    assert row["m.navigation.speed"] == pytest.approx(speed0)
+    assert row["m.navigation.speed"] + row["a.navigation.speed"] == pytest.approx(
+        0.3 - 0.01 * step)
+    # Camera frames exist on even steps only; odd steps keep the previous frame.
+    frame = step - step % 2
+    x, _, w, h = synthlog.door_rect(frame)
+    assert row["s.blob.door.x"] == pytest.approx((x + w / 2) / synthlog.W)
+    assert row["s.blob.door.h"] == pytest.approx(h / synthlog.H)
+    # The wrist marker is drawn in frames 0..6 only: null from step 8 on.
+    assert (row["s.blob.wrist.x"] is None) == (step >= 8)
+    assert (row["s.blob_distance.handle_wrist.dx"] is None) == (step >= 8)
+    # The doorway between sonars 0 and 3 (the wall is at 2 m).
+    assert row["s.sonar_hole.angle_center"] == pytest.approx(1.5 * 2 * math.pi / 24)
+    assert row["s.sonar_object.dist_center"] == pytest.approx(1.0 + 0.01 * step, abs=1e-6)
+
+
 def test_values_follow_the_log_and_the_latest_camera_frame(make_run):
     run = make_run(LogSpec(n_steps=12))
     featurize(run, ALL)
-    df = table(run)
-    for step, row in enumerate(df.iter_rows(named=True)):
-        q = synthlog.joint_positions(step)
-        assert row["s.arm.q3"] == q["wrist_roll"] and row["s.grasped_arm.q1"] == q["shoulder_pitch"]
-        # motor programs: m = the previous step's command (0 before the first), a = the change
-        u = synthlog.arm_command(step)
-        u0 = synthlog.arm_command(step - 1) if step else dict.fromkeys(u, 0.0)
-        assert row["m.arm.q2"] == u0["elbow_pitch"]
-        assert row["a.arm.q2"] == pytest.approx(u["elbow_pitch"] - u0["elbow_pitch"])
-        g, g0 = synthlog.gripper_setpoint(step), synthlog.gripper_setpoint(step - 1) * (step > 0)
-        assert row["m.arm.gripper"] == g0 and row["a.arm.gripper"] == pytest.approx(g - g0)
-        speed0 = 0.3 - 0.01 * (step - 1) if step else 0.0
-        assert row["m.navigation.speed"] == pytest.approx(speed0)
-        assert row["m.navigation.speed"] + row["a.navigation.speed"] == pytest.approx(
-            0.3 - 0.01 * step)
-        # Camera frames exist on even steps only; odd steps keep the previous frame.
-        frame = step - step % 2
-        x, _, w, h = synthlog.door_rect(frame)
-        assert row["s.blob.door.x"] == pytest.approx((x + w / 2) / synthlog.W)
-        assert row["s.blob.door.h"] == pytest.approx(h / synthlog.H)
-        # The wrist marker is drawn in frames 0..6 only: null from step 8 on.
-        assert (row["s.blob.wrist.x"] is None) == (step >= 8)
-        assert (row["s.blob_distance.handle_wrist.dx"] is None) == (step >= 8)
-        # The doorway between sonars 0 and 3 (the wall is at 2 m).
-        assert row["s.sonar_hole.angle_center"] == pytest.approx(1.5 * 2 * math.pi / 24)
-        assert row["s.sonar_object.dist_center"] == pytest.approx(1.0 + 0.01 * step, abs=1e-6)
+    for step, row in enumerate(table(run).iter_rows(named=True)):
+        check_row(step, row)
 
 
 def test_tables_open_in_pyarrow_and_duckdb_with_the_declared_ranges(make_run):
@@ -102,7 +107,7 @@ def test_only_the_programs_the_library_needs_are_run(make_run, tmp_path):
     lib.write_text('[[abstraction]]\nname = "D"\nsensors = ["s.blob.door.x", "s.sonar_hole.*"]\n'
                    'motor = "navigation"\n')
     run = make_run(LogSpec(n_steps=4))
-    featurize(run, FeaturizeConfig(library_path=lib))
+    featurize(run, FeaturizeConfig(abstractions=lib))
     cols = table(run).columns
     assert [c for c in cols if c.startswith(("s.", "m.", "a."))] == (
         [f"s.blob.door.{f}" for f in "hwxy"]
@@ -135,7 +140,7 @@ def test_complete_tables_are_skipped_and_stale_ones_redone(make_run):
     # A library that needs other columns redoes every table.
     lib = run / "lib.toml"
     lib.write_text('[[abstraction]]\nname = "A"\nsensors = ["s.arm.*"]\nmotor = "arm"\n')
-    assert featurize(run, FeaturizeConfig(library_path=lib)).written == 2
+    assert featurize(run, FeaturizeConfig(abstractions=lib)).written == 2
     assert not list((run / "features").glob(".tmp-*"))
 
 
@@ -145,7 +150,7 @@ def test_another_topic_map_needs_no_code_change(make_run, tmp_path):
     cfg_file.write_text('[featurize]\nall_programs = true\n[featurize.topics]\n'
                         f'camera = "{C.TOPIC_CAMERA_RIGHT_IMAGE}"\n')
     run = make_run(LogSpec(n_steps=2))
-    featurize(run, load_config(cfg_file))
+    featurize(run, FeaturizeConfig.load([str(cfg_file)]))
     x, _, w, _ = synthlog.door_rect(0)
     assert table(run)["s.blob.door.x"][0] == pytest.approx(1 - (x + w / 2) / synthlog.W)
 
@@ -168,7 +173,10 @@ def test_online_step_api_gives_the_offline_table(tmp_path):
         current = message.log_time
         online.update(channel.topic, decoded)
     rows.append(online.features())
-    for c in offline.feature_columns:
+    assert len(rows) == 10
+    for step, row in enumerate(rows):    # online, against the log's closed forms
+        check_row(step, row)
+    for c in offline.feature_columns:    # and every column exactly as the offline table
         assert offline.columns[c] == [r[c] for r in rows], c
 
 

@@ -15,10 +15,10 @@ from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from sas_pipe.errors import SasPipeError
-from tests.abstractions.synthlog import LogSpec, write_log
+from sas_pipe.testing.featurize_log import LogSpec, write_log
 from tests.evaluate.conftest import policy_segment
 from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
-from tests.select.test_cli import make_run as make_select_run
+from tests.select.test_cli import select_run
 
 
 def _invoke(*args):
@@ -39,7 +39,7 @@ def _bytes(d, pattern="*"):
                    "manifest lists it; the re-run records only it, byte-identical to a clean "
                    "recording")
 def test_record_batch_with_one_failed_demonstration(tmp_path, monkeypatch):
-    from sas_pipe.record import pipeline
+    from sas_pipe.record import stage as pipeline
 
     # 5 s demonstrations (they stop short of the goal) kept as data: fast, and a failed task
     # that is kept is not a failed item; the error below is
@@ -117,7 +117,7 @@ def _nan_in(df):
                    "says so; after the fix the re-run's selection/ is byte-identical to a clean "
                    "run's")
 def test_select_leaves_a_bad_table_out(tmp_path):
-    run, lib = make_select_run(tmp_path)
+    run, lib = select_run(tmp_path)
     table = run / "features" / "d1.parquet"
     good = table.read_bytes()
     meta = pl.read_parquet_metadata(table)
@@ -235,7 +235,7 @@ def test_segment_then_select_auto_leave_the_same_table_out(tmp_path):
                    "featurize, select and report run on the other; the failed one is named in "
                    "one line at the end, exit 4")
 def test_run_goes_on_with_what_was_recorded(recorded_logs, tmp_path, monkeypatch):
-    from sas_pipe.record import pipeline
+    from sas_pipe.record import stage as pipeline
 
     run = tmp_path / "run"
     (run / "logs").mkdir(parents=True)

@@ -11,30 +11,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sas_pipe.engine import EngineConfig
-from sas_pipe.errors import BatchError, ConfigError
+from sas_pipe.errors import BatchError
+from sas_pipe.run.config import RunConfig
 from sas_pipe.runlock import locks_run
 
 DEFAULT_RUN_DIR = Path("runs/default")
-DEFAULT_DEMOS = 10
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """The default pipeline, end to end.
-
-    demos: demonstrations to record (seeds seed .. seed+demos-1).
-    seed: the first demonstration's seed.
-    """
-
-    demos: int = DEFAULT_DEMOS
-    seed: int = 0
-    keep_failed: bool = False
-
-    def __post_init__(self) -> None:
-        if isinstance(self.demos, bool) or not isinstance(self.demos, int) or self.demos < 1:
-            raise ConfigError("demos", self.demos, "a whole number >= 1")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError("seed", self.seed, "a whole number >= 0")
 
 
 @dataclass
@@ -47,17 +28,19 @@ class RunResult:
 @locks_run("run")
 def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         engine: EngineConfig | None = None,
-        echo: Callable[[str], None] = lambda line: None) -> RunResult:
-    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends.
+        echo: Callable[[str], None] = lambda line: None,
+        echo_items: Callable[[list[str]], None] = lambda lines: None) -> RunResult:
+    """All four stages over `run_dir`; `echo` receives each stage's summary line as it ends,
+    `echo_items` its lines per item (demonstration, table, space: `sas-pipe run -v`).
 
     Items that fail in a stage (sas_pipe.batch) do not stop the job: the later stages run on
     what was written, and BatchError names every failed item at the end (exit 4)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.abstractions.featurize import featurize
-    from sas_pipe.record.pipeline import record
+    from sas_pipe.abstractions.stage import featurize
+    from sas_pipe.record.stage import record
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
-    from sas_pipe.select.choices import choice_lines
+    from sas_pipe.select.choices import choice_lines, space_lines
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
@@ -85,15 +68,20 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
 
     rec = partial(record, run_dir, None, engine, demos=cfg.demos, seed=cfg.seed,
                   keep_failed=cfg.keep_failed)
+    echo_items(rec.item_lines())
     say(rec.line())
-    say(partial(featurize, run_dir, None, engine).line())
+    feat = partial(featurize, run_dir, None, engine)
+    echo_items(feat.item_lines())
+    say(feat.line())
     select_cfg = SelectConfig()
     sel = partial(select, run_dir, select_cfg, engine)
     result.chosen = dict(sel.chosen)
+    echo_items(space_lines(sel.selection))
     for line in choice_lines(sel.selection, select_cfg.criterion):
         say(line)
     rep = report(run_dir, ReportConfig())
     result.recording = rep.recording
+    echo_items([f"  {path}" for path in rep.figures])
     say(f"summary: {rep.summary}")
     say(f"recording: {rep.recording}")
     if failures:

@@ -174,10 +174,16 @@ class FeaturizeSummary:
     steps: int = 0
     failures: dict[str, str] = field(default_factory=dict)
     tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
+    statuses: dict[str, tuple[str, int]] = field(default_factory=dict)  # demo_id -> (status, steps)
 
     def line(self) -> str:
         return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
                 f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
+
+    def item_lines(self) -> list[str]:
+        """One line per log (`-v`): its table written or up to date, its steps."""
+        return [f"  {demo_id}: {status}, {steps} steps"
+                for demo_id, (status, steps) in self.statuses.items()]
 
 
 def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
@@ -197,7 +203,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
     sources = stage_logs(run_dir, logs)
-    library = None if cfg.all_programs else load_library(cfg.library_path)
+    library = None if cfg.all_programs else load_library(cfg.abstractions)
     specs = program_specs(programs_for(library))
     out_dir = ensure_writable_dir(run_dir / FEATURES_DIR)
     remove_stale_temps(out_dir)
@@ -219,13 +225,14 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
             continue
         summary.steps += done["n_steps"]
         summary.tables[done["demo_id"]] = done["table_digest"]
+        summary.statuses[done["demo_id"]] = (done["status"].replace("_", " "), done["n_steps"])
         if done["status"] == "written":
             summary.written += 1
         else:
             summary.up_to_date += 1
     summary.failures = batch.failures
     update_manifest(run_dir, "featurize", {
-        "config": cfg.to_json(), "programs": [list(s) for s in specs],
+        "config": cfg.to_dict(), "programs": [list(s) for s in specs],
         "library": str(library.path) if library is not None else None,
         "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
         "failed": dict(batch.failures)})
