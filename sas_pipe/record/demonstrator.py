@@ -68,7 +68,7 @@ MAX_SEGMENT_S = {"approach": 40.0, "grasp": 15.0, "turn": 10.0, "reposition": 15
 # velocity, and noise on its squeeze drops the handle), and nothing in turn: with the handle
 # in the fingers, arm noise of 5 % of the joints' velocity limits tore the grasp open in 3 of
 # 4 seeds (`sas-pipe record RUN --demos 4 --config command_noise_frac=0.05`).
-DRIVES = {"approach": "base", "grasp": "arm", "turn": "", "reposition": "arm",
+DRIVES = {"approach": "base", "grasp": "arm", "turn": "arm", "reposition": "arm",
           "push": "base", "traverse": "base"}
 # The sensed events a transition may be triggered by.
 EVENTS = ("distance", "heading", "touch", "beam", "latch_released", "door_angle", "released")
