@@ -54,7 +54,7 @@ class RecordConfig(StageSettings):
     command_noise_frac: float = _f(0.0, "std of white Gaussian noise added each control step to the "
                                         "commands of the controller the demonstrator is running "
                                         "(the base's in approach, push and traverse, the arm "
-                                        "joints' in grasp and reposition), as a fraction "
+                                        "joints' in grasp, turn and reposition), as a fraction "
                                         "of each command's limit; logged as sent (DART)",
                                    0.0, 0.5)
     min_segment_steps: int = _f(40, "minimum length of every skill segment, in control steps",

@@ -64,10 +64,10 @@ ARRIVED_M = {"pregrasp": 0.012, "hub": 0.01, "backoff": 0.02, "push_pose": 0.01}
 MAX_SEGMENT_S = {"approach": 40.0, "grasp": 15.0, "turn": 10.0, "reposition": 15.0,
                  "push": 30.0, "traverse": 20.0}
 # The controller each segment runs (the one RecordConfig.command_noise_frac perturbs): the
-# base's velocity settings or the arm's joint PID. Not the gripper (its set-point is not a
-# velocity, and noise on its squeeze drops the handle), and nothing in turn: with the handle
-# in the fingers, arm noise of 5 % of the joints' velocity limits tore the grasp open in 3 of
-# 4 seeds (`sas-pipe record RUN --demos 4 --config command_noise_frac=0.05`).
+# base's velocity settings or the arm's joint PID. Not the gripper: its set-point is not a
+# velocity, and noise on its squeeze drops the handle. (In turn, arm noise of 5 % of the joints'
+# velocity limits tore the grasp open in 3 of 4 seeds, `sas-pipe record RUN --demos 4 --config
+# command_noise_frac=0.05`; at 2 %, with the turn rolling on while the latch holds, 10 of 10.)
 DRIVES = {"approach": "base", "grasp": "arm", "turn": "arm", "reposition": "arm",
           "push": "base", "traverse": "base"}
 # The sensed events a transition may be triggered by.
