@@ -12,9 +12,14 @@ run from two scratch scripts of the same content while the machine was shared.)
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+# benchmarks/select.py would shadow the standard library's `select` (multiprocessing imports it).
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
 import argparse
 import json
-from pathlib import Path
 
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import SegmentConfig

@@ -9,6 +9,7 @@ import click
 from sas_pipe.cliutil import batch_result, end_batch, engine_options, reports_errors
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
+from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.viterbi import MOTOR_MODES
 
 
@@ -28,16 +29,26 @@ from sas_pipe.segment.viterbi import MOTOR_MODES
 @click.option("--merge-on", type=click.Choice(MERGE_ON), default=SegmentConfig.merge_on,
               show_default=True, help="Segments of several demonstrations share a skill when "
               "their abstraction (CST) or only their motor program is the same.")
+@click.option("--min-segment-steps", type=int, default=SegmentConfig.min_segment_steps,
+              show_default=True, help="No segment is shorter (control steps).")
+@click.option("--consolidate", type=click.Choice(CONSOLIDATE), default=SegmentConfig.consolidate,
+              show_default=True, help="Merge adjacent segments whose split the return's "
+              "(or the total) evidence does not support by --consolidate-min-log-bf nats.")
+@click.option("--consolidate-min-log-bf", type=float,
+              default=SegmentConfig.consolidate_min_log_bf, show_default=True)
 @engine_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
-            reward: str, max_particles: int, merge_on: str, engine: EngineConfig) -> None:
+            reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
+            consolidate: str, consolidate_min_log_bf: float, engine: EngineConfig) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.segment.stage import segment
 
     cfg = SegmentConfig(features_dir=features_dir, abstractions=abstractions, motor=motor,
-                        reward=reward, max_particles=max_particles, merge_on=merge_on)
+                        reward=reward, max_particles=max_particles, merge_on=merge_on,
+                        min_segment_steps=min_segment_steps, consolidate=consolidate,
+                        consolidate_min_log_bf=consolidate_min_log_bf)
     res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
     click.echo(f"{res.n_demos} demonstrations, {seg.height} segments, "

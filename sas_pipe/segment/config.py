@@ -3,10 +3,12 @@ gives each default and its reason)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.evidence import RegressionPrior
 from sas_pipe.segment.viterbi import MOTOR_MODES, ChangepointSettings
 from sas_pipe.select.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
@@ -43,6 +45,12 @@ class SegmentConfig:
         alignments; docs/segment.md, "Merging", says why).
     merge_on: "abstraction" (CST: only segments of the same abstraction share a skill) or
         "motor" (an extension: the same motor program suffices).
+    consolidate: after the search, merge adjacent segments of a demonstration that one fit
+        explains (an extension, consolidate.py): "none", "return" (a changepoint is kept only
+        when the return's evidence supports it, CST's value-function criterion) or "total"
+        (return and motor evidence together).
+    consolidate_min_log_bf: a changepoint is kept only when its log Bayes factor (the split
+        against one segment) is at least this (nats).
     """
 
     features_dir: Path | None = None
@@ -53,7 +61,7 @@ class SegmentConfig:
     reward: str = "task"
     goal_reward: float = 1000.0
     max_particles: int = 30
-    min_segment_steps: int = 20
+    min_segment_steps: int = 10
     expected_segment_steps: float = 200.0
     weight_precision: float = 1e-4
     constant_precision: float = 1e-8
@@ -63,6 +71,8 @@ class SegmentConfig:
     motor: str = "policy"
     merge_min_log_bf: float = float("-inf")
     merge_on: str = "motor"
+    consolidate: str = "none"
+    consolidate_min_log_bf: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
@@ -82,6 +92,12 @@ class SegmentConfig:
                 raise ConfigError(name, getattr(self, name), "a positive number")
         if self.merge_on not in MERGE_ON:
             raise ConfigError("merge_on", self.merge_on, f"one of {', '.join(MERGE_ON)}")
+        if self.consolidate not in CONSOLIDATE:
+            raise ConfigError("consolidate", self.consolidate, f"one of {', '.join(CONSOLIDATE)}")
+        if not isinstance(self.consolidate_min_log_bf, (int, float)) or not math.isfinite(
+                self.consolidate_min_log_bf):
+            raise ConfigError("consolidate_min_log_bf", self.consolidate_min_log_bf,
+                              "a finite number (nats)")
         if self.motor not in MOTOR_MODES:
             raise ConfigError("motor", self.motor, f"one of {', '.join(MOTOR_MODES)}")
 

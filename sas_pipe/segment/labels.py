@@ -51,3 +51,39 @@ def apply(table: pl.DataFrame, segments: pl.DataFrame) -> pl.DataFrame:
     index = np.array([skill_index(s) for s in skills], dtype=np.int32)
     return table.with_columns(pl.Series("segment", skills, dtype=pl.String),
                               pl.Series("segment_index", index, dtype=pl.Int32))
+
+
+SEGMENT_SOURCES = ("recorded", "auto")
+
+
+def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) -> None:
+    """The selection (its selection.json `summary`) must have been made on the same segments
+    as a later stage is asked to use: its per-segment rows are named by them."""
+    made = summary.get("config", {}).get("segments", "recorded")
+    if made != segments:
+        raise RunDirError(run_dir, f"the selection was made on the {made} segments, not the "
+                          f"{segments} ones", f"use --segments {made}, or run `sas-pipe select "
+                          f"{run_dir} --segments {segments}` first")
+
+
+def skill_of_recorded(tables: list[Path], segments: pl.DataFrame) -> dict[str, str]:
+    """Each recorded segment (the tables' `segment` labels) -> the detected skill that holds
+    most of its steps over all the tables (ties: the earlier skill). Only where the recorded
+    labels exist (the simulator's own runs): evaluate's start states and goal tests are the
+    recorded segments', so a detected skill is judged on the recorded segment it covers."""
+    votes: dict[str, dict[str, int]] = {}
+    for path in tables:
+        try:
+            df = pl.read_parquet(path, columns=["demo_id", "step", "segment"])
+        except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
+            raise InputFileError(path, f"cannot read its recorded segment labels ({exc})"
+                                 ) from None
+        relabelled = apply(df.rename({"segment": "recorded"}).with_columns(
+            pl.lit(0, dtype=pl.Int32).alias("segment_index"), pl.lit("").alias("segment")),
+            segments)
+        counts = relabelled.group_by("recorded", "segment").len()
+        for rec, skill, n in counts.iter_rows():
+            box = votes.setdefault(rec, {})
+            box[skill] = box.get(skill, 0) + n
+    return {rec: max(sorted(box), key=lambda s: (box[s], -skill_index(s)))
+            for rec, box in votes.items()}

@@ -29,6 +29,7 @@ from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
+from sas_pipe.segment.consolidate import merge_adjacent
 from sas_pipe.segment.merge import ChainMerger, SegmentStats
 from sas_pipe.segment.tables import SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import segment_demo
@@ -79,6 +80,8 @@ def demo_task(item: DemoItem) -> int:
     R = returns(d.reward)
     try:
         found = segment_demo(R, d.features, d.precisions, item.cfg.changepoints, d.motor, d.own)
+        found = merge_adjacent(d, R, found, item.cfg.changepoints, item.cfg.consolidate,
+                               item.cfg.consolidate_min_log_bf)
     except ValueError as exc:
         raise InputFileError(item.path, str(exc)) from None
     rows = []

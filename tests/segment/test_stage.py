@@ -51,7 +51,7 @@ def test_two_workers_give_the_same_segments_and_a_rerun_resumes(tmp_path):
     (lambda df: df.drop("step"), "no column 'step'"),
     (lambda df: df.with_columns(pl.when(pl.col("step") == 7).then(float("nan"))
                                 .otherwise(pl.col("s.a.x")).alias("s.a.x")), "NaN"),
-    (lambda df: df.head(12), "fewer than the minimum segment"),
+    (lambda df: df.head(6), "fewer than the minimum segment"),   # the minimum is 10
 ])
 def test_a_bad_table_is_named_the_others_are_processed_and_written(tmp_path, damage,
                                                                    message):

@@ -1,0 +1,120 @@
+"""How strongly the evidence asks for each detected changepoint, by kind of changepoint.
+
+    python benchmarks/segment_strength.py RUN [--conditions FILE] [--demos N]
+
+For every detected boundary of RUN/segmentation/segments.parquet (made at the default settings
+unless --setting says otherwise) it computes the log Bayes factor of the split: the evidence of
+the two segments on either side, each under its own model, minus the best evidence of the two
+taken as one segment (sas_pipe.segment.direct), split into its return and its motor parts. A
+boundary is classed as `recorded` (within +-5 steps of a recorded segment boundary), `phase`
+(within +-5 steps of one of the demonstrator's own phase changes inside a recorded segment, read
+from FILE, the output of benchmarks/world_conditions.py) or `other`. If the recorded boundaries
+were stronger than the others, a penalty on changepoints would keep them and drop the rest.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse
+import json
+import re
+from collections import defaultdict
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.segment.config import SegmentConfig
+from sas_pipe.segment.direct import stretch_evidence
+from sas_pipe.segment.tables import build_plan, load_demo, returns
+
+
+def phase_changes(conditions: Path | None) -> dict[str, list[tuple[int, str]]]:
+    """demo_id -> [(first step of the new phase, 'segment:before->after')] (not segment ends)."""
+    out: dict[str, list[tuple[int, str]]] = defaultdict(list)
+    if conditions is None:
+        return out
+    demo = None
+    for line in conditions.read_text().splitlines():
+        m = re.match(r"(demo-\d+) seed", line)
+        if m:
+            demo = m.group(1)
+            continue
+        m = re.match(r"\s+step\s+(\d+)\s+(\w+)\s+(\w+) -> (\w+)", line)
+        if m and demo and m.group(4) != "end":
+            out[demo].append((int(m.group(1)) + 1, f"{m.group(2)}:{m.group(3)}->{m.group(4)}"))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--conditions", type=Path, default=None)
+    ap.add_argument("--demos", type=int, default=None, help="only the first N tables")
+    ap.add_argument("--setting", type=json.loads, default={},
+                    help="JSON SegmentConfig fields the run was made with")
+    ap.add_argument("--tolerance", type=int, default=5)
+    args = ap.parse_args()
+    cfg = SegmentConfig(**args.setting)
+    seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
+    phases = phase_changes(args.conditions)
+    paths = sorted((args.run / "features").glob("*.parquet"))[:args.demos]
+    plan = build_plan(paths[0], cfg)
+    rows = []
+    for p in paths:
+        d = load_demo(p, plan, cfg)
+        R = returns(d.reward)
+        lab = pl.read_parquet(p, columns=["step", "segment_index"]).sort("step")
+        idx = lab["segment_index"].to_numpy()
+        truth = [int(lab["step"][int(c)]) for c in np.flatnonzero(np.diff(idx)) + 1]
+        mine = seg.filter(pl.col("demo_id") == d.demo_id).sort("start_step")
+        spans = list(zip(mine["start_step"].to_list(), mine["end_step"].to_list()))
+        s0 = int(d.steps[0])
+        ev = [stretch_evidence(d, R, a - s0, b - s0, cfg.changepoints) for a, b in spans]
+        for k in range(1, len(spans)):
+            a, b = ev[k - 1], ev[k]
+            qa, qb = int(a.total.argmax()), int(b.total.argmax())
+            joint = stretch_evidence(d, R, spans[k - 1][0] - s0, spans[k][1] - s0,
+                                     cfg.changepoints)
+            qj = int(joint.total.argmax())
+            f = spans[k][0]
+            kind = "other"
+            if any(abs(f - t) <= args.tolerance for t in truth):
+                kind = "recorded"
+            else:
+                near = [n for s, n in phases.get(d.demo_id, []) if abs(f - s) <= args.tolerance]
+                kind = f"phase {near[0]}" if near else "other"
+            rows.append({"demo_id": d.demo_id, "step": f, "kind": kind,
+                         "log_bf": a.total[qa] + b.total[qb] - joint.total[qj],
+                         "log_bf_return": a.ret[qa] + b.ret[qb] - joint.ret[qj],
+                         "log_bf_motor": a.motor[qa] + b.motor[qb] - joint.motor[qj],
+                         "model_before": plan.models[qa].name,
+                         "model_after": plan.models[qb].name})
+        print(f"{d.demo_id}: {len(spans) - 1} boundaries", file=sys.stderr, flush=True)
+    df = pl.DataFrame(rows)
+    with pl.Config(tbl_rows=200, tbl_width_chars=220, tbl_hide_dataframe_shape=True,
+                   tbl_hide_column_data_types=True, float_precision=0):
+        cls = pl.when(pl.col("kind").str.starts_with("phase")).then(pl.lit("phase")).otherwise(
+            pl.col("kind"))
+        qs = ((0.0, "min"), (0.1, "p10"), (0.5, "median"), (0.9, "p90"), (1.0, "max"))
+        for by in (cls, pl.col("kind")):
+            long = pl.concat([df.select(by.alias("kind"), pl.lit(part).alias("part"),
+                                        pl.col(c).alias("v"))
+                              for part, c in (("total", "log_bf"), ("motor", "log_bf_motor"),
+                                              ("return", "log_bf_return"))])
+            print(long.group_by("kind", "part", maintain_order=True).agg(
+                pl.len().alias("n"), *[pl.col("v").quantile(q).alias(n) for q, n in qs])
+                .sort("kind", "part"))
+        rec = df.filter(pl.col("kind") == "recorded")["log_bf"]
+        rest = df.filter(pl.col("kind") != "recorded")["log_bf"]
+        if len(rec) and len(rest):
+            thr = float(rec.min())
+            print(f"a penalty just below the weakest recorded boundary's log BF ({thr:.0f}) "
+                  f"would keep {int((rest >= thr).sum())} of {len(rest)} other boundaries")
+
+
+if __name__ == "__main__":
+    main()

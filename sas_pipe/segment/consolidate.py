@@ -1,0 +1,73 @@
+"""Merging adjacent segments of one demonstration that one fit explains (an extension).
+
+The search's changepoints are where the evidence of the return *and* the motor commands asks
+for a new segment. Inside a skill the demonstrator's controller changes phase (a new PID
+set-point, a saturated command that stops saturating), and every such change of the command
+asks for a changepoint as strongly as a skill boundary does (benchmarks/segment_strength.py).
+CST's own criterion for a skill is the value function: a skill ends where one abstraction's
+fit of the return stops explaining it. This pass keeps a changepoint only when the chosen part
+of the evidence supports it:
+
+    log BF = E(a, q_a) + E(b, q_b) - max_q E(a + b, q)
+
+for adjacent segments a and b (E the log evidence of sas_pipe.segment.direct: `return` its
+return part only, `total` return and motor together), and merges, one pair at a time, the
+pair with the smallest log BF while it is below `min_log_bf` (0: the Bayes factor says one
+fit explains both at least as well). The merged segment takes the model that explains it best
+(by the total evidence, as the search chooses models). Greedy, so deterministic.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sas_pipe.segment.direct import StretchEvidence, stretch_evidence
+from sas_pipe.segment.viterbi import ChangepointSettings, FoundSegment
+
+if TYPE_CHECKING:  # tables imports the config, which imports this module
+    from sas_pipe.segment.tables import DemoData
+
+CONSOLIDATE = ("none", "return", "total")
+
+
+def _part(ev: StretchEvidence, part: str) -> np.ndarray:
+    return ev.ret if part == "return" else ev.total
+
+
+def merge_adjacent(d: DemoData, R: np.ndarray, found: list[FoundSegment],
+                   cfg: ChangepointSettings, part: str, min_log_bf: float = 0.0
+                   ) -> list[FoundSegment]:
+    """`found` (step order, array indices) with adjacent segments merged (module docstring)."""
+    if part == "none" or len(found) < 2:
+        return list(found)
+    if part not in CONSOLIDATE:
+        raise ValueError(f"consolidate must be one of {', '.join(CONSOLIDATE)}, not {part!r}")
+    spans = [(s.start, s.end) for s in found]
+    ev = [stretch_evidence(d, R, a, b, cfg) for a, b in spans]
+    joint = [stretch_evidence(d, R, spans[k][0], spans[k + 1][1], cfg)
+             for k in range(len(spans) - 1)]
+
+    def bf(k: int) -> float:
+        a, b, j = _part(ev[k], part), _part(ev[k + 1], part), _part(joint[k], part)
+        qa, qb = int(ev[k].total.argmax()), int(ev[k + 1].total.argmax())
+        return float(a[qa] + b[qb] - j.max())
+
+    while len(spans) > 1:
+        bfs = [bf(k) for k in range(len(spans) - 1)]
+        k = int(np.argmin(bfs))
+        if not bfs[k] < min_log_bf:
+            break
+        spans[k:k + 2] = [(spans[k][0], spans[k + 1][1])]
+        ev[k:k + 2] = [joint[k]]
+        del joint[k]
+        if k > 0:
+            joint[k - 1] = stretch_evidence(d, R, spans[k - 1][0], spans[k][1], cfg)
+        if k < len(spans) - 1:
+            joint[k] = stretch_evidence(d, R, spans[k][0], spans[k + 1][1], cfg)
+    out = []
+    for (a, b), e in zip(spans, ev):
+        q = int(e.total.argmax())
+        out.append(FoundSegment(a, b, q, float(e.total[q])))
+    return out
