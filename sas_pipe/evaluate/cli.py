@@ -27,7 +27,10 @@ def _names(value: str | None, option: str = "") -> list[str] | None:
 @click.option("--demos", default=None,
               help="Comma-separated demonstration ids to start from (in RUN_DIR/evaluate/logs "
                    "or RUN_DIR/logs); default: the held-out ones.")
-@click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
+@click.option("--segments", default=None,
+              help="Comma-separated segments (default: all six); or `auto`: the selection "
+                   "was made with select --segments auto, and each recorded segment runs the "
+                   "spaces of the detected skill covering most of it (`recorded`: the default).")
 @click.option("--heldout", "heldout_demos", type=int, default=10, show_default=True,
               help="Held-out demonstrations to start from; missing ones are recorded into "
                    "RUN_DIR/evaluate/logs (0: all there are, none recorded).")
@@ -58,10 +61,15 @@ def command(run_dir: Path, demos: str | None, segments: str | None, heldout_demo
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
+    from sas_pipe.segment.labels import SEGMENT_SOURCES
 
+    source = "recorded"
+    if segments in SEGMENT_SOURCES:   # --segments auto|recorded: which segmentation, all six
+        source, segments = segments, None
     cfg = EvaluateConfig(heldout_demos=heldout_demos, heldout_seed=heldout_seed,
                          horizon_factor=horizon_factor, save_rollouts=save_rollouts,
-                         replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")))
+                         replay=not no_replay, spaces=tuple(_names(spaces, "--spaces")),
+                         segments=source)
     result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
                                   segments=_names(segments, "--segments"), logs=logs)
     for line in result.lines():

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.segment.labels import SEGMENT_SOURCES
 
 ROLES = ("chosen", "runner_up", "worst")
 OTHER_ROLE = "other"      # an evaluated space that is neither chosen, runner-up nor worst
@@ -38,6 +39,7 @@ class EvaluateConfig:
     save_rollouts: bool = False
     replay: bool = True
     spaces: tuple[str, ...] = ROLES
+    segments: str = "recorded"
 
     def __post_init__(self) -> None:
         n = self.heldout_demos
@@ -55,6 +57,8 @@ class EvaluateConfig:
                 isinstance(x, str) and x for x in self.spaces):
             raise ConfigError("spaces", self.spaces, "a non-empty list of names")
         object.__setattr__(self, "spaces", tuple(self.spaces))
+        if self.segments not in SEGMENT_SOURCES:
+            raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
 
     def to_dict(self) -> dict:
         return asdict(self)

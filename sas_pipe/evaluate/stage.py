@@ -60,7 +60,8 @@ from sas_pipe.logs.sources import run_logs as find_run_logs
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.pipeline import DemoTask, log_path, record_one
 from sas_pipe.runlock import locks_run
-from sas_pipe.select.outputs import Fit, fitted_tables, load_fits, load_selection
+from sas_pipe.segment.labels import check_selection_segments, load_segments, skill_of_recorded
+from sas_pipe.select.outputs import Fit, fitted_tables, load_fits, load_selection, load_summary
 
 EVALUATE_DIR = "evaluate"
 EVALUATION_FILE = "evaluation.parquet"
@@ -574,8 +575,13 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     run_dir = checked_run(run_dir, segments)
     selection = load_selection(run_dir)   # one-line error if there is no selection
     check_spaces(selection, cfg.spaces)
+    check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
     fits = load_fits(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}
+    # The selection's rows are named by the segments it was made on; with "auto" those are the
+    # detected skills, judged on the recorded segment (start state, goal test) each covers most.
+    skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
+                if cfg.segments == "auto" else {s: s for s in SEGMENTS})
     topics = fit_topics(run_dir)
     logs = start_logs(run_dir, cfg, engine, demos, fit_ids, logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
@@ -586,12 +592,13 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             for log, heldout in logs:
                 tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
                                   cfg.horizon_factor, None, str(out_dir), topics))
-        for role, name, rank in compared(selection, seg, cfg.spaces):
+        skill = skill_of.get(seg)
+        for role, name, rank in compared(selection, skill, cfg.spaces) if skill else []:
             for log, heldout in logs:
                 save = (str(out_dir / ROLLOUTS_DIR / LogSource(log).demo_id
                             / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
-                tasks.append(Task(str(log), heldout, seg, role, rank, fits[(seg, name)],
+                tasks.append(Task(str(log), heldout, seg, role, rank, fits[(skill, name)],
                                   cfg.horizon_factor, save, str(out_dir), topics))
     # one log's tasks back to back, so each worker's log cache (load_start_log) hits
     tasks.sort(key=lambda t: t.log)
@@ -623,6 +630,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "version": __version__, "config": cfg.to_dict(),
         "demos": [LogSource(p).demo_id for p, _ in logs], "segments": list(segments or SEGMENTS),
         "spaces": list(cfg.spaces),
+        "skills": {s: skill_of.get(s) for s in segments or SEGMENTS},
         "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
                     for r in st.iter_rows(named=True)},
         "failed": failures})

@@ -29,9 +29,12 @@ def has_display() -> bool:
 @click.option("--logs", "logs", type=click.Path(path_type=str), multiple=True,
               help="More logs, besides RUN_DIR/logs/, as featurize --logs takes them: .mcap "
               "files, rosbag2 bag directories or folders of them. Repeat the option.")
+@click.option("--segments", type=click.Choice(["recorded", "auto"]), default="recorded",
+              show_default=True, help="The segments the selection was made on: auto = the "
+              "detected skills (select --segments auto); draws them against the recorded ones.")
 @reports_errors
 def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | None,
-            no_figures: bool, logs: tuple[str, ...]) -> None:
+            no_figures: bool, logs: tuple[str, ...], segments: str) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.report.config import ReportConfig
@@ -40,7 +43,7 @@ def command(run_dir: str, demo_id: str | None, spawn: bool, blob_camera: str | N
     open_viewer = spawn and has_display()
     result = report(run_dir, ReportConfig(demo_id=demo_id, spawn=open_viewer,
                                           blob_camera=blob_camera, figures=not no_figures,
-                                          logs=logs))
+                                          logs=logs, segments=segments))
     if spawn and not open_viewer:
         click.echo("no display: not opening the viewer; open the recording with "
                    f"`rerun {result.recording}`", err=True)

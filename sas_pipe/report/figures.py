@@ -2,6 +2,8 @@
 
 trends_<k>_<segment>.png: (a) the value error after every sample of the segment for every
 eligible space, (b) the last samples, the lowest-error spaces only (the paper's Figs. 4 to 6).
+segments.png (report with segments="auto"): every demonstration's recorded segment boundaries
+against the ones `sas-pipe segment` detected.
 policy_<k>_<segment>.png: the demonstrated action (thick) against the fitted policy's output, one
 panel per action column of the chosen space (the paper's Figs. 7 and 8, which plot changes in
 torque): with select's default motor programs the actions are a.<program>.*, the change of
@@ -21,8 +23,10 @@ import numpy as np
 
 from sas_pipe.constants import ACTION_PREFIX
 from sas_pipe.fsutil import atomic_output
+from sas_pipe.report.boundaries import DemoBoundaries
 from sas_pipe.report.model import PolicyTrace, ReportContent, Trend, with_excess
 
+BOUNDARIES_FILE = "segments.png"   # detected against recorded boundaries (segments="auto")
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
 CHOSEN_COLOUR = "#e62828"
@@ -135,8 +139,10 @@ def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
     return fig
 
 
-def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int) -> list[Path]:
-    """All figures of the report into `out_dir`; returns their paths in segment order."""
+def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int,
+                  boundaries: list[DemoBoundaries] | None = None) -> list[Path]:
+    """All figures of the report into `out_dir`; returns their paths in segment order (then
+    segments.png, when `boundaries` are given: report with segments="auto")."""
     out_dir = Path(out_dir)
     paths = []
     for k, seg in enumerate(content.segments, start=1):
@@ -150,7 +156,37 @@ def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int) -> 
                                        out_dir / f"policy_{k}_{_file_part(seg)}.png"))
     # A figure of an earlier report that this one did not redraw (a segment no longer in the
     # selection) would pass for a current one: remove it.
-    for old in [*out_dir.glob("trends_*.png"), *out_dir.glob("policy_*.png")]:
+    if boundaries:
+        paths.append(boundaries_figure(boundaries, out_dir / BOUNDARIES_FILE, content.demo_id))
+    for old in [*out_dir.glob("trends_*.png"), *out_dir.glob("policy_*.png"),
+                out_dir / BOUNDARIES_FILE]:
         if old not in paths:
             old.unlink(missing_ok=True)
     return paths
+
+
+def boundaries_figure(demos: list[DemoBoundaries], path: str | Path,
+                      shown: str | None = None) -> Path:
+    """One row per demonstration: the recorded boundaries (black, upper half) against the
+    detected ones (red, lower half), over the control step; the shown demonstration bold."""
+    n = max(1, len(demos))
+    fig, ax = plt.subplots(figsize=(11, 1.0 + 0.32 * n))
+    for i, d in enumerate(demos):
+        y = n - 1 - i
+        ax.vlines(d.recorded_starts, y, y + 0.45, colors="black", linewidth=2.0)
+        ax.vlines(d.detected_starts, y - 0.45, y, colors="#e62828", linewidth=1.2)
+        last = d.detected[-1].end if d.detected else d.first_step
+        ax.hlines(y, d.first_step, last, colors="0.8", linewidth=0.6)
+    ax.set_yticks([n - 1 - i for i in range(len(demos))])
+    ax.set_yticklabels([d.demo_id for d in demos], fontsize=7)
+    for label, d in zip(ax.get_yticklabels(), demos):
+        if d.demo_id == shown:
+            label.set_fontweight("bold")
+    ax.set_xlabel("control step")
+    n_rec = sum(len(d.recorded_starts) for d in demos)
+    n_det = sum(len(d.detected_starts) for d in demos)
+    ax.set_title(f"segment boundaries: recorded (black, {n_rec}) against detected by "
+                 f"`sas-pipe segment` (red, {n_det})", fontsize=10)
+    ax.set_ylim(-0.7, n - 0.3)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -34,6 +34,7 @@ import rerun.blueprint as rrb
 
 from sas_pipe import constants as C
 from sas_pipe.fsutil import atomic_output
+from sas_pipe.report.boundaries import DemoBoundaries
 from sas_pipe.report.demo_log import DemoLog
 from sas_pipe.report.features import BlobBoxes
 from sas_pipe.report.model import ReportContent, Trend
@@ -51,6 +52,8 @@ BLOBS = "blobs"  # under a camera: the blob detector's bounding boxes
 BLOB_FEATURES = "blob_features"  # under the blob program's camera: the table's centroids
 SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
+DETECTED_ENTITY = "/segment_detected"     # the detected skill (report with segments="auto")
+BOUNDARIES_ROOT = "/boundaries"           # recorded and detected segment number over time
 SUMMARY_ENTITY = "/summary"
 TRENDS_ROOT = "/trends"
 EXCESS_ROOT = "/trend_excess"
@@ -93,22 +96,27 @@ def rollout_entity(r: Rollout) -> str:
 
 
 def build_blueprint(content: ReportContent, demo: DemoLog,
-                    rollouts: list[Rollout] | None = None) -> rrb.Blueprint:
+                    rollouts: list[Rollout] | None = None,
+                    boundaries: DemoBoundaries | None = None) -> rrb.Blueprint:
     """Tabs: the demonstration, the error trends, the policy fits, the evaluation rollouts (when
     the run was evaluated), the summary."""
     cameras = [rrb.Spatial2DView(origin=camera_entity(side, demo), name=f"{side} camera")
                for side in demo.cameras]
-    demonstration = rrb.Horizontal(
-        rrb.Vertical(*cameras) if cameras else rrb.TextDocumentView(origin=SEGMENT_ENTITY),
-        rrb.Spatial3DView(origin=WORLD, name="world (from /tf)"),
-        rrb.Vertical(
-            rrb.TextDocumentView(origin=SEGMENT_ENTITY, name="segment"),
+    side = [rrb.TextDocumentView(origin=SEGMENT_ENTITY, name="segment (recorded)"),
             # Only each segment's chosen space here: all of them are in the trends tab.
             rrb.TimeSeriesView(origin=TRENDS_ROOT, name="error of the chosen space",
                                contents=[trend_entity(t.segment, t.abstraction)
-                                         for t in content.trends if t.chosen] or "$origin/**"),
-            row_shares=[1, 3],
-        ),
+                                         for t in content.trends if t.chosen] or "$origin/**")]
+    shares = [1, 3]
+    if boundaries is not None:
+        side[1:1] = [rrb.TextDocumentView(origin=DETECTED_ENTITY, name="skill (detected)"),
+                     rrb.TimeSeriesView(origin=BOUNDARIES_ROOT,
+                                        name="segment number: recorded vs detected")]
+        shares = [1, 1, 1.5, 3]
+    demonstration = rrb.Horizontal(
+        rrb.Vertical(*cameras) if cameras else rrb.TextDocumentView(origin=SEGMENT_ENTITY),
+        rrb.Spatial3DView(origin=WORLD, name="world (from /tf)"),
+        rrb.Vertical(*side, row_shares=shares),
         column_shares=[1, 2, 1.2],
         name="Demonstration",
     )
@@ -150,12 +158,14 @@ def build_blueprint(content: ReportContent, demo: DemoLog,
 
 def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes],
                     content: ReportContent, centroids: dict[str, BlobBoxes] | None = None,
-                    rollouts: list[Rollout] | None = None) -> Path:
+                    rollouts: list[Rollout] | None = None,
+                    boundaries: DemoBoundaries | None = None) -> Path:
     """Write the recording to `path` atomically (a temp file renamed when complete).
 
     boxes: the blob boxes to draw on each camera ("left"/"right"), in that camera's pixels.
     centroids: the feature table's blob centroids, on the camera the blob program read.
     rollouts: evaluate's rollouts (none when the run was not evaluated).
+    boundaries: the shown demonstration's detected and recorded segments (segments="auto").
     """
     path = Path(path)
     # A recording id derived from the demonstration: the same inputs give the same ids.
@@ -165,12 +175,14 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
     with atomic_output(path) as tmp:
-        rec.save(tmp, default_blueprint=build_blueprint(content, demo, rollouts))
+        rec.save(tmp, default_blueprint=build_blueprint(content, demo, rollouts, boundaries))
         rec.send_recording_name(f"sas-pipe report: {demo.demo_id}")
         _send_world(rec, demo)
         _send_cameras(rec, demo, boxes, centroids or {})
         _send_sonar(rec, demo)
         _send_segments(rec, demo)
+        if boundaries is not None:
+            _send_boundaries(rec, boundaries)
         for trend in content.trends:
             _send_trend(rec, trend, _trend_style(trend, content))
         for trace in content.policies:
@@ -340,6 +352,32 @@ def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
     rec.send_columns(SEGMENT_ENTITY, indexes=[_time(seg.t_s)],
                      columns=rr.TextDocument.columns(text=texts,
                                                      media_type=["text/markdown"] * len(texts)))
+
+
+def _send_boundaries(rec: rr.RecordingStream, b: DemoBoundaries) -> None:
+    """The detected skill as a text per change (beside the recorded segment's), and both
+    segmentations as a segment number over time: each boundary is a step of its staircase."""
+    def t_of(step: int) -> float:
+        return float(b.t_s[min(max(step - b.first_step, 0), len(b.t_s) - 1)])
+
+    starts = np.array([t_of(s.start) for s in b.detected])
+    texts = [f"## {s.name}\n\ndetected segment {i + 1} of {len(b.detected)} (steps "
+             f"{s.start}-{s.end}), from t = {t:.2f} s"
+             for i, (s, t) in enumerate(zip(b.detected, starts))]
+    rec.send_columns(DETECTED_ENTITY, indexes=[_time(starts)],
+                     columns=rr.TextDocument.columns(text=texts,
+                                                     media_type=["text/markdown"] * len(texts)))
+    steps = b.first_step + np.arange(len(b.t_s))
+    for which, spans, rgb, width in (("recorded", b.recorded, (20, 20, 20), 3.0),
+                                     ("detected", b.detected, _CHOSEN_RGB, 1.5)):
+        if not spans:
+            continue
+        number = np.searchsorted([s.start for s in spans], steps, side="right") - 1
+        entity = f"{BOUNDARIES_ROOT}/{which}"
+        rec.log(entity, rr.SeriesLines(colors=[rgb], widths=[width], names=[which]),
+                static=True)
+        rec.send_columns(entity, indexes=[_time(b.t_s)],
+                         columns=rr.Scalars.columns(scalars=number.astype(np.float64)))
 
 
 def _trend_style(trend: Trend, content: ReportContent) -> rr.SeriesLines:

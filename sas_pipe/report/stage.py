@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from sas_pipe import constants as C
@@ -20,6 +20,7 @@ from sas_pipe.fsutil import (
     write_bytes_atomic,
 )
 from sas_pipe.report.assemble import assemble
+from sas_pipe.report.boundaries import read_boundaries
 from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, read_features
@@ -27,7 +28,9 @@ from sas_pipe.report.inputs import find_inputs
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
-from sas_pipe.select.outputs import load_summary
+from sas_pipe.segment.labels import apply as apply_segments
+from sas_pipe.segment.labels import check_selection_segments, load_segments
+from sas_pipe.select.outputs import fitted_tables, load_summary
 
 RECORDING_FILE = "report.rrd"
 SUMMARY_FILE = "summary.md"
@@ -98,11 +101,18 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
 
     inputs = find_inputs(run_dir, cfg.demo_id, cfg.logs)
     check_selection_current(Path(run_dir))
+    check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
     final_dir = Path(run_dir) / C.REPORT_DIR
     ensure_writable_dir(final_dir.parent)
     remove_stale_temps(final_dir.parent)
     sel = load_selection_outputs(run_dir)
     features = read_features(inputs.features_path)
+    boundaries, shown = None, None
+    if cfg.segments == "auto":   # the selection's segments are the detected skills
+        detected = load_segments(run_dir)
+        boundaries = read_boundaries(fitted_tables(run_dir), detected)
+        shown = next((b for b in boundaries if b.demo_id == inputs.demo_id), None)
+        features = replace(features, frame=apply_segments(features.frame, detected).sort("t"))
     demo = read_demo_log_file(inputs.log_path, inputs.demo_id)
     lap("read")
     blob_camera = cfg.blob_camera or camera_side(features.camera_topic)
@@ -128,7 +138,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
     # report without figures leaves none of an earlier report's behind.
     with atomic_directory(final_dir) as out_dir:
         recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids,
-                                  rollouts)
+                                  rollouts, shown)
         lap("recording")
         figure_names = []
         if cfg.figures:
@@ -136,7 +146,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
 
             n_demos = max((s.n_demos for s in content.summaries), default=0)
             figure_names = [p.name for p in write_figures(content, out_dir / FIGURES_DIR,
-                                                          n_demos)]
+                                                          n_demos, boundaries)]
         lap("figures")
         write_bytes_atomic(out_dir / SUMMARY_FILE,
                            (content.summary_markdown + summary_section(run_dir)).encode())

@@ -14,6 +14,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.errors import InputFileError, RunDirError
+from sas_pipe.select.config import SEGMENT_SOURCES  # noqa: F401  (re-exported for evaluate, report)
 
 SEGMENTS_PATH = Path("segmentation") / "segments.parquet"
 
@@ -52,8 +53,6 @@ def apply(table: pl.DataFrame, segments: pl.DataFrame) -> pl.DataFrame:
     return table.with_columns(pl.Series("segment", skills, dtype=pl.String),
                               pl.Series("segment_index", index, dtype=pl.Int32))
 
-
-SEGMENT_SOURCES = ("recorded", "auto")
 
 
 def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) -> None:

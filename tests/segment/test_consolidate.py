@@ -1,0 +1,117 @@
+"""The direct evidence of a stretch, and the merge of adjacent segments (consolidate): known
+answers on synthetic tables with planted changepoints, and bad settings."""
+
+import math
+
+import numpy as np
+import polars as pl
+import pytest
+from click.testing import CliRunner
+
+from sas_pipe.cli import main
+from sas_pipe.engine import EngineConfig
+from sas_pipe.errors import ConfigError
+from sas_pipe.segment.config import SegmentConfig
+from sas_pipe.segment.consolidate import merge_adjacent
+from sas_pipe.segment.direct import stretch_evidence
+from sas_pipe.segment.evidence import direct_log_evidence
+from sas_pipe.segment.stage import segment
+from sas_pipe.segment.tables import build_plan, load_demo, returns
+from sas_pipe.segment.viterbi import FoundSegment, segment_demo
+from tests.segment.synth import planted_table, write_library, write_table
+
+QUIET = EngineConfig(progress=False)
+
+
+def loaded(tmp_path, df, **kw):
+    path = write_table(df, tmp_path / "features" / "demo-000000.parquet")
+    cfg = SegmentConfig(abstractions=write_library(tmp_path), **kw)
+    plan = build_plan(path, cfg)
+    d = load_demo(path, plan, cfg)
+    return d, returns(d.reward), cfg, plan
+
+
+@pytest.mark.parametrize("motor", ["none", "active", "policy"])
+def test_stretch_evidence_is_the_searchs_own_and_the_closed_form(tmp_path, motor):
+    d, R, cfg, _ = loaded(tmp_path, planted_table([60, 50, 70], "ABA"), motor=motor)
+    found = segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)
+    for s in found:
+        ev = stretch_evidence(d, R, s.start, s.end, cfg.changepoints)
+        # the search keeps (L+A)^-1 by rank-one updates and its residual by difference
+        # (docs/segment.md, "Not done"): agreement to rounding of that order, not to 1e-9
+        assert ev.total[s.model] == pytest.approx(s.log_evidence, abs=0.5)
+    # the return part alone is the closed-form evidence of evidence.py on the model's basis
+    s = found[1]
+    Phi = d.features[s.model, s.start:s.end + 1]
+    want = direct_log_evidence(Phi, R[s.start:s.end + 1], cfg.return_prior)
+    got = stretch_evidence(d, R, s.start, s.end, cfg.changepoints).ret[s.model]
+    assert got == pytest.approx(want, abs=1e-5)   # Cholesky against solve: rounding only
+
+
+@pytest.mark.parametrize("part", ["return", "total"])
+def test_a_split_inside_one_abstractions_stretch_is_merged_and_the_planted_one_kept(tmp_path,
+                                                                                  part):
+    d, R, cfg, plan = loaded(tmp_path, planted_table([80, 60], "AB"))
+    a, b = [m.name for m in plan.models].index("A"), [m.name for m in plan.models].index("B")
+    over = [FoundSegment(0, 39, a, 0.0), FoundSegment(40, 79, a, 0.0),
+            FoundSegment(80, 139, b, 0.0)]
+    out = merge_adjacent(d, R, over, cfg.changepoints, part)
+    assert [(s.start, s.end, s.model) for s in out] == [(0, 79, a), (80, 139, b)]
+    whole = stretch_evidence(d, R, 0, 79, cfg.changepoints)
+    assert out[0].log_evidence == pytest.approx(float(whole.total[a]))
+
+
+def test_none_changes_nothing_and_a_huge_threshold_merges_everything(tmp_path):
+    d, R, cfg, _ = loaded(tmp_path, planted_table([60, 50, 70], "ABA"))
+    found = segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)
+    assert merge_adjacent(d, R, found, cfg.changepoints, "none") == found
+    # threshold 0: the planted boundaries are supported, nothing merges
+    kept = merge_adjacent(d, R, found, cfg.changepoints, "total", 0.0)
+    assert [(s.start, s.end, s.model) for s in kept] == [(s.start, s.end, s.model)
+                                                         for s in found]
+    one = merge_adjacent(d, R, found, cfg.changepoints, "total", 1e12)
+    assert [(s.start, s.end) for s in one] == [(0, 179)]
+
+
+def test_the_stage_consolidates_when_asked_and_keeps_the_planted_boundaries(tmp_path):
+    lib = write_library(tmp_path)
+    for i in range(2):
+        write_table(planted_table([60 + 5 * i, 50, 70], "ABA", seed=i, demo_id=f"demo-{i:06d}"),
+                    tmp_path / "run" / "features" / f"demo-{i:06d}.parquet")
+    plain = segment(tmp_path / "run", SegmentConfig(abstractions=lib), QUIET).segments
+    merged = segment(tmp_path / "run", SegmentConfig(abstractions=lib, consolidate="return"),
+                     QUIET)
+    assert merged.skipped == 0       # another setting: every table segmented again
+    assert merged.segments.select("demo_id", "start_step", "end_step", "abstraction").equals(
+        plain.select("demo_id", "start_step", "end_step", "abstraction"))
+    everything = segment(tmp_path / "run", SegmentConfig(
+        abstractions=lib, consolidate="total", consolidate_min_log_bf=1e12), QUIET).segments
+    assert everything.group_by("demo_id").len()["len"].to_list() == [1, 1]
+
+
+@pytest.mark.parametrize("field, value", [("consolidate", "bogus"),
+                                          ("consolidate_min_log_bf", math.nan),
+                                          ("consolidate_min_log_bf", "1"),
+                                          ("min_segment_steps", 0)])
+def test_bad_settings_are_one_line_errors(field, value):
+    with pytest.raises(ConfigError, match=field) as err:
+        SegmentConfig(**{field: value})
+    assert "\n" not in str(err.value)
+
+
+def test_cli_bad_minimum_is_one_line_and_writes_nothing(tmp_path):
+    write_table(planted_table([60, 50], "AB"), tmp_path / "run" / "features" / "d.parquet")
+    res = CliRunner().invoke(main, ["segment", str(tmp_path / "run"), "--min-segment-steps",
+                                    "0"])
+    assert res.exit_code != 0
+    assert res.output.startswith("error: ") and res.output.count("\n") == 1
+    assert "min_segment_steps" in res.output
+    assert not (tmp_path / "run" / "segmentation").exists()
+
+
+def test_direct_evidence_of_a_flat_stretch_is_finite(tmp_path):
+    df = planted_table([40], "A", noise=0.0).with_columns(
+        pl.lit(0.5).alias("s.a.x"), pl.lit(0.5).alias("s.b.x"))
+    d, R, cfg, _ = loaded(tmp_path, df)
+    ev = stretch_evidence(d, R, 0, 39, cfg.changepoints)
+    assert np.isfinite(ev.total).all()
