@@ -1,6 +1,7 @@
 """How strongly the evidence asks for each detected changepoint, by kind of changepoint.
 
     python benchmarks/segment_strength.py RUN [--conditions FILE] [--demos N]
+    python benchmarks/segment_strength.py RUN --conditions FILE --causes
 
 For every detected boundary of RUN/segmentation/segments.parquet (made at the default settings
 unless --setting says otherwise) it computes the log Bayes factor of the split: the evidence of
@@ -10,6 +11,14 @@ boundary is classed as `recorded` (within +-5 steps of a recorded segment bounda
 (within +-5 steps of one of the demonstrator's own phase changes inside a recorded segment, read
 from FILE, the output of benchmarks/world_conditions.py) or `other`. If the recorded boundaries
 were stronger than the others, a penalty on changepoints would keep them and drop the rest.
+
+--causes (no evidence computed): every detected boundary that matches no recorded one, by what
+lies within a few steps of it: one of the demonstrator's phase changes (+-5 steps, from FILE);
+else the start or end of a clamped command (+-2 steps: a motor level m.* constant and non-zero
+from one step to the next, the rate-limited or minimum-turn command of the demonstrator's
+controllers, starting or stopping); else a neighbouring segment exactly min_segment_steps long
+(the minimum decided the place); else nothing found. Each share is printed with the share of
+all steps that the same rule marks (the baseline a detection at a random step would have).
 """
 
 from __future__ import annotations
@@ -49,6 +58,64 @@ def phase_changes(conditions: Path | None) -> dict[str, list[tuple[int, str]]]:
     return out
 
 
+def clamp_changes(path: Path) -> np.ndarray:
+    """Steps where some motor level starts or stops being constant and non-zero."""
+    df = pl.read_parquet(path).sort("step")
+    meta = json.loads(pl.read_parquet_metadata(path)["sas_pipe.ranges"])
+    cols = [c for c in df.columns if c.startswith("m.")]
+    M = df.select(cols).to_numpy() / np.array([meta[c][1] - meta[c][0] for c in cols])
+    flat = (np.abs(np.diff(M, axis=0)) < 1e-6) & (np.abs(M[1:]) > 1e-3)
+    return df["step"].to_numpy()[np.flatnonzero((flat[1:] != flat[:-1]).any(axis=1)) + 2]
+
+
+def _kind(f: int, k: int | None, phases: list[int], clamps: np.ndarray,
+          spans: list[tuple[int, int]], min_steps: int, tol: int) -> str:
+    """What lies near detected boundary f (the k-th; None: any step, for the baseline)."""
+    if any(abs(f - s) <= tol for s in phases):
+        return "phase change"
+    if any(abs(f - c) <= 2 for c in clamps):
+        return "clamped command starts/stops"
+    if k is not None and min_steps in (spans[k - 1][1] - spans[k - 1][0] + 1,
+                                       spans[k][1] - spans[k][0] + 1):
+        return "next to a minimum-length segment"
+    return "nothing found"
+
+
+def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
+    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    phases = phase_changes(conditions)
+    count: dict[str, int] = defaultdict(int)
+    base: dict[str, int] = defaultdict(int)
+    for p in sorted((run / "features").glob("*.parquet")):
+        lab = pl.read_parquet(p, columns=["demo_id", "step", "segment_index"]).sort("step")
+        demo = str(lab["demo_id"][0])
+        idx = lab["segment_index"].to_numpy()
+        steps = lab["step"].to_numpy()
+        truth = [int(steps[int(c)]) for c in np.flatnonzero(np.diff(idx)) + 1]
+        mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
+        spans = list(zip(mine["start_step"].to_list(), mine["end_step"].to_list()))
+        clamps = clamp_changes(p)
+        ph = [s for s, _ in phases.get(demo, [])]
+
+        for k in range(1, len(spans)):
+            f = spans[k][0]
+            if all(abs(f - t) > tol for t in truth):
+                count[_kind(f, k, ph, clamps, spans, min_steps, tol)] += 1
+                count["all"] += 1
+        for f in steps:
+            if all(abs(f - t) > tol for t in truth):
+                base[_kind(int(f), None, ph, clamps, spans, min_steps, tol)] += 1
+                base["all"] += 1
+    print(f"unmatched detections by what lies near them ({count['all']}), against the share "
+          f"of all steps off the recorded boundaries ({base['all']}) the same rule marks:")
+    for k in ("phase change", "clamped command starts/stops",
+              "next to a minimum-length segment", "nothing found"):
+        b = ("   -" if k.startswith("next to") else   # a random step has no segments
+             f"{base[k] / max(base['all'], 1):4.0%}")
+        print(f"  {k:34s} {count[k]:4d} = {count[k] / max(count['all'], 1):4.0%}   "
+              f"baseline {b}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
@@ -57,8 +124,15 @@ def main() -> None:
     ap.add_argument("--setting", type=json.loads, default={},
                     help="JSON SegmentConfig fields the run was made with")
     ap.add_argument("--tolerance", type=int, default=5)
+    ap.add_argument("--causes", action="store_true", help="what lies near each unmatched "
+                    "detection (needs --conditions)")
     args = ap.parse_args()
     cfg = SegmentConfig(**args.setting)
+    if args.causes:
+        if args.conditions is None:
+            ap.error("--causes needs --conditions FILE (benchmarks/world_conditions.py's output)")
+        causes(args.run, args.conditions, cfg.min_segment_steps, args.tolerance)
+        return
     seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
     phases = phase_changes(args.conditions)
     paths = sorted((args.run / "features").glob("*.parquet"))[:args.demos]
