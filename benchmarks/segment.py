@@ -2,6 +2,7 @@
 
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
+    python benchmarks/segment.py RUN --figure PNG        # detected vs recorded, every demo
 
 Scoring: the recorded boundaries of a demonstration are the steps where `segment_index`
 changes (five for the door task); the detected ones are the start_step of every detected
@@ -354,8 +355,17 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=None, help="--cost: cut the scaling runs' "
                     "tables to this many steps")
     ap.add_argument("--motor", default="policy", help="--cost: the scaling runs' --motor")
+    ap.add_argument("--figure", type=Path, default=None, metavar="PNG",
+                    help="draw the report's segments.png figure for RUN's demonstrations")
     args = ap.parse_args()
-    if args.cost:
+    if args.figure is not None:
+        from sas_pipe.report.boundaries import read_boundaries
+        from sas_pipe.report.figures import boundaries_figure
+
+        seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
+        tables = sorted((args.run / "features").glob("*.parquet"))
+        print(boundaries_figure(read_boundaries(tables, seg), args.figure))
+    elif args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
     elif args.merge_bf:
         merge_bayes_factors(args.run)

@@ -179,3 +179,10 @@ def test_a_rollout_that_fails_leaves_the_others_written_and_exits_non_zero(run_d
     assert "1 rollout(s) failed to run (one line each on stderr)" in result.stdout
     table = pl.read_parquet(run / EVALUATE_DIR / EVALUATION_FILE)
     assert table["role"].to_list() == ["chosen"]
+
+
+def test_segments_auto_on_a_selection_made_on_the_recorded_segments_is_one_line(run_dir):
+    result = CliRunner().invoke(main, ["evaluate", str(run_dir), "--segments", "auto",
+                                       "--heldout", "0"])
+    _fails_with_one_line(result, "the selection was made on the recorded segments")
+    assert "--segments recorded" in result.output

@@ -105,3 +105,9 @@ def test_config_is_checked():
         ReportConfig(blob_camera="middle")
     with pytest.raises(ConfigError, match="demo_id"):
         ReportConfig(demo_id="../x")
+
+
+def test_segments_auto_on_a_recorded_selection_is_one_line_and_writes_nothing(run_copy):
+    result = _run(run_copy, "--segments", "auto")
+    _one_line_error(result, "made on the recorded segments", "--segments recorded")
+    assert not (run_copy / C.REPORT_DIR).exists()
