@@ -203,7 +203,7 @@ def _chosen(run, segment):
     return sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
 
 
-@pytest.mark.fault("segment: one feature table of three cut to 12 rows; then `select "
+@pytest.mark.fault("segment: one feature table of three cut to 6 rows; then `select "
                    "--segments auto`",
                    "segment writes segments.parquet over the other two, names the table in one "
                    "line, exit 4; select leaves the table out in one line (no detected "
@@ -214,7 +214,7 @@ def test_segment_then_select_auto_leave_the_same_table_out(tmp_path):
 
     run, cfg = make_segment_run(tmp_path)
     bad = run / "features" / "demo-000001.parquet"
-    write_table(pl.read_parquet(bad).head(12), bad)
+    write_table(pl.read_parquet(bad).head(6), bad)   # fewer than min_segment_steps (10)
     lib = ["--abstractions", cfg.abstractions]
     seg = _invoke("segment", run, *lib)
     assert seg.exit_code == BATCH_FAILED_EXIT
