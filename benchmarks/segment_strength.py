@@ -86,8 +86,10 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
     phases = phase_changes(conditions)
     count: dict[str, int] = defaultdict(int)
     base: dict[str, int] = defaultdict(int)
+    models: list[dict] = []   # the abstraction of each segment an unmatched detection starts
     for p in sorted((run / "features").glob("*.parquet")):
-        lab = pl.read_parquet(p, columns=["demo_id", "step", "segment_index"]).sort("step")
+        lab = pl.read_parquet(p, columns=["demo_id", "step", "segment_index", "segment"]
+                              ).sort("step")
         demo = str(lab["demo_id"][0])
         idx = lab["segment_index"].to_numpy()
         steps = lab["step"].to_numpy()
@@ -102,6 +104,9 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
             if all(abs(f - t) > tol for t in truth):
                 count[_kind(f, k, ph, clamps, spans, min_steps, tol)] += 1
                 count["all"] += 1
+                inside = str(lab["segment"][int(np.searchsorted(steps, f))])
+                models.append({"inside": inside, "before": mine["abstraction"][k - 1],
+                               "after": mine["abstraction"][k]})
         for f in steps:
             if all(abs(f - t) > tol for t in truth):
                 base[_kind(int(f), None, ph, clamps, spans, min_steps, tol)] += 1
@@ -114,6 +119,14 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
              f"{base[k] / max(base['all'], 1):4.0%}")
         print(f"  {k:34s} {count[k]:4d} = {count[k] / max(count['all'], 1):4.0%}   "
               f"baseline {b}")
+    if models:
+        print("the abstractions on either side of the unmatched detections, per recorded segment "
+              "(the three most frequent pairs):")
+        df = pl.DataFrame(models)
+        for (inside,), g in df.group_by(["inside"], maintain_order=True):
+            top = g.group_by("before", "after").len().sort("len", descending=True).head(3)
+            pairs = ", ".join(f"{a} -> {b} ({n})" for a, b, n in top.iter_rows())
+            print(f"  {inside} ({g.height}): {pairs}")
 
 
 def main() -> None:
