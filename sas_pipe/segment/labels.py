@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.digests import file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.select.config import SEGMENT_SOURCES  # noqa: F401  (re-exported for evaluate, report)
 
@@ -54,7 +55,6 @@ def apply(table: pl.DataFrame, segments: pl.DataFrame) -> pl.DataFrame:
                               pl.Series("segment_index", index, dtype=pl.Int32))
 
 
-
 def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) -> None:
     """The selection (its selection.json `summary`) must have been made on the same segments
     as a later stage is asked to use: its per-segment rows are named by them."""
@@ -63,6 +63,12 @@ def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) 
         raise RunDirError(run_dir, f"the selection was made on the {made} segments, not the "
                           f"{segments} ones", f"use --segments {made}, or run `sas-pipe select "
                           f"{run_dir} --segments {segments}` first")
+    made_on = summary.get("inputs", {}).get("segments")
+    path = Path(run_dir) / SEGMENTS_PATH
+    if segments == "auto" and made_on is not None and (
+            not path.is_file() or file_digest(path) != made_on):
+        raise RunDirError(run_dir, f"{SEGMENTS_PATH} changed since the selection was made on it",
+                          f"run `sas-pipe select {run_dir} --segments auto` again first")
 
 
 def skill_of_recorded(tables: list[Path], segments: pl.DataFrame) -> dict[str, str]:

@@ -490,7 +490,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     # Before the minutes of fitting: can the outputs be written at all?
     check_directory_target(out)
     remove_stale_temps(out.parent)
-    inputs = input_digests(every, cfg)   # before reading: what this selection is made from
+    inputs = input_digests(every, cfg, plan.segments_file)   # before reading: what it is made from
     # One pool for both phases: the spawned workers import numpy, polars and scipy once.
     with Engine(engine) as pool:
         red = reduce_demos(paths, plan, cfg, pool)
@@ -547,8 +547,13 @@ def _from_first_readable(paths: list[Path], batch: Batch) -> list[Path]:
     raise batch.error()
 
 
-def input_digests(tables: list[Path], cfg: SelectConfig) -> dict:
-    """The SHA-256 of every feature table considered and of the abstraction library: report
-    compares them with the run's files to tell a current selection from a stale one."""
-    return {"tables": {p.name: file_digest(p) for p in tables},
-            "library": file_digest(load_library(cfg.abstractions).path)}
+def input_digests(tables: list[Path], cfg: SelectConfig,
+                  segments_file: Path | None = None) -> dict:
+    """The SHA-256 of every feature table considered and of the abstraction library (and, with
+    --segments auto, of segments.parquet): report compares them with the run's files to tell a
+    current selection from a stale one (evaluate and report the segments' too)."""
+    out = {"tables": {p.name: file_digest(p) for p in tables},
+           "library": file_digest(load_library(cfg.abstractions).path)}
+    if segments_file is not None:
+        out["segments"] = file_digest(segments_file)
+    return out

@@ -96,3 +96,16 @@ def test_a_selection_made_on_other_segments_is_one_line(auto_run, unreported_run
         report(copy, ReportConfig(segments=asked, figures=False))
     msg = str(err.value)
     assert "\n" not in msg and f"not the {asked} ones" in msg and "--segments" in msg
+
+
+def test_segments_changed_since_the_selection_is_one_line(auto_run, tmp_path):
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+
+    copy = tmp_path / "run"
+    shutil.copytree(auto_run[0], copy)
+    path = copy / "segmentation" / "segments.parquet"
+    pl.read_parquet(path).with_columns(pl.col("log_evidence") + 1.0).write_parquet(path)
+    with pytest.raises(RunDirError) as err:
+        report(copy, ReportConfig(segments="auto", figures=False))
+    assert "\n" not in str(err.value) and "changed since the selection" in str(err.value)
