@@ -41,6 +41,23 @@ from sas_pipe.segment.direct import stretch_evidence
 from sas_pipe.segment.tables import build_plan, load_demo, returns
 
 
+def phase_lengths(conditions: Path) -> dict[str, list[int]]:
+    """'segment:phase' -> its length (control steps) in each demonstration of FILE."""
+    out: dict[str, list[int]] = defaultdict(list)
+    prev = None
+    for line in conditions.read_text().splitlines():
+        if re.match(r"(demo-\d+) seed", line):
+            prev = None
+            continue
+        m = re.match(r"\s+step\s+(\d+)\s+(\w+)\s+(\w+) -> (\w+)", line)
+        if m:
+            step = int(m.group(1))
+            if prev is not None:
+                out[f"{m.group(2)}:{m.group(3)}"].append(step - prev)
+            prev = step
+    return out
+
+
 def phase_changes(conditions: Path | None) -> dict[str, list[tuple[int, str]]]:
     """demo_id -> [(first step of the new phase, 'segment:before->after')] (not segment ends)."""
     out: dict[str, list[tuple[int, str]]] = defaultdict(list)
@@ -145,6 +162,10 @@ def main() -> None:
         if args.conditions is None:
             ap.error("--causes needs --conditions FILE (benchmarks/world_conditions.py's output)")
         causes(args.run, args.conditions, cfg.min_segment_steps, args.tolerance)
+        print("the demonstrator's phases, min / median / max control steps (each from the "
+              "transition before it; approach's first phase, drive, has none):")
+        for k, v in phase_lengths(args.conditions).items():
+            print(f"  {k:22s} {min(v)} / {int(np.median(v))} / {max(v)}")
         return
     seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
     phases = phase_changes(args.conditions)
