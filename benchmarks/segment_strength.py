@@ -104,6 +104,7 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
     count: dict[str, int] = defaultdict(int)
     base: dict[str, int] = defaultdict(int)
     models: list[dict] = []   # the abstraction of each segment an unmatched detection starts
+    per_phase: dict[str, int] = defaultdict(int)   # unmatched detections by nearest phase change
     for p in sorted((run / "features").glob("*.parquet")):
         lab = pl.read_parquet(p, columns=["demo_id", "step", "segment_index", "segment"]
                               ).sort("step")
@@ -115,12 +116,16 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
         spans = list(zip(mine["start_step"].to_list(), mine["end_step"].to_list()))
         clamps = clamp_changes(p)
         ph = [s for s, _ in phases.get(demo, [])]
+        named = phases.get(demo, [])
 
         for k in range(1, len(spans)):
             f = spans[k][0]
             if all(abs(f - t) > tol for t in truth):
                 count[_kind(f, k, ph, clamps, spans, min_steps, tol)] += 1
                 count["all"] += 1
+                near = sorted((abs(f - st), n) for st, n in named if abs(f - st) <= tol)
+                if near:
+                    per_phase[near[0][1]] += 1
                 inside = str(lab["segment"][int(np.searchsorted(steps, f))])
                 models.append({"inside": inside, "before": mine["abstraction"][k - 1],
                                "after": mine["abstraction"][k]})
@@ -136,6 +141,8 @@ def causes(run: Path, conditions: Path, min_steps: int, tol: int) -> None:
              f"{base[k] / max(base['all'], 1):4.0%}")
         print(f"  {k:34s} {count[k]:4d} = {count[k] / max(count['all'], 1):4.0%}   "
               f"baseline {b}")
+    print("unmatched detections within +-tolerance of each phase change (the nearest):",
+          dict(sorted(per_phase.items())))
     if models:
         print("the abstractions on either side of the unmatched detections, per recorded segment "
               "(the three most frequent pairs):")
