@@ -43,7 +43,10 @@ def rollout_lines(table) -> list[str]:
 @click.option("--demos", default=None,
               help="Comma-separated demonstration ids to start from (in RUN_DIR/evaluate/logs "
                    "or RUN_DIR/logs); default: the held-out ones.")
-@click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
+@click.option("--segments", default=None,
+              help="Comma-separated segments (default: all six); or `auto`: the selection "
+                   "was made with select --segments auto, and each recorded segment runs the "
+                   "spaces of the detected skill covering most of it (`recorded`: the default).")
 @config_options(EvaluateConfig)
 @click.option("--logs", "logs", type=click.Path(path_type=Path), multiple=True,
               help="More logs to start from, besides RUN_DIR/logs/, as featurize --logs "
@@ -59,7 +62,10 @@ def command(run_dir: Path, demos: str | None, segments: str | None, cfg: Evaluat
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.evaluate.stage import evaluate
+    from sas_pipe.segment.labels import SEGMENT_SOURCES
 
+    if segments in SEGMENT_SOURCES:   # --segments auto|recorded: which segmentation, all six
+        cfg, segments = cfg.replace(segments=segments), None
     result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
                                   segments=_names(segments, "--segments"), logs=logs)
     out.items(rollout_lines(result.table))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.select.config import SEGMENT_SOURCES
 from sas_pipe.settings import StageSettings, setting
 
 ROLES = ("chosen", "runner_up", "worst")
@@ -40,6 +41,11 @@ class EvaluateConfig(StageSettings):
         ROLES, "Which spaces of each segment run: all (every eligible space), chosen, "
         "runner_up, worst (by the selecting criterion's ranking), or abstraction names (run "
         "in every segment where they are eligible); any mix.")
+    # set by the command from --segments auto|recorded (--segments otherwise names segments)
+    segments: str = setting(
+        "recorded", "The segments the selection was made on: recorded, or auto (select "
+        "--segments auto: each recorded segment runs the spaces of the detected skill covering "
+        "most of it).", cli=False)
 
     def __post_init__(self) -> None:
         n = self.heldout_demos
@@ -57,3 +63,5 @@ class EvaluateConfig(StageSettings):
                 isinstance(x, str) and x for x in self.spaces):
             raise ConfigError("spaces", self.spaces, "a non-empty list of names")
         object.__setattr__(self, "spaces", tuple(self.spaces))
+        if self.segments not in SEGMENT_SOURCES:
+            raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
