@@ -51,7 +51,7 @@ class RecordConfig(StageSettings):
     handle_height_jitter_m: float = _f(0.04, "uniform +- jitter of the handle height", 0.0, 0.05)
     start_jitter_m: float = _f(0.3, "uniform +- jitter of the start position (x and y)", 0.0, 0.5)
     start_yaw_jitter_rad: float = _f(0.35, "uniform +- jitter of the start heading", 0.0, 0.8)
-    command_noise_frac: float = _f(0.0, "std of white Gaussian noise added each control step to the "
+    command_noise_frac: float = _f(0.02, "std of white Gaussian noise added each control step to the "
                                         "commands of the controller the demonstrator is running "
                                         "(the base's in approach, push and traverse, the arm "
                                         "joints' in grasp, turn and reposition), as a fraction "

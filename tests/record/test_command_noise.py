@@ -60,11 +60,11 @@ def test_arm_commands_stay_within_the_joint_velocity_limits(noisy):
         assert np.all(np.abs(cmd.arm_rad_s) <= ARM_LIMITS)
 
 
-def test_off_by_default_and_the_world_and_sensor_noise_do_not_depend_on_it():
+def test_zero_turns_it_off_and_the_world_and_sensor_noise_do_not_depend_on_it():
     quiet, noisy = (Episode(5, RecordConfig(command_noise_frac=f, cameras=False))
                     for f in (0.0, 0.1))
     try:
-        assert RecordConfig().command_noise_frac == 0.0
+        assert RecordConfig().command_noise_frac == 0.02   # the default (docs/record.md)
         assert quiet.layout == noisy.layout and quiet.start == noisy.start
         assert quiet.noise_rng.bit_generator.state == noisy.noise_rng.bit_generator.state
         cmd = _command("approach")
