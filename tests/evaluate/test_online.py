@@ -64,13 +64,17 @@ def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_
     offline = featurize_stream(path, fz).columns
     assert len(offline["step"]) == len(res.features)
     # The rollout's log starts at the segment: featurize on it starts from rest (m = 0, no
-    # sonar track), where the rollout had the demonstration's history (`prime`). Every state
-    # column agrees once the log holds one command: from its second row on.
+    # sonar track, and no camera frame before the log's first), where the rollout had the
+    # demonstration's history (`prime`, which holds the last frame's blobs). Every state column
+    # agrees once the log holds one command and one frame: from its second row on (the cameras
+    # run at half the control rate, so a segment that starts between frames has none at row 0).
     assert any(c.startswith("m.") for c in fit.basis.columns)
     for c in fit.basis.columns:
         for i, phi in enumerate(res.features):
             if i == 0 and c.startswith(("m.", "s.sonar_hole.")):
                 continue
+            if i == 0 and c.startswith("s.blob") and offline[c][0] is None:
+                continue      # a segment that starts between two frames
             assert _same(phi[c], offline[c][i]), (c, i, phi[c], offline[c][i])
     # the logged commands are the policy's executed (clipped) actions
     from sas_pipe.abstractions.config import FeaturizeConfig
