@@ -35,6 +35,7 @@ from sas_pipe.record.world import World, WorldLayout, random_layout
 # as Bullet's default 50 did in the 20-seed check, at half the cost.
 SOLVER_ITERATIONS = 20
 CAMERA_SIDES = ("left", "right")
+ARM_VELOCITY_LIMITS = np.array([ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
 
 
 @dataclass
@@ -188,9 +189,8 @@ class Episode:
             cmd.speed_m_s += float(dv) * BASE_SPEED_LIMIT_M_S
             cmd.turn_rad_s += float(dw) * BASE_TURN_LIMIT_RAD_S
         elif drives == "arm":
-            limits = np.array([ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
-            noisy = cmd.arm_rad_s + self.command_rng.normal(0.0, frac, 4) * limits
-            cmd.arm_rad_s = np.clip(noisy, -limits, limits)
+            noisy = cmd.arm_rad_s + self.command_rng.normal(0.0, frac, 4) * ARM_VELOCITY_LIMITS
+            cmd.arm_rad_s = np.clip(noisy, -ARM_VELOCITY_LIMITS, ARM_VELOCITY_LIMITS)
 
     def snapshot(self, step: int) -> dict:
         """Everything besides the simulator's own state needed to resume at `step`: the

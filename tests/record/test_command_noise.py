@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from sas_pipe import constants as C
+from sas_pipe.errors import ConfigError
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.demonstrator import DRIVES, Command
 from sas_pipe.record.episode import Episode
@@ -106,3 +107,9 @@ def test_the_turn_rolls_on_while_the_latch_holds():
                              for t in rolls)
     finally:
         ep.close()
+
+
+@pytest.mark.parametrize("bad", [-0.01, 0.6, "0.1", True])
+def test_a_bad_noise_level_is_refused(bad):
+    with pytest.raises(ConfigError, match="command_noise_frac"):
+        RecordConfig(command_noise_frac=bad)
