@@ -120,3 +120,13 @@ class Run:
         from sas_pipe.evaluate.stage import evaluate
 
         return evaluate(self.path, cfg, self.engine, **kwargs)
+
+    def segment(self, cfg=None):
+        from sas_pipe.segment.stage import segment
+
+        return segment(self.path, cfg, self.engine)
+
+    def refine(self, cfg=None, **kwargs: Any):
+        from sas_pipe.refine.stage import refine
+
+        return refine(self.path, cfg, self.engine, **kwargs)

@@ -50,3 +50,14 @@ def test_info_says_what_the_run_holds(unreported_run):  # noqa: F811
 def test_info_on_a_missing_run_is_one_line(tmp_path):
     out = CliRunner().invoke(main, ["info", str(tmp_path / "nope")])
     assert out.exit_code == 1 and out.stderr.count("\n") == 1
+
+
+def test_every_stage_is_a_method_that_runs_the_stage(tmp_path):
+    """The methods call the stages themselves: on an empty run each refuses as its stage does."""
+    run = sas_pipe.Run(tmp_path)
+    with pytest.raises(RunDirError, match="sas-pipe featurize"):
+        run.segment()
+    with pytest.raises(RunDirError, match="sas-pipe select"):
+        run.refine()
+    for name in ("record", "featurize", "select", "report", "evaluate", "refine", "segment"):
+        assert callable(getattr(run, name))
