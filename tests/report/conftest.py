@@ -50,3 +50,18 @@ def reported_run(tmp_path_factory):
 def unreported_run(tmp_path_factory):
     """A run with logs, features and a selection, not yet reported (copy it before writing)."""
     return build_run(tmp_path_factory.mktemp("base_run"))
+
+
+def reported_with(base_run: Path, tmp_path_factory, name: str, write):
+    """(run, what `write(run)` returned, ReportResult): a copy of `base_run` with another
+    stage's outputs written into it by `write`, then reported (no figures)."""
+    import shutil
+
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+
+    run = tmp_path_factory.mktemp(name) / "run"
+    shutil.copytree(base_run, run)
+    written = write(run)
+    return run, written, report(run, ReportConfig(figures=False))
+

@@ -4,8 +4,6 @@ never refined has none."""
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import polars as pl
 import pytest
@@ -13,10 +11,9 @@ import pytest
 from sas_pipe.errors import InputFileError
 from sas_pipe.refine.outputs import CURVES_FILE, REFINE_DIR
 from sas_pipe.report import recording as R
-from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.readback import blueprint_views, component_values, read_recording
 from sas_pipe.report.refine_curves import read_curves
-from sas_pipe.report.stage import report
+from tests.report.conftest import reported_with
 
 SPACES = [("chosen", "DoorBlob"), ("worst", "Arm")]
 
@@ -43,10 +40,7 @@ def write_curves(run_dir, segments=("push", "grasp")) -> pl.DataFrame:
 
 @pytest.fixture(scope="module")
 def refined(unreported_run, tmp_path_factory):
-    run = tmp_path_factory.mktemp("refined") / "run"
-    shutil.copytree(unreported_run, run)
-    frame = write_curves(run)
-    return run, frame, report(run, ReportConfig(figures=False))
+    return reported_with(unreported_run, tmp_path_factory, "refined", write_curves)
 
 
 def test_curves_are_read_whole_and_in_episode_order(refined):

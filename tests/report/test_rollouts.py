@@ -3,18 +3,15 @@ a 3D view per segment; a run that was never evaluated has none."""
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import polars as pl
 import pytest
 
 from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE
 from sas_pipe.report import recording as R
-from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.readback import blueprint_views, component_values, read_recording
 from sas_pipe.report.rollouts import read_rollouts
-from sas_pipe.report.stage import report
+from tests.report.conftest import reported_with
 
 ROLES = [("replay", "demonstration", True), ("chosen", "DoorBlob", True),
          ("runner_up", "HandleBlob@arm", False)]
@@ -48,10 +45,7 @@ def write_evaluation(run_dir, demos=("demo-000101", "demo-000102"), segments=("a
 
 @pytest.fixture(scope="module")
 def evaluated(unreported_run, tmp_path_factory):
-    run = tmp_path_factory.mktemp("evaluated") / "run"
-    shutil.copytree(unreported_run, run)
-    rows = write_evaluation(run)
-    return run, rows, report(run, ReportConfig(figures=False))
+    return reported_with(unreported_run, tmp_path_factory, "evaluated", write_evaluation)
 
 
 def test_rollouts_are_read_in_segment_demo_and_role_order(evaluated):
