@@ -57,6 +57,10 @@ class RecordConfig(StageSettings):
                                         "joints' in grasp, turn and reposition), as a fraction "
                                         "of each command's limit; logged as sent (DART)",
                                    0.0, 0.5)
+    gripper_noise_frac: float = _f(0.0, "std of the same noise on the gripper's set-point in the "
+                                        "arm's segments (grasp, turn, reposition), as a fraction "
+                                        "of its opening range; off by default (an experiment: "
+                                        "docs/record.md, \"Command noise\")", 0.0, 0.5)
     min_segment_steps: int = _f(40, "minimum length of every skill segment, in control steps",
                                 1, 1000)
     max_duration_s: float = _f(90.0, "a demonstration that has not finished by then fails",

@@ -23,6 +23,9 @@ from sas_pipe.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
+    GRIPPER_OPENING_LIMITS_M,
+    GRIPPER_SERVO_GAIN_PER_S,
+    GRIPPER_VELOCITY_LIMIT_M_S,
     SEGMENTS,
 )
 from sas_pipe.record.config import RecordConfig
@@ -191,6 +194,19 @@ class Episode:
         elif drives == "arm":
             noisy = cmd.arm_rad_s + self.command_rng.normal(0.0, frac, 4) * ARM_VELOCITY_LIMITS
             cmd.arm_rad_s = np.clip(noisy, -ARM_VELOCITY_LIMITS, ARM_VELOCITY_LIMITS)
+            if self.cfg.gripper_noise_frac > 0.0:
+                self._perturb_gripper(cmd)
+
+    def _perturb_gripper(self, cmd: Command) -> None:
+        """RecordConfig.gripper_noise_frac: the same noise on the gripper's set-point (a
+        fraction of the opening range), the servo's rate recomputed from it. Drawn after the
+        arm's, and only when asked for, so the default's noise sequence is unchanged."""
+        lo, hi = GRIPPER_OPENING_LIMITS_M
+        draw = float(self.command_rng.normal(0.0, self.cfg.gripper_noise_frac))
+        cmd.gripper_target_m = float(np.clip(cmd.gripper_target_m + draw * (hi - lo), lo, hi))
+        rate = GRIPPER_SERVO_GAIN_PER_S * (cmd.gripper_target_m - self.robot.gripper_opening())
+        cmd.gripper_m_s = float(np.clip(rate, -GRIPPER_VELOCITY_LIMIT_M_S,
+                                        GRIPPER_VELOCITY_LIMIT_M_S))
 
     def snapshot(self, step: int) -> dict:
         """Everything besides the simulator's own state needed to resume at `step`: the

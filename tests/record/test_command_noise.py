@@ -113,3 +113,35 @@ def test_the_turn_rolls_on_while_the_latch_holds():
 def test_a_bad_noise_level_is_refused(bad):
     with pytest.raises(ConfigError, match="command_noise_frac"):
         RecordConfig(command_noise_frac=bad)
+
+
+def test_gripper_noise_perturbs_the_set_point_in_the_arm_segments_only():
+    """gripper_noise_frac (off by default): the set-point gets noise of that fraction of the
+    opening range in grasp, turn and reposition, clipped to the range, and the servo's rate is
+    the servo law's for the new set-point; the base's segments and the default are untouched."""
+    assert RecordConfig().gripper_noise_frac == 0.0
+    ep = Episode(3, RecordConfig(command_noise_frac=0.02, gripper_noise_frac=0.05,
+                                 cameras=False))
+    try:
+        lo, hi = C.GRIPPER_OPENING_LIMITS_M
+        opening = ep.robot.gripper_opening()
+        draws = []
+        for _ in range(3000):
+            cmd = Command(C.SEGMENTS.index("grasp"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4),
+                          0.04)
+            ep.perturb(cmd)
+            assert lo <= cmd.gripper_target_m <= hi
+            expected = np.clip(C.GRIPPER_SERVO_GAIN_PER_S * (cmd.gripper_target_m - opening),
+                               -C.GRIPPER_VELOCITY_LIMIT_M_S, C.GRIPPER_VELOCITY_LIMIT_M_S)
+            assert cmd.gripper_m_s == pytest.approx(expected, abs=1e-12)
+            draws.append((cmd.gripper_target_m - 0.04) / (hi - lo))
+        assert np.std(draws) == pytest.approx(0.05, rel=0.06)
+        cmd = Command(C.SEGMENTS.index("push"), 0.0, 0.0, np.zeros(4), 0.01, np.zeros(4), 0.04)
+        ep.perturb(cmd)
+        assert (cmd.gripper_target_m, cmd.gripper_m_s) == (0.04, 0.01)
+        closed = Command(C.SEGMENTS.index("turn"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), lo)
+        for _ in range(200):
+            ep.perturb(closed)
+            assert closed.gripper_target_m >= lo
+    finally:
+        ep.close()
