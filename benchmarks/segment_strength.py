@@ -41,6 +41,102 @@ from sas_pipe.segment.direct import stretch_evidence
 from sas_pipe.segment.tables import build_plan, load_demo, returns
 
 
+def split_strength(d, R: np.ndarray, start: int, cut: int, end: int,
+                   cfg: SegmentConfig, motor_columns: tuple[str, ...] = ()) -> dict:
+    """The log Bayes factor of splitting steps start..end (array indices, inclusive) into
+    start..cut-1 and cut..end: each part under its best model (by total evidence) against the
+    best single model for the whole, in total and in its return and motor parts, and per motor
+    column (`col:<name>`, under the same three models). Also each fit's least-squares residual
+    per sample of every motor column (`var_joint:<name>`, `var_before:`, `var_after:`)."""
+    a = stretch_evidence(d, R, start, cut - 1, cfg.changepoints)
+    b = stretch_evidence(d, R, cut, end, cfg.changepoints)
+    j = stretch_evidence(d, R, start, end, cfg.changepoints)
+    qa, qb, qj = (int(e.total.argmax()) for e in (a, b, j))
+    out = {"total": a.total[qa] + b.total[qb] - j.total[qj],
+           "return": a.ret[qa] + b.ret[qb] - j.ret[qj],
+           "motor": a.motor[qa] + b.motor[qb] - j.motor[qj],
+           "q_before": qa, "q_after": qb, "q_joint": qj}
+    if a.motor_by_column is not None:
+        cols = (a.motor_by_column[qa] + b.motor_by_column[qb] - j.motor_by_column[qj])
+        for c, name in enumerate(motor_columns):
+            out[f"col:{name}"] = float(cols[c])
+            for tag, e, q in (("joint", j, qj), ("before", a, qa), ("after", b, qb)):
+                out[f"var_{tag}:{name}"] = float(e.residual_var[q, 1 + c])
+    return out
+
+
+def split_at_recorded(run: Path, conditions: Path | None, boundary: str, cfg: SegmentConfig,
+                      tol: int, demos: int | None) -> None:
+    """For every demonstration, the split at the recorded boundary `boundary` ("push->traverse")
+    of the stretch from the last change before it (a recorded boundary or one of the
+    demonstrator's phase changes, FILE) to the next recorded boundary, against the split the
+    search made instead: at the detection nearest the recorded boundary (outside +-tol), of its
+    two detected neighbours. Medians over the demonstrations at the end."""
+    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    phases = phase_changes(conditions)
+    paths = sorted((run / "features").glob("*.parquet"))[:demos]
+    plan = build_plan(paths[0], cfg)
+    rows = []
+    for p in paths:
+        d = load_demo(p, plan, cfg)
+        R = returns(d.reward)
+        s0 = int(d.steps[0])
+        lab = pl.read_parquet(p, columns=["step", "segment_index", "segment"]).sort("step")
+        idx, names = lab["segment_index"].to_numpy(), lab["segment"].to_list()
+        cuts = [int(c) for c in np.flatnonzero(np.diff(idx)) + 1]
+        truth = {f"{names[c - 1]}->{names[c]}": int(lab["step"][c]) for c in cuts}
+        if boundary not in truth:
+            raise SystemExit(f"error: {p}: no recorded boundary {boundary!r} "
+                             f"(has {', '.join(truth)})")
+        t = truth[boundary]
+        before = [v for v in truth.values() if v < t]
+        before += [st for st, _ in phases.get(d.demo_id, []) if st < t]
+        after = [v for v in truth.values() if v > t]
+        start = max(before, default=s0)
+        end = min(after, default=int(d.steps[-1]) + 1) - 1
+        rec = split_strength(d, R, start - s0, t - s0, end - s0, cfg, plan.motor_columns)
+        row = {"demo_id": d.demo_id, "recorded": t, "stretch": f"{start}-{end}",
+               "rec_total": rec["total"], "rec_return": rec["return"],
+               "rec_motor": rec["motor"],
+               "rec_models": "/".join(plan.models[rec[k]].name
+                                      for k in ("q_before", "q_after", "q_joint"))}
+        row.update({f"rec_{k}": v for k, v in rec.items() if k.startswith(("col:", "var_"))})
+        mine = seg.filter(pl.col("demo_id") == d.demo_id).sort("start_step")
+        spans = list(zip(mine["start_step"].to_list(), mine["end_step"].to_list()))
+        far = [k for k in range(1, len(spans)) if abs(spans[k][0] - t) > tol]
+        if far:
+            k = min(far, key=lambda k: abs(spans[k][0] - t))
+            det = split_strength(d, R, spans[k - 1][0] - s0, spans[k][0] - s0,
+                                 spans[k][1] - s0, cfg)
+            row.update({"detected": spans[k][0], "det_total": det["total"],
+                        "det_return": det["return"], "det_motor": det["motor"]})
+        rows.append(row)
+        print(f"{d.demo_id}: done", file=sys.stderr, flush=True)
+    df = pl.DataFrame(rows)
+    cols = [c for c in df.columns if c.startswith("rec_col:")]
+    show = ["demo_id", "recorded", "stretch", "rec_total", "rec_return", "rec_motor",
+            "rec_models", "detected", "det_total", "det_return", "det_motor"]
+    with pl.Config(tbl_rows=200, tbl_cols=30, tbl_width_chars=250,
+                   tbl_hide_dataframe_shape=True, tbl_hide_column_data_types=True,
+                   float_precision=0, fmt_str_lengths=80):
+        print(f"the split at the recorded {boundary} (rec_*: of the stretch from the last change "
+              "before it to the next recorded boundary; det_*: the detection nearest it, of its "
+              "detected neighbours), log Bayes factors in nats:")
+        print(df.select([c for c in show if c in df.columns]))
+        print("the recorded split's motor part by column (nats):")
+        print(df.select(["demo_id"] + cols))
+    med = df.select(pl.exclude(pl.String).median())
+    print("medians over the demonstrations:")
+    for c in med.columns:
+        if not c.startswith(("rec_var", "recorded", "detected")):
+            print(f"  {c:32s} {med[c][0]:10.1f}")
+    print("least-squares residual per sample of the motor columns at the recorded split, "
+          "median (scaled units^2; joint fit / part before / part after):")
+    for name in plan.motor_columns:
+        v = [float(med[f"rec_var_{tag}:{name}"][0]) for tag in ("joint", "before", "after")]
+        print(f"  {name:22s} {v[0]:.2e} / {v[1]:.2e} / {v[2]:.2e}")
+
+
 def phase_lengths(conditions: Path) -> dict[str, list[int]]:
     """'segment:phase' -> its length (control steps) in each demonstration of FILE."""
     out: dict[str, list[int]] = defaultdict(list)
@@ -163,8 +259,15 @@ def main() -> None:
     ap.add_argument("--tolerance", type=int, default=5)
     ap.add_argument("--causes", action="store_true", help="what lies near each unmatched "
                     "detection (needs --conditions)")
+    ap.add_argument("--split-at", default=None, metavar="BOUNDARY",
+                    help="the split at this recorded boundary (e.g. push->traverse) against the "
+                    "one the search made nearby, per demonstration")
     args = ap.parse_args()
     cfg = SegmentConfig(**args.setting)
+    if args.split_at is not None:
+        split_at_recorded(args.run, args.conditions, args.split_at, cfg, args.tolerance,
+                          args.demos)
+        return
     if args.causes:
         if args.conditions is None:
             ap.error("--causes needs --conditions FILE (benchmarks/world_conditions.py's output)")
@@ -188,13 +291,9 @@ def main() -> None:
         mine = seg.filter(pl.col("demo_id") == d.demo_id).sort("start_step")
         spans = list(zip(mine["start_step"].to_list(), mine["end_step"].to_list()))
         s0 = int(d.steps[0])
-        ev = [stretch_evidence(d, R, a - s0, b - s0, cfg.changepoints) for a, b in spans]
         for k in range(1, len(spans)):
-            a, b = ev[k - 1], ev[k]
-            qa, qb = int(a.total.argmax()), int(b.total.argmax())
-            joint = stretch_evidence(d, R, spans[k - 1][0] - s0, spans[k][1] - s0,
-                                     cfg.changepoints)
-            qj = int(joint.total.argmax())
+            bf = split_strength(d, R, spans[k - 1][0] - s0, spans[k][0] - s0, spans[k][1] - s0,
+                                cfg)
             f = spans[k][0]
             kind = "other"
             if any(abs(f - t) <= args.tolerance for t in truth):
@@ -203,11 +302,10 @@ def main() -> None:
                 near = [n for s, n in phases.get(d.demo_id, []) if abs(f - s) <= args.tolerance]
                 kind = f"phase {near[0]}" if near else "other"
             rows.append({"demo_id": d.demo_id, "step": f, "kind": kind,
-                         "log_bf": a.total[qa] + b.total[qb] - joint.total[qj],
-                         "log_bf_return": a.ret[qa] + b.ret[qb] - joint.ret[qj],
-                         "log_bf_motor": a.motor[qa] + b.motor[qb] - joint.motor[qj],
-                         "model_before": plan.models[qa].name,
-                         "model_after": plan.models[qb].name})
+                         "log_bf": bf["total"], "log_bf_return": bf["return"],
+                         "log_bf_motor": bf["motor"],
+                         "model_before": plan.models[bf["q_before"]].name,
+                         "model_after": plan.models[bf["q_after"]].name})
         print(f"{d.demo_id}: {len(spans) - 1} boundaries", file=sys.stderr, flush=True)
     df = pl.DataFrame(rows)
     with pl.Config(tbl_rows=200, tbl_width_chars=220, tbl_hide_dataframe_shape=True,

@@ -17,7 +17,7 @@ from sas_pipe.cliutil import (
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
 from sas_pipe.segment.consolidate import CONSOLIDATE
-from sas_pipe.segment.viterbi import MOTOR_MODES
+from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES
 
 
 @click.command("segment")
@@ -29,6 +29,14 @@ from sas_pipe.segment.viterbi import MOTOR_MODES
 @click.option("--motor", type=click.Choice(MOTOR_MODES), default=SegmentConfig.motor,
               show_default=True, help="Motor evidence: none (CST as published), active or "
               "policy (docs/segment.md).")
+@click.option("--motor-variance", type=click.Choice(MOTOR_VARIANCES),
+              default=SegmentConfig.motor_variance, show_default=True,
+              help="The motor columns' noise variance: per segment, integrated out (segment), "
+              "or known, --motor-noise-scale, for every column (known) or an idle program's "
+              "only (known-idle); docs/segment.md, push->traverse.")
+@click.option("--motor-noise-scale", type=float, default=SegmentConfig.motor_noise_scale,
+              show_default=True, help="Prior scale (segment) or variance (known) of the motor "
+              "columns' noise, in their declared range's units squared.")
 @click.option("--reward", type=click.Choice(REWARDS), default="task", show_default=True,
               help="task: -1 a step and a goal reward at the end; column: the table's reward.")
 @click.option("--particles", "max_particles", type=int, default=SegmentConfig.max_particles,
@@ -47,7 +55,7 @@ from sas_pipe.segment.viterbi import MOTOR_MODES
 @output_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
-            reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
+            motor_variance: str, motor_noise_scale: float, reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
             consolidate: str, consolidate_min_log_bf: float, engine: EngineConfig,
             out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
@@ -55,6 +63,7 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
     from sas_pipe.segment.stage import segment
 
     cfg = SegmentConfig(features_dir=features_dir, abstractions=abstractions, motor=motor,
+                        motor_variance=motor_variance, motor_noise_scale=motor_noise_scale,
                         reward=reward, max_particles=max_particles, merge_on=merge_on,
                         min_segment_steps=min_segment_steps, consolidate=consolidate,
                         consolidate_min_log_bf=consolidate_min_log_bf)

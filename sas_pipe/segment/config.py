@@ -10,7 +10,7 @@ from pathlib import Path
 from sas_pipe.errors import ConfigError
 from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.evidence import RegressionPrior
-from sas_pipe.segment.viterbi import MOTOR_MODES, ChangepointSettings
+from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES, ChangepointSettings
 from sas_pipe.select.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
 
 REWARDS = ("task", "column")
@@ -35,7 +35,12 @@ class SegmentConfig:
         the inverse noise variance (the constant's is near zero: a free offset).
     noise_shape, noise_scale: inverse-gamma prior of the return's noise variance (reward^2).
     motor_noise_scale: the same for a motor column scaled by its declared range (shape is
-        noise_shape).
+        noise_shape); with motor_variance="known", the noise variance itself.
+    motor_variance: "segment" (each segment's motor columns have their own noise variance,
+        integrated out under the inverse-gamma prior), "known" (every motor column's noise
+        variance is motor_noise_scale, in every segment) or "known-idle" (only an idle
+        program's columns have the known variance): extensions, docs/segment.md,
+        "push->traverse".
     motor: motor evidence, the extension: "none" (CST as published), "active" (the segment's
         program may drive, others idle) or "policy" (its program's commands regressed on the
         model's basis, others idle).
@@ -69,6 +74,7 @@ class SegmentConfig:
     noise_scale: float = 1.0
     motor_noise_scale: float = 1e-4
     motor: str = "policy"
+    motor_variance: str = "segment"
     merge_min_log_bf: float = float("-inf")
     merge_on: str = "motor"
     consolidate: str = "none"
@@ -100,6 +106,9 @@ class SegmentConfig:
                               "a finite number (nats)")
         if self.motor not in MOTOR_MODES:
             raise ConfigError("motor", self.motor, f"one of {', '.join(MOTOR_MODES)}")
+        if self.motor_variance not in MOTOR_VARIANCES:
+            raise ConfigError("motor_variance", self.motor_variance,
+                              f"one of {', '.join(MOTOR_VARIANCES)}")
 
     @property
     def return_prior(self) -> RegressionPrior:
@@ -115,7 +124,7 @@ class SegmentConfig:
     def changepoints(self) -> ChangepointSettings:
         return ChangepointSettings(self.max_particles, self.min_segment_steps,
                                    self.expected_segment_steps, self.return_prior,
-                                   self.motor_prior, self.motor)
+                                   self.motor_prior, self.motor, self.motor_variance)
 
     def to_dict(self) -> dict:
         d = asdict(self)

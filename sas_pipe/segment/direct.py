@@ -24,10 +24,16 @@ if TYPE_CHECKING:  # tables imports the config, which imports this module
 
 @dataclass(frozen=True)
 class StretchEvidence:
-    """log evidence of one stretch under each model q: total = ret + motor (all (Q,))."""
+    """log evidence of one stretch under each model q: total = ret + motor (all (Q,)).
+
+    motor_by_column: (Q, C) each motor column's part of `motor` (None without motor
+    evidence); residual_var: (Q, 1 + C) the least-squares residual per sample (y.y - b^T
+    (L+A)^-1 b) / n of the return and each motor column on q's basis (the diagnostics')."""
 
     ret: np.ndarray
     motor: np.ndarray
+    motor_by_column: np.ndarray | None = None
+    residual_var: np.ndarray | None = None
 
     @property
     def total(self) -> np.ndarray:
@@ -47,6 +53,9 @@ def stretch_evidence(d: DemoData, R: np.ndarray, start: int, end: int,
     Q = d.features.shape[0]
     ret = np.empty(Q)
     mot = np.zeros(Q)
+    C = d.motor.shape[1]
+    by_col = np.zeros((Q, C)) if cfg.motor != "none" else None
+    resid = np.zeros((Q, 1 + C if cfg.motor != "none" else 1))
     for q in range(Q):
         Phi = d.features[q, sl, :]
         lam = d.precisions[q]
@@ -57,20 +66,20 @@ def stretch_evidence(d: DemoData, R: np.ndarray, start: int, end: int,
         z = np.linalg.solve(L, Phi.T @ targets)                   # (N, C)
         quad = (z * z).sum(axis=0)
         yy = (targets * targets).sum(axis=0)
+        resid[q] = np.maximum(yy - quad, 0.0) / n
         ret[q] = evidence_from_stats(np.float64(logdet), quad[0], yy[0], np.float64(n),
                                      cfg.return_prior)
         if cfg.motor == "none":
             continue
         own = d.own[q]
         nm = np.float64(n)
-        idle = evidence_from_stats(np.zeros(1), np.zeros(1), yy[1:], nm, cfg.motor_prior)
+        idle = cfg.motor_evidence(np.zeros(1), np.zeros(1), yy[1:], nm, idle=True)
         if cfg.motor == "policy":
-            drive = evidence_from_stats(np.float64(logdet), quad[1:], yy[1:], nm,
-                                        cfg.motor_prior)
+            drive = cfg.motor_evidence(np.float64(logdet), quad[1:], yy[1:], nm)
         else:  # "active": one free constant per column
             lc = cfg.motor_prior.constant_precision
             s = motor.sum(axis=0)
-            drive = evidence_from_stats(np.log1p(nm / lc), s * s / (lc + nm), yy[1:], nm,
-                                        cfg.motor_prior)
-        mot[q] = float(np.where(own, drive, idle).sum())
-    return StretchEvidence(ret, mot)
+            drive = cfg.motor_evidence(np.log1p(nm / lc), s * s / (lc + nm), yy[1:], nm)
+        by_col[q] = np.where(own, drive, idle)
+        mot[q] = float(by_col[q].sum())
+    return StretchEvidence(ret, mot, by_col, resid)

@@ -67,6 +67,21 @@ def evidence_from_stats(logdet_ratio: np.ndarray, quad: np.ndarray, yy: np.ndarr
             + gammaln(a_n) - gammaln(a0))
 
 
+def known_variance_evidence(logdet_ratio: np.ndarray, quad: np.ndarray, yy: np.ndarray,
+                            n: np.ndarray, variance: float) -> np.ndarray:
+    """log p(y) when the noise variance s2 is known (not integrated out), same weight prior
+    w ~ N(0, s2 L^-1): y ~ N(0, s2 (I + Phi L^-1 Phi^T)), so
+
+        log p(y) = -n/2 log(2 pi s2) - 1/2 log(|L + A| / |L|) - (y.y - b^T (L+A)^-1 b) / (2 s2).
+
+    Additive over the samples of a column that no model fits (logdet = quad = 0): splitting
+    such a column between two segments changes nothing, whatever its values (unlike the
+    unknown-variance evidence above, which rewards a longer segment of a column quieter than
+    its prior scale: docs/segment.md, "push->traverse")."""
+    resid = np.maximum(yy - quad, 0.0)
+    return -0.5 * n * (LOG_2PI + math.log(variance)) - 0.5 * logdet_ratio - resid / (2 * variance)
+
+
 def direct_log_evidence(Phi: np.ndarray, y: np.ndarray, prior: RegressionPrior,
                         has_constant: bool = True) -> float:
     """log p(y) for one segment from whole arrays: Phi (n, N), y (n,)."""

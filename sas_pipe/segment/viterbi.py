@@ -33,9 +33,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sas_pipe.segment.evidence import RegressionPrior, RunningEvidence, evidence_from_stats
+from sas_pipe.segment.evidence import (
+    RegressionPrior,
+    RunningEvidence,
+    evidence_from_stats,
+    known_variance_evidence,
+)
 
 MOTOR_MODES = ("none", "active", "policy")
+MOTOR_VARIANCES = ("segment", "known", "known-idle")
 
 
 @dataclass(frozen=True)
@@ -58,6 +64,17 @@ class ChangepointSettings:
     return_prior: RegressionPrior
     motor_prior: RegressionPrior
     motor: str
+    motor_variance: str = "segment"
+
+    def motor_evidence(self, logdet_ratio, quad, yy, n, idle: bool = False):
+        """log evidence of motor columns from their statistics. Their noise variance is per
+        segment, integrated out under the inverse-gamma prior ("segment"), or known,
+        `motor_prior.noise_scale`, for every column ("known") or only for the columns of
+        an idle program (`idle`; "known-idle"), whose commands no fit explains."""
+        if self.motor_variance == "known" or (idle and self.motor_variance == "known-idle"):
+            return known_variance_evidence(logdet_ratio, quad, yy, n,
+                                           self.motor_prior.noise_scale)
+        return evidence_from_stats(logdet_ratio, quad, yy, n, self.motor_prior)
 
 
 def _log_geometric(length: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray]:
@@ -143,14 +160,12 @@ def _log_evidence(run: RunningEvidence, sums: np.ndarray, cfg: ChangepointSettin
     assert own is not None
     yy = run.yy[:, None, 1:]                                          # (K, 1, C-1)
     nn = run.n[:, None, None]
-    idle = evidence_from_stats(np.zeros(1), np.zeros(1), yy, nn, cfg.motor_prior)
+    idle = cfg.motor_evidence(np.zeros(1), np.zeros(1), yy, nn, idle=True)
     if cfg.motor == "policy":
-        drive = evidence_from_stats(run.logdet[:, :, None], quad[:, :, 1:], yy, nn,
-                                    cfg.motor_prior)
+        drive = cfg.motor_evidence(run.logdet[:, :, None], quad[:, :, 1:], yy, nn)
     else:  # "active": one free constant per column, precision constant_precision
         lc = cfg.motor_prior.constant_precision
         s = sums[:, None, 1:]
-        drive = evidence_from_stats(np.log1p(nn / lc), s * s / (lc + nn), yy, nn,
-                                    cfg.motor_prior)
+        drive = cfg.motor_evidence(np.log1p(nn / lc), s * s / (lc + nn), yy, nn)
     motor_ev = np.where(own[None, :, :], drive, idle).sum(axis=2)
     return ev + motor_ev

@@ -19,9 +19,12 @@ def run(tmp_path, tables, **kw):
     return segment(tmp_path / "run", cfg, QUIET).segments
 
 
-@pytest.mark.parametrize("motor", ["none", "policy"])
-def test_switch_between_two_abstractions_is_found_at_the_planted_steps(tmp_path, motor):
-    segs = run(tmp_path, [planted_table([60, 50, 70], "ABA")], motor=motor)
+@pytest.mark.parametrize("motor, variance", [("none", "segment"), ("policy", "segment"),
+                                             ("policy", "known"), ("policy", "known-idle")])
+def test_switch_between_two_abstractions_is_found_at_the_planted_steps(tmp_path, motor,
+                                                                       variance):
+    segs = run(tmp_path, [planted_table([60, 50, 70], "ABA")], motor=motor,
+               motor_variance=variance)
     assert segs["start_step"].to_list()[1:] == pytest.approx([60, 110], abs=2)
     assert segs["abstraction"].to_list() == ["A", "B", "A"]
     assert segs["end_step"].to_list()[-1] == 179

@@ -31,9 +31,12 @@ def loaded(tmp_path, df, **kw):
     return d, returns(d.reward), cfg, plan
 
 
-@pytest.mark.parametrize("motor", ["none", "active", "policy"])
-def test_stretch_evidence_is_the_searchs_own_and_the_closed_form(tmp_path, motor):
-    d, R, cfg, _ = loaded(tmp_path, planted_table([60, 50, 70], "ABA"), motor=motor)
+@pytest.mark.parametrize("motor, variance", [("none", "segment"), ("active", "segment"),
+                                             ("policy", "segment"), ("policy", "known"),
+                                             ("active", "known"), ("policy", "known-idle")])
+def test_stretch_evidence_is_the_searchs_own_and_the_closed_form(tmp_path, motor, variance):
+    d, R, cfg, _ = loaded(tmp_path, planted_table([60, 50, 70], "ABA"), motor=motor,
+                          motor_variance=variance)
     found = segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)
     for s in found:
         ev = stretch_evidence(d, R, s.start, s.end, cfg.changepoints)
@@ -90,6 +93,7 @@ def test_the_stage_consolidates_when_asked_and_keeps_the_planted_boundaries(tmp_
 
 
 @pytest.mark.parametrize("field, value", [("consolidate", "bogus"),
+                                          ("motor_variance", "bogus"),
                                           ("consolidate_min_log_bf", math.nan),
                                           ("consolidate_min_log_bf", "1"),
                                           ("min_segment_steps", 0)])

@@ -1,13 +1,17 @@
 """The marginal likelihood against its closed form, and the running statistics against it."""
 
+import math
+
 import numpy as np
-from scipy.stats import multivariate_t
+from scipy.special import gammaln
+from scipy.stats import multivariate_normal, multivariate_t
 
 from sas_pipe.segment.evidence import (
     RegressionPrior,
     RunningEvidence,
     direct_log_evidence,
     evidence_from_stats,
+    known_variance_evidence,
 )
 
 
@@ -55,3 +59,55 @@ def test_running_updates_match_the_direct_computation_and_padding_is_exact():
     for k, start in enumerate((0, 30)):
         assert abs(ev[k, 0] - direct_log_evidence(phi_a[start:], y[start:], prior)) < 1e-6
         assert abs(ev[k, 1] - direct_log_evidence(phi_b[start:], y[start:], prior)) < 1e-6
+
+
+def test_known_variance_evidence_is_the_gaussian_density_of_the_closed_form():
+    rng = np.random.default_rng(2)
+    Phi = np.column_stack([rng.standard_normal((6, 2)), np.ones(6)])
+    y = rng.standard_normal(6) * 0.5 + 0.2
+    prior = RegressionPrior(weight_precision=0.3, constant_precision=0.05)
+    s2 = 0.7
+    # w ~ N(0, s2 L^-1) integrated out of y = Phi w + e, e ~ N(0, s2 I), s2 known:
+    # y ~ N(0, s2 (I + Phi L^-1 Phi^T)).
+    lam = prior.precisions(3)
+    want = multivariate_normal(np.zeros(6), s2 * (np.eye(6) + Phi @ np.diag(1 / lam) @ Phi.T)
+                               ).logpdf(y)
+    M = np.diag(lam) + Phi.T @ Phi
+    b = Phi.T @ y
+    logdet = np.linalg.slogdet(M)[1] - np.log(lam).sum()
+    got = known_variance_evidence(np.float64(logdet), b @ np.linalg.solve(M, b), y @ y,
+                                  np.float64(6), s2)
+    assert abs(got - want) < 1e-9
+    # no basis: independent N(0, s2) samples
+    got0 = known_variance_evidence(np.zeros(1), np.zeros(1), y @ y, np.float64(6), s2)
+    assert abs(got0[0] - multivariate_normal(np.zeros(6), s2 * np.eye(6)).logpdf(y)) < 1e-9
+
+
+def test_a_quiet_idle_column_costs_a_split_only_with_the_per_segment_variance():
+    """An idle column (no basis) that is exactly zero: with the variance per segment, cutting
+    its n samples into n1 + n2 costs lgamma(a0 + n/2) + lgamma(a0) - lgamma(a0 + n1/2) -
+    lgamma(a0 + n2/2) nats (about 26 at 109 = 23 + 86, the default world's push->traverse);
+    with a known variance it costs nothing."""
+    prior = RegressionPrior(noise_shape=1.0, noise_scale=1e-4)
+
+    def seg(n):
+        return evidence_from_stats(np.zeros(1), np.zeros(1), np.zeros(1), np.float64(n), prior)
+
+    def known(n):
+        return known_variance_evidence(np.zeros(1), np.zeros(1), np.zeros(1), np.float64(n),
+                                       1e-4)
+
+    cost = seg(109) - seg(23) - seg(86)
+    want = gammaln(1 + 54.5) + gammaln(1) - gammaln(1 + 11.5) - gammaln(1 + 43)
+    assert abs(cost[0] - want) < 1e-9 and 25 < want < 27
+    assert abs((known(109) - known(23) - known(86))[0]) < 1e-9
+    # a column as noisy as its prior scale costs a split only a few nats (the variance's own
+    # Occam factor), not tens
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal(109) * math.sqrt(1e-4)
+
+    def seg_y(v):
+        return evidence_from_stats(np.zeros(1), np.zeros(1), np.array([v @ v]),
+                                   np.float64(len(v)), prior)[0]
+
+    assert 0 < seg_y(y) - seg_y(y[:23]) - seg_y(y[23:]) < 8

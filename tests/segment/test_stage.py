@@ -119,3 +119,24 @@ def test_select_on_the_detected_segments(tmp_path):
     lengths = segs.group_by("skill").agg((pl.col("end_step") - pl.col("start_step") + 1).sum())
     n = dict(sel.filter(pl.col("abstraction") == "A").select("segment", "n_samples").iter_rows())
     assert n == dict(lengths.iter_rows())
+
+
+def test_cli_motor_variance_is_passed_and_changes_the_settings(tmp_path):
+    """--motor-variance and --motor-noise-scale reach the stage: the per-table files record
+    them, so a run with another value segments every table again (no stale resume)."""
+    import json
+
+    from sas_pipe.segment.stage import SETTINGS_KEY
+
+    run, cfg = make_run(tmp_path, n=1)
+    args = ["segment", str(run), "--abstractions", str(cfg.abstractions)]
+    for extra, want in (([], ("segment", 1e-4)),
+                        (["--motor-variance", "known-idle", "--motor-noise-scale", "0.001"],
+                         ("known-idle", 1e-3))):
+        res = CliRunner().invoke(main, args + extra)
+        assert res.exit_code == 0, res.output
+        f = run / "segmentation" / "demos" / "demo-000000.parquet"
+        settings = json.loads(pl.read_parquet_metadata(f)[SETTINGS_KEY])
+        assert (settings["motor_variance"], settings["motor_noise_scale"]) == want
+    res = CliRunner().invoke(main, args + ["--motor-variance", "bogus"])
+    assert res.exit_code != 0 and "bogus" in res.output

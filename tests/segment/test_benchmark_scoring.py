@@ -1,0 +1,45 @@
+"""benchmarks/segment.py's precision against the recorded boundaries and the demonstrator's
+phase changes: known answers on small exact lists, and a conditions file read back."""
+
+import importlib.util
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_event_precision_counts_each_detection_once_against_the_union():
+    seg = _load("segment")
+    truth, phases = [100, 200], [150, 203]
+    # 98 -> 100; 149 -> phase 150; 201 -> 200 (nearest first), 206 -> phase 203 (3 away);
+    # 300 matches nothing; 151 would be a second detection for phase 150: only one counts
+    found = [98, 149, 151, 201, 206, 300]
+    assert seg.event_precision(truth, phases, found, 5) == (6, 2, 4)
+    # without phases (b) equals (a); at +-1 only 201 -> 200 and 149 -> 150 are left
+    assert seg.event_precision(truth, [], found, 5) == (6, 2, 2)
+    assert seg.event_precision(truth, phases, found, 1) == (6, 1, 2)
+    assert seg.event_precision([], [], [], 5) == (0, 0, 0)
+
+
+def test_phase_changes_are_read_from_world_conditions_output(tmp_path):
+    text = (
+        "demo-000000 seed 0: success True, segments {'approach': 304}, re-simulation repeats "
+        "the log: True\n"
+        "    step  296 approach      drive -> square   on distance: +0.0091 m\n"
+        "    step  303 approach      creep -> end      on distance: +0.0029 m\n"
+        "    step  783 push           push -> let_go   on door_angle: door 1.129 rad\n"
+        "  steps held by min_segment_steps: 0\n"
+        "demo-000001 seed 1: success True, segments {}, re-simulation repeats the log: True\n"
+        "    step  10 grasp         reach -> insert   on distance: 0.012 m\n")
+    f = tmp_path / "conditions.txt"
+    f.write_text(text)
+    got = _load("segment_strength").phase_changes(f)
+    # the first step of each new phase; the segment's own end ("-> end") is not a phase change
+    assert got == {"demo-000000": [(297, "approach:drive->square"), (784, "push:push->let_go")],
+                   "demo-000001": [(11, "grasp:reach->insert")]}
