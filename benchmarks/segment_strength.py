@@ -2,6 +2,7 @@
 
     python benchmarks/segment_strength.py RUN [--conditions FILE] [--demos N]
     python benchmarks/segment_strength.py RUN --conditions FILE --causes
+    python benchmarks/segment_strength.py RUN --conditions FILE --split-at 'push->traverse'
 
 For every detected boundary of RUN/segmentation/segments.parquet (made at the default settings
 unless --setting says otherwise) it computes the log Bayes factor of the split: the evidence of
@@ -19,6 +20,12 @@ from one step to the next, the rate-limited or minimum-turn command of the demon
 controllers, starting or stopping); else a neighbouring segment exactly min_segment_steps long
 (the minimum decided the place); else nothing found. Each share is printed with the share of
 all steps that the same rule marks (the baseline a detection at a random step would have).
+
+--split-at BOUNDARY: for every demonstration, the log Bayes factor of the split at that recorded
+boundary (of the stretch from the last recorded boundary or phase change before it to the next
+recorded boundary), in total, return, motor and per motor column, with each fit's residual per
+sample; against the split the search made nearest it (docs/segment.md, "push->traverse on the
+default world"). --setting gives the evidence's settings (they need not be the run's).
 """
 
 from __future__ import annotations
@@ -107,9 +114,10 @@ def split_at_recorded(run: Path, conditions: Path | None, boundary: str, cfg: Se
         if far:
             k = min(far, key=lambda k: abs(spans[k][0] - t))
             det = split_strength(d, R, spans[k - 1][0] - s0, spans[k][0] - s0,
-                                 spans[k][1] - s0, cfg)
+                                 spans[k][1] - s0, cfg, plan.motor_columns)
             row.update({"detected": spans[k][0], "det_total": det["total"],
                         "det_return": det["return"], "det_motor": det["motor"]})
+            row.update({f"det_{k}": v for k, v in det.items() if k.startswith("col:")})
         rows.append(row)
         print(f"{d.demo_id}: done", file=sys.stderr, flush=True)
     df = pl.DataFrame(rows)

@@ -43,3 +43,24 @@ def test_phase_changes_are_read_from_world_conditions_output(tmp_path):
     # the first step of each new phase; the segment's own end ("-> end") is not a phase change
     assert got == {"demo-000000": [(297, "approach:drive->square"), (784, "push:push->let_go")],
                    "demo-000001": [(11, "grasp:reach->insert")]}
+
+
+def test_split_strength_favours_the_planted_boundary_and_its_columns_add_up(tmp_path):
+    from sas_pipe.segment.config import SegmentConfig
+    from sas_pipe.segment.tables import build_plan, load_demo, returns
+    from tests.segment.synth import planted_table, write_library, write_table
+
+    path = write_table(planted_table([60, 50], "AB"), tmp_path / "features" / "d.parquet")
+    cfg = SegmentConfig(abstractions=write_library(tmp_path))
+    plan = build_plan(path, cfg)
+    d = load_demo(path, plan, cfg)
+    split = _load("segment_strength").split_strength
+    at = split(d, returns(d.reward), 0, 60, 109, cfg, plan.motor_columns)
+    inside = split(d, returns(d.reward), 0, 30, 59, cfg, plan.motor_columns)
+    assert at["total"] > 50 and inside["total"] < 0
+    for bf in (at, inside):
+        cols = sum(v for k, v in bf.items() if k.startswith("col:"))
+        assert abs(cols - bf["motor"]) < 1e-6
+        assert abs(bf["return"] + bf["motor"] - bf["total"]) < 1e-6
+    names = [m.name for m in plan.models]
+    assert (names[at["q_before"]], names[at["q_after"]]) == ("A", "B")
