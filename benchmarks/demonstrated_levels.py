@@ -15,6 +15,13 @@ demonstrated levels once it starts on them?
 
 A group whose replacement lifts the success rate names levels whose closed-loop behaviour is
 (part of) why the policy fails; one that does not, a level that is not the cause.
+
+`--absolute LEVELS` ('+'-joined m columns) runs the same rollouts with those levels set each
+step by an absolute fit instead: the level the demonstrator sent, regressed on the fit's own
+basis with every m column null (so on its sensor features alone: RBFs and the constant), by
+ridge least squares over the segment's training rows (`--absolute-ridge`, relative to the mean
+diagonal of Phi^T Phi, as select's). A level that succeeds there where the increments policy's
+own fails could be commanded absolutely while the rest stay increments.
 """
 
 from __future__ import annotations
@@ -30,8 +37,9 @@ import polars as pl
 
 from sas_pipe.evaluate import rollout as R
 from sas_pipe.evaluate.actuate import Actuator
+from sas_pipe.evaluate.online import OnlineFeatures
 from sas_pipe.evaluate.stage import load_start_log
-from sas_pipe.select.outputs import load_fits, load_selection
+from sas_pipe.select.outputs import load_fits, load_selection, load_summary
 
 ROLES = ("chosen", "runner_up", "worst")
 
@@ -48,29 +56,71 @@ def space_names(run: Path, segment: str, spec: str) -> list[str]:
     return out
 
 
-def run_with_levels(log, track, segment: str, fit, columns: list[str], first: int | None):
-    """One rollout; `columns` of the policy's levels replaced by the demonstration's."""
+def sensor_only(fit, X: np.ndarray) -> np.ndarray:
+    """X with every m column null: the basis then reads the sensor features alone."""
+    Y = np.array(X, float, copy=True)
+    for j, c in enumerate(fit.basis.columns):
+        if c.startswith("m."):
+            Y[:, j] = np.nan
+    return Y
+
+
+def absolute_fit(run: Path, fit, columns: list[str], ridge: float) -> np.ndarray:
+    """(n_basis, len(columns)) weights of the levels sent, on the sensor-only basis."""
+    cols = list(fit.basis.columns)
+    Phi, Y = [], []
+    for name in load_summary(run)["files"]:
+        df = pl.read_parquet(run / "features" / name).filter(
+            pl.col("segment") == fit.segment).sort("step")
+        if df.height < 2:
+            continue
+        X = df.select(cols).cast(pl.Float64).to_numpy()
+        Phi.append(fit.basis.dense(sensor_only(fit, X[:-1])))
+        Y.append(df.select(columns).cast(pl.Float64).to_numpy()[1:])   # the level sent next
+    P, T = np.concatenate(Phi), np.concatenate(Y)
+    A = P.T @ P
+    lam = ridge * np.trace(A) / A.shape[0]
+    return np.linalg.solve(A + lam * np.eye(A.shape[0]), P.T @ T)
+
+
+def run_with_levels(log, track, segment: str, fit, columns: list[str], first: int | None,
+                    absolute: np.ndarray | None = None):
+    """One rollout; `columns` of the policy's levels replaced by the demonstration's, or, with
+    `absolute` weights, by the absolute fit's output at the step's state."""
     levels = [c.replace("a.", "m.", 1) for c in fit.motor_columns]
     idx = list(range(len(levels))) if columns == ["all"] else [levels.index(c) for c in columns]
     span = log.spans[segment]
     _, demo = track.actions(fit.motor, span.first_step, span.last_step, levels)
     calls = [0]
-    plain = Actuator.next_levels
+    seen: list[dict] = []
+    plain, plain_step = Actuator.next_levels, OnlineFeatures.step
+
+    def step(self, i):
+        data, phi = plain_step(self, i)
+        seen.append(phi)
+        return data, phi
 
     def next_levels(self, m, u):
         i = calls[0]
         calls[0] += 1
         out = plain(self, m, u)
         if idx and (first is None or i < first):
-            # demo[i + 1] is the level in force after the demonstrator's command of step i
-            out[idx] = demo[min(i + 1, len(demo) - 1)][idx]
+            if absolute is not None:
+                x = np.array([[np.nan if seen[-1][c] is None else seen[-1][c]
+                               for c in fit.basis.columns]])
+                out[idx] = (fit.basis.dense(sensor_only(fit, x)) @ absolute)[0]
+            else:
+                # demo[i + 1] is the level in force after the demonstrator's command of step i
+                out[idx] = demo[min(i + 1, len(demo) - 1)][idx]
         return np.clip(out, self.lo, self.hi)
 
     Actuator.next_levels = next_levels
+    OnlineFeatures.step = step
     try:
         return R.rollout(log, track, segment, fit, horizon_factor=1.5)
     finally:
         Actuator.next_levels = plain
+        OnlineFeatures.step = plain_step
 
 
 def main() -> None:
@@ -82,6 +132,8 @@ def main() -> None:
                     help="';'-separated groups of '+'-joined m columns, or 'all'")
     ap.add_argument("--first", type=int, default=None)
     ap.add_argument("--demos", type=int, default=10)
+    ap.add_argument("--absolute", default="", help="'+'-joined m columns set by an absolute fit")
+    ap.add_argument("--absolute-ridge", type=float, default=1e-3)
     args = ap.parse_args()
     run = args.run_dir
     fits = load_fits(run)
@@ -96,6 +148,16 @@ def main() -> None:
     print("| --- | --- | ---: | --- |")
     for space in space_names(run, args.segment, args.spaces):
         fit = fits[(args.segment, space)]
+        if args.absolute:
+            cols = args.absolute.split("+")
+            w = absolute_fit(run, fit, cols, args.absolute_ridge)
+            results = [run_with_levels(log, track, args.segment, fit, cols, args.first, w)
+                       for log, track in loaded]
+            ok = sum(r.success for r in results)
+            res = " ".join(f"{r.residual:.2f}" for r in results)
+            print(f"| {space} | {' + '.join(cols)} from an absolute fit on the sensors (ridge "
+                  f"{args.absolute_ridge:g}) | {ok}/{len(results)} | {res} |", flush=True)
+            continue
         for group in args.levels.split(";"):
             cols = [c for c in group.split("+") if c]
             results = [run_with_levels(log, track, args.segment, fit, cols, args.first)
