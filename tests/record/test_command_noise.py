@@ -109,10 +109,30 @@ def test_the_turn_rolls_on_while_the_latch_holds():
         ep.close()
 
 
+@pytest.mark.parametrize("field", ["command_noise_frac", "gripper_noise_frac"])
 @pytest.mark.parametrize("bad", [-0.01, 0.6, "0.1", True])
-def test_a_bad_noise_level_is_refused(bad):
-    with pytest.raises(ConfigError, match="command_noise_frac"):
-        RecordConfig(command_noise_frac=bad)
+def test_a_bad_noise_level_is_refused(field, bad):
+    with pytest.raises(ConfigError, match=field):
+        RecordConfig(**{field: bad})
+
+
+def test_without_gripper_noise_the_arm_draws_are_the_earlier_ones():
+    """gripper_noise_frac = 0 (the default) draws nothing for the gripper: each arm command
+    takes exactly 4 draws of the command generator, as before the option existed, so the
+    default's logs are unchanged."""
+    ep = Episode(4, RecordConfig(command_noise_frac=0.02, cameras=False))
+    try:
+        twin = np.random.Generator(type(ep.command_rng.bit_generator)())
+        twin.bit_generator.state = ep.command_rng.bit_generator.state
+        for _ in range(5):
+            cmd = _command("grasp")
+            ep.perturb(cmd)
+            expected = np.clip(0.3 + twin.normal(0.0, 0.02, 4) * ARM_LIMITS, -ARM_LIMITS,
+                               ARM_LIMITS)
+            np.testing.assert_array_equal(cmd.arm_rad_s, expected)
+            assert cmd.gripper_target_m == 0.0
+    finally:
+        ep.close()
 
 
 def test_gripper_noise_perturbs_the_set_point_in_the_arm_segments_only():
