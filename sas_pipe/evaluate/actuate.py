@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.abstractions.registry import MOTORS
-from sas_pipe.constants import GRIPPER_SERVO_GAIN_PER_S, GRIPPER_VELOCITY_LIMIT_M_S
 from sas_pipe.errors import SasPipeError
+from sas_pipe.record.robot import gripper_rate
 
 # motor program -> its variables' targets: ("base", 0|1) speed/turn, ("arm", i) arm DOF i
 # (3 joints + wrist), ("gripper", 0) the opening set-point.
@@ -43,12 +43,6 @@ class RobotCommand:
     arm_rad_s: np.ndarray     # (4,)
     gripper_m_s: float        # the opening rate the servo sends
     gripper_setpoint_m: float
-
-
-def gripper_rate(setpoint_m: float, opening_m: float) -> float:
-    """The gripper servo: opening rate (m/s) towards the set-point, within the rate limit."""
-    return float(np.clip(GRIPPER_SERVO_GAIN_PER_S * (setpoint_m - opening_m),
-                         -GRIPPER_VELOCITY_LIMIT_M_S, GRIPPER_VELOCITY_LIMIT_M_S))
 
 
 def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,6 @@ from sas_pipe.constants import (
     ARM_JOINT_LIMITS_RAD,
     ARM_VELOCITY_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
-    GRIPPER_VELOCITY_LIMIT_M_S,
     SEGMENTS,
 )
 from sas_pipe.record import task
@@ -37,6 +36,7 @@ from sas_pipe.record.robot import (
     SHOULDER_IN_BASE_M,
     UPPER_ARM_M,
     Robot,
+    gripper_rate,
     wrap_angle,
 )
 from sas_pipe.record.sensors import ContactSensors
@@ -50,7 +50,6 @@ PREGRASP_BACK_M = 0.07     # the pre-grasp point is this much further back along
 BACKOFF_M = 0.10           # after letting go, back off this far along the hub axis
 TURN_EXTRA_RAD = 0.15      # aim past pi/4: the fingers slip ~0.1 rad on the hub (the stop at pi/4 + 0.05 holds it)
 KP, KI, KD = 6.0, 1.5, 0.05
-GRIPPER_KP = 4.0
 MIN_TURN_RAD_S = 0.3       # skid steer: below ~0.3 rad/s a turn in place stalls on friction
 # Fraction of each joint's velocity limit the PID may use, per arm phase: the PID's output
 # vector is scaled down as a whole (its direction kept) when a joint would exceed it.
@@ -236,8 +235,7 @@ class Demonstrator:
         q = self.robot.arm_positions()
         arm_cmd = self.pid(self.arm_target, q, self.arm_rate)
         opening = self.robot.gripper_opening()
-        grip_cmd = float(np.clip(GRIPPER_KP * (self.gripper_target - opening),
-                                 -GRIPPER_VELOCITY_LIMIT_M_S, GRIPPER_VELOCITY_LIMIT_M_S))
+        grip_cmd = gripper_rate(self.gripper_target, opening)
         cmd = Command(self.segment, speed, turn, arm_cmd, grip_cmd, self.arm_target.copy(),
                       self.gripper_target)
         self.seg_steps += 1

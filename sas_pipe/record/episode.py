@@ -24,13 +24,11 @@ from sas_pipe.constants import (
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
-    GRIPPER_SERVO_GAIN_PER_S,
-    GRIPPER_VELOCITY_LIMIT_M_S,
     SEGMENTS,
 )
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
-from sas_pipe.record.robot import ARM_DOF, Robot
+from sas_pipe.record.robot import ARM_DOF, Robot, gripper_rate
 from sas_pipe.record.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
 from sas_pipe.record.world import World, WorldLayout, random_layout
 
@@ -204,9 +202,7 @@ class Episode:
         lo, hi = GRIPPER_OPENING_LIMITS_M
         draw = float(self.command_rng.normal(0.0, self.cfg.gripper_noise_frac))
         cmd.gripper_target_m = float(np.clip(cmd.gripper_target_m + draw * (hi - lo), lo, hi))
-        rate = GRIPPER_SERVO_GAIN_PER_S * (cmd.gripper_target_m - self.robot.gripper_opening())
-        cmd.gripper_m_s = float(np.clip(rate, -GRIPPER_VELOCITY_LIMIT_M_S,
-                                        GRIPPER_VELOCITY_LIMIT_M_S))
+        cmd.gripper_m_s = gripper_rate(cmd.gripper_target_m, self.robot.gripper_opening())
 
     def snapshot(self, step: int) -> dict:
         """Everything besides the simulator's own state needed to resume at `step`: the

@@ -18,6 +18,8 @@ from sas_pipe.constants import (
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
     FINGER_JOINTS,
+    GRIPPER_SERVO_GAIN_PER_S,
+    GRIPPER_VELOCITY_LIMIT_M_S,
     WHEEL_JOINTS,
     WRIST_JOINT,
 )
@@ -134,6 +136,13 @@ class Robot:
     def link_matrix(self, link_name: str) -> tuple[np.ndarray, np.ndarray]:
         pos, orn = self.link_frame(link_name)
         return np.asarray(pos), np.array(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+
+
+def gripper_rate(setpoint_m: float, opening_m: float) -> float:
+    """The gripper servo: opening rate (m/s) towards the set-point, within the rate limit (the
+    demonstrator, the recorder's command noise and evaluate's actuator all drive it so)."""
+    return float(np.clip(GRIPPER_SERVO_GAIN_PER_S * (setpoint_m - opening_m),
+                         -GRIPPER_VELOCITY_LIMIT_M_S, GRIPPER_VELOCITY_LIMIT_M_S))
 
 
 def wrap_angle(a: float) -> float:
