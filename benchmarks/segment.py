@@ -346,7 +346,7 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
         d = load_demo(tab, plan, cfg)
         t0 = time.process_time()
         segment_demo(returns(d.reward), d.features, d.precisions, cfg.changepoints, d.motor,
-                     d.own)
+                     d.own, d.program)
         dt = time.process_time() - t0
         print(f"| {L} | {K} | {Q} | {mode} | {dt:.2f} | {dt / (L * K * Q) * 1e6:.2f} |",
               flush=True)

@@ -51,12 +51,17 @@ from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES
               "(or the total) evidence does not support by --consolidate-min-log-bf nats.")
 @click.option("--consolidate-min-log-bf", type=float,
               default=SegmentConfig.consolidate_min_log_bf, show_default=True)
+@click.option("--same-program-penalty", type=float,
+              default=SegmentConfig.same_program_penalty, show_default=True,
+              help="Extra prior cost (nats) of a changepoint that keeps the motor program "
+              "(the new segment's model drives the same program as the previous one's).")
 @engine_options
 @output_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
             motor_variance: str, motor_noise_scale: float, reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
-            consolidate: str, consolidate_min_log_bf: float, engine: EngineConfig,
+            consolidate: str, consolidate_min_log_bf: float, same_program_penalty: float,
+            engine: EngineConfig,
             out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
@@ -66,7 +71,8 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                         motor_variance=motor_variance, motor_noise_scale=motor_noise_scale,
                         reward=reward, max_particles=max_particles, merge_on=merge_on,
                         min_segment_steps=min_segment_steps, consolidate=consolidate,
-                        consolidate_min_log_bf=consolidate_min_log_bf)
+                        consolidate_min_log_bf=consolidate_min_log_bf,
+                        same_program_penalty=same_program_penalty)
     res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
     out.items(f"  {demo}: {part.height} segment(s): {' '.join(part['skill'].to_list())}"

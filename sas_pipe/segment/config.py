@@ -56,6 +56,10 @@ class SegmentConfig:
         (return and motor evidence together).
     consolidate_min_log_bf: a changepoint is kept only when its log Bayes factor (the split
         against one segment) is at least this (nats).
+    same_program_penalty: an extra log-prior cost (nats, >= 0) of a changepoint whose new
+        segment's model has the same motor program as the previous segment's model (an
+        extension: changing skill inside one controller should need more evidence than
+        switching controllers; docs/segment.md, "Same-program penalty"). 0: CST's prior.
     """
 
     features_dir: Path | None = None
@@ -79,6 +83,7 @@ class SegmentConfig:
     merge_on: str = "motor"
     consolidate: str = "none"
     consolidate_min_log_bf: float = 0.0
+    same_program_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
@@ -104,6 +109,12 @@ class SegmentConfig:
                 self.consolidate_min_log_bf):
             raise ConfigError("consolidate_min_log_bf", self.consolidate_min_log_bf,
                               "a finite number (nats)")
+        if (isinstance(self.same_program_penalty, bool)
+                or not isinstance(self.same_program_penalty, (int, float))
+                or not math.isfinite(self.same_program_penalty)
+                or self.same_program_penalty < 0):
+            raise ConfigError("same_program_penalty", self.same_program_penalty,
+                              "a finite number >= 0 (nats)")
         if self.motor not in MOTOR_MODES:
             raise ConfigError("motor", self.motor, f"one of {', '.join(MOTOR_MODES)}")
         if self.motor_variance not in MOTOR_VARIANCES:
@@ -124,7 +135,8 @@ class SegmentConfig:
     def changepoints(self) -> ChangepointSettings:
         return ChangepointSettings(self.max_particles, self.min_segment_steps,
                                    self.expected_segment_steps, self.return_prior,
-                                   self.motor_prior, self.motor, self.motor_variance)
+                                   self.motor_prior, self.motor, self.motor_variance,
+                                   float(self.same_program_penalty))
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -67,6 +67,8 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     d = cfg.to_dict()
     for k in ("features_dir", "merge_min_log_bf", "merge_on"):
         d.pop(k)
+    if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
+        d.pop("same_program_penalty")
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
     return json.dumps(d, sort_keys=True)
 
@@ -79,7 +81,8 @@ def demo_task(item: DemoItem) -> int:
     d = load_demo(item.path, item.plan, item.cfg)
     R = returns(d.reward)
     try:
-        found = segment_demo(R, d.features, d.precisions, item.cfg.changepoints, d.motor, d.own)
+        found = segment_demo(R, d.features, d.precisions, item.cfg.changepoints, d.motor, d.own,
+                             d.program)
         found = merge_adjacent(d, R, found, item.cfg.changepoints, item.cfg.consolidate,
                                item.cfg.consolidate_min_log_bf)
     except ValueError as exc:

@@ -105,6 +105,7 @@ class DemoData:
     precisions: np.ndarray       # (Q, N) prior precisions (padding gets 1: it never matters)
     motor: np.ndarray            # (T, C) motor levels scaled by their declared ranges
     own: np.ndarray              # (Q, C) bool: column c is (a copy of) one of q's program's
+    program: np.ndarray | None = None   # (Q,) int: q's motor program, numbered in library order
 
     @property
     def T(self) -> int:
@@ -168,7 +169,10 @@ def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
         for c in range(len(motors)):
             if not own[q, c] and any(np.array_equal(raw[:, c], raw[:, i]) for i in mine):
                 own[q, c] = True
-    return DemoData(str(ids[0]) if ids else path.stem, steps, reward, feats, lam, motor, own)
+    names = list(dict.fromkeys(m.motor for m in plan.models))
+    program = np.array([names.index(m.motor) for m in plan.models], dtype=np.int64)
+    return DemoData(str(ids[0]) if ids else path.stem, steps, reward, feats, lam, motor, own,
+                    program)
 
 
 def task_reward(T: int, goal_reward: float) -> np.ndarray:

@@ -65,6 +65,7 @@ class ChangepointSettings:
     motor_prior: RegressionPrior
     motor: str
     motor_variance: str = "segment"
+    same_program_penalty: float = 0.0
 
     def motor_evidence(self, logdet_ratio, quad, yy, n, idle: bool = False):
         """log evidence of motor columns from their statistics. Their noise variance is per
@@ -85,14 +86,25 @@ def _log_geometric(length: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray
 
 
 def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: ChangepointSettings,
-                 motor: np.ndarray | None = None, own: np.ndarray | None = None
-                 ) -> list[FoundSegment]:
+                 motor: np.ndarray | None = None, own: np.ndarray | None = None,
+                 program: np.ndarray | None = None) -> list[FoundSegment]:
     """MAP segmentation of one demonstration.
 
     y: (T,) the return; phi: (Q, T, N) each model's features (zero-padded to N);
     lam: (Q, N) prior precisions; motor: (T, C) scaled motor columns and own: (Q, C) bool,
-    which columns belong to model q's program (needed when cfg.motor != "none").
+    which columns belong to model q's program (needed when cfg.motor != "none");
+    program: (Q,) int, model q's motor program (any integer labels; needed when
+    cfg.same_program_penalty != 0).
     Returns the segments in step order.
+
+    With the same-program penalty the prior of a segmentation depends on the programs of
+    neighbouring segments, so MAP[t] is kept per program of the segment that ends at t-1
+    (MAP[t, p]; column P is the start, t = 0, which has no previous program), and a particle
+    started at s holds, for every program p' its segment's model may have, the best prefix
+    max_p MAP[s, p] - penalty [p == p'] (and which p gave it). The recursion is then exact
+    over (step, program) states; only the particle bound prunes, as without the penalty.
+    With penalty 0 every prefix is max_p MAP[s, p], the single MAP[s] of the search without
+    it, so the output is the same.
     """
     T = len(y)
     Q = phi.shape[0]
@@ -102,50 +114,82 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
         targets = np.column_stack([y, motor])
     else:
         targets = y[:, None]
+    penalty = cfg.same_program_penalty
+    if program is None:
+        if penalty != 0:
+            raise ValueError("the same-program penalty needs each model's motor program")
+        program = np.zeros(Q, dtype=np.int64)
+    _, prog = np.unique(np.asarray(program), return_inverse=True)   # programs 0..P-1
+    prog = prog.reshape(-1)
+    if len(prog) != Q:
+        raise ValueError(f"program has {len(prog)} entries for {Q} models")
+    P = int(prog.max()) + 1
+    members = [np.flatnonzero(prog == p) for p in range(P)]
     C = targets.shape[1]
     K = cfg.max_particles
     run = RunningEvidence(lam, C, K)
     p_end = 1.0 / cfg.expected_segment_steps
     log_pq = -math.log(Q)
-    MAP = np.full(T + 1, -np.inf)
-    MAP[0] = 0.0
-    back_start = np.full(T + 1, -1, dtype=np.int64)
-    back_model = np.full(T + 1, -1, dtype=np.int64)
-    back_ev = np.full(T + 1, np.nan)
+    MAP = np.full((T + 1, P + 1), -np.inf)   # column P: the start (no previous segment)
+    MAP[0, P] = 0.0
+    order = np.full((T + 1, P + 1), np.iinfo(np.int64).max)   # tie-break: first (k, q) found
+    order[0, P] = 0
+    back_start = np.full((T + 1, P), -1, dtype=np.int64)
+    back_model = np.full((T + 1, P), -1, dtype=np.int64)
+    back_prev = np.full((T + 1, P), -1, dtype=np.int64)       # previous segment's program
+    back_ev = np.full((T + 1, P), np.nan)
     starts = np.full(K, -1, dtype=np.int64)   # each slot's segment start; -1: free
     weight = np.full(K, -np.inf)              # each slot's particle weight after the last step
     sums = np.zeros((K, C))                   # each slot's sum of every target ("active")
+    prefix = np.full((K, P), -np.inf)         # each slot's best prefix per program of its model
+    prev = np.full((K, P), -1, dtype=np.int64)  # the previous program that gave it
+    same = np.zeros((P + 1, P))
+    same[np.arange(P), np.arange(P)] = penalty
     for t in range(T):
-        if np.isfinite(MAP[t]):  # a segment can only start where the previous one may end
+        if np.isfinite(MAP[t]).any():  # a segment can only start where the previous one may end
             # The new hypothesis takes a free slot, or the slot of the worst particle (the
             # bound on the hypotheses kept: the best K survive).
             free = np.flatnonzero(starts < 0)
             slot = int(free[0]) if len(free) else int(np.argmin(weight))
             run.reset(slot)
             starts[slot], sums[slot] = t, 0.0
+            # Ties between previous programs go to the one found first (the single-MAP
+            # search's argmax), so penalty 0 gives its back-pointers exactly.
+            cand = MAP[t][:, None] - same                             # (P + 1, P)
+            best = cand.max(axis=0)
+            tied = np.where(cand == best, order[t][:, None], np.iinfo(np.int64).max)
+            prev[slot] = np.argmin(tied, axis=0)
+            prefix[slot] = best
         run.update(phi[:, t, :], targets[t])
         sums += targets[t]
         live = starts >= 0
         ev = _log_evidence(run, sums, cfg, own)                      # (K, Q)
         length = (t - starts + 1).astype(np.float64)
         log_g, log_survive = _log_geometric(length, p_end)
-        base = np.where(live[:, None], ev + log_pq + MAP[np.maximum(starts, 0)][:, None],
-                        -np.inf)
+        base = np.where(live[:, None], ev + log_pq + prefix[:, prog], -np.inf)
         end = np.where((length >= cfg.min_segment_steps)[:, None], base + log_g[:, None], -np.inf)
-        k, q = np.unravel_index(int(np.argmax(end)), end.shape)
-        if np.isfinite(end[k, q]):
-            MAP[t + 1] = end[k, q]
-            back_start[t + 1], back_model[t + 1], back_ev[t + 1] = starts[k], q, ev[k, q]
+        for p, cols in enumerate(members):
+            sub = end[:, cols]
+            flat = int(np.argmax(sub))
+            k, j = np.unravel_index(flat, sub.shape)
+            if np.isfinite(sub[k, j]):
+                q = int(cols[j])
+                MAP[t + 1, p] = sub[k, j]
+                order[t + 1, p] = k * Q + q
+                back_start[t + 1, p], back_model[t + 1, p] = starts[k], q
+                back_prev[t + 1, p], back_ev[t + 1, p] = prev[k, p], ev[k, q]
         weight = np.where(live, base.max(axis=1) + log_survive, -np.inf)
-    if not np.isfinite(MAP[T]):
+    if not np.isfinite(MAP[T]).any():
         raise ValueError(f"{T} steps is shorter than the minimum segment "
                          f"({cfg.min_segment_steps} steps)")
     out = []
     t = T
+    best = MAP[T, :P].max()
+    p = int(np.argmin(np.where(MAP[T, :P] == best, order[T, :P], np.iinfo(np.int64).max)))
     while t > 0:
-        s = int(back_start[t])
-        out.append(FoundSegment(s, t - 1, int(back_model[t]), float(back_ev[t])))
-        t = s
+        s = int(back_start[t, p])
+        out.append(FoundSegment(s, t - 1, int(back_model[t, p]), float(back_ev[t, p])))
+        t, p = s, int(back_prev[t, p])
     return out[::-1]
 
 
