@@ -62,6 +62,7 @@ from sas_pipe.record.demonstrator import GRASP_DEPTH_M
 from sas_pipe.record.robot import wrap_angle
 from sas_pipe.record.sensors import ContactSensors
 from sas_pipe.select.outputs import load_fits, load_selection, load_summary
+from sas_pipe.select.tables import read_spec
 
 NULL_AT = -0.5      # where a null sensor value sits in the scaled state (outside [0, 1])
 
@@ -402,6 +403,9 @@ def main() -> None:
                              & (pl.col("abstraction") == name)).row(0, named=True)
             fe = fit_errors(fit, demos)
             columns, ranges = fit.basis.columns, fit.basis.ranges
+            if not ranges:   # a linear basis keeps no ranges: the table's declared ones
+                declared = read_spec(run / "features" / load_summary(run)["files"][0]).range_map
+                ranges = tuple(declared[c] for c in columns)
             loo = loo_distances(demos, columns, ranges)
             tree = cKDTree(np.vstack([state_matrix(d, columns, ranges) for d in demos]))
             print(f"\n-- {role} {name} (rank {row['rank']}, policy ridge "
