@@ -24,6 +24,8 @@ REWARDS = ("segments", "column")
 ACCUMULATIONS = ("banded", "dense")
 ACTIONS = ("increment", "absolute")
 SEGMENT_SOURCES = ("recorded", "auto")
+# the policy's basis: "same" as the value fit's (--basis), or one of BASES of its own
+POLICY_BASES = ("same", *BASES)
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -51,6 +53,10 @@ class SelectConfig(StageSettings):
     basis: str = setting(
         "rbf", "rbf: Gaussian RBFs tiled per variable over its declared range; linear: the raw "
         "columns plus a constant.", choices=BASES)
+    policy_basis: str = setting(
+        "same", "Basis of the policy fit: same (the value fit's, --basis) or rbf/linear, built "
+        "over the same state columns by the same rule. The value fit and every selection "
+        "criterion stay in --basis (docs/select.md).", choices=POLICY_BASES)
     n_rbf: int = setting(
         DEFAULT_N_RBF, "RBF budget per abstraction, shared equally by its variables (plus one "
         "constant).")
@@ -118,6 +124,9 @@ class SelectConfig(StageSettings):
     def __post_init__(self) -> None:
         if self.basis not in BASES:
             raise ConfigError("basis", self.basis, f"one of {', '.join(BASES)}")
+        if self.policy_basis not in POLICY_BASES:
+            raise ConfigError("policy_basis", self.policy_basis,
+                              f"one of {', '.join(POLICY_BASES)}")
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
             raise ConfigError("n_rbf", self.n_rbf, "a whole number >= 2")
         if not (0.0 < self.rho <= 1.0):
@@ -166,3 +175,9 @@ class SelectConfig(StageSettings):
                               f"one of {', '.join(ACCUMULATIONS)}")
         if self.segments not in SEGMENT_SOURCES:
             raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
+
+    @property
+    def own_policy_basis(self) -> str | None:
+        """The policy's basis kind when it differs from the value fit's, else None (`same`, or
+        named equal to --basis: one basis, the statistics and outputs exactly as without)."""
+        return None if self.policy_basis in ("same", self.basis) else self.policy_basis

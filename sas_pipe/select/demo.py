@@ -18,7 +18,7 @@ from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
 from sas_pipe.errors import InputFileError
 from sas_pipe.segment.labels import apply as apply_segments
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import Stats, batch_stats, segment_rewards
+from sas_pipe.select.stats import PolicyBand, Stats, batch_stats, segment_rewards
 from sas_pipe.select.tables import TableSpec, check_finite, read_rows, read_spec, to_array
 
 
@@ -29,6 +29,8 @@ class AbstractionPlan:
     basis.columns: the state (sensor columns, plus the m columns with increment actions);
     motor_columns: the actions the policy is fitted to (a.<motor>.*, or m.<motor>.* with
     absolute actions); level_columns: m.<motor>.*, which decide whether the program is active.
+    policy_basis: the policy's own basis (SelectConfig.policy_basis), over the same state
+    columns; None: the policy is fitted in `basis`, like the value.
     """
 
     name: str
@@ -36,6 +38,12 @@ class AbstractionPlan:
     basis: Basis
     motor_columns: tuple[str, ...]
     level_columns: tuple[str, ...] = ()
+    policy_basis: Basis | None = None
+
+    def zero_stats(self) -> Stats:
+        """Statistics of no samples, shaped for this space's value and policy bases."""
+        return Stats.zeros(self.basis.n_basis, len(self.motor_columns),
+                           None if self.policy_basis is None else self.policy_basis.n_basis)
 
 
 @dataclass(frozen=True)
@@ -53,7 +61,8 @@ class RunPlan:
 
     @property
     def state_columns(self) -> list[str]:
-        return list(dict.fromkeys(c for a in self.abstractions for c in a.basis.columns))
+        bases = [b for a in self.abstractions for b in (a.basis, a.policy_basis) if b is not None]
+        return list(dict.fromkeys(c for b in bases for c in b.columns))
 
     @property
     def motor_columns(self) -> list[str]:
@@ -212,9 +221,21 @@ def demo_task(item: DemoItem) -> DemoResult:
             out.moments[(segment, col)] = Moments.of(rows[:, arr.index[col]])
         for a in plan.abstractions:
             cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
-            method = plan.accumulation if a.basis.kind == "rbf" else "dense"
+            policy = None if a.policy_basis is None else _policy_band(a.policy_basis, arr,
+                                                                        rows, plan)
             out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis,
                                                        arr.take(rows, a.motor_columns), r,
-                                                       plan.rho, method,
-                                                       plan.policy_weighting)
+                                                       plan.rho, _method(a.basis, plan),
+                                                       plan.policy_weighting, policy)
     return out
+
+
+def _method(basis: Basis, plan: RunPlan) -> str:
+    """The accumulation asked for, for an rbf basis; the linear basis is always dense (every
+    function is live in every sample: there is no band to exploit)."""
+    return plan.accumulation if basis.kind == "rbf" else "dense"
+
+
+def _policy_band(basis: Basis, arr: DemoArrays, rows: np.ndarray, plan: RunPlan) -> PolicyBand:
+    cols, vals = basis.band(arr.take(rows, basis.columns))
+    return PolicyBand(cols, vals, basis.n_basis, _method(basis, plan))

@@ -9,7 +9,8 @@ Layout (docs/select.md has the column-by-column description):
   error after every step of the segment, from the statistics summed over demonstrations, the
   demonstrations aligned at the segment's end (sas_pipe.select.trends has the definition).
 - `fits.parquet`: one row per (segment, abstraction): the basis description (JSON), the value
-  weights and the policy weights, enough to evaluate V(s) and pi(s) on new samples.
+  weights, the policy weights and the policy's own basis (JSON; null: the value's), enough to
+  evaluate V(s) and pi(s) on new samples.
 - `selection.json`: the chosen abstraction per segment and the configuration of the run.
 
 The readers below are the stable API for report and for users: `load_selection`,
@@ -102,7 +103,9 @@ class Fit:
         with increment actions).
     motor_columns: the policy's outputs, in the column order of `w_policy`.
     w_value: (n_basis,) value weights: V(s) = Phi(s) . w_value (return units).
-    w_policy: (n_basis, n_motor) policy weights: pi(s) = Phi(s) @ w_policy (motor units).
+    w_policy: (n_policy_basis, n_motor) policy weights: pi(s) = Psi(s) @ w_policy (motor
+        units), Psi the features of `pi_basis`.
+    policy_basis: the policy's own basis (select's --policy-basis); None: `basis`.
     """
 
     segment: str
@@ -112,14 +115,25 @@ class Fit:
     motor_columns: tuple[str, ...]
     w_value: np.ndarray
     w_policy: np.ndarray
+    policy_basis: Basis | None = None
+
+    @property
+    def pi_basis(self) -> Basis:
+        """The basis the policy is in: `policy_basis`, or the value's `basis`."""
+        return self.basis if self.policy_basis is None else self.policy_basis
+
+    @property
+    def state_columns(self) -> tuple[str, ...]:
+        """Every column the value or the policy reads (the bases' columns, in order)."""
+        return tuple(dict.fromkeys((*self.basis.columns, *self.pi_basis.columns)))
 
     def features(self, df: pl.DataFrame) -> np.ndarray:
         """Phi of the rows of `df` (any frame holding the basis' sensor columns): (n, n_basis)."""
-        missing = [c for c in self.basis.columns if c not in df.columns]
-        if missing:
-            raise KeyError(f"feature frame lacks column(s) {', '.join(missing)}")
-        X = df.select(self.basis.columns).cast(pl.Float64).to_numpy().astype(np.float64)
-        return self.basis.dense(X)
+        return _features(self.basis, df)
+
+    def policy_features(self, df: pl.DataFrame) -> np.ndarray:
+        """Psi, the policy basis' features of the rows of `df`: (n, n_policy_basis)."""
+        return _features(self.pi_basis, df)
 
     def value(self, df: pl.DataFrame) -> np.ndarray:
         """Fitted value (return) of each row: (n,) float64."""
@@ -127,7 +141,15 @@ class Fit:
 
     def policy(self, df: pl.DataFrame) -> np.ndarray:
         """Fitted action of each row: (n, n_motor) float64, columns as `motor_columns`."""
-        return self.features(df) @ self.w_policy
+        return self.policy_features(df) @ self.w_policy
+
+
+def _features(basis: Basis, df: pl.DataFrame) -> np.ndarray:
+    missing = [c for c in basis.columns if c not in df.columns]
+    if missing:
+        raise KeyError(f"feature frame lacks column(s) {', '.join(missing)}")
+    X = df.select(basis.columns).cast(pl.Float64).to_numpy().astype(np.float64)
+    return basis.dense(X)
 
 
 class Fits(Mapping[tuple[str, str], Fit]):
@@ -158,11 +180,24 @@ def fits_frame(fits: list[Fit]) -> pl.DataFrame:
         "basis": [f.basis.to_json() for f in fits],
         "motor_columns": [list(f.motor_columns) for f in fits],
         "w_value": [np.asarray(f.w_value, np.float64).tolist() for f in fits],
-        # row-major (n_basis, n_motor)
+        # row-major (n_policy_basis, n_motor)
         "w_policy": [np.asarray(f.w_policy, np.float64).ravel().tolist() for f in fits],
+        "policy_basis": [policy_basis_json(f.policy_basis) for f in fits],
     }, schema={"segment": pl.String, "abstraction": pl.String, "motor": pl.String,
                "basis": pl.String, "motor_columns": pl.List(pl.String),
-               "w_value": pl.List(pl.Float64), "w_policy": pl.List(pl.Float64)})
+               "w_value": pl.List(pl.Float64), "w_policy": pl.List(pl.Float64),
+               "policy_basis": pl.String})
+
+
+def policy_basis_json(basis: Basis | None) -> str | None:
+    """A policy basis column's cell: the basis' JSON, null for the value's (`same`)."""
+    return None if basis is None else basis.to_json()
+
+
+def policy_basis_of(cell: str | None) -> Basis | None:
+    """The reader's half of `policy_basis_json` (None also for files written before the
+    column existed)."""
+    return None if cell is None else Basis.from_json(cell)
 
 
 def load_fits(run_dir: str | Path) -> Fits:
@@ -171,9 +206,11 @@ def load_fits(run_dir: str | Path) -> Fits:
     out: dict[tuple[str, str], Fit] = {}
     for row in df.iter_rows(named=True):
         basis = Basis.from_json(row["basis"])
+        policy = policy_basis_of(row.get("policy_basis"))   # absent in older files
         motors = tuple(row["motor_columns"])
         wv = np.asarray(row["w_value"], dtype=np.float64)
-        wp = np.asarray(row["w_policy"], dtype=np.float64).reshape(basis.n_basis, len(motors))
+        wp = np.asarray(row["w_policy"], dtype=np.float64).reshape(
+            (basis if policy is None else policy).n_basis, len(motors))
         out[(row["segment"], row["abstraction"])] = Fit(
-            row["segment"], row["abstraction"], row["motor"], basis, motors, wv, wp)
+            row["segment"], row["abstraction"], row["motor"], basis, motors, wv, wp, policy)
     return Fits(out)

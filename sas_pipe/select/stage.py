@@ -60,12 +60,31 @@ from sas_pipe.select.tables import (
 from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
 
 
+def _state_basis(kind: str, state: list[str] | tuple[str, ...], ranges: dict,
+                 cfg: SelectConfig, ref: Path, name: str, option: str) -> Basis:
+    """A basis of `kind` over abstraction `name`'s state columns: the rbf one needs every
+    column's declared range (`option`: the option that asked for it, for the message)."""
+    if kind == "linear":
+        return Basis.linear(state)
+    missing = [c for c in state if c not in ranges]
+    if missing:
+        raise InputFileError(ref, f"column {missing[0]!r} (abstraction {name!r}) has "
+                             "no declared range in the 'sas_pipe.ranges' metadata; the "
+                             f"rbf basis ({option} rbf) needs one (or use {option} linear)")
+    bad = [c for c in state if not ranges[c][1] > ranges[c][0]]
+    if bad:
+        raise InputFileError(ref, f"declared range of {bad[0]!r} is {ranges[bad[0]]}: "
+                             "needs lo < hi")
+    return Basis.rbf(state, ranges, cfg.n_rbf, cfg.width_spacings, cfg.cutoff_widths)
+
+
 def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
     """Bind the library to the first table's columns and build every abstraction's basis.
 
     The state of abstraction i is its sensor columns plus its motor program's m columns and
     the actions its a columns (`actions = "increment"`, the paper's), or the state its sensor
-    columns alone and the actions its m columns (`"absolute"`)."""
+    columns alone and the actions its m columns (`"absolute"`). With a policy basis of its own
+    (`cfg.own_policy_basis`) the policy's is built over the same state by the same rule."""
     ref = paths[0]
     spec = read_spec(ref)
     library = load_library(cfg.abstractions)
@@ -79,21 +98,12 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
     for r in resolved:
         state, actions = state_and_actions(ref, r, cfg.actions)
         check_numeric(ref, spec, list(state) + list(actions) + list(r.level_columns))
-        if cfg.basis == "rbf":
-            missing = [c for c in state if c not in ranges]
-            if missing:
-                raise InputFileError(ref, f"column {missing[0]!r} (abstraction {r.name!r}) has "
-                                     "no declared range in the 'sas_pipe.ranges' metadata; the "
-                                     "rbf basis needs one (or use --basis linear)")
-            bad = [c for c in state if not ranges[c][1] > ranges[c][0]]
-            if bad:
-                raise InputFileError(ref, f"declared range of {bad[0]!r} is {ranges[bad[0]]}: "
-                                     "needs lo < hi")
-            basis = Basis.rbf(state, ranges, cfg.n_rbf, cfg.width_spacings,
-                              cfg.cutoff_widths)
-        else:
-            basis = Basis.linear(state)
-        plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns))
+        basis = _state_basis(cfg.basis, state, ranges, cfg, ref, r.name, "--basis")
+        own = cfg.own_policy_basis
+        policy = (None if own is None
+                  else _state_basis(own, state, ranges, cfg, ref, r.name, "--policy-basis"))
+        plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns,
+                                     policy))
     return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation,
                    policy_weighting=cfg.policy_weighting)
 
@@ -282,7 +292,7 @@ def fit_task(item: FitItem) -> FitResult:
     single-threaded in every task and in the driver, sas_pipe.engine)."""
     cfg = item.cfg
     first = item.folds[0]
-    total = Stats.zeros(first.A.shape[0], first.c.shape[1])
+    total = first.zeros_like()    # shaped as the folds (a policy basis of its own too)
     for f, here in zip(item.folds, item.present):   # fold order: deterministic
         if here:
             total.add(f)
@@ -316,7 +326,7 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
         seg_rows, seg_jobs = [], []
         for a in plan.abstractions:
             key = (segment, a.name)
-            p, m = a.basis.n_basis, len(a.motor_columns)
+            p = a.basis.n_basis
             present = tuple(key in f for f in red.folds)
             n = sum(f[key].n for f in red.folds if key in f)
             n_demos = sum(f[key].n_demos for f in red.folds if key in f)
@@ -338,7 +348,7 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
                            singular=False, rank_A=0, ridge_abs=0.0)
                 seg_jobs.append(None)
             else:
-                folds = tuple(f.get(key, Stats.zeros(p, m)) for f in red.folds)
+                folds = tuple(f.get(key, a.zero_stats()) for f in red.folds)
                 jobs.append(FitItem(folds, present, cfg,
                                     boot if boot is not None and eligible else None))
                 seg_jobs.append(len(jobs) - 1)
@@ -364,7 +374,7 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
             if res.row["singular"]:
                 r["flags"].insert(0, "singular")
             fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
-                              res.w, res.w_pi))
+                              res.w, res.w_pi, a.policy_basis))
         elig = np.array([r["eligible"] for r in seg_rows], dtype=bool)
         scores = [done[j].result.draws if j is not None else None for j in seg_jobs]
         rates = win_rates(scores, elig) if boot is not None else None

@@ -19,6 +19,11 @@ statistics Ap = sum_j Phi_j Phi_j^T, cp = sum_j Phi_j a_j^T, dp = sum_j a_j * a_
 the paper's rho-weighted A, c, d (the value fit and the paper's e_policy keep those). With
 "rho" (the paper's) the policy uses A, c, d themselves and nothing extra is kept.
 
+The policy may also be fitted in a basis of its own (`policy_basis`, docs/select.md): then
+Ap, cp, dp are accumulated from that basis' features Psi_j (p2 functions, not p), with the
+policy's weighting, from the first sample on (`own_policy_basis`): they can never be derived
+from A, c, d, which stay the value basis' and the paper's.
+
 `sequential_stats` is the literal one-sample-at-a-time algorithm (what a robot runs online);
 `batch_stats` computes the same numbers from whole arrays. Statistics of several
 demonstrations are summed (`Stats.add`) before the single solve in `solve`.
@@ -38,7 +43,10 @@ class Stats:
     A: (p, p), b: (p,), z: (p,), c: (p, m), d: (m,), q, y, sw: scalars,
     n: samples, n_demos: demonstrations that contributed at least one sample.
     Ap, cp, dp: the policy fit's own statistics when it is weighted otherwise than the value
-    fit (uniform weights); None: the policy uses A, c, d (`policy_stats()`).
+    fit (uniform weights) or in its own basis; None: the policy uses A, c, d
+    (`policy_stats()`).
+    own_policy_basis: Ap (p2, p2), cp (p2, m), dp (m,) are over the policy's own basis, so
+    they are always present and only add to statistics of the same kind.
     """
 
     A: np.ndarray
@@ -54,10 +62,22 @@ class Stats:
     Ap: np.ndarray | None = None
     cp: np.ndarray | None = None
     dp: np.ndarray | None = None
+    own_policy_basis: bool = False
 
     @classmethod
-    def zeros(cls, p: int, m: int) -> Stats:
-        return cls(np.zeros((p, p)), np.zeros(p), np.zeros(p), np.zeros((p, m)), np.zeros(m))
+    def zeros(cls, p: int, m: int, p_policy: int | None = None) -> Stats:
+        """Statistics of no samples; with `p_policy`, of a policy in its own basis of that
+        many functions."""
+        s = cls(np.zeros((p, p)), np.zeros(p), np.zeros(p), np.zeros((p, m)), np.zeros(m))
+        if p_policy is not None:
+            s.Ap, s.cp, s.dp = np.zeros((p_policy, p_policy)), np.zeros((p_policy, m)), np.zeros(m)
+            s.own_policy_basis = True
+        return s
+
+    def zeros_like(self) -> Stats:
+        """Statistics of no samples with the same shapes and policy layout as these."""
+        p, m = self.c.shape
+        return Stats.zeros(p, m, self.Ap.shape[0] if self.own_policy_basis else None)
 
     @property
     def separate_policy(self) -> bool:
@@ -71,12 +91,20 @@ class Stats:
 
     def _own_policy(self) -> None:
         """Keep separate policy statistics, equal to the value fit's so far (right for zeros,
-        and for statistics whose policy was weighted like the value fit)."""
+        and for statistics whose policy was weighted like the value fit). Never for a policy
+        in another basis: A is not its statistics (those carry their own from the start)."""
         if self.Ap is None:
             self.Ap, self.cp, self.dp = self.A.copy(), self.c.copy(), self.d.copy()
 
+    def _same_policy_basis(self, other: Stats) -> None:
+        if self.own_policy_basis != other.own_policy_basis:
+            raise ValueError("cannot combine statistics of a policy in its own basis with "
+                             "statistics of a policy in the value basis (build both with the "
+                             "same policy basis: Stats.zeros(p, m, p_policy) / zeros_like)")
+
     def add(self, other: Stats) -> Stats:
         """In-place sum (the reduce); returns self."""
+        self._same_policy_basis(other)
         if self.separate_policy or other.separate_policy:
             self._own_policy()
             oA, oc, od = other.policy_stats()
@@ -99,17 +127,19 @@ class Stats:
         pol = ((self.Ap.copy(), self.cp.copy(), self.dp.copy()) if self.separate_policy
                else (None, None, None))
         return Stats(self.A.copy(), self.b.copy(), self.z.copy(), self.c.copy(), self.d.copy(),
-                     self.q, self.y, self.sw, self.n, self.n_demos, *pol)
+                     self.q, self.y, self.sw, self.n, self.n_demos, *pol, self.own_policy_basis)
 
     def minus(self, other: Stats) -> Stats:
         """self - other, a new Stats (for held-out fits)."""
+        self._same_policy_basis(other)
         pol: tuple = (None, None, None)
         if self.separate_policy or other.separate_policy:
             (sA, sc, sd), (oA, oc, od) = self.policy_stats(), other.policy_stats()
             pol = (sA - oA, sc - oc, sd - od)
         return Stats(self.A - other.A, self.b - other.b, self.z - other.z, self.c - other.c,
                      self.d - other.d, self.q - other.q, self.y - other.y, self.sw - other.sw,
-                     self.n - other.n, self.n_demos - other.n_demos, *pol)
+                     self.n - other.n, self.n_demos - other.n_demos, *pol,
+                     self.own_policy_basis)
 
 
 def segment_rewards(T: int) -> np.ndarray:
@@ -130,21 +160,32 @@ def weights(T: int, rho: float) -> np.ndarray:
     return rho ** np.arange(T - 1, -1, -1, dtype=np.float64)
 
 
-def sequential_stats(Phi: np.ndarray, a: np.ndarray, r: np.ndarray, rho: float) -> Stats:
+def sequential_stats(Phi: np.ndarray, a: np.ndarray, r: np.ndarray, rho: float,
+                     Psi: np.ndarray | None = None) -> Stats:
     """The literal Fig. 2 loop, one sample at a time.
 
     Phi: (T, p), a: (T, m), r: (T,). Also updates q and y with the same recursion shape:
     adding r_t to every earlier return gives q_t = rho (q + 2 r_t y + r_t^2 sw) + r_t^2 and
     y_t = rho (y + r_t sw) + r_t, with sw the weight sum before sample t.
+    Psi: (T, p2) features of a policy in its own basis: its Ap, cp, dp follow Fig. 2's A, c,
+    d recursion (the paper's rho weighting) on Psi.
     """
     Phi = np.asarray(Phi, np.float64)
     a = np.asarray(a, np.float64).reshape(len(Phi), -1)
     T, p = Phi.shape
-    s = Stats.zeros(p, a.shape[1])
+    s = Stats.zeros(p, a.shape[1], None if Psi is None else np.shape(Psi)[1])
     A, b, z, c, d = s.A, s.b, s.z, s.c, s.d
     q = y = sw = 0.0
     for t in range(T):
         phi, at, rt = Phi[t], a[t], float(r[t])
+        if Psi is not None:
+            psi = np.asarray(Psi[t], np.float64)
+            s.Ap *= rho
+            s.Ap += np.outer(psi, psi)
+            s.cp *= rho
+            s.cp += np.outer(psi, at)
+            s.dp *= rho
+            s.dp += at * at
         A *= rho
         A += np.outer(phi, phi)
         b *= rho
@@ -237,14 +278,29 @@ def _weighted_sums(cols: np.ndarray, vals: np.ndarray, p: int, w: np.ndarray,
     return gram_banded(cols, vals, w, p), cx
 
 
+@dataclass(frozen=True)
+class PolicyBand:
+    """A policy basis' banded features of the same samples (Basis.band of its columns).
+
+    cols, vals: (T, K2), p: its n_basis, method: "dense" or "banded", as batch_stats'."""
+
+    cols: np.ndarray
+    vals: np.ndarray
+    p: int
+    method: str = "dense"
+
+
 def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np.ndarray,
-                rho: float, method: str = "dense", policy_weighting: str = "rho") -> Stats:
+                rho: float, method: str = "dense", policy_weighting: str = "rho",
+                policy_band: PolicyBand | None = None) -> Stats:
     """The Fig. 2 statistics from whole arrays (same numbers as `sequential_stats`).
 
     cols, vals: (T, K) banded features (Basis.band), p: n_basis, a: (T, m), r: (T,).
     method: "dense" (scatter to Phi, one matrix product) or "banded" (scatter of products).
     policy_weighting: "rho" (the policy shares A, c, d) or "uniform" (Ap, cp, dp with every
     sample weighted 1 are kept too; see the module doc).
+    policy_band: the features of a policy in its own basis: Ap, cp, dp are accumulated from
+    them with the policy's weighting (rho or uniform), and A, c, d are the value basis' alone.
     """
     if policy_weighting not in POLICY_WEIGHTINGS:
         raise ValueError(f"policy_weighting must be one of {POLICY_WEIGHTINGS}")
@@ -253,8 +309,8 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
     m = a.shape[1]
     uniform = policy_weighting == "uniform"
     if T == 0:
-        s = Stats.zeros(p, m)
-        if uniform:
+        s = Stats.zeros(p, m, None if policy_band is None else policy_band.p)
+        if uniform and policy_band is None:
             s._own_policy()
         return s
     w = weights(T, rho)
@@ -275,7 +331,13 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         c = np.stack([spread(a[:, k]) for k in range(m)], axis=1) if m else np.zeros((p, 0))
     s = Stats(A=A, b=b, z=z, c=c, d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)),
               y=float(w @ R), sw=float(w.sum()), n=T, n_demos=1)
-    if uniform:
+    if policy_band is not None:
+        pw = np.ones(T) if uniform else w
+        pb = policy_band
+        s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
+        s.dp = (pw[:, None] * a * a).sum(axis=0)
+        s.own_policy_basis = True
+    elif uniform:
         s.Ap, s.cp = _weighted_sums(cols, vals, p, np.ones(T), a, method)
         s.dp = (a * a).sum(axis=0)
     return s
@@ -285,8 +347,9 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
 class Solution:
     """The solve of summed statistics.
 
-    w: (p,) value weights, w_pi: (p, m) policy weights, e_value, e_policy: the paper's errors,
-    rss: e_value + q (weighted residual of the value fit), ridge_abs: the value fit's ridge,
+    w: (p,) value weights, w_pi: (p, m) policy weights ((p2, m) in the policy's own basis),
+    e_value, e_policy: the paper's errors, rss: e_value + q (weighted residual of the value
+    fit), ridge_abs: the value fit's ridge,
     policy_ridge_abs: the policy fit's, rank: numerical rank of A, singular: rank < p,
     edf: effective degrees of freedom of the value fit, trace of its hat matrix
     (A + lam I)^-1 A = sum_i e_i / (e_i + lam) over A's eigenvalues (NaN without with_rank).
@@ -348,8 +411,10 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
     as in the paper. The policy's ridge is `policy_ridge` (relative in the same way, to the
     policy's own A), or the value's when None. The policy is fitted to the policy's
     statistics (`Stats.policy_stats`: uniform weights when kept); e_policy is the paper's,
-    rho-weighted, either way. A singular A (rank < p, e.g. a segment shorter than the basis or basis
-    functions the data never reaches) is solved with the ridge alone and flagged.
+    rho-weighted, either way, except for a policy in its own basis (`own_policy_basis`),
+    whose error can only be measured on its own statistics (with its weighting). A singular A
+    (rank < p, e.g. a segment shorter than the basis or basis functions the data never
+    reaches) is solved with the ridge alone and flagged.
     """
     p = s.A.shape[0]
     lam = ridge_for(s.A, ridge)
@@ -371,7 +436,9 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
         w = ridge_solve(s.A, s.b, lam)
         w_pi = ridge_solve(Ap, cp, lam_pi)
     e_value = value_error(w, s)
-    e_policy = policy_error(w_pi, s)     # the paper's (rho-weighted), whatever the fit's weights
+    # the paper's (rho-weighted), whatever the fit's weights; A is not a statistic of another
+    # basis, so a policy in its own is measured on its own statistics
+    e_policy = policy_error(w_pi, s, own=s.own_policy_basis)
     return Solution(w, w_pi, e_value, e_policy, e_value + s.q, lam, rank, rank < p, edf,
                     lam_pi)
 
