@@ -94,7 +94,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
-    fz = sensor_featurizer(fit.basis.columns, topics, fit.motor)
+    fz = sensor_featurizer(fit.state_columns, topics, fit.motor)
     actuator = Actuator(fit.motor, fit.motor_columns, _held_gripper(track, span.first_step))
     goal = GoalTest(segment)
     ep = restore_segment_start(log, segment)
@@ -113,7 +113,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                                 log.seed, ep.cfg)
             actions, feats, base, wrist = [], [], [], []
             success, steps = False, max_steps
-            cols = list(fit.basis.columns)
+            policy_basis = fit.pi_basis      # the policy's own basis, if it has one
+            cols = list(policy_basis.columns)
             seg_index = SEGMENTS.index(segment)
             for i in range(max_steps):
                 step = span.first_step + i
@@ -127,7 +128,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 data, phi = online.step(step)
                 x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
                 m = np.array([phi[c] for c in actuator.level_columns])
-                level = actuator.next_levels(m, (fit.basis.dense(x) @ fit.w_policy)[0])
+                level = actuator.next_levels(m, (policy_basis.dense(x) @ fit.w_policy)[0])
                 cmd = actuator.command(level, ep.robot.gripper_opening())
                 ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
                 ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)

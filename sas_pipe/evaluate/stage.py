@@ -128,7 +128,7 @@ def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
 def task_key(task: Task) -> str:
     """What a rollout's result depends on: the code that runs it (`_code_digest`), the log's
     content (its SHA-256: a touched log keeps its rollouts, a log with other bytes of the same
-    size does not), the segment, the fit (basis and weights), the topics its programs read and
+    size does not), the segment, the fit (basis, policy basis and weights), the topics its programs read and
     the horizon. A stored result with another key is stale. The role is not part of it: the
     same fit run as "chosen" by one invocation and as one of "all" by another is the same
     rollout."""
@@ -140,6 +140,10 @@ def task_key(task: Task) -> str:
                  task.horizon_factor, task.save_log,
                  None if task.topics is None else sorted(task.topics.items())):
         h.update(repr(part).encode())
+    # The policy's own basis: weights of one shape in two bases are two policies. Hashed only
+    # when present, so a fit without one keeps the key it had before the option existed.
+    if fit is not None and fit.policy_basis is not None:
+        h.update(repr(("policy_basis", fit.policy_basis.to_json())).encode())
     if fit is not None:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
     return h.hexdigest()

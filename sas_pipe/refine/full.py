@@ -26,7 +26,7 @@ from sas_pipe.select.config import SelectConfig
 from sas_pipe.select.criteria import heldout_scores
 from sas_pipe.select.outputs import Fit
 from sas_pipe.select.stage import _policy_ridge, build_plan, reduce_demos
-from sas_pipe.select.stats import Stats, solve
+from sas_pipe.select.stats import solve
 from sas_pipe.select.tables import read_spec
 
 FULL_PREFIX = "full@"
@@ -76,9 +76,8 @@ def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str
         for segment, motor in segment_motor.items():
             a = by_name[full_name(motor)]
             key = (segment, a.name)
-            p, m = a.basis.n_basis, len(a.motor_columns)
-            folds = [f.get(key, Stats.zeros(p, m)) for f in red.folds]
-            total = Stats.zeros(p, m)
+            folds = [f.get(key, a.zero_stats()) for f in red.folds]
+            total = a.zero_stats()      # shaped for the policy's own basis, if it has one
             for s in folds:
                 total.add(s)
             if total.n == 0:
@@ -88,5 +87,5 @@ def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str
             ridge, _ = _policy_ridge(cfg, held)
             sol = solve(total, cfg.ridge, with_rank=False, policy_ridge=ridge)
             out[segment] = Fit(segment, a.name, a.motor, a.basis, a.motor_columns, sol.w,
-                               sol.w_pi)
+                               sol.w_pi, a.policy_basis)
     return out

@@ -5,8 +5,8 @@
   `success_rate` and `mean_return` of the policy without noise over the fixed starts, and the
   batch's own explored samples' success rate and best mean return (null after the last).
 - `weights.parquet`: every curve's last policy, in fits.parquet's form (basis JSON, motor
-  columns, row-major weights) with `space` and `start`, so `load_weights` gives `Fit`s that
-  evaluate's rollout runs.
+  columns, row-major weights, the policy's own basis JSON or null) with `space` and `start`,
+  so `load_weights` gives `Fit`s that evaluate's rollout runs.
 - `summary.parquet` / `summary.md`: per segment, space and start, the episodes until the
   success rate first reached `threshold` (0.9), the first and last success rate.
 - `figures/<segment>.png`: success rate and mean return against episodes, every space, solid
@@ -24,7 +24,7 @@ import polars as pl
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.select.basis import Basis
-from sas_pipe.select.outputs import Fit
+from sas_pipe.select.outputs import Fit, policy_basis_json, policy_basis_of
 
 REFINE_DIR = "refine"
 CURVES_FILE = "curves.parquet"
@@ -56,9 +56,11 @@ def weights_frame(rows: list[tuple[str, str, Fit]]) -> pl.DataFrame:
         "basis": [f.basis.to_json() for _, _, f in rows],
         "motor_columns": [list(f.motor_columns) for _, _, f in rows],
         "w_policy": [np.asarray(f.w_policy, np.float64).ravel().tolist() for _, _, f in rows],
+        "policy_basis": [policy_basis_json(f.policy_basis) for _, _, f in rows],
     }, schema={"segment": pl.String, "space": pl.String, "start": pl.String,
                "abstraction": pl.String, "motor": pl.String, "basis": pl.String,
-               "motor_columns": pl.List(pl.String), "w_policy": pl.List(pl.Float64)})
+               "motor_columns": pl.List(pl.String), "w_policy": pl.List(pl.Float64),
+               "policy_basis": pl.String})
 
 
 def load_weights(run_dir: str | Path) -> dict[tuple[str, str, str], Fit]:
@@ -70,10 +72,13 @@ def load_weights(run_dir: str | Path) -> dict[tuple[str, str, str], Fit]:
     out = {}
     for r in pl.read_parquet(path).iter_rows(named=True):
         basis = Basis.from_json(r["basis"])
+        policy = policy_basis_of(r.get("policy_basis"))    # absent in older files
         cols = tuple(r["motor_columns"])
-        w = np.asarray(r["w_policy"], np.float64).reshape(basis.n_basis, len(cols))
+        w = np.asarray(r["w_policy"], np.float64).reshape(
+            (basis if policy is None else policy).n_basis, len(cols))
         out[(r["segment"], r["space"], r["start"])] = Fit(
-            r["segment"], r["abstraction"], r["motor"], basis, cols, np.zeros(basis.n_basis), w)
+            r["segment"], r["abstraction"], r["motor"], basis, cols, np.zeros(basis.n_basis), w,
+            policy)
     return out
 
 

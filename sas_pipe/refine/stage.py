@@ -109,15 +109,17 @@ def training_tables(run_dir: Path, scfg: SelectConfig, summary: dict) -> list[Pa
 def exploration_sigma(paths: list[Path], segment: str, fit: Fit, explore: float) -> np.ndarray:
     """Per motor variable, the per-weight standard deviation that makes the policy's output
     noise at a demonstrated state `explore` x the demonstrated action's RMS in the segment:
-    Var(Phi(s) @ eps) = sigma^2 ||Phi(s)||^2, averaged over the segment's training samples."""
-    cols = list(dict.fromkeys([*fit.basis.columns, *fit.motor_columns]))
+    Var(Phi(s) @ eps) = sigma^2 ||Phi(s)||^2, averaged over the segment's training samples,
+    Phi the features of the basis the policy (and so the learner) is in."""
+    basis = fit.pi_basis
+    cols = list(dict.fromkeys([*basis.columns, *fit.motor_columns]))
     df = (pl.concat([pl.scan_parquet(p).select(["segment", *cols]) for p in paths])
           .filter(pl.col("segment") == segment).collect())
     if df.height == 0:
         raise RunDirError(paths[0].parent, f"no training samples of segment {segment!r}",
                           "check the selection's feature tables")
-    X = df.select([pl.col(c).cast(pl.Float64) for c in fit.basis.columns]).to_numpy()
-    phi_sq = float(np.mean(np.sum(fit.basis.dense(X) ** 2, axis=1)))
+    X = df.select([pl.col(c).cast(pl.Float64) for c in basis.columns]).to_numpy()
+    phi_sq = float(np.mean(np.sum(basis.dense(X) ** 2, axis=1)))
     A = df.select([pl.col(c).cast(pl.Float64) for c in fit.motor_columns]).to_numpy()
     rms = np.sqrt(np.mean(A ** 2, axis=0))
     # a variable the demonstrator never changed in the segment: explore on the scale of the
@@ -163,6 +165,9 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
                  cfg.batch_samples, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
                  goal_reward(), _log_ids(starts)):
         h.update(repr(part).encode())
+    # the policy's own basis, only when it has one: curves of a fit without keep their digest
+    if space.fit.policy_basis is not None:
+        h.update(repr(("policy_basis", space.fit.policy_basis.to_json())).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
     h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
     return h.hexdigest()
