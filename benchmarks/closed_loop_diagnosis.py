@@ -108,8 +108,8 @@ def fit_errors(fit, demos: list[pl.DataFrame]) -> dict[str, float]:
     first_demo_a = []
     for df in demos:
         X = np.column_stack([df[c].cast(pl.Float64).fill_null(np.nan).to_numpy()
-                             for c in fit.basis.columns])
-        pred = fit.basis.dense(X) @ fit.w_policy
+                             for c in fit.pi_basis.columns])
+        pred = fit.pi_basis.dense(X) @ fit.w_policy     # in the policy's own basis, if any
         a = df.select(fit.motor_columns).to_numpy().astype(float)
         err = (pred - a) / (hi - lo)
         k = int(0.75 * len(err))

@@ -220,7 +220,7 @@ def main() -> None:
         fit = fits[(SEGMENT, space)]
         ridge = float(sel.filter((pl.col("segment") == SEGMENT)
                                  & (pl.col("abstraction") == space))["policy_ridge"][0])
-        Xs = [fit.features(df) for df, _ in rows]
+        Xs = [fit.policy_features(df) for df, _ in rows]   # the policy's basis
         Ys = [y for _, y in rows]
         scored = [(rel, *loo_errors(Xs, Ys, rel)) for rel in ridges]
         best = min(scored, key=lambda t: t[1])
@@ -229,7 +229,7 @@ def main() -> None:
               + "; ".join(f"ridge {r:g}: {100 * a:.2f} / {100 * b:.2f}" for r, a, b in scored)
               + f" -> ridge {best[0]:g}")
         W = ridge_solve(np.concatenate(Xs), np.concatenate(Ys), best[0])
-        cols = list(fit.basis.columns)
+        cols = list(fit.pi_basis.columns)
         train = pl.concat([df.select(cols) for df, _ in rows]).cast(pl.Float64).to_numpy()
         lo, hi = np.nanmin(train, axis=0), np.nanmax(train, axis=0)
         raw = {}   # name -> (columns, quadratic, lo, hi, weights)
@@ -262,8 +262,8 @@ def main() -> None:
             obs = OffsetObserver()
             res = rollout(log, track, SEGMENT, fit, observer=obs)
             feats = pl.DataFrame([{c: (np.nan if f[c] is None else float(f[c]))
-                                   for c in fit.basis.columns} for f in res.features])
-            e_hat = fit.features(feats) @ W
+                                   for c in fit.pi_basis.columns} for f in res.features])
+            e_hat = fit.policy_features(feats) @ W
             e_true = np.array(obs.offsets[: len(e_hat)])
             e_end, h_end = e_true[-1], e_hat[-1]
             raw_err = [float(np.linalg.norm(

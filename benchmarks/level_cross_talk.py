@@ -49,7 +49,7 @@ def main() -> None:
     print("| --- | ---: | --- |")
     for space in spaces:
         fit = fits[(args.segment, space)]
-        cols, acts = list(fit.basis.columns), list(fit.motor_columns)
+        cols, acts = list(fit.pi_basis.columns), list(fit.motor_columns)
         if args.level not in cols:
             print(f"| {space} | - | {args.level} is not in its state |")
             continue
@@ -60,7 +60,7 @@ def main() -> None:
         X, A = X[keep], A[keep]
         Y = X.copy()
         Y[:, j] += args.delta
-        change = (fit.basis.dense(Y) - fit.basis.dense(X)) @ fit.w_policy
+        change = (fit.pi_basis.dense(Y) - fit.pi_basis.dense(X)) @ fit.w_policy
         ratio = np.median(np.abs(change), axis=0) / np.sqrt(np.mean(A ** 2, axis=0))
         print(f"| {space} | {len(X)} | "
               + ", ".join(f"{a.split('.')[-1]} {r:.2f}" for a, r in zip(acts, ratio)) + " |")

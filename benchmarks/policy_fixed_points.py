@@ -67,13 +67,13 @@ def iterate_level(fit, X: np.ndarray, j: int, k: int, start: np.ndarray, lo: flo
     u = np.clip(start, lo, hi)
     for _ in range(iterations):
         Y[:, j] = u
-        a = np.nan_to_num((fit.basis.dense(Y) @ fit.w_policy)[:, k], nan=0.0)
+        a = np.nan_to_num((fit.pi_basis.dense(Y) @ fit.w_policy)[:, k], nan=0.0)
         u = np.clip(u + a, lo, hi)
     return u
 
 
 def level_feedback(run: Path, fit, offset: float, stride: int, iterations: int) -> dict:
-    cols = list(fit.basis.columns)
+    cols = list(fit.pi_basis.columns)
     X, X_next = training_states(run, fit.segment, cols, stride)
     levels = [c.replace("a.", "m.", 1) for c in fit.motor_columns]
     lo, hi = column_ranges(fit.motor, levels)
@@ -131,7 +131,7 @@ def main() -> None:
         xs, ys = [], []
         for r in rows.iter_rows(named=True):
             fit = fits[(segment, r["abstraction"])]
-            if not any(c.startswith("m.") for c in fit.basis.columns):
+            if not any(c.startswith("m.") for c in fit.pi_basis.columns):
                 print(f"| {r['rank']} | {r['abstraction']} | absolute commands: skipped |")
                 continue
             res = level_feedback(run, fit, args.offset, args.stride, args.iterations)
