@@ -11,7 +11,8 @@ in that space did, the median over POLICY_RUN's spaces, and the Spearman correla
 RANK_RUN's criterion and POLICY_RUN's successes. It answers "would the paper's RBF value fit
 still choose well if the policy were fitted in another basis?" without writing that option:
 the policy fit does not depend on the value basis, so POLICY_RUN's rollouts are exactly what
-such a pairing would run.
+such a pairing would run. (`sas-pipe select --policy-basis linear` now fits that pairing in one
+run: the rbf value fit and selection, the linear basis' policies.)
 """
 
 from __future__ import annotations
