@@ -177,7 +177,7 @@ class SelectConfig(StageSettings):
             raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
 
     @property
-    def own_policy_basis(self) -> str | None:
+    def distinct_policy_basis(self) -> str | None:
         """The policy's basis kind when it differs from the value fit's, else None (`same`, or
         named equal to --basis: one basis, the statistics and outputs exactly as without)."""
         return None if self.policy_basis in ("same", self.basis) else self.policy_basis

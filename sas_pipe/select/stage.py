@@ -84,7 +84,7 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
     The state of abstraction i is its sensor columns plus its motor program's m columns and
     the actions its a columns (`actions = "increment"`, the paper's), or the state its sensor
     columns alone and the actions its m columns (`"absolute"`). With a policy basis of its own
-    (`cfg.own_policy_basis`) the policy's is built over the same state by the same rule."""
+    (`cfg.distinct_policy_basis`) the policy's is built over the same state by the same rule."""
     ref = paths[0]
     spec = read_spec(ref)
     library = load_library(cfg.abstractions)
@@ -99,7 +99,7 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
         state, actions = state_and_actions(ref, r, cfg.actions)
         check_numeric(ref, spec, list(state) + list(actions) + list(r.level_columns))
         basis = _state_basis(cfg.basis, state, ranges, cfg, ref, r.name, "--basis")
-        own = cfg.own_policy_basis
+        own = cfg.distinct_policy_basis
         policy = (None if own is None
                   else _state_basis(own, state, ranges, cfg, ref, r.name, "--policy-basis"))
         plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns,
