@@ -6,7 +6,7 @@ abstraction reads, in table order; its motor: the segment's chosen space's progr
 by select's own code: `build_plan` (the same state, actions and basis rule as every other
 space: ~n_rbf RBFs shared by its variables, so with ~45 variables 4 per variable),
 `reduce_demos` (the Fig. 2 statistics summed over the same training tables, in the same folds)
-and `solve` with the policy ridge chosen by the held-out action error (`_policy_ridge`), so
+and `solve` with the policy ridge chosen by the held-out action error (`fit_solution`), so
 its fitted policy is what select would have written had the library held it.
 """
 
@@ -23,10 +23,8 @@ from sas_pipe.abstractions.library import load_library
 from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.criteria import heldout_scores
 from sas_pipe.select.outputs import Fit
-from sas_pipe.select.stage import _policy_ridge, build_plan, reduce_demos
-from sas_pipe.select.stats import solve
+from sas_pipe.select.stage import build_plan, fit_solution, reduce_demos
 from sas_pipe.select.tables import read_spec
 
 FULL_PREFIX = "full@"
@@ -82,10 +80,7 @@ def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str
                 total.add(s)
             if total.n == 0:
                 continue
-            held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges)
-                    if red.n_folds > 1 else None)
-            ridge, _ = _policy_ridge(cfg, held)
-            sol = solve(total, cfg.ridge, with_rank=False, policy_ridge=ridge)
+            _, _, _, sol = fit_solution(folds, total, cfg, with_rank=False)
             out[segment] = Fit(segment, a.name, a.motor, a.basis, a.motor_columns, sol.w,
                                sol.w_pi, a.policy_basis)
     return out

@@ -41,48 +41,79 @@ class HeldOut:
 
     value: the value error (the heldout criterion); policy: (len(policy_ridges),) the weighted
     squared action error of the policy fitted with each ridge of the grid; NaN where a fold
-    has no training demonstration.
+    has no training demonstration. value_basis_policy: with a policy basis of its own and
+    `value_basis_policy=True`, the same errors of a policy in the value basis (what a run
+    without the policy basis chooses its ridge by); else None.
     """
 
     value: float
     policy: np.ndarray
+    value_basis_policy: np.ndarray | None = None
+
+
+def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, ...]
+                       ) -> tuple[float, np.ndarray]:
+    """The value error on fold f and the policy's on every ridge of the grid, the policy in
+    the value basis with the value's weights (A, c, d): the value and the policy of one ridge
+    are one solve."""
+    v_err, p_err = 0.0, np.zeros(len(grid))
+    for r in dict.fromkeys((ridge, *grid)):
+        lam = ridge_for(train.A, r)
+        want_v = r == ridge
+        rhs = np.column_stack([train.b, train.c]) if want_v else train.c
+        sol = ridge_solve(train.A, rhs, lam)
+        if want_v:
+            v_err = evaluate(sol[:, 0], f)
+            sol = sol[:, 1:]
+        for g, rg in enumerate(grid):
+            if rg == r:
+                p_err[g] = policy_error(sol, f)
+    return v_err, p_err
+
+
+def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...]) -> np.ndarray:
+    """The policy's error on fold f for every ridge of the grid, from its own statistics."""
+    Ap, cp, _ = train.policy_stats()
+    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r)), f, own=True)
+                     for r in grid])
 
 
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
-                   policy_ridges: tuple[float, ...]) -> HeldOut:
+                   policy_ridges: tuple[float, ...], value_basis_policy: bool = False
+                   ) -> HeldOut:
     """Leave-one-fold-out: for each fold f, fit to total - f (value with `ridge`, policy with
     every ridge of `policy_ridges`, all relative to mean(diag A) of the training sums) and
-    sum the errors on f. One solve per distinct ridge and fold."""
+    sum the errors on f. One solve per distinct ridge and fold.
+
+    value_basis_policy: for a policy in its own basis weighted like the value (rho), also
+    the errors of the value basis' policy, from the solves a run without the policy basis
+    makes: its value comes out of a joint solve with that policy, and so, bit for bit, does
+    this one's (at ridge 1e-8 a solve alone differs in the 8th digit)."""
     grid = tuple(policy_ridges)
     v_err, p_err, used = 0.0, np.zeros(len(grid)), 0
-    nan = HeldOut(math.nan, np.full(len(grid), math.nan))
+    ref_err = np.zeros(len(grid)) if value_basis_policy else None
+    nan = HeldOut(math.nan, np.full(len(grid), math.nan),
+                  None if ref_err is None else np.full(len(grid), math.nan))
     for f in folds:
         if f.n == 0:
             continue
         train = total.minus(f)
         if train.n_demos <= 0 or train.n <= 0:
             return nan
-        if train.separate_policy:   # the policy has its own (uniform) statistics
+        if train.own_policy_basis and ref_err is not None:
+            v, ref = _shared_basis_fold(train, f, ridge, grid)
+            v_err += v
+            ref_err += ref
+            p_err += _own_policy_fold(train, f, grid)
+        elif train.separate_policy:   # the policy has its own statistics (uniform, or basis)
             v_err += evaluate(ridge_solve(train.A, train.b, ridge_for(train.A, ridge)), f)
-            Ap, cp, _ = train.policy_stats()
-            for g, r in enumerate(grid):
-                sol = ridge_solve(Ap, cp, ridge_for(Ap, r))
-                p_err[g] += policy_error(sol, f, own=True)
-            used += 1
-            continue
-        for r in dict.fromkeys((ridge, *grid)):
-            lam = ridge_for(train.A, r)
-            want_v = r == ridge
-            rhs = np.column_stack([train.b, train.c]) if want_v else train.c
-            sol = ridge_solve(train.A, rhs, lam)
-            if want_v:
-                v_err += evaluate(sol[:, 0], f)
-                sol = sol[:, 1:]
-            for g, rg in enumerate(grid):
-                if rg == r:
-                    p_err[g] += policy_error(sol, f)
+            p_err += _own_policy_fold(train, f, grid)
+        else:
+            v, p = _shared_basis_fold(train, f, ridge, grid)
+            v_err += v
+            p_err += p
         used += 1
-    return HeldOut(v_err, p_err) if used else nan
+    return HeldOut(v_err, p_err, ref_err) if used else nan
 
 
 def rank_scores(scores: np.ndarray, eligible: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ from sas_pipe.select.demo import (
     demo_task,
     motor_activity,
 )
-from sas_pipe.select.stats import Stats, solve
+from sas_pipe.select.stats import Solution, Stats, ridge_for, solve
 from sas_pipe.select.tables import (
     check_numeric,
     feature_tables,
@@ -265,6 +265,29 @@ def _policy_ridge(cfg: SelectConfig, held: HeldOut | None) -> tuple[float, float
     return cfg.policy_ridges[g], float(held.policy[g])
 
 
+def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank: bool = True
+                 ) -> tuple[HeldOut | None, float, float, Solution]:
+    """(held-out errors or None with one fold, the policy's relative ridge, its held-out
+    error, the solve) of one (segment, abstraction) from its fold sums and their total.
+
+    With a policy basis of its own weighted like the value (rho), the value is solved as a
+    run without the policy basis solves it: jointly with the value basis' policy when that
+    run's policy ridge (chosen the same way, `HeldOut.value_basis_policy`) is the value's.
+    So the value fit and every criterion are the same bit for bit (with uniform weights
+    that run solves the value alone, as this one does)."""
+    shared = total.own_policy_basis and cfg.policy_weighting == "rho"
+    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges, shared)
+            if len(folds) > 1 else None)
+    pol_ridge, pol_err = _policy_ridge(cfg, held)
+    joint = False
+    if shared:
+        ref = None if held is None else HeldOut(held.value, held.value_basis_policy)
+        ref_ridge, _ = _policy_ridge(cfg, ref)
+        joint = ridge_for(total.A, ref_ridge) == ridge_for(total.A, cfg.ridge)
+    sol = solve(total, cfg.ridge, with_rank=with_rank, policy_ridge=pol_ridge, value_joint=joint)
+    return held, pol_ridge, pol_err, sol
+
+
 @dataclass(frozen=True)
 class FitItem:
     """One (segment, abstraction)'s solves as an engine task: its per-fold statistics (zeros
@@ -297,10 +320,7 @@ def fit_task(item: FitItem) -> FitResult:
         if here:
             total.add(f)
     folds = list(item.folds)
-    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges)
-            if len(folds) > 1 else None)
-    pol_ridge, pol_err = _policy_ridge(cfg, held)
-    sol = solve(total, cfg.ridge, policy_ridge=pol_ridge)
+    held, pol_ridge, pol_err, sol = fit_solution(folds, total, cfg)
     row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
            "bic": bic(sol.rss, total.q, total.sw, sol.edf),
            "heldout": held.value if held is not None else math.nan,

@@ -403,7 +403,7 @@ def policy_error(w_pi: np.ndarray, s: Stats, own: bool = False) -> float:
 
 
 def solve(s: Stats, ridge: float, with_rank: bool = True,
-          policy_ridge: float | None = None) -> Solution:
+          policy_ridge: float | None = None, value_joint: bool = False) -> Solution:
     """w = (A + lam I)^-1 b, w_pi = (A + lam_pi I)^-1 c, and the errors of Fig. 2 with the
     plain A.
 
@@ -415,6 +415,9 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
     whose error can only be measured on its own statistics (with its weighting). A singular A
     (rank < p, e.g. a segment shorter than the basis or basis functions the data never
     reaches) is solved with the ridge alone and flagged.
+    value_joint: for a policy in its own basis, solve the value jointly with c (the value
+    basis' policy), as a run without the policy basis does when its policy's ridge is the
+    value's: the same solve gives the same value weights to the last bit.
     """
     p = s.A.shape[0]
     lam = ridge_for(s.A, ridge)
@@ -433,7 +436,8 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
         sol = ridge_solve(s.A, np.column_stack([s.b, s.c]), lam)
         w, w_pi = sol[:, 0], sol[:, 1:]
     else:
-        w = ridge_solve(s.A, s.b, lam)
+        w = (ridge_solve(s.A, np.column_stack([s.b, s.c]), lam)[:, 0] if value_joint
+             else ridge_solve(s.A, s.b, lam))
         w_pi = ridge_solve(Ap, cp, lam_pi)
     e_value = value_error(w, s)
     # the paper's (rho-weighted), whatever the fit's weights; A is not a statistic of another
