@@ -128,8 +128,8 @@ def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
 def task_key(task: Task) -> str:
     """What a rollout's result depends on: the code that runs it (`_code_digest`), the log's
     content (its SHA-256: a touched log keeps its rollouts, a log with other bytes of the same
-    size does not), the segment, the fit (basis, policy basis and weights), the topics its programs read and
-    the horizon. A stored result with another key is stale. The role is not part of it: the
+    size does not), the segment, the fit (basis, policy basis and weights), the topics its
+    programs read and the horizon. A stored result with another key is stale. The role is not part of it: the
     same fit run as "chosen" by one invocation and as one of "all" by another is the same
     rollout."""
     log = Path(task.log)
@@ -141,7 +141,7 @@ def task_key(task: Task) -> str:
                  None if task.topics is None else sorted(task.topics.items())):
         h.update(repr(part).encode())
     # The policy's own basis: weights of one shape in two bases are two policies. Hashed only
-    # when present, so a fit without one keeps the key it had before the option existed.
+    # when present: a fit without one is keyed by the same parts as before the option.
     if fit is not None and fit.policy_basis is not None:
         h.update(repr(("policy_basis", fit.policy_basis.to_json())).encode())
     if fit is not None:

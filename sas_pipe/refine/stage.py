@@ -165,7 +165,7 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
                  cfg.batch_samples, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
                  goal_reward(), _log_ids(starts)):
         h.update(repr(part).encode())
-    # the policy's own basis, only when it has one: curves of a fit without keep their digest
+    # the policy's own basis, only when it has one: a fit without is digested as before
     if space.fit.policy_basis is not None:
         h.update(repr(("policy_basis", space.fit.policy_basis.to_json())).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
