@@ -43,7 +43,11 @@ def test_full_space_is_fitted_by_selects_rule(selected_run):
     assert full.basis.n_per_var == (max(2, 200 // len(full.basis.columns)),) * len(
         full.basis.columns)
     assert full.motor_columns == arm.motor_columns
-    assert full.w_policy.shape == (full.basis.n_basis, len(arm.motor_columns))
+    # the policy in the kind of basis select fitted the library spaces' in (--policy-basis)
+    assert (full.policy_basis is None) == (arm.policy_basis is None)
+    assert full.pi_basis.kind == arm.pi_basis.kind
+    assert full.pi_basis.columns == full.basis.columns
+    assert full.w_policy.shape == (full.pi_basis.n_basis, len(arm.motor_columns))
 
 
 def test_refine_cli_writes_curves_weights_figures_and_resumes(run_copy):

@@ -82,7 +82,8 @@ def test_heldout_errors_match_an_independent_refit_on_rows(tmp_path, basis, ridg
     lib = write_padded_run(tmp_path / "run", n, 5)
     cfg = SelectConfig(abstractions=lib, basis=basis, n_rbf=30, ridge=ridge, rho=rho,
                        policy_ridge=pol_ridge, policy_ridges=(pol_ridge,), heldout_folds=folds,
-                       trends=False, bootstrap_draws=0, policy_weighting=weighting)
+                       trends=False, bootstrap_draws=0, policy_weighting=weighting,
+                       policy_basis="same")   # the refit below is in the value's basis
 
     def policy_weights(T: int) -> np.ndarray:   # the policy fit's sample weights
         return weights(T, rho) if weighting == "rho" else np.ones(T)

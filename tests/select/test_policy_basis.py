@@ -140,8 +140,8 @@ def _select(run, lib, **kw):
 def test_stage_policy_basis(synthetic_run, weighting, policy_ridge):
     run, lib, _ = synthetic_run
     kw = {"policy_weighting": weighting, "policy_ridge": policy_ridge}
-    sel, fits, _ = _select(run, lib, **kw)
-    # the default is one basis: exactly what an explicit --policy-basis equal to --basis gives
+    sel, fits, _ = _select(run, lib, policy_basis="same", **kw)
+    # same is one basis: exactly what an explicit --policy-basis equal to --basis gives
     sel_same, fits_same, _ = _select(run, lib, policy_basis="rbf", **kw)
     assert sel.equals(sel_same) and fits.equals(fits_same)
     assert fits["policy_basis"].is_null().all()
