@@ -13,6 +13,12 @@ Two kinds (DESIGN.md "select"):
   function *is* the basis: the dense and the banded accumulations compute the same numbers.
   A null (NaN) variable contributes zeros.
 - `linear`: the raw columns (nulls as 0), no scaling, plus a constant 1.
+- `quadratic` (a policy basis; not the paper's): each column scaled by its declared range to
+  z = (x - mid) / half-width (so z is in [-1, 1] on the range, and the products below stay of
+  order one whatever the column's units), then z, every product z_i z_j with i <= j, and a
+  constant 1: n + n (n + 1) / 2 + 1 functions. A null contributes zeros (z = 0). It adds to the
+  linear policy the interactions a linear map cannot make (a turn that depends on heading
+  *and* lateral offset, a gripper that closes only near the hub), still without tiling.
 
 The constant is always the last function. `band(X)` gives the sparse form used by the fast
 accumulation (column indices and values, a fixed number per sample), `dense(X)` the full matrix.
@@ -29,7 +35,7 @@ import numpy as np
 from sas_pipe.errors import ConfigError
 from sas_pipe.select.stats import dense_from_band
 
-BASES = ("rbf", "linear")
+BASES = ("rbf", "linear", "quadratic")
 DEFAULT_N_RBF = 200
 DEFAULT_WIDTH_SPACINGS = 1.0
 DEFAULT_CUTOFF_WIDTHS = 3.0
@@ -39,9 +45,9 @@ DEFAULT_CUTOFF_WIDTHS = 3.0
 class Basis:
     """A basis over the sensor `columns` of one abstraction.
 
-    kind: "rbf" or "linear".
+    kind: "rbf", "linear" or "quadratic".
     columns: the sensor column names, in the order of the rows of X.
-    ranges: declared (lo, hi) per column (rbf only; empty for linear).
+    ranges: declared (lo, hi) per column (rbf and quadratic; empty for linear).
     n_per_var: RBFs per column (rbf only).
     width_spacings: Gaussian standard deviation in units of the centre spacing.
     cutoff_widths: truncation radius in units of the standard deviation.
@@ -63,6 +69,8 @@ class Basis:
                 raise ValueError("rbf basis needs one range and one count per column")
             offsets = np.concatenate([[0], np.cumsum(self.n_per_var)]).astype(int)
             object.__setattr__(self, "_offsets", tuple(int(o) for o in offsets))
+        if self.kind == "quadratic" and len(self.ranges) != len(self.columns):
+            raise ValueError("quadratic basis needs one range per column")
 
     # --- construction -------------------------------------------------------------------------
     @classmethod
@@ -79,11 +87,21 @@ class Basis:
     def linear(cls, columns: list[str] | tuple[str, ...]) -> Basis:
         return cls("linear", tuple(columns))
 
+    @classmethod
+    def quadratic(cls, columns: list[str] | tuple[str, ...],
+                  ranges: dict[str, tuple[float, float]]) -> Basis:
+        """z, z_i z_j (i <= j) and 1, z each column scaled by its declared range."""
+        rs = tuple((float(ranges[c][0]), float(ranges[c][1])) for c in columns)
+        return cls("quadratic", tuple(columns), rs)
+
     # --- description --------------------------------------------------------------------------
     @property
     def n_basis(self) -> int:
+        n = len(self.columns)
         if self.kind == "linear":
-            return len(self.columns) + 1
+            return n + 1
+        if self.kind == "quadratic":
+            return n + n * (n + 1) // 2 + 1
         return self._offsets[-1] + 1
 
     @property
@@ -94,7 +112,7 @@ class Basis:
     @property
     def nnz_per_sample(self) -> int:
         """Entries of the banded form per sample (fixed; some may hold zeros)."""
-        if self.kind == "linear":
+        if self.kind in ("linear", "quadratic"):
             return self.n_basis
         return len(self.columns) * self.band_width + 1
 
@@ -104,6 +122,8 @@ class Basis:
         if self.kind == "rbf":
             d.update(ranges=[list(r) for r in self.ranges], n_per_var=list(self.n_per_var),
                      width_spacings=self.width_spacings, cutoff_widths=self.cutoff_widths)
+        elif self.kind == "quadratic":
+            d.update(ranges=[list(r) for r in self.ranges])
         return d
 
     def to_json(self) -> str:
@@ -113,6 +133,9 @@ class Basis:
     def from_dict(cls, d: dict) -> Basis:
         if d["kind"] == "linear":
             return cls.linear(d["columns"])
+        if d["kind"] == "quadratic":
+            return cls("quadratic", tuple(d["columns"]),
+                       tuple(tuple(map(float, r)) for r in d["ranges"]))
         return cls("rbf", tuple(d["columns"]), tuple(tuple(map(float, r)) for r in d["ranges"]),
                    tuple(int(m) for m in d["n_per_var"]), float(d["width_spacings"]),
                    float(d["cutoff_widths"]))
@@ -135,6 +158,14 @@ class Basis:
             cols = np.broadcast_to(np.arange(self.n_basis), (T, self.n_basis)).copy()
             vals = np.ones((T, self.n_basis))
             vals[:, :-1] = np.nan_to_num(X, nan=0.0)
+            return cols, vals
+        if self.kind == "quadratic":
+            lo = np.array([a for a, _ in self.ranges])
+            hi = np.array([b for _, b in self.ranges])
+            z = np.nan_to_num((X - 0.5 * (lo + hi)) / (0.5 * (hi - lo)), nan=0.0)
+            i, j = np.triu_indices(len(self.columns))
+            vals = np.concatenate([z, z[:, i] * z[:, j], np.ones((T, 1))], axis=1)
+            cols = np.broadcast_to(np.arange(self.n_basis), (T, self.n_basis)).copy()
             return cols, vals
         L = self.band_width
         r = self.cutoff_widths * self.width_spacings

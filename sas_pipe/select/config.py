@@ -52,11 +52,12 @@ class SelectConfig(StageSettings):
         None, "Abstraction library TOML (default: the packaged 20-abstraction library).")
     basis: str = setting(
         "rbf", "rbf: Gaussian RBFs tiled per variable over its declared range; linear: the raw "
-        "columns plus a constant.", choices=BASES)
+        "columns plus a constant; quadratic: the range-scaled columns, their pairwise "
+        "products and squares, and a constant.", choices=BASES)
     policy_basis: str = setting(
         "linear", "Basis of the policy fit: same (the value fit's, --basis; the paper's) or "
-        "rbf/linear, built over the same state columns by the same rule. The value fit and "
-        "every selection criterion stay in --basis. Default linear: its policies succeed "
+        "rbf/linear/quadratic, built over the same state columns by the same rule. The value "
+        "fit and every selection criterion stay in --basis. Default linear: its policies succeed "
         "closed loop far more often (docs/select.md).", choices=POLICY_BASES)
     n_rbf: int = setting(
         DEFAULT_N_RBF, "RBF budget per abstraction, shared equally by its variables (plus one "

@@ -70,11 +70,13 @@ def _state_basis(kind: str, state: list[str] | tuple[str, ...], ranges: dict,
     if missing:
         raise InputFileError(ref, f"column {missing[0]!r} (abstraction {name!r}) has "
                              "no declared range in the 'sas_pipe.ranges' metadata; the "
-                             f"rbf basis ({option} rbf) needs one (or use {option} linear)")
+                             f"{kind} basis ({option} {kind}) needs one (or use {option} linear)")
     bad = [c for c in state if not ranges[c][1] > ranges[c][0]]
     if bad:
         raise InputFileError(ref, f"declared range of {bad[0]!r} is {ranges[bad[0]]}: "
                              "needs lo < hi")
+    if kind == "quadratic":
+        return Basis.quadratic(state, ranges)
     return Basis.rbf(state, ranges, cfg.n_rbf, cfg.width_spacings, cfg.cutoff_widths)
 
 

@@ -204,17 +204,17 @@ def test_fits_parquet_without_the_column_still_loads(tmp_path):
 
 def test_bad_policy_basis_is_one_line(tmp_path):
     with pytest.raises(ConfigError, match="policy_basis"):
-        SelectConfig(policy_basis="quadratic")
+        SelectConfig(policy_basis="cubic")
     runp, lib = select_run(tmp_path)
 
     def sas_pipe(*args):   # through the main group, which makes click's usage errors one line
         return CliRunner().invoke(main, ["select", *map(str, args)])
 
-    line = one_line_error(sas_pipe(runp, "--abstractions", lib, "--policy-basis", "quadratic"),
-                          "--policy-basis", "quadratic")
-    assert "same" in line and "linear" in line
-    one_line_error(sas_pipe(runp, "--abstractions", lib, "--config", "policy_basis=quadratic"),
-                   "policy_basis", "one of same, rbf, linear")
+    line = one_line_error(sas_pipe(runp, "--abstractions", lib, "--policy-basis", "cubic"),
+                          "--policy-basis", "cubic")
+    assert "same" in line and "linear" in line and "quadratic" in line
+    one_line_error(sas_pipe(runp, "--abstractions", lib, "--config", "policy_basis=cubic"),
+                   "policy_basis", "one of same, rbf, linear, quadratic")
     assert not (runp / "selection").exists()
 
 
