@@ -3,6 +3,7 @@ the demonstration's own and the rest the fitted policy's.
 
     python benchmarks/demonstrated_levels.py RUN_DIR --segment grasp [--spaces chosen]
         [--levels "m.arm.gripper;m.arm.q2;m.arm.gripper+m.arm.q2"] [--first K] [--demos 10]
+        [--first-frac 0,0.5,0.9]
 
 Each rollout is evaluate's own (`rollout.rollout`, horizon 1.5x the demonstrated length) from a
 held-out log's saved segment start (RUN/evaluate/logs, the first `--demos` by name), except that
@@ -11,7 +12,12 @@ by the ones the demonstrator sent at the same step of that log (its motor progra
 by `DemoTrack.actions`; after the demonstration's last step, its last level). An empty group
 (the default's first, "") is the plain policy. `--first K` replaces only the first K steps'
 levels (every named level of the program when the group is "all"): does the policy hold the
-demonstrated levels once it starts on them?
+demonstrated levels once it starts on them? `--first-frac F,...` hands over after the fraction F
+of each log's demonstrated segment length instead (one row per F; with `--levels all` the
+rollout follows the demonstration's path up to the hand-over, since the replay reproduces it,
+and the policy then starts from a demonstrated state that far into the segment): is the
+failure made early in the segment (success rises with F well before F = 1) or at its end? For
+approach the row also gives the end state's median |ex|, |ey| and |heading| (m, m, rad).
 
 A group whose replacement lifts the success rate names levels whose closed-loop behaviour is
 (part of) why the policy fails; one that does not, a level that is not the cause.
@@ -83,8 +89,23 @@ def absolute_fit(run: Path, fit, columns: list[str], ridge: float) -> np.ndarray
     return np.linalg.solve(A + lam * np.eye(A.shape[0]), P.T @ T)
 
 
+def end_state(segment: str, out: dict):
+    """An observer keeping the last visited state's approach errors in `out` (other segments:
+    nothing)."""
+    from sas_pipe.record.robot import wrap_angle
+
+    def observe(i, ep):
+        if segment != "approach":
+            return
+        pos, yaw = ep.robot.base_pose()
+        x_goal, y_goal = ep.demo.approach_goal()
+        out.update(ex=x_goal - float(pos[0]), ey=y_goal - float(pos[1]),
+                   heading=wrap_angle(-yaw))
+    return observe
+
+
 def run_with_levels(log, track, segment: str, fit, columns: list[str], first: int | None,
-                    absolute: np.ndarray | None = None):
+                    absolute: np.ndarray | None = None, observer=None):
     """One rollout; `columns` of the policy's levels replaced by the demonstration's, or, with
     `absolute` weights, by the absolute fit's output at the step's state."""
     levels = [c.replace("a.", "m.", 1) for c in fit.motor_columns]
@@ -117,7 +138,7 @@ def run_with_levels(log, track, segment: str, fit, columns: list[str], first: in
     Actuator.next_levels = next_levels
     OnlineFeatures.step = step
     try:
-        return R.rollout(log, track, segment, fit, horizon_factor=1.5)
+        return R.rollout(log, track, segment, fit, horizon_factor=1.5, observer=observer)
     finally:
         Actuator.next_levels = plain
         OnlineFeatures.step = plain_step
@@ -131,6 +152,8 @@ def main() -> None:
     ap.add_argument("--levels", default=";m.arm.gripper",
                     help="';'-separated groups of '+'-joined m columns, or 'all'")
     ap.add_argument("--first", type=int, default=None)
+    ap.add_argument("--first-frac", default="", help="','-separated fractions of each log's "
+                    "segment length after which the policy takes over (instead of --first)")
     ap.add_argument("--demos", type=int, default=10)
     ap.add_argument("--absolute", default="", help="'+'-joined m columns set by an absolute fit")
     ap.add_argument("--absolute-ridge", type=float, default=1e-3)
@@ -143,7 +166,8 @@ def main() -> None:
     loaded = [load_start_log(str(p)) for p in logs]
     print(f"run {run}, segment {args.segment}, {len(logs)} held-out starts "
           f"({logs[0].stem} .. {logs[-1].stem}), levels replaced "
-          f"{'at every step' if args.first is None else f'in the first {args.first} steps'}")
+          + ("up to each F of --first-frac" if args.first_frac else
+             "at every step" if args.first is None else f"in the first {args.first} steps"))
     print("| space | levels from the demonstration | successes | goal residuals |")
     print("| --- | --- | ---: | --- |")
     for space in space_names(run, args.segment, args.spaces):
@@ -157,6 +181,25 @@ def main() -> None:
             res = " ".join(f"{r.residual:.2f}" for r in results)
             print(f"| {space} | {' + '.join(cols)} from an absolute fit on the sensors (ridge "
                   f"{args.absolute_ridge:g}) | {ok}/{len(results)} | {res} |", flush=True)
+            continue
+        if args.first_frac:
+            cols = [c for c in args.levels.split("+") if c]
+            for frac in (float(f) for f in args.first_frac.split(",")):
+                results, ends = [], []
+                for log, track in loaded:
+                    first = round(frac * log.spans[args.segment].n_steps)
+                    end: dict = {}
+                    results.append(run_with_levels(log, track, args.segment, fit, cols, first,
+                                                   observer=end_state(args.segment, end)))
+                    ends.append(end)
+                ok = sum(r.success for r in results)
+                res = " ".join(f"{r.residual:.3f}" for r in results)
+                where = ""
+                if ends and ends[0]:
+                    where = "; end median " + ", ".join(
+                        f"|{k}| {np.median([abs(e[k]) for e in ends]):.4f}" for k in ends[0])
+                print(f"| {space} | {' + '.join(cols)} for the first {frac:g} of the segment | "
+                      f"{ok}/{len(results)} | {res}{where} |", flush=True)
             continue
         for group in args.levels.split(";"):
             cols = [c for c in group.split("+") if c]
