@@ -17,7 +17,7 @@ from sas_pipe.cliutil import (
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
 from sas_pipe.segment.consolidate import CONSOLIDATE
-from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES
+from sas_pipe.segment.viterbi import DRIVER_UNITS, MOTOR_MODES, MOTOR_VARIANCES
 
 
 @click.command("segment")
@@ -55,12 +55,23 @@ from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES
               default=SegmentConfig.same_program_penalty, show_default=True,
               help="Extra prior cost (nats) of a changepoint that keeps the motor program "
               "(the new segment's model drives the same program as the previous one's).")
+@click.option("--driver-penalty", type=float, default=SegmentConfig.driver_penalty,
+              show_default=True, help="Extra prior cost (nats) of a changepoint whose segments "
+              "on either side have the same driving set (read from the commands, not the "
+              "model); 0: off.")
+@click.option("--driver-unit", type=click.Choice(DRIVER_UNITS),
+              default=SegmentConfig.driver_unit, show_default=True,
+              help="The driving set is made of motor programs or of single command levels.")
+@click.option("--driver-active-frac", type=float, default=SegmentConfig.driver_active_frac,
+              show_default=True, help="A level drives in a segment when its RMS over "
+              "max(|lo|, |hi|) of its range exceeds this (select's rule).")
 @engine_options
 @output_options
 @reports_errors
 def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None, motor: str,
             motor_variance: str, motor_noise_scale: float, reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
             consolidate: str, consolidate_min_log_bf: float, same_program_penalty: float,
+            driver_penalty: float, driver_unit: str, driver_active_frac: float,
             engine: EngineConfig,
             out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
@@ -72,7 +83,9 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                         reward=reward, max_particles=max_particles, merge_on=merge_on,
                         min_segment_steps=min_segment_steps, consolidate=consolidate,
                         consolidate_min_log_bf=consolidate_min_log_bf,
-                        same_program_penalty=same_program_penalty)
+                        same_program_penalty=same_program_penalty,
+                        driver_penalty=driver_penalty, driver_unit=driver_unit,
+                        driver_active_frac=driver_active_frac)
     res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
     out.items(f"  {demo}: {part.height} segment(s): {' '.join(part['skill'].to_list())}"

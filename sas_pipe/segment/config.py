@@ -10,7 +10,12 @@ from pathlib import Path
 from sas_pipe.errors import ConfigError
 from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.evidence import RegressionPrior
-from sas_pipe.segment.viterbi import MOTOR_MODES, MOTOR_VARIANCES, ChangepointSettings
+from sas_pipe.segment.viterbi import (
+    DRIVER_UNITS,
+    MOTOR_MODES,
+    MOTOR_VARIANCES,
+    ChangepointSettings,
+)
 from sas_pipe.select.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
 
 REWARDS = ("task", "column")
@@ -60,6 +65,16 @@ class SegmentConfig:
         segment's model has the same motor program as the previous segment's model (an
         extension: changing skill inside one controller should need more evidence than
         switching controllers; docs/segment.md, "Same-program penalty"). 0: CST's prior.
+    driver_penalty: an extra log-prior cost (nats, >= 0) of a changepoint whose segments on
+        either side have the same driving set: the programs (driver_unit "program") or the
+        single command levels ("column") whose levels drive in the segment by select's
+        activity rule, read from the commands, not from the model that explains the segment
+        (an extension; docs/segment.md, "a penalty on the driving program"). 0: off. Not
+        together with same_program_penalty.
+    driver_unit: "program" or "column" (above).
+    driver_active_frac: a group drives in a segment when the largest root mean square about
+        zero of its levels, over max(|lo|, |hi|) of their declared range, exceeds this
+        (select's motor_active_frac and its default, docs/select.md "Eligibility").
     """
 
     features_dir: Path | None = None
@@ -84,6 +99,9 @@ class SegmentConfig:
     consolidate: str = "none"
     consolidate_min_log_bf: float = 0.0
     same_program_penalty: float = 0.0
+    driver_penalty: float = 0.0
+    driver_unit: str = "program"
+    driver_active_frac: float = 0.05
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
@@ -115,6 +133,21 @@ class SegmentConfig:
                 or self.same_program_penalty < 0):
             raise ConfigError("same_program_penalty", self.same_program_penalty,
                               "a finite number >= 0 (nats)")
+        if (isinstance(self.driver_penalty, bool)
+                or not isinstance(self.driver_penalty, (int, float))
+                or not math.isfinite(self.driver_penalty) or self.driver_penalty < 0):
+            raise ConfigError("driver_penalty", self.driver_penalty,
+                              "a finite number >= 0 (nats)")
+        if self.driver_penalty and self.same_program_penalty:
+            raise ConfigError("driver_penalty", self.driver_penalty,
+                              "0 when same_program_penalty is set (use one of the two)")
+        if self.driver_unit not in DRIVER_UNITS:
+            raise ConfigError("driver_unit", self.driver_unit, f"one of {', '.join(DRIVER_UNITS)}")
+        if (isinstance(self.driver_active_frac, bool)
+                or not isinstance(self.driver_active_frac, (int, float))
+                or not 0 < self.driver_active_frac < 1):
+            raise ConfigError("driver_active_frac", self.driver_active_frac,
+                              "a number in (0, 1)")
         if self.motor not in MOTOR_MODES:
             raise ConfigError("motor", self.motor, f"one of {', '.join(MOTOR_MODES)}")
         if self.motor_variance not in MOTOR_VARIANCES:
@@ -136,7 +169,8 @@ class SegmentConfig:
         return ChangepointSettings(self.max_particles, self.min_segment_steps,
                                    self.expected_segment_steps, self.return_prior,
                                    self.motor_prior, self.motor, self.motor_variance,
-                                   float(self.same_program_penalty))
+                                   float(self.same_program_penalty),
+                                   float(self.driver_penalty), float(self.driver_active_frac))
 
     def to_dict(self) -> dict:
         d = asdict(self)

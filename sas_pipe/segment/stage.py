@@ -31,8 +31,8 @@ from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import merge_adjacent
 from sas_pipe.segment.merge import ChainMerger, SegmentStats
-from sas_pipe.segment.tables import SegmentPlan, build_plan, load_demo, returns
-from sas_pipe.segment.viterbi import segment_demo
+from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
+from sas_pipe.segment.viterbi import FoundSegment, segment_demo, segment_demo_driver
 from sas_pipe.select.tables import feature_tables
 
 SEGMENTATION_DIR = "segmentation"
@@ -69,6 +69,9 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
+    if d["driver_penalty"] == 0:        # the same for the driving-program penalty
+        for k in ("driver_penalty", "driver_unit", "driver_active_frac"):
+            d.pop(k)
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
     return json.dumps(d, sort_keys=True)
 
@@ -81,8 +84,7 @@ def demo_task(item: DemoItem) -> int:
     d = load_demo(item.path, item.plan, item.cfg)
     R = returns(d.reward)
     try:
-        found = segment_demo(R, d.features, d.precisions, item.cfg.changepoints, d.motor, d.own,
-                             d.program)
+        found = search(d, R, item.cfg)
         found = merge_adjacent(d, R, found, item.cfg.changepoints, item.cfg.consolidate,
                                item.cfg.consolidate_min_log_bf)
     except ValueError as exc:
@@ -104,6 +106,15 @@ def demo_task(item: DemoItem) -> int:
         df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
                                         TABLE_DIGEST_KEY: digest})
     return len(rows)
+
+
+def search(d: DemoData, R: np.ndarray, cfg: SegmentConfig) -> list[FoundSegment]:
+    """The MAP segmentation of one loaded demonstration with cfg's changepoint prior."""
+    if cfg.driver_penalty:
+        return segment_demo_driver(R, d.features, d.precisions, cfg.changepoints, d.levels,
+                                   d.driver_groups(cfg.driver_unit), d.motor, d.own)
+    return segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
+                        d.program)
 
 
 def _complete(path: Path, settings: str, table_digest: str) -> bool:

@@ -106,6 +106,19 @@ class DemoData:
     motor: np.ndarray            # (T, C) motor levels scaled by their declared ranges
     own: np.ndarray              # (Q, C) bool: column c is (a copy of) one of q's program's
     program: np.ndarray | None = None   # (Q,) int: q's motor program, numbered in library order
+    levels: np.ndarray | None = None    # (T, C) motor levels scaled by max(|lo|, |hi|) (select's
+    #                                     activity scale; the driving-program penalty's input)
+    program_columns: tuple[np.ndarray, ...] | None = None   # each program's columns of motor
+
+    def driver_groups(self, unit: str) -> list[np.ndarray]:
+        """The groups whose activity makes a segment's driving set: each motor program's
+        command levels ("program") or each level on its own ("column")."""
+        if unit == "column":
+            return [np.array([c]) for c in range(self.motor.shape[1])]
+        if unit == "program":
+            assert self.program_columns is not None
+            return list(self.program_columns)
+        raise ValueError(f"driver unit must be program or column, not {unit!r}")
 
     @property
     def T(self) -> int:
@@ -171,8 +184,13 @@ def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
                 own[q, c] = True
     names = list(dict.fromkeys(m.motor for m in plan.models))
     program = np.array([names.index(m.motor) for m in plan.models], dtype=np.int64)
+    mag = np.maximum(np.abs(lo), np.abs(hi))
+    levels = raw / np.where(mag > 0, mag, 1.0)
+    cols_of = {m.motor: m.motor_columns for m in plan.models}
+    program_columns = tuple(np.array([motors.index(c) for c in cols_of[p]], dtype=np.int64)
+                            for p in names)
     return DemoData(str(ids[0]) if ids else path.stem, steps, reward, feats, lam, motor, own,
-                    program)
+                    program, levels, program_columns)
 
 
 def task_reward(T: int, goal_reward: float) -> np.ndarray:

@@ -42,6 +42,7 @@ from sas_pipe.segment.evidence import (
 
 MOTOR_MODES = ("none", "active", "policy")
 MOTOR_VARIANCES = ("segment", "known", "known-idle")
+DRIVER_UNITS = ("program", "column")
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,8 @@ class ChangepointSettings:
     motor: str
     motor_variance: str = "segment"
     same_program_penalty: float = 0.0
+    driver_penalty: float = 0.0
+    driver_active_frac: float = 0.05
 
     def motor_evidence(self, logdet_ratio, quad, yy, n, idle: bool = False):
         """log evidence of motor columns from their statistics. Their noise variance is per
@@ -106,6 +109,9 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
     With penalty 0 every prefix is max_p MAP[s, p], the single MAP[s] of the search without
     it, so the output is the same.
     """
+    if cfg.driver_penalty != 0:
+        raise ValueError("the driving-program penalty needs segment_demo_driver (and the "
+                         "command levels)")
     T = len(y)
     Q = phi.shape[0]
     if cfg.motor != "none":
@@ -213,3 +219,123 @@ def _log_evidence(run: RunningEvidence, sums: np.ndarray, cfg: ChangepointSettin
         drive = cfg.motor_evidence(np.log1p(nn / lc), s * s / (lc + nn), yy, nn)
     motor_ev = np.where(own[None, :, :], drive, idle).sum(axis=2)
     return ev + motor_ev
+
+
+def driver_signatures(ssq: np.ndarray, n: np.ndarray, groups: list[np.ndarray],
+                      frac: float) -> np.ndarray:
+    """Each hypothesis' driving set as a bit mask: bit g is set when group g of the command
+    levels drives in the segment, i.e. the largest root mean square about zero of its columns
+    (levels scaled by max(|lo|, |hi|) of their declared range) exceeds `frac` (select's
+    motor_activity rule and threshold, docs/select.md "Eligibility").
+
+    ssq: (K, C) each segment's sum of squared scaled levels; n: (K,) its length.
+    Returns (K,) int64."""
+    rms2 = ssq / np.maximum(n, 1.0)[:, None]
+    sig = np.zeros(len(n), dtype=np.int64)
+    for g, cols in enumerate(groups):
+        on = rms2[:, cols].max(axis=1) > frac * frac if len(cols) else np.zeros(len(n), bool)
+        sig |= on.astype(np.int64) << g
+    return sig
+
+
+def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
+                        cfg: ChangepointSettings, levels: np.ndarray,
+                        groups: list[np.ndarray], motor: np.ndarray | None = None,
+                        own: np.ndarray | None = None) -> list[FoundSegment]:
+    """MAP segmentation with the driving-program penalty (docs/segment.md, "Extension: a
+    penalty on the driving program").
+
+    As segment_demo, but a changepoint costs `cfg.driver_penalty` more when the segments on
+    either side have the same driving set: the set of command-level groups (programs, or
+    single columns) that drive in the segment by select's activity rule
+    (`driver_signatures`), a function of the segment's commands alone, not of the model
+    that explains it. levels: (T, C) the command levels scaled by max(|lo|, |hi|);
+    groups: the column indices of each group (at most 62).
+
+    The prior then depends on the driving sets of neighbouring segments, so MAP[t] is kept
+    per driving set of the segment ending at t-1. A segment that starts at s and has the
+    set D needs only max_D' MAP[s, D'] - penalty [D' == D], which the two best entries of
+    MAP[s] with different sets give exactly (if the best has a set other than D, it is the
+    best; else the better of the best minus the penalty and the second best). So each step
+    keeps two entries, and the recursion is exact over (step, driving set); only the
+    particle bound prunes, as in segment_demo.
+    """
+    T = len(y)
+    Q = phi.shape[0]
+    if len(groups) > 62:
+        raise ValueError(f"{len(groups)} driving groups; at most 62")
+    if cfg.motor != "none":
+        if motor is None or own is None:
+            raise ValueError("motor evidence needs the motor columns and their owners")
+        targets = np.column_stack([y, motor])
+    else:
+        targets = y[:, None]
+    levels = np.asarray(levels, dtype=np.float64)
+    penalty = cfg.driver_penalty
+    C = targets.shape[1]
+    K = cfg.max_particles
+    run = RunningEvidence(lam, C, K)
+    p_end = 1.0 / cfg.expected_segment_steps
+    log_pq = -math.log(Q)
+    START = -1                                     # the set "before" the first segment
+    # the two best entries per step with different driving sets: value, set, and how the
+    # entry was reached (segment start, model, which entry of the start it extends, evidence)
+    val = np.full((T + 1, 2), -np.inf)
+    sig_of = np.full((T + 1, 2), -2, dtype=np.int64)
+    back_start = np.full((T + 1, 2), -1, dtype=np.int64)
+    back_model = np.full((T + 1, 2), -1, dtype=np.int64)
+    back_rank = np.full((T + 1, 2), -1, dtype=np.int64)
+    back_ev = np.full((T + 1, 2), np.nan)
+    val[0, 0], sig_of[0, 0] = 0.0, START
+    starts = np.full(K, -1, dtype=np.int64)
+    weight = np.full(K, -np.inf)
+    sums = np.zeros((K, C))
+    ssq = np.zeros((K, levels.shape[1]))
+    for t in range(T):
+        if np.isfinite(val[t, 0]):
+            free = np.flatnonzero(starts < 0)
+            slot = int(free[0]) if len(free) else int(np.argmin(weight))
+            run.reset(slot)
+            starts[slot], sums[slot], ssq[slot] = t, 0.0, 0.0
+        run.update(phi[:, t, :], targets[t])
+        sums += targets[t]
+        ssq += levels[t] * levels[t]
+        live = starts >= 0
+        s0 = np.maximum(starts, 0)
+        sig = driver_signatures(ssq, run.n, groups, cfg.driver_active_frac)
+        # the best prefix of each hypothesis for its segment's driving set
+        first, second = val[s0, 0], val[s0, 1]
+        hit = sig_of[s0, 0] == sig
+        via_second = hit & (second > first - penalty)
+        prefix = np.where(hit, np.where(via_second, second, first - penalty), first)
+        rank = np.where(via_second, 1, 0)
+        ev = _log_evidence(run, sums, cfg, own)                       # (K, Q)
+        length = (t - starts + 1).astype(np.float64)
+        log_g, log_survive = _log_geometric(length, p_end)
+        base = np.where(live[:, None], ev + log_pq + prefix[:, None], -np.inf)
+        end = np.where((length >= cfg.min_segment_steps)[:, None], base + log_g[:, None], -np.inf)
+        q_best = np.argmax(end, axis=1)                                # first model on ties
+        e_best = end[np.arange(K), q_best]
+        # per driving set the best hypothesis (first slot on ties), then the two best sets
+        entries: dict[int, int] = {}
+        for k in np.flatnonzero(np.isfinite(e_best)):
+            d = int(sig[k])
+            if d not in entries or e_best[k] > e_best[entries[d]]:
+                entries[d] = int(k)
+        ranked = sorted(entries.items(), key=lambda kv: (-e_best[kv[1]], kv[1]))[:2]
+        for r, (d, k) in enumerate(ranked):
+            q = int(q_best[k])
+            val[t + 1, r], sig_of[t + 1, r] = e_best[k], d
+            back_start[t + 1, r], back_model[t + 1, r] = starts[k], q
+            back_rank[t + 1, r], back_ev[t + 1, r] = rank[k], ev[k, q]
+        weight = np.where(live, base.max(axis=1) + log_survive, -np.inf)
+    if not np.isfinite(val[T, 0]):
+        raise ValueError(f"{T} steps is shorter than the minimum segment "
+                         f"({cfg.min_segment_steps} steps)")
+    out = []
+    t, r = T, 0
+    while t > 0:
+        s = int(back_start[t, r])
+        out.append(FoundSegment(s, t - 1, int(back_model[t, r]), float(back_ev[t, r])))
+        t, r = s, int(back_rank[t, r])
+    return out[::-1]
