@@ -17,7 +17,7 @@ from sas_pipe.cliutil import (
 from sas_pipe.engine import EngineConfig
 from sas_pipe.segment.config import MERGE_ON, REWARDS, SegmentConfig
 from sas_pipe.segment.consolidate import CONSOLIDATE
-from sas_pipe.segment.viterbi import DRIVER_UNITS, MOTOR_MODES, MOTOR_VARIANCES
+from sas_pipe.segment.viterbi import DRIVER_IDLE, DRIVER_UNITS, MOTOR_MODES, MOTOR_VARIANCES
 
 
 @click.command("segment")
@@ -65,6 +65,10 @@ from sas_pipe.segment.viterbi import DRIVER_UNITS, MOTOR_MODES, MOTOR_VARIANCES
 @click.option("--driver-active-frac", type=float, default=SegmentConfig.driver_active_frac,
               show_default=True, help="A level drives in a segment when its RMS over "
               "max(|lo|, |hi|) of its range exceeds this (select's rule).")
+@click.option("--driver-idle", type=click.Choice(DRIVER_IDLE),
+              default=SegmentConfig.driver_idle, show_default=True,
+              help="A segment in which nothing drives: its own (empty) driving set, or "
+              "penalised (a changepoint next to it costs --driver-penalty too).")
 @engine_options
 @output_options
 @reports_errors
@@ -72,7 +76,7 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
             motor_variance: str, motor_noise_scale: float, reward: str, max_particles: int, merge_on: str, min_segment_steps: int,
             consolidate: str, consolidate_min_log_bf: float, same_program_penalty: float,
             driver_penalty: float, driver_unit: str, driver_active_frac: float,
-            engine: EngineConfig,
+            driver_idle: str, engine: EngineConfig,
             out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
@@ -85,7 +89,7 @@ def command(run_dir: Path, features_dir: Path | None, abstractions: Path | None,
                         consolidate_min_log_bf=consolidate_min_log_bf,
                         same_program_penalty=same_program_penalty,
                         driver_penalty=driver_penalty, driver_unit=driver_unit,
-                        driver_active_frac=driver_active_frac)
+                        driver_active_frac=driver_active_frac, driver_idle=driver_idle)
     res, failed = batch_result(segment, run_dir, cfg, engine)
     seg = res.segments
     out.items(f"  {demo}: {part.height} segment(s): {' '.join(part['skill'].to_list())}"

@@ -11,6 +11,7 @@ from sas_pipe.errors import ConfigError
 from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.evidence import RegressionPrior
 from sas_pipe.segment.viterbi import (
+    DRIVER_IDLE,
     DRIVER_UNITS,
     MOTOR_MODES,
     MOTOR_VARIANCES,
@@ -75,6 +76,9 @@ class SegmentConfig:
     driver_active_frac: a group drives in a segment when the largest root mean square about
         zero of its levels, over max(|lo|, |hi|) of their declared range, exceeds this
         (select's motor_active_frac and its default, docs/select.md "Eligibility").
+    driver_idle: "set" (a segment in which nothing drives has the empty driving set, a set
+        like any other) or "penalised" (a changepoint next to such a segment costs
+        driver_penalty too: nothing drives there, so it is no skill of its own).
     """
 
     features_dir: Path | None = None
@@ -102,6 +106,7 @@ class SegmentConfig:
     driver_penalty: float = 0.0
     driver_unit: str = "program"
     driver_active_frac: float = 0.05
+    driver_idle: str = "set"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
@@ -143,6 +148,8 @@ class SegmentConfig:
                               "0 when same_program_penalty is set (use one of the two)")
         if self.driver_unit not in DRIVER_UNITS:
             raise ConfigError("driver_unit", self.driver_unit, f"one of {', '.join(DRIVER_UNITS)}")
+        if self.driver_idle not in DRIVER_IDLE:
+            raise ConfigError("driver_idle", self.driver_idle, f"one of {', '.join(DRIVER_IDLE)}")
         if (isinstance(self.driver_active_frac, bool)
                 or not isinstance(self.driver_active_frac, (int, float))
                 or not 0 < self.driver_active_frac < 1):
@@ -170,7 +177,8 @@ class SegmentConfig:
                                    self.expected_segment_steps, self.return_prior,
                                    self.motor_prior, self.motor, self.motor_variance,
                                    float(self.same_program_penalty),
-                                   float(self.driver_penalty), float(self.driver_active_frac))
+                                   float(self.driver_penalty), float(self.driver_active_frac),
+                                   self.driver_idle)
 
     def to_dict(self) -> dict:
         d = asdict(self)

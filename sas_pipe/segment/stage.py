@@ -70,8 +70,10 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
     if d["driver_penalty"] == 0:        # the same for the driving-program penalty
-        for k in ("driver_penalty", "driver_unit", "driver_active_frac"):
+        for k in ("driver_penalty", "driver_unit", "driver_active_frac", "driver_idle"):
             d.pop(k)
+    elif d["driver_idle"] == "set":     # runs made before the field stay valid
+        d.pop("driver_idle")
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
     return json.dumps(d, sort_keys=True)
 

@@ -43,6 +43,7 @@ from sas_pipe.segment.evidence import (
 MOTOR_MODES = ("none", "active", "policy")
 MOTOR_VARIANCES = ("segment", "known", "known-idle")
 DRIVER_UNITS = ("program", "column")
+DRIVER_IDLE = ("set", "penalised")
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,7 @@ class ChangepointSettings:
     same_program_penalty: float = 0.0
     driver_penalty: float = 0.0
     driver_active_frac: float = 0.05
+    driver_idle: str = "set"
 
     def motor_evidence(self, logdet_ratio, quad, yy, n, idle: bool = False):
         """log evidence of motor columns from their statistics. Their noise variance is per
@@ -252,13 +254,18 @@ def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
     that explains it. levels: (T, C) the command levels scaled by max(|lo|, |hi|);
     groups: the column indices of each group (at most 62).
 
+    With cfg.driver_idle "penalised" a changepoint also costs the penalty when either
+    segment's driving set is empty (nothing drives there: no controller of its own, and
+    select finds no eligible space for it); with "set" the empty set is a set like another.
+
     The prior then depends on the driving sets of neighbouring segments, so MAP[t] is kept
     per driving set of the segment ending at t-1. A segment that starts at s and has the
-    set D needs only max_D' MAP[s, D'] - penalty [D' == D], which the two best entries of
-    MAP[s] with different sets give exactly (if the best has a set other than D, it is the
-    best; else the better of the best minus the penalty and the second best). So each step
-    keeps two entries, and the recursion is exact over (step, driving set); only the
-    particle bound prunes, as in segment_demo.
+    set D needs only max_D' MAP[s, D'] - penalty [D' penalised next to D]; at most two sets
+    D' are penalised next to a given D (D itself and, with "penalised", the empty set), so
+    the M = 2 (3 with "penalised") best entries of MAP[s] with different sets give it
+    exactly: the best unpenalised entry is among them, and a penalised entry matters only
+    when it is the best. So each step keeps M entries, and the recursion is exact over
+    (step, driving set); only the particle bound prunes, as in segment_demo.
     """
     T = len(y)
     Q = phi.shape[0]
@@ -277,15 +284,17 @@ def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
     run = RunningEvidence(lam, C, K)
     p_end = 1.0 / cfg.expected_segment_steps
     log_pq = -math.log(Q)
+    idle_rule = cfg.driver_idle == "penalised"
+    M = 3 if idle_rule else 2
     START = -1                                     # the set "before" the first segment
-    # the two best entries per step with different driving sets: value, set, and how the
+    # the M best entries per step with different driving sets: value, set, and how the
     # entry was reached (segment start, model, which entry of the start it extends, evidence)
-    val = np.full((T + 1, 2), -np.inf)
-    sig_of = np.full((T + 1, 2), -2, dtype=np.int64)
-    back_start = np.full((T + 1, 2), -1, dtype=np.int64)
-    back_model = np.full((T + 1, 2), -1, dtype=np.int64)
-    back_rank = np.full((T + 1, 2), -1, dtype=np.int64)
-    back_ev = np.full((T + 1, 2), np.nan)
+    val = np.full((T + 1, M), -np.inf)
+    sig_of = np.full((T + 1, M), -2, dtype=np.int64)
+    back_start = np.full((T + 1, M), -1, dtype=np.int64)
+    back_model = np.full((T + 1, M), -1, dtype=np.int64)
+    back_rank = np.full((T + 1, M), -1, dtype=np.int64)
+    back_ev = np.full((T + 1, M), np.nan)
     val[0, 0], sig_of[0, 0] = 0.0, START
     starts = np.full(K, -1, dtype=np.int64)
     weight = np.full(K, -np.inf)
@@ -303,12 +312,15 @@ def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
         live = starts >= 0
         s0 = np.maximum(starts, 0)
         sig = driver_signatures(ssq, run.n, groups, cfg.driver_active_frac)
-        # the best prefix of each hypothesis for its segment's driving set
-        first, second = val[s0, 0], val[s0, 1]
-        hit = sig_of[s0, 0] == sig
-        via_second = hit & (second > first - penalty)
-        prefix = np.where(hit, np.where(via_second, second, first - penalty), first)
-        rank = np.where(via_second, 1, 0)
+        # the best prefix of each hypothesis for its segment's driving set (ties: the
+        # better-ranked entry, so penalty 0 takes the best, as segment_demo does)
+        prev = sig_of[s0]                                             # (K, M)
+        hit = prev == sig[:, None]
+        if idle_rule:
+            hit |= ((prev == 0) | (sig[:, None] == 0)) & (prev != START)
+        cand = val[s0] - np.where(hit, penalty, 0.0)
+        rank = np.argmax(cand, axis=1)
+        prefix = cand[np.arange(K), rank]
         ev = _log_evidence(run, sums, cfg, own)                       # (K, Q)
         length = (t - starts + 1).astype(np.float64)
         log_g, log_survive = _log_geometric(length, p_end)
@@ -322,7 +334,7 @@ def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
             d = int(sig[k])
             if d not in entries or e_best[k] > e_best[entries[d]]:
                 entries[d] = int(k)
-        ranked = sorted(entries.items(), key=lambda kv: (-e_best[kv[1]], kv[1]))[:2]
+        ranked = sorted(entries.items(), key=lambda kv: (-e_best[kv[1]], kv[1]))[:M]
         for r, (d, k) in enumerate(ranked):
             q = int(q_best[k])
             val[t + 1, r], sig_of[t + 1, r] = e_best[k], d

@@ -27,12 +27,13 @@ QUIET = EngineConfig(progress=False)
 GROUPS = [np.array([0]), np.array([1])]     # two programs of one command level each
 
 
-def small_demo(seed: int, T: int = 12) -> tuple[DemoData, np.ndarray]:
+def small_demo(seed: int, T: int = 12, gap: int = 0) -> tuple[DemoData, np.ndarray]:
     """T steps, 3 models of 2 random features and a constant. The return follows model 0's
     features for the first third, model 1's after; the first command level drives at 0.5 in
     the first third and at -0.3 in the second (a new set-point of the same program), the
     second level at 0.4 in the last third: the planted driving sets are {0}, {0}, {1}, and
-    at penalty 0 the MAP cuts at both, so a large penalty must remove or move the first."""
+    at penalty 0 the MAP cuts at both, so a large penalty must remove or move the first.
+    With `gap`, the second level starts `gap` steps late: nothing drives in between."""
     rng = np.random.default_rng(seed)
     Q, N = 3, 3
     feats = np.ones((Q, T, N))
@@ -42,7 +43,7 @@ def small_demo(seed: int, T: int = 12) -> tuple[DemoData, np.ndarray]:
     R += 0.05 * rng.standard_normal(T)
     lev0 = np.r_[np.full(a, 0.5), np.full(b - a, -0.3), np.zeros(T - b)]
     lev0 += 0.01 * rng.standard_normal(T)
-    lev1 = np.r_[np.zeros(b), np.full(T - b, 0.4)] + 0.01 * rng.standard_normal(T)
+    lev1 = np.r_[np.zeros(b + gap), np.full(T - b - gap, 0.4)] + 0.01 * rng.standard_normal(T)
     motor = np.column_stack([lev0, lev1])
     own = np.array([[True, False], [True, False], [False, True]])
     lam = np.tile([1e-2, 1e-2, 1e-8], (Q, 1))
@@ -68,9 +69,13 @@ def test_the_driving_set_is_the_groups_whose_rms_level_exceeds_the_threshold():
     assert driver_signatures(ssq, n, [np.array([0, 1])], 0.05).tolist() == [1, 1, 1]
 
 
-def all_segmentations(d: DemoData, R: np.ndarray, cfg: SegmentConfig):
+def penalised(a: int, b: int, idle: str) -> bool:
+    return a == b or (idle == "penalised" and (a == 0 or b == 0))
+
+
+def all_segmentations(d: DemoData, R: np.ndarray, cfg: SegmentConfig, idle: str = "set"):
     """Every segmentation into segments of at least min_segment_steps, every model
-    assignment: (log probability without the penalty, same-driver changepoints, segments)."""
+    assignment: (log probability without the penalty, penalised changepoints, segments)."""
     cp = cfg.changepoints
     T, Q = len(R), d.features.shape[0]
     p = 1.0 / cfg.expected_segment_steps
@@ -80,7 +85,7 @@ def all_segmentations(d: DemoData, R: np.ndarray, cfg: SegmentConfig):
         bounds = np.cumsum((0,) + parts)
         spans = [(int(bounds[i]), int(bounds[i + 1]) - 1) for i in range(len(parts))]
         sigs = [signature(d.levels, s, e) for s, e in spans]
-        same = sum(int(a == b) for a, b in itertools.pairwise(sigs))
+        same = sum(int(penalised(a, b, idle)) for a, b in itertools.pairwise(sigs))
         for models in itertools.product(range(Q), repeat=len(spans)):
             score = sum(math.log(p) + (e - s) * math.log1p(-p) - math.log(Q) + ev[s, e][q]
                         for (s, e), q in zip(spans, models))
@@ -88,14 +93,17 @@ def all_segmentations(d: DemoData, R: np.ndarray, cfg: SegmentConfig):
     return out
 
 
-@pytest.mark.parametrize("seed", [0, 1, 23])
-def test_the_search_finds_the_brute_force_map_under_every_penalty(seed):
-    d, R = small_demo(seed)
-    every = all_segmentations(d, R, SegmentConfig(min_segment_steps=2))
+@pytest.mark.parametrize("seed, gap, idle", [(0, 0, "set"), (1, 0, "set"), (23, 0, "set"),
+                                             (0, 2, "set"), (0, 2, "penalised"),
+                                             (1, 2, "penalised"), (4, 3, "penalised")])
+def test_the_search_finds_the_brute_force_map_under_every_penalty(seed, gap, idle):
+    d, R = small_demo(seed, gap=gap)
+    every = all_segmentations(d, R, SegmentConfig(min_segment_steps=2), idle)
     winners = set()
     for penalty in (0.0, 8.0, 30.0, 45.0, 100.0, 1e4):
         # 20 particles > 12 steps: nothing is pruned, so the search must be exact
-        cfg = SegmentConfig(min_segment_steps=2, max_particles=20, driver_penalty=penalty)
+        cfg = SegmentConfig(min_segment_steps=2, max_particles=20, driver_penalty=penalty,
+                            driver_idle=idle)
         scores = [(base - penalty * same, seg) for base, same, seg in every]
         best = max(s for s, _ in scores)
         argmax = {seg for s, seg in scores if s > best - 1e-6}
@@ -106,9 +114,29 @@ def test_the_search_finds_the_brute_force_map_under_every_penalty(seed):
         assert got in argmax
         winners.add(got)
     assert len(winners) >= 2          # the penalty changes the answer
-    # with a prohibitive penalty no two neighbouring segments share a driving set
+    # with a prohibitive penalty no two neighbouring segments share a driving set (and with
+    # "penalised" none next to another is idle)
     sigs = [signature(d.levels, s, e) for s, e, _ in got]
-    assert all(a != b for a, b in itertools.pairwise(sigs))
+    assert not any(penalised(a, b, idle) for a, b in itertools.pairwise(sigs))
+
+
+def test_an_idle_segment_is_penalised_only_with_the_idle_rule(tmp_path):
+    # "ABA" with B's command level at zero: nothing drives in steps 60..89, so the driving
+    # sets are {nav}, {}, {nav}: two driver changes under "set", two penalised changepoints
+    # under "penalised" (and nav is the only program that ever drives, so no cut survives)
+    lib = write_library(tmp_path)
+    df = planted_table([60, 30, 60], "ABA", seed=1)
+    q0 = df["m.arm.q0"].to_numpy().copy()
+    q0[60:90] -= 0.5
+    write_table(df.with_columns(pl.Series("m.arm.q0", q0)),
+                tmp_path / "run" / "features" / "d.parquet")
+    starts = {}
+    for idle in ("set", "penalised"):
+        starts[idle] = segment(tmp_path / "run", SegmentConfig(
+            abstractions=lib, driver_penalty=1e6, driver_idle=idle), QUIET).segments[
+            "start_step"].to_list()
+    assert starts["set"] == [0, 60, 90]
+    assert starts["penalised"] == [0]
 
 
 def test_the_penalty_is_not_dodged_by_another_model():
@@ -140,9 +168,12 @@ def test_penalty_zero_is_the_search_without_it_exactly(tmp_path, motor, particle
     R = returns(d.reward)
     want = reference_single_map(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)
     for unit in ("program", "column"):
-        got = segment_demo_driver(R, d.features, d.precisions, cfg.changepoints, d.levels,
-                                  d.driver_groups(unit), d.motor, d.own)
-        assert got == want       # starts, ends, models and evidences, bit for bit
+        for idle in ("set", "penalised"):
+            c = SegmentConfig(abstractions=cfg.abstractions, motor=motor,
+                              max_particles=particles, min_segment_steps=5, driver_idle=idle)
+            got = segment_demo_driver(R, d.features, d.precisions, c.changepoints, d.levels,
+                                      d.driver_groups(unit), d.motor, d.own)
+            assert got == want       # starts, ends, models and evidences, bit for bit
 
 
 def test_the_switch_off_leaves_the_output_and_files_as_they_were(tmp_path):
@@ -216,12 +247,16 @@ def test_settings_fingerprint_only_changes_when_the_penalty_is_on():
     on = settings_fingerprint(SegmentConfig(driver_penalty=50.0))
     assert on != base
     assert on != settings_fingerprint(SegmentConfig(driver_penalty=50.0, driver_unit="column"))
+    assert "driver_idle" not in on      # files made before the idle rule stay valid
+    assert on != settings_fingerprint(SegmentConfig(driver_penalty=50.0,
+                                                    driver_idle="penalised"))
 
 
 @pytest.mark.parametrize("field, value", [
     ("driver_penalty", -1.0), ("driver_penalty", math.nan), ("driver_penalty", math.inf),
     ("driver_penalty", "10"), ("driver_penalty", True), ("driver_unit", "model"),
-    ("driver_active_frac", 0.0), ("driver_active_frac", 1.5), ("driver_active_frac", "x")])
+    ("driver_active_frac", 0.0), ("driver_active_frac", 1.5), ("driver_active_frac", "x"),
+    ("driver_idle", "joins")])
 def test_bad_setting_is_a_one_line_error(field, value):
     with pytest.raises(ConfigError, match=field) as err:
         SegmentConfig(**{field: value})
