@@ -15,6 +15,11 @@ declared range, exceeds driver_active_frac; sas_pipe.segment.viterbi.driver_sign
 for the changes of set, which groups flip. A changepoint whose two sides have the same set is
 one the penalty can remove; one between different sets it cannot.
 
+Also (not with --phases) every group that flips at a changepoint (drives on one side, not on
+the other), by whether the changepoint is a recorded boundary and whether the flip is marginal:
+the driving side's RMS below 1.5 x the threshold or the idle side's above 2/3 of it, i.e.
+a boundary placed where a level just crosses the threshold.
+
 --phases: the same for the demonstrator's own chain (the log cut at every recorded boundary
 and every phase change): which of its boundaries would be changes of driving set, i.e. what
 the penalty can keep and what it can remove if the search cut where the demonstrator switches.
@@ -77,7 +82,8 @@ def main() -> None:
               else [c.removeprefix("m.") for c in plan.motor_columns])
     seg = None if args.phases else pl.read_parquet(
         args.run / "segmentation" / "segments.parquet")
-    kinds, flips, sets = Counter(), Counter(), Counter()
+    kinds, flips, sets, margin = Counter(), Counter(), Counter(), Counter()
+    frac = args.active_frac
     for f in files:
         d = load_demo(f, plan, cfg)
         groups = d.driver_groups(args.unit)
@@ -100,7 +106,9 @@ def main() -> None:
             starts = [s - first for s in g["start_step"].to_list()]
             ends = [e - first for e in g["end_step"].to_list()]
             names = None
-        sig = [signature(d.levels, s, e, groups, args.active_frac) for s, e in zip(starts, ends)]
+        sig = [signature(d.levels, s, e, groups, frac) for s, e in zip(starts, ends)]
+        rms = [np.sqrt((d.levels[s:e + 1] ** 2).mean(axis=0)) for s, e in zip(starts, ends)]
+        level = [[float(r[c].max()) for c in groups] for r in rms]
         if args.phases:
             for n, s in zip(names, sig):
                 sets[(n, names_of(s, labels))] += 1
@@ -115,6 +123,12 @@ def main() -> None:
             else:
                 kind = f"neither, in {lab[b]}"
             same = sig[i - 1] == sig[i]
+            for gi in range(len(groups)):
+                x, y = level[i - 1][gi], level[i][gi]
+                if (x > frac) != (y > frac):
+                    marginal = max(x, y) < 1.5 * frac or min(x, y) > frac / 1.5
+                    margin[("recorded" if kind.startswith("recorded") else "other",
+                            "marginal" if marginal else "clear")] += 1
             kinds[(kind, "same set" if same else "other set")] += 1
             if not same and not kind.startswith("recorded"):
                 flips[(kind, names_of(sig[i - 1] ^ sig[i], labels))] += 1
@@ -134,6 +148,8 @@ def main() -> None:
         for (n, s), c in sorted(sets.items()):
             print(f"  {n:28s} {s:40s} {c}")
     else:
+        print("group flips at the changepoints: " + ", ".join(
+            f"{k} {m} {n}" for (k, m), n in sorted(margin.items())))
         print("the groups that flip at a change of set, off the recorded boundaries:")
         for (kind, x), n in sorted(flips.items()):
             print(f"  {kind:40s} {x:50s} {n}")
