@@ -2,6 +2,7 @@
 
     python benchmarks/segment_driver.py RUN --conditions FILE [--unit program|column]
     python benchmarks/segment_driver.py RUN --conditions FILE --phases      # the demonstrator's
+    python benchmarks/segment_driver.py --cost TABLE    # CPU of the search with and without it
 
 RUN: a segmented run whose RUN/features carry the recorded labels (used here only to score);
 FILE: benchmarks/world_conditions.py's output for the same demonstrations.
@@ -65,14 +66,40 @@ def names_of(mask: int, labels: list[str]) -> str:
     return "+".join(n for i, n in enumerate(labels) if mask >> i & 1) or "none"
 
 
+def cost(table: Path) -> None:
+    """CPU seconds of the search on one table: without the penalty, and with it (programs and
+    columns, 200 nats)."""
+    import time
+
+    from sas_pipe.segment.stage import search
+    from sas_pipe.segment.tables import returns
+
+    base = SegmentConfig()
+    d = load_demo(table, build_plan(table, base), base)
+    R = returns(d.reward)
+    for cfg in (base, SegmentConfig(driver_penalty=200.0),
+                SegmentConfig(driver_penalty=200.0, driver_unit="column")):
+        t0 = time.process_time()
+        found = search(d, R, cfg)
+        print(f"{table.name}, {d.T} steps, driver_penalty {cfg.driver_penalty:g} "
+              f"({cfg.driver_unit}): {time.process_time() - t0:.2f} s CPU, "
+              f"{len(found)} segments", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path)
-    ap.add_argument("--conditions", type=Path, required=True)
+    ap.add_argument("run", type=Path, nargs="?")
+    ap.add_argument("--conditions", type=Path)
+    ap.add_argument("--cost", type=Path, default=None, metavar="TABLE")
     ap.add_argument("--unit", choices=("program", "column"), default="program")
     ap.add_argument("--active-frac", type=float, default=SegmentConfig.driver_active_frac)
     ap.add_argument("--phases", action="store_true")
     args = ap.parse_args()
+    if args.cost is not None:
+        cost(args.cost)
+        return
+    if args.run is None or args.conditions is None:
+        ap.error("RUN and --conditions are needed (or --cost TABLE)")
     phases = _phase_changes(args.conditions)
     cfg = SegmentConfig()
     files = sorted((args.run / "features").glob("*.parquet"))
