@@ -26,6 +26,8 @@ ACTIONS = ("increment", "absolute")
 SEGMENT_SOURCES = ("recorded", "auto")
 # the policy's basis: "same" as the value fit's (--basis), or one of BASES of its own
 POLICY_BASES = ("same", *BASES)
+# the value fit's: the quadratic basis is a policy basis only (never measured as a value basis)
+VALUE_BASES = ("rbf", "linear")
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -52,12 +54,12 @@ class SelectConfig(StageSettings):
         None, "Abstraction library TOML (default: the packaged 20-abstraction library).")
     basis: str = setting(
         "rbf", "rbf: Gaussian RBFs tiled per variable over its declared range; linear: the raw "
-        "columns plus a constant; quadratic: the range-scaled columns, their pairwise "
-        "products and squares, and a constant.", choices=BASES)
+        "columns plus a constant.", choices=VALUE_BASES)
     policy_basis: str = setting(
         "linear", "Basis of the policy fit: same (the value fit's, --basis; the paper's) or "
-        "rbf/linear/quadratic, built over the same state columns by the same rule. The value "
-        "fit and every selection criterion stay in --basis. Default linear: its policies succeed "
+        "rbf/linear/quadratic (the range-scaled columns, their pairwise products and squares, "
+        "and a constant), built over the same state columns. The value fit and every "
+        "selection criterion stay in --basis. Default linear: its policies succeed "
         "closed loop far more often (docs/select.md).", choices=POLICY_BASES)
     n_rbf: int = setting(
         DEFAULT_N_RBF, "RBF budget per abstraction, shared equally by its variables (plus one "
@@ -124,8 +126,8 @@ class SelectConfig(StageSettings):
         "near-tie of the chosen space.")
 
     def __post_init__(self) -> None:
-        if self.basis not in BASES:
-            raise ConfigError("basis", self.basis, f"one of {', '.join(BASES)}")
+        if self.basis not in VALUE_BASES:
+            raise ConfigError("basis", self.basis, f"one of {', '.join(VALUE_BASES)}")
         if self.policy_basis not in POLICY_BASES:
             raise ConfigError("policy_basis", self.policy_basis,
                               f"one of {', '.join(POLICY_BASES)}")

@@ -75,3 +75,23 @@ def test_quadratic_policy_basis_needs_declared_ranges(tmp_path):
     one_line_error(run(runp, "--abstractions", lib, "--basis", "linear", "--policy-basis",
                        "quadratic"), "s.sig.v1", "quadratic basis")
     assert not (runp / "selection").exists()
+
+
+def test_quadratic_is_a_policy_basis_only(tmp_path):
+    import pytest
+    from click.testing import CliRunner
+
+    from sas_pipe.cli import main
+    from sas_pipe.errors import ConfigError
+    from sas_pipe.select.config import SelectConfig
+
+    from .test_cli import one_line_error, select_run
+
+    with pytest.raises(ConfigError, match="basis"):
+        SelectConfig(basis="quadratic")
+    runp, lib = select_run(tmp_path)
+    # through the main group, which makes click's usage errors one line
+    res = CliRunner().invoke(main, ["select", str(runp), "--abstractions", str(lib),
+                                    "--basis", "quadratic"])
+    one_line_error(res, "--basis", "quadratic")
+    assert not (runp / "selection").exists()
