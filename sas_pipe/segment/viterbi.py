@@ -90,6 +90,16 @@ def _log_geometric(length: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray
     return log_g, log_survive
 
 
+
+def _targets(y: np.ndarray, motor: np.ndarray | None, own, cfg) -> np.ndarray:
+    """The regression targets of every model: the return, and the motor columns when the
+    motor evidence is on."""
+    if cfg.motor == "none":
+        return y[:, None]
+    if motor is None or own is None:
+        raise ValueError("motor evidence needs the motor columns and their owners")
+    return np.column_stack([y, motor])
+
 def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: ChangepointSettings,
                  motor: np.ndarray | None = None, own: np.ndarray | None = None,
                  program: np.ndarray | None = None) -> list[FoundSegment]:
@@ -116,12 +126,7 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
                          "command levels)")
     T = len(y)
     Q = phi.shape[0]
-    if cfg.motor != "none":
-        if motor is None or own is None:
-            raise ValueError("motor evidence needs the motor columns and their owners")
-        targets = np.column_stack([y, motor])
-    else:
-        targets = y[:, None]
+    targets = _targets(y, motor, own, cfg)
     penalty = cfg.same_program_penalty
     if program is None:
         if penalty != 0:
@@ -271,12 +276,7 @@ def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
     Q = phi.shape[0]
     if len(groups) > 62:
         raise ValueError(f"{len(groups)} driving groups; at most 62")
-    if cfg.motor != "none":
-        if motor is None or own is None:
-            raise ValueError("motor evidence needs the motor columns and their owners")
-        targets = np.column_stack([y, motor])
-    else:
-        targets = y[:, None]
+    targets = _targets(y, motor, own, cfg)
     levels = np.asarray(levels, dtype=np.float64)
     penalty = cfg.driver_penalty
     C = targets.shape[1]
