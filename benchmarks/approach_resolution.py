@@ -57,16 +57,12 @@ def goal_rows(run: Path, window: float):
 
 
 def design(df: pl.DataFrame, cols: list[str], ranges, quadratic: bool) -> np.ndarray:
-    X = df.select(cols).cast(pl.Float64).to_numpy()
-    lo = np.array([ranges[c][0] for c in cols])
-    hi = np.array([ranges[c][1] for c in cols])
-    z = np.nan_to_num((X - 0.5 * (lo + hi)) / (0.5 * (hi - lo)), nan=0.0)
-    parts = [z]
-    if quadratic:
-        i, j = np.triu_indices(len(cols))
-        parts.append(z[:, i] * z[:, j])
-    parts.append(np.ones((len(z), 1)))
-    return np.concatenate(parts, axis=1)
+    """select's quadratic basis over `cols`; without `quadratic` only its scaled columns and
+    its constant (the same scaling, so the two fits differ only in the products)."""
+    from sas_pipe.select.basis import Basis
+
+    D = Basis.quadratic(cols, ranges).dense(df.select(cols).cast(pl.Float64).to_numpy())
+    return D if quadratic else np.concatenate([D[:, :len(cols)], D[:, -1:]], axis=1)
 
 
 def lodo_errors(rows, cols, ranges, quadratic: bool, ridge: float) -> tuple[np.ndarray, ...]:
