@@ -42,6 +42,11 @@ class RefineConfig(StageSettings):
         0.2, "Exploration noise: the standard deviation of the policy's output at a "
         "demonstrated state, in units of the demonstrated action's RMS in the segment (per "
         "motor variable).")
+    explore_adapt: float = setting(
+        1.0, "The exploration's success rule: after each batch the exploration scale is "
+        "multiplied by this ** ((p - 1/5) / (4/5)), p the share of the batch's samples that "
+        "beat the policy they explored around; 1: the scale stays --explore (PoWER as "
+        "published).")
     n_best: int = setting(
         6, "PoWER's importance sampler: the update averages the n_best samples of highest "
         "weight from every batch so far.")
@@ -68,6 +73,10 @@ class RefineConfig(StageSettings):
         if isinstance(e, bool) or not isinstance(e, (int, float)) or not (
                 math.isfinite(e) and 0 < e <= 10):
             raise ConfigError("explore", e, "a number in (0, 10]")
+        a = self.explore_adapt
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not (
+                math.isfinite(a) and 1 <= a <= 100):
+            raise ConfigError("explore_adapt", a, "a number in [1, 100]")
         h = self.horizon_factor
         if isinstance(h, bool) or not isinstance(h, (int, float)) or not 0 < h <= 100:
             raise ConfigError("horizon_factor", h, "a number in (0, 100]")

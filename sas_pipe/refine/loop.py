@@ -42,6 +42,7 @@ class CurveSpec:
     sigma: np.ndarray
     n_starts: int
     digest: str = ""
+    adapt: float = 1.0   # the success rule's factor (`round_sigma`); 1: sigma held fixed
 
 
 @dataclass(frozen=True)
@@ -101,13 +102,46 @@ def round_rng(seed: int, key: Sequence[str], index: int) -> np.random.Generator:
     return np.random.default_rng([seed, tag, index])
 
 
+SUCCESS_TARGET = 0.2   # Rechenberg's 1/5: the share of samples that should beat theta
+
+
+def round_sigma(sigma0: np.ndarray, rounds: Sequence[Round], adapt: float) -> np.ndarray:
+    """The exploration scale of the round after `rounds`: the success rule of evolution
+    strategies (Rechenberg's 1/5 rule, in the smooth form of Kern et al. 2004). After round j,
+    p_j is the share of its samples whose weight beat theta_j's own, and
+
+        sigma_{j+1} = sigma_j * adapt ** ((p_j - 1/5) / (1 - 1/5))
+
+    so a batch whose every sample is worse shrinks sigma by adapt ** -1/4 and one whose every
+    sample is better grows it by adapt. Why: a fixed sigma that breaks the policy from every
+    start (grasp at --explore 0.2: every sample of 10 batches failed where theta succeeded)
+    never yields a sample to learn from. Computed from the stored rounds only, so a resumed
+    curve explores as an unbroken one; adapt = 1 holds sigma fixed (PoWER as published)."""
+    return np.asarray(sigma0, float) * sigma_factor(rounds, adapt)
+
+
+def sigma_factor(rounds: Sequence[Round], adapt: float) -> float:
+    """round_sigma's factor on sigma0 after `rounds` (1.0 with adapt = 1 or no rounds)."""
+    if adapt == 1.0:
+        return 1.0
+    log_step = 0.0
+    for r in rounds:
+        if len(r.weights):
+            p = float(np.mean(r.weights > r.eval_weight))
+            log_step += (p - SUCCESS_TARGET) / (1.0 - SUCCESS_TARGET)
+    return float(adapt ** log_step)
+
+
 def round_requests(spec: CurveSpec, curve: int, theta: np.ndarray, index: int, k: int,
-                   seed: int) -> tuple[list[Request], np.ndarray]:
+                   seed: int, sigma: np.ndarray | None = None,
+                   ) -> tuple[list[Request], np.ndarray]:
     """The episodes of round `index` (theta from every start, then k explored samples from
-    every start) and the samples' parameters (k, *theta.shape)."""
+    every start, with exploration scale `sigma`, default the spec's) and the samples'
+    parameters (k, *theta.shape)."""
     starts = range(spec.n_starts)
     out = [Request(curve, theta, s, -1) for s in starts]
-    params = (explore(theta, spec.sigma, k, round_rng(seed, spec.key, index)) if k
+    sigma = spec.sigma if sigma is None else sigma
+    params = (explore(theta, sigma, k, round_rng(seed, spec.key, index)) if k
               else np.zeros((0, *np.shape(theta))))
     out += [Request(curve, params[j], s, j) for j in range(k) for s in starts]
     return out, params
@@ -164,8 +198,9 @@ def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_b
         for i in todo:
             r = len(rounds[i])
             theta = next_theta(specs[i].theta0, rounds[i], n_best)
+            sigma = round_sigma(specs[i].sigma, rounds[i], specs[i].adapt)
             reqs, params = round_requests(specs[i], i, theta, r,
-                                          batch_samples if r < batches else 0, seed)
+                                          batch_samples if r < batches else 0, seed, sigma)
             plan[i] = (r, theta, params)
             requests += reqs
         results = run_episodes(requests)

@@ -39,6 +39,7 @@ CURVES_SCHEMA = {
     "start": pl.String, "batch": pl.Int64, "samples": pl.Int64, "episode": pl.Int64,
     "success_rate": pl.Float64, "mean_return": pl.Float64, "n_eval": pl.Int64,
     "explore_success_rate": pl.Float64, "explore_best_return": pl.Float64,
+    "explore_scale": pl.Float64,
 }
 
 

@@ -36,7 +36,7 @@ from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
 from sas_pipe.refine.episode import EpisodeTask, run_episode
 from sas_pipe.refine.learner import goal_return
-from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves
+from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves, sigma_factor
 from sas_pipe.refine.store import FileRoundStore
 from sas_pipe.runlock import locks_run
 from sas_pipe.select.config import SelectConfig
@@ -168,6 +168,8 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
     # the policy's own basis, only when it has one: a fit without is digested as before
     if space.fit.policy_basis is not None:
         h.update(repr(("policy_basis", space.fit.policy_basis.to_json())).encode())
+    if cfg.explore_adapt != 1.0:      # likewise the success rule, only when it is on
+        h.update(repr(("explore_adapt", float(cfg.explore_adapt))).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
     h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
     return h.hexdigest()
@@ -204,9 +206,9 @@ def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: Re
 
 
 def _curve_rows(space: Space, start: str, rounds: list[Round], k: int,
-                n_starts: int) -> list[dict]:
+                n_starts: int, adapt: float = 1.0) -> list[dict]:
     rows = []
-    for r in rounds:
+    for j, r in enumerate(rounds):
         rows.append({"segment": space.segment, "space": space.space,
                      "abstraction": space.fit.abstraction, "motor": space.fit.motor,
                      "start": start, "batch": r.index, "samples": r.index * k,
@@ -217,7 +219,10 @@ def _curve_rows(space: Space, start: str, rounds: list[Round], k: int,
                      "explore_success_rate": (float(np.mean(r.success)) if len(r.success)
                                               else None),
                      "explore_best_return": (float(np.max(r.returns)) if len(r.returns)
-                                             else None)})
+                                             else None),
+                     # the factor on --explore this batch's samples were drawn with
+                     "explore_scale": (sigma_factor(rounds[:j], adapt) if len(r.returns)
+                                       else None)})
     return rows
 
 
@@ -262,14 +267,14 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
                 curves.append((sp, start))
                 specs.append(CurveSpec((sp.segment, sp.space, start), theta0,
                                        np.broadcast_to(sigma, theta0.shape).copy(),
-                                       len(starts), digest))
+                                       len(starts), digest, float(cfg.explore_adapt)))
         store = FileRoundStore(out_dir)
         rounds = run_curves(specs, cfg.batches(len(starts)), cfg.batch_samples, cfg.n_best,
                             cfg.seed,
                             _episode_runner(curves, starts, cfg, pool), store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
-        rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts))
+        rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts), cfg.explore_adapt)
         weights.append((sp.space, start, dataclasses.replace(sp.fit, w_policy=rs[-1].theta)))
     table = O.curves_frame(rows)
     summ = O.summary_frame(table)
