@@ -86,3 +86,17 @@ def test_a_resumed_curve_explores_as_an_unbroken_one(tmp_path):
 def test_a_bad_factor_is_refused(bad):
     with pytest.raises(ConfigError, match="explore_adapt"):
         RefineConfig(explore_adapt=bad)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_known_answer_of_the_elitist_search_with_the_rule(seed):
+    # n_best = 1 keeps the best parameters run so far (a (1+K) evolution strategy); with the
+    # rule it still finds the 1-D task's optimum theta = [-1, 0], and closer than with a fixed
+    # sigma: over seeds 0-9 the largest error was 0.0013 with the rule and 0.052 without
+    spec = dataclasses.replace(_specs(2.0)[0], theta0=np.zeros((2, 1)),
+                               sigma=np.full((2, 1), 0.3))
+    rounds = run_curves([spec], 40, 8, 1, seed, lq_episodes, RoundStore())[0]
+    np.testing.assert_allclose(rounds[-1].theta.ravel(), [-1.0, 0.0], atol=0.005)
+    assert rounds[-1].eval_return.mean() > 0.999
+    # elitist: the evaluated return never falls from one batch to the next
+    assert all(b.eval_weight >= a.eval_weight - 1e-12 for a, b in zip(rounds, rounds[1:]))
