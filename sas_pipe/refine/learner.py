@@ -53,6 +53,12 @@ def power_update(theta: np.ndarray, params: Sequence[np.ndarray] | np.ndarray,
     total = wb.sum()
     if total <= 0:
         return theta.copy()
+    positive = best[wb > 0]
+    if len(positive) == 1:
+        # the weighted mean of one vector is that vector, bit for bit: theta + (p - theta)
+        # differs from p by rounding, and a rollout is sensitive to that (an approach sample's
+        # mean return 276.7 became -119.3 when rerun 1.7e-18 away from its weights)
+        return p[positive[0]].copy()
     step = np.tensordot(wb, p[best] - theta[None], axes=1) / total
     return theta + step
 

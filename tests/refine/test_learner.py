@@ -68,3 +68,14 @@ def test_refining_a_policy_that_always_succeeds_does_not_make_it_worse_on_averag
         s_last.append(rounds[-1].eval_success.mean())
     assert np.mean(s_last) == 1.0
     assert np.mean(last) >= np.mean(first)
+
+
+def test_a_single_positive_weight_gives_that_sample_bit_for_bit():
+    # theta + (p - theta) is not p in floating point, and a rollout can turn on the last bit;
+    # the update with one positive weight must be the sample that was run, exactly
+    rng = np.random.default_rng(3)
+    theta, p = rng.normal(size=(50, 2)), rng.normal(size=(3, 50, 2))
+    assert (theta + (p[1] - theta) != p[1]).any()      # the rounding the update must avoid
+    got = power_update(theta, p, [0.0, 5.0, 0.0], n_best=1)
+    assert np.array_equal(got, p[1])
+    assert np.array_equal(power_update(theta, p, [1.0, 5.0, 2.0], n_best=1), p[1])
