@@ -35,6 +35,10 @@ class RefineConfig(StageSettings):
         "evaluation runs from without noise: evaluate's pool (RUN_DIR/evaluate/logs, missing "
         "ones recorded), the first ones by name; 0: every one there is.", option="--heldout",
         aliases=("--heldout-demos",))
+    unseen: int = setting(
+        0, "More held-out starts (the next ones by name after --heldout's) that the learner "
+        "never runs: after every batch theta is run from them too, without noise, and the "
+        "curves report it (unseen_success_rate): does what is learned carry over? 0: none.")
     heldout_seed: int | None = setting(
         None, "Seed of the first held-out demonstration to record (default: one past the "
         "run's largest seed).")
@@ -63,9 +67,12 @@ class RefineConfig(StageSettings):
 
     def __post_init__(self) -> None:
         for name, lo in (("episodes", 0), ("batch_samples", 1),
-                         ("heldout_demos", 0), ("n_best", 1), ("seed", 0)):
+                         ("heldout_demos", 0), ("unseen", 0), ("n_best", 1), ("seed", 0)):
             if not _whole(getattr(self, name), lo):
                 raise ConfigError(name, getattr(self, name), f"a whole number >= {lo}")
+        if self.unseen and not self.heldout_demos:
+            raise ConfigError("unseen", self.unseen, "0 with --heldout 0 (every held-out log "
+                              "is a learning start, none is left unseen)")
         s = self.heldout_seed
         if s is not None and not _whole(s, 0):
             raise ConfigError("heldout_seed", s, "a whole number >= 0")

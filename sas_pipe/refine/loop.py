@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,12 +43,14 @@ class CurveSpec:
     n_starts: int
     digest: str = ""
     adapt: float = 1.0   # the success rule's factor (`round_sigma`); 1: sigma held fixed
+    n_unseen: int = 0    # starts theta is also run from (indices n_starts..), never learned from
 
 
 @dataclass(frozen=True)
 class Request:
     """One episode: curve index, the weights to run, the start (index into the starts), and
-    which sample of the round it belongs to (-1: theta_r itself, no noise)."""
+    which sample of the round it belongs to (-1: theta_r itself, no noise; -2: theta_r from an
+    unseen start)."""
 
     curve: int
     params: np.ndarray
@@ -80,6 +82,10 @@ class Round:
     success: np.ndarray                  # (k,) each sample's success rate over the starts
     weights: np.ndarray                  # (k,) PoWER's weights (learner.shifted_weight)
     eval_weight: float = 0.0             # theta_r's own weight, from eval_return
+    # theta_r from the unseen starts (CurveSpec.n_unseen; empty without): reported only, no
+    # part of the update
+    unseen_success: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    unseen_return: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class RoundStore:
@@ -102,6 +108,7 @@ def round_rng(seed: int, key: Sequence[str], index: int) -> np.random.Generator:
     return np.random.default_rng([seed, tag, index])
 
 
+UNSEEN = -2            # Request.sample of theta_r's runs from the unseen starts
 SUCCESS_TARGET = 0.2   # Rechenberg's 1/5: the share of samples that should beat theta
 
 
@@ -140,6 +147,7 @@ def round_requests(spec: CurveSpec, curve: int, theta: np.ndarray, index: int, k
     parameters (k, *theta.shape)."""
     starts = range(spec.n_starts)
     out = [Request(curve, theta, s, -1) for s in starts]
+    out += [Request(curve, theta, spec.n_starts + u, UNSEEN) for u in range(spec.n_unseen)]
     sigma = spec.sigma if sigma is None else sigma
     params = (explore(theta, sigma, k, round_rng(seed, spec.key, index)) if k
               else np.zeros((0, *np.shape(theta))))
@@ -162,7 +170,8 @@ def next_theta(theta0: np.ndarray, rounds: Sequence[Round], n_best: int) -> np.n
 
 def _round(index: int, theta: np.ndarray, params: np.ndarray,
            done: list[tuple[Request, Result]]) -> Round:
-    ev = sorted((q.start, x) for q, x in done if q.sample < 0)
+    ev = sorted((q.start, x) for q, x in done if q.sample == -1)
+    unseen = sorted((q.start, x) for q, x in done if q.sample == UNSEEN)
     k = len(params)
     rets, succ, weights = np.zeros(k), np.zeros(k), np.zeros(k)
     for j in range(k):
@@ -173,7 +182,9 @@ def _round(index: int, theta: np.ndarray, params: np.ndarray,
     ev_ret = np.array([x.ret for _, x in ev], float)
     ev_weight = shifted_weight(float(ev_ret.mean()), float(np.mean([x.floor for _, x in ev])))
     return Round(index, theta, np.array([x.success for _, x in ev], bool), ev_ret, params,
-                 rets, succ, weights, ev_weight)
+                 rets, succ, weights, ev_weight,
+                 np.array([x.success for _, x in unseen], bool),
+                 np.array([x.ret for _, x in unseen], float))
 
 
 def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_best: int,
@@ -186,7 +197,8 @@ def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_b
         for r in range(batches + 1):
             got = store.load(spec, r)
             want_k = batch_samples if r < batches else 0
-            if got is None or len(got.weights) != want_k:
+            if (got is None or len(got.weights) != want_k
+                    or len(got.unseen_success) != spec.n_unseen):
                 break
             rounds[i].append(got)
     while True:

@@ -39,7 +39,8 @@ CURVES_SCHEMA = {
     "start": pl.String, "batch": pl.Int64, "samples": pl.Int64, "episode": pl.Int64,
     "success_rate": pl.Float64, "mean_return": pl.Float64, "n_eval": pl.Int64,
     "explore_success_rate": pl.Float64, "explore_best_return": pl.Float64,
-    "explore_scale": pl.Float64,
+    "explore_scale": pl.Float64, "unseen_success_rate": pl.Float64,
+    "unseen_mean_return": pl.Float64, "n_unseen": pl.Int64,
 }
 
 

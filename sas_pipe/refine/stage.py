@@ -158,7 +158,8 @@ def _log_ids(logs: Sequence[Path]) -> list:
 
 
 def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray,
-                 cfg: RefineConfig, starts: Sequence[Path]) -> str:
+                 cfg: RefineConfig, starts: Sequence[Path],
+                 unseen: Sequence[Path] = ()) -> str:
     h = hashlib.sha256()
     for part in (__version__, _code_digest(), space.segment, space.space, start,
                  space.fit.abstraction, space.fit.basis.to_json(), list(space.fit.motor_columns),
@@ -170,6 +171,8 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
         h.update(repr(("policy_basis", space.fit.policy_basis.to_json())).encode())
     if cfg.explore_adapt != 1.0:      # likewise the success rule, only when it is on
         h.update(repr(("explore_adapt", float(cfg.explore_adapt))).encode())
+    if unseen:                        # and the unseen starts, only when there are some
+        h.update(repr(("unseen", _log_ids(unseen))).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
     h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
     return h.hexdigest()
@@ -222,7 +225,13 @@ def _curve_rows(space: Space, start: str, rounds: list[Round], k: int,
                                              else None),
                      # the factor on --explore this batch's samples were drawn with
                      "explore_scale": (sigma_factor(rounds[:j], adapt) if len(r.returns)
-                                       else None)})
+                                       else None),
+                     # theta from the starts the learner never ran (--unseen)
+                     "unseen_success_rate": (float(np.mean(r.unseen_success))
+                                             if len(r.unseen_success) else None),
+                     "unseen_mean_return": (float(np.mean(r.unseen_return))
+                                            if len(r.unseen_return) else None),
+                     "n_unseen": len(r.unseen_success)})
     return rows
 
 
@@ -247,9 +256,17 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         raise RunDirError(run_dir, "the feature tables the selection read are gone",
                           "run `sas-pipe featurize` and `sas-pipe select` again")
     fit_ids = {Path(f).stem for f in summary.get("files", [])}
-    ecfg = EvaluateConfig(heldout_demos=cfg.heldout_demos, heldout_seed=cfg.heldout_seed)
+    n_pool = cfg.heldout_demos + cfg.unseen if cfg.heldout_demos else 0
+    ecfg = EvaluateConfig(heldout_demos=n_pool, heldout_seed=cfg.heldout_seed)
     with Engine(engine) as pool:
-        starts = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
+        logs = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
+        if n_pool and len(logs) < n_pool:
+            raise RunDirError(run_dir, f"{len(logs)} held-out demonstration(s), {n_pool} asked "
+                              f"(--heldout {cfg.heldout_demos} + --unseen {cfg.unseen})",
+                              "record more, or give smaller numbers")
+        # the learning starts are the first --heldout by name, as without --unseen
+        starts = logs if not n_pool else logs[:cfg.heldout_demos]
+        unseen = logs[len(starts):]
         spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool)
         if not spaces:
             raise RunDirError(run_dir, "no eligible space in the chosen segment(s)",
@@ -263,15 +280,16 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
             for start in cfg.initial:
                 theta0 = (np.asarray(sp.fit.w_policy, float) if start == "fitted"
                           else np.zeros_like(sp.fit.w_policy, dtype=float))
-                digest = curve_digest(sp, start, theta0, sigma, cfg, starts)
+                digest = curve_digest(sp, start, theta0, sigma, cfg, starts, unseen)
                 curves.append((sp, start))
                 specs.append(CurveSpec((sp.segment, sp.space, start), theta0,
                                        np.broadcast_to(sigma, theta0.shape).copy(),
-                                       len(starts), digest, float(cfg.explore_adapt)))
+                                       len(starts), digest, float(cfg.explore_adapt),
+                                       len(unseen)))
         store = FileRoundStore(out_dir)
         rounds = run_curves(specs, cfg.batches(len(starts)), cfg.batch_samples, cfg.n_best,
                             cfg.seed,
-                            _episode_runner(curves, starts, cfg, pool), store)
+                            _episode_runner(curves, [*starts, *unseen], cfg, pool), store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
         rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts), cfg.explore_adapt)
@@ -290,7 +308,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         table.write_parquet(tmp)
     update_manifest(run_dir, "refine", {
         "version": __version__, "config": cfg.to_dict(), "segments": segs,
-        "starts": [p.stem for p in starts],
+        "starts": [p.stem for p in starts], "unseen_starts": [p.stem for p in unseen],
         "episodes_to_threshold": {f"{r['segment']}/{r['space']}/{r['start']}":
                                   r["episodes_to_threshold"] for r in summ.iter_rows(named=True)},
     })

@@ -38,9 +38,11 @@ class FileRoundStore(RoundStore):
             with np.load(path, allow_pickle=False) as z:
                 if str(z["digest"]) != spec.digest:
                     return None
+                unseen = ((z["unseen_success"], z["unseen_return"]) if "unseen_success" in z
+                          else ())      # rounds stored before --unseen have none
                 return Round(int(z["index"]), z["theta"], z["eval_success"], z["eval_return"],
                              z["params"], z["returns"], z["success"], z["weights"],
-                             float(z["eval_weight"]))
+                             float(z["eval_weight"]), *unseen)
         except (OSError, ValueError, KeyError):
             return None     # unreadable: run the round again
 
@@ -49,5 +51,6 @@ class FileRoundStore(RoundStore):
         np.savez(buf, digest=np.array(spec.digest), index=np.array(rnd.index),
                  theta=rnd.theta, eval_success=rnd.eval_success, eval_return=rnd.eval_return,
                  params=rnd.params, weights=rnd.weights, success=rnd.success,
-                 returns=rnd.returns, eval_weight=np.array(rnd.eval_weight))
+                 returns=rnd.returns, eval_weight=np.array(rnd.eval_weight),
+                 unseen_success=rnd.unseen_success, unseen_return=rnd.unseen_return)
         write_bytes_atomic(self.path(spec, rnd.index), buf.getvalue())

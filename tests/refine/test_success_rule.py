@@ -4,6 +4,7 @@ beat theta, from the stored rounds only, and is off (PoWER's fixed sigma) at its
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -99,4 +100,4 @@ def test_known_answer_of_the_elitist_search_with_the_rule(seed):
     np.testing.assert_allclose(rounds[-1].theta.ravel(), [-1.0, 0.0], atol=0.005)
     assert rounds[-1].eval_return.mean() > 0.999
     # elitist: the evaluated return never falls from one batch to the next
-    assert all(b.eval_weight >= a.eval_weight - 1e-12 for a, b in zip(rounds, rounds[1:]))
+    assert all(b.eval_weight >= a.eval_weight - 1e-12 for a, b in itertools.pairwise(rounds))
