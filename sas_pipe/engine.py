@@ -11,7 +11,10 @@ from __future__ import annotations
 import concurrent.futures as cf
 import importlib.util
 import multiprocessing
+import os
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Self
@@ -93,6 +96,21 @@ class _NullBar:
         pass
 
 
+def _exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+    """A worker's initializer: a daemon thread that ends the worker once its parent is gone.
+
+    Why: a stage killed by a signal (SIGTERM, SIGKILL) runs no cleanup, and a spawned pool
+    worker waits on its task queue for ever: two refine runs stopped with `kill` left their
+    workers alive an hour later. The worker is re-parented when its parent dies, so its
+    parent id changes."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
 class Engine:
     """An open engine: the process pool (or Ray connection) a stage's phases share.
 
@@ -117,7 +135,9 @@ class Engine:
         if self._pool is None:
             # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely.
             ctx = multiprocessing.get_context("spawn")
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx)
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx,
+                                                initializer=_exit_with_parent,
+                                                initargs=(os.getpid(),))
         return self._pool
 
     def iter(self, fn: Callable[[Any], Any], items: Sequence[Any],

@@ -1,4 +1,9 @@
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -94,3 +99,35 @@ def test_an_open_engine_keeps_its_workers_across_batches():
         second = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
     assert os.getpid() not in first
     assert second <= first
+
+
+def _gone(pid: int) -> bool:
+    """The process has exited (a zombie no one reaps counts as exited)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_end_when_their_stage_is_killed():
+    # a stage killed by a signal runs no cleanup: its workers must still not outlive it
+    script = ("import time\nfrom sas_pipe.engine import Engine, EngineConfig, run_tasks\n"
+              "from tests._engine_tasks import pid\n"
+              "with Engine(EngineConfig(workers=2, progress=False)) as e:\n"
+              "    print(run_tasks(pid, [0, 1], e)[0].result, flush=True)\n"
+              "    time.sleep(120)\n")
+    stage = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                             cwd=Path(__file__).resolve().parents[1])
+    worker = int(stage.stdout.readline())
+    assert worker != stage.pid and not _gone(worker)
+    stage.kill()
+    stage.wait()
+    deadline = time.monotonic() + 15
+    while not _gone(worker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    gone = _gone(worker)
+    if not gone:
+        os.kill(worker, signal.SIGKILL)
+    assert gone, "the worker outlived its killed stage"
