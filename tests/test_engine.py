@@ -97,8 +97,12 @@ def test_an_open_engine_keeps_its_workers_across_batches():
     with Engine(cfg) as engine:
         first = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
         second = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
+        # which workers ran a batch's items is timing (one fast worker may take all six, and
+        # the executor may start its second worker late): what must hold is that the workers
+        # of both batches are processes of one pool of at most `workers`
+        pool = set(engine._local_pool()._processes)
     assert os.getpid() not in first
-    assert second <= first
+    assert first | second <= pool and len(pool) <= cfg.workers
 
 
 def _gone(pid: int) -> bool:
