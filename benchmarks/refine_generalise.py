@@ -35,10 +35,10 @@ def main() -> None:
     import numpy as np
     import polars as pl
 
-    from sas_pipe.engine import EngineConfig, run_tasks
+    from sas_pipe.engine import EngineConfig
     from sas_pipe.evaluate.stage import record_heldout
     from sas_pipe.refine import outputs as O
-    from sas_pipe.refine.episode import EpisodeTask, run_episode
+    from sas_pipe.refine.episode import EpisodeTask, run_in_log_order
     from sas_pipe.refine.stage import load_curves
     from sas_pipe.refine.store import PARTS_DIR
     from sas_pipe.select.outputs import load_summary
@@ -72,14 +72,13 @@ def main() -> None:
             for log in logs:
                 tasks.append(EpisodeTask(str(log), seg, fit, w, horizon))
                 keys.append((seg, space, start, which))
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)
-    outs = run_tasks(run_episode, [tasks[i] for i in order], engine, "generalise")
+    outs = run_in_log_order(tasks, engine, "generalise")
     bad = [o.error for o in outs if not o.ok]
     if bad:
         raise SystemExit(f"error: {len(bad)} episode(s) failed: {bad[0]}")
     won: dict[tuple, list[bool]] = {}
-    for i, o in zip(order, outs):
-        won.setdefault(keys[i], []).append(o.result.success)
+    for key, o in zip(keys, outs):
+        won.setdefault(key, []).append(o.result.success)
     print(f"{len(logs)} new starts: {', '.join(p.stem for p in logs)}")
     print("| segment | space | start | refine starts: first -> last | new starts: theta_0 -> "
           "refined |\n| --- | --- | --- | --- | --- |")

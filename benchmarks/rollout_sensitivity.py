@@ -33,10 +33,10 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 def main() -> None:
     import numpy as np
 
-    from sas_pipe.engine import EngineConfig, run_tasks
+    from sas_pipe.engine import EngineConfig
     from sas_pipe.evaluate.stage import compared
     from sas_pipe.refine.config import RefineConfig
-    from sas_pipe.refine.episode import EpisodeTask, run_episode
+    from sas_pipe.refine.episode import EpisodeTask, run_in_log_order
     from sas_pipe.select.outputs import load_fits, load_selection
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -65,15 +65,13 @@ def main() -> None:
                 tasks.append(EpisodeTask(str(s), args.segment, fit, w,
                                          RefineConfig().horizon_factor))
                 keys.append((eps, s.stem))
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)
-    outs = run_tasks(run_episode, [tasks[i] for i in order],
-                     EngineConfig(workers=args.workers, progress=False))
+    outs = run_in_log_order(tasks, EngineConfig(workers=args.workers, progress=False))
     bad = [o.error for o in outs if not o.ok]
     if bad:
         raise SystemExit(f"error: {len(bad)} episode(s) failed: {bad[0]}")
     got: dict[tuple, list] = {}
-    for i, o in zip(order, outs):
-        got.setdefault(keys[i], []).append((o.result.success, o.result.steps,
+    for key, o in zip(keys, outs):
+        got.setdefault(key, []).append((o.result.success, o.result.steps,
                                             o.result.residual))
     print(f"{args.segment}/{name} ({args.space}), weights "
           f"{args.round if args.round else 'fitted'}, {args.draws} draws per eps, starts "

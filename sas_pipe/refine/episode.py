@@ -59,3 +59,16 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor)
     return EpisodeOutcome(bool(res.success), int(res.steps), int(res.max_steps),
                           float(res.residual), time.perf_counter() - t0)
+
+
+def run_in_log_order(tasks: list[EpisodeTask], engine, label: str = "") -> list:
+    """Run episode tasks through the engine sorted by log, so each worker's log cache
+    (`_load`) hits, and give their outcomes (engine `Outcome`s) back in the tasks' order."""
+    from sas_pipe.engine import run_tasks
+
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)
+    outs = run_tasks(run_episode, [tasks[i] for i in order], engine, label)
+    back: list = [None] * len(tasks)
+    for i, out in zip(order, outs):
+        back[i] = out
+    return back

@@ -27,14 +27,14 @@ import polars as pl
 
 from sas_pipe import __version__
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.engine import Engine, EngineConfig, run_tasks
+from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
 from sas_pipe.evaluate.config import EvaluateConfig
 from sas_pipe.evaluate.stage import checked_run, compared, start_logs
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
-from sas_pipe.refine.episode import EpisodeTask, run_episode
+from sas_pipe.refine.episode import EpisodeTask, run_in_log_order
 from sas_pipe.refine.learner import goal_return
 from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves, sigma_factor
 from sas_pipe.refine.store import FileRoundStore
@@ -189,11 +189,10 @@ def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: Re
             log = starts[q.start]
             tasks.append(EpisodeTask(str(log), sp.segment, sp.fit, q.params,
                                      cfg.horizon_factor))
-        order = sorted(range(len(tasks)), key=lambda i: tasks[i].log)   # worker log cache
-        outs = run_tasks(run_episode, [tasks[i] for i in order], engine, "refine")
+        outs = run_in_log_order(tasks, engine, "refine")
         results: list[Result | None] = [None] * len(tasks)
         failures = {}
-        for i, out in zip(order, outs):
+        for i, out in enumerate(outs):
             if not out.ok:
                 sp, st = spaces[requests[i].curve]
                 failures[f"{Path(tasks[i].log).stem}/{sp.segment}/{sp.space}/{st}"] = out.error
