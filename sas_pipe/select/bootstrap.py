@@ -54,11 +54,15 @@ def _stack(folds: list[Stats]) -> _Stacked:
 
 def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
                 ) -> dict[str, np.ndarray]:
-    """{criterion: (n_draws,) score of one abstraction in each draw} (NaN where undefined)."""
+    """{criterion: (n_draws,) score of one abstraction in each draw} (NaN where undefined).
+
+    Draws with the same multiplicities are the same refit, so each distinct row of `mult` is
+    solved once and its scores copied to its draws: with few folds (2 demonstrations have 3
+    possible draws) that is most of the cost, and the scores are the same bits."""
     st = _stack(folds)
-    n = len(mult)
-    out = {c: np.full(n, math.nan) for c in BOOT_CRITERIA}
-    for i, m in enumerate(mult):
+    rows, which = np.unique(mult, axis=0, return_inverse=True)
+    out = {c: np.full(len(rows), math.nan) for c in BOOT_CRITERIA}
+    for i, m in enumerate(rows):
         A = np.tensordot(m, st.A, 1)
         b = m @ st.b
         if not np.trace(A) > 0:
@@ -72,7 +76,7 @@ def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
         oob = (m == 0) & (st.sw > 0)
         if oob.any():
             out["heldout"][i] = float((per_fold + st.q)[oob].sum())
-    return out
+    return {c: v[which.reshape(-1)] for c, v in out.items()}
 
 
 def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
