@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
-from scipy.linalg import solve_triangular
 from scipy.linalg.blas import daxpy, dsyrk
+from scipy.linalg.lapack import dtrtrs
 
 from sas_pipe.select.demo import DemoArrays, RunPlan, load_demo
 from sas_pipe.select.stats import dense_from_band, ridge_for, segment_rewards
@@ -174,9 +174,8 @@ class TrendAccumulator:
             M[:, ii, ii] += lam[:, None]
             try:
                 L = np.linalg.cholesky(M)
-                y = solve_triangular(L, b[:, :, None], lower=True)
-                w = solve_triangular(L.transpose(0, 2, 1), y, lower=False)[:, :, 0]
-                out[s:s + n] = (-np.einsum("ki,ki->k", y[:, :, 0], y[:, :, 0])
+                y, w = _triangular_solves(L, b)
+                out[s:s + n] = (-np.einsum("ki,ki->k", y, y)
                                 - lam * np.einsum("ki,ki->k", w, w))
             except np.linalg.LinAlgError:   # not positive definite (ridge 0 on a singular S)
                 Asub = A[:, act[:, None], act[None, :]]
@@ -187,6 +186,23 @@ class TrendAccumulator:
                     wk = np.linalg.lstsq(M[j], b[j], rcond=None)[0]
                     out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
         return out
+
+
+def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """y = L^-1 b and w = L^-T y for a stack of lower-triangular L (K, p, p) and b (K, p).
+
+    LAPACK's dtrtrs once per matrix: scipy's batched solve_triangular loops in Python with
+    input validation per matrix, which cost more than the solves. L[k].T is the Fortran view of
+    the C-ordered L[k], an upper-triangular U = L^T, so L y = b is U^T y = b (trans=1) and
+    L^T w = y is U w = y, with no copy of L."""
+    y, w = np.empty_like(b), np.empty_like(b)
+    for k in range(len(L)):
+        U = L[k].T
+        y[k], info = dtrtrs(U, b[k], lower=0, trans=1)
+        w[k], info2 = dtrtrs(U, y[k], lower=0, trans=0)
+        if info or info2:
+            raise np.linalg.LinAlgError(f"dtrtrs info {info or info2}")
+    return y, w
 
 
 def trend_task(item: TrendItem) -> TrendResult:
