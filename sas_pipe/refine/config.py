@@ -39,6 +39,12 @@ class RefineConfig(StageSettings):
         0, "More held-out starts (the next ones by name after --heldout's) that the learner "
         "never runs: after every batch theta is run from them too, without noise, and the "
         "curves report it (unseen_success_rate): does what is learned carry over? 0: none.")
+    repeats: int = setting(
+        1, "Runs of every parameter vector (theta and each sample) from every start, the r-th "
+        "with its weights times (1 + 1e-12 z_r): a rollout that drives the base is a draw "
+        "from a distribution of outcomes (the wheels' contact amplifies a 1e-15 difference to "
+        "centimetres), so success from a start is estimated over this many draws. Each run "
+        "counts as an episode of the budget.")
     heldout_seed: int | None = setting(
         None, "Seed of the first held-out demonstration to record (default: one past the "
         "run's largest seed).")
@@ -67,7 +73,8 @@ class RefineConfig(StageSettings):
 
     def __post_init__(self) -> None:
         for name, lo in (("episodes", 0), ("batch_samples", 1),
-                         ("heldout_demos", 0), ("unseen", 0), ("n_best", 1), ("seed", 0)):
+                         ("heldout_demos", 0), ("unseen", 0), ("repeats", 1), ("n_best", 1),
+                         ("seed", 0)):
             if not _whole(getattr(self, name), lo):
                 raise ConfigError(name, getattr(self, name), f"a whole number >= {lo}")
         if self.unseen and not self.heldout_demos:

@@ -61,6 +61,22 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
                           float(res.residual), time.perf_counter() - t0)
 
 
+REPEAT_JITTER = 1e-12   # relative change of the weights that makes a repeat another draw
+
+
+def repeat_weights(weights: np.ndarray, draw: int, seed: int) -> np.ndarray:
+    """The weights of repeat `draw` of a parameter vector: unchanged for draw 0, else times
+    (1 + REPEAT_JITTER z) with z ~ N(0, 1) per weight from (seed, draw) alone, so a resumed
+    or repeated run gives the same draws. 1e-12 leaves the policy the same to 12 digits; the
+    base's contact dynamics make the rollout another draw of its outcome (docs/refine.md:
+    benchmarks/rollout_divergence.py)."""
+    w = np.asarray(weights, np.float64)
+    if draw == 0:
+        return w
+    z = np.random.default_rng([seed, 0x5EED, draw]).standard_normal(w.shape)
+    return w * (1.0 + REPEAT_JITTER * z)
+
+
 def run_in_log_order(tasks: list[EpisodeTask], engine, label: str = "") -> list:
     """Run episode tasks through the engine sorted by log, so each worker's log cache
     (`_load`) hits, and give their outcomes (engine `Outcome`s) back in the tasks' order."""

@@ -17,6 +17,12 @@ All curves advance one round at a time and the episodes of a round, over all cur
 stored (`RoundStore`) before the next starts, so a stopped run resumes at its first missing
 round; the noise of round r depends only on the seed, the curve and r, so a resumed curve
 equals an unbroken one.
+
+With `repeats` R > 1 every parameter vector runs R times from every start (draws 0..R-1; what
+a draw changes is the episode runner's business: the stage runs the weights times
+(1 + 1e-12 z_draw), because a rollout that drives the base is a draw from a distribution of
+outcomes, docs/refine.md), and a start's evaluation and a sample's return are means over the
+draws as over the starts.
 """
 
 from __future__ import annotations
@@ -44,18 +50,20 @@ class CurveSpec:
     digest: str = ""
     adapt: float = 1.0   # the success rule's factor (`round_sigma`); 1: sigma held fixed
     n_unseen: int = 0    # starts theta is also run from (indices n_starts..), never learned from
+    repeats: int = 1     # runs of every parameter vector from every start (draws 0..repeats-1)
 
 
 @dataclass(frozen=True)
 class Request:
-    """One episode: curve index, the weights to run, the start (index into the starts), and
+    """One episode: curve index, the weights to run, the start (index into the starts),
     which sample of the round it belongs to (-1: theta_r itself, no noise; -2: theta_r from an
-    unseen start)."""
+    unseen start), and which of the CurveSpec's repeats it is."""
 
     curve: int
     params: np.ndarray
     start: int
     sample: int
+    draw: int = 0
 
 
 @dataclass(frozen=True)
@@ -75,8 +83,8 @@ class Round:
 
     index: int
     theta: np.ndarray                    # theta_r
-    eval_success: np.ndarray             # (n_starts,) bool: theta_r from every start
-    eval_return: np.ndarray              # (n_starts,)
+    eval_success: np.ndarray             # (n_starts * repeats,) bool: theta_r from every
+    eval_return: np.ndarray              # start and draw, start-major (n_starts * repeats,)
     params: np.ndarray                   # (k, *theta.shape) the explored samples (k may be 0)
     returns: np.ndarray                  # (k,) each sample's mean return over the starts
     success: np.ndarray                  # (k,) each sample's success rate over the starts
@@ -145,13 +153,14 @@ def round_requests(spec: CurveSpec, curve: int, theta: np.ndarray, index: int, k
     """The episodes of round `index` (theta from every start, then k explored samples from
     every start, with exploration scale `sigma`, default the spec's) and the samples'
     parameters (k, *theta.shape)."""
-    starts = range(spec.n_starts)
-    out = [Request(curve, theta, s, -1) for s in starts]
-    out += [Request(curve, theta, spec.n_starts + u, UNSEEN) for u in range(spec.n_unseen)]
+    starts, draws = range(spec.n_starts), range(spec.repeats)
+    out = [Request(curve, theta, s, -1, d) for s in starts for d in draws]
+    out += [Request(curve, theta, spec.n_starts + u, UNSEEN, d)
+            for u in range(spec.n_unseen) for d in draws]
     sigma = spec.sigma if sigma is None else sigma
     params = (explore(theta, sigma, k, round_rng(seed, spec.key, index)) if k
               else np.zeros((0, *np.shape(theta))))
-    out += [Request(curve, params[j], s, j) for j in range(k) for s in starts]
+    out += [Request(curve, params[j], s, j, d) for j in range(k) for s in starts for d in draws]
     return out, params
 
 
@@ -170,8 +179,8 @@ def next_theta(theta0: np.ndarray, rounds: Sequence[Round], n_best: int) -> np.n
 
 def _round(index: int, theta: np.ndarray, params: np.ndarray,
            done: list[tuple[Request, Result]]) -> Round:
-    ev = sorted((q.start, x) for q, x in done if q.sample == -1)
-    unseen = sorted((q.start, x) for q, x in done if q.sample == UNSEEN)
+    ev = sorted(((q.start, q.draw), x) for q, x in done if q.sample == -1)
+    unseen = sorted(((q.start, q.draw), x) for q, x in done if q.sample == UNSEEN)
     k = len(params)
     rets, succ, weights = np.zeros(k), np.zeros(k), np.zeros(k)
     for j in range(k):
@@ -198,7 +207,8 @@ def run_curves(specs: Sequence[CurveSpec], batches: int, batch_samples: int, n_b
             got = store.load(spec, r)
             want_k = batch_samples if r < batches else 0
             if (got is None or len(got.weights) != want_k
-                    or len(got.unseen_success) != spec.n_unseen):
+                    or len(got.eval_success) != spec.n_starts * spec.repeats
+                    or len(got.unseen_success) != spec.n_unseen * spec.repeats):
                 break
             rounds[i].append(got)
     while True:

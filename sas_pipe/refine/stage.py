@@ -34,7 +34,7 @@ from sas_pipe.evaluate.stage import checked_run, compared, start_logs
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
-from sas_pipe.refine.episode import EpisodeTask, run_in_log_order
+from sas_pipe.refine.episode import EpisodeTask, repeat_weights, run_in_log_order
 from sas_pipe.refine.learner import goal_return
 from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves, sigma_factor
 from sas_pipe.refine.store import FileRoundStore
@@ -173,6 +173,8 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
         h.update(repr(("explore_adapt", float(cfg.explore_adapt))).encode())
     if unseen:                        # and the unseen starts, only when there are some
         h.update(repr(("unseen", _log_ids(unseen))).encode())
+    if cfg.repeats != 1:              # and the repeats, only when there are some
+        h.update(repr(("repeats", cfg.repeats)).encode())
     h.update(np.ascontiguousarray(theta0, np.float64).tobytes())
     h.update(np.ascontiguousarray(sigma, np.float64).tobytes())
     return h.hexdigest()
@@ -187,7 +189,8 @@ def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: Re
         for q in requests:
             sp, _ = spaces[q.curve]
             log = starts[q.start]
-            tasks.append(EpisodeTask(str(log), sp.segment, sp.fit, q.params,
+            tasks.append(EpisodeTask(str(log), sp.segment, sp.fit,
+                                     repeat_weights(q.params, q.draw, cfg.seed),
                                      cfg.horizon_factor))
         outs = run_in_log_order(tasks, engine, "refine")
         results: list[Result | None] = [None] * len(tasks)
@@ -208,13 +211,13 @@ def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: Re
 
 
 def _curve_rows(space: Space, start: str, rounds: list[Round], k: int,
-                n_starts: int, adapt: float = 1.0) -> list[dict]:
+                n_starts: int, adapt: float = 1.0, repeats: int = 1) -> list[dict]:
     rows = []
     for j, r in enumerate(rounds):
         rows.append({"segment": space.segment, "space": space.space,
                      "abstraction": space.fit.abstraction, "motor": space.fit.motor,
                      "start": start, "batch": r.index, "samples": r.index * k,
-                     "episode": r.index * k * n_starts,
+                     "episode": r.index * k * n_starts * repeats,
                      "success_rate": float(np.mean(r.eval_success)),
                      "mean_return": float(np.mean(r.eval_return)),
                      "n_eval": len(r.eval_success),
@@ -284,14 +287,16 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
                 specs.append(CurveSpec((sp.segment, sp.space, start), theta0,
                                        np.broadcast_to(sigma, theta0.shape).copy(),
                                        len(starts), digest, float(cfg.explore_adapt),
-                                       len(unseen)))
+                                       len(unseen), cfg.repeats))
         store = FileRoundStore(out_dir)
-        rounds = run_curves(specs, cfg.batches(len(starts)), cfg.batch_samples, cfg.n_best,
+        rounds = run_curves(specs, cfg.batches(len(starts) * cfg.repeats), cfg.batch_samples,
+                            cfg.n_best,
                             cfg.seed,
                             _episode_runner(curves, [*starts, *unseen], cfg, pool), store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
-        rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts), cfg.explore_adapt)
+        rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts), cfg.explore_adapt,
+                            cfg.repeats)
         weights.append((sp.space, start, dataclasses.replace(sp.fit, w_policy=rs[-1].theta)))
     table = O.curves_frame(rows)
     summ = O.summary_frame(table)
