@@ -1,8 +1,9 @@
 """Fixtures shared across the stages' tests.
 
 `recorded_logs`: two real default demonstrations (seeds 0 and 1), recorded once per test
-session, because a recording costs seconds of simulation. Tests copy them into their own run
-directory (`real_run`) and never write into the shared one.
+session, because a recording costs seconds of simulation (once for all pytest-xdist workers:
+`shared_between_workers`). Tests copy them into their own run directory (`real_run`) and never
+write into the shared one.
 """
 
 from __future__ import annotations
@@ -36,16 +37,43 @@ def ray_only_in_slow_tests(request, monkeypatch):
         monkeypatch.setattr(engine_module, "_ray_backend", refuse)
 
 
+def shared_between_workers(tmp_path_factory, name: str, build) -> Path:
+    """`build(dir)` run once per test session, its directory returned.
+
+    Under pytest-xdist every worker process has its own session fixtures, so a recording
+    would be made once per worker; here the first worker to get the lock builds it in the
+    session's shared temporary directory and the others wait and reuse it. Without xdist
+    this is a plain mktemp (the shared parent would hold earlier sessions' directories)."""
+    import fcntl
+    import os
+
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        out = tmp_path_factory.mktemp(name)
+        build(out)
+        return out
+    root = tmp_path_factory.getbasetemp().parent   # this session's, shared by its workers
+    out, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(out, ignore_errors=True)   # a worker that failed mid-build
+            out.mkdir()
+            build(out)
+            done.touch()
+    return out
+
+
 @pytest.fixture(scope="session")
 def recorded_logs(tmp_path_factory) -> Path:
     """RUN/logs of a run with the default demonstrations of RECORDED_SEEDS (read-only)."""
     from sas_pipe.record.stage import record
 
-    run = tmp_path_factory.mktemp("recorded")
-    summary = record(run, None, EngineConfig(workers=2, progress=False),
-                     demos=len(RECORDED_SEEDS), seed=RECORDED_SEEDS[0])
-    assert summary.failed == 0, summary.line()
-    return run / C.LOGS_DIR
+    def build(run: Path) -> None:
+        summary = record(run, None, EngineConfig(workers=2, progress=False),
+                         demos=len(RECORDED_SEEDS), seed=RECORDED_SEEDS[0])
+        assert summary.failed == 0, summary.line()
+
+    return shared_between_workers(tmp_path_factory, "recorded", build) / C.LOGS_DIR
 
 
 @pytest.fixture(scope="session")
@@ -57,14 +85,16 @@ def selected_run(recorded_logs, tmp_path_factory) -> Path:
     from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
-    run = tmp_path_factory.mktemp("selected") / "run"
-    (run / C.LOGS_DIR).mkdir(parents=True)
-    (run / "evaluate" / C.LOGS_DIR).mkdir(parents=True)
-    shutil.copy(recorded_logs / "demo-000000.mcap", run / C.LOGS_DIR)
-    shutil.copy(recorded_logs / "demo-000001.mcap", run / "evaluate" / C.LOGS_DIR)
-    featurize(run)
-    select(run, SelectConfig(trends=False))
-    return run
+    def build(parent: Path) -> None:
+        run = parent / "run"
+        (run / C.LOGS_DIR).mkdir(parents=True)
+        (run / "evaluate" / C.LOGS_DIR).mkdir(parents=True)
+        shutil.copy(recorded_logs / "demo-000000.mcap", run / C.LOGS_DIR)
+        shutil.copy(recorded_logs / "demo-000001.mcap", run / "evaluate" / C.LOGS_DIR)
+        featurize(run)
+        select(run, SelectConfig(trends=False))
+
+    return shared_between_workers(tmp_path_factory, "selected", build) / "run"
 
 
 @pytest.fixture
