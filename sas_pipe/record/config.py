@@ -61,6 +61,12 @@ class RecordConfig(StageSettings):
                                         "arm's segments (grasp, turn, reposition), as a fraction "
                                         "of its opening range; off by default (an experiment: "
                                         "docs/record.md, \"Command noise\")", 0.0, 0.5)
+    push_past_rad: float = _f(0.03, "the demonstrator pushes the door this far past the pass angle "
+                                   "before it lets go (the goal test stays the pass angle): the "
+                                   "margin a policy fitted to its pushes needs (docs/evaluate.md, "
+                                   "\"Why push fails\"); 0 is the demonstrator before 23 Dec; "
+                                   "past about 0.04 the fingertips slide off the panel first",
+                              0.0, 0.3)
     min_segment_steps: int = _f(40, "minimum length of every skill segment, in control steps",
                                 1, 1000)
     max_duration_s: float = _f(90.0, "a demonstration that has not finished by then fails",

@@ -363,12 +363,16 @@ class Demonstrator:
         tips = task.fingertip_point(self.robot)
         self.arm_rate = ARM_RATE["hold"]
         if self.phase == "push":
-            if task.door_passable(lay, angle):
+            # RecordConfig.push_past_rad: where the demonstrator lets go, at or past the pass
+            # angle (a margin for a policy fitted to its pushes; the goal test is unchanged)
+            target = task.pass_angle(lay) + self.cfg.push_past_rad
+            if task.door_passable(lay, angle) and angle >= target:
                 self._to("let_go", "door_angle",
-                         f"door {angle:.3f} rad >= pass angle {task.pass_angle(lay):.3f}")
+                         f"door {angle:.3f} rad >= pass angle {task.pass_angle(lay):.3f}"
+                         + (f" + {self.cfg.push_past_rad:g}" if self.cfg.push_past_rad else ""))
                 return 0.0, 0.0, None
-            # slow down near the pass angle, so the base stops there and the door stays
-            v_max = float(np.clip(1.5 * (task.pass_angle(lay) + 0.03 - angle), 0.03, 0.15))
+            # slow down near the target, so the base stops there and the door stays
+            v_max = float(np.clip(1.5 * (target + 0.03 - angle), 0.03, 0.15))
             y_line = task.traverse_line_y(lay)
             v, w = self._line_follow(y_line, lay.wall_x_m + 1.5, v_max, k_lat=1.5,
                                      max_heading=0.2)

@@ -8,10 +8,12 @@ import json
 import math
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from sas_pipe import constants as C
 from sas_pipe.record import task
+from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.demonstrator import EVENTS
 
 from .conftest import DecodedLog
@@ -72,7 +74,9 @@ def test_the_turn_ends_when_the_latch_releases_not_before(full_log: DecodedLog):
     assert _handle_angle(full_log, end["step"] - 5) < math.pi / 4 - 0.01
 
 
-def test_the_push_opens_the_door_to_the_pass_angle_then_lets_go(full_log: DecodedLog):
+def test_the_push_opens_the_door_past_the_pass_angle_then_lets_go(full_log: DecodedLog):
+    """The base drives until the door is RecordConfig.push_past_rad past the pass angle (the
+    margin a fitted policy needs: docs/evaluate.md, "Why push fails"), then turns off it."""
     transitions, _ = _transitions(full_log)
     push = [t for t in transitions if t["segment"] == "push"]
     assert [(t["before"], t["after"], t["event"]) for t in push] == [
@@ -81,7 +85,9 @@ def test_the_push_opens_the_door_to_the_pass_angle_then_lets_go(full_log: Decode
     layout = json.loads(full_log.meta["layout"])
     from sas_pipe.record.world import WorldLayout
 
-    need = task.pass_angle(WorldLayout(**layout))
+    past = json.loads(full_log.meta["config"])["push_past_rad"]
+    assert past > 0.0       # the default: a margin
+    need = task.pass_angle(WorldLayout(**layout)) + past
 
     def door(k):
         tf = {x.child_frame_id: x for x in full_log.messages[C.TOPIC_TF][k][1].transforms}
@@ -112,3 +118,34 @@ def test_push_and_traverse_drive_the_base_only(full_log: DecodedLog):
     for segment in ("push", "traverse"):
         assert rms(segment).max() < 0.02, (segment, rms(segment))
     assert rms("reposition").max() > 0.05
+
+
+@pytest.mark.parametrize("past", [0.0, 0.02])
+def test_push_past_rad_sets_where_the_demonstrator_lets_go(full_log: DecodedLog, tmp_path, past):
+    """Replayed from the recorded push start with another push_past_rad, the let-go comes at
+    the pass angle plus that margin (0: at the pass angle, the demonstrator before the
+    option), within the door's travel in one control step; the demonstration still succeeds."""
+    bullet = tmp_path / "push.bullet"
+    bullet.write_bytes(full_log.attachments["state/push.bullet"].data)
+    snapshot = json.loads(full_log.attachments["state/push.json"].data)
+    from sas_pipe.record.episode import Episode
+    from sas_pipe.record.world import WorldLayout
+
+    ep = Episode(int(full_log.meta["seed"]), RecordConfig(cameras=False, push_past_rad=past))
+    try:
+        ep.restore(bullet, snapshot)
+        let_go = []
+        original = ep.demo._to
+
+        def to(phase, event, detail=""):
+            if phase == "let_go":
+                let_go.append(ep.world.door_angle())
+            original(phase, event, detail)
+
+        ep.demo._to = to
+        assert ep.run(), ep.demo.failure
+    finally:
+        ep.close()
+    need = task.pass_angle(WorldLayout(**json.loads(full_log.meta["layout"]))) + past
+    assert len(let_go) == 1
+    assert need <= let_go[0] <= need + 0.01
