@@ -12,6 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sas_pipe import constants as C
+from sas_pipe.errors import ConfigError
 from sas_pipe.record import task
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.demonstrator import EVENTS
@@ -149,3 +150,22 @@ def test_push_past_rad_sets_where_the_demonstrator_lets_go(full_log: DecodedLog,
     need = task.pass_angle(WorldLayout(**json.loads(full_log.meta["layout"]))) + past
     assert len(let_go) == 1
     assert need <= let_go[0] <= need + 0.01
+
+
+@pytest.mark.parametrize("bad", [-0.01, 0.31, "0.03", True])
+def test_a_bad_push_margin_is_refused(bad):
+    with pytest.raises(ConfigError, match="push_past_rad"):
+        RecordConfig(push_past_rad=bad)
+
+
+def test_a_bad_push_margin_on_the_command_line_is_one_line_and_records_nothing(tmp_path):
+    from click.testing import CliRunner
+
+    from sas_pipe.cli import main
+
+    run = tmp_path / "run"
+    res = CliRunner().invoke(main, ["record", str(run), "--demos", "1",
+                                    "--config", "push_past_rad=-1"])
+    assert res.exit_code != 0
+    assert "push_past_rad" in res.output and len(res.output.strip().splitlines()) == 1
+    assert not (run / "logs").exists() or not any((run / "logs").iterdir())
