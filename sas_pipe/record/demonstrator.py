@@ -365,8 +365,9 @@ class Demonstrator:
         if self.phase == "push":
             # RecordConfig.push_past_rad: where the demonstrator lets go, at or past the pass
             # angle (a margin for a policy fitted to its pushes; the goal test is unchanged)
+            # (push_past_rad >= 0, so at the target the door is passable)
             target = task.pass_angle(lay) + self.cfg.push_past_rad
-            if task.door_passable(lay, angle) and angle >= target:
+            if angle >= target:
                 self._to("let_go", "door_angle",
                          f"door {angle:.3f} rad >= pass angle {task.pass_angle(lay):.3f}"
                          + (f" + {self.cfg.push_past_rad:g}" if self.cfg.push_past_rad else ""))

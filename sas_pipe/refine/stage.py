@@ -290,8 +290,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
                                        len(unseen), cfg.repeats))
         store = FileRoundStore(out_dir)
         rounds = run_curves(specs, cfg.batches(len(starts) * cfg.repeats), cfg.batch_samples,
-                            cfg.n_best,
-                            cfg.seed,
+                            cfg.n_best, cfg.seed,
                             _episode_runner(curves, [*starts, *unseen], cfg, pool), store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
