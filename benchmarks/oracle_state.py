@@ -1,0 +1,253 @@
+"""Is a segment's closed-loop failure the sensors' or the fit's? The same fit, given the true
+state it needs as extra sensor columns.
+
+    python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--segment approach] [--demos 10]
+        [--spaces Oracle,OracleDoorHandleBlob] [--workers 2]
+
+RUN_DIR: a run with training logs, feature tables, a selection and held-out logs
+(RUN/evaluate/logs, from `sas-pipe evaluate`). OUT_DIR (made, or reused) gets a copy of the
+run's feature tables with three columns added to every row, computed from each log's /tf
+(`DemoTrack`) and the approach goal of the simulator restored at the approach's start
+(`Demonstrator.approach_goal`, the point the goal test uses):
+
+    s.oracle.pose.ex       x_goal - x of the base (m; along the door normal)
+    s.oracle.pose.ey       y_goal - y (m; the offset from the line through the hub)
+    s.oracle.pose.heading  the base's yaw off the door normal (rad)
+
+and an abstraction library that is the run's plus two spaces of the navigation program:
+`Oracle` (these three columns alone) and `OracleDoorHandleBlob` (them and the door and handle
+blobs). `sas-pipe select OUT_DIR --abstractions OUT_DIR/abstractions.toml` then fits every
+space with the run's own select settings, and each named space's fitted policy is rolled out
+from the first `--demos` held-out starts by evaluate's own `rollout`, with a diagnostic sensor
+program that computes the same three columns from the simulator's true state at each step.
+
+Nothing in the package uses these columns: they exist only here, to ask one question. If the
+fit succeeds closed loop when it is given what the demonstrator steers by, the library's
+sensors are why it fails; if it fails even then, the fit (its actions, its basis, its data) is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import ClassVar
+
+sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+# after the path: benchmarks/select.py would shadow the standard library `select`
+import subprocess
+
+import polars as pl
+
+from sas_pipe.abstractions.program import ROLE_JOINT_STATES, Program, Range
+from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.constants import RANGES_METADATA_KEY
+
+
+def _approach_context(ep):
+    return ep.demo.approach_goal()    # the point the goal test uses, fixed for the segment
+
+
+def _approach_truth(ep, goal) -> list[float]:
+    from sas_pipe.record.robot import wrap_angle
+    pos, yaw = ep.robot.base_pose()
+    return [goal[0] - pos[0], goal[1] - pos[1], float(wrap_angle(yaw))]
+
+
+def _grasp_truth(ep, _ctx) -> list[float]:
+    from sas_pipe.record import task
+    from sas_pipe.record.demonstrator import GRASP_DEPTH_M
+    _, rot = ep.robot.link_matrix("base_link")
+    d = ep.world.handle_grasp_point(GRASP_DEPTH_M) - task.grasp_point(ep.robot)
+    return list(rot.T @ d)
+
+
+# segment -> (columns of s.oracle.pose.*, their declared ranges, context at the segment's
+# start, the true values at a state)
+TRUTHS = {
+    # the base relative to the approach goal: along the door normal, off the hub's line, yaw
+    "approach": ({"ex": (-0.5, 5.0), "ey": (-1.0, 1.0), "heading": (-math.pi, math.pi)},
+                 _approach_context, _approach_truth),
+    # the hub's grasp point minus the gripper's, in the base frame
+    "grasp": ({"dx": (-1.0, 1.0), "dy": (-1.0, 1.0), "dz": (-1.0, 1.0)},
+              lambda ep: None, _grasp_truth),
+}
+
+
+class _Truth:
+    """The episode a rollout runs in and its segment context, set by the rollout's observer."""
+    ep = None
+    ctx = None
+    fn = None
+    ranges: ClassVar[dict[str, Range]] = {}
+
+
+def held_at_start(fn):
+    """The placebo of `fn`: its value at the segment's start, held for the whole segment (it
+    names the start's geometry, as the truth does at step 0, and never tracks progress)."""
+    def context(ep, inner_context):
+        ctx = inner_context(ep)
+        return ctx, fn(ep, ctx)
+    return context, lambda ep, ctx: ctx[1]
+
+
+@SENSORS.register
+class OracleSensor(Program):
+    """s.oracle.pose.*: the segment's true state (TRUTHS), read from the simulator."""
+
+    name = "oracle"
+    kind = "sensor"
+    roles = (ROLE_JOINT_STATES,)     # fed every step; the values come from the simulator
+    bindings = ("pose",)
+
+    def _ranges(self) -> dict[str, Range]:
+        return dict(_Truth.ranges)
+
+    def update(self, role, msg) -> None:
+        pass
+
+    def feature_values(self) -> list[float | None]:
+        return _Truth.fn(_Truth.ep, _Truth.ctx)
+
+
+def demonstrated_truth(log, track, segment: str) -> dict[int, list[float]]:
+    """step -> the true values along the demonstration's segment: its logged commands replayed
+    from the saved start (the replay reproduces the logged path), read before each step's
+    command, as the table's row of that step is."""
+    from sas_pipe.evaluate.rollout import apply_logged_command
+    from sas_pipe.evaluate.startstate import restore_segment_start
+    _, context, fn = TRUTHS[segment]
+    span = log.spans[segment]
+    ep = restore_segment_start(log, segment)
+    try:
+        ctx, out = context(ep), {}
+        for step in range(span.first_step, span.last_step + 1):
+            out[step] = fn(ep, ctx)
+            apply_logged_command(ep, track, step)
+        return out
+    finally:
+        ep.close()
+
+
+def write_tables(run: Path, out: Path, segment: str) -> None:
+    """OUT/features: the run's tables with the oracle columns (null outside the segment) and
+    their declared ranges."""
+    from sas_pipe.evaluate.stage import load_start_log
+
+    ranges_new = {f"s.oracle.pose.{c}": list(r) for c, r in TRUTHS[segment][0].items()}
+    (out / "features").mkdir(parents=True, exist_ok=True)
+    for path in sorted((run / "logs").glob("*.mcap")):
+        table = run / "features" / f"{path.stem}.parquet"
+        dest = out / "features" / table.name
+        if dest.exists():
+            continue
+        log, track = load_start_log(str(path))
+        truth = demonstrated_truth(log, track, segment)
+        df = pl.read_parquet(table)
+        vals = [truth.get(s) for s in df["step"].to_list()]
+        df = df.with_columns([pl.Series(c, [None if v is None else v[k] for v in vals],
+                                        dtype=pl.Float64)
+                              for k, c in enumerate(ranges_new)])
+        meta = dict(pl.read_parquet_metadata(table))
+        ranges = json.loads(meta[RANGES_METADATA_KEY])
+        ranges.update(ranges_new)
+        meta[RANGES_METADATA_KEY] = json.dumps(ranges)
+        tmp = dest.with_suffix(".tmp")
+        df.write_parquet(tmp, compression="zstd", statistics=True, metadata=meta)
+        tmp.rename(dest)
+
+
+def write_library(out: Path, chosen: str) -> tuple[Path, list[str]]:
+    """The packaged library plus `Oracle` and `Oracle+<chosen>` (the chosen space's sensors
+    and the oracle columns), both with the chosen space's motor program."""
+    import tomllib
+
+    from sas_pipe.data_files import data_path
+    text = Path(data_path("abstractions.toml")).read_text()
+    lib = {a["name"]: a for a in tomllib.loads(text)["abstraction"]}
+    motor = lib[chosen]["motor"]
+    spaces = {"Oracle": ["s.oracle.pose.*"],
+              f"Oracle+{chosen}": ["s.oracle.pose.*", *lib[chosen]["sensors"]]}
+    for name, sensors in spaces.items():
+        text += (f'\n[[abstraction]]\nname = "{name}"\nsensors = {json.dumps(sensors)}\n'
+                 f'motor = "{motor}"\n')
+    path = out / "abstractions.toml"
+    path.write_text(text)
+    return path, list(spaces)
+
+
+def main() -> None:
+    from sas_pipe.evaluate import rollout as R
+    from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.evaluate.startstate import restore_segment_start
+    from sas_pipe.select.outputs import chosen, load_fits, load_selection
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("out_dir", type=Path)
+    ap.add_argument("--segment", default="approach", choices=sorted(TRUTHS))
+    ap.add_argument("--demos", type=int, default=10)
+    ap.add_argument("--also", default="", help="more spaces to roll out (comma-separated)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--placebo", action="store_true",
+                    help="the columns hold the truth at the segment's start, not at each step")
+    args = ap.parse_args()
+    run, out, segment = args.run_dir.resolve(), args.out_dir.resolve(), args.segment
+    ranges, context, truth_of = TRUTHS[segment]   # truth_of: what the end state is printed by
+    if args.placebo:
+        fn = truth_of
+        wrapped_context, wrapped_fn = held_at_start(fn)
+        TRUTHS[segment] = (ranges, lambda ep: wrapped_context(ep, context), wrapped_fn)
+    _Truth.ranges, _Truth.fn = TRUTHS[segment][0], TRUTHS[segment][2]
+    t0 = time.monotonic()
+    write_tables(run, out, segment)
+    lib, spaces = write_library(out, chosen(run)[segment])
+    if not (out / "logs").exists():
+        (out / "logs").symlink_to(run / "logs")
+    if not (out / "selection").exists():
+        # select's defaults (the run's, if it was selected with them)
+        cmd = [str(Path(sys.executable).parent / "sas-pipe"), "select", str(out),
+               "--abstractions", str(lib), "--workers", str(args.workers)]
+        print(" ".join(cmd), flush=True)
+        subprocess.run(cmd, check=True)
+    print(f"tables and select: {time.monotonic() - t0:.0f} s", flush=True)
+    sel = load_selection(out).filter((pl.col("segment") == segment) & pl.col("eligible"))
+    print(f"{segment}, heldout ranks in the oracle run:",
+          ", ".join(f"{a} {r}" for a, r in sel.sort("rank").select("abstraction", "rank")
+                    .iter_rows()))
+    fits = load_fits(out)
+    logs = sorted((run / "evaluate" / "logs").glob("*.mcap"))[:args.demos]
+    loaded = [load_start_log(str(p)) for p in logs]
+    contexts = []
+    for log, _ in loaded:
+        ep = restore_segment_start(log, segment)
+        try:
+            contexts.append(TRUTHS[segment][1](ep))
+        finally:
+            ep.close()
+    names = spaces + [chosen(run)[segment]] + [a for a in args.also.split(",") if a]
+    for name in names:
+        fit = fits[(segment, name)]
+        wins, rows = 0, []
+        for (log, track), ctx in zip(loaded, contexts):
+            end = {}
+
+            def observer(i, ep, ctx=ctx, end=end):
+                _Truth.ep, _Truth.ctx = ep, ctx
+                end["truth"] = truth_of(ep, ctx[0] if args.placebo else ctx)
+            res = R.rollout(log, track, segment, fit, horizon_factor=1.5, observer=observer)
+            wins += res.success
+            rows.append(f"{log.demo_id} {'ok  ' if res.success else 'fail'} steps {res.steps:4d}"
+                        f" residual {res.residual:.4f} end truth "
+                        + " ".join(f"{c} {v:+.4f}" for c, v in zip(_Truth.ranges, end["truth"])))
+        print(f"{segment} {name}: {wins}/{len(loaded)}  ({time.monotonic() - t0:.0f} s)")
+        for r in rows:
+            print("   ", r, flush=True)
+
+
+if __name__ == "__main__":
+    main()
