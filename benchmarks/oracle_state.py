@@ -1,7 +1,7 @@
 """Is a segment's closed-loop failure the sensors' or the fit's? The same fit, given the true
 state it needs as extra sensor columns.
 
-    python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--segment approach] [--demos 10]
+    python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--truth approach] [--demos 10]
         [--spaces Oracle,OracleDoorHandleBlob] [--workers 2]
 
 RUN_DIR: a run with training logs, feature tables, a selection and held-out logs
@@ -41,6 +41,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 # after the path: benchmarks/select.py would shadow the standard library `select`
 import subprocess
 
+import numpy as np
 import polars as pl
 
 from sas_pipe.abstractions.program import ROLE_JOINT_STATES, Program, Range
@@ -48,17 +49,17 @@ from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.constants import RANGES_METADATA_KEY
 
 
-def _approach_context(ep):
+def _approach_context(ep, _log):
     return ep.demo.approach_goal()    # the point the goal test uses, fixed for the segment
 
 
-def _approach_truth(ep, goal) -> list[float]:
+def _approach_truth(ep, goal, _i) -> list[float]:
     from sas_pipe.record.robot import wrap_angle
     pos, yaw = ep.robot.base_pose()
     return [goal[0] - pos[0], goal[1] - pos[1], float(wrap_angle(yaw))]
 
 
-def _grasp_truth(ep, _ctx) -> list[float]:
+def _grasp_truth(ep, _ctx, _i) -> list[float]:
     from sas_pipe.record import task
     from sas_pipe.record.demonstrator import GRASP_DEPTH_M
     _, rot = ep.robot.link_matrix("base_link")
@@ -66,15 +67,64 @@ def _grasp_truth(ep, _ctx) -> list[float]:
     return list(rot.T @ d)
 
 
-# segment -> (columns of s.oracle.pose.*, their declared ranges, context at the segment's
-# start, the true values at a state)
+def _shadow_context(ep, log):
+    # the demonstrator's saved controller state at the segment's start (a rollout's restore
+    # leaves it out), and step i -> the values (the shadow must step once per step)
+    return {"controller": log.states["grasp"][1]["demonstrator"]}
+
+
+def _shadow(kind: str):
+    """The demonstrator run beside the state without commanding anything (`Demonstrator.step`
+    computes its command and moves its phase on the true state; the rollout never sends it):
+    kind "command": the arm command it would send (4 joint velocities) and its gripper
+    set-point, the increments' exact target (a = these - m); "pid_raw": the same before its
+    PID scales the command vector down to the joints' velocity limits; "target": its PID set-point
+    minus the joints' angles (4) and its gripper set-point, what the PID steers by, phase
+    included; "hub_ik": the inverse kinematics of the hub's grasp point minus the joints'
+    angles, the insert's final set-point without the phases."""
+    def truth(ep, cache, i) -> list[float]:
+        if i not in cache:
+            from sas_pipe.record.demonstrator import GRASP_DEPTH_M, KD, KI, KP
+            d, q = ep.demo, ep.robot.arm_positions()
+            if i == 0:
+                d.load_state_dict(cache["controller"])
+            if kind == "hub_ik":
+                hub = ep.world.handle_grasp_point(GRASP_DEPTH_M)
+                cache[i] = list(d.ik(hub, 0.0) - q)
+            else:
+                before = d.pid.prev_error
+                cmd = d.step(i)
+                if kind == "command":
+                    head = list(cmd.arm_rad_s)
+                elif kind == "pid_raw":    # its PID's output before the vector scaling
+                    err = d.pid.prev_error
+                    deriv = np.zeros(4) if before is None else (err - before) / d.pid.dt
+                    head = list(KP * err + KI * d.pid.integral + KD * deriv)
+                else:
+                    head = list(cmd.arm_target_rad - q)
+                cache[i] = head + [cmd.gripper_target_m]
+        return cache[i]
+    return truth
+
+
+_JOINTS = ("q0", "q1", "q2", "wrist")
+_SHADOW_RANGES = {f"d{j}": (-3.0, 3.0) for j in _JOINTS} | {"gripper": (0.0, 0.08)}
+# truth kind -> (segment, columns of s.oracle.pose.* with their declared ranges, context at
+# the segment's start, the true values at a state: fn(ep, context, step i of the segment))
 TRUTHS = {
     # the base relative to the approach goal: along the door normal, off the hub's line, yaw
-    "approach": ({"ex": (-0.5, 5.0), "ey": (-1.0, 1.0), "heading": (-math.pi, math.pi)},
+    "approach": ("approach",
+                 {"ex": (-0.5, 5.0), "ey": (-1.0, 1.0), "heading": (-math.pi, math.pi)},
                  _approach_context, _approach_truth),
     # the hub's grasp point minus the gripper's, in the base frame
-    "grasp": ({"dx": (-1.0, 1.0), "dy": (-1.0, 1.0), "dz": (-1.0, 1.0)},
-              lambda ep: None, _grasp_truth),
+    "grasp": ("grasp", {"dx": (-1.0, 1.0), "dy": (-1.0, 1.0), "dz": (-1.0, 1.0)},
+              lambda ep, log: None, _grasp_truth),
+    "grasp_command": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("command")),
+    "grasp_target": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("target")),
+    "grasp_pid_raw": ("grasp", {f"u{j}": (-30.0, 30.0) for j in _JOINTS} | {"gripper": (0.0, 0.08)},
+                      _shadow_context, _shadow("pid_raw")),
+    "grasp_hub_ik": ("grasp", {f"d{j}": (-3.0, 3.0) for j in _JOINTS}, _shadow_context,
+                     _shadow("hub_ik")),
 }
 
 
@@ -82,6 +132,7 @@ class _Truth:
     """The episode a rollout runs in and its segment context, set by the rollout's observer."""
     ep = None
     ctx = None
+    i = 0
     fn = None
     ranges: ClassVar[dict[str, Range]] = {}
 
@@ -89,10 +140,10 @@ class _Truth:
 def held_at_start(fn):
     """The placebo of `fn`: its value at the segment's start, held for the whole segment (it
     names the start's geometry, as the truth does at step 0, and never tracks progress)."""
-    def context(ep, inner_context):
-        ctx = inner_context(ep)
-        return ctx, fn(ep, ctx)
-    return context, lambda ep, ctx: ctx[1]
+    def context(ep, log, inner_context):
+        ctx = inner_context(ep, log)
+        return ctx, fn(ep, ctx, 0)
+    return context, lambda ep, ctx, i: ctx[1]
 
 
 @SENSORS.register
@@ -111,34 +162,34 @@ class OracleSensor(Program):
         pass
 
     def feature_values(self) -> list[float | None]:
-        return _Truth.fn(_Truth.ep, _Truth.ctx)
+        return _Truth.fn(_Truth.ep, _Truth.ctx, _Truth.i)
 
 
-def demonstrated_truth(log, track, segment: str) -> dict[int, list[float]]:
+def demonstrated_truth(log, track, kind: str) -> dict[int, list[float]]:
     """step -> the true values along the demonstration's segment: its logged commands replayed
     from the saved start (the replay reproduces the logged path), read before each step's
     command, as the table's row of that step is."""
     from sas_pipe.evaluate.rollout import apply_logged_command
     from sas_pipe.evaluate.startstate import restore_segment_start
-    _, context, fn = TRUTHS[segment]
+    segment, _, context, fn = TRUTHS[kind]
     span = log.spans[segment]
     ep = restore_segment_start(log, segment)
     try:
-        ctx, out = context(ep), {}
-        for step in range(span.first_step, span.last_step + 1):
-            out[step] = fn(ep, ctx)
+        ctx, out = context(ep, log), {}
+        for i, step in enumerate(range(span.first_step, span.last_step + 1)):
+            out[step] = fn(ep, ctx, i)
             apply_logged_command(ep, track, step)
         return out
     finally:
         ep.close()
 
 
-def write_tables(run: Path, out: Path, segment: str) -> None:
+def write_tables(run: Path, out: Path, kind: str) -> None:
     """OUT/features: the run's tables with the oracle columns (null outside the segment) and
     their declared ranges."""
     from sas_pipe.evaluate.stage import load_start_log
 
-    ranges_new = {f"s.oracle.pose.{c}": list(r) for c, r in TRUTHS[segment][0].items()}
+    ranges_new = {f"s.oracle.pose.{c}": list(r) for c, r in TRUTHS[kind][1].items()}
     (out / "features").mkdir(parents=True, exist_ok=True)
     for path in sorted((run / "logs").glob("*.mcap")):
         table = run / "features" / f"{path.stem}.parquet"
@@ -146,7 +197,7 @@ def write_tables(run: Path, out: Path, segment: str) -> None:
         if dest.exists():
             continue
         log, track = load_start_log(str(path))
-        truth = demonstrated_truth(log, track, segment)
+        truth = demonstrated_truth(log, track, kind)
         df = pl.read_parquet(table)
         vals = [truth.get(s) for s in df["step"].to_list()]
         df = df.with_columns([pl.Series(c, [None if v is None else v[k] for v in vals],
@@ -189,22 +240,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("out_dir", type=Path)
-    ap.add_argument("--segment", default="approach", choices=sorted(TRUTHS))
+    ap.add_argument("--truth", default="approach", choices=sorted(TRUTHS),
+                    help="which true quantity (its segment: the name's first part)")
     ap.add_argument("--demos", type=int, default=10)
     ap.add_argument("--also", default="", help="more spaces to roll out (comma-separated)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--placebo", action="store_true",
                     help="the columns hold the truth at the segment's start, not at each step")
     args = ap.parse_args()
-    run, out, segment = args.run_dir.resolve(), args.out_dir.resolve(), args.segment
-    ranges, context, truth_of = TRUTHS[segment]   # truth_of: what the end state is printed by
+    run, out, kind = args.run_dir.resolve(), args.out_dir.resolve(), args.truth
+    segment, ranges, context, truth_of = TRUTHS[kind]   # truth_of: what the end is printed by
     if args.placebo:
-        fn = truth_of
-        wrapped_context, wrapped_fn = held_at_start(fn)
-        TRUTHS[segment] = (ranges, lambda ep: wrapped_context(ep, context), wrapped_fn)
-    _Truth.ranges, _Truth.fn = TRUTHS[segment][0], TRUTHS[segment][2]
+        wrapped_context, wrapped_fn = held_at_start(truth_of)
+        TRUTHS[kind] = (segment, ranges, lambda ep, log: wrapped_context(ep, log, context),
+                        wrapped_fn)
+    _Truth.ranges, _Truth.fn = ranges, TRUTHS[kind][3]
     t0 = time.monotonic()
-    write_tables(run, out, segment)
+    write_tables(run, out, kind)
     lib, spaces = write_library(out, chosen(run)[segment])
     if not (out / "logs").exists():
         (out / "logs").symlink_to(run / "logs")
@@ -226,7 +278,7 @@ def main() -> None:
     for log, _ in loaded:
         ep = restore_segment_start(log, segment)
         try:
-            contexts.append(TRUTHS[segment][1](ep))
+            contexts.append(TRUTHS[kind][2](ep, log))
         finally:
             ep.close()
     names = spaces + [chosen(run)[segment]] + [a for a in args.also.split(",") if a]
@@ -237,8 +289,8 @@ def main() -> None:
             end = {}
 
             def observer(i, ep, ctx=ctx, end=end):
-                _Truth.ep, _Truth.ctx = ep, ctx
-                end["truth"] = truth_of(ep, ctx[0] if args.placebo else ctx)
+                _Truth.ep, _Truth.ctx, _Truth.i = ep, ctx, i
+                end["truth"] = truth_of(ep, ctx[0] if args.placebo else ctx, i)
             res = R.rollout(log, track, segment, fit, horizon_factor=1.5, observer=observer)
             wins += res.success
             rows.append(f"{log.demo_id} {'ok  ' if res.success else 'fail'} steps {res.steps:4d}"
