@@ -116,6 +116,9 @@ TRUTHS = {
     "approach": ("approach",
                  {"ex": (-0.5, 5.0), "ey": (-1.0, 1.0), "heading": (-math.pi, math.pi)},
                  _approach_context, _approach_truth),
+    # the yaw alone: is the heading what the library's spaces lack?
+    "approach_heading": ("approach", {"heading": (-math.pi, math.pi)}, _approach_context,
+                         lambda ep, goal, i: _approach_truth(ep, goal, i)[2:]),
     # the hub's grasp point minus the gripper's, in the base frame
     "grasp": ("grasp", {"dx": (-1.0, 1.0), "dy": (-1.0, 1.0), "dz": (-1.0, 1.0)},
               lambda ep, log: None, _grasp_truth),
