@@ -149,9 +149,9 @@ def held_at_start(fn):
     return context, lambda ep, ctx, i: ctx[1]
 
 
-@SENSORS.register
 class OracleSensor(Program):
-    """s.oracle.pose.*: the segment's true state (TRUTHS), read from the simulator."""
+    """s.oracle.pose.*: the segment's true state (TRUTHS), read from the simulator. Registered
+    by main() only: importing this module leaves the package's programs as they are."""
 
     name = "oracle"
     kind = "sensor"
@@ -258,6 +258,7 @@ def main() -> None:
         TRUTHS[kind] = (segment, ranges, lambda ep, log: wrapped_context(ep, log, context),
                         wrapped_fn)
     _Truth.ranges, _Truth.fn = ranges, TRUTHS[kind][3]
+    SENSORS.register(OracleSensor)     # the rollouts' featurizer finds the oracle columns
     t0 = time.monotonic()
     write_tables(run, out, kind)
     lib, spaces = write_library(out, chosen(run)[segment])

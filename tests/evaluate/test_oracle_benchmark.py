@@ -1,0 +1,52 @@
+"""benchmarks/oracle_state.py's truths line up with what was recorded: the shadow demonstrator
+(its controller state restored from the log, run on the replayed state) sends the logged grasp
+commands up to the recorder's command noise, and importing the benchmark registers nothing."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.constants import ARM_JOINTS, ARM_VELOCITY_LIMIT_RAD_S, TOPIC_ARM_COMMAND, WRIST_JOINT
+from sas_pipe.evaluate.stage import load_start_log
+from sas_pipe.record.config import RecordConfig
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "oracle_state.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("oracle_state", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_import_leaves_the_registered_programs_alone():
+    before = SENSORS.names()
+    _load()
+    assert SENSORS.names() == before
+    assert "oracle" not in SENSORS
+
+
+def test_shadow_demonstrator_sends_the_logged_grasp_commands_up_to_the_noise(recorded_logs):
+    oracle = _load()
+    log, track = load_start_log(str(recorded_logs / "demo-000000.mcap"))
+    truth = oracle.demonstrated_truth(log, track, "grasp_command")
+    span = log.spans["grasp"]
+    steps = range(span.first_step, span.last_step + 1)
+    assert sorted(truth) == list(steps)
+    shadow = np.array([truth[s][:4] for s in steps])
+    logged = np.array([np.asarray(track.commands[TOPIC_ARM_COMMAND][s].velocity[:4])
+                       for s in steps])
+    limits = np.array([ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*ARM_JOINTS, WRIST_JOINT)])
+    sigma = RecordConfig().command_noise_frac * limits
+    # the logged command is the controller's plus one noise draw per step: the difference is
+    # that draw (about one sigma RMS), not the controller's own commands (up to the limits)
+    rms = np.sqrt(np.mean(((shadow - logged) / sigma) ** 2, axis=0))
+    assert np.all(rms < 1.5), rms
+    assert np.abs(logged).max() > 10 * sigma.max()
+    # the gripper set-point is never perturbed: it is the logged one exactly
+    gripper = np.array([truth[s][4] for s in steps])
+    logged_gripper = np.array([track.commands[TOPIC_ARM_COMMAND][s].position[-1] for s in steps])
+    assert np.array_equal(gripper, logged_gripper)
