@@ -1,25 +1,34 @@
 """Is a segment's closed-loop failure the sensors' or the fit's? The same fit, given the true
 state it needs as extra sensor columns.
 
-    python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--truth approach] [--demos 10]
-        [--spaces Oracle,OracleDoorHandleBlob] [--workers 2]
+    python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--truth approach] [--placebo]
+        [--demos 10] [--also SPACE,...] [--workers 2]
 
 RUN_DIR: a run with training logs, feature tables, a selection and held-out logs
 (RUN/evaluate/logs, from `sas-pipe evaluate`). OUT_DIR (made, or reused) gets a copy of the
-run's feature tables with three columns added to every row, computed from each log's /tf
-(`DemoTrack`) and the approach goal of the simulator restored at the approach's start
-(`Demonstrator.approach_goal`, the point the goal test uses):
+run's feature tables with `s.oracle.pose.*` columns on the segment's rows (null elsewhere),
+read from the simulator along each training demonstration's replay (its logged commands from
+the saved segment start, before each step's command, as the table's row of that step is):
 
-    s.oracle.pose.ex       x_goal - x of the base (m; along the door normal)
-    s.oracle.pose.ey       y_goal - y (m; the offset from the line through the hub)
-    s.oracle.pose.heading  the base's yaw off the door normal (rad)
+    approach          ex, ey: the approach goal (`Demonstrator.approach_goal`, the point the
+                      goal test uses) minus the base's x, y; heading: the base's yaw off the
+                      door normal
+    approach_heading  heading alone
+    grasp             the hub's grasp point minus the gripper's, in the base frame
+    grasp_command     the demonstrator run beside the state as a shadow (its controller state
+                      restored from the log, `Demonstrator.step` on the true state, nothing
+                      sent): the 4 joint velocities it would send, and its gripper set-point
+    grasp_pid_raw     the same before its PID scales the command to the velocity limits
+    grasp_target      its PID set-point minus the joints' angles, and its gripper set-point
+    grasp_hub_ik      the inverse kinematics of the hub's grasp point minus the joints' angles
 
-and an abstraction library that is the run's plus two spaces of the navigation program:
-`Oracle` (these three columns alone) and `OracleDoorHandleBlob` (them and the door and handle
-blobs). `sas-pipe select OUT_DIR --abstractions OUT_DIR/abstractions.toml` then fits every
-space with the run's own select settings, and each named space's fitted policy is rolled out
-from the first `--demos` held-out starts by evaluate's own `rollout`, with a diagnostic sensor
-program that computes the same three columns from the simulator's true state at each step.
+and an abstraction library that is the packaged one plus `Oracle` (these columns alone) and
+`Oracle+<chosen>` (them and the run's chosen space's sensors), with the chosen space's motor
+program. `sas-pipe select` with its defaults fits every space on the copy; the two oracle spaces,
+the chosen one and `--also` are rolled out from the first `--demos` held-out starts by
+evaluate's own `rollout`, with a diagnostic sensor program (registered by main() only) that
+computes the same columns from the simulator's state at each step. `--placebo`: the columns
+hold their value at the segment's start throughout (the start's information, no feedback).
 
 Nothing in the package uses these columns: they exist only here, to ask one question. If the
 fit succeeds closed loop when it is given what the demonstrator steers by, the library's
