@@ -20,14 +20,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 from pathlib import Path
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS",
-             "RAYON_NUM_THREADS"):
-    os.environ[_var] = "1"
 sys.path[0] = str(Path(__file__).resolve().parents[1])
+from benchmarks import _one_thread  # noqa: F401  (one thread per library, before numpy)
 
 
 def main() -> None:
