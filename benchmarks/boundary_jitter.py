@@ -2,7 +2,7 @@
 recorded segment labels with every inner boundary moved by a few control steps, selected again.
 
     python benchmarks/boundary_jitter.py RUN_DIR OUT_PREFIX [--draws 5] [--max-shift 5]
-        [--seed 0] [--workers 2]
+        [--seed 0] [--workers 2] [--move K:SHIFT]
 
 RUN_DIR: a run with feature tables and a selection on its recorded segments. For each draw, every
 inner boundary of every demonstration (the first step of segments 2-6) moves by an integer drawn
@@ -34,9 +34,12 @@ import numpy as np
 import polars as pl
 
 
-def jittered(df: pl.DataFrame, rng: np.random.Generator, max_shift: int) -> pl.DataFrame:
-    """The table with its inner segment boundaries moved (labels only; rows and features kept).
-    A boundary never moves past its neighbours: every segment keeps at least one row."""
+def jittered(df: pl.DataFrame, rng: np.random.Generator | None, max_shift: int,
+             move: tuple[int, int] | None = None) -> pl.DataFrame:
+    """The table with its inner segment boundaries moved (labels only; rows and features kept):
+    each by a draw from [-max_shift, max_shift], or, with move = (k, shift), only the first step
+    of segment k (1-5) by `shift`. A boundary never moves past its neighbours: every segment
+    keeps at least one row."""
     df = df.sort("step")
     index = df["segment_index"].to_numpy()
     names = df["segment"].to_list()
@@ -45,8 +48,11 @@ def jittered(df: pl.DataFrame, rng: np.random.Generator, max_shift: int) -> pl.D
     moved = [0]
     for k, s in enumerate(starts[1:], start=1):
         nxt = starts[k + 1] if k + 1 < len(starts) else len(index)
-        moved.append(int(np.clip(s + rng.integers(-max_shift, max_shift + 1),
-                                 moved[-1] + 1, nxt - 1)))
+        if move is None:
+            shift = int(rng.integers(-max_shift, max_shift + 1))
+        else:
+            shift = move[1] if k == move[0] else 0
+        moved.append(int(np.clip(s + shift, moved[-1] + 1, nxt - 1)))
     seg_of_row = np.searchsorted(np.array(moved), np.arange(len(index)), side="right") - 1
     return df.with_columns(
         pl.Series("segment_index", [label_of[k][0] for k in seg_of_row], dtype=df["segment_index"].dtype),
@@ -64,18 +70,25 @@ def main() -> None:
     ap.add_argument("--max-shift", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--move", default=None, metavar="K:SHIFT",
+                    help="instead of draws: move only boundary K (the first step of segment K, "
+                         "1-5) by SHIFT steps in every demonstration (one run)")
     args = ap.parse_args()
+    move = None
+    if args.move is not None:
+        k, shift = (int(v) for v in args.move.split(":"))
+        move, args.draws = (k, shift), 1
     recorded = chosen(args.run_dir)
     tables = feature_tables(args.run_dir)
     picks: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     for draw in range(args.draws):
         out = Path(f"{args.out_prefix}-{draw}")
         if not (out / "selection").exists():
-            rng = np.random.default_rng(args.seed + draw)
+            rng = np.random.default_rng(args.seed + draw) if move is None else None
             (out / "features").mkdir(parents=True, exist_ok=True)
             for path in tables:
                 meta = dict(pl.read_parquet_metadata(path))
-                jittered(pl.read_parquet(path), rng, args.max_shift).write_parquet(
+                jittered(pl.read_parquet(path), rng, args.max_shift, move).write_parquet(
                     out / "features" / path.name, compression="zstd", metadata=meta)
             subprocess.run([str(Path(sys.executable).parent / "sas-pipe"), "select", str(out),
                             "--no-trends", "--workers", str(args.workers), "--quiet"],
