@@ -2,7 +2,7 @@
 state it needs as extra sensor columns.
 
     python benchmarks/oracle_state.py RUN_DIR OUT_DIR [--truth approach] [--placebo]
-        [--demos 10] [--also SPACE,...] [--policy-basis B] [--workers 2]
+        [--demos 10] [--also SPACE,...] [--policy-basis B] [--actions A] [--workers 2]
 
 RUN_DIR: a run with training logs, feature tables, a selection and held-out logs
 (RUN/evaluate/logs, from `sas-pipe evaluate`). OUT_DIR (made, or reused) gets a copy of the
@@ -259,6 +259,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--policy-basis", default=None,
                     help="select's --policy-basis for the copy (default: select's default)")
+    ap.add_argument("--actions", default=None, choices=("increment", "absolute"),
+                    help="select's --actions for the copy (default: select's default)")
     ap.add_argument("--placebo", action="store_true",
                     help="the columns hold the truth at the segment's start, not at each step")
     args = ap.parse_args()
@@ -281,6 +283,8 @@ def main() -> None:
                "--abstractions", str(lib), "--workers", str(args.workers)]
         if args.policy_basis:
             cmd += ["--policy-basis", args.policy_basis]
+        if args.actions:
+            cmd += ["--actions", args.actions]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
     print(f"tables and select: {time.monotonic() - t0:.0f} s", flush=True)
