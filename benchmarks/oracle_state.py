@@ -246,7 +246,6 @@ def write_library(out: Path, chosen: str) -> tuple[Path, list[str]]:
 def main() -> None:
     from sas_pipe.evaluate import rollout as R
     from sas_pipe.evaluate.stage import load_start_log
-    from sas_pipe.evaluate.startstate import restore_segment_start
     from sas_pipe.select.outputs import chosen, load_fits, load_selection
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -295,22 +294,20 @@ def main() -> None:
     fits = load_fits(out)
     logs = sorted((run / "evaluate" / "logs").glob("*.mcap"))[:args.demos]
     loaded = [load_start_log(str(p)) for p in logs]
-    contexts = []
-    for log, _ in loaded:
-        ep = restore_segment_start(log, segment)
-        try:
-            contexts.append(TRUTHS[kind][2](ep, log))
-        finally:
-            ep.close()
     names = spaces + [chosen(run)[segment]] + [a for a in args.also.split(",") if a]
     for name in names:
         fit = fits[(segment, name)]
         wins, rows = 0, []
-        for (log, track), ctx in zip(loaded, contexts):
+        for log, track in loaded:
             end = {}
 
-            def observer(i, ep, ctx=ctx, end=end):
-                _Truth.ep, _Truth.ctx, _Truth.i = ep, ctx, i
+            def observer(i, ep, log=log, end=end):
+                # a fresh context for every rollout, from its own restored start (the shadow
+                # demonstrator's state and its per-step values belong to this rollout alone)
+                if i == 0:
+                    _Truth.ctx = TRUTHS[kind][2](ep, log)
+                _Truth.ep, _Truth.i = ep, i
+                ctx = _Truth.ctx
                 end["truth"] = truth_of(ep, ctx[0] if args.placebo else ctx, i)
             res = R.rollout(log, track, segment, fit, horizon_factor=1.5, observer=observer)
             wins += res.success
