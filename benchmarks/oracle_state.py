@@ -196,6 +196,23 @@ def demonstrated_truth(log, track, kind: str) -> dict[int, list[float]]:
         ep.close()
 
 
+def truth_rollout(log, track, fit, kind: str, truth_of, placebo: bool = False):
+    """evaluate's rollout of `fit` from the log's segment start, the oracle program reading
+    TRUTHS[kind] (set up by main) there: (RolloutResult, the true values `truth_of` gives at
+    every state it visits). The context is made afresh from this rollout's own restored start
+    (the shadow demonstrator's state and its per-step values belong to this rollout alone)."""
+    from sas_pipe.evaluate import rollout as R
+    truths = []
+
+    def observer(i, ep):
+        if i == 0:
+            _Truth.ctx = TRUTHS[kind][2](ep, log)
+        _Truth.ep, _Truth.i = ep, i
+        truths.append(truth_of(ep, _Truth.ctx[0] if placebo else _Truth.ctx, i))
+    res = R.rollout(log, track, TRUTHS[kind][0], fit, horizon_factor=1.5, observer=observer)
+    return res, truths
+
+
 def write_tables(run: Path, out: Path, kind: str) -> None:
     """OUT/features: the run's tables with the oracle columns (null outside the segment) and
     their declared ranges."""
@@ -244,7 +261,6 @@ def write_library(out: Path, chosen: str) -> tuple[Path, list[str]]:
 
 
 def main() -> None:
-    from sas_pipe.evaluate import rollout as R
     from sas_pipe.evaluate.stage import load_start_log
     from sas_pipe.select.outputs import chosen, load_fits, load_selection
 
@@ -299,21 +315,11 @@ def main() -> None:
         fit = fits[(segment, name)]
         wins, rows = 0, []
         for log, track in loaded:
-            end = {}
-
-            def observer(i, ep, log=log, end=end):
-                # a fresh context for every rollout, from its own restored start (the shadow
-                # demonstrator's state and its per-step values belong to this rollout alone)
-                if i == 0:
-                    _Truth.ctx = TRUTHS[kind][2](ep, log)
-                _Truth.ep, _Truth.i = ep, i
-                ctx = _Truth.ctx
-                end["truth"] = truth_of(ep, ctx[0] if args.placebo else ctx, i)
-            res = R.rollout(log, track, segment, fit, horizon_factor=1.5, observer=observer)
+            res, truths = truth_rollout(log, track, fit, kind, truth_of, args.placebo)
             wins += res.success
             rows.append(f"{log.demo_id} {'ok  ' if res.success else 'fail'} steps {res.steps:4d}"
                         f" residual {res.residual:.4f} end truth "
-                        + " ".join(f"{c} {v:+.4f}" for c, v in zip(_Truth.ranges, end["truth"])))
+                        + " ".join(f"{c} {v:+.4f}" for c, v in zip(_Truth.ranges, truths[-1])))
         print(f"{segment} {name}: {wins}/{len(loaded)}  ({time.monotonic() - t0:.0f} s)")
         for r in rows:
             print("   ", r, flush=True)

@@ -50,3 +50,23 @@ def test_shadow_demonstrator_sends_the_logged_grasp_commands_up_to_the_noise(rec
     gripper = np.array([truth[s][4] for s in steps])
     logged_gripper = np.array([track.commands[TOPIC_ARM_COMMAND][s].position[-1] for s in steps])
     assert np.array_equal(gripper, logged_gripper)
+
+
+def test_each_rollout_has_its_own_shadow_demonstrator(selected_run):
+    """The shadow's per-step values belong to one rollout: a space rolled out after another
+    from the same start sees what it sees when rolled out alone (the first version of the
+    benchmark reused the first rollout's values)."""
+    from sas_pipe.select.outputs import load_fits
+
+    oracle = _load()
+    kind = "grasp_command"
+    _, ranges, _, truth_of = oracle.TRUTHS[kind]
+    oracle._Truth.ranges, oracle._Truth.fn = ranges, truth_of
+    fits = load_fits(selected_run)
+    log, track = load_start_log(str(next((selected_run / "evaluate" / "logs").glob("*.mcap"))))
+    arm, wrist = fits[("grasp", "Arm")], fits[("grasp", "WristBlob@arm")]
+    alone = oracle.truth_rollout(log, track, wrist, kind, truth_of)[1]
+    oracle.truth_rollout(log, track, arm, kind, truth_of)
+    after = oracle.truth_rollout(log, track, wrist, kind, truth_of)[1]
+    assert len(alone) > 2
+    assert np.array_equal(np.array(alone), np.array(after))
