@@ -64,3 +64,20 @@ def test_split_strength_favours_the_planted_boundary_and_its_columns_add_up(tmp_
         assert abs(bf["return"] + bf["motor"] - bf["total"]) < 1e-6
     names = [m.name for m in plan.models]
     assert (names[at["q_before"]], names[at["q_after"]]) == ("A", "B")
+
+
+def test_saturation_switches_explain_only_what_boundaries_and_phases_leave():
+    sat = _load("segment_saturation")
+    # a switch is a step whose value differs from the one before; the first step is none
+    assert sat.changes(50, [True, True, False, False, True]) == [52, 54]
+    assert sat.changes(50, []) == [] and sat.changes(50, [False]) == []
+    truth, phases, switches = [100], [150], [120, 180]
+    # 101 -> boundary; 149 -> phase; 121 and 183 are near switches only; 140 is near nothing
+    found = [101, 121, 140, 149, 183]
+    got = sat.classify(found, truth, phases, switches, 5)
+    assert (got["recorded"], got["phase"], got["unmatched"]) == (1, 1, 3)
+    assert got["unmatched_far_from_events"] == 3 and got["unmatched_near_switch"] == 2
+    assert sat.offsets(found, truth, phases, switches, 5) == [1, 3]
+    # a switch next to a phase change explains nothing the phase change does not
+    got = sat.classify([151], truth, phases, [152], 5)
+    assert got["phase"] == 1 and got["unmatched_near_switch"] == 0

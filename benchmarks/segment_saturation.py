@@ -1,0 +1,138 @@
+"""Are segment's extra cuts inside one phase of the demonstrator at its arm PID's saturation
+switches? docs/segment.md: about 60 % of the detections off the recorded boundaries lie at the
+demonstrator's phase changes; this asks about the others in the arm's segments.
+
+    python benchmarks/segment_saturation.py RUN_DIR [--segments grasp,turn,reposition]
+        [--tolerance 5]
+
+RUN_DIR: a run with logs, feature tables and `segmentation/segments.parquet`. Every log's arm
+segments are replayed from their saved starts with the demonstrator beside them
+(benchmarks/arm_saturation.py's `scaled_steps`): per step its phase and whether its PID command
+was scaled down to the velocity limit. Where the scaling starts or stops, the command changes
+from the limit times a direction to a linear function of the error (or back): a kink no one
+linear policy fits, so a changepoint model may cut there.
+
+Each detection inside those segments (a detected segment's first step) is matched one-to-one
+within +-tolerance steps, first to a recorded boundary, then to a phase change of the replay;
+a detection left over is "at a saturation switch" if some switch is within +-tolerance. The
+baseline is what a detection at a random step would score: the share of the segments' steps,
+more than the tolerance from every recorded boundary and phase change, that are within it of a
+switch. Printed per segment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+
+sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+import numpy as np
+import polars as pl
+
+
+def _bench_module(name: str):
+    """Another benchmark script as a module (benchmarks/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def changes(first_step: int, values: list) -> list[int]:
+    """Steps (absolute) where values[i] differs from values[i - 1]."""
+    return [first_step + i for i in range(1, len(values)) if values[i] != values[i - 1]]
+
+
+def near(step: int, events: list[int], tol: int) -> bool:
+    return any(abs(step - e) <= tol for e in events)
+
+
+def classify(found: list[int], truth: list[int], phases: list[int], switches: list[int],
+             tol: int) -> Counter:
+    """Counts of the detections `found` by what explains them (see module doc)."""
+    match = _bench_module("segment").match
+    out: Counter = Counter()
+    _, n_rec = match(truth, found, tol)
+    _, n_both = match(truth + phases, found, tol)
+    out["recorded"] += n_rec
+    out["phase"] += n_both - n_rec
+    left = [f for f in found if not near(f, truth + phases, tol)]
+    # the one-to-one matches may leave a detection unmatched although an event is near (two
+    # detections at one change): those count as neither, as in benchmarks/segment.py
+    out["unmatched"] += len(found) - n_both
+    out["unmatched_near_switch"] += sum(near(f, switches, tol) for f in left)
+    out["unmatched_far_from_events"] += len(left)
+    return out
+
+
+def offsets(found: list[int], truth: list[int], phases: list[int], switches: list[int],
+            tol: int) -> list[int]:
+    """For each detection far from every recorded boundary and phase change but near a switch:
+    detection minus the nearest switch (negative: the cut comes first)."""
+    return [min((f - s for s in switches), key=abs) for f in found
+            if not near(f, truth + phases, tol) and near(f, switches, tol)]
+
+
+def _spread(v: list[int]) -> str:
+    return f"{np.median(v):+.0f} ({min(v):+d}, {max(v):+d})" if v else "-"
+
+
+def main() -> None:
+    from sas_pipe.evaluate.stage import load_start_log
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--segments", default="grasp,turn,reposition")
+    ap.add_argument("--tolerance", type=int, default=5)
+    args = ap.parse_args()
+    tol = args.tolerance
+    arm_saturation = _bench_module("arm_saturation")
+    segs = pl.read_parquet(args.run_dir / "segmentation" / "segments.parquet")
+    tot: dict[str, Counter] = {s: Counter() for s in args.segments.split(",")}
+    lags: dict[str, list[int]] = {}
+    for path in sorted((args.run_dir / "logs").glob("*.mcap")):
+        log, track = load_start_log(str(path))
+        demo = log.demo_id
+        starts = segs.filter(pl.col("demo_id") == demo).sort("start_step")["start_step"].to_list()
+        if not starts:
+            sys.exit(f"error: {args.run_dir}: no detected segments for {demo}")
+        spans = [log.spans[s] for s in log.spans]
+        truth = sorted(sp.first_step for sp in spans)[1:]
+        for segment, t in tot.items():
+            span = log.spans[segment]
+            rows = arm_saturation.scaled_steps(log, track, segment)
+            phases = changes(span.first_step, [p for p, _ in rows])
+            switches = changes(span.first_step, [s for _, s in rows])
+            inside = [f for f in starts if span.first_step <= f <= span.last_step]
+            t.update(classify(inside, truth, phases, switches, tol))
+            lags.setdefault(segment, []).extend(offsets(inside, truth, phases, switches, tol))
+            t["switches"] += len(switches)
+            t["phase_changes"] += len(phases)
+            steps = range(span.first_step, span.last_step + 1)
+            off = [s for s in steps if not near(s, truth + phases, tol)]
+            t["steps_off"] += len(off)
+            t["steps_off_near_switch"] += sum(near(s, switches, tol) for s in off)
+        print(f"{demo}: " + ", ".join(f"{s} {dict(c)['unmatched_near_switch'] if c else 0}"
+                                      for s, c in tot.items()), file=sys.stderr, flush=True)
+    print(f"\n| segment | detections | at a recorded boundary | at a phase change | neither | "
+          f"neither, and more than {tol} from every event | of those, within {tol} of a "
+          f"saturation switch | detection - switch: median (min, max) | baseline (random step) | "
+          f"saturation switches | phase changes |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for segment, t in tot.items():
+        n = t["recorded"] + t["phase"] + t["unmatched"]
+        far = t["unmatched_far_from_events"]
+        print(f"| {segment} | {n} | {t['recorded']} | {t['phase']} | {t['unmatched']} | {far} | "
+              f"{t['unmatched_near_switch']} ({t['unmatched_near_switch'] / max(far, 1):.0%}) | "
+              f"{_spread(lags.get(segment, []))} | "
+              f"{t['steps_off_near_switch'] / max(t['steps_off'], 1):.0%} | {t['switches']} | "
+              f"{t['phase_changes']} |")
+
+
+if __name__ == "__main__":
+    main()
