@@ -1,0 +1,259 @@
+"""Is there a linear policy in the grasp's chosen space that grasps, or is the policy class the
+limit? DAgger (Ross, Gordon and Bagnell, AISTATS 2011) with the demonstrator as the expert.
+
+    python benchmarks/grasp_dagger.py RUN_DIR [--space chosen] [--iterations 4]
+        [--train 20] [--heldout 10] [--workers 2]
+        [--policy-basis fitted|rbf|quadratic] [--ridge-rel 1e-3]
+
+refine's learner (PoWER) never finds a grasp policy that succeeds from more than one of its three
+starts, and the fit on the demonstrations succeeds from 2 of 10 held-out starts. Both could be
+the search's fault, not the policy class's: the fit only sees states the demonstrator visited,
+and once the policy drifts off them it meets states no demonstration labels. DAgger asks the
+class directly. Each iteration runs the current policy from the training demonstrations' grasp
+starts (RUN/logs), with the demonstrator beside it as a shadow (benchmarks/oracle_state.py's
+`grasp_command`: its controller state restored from the log, `Demonstrator.step` on the true
+state, nothing it computes sent), labels every visited state with the action that would have
+given the demonstrator's command (a = its command - m, the fit's increment), adds these rows to
+the demonstrations' rows, and refits the policy by ridge least squares in the space's own policy
+basis (uniform weights, select's default; the ridge select chose for it, `policy_ridge_abs`).
+Every iteration's policy is also run from the held-out starts (RUN/evaluate/logs), which the
+learner never runs.
+
+`--policy-basis rbf` fits the policy in the value's RBF basis instead (the paper's: the same
+functions as the value), `quadratic` in select's quadratic basis over the same columns, each
+with ridge `--ridge-rel` x the mean diagonal of the demonstrations' Psi'Psi (select's relative
+rule; one value, not select's held-out choice).
+
+`--truth KIND` runs on benchmarks/oracle_state.py's output directory for that truth (its
+spaces `Oracle` and `Oracle+<chosen>` read the demonstrator's own quantities as sensor columns;
+link its evaluate/logs to the run's). That is the control: with `grasp_pid_raw` and select's
+quadratic policy basis the fit already grasps from 10 of 10 held-out starts, so DAgger must
+keep it there; if it does not, the procedure, not the class, is what fails.
+
+Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
+fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy succeeds from
+most held-out starts, a linear policy in this space's basis can grasp and refine's failure is
+the search's. If none does while its own training data keep growing around its own states, the
+class cannot express the grasp on what the space shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+sys.path[0] = str(Path(__file__).resolve().parents[1])
+from benchmarks import _one_thread  # noqa: F401  (one thread per library, before numpy)
+
+SEGMENT = "grasp"
+
+
+def _oracle():
+    spec = importlib.util.spec_from_file_location(
+        "oracle_state", Path(__file__).with_name("oracle_state.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+class _Shadow:
+    """The demonstrator beside a rollout, stepped once per visited state (its controller state
+    restored from the log at the segment's start): per step i, the command it would send (4
+    joint velocities and its gripper set-point) and, for a run whose spaces read the oracle
+    columns (`--truth`), benchmarks/oracle_state.py's value of them, from the same step (one
+    `Demonstrator.step` per state serves both: a second would move its phase twice)."""
+
+    def __init__(self, log, kind: str | None):
+        self.log, self.kind, self.values, self.commands = log, kind, {}, {}
+
+    def observe(self, i, ep) -> None:
+        import numpy as np
+
+        from sas_pipe.record.demonstrator import GRASP_DEPTH_M, KD, KI, KP
+        d, q = ep.demo, ep.robot.arm_positions()
+        if i == 0:
+            d.load_state_dict(self.log.states[SEGMENT][1]["demonstrator"])
+        if self.kind == "grasp_hub_ik":      # computed before the step, as oracle_state does
+            hub_ik = list(d.ik(ep.world.handle_grasp_point(GRASP_DEPTH_M), 0.0) - q)
+        before = d.pid.prev_error
+        cmd = d.step(i)
+        self.commands[i] = list(cmd.arm_rad_s) + [cmd.gripper_target_m]
+        if self.kind == "grasp_command":
+            self.values[i] = self.commands[i]
+        elif self.kind == "grasp_pid_raw":
+            err = d.pid.prev_error
+            deriv = np.zeros(4) if before is None else (err - before) / d.pid.dt
+            self.values[i] = list(KP * err + KI * d.pid.integral + KD * deriv) + [
+                cmd.gripper_target_m]
+        elif self.kind == "grasp_target":
+            self.values[i] = list(cmd.arm_target_rad - q) + [cmd.gripper_target_m]
+        elif self.kind == "grasp_hub_ik":
+            self.values[i] = hub_ik
+
+
+def expert_rollout(args) -> tuple:
+    """One rollout of `fit` from the log's grasp start with the shadow demonstrator:
+    (demo_id, success, residual, X (visited states, the policy basis' columns), A* (the
+    demonstrator's increments there, a = its command - m)); label=False leaves A* empty."""
+    import numpy as np
+
+    log_path, fit, label, kind = args
+    from sas_pipe.evaluate.actuate import Actuator
+    from sas_pipe.evaluate.rollout import rollout
+    from sas_pipe.evaluate.stage import load_start_log
+
+    log, track = load_start_log(log_path)
+    shadow = _Shadow(log, kind)
+    if kind is not None:     # the oracle program reads the shadow's values (registered once)
+        oracle = _oracle_registered(kind)
+        oracle._Truth.fn = lambda ep, ctx, i: shadow.values[i]
+
+    def observer(i, ep):
+        shadow.observe(i, ep)
+        if kind is not None:
+            _ORACLE[0]._Truth.ep, _ORACLE[0]._Truth.i = ep, i
+    res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5,
+                  observer=observer if (label or kind is not None) else None)
+    cols = list(fit.pi_basis.columns)
+    n = len(res.features)
+    X = np.array([[np.nan if f[c] is None else f[c] for c in cols] for f in res.features]
+                 ).reshape(n, len(cols))
+    A = np.zeros((0, len(fit.motor_columns)))
+    if label:
+        levels = Actuator(fit.motor, fit.motor_columns).level_columns
+        m = np.array([[f[c] for c in levels] for f in res.features]).reshape(n, len(levels))
+        A = np.array([shadow.commands[i] for i in range(n)]).reshape(n, -1) - m
+    return log.demo_id, bool(res.success), float(res.residual), X, A
+
+
+_ORACLE: list = []
+
+
+def _oracle_registered(kind: str):
+    """benchmarks/oracle_state.py, its program registered in this process (once), reading the
+    columns of truth `kind`."""
+    if not _ORACLE:
+        from sas_pipe.abstractions.registry import SENSORS
+        mod = _oracle()
+        SENSORS.register(mod.OracleSensor)
+        _ORACLE.append(mod)
+    mod = _ORACLE[0]
+    mod._Truth.ranges = mod.TRUTHS[kind][1]
+    return mod
+
+
+def demonstration_rows(run: Path, fit) -> tuple:
+    """The training tables' grasp rows: the policy basis' columns and the fit's actions."""
+    import numpy as np
+    import polars as pl
+
+    from sas_pipe.select.tables import feature_tables
+    cols, acts = list(fit.pi_basis.columns), list(fit.motor_columns)
+    X, A = [], []
+    for path in feature_tables(run):
+        df = pl.read_parquet(path, columns=["segment", *cols, *acts]).filter(
+            pl.col("segment") == SEGMENT)
+        X.append(df.select(cols).cast(pl.Float64).to_numpy())
+        A.append(df.select(acts).cast(pl.Float64).to_numpy())
+    return np.vstack(X), np.vstack(A)
+
+
+def other_basis(run: Path, fit, kind: str):
+    """The value's RBF basis, or select's quadratic basis over the policy's columns (ranges
+    from the first table's declared ranges)."""
+    import json
+
+    import polars as pl
+
+    from sas_pipe.select.basis import Basis
+    from sas_pipe.select.tables import feature_tables
+    if kind == "rbf":
+        return fit.basis
+    ranges = json.loads(pl.read_parquet_metadata(feature_tables(run)[0])["sas_pipe.ranges"])
+    return Basis.quadratic(fit.pi_basis.columns, ranges)
+
+
+def ridge_fit(basis, X, A, ridge_abs: float):
+    """argmin_W ||Psi W - A||^2 + ridge_abs ||W||^2, Psi = basis.dense(X)."""
+    import numpy as np
+
+    Psi = basis.dense(X)
+    G = Psi.T @ Psi + ridge_abs * np.eye(Psi.shape[1])
+    return np.linalg.solve(G, Psi.T @ A)
+
+
+def main() -> None:
+    import multiprocessing as mp
+
+    import numpy as np
+    import polars as pl
+
+    from sas_pipe.evaluate.stage import compared
+    from sas_pipe.select.outputs import load_fits, load_selection
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--space", default="chosen")
+    ap.add_argument("--iterations", type=int, default=4)
+    ap.add_argument("--train", type=int, default=20, help="training starts (RUN/logs)")
+    ap.add_argument("--heldout", type=int, default=10, help="held-out starts (RUN/evaluate/logs)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--policy-basis", default="fitted", choices=("fitted", "rbf", "quadratic"))
+    ap.add_argument("--truth", default=None, choices=("grasp_command", "grasp_pid_raw",
+                                                     "grasp_target", "grasp_hub_ik"),
+                    help="RUN_DIR is benchmarks/oracle_state.py's output for this truth: its "
+                         "spaces read the s.oracle.pose.* columns (the control: a space whose "
+                         "fit is known to grasp)")
+    ap.add_argument("--ridge-rel", type=float, default=1e-3,
+                    help="relative ridge for --policy-basis rbf or quadratic")
+    args = ap.parse_args()
+    run = args.run_dir.resolve()
+    sel = load_selection(run)
+    _, name, _ = compared(sel, SEGMENT, (args.space,))[0]
+    fit = load_fits(run)[(SEGMENT, name)]
+    row = sel.filter((pl.col("segment") == SEGMENT) & (pl.col("abstraction") == name))
+    ridge_abs = float(row["policy_ridge_abs"][0])
+    train = [str(p) for p in sorted((run / "logs").glob("*.mcap"))[:args.train]]
+    held = [str(p) for p in sorted((run / "evaluate" / "logs").glob("*.mcap"))[:args.heldout]]
+    if not train or not held:
+        raise SystemExit(f"error: {run} needs logs/ and evaluate/logs/ with .mcap files")
+
+    if args.policy_basis != "fitted":
+        fit = dataclasses.replace(fit, policy_basis=other_basis(run, fit, args.policy_basis))
+    X, A = demonstration_rows(run, fit)
+    if args.policy_basis != "fitted":
+        Psi = fit.pi_basis.dense(X)
+        ridge_abs = args.ridge_rel * float(np.mean(np.einsum("ij,ij->j", Psi, Psi)))
+    W = ridge_fit(fit.pi_basis, X, A, ridge_abs)
+    check = (f"; refit vs select's fit: max |dW| / max |W| = "
+             f"{np.abs(W - fit.w_policy).max() / np.abs(fit.w_policy).max():.2e}"
+             if args.policy_basis == "fitted" else "")
+    print(f"{SEGMENT} {name}: {len(X)} demonstrated rows, policy basis {fit.pi_basis.kind} "
+          f"{fit.pi_basis.n_basis} functions x {A.shape[1]} actions, ridge {ridge_abs:.3g}"
+          + check, flush=True)
+    t0 = time.monotonic()
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        for it in range(args.iterations + 1):
+            pol = dataclasses.replace(fit, w_policy=W)
+            held_res = pool.map(expert_rollout, [(p, pol, False, args.truth) for p in held])
+            wins = sum(r[1] for r in held_res)
+            line = (f"iteration {it}: {len(X)} rows; held-out {wins}/{len(held)} "
+                    f"(residuals {' '.join(f'{r[2]:.3f}' for r in held_res)})")
+            if it == args.iterations:
+                print(line + f"  [{time.monotonic() - t0:.0f} s]", flush=True)
+                break
+            train_res = pool.map(expert_rollout, [(p, pol, True, args.truth) for p in train])
+            tw = sum(r[1] for r in train_res)
+            print(line + f"; training starts {tw}/{len(train)}  [{time.monotonic() - t0:.0f} s]",
+                  flush=True)
+            X = np.vstack([X] + [r[3] for r in train_res])
+            A = np.vstack([A] + [r[4] for r in train_res])
+            W = ridge_fit(fit.pi_basis, X, A, ridge_abs)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+"""benchmarks/grasp_dagger.py: its refit is ridge least squares in the policy's basis (checked
+against numpy.linalg.lstsq on the augmented system), and importing it registers nothing."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.select.basis import Basis
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "grasp_dagger.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("grasp_dagger", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_refit_is_ridge_least_squares_in_the_policy_basis():
+    dagger = _load()
+    rng = np.random.default_rng(0)
+    basis = Basis.quadratic(["x", "y"], {"x": (-1.0, 1.0), "y": (0.0, 2.0)})
+    X = np.column_stack([rng.uniform(-1, 1, 40), rng.uniform(0, 2, 40)])
+    A = rng.standard_normal((40, 3))
+    lam = 0.3
+    W = dagger.ridge_fit(basis, X, A, lam)
+    Psi = basis.dense(X)
+    aug = np.vstack([Psi, np.sqrt(lam) * np.eye(Psi.shape[1])])
+    want = np.linalg.lstsq(aug, np.vstack([A, np.zeros((Psi.shape[1], 3))]), rcond=None)[0]
+    np.testing.assert_allclose(W, want, rtol=1e-9, atol=1e-12)
+
+
+def test_import_leaves_the_registered_programs_alone():
+    before = SENSORS.names()
+    _load()
+    assert SENSORS.names() == before
