@@ -1,8 +1,9 @@
-"""Are segment's extra cuts inside one phase of the demonstrator at its arm PID's saturation
-switches? docs/segment.md: about 60 % of the detections off the recorded boundaries lie at the
-demonstrator's phase changes; this asks about the others in the arm's segments.
+"""Are segment's extra cuts inside one phase of the demonstrator at its controller's regime
+switches (the arm PID's saturation, the base's clamped commands)? docs/segment.md: about 60 % of
+the detections off the recorded boundaries lie at the demonstrator's phase changes; this asks
+about the others.
 
-    python benchmarks/segment_saturation.py RUN_DIR [--segments grasp,turn,reposition]
+    python benchmarks/segment_saturation.py RUN_DIR [--segments approach,grasp,...]
         [--tolerance 5]
 
 RUN_DIR: a run with logs, feature tables and `segmentation/segments.parquet`. Every log's arm
@@ -12,9 +13,16 @@ was scaled down to the velocity limit. Where the scaling starts or stops, the co
 from the limit times a direction to a linear function of the error (or back): a kink no one
 linear policy fits, so a changepoint model may cut there.
 
+In the base's segments (approach, push, traverse) the demonstrator's speed and turn commands are
+clamps and proportional laws (min / max / clip of a gain times an error, fixed creeping rates),
+so the same kind of switch is where a command starts or stops being constant: each step's regime
+is, per command, "held" (the noise-free command equals the step before's to 1e-9) or "moving",
+from the demonstrator run beside the replay (its commands are not sent; the logged, noisy ones
+are), and a switch is a change of that pair.
+
 Each detection inside those segments (a detected segment's first step) is matched one-to-one
 within +-tolerance steps, first to a recorded boundary, then to a phase change of the replay;
-a detection left over is "at a saturation switch" if some switch is within +-tolerance. The
+a detection left over is "at a regime switch" if some switch is within +-tolerance. The
 baseline is what a detection at a random step would score: the share of the segments' steps,
 more than the tolerance from every recorded boundary and phase change, that are within it of a
 switch. Printed per segment.
@@ -82,12 +90,41 @@ def _spread(v: list[int]) -> str:
     return f"{np.median(v):+.0f} ({min(v):+d}, {max(v):+d})" if v else "-"
 
 
+ARM_SEGMENTS = ("grasp", "turn", "reposition")
+
+
+def base_regimes(log, track, segment: str) -> list[tuple[str, tuple[bool, bool]]]:
+    """(phase, (speed held?, turn held?)) per step of the segment's replay, the demonstrator's
+    noise-free commands computed beside it (nothing it computes is sent)."""
+    from sas_pipe.evaluate.rollout import apply_logged_command
+    from sas_pipe.evaluate.startstate import restore_segment_start
+
+    ep = restore_segment_start(log, segment)
+    try:
+        d = ep.demo
+        d.load_state_dict(log.states[segment][1]["demonstrator"])
+        out, prev = [], None
+        span = log.spans[segment]
+        for step in range(span.first_step, span.last_step + 1):
+            phase = d.phase
+            cmd = d.step(step)
+            now = (cmd.speed_m_s, cmd.turn_rad_s)
+            held = (False, False) if prev is None else tuple(
+                abs(a - b) < 1e-9 for a, b in zip(now, prev))
+            out.append((phase, held))
+            prev = now
+            apply_logged_command(ep, track, step)
+        return out
+    finally:
+        ep.close()
+
+
 def main() -> None:
     from sas_pipe.evaluate.stage import load_start_log
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--segments", default="grasp,turn,reposition")
+    ap.add_argument("--segments", default="approach,grasp,turn,reposition,push,traverse")
     ap.add_argument("--tolerance", type=int, default=5)
     args = ap.parse_args()
     tol = args.tolerance
@@ -101,13 +138,18 @@ def main() -> None:
         starts = segs.filter(pl.col("demo_id") == demo).sort("start_step")["start_step"].to_list()
         if not starts:
             sys.exit(f"error: {args.run_dir}: no detected segments for {demo}")
+        starts = starts[1:]      # the demonstration's first step is no boundary
         spans = [log.spans[s] for s in log.spans]
         truth = sorted(sp.first_step for sp in spans)[1:]
         for segment, t in tot.items():
             span = log.spans[segment]
-            rows = arm_saturation.scaled_steps(log, track, segment)
+            rows = (arm_saturation.scaled_steps(log, track, segment) if segment in ARM_SEGMENTS
+                    else base_regimes(log, track, segment))
             phases = changes(span.first_step, [p for p, _ in rows])
+            # a base regime's first step (its "held" needs the step before) is no switch
             switches = changes(span.first_step, [s for _, s in rows])
+            if segment not in ARM_SEGMENTS:
+                switches = [w for w in switches if w != span.first_step + 1]
             inside = [f for f in starts if span.first_step <= f <= span.last_step]
             t.update(classify(inside, truth, phases, switches, tol))
             lags.setdefault(segment, []).extend(offsets(inside, truth, phases, switches, tol))
@@ -121,8 +163,8 @@ def main() -> None:
                                       for s, c in tot.items()), file=sys.stderr, flush=True)
     print(f"\n| segment | detections | at a recorded boundary | at a phase change | neither | "
           f"neither, and more than {tol} from every event | of those, within {tol} of a "
-          f"saturation switch | detection - switch: median (min, max) | baseline (random step) | "
-          f"saturation switches | phase changes |")
+          f"regime switch | detection - switch: median (min, max) | baseline (random step) | "
+          f"regime switches | phase changes |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for segment, t in tot.items():
         n = t["recorded"] + t["phase"] + t["unmatched"]
