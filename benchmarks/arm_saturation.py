@@ -27,8 +27,11 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 import numpy as np
 
 
-def scaled_steps(log, track, segment: str) -> list[tuple[str, bool]]:
-    """(phase, scaled?) per step of the segment's replay."""
+def beside_replay(log, track, segment: str, per_step, prepare=None) -> list:
+    """The segment replayed from its saved start with its own logged commands, the
+    demonstrator's controller state restored and run beside it: per step, per_step(d, step)
+    (it calls d.step; nothing the demonstrator computes is sent). prepare(d), if given, runs
+    once before the first step (to watch its parts)."""
     from sas_pipe.evaluate.rollout import apply_logged_command
     from sas_pipe.evaluate.startstate import restore_segment_start
 
@@ -36,7 +39,24 @@ def scaled_steps(log, track, segment: str) -> list[tuple[str, bool]]:
     try:
         d = ep.demo
         d.load_state_dict(log.states[segment][1]["demonstrator"])
-        pid, calls = d.pid, []
+        if prepare is not None:
+            prepare(d)
+        out = []
+        span = log.spans[segment]
+        for step in range(span.first_step, span.last_step + 1):
+            out.append(per_step(d, step))
+            apply_logged_command(ep, track, step)
+        return out
+    finally:
+        ep.close()
+
+
+def scaled_steps(log, track, segment: str) -> list[tuple[str, bool]]:
+    """(phase, scaled?) per step of the segment's replay."""
+    calls: list[bool] = []
+
+    def watch(d):
+        pid = d.pid
 
         class Watched:        # the demonstrator's own PID, its output's scaling recorded
             def __call__(self, target, q, rate=1.0):
@@ -44,17 +64,13 @@ def scaled_steps(log, track, segment: str) -> list[tuple[str, bool]]:
                 calls.append(bool(np.max(np.abs(out) / (rate * pid.limits)) > 1.0 - 1e-9))
                 return out
         d.pid = Watched()
-        out = []
-        span = log.spans[segment]
-        for step in range(span.first_step, span.last_step + 1):
-            phase = d.phase
-            calls.clear()
-            d.step(step)
-            out.append((phase, calls[0]))
-            apply_logged_command(ep, track, step)
-        return out
-    finally:
-        ep.close()
+
+    def per_step(d, step):
+        phase = d.phase
+        calls.clear()
+        d.step(step)
+        return phase, calls[0]
+    return beside_replay(log, track, segment, per_step, watch)
 
 
 def main() -> None:

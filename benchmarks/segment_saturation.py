@@ -96,27 +96,17 @@ ARM_SEGMENTS = ("grasp", "turn", "reposition")
 def base_regimes(log, track, segment: str) -> list[tuple[str, tuple[bool, bool]]]:
     """(phase, (speed held?, turn held?)) per step of the segment's replay, the demonstrator's
     noise-free commands computed beside it (nothing it computes is sent)."""
-    from sas_pipe.evaluate.rollout import apply_logged_command
-    from sas_pipe.evaluate.startstate import restore_segment_start
+    prev: list = []
 
-    ep = restore_segment_start(log, segment)
-    try:
-        d = ep.demo
-        d.load_state_dict(log.states[segment][1]["demonstrator"])
-        out, prev = [], None
-        span = log.spans[segment]
-        for step in range(span.first_step, span.last_step + 1):
-            phase = d.phase
-            cmd = d.step(step)
-            now = (cmd.speed_m_s, cmd.turn_rad_s)
-            held = (False, False) if prev is None else tuple(
-                abs(a - b) < 1e-9 for a, b in zip(now, prev))
-            out.append((phase, held))
-            prev = now
-            apply_logged_command(ep, track, step)
-        return out
-    finally:
-        ep.close()
+    def per_step(d, step):
+        phase = d.phase
+        cmd = d.step(step)
+        now = (cmd.speed_m_s, cmd.turn_rad_s)
+        held = (False, False) if not prev else tuple(abs(a - b) < 1e-9
+                                                     for a, b in zip(now, prev[0]))
+        prev[:] = [now]
+        return phase, held
+    return _bench_module("arm_saturation").beside_replay(log, track, segment, per_step)
 
 
 def main() -> None:

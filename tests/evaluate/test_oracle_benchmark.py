@@ -2,24 +2,17 @@
 (its controller state restored from the log, run on the replayed state) sends the logged grasp
 commands up to the recorder's command noise, and importing the benchmark registers nothing."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.constants import ARM_JOINTS, ARM_VELOCITY_LIMIT_RAD_S, TOPIC_ARM_COMMAND, WRIST_JOINT
 from sas_pipe.evaluate.stage import load_start_log
 from sas_pipe.record.config import RecordConfig
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "oracle_state.py"
+from tests._benchmarks import load_benchmark
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("oracle_state", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("oracle_state")
 
 
 def test_import_leaves_the_registered_programs_alone():

@@ -1,22 +1,15 @@
 """benchmarks/grasp_dagger.py: its refit is ridge least squares in the policy's basis (checked
 against numpy.linalg.lstsq on the augmented system), and importing it registers nothing."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.select.basis import Basis
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "grasp_dagger.py"
+from tests._benchmarks import load_benchmark
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("grasp_dagger", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("grasp_dagger")
 
 
 def test_refit_is_ridge_least_squares_in_the_policy_basis():

@@ -1,17 +1,7 @@
 """benchmarks/segment.py's precision against the recorded boundaries and the demonstrator's
 phase changes: known answers on small exact lists, and a conditions file read back."""
 
-import importlib.util
-from pathlib import Path
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from tests._benchmarks import load_benchmark as _load
 
 
 def test_event_precision_counts_each_detection_once_against_the_union():
