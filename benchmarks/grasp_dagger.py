@@ -61,38 +61,19 @@ def _oracle():
 
 
 class _Shadow:
-    """The demonstrator beside a rollout, stepped once per visited state (its controller state
-    restored from the log at the segment's start): per step i, the command it would send (4
-    joint velocities and its gripper set-point) and, for a run whose spaces read the oracle
-    columns (`--truth`), benchmarks/oracle_state.py's value of them, from the same step (one
-    `Demonstrator.step` per state serves both: a second would move its phase twice)."""
+    """The demonstrator beside a rollout (benchmarks/oracle_state.py's `shadow_step`, once per
+    visited state): per step i, the command it would send (4 joint velocities and its gripper
+    set-point) and, for a run whose spaces read the oracle columns (`--truth`), their value."""
 
     def __init__(self, log, kind: str | None):
         self.log, self.kind, self.values, self.commands = log, kind, {}, {}
+        self.step = _oracle().shadow_step
 
     def observe(self, i, ep) -> None:
-        import numpy as np
-
-        from sas_pipe.record.demonstrator import GRASP_DEPTH_M, KD, KI, KP
-        d, q = ep.demo, ep.robot.arm_positions()
-        if i == 0:
-            d.load_state_dict(self.log.states[SEGMENT][1]["demonstrator"])
-        if self.kind == "grasp_hub_ik":      # computed before the step, as oracle_state does
-            hub_ik = list(d.ik(ep.world.handle_grasp_point(GRASP_DEPTH_M), 0.0) - q)
-        before = d.pid.prev_error
-        cmd = d.step(i)
-        self.commands[i] = list(cmd.arm_rad_s) + [cmd.gripper_target_m]
-        if self.kind == "grasp_command":
-            self.values[i] = self.commands[i]
-        elif self.kind == "grasp_pid_raw":
-            err = d.pid.prev_error
-            deriv = np.zeros(4) if before is None else (err - before) / d.pid.dt
-            self.values[i] = list(KP * err + KI * d.pid.integral + KD * deriv) + [
-                cmd.gripper_target_m]
-        elif self.kind == "grasp_target":
-            self.values[i] = list(cmd.arm_target_rad - q) + [cmd.gripper_target_m]
-        elif self.kind == "grasp_hub_ik":
-            self.values[i] = hub_ik
+        got = self.step(ep, self.log.states[SEGMENT][1]["demonstrator"], i)
+        self.commands[i] = got["grasp_command"]
+        if self.kind is not None:
+            self.values[i] = got[self.kind]
 
 
 def expert_rollout(args) -> tuple:

@@ -82,36 +82,39 @@ def _shadow_context(ep, log):
     return {"controller": log.states["grasp"][1]["demonstrator"]}
 
 
+def shadow_step(ep, controller: dict, i: int) -> dict[str, list[float]]:
+    """One step of the demonstrator run beside the state, commanding nothing: at step i of the
+    segment (i = 0 restores its saved `controller` state first), `Demonstrator.step` computes its
+    command and moves its phase on the true state; the rollout never sends it. Every shadow
+    truth of the state it leaves, by TRUTHS kind:
+    grasp_command: the arm command it would send (4 joint velocities) and its gripper
+    set-point, the increments' exact target (a = these - m); grasp_pid_raw: the same before its
+    PID scales the command vector down to the joints' velocity limits; grasp_target: its PID
+    set-point minus the joints' angles (4) and its gripper set-point, what the PID steers by,
+    phase included; grasp_hub_ik: the inverse kinematics of the hub's grasp point minus the
+    joints' angles (before the step), the insert's final set-point without the phases. One call
+    per state: a second would move its phase twice."""
+    from sas_pipe.record.demonstrator import GRASP_DEPTH_M, KD, KI, KP
+    d, q = ep.demo, ep.robot.arm_positions()
+    if i == 0:
+        d.load_state_dict(controller)
+    hub_ik = list(d.ik(ep.world.handle_grasp_point(GRASP_DEPTH_M), 0.0) - q)
+    before = d.pid.prev_error
+    cmd = d.step(i)
+    err = d.pid.prev_error
+    deriv = np.zeros(4) if before is None else (err - before) / d.pid.dt
+    grip = [cmd.gripper_target_m]
+    return {"grasp_command": list(cmd.arm_rad_s) + grip,
+            "grasp_pid_raw": list(KP * err + KI * d.pid.integral + KD * deriv) + grip,
+            "grasp_target": list(cmd.arm_target_rad - q) + grip,
+            "grasp_hub_ik": hub_ik}
+
+
 def _shadow(kind: str):
-    """The demonstrator run beside the state without commanding anything (`Demonstrator.step`
-    computes its command and moves its phase on the true state; the rollout never sends it):
-    kind "command": the arm command it would send (4 joint velocities) and its gripper
-    set-point, the increments' exact target (a = these - m); "pid_raw": the same before its
-    PID scales the command vector down to the joints' velocity limits; "target": its PID set-point
-    minus the joints' angles (4) and its gripper set-point, what the PID steers by, phase
-    included; "hub_ik": the inverse kinematics of the hub's grasp point minus the joints'
-    angles, the insert's final set-point without the phases."""
+    """TRUTHS kind's values from `shadow_step`, computed once per step of the segment."""
     def truth(ep, cache, i) -> list[float]:
         if i not in cache:
-            from sas_pipe.record.demonstrator import GRASP_DEPTH_M, KD, KI, KP
-            d, q = ep.demo, ep.robot.arm_positions()
-            if i == 0:
-                d.load_state_dict(cache["controller"])
-            if kind == "hub_ik":
-                hub = ep.world.handle_grasp_point(GRASP_DEPTH_M)
-                cache[i] = list(d.ik(hub, 0.0) - q)
-            else:
-                before = d.pid.prev_error
-                cmd = d.step(i)
-                if kind == "command":
-                    head = list(cmd.arm_rad_s)
-                elif kind == "pid_raw":    # its PID's output before the vector scaling
-                    err = d.pid.prev_error
-                    deriv = np.zeros(4) if before is None else (err - before) / d.pid.dt
-                    head = list(KP * err + KI * d.pid.integral + KD * deriv)
-                else:
-                    head = list(cmd.arm_target_rad - q)
-                cache[i] = head + [cmd.gripper_target_m]
+            cache[i] = shadow_step(ep, cache["controller"], i)[kind]
         return cache[i]
     return truth
 
@@ -131,12 +134,12 @@ TRUTHS = {
     # the hub's grasp point minus the gripper's, in the base frame
     "grasp": ("grasp", {"dx": (-1.0, 1.0), "dy": (-1.0, 1.0), "dz": (-1.0, 1.0)},
               lambda ep, log: None, _grasp_truth),
-    "grasp_command": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("command")),
-    "grasp_target": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("target")),
+    "grasp_command": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("grasp_command")),
+    "grasp_target": ("grasp", dict(_SHADOW_RANGES), _shadow_context, _shadow("grasp_target")),
     "grasp_pid_raw": ("grasp", {f"u{j}": (-30.0, 30.0) for j in _JOINTS} | {"gripper": (0.0, 0.08)},
-                      _shadow_context, _shadow("pid_raw")),
+                      _shadow_context, _shadow("grasp_pid_raw")),
     "grasp_hub_ik": ("grasp", {f"d{j}": (-3.0, 3.0) for j in _JOINTS}, _shadow_context,
-                     _shadow("hub_ik")),
+                     _shadow("grasp_hub_ik")),
 }
 
 
