@@ -351,8 +351,9 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
         print(f"| {L} | {K} | {Q} | {mode} | {dt:.2f} | {dt / (L * K * Q) * 1e6:.2f} |",
               flush=True)
     print("\nthe stage (sas-pipe segment, fresh subprocess, CPU seconds of all processes and wall):")
-    print("| demos | workers | wall (s) | CPU (s) | CPU s / demo |")
-    print("| ---: | ---: | ---: | ---: | ---: |")
+    print("| demos | workers | wall (s) | CPU (s) | CPU s / demo | peak RSS: driver | peak RSS: "
+          "largest worker |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     print(f"(each table cut to its first {length} steps)" if length else "(whole tables)")
     for n in (20, 100):
         src = out / f"run{n}" / "features"
@@ -367,11 +368,12 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
         for w in (1, 2):
             shutil.rmtree(out / f"run{n}" / "segmentation", ignore_errors=True)
             t0, c0 = time.time(), _children_cpu()
-            subprocess.run([sys.executable, "-m", "sas_pipe.cli", "segment", str(out / f"run{n}"),
-                            "--workers", str(w), "--motor", motor], check=True,
-                           capture_output=True)
+            driver, worker = _run_watched([sys.executable, "-m", "sas_pipe.cli", "segment",
+                                           str(out / f"run{n}"), "--workers", str(w),
+                                           "--motor", motor])
             dt, cpu = time.time() - t0, _children_cpu() - c0
-            print(f"| {n} | {w} | {dt:.1f} | {cpu:.1f} | {cpu / n:.2f} |", flush=True)
+            print(f"| {n} | {w} | {dt:.1f} | {cpu:.1f} | {cpu / n:.2f} | {driver / 1024:.0f} MiB "
+                  f"| {worker / 1024:.0f} MiB |", flush=True)
 
 
 def merge_bayes_factors(run: Path) -> None:
@@ -397,6 +399,51 @@ def merge_bayes_factors(run: Path) -> None:
     print(f"last segments, pairs with the same abstraction: {len(bfs)}; log Bayes factor "
           f"min/25%/median/75%/max = {' / '.join(f'{v:.0f}' for v in q)}; "
           f"> 0 in {sum(b > 0 for b in bfs)}")
+
+
+def _peak_kib(pid: int) -> int:
+    """The process' peak resident set (VmHWM, KiB), 0 once it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every live process below `pid` (from /proc's parent links)."""
+    parent: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                parent[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+def _run_watched(cmd: list[str]) -> tuple[int, int]:
+    """Run cmd to its end (an error if it fails), sampling every 0.2 s the peak resident set of
+    its process and of each process below it (the engine's workers): (driver KiB, largest
+    worker KiB). A worker that starts and ends between two samples is missed, and so is what a
+    process adds in its last 0.2 s (the driver's merge, at the end, can fall there)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    driver = worker = 0
+    while proc.poll() is None:
+        driver = max(driver, _peak_kib(proc.pid))
+        worker = max([worker] + [_peak_kib(c) for c in _descendants(proc.pid)])
+        time.sleep(0.2)
+    if proc.returncode:
+        raise SystemExit(f"error: {' '.join(cmd)} failed: {proc.stderr.read().decode()[-500:]}")
+    return driver, worker
 
 
 def _children_cpu() -> float:
