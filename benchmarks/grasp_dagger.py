@@ -67,9 +67,12 @@ class _Shadow:
 
     def __init__(self, log, kind: str | None):
         self.log, self.kind, self.values, self.commands = log, kind, {}, {}
+        self.phases: dict[int, str] = {}
         self.step = _oracle().shadow_step
 
     def observe(self, i, ep) -> None:
+        self.phases[i] = ep.demo.phase if i else self.log.states[SEGMENT][1]["demonstrator"][
+            "phase"]                     # the phase it labels state i in
         got = self.step(ep, self.log.states[SEGMENT][1]["demonstrator"], i)
         self.commands[i] = got["grasp_command"]
         if self.kind is not None:
@@ -79,13 +82,17 @@ class _Shadow:
 def expert_rollout(args) -> tuple:
     """One rollout of `fit` from the log's grasp start with the shadow demonstrator:
     (demo_id, success, residual, X (visited states, the policy basis' columns), A* (the
-    demonstrator's increments there, a = its command - m)); label=False leaves A* empty."""
+    demonstrator's increments there, a = its command - m), the expert's phase at each of
+    them, and (closest approach to the pre-grasp point, widest gripper opening) in m);
+    label=False leaves A* and the phases empty."""
     import numpy as np
 
     log_path, fit, label, kind = args
     from sas_pipe.evaluate.actuate import Actuator
     from sas_pipe.evaluate.rollout import rollout
     from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.record import task
+    from sas_pipe.record.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
 
     log, track = load_start_log(log_path)
     shadow = _Shadow(log, kind)
@@ -93,7 +100,15 @@ def expert_rollout(args) -> tuple:
         oracle = _oracle_registered(kind)
         oracle._Truth.fn = lambda ep, ctx, i: shadow.values[i]
 
+    closest = [np.inf, 0.0]      # the grasp point's closest approach to the pre-grasp point,
+                                 # and the gripper's widest opening (the expert's reach ends
+                                 # within ARRIVED_M["pregrasp"] at > GRIPPER_OPEN_M - 5 mm)
+
     def observer(i, ep):
+        if label:
+            pre = ep.world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
+            closest[0] = min(closest[0], float(np.linalg.norm(task.grasp_point(ep.robot) - pre)))
+            closest[1] = max(closest[1], float(ep.robot.gripper_opening()))
         shadow.observe(i, ep)
         if kind is not None:
             _ORACLE[0]._Truth.ep, _ORACLE[0]._Truth.i = ep, i
@@ -107,8 +122,19 @@ def expert_rollout(args) -> tuple:
     if label:
         levels = Actuator(fit.motor, fit.motor_columns).level_columns
         m = np.array([[f[c] for c in levels] for f in res.features]).reshape(n, len(levels))
-        A = np.array([shadow.commands[i] for i in range(n)]).reshape(n, -1) - m
-    return log.demo_id, bool(res.success), float(res.residual), X, A
+        A = np.array([program_levels(fit.motor, shadow.commands[i]) for i in range(n)]
+                     ).reshape(n, -1) - m
+    phases = [shadow.phases[i] for i in range(n)] if label else []
+    return log.demo_id, bool(res.success), float(res.residual), X, A, phases, closest
+
+
+def program_levels(motor: str, command: list[float]) -> list[float]:
+    """The demonstrator's grasp command (4 joint velocities, gripper set-point) as motor
+    program `motor`'s levels (evaluate's TARGETS order). The grasp's demonstrator stands the
+    base still, so a base level is 0."""
+    from sas_pipe.evaluate.actuate import TARGETS
+    return [0.0 if kind == "base" else command[4] if kind == "gripper" else command[i]
+            for kind, i in TARGETS[motor]]
 
 
 _ORACLE: list = []
@@ -169,6 +195,7 @@ def ridge_fit(basis, X, A, ridge_abs: float):
 
 def main() -> None:
     import multiprocessing as mp
+    from collections import Counter
 
     import numpy as np
     import polars as pl
@@ -229,8 +256,14 @@ def main() -> None:
                 break
             train_res = pool.map(expert_rollout, [(p, pol, True, args.truth) for p in train])
             tw = sum(r[1] for r in train_res)
-            print(line + f"; training starts {tw}/{len(train)}  [{time.monotonic() - t0:.0f} s]",
-                  flush=True)
+            phases = Counter(p for r in train_res for p in r[5])
+            shares = ", ".join(f"{p} {n / sum(phases.values()):.0%}" for p, n in
+                               phases.most_common())
+            near = np.median([r[6][0] for r in train_res]) * 1000
+            wide = np.median([r[6][1] for r in train_res]) * 1000
+            print(line + f"; training starts {tw}/{len(train)}, the expert's phase at their "
+                  f"states: {shares}; closest to the pre-grasp point {near:.1f} mm, widest "
+                  f"opening {wide:.1f} mm (medians)  [{time.monotonic() - t0:.0f} s]", flush=True)
             X = np.vstack([X] + [r[3] for r in train_res])
             A = np.vstack([A] + [r[4] for r in train_res])
             W = ridge_fit(fit.pi_basis, X, A, ridge_abs)

@@ -30,3 +30,11 @@ def test_import_leaves_the_registered_programs_alone():
     before = SENSORS.names()
     _load()
     assert SENSORS.names() == before
+
+
+def test_the_demonstrators_command_maps_onto_each_programs_levels():
+    dagger = _load()
+    cmd = [0.1, 0.2, 0.3, 0.4, 0.05]     # q0, q1, q2, wrist velocities; gripper set-point
+    assert dagger.program_levels("arm", cmd) == cmd
+    assert dagger.program_levels("grasped_arm", cmd) == [0.1, 0.2, 0.3]
+    assert dagger.program_levels("navigation", cmd) == [0.0, 0.0]
