@@ -30,6 +30,13 @@ link its evaluate/logs to the run's). That is the control: with `grasp_pid_raw` 
 quadratic policy basis the fit already grasps from 10 of 10 held-out starts, so DAgger must
 keep it there; if it does not, the procedure, not the class, is what fails.
 
+`--expert state` labels the visited states with `state_expert` instead: the demonstrator's
+controller with its phase read from the state (how close the grasp point is to the hub and to
+the line from the pre-grasp point to it), not from its history, and its PID's proportional part
+only. The demonstrator's own labels depend on whether it has been at the pre-grasp point, which
+no state shows; these do not. `--expert-alone` runs that expert itself from every start, the
+check that it grasps.
+
 Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
 fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy succeeds from
 most held-out starts, a linear policy in this space's basis can grasp and refine's failure is
@@ -79,6 +86,78 @@ class _Shadow:
             self.values[i] = got[self.kind]
 
 
+def state_expert(ep) -> list[float]:
+    """A grasp expert whose command is a function of the state alone (`--expert state`): the
+    demonstrator's set-points, rates, gains and velocity scaling, with its phase read from the
+    state instead of its history.
+    - close (the hub's grasp point within ARRIVED_M["hub"] and the beam broken): shut the
+      fingers, hold the hub's set-point;
+    - insert (within ARRIVED_M["pregrasp"] of the line from the pre-grasp point to the hub, not
+      behind the pre-grasp point by more than that, fingers open to within 5 mm): the hub;
+    - reach (anything else): the pre-grasp point, fingers open.
+    Its arm command is the PID's proportional part only (the integral and derivative are
+    history too), scaled to the velocity limits as `ArmPID` scales it. Returns the 4 joint
+    velocities and the gripper set-point (as `shadow_step`'s grasp_command), and the phase."""
+    import numpy as np
+
+    from sas_pipe.record import task
+    from sas_pipe.record.demonstrator import (
+        ARM_RATE,
+        ARRIVED_M,
+        GRASP_DEPTH_M,
+        GRIPPER_OPEN_M,
+        GRIPPER_OPENING_LIMITS_M,
+        KP,
+        PREGRASP_BACK_M,
+        clip_arm,
+    )
+    d, robot, world = ep.demo, ep.robot, ep.world
+    hub = world.handle_grasp_point(GRASP_DEPTH_M)
+    pre = world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
+    gp = task.grasp_point(robot)
+    axis = (hub - pre) / np.linalg.norm(hub - pre)
+    along = float((gp - pre) @ axis)
+    lateral = float(np.linalg.norm(gp - pre - along * axis))
+    opening = robot.gripper_opening()
+    if np.linalg.norm(gp - hub) < ARRIVED_M["hub"] and d.sensors.beam():
+        phase, point, rate, grip = "close", hub, ARM_RATE["insert"], GRIPPER_OPENING_LIMITS_M[0]
+    elif (lateral < ARRIVED_M["pregrasp"] and along > -ARRIVED_M["pregrasp"]
+          and opening > GRIPPER_OPEN_M - 0.005):
+        phase, point, rate, grip = "insert", hub, ARM_RATE["insert"], GRIPPER_OPEN_M
+    else:
+        phase, point, rate, grip = "reach", pre, ARM_RATE["reach"], GRIPPER_OPEN_M
+    u = KP * (clip_arm(d.ik(point, 0.0)) - robot.arm_positions())
+    over = float(np.max(np.abs(u) / (rate * d.pid.limits)))
+    return list(u / over if over > 1.0 else u) + [grip], phase
+
+
+def expert_alone(log_path: str) -> tuple[str, bool, int]:
+    """The state expert run closed loop from the log's grasp start (its own commands sent), to
+    the grasp's goal test or 1.5 x the demonstrated steps: (demo_id, success, steps)."""
+    import math
+
+    from sas_pipe.evaluate.goals import GoalTest
+    from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.evaluate.startstate import restore_segment_start
+    from sas_pipe.record.robot import gripper_rate
+
+    log, _ = load_start_log(log_path)
+    span = log.spans[SEGMENT]
+    goal = GoalTest(SEGMENT)
+    ep = restore_segment_start(log, SEGMENT)
+    try:
+        for i in range(math.ceil(1.5 * span.n_steps)):
+            if goal.reached(ep):
+                return log.demo_id, True, i + 1
+            cmd, _ = state_expert(ep)
+            ep.robot.command_base(0.0, 0.0)
+            ep.robot.command_arm(cmd[:4], gripper_rate(cmd[4], ep.robot.gripper_opening()))
+            ep.physics(ep.cfg.substeps)
+        return log.demo_id, False, math.ceil(1.5 * span.n_steps)
+    finally:
+        ep.close()
+
+
 def expert_rollout(args) -> tuple:
     """One rollout of `fit` from the log's grasp start with the shadow demonstrator:
     (demo_id, success, residual, X (visited states, the policy basis' columns), A* (the
@@ -87,7 +166,7 @@ def expert_rollout(args) -> tuple:
     label=False leaves A* and the phases empty."""
     import numpy as np
 
-    log_path, fit, label, kind = args
+    log_path, fit, label, kind, expert = args
     from sas_pipe.evaluate.actuate import Actuator
     from sas_pipe.evaluate.rollout import rollout
     from sas_pipe.evaluate.stage import load_start_log
@@ -109,6 +188,10 @@ def expert_rollout(args) -> tuple:
             pre = ep.world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
             closest[0] = min(closest[0], float(np.linalg.norm(task.grasp_point(ep.robot) - pre)))
             closest[1] = max(closest[1], float(ep.robot.gripper_opening()))
+        if expert == "state" and label:
+            shadow.commands[i], shadow.phases[i] = state_expert(ep)
+            if kind is None:
+                return
         shadow.observe(i, ep)
         if kind is not None:
             _ORACLE[0]._Truth.ep, _ORACLE[0]._Truth.i = ep, i
@@ -216,10 +299,23 @@ def main() -> None:
                     help="RUN_DIR is benchmarks/oracle_state.py's output for this truth: its "
                          "spaces read the s.oracle.pose.* columns (the control: a space whose "
                          "fit is known to grasp)")
+    ap.add_argument("--expert", default="demonstrator", choices=("demonstrator", "state"),
+                    help="who labels the visited states: the recorded demonstrator (its phase is "
+                         "history) or state_expert (the same controller, its phase read from "
+                         "the state)")
+    ap.add_argument("--expert-alone", action="store_true",
+                    help="only run state_expert itself from the training and held-out starts")
     ap.add_argument("--ridge-rel", type=float, default=1e-3,
                     help="relative ridge for --policy-basis rbf or quadratic")
     args = ap.parse_args()
     run = args.run_dir.resolve()
+    if args.expert_alone:
+        for d in (run / "logs", run / "evaluate" / "logs"):
+            with mp.get_context("spawn").Pool(args.workers) as pool:
+                res = pool.map(expert_alone, [str(p) for p in sorted(d.glob("*.mcap"))])
+            print(f"state_expert from {d}: {sum(r[1] for r in res)}/{len(res)} "
+                  f"(steps {min(r[2] for r in res)}-{max(r[2] for r in res)})", flush=True)
+        return
     sel = load_selection(run)
     _, name, _ = compared(sel, SEGMENT, (args.space,))[0]
     fit = load_fits(run)[(SEGMENT, name)]
@@ -247,14 +343,16 @@ def main() -> None:
     with mp.get_context("spawn").Pool(args.workers) as pool:
         for it in range(args.iterations + 1):
             pol = dataclasses.replace(fit, w_policy=W)
-            held_res = pool.map(expert_rollout, [(p, pol, False, args.truth) for p in held])
+            held_res = pool.map(expert_rollout, [(p, pol, False, args.truth, args.expert)
+                                                 for p in held])
             wins = sum(r[1] for r in held_res)
             line = (f"iteration {it}: {len(X)} rows; held-out {wins}/{len(held)} "
                     f"(residuals {' '.join(f'{r[2]:.3f}' for r in held_res)})")
             if it == args.iterations:
                 print(line + f"  [{time.monotonic() - t0:.0f} s]", flush=True)
                 break
-            train_res = pool.map(expert_rollout, [(p, pol, True, args.truth) for p in train])
+            train_res = pool.map(expert_rollout, [(p, pol, True, args.truth, args.expert)
+                                                  for p in train])
             tw = sum(r[1] for r in train_res)
             phases = Counter(p for r in train_res for p in r[5])
             shares = ", ".join(f"{p} {n / sum(phases.values()):.0%}" for p, n in
