@@ -38,3 +38,9 @@ def test_the_demonstrators_command_maps_onto_each_programs_levels():
     assert dagger.program_levels("arm", cmd) == cmd
     assert dagger.program_levels("grasped_arm", cmd) == [0.1, 0.2, 0.3]
     assert dagger.program_levels("navigation", cmd) == [0.0, 0.0]
+
+
+def test_the_state_expert_grasps_by_itself(recorded_logs):
+    # the expert DAgger is labelled by with --expert state must do the grasp on its own
+    demo, ok, steps = _load().expert_alone(str(recorded_logs / "demo-000000.mcap"))
+    assert demo == "demo-000000" and ok and steps > 10
