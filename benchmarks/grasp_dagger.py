@@ -1,9 +1,11 @@
 """Is there a linear policy in the grasp's chosen space that grasps, or is the policy class the
-limit? DAgger (Ross, Gordon and Bagnell, AISTATS 2011) with the demonstrator as the expert.
+limit? DAgger (Ross, Gordon and Bagnell, AISTATS 2011), the demonstrator (or a state-based copy
+of its controller) as the expert.
 
     python benchmarks/grasp_dagger.py RUN_DIR [--space chosen] [--iterations 4]
         [--train 20] [--heldout 10] [--workers 2]
         [--policy-basis fitted|rbf|quadratic] [--ridge-rel 1e-3]
+        [--expert demonstrator|state] [--expert-alone] [--truth KIND]
 
 refine's learner (PoWER) never finds a grasp policy that succeeds from more than one of its three
 starts, and the fit on the demonstrations succeeds from 2 of 10 held-out starts. Both could be
@@ -38,16 +40,20 @@ no state shows; these do not. `--expert-alone` runs that expert itself from ever
 check that it grasps.
 
 Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
-fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy succeeds from
-most held-out starts, a linear policy in this space's basis can grasp and refine's failure is
-the search's. If none does while its own training data keep growing around its own states, the
-class cannot express the grasp on what the space shows.
+fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy
+succeeds from most held-out starts, a policy of this class in this space can grasp, and
+refine's failure is the search's. If none does, the class does not follow that expert on its
+own states; that is not a proof that no policy of the class grasps (DAgger fits the expert's
+labels, not the task's success). Printed per iteration, so a reader can tell which phase the
+labels came from: the expert's phase at the training rollouts' states, the closest approach to
+the pre-grasp point and the widest gripper opening (medians over the starts).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import importlib.util
 import sys
 import time
@@ -59,7 +65,9 @@ from benchmarks import _one_thread  # noqa: F401  (one thread per library, befor
 SEGMENT = "grasp"
 
 
+@functools.cache
 def _oracle():
+    """benchmarks/oracle_state.py as a module (loaded once per process)."""
     spec = importlib.util.spec_from_file_location(
         "oracle_state", Path(__file__).with_name("oracle_state.py"))
     mod = importlib.util.module_from_spec(spec)
@@ -86,7 +94,7 @@ class _Shadow:
             self.values[i] = got[self.kind]
 
 
-def state_expert(ep) -> list[float]:
+def state_expert(ep) -> tuple[list[float], str]:
     """A grasp expert whose command is a function of the state alone (`--expert state`): the
     demonstrator's set-points, rates, gains and velocity scaling, with its phase read from the
     state instead of its history.
@@ -188,13 +196,12 @@ def expert_rollout(args) -> tuple:
             pre = ep.world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
             closest[0] = min(closest[0], float(np.linalg.norm(task.grasp_point(ep.robot) - pre)))
             closest[1] = max(closest[1], float(ep.robot.gripper_opening()))
-        if expert == "state" and label:
+        if kind is not None or expert == "demonstrator":
+            shadow.observe(i, ep)          # the demonstrator's labels, and the oracle's values
+        if label and expert == "state":
             shadow.commands[i], shadow.phases[i] = state_expert(ep)
-            if kind is None:
-                return
-        shadow.observe(i, ep)
         if kind is not None:
-            _ORACLE[0]._Truth.ep, _ORACLE[0]._Truth.i = ep, i
+            oracle._Truth.ep, oracle._Truth.i = ep, i
     res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5,
                   observer=observer if (label or kind is not None) else None)
     cols = list(fit.pi_basis.columns)
@@ -220,18 +227,13 @@ def program_levels(motor: str, command: list[float]) -> list[float]:
             for kind, i in TARGETS[motor]]
 
 
-_ORACLE: list = []
-
-
 def _oracle_registered(kind: str):
     """benchmarks/oracle_state.py, its program registered in this process (once), reading the
     columns of truth `kind`."""
-    if not _ORACLE:
-        from sas_pipe.abstractions.registry import SENSORS
-        mod = _oracle()
+    from sas_pipe.abstractions.registry import SENSORS
+    mod = _oracle()
+    if mod.OracleSensor.name not in SENSORS:
         SENSORS.register(mod.OracleSensor)
-        _ORACLE.append(mod)
-    mod = _ORACLE[0]
     mod._Truth.ranges = mod.TRUTHS[kind][1]
     return mod
 
