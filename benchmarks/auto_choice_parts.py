@@ -55,7 +55,7 @@ def detected_skill_per_step(df: pl.DataFrame, segments: pl.DataFrame) -> np.ndar
                  segments)["segment"].to_numpy()
 
 
-def relabel(df: pl.DataFrame, skill: np.ndarray, keep: dict[str, np.ndarray],
+def relabel(df: pl.DataFrame, keep: dict[str, np.ndarray],
             take: tuple[str, np.ndarray] | None = None) -> pl.DataFrame:
     """The table (sorted by step) with each recorded segment S of `keep` cut to the rows where
     keep[S] is True (the others -> S~rest); with take = (S, mask), the rows of mask are S
@@ -125,13 +125,13 @@ def main() -> None:
             shared[s][2] += int(k.sum())
         for v in todo:
             if v == "local":
-                out = relabel(df, skill, {s: local_mode(names, skill, s) for s in wanted})
+                out = relabel(df, {s: local_mode(names, skill, s) for s in wanted})
             elif v == "cut":
-                out = relabel(df, skill, {s: skill == skill_of[s] for s in wanted})
+                out = relabel(df, {s: skill == skill_of[s] for s in wanted})
             else:
                 s = variants[v]
                 k = skill == skill_of[s]
-                out = relabel(df, skill, {s: k}, take=(s, k))
+                out = relabel(df, {s: k}, take=(s, k))
             out.write_parquet(outs[v] / "features" / path.name, compression="zstd", metadata=meta)
     for v in sorted(todo):
         print(f"select {outs[v]} ...", flush=True)
@@ -147,9 +147,11 @@ def main() -> None:
     for s in wanted:
         both, n_s, n_k = shared[s]
         k = skill_of[s]
-        print(f"| {s} | {k} | {both / n_s:.1%} | {both / max(n_k, 1):.1%} | {recorded.get(s)} "
-              f"| {picks['local'].get(s)} | {picks['cut'].get(s)} | {picks[f'skill-{s}'].get(s)} "
-              f"| {auto.get(k, '-')} |")
+        shown = [v or "none eligible" for v in (recorded.get(s), picks["local"].get(s),
+                                                picks["cut"].get(s), picks[f"skill-{s}"].get(s),
+                                                auto.get(k, "-"))]
+        print(f"| {s} | {k} | {both / n_s:.1%} | {both / max(n_k, 1):.1%} | "
+              + " | ".join(shown) + " |")
     others = [s for s in recorded if s not in wanted]
     if others:
         print("\nthe other segments (their rows unchanged in local and cut): "

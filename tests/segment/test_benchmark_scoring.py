@@ -71,3 +71,24 @@ def test_saturation_switches_explain_only_what_boundaries_and_phases_leave():
     # a switch next to a phase change explains nothing the phase change does not
     got = sat.classify([151], truth, phases, [152], 5)
     assert got["phase"] == 1 and got["unmatched_near_switch"] == 0
+
+
+def test_auto_choice_parts_relabels_one_way_at_a_time():
+    import numpy as np
+    import polars as pl
+
+    parts = _load("auto_choice_parts")
+    df = pl.DataFrame({"step": range(8), "segment": ["a"] * 3 + ["b"] * 5,
+                       "segment_index": pl.Series([0] * 3 + [1] * 5, dtype=pl.Int32)})
+    skill = np.array(["k1", "k1", "k2", "k2", "k2", "k3", "k3", "k3"])
+    names = df["segment"].to_numpy()
+    # b's own largest piece in this demonstration is k3 (3 of its 5 rows)
+    assert parts.local_mode(names, skill, "b").tolist() == [False] * 5 + [True] * 3
+    # the cut: b keeps its k2 rows, its k3 rows become b~rest (index 100 + 1); a is untouched
+    cut = parts.relabel(df, {"b": skill == "k2"})
+    assert cut["segment"].to_list() == ["a"] * 3 + ["b"] * 2 + ["b~rest"] * 3
+    assert cut["segment_index"].to_list() == [0, 0, 0, 1, 1, 101, 101, 101]
+    # all of K: b is every k2 row, a's row 2 included; b's other rows are b~rest
+    took = parts.relabel(df, {"b": skill == "k2"}, take=("b", skill == "k2"))
+    assert took["segment"].to_list() == ["a", "a", "b", "b", "b", "b~rest", "b~rest", "b~rest"]
+    assert took["segment_index"].dtype == pl.Int32
