@@ -118,8 +118,16 @@ def main() -> None:
     ap.add_argument("--tolerance", type=int, default=5)
     args = ap.parse_args()
     tol = args.tolerance
+    from sas_pipe.constants import SEGMENTS
+    unknown = [s for s in args.segments.split(",") if s not in SEGMENTS]
+    if unknown:
+        sys.exit(f"error: --segments: no segment {unknown[0]!r} (one of {', '.join(SEGMENTS)})")
+    seg_file = args.run_dir / "segmentation" / "segments.parquet"
+    if not seg_file.is_file():
+        sys.exit(f"error: {args.run_dir}: no segmentation/segments.parquet; run `sas-pipe "
+                 f"segment {args.run_dir}` first")
     arm_saturation = _bench_module("arm_saturation")
-    segs = pl.read_parquet(args.run_dir / "segmentation" / "segments.parquet")
+    segs = pl.read_parquet(seg_file)
     tot: dict[str, Counter] = {s: Counter() for s in args.segments.split(",")}
     lags: dict[str, list[int]] = {}
     for path in sorted((args.run_dir / "logs").glob("*.mcap")):
