@@ -313,13 +313,19 @@ def main() -> None:
     run = args.run_dir.resolve()
     if args.expert_alone:
         for d in (run / "logs", run / "evaluate" / "logs"):
+            logs = [str(p) for p in sorted(d.glob("*.mcap"))]
+            if not logs:
+                raise SystemExit(f"error: no .mcap logs in {d}")
             with mp.get_context("spawn").Pool(args.workers) as pool:
-                res = pool.map(expert_alone, [str(p) for p in sorted(d.glob("*.mcap"))])
+                res = pool.map(expert_alone, logs)
             print(f"state_expert from {d}: {sum(r[1] for r in res)}/{len(res)} "
                   f"(steps {min(r[2] for r in res)}-{max(r[2] for r in res)})", flush=True)
         return
     sel = load_selection(run)
-    _, name, _ = compared(sel, SEGMENT, (args.space,))[0]
+    spaces = compared(sel, SEGMENT, (args.space,))
+    if not spaces:
+        raise SystemExit(f"error: --space {args.space}: not an eligible {SEGMENT} space of {run}")
+    _, name, _ = spaces[0]
     fit = load_fits(run)[(SEGMENT, name)]
     row = sel.filter((pl.col("segment") == SEGMENT) & (pl.col("abstraction") == name))
     ridge_abs = float(row["policy_ridge_abs"][0])
