@@ -20,6 +20,13 @@ is, per command, "held" (the noise-free command equals the step before's to 1e-9
 from the demonstrator run beside the replay (its commands are not sent; the logged, noisy ones
 are), and a switch is a change of that pair.
 
+The recorder clips the noisy commands to the robot's limits, which the demonstrator's own
+commands do not show (its turn command in the approach's first steps is beyond the limit and
+logged as exactly +-1.0). So the left-over detections are also matched to the logged tables'
+clamp changes (benchmarks/segment_strength.py's `clamp_changes`: a logged command level starts
+or stops being constant and non-zero), counted where no regime switch is near, with their own
+baseline.
+
 Each detection inside those segments (a detected segment's first step) is matched one-to-one
 within +-tolerance steps, first to a recorded boundary, then to a phase change of the replay;
 a detection left over is "at a regime switch" if some switch is within +-tolerance. The
@@ -61,8 +68,9 @@ def near(step: int, events: list[int], tol: int) -> bool:
 
 
 def classify(found: list[int], truth: list[int], phases: list[int], switches: list[int],
-             tol: int) -> Counter:
-    """Counts of the detections `found` by what explains them (see module doc)."""
+             tol: int, clamps: list[int] = ()) -> Counter:
+    """Counts of the detections `found` by what explains them (see module doc); with `clamps`,
+    also the left-over detections near none of the switches but near one of those."""
     match = _bench_module("segment").match
     out: Counter = Counter()
     _, n_rec = match(truth, found, tol)
@@ -74,6 +82,8 @@ def classify(found: list[int], truth: list[int], phases: list[int], switches: li
     # detections at one change): those count as neither, as in benchmarks/segment.py
     out["unmatched"] += len(found) - n_both
     out["unmatched_near_switch"] += sum(near(f, switches, tol) for f in left)
+    out["unmatched_near_clamp_only"] += sum(near(f, list(clamps), tol)
+                                            and not near(f, switches, tol) for f in left)
     out["unmatched_far_from_events"] += len(left)
     return out
 
@@ -127,6 +137,7 @@ def main() -> None:
         sys.exit(f"error: {args.run_dir}: no segmentation/segments.parquet; run `sas-pipe "
                  f"segment {args.run_dir}` first")
     arm_saturation = _bench_module("arm_saturation")
+    strength = _bench_module("segment_strength")
     segs = pl.read_parquet(seg_file)
     tot: dict[str, Counter] = {s: Counter() for s in args.segments.split(",")}
     lags: dict[str, list[int]] = {}
@@ -137,6 +148,8 @@ def main() -> None:
         if not starts:
             sys.exit(f"error: {args.run_dir}: no detected segments for {demo}")
         starts = starts[1:]      # the demonstration's first step is no boundary
+        table = args.run_dir / "features" / f"{demo}.parquet"
+        clamps = ([int(c) for c in strength.clamp_changes(table)] if table.is_file() else [])
         spans = [log.spans[s] for s in log.spans]
         truth = sorted(sp.first_step for sp in spans)[1:]
         for segment, t in tot.items():
@@ -149,7 +162,7 @@ def main() -> None:
             if segment not in ARM_SEGMENTS:
                 switches = [w for w in switches if w != span.first_step + 1]
             inside = [f for f in starts if span.first_step <= f <= span.last_step]
-            t.update(classify(inside, truth, phases, switches, tol))
+            t.update(classify(inside, truth, phases, switches, tol, clamps))
             lags.setdefault(segment, []).extend(offsets(inside, truth, phases, switches, tol))
             t["switches"] += len(switches)
             t["phase_changes"] += len(phases)
@@ -157,13 +170,17 @@ def main() -> None:
             off = [s for s in steps if not near(s, truth + phases, tol)]
             t["steps_off"] += len(off)
             t["steps_off_near_switch"] += sum(near(s, switches, tol) for s in off)
+            t["steps_off_near_clamp_only"] += sum(near(s, clamps, tol) and not near(s, switches, tol)
+                                                  for s in off)
         print(f"{demo}: " + ", ".join(f"{s} {dict(c)['unmatched_near_switch'] if c else 0}"
                                       for s, c in tot.items()), file=sys.stderr, flush=True)
     print(f"\n| segment | detections | at a recorded boundary | at a phase change | neither | "
           f"neither, and more than {tol} from every event | of those, within {tol} of a "
           f"regime switch | detection - switch: median (min, max) | baseline (random step) | "
-          f"regime switches | phase changes |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+          f"regime switches | phase changes | of the rest, within {tol} of a logged clamp "
+          f"change | its baseline |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | "
+          "---: |")
     for segment, t in tot.items():
         n = t["recorded"] + t["phase"] + t["unmatched"]
         far = t["unmatched_far_from_events"]
@@ -171,7 +188,8 @@ def main() -> None:
               f"{t['unmatched_near_switch']} ({t['unmatched_near_switch'] / max(far, 1):.0%}) | "
               f"{_spread(lags.get(segment, []))} | "
               f"{t['steps_off_near_switch'] / max(t['steps_off'], 1):.0%} | {t['switches']} | "
-              f"{t['phase_changes']} |")
+              f"{t['phase_changes']} | {t['unmatched_near_clamp_only']} | "
+              f"{t['steps_off_near_clamp_only'] / max(t['steps_off'], 1):.0%} |")
 
 
 if __name__ == "__main__":
