@@ -68,6 +68,9 @@ def test_saturation_switches_explain_only_what_boundaries_and_phases_leave():
     assert (got["recorded"], got["phase"], got["unmatched"]) == (1, 1, 3)
     assert got["unmatched_far_from_events"] == 3 and got["unmatched_near_switch"] == 2
     assert sat.offsets(found, truth, phases, switches, 5) == [1, 3]
+    # a logged clamp change counts only where no switch is near: 140 (clamp at 142), not 121
+    got = sat.classify(found, truth, phases, switches, 5, clamps=[118, 142])
+    assert got["unmatched_near_clamp_only"] == 1 and got["unmatched_near_switch"] == 2
     # a switch next to a phase change explains nothing the phase change does not
     got = sat.classify([151], truth, phases, [152], 5)
     assert got["phase"] == 1 and got["unmatched_near_switch"] == 0
