@@ -53,26 +53,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
-import importlib.util
 import sys
 import time
 from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks import _one_thread  # noqa: F401  (one thread per library, before numpy)
+from benchmarks._scripts import bench_module
 
 SEGMENT = "grasp"
 
 
-@functools.cache
 def _oracle():
     """benchmarks/oracle_state.py as a module (loaded once per process)."""
-    spec = importlib.util.spec_from_file_location(
-        "oracle_state", Path(__file__).with_name("oracle_state.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_module("oracle_state")
 
 
 class _Shadow:

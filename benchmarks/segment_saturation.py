@@ -43,19 +43,10 @@ from collections import Counter
 from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-
 import numpy as np
 import polars as pl
 
-
-def _bench_module(name: str):
-    """Another benchmark script as a module (benchmarks/ is not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from benchmarks._scripts import bench_module as _bench_module
 
 
 def changes(first_step: int, values: list) -> list[int]:
