@@ -44,3 +44,16 @@ def test_the_state_expert_grasps_by_itself(recorded_logs):
     # the expert DAgger is labelled by with --expert state must do the grasp on its own
     demo, ok, steps = _load().expert_alone(str(recorded_logs / "demo-000000.mcap"))
     assert demo == "demo-000000" and ok and steps > 10
+
+
+def test_dagger_benchmark_refuses_a_directory_without_logs_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    from tests._benchmarks import BENCHMARKS
+
+    (tmp_path / "logs").mkdir()
+    bad = subprocess.run([sys.executable, str(BENCHMARKS / "grasp_dagger.py"), str(tmp_path),
+                          "--expert-alone"], check=False, capture_output=True, text=True)
+    assert bad.returncode != 0
+    assert bad.stderr.strip().splitlines() == [f"error: no .mcap logs in {tmp_path / 'logs'}"]

@@ -95,3 +95,21 @@ def test_auto_choice_parts_relabels_one_way_at_a_time():
     took = parts.relabel(df, {"b": skill == "k2"}, take=("b", skill == "k2"))
     assert took["segment"].to_list() == ["a", "a", "b", "b", "b", "b~rest", "b~rest", "b~rest"]
     assert took["segment_index"].dtype == pl.Int32
+
+
+def test_saturation_benchmark_refuses_bad_arguments_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    from tests._benchmarks import BENCHMARKS
+
+    def run(*args):
+        return subprocess.run([sys.executable, str(BENCHMARKS / "segment_saturation.py"), *args],
+                              check=False, capture_output=True, text=True)
+    bad = run(str(tmp_path), "--segments", "grasp,foo")
+    want = ("error: --segments: no segment 'foo' (one of approach, grasp, turn, reposition, "
+            "push, traverse)")
+    assert bad.returncode != 0 and bad.stderr.strip().splitlines() == [want]
+    bad = run(str(tmp_path))
+    assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1
+    assert "no segmentation/segments.parquet" in bad.stderr
