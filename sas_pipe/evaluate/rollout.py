@@ -84,14 +84,20 @@ def _held_gripper(track: DemoTrack, first_step: int) -> float:
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
             topics: dict[str, str] | None = None,
-            observer: Callable[[int, Episode], None] | None = None) -> RolloutResult:
+            observer: Callable[[int, Episode], None] | None = None,
+            steer: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
+            ) -> RolloutResult:
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
 
     topics: featurize's topic config (role -> topic) that the fit's feature tables were made
     with, so the programs read the same topics (the same camera) online; default Spangle's.
     observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
     restored start, before its goal test, ..., and the end state), to measure what the
-    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`."""
+    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`.
+    steer: called as steer(i, m, a) with step i's levels in force m and the policy's action a
+    (as the fit computes it: the change of m, or m itself for an absolute fit); what it returns
+    is sent instead, through the same Actuator. For benchmarks that mix another controller's
+    actions into the policy's (benchmarks/grasp_dagger.py's beta mixture); None sends a."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.state_columns, topics, fit.motor)
@@ -128,7 +134,10 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 data, phi = online.step(step)
                 x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
                 m = np.array([phi[c] for c in actuator.level_columns])
-                level = actuator.next_levels(m, (policy_basis.dense(x) @ fit.w_policy)[0])
+                a = (policy_basis.dense(x) @ fit.w_policy)[0]
+                if steer is not None:
+                    a = np.asarray(steer(i, m, a), dtype=float)
+                level = actuator.next_levels(m, a)
                 cmd = actuator.command(level, ep.robot.gripper_opening())
                 ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
                 ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)

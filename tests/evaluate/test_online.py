@@ -107,3 +107,31 @@ def test_rollout_observer_sees_every_state_and_changes_nothing(run_dir, demo):
     np.testing.assert_array_equal(res.base_xyz, plain.base_xyz)
     np.testing.assert_array_equal(res.actions, plain.actions)
     assert res.residual == plain.residual and res.success == plain.success
+
+
+def test_rollout_steer_sends_what_it_returns(run_dir, demo):
+    """`rollout(steer=)` sees each step's levels and the policy's action, and what it returns
+    is what runs: returning the policy's own action changes nothing; returning zero holds the
+    levels (every executed increment 0), and the rollout then differs from the policy's."""
+    log, track = demo
+    sel = load_selection(run_dir)
+    segment = policy_segment(run_dir)
+    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
+    fit = load_fits(run_dir)[(segment, name)]
+    plain = rollout(log, track, segment, fit, horizon_factor=0.3)
+    seen: list[int] = []
+
+    def same(i, m, a):
+        seen.append(i)
+        assert m.shape == (len(fit.motor_columns),) == a.shape
+        return a
+    res = rollout(log, track, segment, fit, horizon_factor=0.3, steer=same)
+    assert seen == list(range(len(plain.actions)))
+    np.testing.assert_array_equal(res.actions, plain.actions)
+    np.testing.assert_array_equal(res.base_xyz, plain.base_xyz)
+    held = rollout(log, track, segment, fit, horizon_factor=0.3,
+                   steer=lambda i, m, a: np.zeros_like(a))
+    assert np.all(held.actions == 0.0)
+    assert np.abs(plain.actions).max() > 0.0
+    assert not (np.array_equal(held.base_xyz, plain.base_xyz)
+                and np.array_equal(held.wrist_xyz, plain.wrist_xyz))
