@@ -5,7 +5,7 @@ of its controller) as the expert.
     python benchmarks/grasp_dagger.py RUN_DIR [--space chosen] [--iterations 4]
         [--train 20] [--heldout 10] [--workers 2]
         [--policy-basis fitted|rbf|quadratic] [--ridge-rel 1e-3]
-        [--expert demonstrator|state] [--expert-alone] [--truth KIND]
+        [--expert demonstrator|state] [--expert-alone] [--truth KIND] [--beta B]
 
 refine's learner (PoWER) never finds a grasp policy that succeeds from more than one of its three
 starts, and the fit on the demonstrations succeeds from 2 of 10 held-out starts. Both could be
@@ -38,6 +38,13 @@ the line from the pre-grasp point to it), not from its history, and its PID's pr
 only. The demonstrator's own labels depend on whether it has been at the pre-grasp point, which
 no state shows; these do not. `--expert-alone` runs that expert itself from every start, the
 check that it grasps.
+
+`--beta B` is DAgger's mixture (Ross et al.'s pi_i = beta_i pi* + (1 - beta_i) pi_hat_i): the
+training rollouts of iteration i send the expert's action instead of the policy's at each step
+with probability B^(i+1) (the demonstrations are the expert's own iteration, beta 1), so the
+labelled states reach the phases the policy alone never reaches. The held-out rollouts always run
+the policy alone. Printed for them: the grasp point's closest approach to the pre-grasp point
+and to the hub's grasp point (medians).
 
 Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
 fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy
@@ -164,11 +171,14 @@ def expert_rollout(args) -> tuple:
     """One rollout of `fit` from the log's grasp start with the shadow demonstrator:
     (demo_id, success, residual, X (visited states, the policy basis' columns), A* (the
     demonstrator's increments there, a = its command - m), the expert's phase at each of
-    them, and (closest approach to the pre-grasp point, widest gripper opening) in m);
-    label=False leaves A* and the phases empty."""
+    them, and [closest approach to the pre-grasp point, widest gripper opening, closest
+    approach to the hub's grasp point (m), share of the steps the expert's action was sent]);
+    label=False leaves A* and the phases empty and
+    sends the policy's actions only. With beta > 0 a labelled rollout sends the expert's
+    action instead of the policy's at each step with probability beta."""
     import numpy as np
 
-    log_path, fit, label, kind, expert = args
+    log_path, fit, label, kind, expert, beta, seed = args
     from sas_pipe.evaluate.actuate import Actuator
     from sas_pipe.evaluate.rollout import rollout
     from sas_pipe.evaluate.stage import load_start_log
@@ -181,23 +191,37 @@ def expert_rollout(args) -> tuple:
         oracle = _oracle_registered(kind)
         oracle._Truth.fn = lambda ep, ctx, i: shadow.values[i]
 
-    closest = [np.inf, 0.0]      # the grasp point's closest approach to the pre-grasp point,
-                                 # and the gripper's widest opening (the expert's reach ends
-                                 # within ARRIVED_M["pregrasp"] at > GRIPPER_OPEN_M - 5 mm)
+    closest = [np.inf, 0.0, np.inf]  # the grasp point's closest approach to the pre-grasp
+                                     # point, the gripper's widest opening (the expert's reach
+                                     # ends within ARRIVED_M["pregrasp"] at > GRIPPER_OPEN_M -
+                                     # 5 mm), and its closest approach to the hub's grasp point
 
     def observer(i, ep):
-        if label:
-            pre = ep.world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
-            closest[0] = min(closest[0], float(np.linalg.norm(task.grasp_point(ep.robot) - pre)))
-            closest[1] = max(closest[1], float(ep.robot.gripper_opening()))
-        if kind is not None or expert == "demonstrator":
+        pre = ep.world.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M)
+        gp = task.grasp_point(ep.robot)
+        closest[0] = min(closest[0], float(np.linalg.norm(gp - pre)))
+        closest[1] = max(closest[1], float(ep.robot.gripper_opening()))
+        closest[2] = min(closest[2], float(np.linalg.norm(
+            gp - ep.world.handle_grasp_point(GRASP_DEPTH_M))))
+        if kind is not None or (label and expert == "demonstrator"):
             shadow.observe(i, ep)          # the demonstrator's labels, and the oracle's values
         if label and expert == "state":
             shadow.commands[i], shadow.phases[i] = state_expert(ep)
         if kind is not None:
             oracle._Truth.ep, oracle._Truth.i = ep, i
-    res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5,
-                  observer=observer if (label or kind is not None) else None)
+    # the beta mixture (Ross et al.'s pi_i = beta pi* + (1 - beta) pi_hat): at each step, with
+    # probability beta, the expert's action is sent instead of the policy's (labelled rollouts
+    # only; a draw per step, seeded by the start and the iteration)
+    coin = np.random.default_rng([seed, int(log.demo_id.rsplit("-", 1)[-1])])
+    steered = [0]
+
+    def steer(i, m, a):
+        if coin.random() >= beta:
+            return a
+        steered[0] += 1
+        return np.array(program_levels(fit.motor, shadow.commands[i])) - m
+    res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5, observer=observer,
+                  steer=steer if label and beta > 0.0 else None)
     cols = list(fit.pi_basis.columns)
     n = len(res.features)
     X = np.array([[np.nan if f[c] is None else f[c] for c in cols] for f in res.features]
@@ -209,7 +233,8 @@ def expert_rollout(args) -> tuple:
         A = np.array([program_levels(fit.motor, shadow.commands[i]) for i in range(n)]
                      ).reshape(n, -1) - m
     phases = [shadow.phases[i] for i in range(n)] if label else []
-    return log.demo_id, bool(res.success), float(res.residual), X, A, phases, closest
+    return (log.demo_id, bool(res.success), float(res.residual), X, A, phases,
+            closest + [steered[0] / max(n, 1)])
 
 
 def program_levels(motor: str, command: list[float]) -> list[float]:
@@ -301,6 +326,11 @@ def main() -> None:
                          "the state)")
     ap.add_argument("--expert-alone", action="store_true",
                     help="only run state_expert itself from the training and held-out starts")
+    ap.add_argument("--beta", type=float, default=0.0,
+                    help="DAgger's mixture: iteration i's training rollouts send the expert's "
+                         "action instead of the policy's at each step with probability "
+                         "beta^(i+1) (the demonstrations being the pure expert's iteration); "
+                         "0, the default, runs the policy alone")
     ap.add_argument("--ridge-rel", type=float, default=1e-3,
                     help="relative ridge for --policy-basis rbf or quadratic")
     args = ap.parse_args()
@@ -345,23 +375,29 @@ def main() -> None:
     with mp.get_context("spawn").Pool(args.workers) as pool:
         for it in range(args.iterations + 1):
             pol = dataclasses.replace(fit, w_policy=W)
-            held_res = pool.map(expert_rollout, [(p, pol, False, args.truth, args.expert)
-                                                 for p in held])
+            held_res = pool.map(expert_rollout, [(p, pol, False, args.truth, args.expert,
+                                                  0.0, 0) for p in held])
             wins = sum(r[1] for r in held_res)
             line = (f"iteration {it}: {len(X)} rows; held-out {wins}/{len(held)} "
-                    f"(residuals {' '.join(f'{r[2]:.3f}' for r in held_res)})")
+                    f"(residuals {' '.join(f'{r[2]:.3f}' for r in held_res)}; closest to the "
+                    f"pre-grasp point {np.median([r[6][0] for r in held_res]) * 1000:.1f} mm, "
+                    f"to the hub {np.median([r[6][2] for r in held_res]) * 1000:.1f} mm)")
             if it == args.iterations:
                 print(line + f"  [{time.monotonic() - t0:.0f} s]", flush=True)
                 break
-            train_res = pool.map(expert_rollout, [(p, pol, True, args.truth, args.expert)
-                                                  for p in train])
+            beta = args.beta ** (it + 1) if args.beta > 0.0 else 0.0
+            train_res = pool.map(expert_rollout, [(p, pol, True, args.truth, args.expert,
+                                                   beta, it) for p in train])
             tw = sum(r[1] for r in train_res)
             phases = Counter(p for r in train_res for p in r[5])
             shares = ", ".join(f"{p} {n / sum(phases.values()):.0%}" for p, n in
                                phases.most_common())
             near = np.median([r[6][0] for r in train_res]) * 1000
             wide = np.median([r[6][1] for r in train_res]) * 1000
-            print(line + f"; training starts {tw}/{len(train)}, the expert's phase at their "
+            mixed = (f"; beta {beta:.3g}: the expert's action sent at "
+                     f"{np.mean([r[6][3] for r in train_res]):.0%} of the steps"
+                     if beta > 0.0 else "")
+            print(line + mixed + f"; training starts {tw}/{len(train)}, the expert's phase at their "
                   f"states: {shares}; closest to the pre-grasp point {near:.1f} mm, widest "
                   f"opening {wide:.1f} mm (medians)  [{time.monotonic() - t0:.0f} s]", flush=True)
             X = np.vstack([X] + [r[3] for r in train_res])

@@ -57,3 +57,31 @@ def test_dagger_benchmark_refuses_a_directory_without_logs_in_one_line(tmp_path)
                           "--expert-alone"], check=False, capture_output=True, text=True)
     assert bad.returncode != 0
     assert bad.stderr.strip().splitlines() == [f"error: no .mcap logs in {tmp_path / 'logs'}"]
+
+
+def test_beta_one_sends_the_experts_actions_and_grasps_as_it_does(selected_run):
+    """With beta = 1 every step of a labelled rollout sends the state expert's action through
+    the rollout's own actuator, so it must grasp in the steps the expert takes alone; with
+    beta = 0 it sends none, and the rollout is the policy's own."""
+    import polars as pl
+
+    from sas_pipe.evaluate.rollout import rollout
+    from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.select.outputs import load_fits, load_selection
+
+    dagger = _load()
+    sel = load_selection(selected_run)
+    name = sel.filter((pl.col("segment") == "grasp") & pl.col("selected"))["abstraction"][0]
+    fit = load_fits(selected_run)[("grasp", name)]
+    log_path = str(selected_run / "logs" / "demo-000000.mcap")
+    _, ok_alone, steps_alone = dagger.expert_alone(log_path)
+    demo, ok, _, X, A, phases, extra = dagger.expert_rollout(
+        (log_path, fit, True, None, "state", 1.0, 0))
+    assert demo == "demo-000000" and ok and ok_alone and extra[3] == 1.0
+    assert len(X) == len(A) == len(phases) == steps_alone - 1   # the goal step sends nothing
+    assert phases[0] == "reach" and "close" in phases
+    off = dagger.expert_rollout((log_path, fit, True, None, "state", 0.0, 0))
+    plain = rollout(*load_start_log(log_path), "grasp", fit, horizon_factor=1.5)
+    assert off[6][3] == 0.0 and off[1] == plain.success
+    np.testing.assert_array_equal(off[3], np.array(
+        [[f[c] for c in fit.pi_basis.columns] for f in plain.features], dtype=float))
