@@ -6,6 +6,7 @@ of its controller) as the expert.
         [--train 20] [--heldout 10] [--workers 2]
         [--policy-basis fitted|rbf|quadratic] [--ridge-rel 1e-3]
         [--expert demonstrator|state] [--expert-alone] [--truth KIND] [--beta B]
+        [--steer-to expert|zero]
 
 refine's learner (PoWER) never finds a grasp policy that succeeds from more than one of its three
 starts, and the fit on the demonstrations succeeds from 2 of 10 held-out starts. Both could be
@@ -43,7 +44,8 @@ check that it grasps.
 training rollouts of iteration i send the expert's action instead of the policy's at each step
 with probability B^(i+1) (the demonstrations are the expert's own iteration, beta 1), so the
 labelled states reach the phases the policy alone never reaches. The held-out rollouts always run
-the policy alone. Printed for them: the grasp point's closest approach to the pre-grasp point
+the policy alone. `--steer-to zero` is its control: a mixed step sets the levels to zero (a =
+-m) instead of sending the expert's action. Printed for them: the grasp point's closest approach to the pre-grasp point
 and to the hub's grasp point (medians).
 
 Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
@@ -178,7 +180,8 @@ def expert_rollout(args) -> tuple:
     action instead of the policy's at each step with probability beta."""
     import numpy as np
 
-    log_path, fit, label, kind, expert, beta, seed = args
+    log_path, fit, label, kind, expert, beta, seed, *rest = args
+    to_zero = rest == ["zero"]
     from sas_pipe.evaluate.actuate import Actuator
     from sas_pipe.evaluate.rollout import rollout
     from sas_pipe.evaluate.stage import load_start_log
@@ -219,6 +222,8 @@ def expert_rollout(args) -> tuple:
         if coin.random() >= beta:
             return a
         steered[0] += 1
+        if to_zero:                   # the control: stop the levels instead (a = -m)
+            return -m
         return np.array(program_levels(fit.motor, shadow.commands[i])) - m
     res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5, observer=observer,
                   steer=steer if label and beta > 0.0 else None)
@@ -331,6 +336,9 @@ def main() -> None:
                          "action instead of the policy's at each step with probability "
                          "beta^(i+1) (the demonstrations being the pure expert's iteration); "
                          "0, the default, runs the policy alone")
+    ap.add_argument("--steer-to", default="expert", choices=("expert", "zero"),
+                    help="what a mixed step sends: the expert's action, or (the control) "
+                         "levels of zero, a = -m")
     ap.add_argument("--ridge-rel", type=float, default=1e-3,
                     help="relative ridge for --policy-basis rbf or quadratic")
     args = ap.parse_args()
@@ -387,7 +395,7 @@ def main() -> None:
                 break
             beta = args.beta ** (it + 1) if args.beta > 0.0 else 0.0
             train_res = pool.map(expert_rollout, [(p, pol, True, args.truth, args.expert,
-                                                   beta, it) for p in train])
+                                                   beta, it, args.steer_to) for p in train])
             tw = sum(r[1] for r in train_res)
             phases = Counter(p for r in train_res for p in r[5])
             shares = ", ".join(f"{p} {n / sum(phases.values()):.0%}" for p, n in
