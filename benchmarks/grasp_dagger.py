@@ -43,10 +43,10 @@ check that it grasps.
 `--beta B` is DAgger's mixture (Ross et al.'s pi_i = beta_i pi* + (1 - beta_i) pi_hat_i): the
 training rollouts of iteration i send the expert's action instead of the policy's at each step
 with probability B^(i+1) (the demonstrations are the expert's own iteration, beta 1), so the
-labelled states reach the phases the policy alone never reaches. The held-out rollouts always run
-the policy alone. `--steer-to zero` is its control: a mixed step sets the levels to zero (a =
--m) instead of sending the expert's action. Printed for them: the grasp point's closest approach to the pre-grasp point
-and to the hub's grasp point (medians).
+labelled states reach the phases the policy alone never reaches. `--steer-to zero` is its
+control: a mixed step sets the levels to zero (a = -m) instead of sending the expert's action.
+The held-out rollouts always run the policy alone; printed for them: the grasp point's closest
+approach to the pre-grasp point and to the hub's grasp point (medians).
 
 Iteration 0 is the fit on the demonstrations alone, refitted here. It must reproduce select's
 fit with `fitted` (printed: the largest weight difference, relative). If some iteration's policy
@@ -175,13 +175,12 @@ def expert_rollout(args) -> tuple:
     demonstrator's increments there, a = its command - m), the expert's phase at each of
     them, and [closest approach to the pre-grasp point, widest gripper opening, closest
     approach to the hub's grasp point (m), share of the steps the expert's action was sent]);
-    label=False leaves A* and the phases empty and
-    sends the policy's actions only. With beta > 0 a labelled rollout sends the expert's
-    action instead of the policy's at each step with probability beta."""
+    label=False leaves A* and the phases empty and sends the policy's actions only. With beta
+    > 0 a labelled rollout sends, at each step with probability beta, the expert's action
+    (steer_to "expert") or levels of zero ("zero") instead of the policy's."""
     import numpy as np
 
-    log_path, fit, label, kind, expert, beta, seed, *rest = args
-    to_zero = rest == ["zero"]
+    log_path, fit, label, kind, expert, beta, seed, steer_to = args
     from sas_pipe.evaluate.actuate import Actuator
     from sas_pipe.evaluate.rollout import rollout
     from sas_pipe.evaluate.stage import load_start_log
@@ -222,7 +221,7 @@ def expert_rollout(args) -> tuple:
         if coin.random() >= beta:
             return a
         steered[0] += 1
-        if to_zero:                   # the control: stop the levels instead (a = -m)
+        if steer_to == "zero":        # the control: stop the levels instead (a = -m)
             return -m
         return np.array(program_levels(fit.motor, shadow.commands[i])) - m
     res = rollout(log, track, SEGMENT, fit, horizon_factor=1.5, observer=observer,
@@ -384,7 +383,7 @@ def main() -> None:
         for it in range(args.iterations + 1):
             pol = dataclasses.replace(fit, w_policy=W)
             held_res = pool.map(expert_rollout, [(p, pol, False, args.truth, args.expert,
-                                                  0.0, 0) for p in held])
+                                                  0.0, 0, "expert") for p in held])
             wins = sum(r[1] for r in held_res)
             line = (f"iteration {it}: {len(X)} rows; held-out {wins}/{len(held)} "
                     f"(residuals {' '.join(f'{r[2]:.3f}' for r in held_res)}; closest to the "
@@ -402,7 +401,8 @@ def main() -> None:
                                phases.most_common())
             near = np.median([r[6][0] for r in train_res]) * 1000
             wide = np.median([r[6][1] for r in train_res]) * 1000
-            mixed = (f"; beta {beta:.3g}: the expert's action sent at "
+            sent = "the expert's action" if args.steer_to == "expert" else "zero levels"
+            mixed = (f"; beta {beta:.3g}: {sent} sent at "
                      f"{np.mean([r[6][3] for r in train_res]):.0%} of the steps"
                      if beta > 0.0 else "")
             print(line + mixed + f"; training starts {tw}/{len(train)}, the expert's phase at their "

@@ -76,7 +76,7 @@ def test_beta_one_sends_the_experts_actions_and_grasps_as_it_does(selected_run):
     log_path = str(selected_run / "logs" / "demo-000000.mcap")
     _, ok_alone, steps_alone = dagger.expert_alone(log_path)
     demo, ok, _, X, A, phases, extra = dagger.expert_rollout(
-        (log_path, fit, True, None, "state", 1.0, 0))
+        (log_path, fit, True, None, "state", 1.0, 0, "expert"))
     assert demo == "demo-000000" and ok and ok_alone and extra[3] == 1.0
     assert len(X) == len(A) == len(phases) == steps_alone - 1   # the goal step sends nothing
     assert phases[0] == "reach" and "close" in phases
@@ -85,7 +85,7 @@ def test_beta_one_sends_the_experts_actions_and_grasps_as_it_does(selected_run):
     assert not held[1] and held[6][3] == 1.0
     levels = [j for j, c in enumerate(fit.pi_basis.columns) if c.startswith("m.")]
     assert levels and np.all(held[3][1:, levels] == 0.0)
-    off = dagger.expert_rollout((log_path, fit, True, None, "state", 0.0, 0))
+    off = dagger.expert_rollout((log_path, fit, True, None, "state", 0.0, 0, "expert"))
     plain = rollout(*load_start_log(log_path), "grasp", fit, horizon_factor=1.5)
     assert off[6][3] == 0.0 and off[1] == plain.success
     np.testing.assert_array_equal(off[3], np.array(
