@@ -38,3 +38,15 @@ def policy_segment(run_dir: Path) -> str:
     chosen = set(sel["segment"].to_list())
     return next(s for s in ("turn", "reposition", "grasp", "approach", "push", "traverse")
                 if s in chosen)
+
+
+def policy_fit(run_dir: Path):
+    """policy_segment's chosen fit: (segment, Fit)."""
+    import polars as pl
+
+    from sas_pipe.select.outputs import load_fits, load_selection
+
+    segment = policy_segment(run_dir)
+    sel = load_selection(run_dir)
+    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
+    return segment, load_fits(run_dir)[(segment, name)]

@@ -10,9 +10,8 @@ from sas_pipe.abstractions.stage import featurize_stream
 from sas_pipe.evaluate.online import OnlineFeatures, prime
 from sas_pipe.evaluate.rollout import rollout, sensor_featurizer
 from sas_pipe.evaluate.startstate import restore_segment_start
-from sas_pipe.select.outputs import load_fits, load_selection
 
-from .conftest import policy_segment
+from .conftest import policy_fit
 
 SENSORS = ["s.blob.handle.x", "s.blob.handle.y", "s.blob.handle.w", "s.blob.handle.h",
            "s.blob.door.x", "s.sonar_hole.dist_center", "s.sonar_hole.angle_left",
@@ -53,10 +52,7 @@ def test_online_features_at_a_segment_start_equal_the_feature_table(run_dir, dem
 
 def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_path):
     log, track = demo
-    sel = load_selection(run_dir)
-    segment = policy_segment(run_dir)
-    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
-    fit = load_fits(run_dir)[(segment, name)]
+    segment, fit = policy_fit(run_dir)
     path = tmp_path / "rollout.mcap"
     res = rollout(log, track, segment, fit, horizon_factor=0.5, save_log=path)
     assert path.is_file() and len(res.features) > 0
@@ -92,10 +88,7 @@ def test_rollout_observer_sees_every_state_and_changes_nothing(run_dir, demo):
     """`rollout(observer=)` is called with each visited state (0 = the restored start, then one
     per step, then the end state) and the rollout's result is the same without it."""
     log, track = demo
-    sel = load_selection(run_dir)
-    segment = policy_segment(run_dir)
-    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
-    fit = load_fits(run_dir)[(segment, name)]
+    segment, fit = policy_fit(run_dir)
     seen: list[tuple[int, np.ndarray]] = []
     res = rollout(log, track, segment, fit, horizon_factor=0.3,
                   observer=lambda i, ep: seen.append((i, ep.robot.base_pose()[0])))
@@ -114,10 +107,7 @@ def test_rollout_steer_sends_what_it_returns(run_dir, demo):
     is what runs: returning the policy's own action changes nothing; returning zero holds the
     levels (every executed increment 0), and the rollout then differs from the policy's."""
     log, track = demo
-    sel = load_selection(run_dir)
-    segment = policy_segment(run_dir)
-    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
-    fit = load_fits(run_dir)[(segment, name)]
+    segment, fit = policy_fit(run_dir)
     plain = rollout(log, track, segment, fit, horizon_factor=0.3)
     seen: list[int] = []
 
