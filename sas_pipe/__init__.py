@@ -8,10 +8,8 @@ __version__ = "0.1.0"
 
 __all__ = ["Run", "__version__"]
 
+# PEP 562, as every stage package names its exports (sas_pipe.lazy): the API module is
+# imported on first use, not by `import sas_pipe`.
+from sas_pipe.lazy import lazy_exports
 
-def __getattr__(name: str):
-    if name == "Run":
-        from sas_pipe.api import Run
-
-        return Run
-    raise AttributeError(f"module 'sas_pipe' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, {"Run": "api"})

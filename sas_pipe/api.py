@@ -19,10 +19,10 @@ from typing import Any
 import polars as pl
 
 from sas_pipe import constants as C
+from sas_pipe.artifacts import selection as outputs
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
-from sas_pipe.select import outputs
 
 
 def _tables(directory: Path, suffix: str) -> list[Path]:
@@ -73,7 +73,7 @@ class Run:
         return outputs.load_trends(self.path)
 
     def fits(self):
-        """select's fitted value functions and policies (`sas_pipe.select.outputs.Fits`)."""
+        """select's fitted value functions and policies (`sas_pipe.artifacts.selection.Fits`)."""
         return outputs.load_fits(self.path)
 
     def chosen(self) -> dict[str, str | None]:
@@ -101,12 +101,12 @@ class Run:
                       keep_failed=keep_failed)
 
     def featurize(self, cfg=None):
-        from sas_pipe.abstractions.stage import featurize
+        from sas_pipe.featurize.stage import featurize
 
         return featurize(self.path, cfg, self.engine)
 
     def select(self, cfg=None):
-        from sas_pipe.select.config import SelectConfig
+        from sas_pipe.model.config import SelectConfig
         from sas_pipe.select.stage import select
 
         return select(self.path, cfg or SelectConfig(), self.engine)

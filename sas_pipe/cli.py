@@ -18,7 +18,7 @@ from sas_pipe import __version__
 # was printed. `sas-pipe --help` reads each command's docstring from its source instead.
 _COMMANDS = (
     ("record", "sas_pipe.record.cli"),
-    ("featurize", "sas_pipe.abstractions.cli"),
+    ("featurize", "sas_pipe.featurize.cli"),
     ("select", "sas_pipe.select.cli"),
     ("segment", "sas_pipe.segment.cli"),
     ("report", "sas_pipe.report.cli"),

@@ -227,3 +227,15 @@ def end_batch(failed: BatchError | None) -> None:
     """Re-raise a batch's failures (inside `reports_errors`: one line each, exit 4)."""
     if failed is not None:
         raise failed
+
+
+def name_list(value: str | None, option: str = "") -> list[str] | None:
+    """A comma-separated list; None when the option was not given. Given but naming nothing
+    (`--segments ,`) is an error: it used to mean "all"."""
+    if value is None:
+        return None
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise click.BadParameter(f"{value!r} names nothing; leave the option out for the default",
+                                 param_hint=option)
+    return names

@@ -100,7 +100,7 @@ GRIPPER_VELOCITY_LIMIT_M_S = 0.05
 # The gripper is commanded by its opening (a set-point in GRIPPER_OPENING_LIMITS_M); its servo
 # turns the set-point into an opening rate, clip(gain * (set-point - opening)), within
 # GRIPPER_VELOCITY_LIMIT_M_S: closed onto a handle (set-point 0) it keeps squeezing. Evaluate
-# drives the gripper through it, as the demonstrator does (record/robot.py gripper_rate).
+# drives the gripper through it, as the demonstrator does (robot/robot.py gripper_rate).
 GRIPPER_SERVO_GAIN_PER_S = 4.0
 BASE_SPEED_LIMIT_M_S = 0.5
 BASE_TURN_LIMIT_RAD_S = 1.0

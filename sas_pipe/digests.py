@@ -17,6 +17,8 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from sas_pipe.data_files import data_path
+
 _PACKAGE_DIR = Path(__file__).parent
 
 
@@ -100,4 +102,20 @@ def source_digest(paths: Iterable[Path]) -> str:
     h = hashlib.sha256()
     for p in sorted(paths):
         h.update(str(p.relative_to(_PACKAGE_DIR)).encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
+
+# The models the simulator loads (sas_pipe/robot/robot.py and world.py read them by name): part
+# of what a closed-loop result depends on, though they are data, not source.
+MODEL_FILES = ("spangle.urdf", "door.urdf")
+
+
+def code_digest_of(roots: Iterable[Path], data_files: Iterable[str] = MODEL_FILES) -> str:
+    """The one code digest of every stage that stores results keyed on code (evaluate's
+    rollouts, refine's rounds): `roots`, every sas_pipe module they import transitively
+    (`source_closure`), and the packaged `data_files`. A change in any of them, the simulator's
+    code included, makes a stored result stale."""
+    h = hashlib.sha256(source_digest(source_closure(roots)).encode())
+    for name in data_files:
+        h.update(name.encode() + b"\0" + data_path(name).read_bytes())
     return h.hexdigest()

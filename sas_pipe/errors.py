@@ -6,6 +6,8 @@ should reach the user as a traceback.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 class SasPipeError(Exception):
     """Root of every error the pipeline reports to the user."""
@@ -21,6 +23,15 @@ class ConfigError(SasPipeError):
     def __init__(self, field: str, value: object, expected: str):
         self.field, self.value, self.expected = field, value, expected
         super().__init__(f"bad config value {field}={value!r}: expected {expected}")
+
+
+class UnknownNameError(ConfigError):
+    """A demonstration, segment or space name that the run does not have."""
+
+    def __init__(self, kind: str, name: str, known: Sequence[str]):
+        self.kind, self.name = kind, name
+        shown = ", ".join(list(known)[:8]) + (", ..." if len(known) > 8 else "")
+        Exception.__init__(self, f"unknown {kind} {name!r}; known: {shown or 'none'}")
 
 
 class RunDirError(SasPipeError):

@@ -81,8 +81,8 @@ def selected_run(recorded_logs, tmp_path_factory) -> Path:
     """A tiny real run made once per session (read-only; copy it to write into it):
     demo-000000 featurized and selected on (no trends), demo-000001 the held-out
     demonstration in RUN/evaluate/logs. evaluate's and refine's tests share it."""
-    from sas_pipe.abstractions.stage import featurize
-    from sas_pipe.select.config import SelectConfig
+    from sas_pipe.featurize.stage import featurize
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.select.stage import select
 
     def build(parent: Path) -> None:

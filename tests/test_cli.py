@@ -35,16 +35,21 @@ def test_every_command_is_present():
         assert main.get_command(None, name) is not None, name
 
 
+# record's settings are the robot's episode parameters, select's the fit's (the core's configs)
+CORE_CONFIGS = {"record": ("sas_pipe.robot.config",), "select": ("sas_pipe.model.config",)}
+
+
 def test_every_stage_package_exports_its_function_and_config():
     import importlib
 
     for package, function, config in (
-            ("record", "record", "RecordConfig"), ("abstractions", "featurize", "FeaturizeConfig"),
+            ("record", "record", "RecordConfig"), ("featurize", "featurize", "FeaturizeConfig"),
             ("select", "select", "SelectConfig"), ("segment", "segment", "SegmentConfig"),
             ("report", "report", "ReportConfig"), ("evaluate", "evaluate", "EvaluateConfig"),
             ("refine", "refine", "RefineConfig"), ("run", "run", "RunConfig")):
         pkg = importlib.import_module(f"sas_pipe.{package}")
         assert callable(getattr(pkg, function)), package
-        assert getattr(pkg, config).__module__ == f"sas_pipe.{package}.config", package
+        assert getattr(pkg, config).__module__ in (f"sas_pipe.{package}.config",
+                                                   *CORE_CONFIGS.get(package, ())), package
         assert getattr(pkg, function).__module__ == f"sas_pipe.{package}.stage", package
         assert {function, config} <= set(pkg.__all__) and {function, config} <= set(dir(pkg))

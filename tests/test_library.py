@@ -1,7 +1,7 @@
 import pytest
 
-from sas_pipe.abstractions.library import load_library
 from sas_pipe.errors import InputFileError
+from sas_pipe.programs.library import load_library
 
 COLUMNS = [
     "demo_id", "step", "t", "segment", "segment_index",

@@ -17,12 +17,12 @@ import pytest
 from click.testing import CliRunner
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.library import load_library
-from sas_pipe.abstractions.stage import featurize
+from sas_pipe.artifacts.selection import load_selection, load_trends
 from sas_pipe.cli import main
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.outputs import load_selection, load_trends
+from sas_pipe.featurize.stage import featurize
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.programs.library import load_library
 from sas_pipe.select.stage import select
 from tests.conftest import RECORDED_SEEDS
 

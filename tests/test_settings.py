@@ -11,16 +11,16 @@ import click
 import pytest
 from click.testing import CliRunner
 
-from sas_pipe.abstractions.config import FeaturizeConfig
 from sas_pipe.cli import main
 from sas_pipe.cliutil import config_options
 from sas_pipe.errors import ConfigError
 from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.refine.config import RefineConfig
 from sas_pipe.report.config import ReportConfig
 from sas_pipe.run.config import RunConfig
-from sas_pipe.select.config import SelectConfig
 from sas_pipe.settings import StageSettings, default_of
 
 STAGES = {"record": RecordConfig, "featurize": FeaturizeConfig, "select": SelectConfig,

@@ -12,23 +12,12 @@ from sas_pipe.cliutil import (
     config_options,
     end_batch,
     engine_options,
+    name_list,
     output_options,
     reports_errors,
 )
 from sas_pipe.engine import EngineConfig
 from sas_pipe.evaluate.config import EvaluateConfig
-
-
-def _names(value: str | None, option: str = "") -> list[str] | None:
-    """A comma-separated list; None when the option was not given. Given but naming nothing
-    (`--segments ,`) is an error: it used to mean "all"."""
-    if value is None:
-        return None
-    names = [v.strip() for v in value.split(",") if v.strip()]
-    if not names:
-        raise click.BadParameter(f"{value!r} names nothing; leave the option out for the default",
-                                 param_hint=option)
-    return names
 
 
 def rollout_lines(table) -> list[str]:
@@ -61,13 +50,13 @@ def command(run_dir: Path, demos: str | None, segments: str | None, cfg: Evaluat
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
+    from sas_pipe.artifacts.segments import SEGMENT_SOURCES
     from sas_pipe.evaluate.stage import evaluate
-    from sas_pipe.segment.labels import SEGMENT_SOURCES
 
     if segments in SEGMENT_SOURCES:   # --segments auto|recorded: which segmentation, all six
         cfg, segments = cfg.replace(segments=segments), None
-    result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=_names(demos, "--demos"),
-                                  segments=_names(segments, "--segments"), logs=logs)
+    result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=name_list(demos, "--demos"),
+                                  segments=name_list(segments, "--segments"), logs=logs)
     out.items(rollout_lines(result.table))
     for line in result.lines():
         out.summary(line)

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sas_pipe.artifacts.evaluation import ROLES
 from sas_pipe.errors import ConfigError
-from sas_pipe.select.config import SEGMENT_SOURCES
+from sas_pipe.model.config import SEGMENT_SOURCES
 from sas_pipe.settings import StageSettings, setting
 
-ROLES = ("chosen", "runner_up", "worst")
-OTHER_ROLE = "other"      # an evaluated space that is neither chosen, runner-up nor worst
 SPACE_KEYWORDS = ("all", *ROLES)
 
 

@@ -74,6 +74,6 @@ def _failed(entry: dict, noun: str) -> str:
 
 
 def _selection_summary(run_dir: Path) -> dict:
-    from sas_pipe.select.outputs import load_summary  # as in describe
+    from sas_pipe.artifacts.selection import load_summary  # as in describe
 
     return load_summary(run_dir)

@@ -9,40 +9,14 @@ from pathlib import Path
 
 from sas_pipe import __version__
 from sas_pipe.batch import Batch
-from sas_pipe.constants import DEFAULT_DEMOS, LOGS_DIR, METADATA_NAME
+from sas_pipe.constants import DEFAULT_DEMOS, LOGS_DIR
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
-from sas_pipe.logs import LogWriter
-from sas_pipe.logs.reader import finished_mcap_metadata
+from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.mcap_log import demo_name, record_demo
+from sas_pipe.robot.mcap_log import demo_name
+from sas_pipe.robot.recording import DemoResult, DemoTask, existing_log, log_path, record_one
 from sas_pipe.runlock import run_lock
-
-
-class _DemoFailed(Exception):
-    """Raised inside atomic_output so a failed demonstration's temp log is deleted."""
-
-
-@dataclass(frozen=True)
-class DemoTask:
-    """One work item: a seed, where its log goes, and whether a failure is kept."""
-
-    run_dir: str
-    seed: int
-    cfg: RecordConfig
-    keep_failed: bool = False
-
-
-@dataclass
-class DemoResult:
-    demo_id: str
-    seed: int
-    status: str            # "recorded", "failed" (left out), "kept-failed", "existing"
-    success: bool
-    failure: str = ""
-    sim_s: float = 0.0
-    wall_s: float = 0.0
 
 
 @dataclass
@@ -96,26 +70,6 @@ class RecordSummary:
         return out
 
 
-def log_path(run_dir: str | Path, seed: int) -> Path:
-    return Path(run_dir) / LOGS_DIR / f"{demo_name(seed)}.mcap"
-
-
-def existing_log(path: Path) -> tuple[dict[str, str] | None, str]:
-    """(the log's sas_pipe metadata, "") if `path` is a complete log, else (None, why not).
-
-    Complete means: it opens, its summary section (written last) is there, and it holds the
-    metadata record that record writes at the end. A log cut short (a full disk, a copy
-    interrupted) fails this and is recorded again; the chunks' CRCs are featurize's check.
-    """
-    meta, why = finished_mcap_metadata(path)
-    if meta is None:
-        return None, why
-    ours = meta.get(METADATA_NAME)
-    if not ours or "config" not in ours:
-        return None, f"it has no {METADATA_NAME} metadata record"
-    return ours, ""
-
-
 def config_differences(old_json: str, cfg: RecordConfig) -> list[str]:
     """The fields (as 'key=new (log: old)') where a log's recorded config differs from cfg."""
     try:
@@ -148,36 +102,6 @@ def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig) -> l
             raise RunDirError(path, f"was recorded with another config ({'; '.join(diff[:3])})",
                               "record with the same --config, or into a new run directory")
     return broken
-
-
-def record_one(task: DemoTask) -> DemoResult:
-    """Record one seed (a top-level function: the engine runs it in a worker process)."""
-    demo_id = demo_name(task.seed)
-    target = log_path(task.run_dir, task.seed)
-    if target.exists():
-        meta, _why = existing_log(target)
-        if meta is not None:
-            return DemoResult(demo_id, task.seed, "existing", meta.get("success") == "true")
-        target.unlink()  # broken (check_existing_logs said so): record it again
-    t0 = time.perf_counter()
-    ep = None
-    try:
-        with atomic_output(target) as tmp:
-            with open(tmp, "wb") as stream:
-                writer = LogWriter(stream)
-                ep = record_demo(writer, task.seed, task.cfg, demo_id)
-                writer.finish()
-            if not ep.demo.success and not task.keep_failed:
-                raise _DemoFailed
-    except _DemoFailed:
-        pass
-    sim_s = ep.step_count / task.cfg.control_rate_hz
-    wall = time.perf_counter() - t0
-    if ep.demo.success:
-        status = "recorded"
-    else:
-        status = "kept-failed" if task.keep_failed else "failed"
-    return DemoResult(demo_id, task.seed, status, ep.demo.success, ep.demo.failure, sim_s, wall)
 
 
 def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineConfig | None = None,

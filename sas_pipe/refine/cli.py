@@ -10,11 +10,11 @@ from sas_pipe.cliutil import (
     Output,
     config_options,
     engine_options,
+    name_list,
     output_options,
     reports_errors,
 )
 from sas_pipe.engine import EngineConfig
-from sas_pipe.evaluate.cli import _names
 from sas_pipe.refine.config import RefineConfig
 
 
@@ -31,7 +31,7 @@ def command(run_dir: Path, segments: str | None, cfg: RefineConfig, engine: Engi
     PoWER in the simulator from held-out starts; write learning curves to RUN_DIR/refine."""
     from sas_pipe.refine.stage import refine
 
-    result = refine(run_dir, cfg, engine, segments=_names(segments, "--segments"))
+    result = refine(run_dir, cfg, engine, segments=name_list(segments, "--segments"))
     out.items(f"  {r['segment']} {r['space']} {r['start']} episode {r['episode']}: success "
               f"{r['success_rate']:.2f}, return {r['mean_return']:.4g}"
               for r in result.curves.iter_rows(named=True))

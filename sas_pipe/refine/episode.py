@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sas_pipe.select.outputs import Fit
+from sas_pipe.artifacts.selection import Fit
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,8 @@ class EpisodeOutcome:
 def _load(log_path: str):
     """A log's start states and demonstrated track, cached per worker (a round's episodes are
     sorted by log, so consecutive tasks share one)."""
-    from sas_pipe.evaluate.demotrack import read_track
-    from sas_pipe.evaluate.startstate import read_demo_log
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.startstate import read_demo_log
 
     log = read_demo_log(log_path)
     n = max(s.last_step for s in log.spans.values()) + 1
@@ -51,7 +51,7 @@ def _load(log_path: str):
 
 def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     """Run one episode (a top-level function: the engine's task)."""
-    from sas_pipe.evaluate.rollout import rollout
+    from sas_pipe.closedloop.rollout import rollout
 
     t0 = time.perf_counter()
     log, track = _load(str(Path(task.log)))

@@ -19,13 +19,13 @@ from pathlib import Path
 
 from threadpoolctl import threadpool_limits
 
-from sas_pipe.abstractions.library import load_library
+from sas_pipe.artifacts.features import read_spec
+from sas_pipe.artifacts.selection import Fit
 from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import RunDirError
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.outputs import Fit
-from sas_pipe.select.stage import build_plan, fit_solution, reduce_demos
-from sas_pipe.select.tables import read_spec
+from sas_pipe.fitting.mapreduce import build_plan, fit_solution, reduce_demos
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.programs.library import load_library
 
 FULL_PREFIX = "full@"
 

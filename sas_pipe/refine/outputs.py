@@ -21,13 +21,12 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.curves import CURVES_FILE, REFINE_DIR, load_curves  # noqa: F401 (re-exported)
+from sas_pipe.artifacts.selection import Fit, policy_basis_json, policy_basis_of
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import atomic_output
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.outputs import Fit, policy_basis_json, policy_basis_of
+from sas_pipe.model.basis import Basis
 
-REFINE_DIR = "refine"
-CURVES_FILE = "curves.parquet"
 WEIGHTS_FILE = "weights.parquet"
 SUMMARY_FILE = "summary.parquet"
 SUMMARY_MD = "summary.md"

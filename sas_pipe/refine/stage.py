@@ -26,12 +26,23 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
+from sas_pipe.artifacts.features import feature_tables
+from sas_pipe.artifacts.selection import (
+    Fit,
+    checked_run,
+    compared,
+    load_fits,
+    load_selection,
+    load_summary,
+)
+from sas_pipe.closedloop.heldout import start_logs
 from sas_pipe.constants import SEGMENTS
+from sas_pipe.digests import code_digest_of, source_closure
 from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
-from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.stage import checked_run, compared, start_logs
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.stats import segment_rewards
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
 from sas_pipe.refine.episode import EpisodeTask, repeat_weights, run_in_log_order
@@ -39,16 +50,11 @@ from sas_pipe.refine.learner import goal_return
 from sas_pipe.refine.loop import CurveSpec, Request, Result, Round, run_curves, sigma_factor
 from sas_pipe.refine.store import FileRoundStore
 from sas_pipe.runlock import locks_run
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.outputs import Fit, load_fits, load_selection, load_summary
-from sas_pipe.select.stats import segment_rewards
-from sas_pipe.select.tables import feature_tables
 
 ROLES = ("chosen", "runner_up", "worst")
-# The modules whose code decides a curve's numbers: a stored round made by other code is stale.
-_CODE = ("refine/learner.py", "refine/loop.py", "refine/episode.py", "evaluate/rollout.py",
-         "evaluate/actuate.py", "evaluate/goals.py", "evaluate/online.py",
-         "evaluate/startstate.py")
+# The modules whose code decides a curve's numbers (with everything they import: the rollout,
+# the simulator, the robot, the programs): a stored round made by other code is stale.
+CODE_ROOTS = ("learner.py", "loop.py", "episode.py")
 
 
 def goal_reward() -> float:
@@ -82,13 +88,16 @@ class RefineResult:
         return out
 
 
+def code_sources() -> list[Path]:
+    """The source files a stored round's key covers (`CODE_ROOTS` and their import closure)."""
+    here = Path(__file__).resolve().parent
+    return source_closure([here / name for name in CODE_ROOTS])
+
+
 @functools.lru_cache(maxsize=1)
-def _code_digest() -> str:
-    root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
-    for rel in _CODE:
-        h.update((root / rel).read_bytes())
-    return h.hexdigest()
+def code_digest() -> str:
+    here = Path(__file__).resolve().parent
+    return code_digest_of([here / name for name in CODE_ROOTS])
 
 
 def select_config(summary: dict) -> SelectConfig:
@@ -161,7 +170,7 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
                  cfg: RefineConfig, starts: Sequence[Path],
                  unseen: Sequence[Path] = ()) -> str:
     h = hashlib.sha256()
-    for part in (__version__, _code_digest(), space.segment, space.space, start,
+    for part in (__version__, code_digest(), space.segment, space.space, start,
                  space.fit.abstraction, space.fit.basis.to_json(), list(space.fit.motor_columns),
                  cfg.batch_samples, cfg.n_best, cfg.seed, cfg.horizon_factor, cfg.explore,
                  goal_reward(), _log_ids(starts)):
@@ -259,9 +268,9 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
                           "run `sas-pipe featurize` and `sas-pipe select` again")
     fit_ids = {Path(f).stem for f in summary.get("files", [])}
     n_pool = cfg.heldout_demos + cfg.unseen if cfg.heldout_demos else 0
-    ecfg = EvaluateConfig(heldout_demos=n_pool, heldout_seed=cfg.heldout_seed)
     with Engine(engine) as pool:
-        logs = [p for p, _ in start_logs(run_dir, ecfg, pool, None, fit_ids)]
+        logs = [p for p, _ in start_logs(run_dir, n_pool, cfg.heldout_seed, pool, None,
+                                            fit_ids)]
         if n_pool and len(logs) < n_pool:
             raise RunDirError(run_dir, f"{len(logs)} held-out demonstration(s), {n_pool} asked "
                               f"(--heldout {cfg.heldout_demos} + --unseen {cfg.unseen})",
@@ -318,16 +327,8 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     return RefineResult(table, summ, out_dir, figures)
 
 
-def load_curves(run_dir: str | Path) -> pl.DataFrame:
-    path = Path(run_dir) / O.REFINE_DIR / O.CURVES_FILE
-    if not path.is_file():
-        raise RunDirError(run_dir, f"no {O.REFINE_DIR}/{O.CURVES_FILE}",
-                          "run `sas-pipe refine RUN_DIR` first")
-    return pl.read_parquet(path)
-
-
 def markdown(run_dir: str | Path) -> str:
     """The summary table of a refined run (docs/refine.md's table)."""
-    return O.markdown_table(O.summary_frame(load_curves(run_dir)))
+    return O.markdown_table(O.summary_frame(O.load_curves(run_dir)))
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from sas_pipe.constants import CAMERA_SIDES
 from sas_pipe.errors import ConfigError
-from sas_pipe.select.config import SEGMENT_SOURCES
+from sas_pipe.model.config import SEGMENT_SOURCES
 from sas_pipe.settings import StageSettings, setting
 
 

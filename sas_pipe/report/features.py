@@ -11,9 +11,9 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.blob_detect import decode_bgr, detect_blobs
-from sas_pipe.abstractions.table import read_topics
+from sas_pipe.artifacts.feature_table import read_topics
 from sas_pipe.errors import InputFileError
+from sas_pipe.programs.blob_detect import decode_bgr, detect_blobs
 
 _BLOB_COLUMN = re.compile(r"^s\.blob\.([^.]+)\.(h|w|x|y)$")
 

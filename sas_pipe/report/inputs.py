@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe import constants as C
+from sas_pipe.artifacts.selection import SELECTION_FILE, TRENDS_FILE
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
 from sas_pipe.logs.sources import run_logs
-from sas_pipe.select.outputs import SELECTION_FILE, TRENDS_FILE
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.curves import CURVES_FILE, REFINE_DIR
 from sas_pipe.errors import InputFileError
-from sas_pipe.refine.outputs import CURVES_FILE, REFINE_DIR
 
 KEYS = ["segment", "space", "abstraction", "start"]
 

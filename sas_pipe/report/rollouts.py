@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE
 from sas_pipe.errors import InputFileError
-from sas_pipe.evaluate.stage import EVALUATE_DIR, EVALUATION_FILE, PATHS_FILE
 
 KEYS = ["demo_id", "segment", "role", "abstraction"]
 # The order rollouts are drawn and listed in: the demonstration first, then best to worst.

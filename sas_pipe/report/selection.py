@@ -1,7 +1,7 @@
 """The selection stage's outputs, as the report needs them.
 
 The report never re-implements the fit: the fitted policy is evaluated with select's own reader
-(`sas_pipe.select.outputs`), so what is drawn is what select computed.
+(`sas_pipe.artifacts.selection`), so what is drawn is what select computed.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts import selection as outputs
 from sas_pipe.errors import InputFileError
-from sas_pipe.select import outputs
-from sas_pipe.select.config import CRITERIA, CRITERION_COLUMNS
+from sas_pipe.model.config import CRITERIA, CRITERION_COLUMNS
 
 # (segment, abstraction, feature rows of that segment) -> (motor columns, fitted (n, k))
 PolicyFn = Callable[[str, str, pl.DataFrame], tuple[list[str], np.ndarray]]
@@ -47,7 +47,7 @@ def check_columns(frame: pl.DataFrame, needed: tuple[str, ...], path: Path) -> N
 
 
 def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
-    """Read RUN/selection/ with select's own readers (`sas_pipe.select.outputs`)."""
+    """Read RUN/selection/ with select's own readers (`sas_pipe.artifacts.selection`)."""
     run_dir = Path(run_dir)
     table = outputs.load_selection(run_dir)
     trends = outputs.load_trends(run_dir)

@@ -7,10 +7,12 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.library import load_library
+from sas_pipe.artifacts.evaluation import summary_section
+from sas_pipe.artifacts.segments import apply as apply_segments
+from sas_pipe.artifacts.segments import check_selection_segments, load_segments
+from sas_pipe.artifacts.selection import fitted_tables, load_summary
 from sas_pipe.digests import file_digest
 from sas_pipe.errors import RunDirError
-from sas_pipe.evaluate.stage import summary_section
 from sas_pipe.fsutil import (
     TMP_PREFIX,
     atomic_directory,
@@ -19,6 +21,7 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_bytes_atomic,
 )
+from sas_pipe.programs.library import load_library
 from sas_pipe.report.assemble import assemble
 from sas_pipe.report.boundaries import read_boundaries
 from sas_pipe.report.config import ReportConfig
@@ -29,9 +32,6 @@ from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
-from sas_pipe.segment.labels import apply as apply_segments
-from sas_pipe.segment.labels import check_selection_segments, load_segments
-from sas_pipe.select.outputs import fitted_tables, load_summary
 
 RECORDING_FILE = "report.rrd"
 SUMMARY_FILE = "summary.md"

@@ -14,8 +14,8 @@ from collections.abc import Iterable
 
 import polars as pl
 
+from sas_pipe.model.config import CRITERION_COLUMNS
 from sas_pipe.report.model import SegmentSummary
-from sas_pipe.select.config import CRITERION_COLUMNS
 
 DECIDING = "e_value"
 # The selection criteria select reports side by side (docs/select.md), by column: the paper's

@@ -36,12 +36,12 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     Items that fail in a stage (sas_pipe.batch) do not stop the job: the later stages run on
     what was written, and BatchError names every failed item at the end (exit 4)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.abstractions.stage import featurize
+    from sas_pipe.featurize.stage import featurize
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.record.stage import record
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
     from sas_pipe.select.choices import choice_lines, space_lines
-    from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
     cfg = cfg or RunConfig()

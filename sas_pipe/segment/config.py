@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.model.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
 from sas_pipe.segment.consolidate import CONSOLIDATE
 from sas_pipe.segment.evidence import RegressionPrior
 from sas_pipe.segment.viterbi import (
@@ -17,7 +18,6 @@ from sas_pipe.segment.viterbi import (
     MOTOR_VARIANCES,
     ChangepointSettings,
 )
-from sas_pipe.select.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
 
 REWARDS = ("task", "column")
 MERGE_ON = ("abstraction", "motor")

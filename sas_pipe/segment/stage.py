@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.features import feature_tables
 from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR
 from sas_pipe.digests import file_digest
@@ -33,7 +34,6 @@ from sas_pipe.segment.consolidate import merge_adjacent
 from sas_pipe.segment.merge import ChainMerger, SegmentStats
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo, segment_demo_driver
-from sas_pipe.select.tables import feature_tables
 
 SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"

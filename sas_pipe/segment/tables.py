@@ -3,8 +3,8 @@
 segment needs less of a table than select: `demo_id`, `step`, the sensor (and motor) columns
 the library names, their declared ranges, and a reward column only with reward="column". It
 never reads `segment` or `segment_index` (finding them is its job), so a table without them
-is fine. Each model's basis is select's (sas_pipe.select.basis), over the columns the library's
-globs bind (sas_pipe.abstractions.library).
+is fine. Each model's basis is select's (sas_pipe.model.basis), over the columns the library's
+globs bind (sas_pipe.programs.library).
 """
 
 from __future__ import annotations
@@ -16,18 +16,18 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from sas_pipe.abstractions.library import load_library
-from sas_pipe.constants import MOTOR_PREFIX, RANGES_METADATA_KEY, REWARD_COLUMN
-from sas_pipe.errors import InputFileError
-from sas_pipe.segment.config import SegmentConfig
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.tables import (
+from sas_pipe.artifacts.features import (
     TableSpec,
     check_finite,
     check_numeric,
     read_spec,
     to_array,
 )
+from sas_pipe.constants import MOTOR_PREFIX, RANGES_METADATA_KEY, REWARD_COLUMN
+from sas_pipe.errors import InputFileError
+from sas_pipe.model.basis import Basis
+from sas_pipe.programs.library import load_library
+from sas_pipe.segment.config import SegmentConfig
 
 REQUIRED_COLUMNS = ("demo_id", "step")
 

@@ -16,7 +16,7 @@ from sas_pipe.cliutil import (
     reports_errors,
 )
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.model.config import SelectConfig
 
 
 @click.command("select")

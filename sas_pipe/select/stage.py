@@ -20,12 +20,24 @@ import numpy as np
 import polars as pl
 from threadpoolctl import threadpool_limits
 
-from sas_pipe.abstractions.library import load_library
+from sas_pipe.artifacts import selection as O
+from sas_pipe.artifacts.features import (
+    feature_tables,
+    read_spec,
+)
+from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
-from sas_pipe.constants import REWARD_COLUMN, SEGMENTS
+from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
+from sas_pipe.fitting.demo import (
+    AbstractionPlan,
+    RunPlan,
+    motor_activity,
+)
+from sas_pipe.fitting.mapreduce import Reduced, build_plan, fit_solution, reduce_demos
+from sas_pipe.fitting.trends import TrendItem, bytes_per_abstraction, trend_task
 from sas_pipe.fsutil import (
     atomic_directory,
     check_directory_target,
@@ -33,205 +45,12 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_json_atomic,
 )
+from sas_pipe.model.bootstrap import BOOT_CRITERIA, draw_scores, draws, win_rates
+from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
+from sas_pipe.model.criteria import bic, rank_scores
+from sas_pipe.model.stats import Stats
+from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
-from sas_pipe.segment.labels import SEGMENTS_PATH, load_segments
-from sas_pipe.select import outputs as O
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.bootstrap import BOOT_CRITERIA, draw_scores, draws, win_rates
-from sas_pipe.select.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.select.criteria import HeldOut, bic, heldout_scores, rank_scores
-from sas_pipe.select.demo import (
-    AbstractionPlan,
-    DemoItem,
-    DemoResult,
-    Moments,
-    RunPlan,
-    demo_task,
-    motor_activity,
-)
-from sas_pipe.select.stats import Solution, Stats, ridge_for, solve
-from sas_pipe.select.tables import (
-    check_numeric,
-    feature_tables,
-    read_spec,
-    sensor_and_motor,
-    state_and_actions,
-)
-from sas_pipe.select.trends import TrendItem, bytes_per_abstraction, trend_task
-
-
-def _state_basis(kind: str, state: list[str] | tuple[str, ...], ranges: dict,
-                 cfg: SelectConfig, ref: Path, name: str, option: str) -> Basis:
-    """A basis of `kind` over abstraction `name`'s state columns: the rbf one needs every
-    column's declared range (`option`: the option that asked for it, for the message)."""
-    if kind == "linear":
-        return Basis.linear(state)
-    missing = [c for c in state if c not in ranges]
-    if missing:
-        raise InputFileError(ref, f"column {missing[0]!r} (abstraction {name!r}) has "
-                             "no declared range in the 'sas_pipe.ranges' metadata; the "
-                             f"{kind} basis ({option} {kind}) needs one (or use {option} linear)")
-    bad = [c for c in state if not ranges[c][1] > ranges[c][0]]
-    if bad:
-        raise InputFileError(ref, f"declared range of {bad[0]!r} is {ranges[bad[0]]}: "
-                             "needs lo < hi")
-    if kind == "quadratic":
-        return Basis.quadratic(state, ranges)
-    return Basis.rbf(state, ranges, cfg.n_rbf, cfg.width_spacings, cfg.cutoff_widths)
-
-
-def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
-    """Bind the library to the first table's columns and build every abstraction's basis.
-
-    The state of abstraction i is its sensor columns plus its motor program's m columns and
-    the actions its a columns (`actions = "increment"`, the paper's), or the state its sensor
-    columns alone and the actions its m columns (`"absolute"`). With a policy basis of its own
-    (`cfg.distinct_policy_basis`) the policy's is built over the same state by the same rule."""
-    ref = paths[0]
-    spec = read_spec(ref)
-    library = load_library(cfg.abstractions)
-    resolved = library.resolve(spec.names)
-    _, _, has_reward = sensor_and_motor(spec)
-    if cfg.reward == "column" and not has_reward:
-        raise InputFileError(ref, f"--reward column asked for, but the table has no "
-                             f"{REWARD_COLUMN!r} column")
-    ranges = spec.range_map
-    plans = []
-    for r in resolved:
-        state, actions = state_and_actions(ref, r, cfg.actions)
-        check_numeric(ref, spec, list(state) + list(actions) + list(r.level_columns))
-        basis = _state_basis(cfg.basis, state, ranges, cfg, ref, r.name, "--basis")
-        own = cfg.distinct_policy_basis
-        policy = (None if own is None
-                  else _state_basis(own, state, ranges, cfg, ref, r.name, "--policy-basis"))
-        plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns,
-                                     policy))
-    return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation,
-                   policy_weighting=cfg.policy_weighting)
-
-
-# Demonstrations per map task. A task folds its demonstrations (all of one held-out fold, in
-# file order) into one partial sum and returns that, so the driver receives one set of
-# statistics per task (about n_pairs x n_basis^2 floats, ~40 MB for the default library), not
-# one per demonstration: with a process pool or Ray every result is pickled across, and per
-# demonstration that transfer, not the fit, bounded the speed-up from more workers. The chunks
-# depend only on the sorted file list, never on the engine or the number of workers, so the
-# sums are added in the same order (and agree to the last bit) however the batch is run.
-DEMOS_PER_TASK = 16
-
-
-@dataclass(frozen=True)
-class ChunkItem:
-    """One map task: demonstrations `indices` (positions in the sorted file list) of one fold."""
-
-    fold: int
-    indices: tuple[int, ...]
-    paths: tuple[Path, ...]
-    plan: RunPlan
-
-
-@dataclass
-class Partial:
-    """The statistics of one chunk of demonstrations, summed in file order."""
-
-    fold: int
-    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
-    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
-    t_max: dict[str, int] = field(default_factory=dict)
-    segment_index: dict[str, int] = field(default_factory=dict)
-    demo_ids: list[tuple[str, Path]] = field(default_factory=list)
-    failed: dict[str, str] = field(default_factory=dict)    # table name -> why it is left out
-
-    def add(self, res: DemoResult) -> None:
-        self.demo_ids.append((res.demo_id, res.path))
-        for key, s in res.stats.items():
-            if key in self.stats:
-                self.stats[key].add(s)
-            else:
-                self.stats[key] = s
-        for key, m in res.moments.items():
-            self.moments.setdefault(key, Moments()).add(m)
-        for seg, T in res.lengths.items():
-            self.t_max[seg] = max(self.t_max.get(seg, 0), T)
-            self.segment_index.setdefault(seg, res.segment_index[seg])
-
-
-def chunk_task(item: ChunkItem) -> Partial:
-    """Map: a chunk of one fold's demonstrations -> their summed statistics."""
-    out = Partial(item.fold)
-    for path in item.paths:
-        try:
-            out.add(demo_task(DemoItem(path, item.plan)))
-        except SasPipeError as exc:   # this table only: the chunk's others go on
-            out.failed[path.name] = str(exc)
-    return out
-
-
-def chunk_items(paths: list[Path], plan: RunPlan, n_folds: int) -> list[ChunkItem]:
-    """Demonstration i goes to fold i mod n_folds; each fold's list is cut into chunks of
-    DEMOS_PER_TASK, in file order."""
-    items = []
-    for fold in range(n_folds):
-        idx = list(range(fold, len(paths), n_folds))
-        for start in range(0, len(idx), DEMOS_PER_TASK):
-            chunk = tuple(idx[start:start + DEMOS_PER_TASK])
-            items.append(ChunkItem(fold, chunk, tuple(paths[i] for i in chunk), plan))
-    return items
-
-
-@dataclass
-class Reduced:
-    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data)."""
-
-    n_folds: int
-    folds: list[dict[tuple[str, str], Stats]]
-    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
-    t_max: dict[str, int] = field(default_factory=dict)
-    segment_index: dict[str, int] = field(default_factory=dict)
-    n_demos: int = 0
-    demo_ids: dict[str, Path] = field(default_factory=dict)
-    failed: dict[str, str] = field(default_factory=dict)     # table name -> cause
-
-    def fold_in(self, part: Partial) -> None:
-        self.failed.update(part.failed)
-        for demo_id, path in part.demo_ids:
-            if demo_id in self.demo_ids:
-                self.failed[path.name] = str(InputFileError(
-                    path, f"demo_id {demo_id!r} appears in two tables (also "
-                    f"{self.demo_ids[demo_id].name})"))
-            self.demo_ids[demo_id] = path
-        f = self.folds[part.fold]
-        for key, s in part.stats.items():
-            if key in f:
-                f[key].add(s)
-            else:
-                f[key] = s
-        for key, m in part.moments.items():
-            self.moments.setdefault(key, Moments()).add(m)
-        for seg, T in part.t_max.items():
-            self.t_max[seg] = max(self.t_max.get(seg, 0), T)
-            self.segment_index.setdefault(seg, part.segment_index[seg])
-        self.n_demos += len(part.demo_ids)
-
-
-def reduce_demos(paths: list[Path], plan: RunPlan, cfg: SelectConfig,
-                 engine: EngineConfig | Engine) -> Reduced:
-    """Run the map over `paths` (chunks of one fold each) and fold the partial sums in task
-    order."""
-    n_folds = min(len(paths), cfg.heldout_folds)
-    red = Reduced(n_folds, [{} for _ in range(n_folds)])
-    items = chunk_items(paths, plan, n_folds)
-    pending: dict[int, Partial] = {}
-    nxt = 0
-    for i, outcome in iter_tasks(chunk_task, items, engine, "select: fitting"):
-        if not outcome.ok:
-            raise SasPipeError(outcome.error)
-        pending[i] = outcome.result
-        # Fold strictly in task order: an out-of-order result waits (at most 2 x workers do).
-        while nxt in pending:
-            red.fold_in(pending.pop(nxt))
-            nxt += 1
-    return red
 
 
 def ordered_segments(red: Reduced) -> list[tuple[str, int]]:
@@ -252,42 +71,6 @@ def effective_criterion(cfg: SelectConfig, n_folds: int) -> str:
     """The criterion that selects: the configured one, except that with a single
     demonstration there is no held-out error and the paper's in-sample e_value decides."""
     return "paper" if cfg.criterion == "heldout" and n_folds < 2 else cfg.criterion
-
-
-def _policy_ridge(cfg: SelectConfig, held: HeldOut | None) -> tuple[float, float]:
-    """(relative ridge of the policy fit, its held-out action error; NaN without folds)."""
-    if cfg.policy_ridge is not None:
-        if held is not None and cfg.policy_ridge in cfg.policy_ridges:
-            return cfg.policy_ridge, float(held.policy[cfg.policy_ridges.index(
-                cfg.policy_ridge)])
-        return cfg.policy_ridge, math.nan
-    if held is None or not np.isfinite(held.policy).any():
-        return cfg.ridge, math.nan
-    g = int(np.nanargmin(held.policy))     # the smallest ridge among equals: first in grid
-    return cfg.policy_ridges[g], float(held.policy[g])
-
-
-def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank: bool = True
-                 ) -> tuple[HeldOut | None, float, float, Solution]:
-    """(held-out errors or None with one fold, the policy's relative ridge, its held-out
-    error, the solve) of one (segment, abstraction) from its fold sums and their total.
-
-    With a policy basis of its own weighted like the value (rho), the value is solved as a
-    run without the policy basis solves it: jointly with the value basis' policy when that
-    run's policy ridge (chosen the same way, `HeldOut.value_basis_policy`) is the value's.
-    So the value fit and every criterion are the same bit for bit (with uniform weights
-    that run solves the value alone, as this one does)."""
-    shared = total.own_policy_basis and cfg.policy_weighting == "rho"
-    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges, shared)
-            if len(folds) > 1 else None)
-    pol_ridge, pol_err = _policy_ridge(cfg, held)
-    joint = False
-    if shared:
-        ref = None if held is None else HeldOut(held.value, held.value_basis_policy)
-        ref_ridge, _ = _policy_ridge(cfg, ref)
-        joint = ridge_for(total.A, ref_ridge) == ridge_for(total.A, cfg.ridge)
-    sol = solve(total, cfg.ridge, with_rank=with_rank, policy_ridge=pol_ridge, value_joint=joint)
-    return held, pol_ridge, pol_err, sol
 
 
 @dataclass(frozen=True)
@@ -557,7 +340,7 @@ class SelectResult:
 def select(run_dir: str | Path, cfg: SelectConfig | None = None,
            engine: EngineConfig | None = None) -> SelectResult:
     """Fit every abstraction in every segment over all demonstrations and choose one per
-    segment; write RUN/selection/ (see sas_pipe.select.outputs)."""
+    segment; write RUN/selection/ (see sas_pipe.artifacts.selection)."""
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)

@@ -20,7 +20,7 @@ which the featurizer itself never reads), computes per control step:
   echoes of the hole are (the panel still blocks the hinge side), while the base is still in
   the room; once the base has crossed the wall plane, against the bearing of the doorway's
   centre (the panel centre while shut) it came through. The door frame `door` is the panel's
-  centre; the jamb and free edge follow from the recorder's door width (sas_pipe.record.world).
+  centre; the jamb and free edge follow from the recorder's door width (sas_pipe.robot.world).
   (The sonar hole per phase of going through the doorway, in the room, in it and past the
   wall, against the passage's aim point: benchmarks/sonar_hole_truth.py.)
 """
@@ -34,14 +34,14 @@ from pathlib import Path
 import numpy as np
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.registry import SENSORS
-from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.programs.registry import SENSORS
+from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.testing.messages import make_reader
 
 OPEN_YAW_RAD = math.radians(30)
 try:  # the recorder's door geometry (truth only; the featurizer never uses it)
-    from sas_pipe.record.world import DOOR_HEIGHT_M, DOOR_WIDTH_M, PANEL_GAP_M
+    from sas_pipe.robot.world import DOOR_HEIGHT_M, DOOR_WIDTH_M, PANEL_GAP_M
 except ImportError:  # pragma: no cover
     DOOR_WIDTH_M, DOOR_HEIGHT_M, PANEL_GAP_M = 0.90, 1.20, 0.015
 

@@ -9,7 +9,7 @@ from typing import Protocol
 import polars as pl
 
 from sas_pipe import constants as C
-from sas_pipe.select.synthetic import write_demo
+from sas_pipe.testing.synthetic import write_demo
 
 
 class LogSpecLike(Protocol):

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from sas_pipe.abstractions.blob_detect import detect_blobs
-from sas_pipe.abstractions.program import ProgramInputError, as_message
-from sas_pipe.abstractions.registry import SENSORS
+from sas_pipe.programs.blob_detect import detect_blobs
+from sas_pipe.programs.program import ProgramInputError, as_message
+from sas_pipe.programs.registry import SENSORS
 from sas_pipe.testing.featurize_log import H, W, bgr
 
 

@@ -12,10 +12,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.registry import all_programs
-from sas_pipe.abstractions.stage import featurize, featurize_stream
-from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize, featurize_stream
+from sas_pipe.programs.registry import all_programs
+from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.testing import featurize_log as synthlog
 from sas_pipe.testing.featurize_log import LogSpec, write_log
 from sas_pipe.testing.messages import make_reader

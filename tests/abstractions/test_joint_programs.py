@@ -3,8 +3,8 @@
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.program import ProgramInputError, as_message
-from sas_pipe.abstractions.registry import MOTORS, SENSORS
+from sas_pipe.programs.program import ProgramInputError, as_message
+from sas_pipe.programs.registry import MOTORS, SENSORS
 
 
 def joint_state(values: dict, field="position"):

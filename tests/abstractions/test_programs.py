@@ -5,8 +5,8 @@ import math
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.program import ROLE_TYPES, Program
-from sas_pipe.abstractions.registry import MOTORS, SENSORS, Registry, all_programs
+from sas_pipe.programs.program import ROLE_TYPES, Program
+from sas_pipe.programs.registry import MOTORS, SENSORS, Registry, all_programs
 
 PROGRAMS = all_programs()
 

@@ -12,8 +12,8 @@ import polars as pl
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.stage import featurize
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize
 from sas_pipe.testing.featurize_truth import check_log
 
 

@@ -16,10 +16,10 @@ from pathlib import Path
 import polars as pl
 import pyarrow.parquet as pq
 
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.registry import all_programs
-from sas_pipe.abstractions.stage import featurize_log, program_specs
 from sas_pipe.constants import RANGES_METADATA_KEY
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize_log, program_specs
+from sas_pipe.programs.registry import all_programs
 
 DATA = Path(__file__).with_name("data")
 

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from sas_pipe.abstractions.program import as_message
-from sas_pipe.abstractions.registry import SENSORS
-from sas_pipe.abstractions.sonar_ring import Ring, wrap
+from sas_pipe.programs.program import as_message
+from sas_pipe.programs.registry import SENSORS
+from sas_pipe.programs.sonar_ring import Ring, wrap
 
 INC = 2 * math.pi / 24
 INF = math.inf
@@ -161,7 +161,7 @@ def test_the_hole_is_kept_with_its_jambs_as_the_robot_drives_through_the_doorway
     """From the room, through the doorway, past the wall: the jambs keep their identity (the
     right one only ever swings clockwise, the left one counter-clockwise), and angle_center
     points through the opening even where the jambs' midpoint is under the robot."""
-    from sas_pipe.abstractions.sensors.sonar_hole import hole_geometry
+    from sas_pipe.programs.sensors.sonar_hole import hole_geometry
 
     prog = SENSORS["sonar_hole"]()
     prev = None
@@ -197,7 +197,7 @@ def test_the_hole_ahead_is_acquired_not_the_nearest():
 
 
 def test_a_hole_whose_jambs_vanish_is_kept_a_few_scans_then_dropped():
-    from sas_pipe.abstractions.sensors.sonar_hole import MAX_COAST_SCANS
+    from sas_pipe.programs.sensors.sonar_hole import MAX_COAST_SCANS
 
     prog = SENSORS["sonar_hole"]()
     doorway = room_scan(0.8, 0.0)
@@ -216,7 +216,7 @@ def test_a_hole_whose_jambs_vanish_is_kept_a_few_scans_then_dropped():
 
 
 def test_hole_geometry_aims_through_the_hole_once_closer_than_half_its_width():
-    from sas_pipe.abstractions.sensors.sonar_hole import hole_geometry
+    from sas_pipe.programs.sensors.sonar_hole import hole_geometry
 
     far = hole_geometry((2.0, -0.45), (2.0, 0.45))
     assert far.angle_center == pytest.approx(0.0) and far.dist_center == pytest.approx(2.0)

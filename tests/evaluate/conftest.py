@@ -22,7 +22,7 @@ def run_dir(selected_run, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def demo(run_dir):
     """(DemoLog, DemoTrack) of the run's fitted demonstration."""
-    from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.evaluate.tasks import load_start_log
 
     return load_start_log(str(run_dir / "logs" / f"{DEMO}.mcap"))
 
@@ -44,7 +44,7 @@ def policy_fit(run_dir: Path):
     """policy_segment's chosen fit: (segment, Fit)."""
     import polars as pl
 
-    from sas_pipe.select.outputs import load_fits, load_selection
+    from sas_pipe.artifacts.selection import load_fits, load_selection
 
     segment = policy_segment(run_dir)
     sel = load_selection(run_dir)

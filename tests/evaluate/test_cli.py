@@ -8,14 +8,14 @@ import shutil
 import polars as pl
 from click.testing import CliRunner
 
-from sas_pipe.cli import main
-from sas_pipe.evaluate.stage import (
+from sas_pipe.artifacts.evaluation import (
     EVALUATE_DIR,
     EVALUATION_FILE,
     PATHS_FILE,
     SCHEMA,
     load_evaluation,
 )
+from sas_pipe.cli import main
 
 from .conftest import DEMO, HELDOUT, policy_segment
 
@@ -114,7 +114,7 @@ def test_a_rerun_reuses_complete_rollouts_and_redoes_stale_ones(run_dir):
 
 def test_summary_section_is_empty_without_an_evaluation_and_the_table_with_one(run_dir,
                                                                                tmp_path):
-    from sas_pipe.evaluate.stage import summary_section
+    from sas_pipe.artifacts.evaluation import summary_section
 
     assert summary_section(tmp_path) == ""
     CliRunner().invoke(main, ["evaluate", str(run_dir), "--heldout", "1", "--segments",

@@ -8,21 +8,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sas_pipe.closedloop.rollout import apply_logged_command, replay_rollout
+from sas_pipe.closedloop.startstate import restore_segment_start
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.evaluate.goals import GoalTest
-from sas_pipe.evaluate.rollout import apply_logged_command, replay_rollout
-from sas_pipe.evaluate.startstate import restore_segment_start
-from sas_pipe.record import task
-from sas_pipe.record.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M, ArmPID
-from sas_pipe.record.demonstrator import GRIPPER_OPEN_M as OPEN_M
-from sas_pipe.record.robot import GRASP_FROM_WRIST_M
+from sas_pipe.robot import task
+from sas_pipe.robot.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M, ArmPID
+from sas_pipe.robot.demonstrator import GRIPPER_OPEN_M as OPEN_M
+from sas_pipe.robot.goals import GoalTest
+from sas_pipe.robot.robot import GRASP_FROM_WRIST_M
 
 from ..conftest import RECORDED_SEEDS
 
 
 @pytest.fixture(scope="module")
 def demos(recorded_logs):
-    from sas_pipe.evaluate.stage import load_start_log
+    from sas_pipe.evaluate.tasks import load_start_log
 
     return [load_start_log(str(recorded_logs / f"demo-{seed:06d}.mcap")) for seed in RECORDED_SEEDS]
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-from sas_pipe.abstractions.stage import featurize_stream
-from sas_pipe.evaluate.online import OnlineFeatures, prime
-from sas_pipe.evaluate.rollout import rollout, sensor_featurizer
-from sas_pipe.evaluate.startstate import restore_segment_start
+from sas_pipe.closedloop.online import OnlineFeatures, prime
+from sas_pipe.closedloop.rollout import rollout, sensor_featurizer
+from sas_pipe.closedloop.startstate import restore_segment_start
+from sas_pipe.featurize.stage import featurize_stream
 
 from .conftest import policy_fit
 
@@ -73,9 +73,9 @@ def test_rollout_features_equal_featurize_on_the_rollout_log(run_dir, demo, tmp_
                 continue      # a segment that starts between two frames
             assert _same(phi[c], offline[c][i]), (c, i, phi[c], offline[c][i])
     # the logged commands are the policy's executed (clipped) actions
-    from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.abstractions.registry import MOTORS
-    from sas_pipe.abstractions.step import StepFeaturizer
+    from sas_pipe.featurize.config import FeaturizeConfig
+    from sas_pipe.programs.registry import MOTORS
+    from sas_pipe.programs.step import StepFeaturizer
 
     motor = StepFeaturizer([MOTORS[fit.motor]()], FeaturizeConfig().topics)
     logged = featurize_stream(path, motor).columns

@@ -4,9 +4,9 @@ commands up to the recorder's command noise, and importing the benchmark registe
 
 import numpy as np
 
-from sas_pipe.abstractions.registry import SENSORS
 from sas_pipe.constants import ARM_JOINTS, ARM_VELOCITY_LIMIT_RAD_S, TOPIC_ARM_COMMAND, WRIST_JOINT
-from sas_pipe.evaluate.stage import load_start_log
+from sas_pipe.evaluate.tasks import load_start_log
+from sas_pipe.programs.registry import SENSORS
 from sas_pipe.record.config import RecordConfig
 from tests._benchmarks import load_benchmark
 
@@ -49,7 +49,7 @@ def test_each_rollout_has_its_own_shadow_demonstrator(selected_run):
     """The shadow's per-step values belong to one rollout: a space rolled out after another
     from the same start sees what it sees when rolled out alone (the first version of the
     benchmark reused the first rollout's values)."""
-    from sas_pipe.select.outputs import load_fits
+    from sas_pipe.artifacts.selection import load_fits
 
     oracle = _load()
     kind = "grasp_command"

@@ -6,6 +6,8 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts.correlation import correlations, spearman
+from sas_pipe.closedloop.rollout import action_distance, path_distance
 from sas_pipe.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
     BASE_SPEED_LIMIT_M_S,
@@ -15,11 +17,9 @@ from sas_pipe.constants import (
     GRIPPER_VELOCITY_LIMIT_M_S,
 )
 from sas_pipe.errors import ConfigError, SasPipeError
-from sas_pipe.evaluate.actuate import Actuator
 from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.correlate import correlations, spearman
-from sas_pipe.evaluate.rollout import action_distance, path_distance
 from sas_pipe.evaluate.stage import EvaluateError, check_spaces, compared
+from sas_pipe.robot.actuate import Actuator
 
 
 def test_path_distance_is_the_mean_nearest_point_distance():
@@ -76,9 +76,9 @@ def test_actuator_takes_levels_from_an_absolute_command_fit():
 def test_demonstrated_levels_and_changes_replay_the_log_from_its_start():
     """DemoTrack.actions runs the motor program over every command from step 0, so the level
     in force at a later segment's first step is the last command before it."""
-    from sas_pipe.abstractions.program import as_message
+    from sas_pipe.closedloop.demotrack import DemoTrack
     from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
-    from sas_pipe.evaluate.demotrack import DemoTrack
+    from sas_pipe.programs.program import as_message
 
     speeds = [0.1, 0.3, 0.3, -0.2]
     twists = [as_message({"linear": {"x": v, "y": 0.0, "z": 0.0},
@@ -156,8 +156,8 @@ def test_start_states_come_from_logs_the_selection_did_not_fit(run_dir, tmp_path
     own log is not (unless named with --demos, and then it is marked in-fit)."""
     import shutil
 
+    from sas_pipe.closedloop.heldout import start_logs
     from sas_pipe.engine import EngineConfig
-    from sas_pipe.evaluate.stage import start_logs
 
     run = tmp_path / "run"
     (run / "logs").mkdir(parents=True)
@@ -165,13 +165,13 @@ def test_start_states_come_from_logs_the_selection_did_not_fit(run_dir, tmp_path
     shutil.copy(src, run / "logs" / "demo-000000.mcap")
     shutil.copy(src, run / "logs" / "spare.mcap")
     fit_ids = {"demo-000000"}
-    got = start_logs(run, EvaluateConfig(heldout_demos=1), EngineConfig(progress=False), None,
+    got = start_logs(run, 1, None, EngineConfig(progress=False), None,
                      fit_ids)
     assert got == [(run / "logs" / "spare.mcap", True)]
-    got = start_logs(run, EvaluateConfig(heldout_demos=1), EngineConfig(progress=False),
+    got = start_logs(run, 1, None, EngineConfig(progress=False),
                      ["demo-000000"], fit_ids)
     assert got == [(run / "logs" / "demo-000000.mcap", False)]
-    got = start_logs(run, EvaluateConfig(heldout_demos=0), EngineConfig(progress=False), None,
+    got = start_logs(run, 0, None, EngineConfig(progress=False), None,
                      fit_ids)
     assert got == [(run / "logs" / "spare.mcap", True)]
     assert not (run / "evaluate").exists()    # nothing had to be recorded
@@ -181,24 +181,24 @@ def test_a_stored_rollouts_key_covers_the_record_code_it_runs(monkeypatch):
     """Restore and observe are record's: a change there must make stored rollouts stale."""
     from pathlib import Path
 
-    from sas_pipe.evaluate import stage
+    from sas_pipe.evaluate import tasks as stage
 
     names = {str(p.relative_to(Path(stage.__file__).parent.parent))
              for p in stage.rollout_sources()}
-    for module in ("record/episode.py", "record/world.py", "record/sensors.py",
-                   "record/mcap_log.py", "abstractions/step.py", "logs/writer.py",
-                   "evaluate/rollout.py", "evaluate/goals.py", "select/basis.py"):
+    for module in ("robot/episode.py", "robot/world.py", "robot/sensors.py",
+                   "robot/mcap_log.py", "programs/step.py", "logs/writer.py",
+                   "closedloop/rollout.py", "robot/goals.py", "model/basis.py"):
         assert module in names, module
     assert "evaluate/stage.py" not in names and "record/cli.py" not in names
-    before = stage._code_digest()
-    episode = Path(stage.__file__).parent.parent / "record" / "episode.py"
+    before = stage.code_digest()
+    episode = Path(stage.__file__).parent.parent / "robot" / "episode.py"
     real_read = Path.read_bytes
     monkeypatch.setattr(Path, "read_bytes", lambda p: real_read(p) + (b"#" if p == episode
                                                                        else b""))
-    stage._code_digest.cache_clear()
+    stage.code_digest.cache_clear()
     try:
-        assert stage._code_digest() != before
+        assert stage.code_digest() != before
     finally:
         monkeypatch.undo()
-        stage._code_digest.cache_clear()
-    assert stage._code_digest() == before
+        stage.code_digest.cache_clear()
+    assert stage.code_digest() == before

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import polars as pl
 
-from sas_pipe.evaluate.rollout import rollout
-from sas_pipe.evaluate.stage import Task, task_key
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.outputs import Fit, load_fits, load_selection
+from sas_pipe.artifacts.selection import Fit, load_fits, load_selection
+from sas_pipe.closedloop.rollout import rollout
+from sas_pipe.evaluate.tasks import Task, task_key
+from sas_pipe.model.basis import Basis
 
 from .conftest import DEMO, policy_segment
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sas_pipe.closedloop.rollout import replay_rollout
+from sas_pipe.closedloop.startstate import restore_segment_start
 from sas_pipe.errors import InputFileError
-from sas_pipe.evaluate.goals import GoalTest
-from sas_pipe.evaluate.rollout import replay_rollout
-from sas_pipe.evaluate.startstate import restore_segment_start
+from sas_pipe.robot.goals import GoalTest
 
 
 @pytest.mark.parametrize("segment", ["grasp", "turn", "reposition"])

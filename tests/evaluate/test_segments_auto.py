@@ -21,8 +21,8 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def auto_run(selected_run, tmp_path_factory):
     from sas_pipe.engine import EngineConfig
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.segment.stage import segment
-    from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
     run = tmp_path_factory.mktemp("evaluate-auto") / "run"
@@ -34,9 +34,9 @@ def auto_run(selected_run, tmp_path_factory):
 
 
 def test_each_recorded_segment_runs_its_detected_skills_chosen_space(auto_run):
+    from sas_pipe.artifacts.segments import load_segments, skill_of_recorded
     from sas_pipe.evaluate.config import EvaluateConfig
     from sas_pipe.evaluate.stage import evaluate
-    from sas_pipe.segment.labels import load_segments, skill_of_recorded
 
     tables = sorted((auto_run / "features").glob("*.parquet"))
     skill_of = skill_of_recorded(tables, load_segments(auto_run))
@@ -58,7 +58,7 @@ def test_each_recorded_segment_runs_its_detected_skills_chosen_space(auto_run):
 
 
 def test_skill_of_recorded_is_the_skill_holding_most_steps(auto_run):
-    from sas_pipe.segment.labels import load_segments, skill_of_recorded
+    from sas_pipe.artifacts.segments import load_segments, skill_of_recorded
 
     tables = sorted((auto_run / "features").glob("*.parquet"))
     segs = load_segments(auto_run)

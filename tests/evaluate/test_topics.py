@@ -10,16 +10,16 @@ import polars as pl
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.stage import featurize
-from sas_pipe.abstractions.table import write_table
+from sas_pipe.artifacts.feature_table import write_table
+from sas_pipe.closedloop.online import OnlineFeatures, prime
+from sas_pipe.closedloop.rollout import sensor_featurizer
+from sas_pipe.closedloop.startstate import restore_segment_start
 from sas_pipe.errors import ConfigError, RunDirError
-from sas_pipe.evaluate import stage
+from sas_pipe.evaluate import stage, tasks
 from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.online import OnlineFeatures, prime
-from sas_pipe.evaluate.rollout import sensor_featurizer
-from sas_pipe.evaluate.startstate import restore_segment_start
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.select.stage import select
 
 from .conftest import DEMO, HELDOUT, policy_segment
@@ -90,13 +90,13 @@ def test_a_topic_the_simulator_does_not_publish_is_a_one_line_error(demo):
 
 def test_evaluate_runs_the_rollouts_on_the_tables_topics(right_run, monkeypatch):
     seen = []
-    real = stage.rollout
+    real = tasks.rollout
 
     def spy(*args, **kwargs):    # what the rollouts are given (the engine runs in-process)
         seen.append(kwargs["topics"])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(stage, "rollout", spy)
+    monkeypatch.setattr(tasks, "rollout", spy)
     segment = policy_segment(right_run)
     stage.evaluate(right_run, EvaluateConfig(heldout_demos=1, horizon_factor=0.2,
                                              spaces=("chosen",), replay=False),

@@ -97,8 +97,7 @@ def test_report_compares_input_digests(selected_copy):
                    "(run again); the code hashed includes record's world, robot, "
                    "demonstrator, task and sensors (it was evaluate/*.py only)")
 def test_rollout_key_is_the_log_digest_and_the_code_it_runs(tmp_path):
-    from sas_pipe.digests import source_closure
-    from sas_pipe.evaluate import stage
+    from sas_pipe.evaluate import tasks as stage
 
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     write_log(a, LogSpec(n_steps=4, demo_id="a"))
@@ -111,11 +110,9 @@ def test_rollout_key_is_the_log_digest_and_the_code_it_runs(tmp_path):
     assert stage.task_key(task) != key
 
     here = Path(stage.__file__).parent
-    driver = [here / n for n in stage.NOT_ROLLOUT_CODE]
-    closure = {str(p.relative_to(here.parent)) for p in source_closure(
-        [p for p in here.glob("*.py") if p not in driver], exclude=driver)}
-    for module in ("record/world.py", "record/robot.py", "record/demonstrator.py",
-                   "record/task.py", "record/sensors.py", "select/basis.py",
-                   "abstractions/sensors/blob.py"):
+    closure = {str(p.relative_to(here.parent)) for p in stage.rollout_sources()}
+    for module in ("robot/world.py", "robot/robot.py", "robot/demonstrator.py",
+                   "robot/task.py", "robot/sensors.py", "model/basis.py",
+                   "programs/sensors/blob.py"):
         assert module in closure, module
     assert "evaluate/stage.py" not in closure and "select/stage.py" not in closure

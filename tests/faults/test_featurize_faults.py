@@ -59,7 +59,7 @@ def test_a_damaged_png_gives_one_line_on_the_real_stderr(tmp_path):
     png = bytearray(cv2.imencode(".png", (rng.random((60, 80, 3)) * 255).astype(np.uint8))[1])
     png[len(png) // 2:len(png) // 2 + 64] = b"\xff" * 64
     (tmp_path / "bad.png").write_bytes(bytes(png))
-    code = ("import sys\nfrom sas_pipe.abstractions.blob_detect import decode_bgr\n"
+    code = ("import sys\nfrom sas_pipe.programs.blob_detect import decode_bgr\n"
             "try:\n    decode_bgr(open(sys.argv[1], 'rb').read())\n"
             "except Exception as exc:\n    print(f'error: {exc}', file=sys.stderr)\n")
     done = subprocess.run([sys.executable, "-c", code, str(tmp_path / "bad.png")],
@@ -72,7 +72,7 @@ def test_a_damaged_png_gives_one_line_on_the_real_stderr(tmp_path):
                    "one line naming the table and the OS error; the other logs' tables are "
                    "written and the manifest updated")
 def test_a_failed_table_write_is_one_line_and_the_batch_goes_on(make_run, monkeypatch):  # noqa: F811
-    from sas_pipe.abstractions import stage
+    from sas_pipe.featurize import stage
 
     run = make_run(LogSpec(n_steps=4, demo_id="a"), LogSpec(n_steps=4, demo_id="b"))
     real = stage.write_table

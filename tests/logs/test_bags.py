@@ -10,10 +10,10 @@ from __future__ import annotations
 import polars as pl
 import pytest
 
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.registry import all_programs
-from sas_pipe.abstractions.stage import featurize_log, program_specs
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize_log, program_specs
 from sas_pipe.logs import open_log
+from sas_pipe.programs.registry import all_programs
 from tests.logs.bags import rewrite_as_bag
 
 DEMO = "demo-000000"

@@ -15,10 +15,9 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.api import Run
+from sas_pipe.closedloop.heldout import start_logs
+from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
 from sas_pipe.errors import InputFileError
-from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.stage import start_logs
-from sas_pipe.evaluate.startstate import read_demo_log, restore_segment_start
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.report.inputs import find_inputs
 from tests.logs.bags import reindexed_bag, rewrite_as_bag
@@ -70,10 +69,9 @@ def test_evaluate_starts_from_bags_in_run_logs_and_given_with_logs(recorded_logs
     (run / C.LOGS_DIR).mkdir(parents=True)
     fitted = reindexed_bag(recorded_logs / f"{DEMO}.mcap", run / C.LOGS_DIR / DEMO)
     heldout = reindexed_bag(recorded_logs / f"{OTHER}.mcap", tmp_path / "bags" / OTHER)
-    cfg = EvaluateConfig(heldout_demos=0)
-    got = start_logs(run, cfg, None, None, {DEMO}, extra=[tmp_path / "bags"])
+    got = start_logs(run, 0, None, None, None, {DEMO}, extra=[tmp_path / "bags"])
     assert got == [(heldout, True)]
-    assert start_logs(run, cfg, None, [DEMO], {DEMO}) == [(fitted, False)]
+    assert start_logs(run, 0, None, None, [DEMO], {DEMO}) == [(fitted, False)]
     # the bag's storage file carries the seed and the start states: the same as the .mcap's
     a, b = read_demo_log(heldout), read_demo_log(recorded_logs / f"{OTHER}.mcap")
     assert (a.demo_id, a.seed, a.spans, a.states) == (b.demo_id, b.seed, b.spans, b.states)
@@ -100,7 +98,7 @@ def test_the_held_out_folder_holds_bags_too(recorded_logs, tmp_path):
     (run / "evaluate" / C.LOGS_DIR).mkdir(parents=True)
     shutil.copy(recorded_logs / f"{DEMO}.mcap", run / "evaluate" / C.LOGS_DIR)
     bag = reindexed_bag(recorded_logs / f"{OTHER}.mcap", run / "evaluate" / C.LOGS_DIR / OTHER)
-    got = start_logs(run, EvaluateConfig(heldout_demos=0), None, None, set())
+    got = start_logs(run, 0, None, None, None, set())
     assert got == [(run / "evaluate" / C.LOGS_DIR / f"{DEMO}.mcap", True), (bag, True)]
 
 

@@ -3,8 +3,8 @@ against numpy.linalg.lstsq on the augmented system), and importing it registers 
 
 import numpy as np
 
-from sas_pipe.abstractions.registry import SENSORS
-from sas_pipe.select.basis import Basis
+from sas_pipe.model.basis import Basis
+from sas_pipe.programs.registry import SENSORS
 from tests._benchmarks import load_benchmark
 
 
@@ -65,9 +65,9 @@ def test_beta_one_sends_the_experts_actions_and_grasps_as_it_does(selected_run):
     beta = 0 it sends none, and the rollout is the policy's own."""
     import polars as pl
 
-    from sas_pipe.evaluate.rollout import rollout
-    from sas_pipe.evaluate.stage import load_start_log
-    from sas_pipe.select.outputs import load_fits, load_selection
+    from sas_pipe.artifacts.selection import load_fits, load_selection
+    from sas_pipe.closedloop.rollout import rollout
+    from sas_pipe.evaluate.tasks import load_start_log
 
     dagger = _load()
     sel = load_selection(selected_run)

@@ -9,12 +9,12 @@ import dataclasses
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.selection import load_fits, load_summary
 from sas_pipe.engine import EngineConfig
+from sas_pipe.model.basis import Basis
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.full import fit_full
 from sas_pipe.refine.stage import exploration_sigma, select_config, training_tables
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.outputs import load_fits, load_summary
 
 
 def test_full_space_and_learner_act_in_the_policy_basis(selected_run, tmp_path):

@@ -8,12 +8,12 @@ import polars as pl
 import pytest
 from click.testing import CliRunner
 
+from sas_pipe.artifacts.selection import load_fits, load_summary
 from sas_pipe.cli import main
 from sas_pipe.engine import EngineConfig
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.full import fit_full, library_sensor_columns
 from sas_pipe.refine.stage import select_config, training_tables
-from sas_pipe.select.outputs import load_fits, load_summary
 
 
 def _one_line_error(result, needle: str) -> None:
@@ -128,3 +128,29 @@ def test_refine_refuses_a_run_in_use(run_copy):
     assert result.exit_code == 3
     _one_line_error(result, f"in use by select (pid {proc.pid}")
     assert not (run_copy / O.REFINE_DIR).exists()
+
+
+def test_a_stored_rounds_key_covers_the_simulator_it_runs(monkeypatch):
+    """refine's key hashed only refine's and four evaluate modules, so a change in the simulator
+    kept stale rounds; it now covers their whole import closure (the one code digest)."""
+    from pathlib import Path
+
+    from sas_pipe.refine import stage
+
+    root = Path(stage.__file__).resolve().parent.parent
+    names = {str(p.relative_to(root)) for p in stage.code_sources()}
+    for module in ("robot/world.py", "robot/episode.py", "robot/goals.py",
+                   "closedloop/rollout.py", "programs/step.py", "refine/learner.py"):
+        assert module in names, module
+    before = stage.code_digest()
+    world = root / "robot" / "world.py"
+    real_read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes",
+                        lambda p: real_read(p) + (b"#" if p.resolve() == world else b""))
+    stage.code_digest.cache_clear()
+    try:
+        assert stage.code_digest() != before
+    finally:
+        monkeypatch.undo()
+        stage.code_digest.cache_clear()
+    assert stage.code_digest() == before

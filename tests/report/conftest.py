@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.stage import featurize
 from sas_pipe.engine import EngineConfig
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.stage import featurize
 from sas_pipe.testing.report_log import DemoSpec
 from sas_pipe.testing.runs import make_run
 from tests.report.synth_selection import write_selection

@@ -16,9 +16,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import constants as C
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.select.outputs import (
+from sas_pipe.artifacts.selection import (
     FITS_FILE,
     SELECTION_FILE,
     SUMMARY_FILE,
@@ -26,6 +24,8 @@ from sas_pipe.select.outputs import (
     Fit,
     fits_frame,
 )
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
 from sas_pipe.select.stage import rank_segment, selection_frame
 
 # name -> (sensor columns, motor program)

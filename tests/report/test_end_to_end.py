@@ -22,9 +22,9 @@ from tests.report.conftest import DEMOS, build_run
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
-    from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
     run_dir = build_run(tmp_path_factory.mktemp("e2e"), selection=False)
@@ -42,7 +42,7 @@ def test_recording_verifies(real_run):
 
 
 def test_summary_names_selects_choice(real_run):
-    from sas_pipe.select.outputs import chosen
+    from sas_pipe.artifacts.selection import chosen
 
     run_dir, result = real_run
     md = result.summary.read_text()
@@ -55,9 +55,9 @@ def test_summary_agrees_with_selection_on_every_segment(real_run):
     """Each segment's summary is select's decision: selection.json's choice, and the
     selection table's runner-up (rank 2), margin, margin_rel, near-ties and per-criterion
     winners (rank 1), read, not recomputed."""
+    from sas_pipe.artifacts.selection import load_selection, load_summary
     from sas_pipe.report.selection import load_selection_outputs
     from sas_pipe.report.summary import summarise
-    from sas_pipe.select.outputs import load_selection, load_summary
 
     run_dir, _ = real_run
     sel = load_selection_outputs(run_dir)
@@ -87,7 +87,7 @@ def test_summary_agrees_with_selection_on_every_segment(real_run):
 
 
 def test_every_trend_of_select_is_in_the_recording(real_run):
-    from sas_pipe.select.outputs import load_trends
+    from sas_pipe.artifacts.selection import load_trends
 
     run_dir, result = real_run
     rows = read_recording(result.recording).rows
@@ -98,7 +98,7 @@ def test_every_trend_of_select_is_in_the_recording(real_run):
 
 
 def test_fitted_policy_is_selects_fit(real_run):
-    from sas_pipe.select.outputs import chosen, load_fits
+    from sas_pipe.artifacts.selection import chosen, load_fits
 
     run_dir, result = real_run
     fits = load_fits(run_dir)

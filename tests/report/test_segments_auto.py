@@ -19,11 +19,11 @@ from tests.report.conftest import DEMOS
 @pytest.fixture(scope="module")
 def auto_run(unreported_run, tmp_path_factory):
     from sas_pipe.engine import EngineConfig
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.report.config import ReportConfig
     from sas_pipe.report.stage import report
     from sas_pipe.segment.config import SegmentConfig
     from sas_pipe.segment.stage import segment
-    from sas_pipe.select.config import SelectConfig
     from sas_pipe.select.stage import select
 
     run = tmp_path_factory.mktemp("auto") / "run"

@@ -4,10 +4,10 @@ import polars as pl
 import pytest
 from click.testing import CliRunner
 
+from sas_pipe.artifacts import segments as labels
 from sas_pipe.cli import main
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import BatchError
-from sas_pipe.segment import labels
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.stage import segment
 from tests.segment.synth import planted_table, write_library, write_table
@@ -105,7 +105,7 @@ def test_labels_apply_rewrites_the_segment_columns(tmp_path):
 
 def test_select_on_the_detected_segments(tmp_path):
     from sas_pipe.errors import RunDirError
-    from sas_pipe.select.config import SelectConfig
+    from sas_pipe.model.config import SelectConfig
     from sas_pipe.select.stage import select
 
     run, cfg = make_run(tmp_path, n=3)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.synthetic import SyntheticSpec, write_run
+from sas_pipe.model.basis import Basis
+from sas_pipe.testing.synthetic import SyntheticSpec, write_run
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sas_pipe.select.basis import Basis
+from sas_pipe.model.basis import Basis
 
 
 def test_rbf_tiling_rule():

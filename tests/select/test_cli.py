@@ -9,8 +9,8 @@ from click.testing import CliRunner
 
 from sas_pipe.constants import RANGES_METADATA_KEY
 from sas_pipe.select.cli import command
-from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo
 from sas_pipe.testing.runs import make_run
+from sas_pipe.testing.synthetic import SyntheticSpec, synthetic_demo
 
 
 def run(*args):

@@ -18,15 +18,15 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts import selection as O
+from sas_pipe.artifacts.features import feature_tables
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select import outputs as O
-from sas_pipe.select.bootstrap import draw_scores, draws
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.model.bootstrap import draw_scores, draws
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.stats import Stats, returns, segment_rewards, weights
 from sas_pipe.select.stage import build_plan, reduce_demos, select
-from sas_pipe.select.stats import Stats, returns, segment_rewards, weights
-from sas_pipe.select.synthetic import PADDED, write_padded_run
-from sas_pipe.select.synthetic import PADDED_SEGMENTS as SEGMENTS
-from sas_pipe.select.tables import feature_tables
+from sas_pipe.testing.synthetic import PADDED, write_padded_run
+from sas_pipe.testing.synthetic import PADDED_SEGMENTS as SEGMENTS
 
 ENG = EngineConfig(progress=False)
 

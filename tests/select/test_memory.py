@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import tracemalloc
 
+from sas_pipe.artifacts.features import feature_tables
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos, summarise
-from sas_pipe.select.synthetic import SyntheticSpec, write_run
-from sas_pipe.select.tables import feature_tables
+from sas_pipe.testing.synthetic import SyntheticSpec, write_run
 
 
 def _peak(run, lib) -> int:

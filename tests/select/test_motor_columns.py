@@ -9,13 +9,13 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts.features import feature_tables
+from sas_pipe.artifacts.selection import load_fits
 from sas_pipe.constants import RANGES_METADATA_KEY
 from sas_pipe.errors import ConfigError, InputFileError
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.demo import Moments, motor_activity
-from sas_pipe.select.outputs import load_fits
+from sas_pipe.fitting.demo import Moments, motor_activity
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.select.stage import build_plan, select
-from sas_pipe.select.tables import feature_tables
 
 
 def _plan(run, lib, actions):
@@ -92,7 +92,7 @@ def test_activity_counts_a_steady_drive_and_not_holding_noise():
 
 
 def test_a_steady_program_is_eligible_and_a_holding_one_is_not(tmp_path):
-    from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo, write_demo
+    from sas_pipe.testing.synthetic import SyntheticSpec, synthetic_demo, write_demo
 
     spec = SyntheticSpec()
     run = tmp_path / "run"

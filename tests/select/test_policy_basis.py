@@ -9,13 +9,13 @@ import polars as pl
 import pytest
 from click.testing import CliRunner
 
+from sas_pipe.artifacts import selection as O
 from sas_pipe.cli import main
 from sas_pipe.errors import ConfigError
-from sas_pipe.select import outputs as O
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.criteria import heldout_scores
-from sas_pipe.select.stats import PolicyBand, Stats, batch_stats, sequential_stats, solve
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.criteria import heldout_scores
+from sas_pipe.model.stats import PolicyBand, Stats, batch_stats, sequential_stats, solve
 
 from .conftest import random_demo
 from .test_cli import one_line_error, run, select_run

@@ -11,10 +11,10 @@ import polars as pl
 import pytest
 
 from sas_pipe.errors import ConfigError
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.criteria import heldout_scores
-from sas_pipe.select.stats import Stats, batch_stats, solve
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.criteria import heldout_scores
+from sas_pipe.model.stats import Stats, batch_stats, solve
 
 from .conftest import random_demo
 
@@ -113,7 +113,7 @@ def test_bad_policy_weighting_rejected():
 
 
 def test_stage_fits_follow_the_option(synthetic_run):
-    from sas_pipe.select.outputs import load_fits, load_selection
+    from sas_pipe.artifacts.selection import load_fits, load_selection
     from sas_pipe.select.stage import select
 
     run, lib, _ = synthetic_run

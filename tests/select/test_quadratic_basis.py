@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import solve
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.stats import solve
 
 from .test_policy_basis import VALUE_COLUMNS, _demos, _sample_weights, _select, _stats, _sum
 
@@ -83,7 +83,7 @@ def test_quadratic_is_a_policy_basis_only(tmp_path):
 
     from sas_pipe.cli import main
     from sas_pipe.errors import ConfigError
-    from sas_pipe.select.config import SelectConfig
+    from sas_pipe.model.config import SelectConfig
 
     from .test_cli import one_line_error, select_run
 

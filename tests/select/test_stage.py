@@ -8,12 +8,12 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts import selection as O
 from sas_pipe.constants import RANGES_METADATA_KEY
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select import outputs as O
-from sas_pipe.select.config import SelectConfig
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.select.stage import select
-from sas_pipe.select.synthetic import SyntheticSpec, synthetic_demo, write_demo, write_run
+from sas_pipe.testing.synthetic import SyntheticSpec, synthetic_demo, write_demo, write_run
 
 ENG = EngineConfig(progress=False)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import (
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.stats import (
     Stats,
     batch_stats,
     returns,

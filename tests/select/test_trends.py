@@ -6,14 +6,14 @@ import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts.features import feature_tables, to_array
 from sas_pipe.constants import REWARD_COLUMN
 from sas_pipe.engine import EngineConfig
-from sas_pipe.select.config import SelectConfig
-from sas_pipe.select.demo import load_demo
+from sas_pipe.fitting.demo import load_demo
+from sas_pipe.fitting.trends import decayed_cumsum
+from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.stats import Stats, batch_stats, segment_rewards, solve
 from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos
-from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, solve
-from sas_pipe.select.tables import feature_tables, to_array
-from sas_pipe.select.trends import decayed_cumsum
 
 
 def segment_arrays(df: pl.DataFrame, segment: str, reward: str) -> tuple[pl.DataFrame,

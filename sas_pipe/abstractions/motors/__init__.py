@@ -1,3 +1,0 @@
-"""The motor programs (tau): each module registers one program in `MOTORS`."""
-
-from sas_pipe.abstractions.motors import arm, grasped_arm, navigation  # noqa: F401

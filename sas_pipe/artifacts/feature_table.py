@@ -1,0 +1,60 @@
+"""The feature table on disk: Parquet with the declared ranges in its key-value metadata."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+
+from sas_pipe.constants import KEY_COLUMNS, RANGES_METADATA_KEY
+from sas_pipe.programs.program import Range
+
+PROVENANCE_METADATA_KEY = "sas_pipe.featurize"  # log name/size, step count, topics, version
+
+KEY_SCHEMA: dict[str, Any] = {"demo_id": pl.String, "step": pl.Int64, "t": pl.Float64,
+                              "segment": pl.String, "segment_index": pl.Int32}
+assert tuple(KEY_SCHEMA) == KEY_COLUMNS
+
+
+def build_frame(columns: Mapping[str, list[Any]], feature_columns: Sequence[str]) -> pl.DataFrame:
+    """Column lists -> a DataFrame with the table's dtypes (features float64, None -> null)."""
+    schema = dict(KEY_SCHEMA)
+    schema.update({c: pl.Float64 for c in feature_columns})
+    return pl.DataFrame({c: columns[c] for c in schema}, schema=schema)
+
+
+def write_table(frame: pl.DataFrame, path: Path, ranges: Mapping[str, Range],
+                provenance: Mapping[str, Any]) -> None:
+    """Write `frame` to `path` (the caller makes it atomic) with ranges and provenance metadata."""
+    metadata = {RANGES_METADATA_KEY: json.dumps({c: list(r) for c, r in ranges.items()}),
+                PROVENANCE_METADATA_KEY: json.dumps(dict(provenance), sort_keys=True)}
+    frame.write_parquet(path, compression="zstd", statistics=True, metadata=metadata)
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The table's key-value metadata (empty if the file is not a readable Parquet file)."""
+    try:
+        return dict(pl.read_parquet_metadata(path))
+    except Exception:  # noqa: BLE001  (a damaged or foreign file is simply not complete)
+        return {}
+
+
+def read_topics(path: Path) -> dict[str, str] | None:
+    """The topic config (role -> topic) featurize made the table with, from its provenance
+    metadata; None for a table that does not record one (not written by featurize)."""
+    try:
+        topics = json.loads(read_metadata(path).get(PROVENANCE_METADATA_KEY, "{}")).get("topics")
+    except (ValueError, AttributeError):   # damaged or foreign metadata: none recorded
+        return None
+    return dict(topics) if isinstance(topics, dict) else None
+
+
+def n_rows(path: Path) -> int | None:
+    """Row count from the file's footer (None if it is not a readable Parquet file)."""
+    try:
+        return int(pl.scan_parquet(path).select(pl.len()).collect().item())
+    except Exception:  # noqa: BLE001  (unreadable means not complete)
+        return None

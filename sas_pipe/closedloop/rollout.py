@@ -1,0 +1,232 @@
+"""One closed-loop rollout of a fitted policy from a segment's saved start state.
+
+Each control step: goal test on the state -> sensors -> the recorder's messages -> the
+abstraction programs (`OnlineFeatures`: sensor features and the motor program's level in
+force m) -> the fit's basis -> the fitted policy (a, the change of m; or m itself for an
+absolute-command fit) -> the new levels, integrated and clipped to the command limits
+(`Actuator`) -> the robot's commands, fed back to the motor program as the recorder logs them
+-> the recorder's physics step. At most ceil(horizon_factor x the demonstrated length) steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from contextlib import ExitStack
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from sas_pipe.artifacts.selection import Fit
+from sas_pipe.closedloop.demotrack import DemoTrack
+from sas_pipe.closedloop.online import OnlineFeatures, prime
+from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
+from sas_pipe.constants import SEGMENTS, TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
+from sas_pipe.fsutil import atomic_output
+from sas_pipe.logs import LogWriter
+from sas_pipe.programs.registry import all_programs
+from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.actuate import Actuator, RobotCommand
+from sas_pipe.robot.demonstrator import Command
+from sas_pipe.robot.episode import Episode
+from sas_pipe.robot.goals import GoalTest
+from sas_pipe.robot.mcap_log import McapSink
+from sas_pipe.robot.topics import DEFAULT_TOPICS
+
+
+def sensor_featurizer(columns: list[str] | tuple[str, ...],
+                      topics: dict[str, str] | None = None,
+                      motor: str | None = None) -> StepFeaturizer:
+    """A StepFeaturizer over the registered sensor programs that produce `columns`, and the
+    motor program `motor` (its m columns may be among `columns`)."""
+    progs = [p for p in all_programs()
+             if (p.kind == "sensor" and any(c in columns for c in p.columns()))
+             or (p.kind == "motor" and p.name == motor)]
+    fz = StepFeaturizer(progs, topics or dict(DEFAULT_TOPICS))
+    missing = [c for c in columns if c not in fz.columns()]
+    if missing:
+        raise KeyError(f"no registered program produces {', '.join(missing)}")
+    return fz
+
+
+@dataclass
+class RolloutResult:
+    """What one rollout did. Arrays have one row per executed control step."""
+
+    success: bool
+    steps: int                    # steps until the goal held (or all steps run)
+    max_steps: int
+    residual: float               # GoalTest.residual at the end
+    actions: np.ndarray           # (steps, n_vars) the executed actions (fit.motor_columns:
+                                  # the change of the levels after clipping, or the levels)
+    features: list[dict]          # the online features of every step
+    base_xyz: np.ndarray          # (steps + 1, 3) the state at every step, and the end state
+    wrist_xyz: np.ndarray
+    log_path: Path | None = None
+
+
+def _command_msg(segment: int, cmd: RobotCommand) -> Command:
+    nan4 = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
+    return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
+                   cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)
+
+
+def _held_gripper(track: DemoTrack, first_step: int) -> float:
+    """The gripper set-point in force at the segment's start (the last command before it)."""
+    for step in range(first_step - 1, -1, -1):
+        msg = track.commands[TOPIC_ARM_COMMAND][step]
+        if msg is not None:
+            return float(msg.position[-1])
+    return 0.0
+
+
+def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
+            horizon_factor: float = 1.5, save_log: Path | None = None,
+            topics: dict[str, str] | None = None,
+            observer: Callable[[int, Episode], None] | None = None,
+            steer: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
+            ) -> RolloutResult:
+    """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
+
+    topics: featurize's topic config (role -> topic) that the fit's feature tables were made
+    with, so the programs read the same topics (the same camera) online; default Spangle's.
+    observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
+    restored start, before its goal test, ..., and the end state), to measure what the
+    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`.
+    steer: called as steer(i, m, a) with step i's levels in force m and the policy's action a
+    (as the fit computes it: the change of m, or m itself for an absolute fit); what it returns
+    is sent instead, through the same Actuator. For benchmarks that mix another controller's
+    actions into the policy's (benchmarks/grasp_dagger.py's beta mixture); None sends a."""
+    span = log.spans[segment]
+    max_steps = math.ceil(horizon_factor * span.n_steps)
+    fz = sensor_featurizer(fit.state_columns, topics, fit.motor)
+    actuator = Actuator(fit.motor, fit.motor_columns, _held_gripper(track, span.first_step))
+    goal = GoalTest(segment)
+    ep = restore_segment_start(log, segment)
+    try:
+        # the rollout's log, if asked for: renamed into place only when complete (the stream
+        # is closed before atomic_output renames; an exception discards both)
+        with ExitStack() as files:
+            online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
+            prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
+            sink = None
+            if save_log is not None:
+                save_log.parent.mkdir(parents=True, exist_ok=True)
+                stream = files.enter_context(
+                    files.enter_context(atomic_output(save_log)).open("wb"))
+                sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
+                                log.seed, ep.cfg)
+            actions, feats, base, wrist = [], [], [], []
+            success, steps = False, max_steps
+            policy_basis = fit.pi_basis      # the policy's own basis, if it has one
+            cols = list(policy_basis.columns)
+            seg_index = SEGMENTS.index(segment)
+            for i in range(max_steps):
+                step = span.first_step + i
+                base.append(ep.robot.base_pose()[0])
+                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                if observer is not None:
+                    observer(i, ep)
+                if goal.reached(ep):
+                    success, steps = True, i + 1
+                    break
+                data, phi = online.step(step)
+                x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
+                m = np.array([phi[c] for c in actuator.level_columns])
+                a = (policy_basis.dense(x) @ fit.w_policy)[0]
+                if steer is not None:
+                    a = np.asarray(steer(i, m, a), dtype=float)
+                level = actuator.next_levels(m, a)
+                cmd = actuator.command(level, ep.robot.gripper_opening())
+                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                sent = _command_msg(seg_index, cmd)
+                online.command(data, sent)
+                if sink is not None:
+                    sink.control_step(ep, replace(data, command=sent))
+                actions.append(level - m if actuator.increments else level)
+                feats.append(phi)
+                ep.physics(ep.cfg.substeps)
+            else:
+                base.append(ep.robot.base_pose()[0])
+                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                if observer is not None:
+                    observer(max_steps, ep)
+            residual = goal.residual(ep)
+            if sink is not None:
+                sink.write_metadata(
+                    ep, success=success,
+                    failure="" if success else f"goal not reached in {max_steps} steps",
+                    segments=[[segment, span.first_step, span.first_step + len(actions) - 1]],
+                    steps=len(actions), abstraction=fit.abstraction)
+                sink.log.finish()
+    finally:
+        ep.close()
+    n_vars = len(fit.motor_columns)
+    return RolloutResult(success, steps, max_steps, float(residual),
+                         np.array(actions).reshape(-1, n_vars), feats, np.array(base),
+                         np.array(wrist), save_log)
+
+
+def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
+    """Send the demonstration's logged base and arm commands of `step`, as the recorder sent
+    them, and advance the simulation one control step."""
+    vel = track.commands[TOPIC_CMD_VEL][step]
+    arm = track.commands[TOPIC_ARM_COMMAND][step]
+    ep.robot.command_base(vel.linear.x, vel.angular.z)
+    ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+    ep.physics(ep.cfg.substeps)
+
+
+def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
+                   until_goal: bool = True) -> RolloutResult:
+    """The demonstration's own logged commands, open loop from the segment's restored start
+    (as the recorder applied them), judged by the same goal test as a policy: the baseline that
+    shows the goal is reachable from that start. Runs at most the segment's logged steps; it
+    stops when the goal holds, unless until_goal=False (then every logged step runs, and the
+    last row of base_xyz / wrist_xyz is the state the logged commands end the segment in)."""
+    span = log.spans[segment]
+    goal = GoalTest(segment)
+    ep = restore_segment_start(log, segment)
+    base, wrist = [], []
+    success, steps = False, span.n_steps
+    try:
+        for i, step in enumerate(range(span.first_step, span.last_step + 1)):
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            if not success and goal.reached(ep):
+                success, steps = True, i + 1
+                if until_goal:
+                    break
+            apply_logged_command(ep, track, step)
+        else:
+            base.append(ep.robot.base_pose()[0])
+            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+        residual = goal.residual(ep)
+    finally:
+        ep.close()
+    return RolloutResult(success, steps, span.n_steps, float(residual), np.zeros((0, 0)), [],
+                         np.array(base), np.array(wrist))
+
+
+def path_distance(executed: np.ndarray, demonstrated: np.ndarray) -> float:
+    """Mean over executed points of the distance to the nearest demonstrated point (m)."""
+    ex = np.asarray(executed, float)
+    de = np.asarray(demonstrated, float)
+    de = de[~np.isnan(de).any(axis=1)]
+    if len(ex) == 0 or len(de) == 0:
+        return float("nan")
+    d = np.linalg.norm(ex[:, None, :] - de[None, :, :], axis=2)
+    return float(d.min(axis=1).mean())
+
+
+def action_distance(executed: np.ndarray, demonstrated: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> float:
+    """RMS difference of executed and demonstrated actions over their common steps, each
+    variable divided by its command range (hi - lo), so 1.0 = a full range apart."""
+    n = min(len(executed), len(demonstrated))
+    if n == 0:
+        return float("nan")
+    diff = (np.asarray(executed[:n]) - np.asarray(demonstrated[:n])) / (hi - lo)
+    return float(np.sqrt(np.nanmean(diff ** 2)))

@@ -1,0 +1,98 @@
+"""A demonstration log's segment start states, and restoring one into a fresh simulation.
+
+The recorder attaches, at the first step of every segment, `state/<segment>.bullet` (PyBullet
+`saveBullet`) and `state/<segment>.json` (latch, noise generator, demonstrator). Restoring means:
+build the seed's world again exactly as the recorder did (`Episode(seed, cfg)`: same bodies in
+the same order, so the saved state fits), then the recorder's `Episode.restore` puts the
+simulator, the latch and the noise generator back. The demonstrator's own controller state is not
+restored: a rollout replaces the demonstrator by a fitted policy (or, in the replay, by the logged
+commands).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sas_pipe.constants import METADATA_NAME, SEGMENTS
+from sas_pipe.errors import InputFileError
+from sas_pipe.logs import open_log
+from sas_pipe.robot.config import SpangleConfig
+from sas_pipe.robot.episode import Episode
+
+
+@dataclass(frozen=True)
+class SegmentSpan:
+    name: str
+    first_step: int
+    last_step: int
+
+    @property
+    def n_steps(self) -> int:
+        return self.last_step - self.first_step + 1
+
+
+@dataclass
+class DemoLog:
+    """What evaluate needs from one log's metadata and attachments (no messages read).
+
+    states: segment name -> (bullet bytes, snapshot dict) for every segment with a saved state.
+    """
+
+    path: Path
+    demo_id: str
+    seed: int
+    config_json: str
+    layout: dict
+    success: bool
+    spans: dict[str, SegmentSpan]
+    states: dict[str, tuple[bytes, dict]] = field(repr=False, default_factory=dict)
+
+    def record_config(self) -> SpangleConfig:
+        return SpangleConfig(**json.loads(self.config_json))
+
+
+def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
+    """Metadata and segment start states of a recorded log; InputFileError if it lacks them."""
+    path = Path(path)
+    with open_log(path) as log:
+        meta = log.metadata or None
+        blobs = log.attachments("state/")
+    if meta is None:
+        raise InputFileError(path, f"no {METADATA_NAME!r} metadata record: not a sas-pipe log")
+    spans = {name: SegmentSpan(name, int(a), int(b))
+             for name, a, b in json.loads(meta["segments"])}
+    states: dict[str, tuple[bytes, dict]] = {}
+    for name in spans:
+        bullet, snap = blobs.get(f"state/{name}.bullet"), blobs.get(f"state/{name}.json")
+        if bullet is not None and snap is not None:
+            states[name] = (bytes(bullet), json.loads(snap))
+    return DemoLog(path, meta.get("demo_id") or path.stem, int(meta["seed"]), meta["config"],
+                   json.loads(meta["layout"]), meta.get("success") == "true", spans, states)
+
+
+def restore_segment_start(log: DemoLog, segment: str) -> Episode:
+    """A new `Episode` of the log's seed, its simulation at the segment's first step (the
+    recorder's own `Episode.restore`; the demonstrator's controller state is left out, a
+    rollout replaces it). The caller closes the Episode; `step_count` is the segment's first
+    step."""
+    if segment not in log.states:
+        have = ", ".join(log.states) or "none"
+        raise InputFileError(log.path, f"no saved start state for segment {segment!r} (saved: "
+                             f"{have}); record with save_segment_states=true")
+    bullet, snap = log.states[segment]
+    ep = Episode(log.seed, log.record_config())
+    try:
+        if ep.layout.to_dict() != log.layout:
+            raise InputFileError(log.path, f"seed {log.seed} builds a different world than the "
+                                 "log records (recorder version changed?): record it again")
+        ep.restore(bullet, snap, controller=False)
+        if ep.demo.segment != SEGMENTS.index(segment):
+            raise InputFileError(log.path, f"the saved state/{segment}.json is of segment "
+                                 f"{SEGMENTS[ep.demo.segment]!r}")
+    except BaseException:
+        ep.close()
+        raise
+    return ep

@@ -1,0 +1,45 @@
+"""featurize's configuration: which topic feeds which role, which library, which programs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from sas_pipe.errors import ConfigError
+from sas_pipe.programs.program import ROLE_SEGMENT, ROLE_TYPES
+from sas_pipe.robot.topics import DEFAULT_TOPICS
+from sas_pipe.settings import StageSettings, setting
+
+
+@dataclass(frozen=True)
+class FeaturizeConfig(StageSettings):
+    """Settings of the featurize stage (each field's help is its metadata)."""
+
+    SECTION = "featurize"
+
+    topics: Mapping[str, str] = setting(
+        default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
+        "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
+        "missing roles take Spangle's topics. The segment topic is the control-step clock: "
+        "one table row per message on it.", option="--topic")
+    abstractions: Path | None = setting(
+        None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
+        "uses are run.")
+    all_programs: bool = setting(
+        False, "Run every registered program, whatever the library uses.")
+
+    def __post_init__(self) -> None:
+        unknown = set(self.topics) - set(ROLE_TYPES)
+        if unknown:
+            raise ConfigError("featurize.topics", sorted(unknown),
+                              f"roles among {', '.join(ROLE_TYPES)}")
+        for role, topic in self.topics.items():
+            if not isinstance(topic, str) or not topic.startswith("/"):
+                raise ConfigError(f"featurize.topics.{role}", topic, "a topic name such as "
+                                  f"{DEFAULT_TOPICS[role]!r}")
+        object.__setattr__(self, "topics", {**DEFAULT_TOPICS, **self.topics})
+
+    @property
+    def clock_topic(self) -> str:
+        return self.topics[ROLE_SEGMENT]

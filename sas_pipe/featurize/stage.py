@@ -1,0 +1,239 @@
+"""The featurize stage: every log of a run through the abstraction programs, one table per log.
+
+`featurize(run_dir, cfg, engine, logs=...)` is the stage; `featurize_log(...)` does one log (the
+engine's work item) and `featurize_stream(...)` is the core, a log replayed into column lists
+without writing a table (tests and evaluate use it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sas_pipe import __version__
+from sas_pipe.artifacts.feature_table import (
+    PROVENANCE_METADATA_KEY,
+    build_frame,
+    n_rows,
+    read_metadata,
+    write_table,
+)
+from sas_pipe.batch import Batch
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS
+from sas_pipe.digests import file_digest
+from sas_pipe.engine import EngineConfig, run_tasks
+from sas_pipe.errors import InputFileError
+from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.logs.sources import LogSource, run_logs
+from sas_pipe.programs.blob_detect import opencv_single_threaded
+from sas_pipe.programs.choose import programs_for
+from sas_pipe.programs.library import load_library
+from sas_pipe.programs.logfile import LogInfo, LogStream
+from sas_pipe.programs.program import Program, ProgramInputError
+from sas_pipe.programs.registry import MOTORS, SENSORS
+from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.runlock import locks_run
+
+ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
+
+
+def program_specs(programs: Sequence[Program]) -> list[ProgramSpec]:
+    return [(p.kind, p.name, p.binding) for p in programs]
+
+
+def build_programs(specs: Sequence[ProgramSpec]) -> list[Program]:
+    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding)
+            for kind, name, binding in specs]
+
+
+@dataclass
+class StreamResult:
+    """Column lists of one log's table, plus what the log said about itself."""
+
+    columns: dict[str, list[Any]]
+    feature_columns: list[str]
+    info: LogInfo
+
+
+def featurize_stream(path: Path, featurizer: StepFeaturizer) -> StreamResult:
+    """Replay one log (a .mcap or a rosbag2 directory) through `featurizer`, one row per
+    message on the segment topic; t is the time since the log's start.
+
+    All messages with the same log time are applied before that step's row is taken, whatever
+    their order in the file; slower topics (the cameras) keep their latest message.
+    """
+    with LogStream(Path(path), featurizer.input_topics, featurizer.topics["segment"]) as log:
+        return _replay(log, featurizer)
+
+
+def _replay(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+    with opencv_single_threaded():
+        return _replay_steps(log, featurizer)
+
+
+def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+    demo_id = log.info.demo_id
+    feature_columns = list(featurizer.columns())
+    rows: list[tuple[Any, ...]] = []  # one per step: the key columns, then the features
+    featurizer.reset()
+    clock = featurizer.topics["segment"]
+    pending: int | None = None  # log time of a clock message whose row is not yet taken
+
+    def take_row(t_ns: int) -> None:
+        rows.append((demo_id, len(rows), t_ns / 1e9, featurizer.segment,
+                     featurizer.segment_index, *featurizer.feature_values()))
+        featurizer.end_step()
+
+    for topic, t_ns, msg in log.messages():
+        if pending is not None and t_ns > pending:
+            take_row(pending)
+            pending = None
+        try:
+            featurizer.update(topic, msg)
+        except ProgramInputError as exc:
+            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: "
+                                 f"{exc}") from None
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
+                                 f"does not have the expected fields ({exc})") from None
+        if topic == clock:
+            pending = t_ns
+    if pending is not None:
+        take_row(pending)
+    names = (*KEY_COLUMNS, *feature_columns)
+    columns = ({c: list(v) for c, v in zip(names, zip(*rows))} if rows
+               else {c: [] for c in names})
+    return StreamResult(columns, feature_columns, log.info)
+
+
+def table_path(run_dir: Path, demo_id: str) -> Path:
+    return run_dir / FEATURES_DIR / f"{demo_id}.parquet"
+
+
+def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
+                topics: dict[str, str]) -> bool:
+    """A table is complete when it was made from a log with the same content (SHA-256: a
+    touched log is not stale, a log with other bytes of the same size is), with the same
+    topics and columns, and has one row per control step of the log."""
+    if not table.exists():
+        return False
+    try:
+        prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
+    except ValueError:
+        return False
+    return (prov.get("log_digest") == log_digest
+            and prov.get("columns") == list(feature_columns)
+            and prov.get("topics") == topics
+            and prov.get("n_steps") == info.n_steps
+            and n_rows(table) == info.n_steps)
+
+
+def featurize_log(log: Path, table: Path, topics: dict[str, str],
+                  specs: Sequence[ProgramSpec]) -> dict[str, Any]:
+    """One log (a .mcap or a rosbag2 directory) -> its table (atomically); skipped if already
+    complete. Returns a small summary."""
+    featurizer = StepFeaturizer(build_programs(specs), topics)
+    feature_columns = list(featurizer.columns())
+    source = LogSource(Path(log))
+    digest = source.digest
+    # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
+    with LogStream(source.path, featurizer.input_topics, topics["segment"]) as stream:
+        info = stream.info
+        if is_complete(table, digest, info, feature_columns, topics):
+            return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
+                    "table_digest": file_digest(table)}
+        result = _replay(stream, featurizer)
+    n = len(result.columns["step"])
+    if n == 0:
+        raise InputFileError(log, f"no messages on the step clock {topics['segment']}")
+    frame = build_frame(result.columns, result.feature_columns)
+    provenance = {"log": source.path.name, "log_digest": digest, "n_steps": n,
+                  "columns": feature_columns, "topics": topics, "version": __version__,
+                  "demo_id": info.demo_id}
+    with atomic_output(table) as tmp:
+        write_table(frame, tmp, featurizer.columns(), provenance)
+    return {"demo_id": info.demo_id, "status": "written", "n_steps": n,
+            "table_digest": file_digest(table)}
+
+
+def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec]]) -> dict[str, Any]:
+    log, table, topics, specs = item
+    return featurize_log(Path(log), Path(table), topics, specs)
+
+
+@dataclass
+class FeaturizeSummary:
+    out_dir: Path
+    written: int = 0
+    up_to_date: int = 0
+    steps: int = 0
+    failures: dict[str, str] = field(default_factory=dict)
+    tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
+    statuses: dict[str, tuple[str, int]] = field(default_factory=dict)  # demo_id -> (status, steps)
+
+    def line(self) -> str:
+        return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
+                f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
+
+    def item_lines(self) -> list[str]:
+        """One line per log (`-v`): its table written or up to date, its steps."""
+        return [f"  {demo_id}: {status}, {steps} steps"
+                for demo_id, (status, steps) in self.statuses.items()]
+
+
+def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[LogSource]:
+    """RUN/logs/ plus the `extra` paths, one per demonstration id (`sas_pipe.logs.sources.
+    run_logs`, shared by every stage that reads logs); a RunDirError if there are none."""
+    return run_logs(run_dir, extra)
+
+
+@locks_run("featurize")
+def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = None,
+              engine: EngineConfig | None = None,
+              logs: Sequence[str | os.PathLike[str]] = ()) -> FeaturizeSummary:
+    """RUN/logs/ and `logs` -> RUN/features/<demo_id>.parquet. A log that fails does not stop
+    the others; after writing them, BatchError (sas_pipe.batch) names the failed logs and
+    carries this summary."""
+    cfg = cfg or FeaturizeConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = Path(run_dir)
+    sources = stage_logs(run_dir, logs)
+    library = None if cfg.all_programs else load_library(cfg.abstractions)
+    specs = program_specs(programs_for(library))
+    out_dir = ensure_writable_dir(run_dir / FEATURES_DIR)
+    remove_stale_temps(out_dir)
+    topics = dict(cfg.topics)
+    items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs)
+             for src in sources]
+    summary = FeaturizeSummary(out_dir)
+    batch = Batch("featurize")
+    for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize")):
+        done = batch.result(src.path.name, outcome)
+        if done is None:
+            stale = table_path(run_dir, src.demo_id)
+            if stale.exists():
+                # The table was made from this log as it was before (it no longer reads, or
+                # it changed): select must not go on using it without a word.
+                stale.unlink()
+                batch.fail(src.path.name, f"{outcome.error} (its old table {stale.name} was "
+                           "removed)")
+            continue
+        summary.steps += done["n_steps"]
+        summary.tables[done["demo_id"]] = done["table_digest"]
+        summary.statuses[done["demo_id"]] = (done["status"].replace("_", " "), done["n_steps"])
+        if done["status"] == "written":
+            summary.written += 1
+        else:
+            summary.up_to_date += 1
+    summary.failures = batch.failures
+    update_manifest(run_dir, "featurize", {
+        "config": cfg.to_dict(), "programs": [list(s) for s in specs],
+        "library": str(library.path) if library is not None else None,
+        "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
+        "failed": dict(batch.failures)})
+    return batch.finish(summary)

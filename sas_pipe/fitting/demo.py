@@ -1,0 +1,241 @@
+"""The map step: one demonstration's Fig. 2 statistics for every (segment, abstraction).
+
+`demo_task` is the engine's task function (top level, picklable item and result). It reads one
+feature table, checks it against the run's reference table, and returns small results: per
+(segment, abstraction) a `Stats`, per (segment, m column) the moments that decide whether
+the motor program is active, and each segment's length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe.artifacts.features import TableSpec, check_finite, read_rows, read_spec, to_array
+from sas_pipe.artifacts.segments import apply as apply_segments
+from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
+from sas_pipe.errors import InputFileError
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.stats import PolicyBand, Stats, batch_stats, segment_rewards
+
+
+@dataclass(frozen=True)
+class AbstractionPlan:
+    """One candidate space bound to the run's columns, with its basis.
+
+    basis.columns: the state (sensor columns, plus the m columns with increment actions);
+    motor_columns: the actions the policy is fitted to (a.<motor>.*, or m.<motor>.* with
+    absolute actions); level_columns: m.<motor>.*, which decide whether the program is active.
+    policy_basis: the policy's own basis (SelectConfig.policy_basis), over the same state
+    columns; None: the policy is fitted in `basis`, like the value.
+    """
+
+    name: str
+    motor: str
+    basis: Basis
+    motor_columns: tuple[str, ...]
+    level_columns: tuple[str, ...] = ()
+    policy_basis: Basis | None = None
+
+    def zero_stats(self) -> Stats:
+        """Statistics of no samples, shaped for this space's value and policy bases."""
+        return Stats.zeros(self.basis.n_basis, len(self.motor_columns),
+                           None if self.policy_basis is None else self.policy_basis.n_basis)
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What every map task needs: the reference table, the abstractions, the fit settings."""
+
+    ref_path: Path
+    ref_spec: TableSpec
+    abstractions: tuple[AbstractionPlan, ...]
+    rho: float
+    reward: str            # "segments" or "column"
+    accumulation: str      # "banded" or "dense"
+    segments_file: Path | None = None  # --segments auto: segment's segments.parquet
+    policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
+
+    @property
+    def state_columns(self) -> list[str]:
+        bases = [b for a in self.abstractions for b in (a.basis, a.policy_basis) if b is not None]
+        return list(dict.fromkeys(c for b in bases for c in b.columns))
+
+    @property
+    def motor_columns(self) -> list[str]:
+        """Every action column of some abstraction."""
+        return list(dict.fromkeys(c for a in self.abstractions for c in a.motor_columns))
+
+    @property
+    def level_columns(self) -> list[str]:
+        """Every m column of some abstraction (their moments decide eligibility)."""
+        return list(dict.fromkeys(c for a in self.abstractions for c in a.level_columns))
+
+    @property
+    def columns(self) -> list[str]:
+        return list(dict.fromkeys(self.state_columns + self.motor_columns + self.level_columns))
+
+
+@dataclass(frozen=True)
+class DemoItem:
+    path: Path
+    plan: RunPlan
+
+
+@dataclass
+class Moments:
+    """Count, mean and sum of squared deviations of one motor column (Chan et al. combine)."""
+
+    n: int = 0
+    mean: float = 0.0
+    m2: float = 0.0
+
+    @classmethod
+    def of(cls, x: np.ndarray) -> Moments:
+        if len(x) == 0:
+            return cls()
+        mu = float(x.mean())
+        return cls(len(x), mu, float(((x - mu) ** 2).sum()))
+
+    def add(self, o: Moments) -> Moments:
+        if o.n == 0:
+            return self
+        if self.n == 0:
+            self.n, self.mean, self.m2 = o.n, o.mean, o.m2
+            return self
+        n = self.n + o.n
+        delta = o.mean - self.mean
+        self.mean += delta * o.n / n
+        self.m2 += o.m2 + delta * delta * self.n * o.n / n
+        self.n = n
+        return self
+
+    @property
+    def std(self) -> float:
+        return float(np.sqrt(self.m2 / self.n)) if self.n else 0.0
+
+    @property
+    def rms(self) -> float:
+        """Root mean square about zero: sqrt(mean^2 + variance)."""
+        return float(np.sqrt(self.mean ** 2 + self.m2 / self.n)) if self.n else 0.0
+
+
+def motor_activity(moments: dict[tuple[str, str], Moments], segment: str,
+                   level_columns: tuple[str, ...],
+                   ranges: dict[str, tuple[float, float]]) -> float:
+    """How much a motor program drives in `segment`: the largest, over its command levels m,
+    of their root mean square over the segment's samples (about zero, so a steady non-zero
+    drive counts as much as a varying one) divided by the largest magnitude the level's
+    declared range allows, max(|lo|, |hi|) (1 without a declared range: the column's units).
+
+    A holding controller (the arm PID keeping a pose, the base stopped) leaves its levels at
+    noise around zero; docs/select.md has the measured gap the threshold sits in."""
+    best = 0.0
+    for c in level_columns:
+        m = moments.get((segment, c))
+        if m is None or m.n == 0:
+            continue
+        lo, hi = ranges.get(c, (-1.0, 1.0))
+        scale = max(abs(lo), abs(hi))
+        best = max(best, m.rms / scale if scale > 0 else m.rms)
+    return best
+
+
+@dataclass
+class DemoResult:
+    demo_id: str
+    path: Path
+    lengths: dict[str, int] = field(default_factory=dict)          # segment -> samples
+    segment_index: dict[str, int] = field(default_factory=dict)    # segment -> index
+    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
+    moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
+
+
+def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
+    """Read and check one table against the plan's reference table."""
+    spec = read_spec(path)
+    diff = plan.ref_spec.difference(spec)
+    if diff:
+        raise InputFileError(path, f"schema disagrees with {plan.ref_path.name} ({diff}); "
+                             "every feature table of a run must have the same columns and "
+                             "declared ranges")
+    columns = plan.columns
+    extra = [REWARD_COLUMN] if plan.reward == "column" else []
+    df = read_rows(path, columns + extra)
+    if plan.segments_file is not None:  # --segments auto: the detected segments, not the labels
+        df = apply_segments(df, pl.read_parquet(plan.segments_file)).sort("step")
+    # only a sensor may lack a reading; a motor program always has a level and a change
+    check_finite(path, df, columns + extra,
+                 nullable={c for c in columns if c.startswith(SENSOR_PREFIX)})
+    ids = df["demo_id"].unique().to_list()
+    if len(ids) > 1:
+        raise InputFileError(path, f"holds several demo_id values ({ids[:3]}); one "
+                             "demonstration per table")
+    return (ids[0] if ids else path.stem), df
+
+
+def segments_of(df: pl.DataFrame) -> list[tuple[str, int]]:
+    """(segment, segment_index) in order of first appearance by step."""
+    seen = df.select("segment", "segment_index").unique(maintain_order=True)
+    return [(s, int(i)) for s, i in seen.iter_rows()]
+
+
+class DemoArrays:
+    """One demonstration's rows as float64 arrays, column lookups by name (no per-abstraction
+    DataFrame work: converting once is most of the cost of a short segment)."""
+
+    def __init__(self, df: pl.DataFrame, plan: RunPlan):
+        self.columns = plan.columns
+        self.index = {c: i for i, c in enumerate(self.columns)}
+        self.values = to_array(df, self.columns)
+        self.segment = df["segment"].to_numpy()
+        self.reward = (df[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
+                       if plan.reward == "column" else None)
+        self.plan = plan
+
+    def segment_rows(self, segment: str) -> tuple[np.ndarray, np.ndarray]:
+        """(rows (T, n_columns), rewards (T,)) of one segment, in step order."""
+        mask = self.segment == segment
+        rows = self.values[mask]
+        r = self.reward[mask] if self.reward is not None else segment_rewards(len(rows))
+        return rows, r
+
+    def take(self, rows: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
+        return rows[:, [self.index[c] for c in columns]]
+
+
+def demo_task(item: DemoItem) -> DemoResult:
+    """Map: one demonstration -> its statistics (see module doc)."""
+    plan = item.plan
+    demo_id, df = load_demo(item.path, plan)
+    arr = DemoArrays(df, plan)
+    out = DemoResult(demo_id, item.path)
+    for segment, index in segments_of(df):
+        rows, r = arr.segment_rows(segment)
+        out.lengths[segment] = len(rows)
+        out.segment_index[segment] = index
+        for col in plan.level_columns:
+            out.moments[(segment, col)] = Moments.of(rows[:, arr.index[col]])
+        for a in plan.abstractions:
+            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
+            policy = None if a.policy_basis is None else _policy_band(a.policy_basis, arr,
+                                                                        rows, plan)
+            out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis,
+                                                       arr.take(rows, a.motor_columns), r,
+                                                       plan.rho, _method(a.basis, plan),
+                                                       plan.policy_weighting, policy)
+    return out
+
+
+def _method(basis: Basis, plan: RunPlan) -> str:
+    """The accumulation asked for, for an rbf basis; the linear basis is always dense (every
+    function is live in every sample: there is no band to exploit)."""
+    return plan.accumulation if basis.kind == "rbf" else "dense"
+
+
+def _policy_band(basis: Basis, arr: DemoArrays, rows: np.ndarray, plan: RunPlan) -> PolicyBand:
+    cols, vals = basis.band(arr.take(rows, basis.columns))
+    return PolicyBand(cols, vals, basis.n_basis, _method(basis, plan))

@@ -1,0 +1,232 @@
+"""The error after every step (the paper's Figs. 4 to 6), summed over demonstrations.
+
+Definition. The demonstrations of a segment are aligned at their *end*: with T_max the longest
+demonstration's length, sample j of a demonstration of length T_d sits at step
+k = j + (T_max - T_d), so every demonstration's last sample is at step T_max - 1 (the goal,
+which the paper's weighting emphasises). At step k the trend is the e_value of the fit from the
+statistics summed over demonstrations, each contributing Fig. 2 run over its samples up to
+step k, i.e. its first T_d - (T_max - 1 - k) samples (none if that is <= 0), with the rewards
+as logged: what Fig. 2 run online would give after that many samples, so the +1000 of the
+segment's end arrives only at the last step. The last point is therefore exactly the final
+e_value of selection.parquet. (Aligned at the end, no demonstration stops before the last
+step, which is what makes the recursion below a plain Fig. 2 recursion.)
+
+How, with memory flat in the number of demonstrations. Every Fig. 2 statistic X follows
+X^d_k = rho X^d_{k-1} + inc^d_k, and before a demonstration starts X^d = 0. So the sum
+S_k = sum_d X^d_k obeys S_k = rho S_{k-1} + Inc_k, with Inc_k the sum of the increments
+arriving at step k. One pass over the demonstrations accumulates Inc_k (a (p, p) matrix per
+step for A, a p-vector for b); the recursion gives every S_k and a batched Cholesky solve every
+error. Memory is O(T_max p^2) per abstraction, independent of the number of demonstrations; a
+trend task holds as many abstractions of one segment as fit in `trend_memory_mb`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+from scipy.linalg.blas import daxpy, dsyrk
+from scipy.linalg.lapack import dtrtrs
+
+from sas_pipe.fitting.demo import DemoArrays, RunPlan, load_demo
+from sas_pipe.model.stats import dense_from_band, ridge_for, segment_rewards
+
+
+@dataclass(frozen=True)
+class TrendItem:
+    """One trend task: a segment, some abstractions (indices into plan.abstractions)."""
+
+    segment: str
+    abstractions: tuple[int, ...]
+    t_max: int
+    paths: tuple[Path, ...]
+    plan: RunPlan
+    ridge: float
+
+
+@dataclass
+class TrendResult:
+    segment: str
+    errors: dict[str, np.ndarray]     # abstraction -> (t_max,) error per step
+    n_samples: np.ndarray             # (t_max,) samples used at each step
+
+
+def decayed_cumsum(X: np.ndarray, rho: float) -> np.ndarray:
+    """Y_k = rho Y_{k-1} + X_k along axis 0 (Y_{-1} = 0), in blocks so rho^-j cannot overflow."""
+    Y = np.empty_like(X)
+    carry = np.zeros(X.shape[1:])
+    B = 128
+    for s in range(0, len(X), B):
+        blk = X[s:s + B]
+        n = len(blk)
+        up = rho ** -np.arange(n, dtype=np.float64)
+        down = rho ** np.arange(n, dtype=np.float64)
+        shape = (n,) + (1,) * (X.ndim - 1)
+        Y[s:s + n] = (np.cumsum(blk * up.reshape(shape), axis=0) * down.reshape(shape)
+                      + rho * down.reshape(shape) * carry)
+        carry = Y[s + n - 1]
+    return Y
+
+
+DEMO_BATCH = 64  # demonstrations whose step-k outer products are summed by one matrix product
+STEP_CHUNK = 16  # steps per batched Cholesky
+
+
+def bytes_per_abstraction(t_max: int, p: int) -> int:
+    """Trend memory of one abstraction: Inc_A (t_max p^2), Inc_b, and the batch buffer."""
+    return 8 * t_max * (p * p + p + DEMO_BATCH * p)
+
+
+class TrendAccumulator:
+    """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
+
+    Inc_A[k] is the sum over the demonstrations with a sample at step k of Phi Phi^T. Rather
+    than scattering each demonstration's products one by one, up to DEMO_BATCH demonstrations
+    are buffered (their banded features only) and, for every step k, their Phi rows form a
+    (DEMO_BATCH, p) matrix D_k, and D_k^T D_k is one symmetric rank-k update per step. Only
+    the lower triangle of Inc_A (and so of S_k) is kept: the Cholesky reads nothing else.
+    """
+
+    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None):
+        """common_rewards: (t_max,) when every demonstration's reward at aligned step k is the
+        same (the default segment rewards, aligned at the end: -1, ..., -1, +999), which lets
+        Inc_b be formed from summed features alone (see errors())."""
+        self.p = p
+        self.t_max = t_max
+        self.inc_A = np.zeros((t_max, p, p))
+        self.inc_b = np.zeros((t_max, p))
+        self.common_rewards = common_rewards
+        self.phi_sum = np.zeros((t_max, p))
+        self._buffer: list[tuple[int, np.ndarray, np.ndarray]] = []
+
+    def add_demo(self, cols: np.ndarray, vals: np.ndarray, r: np.ndarray, rho: float) -> None:
+        T = cols.shape[0]
+        if T == 0:
+            return
+        p, off = self.p, self.t_max - T
+        if self.common_rewards is not None:
+            flat = (np.arange(off, self.t_max)[:, None] * p + cols).ravel()
+            self.phi_sum += np.bincount(flat, vals.ravel(),
+                                        minlength=self.t_max * p).reshape(self.t_max, p)
+        else:
+            Phi = dense_from_band(cols, vals, p)
+            # Inc_b: rho r_j z_{j-1} + r_j Phi_j, at step j + off.
+            z = decayed_cumsum(Phi, rho)
+            z_prev = np.vstack([np.zeros((1, p)), z[:-1]])
+            self.inc_b[off:] += r[:, None] * (rho * z_prev + Phi)
+        self._buffer.append((off, cols, vals))
+        if len(self._buffer) >= DEMO_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._buffer:
+            return
+        p, B = self.p, len(self._buffer)
+        first = min(off for off, _, _ in self._buffer)
+        D = np.zeros((self.t_max - first, B, p))
+        for i, (off, cols, vals) in enumerate(self._buffer):
+            T = cols.shape[0]
+            rows = np.arange(off - first, off - first + T)
+            D[rows[:, None], i, cols] = vals
+            D[rows, i, p - 1] = vals[:, -1]      # the constant (parked zeros share its column)
+        for k in range(len(D)):
+            # In-place symmetric rank-B update of the lower triangle (C order) of Inc_A[k]: the
+            # Fortran view of a C array is its transpose, so BLAS' "upper" is our lower.
+            dsyrk(1.0, D[k].T, beta=1.0, c=self.inc_A[first + k].T, trans=0, lower=0,
+                  overwrite_c=1)
+        self._buffer.clear()
+
+    def errors(self, rho: float, ridge: float) -> np.ndarray:
+        """e_value at every step; overwrites inc_A with S_k (the memory is reused).
+
+        With M = S + lam I = L L^T: w = M^-1 b and e = w'Sw - 2 w.b = -b'M^-1 b - lam |w|^2,
+        so one Cholesky factorisation and two triangular solves per step give the error. Only
+        the functions with a non-zero diagonal so far take part (the others have b = 0, so
+        w = 0 there exactly); the set only grows with k, so a chunk of steps uses its last's.
+        """
+        self.flush()
+        t_max, p = self.inc_b.shape
+        if self.common_rewards is not None:
+            # sum_d r_k (rho z^d_{k-1} + Phi^d_k) = r_k (rho Z_{k-1} + Phi_k summed), with
+            # Z the summed z (demonstrations not yet started have z = 0).
+            Z = decayed_cumsum(self.phi_sum, rho)
+            Z_prev = np.vstack([np.zeros((1, p)), Z[:-1]])
+            self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
+        # S_k = rho S_{k-1} + Inc_k, in place (Inc_A becomes S): one axpy per step.
+        flat = self.inc_A.reshape(t_max, p * p)
+        for k in range(1, t_max):
+            daxpy(flat[k - 1], flat[k], a=rho)
+        Sb_all = decayed_cumsum(self.inc_b, rho)
+        out = np.empty(t_max)
+        for s in range(0, t_max, STEP_CHUNK):
+            A = self.inc_A[s:s + STEP_CHUNK]
+            n = len(A)
+            lam = np.array([ridge_for(Ak, ridge) for Ak in A])
+            act = np.flatnonzero(np.diagonal(A[-1]) > 0)
+            if len(act) == 0:
+                out[s:s + n] = 0.0
+                continue
+            M = A[:, act[:, None], act[None, :]]
+            b = Sb_all[s:s + n][:, act]
+            ii = np.arange(len(act))
+            M[:, ii, ii] += lam[:, None]
+            try:
+                L = np.linalg.cholesky(M)
+                y, w = _triangular_solves(L, b)
+                out[s:s + n] = (-np.einsum("ki,ki->k", y, y)
+                                - lam * np.einsum("ki,ki->k", w, w))
+            except np.linalg.LinAlgError:   # not positive definite (ridge 0 on a singular S)
+                Asub = A[:, act[:, None], act[None, :]]
+                Asub = np.tril(Asub) + np.tril(Asub, -1).transpose(0, 2, 1)
+                M = Asub.copy()
+                M[:, ii, ii] += lam[:, None]
+                for j in range(n):
+                    wk = np.linalg.lstsq(M[j], b[j], rcond=None)[0]
+                    out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
+        return out
+
+
+def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """y = L^-1 b and w = L^-T y for a stack of lower-triangular L (K, p, p) and b (K, p).
+
+    LAPACK's dtrtrs once per matrix: scipy's batched solve_triangular loops in Python with
+    input validation per matrix, which cost more than the solves. L[k].T is the Fortran view of
+    the C-ordered L[k], an upper-triangular U = L^T, so L y = b is U^T y = b (trans=1) and
+    L^T w = y is U w = y, with no copy of L."""
+    y, w = np.empty_like(b), np.empty_like(b)
+    for k in range(len(L)):
+        U = L[k].T
+        y[k], info = dtrtrs(U, b[k], lower=0, trans=1)
+        w[k], info2 = dtrtrs(U, y[k], lower=0, trans=0)
+        if info or info2:
+            raise np.linalg.LinAlgError(f"dtrtrs info {info or info2}")
+    return y, w
+
+
+def trend_task(item: TrendItem) -> TrendResult:
+    """Stream every demonstration (in item.paths order) through the accumulators of
+    item.abstractions for item.segment; return the error per step."""
+    plan = item.plan
+    abst = [plan.abstractions[i] for i in item.abstractions]
+    # Default rewards aligned at the end are the same for every demonstration at each step.
+    common = segment_rewards(item.t_max) if plan.reward == "segments" else None
+    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common) for a in abst]
+    n_samples = np.zeros(item.t_max, dtype=np.int64)
+    for path in item.paths:
+        _, df = load_demo(path, plan)
+        arr = DemoArrays(df.filter(pl.col("segment") == item.segment), plan)
+        rows, r = arr.segment_rows(item.segment)
+        T = len(rows)
+        if T == 0:
+            continue
+        # samples at or before step k: max(0, T - (t_max - 1 - k))
+        n_samples += np.maximum(0, T - (item.t_max - 1 - np.arange(item.t_max)))
+        for a, acc in zip(abst, accs):
+            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
+            acc.add_demo(cols, vals, r, plan.rho)
+    errors = {}
+    for a, acc in zip(abst, accs):
+        errors[a.name] = acc.errors(plan.rho, item.ridge)
+    return TrendResult(item.segment, errors, n_samples)

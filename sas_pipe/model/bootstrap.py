@@ -1,0 +1,102 @@
+"""Stability of a segment's ranking: a bootstrap over the held-out folds' statistics.
+
+The reduce keeps at most `heldout_folds` fold sums per (segment, abstraction) and never one
+set of statistics per demonstration (memory stays flat in the number of demonstrations), so
+the bootstrap resamples folds: with K folds (K = the number of demonstrations up to
+`heldout_folds`, leave one demonstration out; otherwise demonstration i is in fold i mod K, so
+a fold is a fixed group of demonstrations), a draw takes K folds with replacement, the same
+draw for every abstraction of the segment. For each abstraction and draw:
+
+- the statistics of the draw are the folds' sums weighted by how often each was drawn, and
+  the value function is refitted to them (one solve, the run's ridge);
+- paper: the draw's in-sample e_value of that refit;
+- heldout: the out-of-bag error: the refit's weighted value error on the folds the draw left
+  out (the same samples for every abstraction of the segment, so comparable across them);
+- bic: the draw's BIC, with the residual and the weight sum of the draw and the full fit's
+  effective degrees of freedom (an eigendecomposition per draw would cost 5x the solve).
+
+An abstraction's win rate under a criterion is the fraction of draws (those where some
+eligible abstraction has a finite score) in which it scores lowest among the eligible ones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.model.criteria import bic
+from sas_pipe.model.stats import Stats, ridge_for, ridge_solve
+
+BOOT_CRITERIA = ("paper", "bic", "heldout")
+
+
+def draws(n_folds: int, n_draws: int, seed: int) -> np.ndarray:
+    """(n_draws, n_folds) multiplicities: each row a resample of the folds with replacement."""
+    rng = np.random.default_rng(seed)
+    return rng.multinomial(n_folds, np.full(n_folds, 1.0 / n_folds), size=n_draws).astype(
+        np.float64)
+
+
+@dataclass
+class _Stacked:
+    A: np.ndarray    # (K, p, p)
+    b: np.ndarray    # (K, p)
+    q: np.ndarray    # (K,)
+    sw: np.ndarray   # (K,)
+
+
+def _stack(folds: list[Stats]) -> _Stacked:
+    return _Stacked(np.stack([f.A for f in folds]), np.stack([f.b for f in folds]),
+                    np.array([f.q for f in folds]), np.array([f.sw for f in folds]))
+
+
+def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
+                ) -> dict[str, np.ndarray]:
+    """{criterion: (n_draws,) score of one abstraction in each draw} (NaN where undefined).
+
+    Draws with the same multiplicities are the same refit, so each distinct row of `mult` is
+    solved once and its scores copied to its draws: with few folds (2 demonstrations have 3
+    possible draws) that is most of the cost, and the scores are the same bits."""
+    st = _stack(folds)
+    rows, which = np.unique(mult, axis=0, return_inverse=True)
+    out = {c: np.full(len(rows), math.nan) for c in BOOT_CRITERIA}
+    for i, m in enumerate(rows):
+        A = np.tensordot(m, st.A, 1)
+        b = m @ st.b
+        if not np.trace(A) > 0:
+            continue
+        w = ridge_solve(A, b, ridge_for(A, ridge))
+        # per-fold value errors of this refit: w'A_f w - 2 w.b_f (+ q_f for the held-out sum)
+        per_fold = np.einsum("i,fij,j->f", w, st.A, w) - 2.0 * (st.b @ w)
+        e_value = float(m @ per_fold)
+        out["paper"][i] = e_value
+        out["bic"][i] = bic(e_value + float(m @ st.q), float(m @ st.q), float(m @ st.sw), edf)
+        oob = (m == 0) & (st.sw > 0)
+        if oob.any():
+            out["heldout"][i] = float((per_fold + st.q)[oob].sum())
+    return {c: v[which.reshape(-1)] for c, v in out.items()}
+
+
+def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
+              ) -> dict[str, np.ndarray]:
+    """{criterion: (n_abstractions,) win rate} from each abstraction's draw scores (None for
+    abstractions not bootstrapped: they never win). Ties go to the first in library order,
+    as in the ranking."""
+    n_ab = len(scores)
+    out = {}
+    for c in BOOT_CRITERIA:
+        rates = np.full(n_ab, math.nan)
+        rates[np.asarray(eligible, bool)] = 0.0
+        live = [i for i in range(n_ab) if eligible[i] and scores[i] is not None]
+        if live:
+            S = np.stack([scores[i][c] for i in live])            # (n_live, n_draws)
+            ok = np.isfinite(S).any(axis=0)
+            if ok.any():
+                S = np.where(np.isfinite(S), S, np.inf)[:, ok]
+                winner = np.argmin(S, axis=0)
+                counts = np.bincount(winner, minlength=len(live))
+                rates[live] = counts / ok.sum()
+        out[c] = rates
+    return out

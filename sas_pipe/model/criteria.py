@@ -1,0 +1,127 @@
+"""Per-segment ranking: eligibility, the three criteria, rank, margin and near-ties.
+
+- paper: the summed e_value (Fig. 2; lower is better).
+- bic: n ln(RSS / n) + k ln n on the value fit, with RSS = e_value + q the weighted residual,
+  n = the summed weights sum_d sum_j rho^(T_d-1-j) (the effective sample count of the weighted
+  fit) and k = the fit's effective degrees of freedom, trace of the hat matrix of the ridge
+  fit (Solution.edf). The authors' IJCAI 2009 follow-up penalises the number of basis
+  functions; here that number is ~200 for every space, and most of those functions are never
+  reached by the data, so it penalised nothing.
+- heldout: the weighted value error on held-out demonstrations, summed over folds, each fold
+  predicted by the fit to the other folds (see SelectConfig.heldout_folds), from the fold sums
+  (the training statistics of fold f are the total minus fold f: no refit from rows).
+All three rank the same samples within a segment, so they are comparable across abstractions.
+
+The same fold solves give the policy's held-out action error for each ridge of a grid
+(`heldout_scores`), from which the policy's ridge is chosen; it is weighted as the policy fit
+is (rho, or uniform when the statistics keep the policy's own).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.model.stats import Stats, evaluate, policy_error, ridge_for, ridge_solve
+
+
+def bic(rss: float, q: float, n_eff: float, k: int) -> float:
+    if n_eff <= 0:
+        return math.nan
+    # rss can round to <= 0 on an exact fit; floor it at the rounding level of q.
+    floor = max(abs(q), 1.0) * 1e-15
+    return n_eff * math.log(max(rss, floor) / n_eff) + k * math.log(n_eff)
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """Held-out errors of one (segment, abstraction) from its fold sums.
+
+    value: the value error (the heldout criterion); policy: (len(policy_ridges),) the weighted
+    squared action error of the policy fitted with each ridge of the grid; NaN where a fold
+    has no training demonstration. value_basis_policy: with a policy basis of its own and
+    `value_basis_policy=True`, the same errors of a policy in the value basis (what a run
+    without the policy basis chooses its ridge by); else None.
+    """
+
+    value: float
+    policy: np.ndarray
+    value_basis_policy: np.ndarray | None = None
+
+
+def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, ...]
+                       ) -> tuple[float, np.ndarray]:
+    """The value error on fold f and the policy's on every ridge of the grid, the policy in
+    the value basis with the value's weights (A, c, d): the value and the policy of one ridge
+    are one solve."""
+    v_err, p_err = 0.0, np.zeros(len(grid))
+    for r in dict.fromkeys((ridge, *grid)):
+        lam = ridge_for(train.A, r)
+        want_v = r == ridge
+        rhs = np.column_stack([train.b, train.c]) if want_v else train.c
+        sol = ridge_solve(train.A, rhs, lam)
+        if want_v:
+            v_err = evaluate(sol[:, 0], f)
+            sol = sol[:, 1:]
+        for g, rg in enumerate(grid):
+            if rg == r:
+                p_err[g] = policy_error(sol, f)
+    return v_err, p_err
+
+
+def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...]) -> np.ndarray:
+    """The policy's error on fold f for every ridge of the grid, from its own statistics."""
+    Ap, cp, _ = train.policy_stats()
+    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r)), f, own=True)
+                     for r in grid])
+
+
+def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
+                   policy_ridges: tuple[float, ...], value_basis_policy: bool = False
+                   ) -> HeldOut:
+    """Leave-one-fold-out: for each fold f, fit to total - f (value with `ridge`, policy with
+    every ridge of `policy_ridges`, all relative to mean(diag A) of the training sums) and
+    sum the errors on f. One solve per distinct ridge and fold.
+
+    value_basis_policy: for a policy in its own basis weighted like the value (rho), also
+    the errors of the value basis' policy, from the solves a run without the policy basis
+    makes: its value comes out of a joint solve with that policy, and so, bit for bit, does
+    this one's (at ridge 1e-8 a solve alone differs in the 8th digit)."""
+    grid = tuple(policy_ridges)
+    v_err, p_err, used = 0.0, np.zeros(len(grid)), 0
+    ref_err = np.zeros(len(grid)) if value_basis_policy else None
+    nan = HeldOut(math.nan, np.full(len(grid), math.nan),
+                  None if ref_err is None else np.full(len(grid), math.nan))
+    for f in folds:
+        if f.n == 0:
+            continue
+        train = total.minus(f)
+        if train.n_demos <= 0 or train.n <= 0:
+            return nan
+        if train.own_policy_basis and ref_err is not None:
+            v, ref = _shared_basis_fold(train, f, ridge, grid)
+            v_err += v
+            ref_err += ref
+            p_err += _own_policy_fold(train, f, grid)
+        elif train.separate_policy:   # the policy has its own statistics (uniform, or basis)
+            v_err += evaluate(ridge_solve(train.A, train.b, ridge_for(train.A, ridge)), f)
+            p_err += _own_policy_fold(train, f, grid)
+        else:
+            v, p = _shared_basis_fold(train, f, ridge, grid)
+            v_err += v
+            p_err += p
+        used += 1
+    return HeldOut(v_err, p_err, ref_err) if used else nan
+
+
+def rank_scores(scores: np.ndarray, eligible: np.ndarray) -> np.ndarray:
+    """1-based ranks among eligible rows with a finite score (ties broken by row order, which is
+    the library's order); 0 elsewhere."""
+    ok = eligible & np.isfinite(scores)
+    idx = np.flatnonzero(ok)
+    order = idx[np.argsort(scores[idx], kind="stable")]
+    ranks = np.zeros(len(scores), dtype=np.int64)
+    ranks[order] = np.arange(1, len(order) + 1)
+    return ranks

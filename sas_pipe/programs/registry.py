@@ -1,0 +1,72 @@
+"""Registries of the sensor and motor programs, by name (one registry per kind).
+
+A sensor and a motor program may share a name (`arm` is both: s.arm.* and m.arm.*), so each kind
+has its own registry. Registering a name twice is an error; a lookup that misses lists the names
+that exist.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Iterator
+
+from sas_pipe.programs.program import Program
+
+
+class Registry:
+    def __init__(self, kind: str, builtins: str | None = None) -> None:
+        self.kind = kind
+        self._programs: dict[str, type[Program]] = {}
+        self._builtins = builtins  # package whose import registers the built-in programs
+
+    def _load(self) -> None:
+        if self._builtins is not None:
+            name, self._builtins = self._builtins, None
+            importlib.import_module(name)
+
+    def register(self, cls: type[Program]) -> type[Program]:
+        """Class decorator: add a program class under its `name`."""
+        if cls.kind != self.kind:
+            raise ValueError(f"{cls.__name__} is a {cls.kind} program, not a {self.kind} program")
+        if cls.name in self._programs:
+            raise ValueError(f"{self.kind} program {cls.name!r} is already registered "
+                             f"(by {self._programs[cls.name].__qualname__})")
+        self._programs[cls.name] = cls
+        return cls
+
+    def __getitem__(self, name: str) -> type[Program]:
+        self._load()
+        try:
+            return self._programs[name]
+        except KeyError:
+            raise KeyError(f"no {self.kind} program {name!r}; known: "
+                           f"{', '.join(sorted(self._programs))}") from None
+
+    def __contains__(self, name: object) -> bool:
+        self._load()
+        return name in self._programs
+
+    def __iter__(self) -> Iterator[str]:
+        self._load()
+        return iter(self._programs)
+
+    def names(self) -> list[str]:
+        self._load()
+        return list(self._programs)
+
+    def instances(self) -> list[Program]:
+        """One instance of every program, one per binding for bound programs."""
+        self._load()
+        out: list[Program] = []
+        for cls in self._programs.values():
+            out.extend(cls(b) for b in cls.bindings) if cls.bindings else out.append(cls())
+        return out
+
+
+SENSORS = Registry("sensor", "sas_pipe.programs.sensors")
+MOTORS = Registry("motor", "sas_pipe.programs.motors")
+
+
+def all_programs() -> list[Program]:
+    """Fresh instances of every registered program (sensors first)."""
+    return SENSORS.instances() + MOTORS.instances()

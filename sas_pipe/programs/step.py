@@ -1,0 +1,88 @@
+"""The online featurizer: programs fed one control step at a time, topics routed by role.
+
+`StepFeaturizer` is what a fitted policy in the simulator uses (feed the step's messages with
+`update(topic, msg)`, then read `features()`), and the offline featurizer is a loop over a log
+that drives this same object, so both produce the same numbers for the same messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from sas_pipe.programs.program import ROLE_SEGMENT, Features, Program, Range
+
+
+class StepFeaturizer:
+    """A set of programs plus the role -> topic map that feeds them.
+
+    Per control step: `update(topic, msg)` for each of its messages, `features()`, then
+    `end_step()`. programs: program instances (from `select_programs`); topics: role -> topic.
+    """
+
+    def __init__(self, programs: Iterable[Program], topics: Mapping[str, str]) -> None:
+        self.programs = list(programs)
+        self.topics = dict(topics)
+        self._routes: dict[str, list[tuple[str, Program]]] = {}
+        for p in self.programs:
+            for role in p.roles:
+                self._routes.setdefault(self.topics[role], []).append((role, p))
+        self._segment_topic = self.topics[ROLE_SEGMENT]
+        # the programs that do something at the end of a step (motor programs)
+        self._ending = [p for p in self.programs if type(p).end_step is not Program.end_step]
+        self._columns: dict[str, Range] = {}
+        self._in_column_order = sorted(self.programs, key=lambda p: p.kind != "sensor")
+        for p in self._in_column_order:
+            self._columns.update(p.columns())
+        # Each program's values in its columns' order, one program after the other, are the
+        # row in columns() order, unless two programs share a column (the same program twice).
+        self._concatenate = (sum(len(p.columns()) for p in self.programs) == len(self._columns))
+        self.reset()
+
+    @property
+    def input_topics(self) -> dict[str, str]:
+        """topic -> role of every topic this featurizer reads (the segment clock included)."""
+        out = {self._segment_topic: ROLE_SEGMENT}
+        for topic, routes in self._routes.items():
+            out[topic] = routes[0][0]
+        return out
+
+    def columns(self) -> dict[str, Range]:
+        """Every feature column with its declared range, sensors then motors, program order."""
+        return dict(self._columns)
+
+    def reset(self) -> None:
+        for p in self.programs:
+            p.reset()
+        self.segment_index: int | None = None
+        self.segment: str | None = None
+
+    def update(self, topic: str, msg: Any) -> None:
+        """Feed one message; topics no program reads are ignored."""
+        if topic == self._segment_topic:
+            self.segment_index, self.segment = int(msg.index), str(msg.name)
+        for role, p in self._routes.get(topic, ()):
+            p.update(role, msg)
+
+    def features(self) -> Features:
+        """The current step's features, every column of `columns()` (None: no reading)."""
+        return dict(zip(self._columns, self.feature_values()))
+
+    def feature_values(self) -> list[float | None]:
+        """The current step's features as a list in `columns()` order (featurize's rows)."""
+        if self._concatenate:
+            row: list[float | None] = []
+            for p in self._in_column_order:
+                row += p.feature_values()
+            return row
+        out: Features = {}
+        for p in self.programs:
+            out.update(p.features())
+        return [out[c] for c in self._columns]
+
+    def end_step(self) -> None:
+        """Close the control step whose features were just taken: the commands sent in it
+        become the motor programs' levels in force (m) for the next step. Offline, after each
+        row; online, after the step's command messages have been fed."""
+        for p in self._ending:
+            p.end_step()

@@ -1,0 +1,110 @@
+"""A policy's output -> the motor program's command levels -> Spangle's commands.
+
+With the paper's motor programs (select's default, `actions = "increment"`) the policy
+outputs a, the change of each command level this step: the level in force m (part of the
+state, kept by the motor program from the commands sent) is integrated, m + a, and clipped to
+the command limits (the m columns' declared ranges). With `actions = "absolute"` the policy
+outputs the levels themselves, clipped likewise. Which one a fit is follows from its action
+columns (a.<program>.* or m.<program>.*).
+
+The levels drive the robot as the recorder's demonstrator does: base speed and turn, the arm
+joints' and wrist's velocities, and the gripper's opening set-point, which the gripper servo
+turns into an opening rate (constants.GRIPPER_SERVO_GAIN_PER_S). What the program does not
+command is held: the base stands still, arm joints not commanded get zero velocity (their
+velocity motors hold them), and a gripper not commanded keeps the set-point in force at the
+segment's start (so a squeeze goes on squeezing: `grasped_arm`'s "wrist and gripper hold the
+grasp").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.errors import SasPipeError
+from sas_pipe.programs.registry import MOTORS
+from sas_pipe.robot.robot import gripper_rate
+
+# motor program -> its variables' targets: ("base", 0|1) speed/turn, ("arm", i) arm DOF i
+# (3 joints + wrist), ("gripper", 0) the opening set-point.
+TARGETS: dict[str, tuple[tuple[str, int], ...]] = {
+    "navigation": (("base", 0), ("base", 1)),
+    "arm": (("arm", 0), ("arm", 1), ("arm", 2), ("arm", 3), ("gripper", 0)),
+    "grasped_arm": (("arm", 0), ("arm", 1), ("arm", 2)),
+}
+
+
+@dataclass
+class RobotCommand:
+    speed_m_s: float
+    turn_rad_s: float
+    arm_rad_s: np.ndarray     # (4,)
+    gripper_m_s: float        # the opening rate the servo sends
+    gripper_setpoint_m: float
+
+
+def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the declared ranges of `columns` (m or a columns of program `motor`)."""
+    ranges = MOTORS[motor]().columns()
+    return (np.array([ranges[c][0] for c in columns]), np.array([ranges[c][1] for c in columns]))
+
+
+class Actuator:
+    """Drives the robot with motor program `motor`'s levels.
+
+    action_columns: the fit's outputs (its `motor_columns`): the program's a columns
+    (increments) or its m columns (absolute levels), in the program's order.
+    held_gripper_setpoint_m: the gripper set-point held when the program does not command it.
+    """
+
+    def __init__(self, motor: str, action_columns: Sequence[str] | None = None,
+                 held_gripper_setpoint_m: float = 0.0):
+        if motor not in TARGETS:
+            raise SasPipeError(f"evaluate cannot drive motor program {motor!r} (it drives "
+                               f"{', '.join(TARGETS)})")
+        prog = MOTORS[motor]()
+        levels = prog.level_columns()
+        if len(levels) != len(TARGETS[motor]):
+            raise SasPipeError(f"motor program {motor!r} has {len(levels)} variables, "
+                               f"evaluate maps {len(TARGETS[motor])}")
+        actions = list(action_columns) if action_columns is not None else prog.action_columns()
+        if actions == prog.action_columns():
+            self.increments = True
+        elif actions == levels:
+            self.increments = False
+        else:
+            raise SasPipeError(f"a policy for {motor!r} must output "
+                               f"{', '.join(prog.action_columns())} (increments) or "
+                               f"{', '.join(levels)} (levels); got {', '.join(actions)}")
+        self.motor, self.level_columns, self.action_columns = motor, levels, actions
+        self.lo, self.hi = column_ranges(motor, levels)
+        self.held_gripper_setpoint_m = float(held_gripper_setpoint_m)
+
+    def next_levels(self, levels: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The levels for this step's command: m + a (increments) or u (levels), clipped to
+        the command limits; a NaN output (no basis function active) changes nothing (an
+        increment of 0) or is a level of 0."""
+        u = np.nan_to_num(np.asarray(u, float), nan=0.0)
+        raw = np.asarray(levels, float) + u if self.increments else u
+        return np.clip(raw, self.lo, self.hi)
+
+    def command(self, levels: np.ndarray, gripper_opening_m: float) -> RobotCommand:
+        """The robot command that puts `levels` in force (gripper: through its servo, from the
+        measured opening)."""
+        levels = np.clip(np.asarray(levels, float), self.lo, self.hi)
+        cmd = RobotCommand(0.0, 0.0, np.zeros(4), 0.0, self.held_gripper_setpoint_m)
+        for value, (kind, i) in zip(levels, TARGETS[self.motor]):
+            if kind == "base":
+                if i == 0:
+                    cmd.speed_m_s = float(value)
+                else:
+                    cmd.turn_rad_s = float(value)
+            elif kind == "arm":
+                cmd.arm_rad_s[i] = value
+            else:
+                cmd.gripper_setpoint_m = float(value)
+        cmd.gripper_m_s = gripper_rate(cmd.gripper_setpoint_m, gripper_opening_m)
+        return cmd
+

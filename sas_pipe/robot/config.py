@@ -1,0 +1,111 @@
+"""SpangleConfig: every parameter of one recorded episode of Spangle opening the door (the world,
+the sensors, the demonstrator), with units in the names, checked when built. The record stage's
+settings are these (`sas_pipe.record.SpangleConfig`); its own options are record()'s arguments."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, fields
+from typing import Any
+
+from sas_pipe.constants import CAMERA_HEIGHT_PX, CAMERA_WIDTH_PX
+from sas_pipe.errors import ConfigError
+from sas_pipe.settings import StageSettings, setting
+
+
+def _f(default: Any, help: str, lo: float | None = None, hi: float | None = None) -> Any:
+    """A setting (sas_pipe.settings) with the bounds __post_init__ checks."""
+    return setting(default, help[:1].upper() + help[1:] + "."
+                   + (f" In [{lo:g}, {hi:g}]." if lo is not None else ""), lo=lo, hi=hi)
+
+
+@dataclass(frozen=True)
+class SpangleConfig(StageSettings):
+    """Settings of one recording batch (and of the episodes evaluate and refine restore). Every field is validated in __post_init__."""
+
+    SECTION = "record"
+
+    control_rate_hz: float = _f(20.0, "control (and logging) rate of the demonstrator", 1.0, 240.0)
+    physics_rate_hz: float = _f(240.0, "fixed physics time step rate; a multiple of the control rate",
+                                60.0, 2000.0)
+    cameras: bool = _f(True, "render and log the stereo camera pair")
+    camera_rate_hz: float = _f(10.0, "camera frame rate; divides the control rate", 0.5, 240.0)
+    image_width_px: int = _f(CAMERA_WIDTH_PX, "camera image width", 16, 1280)
+    image_height_px: int = _f(CAMERA_HEIGHT_PX, "camera image height", 12, 960)
+    camera_vfov_deg: float = _f(70.0, "camera vertical field of view", 20.0, 120.0)
+    camera_gain_noise: float = _f(0.02, "std of the per-frame exposure gain noise (fraction)",
+                                  0.0, 0.5)
+    camera_noise_levels: float = _f(0.0, "std of per-pixel Gaussian noise, in 8-bit levels "
+                                         "(off by default: it makes every PNG ~4x larger)",
+                                    0.0, 50.0)
+    sonar_rays_per_cone: int = _f(5, "rays cast per sonar cone", 1, 32)
+    sonar_cone_deg: float = _f(20.0, "full opening angle of one sonar's cone", 0.0, 60.0)
+    sonar_noise_m: float = _f(0.01, "std of the sonar's additive range noise", 0.0, 1.0)
+    sonar_noise_frac: float = _f(0.01, "std of the sonar's range-proportional noise (fraction)",
+                                 0.0, 0.5)
+    joint_noise_rad: float = _f(0.0005, "std of joint encoder noise (rad, or m for fingers)",
+                                0.0, 0.1)
+    door_distance_m: float = _f(4.0, "mean distance from the start to the door wall", 1.5, 5.0)
+    door_distance_jitter_m: float = _f(0.15, "uniform +- jitter of the door wall distance", 0.0, 0.5)
+    door_lateral_jitter_m: float = _f(0.3, "uniform +- jitter of the door along the wall", 0.0, 0.6)
+    handle_height_m: float = _f(0.60, "mean height of the handle's pivot above the floor", 0.5, 0.7)
+    handle_height_jitter_m: float = _f(0.04, "uniform +- jitter of the handle height", 0.0, 0.05)
+    start_jitter_m: float = _f(0.3, "uniform +- jitter of the start position (x and y)", 0.0, 0.5)
+    start_yaw_jitter_rad: float = _f(0.35, "uniform +- jitter of the start heading", 0.0, 0.8)
+    command_noise_frac: float = _f(0.02, "std of white Gaussian noise added each control step to the "
+                                        "commands of the controller the demonstrator is running "
+                                        "(the base's in approach, push and traverse, the arm "
+                                        "joints' in grasp, turn and reposition), as a fraction "
+                                        "of each command's limit; logged as sent (DART)",
+                                   0.0, 0.5)
+    gripper_noise_frac: float = _f(0.0, "std of the same noise on the gripper's set-point in the "
+                                        "arm's segments (grasp, turn, reposition), as a fraction "
+                                        "of its opening range; off by default (an experiment: "
+                                        "docs/record.md, \"Command noise\")", 0.0, 0.5)
+    push_past_rad: float = _f(0.03, "the demonstrator pushes the door this far past the pass angle "
+                                   "before it lets go (the goal test stays the pass angle): the "
+                                   "margin a policy fitted to its pushes needs (docs/evaluate.md, "
+                                   "\"Why push fails\"); 0 is the demonstrator before 23 Dec; "
+                                   "past about 0.04 the fingertips slide off the panel first",
+                              0.0, 0.3)
+    min_segment_steps: int = _f(40, "minimum length of every skill segment, in control steps",
+                                1, 1000)
+    max_duration_s: float = _f(90.0, "a demonstration that has not finished by then fails",
+                               5.0, 600.0)
+    save_segment_states: bool = _f(True, "attach the simulator state at every segment start")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type in ("bool", bool):
+                if not isinstance(value, bool):
+                    raise ConfigError(f.name, value, "true or false")
+                continue
+            want_int = f.type in ("int", int)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                    want_int and not isinstance(value, int)):
+                raise ConfigError(f.name, value, "a whole number" if want_int else "a number")
+            lo, hi = f.metadata["lo"], f.metadata["hi"]
+            if not (lo <= value <= hi):
+                raise ConfigError(f.name, value, f"a value in [{lo}, {hi}]")
+        if abs(self.substeps * self.control_rate_hz - self.physics_rate_hz) > 1e-9:
+            raise ConfigError("physics_rate_hz", self.physics_rate_hz,
+                              f"a whole multiple of control_rate_hz={self.control_rate_hz}")
+        if abs(self.camera_every * self.camera_rate_hz - self.control_rate_hz) > 1e-9:
+            raise ConfigError("camera_rate_hz", self.camera_rate_hz,
+                              f"control_rate_hz={self.control_rate_hz} divided by a whole number")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return max(1, round(self.physics_rate_hz / self.control_rate_hz))
+
+    @property
+    def camera_every(self) -> int:
+        """Cameras render on control steps 0, camera_every, 2 * camera_every, ..."""
+        return max(1, round(self.control_rate_hz / self.camera_rate_hz))
+
+    def to_json(self) -> str:
+        """The log metadata's config text (sorted keys: logs compare it byte for byte)."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)

@@ -1,0 +1,95 @@
+"""Each segment's goal test, on the simulator's state and the robot's own touch and beam sensors.
+
+The conditions are the demonstrator's own (sas_pipe/robot/task.py defines each once; the
+demonstrator ends a segment exactly when its condition holds), so a test judges the task, not
+the demonstrator's route to it, and can judge any controller:
+
+| segment | goal |
+| --- | --- |
+| approach | base within APPROACH_TOL_M of the approach distance along x (`approach_goal()`), heading within APPROACH_HEADING_TOL_RAD of the door normal |
+| grasp | closed with the handle between the fingers: opening in (GRASP_MIN_OPENING_M, GRASP_CLOSED_M), the beam across the fingers broken, both pads touching |
+| turn | the latch has released (handle turned to pi/4) |
+| reposition | the arm in the push pose: fingers shut, the fingertips (in base_link's frame) at push height (PUSH_READY_HEIGHT_TOL_M), PUSH_READY_FORWARD_M ahead, and left of the base by PUSH_READY_LEFT_M past `push_min_left` (where, driven straight, they still press the panel at the pass angle) |
+| push | the door open to `pass_angle` (wide enough for the robot to pass on the traverse line) and the robot let go of it: the fingertips TIP_CLEAR_M below the open panel's free edge |
+| traverse | base TRAVERSE_PAST_M past the wall plane |
+
+`residual()` is a distance to the goal (0 when reached), for graded comparison.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sas_pipe.constants import SEGMENTS
+from sas_pipe.robot import task
+from sas_pipe.robot.episode import Episode
+from sas_pipe.robot.robot import wrap_angle
+from sas_pipe.robot.sensors import ContactSensors
+
+
+class GoalTest:
+    """`reached(ep)`: the goal holds in the state `ep` is in (call it once per control step)."""
+
+    def __init__(self, segment: str):
+        if segment not in SEGMENTS:
+            raise ValueError(f"unknown segment {segment!r}")
+        self.segment = segment
+
+    def residual(self, ep: Episode) -> float:
+        """How far from the goal (m or rad per segment; grasp: m above closed, plus 1 if the
+        beam is clear, plus 1 per pad not touching; reposition: m of fingertip distance outside
+        the push-ready box; push: rad short of the pass angle plus m of fingertips above the
+        let-go line; 0 when the goal holds)."""
+        robot, world = ep.robot, ep.world
+        pos, yaw = robot.base_pose()
+        lay = world.layout
+        if self.segment == "approach":
+            x_goal, _ = ep.demo.approach_goal()
+            return max(0.0, abs(x_goal - pos[0]) - task.APPROACH_TOL_M) + max(
+                0.0, abs(wrap_angle(-yaw)) - task.APPROACH_HEADING_TOL_RAD)
+        if self.segment == "grasp":
+            if self.reached(ep):
+                return 0.0
+            r = ContactSensors(ep.p, robot).read()
+            opening = robot.gripper_opening()
+            return (max(0.0, opening - task.GRASP_CLOSED_M + 1e-4)
+                    + max(0.0, task.GRASP_MIN_OPENING_M - opening + 1e-4)
+                    + float(not r.gripper_beam) + sum(not t for t in task.pads_touching(r)))
+        if self.segment == "turn":
+            return 0.0 if not world.latched else max(0.0, math.pi / 4 - world.handle_angle())
+        if self.segment == "reposition":
+            if self.reached(ep):
+                return 0.0
+            f, left, z = task.in_base_frame(robot, task.fingertip_point(robot))
+            out = lambda v, lo, hi: max(0.0, lo - v, v - hi)
+            return (out(float(f), *task.PUSH_READY_FORWARD_M)
+                    + out(float(left) - task.push_min_left(lay), *task.PUSH_READY_LEFT_M)
+                    + out(float(z) + task.BASE_HEIGHT_M - task.PUSH_HEIGHT_M,
+                          -task.PUSH_READY_HEIGHT_TOL_M, task.PUSH_READY_HEIGHT_TOL_M)
+                    + max(0.0, robot.gripper_opening() - task.GRASP_MIN_OPENING_M) + 1e-6)
+        if self.segment == "push":
+            if self.reached(ep):
+                return 0.0
+            angle = world.door_angle()
+            above = float(task.fingertip_point(robot)[1]) - (task.free_edge_y(lay, angle)
+                                                             - task.TIP_CLEAR_M)
+            return max(0.0, task.pass_angle(lay) - angle) + max(0.0, above) + 1e-6
+        return max(0.0, lay.wall_x_m + task.TRAVERSE_PAST_M - pos[0])
+
+    def reached(self, ep: Episode) -> bool:
+        robot, world = ep.robot, ep.world
+        lay = world.layout
+        if self.segment == "approach":
+            pos, yaw = robot.base_pose()
+            return task.approach_reached(pos[0], yaw, ep.demo.approach_goal()[0])
+        if self.segment == "grasp":
+            r = ContactSensors(ep.p, robot).read()
+            return task.grasped(robot.gripper_opening(), r.gripper_beam, task.pads_touching(r))
+        if self.segment == "turn":
+            return not world.latched
+        if self.segment == "reposition":
+            return task.push_ready(lay, task.in_base_frame(robot, task.fingertip_point(robot)),
+                                   robot.gripper_opening())
+        if self.segment == "push":
+            return task.push_done(lay, world.door_angle(), task.fingertip_point(robot))
+        return task.traversed(lay, robot.base_pose()[0][0])

@@ -1,0 +1,179 @@
+"""Spangle's sensors: the sonar ring, the gripper's touch and beam sensors, the arm's contact
+sensors and the stereo cameras. Each reads the simulator the way the real sensor would (rays,
+contact points, a rendered pinhole image) and adds the seed's noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.constants import CONTACT_SENSORS, SONAR_COUNT, SONAR_MAX_RANGE_M
+from sas_pipe.robot.robot import SENSOR_LINKS, Robot
+
+SONAR_HEIGHT_M = 0.05        # above base_link: the ring sits on the base's top edge
+SONAR_RANGE_MIN_M = 0.02
+TOUCH_THRESHOLD_N = 0.05     # a finger pad reports touch above this normal force
+RAY_MASK = 1 | 2             # rays hit moving (group 1) and static (2) bodies, never the robot (4)
+CAMERA_NEAR_M, CAMERA_FAR_M = 0.05, 8.0
+
+# optical frame (z forward, x right, y down) in a camera link (x forward, y left, z up)
+OPTICAL_IN_LINK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def sonar_directions(cfg) -> np.ndarray:
+    """(24, n_rays, 2) unit vectors in base_link's xy plane: sonar i points at 2*pi*i/24
+    counter-clockwise from forward, its rays fan across the cone."""
+    n = cfg.sonar_rays_per_cone
+    half = math.radians(cfg.sonar_cone_deg) / 2
+    offsets = np.linspace(-half, half, n) if n > 1 else np.zeros(1)
+    ang = (2 * np.pi * np.arange(SONAR_COUNT) / SONAR_COUNT)[:, None] + offsets[None, :]
+    return np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+class SonarRing:
+    """24 sonars around base_link; a reading is the nearest hit among the cone's rays."""
+
+    def __init__(self, client, robot: Robot, cfg, rng: np.random.Generator):
+        self.p, self.robot, self.cfg, self.rng = client, robot, cfg, rng
+        self.dirs = sonar_directions(cfg)
+
+    def read(self) -> np.ndarray:
+        """(24,) ranges in m from base_link's origin; +inf where nothing echoes within range."""
+        pos, rot = self.robot.link_matrix("base_link")
+        origin = pos + rot[:, 2] * SONAR_HEIGHT_M
+        d = self.dirs.reshape(-1, 2)
+        world_dirs = d[:, :1] * rot[:, 0] + d[:, 1:] * rot[:, 1]
+        ends = origin + world_dirs * SONAR_MAX_RANGE_M
+        hits = self.p.rayTestBatch([origin.tolist()] * len(ends), ends.tolist(),
+                                   collisionFilterMask=RAY_MASK)
+        frac = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
+        true = (frac * SONAR_MAX_RANGE_M).reshape(SONAR_COUNT, -1).min(axis=1)
+        sigma = self.cfg.sonar_noise_m + self.cfg.sonar_noise_frac * np.where(
+            np.isfinite(true), true, 0.0)
+        noisy = true + self.rng.normal(0.0, 1.0, SONAR_COUNT) * sigma
+        noisy = np.where(np.isfinite(true), np.clip(noisy, SONAR_RANGE_MIN_M, None), np.inf)
+        return np.where(noisy > SONAR_MAX_RANGE_M, np.inf, noisy)
+
+
+@dataclass
+class ContactReading:
+    gripper_touch: bool
+    gripper_beam: bool
+    in_contact: list[bool]      # one per CONTACT_SENSORS
+    normal_force_n: list[float]
+
+
+class ContactSensors:
+    """Touch on the finger pads, a light beam across the fingers, collision sensors on the arm."""
+
+    def __init__(self, client, robot: Robot):
+        self.p, self.robot = client, robot
+        self.links = [robot.link[SENSOR_LINKS[name]] for name in CONTACT_SENSORS]
+
+    def _force(self, link: int) -> float:
+        # contacts with anything but Spangle itself (PyBullet reports each pair once per body)
+        return float(sum(c[9] for c in self.p.getContactPoints(bodyA=self.robot.body,
+                                                                  linkIndexA=link)
+                         if c[2] != self.robot.body))
+
+    def beam(self) -> bool:
+        """True if something lies between the fingers, across their mid-length.
+
+        The emitter and receiver sit 3 mm inside the pads, so an object clamped between the
+        pads is crossed by the ray from outside it (a ray starting inside a shape misses it)."""
+        (pl, rl), (pr, rr) = (self.robot.link_matrix("finger_left_link"),
+                              self.robot.link_matrix("finger_right_link"))
+        a = pl + rl[:, 0] * 0.03 + rl[:, 2] * 0.003     # left pad inner face is its z = 0
+        b = pr + rr[:, 0] * 0.03 - rr[:, 2] * 0.003
+        if np.linalg.norm(b - a) < 0.008:                 # fingers shut: nothing can be between
+            return False
+        hit = self.p.rayTestBatch([a.tolist()], [b.tolist()], collisionFilterMask=RAY_MASK)[0]
+        return hit[0] >= 0
+
+    def read(self) -> ContactReading:
+        forces = [self._force(link) for link in self.links]
+        in_contact = [f > TOUCH_THRESHOLD_N for f in forces]
+        fingers = [CONTACT_SENSORS.index("finger_left"), CONTACT_SENSORS.index("finger_right")]
+        return ContactReading(gripper_touch=any(in_contact[i] for i in fingers),
+                              gripper_beam=self.beam(), in_contact=in_contact,
+                              normal_force_n=forces)
+
+
+@dataclass(frozen=True)
+class Pinhole:
+    """The pinhole every camera renders with (OpenCV convention: pixel centres at integers)."""
+
+    width_px: int
+    height_px: int
+    vfov_deg: float
+
+    @property
+    def f_px(self) -> float:
+        return (self.height_px / 2) / math.tan(math.radians(self.vfov_deg) / 2)
+
+    @property
+    def K(self) -> np.ndarray:
+        # OpenGL's viewport maps NDC -1..1 to pixel edges 0..W: the centre is at W/2 - 0.5
+        return np.array([[self.f_px, 0.0, self.width_px / 2 - 0.5],
+                         [0.0, self.f_px, self.height_px / 2 - 0.5], [0.0, 0.0, 1.0]])
+
+    def projection_matrix(self, client) -> list[float]:
+        return client.computeProjectionMatrixFOV(self.vfov_deg, self.width_px / self.height_px,
+                                                 CAMERA_NEAR_M, CAMERA_FAR_M)
+
+
+class StereoCamera:
+    """The two head cameras; renders RGB with PyBullet's TinyRenderer (CPU, deterministic)."""
+
+    def __init__(self, client, robot: Robot, cfg, rng: np.random.Generator):
+        self.p, self.robot, self.cfg, self.rng = client, robot, cfg, rng
+        self.pinhole = Pinhole(cfg.image_width_px, cfg.image_height_px, cfg.camera_vfov_deg)
+        self.proj = self.pinhole.projection_matrix(client)
+
+    def floor_start_x(self) -> float:
+        """Smallest world x of floor either camera can see (the frustum's downward edges
+        meet the floor there), less a margin; -inf if a camera faces backwards."""
+        ph = self.pinhole
+        k_inv = np.linalg.inv(ph.K)
+        corners = np.array([[-0.5, -0.5, 1.0], [ph.width_px - 0.5, -0.5, 1.0],
+                            [-0.5, ph.height_px - 0.5, 1.0],
+                            [ph.width_px - 0.5, ph.height_px - 0.5, 1.0]]) @ k_inv.T
+        xs = []
+        for side in ("left", "right"):
+            pos, rot = self.optical_pose(side)
+            rays = corners @ rot.T
+            # The visible floor is the polygon where the frustum meets the floor plane; its
+            # smallest x is at a corner ray that goes down, or (if a corner ray points back,
+            # -x) unbounded: then draw the whole floor.
+            if np.any(rays[:, 0] <= 0.0):
+                return -np.inf
+            xs += [pos[0] + ray[0] * (-pos[2] / ray[2]) for ray in rays if ray[2] < -1e-9]
+        return float(min(xs)) - 0.05 if xs else np.inf
+
+    def optical_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """(position, 3x3 rotation) of the camera's optical frame in the world."""
+        pos, rot = self.robot.link_matrix(f"camera_{side}")
+        return pos, rot @ OPTICAL_IN_LINK
+
+    def render(self, side: str) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image, with the seed's pixel noise."""
+        pos, rot = self.optical_pose(side)
+        # optical z forward, y down: look along z, up is -y
+        view = self.p.computeViewMatrix(pos.tolist(), (pos + rot[:, 2]).tolist(),
+                                        (-rot[:, 1]).tolist())
+        w, h = self.pinhole.width_px, self.pinhole.height_px
+        _, _, rgba, _, _ = self.p.getCameraImage(w, h, view, self.proj, shadow=0,
+                                                 lightDirection=[0.4, 0.3, 1.0],
+                                                 renderer=self.p.ER_TINY_RENDERER,
+                                                 flags=self.p.ER_NO_SEGMENTATION_MASK)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        if self.cfg.camera_gain_noise > 0:   # exposure jitter: the whole frame at once
+            gain = 1.0 + self.rng.normal(0.0, self.cfg.camera_gain_noise)
+            rgb = np.clip(rgb * gain, 0, 255).astype(np.uint8)
+        if self.cfg.camera_noise_levels > 0:
+            noise = self.rng.normal(0.0, self.cfg.camera_noise_levels, rgb.shape)
+            rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
+        return rgb
