@@ -4,7 +4,7 @@ gives each default and its reason)."""
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
@@ -18,95 +18,97 @@ from sas_pipe.segment.viterbi import (
     ChangepointSettings,
 )
 from sas_pipe.select.basis import DEFAULT_CUTOFF_WIDTHS, DEFAULT_WIDTH_SPACINGS
+from sas_pipe.settings import StageSettings, setting
 
 REWARDS = ("task", "column")
 MERGE_ON = ("abstraction", "motor")
 
 
 @dataclass(frozen=True)
-class SegmentConfig:
-    """Settings of `segment`.
+class SegmentConfig(StageSettings):
+    """Settings of `segment` (each field's help is its metadata: `sas-pipe segment --help`;
+    docs/segment.md gives each default and its reason)."""
 
-    features_dir: feature tables to read (default RUN/features).
-    abstractions: abstraction library TOML (default: the packaged 20); one model per entry.
-    n_rbf: RBF budget per model (select's basis with a smaller budget: docs/segment.md).
-    width_spacings, cutoff_widths: as select's basis.
-    reward: "task" (-1 a step, goal_reward more on the demonstration's last step) or
-        "column" (the table's reward column).
-    goal_reward: the task's goal reward (reward="task").
-    max_particles: changepoint hypotheses kept per step (the particle filter's bound).
-    min_segment_steps: no segment is shorter (control steps).
-    expected_segment_steps: mean of the geometric prior on segment length (control steps).
-    weight_precision, constant_precision: prior precision of the basis weights, in units of
-        the inverse noise variance (the constant's is near zero: a free offset).
-    noise_shape, noise_scale: inverse-gamma prior of the return's noise variance (reward^2).
-    motor_noise_scale: the same for a motor column scaled by its declared range (shape is
-        noise_shape); with motor_variance="known", the noise variance itself.
-    motor_variance: "segment" (each segment's motor columns have their own noise variance,
-        integrated out under the inverse-gamma prior), "known" (every motor column's noise
-        variance is motor_noise_scale, in every segment) or "known-idle" (only an idle
-        program's columns have the known variance): extensions, docs/segment.md,
-        "push->traverse".
-    motor: motor evidence, the extension: "none" (CST as published), "active" (the segment's
-        program may drive, others idle) or "policy" (its program's commands regressed on the
-        model's basis, others idle).
-    merge_min_log_bf: segments of two demonstrations may join one skill only when they share
-        the abstraction and the log Bayes factor of one joint fit over two separate ones
-        exceeds this (default -inf: no threshold, the Bayes factor only ranks the candidate
-        alignments; docs/segment.md, "Merging", says why).
-    merge_on: "abstraction" (CST: only segments of the same abstraction share a skill) or
-        "motor" (an extension: the same motor program suffices).
-    consolidate: after the search, merge adjacent segments of a demonstration that one fit
-        explains (an extension, consolidate.py): "none", "return" (a changepoint is kept only
-        when the return's evidence supports it, CST's value-function criterion) or "total"
-        (return and motor evidence together).
-    consolidate_min_log_bf: a changepoint is kept only when its log Bayes factor (the split
-        against one segment) is at least this (nats).
-    same_program_penalty: an extra log-prior cost (nats, >= 0) of a changepoint whose new
-        segment's model has the same motor program as the previous segment's model (an
-        extension: changing skill inside one controller should need more evidence than
-        switching controllers; docs/segment.md, "Same-program penalty"). 0: CST's prior.
-    driver_penalty: an extra log-prior cost (nats, >= 0) of a changepoint whose segments on
-        either side have the same driving set: the programs (driver_unit "program") or the
-        single command levels ("column") whose levels drive in the segment by select's
-        activity rule, read from the commands, not from the model that explains the segment
-        (an extension; docs/segment.md, "a penalty on the driving program"). 0: off. Not
-        together with same_program_penalty.
-    driver_unit: "program" or "column" (above).
-    driver_active_frac: a group drives in a segment when the largest root mean square about
-        zero of its levels, over max(|lo|, |hi|) of their declared range, exceeds this
-        (select's motor_active_frac and its default, docs/select.md "Eligibility").
-    driver_idle: "set" (a segment in which nothing drives has the empty driving set, a set
-        like any other) or "penalised" (a changepoint next to such a segment costs
-        driver_penalty too: nothing drives there, so it is no skill of its own).
-    """
+    SECTION = "segment"
 
-    features_dir: Path | None = None
-    abstractions: Path | None = None
-    n_rbf: int = 40
-    width_spacings: float = DEFAULT_WIDTH_SPACINGS
-    cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS
-    reward: str = "task"
-    goal_reward: float = 1000.0
-    max_particles: int = 30
-    min_segment_steps: int = 10
-    expected_segment_steps: float = 200.0
-    weight_precision: float = 1e-4
-    constant_precision: float = 1e-8
-    noise_shape: float = 1.0
-    noise_scale: float = 1.0
-    motor_noise_scale: float = 1e-4
-    motor: str = "policy"
-    motor_variance: str = "segment"
-    merge_min_log_bf: float = float("-inf")
-    merge_on: str = "motor"
-    consolidate: str = "none"
-    consolidate_min_log_bf: float = 0.0
-    same_program_penalty: float = 0.0
-    driver_penalty: float = 0.0
-    driver_unit: str = "program"
-    driver_active_frac: float = 0.05
-    driver_idle: str = "set"
+    features_dir: Path | None = setting(
+        None, "Feature tables to read (default RUN_DIR/features).", option="--features",
+        aliases=("--features-dir",))
+    abstractions: Path | None = setting(
+        None, "Abstraction library TOML (default: the packaged 20); one model each.")
+    n_rbf: int = setting(
+        40, "RBF budget per model, shared equally by its sensor variables (plus one "
+        "constant): the same setting as select's n_rbf (Basis.rbf's budget), with a smaller "
+        "default than select's 200 because the search costs O(N^2) per hypothesis, model and "
+        "step (docs/segment.md).")
+    width_spacings: float = setting(
+        DEFAULT_WIDTH_SPACINGS, "RBF standard deviation, in centre spacings (as select's).")
+    cutoff_widths: float = setting(
+        DEFAULT_CUTOFF_WIDTHS, "RBFs are truncated to zero beyond this many standard "
+        "deviations (as select's).")
+    reward: str = setting(
+        "task", "task: -1 a step and --goal-reward more on the demonstration's last step; "
+        "column: the table's reward column.", choices=REWARDS)
+    goal_reward: float = setting(
+        1000.0, "The task's goal reward (--reward task).")
+    max_particles: int = setting(
+        30, "Changepoint hypotheses kept per step (the particle filter's bound).",
+        option="--particles", aliases=("--max-particles",))
+    min_segment_steps: int = setting(10, "No segment is shorter (control steps).")
+    expected_segment_steps: float = setting(
+        200.0, "Mean of the geometric prior on segment length (control steps).")
+    weight_precision: float = setting(
+        1e-4, "Prior precision of the basis weights, in units of the inverse noise variance.")
+    constant_precision: float = setting(
+        1e-8, "Prior precision of the constant, in units of the inverse noise variance (near "
+        "zero: a free offset).")
+    noise_shape: float = setting(
+        1.0, "Shape of the inverse-gamma prior of the noise variance (the return's, and the "
+        "motor columns').")
+    noise_scale: float = setting(
+        1.0, "Scale of the inverse-gamma prior of the return's noise variance (reward^2).")
+    motor_noise_scale: float = setting(
+        1e-4, "Prior scale (--motor-variance segment) or variance (known) of the motor "
+        "columns' noise, in their declared range's units squared.")
+    motor: str = setting(
+        "policy", "Motor evidence, the extension: none (CST as published), active (the "
+        "segment's program may drive, others idle) or policy (its program's commands "
+        "regressed on the model's basis, others idle); docs/segment.md.", choices=MOTOR_MODES)
+    motor_variance: str = setting(
+        "segment", "The motor columns' noise variance: per segment, integrated out (segment), "
+        "or known, --motor-noise-scale, for every column (known) or an idle program's only "
+        "(known-idle); docs/segment.md, push->traverse.", choices=MOTOR_VARIANCES)
+    merge_min_log_bf: float = setting(
+        float("-inf"), "Segments of two demonstrations join one skill only when the log "
+        "Bayes factor of one joint fit over two separate ones exceeds this (-inf: no "
+        "threshold, the Bayes factor only ranks the alignments; docs/segment.md, "
+        "\"Merging\").")
+    merge_on: str = setting(
+        "motor", "Segments of several demonstrations share a skill when their abstraction "
+        "(CST) or only their motor program is the same.", choices=MERGE_ON)
+    consolidate: str = setting(
+        "none", "After the search, merge adjacent segments whose split the return's (return) "
+        "or the return's and motor evidence together (total) does not support by "
+        "--consolidate-min-log-bf nats; none: keep every changepoint.", choices=CONSOLIDATE)
+    consolidate_min_log_bf: float = setting(
+        0.0, "A changepoint is kept only when its log Bayes factor (the split against one "
+        "segment) is at least this (nats).")
+    same_program_penalty: float = setting(
+        0.0, "Extra prior cost (nats) of a changepoint that keeps the motor program (the new "
+        "segment's model drives the same program as the previous one's); 0: CST's prior.")
+    driver_penalty: float = setting(
+        0.0, "Extra prior cost (nats) of a changepoint whose segments on either side have the "
+        "same driving set (read from the commands, not the model); 0: off. Not together with "
+        "--same-program-penalty.")
+    driver_unit: str = setting(
+        "program", "The driving set is made of motor programs or of single command levels.",
+        choices=DRIVER_UNITS)
+    driver_active_frac: float = setting(
+        0.05, "A level drives in a segment when its RMS over max(|lo|, |hi|) of its range "
+        "exceeds this (select's motor_active_frac rule).")
+    driver_idle: str = setting(
+        "set", "A segment in which nothing drives: its own (empty) driving set, or penalised "
+        "(a changepoint next to it costs --driver-penalty too).", choices=DRIVER_IDLE)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_rbf, int) and self.n_rbf >= 2):
@@ -179,7 +181,3 @@ class SegmentConfig:
                                    float(self.same_program_penalty),
                                    float(self.driver_penalty), float(self.driver_active_frac),
                                    self.driver_idle)
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in d.items()}
