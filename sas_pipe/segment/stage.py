@@ -32,7 +32,7 @@ from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import merge_adjacent
 from sas_pipe.segment.merge import ChainMerger, SegmentStats
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
-from sas_pipe.segment.viterbi import FoundSegment, segment_demo, segment_demo_driver
+from sas_pipe.segment.viterbi import FoundSegment, segment_demo
 from sas_pipe.select.tables import feature_tables
 
 SEGMENTATION_DIR = "segmentation"
@@ -112,9 +112,9 @@ def demo_task(item: DemoItem) -> int:
 
 def search(d: DemoData, R: np.ndarray, cfg: SegmentConfig) -> list[FoundSegment]:
     """The MAP segmentation of one loaded demonstration with cfg's changepoint prior."""
-    if cfg.driver_penalty:
-        return segment_demo_driver(R, d.features, d.precisions, cfg.changepoints, d.levels,
-                                   d.driver_groups(cfg.driver_unit), d.motor, d.own)
+    if cfg.driver_penalty:   # the driving-set prior, from the command levels
+        return segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
+                            levels=d.levels, groups=d.driver_groups(cfg.driver_unit))
     return segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
                         d.program)
 

@@ -24,6 +24,10 @@ explain the motor command columns. Under model q the columns of q's motor progra
 `policy`: regressed on q's basis (the skill's policy), or `active`: free of the state (one
 constant per segment); every other program's columns are zero-mean noise (the program is idle).
 The column sets are the same under every model, so the evidences stay comparable.
+
+The extensions' priors on neighbouring segments (a changepoint that keeps the motor program,
+or the driving set, costs a penalty more) change only how MAP[t] is kept and extended: one
+search, `segment_demo`, with the prior as a small strategy (`_ProgramPrior`, `_DriverPrior`).
 """
 
 from __future__ import annotations
@@ -90,7 +94,6 @@ def _log_geometric(length: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray
     return log_g, log_survive
 
 
-
 def _targets(y: np.ndarray, motor: np.ndarray | None, own, cfg) -> np.ndarray:
     """The regression targets of every model: the return, and the motor columns when the
     motor evidence is on."""
@@ -100,110 +103,154 @@ def _targets(y: np.ndarray, motor: np.ndarray | None, own, cfg) -> np.ndarray:
         raise ValueError("motor evidence needs the motor columns and their owners")
     return np.column_stack([y, motor])
 
+
 def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: ChangepointSettings,
                  motor: np.ndarray | None = None, own: np.ndarray | None = None,
-                 program: np.ndarray | None = None) -> list[FoundSegment]:
+                 program: np.ndarray | None = None, levels: np.ndarray | None = None,
+                 groups: list[np.ndarray] | None = None) -> list[FoundSegment]:
     """MAP segmentation of one demonstration.
 
     y: (T,) the return; phi: (Q, T, N) each model's features (zero-padded to N);
     lam: (Q, N) prior precisions; motor: (T, C) scaled motor columns and own: (Q, C) bool,
-    which columns belong to model q's program (needed when cfg.motor != "none");
-    program: (Q,) int, model q's motor program (any integer labels; needed when
-    cfg.same_program_penalty != 0).
+    which columns belong to model q's program (needed when cfg.motor != "none").
     Returns the segments in step order.
 
-    With the same-program penalty the prior of a segmentation depends on the programs of
-    neighbouring segments, so MAP[t] is kept per program of the segment that ends at t-1
-    (MAP[t, p]; column P is the start, t = 0, which has no previous program), and a particle
-    started at s holds, for every program p' its segment's model may have, the best prefix
-    max_p MAP[s, p] - penalty [p == p'] (and which p gave it). The recursion is then exact
-    over (step, program) states; only the particle bound prunes, as without the penalty.
-    With penalty 0 every prefix is max_p MAP[s, p], the single MAP[s] of the search without
-    it, so the output is the same.
+    The changepoint prior, the one difference between the searches (a small strategy):
+    - without `levels`, the same-program penalty (`_ProgramPrior`): program: (Q,) int, model
+      q's motor program (any integer labels; needed when cfg.same_program_penalty != 0);
+    - with `levels`, the driving-set penalty, cfg.driver_penalty (`_DriverPrior`; docs/
+      segment.md, "Extension: a penalty on the driving program"): levels: (T, C) the command
+      levels scaled by max(|lo|, |hi|); groups: the column indices of each group (at most 62).
+    Either prior keeps MAP[t] per state of the segment ending at t-1 (its program, or its
+    driving set), each with a back-pointer (start, model, the state at the start it extends,
+    evidence); at penalty 0 either is the single-MAP search exactly. Only the particle bound
+    prunes.
     """
-    if cfg.driver_penalty != 0:
-        raise ValueError("the driving-program penalty needs segment_demo_driver (and the "
-                         "command levels)")
     T = len(y)
     Q = phi.shape[0]
     targets = _targets(y, motor, own, cfg)
-    penalty = cfg.same_program_penalty
-    if program is None:
-        if penalty != 0:
-            raise ValueError("the same-program penalty needs each model's motor program")
-        program = np.zeros(Q, dtype=np.int64)
-    _, prog = np.unique(np.asarray(program), return_inverse=True)   # programs 0..P-1
-    prog = prog.reshape(-1)
-    if len(prog) != Q:
-        raise ValueError(f"program has {len(prog)} entries for {Q} models")
-    P = int(prog.max()) + 1
-    members = [np.flatnonzero(prog == p) for p in range(P)]
-    C = targets.shape[1]
     K = cfg.max_particles
+    if levels is not None:
+        if cfg.same_program_penalty != 0:
+            raise ValueError("the driving-set and same-program penalties do not go together")
+        prior: _ProgramPrior | _DriverPrior = _DriverPrior(T, K, cfg, levels, groups)
+    elif cfg.driver_penalty != 0:
+        raise ValueError("the driving-program penalty needs the command levels (levels=, "
+                         "groups=)")
+    else:
+        prior = _ProgramPrior(T, Q, K, cfg.same_program_penalty, program)
+    C = targets.shape[1]
     run = RunningEvidence(lam, C, K)
     p_end = 1.0 / cfg.expected_segment_steps
     log_pq = -math.log(Q)
-    MAP = np.full((T + 1, P + 1), -np.inf)   # column P: the start (no previous segment)
-    MAP[0, P] = 0.0
-    order = np.full((T + 1, P + 1), np.iinfo(np.int64).max)   # tie-break: first (k, q) found
-    order[0, P] = 0
-    back_start = np.full((T + 1, P), -1, dtype=np.int64)
-    back_model = np.full((T + 1, P), -1, dtype=np.int64)
-    back_prev = np.full((T + 1, P), -1, dtype=np.int64)       # previous segment's program
-    back_ev = np.full((T + 1, P), np.nan)
+    W = prior.width
+    back_start = np.full((T + 1, W), -1, dtype=np.int64)
+    back_model = np.full((T + 1, W), -1, dtype=np.int64)
+    back_from = np.full((T + 1, W), -1, dtype=np.int64)   # the state at the start it extends
+    back_ev = np.full((T + 1, W), np.nan)
     starts = np.full(K, -1, dtype=np.int64)   # each slot's segment start; -1: free
     weight = np.full(K, -np.inf)              # each slot's particle weight after the last step
     sums = np.zeros((K, C))                   # each slot's sum of every target ("active")
-    prefix = np.full((K, P), -np.inf)         # each slot's best prefix per program of its model
-    prev = np.full((K, P), -1, dtype=np.int64)  # the previous program that gave it
-    same = np.zeros((P + 1, P))
-    same[np.arange(P), np.arange(P)] = penalty
     for t in range(T):
-        if np.isfinite(MAP[t]).any():  # a segment can only start where the previous one may end
+        if prior.can_start(t):  # a segment can only start where the previous one may end
             # The new hypothesis takes a free slot, or the slot of the worst particle (the
             # bound on the hypotheses kept: the best K survive).
             free = np.flatnonzero(starts < 0)
             slot = int(free[0]) if len(free) else int(np.argmin(weight))
             run.reset(slot)
             starts[slot], sums[slot] = t, 0.0
-            # Ties between previous programs go to the one found first (the single-MAP
-            # search's argmax), so penalty 0 gives its back-pointers exactly.
-            cand = MAP[t][:, None] - same                             # (P + 1, P)
-            best = cand.max(axis=0)
-            tied = np.where(cand == best, order[t][:, None], np.iinfo(np.int64).max)
-            prev[slot] = np.argmin(tied, axis=0)
-            prefix[slot] = best
+            prior.start(slot, t)
         run.update(phi[:, t, :], targets[t])
         sums += targets[t]
         live = starts >= 0
-        ev = _log_evidence(run, sums, cfg, own)                      # (K, Q)
+        prefix = prior.prefixes(t, starts, run.n)                      # (K, Q) or (K, 1)
+        ev = _log_evidence(run, sums, cfg, own)                         # (K, Q)
         length = (t - starts + 1).astype(np.float64)
         log_g, log_survive = _log_geometric(length, p_end)
-        base = np.where(live[:, None], ev + log_pq + prefix[:, prog], -np.inf)
+        base = np.where(live[:, None], ev + log_pq + prefix, -np.inf)
         end = np.where((length >= cfg.min_segment_steps)[:, None], base + log_g[:, None], -np.inf)
-        for p, cols in enumerate(members):
-            sub = end[:, cols]
-            flat = int(np.argmax(sub))
-            k, j = np.unravel_index(flat, sub.shape)
-            if np.isfinite(sub[k, j]):
-                q = int(cols[j])
-                MAP[t + 1, p] = sub[k, j]
-                order[t + 1, p] = k * Q + q
-                back_start[t + 1, p], back_model[t + 1, p] = starts[k], q
-                back_prev[t + 1, p], back_ev[t + 1, p] = prev[k, p], ev[k, q]
+        for j, k, q, frm in prior.ends(t, end):
+            back_start[t + 1, j], back_model[t + 1, j] = starts[k], q
+            back_from[t + 1, j], back_ev[t + 1, j] = frm, ev[k, q]
         weight = np.where(live, base.max(axis=1) + log_survive, -np.inf)
-    if not np.isfinite(MAP[T]).any():
+    if not prior.can_start(T):
         raise ValueError(f"{T} steps is shorter than the minimum segment "
                          f"({cfg.min_segment_steps} steps)")
     out = []
-    t = T
-    best = MAP[T, :P].max()
-    p = int(np.argmin(np.where(MAP[T, :P] == best, order[T, :P], np.iinfo(np.int64).max)))
+    t, j = T, prior.last(T)
     while t > 0:
-        s = int(back_start[t, p])
-        out.append(FoundSegment(s, t - 1, int(back_model[t, p]), float(back_ev[t, p])))
-        t, p = s, int(back_prev[t, p])
+        s = int(back_start[t, j])
+        out.append(FoundSegment(s, t - 1, int(back_model[t, j]), float(back_ev[t, j])))
+        t, j = s, int(back_from[t, j])
     return out[::-1]
+
+
+class _ProgramPrior:
+    """The changepoint prior with the same-program penalty: a changepoint whose new segment's
+    model has the same motor program as the previous segment's costs `penalty` more.
+
+    MAP[t] is kept per program of the segment that ends at t-1 (MAP[t, p]; column P is the
+    start, t = 0, which has no previous program), and a particle started at s holds, for every
+    program p' its segment's model may have, the best prefix max_p MAP[s, p] - penalty
+    [p == p'] (and which p gave it). The recursion is then exact over (step, program) states.
+    With penalty 0 every prefix is max_p MAP[s, p], the single MAP[s] of the search without
+    it, so the output is the same."""
+
+    def __init__(self, T: int, Q: int, K: int, penalty: float,
+                 program: np.ndarray | None) -> None:
+        if program is None:
+            if penalty != 0:
+                raise ValueError("the same-program penalty needs each model's motor program")
+            program = np.zeros(Q, dtype=np.int64)
+        _, prog = np.unique(np.asarray(program), return_inverse=True)   # programs 0..P-1
+        self.prog = prog.reshape(-1)
+        if len(self.prog) != Q:
+            raise ValueError(f"program has {len(self.prog)} entries for {Q} models")
+        P = self.width = int(self.prog.max()) + 1
+        self.Q = Q
+        self.members = [np.flatnonzero(self.prog == p) for p in range(P)]
+        self.MAP = np.full((T + 1, P + 1), -np.inf)   # column P: the start (no previous segment)
+        self.MAP[0, P] = 0.0
+        self.order = np.full((T + 1, P + 1), np.iinfo(np.int64).max)  # ties: first (k, q) found
+        self.order[0, P] = 0
+        self.prefix = np.full((K, P), -np.inf)    # each slot's best prefix per program of its model
+        self.prev = np.full((K, P), -1, dtype=np.int64)   # the previous program that gave it
+        self.same = np.zeros((P + 1, P))
+        self.same[np.arange(P), np.arange(P)] = penalty
+
+    def can_start(self, t: int) -> bool:
+        return bool(np.isfinite(self.MAP[t]).any())
+
+    def start(self, slot: int, t: int) -> None:
+        # Ties between previous programs go to the one found first (the single-MAP search's
+        # argmax), so penalty 0 gives its back-pointers exactly.
+        cand = self.MAP[t][:, None] - self.same                           # (P + 1, P)
+        best = cand.max(axis=0)
+        tied = np.where(cand == best, self.order[t][:, None], np.iinfo(np.int64).max)
+        self.prev[slot] = np.argmin(tied, axis=0)
+        self.prefix[slot] = best
+
+    def prefixes(self, t: int, starts: np.ndarray, n: np.ndarray) -> np.ndarray:
+        return self.prefix[:, self.prog]
+
+    def ends(self, t: int, end: np.ndarray) -> list[tuple[int, int, int, int]]:
+        """MAP[t + 1, p] for every program p: (p, slot, model, the previous program)."""
+        out = []
+        for p, cols in enumerate(self.members):
+            sub = end[:, cols]
+            k, j = np.unravel_index(int(np.argmax(sub)), sub.shape)
+            if np.isfinite(sub[k, j]):
+                q = int(cols[j])
+                self.MAP[t + 1, p] = sub[k, j]
+                self.order[t + 1, p] = k * self.Q + q
+                out.append((p, int(k), q, int(self.prev[k, p])))
+        return out
+
+    def last(self, T: int) -> int:
+        P = self.width
+        best = self.MAP[T, :P].max()
+        return int(np.argmin(np.where(self.MAP[T, :P] == best, self.order[T, :P],
+                                      np.iinfo(np.int64).max)))
 
 
 def _log_evidence(run: RunningEvidence, sums: np.ndarray, cfg: ChangepointSettings,
@@ -245,109 +292,79 @@ def driver_signatures(ssq: np.ndarray, n: np.ndarray, groups: list[np.ndarray],
     return sig
 
 
-def segment_demo_driver(y: np.ndarray, phi: np.ndarray, lam: np.ndarray,
-                        cfg: ChangepointSettings, levels: np.ndarray,
-                        groups: list[np.ndarray], motor: np.ndarray | None = None,
-                        own: np.ndarray | None = None) -> list[FoundSegment]:
-    """MAP segmentation with the driving-program penalty (docs/segment.md, "Extension: a
-    penalty on the driving program").
-
-    As segment_demo, but a changepoint costs `cfg.driver_penalty` more when the segments on
-    either side have the same driving set: the set of command-level groups (programs, or
-    single columns) that drive in the segment by select's activity rule
-    (`driver_signatures`), a function of the segment's commands alone, not of the model
-    that explains it. levels: (T, C) the command levels scaled by max(|lo|, |hi|);
-    groups: the column indices of each group (at most 62).
+class _DriverPrior:
+    """The changepoint prior with the driving-set penalty: a changepoint costs
+    `cfg.driver_penalty` more when the segments on either side have the same driving set: the
+    set of command-level groups (programs, or single columns) that drive in the segment by
+    select's activity rule (`driver_signatures`), a function of the segment's commands alone,
+    not of the model that explains it.
 
     With cfg.driver_idle "penalised" a changepoint also costs the penalty when either
     segment's driving set is empty (nothing drives there: no controller of its own, and
     select finds no eligible space for it); with "set" the empty set is a set like another.
 
-    The prior then depends on the driving sets of neighbouring segments, so MAP[t] is kept
-    per driving set of the segment ending at t-1. A segment that starts at s and has the
-    set D needs only max_D' MAP[s, D'] - penalty [D' penalised next to D]; at most two sets
-    D' are penalised next to a given D (D itself and, with "penalised", the empty set), so
-    the M = 2 (3 with "penalised") best entries of MAP[s] with different sets give it
+    MAP[t] is kept per driving set of the segment ending at t-1. A segment that starts at s
+    and has the set D needs only max_D' MAP[s, D'] - penalty [D' penalised next to D]; at most
+    two sets D' are penalised next to a given D (D itself and, with "penalised", the empty
+    set), so the M = 2 (3 with "penalised") best entries of MAP[s] with different sets give it
     exactly: the best unpenalised entry is among them, and a penalised entry matters only
     when it is the best. So each step keeps M entries, and the recursion is exact over
-    (step, driving set); only the particle bound prunes, as in segment_demo.
-    """
-    T = len(y)
-    Q = phi.shape[0]
-    if len(groups) > 62:
-        raise ValueError(f"{len(groups)} driving groups; at most 62")
-    targets = _targets(y, motor, own, cfg)
-    levels = np.asarray(levels, dtype=np.float64)
-    penalty = cfg.driver_penalty
-    C = targets.shape[1]
-    K = cfg.max_particles
-    run = RunningEvidence(lam, C, K)
-    p_end = 1.0 / cfg.expected_segment_steps
-    log_pq = -math.log(Q)
-    idle_rule = cfg.driver_idle == "penalised"
-    M = 3 if idle_rule else 2
+    (step, driving set)."""
+
     START = -1                                     # the set "before" the first segment
-    # the M best entries per step with different driving sets: value, set, and how the
-    # entry was reached (segment start, model, which entry of the start it extends, evidence)
-    val = np.full((T + 1, M), -np.inf)
-    sig_of = np.full((T + 1, M), -2, dtype=np.int64)
-    back_start = np.full((T + 1, M), -1, dtype=np.int64)
-    back_model = np.full((T + 1, M), -1, dtype=np.int64)
-    back_rank = np.full((T + 1, M), -1, dtype=np.int64)
-    back_ev = np.full((T + 1, M), np.nan)
-    val[0, 0], sig_of[0, 0] = 0.0, START
-    starts = np.full(K, -1, dtype=np.int64)
-    weight = np.full(K, -np.inf)
-    sums = np.zeros((K, C))
-    ssq = np.zeros((K, levels.shape[1]))
-    for t in range(T):
-        if np.isfinite(val[t, 0]):
-            free = np.flatnonzero(starts < 0)
-            slot = int(free[0]) if len(free) else int(np.argmin(weight))
-            run.reset(slot)
-            starts[slot], sums[slot], ssq[slot] = t, 0.0, 0.0
-        run.update(phi[:, t, :], targets[t])
-        sums += targets[t]
-        ssq += levels[t] * levels[t]
-        live = starts >= 0
+
+    def __init__(self, T: int, K: int, cfg: ChangepointSettings, levels: np.ndarray,
+                 groups: list[np.ndarray] | None) -> None:
+        if groups is None or len(groups) > 62:
+            raise ValueError(f"{'no' if groups is None else len(groups)} driving groups; "
+                             "1 to 62")
+        self.groups, self.cfg, self.K = groups, cfg, K
+        self.levels = np.asarray(levels, dtype=np.float64)
+        self.idle_rule = cfg.driver_idle == "penalised"
+        M = self.width = 3 if self.idle_rule else 2
+        # the M best entries per step with different driving sets: value and set
+        self.val = np.full((T + 1, M), -np.inf)
+        self.sig_of = np.full((T + 1, M), -2, dtype=np.int64)
+        self.val[0, 0], self.sig_of[0, 0] = 0.0, self.START
+        self.ssq = np.zeros((K, self.levels.shape[1]))   # each slot's sum of squared levels
+
+    def can_start(self, t: int) -> bool:
+        return bool(np.isfinite(self.val[t, 0]))
+
+    def start(self, slot: int, t: int) -> None:
+        self.ssq[slot] = 0.0
+
+    def prefixes(self, t: int, starts: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """Each hypothesis' best prefix for its segment's driving set (ties: the better-ranked
+        entry, so penalty 0 takes the best, as the single-MAP search does)."""
+        self.ssq += self.levels[t] * self.levels[t]
         s0 = np.maximum(starts, 0)
-        sig = driver_signatures(ssq, run.n, groups, cfg.driver_active_frac)
-        # the best prefix of each hypothesis for its segment's driving set (ties: the
-        # better-ranked entry, so penalty 0 takes the best, as segment_demo does)
-        prev = sig_of[s0]                                             # (K, M)
-        hit = prev == sig[:, None]
-        if idle_rule:
-            hit |= ((prev == 0) | (sig[:, None] == 0)) & (prev != START)
-        cand = val[s0] - np.where(hit, penalty, 0.0)
-        rank = np.argmax(cand, axis=1)
-        prefix = cand[np.arange(K), rank]
-        ev = _log_evidence(run, sums, cfg, own)                       # (K, Q)
-        length = (t - starts + 1).astype(np.float64)
-        log_g, log_survive = _log_geometric(length, p_end)
-        base = np.where(live[:, None], ev + log_pq + prefix[:, None], -np.inf)
-        end = np.where((length >= cfg.min_segment_steps)[:, None], base + log_g[:, None], -np.inf)
+        self.sig = driver_signatures(self.ssq, n, self.groups, self.cfg.driver_active_frac)
+        prev = self.sig_of[s0]                                          # (K, M)
+        hit = prev == self.sig[:, None]
+        if self.idle_rule:
+            hit |= ((prev == 0) | (self.sig[:, None] == 0)) & (prev != self.START)
+        cand = self.val[s0] - np.where(hit, self.cfg.driver_penalty, 0.0)
+        self.rank = np.argmax(cand, axis=1)
+        return cand[np.arange(self.K), self.rank][:, None]
+
+    def ends(self, t: int, end: np.ndarray) -> list[tuple[int, int, int, int]]:
+        """The M best entries of MAP[t + 1] with different driving sets: (entry, slot, model,
+        the entry of the start it extends)."""
         q_best = np.argmax(end, axis=1)                                # first model on ties
-        e_best = end[np.arange(K), q_best]
-        # per driving set the best hypothesis (first slot on ties), then the two best sets
+        e_best = end[np.arange(self.K), q_best]
+        # per driving set the best hypothesis (first slot on ties), then the M best sets
         entries: dict[int, int] = {}
         for k in np.flatnonzero(np.isfinite(e_best)):
-            d = int(sig[k])
+            d = int(self.sig[k])
             if d not in entries or e_best[k] > e_best[entries[d]]:
                 entries[d] = int(k)
-        ranked = sorted(entries.items(), key=lambda kv: (-e_best[kv[1]], kv[1]))[:M]
+        ranked = sorted(entries.items(), key=lambda kv: (-e_best[kv[1]], kv[1]))[:self.width]
+        out = []
         for r, (d, k) in enumerate(ranked):
-            q = int(q_best[k])
-            val[t + 1, r], sig_of[t + 1, r] = e_best[k], d
-            back_start[t + 1, r], back_model[t + 1, r] = starts[k], q
-            back_rank[t + 1, r], back_ev[t + 1, r] = rank[k], ev[k, q]
-        weight = np.where(live, base.max(axis=1) + log_survive, -np.inf)
-    if not np.isfinite(val[T, 0]):
-        raise ValueError(f"{T} steps is shorter than the minimum segment "
-                         f"({cfg.min_segment_steps} steps)")
-    out = []
-    t, r = T, 0
-    while t > 0:
-        s = int(back_start[t, r])
-        out.append(FoundSegment(s, t - 1, int(back_model[t, r]), float(back_ev[t, r])))
-        t, r = s, int(back_rank[t, r])
-    return out[::-1]
+            self.val[t + 1, r], self.sig_of[t + 1, r] = e_best[k], d
+            out.append((r, k, int(q_best[k]), int(self.rank[k])))
+        return out
+
+    def last(self, T: int) -> int:
+        return 0

@@ -1,4 +1,4 @@
-"""The driving-program penalty (viterbi.segment_demo_driver): the driving set of a segment from
+"""The driving-program penalty (viterbi.segment_demo with levels, the driving-set prior): the driving set of a segment from
 its command levels, the search against brute force over every segmentation of a small
 demonstration, penalty 0 against the search without it, the switch off leaving the stage's
 output and files as they were, and bad settings."""
@@ -19,7 +19,7 @@ from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.direct import stretch_evidence
 from sas_pipe.segment.stage import segment, settings_fingerprint
 from sas_pipe.segment.tables import DemoData, build_plan, load_demo, returns
-from sas_pipe.segment.viterbi import driver_signatures, segment_demo, segment_demo_driver
+from sas_pipe.segment.viterbi import driver_signatures, segment_demo
 from tests.segment.synth import planted_table, write_library, write_table
 from tests.segment.test_program_penalty import compositions, reference_single_map
 
@@ -107,8 +107,8 @@ def test_the_search_finds_the_brute_force_map_under_every_penalty(seed, gap, idl
         scores = [(base - penalty * same, seg) for base, same, seg in every]
         best = max(s for s, _ in scores)
         argmax = {seg for s, seg in scores if s > best - 1e-6}
-        found = segment_demo_driver(R, d.features, d.precisions, cfg.changepoints, d.levels,
-                                    GROUPS, d.motor, d.own)
+        found = segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
+                             levels=d.levels, groups=GROUPS)
         got = tuple((s.start, s.end, s.model) for s in found)
         assert {seg: s for s, seg in scores}[got] == pytest.approx(best, abs=1e-4)
         assert got in argmax
@@ -150,8 +150,8 @@ def test_the_penalty_is_not_dodged_by_another_model():
                         d.program)
     assert [s.start for s in free] == [0, 4, 8]
     cfg = SegmentConfig(min_segment_steps=2, max_particles=20, driver_penalty=1e4)
-    got = segment_demo_driver(R, d.features, d.precisions, cfg.changepoints, d.levels, GROUPS,
-                              d.motor, d.own)
+    got = segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
+                       levels=d.levels, groups=GROUPS)
     sigs = [signature(d.levels, s.start, s.end) for s in got]
     assert all(a != b for a, b in itertools.pairwise(sigs))
     assert 8 in [s.start for s in got]
@@ -171,8 +171,8 @@ def test_penalty_zero_is_the_search_without_it_exactly(tmp_path, motor, particle
         for idle in ("set", "penalised"):
             c = SegmentConfig(abstractions=cfg.abstractions, motor=motor,
                               max_particles=particles, min_segment_steps=5, driver_idle=idle)
-            got = segment_demo_driver(R, d.features, d.precisions, c.changepoints, d.levels,
-                                      d.driver_groups(unit), d.motor, d.own)
+            got = segment_demo(R, d.features, d.precisions, c.changepoints, d.motor, d.own,
+                               levels=d.levels, groups=d.driver_groups(unit))
             assert got == want       # starts, ends, models and evidences, bit for bit
 
 
@@ -269,10 +269,10 @@ def test_not_together_with_the_same_program_penalty():
     assert "\n" not in str(err.value)
 
 
-def test_segment_demo_refuses_the_driver_penalty():
+def test_the_driver_penalty_needs_the_command_levels():
     d, R = small_demo(0)
     cfg = SegmentConfig(min_segment_steps=2, driver_penalty=5.0)
-    with pytest.raises(ValueError, match="segment_demo_driver"):
+    with pytest.raises(ValueError, match="command levels"):
         segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own, d.program)
 
 
@@ -290,3 +290,12 @@ def test_cli_passes_the_settings_and_refuses_a_bad_one(tmp_path):
     conf = json.loads((tmp_path / "run" / "manifest.json").read_text())["stages"]["segment"][
         "config"]
     assert conf["driver_penalty"] == 40.0 and conf["driver_unit"] == "column"
+
+
+def test_the_search_refuses_both_penalties_together():
+    d, R = small_demo(0)
+    cfg = SegmentConfig(min_segment_steps=2).changepoints
+    both = type(cfg)(**{**cfg.__dict__, "same_program_penalty": 5.0, "driver_penalty": 5.0})
+    with pytest.raises(ValueError, match="do not go together"):
+        segment_demo(R, d.features, d.precisions, both, d.motor, d.own, d.program,
+                     levels=d.levels, groups=GROUPS)
