@@ -234,12 +234,6 @@ class StageSettings:
         changes.update(_merge(changes, cls.from_mapping(given)))
         return cls(**changes)
 
-    @classmethod
-    def help_text(cls) -> str:
-        """One line per field: name, default, help (the --config keys)."""
-        return "\n".join(f"{f.name} (default {_shown(f)}): {f.metadata.get('help', '')}"
-                         for f in fields(cls))  # type: ignore[arg-type]
-
 
 def _shown(f: dataclasses.Field) -> Any:
     if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -176,5 +175,3 @@ def write_figures(curves: pl.DataFrame, out_dir: Path) -> list[Path]:
     return paths
 
 
-def fmt_rate(x: float) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"

@@ -119,27 +119,6 @@ def in_base_frame(robot, point) -> np.ndarray:
     return rot.T @ (np.asarray(point, float) - pos)
 
 
-def panel_point(layout: WorldLayout, door_angle: float, radius_m: float, height_m: float,
-                off_face_m: float = 0.0) -> np.ndarray:
-    """World point on the panel's room-side face, `radius_m` from the hinge along it, moved
-    `off_face_m` off the face into the room (negative: into the panel)."""
-    hx, hy = layout.hinge_xy
-    along = np.array([math.sin(door_angle), -math.cos(door_angle)])   # hinge -> free edge
-    normal = np.array([-math.cos(door_angle), -math.sin(door_angle)])  # out of the room face
-    xy = np.array([hx, hy]) + along * radius_m + normal * (DOOR_THICKNESS_M + off_face_m)
-    return np.array([xy[0], xy[1], height_m])
-
-
-def panel_coordinates(layout: WorldLayout, door_angle: float, point) -> tuple[float, float]:
-    """(radius from the hinge along the panel, signed distance off the room-side face) of a
-    world point."""
-    hx, hy = layout.hinge_xy
-    d = np.asarray(point, float)[:2] - np.array([hx, hy])
-    along = np.array([math.sin(door_angle), -math.cos(door_angle)])
-    normal = np.array([-math.cos(door_angle), -math.sin(door_angle)])
-    return float(d @ along), float(d @ normal) - DOOR_THICKNESS_M
-
-
 def fingertip_point(robot) -> np.ndarray:
     """World point between the fingertips (the wrist's x axis points along the fingers)."""
     pos, rot = robot.link_matrix("wrist")

@@ -66,11 +66,6 @@ class WorldLayout:
         return DOOR_WIDTH_M - 2 * PANEL_GAP_M
 
     @property
-    def hub_face_x_m(self) -> float:
-        """x of the panel's inner face (where the hub starts) while the door is shut."""
-        return self.wall_x_m - DOOR_THICKNESS_M / 2
-
-    @property
     def hub_y_m(self) -> float:
         return self.hinge_xy[1] - handle_from_hinge_m()
 

@@ -66,11 +66,6 @@ class MotorProgram(Program):
         self._level: list[float] = [0.0] * len(self.variables)
         self._command: list[float] | None = None
 
-    def set_levels(self, levels: list[float]) -> None:
-        """Put `levels` in force (a rollout starting mid-demonstration, from its log)."""
-        self._level = [float(v) for v in levels]
-        self._command = None
-
     @property
     def levels(self) -> list[float]:
         """The levels in force now (m), one per variable."""
