@@ -66,7 +66,11 @@ ATTACHMENT_MEDIA_URDF = "application/xml"
 SENSOR_PREFIX = "s."
 MOTOR_PREFIX = "m."    # motor features m_i: the command level in force (part of the state)
 ACTION_PREFIX = "a."   # commands a_i: the change of m_i this control step (the policy's action)
-KEY_COLUMNS: tuple[str, ...] = ("demo_id", "step", "t", "segment", "segment_index")
+KEY_COLUMNS: tuple[str, ...] = ("demo_id", "step", "t", "segment", "segment_index", "phase",
+                                "phase_index")
+# the demonstrator's controller phase: written by featurize (null where the log has none), not
+# required of a feature table from elsewhere
+OPTIONAL_KEY_COLUMNS: tuple[str, ...] = ("phase", "phase_index")
 REWARD_COLUMN = "reward"
 RANGES_METADATA_KEY = "sas_pipe.ranges"
 

@@ -48,7 +48,8 @@ SAMPLES = {
     "sas_pipe_msgs/msg/Contacts": {"header": M.header(0.1), "gripper_touch": True,
                                    "gripper_beam": False, "name": ["wrist"],
                                    "in_contact": [True], "normal_force": [2.5]},
-    "sas_pipe_msgs/msg/Segment": {"header": M.header(0.1), "index": 2, "name": "turn"},
+    "sas_pipe_msgs/msg/Segment": {"header": M.header(0.1), "index": 2, "name": "turn",
+                                  "phase": "turn.turn", "phase_index": 6},
 }
 
 

@@ -15,7 +15,8 @@ from sas_pipe.programs.program import Range
 PROVENANCE_METADATA_KEY = "sas_pipe.featurize"  # log name/size, step count, topics, version
 
 KEY_SCHEMA: dict[str, Any] = {"demo_id": pl.String, "step": pl.Int64, "t": pl.Float64,
-                              "segment": pl.String, "segment_index": pl.Int32}
+                              "segment": pl.String, "segment_index": pl.Int32,
+                              "phase": pl.String, "phase_index": pl.Int32}
 assert tuple(KEY_SCHEMA) == KEY_COLUMNS
 
 

@@ -20,6 +20,7 @@ from sas_pipe.constants import (
     FEATURES_DIR,
     KEY_COLUMNS,
     MOTOR_PREFIX,
+    OPTIONAL_KEY_COLUMNS,
     RANGES_METADATA_KEY,
     REWARD_COLUMN,
     SENSOR_PREFIX,
@@ -85,7 +86,7 @@ def read_spec(path: Path, required: Sequence[str] | None = None) -> TableSpec:
     except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
         raise InputFileError(path, f"not a readable Parquet table ({exc})") from None
     if required is None:
-        required = [c for c in KEY_COLUMNS if c != "t"]
+        required = [c for c in KEY_COLUMNS if c != "t" and c not in OPTIONAL_KEY_COLUMNS]
     missing = [c for c in required if c not in schema]
     if missing:
         raise InputFileError(path, f"not a feature table: no column {missing[0]!r}")

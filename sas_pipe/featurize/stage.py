@@ -86,7 +86,8 @@ def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
 
     def take_row(t_ns: int) -> None:
         rows.append((demo_id, len(rows), t_ns / 1e9, featurizer.segment,
-                     featurizer.segment_index, *featurizer.feature_values()))
+                     featurizer.segment_index, featurizer.phase, featurizer.phase_index,
+                     *featurizer.feature_values()))
         featurizer.end_step()
 
     for topic, t_ns, msg in log.messages():

@@ -28,7 +28,7 @@ from rosbags.rosbag2 import storage_sqlite3 as _storage_sqlite3
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
-from sas_pipe.logs.types import typestore
+from sas_pipe.logs.types import store_for, typestore
 from sas_pipe.logs.writer import START_TIME_KEY
 
 BAG_METADATA = "metadata.yaml"
@@ -205,12 +205,12 @@ class Log:
         t0 = self.start_ns
         lo = None if start_ns is None else t0 + start_ns
         hi = None if stop_ns is None else t0 + stop_ns
-        store = typestore()
+        stores = {c.id: store_for(c.msgtype, getattr(c.msgdef, "data", None)) for c in conns}
         it = self._reader.messages(conns, start=lo, stop=hi)
         while True:
             try:
                 conn, t_ns, data = next(it)
-                msg = store.deserialize_cdr(data, conn.msgtype) if decoded else data
+                msg = stores[conn.id].deserialize_cdr(data, conn.msgtype) if decoded else data
             except StopIteration:
                 return
             except Exception as exc:  # noqa: BLE001  (bad chunk CRC, truncated data, bad CDR)

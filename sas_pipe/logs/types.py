@@ -72,6 +72,31 @@ def typestore() -> Typestore:
     return store
 
 
+def store_for(msgtype: str, log_msgdef: str | None) -> Typestore:
+    """The typestore that decodes `msgtype` as a log wrote it: ours, unless the log is one of
+    ours written with an older definition of a sas_pipe_msgs type (its schema record says so:
+    a Segment message before the phase fields), which is decoded by its own definition."""
+    if (not log_msgdef or not msgtype.startswith(f"{OWN_PACKAGE}/")
+            or log_msgdef == msgdef(msgtype)):
+        return typestore()
+    return _older_store(msgtype, log_msgdef)
+
+
+@cache
+def _older_store(msgtype: str, log_msgdef: str) -> Typestore:
+    store = get_typestore(DISTRO)
+    types: dict[str, Any] = {}
+    for name, text in own_types().items():
+        if name != msgtype:
+            types.update(get_types_from_msg(text, name))
+    # the schema record's first part is the type's own fields (its dependencies follow after
+    # a line of '=', and are standard types the store already has)
+    own = log_msgdef.split("\n=", 1)[0]
+    types.update(get_types_from_msg(own, msgtype))
+    store.register(types)
+    return store
+
+
 @cache
 def msgdef(msgtype: str) -> str:
     """The ros2msg schema text of a type (its fields, then each dependency after a '=' line),

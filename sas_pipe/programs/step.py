@@ -56,11 +56,18 @@ class StepFeaturizer:
             p.reset()
         self.segment_index: int | None = None
         self.segment: str | None = None
+        self.phase: str | None = None
+        self.phase_index: int | None = None
 
     def update(self, topic: str, msg: Any) -> None:
         """Feed one message; topics no program reads are ignored."""
         if topic == self._segment_topic:
             self.segment_index, self.segment = int(msg.index), str(msg.name)
+            # the demonstrator's controller phase: absent from logs recorded before it was
+            # logged, and empty where no controller of the demonstrator ran (a rollout)
+            phase = getattr(msg, "phase", "")
+            self.phase = str(phase) if phase else None
+            self.phase_index = int(msg.phase_index) if phase else None
         for role, p in self._routes.get(topic, ()):
             p.update(role, msg)
 

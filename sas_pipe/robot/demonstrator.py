@@ -73,6 +73,30 @@ DRIVES = {"approach": "base", "grasp": "arm", "turn": "arm", "reposition": "arm"
 EVENTS = ("distance", "heading", "touch", "beam", "latch_released", "door_angle", "released")
 
 
+# The controllers each segment runs, in the order they first run (a phase may be entered again:
+# the approach squares up again after creeping). The logs name them within their segment
+# ("grasp.insert"), and number them by their place in PHASES (the Segment message's
+# phase_index): each is a sub-skill that `--segments phases` learns on its own.
+SEGMENT_PHASES: dict[str, tuple[str, ...]] = {
+    "approach": ("drive", "square", "creep"),
+    "grasp": ("reach", "insert", "close"),
+    "turn": ("turn",),
+    "reposition": ("release", "backoff", "push_pose"),
+    "push": ("push", "let_go"),
+    "traverse": ("clear", "drive"),
+}
+PHASES: tuple[str, ...] = tuple(f"{s}.{p}" for s in SEGMENTS for p in SEGMENT_PHASES[s])
+
+
+def phase_label(segment: int, phase: str) -> tuple[str, int]:
+    """(the phase's name within its segment, its index in PHASES); ("", -1) for no phase (a
+    policy's rollout, which runs no controller of the demonstrator)."""
+    if not phase:
+        return "", -1
+    name = f"{SEGMENTS[segment]}.{phase}"
+    return name, PHASES.index(name)
+
+
 @dataclass
 class Command:
     """What the demonstrator sends in one control step."""
@@ -84,6 +108,7 @@ class Command:
     gripper_m_s: float           # finger opening rate sent
     arm_target_rad: np.ndarray   # (4,) the PID set-points
     gripper_target_m: float      # the gripper controller's set-point (opening)
+    phase: str = ""              # the controller phase in force (SEGMENT_PHASES); "": none
 
 
 @dataclass
@@ -183,6 +208,7 @@ class Demonstrator:
     def _to(self, phase: str, event: str, detail: str = "") -> None:
         """Change phase because of a sensed `event`."""
         assert event in EVENTS, event
+        assert phase == "end" or phase in SEGMENT_PHASES[SEGMENTS[self.segment]], phase
         self.transitions.append(Transition(self._step, SEGMENTS[self.segment], self.phase, phase,
                                            event, detail))
         self.phase = phase
@@ -237,7 +263,7 @@ class Demonstrator:
         opening = self.robot.gripper_opening()
         grip_cmd = gripper_rate(self.gripper_target, opening)
         cmd = Command(self.segment, speed, turn, arm_cmd, grip_cmd, self.arm_target.copy(),
-                      self.gripper_target)
+                      self.gripper_target, self.phase)
         self.seg_steps += 1
         if end is not None and not self.done:
             if self.seg_steps < self.cfg.min_segment_steps:

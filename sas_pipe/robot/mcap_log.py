@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
+from sas_pipe.robot.demonstrator import phase_label
 from sas_pipe.robot.episode import Episode, StepData
 from sas_pipe.robot.robot import ALL_JOINTS
 from sas_pipe.robot.sensors import SONAR_RANGE_MIN_M
@@ -113,8 +114,10 @@ class McapSink:
             "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
             "in_contact": [bool(x) for x in c.in_contact],
             "normal_force": [float(x) for x in c.normal_force_n]}, t)
+        phase, phase_index = phase_label(cmd.segment, cmd.phase)
         self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
-                                      "name": C.SEGMENTS[cmd.segment]}, t)
+                                      "name": C.SEGMENTS[cmd.segment], "phase": phase,
+                                      "phase_index": phase_index}, t)
         self._write(C.TOPIC_TF, {"transforms": [
             {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
              "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}

@@ -135,7 +135,7 @@ def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
     # The segment message last for odd steps, first for even ones: the featurizer must not
     # depend on the order within a step.
     seg_msg = (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg,
-                                 "name": C.SEGMENTS[seg]})
+                                 "name": C.SEGMENTS[seg], "phase": "", "phase_index": -1})
     return [seg_msg] + out if step % 2 == 0 else out + [seg_msg]
 
 
@@ -147,7 +147,8 @@ def _steps(spec: LogSpec):
             if topic in spec.omit or topic in spec.empty:
                 continue
             if topic in spec.schema_override:   # a message of the wrong type's layout
-                msg = {"header": rosmsgs.header(0.0), "index": 0, "name": "x"}
+                msg = {"header": rosmsgs.header(0.0), "index": 0, "name": "x", "phase": "",
+                       "phase_index": -1}
             messages.append((topic, msg))
         yield step, messages
 

@@ -94,7 +94,8 @@ def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
     q.update({n: 0.0 for n in C.WHEEL_JOINTS + C.FINGER_JOINTS})
     u = {n: math.sin(0.2 * step + k) for k, n in enumerate(C.ARM_COMMAND_NAMES)}
     out: list[tuple[str, dict[str, Any]]] = [
-        (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg, "name": C.SEGMENTS[seg]}),
+        (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg, "name": C.SEGMENTS[seg],
+                           "phase": "", "phase_index": -1}),
     ]
     if step % 2 == 0:
         for side, img_topic, info_topic in (

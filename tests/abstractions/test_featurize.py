@@ -120,7 +120,7 @@ def test_only_the_programs_the_library_needs_are_run(make_run, tmp_path):
 def test_default_library_needs_every_program(make_run):
     run = make_run(LogSpec(n_steps=2))
     featurize(run)
-    assert len(table(run).columns) == 5 + 63
+    assert len(table(run).columns) == len(C.KEY_COLUMNS) + 63
 
 
 def test_complete_tables_are_skipped_and_stale_ones_redone(make_run):

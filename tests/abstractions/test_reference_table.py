@@ -32,6 +32,10 @@ def test_the_table_is_the_one_the_code_before_the_speed_ups_wrote(tmp_path):
     assert summary["status"] == "written"
     want = pl.read_parquet(DATA / "reference_seed0.parquet")
     got = pl.read_parquet(out)
+    # the reference log predates the phase labels (its Segment messages have no phase): the
+    # table has the columns, null throughout, and is otherwise the reference
+    assert got["phase"].null_count() == got["phase_index"].null_count() == got.height
+    got = got.drop("phase", "phase_index")
     assert got.schema == want.schema
     assert got.height == want.height == 164
     for column in want.columns:  # column by column, so a failure names the column

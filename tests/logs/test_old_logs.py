@@ -91,10 +91,18 @@ def test_the_new_writer_packs_an_old_logs_messages_into_the_same_bytes():
     writer = LogWriter(buf)
     writer.start(0)  # the old logs' clock: simulation time
     for topic, t, _, decoded in old:
-        writer.write(topic, _as_dict(decoded), t / 1e9)
+        msg = _as_dict(decoded)
+        if topic == C.TOPIC_SEGMENT:   # the Segment type has gained the phase since
+            msg.update(phase="", phase_index=-1)
+        writer.write(topic, msg, t / 1e9)
     writer.finish()
     again = _mcap_ros2(buf.getvalue())
-    assert [(t, tm, data) for t, tm, data, _ in again] == [(t, tm, data) for t, tm, data, _ in old]
+    assert [(t, tm) for t, tm, _, _ in again] == [(t, tm) for t, tm, _, _ in old]
+    same = [(t, tm, data) for t, tm, data, _ in old if t != C.TOPIC_SEGMENT]
+    assert [(t, tm, data) for t, tm, data, _ in again if t != C.TOPIC_SEGMENT] == same
+    for (t, _, _, new), (_, _, _, was) in zip(again, old):
+        if t == C.TOPIC_SEGMENT:
+            assert (new.index, new.name, new.phase) == (was.index, was.name, "")
 
 
 def test_seed_0_recorded_now_decodes_to_the_old_logs_messages(tmp_path):
