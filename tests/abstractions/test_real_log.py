@@ -15,6 +15,7 @@ from sas_pipe import constants as C
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.testing.featurize_truth import check_log
+from tests.abstractions.sonar_truth import sonar_hole_errors
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +85,7 @@ def test_handle_blob_tracks_the_handle(truth):
 def test_sonar_hole_is_seen_while_the_door_is_open(truth):
     """The hole is reported at most steps with the door open. Its bearing is checked by the
     next test against the program's own definition (an aim point half the hole's width ahead
-    of the base, benchmarks/sonar_hole_truth.py); this truth's bearing is of the open part's
+    of the base, tests/abstractions/sonar_truth.py); this truth's bearing is of the open part's
     centre, another quantity (median difference 13.8 degrees on seed 0 of the current world)."""
     hole = truth["opening_bearing"]
     assert hole["open_steps"] > 20
@@ -92,17 +93,11 @@ def test_sonar_hole_is_seen_while_the_door_is_open(truth):
 
 
 def test_sonar_hole_bearing_holds_through_the_doorway(real_run):
-    """benchmarks/sonar_hole_truth.py on seed 0: the hole's bearing against the doorway's
-    open passage (from /tf) within 15 degrees at the 90th percentile until the base is past
-    the wall, seen at every step in the doorway, and no jamb jumps there."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "sonar_hole_truth.py"
-    spec = importlib.util.spec_from_file_location("sonar_hole_truth", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    got = bench.sonar_hole_errors(real_run)
+    """The hole's bearing against the doorway's open passage (from /tf, tests/abstractions/
+    sonar_truth.py) on seed 0: within 15 degrees at the 90th percentile until the base is past
+    the wall (seed 0: p90 3.3 in the room, 5.8 in the doorway), seen at every step in the
+    doorway but 5 %, no jamb jumps there, and no hole reported with the door not open."""
+    got = sonar_hole_errors(real_run / C.LOGS_DIR / "demo-000000.mcap")
     for phase in ("room", "doorway"):
         assert got[phase]["seen"] > 0 and got[phase]["center"]["p90_deg"] <= 15.0, got[phase]
     assert got["doorway"]["seen"] >= 0.95 * got["doorway"]["open_steps"]
