@@ -1,15 +1,23 @@
 """The tables of docs/reproduction.md, from a run's selection (read with polars).
 
-    python benchmarks/reproduction_tables.py RUN_DIR
+    python benchmarks/reproduction_tables.py RUN_DIR            # the selection's tables
+    python benchmarks/reproduction_tables.py RUN_DIR --last50   # and the paper's Fig. 4b view
 
 Prints, in markdown: the chosen space per segment under each criterion (heldout, the paper's
 in-sample `e_value`, BIC) with its bootstrap win rate and the number of eligible spaces per
 motor program; where the paper's own choice (Section V.A, quoted below) ranks under each
 criterion; and the near-ties of the default choice. Only eligible rows are ranked.
+
+--last50 (the run must have been selected with trends): the paper's "last 50 samples" view
+from trends.parquet, the in-sample e_value after each step with the demonstrations aligned at
+the segment's end; per segment, the five eligible spaces with the lowest mean excess over the
+lowest error at each of the last 50 steps, the steps at which each is the lowest, and its error
+49 steps before the end. (Was benchmarks/trends_last50.py.)
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -31,10 +39,33 @@ def pct(v) -> str:
     return "n/a" if v is None else f"{100 * v:.1f}%".replace(".0%", "%")
 
 
+def last50(run: Path, el: pl.DataFrame, segments: list[str]) -> None:
+    """The paper's Fig. 4b: the last 50 samples of every eligible space's error trend."""
+    t = pl.read_parquet(run / "selection" / "trends.parquet").join(
+        el.select("segment", "abstraction"), on=["segment", "abstraction"])
+    tail = t.filter(pl.col("steps_to_end") < 50)
+    lowest = pl.col("error").min().over("segment", "step")
+    tail = tail.with_columns((pl.col("error") - lowest).alias("excess"),
+                             (pl.col("error") == lowest).alias("lowest"))
+    print("\n| segment | space | mean excess, last 50 | steps lowest of 50 | error at 49 |")
+    print("| --- | --- | ---: | ---: | ---: |")
+    for seg in segments:
+        g = (tail.filter(pl.col("segment") == seg).group_by("abstraction")
+             .agg(pl.col("excess").mean().alias("excess"), pl.col("lowest").sum().alias("n"),
+                  pl.col("error").filter(pl.col("steps_to_end") == 49).first().alias("e49"))
+             .sort("excess").head(5))
+        for r in g.iter_rows(named=True):
+            e49 = "n/a" if r["e49"] is None else f"{r['e49']:.4g}"
+            print(f"| {seg} | {r['abstraction']} | {r['excess']:.4g} | {r['n']} | {e49} |")
+
+
 def main() -> None:
-    if len(sys.argv) != 2:
-        sys.exit("usage: python benchmarks/reproduction_tables.py RUN_DIR")
-    sel = pl.read_parquet(Path(sys.argv[1]) / "selection" / "selection.parquet")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--last50", action="store_true",
+                    help="also the last 50 samples of the error trends (needs trends.parquet)")
+    args = ap.parse_args()
+    sel = pl.read_parquet(args.run_dir / "selection" / "selection.parquet")
     el = sel.filter(pl.col("eligible")).sort("segment_index")
     segments = el.select("segment").unique(maintain_order=True).to_series().to_list()
     head = " | ".join(f"{name} | win rate" for _, name in CRITERIA)
@@ -68,6 +99,8 @@ def main() -> None:
             "rank_heldout")["abstraction"].to_list()
         best = rows.filter(pl.col("rank_heldout") == 1).row(0, named=True)
         print(f"| {seg} | {', '.join(ties) or 'none'} | {best['margin_rel']:.3g} |")
+    if args.last50:
+        last50(args.run_dir, el, segments)
 
 
 if __name__ == "__main__":
