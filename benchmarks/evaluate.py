@@ -30,7 +30,11 @@ import time
 from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-from benchmarks import _one_thread  # noqa: F401  (one thread per library, before numpy)
+# One thread per library, set before numpy, polars or the simulator load: a figure is one
+# core's, and two runs side by side do not compete inside each other's thread pools.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS",
+             "RAYON_NUM_THREADS"):
+    os.environ[_var] = "1"
 
 
 def _sample(run_dir: Path, per_segment: int) -> list[dict]:
