@@ -3,7 +3,7 @@
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
     python benchmarks/segment.py RUN --figure PNG        # detected vs recorded, every demo
-    python benchmarks/segment.py RUN --conditions FILE   # precision with the phase changes too
+    python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
 
 Scoring: the recorded boundaries of a demonstration are the steps where `segment_index`
 changes (five for the door task); the detected ones are the start_step of every detected
@@ -14,11 +14,12 @@ one skill" in a demonstration when one skill name covers >= 75% of its steps and
 the one most demonstrations give that recorded segment; a demonstration passes when all its
 recorded segments do, with distinct names.
 
---conditions FILE (benchmarks/world_conditions.py's output): precision against (a) the recorded
-boundaries only and (b) the recorded boundaries together with the demonstrator's own phase
-changes inside the recorded segments (the same one-to-one matching within +-tolerance, against
-the union of both): if the detections the labels do not explain were at the demonstrator's
-controller switches, (b) would be near 100%.
+--recorded-selection RECORDED_RUN: RUN's selection made with `--segments auto` against
+RECORDED_RUN's on the recorded segments: for each recorded segment, the space chosen for the
+skill most of its steps carry, against the space chosen for it directly.
+
+(The precision against the demonstrator's phase changes, `--conditions`, and the merge's Bayes
+factors, `--merge-bf`, were one-off measurements: studies/segment_strength.)
 """
 
 from __future__ import annotations
@@ -59,62 +60,6 @@ def match(truth: list[int], found: list[int], tol: int) -> tuple[list[int | None
         if err[i] is None and j not in used:
             err[i], _ = found[j] - truth[i], used.add(j)
     return err, len(used)
-
-
-def event_precision(truth: list[int], phases: list[int], found: list[int], tol: int
-                    ) -> tuple[int, int, int]:
-    """(detections, matched to a recorded boundary, matched to a recorded boundary or a phase
-    change): `match`'s one-to-one matching within +-tol, first against `truth`, then against
-    truth and phases together."""
-    _, rec = match(truth, found, tol)
-    _, both = match(list(truth) + list(phases), found, tol)
-    return len(found), rec, both
-
-
-def _bench_module(name: str):
-    """Another benchmark script as a module (benchmarks/ is not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def phase_precision(run: Path, conditions: Path, tol: int) -> dict[str, int]:
-    """event_precision summed over RUN's demonstrations, with the phase changes of FILE; also
-    how many phase changes have a detection within +-tol (one-to-one), the share of the steps
-    off the recorded boundaries that lie within +-tol of a phase change (what a detection at a
-    random step would match) and, for the detections neither explains, the recorded segment
-    they fall in."""
-    phases = _bench_module("segment_strength").phase_changes(conditions)
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
-    tot: Counter = Counter()
-    for demo, df in rec.items():
-        idx = df["segment_index"].to_numpy()
-        steps = df["step"].to_numpy()
-        truth = [int(steps[c]) for c in np.flatnonzero(np.diff(idx)) + 1]
-        found = seg.filter(pl.col("demo_id") == demo).sort("start_step")[
-            "start_step"].to_list()[1:]
-        ph = [st for st, _ in phases.get(demo, [])]
-        if demo not in phases:
-            raise SystemExit(f"error: {conditions}: no phase changes for {demo}")
-        n, a, b = event_precision(truth, ph, found, tol)
-        tot["detections"] += n
-        tot["recorded"] += a
-        tot["recorded_or_phase"] += b
-        tot["phase_changes"] += len(ph)
-        tot["phase_changes_found"] += match(ph, found, tol)[1]
-        off = [int(t) for t in steps if all(abs(t - e) > tol for e in truth)]
-        tot["steps_off_recorded"] += len(off)
-        tot["steps_off_recorded_near_phase"] += sum(any(abs(t - e) <= tol for e in ph)
-                                                    for t in off)
-        names = df["segment"].to_list()
-        for f in found:
-            if all(abs(f - e) > tol for e in truth + ph):
-                tot[f"neither in {names[int(np.searchsorted(steps, f))]}"] += 1
-    return dict(tot)
 
 
 def score(run: Path, tol: int) -> None:
@@ -376,31 +321,6 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
                   f"| {worker / 1024:.0f} MiB |", flush=True)
 
 
-def merge_bayes_factors(run: Path) -> None:
-    """The log Bayes factor of one joint fit against two separate fits for the last segments
-    (the skill that reaches the goal) of every pair of demonstrations explained by the same
-    abstraction, from the statistics in RUN/segmentation/demos (the merge's own test)."""
-    from itertools import combinations
-
-    from sas_pipe.segment.config import SegmentConfig
-    from sas_pipe.segment.merge import SegmentStats
-
-    prior = SegmentConfig().return_prior
-    last = []
-    for f in sorted((run / "segmentation" / "demos").glob("*.parquet")):
-        r = pl.read_parquet(f).sort("start_step").row(-1, named=True)
-        n = len(r["stats_b"])
-        last.append((r["abstraction"], SegmentStats(np.asarray(r["stats_A"]).reshape(n, n),
-                                                    np.asarray(r["stats_b"]), r["stats_yy"],
-                                                    r["stats_n"])))
-    bfs = [a[1].plus(b[1]).log_evidence(prior) - a[1].log_evidence(prior)
-           - b[1].log_evidence(prior) for a, b in combinations(last, 2) if a[0] == b[0]]
-    q = np.percentile(bfs, [0, 25, 50, 75, 100]) if bfs else []
-    print(f"last segments, pairs with the same abstraction: {len(bfs)}; log Bayes factor "
-          f"min/25%/median/75%/max = {' / '.join(f'{v:.0f}' for v in q)}; "
-          f"> 0 in {sum(b > 0 for b in bfs)}")
-
-
 def _peak_kib(pid: int) -> int:
     """The process' peak resident set (VmHWM, KiB), 0 once it is gone."""
     try:
@@ -457,7 +377,6 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--tolerance", type=int, default=5)
     ap.add_argument("--cost", action="store_true")
-    ap.add_argument("--merge-bf", action="store_true", help="the merge test's Bayes factors")
     ap.add_argument("--recorded-selection", type=Path, default=None, metavar="RECORDED_RUN",
                     help="compare RUN/selection (made with --segments auto) with this run's")
     ap.add_argument("--out", type=Path, default=Path("/tmp/segment-cost"))
@@ -465,9 +384,6 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=None, help="--cost: cut the scaling runs' "
                     "tables to this many steps")
     ap.add_argument("--motor", default="policy", help="--cost: the scaling runs' --motor")
-    ap.add_argument("--conditions", type=Path, default=None, metavar="FILE",
-                    help="precision against the recorded boundaries alone and together with "
-                    "the demonstrator's phase changes in FILE (world_conditions.py's output)")
     ap.add_argument("--figure", type=Path, default=None, metavar="PNG",
                     help="draw the report's segments.png figure for RUN's demonstrations")
     args = ap.parse_args()
@@ -480,27 +396,6 @@ def main() -> None:
         print(boundaries_figure(read_boundaries(tables, seg), args.figure))
     elif args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
-    elif args.merge_bf:
-        merge_bayes_factors(args.run)
-    elif args.conditions is not None:
-        t = phase_precision(args.run, args.conditions, args.tolerance)
-        n = max(t["detections"], 1)
-        print(f"precision within +-{args.tolerance} steps, {t['detections']} detections: "
-              f"(a) recorded boundaries only {t['recorded']}/{n} = {t['recorded'] / n:.1%}; "
-              f"(b) recorded boundaries and phase changes {t['recorded_or_phase']}/{n} = "
-              f"{t['recorded_or_phase'] / n:.1%}")
-        extra = t["detections"] - t["recorded"]
-        print(f"detections off the recorded boundaries: {extra}, of them at a phase change "
-              f"{t['recorded_or_phase'] - t['recorded']} = "
-              f"{(t['recorded_or_phase'] - t['recorded']) / max(extra, 1):.0%}; baseline (steps "
-              f"off the recorded boundaries within +-{args.tolerance} of a phase change): "
-              f"{t['steps_off_recorded_near_phase']}/{t['steps_off_recorded']} = "
-              f"{t['steps_off_recorded_near_phase'] / max(t['steps_off_recorded'], 1):.0%}")
-        print(f"phase changes with a detection: {t['phase_changes_found']}/"
-              f"{t['phase_changes']}")
-        print("detections neither explains, by the recorded segment they fall in:",
-              {k[len("neither in "):]: v for k, v in sorted(t.items())
-               if k.startswith("neither")})
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)
     else:
