@@ -1,89 +1,119 @@
-"""Rollouts per minute of `sas-pipe refine`'s episodes with 1 and 2 workers, in one run.
+"""Rollouts per minute of `sas-pipe refine` with 1 and 2 workers, on the same curves.
 
-    python benchmarks/refine.py RUN_DIR [--segment turn] [--episodes 16] [--workers 1 2]
+    python benchmarks/refine.py RUN_DIR [--segments turn] [--spaces chosen] [--episodes 24]
+                                [--heldout 3] [--workers 1 2] [--out DIR]
 
-RUN_DIR needs a selection and held-out logs in RUN_DIR/evaluate/logs. The same `--episodes`
-explored episodes (the chosen space's fitted policy plus refine's exploration noise, seed 0,
-from the held-out starts in turn) run through the engine exactly as refine runs a round
-(`sas_pipe.refine.episode.run_episode` tasks, sorted by log), once per worker count, each on a
-fresh engine (worker start-up included: refine pays it once per invocation). Prints wall
-time, rollouts per minute, the CPU seconds of this process and its children, and the speed-up
-of the last worker count over the first. Also checks that every count gave the same results.
+RUN_DIR needs a selection and at least --heldout held-out logs in RUN_DIR/evaluate/logs (one
+`sas-pipe evaluate` has run). For each worker count a fresh copy of the run (its logs, features
+and selection linked, its held-out logs copied, so RUN_DIR is never written) under --out gets
+the same `sas-pipe refine --segments S --spaces P --from fitted --episodes E --heldout H`, in a
+fresh subprocess: worker start-up is included, as refine pays it once per invocation. Prints
+wall time, the CPU seconds of the subprocess and its workers, the rollouts run (explored
+episodes and the evaluations after each batch, from curves.parquet), rollouts per minute and
+the speed-up of the last worker count over the first; and checks that every count wrote the
+same curves.
+
+The machine this project is measured on is shared: CPU seconds are the load-independent
+figure, and wall-time speed-ups are only worth quoting from an idle machine (`uptime`).
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import resource
 import sys
-import time
 from pathlib import Path
 
+# benchmarks/select.py would shadow the standard library's `select` (subprocess imports it)
 sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+import argparse
+import resource
+import shutil
+import subprocess
+import tempfile
+import time
+
 # One thread per library, set before numpy, polars or the simulator load: a figure is one
 # core's, and two runs side by side do not compete inside each other's thread pools.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS",
              "RAYON_NUM_THREADS"):
     os.environ[_var] = "1"
 
+import polars as pl
 
-def _cpu() -> float:
-    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+from sas_pipe.refine.stage import load_curves
+
+LINKED = ("logs", "features", "selection", "manifest.json")
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def fresh_copy(run: Path, dest: Path) -> Path:
+    """A run directory that refine can write into without touching `run`."""
+    shutil.rmtree(dest, ignore_errors=True)
+    dest.mkdir(parents=True)
+    for name in LINKED:
+        if (run / name).exists():
+            (dest / name).symlink_to((run / name).resolve())
+    shutil.copytree(run / "evaluate" / "logs", dest / "evaluate" / "logs")
+    return dest
+
+
+def refine_once(run: Path, args: argparse.Namespace, workers: int) -> tuple[float, float]:
+    cmd = [sys.executable, "-m", "sas_pipe.cli", "refine", str(run), "--segments",
+           args.segments, "--spaces", args.spaces, "--from", "fitted", "--episodes",
+           str(args.episodes), "--heldout", str(args.heldout), "--workers", str(workers)]
+    t0, c0 = time.perf_counter(), _children_cpu()
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
+    if res.returncode != 0:
+        raise SystemExit(f"error: {' '.join(cmd)}: {res.stderr.strip()[-500:]}")
+    return wall, cpu
+
+
+def rollouts(curves: pl.DataFrame) -> int:
+    """Explored episodes (each curve's last `episode`) and evaluations (`n_eval` per batch)."""
+    explored = curves.group_by("segment", "space", "start").agg(pl.col("episode").max())
+    return int(explored["episode"].sum() + curves["n_eval"].sum())
 
 
 def main() -> None:
-    import numpy as np
-
-    from sas_pipe.engine import EngineConfig, run_tasks
-    from sas_pipe.evaluate.config import EvaluateConfig
-    from sas_pipe.evaluate.stage import compared, start_logs
-    from sas_pipe.refine.config import RefineConfig
-    from sas_pipe.refine.episode import EpisodeTask, run_episode
-    from sas_pipe.refine.learner import explore
-    from sas_pipe.refine.stage import exploration_sigma, select_config, training_tables
-    from sas_pipe.select.outputs import load_fits, load_selection, load_summary
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--segment", default="turn")
-    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--segments", default="turn")
+    ap.add_argument("--spaces", default="chosen")
+    ap.add_argument("--episodes", type=int, default=24)
+    ap.add_argument("--heldout", type=int, default=3)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where the copies go (default: a temporary folder, removed)")
     args = ap.parse_args()
-    summary = load_summary(args.run_dir)
-    scfg = select_config(summary)
-    _, name, _ = compared(load_selection(args.run_dir), args.segment, ("chosen",))[0]
-    fit = load_fits(args.run_dir)[(args.segment, name)]
-    fit_ids = {Path(f).stem for f in summary["files"]}
-    starts = [p for p, _ in start_logs(args.run_dir, EvaluateConfig(heldout_demos=0),
-                                       EngineConfig(progress=False), None, fit_ids)]
-    sigma = exploration_sigma(training_tables(args.run_dir, scfg, summary), args.segment, fit,
-                              RefineConfig().explore)
-    params = explore(fit.w_policy, sigma, args.episodes, np.random.default_rng(0))
-    tasks = sorted((EpisodeTask(str(starts[i % len(starts)]), args.segment, fit, params[i],
-                                RefineConfig().horizon_factor) for i in range(args.episodes)),
-                   key=lambda t: t.log)
-    print(f"{args.episodes} episodes of {args.segment}/{name} from {len(starts)} held-out "
-          f"starts; load average before: {os.getloadavg()[0]:.2f}")
-    rates, outcomes = [], []
-    for w in args.workers:
-        c0, t0 = _cpu(), time.perf_counter()
-        outs = run_tasks(run_episode, tasks, EngineConfig(workers=w, progress=False))
-        wall, cpu = time.perf_counter() - t0, _cpu() - c0
-        bad = [o.error for o in outs if not o.ok]
-        if bad:
-            raise SystemExit(f"error: {len(bad)} episode(s) failed: {bad[0]}")
-        steps = sum(o.result.steps for o in outs)
-        outcomes.append([(o.result.success, o.result.steps) for o in outs])
-        rates.append(60 * len(tasks) / wall)
-        print(f"workers {w}: {wall:.1f} s wall, {rates[-1]:.1f} rollouts/min, {cpu:.1f} s CPU "
-              f"({steps} control steps, {1e3 * cpu / steps:.1f} ms CPU a step), load average "
-              f"after {os.getloadavg()[0]:.2f}")
-    print("same results with every worker count:", all(o == outcomes[0] for o in outcomes))
-    if len(rates) > 1:
-        print(f"speed-up {args.workers[-1]} vs {args.workers[0]} worker(s): "
-              f"{rates[-1] / rates[0]:.2f}x")
+    have = sorted((args.run_dir / "evaluate" / "logs").glob("*.mcap"))
+    if len(have) < args.heldout:
+        raise SystemExit(f"error: {args.run_dir}/evaluate/logs has {len(have)} held-out log(s),"
+                         f" --heldout is {args.heldout}: run `sas-pipe evaluate` first")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.out or Path(tmp)
+        print(f"sas-pipe refine --segments {args.segments} --spaces {args.spaces} --from fitted "
+              f"--episodes {args.episodes} --heldout {args.heldout}; load average before: "
+              f"{os.getloadavg()[0]:.2f}")
+        rates, curves = [], []
+        for w in args.workers:
+            run = fresh_copy(args.run_dir, out / f"workers-{w}")
+            wall, cpu = refine_once(run, args, w)
+            c = load_curves(run).sort("segment", "space", "start", "batch")
+            n = rollouts(c)
+            curves.append(c)
+            rates.append(60 * n / wall)
+            print(f"workers {w}: {wall:.1f} s wall, {cpu:.1f} s CPU, {n} rollouts, "
+                  f"{rates[-1]:.1f} rollouts/min; load average after {os.getloadavg()[0]:.2f}")
+        print("same curves with every worker count:", all(c.equals(curves[0]) for c in curves))
+        if len(rates) > 1:
+            print(f"speed-up {args.workers[-1]} vs {args.workers[0]} worker(s): "
+                  f"{rates[-1] / rates[0]:.2f}x")
 
 
 if __name__ == "__main__":
