@@ -29,13 +29,13 @@ import numpy as np
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.abstractions.config import FeaturizeConfig
-from sas_pipe.abstractions.registry import SENSORS
-from sas_pipe.abstractions.step import StepFeaturizer
+from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.logs import open_log
-from sas_pipe.record import task
-from sas_pipe.record.config import RecordConfig
-from sas_pipe.record.episode import Episode
+from sas_pipe.programs.registry import SENSORS
+from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot import task
+from sas_pipe.robot.config import SpangleConfig
+from sas_pipe.robot.episode import Episode
 
 pytestmark = pytest.mark.slow
 
@@ -67,7 +67,7 @@ class Probe:
         self.arm.append((data.command.segment, *data.command.arm_rad_s))
 
 
-def simulate(seed: int, cfg: RecordConfig) -> dict:
+def simulate(seed: int, cfg: SpangleConfig) -> dict:
     ep = Episode(seed, cfg.replace(cameras=False))
     probe = Probe()
     try:
@@ -116,7 +116,7 @@ def conditions(request, recorded_logs):
     path = recorded_logs / f"{request.param}.mcap"
     with open_log(path) as log:
         meta = dict(log.metadata)
-    cfg = RecordConfig(**json.loads(meta["config"]))
+    cfg = SpangleConfig(**json.loads(meta["config"]))
     spans = json.loads(meta["segments"])
     approach = next((a, b) for name, a, b in spans if name == "approach")
     return {"logged_success": meta["success"] == "true", "logged_spans": spans,
