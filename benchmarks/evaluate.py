@@ -40,10 +40,12 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLA
 def _sample(run_dir: Path, per_segment: int) -> list[dict]:
     import polars as pl
 
+    from sas_pipe.artifacts.evaluation import EVALUATE_DIR
+    from sas_pipe.artifacts.selection import load_fits, load_selection
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.rollout import rollout
+    from sas_pipe.closedloop.startstate import read_demo_log
     from sas_pipe.constants import SEGMENTS
-    from sas_pipe.evaluate.rollout import rollout
-    from sas_pipe.evaluate.stage import EVALUATE_DIR, load_start_log
-    from sas_pipe.select.outputs import load_fits, load_selection
 
     logs = sorted((run_dir / EVALUATE_DIR / "logs").glob("*.mcap"))
     if not logs:
@@ -51,7 +53,9 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
                  "`sas-pipe evaluate RUN_DIR` once")
     sel = load_selection(run_dir)
     fits = load_fits(run_dir)
-    log, track = load_start_log(str(logs[0]))
+    log = read_demo_log(logs[0])   # the start states and the demonstrated track, as evaluate reads them
+    track = read_track(log.path, log.record_config().control_rate_hz,
+                       max(s.last_step for s in log.spans.values()) + 1)
     out = []
     for seg in SEGMENTS:
         ranked = sel.filter((pl.col("segment") == seg) & pl.col("eligible")
@@ -91,10 +95,17 @@ def main() -> None:
           f"{os.getloadavg()[0]:.1f})")
     steps_per = steps / len(rows)
     source = "the sample"
-    ev = args.run_dir / "evaluate" / "evaluation.parquet"
+    from sas_pipe.artifacts.evaluation import (
+        EVALUATE_DIR,
+        EVALUATION_FILE,
+        OTHER_ROLE,
+        REPLAY_ROLE,
+    )
+
+    ev = args.run_dir / EVALUATE_DIR / EVALUATION_FILE
     if ev.is_file():
-        t = pl.read_parquet(ev).filter(pl.col("role") != "replay")
-        if t.filter(pl.col("role") == "other").height:
+        t = pl.read_parquet(ev).filter(pl.col("role") != REPLAY_ROLE)
+        if t.filter(pl.col("role") == OTHER_ROLE).height:
             steps_per = float(t["steps"].mean())
             source = f"{ev} ({t.height} rollouts, {t['success'].mean():.0%} successes)"
             print(f"that evaluation: {t.height} policy rollouts, {int(t['steps'].sum())} steps, "

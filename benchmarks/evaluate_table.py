@@ -20,9 +20,9 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 def main() -> None:
     import polars as pl
 
-    from sas_pipe.evaluate.correlate import correlations, success_rates
-    from sas_pipe.evaluate.stage import load_evaluation
-    from sas_pipe.select.outputs import load_selection
+    from sas_pipe.artifacts.correlation import correlations, success_rates
+    from sas_pipe.artifacts.evaluation import load_evaluation
+    from sas_pipe.artifacts.selection import load_selection
 
     run = Path(sys.argv[1])
     ev = load_evaluation(run)

@@ -34,8 +34,8 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 import polars as pl
 
-from sas_pipe.abstractions import FeaturizeConfig, featurize
 from sas_pipe.engine import EngineConfig
+from sas_pipe.featurize import FeaturizeConfig, featurize
 
 TARGET = 3000
 

@@ -41,7 +41,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLA
 
 import polars as pl
 
-from sas_pipe.refine.stage import load_curves
+from sas_pipe.artifacts.curves import load_curves
 
 LINKED = ("logs", "features", "selection", "manifest.json")
 
@@ -83,7 +83,7 @@ def rollouts(curves: pl.DataFrame) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--segments", default="turn")
+    ap.add_argument("--segments", "--segment", default="turn")
     ap.add_argument("--spaces", default="chosen")
     ap.add_argument("--episodes", type=int, default=24)
     ap.add_argument("--heldout", type=int, default=3)

@@ -21,15 +21,17 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 def main() -> None:
     import polars as pl
 
-    from sas_pipe.refine import outputs as O
-    from sas_pipe.refine.stage import load_curves
+    from sas_pipe.artifacts.curves import REFINE_DIR, load_curves
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     args = ap.parse_args()
     curves = load_curves(args.run_dir)
-    summary = O.summary_frame(curves)
-    print(O.markdown_table(summary))
+    # refine writes its summary beside curves.parquet: per curve, the episodes to 90% success
+    # (summary.parquet) and the same as a markdown table (summary.md)
+    out = args.run_dir / REFINE_DIR
+    summary = pl.read_parquet(out / "summary.parquet")
+    print((out / "summary.md").read_text())
     print("| segment | fastest from its fitted policy | chosen reaches 90% (fitted) | "
           "chosen is fastest |")
     print("| --- | --- | --- | --- |")

@@ -32,16 +32,16 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLA
 
 def _prepare(run_dir: Path) -> None:
     from sas_pipe import constants as C
-    from sas_pipe.select.outputs import SELECTION_FILE
+    from sas_pipe.artifacts.selection import SELECTION_FILE
 
     if not any((run_dir / C.FEATURES_DIR).glob("*.parquet")):
-        from sas_pipe.abstractions.stage import featurize
+        from sas_pipe.featurize import featurize
 
         t = time.perf_counter()
         featurize(run_dir)
         print(f"featurize (not counted): {time.perf_counter() - t:.1f} s")
     if not (run_dir / C.SELECTION_DIR / SELECTION_FILE).exists():
-        from sas_pipe.select.stage import select
+        from sas_pipe.select import select
 
         t = time.perf_counter()
         select(run_dir)
@@ -71,10 +71,8 @@ def main() -> None:
     import polars as pl
 
     from sas_pipe import constants as C
-    from sas_pipe.report.config import ReportConfig
-    from sas_pipe.report.readback import read_recording
-    from sas_pipe.report.stage import report
-    from sas_pipe.select.outputs import TRENDS_FILE
+    from sas_pipe.artifacts.selection import load_trends
+    from sas_pipe.report import ReportConfig, report
 
     totals, cpu = [], []
     for _ in range(args.repeat):
@@ -83,13 +81,11 @@ def main() -> None:
         totals.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     frame = pl.read_parquet(args.run_dir / C.FEATURES_DIR / f"{result.demo_id}.parquet")
-    trends = pl.read_parquet(args.run_dir / C.SELECTION_DIR / TRENDS_FILE)
-    contents = read_recording(result.recording)
+    trends = load_trends(args.run_dir)
     print(f"demonstration {result.demo_id}: {frame.height} steps, "
           f"{frame['t'].max():.1f} s simulated; trends: {trends.height} rows "
           f"({trends.select('segment', 'abstraction').unique().height} series)")
-    print(f"recording: {result.recording.stat().st_size / 1e6:.2f} MB, "
-          f"{len(contents.rows)} entities, {sum(contents.rows.values())} rows; "
+    print(f"recording: {result.recording.stat().st_size / 1e6:.2f} MB; "
           f"{len(result.figures)} figures")
     print("phases (last run): " + ", ".join(f"{k} {v:.2f} s" for k, v in result.seconds.items()))
     print(f"report, one demonstration with its trends, one core: best {min(totals):.2f} s "

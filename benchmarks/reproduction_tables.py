@@ -28,6 +28,8 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 import polars as pl
 
+from sas_pipe.artifacts.selection import load_selection, load_trends
+
 # The paper's reported choices (Konidaris and Barto, Section V.A): what this page compares with.
 PAPER = {"approach": "DoorBlob", "grasp": "ArmHandleBlob", "turn": "ArmHandleBlob",
          "reposition": "ArmHandleBlob", "push": "DoorHandleBlob", "traverse": "SonarHole"}
@@ -41,7 +43,7 @@ def pct(v) -> str:
 
 def last50(run: Path, el: pl.DataFrame, segments: list[str]) -> None:
     """The paper's Fig. 4b: the last 50 samples of every eligible space's error trend."""
-    t = pl.read_parquet(run / "selection" / "trends.parquet").join(
+    t = load_trends(run).join(
         el.select("segment", "abstraction"), on=["segment", "abstraction"])
     tail = t.filter(pl.col("steps_to_end") < 50)
     lowest = pl.col("error").min().over("segment", "step")
@@ -65,7 +67,7 @@ def main() -> None:
     ap.add_argument("--last50", action="store_true",
                     help="also the last 50 samples of the error trends (needs trends.parquet)")
     args = ap.parse_args()
-    sel = pl.read_parquet(args.run_dir / "selection" / "selection.parquet")
+    sel = load_selection(args.run_dir)
     el = sel.filter(pl.col("eligible")).sort("segment_index")
     segments = el.select("segment").unique(maintain_order=True).to_series().to_list()
     head = " | ".join(f"{name} | win rate" for _, name in CRITERIA)
@@ -75,7 +77,11 @@ def main() -> None:
         rows = el.filter(pl.col("segment") == seg)
         cells = []
         for key, _ in CRITERIA:
-            best = rows.filter(pl.col(f"rank_{key}") == 1).row(0, named=True)
+            best = rows.filter(pl.col(f"rank_{key}") == 1)
+            if best.height == 0:   # not ranked (heldout needs two demonstrations or more)
+                cells += ["n/a", "n/a"]
+                continue
+            best = best.row(0, named=True)
             cells += [best["abstraction"], pct(best[f"win_rate_{key}"])]
         motors = rows.group_by("motor").len().sort("motor")
         count = ", ".join(f"{m} {n}" for m, n in motors.iter_rows())
@@ -97,8 +103,9 @@ def main() -> None:
         rows = el.filter(pl.col("segment") == seg)
         ties = rows.filter(pl.col("near_tie") & (pl.col("rank_heldout") > 1)).sort(
             "rank_heldout")["abstraction"].to_list()
-        best = rows.filter(pl.col("rank_heldout") == 1).row(0, named=True)
-        print(f"| {seg} | {', '.join(ties) or 'none'} | {best['margin_rel']:.3g} |")
+        best = rows.filter(pl.col("rank_heldout") == 1)
+        margin = f"{best['margin_rel'][0]:.3g}" if best.height else "n/a"
+        print(f"| {seg} | {', '.join(ties) or 'none'} | {margin} |")
     if args.last50:
         last50(args.run_dir, el, segments)
 

@@ -45,10 +45,10 @@ CHILD = textwrap.dedent("""
     engine = EngineConfig(workers=workers, progress=False)
     t0 = time.perf_counter()
     if stage == "featurize":
-        from sas_pipe.abstractions.stage import featurize
+        from sas_pipe.featurize import featurize
         featurize(run_dir, None, engine)
     else:
-        from sas_pipe.select.stage import select
+        from sas_pipe.select import select
         select(run_dir, None, engine)
     wall = time.perf_counter() - t0
     kib = lambda who: resource.getrusage(who).ru_maxrss
@@ -69,9 +69,9 @@ def measure(stage: str, run_dir: Path, workers: int) -> dict:
 
 def base_run(work: Path, demos: int) -> Path:
     """Record and featurize `demos` real demonstrations once (reused on later runs)."""
-    from sas_pipe.abstractions.stage import featurize
     from sas_pipe.engine import EngineConfig
-    from sas_pipe.record.stage import record
+    from sas_pipe.featurize import featurize
+    from sas_pipe.record import record
 
     base = work / "base"
     engine = EngineConfig(workers=2, progress=sys.stderr.isatty())

@@ -2,7 +2,6 @@
 
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
-    python benchmarks/segment.py RUN --figure PNG        # detected vs recorded, every demo
     python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
 
 Scoring: the recorded boundaries of a demonstration are the steps where `segment_index`
@@ -17,6 +16,9 @@ recorded segments do, with distinct names.
 --recorded-selection RECORDED_RUN: RUN's selection made with `--segments auto` against
 RECORDED_RUN's on the recorded segments: for each recorded segment, the space chosen for the
 skill most of its steps carry, against the space chosen for it directly.
+
+The figure of detected against recorded boundaries, every demonstration: `sas-pipe report RUN
+--segments auto` (RUN/report/figures/segments.png).
 
 (The precision against the demonstrator's phase changes, `--conditions`, and the merge's Bayes
 factors, `--merge-bf`, were one-off measurements: studies/segment_strength.)
@@ -41,10 +43,15 @@ from collections import Counter
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.features import feature_tables
+from sas_pipe.artifacts.segments import load_segments
+from sas_pipe.artifacts.selection import load_selection
 
-def recorded(features: Path) -> dict[str, pl.DataFrame]:
+
+def recorded(run: Path) -> dict[str, pl.DataFrame]:
+    """Every feature table's recorded labels, by demonstration."""
     out = {}
-    for p in sorted(features.glob("*.parquet")):
+    for p in feature_tables(run):
         df = pl.read_parquet(p, columns=["demo_id", "step", "segment", "segment_index"])
         out[df["demo_id"][0]] = df.sort("step")
     return out
@@ -63,8 +70,8 @@ def match(truth: list[int], found: list[int], tol: int) -> tuple[list[int | None
 
 
 def score(run: Path, tol: int) -> None:
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    rec = recorded(run)
+    seg = load_segments(run)
     rows, n_found, n_det, n_truth = [], 0, 0, 0
     extra_where: Counter = Counter()
     extra_rows = []
@@ -131,10 +138,10 @@ def explain(run: Path, tol: int, jump: float) -> None:
     onset of a new command; a bang-bang steering loop jumps every step and is one onset). If the
     unmatched detections sat at random steps, the share near an onset would be the share of all
     steps near one (the baseline)."""
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    seg = load_segments(run)
     near_extra = n_extra = near_rec = n_rec = near_all = n_all = 0
     missed: list[dict] = []
-    for p in sorted((run / "features").glob("*.parquet")):
+    for p in feature_tables(run):
         df = pl.read_parquet(p).sort("step")
         meta = json.loads(pl.read_parquet_metadata(p)["sas_pipe.ranges"])
         cols = [c for c in df.columns if c.startswith("m.")]
@@ -225,8 +232,8 @@ def compare_selection(run: Path, recorded_run: Path) -> None:
     """select on the detected skills (RUN/selection, --segments auto) against select on the
     recorded segments (RECORDED_RUN/selection): for each recorded segment, the space chosen for
     the skill that most demonstrations give it, against the space chosen for it directly."""
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    rec = recorded(run)
+    seg = load_segments(run)
     votes: dict[str, Counter] = {}
     for demo, df in rec.items():
         mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
@@ -235,8 +242,8 @@ def compare_selection(run: Path, recorded_run: Path) -> None:
         lab = df.with_columns(pl.Series("skill", mine["skill"].to_numpy()[k]))
         for name, g in lab.group_by("segment", maintain_order=True):
             votes.setdefault(name[0], Counter()).update(g["skill"].to_list())
-    auto = pl.read_parquet(run / "selection" / "selection.parquet").filter(pl.col("selected"))
-    base = pl.read_parquet(recorded_run / "selection" / "selection.parquet").filter(
+    auto = load_selection(run).filter(pl.col("selected"))
+    base = load_selection(recorded_run).filter(
         pl.col("selected"))
     chosen_auto = dict(zip(auto["segment"], auto["abstraction"]))
     chosen_rec = dict(zip(base["segment"], base["abstraction"]))
@@ -259,18 +266,19 @@ def _print(df: pl.DataFrame) -> None:
 
 def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = None,
          motor: str = "policy") -> None:
-    """Wall time of the stage per demonstration against length, particles and models, and at
-    20 and 100 demonstrations with 1 and 2 workers (100 = the 20 tables under new ids)."""
+    """CPU time of the stage on one demonstration against length, particles and models, and
+    wall time at 20 and 100 demonstrations with 1 and 2 workers (100 = the 20 tables under new
+    ids)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from sas_pipe.abstractions.library import load_library
-    from sas_pipe.segment.config import SegmentConfig
-    from sas_pipe.segment.tables import build_plan, load_demo, returns
-    from sas_pipe.segment.viterbi import segment_demo
+    from sas_pipe.engine import EngineConfig
+    from sas_pipe.programs.library import load_library
+    from sas_pipe.segment import SegmentConfig, segment
 
-    paths = sorted((run / "features").glob("*.parquet"))
+    paths = feature_tables(run)
     out.mkdir(parents=True, exist_ok=True)
-    print("one demonstration (demo 0), one core, the stage's map task without I/O:")
-    print("| length (steps) | particles | models | motor | seconds | us / (step x particle "
+    print("one demonstration (demo 0), one core: `segment` on a run of its table alone, in this "
+          "process (the search, and the stage's read and write of one table):")
+    print("| length (steps) | particles | models | motor | CPU seconds | us / (step x particle "
           "x model) |")
     print("| ---: | ---: | ---: | --- | ---: | ---: |")
     lib = load_library(None)
@@ -280,18 +288,17 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
     cases += [(800, K, 20, "policy") for K in (10, 60)]
     cases += [(800, 30, Q, "policy") for Q in (5, 10)] + [(800, 30, 20, "none")]
     for L, K, Q, mode in [] if scaling_only else cases:
-        tab = out / f"len{L}.parquet"
-        full.head(L).write_parquet(tab, metadata=meta)
+        one = out / f"len{L}"
+        shutil.rmtree(one, ignore_errors=True)
+        (one / "features").mkdir(parents=True)
+        full.head(L).write_parquet(one / "features" / paths[0].name, metadata=meta)
         libfile = out / f"lib{Q}.toml"
         libfile.write_text("".join(
             f'[[abstraction]]\nname = "{a.name}"\nsensors = {list(a.sensors)!r}\n'
             f'motor = "{a.motor}"\n\n'.replace("'", '"') for a in lib.abstractions[:Q]))
         cfg = SegmentConfig(abstractions=libfile, max_particles=K, motor=mode)
-        plan = build_plan(tab, cfg)
-        d = load_demo(tab, plan, cfg)
         t0 = time.process_time()
-        segment_demo(returns(d.reward), d.features, d.precisions, cfg.changepoints, d.motor,
-                     d.own, d.program)
+        segment(one, cfg, EngineConfig(workers=1, progress=False))
         dt = time.process_time() - t0
         print(f"| {L} | {K} | {Q} | {mode} | {dt:.2f} | {dt / (L * K * Q) * 1e6:.2f} |",
               flush=True)
@@ -384,17 +391,8 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=None, help="--cost: cut the scaling runs' "
                     "tables to this many steps")
     ap.add_argument("--motor", default="policy", help="--cost: the scaling runs' --motor")
-    ap.add_argument("--figure", type=Path, default=None, metavar="PNG",
-                    help="draw the report's segments.png figure for RUN's demonstrations")
     args = ap.parse_args()
-    if args.figure is not None:
-        from sas_pipe.report.boundaries import read_boundaries
-        from sas_pipe.report.figures import boundaries_figure
-
-        seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
-        tables = sorted((args.run / "features").glob("*.parquet"))
-        print(boundaries_figure(read_boundaries(tables, seg), args.figure))
-    elif args.cost:
+    if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)

@@ -57,9 +57,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
-from sas_pipe.select.trends import TrendAccumulator
+from sas_pipe.fitting.trends import TrendAccumulator
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
 
 RHO = 0.95
 
@@ -158,7 +158,7 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
 def memory(args: argparse.Namespace) -> None:
     """Peak RSS of `sas-pipe select` on small and large synthetic runs (20 abstractions)."""
     from sas_pipe.constants import SEGMENTS
-    from sas_pipe.select.synthetic import SyntheticSpec, write_run
+    from sas_pipe.testing.synthetic import SyntheticSpec, write_run
 
     groups = tuple((f"g{i:02d}", 2 + i % 7) for i in range(20))
     spec = SyntheticSpec(groups=groups, signal="g03", segments=SEGMENTS, min_len=8,
