@@ -2,7 +2,7 @@
 the approach goal and its heading, predicted from each space's sensor features near the end of
 the approach, on demonstrations the prediction was not fitted on.
 
-    python benchmarks/approach_resolution.py RUN_DIR [--window 0.05] [--ridge 1e-6]
+    python studies/approach_resolution/run.py RUN_DIR [--window 0.05] [--ridge 1e-6]
 
 RUN_DIR: a run with training logs (RUN/logs), feature tables and a selection. For every training
 log the true base pose per control step comes from its /tf (`DemoTrack`) and the approach goal
@@ -26,17 +26,25 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import numpy as np
 import polars as pl
 
 
+def load_start_log(path: str | Path):
+    """A log's saved start states and its demonstrated track, as evaluate reads them."""
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.startstate import read_demo_log
+
+    log = read_demo_log(path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n)
+
 def goal_rows(run: Path, window: float):
     """Per training log: (demo_id, rows of the approach with |ex| < window, ex, heading)."""
-    from sas_pipe.evaluate.stage import load_start_log
-    from sas_pipe.evaluate.startstate import restore_segment_start
-    from sas_pipe.record.robot import wrap_angle
+    from sas_pipe.closedloop.startstate import restore_segment_start
+    from sas_pipe.robot.robot import wrap_angle
 
     out = []
     for path in sorted((run / "logs").glob("*.mcap")):
@@ -59,7 +67,7 @@ def goal_rows(run: Path, window: float):
 def design(df: pl.DataFrame, cols: list[str], ranges, quadratic: bool) -> np.ndarray:
     """select's quadratic basis over `cols`; without `quadratic` only its scaled columns and
     its constant (the same scaling, so the two fits differ only in the products)."""
-    from sas_pipe.select.basis import Basis
+    from sas_pipe.model.basis import Basis
 
     D = Basis.quadratic(cols, ranges).dense(df.select(cols).cast(pl.Float64).to_numpy())
     return D if quadratic else np.concatenate([D[:, :len(cols)], D[:, -1:]], axis=1)
@@ -82,9 +90,9 @@ def lodo_errors(rows, cols, ranges, quadratic: bool, ridge: float) -> tuple[np.n
 
 
 def main() -> None:
-    from sas_pipe.record import task
-    from sas_pipe.select.outputs import load_fits, load_selection, load_summary
-    from sas_pipe.select.tables import read_spec
+    from sas_pipe.artifacts.features import read_spec
+    from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
+    from sas_pipe.robot import task
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)

@@ -1,7 +1,7 @@
 """How often does the demonstrator's arm PID run at its velocity limit? Per arm segment and phase,
 over the training demonstrations.
 
-    python benchmarks/arm_saturation.py RUN_DIR [--segments grasp,turn,reposition]
+    python studies/arm_saturation/run.py RUN_DIR [--segments grasp,turn,reposition]
 
 Each training log's segment is replayed from its saved start with its own logged commands (the
 replay reproduces the logged path), with the demonstrator's controller state restored and run
@@ -12,7 +12,7 @@ vector down until the largest one is at it. Printed: the fraction of steps where
 command then is the limit times a direction, not a linear function of the error), per phase.
 
 A linear policy can represent the demonstrator's command as a function of its error only where
-it is not scaled (benchmarks/oracle_state.py: given the command itself, the grasp fit succeeds
+it is not scaled (studies/oracle_state: given the command itself, the grasp fit succeeds
 from 10 of 10 starts; given the unscaled u, 3 of 10).
 """
 
@@ -22,18 +22,27 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import numpy as np
 
+
+def load_start_log(path: str | Path):
+    """A log's saved start states and its demonstrated track, as evaluate reads them."""
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.startstate import read_demo_log
+
+    log = read_demo_log(path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n)
 
 def beside_replay(log, track, segment: str, per_step, prepare=None) -> list:
     """The segment replayed from its saved start with its own logged commands, the
     demonstrator's controller state restored and run beside it: per step, per_step(d, step)
     (it calls d.step; nothing the demonstrator computes is sent). prepare(d), if given, runs
     once before the first step (to watch its parts)."""
-    from sas_pipe.evaluate.rollout import apply_logged_command
-    from sas_pipe.evaluate.startstate import restore_segment_start
+    from sas_pipe.closedloop.rollout import apply_logged_command
+    from sas_pipe.closedloop.startstate import restore_segment_start
 
     ep = restore_segment_start(log, segment)
     try:
@@ -74,7 +83,6 @@ def scaled_steps(log, track, segment: str) -> list[tuple[str, bool]]:
 
 
 def main() -> None:
-    from sas_pipe.evaluate.stage import load_start_log
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)

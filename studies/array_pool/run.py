@@ -6,7 +6,7 @@ measures what that saved per array: a fresh np.zeros filled, against a kept arra
 again (a memset) and filled. (The whole-select comparison, pooled / never given back / pooled,
 was this script's `--select RUN` at commit db67786, where the pool still existed.)
 
-    python benchmarks/array_pool.py [--steps 200] [--basis 201] [--repeats 7]
+    python studies/array_pool/run.py [--steps 200] [--basis 201] [--repeats 7]
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 The detected skill differs from the recorded segment in three ways; this relabels the recorded
 tables one way at a time and selects again, so each way's effect on the choice is measured.
 
-    python benchmarks/auto_choice_parts.py RUN_DIR AUTO_RUN OUT_PREFIX
+    python studies/auto_choice_parts/run.py RUN_DIR AUTO_RUN OUT_PREFIX
         [--segments turn,reposition,push] [--workers 2]
 
 RUN_DIR: feature tables with the recorded labels and a selection made on them. AUTO_RUN: a run
@@ -34,9 +34,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-# benchmarks/select.py would shadow the standard library's `select` (subprocess imports it)
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import argparse
 import subprocess
@@ -50,7 +48,7 @@ REST_INDEX = 100  # a rest segment's index: after every recorded one, the same i
 
 def detected_skill_per_step(df: pl.DataFrame, segments: pl.DataFrame) -> np.ndarray:
     """The detected skill of each row of one demonstration's table (rows in step order)."""
-    from sas_pipe.segment.labels import apply
+    from sas_pipe.artifacts.segments import apply
     return apply(df.select("demo_id", "step", "segment", "segment_index"),
                  segments)["segment"].to_numpy()
 
@@ -86,9 +84,9 @@ def local_mode(names: np.ndarray, skill: np.ndarray, seg: str) -> np.ndarray:
 
 
 def main() -> None:
-    from sas_pipe.segment.labels import load_segments, skill_of_recorded
-    from sas_pipe.select.outputs import chosen
-    from sas_pipe.select.tables import feature_tables
+    from sas_pipe.artifacts.features import feature_tables
+    from sas_pipe.artifacts.segments import load_segments, skill_of_recorded
+    from sas_pipe.artifacts.selection import chosen
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)

@@ -1,7 +1,7 @@
 """How stable is select's choice under boundary errors as small as segment's tolerance? The run's
 recorded segment labels with every inner boundary moved by a few control steps, selected again.
 
-    python benchmarks/boundary_jitter.py RUN_DIR OUT_PREFIX [--draws 5] [--max-shift 5]
+    python studies/boundary_jitter/run.py RUN_DIR OUT_PREFIX [--draws 5] [--max-shift 5]
         [--seed 0] [--workers 2] [--move K:SHIFT]
 
 RUN_DIR: a run with feature tables and a selection on its recorded segments. For each draw, every
@@ -22,9 +22,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-# benchmarks/select.py would shadow the standard library's `select` (subprocess imports it)
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import argparse
 import collections
@@ -60,8 +58,8 @@ def jittered(df: pl.DataFrame, rng: np.random.Generator | None, max_shift: int,
 
 
 def main() -> None:
-    from sas_pipe.select.outputs import chosen
-    from sas_pipe.select.tables import feature_tables
+    from sas_pipe.artifacts.features import feature_tables
+    from sas_pipe.artifacts.selection import chosen
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)

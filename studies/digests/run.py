@@ -1,7 +1,7 @@
 """What the content digests cost: SHA-256 of every log and feature table of a run, beside the
 up-to-date featurize that now hashes the logs instead of comparing their sizes and times.
 
-    python benchmarks/digests.py RUN [--repeats 5]
+    python studies/digests/run.py RUN [--repeats 5]
 
 Only reads RUN (hashes its files; the featurize it times is of a copy under a temp folder, so
 RUN is never written). Prints per-file medians and MB/s, and the wall time of an up-to-date
@@ -19,12 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-if sys.path and Path(sys.path[0] or ".").resolve() == ROOT / "benchmarks":
-    sys.path[0] = str(ROOT)
+ROOT = Path(__file__).resolve().parents[2]
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
-from sas_pipe.abstractions.stage import featurize
 from sas_pipe.digests import file_digest
+from sas_pipe.featurize import featurize
 
 
 def time_hashes(paths: list[Path], repeats: int) -> tuple[float, float]:

@@ -1,7 +1,7 @@
 """The alternatives tried for featurize's hot spots, timed on one recorded log (docs/featurize.md,
 "Tried and dropped"):
 
-    python benchmarks/featurize_parts.py LOG.mcap
+    python studies/featurize_parts/run.py LOG.mcap
 
 - CDR decoding of the six topics featurize reads: rosbags' `Typestore.deserialize_cdr` against
   calling the typestore's generated deserializer directly (skipping the wrapper's checks);
@@ -18,9 +18,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-if sys.path and Path(sys.path[0] or ".").resolve() == ROOT / "benchmarks":
-    sys.path[0] = str(ROOT)
+ROOT = Path(__file__).resolve().parents[2]
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import argparse
 import time
@@ -49,14 +48,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("log", type=Path)
     args = ap.parse_args()
-    from sas_pipe.abstractions.blob_detect import (
+    from sas_pipe.featurize import FeaturizeConfig
+    from sas_pipe.logs import open_log, typestore
+    from sas_pipe.programs.blob_detect import (
         CLOSE_KERNEL,
         TARGET_HUES,
         colour_mask,
         decode_bgr,
     )
-    from sas_pipe.abstractions.config import FeaturizeConfig
-    from sas_pipe.logs import open_log, typestore
 
     cv2.setNumThreads(1)
     topics = dict(FeaturizeConfig().topics)

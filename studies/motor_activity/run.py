@@ -1,7 +1,7 @@
 """How much each motor program drives in each segment: the measurement behind select's
 `motor_active_frac` (the eligibility threshold).
 
-    python benchmarks/motor_activity.py RUN_DIR [--threshold 0.02]
+    python studies/motor_activity/run.py RUN_DIR [--threshold 0.02]
 
 For every segment and motor program of the feature tables in RUN/features: select's activity
 (sas_pipe.select.demo.motor_activity: the largest, over the program's command levels m, of
@@ -17,13 +17,13 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import polars as pl
 
+from sas_pipe.artifacts.features import read_spec
 from sas_pipe.constants import FEATURES_DIR, MOTOR_PREFIX, SEGMENTS
-from sas_pipe.select.demo import Moments, motor_activity
-from sas_pipe.select.tables import read_spec
+from sas_pipe.fitting.demo import Moments, motor_activity
 
 
 def main() -> None:

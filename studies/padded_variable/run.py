@@ -1,6 +1,6 @@
 """How often each criterion chooses a space padded with a variable that names the demonstration.
 
-    python benchmarks/padded_variable.py [--seeds 4] [--demos 12]
+    python studies/padded_variable/run.py [--seeds 4] [--demos 12]
 
 The run of sas_pipe.select.synthetic.write_padded_run (a progress variable that does not tell
 the steps left, a per-demonstration constant "pad", a random walk; each with and without the
@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 
 def main() -> None:
@@ -27,10 +27,9 @@ def main() -> None:
     import polars as pl
 
     from sas_pipe.engine import EngineConfig
-    from sas_pipe.select.config import SelectConfig
-    from sas_pipe.select.stage import select
-    from sas_pipe.select.synthetic import PADDED, write_padded_run
-    from sas_pipe.select.synthetic import PADDED_SEGMENTS as SEGMENTS
+    from sas_pipe.select import SelectConfig, select
+    from sas_pipe.testing.synthetic import PADDED, write_padded_run
+    from sas_pipe.testing.synthetic import PADDED_SEGMENTS as SEGMENTS
 
     for basis in ("rbf", "linear"):
         count = {"heldout": 0, "paper": 0, "bic": 0}

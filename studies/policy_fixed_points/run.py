@@ -1,6 +1,6 @@
 """Does a fitted increments policy pull its own command levels back to the demonstrated ones?
 
-    python benchmarks/policy_fixed_points.py RUN_DIR [--segments a,b] [--offset 0.05]
+    python studies/policy_fixed_points/run.py RUN_DIR [--segments a,b] [--offset 0.05]
         [--stride 3] [--iterations 30]
 
 With `actions = "increment"` the policy's state holds its own levels m, and each step it sets
@@ -32,15 +32,15 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import numpy as np
 import polars as pl
 from scipy.stats import spearmanr
 
+from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.evaluate.actuate import column_ranges
-from sas_pipe.select.outputs import load_fits, load_selection, load_summary
+from sas_pipe.robot.actuate import column_ranges
 
 
 def training_states(run: Path, segment: str, columns: list[str], stride: int

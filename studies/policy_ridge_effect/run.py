@@ -1,6 +1,6 @@
 """What a policy-fit setting does closed loop: the same spaces, the same starts, two settings.
 
-    python benchmarks/policy_ridge_effect.py RUN_A RUN_B [--segments approach,grasp]
+    python studies/policy_ridge_effect/run.py RUN_A RUN_B [--segments approach,grasp]
 
 RUN_A and RUN_B: the same training features selected with two policy settings (for example
 `sas-pipe select RUN_A --criterion paper --policy-ridge 1e-8`, the old constant, and the
@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 
 def main() -> None:
@@ -26,8 +26,8 @@ def main() -> None:
 
     import polars as pl
 
-    from sas_pipe.evaluate.stage import load_evaluation
-    from sas_pipe.select.outputs import load_selection
+    from sas_pipe.artifacts.evaluation import load_evaluation
+    from sas_pipe.artifacts.selection import load_selection
 
     ap = argparse.ArgumentParser()
     ap.add_argument("run_a", type=Path)

@@ -1,6 +1,6 @@
 """Where a push rollout's failure lies: the door's angle, or letting go of it.
 
-    python benchmarks/push_misses.py RUN_DIR [--space chosen] [--starts 10]
+    python studies/push_misses/run.py RUN_DIR [--space chosen] [--starts 10]
 
 The push goal (sas_pipe/evaluate/goals.py) has two parts: the door open to the pass angle, and
 the fingertips TIP_CLEAR_M below the open panel's free edge (the robot has let go). A failed
@@ -23,16 +23,30 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-from benchmarks import _one_thread  # noqa: F401  (one thread per library, before numpy)
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
+import os
 
+# One thread per library, set before numpy, polars or the simulator load.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS",
+             "RAYON_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+
+
+def load_start_log(path: str | Path):
+    """A log's saved start states and its demonstrated track, as evaluate reads them."""
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.startstate import read_demo_log
+
+    log = read_demo_log(path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n)
 
 def main() -> None:
-    from sas_pipe.evaluate.rollout import apply_logged_command, rollout
-    from sas_pipe.evaluate.stage import compared, load_start_log
-    from sas_pipe.evaluate.startstate import restore_segment_start
-    from sas_pipe.record import task
-    from sas_pipe.select.outputs import load_fits, load_selection
+    from sas_pipe.artifacts.selection import compared, load_fits, load_selection
+    from sas_pipe.closedloop.rollout import apply_logged_command, rollout
+    from sas_pipe.closedloop.startstate import restore_segment_start
+    from sas_pipe.robot import task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)

@@ -1,8 +1,8 @@
 """Segment the same demonstrations with one setting changed at a time (docs/segment.md,
 "Sensitivity"); score each run with `python benchmarks/segment.py OUT-<setting>`.
 
-    python benchmarks/segment_sensitivity.py FEATURES_DIR OUT_PREFIX
-    python benchmarks/segment_sensitivity.py FEATURES_DIR OUT_PREFIX --workers 2 \
+    python studies/segment_sensitivity/run.py FEATURES_DIR OUT_PREFIX
+    python studies/segment_sensitivity/run.py FEATURES_DIR OUT_PREFIX --workers 2 \
         --setting '{"motor_noise_scale": 0.001}'      # one setting only
 
 FEATURES_DIR holds the feature tables (docs: seeds 0-4); each run goes to OUT_PREFIX-<setting>
@@ -15,15 +15,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-# benchmarks/select.py would shadow the standard library's `select` (multiprocessing imports it).
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
 import argparse
 import json
 
 from sas_pipe.engine import EngineConfig
-from sas_pipe.segment.config import SegmentConfig
-from sas_pipe.segment.stage import segment
+from sas_pipe.segment import SegmentConfig, segment
 
 SETTINGS = [{}, {"expected_segment_steps": 50.0}, {"expected_segment_steps": 1000.0},
             {"max_particles": 10}, {"max_particles": 60}]
