@@ -170,7 +170,7 @@ def memory(args: argparse.Namespace) -> None:
             run = Path(tmp) / f"run{n}"
             lib = write_run(run, spec, n, seed=11)
             code = ("import resource, sys, time; from sas_pipe.cli import main; t=time.time()\n"
-                    "try:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    rc = e.code\n"
+                    "rc = 0\ntry:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    rc = e.code\n"
                     "print('PEAK_KB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,"
                     " 'SECONDS', round(time.time()-t, 1), 'RC', rc)")
             cmd = [sys.executable, "-c", code, "select", str(run), "--abstractions", str(lib),
