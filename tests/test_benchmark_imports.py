@@ -3,9 +3,9 @@ source (neither is imported: a test that loaded a benchmark script would tie the
 
 Allowed: `sas_pipe` (Run), a stage package's exports (`sas_pipe.<stage>`, not its modules),
 `sas_pipe.artifacts`, the core packages (robot, programs, model, fitting, closedloop), the
-shared utilities the stages' calls take or return (constants, engine, logs, digests) and the
-synthetic-data writers of sas_pipe.testing; never a name or module starting with `_`, nothing
-from tests/, benchmarks/ or studies/. benchmarks/ holds at most 12 scripts and no helper
+shared utilities the stages' calls take or return (constants, engine, logs, digests,
+data_files) and the synthetic-data writers of sas_pipe.testing; never a name or module
+starting with `_`, nothing from tests/, benchmarks/ or studies/. benchmarks/ holds at most 12 scripts and no helper
 modules.
 """
 
@@ -19,7 +19,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = {"record", "featurize", "select", "segment", "report", "evaluate", "refine"}
 OPEN = {"artifacts", "robot", "programs", "model", "fitting", "closedloop", "constants",
-        "engine", "logs", "digests", "testing"}
+        "engine", "logs", "digests", "data_files", "testing"}
 SCRIPTS = sorted((ROOT / "benchmarks").glob("*.py")) + sorted((ROOT / "studies").glob("*/*.py"))
 
 
