@@ -4,7 +4,7 @@
     python studies/motor_activity/run.py RUN_DIR [--threshold 0.02]
 
 For every segment and motor program of the feature tables in RUN/features: select's activity
-(sas_pipe.select.demo.motor_activity: the largest, over the program's command levels m, of
+(sas_pipe.fitting.demo.motor_activity: the largest, over the program's command levels m, of
 their root mean square over the segment divided by the largest magnitude the level's declared
 range allows), over all demonstrations pooled as select computes it, and the smallest and
 largest value of the same quantity per demonstration; the variable that sets it; and whether

@@ -2,7 +2,7 @@
 
     python studies/padded_variable/run.py [--seeds 4] [--demos 12]
 
-The run of sas_pipe.select.synthetic.write_padded_run (a progress variable that does not tell
+The run of sas_pipe.testing.synthetic.write_padded_run (a progress variable that does not tell
 the steps left, a per-demonstration constant "pad", a random walk; each with and without the
 pad), selected with the rbf and the linear basis; prints, per basis, how many of seeds x
 segments each criterion's rank-1 space is a padded one.
