@@ -2,8 +2,7 @@
 
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
-    python benchmarks/segment.py RUN --figure PNG        # detected vs recorded, every demo
-    python benchmarks/segment.py RUN --conditions FILE   # precision with the phase changes too
+    python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
 
 Scoring: the recorded boundaries of a demonstration are the steps where `segment_index`
 changes (five for the door task); the detected ones are the start_step of every detected
@@ -14,11 +13,15 @@ one skill" in a demonstration when one skill name covers >= 75% of its steps and
 the one most demonstrations give that recorded segment; a demonstration passes when all its
 recorded segments do, with distinct names.
 
---conditions FILE (benchmarks/world_conditions.py's output): precision against (a) the recorded
-boundaries only and (b) the recorded boundaries together with the demonstrator's own phase
-changes inside the recorded segments (the same one-to-one matching within +-tolerance, against
-the union of both): if the detections the labels do not explain were at the demonstrator's
-controller switches, (b) would be near 100%.
+--recorded-selection RECORDED_RUN: RUN's selection made with `--segments auto` against
+RECORDED_RUN's on the recorded segments: for each recorded segment, the space chosen for the
+skill most of its steps carry, against the space chosen for it directly.
+
+The figure of detected against recorded boundaries, every demonstration: `sas-pipe report RUN
+--segments auto` (RUN/report/figures/segments.png).
+
+(The precision against the demonstrator's phase changes, `--conditions`, and the merge's Bayes
+factors, `--merge-bf`, were one-off measurements: studies/segment_strength.)
 """
 
 from __future__ import annotations
@@ -40,10 +43,15 @@ from collections import Counter
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.features import feature_tables
+from sas_pipe.artifacts.segments import load_segments
+from sas_pipe.artifacts.selection import load_selection
 
-def recorded(features: Path) -> dict[str, pl.DataFrame]:
+
+def recorded(run: Path) -> dict[str, pl.DataFrame]:
+    """Every feature table's recorded labels, by demonstration."""
     out = {}
-    for p in sorted(features.glob("*.parquet")):
+    for p in feature_tables(run):
         df = pl.read_parquet(p, columns=["demo_id", "step", "segment", "segment_index"])
         out[df["demo_id"][0]] = df.sort("step")
     return out
@@ -61,65 +69,9 @@ def match(truth: list[int], found: list[int], tol: int) -> tuple[list[int | None
     return err, len(used)
 
 
-def event_precision(truth: list[int], phases: list[int], found: list[int], tol: int
-                    ) -> tuple[int, int, int]:
-    """(detections, matched to a recorded boundary, matched to a recorded boundary or a phase
-    change): `match`'s one-to-one matching within +-tol, first against `truth`, then against
-    truth and phases together."""
-    _, rec = match(truth, found, tol)
-    _, both = match(list(truth) + list(phases), found, tol)
-    return len(found), rec, both
-
-
-def _bench_module(name: str):
-    """Another benchmark script as a module (benchmarks/ is not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def phase_precision(run: Path, conditions: Path, tol: int) -> dict[str, int]:
-    """event_precision summed over RUN's demonstrations, with the phase changes of FILE; also
-    how many phase changes have a detection within +-tol (one-to-one), the share of the steps
-    off the recorded boundaries that lie within +-tol of a phase change (what a detection at a
-    random step would match) and, for the detections neither explains, the recorded segment
-    they fall in."""
-    phases = _bench_module("segment_strength").phase_changes(conditions)
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
-    tot: Counter = Counter()
-    for demo, df in rec.items():
-        idx = df["segment_index"].to_numpy()
-        steps = df["step"].to_numpy()
-        truth = [int(steps[c]) for c in np.flatnonzero(np.diff(idx)) + 1]
-        found = seg.filter(pl.col("demo_id") == demo).sort("start_step")[
-            "start_step"].to_list()[1:]
-        ph = [st for st, _ in phases.get(demo, [])]
-        if demo not in phases:
-            raise SystemExit(f"error: {conditions}: no phase changes for {demo}")
-        n, a, b = event_precision(truth, ph, found, tol)
-        tot["detections"] += n
-        tot["recorded"] += a
-        tot["recorded_or_phase"] += b
-        tot["phase_changes"] += len(ph)
-        tot["phase_changes_found"] += match(ph, found, tol)[1]
-        off = [int(t) for t in steps if all(abs(t - e) > tol for e in truth)]
-        tot["steps_off_recorded"] += len(off)
-        tot["steps_off_recorded_near_phase"] += sum(any(abs(t - e) <= tol for e in ph)
-                                                    for t in off)
-        names = df["segment"].to_list()
-        for f in found:
-            if all(abs(f - e) > tol for e in truth + ph):
-                tot[f"neither in {names[int(np.searchsorted(steps, f))]}"] += 1
-    return dict(tot)
-
-
 def score(run: Path, tol: int) -> None:
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    rec = recorded(run)
+    seg = load_segments(run)
     rows, n_found, n_det, n_truth = [], 0, 0, 0
     extra_where: Counter = Counter()
     extra_rows = []
@@ -186,10 +138,10 @@ def explain(run: Path, tol: int, jump: float) -> None:
     onset of a new command; a bang-bang steering loop jumps every step and is one onset). If the
     unmatched detections sat at random steps, the share near an onset would be the share of all
     steps near one (the baseline)."""
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    seg = load_segments(run)
     near_extra = n_extra = near_rec = n_rec = near_all = n_all = 0
     missed: list[dict] = []
-    for p in sorted((run / "features").glob("*.parquet")):
+    for p in feature_tables(run):
         df = pl.read_parquet(p).sort("step")
         meta = json.loads(pl.read_parquet_metadata(p)["sas_pipe.ranges"])
         cols = [c for c in df.columns if c.startswith("m.")]
@@ -280,8 +232,8 @@ def compare_selection(run: Path, recorded_run: Path) -> None:
     """select on the detected skills (RUN/selection, --segments auto) against select on the
     recorded segments (RECORDED_RUN/selection): for each recorded segment, the space chosen for
     the skill that most demonstrations give it, against the space chosen for it directly."""
-    rec = recorded(run / "features")
-    seg = pl.read_parquet(run / "segmentation" / "segments.parquet")
+    rec = recorded(run)
+    seg = load_segments(run)
     votes: dict[str, Counter] = {}
     for demo, df in rec.items():
         mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
@@ -290,8 +242,8 @@ def compare_selection(run: Path, recorded_run: Path) -> None:
         lab = df.with_columns(pl.Series("skill", mine["skill"].to_numpy()[k]))
         for name, g in lab.group_by("segment", maintain_order=True):
             votes.setdefault(name[0], Counter()).update(g["skill"].to_list())
-    auto = pl.read_parquet(run / "selection" / "selection.parquet").filter(pl.col("selected"))
-    base = pl.read_parquet(recorded_run / "selection" / "selection.parquet").filter(
+    auto = load_selection(run).filter(pl.col("selected"))
+    base = load_selection(recorded_run).filter(
         pl.col("selected"))
     chosen_auto = dict(zip(auto["segment"], auto["abstraction"]))
     chosen_rec = dict(zip(base["segment"], base["abstraction"]))
@@ -314,18 +266,19 @@ def _print(df: pl.DataFrame) -> None:
 
 def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = None,
          motor: str = "policy") -> None:
-    """Wall time of the stage per demonstration against length, particles and models, and at
-    20 and 100 demonstrations with 1 and 2 workers (100 = the 20 tables under new ids)."""
+    """CPU time of the stage on one demonstration against length, particles and models, and
+    wall time at 20 and 100 demonstrations with 1 and 2 workers (100 = the 20 tables under new
+    ids)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from sas_pipe.abstractions.library import load_library
-    from sas_pipe.segment.config import SegmentConfig
-    from sas_pipe.segment.tables import build_plan, load_demo, returns
-    from sas_pipe.segment.viterbi import segment_demo
+    from sas_pipe.engine import EngineConfig
+    from sas_pipe.programs.library import load_library
+    from sas_pipe.segment import SegmentConfig, segment
 
-    paths = sorted((run / "features").glob("*.parquet"))
+    paths = feature_tables(run)
     out.mkdir(parents=True, exist_ok=True)
-    print("one demonstration (demo 0), one core, the stage's map task without I/O:")
-    print("| length (steps) | particles | models | motor | seconds | us / (step x particle "
+    print("one demonstration (demo 0), one core: `segment` on a run of its table alone, in this "
+          "process (the search, and the stage's read and write of one table):")
+    print("| length (steps) | particles | models | motor | CPU seconds | us / (step x particle "
           "x model) |")
     print("| ---: | ---: | ---: | --- | ---: | ---: |")
     lib = load_library(None)
@@ -335,18 +288,17 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
     cases += [(800, K, 20, "policy") for K in (10, 60)]
     cases += [(800, 30, Q, "policy") for Q in (5, 10)] + [(800, 30, 20, "none")]
     for L, K, Q, mode in [] if scaling_only else cases:
-        tab = out / f"len{L}.parquet"
-        full.head(L).write_parquet(tab, metadata=meta)
+        one = out / f"len{L}"
+        shutil.rmtree(one, ignore_errors=True)
+        (one / "features").mkdir(parents=True)
+        full.head(L).write_parquet(one / "features" / paths[0].name, metadata=meta)
         libfile = out / f"lib{Q}.toml"
         libfile.write_text("".join(
             f'[[abstraction]]\nname = "{a.name}"\nsensors = {list(a.sensors)!r}\n'
             f'motor = "{a.motor}"\n\n'.replace("'", '"') for a in lib.abstractions[:Q]))
         cfg = SegmentConfig(abstractions=libfile, max_particles=K, motor=mode)
-        plan = build_plan(tab, cfg)
-        d = load_demo(tab, plan, cfg)
         t0 = time.process_time()
-        segment_demo(returns(d.reward), d.features, d.precisions, cfg.changepoints, d.motor,
-                     d.own, d.program)
+        segment(one, cfg, EngineConfig(workers=1, progress=False))
         dt = time.process_time() - t0
         print(f"| {L} | {K} | {Q} | {mode} | {dt:.2f} | {dt / (L * K * Q) * 1e6:.2f} |",
               flush=True)
@@ -374,31 +326,6 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
             dt, cpu = time.time() - t0, _children_cpu() - c0
             print(f"| {n} | {w} | {dt:.1f} | {cpu:.1f} | {cpu / n:.2f} | {driver / 1024:.0f} MiB "
                   f"| {worker / 1024:.0f} MiB |", flush=True)
-
-
-def merge_bayes_factors(run: Path) -> None:
-    """The log Bayes factor of one joint fit against two separate fits for the last segments
-    (the skill that reaches the goal) of every pair of demonstrations explained by the same
-    abstraction, from the statistics in RUN/segmentation/demos (the merge's own test)."""
-    from itertools import combinations
-
-    from sas_pipe.segment.config import SegmentConfig
-    from sas_pipe.segment.merge import SegmentStats
-
-    prior = SegmentConfig().return_prior
-    last = []
-    for f in sorted((run / "segmentation" / "demos").glob("*.parquet")):
-        r = pl.read_parquet(f).sort("start_step").row(-1, named=True)
-        n = len(r["stats_b"])
-        last.append((r["abstraction"], SegmentStats(np.asarray(r["stats_A"]).reshape(n, n),
-                                                    np.asarray(r["stats_b"]), r["stats_yy"],
-                                                    r["stats_n"])))
-    bfs = [a[1].plus(b[1]).log_evidence(prior) - a[1].log_evidence(prior)
-           - b[1].log_evidence(prior) for a, b in combinations(last, 2) if a[0] == b[0]]
-    q = np.percentile(bfs, [0, 25, 50, 75, 100]) if bfs else []
-    print(f"last segments, pairs with the same abstraction: {len(bfs)}; log Bayes factor "
-          f"min/25%/median/75%/max = {' / '.join(f'{v:.0f}' for v in q)}; "
-          f"> 0 in {sum(b > 0 for b in bfs)}")
 
 
 def _peak_kib(pid: int) -> int:
@@ -457,7 +384,6 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--tolerance", type=int, default=5)
     ap.add_argument("--cost", action="store_true")
-    ap.add_argument("--merge-bf", action="store_true", help="the merge test's Bayes factors")
     ap.add_argument("--recorded-selection", type=Path, default=None, metavar="RECORDED_RUN",
                     help="compare RUN/selection (made with --segments auto) with this run's")
     ap.add_argument("--out", type=Path, default=Path("/tmp/segment-cost"))
@@ -465,42 +391,9 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=None, help="--cost: cut the scaling runs' "
                     "tables to this many steps")
     ap.add_argument("--motor", default="policy", help="--cost: the scaling runs' --motor")
-    ap.add_argument("--conditions", type=Path, default=None, metavar="FILE",
-                    help="precision against the recorded boundaries alone and together with "
-                    "the demonstrator's phase changes in FILE (world_conditions.py's output)")
-    ap.add_argument("--figure", type=Path, default=None, metavar="PNG",
-                    help="draw the report's segments.png figure for RUN's demonstrations")
     args = ap.parse_args()
-    if args.figure is not None:
-        from sas_pipe.report.boundaries import read_boundaries
-        from sas_pipe.report.figures import boundaries_figure
-
-        seg = pl.read_parquet(args.run / "segmentation" / "segments.parquet")
-        tables = sorted((args.run / "features").glob("*.parquet"))
-        print(boundaries_figure(read_boundaries(tables, seg), args.figure))
-    elif args.cost:
+    if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
-    elif args.merge_bf:
-        merge_bayes_factors(args.run)
-    elif args.conditions is not None:
-        t = phase_precision(args.run, args.conditions, args.tolerance)
-        n = max(t["detections"], 1)
-        print(f"precision within +-{args.tolerance} steps, {t['detections']} detections: "
-              f"(a) recorded boundaries only {t['recorded']}/{n} = {t['recorded'] / n:.1%}; "
-              f"(b) recorded boundaries and phase changes {t['recorded_or_phase']}/{n} = "
-              f"{t['recorded_or_phase'] / n:.1%}")
-        extra = t["detections"] - t["recorded"]
-        print(f"detections off the recorded boundaries: {extra}, of them at a phase change "
-              f"{t['recorded_or_phase'] - t['recorded']} = "
-              f"{(t['recorded_or_phase'] - t['recorded']) / max(extra, 1):.0%}; baseline (steps "
-              f"off the recorded boundaries within +-{args.tolerance} of a phase change): "
-              f"{t['steps_off_recorded_near_phase']}/{t['steps_off_recorded']} = "
-              f"{t['steps_off_recorded_near_phase'] / max(t['steps_off_recorded'], 1):.0%}")
-        print(f"phase changes with a detection: {t['phase_changes_found']}/"
-              f"{t['phase_changes']}")
-        print("detections neither explains, by the recorded segment they fall in:",
-              {k[len("neither in "):]: v for k, v in sorted(t.items())
-               if k.startswith("neither")})
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)
     else:
