@@ -5,7 +5,7 @@ else, and a byte flipped in place keeps the size. Each stage records the SHA-256
 it read (a log, a feature table, an abstraction library) and compares digests, never stat
 fields, to decide that an output is stale. Hashing is cheap beside the work it saves: 1.4 ms
 for a 2.1 MB recorded log, 1445 MB/s (featurizing the log takes about 0.6 s); 29 ms of the
-0.97 s an up-to-date featurize of 20 logs takes (`python benchmarks/digests.py RUN`).
+0.97 s an up-to-date featurize of 20 logs takes (`python studies/digests/run.py RUN`).
 """
 
 from __future__ import annotations

@@ -93,11 +93,11 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     with, so the programs read the same topics (the same camera) online; default Spangle's.
     observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
     restored start, before its goal test, ..., and the end state), to measure what the
-    result does not keep (benchmarks/closed_loop_diagnosis.py); it must not change `ep`.
+    result does not keep (studies/closed_loop_diagnosis); it must not change `ep`.
     steer: called as steer(i, m, a) with step i's levels in force m and the policy's action a
     (as the fit computes it: the change of m, or m itself for an absolute fit); what it returns
     is sent instead, through the same Actuator. For benchmarks that mix another controller's
-    actions into the policy's (benchmarks/grasp_dagger.py's beta mixture); None sends a."""
+    actions into the policy's (studies/grasp_dagger's beta mixture); None sends a."""
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.state_columns, topics, fit.motor)

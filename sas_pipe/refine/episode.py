@@ -69,7 +69,7 @@ def repeat_weights(weights: np.ndarray, draw: int, seed: int) -> np.ndarray:
     (1 + REPEAT_JITTER z) with z ~ N(0, 1) per weight from (seed, draw) alone, so a resumed
     or repeated run gives the same draws. 1e-12 leaves the policy the same to 12 digits; the
     base's contact dynamics make the rollout another draw of its outcome (docs/refine.md:
-    benchmarks/rollout_divergence.py)."""
+    studies/rollout_divergence)."""
     w = np.asarray(weights, np.float64)
     if draw == 0:
         return w

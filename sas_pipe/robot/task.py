@@ -51,7 +51,7 @@ PUSH_FORWARD_M = 0.62        # the demonstrator's pose: fingertips this far ahea
 PUSH_LEFT_MARGIN_M = 0.025   # ... and this much further left than push_min_left
 TIP_CONTACT_M = 0.01         # the fingertip point is this far off a face it touches (pad half-width)
 # The goal's tolerances, relative to base_link (docs/record.md quotes the demonstrations' spread,
-# benchmarks/world_conditions.py prints it and the push's outcome from scripted poses).
+# tests/record/test_world_conditions.py prints it and the push's outcome from scripted poses).
 PUSH_READY_LEFT_M = (0.005, 0.08)      # fingertips' left offset minus push_min_left
 PUSH_READY_FORWARD_M = (0.45, 0.68)    # ahead of base_link: in front of the base, within reach
 PUSH_READY_HEIGHT_TOL_M = 0.05

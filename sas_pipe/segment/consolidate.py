@@ -3,7 +3,7 @@
 The search's changepoints are where the evidence of the return *and* the motor commands asks
 for a new segment. Inside a skill the demonstrator's controller changes phase (a new PID
 set-point, a saturated command that stops saturating), and every such change of the command
-asks for a changepoint as strongly as a skill boundary does (benchmarks/segment_strength.py).
+asks for a changepoint as strongly as a skill boundary does (studies/segment_strength).
 CST's own criterion for a skill is the value function: a skill ends where one abstraction's
 fit of the return stops explaining it. This pass keeps a changepoint only when the chosen part
 of the evidence supports it:

@@ -4,7 +4,7 @@ The search (viterbi.py) keeps running statistics for the hypotheses it holds; th
 for any stretch start..end (inclusive) of a loaded demonstration, the same log evidence that
 the search gives a segment there (the return and, with motor evidence, the motor columns),
 from whole arrays: one Cholesky factorisation per model. It is what the merge of adjacent
-segments (consolidate.py) and the diagnostics (benchmarks/segment_strength.py) need: the
+segments (consolidate.py) and the diagnostics (studies/segment_strength) need: the
 evidence of two neighbouring segments taken as one.
 """
 

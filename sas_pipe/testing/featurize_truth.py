@@ -1,6 +1,6 @@
 """Featurize against the simulator's truth on recorded logs (the issue's "must show" item 2).
 
-Used by tests/abstractions/test_real_log.py and benchmarks/featurize_truth.py. For a log:
+Used by tests/abstractions/test_real_log.py and tests/abstractions/test_real_log.py. For a log:
 replays it through the same StepFeaturizer the stage uses (programs blob[door],
 blob[handle], sonar_hole) and, from the log's /tf and camera_info (the recorder's true poses,
 which the featurizer itself never reads), computes per control step:
@@ -22,7 +22,7 @@ which the featurizer itself never reads), computes per control step:
   centre (the panel centre while shut) it came through. The door frame `door` is the panel's
   centre; the jamb and free edge follow from the recorder's door width (sas_pipe.robot.world).
   (The sonar hole per phase of going through the doorway, in the room, in it and past the
-  wall, against the passage's aim point: benchmarks/sonar_hole_truth.py.)
+  wall, against the passage's aim point: tests/abstractions/sonar_truth.py.)
 """
 
 from __future__ import annotations

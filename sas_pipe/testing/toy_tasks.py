@@ -1,5 +1,5 @@
 """Episode functions with known answers for the refine loop (sas_pipe.refine.loop): the
-tests check the learner on them, benchmarks/refine_start_sharing.py measures with them.
+tests check the learner on them, studies/refine_start_sharing measures with them.
 
 Each takes a list of `Request`s (params: a (2, 1) linear policy theta . [x, 1]; start: an index
 into STARTS) and returns one `Result` per request, as the simulator's episodes do.
