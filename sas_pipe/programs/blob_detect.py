@@ -34,9 +34,9 @@ MIN_AREA_PX = 3  # smaller components are specks; a far handle is a 1-px-tall li
 def opencv_single_threaded() -> Iterator[None]:
     """OpenCV on the calling thread only, for the block (its thread count is process-wide;
     restored after). On a 160x120 frame its thread pool costs more CPU than it saves (seed 0's
-    log: 0.240 s CPU with OpenCV's default 2 threads, 0.232 s with 1, at load 14;
-    measured with the featurize benchmark's --opencv-threads at 0d21728). Parallelism comes from the engine's workers,
-    one log each."""
+    log: 0.240 s CPU with OpenCV's default 2 threads, 0.232 s with 1, at load 14; measured with
+    the featurize benchmark's --opencv-threads at 0d21728). Parallelism comes from the engine's
+    workers, one log each."""
     before = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
