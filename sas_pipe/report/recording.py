@@ -29,6 +29,7 @@ import subprocess
 import sys
 import uuid
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -194,7 +195,7 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
     path = Path(path)
     # A recording id derived from the demonstration: the same inputs give the same ids.
     rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"sas-pipe/report/{demo.demo_id}")
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=rec_id, send_properties=False)
+    rec = _InOrderStream(APPLICATION_ID, recording_id=rec_id, send_properties=False)
     # Only simulation time means anything here; wall-clock timelines would only add noise.
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
@@ -221,6 +222,23 @@ def write_recording(path: str | Path, demo: DemoLog, boxes: dict[str, BlobBoxes]
         rec.flush()
         rec.disconnect()  # closes the file and writes its footer before the rename
     return path
+
+
+class _InOrderStream(rr.RecordingStream):
+    """A RecordingStream whose chunks reach the file in the order they are sent, so the same
+    inputs give the same file. Rerun sends `send_columns` chunks straight to the sink but
+    queues `log` rows in its batcher, which a background thread flushes on a timer: without
+    a flush after each `log`, where those rows land among the columns (and how many rows each
+    batched chunk holds) depends on thread timing, and `rerun rrd compare` (ordered) finds
+    two runs different."""
+
+    def log(self, *args: Any, **kwargs: Any) -> None:
+        super().log(*args, **kwargs)
+        self.flush()
+
+    def send_recording_name(self, name: str) -> None:
+        super().send_recording_name(name)
+        self.flush()
 
 
 def _time(t_s: np.ndarray) -> rr.TimeColumn:

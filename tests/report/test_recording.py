@@ -163,6 +163,49 @@ def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
 
 
+def _chunks(path: Path) -> list[tuple[str, bool, dict]]:
+    """The recording's chunks in file order, decoded (entity, static, columns), row ids left
+    out: they are minted from the clock, as Rerun's own comparison knows."""
+    from rerun.chunk import RrdReader
+
+    out = []
+    for chunk in RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        out.append((chunk.entity_path, chunk.is_static,
+                     {n: batch.column(n).to_pylist() for n in batch.schema.names
+                      if not n.startswith("rerun.controls.")}))
+    return out
+
+
+def test_two_processes_with_other_hash_seeds_write_the_same_recording(unreported_run,
+                                                                      tmp_path):
+    """`sas-pipe report` run twice on the same run, in two processes with different
+    PYTHONHASHSEED values: the two recordings are equal, chunk for chunk in file order
+    (`rerun rrd compare` without --unordered, or, without the CLI, their decoded chunks)."""
+    import os
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(unreported_run, run)
+    saved = []
+    for seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run([sys.executable, "-c", "from sas_pipe.cli import main; main()",
+                              "report", str(run), "--no-figures"], env=env, check=False,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        saved.append(shutil.copy(run / "report" / "report.rrd", tmp_path / f"seed{seed}.rrd"))
+    a, b = map(Path, saved)
+    if RERUN.exists():
+        subprocess.run([str(RERUN), "analytics", "disable"], check=False, capture_output=True,
+                       timeout=60)
+        out = subprocess.run([str(RERUN), "rrd", "compare", str(a), str(b)], check=False,
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, (out.stdout + out.stderr)[-2000:]
+    else:
+        assert _chunks(a) == _chunks(b)
+
+
 def test_blueprint_has_the_views(reported_run):
     from sas_pipe.report.readback import blueprint_views
 
