@@ -7,6 +7,12 @@ are decoded by the typestore of `sas_pipe.logs.types`, only for the topics asked
 given relative to the log's start (`Log.start_ns`), so a log on a real epoch and an old one on
 simulation time read the same.
 
+A bare MCAP file whose summary does not index every message (no message or chunk indexes, no
+statistics, no summary at all, or not chunked) is read front to back instead
+(`sas_pipe.logs.mcap_scan`); its metadata and attachments likewise wherever their indexes are
+missing. A valid MCAP file with another profile than ros2, and a channel with another
+serialization than CDR, are refused as such, not as damaged files.
+
 What a log says about itself (`Log.metadata`): the `sas_pipe` metadata record of an MCAP file,
 or, for a bag, its metadata.yaml `custom_data` entries `sas_pipe.<key>` (how rosbag2 carries
 custom metadata) merged over any record in its MCAP storage files.
@@ -28,11 +34,20 @@ from rosbags.rosbag2 import storage_sqlite3 as _storage_sqlite3
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
+from sas_pipe.logs.mcap_scan import (
+    ScannedMcap,
+    attachment_records,
+    messages_indexed,
+    metadata_records,
+    read_header_and_summary,
+)
 from sas_pipe.logs.types import typestore
 from sas_pipe.logs.writer import START_TIME_KEY
 
 BAG_METADATA = "metadata.yaml"
 CUSTOM_PREFIX = f"{METADATA_NAME}."  # custom_data keys of a bag that carry sas_pipe metadata
+ROS2_PROFILE = "ros2"
+CDR = "cdr"  # the serialization of every ROS 2 rmw (rosbag2's serialization_format)
 
 
 def _parse_each_qos_once(parse: Any) -> Any:
@@ -86,14 +101,27 @@ def broken(path: Path, exc: BaseException) -> InputFileError:
                           "or corrupt: record it again")
 
 
+def not_ros2(path: Path, profile: str) -> InputFileError:
+    shown = f"profile {profile!r}" if profile else "no profile"
+    return InputFileError(path, f"not a ROS 2 log ({shown}): sas-pipe reads MCAP files with "
+                          f"the {ROS2_PROFILE!r} profile and CDR messages, as `ros2 bag record` "
+                          "writes them")
+
+
+def unsupported_serialization(path: Path, topic: str, fmt: str) -> InputFileError:
+    return InputFileError(path, f"channel {topic} has serialization format {fmt!r}, which "
+                          f"sas-pipe does not decode: it reads {CDR!r} (ROS 2's rmw "
+                          "serialization); record the topic with a CDR rmw (e.g. "
+                          "rmw_fastrtps_cpp or rmw_cyclonedds_cpp)")
+
+
 def _mcap_metadata(path: Path) -> dict[str, str]:
     """The sas_pipe metadata record of one MCAP file (rosbags' reader does not read metadata
-    records; mcap's seeks to it through the summary's index)."""
-    with path.open("rb") as f:
-        meta: dict[str, str] = {}
-        for record in make_reader(f).iter_metadata():
-            if record.name == METADATA_NAME:
-                meta = dict(record.metadata)
+    records)."""
+    meta: dict[str, str] = {}
+    for record in metadata_records(path):
+        if record.name == METADATA_NAME:
+            meta = dict(record.metadata)
     return meta
 
 
@@ -102,14 +130,11 @@ def finished_mcap_metadata(path: Path) -> tuple[dict[str, dict[str, str]] | None
     summary section, written last, is there), else (None, why not). record's check of its own
     logs before it adds to a run: it needs the summary section itself, which rosbags' reader
     does not expose."""
-    from mcap.reader import make_reader
-
     try:
         with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            if reader.get_summary() is None:
+            if make_reader(stream).get_summary() is None:
                 return None, "it has no summary section (cut short)"
-            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}, ""
+        return {m.name: dict(m.metadata) for m in metadata_records(Path(path))}, ""
     except Exception as exc:  # noqa: BLE001  (mcap raises many types for a damaged file)
         return None, f"it does not open ({type(exc).__name__}: {str(exc)[:80]})"
 
@@ -150,9 +175,12 @@ class Log:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.demo_id = self.path.name if self.path.is_dir() else self.path.stem
+        self._reader: Reader | None = None
+        self._scan: ScannedMcap | None = None
         try:
-            self._reader = Reader(self.path)
-            self._reader.open()
+            self._open()
+        except InputFileError:
+            raise
         except FileNotFoundError as exc:
             raise InputFileError(self.path, f"cannot open the log ({exc})") from None
         except PermissionError as exc:
@@ -160,9 +188,17 @@ class Log:
         except Exception as exc:  # noqa: BLE001  (rosbags raises several types for bad files)
             raise broken(self.path, exc) from None
         try:
-            self._connections = {c.topic: c for c in self._reader.connections}
-            self.topics = {t: c.msgtype for t, c in self._connections.items()}
-            self.counts = {t: info.msgcount for t, info in self._reader.topics.items()}
+            if self._scan is not None:
+                self.topics = dict(self._scan.topics)
+                self.counts = dict(self._scan.counts)
+                self.encodings = dict(self._scan.encodings)
+            else:
+                assert self._reader is not None
+                self._connections = {c.topic: c for c in self._reader.connections}
+                self.topics = {t: c.msgtype for t, c in self._connections.items()}
+                self.counts = {t: info.msgcount for t, info in self._reader.topics.items()}
+                self.encodings = {t: getattr(c.ext, "serialization_format", CDR)
+                                  for t, c in self._connections.items()}
             self.metadata = self._metadata()
             self.start_ns = self._start()
         except InputFileError:
@@ -172,14 +208,34 @@ class Log:
             self.close()
             raise broken(self.path, exc) from None
 
+    def _open(self) -> None:
+        """A bare MCAP file that its summary indexes fully, and a bag: rosbags' reader. Any
+        other bare MCAP file: read front to back (ScannedMcap)."""
+        bare = not self.path.is_dir()
+        for f in self._mcap_files():
+            header, summary = read_header_and_summary(f)
+            if header is None:  # not an MCAP file: rosbags' error says why
+                break
+            if header.profile != ROS2_PROFILE:
+                raise not_ros2(f, header.profile)
+            if summary is False:  # a damaged summary section or footer: likewise
+                break
+            if bare and not messages_indexed(summary):
+                self._scan = ScannedMcap(f)
+                return
+        self._reader = Reader(self.path)
+        self._reader.open()
+
     def _mcap_files(self) -> list[Path]:
+        if not self.path.is_dir():
+            return [self.path]
         return [p for p in storage_files(self.path) if p.suffix == ".mcap"]
 
     def _metadata(self) -> dict[str, str]:
         meta: dict[str, str] = {}
         for f in self._mcap_files():
             meta.update(_mcap_metadata(f))
-        if is_bag(self.path):
+        if is_bag(self.path) and self._reader is not None:
             custom = self._reader.storage.metadata.custom or {}
             meta.update({k[len(CUSTOM_PREFIX):]: str(v) for k, v in custom.items()
                          if k.startswith(CUSTOM_PREFIX)})
@@ -190,6 +246,9 @@ class Log:
             return int(self.metadata[START_TIME_KEY])
         if self.metadata:
             return 0
+        if self._scan is not None:
+            return self._scan.start_time or 0
+        assert self._reader is not None
         return int(self._reader.start_time) if self._reader.message_count else 0
 
     def messages(self, topics: Iterable[str] | None = None, *, decoded: bool = True,
@@ -198,19 +257,27 @@ class Log:
         """(topic, time since the log's start in ns, message) in time order, for `topics` only
         (all by default); decoded=False gives the raw CDR bytes. start_ns/stop_ns (relative,
         stop exclusive) bound the times read."""
-        conns = [self._connections[t] for t in (self._connections if topics is None else topics)
-                 if t in self._connections]
-        if not conns:
+        chosen = [t for t in (self.topics if topics is None else topics) if t in self.topics]
+        if not chosen:
             return
+        if decoded:
+            for t in chosen:
+                if self.encodings.get(t, CDR) != CDR:
+                    raise unsupported_serialization(self.path, t, self.encodings[t])
         t0 = self.start_ns
         lo = None if start_ns is None else t0 + start_ns
         hi = None if stop_ns is None else t0 + stop_ns
         store = typestore()
-        it = self._reader.messages(conns, start=lo, stop=hi)
+        if self._scan is not None:
+            it = self._scan.messages(chosen, lo, hi)
+        else:
+            assert self._reader is not None
+            conns = [self._connections[t] for t in chosen]
+            it = ((c.topic, t, d) for c, t, d in self._reader.messages(conns, start=lo, stop=hi))
         while True:
             try:
-                conn, t_ns, data = next(it)
-                msg = store.deserialize_cdr(data, conn.msgtype) if decoded else data
+                topic, t_ns, data = next(it)
+                msg = store.deserialize_cdr(data, self.topics[topic]) if decoded else data
             except StopIteration:
                 return
             except Exception as exc:  # noqa: BLE001  (bad chunk CRC, truncated data, bad CDR)
@@ -219,16 +286,15 @@ class Log:
                     raise InputFileError(self.path, f"damaged: {'; '.join(where)} fails its CRC "
                                          "check; record it again") from None
                 raise broken(self.path, exc) from None
-            yield conn.topic, t_ns - t0, msg
+            yield topic, t_ns - t0, msg
 
     def attachments(self, prefix: str = "") -> dict[str, bytes]:
         """Attachments whose names start with `prefix` (MCAP storage only: rosbag2 has none)."""
         out: dict[str, bytes] = {}
         try:
             for path in self._mcap_files():
-                with path.open("rb") as f:
-                    out.update({a.name: bytes(a.data) for a in make_reader(f).iter_attachments()
-                                if a.name.startswith(prefix)})
+                out.update({a.name: bytes(a.data) for a in attachment_records(path)
+                            if a.name.startswith(prefix)})
         except Exception as exc:  # noqa: BLE001  (mcap raises many types for a damaged file)
             raise broken(self.path, exc) from None
         return out
