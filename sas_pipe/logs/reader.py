@@ -20,7 +20,7 @@ custom metadata) merged over any record in its MCAP storage files.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Self
 
@@ -31,6 +31,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.rosbag2 import reader as _rosbag2_reader
 from rosbags.rosbag2 import storage_mcap as _storage_mcap
 from rosbags.rosbag2 import storage_sqlite3 as _storage_sqlite3
+from ruamel.yaml import YAML
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
@@ -108,11 +109,25 @@ def not_ros2(path: Path, profile: str) -> InputFileError:
                           "writes them")
 
 
-def unsupported_serialization(path: Path, topic: str, fmt: str) -> InputFileError:
-    return InputFileError(path, f"channel {topic} has serialization format {fmt!r}, which "
-                          f"sas-pipe does not decode: it reads {CDR!r} (ROS 2's rmw "
-                          "serialization); record the topic with a CDR rmw (e.g. "
-                          "rmw_fastrtps_cpp or rmw_cyclonedds_cpp)")
+def unsupported_serialization(path: Path, topics: Sequence[str], fmt: str) -> InputFileError:
+    which = (f"channel {topics[0]} has" if len(topics) == 1
+             else f"channels {', '.join(topics)} have")
+    return InputFileError(path, f"{which} serialization format {fmt!r}, which sas-pipe does "
+                          f"not decode: it reads {CDR!r} (ROS 2's rmw serialization); record "
+                          "with a CDR rmw (e.g. rmw_fastrtps_cpp or rmw_cyclonedds_cpp)")
+
+
+def _bag_serializations(path: Path) -> dict[str, str]:
+    """topic -> serialization_format of a bag's metadata.yaml (rosbags refuses to open a bag
+    with any other than cdr, without saying which topic); {} if it does not parse (rosbags
+    then says why)."""
+    try:
+        info = YAML(typ="safe").load((path / BAG_METADATA).read_text())
+        topics = info["rosbag2_bagfile_information"]["topics_with_message_count"]
+        return {t["topic_metadata"]["name"]: str(t["topic_metadata"]["serialization_format"])
+                for t in topics}
+    except Exception:  # noqa: BLE001
+        return {}
 
 
 def _mcap_metadata(path: Path) -> dict[str, str]:
@@ -223,6 +238,11 @@ class Log:
             if bare and not messages_indexed(summary):
                 self._scan = ScannedMcap(f)
                 return
+        if is_bag(self.path):
+            formats = _bag_serializations(self.path)
+            other = sorted(t for t, fmt in formats.items() if fmt != CDR)
+            if other:
+                raise unsupported_serialization(self.path, other, formats[other[0]])
         self._reader = Reader(self.path)
         self._reader.open()
 
@@ -263,7 +283,7 @@ class Log:
         if decoded:
             for t in chosen:
                 if self.encodings.get(t, CDR) != CDR:
-                    raise unsupported_serialization(self.path, t, self.encodings[t])
+                    raise unsupported_serialization(self.path, [t], self.encodings[t])
         t0 = self.start_ns
         lo = None if start_ns is None else t0 + start_ns
         hi = None if stop_ns is None else t0 + stop_ns

@@ -3,7 +3,9 @@
 The log is opened with `sas_pipe.logs.open_log` (a bare .mcap or a rosbag2 bag). Only the
 channels the programs read are decoded, one message at a time, so a log's camera frames are
 never all in memory. Every failure of the log itself (truncated, corrupt, missing or mistyped
-channel) becomes an InputFileError naming the log and, where there is one, the channel.
+channel) becomes an InputFileError naming the log and, where there is one, the channel. The
+inputs a log cannot feed are all named in one error: each role, the type it needs, the log's
+channels of that type, and the `--topic ROLE=/topic` that would use one of them.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from pathlib import Path
 from typing import Any, Self
 
 from sas_pipe.errors import InputFileError
-from sas_pipe.logs import open_log
+from sas_pipe.logs import Log, open_log
+from sas_pipe.logs.reader import CDR, unsupported_serialization
 from sas_pipe.programs.program import ROLE_TYPES
 
 
@@ -28,6 +31,45 @@ class LogInfo:
     demo_id: str
 
 
+def check_inputs(log: Log, inputs: Mapping[str, str]) -> None:
+    """InputFileError unless every topic of `inputs` (topic -> role) is in the log with its
+    role's type, in CDR, with messages. Every role without its channel is named in one error,
+    with the channels of the log that have the role's type and the option that maps one."""
+    unfed: list[str] = []
+    fixes: list[str] = []
+    hopeless: list[str] = []
+    order = list(ROLE_TYPES)
+    for topic, role in sorted(inputs.items(), key=lambda x: order.index(x[1])):
+        need, got = ROLE_TYPES[role], log.topics.get(topic)
+        if got == need:
+            continue
+        of_type = sorted(t for t, ty in log.topics.items() if ty == need)
+        why = f"no channel {topic}" if got is None else f"{topic} is a {got}"
+        listed = (f"the log's {need} channels: {', '.join(of_type)}" if of_type
+                  else f"the log has no {need} channel")
+        unfed.append(f"{role} needs {need} ({why}; {listed})")
+        free = [t for t in of_type if t not in inputs]  # not already another role's topic
+        if free:
+            # the busiest (then the first by name): a stream is usually the most recorded
+            fixes.append(f"--topic {role}={max(free, key=lambda t: log.counts.get(t, 0))}")
+        else:
+            hopeless.append(role)
+    if unfed:
+        fix = f"; to use the log's channels: {' '.join(fixes)}" if fixes else ""
+        cannot = (f"; no other channel of this log can feed {', '.join(hopeless)}"
+                  if hopeless else "")
+        raise InputFileError(log.path, f"{len(unfed)} input(s) missing: {'; '.join(unfed)}"
+                             f"{fix}{cannot}")
+    for topic, role in inputs.items():
+        encoding = log.encodings.get(topic, CDR)
+        if encoding != CDR:
+            raise unsupported_serialization(log.path, [topic], encoding)
+        if not log.counts.get(topic):
+            # Every row would read as "no reading" (null), which looks like a blob
+            # out of view or an idle motor, not like a sensor that never logged.
+            raise InputFileError(log.path, f"channel {topic} ({role}) has no messages")
+
+
 class LogStream:
     """An open log checked against `inputs` (topic -> role); iterate with `messages()`, then
     `close()` (or use it as a context manager)."""
@@ -36,19 +78,7 @@ class LogStream:
         self.path, self.inputs, self.clock_topic = Path(path), dict(inputs), clock_topic
         self.log = open_log(self.path)
         try:
-            for topic, role in self.inputs.items():
-                got = self.log.topics.get(topic)
-                if got is None:
-                    raise InputFileError(self.path, f"channel {topic} ({role}) is missing; the "
-                                         "log has " + (", ".join(sorted(self.log.topics))
-                                                       or "no channels"))
-                if got != ROLE_TYPES[role]:
-                    raise InputFileError(self.path, f"channel {topic} has schema {got!r}, "
-                                         f"expected {ROLE_TYPES[role]!r} for the {role} input")
-                if not self.log.counts.get(topic):
-                    # Every row would read as "no reading" (null), which looks like a blob
-                    # out of view or an idle motor, not like a sensor that never logged.
-                    raise InputFileError(self.path, f"channel {topic} ({role}) has no messages")
+            check_inputs(self.log, self.inputs)
         except InputFileError:
             self.log.close()
             raise

@@ -60,20 +60,112 @@ def test_damaged_log_is_named_and_the_others_still_processed(make_run, damage, n
 def test_missing_channel_is_named(make_run):
     run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
     result = invoke(run)
-    assert result.exit_code != 0
+    assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert f"channel {C.TOPIC_SONAR} (sonar) is missing" in line and "demo_0000.mcap" in line
+    assert (f"1 input(s) missing: sonar needs sensor_msgs/msg/LaserScan (no channel "
+            f"{C.TOPIC_SONAR}; the log has no sensor_msgs/msg/LaserScan channel)") in line
+    assert "demo_0000.mcap" in line and "no other channel of this log can feed sonar" in line
     assert features(run) == []
 
 
 def test_channel_with_an_unexpected_schema_is_named(make_run):
     run = make_run(LogSpec(n_steps=4, schema_override={C.TOPIC_CMD_VEL: "sas_pipe_msgs/msg/Segment"}))
     result = invoke(run)
-    assert result.exit_code != 0
+    assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert (f"channel {C.TOPIC_CMD_VEL} has schema 'sas_pipe_msgs/msg/Segment', expected "
-            "'geometry_msgs/msg/Twist'") in line
+    assert (f"cmd_vel needs geometry_msgs/msg/Twist ({C.TOPIC_CMD_VEL} is a "
+            "sas_pipe_msgs/msg/Segment; the log has no geometry_msgs/msg/Twist channel)") in line
     assert features(run) == []
+
+
+def _foreign(run, **changes):
+    """The run's one log rewritten by the mcap library (tests/logs/mcap_variants.py) with
+    `changes` (rename=, profile=, encodings=), in place."""
+    from tests.logs.mcap_variants import rewrite
+
+    (log,) = (run / "logs").iterdir()
+    rewrite(log, run / "x.mcap", **changes).replace(log)
+    return log
+
+
+RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/cam/image",
+           C.TOPIC_CMD_VEL: "/robot/cmd_vel"}
+
+
+def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
+    """One line for all of them: each role, the type it needs, the log's channels of that
+    type, and the --topic options that map them; a role nothing can feed is said so."""
+    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SEGMENT,)))
+    log = _foreign(run, rename=RENAMED)
+    result = invoke(run)
+    assert result.exit_code == 4 and "Traceback" not in result.output
+    (line,) = error_lines(result)
+    assert line.startswith(f"error: {log}: 4 input(s) missing: ")
+    assert (f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}; the log "
+            "has no sas_pipe_msgs/msg/Segment channel)") in line
+    assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {C.TOPIC_SONAR}; the log's "
+            "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
+    assert (f"camera needs sensor_msgs/msg/CompressedImage (no channel "
+            f"{C.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
+            f"/robot/cam/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
+    assert "cmd_vel needs geometry_msgs/msg/Twist" in line
+    assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/cam/image "
+            "--topic cmd_vel=/robot/cmd_vel") in line
+    assert line.endswith("no other channel of this log can feed segment")
+    assert features(run) == []
+
+
+def test_the_topic_options_the_error_names_fix_it(make_run):
+    run = make_run(LogSpec(n_steps=4))
+    _foreign(run, rename=RENAMED)
+    (line,) = error_lines(invoke(run))
+    fix = line.split("to use the log's channels: ")[1].split()
+    assert fix == ["--topic", "sonar=/robot/scan", "--topic", "camera=/robot/cam/image",
+                   "--topic", "cmd_vel=/robot/cmd_vel"]
+    result = invoke(run, *fix)
+    assert result.exit_code == 0, result.output
+    assert features(run) == ["demo_0000.parquet"]
+
+
+@pytest.mark.parametrize("profile", ["protobuf", ""])
+def test_an_mcap_with_another_profile_is_not_a_ros2_log(make_run, profile):
+    run = make_run(LogSpec(n_steps=4))
+    log = _foreign(run, profile=profile)
+    result = invoke(run)
+    assert result.exit_code == 4
+    (line,) = error_lines(result)
+    shown = f"profile {profile!r}" if profile else "no profile"
+    assert line.startswith(f"error: {log}: not a ROS 2 log ({shown})")
+    assert "corrupt" not in line and "record it again" not in line
+    assert features(run) == []
+
+
+def test_an_unsupported_serialization_is_named(make_run):
+    run = make_run(LogSpec(n_steps=4))
+    log = _foreign(run, encodings={C.TOPIC_SONAR: "json"})
+    result = invoke(run)
+    assert result.exit_code == 4
+    (line,) = error_lines(result)
+    assert line.startswith(f"error: {log}: channel {C.TOPIC_SONAR} has serialization format "
+                           "'json', which sas-pipe does not decode: it reads 'cdr'")
+    assert "corrupt" not in line and features(run) == []
+
+
+def test_a_bag_with_an_unsupported_serialization_is_named(make_run, tmp_path):
+    """As rosbag2's wrong_rmw_test bag: sqlite3 storage, serialization_format not cdr."""
+    from tests.logs.bags import rewrite_as_bag
+
+    run = make_run(LogSpec(n_steps=4))
+    (log,) = (run / "logs").iterdir()
+    bag = rewrite_as_bag(log, run / "logs" / "wrong_rmw", "sqlite3",
+                         serialization_format="wrong_format")
+    log.unlink()
+    result = invoke(run)
+    assert result.exit_code == 4
+    (line,) = error_lines(result)
+    assert line.startswith(f"error: {bag}: channels {C.TOPIC_ARM_COMMAND}, ")
+    assert "have serialization format 'wrong_format', which sas-pipe does not decode" in line
+    assert "corrupt" not in line and features(run) == []
 
 
 def test_image_that_does_not_decode_is_named_with_its_channel_and_time(make_run):
@@ -94,7 +186,8 @@ def test_every_failure_gets_its_line(make_run):
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
-    assert any(f"channel {C.TOPIC_SEGMENT} (segment) is missing" in x for x in lines)
+    assert any(f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}" in x
+               for x in lines)
 
 
 def test_library_naming_a_column_that_does_not_exist(make_run, tmp_path):

@@ -15,10 +15,11 @@ from sas_pipe.logs.types import qos
 
 
 def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
-                   metadata: bool = True) -> Path:
+                   metadata: bool = True, serialization_format: str = "cdr") -> Path:
     """The messages of `src` (raw CDR, their log times) into the bag directory `dest`, split
     into `parts` storage files of consecutive messages; the sas_pipe metadata goes into
-    custom_data (`sas_pipe.<key>`) unless metadata=False."""
+    custom_data (`sas_pipe.<key>`) unless metadata=False; every channel declared with
+    `serialization_format` (rosbag2's wrong_rmw_test bag declares another than cdr)."""
     with open_log(src) as log:
         messages = [(topic, t + log.start_ns, data)
                     for topic, t, data in log.messages(decoded=False)]
@@ -34,6 +35,7 @@ def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
                 for key, value in meta.items():
                     writer.set_custom_data(CUSTOM_PREFIX + key, value)
             conns = {t: writer.add_connection(t, msgtype, typestore=typestore(),
+                                              serialization_format=serialization_format,
                                               offered_qos_profiles=[qos(t)])
                      for t, msgtype in topics.items()}
             for topic, t_ns, data in messages[i * size:(i + 1) * size]:

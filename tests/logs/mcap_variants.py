@@ -81,9 +81,14 @@ def read_records(src: Path) -> tuple[Header, list[Any]]:
     return header, out
 
 
-def rewrite(src: Path, dest: Path, variant: Variant) -> Path:
-    """`src`'s records into `dest` in `variant`'s layout."""
+def rewrite(src: Path, dest: Path, variant: Variant = Variant("zstd"), *,
+            rename: dict[str, str] | None = None, profile: str | None = None,
+            encodings: dict[str, str] | None = None) -> Path:
+    """`src`'s records into `dest` in `variant`'s layout; `rename` (old topic -> new),
+    `profile` (instead of the header's) and `encodings` (topic -> message encoding) make
+    the files a log from elsewhere might be."""
     header, records = read_records(src)
+    rename, encodings = rename or {}, encodings or {}
     if variant.order == "topic":
         channels = [r.id for r in records if isinstance(r, Channel)]
         messages = [r for r in records if isinstance(r, Message)]
@@ -95,13 +100,15 @@ def rewrite(src: Path, dest: Path, variant: Variant) -> Path:
     channel_ids: dict[int, int] = {}
     with dest.open("wb") as f:
         writer = Writer(f, **variant.writer)
-        writer.start(profile=header.profile, library=f"{header.library} (rewritten)")
+        writer.start(profile=header.profile if profile is None else profile,
+                     library=f"{header.library} (rewritten)")
         for r in records:
             if isinstance(r, Schema):
                 schema_ids[r.id] = writer.register_schema(r.name, r.encoding, r.data)
             elif isinstance(r, Channel):
                 channel_ids[r.id] = writer.register_channel(
-                    r.topic, r.message_encoding, schema_ids[r.schema_id], dict(r.metadata))
+                    rename.get(r.topic, r.topic), encodings.get(r.topic, r.message_encoding),
+                    schema_ids[r.schema_id], dict(r.metadata))
             elif isinstance(r, Message):
                 writer.add_message(channel_ids[r.channel_id], r.log_time, r.data,
                                    r.publish_time, r.sequence)
