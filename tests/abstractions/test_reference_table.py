@@ -57,3 +57,25 @@ def test_the_reference_log_exercises_every_kind_of_value():
     assert want["segment"].n_unique() == 6
     for column in ("a.navigation.speed", "a.arm.q1", "a.arm.gripper"):
         assert (want[column] != 0).sum() > 0, column
+
+
+def test_a_log_of_the_older_segment_type_reads_the_same_without_its_indexes(tmp_path):
+    """The reference log's Segment messages have no phase (an older sas_pipe_msgs type): read
+    front to back (no message indexes, no summary) they decode by their own schema record as
+    they do through the indexes."""
+    from tests.logs.mcap_variants import VARIANTS, rewrite
+
+    variant = next(v for v in VARIANTS if v.name == "no-summary")
+    tables = {}
+    for name, log in (("indexed", DATA / "reference_seed0.mcap"),
+                      ("scanned", tmp_path / "scanned" / "reference_seed0.mcap")):
+        if name == "scanned":
+            log.parent.mkdir()
+            rewrite(DATA / "reference_seed0.mcap", log, variant)
+        out = tmp_path / f"{name}.parquet"
+        summary = featurize_log(Path(log), out, dict(FeaturizeConfig().topics),
+                                program_specs(all_programs()))
+        assert summary["status"] == "written"
+        tables[name] = pl.read_parquet(out)
+    assert tables["scanned"].equals(tables["indexed"])
+    assert tables["scanned"]["phase"].null_count() == tables["scanned"].height == 164
