@@ -13,7 +13,7 @@ from typing import Any, TypeVar
 
 import click
 
-from sas_pipe.engine import ENGINES, EngineConfig
+from sas_pipe.engine import ENGINES, EngineConfig, usable_cores
 from sas_pipe.errors import BatchError, SasPipeError
 from sas_pipe.settings import StageSettings, default_of, field_types, unwrap_optional
 
@@ -73,16 +73,19 @@ def output_options(f: Callable[..., Any]) -> Callable[..., Any]:
 def engine_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """Add --workers, --engine and --ray-address; the command receives `engine: EngineConfig`."""
 
-    @click.option("--workers", "-w", type=int, default=1, show_default=True,
-                  help="Parallel workers (processes, or Ray tasks in flight).")
+    @click.option("--workers", "-w", type=int, default=None,
+                  help="Parallel workers (processes, or Ray tasks in flight); 1 runs in this "
+                       "process. [default: one per core this process may use "
+                       f"({usable_cores()} here), fewer where the available memory does not "
+                       "hold that many of the stage's workers]")
     @click.option("--engine", type=click.Choice(ENGINES), default="local", show_default=True,
                   help="local: a process pool on this machine; ray: Ray tasks.")
     @click.option("--ray-address", default=None,
                   help="Ray cluster address for --engine ray (default: a local instance).")
     @functools.wraps(f)
-    def wrapper(*args: Any, workers: int, engine: str, ray_address: str | None,
+    def wrapper(*args: Any, workers: int | None, engine: str, ray_address: str | None,
                 **kwargs: Any) -> Any:
-        if workers < 1:
+        if workers is not None and workers < 1:
             fail(f"--workers must be >= 1, got {workers}", 2)
         ctx = click.get_current_context(silent=True)
         out = ctx.meta.get(_OUTPUT_KEY, Output()) if ctx is not None else Output()

@@ -28,24 +28,66 @@ ENGINES = ("local", "ray")
 RAY_MISSING = "--engine ray needs Ray, which is not installed: pip install 'sas-pipe[ray]'"
 
 
+def usable_cores() -> int:
+    """The cores this process may run on: its CPU affinity (a container's or `taskset`'s limit),
+    not the machine's count; os.cpu_count() where the platform has no affinity."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def available_memory_mb() -> float | None:
+    """The memory new processes can have without swapping (MiB): MemAvailable of /proc/meminfo
+    (free memory plus the caches the kernel can drop), else the free pages os.sysconf reports;
+    None where neither is known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) / 1024   # kB
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def default_workers(worker_memory_mb: float = 0.0) -> int:
+    """The workers a batch gets unless told: one per usable core, fewer when each needs
+    `worker_memory_mb` and the machine's available memory holds fewer of them; at least one."""
+    workers = usable_cores()
+    if worker_memory_mb > 0:
+        memory = available_memory_mb()
+        if memory is not None:
+            workers = min(workers, int(memory // worker_memory_mb))
+    return max(1, workers)
+
+
 @dataclass(frozen=True)
 class EngineConfig:
     """Where a batch runs.
 
-    workers: processes (local) or concurrent tasks (ray); 1 runs in this process.
+    workers: processes (local) or concurrent tasks (ray); 1 runs in this process. None (the
+      default): `default_workers`, one per core this process may use, capped by the available
+      memory for a stage whose workers need much (select's, sas_pipe.select.stage).
     engine: "local" (a process pool, the default) or "ray".
     ray_address: passed to ray.init (None starts or joins a local Ray instance).
     progress: draw a progress bar on stderr.
     """
 
-    workers: int = 1
+    workers: int | None = None
     engine: str = "local"
     ray_address: str | None = None
     progress: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.workers, int) or self.workers < 1:
-            raise ConfigError("workers", self.workers, "a whole number >= 1")
+        if self.workers is not None and (isinstance(self.workers, bool)
+                                         or not isinstance(self.workers, int)
+                                         or self.workers < 1):
+            raise ConfigError("workers", self.workers, "a whole number >= 1, or None (one per "
+                              "usable core)")
         if self.engine not in ENGINES:
             raise ConfigError("engine", self.engine, f"one of {', '.join(ENGINES)}")
         # Say so before a stage creates anything, not when its first batch starts.
@@ -119,8 +161,12 @@ class Engine:
     import numpy, polars and scipy once (about 2 s each) instead of once per phase.
     """
 
-    def __init__(self, cfg: EngineConfig):
+    def __init__(self, cfg: EngineConfig, worker_memory_mb: float = 0.0):
+        """`worker_memory_mb`: what one worker of this stage needs, which caps the default
+        number of workers (`default_workers`); a number given in `cfg.workers` stands."""
         self.cfg = cfg
+        self.workers = (cfg.workers if cfg.workers is not None
+                        else default_workers(worker_memory_mb))
         self._pool: cf.ProcessPoolExecutor | None = None
 
     def __enter__(self) -> Self:
@@ -135,7 +181,7 @@ class Engine:
         if self._pool is None:
             # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely.
             ctx = multiprocessing.get_context("spawn")
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.cfg.workers, mp_context=ctx,
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                                 initializer=_exit_with_parent,
                                                 initargs=(os.getpid(),))
         return self._pool
@@ -153,15 +199,15 @@ class Engine:
             return
         with _bar(len(items), label, self.cfg.progress) as bar:
             if self.cfg.engine == "ray":
-                backend = _ray_backend(fn, self.cfg)
-            elif self.cfg.workers == 1:
+                backend = _ray_backend(fn, self.cfg, self.workers)
+            elif self.workers == 1:
                 for i, item in enumerate(items):
                     yield i, _call(fn, item)
                     bar.update(1)
                 return
             else:
                 backend = _local_backend(fn, self._local_pool())
-            yield from _in_flight(backend, items, 2 * self.cfg.workers, bar)
+            yield from _in_flight(backend, items, 2 * self.workers, bar)
 
 
 class _Backend:
@@ -179,7 +225,7 @@ def _local_backend(fn: Callable[[Any], Any], pool: cf.ProcessPoolExecutor) -> _B
                     cancel=lambda fut: fut.cancel())
 
 
-def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig) -> _Backend:
+def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig, workers: int) -> _Backend:
     try:
         import ray
     except ImportError:
@@ -189,7 +235,7 @@ def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig) -> _Backend:
         if cfg.ray_address:
             kwargs["address"] = cfg.ray_address
         else:
-            kwargs["num_cpus"] = cfg.workers
+            kwargs["num_cpus"] = workers
         ray.init(**kwargs)
     remote = ray.remote(_call)
     return _Backend(submit=lambda item: remote.remote(fn, item),

@@ -37,6 +37,17 @@ def ray_only_in_slow_tests(request, monkeypatch):
         monkeypatch.setattr(engine_module, "_ray_backend", refuse)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def one_worker_unless_told():
+    """A stage called without an engine gets one worker per usable core (sas_pipe.engine.
+    default_workers); under pytest-xdist the cores are taken by the test processes already,
+    and a pool spawned per stage call would cost seconds of imports each. The tests of the
+    default itself patch `usable_cores` again (tests/test_engine.py)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(engine_module, "usable_cores", lambda: 1)
+        yield
+
+
 def shared_between_workers(tmp_path_factory, name: str, build) -> Path:
     """`build(dir)` run once per test session, its directory returned.
 

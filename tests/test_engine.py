@@ -5,9 +5,14 @@ import sys
 import time
 from pathlib import Path
 
+import click
 import pytest
+from click.testing import CliRunner
 
-from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
+from sas_pipe import engine as engine_module
+from sas_pipe.cliutil import engine_options
+from sas_pipe.engine import Engine, EngineConfig, default_workers, iter_tasks, run_tasks
+from sas_pipe.engine import usable_cores as REAL_USABLE_CORES  # before conftest pins it
 from sas_pipe.errors import ConfigError, SasPipeError
 from tests import _engine_tasks as tasks
 
@@ -44,6 +49,67 @@ def test_bad_engine_settings_are_rejected():
         EngineConfig(workers=0)
     with pytest.raises(ConfigError, match="engine"):
         EngineConfig(engine="spark")
+    with pytest.raises(ConfigError, match="workers"):
+        EngineConfig(workers=True)
+
+
+@pytest.fixture
+def machine(monkeypatch):
+    """Set the cores this process may use (its affinity) and the available memory (MiB)."""
+    def set_(cores: int, memory_mb: float | None) -> None:
+        # the real reading (the suite pins it to 1, tests/conftest.py), over a faked affinity
+        monkeypatch.setattr(engine_module, "usable_cores", REAL_USABLE_CORES)
+        monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(cores)),
+                            raising=False)
+        monkeypatch.setattr(engine_module, "available_memory_mb", lambda: memory_mb)
+    return set_
+
+
+def test_the_default_is_the_affinity_count_when_memory_is_ample(machine):
+    machine(3, 1e6)
+    assert EngineConfig().workers is None
+    assert Engine(EngineConfig()).workers == 3
+    assert Engine(EngineConfig(), worker_memory_mb=1280).workers == 3
+
+
+def test_the_default_is_capped_by_the_available_memory(machine):
+    machine(4, 2 * 1280 + 100)
+    assert Engine(EngineConfig(), worker_memory_mb=1280).workers == 2
+    assert Engine(EngineConfig()).workers == 4          # a stage whose workers need little
+    machine(4, 500)
+    assert Engine(EngineConfig(), worker_memory_mb=1280).workers == 1   # never none
+    machine(4, None)                                     # memory unknown: the cores decide
+    assert Engine(EngineConfig(), worker_memory_mb=1280).workers == 4
+
+
+def test_a_number_given_stands_whatever_the_machine(machine):
+    machine(4, 100)
+    assert Engine(EngineConfig(workers=1), worker_memory_mb=1280).workers == 1
+    assert Engine(EngineConfig(workers=3), worker_memory_mb=1280).workers == 3
+    assert run_tasks(tasks.square, range(3), EngineConfig(workers=1, progress=False))[2].result == 4
+
+
+def test_the_real_machine_readings_are_sane():
+    assert 1 <= REAL_USABLE_CORES() <= (os.cpu_count() or 1)
+    memory = engine_module.available_memory_mb()
+    assert memory is None or memory > 0
+    assert default_workers(1e12) == 1
+
+
+def test_workers_option_defaults_to_the_engine_default_and_takes_one(machine):
+    machine(3, 1e6)
+    seen = []
+
+    @click.command()
+    @engine_options
+    def cmd(engine: EngineConfig) -> None:
+        seen.append(engine)
+
+    assert CliRunner().invoke(cmd, []).exit_code == 0
+    assert CliRunner().invoke(cmd, ["--workers", "1"]).exit_code == 0
+    assert CliRunner().invoke(cmd, ["-w", "0"]).exit_code == 2
+    assert [e.workers for e in seen] == [None, 1]
+    assert Engine(seen[0]).workers == 3 and Engine(seen[1]).workers == 1
 
 
 @pytest.mark.slow
