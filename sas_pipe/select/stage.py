@@ -12,6 +12,8 @@ trends (a second pass, trends.trend_task) and the outputs.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +30,7 @@ from sas_pipe.artifacts.features import (
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.digests import file_digest
+from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
 from sas_pipe.fitting.demo import (
@@ -334,30 +336,90 @@ class SelectResult:
     criterion: str = "heldout"     # the criterion that selected (see effective_criterion)
     n_demos: int = 0               # the demonstrations (tables) the selection is over
     left_out: dict[str, str] = field(default_factory=dict)   # tables that failed, and why
+    up_to_date: bool = False       # nothing changed since the selection was made: not redone
+
+
+# What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
+# the largest of its tasks): the interpreter with numpy, polars and scipy imported (about
+# 200 MB resident). The default number of workers is capped so that they fit in the memory
+# the machine has available (sas_pipe.engine.default_workers).
+WORKER_BASE_MB = 256.0
+
+
+def worker_memory_mb(cfg: SelectConfig) -> float:
+    return cfg.trend_memory_mb + WORKER_BASE_MB
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """Digest of the code a selection is computed by: this module and every sas_pipe module it
+    imports, transitively (the fit, the statistics, the bases, the table readers). A selection
+    made by other code is recomputed even when the version number did not change."""
+    return code_digest_of([Path(__file__)], data_files=())
+
+
+def _json(obj: object) -> object:
+    """`obj` as it reads back from selection.json (tuples as lists, keys as strings)."""
+    return json.loads(json.dumps(obj))
+
+
+def up_to_date(out: Path, inputs: dict, cfg: SelectConfig) -> SelectResult | None:
+    """The selection in `out`, if it was made from these inputs (the tables' and library's
+    SHA-256), this config and this code, with no table left out (a left-out table is a failed
+    item, reported again by recomputing); else None."""
+    files = [out / name for name in (O.SUMMARY_FILE, O.SELECTION_FILE, O.FITS_FILE,
+                                     O.TRENDS_FILE)]
+    if not all(f.is_file() for f in files):
+        return None
+    try:
+        summary = json.loads(files[0].read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if (not isinstance(summary, dict) or summary.get("left_out")
+            or summary.get("inputs") != _json(inputs)
+            or summary.get("config") != _json(cfg.to_dict())
+            or summary.get("code") != code_digest()):
+        return None
+    try:
+        selection = pl.read_parquet(files[1])
+    except (OSError, pl.exceptions.PolarsError):
+        return None
+    return SelectResult(selection, dict(summary.get("chosen", {})), out,
+                        summary.get("criterion", cfg.criterion), int(summary.get("n_demos", 0)),
+                        {}, up_to_date=True)
 
 
 @locks_run("select")
 def select(run_dir: str | Path, cfg: SelectConfig | None = None,
-           engine: EngineConfig | None = None) -> SelectResult:
+           engine: EngineConfig | None = None, *, force: bool = False) -> SelectResult:
     """Fit every abstraction in every segment over all demonstrations and choose one per
-    segment; write RUN/selection/ (see sas_pipe.artifacts.selection)."""
+    segment; write RUN/selection/ (see sas_pipe.artifacts.selection).
+
+    A selection made from the same tables and library (by content), with the same config and
+    the same code (`code_digest`) is up to date: it is returned as it is and nothing is
+    written (`force`: compute and write it again anyway)."""
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
     every = feature_tables(run_dir, cfg.features_dir)
+    if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
+        load_segments(run_dir)
+    segments_file = run_dir / SEGMENTS_PATH if cfg.segments == "auto" else None
+    inputs = input_digests(every, cfg, segments_file)   # before reading: what it is made from
+    done = None if force else up_to_date(O.selection_dir(run_dir), inputs, cfg)
+    if done is not None:
+        return done
     batch = Batch("select")
     paths = _from_first_readable(every, batch)
     plan = build_plan(paths, cfg)
-    if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
-        load_segments(run_dir)
-        plan = dataclasses.replace(plan, segments_file=Path(run_dir) / SEGMENTS_PATH)
+    if segments_file is not None:
+        plan = dataclasses.replace(plan, segments_file=segments_file)
     out = O.selection_dir(run_dir)
     # Before the minutes of fitting: can the outputs be written at all?
     check_directory_target(out)
     remove_stale_temps(out.parent)
-    inputs = input_digests(every, cfg, plan.segments_file)   # before reading: what it is made from
     # One pool for both phases: the spawned workers import numpy, polars and scipy once.
-    with Engine(engine) as pool:
+    with Engine(engine, worker_memory_mb(cfg)) as pool:
         red = reduce_demos(paths, plan, cfg, pool)
         if red.failed:
             # The batch policy: a table that cannot be used is left out, and the selection is
@@ -385,7 +447,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                "config": cfg.to_dict(),
                "n_demos": red.n_demos, "heldout_folds": red.n_folds,
                "files": [p.name for p in paths], "left_out": dict(batch.failures),
-               "inputs": inputs}
+               "inputs": inputs, "code": code_digest()}
     # The fits, trends, summary and selection of one run belong together: selection/ is
     # replaced whole or not at all (a failed write used to leave new fits beside old choices).
     with atomic_directory(out) as tmp:
@@ -395,7 +457,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         selection.write_parquet(tmp / O.SELECTION_FILE)
     update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
                                         "criterion": criterion, "chosen": chosen,
-                                        "inputs": inputs, "failed": dict(batch.failures)})
+                                        "inputs": inputs, "code": code_digest(),
+                                        "failed": dict(batch.failures)})
     return batch.finish(SelectResult(selection, chosen, out, criterion, red.n_demos,
                                      dict(batch.failures)))
 

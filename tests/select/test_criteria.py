@@ -178,7 +178,9 @@ def test_bootstrap_draws_reduce_to_the_fit_and_the_heldout_error(tmp_path):
     t = res.selection.filter(pl.col("eligible"))
     sums = t.group_by("segment").agg(pl.col("win_rate").sum())["win_rate"].to_numpy()
     np.testing.assert_allclose(sums, 1.0)
-    assert select(run, cfg, ENG).selection["win_rate"].equals(res.selection["win_rate"])
+    # computed again (not the stored selection): the draws are seeded
+    assert select(run, cfg, ENG, force=True).selection["win_rate"].equals(
+        res.selection["win_rate"])
     np.testing.assert_array_equal(draws(6, 20, 0), draws(6, 20, 0))
     assert not np.array_equal(draws(6, 20, 0), draws(6, 20, 1))
     assert (draws(6, 20, 0).sum(axis=1) == 6).all()

@@ -91,7 +91,8 @@ def _engines_run(tmp_path):
 
 def test_one_and_two_workers_agree(tmp_path):
     cfg, one, t1 = _engines_run(tmp_path)
-    two = select(tmp_path / "run", cfg, EngineConfig(workers=2, progress=False)).selection
+    two = select(tmp_path / "run", cfg, EngineConfig(workers=2, progress=False),
+                 force=True).selection
     _frames_close(one, two)
     _frames_close(t1, O.load_trends(tmp_path / "run"))
 
@@ -100,8 +101,8 @@ def test_one_and_two_workers_agree(tmp_path):
 def test_ray_agrees_with_one_worker(tmp_path):
     pytest.importorskip("ray")
     cfg, one, t1 = _engines_run(tmp_path)
-    ray = select(tmp_path / "run", cfg, EngineConfig(workers=2, engine="ray",
-                                                     progress=False)).selection
+    ray = select(tmp_path / "run", cfg, EngineConfig(workers=2, engine="ray", progress=False),
+                 force=True).selection
     _frames_close(one, ray)
     _frames_close(t1, O.load_trends(tmp_path / "run"))
 
@@ -146,3 +147,68 @@ def test_reward_column(tmp_path):
     assert not np.allclose(a.selection["e_value"].to_numpy(), b.selection["e_value"].to_numpy())
     meta = json.loads(pl.read_parquet_metadata(feats / "d0.parquet")[RANGES_METADATA_KEY])
     assert "s.noise_a.v1" in meta
+
+
+def _snapshot(run) -> dict:
+    """Every file of the selection and the manifest: its bytes and modification time."""
+    files = [*sorted((run / "selection").iterdir()), run / "manifest.json"]
+    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in files}
+
+
+def _rewrite(table) -> None:
+    """The same rows and metadata in other bytes (another compression): a changed input."""
+    import pyarrow.parquet as pq
+
+    data = pq.read_table(table)
+    meta = {**(data.schema.metadata or {}), **(pq.read_metadata(table).metadata or {})}
+    pq.write_table(data.replace_schema_metadata(meta), table, compression="gzip")
+
+
+def test_a_rerun_with_nothing_changed_is_up_to_date_and_writes_nothing(synthetic_run):
+    run, lib, _ = synthetic_run
+    cfg = SelectConfig(abstractions=lib, n_rbf=20)
+    first = select(run, cfg, ENG)
+    assert not first.up_to_date
+    before = _snapshot(run)
+    again = select(run, cfg, ENG)
+    assert again.up_to_date
+    assert again.chosen == first.chosen and again.criterion == first.criterion
+    assert again.n_demos == first.n_demos and again.selection.equals(first.selection)
+    assert _snapshot(run) == before            # byte-identical, mtimes unchanged
+    forced = select(run, cfg, ENG, force=True)
+    assert not forced.up_to_date and forced.selection.equals(first.selection)
+    after = _snapshot(run)
+    assert after[O.SUMMARY_FILE][1] != before[O.SUMMARY_FILE][1]   # written again
+
+
+def test_a_changed_table_config_or_code_is_selected_again(synthetic_run, monkeypatch):
+    from sas_pipe.select import stage
+
+    run, lib, _ = synthetic_run
+    cfg = SelectConfig(abstractions=lib, n_rbf=20, trends=False)
+    select(run, cfg, ENG)
+    assert select(run, cfg, ENG).up_to_date
+    other = cfg.replace(n_rbf=24)
+    assert not select(run, other, ENG).up_to_date           # the config
+    assert not select(run, cfg, ENG).up_to_date             # back to the first config
+    _rewrite(min((run / "features").glob("*.parquet")))
+    res = select(run, cfg, ENG)                              # a table's bytes
+    assert not res.up_to_date
+    assert select(run, cfg, ENG).up_to_date
+    monkeypatch.setattr(stage, "code_digest", lambda: "another version of the code")
+    assert not select(run, cfg, ENG).up_to_date              # the code
+    assert select(run, cfg, ENG).up_to_date
+
+
+def test_the_code_digest_covers_the_fit_it_runs():
+    from pathlib import Path
+
+    from sas_pipe.digests import source_closure
+    from sas_pipe.select import stage
+
+    closure = {p.relative_to(Path(stage.__file__).parents[1]).as_posix()
+               for p in source_closure([Path(stage.__file__)])}
+    for module in ("select/stage.py", "fitting/mapreduce.py", "fitting/trends.py",
+                   "model/stats.py", "model/basis.py", "model/bootstrap.py",
+                   "artifacts/selection.py"):
+        assert module in closure, module
