@@ -21,15 +21,20 @@ def has_display() -> bool:
 @click.command(name="report")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=str))
 @config_options(ReportConfig)
+@click.option("--force", is_flag=True,
+              help="Make the report again even when it is up to date (same inputs, settings "
+                   "and code).")
 @output_options
 @reports_errors
-def command(run_dir: str, cfg: ReportConfig, out: Output) -> None:
+def command(run_dir: str, cfg: ReportConfig, force: bool, out: Output) -> None:
     """Write RUN_DIR/report/: report.rrd (Rerun, with a blueprint), figures/ and summary.md."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
     from sas_pipe.report.stage import report
 
     open_viewer = cfg.spawn and has_display()
-    result = report(run_dir, cfg.replace(spawn=open_viewer))
+    result = report(run_dir, cfg.replace(spawn=open_viewer), force=force)
+    if result.up_to_date:
+        out.summary(f"report: up to date ({result.recording.parent})")
     if cfg.spawn and not open_viewer:
         out.summary("no display: not opening the viewer; open the recording with "
                     f"`rerun {result.recording}`", err=True)

@@ -2,16 +2,26 @@
 
 from __future__ import annotations
 
+import functools
+import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from sas_pipe import constants as C
-from sas_pipe.artifacts.evaluation import summary_section
+from sas_pipe.artifacts import selection as S
+from sas_pipe.artifacts.curves import CURVES_FILE, REFINE_DIR
+from sas_pipe.artifacts.evaluation import (
+    CRITERIA_FILE,
+    EVALUATE_DIR,
+    EVALUATION_FILE,
+    PATHS_FILE,
+    summary_section,
+)
+from sas_pipe.artifacts.segments import SEGMENTS_PATH, check_selection_segments, load_segments
 from sas_pipe.artifacts.segments import apply as apply_segments
-from sas_pipe.artifacts.segments import check_selection_segments, load_segments
 from sas_pipe.artifacts.selection import fitted_tables, load_summary
-from sas_pipe.digests import file_digest
+from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import (
     TMP_PREFIX,
@@ -47,6 +57,7 @@ class ReportResult:
     figures: list[Path]
     demo_id: str
     seconds: dict[str, float] = field(default_factory=dict)
+    up_to_date: bool = False       # made from the same inputs, config and code: not redone
 
 
 def camera_side(topic: str | None) -> str:
@@ -85,11 +96,77 @@ def check_selection_current(run_dir: Path) -> None:
                           f"run `sas-pipe select {run_dir}` again first")
 
 
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """Digest of the code a report is made by: this module and every sas_pipe module it imports,
+    transitively (the recording, the figures, the blob detector, the readers)."""
+    return code_digest_of([Path(__file__)], data_files=())
+
+
+def report_inputs(run_dir: Path, log_path: Path, features_path: Path,
+                  segments: str) -> dict[str, str | None]:
+    """The SHA-256 of every file a report reads, by its path in the run (None: absent): the
+    shown demonstration's log and table, the selection, the evaluation, the learning curves
+    and, with --segments auto, the detected segments. The other feature tables are the
+    selection's (selection.json holds their digests, and check_selection_current compares)."""
+    files = {"log": log_path, "features": features_path,
+             **{f"{C.SELECTION_DIR}/{n}": run_dir / C.SELECTION_DIR / n
+                for n in (S.SELECTION_FILE, S.TRENDS_FILE, S.FITS_FILE, S.SUMMARY_FILE)},
+             **{f"{EVALUATE_DIR}/{n}": run_dir / EVALUATE_DIR / n
+                for n in (EVALUATION_FILE, CRITERIA_FILE, PATHS_FILE)},
+             f"{REFINE_DIR}/{CURVES_FILE}": run_dir / REFINE_DIR / CURVES_FILE}
+    if segments == "auto":
+        files[str(SEGMENTS_PATH)] = run_dir / SEGMENTS_PATH
+    return {name: file_digest(path) if path.exists() else None for name, path in files.items()}
+
+
+def _key_config(cfg: ReportConfig) -> dict:
+    """The settings a report's content depends on, as they read back from the manifest
+    (opening the viewer is not content)."""
+    conf = json.loads(json.dumps(asdict(cfg)))
+    conf.pop("spawn", None)
+    return conf
+
+
+def _read_manifest_entry(run_dir: Path) -> dict:
+    try:
+        entry = json.loads((run_dir / C.MANIFEST_FILE).read_text())["stages"]["report"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        return {}
+    return entry if isinstance(entry, dict) else {}
+
+
+def up_to_date(run_dir: Path, cfg: ReportConfig, demo_id: str,
+               inputs: dict[str, str | None]) -> ReportResult | None:
+    """The report in RUN/report/, if the manifest says it was made from these inputs (by
+    content), for this demonstration, with these settings and this code, and its files are all
+    there; else None."""
+    entry = _read_manifest_entry(run_dir)
+    config = entry.get("config")
+    if (entry.get("inputs") != inputs or entry.get("code") != code_digest()
+            or entry.get("demo_id") != demo_id or not isinstance(config, dict)):
+        return None
+    config = dict(config)
+    config.pop("spawn", None)
+    if config != _key_config(cfg):
+        return None
+    files = [run_dir / f for f in entry.get("files", [])]
+    rrd, summary = run_dir / C.REPORT_DIR / RECORDING_FILE, run_dir / C.REPORT_DIR / SUMMARY_FILE
+    if rrd not in files or summary not in files or not all(f.is_file() for f in files):
+        return None
+    figures = [f for f in files if f not in (rrd, summary)]
+    return ReportResult(rrd, summary, figures, demo_id, up_to_date=True)
+
+
 @locks_run("report")
-def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult:
-    """Write the Rerun recording, the PNG figures and summary.md for one demonstration."""
+def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
+           force: bool = False) -> ReportResult:
+    """Write the Rerun recording, the PNG figures and summary.md for one demonstration.
+
+    A report made from the same inputs (`report_inputs`, by content), with the same settings
+    and the same code (`code_digest`) is up to date: nothing is written (`force`: make it
+    again anyway)."""
     cfg = cfg or ReportConfig()
-    from sas_pipe.report import recording  # Rerun is imported only when a report is made
 
     clock = time.perf_counter()
     seconds: dict[str, float] = {}
@@ -103,6 +180,14 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
     inputs = find_inputs(run_dir, cfg.demo_id, cfg.logs)
     check_selection_current(Path(run_dir))
     check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
+    key = report_inputs(Path(run_dir), inputs.log_path, inputs.features_path, cfg.segments)
+    done = None if force else up_to_date(Path(run_dir), cfg, inputs.demo_id, key)
+    if done is not None:
+        if cfg.spawn:
+            from sas_pipe.report import recording
+            recording.spawn_viewer(done.recording)
+        return done
+    from sas_pipe.report import recording  # Rerun is imported only when a report is made
     final_dir = Path(run_dir) / C.REPORT_DIR
     ensure_writable_dir(final_dir.parent)
     remove_stale_temps(final_dir.parent)
@@ -156,7 +241,8 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None) -> ReportResult
     figures = [final_dir / FIGURES_DIR / name for name in figure_names]
     update_manifest(run_dir, "report", {"config": asdict(cfg), "demo_id": inputs.demo_id,
                                         "files": [str(p.relative_to(run_dir)) for p in
-                                                  [rrd, summary, *figures]]})
+                                                  [rrd, summary, *figures]],
+                                        "inputs": key, "code": code_digest()})
     if cfg.spawn:
         recording.spawn_viewer(rrd)
     return ReportResult(rrd, summary, figures, inputs.demo_id, seconds)
