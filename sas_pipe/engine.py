@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import importlib.util
+import itertools
 import multiprocessing
 import os
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Self
 
@@ -25,6 +26,11 @@ from threadpoolctl import threadpool_limits
 from sas_pipe.errors import ConfigError, SasPipeError
 
 ENGINES = ("local", "ray")
+
+# An item that takes less than this runs in the stage's own process (Engine._here_while_quick):
+# a spawned worker costs 1-2 s of imports before its first item (PyBullet, Polars, SciPy),
+# and a rerun's items (an existing log, an up-to-date table) take milliseconds each.
+QUICK_S = 0.5
 RAY_MISSING = "--engine ray needs Ray, which is not installed: pip install 'sas-pipe[ray]'"
 
 
@@ -193,21 +199,61 @@ class Engine:
         For reductions (select's sum of statistics): the caller folds each result in and
         drops it, so memory holds at most about `workers` results at once, never the whole
         batch. At most 2 x workers items are in flight, for the same reason.
+
+        Before its pool is started, an Engine runs items in this process while they are quick
+        (`_here_while_quick`): a batch of done items (a rerun's existing logs and up-to-date
+        tables) spawns no workers, whose imports alone take seconds each.
         """
         items = list(items)
         if not items:
             return
         with _bar(len(items), label, self.cfg.progress) as bar:
             if self.cfg.engine == "ray":
-                backend = _ray_backend(fn, self.cfg, self.workers)
-            elif self.workers == 1:
+                yield from _in_flight(_ray_backend(fn, self.cfg, self.workers), items,
+                                      2 * self.workers, bar)
+                return
+            if self.workers == 1:
                 for i, item in enumerate(items):
                     yield i, _call(fn, item)
                     bar.update(1)
                 return
-            else:
-                backend = _local_backend(fn, self._local_pool())
-            yield from _in_flight(backend, items, 2 * self.workers, bar)
+            start, running = 0, {}
+            if self._pool is None:
+                start, running = yield from self._here_while_quick(fn, items, bar)
+            if start < len(items) or running:
+                yield from _in_flight(_local_backend(fn, self._local_pool()), items,
+                                      2 * self.workers, bar, start, running)
+
+    def _here_while_quick(self, fn: Callable[[Any], Any], items: list[Any], bar: Any
+                          ) -> Generator[tuple[int, Outcome], None, tuple[int, dict[Any, int]]]:
+        """Run items here, in order, while each takes under QUICK_S; yield their outcomes.
+
+        Once an item has run QUICK_S, the batch has work: the pool starts while the item goes
+        on here, and the next `workers - 1` items are submitted to it, so that `workers` items
+        run at once, as in a pool (the results are the same wherever an item runs: BLAS is
+        single-threaded in both, `_call`). Returns (the index of the first item not yet
+        submitted, {future: index} of those running in the pool)."""
+        for i, item in enumerate(items):
+            early: dict[Any, int] = {}
+
+            def start_pool(first: int = i + 1, early: dict[Any, int] = early) -> None:
+                pool = self._local_pool()
+                for j in range(first, min(first + self.workers - 1, len(items))):
+                    early[pool.submit(_call, fn, items[j])] = j
+
+            timer = threading.Timer(QUICK_S, start_pool)
+            timer.daemon = True
+            timer.start()
+            try:
+                outcome = _call(fn, item)
+            finally:
+                timer.cancel()
+                timer.join()     # a pool being started is started before going on
+            bar.update(1)
+            yield i, outcome
+            if self._pool is not None:
+                return i + 1 + len(early), early
+        return len(items), {}
 
 
 class _Backend:
@@ -244,18 +290,19 @@ def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig, workers: int) -> _
                     cancel=lambda ref: ray.cancel(ref))
 
 
-def _in_flight(backend: _Backend, items: Sequence[Any], limit: int,
-               bar: Any) -> Iterator[tuple[int, Outcome]]:
-    """The one submit/wait loop: keep `limit` items running, yield each as it finishes."""
-    todo = iter(enumerate(items))
-    running: dict[Any, int] = {}
+def _in_flight(backend: _Backend, items: Sequence[Any], limit: int, bar: Any, start: int = 0,
+               running: dict[Any, int] | None = None) -> Iterator[tuple[int, Outcome]]:
+    """The one submit/wait loop: keep `limit` items running, yield each as it finishes.
+    `start`, `running`: the items before `start` are done or in `running` (handle: index)."""
+    todo = itertools.islice(enumerate(items), start, None)
+    running = dict(running or {})
 
     def submit_next() -> None:
         nxt = next(todo, None)
         if nxt is not None:
             running[backend.submit(nxt[1])] = nxt[0]
 
-    for _ in range(limit):
+    for _ in range(limit - len(running)):
         submit_next()
     try:
         while running:

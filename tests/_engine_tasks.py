@@ -22,3 +22,23 @@ def pid(_: object) -> int:
     import os
 
     return os.getpid()
+
+
+def slow_pid(_: object) -> int:
+    """The process id, after longer than the engine's QUICK_S (so the batch starts its pool)."""
+    import os
+    import time
+
+    from sas_pipe.engine import QUICK_S
+
+    time.sleep(QUICK_S + 0.3)
+    return os.getpid()
+
+
+def slow_square(x: int) -> int:
+    import time
+
+    from sas_pipe.engine import QUICK_S
+
+    time.sleep(QUICK_S + 0.1)
+    return x * x

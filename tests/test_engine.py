@@ -17,9 +17,10 @@ from sas_pipe.errors import ConfigError, SasPipeError
 from tests import _engine_tasks as tasks
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_local_results_come_back_in_item_order(workers):
-    out = run_tasks(tasks.square, range(7), EngineConfig(workers=workers, progress=False))
+@pytest.mark.parametrize(("workers", "fn"), [(1, tasks.square), (2, tasks.square),
+                                             (2, tasks.slow_square)])   # here; in the pool
+def test_local_results_come_back_in_item_order(workers, fn):
+    out = run_tasks(fn, range(7), EngineConfig(workers=workers, progress=False))
     assert [o.item for o in out] == list(range(7))
     assert [o.result for o in out] == [i * i for i in range(7)]
     assert all(o.ok for o in out)
@@ -161,14 +162,36 @@ def test_an_open_engine_keeps_its_workers_across_batches():
     """Two batches on one Engine run in the same worker processes (no second spawn)."""
     cfg = EngineConfig(workers=2, progress=False)
     with Engine(cfg) as engine:
-        first = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
+        first = [o.result for o in run_tasks(tasks.slow_pid, range(4), engine)]
         second = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
         # which workers ran a batch's items is timing (one fast worker may take all six, and
         # the executor may start its second worker late): what must hold is that the workers
         # of both batches are processes of one pool of at most `workers`
         pool = set(engine._local_pool()._processes)
-    assert os.getpid() not in first
-    assert first | second <= pool and len(pool) <= cfg.workers
+    # the first item ran here while the pool started (Engine._here_while_quick); none after it
+    assert first[0] == os.getpid() and os.getpid() not in first[1:]
+    assert set(first[1:]) | second <= pool and len(pool) <= cfg.workers
+
+
+def test_quick_items_run_here_and_spawn_no_pool():
+    with Engine(EngineConfig(workers=2, progress=False)) as engine:
+        out = run_tasks(tasks.fails_on_three, range(5), engine)
+        assert engine._pool is None
+    assert [o.result for o in out] == [0, 1, 2, None, 4]
+    assert out[3].error == "item 3 is bad"
+    assert {o.result for o in run_tasks(tasks.pid, range(3), EngineConfig(
+        workers=2, progress=False))} == {os.getpid()}
+
+
+def test_a_slow_item_starts_the_pool_while_it_runs():
+    # 4 slow items on 2 workers: the first here, the second in the pool at once, then two
+    # more in the pool; in about 2 item-times, not 4, and in item order
+    t0 = time.perf_counter()
+    out = run_tasks(tasks.slow_square, range(4), EngineConfig(workers=2, progress=False))
+    wall = time.perf_counter() - t0
+    assert [o.result for o in out] == [0, 1, 4, 9]
+    per_item = engine_module.QUICK_S + 0.1
+    assert wall < 4 * per_item + 1.5    # the spawned worker's imports: about a second
 
 
 def _gone(pid: int) -> bool:
@@ -184,9 +207,9 @@ def _gone(pid: int) -> bool:
 def test_workers_end_when_their_stage_is_killed():
     # a stage killed by a signal runs no cleanup: its workers must still not outlive it
     script = ("import time\nfrom sas_pipe.engine import Engine, EngineConfig, run_tasks\n"
-              "from tests._engine_tasks import pid\n"
+              "from tests._engine_tasks import slow_pid\n"
               "with Engine(EngineConfig(workers=2, progress=False)) as e:\n"
-              "    print(run_tasks(pid, [0, 1], e)[0].result, flush=True)\n"
+              "    print(run_tasks(slow_pid, [0, 1], e)[1].result, flush=True)\n"
               "    time.sleep(120)\n")
     stage = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
                              cwd=Path(__file__).resolve().parents[1])

@@ -79,8 +79,12 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     echo_items(space_lines(sel.selection))
     for line in choice_lines(sel.selection, select_cfg.criterion):
         say(line)
+    if sel.up_to_date:
+        say(f"select: up to date ({sel.out_dir})")
     rep = report(run_dir, ReportConfig())
     result.recording = rep.recording
+    if rep.up_to_date:
+        say(f"report: up to date ({rep.recording.parent})")
     echo_items([f"  {path}" for path in rep.figures])
     say(f"summary: {rep.summary}")
     say(f"recording: {rep.recording}")
