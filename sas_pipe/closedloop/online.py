@@ -130,7 +130,9 @@ class OnlineFeatures:
         the channels `wanted`), in the order the recorder writes them."""
         wanted = self._wanted if wanted is None else wanted
         self._capture.messages.clear()
-        self._sink.control_step(self.ep, data)
+        # only the wanted channels' messages are built and encoded (the same bytes)
+        self._sink.control_step(self.ep, data,
+                                {self._capture.channel_schema[c][0] for c in wanted})
         out = []
         for cid, raw in self._capture.messages:
             if cid not in wanted:

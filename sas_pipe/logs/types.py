@@ -96,8 +96,11 @@ def qos(topic: str) -> Qos:
                QosLiveliness.AUTOMATIC, _INFINITE, False)
 
 
+@cache
 def qos_yaml(topic: str) -> str:
-    """`offered_qos_profiles` of a channel: rosbag2 (metadata version 9) YAML of the profile."""
+    """`offered_qos_profiles` of a channel: rosbag2 (metadata version 9) YAML of the profile.
+    Cached: a writer is made per rollout too (evaluate's in-memory capture), and dumping the
+    YAML of its 11 channels took 0.2 s of a 1.7 s rollout (cProfile, issue 31)."""
     out = StringIO()
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False

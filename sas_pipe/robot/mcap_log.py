@@ -13,6 +13,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -85,49 +86,66 @@ class McapSink:
         self.log.attach(f"state/{name}.json", MEDIA_JSON,
                         json.dumps(ep.snapshot(step), sort_keys=True).encode(), t)
 
-    def control_step(self, ep: Episode, d: StepData) -> None:
+    def control_step(self, ep: Episode, d: StepData,
+                     topics: Collection[str] | None = None) -> None:
+        """Write the step's messages on every channel, or only on `topics` (evaluate's online
+        features build the few a policy's programs read: the others' messages, the /tf
+        frames' rotations above all, were most of a rollout's step outside the simulator)."""
         t = d.t
         header = self.header
         cmd = d.command
-        self._write(C.TOPIC_JOINT_STATES, {
-            "header": header(t, C.FRAME_BASE), "name": list(ALL_JOINTS),
-            "position": d.joint_position.tolist(), "velocity": d.joint_velocity.tolist(),
-            "effort": d.joint_effort.tolist()}, t)
-        self._write(C.TOPIC_SONAR, {
-            "header": header(t, C.FRAME_BASE), "angle_min": 0.0,
-            "angle_max": 2 * math.pi * (C.SONAR_COUNT - 1) / C.SONAR_COUNT,
-            "angle_increment": 2 * math.pi / C.SONAR_COUNT, "time_increment": 0.0,
-            "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
-            "range_max": C.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
-            "intensities": []}, t)
-        self._write(C.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
-                                      "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t)
-        self._write(C.TOPIC_ARM_COMMAND, {
-            "header": header(t, C.FRAME_BASE), "name": list(C.ARM_COMMAND_NAMES),
-            "position": [float(x) for x in cmd.arm_target_rad] + [float(cmd.gripper_target_m)],
-            "velocity": [float(x) for x in cmd.arm_rad_s] + [float(cmd.gripper_m_s)],
-            "effort": []}, t)
+
+        def wanted(topic: str) -> bool:
+            return topics is None or topic in topics
+
+        if wanted(C.TOPIC_JOINT_STATES):
+            self._write(C.TOPIC_JOINT_STATES, {
+                "header": header(t, C.FRAME_BASE), "name": list(ALL_JOINTS),
+                "position": d.joint_position.tolist(), "velocity": d.joint_velocity.tolist(),
+                "effort": d.joint_effort.tolist()}, t)
+        if wanted(C.TOPIC_SONAR):
+            self._write(C.TOPIC_SONAR, {
+                "header": header(t, C.FRAME_BASE), "angle_min": 0.0,
+                "angle_max": 2 * math.pi * (C.SONAR_COUNT - 1) / C.SONAR_COUNT,
+                "angle_increment": 2 * math.pi / C.SONAR_COUNT, "time_increment": 0.0,
+                "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
+                "range_max": C.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
+                "intensities": []}, t)
+        if wanted(C.TOPIC_CMD_VEL):
+            self._write(C.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
+                                          "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t)
+        if wanted(C.TOPIC_ARM_COMMAND):
+            self._write(C.TOPIC_ARM_COMMAND, {
+                "header": header(t, C.FRAME_BASE), "name": list(C.ARM_COMMAND_NAMES),
+                "position": [float(x) for x in cmd.arm_target_rad] + [float(cmd.gripper_target_m)],
+                "velocity": [float(x) for x in cmd.arm_rad_s] + [float(cmd.gripper_m_s)],
+                "effort": []}, t)
         c = d.contacts
-        self._write(C.TOPIC_CONTACTS, {
-            "header": header(t, C.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
-            "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
-            "in_contact": [bool(x) for x in c.in_contact],
-            "normal_force": [float(x) for x in c.normal_force_n]}, t)
-        self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
-                                      "name": C.SEGMENTS[cmd.segment]}, t)
-        self._write(C.TOPIC_TF, {"transforms": [
-            {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
-             "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
-            for child, pos, quat in tf_frames(ep)]}, t)
+        if wanted(C.TOPIC_CONTACTS):
+            self._write(C.TOPIC_CONTACTS, {
+                "header": header(t, C.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
+                "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
+                "in_contact": [bool(x) for x in c.in_contact],
+                "normal_force": [float(x) for x in c.normal_force_n]}, t)
+        if wanted(C.TOPIC_SEGMENT):
+            self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
+                                          "name": C.SEGMENTS[cmd.segment]}, t)
+        if wanted(C.TOPIC_TF):
+            self._write(C.TOPIC_TF, {"transforms": [
+                {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
+                 "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
+                for child, pos, quat in tf_frames(ep)]}, t)
         if d.images is not None:
             for side, (img_topic, info_topic, frame) in {
                     "left": (C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO,
                              C.FRAME_CAMERA_LEFT),
                     "right": (C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO,
                               C.FRAME_CAMERA_RIGHT)}.items():
-                self._write(img_topic, {"header": header(t, frame), "format": "png",
-                                        "data": encode_png(d.images[side])}, t)
-                self._write(info_topic, camera_info(ep, side, header(t, frame)), t)
+                if wanted(img_topic):
+                    self._write(img_topic, {"header": header(t, frame), "format": "png",
+                                            "data": encode_png(d.images[side])}, t)
+                if wanted(info_topic):
+                    self._write(info_topic, camera_info(ep, side, header(t, frame)), t)
 
     # --- end of the log ---------------------------------------------------------------------
     def write_metadata(self, ep: Episode, *, success: bool, failure: str,

@@ -125,3 +125,36 @@ def test_rollout_steer_sends_what_it_returns(run_dir, demo):
     assert np.abs(plain.actions).max() > 0.0
     assert not (np.array_equal(held.base_xyz, plain.base_xyz)
                 and np.array_equal(held.wrist_xyz, plain.wrist_xyz))
+
+
+def test_building_only_the_read_channels_changes_no_rollout(run_dir, demo, monkeypatch):
+    """OnlineFeatures has the recorder's sink build and encode only the channels its programs
+    read (McapSink.control_step's `topics`): every rollout is the one that building every
+    channel, as a log has them, gives, with and without camera programs."""
+    from sas_pipe.artifacts.selection import load_fits
+    from sas_pipe.robot.mcap_log import McapSink
+
+    log, track = demo
+    segment, chosen = policy_fit(run_dir)
+    fits = load_fits(run_dir)
+    camera = next((f for (s, _), f in fits.items() if s == segment
+                   and any(c.startswith("s.blob") for c in f.state_columns)), None)
+    cases = [chosen] + ([camera] if camera is not None else [])
+    filtered = [rollout(log, track, segment, fit, horizon_factor=0.5) for fit in cases]
+
+    built: list[object] = []
+    every_channel = McapSink.control_step
+
+    def build_all(self, ep, d, topics=None):
+        built.append(topics)
+        return every_channel(self, ep, d)    # every channel, as record writes them
+
+    monkeypatch.setattr(McapSink, "control_step", build_all)
+    full = [rollout(log, track, segment, fit, horizon_factor=0.5) for fit in cases]
+    assert built and all(t is not None for t in built)    # the rollouts did ask for fewer
+    for a, b in zip(filtered, full):
+        assert (a.success, a.steps, a.residual) == (b.success, b.steps, b.residual)
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.base_xyz, b.base_xyz)
+        np.testing.assert_array_equal(a.wrist_xyz, b.wrist_xyz)
+        assert a.features == b.features
