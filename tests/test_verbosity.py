@@ -57,13 +57,15 @@ def test_select_and_info_lines_by_verbosity(tmp_path):
             "--bootstrap", 0)
     normal = invoke(*args)
     assert normal.exit_code == 0, normal.output
-    quiet = invoke(*args, "-q")
+    # --force: the selection is up to date now, and would say so instead of selecting
+    quiet = invoke(*args, "-q", "--force")
     assert quiet.exit_code == 0 and quiet.output == ""
-    verbose = invoke(*args, "-v")
+    verbose = invoke(*args, "-v", "--force")
     per_space = [ln for ln in lines(verbose) if ln.startswith("  ")]
     n_rows = len(spec.segments) * spec.library_toml().count("[[abstraction]]")
     assert len(per_space) == n_rows
     assert [ln for ln in lines(verbose) if not ln.startswith("  ")] == lines(normal)
+    assert lines(invoke(*args))[-1] == f"up to date: {run / 'selection'}"   # nothing changed
     assert invoke("info", run, "-q").output == ""
     assert lines(invoke("info", run)) == lines(invoke("info", run, "-v"))  # no logs: no items
 
