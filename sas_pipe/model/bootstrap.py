@@ -22,12 +22,12 @@ eligible abstraction has a finite score) in which it scores lowest among the eli
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from sas_pipe.model.batched import FoldStack, weighted_solves
 from sas_pipe.model.criteria import bic
-from sas_pipe.model.stats import Stats, ridge_for, ridge_solve
+from sas_pipe.model.stats import Stats
 
 BOOT_CRITERIA = ("paper", "bic", "heldout")
 
@@ -39,43 +39,29 @@ def draws(n_folds: int, n_draws: int, seed: int) -> np.ndarray:
         np.float64)
 
 
-@dataclass
-class _Stacked:
-    A: np.ndarray    # (K, p, p)
-    b: np.ndarray    # (K, p)
-    q: np.ndarray    # (K,)
-    sw: np.ndarray   # (K,)
-
-
-def _stack(folds: list[Stats]) -> _Stacked:
-    return _Stacked(np.stack([f.A for f in folds]), np.stack([f.b for f in folds]),
-                    np.array([f.q for f in folds]), np.array([f.sw for f in folds]))
-
-
 def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
                 ) -> dict[str, np.ndarray]:
     """{criterion: (n_draws,) score of one abstraction in each draw} (NaN where undefined).
 
     Draws with the same multiplicities are the same refit, so each distinct row of `mult` is
     solved once and its scores copied to its draws: with few folds (2 demonstrations have 3
-    possible draws) that is most of the cost, and the scores are the same bits."""
-    st = _stack(folds)
+    possible draws) that is most of the cost, and the scores are the same bits. The refits of
+    all distinct draws are one batched factorisation over the functions the samples reach
+    (`batched.weighted_solves`): the same numbers as one dense solve per draw up to rounding,
+    at a small fraction of the cost."""
+    st = FoldStack.of(folds)
     rows, which = np.unique(mult, axis=0, return_inverse=True)
     out = {c: np.full(len(rows), math.nan) for c in BOOT_CRITERIA}
-    for i, m in enumerate(rows):
-        A = np.tensordot(m, st.A, 1)
-        b = m @ st.b
-        if not np.trace(A) > 0:
-            continue
-        w = ridge_solve(A, b, ridge_for(A, ridge))
-        # per-fold value errors of this refit: w'A_f w - 2 w.b_f (+ q_f for the held-out sum)
-        per_fold = np.einsum("i,fij,j->f", w, st.A, w) - 2.0 * (st.b @ w)
-        e_value = float(m @ per_fold)
+    _, per_fold = weighted_solves(st, rows, ridge)
+    solved = np.isfinite(per_fold).all(axis=1)
+    for i in np.flatnonzero(solved):
+        m, pf = rows[i], per_fold[i]
+        e_value = float(m @ pf)
         out["paper"][i] = e_value
         out["bic"][i] = bic(e_value + float(m @ st.q), float(m @ st.q), float(m @ st.sw), edf)
         oob = (m == 0) & (st.sw > 0)
         if oob.any():
-            out["heldout"][i] = float((per_fold + st.q)[oob].sum())
+            out["heldout"][i] = float((pf + st.q)[oob].sum())
     return {c: v[which.reshape(-1)] for c, v in out.items()}
 
 

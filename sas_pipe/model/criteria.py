@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sas_pipe.model.batched import leave_one_out_errors
 from sas_pipe.model.stats import Stats, evaluate, policy_error, ridge_for, ridge_solve
 
 
@@ -94,7 +95,8 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     ref_err = np.zeros(len(grid)) if value_basis_policy else None
     nan = HeldOut(math.nan, np.full(len(grid), math.nan),
                   None if ref_err is None else np.full(len(grid), math.nan))
-    for f in folds:
+    value_alone: np.ndarray | None = None
+    for i, f in enumerate(folds):
         if f.n == 0:
             continue
         train = total.minus(f)
@@ -106,7 +108,9 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
             ref_err += ref
             p_err += _own_policy_fold(train, f, grid)
         elif train.separate_policy:   # the policy has its own statistics (uniform, or basis)
-            v_err += evaluate(ridge_solve(train.A, train.b, ridge_for(train.A, ridge)), f)
+            if value_alone is None:   # the value fits of every fold: one batched solve
+                value_alone = leave_one_out_errors(folds, total, ridge)
+            v_err += float(value_alone[i])
             p_err += _own_policy_fold(train, f, grid)
         else:
             v, p = _shared_basis_fold(train, f, ridge, grid)
