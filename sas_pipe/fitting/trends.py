@@ -31,7 +31,7 @@ from scipy.linalg.blas import daxpy, dsyrk
 from scipy.linalg.lapack import dtrtrs
 
 from sas_pipe.fitting.demo import DemoArrays, RunPlan, load_demo
-from sas_pipe.model.stats import dense_from_band, ridge_for, segment_rewards
+from sas_pipe.model.stats import segment_rewards
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,8 @@ class TrendItem:
     paths: tuple[Path, ...]
     plan: RunPlan
     ridge: float
+    # per abstraction of the item, the functions some sample of the segment reaches (None: all)
+    live: tuple[np.ndarray, ...] | None = None
 
 
 @dataclass
@@ -75,46 +77,70 @@ STEP_CHUNK = 16  # steps per batched Cholesky
 
 
 def bytes_per_abstraction(t_max: int, p: int) -> int:
-    """Trend memory of one abstraction: Inc_A (t_max p^2), Inc_b, and the batch buffer."""
+    """Trend memory of one abstraction of p live functions: Inc_A (t_max p^2), Inc_b, and the
+    batch buffer."""
     return 8 * t_max * (p * p + p + DEMO_BATCH * p)
 
 
 class TrendAccumulator:
     """Inc_k of A and b for one abstraction, demonstrations aligned at their end.
 
-    Inc_A[k] is the sum over the demonstrations with a sample at step k of Phi Phi^T. Rather
-    than scattering each demonstration's products one by one, up to DEMO_BATCH demonstrations
-    are buffered (their banded features only) and, for every step k, their Phi rows form a
-    (DEMO_BATCH, p) matrix D_k, and D_k^T D_k is one symmetric rank-k update per step. Only
-    the lower triangle of Inc_A (and so of S_k) is kept: the Cholesky reads nothing else.
+    Inc_A[k] is the sum over the demonstrations with a sample at step k of Phi Phi^T. Only the
+    `live` functions take part (those some sample of the segment reaches, from the reduce's
+    sums): every other one has Phi = 0 in every sample, so its rows of every S_k and its b
+    are zero and its weight is 0 at every step; the ridge stays relative to all `p` diagonal
+    entries. With RBFs that is typically 40 % of the basis, and the cost goes as its square
+    (the sums) and cube (the solves). Rather than scattering each demonstration's products
+    one by one, up to DEMO_BATCH demonstrations are buffered (their banded features only)
+    and, for every step k, their live Phi rows form a (DEMO_BATCH, q) matrix D_k, and
+    D_k^T D_k is one symmetric rank-k update per step. Only the lower triangle of Inc_A (and
+    so of S_k) is kept: the Cholesky reads nothing else.
     """
 
-    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None):
+    def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None,
+                 live: np.ndarray | None = None):
         """common_rewards: (t_max,) when every demonstration's reward at aligned step k is the
         same (the default segment rewards, aligned at the end: -1, ..., -1, +999), which lets
-        Inc_b be formed from summed features alone (see errors())."""
+        Inc_b be formed from summed features alone (see errors()). live: the functions that
+        can be non-zero (default: all p)."""
         self.p = p
+        self.live = np.arange(p) if live is None else np.asarray(live, np.int64)
+        q = len(self.live)
+        self.q = q
+        # compact position of each function; the others go to a dummy column q, never read
+        self.pos = np.full(p, q, dtype=np.int64)
+        self.pos[self.live] = np.arange(q)
         self.t_max = t_max
-        self.inc_A = np.zeros((t_max, p, p))
-        self.inc_b = np.zeros((t_max, p))
+        self.inc_A = np.zeros((t_max, q, q))
+        self.inc_b = np.zeros((t_max, q))
         self.common_rewards = common_rewards
-        self.phi_sum = np.zeros((t_max, p))
+        self.phi_sum = np.zeros((t_max, q))
         self._buffer: list[tuple[int, np.ndarray, np.ndarray]] = []
+
+    def _dense(self, cols: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """(T, q) live features from the banded form (parked zeros: see dense_from_band)."""
+        T = cols.shape[0]
+        Phi = np.zeros((T, self.q + 1))
+        Phi[np.arange(T)[:, None], self.pos[cols]] = vals
+        Phi[:, self.pos[self.p - 1]] = vals[:, -1]
+        return Phi[:, :self.q]
 
     def add_demo(self, cols: np.ndarray, vals: np.ndarray, r: np.ndarray, rho: float) -> None:
         T = cols.shape[0]
         if T == 0:
             return
-        p, off = self.p, self.t_max - T
+        q, off = self.q, self.t_max - T
+        if (vals[self.pos[cols] == q] != 0).any():
+            raise ValueError("a feature outside the live functions given to the trends")
         if self.common_rewards is not None:
-            flat = (np.arange(off, self.t_max)[:, None] * p + cols).ravel()
-            self.phi_sum += np.bincount(flat, vals.ravel(),
-                                        minlength=self.t_max * p).reshape(self.t_max, p)
+            flat = (np.arange(off, self.t_max)[:, None] * (q + 1) + self.pos[cols]).ravel()
+            self.phi_sum += np.bincount(flat, vals.ravel(), minlength=self.t_max * (q + 1)
+                                        ).reshape(self.t_max, q + 1)[:, :q]
         else:
-            Phi = dense_from_band(cols, vals, p)
+            Phi = self._dense(cols, vals)
             # Inc_b: rho r_j z_{j-1} + r_j Phi_j, at step j + off.
             z = decayed_cumsum(Phi, rho)
-            z_prev = np.vstack([np.zeros((1, p)), z[:-1]])
+            z_prev = np.vstack([np.zeros((1, q)), z[:-1]])
             self.inc_b[off:] += r[:, None] * (rho * z_prev + Phi)
         self._buffer.append((off, cols, vals))
         if len(self._buffer) >= DEMO_BATCH:
@@ -123,20 +149,25 @@ class TrendAccumulator:
     def flush(self) -> None:
         if not self._buffer:
             return
-        p, B = self.p, len(self._buffer)
+        q, B = self.q, len(self._buffer)
         first = min(off for off, _, _ in self._buffer)
-        D = np.zeros((self.t_max - first, B, p))
+        D = np.zeros((self.t_max - first, B, q))
         for i, (off, cols, vals) in enumerate(self._buffer):
-            T = cols.shape[0]
-            rows = np.arange(off - first, off - first + T)
-            D[rows[:, None], i, cols] = vals
-            D[rows, i, p - 1] = vals[:, -1]      # the constant (parked zeros share its column)
+            D[off - first:, i, :] = self._dense(cols, vals)
         for k in range(len(D)):
             # In-place symmetric rank-B update of the lower triangle (C order) of Inc_A[k]: the
             # Fortran view of a C array is its transpose, so BLAS' "upper" is our lower.
             dsyrk(1.0, D[k].T, beta=1.0, c=self.inc_A[first + k].T, trans=0, lower=0,
                   overwrite_c=1)
         self._buffer.clear()
+
+    def _ridge(self, A: np.ndarray, ridge: float) -> np.ndarray:
+        """ridge_for of each S_k, its trace summed over all p diagonal entries as ridge_for
+        sums them (the dead ones' are 0; the same summation gives the same bits)."""
+        diag = np.zeros((len(A), self.p))
+        diag[:, self.live] = np.diagonal(A, axis1=1, axis2=2)
+        scale = diag.sum(axis=1) / self.p
+        return np.where(scale > 0, ridge * scale, ridge)
 
     def errors(self, rho: float, ridge: float) -> np.ndarray:
         """e_value at every step; overwrites inc_A with S_k (the memory is reused).
@@ -145,17 +176,23 @@ class TrendAccumulator:
         so one Cholesky factorisation and two triangular solves per step give the error. Only
         the functions with a non-zero diagonal so far take part (the others have b = 0, so
         w = 0 there exactly); the set only grows with k, so a chunk of steps uses its last's.
+
+        Each step is factorised afresh rather than updated from the step before: S_k is
+        rho S_{k-1} plus a rank-(demonstrations at k) term, but the relative ridge moves the
+        whole diagonal every step (lam_k - rho lam_{k-1} times I, a full-rank change), and a
+        rank-20 update of a factor of ~80 live functions would cost about what its
+        factorisation does (20 q^2 against q^3 / 3).
         """
         self.flush()
-        t_max, p = self.inc_b.shape
+        t_max, q = self.inc_b.shape
         if self.common_rewards is not None:
             # sum_d r_k (rho z^d_{k-1} + Phi^d_k) = r_k (rho Z_{k-1} + Phi_k summed), with
             # Z the summed z (demonstrations not yet started have z = 0).
             Z = decayed_cumsum(self.phi_sum, rho)
-            Z_prev = np.vstack([np.zeros((1, p)), Z[:-1]])
+            Z_prev = np.vstack([np.zeros((1, q)), Z[:-1]])
             self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
         # S_k = rho S_{k-1} + Inc_k, in place (Inc_A becomes S): one axpy per step.
-        flat = self.inc_A.reshape(t_max, p * p)
+        flat = self.inc_A.reshape(t_max, q * q)
         for k in range(1, t_max):
             daxpy(flat[k - 1], flat[k], a=rho)
         Sb_all = decayed_cumsum(self.inc_b, rho)
@@ -163,7 +200,7 @@ class TrendAccumulator:
         for s in range(0, t_max, STEP_CHUNK):
             A = self.inc_A[s:s + STEP_CHUNK]
             n = len(A)
-            lam = np.array([ridge_for(Ak, ridge) for Ak in A])
+            lam = self._ridge(A, ridge)
             act = np.flatnonzero(np.diagonal(A[-1]) > 0)
             if len(act) == 0:
                 out[s:s + n] = 0.0
@@ -205,6 +242,18 @@ def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
     return y, w
 
 
+def live_functions(folds: list[dict], key: tuple[str, str], p: int) -> np.ndarray:
+    """The functions of a p-function value basis that some sample of (segment, abstraction)
+    `key` reaches: a non-zero diagonal in some fold's A (the reduce's fold sums, dicts keyed
+    by (segment, abstraction)). The trends need no others (TrendAccumulator)."""
+    diag = np.zeros(p, dtype=bool)
+    for f in folds:
+        s = f.get(key)
+        if s is not None:
+            diag |= np.diagonal(s.A) > 0
+    return np.flatnonzero(diag)
+
+
 def trend_task(item: TrendItem) -> TrendResult:
     """Stream every demonstration (in item.paths order) through the accumulators of
     item.abstractions for item.segment; return the error per step."""
@@ -212,7 +261,9 @@ def trend_task(item: TrendItem) -> TrendResult:
     abst = [plan.abstractions[i] for i in item.abstractions]
     # Default rewards aligned at the end are the same for every demonstration at each step.
     common = segment_rewards(item.t_max) if plan.reward == "segments" else None
-    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common) for a in abst]
+    live = item.live or (None,) * len(abst)
+    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common, idx)
+            for a, idx in zip(abst, live)]
     n_samples = np.zeros(item.t_max, dtype=np.int64)
     for path in item.paths:
         _, df = load_demo(path, plan)

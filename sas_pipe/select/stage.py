@@ -37,7 +37,12 @@ from sas_pipe.fitting.demo import (
     motor_activity,
 )
 from sas_pipe.fitting.mapreduce import Reduced, build_plan, fit_solution, reduce_demos
-from sas_pipe.fitting.trends import TrendItem, bytes_per_abstraction, trend_task
+from sas_pipe.fitting.trends import (
+    TrendItem,
+    bytes_per_abstraction,
+    live_functions,
+    trend_task,
+)
 from sas_pipe.fsutil import (
     atomic_directory,
     check_directory_target,
@@ -298,17 +303,21 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
         if t_max == 0:
             continue
         group: list[int] = []
+        lives: list[np.ndarray] = []
         used = 0
         for i, a in enumerate(plan.abstractions):
-            need = bytes_per_abstraction(t_max, a.basis.n_basis)
+            live = live_functions(red.folds, (segment, a.name), a.basis.n_basis)
+            need = bytes_per_abstraction(t_max, len(live))
             if group and used + need > budget:
                 items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan,
-                                       cfg.ridge))
-                group, used = [], 0
+                                       cfg.ridge, tuple(lives)))
+                group, lives, used = [], [], 0
             group.append(i)
+            lives.append(live)
             used += need
         if group:
-            items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge))
+            items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge,
+                                   tuple(lives)))
     frames: dict[int, pl.DataFrame] = {}
     results = list(_trend_results(items, engine))
     for i, res in results:

@@ -10,7 +10,8 @@ from sas_pipe.artifacts.features import feature_tables, to_array
 from sas_pipe.constants import REWARD_COLUMN
 from sas_pipe.engine import EngineConfig
 from sas_pipe.fitting.demo import load_demo
-from sas_pipe.fitting.trends import decayed_cumsum
+from sas_pipe.fitting.trends import TrendAccumulator, decayed_cumsum
+from sas_pipe.model.basis import Basis
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.stats import Stats, batch_stats, segment_rewards, solve
 from sas_pipe.select.stage import build_plan, compute_trends, reduce_demos
@@ -75,3 +76,32 @@ def test_trend_equals_prefix_refit(synthetic_run, basis, reward):
                 err = got["error"][k]
                 assert abs(err - want) <= 1e-8 * max(abs(want), total.q), (segment, a.name, k)
                 assert got["n_samples"][k] == total.n
+
+
+def test_trends_over_the_live_functions_equal_the_full_basis(rng):
+    """Restricted to the functions some sample reaches (what select passes), the trend is the
+    full basis' (whose dead functions have zero rows and weights)."""
+    cols3 = ["s.x.a", "s.x.b", "s.x.c"]
+    basis = Basis.rbf(cols3, {c: (0.0, 1.0) for c in cols3}, n_rbf=30)
+    demos = []
+    for _ in range(4):
+        T = int(rng.integers(6, 20))
+        cols, vals = basis.band(rng.uniform(0.2, 0.6, size=(T, 3)))
+        demos.append((cols, vals, rng.normal(size=T)))
+    t_max = max(len(c) for c, _, _ in demos)
+    p = basis.n_basis
+    diag = np.zeros(p, dtype=bool)
+    for cols, vals, _ in demos:
+        diag[cols[vals != 0]] = True
+    live = np.flatnonzero(diag)
+    assert len(live) < p
+    full, compact = TrendAccumulator(t_max, p), TrendAccumulator(t_max, p, live=live)
+    for cols, vals, r in demos:
+        full.add_demo(cols, vals, r, 0.9)
+        compact.add_demo(cols, vals, r, 0.9)
+    np.testing.assert_allclose(compact.errors(0.9, 1e-6), full.errors(0.9, 1e-6), rtol=1e-9)
+    # a feature outside the functions it was told of is an error, not a silent drop
+    narrow = TrendAccumulator(t_max, p, live=live[1:])
+    with pytest.raises(ValueError, match="live"):
+        for cols, vals, r in demos:
+            narrow.add_demo(cols, vals, r, 0.9)
