@@ -55,7 +55,7 @@ class RunPlan:
     abstractions: tuple[AbstractionPlan, ...]
     rho: float
     reward: str            # "segments" or "column"
-    accumulation: str      # "banded" or "dense"
+    accumulation: str      # "live", "banded" or "dense" (model.stats.batch_stats)
     segments_file: Path | None = None  # --segments auto: segment's segments.parquet
     policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
 

@@ -13,7 +13,7 @@ from sas_pipe.model.basis import (
     DEFAULT_N_RBF,
     DEFAULT_WIDTH_SPACINGS,
 )
-from sas_pipe.model.stats import POLICY_WEIGHTINGS
+from sas_pipe.model.stats import ACCUMULATION_METHODS, POLICY_WEIGHTINGS
 from sas_pipe.settings import StageSettings, setting
 
 CRITERIA = ("paper", "bic", "heldout")
@@ -21,7 +21,7 @@ CRITERIA = ("paper", "bic", "heldout")
 # by it (rank_<criterion>), report and evaluate read it
 CRITERION_COLUMNS = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}
 REWARDS = ("segments", "column")
-ACCUMULATIONS = ("banded", "dense")
+ACCUMULATIONS = ACCUMULATION_METHODS
 ACTIONS = ("increment", "absolute")
 SEGMENT_SOURCES = ("recorded", "auto")
 # the policy's basis: "same" as the value fit's (--basis), or one of BASES of its own
@@ -107,9 +107,11 @@ class SelectConfig(StageSettings):
     trend_memory_mb: float = setting(
         1024.0, "Memory budget of one trend task (it groups abstractions to fit).")
     accumulation: str = setting(
-        "banded", "banded: scatter each sample's few non-zero products into A; dense: one "
-        "dense product (the same numbers; the linear basis is always dense).",
-        choices=ACCUMULATIONS)
+        "live", "How A is summed for an rbf basis (the same numbers up to rounding; the "
+        "linear basis is always dense). live: one matrix product over the functions the "
+        "segment's samples activate (the fastest at every shape of the default library); "
+        "banded: blocks of 32 samples compacted to the functions they touch; dense: one "
+        "product over all functions.", choices=ACCUMULATIONS)
     actions: str = setting(
         "increment", "increment: the paper's motor programs, state = sensors + the command "
         "levels m, actions = their change a per step; absolute: actions = m, m not in the "

@@ -37,7 +37,7 @@ def _total(basis, demos, weighting, method="dense"):
     return total
 
 
-@pytest.mark.parametrize("method", ["dense", "banded"])
+@pytest.mark.parametrize("method", ["dense", "banded", "live"])
 def test_uniform_policy_is_unweighted_lstsq(rng, small_rbf, method):
     basis = Basis.linear(small_rbf.columns) if method == "dense" else small_rbf
     demos = _demos(rng, basis)

@@ -25,7 +25,7 @@ def rel(a, b):
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
-@pytest.mark.parametrize("method", ["dense", "banded"])
+@pytest.mark.parametrize("method", ["dense", "banded", "live"])
 @pytest.mark.parametrize("kind", ["rbf", "linear"])
 def test_sequential_equals_batch(rng, small_rbf, method, kind):
     basis = small_rbf if kind == "rbf" else Basis.linear(small_rbf.columns)
@@ -45,6 +45,29 @@ def test_sequential_equals_batch(rng, small_rbf, method, kind):
         # segment shorter than the basis the fit interpolates and e_policy is ~0 +- rounding.
         assert abs(s1.e_value - s2.e_value) <= 1e-9 * max(abs(s1.e_value), seq.q)
         assert abs(s1.e_policy - s2.e_policy) <= 1e-9 * max(abs(s1.e_policy), seq.d.sum())
+
+
+def test_live_accumulation_of_a_trajectory_that_reaches_few_functions(rng):
+    """A smooth walk over part of each range: most functions are never activated; the live
+    accumulation (the default) equals the literal loop, dead rows and all, with the uniform
+    policy statistics too."""
+    names = ["s.x.a", "s.x.b", "s.x.c"]
+    small_rbf = Basis.rbf(names, {c: (0.0, 1.0) for c in names}, n_rbf=90)
+    T = 60
+    X = np.clip(0.3 + np.cumsum(rng.normal(0, 0.01, (T, 3)), axis=0), 0.0, 1.0)
+    X[rng.random(X.shape) < 0.05] = np.nan
+    a, r = rng.normal(size=(T, 2)), rng.normal(size=T)
+    cols, vals = small_rbf.band(X)
+    Phi = small_rbf.dense(X)
+    dead = ~(Phi != 0).any(axis=0)
+    assert dead.sum() > small_rbf.n_basis // 2
+    seq = sequential_stats(Phi, a, r, RHO)
+    fast = batch_stats(cols, vals, small_rbf.n_basis, a, r, RHO, "live", "uniform")
+    for name in ("A", "b", "z", "c", "d"):
+        assert rel(getattr(fast, name), getattr(seq, name)) < 1e-12, name
+    assert not fast.A[dead].any() and not fast.A[:, dead].any() and not fast.b[dead].any()
+    np.testing.assert_allclose(fast.Ap, Phi.T @ Phi, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast.cp, Phi.T @ a, rtol=1e-12, atol=1e-12)
 
 
 def test_one_sample_known_answer():
