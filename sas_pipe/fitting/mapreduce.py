@@ -24,8 +24,9 @@ from sas_pipe.engine import Engine, EngineConfig, iter_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
 from sas_pipe.fitting.demo import AbstractionPlan, DemoItem, DemoResult, Moments, RunPlan, demo_task
 from sas_pipe.model.basis import Basis
+from sas_pipe.model.bootstrap import draw_scores
 from sas_pipe.model.config import SelectConfig
-from sas_pipe.model.criteria import HeldOut, heldout_scores
+from sas_pipe.model.criteria import HeldOut, bic, heldout_scores
 from sas_pipe.model.stats import Solution, Stats, ridge_for, solve
 from sas_pipe.programs.library import load_library
 
@@ -238,3 +239,49 @@ def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank:
         joint = ridge_for(total.A, ref_ridge) == ridge_for(total.A, cfg.ridge)
     sol = solve(total, cfg.ridge, with_rank=with_rank, policy_ridge=pol_ridge, value_joint=joint)
     return held, pol_ridge, pol_err, sol
+
+
+@dataclass(frozen=True)
+class FitItem:
+    """One (segment, abstraction)'s solves as an engine task: its per-fold statistics (zeros
+    where a fold has none of its samples; `present` marks the others), and the settings."""
+
+    folds: tuple[Stats, ...]
+    present: tuple[bool, ...]
+    cfg: SelectConfig
+    boot: np.ndarray | None        # the bootstrap's fold multiplicities, or None: no draws
+
+
+@dataclass(frozen=True)
+class FitResult:
+    row: dict
+    w: np.ndarray
+    w_pi: np.ndarray
+    draws: dict[str, np.ndarray] | None
+
+
+def fit_task(item: FitItem) -> FitResult:
+    """The held-out folds, the summed fit and the bootstrap draws of one (segment,
+    abstraction). They ran serially in the driver (the held-out folds alone are a value and a
+    policy-grid solve per fold: 8400 solves of 200 x 200 for 20 abstractions in 6 segments at
+    10 folds); as tasks they spread over the workers, with the same numbers (BLAS is
+    single-threaded in every task and in the driver, sas_pipe.engine). It lives here, not in
+    the stage, so that a worker unpickling it imports the model alone (the stage's outputs
+    import scipy.stats, a second of every worker's start-up)."""
+    cfg = item.cfg
+    first = item.folds[0]
+    total = first.zeros_like()    # shaped as the folds (a policy basis of its own too)
+    for f, here in zip(item.folds, item.present):   # fold order: deterministic
+        if here:
+            total.add(f)
+    folds = list(item.folds)
+    held, pol_ridge, pol_err, sol = fit_solution(folds, total, cfg)
+    row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
+           "bic": bic(sol.rss, total.q, total.sw, sol.edf),
+           "heldout": held.value if held is not None else math.nan,
+           "heldout_policy": pol_err, "policy_ridge": pol_ridge,
+           "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
+           "singular": sol.singular, "rank_A": sol.rank, "ridge_abs": sol.ridge_abs}
+    drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
+             if item.boot is not None else None)
+    return FitResult(row, sol.w, sol.w_pi, drawn)

@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import polars as pl
 from scipy.linalg.blas import daxpy, dsyrk
 from scipy.linalg.lapack import dtrtrs
 
@@ -35,17 +34,25 @@ from sas_pipe.model.stats import segment_rewards
 
 
 @dataclass(frozen=True)
-class TrendItem:
-    """One trend task: a segment, some abstractions (indices into plan.abstractions)."""
+class TrendPart:
+    """A segment and some abstractions (indices into plan.abstractions) of a trend task."""
 
     segment: str
     abstractions: tuple[int, ...]
     t_max: int
+    # per abstraction, the functions some sample of the segment reaches (None: all)
+    live: tuple[np.ndarray, ...] | None = None
+
+
+@dataclass(frozen=True)
+class TrendItem:
+    """One trend task: its parts (segments and abstractions), fed from one read of each
+    table (a task per segment read every table once per segment: most of the pass's I/O)."""
+
+    parts: tuple[TrendPart, ...]
     paths: tuple[Path, ...]
     plan: RunPlan
     ridge: float
-    # per abstraction of the item, the functions some sample of the segment reaches (None: all)
-    live: tuple[np.ndarray, ...] | None = None
 
 
 @dataclass
@@ -254,30 +261,34 @@ def live_functions(folds: list[dict], key: tuple[str, str], p: int) -> np.ndarra
     return np.flatnonzero(diag)
 
 
-def trend_task(item: TrendItem) -> TrendResult:
-    """Stream every demonstration (in item.paths order) through the accumulators of
-    item.abstractions for item.segment; return the error per step."""
+def trend_task(item: TrendItem) -> list[TrendResult]:
+    """Stream every demonstration (in item.paths order, each table read once) through the
+    accumulators of every part; return each part's error per step."""
     plan = item.plan
-    abst = [plan.abstractions[i] for i in item.abstractions]
-    # Default rewards aligned at the end are the same for every demonstration at each step.
-    common = segment_rewards(item.t_max) if plan.reward == "segments" else None
-    live = item.live or (None,) * len(abst)
-    accs = [TrendAccumulator(item.t_max, a.basis.n_basis, common, idx)
-            for a, idx in zip(abst, live)]
-    n_samples = np.zeros(item.t_max, dtype=np.int64)
+    parts = []
+    for part in item.parts:
+        abst = [plan.abstractions[i] for i in part.abstractions]
+        # Default rewards aligned at the end are the same for every demonstration at each step.
+        common = segment_rewards(part.t_max) if plan.reward == "segments" else None
+        live = part.live or (None,) * len(abst)
+        accs = [TrendAccumulator(part.t_max, a.basis.n_basis, common, idx)
+                for a, idx in zip(abst, live)]
+        parts.append((part, abst, accs, np.zeros(part.t_max, dtype=np.int64)))
     for path in item.paths:
         _, df = load_demo(path, plan)
-        arr = DemoArrays(df.filter(pl.col("segment") == item.segment), plan)
-        rows, r = arr.segment_rows(item.segment)
-        T = len(rows)
-        if T == 0:
-            continue
-        # samples at or before step k: max(0, T - (t_max - 1 - k))
-        n_samples += np.maximum(0, T - (item.t_max - 1 - np.arange(item.t_max)))
-        for a, acc in zip(abst, accs):
-            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
-            acc.add_demo(cols, vals, r, plan.rho)
-    errors = {}
-    for a, acc in zip(abst, accs):
-        errors[a.name] = acc.errors(plan.rho, item.ridge)
-    return TrendResult(item.segment, errors, n_samples)
+        arr = DemoArrays(df, plan)
+        for part, abst, accs, n_samples in parts:
+            rows, r = arr.segment_rows(part.segment)
+            T = len(rows)
+            if T == 0:
+                continue
+            # samples at or before step k: max(0, T - (t_max - 1 - k))
+            n_samples += np.maximum(0, T - (part.t_max - 1 - np.arange(part.t_max)))
+            for a, acc in zip(abst, accs):
+                cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
+                acc.add_demo(cols, vals, r, plan.rho)
+    out = []
+    for part, abst, accs, n_samples in parts:
+        errors = {a.name: acc.errors(plan.rho, item.ridge) for a, acc in zip(abst, accs)}
+        out.append(TrendResult(part.segment, errors, n_samples))
+    return out

@@ -36,9 +36,10 @@ from sas_pipe.fitting.demo import (
     RunPlan,
     motor_activity,
 )
-from sas_pipe.fitting.mapreduce import Reduced, build_plan, fit_solution, reduce_demos
+from sas_pipe.fitting.mapreduce import FitItem, Reduced, build_plan, fit_task, reduce_demos
 from sas_pipe.fitting.trends import (
     TrendItem,
+    TrendPart,
     bytes_per_abstraction,
     live_functions,
     trend_task,
@@ -50,10 +51,9 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_json_atomic,
 )
-from sas_pipe.model.bootstrap import BOOT_CRITERIA, draw_scores, draws, win_rates
+from sas_pipe.model.bootstrap import BOOT_CRITERIA, draws, win_rates
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.model.criteria import bic, rank_scores
-from sas_pipe.model.stats import Stats
+from sas_pipe.model.criteria import rank_scores
 from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 
@@ -76,50 +76,6 @@ def effective_criterion(cfg: SelectConfig, n_folds: int) -> str:
     """The criterion that selects: the configured one, except that with a single
     demonstration there is no held-out error and the paper's in-sample e_value decides."""
     return "paper" if cfg.criterion == "heldout" and n_folds < 2 else cfg.criterion
-
-
-@dataclass(frozen=True)
-class FitItem:
-    """One (segment, abstraction)'s solves as an engine task: its per-fold statistics (zeros
-    where a fold has none of its samples; `present` marks the others), and the settings."""
-
-    folds: tuple[Stats, ...]
-    present: tuple[bool, ...]
-    cfg: SelectConfig
-    boot: np.ndarray | None        # the bootstrap's fold multiplicities, or None: no draws
-
-
-@dataclass(frozen=True)
-class FitResult:
-    row: dict
-    w: np.ndarray
-    w_pi: np.ndarray
-    draws: dict[str, np.ndarray] | None
-
-
-def fit_task(item: FitItem) -> FitResult:
-    """The held-out folds, the summed fit and the bootstrap draws of one (segment,
-    abstraction). They ran serially in the driver (the held-out folds alone are a value and a
-    policy-grid solve per fold: 8400 solves of 200 x 200 for 20 abstractions in 6 segments at
-    10 folds); as tasks they spread over the workers, with the same numbers (BLAS is
-    single-threaded in every task and in the driver, sas_pipe.engine)."""
-    cfg = item.cfg
-    first = item.folds[0]
-    total = first.zeros_like()    # shaped as the folds (a policy basis of its own too)
-    for f, here in zip(item.folds, item.present):   # fold order: deterministic
-        if here:
-            total.add(f)
-    folds = list(item.folds)
-    held, pol_ridge, pol_err, sol = fit_solution(folds, total, cfg)
-    row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
-           "bic": bic(sol.rss, total.q, total.sw, sol.edf),
-           "heldout": held.value if held is not None else math.nan,
-           "heldout_policy": pol_err, "policy_ridge": pol_ridge,
-           "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
-           "singular": sol.singular, "rank_A": sol.rank, "ridge_abs": sol.ridge_abs}
-    drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
-             if item.boot is not None else None)
-    return FitResult(row, sol.w, sol.w_pi, drawn)
 
 
 def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
@@ -283,6 +239,7 @@ def selection_frame(rows: list[dict]) -> pl.DataFrame:
 
 
 def _trend_results(items: list[TrendItem], engine: EngineConfig | Engine):
+    """(item index, its parts' TrendResults) as the engine returns them."""
     for i, outcome in iter_tasks(trend_task, items, engine, "select: trends"):
         if not outcome.ok:
             raise SasPipeError(outcome.error)
@@ -295,8 +252,10 @@ TRENDS_SCHEMA = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int6
 
 def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
                    engine: EngineConfig | Engine) -> pl.DataFrame:
-    """The second pass: trend tasks over (segment, group of abstractions)."""
-    items = []
+    """The second pass: trend tasks over parts (a segment, a group of abstractions), packed
+    into as many tasks as there are workers where the memory budget allows, so that each
+    task reads every table once for all its parts."""
+    parts: list[tuple[TrendPart, int, float]] = []     # (part, bytes, work)
     budget = cfg.trend_memory_mb * 2 ** 20
     for segment, _ in ordered_segments(red):
         t_max = red.t_max.get(segment, 0)
@@ -304,35 +263,48 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
             continue
         group: list[int] = []
         lives: list[np.ndarray] = []
-        used = 0
+        used, work = 0, 0.0
         for i, a in enumerate(plan.abstractions):
             live = live_functions(red.folds, (segment, a.name), a.basis.n_basis)
             need = bytes_per_abstraction(t_max, len(live))
             if group and used + need > budget:
-                items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan,
-                                       cfg.ridge, tuple(lives)))
-                group, lives, used = [], [], 0
+                parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
+                group, lives, used, work = [], [], 0, 0.0
             group.append(i)
             lives.append(live)
             used += need
+            work += t_max * len(live) ** 2 * (1.0 + len(live) / 48.0)  # the sums and solves
         if group:
-            items.append(TrendItem(segment, tuple(group), t_max, tuple(paths), plan, cfg.ridge,
-                                   tuple(lives)))
-    frames: dict[int, pl.DataFrame] = {}
-    results = list(_trend_results(items, engine))
-    for i, res in results:
-        parts = []
-        for name, err in res.errors.items():
-            parts.append(pl.DataFrame({
-                "segment": [res.segment] * len(err), "abstraction": [name] * len(err),
-                "step": np.arange(len(err), dtype=np.int64),
-                "steps_to_end": np.arange(len(err) - 1, -1, -1, dtype=np.int64), "error": err,
-                "n_samples": res.n_samples}))
-        frames[i] = pl.concat(parts)
+            parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
+    # Consecutive parts share a task up to the memory budget and an equal share of the work
+    # per worker. The grouping changes no number: every abstraction has its own accumulator.
+    workers = (engine.cfg if isinstance(engine, Engine) else engine).workers
+    share = sum(w for _, _, w in parts) / max(1, workers)
+    items, cur, used, work = [], [], 0, 0.0
+    for part, need, w in parts:
+        if cur and (used + need > budget or work >= share):
+            items.append(TrendItem(tuple(cur), tuple(paths), plan, cfg.ridge))
+            cur, used, work = [], 0, 0.0
+        cur.append(part)
+        used += need
+        work += w
+    if cur:
+        items.append(TrendItem(tuple(cur), tuple(paths), plan, cfg.ridge))
+    frames: dict[tuple[str, str], pl.DataFrame] = {}
+    for _, results in _trend_results(items, engine):
+        for res in results:
+            for name, err in res.errors.items():
+                frames[(res.segment, name)] = pl.DataFrame({
+                    "segment": [res.segment] * len(err), "abstraction": [name] * len(err),
+                    "step": np.arange(len(err), dtype=np.int64),
+                    "steps_to_end": np.arange(len(err) - 1, -1, -1, dtype=np.int64),
+                    "error": err, "n_samples": res.n_samples})
     schema = TRENDS_SCHEMA
     if not frames:
         return pl.DataFrame(schema=schema)
-    return pl.concat([frames[i] for i in sorted(frames)]).cast(schema)
+    # segment order, then library order: as the parts were made
+    order = [(p.segment, plan.abstractions[i].name) for p, _, _ in parts for i in p.abstractions]
+    return pl.concat([frames[k] for k in order]).cast(schema)
 
 
 @dataclass(frozen=True)
