@@ -1,19 +1,25 @@
-"""Speed (and memory) of select's fit. Prints its figures; run from the repository root:
+"""Speed of select's fit, and of select itself. Prints its figures with the bounds of issue 31;
+run from the repository root:
 
-    python benchmarks/select.py                 # fit and trend speed
-    python benchmarks/select.py --memory        # + peak memory, 10 vs 1000 demonstrations
+    python benchmarks/select.py                       # the accumulation and the trends
+    python benchmarks/select.py --run RUN --workers 2 # + `sas-pipe select RUN` wall time
 
-Speed: samples x abstractions per second of the Fig. 2 statistics for one 201-function RBF
-basis (4 variables x 50, and 8 variables x 25), measured in one run for
+Accumulation: microseconds per sample of the Fig. 2 statistics of one ~200-function RBF basis,
+at 4 variables x 50 and 8 x 25 (the issue's shapes) and at every shape of the default library
+(6 x 33, 9 x 22, 10 x 20, 13 x 15), measured in one run for
   (a) the literal one-sample-at-a-time loop (sequential_stats),
-  (b) the same accumulations as dense matrix products (batch_stats, method="dense": the BLAS
-      bound),
-  (c) the blocked banded accumulation (batch_stats, method="banded", the default),
-and the per-step trends (trends.TrendAccumulator over the same demonstrations) against the fit
-without them (batch_stats + one solve). Trajectories are smooth random walks (a robot's
-features move a little each control step). BLAS is pinned to one thread (--threads) because
-this machine's two cores are shared: the figures are then stable and per core.
-Every timing is the best of several repeats, interleaved so load changes hit all methods alike.
+  (b) dense matrix products over all functions (batch_stats method "dense"),
+  (c) the blocked banded accumulation (method "banded"),
+  (d) one product over the functions the samples activate (method "live", the default),
+with the bounds: live no slower than dense at every shape, at least 5x faster at 4 x 50.
+Then the per-step trends (fitting.trends.TrendAccumulator over the live functions) against
+the fit without them (batch_stats + one solve). Trajectories are smooth random walks (a
+robot's features move a little each control step). BLAS is pinned to one thread (--threads)
+because this machine's two cores are shared: the figures are then per core. Timings are
+medians of interleaved repeats, so load changes hit all methods alike; quote them as ratios.
+--run: the median wall time of `sas-pipe select RUN --workers W` (imports included, as a
+user waits), against the bound of 6 s at 20 demonstrations on 2 idle cores; it rewrites
+RUN/selection. Memory flat in the number of demonstrations: tests/select/test_memory.py.
 """
 
 from __future__ import annotations
@@ -23,13 +29,14 @@ import sys
 
 # This file is named select.py, like the standard library's `select` module; run as a script
 # its folder comes first on sys.path and would shadow it (polars imports it). Drop the folder.
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != HERE]
 
 import argparse
+from pathlib import Path
 
 
-def _args() -> argparse.Namespace:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demos", type=int, default=20, help="demonstrations per measurement")
     ap.add_argument("--trend-demos", type=int, nargs="+", default=(20, 100),
@@ -37,31 +44,39 @@ def _args() -> argparse.Namespace:
     ap.add_argument("--steps", type=int, default=200, help="samples per demonstration")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", default="1", help="BLAS threads (OPENBLAS_NUM_THREADS)")
-    ap.add_argument("--memory", action="store_true",
-                    help="also run select on 10 and 1000 synthetic demonstrations (20 "
-                         "abstractions, 6 segments) in subprocesses and compare peak memory")
-    ap.add_argument("--memory-demos", type=int, nargs=2, default=(10, 1000))
+    ap.add_argument("--run", type=Path, default=None,
+                    help="a run with feature tables: also time `sas-pipe select RUN`")
+    ap.add_argument("--workers", type=int, default=2, help="select's workers with --run")
+    ap.add_argument("--run-repeats", type=int, default=3)
     return ap.parse_args()
 
 
-ARGS = _args() if __name__ == "__main__" else None
+ARGS = parse_args() if __name__ == "__main__" else None
 if ARGS is not None:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = ARGS.threads
 
 import resource
+import shutil
 import subprocess
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
-from sas_pipe.select.basis import Basis
-from sas_pipe.select.stats import Stats, batch_stats, segment_rewards, sequential_stats, solve
-from sas_pipe.select.trends import TrendAccumulator
+from sas_pipe.fitting.trends import TrendAccumulator
+from sas_pipe.model.basis import Basis
+from sas_pipe.model.stats import (
+    Stats,
+    batch_stats,
+    live_columns,
+    segment_rewards,
+    sequential_stats,
+    solve,
+)
 
 RHO = 0.95
+# (variables, RBFs per variable) of the default library's abstractions (200 // n_vars each)
+LIBRARY_SHAPES = ((6, 33), (9, 22), (10, 20), (13, 15))
 
 
 def trajectories(rng, n_demos: int, T: int, n_vars: int) -> list[np.ndarray]:
@@ -75,19 +90,22 @@ def trajectories(rng, n_demos: int, T: int, n_vars: int) -> list[np.ndarray]:
     return out
 
 
-def best_time(fn, repeats: int) -> float:
-    best = float("inf")
+def median_time(fn, repeats: int) -> float:
+    times = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
 
 
-def speed(n_vars: int, args: argparse.Namespace) -> None:
+METHODS = ("dense", "banded", "live")
+
+
+def speed(n_vars: int, n_rbf: int, args: argparse.Namespace, trends: bool) -> dict:
     rng = np.random.default_rng(7)
     cols = [f"s.bench.v{i}" for i in range(n_vars)]
-    basis = Basis.rbf(cols, {c: (0.0, 1.0) for c in cols})
+    basis = Basis.rbf(cols, {c: (0.0, 1.0) for c in cols}, n_rbf)
     p = basis.n_basis
     demos = trajectories(rng, args.demos, args.steps, n_vars)
     bands = [basis.band(X) for X in demos]
@@ -95,99 +113,108 @@ def speed(n_vars: int, args: argparse.Namespace) -> None:
     r = segment_rewards(args.steps)
     n_samples = args.demos * args.steps
 
-    def fit(method: str) -> Stats:
+    def fit(method: str, which=None) -> Stats:
         total = Stats.zeros(p, 2)
-        for (c, v), a in zip(bands, acts):
+        for (c, v), a in zip(which or bands, acts):
             total.add(batch_stats(c, v, p, a, r, RHO, method))
         return total
 
-    def trend_ratio(n: int) -> tuple[float, float]:
-        """(fit + solve, fit with per-step trends) in us per sample, on n demonstrations."""
-        more = trajectories(np.random.default_rng(n), n, args.steps, n_vars)
-        nb = [basis.band(X) for X in more]
-        na = [rng.normal(size=(args.steps, 2)) for _ in more]
-
-        def fit_solve() -> None:
-            total = Stats.zeros(p, 2)
-            for (c, v), a in zip(nb, na):
-                total.add(batch_stats(c, v, p, a, r, RHO, "banded"))
-            solve(total, 1e-8, with_rank=False)
-
-        def with_trends() -> None:
-            fit_solve()
-            acc = TrendAccumulator(args.steps, p, segment_rewards(args.steps))
-            for c, v in nb:
-                acc.add_demo(c, v, r, RHO)
-            acc.errors(RHO, 1e-8)
-
-        reps = max(1, args.repeats // 2)
-        t_fit = min(best_time(fit_solve, 1) for _ in range(reps))
-        t_tr = min(best_time(with_trends, 1) for _ in range(reps))
-        return 1e6 * t_fit / (n * args.steps), 1e6 * t_tr / (n * args.steps)
-
     Phi0 = basis.dense(demos[0])
     n_lit = min(args.steps, 100)
-    timings = {"literal": [], "dense": [], "banded": []}
-    for _ in range(args.repeats):
-        timings["literal"].append(best_time(lambda: sequential_stats(Phi0[:n_lit], acts[0][:n_lit],
-                                                                     r[:n_lit], RHO), 1) / n_lit)
-        timings["dense"].append(best_time(lambda: fit("dense"), 1) / n_samples)
-        timings["banded"].append(best_time(lambda: fit("banded"), 1) / n_samples)
-    us = {k: 1e6 * min(v) for k, v in timings.items()}
-    sd, sb = solve(fit("dense"), 1e-8), solve(fit("banded"), 1e-8)
-    agree_v = abs(sd.e_value - sb.e_value) / abs(sd.e_value)
-    agree_p = abs(sd.e_policy - sb.e_policy) / abs(sd.e_policy)
-    band_width = basis.band_width
+    timings: dict[str, list[float]] = {"literal": [], **{m: [] for m in METHODS}}
+    for _ in range(args.repeats):     # interleaved: a load change hits every method alike
+        timings["literal"].append(median_time(lambda: sequential_stats(
+            Phi0[:n_lit], acts[0][:n_lit], r[:n_lit], RHO), 1) / n_lit)
+        for m in METHODS:
+            timings[m].append(median_time(lambda m=m: fit(m), 1) / n_samples)
+    us = {k: 1e6 * float(np.median(v)) for k, v in timings.items()}
+    ref = solve(fit("dense"), 1e-8)
+    live = np.mean([len(live_columns(c, v, p)) for c, v in bands])
     print(f"\n{n_vars} variables x {basis.n_per_var[0]} RBFs + 1 = {p} functions; "
-          f"{args.demos} demonstrations x {args.steps} samples; at most {band_width} live "
-          f"functions per variable per sample")
+          f"{args.demos} demonstrations x {args.steps} samples; {live:.0f} functions live per "
+          f"demonstration on average, at most {basis.band_width} per variable per sample")
     for k, label in (("literal", "(a) literal per-sample loop"),
                      ("dense", "(b) dense matrix products"),
-                     ("banded", "(c) blocked banded (default)")):
-        print(f"  {label:32s} {us[k]:8.2f} us/sample  {1e6 / us[k]:12,.0f} samples x "
-              f"abstractions / s")
-    print(f"  banded / dense time: {us['banded'] / us['dense']:.2f}  "
-          f"(literal / dense: {us['literal'] / us['dense']:.1f})")
-    print(f"  e_value banded vs dense: {agree_v:.1e} relative; e_policy: {agree_p:.1e}")
-    for n in args.trend_demos:
-        f, t = trend_ratio(n)
-        print(f"  {n:4d} demonstrations: fit + solve {f:.2f} us/sample; fit + solve + per-step "
-              f"trends {t:.2f} us/sample: ratio {t / f:.2f}")
+                     ("banded", "(c) blocked banded"),
+                     ("live", "(d) live functions (default)")):
+        print(f"  {label:32s} {us[k]:8.2f} us/sample  dense / this {us['dense'] / us[k]:5.2f}")
+    for m in ("banded", "live"):
+        e = solve(fit(m), 1e-8).e_value
+        print(f"  e_value {m} vs dense: {abs(e - ref.e_value) / abs(ref.e_value):.1e} relative")
+    if trends:
+        for n in args.trend_demos:
+            f, t = trend_ratio(basis, n, args)
+            print(f"  {n:4d} demonstrations: fit + solve {f:.2f} us/sample; + per-step trends "
+                  f"{t:.2f} us/sample: ratio {t / f:.2f}")
+    return us
 
 
-def memory(args: argparse.Namespace) -> None:
-    """Peak RSS of `sas-pipe select` on small and large synthetic runs (20 abstractions)."""
-    from sas_pipe.constants import SEGMENTS
-    from sas_pipe.select.synthetic import SyntheticSpec, write_run
+def trend_ratio(basis: Basis, n: int, args: argparse.Namespace) -> tuple[float, float]:
+    """(fit + solve, fit with per-step trends) in us per sample, on n demonstrations."""
+    rng = np.random.default_rng(n)
+    p = basis.n_basis
+    r = segment_rewards(args.steps)
+    more = [basis.band(X) for X in trajectories(rng, n, args.steps, len(basis.columns))]
+    acts = [rng.normal(size=(args.steps, 2)) for _ in more]
+    live = np.flatnonzero(np.isin(np.arange(p), np.concatenate(
+        [live_columns(c, v, p) for c, v in more])))
 
-    groups = tuple((f"g{i:02d}", 2 + i % 7) for i in range(20))
-    spec = SyntheticSpec(groups=groups, signal="g03", segments=SEGMENTS, min_len=8,
-                         max_len=16)
-    print("\nmemory: 20 abstractions (+1 on an inactive motor), 6 segments of 8-16 samples, "
-          "rbf basis")
-    with tempfile.TemporaryDirectory() as tmp:
-        for n in args.memory_demos:
-            run = Path(tmp) / f"run{n}"
-            lib = write_run(run, spec, n, seed=11)
-            code = ("import resource, sys, time; from sas_pipe.cli import main; t=time.time()\n"
-                    "try:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    rc = e.code\n"
-                    "print('PEAK_KB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,"
-                    " 'SECONDS', round(time.time()-t, 1), 'RC', rc)")
-            cmd = [sys.executable, "-c", code, "select", str(run), "--abstractions", str(lib),
-                   "--workers", "1"]
-            out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ, check=False)
-            line = [ln for ln in out.stdout.splitlines() if ln.startswith("PEAK_KB")]
-            print(f"  {n:5d} demonstrations: {line[0] if line else out.stderr[-300:]}")
+    def fit_solve() -> None:
+        total = Stats.zeros(p, 2)
+        for (c, v), a in zip(more, acts):
+            total.add(batch_stats(c, v, p, a, r, RHO, "live"))
+        solve(total, 1e-8, with_rank=False)
+
+    def with_trends() -> None:
+        fit_solve()
+        acc = TrendAccumulator(args.steps, p, segment_rewards(args.steps), live)
+        for c, v in more:
+            acc.add_demo(c, v, r, RHO)
+        acc.errors(RHO, 1e-8)
+
+    reps = max(1, args.repeats // 2)
+    t_fit, t_tr = [], []
+    for _ in range(reps):
+        t_fit.append(median_time(fit_solve, 1))
+        t_tr.append(median_time(with_trends, 1))
+    return (1e6 * float(np.median(t_fit)) / (n * args.steps),
+            1e6 * float(np.median(t_tr)) / (n * args.steps))
+
+
+def select_wall(args: argparse.Namespace) -> None:
+    """Median wall time of `sas-pipe select RUN --workers W`, as a user runs it."""
+    exe = shutil.which("sas-pipe") or "sas-pipe"
+    times = []
+    for _ in range(args.run_repeats):
+        t = time.perf_counter()
+        out = subprocess.run([exe, "select", str(args.run), "--workers", str(args.workers),
+                              "-q"], capture_output=True, text=True, check=False)
+        times.append(time.perf_counter() - t)
+        if out.returncode:
+            print(f"  sas-pipe select failed (exit {out.returncode}): {out.stderr[-300:]}")
+            return
+    load = os.getloadavg()[0]
+    print(f"\nsas-pipe select {args.run} --workers {args.workers}: median {np.median(times):.1f} s "
+          f"wall of {args.run_repeats} ({', '.join(f'{t:.1f}' for t in times)}); load "
+          f"{load:.1f}; bound 6 s at 20 demonstrations on 2 idle cores (load below 0.5)")
 
 
 def main() -> None:
     args = ARGS
+    print(f"load {os.getloadavg()[0]:.1f} (uptime)")
     print(f"benchmarks/select.py  (BLAS threads: {args.threads}; "
           f"command: python benchmarks/select.py {' '.join(sys.argv[1:])})")
-    for n_vars in (4, 8):
-        speed(n_vars, args)
-    if args.memory:
-        memory(args)
+    shapes = [(4, 200, True), (8, 200, True)] + [(n, n * m, False) for n, m in LIBRARY_SHAPES]
+    worst, at_4x50 = float("inf"), None
+    for n_vars, n_rbf, trends in shapes:
+        us = speed(n_vars, n_rbf, args, trends)
+        worst = min(worst, us["dense"] / us["live"])
+        if n_vars == 4:
+            at_4x50 = us["dense"] / us["live"]
+    print(f"\nlive vs dense: at least {worst:.2f}x at every shape (bound: 1, never slower); "
+          f"{at_4x50:.2f}x at 4 x 50 (bound: 5)")
+    if args.run is not None:
+        select_wall(args)
     print(f"\nbenchmark peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 
