@@ -105,3 +105,18 @@ def test_trends_over_the_live_functions_equal_the_full_basis(rng):
     with pytest.raises(ValueError, match="live"):
         for cols, vals, r in demos:
             narrow.add_demo(cols, vals, r, 0.9)
+
+
+def test_trends_do_not_depend_on_how_tasks_are_packed(synthetic_run):
+    """One part per abstraction and task (a tiny memory budget) or every part in one task:
+    the same trends, bit for bit, in the same order (each abstraction has its accumulator)."""
+    run, lib, _ = synthetic_run
+    eng = EngineConfig(progress=False)
+    paths = feature_tables(run)
+    tables = []
+    for mb in (1e-6, 1024.0):
+        cfg = SelectConfig(abstractions=lib, n_rbf=12, trend_memory_mb=mb)
+        plan = build_plan(paths, cfg)
+        red = reduce_demos(paths, plan, cfg, eng)
+        tables.append(compute_trends(paths, plan, red, cfg, eng))
+    assert tables[0].height > 0 and tables[0].equals(tables[1])
