@@ -7,6 +7,7 @@ folds. select runs it over every space; refine over its `full` space."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -244,12 +245,75 @@ def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank:
 @dataclass(frozen=True)
 class FitItem:
     """One (segment, abstraction)'s solves as an engine task: its per-fold statistics (zeros
-    where a fold has none of its samples; `present` marks the others), and the settings."""
+    where a fold has none of its samples; `present` marks the others), and the settings.
+
+    live: when not None, the folds' value-basis arrays are packed to these functions (the
+    others were exact +0.0 in every fold: `fit_item`), and `full_folds()` restores them bit
+    for bit, so that a worker receives ~(live / p)^2 of the bytes (392 MB for the default
+    library at 20 demonstrations unpacked, pickled, piped and unpickled)."""
 
     folds: tuple[Stats, ...]
     present: tuple[bool, ...]
     cfg: SelectConfig
     boot: np.ndarray | None        # the bootstrap's fold multiplicities, or None: no draws
+    live: np.ndarray | None = None
+    p: int = 0                     # the value basis' n_basis when packed
+
+    def full_folds(self) -> list[Stats]:
+        if self.live is None:
+            return list(self.folds)
+        return [_unpack(f, self.live, self.p) for f in self.folds]
+
+
+def _value_arrays(s: Stats) -> list[str]:
+    """The Stats fields indexed by the value basis' functions (rows, and columns of A)."""
+    names = ["A", "b", "z", "c"]
+    if s.Ap is not None and not s.own_policy_basis:   # uniform weights in the value basis
+        names += ["Ap", "cp"]
+    return names
+
+
+def _pack(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
+    """s with its value-basis arrays restricted to idx, or None unless every entry outside is
+    +0.0 (then the restriction loses nothing, not even the sign of a zero)."""
+    fields = {}
+    for name in _value_arrays(s):
+        x = getattr(s, name)
+        parts = [x[dead]] + ([x[:, dead]] if name in ("A", "Ap") else [])
+        if any(pt.any() or np.signbit(pt).any() for pt in parts):
+            return None
+        fields[name] = x[np.ix_(idx, idx)] if name in ("A", "Ap") else x[idx]
+    return dataclasses.replace(s, **fields)
+
+
+def _unpack(s: Stats, idx: np.ndarray, p: int) -> Stats:
+    fields = {}
+    for name in _value_arrays(s):
+        x = getattr(s, name)
+        full = np.zeros((p, p) if name in ("A", "Ap") else (p,) + x.shape[1:])
+        if name in ("A", "Ap"):
+            full[np.ix_(idx, idx)] = x
+        else:
+            full[idx] = x
+        fields[name] = full
+    return dataclasses.replace(s, **fields)
+
+
+def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectConfig,
+             boot: np.ndarray | None) -> FitItem:
+    """A FitItem with its folds packed to the functions some sample reaches, when that loses
+    nothing (else unpacked): the worker's numbers are the same bits either way."""
+    p = folds[0].A.shape[0]
+    diag = np.zeros(p, dtype=bool)
+    for f in folds:
+        diag |= np.diagonal(f.A) != 0
+    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    if len(dead) == 0:
+        return FitItem(folds, present, cfg, boot)
+    packed = [_pack(f, idx, dead) for f in folds]
+    if any(f is None for f in packed):
+        return FitItem(folds, present, cfg, boot)
+    return FitItem(tuple(packed), present, cfg, boot, idx, p)
 
 
 @dataclass(frozen=True)
@@ -269,12 +333,11 @@ def fit_task(item: FitItem) -> FitResult:
     the stage, so that a worker unpickling it imports the model alone (the stage's outputs
     import scipy.stats, a second of every worker's start-up)."""
     cfg = item.cfg
-    first = item.folds[0]
-    total = first.zeros_like()    # shaped as the folds (a policy basis of its own too)
-    for f, here in zip(item.folds, item.present):   # fold order: deterministic
+    folds = item.full_folds()
+    total = folds[0].zeros_like()    # shaped as the folds (a policy basis of its own too)
+    for f, here in zip(folds, item.present):   # fold order: deterministic
         if here:
             total.add(f)
-    folds = list(item.folds)
     held, pol_ridge, pol_err, sol = fit_solution(folds, total, cfg)
     row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
            "bic": bic(sol.rss, total.q, total.sw, sol.edf),

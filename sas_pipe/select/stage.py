@@ -36,7 +36,14 @@ from sas_pipe.fitting.demo import (
     RunPlan,
     motor_activity,
 )
-from sas_pipe.fitting.mapreduce import FitItem, Reduced, build_plan, fit_task, reduce_demos
+from sas_pipe.fitting.mapreduce import (
+    FitItem,
+    Reduced,
+    build_plan,
+    fit_item,
+    fit_task,
+    reduce_demos,
+)
 from sas_pipe.fitting.trends import (
     TrendItem,
     TrendPart,
@@ -115,7 +122,7 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
                 seg_jobs.append(None)
             else:
                 folds = tuple(f.get(key, a.zero_stats()) for f in red.folds)
-                jobs.append(FitItem(folds, present, cfg,
+                jobs.append(fit_item(folds, present, cfg,
                                     boot if boot is not None and eligible else None))
                 seg_jobs.append(len(jobs) - 1)
             if n > 0 and not eligible:

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -182,3 +183,38 @@ def test_bootstrap_draws_reduce_to_the_fit_and_the_heldout_error(tmp_path):
     np.testing.assert_array_equal(draws(6, 20, 0), draws(6, 20, 0))
     assert not np.array_equal(draws(6, 20, 0), draws(6, 20, 1))
     assert (draws(6, 20, 0).sum(axis=1) == 6).all()
+
+
+def test_fit_items_packed_to_the_live_functions_restore_the_same_bits(tmp_path):
+    """What select sends a solving worker: the folds packed to the functions some sample
+    reaches, restored exactly (every array, zeros' signs too), and the same fit."""
+    from sas_pipe.fitting.mapreduce import fit_item, fit_task
+
+    lib = write_padded_run(tmp_path / "run", 6, 8)
+    for weighting in ("uniform", "rho"):
+        cfg = SelectConfig(abstractions=lib, n_rbf=60, trends=False, heldout_folds=3,
+                           policy_basis="same", policy_weighting=weighting)
+        paths = feature_tables(tmp_path / "run")
+        plan = build_plan(paths, cfg)
+        red = reduce_demos(paths, plan, cfg, ENG)
+        packed_any = False
+        for seg in SEGMENTS:
+            for a in plan.abstractions:
+                folds = tuple(f.get((seg, a.name), a.zero_stats()) for f in red.folds)
+                present = tuple((seg, a.name) in f for f in red.folds)
+                item = fit_item(folds, present, cfg, draws(3, 10, 0))
+                packed_any |= item.live is not None
+                for got, want in zip(item.full_folds(), folds):
+                    for k in ("A", "b", "z", "c", "Ap", "cp"):
+                        x, y = getattr(got, k), getattr(want, k)
+                        assert (x is None) == (y is None), k
+                        if x is not None:
+                            assert np.array_equal(x.view(np.int64), y.view(np.int64)), k
+                plain = fit_task(dataclasses.replace(item, folds=folds, live=None, p=0))
+                res = fit_task(item)
+                assert res.row == plain.row or all(
+                    res.row[k] == plain.row[k] or (res.row[k] != res.row[k]
+                                                   and plain.row[k] != plain.row[k])
+                    for k in res.row)
+                assert np.array_equal(res.w, plain.w)
+        assert packed_any
