@@ -12,7 +12,6 @@ raises the stage's one-line RunDirError naming the command to run.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +21,7 @@ from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as outputs
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import RunDirError
-from sas_pipe.fsutil import TMP_PREFIX
+from sas_pipe.fsutil import TMP_PREFIX, read_manifest
 
 
 def _tables(directory: Path, suffix: str) -> list[Path]:
@@ -46,8 +45,7 @@ class Run:
     @property
     def manifest(self) -> dict[str, Any]:
         """RUN/manifest.json: each stage's version, config and seeds ({} before any stage)."""
-        path = self.path / C.MANIFEST_FILE
-        return json.loads(path.read_text()) if path.is_file() else {}
+        return read_manifest(self.path)
 
     def logs(self) -> list[Path]:
         """RUN/logs/'s logs: .mcap files and rosbag2 directories, by demonstration id."""

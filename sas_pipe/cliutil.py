@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
+import signal
 import sys
+import threading
 import typing
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -192,11 +195,36 @@ def fail(message: str, code: int = 1) -> None:
     sys.exit(code)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the stage is, so it unwinds as after Ctrl-C: temp files removed,
+    the pool shut down, the lock released, one line (it used to end with exit 143 and no
+    line)."""
+
+
+TERMINATED_EXIT = 128 + signal.SIGTERM   # 143, the shell's code for a process ended by TERM
+DEBUG_ENV = "SAS_PIPE_DEBUG"             # set: an unexpected error shows its traceback
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0]}" if text else type(exc).__name__
+
+
 def reports_errors(f: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn SasPipeError into one line on stderr and a non-zero exit; Ctrl-C into a resume hint."""
+    """Turn SasPipeError into one line on stderr and a non-zero exit; Ctrl-C and SIGTERM into
+    a resume hint; an OSError the stage did not expect into one line naming the path (exit
+    1), and any other unexpected error into one line (exit 1; SAS_PIPE_DEBUG=1 shows the
+    traceback): no traceback reaches the user."""
 
     @functools.wraps(f)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _terminate)
         try:
             return f(*args, **kwargs)
         except BatchError as exc:   # the batch policy (sas_pipe.batch): a line per failed item
@@ -206,8 +234,24 @@ def reports_errors(f: Callable[..., Any]) -> Callable[..., Any]:
         except SasPipeError as exc:
             fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__,
                  getattr(exc, "exit_code", 1))
+        except Terminated:
+            fail("terminated (SIGTERM); run the same command again to finish what is "
+                 "missing", TERMINATED_EXIT)
         except KeyboardInterrupt:
             fail("interrupted; run the same command again to finish what is missing", 130)
+        except (click.exceptions.Exit, click.ClickException, click.Abort):
+            raise
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            fail(f"{where}{exc.strerror or _one_line(exc)}", 1)
+        except Exception as exc:
+            if os.environ.get(DEBUG_ENV):
+                raise
+            fail(f"unexpected error ({_one_line(exc)}); nothing more was written; run again "
+                 f"with {DEBUG_ENV}=1 for the traceback and report it", 1)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper
 

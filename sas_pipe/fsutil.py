@@ -186,15 +186,44 @@ def ensure_writable_dir(path: str | os.PathLike[str]) -> Path:
     return path
 
 
+class ManifestError(RunDirError):
+    """RUN/manifest.json does not read: every stage refuses it (none replaces it and drops
+    the entries it cannot read)."""
+
+    def __init__(self, path: Path, why: str):
+        aside = path.with_name(f"{path.name}.damaged")
+        super().__init__(path, f"is damaged ({why})",
+                         f"move it aside (mv {path} {aside}) and run the stages again: each "
+                         "writes its own entry back")
+
+
+def read_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """RUN/manifest.json ({} when there is none): the one reader every stage, `info` and the
+    Python API use. A manifest that does not read is a ManifestError saying how to recover."""
+    path = Path(run_dir) / MANIFEST_FILE
+    if not path.exists() and not path.is_symlink():
+        return {}
+    try:
+        manifest = json.loads(path.read_text())
+    except OSError as exc:
+        raise ManifestError(path, exc.strerror or str(exc)) from None
+    except ValueError as exc:
+        raise ManifestError(path, f"not JSON: {str(exc).splitlines()[0]}") from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("stages", {}), dict):
+        raise ManifestError(path, "not a JSON object with a \"stages\" object")
+    return manifest
+
+
+def stage_entry(run_dir: str | os.PathLike[str], stage: str) -> dict[str, Any]:
+    """One stage's entry of the manifest ({} when it has none)."""
+    entry = read_manifest(run_dir).get("stages", {}).get(stage, {})
+    return entry if isinstance(entry, dict) else {}
+
+
 def update_manifest(run_dir: str | os.PathLike[str], stage: str, info: dict[str, Any]) -> None:
     """Record a stage's versions, config and seeds under its own key in RUN/manifest.json."""
     path = Path(run_dir) / MANIFEST_FILE
-    manifest: dict[str, Any] = {}
-    if path.exists():
-        try:
-            manifest = json.loads(path.read_text())
-        except (OSError, ValueError):
-            manifest = {}
+    manifest = read_manifest(run_dir)
     manifest["sas_pipe_version"] = __version__
     manifest.setdefault("stages", {})[stage] = info
     write_json_atomic(path, manifest)

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from sas_pipe.errors import RunDirError, SasPipeError
+from sas_pipe.fsutil import read_manifest
 
 LOCK_FILE = ".lock"
 
@@ -64,6 +65,8 @@ def run_lock(run_dir: str | os.PathLike[str], stage: str,
     if path in _held:
         yield path
         return
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunDirError(run_dir, "is a file, not a run directory", "give a directory path")
     if not create and not run_dir.is_dir():
         yield None
         return
@@ -83,6 +86,9 @@ def run_lock(run_dir: str | os.PathLike[str], stage: str,
         os.pwrite(fd, me.encode(), 0)
         _held[path] = fd
         try:
+            # Before any work: a damaged manifest is refused in one line, not replaced by
+            # the stage's own entry alone when it ends (issue 30, row 3).
+            read_manifest(run_dir)
             yield path
         finally:
             del _held[path]

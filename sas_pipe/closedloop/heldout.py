@@ -3,17 +3,16 @@ not fitted on, recorded into RUN/evaluate/logs when the run has too few (evaluat
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from sas_pipe.artifacts.evaluation import EVALUATE_DIR
 from sas_pipe.closedloop.startstate import read_demo_log
-from sas_pipe.constants import LOGS_DIR, MANIFEST_FILE
+from sas_pipe.constants import LOGS_DIR
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import RunDirError, UnknownNameError
-from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps
+from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, stage_entry
 from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.logs.sources import run_logs as find_run_logs
 from sas_pipe.robot.config import SpangleConfig
@@ -21,14 +20,9 @@ from sas_pipe.robot.recording import DemoTask, log_path, record_one
 
 
 def _record_manifest(run_dir: Path) -> dict:
-    """The record stage's entry of RUN/manifest.json ({} if there is none)."""
-    manifest = run_dir / MANIFEST_FILE
-    if not manifest.is_file():
-        return {}
-    try:
-        return json.loads(manifest.read_text()).get("stages", {}).get("record", {})
-    except (OSError, ValueError):
-        return {}
+    """The record stage's entry of RUN/manifest.json ({} if there is none; a damaged manifest
+    is a one-line ManifestError, not the default config silently)."""
+    return stage_entry(run_dir, "record")
 
 
 def _run_seeds(run_dir: Path) -> list[int]:

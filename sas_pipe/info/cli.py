@@ -10,7 +10,7 @@ from sas_pipe.cliutil import Output, output_options, reports_errors
 
 
 @click.command("info")
-@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @output_options
 @reports_errors
 def command(run_dir: Path, out: Output) -> None:

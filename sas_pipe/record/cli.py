@@ -22,7 +22,7 @@ from sas_pipe.record.stage import record
 
 
 @click.command("record")
-@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--demos", "-n", type=int, default=DEFAULT_DEMOS, show_default=True,
               help="Number of demonstrations (seeds SEED, SEED+1, ...).")
 @click.option("--seed", "-s", type=int, default=0, show_default=True,
