@@ -15,7 +15,14 @@ from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.robot.mcap_log import demo_name
-from sas_pipe.robot.recording import DemoResult, DemoTask, existing_log, log_path, record_one
+from sas_pipe.robot.recording import (
+    DemoResult,
+    DemoTask,
+    existing_log,
+    identity_mismatch,
+    log_path,
+    record_one,
+)
 from sas_pipe.runlock import run_lock
 
 
@@ -91,12 +98,18 @@ def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig) -> l
     broken = []
     for seed in seeds:
         path = log_path(run_dir, seed)
-        if not path.exists():
+        if not path.exists() or path.is_dir():   # a directory: that item fails (record_one)
             continue
         meta, why = existing_log(path)
         if meta is None:
             broken.append(f"{path.name}: {why}; recording it again")
             continue
+        other = identity_mismatch(meta, seed)
+        if other:
+            # Not recorded over: it is a good log, of another demonstration.
+            raise RunDirError(path, f"is not the log of seed {seed} ({other})",
+                              "move it away (or to the name of the seed it holds) and record "
+                              "again")
         diff = config_differences(meta["config"], cfg)
         if diff:
             raise RunDirError(path, f"was recorded with another config ({'; '.join(diff[:3])})",

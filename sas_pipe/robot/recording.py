@@ -8,8 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.constants import LOGS_DIR, METADATA_NAME
+from sas_pipe.errors import InputFileError
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
+from sas_pipe.logs.integrity import log_damage
 from sas_pipe.logs.reader import finished_mcap_metadata
 from sas_pipe.robot.config import SpangleConfig
 from sas_pipe.robot.mcap_log import demo_name, record_demo
@@ -47,23 +49,43 @@ def log_path(run_dir: str | Path, seed: int) -> Path:
 def existing_log(path: Path) -> tuple[dict[str, str] | None, str]:
     """(the log's sas_pipe metadata, "") if `path` is a complete log, else (None, why not).
 
-    Complete means: it opens, its summary section (written last) is there, and it holds the
-    metadata record that record writes at the end. A log cut short (a full disk, a copy
-    interrupted) fails this and is recorded again; the chunks' CRCs are featurize's check.
+    Complete means: it opens, its summary section (written last) is there, it holds the
+    metadata record that record writes at the end, and its chunks and attachments pass their
+    CRCs. A log cut short (a full disk, a copy interrupted) or damaged (flipped bytes) fails
+    this and is recorded again: featurize's "record it again" is then what record does.
     """
+    if path.is_dir():
+        return None, "a directory stands at its name"
     meta, why = finished_mcap_metadata(path)
     if meta is None:
         return None, why
     ours = meta.get(METADATA_NAME)
     if not ours or "config" not in ours:
         return None, f"it has no {METADATA_NAME} metadata record"
+    damaged = log_damage(path)
+    if damaged:
+        return None, f"it is damaged ({damaged})"
     return ours, ""
+
+
+def identity_mismatch(meta: dict[str, str], seed: int) -> str:
+    """'' if a log's metadata says it is the demonstration of `seed`, else what it says."""
+    want = demo_name(seed)
+    got_seed, got_id = meta.get("seed"), meta.get("demo_id")
+    if got_seed is not None and str(got_seed) != str(seed):
+        return f"its metadata says seed {got_seed} ({got_id or '?'}), not seed {seed}"
+    if got_id is not None and got_id != want:
+        return f"its metadata says demonstration {got_id}, not {want}"
+    return ""
 
 
 def record_one(task: DemoTask) -> DemoResult:
     """Record one seed (a top-level function: the engine runs it in a worker process)."""
     demo_id = demo_name(task.seed)
     target = log_path(task.run_dir, task.seed)
+    if target.is_dir() and not target.is_symlink():
+        raise InputFileError(target, "a directory stands at this log's name; move it away "
+                             "and record again")
     if target.exists():
         meta, _why = existing_log(target)
         if meta is not None:
