@@ -15,7 +15,9 @@ import os
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Self
 
@@ -71,13 +73,22 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     splits its sums differently with the thread count (Ray's workers get 1 thread, a local
     pool's get all cores), which moves results in the last bits, and the ill-conditioned
     solves of select amplify that past 1e-12. Parallelism comes from the workers instead.
-    The project's own errors become data (the batch goes on); bugs propagate.
+    The project's own errors become data (the batch goes on), and so does an OSError (a
+    directory where a file was expected, a full disk, EACCES: that item fails, in one line
+    naming the path, and the others go on); bugs propagate.
     """
     with threadpool_limits(limits=1, user_api="blas"):
         try:
             return Outcome(item, fn(item))
         except SasPipeError as exc:
             return Outcome(item, None, str(exc))
+        except OSError as exc:
+            reason = exc.strerror or str(exc) or type(exc).__name__
+            return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
+
+
+WORKER_DIED = ("the worker process running it died (a crash in native code, or killed); "
+               "the other items went on")
 
 
 def _bar(n: int, label: str, enabled: bool):
@@ -160,8 +171,58 @@ class Engine:
                     bar.update(1)
                 return
             else:
-                backend = _local_backend(fn, self._local_pool())
+                yield from self._local_iter(fn, items, bar)
+                return
             yield from _in_flight(backend, items, 2 * self.cfg.workers, bar)
+
+    def _local_iter(self, fn: Callable[[Any], Any], items: Sequence[Any],
+                    bar: Any) -> Iterator[tuple[int, Outcome]]:
+        """The process pool's submit/wait loop. A worker that dies (signal 11 in PyBullet,
+        kill -9) breaks the whole pool: every item in flight then fails with
+        BrokenProcessPool, not only the one that crashed. Those items are run again one at
+        a time on a new pool, so the one that crashes again fails alone, as its own item."""
+        todo = deque(enumerate(items))
+        alone: deque[tuple[int, Any]] = deque()
+        running: dict[cf.Future, tuple[int, Any, bool]] = {}
+        limit = 2 * self.cfg.workers
+        try:
+            while todo or alone or running:
+                if alone:
+                    if not running:
+                        i, item = alone.popleft()
+                        running[self._local_pool().submit(_call, fn, item)] = (i, item, True)
+                else:
+                    while todo and len(running) < limit:
+                        i, item = todo.popleft()
+                        running[self._local_pool().submit(_call, fn, item)] = (i, item, False)
+                broke = False
+                for fut in cf.wait(list(running), return_when=cf.FIRST_COMPLETED)[0]:
+                    i, item, solo = running.pop(fut)
+                    try:
+                        outcome = fut.result()
+                    except BrokenProcessPool:
+                        broke = True
+                        if not solo:
+                            alone.append((i, item))
+                            continue
+                        outcome = Outcome(item, None, WORKER_DIED)
+                    bar.update(1)
+                    yield i, outcome
+                if broke:
+                    for fut, (i, item, _) in running.items():   # not done yet: again, alone
+                        fut.cancel()
+                        alone.append((i, item))
+                    running.clear()
+                    self._drop_pool()
+        except BaseException:
+            for fut in running:
+                fut.cancel()
+            raise
+
+    def _drop_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
 
 class _Backend:
@@ -170,13 +231,6 @@ class _Backend:
     def __init__(self, submit: Callable[[Any], Any], wait: Callable[[list[Any]], Iterable[Any]],
                  result: Callable[[Any], Outcome], cancel: Callable[[Any], None]):
         self.submit, self.wait, self.result, self.cancel = submit, wait, result, cancel
-
-
-def _local_backend(fn: Callable[[Any], Any], pool: cf.ProcessPoolExecutor) -> _Backend:
-    return _Backend(submit=lambda item: pool.submit(_call, fn, item),
-                    wait=lambda handles: cf.wait(handles, return_when=cf.FIRST_COMPLETED)[0],
-                    result=lambda fut: fut.result(),
-                    cancel=lambda fut: fut.cancel())
 
 
 def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig) -> _Backend:

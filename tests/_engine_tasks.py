@@ -22,3 +22,13 @@ def pid(_: object) -> int:
     import os
 
     return os.getpid()
+
+
+def segfaults_on_three(x: int) -> int:
+    """Item 3 kills its worker process with SIGSEGV (as PyBullet on a damaged state did)."""
+    import os
+    import signal
+
+    if x == 3:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return x

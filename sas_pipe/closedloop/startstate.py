@@ -19,6 +19,7 @@ from pathlib import Path
 from sas_pipe.constants import METADATA_NAME, SEGMENTS
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import open_log
+from sas_pipe.logs.integrity import attachment_damage, storage_mcaps
 from sas_pipe.robot.config import SpangleConfig
 from sas_pipe.robot.episode import Episode
 
@@ -49,6 +50,7 @@ class DemoLog:
     success: bool
     spans: dict[str, SegmentSpan]
     states: dict[str, tuple[bytes, dict]] = field(repr=False, default_factory=dict)
+    damaged: list[str] = field(default_factory=list)   # attachments failing their CRC
 
     def record_config(self) -> SpangleConfig:
         return SpangleConfig(**json.loads(self.config_json))
@@ -62,15 +64,24 @@ def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
         blobs = log.attachments("state/")
     if meta is None:
         raise InputFileError(path, f"no {METADATA_NAME!r} metadata record: not a sas-pipe log")
-    spans = {name: SegmentSpan(name, int(a), int(b))
-             for name, a, b in json.loads(meta["segments"])}
-    states: dict[str, tuple[bytes, dict]] = {}
-    for name in spans:
-        bullet, snap = blobs.get(f"state/{name}.bullet"), blobs.get(f"state/{name}.json")
-        if bullet is not None and snap is not None:
-            states[name] = (bytes(bullet), json.loads(snap))
-    return DemoLog(path, meta.get("demo_id") or path.stem, int(meta["seed"]), meta["config"],
-                   json.loads(meta["layout"]), meta.get("success") == "true", spans, states)
+    # Checked before PyBullet sees them: a damaged .bullet crashed the interpreter (signal 11).
+    damaged = [n for f in storage_mcaps(path) for n in attachment_damage(f)
+               if n.startswith("state/")]
+    try:
+        spans = {name: SegmentSpan(name, int(a), int(b))
+                 for name, a, b in json.loads(meta["segments"])}
+        states: dict[str, tuple[bytes, dict]] = {}
+        for name in spans:
+            bullet, snap = blobs.get(f"state/{name}.bullet"), blobs.get(f"state/{name}.json")
+            if bullet is not None and snap is not None and not {
+                    f"state/{name}.bullet", f"state/{name}.json"} & set(damaged):
+                states[name] = (bytes(bullet), json.loads(snap))
+        return DemoLog(path, meta.get("demo_id") or path.stem, int(meta["seed"]),
+                       meta["config"], json.loads(meta["layout"]),
+                       meta.get("success") == "true", spans, states, damaged)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputFileError(path, f"its {METADATA_NAME} metadata or saved states do not read "
+                             f"({type(exc).__name__}: {exc}); record it again") from None
 
 
 def restore_segment_start(log: DemoLog, segment: str) -> Episode:
@@ -78,6 +89,10 @@ def restore_segment_start(log: DemoLog, segment: str) -> Episode:
     recorder's own `Episode.restore`; the demonstrator's controller state is left out, a
     rollout replaces it). The caller closes the Episode; `step_count` is the segment's first
     step."""
+    for part in (f"state/{segment}.bullet", f"state/{segment}.json"):
+        if part in log.damaged:
+            raise InputFileError(log.path, f"attachment {part} fails its CRC check (the start "
+                                 f"state of {segment!r} is damaged); record it again")
     if segment not in log.states:
         have = ", ".join(log.states) or "none"
         raise InputFileError(log.path, f"no saved start state for segment {segment!r} (saved: "
@@ -88,7 +103,14 @@ def restore_segment_start(log: DemoLog, segment: str) -> Episode:
         if ep.layout.to_dict() != log.layout:
             raise InputFileError(log.path, f"seed {log.seed} builds a different world than the "
                                  "log records (recorder version changed?): record it again")
-        ep.restore(bullet, snap, controller=False)
+        try:
+            ep.restore(bullet, snap, controller=False)
+        except InputFileError:
+            raise
+        except Exception as exc:  # noqa: BLE001  (pybullet.error, a snapshot of other fields)
+            raise InputFileError(log.path, f"the saved start state of {segment!r} does not "
+                                 f"restore ({type(exc).__name__}: {exc}); record it "
+                                 "again") from None
         if ep.demo.segment != SEGMENTS.index(segment):
             raise InputFileError(log.path, f"the saved state/{segment}.json is of segment "
                                  f"{SEGMENTS[ep.demo.segment]!r}")
