@@ -28,10 +28,19 @@ def build_frame(columns: Mapping[str, list[Any]], feature_columns: Sequence[str]
 
 def write_table(frame: pl.DataFrame, path: Path, ranges: Mapping[str, Range],
                 provenance: Mapping[str, Any]) -> None:
-    """Write `frame` to `path` (the caller makes it atomic) with ranges and provenance metadata."""
+    """Write `frame` to `path` (the caller makes it atomic) with ranges and provenance metadata.
+
+    With a CRC on every data page (pyarrow's writer: polars' writes none), so that a flipped
+    float in a page is an error when select reads it (`artifacts.features.read_rows`), not a
+    wrong number in a fit."""
+    import pyarrow.parquet as pq
+
     metadata = {RANGES_METADATA_KEY: json.dumps({c: list(r) for c, r in ranges.items()}),
                 PROVENANCE_METADATA_KEY: json.dumps(dict(provenance), sort_keys=True)}
-    frame.write_parquet(path, compression="zstd", statistics=True, metadata=metadata)
+    table = frame.to_arrow()
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
+    pq.write_table(table, path, compression="zstd", write_statistics=True,
+                   write_page_checksum=True)
 
 
 def read_metadata(path: Path) -> dict[str, str]:

@@ -23,12 +23,19 @@ from sas_pipe.artifacts.feature_table import (
     write_table,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import InputFileError
+from sas_pipe.errors import InputFileError, SasPipeError
 from sas_pipe.featurize.config import FeaturizeConfig
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.fsutil import (
+    atomic_output,
+    ensure_writable_dir,
+    remove_stale_temps,
+    stage_entry,
+    update_manifest,
+)
+from sas_pipe.logs.integrity import log_damage
 from sas_pipe.logs.sources import LogSource, run_logs
 from sas_pipe.programs.blob_detect import opencv_single_threaded
 from sas_pipe.programs.choose import programs_for
@@ -116,11 +123,15 @@ def table_path(run_dir: Path, demo_id: str) -> Path:
 
 
 def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
-                topics: dict[str, str]) -> bool:
+                topics: dict[str, str], table_digest: str | None = None) -> bool:
     """A table is complete when it was made from a log with the same content (SHA-256: a
     touched log is not stale, a log with other bytes of the same size is), with the same
-    topics and columns, and has one row per control step of the log."""
-    if not table.exists():
+    topics and columns, has one row per control step of the log, and (when the manifest
+    records it: `table_digest`) is byte for byte the table featurize wrote: a table edited
+    afterwards is written again, not trusted by its name."""
+    if not table.is_file():
+        return False
+    if table_digest is not None and file_digest(table) != table_digest:
         return False
     try:
         prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
@@ -134,17 +145,25 @@ def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Se
 
 
 def featurize_log(log: Path, table: Path, topics: dict[str, str],
-                  specs: Sequence[ProgramSpec]) -> dict[str, Any]:
+                  specs: Sequence[ProgramSpec], table_digest: str | None = None,
+                  log_digest: str | None = None) -> dict[str, Any]:
     """One log (a .mcap or a rosbag2 directory) -> its table (atomically); skipped if already
-    complete. Returns a small summary."""
+    complete (`table_digest`: the table's SHA-256 as featurize last wrote it, from the
+    manifest). Returns a small summary."""
     featurizer = StepFeaturizer(build_programs(specs), topics)
     feature_columns = list(featurizer.columns())
     source = LogSource(Path(log))
-    digest = source.digest
+    digest = log_digest or source.digest
+    # The chunks' CRCs are checked as the replay reads them; the attachments' (the start
+    # states evaluate restores) by no reader: a damaged log is refused here, so that
+    # "record it again" is said once, by the stage that reads the log first.
+    damaged = log_damage(source.path, chunks=False)
+    if damaged:
+        raise InputFileError(log, f"damaged: {damaged}; record it again")
     # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
     with LogStream(source.path, featurizer.input_topics, topics["segment"]) as stream:
         info = stream.info
-        if is_complete(table, digest, info, feature_columns, topics):
+        if is_complete(table, digest, info, feature_columns, topics, table_digest):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
                     "table_digest": file_digest(table)}
         result = _replay(stream, featurizer)
@@ -161,9 +180,10 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
             "table_digest": file_digest(table)}
 
 
-def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec]]) -> dict[str, Any]:
-    log, table, topics, specs = item
-    return featurize_log(Path(log), Path(table), topics, specs)
+def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec], str | None,
+                                str | None]) -> dict[str, Any]:
+    log, table, topics, specs, table_digest, log_digest = item
+    return featurize_log(Path(log), Path(table), topics, specs, table_digest, log_digest)
 
 
 @dataclass
@@ -192,6 +212,41 @@ def stage_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> l
     return run_logs(run_dir, extra)
 
 
+def dangling_logs(run_dir: Path) -> list[Path]:
+    """Symbolic links in RUN/logs/ with a log's name whose target is gone (a reader of the
+    folder would skip them silently)."""
+    folder = Path(run_dir) / LOGS_DIR
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir()
+                  if p.is_symlink() and not p.exists() and p.suffix == ".mcap")
+
+
+def distinct_logs(sources: Sequence[LogSource], batch: Batch
+                  ) -> tuple[list[LogSource], dict[Path, str]]:
+    """The logs with distinct content (SHA-256) and their digests: a log given twice under
+    two names (`--logs a.mcap --logs copy.mcap`) is one demonstration, not two; the second
+    is a failed item naming the first."""
+    seen: dict[str, LogSource] = {}
+    keep: list[LogSource] = []
+    digests: dict[Path, str] = {}
+    for src in sources:
+        try:
+            digest = src.digest
+        except OSError as exc:
+            batch.fail(src.path.name, f"{src.path}: cannot read ({exc.strerror or exc})")
+            continue
+        first = seen.get(digest)
+        if first is not None:
+            batch.fail(src.path.name, f"{src.path}: the same log as {first.path} (same "
+                       "content): one demonstration, featurized once; left out")
+            continue
+        seen[digest] = src
+        digests[src.path] = digest
+        keep.append(src)
+    return keep, digests
+
+
 @locks_run("featurize")
 def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = None,
               engine: EngineConfig | None = None,
@@ -202,26 +257,40 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     cfg = cfg or FeaturizeConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
-    sources = stage_logs(run_dir, logs)
+    batch = Batch("featurize")
+    dangling = dangling_logs(run_dir)
+    try:
+        sources = stage_logs(run_dir, logs)
+    except SasPipeError:
+        if not dangling:
+            raise
+        sources = []
+    written_before = stage_entry(run_dir, "featurize").get("tables") or {}
     library = None if cfg.all_programs else load_library(cfg.abstractions)
     specs = program_specs(programs_for(library))
     out_dir = ensure_writable_dir(run_dir / FEATURES_DIR)
     remove_stale_temps(out_dir)
     topics = dict(cfg.topics)
-    items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs)
-             for src in sources]
+    for link in dangling:
+        batch.fail(link.name, f"a symbolic link to {os.readlink(link)}, which does not exist "
+                   "(the log is gone); restore it or remove the link")
+    sources, digests = distinct_logs(sources, batch)
+    items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs,
+              written_before.get(src.demo_id), digests[src.path]) for src in sources]
     summary = FeaturizeSummary(out_dir)
-    batch = Batch("featurize")
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize")):
         done = batch.result(src.path.name, outcome)
         if done is None:
             stale = table_path(run_dir, src.demo_id)
-            if stale.exists():
+            if stale.is_file() or stale.is_symlink():
                 # The table was made from this log as it was before (it no longer reads, or
                 # it changed): select must not go on using it without a word.
-                stale.unlink()
-                batch.fail(src.path.name, f"{outcome.error} (its old table {stale.name} was "
-                           "removed)")
+                try:
+                    stale.unlink()
+                    note = f"its old table {stale.name} was removed"
+                except OSError as exc:
+                    note = f"its old table {stale.name} could not be removed: {exc.strerror}"
+                batch.fail(src.path.name, f"{outcome.error} ({note})")
             continue
         summary.steps += done["n_steps"]
         summary.tables[done["demo_id"]] = done["table_digest"]

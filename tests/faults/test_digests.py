@@ -44,7 +44,10 @@ def test_featurize_up_to_date_is_the_log_digest(tmp_path):
     assert "0 table(s) written, 2 up to date" in _invoke("featurize", run).stdout
 
     original = a.read_bytes()
-    a.write_bytes(b.read_bytes())
+    # other bytes of the same size (not b's: a copy of b would be the same log twice, one
+    # demonstration, left out in a line)
+    write_log(a, LogSpec(n_steps=4, demo_id="c"))
+    assert a.stat().st_size == len(original) and a.read_bytes() != original
     assert "1 table(s) written, 1 up to date" in _invoke("featurize", run).stdout
     assert (run / "features" / "a.parquet").read_bytes() != first
 
