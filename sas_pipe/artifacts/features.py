@@ -15,17 +15,21 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.feature_table import PROVENANCE_METADATA_KEY
 from sas_pipe.constants import (
     ACTION_PREFIX,
     FEATURES_DIR,
     KEY_COLUMNS,
+    LOGS_DIR,
     MOTOR_PREFIX,
     RANGES_METADATA_KEY,
     REWARD_COLUMN,
     SENSOR_PREFIX,
 )
+from sas_pipe.digests import cached_file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
+from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.programs.library import ResolvedAbstraction
 
 
@@ -66,8 +70,10 @@ class TableSpec:
 def feature_tables(run_dir: str | Path, features_dir: str | Path | None = None) -> list[Path]:
     """The feature tables to select from, sorted by file name (the fold order of the reduce)."""
     d = Path(features_dir) if features_dir is not None else Path(run_dir) / FEATURES_DIR
+    # Not only files: a directory or a dangling link under a table's name is a table that
+    # cannot be used, named in a line (read_spec), not skipped without a word.
     paths = sorted(p for p in d.glob("*.parquet")
-                   if p.is_file() and not p.name.startswith(TMP_PREFIX)) if d.is_dir() else []
+                   if not p.name.startswith(TMP_PREFIX)) if d.is_dir() else []
     if not paths:
         raise RunDirError(d, "no feature tables (*.parquet)",
                           "run `sas-pipe featurize RUN_DIR` first")
@@ -79,6 +85,11 @@ def read_spec(path: Path, required: Sequence[str] | None = None) -> TableSpec:
 
     required: the key columns it must have (default: select's, the segment labels included;
     segment, which never reads the labels, asks for fewer)."""
+    if path.is_dir():
+        raise InputFileError(path, "a directory, not a feature table; move it away and run "
+                             "`sas-pipe featurize` again")
+    if path.is_symlink() and not path.exists():
+        raise InputFileError(path, "a symbolic link to a file that does not exist")
     try:
         schema = pl.read_parquet_schema(path)
         meta = pl.read_parquet_metadata(path)
@@ -123,10 +134,22 @@ def read_rows(path: Path, columns: list[str]) -> pl.DataFrame:
     """The table's rows (only `columns` plus the keys), ordered by step."""
     keys = ["demo_id", "step", "segment", "segment_index"]
     try:
-        df = pl.read_parquet(path, columns=list(dict.fromkeys(keys + columns)))
+        df = read_verified(path, list(dict.fromkeys(keys + columns)))
     except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
-        raise InputFileError(path, f"cannot read the table ({exc})") from None
+        raise InputFileError(path, f"cannot read the table ({str(exc).splitlines()[0]}); "
+                             "featurize it again") from None
     return df.sort("step")
+
+
+def read_verified(path: Path, columns: list[str] | None = None) -> pl.DataFrame:
+    """The table's `columns` (all by default), every data page checked against its CRC where
+    the writer stored one (featurize does): polars' reader checks none, and a flipped byte in
+    a float page was read silently. OSError (pyarrow's "CRC checksum verification failed")
+    for a page that fails."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path, columns=columns, page_checksum_verification=True)
+    return pl.from_arrow(table)  # type: ignore[return-value]
 
 
 def check_finite(path: Path, df: pl.DataFrame, columns: list[str], nullable: set[str]) -> None:
@@ -179,3 +202,48 @@ def state_and_actions(path: Path, r: ResolvedAbstraction,
                              "step); re-run `sas-pipe featurize`, or select with --actions "
                              "absolute")
     return r.sensor_columns + r.level_columns, r.action_columns
+
+
+def provenance(path: Path) -> dict:
+    """What featurize recorded in a table's metadata (the log's digest, ...); {} for a table
+    that records nothing readable."""
+    try:
+        prov = json.loads(pl.read_parquet_metadata(path).get(PROVENANCE_METADATA_KEY) or "{}")
+    except Exception:  # noqa: BLE001  (damaged or foreign metadata: nothing recorded)
+        return {}
+    return prov if isinstance(prov, dict) else {}
+
+
+def n_table_rows(path: Path) -> int:
+    """Rows of a table, from its footer."""
+    try:
+        return int(pl.scan_parquet(path).select(pl.len()).collect().item())
+    except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
+        raise InputFileError(path, f"not a readable Parquet table ({exc})") from None
+
+
+def log_digests(run_dir: Path) -> dict[str, str]:
+    """demo_id -> SHA-256 of each log in RUN/logs/ (cached by size and time)."""
+    out = {}
+    for demo_id, log in logs_by_id(Path(run_dir) / LOGS_DIR).items():
+        try:
+            out[demo_id] = (cached_file_digest(log) if log.is_file()
+                            else LogSource(log).digest)
+        except OSError:
+            continue
+    return out
+
+
+def stale_tables(run_dir: Path, tables: Sequence[Path]) -> dict[str, str]:
+    """table name -> why it is out of date, for the tables made by featurize from a log of
+    RUN/logs/ whose content is no longer what the table records (`log_digest` of its
+    provenance): the log was replaced (another seed's recording) after featurize ran."""
+    logs = log_digests(run_dir)
+    out = {}
+    for path in tables:
+        demo_id = path.stem
+        recorded = provenance(path).get("log_digest") if demo_id in logs else None
+        if recorded is not None and recorded != logs[demo_id]:
+            out[path.name] = (f"{path}: out of date: its log {LOGS_DIR}/{demo_id} changed since "
+                              f"the table was made from it; run `sas-pipe featurize {run_dir}`")
+    return out

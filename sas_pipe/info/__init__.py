@@ -14,9 +14,11 @@ def describe(run_dir: str | Path) -> list[str]:
     from sas_pipe.api import Run
 
     run = Run(run_dir)
+    if run.path.exists() and not run.path.is_dir():
+        raise RunDirError(run.path, "is a file, not a run directory", "give a directory path")
     if not run.path.is_dir():
         raise RunDirError(run.path, "no such run directory", "give an existing run directory")
-    stages = run.manifest.get("stages", {})
+    stages = run.manifest.get("stages", {})   # one line (ManifestError) if it is damaged
     lines = [f"run: {run.path}"]
     rec = stages.get("record", {})
     logs = run.logs()
@@ -25,9 +27,18 @@ def describe(run_dir: str | Path) -> list[str]:
         if rec.get("seeds") else ""))
     tables = run.feature_tables()
     if tables:
-        steps = run.features().select("step").collect().height
+        from sas_pipe.artifacts.features import stale_tables
+
+        try:
+            steps = str(run.features().select("step").collect().height)
+        except Exception:  # noqa: BLE001  (a damaged table: select names it; info goes on)
+            steps = "?"
+        stale = sorted(stale_tables(run.path, tables))
         lines.append(f"featurize: {len(tables)} table(s), {steps} control steps in "
-                     f"{C.FEATURES_DIR}/" + _failed(stages.get("featurize", {}), "log"))
+                     f"{C.FEATURES_DIR}/" + _failed(stages.get("featurize", {}), "log")
+                     + (f"; {len(stale)} out of date with their logs ({', '.join(stale[:3])}"
+                        f"{', ...' if len(stale) > 3 else ''}): run `sas-pipe featurize "
+                        f"{run.path}`" if stale else ""))
     else:
         lines.append("featurize: not run")
     try:

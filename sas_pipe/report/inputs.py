@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe import constants as C
+from sas_pipe.artifacts.features import stale_tables
 from sas_pipe.artifacts.selection import SELECTION_FILE, TRENDS_FILE
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
@@ -76,6 +77,11 @@ def find_inputs(run_dir: str | Path, demo_id: str | None = None,
     elif demo_id not in features:
         raise RunDirError(run_dir, f"no feature table for demonstration {demo_id!r}",
                           f"run `sas-pipe featurize {run_dir}` first")
+    table = run_dir / C.FEATURES_DIR / f"{demo_id}.parquet"
+    if stale_tables(run_dir, [table]):   # the log's images beside another log's features
+        raise RunDirError(table, f"out of date: its log {log_paths[demo_id].name} changed since "
+                          "the table was made from it", f"run `sas-pipe featurize {run_dir}` "
+                          "and `sas-pipe select` again")
     return ReportInputs(
         run_dir=run_dir,
         demo_id=demo_id,

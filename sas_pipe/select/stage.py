@@ -22,8 +22,12 @@ from threadpoolctl import threadpool_limits
 
 from sas_pipe.artifacts import selection as O
 from sas_pipe.artifacts.features import (
+    TableSpec,
     feature_tables,
+    n_table_rows,
+    provenance,
     read_spec,
+    stale_tables,
 )
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
@@ -346,7 +350,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     run_dir = Path(run_dir)
     every = feature_tables(run_dir, cfg.features_dir)
     batch = Batch("select")
-    paths = _from_first_readable(every, batch)
+    paths = screen_tables(run_dir, every, batch, cfg)
     plan = build_plan(paths, cfg)
     if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
         load_segments(run_dir)
@@ -400,16 +404,63 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                                      dict(batch.failures)))
 
 
-def _from_first_readable(paths: list[Path], batch: Batch) -> list[Path]:
-    """`paths` from the first table whose columns read (the plan's reference; the ones before
-    it are left out as failed items). None reads: the batch fails as a whole."""
-    for i, p in enumerate(paths):
+def screen_tables(run_dir: Path, paths: list[Path], batch: Batch,
+                  cfg: SelectConfig) -> list[Path]:
+    """The tables select fits on, each judged on its own before any fitting; the others are
+    left out as failed items, one line each: a table that does not read; one out of date
+    with its log (`stale_tables`); one with no rows (it would count as a fold with no
+    samples); one made from the same log as an earlier one (one demonstration, not two); one
+    whose columns or declared ranges disagree with the majority of the tables that bind the
+    library (not with the first by name: one odd table sorted first used to leave every good
+    table out). None left: the batch fails as a whole."""
+    specs: dict[Path, TableSpec] = {}
+    stale = stale_tables(run_dir, paths)
+    seen: dict[str, Path] = {}
+    for p in paths:
         try:
-            read_spec(p)
-            return paths[i:]
+            spec = read_spec(p)
+            if p.name in stale:
+                raise InputFileError(p, stale[p.name].split(": ", 1)[1])
+            if n_table_rows(p) == 0:
+                raise InputFileError(p, "has no rows (a demonstration with no control "
+                                     "steps); left out")
         except InputFileError as exc:
             batch.fail(p.name, str(exc))
-    raise batch.error()
+            continue
+        origin = provenance(p).get("log_digest") or file_digest(p)
+        if origin in seen:
+            batch.fail(p.name, f"{p}: made from the same log as {seen[origin].name}: one "
+                       "demonstration, counted once; left out")
+            continue
+        seen[origin] = p
+        specs[p] = spec
+    if not specs:
+        raise batch.error()
+    library = load_library(cfg.abstractions)
+    counts: dict[TableSpec, list[Path]] = {}
+    for p, spec in specs.items():
+        counts.setdefault(spec, []).append(p)
+    binding = []
+    for spec in counts:
+        try:
+            library.resolve(spec.names)
+            binding.append(spec)
+        except SasPipeError:
+            pass
+    # None binds: the library's own error (exit 1) comes from the plan, as before.
+    candidates = binding or list(counts)
+    ref = max(candidates, key=lambda sp: (len(counts[sp]), -paths.index(counts[sp][0])))
+    keep = []
+    for p, spec in specs.items():
+        diff = ref.difference(spec)
+        if spec == ref:
+            keep.append(p)
+        else:
+            batch.fail(p.name, f"{p}: schema disagrees with the other tables' "
+                       f"({len(counts[ref])} of {len(specs)}, e.g. {counts[ref][0].name}: "
+                       f"{diff or 'its columns do not bind the library'}); every feature "
+                       "table of a run must have the same columns and declared ranges")
+    return keep
 
 
 def input_digests(tables: list[Path], cfg: SelectConfig,
