@@ -22,9 +22,12 @@ What counts as a failed item:
 - record: a demonstration whose simulation raises, or whose task fails (its log is not
   written). `--keep-failed` asks for failed tasks as data: their logs are kept with
   success=false, and they are not failed items.
-- select: a feature table that cannot be used (unreadable, NaN or infinite values, columns or
-  declared ranges that disagree with the first readable table, a demo_id already seen) is
-  left out, and the selection is the one over the other tables, exactly: the map runs again
+- featurize: a log that does not read, fails a chunk's or an attachment's CRC, is a dangling
+  link, or has the same content as an earlier log (one demonstration, not two).
+- select: a feature table that cannot be used (unreadable, a data page failing its CRC, NaN
+  or infinite values, no rows, out of date with its log in RUN/logs/, made from the same log
+  as an earlier table, columns or declared ranges that disagree with the majority of the
+  tables that bind the library, a demo_id already seen) is left out, and the selection is the one over the other tables, exactly: the map runs again
   without it, so the folds and sums are those of a run that never saw it. selection.json
   says how many demonstrations it is over and lists the tables left out with their causes.
   Why not refuse the whole batch, as select did: featurize already leaves out a log that
@@ -36,7 +39,15 @@ What counts as a failed item:
   cannot be written.
 - segment: a table that fails is left out of segments.parquet; `select --segments auto` then
   leaves that table out in its own line (it has no detected segments).
-- evaluate: a rollout that fails to run; the table holds the others.
+- evaluate: a rollout that fails to run (its start state fails its CRC or does not restore,
+  its worker process dies); the table holds the others.
+
+Whatever the stage, an OSError inside an item fails that item, and a worker process that
+dies fails the item it ran (sas_pipe.engine), not the batch. No traceback reaches the user:
+an error the stage did not expect is one line, exit 1 (sas_pipe.cliutil.reports_errors);
+SIGTERM is handled as Ctrl-C, one line, exit 143. RUN/manifest.json is read by one function
+(sas_pipe.fsutil.read_manifest): a damaged one is refused in one line by every stage, never
+replaced.
 
 From Python the stage raises BatchError after writing; its `result` is what the stage would
 have returned, over the items that succeeded (None when none did, and nothing was written).
