@@ -27,9 +27,10 @@ What counts as a failed item:
 - select: a feature table that cannot be used (unreadable, a data page failing its CRC, NaN
   or infinite values, no rows, out of date with its log in RUN/logs/, made from the same log
   as an earlier table, columns or declared ranges that disagree with the majority of the
-  tables that bind the library, a demo_id already seen) is left out, and the selection is the one over the other tables, exactly: the map runs again
-  without it, so the folds and sums are those of a run that never saw it. selection.json
-  says how many demonstrations it is over and lists the tables left out with their causes.
+  tables that bind the library, a demo_id already seen) is left out, and the selection is
+  the one over the other tables, exactly: the map runs again without it, so the folds and
+  sums are those of a run that never saw it. selection.json says how many demonstrations
+  it is over and lists the tables left out with their causes.
   Why not refuse the whole batch, as select did: featurize already leaves out a log that
   cannot be read, and select then (rightly) selects over the tables there are; refusing a
   table that exists but cannot be used, while accepting one that is missing, was two answers
