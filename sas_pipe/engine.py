@@ -16,7 +16,9 @@ import os
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Self
 
@@ -119,13 +121,22 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     splits its sums differently with the thread count (Ray's workers get 1 thread, a local
     pool's get all cores), which moves results in the last bits, and the ill-conditioned
     solves of select amplify that past 1e-12. Parallelism comes from the workers instead.
-    The project's own errors become data (the batch goes on); bugs propagate.
+    The project's own errors become data (the batch goes on), and so does an OSError (a
+    directory where a file was expected, a full disk, EACCES: that item fails, in one line
+    naming the path, and the others go on); bugs propagate.
     """
     with threadpool_limits(limits=1, user_api="blas"):
         try:
             return Outcome(item, fn(item))
         except SasPipeError as exc:
             return Outcome(item, None, str(exc))
+        except OSError as exc:
+            reason = exc.strerror or str(exc) or type(exc).__name__
+            return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
+
+
+WORKER_DIED = ("the worker process running it died (a crash in native code, or killed); "
+               "the other items went on")
 
 
 def _bar(n: int, label: str, enabled: bool):
@@ -193,16 +204,20 @@ class Engine:
         return self._pool
 
     def iter(self, fn: Callable[[Any], Any], items: Sequence[Any],
-             label: str = "") -> Iterator[tuple[int, Outcome]]:
+             label: str = "", quick_here: bool = False) -> Iterator[tuple[int, Outcome]]:
         """Yield (index into items, outcome) as each item finishes.
 
         For reductions (select's sum of statistics): the caller folds each result in and
         drops it, so memory holds at most about `workers` results at once, never the whole
         batch. At most 2 x workers items are in flight, for the same reason.
 
-        Before its pool is started, an Engine runs items in this process while they are quick
-        (`_here_while_quick`): a batch of done items (a rerun's existing logs and up-to-date
-        tables) spawns no workers, whose imports alone take seconds each.
+        With `quick_here`, before its pool is started, an Engine runs items in this process
+        while they are quick (`_here_while_quick`): a batch of done items (a rerun's existing
+        logs and up-to-date tables) spawns no workers, whose imports alone take seconds each.
+        Only for items whose inputs cannot crash native code: an item run here that dies takes
+        the stage with it, where a worker's death fails only its item (`_local_iter`). record
+        (a fresh simulation per seed) and featurize (CRC-checked logs) ask for it; evaluate
+        and refine, which restore saved simulator states, do not.
         """
         items = list(items)
         if not items:
@@ -218,11 +233,10 @@ class Engine:
                     bar.update(1)
                 return
             start, running = 0, {}
-            if self._pool is None:
+            if quick_here and self._pool is None:
                 start, running = yield from self._here_while_quick(fn, items, bar)
             if start < len(items) or running:
-                yield from _in_flight(_local_backend(fn, self._local_pool()), items,
-                                      2 * self.workers, bar, start, running)
+                yield from self._local_iter(fn, items, bar, start, running)
 
     def _here_while_quick(self, fn: Callable[[Any], Any], items: list[Any], bar: Any
                           ) -> Generator[tuple[int, Outcome], None, tuple[int, dict[Any, int]]]:
@@ -255,6 +269,58 @@ class Engine:
                 return i + 1 + len(early), early
         return len(items), {}
 
+    def _local_iter(self, fn: Callable[[Any], Any], items: Sequence[Any], bar: Any,
+                    start: int = 0, early: dict[Any, int] | None = None
+                    ) -> Iterator[tuple[int, Outcome]]:
+        """The process pool's submit/wait loop. A worker that dies (signal 11 in PyBullet,
+        kill -9) breaks the whole pool: every item in flight then fails with
+        BrokenProcessPool, not only the one that crashed. Those items are run again one at
+        a time on a new pool, so the one that crashes again fails alone, as its own item."""
+        todo = deque((i, items[i]) for i in range(start, len(items)))
+        alone: deque[tuple[int, Any]] = deque()
+        # items the quick phase (`_here_while_quick`) already submitted to the pool
+        running: dict[cf.Future, tuple[int, Any, bool]] = {
+            fut: (i, items[i], False) for fut, i in (early or {}).items()}
+        limit = 2 * self.workers
+        try:
+            while todo or alone or running:
+                if alone:
+                    if not running:
+                        i, item = alone.popleft()
+                        running[self._local_pool().submit(_call, fn, item)] = (i, item, True)
+                else:
+                    while todo and len(running) < limit:
+                        i, item = todo.popleft()
+                        running[self._local_pool().submit(_call, fn, item)] = (i, item, False)
+                broke = False
+                for fut in cf.wait(list(running), return_when=cf.FIRST_COMPLETED)[0]:
+                    i, item, solo = running.pop(fut)
+                    try:
+                        outcome = fut.result()
+                    except BrokenProcessPool:
+                        broke = True
+                        if not solo:
+                            alone.append((i, item))
+                            continue
+                        outcome = Outcome(item, None, WORKER_DIED)
+                    bar.update(1)
+                    yield i, outcome
+                if broke:
+                    for fut, (i, item, _) in running.items():   # not done yet: again, alone
+                        fut.cancel()
+                        alone.append((i, item))
+                    running.clear()
+                    self._drop_pool()
+        except BaseException:
+            for fut in running:
+                fut.cancel()
+            raise
+
+    def _drop_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
 
 class _Backend:
     """How one engine submits an item, waits for any of its handles, and reads a result."""
@@ -262,13 +328,6 @@ class _Backend:
     def __init__(self, submit: Callable[[Any], Any], wait: Callable[[list[Any]], Iterable[Any]],
                  result: Callable[[Any], Outcome], cancel: Callable[[Any], None]):
         self.submit, self.wait, self.result, self.cancel = submit, wait, result, cancel
-
-
-def _local_backend(fn: Callable[[Any], Any], pool: cf.ProcessPoolExecutor) -> _Backend:
-    return _Backend(submit=lambda item: pool.submit(_call, fn, item),
-                    wait=lambda handles: cf.wait(handles, return_when=cf.FIRST_COMPLETED)[0],
-                    result=lambda fut: fut.result(),
-                    cancel=lambda fut: fut.cancel())
 
 
 def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig, workers: int) -> _Backend:
@@ -318,20 +377,20 @@ def _in_flight(backend: _Backend, items: Sequence[Any], limit: int, bar: Any, st
 
 
 def run_tasks(fn: Callable[[Any], Any], items: Iterable[Any], cfg: EngineConfig | Engine,
-              label: str = "") -> list[Outcome]:
+              label: str = "", quick_here: bool = False) -> list[Outcome]:
     """Apply `fn` to every item; return the outcomes in the order of `items`."""
     items = list(items)
     outcomes: list[Outcome | None] = [None] * len(items)
-    for i, outcome in iter_tasks(fn, items, cfg, label):
+    for i, outcome in iter_tasks(fn, items, cfg, label, quick_here):
         outcomes[i] = outcome
     return outcomes  # type: ignore[return-value]
 
 
 def iter_tasks(fn: Callable[[Any], Any], items: Sequence[Any], cfg: EngineConfig | Engine,
-               label: str = "") -> Iterator[tuple[int, Outcome]]:
+               label: str = "", quick_here: bool = False) -> Iterator[tuple[int, Outcome]]:
     """`Engine.iter` on `cfg`'s open Engine, or on a fresh one closed when the batch ends."""
     if isinstance(cfg, Engine):
-        yield from cfg.iter(fn, items, label)
+        yield from cfg.iter(fn, items, label, quick_here)
         return
     with Engine(cfg) as engine:
-        yield from engine.iter(fn, items, label)
+        yield from engine.iter(fn, items, label, quick_here)

@@ -42,3 +42,13 @@ def slow_square(x: int) -> int:
 
     time.sleep(QUICK_S + 0.1)
     return x * x
+
+
+def segfaults_on_three(x: int) -> int:
+    """Item 3 kills its worker process with SIGSEGV (as PyBullet on a damaged state did)."""
+    import os
+    import signal
+
+    if x == 3:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return x

@@ -162,7 +162,7 @@ def test_an_open_engine_keeps_its_workers_across_batches():
     """Two batches on one Engine run in the same worker processes (no second spawn)."""
     cfg = EngineConfig(workers=2, progress=False)
     with Engine(cfg) as engine:
-        first = [o.result for o in run_tasks(tasks.slow_pid, range(4), engine)]
+        first = [o.result for o in run_tasks(tasks.slow_pid, range(4), engine, quick_here=True)]
         second = {o.result for o in run_tasks(tasks.pid, range(6), engine)}
         # which workers ran a batch's items is timing (one fast worker may take all six, and
         # the executor may start its second worker late): what must hold is that the workers
@@ -175,19 +175,23 @@ def test_an_open_engine_keeps_its_workers_across_batches():
 
 def test_quick_items_run_here_and_spawn_no_pool():
     with Engine(EngineConfig(workers=2, progress=False)) as engine:
-        out = run_tasks(tasks.fails_on_three, range(5), engine)
+        out = run_tasks(tasks.fails_on_three, range(5), engine, quick_here=True)
         assert engine._pool is None
     assert [o.result for o in out] == [0, 1, 2, None, 4]
     assert out[3].error == "item 3 is bad"
     assert {o.result for o in run_tasks(tasks.pid, range(3), EngineConfig(
-        workers=2, progress=False))} == {os.getpid()}
+        workers=2, progress=False), quick_here=True)} == {os.getpid()}
+    # without quick_here every item runs in a worker (a crash there fails only its item)
+    assert os.getpid() not in {o.result for o in run_tasks(tasks.pid, range(3), EngineConfig(
+        workers=2, progress=False))}
 
 
 def test_a_slow_item_starts_the_pool_while_it_runs():
     # 4 slow items on 2 workers: the first here, the second in the pool at once, then two
     # more in the pool; in about 2 item-times, not 4, and in item order
     t0 = time.perf_counter()
-    out = run_tasks(tasks.slow_square, range(4), EngineConfig(workers=2, progress=False))
+    out = run_tasks(tasks.slow_square, range(4), EngineConfig(workers=2, progress=False),
+                    quick_here=True)
     wall = time.perf_counter() - t0
     assert [o.result for o in out] == [0, 1, 4, 9]
     per_item = engine_module.QUICK_S + 0.1
