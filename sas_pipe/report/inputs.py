@@ -79,9 +79,9 @@ def find_inputs(run_dir: str | Path, demo_id: str | None = None,
                           f"run `sas-pipe featurize {run_dir}` first")
     table = run_dir / C.FEATURES_DIR / f"{demo_id}.parquet"
     if stale_tables(run_dir, [table]):   # the log's images beside another log's features
-        raise RunDirError(table, f"out of date: its log {log_paths[demo_id].name} changed since "
-                          "the table was made from it", f"run `sas-pipe featurize {run_dir}` "
-                          "and `sas-pipe select` again")
+        raise RunDirError(table, f"out of date: its log {log_paths[demo_id]} changed since the "
+                          "table was made from it", f"run `sas-pipe featurize {run_dir}` and "
+                          "`sas-pipe select` again")
     return ReportInputs(
         run_dir=run_dir,
         demo_id=demo_id,
