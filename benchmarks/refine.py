@@ -2,6 +2,7 @@
 
     python benchmarks/refine.py RUN_DIR [--segments turn] [--spaces chosen] [--episodes 24]
                                 [--heldout 3] [--workers 1 2] [--out DIR]
+    python benchmarks/refine.py RUN_DIR --table     # the tables of a refined run, runs nothing
 
 RUN_DIR needs a selection and at least --heldout held-out logs in RUN_DIR/evaluate/logs (one
 `sas-pipe evaluate` has run). For each worker count a fresh copy of the run (its logs, features
@@ -27,6 +28,7 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 import argparse
+import json
 import resource
 import shutil
 import subprocess
@@ -80,6 +82,54 @@ def rollouts(curves: pl.DataFrame) -> int:
     return int(explored["episode"].sum() + curves["n_eval"].sum())
 
 
+def print_tables(run_dir: Path) -> None:
+    """docs/refine.md's tables from a refined run (--table): episodes to 90% success per
+    segment and space, whether the chosen space is the fastest from its fitted policy, the
+    curves. Reads only files; runs nothing."""
+    from sas_pipe.artifacts.curves import REFINE_DIR
+
+    curves = load_curves(run_dir)
+    # refine writes its summary beside curves.parquet: per curve, the episodes to 90% success
+    # (summary.parquet) and the same as a markdown table (summary.md)
+    out = run_dir / REFINE_DIR
+    summary = pl.read_parquet(out / "summary.parquet")
+    print((out / "summary.md").read_text())
+    print("| segment | fastest from its fitted policy | chosen reaches 90% (fitted) | "
+          "chosen is fastest |")
+    print("| --- | --- | --- | --- |")
+    for seg in dict.fromkeys(summary["segment"].to_list()):
+        s = summary.filter((pl.col("segment") == seg) & (pl.col("start") == "fitted"))
+        reached = s.filter(pl.col("episodes_to_threshold").is_not_null())
+        best = (reached.filter(pl.col("episodes_to_threshold")
+                               == reached["episodes_to_threshold"].min())
+                if reached.height else reached)
+        names = ", ".join(f"{r['space']} ({r['abstraction']})" for r in best.iter_rows(
+            named=True)) or "none reached 90%"
+        ch = s.filter(pl.col("space") == "chosen")
+        ch_e = ch["episodes_to_threshold"][0] if ch.height else None
+        fastest = ("n/a" if not ch.height else "yes" if ch_e is not None and best.height
+                   and ch_e == best["episodes_to_threshold"][0] else "no")
+        tie = " (tie)" if fastest == "yes" and best.height > 1 else ""
+        print(f"| {seg} | {names} | {'-' if ch_e is None else ch_e} | {fastest}{tie} |")
+    print()
+    print("Success rate after each batch (episode: explored episodes so far):")
+    print()
+    pivot = (curves.with_columns(pl.format("{}/{}", "space", "start").alias("curve"))
+             .sort("segment", "space", "start", "episode"))
+    for seg in dict.fromkeys(curves["segment"].to_list()):
+        c = pivot.filter(pl.col("segment") == seg)
+        for key in dict.fromkeys(c["curve"].to_list()):
+            k = c.filter(pl.col("curve") == key)
+            pts = ", ".join(f"{e}: {r:.2f}" for e, r in zip(k["episode"], k["success_rate"]))
+            print(f"- {seg} {key} ({k['abstraction'][0]}): {pts}")
+    manifest = run_dir / "manifest.json"
+    if manifest.is_file():
+        entry = json.loads(manifest.read_text()).get("stages", {}).get("refine", {})
+        print()
+        print("refine config:", json.dumps(entry.get("config", {}), sort_keys=True))
+        print("starts:", ", ".join(entry.get("starts", [])))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
@@ -88,9 +138,14 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=24)
     ap.add_argument("--heldout", type=int, default=3)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--table", action="store_true",
+                    help="only print the tables of RUN_DIR's refine outputs (runs nothing)")
     ap.add_argument("--out", type=Path, default=None,
                     help="where the copies go (default: a temporary folder, removed)")
     args = ap.parse_args()
+    if args.table:
+        print_tables(args.run_dir)
+        return
     have = sorted((args.run_dir / "evaluate" / "logs").glob("*.mcap"))
     if len(have) < args.heldout:
         raise SystemExit(f"error: {args.run_dir}/evaluate/logs has {len(have)} held-out log(s),"

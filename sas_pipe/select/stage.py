@@ -291,7 +291,7 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
             parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
     # Consecutive parts share a task up to the memory budget and an equal share of the work
     # per worker. The grouping changes no number: every abstraction has its own accumulator.
-    workers = (engine.cfg if isinstance(engine, Engine) else engine).workers
+    workers = (engine if isinstance(engine, Engine) else Engine(engine)).workers  # the default
     share = sum(w for _, _, w in parts) / max(1, workers)
     items, cur, used, work = [], [], 0, 0.0
     for part, need, w in parts:
