@@ -399,7 +399,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     segments_file = run_dir / SEGMENTS_PATH if cfg.segments == "auto" else None
     inputs = input_digests(every, cfg, segments_file)   # before reading: what it is made from
     done = None if force else up_to_date(O.selection_dir(run_dir), inputs, cfg)
-    if done is not None:
+    # up to date only while every table is its log's: a log replaced since is named below
+    if done is not None and not stale_tables(run_dir, every):
         return done
     batch = Batch("select")
     paths = screen_tables(run_dir, every, batch, cfg)

@@ -71,6 +71,24 @@ def test_a_table_out_of_date_with_its_log_is_named(replaced_log_run):
     assert json.loads((run / C.SELECTION_DIR / "selection.json").read_text())["n_demos"] == 1
 
 
+@pytest.mark.fault("a log replaced after a selection that is otherwise up to date, then the same "
+                   "select", "select does not skip: the table is named out of date, exit 4 (the "
+                   "skip compared the tables, not their logs)")
+def test_an_up_to_date_selection_is_redone_when_a_log_is_replaced(unreported_run, tmp_path):
+    from sas_pipe.testing.report_log import DemoSpec
+
+    run = shutil.copytree(unreported_run, tmp_path / "run")
+    args = ("select", run, "--no-trends", "--bootstrap", "0")
+    assert _invoke(*args).exit_code == 0
+    again = _invoke(*args)
+    assert again.exit_code == 0 and "up to date" in again.output
+    DemoSpec("demo_0001", 72).write(run / C.LOGS_DIR / "demo_0001.mcap")
+    sel = _invoke(*args)
+    assert sel.exit_code == BATCH_FAILED_EXIT
+    line = _one_line(sel)
+    assert "demo_0001.parquet" in line and "out of date" in line
+
+
 def _selection(run):
     return {f: (run / C.SELECTION_DIR / f).read_bytes()
             for f in ("selection.parquet", "fits.parquet")}
