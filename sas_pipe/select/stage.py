@@ -400,10 +400,11 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     inputs = input_digests(every, cfg, segments_file)   # before reading: what it is made from
     done = None if force else up_to_date(O.selection_dir(run_dir), inputs, cfg)
     # up to date only while every table is its log's: a log replaced since is named below
-    if done is not None and not stale_tables(run_dir, every):
+    stale = stale_tables(run_dir, every)
+    if done is not None and not stale:
         return done
     batch = Batch("select")
-    paths = screen_tables(run_dir, every, batch, cfg)
+    paths = screen_tables(run_dir, every, batch, cfg, stale)
     plan = build_plan(paths, cfg)
     if segments_file is not None:
         plan = dataclasses.replace(plan, segments_file=segments_file)
@@ -456,8 +457,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                                      dict(batch.failures)))
 
 
-def screen_tables(run_dir: Path, paths: list[Path], batch: Batch,
-                  cfg: SelectConfig) -> list[Path]:
+def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectConfig,
+                  stale: dict[str, str] | None = None) -> list[Path]:
     """The tables select fits on, each judged on its own before any fitting; the others are
     left out as failed items, one line each: a table that does not read; one out of date
     with its log (`stale_tables`); one with no rows (it would count as a fold with no
@@ -466,7 +467,8 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch,
     library (not with the first by name: one odd table sorted first used to leave every good
     table out). None left: the batch fails as a whole."""
     specs: dict[Path, TableSpec] = {}
-    stale = stale_tables(run_dir, paths)
+    if stale is None:   # select has it already (its up-to-date check needs it first)
+        stale = stale_tables(run_dir, paths)
     seen: dict[str, Path] = {}
     for p in paths:
         try:
