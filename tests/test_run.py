@@ -159,7 +159,8 @@ def test_removing_the_winner_makes_the_best_of_the_rest_win(reference, tmp_path)
     runner_up_won = 0
     for seg in winners:
         rest = [a for a in _ranked(before, seg) if a not in winners.values()]
-        chosen = after.filter((pl.col("segment") == seg) & pl.col("selected"))
+        # the ranking (rank 1: the best score), not the compact choice within the set
+        chosen = after.filter((pl.col("segment") == seg) & (pl.col("rank") == 1))
         assert chosen["abstraction"].to_list() == rest[:1], seg
         runner_up_won += rest[:1] == _ranked(before, seg)[1:2]
     assert runner_up_won >= 1

@@ -11,7 +11,11 @@ Layout (docs/select.md has the column-by-column description):
 - `fits.parquet`: one row per (segment, abstraction): the basis description (JSON), the value
   weights, the policy weights and the policy's own basis (JSON; null: the value's), enough to
   evaluate V(s) and pi(s) on new samples.
-- `selection.json`: the chosen abstraction per segment and the configuration of the run.
+- `curve.parquet`: the learning curve: the same decision on the first 3, 5, 10, ... folds
+  (segment, n_folds, n_demos, abstraction, eligible, p_best, equivalent, selected, verdict,
+  set_size); no rows without a bootstrap or with `--no-learning-curve`.
+- `selection.json`: the selected abstraction per segment (`chosen`), each segment's verdict,
+  equivalent set and demonstrations (`verdicts`), and the configuration of the run.
 
 The readers below are the stable API for report and for users: `load_selection`,
 `load_trends`, `load_fits` (-> `Fits`, a mapping (segment, abstraction) -> `Fit` with
@@ -36,6 +40,7 @@ from sas_pipe.model.basis import Basis
 SELECTION_FILE = "selection.parquet"
 TRENDS_FILE = "trends.parquet"
 FITS_FILE = "fits.parquet"
+CURVE_FILE = "curve.parquet"
 SUMMARY_FILE = "selection.json"
 
 
@@ -70,6 +75,12 @@ def load_trends(run_dir: str | Path) -> pl.DataFrame:
     """trends.parquet: columns segment, abstraction, step (int64, from 0; the last step of every
     demonstration is the segment's last step), steps_to_end, error, n_samples."""
     return _read_parquet(selection_dir(run_dir) / TRENDS_FILE)
+
+
+def load_curve(run_dir: str | Path) -> pl.DataFrame:
+    """curve.parquet: the decision on growing subsets of the demonstrations (see the module
+    docstring); one row per (rung, segment, abstraction)."""
+    return _read_parquet(selection_dir(run_dir) / CURVE_FILE)
 
 
 def load_summary(run_dir: str | Path) -> dict:
@@ -220,18 +231,23 @@ def load_fits(run_dir: str | Path) -> Fits:
 def compared(selection: pl.DataFrame, segment: str,
              spaces: Sequence[str] = ROLES) -> list[tuple[str, str, int]]:
     """(role, abstraction, rank) of the spaces of a segment to run, in rank order: by default
-    the chosen, runner-up and worst eligible abstraction (fewer when fewer are eligible; each
-    abstraction once). `spaces` (EvaluateConfig.spaces) may add "all" (every eligible space)
-    or abstraction names; a space that is not chosen, runner-up or worst has role "other"."""
+    the chosen (select's `selected`: the most compact of the equivalent set), the runner-up
+    (the best-ranked other eligible space) and the worst (the worst-ranked eligible space);
+    fewer when fewer are eligible, each abstraction once. `spaces` (EvaluateConfig.spaces) may
+    add "all" (every eligible space) or abstraction names; a space that is not chosen,
+    runner-up or worst has role "other"."""
     rows = selection.filter((pl.col("segment") == segment) & pl.col("eligible")
                             & pl.col("rank").is_not_null()).sort("rank")
     if rows.height == 0:
         return []
     names = rows["abstraction"].to_list()
-    roles = {names[0]: "chosen"}
-    if rows.height > 1:
-        roles.setdefault(names[1], "runner_up")
-        roles.setdefault(names[-1], "worst")
+    picked = rows.filter(pl.col("selected"))["abstraction"].to_list()
+    first = picked[0] if picked else names[0]      # selections without a selected row
+    roles = {first: "chosen"}
+    others = [n for n in names if n != first]
+    if others:
+        roles[others[0]] = "runner_up"
+        roles.setdefault(others[-1], "worst")
     want = set()
     for s in spaces:
         if s == "all":

@@ -37,8 +37,9 @@ class EvaluateConfig(StageSettings):
         "segment start (role replay), judged by the same goal test: the baseline showing the "
         "goal is reachable from that start.")
     spaces: tuple[str, ...] = setting(
-        ROLES, "Which spaces of each segment run: all (every eligible space), chosen, "
-        "runner_up, worst (by the selecting criterion's ranking), or abstraction names (run "
+        ROLES, "Which spaces of each segment run: all (every eligible space), chosen "
+        "(select's selected space), runner_up (the best-ranked other eligible space), worst (the "
+        "worst-ranked eligible space), or abstraction names (run "
         "in every segment where they are eligible); any mix.")
     # set by the command from --segments auto|recorded (--segments otherwise names segments)
     segments: str = setting(

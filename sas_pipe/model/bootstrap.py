@@ -22,6 +22,7 @@ eligible abstraction has a finite score) in which it scores lowest among the eli
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -86,3 +87,48 @@ def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
                 rates[live] = counts / ok.sum()
         out[c] = rates
     return out
+
+
+# The one-sided level of the equivalence test: a space whose criterion is at most the best
+# space's in at least this share of the resamples is not distinguishable from it.
+EQUIVALENCE_ALPHA = 0.05
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Every abstraction of a segment against the best one, draw by draw (paired: the same
+    resample of the folds for both). p_not_worse: the share of draws in which its criterion
+    is at most the best's (1 for the best); excess: the 5th, 50th and 95th percentile of
+    (score - best score) / |best score| over the draws. NaN where the abstraction is
+    ineligible or has no finite draw."""
+
+    p_not_worse: np.ndarray
+    excess: np.ndarray      # (n_abstractions, 3)
+
+
+def compare_to_best(scores: list[np.ndarray | None], eligible: np.ndarray, best: int
+                    ) -> Comparison:
+    """The paired comparison of each abstraction's draw scores (one criterion; None for
+    abstractions not bootstrapped) with those of abstraction `best`. A draw in which the
+    best has no finite score does not count; a space without a finite score in a draw loses
+    it."""
+    n_ab = len(scores)
+    p = np.full(n_ab, math.nan)
+    ex = np.full((n_ab, 3), math.nan)
+    ref = scores[best]
+    if ref is None:
+        return Comparison(p, ex)
+    ok = np.isfinite(ref)
+    if not ok.any():
+        return Comparison(p, ex)
+    r = ref[ok]
+    for i in range(n_ab):
+        if not eligible[i] or scores[i] is None:
+            continue
+        s = np.where(np.isfinite(scores[i][ok]), scores[i][ok], np.inf)
+        p[i] = float(np.mean(s <= r))
+        rel = (s - r) / np.where(np.abs(r) > 0, np.abs(r), 1.0)
+        # No interpolation between draws: a draw the space cannot score (inf) stays inf.
+        ex[i] = np.quantile(rel, [0.05, 0.5, 0.95], method="inverted_cdf")
+    p[best], ex[best] = 1.0, 0.0
+    return Comparison(p, ex)

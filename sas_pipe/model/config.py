@@ -123,9 +123,15 @@ class SelectConfig(StageSettings):
         200, "Resamples of the held-out folds behind each space's win rate (0: none).",
         option="--bootstrap", aliases=("--bootstrap-draws",))
     bootstrap_seed: int = setting(0, "Seed of the bootstrap's resamples.")
-    near_tie_win_rate: float = setting(
-        0.1, "With a bootstrap, a rival that wins at least this fraction of the draws is a "
-        "near-tie of the chosen space.")
+    equivalence_alpha: float = setting(
+        0.05, "A space is in the equivalent set when its criterion is at most the best "
+        "space's in at least this share of the bootstrap's resamples (one-sided).")
+    verdict_min_folds: int = setting(
+        5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "
+        "resamples to separate spaces.")
+    learning_curve: bool = setting(
+        True, "Decide again on the first 3, 5, 10, ... folds (selection/curve.parquet): where "
+        "the answer stops changing. Costs about one more selection's solves.")
 
     def __post_init__(self) -> None:
         if self.basis not in VALUE_BASES:
@@ -152,9 +158,11 @@ class SelectConfig(StageSettings):
         if not (isinstance(self.bootstrap_draws, int) and 0 <= self.bootstrap_draws <= 100_000):
             raise ConfigError("bootstrap_draws", self.bootstrap_draws,
                               "a whole number in [0, 100000]")
-        if not (0.0 <= self.near_tie_win_rate <= 1.0):
-            raise ConfigError("near_tie_win_rate", self.near_tie_win_rate,
-                              "a number in [0, 1]")
+        if not (isinstance(self.verdict_min_folds, int) and self.verdict_min_folds >= 1):
+            raise ConfigError("verdict_min_folds", self.verdict_min_folds, "a whole number >= 1")
+        if not (0.0 < self.equivalence_alpha < 1.0):
+            raise ConfigError("equivalence_alpha", self.equivalence_alpha,
+                              "a number in (0, 1)")
         if self.policy_weighting not in POLICY_WEIGHTINGS:
             raise ConfigError("policy_weighting", self.policy_weighting,
                               f"one of {', '.join(POLICY_WEIGHTINGS)}")

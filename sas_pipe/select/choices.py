@@ -1,4 +1,4 @@
-"""One printable line per segment: the chosen space, its score, win rate, margin and near-ties."""
+"""One printable line per segment: the verdict, the selected space, the spaces equivalent to it."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ def _criterion_of(selection: pl.DataFrame, asked: str) -> str:
 
 
 def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[str]:
-    """Lines like 'approach: DoorBlob (heldout 5.7e+07, won 93% of resamples, margin 115)' in
-    segment order, after a note when the asked criterion could not be computed."""
+    """Lines like 'approach: DoorBlob (clear: no other space is equivalent; heldout 5.7e+07,
+    best in 93% of resamples)' in segment order, after a note when the asked criterion could
+    not be computed."""
     used = _criterion_of(selection, criterion)
     lines = []
     if used != criterion:
@@ -34,14 +35,21 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
             lines.append(f"{segment}: none ({why})")
             continue
         b = best.row(0, named=True)
-        ties = rows.filter(rows["near_tie"] & ~rows["selected"])["abstraction"].to_list()
-        margin = f"margin {b['margin']:.6g}" if b["margin"] == b["margin"] else "no runner-up"
-        wr = b.get("win_rate")
-        won = (f", won {100 * wr:.0f}% of resamples"
-               if wr is not None and math.isfinite(wr) else "")
-        tie = f", near-tie with {', '.join(ties)}" if ties else ""
-        lines.append(f"{segment}: {b['abstraction']} ({used} {b['score']:.6g}{won}, {margin}"
-                     f"{tie})")
+        verdict = b.get("verdict") or "undecided"
+        others = rows.filter(rows["equivalent"] & ~rows["selected"])["abstraction"].to_list()
+        pb = b.get("p_best")
+        won = (f", best in {100 * pb:.0f}% of resamples"
+               if pb is not None and math.isfinite(pb) else "")
+        score = f"{used} {b['score']:.4g}"
+        if verdict == "clear":
+            lines.append(f"{segment}: {b['abstraction']} (clear: no other space is equivalent; "
+                         f"{score}{won})")
+        else:
+            n_set, n_elig = len(others) + 1, int(rows["eligible"].sum())
+            what = f"equivalent to {', '.join(others)}" if others else "no other space close"
+            lines.append(f"{segment}: {b['abstraction']} ({verdict}: {what}; {n_set} of "
+                         f"{n_elig} eligible in the set, this one the most compact; "
+                         f"{score}{won})")
         if b["n_samples"] < b["n_basis"]:
             # fewer equations than unknowns: the weights are whatever the ridge makes them
             lines.append(f"note: {segment}: the fit rests on {b['n_samples']} samples for "

@@ -65,10 +65,10 @@ from sas_pipe.fsutil import (
     write_json_atomic,
 )
 from sas_pipe.model.bootstrap import BOOT_CRITERIA, draws, win_rates
-from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.model.criteria import rank_scores
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
+from sas_pipe.select.decide import decide_segment
 
 
 def ordered_segments(red: Reduced) -> list[tuple[str, int]]:
@@ -91,142 +91,191 @@ def effective_criterion(cfg: SelectConfig, n_folds: int) -> str:
     return "paper" if cfg.criterion == "heldout" and n_folds < 2 else cfg.criterion
 
 
-def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
-              engine: EngineConfig | Engine | None = None
-              ) -> tuple[pl.DataFrame, list[O.Fit], dict[str, str | None]]:
-    rows: list[dict] = []
-    fits: list[O.Fit] = []
-    chosen: dict[str, str | None] = {}
-    boot = (draws(red.n_folds, cfg.bootstrap_draws, cfg.bootstrap_seed)
-            if red.n_folds > 1 and cfg.bootstrap_draws > 0 else None)
+@dataclass(frozen=True)
+class Summary:
+    """summarise's result: the selection table, the fits, the selected space per segment, the
+    per-segment verdicts (selection.json's `verdicts`) and the learning curve (curve.parquet)."""
+
+    selection: pl.DataFrame
+    fits: list[O.Fit]
+    chosen: dict[str, str | None]
+    verdicts: dict[str, dict]
+    curve: pl.DataFrame
+
+
+def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg_index: int,
+               n_folds: int) -> list[dict]:
+    """One row per abstraction of a segment, from the first `n_folds` folds: counts, the
+    eligibility (from every demonstration's moments: the same for every rung of the curve) and
+    the flags of an empty or inactive space."""
+    rows = []
+    for a in plan.abstractions:
+        key = (segment, a.name)
+        folds = red.folds[:n_folds]
+        n = sum(f[key].n for f in folds if key in f)
+        n_demos = sum(f[key].n_demos for f in folds if key in f)
+        sw = 0.0
+        for f in folds:      # fold order, as the total's sum
+            if key in f:
+                sw += f[key].sw
+        activity = _activity(red, plan, segment, a)
+        eligible = n > 0 and activity > cfg.motor_active_frac
+        row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
+               "motor": a.motor, "basis": a.basis.kind, "n_basis": a.basis.n_basis,
+               "n_state": len(a.basis.columns), "n_demos": n_demos, "n_samples": n,
+               "weight_sum": sw, "eligible": eligible, "motor_activity": activity,
+               "flags": []}
+        if n == 0:
+            row["flags"].append("empty")
+            row.update(e_value=math.nan, e_policy=math.nan, rss_value=math.nan,
+                       bic=math.nan, heldout=math.nan, heldout_policy=math.nan,
+                       policy_ridge=math.nan, policy_ridge_abs=0.0, edf_value=math.nan,
+                       singular=False, rank_A=0, ridge_abs=0.0)
+        elif not eligible:
+            row["flags"].append("inactive_motor")
+        rows.append(row)
+    return rows
+
+
+def _solve_rungs(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int],
+                 engine: EngineConfig | Engine):
+    """For each rung (a number of folds, the first ones), every segment's rows and the fit
+    results of its abstractions: [(rung, segment, rows, results or None)]. All the rungs'
+    (segment, abstraction) solves are one batch of engine tasks."""
     jobs: list[FitItem] = []
-    segments: list[tuple[str, list[dict], list[int | None]]] = []
-    for segment, seg_index in ordered_segments(red):
-        seg_rows, seg_jobs = [], []
-        for a in plan.abstractions:
-            key = (segment, a.name)
-            p = a.basis.n_basis
-            present = tuple(key in f for f in red.folds)
-            n = sum(f[key].n for f in red.folds if key in f)
-            n_demos = sum(f[key].n_demos for f in red.folds if key in f)
-            sw = 0.0
-            for f in red.folds:      # fold order, as the total's sum
-                if key in f:
-                    sw += f[key].sw
-            row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
-                   "motor": a.motor, "basis": a.basis.kind, "n_basis": p,
-                   "n_demos": n_demos, "n_samples": n, "weight_sum": sw}
-            activity = _activity(red, plan, segment, a)
-            eligible = n > 0 and activity > cfg.motor_active_frac
-            flags = []
-            if n == 0:
-                flags.append("empty")
-                row.update(e_value=math.nan, e_policy=math.nan, rss_value=math.nan,
-                           bic=math.nan, heldout=math.nan, heldout_policy=math.nan,
-                           policy_ridge=math.nan, policy_ridge_abs=0.0, edf_value=math.nan,
-                           singular=False, rank_A=0, ridge_abs=0.0)
-                seg_jobs.append(None)
-            else:
-                folds = tuple(f.get(key, a.zero_stats()) for f in red.folds)
+    laid: list[tuple[int, str, list[dict], list[int | None]]] = []
+    for k in rungs:
+        boot = (draws(k, cfg.bootstrap_draws, cfg.bootstrap_seed)
+                if k > 1 and cfg.bootstrap_draws > 0 else None)
+        for segment, seg_index in ordered_segments(red):
+            rows = _base_rows(red, plan, cfg, segment, seg_index, k)
+            idx: list[int | None] = []
+            for a, row in zip(plan.abstractions, rows):
+                if row["n_samples"] == 0:
+                    idx.append(None)
+                    continue
+                key = (segment, a.name)
+                folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k])
+                present = tuple(key in f for f in red.folds[:k])
                 jobs.append(fit_item(folds, present, cfg,
-                                    boot if boot is not None and eligible else None))
-                seg_jobs.append(len(jobs) - 1)
-            if n > 0 and not eligible:
-                flags.append("inactive_motor")
-            row.update(eligible=eligible, motor_activity=activity, flags=flags)
-            seg_rows.append(row)
-        segments.append((segment, seg_rows, seg_jobs))
+                                     boot if boot is not None and row["eligible"] else None))
+                idx.append(len(jobs) - 1)
+            laid.append((k, segment, rows, idx))
     # One task per (segment, abstraction): the held-out folds, the fit and the bootstrap were
     # most of select's serial time (the bootstrap alone 17.5 of 44.7 s for 20 demonstrations,
     # cProfile, before it moved to the workers).
-    done = [o for o in run_tasks(fit_task, jobs, engine or EngineConfig(progress=False),
-                                 "select: solving")]
+    done = list(run_tasks(fit_task, jobs, engine, "select: solving"))
     for o in done:
         if not o.ok:
             raise SasPipeError(o.error)
-    for segment, seg_rows, seg_jobs in segments:
-        for a, r, j in zip(plan.abstractions, seg_rows, seg_jobs):
-            if j is None:
-                continue
-            res = done[j].result
-            r.update(res.row)
-            if res.row["singular"]:
-                r["flags"].insert(0, "singular")
-            fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
-                              res.w, res.w_pi, a.policy_basis))
-        elig = np.array([r["eligible"] for r in seg_rows], dtype=bool)
-        scores = [done[j].result.draws if j is not None else None for j in seg_jobs]
-        rates = win_rates(scores, elig) if boot is not None else None
-        for i, r in enumerate(seg_rows):
-            for c in BOOT_CRITERIA:
-                r[f"win_rate_{c}"] = float(rates[c][i]) if rates is not None else math.nan
-        chosen[segment] = rank_segment(seg_rows, cfg, effective_criterion(cfg, red.n_folds))
+    return [(k, segment, rows, [done[j].result if j is not None else None for j in idx])
+            for k, segment, rows, idx in laid]
+
+
+def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
+            n_folds: int) -> str | None:
+    """Fill one segment's rows from its fit results, then rank and decide (select.decide)."""
+    booted = False
+    for r, res in zip(rows, results):
+        if res is None:
+            continue
+        r.update(res.row)
+        if res.row["singular"]:
+            r["flags"].insert(0, "singular")
+        booted = booted or res.draws is not None
+    elig = np.array([r["eligible"] for r in rows], dtype=bool)
+    scores = [res.draws if res is not None else None for res in results]
+    rates = win_rates(scores, elig) if booted else None
+    for i, r in enumerate(rows):
+        for c in BOOT_CRITERIA:
+            r[f"win_rate_{c}"] = float(rates[c][i]) if rates is not None else math.nan
+    crit_draws = ([s[criterion] if s is not None and criterion in s else None for s in scores]
+                  if booted else None)
+    return decide_segment(rows, cfg, criterion, crit_draws, n_folds)
+
+
+def curve_rungs(n_folds: int) -> list[int]:
+    """The fold counts of the learning curve below the full run: 3, 5, 10, 20, ... folds, each
+    fewer than all of them (a fold is one demonstration up to `heldout_folds`)."""
+    out, k = [], 3
+    while k < n_folds:
+        out.append(k)
+        k = 5 if k == 3 else 2 * k
+    return out
+
+
+CURVE_SCHEMA = {"segment": pl.String, "segment_index": pl.Int32, "n_folds": pl.Int64,
+                "n_demos": pl.Int64, "abstraction": pl.String, "eligible": pl.Boolean,
+                "p_best": pl.Float64, "equivalent": pl.Boolean, "selected": pl.Boolean,
+                "verdict": pl.String, "set_size": pl.Int64}
+
+
+def more_demos(points: list[tuple[int, int]], n_eligible: int) -> int | None:
+    """An estimate of how many demonstrations would separate a segment's equivalent set, from
+    (demonstrations, set size) along the learning curve: the set size's least-squares line
+    in log(demonstrations), extrapolated to one space. None when the set is one space already,
+    or when it is not shrinking (then more demonstrations are unlikely to separate the
+    spaces: they look equivalent). Capped at 100 times the demonstrations used: a rough
+    guide, not a power calculation."""
+    pts = [(n, s) for n, s in points if n > 0]
+    if len(pts) < 2 or pts[-1][1] <= 1 or n_eligible < 2:
+        return None
+    x = np.log([n for n, _ in pts])
+    y = np.array([s for _, s in pts], dtype=np.float64)
+    slope, icpt = np.polyfit(x, y, 1)
+    if slope >= 0:
+        return None
+    top = pts[-1][0] * 100
+    need = float(np.exp(min((1.0 - icpt) / slope, math.log(top))))
+    return math.ceil(need) if need > pts[-1][0] else None
+
+
+def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
+              engine: EngineConfig | Engine | None = None) -> Summary:
+    """Fit, rank and decide every segment on all the folds; and, with the learning curve, on
+    the first 3, 5, 10, ... of them."""
+    rungs = (curve_rungs(red.n_folds) if cfg.learning_curve and cfg.bootstrap_draws > 0
+             else []) + [red.n_folds]
+    solved = _solve_rungs(red, plan, cfg, rungs, engine or EngineConfig(progress=False))
+    rows: list[dict] = []
+    fits: list[O.Fit] = []
+    chosen: dict[str, str | None] = {}
+    curve_rows: list[dict] = []
+    points: dict[str, list[tuple[int, int]]] = {}
+    verdicts: dict[str, dict] = {}
+    for k, segment, seg_rows, results in solved:
+        pick = _decide(seg_rows, results, cfg, effective_criterion(cfg, k), k)
+        members = [r["abstraction"] for r in seg_rows if r["equivalent"]]
+        n_demos = max((r["n_demos"] for r in seg_rows), default=0)
+        if pick is not None:
+            points.setdefault(segment, []).append((n_demos, len(members)))
+        for r in seg_rows:
+            curve_rows.append({"segment": segment, "segment_index": r["segment_index"],
+                               "n_folds": k, "n_demos": n_demos,
+                               "abstraction": r["abstraction"], "eligible": r["eligible"],
+                               "p_best": r["p_best"], "equivalent": r["equivalent"],
+                               "selected": r["selected"], "verdict": r["verdict"],
+                               "set_size": len(members)})
+        if k != red.n_folds:
+            continue
+        for a, r, res in zip(plan.abstractions, seg_rows, results):
+            if res is not None:
+                fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
+                                  res.w, res.w_pi, a.policy_basis))
+        chosen[segment] = pick
+        n_eligible = sum(r["eligible"] for r in seg_rows)
+        verdicts[segment] = {
+            "verdict": seg_rows[0]["verdict"], "equivalent": members, "selected": pick,
+            "n_demos": n_demos, "n_folds": k, "n_eligible": n_eligible,
+            "more_demos": (more_demos(points.get(segment, []), n_eligible)
+                           if seg_rows[0]["verdict"] != "clear" else None)}
         rows.extend(seg_rows)
     for r in rows:
         r["flags"] = ",".join(r["flags"])
-    return selection_frame(rows), fits, chosen
+    curve = (pl.DataFrame(curve_rows, schema=CURVE_SCHEMA, orient="row") if len(rungs) > 1
+             else pl.DataFrame(schema=CURVE_SCHEMA))
+    return Summary(selection_frame(rows), fits, chosen, verdicts, curve)
 
-
-def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> str | None:
-    """Rank one segment's rows (dicts with `eligible`, the CRITERION_COLUMNS scores,
-    `rss_value`, `win_rate_<criterion>`, a `flags` list) in place: rank_<criterion> for every
-    criterion, then rank, selected, score, margin, margin_rel, near_tie by `criterion`.
-    Returns the chosen abstraction (None when no row is eligible)."""
-    eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
-    for crit, col in CRITERION_COLUMNS.items():
-        ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
-        for r, k in zip(seg_rows, ranks):
-            r[f"rank_{crit}"] = int(k) if k else None
-    col = CRITERION_COLUMNS[criterion]
-    scores = np.array([r[col] for r in seg_rows], dtype=np.float64)
-    ranks = np.array([r[f"rank_{criterion}"] or 0 for r in seg_rows])
-    best_i = np.flatnonzero(ranks == 1)
-    second = np.flatnonzero(ranks == 2)
-    best = scores[best_i[0]] if len(best_i) else math.nan
-    # The scale a margin is judged on: e_value carries the common offset -sum rho^. R^2, so
-    # the paper's margins are measured against the error actually left (the best fit's
-    # weighted residual); held-out errors are errors already; BIC differences are
-    # log-likelihood units, judged absolutely (a difference under 2 is "not worth more than a
-    # bare mention", Kass & Raftery 1995).
-    if not len(best_i):
-        reference = math.nan
-    elif criterion == "paper":
-        reference = abs(seg_rows[best_i[0]]["rss_value"])
-    elif criterion == "heldout":
-        reference = abs(best)
-    else:
-        reference = math.nan
-    tie_limit = NEAR_TIE_BIC if criterion == "bic" else cfg.near_tie_rel * reference
-    wins = np.array([r[f"win_rate_{criterion}"] for r in seg_rows], dtype=np.float64)
-    by_wins = bool(np.isfinite(wins[eligible]).any()) if eligible.any() else False
-    for i, r in enumerate(seg_rows):
-        r["criterion"] = criterion
-        r["score"] = float(scores[i])
-        r["win_rate"] = float(wins[i])
-        r["rank"] = int(ranks[i]) if ranks[i] else None
-        r["selected"] = bool(ranks[i] == 1)
-        if not len(best_i) or not ranks[i]:
-            r["margin"], r["margin_rel"], r["near_tie"] = math.nan, math.nan, False
-            continue
-        if ranks[i] == 1:
-            margin = float(scores[second[0]] - best) if len(second) else math.nan
-        else:
-            margin = float(scores[i] - best)
-        r["margin"] = margin
-        r["margin_rel"] = margin / reference if reference and np.isfinite(reference) else math.nan
-        if by_wins:   # a rival that wins a fair share of the resamples
-            r["near_tie"] = bool(ranks[i] != 1 and wins[i] >= cfg.near_tie_win_rate)
-        else:
-            r["near_tie"] = bool(np.isfinite(margin) and margin <= tie_limit)
-    if by_wins and len(best_i):    # the chosen space is in a near-tie when a rival is
-        seg_rows[best_i[0]]["near_tie"] = any(r["near_tie"] for r in seg_rows)
-    for r in seg_rows:
-        if r["near_tie"]:
-            r["flags"].append("near_tie")
-    return seg_rows[best_i[0]]["abstraction"] if len(best_i) else None
-
-
-NEAR_TIE_BIC = 2.0
 
 _SCHEMA = {
     "segment": pl.String, "segment_index": pl.Int32, "abstraction": pl.String,
@@ -238,7 +287,9 @@ _SCHEMA = {
     "eligible": pl.Boolean, "motor_activity": pl.Float64, "rank": pl.Int64,
     "selected": pl.Boolean, "criterion": pl.String, "score": pl.Float64,
     "win_rate": pl.Float64, "win_rate_paper": pl.Float64, "win_rate_bic": pl.Float64,
-    "win_rate_heldout": pl.Float64, "margin": pl.Float64,
+    "win_rate_heldout": pl.Float64, "p_best": pl.Float64, "p_not_worse": pl.Float64,
+    "equivalent": pl.Boolean, "excess_lo": pl.Float64, "excess_median": pl.Float64,
+    "excess_hi": pl.Float64, "n_state": pl.Int64, "verdict": pl.String, "margin": pl.Float64,
     "margin_rel": pl.Float64, "near_tie": pl.Boolean, "rank_paper": pl.Int64,
     "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
     "rank_A": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
@@ -360,7 +411,7 @@ def up_to_date(out: Path, inputs: dict, cfg: SelectConfig) -> SelectResult | Non
     SHA-256), this config and this code, with no table left out (a left-out table is a failed
     item, reported again by recomputing); else None."""
     files = [out / name for name in (O.SUMMARY_FILE, O.SELECTION_FILE, O.FITS_FILE,
-                                     O.TRENDS_FILE)]
+                                     O.TRENDS_FILE, O.CURVE_FILE)]
     if not all(f.is_file() for f in files):
         return None
     try:
@@ -433,11 +484,12 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         # the numbers do not depend on the machine's core count (and a loaded machine is not
         # oversubscribed by BLAS threads spinning).
         with threadpool_limits(limits=1, user_api="blas"):
-            selection, fits, chosen = summarise(red, plan, cfg, pool)
+            result = summarise(red, plan, cfg, pool)
+        selection, fits, chosen = result.selection, result.fits, result.chosen
         trends = compute_trends(paths, plan, red, cfg, pool) if cfg.trends else pl.DataFrame(
             schema=TRENDS_SCHEMA)
     criterion = effective_criterion(cfg, red.n_folds)
-    summary = {"chosen": chosen, "criterion": criterion, "criterion_asked": cfg.criterion,
+    summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
                "config": cfg.to_dict(),
                "n_demos": red.n_demos, "heldout_folds": red.n_folds,
                "files": [p.name for p in paths], "left_out": dict(batch.failures),
@@ -448,6 +500,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         O.fits_frame(fits).write_parquet(tmp / O.FITS_FILE)
         trends.write_parquet(tmp / O.TRENDS_FILE)
         write_json_atomic(tmp / O.SUMMARY_FILE, summary)
+        result.curve.write_parquet(tmp / O.CURVE_FILE)
         selection.write_parquet(tmp / O.SELECTION_FILE)
     update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
                                         "criterion": criterion, "chosen": chosen,

@@ -98,8 +98,19 @@ def test_compared_picks_chosen_runner_up_and_worst_eligible():
     sel = pl.DataFrame({"segment": ["a"] * 5 + ["b"] * 2,
                         "abstraction": ["P", "Q", "R", "S", "T", "P", "Q"],
                         "eligible": [True, True, True, False, True, True, False],
-                        "rank": [2, 1, 4, None, 3, 1, None]})
+                        "rank": [2, 1, 4, None, 3, 1, None],
+                        "selected": [False, True, False, False, False, True, False]})
     assert compared(sel, "a") == [("chosen", "Q", 1), ("runner_up", "P", 2), ("worst", "R", 4)]
+    # chosen is select's `selected` (the most compact of the equivalent set), not rank 1: the
+    # runner-up is then the best-ranked other space
+    compact = sel.with_columns(selected=pl.Series([True, False, False, False, False, True,
+                                                   False]))
+    assert compared(compact, "a") == [("runner_up", "Q", 1), ("chosen", "P", 2),
+                                      ("worst", "R", 4)]
+    worst_chosen = sel.with_columns(selected=pl.Series([False, False, True, False, False,
+                                                        True, False]))
+    assert compared(worst_chosen, "a") == [("runner_up", "Q", 1), ("worst", "T", 3),
+                                           ("chosen", "R", 4)]
     assert compared(sel, "b") == [("chosen", "P", 1)]
     assert compared(sel, "c") == []
     # --spaces: every eligible space in rank order, roles kept; names; mixes

@@ -2,7 +2,7 @@
 
 Independent of select's fitting on purpose: the report must draw whatever select wrote, so
 these tests fix the numbers themselves; the ranking (rank, margin, near-tie) is select's own
-`rank_segment`, so no second definition of the decision exists to drift. Fits are plain least squares in select's own `Basis`
+`decide_segment`, so no second definition of the decision exists to drift. Fits are plain least squares in select's own `Basis`
 (so `load_fits` evaluates them), the error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and
 b = Phi^T R (R the undiscounted return to go), trends are that error on every prefix.
 """
@@ -26,7 +26,8 @@ from sas_pipe.artifacts.selection import (
 )
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.select.stage import rank_segment, selection_frame
+from sas_pipe.select.decide import decide_segment
+from sas_pipe.select.stage import selection_frame
 
 # name -> (sensor columns, motor program)
 SPACES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -87,7 +88,8 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
             resid_v = float(((phi @ w_v - ret) ** 2).sum())
             n = len(ret)
             rows.append({"segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
-                         "n_basis": basis.n_basis, "n_demos": len(parts), "n_samples": n,
+                         "n_basis": basis.n_basis, "n_state": len(cols),
+                         "n_demos": len(parts), "n_samples": n,
                          "e_value": e, "e_policy": resid,
                          "bic": n * np.log(max(e + ret @ ret, 1e-12) / n)
                          + basis.n_basis * np.log(n),
@@ -106,7 +108,8 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     # the report is tested on exactly the decision columns select writes.
     cfg = SelectConfig(criterion=criterion, bootstrap_draws=0)
     for seg in C.SEGMENTS:
-        rank_segment([r for r in rows if r["segment"] == seg], cfg, criterion)
+        decide_segment([r for r in rows if r["segment"] == seg], cfg, criterion, None,
+                       len(tables))
     for r in rows:
         r["flags"] = ",".join(r["flags"])
     table = selection_frame(rows)

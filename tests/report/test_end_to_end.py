@@ -73,7 +73,7 @@ def test_summary_agrees_with_selection_on_every_segment(real_run):
         assert s.runner_up == (by_rank[2]["abstraction"] if 2 in by_rank else None)
         if s.chosen is None:
             continue
-        best = by_rank[1]
+        best = rows.filter(pl.col("selected")).row(0, named=True)   # may not be rank 1
         assert s.error == best["score"] == best[sel.deciding]
         np.testing.assert_equal([s.margin, s.relative_margin], [best["margin"],
                                                                best["margin_rel"]])

@@ -45,7 +45,10 @@ def test_prints_chosen_space_per_segment(tmp_path):
     runp, lib = select_run(tmp_path)
     res = run(runp, "--abstractions", lib, "--basis", "linear", "--workers", 1)
     assert res.exit_code == 0, res.output
-    assert "one: sig (heldout" in res.output and "two: sig (heldout" in res.output
+    lines = {ln.split(":")[0]: ln for ln in res.output.splitlines()}
+    for seg in ("one", "two"):
+        # 3 demonstrations are too few folds for a verdict: the choice stands, undecided
+        assert lines[seg].startswith(f"{seg}: sig (undecided: ") and "heldout " in lines[seg]
     assert (runp / "selection" / "selection.parquet").is_file()
 
 
@@ -154,7 +157,7 @@ def test_one_demonstration_falls_back_to_paper_and_says_so(tmp_path):
     assert res.exit_code == 0, res.output
     assert "note: the heldout criterion needs 2 or more demonstrations; chosen by paper" \
         in res.output
-    assert "one: sig (paper" in res.output
+    assert "one: sig (undecided: " in res.output and "; paper " in res.output
     summary = json.loads((runp / "selection" / "selection.json").read_text())
     assert summary["criterion"] == "paper" and summary["criterion_asked"] == "heldout"
     table = pl.read_parquet(runp / "selection" / "selection.parquet")

@@ -24,15 +24,21 @@ def test_informative_abstraction_is_chosen_under_every_criterion(tmp_path, signa
     # The group that tracks the steps left is the signal; which one it is varies, so nothing
     # but the data can decide.
     spec = SyntheticSpec(signal=signal)
-    lib = write_run(tmp_path / "run", spec, 8, seed=3)
+    # 12: at 8 the noise space `sig` is at most the signal's held-out error in 7% of the
+    # resamples (some folds left out make the signal's fit extrapolate badly): equivalent
+    lib = write_run(tmp_path / "run", spec, 12, seed=3)
     for criterion in ("paper", "bic", "heldout"):
         res = select(tmp_path / "run", SelectConfig(abstractions=lib, basis=basis,
                                                     criterion=criterion, trends=False), ENG)
-        assert res.chosen == {s: signal for s in spec.segments}, (criterion, res.chosen)
         sel = res.selection
-        assert sel.filter(pl.col("selected"))["rank"].to_list() == [1, 1]
-        best = sel.filter(pl.col("selected"))
+        best = sel.filter(pl.col("rank") == 1)
+        assert best["abstraction"].to_list() == [signal] * 2, (criterion, best)
         assert (best["margin"] > 0).all()
+        # the signal is always in the set; held-out error, the default, also selects it (the
+        # in-sample criteria can leave a noise space within the resamples' 5%)
+        assert best["equivalent"].all()
+        if criterion == "heldout":
+            assert res.chosen == {s: signal for s in spec.segments}, (criterion, sel)
 
 
 def test_outputs_round_trip_and_agree(synthetic_run):
