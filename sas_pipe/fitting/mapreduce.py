@@ -324,6 +324,10 @@ class FitResult:
     draws: dict[str, np.ndarray] | None
 
 
+# The key of FitResult.draws holding the resampled held-out folds (select.decide).
+FOLD_DRAWS = "heldout_folds"
+
+
 def fit_task(item: FitItem) -> FitResult:
     """The held-out folds, the summed fit and the bootstrap draws of one (segment,
     abstraction). They ran serially in the driver (the held-out folds alone are a value and a
@@ -347,4 +351,8 @@ def fit_task(item: FitItem) -> FitResult:
            "singular": sol.singular, "rank_A": sol.rank, "ridge_abs": sol.ridge_abs}
     drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
              if item.boot is not None else None)
+    if drawn is not None and held is not None and held.value_folds is not None:
+        # the paired resampling of the full fit's held-out folds: each draw the sum of the
+        # drawn folds' held-out errors, weighted by how often each was drawn (no refit)
+        drawn[FOLD_DRAWS] = item.boot @ held.value_folds
     return FitResult(row, sol.w, sol.w_pi, drawn)

@@ -66,27 +66,30 @@ def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
     return {c: v[which.reshape(-1)] for c, v in out.items()}
 
 
+def first_shares(scores: list[np.ndarray | None], eligible: np.ndarray) -> np.ndarray:
+    """(n_abstractions,) the share of draws in which each eligible abstraction scores lowest
+    among the eligible ones (draws where some has a finite score; None: never first; NaN for
+    the ineligible). Ties go to the first in library order, as in the ranking."""
+    n_ab = len(scores)
+    rates = np.full(n_ab, math.nan)
+    rates[np.asarray(eligible, bool)] = 0.0
+    live = [i for i in range(n_ab) if eligible[i] and scores[i] is not None]
+    if live:
+        S = np.stack([scores[i] for i in live])            # (n_live, n_draws)
+        ok = np.isfinite(S).any(axis=0)
+        if ok.any():
+            S = np.where(np.isfinite(S), S, np.inf)[:, ok]
+            counts = np.bincount(np.argmin(S, axis=0), minlength=len(live))
+            rates[live] = counts / ok.sum()
+    return rates
+
+
 def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
               ) -> dict[str, np.ndarray]:
     """{criterion: (n_abstractions,) win rate} from each abstraction's draw scores (None for
-    abstractions not bootstrapped: they never win). Ties go to the first in library order,
-    as in the ranking."""
-    n_ab = len(scores)
-    out = {}
-    for c in BOOT_CRITERIA:
-        rates = np.full(n_ab, math.nan)
-        rates[np.asarray(eligible, bool)] = 0.0
-        live = [i for i in range(n_ab) if eligible[i] and scores[i] is not None]
-        if live:
-            S = np.stack([scores[i][c] for i in live])            # (n_live, n_draws)
-            ok = np.isfinite(S).any(axis=0)
-            if ok.any():
-                S = np.where(np.isfinite(S), S, np.inf)[:, ok]
-                winner = np.argmin(S, axis=0)
-                counts = np.bincount(winner, minlength=len(live))
-                rates[live] = counts / ok.sum()
-        out[c] = rates
-    return out
+    abstractions not bootstrapped: they never win): `first_shares` per criterion."""
+    return {c: first_shares([None if s is None else s[c] for s in scores], eligible)
+            for c in BOOT_CRITERIA}
 
 
 # The one-sided level of the equivalence test: a space whose criterion is at most the best

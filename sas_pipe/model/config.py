@@ -126,6 +126,11 @@ class SelectConfig(StageSettings):
     equivalence_alpha: float = setting(
         0.05, "A space is in the equivalent set when its criterion is at most the best "
         "space's in at least this share of the bootstrap's resamples (one-sided).")
+    equivalence_draws: str = setting(
+        "folds", "What the equivalence test resamples for the heldout criterion: folds: the "
+        "full fit's held-out error per fold, summed over each draw's folds (paired, no refit); "
+        "refit: each draw's refit scored on its out-of-bag folds (the win rates' draws).",
+        choices=("folds", "refit"))
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "
         "resamples to separate spaces.")

@@ -44,12 +44,15 @@ class HeldOut:
     squared action error of the policy fitted with each ridge of the grid; NaN where a fold
     has no training demonstration. value_basis_policy: with a policy basis of its own and
     `value_basis_policy=True`, the same errors of a policy in the value basis (what a run
-    without the policy basis chooses its ridge by); else None.
+    without the policy basis chooses its ridge by); else None. value_folds: (K,) each fold's
+    share of `value` (0 for a fold without samples): the paired resampling of the decision
+    (select.decide) sums them per draw.
     """
 
     value: float
     policy: np.ndarray
     value_basis_policy: np.ndarray | None = None
+    value_folds: np.ndarray | None = None
 
 
 def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, ...]
@@ -96,6 +99,7 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     nan = HeldOut(math.nan, np.full(len(grid), math.nan),
                   None if ref_err is None else np.full(len(grid), math.nan))
     value_alone: np.ndarray | None = None
+    per_fold = np.zeros(len(folds))
     for i, f in enumerate(folds):
         if f.n == 0:
             continue
@@ -104,20 +108,20 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
             return nan
         if train.own_policy_basis and ref_err is not None:
             v, ref = _shared_basis_fold(train, f, ridge, grid)
-            v_err += v
             ref_err += ref
             p_err += _own_policy_fold(train, f, grid)
         elif train.separate_policy:   # the policy has its own statistics (uniform, or basis)
             if value_alone is None:   # the value fits of every fold: one batched solve
                 value_alone = leave_one_out_errors(folds, total, ridge)
-            v_err += float(value_alone[i])
+            v = float(value_alone[i])
             p_err += _own_policy_fold(train, f, grid)
         else:
             v, p = _shared_basis_fold(train, f, ridge, grid)
-            v_err += v
             p_err += p
+        v_err += v
+        per_fold[i] = v
         used += 1
-    return HeldOut(v_err, p_err, ref_err) if used else nan
+    return HeldOut(v_err, p_err, ref_err, per_fold) if used else nan
 
 
 def rank_scores(scores: np.ndarray, eligible: np.ndarray) -> np.ndarray:

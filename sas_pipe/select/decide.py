@@ -5,7 +5,10 @@ selected space and the verdict.
    selecting criterion's (rank 1: the best score).
 2. `decide_segment`: the **equivalent set** is the best space and every eligible space whose
    criterion is at most the best's in at least `equivalence_alpha` of the bootstrap's
-   resamples of the folds (a one-sided paired test: the same resample for both). Every space
+   resamples of the folds (a one-sided paired test: the same resample for both). For the
+   heldout criterion a draw's score is by default (`equivalence_draws = "folds"`) the sum of
+   the full fit's held-out fold errors over the drawn folds; `refit` takes the win rates'
+   draws instead (a refit per draw, scored on its out-of-bag folds). Every space
    that ranks first in at least that share of the resamples (`p_best`) is therefore in it,
    and a space that is consistently a little worse is not. Without a bootstrap (one fold, or
    `--bootstrap 0`) the set is the best space and those within the near-tie margin.
@@ -23,7 +26,7 @@ import math
 
 import numpy as np
 
-from sas_pipe.model.bootstrap import compare_to_best
+from sas_pipe.model.bootstrap import compare_to_best, first_shares
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
 from sas_pipe.model.criteria import rank_scores
 
@@ -93,15 +96,16 @@ def compactness(row: dict) -> tuple:
 
 def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                    draws: list[np.ndarray | None] | None, n_folds: int) -> str | None:
-    """Rank the rows (`rank_segment`), then set in place p_best (the share of draws in which
-    the space ranks first: its `win_rate_<criterion>`), p_not_worse, excess_lo/median/hi,
+    """Rank the rows (`rank_segment`), then set in place p_best (the share of `draws` in which
+    the space ranks first), p_not_worse, excess_lo/median/hi,
     equivalent, selected, near_tie (equivalent but not selected) and verdict. `draws`: each
     row's draw scores under `criterion` (None: not bootstrapped); None for no bootstrap.
     Returns the selected abstraction (None when no row is eligible)."""
     best = rank_segment(seg_rows, cfg, criterion)
     eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
     for r in seg_rows:
-        r["p_best"] = r["win_rate"] = r.get(f"win_rate_{criterion}", math.nan)
+        r["win_rate"] = r.get(f"win_rate_{criterion}", math.nan)
+        r["p_best"] = math.nan
         r.update(p_not_worse=math.nan, excess_lo=math.nan, excess_median=math.nan,
                  excess_hi=math.nan, equivalent=False, selected=False, verdict=None)
     if best is None:
@@ -109,9 +113,11 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
     booted = draws is not None and draws[best] is not None
     if booted:
         cmp = compare_to_best(draws, eligible, best)
+        firsts = first_shares(draws, eligible)
         for i, r in enumerate(seg_rows):
             if not eligible[i]:
                 continue
+            r["p_best"] = float(firsts[i])
             lo, mid, hi = (float(v) for v in cmp.excess[i])
             r.update(p_not_worse=float(cmp.p_not_worse[i]), excess_lo=lo, excess_median=mid,
                      excess_hi=hi)

@@ -43,6 +43,7 @@ from sas_pipe.fitting.demo import (
     motor_activity,
 )
 from sas_pipe.fitting.mapreduce import (
+    FOLD_DRAWS,
     FitItem,
     Reduced,
     build_plan,
@@ -189,7 +190,8 @@ def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
     for i, r in enumerate(rows):
         for c in BOOT_CRITERIA:
             r[f"win_rate_{c}"] = float(rates[c][i]) if rates is not None else math.nan
-    crit_draws = ([s[criterion] if s is not None and criterion in s else None for s in scores]
+    key = FOLD_DRAWS if criterion == "heldout" and cfg.equivalence_draws == "folds" else criterion
+    crit_draws = ([s[key] if s is not None and key in s else None for s in scores]
                   if booted else None)
     return decide_segment(rows, cfg, criterion, crit_draws, n_folds)
 
