@@ -46,6 +46,22 @@ def main() -> None:
         n = args.seeds * len(SEGMENTS)
         print(f"{basis}: padded space ranked first in " + ", ".join(
             f"{c} {k}/{n}" for c, k in count.items()))
+    # The default decision (heldout, the bootstrap, the equivalent set and the compact choice)
+    selected = member = sets = 0
+    for seed in range(args.seeds):
+        with tempfile.TemporaryDirectory() as tmp:
+            lib = write_padded_run(Path(tmp), args.demos, seed)
+            t = select(tmp, SelectConfig(abstractions=lib, n_rbf=40, trends=False),
+                       EngineConfig(progress=False)).selection
+        for seg in SEGMENTS:
+            rows = t.filter(pl.col("segment") == seg)
+            selected += rows.filter(pl.col("selected"))["abstraction"][0] in PADDED
+            eq = rows.filter(pl.col("equivalent"))["abstraction"].to_list()
+            member += any(a in PADDED for a in eq)
+            sets += len(eq)
+    n = args.seeds * len(SEGMENTS)
+    print(f"default decision (rbf): padded space selected in {selected}/{n}, in the equivalent "
+          f"set in {member}/{n}; mean set size {sets / n:.2f}")
 
 
 if __name__ == "__main__":
