@@ -22,10 +22,21 @@ Two kinds (DESIGN.md "select"):
 
 The constant is always the last function. `band(X)` gives the sparse form used by the fast
 accumulation (column indices and values, a fixed number per sample), `dense(X)` the full matrix.
+
+A fitted basis may carry its **support** (`support`, select's `--basis-support data`): the
+indices of the functions the fit was made over, those some training sample activates. The
+tiling is unchanged (every demonstration is tiled alike, the indices are the declared
+basis'), but a function outside the support contributes nothing: `band` and `dense` give it
+0 (its weight is 0 too), so a value or policy computed online from these features is the one
+the fit describes. `off_support(X)` tells the samples that would have activated a dropped
+function. `support=None` (a basis before fitting, a fit with `--basis-support all`, and every
+fits.parquet written before the option) keeps every function.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -51,6 +62,8 @@ class Basis:
     n_per_var: RBFs per column (rbf only).
     width_spacings: Gaussian standard deviation in units of the centre spacing.
     cutoff_widths: truncation radius in units of the standard deviation.
+    support: the kept functions of a fitted basis (ascending indices into the n_basis
+        functions); None: all of them.
     """
 
     kind: str
@@ -59,6 +72,7 @@ class Basis:
     n_per_var: tuple[int, ...] = ()
     width_spacings: float = DEFAULT_WIDTH_SPACINGS
     cutoff_widths: float = DEFAULT_CUTOFF_WIDTHS
+    support: tuple[int, ...] | None = None
     _offsets: tuple[int, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -71,6 +85,13 @@ class Basis:
             object.__setattr__(self, "_offsets", tuple(int(o) for o in offsets))
         if self.kind == "quadratic" and len(self.ranges) != len(self.columns):
             raise ValueError("quadratic basis needs one range per column")
+        if self.support is not None:
+            keep = tuple(int(i) for i in self.support)
+            if any(b <= a for a, b in itertools.pairwise(keep)) or (
+                    keep and not 0 <= keep[0] <= keep[-1] < self.n_basis):
+                raise ValueError(f"support must be ascending distinct indices in "
+                                 f"[0, {self.n_basis})")
+            object.__setattr__(self, "support", keep)
 
     # --- construction -------------------------------------------------------------------------
     @classmethod
@@ -94,6 +115,14 @@ class Basis:
         rs = tuple((float(ranges[c][0]), float(ranges[c][1])) for c in columns)
         return cls("quadratic", tuple(columns), rs)
 
+    def with_support(self, support: np.ndarray | list[int] | tuple[int, ...] | None) -> Basis:
+        """This basis restricted to the functions `support` (None, or every function: the
+        basis with no support, which keeps all and describes itself as before)."""
+        keep = None if support is None else tuple(int(i) for i in np.asarray(support))
+        if keep is not None and keep == tuple(range(self.n_basis)):
+            keep = None
+        return dataclasses.replace(self, support=keep)
+
     # --- description --------------------------------------------------------------------------
     @property
     def n_basis(self) -> int:
@@ -103,6 +132,19 @@ class Basis:
         if self.kind == "quadratic":
             return n + n * (n + 1) // 2 + 1
         return self._offsets[-1] + 1
+
+    @property
+    def n_kept(self) -> int:
+        """Functions the basis keeps (n_basis without a support)."""
+        return self.n_basis if self.support is None else len(self.support)
+
+    def kept_mask(self) -> np.ndarray:
+        """(n_basis,) bool: the functions kept."""
+        mask = np.ones(self.n_basis, dtype=bool)
+        if self.support is not None:
+            mask[:] = False
+            mask[list(self.support)] = True
+        return mask
 
     @property
     def band_width(self) -> int:
@@ -124,6 +166,8 @@ class Basis:
                      width_spacings=self.width_spacings, cutoff_widths=self.cutoff_widths)
         elif self.kind == "quadratic":
             d.update(ranges=[list(r) for r in self.ranges])
+        if self.support is not None:   # absent: every function (and the bytes of before)
+            d["support"] = list(self.support)
         return d
 
     def to_json(self) -> str:
@@ -131,14 +175,20 @@ class Basis:
 
     @classmethod
     def from_dict(cls, d: dict) -> Basis:
+        """The reader's half of `to_dict`; a description without `support` (every file
+        written before it existed) keeps every function."""
         if d["kind"] == "linear":
-            return cls.linear(d["columns"])
-        if d["kind"] == "quadratic":
-            return cls("quadratic", tuple(d["columns"]),
-                       tuple(tuple(map(float, r)) for r in d["ranges"]))
-        return cls("rbf", tuple(d["columns"]), tuple(tuple(map(float, r)) for r in d["ranges"]),
-                   tuple(int(m) for m in d["n_per_var"]), float(d["width_spacings"]),
-                   float(d["cutoff_widths"]))
+            basis = cls.linear(d["columns"])
+        elif d["kind"] == "quadratic":
+            basis = cls("quadratic", tuple(d["columns"]),
+                        tuple(tuple(map(float, r)) for r in d["ranges"]))
+        else:
+            basis = cls("rbf", tuple(d["columns"]),
+                        tuple(tuple(map(float, r)) for r in d["ranges"]),
+                        tuple(int(m) for m in d["n_per_var"]), float(d["width_spacings"]),
+                        float(d["cutoff_widths"]))
+        support = d.get("support")
+        return basis if support is None else basis.with_support(support)
 
     @classmethod
     def from_json(cls, text: str) -> Basis:
@@ -150,8 +200,41 @@ class Basis:
 
         X: (T, n_vars) float64, NaN for null. Returns (cols, vals), both (T, nnz_per_sample):
         Phi[t, cols[t, k]] += vals[t, k]. Inactive slots hold value 0 at a valid column, and
-        no column repeats within a row with a non-zero value.
+        no column repeats within a row with a non-zero value. A function outside `support`
+        holds 0 (its slot parked like an inactive one).
         """
+        cols, vals = self._band(X)
+        if self.support is None:
+            return cols, vals
+        return self._drop(cols, vals, ~self.kept_mask())
+
+    def off_support(self, X: np.ndarray) -> np.ndarray:
+        """(T,) bool: the samples of X that activate (non-zero) some function outside
+        `support` (all False without one): states where the fit has no data under a function
+        the declared tiling puts there."""
+        X = np.asarray(X, dtype=np.float64)
+        if self.support is None:
+            return np.zeros(len(X), dtype=bool)
+        cols, vals = self._band(X)
+        return ((~self.kept_mask())[cols] & (vals != 0)).any(axis=1)
+
+    def _drop(self, cols: np.ndarray, vals: np.ndarray, dropped: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(cols, vals) with every slot on a `dropped` function zeroed. The constant's column
+        takes the parked slots and is set by the last one (dense_from_band), so it is
+        zeroed there."""
+        vals = vals.copy()
+        last = self.n_basis - 1
+        off = dropped[cols]
+        off[:, -1] = False
+        vals[off] = 0.0
+        cols = np.where(off, last, cols)
+        if dropped[last]:
+            vals[:, -1] = 0.0
+        return cols, vals
+
+    def _band(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`band` of every function, the support aside."""
         X = np.asarray(X, dtype=np.float64)
         T = X.shape[0]
         if self.kind == "linear":
