@@ -228,9 +228,14 @@ def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank:
     run without the policy basis solves it: jointly with the value basis' policy when that
     run's policy ridge (chosen the same way, `HeldOut.value_basis_policy`) is the value's.
     So the value fit and every criterion are the same bit for bit (with uniform weights
-    that run solves the value alone, as this one does)."""
+    that run solves the value alone, as this one does).
+
+    cfg.basis_support "data": the summed fit is over the functions its samples reach and each
+    held-out fold's over those its training folds reach (`solve`, `heldout_scores`); the
+    solution carries the kept functions (`Solution.support`, `policy_support`)."""
     shared = total.own_policy_basis and cfg.policy_weighting == "rho"
-    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges, shared)
+    held = (heldout_scores(folds, total, cfg.ridge, cfg.policy_ridges, shared,
+                           support=cfg.basis_support)
             if len(folds) > 1 else None)
     pol_ridge, pol_err = policy_ridge(cfg, held)
     joint = False
@@ -238,7 +243,8 @@ def fit_solution(folds: list[Stats], total: Stats, cfg: SelectConfig, with_rank:
         ref = None if held is None else HeldOut(held.value, held.value_basis_policy)
         ref_ridge, _ = policy_ridge(cfg, ref)
         joint = ridge_for(total.A, ref_ridge) == ridge_for(total.A, cfg.ridge)
-    sol = solve(total, cfg.ridge, with_rank=with_rank, policy_ridge=pol_ridge, value_joint=joint)
+    sol = solve(total, cfg.ridge, with_rank=with_rank, policy_ridge=pol_ridge, value_joint=joint,
+                support=cfg.basis_support)
     return held, pol_ridge, pol_err, sol
 
 
@@ -318,10 +324,16 @@ def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectCon
 
 @dataclass(frozen=True)
 class FitResult:
+    """row: the selection.parquet columns of the fit; w, w_pi: its weights over every
+    declared function; support, policy_support: the kept functions of the value basis and of
+    a policy in its own basis (None: all: `Basis.with_support`)."""
+
     row: dict
     w: np.ndarray
     w_pi: np.ndarray
     draws: dict[str, np.ndarray] | None
+    support: np.ndarray | None = None
+    policy_support: np.ndarray | None = None
 
 
 def fit_task(item: FitItem) -> FitResult:
@@ -344,7 +356,8 @@ def fit_task(item: FitItem) -> FitResult:
            "heldout": held.value if held is not None else math.nan,
            "heldout_policy": pol_err, "policy_ridge": pol_ridge,
            "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
-           "singular": sol.singular, "rank_A": sol.rank, "ridge_abs": sol.ridge_abs}
+           "singular": sol.singular, "rank_A": sol.rank, "n_kept": sol.n_kept,
+           "ridge_abs": sol.ridge_abs}
     drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
              if item.boot is not None else None)
-    return FitResult(row, sol.w, sol.w_pi, drawn)
+    return FitResult(row, sol.w, sol.w_pi, drawn, sol.support, sol.policy_support)

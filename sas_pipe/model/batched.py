@@ -124,12 +124,17 @@ def weighted_solves(st: FoldStack, mult: np.ndarray, ridge: float
     return W, per_fold
 
 
-def leave_one_out_errors(folds: list[Stats], total: Stats, ridge: float) -> np.ndarray:
+def leave_one_out_errors(folds: list[Stats], total: Stats, ridge: float,
+                         supports: list[np.ndarray] | None = None) -> np.ndarray:
     """(K,) the value error sum_{samples of f} of the ridge fit to total - f, for every fold f
     with samples (NaN for the others): w'A_f w - 2 w.b_f + q_f with
     w = (A_t - A_f + lam I)^-1 (b_t - b_f), lam = ridge x mean(diag(A_t - A_f)) (`ridge_for`
     of the training sums, which are formed as the total minus the fold, as `Stats.minus`).
-    One batched factorisation over the total's live functions."""
+    One batched factorisation over the total's live functions; with `supports` (per fold,
+    the functions its training folds reach: `stats.fold_supports`), each fold's fit is over
+    its own functions, one factorisation each, the ridge the same."""
+    if supports is not None:
+        return _supported_leave_one_out(folds, total, ridge, supports)
     K = len(folds)
     st = FoldStack.of(folds, total)
     sub = np.ix_(st.idx, st.idx)
@@ -148,4 +153,24 @@ def leave_one_out_errors(folds: list[Stats], total: Stats, ridge: float) -> np.n
     Af = st.A[use]
     out[use] = (np.einsum("ki,kij,kj->k", W, Af, W) - 2.0 * np.einsum("ki,ki->k", W, st.b[use])
                 + st.q[use])
+    return out
+
+
+def _supported_leave_one_out(folds: list[Stats], total: Stats, ridge: float,
+                             supports: list[np.ndarray]) -> np.ndarray:
+    """`leave_one_out_errors`, fold f's fit over the functions supports[f] alone."""
+    out = np.full(len(folds), np.nan)
+    p = total.A.shape[0]
+    diag_t = np.diagonal(total.A)
+    for f, fold in enumerate(folds):
+        if fold.n == 0:
+            continue
+        idx = np.asarray(supports[f], dtype=np.int64)
+        sub = np.ix_(idx, idx)
+        scale = float((diag_t - np.diagonal(fold.A)).sum()) / p
+        lam = ridge * scale if scale > 0 else ridge
+        Af = fold.A[sub]
+        w = ridge_solves((total.A[sub] - Af)[None], (total.b[idx] - fold.b[idx])[None],
+                         np.array([lam]))[0]
+        out[f] = float(w @ Af @ w - 2.0 * w @ fold.b[idx] + fold.q)
     return out

@@ -13,7 +13,7 @@ from sas_pipe.model.basis import (
     DEFAULT_N_RBF,
     DEFAULT_WIDTH_SPACINGS,
 )
-from sas_pipe.model.stats import ACCUMULATION_METHODS, POLICY_WEIGHTINGS
+from sas_pipe.model.stats import ACCUMULATION_METHODS, BASIS_SUPPORTS, POLICY_WEIGHTINGS
 from sas_pipe.settings import StageSettings, setting
 
 CRITERIA = ("paper", "bic", "heldout")
@@ -112,6 +112,11 @@ class SelectConfig(StageSettings):
         "segment's samples activate (the fastest at every shape of the default library); "
         "banded: blocks of 32 samples compacted to the functions they touch; dense: one "
         "product over all functions.", choices=ACCUMULATIONS)
+    basis_support: str = setting(
+        "data", "Which basis functions a fit is over: data: those some training sample "
+        "activates (each fit's own: the summed fit's samples, or per held-out fold the other "
+        "folds'), the others dropped and the kept ones stored with the weights; all: every "
+        "function of the declared tiling (the paper's fit).", choices=BASIS_SUPPORTS)
     actions: str = setting(
         "increment", "increment: the paper's motor programs, state = sensors + the command "
         "levels m, actions = their change a per step; absolute: actions = m, m not in the "
@@ -179,6 +184,9 @@ class SelectConfig(StageSettings):
         if self.accumulation not in ACCUMULATIONS:
             raise ConfigError("accumulation", self.accumulation,
                               f"one of {', '.join(ACCUMULATIONS)}")
+        if self.basis_support not in BASIS_SUPPORTS:
+            raise ConfigError("basis_support", self.basis_support,
+                              f"one of {', '.join(BASIS_SUPPORTS)}")
         if self.segments not in SEGMENT_SOURCES:
             raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
 

@@ -25,7 +25,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.model.batched import leave_one_out_errors
-from sas_pipe.model.stats import Stats, evaluate, policy_error, ridge_for, ridge_solve
+from sas_pipe.model.stats import (
+    Stats,
+    evaluate,
+    fold_supports,
+    policy_error,
+    ridge_for,
+    ridge_solve,
+)
 
 
 def bic(rss: float, q: float, n_eff: float, k: int) -> float:
@@ -52,14 +59,14 @@ class HeldOut:
     value_basis_policy: np.ndarray | None = None
 
 
-def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, ...]
-                       ) -> tuple[float, np.ndarray]:
+def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, ...],
+                       n: int | None = None) -> tuple[float, np.ndarray]:
     """The value error on fold f and the policy's on every ridge of the grid, the policy in
     the value basis with the value's weights (A, c, d): the value and the policy of one ridge
-    are one solve."""
+    are one solve. n: the functions the ridges' mean diagonal is over (default train's)."""
     v_err, p_err = 0.0, np.zeros(len(grid))
     for r in dict.fromkeys((ridge, *grid)):
-        lam = ridge_for(train.A, r)
+        lam = ridge_for(train.A, r, n)
         want_v = r == ridge
         rhs = np.column_stack([train.b, train.c]) if want_v else train.c
         sol = ridge_solve(train.A, rhs, lam)
@@ -72,19 +79,24 @@ def _shared_basis_fold(train: Stats, f: Stats, ridge: float, grid: tuple[float, 
     return v_err, p_err
 
 
-def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...]) -> np.ndarray:
+def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...],
+                     n: int | None = None) -> np.ndarray:
     """The policy's error on fold f for every ridge of the grid, from its own statistics."""
     Ap, cp, _ = train.policy_stats()
-    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r)), f, own=True)
+    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r, n)), f, own=True)
                      for r in grid])
 
 
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
-                   policy_ridges: tuple[float, ...], value_basis_policy: bool = False
-                   ) -> HeldOut:
+                   policy_ridges: tuple[float, ...], value_basis_policy: bool = False,
+                   support: str = "all") -> HeldOut:
     """Leave-one-fold-out: for each fold f, fit to total - f (value with `ridge`, policy with
     every ridge of `policy_ridges`, all relative to mean(diag A) of the training sums) and
     sum the errors on f. One solve per distinct ridge and fold.
+
+    support: "all" (every function) or "data": fold f's fits are over the functions some
+    sample of the *other* folds reaches (`fold_supports`), the held-out fold's own samples
+    decide nothing about them; the ridges stay relative to the declared basis' size.
 
     value_basis_policy: for a policy in its own basis weighted like the value (rho), also
     the errors of the value basis' policy, from the solves a run without the policy basis
@@ -96,24 +108,32 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     nan = HeldOut(math.nan, np.full(len(grid), math.nan),
                   None if ref_err is None else np.full(len(grid), math.nan))
     value_alone: np.ndarray | None = None
+    supports = fold_supports(folds) if support == "data" else None
+    n_value = n_policy = None
+    if supports is not None:
+        n_value = total.A.shape[0]
+        n_policy = total.Ap.shape[0] if total.own_policy_basis else n_value
     for i, f in enumerate(folds):
         if f.n == 0:
             continue
         train = total.minus(f)
         if train.n_demos <= 0 or train.n <= 0:
             return nan
+        if supports is not None:   # the fit over what the training folds reach
+            train, f = train.restrict(*supports[i]), f.restrict(*supports[i])
         if train.own_policy_basis and ref_err is not None:
-            v, ref = _shared_basis_fold(train, f, ridge, grid)
+            v, ref = _shared_basis_fold(train, f, ridge, grid, n_value)
             v_err += v
             ref_err += ref
-            p_err += _own_policy_fold(train, f, grid)
+            p_err += _own_policy_fold(train, f, grid, n_policy)
         elif train.separate_policy:   # the policy has its own statistics (uniform, or basis)
             if value_alone is None:   # the value fits of every fold: one batched solve
-                value_alone = leave_one_out_errors(folds, total, ridge)
+                value_alone = leave_one_out_errors(
+                    folds, total, ridge, None if supports is None else [k for k, _ in supports])
             v_err += float(value_alone[i])
-            p_err += _own_policy_fold(train, f, grid)
+            p_err += _own_policy_fold(train, f, grid, n_policy)
         else:
-            v, p = _shared_basis_fold(train, f, ridge, grid)
+            v, p = _shared_basis_fold(train, f, ridge, grid, n_value)
             v_err += v
             p_err += p
         used += 1

@@ -31,6 +31,7 @@ demonstrations are summed (`Stats.add`) before the single solve in `solve`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,6 +140,23 @@ class Stats:
         return Stats(self.A - other.A, self.b - other.b, self.z - other.z, self.c - other.c,
                      self.d - other.d, self.q - other.q, self.y - other.y, self.sw - other.sw,
                      self.n - other.n, self.n_demos - other.n_demos, *pol,
+                     self.own_policy_basis)
+
+    def restrict(self, keep: np.ndarray, keep_policy: np.ndarray | None = None) -> Stats:
+        """These statistics over the value basis' functions `keep` alone (A, b, z, c, and a
+        uniform-weight policy's Ap, cp in the value basis), and a policy in its own basis over
+        its functions `keep_policy` (None: all of them): a new Stats, the fit over the kept
+        functions (`solve(..., support="data")`)."""
+        keep = np.asarray(keep, dtype=np.int64)
+        sub = np.ix_(keep, keep)
+        pol: tuple = (None, None, None)
+        if self.separate_policy:
+            kp = (keep if not self.own_policy_basis
+                  else np.arange(self.Ap.shape[0]) if keep_policy is None
+                  else np.asarray(keep_policy, dtype=np.int64))
+            pol = (self.Ap[np.ix_(kp, kp)], self.cp[kp], self.dp.copy())
+        return Stats(self.A[sub], self.b[keep], self.z[keep], self.c[keep], self.d.copy(),
+                     self.q, self.y, self.sw, self.n, self.n_demos, *pol,
                      self.own_policy_basis)
 
 
@@ -408,9 +426,14 @@ class Solution:
     w: (p,) value weights, w_pi: (p, m) policy weights ((p2, m) in the policy's own basis),
     e_value, e_policy: the paper's errors, rss: e_value + q (weighted residual of the value
     fit), ridge_abs: the value fit's ridge,
-    policy_ridge_abs: the policy fit's, rank: numerical rank of A, singular: rank < p,
-    edf: effective degrees of freedom of the value fit, trace of its hat matrix
-    (A + lam I)^-1 A = sum_i e_i / (e_i + lam) over A's eigenvalues (NaN without with_rank).
+    policy_ridge_abs: the policy fit's, rank: numerical rank of A over the kept functions,
+    singular: rank < n_kept, edf: effective degrees of freedom of the value fit, trace of its
+    hat matrix (A + lam I)^-1 A = sum_i e_i / (e_i + lam) over A's eigenvalues (NaN without
+    with_rank).
+    n_kept: the value basis' functions the fit is over (p with support "all"); support: their
+    indices (None: all p); policy_support: those of a policy in its own basis (None: all, or
+    the policy is in the value basis and shares `support`). w and w_pi are over all the
+    declared functions, 0 on the dropped ones.
     """
 
     w: np.ndarray
@@ -423,17 +446,62 @@ class Solution:
     singular: bool
     edf: float = float("nan")
     policy_ridge_abs: float = float("nan")
+    n_kept: int = 0
+    support: np.ndarray | None = None
+    policy_support: np.ndarray | None = None
 
 
 # Eigenvalues of A below this fraction of the largest count as zero (numerical rank).
 RANK_RTOL = 1e-12
 
 
-def ridge_for(A: np.ndarray, ridge: float) -> float:
-    """The absolute ridge: `ridge` times the mean diagonal of A (scale-free)."""
-    p = A.shape[0]
+def ridge_for(A: np.ndarray, ridge: float, n: int | None = None) -> float:
+    """The absolute ridge: `ridge` times the mean diagonal of A (scale-free), the mean taken
+    over `n` functions (default A's size: a fit over kept functions passes the declared
+    basis' size, so that its ridge is the one of the fit over every function)."""
+    p = A.shape[0] if n is None else n
     scale = float(np.trace(A)) / p if p else 0.0
     return ridge * scale if scale > 0 else ridge
+
+
+BASIS_SUPPORTS = ("data", "all")
+
+
+def supported(A: np.ndarray) -> np.ndarray:
+    """The functions with support in the samples A sums (a weighted sum of outer products,
+    one fold's or several folds' A): those whose diagonal is non-zero, i.e. that some sample
+    activates, ascending. The truncated RBFs are exactly 0 away from a sample and every
+    weight rho^k is positive, so this is the functions some sample reaches, not a
+    threshold on how much."""
+    return np.flatnonzero(np.diagonal(A) != 0)
+
+
+def fold_supports(folds: list[Stats]) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Per fold f, (value basis, own policy basis or None) functions that some sample of the
+    *other* folds reaches: the support of the fit that predicts fold f, taken from the
+    training folds' own sums (never from total - f, whose diagonal rounds), so a function
+    only fold f's samples reach is not in it."""
+    if not folds:
+        return []
+    reach = np.stack([np.diagonal(f.A) != 0 for f in folds])
+    own = folds[0].own_policy_basis
+    reach_pi = np.stack([np.diagonal(f.Ap) != 0 for f in folds]) if own else None
+    out = []
+    for i in range(len(folds)):
+        others = np.delete(np.arange(len(folds)), i)
+        keep = np.flatnonzero(reach[others].any(axis=0))
+        kp = np.flatnonzero(reach_pi[others].any(axis=0)) if reach_pi is not None else None
+        out.append((keep, kp))
+    return out
+
+
+def expand(w: np.ndarray, keep: np.ndarray | None, p: int) -> np.ndarray:
+    """Weights (q, ...) over the kept functions -> (p, ...) over all, 0 on the others."""
+    if keep is None:
+        return w
+    out = np.zeros((p,) + w.shape[1:])
+    out[keep] = w
+    return out
 
 
 def ridge_solve(A: np.ndarray, rhs: np.ndarray, lam: float) -> np.ndarray:
@@ -461,7 +529,8 @@ def policy_error(w_pi: np.ndarray, s: Stats, own: bool = False) -> float:
 
 
 def solve(s: Stats, ridge: float, with_rank: bool = True,
-          policy_ridge: float | None = None, value_joint: bool = False) -> Solution:
+          policy_ridge: float | None = None, value_joint: bool = False,
+          support: str = "all") -> Solution:
     """w = (A + lam I)^-1 b, w_pi = (A + lam_pi I)^-1 c, and the errors of Fig. 2 with the
     plain A.
 
@@ -471,16 +540,44 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
     statistics (`Stats.policy_stats`: uniform weights when kept); e_policy is the paper's,
     rho-weighted, either way, except for a policy in its own basis (`own_policy_basis`),
     whose error can only be measured on its own statistics (with its weighting). A singular A
-    (rank < p, e.g. a segment shorter than the basis or basis functions the data never
-    reaches) is solved with the ridge alone and flagged.
+    (rank below the functions fitted, e.g. a segment shorter than the basis, basis functions
+    the data never reaches with support "all", or a variable that barely moves) rests on the
+    ridge and is flagged.
     value_joint: for a policy in its own basis, solve the value jointly with c (the value
     basis' policy), as a run without the policy basis does when its policy's ridge is the
     value's: the same solve gives the same value weights to the last bit.
+    support: "all" (the paper's: every function of the basis) or "data": the fit is over the
+    functions some sample reaches (`supported`; a policy in its own basis over its own), its
+    rank, `singular` and edf are those of the kept functions' A, the ridges stay relative to
+    the declared basis' mean diagonal (trace / n_basis: the same lam as "all"), and the
+    weights come back over every function, 0 on the dropped ones.
     """
+    if support not in BASIS_SUPPORTS:
+        raise ValueError(f"support must be one of {BASIS_SUPPORTS}")
+    if support == "all":
+        return _solve(s, ridge, with_rank, policy_ridge, value_joint)
     p = s.A.shape[0]
-    lam = ridge_for(s.A, ridge)
+    keep = supported(s.A)
+    keep_pi = supported(s.Ap) if s.own_policy_basis else None
+    p_pi = s.Ap.shape[0] if s.own_policy_basis else p
+    sol = _solve(s.restrict(keep, keep_pi), ridge, with_rank, policy_ridge, value_joint,
+                 n_value=p, n_policy=p_pi)
+    return dataclasses.replace(sol, w=expand(sol.w, keep, p),
+                               w_pi=expand(sol.w_pi, keep_pi if s.own_policy_basis else keep,
+                                           p_pi),
+                               support=keep, policy_support=keep_pi)
+
+
+def _solve(s: Stats, ridge: float, with_rank: bool, policy_ridge: float | None,
+           value_joint: bool, n_value: int | None = None, n_policy: int | None = None
+           ) -> Solution:
+    """`solve` over every function of s; the ridges' mean diagonals over n_value and
+    n_policy functions (default: s's sizes)."""
+    p = s.A.shape[0]
+    lam = ridge_for(s.A, ridge, n_value)
     Ap, cp, _ = s.policy_stats()
-    lam_pi = ridge_for(Ap, ridge if policy_ridge is None else policy_ridge)
+    n_pi = n_policy if s.own_policy_basis else n_value
+    lam_pi = ridge_for(Ap, ridge if policy_ridge is None else policy_ridge, n_pi)
     edf = float("nan")
     if with_rank:
         ev = np.linalg.eigvalsh(s.A)
@@ -502,7 +599,7 @@ def solve(s: Stats, ridge: float, with_rank: bool = True,
     # basis, so a policy in its own is measured on its own statistics
     e_policy = policy_error(w_pi, s, own=s.own_policy_basis)
     return Solution(w, w_pi, e_value, e_policy, e_value + s.q, lam, rank, rank < p, edf,
-                    lam_pi)
+                    lam_pi, n_kept=p)
 
 
 def evaluate(w: np.ndarray, s: Stats) -> float:

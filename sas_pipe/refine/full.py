@@ -81,6 +81,8 @@ def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str
             if total.n == 0:
                 continue
             _, _, _, sol = fit_solution(folds, total, cfg, with_rank=False)
-            out[segment] = Fit(segment, a.name, a.motor, a.basis, a.motor_columns, sol.w,
-                               sol.w_pi, a.policy_basis)
+            out[segment] = Fit(segment, a.name, a.motor, a.basis.with_support(sol.support),
+                               a.motor_columns, sol.w, sol.w_pi,
+                               None if a.policy_basis is None
+                               else a.policy_basis.with_support(sol.policy_support))
     return out

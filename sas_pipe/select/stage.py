@@ -152,8 +152,10 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
             r.update(res.row)
             if res.row["singular"]:
                 r["flags"].insert(0, "singular")
-            fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
-                              res.w, res.w_pi, a.policy_basis))
+            fits.append(O.Fit(segment, a.name, a.motor, a.basis.with_support(res.support),
+                              a.motor_columns, res.w, res.w_pi,
+                              None if a.policy_basis is None
+                              else a.policy_basis.with_support(res.policy_support)))
         elig = np.array([r["eligible"] for r in seg_rows], dtype=bool)
         scores = [done[j].result.draws if j is not None else None for j in seg_jobs]
         rates = win_rates(scores, elig) if boot is not None else None
@@ -241,7 +243,7 @@ _SCHEMA = {
     "win_rate_heldout": pl.Float64, "margin": pl.Float64,
     "margin_rel": pl.Float64, "near_tie": pl.Boolean, "rank_paper": pl.Int64,
     "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
-    "rank_A": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
+    "rank_A": pl.Int64, "n_kept": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
 }
 
 

@@ -154,7 +154,8 @@ def test_stage_policy_basis(synthetic_run, weighting, policy_ridge):
         assert np.array_equal(np.array(x).view(np.int64), np.array(y).view(np.int64))
     assert fits_lin["basis"].equals(fits["basis"])
     for fit in loaded.values():
-        assert fit.policy_basis == Basis.linear(fit.basis.columns)
+        # the declared linear basis; a column null throughout the segment is not kept
+        assert fit.policy_basis.with_support(None) == Basis.linear(fit.basis.columns)
         assert fit.w_policy.shape == (len(fit.basis.columns) + 1, len(fit.motor_columns))
     if weighting == "rho":   # --basis linear's policy would be solved with its value
         return
