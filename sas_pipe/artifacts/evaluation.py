@@ -57,7 +57,8 @@ SCHEMA = {
     "segment_index": pl.Int32, "role": pl.String, "abstraction": pl.String,
     "motor": pl.String, "rank": pl.Int64, "success": pl.Boolean, "steps": pl.Int64,
     "demo_steps": pl.Int64, "max_steps": pl.Int64, "step_ratio": pl.Float64,
-    "goal_residual": pl.Float64, "action_dist": pl.Float64, "path_dist_base_m": pl.Float64,
+    "goal_residual": pl.Float64, "action_dist": pl.Float64, "off_support_frac": pl.Float64,
+    "path_dist_base_m": pl.Float64,
     "path_dist_wrist_m": pl.Float64, "end_dist_base_m": pl.Float64,
     "end_dist_wrist_m": pl.Float64, "wall_s": pl.Float64, "rollout_log": pl.String,
 }

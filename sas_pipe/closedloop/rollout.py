@@ -64,12 +64,37 @@ class RolloutResult:
     base_xyz: np.ndarray          # (steps + 1, 3) the state at every step, and the end state
     wrist_xyz: np.ndarray
     log_path: Path | None = None
+    # (steps,) bool: the step's state activated a basis function the fit dropped (no training
+    # sample reaches it: `leaves_support`); None for the replay, which runs no fit
+    off_support: np.ndarray | None = None
+
+    @property
+    def off_support_frac(self) -> float:
+        """Share of the executed steps whose state was off the fit's support (NaN: none run,
+        or no fit)."""
+        if self.off_support is None or len(self.off_support) == 0:
+            return float("nan")
+        return float(np.mean(self.off_support))
 
 
 def _command_msg(segment: int, cmd: RobotCommand) -> Command:
     nan4 = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
     return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
                    cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)
+
+
+def leaves_support(fit: Fit, phi: dict) -> bool:
+    """Whether the state of online features `phi` activates (non-zero) a function that the
+    fit's value basis, or its policy's own basis, dropped (`Basis.off_support`): the fit has
+    no demonstrated sample under that function, so its value and action there are
+    extrapolation (the dropped function contributes nothing to either). False for a fit
+    without a stored support (every function kept)."""
+    bases = [b for b in (fit.basis, fit.policy_basis) if b is not None and b.support is not None]
+    for b in bases:
+        x = np.array([[np.nan if phi[c] is None else phi[c] for c in b.columns]])
+        if b.off_support(x)[0]:
+            return True
+    return False
 
 
 def _held_gripper(track: DemoTrack, first_step: int) -> float:
@@ -117,7 +142,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     files.enter_context(atomic_output(save_log)).open("wb"))
                 sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
                                 log.seed, ep.cfg)
-            actions, feats, base, wrist = [], [], [], []
+            actions, feats, base, wrist, off = [], [], [], [], []
             success, steps = False, max_steps
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
@@ -147,6 +172,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     sink.control_step(ep, replace(data, command=sent))
                 actions.append(level - m if actuator.increments else level)
                 feats.append(phi)
+                off.append(leaves_support(fit, phi))
                 ep.physics(ep.cfg.substeps)
             else:
                 base.append(ep.robot.base_pose()[0])
@@ -166,7 +192,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     n_vars = len(fit.motor_columns)
     return RolloutResult(success, steps, max_steps, float(residual),
                          np.array(actions).reshape(-1, n_vars), feats, np.array(base),
-                         np.array(wrist), save_log)
+                         np.array(wrist), save_log, np.array(off, dtype=bool))
 
 
 def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:

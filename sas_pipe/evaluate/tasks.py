@@ -141,13 +141,15 @@ def _run_one(task: Task) -> dict:
     lo, hi = column_ranges(fit.motor, fit.motor_columns)
     return _measured_row(task, log, track, res, t0, role=task.role,
                          abstraction=fit.abstraction, motor=fit.motor, rank=task.rank,
-                         action_dist=action_distance(res.actions, demo_u, lo, hi))
+                         action_dist=action_distance(res.actions, demo_u, lo, hi),
+                         off_support_frac=res.off_support_frac)
 
 
 def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult, t0: float,
                   **what: object) -> dict:
     """One row of evaluation.parquet: the rollout's start, `what` ran (role, abstraction,
-    motor, rank, action_dist) and what it did, measured against the demonstration."""
+    motor, rank, action_dist, off_support_frac) and what it did, measured against the
+    demonstration."""
     span = log.spans[task.segment]
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
     return {
@@ -171,4 +173,5 @@ def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult
 def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
     res = replay_rollout(log, track, task.segment)
     return _measured_row(task, log, track, res, t0, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
-                         motor="all", rank=None, action_dist=float("nan"))
+                         motor="all", rank=None, action_dist=float("nan"),
+                         off_support_frac=float("nan"))

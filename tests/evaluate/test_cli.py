@@ -52,6 +52,9 @@ def test_evaluate_writes_the_table_and_prints_success_per_segment(run_dir):
     assert replay["max_steps"] == replay["demo_steps"]
     assert (table["steps"] <= table["max_steps"]).all()
     assert policies["action_dist"].is_not_nan().all()
+    # the share of steps off the fits' support, NaN for the replay (it runs no fit)
+    assert policies["off_support_frac"].is_between(0.0, 1.0).all()
+    assert table.filter(pl.col("role") == "replay")["off_support_frac"].is_nan().all()
     paths = pl.read_parquet(run_dir / EVALUATE_DIR / PATHS_FILE)
     for row in table.iter_rows(named=True):   # the start state, then one state per step run
         mine = paths.filter(pl.col("abstraction") == row["abstraction"])
