@@ -28,7 +28,9 @@ def test_full_space_and_learner_act_in_the_policy_basis(selected_run, tmp_path):
     assert got.basis == arm.basis
     np.testing.assert_allclose(got.w_value, arm.w_value, rtol=1e-9, atol=1e-9)
     linear = Basis.linear(arm.basis.columns)
-    assert got.policy_basis == linear
+    # over the columns the turn's samples reach (select's --basis-support data), as select's
+    assert got.policy_basis.with_support(None) == linear
+    assert got.policy_basis == arm.policy_basis
     assert got.w_policy.shape == (linear.n_basis, len(arm.motor_columns))
     # exploration noise: per weight, explore x action RMS / RMS norm of the policy's features
     rows = pl.concat([pl.read_parquet(p) for p in paths]).filter(pl.col("segment") == "turn")
@@ -43,5 +45,5 @@ def test_full_space_and_learner_act_in_the_policy_basis(selected_run, tmp_path):
     O.weights_frame([("full", "fitted", got)]).write_parquet(
         tmp_path / O.REFINE_DIR / O.WEIGHTS_FILE)
     back = O.load_weights(tmp_path)[("turn", "full", "fitted")]
-    assert back.policy_basis == linear and back.basis == got.basis
+    assert back.policy_basis == got.policy_basis and back.basis == got.basis
     np.testing.assert_array_equal(back.w_policy, got.w_policy)
