@@ -262,8 +262,10 @@ def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
             continue
         for a, r, res in zip(plan.abstractions, seg_rows, results):
             if res is not None:
-                fits.append(O.Fit(segment, a.name, a.motor, a.basis, a.motor_columns,
-                                  res.w, res.w_pi, a.policy_basis))
+                fits.append(O.Fit(segment, a.name, a.motor, a.basis.with_support(res.support),
+                                  a.motor_columns, res.w, res.w_pi,
+                                  None if a.policy_basis is None
+                                  else a.policy_basis.with_support(res.policy_support)))
         chosen[segment] = pick
         n_eligible = sum(r["eligible"] for r in seg_rows)
         verdicts[segment] = {
@@ -294,7 +296,7 @@ _SCHEMA = {
     "excess_hi": pl.Float64, "n_state": pl.Int64, "verdict": pl.String, "margin": pl.Float64,
     "margin_rel": pl.Float64, "near_tie": pl.Boolean, "rank_paper": pl.Int64,
     "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
-    "rank_A": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
+    "rank_A": pl.Int64, "n_kept": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
 }
 
 
