@@ -56,11 +56,21 @@ def _blocking_file(path: Path) -> Path:
     return path
 
 
+def _umask() -> int:
+    umask = os.umask(0)   # the only way to read it: set, then restore at once
+    os.umask(umask)
+    return umask
+
+
 def _file_mode() -> int:
     """The mode a plain open() would give a new file: 0666 less the umask (mkstemp uses 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
+    return 0o666 & ~_umask()
+
+
+def _dir_mode() -> int:
+    """The mode a plain mkdir() would give a new directory: 0777 less the umask (mkdtemp uses
+    0700, which left selection/ and report/ unreadable to the other users of a shared run)."""
+    return 0o777 & ~_umask()
 
 
 @contextlib.contextmanager
@@ -109,6 +119,7 @@ def atomic_directory(target: str | os.PathLike[str]) -> Iterator[Path]:
     except OSError as exc:
         raise OutputWriteError(target, exc.strerror or str(exc)) from None
     try:
+        os.chmod(tmp, _dir_mode())  # the directory is renamed to a shared output, not a secret
         yield tmp
         old = None
         if target.exists() or target.is_symlink():

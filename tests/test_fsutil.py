@@ -5,7 +5,13 @@ import stat
 import pytest
 
 from sas_pipe.errors import RunDirError
-from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.fsutil import (
+    atomic_directory,
+    atomic_output,
+    ensure_writable_dir,
+    remove_stale_temps,
+    update_manifest,
+)
 
 
 def test_atomic_output_renames_only_on_success(tmp_path):
@@ -64,3 +70,19 @@ def test_manifest_keeps_each_stage_under_its_own_key(tmp_path):
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["stages"] == {"record": {"seed": 1}, "select": {"rho": 0.95}}
     assert "sas_pipe_version" in manifest
+
+
+@pytest.mark.parametrize(("umask", "mode"), [(0o022, 0o755), (0o027, 0o750), (0o077, 0o700)])
+def test_atomic_directory_gets_the_mode_of_an_ordinary_new_directory(tmp_path, umask, mode):
+    """selection/ and report/ are written whole through a temp directory: it must end with
+    the mode mkdir gives under the user's umask (mkdtemp's 0700 shut other users out)."""
+    old = os.umask(umask)
+    try:
+        with atomic_directory(tmp_path / "out") as tmp:
+            (tmp / "a.bin").write_bytes(b"x")
+        with atomic_directory(tmp_path / "out") as tmp:   # replacing an existing one too
+            (tmp / "b.bin").write_bytes(b"x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == mode
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["b.bin"]

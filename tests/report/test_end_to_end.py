@@ -6,6 +6,8 @@ for row, and its fitted policy as evaluated by select's own reader.
 
 from __future__ import annotations
 
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -27,11 +29,25 @@ def real_run(tmp_path_factory):
     from sas_pipe.report.stage import report
     from sas_pipe.select.stage import select
 
-    run_dir = build_run(tmp_path_factory.mktemp("e2e"), selection=False)
-    # A smaller RBF budget than the default 200: the same code, in a fraction of the time.
-    select(run_dir, SelectConfig(n_rbf=40))
-    # figures are checked in test_figures; here only what the data says
-    return run_dir, report(run_dir, ReportConfig(demo_id=DEMOS[1].demo_id, figures=False))
+    # Under the common umask 022 (test_output_directories_follow_the_umask): a shared run's
+    # outputs must be readable by the other users.
+    old = os.umask(0o022)
+    try:
+        run_dir = build_run(tmp_path_factory.mktemp("e2e"), selection=False)
+        # A smaller RBF budget than the default 200: the same code, in a fraction of the time.
+        select(run_dir, SelectConfig(n_rbf=40))
+        # figures are checked in test_figures; here only what the data says
+        return run_dir, report(run_dir, ReportConfig(demo_id=DEMOS[1].demo_id, figures=False))
+    finally:
+        os.umask(old)
+
+
+def test_output_directories_follow_the_umask(real_run):
+    """Every stage's output directory gets mkdir's mode under the umask (755 under 022), also
+    those written whole through a temp directory (selection/, report/)."""
+    run_dir, _ = real_run
+    for name in (C.LOGS_DIR, C.FEATURES_DIR, C.SELECTION_DIR, C.REPORT_DIR):
+        assert stat.S_IMODE((run_dir / name).stat().st_mode) == 0o755, name
 
 
 def test_recording_verifies(real_run):
