@@ -61,3 +61,58 @@ def test_every_stage_is_a_method_that_runs_the_stage(tmp_path):
         run.refine()
     for name in ("record", "featurize", "select", "report", "evaluate", "refine", "segment"):
         assert callable(getattr(run, name))
+
+
+def test_chosen_and_info_list_the_segments_in_skill_order(unreported_run):  # noqa: F811
+    """selection.json's keys are sorted by name; the API and `info` give the chain's order."""
+    import json
+
+    summary = json.loads((unreported_run / C.SELECTION_DIR / "selection.json").read_text())
+    assert list(summary["chosen"]) == sorted(C.SEGMENTS)     # what the file holds
+    chosen = sas_pipe.Run(unreported_run).chosen()
+    assert list(chosen) == list(C.SEGMENTS)
+    assert chosen == summary["chosen"]
+    out = CliRunner().invoke(main, ["info", str(unreported_run)])
+    assert out.exit_code == 0, out.output
+    listed = [line.split(":")[0].strip() for line in out.output.splitlines()
+              if line.startswith("  ") and line.split(":")[0].strip() in C.SEGMENTS]
+    assert listed == list(C.SEGMENTS)
+
+
+def test_skill_order_puts_phases_with_their_segment_and_follows_the_index():
+    from sas_pipe.api import skill_order
+
+    assert skill_order(["turn", "approach", "grasp.reach", "grasp.insert", "zz", "grasp"]) == [
+        "approach", "grasp", "grasp.insert", "grasp.reach", "turn", "zz"]
+    # select's segment_index, where it has one, is the order (detected skills: skill_0, ...)
+    assert skill_order(["b", "a", "c"], {"c": 0, "a": 1, "b": 2}) == ["c", "a", "b"]
+
+
+def test_fits_are_indexed_by_segment_and_abstraction(unreported_run):  # noqa: F811
+    fits = sas_pipe.Run(unreported_run).fits()
+    segment, name = next(iter(fits))
+    fit = fits[segment, name]
+    assert (fit.segment, fit.abstraction) == (segment, name)
+    assert fits[(segment, name)] is fit
+    assert fits.get((segment, name)) is fit
+    assert fits.get((segment, "NoSuchSpace")) is None
+    sentinel = object()
+    assert fits.get((segment, "NoSuchSpace"), sentinel) is sentinel
+    assert (segment, name) in fits and (segment, "NoSuchSpace") not in fits
+    with pytest.raises(KeyError, match=f"abstraction 'NoSuchSpace'.*the fits of '{segment}': "
+                                       f".*{name}"):
+        fits[segment, "NoSuchSpace"]
+
+
+@pytest.mark.parametrize("call", [
+    lambda f: f.get("grasp", "ArmWristBlob"),   # two arguments, as for a dict: no silent default
+    lambda f: f.get("grasp"),
+    lambda f: f["grasp"],
+    lambda f: f["grasp", "ArmWristBlob", "x"],
+    lambda f: f[("grasp", 3)],
+    lambda f: "grasp" in f,
+])
+def test_a_malformed_fits_key_is_a_type_error_showing_the_form(unreported_run, call):  # noqa: F811
+    fits = sas_pipe.Run(unreported_run).fits()
+    with pytest.raises(TypeError, match=r"keyed by \(segment, abstraction\)"):
+        call(fits)

@@ -154,22 +154,56 @@ def _features(basis: Basis, df: pl.DataFrame) -> np.ndarray:
 
 
 class Fits(Mapping[tuple[str, str], Fit]):
-    """Every fit of a selection, keyed by (segment, abstraction)."""
+    """Every fit of a selection, keyed by (segment, abstraction):
+
+        fits["grasp", "ArmWristBlob"]           # a Fit; KeyError naming what exists if absent
+        fits.get(("grasp", "ArmWristBlob"))      # the same key as one tuple; None if absent
+        ("grasp", "ArmWristBlob") in fits
+
+    A key that is not a (segment, abstraction) pair of strings is a TypeError that shows the
+    form, never a miss: as a plain mapping, `fits.get("grasp", "ArmWristBlob")` would look up
+    "grasp" and quietly return "ArmWristBlob" as the default.
+    """
 
     def __init__(self, fits: dict[tuple[str, str], Fit]):
         self._fits = fits
 
+    @staticmethod
+    def _checked(key: object, how: str) -> tuple[str, str]:
+        if (isinstance(key, tuple) and len(key) == 2
+                and all(isinstance(k, str) for k in key)):
+            return key  # type: ignore[return-value]
+        raise TypeError(f"Fits are keyed by (segment, abstraction), two strings: "
+                        f"{how}; got {key!r}")
+
     def __getitem__(self, key: tuple[str, str]) -> Fit:
+        segment, abstraction = self._checked(key, 'fits["grasp", "ArmWristBlob"]')
         try:
-            return self._fits[key]
+            return self._fits[(segment, abstraction)]
         except KeyError:
-            raise KeyError(f"no fit for segment {key[0]!r}, abstraction {key[1]!r}") from None
+            names = [a for s, a in self._fits if s == segment]
+            known = (f"the fits of {segment!r}: {', '.join(names)}" if names else
+                     "segments with fits: " + ", ".join(dict.fromkeys(s for s, _ in self._fits)))
+            raise KeyError(f"no fit for segment {segment!r}, abstraction {abstraction!r} "
+                           f"({known})") from None
+
+    def get(self, key: tuple[str, str], default: Fit | None = None) -> Fit | None:
+        """The fit under `key`, a (segment, abstraction) tuple, or `default` when there is none."""
+        key = self._checked(key, 'fits.get(("grasp", "ArmWristBlob"))')
+        return self._fits.get(key, default)
+
+    def __contains__(self, key: object) -> bool:
+        return self._checked(key, '("grasp", "ArmWristBlob") in fits') in self._fits
 
     def __iter__(self) -> Iterator[tuple[str, str]]:
         return iter(self._fits)
 
     def __len__(self) -> int:
         return len(self._fits)
+
+    def __repr__(self) -> str:
+        segments = dict.fromkeys(s for s, _ in self._fits)
+        return f"Fits({len(self._fits)} fits in {len(segments)} segment(s): {', '.join(segments)})"
 
 
 def fits_frame(fits: list[Fit]) -> pl.DataFrame:
