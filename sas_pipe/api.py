@@ -4,6 +4,8 @@
     run = sas_pipe.Run("runs/default")
     run.features().filter(pl.col("segment") == "grasp").collect()
     run.selection()            # selection.parquet as a polars DataFrame
+    run.chosen()               # {segment: selected space}, in skill order
+    run.fits()["grasp", "ArmWristBlob"].policy(frame)   # a fitted policy on feature rows
     run.select(SelectConfig(criterion="paper"))   # a stage, as the CLI runs it
 
 Each reader returns what its stage wrote, read with that stage's own loader; a missing output
@@ -12,6 +14,8 @@ raises the stage's one-line RunDirError naming the command to run.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +26,20 @@ from sas_pipe.artifacts import selection as outputs
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX, read_manifest
+
+
+def skill_order(segments: Iterable[str], index: Mapping[str, int] | None = None) -> list[str]:
+    """`segments` in the order the skills run: by select's `segment_index` where `index` has
+    one, then the demonstrator's order (constants.SEGMENTS; a phase `grasp.reach` goes with
+    `grasp`), then by name. selection.json's keys are sorted by name, not this."""
+    index = index or {}
+
+    def key(name: str) -> tuple:
+        head = name.split(".", 1)[0]
+        standard = C.SEGMENTS.index(head) if head in C.SEGMENTS else len(C.SEGMENTS)
+        return (index.get(name, math.inf), standard, name)
+
+    return sorted(dict.fromkeys(segments), key=key)
 
 
 def _tables(directory: Path, suffix: str) -> list[Path]:
@@ -70,12 +88,24 @@ class Run:
     def trends(self) -> pl.DataFrame:
         return outputs.load_trends(self.path)
 
-    def fits(self):
-        """select's fitted value functions and policies (`sas_pipe.artifacts.selection.Fits`)."""
+    def fits(self) -> outputs.Fits:
+        """select's fitted value functions and policies (`sas_pipe.artifacts.selection.Fits`):
+        `fits["grasp", "ArmWristBlob"].policy(frame)`, `fits.get(("grasp", "ArmWristBlob"))`."""
         return outputs.load_fits(self.path)
 
     def chosen(self) -> dict[str, str | None]:
-        return outputs.chosen(self.path)
+        """The selected space per segment (None where no space was eligible), in skill order."""
+        chosen = outputs.chosen(self.path)
+        return {name: chosen[name] for name in skill_order(chosen, self.segment_index())}
+
+    def segment_index(self) -> dict[str, int]:
+        """{segment: its index in the chain of skills}, as selection.parquet has them ({} when
+        the table has no index column)."""
+        table = self.selection()
+        if "segment_index" not in table.columns:
+            return {}
+        pairs = table.select("segment", "segment_index").unique(maintain_order=True)
+        return {s: int(i) for s, i in pairs.iter_rows() if i is not None}
 
     def evaluation(self) -> pl.DataFrame:
         # the stages' modules load when a stage is asked for: a Run that reads loads none

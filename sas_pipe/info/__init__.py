@@ -50,8 +50,10 @@ def describe(run_dir: str | Path) -> list[str]:
         lines.append(f"select: criterion {summary.get('criterion')}, "
                      f"{summary.get('n_demos')} demonstration(s)"
                      + (f", {len(left_out)} table(s) left out" if left_out else ""))
-        for segment, name in summary.get("chosen", {}).items():
-            lines.append(f"  {segment}: {name or '(none eligible)'}")
+        verdicts = summary.get("verdicts") or {}
+        for segment, name in run.chosen().items():   # in skill order, not selection.json's
+            lines.append(f"  {segment}: {name or '(none eligible)'}"
+                         + _verdict_suffix(verdicts.get(segment)))
     report = stages.get("report")
     lines.append(f"report: {run.path / C.REPORT_DIR / 'report.rrd'} (demo "
                  f"{report.get('demo_id')})" if report and (run.path / C.REPORT_DIR).is_dir()
@@ -76,6 +78,16 @@ def demonstration_lines(run_dir: str | Path) -> list[str]:
     return [f"  {demo_id}: log {log.name}, "
             + ("feature table" if demo_id in tables else "no feature table")
             for demo_id, log in sorted(logs_by_id(run.path / C.LOGS_DIR).items())]
+
+
+def _verdict_suffix(verdict: dict | None) -> str:
+    """" (clear)", " (equivalent: A, B)", " (undecided: ...)" from selection.json's `verdicts`
+    entry of a segment ("" for a selection without verdicts)."""
+    if not isinstance(verdict, dict) or not verdict.get("verdict"):
+        return ""
+    members = [m for m in verdict.get("equivalent") or [] if m]
+    return (f" ({verdict['verdict']}" + (f": {', '.join(members)}" if len(members) > 1 else "")
+            + ")")
 
 
 def _failed(entry: dict, noun: str) -> str:

@@ -116,7 +116,9 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     fits_frame(fits).write_parquet(out / FITS_FILE)
     chosen = {r["segment"]: r["abstraction"] for r in table.iter_rows(named=True)
               if r["selected"]}
+    # keys sorted, as select writes it (fsutil.write_json_atomic): not in skill order
     (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion,
-                                                "files": [p.name for p in tables]}))
+                                                "files": [p.name for p in tables]},
+                                               sort_keys=True))
     table.write_parquet(out / SELECTION_FILE)
     return table
