@@ -139,9 +139,16 @@ WORKER_DIED = ("the worker process running it died (a crash in native code, or k
                "the other items went on")
 
 
-def _bar(n: int, label: str, enabled: bool):
-    return click.progressbar(length=n, label=label, file=sys.stderr,
-                             show_pos=True, show_eta=True) if enabled and n else _NullBar()
+def progress_bar(n: int, label: str, enabled: bool, steps: bool = False):
+    """The project's progress bar on stderr, over `n` steps (`with ... as bar: bar.update(1)`);
+    a bar that draws nothing when not `enabled` (-q, not a terminal) or there is nothing to do.
+    The engine's batches draw it; a stage that runs no batch (report) draws its own, and with
+    `steps` names the step under way: `bar.update(0, "figures")`."""
+    if not (enabled and n):
+        return _NullBar()
+    return click.progressbar(length=n, label=label, file=sys.stderr, show_pos=True,
+                             show_eta=True, item_show_func=(lambda s: s) if steps else None)
+
 
 
 class _NullBar:
@@ -151,7 +158,7 @@ class _NullBar:
     def __exit__(self, *exc):
         return False
 
-    def update(self, n: int) -> None:
+    def update(self, n: int, current_item: object = None) -> None:
         pass
 
 
@@ -222,7 +229,7 @@ class Engine:
         items = list(items)
         if not items:
             return
-        with _bar(len(items), label, self.cfg.progress) as bar:
+        with progress_bar(len(items), label, self.cfg.progress) as bar:
             if self.cfg.engine == "ray":
                 yield from _in_flight(_ray_backend(fn, self.cfg, self.workers), items,
                                       2 * self.workers, bar)
