@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.features import FeatureTable
-from sas_pipe.report.model import PolicyTrace, ReportContent, Trend, with_excess
+from sas_pipe.report.model import LearningCurve, PolicyTrace, ReportContent, Trend, with_excess
 from sas_pipe.report.selection import SelectionOutputs
 from sas_pipe.report.summary import summarise, summary_markdown
 
@@ -28,11 +30,34 @@ def segment_times(frame: pl.DataFrame, segment: str) -> np.ndarray:
     return rows["t"].to_numpy().astype(np.float64)
 
 
+def learning_curves(curve: pl.DataFrame, segments: tuple[str, ...]) -> list[LearningCurve]:
+    """curve.parquet per segment (in `segments`' order), one point per rung: fewest
+    demonstrations first."""
+    out = []
+    for seg in segments:
+        rows = curve.filter(pl.col("segment") == seg) if curve.height else curve
+        if rows.height == 0:
+            continue
+        rungs = rows.group_by("n_folds", maintain_order=True).agg(
+            pl.col("n_demos").max(), pl.col("set_size").max(),
+            pl.col("eligible").sum().alias("n_eligible"),
+            pl.col("abstraction").filter(pl.col("selected")).first().alias("selected"),
+            pl.col("verdict").drop_nulls().first()).sort("n_folds")
+        out.append(LearningCurve(
+            seg, rungs["n_demos"].to_numpy().astype(np.int64),
+            rungs["n_folds"].to_numpy().astype(np.int64),
+            rungs["set_size"].to_numpy().astype(np.int64),
+            rungs["n_eligible"].to_numpy().astype(np.int64),
+            tuple(rungs["selected"].to_list()), tuple(rungs["verdict"].to_list())))
+    return out
+
+
 def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run_dir: str,
              blob_camera: str = "left") -> ReportContent:
+    """What the report shows; its summary_markdown has no figure links yet (`with_summary`)."""
     table, frame = sel.table, features.frame
     segments = segment_order(table)
-    summaries = summarise(table, segments, sel.deciding)
+    summaries = summarise(table, segments, sel.deciding, sel.info.get("verdicts"))
     chosen = {s.segment: s.chosen for s in summaries}
     trends: list[Trend] = []
     policies: list[PolicyTrace] = []
@@ -68,6 +93,16 @@ def assemble(features: FeatureTable, sel: SelectionOutputs, *, demo_id: str, run
             demonstrated = rows[var].cast(pl.Float64).to_numpy()
             policies.append(PolicyTrace(seg, name, var, t_seg, demonstrated,
                                         np.asarray(fitted[:, j], dtype=np.float64)))
-    markdown = summary_markdown(summaries, table, demo_id=demo_id, run_dir=run_dir,
-                                deciding=sel.deciding)
-    return ReportContent(demo_id, segments, trends, policies, summaries, markdown, blob_camera)
+    content = ReportContent(demo_id, segments, trends, policies, summaries, "", blob_camera,
+                            learning_curves(sel.curve, segments), sel.deciding)
+    return with_summary(content, sel, run_dir)
+
+
+def with_summary(content: ReportContent, sel: SelectionOutputs, run_dir: str,
+                 figures: dict[str | None, list[str]] | None = None) -> ReportContent:
+    """`content` with its summary.md, linking `figures` ({segment: paths relative to
+    summary.md}, the run-wide ones under None)."""
+    markdown = summary_markdown(content.summaries, sel.table, demo_id=content.demo_id,
+                                run_dir=run_dir, deciding=sel.deciding, info=sel.info,
+                                figures=figures)
+    return replace(content, summary_markdown=markdown)

@@ -66,32 +66,102 @@ class PolicyTrace:
 
 
 @dataclass(frozen=True)
-class SegmentSummary:
-    """The decision for one segment and the numbers behind it, all as select wrote them.
+class SpaceScore:
+    """One eligible space of a segment under select's decision, as selection.parquet has it.
 
-    error, runner_up_error: the deciding criterion's score of the chosen space and of the
-    runner-up (select's rank 2); margin, relative_margin: select's `margin` and `margin_rel` of
-    the chosen row (runner-up minus chosen; relative to the scale select judges near-ties on);
-    criteria: {criterion column: value of the chosen space}; winners: {criterion column:
-    abstraction select ranks first by it}; near_ties: abstractions select flagged as near-ties
-    of the chosen one (by their bootstrap win rate, or the margin without a bootstrap).
+    score: the deciding criterion (held-out value error by default, squared return units;
+    lower is better). excess: (5th, 50th, 95th percentile) over the bootstrap resamples of the
+    paired relative excess (score - best's) / |best's| (0 for the best; NaN without a
+    bootstrap); excess_full: the same on the full data, from the scores. criteria: {criterion
+    column: value} for every criterion of the table. rank_A: the value fit's numerical rank,
+    of n_functions (the basis functions the fit kept, `n_kept`, else `n_basis`).
+    """
+
+    abstraction: str
+    motor: str | None
+    n_state: int | None
+    edf: float
+    score: float
+    rank: int | None
+    p_best: float
+    p_not_worse: float
+    excess: tuple[float, float, float]
+    excess_full: float
+    equivalent: bool
+    selected: bool
+    criteria: dict[str, float] = field(default_factory=dict)
+    rank_A: int | None = None
+    n_functions: int | None = None
+
+    @property
+    def rank_short(self) -> bool:
+        """The value fit's A has a lower rank than the functions it was solved in: the solve
+        rests on the ridge."""
+        return (self.rank_A is not None and self.n_functions is not None
+                and self.rank_A < self.n_functions)
+
+
+@dataclass(frozen=True)
+class SegmentSummary:
+    """The decision for one segment, all as select wrote it (report recomputes none of it).
+
+    verdict: "clear" (the equivalent set is one space), "equivalent" (several), "undecided"
+    (most eligible spaces, or too few demonstrations); None where no space is eligible.
+    chosen: select's `selected` space, the most compact of the equivalent set; best: rank 1
+    by the deciding criterion on the full data (may differ from chosen). spaces: the eligible
+    spaces in rank order; ineligible: the others (their motor program idle in the segment),
+    in library order. winners: {criterion column: the space it ranks first}. n_folds: the
+    held-out folds; more_demos: select's estimate of the demonstrations that would likely
+    separate the set (None: not estimated, or the set is one space).
     """
 
     segment: str
+    verdict: str | None
     chosen: str | None
     motor: str | None
-    error: float
-    runner_up: str | None
-    runner_up_error: float
-    margin: float = float("nan")
-    relative_margin: float = float("nan")
-    criteria: dict[str, float] = field(default_factory=dict)
+    best: str | None
+    spaces: tuple[SpaceScore, ...] = ()
+    ineligible: tuple[str, ...] = ()
     winners: dict[str, str | None] = field(default_factory=dict)
-    near_ties: tuple[str, ...] = ()
-    n_eligible: int = 0
     n_demos: int = 0
     n_samples: int = 0
-    win_rate: float = float("nan")   # share of bootstrap resamples the chosen space wins
+    n_folds: int | None = None
+    more_demos: int | None = None
+
+    @property
+    def equivalent(self) -> tuple[str, ...]:
+        """The equivalent set, in rank order."""
+        return tuple(s.abstraction for s in self.spaces if s.equivalent)
+
+    @property
+    def n_eligible(self) -> int:
+        return len(self.spaces)
+
+    def space(self, name: str | None) -> SpaceScore | None:
+        return next((s for s in self.spaces if s.abstraction == name), None)
+
+    @property
+    def p_best(self) -> float:
+        """The chosen space's share of resamples in which it scores best (NaN: no bootstrap)."""
+        chosen = self.space(self.chosen)
+        return chosen.p_best if chosen is not None else float("nan")
+
+
+@dataclass(frozen=True)
+class LearningCurve:
+    """One segment's decision on growing subsets of the demonstrations (select's curve.parquet).
+
+    n_demos, n_folds, set_size, n_eligible: (k,) per rung, fewest demonstrations first;
+    selected, verdict: the rung's selected space and verdict (None where none is eligible).
+    """
+
+    segment: str
+    n_demos: np.ndarray
+    n_folds: np.ndarray
+    set_size: np.ndarray
+    n_eligible: np.ndarray
+    selected: tuple[str | None, ...]
+    verdict: tuple[str | None, ...]
 
 
 @dataclass(frozen=True)
@@ -105,6 +175,11 @@ class ReportContent:
     summaries: list[SegmentSummary]
     summary_markdown: str
     blob_camera: str
+    curves: list[LearningCurve] = field(default_factory=list)
+    deciding: str = "heldout"     # the criterion column that decided
+
+    def summary_of(self, segment: str) -> SegmentSummary | None:
+        return next((s for s in self.summaries if s.segment == segment), None)
 
     def trends_of(self, segment: str) -> list[Trend]:
         return [t for t in self.trends if t.segment == segment]

@@ -7,36 +7,59 @@ The report never re-implements the fit: the fitted policy is evaluated with sele
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 
+from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as outputs
-from sas_pipe.errors import InputFileError
+from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.model.config import CRITERIA, CRITERION_COLUMNS
 
 # (segment, abstraction, feature rows of that segment) -> (motor columns, fitted (n, k))
 PolicyFn = Callable[[str, str, pl.DataFrame], tuple[list[str], np.ndarray]]
 
 # select's decision, read as select wrote it (report recomputes none of it)
-SELECTION_COLUMNS = ("segment", "abstraction", "motor", "e_value", "eligible", "rank", "selected",
-                     "criterion", "score", "margin", "margin_rel", "near_tie",
-                     *(f"rank_{c}" for c in CRITERIA))
+SELECTION_COLUMNS = ("segment", "abstraction", "motor", "n_demos", "n_samples", "n_basis",
+                     "n_state", "e_value", "eligible", "rank", "selected", "criterion", "score",
+                     "p_best", "p_not_worse", "equivalent", "excess_lo", "excess_median",
+                     "excess_hi", "verdict", *(f"rank_{c}" for c in CRITERIA))
 TREND_COLUMNS = ("segment", "abstraction", "step", "error")
+CURVE_COLUMNS = ("segment", "n_folds", "n_demos", "abstraction", "eligible", "selected",
+                 "verdict", "set_size")
 
 
 @dataclass(frozen=True)
 class SelectionOutputs:
     """table: selection.parquet; trends: trends.parquet (segment, abstraction, step, error);
     policy_outputs: the fitted policy in a space, on feature rows; deciding: the criterion column
-    that chose."""
+    that chose; info: selection.json (verdicts, n_demos, heldout_folds, config); curve:
+    curve.parquet, the decision on growing subsets of the demonstrations (no rows when select
+    made none)."""
 
     table: pl.DataFrame
     trends: pl.DataFrame
     policy_outputs: PolicyFn
-    deciding: str = "e_value"
+    deciding: str = "heldout"
+    info: dict = field(default_factory=dict)
+    curve: pl.DataFrame = field(default_factory=pl.DataFrame)
+
+
+CURVE_FILE = "curve.parquet"
+
+
+def load_curve(run_dir: Path) -> pl.DataFrame:
+    """selection/curve.parquet (a one-line error naming select when it is absent or damaged)."""
+    path = outputs.selection_dir(run_dir) / CURVE_FILE
+    if not path.is_file():
+        raise RunDirError(run_dir, f"no {C.SELECTION_DIR}/{CURVE_FILE} (a selection from "
+                          "before the learning curve)", f"run `sas-pipe select {run_dir}` again")
+    try:
+        return pl.read_parquet(path)
+    except (pl.exceptions.PolarsError, OSError) as exc:
+        raise InputFileError(path, f"unreadable ({exc}); run `sas-pipe select` again") from None
 
 
 def check_columns(frame: pl.DataFrame, needed: tuple[str, ...], path: Path) -> None:
@@ -55,7 +78,9 @@ def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
     check_columns(table, SELECTION_COLUMNS, sel_dir / outputs.SELECTION_FILE)
     check_columns(trends, TREND_COLUMNS, sel_dir / outputs.TRENDS_FILE)
     fits = outputs.load_fits(run_dir)
-    deciding = CRITERION_COLUMNS[str(table["criterion"][0])] if table.height else "e_value"
+    deciding = CRITERION_COLUMNS[str(table["criterion"][0])] if table.height else "heldout"
+    curve = load_curve(run_dir)
+    check_columns(curve, CURVE_COLUMNS if curve.height else (), sel_dir / CURVE_FILE)
 
     def policy_outputs(segment: str, abstraction: str, rows: pl.DataFrame
                        ) -> tuple[list[str], np.ndarray]:
@@ -71,4 +96,5 @@ def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
                                  f"the fit of {abstraction} in {segment}: {exc.args[0]}; "
                                  "featurize and select the same run") from None
 
-    return SelectionOutputs(table, trends, policy_outputs, deciding)
+    return SelectionOutputs(table, trends, policy_outputs, deciding,
+                            outputs.load_summary(run_dir), curve)

@@ -1,32 +1,36 @@
-"""The decision per segment, as select wrote it in the selection table, and its markdown summary.
+"""The decision per segment, as select wrote it, and summary.md: the answer first, then why.
 
-Nothing of the decision is recomputed here: the chosen space is select's `selected` row, the
-runner-up its rank 2, the margin and relative margin its `margin` and `margin_rel`, the
-near-ties its `near_tie` flags, the winner under each criterion its `rank_<criterion>` 1. Every
-criterion is lower-is-better (the paper's e_value, a BIC, a held-out error); they are shown side
-by side so a disagreement between criteria is visible, not hidden.
+Nothing of the decision is recomputed here: the chosen space is select's `selected` row (the
+most compact space of the segment's equivalent set), the set its `equivalent` rows, the verdict
+its `verdict`, the bootstrap's shares and intervals its `p_best`, `p_not_worse` and
+`excess_lo/median/hi`, the winner under each criterion its `rank_<criterion>` 1. Every
+criterion is lower-is-better (the paper's e_value, a BIC, a held-out error); they are shown
+side by side so that a disagreement between them is said, not hidden.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 
 import polars as pl
 
 from sas_pipe.model.config import CRITERION_COLUMNS
-from sas_pipe.report.model import SegmentSummary
+from sas_pipe.report.model import SegmentSummary, SpaceScore
 
-DECIDING = "e_value"
+DECIDING = "heldout"
 # The selection criteria select reports side by side (docs/select.md), by column: the paper's
-# value error, a BIC of the value fit, the held-out error. e_policy scores the policy fit
-# and is shown in the rankings, but it chooses nothing.
+# value error, a BIC of the value fit, the held-out error.
 CRITERIA = tuple(CRITERION_COLUMNS.values())
 RANK_COLUMNS = {col: f"rank_{crit}" for crit, col in CRITERION_COLUMNS.items()}
-# Shown in the rankings where the table has them: the policy fit's errors and ridge, the value
-# fit's effective degrees of freedom, and the bootstrap win rates (higher is better).
-EXTRA = ("e_policy", "heldout_policy", "policy_ridge", "edf_value", "win_rate")
-SHOWN = CRITERIA + EXTRA
+# What each criterion is, and its unit, as the summary names them.
+LABELS = {"heldout": "held-out value error", "e_value": "the paper's in-sample e_value",
+          "bic": "BIC"}
+SHORT = {"heldout": "held-out error", "e_value": "e_value", "bic": "BIC"}
+UNITS = {"heldout": "squared return units", "e_value": "squared return units",
+         "bic": "dimensionless"}
+# select's default (SelectConfig.verdict_min_folds): fewer folds and the verdict is undecided.
+MIN_FOLDS = 5
 
 
 def criteria_columns(table: pl.DataFrame, deciding: str = DECIDING,
@@ -37,115 +41,313 @@ def criteria_columns(table: pl.DataFrame, deciding: str = DECIDING,
                                                                  if c != deciding]
 
 
-def _first(rows: pl.DataFrame) -> dict | None:
-    return rows.row(0, named=True) if rows.height else None
+def _f(row: Mapping | None, col: str) -> float:
+    if row is None or row.get(col) is None:
+        return math.nan
+    return float(row[col])
 
 
-def summarise(table: pl.DataFrame, segments: Iterable[str], deciding: str = DECIDING
-              ) -> list[SegmentSummary]:
-    """One SegmentSummary per segment of `segments` found in the selection table."""
+def _i(row: Mapping, col: str) -> int | None:
+    v = row.get(col)
+    return None if v is None else int(v)
+
+
+def _space(row: Mapping, best_score: float, crits: list[str]) -> SpaceScore:
+    score = _f(row, "score")
+    full = ((score - best_score) / abs(best_score)
+            if math.isfinite(score) and math.isfinite(best_score) and best_score != 0
+            else math.nan)
+    kept = _i(row, "n_kept") if "n_kept" in row else None
+    return SpaceScore(
+        abstraction=row["abstraction"], motor=row.get("motor"), n_state=_i(row, "n_state"),
+        edf=_f(row, "edf_value"), score=score, rank=_i(row, "rank"),
+        p_best=_f(row, "p_best"), p_not_worse=_f(row, "p_not_worse"),
+        excess=(_f(row, "excess_lo"), _f(row, "excess_median"), _f(row, "excess_hi")),
+        excess_full=full, equivalent=bool(row.get("equivalent")),
+        selected=bool(row.get("selected")), criteria={c: _f(row, c) for c in crits},
+        rank_A=_i(row, "rank_A"), n_functions=kept if kept is not None else _i(row, "n_basis"))
+
+
+def summarise(table: pl.DataFrame, segments: Iterable[str], deciding: str = DECIDING,
+              verdicts: Mapping[str, Mapping] | None = None) -> list[SegmentSummary]:
+    """One SegmentSummary per segment of `segments` found in the selection table; `verdicts`:
+    selection.json's (n_folds and more_demos per segment)."""
     crits = criteria_columns(table, deciding)
+    verdicts = verdicts or {}
     out = []
     for seg in segments:
-        rows = table.filter(pl.col("segment") == seg).sort("rank", nulls_last=True,
-                                                          maintain_order=True)
+        rows = table.filter(pl.col("segment") == seg)
         if rows.height == 0:
             continue
-        chosen = _first(rows.filter(pl.col("selected")))
-        runner = _first(rows.filter(pl.col("rank") == 2))
-        winners = {c: (_first(rows.filter(pl.col(RANK_COLUMNS[c]) == 1)) or {}).get(
-            "abstraction") for c in crits}
-        ties = tuple(rows.filter(pl.col("near_tie") & ~pl.col("selected"))["abstraction"])
+        eligible = rows.filter(pl.col("eligible") & pl.col("rank").is_not_null()).sort("rank")
+        chosen = next(eligible.filter(pl.col("selected")).iter_rows(named=True), None)
+        best = next(eligible.iter_rows(named=True), None)
+        best_score = _f(best, "score")
+        winners = {c: next(iter(eligible.filter(pl.col(RANK_COLUMNS[c]) == 1)["abstraction"]),
+                           None) for c in crits}
+        v = verdicts.get(seg) or {}
+        verdict = next((x for x in rows["verdict"] if x is not None), None) \
+            if "verdict" in rows.columns else v.get("verdict")
+        n_demos = int(rows["n_demos"].max() or 0)
         out.append(SegmentSummary(
-            segment=seg,
+            segment=seg, verdict=verdict,
             chosen=chosen["abstraction"] if chosen else None,
             motor=chosen.get("motor") if chosen else None,
-            error=_f(chosen, "score"),
-            runner_up=runner["abstraction"] if runner else None,
-            runner_up_error=_f(runner, "score"),
-            margin=_f(chosen, "margin"),
-            relative_margin=_f(chosen, "margin_rel"),
-            criteria={c: _f(chosen, c) for c in crits},
-            winners=winners,
-            near_ties=ties if chosen else (),
-            n_eligible=int(rows["eligible"].sum()),
-            n_demos=int(chosen.get("n_demos") or 0) if chosen else 0,
-            n_samples=int(chosen.get("n_samples") or 0) if chosen else 0,
-            win_rate=_f(chosen, "win_rate"),
+            best=best["abstraction"] if best else None,
+            spaces=tuple(_space(r, best_score, crits) for r in eligible.iter_rows(named=True)),
+            ineligible=tuple(rows.filter(~pl.col("eligible"))["abstraction"]),
+            winners=winners, n_demos=n_demos,
+            n_samples=int(rows["n_samples"].max() or 0),
+            n_folds=_i(v, "n_folds") if v.get("n_folds") is not None else None,
+            more_demos=_i(v, "more_demos") if v.get("more_demos") is not None else None,
         ))
     return out
 
 
-def _f(row: dict | None, col: str) -> float:
-    if row is None or row.get(col) is None:
-        return float("nan")
-    return float(row[col])
-
-
-def _num(x: float) -> str:
+# --- numbers as a reader wants them --------------------------------------------------------
+def sig(x: float | None, digits: int = 4) -> str:
+    """`x` to `digits` significant digits: 27,300; 0.0314; -3.843e8 (outside 1e-3..1e6)."""
     if x is None or not math.isfinite(x):
         return "n/a"
-    return f"{x:.9g}"
+    if x == 0:
+        return "0"
+    mant, exp = f"{x:.{digits - 1}e}".split("e")   # rounded first: 999999 is 1.000e6
+    mag = int(exp)
+    if not -3 <= mag < 6:
+        return f"{mant}e{mag}"
+    decimals = digits - 1 - mag
+    return f"{round(float(f'{mant}e{mag}'), decimals):,.{max(decimals, 0)}f}"
 
 
-def _pct(x: float) -> str:
-    return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.0f}%"
+def pct(share: float | None) -> str:
+    """A share of resamples: 51%, <1%, 0%, n/a."""
+    if share is None or not math.isfinite(share):
+        return "n/a"
+    if 0 < share < 0.005:
+        return "<1%"
+    return f"{100 * share:.0f}%"
+
+
+def signed_pct(x: float | None) -> str:
+    """A relative excess: +11.1%, -2.05%, 0%."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    if x == 0:
+        return "0%"
+    return f"{'+' if x > 0 else '-'}{sig(100 * abs(x), 3)}%"
+
+
+def excess_cell(s: SpaceScore) -> str:
+    lo, mid, hi = s.excess
+    if math.isfinite(mid):
+        return f"{signed_pct(mid)} ({signed_pct(lo)} to {signed_pct(hi)})"
+    return f"{signed_pct(s.excess_full)} (no bootstrap)"
+
+
+def _names(names: Sequence[str]) -> str:
+    return ", ".join(names) if names else "none"
+
+
+def _join(words: Sequence[str]) -> str:
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+# --- the markdown ----------------------------------------------------------------------------
+def answer_table(summaries: Sequence[SegmentSummary]) -> list[str]:
+    """The first table: one line per segment (in the order given: skill order)."""
+    lines = ["| segment | verdict | chosen space | equivalent set | p_best | demonstrations |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for s in summaries:
+        verdict = s.verdict or "none eligible"
+        if s.more_demos and s.verdict != "clear":
+            verdict += f" (~{s.more_demos} demos to separate)"
+        lines.append(f"| {s.segment} | {verdict} | {s.chosen or 'none'} "
+                     f"| {_names(s.equivalent)} | {pct(s.p_best)} | {s.n_demos} |")
+    return lines
+
+
+def rule_text(deciding: str, n_draws: int | None, alpha: float) -> str:
+    """The choice rule, in words."""
+    crit = LABELS.get(deciding, deciding)
+    resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
+    if deciding == "heldout":
+        scored = ("Each eligible space (its motor program active in the segment) is scored by "
+                  "its held-out value error: fitted on all folds of demonstrations but one, "
+                  "its squared return errors summed over the fold left out, over every fold "
+                  "(squared return units, lower is better).")
+    else:
+        scored = f"Each eligible space is scored by {crit} (lower is better)."
+    if n_draws == 0:
+        equivalence = ("Without a bootstrap (`--bootstrap 0`), a space is in the segment's "
+                       "*equivalent set* when its score is within select's near-tie margin of "
+                       "the best space's; the space with the best score is always in.")
+    else:
+        equivalence = (f"The folds are drawn again with replacement ({resamples}): a space is "
+                       "in the segment's *equivalent set* when its score is at most the best "
+                       f"space's in at least {pct(alpha)} of the resamples (`p_not_worse`); "
+                       "the space with the best score is always in.")
+    return (f"**How the space is chosen.** {scored} {equivalence} The chosen space is "
+            "the most compact member of the set: the fewest state variables, then the fewest "
+            "effective degrees of freedom of its value fit, then the highest `p_best` (the "
+            "share of resamples in which it scores best). It is never a space outside the "
+            "set, and it need not be the space with the best score. *clear*: the set is one "
+            "space; *equivalent*: several, which the demonstrations do not tell apart (any of "
+            "them will do); *undecided*: the set holds most eligible spaces, or the "
+            "demonstrations are too few to separate any.")
+
+
+def warnings(summaries: Sequence[SegmentSummary], info: Mapping) -> list[str]:
+    """Warnings for the top of the summary: too few demonstrations for the folds, a
+    single demonstration (no held-out error), rank-deficient fits."""
+    out = []
+    n_demos = int(info.get("n_demos") or max((s.n_demos for s in summaries), default=0))
+    folds = info.get("heldout_folds")
+    min_folds = int((info.get("config") or {}).get("verdict_min_folds") or MIN_FOLDS)
+    if folds is not None and int(folds) < 2:
+        out.append(f"> **Warning: {n_demos} demonstration(s), so no held-out error.** The "
+                   "paper's in-sample e_value decided, which cannot tell modelling the skill "
+                   "from telling the demonstrations apart; record more demonstrations "
+                   "(`sas-pipe record RUN --demos 20`).")
+    elif folds is not None and int(folds) < min_folds:
+        out.append(f"> **Warning: only {n_demos} demonstrations, {folds} held-out folds.** "
+                   f"With fewer than {min_folds} folds the bootstrap has too few distinct "
+                   "resamples to separate spaces: every verdict is undecided. Record more "
+                   "demonstrations (`sas-pipe record RUN --demos 20`).")
+    short = [(s.segment, x) for s in summaries for x in s.spaces if x.rank_short]
+    total = sum(s.n_eligible for s in summaries)
+    if short:
+        out.append(f"> **{len(short)} of {total} eligible value fits are rank-deficient** "
+                   "(the rank of A is below the number of basis functions it was solved in): "
+                   "their weights rest on the ridge. Each segment below names them.")
+    return out
+
+
+def _disagreement(s: SegmentSummary, deciding: str) -> str | None:
+    """A sentence where another criterion's best space is not the deciding one's."""
+    if s.best is None:
+        return None
+    others: dict[str, list[str]] = {}
+    for col, name in s.winners.items():
+        if col != deciding and name is not None and name != s.best:
+            others.setdefault(name, []).append(LABELS.get(col, col))
+    if not others:
+        return None
+    parts = []
+    for name, labels in others.items():
+        x = s.space(name)
+        where = ("in the equivalent set" if x is not None and x.equivalent
+                 else "outside the equivalent set")
+        how = f", {signed_pct(x.excess_full)} over the best by {SHORT.get(deciding, deciding)}" \
+            if x is not None else ""
+        parts.append(f"{_join(labels)} rank{'s' * (len(labels) == 1)} {name} first "
+                     f"({where}{how})")
+    return (f"The criteria disagree: {'; '.join(parts)}; {LABELS.get(deciding, deciding)} "
+            f"ranks {s.best} first.")
+
+
+def segment_section(k: int, s: SegmentSummary, deciding: str, crits: Sequence[str],
+                    figures: Sequence[str], min_folds: int = MIN_FOLDS) -> list[str]:
+    head = f"### {k}. {s.segment}: "
+    if s.chosen is None:
+        lines = [head + "no eligible space", "",
+                 f"No space's motor program was active in {s.segment}: nothing to choose."]
+        if s.ineligible:
+            lines += ["", f"Not eligible (motor program idle): {_names(s.ineligible)}."]
+        return lines + [""]
+    lines = [head + f"{s.verdict}, chosen {s.chosen}", ""]
+    why = None
+    if s.verdict != "clear" and s.more_demos:
+        why = (f"About {s.more_demos} demonstrations would likely separate the set (select's "
+               f"extrapolation of its learning curve; {s.n_demos} used).")
+    elif s.verdict == "undecided" and s.n_folds is not None and s.n_folds < min_folds:
+        why = (f"Too few demonstrations to separate spaces ({s.n_folds} folds; the warning "
+               "above).")
+    elif s.verdict == "undecided" and s.n_eligible > 1:
+        why = ("select gives no estimate of how many demonstrations would separate the set "
+               "(its learning curve is not shrinking as demonstrations are added, or there is "
+               "no curve).")
+    if why:
+        lines += [why, ""]
+    others = [c for c in crits if c != deciding]
+    head_cells = (["rank", "space", "state vars", "edf", f"{SHORT.get(deciding, deciding)}",
+                   "excess over best: median (5% to 95%)", "p_best", "p_not_worse", "set"]
+                  + [SHORT.get(c, c) for c in others] + ["fit rank"])
+    lines += ["| " + " | ".join(head_cells) + " |", "|" + " --- |" * len(head_cells)]
+    for x in s.spaces:
+        name = x.abstraction
+        if x.selected:
+            name = f"**{name}** (chosen)"
+        if x.abstraction == s.best and not x.selected:
+            name += " (best score)"
+        fit_rank = (f"{x.rank_A} of {x.n_functions}" if x.rank_short
+                    else "full" if x.rank_A is not None else "n/a")
+        cells = ([str(x.rank) if x.rank is not None else "-", name,
+                  str(x.n_state) if x.n_state is not None else "n/a", sig(x.edf, 3),
+                  sig(x.score), excess_cell(x), pct(x.p_best), pct(x.p_not_worse),
+                  "in" if x.equivalent else "out"]
+                 + [sig(x.criteria.get(c, math.nan)) for c in others] + [fit_rank])
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if s.ineligible:
+        lines += [f"Not eligible (motor program idle in {s.segment}): {_names(s.ineligible)}.",
+                  ""]
+    said = _disagreement(s, deciding)
+    if said:
+        lines += [said, ""]
+    short = [x for x in s.spaces if x.rank_short]
+    if short:
+        lines += [f"Rank-deficient value fits ({len(short)} of {s.n_eligible}; the solve rests "
+                  "on the ridge): " + ", ".join(f"{x.abstraction} {x.rank_A} of "
+                                                f"{x.n_functions}" for x in short) + ".", ""]
+    if figures:
+        lines += ["Figures: " + ", ".join(f"[{f.rsplit('/', 1)[-1]}]({f})" for f in figures), ""]
+    return lines
 
 
 def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, demo_id: str,
-                     run_dir: str, deciding: str = DECIDING) -> str:
-    """The summary table, the criteria side by side, and each segment's ranking."""
+                     run_dir: str, deciding: str = DECIDING, info: Mapping | None = None,
+                     figures: Mapping[str | None, Sequence[str]] | None = None) -> str:
+    """summary.md: the answer table, the rule, warnings, the figures, then each segment's spaces.
+
+    info: selection.json (n_demos, heldout_folds, config); figures: {segment: its figures'
+    paths relative to summary.md}, the run-wide ones under None."""
+    info = info or {}
+    figures = figures or {}
     crits = criteria_columns(table, deciding)
-    n_demos = max((s.n_demos for s in summaries), default=0)
+    config = info.get("config") or {}
+    n_demos = int(info.get("n_demos") or max((s.n_demos for s in summaries), default=0))
+    folds = info.get("heldout_folds")
+    crit = LABELS.get(deciding, deciding)
     lines = [
-        "# sas-pipe: sensorimotor abstraction selection",
+        "# sas-pipe: the state space for each skill",
         "",
-        f"Run `{run_dir}`: {n_demos} demonstration(s); the timeline shows `{demo_id}`.",
-        (f"Deciding criterion: `{deciding}` (lower is better). Margin = runner-up's `{deciding}` "
-         "minus the chosen space's; relative margin = select's `margin_rel`, the margin over "
-         "the scale select judges near-ties on (the chosen fit's weighted residual for "
-         "e_value, its score for heldout, none for bic)."),
+        (f"Run `{run_dir}`: {n_demos} demonstration(s)"
+         + (f", {folds} held-out folds" if folds is not None else "")
+         + f"; decided by {crit} ({UNITS.get(deciding, '')}, lower is better). The "
+         f"recording's timeline shows `{demo_id}`."),
         "",
-        "## Chosen space per segment",
+        *answer_table(summaries),
         "",
-        ("Win rate = the share of bootstrap resamples of the demonstrations (select's "
-         "`win_rate`) in which the chosen space also ranks first; a near-tie is a rival that "
-         "wins a fair share of them."),
-        "",
-        (f"| segment | chosen space | motor | {deciding} | win rate | runner-up "
-         f"| runner-up {deciding} | margin | relative margin | near-ties |"),
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for s in summaries:
-        lines.append(
-            f"| {s.segment} | {s.chosen or 'none'} | {s.motor or 'n/a'} | {_num(s.error)} "
-            f"| {_pct(s.win_rate)} | {s.runner_up or 'none'} | {_num(s.runner_up_error)} "
-            f"| {_num(s.margin)} | {_num(s.relative_margin)} "
-            f"| {', '.join(s.near_ties) or '-'} |")
-    lines += ["", "## The criteria side by side", "",
-              ("Winner under each criterion (eligible spaces only); * marks a disagreement "
-              f"with `{deciding}`."), "",
-              "| segment | " + " | ".join(crits) + " |",
-              "| --- |" + " --- |" * len(crits)]
-    for s in summaries:
-        cells = []
-        for c in crits:
-            w = s.winners.get(c)
-            cells.append(f"{w or 'n/a'}{' *' if w and s.chosen and w != s.chosen else ''}")
-        lines.append(f"| {s.segment} | " + " | ".join(cells) + " |")
-    shown = criteria_columns(table, deciding, SHOWN)
-    lines += ["", "## Ranking per segment", ""]
-    for s in summaries:
-        rows = table.filter(pl.col("segment") == s.segment).sort(["rank", deciding],
-                                                                 nulls_last=True)
-        lines += [f"### {s.segment}", "",
-                  "| space | motor | eligible | " + " | ".join(shown) + " |",
-                  "| --- | --- | --- |" + " --- |" * len(shown)]
-        for r in rows.iter_rows(named=True):
-            name = f"**{r['abstraction']}**" if r["abstraction"] == s.chosen else r["abstraction"]
-            elig = "yes" if r["eligible"] else "no (motor idle)"
-            lines.append(f"| {name} | {r.get('motor', '')} | {elig} | "
-                         + " | ".join(_pct(_f(r, c)) if c == "win_rate" else _num(_f(r, c))
-                                      for c in shown) + " |")
-        lines.append("")
+    for w in warnings(summaries, info):
+        lines += [w, ""]
+    lines += [rule_text(deciding, config.get("bootstrap_draws"),
+                        float(config.get("equivalence_alpha") or 0.05)), ""]
+    lines += [("**Units.** Errors are in squared return units (the return: the discounted sum "
+               "of rewards, by default -1 a step and +1000 at the segment's end). The paper's in-sample e_value, "
+               "w'Aw - 2 w.b, leaves out the sum of squared returns, so it is large and "
+               "negative and only its differences between spaces mean anything; BIC is "
+               "dimensionless. `excess` is relative: (score - best's) / |best's|. "
+               "`state vars`: the space's state variables; `edf`: its value fit's effective "
+               "degrees of freedom; `fit rank`: the rank of A where it is short of the "
+               "basis functions."), ""]
+    run_wide = list(figures.get(None, ()))
+    if run_wide:
+        lines += ["**Figures.** " + ", ".join(f"[{f.rsplit('/', 1)[-1]}]({f})"
+                                              for f in run_wide)
+                  + "; each segment's below.", ""]
+    lines += ["## Each segment", ""]
+    for k, s in enumerate(summaries, start=1):
+        lines += segment_section(k, s, deciding, crits, figures.get(s.segment, ()),
+                                 int(config.get("verdict_min_folds") or MIN_FOLDS))
     return "\n".join(lines).rstrip() + "\n"

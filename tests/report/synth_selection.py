@@ -10,6 +10,7 @@ b = Phi^T R (R the undiscounted return to go), trends are that error on every pr
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from sas_pipe.artifacts.selection import (
 )
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
+from sas_pipe.report.selection import CURVE_FILE
 from sas_pipe.select.stage import rank_segment, selection_frame
 
 # name -> (sensor columns, motor program)
@@ -56,23 +58,45 @@ def _error(phi: np.ndarray, ret: np.ndarray) -> float:
     return float(w @ A @ w - 2 * w @ b)
 
 
-def write_selection(run_dir: Path, *, criterion: str = "paper",
-                    motors_active: dict[str, tuple[str, ...]] | None = None) -> pl.DataFrame:
-    """Fit every space of SPACES in every segment of the run's tables; write RUN/selection/.
+# The decision's columns in selection.parquet (docs/select.md), with their types.
+DECISION_COLUMNS = {"n_state": pl.Int64, "p_best": pl.Float64, "p_not_worse": pl.Float64,
+                    "equivalent": pl.Boolean, "excess_lo": pl.Float64,
+                    "excess_median": pl.Float64, "excess_hi": pl.Float64,
+                    "verdict": pl.String}
 
-    motors_active: segment -> motor programs counted active (default: navigation in approach,
-    push and traverse, arm elsewhere), so eligibility is known to the tests.
-    """
-    tables = sorted((run_dir / C.FEATURES_DIR).glob("*.parquet"))
-    frames = [pl.read_parquet(p) for p in tables]
-    ranges = {k: tuple(v) for k, v in json.loads(
-        pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
-    active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
-                               else ("arm",) for s in C.SEGMENTS}
-    rows, fits, trends = [], [], []
+
+def _decide(seg_rows: list[dict], cfg: SelectConfig, criterion: str, n_folds: int) -> None:
+    """select's decision columns on one segment's rows, without a bootstrap (these fixtures
+    have two folds): ranked by select's own `rank_segment`; the equivalent set is the best
+    space and its near-ties, `selected` its most compact member (fewest state variables, then
+    fewest effective degrees of freedom), the verdict `undecided` below five folds."""
+    rank_segment(seg_rows, cfg, criterion)
+    eligible = [r for r in seg_rows if r["eligible"] and r["rank"] is not None]
+    for r in seg_rows:
+        r.update(p_best=math.nan, p_not_worse=math.nan, excess_lo=math.nan,
+                 excess_median=math.nan, excess_hi=math.nan, selected=False,
+                 equivalent=bool(r["rank"] == 1 or (r["eligible"] and r["near_tie"])),
+                 verdict=None)
+    if not eligible:
+        return
+    members = [r for r in eligible if r["equivalent"]]
+    min(members, key=lambda r: (r["n_state"], r["edf_value"], r["rank"]))["selected"] = True
+    verdict = ("undecided" if n_folds < 5 or (len(eligible) >= 3
+                                             and len(members) > len(eligible) / 2)
+               else "clear" if len(members) == 1 else "equivalent")
+    for r in seg_rows:
+        r["verdict"] = verdict
+
+
+def _fit_rows(parts_of: dict[str, list[pl.DataFrame]], ranges: dict, active: dict,
+              cfg: SelectConfig, criterion: str, fits: list | None = None,
+              trends: list | None = None) -> list[dict]:
+    """The selection rows of every segment of C.SEGMENTS over the demonstrations' rows
+    `parts_of[segment]`; the fits and trends go to `fits` and `trends` when given."""
+    rows = []
     for k, seg in enumerate(C.SEGMENTS):
-        parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
-        parts = [p for p in parts if p.height]
+        parts = parts_of[seg]
+        seg_rows = []
         for name, (sensors, motor) in SPACES.items():
             cols = sensors + LEVELS[motor]
             basis = Basis.rbf(cols, ranges, n_rbf=N_RBF)
@@ -86,39 +110,91 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
             resid = float(((phi @ w_pi - acts) ** 2).sum())
             resid_v = float(((phi @ w_v - ret) ** 2).sum())
             n = len(ret)
-            rows.append({"segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
-                         "n_basis": basis.n_basis, "n_demos": len(parts), "n_samples": n,
-                         "e_value": e, "e_policy": resid,
-                         "bic": n * np.log(max(e + ret @ ret, 1e-12) / n)
-                         + basis.n_basis * np.log(n),
-                         "heldout": e * 1.1, "rss_value": resid_v, "eligible": motor in active[seg],
-                         **{f"win_rate_{c}": float("nan") for c in CRITERION_COLUMNS},
-                         "flags": []})
-            fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
-            longest = max(p.height for p in parts)
-            for step in range(longest):
-                pre = [(ph[: step + 1], rt[: step + 1]) for ph, rt in zip(phis, rets)]
-                trends.append({"segment": seg, "abstraction": name, "step": step,
-                               "error": _error(np.vstack([a for a, _ in pre]),
-                                               np.concatenate([b for _, b in pre])),
-                               "n_samples": sum(len(b) for _, b in pre)})
-    # Ranked by select's own rule (the numbers are this module's, the decision select's), so
-    # the report is tested on exactly the decision columns select writes.
+            rank_a = int(np.linalg.matrix_rank(phi))
+            seg_rows.append({
+                "segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
+                "n_basis": basis.n_basis, "n_state": len(cols), "n_demos": len(parts),
+                "n_samples": n, "e_value": e, "e_policy": resid,
+                "bic": n * np.log(max(e + ret @ ret, 1e-12) / n) + basis.n_basis * np.log(n),
+                "heldout": e * 1.1, "rss_value": resid_v, "eligible": motor in active[seg],
+                # the effective degrees of freedom of a least-squares fit: its rank
+                "edf_value": float(rank_a), "rank_A": rank_a,
+                "singular": rank_a < basis.n_basis,
+                **{f"win_rate_{c}": float("nan") for c in CRITERION_COLUMNS},
+                "flags": []})
+            if fits is not None:
+                fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
+            if trends is not None:
+                longest = max(p.height for p in parts)
+                for step in range(longest):
+                    pre = [(ph[: step + 1], rt[: step + 1]) for ph, rt in zip(phis, rets)]
+                    trends.append({"segment": seg, "abstraction": name, "step": step,
+                                   "error": _error(np.vstack([a for a, _ in pre]),
+                                                   np.concatenate([b for _, b in pre])),
+                                   "n_samples": sum(len(b) for _, b in pre)})
+        # Ranked by select's own rule (the numbers are this module's, the decision select's),
+        # so the report is tested on exactly the decision columns select writes.
+        _decide(seg_rows, cfg, criterion, len(parts))
+        rows += seg_rows
+    return rows
+
+
+def write_selection(run_dir: Path, *, criterion: str = "paper",
+                    motors_active: dict[str, tuple[str, ...]] | None = None) -> pl.DataFrame:
+    """Fit every space of SPACES in every segment of the run's tables; write RUN/selection/:
+    selection.parquet, fits, trends, selection.json (with its verdicts) and curve.parquet (the
+    decision on the first demonstration, then on all).
+
+    motors_active: segment -> motor programs counted active (default: navigation in approach,
+    push and traverse, arm elsewhere), so eligibility is known to the tests.
+    """
+    tables = sorted((run_dir / C.FEATURES_DIR).glob("*.parquet"))
+    frames = [pl.read_parquet(p) for p in tables]
+    ranges = {k: tuple(v) for k, v in json.loads(
+        pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
+    active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
+                               else ("arm",) for s in C.SEGMENTS}
     cfg = SelectConfig(criterion=criterion, bootstrap_draws=0)
+    parts_of = {}
     for seg in C.SEGMENTS:
-        rank_segment([r for r in rows if r["segment"] == seg], cfg, criterion)
+        parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
+        parts_of[seg] = [p for p in parts if p.height]
+    fits, trends = [], []
+    rows = _fit_rows(parts_of, ranges, active, cfg, criterion, fits, trends)
+    curve = []
+    for k in range(1, len(frames) + 1):
+        rung = rows if k == len(frames) else _fit_rows(
+            {s: p[:k] for s, p in parts_of.items()}, ranges, active, cfg, criterion)
+        for seg in C.SEGMENTS:
+            seg_rows = [r for r in rung if r["segment"] == seg]
+            size = sum(r["equivalent"] for r in seg_rows)
+            curve += [{"segment": seg, "segment_index": r["segment_index"], "n_folds": k,
+                       "n_demos": k, "abstraction": r["abstraction"], "eligible": r["eligible"],
+                       "p_best": r["p_best"], "equivalent": r["equivalent"],
+                       "selected": r["selected"], "verdict": r["verdict"], "set_size": size}
+                      for r in seg_rows]
     for r in rows:
         r["flags"] = ",".join(r["flags"])
     table = selection_frame(rows)
+    table = table.with_columns(pl.Series(c, [r[c] for r in rows], dtype=t)
+                               for c, t in DECISION_COLUMNS.items() if c not in table.columns)
     out = run_dir / C.SELECTION_DIR
     out.mkdir(parents=True, exist_ok=True)
     pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
     fits_frame(fits).write_parquet(out / FITS_FILE)
+    pl.DataFrame(curve).write_parquet(out / CURVE_FILE)
     chosen = {r["segment"]: r["abstraction"] for r in table.iter_rows(named=True)
               if r["selected"]}
+    verdicts = {seg: {"verdict": next(r["verdict"] for r in rows if r["segment"] == seg),
+                      "equivalent": [r["abstraction"] for r in rows
+                                     if r["segment"] == seg and r["equivalent"]],
+                      "selected": chosen.get(seg), "n_demos": len(parts_of[seg]),
+                      "n_folds": len(frames), "more_demos": None}
+                for seg in C.SEGMENTS}
     # keys sorted, as select writes it (fsutil.write_json_atomic): not in skill order
-    (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion,
-                                                "files": [p.name for p in tables]},
-                                               sort_keys=True))
+    (out / SUMMARY_FILE).write_text(json.dumps({
+        "chosen": chosen, "verdicts": verdicts, "criterion": criterion,
+        "n_demos": len(frames), "heldout_folds": len(frames),
+        "config": {"bootstrap_draws": 0}, "files": [p.name for p in tables]}, sort_keys=True))
     table.write_parquet(out / SELECTION_FILE)
     return table
