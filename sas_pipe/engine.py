@@ -146,8 +146,12 @@ def progress_bar(n: int, label: str, enabled: bool, steps: bool = False):
     `steps` names the step under way: `bar.update(0, "figures")`."""
     if not (enabled and n):
         return _NullBar()
+    if not steps:
+        return click.progressbar(length=n, label=label, file=sys.stderr, show_pos=True,
+                                 show_eta=True)
+    # update_min_steps=0: a step's name shows when it starts (`update(0, name)`)
     return click.progressbar(length=n, label=label, file=sys.stderr, show_pos=True,
-                             show_eta=True, item_show_func=(lambda s: s) if steps else None)
+                             show_eta=True, item_show_func=lambda s: s, update_min_steps=0)
 
 
 
