@@ -142,7 +142,7 @@ class Run:
     def report(self, cfg=None):
         from sas_pipe.report.stage import report
 
-        return report(self.path, cfg)
+        return report(self.path, cfg, progress=self.engine.progress)
 
     def evaluate(self, cfg=None, **kwargs: Any):
         from sas_pipe.evaluate.stage import evaluate

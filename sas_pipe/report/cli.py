@@ -32,7 +32,7 @@ def command(run_dir: str, cfg: ReportConfig, force: bool, out: Output) -> None:
     from sas_pipe.report.stage import report
 
     open_viewer = cfg.spawn and has_display()
-    result = report(run_dir, cfg.replace(spawn=open_viewer), force=force)
+    result = report(run_dir, cfg.replace(spawn=open_viewer), force=force, progress=out.progress)
     if result.up_to_date:
         out.summary(f"report: up to date ({result.recording.parent})")
     if cfg.spawn and not open_viewer:

@@ -1,13 +1,19 @@
 """Static PNG figures of the report's plots (matplotlib, Agg: no display needed).
 
-trends_<k>_<segment>.png: (a) the value error after every sample of the segment for every
-eligible space, (b) the last samples, the lowest-error spaces only (the paper's Figs. 4 to 6).
-segments.png (report with segments="auto"): every demonstration's recorded segment boundaries
-against the ones `sas-pipe segment` detected.
+heldout_<segment>.png: the decision. Every eligible space's excess of the deciding criterion
+(held-out value error by default) over the best space's, with its bootstrap interval; the
+equivalent set shaded, the chosen space red.
+learning_curve.png: per segment, the equivalent set's size and the selected space against the
+number of demonstrations used (select's curve.parquet).
+trends_<k>_<segment>.png: (a) every eligible space's in-sample e_value after every sample of
+the segment, minus the lowest at that sample, (b) the last samples, the lowest-error spaces
+only (the paper's Figs. 4 to 6).
 policy_<k>_<segment>.png: the demonstrated action (thick) against the fitted policy's output, one
 panel per action column of the chosen space (the paper's Figs. 7 and 8, which plot changes in
 torque): with select's default motor programs the actions are a.<program>.*, the change of
 each command level per control step; with `--actions absolute`, the levels m.<program>.*.
+segments.png (report with segments="auto"): every demonstration's recorded segment boundaries
+against the ones `sas-pipe segment` detected.
 """
 
 from __future__ import annotations
@@ -18,15 +24,31 @@ import matplotlib
 
 matplotlib.use("Agg")  # before pyplot: figures are files, never windows
 
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import matplotlib.lines
+import matplotlib.patches
 import matplotlib.pyplot as plt
+import matplotlib.ticker
+import matplotlib.transforms
 import numpy as np
 
 from sas_pipe.constants import ACTION_PREFIX
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.boundaries import DemoBoundaries
-from sas_pipe.report.model import PolicyTrace, ReportContent, Trend, with_excess
+from sas_pipe.report.model import (
+    LearningCurve,
+    PolicyTrace,
+    ReportContent,
+    SegmentSummary,
+    Trend,
+    with_excess,
+)
 
 BOUNDARIES_FILE = "segments.png"   # detected against recorded boundaries (segments="auto")
+CURVE_FILE = "learning_curve.png"  # the decision on growing subsets of the demonstrations
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
 CHOSEN_COLOUR = "#e62828"
@@ -66,55 +88,233 @@ def trend_figure(segment: str, trends: list[Trend], n_demos: int, path: Path) ->
     return _save(trend_plot(segment, trends, n_demos), path)
 
 
+def _trend_label(t: Trend) -> str:
+    return f"{t.abstraction} (chosen)" if t.chosen else t.abstraction
+
+
 def trend_plot(segment: str, trends: list[Trend], n_demos: int):
-    """The trend figure (a matplotlib Figure with two axes, (a) and (b))."""
+    """The trend figure (a matplotlib Figure with two axes, (a) and (b), and one legend for
+    both, beside them).
+
+    Both panels plot each eligible space's in-sample e_value minus the lowest eligible e_value
+    at that sample: the errors themselves share an offset of about minus the sum of squared
+    returns (some -1e8, with a cliff at the segment's last sample, where the +1000 reward
+    comes in), under which their differences, the ranking, are invisible."""
     if any(t.excess is None for t in trends):
         trends = with_excess(trends)
     shown = [t for t in trends if t.eligible] or trends
-    chosen = [t for t in shown if t.chosen]
     others = [t for t in shown if not t.chosen]
     fig, (ax_all, ax_tail) = plt.subplots(1, 2, figsize=(13.5, 4.8), layout="constrained",
                                           gridspec_kw={"width_ratios": [3, 2]})
 
-    def colour(t: Trend):
-        return OTHER_COLOURS[others.index(t) % len(OTHER_COLOURS)]
+    def style(t: Trend) -> dict:
+        if t.chosen:
+            return {"lw": 3.2, "color": CHOSEN_COLOUR, "zorder": 5}
+        return {"lw": 1.1, "color": OTHER_COLOURS[others.index(t) % len(OTHER_COLOURS)]}
 
-    for t in others:
-        ax_all.plot(t.step, t.error, lw=1.0, color=colour(t), label=t.abstraction)
-    for t in chosen:
-        ax_all.plot(t.step, t.error, lw=3.2, color=CHOSEN_COLOUR, label=f"{t.abstraction} (chosen)",
-                    zorder=5)
-    # The segment's last step adds its +1000 reward, which moves every error by orders of
-    # magnitude; a symmetric log axis keeps the steps before it readable.
-    ax_all.set_yscale("symlog", linthresh=1.0)
-    ax_all.set_title(f"(a) {segment}: value error after each sample (symmetric log axis)")
+    for t in [*others, *(t for t in shown if t.chosen)]:
+        ax_all.plot(t.step, t.excess, label=_trend_label(t), **style(t))
+    # The excess spans from 0 (the lowest) to about 1e5 squared return units on 20
+    # demonstrations: a symmetric log axis (linear below 10) keeps both the close rivals and
+    # the far ones readable. A small range stays linear.
+    top = max((float(np.nanmax(t.excess)) for t in shown if np.isfinite(t.excess).any()),
+              default=0.0)
+    if top > 1000.0:
+        ax_all.set_yscale("symlog", linthresh=10.0)
+    ax_all.set_ylim(bottom=0)
+    ax_all.set_title(f"(a) {segment}: in-sample e_value over the lowest at each sample",
+                     fontsize=10)
     ax_all.set_xlabel("sample in segment")
-    ax_all.set_ylabel(f"value error e_value (summed over {n_demos} demo{'s' * (n_demos != 1)})")
+    ax_all.set_ylabel(f"e_value minus the lowest (squared return units,\n"
+                      f"summed over {n_demos} demo{'s' * (n_demos != 1)}"
+                      f"{'; symmetric log axis' if top > 1000.0 else ''})")
     ax_all.grid(alpha=0.3)
-    ax_all.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
 
     # (b) the paper's Fig. 4b: the last samples, the spaces lowest at the segment's end (and
-    # always the chosen one). The errors share a large negative offset (the dropped R^2 term),
-    # so this panel plots each one's excess over the lowest eligible error at that step.
+    # always the chosen one), on a linear axis.
     def last(t: Trend) -> float:
         f = t.error[np.isfinite(t.error)]
         return float(f[-1]) if f.size else np.inf
 
     best = sorted(shown, key=last)[:TAIL_SHOWN]
-    best += [t for t in chosen if t not in best]
+    best += [t for t in shown if t.chosen and t not in best]
     n_max = max((int(t.step.max()) + 1 for t in shown if len(t.step)), default=0)
     start = max(0, n_max - TAIL_SAMPLES)
     for t in sorted(best, key=last):
-        style = ({"lw": 3.2, "color": CHOSEN_COLOUR, "zorder": 5} if t.chosen
-                 else {"lw": 1.2, "color": colour(t)})
         keep = t.step >= start
-        ax_tail.plot(t.step[keep], t.excess[keep],
-                     label=f"{t.abstraction}{' (chosen)' if t.chosen else ''}", **style)
-    ax_tail.set_title(f"(b) last {n_max - start} samples, {len(best)} lowest at the end")
+        ax_tail.plot(t.step[keep], t.excess[keep], label=_trend_label(t), **style(t))
+    ax_tail.set_title(f"(b) last {n_max - start} samples, the {len(best)} lowest at the end",
+                      fontsize=10)
     ax_tail.set_xlabel("sample in segment")
-    ax_tail.set_ylabel("e_value minus the lowest e_value at that sample")
+    ax_tail.set_ylabel("e_value minus the lowest (squared return units)")
     ax_tail.grid(alpha=0.3)
-    ax_tail.legend(fontsize=7, loc="best")
+    handles, labels = ax_all.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper", fontsize=7, frameon=False,
+               title="eligible spaces", title_fontsize=8)
+    fig.suptitle(f"{segment}: the paper's criterion, in-sample, per sample (the choice is made "
+                 "on held-out error: see heldout_" + _file_part(segment) + ".png)", fontsize=10)
+    return fig
+
+
+# --- the decision: held-out error over the best, with its bootstrap interval -------------------
+EQUIVALENT_COLOUR = "#1f4e8c"
+OUT_COLOUR = "#9a9a9a"
+SET_SHADE = "#dbe8f6"
+
+
+def _linthresh(values: np.ndarray, members: np.ndarray) -> float | None:
+    """The symmetric log axis' linear range (in %) so that the equivalent set's intervals are
+    drawn linearly, or None when a linear axis shows every value well."""
+    finite = np.abs(values[np.isfinite(values)])
+    if not finite.size:
+        return None
+    inner = np.abs(members[np.isfinite(members)])
+    lin = max(1.0, float(inner.max()) * 1.5 if inner.size else 1.0)
+    lin = float(10 ** math.ceil(math.log10(lin)))   # a round number: 1, 10, 100 %
+    return lin if float(finite.max()) > 4 * lin else None
+
+
+def heldout_figure(summary: SegmentSummary, deciding: str, path: Path,
+                   n_draws: int | None = None) -> Path:
+    """Save the decision of one segment (`heldout_plot`)."""
+    return _save(heldout_plot(summary, deciding, n_draws), path)
+
+
+def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = None):
+    """Every eligible space's excess of the deciding criterion over the best space's, in %:
+    the bootstrap's median (dot) and 5%-95% interval (bar) of the paired relative excess, a
+    zero line, the equivalent set shaded, the chosen space red. Best first, top down."""
+    spaces = sorted(summary.spaces, key=lambda x: (
+        x.excess[1] if math.isfinite(x.excess[1]) else x.excess_full, x.rank or 0))
+    n = len(spaces)
+    booted = any(math.isfinite(x.excess[1]) for x in spaces)
+    fig, ax = plt.subplots(figsize=(9.5, 1.6 + 0.36 * max(n, 2)), layout="constrained")
+    y = np.arange(n)[::-1]
+    lo = np.array([100 * x.excess[0] for x in spaces])
+    mid = np.array([100 * (x.excess[1] if booted else x.excess_full) for x in spaces])
+    hi = np.array([100 * x.excess[2] for x in spaces])
+    for yi, x in zip(y, spaces):
+        if x.equivalent:
+            ax.axhspan(yi - 0.5, yi + 0.5, color=SET_SHADE, zorder=0, lw=0)
+    colours = [CHOSEN_COLOUR if x.selected else EQUIVALENT_COLOUR if x.equivalent
+               else OUT_COLOUR for x in spaces]
+    for yi, l, m, h, c, x in zip(y, lo, mid, hi, colours, spaces):
+        if np.isfinite(l) and np.isfinite(h):
+            ax.plot([l, h], [yi, yi], color=c, lw=3.0 if x.selected else 2.0,
+                    solid_capstyle="butt", zorder=3)
+        ax.plot([m], [yi], "o", color=c, ms=8 if x.selected else 6, zorder=4,
+                mec="white", mew=0.8)
+    ax.axvline(0.0, color="black", lw=1.0, zorder=2)
+    lin = _linthresh(np.concatenate([lo, mid, hi]),
+                     np.concatenate([lo, mid, hi])[np.tile([x.equivalent for x in spaces], 3)])
+    if lin is not None:
+        ax.set_xscale("symlog", linthresh=lin, linscale=1.5)
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
+        lambda v, _: f"{v:+,.4g}%" if v else "0"))
+    ax.set_yticks(y)
+    labels = []
+    for x in spaces:
+        tag = " (chosen)" if x.selected else ""
+        tag += " (best score)" if x.abstraction == summary.best and not x.selected else ""
+        vars_ = f", {x.n_state} vars" if x.n_state is not None else ""
+        labels.append(f"{x.abstraction}{tag}{vars_}")
+    ax.set_yticklabels(labels, fontsize=8)
+    for label, x in zip(ax.get_yticklabels(), spaces):
+        if x.selected:
+            label.set_color(CHOSEN_COLOUR)
+            label.set_fontweight("bold")
+    ax.set_ylim(-0.6, n - 0.4)
+    # p_best beside each row, outside the data (axes x in [0, 1], data y)
+    trans = matplotlib.transforms.blended_transform_factory(ax.transAxes, ax.transData)
+    ax.text(1.01, n - 0.45, "p_best", transform=trans, fontsize=8, va="bottom",
+            fontweight="bold")
+    for yi, x in zip(y, spaces):
+        ax.text(1.01, yi, f"{100 * x.p_best:.0f}%" if math.isfinite(x.p_best) else "n/a",
+                transform=trans, fontsize=8, va="center")
+    crit = {"heldout": "held-out value error", "e_value": "in-sample e_value",
+            "bic": "BIC"}.get(deciding, deciding)
+    best = summary.space(summary.best)
+    ax.set_xlabel(f"{crit}: excess over the best space, (score - best) / |best| (%)"
+                  + ("" if lin is None else f"; linear within ±{lin:g}%, log beyond"))
+    ax.grid(axis="x", alpha=0.3)
+    how = (f"median and 5%-95% interval over {n_draws or 'the'} bootstrap resamples of the "
+           f"{summary.n_folds or summary.n_demos} folds" if booted
+           else "no bootstrap: the full data's excess only")
+    unit = " squared return units" if deciding in ("heldout", "e_value") else ""
+    ax.set_title(f"{summary.segment}: {summary.verdict}, chosen {summary.chosen}; best score "
+                 f"{summary.best} ({_sig(best.score if best else math.nan)}{unit})\n{how}",
+                 fontsize=10)
+    handles = [
+        matplotlib.patches.Patch(color=SET_SHADE, label="equivalent set"),
+        matplotlib.lines.Line2D([], [], color=CHOSEN_COLOUR, lw=3, marker="o",
+                                label="chosen (most compact in the set)"),
+        matplotlib.lines.Line2D([], [], color=EQUIVALENT_COLOUR, lw=2, marker="o",
+                                label="in the set"),
+        matplotlib.lines.Line2D([], [], color=OUT_COLOUR, lw=2, marker="o",
+                                label="not in the set"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
+    return fig
+
+
+def _sig(x: float) -> str:
+    return f"{x:.4g}" if math.isfinite(x) else "n/a"
+
+
+# --- the learning curve: the decision on growing subsets of the demonstrations ----------------
+def curve_figure(curves: list[LearningCurve], path: Path) -> Path:
+    """Save the learning curve of every segment (`curve_plot`)."""
+    return _save(curve_plot(curves), path)
+
+
+def curve_plot(curves: list[LearningCurve]):
+    """One panel per segment: the equivalent set's size against the demonstrations used (the
+    eligible spaces dashed), each rung labelled with the space it selected; red where that is
+    the final choice, grey where it is another."""
+    n = len(curves)
+    cols = min(3, max(n, 1))
+    rows = math.ceil(max(n, 1) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.3 * rows + 0.6),
+                             layout="constrained", squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    for ax, c in zip(axes.ravel(), curves):
+        final = c.selected[-1] if c.selected else None
+        ax.plot(c.n_demos, c.n_eligible, ls="--", color=OUT_COLOUR, lw=1.0)
+        ax.plot(c.n_demos, c.set_size, color=EQUIVALENT_COLOUR, lw=1.5, zorder=2)
+        same = np.array([s == final and s is not None for s in c.selected])
+        ax.scatter(c.n_demos[same], c.set_size[same], color=CHOSEN_COLOUR, s=40, zorder=3)
+        ax.scatter(c.n_demos[~same], c.set_size[~same], facecolor="white",
+                   edgecolor=OUT_COLOUR, s=40, zorder=3, linewidths=1.5)
+        for xd, ys, name in zip(c.n_demos, c.set_size, c.selected):
+            ax.annotate(name or "none", (xd, ys), xytext=(0, 7), textcoords="offset points",
+                        fontsize=6.5, ha="center", rotation=20,
+                        color=CHOSEN_COLOUR if name == final and name else "#505050")
+        ax.set_xscale("log")
+        ax.set_xticks(c.n_demos)
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        top = int(max(c.n_eligible.max(initial=1), c.set_size.max(initial=1)))
+        ax.set_ylim(0, top + 1.5)
+        ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        ax.set_xlim(c.n_demos.min() / 1.25, c.n_demos.max() * 1.25)
+        ax.set_title(f"{c.segment}: {c.verdict[-1] or 'none eligible'}, {final or 'none'}",
+                     fontsize=9)
+        ax.set_xlabel("demonstrations used")
+        ax.set_ylabel("spaces in the equivalent set")
+        ax.grid(alpha=0.3)
+    handles = [
+        matplotlib.lines.Line2D([], [], color=EQUIVALENT_COLOUR, lw=1.5,
+                                label="equivalent set's size"),
+        matplotlib.lines.Line2D([], [], color=OUT_COLOUR, ls="--", label="eligible spaces"),
+        matplotlib.lines.Line2D([], [], color=CHOSEN_COLOUR, marker="o", ls="",
+                                label="selects the final choice"),
+        matplotlib.lines.Line2D([], [], color=OUT_COLOUR, marker="o", ls="", mfc="white",
+                                label="selects another space (named)"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
+    fig.suptitle("The decision on the first demonstrations: where the answer stops changing",
+                 fontsize=10)
     return fig
 
 
@@ -133,33 +333,70 @@ def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
         ax.plot(tr.t_s, tr.fitted, lw=1.4, color=CHOSEN_COLOUR, label="policy fit")
         ax.set_ylabel(f"{tr.variable}\n({unit_of(tr.variable)})", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, loc="best")
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside upper right", ncols=2,
+               fontsize=8, frameon=False)
     axes[-1, 0].set_xlabel(f"simulation time (s), demonstration {demo_id}")
     fig.suptitle(f"{segment}: sample and policy fit in the chosen space {traces[0].abstraction}")
     return fig
 
 
-def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int,
-                  boundaries: list[DemoBoundaries] | None = None) -> list[Path]:
-    """All figures of the report into `out_dir`; returns their paths in segment order (then
-    segments.png, when `boundaries` are given: report with segments="auto")."""
-    out_dir = Path(out_dir)
-    paths = []
+@dataclass(frozen=True)
+class FigureJob:
+    """One figure to draw: its file name, the segment it belongs to (None: the run's), and its
+    drawing into a directory (returns the file's path there)."""
+
+    name: str
+    segment: str | None
+    draw: Callable[[Path], Path]
+
+
+def figure_jobs(content: ReportContent, n_demos: int,
+                boundaries: list[DemoBoundaries] | None = None,
+                n_draws: int | None = None) -> list[FigureJob]:
+    """Every figure of the report, not drawn yet: per segment (in skill order) the decision
+    (heldout_<segment>.png, where a space is eligible), the trends and the policy fit; then
+    learning_curve.png (when select made a learning curve) and segments.png (`boundaries`:
+    report with segments="auto"). n_draws: the bootstrap's resamples (for the titles)."""
+    jobs = []
     for k, seg in enumerate(content.segments, start=1):
+        summary = content.summary_of(seg)
+        if summary is not None and summary.spaces:
+            name = f"heldout_{_file_part(seg)}.png"
+            jobs.append(FigureJob(name, seg, lambda d, s=summary, n=name: heldout_figure(
+                s, content.deciding, d / n, n_draws)))
         trends = content.trends_of(seg)
         if trends:
-            paths.append(trend_figure(seg, trends, n_demos,
-                                      out_dir / f"trends_{k}_{_file_part(seg)}.png"))
+            name = f"trends_{k}_{_file_part(seg)}.png"
+            jobs.append(FigureJob(name, seg, lambda d, t=trends, s=seg, n=name: trend_figure(
+                s, t, n_demos, d / n)))
         traces = content.policies_of(seg)
         if traces:
-            paths.append(policy_figure(seg, traces, content.demo_id,
-                                       out_dir / f"policy_{k}_{_file_part(seg)}.png"))
+            name = f"policy_{k}_{_file_part(seg)}.png"
+            jobs.append(FigureJob(name, seg, lambda d, t=traces, s=seg, n=name: policy_figure(
+                s, t, content.demo_id, d / n)))
+    if content.curves:
+        jobs.append(FigureJob(CURVE_FILE, None,
+                              lambda d: curve_figure(content.curves, d / CURVE_FILE)))
+    if boundaries:
+        jobs.append(FigureJob(BOUNDARIES_FILE, None, lambda d: boundaries_figure(
+            boundaries, d / BOUNDARIES_FILE, content.demo_id)))
+    return jobs
+
+
+def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int,
+                  boundaries: list[DemoBoundaries] | None = None, n_draws: int | None = None,
+                  done: Callable[[Path], None] = lambda path: None) -> list[Path]:
+    """Draw every figure of `figure_jobs` into `out_dir`; `done(path)` after each (progress).
+    Returns their paths, in the jobs' order."""
+    out_dir = Path(out_dir)
+    paths = []
+    for job in figure_jobs(content, n_demos, boundaries, n_draws):
+        paths.append(job.draw(out_dir))
+        done(paths[-1])
     # A figure of an earlier report that this one did not redraw (a segment no longer in the
     # selection) would pass for a current one: remove it.
-    if boundaries:
-        paths.append(boundaries_figure(boundaries, out_dir / BOUNDARIES_FILE, content.demo_id))
     for old in [*out_dir.glob("trends_*.png"), *out_dir.glob("policy_*.png"),
-                out_dir / BOUNDARIES_FILE]:
+                *out_dir.glob("heldout_*.png"), out_dir / CURVE_FILE, out_dir / BOUNDARIES_FILE]:
         if old not in paths:
             old.unlink(missing_ok=True)
     return paths

@@ -22,6 +22,7 @@ from sas_pipe.artifacts.segments import SEGMENTS_PATH, check_selection_segments,
 from sas_pipe.artifacts.segments import apply as apply_segments
 from sas_pipe.artifacts.selection import fitted_tables, load_summary
 from sas_pipe.digests import code_digest_of, file_digest
+from sas_pipe.engine import progress_bar
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import (
     TMP_PREFIX,
@@ -32,7 +33,7 @@ from sas_pipe.fsutil import (
     write_bytes_atomic,
 )
 from sas_pipe.programs.library import load_library
-from sas_pipe.report.assemble import assemble
+from sas_pipe.report.assemble import assemble, with_summary
 from sas_pipe.report.boundaries import read_boundaries
 from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
@@ -40,6 +41,7 @@ from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, 
 from sas_pipe.report.inputs import find_inputs
 from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
+from sas_pipe.report.selection import CURVE_FILE as SELECTION_CURVE_FILE
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
 
@@ -111,7 +113,8 @@ def report_inputs(run_dir: Path, log_path: Path, features_path: Path,
     selection's (selection.json holds their digests, and check_selection_current compares)."""
     files = {"log": log_path, "features": features_path,
              **{f"{C.SELECTION_DIR}/{n}": run_dir / C.SELECTION_DIR / n
-                for n in (S.SELECTION_FILE, S.TRENDS_FILE, S.FITS_FILE, S.SUMMARY_FILE)},
+                for n in (S.SELECTION_FILE, S.TRENDS_FILE, S.FITS_FILE, S.SUMMARY_FILE,
+                          SELECTION_CURVE_FILE)},
              **{f"{EVALUATE_DIR}/{n}": run_dir / EVALUATE_DIR / n
                 for n in (EVALUATION_FILE, CRITERIA_FILE, PATHS_FILE)},
              f"{REFINE_DIR}/{CURVES_FILE}": run_dir / REFINE_DIR / CURVES_FILE}
@@ -160,12 +163,13 @@ def up_to_date(run_dir: Path, cfg: ReportConfig, demo_id: str,
 
 @locks_run("report")
 def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
-           force: bool = False) -> ReportResult:
+           force: bool = False, progress: bool = False) -> ReportResult:
     """Write the Rerun recording, the PNG figures and summary.md for one demonstration.
 
     A report made from the same inputs (`report_inputs`, by content), with the same settings
     and the same code (`code_digest`) is up to date: nothing is written (`force`: make it
-    again anyway)."""
+    again anyway). `progress`: draw the project's progress bar on stderr (the CLI's, unless
+    -q or not a terminal)."""
     cfg = cfg or ReportConfig()
 
     clock = time.perf_counter()
@@ -205,40 +209,54 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
     content = assemble(features, sel, demo_id=inputs.demo_id, run_dir=str(run_dir),
                        blob_camera=blob_camera)
     lap("assemble")
-    # Boxes: the blob program's detector on every frame of both cameras (the table holds only
-    # centroids and sizes, and a centroid is not a box's centre once a blob is clipped by the
-    # image edge or foreshortened). Points: the table's centroids, on the camera it read.
-    boxes, centroids = {}, {}
-    bindings = blob_bindings(features.frame.columns)
-    for side, cam in demo.cameras.items():
-        if bindings:
-            boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
-                                         f"{inputs.log_path} ({side} camera)")
-        if side == blob_camera:
-            centroids[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
-                                         cam.height_px or C.CAMERA_HEIGHT_PX)
-    lap("blobs")
-    rollouts = read_rollouts(run_dir)
-    curves = read_curves(run_dir)
-    # The recording, the figures and the summary are one report: they are built in a temp
-    # directory that replaces report/ whole, so a failed report keeps the previous one, and a
-    # report without figures leaves none of an earlier report's behind.
-    with atomic_directory(final_dir) as out_dir:
-        recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content, centroids,
-                                  rollouts, curves, shown)
-        lap("recording")
-        figure_names = []
-        if cfg.figures:
-            from sas_pipe.report.figures import write_figures  # matplotlib: only for figures
+    jobs = []
+    if cfg.figures:
+        from sas_pipe.report.figures import figure_jobs  # matplotlib: only for figures
 
-            n_demos = max((s.n_demos for s in content.summaries), default=0)
-            figure_names = [p.name for p in write_figures(content, out_dir / FIGURES_DIR,
-                                                          n_demos, boundaries)]
-        lap("figures")
-        write_bytes_atomic(out_dir / SUMMARY_FILE,
-                           (content.summary_markdown + summary_section(run_dir)).encode())
+        n_demos = max((s.n_demos for s in content.summaries), default=0)
+        n_draws = (sel.info.get("config") or {}).get("bootstrap_draws")
+        jobs = figure_jobs(content, n_demos, boundaries, n_draws)
+    # The figures take most of a report's time (about 1 s each): the bar counts them.
+    with progress_bar(2 + len(jobs), "report", progress, steps=True) as bar:
+        bar.update(0, "blob detection")
+        # Boxes: the blob program's detector on every frame of both cameras (the table holds
+        # only centroids and sizes, and a centroid is not a box's centre once a blob is clipped
+        # by the image edge or foreshortened). Points: the table's centroids, on its camera.
+        boxes, centroids = {}, {}
+        bindings = blob_bindings(features.frame.columns)
+        for side, cam in demo.cameras.items():
+            if bindings:
+                boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
+                                             f"{inputs.log_path} ({side} camera)")
+            if side == blob_camera:
+                centroids[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
+                                             cam.height_px or C.CAMERA_HEIGHT_PX)
+        bar.update(1, "figures" if jobs else "recording")
+        lap("blobs")
+        rollouts = read_rollouts(run_dir)
+        curves = read_curves(run_dir)
+        # The recording, the figures and the summary are one report: they are built in a temp
+        # directory that replaces report/ whole, so a failed report keeps the previous one,
+        # and a report without figures leaves none of an earlier report's behind.
+        with atomic_directory(final_dir) as out_dir:
+            figure_names = []
+            for i, job in enumerate(jobs):
+                job.draw(out_dir / FIGURES_DIR)
+                figure_names.append(f"{FIGURES_DIR}/{job.name}")
+                bar.update(1, "figures" if i + 1 < len(jobs) else "recording")
+            lap("figures")
+            links: dict[str | None, list[str]] = {}
+            for job, name in zip(jobs, figure_names):
+                links.setdefault(job.segment, []).append(name)
+            content = with_summary(content, sel, str(run_dir), links)
+            recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content,
+                                      centroids, rollouts, curves, shown)
+            write_bytes_atomic(out_dir / SUMMARY_FILE,
+                               (content.summary_markdown + summary_section(run_dir)).encode())
+            bar.update(1, "done")
+            lap("recording")
     rrd, summary = final_dir / RECORDING_FILE, final_dir / SUMMARY_FILE
-    figures = [final_dir / FIGURES_DIR / name for name in figure_names]
+    figures = [final_dir / name for name in figure_names]
     update_manifest(run_dir, "report", {"config": asdict(cfg), "demo_id": inputs.demo_id,
                                         "files": [str(p.relative_to(run_dir)) for p in
                                                   [rrd, summary, *figures]],

@@ -81,7 +81,7 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
         say(line)
     if sel.up_to_date:
         say(f"select: up to date ({sel.out_dir})")
-    rep = report(run_dir, ReportConfig())
+    rep = report(run_dir, ReportConfig(), progress=engine.progress)
     result.recording = rep.recording
     if rep.up_to_date:
         say(f"report: up to date ({rep.recording.parent})")

@@ -111,3 +111,35 @@ def test_segments_auto_on_a_recorded_selection_is_one_line_and_writes_nothing(ru
     result = _run(run_copy, "--segments", "auto")
     _one_line_error(result, "made on the recorded segments", "--segments recorded")
     assert not (run_copy / C.REPORT_DIR).exists()
+
+
+def test_a_selection_from_before_the_learning_curve_says_run_select_again(run_copy):
+    (run_copy / C.SELECTION_DIR / "curve.parquet").unlink()
+    _one_line_error(_run(run_copy), "curve.parquet", "sas-pipe select")
+    assert not (run_copy / C.REPORT_DIR).exists()
+
+
+def test_report_shows_progress_on_a_terminal(run_copy, monkeypatch):
+    """The bar the engine's batches draw: on a terminal it names each step and counts the
+    figures; -q or a pipe draws none."""
+    import io
+
+    from sas_pipe.report.config import ReportConfig
+    from sas_pipe.report.stage import report
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    err = Terminal()
+    monkeypatch.setattr("sys.stderr", err)
+    result = report(run_copy, ReportConfig(), progress=True)
+    shown = err.getvalue()
+    n = len(result.figures) + 2
+    assert "report" in shown and f"{n}/{n}" in shown
+    for step in ("blob detection", "figures", "recording"):
+        assert step in shown
+    quiet = Terminal()
+    monkeypatch.setattr("sys.stderr", quiet)
+    report(run_copy, ReportConfig(), progress=False, force=True)
+    assert quiet.getvalue() == ""

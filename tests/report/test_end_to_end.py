@@ -64,13 +64,13 @@ def test_summary_names_selects_choice(real_run):
     md = result.summary.read_text()
     for seg, name in chosen(run_dir).items():
         row = next(line for line in md.splitlines() if line.startswith(f"| {seg} | "))
-        assert row.split(" | ")[1] == (name or "none")
+        assert row.split(" | ")[2] == (name or "none")
 
 
 def test_summary_agrees_with_selection_on_every_segment(real_run):
-    """Each segment's summary is select's decision: selection.json's choice, and the
-    selection table's runner-up (rank 2), margin, margin_rel, near-ties and per-criterion
-    winners (rank 1), read, not recomputed."""
+    """Each segment's summary is select's decision: selection.json's choice, verdict and
+    equivalent set, and the selection table's best (rank 1), eligible spaces and
+    per-criterion winners (rank 1), read, not recomputed."""
     from sas_pipe.artifacts.selection import load_selection, load_summary
     from sas_pipe.report.selection import load_selection_outputs
     from sas_pipe.report.summary import summarise
@@ -79,27 +79,25 @@ def test_summary_agrees_with_selection_on_every_segment(real_run):
     sel = load_selection_outputs(run_dir)
     table, summary = load_selection(run_dir), load_summary(run_dir)
     segments = list(dict.fromkeys(table["segment"].to_list()))
-    got = {s.segment: s for s in summarise(sel.table, segments, sel.deciding)}
-    assert set(got) == set(summary["chosen"]) == set(segments)
-    with_runner = 0
+    got = {s.segment: s for s in summarise(sel.table, segments, sel.deciding,
+                                           summary["verdicts"])}
+    assert set(got) == set(summary["chosen"]) == set(summary["verdicts"]) == set(segments)
     for seg in segments:
         s, rows = got[seg], table.filter(pl.col("segment") == seg)
-        assert s.chosen == summary["chosen"][seg]
-        by_rank = {r["rank"]: r for r in rows.iter_rows(named=True) if r["rank"] is not None}
-        assert s.runner_up == (by_rank[2]["abstraction"] if 2 in by_rank else None)
+        verdict = summary["verdicts"][seg]
+        assert s.chosen == summary["chosen"][seg] == verdict["selected"]
+        assert s.verdict == verdict["verdict"]
+        assert set(s.equivalent) == set(verdict["equivalent"])
+        eligible = rows.filter(pl.col("eligible")).sort("rank")
+        assert [x.abstraction for x in s.spaces] == eligible["abstraction"].to_list()
+        assert s.best == (eligible["abstraction"][0] if eligible.height else None)
         if s.chosen is None:
             continue
-        best = by_rank[1]
-        assert s.error == best["score"] == best[sel.deciding]
-        np.testing.assert_equal([s.margin, s.relative_margin], [best["margin"],
-                                                               best["margin_rel"]])
-        assert set(s.near_ties) == {r["abstraction"] for r in rows.iter_rows(named=True)
-                                    if r["near_tie"] and not r["selected"]}
         for crit, col in (("paper", "e_value"), ("bic", "bic"), ("heldout", "heldout")):
             first = rows.filter(pl.col(f"rank_{crit}") == 1)["abstraction"].to_list()
             assert s.winners[col] == (first[0] if first else None)
-        with_runner += s.runner_up is not None
-    assert with_runner > 0     # the margins compared are real ones, not all NaN
+        best = s.space(s.best)
+        assert best.score == best.criteria[sel.deciding]
 
 
 def test_every_trend_of_select_is_in_the_recording(real_run):

@@ -1,15 +1,24 @@
-"""The PNG figures: one trend and one policy figure per segment, real images, labelled axes,
-legends, and the chosen space marked."""
+"""The PNG figures: the decision, the trends and the policy fit per segment and the learning
+curve; real images, labelled axes, legends off the data, and the chosen space marked."""
 
 from __future__ import annotations
 
 import cv2
+import matplotlib.colors
 import matplotlib.pyplot as plt
 import numpy as np
+import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.report.figures import CHOSEN_COLOUR, policy_plot, trend_plot
-from sas_pipe.report.model import PolicyTrace, Trend
+from sas_pipe.report.figures import (
+    CHOSEN_COLOUR,
+    SET_SHADE,
+    curve_plot,
+    heldout_plot,
+    policy_plot,
+    trend_plot,
+)
+from sas_pipe.report.model import LearningCurve, PolicyTrace, SegmentSummary, SpaceScore, Trend
 
 
 def _red_mask(img_bgr):
@@ -18,24 +27,30 @@ def _red_mask(img_bgr):
     return (np.abs(img_bgr.astype(np.int16) - target).max(axis=2) < 12)
 
 
-def test_one_trend_and_one_policy_figure_per_segment(reported_run):
+def test_every_figure_of_every_segment_is_written(reported_run):
+    """Per segment (skill order) the decision, the trends and the policy fit; then the
+    learning curve; every file a real PNG."""
     figures = reported_run[1].figures
-    names = sorted(p.name for p in figures)
-    expect = sorted([f"trends_{k}_{s}.png" for k, s in enumerate(C.SEGMENTS, 1)]
-                    + [f"policy_{k}_{s}.png" for k, s in enumerate(C.SEGMENTS, 1)])
-    assert names == expect
+    expect = [name for k, s in enumerate(C.SEGMENTS, 1)
+              for name in (f"heldout_{s}.png", f"trends_{k}_{s}.png", f"policy_{k}_{s}.png")]
+    assert [p.name for p in figures] == [*expect, "learning_curve.png"]
     for p in figures:
+        assert p.stat().st_size > 10_000, p
         img = cv2.imread(str(p))
-        assert img is not None and img.shape[0] > 300 and img.shape[1] > 500, p
+        assert img is not None and img.shape[0] > 250 and img.shape[1] > 500, p
 
 
-def test_the_chosen_space_is_drawn_in_both_trend_panels(reported_run):
-    for p in reported_run[1].figures:
-        if p.name.startswith("trends_"):
-            red = _red_mask(cv2.imread(str(p)))
-            w = red.shape[1]
-            assert red[:, : w // 2].sum() > 200, p  # panel (a)
-            assert red[:, w // 2:].sum() > 200, p  # panel (b)
+def _pixels(fig):
+    """The figure as a BGR image, and a function giving an axes' pixel box in it."""
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    h = rgba.shape[0]
+
+    def box(ax):
+        b = ax.get_window_extent()
+        return slice(int(h - b.y1), int(h - b.y0)), slice(int(b.x0), int(b.x1))
+
+    return rgba[:, :, 2::-1].copy(), box
 
 
 def _trend(name, err, chosen=False, eligible=True):
@@ -44,20 +59,107 @@ def _trend(name, err, chosen=False, eligible=True):
                  chosen, eligible)
 
 
-def test_trend_plot_labels_legend_and_tail():
-    trends = [_trend("Door", [-1, -5, -9, -12], chosen=True), _trend("Wrist", [-1, -2, -3, -4]),
-              _trend("Idle", [-50, -60, -70, -80], eligible=False)]
-    fig = trend_plot("approach", trends, 3)
+TRENDS = [_trend("Door", [-1, -5, -9, -12], chosen=True), _trend("Wrist", [-1, -2, -3, -4]),
+          _trend("Idle", [-50, -60, -70, -80], eligible=False)]
+
+
+def test_the_chosen_space_is_drawn_in_both_trend_panels():
+    fig = trend_plot("approach", TRENDS, 3)
+    img, box = _pixels(fig)
+    for ax in fig.axes[:2]:
+        assert _red_mask(img[box(ax)]).sum() > 100, ax.get_title()
+    plt.close(fig)
+
+
+def test_trend_plot_shows_the_excess_over_the_lowest_with_the_legend_off_the_data():
+    fig = trend_plot("approach", TRENDS, 3)
     ax_a, ax_b = fig.axes[:2]
     assert ax_a.get_xlabel() == "sample in segment"
     assert "summed over 3 demos" in ax_a.get_ylabel()
-    legend = [t.get_text() for t in ax_a.get_legend().get_texts()]
-    assert legend == ["Wrist", "Door (chosen)"]  # an ineligible space is not a candidate
-    lines = {ln.get_label(): ln for ln in ax_b.get_lines()}
-    # (b): the excess over the lowest error at each step: the chosen (lowest) one is 0
-    np.testing.assert_allclose(lines["Door (chosen)"].get_ydata(), 0.0)
-    np.testing.assert_allclose(lines["Wrist"].get_ydata(), [0, 3, 6, 8])
-    assert lines["Door (chosen)"].get_linewidth() > lines["Wrist"].get_linewidth()
+    # one legend, the figure's, outside both panels; an ineligible space is not a candidate
+    assert ax_a.get_legend() is None and ax_b.get_legend() is None
+    legend = fig.legends[0]
+    assert [t.get_text() for t in legend.get_texts()] == ["Wrist", "Door (chosen)"]
+    fig.canvas.draw()
+    where = legend.get_window_extent()
+    for ax in (ax_a, ax_b):
+        assert not where.overlaps(ax.get_window_extent())
+    # both panels: the excess over the lowest error at each step (the chosen, lowest, is 0):
+    # no offset of the raw errors, no cliff
+    for ax in (ax_a, ax_b):
+        lines = {ln.get_label(): ln for ln in ax.get_lines()}
+        np.testing.assert_allclose(lines["Door (chosen)"].get_ydata(), 0.0)
+        np.testing.assert_allclose(lines["Wrist"].get_ydata(), [0, 3, 6, 8])
+        assert lines["Door (chosen)"].get_linewidth() > lines["Wrist"].get_linewidth()
+    assert ax_a.get_yscale() == "linear"    # a small range: linear
+    big = [_trend("Door", [-1, -5e5, -9e5], chosen=True), _trend("Wrist", [-1, -2, -3])]
+    fig2 = trend_plot("approach", big, 3)
+    assert fig2.axes[0].get_yscale() == "symlog" and "log axis" in fig2.axes[0].get_ylabel()
+    plt.close(fig)
+    plt.close(fig2)
+
+
+def _space(name, excess, *, equivalent, selected=False, p_best=0.0, n_state=4, rank=1):
+    return SpaceScore(name, "arm", n_state, 5.0, 100.0 * (1 + excess[1]), rank, p_best,
+                      1.0 if equivalent else 0.0, excess, excess[1], equivalent, selected,
+                      {}, None, None)
+
+
+SUMMARY = SegmentSummary(
+    "grasp", "equivalent", "Small", "arm", "Best",
+    spaces=(_space("Best", (0.0, 0.0, 0.0), equivalent=True, p_best=0.6, n_state=8),
+            _space("Small", (-0.02, 0.03, 0.08), equivalent=True, selected=True, p_best=0.3,
+                   rank=2),
+            _space("Worse", (0.2, 0.4, 0.6), equivalent=False, p_best=0.1, rank=3)),
+    ineligible=("Idle",), n_demos=20, n_folds=20)
+
+
+def test_heldout_plot_draws_each_interval_the_set_and_the_choice():
+    fig = heldout_plot(SUMMARY, "heldout", 200)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    # best first, top down; the chosen and the best named; ineligible spaces not drawn
+    assert labels == ["Best (best score), 8 vars", "Small (chosen), 4 vars", "Worse, 4 vars"]
+    ys = dict(zip(labels, ax.get_yticks()))
+    bars = {float(ln.get_ydata()[0]): ln for ln in ax.get_lines()
+            if len(ln.get_xdata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]}
+    small = bars[ys["Small (chosen), 4 vars"]]
+    np.testing.assert_allclose(small.get_xdata(), [-2.0, 8.0])   # 5%..95%, in percent
+    assert matplotlib.colors.to_hex(small.get_color()) == CHOSEN_COLOUR
+    np.testing.assert_allclose(bars[ys["Worse, 4 vars"]].get_xdata(), [20.0, 60.0])
+    dots = {float(ln.get_ydata()[0]): float(ln.get_xdata()[0]) for ln in ax.get_lines()
+            if ln.get_marker() == "o"}
+    assert dots[ys["Small (chosen), 4 vars"]] == pytest.approx(3.0)   # the median
+    assert any(ln.get_xdata()[0] == 0 and ln.get_xdata()[1] == 0 for ln in ax.get_lines())
+    # the equivalent set shaded: one band per member, behind its row
+    bands = [p for p in ax.patches if matplotlib.colors.to_hex(p.get_facecolor()) == SET_SHADE]
+    assert len(bands) == 2
+    assert "200 bootstrap resamples" in ax.get_title() and "chosen Small" in ax.get_title()
+    assert "excess over the best" in ax.get_xlabel()
+    # p_best beside each row, outside the data
+    texts = [t.get_text() for t in ax.texts]
+    assert texts == ["p_best", "60%", "30%", "10%"]
+    fig.canvas.draw()
+    assert not fig.legends[0].get_window_extent().overlaps(ax.get_window_extent())
+    plt.close(fig)
+
+
+def test_curve_plot_one_panel_per_segment_with_the_selected_space():
+    curves = [LearningCurve("approach", np.array([3, 5, 10]), np.array([3, 5, 10]),
+                            np.array([4, 2, 1]), np.array([9, 9, 9]), ("A", "B", "B"),
+                            ("undecided", "equivalent", "clear")),
+              LearningCurve("grasp", np.array([3, 5, 10]), np.array([3, 5, 10]),
+                            np.array([3, 3, 3]), np.array([5, 5, 5]), ("C", "C", "C"),
+                            ("undecided", "undecided", "undecided"))]
+    fig = curve_plot(curves)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in shown] == ["approach: clear, B", "grasp: undecided, C"]
+    ax = shown[0]
+    sizes = next(ln for ln in ax.get_lines() if ln.get_linestyle() == "-")
+    np.testing.assert_array_equal(sizes.get_xdata(), [3, 5, 10])
+    np.testing.assert_array_equal(sizes.get_ydata(), [4, 2, 1])
+    assert [t.get_text() for t in ax.texts] == ["A", "B", "B"]
+    assert ax.get_xlabel() == "demonstrations used"
     plt.close(fig)
 
 
@@ -71,8 +173,11 @@ def test_policy_plot_one_panel_per_variable():
         "a.arm.q0\n(rad/s per step)", "a.arm.gripper\n(m per step)", "m.arm.gripper\n(m)",
         "a.navigation.speed\n(m/s per step)"]
     assert "demo_0000" in fig.axes[-1].get_xlabel()
-    assert [x.get_text() for x in fig.axes[0].get_legend().get_texts()] == [
+    assert [x.get_text() for x in fig.legends[0].get_texts()] == [
         "demonstrated (sample)", "policy fit"]
+    fig.canvas.draw()
+    assert not any(fig.legends[0].get_window_extent().overlaps(ax.get_window_extent())
+                   for ax in fig.axes)
     np.testing.assert_allclose(fig.axes[1].get_lines()[1].get_ydata(), t + 0.1)
     plt.close(fig)
 
