@@ -77,6 +77,10 @@ def test_chosen_and_info_list_the_segments_in_skill_order(unreported_run):  # no
     listed = [line.split(":")[0].strip() for line in out.output.splitlines()
               if line.startswith("  ") and line.split(":")[0].strip() in C.SEGMENTS]
     assert listed == list(C.SEGMENTS)
+    # each with select's verdict, and the equivalent set when it holds several spaces
+    for seg, v in summary["verdicts"].items():
+        members = f": {', '.join(v['equivalent'])}" if len(v["equivalent"]) > 1 else ""
+        assert f"  {seg}: {chosen[seg]} ({v['verdict']}{members})" in out.output
 
 
 def test_skill_order_puts_phases_with_their_segment_and_follows_the_index():
