@@ -46,6 +46,7 @@ from sas_pipe.report.model import (
     Trend,
     with_excess,
 )
+from sas_pipe.report.summary import sig
 
 BOUNDARIES_FILE = "segments.png"   # detected against recorded boundaries (segments="auto")
 CURVE_FILE = "learning_curve.png"  # the decision on growing subsets of the demonstrations
@@ -162,16 +163,17 @@ OUT_COLOUR = "#9a9a9a"
 SET_SHADE = "#dbe8f6"
 
 
-def _linthresh(values: np.ndarray, members: np.ndarray) -> float | None:
-    """The symmetric log axis' linear range (in %) so that the equivalent set's intervals are
-    drawn linearly, or None when a linear axis shows every value well."""
-    finite = np.abs(values[np.isfinite(values)])
-    if not finite.size:
-        return None
-    inner = np.abs(members[np.isfinite(members)])
-    lin = max(1.0, float(inner.max()) * 1.5 if inner.size else 1.0)
-    lin = float(10 ** math.ceil(math.log10(lin)))   # a round number: 1, 10, 100 %
-    return lin if float(finite.max()) > 4 * lin else None
+# Above this ratio of the largest to the smallest score ratio drawn, the decision's axis is
+# logarithmic in score / best's (an outlier at +30,000% would squash every other interval).
+LOG_SPAN = 4.0
+
+
+def _percent(ratio: float, _pos=None) -> str:
+    """A tick at `ratio` = score / best's, labelled as the excess over the best in %."""
+    x = 100.0 * (ratio - 1.0)
+    if abs(x) < 1e-9:
+        return "0"
+    return f"{x:+,.0f}%" if abs(x) >= 10 else f"{x:+.3g}%"
 
 
 def heldout_figure(summary: SegmentSummary, deciding: str, path: Path,
@@ -181,18 +183,22 @@ def heldout_figure(summary: SegmentSummary, deciding: str, path: Path,
 
 
 def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = None):
-    """Every eligible space's excess of the deciding criterion over the best space's, in %:
-    the bootstrap's median (dot) and 5%-95% interval (bar) of the paired relative excess, a
-    zero line, the equivalent set shaded, the chosen space red. Best first, top down."""
-    spaces = sorted(summary.spaces, key=lambda x: (
-        x.excess[1] if math.isfinite(x.excess[1]) else x.excess_full, x.rank or 0))
+    """Every eligible space's excess of the deciding criterion over the best space's: the
+    bootstrap's median (dot) and 5%-95% interval (bar) of the paired relative excess, a zero
+    line, the equivalent set shaded, the chosen space red; in select's rank order, top down.
+
+    The axis is the score's ratio to the best's, 1 + excess, so a relative excess of +100%
+    and one of -50% lie equally far from the best's line; it is logarithmic where the ratios
+    span more than LOG_SPAN (held-out errors are positive, so every ratio is), and labelled as
+    the excess in %."""
+    spaces = sorted(summary.spaces, key=lambda x: (x.rank is None, x.rank or 0))
     n = len(spaces)
     booted = any(math.isfinite(x.excess[1]) for x in spaces)
     fig, ax = plt.subplots(figsize=(9.5, 1.6 + 0.36 * max(n, 2)), layout="constrained")
     y = np.arange(n)[::-1]
-    lo = np.array([100 * x.excess[0] for x in spaces])
-    mid = np.array([100 * (x.excess[1] if booted else x.excess_full) for x in spaces])
-    hi = np.array([100 * x.excess[2] for x in spaces])
+    lo = np.array([1.0 + x.excess[0] for x in spaces])
+    mid = np.array([1.0 + (x.excess[1] if booted else x.excess_full) for x in spaces])
+    hi = np.array([1.0 + x.excess[2] for x in spaces])
     for yi, x in zip(y, spaces):
         if x.equivalent:
             ax.axhspan(yi - 0.5, yi + 0.5, color=SET_SHADE, zorder=0, lw=0)
@@ -204,13 +210,18 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
                     solid_capstyle="butt", zorder=3)
         ax.plot([m], [yi], "o", color=c, ms=8 if x.selected else 6, zorder=4,
                 mec="white", mew=0.8)
-    ax.axvline(0.0, color="black", lw=1.0, zorder=2)
-    lin = _linthresh(np.concatenate([lo, mid, hi]),
-                     np.concatenate([lo, mid, hi])[np.tile([x.equivalent for x in spaces], 3)])
-    if lin is not None:
-        ax.set_xscale("symlog", linthresh=lin, linscale=1.5)
-    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
-        lambda v, _: f"{v:+,.4g}%" if v else "0"))
+    ax.axvline(1.0, color="black", lw=1.0, zorder=2)
+    drawn = np.concatenate([lo, mid, hi])
+    drawn = drawn[np.isfinite(drawn)]
+    logarithmic = bool(drawn.size and drawn.min() > 0
+                       and drawn.max() / drawn.min() > LOG_SPAN)
+    if logarithmic:
+        ax.set_xscale("log")
+        span = drawn.max() / drawn.min()   # fewer ticks a decade over many decades
+        subs = (1.0, 2.0, 5.0) if span <= 50 else (1.0, 3.0) if span <= 5000 else (1.0,)
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=subs))
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_percent))
     ax.set_yticks(y)
     labels = []
     for x in spaces:
@@ -234,15 +245,15 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     crit = {"heldout": "held-out value error", "e_value": "in-sample e_value",
             "bic": "BIC"}.get(deciding, deciding)
     best = summary.space(summary.best)
-    ax.set_xlabel(f"{crit}: excess over the best space, (score - best) / |best| (%)"
-                  + ("" if lin is None else f"; linear within ±{lin:g}%, log beyond"))
+    ax.set_xlabel(f"{crit}: excess over the best space, (score - best) / |best|"
+                  + (" (log axis of score / best)" if logarithmic else ""))
     ax.grid(axis="x", alpha=0.3)
     how = (f"median and 5%-95% interval over {n_draws or 'the'} bootstrap resamples of the "
            f"{summary.n_folds or summary.n_demos} folds" if booted
            else "no bootstrap: the full data's excess only")
     unit = " squared return units" if deciding in ("heldout", "e_value") else ""
     ax.set_title(f"{summary.segment}: {summary.verdict}, chosen {summary.chosen}; best score "
-                 f"{summary.best} ({_sig(best.score if best else math.nan)}{unit})\n{how}",
+                 f"{summary.best} ({sig(best.score if best else math.nan)}{unit})\n{how}",
                  fontsize=10)
     handles = [
         matplotlib.patches.Patch(color=SET_SHADE, label="equivalent set"),
@@ -255,10 +266,6 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     ]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=8, frameon=False)
     return fig
-
-
-def _sig(x: float) -> str:
-    return f"{x:.4g}" if math.isfinite(x) else "n/a"
 
 
 # --- the learning curve: the decision on growing subsets of the demonstrations ----------------
@@ -292,7 +299,8 @@ def curve_plot(curves: list[LearningCurve]):
                         color=CHOSEN_COLOUR if name == final and name else "#505050")
         ax.set_xscale("log")
         ax.set_xticks(c.n_demos)
-        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.set_xticklabels([f"{d}\n{f} folds" for d, f in zip(c.n_demos, c.n_folds)],
+                           fontsize=8)
         ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         top = int(max(c.n_eligible.max(initial=1), c.set_size.max(initial=1)))
         ax.set_ylim(0, top + 1.5)
@@ -333,7 +341,7 @@ def policy_plot(segment: str, traces: list[PolicyTrace], demo_id: str):
         ax.plot(tr.t_s, tr.fitted, lw=1.4, color=CHOSEN_COLOUR, label="policy fit")
         ax.set_ylabel(f"{tr.variable}\n({unit_of(tr.variable)})", fontsize=8)
         ax.grid(alpha=0.3)
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside upper right", ncols=2,
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncols=2,
                fontsize=8, frameon=False)
     axes[-1, 0].set_xlabel(f"simulation time (s), demonstration {demo_id}")
     fig.suptitle(f"{segment}: sample and policy fit in the chosen space {traces[0].abstraction}")

@@ -3,6 +3,8 @@ curve; real images, labelled axes, legends off the data, and the chosen space ma
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import matplotlib.colors
 import matplotlib.pyplot as plt
@@ -123,14 +125,19 @@ def test_heldout_plot_draws_each_interval_the_set_and_the_choice():
     ys = dict(zip(labels, ax.get_yticks()))
     bars = {float(ln.get_ydata()[0]): ln for ln in ax.get_lines()
             if len(ln.get_xdata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]}
+    # drawn as score / best's = 1 + excess: the 5%..95% interval, the median, the best's line
     small = bars[ys["Small (chosen), 4 vars"]]
-    np.testing.assert_allclose(small.get_xdata(), [-2.0, 8.0])   # 5%..95%, in percent
+    np.testing.assert_allclose(small.get_xdata(), [0.98, 1.08])
     assert matplotlib.colors.to_hex(small.get_color()) == CHOSEN_COLOUR
-    np.testing.assert_allclose(bars[ys["Worse, 4 vars"]].get_xdata(), [20.0, 60.0])
+    np.testing.assert_allclose(bars[ys["Worse, 4 vars"]].get_xdata(), [1.2, 1.6])
     dots = {float(ln.get_ydata()[0]): float(ln.get_xdata()[0]) for ln in ax.get_lines()
             if ln.get_marker() == "o"}
-    assert dots[ys["Small (chosen), 4 vars"]] == pytest.approx(3.0)   # the median
-    assert any(ln.get_xdata()[0] == 0 and ln.get_xdata()[1] == 0 for ln in ax.get_lines())
+    assert dots[ys["Small (chosen), 4 vars"]] == pytest.approx(1.03)
+    assert any(ln.get_xdata()[0] == 1 and ln.get_xdata()[1] == 1 for ln in ax.get_lines())
+    assert ax.get_xscale() == "linear"   # ratios within LOG_SPAN
+    fig.canvas.draw()
+    ticks = {t.get_text() for t in ax.get_xticklabels()}
+    assert "0" in ticks and any(t.endswith("%") for t in ticks)
     # the equivalent set shaded: one band per member, behind its row
     bands = [p for p in ax.patches if matplotlib.colors.to_hex(p.get_facecolor()) == SET_SHADE]
     assert len(bands) == 2
@@ -139,8 +146,17 @@ def test_heldout_plot_draws_each_interval_the_set_and_the_choice():
     # p_best beside each row, outside the data
     texts = [t.get_text() for t in ax.texts]
     assert texts == ["p_best", "60%", "30%", "10%"]
-    fig.canvas.draw()
     assert not fig.legends[0].get_window_extent().overlaps(ax.get_window_extent())
+    plt.close(fig)
+
+
+def test_heldout_plot_is_logarithmic_when_an_outlier_would_squash_the_set():
+    far = _space("Far", (50.0, 140.0, 340.0), equivalent=False, rank=4)
+    fig = heldout_plot(replace(SUMMARY, spaces=(*SUMMARY.spaces, far)), "heldout", 200)
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and "log axis" in ax.get_xlabel()
+    fig.canvas.draw()
+    assert "+900%" in {t.get_text() for t in ax.get_xticklabels()}   # score 10 x the best's
     plt.close(fig)
 
 
