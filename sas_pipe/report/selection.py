@@ -13,9 +13,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as outputs
-from sas_pipe.errors import InputFileError, RunDirError
+from sas_pipe.errors import InputFileError
 from sas_pipe.model.config import CRITERIA, CRITERION_COLUMNS
 
 # (segment, abstraction, feature rows of that segment) -> (motor columns, fitted (n, k))
@@ -47,21 +46,6 @@ class SelectionOutputs:
     curve: pl.DataFrame = field(default_factory=pl.DataFrame)
 
 
-CURVE_FILE = "curve.parquet"
-
-
-def load_curve(run_dir: Path) -> pl.DataFrame:
-    """selection/curve.parquet (a one-line error naming select when it is absent or damaged)."""
-    path = outputs.selection_dir(run_dir) / CURVE_FILE
-    if not path.is_file():
-        raise RunDirError(run_dir, f"no {C.SELECTION_DIR}/{CURVE_FILE} (a selection from "
-                          "before the learning curve)", f"run `sas-pipe select {run_dir}` again")
-    try:
-        return pl.read_parquet(path)
-    except (pl.exceptions.PolarsError, OSError) as exc:
-        raise InputFileError(path, f"unreadable ({exc}); run `sas-pipe select` again") from None
-
-
 def check_columns(frame: pl.DataFrame, needed: tuple[str, ...], path: Path) -> None:
     missing = [c for c in needed if c not in frame.columns]
     if missing:
@@ -79,8 +63,8 @@ def load_selection_outputs(run_dir: str | Path) -> SelectionOutputs:
     check_columns(trends, TREND_COLUMNS, sel_dir / outputs.TRENDS_FILE)
     fits = outputs.load_fits(run_dir)
     deciding = CRITERION_COLUMNS[str(table["criterion"][0])] if table.height else "heldout"
-    curve = load_curve(run_dir)
-    check_columns(curve, CURVE_COLUMNS if curve.height else (), sel_dir / CURVE_FILE)
+    curve = outputs.load_curve(run_dir)
+    check_columns(curve, CURVE_COLUMNS if curve.height else (), sel_dir / outputs.CURVE_FILE)
 
     def policy_outputs(segment: str, abstraction: str, rows: pl.DataFrame
                        ) -> tuple[list[str], np.ndarray]:

@@ -41,7 +41,6 @@ from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, 
 from sas_pipe.report.inputs import find_inputs
 from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
-from sas_pipe.report.selection import CURVE_FILE as SELECTION_CURVE_FILE
 from sas_pipe.report.selection import load_selection_outputs
 from sas_pipe.runlock import locks_run
 
@@ -114,7 +113,7 @@ def report_inputs(run_dir: Path, log_path: Path, features_path: Path,
     files = {"log": log_path, "features": features_path,
              **{f"{C.SELECTION_DIR}/{n}": run_dir / C.SELECTION_DIR / n
                 for n in (S.SELECTION_FILE, S.TRENDS_FILE, S.FITS_FILE, S.SUMMARY_FILE,
-                          SELECTION_CURVE_FILE)},
+                          S.CURVE_FILE)},
              **{f"{EVALUATE_DIR}/{n}": run_dir / EVALUATE_DIR / n
                 for n in (EVALUATION_FILE, CRITERIA_FILE, PATHS_FILE)},
              f"{REFINE_DIR}/{CURVES_FILE}": run_dir / REFINE_DIR / CURVES_FILE}

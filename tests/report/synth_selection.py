@@ -1,16 +1,17 @@
 """A small selection in select's output layout (docs/select.md), computed here from the tables.
 
 Independent of select's fitting on purpose: the report must draw whatever select wrote, so
-these tests fix the numbers themselves; the ranking (rank, margin, near-tie) is select's own
-`rank_segment`, so no second definition of the decision exists to drift. Fits are plain least squares in select's own `Basis`
-(so `load_fits` evaluates them), the error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and
-b = Phi^T R (R the undiscounted return to go), trends are that error on every prefix.
+these tests fix the numbers themselves; the decision (rank, equivalent set, selected, verdict)
+is select's own `decide_segment`, so no second definition of the decision exists to drift.
+Fits are plain least squares in select's own `Basis` (so `load_fits` evaluates them), the
+error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and b = Phi^T R (R the undiscounted
+return to go), trends are that error on every prefix; the learning curve is the same decision
+on the first demonstration, then on both.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.artifacts.selection import (
+    CURVE_FILE,
     FITS_FILE,
     SELECTION_FILE,
     SUMMARY_FILE,
@@ -27,8 +29,8 @@ from sas_pipe.artifacts.selection import (
 )
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.report.selection import CURVE_FILE
-from sas_pipe.select.stage import rank_segment, selection_frame
+from sas_pipe.select.decide import decide_segment
+from sas_pipe.select.stage import selection_frame
 
 # name -> (sensor columns, motor program)
 SPACES: dict[str, tuple[tuple[str, ...], str]] = {
@@ -56,36 +58,6 @@ def _error(phi: np.ndarray, ret: np.ndarray) -> float:
     b = phi.T @ ret
     w = np.linalg.solve(A, b)
     return float(w @ A @ w - 2 * w @ b)
-
-
-# The decision's columns in selection.parquet (docs/select.md), with their types.
-DECISION_COLUMNS = {"n_state": pl.Int64, "p_best": pl.Float64, "p_not_worse": pl.Float64,
-                    "equivalent": pl.Boolean, "excess_lo": pl.Float64,
-                    "excess_median": pl.Float64, "excess_hi": pl.Float64,
-                    "verdict": pl.String}
-
-
-def _decide(seg_rows: list[dict], cfg: SelectConfig, criterion: str, n_folds: int) -> None:
-    """select's decision columns on one segment's rows, without a bootstrap (these fixtures
-    have two folds): ranked by select's own `rank_segment`; the equivalent set is the best
-    space and its near-ties, `selected` its most compact member (fewest state variables, then
-    fewest effective degrees of freedom), the verdict `undecided` below five folds."""
-    rank_segment(seg_rows, cfg, criterion)
-    eligible = [r for r in seg_rows if r["eligible"] and r["rank"] is not None]
-    for r in seg_rows:
-        r.update(p_best=math.nan, p_not_worse=math.nan, excess_lo=math.nan,
-                 excess_median=math.nan, excess_hi=math.nan, selected=False,
-                 equivalent=bool(r["rank"] == 1 or (r["eligible"] and r["near_tie"])),
-                 verdict=None)
-    if not eligible:
-        return
-    members = [r for r in eligible if r["equivalent"]]
-    min(members, key=lambda r: (r["n_state"], r["edf_value"], r["rank"]))["selected"] = True
-    verdict = ("undecided" if n_folds < 5 or (len(eligible) >= 3
-                                             and len(members) > len(eligible) / 2)
-               else "clear" if len(members) == 1 else "equivalent")
-    for r in seg_rows:
-        r["verdict"] = verdict
 
 
 def _fit_rows(parts_of: dict[str, list[pl.DataFrame]], ranges: dict, active: dict,
@@ -132,9 +104,9 @@ def _fit_rows(parts_of: dict[str, list[pl.DataFrame]], ranges: dict, active: dic
                                    "error": _error(np.vstack([a for a, _ in pre]),
                                                    np.concatenate([b for _, b in pre])),
                                    "n_samples": sum(len(b) for _, b in pre)})
-        # Ranked by select's own rule (the numbers are this module's, the decision select's),
+        # Decided by select's own rule (the numbers are this module's, the decision select's),
         # so the report is tested on exactly the decision columns select writes.
-        _decide(seg_rows, cfg, criterion, len(parts))
+        decide_segment(seg_rows, cfg, criterion, None, len(parts))
         rows += seg_rows
     return rows
 
@@ -176,8 +148,6 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     for r in rows:
         r["flags"] = ",".join(r["flags"])
     table = selection_frame(rows)
-    table = table.with_columns(pl.Series(c, [r[c] for r in rows], dtype=t)
-                               for c, t in DECISION_COLUMNS.items() if c not in table.columns)
     out = run_dir / C.SELECTION_DIR
     out.mkdir(parents=True, exist_ok=True)
     pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
