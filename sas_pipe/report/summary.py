@@ -321,7 +321,7 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
     lines = [
         "# sas-pipe: the state space for each skill",
         "",
-        (f"Run `{run_dir}`: {n_demos} demonstration(s)"
+        (f"Run `{run_dir}`: {n_demos} demonstration{'s' * (n_demos != 1)}"
          + (f", {folds} held-out folds" if folds is not None else "")
          + f"; decided by {crit} ({UNITS.get(deciding, '')}, lower is better). The "
          f"recording's timeline shows `{demo_id}`."),
