@@ -166,8 +166,9 @@ def answer_table(summaries: Sequence[SegmentSummary]) -> list[str]:
     return lines
 
 
-def rule_text(deciding: str, n_draws: int | None, alpha: float) -> str:
-    """The choice rule, in words."""
+def rule_text(deciding: str, n_draws: int | None, alpha: float,
+              draws: str | None = None) -> str:
+    """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit)."""
     crit = LABELS.get(deciding, deciding)
     resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
     if deciding == "heldout":
@@ -182,10 +183,14 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float) -> str:
                        "*equivalent set* when its score is within select's near-tie margin of "
                        "the best space's; the space with the best score is always in.")
     else:
-        equivalence = (f"The folds are drawn again with replacement ({resamples}): a space is "
-                       "in the segment's *equivalent set* when its score is at most the best "
-                       f"space's in at least {pct(alpha)} of the resamples (`p_not_worse`); "
-                       "the space with the best score is always in.")
+        how = {"folds": ", each scoring the full fit's held-out error on the folds drawn, "
+                        "paired across spaces",
+               "refit": ", each fit again on the folds drawn and scored on the ones left "
+                        "out"}.get(draws or "", "") if deciding == "heldout" else ""
+        equivalence = (f"The folds are drawn again with replacement ({resamples}{how}): a "
+                       "space is in the segment's *equivalent set* when its score is at most "
+                       f"the best space's in at least {pct(alpha)} of the resamples "
+                       "(`p_not_worse`); the space with the best score is always in.")
     return (f"**How the space is chosen.** {scored} {equivalence} The chosen space is "
             "the most compact member of the set: the fewest state variables, then the fewest "
             "effective degrees of freedom of its value fit, then the highest `p_best` (the "
@@ -332,7 +337,8 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
     for w in warnings(summaries, info):
         lines += [w, ""]
     lines += [rule_text(deciding, config.get("bootstrap_draws"),
-                        float(config.get("equivalence_alpha") or 0.05)), ""]
+                        float(config.get("equivalence_alpha") or 0.05),
+                        config.get("equivalence_draws")), ""]
     lines += [("**Units.** Errors are in squared return units (the return: the discounted sum "
                "of rewards, by default -1 a step and +1000 at the segment's end). The paper's in-sample e_value, "
                "w'Aw - 2 w.b, leaves out the sum of squared returns, so it is large and "

@@ -50,7 +50,8 @@ TABLE = _table([
 ])
 SEGMENTS = ["approach", "grasp", "turn"]
 INFO = {"n_demos": 20, "heldout_folds": 20,
-        "config": {"bootstrap_draws": 200, "equivalence_alpha": 0.05},
+        "config": {"bootstrap_draws": 200, "equivalence_alpha": 0.05,
+                   "equivalence_draws": "folds"},
         "verdicts": {"approach": {"verdict": "equivalent", "n_folds": 20, "more_demos": 45},
                      "grasp": {"verdict": "clear", "n_folds": 20, "more_demos": None}}}
 
@@ -128,6 +129,7 @@ def test_the_rule_is_stated_and_too_few_demonstrations_warned():
     md = _md()
     assert "most compact member of the set: the fewest state variables" in md
     assert "at least 5% of the resamples" in md and "200 bootstrap resamples" in md
+    assert "the full fit's held-out error on the folds drawn" in md
     assert "Warning" not in md
     few = _md(info={**INFO, "n_demos": 3, "heldout_folds": 3})
     assert "**Warning: only 3 demonstrations, 3 held-out folds.**" in few
