@@ -47,7 +47,7 @@ def test_a_failed_report_keeps_the_previous_one(run_copy, monkeypatch):
     def full_disk(*_a, **_k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(figures, "write_figures", full_disk)
+    monkeypatch.setattr(figures, "_save", full_disk)   # every figure is saved through it
     result = _report(run_copy)
     assert result.exit_code != 0
     lines = result.stderr.strip().splitlines()
@@ -63,7 +63,7 @@ def test_a_failed_report_keeps_the_previous_one(run_copy, monkeypatch):
 def test_a_failed_first_report_leaves_no_report_dir(run_copy, monkeypatch):
     from sas_pipe.report import figures
 
-    monkeypatch.setattr(figures, "write_figures",
+    monkeypatch.setattr(figures, "_save",
                         lambda *a, **k: (_ for _ in ()).throw(OSError(13, "Permission denied")))
     assert _report(run_copy).exit_code != 0
     assert not (run_copy / C.REPORT_DIR).exists()
