@@ -346,7 +346,8 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
                "dimensionless. `excess` is relative: (score - best's) / |best's|. "
                "`state vars`: the space's state variables; `edf`: its value fit's effective "
                "degrees of freedom; `fit rank`: the rank of A where it is short of the "
-               "basis functions."), ""]
+               "basis functions the fit was solved in (those its training data reach, "
+               "select's `n_kept`, where select drops the others)."), ""]
     run_wide = list(figures.get(None, ()))
     if run_wide:
         lines += ["**Figures.** " + ", ".join(f"[{f.rsplit('/', 1)[-1]}]({f})"
