@@ -1,10 +1,12 @@
 """A small selection in select's output layout (docs/select.md), computed here from the tables.
 
 Independent of select's fitting on purpose: the report must draw whatever select wrote, so
-these tests fix the numbers themselves; the ranking (rank, margin, near-tie) is select's own
-`decide_segment`, so no second definition of the decision exists to drift. Fits are plain least squares in select's own `Basis`
-(so `load_fits` evaluates them), the error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and
-b = Phi^T R (R the undiscounted return to go), trends are that error on every prefix.
+these tests fix the numbers themselves; the decision (rank, equivalent set, selected, verdict)
+is select's own `decide_segment`, so no second definition of the decision exists to drift.
+Fits are plain least squares in select's own `Basis` (so `load_fits` evaluates them), the
+error is the paper's w^T A w - 2 w.b with A = Phi^T Phi and b = Phi^T R (R the undiscounted
+return to go), trends are that error on every prefix; the learning curve is the same decision
+on the first demonstration, then on both.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.artifacts.selection import (
+    CURVE_FILE,
     FITS_FILE,
     SELECTION_FILE,
     SUMMARY_FILE,
@@ -57,23 +60,15 @@ def _error(phi: np.ndarray, ret: np.ndarray) -> float:
     return float(w @ A @ w - 2 * w @ b)
 
 
-def write_selection(run_dir: Path, *, criterion: str = "paper",
-                    motors_active: dict[str, tuple[str, ...]] | None = None) -> pl.DataFrame:
-    """Fit every space of SPACES in every segment of the run's tables; write RUN/selection/.
-
-    motors_active: segment -> motor programs counted active (default: navigation in approach,
-    push and traverse, arm elsewhere), so eligibility is known to the tests.
-    """
-    tables = sorted((run_dir / C.FEATURES_DIR).glob("*.parquet"))
-    frames = [pl.read_parquet(p) for p in tables]
-    ranges = {k: tuple(v) for k, v in json.loads(
-        pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
-    active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
-                               else ("arm",) for s in C.SEGMENTS}
-    rows, fits, trends = [], [], []
+def _fit_rows(parts_of: dict[str, list[pl.DataFrame]], ranges: dict, active: dict,
+              cfg: SelectConfig, criterion: str, fits: list | None = None,
+              trends: list | None = None) -> list[dict]:
+    """The selection rows of every segment of C.SEGMENTS over the demonstrations' rows
+    `parts_of[segment]`; the fits and trends go to `fits` and `trends` when given."""
+    rows = []
     for k, seg in enumerate(C.SEGMENTS):
-        parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
-        parts = [p for p in parts if p.height]
+        parts = parts_of[seg]
+        seg_rows = []
         for name, (sensors, motor) in SPACES.items():
             cols = sensors + LEVELS[motor]
             basis = Basis.rbf(cols, ranges, n_rbf=N_RBF)
@@ -87,29 +82,69 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
             resid = float(((phi @ w_pi - acts) ** 2).sum())
             resid_v = float(((phi @ w_v - ret) ** 2).sum())
             n = len(ret)
-            rows.append({"segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
-                         "n_basis": basis.n_basis, "n_state": len(cols),
-                         "n_demos": len(parts), "n_samples": n,
-                         "e_value": e, "e_policy": resid,
-                         "bic": n * np.log(max(e + ret @ ret, 1e-12) / n)
-                         + basis.n_basis * np.log(n),
-                         "heldout": e * 1.1, "rss_value": resid_v, "eligible": motor in active[seg],
-                         **{f"win_rate_{c}": float("nan") for c in CRITERION_COLUMNS},
-                         "flags": []})
-            fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
-            longest = max(p.height for p in parts)
-            for step in range(longest):
-                pre = [(ph[: step + 1], rt[: step + 1]) for ph, rt in zip(phis, rets)]
-                trends.append({"segment": seg, "abstraction": name, "step": step,
-                               "error": _error(np.vstack([a for a, _ in pre]),
-                                               np.concatenate([b for _, b in pre])),
-                               "n_samples": sum(len(b) for _, b in pre)})
-    # Ranked by select's own rule (the numbers are this module's, the decision select's), so
-    # the report is tested on exactly the decision columns select writes.
+            rank_a = int(np.linalg.matrix_rank(phi))
+            seg_rows.append({
+                "segment": seg, "segment_index": k, "abstraction": name, "motor": motor,
+                "n_basis": basis.n_basis, "n_state": len(cols), "n_demos": len(parts),
+                "n_samples": n, "e_value": e, "e_policy": resid,
+                "bic": n * np.log(max(e + ret @ ret, 1e-12) / n) + basis.n_basis * np.log(n),
+                "heldout": e * 1.1, "rss_value": resid_v, "eligible": motor in active[seg],
+                # the effective degrees of freedom of a least-squares fit: its rank
+                "edf_value": float(rank_a), "rank_A": rank_a,
+                "singular": rank_a < basis.n_basis,
+                **{f"win_rate_{c}": float("nan") for c in CRITERION_COLUMNS},
+                "flags": []})
+            if fits is not None:
+                fits.append(Fit(seg, name, motor, basis, MOTORS[motor], w_v, w_pi))
+            if trends is not None:
+                longest = max(p.height for p in parts)
+                for step in range(longest):
+                    pre = [(ph[: step + 1], rt[: step + 1]) for ph, rt in zip(phis, rets)]
+                    trends.append({"segment": seg, "abstraction": name, "step": step,
+                                   "error": _error(np.vstack([a for a, _ in pre]),
+                                                   np.concatenate([b for _, b in pre])),
+                                   "n_samples": sum(len(b) for _, b in pre)})
+        # Decided by select's own rule (the numbers are this module's, the decision select's),
+        # so the report is tested on exactly the decision columns select writes.
+        decide_segment(seg_rows, cfg, criterion, None, len(parts))
+        rows += seg_rows
+    return rows
+
+
+def write_selection(run_dir: Path, *, criterion: str = "paper",
+                    motors_active: dict[str, tuple[str, ...]] | None = None) -> pl.DataFrame:
+    """Fit every space of SPACES in every segment of the run's tables; write RUN/selection/:
+    selection.parquet, fits, trends, selection.json (with its verdicts) and curve.parquet (the
+    decision on the first demonstration, then on all).
+
+    motors_active: segment -> motor programs counted active (default: navigation in approach,
+    push and traverse, arm elsewhere), so eligibility is known to the tests.
+    """
+    tables = sorted((run_dir / C.FEATURES_DIR).glob("*.parquet"))
+    frames = [pl.read_parquet(p) for p in tables]
+    ranges = {k: tuple(v) for k, v in json.loads(
+        pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
+    active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
+                               else ("arm",) for s in C.SEGMENTS}
     cfg = SelectConfig(criterion=criterion, bootstrap_draws=0)
+    parts_of = {}
     for seg in C.SEGMENTS:
-        decide_segment([r for r in rows if r["segment"] == seg], cfg, criterion, None,
-                       len(tables))
+        parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
+        parts_of[seg] = [p for p in parts if p.height]
+    fits, trends = [], []
+    rows = _fit_rows(parts_of, ranges, active, cfg, criterion, fits, trends)
+    curve = []
+    for k in range(1, len(frames) + 1):
+        rung = rows if k == len(frames) else _fit_rows(
+            {s: p[:k] for s, p in parts_of.items()}, ranges, active, cfg, criterion)
+        for seg in C.SEGMENTS:
+            seg_rows = [r for r in rung if r["segment"] == seg]
+            size = sum(r["equivalent"] for r in seg_rows)
+            curve += [{"segment": seg, "segment_index": r["segment_index"], "n_folds": k,
+                       "n_demos": k, "abstraction": r["abstraction"], "eligible": r["eligible"],
+                       "p_best": r["p_best"], "equivalent": r["equivalent"],
+                       "selected": r["selected"], "verdict": r["verdict"], "set_size": size}
+                      for r in seg_rows]
     for r in rows:
         r["flags"] = ",".join(r["flags"])
     table = selection_frame(rows)
@@ -117,9 +152,19 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     out.mkdir(parents=True, exist_ok=True)
     pl.DataFrame(trends).write_parquet(out / TRENDS_FILE)
     fits_frame(fits).write_parquet(out / FITS_FILE)
+    pl.DataFrame(curve).write_parquet(out / CURVE_FILE)
     chosen = {r["segment"]: r["abstraction"] for r in table.iter_rows(named=True)
               if r["selected"]}
-    (out / SUMMARY_FILE).write_text(json.dumps({"chosen": chosen, "criterion": criterion,
-                                                "files": [p.name for p in tables]}))
+    verdicts = {seg: {"verdict": next(r["verdict"] for r in rows if r["segment"] == seg),
+                      "equivalent": [r["abstraction"] for r in rows
+                                     if r["segment"] == seg and r["equivalent"]],
+                      "selected": chosen.get(seg), "n_demos": len(parts_of[seg]),
+                      "n_folds": len(frames), "more_demos": None}
+                for seg in C.SEGMENTS}
+    # keys sorted, as select writes it (fsutil.write_json_atomic): not in skill order
+    (out / SUMMARY_FILE).write_text(json.dumps({
+        "chosen": chosen, "verdicts": verdicts, "criterion": criterion,
+        "n_demos": len(frames), "heldout_folds": len(frames),
+        "config": {"bootstrap_draws": 0}, "files": [p.name for p in tables]}, sort_keys=True))
     table.write_parquet(out / SELECTION_FILE)
     return table
