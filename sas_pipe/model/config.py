@@ -141,7 +141,7 @@ class SelectConfig(StageSettings):
         "resamples to separate spaces.")
     learning_curve: bool = setting(
         True, "Decide again on the first 3, 5, 10, ... folds (selection/curve.parquet): where "
-        "the answer stops changing. Costs about one more selection's solves.")
+        "the answer stops changing. Its smaller solves cost little.")
 
     def __post_init__(self) -> None:
         if self.basis not in VALUE_BASES:
