@@ -21,6 +21,7 @@ from sas_pipe.segment.viterbi import (
 from sas_pipe.settings import StageSettings, setting
 
 REWARDS = ("task", "column")
+MOTOR_BASES = ("rbf", "linear")
 MERGE_ON = ("abstraction", "motor")
 
 
@@ -62,6 +63,11 @@ class SegmentConfig(StageSettings):
     constant_precision: float = setting(
         1e-8, "Prior precision of the constant, in units of the inverse noise variance (near "
         "zero: a free offset).")
+    motor_constant_precision: float = setting(
+        1e-8, "Prior precision of the motor regression's constant (--motor-basis linear, "
+        "--motor active), in units of the inverse noise variance: the motor levels lie inside their declared range, so the weights' "
+        "1e-4 (a prior sd of 100 noise sd, at least the range) is enough; the return's "
+        "near-free 1e-8 costs each motor column ~7 nats more per segment.")
     noise_shape: float = setting(
         1.0, "Shape of the inverse-gamma prior of the noise variance (the return's, and the "
         "motor columns').")
@@ -74,6 +80,16 @@ class SegmentConfig(StageSettings):
         "policy", "Motor evidence, the extension: none (CST as published), active (the "
         "segment's program may drive, others idle) or policy (its program's commands "
         "regressed on the model's basis, others idle); docs/segment.md.", choices=MOTOR_MODES)
+    return_weight: float = setting(
+        1.0, "The return's log evidence is counted this many times (1: CST; below 1 a "
+        "tempered likelihood: the return is smooth in time, so its residuals are not "
+        "independent and n samples carry less than n samples' evidence; 0: the motor "
+        "evidence alone); docs/segment.md.")
+    motor_basis: str = setting(
+        "rbf", "The basis the motor levels are regressed on under --motor policy: the "
+        "return's RBF basis (rbf), or the model's state columns, each scaled by its declared "
+        "range, and a constant (linear: one linear law per skill, as a PD controller's); "
+        "docs/segment.md.", choices=MOTOR_BASES)
     motor_variance: str = setting(
         "segment", "The motor columns' noise variance: per segment, integrated out (segment), "
         "or known, --motor-noise-scale, for every column (known) or an idle program's only "
@@ -122,7 +138,8 @@ class SegmentConfig(StageSettings):
         if not self.expected_segment_steps > 1.0:
             raise ConfigError("expected_segment_steps", self.expected_segment_steps,
                               "a number > 1")
-        for name in ("weight_precision", "constant_precision", "noise_shape", "noise_scale",
+        for name in ("weight_precision", "constant_precision", "motor_constant_precision",
+                     "noise_shape", "noise_scale",
                      "motor_noise_scale", "width_spacings", "cutoff_widths"):
             if not getattr(self, name) > 0:
                 raise ConfigError(name, getattr(self, name), "a positive number")
@@ -159,6 +176,15 @@ class SegmentConfig(StageSettings):
                               "a number in (0, 1)")
         if self.motor not in MOTOR_MODES:
             raise ConfigError("motor", self.motor, f"one of {', '.join(MOTOR_MODES)}")
+        if (isinstance(self.return_weight, bool)
+                or not isinstance(self.return_weight, (int, float))
+                or not 0 <= self.return_weight <= 1):
+            raise ConfigError("return_weight", self.return_weight, "a number in [0, 1]")
+        if self.return_weight == 0 and self.motor == "none":
+            raise ConfigError("return_weight", self.return_weight,
+                              "> 0 with motor 'none' (nothing would be explained)")
+        if self.motor_basis not in MOTOR_BASES:
+            raise ConfigError("motor_basis", self.motor_basis, f"one of {', '.join(MOTOR_BASES)}")
         if self.motor_variance not in MOTOR_VARIANCES:
             raise ConfigError("motor_variance", self.motor_variance,
                               f"one of {', '.join(MOTOR_VARIANCES)}")
@@ -170,7 +196,7 @@ class SegmentConfig(StageSettings):
 
     @property
     def motor_prior(self) -> RegressionPrior:
-        return RegressionPrior(self.weight_precision, self.constant_precision,
+        return RegressionPrior(self.weight_precision, self.motor_constant_precision,
                                self.noise_shape, self.motor_noise_scale)
 
     @property
@@ -180,4 +206,4 @@ class SegmentConfig(StageSettings):
                                    self.motor_prior, self.motor, self.motor_variance,
                                    float(self.same_program_penalty),
                                    float(self.driver_penalty), float(self.driver_active_frac),
-                                   self.driver_idle)
+                                   self.driver_idle, float(self.return_weight))

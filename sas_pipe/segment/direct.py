@@ -67,14 +67,24 @@ def stretch_evidence(d: DemoData, R: np.ndarray, start: int, end: int,
         quad = (z * z).sum(axis=0)
         yy = (targets * targets).sum(axis=0)
         resid[q] = np.maximum(yy - quad, 0.0) / n
-        ret[q] = evidence_from_stats(np.float64(logdet), quad[0], yy[0], np.float64(n),
-                                     cfg.return_prior)
+        ret[q] = cfg.return_weight * evidence_from_stats(
+            np.float64(logdet), quad[0], yy[0], np.float64(n), cfg.return_prior)
         if cfg.motor == "none":
             continue
         own = d.own[q]
         nm = np.float64(n)
         idle = cfg.motor_evidence(np.zeros(1), np.zeros(1), yy[1:], nm, idle=True)
-        if cfg.motor == "policy":
+        if cfg.motor == "policy" and d.motor_features is not None:
+            assert d.motor_precisions is not None
+            Pm = d.motor_features[q, sl, :]
+            lam_m = d.motor_precisions[q]
+            Lm = np.linalg.cholesky(Pm.T @ Pm + np.diag(lam_m))
+            logdet_m = 2.0 * np.log(np.diag(Lm)).sum() - np.log(lam_m).sum()
+            zm = np.linalg.solve(Lm, Pm.T @ motor)
+            quad_m = (zm * zm).sum(axis=0)
+            resid[q, 1:] = np.maximum(yy[1:] - quad_m, 0.0) / n
+            drive = cfg.motor_evidence(np.float64(logdet_m), quad_m, yy[1:], nm)
+        elif cfg.motor == "policy":
             drive = cfg.motor_evidence(np.float64(logdet), quad[1:], yy[1:], nm)
         else:  # "active": one free constant per column
             lc = cfg.motor_prior.constant_precision

@@ -69,6 +69,12 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
+    if d["motor_basis"] == "rbf":       # the default before the option: files stay valid
+        d.pop("motor_basis")
+    if d["return_weight"] == 1.0:
+        d.pop("return_weight")
+    if d["motor_constant_precision"] == 1e-8:
+        d.pop("motor_constant_precision")
     if d["driver_penalty"] == 0:        # the same for the driving-program penalty
         for k in ("driver_penalty", "driver_unit", "driver_active_frac", "driver_idle"):
             d.pop(k)
@@ -114,9 +120,10 @@ def search(d: DemoData, R: np.ndarray, cfg: SegmentConfig) -> list[FoundSegment]
     """The MAP segmentation of one loaded demonstration with cfg's changepoint prior."""
     if cfg.driver_penalty:   # the driving-set prior, from the command levels
         return segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
-                            levels=d.levels, groups=d.driver_groups(cfg.driver_unit))
+                            levels=d.levels, groups=d.driver_groups(cfg.driver_unit),
+                            motor_design=d.motor_design)
     return segment_demo(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own,
-                        d.program)
+                        d.program, motor_design=d.motor_design)
 
 
 def _complete(path: Path, settings: str, table_digest: str) -> bool:

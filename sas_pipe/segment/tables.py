@@ -109,6 +109,17 @@ class DemoData:
     levels: np.ndarray | None = None    # (T, C) motor levels scaled by max(|lo|, |hi|) (select's
     #                                     activity scale; the driving-program penalty's input)
     program_columns: tuple[np.ndarray, ...] | None = None   # each program's columns of motor
+    motor_features: np.ndarray | None = None     # (Q, T, M) the motor columns' own basis
+    #                                     (motor_basis "linear"), zero-padded to M; None: the
+    #                                     return's basis (`features`)
+    motor_precisions: np.ndarray | None = None   # (Q, M) its prior precisions
+
+    @property
+    def motor_design(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if self.motor_features is None:
+            return None
+        assert self.motor_precisions is not None
+        return self.motor_features, self.motor_precisions
 
     def driver_groups(self, unit: str) -> list[np.ndarray]:
         """The groups whose activity makes a segment's driving set: each motor program's
@@ -169,6 +180,9 @@ def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
         X = to_array(df, list(m.basis.columns))
         feats[q, :, :m.basis.n_basis] = m.basis.dense(X)
         lam[q, :m.basis.n_basis] = prior.precisions(m.basis.n_basis)
+    motor_feats = motor_lam = None
+    if cfg.motor_basis == "linear":
+        motor_feats, motor_lam = linear_design(df, plan, cfg.motor_prior)
     raw = to_array(df, motors)
     lo = np.array([a for a, _ in plan.motor_ranges])
     hi = np.array([b for _, b in plan.motor_ranges])
@@ -190,7 +204,29 @@ def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
     program_columns = tuple(np.array([motors.index(c) for c in cols_of[p]], dtype=np.int64)
                             for p in names)
     return DemoData(str(ids[0]) if ids else path.stem, steps, reward, feats, lam, motor, own,
-                    program, levels, program_columns)
+                    program, levels, program_columns, motor_feats, motor_lam)
+
+
+def linear_design(df: pl.DataFrame, plan: SegmentPlan,
+                  prior) -> tuple[np.ndarray, np.ndarray]:
+    """Each model's state columns scaled to [-0.5, 0.5] by their declared ranges (a null
+    reading as 0, the range's middle) and a constant: (Q, T, M) zero-padded to the widest
+    model, and the prior precisions (Q, M) (the motor prior's: weights weight_precision, the
+    constant motor_constant_precision; padding 1, which never matters)."""
+    ranges = plan.ref_spec.range_map
+    M = 1 + max(len(m.basis.columns) for m in plan.models)
+    out = np.zeros((len(plan.models), df.height, M))
+    lam = np.ones((len(plan.models), M))
+    for q, m in enumerate(plan.models):
+        cols = list(m.basis.columns)
+        X = to_array(df, cols)
+        lo = np.array([ranges[c][0] for c in cols])
+        hi = np.array([ranges[c][1] for c in cols])
+        Z = np.nan_to_num((X - lo) / (hi - lo) - 0.5, nan=0.0)
+        out[q, :, :len(cols)] = Z
+        out[q, :, len(cols)] = 1.0
+        lam[q, :len(cols) + 1] = prior.precisions(len(cols) + 1)
+    return out, lam
 
 
 def task_reward(T: int, goal_reward: float) -> np.ndarray:

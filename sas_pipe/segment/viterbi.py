@@ -75,6 +75,7 @@ class ChangepointSettings:
     driver_penalty: float = 0.0
     driver_active_frac: float = 0.05
     driver_idle: str = "set"
+    return_weight: float = 1.0
 
     def motor_evidence(self, logdet_ratio, quad, yy, n, idle: bool = False):
         """log evidence of motor columns from their statistics. Their noise variance is per
@@ -107,12 +108,17 @@ def _targets(y: np.ndarray, motor: np.ndarray | None, own, cfg) -> np.ndarray:
 def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: ChangepointSettings,
                  motor: np.ndarray | None = None, own: np.ndarray | None = None,
                  program: np.ndarray | None = None, levels: np.ndarray | None = None,
-                 groups: list[np.ndarray] | None = None) -> list[FoundSegment]:
+                 groups: list[np.ndarray] | None = None,
+                 motor_design: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> list[FoundSegment]:
     """MAP segmentation of one demonstration.
 
     y: (T,) the return; phi: (Q, T, N) each model's features (zero-padded to N);
     lam: (Q, N) prior precisions; motor: (T, C) scaled motor columns and own: (Q, C) bool,
     which columns belong to model q's program (needed when cfg.motor != "none").
+    motor_design: (phi_m (Q, T, M), lam_m (Q, M)), the basis the motor columns are regressed
+    on under `policy` when it is not the return's (SegmentConfig.motor_basis "linear": each
+    model's state columns and a constant); None: the return's basis.
     Returns the segments in step order.
 
     The changepoint prior, the one difference between the searches (a small strategy):
@@ -129,6 +135,12 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
     T = len(y)
     Q = phi.shape[0]
     targets = _targets(y, motor, own, cfg)
+    run_m = None
+    if motor_design is not None and cfg.motor == "policy":
+        # the return on its basis, the motor columns on theirs: two sets of statistics
+        phi_m, lam_m = motor_design
+        run_m = RunningEvidence(lam_m, targets.shape[1] - 1, cfg.max_particles)
+        targets_m, targets = targets[:, 1:], targets[:, :1]
     K = cfg.max_particles
     if levels is not None:
         if cfg.same_program_penalty != 0:
@@ -158,13 +170,17 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
             free = np.flatnonzero(starts < 0)
             slot = int(free[0]) if len(free) else int(np.argmin(weight))
             run.reset(slot)
+            if run_m is not None:
+                run_m.reset(slot)
             starts[slot], sums[slot] = t, 0.0
             prior.start(slot, t)
         run.update(phi[:, t, :], targets[t])
         sums += targets[t]
+        if run_m is not None:
+            run_m.update(phi_m[:, t, :], targets_m[t])
         live = starts >= 0
         prefix = prior.prefixes(t, starts, run.n)                      # (K, Q) or (K, 1)
-        ev = _log_evidence(run, sums, cfg, own)                         # (K, Q)
+        ev = _log_evidence(run, sums, cfg, own, run_m)                  # (K, Q)
         length = (t - starts + 1).astype(np.float64)
         log_g, log_survive = _log_geometric(length, p_end)
         base = np.where(live[:, None], ev + log_pq + prefix, -np.inf)
@@ -254,19 +270,25 @@ class _ProgramPrior:
 
 
 def _log_evidence(run: RunningEvidence, sums: np.ndarray, cfg: ChangepointSettings,
-                  own: np.ndarray | None) -> np.ndarray:
-    """(K, Q) log evidence of every hypothesis' segment under every model."""
+                  own: np.ndarray | None, run_m: RunningEvidence | None = None) -> np.ndarray:
+    """(K, Q) log evidence of every hypothesis' segment under every model (run_m: the motor
+    columns' statistics on their own basis; None: they ride along in `run`)."""
     quad = run.quad()                                                 # (K, Q, C)
     n = run.n[:, None]
     ev = evidence_from_stats(run.logdet, quad[:, :, 0], run.yy[:, None, 0], n, cfg.return_prior)
+    if cfg.return_weight != 1.0:
+        ev = cfg.return_weight * ev
     if cfg.motor == "none":
         return ev
     assert own is not None
-    yy = run.yy[:, None, 1:]                                          # (K, 1, C-1)
+    if run_m is not None:
+        logdet_m, quad_m, yy = run_m.logdet, run_m.quad(), run_m.yy[:, None, :]
+    else:
+        logdet_m, quad_m, yy = run.logdet, quad[:, :, 1:], run.yy[:, None, 1:]
     nn = run.n[:, None, None]
     idle = cfg.motor_evidence(np.zeros(1), np.zeros(1), yy, nn, idle=True)
     if cfg.motor == "policy":
-        drive = cfg.motor_evidence(run.logdet[:, :, None], quad[:, :, 1:], yy, nn)
+        drive = cfg.motor_evidence(logdet_m[:, :, None], quad_m, yy, nn)
     else:  # "active": one free constant per column, precision constant_precision
         lc = cfg.motor_prior.constant_precision
         s = sums[:, None, 1:]
