@@ -174,12 +174,14 @@ def segment_demo(y: np.ndarray, phi: np.ndarray, lam: np.ndarray, cfg: Changepoi
                 run_m.reset(slot)
             starts[slot], sums[slot] = t, 0.0
             prior.start(slot, t)
-        run.update(phi[:, t, :], targets[t])
+        if run_m is None or cfg.return_weight != 0:   # weight 0: the return's fit is not needed
+            run.update(phi[:, t, :], targets[t])
         sums += targets[t]
         if run_m is not None:
             run_m.update(phi_m[:, t, :], targets_m[t])
         live = starts >= 0
-        prefix = prior.prefixes(t, starts, run.n)                      # (K, Q) or (K, 1)
+        n_seen = run.n if run_m is None else run_m.n
+        prefix = prior.prefixes(t, starts, n_seen)                     # (K, Q) or (K, 1)
         ev = _log_evidence(run, sums, cfg, own, run_m)                  # (K, Q)
         length = (t - starts + 1).astype(np.float64)
         log_g, log_survive = _log_geometric(length, p_end)
@@ -273,19 +275,24 @@ def _log_evidence(run: RunningEvidence, sums: np.ndarray, cfg: ChangepointSettin
                   own: np.ndarray | None, run_m: RunningEvidence | None = None) -> np.ndarray:
     """(K, Q) log evidence of every hypothesis' segment under every model (run_m: the motor
     columns' statistics on their own basis; None: they ride along in `run`)."""
-    quad = run.quad()                                                 # (K, Q, C)
-    n = run.n[:, None]
-    ev = evidence_from_stats(run.logdet, quad[:, :, 0], run.yy[:, None, 0], n, cfg.return_prior)
-    if cfg.return_weight != 1.0:
-        ev = cfg.return_weight * ev
+    if run_m is not None and cfg.return_weight == 0:
+        ev = np.zeros(run_m.logdet.shape)
+        quad = None
+    else:
+        quad = run.quad()                                             # (K, Q, C)
+        n = run.n[:, None]
+        ev = cfg.return_weight * evidence_from_stats(run.logdet, quad[:, :, 0],
+                                                     run.yy[:, None, 0], n, cfg.return_prior)
     if cfg.motor == "none":
         return ev
     assert own is not None
     if run_m is not None:
         logdet_m, quad_m, yy = run_m.logdet, run_m.quad(), run_m.yy[:, None, :]
+        nn = run_m.n[:, None, None]
     else:
+        assert quad is not None
         logdet_m, quad_m, yy = run.logdet, quad[:, :, 1:], run.yy[:, None, 1:]
-    nn = run.n[:, None, None]
+        nn = run.n[:, None, None]
     idle = cfg.motor_evidence(np.zeros(1), np.zeros(1), yy, nn, idle=True)
     if cfg.motor == "policy":
         drive = cfg.motor_evidence(logdet_m[:, :, None], quad_m, yy, nn)
