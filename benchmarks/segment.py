@@ -3,6 +3,10 @@
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
     python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
+    python benchmarks/segment.py RUN --phases    # against the phase labels and regime switches
+    python benchmarks/segment.py known-answer [--seed 0] [--noise 0.02 0.05 0.08]
+        [--min-changepoints 200] [--progress both|yes|no] [--methods sas-pipe,pelt]
+        [--set FIELD=VALUE ...] [--save TABLE.parquet]      # needs pip install -e '.[bench]'
 
 Scoring: the recorded boundaries of a demonstration are the steps where `segment_index`
 changes (five for the door task); the detected ones are the start_step of every detected
@@ -16,6 +20,22 @@ recorded segments do, with distinct names.
 --recorded-selection RECORDED_RUN: RUN's selection made with `--segments auto` against
 RECORDED_RUN's on the recorded segments: for each recorded segment, the space chosen for the
 skill most of its steps carry, against the space chosen for it directly.
+
+--phases: recall of every change of the recorded `phase` (the demonstrator's controller) within
++-tolerance, per phase change; precision against the recorded boundaries, the phase changes,
+and the phase changes with the controller's regime switches (the arm PID entering or leaving
+saturation, a base command held at its limit: read from the logged levels,
+`arm_saturation_switches`, `base_clamp_switches`), each with its 95 % Wilson interval and the
+share of steps near such an event (what random detections would score); and whether each
+demonstration's phases, in order, carry the skill names every phase carries most often.
+
+known-answer: synthetic demonstrations with planted changepoints (`ka_demo`: the motor levels
+piecewise linear in two sensor columns, changes of the mean, of the slope with the level
+continuous, or of both with a switch of the sensor group), a library of four spaces with and
+without a progress column; sas-pipe's segmenter (the stage, public API) beside ruptures' PELT
+with a multivariate linear-regression cost and a BIC penalty (noise from differences), recall
+and precision at +-2 and +-5 steps with 95 % Wilson intervals per noise level, progress and
+kind, and CPU seconds per demonstration.
 
 The figure of detected against recorded boundaries, every demonstration: `sas-pipe report RUN
 --segments auto` (RUN/report/figures/segments.png).
@@ -39,6 +59,7 @@ import shutil
 import subprocess
 import time
 from collections import Counter
+from itertools import pairwise
 
 import numpy as np
 import polars as pl
@@ -46,6 +67,7 @@ import polars as pl
 from sas_pipe.artifacts.features import feature_tables
 from sas_pipe.artifacts.segments import load_segments
 from sas_pipe.artifacts.selection import load_selection
+from sas_pipe.constants import RANGES_METADATA_KEY
 
 
 def recorded(run: Path) -> dict[str, pl.DataFrame]:
@@ -379,11 +401,411 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
+# --- the demonstrator's phases and its controller's regime switches ------------------------------
+
+def arm_saturation_switches(df: pl.DataFrame, band: float = 0.04, run: int = 5) -> list[int]:
+    """Steps where the arm PID's command enters or leaves saturation, from the logged levels:
+    the PID scales its command vector down to `rate` x each joint's velocity limit (rate per
+    arm phase, sas_pipe.robot.demonstrator.ARM_RATE), so while saturated the largest
+    |m.arm.<joint>| / limit stays at one of those rates. A saturated stretch: at least `run`
+    steps within +-band of one rate (the 2 % command noise is 0.02 of the ratio); its first
+    step and the step after its last are switches."""
+    from sas_pipe.constants import ARM_VELOCITY_LIMIT_RAD_S
+    from sas_pipe.robot.demonstrator import ARM_RATE
+    from sas_pipe.robot.robot import ARM_DOF
+
+    cols = ["m.arm.q0", "m.arm.q1", "m.arm.q2", "m.arm.wrist"]
+    limits = np.array([ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
+    r = (np.abs(df.select(cols).to_numpy()) / limits).max(axis=1)
+    out: list[int] = []
+    for rate in sorted(set(ARM_RATE.values())):
+        on = np.abs(r - rate) <= band
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if b - a >= run:
+                out += [int(a)] + ([int(b)] if b < len(r) else [])
+    return sorted(set(out))
+
+
+def base_clamp_switches(df: pl.DataFrame, window: int = 5, share: float = 0.4) -> list[int]:
+    """Steps where a base command starts or stops being held at the robot's limit (the
+    recorder clips the noisy command to +-limit, so a clamped command logs the limit itself
+    in about half its steps): per command, 'clamped' while at least `share` of the `window`
+    steps around hold |level| = limit; a switch where that changes, at least `window` steps
+    after the last one."""
+    from sas_pipe.constants import BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S
+
+    out: list[int] = []
+    for col, lim in (("m.navigation.speed", BASE_SPEED_LIMIT_M_S),
+                     ("m.navigation.turn", BASE_TURN_LIMIT_RAD_S)):
+        at = (np.abs(df[col].to_numpy()) >= lim - 1e-9).astype(float)
+        frac = np.convolve(at, np.ones(window) / window, mode="same")
+        state = frac >= share
+        last = -window
+        for s in np.flatnonzero(np.diff(state.astype(int))) + 1:
+            if s - last >= window:
+                out.append(int(s))
+                last = s
+    return sorted(set(out))
+
+
+def score_phases(run: Path, tol: int) -> None:
+    """Detections against the recorded `phase` labels and the controller's regime switches,
+    per boundary kind; and whether each demonstration's skill sequence is its phase sequence."""
+    seg = load_segments(run)
+    per_kind: dict[str, list[int]] = {}
+    n_det = m_rec = m_phase = m_all = 0
+    near_steps = all_steps = 0
+    seqs: dict[str, list[tuple[str, str]]] = {}
+    for p in feature_tables(run):
+        df = pl.read_parquet(p).sort("step")
+        if "phase_index" not in df.columns or df["phase_index"].null_count() == df.height:
+            raise SystemExit(f"error: {p}: no phase labels (a table featurized before they "
+                             "were logged); record and featurize again")
+        demo = df["demo_id"][0]
+        pidx, sidx = df["phase_index"].to_numpy(), df["segment_index"].to_numpy()
+        names = df["phase"].to_list()
+        cuts = [int(c) for c in np.flatnonzero(np.diff(pidx)) + 1]
+        rec = [c for c in cuts if sidx[c] != sidx[c - 1]]
+        switches = arm_saturation_switches(df) + base_clamp_switches(df)
+        mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
+        found = mine["start_step"].to_list()[1:]
+        err, _ = match(cuts, found, tol)
+        for c, e in zip(cuts, err):
+            kind = f"{names[c - 1]}->{names[c]}"
+            per_kind.setdefault(kind, []).append(e is not None)
+        n_det += len(found)
+        m_rec += match(rec, found, tol)[1]
+        m_phase += match(cuts, found, tol)[1]
+        events = sorted(set(cuts) | set(switches))
+        m_all += match(events, found, tol)[1]
+        near = np.zeros(df.height, dtype=bool)
+        for e in events:
+            near[max(0, e - tol):e + tol + 1] = True
+        near_steps, all_steps = near_steps + int(near.sum()), all_steps + df.height
+        # the skill most of each phase's steps carry, phase by phase in order (re-entries kept)
+        k = np.searchsorted(mine["start_step"].to_numpy(), df["step"].to_numpy(),
+                            side="right") - 1
+        skill = mine["skill"].to_numpy()[k]
+        runs = np.concatenate([[0], np.array(cuts, dtype=int), [df.height]])
+        seqs[demo] = [(names[a], Counter(skill[a:b]).most_common(1)[0][0])
+                      for a, b in pairwise(runs)]
+    total = sum(len(v) for v in per_kind.values())
+    found_all = sum(sum(v) for v in per_kind.values())
+    print(f"phase changes found within +-{tol}: {found_all}/{total} = "
+          f"{ka_fmt(found_all, total)} (95 % Wilson interval)")
+    print(f"precision, detections matched one-to-one within +-{tol} (of {n_det}):")
+    print(f"  against the recorded segment boundaries: {ka_fmt(m_rec, n_det)}")
+    print(f"  against every phase change:              {ka_fmt(m_phase, n_det)}")
+    print(f"  against the phase changes and the controller's regime switches: "
+          f"{ka_fmt(m_all, n_det)}")
+    print(f"  (steps within +-{tol} of a phase change or switch: {near_steps / all_steps:.0%} "
+          "of all, the share a detection at a random step would score)")
+    print("\nper phase change (found / demonstrations):")
+    print("| phase change | found | of |\n| --- | ---: | ---: |")
+    for kind, v in per_kind.items():
+        print(f"| {kind} | {sum(v)} | {len(v)} |")
+    modal = {}
+    for ph in {n for s in seqs.values() for n, _ in s}:
+        modal[ph] = Counter(sk for s in seqs.values() for n, sk in s if n == ph).most_common(
+            1)[0][0]
+    distinct = len(set(modal.values())) == len(modal)
+    ok = sum(all(sk == modal[n] for n, sk in s) for s in seqs.values())
+    print(f"\nphase -> its modal skill: {dict(sorted(modal.items()))}")
+    print(f"demonstrations whose every phase's most-covering skill is that phase's modal skill: "
+          f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct}")
+
+
+# --- known answers: synthetic demonstrations with planted changepoints ---------------------------
+
+KA_KINDS = ("mean", "slope", "both")
+KA_GROUPS = (("s.g1.x", "s.g1.y"), ("s.g2.x", "s.g2.y"))
+KA_PROGRESS = "s.prog.p"
+KA_MOTOR = ("m.arm.u0", "m.arm.u1")
+KA_SPACES = {"G1": ["s.g1.*"], "G2": ["s.g2.*"], "X": ["s.g1.x", "s.g2.x"],
+             "Y": ["s.g1.y", "s.g2.y"]}
+KA_INSTALL = ("the known-answer peer needs ruptures, a benchmark dependency: "
+              "pip install -e '.[bench]' (or pip install ruptures)")
+
+
+def ka_demo(seed: tuple[int, ...], kind: str, noise: float) -> tuple[pl.DataFrame, list[int]]:
+    """One synthetic demonstration and its changepoints (the first step of every segment after
+    the first).
+
+    4-6 segments of 60-200 steps. Four sensor columns in two groups (g1, g2), each a path in
+    [0.05, 0.95] that never stops: 0.004-0.01 a step, turning at random (once in 80 steps)
+    and at the bounds, so that a change of slope shows within a few steps; a progress column
+    t / (T - 1). The two motor levels are, in segment k, c_k + W_k (x_g - 0.5) + noise, linear
+    in the two columns of the segment's group g. At a changepoint of kind
+    - mean: c jumps by 0.1-0.3 per level (either sign), W and the group stay;
+    - slope: W changes by 0.5-1.5 per entry (either sign), c moves so that the level is
+      continuous at the changepoint, the group stays;
+    - both: the other group, with new W and c (a jump of the level and of its law).
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    lengths = rng.integers(60, 201, size=int(rng.integers(4, 7)))
+    T = int(lengths.sum())
+    t = np.arange(T, dtype=np.float64)
+    sensors = {}
+    for col in (c for g in KA_GROUPS for c in g):
+        x = np.empty(T)
+        x[0], v = rng.uniform(0.2, 0.8), rng.uniform(0.004, 0.01) * rng.choice([-1.0, 1.0])
+        for i in range(1, T):   # a sensor that keeps moving: turns at random and at the bounds
+            if rng.random() < 1 / 80 or not 0.05 < x[i - 1] + v < 0.95:
+                v = -np.sign(v) * rng.uniform(0.004, 0.01)
+            x[i] = x[i - 1] + v
+        sensors[col] = x
+    g = int(rng.integers(2))
+    W = rng.uniform(0.5, 1.5, (2, 2)) * rng.choice([-1.0, 1.0], (2, 2))
+    c = rng.uniform(-0.3, 0.3, 2)
+    m = np.empty((T, 2))
+    cuts = np.concatenate([[0], np.cumsum(lengths)])
+    for k in range(len(lengths)):
+        a, b = int(cuts[k]), int(cuts[k + 1])
+        if k:
+            x_at = np.array([sensors[col][a] for col in KA_GROUPS[g]]) - 0.5
+            if kind == "mean":
+                step = rng.uniform(0.1, 0.3, 2) * rng.choice([-1.0, 1.0], 2)
+                c = np.where(np.abs(c + step) > 0.5, c - step, c + step)
+            elif kind == "slope":
+                dW = rng.uniform(0.5, 1.5, (2, 2)) * rng.choice([-1.0, 1.0], (2, 2))
+                new = np.where(np.abs(W + dW) > 2.0, W - dW, W + dW)
+                c, W = c + (W - new) @ x_at, new    # the level is continuous at a
+            else:
+                g = 1 - g
+                W = rng.uniform(0.5, 1.5, (2, 2)) * rng.choice([-1.0, 1.0], (2, 2))
+                c = rng.uniform(-0.3, 0.3, 2)
+        X = np.column_stack([sensors[col][a:b] for col in KA_GROUPS[g]]) - 0.5
+        m[a:b] = c + X @ W.T
+    m += noise * rng.standard_normal((T, 2))
+    cols = {"demo_id": [f"ka-{'-'.join(map(str, seed))}"] * T,
+            "step": np.arange(T, dtype=np.int64), "t": t * 0.05, **sensors,
+            KA_PROGRESS: t / (T - 1)}
+    for j, name in enumerate(KA_MOTOR):
+        cols[name] = m[:, j]
+        cols["a." + name[2:]] = np.append(np.diff(m[:, j]), 0.0)
+    return pl.DataFrame(cols), [int(v) for v in cuts[1:-1]]
+
+
+def ka_ranges(progress: bool) -> dict[str, list[float]]:
+    out = {c: [0.0, 1.0] for g in KA_GROUPS for c in g}
+    out[KA_PROGRESS] = [0.0, 1.0]
+    for name in KA_MOTOR:
+        out[name] = [-1.0, 1.0]
+        out["a." + name[2:]] = [-2.0, 2.0]
+    return out
+
+
+def ka_library(progress: bool) -> str:
+    """The four spaces, each with the progress column when `progress`."""
+    extra = [KA_PROGRESS] if progress else []
+    return "".join(f'[[abstraction]]\nname = "{n}"\nsensors = {json.dumps(s + extra)}\n'
+                   f'motor = "arm"\n\n' for n, s in KA_SPACES.items())
+
+
+class KALinearCost:
+    """ruptures cost: the residual sum of squares of the motor levels' least-squares regression
+    on [sensor columns, 1] over the segment, from prefix sums (one small solve a call)."""
+
+    model = "multivariate-linear"
+
+    def __init__(self, min_size: int):
+        self.min_size = min_size
+
+    def fit(self, signal: np.ndarray):
+        """signal: (T, C + P): the C motor levels, then the P covariates (constant included)."""
+        self.signal = signal
+        Y, X = signal[:, :len(KA_MOTOR)], signal[:, len(KA_MOTOR):]
+        z = np.zeros
+        self.XX = np.concatenate([z((1,) + (X.shape[1],) * 2),
+                                  np.cumsum(X[:, :, None] * X[:, None, :], axis=0)])
+        self.XY = np.concatenate([z((1, X.shape[1], Y.shape[1])),
+                                  np.cumsum(X[:, :, None] * Y[:, None, :], axis=0)])
+        self.YY = np.concatenate([[0.0], np.cumsum((Y * Y).sum(axis=1))])
+        return self
+
+    def error(self, start: int, end: int) -> float:
+        A = self.XX[end] - self.XX[start]
+        B = self.XY[end] - self.XY[start]
+        # a tiny ridge keeps a short segment's solve defined (PELT's min_size keeps it >= P)
+        coef = np.linalg.solve(A + 1e-9 * np.eye(len(A)), B)
+        return float(self.YY[end] - self.YY[start] - (B * coef).sum())
+
+
+def ka_noise_variance(Y: np.ndarray) -> float:
+    """The motor levels' noise variance from their first differences (robust: the MAD), pooled
+    over the columns: no oracle."""
+    d = np.diff(Y, axis=0)
+    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
+    return float(np.mean((1.4826 * mad) ** 2 / 2.0))
+
+
+def ka_pelt(df: pl.DataFrame, covariates: list[str], min_size: int) -> list[int]:
+    """ruptures' PELT with the multivariate linear-regression cost and a BIC penalty:
+    sigma^2 (number of coefficients) log T, sigma^2 estimated from differences."""
+    import ruptures as rpt
+
+    class Cost(KALinearCost, rpt.base.BaseCost):
+        pass
+
+    Y = df.select(KA_MOTOR).to_numpy()
+    X = np.column_stack([df.select(covariates).to_numpy(), np.ones(df.height)])
+    pen = ka_noise_variance(Y) * Y.shape[1] * X.shape[1] * np.log(df.height)
+    algo = rpt.Pelt(custom_cost=Cost(min_size), min_size=min_size, jump=1)
+    return algo.fit(np.column_stack([Y, X])).predict(pen=pen)[:-1]
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of k successes in n (95 % by default)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    mid = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
+
+
+def ka_cells(seed: int, noises: list[float], min_cps: int):
+    """Per (noise, kind): the demonstrations, generated until they hold >= min_cps changepoints."""
+    for i, noise in enumerate(noises):
+        for j, kind in enumerate(KA_KINDS):
+            demos, n = [], 0
+            while n < min_cps:
+                df, cps = ka_demo((seed, i, j, len(demos)), kind, noise)
+                demos.append((df, cps))
+                n += len(cps)
+            yield noise, kind, demos
+
+
+def ka_fmt(k: int, n: int) -> str:
+    lo, hi = wilson(k, n)
+    return f"{k / max(n, 1):.0%} [{lo:.0%}, {hi:.0%}]"
+
+
+def known_answer(out: Path, seed: int, noises: list[float], min_cps: int,
+                 progress: list[bool], methods: list[str], settings: dict,
+                 workers: int) -> pl.DataFrame:
+    """Run both segmenters on every cell; print and return the table (one row per cell and
+    method): changepoints, detections, matches at +-2 and +-5, CPU seconds."""
+    from sas_pipe.engine import EngineConfig
+    from sas_pipe.segment import SegmentConfig, segment
+
+    if "pelt" in methods:
+        try:
+            import ruptures  # noqa: F401
+        except ImportError:
+            raise SystemExit(f"error: {KA_INSTALL}") from None
+    rows = []
+    for noise, kind, demos in ka_cells(seed, noises, min_cps):
+        for prog in progress:
+            covs = [c for g in KA_GROUPS for c in g] + ([KA_PROGRESS] if prog else [])
+            found: dict[str, list[list[int]]] = {}
+            cpu: dict[str, float] = {}
+            if "sas-pipe" in methods:
+                run = out / f"n{noise:g}-{kind}-{'prog' if prog else 'noprog'}"
+                shutil.rmtree(run, ignore_errors=True)
+                (run / "features").mkdir(parents=True)
+                meta = {RANGES_METADATA_KEY: json.dumps(ka_ranges(prog))}
+                for df, _ in demos:
+                    df.write_parquet(run / "features" / f"{df['demo_id'][0]}.parquet",
+                                     metadata=meta)
+                lib = run / "library.toml"
+                lib.write_text(ka_library(prog))
+                cfg = SegmentConfig(abstractions=lib, **settings)
+                t0 = time.process_time()
+                segment(run, cfg, EngineConfig(workers=workers, progress=False))
+                cpu["sas-pipe"] = time.process_time() - t0
+                seg = load_segments(run)
+                found["sas-pipe"] = [seg.filter(pl.col("demo_id") == df["demo_id"][0])
+                                     .sort("start_step")["start_step"].to_list()[1:]
+                                     for df, _ in demos]
+            if "pelt" in methods:
+                t0 = time.process_time()
+                found["pelt"] = [ka_pelt(df, covs, settings.get("min_segment_steps", 10))
+                                 for df, _ in demos]
+                cpu["pelt"] = time.process_time() - t0
+            for method, per_demo in found.items():
+                row = {"noise": noise, "progress": prog, "kind": kind, "method": method,
+                       "demos": len(demos), "changepoints": sum(len(c) for _, c in demos),
+                       "detections": sum(len(f) for f in per_demo),
+                       "cpu_s": cpu[method]}
+                for tol in (2, 5):
+                    hit = used = 0
+                    for (_, truth), f in zip(demos, per_demo):
+                        err, u = match(truth, f, tol)
+                        hit += sum(e is not None for e in err)
+                        used += u
+                    row[f"found_{tol}"], row[f"matched_{tol}"] = hit, used
+                rows.append(row)
+                print(ka_line(row), flush=True)
+    return pl.DataFrame(rows)
+
+
+KA_HEADER = ("| noise | progress | kind | method | changepoints | recall +-2 | precision +-2 | "
+             "recall +-5 | precision +-5 | CPU s / demo |\n"
+             "| ---: | --- | --- | --- | ---: | --- | --- | --- | --- | ---: |")
+
+
+def ka_line(r: dict) -> str:
+    return (f"| {r['noise']:g} | {'yes' if r['progress'] else 'no'} | {r['kind']} | "
+            f"{r['method']} | {r['changepoints']} | {ka_fmt(r['found_2'], r['changepoints'])} | "
+            f"{ka_fmt(r['matched_2'], r['detections'])} | "
+            f"{ka_fmt(r['found_5'], r['changepoints'])} | "
+            f"{ka_fmt(r['matched_5'], r['detections'])} | {r['cpu_s'] / r['demos']:.2f} |")
+
+
+def ka_summary(table: pl.DataFrame) -> None:
+    """Pooled over the kinds: one line per noise level, progress and method."""
+    print("\npooled over the three kinds:")
+    print(KA_HEADER.replace("| kind ", "").replace("| --- | --- | --- | ---: |",
+                                                   "| --- | --- | ---: |", 1))
+    agg = table.group_by("noise", "progress", "method", maintain_order=True).agg(
+        pl.col("demos", "changepoints", "detections", "cpu_s", "found_2", "matched_2",
+               "found_5", "matched_5").sum())
+    for r in agg.iter_rows(named=True):
+        print(ka_line({**r, "kind": "-"}).replace("| - ", "", 1))
+
+
+def known_answer_main(argv: list[str]) -> None:
+    ap = argparse.ArgumentParser(
+        prog="segment.py known-answer",
+        description="sas-pipe's segmenter against ruptures' PELT on synthetic demonstrations "
+        "with planted changepoints (ka_demo's docstring gives the data).")
+    ap.add_argument("--out", type=Path, default=Path("/tmp/segment-known-answer"))
+    ap.add_argument("--seed", type=int, default=0, help="the demonstrations' seed set")
+    ap.add_argument("--noise", type=float, nargs="+", default=[0.02, 0.05, 0.08])
+    ap.add_argument("--min-changepoints", type=int, default=200, help="per noise and kind")
+    ap.add_argument("--progress", choices=("both", "yes", "no"), default="both",
+                    help="spaces with the progress column, without, or both")
+    ap.add_argument("--methods", default="sas-pipe,pelt")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a SegmentConfig field for sas-pipe (repeatable), e.g. --set "
+                    "motor_basis=linear")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--save", type=Path, default=None, help="write the table as Parquet")
+    args = ap.parse_args(argv)
+    settings = {}
+    for kv in args.set:
+        k, _, v = kv.partition("=")
+        settings[k] = json.loads(v) if v[:1] in "-0123456789[{tn" and v not in ("none",) else v
+    progress = {"both": [True, False], "yes": [True], "no": [False]}[args.progress]
+    print(KA_HEADER)
+    table = known_answer(args.out, args.seed, args.noise, args.min_changepoints, progress,
+                         args.methods.split(","), settings, args.workers)
+    ka_summary(table)
+    if args.save:
+        table.write_parquet(args.save)
+
+
 def main() -> None:
+    if sys.argv[1:2] == ["known-answer"]:
+        return known_answer_main(sys.argv[2:])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
     ap.add_argument("--tolerance", type=int, default=5)
     ap.add_argument("--cost", action="store_true")
+    ap.add_argument("--phases", action="store_true", help="score against the recorded phase "
+                    "labels and the controller's regime switches")
     ap.add_argument("--recorded-selection", type=Path, default=None, metavar="RECORDED_RUN",
                     help="compare RUN/selection (made with --segments auto) with this run's")
     ap.add_argument("--out", type=Path, default=Path("/tmp/segment-cost"))
@@ -394,6 +816,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
+    elif args.phases:
+        score_phases(args.run, args.tolerance)
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)
     else:
