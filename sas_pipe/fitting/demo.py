@@ -58,6 +58,7 @@ class RunPlan:
     accumulation: str      # "live", "banded" or "dense" (model.stats.batch_stats)
     segments_file: Path | None = None  # --segments auto: segment's segments.parquet
     policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
+    phases: bool = False               # --segments phases: the tables' phase labels
 
     @property
     def state_columns(self) -> list[str]:
@@ -164,7 +165,10 @@ def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
                              "declared ranges")
     columns = plan.columns
     extra = [REWARD_COLUMN] if plan.reward == "column" else []
-    df = read_rows(path, columns + extra)
+    if plan.phases:
+        df = _phase_rows(path, columns + extra)
+    else:
+        df = read_rows(path, columns + extra)
     if plan.segments_file is not None:  # --segments auto: the detected segments, not the labels
         df = apply_segments(df, pl.read_parquet(plan.segments_file)).sort("step")
     # only a sensor may lack a reading; a motor program always has a level and a change
@@ -175,6 +179,33 @@ def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
         raise InputFileError(path, f"holds several demo_id values ({ids[:3]}); one "
                              "demonstration per table")
     return (ids[0] if ids else path.stem), df
+
+
+def _phase_rows(path: Path, columns: list[str]) -> pl.DataFrame:
+    """The table's rows with the demonstrator's phase labels as the segments (--segments
+    phases); one line naming the table when it has none (featurized before the labels, or
+    logs without them)."""
+    if not {"phase", "phase_index"} <= set(read_spec(path).names):
+        raise InputFileError(path, "has no phase labels (featurized from logs recorded before "
+                             "them, or another robot's); use --segments recorded or auto")
+    df = read_rows(path, columns + ["phase", "phase_index"])
+    if df["phase"].null_count():
+        raise InputFileError(path, f"{df['phase'].null_count()} row(s) carry no phase label; "
+                             "use --segments recorded or auto")
+    return df.with_columns(segment=pl.col("phase"),
+                           segment_index=pl.col("phase_index").cast(pl.Int32)
+                           ).drop("phase", "phase_index")
+
+
+def visits(labels: np.ndarray, segment: str) -> list[np.ndarray]:
+    """The row indices of each visit of `segment`: each maximal run of consecutive rows (in
+    step order) with that label. A phase the demonstrator re-enters has several; a recorded
+    segment one."""
+    idx = np.flatnonzero(labels == segment)
+    if len(idx) == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(idx) > 1) + 1
+    return np.split(idx, cuts)
 
 
 def segments_of(df: pl.DataFrame) -> list[tuple[str, int]]:
@@ -197,11 +228,21 @@ class DemoArrays:
         self.plan = plan
 
     def segment_rows(self, segment: str) -> tuple[np.ndarray, np.ndarray]:
-        """(rows (T, n_columns), rewards (T,)) of one segment, in step order."""
+        """(rows (T, n_columns), rewards (T,)) of one segment, in step order (all its visits
+        together: the level moments)."""
         mask = self.segment == segment
         rows = self.values[mask]
         r = self.reward[mask] if self.reward is not None else segment_rewards(len(rows))
         return rows, r
+
+    def segment_visits(self, segment: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """[(rows, rewards)] per visit of one segment (`visits`): each visit ends with the
+        segment's end reward, and its returns do not run on into the next visit."""
+        out = []
+        for idx in visits(self.segment, segment):
+            r = self.reward[idx] if self.reward is not None else segment_rewards(len(idx))
+            out.append((self.values[idx], r))
+        return out
 
     def take(self, rows: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
         return rows[:, [self.index[c] for c in columns]]
@@ -214,19 +255,27 @@ def demo_task(item: DemoItem) -> DemoResult:
     arr = DemoArrays(df, plan)
     out = DemoResult(demo_id, item.path)
     for segment, index in segments_of(df):
-        rows, r = arr.segment_rows(segment)
-        out.lengths[segment] = len(rows)
+        rows, _ = arr.segment_rows(segment)
+        parts = arr.segment_visits(segment)
+        out.lengths[segment] = max(len(v) for v, _ in parts)   # the trends align visits
         out.segment_index[segment] = index
         for col in plan.level_columns:
             out.moments[(segment, col)] = Moments.of(rows[:, arr.index[col]])
         for a in plan.abstractions:
-            cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
-            policy = None if a.policy_basis is None else _policy_band(a.policy_basis, arr,
-                                                                        rows, plan)
-            out.stats[(segment, a.name)] = batch_stats(cols, vals, a.basis.n_basis,
-                                                       arr.take(rows, a.motor_columns), r,
-                                                       plan.rho, _method(a.basis, plan),
-                                                       plan.policy_weighting, policy)
+            total = None
+            for vrows, r in parts:
+                cols, vals = a.basis.band(arr.take(vrows, a.basis.columns))
+                policy = (None if a.policy_basis is None
+                          else _policy_band(a.policy_basis, arr, vrows, plan))
+                s = batch_stats(cols, vals, a.basis.n_basis, arr.take(vrows, a.motor_columns),
+                                r, plan.rho, _method(a.basis, plan), plan.policy_weighting,
+                                policy)
+                if total is None:
+                    total = s
+                else:            # one demonstration, however many visits
+                    s.n_demos = 0
+                    total.add(s)
+            out.stats[(segment, a.name)] = total
     return out
 
 

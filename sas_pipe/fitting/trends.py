@@ -278,15 +278,14 @@ def trend_task(item: TrendItem) -> list[TrendResult]:
         _, df = load_demo(path, plan)
         arr = DemoArrays(df, plan)
         for part, abst, accs, n_samples in parts:
-            rows, r = arr.segment_rows(part.segment)
-            T = len(rows)
-            if T == 0:
-                continue
-            # samples at or before step k: max(0, T - (t_max - 1 - k))
-            n_samples += np.maximum(0, T - (part.t_max - 1 - np.arange(part.t_max)))
-            for a, acc in zip(abst, accs):
-                cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
-                acc.add_demo(cols, vals, r, plan.rho)
+            # each visit of the segment aligned at its own end, as a demonstration is
+            for rows, r in arr.segment_visits(part.segment):
+                T = len(rows)
+                # samples at or before step k: max(0, T - (t_max - 1 - k))
+                n_samples += np.maximum(0, T - (part.t_max - 1 - np.arange(part.t_max)))
+                for a, acc in zip(abst, accs):
+                    cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
+                    acc.add_demo(cols, vals, r, plan.rho)
     out = []
     for part, abst, accs, n_samples in parts:
         errors = {a.name: acc.errors(plan.rho, item.ridge) for a, acc in zip(abst, accs)}

@@ -24,6 +24,9 @@ REWARDS = ("segments", "column")
 ACCUMULATIONS = ACCUMULATION_METHODS
 ACTIONS = ("increment", "absolute")
 SEGMENT_SOURCES = ("recorded", "auto")
+# select alone also fits on the demonstrator's phases (the sub-skills; evaluate and report
+# have no goal tests for them yet)
+SELECT_SEGMENT_SOURCES = (*SEGMENT_SOURCES, "phases")
 # the policy's basis: "same" as the value fit's (--basis), or one of BASES of its own
 POLICY_BASES = ("same", *BASES)
 # the value fit's: the quadratic basis is a policy basis only (never measured as a value basis)
@@ -123,7 +126,9 @@ class SelectConfig(StageSettings):
         "state.", choices=ACTIONS)
     segments: str = setting(
         "recorded", "recorded: the tables' segment labels; auto: RUN_DIR/segmentation/"
-        "segments.parquet from `sas-pipe segment`.", choices=SEGMENT_SOURCES)
+        "segments.parquet from `sas-pipe segment`; phases: the tables' phase labels (the "
+        "demonstrator's 14 sub-skills; a re-entered phase is several visits).",
+        choices=SELECT_SEGMENT_SOURCES)
     bootstrap_draws: int = setting(
         200, "Resamples of the held-out folds behind each space's win rate (0: none).",
         option="--bootstrap", aliases=("--bootstrap-draws",))
@@ -200,8 +205,9 @@ class SelectConfig(StageSettings):
         if self.basis_support not in BASIS_SUPPORTS:
             raise ConfigError("basis_support", self.basis_support,
                               f"one of {', '.join(BASIS_SUPPORTS)}")
-        if self.segments not in SEGMENT_SOURCES:
-            raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
+        if self.segments not in SELECT_SEGMENT_SOURCES:
+            raise ConfigError("segments", self.segments,
+                              f"one of {', '.join(SELECT_SEGMENT_SOURCES)}")
 
     @property
     def distinct_policy_basis(self) -> str | None:

@@ -463,6 +463,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     plan = build_plan(paths, cfg)
     if segments_file is not None:
         plan = dataclasses.replace(plan, segments_file=segments_file)
+    if cfg.segments == "phases":
+        plan = dataclasses.replace(plan, phases=True)
     out = O.selection_dir(run_dir)
     # Before the minutes of fitting: can the outputs be written at all?
     check_directory_target(out)
