@@ -13,8 +13,8 @@ import pytest
 from sas_pipe.engine import EngineConfig
 from sas_pipe.model.bootstrap import compare_to_best, win_rates
 from sas_pipe.model.config import SelectConfig
-from sas_pipe.select.decide import decide_segment
 from sas_pipe.select.curve import curve_rungs, more_demos
+from sas_pipe.select.decide import decide_segment
 from sas_pipe.select.stage import select
 from sas_pipe.testing.synthetic import SyntheticSpec, write_run
 
