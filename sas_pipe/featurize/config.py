@@ -21,8 +21,12 @@ class FeaturizeConfig(StageSettings):
     topics: Mapping[str, str] = setting(
         default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
         "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
-        "missing roles take Spangle's topics. The segment topic is the control-step clock: "
-        "one table row per message on it.", option="--topic")
+        "missing roles take Spangle's topics. The segment topic carries the recorded labels; "
+        "a log without it leaves them null.", option="--topic")
+    clock: str = setting(
+        ROLE_SEGMENT, "The role whose messages are the control steps: one table row per "
+        "message on its topic (e.g. joint_states for a log without sas-pipe's segment "
+        "topic).", choices=tuple(ROLE_TYPES))
     abstractions: Path | None = setting(
         None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
         "uses are run.")
@@ -39,7 +43,10 @@ class FeaturizeConfig(StageSettings):
                 raise ConfigError(f"featurize.topics.{role}", topic, "a topic name such as "
                                   f"{DEFAULT_TOPICS[role]!r}")
         object.__setattr__(self, "topics", {**DEFAULT_TOPICS, **self.topics})
+        if self.clock not in ROLE_TYPES:
+            raise ConfigError("featurize.clock", self.clock,
+                              f"a role among {', '.join(ROLE_TYPES)}")
 
     @property
     def clock_topic(self) -> str:
-        return self.topics[ROLE_SEGMENT]
+        return self.topics[self.clock]

@@ -41,7 +41,7 @@ from sas_pipe.programs.blob_detect import opencv_single_threaded
 from sas_pipe.programs.choose import programs_for
 from sas_pipe.programs.library import load_library
 from sas_pipe.programs.logfile import LogInfo, LogStream
-from sas_pipe.programs.program import Program, ProgramInputError
+from sas_pipe.programs.program import ROLE_SEGMENT, Program, ProgramInputError
 from sas_pipe.programs.registry import MOTORS, SENSORS
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.runlock import locks_run
@@ -67,14 +67,31 @@ class StreamResult:
     info: LogInfo
 
 
-def featurize_stream(path: Path, featurizer: StepFeaturizer) -> StreamResult:
+def stream_inputs(featurizer: StepFeaturizer, clock: str) -> dict[str, str]:
+    """topic -> role of what a replay reads: the programs' inputs, the segment topic (the
+    labels) and the clock role's topic."""
+    inputs = dict(featurizer.input_topics)
+    inputs.setdefault(featurizer.topics[clock], clock)
+    return inputs
+
+
+def open_stream(path: Path, featurizer: StepFeaturizer, clock: str) -> LogStream:
+    """The log opened for a replay with `clock` as the step clock; the segment topic (the
+    labels) may be absent unless it is the clock."""
+    return LogStream(Path(path), stream_inputs(featurizer, clock), featurizer.topics[clock],
+                     optional=[featurizer.topics[ROLE_SEGMENT]])
+
+
+def featurize_stream(path: Path, featurizer: StepFeaturizer,
+                     clock: str = ROLE_SEGMENT) -> StreamResult:
     """Replay one log (a .mcap or a rosbag2 directory) through `featurizer`, one row per
-    message on the segment topic; t is the time since the log's start.
+    message on the `clock` role's topic (default: the segment topic); t is the time since the
+    log's start. Without messages on the segment topic the label columns are null.
 
     All messages with the same log time are applied before that step's row is taken, whatever
     their order in the file; slower topics (the cameras) keep their latest message.
     """
-    with LogStream(Path(path), featurizer.input_topics, featurizer.topics["segment"]) as log:
+    with open_stream(path, featurizer, clock) as log:
         return _replay(log, featurizer)
 
 
@@ -88,7 +105,7 @@ def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
     feature_columns = list(featurizer.columns())
     rows: list[tuple[Any, ...]] = []  # one per step: the key columns, then the features
     featurizer.reset()
-    clock = featurizer.topics["segment"]
+    clock = log.clock_topic
     pending: int | None = None  # log time of a clock message whose row is not yet taken
 
     def take_row(t_ns: int) -> None:
@@ -124,7 +141,8 @@ def table_path(run_dir: Path, demo_id: str) -> Path:
 
 
 def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
-                topics: dict[str, str], table_digest: str | None = None) -> bool:
+                topics: dict[str, str], table_digest: str | None = None,
+                clock: str = ROLE_SEGMENT) -> bool:
     """A table is complete when it was made from a log with the same content (SHA-256: a
     touched log is not stale, a log with other bytes of the same size is), with the same
     topics and columns, has one row per control step of the log, and (when the manifest
@@ -141,16 +159,18 @@ def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Se
     return (prov.get("log_digest") == log_digest
             and prov.get("columns") == list(feature_columns)
             and prov.get("topics") == topics
+            and prov.get("clock", ROLE_SEGMENT) == clock
             and prov.get("n_steps") == info.n_steps
             and n_rows(table) == info.n_steps)
 
 
 def featurize_log(log: Path, table: Path, topics: dict[str, str],
                   specs: Sequence[ProgramSpec], table_digest: str | None = None,
-                  log_digest: str | None = None) -> dict[str, Any]:
-    """One log (a .mcap or a rosbag2 directory) -> its table (atomically); skipped if already
-    complete (`table_digest`: the table's SHA-256 as featurize last wrote it, from the
-    manifest). Returns a small summary."""
+                  log_digest: str | None = None, clock: str = ROLE_SEGMENT) -> dict[str, Any]:
+    """One log (a .mcap or a rosbag2 directory) -> its table (atomically), one row per message
+    on the `clock` role's topic; skipped if already complete (`table_digest`: the table's
+    SHA-256 as featurize last wrote it, from the manifest). Returns a small summary
+    (`labelled`: False when the log has no segment labels and their columns are null)."""
     featurizer = StepFeaturizer(build_programs(specs), topics)
     feature_columns = list(featurizer.columns())
     source = LogSource(Path(log))
@@ -162,29 +182,33 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
     if damaged:
         raise InputFileError(log, f"damaged: {damaged}; record it again")
     # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
-    with LogStream(source.path, featurizer.input_topics, topics["segment"]) as stream:
+    with open_stream(source.path, featurizer, clock) as stream:
         info = stream.info
-        if is_complete(table, digest, info, feature_columns, topics, table_digest):
+        labelled = topics[ROLE_SEGMENT] not in stream.absent
+        if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
-                    "table_digest": file_digest(table)}
+                    "table_digest": file_digest(table), "labelled": labelled}
         result = _replay(stream, featurizer)
     n = len(result.columns["step"])
     if n == 0:
-        raise InputFileError(log, f"no messages on the step clock {topics['segment']}")
+        raise InputFileError(log, f"no messages on the step clock {topics[clock]}")
     frame = build_frame(result.columns, result.feature_columns)
     provenance = {"log": source.path.name, "log_digest": digest, "n_steps": n,
                   "columns": feature_columns, "topics": topics, "version": __version__,
                   "demo_id": info.demo_id}
+    if clock != ROLE_SEGMENT:   # recorded only when not the default: older tables stay complete
+        provenance["clock"] = clock
     with atomic_output(table) as tmp:
         write_table(frame, tmp, featurizer.columns(), provenance)
     return {"demo_id": info.demo_id, "status": "written", "n_steps": n,
-            "table_digest": file_digest(table)}
+            "table_digest": file_digest(table), "labelled": labelled}
 
 
 def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec], str | None,
-                                str | None]) -> dict[str, Any]:
-    log, table, topics, specs, table_digest, log_digest = item
-    return featurize_log(Path(log), Path(table), topics, specs, table_digest, log_digest)
+                                str | None, str]) -> dict[str, Any]:
+    log, table, topics, specs, table_digest, log_digest, clock = item
+    return featurize_log(Path(log), Path(table), topics, specs, table_digest, log_digest,
+                         clock)
 
 
 @dataclass
@@ -196,10 +220,22 @@ class FeaturizeSummary:
     failures: dict[str, str] = field(default_factory=dict)
     tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
     statuses: dict[str, tuple[str, int]] = field(default_factory=dict)  # demo_id -> (status, steps)
+    unlabelled: list[str] = field(default_factory=list)  # demo ids whose labels are null
 
     def line(self) -> str:
         return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
                 f"{len(self.failures)} failed, {self.steps} steps -> {self.out_dir}")
+
+    def warning_line(self) -> str | None:
+        """One line when some tables have no segment labels (their columns null), saying what
+        finds the skills instead; None when every table has its labels."""
+        if not self.unlabelled:
+            return None
+        run = self.out_dir.parent
+        return (f"warning: {len(self.unlabelled)} table(s) have no segment labels (the log has "
+                "no segment topic; the segment and phase columns are null): find the skills "
+                f"with `sas-pipe segment {run}`, then select on them with "
+                f"`sas-pipe select {run} --segments auto`")
 
     def item_lines(self) -> list[str]:
         """One line per log (`-v`): its table written or up to date, its steps."""
@@ -277,7 +313,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
                    "(the log is gone); restore it or remove the link")
     sources, digests = distinct_logs(sources, batch)
     items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs,
-              written_before.get(src.demo_id), digests[src.path]) for src in sources]
+              written_before.get(src.demo_id), digests[src.path], cfg.clock) for src in sources]
     summary = FeaturizeSummary(out_dir)
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize",
                                                  quick_here=True)):
@@ -297,6 +333,8 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
         summary.steps += done["n_steps"]
         summary.tables[done["demo_id"]] = done["table_digest"]
         summary.statuses[done["demo_id"]] = (done["status"].replace("_", " "), done["n_steps"])
+        if not done.get("labelled", True):
+            summary.unlabelled.append(done["demo_id"])
         if done["status"] == "written":
             summary.written += 1
         else:

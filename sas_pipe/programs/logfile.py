@@ -10,7 +10,7 @@ channels of that type, and the `--topic ROLE=/topic` that would use one of them.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
@@ -31,13 +31,22 @@ class LogInfo:
     demo_id: str
 
 
-def check_inputs(log: Log, inputs: Mapping[str, str]) -> None:
+def clock_note(role: str) -> str:
+    """What to do when the clock role has no messages in a log: another role as the clock."""
+    return (f"{role} is the step clock; with --clock joint_states, or another role, the "
+            f"control steps are that role's messages and the {role} labels null")
+
+
+def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) -> None:
     """InputFileError unless every topic of `inputs` (topic -> role) is in the log with its
     role's type, in CDR, with messages. Every role without its channel is named in one error,
-    with the channels of the log that have the role's type and the option that maps one."""
+    with the channels of the log that have the role's type and the option that maps one.
+    clock: the step clock's role when it may be replaced by another (`--clock`, said in the
+    error when the log cannot feed it)."""
     unfed: list[str] = []
     fixes: list[str] = []
     hopeless: list[str] = []
+    reclock = False   # the clock can be another role
     order = list(ROLE_TYPES)
     for topic, role in sorted(inputs.items(), key=lambda x: order.index(x[1])):
         need, got = ROLE_TYPES[role], log.topics.get(topic)
@@ -52,12 +61,17 @@ def check_inputs(log: Log, inputs: Mapping[str, str]) -> None:
         if free:
             # the busiest (then the first by name): a stream is usually the most recorded
             fixes.append(f"--topic {role}={max(free, key=lambda t: log.counts.get(t, 0))}")
+        elif role == clock:
+            reclock = True
         else:
             hopeless.append(role)
     if unfed:
+        fixes += ["--clock joint_states"] if reclock else []
         fix = f"; to use the log's channels: {' '.join(fixes)}" if fixes else ""
         cannot = (f"; no other channel of this log can feed {', '.join(hopeless)}"
                   if hopeless else "")
+        if reclock:
+            cannot += f" ({clock_note(clock or '')})"
         raise InputFileError(log.path, f"{len(unfed)} input(s) missing: {'; '.join(unfed)}"
                              f"{fix}{cannot}")
     for topic, role in inputs.items():
@@ -67,18 +81,31 @@ def check_inputs(log: Log, inputs: Mapping[str, str]) -> None:
         if not log.counts.get(topic):
             # Every row would read as "no reading" (null), which looks like a blob
             # out of view or an idle motor, not like a sensor that never logged.
-            raise InputFileError(log.path, f"channel {topic} ({role}) has no messages")
+            note = f" ({clock_note(role)})" if role == clock else ""
+            raise InputFileError(log.path, f"channel {topic} ({role}) has no messages{note}")
 
 
 class LogStream:
     """An open log checked against `inputs` (topic -> role); iterate with `messages()`, then
-    `close()` (or use it as a context manager)."""
+    `close()` (or use it as a context manager).
 
-    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str) -> None:
+    optional: topics of `inputs` the log may lack (no channel, or one without messages): they
+    are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
+    without messages on its clock is an error that names `--clock`."""
+
+    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str,
+                 optional: Iterable[str] = ()) -> None:
         self.path, self.inputs, self.clock_topic = Path(path), dict(inputs), clock_topic
         self.log = open_log(self.path)
         try:
-            check_inputs(self.log, self.inputs)
+            # an optional topic the log lacks is left out, unless it is the clock: then the
+            # check names it, with --clock as its fix
+            self.absent = sorted(t for t in set(optional) if t in self.inputs
+                                 and t != clock_topic and not self.log.counts.get(t))
+            for topic in self.absent:
+                del self.inputs[topic]
+            check_inputs(self.log, self.inputs,
+                         self.inputs.get(clock_topic) if clock_topic in set(optional) else None)
         except InputFileError:
             self.log.close()
             raise

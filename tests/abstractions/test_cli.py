@@ -111,7 +111,11 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     assert "cmd_vel needs geometry_msgs/msg/Twist" in line
     assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/cam/image "
             "--topic cmd_vel=/robot/cmd_vel") in line
-    assert line.endswith("no other channel of this log can feed segment")
+    # the segment topic is the default step clock: its fix is another role as the clock
+    assert "--topic cmd_vel=/robot/cmd_vel --clock joint_states" in line
+    assert line.endswith("(segment is the step clock; with --clock joint_states, or another "
+                         "role, the control steps are that role's messages and the segment "
+                         "labels null)")
     assert features(run) == []
 
 

@@ -6,6 +6,7 @@ demonstration."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -83,11 +84,15 @@ def read_records(src: Path) -> tuple[Header, list[Any]]:
 
 def rewrite(src: Path, dest: Path, variant: Variant = Variant("zstd"), *,
             rename: dict[str, str] | None = None, profile: str | None = None,
-            encodings: dict[str, str] | None = None) -> Path:
+            encodings: dict[str, str] | None = None, drop: Iterable[str] = ()) -> Path:
     """`src`'s records into `dest` in `variant`'s layout; `rename` (old topic -> new),
-    `profile` (instead of the header's) and `encodings` (topic -> message encoding) make
+    `profile` (instead of the header's), `encodings` (topic -> message encoding) and `drop`
+    (topics left out, channel and messages; schemas, metadata and attachments kept) make
     the files a log from elsewhere might be."""
     header, records = read_records(src)
+    dropped = {r.id for r in records if isinstance(r, Channel) and r.topic in set(drop)}
+    records = [r for r in records if not (isinstance(r, Channel) and r.id in dropped)
+               and not (isinstance(r, Message) and r.channel_id in dropped)]
     rename, encodings = rename or {}, encodings or {}
     if variant.order == "topic":
         channels = [r.id for r in records if isinstance(r, Channel)]
