@@ -223,6 +223,23 @@ def n_table_rows(path: Path) -> int:
         raise InputFileError(path, f"not a readable Parquet table ({exc})") from None
 
 
+def unlabelled_rows(path: Path) -> int:
+    """Rows of a table without a recorded segment label (`segment` or `segment_index` null):
+    all of them in a table featurized from a log without the segment topic."""
+    try:
+        return int(pl.scan_parquet(path).select(
+            (pl.col("segment").is_null() | pl.col("segment_index").is_null()).sum()
+        ).collect().item())
+    except (OSError, ValueError, pl.exceptions.PolarsError) as exc:
+        raise InputFileError(path, f"not a readable Parquet table ({exc})") from None
+
+
+def no_labels_fix(run_dir: Path) -> str:
+    """What to do with tables that have no recorded segments (said by select and load_demo)."""
+    return (f"find the skills with `sas-pipe segment {run_dir}`, then run "
+            f"`sas-pipe select {run_dir} --segments auto`")
+
+
 def log_digests(run_dir: Path) -> dict[str, str]:
     """demo_id -> SHA-256 of each log in RUN/logs/ (cached by size and time)."""
     out = {}

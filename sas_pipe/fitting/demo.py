@@ -190,8 +190,11 @@ def _phase_rows(path: Path, columns: list[str]) -> pl.DataFrame:
                              "them, or another robot's); use --segments recorded or auto")
     df = read_rows(path, columns + ["phase", "phase_index"])
     if df["phase"].null_count():
+        # a log without the segment topic has neither labels: only the found segments remain
+        other = ("auto (after `sas-pipe segment`)" if df["segment"].null_count()
+                 else "recorded or auto")
         raise InputFileError(path, f"{df['phase'].null_count()} row(s) carry no phase label; "
-                             "use --segments recorded or auto")
+                             f"use --segments {other}")
     return df.with_columns(segment=pl.col("phase"),
                            segment_index=pl.col("phase_index").cast(pl.Int32)
                            ).drop("phase", "phase_index")

@@ -27,16 +27,18 @@ from sas_pipe.artifacts.features import (
     TableSpec,
     feature_tables,
     n_table_rows,
+    no_labels_fix,
     provenance,
     read_spec,
     stale_tables,
+    unlabelled_rows,
 )
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
-from sas_pipe.errors import InputFileError, SasPipeError
+from sas_pipe.errors import InputFileError, RunDirError, SasPipeError
 from sas_pipe.fitting.demo import (
     AbstractionPlan,
     RunPlan,
@@ -529,6 +531,7 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
     if stale is None:   # select has it already (its up-to-date check needs it first)
         stale = stale_tables(run_dir, paths)
     seen: dict[str, Path] = {}
+    unlabelled: list[Path] = []
     for p in paths:
         try:
             spec = read_spec(p)
@@ -537,6 +540,14 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
             if n_table_rows(p) == 0:
                 raise InputFileError(p, "has no rows (a demonstration with no control "
                                      "steps); left out")
+            if cfg.segments == "recorded":
+                missing = unlabelled_rows(p)
+                if missing:
+                    unlabelled.append(p)
+                    raise InputFileError(p, f"{missing} row(s) carry no recorded segment label "
+                                         "(featurized from a log without the segment topic); "
+                                         "--segments recorded needs them: "
+                                         f"{no_labels_fix(run_dir)}")
         except InputFileError as exc:
             batch.fail(p.name, str(exc))
             continue
@@ -547,6 +558,12 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
             continue
         seen[origin] = p
         specs[p] = spec
+    if not specs and unlabelled and len(unlabelled) == len(batch.failures):
+        # every table lacks the labels (another robot's logs): one line for the run
+        raise RunDirError(run_dir, f"none of the {len(unlabelled)} feature table(s) has "
+                          "recorded segment labels (featurized from logs without the "
+                          "segment topic), which --segments recorded fits on; nothing was "
+                          "written", no_labels_fix(run_dir))
     if not specs:
         raise batch.error()
     library = load_library(cfg.abstractions)
