@@ -68,7 +68,9 @@ MOTOR_PREFIX = "m."    # motor features m_i: the command level in force (part of
 ACTION_PREFIX = "a."   # commands a_i: the change of m_i this control step (the policy's action)
 KEY_COLUMNS: tuple[str, ...] = ("demo_id", "step", "t", "segment", "segment_index", "phase",
                                 "phase_index")
-# the demonstrator's controller phase: written by featurize (null where the log has none), not
+# segment, segment_index: required columns, null in every row of a table featurized from a log
+# without the segment topic (select --segments recorded refuses it; segment never reads them).
+# The demonstrator's controller phase: written by featurize (null where the log has none), not
 # required of a feature table from elsewhere
 OPTIONAL_KEY_COLUMNS: tuple[str, ...] = ("phase", "phase_index")
 REWARD_COLUMN = "reward"

@@ -71,8 +71,10 @@ def read_boundaries(tables: list[Path], segments: pl.DataFrame) -> list[DemoBoun
         if mine.height == 0:
             continue
         steps = df["step"].to_numpy()
-        recorded = (_spans(steps, df["segment"].to_numpy()) if "segment" in df.columns
-                    else ())
+        # a table featurized from a log without the segment topic has the column, all null:
+        # no recorded segments to score the detected ones against
+        labelled = "segment" in df.columns and df["segment"].null_count() == 0
+        recorded = _spans(steps, df["segment"].to_numpy()) if labelled else ()
         detected = tuple(Span(r["skill"], int(r["start_step"]), int(r["end_step"]))
                          for r in mine.iter_rows(named=True))
         out.append(DemoBoundaries(demo, int(steps[0]), df["t"].to_numpy().astype(np.float64),

@@ -178,3 +178,30 @@ def test_segment_then_select_auto_on_unlabelled_tables(unlabelled_run, tmp_path)
     assert set(chosen["segment"]) == set(segments["skill"])
     assert set(chosen["abstraction"]) <= {"SonarObject", "Arm", "GraspedArm"}
     assert chosen["n_demos"].max() == 2
+    # report's comparison with the recorded boundaries has none to compare with (not one
+    # recorded segment named None)
+    from sas_pipe.report.boundaries import read_boundaries
+
+    found = read_boundaries(sorted((unlabelled_run / C.FEATURES_DIR).glob("*.parquet")),
+                            segments)
+    assert [b.demo_id for b in found] == DEMOS
+    assert all(b.recorded == () and b.detected for b in found)
+
+
+def test_select_leaves_out_unlabelled_tables_beside_labelled_ones(
+        unlabelled_run, recorded_logs, tmp_path):
+    library = tmp_path / "small.toml"
+    library.write_text(SMALL_LIBRARY)
+    lib = ["--abstractions", library]
+    (unlabelled_run / C.LOGS_DIR / f"{DEMOS[1]}.mcap").unlink()
+    (unlabelled_run / C.LOGS_DIR / "labelled.mcap").write_bytes(
+        (recorded_logs / f"{DEMOS[1]}.mcap").read_bytes())
+    result = invoke("featurize", unlabelled_run, "--clock", "joint_states", *lib)
+    assert result.exit_code == 0 and "1 table(s) have no segment labels" in result.stderr
+    sel = invoke("select", unlabelled_run, "--no-trends", *lib)
+    assert sel.exit_code == 4 and "Traceback" not in sel.output
+    (line,) = [x for x in lines(sel.stderr) if x.startswith("error:")]
+    assert line.startswith(f"error: {unlabelled_run / C.FEATURES_DIR / DEMOS[0]}.parquet: ")
+    assert "carry no recorded segment label" in line and "--segments auto" in line
+    chosen = pl.read_parquet(unlabelled_run / "selection" / "selection.parquet")
+    assert chosen["n_demos"].max() == 1 and set(chosen["segment"]) <= set(C.SEGMENTS)
