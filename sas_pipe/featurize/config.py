@@ -7,9 +7,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
-from sas_pipe.programs.program import ROLE_SEGMENT, ROLE_TYPES
+from sas_pipe.programs.program import ROLE_JOINT_STATES, ROLE_SEGMENT, ROLE_TYPES
 from sas_pipe.robot.topics import DEFAULT_TOPICS
 from sas_pipe.settings import StageSettings, setting
+
+# The step clock of `--clock auto`: the segment topic where a log has it, else the joint
+# states (DESIGN.md, "the segment topic if present, else the joint states").
+CLOCK_AUTO = "auto"
+AUTO_CLOCK_ROLES = (ROLE_SEGMENT, ROLE_JOINT_STATES)
 
 
 @dataclass(frozen=True)
@@ -24,9 +29,10 @@ class FeaturizeConfig(StageSettings):
         "missing roles take Spangle's topics. The segment topic carries the recorded labels; "
         "a log without it leaves them null.", option="--topic")
     clock: str = setting(
-        ROLE_SEGMENT, "The role whose messages are the control steps: one table row per "
-        "message on its topic (e.g. joint_states for a log without sas-pipe's segment "
-        "topic).", choices=tuple(ROLE_TYPES))
+        CLOCK_AUTO, "The role whose messages are the control steps: one table row per message "
+        "on its topic. auto: the segment topic where the log has messages on it, else the "
+        "joint states (DESIGN.md); a role names one clock for every log.",
+        choices=(CLOCK_AUTO, *ROLE_TYPES))
     abstractions: Path | None = setting(
         None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
         "uses are run.")
@@ -43,10 +49,6 @@ class FeaturizeConfig(StageSettings):
                 raise ConfigError(f"featurize.topics.{role}", topic, "a topic name such as "
                                   f"{DEFAULT_TOPICS[role]!r}")
         object.__setattr__(self, "topics", {**DEFAULT_TOPICS, **self.topics})
-        if self.clock not in ROLE_TYPES:
+        if self.clock != CLOCK_AUTO and self.clock not in ROLE_TYPES:
             raise ConfigError("featurize.clock", self.clock,
-                              f"a role among {', '.join(ROLE_TYPES)}")
-
-    @property
-    def clock_topic(self) -> str:
-        return self.topics[self.clock]
+                              f"auto or a role among {', '.join(ROLE_TYPES)}")

@@ -27,7 +27,7 @@ from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
-from sas_pipe.featurize.config import FeaturizeConfig
+from sas_pipe.featurize.config import AUTO_CLOCK_ROLES, CLOCK_AUTO, FeaturizeConfig
 from sas_pipe.fsutil import (
     atomic_output,
     ensure_writable_dir,
@@ -67,19 +67,33 @@ class StreamResult:
     info: LogInfo
 
 
+def clock_roles(clock: str) -> tuple[str, ...]:
+    """The roles that may be the step clock, in order: `--clock auto`'s candidates, or the
+    one role given."""
+    return AUTO_CLOCK_ROLES if clock == CLOCK_AUTO else (clock,)
+
+
 def stream_inputs(featurizer: StepFeaturizer, clock: str) -> dict[str, str]:
     """topic -> role of what a replay reads: the programs' inputs, the segment topic (the
-    labels) and the clock role's topic."""
+    labels) and the clock's topic (each candidate's, with auto)."""
     inputs = dict(featurizer.input_topics)
-    inputs.setdefault(featurizer.topics[clock], clock)
+    for role in clock_roles(clock):
+        inputs.setdefault(featurizer.topics[role], role)
     return inputs
 
 
 def open_stream(path: Path, featurizer: StepFeaturizer, clock: str) -> LogStream:
-    """The log opened for a replay with `clock` as the step clock; the segment topic (the
-    labels) may be absent unless it is the clock."""
-    return LogStream(Path(path), stream_inputs(featurizer, clock), featurizer.topics[clock],
+    """The log opened for a replay with `clock` as the step clock (auto: the segment topic
+    where the log has messages on it, else the joint states); the segment topic (the labels)
+    may be absent unless it is the clock."""
+    return LogStream(Path(path), stream_inputs(featurizer, clock),
+                     [featurizer.topics[r] for r in clock_roles(clock)],
                      optional=[featurizer.topics[ROLE_SEGMENT]])
+
+
+def clock_of(stream: LogStream, topics: dict[str, str], clock: str) -> str:
+    """The role an opened stream's clock is (auto resolved for this log)."""
+    return next(r for r in clock_roles(clock) if topics[r] == stream.clock_topic)
 
 
 def featurize_stream(path: Path, featurizer: StepFeaturizer,
@@ -184,6 +198,7 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
     # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
     with open_stream(source.path, featurizer, clock) as stream:
         info = stream.info
+        clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
         if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
@@ -233,7 +248,8 @@ class FeaturizeSummary:
             return None
         run = self.out_dir.parent
         return (f"warning: {len(self.unlabelled)} table(s) have no segment labels (the log has "
-                "no segment topic; the segment and phase columns are null): find the skills "
+                "no segment topic: its steps are its clock's messages, with --clock auto the "
+                "joint states', and the segment and phase columns are null): find the skills "
                 f"with `sas-pipe segment {run}`, then select on them with "
                 f"`sas-pipe select {run} --segments auto`")
 

@@ -10,7 +10,7 @@ channels of that type, and the `--topic ROLE=/topic` that would use one of them.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
@@ -91,12 +91,18 @@ class LogStream:
 
     optional: topics of `inputs` the log may lack (no channel, or one without messages): they
     are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
-    without messages on its clock is an error that names `--clock`."""
+    without messages on its clock is an error that names `--clock`. clock_topic may be a list
+    of candidates in order (`--clock auto`): the first with messages is `clock_topic`."""
 
-    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str,
+    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str | Sequence[str],
                  optional: Iterable[str] = ()) -> None:
-        self.path, self.inputs, self.clock_topic = Path(path), dict(inputs), clock_topic
+        self.path, self.inputs = Path(path), dict(inputs)
         self.log = open_log(self.path)
+        # several candidates: the first the log has messages on is the clock (the others are
+        # then ordinary inputs, or absent optional ones); none: the first, which the check names
+        candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
+        clock_topic = next((t for t in candidates if self.log.counts.get(t)), candidates[0])
+        self.clock_topic = clock_topic
         try:
             # an optional topic the log lacks is left out, unless it is the clock: then the
             # check names it, with --clock as its fix

@@ -84,8 +84,8 @@ def test_the_rewritten_log_lacks_only_the_segment_channel(recorded_logs, unlabel
         assert dst.attachments().keys() == src.attachments().keys()
 
 
-def test_the_default_clock_is_the_segment_topic_and_says_what_to_pass(unlabelled_run):
-    result = invoke("featurize", unlabelled_run)
+def test_the_segment_clock_on_an_unlabelled_log_says_what_to_pass(unlabelled_run):
+    result = invoke("featurize", unlabelled_run, "--clock", "segment")
     assert result.exit_code == 4 and "Traceback" not in result.output
     errors = lines(result.stderr)
     assert len(errors) == 2   # one line per log, nothing else
@@ -131,8 +131,12 @@ def test_another_clock_gives_the_table_with_null_labels_and_one_warning(
     again = invoke("featurize", unlabelled_run, "--clock", "joint_states")
     assert again.exit_code == 0 and "2 up to date" in again.stdout
     assert lines(again.stderr) == [warning]   # the up-to-date tables still have no labels
-    # the clock is part of what made the table: the default clock does not take it as its own
-    assert invoke("featurize", unlabelled_run).exit_code == 4
+    # --clock auto (the default) resolves to the joint states on these logs: the same tables
+    auto = invoke("featurize", unlabelled_run)
+    assert auto.exit_code == 0 and "2 up to date" in auto.stdout
+    assert lines(auto.stderr) == [warning]
+    # the clock is part of what made the table: the segment clock does not take it as its own
+    assert invoke("featurize", unlabelled_run, "--clock", "segment").exit_code == 4
 
 
 def test_the_joint_state_clock_on_a_labelled_log_keeps_its_labels(recorded_logs, tmp_path):
@@ -145,6 +149,10 @@ def test_the_joint_state_clock_on_a_labelled_log_keeps_its_labels(recorded_logs,
                          clock="joint_states")
     assert done["labelled"]
     assert pl.read_parquet(by_joints).equals(pl.read_parquet(by_segment))
+    # auto on a labelled log is the segment clock: the same file, no clock in its provenance
+    by_auto = tmp_path / "c.parquet"
+    featurize_log(recorded_logs / f"{demo}.mcap", by_auto, topics, specs, clock="auto")
+    assert by_auto.read_bytes() == by_segment.read_bytes()
 
 
 def test_select_on_the_recorded_segments_refuses_unlabelled_tables(unlabelled_run):
