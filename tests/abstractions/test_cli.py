@@ -97,7 +97,10 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     type, and the --topic options that map them; a role nothing can feed is said so."""
     run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SEGMENT,)))
     log = _foreign(run, rename=RENAMED)
-    result = invoke(run)
+    # with --clock auto (the default) the segment topic is not missing: the joint states clock
+    (auto,) = error_lines(invoke(run))
+    assert auto.startswith(f"error: {log}: 3 input(s) missing: ") and "segment" not in auto
+    result = invoke(run, "--clock", "segment")
     assert result.exit_code == 4 and "Traceback" not in result.output
     (line,) = error_lines(result)
     assert line.startswith(f"error: {log}: 4 input(s) missing: ")
@@ -186,7 +189,7 @@ def test_image_that_does_not_decode_is_named_with_its_channel_and_time(make_run)
 def test_every_failure_gets_its_line(make_run):
     run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(C.TOPIC_CMD_VEL,)),
                    LogSpec(n_steps=2, demo_id="b", omit=(C.TOPIC_SEGMENT,)))
-    result = invoke(run)
+    result = invoke(run, "--clock", "segment")   # auto would take b's joint states as its clock
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
