@@ -232,9 +232,14 @@ def stage_entry(run_dir: str | os.PathLike[str], stage: str) -> dict[str, Any]:
 
 
 def update_manifest(run_dir: str | os.PathLike[str], stage: str, info: dict[str, Any]) -> None:
-    """Record a stage's versions, config and seeds under its own key in RUN/manifest.json."""
+    """Record a stage's versions, config and seeds under its own key in RUN/manifest.json. A
+    record that changes nothing is not written: a rerun that found everything up to date
+    leaves the file as it was, its mtime too (what a build tool or a sync sees)."""
     path = Path(run_dir) / MANIFEST_FILE
     manifest = read_manifest(run_dir)
-    manifest["sas_pipe_version"] = __version__
-    manifest.setdefault("stages", {})[stage] = info
-    write_json_atomic(path, manifest)
+    # compared as the file reads back (tuples as lists, keys as strings)
+    new = json.loads(json.dumps({**manifest, "sas_pipe_version": __version__,
+                                 "stages": {**manifest.get("stages", {}), stage: info}}))
+    if path.is_file() and new == manifest:
+        return
+    write_json_atomic(path, new)

@@ -86,3 +86,20 @@ def test_atomic_directory_gets_the_mode_of_an_ordinary_new_directory(tmp_path, u
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == mode
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["b.bin"]
+
+
+def test_a_manifest_record_that_changes_nothing_is_not_written(tmp_path):
+    import json
+    import os
+
+    from sas_pipe.constants import MANIFEST_FILE
+    from sas_pipe.fsutil import update_manifest
+
+    update_manifest(tmp_path, "select", {"config": {"rho": 0.95}, "chosen": {"a": "X"}})
+    path = tmp_path / MANIFEST_FILE
+    os.utime(path, ns=(1_000_000_000, 1_000_000_000))     # a time no write would give
+    update_manifest(tmp_path, "select", {"chosen": {"a": "X"}, "config": {"rho": 0.95}})
+    assert path.stat().st_mtime_ns == 1_000_000_000
+    update_manifest(tmp_path, "select", {"config": {"rho": 0.9}, "chosen": {"a": "X"}})
+    assert path.stat().st_mtime_ns != 1_000_000_000
+    assert json.loads(path.read_text())["stages"]["select"]["config"] == {"rho": 0.9}
