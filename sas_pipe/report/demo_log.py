@@ -132,9 +132,12 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
         elif topic == C.TOPIC_SEGMENT:
             seg.append((t, int(msg.index), str(msg.name)))
 
-    if not seg:
-        raise InputFileError(f"log of {demo_id}", f"no messages on {C.TOPIC_SEGMENT}; "
-                             "record the demonstration again with `sas-pipe record`")
+    if not seg and not (tf or sonar_t or any(images.values())):
+        raise InputFileError(f"log of {demo_id}", f"no messages on {C.TOPIC_SEGMENT} nor on "
+                             "any topic the recording shows; record the demonstration again "
+                             "with `sas-pipe record`")
+    # a log without the segment topic (another robot's) has no recorded labels: the
+    # recording shows none, and the detected skills where the selection was made on them
     cameras = {}
     for side in CAMERA_SIDES:
         if not images[side]:
@@ -174,7 +177,8 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
         cameras=cameras,
         sonar=sonar,
         poses=poses,
-        segments=SegmentTrack(np.array([x[0] for x in seg]), np.array([x[1] for x in seg]),
+        segments=SegmentTrack(np.array([x[0] for x in seg], dtype=np.float64),
+                              np.array([x[1] for x in seg], dtype=np.int64),
                               [x[2] for x in seg]),
         metadata=metadata,
         attachments=attachments,

@@ -391,6 +391,8 @@ def _send_sonar(rec: rr.RecordingStream, demo: DemoLog) -> None:
 
 def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
     seg = demo.segments.changes()
+    if not len(seg.t_s):      # a log without recorded labels
+        return
     total = len(C.SEGMENTS)
     texts = [f"## {name}\n\nsegment {int(i) + 1} of {total}, from t = {t:.2f} s"
              for t, i, name in zip(seg.t_s, seg.index, seg.names)]

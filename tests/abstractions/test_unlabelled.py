@@ -186,6 +186,11 @@ def test_segment_then_select_auto_on_unlabelled_tables(unlabelled_run, tmp_path)
     assert set(chosen["segment"]) == set(segments["skill"])
     assert set(chosen["abstraction"]) <= {"SonarObject", "Arm", "GraspedArm"}
     assert chosen["n_demos"].max() == 2
+    # and the report on the detected skills: the recording shows no recorded labels
+    rep = invoke("report", unlabelled_run, "--segments", "auto", "--no-figures")
+    assert rep.exit_code == 0, rep.output
+    assert (unlabelled_run / "report" / "report.rrd").stat().st_size > 0
+    assert "| segment | verdict |" in (unlabelled_run / "report" / "summary.md").read_text()
     # report's comparison with the recorded boundaries has none to compare with (not one
     # recorded segment named None)
     from sas_pipe.report.boundaries import read_boundaries
