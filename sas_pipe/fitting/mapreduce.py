@@ -27,7 +27,7 @@ from sas_pipe.fitting.demo import AbstractionPlan, DemoItem, DemoResult, Moments
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.bootstrap import draw_scores
 from sas_pipe.model.config import SelectConfig
-from sas_pipe.model.criteria import HeldOut, bic, heldout_scores
+from sas_pipe.model.criteria import CRITERIA, HeldOut, Scores, heldout_scores
 from sas_pipe.model.stats import Solution, Stats, ridge_for, solve
 from sas_pipe.programs.library import load_library
 
@@ -355,9 +355,10 @@ def fit_task(item: FitItem) -> FitResult:
         if here:
             total.add(f)
     held, pol_ridge, pol_err, sol = fit_solution(folds, total, cfg)
+    scores = Scores(e_value=sol.e_value, q=total.q, sw=total.sw, edf=sol.edf,
+                    heldout=held.value if held is not None else math.nan)
     row = {"e_value": sol.e_value, "e_policy": sol.e_policy, "rss_value": sol.rss,
-           "bic": bic(sol.rss, total.q, total.sw, sol.edf),
-           "heldout": held.value if held is not None else math.nan,
+           **{c.column: c.score(scores) for c in CRITERIA.values()},
            "heldout_policy": pol_err, "policy_ridge": pol_ridge,
            "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
            "singular": sol.singular, "rank_A": sol.rank, "n_kept": sol.n_kept,

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.model.batched import FoldStack, weighted_solves
-from sas_pipe.model.criteria import bic
+from sas_pipe.model.criteria import CRITERIA, Scores
 from sas_pipe.model.stats import Stats
 
-BOOT_CRITERIA = ("paper", "bic", "heldout")
+BOOT_CRITERIA = tuple(CRITERIA)   # every registered criterion is drawn
 
 
 def draws(n_folds: int, n_draws: int, seed: int) -> np.ndarray:
@@ -57,12 +57,11 @@ def draw_scores(folds: list[Stats], mult: np.ndarray, ridge: float, edf: float
     solved = np.isfinite(per_fold).all(axis=1)
     for i in np.flatnonzero(solved):
         m, pf = rows[i], per_fold[i]
-        e_value = float(m @ pf)
-        out["paper"][i] = e_value
-        out["bic"][i] = bic(e_value + float(m @ st.q), float(m @ st.q), float(m @ st.sw), edf)
         oob = (m == 0) & (st.sw > 0)
-        if oob.any():
-            out["heldout"][i] = float((pf + st.q)[oob].sum())
+        s = Scores(e_value=float(m @ pf), q=float(m @ st.q), sw=float(m @ st.sw), edf=edf,
+                   heldout=float((pf + st.q)[oob].sum()) if oob.any() else math.nan)
+        for name, c in CRITERIA.items():
+            out[name][i] = c.score(s)
     return {c: v[which.reshape(-1)] for c, v in out.items()}
 
 

@@ -13,13 +13,15 @@ from sas_pipe.model.basis import (
     DEFAULT_N_RBF,
     DEFAULT_WIDTH_SPACINGS,
 )
+from sas_pipe.model.criteria import CRITERIA as CRITERION_REGISTRY
 from sas_pipe.model.stats import ACCUMULATION_METHODS, BASIS_SUPPORTS, POLICY_WEIGHTINGS
 from sas_pipe.settings import StageSettings, setting
 
-CRITERIA = ("paper", "bic", "heldout")
+# the registered criteria (model/criteria.py CRITERIA: a new one is one entry there)
+CRITERIA = tuple(CRITERION_REGISTRY)
 # criterion -> the selection.parquet column holding its score (lower is better); select ranks
 # by it (rank_<criterion>), report and evaluate read it
-CRITERION_COLUMNS = {"paper": "e_value", "bic": "bic", "heldout": "heldout"}
+CRITERION_COLUMNS = {name: c.column for name, c in CRITERION_REGISTRY.items()}
 REWARDS = ("segments", "column")
 ACCUMULATIONS = ACCUMULATION_METHODS
 ACTIONS = ("increment", "absolute")

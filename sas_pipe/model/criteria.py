@@ -20,6 +20,7 @@ is (rho, or uniform when the statistics keep the policy's own).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,3 +154,59 @@ def rank_scores(scores: np.ndarray, eligible: np.ndarray) -> np.ndarray:
     ranks = np.zeros(len(scores), dtype=np.int64)
     ranks[order] = np.arange(1, len(order) + 1)
     return ranks
+
+
+@dataclass(frozen=True)
+class Scores:
+    """What a criterion is computed from, for the full fit or for one bootstrap draw (the
+    draw's statistics are the folds' sums weighted by their multiplicities).
+
+    e_value: the in-sample value error w'Aw - 2 w.b; q: the summed weighted squared return
+    (so e_value + q is the weighted residual); sw: the summed weights; edf: the value fit's
+    effective degrees of freedom (the full fit's, in a draw); heldout: the held-out value error
+    (the full fit's folds, or a draw's out-of-bag folds); NaN where there is none."""
+
+    e_value: float
+    q: float
+    sw: float
+    edf: float
+    heldout: float
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """A way to score a space's fit in a segment (lower is better), registered in CRITERIA.
+
+    column: its selection.parquet column (rank_<name> and win_rate_<name> follow from the name);
+    score: the score from a fit's or a draw's Scores;
+    scale: the reference a relative margin is taken against, from the best row of a segment
+        (None: margins are absolute, in the score's own units);
+    tie_margin: the margin within which a rival is a near-tie (without a bootstrap), from the
+        reference and the run's `near_tie_rel`."""
+
+    name: str
+    column: str
+    score: Callable[[Scores], float]
+    scale: Callable[[dict], float] | None
+    tie_margin: Callable[[float, float], float]
+
+
+# BIC differences are log-likelihood units, judged absolutely: under 2 is "not worth more than a
+# bare mention" (Kass & Raftery 1995).
+NEAR_TIE_BIC = 2.0
+
+
+def _relative(reference: float, near_tie_rel: float) -> float:
+    return near_tie_rel * reference
+
+
+CRITERIA: dict[str, Criterion] = {c.name: c for c in (
+    # e_value carries the common offset -sum rho^. R^2: its margins are measured against the
+    # error actually left, the best fit's weighted residual
+    Criterion("paper", "e_value", lambda s: s.e_value,
+              lambda best: abs(best["rss_value"]), _relative),
+    Criterion("bic", "bic", lambda s: bic(s.e_value + s.q, s.q, s.sw, s.edf), None,
+              lambda reference, rel: NEAR_TIE_BIC),
+    Criterion("heldout", "heldout", lambda s: s.heldout, lambda best: abs(best["heldout"]),
+              _relative),
+)}

@@ -28,11 +28,7 @@ import numpy as np
 
 from sas_pipe.model.bootstrap import compare_to_best, first_shares
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
-from sas_pipe.model.criteria import rank_scores
-
-# BIC differences are log-likelihood units, judged absolutely: under 2 is "not worth more than
-# a bare mention" (Kass & Raftery 1995).
-NEAR_TIE_BIC = 2.0
+from sas_pipe.model.criteria import CRITERIA, rank_scores
 
 # The set "holds most eligible spaces" above this share of them (with at least 3 eligible).
 UNDECIDED_SHARE = 0.5
@@ -50,25 +46,19 @@ def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> int
         ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
         for r, k in zip(seg_rows, ranks):
             r[f"rank_{crit}"] = int(k) if k else None
-    col = CRITERION_COLUMNS[criterion]
-    scores = np.array([r[col] for r in seg_rows], dtype=np.float64)
+    crit = CRITERIA[criterion]
+    scores = np.array([r[crit.column] for r in seg_rows], dtype=np.float64)
     ranks = np.array([r[f"rank_{criterion}"] or 0 for r in seg_rows])
     best_i = np.flatnonzero(ranks == 1)
     second = np.flatnonzero(ranks == 2)
     best = scores[best_i[0]] if len(best_i) else math.nan
-    # The scale a margin is judged on: e_value carries the common offset -sum rho^. R^2, so
-    # the paper's margins are measured against the error actually left (the best fit's
-    # weighted residual); held-out errors are errors already; BIC differences are judged
-    # absolutely.
-    if not len(best_i):
+    # the scale a margin is judged on, and the near-tie margin: the criterion's own
+    # (model/criteria.py CRITERIA)
+    if not len(best_i) or crit.scale is None:
         reference = math.nan
-    elif criterion == "paper":
-        reference = abs(seg_rows[best_i[0]]["rss_value"])
-    elif criterion == "heldout":
-        reference = abs(best)
     else:
-        reference = math.nan
-    tie_limit = NEAR_TIE_BIC if criterion == "bic" else cfg.near_tie_rel * reference
+        reference = crit.scale(seg_rows[best_i[0]])
+    tie_limit = crit.tie_margin(reference, cfg.near_tie_rel)
     for i, r in enumerate(seg_rows):
         r["criterion"] = criterion
         r["score"] = float(scores[i])

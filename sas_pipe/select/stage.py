@@ -69,6 +69,7 @@ from sas_pipe.fsutil import (
 )
 from sas_pipe.model.bootstrap import BOOT_CRITERIA, draws, win_rates
 from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.criteria import CRITERIA
 from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
@@ -265,6 +266,19 @@ _SCHEMA = {
     "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
     "rank_A": pl.Int64, "n_kept": pl.Int64, "ridge_abs": pl.Float64, "flags": pl.String,
 }
+
+
+def _with_criteria(schema: dict) -> dict:
+    """`schema` with the columns of every registered criterion (model/criteria.py): a
+    criterion beyond the three named above gets its score, rank and win-rate columns."""
+    for name, c in CRITERIA.items():
+        schema.setdefault(c.column, pl.Float64)
+        schema.setdefault(f"win_rate_{name}", pl.Float64)
+        schema.setdefault(f"rank_{name}", pl.Int64)
+    return schema
+
+
+_SCHEMA = _with_criteria(_SCHEMA)
 
 
 def selection_frame(rows: list[dict]) -> pl.DataFrame:
