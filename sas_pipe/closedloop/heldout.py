@@ -75,10 +75,16 @@ def start_logs(run_dir: Path, heldout_demos: int, heldout_seed: int | None,
             if name not in known:
                 raise UnknownNameError("demonstration", name, sorted(known))
         return [(known[name], name not in fit_ids) for name in demos]
+    if heldout_seed is not None and heldout_demos > 0:
+        # asked by seed (a test set apart from the validation one): exactly the first N
+        # successful demonstrations from that seed on, recorded where missing, whatever other
+        # held-out logs RUN/evaluate/logs holds (it used to take those first)
+        chosen_logs = record_heldout(run_dir, heldout_demos, heldout_seed, engine)
+        return [(p, True) for p in sorted(chosen_logs)]
     pool = {**{k: p for k, p in run_logs.items() if k not in fit_ids}, **eval_logs}
     if 0 < heldout_demos and len(pool) < heldout_demos:
         seeds = _run_seeds(run_dir) + [read_demo_log(p).seed for p in eval_logs.values()]
-        first = heldout_seed if heldout_seed is not None else max(seeds, default=-1) + 1
+        first = max(seeds, default=-1) + 1
         for p in record_heldout(run_dir, heldout_demos - len(pool), first, engine):
             pool[LogSource(p).demo_id] = p
     if not pool:

@@ -24,8 +24,10 @@ class EvaluateConfig(StageSettings):
         "held-out log already there, none recorded.", option="--heldout",
         aliases=("--heldout-demos",))
     heldout_seed: int | None = setting(
-        None, "Seed of the first held-out demonstration to record (default: one past the "
-        "largest seed the run recorded).")
+        None, "Seed of the first held-out demonstration: given, the starts are the first N "
+        "successful demonstrations from it on (recorded where missing), whatever other "
+        "held-out logs RUN/evaluate/logs holds; default: those logs first, then new seeds one "
+        "past the largest the run recorded.")
     horizon_factor: float = setting(
         1.5, "A rollout runs at most ceil(this x the demonstrated segment length) control "
         "steps.", option="--horizon", aliases=("--horizon-factor",))

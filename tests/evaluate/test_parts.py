@@ -213,3 +213,29 @@ def test_a_stored_rollouts_key_covers_the_record_code_it_runs(monkeypatch):
         monkeypatch.undo()
         stage.code_digest.cache_clear()
     assert stage.code_digest() == before
+
+
+def test_a_heldout_seed_names_the_starts_whatever_else_is_held_out(tmp_path, monkeypatch):
+    """--heldout-seed S --heldout N: the first N successful demonstrations from seed S on, not
+    the held-out logs an earlier evaluate left (it took those first, so a test set asked by
+    seed could silently be the validation set)."""
+    from sas_pipe.closedloop import heldout
+    from sas_pipe.engine import EngineConfig
+
+    run = tmp_path / "run"
+    old = run / "evaluate" / "logs"
+    old.mkdir(parents=True)
+    for seed in (20, 21):                        # an earlier evaluate's starts
+        (old / f"demo-{seed:06d}.mcap").write_bytes(b"")
+    asked = []
+
+    def fake_record(run_dir, n, first, engine):
+        asked.append((n, first))
+        return [old / f"demo-{first + i:06d}.mcap" for i in range(n)]
+
+    monkeypatch.setattr(heldout, "record_heldout", fake_record)
+    monkeypatch.setattr(heldout, "logs_by_id", lambda d: {
+        p.stem: p for p in sorted(old.glob("*.mcap"))})
+    got = heldout.start_logs(run, 2, 1000, EngineConfig(progress=False), None, set())
+    assert asked == [(2, 1000)]
+    assert got == [(old / "demo-001000.mcap", True), (old / "demo-001001.mcap", True)]
