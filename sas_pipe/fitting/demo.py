@@ -230,14 +230,6 @@ class DemoArrays:
                        if plan.reward == "column" else None)
         self.plan = plan
 
-    def segment_rows(self, segment: str) -> tuple[np.ndarray, np.ndarray]:
-        """(rows (T, n_columns), rewards (T,)) of one segment, in step order (all its visits
-        together: the level moments)."""
-        mask = self.segment == segment
-        rows = self.values[mask]
-        r = self.reward[mask] if self.reward is not None else segment_rewards(len(rows))
-        return rows, r
-
     def segment_visits(self, segment: str) -> list[tuple[np.ndarray, np.ndarray]]:
         """[(rows, rewards)] per visit of one segment (`visits`): each visit ends with the
         segment's end reward, and its returns do not run on into the next visit."""
@@ -258,8 +250,9 @@ def demo_task(item: DemoItem) -> DemoResult:
     arr = DemoArrays(df, plan)
     out = DemoResult(demo_id, item.path)
     for segment, index in segments_of(df):
-        rows, _ = arr.segment_rows(segment)
         parts = arr.segment_visits(segment)
+        # every row of the segment, in step order (the level moments)
+        rows = parts[0][0] if len(parts) == 1 else np.vstack([v for v, _ in parts])
         out.lengths[segment] = max(len(v) for v, _ in parts)   # the trends align visits
         out.segment_index[segment] = index
         for col in plan.level_columns:

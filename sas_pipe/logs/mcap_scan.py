@@ -105,24 +105,24 @@ def _indexed_records(path: Path, kind: str) -> list[Metadata] | list[Attachment]
         return list(reader.iter_attachments())
 
 
+def _records(path: Path, kind: str, record: type, opcode: int) -> list:
+    """Every `kind` record of an MCAP file, in file order: from the summary's index where it
+    lists them all, else by walking the file."""
+    found = _indexed_records(path, kind)
+    if found is not None:
+        return found
+    with path.open("rb") as f:
+        return [record.read(ReadDataStream(io.BytesIO(body))) for body in _walk(f, opcode)]
+
+
 def metadata_records(path: Path) -> list[Metadata]:
     """Every metadata record of an MCAP file, in file order."""
-    found = _indexed_records(path, "metadata")
-    if found is not None:
-        return found  # type: ignore[return-value]
-    with path.open("rb") as f:
-        return [Metadata.read(ReadDataStream(io.BytesIO(body)))
-                for body in _walk(f, Opcode.METADATA)]
+    return _records(path, "metadata", Metadata, Opcode.METADATA)
 
 
 def attachment_records(path: Path) -> list[Attachment]:
     """Every attachment record of an MCAP file, in file order."""
-    found = _indexed_records(path, "attachment")
-    if found is not None:
-        return found  # type: ignore[return-value]
-    with path.open("rb") as f:
-        return [Attachment.read(ReadDataStream(io.BytesIO(body)))
-                for body in _walk(f, Opcode.ATTACHMENT)]
+    return _records(path, "attachment", Attachment, Opcode.ATTACHMENT)
 
 
 class ScannedMcap:

@@ -91,11 +91,6 @@ def win_rates(scores: list[dict[str, np.ndarray] | None], eligible: np.ndarray
             for c in BOOT_CRITERIA}
 
 
-# The one-sided level of the equivalence test: a space whose criterion is at most the best
-# space's in at least this share of the resamples is not distinguishable from it.
-EQUIVALENCE_ALPHA = 0.05
-
-
 @dataclass(frozen=True)
 class Comparison:
     """Every abstraction of a segment against the best one, draw by draw (paired: the same
@@ -127,7 +122,8 @@ def compare_to_best(scores: list[np.ndarray | None], eligible: np.ndarray, best:
     for i in range(n_ab):
         if not eligible[i] or scores[i] is None:
             continue
-        s = np.where(np.isfinite(scores[i][ok]), scores[i][ok], np.inf)
+        s = scores[i][ok]
+        s = np.where(np.isfinite(s), s, np.inf)
         p[i] = float(np.mean(s <= r))
         rel = (s - r) / np.where(np.abs(r) > 0, np.abs(r), 1.0)
         # No interpolation between draws: a draw the space cannot score (inf) stays inf.

@@ -36,8 +36,7 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
             continue
         b = best.row(0, named=True)
         verdict = b.get("verdict") or "undecided"
-        others = (rows.filter(rows["equivalent"] & ~rows["selected"])["abstraction"].to_list()
-                  if "equivalent" in rows.columns else [])
+        others = rows.filter(rows["equivalent"] & ~rows["selected"])["abstraction"].to_list()
         pb = b.get("p_best")
         won = (f", best in {100 * pb:.0f}% of resamples"
                if pb is not None and math.isfinite(pb) else "")

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from sas_pipe.model.bootstrap import compare_to_best, first_shares
-from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, rank_scores
 
 # The set "holds most eligible spaces" above this share of them (with at least 3 eligible).
@@ -37,15 +37,16 @@ VERDICTS = ("clear", "equivalent", "undecided")
 
 
 def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> int | None:
-    """Rank one segment's rows (dicts with `eligible`, the CRITERION_COLUMNS scores,
+    """Rank one segment's rows (dicts with `eligible`, every criterion's score column,
     `rss_value`, a `flags` list) in place: rank_<criterion> for every criterion, then rank,
     score, margin, margin_rel and the margin's near_tie by `criterion`. Returns the index of the
     best row (rank 1; None when no row is eligible)."""
     eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
-    for crit, col in CRITERION_COLUMNS.items():
-        ranks = rank_scores(np.array([r[col] for r in seg_rows], dtype=np.float64), eligible)
+    for name, c in CRITERIA.items():
+        ranks = rank_scores(np.array([r[c.column] for r in seg_rows], dtype=np.float64),
+                            eligible)
         for r, k in zip(seg_rows, ranks):
-            r[f"rank_{crit}"] = int(k) if k else None
+            r[f"rank_{name}"] = int(k) if k else None
     crit = CRITERIA[criterion]
     scores = np.array([r[crit.column] for r in seg_rows], dtype=np.float64)
     ranks = np.array([r[f"rank_{criterion}"] or 0 for r in seg_rows])

@@ -114,9 +114,9 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
     eligibility (from every demonstration's moments: the same for every rung of the curve) and
     the flags of an empty or inactive space."""
     rows = []
+    folds = red.folds[:n_folds]
     for a in plan.abstractions:
         key = (segment, a.name)
-        folds = red.folds[:n_folds]
         n = sum(f[key].n for f in folds if key in f)
         n_demos = sum(f[key].n_demos for f in folds if key in f)
         sw = 0.0

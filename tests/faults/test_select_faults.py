@@ -117,7 +117,7 @@ def test_an_underdetermined_fit_is_noted():
     from sas_pipe.select.choices import choice_lines
 
     sel = pl.DataFrame({"segment": ["grasp"], "abstraction": ["Arm"], "selected": [True],
-                        "near_tie": [False], "margin": [float("nan")], "score": [1.0],
+                        "equivalent": [True], "near_tie": [False], "margin": [float("nan")], "score": [1.0],
                         "win_rate": [1.0], "n_samples": [9], "n_basis": [201],
                         "eligible": [True], "criterion": ["heldout"]})
     lines = choice_lines(sel)
