@@ -29,7 +29,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 from sas_pipe.logs import LogWriter
 from sas_pipe.record import RecordConfig
-from sas_pipe.robot.mcap_log import record_demo
+from sas_pipe.robot.spangle.mcap_log import record_demo
 
 
 def one(seed: int, cfg: RecordConfig) -> dict:
@@ -49,7 +49,7 @@ def one(seed: int, cfg: RecordConfig) -> dict:
 
 def render_cost(seed: int, every: int = 20) -> tuple[float, int]:
     """Mean CPU ms of one stereo pair (render + noise, no PNG), over poses of a demonstration."""
-    from sas_pipe.robot.episode import Episode
+    from sas_pipe.robot.spangle.episode import Episode
 
     ep = Episode(seed, RecordConfig())
     total, n = 0.0, 0

@@ -406,13 +406,13 @@ def _children_cpu() -> float:
 def arm_saturation_switches(df: pl.DataFrame, band: float = 0.04, run: int = 5) -> list[int]:
     """Steps where the arm PID's command enters or leaves saturation, from the logged levels:
     the PID scales its command vector down to `rate` x each joint's velocity limit (rate per
-    arm phase, sas_pipe.robot.demonstrator.ARM_RATE), so while saturated the largest
+    arm phase, sas_pipe.robot.spangle.demonstrator.ARM_RATE), so while saturated the largest
     |m.arm.<joint>| / limit stays at one of those rates. A saturated stretch: at least `run`
     steps within +-band of one rate (the 2 % command noise is 0.02 of the ratio); its first
     step and the step after its last are switches."""
     from sas_pipe.constants import ARM_VELOCITY_LIMIT_RAD_S
-    from sas_pipe.robot.demonstrator import ARM_RATE
-    from sas_pipe.robot.robot import ARM_DOF
+    from sas_pipe.robot.spangle.demonstrator import ARM_RATE
+    from sas_pipe.robot.spangle.robot import ARM_DOF
 
     cols = ["m.arm.q0", "m.arm.q1", "m.arm.q2", "m.arm.wrist"]
     limits = np.array([ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])

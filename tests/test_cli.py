@@ -36,7 +36,7 @@ def test_every_command_is_present():
 
 
 # record's settings are the robot's episode parameters, select's the fit's (the core's configs)
-CORE_CONFIGS = {"record": ("sas_pipe.robot.config",), "select": ("sas_pipe.model.config",)}
+CORE_CONFIGS = {"record": ("sas_pipe.robot.spangle.config",), "select": ("sas_pipe.model.config",)}
 
 
 def test_every_stage_package_exports_its_function_and_config():

@@ -15,8 +15,8 @@ from sas_pipe.errors import RunDirError, UnknownNameError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, stage_entry
 from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.logs.sources import run_logs as find_run_logs
-from sas_pipe.robot.config import SpangleConfig
 from sas_pipe.robot.recording import DemoTask, log_path, record_one
+from sas_pipe.robot.spangle.config import SpangleConfig
 
 
 def _record_manifest(run_dir: Path) -> dict:

@@ -19,9 +19,9 @@ from sas_pipe.errors import ConfigError
 from sas_pipe.logs import decode, open_log
 from sas_pipe.programs.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL, Features
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.demonstrator import Command
-from sas_pipe.robot.episode import CAMERA_SIDES, Episode, StepData
-from sas_pipe.robot.mcap_log import McapSink
+from sas_pipe.robot.spangle.demonstrator import Command
+from sas_pipe.robot.spangle.episode import CAMERA_SIDES, Episode, StepData
+from sas_pipe.robot.spangle.mcap_log import McapSink
 
 COMMAND_ROLES = (ROLE_CMD_VEL, ROLE_ARM_COMMAND)  # what the policy sends, not what it observes
 

@@ -27,12 +27,12 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.actuate import Actuator, RobotCommand
-from sas_pipe.robot.demonstrator import Command
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.goals import GoalTest
-from sas_pipe.robot.mcap_log import McapSink
-from sas_pipe.robot.topics import DEFAULT_TOPICS
+from sas_pipe.robot.spangle.actuate import Actuator, RobotCommand
+from sas_pipe.robot.spangle.demonstrator import Command
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.goals import GoalTest
+from sas_pipe.robot.spangle.mcap_log import McapSink
+from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
 
 
 def sensor_featurizer(columns: list[str] | tuple[str, ...],

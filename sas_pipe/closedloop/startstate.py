@@ -20,8 +20,8 @@ from sas_pipe.constants import METADATA_NAME, SEGMENTS
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import open_log
 from sas_pipe.logs.integrity import attachment_damage, storage_mcaps
-from sas_pipe.robot.config import SpangleConfig
-from sas_pipe.robot.episode import Episode
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.episode import Episode
 
 
 @dataclass(frozen=True)

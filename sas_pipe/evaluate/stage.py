@@ -51,7 +51,7 @@ from sas_pipe.evaluate.config import SPACE_KEYWORDS, EvaluateConfig
 from sas_pipe.evaluate.tasks import ROLLOUTS_DIR, Task, run_one, task_name
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.logs.sources import LogSource
-from sas_pipe.robot.topics import DEFAULT_TOPICS
+from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
 from sas_pipe.runlock import locks_run
 
 # the name evaluate's unknown-name error had first (UnknownNameError)

@@ -27,7 +27,7 @@ from sas_pipe.closedloop.startstate import DemoLog, read_demo_log
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import cached_file_digest, code_digest_of, source_closure
 from sas_pipe.fsutil import write_json_atomic
-from sas_pipe.robot.actuate import column_ranges
+from sas_pipe.robot.spangle.actuate import column_ranges
 
 ROLLOUTS_DIR = "rollouts"
 PARTS_DIR = "parts"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from sas_pipe.errors import ConfigError
 from sas_pipe.programs.program import ROLE_JOINT_STATES, ROLE_SEGMENT, ROLE_TYPES
-from sas_pipe.robot.topics import DEFAULT_TOPICS
+from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
 from sas_pipe.settings import StageSettings, setting
 
 # The step clock of `--clock auto`: the segment topic where a log has it, else the joint

@@ -2,6 +2,6 @@
 sensors and demonstrator: sas_pipe/robot/config.py); the stage's own options (demos, seed,
 keep_failed) are arguments of `record()`."""
 
-from sas_pipe.robot.config import SpangleConfig as RecordConfig
+from sas_pipe.robot.spangle.config import SpangleConfig as RecordConfig
 
 __all__ = ["RecordConfig"]

@@ -14,7 +14,6 @@ from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.mcap_log import demo_name
 from sas_pipe.robot.recording import (
     DemoResult,
     DemoTask,
@@ -23,6 +22,7 @@ from sas_pipe.robot.recording import (
     log_path,
     record_one,
 )
+from sas_pipe.robot.spangle.mcap_log import demo_name
 from sas_pipe.runlock import run_lock
 
 

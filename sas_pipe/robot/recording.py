@@ -13,8 +13,8 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
 from sas_pipe.logs.integrity import log_damage
 from sas_pipe.logs.reader import finished_mcap_metadata
-from sas_pipe.robot.config import SpangleConfig
-from sas_pipe.robot.mcap_log import demo_name, record_demo
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.mcap_log import demo_name, record_demo
 
 
 class _DemoFailed(Exception):

@@ -20,7 +20,7 @@ which the featurizer itself never reads), computes per control step:
   echoes of the hole are (the panel still blocks the hinge side), while the base is still in
   the room; once the base has crossed the wall plane, against the bearing of the doorway's
   centre (the panel centre while shut) it came through. The door frame `door` is the panel's
-  centre; the jamb and free edge follow from the recorder's door width (sas_pipe.robot.world).
+  centre; the jamb and free edge follow from the recorder's door width (sas_pipe.robot.spangle.world).
   (The sonar hole per phase of going through the doorway, in the room, in it and past the
   wall, against the passage's aim point: tests/abstractions/sonar_truth.py.)
 """
@@ -41,7 +41,7 @@ from sas_pipe.testing.messages import make_reader
 
 OPEN_YAW_RAD = math.radians(30)
 try:  # the recorder's door geometry (truth only; the featurizer never uses it)
-    from sas_pipe.robot.world import DOOR_HEIGHT_M, DOOR_WIDTH_M, PANEL_GAP_M
+    from sas_pipe.robot.spangle.world import DOOR_HEIGHT_M, DOOR_WIDTH_M, PANEL_GAP_M
 except ImportError:  # pragma: no cover
     DOOR_WIDTH_M, DOOR_HEIGHT_M, PANEL_GAP_M = 0.90, 1.20, 0.015
 

@@ -44,7 +44,7 @@ def load_start_log(path: str | Path):
 def goal_rows(run: Path, window: float):
     """Per training log: (demo_id, rows of the approach with |ex| < window, ex, heading)."""
     from sas_pipe.closedloop.startstate import restore_segment_start
-    from sas_pipe.robot.robot import wrap_angle
+    from sas_pipe.robot.spangle.robot import wrap_angle
 
     out = []
     for path in sorted((run / "logs").glob("*.mcap")):
@@ -92,7 +92,7 @@ def lodo_errors(rows, cols, ranges, quadratic: bool, ridge: float) -> tuple[np.n
 def main() -> None:
     from sas_pipe.artifacts.features import read_spec
     from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
-    from sas_pipe.robot import task
+    from sas_pipe.robot.spangle import task
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)

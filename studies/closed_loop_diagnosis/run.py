@@ -56,12 +56,12 @@ from sas_pipe.artifacts.features import read_spec
 from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
 from sas_pipe.closedloop.rollout import apply_logged_command, rollout
 from sas_pipe.closedloop.startstate import restore_segment_start
-from sas_pipe.robot import task
-from sas_pipe.robot.actuate import column_ranges
-from sas_pipe.robot.demonstrator import GRASP_DEPTH_M
-from sas_pipe.robot.goals import GoalTest
-from sas_pipe.robot.robot import wrap_angle
-from sas_pipe.robot.sensors import ContactSensors
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.actuate import column_ranges
+from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M
+from sas_pipe.robot.spangle.goals import GoalTest
+from sas_pipe.robot.spangle.robot import wrap_angle
+from sas_pipe.robot.spangle.sensors import ContactSensors
 
 NULL_AT = -0.5      # where a null sensor value sits in the scaled state (outside [0, 1])
 

@@ -44,7 +44,7 @@ import polars as pl
 from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
 from sas_pipe.closedloop import rollout as R
 from sas_pipe.closedloop.online import OnlineFeatures
-from sas_pipe.robot.actuate import Actuator
+from sas_pipe.robot.spangle.actuate import Actuator
 
 ROLES = ("chosen", "runner_up", "worst")
 
@@ -101,7 +101,7 @@ def absolute_fit(run: Path, fit, columns: list[str], ridge: float) -> np.ndarray
 def end_state(segment: str, out: dict):
     """An observer keeping the last visited state's approach errors in `out` (other segments:
     nothing)."""
-    from sas_pipe.robot.robot import wrap_angle
+    from sas_pipe.robot.spangle.robot import wrap_angle
 
     def observe(i, ep):
         if segment != "approach":

@@ -132,8 +132,8 @@ def state_expert(ep) -> tuple[list[float], str]:
     velocities and the gripper set-point (as `shadow_step`'s grasp_command), and the phase."""
     import numpy as np
 
-    from sas_pipe.robot import task
-    from sas_pipe.robot.demonstrator import (
+    from sas_pipe.robot.spangle import task
+    from sas_pipe.robot.spangle.demonstrator import (
         ARM_RATE,
         ARRIVED_M,
         GRASP_DEPTH_M,
@@ -169,8 +169,8 @@ def expert_alone(log_path: str) -> tuple[str, bool, int]:
     import math
 
     from sas_pipe.closedloop.startstate import restore_segment_start
-    from sas_pipe.robot.goals import GoalTest
-    from sas_pipe.robot.robot import gripper_rate
+    from sas_pipe.robot.spangle.goals import GoalTest
+    from sas_pipe.robot.spangle.robot import gripper_rate
 
     log, _ = load_start_log(log_path)
     span = log.spans[SEGMENT]
@@ -202,9 +202,9 @@ def expert_rollout(args) -> tuple:
 
     log_path, fit, label, kind, expert, beta, seed, steer_to = args
     from sas_pipe.closedloop.rollout import rollout
-    from sas_pipe.robot import task
-    from sas_pipe.robot.actuate import Actuator
-    from sas_pipe.robot.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
+    from sas_pipe.robot.spangle import task
+    from sas_pipe.robot.spangle.actuate import Actuator
+    from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
 
     log, track = load_start_log(log_path)
     shadow = _Shadow(log, kind)
@@ -264,7 +264,7 @@ def program_levels(motor: str, command: list[float]) -> list[float]:
     """The demonstrator's grasp command (4 joint velocities, gripper set-point) as motor
     program `motor`'s levels (evaluate's TARGETS order). The grasp's demonstrator stands the
     base still, so a base level is 0."""
-    from sas_pipe.robot.actuate import TARGETS
+    from sas_pipe.robot.spangle.actuate import TARGETS
     return [0.0 if kind == "base" else command[4] if kind == "gripper" else command[i]
             for kind, i in TARGETS[motor]]
 

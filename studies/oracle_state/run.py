@@ -72,14 +72,14 @@ def _approach_context(ep, _log):
 
 
 def _approach_truth(ep, goal, _i) -> list[float]:
-    from sas_pipe.robot.robot import wrap_angle
+    from sas_pipe.robot.spangle.robot import wrap_angle
     pos, yaw = ep.robot.base_pose()
     return [goal[0] - pos[0], goal[1] - pos[1], float(wrap_angle(yaw))]
 
 
 def _grasp_truth(ep, _ctx, _i) -> list[float]:
-    from sas_pipe.robot import task
-    from sas_pipe.robot.demonstrator import GRASP_DEPTH_M
+    from sas_pipe.robot.spangle import task
+    from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M
     _, rot = ep.robot.link_matrix("base_link")
     d = ep.world.handle_grasp_point(GRASP_DEPTH_M) - task.grasp_point(ep.robot)
     return list(rot.T @ d)
@@ -103,7 +103,7 @@ def shadow_step(ep, controller: dict, i: int) -> dict[str, list[float]]:
     phase included; grasp_hub_ik: the inverse kinematics of the hub's grasp point minus the
     joints' angles (before the step), the insert's final set-point without the phases. One call
     per state: a second would move its phase twice."""
-    from sas_pipe.robot.demonstrator import GRASP_DEPTH_M, KD, KI, KP
+    from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, KD, KI, KP
     d, q = ep.demo, ep.robot.arm_positions()
     if i == 0:
         d.load_state_dict(controller)

@@ -40,7 +40,7 @@ from scipy.stats import spearmanr
 
 from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.robot.actuate import column_ranges
+from sas_pipe.robot.spangle.actuate import column_ranges
 
 
 def training_states(run: Path, segment: str, columns: list[str], stride: int

@@ -46,7 +46,7 @@ def main() -> None:
     from sas_pipe.artifacts.selection import compared, load_fits, load_selection
     from sas_pipe.closedloop.rollout import apply_logged_command, rollout
     from sas_pipe.closedloop.startstate import restore_segment_start
-    from sas_pipe.robot import task
+    from sas_pipe.robot.spangle import task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)

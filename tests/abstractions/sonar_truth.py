@@ -4,7 +4,7 @@ benchmarks/sonar_hole_truth.py; its test is tests/abstractions/test_real_log.py)
 For every control step with the door open (its yaw more than 30 degrees from the shut pose,
 from /tf), the truth is the open passage the sonar can see: its right and left edges are the
 latch-side jamb and the door panel's free edge (the panel still blocks the hinge side), from
-the /tf door pose and the recorder's door geometry (sas_pipe.robot.world), which featurize
+the /tf door pose and the recorder's door geometry (sas_pipe.robot.spangle.world), which featurize
 never reads. The true bearing is that passage's aim point through the same construction the
 program reports (`sonar_hole.hole_geometry`: the passage's centre while it is at least half
 its width ahead, then a point that stays that far ahead along its normal).
@@ -35,7 +35,7 @@ from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.sensors.sonar_hole import hole_geometry
 from sas_pipe.programs.sonar_ring import wrap
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.world import DOOR_WIDTH_M, PANEL_GAP_M, WALL_THICKNESS_M
+from sas_pipe.robot.spangle.world import DOOR_WIDTH_M, PANEL_GAP_M, WALL_THICKNESS_M
 
 OPEN_YAW_RAD = math.radians(30)
 BASE_HALF_LENGTH_M = 0.22   # data/spangle.urdf: base_link is a 0.44 x 0.30 m box

@@ -132,7 +132,7 @@ def test_building_only_the_read_channels_changes_no_rollout(run_dir, demo, monke
     read (McapSink.control_step's `topics`): every rollout is the one that building every
     channel, as a log has them, gives, with and without camera programs."""
     from sas_pipe.artifacts.selection import load_fits
-    from sas_pipe.robot.mcap_log import McapSink
+    from sas_pipe.robot.spangle.mcap_log import McapSink
 
     log, track = demo
     segment, chosen = policy_fit(run_dir)

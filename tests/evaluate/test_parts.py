@@ -19,7 +19,7 @@ from sas_pipe.constants import (
 from sas_pipe.errors import ConfigError, SasPipeError
 from sas_pipe.evaluate.config import EvaluateConfig
 from sas_pipe.evaluate.stage import EvaluateError, check_spaces, compared
-from sas_pipe.robot.actuate import Actuator
+from sas_pipe.robot.spangle.actuate import Actuator
 
 
 def test_path_distance_is_the_mean_nearest_point_distance():

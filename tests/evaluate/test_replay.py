@@ -9,7 +9,7 @@ import pytest
 from sas_pipe.closedloop.rollout import replay_rollout
 from sas_pipe.closedloop.startstate import restore_segment_start
 from sas_pipe.errors import InputFileError
-from sas_pipe.robot.goals import GoalTest
+from sas_pipe.robot.spangle.goals import GoalTest
 
 
 @pytest.mark.parametrize("segment", ["grasp", "turn", "reposition"])

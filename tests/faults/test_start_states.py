@@ -51,7 +51,7 @@ def test_evaluate_fails_the_rollouts_of_a_damaged_start_state(evaluated_run, tmp
 def test_a_start_state_that_does_not_restore_is_one_line(real_run, monkeypatch):
     from sas_pipe.closedloop import startstate
     from sas_pipe.errors import InputFileError
-    from sas_pipe.robot.episode import Episode
+    from sas_pipe.robot.spangle.episode import Episode
 
     log = startstate.read_demo_log(real_run / C.LOGS_DIR / "demo-000000.mcap")
 

@@ -107,7 +107,7 @@ def test_the_new_writer_packs_an_old_logs_messages_into_the_same_bytes():
 
 def test_seed_0_recorded_now_decodes_to_the_old_logs_messages(tmp_path):
     from sas_pipe.logs import LogWriter
-    from sas_pipe.robot.mcap_log import record_demo
+    from sas_pipe.robot.spangle.mcap_log import record_demo
 
     new_path = tmp_path / "new_seed0.mcap"
     with new_path.open("wb") as f:

@@ -11,7 +11,7 @@ import pytest
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.logs import LogWriter
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.mcap_log import record_demo
+from sas_pipe.robot.spangle.mcap_log import record_demo
 from sas_pipe.testing.messages import make_reader
 
 

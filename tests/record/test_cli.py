@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from sas_pipe.cli import main
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.stage import record
-from sas_pipe.robot.mcap_log import McapSink
+from sas_pipe.robot.spangle.mcap_log import McapSink
 
 from .conftest import DecodedLog
 

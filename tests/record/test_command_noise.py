@@ -9,9 +9,9 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.demonstrator import DRIVES, Command
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.robot import ARM_DOF
+from sas_pipe.robot.spangle.demonstrator import DRIVES, Command
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.robot import ARM_DOF
 
 ARM_LIMITS = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
 

@@ -14,8 +14,8 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot import task
-from sas_pipe.robot.demonstrator import EVENTS
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.demonstrator import EVENTS
 
 from .conftest import DecodedLog
 
@@ -84,7 +84,7 @@ def test_the_push_opens_the_door_past_the_pass_angle_then_lets_go(full_log: Deco
         ("push", "let_go", "door_angle"), ("let_go", "end", "distance")]
     end = push[0]
     layout = json.loads(full_log.meta["layout"])
-    from sas_pipe.robot.world import WorldLayout
+    from sas_pipe.robot.spangle.world import WorldLayout
 
     past = json.loads(full_log.meta["config"])["push_past_rad"]
     assert past > 0.0       # the default: a margin
@@ -129,8 +129,8 @@ def test_push_past_rad_sets_where_the_demonstrator_lets_go(full_log: DecodedLog,
     bullet = tmp_path / "push.bullet"
     bullet.write_bytes(full_log.attachments["state/push.bullet"].data)
     snapshot = json.loads(full_log.attachments["state/push.json"].data)
-    from sas_pipe.robot.episode import Episode
-    from sas_pipe.robot.world import WorldLayout
+    from sas_pipe.robot.spangle.episode import Episode
+    from sas_pipe.robot.spangle.world import WorldLayout
 
     ep = Episode(int(full_log.meta["seed"]), RecordConfig(cameras=False, push_past_rad=past))
     try:

@@ -7,7 +7,7 @@ import polars as pl
 
 from sas_pipe import constants as C
 from sas_pipe.featurize.stage import featurize
-from sas_pipe.robot.demonstrator import PHASES, SEGMENT_PHASES, phase_label
+from sas_pipe.robot.spangle.demonstrator import PHASES, SEGMENT_PHASES, phase_label
 
 
 def test_phase_names_are_numbered_in_task_order():

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.sensors import CAMERA_FAR_M, CAMERA_NEAR_M
-from sas_pipe.robot.world import OUTSIDE_WALL_M, ROOM_HALF_WIDTH_M
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.sensors import CAMERA_FAR_M, CAMERA_NEAR_M
+from sas_pipe.robot.spangle.world import OUTSIDE_WALL_M, ROOM_HALF_WIDTH_M
 
 
 def _see_through_floor(ep, side: str) -> tuple[int, int]:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.episode import Episode
+from sas_pipe.robot.spangle.episode import Episode
 
 from .conftest import DecodedLog
 

@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.sensors import sonar_directions
-from sas_pipe.robot.world import ROOM_BACK_M, ROOM_HALF_WIDTH_M, WALL_THICKNESS_M, WorldLayout
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.sensors import sonar_directions
+from sas_pipe.robot.spangle.world import (
+    ROOM_BACK_M,
+    ROOM_HALF_WIDTH_M,
+    WALL_THICKNESS_M,
+    WorldLayout,
+)
 
 # door far to the side, so the robot at the origin faces plain wall
 LAYOUT = WorldLayout(wall_x_m=2.0, door_y_m=1.2, handle_height_m=0.6)

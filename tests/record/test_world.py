@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from sas_pipe.record.config import RecordConfig
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.world import DOOR_WIDTH_M, HANDLE_UNLATCH_RAD, WorldLayout
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.world import DOOR_WIDTH_M, HANDLE_UNLATCH_RAD, WorldLayout
 
 LAYOUT = WorldLayout(wall_x_m=1.5, door_y_m=0.0, handle_height_m=0.6)
 
@@ -96,7 +96,7 @@ def test_handle_turned_quarter_pi_stays_turned_then_door_opens(episode):
 
 
 def test_door_urdf_gets_the_layout_handle_height():
-    from sas_pipe.robot.world import door_urdf_text
+    from sas_pipe.robot.spangle.world import door_urdf_text
     text = door_urdf_text(WorldLayout(2.0, 0.0, 0.63))
     assert "0.630000" in text and "handle_joint" in text
 
@@ -104,14 +104,14 @@ def test_door_urdf_gets_the_layout_handle_height():
 def test_the_hub_is_on_the_traverse_line():
     """Approach, grasp, push and traverse share one line: the hub sits on the line the base
     drives through the doorway, in the layout and in the simulated door alike."""
-    from sas_pipe.robot import task
+    from sas_pipe.robot.spangle import task
 
     for layout in (WorldLayout(4.0, 0.0, 0.60), WorldLayout(4.1, -0.12, 0.57)):
         assert layout.hub_y_m == pytest.approx(task.traverse_line_y(layout), abs=1e-9)
 
 
 def test_the_simulated_hub_is_where_the_layout_says(episode):
-    from sas_pipe.robot import task
+    from sas_pipe.robot.spangle import task
 
     hub = episode.world.handle_grasp_point(0.0)
     assert hub[1] == pytest.approx(episode.world.layout.hub_y_m, abs=1e-4)

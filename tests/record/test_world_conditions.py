@@ -33,9 +33,9 @@ from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.logs import open_log
 from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot import task
-from sas_pipe.robot.config import SpangleConfig
-from sas_pipe.robot.episode import Episode
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.episode import Episode
 
 pytestmark = pytest.mark.slow
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from sas_pipe.errors import SasPipeError
 from sas_pipe.programs.registry import MOTORS
-from sas_pipe.robot.robot import gripper_rate
+from sas_pipe.robot.spangle.robot import gripper_rate
 
 # motor program -> its variables' targets: ("base", 0|1) speed/turn, ("arm", i) arm DOF i
 # (3 joints + wrist), ("gripper", 0) the opening set-point.

@@ -24,10 +24,10 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
-from sas_pipe.robot.demonstrator import phase_label
-from sas_pipe.robot.episode import Episode, StepData
-from sas_pipe.robot.robot import ALL_JOINTS
-from sas_pipe.robot.sensors import SONAR_RANGE_MIN_M
+from sas_pipe.robot.spangle.demonstrator import phase_label
+from sas_pipe.robot.spangle.episode import Episode, StepData
+from sas_pipe.robot.spangle.robot import ALL_JOINTS
+from sas_pipe.robot.spangle.sensors import SONAR_RANGE_MIN_M
 
 CAMERA_BASELINE_M = 0.10   # left/right camera separation (spangle.urdf camera joints)
 MEDIA_JSON = "application/json"

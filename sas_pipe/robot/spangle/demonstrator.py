@@ -28,8 +28,8 @@ from sas_pipe.constants import (
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
 )
-from sas_pipe.robot import task
-from sas_pipe.robot.robot import (
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.robot import (
     ARM_DOF,
     FOREARM_M,
     GRASP_FROM_WRIST_M,
@@ -39,8 +39,8 @@ from sas_pipe.robot.robot import (
     gripper_rate,
     wrap_angle,
 )
-from sas_pipe.robot.sensors import ContactSensors
-from sas_pipe.robot.world import HANDLE_UNLATCH_RAD, World
+from sas_pipe.robot.spangle.sensors import ContactSensors
+from sas_pipe.robot.spangle.world import HANDLE_UNLATCH_RAD, World
 
 STOW_RAD = np.array([0.0, 1.25, -2.5, 0.0])   # arm folded up and back over the base
 GRIPPER_OPEN_M = 0.07

@@ -13,14 +13,14 @@ import math
 
 import numpy as np
 
-from sas_pipe.robot.robot import (
+from sas_pipe.robot.spangle.robot import (
     BASE_HEIGHT_M,
     FINGER_LENGTH_M,
     GRASP_FROM_WRIST_M,
     ROBOT_HALF_WIDTH_M,
     wrap_angle,
 )
-from sas_pipe.robot.world import (
+from sas_pipe.robot.spangle.world import (
     DOOR_THICKNESS_M,
     DOOR_WIDTH_M,
     PANEL_FROM_HINGE_M,

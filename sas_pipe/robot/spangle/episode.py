@@ -26,11 +26,11 @@ from sas_pipe.constants import (
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
 )
-from sas_pipe.robot.config import SpangleConfig
-from sas_pipe.robot.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
-from sas_pipe.robot.robot import ARM_DOF, Robot, gripper_rate
-from sas_pipe.robot.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
-from sas_pipe.robot.world import World, WorldLayout, random_layout
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
+from sas_pipe.robot.spangle.robot import ARM_DOF, Robot, gripper_rate
+from sas_pipe.robot.spangle.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
+from sas_pipe.robot.spangle.world import World, WorldLayout, random_layout
 
 # Contact solver iterations per physics step: 20 holds the grasp and the wheel contacts as well
 # as Bullet's default 50 did in the 20-seed check, at half the cost.

@@ -21,10 +21,10 @@ from __future__ import annotations
 import math
 
 from sas_pipe.constants import SEGMENTS
-from sas_pipe.robot import task
-from sas_pipe.robot.episode import Episode
-from sas_pipe.robot.robot import wrap_angle
-from sas_pipe.robot.sensors import ContactSensors
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.robot import wrap_angle
+from sas_pipe.robot.spangle.sensors import ContactSensors
 
 
 class GoalTest:
