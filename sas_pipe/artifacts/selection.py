@@ -33,7 +33,7 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.artifacts.evaluation import OTHER_ROLE, ROLES
-from sas_pipe.constants import FEATURES_DIR, SEGMENTS, SELECTION_DIR
+from sas_pipe.constants import FEATURES_DIR, SELECTION_DIR
 from sas_pipe.errors import InputFileError, RunDirError, UnknownNameError
 from sas_pipe.model.basis import Basis
 
@@ -294,13 +294,15 @@ def compared(selection: pl.DataFrame, segment: str,
             for i, n in enumerate(names) if n in want]
 
 
-def checked_run(run_dir: str | Path, segments: Sequence[str] | None) -> Path:
-    """The run directory, after checking it is one and that every asked segment exists (one
-    line otherwise): what evaluate and refine check before reading anything."""
+def checked_run(run_dir: str | Path, segments: Sequence[str] | None,
+                skills: Sequence[str]) -> Path:
+    """The run directory, after checking it is one and that every asked segment is one of
+    `skills` (the run's robot's; one line otherwise): what evaluate and refine check before
+    reading anything."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise RunDirError(run_dir, "is not a directory", "give a run directory")
     for name in segments or ():
-        if name not in SEGMENTS:
-            raise UnknownNameError("segment", name, SEGMENTS)
+        if name not in skills:
+            raise UnknownNameError("segment", name, skills)
     return run_dir

@@ -1,9 +1,9 @@
 """The demonstrated path and commands of a log, per control step, read from its messages.
 
-The path comes from /tf (base_link and wrist_marker in `world`: exact poses, no noise); the
-commands are the decoded /spangle/cmd_vel and /spangle/arm/command messages, turned into motor
-variables by the same motor programs featurize runs (so a demonstrated action and a policy's
-action are in the same units and columns).
+The path comes from /tf (the robot's `tracked_frames`, the base and the end effector, in
+`world`: exact poses, no noise); the commands are the decoded messages of the robot's command
+roles' topics, turned into motor variables by the same motor programs featurize runs (so a
+demonstrated action and a policy's action are in the same units and columns).
 """
 
 from __future__ import annotations
@@ -15,29 +15,29 @@ from typing import Any
 
 import numpy as np
 
-from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import open_log
-from sas_pipe.programs.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL
 from sas_pipe.programs.registry import MOTORS
+from sas_pipe.robot.interface import Robot
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
-MOTOR_ROLE_TOPICS = {ROLE_CMD_VEL: C.TOPIC_CMD_VEL, ROLE_ARM_COMMAND: C.TOPIC_ARM_COMMAND}
+TF_TOPIC = "/tf"
 
 
 @dataclass
 class DemoTrack:
     """Per control step of the whole log (row = step).
 
-    base_xyz: (n, 3) m, base_yaw: (n,) rad, wrist_xyz: (n, 3) m (world frame);
-    arm_target: (n, 5) the demonstrator's PID targets (/spangle/arm/command position);
-    commands: topic -> list of n decoded messages (None where a step has none).
+    base_xyz: (n, 3) m, base_yaw: (n,) rad, wrist_xyz: (n, 3) m (world frame; the robot's
+    two tracked frames, its base and its end effector); commands: topic -> list of n decoded
+    messages (None where a step has none) of the robot's command roles; robot: the log's.
     """
 
     base_xyz: np.ndarray
     base_yaw: np.ndarray
     wrist_xyz: np.ndarray
-    arm_target: np.ndarray
     commands: dict[str, list[Any]]
+    robot: Robot
 
     @property
     def n_steps(self) -> int:
@@ -55,7 +55,7 @@ class DemoTrack:
         prog.reset()
         for step in range(last + 1):
             for role in prog.roles:
-                msg = self.commands[MOTOR_ROLE_TOPICS[role]][step]
+                msg = self.commands[self.robot.topics[role]][step]
                 if msg is not None:
                     prog.update(role, msg)
             if step >= first:
@@ -69,34 +69,36 @@ def _yaw(q) -> float:
     return float(np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
 
 
-def read_track(path: Path, control_rate_hz: float, n_steps: int) -> DemoTrack:
-    """Read the path and commands of a log with `n_steps` control steps at `control_rate_hz`."""
+def read_track(path: Path, control_rate_hz: float, n_steps: int,
+               robot: Robot | None = None) -> DemoTrack:
+    """Read the path and commands of a log with `n_steps` control steps at `control_rate_hz`,
+    recorded by `robot` (default: the registry's default robot)."""
+    robot = robot or ROBOTS[DEFAULT_ROBOT]
+    base_frame, tip_frame = robot.tracked_frames[:2]
     base = np.full((n_steps, 3), np.nan)
     yaw = np.full(n_steps, np.nan)
     wrist = np.full((n_steps, 3), np.nan)
-    target = np.full((n_steps, len(C.ARM_COMMAND_NAMES)), np.nan)
-    commands: dict[str, list[Any]] = {t: [None] * n_steps for t in MOTOR_ROLE_TOPICS.values()}
-    topics = [C.TOPIC_TF, *MOTOR_ROLE_TOPICS.values()]
+    command_topics = [robot.topics[r] for r in robot.command_roles]
+    commands: dict[str, list[Any]] = {t: [None] * n_steps for t in command_topics}
+    topics = [TF_TOPIC, *command_topics]
     try:
         with open_log(path) as log:
             for topic, t_ns, msg in log.messages(topics):
                 step = round(t_ns * control_rate_hz / 1e9)
                 if not 0 <= step < n_steps:
                     continue
-                if topic == C.TOPIC_TF:
+                if topic == TF_TOPIC:
                     for tf in msg.transforms:
                         tr = tf.transform.translation
-                        if tf.child_frame_id == C.FRAME_BASE:
+                        if tf.child_frame_id == base_frame:
                             base[step] = (tr.x, tr.y, tr.z)
                             yaw[step] = _yaw(tf.transform.rotation)
-                        elif tf.child_frame_id == C.FRAME_WRIST:
+                        elif tf.child_frame_id == tip_frame:
                             wrist[step] = (tr.x, tr.y, tr.z)
                 else:
                     commands[topic][step] = msg
-                    if topic == C.TOPIC_ARM_COMMAND:
-                        target[step] = list(msg.position)
     except OSError as exc:
         raise InputFileError(path, f"cannot read the log ({exc.strerror or exc})") from None
     if np.isnan(yaw).any():
-        raise InputFileError(path, f"/tf lacks {C.FRAME_BASE} at some control steps")
-    return DemoTrack(base, yaw, wrist, target, commands)
+        raise InputFileError(path, f"/tf lacks {base_frame} at some control steps")
+    return DemoTrack(base, yaw, wrist, commands, robot)

@@ -15,14 +15,21 @@ from sas_pipe.errors import RunDirError, UnknownNameError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, stage_entry
 from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.logs.sources import run_logs as find_run_logs
+from sas_pipe.robot.interface import ROBOT_KEY, Robot
 from sas_pipe.robot.recording import DemoTask, log_path, record_one
-from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
 def _record_manifest(run_dir: Path) -> dict:
     """The record stage's entry of RUN/manifest.json ({} if there is none; a damaged manifest
     is a one-line ManifestError, not the default config silently)."""
     return stage_entry(run_dir, "record")
+
+
+def run_robot(run_dir: str | os.PathLike[str]) -> Robot:
+    """The robot a run was recorded with (its record manifest's; the default robot where the
+    manifest names none: a run recorded before the name was kept, or logs from elsewhere)."""
+    return ROBOTS[_record_manifest(Path(run_dir)).get(ROBOT_KEY) or DEFAULT_ROBOT]
 
 
 def _run_seeds(run_dir: Path) -> list[int]:
@@ -32,23 +39,26 @@ def _run_seeds(run_dir: Path) -> list[int]:
     return [read_demo_log(p).seed for _, p in sorted(logs_by_id(run_dir / LOGS_DIR).items())]
 
 
-def _record_config(run_dir: Path) -> SpangleConfig:
-    conf = _record_manifest(run_dir).get("config")
-    return SpangleConfig(**conf) if conf else SpangleConfig()
+def _record_robot(run_dir: Path) -> tuple[str, object]:
+    """(the robot's name, its config) the run was recorded with (the record manifest's; a
+    manifest without a robot name is the default robot's, and without a config its defaults)."""
+    rec = _record_manifest(run_dir)
+    robot = run_robot(run_dir)
+    return robot.name, robot.config(rec.get("config") or None)
 
 
 def record_heldout(run_dir: Path, n: int, first_seed: int, engine: EngineConfig) -> list[Path]:
     """Make sure RUN/evaluate/logs holds n successful demonstrations with seeds >= first_seed
-    (records missing ones with the run's record config, at most 2n seeds tried)."""
+    (records missing ones with the run's robot and record config, at most 2n seeds tried)."""
     eval_dir = run_dir / EVALUATE_DIR
     logs = ensure_writable_dir(eval_dir / LOGS_DIR)
     remove_stale_temps(logs)
-    cfg = _record_config(run_dir)
+    robot, cfg = _record_robot(run_dir)
     seed, tried = first_seed, 0
     have: list[Path] = []
     while len(have) < n and tried < 2 * n:
         want = n - len(have)
-        tasks = [DemoTask(str(eval_dir), s, cfg) for s in range(seed, seed + want)]
+        tasks = [DemoTask(str(eval_dir), s, cfg, robot=robot) for s in range(seed, seed + want)]
         for task, out in zip(tasks, run_tasks(record_one, tasks, engine, "record held-out")):
             if out.ok and out.result.success:
                 have.append(log_path(eval_dir, task.seed))

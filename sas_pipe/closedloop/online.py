@@ -11,19 +11,13 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-import numpy as np
 from mcap.records import Schema
 
-from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.logs import decode, open_log
-from sas_pipe.programs.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL, Features
+from sas_pipe.programs.program import Features
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.spangle.demonstrator import Command
-from sas_pipe.robot.spangle.episode import CAMERA_SIDES, Episode, StepData
-from sas_pipe.robot.spangle.mcap_log import McapSink
-
-COMMAND_ROLES = (ROLE_CMD_VEL, ROLE_ARM_COMMAND)  # what the policy sends, not what it observes
+from sas_pipe.robot.interface import Episode, Robot
 
 
 class _Capture:
@@ -48,12 +42,6 @@ class _Capture:
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
         self.messages.append((channel_id, data))
-
-
-def idle_command(segment: int) -> Command:
-    """A placeholder command for building a step's sensor messages before the policy has
-    chosen its action (command topics are never fed to sensor programs)."""
-    return Command(segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
 
 
 def prime(featurizer: StepFeaturizer, log_path, before_ns: int) -> int:
@@ -90,42 +78,35 @@ class OnlineFeatures:
     """
 
     def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str,
-                 all_cameras: bool = False) -> None:
+                 all_cameras: bool = False, *, robot: Robot) -> None:
         self.ep, self.featurizer = ep, featurizer
         self._capture = _Capture()
-        self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
+        self._sink = robot.sink(self._capture, demo_id, ep.seed, ep.cfg)
         inputs = featurizer.input_topics
         written = {topic for topic, _ in self._capture.channel_schema.values()}
         unknown = sorted(t for t in inputs if t not in written)
         if unknown:   # a featurize topic config for another robot: nothing would be fed
             raise ConfigError(f"featurize.topics.{inputs[unknown[0]]}", unknown[0],
                               "a topic the simulator publishes: " + ", ".join(sorted(written)))
-        commands = {featurizer.topics[r] for r in COMMAND_ROLES if r in featurizer.topics}
+        # what the policy sends, not what it observes
+        commands = {featurizer.topics[r] for r in robot.command_roles if r in featurizer.topics}
         self._wanted = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                         if topic in inputs and topic not in commands}
         self._commands = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                           if topic in inputs and topic in commands}
         # Rendering dominates the cost of a step, so only the cameras a program reads are
         # rendered (all of them when the messages are also logged: `all_cameras`).
-        sides = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
-        self.sides = tuple(s for s, t in sides.items() if all_cameras or t in inputs)
+        self.sides = tuple(s for s, t in robot.camera_topics.items()
+                           if all_cameras or t in inputs)
         self.needs_camera = bool(self.sides)
         featurizer.reset()
 
-    def observe(self, step: int) -> StepData:
-        """The recorder's observation at `step` (`Episode.observe`), rendering only the cameras
-        a program reads."""
-        ep = self.ep
-        q, dq, eff, sonar, contacts, images = ep.observe(step, self.sides)
-        if images is not None:
-            for side in CAMERA_SIDES:
-                # the recorder's sink writes both sides; an unread, unrendered side repeats
-                # the rendered one (its message is built, never fed and never logged)
-                images.setdefault(side, images[self.sides[0]])
-        return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
-                        idle_command(ep.demo.segment), images)
+    def observe(self, step: int) -> Any:
+        """The robot's observation at `step` (`Episode.observation`), rendering only the
+        cameras a program reads."""
+        return self.ep.observation(step, self.sides)
 
-    def messages(self, data: StepData, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
+    def messages(self, data: Any, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
         """(topic, decoded message) of the step, for the featurizer's sensor input topics (or
         the channels `wanted`), in the order the recorder writes them."""
         wanted = self._wanted if wanted is None else wanted
@@ -141,14 +122,14 @@ class OnlineFeatures:
             out.append((topic, decode(self._capture.schemas[sid].name, raw)))
         return out
 
-    def step(self, step: int) -> tuple[StepData, Features]:
+    def step(self, step: int) -> tuple[Any, Features]:
         """Observe, feed every sensor message of the step, return (observation, features)."""
         data = self.observe(step)
         for topic, msg in self.messages(data):
             self.featurizer.update(topic, msg)
         return data, self.featurizer.features()
 
-    def command(self, data: StepData, command: Command) -> None:
+    def command(self, data: Any, command: Any) -> None:
         """Feed the step's command messages (as the recorder writes `command`; no images are
         encoded for them) to the motor programs and close the step (`end_step`)."""
         if self._commands:

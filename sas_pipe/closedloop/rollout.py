@@ -22,28 +22,24 @@ from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack
 from sas_pipe.closedloop.online import OnlineFeatures, prime
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
-from sas_pipe.constants import SEGMENTS, TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.spangle.actuate import Actuator, RobotCommand
-from sas_pipe.robot.spangle.demonstrator import Command
-from sas_pipe.robot.spangle.episode import Episode
-from sas_pipe.robot.spangle.goals import GoalTest
-from sas_pipe.robot.spangle.mcap_log import McapSink
-from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
+from sas_pipe.robot.interface import Episode
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
 def sensor_featurizer(columns: list[str] | tuple[str, ...],
                       topics: dict[str, str] | None = None,
                       motor: str | None = None) -> StepFeaturizer:
     """A StepFeaturizer over the registered sensor programs that produce `columns`, and the
-    motor program `motor` (its m columns may be among `columns`)."""
+    motor program `motor` (its m columns may be among `columns`), fed by `topics` (role ->
+    topic; default the default robot's)."""
     progs = [p for p in all_programs()
              if (p.kind == "sensor" and any(c in columns for c in p.columns()))
              or (p.kind == "motor" and p.name == motor)]
-    fz = StepFeaturizer(progs, topics or dict(DEFAULT_TOPICS))
+    fz = StepFeaturizer(progs, topics or dict(ROBOTS[DEFAULT_ROBOT].topics))
     missing = [c for c in columns if c not in fz.columns()]
     if missing:
         raise KeyError(f"no registered program produces {', '.join(missing)}")
@@ -77,12 +73,6 @@ class RolloutResult:
         return float(np.mean(self.off_support))
 
 
-def _command_msg(segment: int, cmd: RobotCommand) -> Command:
-    nan4 = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
-    return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
-                   cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)
-
-
 def leaves_support(fit: Fit, phi: dict) -> bool:
     """Whether the state of online features `phi` activates (non-zero) a function that the
     fit's value basis, or its policy's own basis, dropped (`Basis.off_support`): the fit has
@@ -97,15 +87,6 @@ def leaves_support(fit: Fit, phi: dict) -> bool:
     return False
 
 
-def _held_gripper(track: DemoTrack, first_step: int) -> float:
-    """The gripper set-point in force at the segment's start (the last command before it)."""
-    for step in range(first_step - 1, -1, -1):
-        msg = track.commands[TOPIC_ARM_COMMAND][step]
-        if msg is not None:
-            return float(msg.position[-1])
-    return 0.0
-
-
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
             topics: dict[str, str] | None = None,
@@ -115,7 +96,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
 
     topics: featurize's topic config (role -> topic) that the fit's feature tables were made
-    with, so the programs read the same topics (the same camera) online; default Spangle's.
+    with, so the programs read the same topics (the same camera) online; default the log's
+    robot's.
     observer: called as observer(i, ep) with every state the rollout visits (i = 0 the
     restored start, before its goal test, ..., and the end state), to measure what the
     result does not keep (studies/closed_loop_diagnosis); it must not change `ep`.
@@ -123,34 +105,36 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     (as the fit computes it: the change of m, or m itself for an absolute fit); what it returns
     is sent instead, through the same Actuator. For benchmarks that mix another controller's
     actions into the policy's (studies/grasp_dagger's beta mixture); None sends a."""
+    robot = log.robot
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
-    fz = sensor_featurizer(fit.state_columns, topics, fit.motor)
-    actuator = Actuator(fit.motor, fit.motor_columns, _held_gripper(track, span.first_step))
-    goal = GoalTest(segment)
+    fz = sensor_featurizer(fit.state_columns, topics or dict(robot.topics), fit.motor)
+    actuator = robot.actuator(fit.motor, fit.motor_columns,
+                              robot.held_commands(track.commands, span.first_step))
+    goal = robot.goal(segment)
     ep = restore_segment_start(log, segment)
     try:
         # the rollout's log, if asked for: renamed into place only when complete (the stream
         # is closed before atomic_output renames; an exception discards both)
         with ExitStack() as files:
-            online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None)
+            online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None,
+                                    robot=robot)
             prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
             sink = None
             if save_log is not None:
                 save_log.parent.mkdir(parents=True, exist_ok=True)
                 stream = files.enter_context(
                     files.enter_context(atomic_output(save_log)).open("wb"))
-                sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
-                                log.seed, ep.cfg)
+                sink = robot.sink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
+                                  log.seed, ep.cfg)
             actions, feats, base, wrist, off = [], [], [], [], []
             success, steps = False, max_steps
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
-            seg_index = SEGMENTS.index(segment)
+            seg_index = robot.skill_index(segment)
             for i in range(max_steps):
                 step = span.first_step + i
-                base.append(ep.robot.base_pose()[0])
-                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                _track(ep, base, wrist)
                 if observer is not None:
                     observer(i, ep)
                 if goal.reached(ep):
@@ -163,20 +147,18 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 if steer is not None:
                     a = np.asarray(steer(i, m, a), dtype=float)
                 level = actuator.next_levels(m, a)
-                cmd = actuator.command(level, ep.robot.gripper_opening())
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-                sent = _command_msg(seg_index, cmd)
+                cmd = actuator.drive(level, ep)
+                ep.send(cmd)
+                sent = actuator.logged(seg_index, cmd)
                 online.command(data, sent)
                 if sink is not None:
                     sink.control_step(ep, replace(data, command=sent))
                 actions.append(level - m if actuator.increments else level)
                 feats.append(phi)
                 off.append(leaves_support(fit, phi))
-                ep.physics(ep.cfg.substeps)
+                ep.advance()
             else:
-                base.append(ep.robot.base_pose()[0])
-                wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+                _track(ep, base, wrist)
                 if observer is not None:
                     observer(max_steps, ep)
             residual = goal.residual(ep)
@@ -195,14 +177,18 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                          np.array(wrist), save_log, np.array(off, dtype=bool))
 
 
+def _track(ep: Episode, base: list, wrist: list) -> None:
+    """Append the state's tracked points (the robot's `tracked_frames`: base, end effector)."""
+    b, w = ep.points()[:2]
+    base.append(b)
+    wrist.append(w)
+
+
 def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
-    """Send the demonstration's logged base and arm commands of `step`, as the recorder sent
-    them, and advance the simulation one control step."""
-    vel = track.commands[TOPIC_CMD_VEL][step]
-    arm = track.commands[TOPIC_ARM_COMMAND][step]
-    ep.robot.command_base(vel.linear.x, vel.angular.z)
-    ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
-    ep.physics(ep.cfg.substeps)
+    """Send the demonstration's logged commands of `step`, as the recorder sent them (the
+    track's robot's `replay_command`), and advance the simulation one control step."""
+    track.robot.replay_command(ep, {topic: msgs[step] for topic, msgs in track.commands.items()})
+    ep.advance()
 
 
 def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
@@ -213,22 +199,20 @@ def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
     stops when the goal holds, unless until_goal=False (then every logged step runs, and the
     last row of base_xyz / wrist_xyz is the state the logged commands end the segment in)."""
     span = log.spans[segment]
-    goal = GoalTest(segment)
+    goal = log.robot.goal(segment)
     ep = restore_segment_start(log, segment)
     base, wrist = [], []
     success, steps = False, span.n_steps
     try:
         for i, step in enumerate(range(span.first_step, span.last_step + 1)):
-            base.append(ep.robot.base_pose()[0])
-            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            _track(ep, base, wrist)
             if not success and goal.reached(ep):
                 success, steps = True, i + 1
                 if until_goal:
                     break
             apply_logged_command(ep, track, step)
         else:
-            base.append(ep.robot.base_pose()[0])
-            wrist.append(ep.robot.link_frame("wrist_marker_link")[0])
+            _track(ep, base, wrist)
         residual = goal.residual(ep)
     finally:
         ep.close()

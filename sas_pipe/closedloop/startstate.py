@@ -1,10 +1,10 @@
 """A demonstration log's segment start states, and restoring one into a fresh simulation.
 
 The recorder attaches, at the first step of every segment, `state/<segment>.bullet` (PyBullet
-`saveBullet`) and `state/<segment>.json` (latch, noise generator, demonstrator). Restoring means:
-build the seed's world again exactly as the recorder did (`Episode(seed, cfg)`: same bodies in
-the same order, so the saved state fits), then the recorder's `Episode.restore` puts the
-simulator, the latch and the noise generator back. The demonstrator's own controller state is not
+`saveBullet`) and `state/<segment>.json` (latch, noise generator, demonstrator). Restoring is the
+robot's (`Robot.restore`, the robot the log's metadata names): build the seed's world again
+exactly as the recorder did (same bodies in the same order, so the saved state fits), then put
+the simulator, the latch and the noise generator back. The demonstrator's own controller state is not
 restored: a rollout replaces the demonstrator by a fitted policy (or, in the replay, by the logged
 commands).
 """
@@ -16,12 +16,12 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sas_pipe.constants import METADATA_NAME, SEGMENTS
+from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import open_log
 from sas_pipe.logs.integrity import attachment_damage, storage_mcaps
-from sas_pipe.robot.spangle.config import SpangleConfig
-from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.interface import Episode, Robot
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOT_KEY, ROBOTS
 
 
 @dataclass(frozen=True)
@@ -51,9 +51,15 @@ class DemoLog:
     spans: dict[str, SegmentSpan]
     states: dict[str, tuple[bytes, dict]] = field(repr=False, default_factory=dict)
     damaged: list[str] = field(default_factory=list)   # attachments failing their CRC
+    robot_name: str = DEFAULT_ROBOT   # the metadata's robot (none: a log from before it)
 
-    def record_config(self) -> SpangleConfig:
-        return SpangleConfig(**json.loads(self.config_json))
+    @property
+    def robot(self) -> Robot:
+        return ROBOTS[self.robot_name]
+
+    def record_config(self):
+        """The robot's config the log was recorded with."""
+        return self.robot.config(self.config_json)
 
 
 def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
@@ -67,6 +73,11 @@ def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
     # Checked before PyBullet sees them: a damaged .bullet crashed the interpreter (signal 11).
     damaged = [n for f in storage_mcaps(path) for n in attachment_damage(f)
                if n.startswith("state/")]
+    robot_name = meta.get(ROBOT_KEY) or DEFAULT_ROBOT
+    if robot_name not in ROBOTS:
+        known = ROBOTS.names()
+        raise InputFileError(path, f"recorded by robot {robot_name!r}, which is not registered "
+                             f"(registered: {', '.join(known)})")
     try:
         spans = {name: SegmentSpan(name, int(a), int(b))
                  for name, a, b in json.loads(meta["segments"])}
@@ -78,7 +89,7 @@ def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
                 states[name] = (bytes(bullet), json.loads(snap))
         return DemoLog(path, meta.get("demo_id") or path.stem, int(meta["seed"]),
                        meta["config"], json.loads(meta["layout"]),
-                       meta.get("success") == "true", spans, states, damaged)
+                       meta.get("success") == "true", spans, states, damaged, robot_name)
     except (KeyError, TypeError, ValueError) as exc:
         raise InputFileError(path, f"its {METADATA_NAME} metadata or saved states do not read "
                              f"({type(exc).__name__}: {exc}); record it again") from None
@@ -86,7 +97,7 @@ def read_demo_log(path: str | os.PathLike[str]) -> DemoLog:
 
 def restore_segment_start(log: DemoLog, segment: str) -> Episode:
     """A new `Episode` of the log's seed, its simulation at the segment's first step (the
-    recorder's own `Episode.restore`; the demonstrator's controller state is left out, a
+    log's robot's `restore`; the demonstrator's controller state is left out, a
     rollout replaces it). The caller closes the Episode; `step_count` is the segment's first
     step."""
     for part in (f"state/{segment}.bullet", f"state/{segment}.json"):
@@ -98,23 +109,5 @@ def restore_segment_start(log: DemoLog, segment: str) -> Episode:
         raise InputFileError(log.path, f"no saved start state for segment {segment!r} (saved: "
                              f"{have}); record with save_segment_states=true")
     bullet, snap = log.states[segment]
-    ep = Episode(log.seed, log.record_config())
-    try:
-        if ep.layout.to_dict() != log.layout:
-            raise InputFileError(log.path, f"seed {log.seed} builds a different world than the "
-                                 "log records (recorder version changed?): record it again")
-        try:
-            ep.restore(bullet, snap, controller=False)
-        except InputFileError:
-            raise
-        except Exception as exc:  # noqa: BLE001  (pybullet.error, a snapshot of other fields)
-            raise InputFileError(log.path, f"the saved start state of {segment!r} does not "
-                                 f"restore ({type(exc).__name__}: {exc}); record it "
-                                 "again") from None
-        if ep.demo.segment != SEGMENTS.index(segment):
-            raise InputFileError(log.path, f"the saved state/{segment}.json is of segment "
-                                 f"{SEGMENTS[ep.demo.segment]!r}")
-    except BaseException:
-        ep.close()
-        raise
-    return ep
+    return log.robot.restore(log.path, log.seed, log.record_config(), log.layout, segment,
+                             bullet, snap)

@@ -43,15 +43,13 @@ from sas_pipe.artifacts.selection import (
     load_summary,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.closedloop.heldout import start_logs
-from sas_pipe.constants import SEGMENTS
+from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import RunDirError, UnknownNameError
 from sas_pipe.evaluate.config import SPACE_KEYWORDS, EvaluateConfig
 from sas_pipe.evaluate.tasks import ROLLOUTS_DIR, Task, run_one, task_name
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.logs.sources import LogSource
-from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
 from sas_pipe.runlock import locks_run
 
 # the name evaluate's unknown-name error had first (UnknownNameError)
@@ -63,7 +61,7 @@ EvaluateError = UnknownNameError
 def fit_topics(run_dir: Path) -> dict[str, str]:
     """featurize's topic config (role -> topic) of the feature tables the selection was
     fitted on, as their provenance records it, so that a policy fitted on one camera's blobs
-    runs on that camera. Spangle's default topics when no table records one; a one-line
+    runs on that camera. The run's robot's default topics when no table records one; a one-line
     error when the tables disagree (no single program set could feed the fit)."""
     found: dict[str, dict[str, str]] = {}
     for path in fitted_tables(run_dir):
@@ -78,7 +76,7 @@ def fit_topics(run_dir: Path) -> dict[str, str]:
         raise RunDirError(run_dir, f"the selection's feature tables were featurized with "
                           f"different topics ({a} and {b} differ in {', '.join(diff)})",
                           "featurize them with one config and select again")
-    return next(iter(found.values())) if found else dict(DEFAULT_TOPICS)
+    return next(iter(found.values())) if found else dict(run_robot(run_dir).topics)
 
 
 def check_spaces(selection: pl.DataFrame, spaces: Sequence[str]) -> None:
@@ -99,7 +97,8 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     besides RUN/logs/ (as featurize's --logs)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = checked_run(run_dir, segments)
+    skills = run_robot(run_dir).skills   # the run's robot's skills, in order
+    run_dir = checked_run(run_dir, segments, skills)
     selection = load_selection(run_dir)   # one-line error if there is no selection
     check_spaces(selection, cfg.spaces)
     check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
@@ -108,14 +107,14 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     # The selection's rows are named by the segments it was made on; with "auto" those are the
     # detected skills, judged on the recorded segment (start state, goal test) each covers most.
     skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
-                if cfg.segments == "auto" else {s: s for s in SEGMENTS})
+                if cfg.segments == "auto" else {s: s for s in skills})
     topics = fit_topics(run_dir)
     logs = start_logs(run_dir, cfg.heldout_demos, cfg.heldout_seed, engine, demos, fit_ids,
                       logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
     tasks: list[Task] = []
-    for seg in segments or SEGMENTS:
+    for seg in segments or skills:
         if cfg.replay:
             for log, heldout in logs:
                 tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
@@ -156,9 +155,9 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     st = result.success_table()
     update_manifest(run_dir, "evaluate", {
         "version": __version__, "config": cfg.to_dict(),
-        "demos": [LogSource(p).demo_id for p, _ in logs], "segments": list(segments or SEGMENTS),
+        "demos": [LogSource(p).demo_id for p, _ in logs], "segments": list(segments or skills),
         "spaces": list(cfg.spaces),
-        "skills": {s: skill_of.get(s) for s in segments or SEGMENTS},
+        "skills": {s: skill_of.get(s) for s in segments or skills},
         "success": {f"{r['segment']}/{r['role']}": [r["successes"], r["rollouts"]]
                     for r in st.iter_rows(named=True)},
         "failed": failures})

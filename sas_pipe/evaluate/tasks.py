@@ -24,10 +24,9 @@ from sas_pipe.closedloop.rollout import (
     rollout,
 )
 from sas_pipe.closedloop.startstate import DemoLog, read_demo_log
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import cached_file_digest, code_digest_of, source_closure
 from sas_pipe.fsutil import write_json_atomic
-from sas_pipe.robot.spangle.actuate import column_ranges
+from sas_pipe.programs.registry import column_ranges
 
 ROLLOUTS_DIR = "rollouts"
 PARTS_DIR = "parts"
@@ -69,7 +68,7 @@ def load_start_log(log_path: str) -> tuple[DemoLog, DemoTrack]:
     back to back)."""
     log = read_demo_log(log_path)
     n = max(s.last_step for s in log.spans.values()) + 1
-    return log, read_track(log.path, log.record_config().control_rate_hz, n)
+    return log, read_track(log.path, log.record_config().control_rate_hz, n, log.robot)
 
 
 def task_key(task: Task) -> str:
@@ -154,7 +153,7 @@ def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
     return {
         "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-        "segment": task.segment, "segment_index": SEGMENTS.index(task.segment), **what,
+        "segment": task.segment, "segment_index": log.robot.skill_index(task.segment), **what,
         "success": res.success, "steps": res.steps, "demo_steps": span.n_steps,
         "max_steps": res.max_steps, "step_ratio": res.steps / span.n_steps,
         "goal_residual": res.residual,

@@ -8,8 +8,11 @@ from pathlib import Path
 
 from sas_pipe.errors import ConfigError
 from sas_pipe.programs.program import ROLE_JOINT_STATES, ROLE_SEGMENT, ROLE_TYPES
-from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 from sas_pipe.settings import StageSettings, setting
+
+# the default robot's topics (a log from elsewhere maps its own with --topic ROLE=/topic)
+DEFAULT_TOPICS: Mapping[str, str] = ROBOTS[DEFAULT_ROBOT].topics
 
 # The step clock of `--clock auto`: the segment topic where a log has it, else the joint
 # states (DESIGN.md, "the segment topic if present, else the joint states").
@@ -26,7 +29,7 @@ class FeaturizeConfig(StageSettings):
     topics: Mapping[str, str] = setting(
         default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
         "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
-        "missing roles take Spangle's topics. The segment topic carries the recorded labels; "
+        "missing roles take the default robot's topics. The segment topic carries the recorded labels; "
         "a log without it leaves them null.", option="--topic")
     clock: str = setting(
         CLOCK_AUTO, "The role whose messages are the control steps: one table row per message "

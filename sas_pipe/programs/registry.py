@@ -8,7 +8,9 @@ that exist.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+
+import numpy as np
 
 from sas_pipe.programs.program import Program
 
@@ -70,3 +72,9 @@ MOTORS = Registry("motor", "sas_pipe.programs.motors")
 def all_programs() -> list[Program]:
     """Fresh instances of every registered program (sensors first)."""
     return SENSORS.instances() + MOTORS.instances()
+
+
+def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the declared ranges of `columns` (m or a columns of motor program `motor`)."""
+    ranges = MOTORS[motor]().columns()
+    return (np.array([ranges[c][0] for c in columns]), np.array([ranges[c][1] for c in columns]))

@@ -19,6 +19,7 @@ from sas_pipe.constants import DEFAULT_DEMOS
 from sas_pipe.engine import EngineConfig
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.record.stage import record
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
 @click.command("record")
@@ -29,15 +30,18 @@ from sas_pipe.record.stage import record
               help="Seed of the first demonstration.")
 @click.option("--keep-failed", is_flag=True,
               help="Keep the logs of failed demonstrations (metadata success=false).")
+@click.option("--robot", default=DEFAULT_ROBOT, show_default=True, metavar="NAME",
+              help="The registered robot (and task) to record: " + ", ".join(ROBOTS.names())
+              + ".")
 @config_options(RecordConfig)
 @engine_options
 @output_options
 @reports_errors
-def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, cfg: RecordConfig,
-            engine: EngineConfig, out: Output) -> None:
-    """Simulate Spangle opening the door and write RUN_DIR/logs/<demo_id>.mcap per seed."""
+def command(run_dir: Path, demos: int, seed: int, keep_failed: bool, robot: str,
+            cfg: RecordConfig, engine: EngineConfig, out: Output) -> None:
+    """Simulate the robot's demonstrations and write RUN_DIR/logs/<demo_id>.mcap per seed."""
     summary, failed = batch_result(record, run_dir, cfg, engine, demos=demos, seed=seed,
-                                   keep_failed=keep_failed)
+                                   keep_failed=keep_failed, robot=robot)
     for note in summary.repaired:
         out.summary(f"repaired: {note}", err=True)
     for r in summary.results:

@@ -14,15 +14,17 @@ from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.interface import ROBOT_KEY
 from sas_pipe.robot.recording import (
     DemoResult,
     DemoTask,
+    demo_name,
     existing_log,
     identity_mismatch,
     log_path,
     record_one,
 )
-from sas_pipe.robot.spangle.mcap_log import demo_name
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 from sas_pipe.runlock import run_lock
 
 
@@ -88,7 +90,8 @@ def config_differences(old_json: str, cfg: RecordConfig) -> list[str]:
             if old.get(k) != new.get(k)]
 
 
-def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig) -> list[str]:
+def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig,
+                        robot: str = DEFAULT_ROBOT) -> list[str]:
     """Refuse to add to logs recorded with another config; return the broken logs' notes.
 
     A batch of one run must come from one config: the manifest records one, and select sums
@@ -104,7 +107,7 @@ def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig) -> l
         if meta is None:
             broken.append(f"{path.name}: {why}; recording it again")
             continue
-        other = identity_mismatch(meta, seed)
+        other = identity_mismatch(meta, seed, robot)
         if other:
             # Not recorded over: it is a good log, of another demonstration.
             raise RunDirError(path, f"is not the log of seed {seed} ({other})",
@@ -118,16 +121,23 @@ def check_existing_logs(run_dir: Path, seeds: list[int], cfg: RecordConfig) -> l
 
 
 def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineConfig | None = None,
-           *, demos: int = DEFAULT_DEMOS, seed: int = 0, keep_failed: bool = False
-           ) -> RecordSummary:
-    """Record `demos` demonstrations with seeds seed, seed+1, ... into RUN/logs.
+           *, demos: int = DEFAULT_DEMOS, seed: int = 0, keep_failed: bool = False,
+           robot: str = DEFAULT_ROBOT) -> RecordSummary:
+    """Record `demos` demonstrations by `robot` (a registered name: sas_pipe.robot.registry)
+    with seeds seed, seed+1, ... into RUN/logs; `cfg` is that robot's config (its
+    `config_class`; default its defaults).
 
     Logs that already exist are complete (they are renamed into place only when finished) and
     are skipped, so an interrupted batch run again records only what is missing. A
     demonstration that fails (an error, or its task not done, unless `keep_failed`) does not
     stop the others; after writing them, BatchError (sas_pipe.batch) names it and carries
     this summary."""
-    cfg = cfg or RecordConfig()
+    impl = ROBOTS[robot]   # an unknown name: one line listing the registered robots
+    if cfg is None or (not isinstance(cfg, impl.config_class) and cfg == RecordConfig()):
+        cfg = impl.config()   # the default robot's defaults stand for any robot's defaults
+    if not isinstance(cfg, impl.config_class):
+        raise ConfigError("config", type(cfg).__name__,
+                          f"robot {robot!r}'s config ({impl.config_class.__name__})")
     engine = engine or EngineConfig(progress=False)
     if isinstance(demos, bool) or not isinstance(demos, int) or demos <= 0:
         raise ConfigError("demos", demos, "a whole number >= 1")
@@ -139,8 +149,8 @@ def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineC
     with run_lock(run_dir, "record"):
         logs = ensure_writable_dir(run_dir / LOGS_DIR)
         remove_stale_temps(logs)
-        tasks = [DemoTask(str(run_dir), seed + i, cfg, keep_failed) for i in range(demos)]
-        repaired = check_existing_logs(run_dir, [t.seed for t in tasks], cfg)
+        tasks = [DemoTask(str(run_dir), seed + i, cfg, keep_failed, robot) for i in range(demos)]
+        repaired = check_existing_logs(run_dir, [t.seed for t in tasks], cfg, robot)
         t0 = time.perf_counter()
         outcomes = run_tasks(record_one, tasks, engine, label="record", quick_here=True)
         summary = RecordSummary(wall_s=time.perf_counter() - t0, repaired=repaired)
@@ -156,7 +166,7 @@ def record(run_dir: str | Path, cfg: RecordConfig | None = None, engine: EngineC
                 batch.fail(res.demo_id, f"{res.failure} (left out; --keep-failed keeps it)")
         summary.failures = batch.failures
         update_manifest(run_dir, "record", {
-            "version": __version__, "config": json.loads(cfg.to_json()),
+            "version": __version__, ROBOT_KEY: robot, "config": json.loads(cfg.to_json()),
             "seeds": [t.seed for t in tasks], "keep_failed": keep_failed,
             "succeeded": [r.demo_id for r in summary.results if r.success],
             "kept_failed": {r.demo_id: r.failure for r in summary.results

@@ -46,7 +46,7 @@ def _load(log_path: str):
 
     log = read_demo_log(log_path)
     n = max(s.last_step for s in log.spans.values()) + 1
-    return log, read_track(log.path, log.record_config().control_rate_hz, n)
+    return log, read_track(log.path, log.record_config().control_rate_hz, n, log.robot)
 
 
 def run_episode(task: EpisodeTask) -> EpisodeOutcome:

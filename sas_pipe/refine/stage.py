@@ -35,8 +35,7 @@ from sas_pipe.artifacts.selection import (
     load_selection,
     load_summary,
 )
-from sas_pipe.closedloop.heldout import start_logs
-from sas_pipe.constants import SEGMENTS
+from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.digests import code_digest_of, source_closure
 from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import BatchError, ConfigError, RunDirError
@@ -157,7 +156,7 @@ def spaces_of(run_dir: Path, selection: pl.DataFrame, cfg: RefineConfig,
 
         for seg, fit in fit_full(paths, scfg, chosen_motor, engine).items():
             out.append(Space(seg, FULL_SPACE, fit))
-    order = {s: i for i, s in enumerate(SEGMENTS)}
+    order = {s: i for i, s in enumerate(run_robot(run_dir).skills)}
     role_order = {r: i for i, r in enumerate((*ROLES, FULL_SPACE))}
     return sorted(out, key=lambda s: (order[s.segment], role_order[s.space]))
 
@@ -253,8 +252,9 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     """Learning curves of every asked segment, space and start; write RUN/refine/."""
     cfg = cfg or RefineConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = checked_run(run_dir, segments)
-    segs = [s for s in SEGMENTS if s in (segments or SEGMENTS)]
+    skills = run_robot(run_dir).skills   # the run's robot's skills, in order
+    run_dir = checked_run(run_dir, segments, skills)
+    segs = [s for s in skills if s in (segments or skills)]
     selection = load_selection(run_dir)        # one-line error if there is no selection
     summary = load_summary(run_dir)
     scfg = select_config(summary)

@@ -1,11 +1,12 @@
-"""Recording one demonstration to one log: RUN/logs/<demo_id>.mcap for a seed (a work item of
-the record stage, and of evaluate's and refine's held-out starts)."""
+"""Recording one demonstration to one log: RUN/logs/<demo_id>.mcap for a seed, by a registered
+robot (a work item of the record stage, and of evaluate's and refine's held-out starts)."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from sas_pipe.constants import LOGS_DIR, METADATA_NAME
 from sas_pipe.errors import InputFileError
@@ -13,8 +14,8 @@ from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
 from sas_pipe.logs.integrity import log_damage
 from sas_pipe.logs.reader import finished_mcap_metadata
-from sas_pipe.robot.spangle.config import SpangleConfig
-from sas_pipe.robot.spangle.mcap_log import demo_name, record_demo
+from sas_pipe.robot.interface import demo_name
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOT_KEY, ROBOTS
 
 
 class _DemoFailed(Exception):
@@ -23,12 +24,14 @@ class _DemoFailed(Exception):
 
 @dataclass(frozen=True)
 class DemoTask:
-    """One work item: a seed, where its log goes, and whether a failure is kept."""
+    """One work item: a seed, where its log goes, the robot (a registered name) and its
+    config, and whether a failure is kept."""
 
     run_dir: str
     seed: int
-    cfg: SpangleConfig
+    cfg: Any
     keep_failed: bool = False
+    robot: str = DEFAULT_ROBOT
 
 
 @dataclass
@@ -68,8 +71,12 @@ def existing_log(path: Path) -> tuple[dict[str, str] | None, str]:
     return ours, ""
 
 
-def identity_mismatch(meta: dict[str, str], seed: int) -> str:
-    """'' if a log's metadata says it is the demonstration of `seed`, else what it says."""
+def identity_mismatch(meta: dict[str, str], seed: int, robot: str = DEFAULT_ROBOT) -> str:
+    """'' if a log's metadata says it is the demonstration of `seed` by `robot`, else what it
+    says (a log without a robot name is the default robot's)."""
+    got_robot = meta.get(ROBOT_KEY) or DEFAULT_ROBOT
+    if got_robot != robot:
+        return f"its metadata says robot {got_robot!r}, not {robot!r}"
     want = demo_name(seed)
     got_seed, got_id = meta.get("seed"), meta.get("demo_id")
     if got_seed is not None and str(got_seed) != str(seed):
@@ -92,21 +99,21 @@ def record_one(task: DemoTask) -> DemoResult:
             return DemoResult(demo_id, task.seed, "existing", meta.get("success") == "true")
         target.unlink()  # broken (check_existing_logs said so): record it again
     t0 = time.perf_counter()
-    ep = None
+    outcome = None
     try:
         with atomic_output(target) as tmp:
             with open(tmp, "wb") as stream:
                 writer = LogWriter(stream)
-                ep = record_demo(writer, task.seed, task.cfg, demo_id)
+                outcome = ROBOTS[task.robot].record_demo(writer, task.seed, task.cfg, demo_id)
                 writer.finish()
-            if not ep.demo.success and not task.keep_failed:
+            if not outcome.success and not task.keep_failed:
                 raise _DemoFailed
     except _DemoFailed:
         pass
-    sim_s = ep.step_count / task.cfg.control_rate_hz
+    sim_s = outcome.steps / task.cfg.control_rate_hz
     wall = time.perf_counter() - t0
-    if ep.demo.success:
+    if outcome.success:
         status = "recorded"
     else:
         status = "kept-failed" if task.keep_failed else "failed"
-    return DemoResult(demo_id, task.seed, status, ep.demo.success, ep.demo.failure, sim_s, wall)
+    return DemoResult(demo_id, task.seed, status, outcome.success, outcome.failure, sim_s, wall)

@@ -36,7 +36,7 @@ def test_online_features_at_a_segment_start_equal_the_feature_table(run_dir, dem
         ep = restore_segment_start(log, segment)
         try:
             fz = sensor_featurizer(SENSORS, motor=motor)
-            online = OnlineFeatures(ep, fz, log.demo_id)
+            online = OnlineFeatures(ep, fz, log.demo_id, robot=log.robot)
             assert online.needs_camera
             # the recorder's cameras run at half the control rate: the last frame before the
             # segment's start is what featurize holds at an odd first step

@@ -79,13 +79,14 @@ def test_demonstrated_levels_and_changes_replay_the_log_from_its_start():
     from sas_pipe.closedloop.demotrack import DemoTrack
     from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
     from sas_pipe.programs.program import as_message
+    from sas_pipe.robot.registry import ROBOTS
 
     speeds = [0.1, 0.3, 0.3, -0.2]
     twists = [as_message({"linear": {"x": v, "y": 0.0, "z": 0.0},
                           "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}) for v in speeds]
     n = len(speeds)
-    track = DemoTrack(np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 5)),
-                      {TOPIC_CMD_VEL: twists, TOPIC_ARM_COMMAND: [None] * n})
+    track = DemoTrack(np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3)),
+                      {TOPIC_CMD_VEL: twists, TOPIC_ARM_COMMAND: [None] * n}, ROBOTS["spangle"])
     cols, got = track.actions("navigation", 2, 3, ["m.navigation.speed", "a.navigation.speed"])
     assert cols == ["m.navigation.speed", "a.navigation.speed"]
     np.testing.assert_allclose(got, [[0.3, 0.0], [0.3, -0.5]])
@@ -196,13 +197,13 @@ def test_a_stored_rollouts_key_covers_the_record_code_it_runs(monkeypatch):
 
     names = {str(p.relative_to(Path(stage.__file__).parent.parent))
              for p in stage.rollout_sources()}
-    for module in ("robot/episode.py", "robot/world.py", "robot/sensors.py",
-                   "robot/mcap_log.py", "programs/step.py", "logs/writer.py",
-                   "closedloop/rollout.py", "robot/goals.py", "model/basis.py"):
+    for module in ("robot/spangle/episode.py", "robot/spangle/world.py", "robot/spangle/sensors.py",
+                   "robot/spangle/mcap_log.py", "programs/step.py", "logs/writer.py",
+                   "closedloop/rollout.py", "robot/spangle/goals.py", "model/basis.py"):
         assert module in names, module
     assert "evaluate/stage.py" not in names and "record/cli.py" not in names
     before = stage.code_digest()
-    episode = Path(stage.__file__).parent.parent / "robot" / "episode.py"
+    episode = Path(stage.__file__).parent.parent / "robot" / "spangle" / "episode.py"
     real_read = Path.read_bytes
     monkeypatch.setattr(Path, "read_bytes", lambda p: real_read(p) + (b"#" if p == episode
                                                                        else b""))

@@ -63,7 +63,7 @@ def test_online_features_read_the_configured_camera(run_dir, right_run, demo):
         ep = restore_segment_start(log, segment)
         try:
             fz = sensor_featurizer(BLOB, topics, motor="navigation")
-            online = OnlineFeatures(ep, fz, log.demo_id)
+            online = OnlineFeatures(ep, fz, log.demo_id, robot=log.robot)
             assert online.sides == ("right",)
             prime(fz, log.path, round(step / ep.cfg.control_rate_hz * 1e9))
             _, phi = online.step(step)
@@ -83,7 +83,7 @@ def test_a_topic_the_simulator_does_not_publish_is_a_one_line_error(demo):
     try:
         fz = sensor_featurizer(BLOB, FeaturizeConfig(topics={"camera": "/other/image"}).topics)
         with pytest.raises(ConfigError, match="featurize.topics.camera='/other/image'"):
-            OnlineFeatures(ep, fz, log.demo_id)
+            OnlineFeatures(ep, fz, log.demo_id, robot=log.robot)
     finally:
         ep.close()
 

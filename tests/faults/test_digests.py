@@ -114,8 +114,8 @@ def test_rollout_key_is_the_log_digest_and_the_code_it_runs(tmp_path):
 
     here = Path(stage.__file__).parent
     closure = {str(p.relative_to(here.parent)) for p in stage.rollout_sources()}
-    for module in ("robot/world.py", "robot/robot.py", "robot/demonstrator.py",
-                   "robot/task.py", "robot/sensors.py", "model/basis.py",
+    for module in ("robot/spangle/world.py", "robot/spangle/robot.py", "robot/spangle/demonstrator.py",
+                   "robot/spangle/task.py", "robot/spangle/sensors.py", "model/basis.py",
                    "programs/sensors/blob.py"):
         assert module in closure, module
     assert "evaluate/stage.py" not in closure and "select/stage.py" not in closure

@@ -139,11 +139,11 @@ def test_a_stored_rounds_key_covers_the_simulator_it_runs(monkeypatch):
 
     root = Path(stage.__file__).resolve().parent.parent
     names = {str(p.relative_to(root)) for p in stage.code_sources()}
-    for module in ("robot/world.py", "robot/episode.py", "robot/goals.py",
+    for module in ("robot/spangle/world.py", "robot/spangle/episode.py", "robot/spangle/goals.py",
                    "closedloop/rollout.py", "programs/step.py", "refine/learner.py"):
         assert module in names, module
     before = stage.code_digest()
-    world = root / "robot" / "world.py"
+    world = root / "robot" / "spangle" / "world.py"
     real_read = Path.read_bytes
     monkeypatch.setattr(Path, "read_bytes",
                         lambda p: real_read(p) + (b"#" if p.resolve() == world else b""))

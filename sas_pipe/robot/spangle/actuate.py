@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.errors import SasPipeError
-from sas_pipe.programs.registry import MOTORS
+from sas_pipe.programs.registry import MOTORS, column_ranges
+from sas_pipe.robot.spangle.demonstrator import Command
 from sas_pipe.robot.spangle.robot import gripper_rate
 
 # motor program -> its variables' targets: ("base", 0|1) speed/turn, ("arm", i) arm DOF i
@@ -43,12 +44,6 @@ class RobotCommand:
     arm_rad_s: np.ndarray     # (4,)
     gripper_m_s: float        # the opening rate the servo sends
     gripper_setpoint_m: float
-
-
-def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the declared ranges of `columns` (m or a columns of program `motor`)."""
-    ranges = MOTORS[motor]().columns()
-    return (np.array([ranges[c][0] for c in columns]), np.array([ranges[c][1] for c in columns]))
 
 
 class Actuator:
@@ -108,3 +103,14 @@ class Actuator:
         cmd.gripper_m_s = gripper_rate(cmd.gripper_setpoint_m, gripper_opening_m)
         return cmd
 
+
+    def drive(self, levels: np.ndarray, ep) -> RobotCommand:
+        """`command` from the episode's measured gripper opening (the interface's Actuator)."""
+        return self.command(levels, ep.robot.gripper_opening())
+
+    def logged(self, segment: int, cmd: RobotCommand) -> Command:
+        """The command as the recorder logs it (a policy has no PID targets for the joints:
+        logged as NaN)."""
+        nan4 = np.full(4, np.nan)
+        return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
+                       cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)

@@ -251,5 +251,37 @@ class Episode:
     def last_step(self) -> int:
         return self.step_count - 1
 
+    # --- the closed loop's Episode (sas_pipe/robot/interface.py) -----------------------------
+    @property
+    def skill(self) -> int:
+        """The index of the segment in force (the demonstrator's, or a restored one's)."""
+        return self.demo.segment
+
+    def observation(self, step: int, cameras: Sequence[str]) -> StepData:
+        """The recorder's observation at `step` (`observe`), rendering only `cameras`, with a
+        placeholder command (nothing chosen yet; command topics are never fed to sensor
+        programs). A side not rendered repeats a rendered one (the sink writes both; that
+        message is built, never fed and never logged)."""
+        q, dq, eff, sonar, contacts, images = self.observe(step, cameras)
+        if images is not None:
+            for side in CAMERA_SIDES:
+                images.setdefault(side, images[cameras[0]])
+        idle = Command(self.demo.segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
+        return StepData(step, step / self.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
+                        idle, images)
+
+    def send(self, cmd) -> None:
+        """Send an actuator's RobotCommand (base speed and turn, arm and gripper rates)."""
+        self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+        self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+
+    def advance(self) -> None:
+        """Physics to the next control step."""
+        self.physics(self.cfg.substeps)
+
+    def points(self) -> list[np.ndarray]:
+        """World positions of base_link and the wrist marker (Spangle.tracked_frames)."""
+        return [self.robot.base_pose()[0], self.robot.link_frame("wrist_marker_link")[0]]
+
     def close(self) -> None:
         self.p.disconnect()

@@ -24,6 +24,8 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
+from sas_pipe.robot.interface import ROBOT_KEY, demo_name
+from sas_pipe.robot.spangle.constants import ROBOT_NAME
 from sas_pipe.robot.spangle.demonstrator import phase_label
 from sas_pipe.robot.spangle.episode import Episode, StepData
 from sas_pipe.robot.spangle.robot import ALL_JOINTS
@@ -155,14 +157,16 @@ class McapSink:
                        segments: list[list], steps: int, **extra: str) -> None:
         """The log's metadata record (every sas-pipe log has these fields; featurize, report
         and evaluate read them): `segments` [[name, first step, last step], ...], `steps` the
-        control steps logged; `extra` adds fields (a rollout's abstraction)."""
+        control steps logged, `robot` the registry name of the robot that made the log;
+        `extra` adds fields (a rollout's abstraction)."""
         self.log.write_metadata({
             "demo_id": self.demo_id, "seed": str(self.seed), "config": self.cfg.to_json(),
             "version": __version__, "success": "true" if success else "false",
             "failure": failure, "segments": json.dumps([list(s) for s in segments]),
             "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
             "start_pose": json.dumps(list(ep.start)),
-            "control_rate_hz": repr(self.cfg.control_rate_hz), "steps": str(steps), **extra})
+            "control_rate_hz": repr(self.cfg.control_rate_hz), "steps": str(steps),
+            ROBOT_KEY: ROBOT_NAME, **extra})
 
     def finish(self, ep: Episode) -> None:
         """Metadata (seed, config, version, success, segments) and the model files."""
@@ -221,6 +225,3 @@ def record_demo(writer, seed: int, cfg, demo_id: str | None = None) -> Episode:
         ep.close()
     return ep
 
-
-def demo_name(seed: int) -> str:
-    return f"demo-{seed:06d}"

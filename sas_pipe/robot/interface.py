@@ -1,0 +1,201 @@
+"""The robot behind a small interface: what record, the closed loop, evaluate and refine need
+of a robot and its task, and nothing about any one robot.
+
+A robot is a package under `sas_pipe/robot/` with a `Robot` subclass registered in
+`sas_pipe.robot.registry.ROBOTS` (Spangle: `sas_pipe/robot/spangle/`). The stages never name
+one: record takes a robot's name (`--robot`, written into every log's metadata record), and
+the closed loop picks the implementation by the name a log records (`robot_of`).
+
+What a robot provides (class attributes describe it, methods run it):
+
+- `name`, `config_class` (its episode parameters, a `StageSettings`: record's settings),
+  `skills` (the demonstrator's skills, in the order it performs them: the segment names of
+  its logs), `topics` (role -> topic: featurize's default topic config, and what a rollout's
+  programs read), `topic_types` (topic -> ROS 2 type of everything it logs), `command_roles`
+  (the roles carrying the commands a policy sends), `camera_topics` (camera name -> image
+  topic, rendered only when a program reads it), `tracked_frames` (the /tf frames of the
+  points a rollout's path is measured by: the base and the end effector), `models` (the
+  packaged data files its simulator loads: part of a closed-loop result's code digest);
+- `record_demo(writer, seed, cfg, demo_id)`: build the episode of a seed (world, robot,
+  sensors, demonstrator), run the demonstration, log it (messages, the skill-label topic, a
+  metadata record with `robot` = its name, the saved state at each skill's start, its
+  models as attachments) -> `DemoOutcome`;
+- `restore(log_path, seed, cfg, layout, skill, bullet, snapshot)`: a fresh `Episode` of the
+  seed, at a skill's saved start;
+- `goal(skill)`: the skill's `GoalTest`;
+- `actuator(motor, action_columns, held)`: drives the robot with a motor program's command
+  levels (`Actuator`);
+- `sink(writer, demo_id, seed, cfg)`: the object that turns an episode's control steps into
+  the robot's messages (`StepSink`), for a rollout's log and its online features.
+
+A second robot is one new package with these, one registration in `registry.py`, and its
+abstraction library file (its programs' parameters: `sas_pipe.programs.params`); no stage
+changes.
+"""
+
+from __future__ import annotations
+
+import json
+from abc import ABC, abstractmethod
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+
+from sas_pipe.settings import StageSettings
+
+ROBOT_KEY = "robot"   # the metadata record's field naming the robot (and the record manifest's)
+
+
+def demo_name(seed: int) -> str:
+    """The demonstration id of a seed (its log's name), whatever the robot."""
+    return f"demo-{seed:06d}"
+
+
+@dataclass(frozen=True)
+class DemoOutcome:
+    """What one recorded demonstration did: success, why not, and how many control steps."""
+
+    success: bool
+    failure: str
+    steps: int
+
+
+class GoalTest(Protocol):
+    """A skill's goal on the simulator's state (call once per control step)."""
+
+    skill: str
+
+    def reached(self, ep: Any) -> bool: ...
+
+    def residual(self, ep: Any) -> float:
+        """A distance to the goal, 0 when reached (units per skill)."""
+        ...
+
+
+class Episode(Protocol):
+    """One seeded simulation, as the closed loop drives it.
+
+    Per control step: `observation(step, cameras)` (the sensors, as the step data the robot's
+    sink writes: a dataclass with a `command` field holding a placeholder until the policy
+    has chosen, and `images`, rendered for `cameras` only), `send(command)` (an
+    `Actuator.drive` result), `advance()` (physics to the next control step). `points()`: the
+    world positions of the tracked frames (the robot's `tracked_frames` order), for the
+    rollout's path. `skill`: the index of the skill in force."""
+
+    seed: int
+    cfg: Any
+    step_count: int
+    skill: int
+
+    def observation(self, step: int, cameras: Sequence[str]) -> Any: ...
+
+    def send(self, command: Any) -> None: ...
+
+    def advance(self) -> None: ...
+
+    def points(self) -> list[np.ndarray]: ...
+
+    def close(self) -> None: ...
+
+
+class Actuator(Protocol):
+    """A motor program's command levels -> the robot's commands (see spangle/actuate.py).
+
+    `level_columns` (m), `action_columns` (the fit's outputs), `increments` (whether the
+    outputs are changes of m); `next_levels(m, u)`, `drive(levels, ep)` (the robot command
+    that puts the levels in force in `ep`'s state), `logged(skill, command)` (the command as
+    the robot's log records it, fed back to the motor programs)."""
+
+    level_columns: list[str]
+    action_columns: list[str]
+    increments: bool
+
+    def next_levels(self, levels: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+
+    def drive(self, levels: np.ndarray, ep: Any) -> Any: ...
+
+    def logged(self, skill: int, command: Any) -> Any: ...
+
+
+class StepSink(Protocol):
+    """Writes an episode's control steps as the robot's messages (through a LogWriter, or an
+    object with the mcap Writer's methods: online features capture them in memory)."""
+
+    log: Any
+
+    def control_step(self, ep: Any, data: Any, topics: Collection[str] | None = None) -> None: ...
+
+    def write_metadata(self, ep: Any, *, success: bool, failure: str, segments: list[list],
+                       steps: int, **extra: str) -> None: ...
+
+
+class Robot(ABC):
+    """A robot and its task in a simulator (module docstring). Subclasses set the class
+    attributes and implement the methods; `registry.ROBOTS.register` adds one by `name`."""
+
+    name: ClassVar[str]
+    config_class: ClassVar[type[StageSettings]]
+    skills: ClassVar[tuple[str, ...]]
+    topics: ClassVar[Mapping[str, str]]
+    topic_types: ClassVar[Mapping[str, str]]
+    command_roles: ClassVar[tuple[str, ...]]
+    camera_topics: ClassVar[Mapping[str, str]]
+    tracked_frames: ClassVar[tuple[str, ...]]
+    models: ClassVar[tuple[str, ...]]
+
+    def config(self, values: str | Mapping[str, Any] | None = None) -> StageSettings:
+        """The robot's config from a log's config JSON or a manifest's dict (defaults: None)."""
+        if values is None:
+            return self.config_class()
+        if isinstance(values, str):
+            values = json.loads(values)
+        return self.config_class(**values)
+
+    def skill_index(self, skill: str) -> int:
+        """The position of `skill` in `skills`; a one-line error naming them if unknown."""
+        if skill not in self.skills:
+            raise ValueError(f"robot {self.name!r} has no skill {skill!r} (its skills: "
+                             f"{', '.join(self.skills)})")
+        return self.skills.index(skill)
+
+    @abstractmethod
+    def record_demo(self, writer: Any, seed: int, cfg: Any, demo_id: str) -> DemoOutcome:
+        """Simulate the demonstration of `seed` and write it through `writer` (a LogWriter;
+        not finished here: the caller owns it)."""
+
+    @abstractmethod
+    def restore(self, log_path: Path, seed: int, cfg: Any, layout: Mapping[str, Any],
+                skill: str, bullet: bytes, snapshot: Mapping[str, Any]) -> Episode:
+        """A new Episode of `seed` at the saved start of `skill` (the log's `state/`
+        attachments); InputFileError naming `log_path` if the log's world or state does not
+        fit. The caller closes it."""
+
+    @abstractmethod
+    def goal(self, skill: str) -> GoalTest:
+        """The goal test of `skill`."""
+
+    @abstractmethod
+    def actuator(self, motor: str, action_columns: Sequence[str] | None,
+                 held: Mapping[str, float]) -> Actuator:
+        """An Actuator for motor program `motor`; `held`: what the robot keeps commanding that
+        the program does not (from the log's last command before the skill's start:
+        `held_commands`)."""
+
+    @abstractmethod
+    def held_commands(self, commands: Mapping[str, Sequence[Any]], first_step: int
+                      ) -> dict[str, float]:
+        """From a log's decoded command messages (topic -> one per step, None where none),
+        what is in force at `first_step` that a motor program may not command."""
+
+    @abstractmethod
+    def sink(self, writer: Any, demo_id: str, seed: int, cfg: Any) -> StepSink:
+        """The robot's message writer for an episode of `seed` (its clock starts at the
+        seed's start time)."""
+
+    @abstractmethod
+    def replay_command(self, ep: Any, commands: Mapping[str, Any]) -> None:
+        """Send one step's logged command messages (topic -> decoded message) as the
+        demonstrator sent them."""

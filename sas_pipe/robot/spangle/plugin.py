@@ -1,0 +1,90 @@
+"""Spangle behind the robot interface (sas_pipe/robot/interface.py), registered as `spangle`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from sas_pipe import constants as K
+from sas_pipe.errors import InputFileError
+from sas_pipe.robot.interface import DemoOutcome, Robot
+from sas_pipe.robot.spangle.actuate import Actuator
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.constants import ROBOT_NAME
+from sas_pipe.robot.spangle.episode import Episode
+from sas_pipe.robot.spangle.goals import GoalTest
+from sas_pipe.robot.spangle.mcap_log import McapSink, record_demo
+from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
+
+
+class Spangle(Robot):
+    """Spangle opening a door: skid-steer base, 3-joint arm, wrist, gripper, sonar ring,
+    stereo cameras; six skills from the start to through the doorway."""
+
+    name = ROBOT_NAME
+    config_class = SpangleConfig
+    skills = K.SEGMENTS
+    topics = DEFAULT_TOPICS
+    topic_types = K.TOPIC_TYPES
+    command_roles = ("cmd_vel", "arm_command")
+    camera_topics: ClassVar[Mapping[str, str]] = {
+        "left": K.TOPIC_CAMERA_LEFT_IMAGE, "right": K.TOPIC_CAMERA_RIGHT_IMAGE}
+    tracked_frames = (K.FRAME_BASE, K.FRAME_WRIST)
+    models = ("spangle.urdf", "door.urdf")   # robot.py and world.py load them by name
+
+    def record_demo(self, writer: Any, seed: int, cfg: SpangleConfig,
+                    demo_id: str) -> DemoOutcome:
+        ep = record_demo(writer, seed, cfg, demo_id)
+        return DemoOutcome(ep.demo.success, ep.demo.failure, ep.step_count)
+
+    def restore(self, log_path: Path, seed: int, cfg: SpangleConfig, layout: Mapping[str, Any],
+                skill: str, bullet: bytes, snapshot: Mapping[str, Any]) -> Episode:
+        ep = Episode(seed, cfg)
+        try:
+            if ep.layout.to_dict() != layout:
+                raise InputFileError(log_path, f"seed {seed} builds a different world than the "
+                                     "log records (recorder version changed?): record it again")
+            try:
+                ep.restore(bullet, dict(snapshot), controller=False)
+            except InputFileError:
+                raise
+            except Exception as exc:  # noqa: BLE001  (pybullet.error, a snapshot of other fields)
+                raise InputFileError(log_path, f"the saved start state of {skill!r} does not "
+                                     f"restore ({type(exc).__name__}: {exc}); record it "
+                                     "again") from None
+            if ep.demo.segment != self.skill_index(skill):
+                raise InputFileError(log_path, f"the saved state/{skill}.json is of segment "
+                                     f"{self.skills[ep.demo.segment]!r}")
+        except BaseException:
+            ep.close()
+            raise
+        return ep
+
+    def goal(self, skill: str) -> GoalTest:
+        return GoalTest(skill)
+
+    def actuator(self, motor: str, action_columns: Sequence[str] | None,
+                 held: Mapping[str, float]) -> Actuator:
+        return Actuator(motor, action_columns, held.get("gripper_setpoint_m", 0.0))
+
+    def held_commands(self, commands: Mapping[str, Sequence[Any]], first_step: int
+                      ) -> dict[str, float]:
+        """The gripper set-point in force at the skill's start (the last arm command before
+        it; 0, shut, before any)."""
+        arm = commands[K.TOPIC_ARM_COMMAND]
+        for step in range(first_step - 1, -1, -1):
+            msg = arm[step]
+            if msg is not None:
+                return {"gripper_setpoint_m": float(msg.position[-1])}
+        return {"gripper_setpoint_m": 0.0}
+
+    def sink(self, writer: Any, demo_id: str, seed: int, cfg: SpangleConfig) -> McapSink:
+        return McapSink(writer, demo_id, seed, cfg)
+
+    def replay_command(self, ep: Episode, commands: Mapping[str, Any]) -> None:
+        vel, arm = commands[K.TOPIC_CMD_VEL], commands[K.TOPIC_ARM_COMMAND]
+        ep.robot.command_base(vel.linear.x, vel.angular.z)
+        ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
