@@ -45,7 +45,7 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
     from sas_pipe.closedloop.demotrack import read_track
     from sas_pipe.closedloop.rollout import rollout
     from sas_pipe.closedloop.startstate import read_demo_log
-    from sas_pipe.constants import SEGMENTS
+    from sas_pipe.robot.spangle.constants import SEGMENTS
 
     logs = sorted((run_dir / EVALUATE_DIR / "logs").glob("*.mcap"))
     if not logs:

@@ -410,7 +410,7 @@ def arm_saturation_switches(df: pl.DataFrame, band: float = 0.04, run: int = 5) 
     |m.arm.<joint>| / limit stays at one of those rates. A saturated stretch: at least `run`
     steps within +-band of one rate (the 2 % command noise is 0.02 of the ratio); its first
     step and the step after its last are switches."""
-    from sas_pipe.constants import ARM_VELOCITY_LIMIT_RAD_S
+    from sas_pipe.robot.spangle.constants import ARM_VELOCITY_LIMIT_RAD_S
     from sas_pipe.robot.spangle.demonstrator import ARM_RATE
     from sas_pipe.robot.spangle.robot import ARM_DOF
 
@@ -433,7 +433,7 @@ def base_clamp_switches(df: pl.DataFrame, window: int = 5, share: float = 0.4) -
     in about half its steps): per command, 'clamped' while at least `share` of the `window`
     steps around hold |level| = limit; a switch where that changes, at least `window` steps
     after the last one."""
-    from sas_pipe.constants import BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S
+    from sas_pipe.robot.spangle.constants import BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S
 
     out: list[int] = []
     for col, lim in (("m.navigation.speed", BASE_SPEED_LIMIT_M_S),

@@ -26,20 +26,25 @@ from sas_pipe.artifacts import selection as outputs
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import TMP_PREFIX, read_manifest
+from sas_pipe.robot.registry import skills_naming
 
 
 def skill_order(segments: Iterable[str], index: Mapping[str, int] | None = None) -> list[str]:
     """`segments` in the order the skills run: by select's `segment_index` where `index` has
-    one, then the demonstrator's order (constants.SEGMENTS; a phase `grasp.reach` goes with
-    `grasp`), then by name. selection.json's keys are sorted by name, not this."""
+    one, then the robot's order (the skills of the registered robot whose skills the names
+    are, `skills_naming`; a phase `grasp.reach` goes with `grasp`), then by name. selection.json's keys are sorted by name, not this."""
     index = index or {}
+    segments = list(dict.fromkeys(segments))
+    heads = {name.split(".", 1)[0] for name in segments}
+    # the robot whose skills all the names are; else the default robot's (names it lacks last)
+    skills = skills_naming(heads) or skills_naming(())
 
     def key(name: str) -> tuple:
         head = name.split(".", 1)[0]
-        standard = C.SEGMENTS.index(head) if head in C.SEGMENTS else len(C.SEGMENTS)
+        standard = skills.index(head) if head in skills else len(skills)
         return (index.get(name, math.inf), standard, name)
 
-    return sorted(dict.fromkeys(segments), key=key)
+    return sorted(segments, key=key)
 
 
 def _tables(directory: Path, suffix: str) -> list[Path]:

@@ -105,17 +105,24 @@ def source_digest(paths: Iterable[Path]) -> str:
     return h.hexdigest()
 
 
-# The models the simulator loads (sas_pipe/robot/robot.py and world.py read them by name): part
-# of what a closed-loop result depends on, though they are data, not source.
-MODEL_FILES = ("spangle.urdf", "door.urdf")
+# The packaged data files a closed-loop result depends on, though they are data, not source:
+# the models the robots' simulators load by name and the abstraction libraries (the programs'
+# parameters). Every robot's, so this names none.
+MODEL_SUFFIXES = (".urdf", ".obj", ".toml")
 
 
-def code_digest_of(roots: Iterable[Path], data_files: Iterable[str] = MODEL_FILES) -> str:
+def model_files() -> tuple[str, ...]:
+    """The packaged data files with MODEL_SUFFIXES, by name."""
+    folder = data_path("__init__.py").parent
+    return tuple(sorted(p.name for p in folder.iterdir() if p.suffix in MODEL_SUFFIXES))
+
+
+def code_digest_of(roots: Iterable[Path], data_files: Iterable[str] | None = None) -> str:
     """The one code digest of every stage that stores results keyed on code (evaluate's
     rollouts, refine's rounds): `roots`, every sas_pipe module they import transitively
-    (`source_closure`), and the packaged `data_files`. A change in any of them, the simulator's
-    code included, makes a stored result stale."""
+    (`source_closure`), and the packaged `data_files` (default `model_files()`). A change in
+    any of them, the simulator's code included, makes a stored result stale."""
     h = hashlib.sha256(source_digest(source_closure(roots)).encode())
-    for name in data_files:
+    for name in model_files() if data_files is None else data_files:
         h.update(name.encode() + b"\0" + data_path(name).read_bytes())
     return h.hexdigest()

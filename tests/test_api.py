@@ -10,6 +10,7 @@ import sas_pipe
 from sas_pipe import constants as C
 from sas_pipe.cli import main
 from sas_pipe.errors import RunDirError
+from sas_pipe.robot.spangle import constants as SC
 from tests.report.conftest import unreported_run  # noqa: F401  (a fixture, used by name)
 
 
@@ -68,15 +69,15 @@ def test_chosen_and_info_list_the_segments_in_skill_order(unreported_run):  # no
     import json
 
     summary = json.loads((unreported_run / C.SELECTION_DIR / "selection.json").read_text())
-    assert list(summary["chosen"]) == sorted(C.SEGMENTS)     # what the file holds
+    assert list(summary["chosen"]) == sorted(SC.SEGMENTS)     # what the file holds
     chosen = sas_pipe.Run(unreported_run).chosen()
-    assert list(chosen) == list(C.SEGMENTS)
+    assert list(chosen) == list(SC.SEGMENTS)
     assert chosen == summary["chosen"]
     out = CliRunner().invoke(main, ["info", str(unreported_run)])
     assert out.exit_code == 0, out.output
     listed = [line.split(":")[0].strip() for line in out.output.splitlines()
-              if line.startswith("  ") and line.split(":")[0].strip() in C.SEGMENTS]
-    assert listed == list(C.SEGMENTS)
+              if line.startswith("  ") and line.split(":")[0].strip() in SC.SEGMENTS]
+    assert listed == list(SC.SEGMENTS)
     # each with select's verdict, and the equivalent set when it holds several spaces
     for seg, v in summary["verdicts"].items():
         members = f": {', '.join(v['equivalent'])}" if len(v["equivalent"]) > 1 else ""

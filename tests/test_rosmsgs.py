@@ -16,6 +16,7 @@ from sas_pipe import constants as C
 from sas_pipe.logs import decode, msgdef, type_hash, typestore
 from sas_pipe.logs.types import build, msg_dir, qos_yaml
 from sas_pipe.logs.writer import stamp
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing import messages as M
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +56,7 @@ SAMPLES = {
 
 
 def test_every_topic_type_has_a_sample():
-    assert set(C.TOPIC_TYPES.values()) == set(SAMPLES)
+    assert set(SC.TOPIC_TYPES.values()) == set(SAMPLES)
 
 
 def _mcap_ros2_bytes(datatype: str, message: dict) -> bytes:
@@ -132,7 +133,7 @@ def test_own_types_come_from_the_ros_package_msg_files():
     cmake = (ROOT / "ros" / "sas_pipe_msgs" / "CMakeLists.txt").read_text()
     listed = set(re.findall(r'"msg/(\w+)\.msg"', cmake))
     assert listed == {p.stem for p in folder.glob("*.msg")} == {"Contacts", "Segment"}
-    own = {t.split("/")[-1] for t in C.TOPIC_TYPES.values() if t.startswith("sas_pipe_msgs/")}
+    own = {t.split("/")[-1] for t in SC.TOPIC_TYPES.values() if t.startswith("sas_pipe_msgs/")}
     assert own == listed
     for name in listed:  # every field line of the .msg file is in the schema text
         fields = [ln.split("#")[0].strip() for ln in (folder / f"{name}.msg").read_text()
@@ -146,7 +147,7 @@ def test_type_hashes_and_qos():
     # Jazzy's published hash of sensor_msgs/msg/LaserScan (ros2 interface show --hash)
     assert type_hash("sensor_msgs/msg/LaserScan") == (
         "RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828")
-    text = qos_yaml(C.TOPIC_SONAR)
+    text = qos_yaml(SC.TOPIC_SONAR)
     assert "reliability: reliable" in text and "depth: 10" in text and "history: keep_last" in text
     assert "depth: 100" in qos_yaml(C.TOPIC_TF)
 

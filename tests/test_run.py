@@ -23,6 +23,7 @@ from sas_pipe.engine import EngineConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.programs.library import load_library
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.select.stage import select
 from tests.conftest import RECORDED_SEEDS
 
@@ -109,7 +110,7 @@ def test_a_killed_run_resumes_to_the_same_results(reference, real_run):
     assert result.exit_code == 0, result.output
     assert f"{len(RECORDED_SEEDS)} already recorded" in result.output
     assert_same(reference[1], stage_outputs(real_run), rel=0)
-    for segment in C.SEGMENTS:
+    for segment in SC.SEGMENTS:
         assert any(line.startswith(f"{segment}: ") for line in result.output.splitlines())
     assert str(real_run / C.REPORT_DIR / "report.rrd") in result.output
     assert not list(real_run.rglob(".tmp-*")), "a temp file survived the resume"
@@ -144,7 +145,7 @@ def _ranked(selection: pl.DataFrame, segment: str) -> list[str]:
 def test_removing_the_winner_makes_the_best_of_the_rest_win(reference, tmp_path):
     run, _ = reference
     before = load_selection(run)
-    winners = {seg: _ranked(before, seg)[0] for seg in C.SEGMENTS if _ranked(before, seg)}
+    winners = {seg: _ranked(before, seg)[0] for seg in SC.SEGMENTS if _ranked(before, seg)}
     lib = load_library()
     text = []
     for a in lib.without(winners.values()).abstractions:
@@ -186,7 +187,7 @@ def test_shuffling_a_segments_states_changes_the_choice_or_raises_its_error(refe
         meta = {k: v for k, v in pl.read_parquet_metadata(src).items() if k != "ARROW:schema"}
         pl.concat(parts).write_parquet(out / C.FEATURES_DIR / src.name, metadata=meta)
     after = select(out, SelectConfig(trends=False)).selection
-    for seg in C.SEGMENTS:
+    for seg in SC.SEGMENTS:
         ranked = _ranked(before, seg)
         if not ranked:
             continue

@@ -22,8 +22,11 @@ from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack
 from sas_pipe.closedloop.online import OnlineFeatures, prime
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
+from sas_pipe.data_files import data_path
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
+from sas_pipe.programs.choose import library_programs
+from sas_pipe.programs.library import Library, load_library
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.interface import Episode
@@ -32,11 +35,13 @@ from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 def sensor_featurizer(columns: list[str] | tuple[str, ...],
                       topics: dict[str, str] | None = None,
-                      motor: str | None = None) -> StepFeaturizer:
+                      motor: str | None = None, library: Library | None = None
+                      ) -> StepFeaturizer:
     """A StepFeaturizer over the registered sensor programs that produce `columns`, and the
     motor program `motor` (its m columns may be among `columns`), fed by `topics` (role ->
-    topic; default the default robot's)."""
-    progs = [p for p in all_programs()
+    topic; default the default robot's), with `library`'s program parameters (default the
+    packaged library's)."""
+    progs = [p for p in (all_programs() if library is None else library_programs(library))
              if (p.kind == "sensor" and any(c in columns for c in p.columns()))
              or (p.kind == "motor" and p.name == motor)]
     fz = StepFeaturizer(progs, topics or dict(ROBOTS[DEFAULT_ROBOT].topics))
@@ -108,7 +113,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     robot = log.robot
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
-    fz = sensor_featurizer(fit.state_columns, topics or dict(robot.topics), fit.motor)
+    fz = sensor_featurizer(fit.state_columns, topics or dict(robot.topics), fit.motor,
+                           load_library(data_path(robot.library)))
     actuator = robot.actuator(fit.motor, fit.motor_columns,
                               robot.held_commands(track.commands, span.first_step))
     goal = robot.goal(segment)

@@ -46,16 +46,17 @@ from sas_pipe.programs.registry import MOTORS, SENSORS
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.runlock import locks_run
 
-ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
+# kind, name, binding, parameters (the library's table): picklable, rebuilt in workers
+ProgramSpec = tuple[str, str, str | None, dict[str, Any]]
 
 
 def program_specs(programs: Sequence[Program]) -> list[ProgramSpec]:
-    return [(p.kind, p.name, p.binding) for p in programs]
+    return [(p.kind, p.name, p.binding, p.params) for p in programs]
 
 
 def build_programs(specs: Sequence[ProgramSpec]) -> list[Program]:
-    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding)
-            for kind, name, binding in specs]
+    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding, params)
+            for kind, name, binding, params in specs]
 
 
 @dataclass
@@ -357,7 +358,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
             summary.up_to_date += 1
     summary.failures = batch.failures
     update_manifest(run_dir, "featurize", {
-        "config": cfg.to_dict(), "programs": [list(s) for s in specs],
+        "config": cfg.to_dict(), "programs": [list(s[:3]) for s in specs],
         "library": str(library.path) if library is not None else None,
         "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
         "failed": dict(batch.failures)})

@@ -58,16 +58,31 @@ class LogWriter:
     output: an open binary stream (an MCAP file is started on it and `finish()` ends it) or an
     object with the mcap Writer's methods (register_schema, register_channel, add_message, ...;
     evaluate's in-memory capture). `start(start_ns)` is called once before the first message.
+    topic_types: topic -> ROS 2 type of every channel, registered in this order; given here or
+    by one `declare` before anything is written (a robot's sink declares its own topics on a
+    writer handed to it without them).
     """
 
     def __init__(self, output: Any, topic_types: Mapping[str, str] | None = None) -> None:
         self.raw = make_mcap_writer(output) if hasattr(output, "write") else output
-        self.topic_types = dict(topic_types or C.TOPIC_TYPES)
+        self.topic_types: dict[str, str] = {}
         self.start_ns: int | None = None
         self.sequence = 0
         self._store = typestore()
-        schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
+        if topic_types is not None:
+            self.declare(topic_types)
+
+    @property
+    def declared(self) -> bool:
+        return bool(self.topic_types)
+
+    def declare(self, topic_types: Mapping[str, str]) -> None:
+        """Register the channels (topic -> ROS 2 type), once, before any message."""
+        if self.topic_types:
+            raise RuntimeError("LogWriter.declare: the channels are already declared")
+        self.topic_types = dict(topic_types)
+        schemas: dict[str, int] = {}
         for topic, msgtype in self.topic_types.items():
             if msgtype not in schemas:
                 schemas[msgtype] = self.raw.register_schema(msgtype, "ros2msg",

@@ -1,6 +1,7 @@
 """Colour-blob detection with OpenCV: HSV thresholds, morphological closing, largest component.
 
-The blob colours are the shared `BLOB_COLOURS_RGB` (nothing else in the world uses those hues).
+The blob colours are the blob program's `colours_rgb` parameter (the abstraction library's;
+nothing else in the robot's world may use those hues).
 Shading in the renderer scales brightness (V) and specular highlights lower saturation, but the
 hue stays put, so the threshold is a hue window around the target hue with generous floors on S
 and V rather than an RGB box.
@@ -21,7 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from sas_pipe.constants import BLOB_COLOURS_RGB
+from sas_pipe.programs.params import parameters_of
 
 HUE_TOLERANCE = 10  # OpenCV hue units (0..179, i.e. 2 degrees each): +-20 degrees
 MIN_SATURATION = 90  # of 255; the blob colours have saturation >= 0.89 * 255
@@ -65,12 +66,10 @@ class Blob:
         return {"h": self.h, "w": self.w, "x": self.x, "y": self.y}
 
 
-def _hue_of(rgb: tuple[float, float, float]) -> int:
+def hue_of(rgb: tuple[float, float, float]) -> int:
+    """The OpenCV hue (0..179) of an RGB colour in [0, 1]."""
     pixel = np.uint8([[[round(255 * c) for c in reversed(rgb)]]])  # BGR
     return int(cv2.cvtColor(pixel, cv2.COLOR_BGR2HSV)[0, 0, 0])
-
-
-TARGET_HUES: dict[str, int] = {name: _hue_of(rgb) for name, rgb in BLOB_COLOURS_RGB.items()}
 
 
 def colour_mask(hsv: np.ndarray, hue: int) -> np.ndarray:
@@ -165,10 +164,19 @@ def decode_bgr(data: Any) -> np.ndarray:
     return image
 
 
-def detect_blobs(bgr: np.ndarray, names: tuple[str, ...] = tuple(TARGET_HUES)) -> dict[str, Blob | None]:
-    """Blob of each named colour in a BGR image (None where the colour is not visible)."""
+def default_hues() -> dict[str, int]:
+    """name -> hue of the packaged library's blob colours (the blob program's colours_rgb)."""
+    colours = parameters_of("sensor", "blob").get("colours_rgb", {})
+    return {name: hue_of(tuple(rgb)) for name, rgb in colours.items()}
+
+
+def detect_blobs(bgr: np.ndarray, names: tuple[str, ...] | None = None,
+                 hues: dict[str, int] | None = None) -> dict[str, Blob | None]:
+    """Blob of each named colour in a BGR image (None where the colour is not visible); hues:
+    name -> hue (`hue_of`), default `default_hues()`; names: which of them (default all)."""
+    hues = default_hues() if hues is None else hues
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
-    return {name: largest_blob(colour_mask(hsv, TARGET_HUES[name])) for name in names}
+    return {name: largest_blob(colour_mask(hsv, hues[name])) for name in names or tuple(hues)}
 
 
 class FrameBlobs:
@@ -182,15 +190,16 @@ class FrameBlobs:
         self._raw: Any = None
         self._data: bytes | None = None
         self._hsv: np.ndarray | None = None
-        self._blobs: dict[str, Blob | None] = {}
+        self._blobs: dict[int, Blob | None] = {}
 
-    def get(self, msg: Any, name: str) -> Blob | None:
+    def get(self, msg: Any, hue: int) -> Blob | None:
+        """The blob of the colour of OpenCV hue `hue` (`hue_of`) in the message's image."""
         raw = msg.data
         if raw is not self._raw:
             self._refresh(raw)
-        if name not in self._blobs:
-            self._blobs[name] = largest_blob(colour_mask(self._hsv, TARGET_HUES[name]))
-        return self._blobs[name]
+        if hue not in self._blobs:
+            self._blobs[hue] = largest_blob(colour_mask(self._hsv, hue))
+        return self._blobs[hue]
 
     def _refresh(self, raw: Any) -> None:
         data = raw if isinstance(raw, bytes) else bytes(raw)

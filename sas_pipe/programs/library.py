@@ -6,6 +6,12 @@ program: its `m.<program>.*` columns (the command levels in force) join the stat
 `actions = "absolute"` instead takes m as the actions and leaves it out of the state). Both
 featurize (which programs to run) and select (which columns make each candidate state space)
 read the library through here.
+
+Besides the abstractions, a library file holds the programs' robot-specific parameters (joint
+names, ranges from the robot's limits, blob colours, the sonar's range): a `[sensors.<program>]`
+or `[motors.<program>]` table each (sas_pipe.programs.params), so a library can describe
+another robot's sensors and motors. A program whose table a library lacks takes the packaged
+library's.
 """
 
 from __future__ import annotations
@@ -13,8 +19,9 @@ from __future__ import annotations
 import fnmatch
 import tomllib
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from sas_pipe.constants import ACTION_PREFIX, MOTOR_PREFIX, SENSOR_PREFIX
 from sas_pipe.data_files import data_path
@@ -78,6 +85,8 @@ class ResolvedAbstraction:
 class Library:
     path: Path
     abstractions: tuple[Abstraction, ...]
+    # kind ("sensor", "motor") -> program name -> its parameter table, as the file gives them
+    parameters: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
 
     @property
     def names(self) -> list[str]:
@@ -91,7 +100,8 @@ class Library:
 
     def without(self, names: Iterable[str]) -> Library:
         drop = set(names)
-        return Library(self.path, tuple(a for a in self.abstractions if a.name not in drop))
+        return Library(self.path, tuple(a for a in self.abstractions if a.name not in drop),
+                       self.parameters)
 
     def resolve(self, columns: Sequence[str]) -> list[ResolvedAbstraction]:
         """Bind every abstraction to `columns`; a pattern or motor program that matches nothing
@@ -157,4 +167,27 @@ def load_library(path: str | Path | None = None) -> Library:
                                  f"{', '.join(sorted(unknown))}")
         seen.add(name)
         abstractions.append(Abstraction(name, tuple(sensors), motor))
-    return Library(path, tuple(abstractions))
+    unknown = set(doc) - {"abstraction", *PARAMETER_TABLES.values()}
+    if unknown:
+        raise InputFileError(path, f"unknown top-level key(s) {', '.join(sorted(unknown))} "
+                             f"(a library has [[abstraction]], "
+                             f"{', '.join(f'[{t}.<program>]' for t in PARAMETER_TABLES.values())})")
+    return Library(path, tuple(abstractions), _parameters(path, doc))
+
+
+# kind -> the file's table of that kind's program parameters (sas_pipe.programs.params)
+PARAMETER_TABLES = {"sensor": "sensors", "motor": "motors"}
+
+
+def _parameters(path: Path, doc: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """The [sensors.<program>] and [motors.<program>] tables, checked for form (each program
+    checks its own keys when built)."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for kind, table in PARAMETER_TABLES.items():
+        programs = doc.get(table, {})
+        if not isinstance(programs, dict) or not all(
+                isinstance(v, dict) for v in programs.values()):
+            raise InputFileError(path, f"[{table}] must hold one table per program, e.g. "
+                                 f"[{table}.arm]")
+        out[kind] = {name: dict(v) for name, v in programs.items()}
+    return out

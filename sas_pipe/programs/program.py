@@ -18,12 +18,12 @@ from functools import cached_property
 from types import SimpleNamespace
 from typing import Any, ClassVar
 
-from sas_pipe import constants as C
 from sas_pipe.constants import MOTOR_PREFIX, SENSOR_PREFIX
 from sas_pipe.errors import SasPipeError
+from sas_pipe.programs.params import ProgramParameterError, parameters_of
 
 # Roles: what a program reads, independent of topic names. The config maps each role to a
-# topic (Spangle's by default), so another robot with the same ROS 2 types needs no code change.
+# topic (the robot's by default), so another robot with the same ROS 2 types needs no code change.
 ROLE_SEGMENT = "segment"
 ROLE_JOINT_STATES = "joint_states"
 ROLE_SONAR = "sonar"
@@ -31,15 +31,15 @@ ROLE_CAMERA = "camera"
 ROLE_CMD_VEL = "cmd_vel"
 ROLE_ARM_COMMAND = "arm_command"
 
-# The ROS 2 type each role must carry (checked against the log's channel schema): the type of
-# the Spangle topic that plays the role, from the one channel table in constants.
+# The ROS 2 type each role must carry (checked against the log's channel schema): the roles'
+# contract with any robot (tests/robot checks Spangle's topics carry them).
 ROLE_TYPES: dict[str, str] = {
-    ROLE_SEGMENT: C.TOPIC_TYPES[C.TOPIC_SEGMENT],
-    ROLE_JOINT_STATES: C.TOPIC_TYPES[C.TOPIC_JOINT_STATES],
-    ROLE_SONAR: C.TOPIC_TYPES[C.TOPIC_SONAR],
-    ROLE_CAMERA: C.TOPIC_TYPES[C.TOPIC_CAMERA_LEFT_IMAGE],
-    ROLE_CMD_VEL: C.TOPIC_TYPES[C.TOPIC_CMD_VEL],
-    ROLE_ARM_COMMAND: C.TOPIC_TYPES[C.TOPIC_ARM_COMMAND],
+    ROLE_SEGMENT: "sas_pipe_msgs/msg/Segment",
+    ROLE_JOINT_STATES: "sensor_msgs/msg/JointState",
+    ROLE_SONAR: "sensor_msgs/msg/LaserScan",
+    ROLE_CAMERA: "sensor_msgs/msg/CompressedImage",
+    ROLE_CMD_VEL: "geometry_msgs/msg/Twist",
+    ROLE_ARM_COMMAND: "sensor_msgs/msg/JointState",
 }
 
 Range = tuple[float, float]
@@ -59,24 +59,50 @@ class Program:
 
     Subclasses set `name`, `kind` ("sensor" or "motor"), `roles` (the inputs they read),
     optionally `bindings` (e.g. the blob program's "door", "handle", "wrist"; one instance per
-    binding), and implement `_ranges()`, `update()` and either `features()` (a dict by column
-    name) or `feature_values()` (a list in `columns()` order: featurize's rows, built without a
-    dict per step; `features()` then follows from it).
+    binding; `binding_names` when the parameters decide them), and implement `_ranges()`,
+    `update()` and either `features()` (a dict by column name) or `feature_values()` (a list
+    in `columns()` order: featurize's rows, built without a dict per step; `features()` then
+    follows from it).
+
+    params: the program's robot-specific parameters (sas_pipe.programs.params: the library
+    file's table of its name; default the packaged library's); `inherits` names a program of
+    the same kind whose table fills the keys its own lacks.
     """
 
     name: ClassVar[str]
     kind: ClassVar[str]
     roles: ClassVar[tuple[str, ...]]
     bindings: ClassVar[tuple[str, ...]] = ()
+    inherits: ClassVar[str | None] = None
 
-    def __init__(self, binding: str | None = None) -> None:
-        if self.bindings and binding not in self.bindings:
+    def __init__(self, binding: str | None = None,
+                 params: Mapping[str, Any] | None = None) -> None:
+        self.params = (dict(params) if params is not None
+                       else parameters_of(self.kind, self.name, inherits=self.inherits))
+        self.configure()
+        allowed = self.binding_names(self.params)
+        if allowed and binding not in allowed:
             raise ValueError(f"program {self.name!r} needs a binding, one of "
-                             f"{', '.join(self.bindings)}; got {binding!r}")
-        if not self.bindings and binding is not None:
+                             f"{', '.join(allowed)}; got {binding!r}")
+        if not allowed and binding is not None:
             raise ValueError(f"program {self.name!r} takes no binding, got {binding!r}")
         self.binding = binding
         self.reset()
+
+    @classmethod
+    def binding_names(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """The bindings (one instance each) under these parameters (default `bindings`)."""
+        return cls.bindings
+
+    def configure(self) -> None:
+        """Read and check `self.params` (a program with parameters overrides this)."""
+
+    def param(self, key: str) -> Any:
+        """Parameter `key`; a one-line error naming the library table if it is missing."""
+        try:
+            return self.params[key]
+        except KeyError:
+            raise ProgramParameterError(self.kind, self.name, key, "is missing") from None
 
     @cached_property
     def prefix(self) -> str:

@@ -12,6 +12,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from sas_pipe.programs.params import Parameters, parameters_of
 from sas_pipe.programs.program import Program
 
 
@@ -56,12 +57,16 @@ class Registry:
         self._load()
         return list(self._programs)
 
-    def instances(self) -> list[Program]:
-        """One instance of every program, one per binding for bound programs."""
+    def instances(self, parameters: Parameters | None = None) -> list[Program]:
+        """One instance of every program, one per binding for bound programs, each with its
+        table of `parameters` (kind -> program -> table; default the packaged library's)."""
         self._load()
         out: list[Program] = []
         for cls in self._programs.values():
-            out.extend(cls(b) for b in cls.bindings) if cls.bindings else out.append(cls())
+            params = parameters_of(self.kind, cls.name, parameters, cls.inherits)
+            bindings = cls.binding_names(params)
+            out.extend(cls(b, params) for b in bindings) if bindings else out.append(
+                cls(None, params))
         return out
 
 
@@ -69,9 +74,10 @@ SENSORS = Registry("sensor", "sas_pipe.programs.sensors")
 MOTORS = Registry("motor", "sas_pipe.programs.motors")
 
 
-def all_programs() -> list[Program]:
-    """Fresh instances of every registered program (sensors first)."""
-    return SENSORS.instances() + MOTORS.instances()
+def all_programs(parameters: Parameters | None = None) -> list[Program]:
+    """Fresh instances of every registered program (sensors first), with `parameters` (a
+    library's `parameters`; default the packaged library's)."""
+    return SENSORS.instances(parameters) + MOTORS.instances(parameters)
 
 
 def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:

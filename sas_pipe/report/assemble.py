@@ -7,19 +7,21 @@ from dataclasses import replace
 import numpy as np
 import polars as pl
 
-from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.features import FeatureTable
 from sas_pipe.report.model import LearningCurve, PolicyTrace, ReportContent, Trend, with_excess
 from sas_pipe.report.selection import SelectionOutputs
 from sas_pipe.report.summary import summarise, summary_markdown
+from sas_pipe.robot.registry import skills_naming
 
 
 def segment_order(table: pl.DataFrame) -> tuple[str, ...]:
-    """The demonstrator's order (constants.SEGMENTS) first, then any others in table order."""
+    """The robot's skill order first (the skills of the registered robot whose skills the
+    table's labels are, else the default robot's: `skills_naming`), then any others in table
+    order."""
     present = list(dict.fromkeys(table["segment"].to_list()))
-    return tuple([s for s in C.SEGMENTS if s in present] + [s for s in present
-                                                             if s not in C.SEGMENTS])
+    skills = skills_naming(present) or skills_naming(())
+    return tuple([s for s in skills if s in present] + [s for s in present if s not in skills])
 
 
 def segment_times(frame: pl.DataFrame, segment: str) -> np.ndarray:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sas_pipe.constants import CAMERA_SIDES
 from sas_pipe.errors import ConfigError
 from sas_pipe.model.config import SEGMENT_SOURCES
+from sas_pipe.robot.spangle.constants import CAMERA_SIDES
 from sas_pipe.settings import StageSettings, setting
 
 

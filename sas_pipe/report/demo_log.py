@@ -16,11 +16,12 @@ import numpy as np
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import Log, open_log
+from sas_pipe.robot.spangle import constants as SC
 
-CAMERA_SIDES = C.CAMERA_SIDES
+CAMERA_SIDES = SC.CAMERA_SIDES
 MODEL_PREFIX = "model/"  # attachments with the room and the URDFs (record's mcap_log)
-_IMAGE_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
-_INFO_TOPICS = {"left": C.TOPIC_CAMERA_LEFT_INFO, "right": C.TOPIC_CAMERA_RIGHT_INFO}
+_IMAGE_TOPICS = {"left": SC.TOPIC_CAMERA_LEFT_IMAGE, "right": SC.TOPIC_CAMERA_RIGHT_IMAGE}
+_INFO_TOPICS = {"left": SC.TOPIC_CAMERA_LEFT_INFO, "right": SC.TOPIC_CAMERA_RIGHT_INFO}
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,8 @@ def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
 
 def read_demo_log(log: Log, demo_id: str) -> DemoLog:
     """Read one demonstration from an open log."""
-    topics = [*_IMAGE_TOPICS.values(), *_INFO_TOPICS.values(), C.TOPIC_SONAR, C.TOPIC_TF,
-              C.TOPIC_SEGMENT]
+    topics = [*_IMAGE_TOPICS.values(), *_INFO_TOPICS.values(), SC.TOPIC_SONAR, C.TOPIC_TF,
+              SC.TOPIC_SEGMENT]
     images: dict[str, list[tuple[float, bytes, str]]] = {s: [] for s in CAMERA_SIDES}
     infos: dict[str, object] = {}
     sonar_t: list[float] = []
@@ -118,7 +119,7 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
             images[image_side[topic]].append((t, bytes(msg.data), _media_type(fmt)))
         elif topic in info_side:
             infos.setdefault(info_side[topic], msg)
-        elif topic == C.TOPIC_SONAR:
+        elif topic == SC.TOPIC_SONAR:
             sonar_t.append(t)
             sonar_r.append(np.asarray(msg.ranges, dtype=np.float64))
             if sonar_geom is None:
@@ -129,11 +130,11 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
                 tt, rot = tr.transform.translation, tr.transform.rotation
                 tf.setdefault(tr.child_frame_id, []).append(
                     (t, (tt.x, tt.y, tt.z), (rot.x, rot.y, rot.z, rot.w)))
-        elif topic == C.TOPIC_SEGMENT:
+        elif topic == SC.TOPIC_SEGMENT:
             seg.append((t, int(msg.index), str(msg.name)))
 
     if not seg and not (tf or sonar_t or any(images.values())):
-        raise InputFileError(f"log of {demo_id}", f"no messages on {C.TOPIC_SEGMENT} nor on "
+        raise InputFileError(f"log of {demo_id}", f"no messages on {SC.TOPIC_SEGMENT} nor on "
                              "any topic the recording shows; record the demonstration again "
                              "with `sas-pipe record`")
     # a log without the segment topic (another robot's) has no recorded labels: the

@@ -35,7 +35,6 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from sas_pipe import constants as C
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.boundaries import DemoBoundaries
 from sas_pipe.report.demo_log import DemoLog
@@ -44,6 +43,7 @@ from sas_pipe.report.model import ReportContent, Trend
 from sas_pipe.report.refine_curves import Curve
 from sas_pipe.report.rollouts import Rollout
 from sas_pipe.report.scene import ROOM_ATTACHMENT, Shapes, frame_shapes, room_shapes
+from sas_pipe.robot.spangle import constants as SC
 
 APPLICATION_ID = "sas_pipe_report"
 TIMELINE = "sim_time"
@@ -55,7 +55,7 @@ PATH_ENTITY = "/world/path"
 ROOM_ENTITY = "/world/room"
 BLOBS = "blobs"  # under a camera: the blob detector's bounding boxes
 BLOB_FEATURES = "blob_features"  # under the blob program's camera: the table's centroids
-SONAR_ENTITY = f"/world/{C.FRAME_BASE}/sonar"
+SONAR_ENTITY = f"/world/{SC.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
 DETECTED_ENTITY = "/segment_detected"     # the detected skill (report with segments="auto")
 BOUNDARIES_ROOT = "/boundaries"           # recorded and detected segment number over time
@@ -73,9 +73,9 @@ _SPACE_RGB = {"chosen": (230, 40, 40), "runner_up": (31, 119, 180), "worst": (15
 # trends), runner-up blue, worst grey.
 _ROLE_RGB = {"replay": (30, 30, 30), "chosen": (230, 40, 40), "runner_up": (31, 119, 180),
              "worst": (150, 150, 150)}
-_CAMERA_FRAMES = {"left": C.FRAME_CAMERA_LEFT, "right": C.FRAME_CAMERA_RIGHT}
+_CAMERA_FRAMES = {"left": SC.FRAME_CAMERA_LEFT, "right": SC.FRAME_CAMERA_RIGHT}
 
-_BLOB_RGB = {k: tuple(round(255 * c) for c in v) for k, v in C.BLOB_COLOURS_RGB.items()}
+_BLOB_RGB = {k: tuple(round(255 * c) for c in v) for k, v in SC.BLOB_COLOURS_RGB.items()}
 _CHOSEN_RGB = (230, 40, 40)
 # Series colours for the other abstractions: matplotlib's tab10 minus its red (the chosen one's).
 _OTHER_RGB = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
@@ -290,7 +290,7 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
         if frame not in _CAMERA_FRAMES.values():
             rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.03, labels=[frame],
                                                    colors=[_frame_rgb(frame)]), static=True)
-    base = demo.poses.get(C.FRAME_BASE)
+    base = demo.poses.get(SC.FRAME_BASE)
     if base is not None:
         floor = base.translation_m.copy()
         floor[:, 2] = 0.0
@@ -299,7 +299,7 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
 
 
 def _frame_rgb(frame: str) -> tuple[int, int, int]:
-    binding = {C.FRAME_DOOR: "door", C.FRAME_HANDLE: "handle", C.FRAME_WRIST: "wrist"}.get(frame)
+    binding = {SC.FRAME_DOOR: "door", SC.FRAME_HANDLE: "handle", SC.FRAME_WRIST: "wrist"}.get(frame)
     return _BLOB_RGB.get(binding, (90, 90, 90)) if binding else (90, 90, 90)
 
 
@@ -393,7 +393,7 @@ def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
     seg = demo.segments.changes()
     if not len(seg.t_s):      # a log without recorded labels
         return
-    total = len(C.SEGMENTS)
+    total = len(SC.SEGMENTS)
     texts = [f"## {name}\n\nsegment {int(i) + 1} of {total}, from t = {t:.2f} s"
              for t, i, name in zip(seg.t_s, seg.index, seg.names)]
     rec.send_columns(SEGMENT_ENTITY, indexes=[_time(seg.t_s)],

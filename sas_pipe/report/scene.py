@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sas_pipe import constants as C
+from sas_pipe.robot.spangle import constants as SC
 
 ROOM_ATTACHMENT = "model/room.json"
 DOOR_ATTACHMENT = "model/door.urdf"
@@ -26,10 +26,10 @@ ROBOT_ATTACHMENT = "model/spangle.urdf"
 # inertial frame), the door from panel_centre_pose (the panel's inertial frame), the handle and
 # the wrist marker from their URDF link frames.
 FRAME_LINKS: dict[str, tuple[str, str, bool]] = {
-    C.FRAME_BASE: (ROBOT_ATTACHMENT, "base_link", True),
-    C.FRAME_DOOR: (DOOR_ATTACHMENT, "door_panel", True),
-    C.FRAME_HANDLE: (DOOR_ATTACHMENT, "handle", False),
-    C.FRAME_WRIST: (ROBOT_ATTACHMENT, "wrist_marker_link", False),
+    SC.FRAME_BASE: (ROBOT_ATTACHMENT, "base_link", True),
+    SC.FRAME_DOOR: (DOOR_ATTACHMENT, "door_panel", True),
+    SC.FRAME_HANDLE: (DOOR_ATTACHMENT, "handle", False),
+    SC.FRAME_WRIST: (ROBOT_ATTACHMENT, "wrist_marker_link", False),
 }
 
 

@@ -42,6 +42,7 @@ from sas_pipe.report.inputs import find_inputs
 from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.runlock import locks_run
 
 RECORDING_FILE = "report.rrd"
@@ -63,7 +64,7 @@ class ReportResult:
 
 def camera_side(topic: str | None) -> str:
     """'left' or 'right' for a camera image topic (left when unknown: featurize's default)."""
-    return "right" if topic == C.TOPIC_CAMERA_RIGHT_IMAGE else "left"
+    return "right" if topic == SC.TOPIC_CAMERA_RIGHT_IMAGE else "left"
 
 
 def check_selection_current(run_dir: Path) -> None:
@@ -228,8 +229,8 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
                 boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
                                              f"{inputs.log_path} ({side} camera)")
             if side == blob_camera:
-                centroids[side] = blob_boxes(features, cam.width_px or C.CAMERA_WIDTH_PX,
-                                             cam.height_px or C.CAMERA_HEIGHT_PX)
+                centroids[side] = blob_boxes(features, cam.width_px or SC.CAMERA_WIDTH_PX,
+                                             cam.height_px or SC.CAMERA_HEIGHT_PX)
         bar.update(1, "figures" if jobs else "recording")
         lap("blobs")
         rollouts = read_rollouts(run_dir)

@@ -15,7 +15,9 @@ What a robot provides (class attributes describe it, methods run it):
   (the roles carrying the commands a policy sends), `camera_topics` (camera name -> image
   topic, rendered only when a program reads it), `tracked_frames` (the /tf frames of the
   points a rollout's path is measured by: the base and the end effector), `models` (the
-  packaged data files its simulator loads: part of a closed-loop result's code digest);
+  packaged data files its simulator loads: part of a closed-loop result's code digest),
+  `library` (its packaged abstraction library file: its programs' parameters, which a
+  rollout runs the programs with);
 - `record_demo(writer, seed, cfg, demo_id)`: build the episode of a seed (world, robot,
   sensors, demonstrator), run the demonstration, log it (messages, the skill-label topic, a
   metadata record with `robot` = its name, the saved state at each skill's start, its
@@ -145,6 +147,7 @@ class Robot(ABC):
     camera_topics: ClassVar[Mapping[str, str]]
     tracked_frames: ClassVar[tuple[str, ...]]
     models: ClassVar[tuple[str, ...]]
+    library: ClassVar[str]
 
     def config(self, values: str | Mapping[str, Any] | None = None) -> StageSettings:
         """The robot's config from a log's config JSON or a manifest's dict (defaults: None)."""

@@ -7,14 +7,14 @@ Registering a name twice is an error; a lookup that misses lists the registered 
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 
 from sas_pipe.errors import UnknownNameError
 from sas_pipe.robot.interface import ROBOT_KEY, Robot
 from sas_pipe.robot.spangle.plugin import Spangle
 
 DEFAULT_ROBOT = "spangle"
-__all__ = ["DEFAULT_ROBOT", "ROBOTS", "ROBOT_KEY", "RobotRegistry", "robot_of"]
+__all__ = ["DEFAULT_ROBOT", "ROBOTS", "ROBOT_KEY", "RobotRegistry", "robot_of", "skills_naming"]
 
 
 class RobotRegistry:
@@ -56,3 +56,16 @@ def robot_of(metadata: Mapping[str, str] | None) -> Robot:
     there is none); an unregistered name is a one-line error listing the registered ones."""
     name = (metadata or {}).get(ROBOT_KEY) or DEFAULT_ROBOT
     return ROBOTS[name]
+
+
+def skills_naming(names: Iterable[str]) -> tuple[str, ...] | None:
+    """The skills, in order, of the first registered robot (the default robot first) whose
+    skills include every one of `names` (skill names read from data: a table's segment
+    labels); None when no robot's do. How a stage that sees only the data's labels orders
+    them as the robot performs them."""
+    wanted = set(names)
+    for name in [DEFAULT_ROBOT, *(n for n in ROBOTS if n != DEFAULT_ROBOT)]:
+        skills = ROBOTS[name].skills
+        if wanted <= set(skills):
+            return skills
+    return None

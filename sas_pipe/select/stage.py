@@ -35,7 +35,6 @@ from sas_pipe.artifacts.features import (
 )
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
 from sas_pipe.errors import InputFileError, RunDirError, SasPipeError
@@ -71,18 +70,20 @@ from sas_pipe.model.bootstrap import BOOT_CRITERIA, draws, win_rates
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA
 from sas_pipe.programs.library import load_library
+from sas_pipe.robot.registry import skills_naming
 from sas_pipe.runlock import locks_run
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
 from sas_pipe.select.decide import decide_segment
 
 
 def ordered_segments(red: Reduced) -> list[tuple[str, int]]:
-    """Segments to report: the data's, and the standard six when the data uses their names (a
-    standard segment absent from every demonstration is reported as empty, not dropped)."""
+    """Segments to report: the data's, and every skill of the robot whose skills the data's
+    names are (`skills_naming`: a skill absent from every demonstration is reported as empty,
+    not dropped)."""
     seen = sorted(red.segment_index.items(), key=lambda kv: (kv[1], kv[0]))
-    names = {s for s, _ in seen}
-    if names <= set(SEGMENTS):
-        return [(s, red.segment_index.get(s, i)) for i, s in enumerate(SEGMENTS)]
+    skills = skills_naming(s for s, _ in seen)
+    if skills is not None:
+        return [(s, red.segment_index.get(s, i)) for i, s in enumerate(skills)]
     return seen
 
 

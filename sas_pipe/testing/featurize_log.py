@@ -20,16 +20,17 @@ import cv2
 import numpy as np
 
 from sas_pipe import constants as C
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing import logwriter
 from sas_pipe.testing import messages as M
 from sas_pipe.testing import messages as rosmsgs
 
 DT_NS = logwriter.DT_NS  # 20 Hz
-W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
+W, H = SC.CAMERA_WIDTH_PX, SC.CAMERA_HEIGHT_PX
 
 
 def bgr(name: str) -> tuple[int, int, int]:
-    r, g, b = C.BLOB_COLOURS_RGB[name]
+    r, g, b = SC.BLOB_COLOURS_RGB[name]
     return (round(255 * b), round(255 * g), round(255 * r))
 
 
@@ -62,7 +63,7 @@ def image(step: int) -> np.ndarray:
 def sonar_ranges(step: int) -> list[float]:
     """A wall at 2 m across sonars 20..4 (through 0), no echo at 1..2 (the doorway) and at
     5..19 except an object at 1 m on sonars 10..12."""
-    r = [math.inf] * C.SONAR_COUNT
+    r = [math.inf] * SC.SONAR_COUNT
     for i in (20, 21, 22, 23, 0, 3, 4):
         r[i] = 2.0
     for i in (10, 11, 12):
@@ -71,12 +72,12 @@ def sonar_ranges(step: int) -> list[float]:
 
 
 def joint_positions(step: int) -> dict[str, float]:
-    names = C.WHEEL_JOINTS + C.ARM_JOINTS + (C.WRIST_JOINT,) + C.FINGER_JOINTS
+    names = SC.WHEEL_JOINTS + SC.ARM_JOINTS + (SC.WRIST_JOINT,) + SC.FINGER_JOINTS
     return {n: 0.01 * step + 0.1 * k for k, n in enumerate(names)}
 
 
 def arm_command(step: int) -> dict[str, float]:
-    return {n: -0.02 * step + 0.05 * k for k, n in enumerate(C.ARM_COMMAND_NAMES)}
+    return {n: -0.02 * step + 0.05 * k for k, n in enumerate(SC.ARM_COMMAND_NAMES)}
 
 
 def gripper_setpoint(step: int) -> float:
@@ -85,7 +86,7 @@ def gripper_setpoint(step: int) -> float:
 
 
 def segment_of(step: int, n_steps: int) -> int:
-    return min(len(C.SEGMENTS) - 1, step * len(C.SEGMENTS) // n_steps)
+    return min(len(SC.SEGMENTS) - 1, step * len(SC.SEGMENTS) // n_steps)
 
 
 @dataclass
@@ -112,7 +113,7 @@ def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
     seg = segment_of(step, spec.n_steps)
     out: list[tuple[str, dict[str, Any]]] = []
     if step % 2 == 0:
-        for side, topic in (("left", C.TOPIC_CAMERA_LEFT_IMAGE), ("right", C.TOPIC_CAMERA_RIGHT_IMAGE)):
+        for side, topic in (("left", SC.TOPIC_CAMERA_LEFT_IMAGE), ("right", SC.TOPIC_CAMERA_RIGHT_IMAGE)):
             img = spec.image_fn(step) if side == "left" else spec.image_fn(step)[:, ::-1]
             data = cv2.imencode(".png", img)[1].tobytes()
             if spec.bad_image_step == step and side == "left":
@@ -120,22 +121,22 @@ def _messages(spec: LogSpec, step: int) -> list[tuple[str, dict[str, Any]]]:
             out.append((topic, {"header": rosmsgs.header(t, f"camera_{side}_optical"),
                                 "format": "png", "data": data}))
     out += [
-        (C.TOPIC_JOINT_STATES, M.joint_states(t, q)),
-        (C.TOPIC_SONAR, M.sonar_scan(t, sonar_ranges(step))),
-        (C.TOPIC_CMD_VEL, {"linear": {"x": 0.3 - 0.01 * step, "y": 0.0, "z": 0.0},
+        (SC.TOPIC_JOINT_STATES, M.joint_states(t, q)),
+        (SC.TOPIC_SONAR, M.sonar_scan(t, sonar_ranges(step))),
+        (SC.TOPIC_CMD_VEL, {"linear": {"x": 0.3 - 0.01 * step, "y": 0.0, "z": 0.0},
                            "angular": {"x": 0.0, "y": 0.0, "z": 0.02 * step}}),
-        (C.TOPIC_ARM_COMMAND, M.arm_command(t, u, gripper_setpoint(step))),
-        (C.TOPIC_CONTACTS, M.no_contacts(t)),
-        (C.TOPIC_TF, {"transforms": [{"header": rosmsgs.header(t, C.FRAME_WORLD),
-                                      "child_frame_id": C.FRAME_BASE,
+        (SC.TOPIC_ARM_COMMAND, M.arm_command(t, u, gripper_setpoint(step))),
+        (SC.TOPIC_CONTACTS, M.no_contacts(t)),
+        (C.TOPIC_TF, {"transforms": [{"header": rosmsgs.header(t, SC.FRAME_WORLD),
+                                      "child_frame_id": SC.FRAME_BASE,
                                       "transform": {"translation": {"x": 0.0, "y": 0.0, "z": 0.0},
                                                     "rotation": {"x": 0.0, "y": 0.0, "z": 0.0,
                                                                  "w": 1.0}}}]}),
     ]
     # The segment message last for odd steps, first for even ones: the featurizer must not
     # depend on the order within a step.
-    seg_msg = (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg,
-                                 "name": C.SEGMENTS[seg], "phase": "", "phase_index": -1})
+    seg_msg = (SC.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg,
+                                 "name": SC.SEGMENTS[seg], "phase": "", "phase_index": -1})
     return [seg_msg] + out if step % 2 == 0 else out + [seg_msg]
 
 

@@ -37,6 +37,7 @@ from sas_pipe import constants as C
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.messages import make_reader
 
 OPEN_YAW_RAD = math.radians(30)
@@ -141,9 +142,9 @@ def wrap(a: float) -> float:
 
 
 def check_log(path: Path, camera: str) -> dict:
-    image_topic = C.TOPIC_CAMERA_LEFT_IMAGE if camera == "left" else C.TOPIC_CAMERA_RIGHT_IMAGE
-    info_topic = C.TOPIC_CAMERA_LEFT_INFO if camera == "left" else C.TOPIC_CAMERA_RIGHT_INFO
-    cam_frame = C.FRAME_CAMERA_LEFT if camera == "left" else C.FRAME_CAMERA_RIGHT
+    image_topic = SC.TOPIC_CAMERA_LEFT_IMAGE if camera == "left" else SC.TOPIC_CAMERA_RIGHT_IMAGE
+    info_topic = SC.TOPIC_CAMERA_LEFT_INFO if camera == "left" else SC.TOPIC_CAMERA_RIGHT_INFO
+    cam_frame = SC.FRAME_CAMERA_LEFT if camera == "left" else SC.FRAME_CAMERA_RIGHT
     cfg = FeaturizeConfig(topics={"camera": image_topic})
     programs = [SENSORS["blob"]("door"), SENSORS["blob"]("handle"), SENSORS["sonar_hole"]()]
     fz = StepFeaturizer(programs, cfg.topics)
@@ -167,10 +168,10 @@ def check_log(path: Path, camera: str) -> dict:
             if channel.topic == C.TOPIC_TF:
                 for tf in msg.transforms:
                     frames[tf.child_frame_id] = pose(tf)
-                if door0 is None and C.FRAME_DOOR in frames and C.FRAME_HANDLE in frames:
-                    door0, handle0 = frames[C.FRAME_DOOR], frames[C.FRAME_HANDLE]
-                if side0 is None and door0 is not None and C.FRAME_BASE in frames:
-                    side0 = wall_side(frames[C.FRAME_BASE][0], door0)
+                if door0 is None and SC.FRAME_DOOR in frames and SC.FRAME_HANDLE in frames:
+                    door0, handle0 = frames[SC.FRAME_DOOR], frames[SC.FRAME_HANDLE]
+                if side0 is None and door0 is not None and SC.FRAME_BASE in frames:
+                    side0 = wall_side(frames[SC.FRAME_BASE][0], door0)
                 continue
             if channel.topic == info_topic:
                 K, width, height = list(msg.k), msg.width, msg.height
@@ -190,21 +191,21 @@ def check_log(path: Path, camera: str) -> dict:
 def take(fz, at_image, now, shut, K, width, height, cam_frame) -> dict:
     feats = fz.features()
     row = {"segment": fz.segment}
-    for name, frame in (("door", C.FRAME_DOOR), ("handle", C.FRAME_HANDLE)):
+    for name, frame in (("door", SC.FRAME_DOOR), ("handle", SC.FRAME_HANDLE)):
         blob = feats[f"s.blob.{name}.x"], feats[f"s.blob.{name}.y"]
         pred = None
         if K is not None and cam_frame in at_image and frame in at_image:
             pred = project(at_image[frame][0], at_image[cam_frame], K, width, height)
         row[name] = (None if blob[0] is None else blob, pred)
     row["door_visible_centroid"] = None
-    if K is not None and cam_frame in at_image and C.FRAME_DOOR in at_image:
+    if K is not None and cam_frame in at_image and SC.FRAME_DOOR in at_image:
         row["door_visible_centroid"] = visible_panel_centroid(
-            at_image[C.FRAME_DOOR], at_image[cam_frame], K, width, height)
+            at_image[SC.FRAME_DOOR], at_image[cam_frame], K, width, height)
     row["size"] = (width, height)
     # Is any part of the door panel in view (a 9 x 9 grid over its face, occlusion ignored)?
     row["panel_in_view"] = None
-    if K is not None and cam_frame in at_image and C.FRAME_DOOR in at_image:
-        p, R = at_image[C.FRAME_DOOR]
+    if K is not None and cam_frame in at_image and SC.FRAME_DOOR in at_image:
+        p, R = at_image[SC.FRAME_DOOR]
         half_w, half_h = DOOR_WIDTH_M / 2 - PANEL_GAP_M, DOOR_HEIGHT_M / 2
         row["panel_in_view"] = any(
             project(p + R[:, 1] * a * half_w + R[:, 2] * b * half_h, at_image[cam_frame], K,
@@ -212,14 +213,14 @@ def take(fz, at_image, now, shut, K, width, height, cam_frame) -> dict:
             for a in np.linspace(-1, 1, 9) for b in np.linspace(-1, 1, 9))
     door0, handle0, side0 = shut
     row["doorway_bearing"] = row["opening_bearing"] = None
-    if door0 is not None and C.FRAME_DOOR in now and C.FRAME_BASE in now:
-        p_door, R_door = now[C.FRAME_DOOR]
+    if door0 is not None and SC.FRAME_DOOR in now and SC.FRAME_BASE in now:
+        p_door, R_door = now[SC.FRAME_DOOR]
         if abs(wrap(yaw(R_door) - yaw(door0[1]))) > OPEN_YAW_RAD:
             # The latch side is where the handle is, along the panel's width axis (local y).
             side = math.copysign(1.0, float((handle0[0] - door0[0]) @ door0[1][:, 1]))
             jamb = door0[0] + door0[1][:, 1] * side * DOOR_WIDTH_M / 2
             free_edge = p_door + R_door[:, 1] * side * (DOOR_WIDTH_M / 2 - PANEL_GAP_M)
-            tb, Rb = now[C.FRAME_BASE]
+            tb, Rb = now[SC.FRAME_BASE]
             # Before the base crosses the wall plane the open part is ahead; after, the robot
             # looks back at the doorway it came through (its centre is the truth then).
             in_room = wall_side(tb, door0) == side0

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from sas_pipe import constants as C
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.messages import make_writer, msgdef
 
 DT_NS = 50_000_000  # 20 Hz control rate
@@ -27,7 +28,7 @@ def write_log(target: Path | io.BytesIO, steps: Iterable[Step], *, demo_id: str,
               attachments: Iterable[tuple[str, str, bytes]] = ()) -> Path | io.BytesIO:
     """Write `steps` (in the order given; log time = step * DT_NS) to `target`.
 
-    datatypes: topic -> message type where it is not C.TOPIC_TYPES's (bad-input tests);
+    datatypes: topic -> message type where it is not SC.TOPIC_TYPES's (bad-input tests);
     empty: topics whose channel is registered with no message on it;
     attachments: (name, media type, bytes), as record attaches the models.
     """
@@ -41,7 +42,7 @@ def write_log(target: Path | io.BytesIO, steps: Iterable[Step], *, demo_id: str,
 
         def schema(topic: str):
             if topic not in schemas:
-                datatype = datatypes.get(topic, C.TOPIC_TYPES[topic])
+                datatype = datatypes.get(topic, SC.TOPIC_TYPES[topic])
                 schemas[topic] = writer.register_msgdef(datatype, msgdef(datatype))
             return schemas[topic]
 

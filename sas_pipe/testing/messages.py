@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sas_pipe import constants as C
 from sas_pipe.logs import msgdef
+from sas_pipe.robot.spangle import constants as SC
 
 __all__ = ["header", "make_reader", "make_writer", "msgdef", "stamp"]
 
@@ -52,10 +52,10 @@ def joint_states(t: float, q: dict[str, float]) -> dict[str, Any]:
 
 def sonar_scan(t: float, ranges: list[float]) -> dict[str, Any]:
     """/spangle/sonar: the 24-sonar ring, angle_min 0, counter-clockwise from the base's front."""
-    return {"header": header(t, C.FRAME_BASE), "angle_min": 0.0,
+    return {"header": header(t, SC.FRAME_BASE), "angle_min": 0.0,
             "angle_max": 2 * math.pi * 23 / 24, "angle_increment": 2 * math.pi / 24,
             "time_increment": 0.0, "scan_time": 0.05, "range_min": 0.05,
-            "range_max": C.SONAR_MAX_RANGE_M, "ranges": ranges, "intensities": []}
+            "range_max": SC.SONAR_MAX_RANGE_M, "ranges": ranges, "intensities": []}
 
 
 def arm_command(t: float, u: dict[str, float], gripper_setpoint: float = 0.0) -> dict[str, Any]:
@@ -68,7 +68,7 @@ def arm_command(t: float, u: dict[str, float], gripper_setpoint: float = 0.0) ->
 
 def no_contacts(t: float) -> dict[str, Any]:
     """/spangle/contacts with nothing touching."""
-    n = len(C.CONTACT_SENSORS)
+    n = len(SC.CONTACT_SENSORS)
     return {"header": header(t), "gripper_touch": False, "gripper_beam": False,
-            "name": list(C.CONTACT_SENSORS), "in_contact": [False] * n,
+            "name": list(SC.CONTACT_SENSORS), "in_contact": [False] * n,
             "normal_force": [0.0] * n}

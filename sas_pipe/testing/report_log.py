@@ -20,24 +20,25 @@ import numpy as np
 
 from sas_pipe import constants as C
 from sas_pipe.data_files import data_path
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing import logwriter
 from sas_pipe.testing import messages as M
 from sas_pipe.testing import messages as rosmsgs
 
 DT_NS = logwriter.DT_NS  # 20 Hz control rate
-W, H = C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX
+W, H = SC.CAMERA_WIDTH_PX, SC.CAMERA_HEIGHT_PX
 K = [100.0, 0.0, W / 2, 0.0, 100.0, H / 2, 0.0, 0.0, 1.0]
-FRAMES = (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST, C.FRAME_CAMERA_LEFT,
-          C.FRAME_CAMERA_RIGHT)
+FRAMES = (SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST, SC.FRAME_CAMERA_LEFT,
+          SC.FRAME_CAMERA_RIGHT)
 
 
 def _bgr(name: str) -> tuple[int, int, int]:
-    r, g, b = C.BLOB_COLOURS_RGB[name]
+    r, g, b = SC.BLOB_COLOURS_RGB[name]
     return (round(255 * b), round(255 * g), round(255 * r))
 
 
 def segment_of(step: int, n_steps: int) -> int:
-    return min(len(C.SEGMENTS) - 1, step // max(1, n_steps // len(C.SEGMENTS)))
+    return min(len(SC.SEGMENTS) - 1, step // max(1, n_steps // len(SC.SEGMENTS)))
 
 
 def door_rect(step: int) -> tuple[int, int, int, int]:
@@ -72,7 +73,7 @@ def base_x(step: int) -> float:
 
 def sonar_ranges(step: int) -> list[float]:
     """A wall ahead at 3 - x on sonars 23, 0, 1; no echo elsewhere."""
-    r = [math.inf] * C.SONAR_COUNT
+    r = [math.inf] * SC.SONAR_COUNT
     for i in (23, 0, 1):
         r[i] = 3.0 - base_x(step)
     r[6] = 1.5  # something on the left
@@ -81,7 +82,7 @@ def sonar_ranges(step: int) -> list[float]:
 
 def _tf(t: float, frame: str, xyz: tuple[float, float, float],
         quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)) -> dict[str, Any]:
-    return {"header": rosmsgs.header(t, C.FRAME_WORLD), "child_frame_id": frame,
+    return {"header": rosmsgs.header(t, SC.FRAME_WORLD), "child_frame_id": frame,
             "transform": {"translation": dict(zip("xyz", xyz)),
                           "rotation": dict(zip("xyzw", quat))}}
 
@@ -90,17 +91,17 @@ def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
     t = step * DT_NS / 1e9
     seg = segment_of(step, n_steps)
     x = base_x(step)
-    q = {n: 0.01 * step * (k + 1) for k, n in enumerate(C.ARM_JOINTS + (C.WRIST_JOINT,))}
-    q.update({n: 0.0 for n in C.WHEEL_JOINTS + C.FINGER_JOINTS})
-    u = {n: math.sin(0.2 * step + k) for k, n in enumerate(C.ARM_COMMAND_NAMES)}
+    q = {n: 0.01 * step * (k + 1) for k, n in enumerate(SC.ARM_JOINTS + (SC.WRIST_JOINT,))}
+    q.update({n: 0.0 for n in SC.WHEEL_JOINTS + SC.FINGER_JOINTS})
+    u = {n: math.sin(0.2 * step + k) for k, n in enumerate(SC.ARM_COMMAND_NAMES)}
     out: list[tuple[str, dict[str, Any]]] = [
-        (C.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg, "name": C.SEGMENTS[seg],
+        (SC.TOPIC_SEGMENT, {"header": rosmsgs.header(t), "index": seg, "name": SC.SEGMENTS[seg],
                            "phase": "", "phase_index": -1}),
     ]
     if step % 2 == 0:
         for side, img_topic, info_topic in (
-                ("left", C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO),
-                ("right", C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO)):
+                ("left", SC.TOPIC_CAMERA_LEFT_IMAGE, SC.TOPIC_CAMERA_LEFT_INFO),
+                ("right", SC.TOPIC_CAMERA_RIGHT_IMAGE, SC.TOPIC_CAMERA_RIGHT_INFO)):
             data = cv2.imencode(".png", image(step, n_steps, side))[1].tobytes()
             frame = f"camera_{side}_optical"
             out.append((img_topic, {"header": rosmsgs.header(t, frame), "format": "png",
@@ -116,19 +117,19 @@ def _messages(step: int, n_steps: int) -> list[tuple[str, dict[str, Any]]]:
     # Optical frames look along +x of the base: z forward, x right (-y), y down (-z).
     optical = (-0.5, 0.5, -0.5, 0.5)
     out += [
-        (C.TOPIC_JOINT_STATES, M.joint_states(t, q)),
-        (C.TOPIC_SONAR, M.sonar_scan(t, sonar_ranges(step))),
-        (C.TOPIC_CMD_VEL, {"linear": {"x": 0.4 * math.cos(0.1 * step), "y": 0.0, "z": 0.0},
+        (SC.TOPIC_JOINT_STATES, M.joint_states(t, q)),
+        (SC.TOPIC_SONAR, M.sonar_scan(t, sonar_ranges(step))),
+        (SC.TOPIC_CMD_VEL, {"linear": {"x": 0.4 * math.cos(0.1 * step), "y": 0.0, "z": 0.0},
                            "angular": {"x": 0.0, "y": 0.0, "z": 0.3 * math.sin(0.15 * step)}}),
-        (C.TOPIC_ARM_COMMAND, M.arm_command(t, u)),
-        (C.TOPIC_CONTACTS, M.no_contacts(t)),
+        (SC.TOPIC_ARM_COMMAND, M.arm_command(t, u)),
+        (SC.TOPIC_CONTACTS, M.no_contacts(t)),
         (C.TOPIC_TF, {"transforms": [
-            _tf(t, C.FRAME_BASE, (x, 0.0, 0.0)),
-            _tf(t, C.FRAME_DOOR, (3.0, 0.0, 1.0)),
-            _tf(t, C.FRAME_HANDLE, (2.95, -0.35, 0.9)),
-            _tf(t, C.FRAME_WRIST, (x + 0.5, -0.2, 0.8)),
-            _tf(t, C.FRAME_CAMERA_LEFT, (x + 0.2, 0.05, 0.5), optical),
-            _tf(t, C.FRAME_CAMERA_RIGHT, (x + 0.2, -0.05, 0.5), optical),
+            _tf(t, SC.FRAME_BASE, (x, 0.0, 0.0)),
+            _tf(t, SC.FRAME_DOOR, (3.0, 0.0, 1.0)),
+            _tf(t, SC.FRAME_HANDLE, (2.95, -0.35, 0.9)),
+            _tf(t, SC.FRAME_WRIST, (x + 0.5, -0.2, 0.8)),
+            _tf(t, SC.FRAME_CAMERA_LEFT, (x + 0.2, 0.05, 0.5), optical),
+            _tf(t, SC.FRAME_CAMERA_RIGHT, (x + 0.2, -0.05, 0.5), optical),
         ]}),
     ]
     return out
@@ -148,7 +149,7 @@ class DemoSpec:
         return (self.n_steps + 1) // 2
 
     def steps_in(self, segment: str) -> int:
-        k = C.SEGMENTS.index(segment)
+        k = SC.SEGMENTS.index(segment)
         return sum(1 for s in range(self.n_steps) if segment_of(s, self.n_steps) == k)
 
 

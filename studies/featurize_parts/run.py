@@ -52,9 +52,9 @@ def main() -> None:
     from sas_pipe.logs import open_log, typestore
     from sas_pipe.programs.blob_detect import (
         CLOSE_KERNEL,
-        TARGET_HUES,
         colour_mask,
         decode_bgr,
+        default_hues,
     )
 
     cv2.setNumThreads(1)
@@ -88,7 +88,7 @@ def main() -> None:
     # the door's mask of a frame in the middle of the log (a large blob), and the handle's
     hsv = cv2.cvtColor(decode_bgr(frames[len(frames) // 2].data), cv2.COLOR_BGR2HSV)
     for name in ("door", "handle"):
-        mask = cv2.morphologyEx(colour_mask(hsv, TARGET_HUES[name]), cv2.MORPH_CLOSE,
+        mask = cv2.morphologyEx(colour_mask(hsv, default_hues()[name]), cv2.MORPH_CLOSE,
                                 CLOSE_KERNEL)
         x, y, w, h = cv2.boundingRect(mask)
         if w == 0:

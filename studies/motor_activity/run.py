@@ -22,8 +22,9 @@ sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, 
 import polars as pl
 
 from sas_pipe.artifacts.features import read_spec
-from sas_pipe.constants import FEATURES_DIR, MOTOR_PREFIX, SEGMENTS
+from sas_pipe.constants import FEATURES_DIR, MOTOR_PREFIX
 from sas_pipe.fitting.demo import Moments, motor_activity
+from sas_pipe.robot.spangle.constants import SEGMENTS
 
 
 def main() -> None:

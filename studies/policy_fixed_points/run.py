@@ -39,8 +39,8 @@ import polars as pl
 from scipy.stats import spearmanr
 
 from sas_pipe.artifacts.selection import load_fits, load_selection, load_summary
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.robot.spangle.actuate import column_ranges
+from sas_pipe.robot.spangle.constants import SEGMENTS
 
 
 def training_states(run: Path, segment: str, columns: list[str], stride: int

@@ -63,7 +63,7 @@ def _replay_base(log, track, segment: str, scale, drive=None):
     import numpy as np
 
     from sas_pipe.closedloop.startstate import restore_segment_start
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
+    from sas_pipe.robot.spangle.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
     span = log.spans[segment]
     ep = restore_segment_start(log, segment)

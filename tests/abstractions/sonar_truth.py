@@ -35,6 +35,7 @@ from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.sensors.sonar_hole import hole_geometry
 from sas_pipe.programs.sonar_ring import wrap
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle.world import DOOR_WIDTH_M, PANEL_GAP_M, WALL_THICKNESS_M
 
 OPEN_YAW_RAD = math.radians(30)
@@ -67,11 +68,11 @@ def log_steps(path: Path) -> list[dict]:
                "right": feats["s.sonar_hole.angle_right"],
                "left": feats["s.sonar_hole.angle_left"]}
         rows.append(row)
-        if C.FRAME_DOOR not in first or C.FRAME_BASE not in first:
+        if SC.FRAME_DOOR not in first or SC.FRAME_BASE not in first:
             return
-        (d0, R0), (b0, _) = first[C.FRAME_DOOR], first[C.FRAME_BASE]
-        pd, Rd = frames[C.FRAME_DOOR]
-        tb, Rb = frames[C.FRAME_BASE]
+        (d0, R0), (b0, _) = first[SC.FRAME_DOOR], first[SC.FRAME_BASE]
+        pd, Rd = frames[SC.FRAME_DOOR]
+        tb, Rb = frames[SC.FRAME_BASE]
         if abs(wrap(yaw(Rd) - yaw(R0))) <= OPEN_YAW_RAD:
             return
         normal = R0[:, 0] * -math.copysign(1.0, float((b0 - d0) @ R0[:, 0]))  # through it

@@ -3,8 +3,8 @@
 import pytest
 from click.testing import CliRunner
 
-from sas_pipe import constants as C
 from sas_pipe.cli import main
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.featurize_log import LogSpec
 
 
@@ -58,22 +58,22 @@ def test_damaged_log_is_named_and_the_others_still_processed(make_run, damage, n
 
 
 def test_missing_channel_is_named(make_run):
-    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
+    run = make_run(LogSpec(n_steps=4, omit=(SC.TOPIC_SONAR,)))
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
     assert (f"1 input(s) missing: sonar needs sensor_msgs/msg/LaserScan (no channel "
-            f"{C.TOPIC_SONAR}; the log has no sensor_msgs/msg/LaserScan channel)") in line
+            f"{SC.TOPIC_SONAR}; the log has no sensor_msgs/msg/LaserScan channel)") in line
     assert "demo_0000.mcap" in line and "no other channel of this log can feed sonar" in line
     assert features(run) == []
 
 
 def test_channel_with_an_unexpected_schema_is_named(make_run):
-    run = make_run(LogSpec(n_steps=4, schema_override={C.TOPIC_CMD_VEL: "sas_pipe_msgs/msg/Segment"}))
+    run = make_run(LogSpec(n_steps=4, schema_override={SC.TOPIC_CMD_VEL: "sas_pipe_msgs/msg/Segment"}))
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert (f"cmd_vel needs geometry_msgs/msg/Twist ({C.TOPIC_CMD_VEL} is a "
+    assert (f"cmd_vel needs geometry_msgs/msg/Twist ({SC.TOPIC_CMD_VEL} is a "
             "sas_pipe_msgs/msg/Segment; the log has no geometry_msgs/msg/Twist channel)") in line
     assert features(run) == []
 
@@ -88,14 +88,14 @@ def _foreign(run, **changes):
     return log
 
 
-RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/cam/image",
-           C.TOPIC_CMD_VEL: "/robot/cmd_vel"}
+RENAMED = {SC.TOPIC_SONAR: "/robot/scan", SC.TOPIC_CAMERA_LEFT_IMAGE: "/robot/cam/image",
+           SC.TOPIC_CMD_VEL: "/robot/cmd_vel"}
 
 
 def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     """One line for all of them: each role, the type it needs, the log's channels of that
     type, and the --topic options that map them; a role nothing can feed is said so."""
-    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SEGMENT,)))
+    run = make_run(LogSpec(n_steps=4, omit=(SC.TOPIC_SEGMENT,)))
     log = _foreign(run, rename=RENAMED)
     # with --clock auto (the default) the segment topic is not missing: the joint states clock
     (auto,) = error_lines(invoke(run))
@@ -104,13 +104,13 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     assert result.exit_code == 4 and "Traceback" not in result.output
     (line,) = error_lines(result)
     assert line.startswith(f"error: {log}: 4 input(s) missing: ")
-    assert (f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}; the log "
+    assert (f"segment needs sas_pipe_msgs/msg/Segment (no channel {SC.TOPIC_SEGMENT}; the log "
             "has no sas_pipe_msgs/msg/Segment channel)") in line
-    assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {C.TOPIC_SONAR}; the log's "
+    assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {SC.TOPIC_SONAR}; the log's "
             "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
     assert (f"camera needs sensor_msgs/msg/CompressedImage (no channel "
-            f"{C.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
-            f"/robot/cam/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
+            f"{SC.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
+            f"/robot/cam/image, {SC.TOPIC_CAMERA_RIGHT_IMAGE})") in line
     assert "cmd_vel needs geometry_msgs/msg/Twist" in line
     assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/cam/image "
             "--topic cmd_vel=/robot/cmd_vel") in line
@@ -149,11 +149,11 @@ def test_an_mcap_with_another_profile_is_not_a_ros2_log(make_run, profile):
 
 def test_an_unsupported_serialization_is_named(make_run):
     run = make_run(LogSpec(n_steps=4))
-    log = _foreign(run, encodings={C.TOPIC_SONAR: "json"})
+    log = _foreign(run, encodings={SC.TOPIC_SONAR: "json"})
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert line.startswith(f"error: {log}: channel {C.TOPIC_SONAR} has serialization format "
+    assert line.startswith(f"error: {log}: channel {SC.TOPIC_SONAR} has serialization format "
                            "'json', which sas-pipe does not decode: it reads 'cdr'")
     assert "corrupt" not in line and features(run) == []
 
@@ -170,7 +170,7 @@ def test_a_bag_with_an_unsupported_serialization_is_named(make_run, tmp_path):
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert line.startswith(f"error: {bag}: channels {C.TOPIC_ARM_COMMAND}, ")
+    assert line.startswith(f"error: {bag}: channels {SC.TOPIC_ARM_COMMAND}, ")
     assert "have serialization format 'wrong_format', which sas-pipe does not decode" in line
     assert "corrupt" not in line and features(run) == []
 
@@ -181,19 +181,19 @@ def test_image_that_does_not_decode_is_named_with_its_channel_and_time(make_run)
     result = invoke(run, "--workers", "2")
     assert result.exit_code != 0
     (line,) = error_lines(result)
-    assert "bad.mcap" in line and f"channel {C.TOPIC_CAMERA_LEFT_IMAGE} at t=0.200 s" in line
+    assert "bad.mcap" in line and f"channel {SC.TOPIC_CAMERA_LEFT_IMAGE} at t=0.200 s" in line
     assert "does not decode" in line
     assert features(run) == ["good.parquet"]
 
 
 def test_every_failure_gets_its_line(make_run):
-    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(C.TOPIC_CMD_VEL,)),
-                   LogSpec(n_steps=2, demo_id="b", omit=(C.TOPIC_SEGMENT,)))
+    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(SC.TOPIC_CMD_VEL,)),
+                   LogSpec(n_steps=2, demo_id="b", omit=(SC.TOPIC_SEGMENT,)))
     result = invoke(run, "--clock", "segment")   # auto would take b's joint states as its clock
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
-    assert any(f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}" in x
+    assert any(f"segment needs sas_pipe_msgs/msg/Segment (no channel {SC.TOPIC_SEGMENT}" in x
                for x in lines)
 
 

@@ -16,6 +16,7 @@ from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize, featurize_stream
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing import featurize_log as synthlog
 from sas_pipe.testing.featurize_log import LogSpec, write_log
 from sas_pipe.testing.messages import make_reader
@@ -36,7 +37,7 @@ def test_one_row_per_step_with_key_columns_and_float64_features(make_run):
     assert df["step"].to_list() == list(range(12))
     assert df["t"].to_list() == pytest.approx([0.05 * i for i in range(12)])
     assert df["segment_index"].to_list() == [synthlog.segment_of(i, 12) for i in range(12)]
-    assert df["segment"].to_list() == [C.SEGMENTS[synthlog.segment_of(i, 12)] for i in range(12)]
+    assert df["segment"].to_list() == [SC.SEGMENTS[synthlog.segment_of(i, 12)] for i in range(12)]
     assert set(df["demo_id"]) == {"demo_0000"}
     schema = df.schema
     assert (schema["demo_id"], schema["step"], schema["t"], schema["segment"],
@@ -148,7 +149,7 @@ def test_another_topic_map_needs_no_code_change(make_run, tmp_path):
     # Read the right camera (written mirrored) instead: x becomes 1 - x.
     cfg_file = tmp_path / "featurize.toml"
     cfg_file.write_text('[featurize]\nall_programs = true\n[featurize.topics]\n'
-                        f'camera = "{C.TOPIC_CAMERA_RIGHT_IMAGE}"\n')
+                        f'camera = "{SC.TOPIC_CAMERA_RIGHT_IMAGE}"\n')
     run = make_run(LogSpec(n_steps=2))
     featurize(run, FeaturizeConfig.load([str(cfg_file)]))
     x, _, w, _ = synthlog.door_rect(0)

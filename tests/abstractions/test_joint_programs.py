@@ -2,9 +2,9 @@
 
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.programs.program import ProgramInputError, as_message
 from sas_pipe.programs.registry import MOTORS, SENSORS
+from sas_pipe.robot.spangle import constants as SC
 
 
 def joint_state(values: dict, field="position"):
@@ -16,7 +16,7 @@ def joint_state(values: dict, field="position"):
                        "effort": []})
 
 
-ALL_JOINTS = C.WHEEL_JOINTS + C.FINGER_JOINTS + C.ARM_JOINTS + (C.WRIST_JOINT,)
+ALL_JOINTS = SC.WHEEL_JOINTS + SC.FINGER_JOINTS + SC.ARM_JOINTS + (SC.WRIST_JOINT,)
 
 
 def test_arm_sensors_read_positions_by_name_whatever_the_order():
@@ -43,11 +43,11 @@ def arm_command(velocity: dict, gripper_setpoint: float):
 def test_arm_motors_level_in_force_and_change_per_step():
     """m = the command of the previous step (0 at first), a = this step's command minus m;
     joints from the velocity field, the gripper's set-point from the position field."""
-    steps = [({n: -0.3 + 0.1 * k for k, n in enumerate(C.ARM_COMMAND_NAMES)}, 0.07),
-             ({n: 0.2 - 0.05 * k for k, n in enumerate(C.ARM_COMMAND_NAMES)}, 0.0)]
+    steps = [({n: -0.3 + 0.1 * k for k, n in enumerate(SC.ARM_COMMAND_NAMES)}, 0.07),
+             ({n: 0.2 - 0.05 * k for k, n in enumerate(SC.ARM_COMMAND_NAMES)}, 0.0)]
     arm, grasped = MOTORS["arm"](), MOTORS["grasped_arm"]()
     names = ("shoulder_yaw", "shoulder_pitch", "elbow_pitch", "wrist_roll")
-    prev, prev_grip = {n: 0.0 for n in C.ARM_COMMAND_NAMES}, 0.0
+    prev, prev_grip = {n: 0.0 for n in SC.ARM_COMMAND_NAMES}, 0.0
     for u, grip in steps:
         for p in (arm, grasped):
             p.update("arm_command", arm_command(u, grip))
@@ -58,9 +58,9 @@ def test_arm_motors_level_in_force_and_change_per_step():
         want["a.arm.gripper"] = pytest.approx(grip - prev_grip)
         assert arm.features() == want
         assert grasped.features() == {
-            **{f"m.grasped_arm.q{i}": prev[n] for i, n in enumerate(C.ARM_JOINTS)},
+            **{f"m.grasped_arm.q{i}": prev[n] for i, n in enumerate(SC.ARM_JOINTS)},
             **{f"a.grasped_arm.q{i}": pytest.approx(u[n] - prev[n])
-               for i, n in enumerate(C.ARM_JOINTS)}}
+               for i, n in enumerate(SC.ARM_JOINTS)}}
         for p in (arm, grasped):
             p.end_step()
         prev, prev_grip = u, grip
@@ -88,4 +88,4 @@ def test_navigation_reads_speed_and_turn():
 def test_a_missing_joint_is_an_error_naming_it():
     prog = SENSORS["arm"]()
     with pytest.raises(ProgramInputError, match="no joint 'wrist_roll'"):
-        prog.update("joint_states", joint_state({n: 0.0 for n in C.ARM_JOINTS}))
+        prog.update("joint_states", joint_state({n: 0.0 for n in SC.ARM_JOINTS}))

@@ -7,6 +7,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.programs.program import ROLE_TYPES, Program
 from sas_pipe.programs.registry import MOTORS, SENSORS, Registry, all_programs
+from sas_pipe.robot.spangle import constants as SC
 
 PROGRAMS = all_programs()
 
@@ -40,8 +41,11 @@ def test_registries_hold_the_design_programs():
     assert sorted(SENSORS.names()) == ["arm", "blob", "blob_distance", "grasped_arm",
                                        "sonar_hole", "sonar_object"]
     assert sorted(MOTORS.names()) == ["arm", "grasped_arm", "navigation"]
-    assert SENSORS["blob"].bindings == ("door", "handle", "wrist")
-    assert SENSORS["blob_distance"].bindings == ("door_handle", "handle_wrist")
+    # the bindings follow the packaged library's parameters (Spangle's colours and pairs)
+    assert [p.binding for p in SENSORS.instances() if p.name == "blob"] == [
+        "door", "handle", "wrist"]
+    assert [p.binding for p in SENSORS.instances() if p.name == "blob_distance"] == [
+        "door_handle", "handle_wrist"]
 
 
 @pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.label)
@@ -76,15 +80,15 @@ def test_program_ignores_roles_it_does_not_read(program: Program):
 
 def test_declared_ranges_come_from_the_shared_limits():
     ranges = {c: r for p in PROGRAMS for c, r in p.columns().items()}
-    assert ranges["s.arm.q2"] == C.ARM_JOINT_LIMITS_RAD["elbow_pitch"]
-    assert ranges["s.arm.q3"] == C.ARM_JOINT_LIMITS_RAD["wrist_roll"]
-    assert ranges["m.arm.gripper"] == C.GRIPPER_OPENING_LIMITS_M
+    assert ranges["s.arm.q2"] == SC.ARM_JOINT_LIMITS_RAD["elbow_pitch"]
+    assert ranges["s.arm.q3"] == SC.ARM_JOINT_LIMITS_RAD["wrist_roll"]
+    assert ranges["m.arm.gripper"] == SC.GRIPPER_OPENING_LIMITS_M
     assert ranges["a.arm.gripper"] == (-0.08, 0.08)   # a whole opening in one step
     assert ranges["m.arm.q0"] == (-1.0, 1.0) and ranges["a.arm.q0"] == (-2.0, 2.0)
-    assert ranges["m.navigation.speed"] == (-C.BASE_SPEED_LIMIT_M_S, C.BASE_SPEED_LIMIT_M_S)
-    assert ranges["a.navigation.speed"] == (-2 * C.BASE_SPEED_LIMIT_M_S,
-                                            2 * C.BASE_SPEED_LIMIT_M_S)
-    assert ranges["s.sonar_hole.dist_center"] == (0.0, C.SONAR_MAX_RANGE_M)
+    assert ranges["m.navigation.speed"] == (-SC.BASE_SPEED_LIMIT_M_S, SC.BASE_SPEED_LIMIT_M_S)
+    assert ranges["a.navigation.speed"] == (-2 * SC.BASE_SPEED_LIMIT_M_S,
+                                            2 * SC.BASE_SPEED_LIMIT_M_S)
+    assert ranges["s.sonar_hole.dist_center"] == (0.0, SC.SONAR_MAX_RANGE_M)
     assert ranges["s.sonar_object.angle_left"] == (-math.pi, math.pi)
     assert ranges["s.blob.door.x"] == (0.0, 1.0)
     assert ranges["s.blob_distance.handle_wrist.dy"] == (-1.0, 1.0)

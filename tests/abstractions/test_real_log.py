@@ -14,6 +14,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.featurize_truth import check_log
 from tests.abstractions.sonar_truth import sonar_hole_errors
 
@@ -37,7 +38,7 @@ def test_featurize_a_real_log(real_run, truth):
     assert summary.written == 1 and not summary.failures
     df = pl.read_parquet(real_run / C.FEATURES_DIR / "demo-000000.parquet")
     assert df.height == truth["steps"]
-    assert df["segment"].unique(maintain_order=True).to_list() == list(C.SEGMENTS)
+    assert df["segment"].unique(maintain_order=True).to_list() == list(SC.SEGMENTS)
     # The door is in view until the robot has passed it (at the end of traverse the open panel
     # leaves the view: the next tests check the blob is null exactly then), the arm always has
     # a reading, commands vary.

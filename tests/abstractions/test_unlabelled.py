@@ -22,6 +22,7 @@ from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize_log, program_specs
 from sas_pipe.logs import open_log
 from sas_pipe.programs.registry import all_programs
+from sas_pipe.robot.spangle import constants as SC
 from tests.logs.mcap_variants import rewrite
 
 LABELS = ["segment", "segment_index", "phase", "phase_index"]
@@ -61,7 +62,7 @@ def unlabelled_logs(recorded_logs, tmp_path_factory):
     """The two recorded logs without their segment channel."""
     out = tmp_path_factory.mktemp("unlabelled")
     for demo in DEMOS:
-        rewrite(recorded_logs / f"{demo}.mcap", out / f"{demo}.mcap", drop=[C.TOPIC_SEGMENT])
+        rewrite(recorded_logs / f"{demo}.mcap", out / f"{demo}.mcap", drop=[SC.TOPIC_SEGMENT])
     return out
 
 
@@ -78,8 +79,8 @@ def unlabelled_run(unlabelled_logs, tmp_path):
 def test_the_rewritten_log_lacks_only_the_segment_channel(recorded_logs, unlabelled_logs):
     with open_log(recorded_logs / "demo-000000.mcap") as src, \
             open_log(unlabelled_logs / "demo-000000.mcap") as dst:
-        assert C.TOPIC_SEGMENT in src.topics and C.TOPIC_SEGMENT not in dst.topics
-        assert {t: n for t, n in src.counts.items() if t != C.TOPIC_SEGMENT} == dst.counts
+        assert SC.TOPIC_SEGMENT in src.topics and SC.TOPIC_SEGMENT not in dst.topics
+        assert {t: n for t, n in src.counts.items() if t != SC.TOPIC_SEGMENT} == dst.counts
         assert dst.metadata == src.metadata
         assert dst.attachments().keys() == src.attachments().keys()
 
@@ -91,7 +92,7 @@ def test_the_segment_clock_on_an_unlabelled_log_says_what_to_pass(unlabelled_run
     assert len(errors) == 2   # one line per log, nothing else
     for demo, line in zip(DEMOS, errors):
         assert line.startswith(f"error: {unlabelled_run / C.LOGS_DIR / demo}.mcap: ")
-        assert f"no channel {C.TOPIC_SEGMENT}" in line
+        assert f"no channel {SC.TOPIC_SEGMENT}" in line
         assert "--clock joint_states" in line and "segment is the step clock" in line
     assert not list((unlabelled_run / C.FEATURES_DIR).glob("*"))   # nothing half-written
 
@@ -110,7 +111,7 @@ def test_another_clock_gives_the_table_with_null_labels_and_one_warning(
     demo = DEMOS[0]
     table = pl.read_parquet(unlabelled_run / C.FEATURES_DIR / f"{demo}.parquet")
     with open_log(unlabelled_run / C.LOGS_DIR / f"{demo}.mcap") as log:
-        assert table.height == log.counts[C.TOPIC_JOINT_STATES] > 100
+        assert table.height == log.counts[SC.TOPIC_JOINT_STATES] > 100
     assert table["step"].to_list() == list(range(table.height))
     for c in LABELS:
         assert table[c].null_count() == table.height, c
@@ -217,4 +218,4 @@ def test_select_leaves_out_unlabelled_tables_beside_labelled_ones(
     assert line.startswith(f"error: {unlabelled_run / C.FEATURES_DIR / DEMOS[0]}.parquet: ")
     assert "carry no recorded segment label" in line and "--segments auto" in line
     chosen = pl.read_parquet(unlabelled_run / "selection" / "selection.parquet")
-    assert chosen["n_demos"].max() == 1 and set(chosen["segment"]) <= set(C.SEGMENTS)
+    assert chosen["n_demos"].max() == 1 and set(chosen["segment"]) <= set(SC.SEGMENTS)

@@ -10,8 +10,8 @@ import pytest
 
 from sas_pipe.closedloop.rollout import apply_logged_command, replay_rollout
 from sas_pipe.closedloop.startstate import restore_segment_start
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.constants import SEGMENTS
 from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M, ArmPID
 from sas_pipe.robot.spangle.demonstrator import GRIPPER_OPEN_M as OPEN_M
 from sas_pipe.robot.spangle.goals import GoalTest

@@ -8,7 +8,11 @@ import pytest
 
 from sas_pipe.artifacts.correlation import correlations, spearman
 from sas_pipe.closedloop.rollout import action_distance, path_distance
-from sas_pipe.constants import (
+from sas_pipe.errors import ConfigError, SasPipeError
+from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.stage import EvaluateError, check_spaces, compared
+from sas_pipe.robot.spangle.actuate import Actuator
+from sas_pipe.robot.spangle.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
@@ -16,10 +20,6 @@ from sas_pipe.constants import (
     GRIPPER_SERVO_GAIN_PER_S,
     GRIPPER_VELOCITY_LIMIT_M_S,
 )
-from sas_pipe.errors import ConfigError, SasPipeError
-from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.stage import EvaluateError, check_spaces, compared
-from sas_pipe.robot.spangle.actuate import Actuator
 
 
 def test_path_distance_is_the_mean_nearest_point_distance():
@@ -77,9 +77,9 @@ def test_demonstrated_levels_and_changes_replay_the_log_from_its_start():
     """DemoTrack.actions runs the motor program over every command from step 0, so the level
     in force at a later segment's first step is the last command before it."""
     from sas_pipe.closedloop.demotrack import DemoTrack
-    from sas_pipe.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
     from sas_pipe.programs.program import as_message
     from sas_pipe.robot.registry import ROBOTS
+    from sas_pipe.robot.spangle.constants import TOPIC_ARM_COMMAND, TOPIC_CMD_VEL
 
     speeds = [0.1, 0.3, 0.3, -0.2]
     twists = [as_message({"linear": {"x": v, "y": 0.0, "z": 0.0},

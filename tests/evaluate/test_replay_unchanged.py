@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from sas_pipe.artifacts.evaluation import REPLAY_ROLE
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.evaluate.tasks import Task, run_one
+from sas_pipe.robot.spangle.constants import SEGMENTS
 
 STORED = Path(__file__).with_name("data") / "replay_rows.json"
 COMPARED = ("success", "steps", "max_steps", "goal_residual", "path_dist_base_m",

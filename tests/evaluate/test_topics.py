@@ -9,7 +9,6 @@ import shutil
 import polars as pl
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.artifacts.feature_table import write_table
 from sas_pipe.closedloop.online import OnlineFeatures, prime
 from sas_pipe.closedloop.rollout import sensor_featurizer
@@ -20,12 +19,13 @@ from sas_pipe.evaluate.config import EvaluateConfig
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.model.config import SelectConfig
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.select.stage import select
 
 from .conftest import DEMO, HELDOUT, policy_segment
 from .test_online import _same
 
-RIGHT = {"camera": C.TOPIC_CAMERA_RIGHT_IMAGE}
+RIGHT = {"camera": SC.TOPIC_CAMERA_RIGHT_IMAGE}
 BLOB = ["s.blob.door.x", "s.blob.door.y", "s.blob.door.w", "s.blob.door.h",
         "s.blob.handle.x", "s.blob.handle.y"]
 
@@ -46,7 +46,7 @@ def right_run(run_dir, tmp_path_factory):
 def test_the_fit_topics_are_the_tables_topics(run_dir, right_run):
     assert stage.fit_topics(run_dir) == dict(FeaturizeConfig().topics)
     got = stage.fit_topics(right_run)
-    assert got["camera"] == C.TOPIC_CAMERA_RIGHT_IMAGE
+    assert got["camera"] == SC.TOPIC_CAMERA_RIGHT_IMAGE
     assert got == dict(FeaturizeConfig(topics=RIGHT).topics)
 
 
@@ -102,7 +102,7 @@ def test_evaluate_runs_the_rollouts_on_the_tables_topics(right_run, monkeypatch)
                                              spaces=("chosen",), replay=False),
                    segments=[segment])
     assert seen and all(t == stage.fit_topics(right_run) for t in seen)
-    assert seen[0]["camera"] == C.TOPIC_CAMERA_RIGHT_IMAGE
+    assert seen[0]["camera"] == SC.TOPIC_CAMERA_RIGHT_IMAGE
 
 
 def test_tables_featurized_with_different_topics_are_refused(tmp_path):

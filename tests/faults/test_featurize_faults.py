@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 
@@ -28,12 +28,12 @@ def _tables(run):
 @pytest.mark.fault("a channel the programs read is in the log with no message on it",
                    "that log fails in one line naming the channel; the others are written")
 def test_a_channel_without_messages_is_named(make_run):  # noqa: F811
-    run = make_run(LogSpec(n_steps=4, demo_id="quiet", empty=(C.TOPIC_SONAR,)),
+    run = make_run(LogSpec(n_steps=4, demo_id="quiet", empty=(SC.TOPIC_SONAR,)),
                    LogSpec(n_steps=4, demo_id="good"))
     result = _featurize(run)
     assert result.exit_code == BATCH_FAILED_EXIT
     (line,) = result.stderr.strip().splitlines()
-    assert f"channel {C.TOPIC_SONAR} (sonar) has no messages" in line and "quiet.mcap" in line
+    assert f"channel {SC.TOPIC_SONAR} (sonar) has no messages" in line and "quiet.mcap" in line
     assert _tables(run) == ["good.parquet"]
 
 

@@ -11,6 +11,7 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.evaluate.conftest import policy_segment
@@ -34,7 +35,7 @@ def test_evaluate_fails_the_rollouts_of_a_damaged_start_state(evaluated_run, tmp
     shutil.rmtree(run / "evaluate" / "parts", ignore_errors=True)
     (run / "evaluate" / "evaluation.parquet").unlink(missing_ok=True)
     damaged = policy_segment(run)
-    other = next(s for s in C.SEGMENTS if s != damaged)
+    other = next(s for s in SC.SEGMENTS if s != damaged)
     log = run / "evaluate" / C.LOGS_DIR / "demo-000001.mcap"
     at, n = _attachment_data(log, f"state/{damaged}.bullet")
     _flip(log, at + n // 2)

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, open_log
 from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.messages import make_reader
 
 OLD = Path(__file__).with_name("data") / "old_writer_seed0.mcap"
@@ -88,20 +88,20 @@ def test_the_new_reader_reads_an_old_log_as_mcap_ros2_support_does():
 def test_the_new_writer_packs_an_old_logs_messages_into_the_same_bytes():
     old = _mcap_ros2(OLD)
     buf = io.BytesIO()
-    writer = LogWriter(buf)
+    writer = LogWriter(buf, SC.TOPIC_TYPES)
     writer.start(0)  # the old logs' clock: simulation time
     for topic, t, _, decoded in old:
         msg = _as_dict(decoded)
-        if topic == C.TOPIC_SEGMENT:   # the Segment type has gained the phase since
+        if topic == SC.TOPIC_SEGMENT:   # the Segment type has gained the phase since
             msg.update(phase="", phase_index=-1)
         writer.write(topic, msg, t / 1e9)
     writer.finish()
     again = _mcap_ros2(buf.getvalue())
     assert [(t, tm) for t, tm, _, _ in again] == [(t, tm) for t, tm, _, _ in old]
-    same = [(t, tm, data) for t, tm, data, _ in old if t != C.TOPIC_SEGMENT]
-    assert [(t, tm, data) for t, tm, data, _ in again if t != C.TOPIC_SEGMENT] == same
+    same = [(t, tm, data) for t, tm, data, _ in old if t != SC.TOPIC_SEGMENT]
+    assert [(t, tm, data) for t, tm, data, _ in again if t != SC.TOPIC_SEGMENT] == same
     for (t, _, _, new), (_, _, _, was) in zip(again, old):
-        if t == C.TOPIC_SEGMENT:
+        if t == SC.TOPIC_SEGMENT:
             assert (new.index, new.name, new.phase) == (was.index, was.name, "")
 
 
@@ -123,9 +123,9 @@ def test_seed_0_recorded_now_decodes_to_the_old_logs_messages(tmp_path):
         new = {}
         for topic, t, msg in log.messages():
             new.setdefault(topic, []).append((t, plain(msg, start)))
-    if new[C.TOPIC_JOINT_STATES][:1] != old[C.TOPIC_JOINT_STATES][:1]:
+    if new[SC.TOPIC_JOINT_STATES][:1] != old[SC.TOPIC_JOINT_STATES][:1]:
         pytest.skip("the simulation of seed 0 changed since the fixture was recorded (not the "
                     "writer's doing: the other two tests still compare old and new bytes)")
-    assert set(new) == set(old) == set(C.TOPIC_TYPES)
+    assert set(new) == set(old) == set(SC.TOPIC_TYPES)
     for topic, messages in old.items():
         assert new[topic] == messages, topic

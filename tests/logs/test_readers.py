@@ -18,6 +18,7 @@ from ruamel.yaml import YAML
 from sas_pipe import constants as C
 from sas_pipe.logs import open_log, type_hash
 from sas_pipe.logs.writer import EPOCH_NS, start_time_ns
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.messages import make_reader as mcap_ros2_reader
 
 DEMO = "demo-000000.mcap"
@@ -41,14 +42,14 @@ def test_rosbags_reads_every_message(recorded_logs, counts):
             assert t >= last and type(msg).__name__.endswith(log.topics[topic].split("/")[-1])
             last = t
             got[topic] += 1
-    assert dict(got) == counts and set(counts) == set(C.TOPIC_TYPES)
+    assert dict(got) == counts and set(counts) == set(SC.TOPIC_TYPES)
 
 
 def test_mcap_ros2_support_reads_every_message(recorded_logs, counts):
     got = collections.Counter()
     with (recorded_logs / DEMO).open("rb") as f:
         for schema, channel, _, msg in mcap_ros2_reader(f).iter_decoded_messages():
-            assert schema.name == C.TOPIC_TYPES[channel.topic] and msg is not None
+            assert schema.name == SC.TOPIC_TYPES[channel.topic] and msg is not None
             got[channel.topic] += 1
     assert dict(got) == counts
 
@@ -78,7 +79,7 @@ def test_channels_declare_qos_and_type_hash_and_a_real_epoch(recorded_logs):
     for ch in summary.channels.values():
         qos = YAML(typ="safe").load(ch.metadata["offered_qos_profiles"])
         assert qos[0]["reliability"] == "reliable" and qos[0]["durability"] == "volatile"
-        assert ch.metadata["topic_type_hash"] == type_hash(C.TOPIC_TYPES[ch.topic])
+        assert ch.metadata["topic_type_hash"] == type_hash(SC.TOPIC_TYPES[ch.topic])
     start = int(meta["start_time_ns"])
     assert start == start_time_ns(0) == EPOCH_NS  # 2026-01-01T00:00:00Z, seed 0
     assert summary.statistics.message_start_time == start

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle.demonstrator import DRIVES, Command
 from sas_pipe.robot.spangle.episode import Episode
 from sas_pipe.robot.spangle.robot import ARM_DOF
 
-ARM_LIMITS = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
+ARM_LIMITS = np.array([SC.ARM_VELOCITY_LIMIT_RAD_S[n] for n in ARM_DOF])
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +24,10 @@ def noisy():
 
 
 def _command(segment: str) -> Command:
-    return Command(C.SEGMENTS.index(segment), 0.1, 0.2, np.full(4, 0.3), 0.01, np.zeros(4), 0.0)
+    return Command(SC.SEGMENTS.index(segment), 0.1, 0.2, np.full(4, 0.3), 0.01, np.zeros(4), 0.0)
 
 
-@pytest.mark.parametrize("segment", C.SEGMENTS)
+@pytest.mark.parametrize("segment", SC.SEGMENTS)
 def test_only_the_running_controller_is_perturbed(noisy, segment):
     cmd = _command(segment)
     noisy.perturb(cmd)
@@ -44,8 +44,8 @@ def test_the_noise_has_the_configured_std_per_command_limit(noisy):
         b, a = _command("push"), _command("grasp")
         noisy.perturb(b)
         noisy.perturb(a)
-        base.append(((b.speed_m_s - 0.1) / C.BASE_SPEED_LIMIT_M_S,
-                     (b.turn_rad_s - 0.2) / C.BASE_TURN_LIMIT_RAD_S))
+        base.append(((b.speed_m_s - 0.1) / SC.BASE_SPEED_LIMIT_M_S,
+                     (b.turn_rad_s - 0.2) / SC.BASE_TURN_LIMIT_RAD_S))
         arm.append((a.arm_rad_s - 0.3) / ARM_LIMITS)
     for draws in (np.array(base), np.array(arm)):
         np.testing.assert_allclose(draws.std(axis=0), 0.05, rtol=0.06)
@@ -143,23 +143,23 @@ def test_gripper_noise_perturbs_the_set_point_in_the_arm_segments_only():
     ep = Episode(3, RecordConfig(command_noise_frac=0.02, gripper_noise_frac=0.05,
                                  cameras=False))
     try:
-        lo, hi = C.GRIPPER_OPENING_LIMITS_M
+        lo, hi = SC.GRIPPER_OPENING_LIMITS_M
         opening = ep.robot.gripper_opening()
         draws = []
         for _ in range(3000):
-            cmd = Command(C.SEGMENTS.index("grasp"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4),
+            cmd = Command(SC.SEGMENTS.index("grasp"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4),
                           0.04)
             ep.perturb(cmd)
             assert lo <= cmd.gripper_target_m <= hi
-            expected = np.clip(C.GRIPPER_SERVO_GAIN_PER_S * (cmd.gripper_target_m - opening),
-                               -C.GRIPPER_VELOCITY_LIMIT_M_S, C.GRIPPER_VELOCITY_LIMIT_M_S)
+            expected = np.clip(SC.GRIPPER_SERVO_GAIN_PER_S * (cmd.gripper_target_m - opening),
+                               -SC.GRIPPER_VELOCITY_LIMIT_M_S, SC.GRIPPER_VELOCITY_LIMIT_M_S)
             assert cmd.gripper_m_s == pytest.approx(expected, abs=1e-12)
             draws.append((cmd.gripper_target_m - 0.04) / (hi - lo))
         assert np.std(draws) == pytest.approx(0.05, rel=0.06)
-        cmd = Command(C.SEGMENTS.index("push"), 0.0, 0.0, np.zeros(4), 0.01, np.zeros(4), 0.04)
+        cmd = Command(SC.SEGMENTS.index("push"), 0.0, 0.0, np.zeros(4), 0.01, np.zeros(4), 0.04)
         ep.perturb(cmd)
         assert (cmd.gripper_target_m, cmd.gripper_m_s) == (0.04, 0.01)
-        closed = Command(C.SEGMENTS.index("turn"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), lo)
+        closed = Command(SC.SEGMENTS.index("turn"), 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), lo)
         for _ in range(200):
             ep.perturb(closed)
             assert closed.gripper_target_m >= lo

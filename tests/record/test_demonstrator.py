@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle import task
 from sas_pipe.robot.spangle.demonstrator import EVENTS
 
@@ -33,7 +34,7 @@ def test_every_phase_change_names_a_sensed_event(full_log: DecodedLog):
     # one segment end per segment before traverse, at the step before the next one starts
     spans = {name: (a, b) for name, a, b in full_log.segments}
     ends = [t for t in transitions if t["after"] == "end"]
-    assert [t["segment"] for t in ends] == list(C.SEGMENTS[:-1])
+    assert [t["segment"] for t in ends] == list(SC.SEGMENTS[:-1])
     for t in ends:
         assert t["step"] == spans[t["segment"]][1]
     # no reached goal waited for the 40-step minimum: every segment is long by itself
@@ -45,23 +46,23 @@ def test_the_grasp_ends_on_the_handle_between_the_fingers(full_log: DecodedLog):
     joint states say the fingers closed on something 2-3.3 cm wide."""
     transitions, _ = _transitions(full_log)
     end = next(t for t in transitions if t["segment"] == "grasp" and t["after"] == "end")
-    _, con = full_log.messages[C.TOPIC_CONTACTS][end["step"]]
+    _, con = full_log.messages[SC.TOPIC_CONTACTS][end["step"]]
     assert con.gripper_beam
-    pads = [con.in_contact[C.CONTACT_SENSORS.index(f"finger_{s}")] for s in ("left", "right")]
+    pads = [con.in_contact[SC.CONTACT_SENSORS.index(f"finger_{s}")] for s in ("left", "right")]
     assert all(pads)
-    _, js = full_log.messages[C.TOPIC_JOINT_STATES][end["step"]]
-    opening = sum(js.position[js.name.index(f)] for f in C.FINGER_JOINTS)
+    _, js = full_log.messages[SC.TOPIC_JOINT_STATES][end["step"]]
+    opening = sum(js.position[js.name.index(f)] for f in SC.FINGER_JOINTS)
     assert task.GRASP_MIN_OPENING_M < opening < task.GRASP_CLOSED_M + 0.002   # encoder noise
     # and the close phase began once the beam broke at the hub
     close = next(t for t in transitions if t["segment"] == "grasp" and t["after"] == "close")
     assert close["event"] == "beam"
-    assert full_log.messages[C.TOPIC_CONTACTS][close["step"]][1].gripper_beam
+    assert full_log.messages[SC.TOPIC_CONTACTS][close["step"]][1].gripper_beam
 
 
 def _handle_angle(full_log: DecodedLog, step: int) -> float:
     def rot(k):
         tf = {x.child_frame_id: x for x in full_log.messages[C.TOPIC_TF][k][1].transforms}
-        q = tf[C.FRAME_HANDLE].transform.rotation
+        q = tf[SC.FRAME_HANDLE].transform.rotation
         return Rotation.from_quat([q.x, q.y, q.z, q.w])
     return (rot(0).inv() * rot(step)).magnitude()
 
@@ -92,7 +93,7 @@ def test_the_push_opens_the_door_past_the_pass_angle_then_lets_go(full_log: Deco
 
     def door(k):
         tf = {x.child_frame_id: x for x in full_log.messages[C.TOPIC_TF][k][1].transforms}
-        q = tf[C.FRAME_DOOR].transform.rotation
+        q = tf[SC.FRAME_DOOR].transform.rotation
         return Rotation.from_quat([q.x, q.y, q.z, q.w])
     angles = [(door(0).inv() * door(k)).magnitude() for k in (end["step"] - 3, end["step"] + 1)]
     assert angles[0] < need <= angles[1] + 1e-3
@@ -108,8 +109,8 @@ def test_push_and_traverse_drive_the_base_only(full_log: DecodedLog):
     PID holds its pose, so its commanded joint velocities stay near zero (RMS under 2% of each
     joint's limit), while in reposition they do not."""
     spans = {name: (a, b) for name, a, b in full_log.segments}
-    arm = full_log.messages[C.TOPIC_ARM_COMMAND]
-    limits = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*C.ARM_JOINTS, C.WRIST_JOINT)])
+    arm = full_log.messages[SC.TOPIC_ARM_COMMAND]
+    limits = np.array([SC.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*SC.ARM_JOINTS, SC.WRIST_JOINT)])
 
     def rms(segment):
         a, b = spans[segment]

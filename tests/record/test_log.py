@@ -16,18 +16,19 @@ from scipy.spatial.transform import Rotation
 
 from sas_pipe import constants as C
 from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.spangle import constants as SC
 
 from .conftest import DecodedLog, record_bytes
 
-CONTROL_TOPICS = [C.TOPIC_JOINT_STATES, C.TOPIC_SONAR, C.TOPIC_CMD_VEL, C.TOPIC_ARM_COMMAND,
-                  C.TOPIC_CONTACTS, C.TOPIC_SEGMENT, C.TOPIC_TF]
-CAMERA_TOPICS = [C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO,
-                 C.TOPIC_CAMERA_RIGHT_INFO]
+CONTROL_TOPICS = [SC.TOPIC_JOINT_STATES, SC.TOPIC_SONAR, SC.TOPIC_CMD_VEL, SC.TOPIC_ARM_COMMAND,
+                  SC.TOPIC_CONTACTS, SC.TOPIC_SEGMENT, C.TOPIC_TF]
+CAMERA_TOPICS = [SC.TOPIC_CAMERA_LEFT_IMAGE, SC.TOPIC_CAMERA_RIGHT_IMAGE, SC.TOPIC_CAMERA_LEFT_INFO,
+                 SC.TOPIC_CAMERA_RIGHT_INFO]
 
 
 def test_every_topic_present_with_its_count(full_log: DecodedLog):
     steps = int(full_log.meta["steps"])
-    assert set(full_log.messages) == set(C.TOPIC_TYPES)
+    assert set(full_log.messages) == set(SC.TOPIC_TYPES)
     for topic in CONTROL_TOPICS:
         times = [t for t, _ in full_log.messages[topic]]
         assert times == [round(k / 20 * 1e9) for k in range(steps)], topic
@@ -45,51 +46,51 @@ def test_header_stamps_equal_log_time(full_log: DecodedLog):
 
 
 def test_message_contents(full_log: DecodedLog):
-    _, js = full_log.messages[C.TOPIC_JOINT_STATES][0]
-    assert list(js.name) == list(C.WHEEL_JOINTS + C.ARM_JOINTS + (C.WRIST_JOINT,) + C.FINGER_JOINTS)
+    _, js = full_log.messages[SC.TOPIC_JOINT_STATES][0]
+    assert list(js.name) == list(SC.WHEEL_JOINTS + SC.ARM_JOINTS + (SC.WRIST_JOINT,) + SC.FINGER_JOINTS)
     assert len(js.position) == len(js.velocity) == len(js.effort) == len(js.name)
-    _, scan = full_log.messages[C.TOPIC_SONAR][0]
-    assert len(scan.ranges) == C.SONAR_COUNT and scan.header.frame_id == C.FRAME_BASE
+    _, scan = full_log.messages[SC.TOPIC_SONAR][0]
+    assert len(scan.ranges) == SC.SONAR_COUNT and scan.header.frame_id == SC.FRAME_BASE
     assert scan.angle_min == 0.0 and math.isclose(scan.angle_increment, 2 * math.pi / 24,
                                                   rel_tol=1e-6)
-    assert scan.range_max == C.SONAR_MAX_RANGE_M
+    assert scan.range_max == SC.SONAR_MAX_RANGE_M
     assert all(scan.range_min <= r <= scan.range_max or math.isinf(r) for r in scan.ranges)
-    _, arm = full_log.messages[C.TOPIC_ARM_COMMAND][0]
-    assert list(arm.name) == list(C.ARM_COMMAND_NAMES)
+    _, arm = full_log.messages[SC.TOPIC_ARM_COMMAND][0]
+    assert list(arm.name) == list(SC.ARM_COMMAND_NAMES)
     assert len(arm.position) == len(arm.velocity) == 5
-    _, con = full_log.messages[C.TOPIC_CONTACTS][0]
-    assert list(con.name) == list(C.CONTACT_SENSORS)
+    _, con = full_log.messages[SC.TOPIC_CONTACTS][0]
+    assert list(con.name) == list(SC.CONTACT_SENSORS)
     _, tf = full_log.messages[C.TOPIC_TF][0]
     assert {x.child_frame_id for x in tf.transforms} == {
-        C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST, C.FRAME_CAMERA_LEFT,
-        C.FRAME_CAMERA_RIGHT}
-    assert {x.header.frame_id for x in tf.transforms} == {C.FRAME_WORLD}
+        SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST, SC.FRAME_CAMERA_LEFT,
+        SC.FRAME_CAMERA_RIGHT}
+    assert {x.header.frame_id for x in tf.transforms} == {SC.FRAME_WORLD}
 
 
 def test_commands_respect_the_limits(full_log: DecodedLog):
-    for _, tw in full_log.messages[C.TOPIC_CMD_VEL]:
-        assert abs(tw.linear.x) <= C.BASE_SPEED_LIMIT_M_S + 1e-9
-        assert abs(tw.angular.z) <= C.BASE_TURN_LIMIT_RAD_S + 1e-9
-    lim = [C.ARM_VELOCITY_LIMIT_RAD_S[n] for n in C.ARM_JOINTS + (C.WRIST_JOINT,)]
-    for _, arm in full_log.messages[C.TOPIC_ARM_COMMAND]:
+    for _, tw in full_log.messages[SC.TOPIC_CMD_VEL]:
+        assert abs(tw.linear.x) <= SC.BASE_SPEED_LIMIT_M_S + 1e-9
+        assert abs(tw.angular.z) <= SC.BASE_TURN_LIMIT_RAD_S + 1e-9
+    lim = [SC.ARM_VELOCITY_LIMIT_RAD_S[n] for n in SC.ARM_JOINTS + (SC.WRIST_JOINT,)]
+    for _, arm in full_log.messages[SC.TOPIC_ARM_COMMAND]:
         for v, l in zip(arm.velocity[:4], lim):
             assert abs(v) <= l + 1e-9
-        assert abs(arm.velocity[4]) <= C.GRIPPER_VELOCITY_LIMIT_M_S + 1e-9
-        for q, name in zip(arm.position[:4], C.ARM_JOINTS + (C.WRIST_JOINT,)):
-            lo, hi = C.ARM_JOINT_LIMITS_RAD[name]
+        assert abs(arm.velocity[4]) <= SC.GRIPPER_VELOCITY_LIMIT_M_S + 1e-9
+        for q, name in zip(arm.position[:4], SC.ARM_JOINTS + (SC.WRIST_JOINT,)):
+            lo, hi = SC.ARM_JOINT_LIMITS_RAD[name]
             assert lo <= q <= hi
-        assert C.GRIPPER_OPENING_LIMITS_M[0] <= arm.position[4] <= C.GRIPPER_OPENING_LIMITS_M[1]
+        assert SC.GRIPPER_OPENING_LIMITS_M[0] <= arm.position[4] <= SC.GRIPPER_OPENING_LIMITS_M[1]
 
 
 def test_segment_sequence(full_log: DecodedLog):
     """The six segments in order, contiguous, each >= 40 steps, matching the metadata."""
     assert full_log.meta["success"] == "true"
-    seq = [(msg.index, msg.name) for _, msg in full_log.messages[C.TOPIC_SEGMENT]]
-    assert all(name == C.SEGMENTS[i] for i, name in seq)
+    seq = [(msg.index, msg.name) for _, msg in full_log.messages[SC.TOPIC_SEGMENT]]
+    assert all(name == SC.SEGMENTS[i] for i, name in seq)
     idx = [i for i, _ in seq]
     assert idx[0] == 0 and idx[-1] == 5 and all(b - a in (0, 1) for a, b in itertools.pairwise(idx))
     spans = full_log.segments
-    assert [s[0] for s in spans] == list(C.SEGMENTS)
+    assert [s[0] for s in spans] == list(SC.SEGMENTS)
     for (name, first, last), i in zip(spans, range(6)):
         assert last - first + 1 >= 40
         assert idx[first:last + 1] == [i] * (last - first + 1)
@@ -112,14 +113,14 @@ def test_physics_of_the_turn_and_push(full_log: DecodedLog):
     spans = {s[0]: s for s in full_log.segments}
     _, first, last = spans["turn"]
     c0, c1 = (full_log.messages[C.TOPIC_TF][k][0] for k in (first, last))
-    r0, r1 = (_tf_at(full_log, t)[C.FRAME_HANDLE][1] for t in (c0, c1))
+    r0, r1 = (_tf_at(full_log, t)[SC.FRAME_HANDLE][1] for t in (c0, c1))
     turned = Rotation.from_matrix(r0.T @ r1).magnitude()
     assert turned >= math.pi / 4 - 0.02
     for k in range(first, last + 1):
-        con = full_log.messages[C.TOPIC_CONTACTS][k][1]
+        con = full_log.messages[SC.TOPIC_CONTACTS][k][1]
         assert con.gripper_touch and con.gripper_beam
-    door0 = _tf_at(full_log, full_log.messages[C.TOPIC_TF][spans["push"][1]][0])[C.FRAME_DOOR][1]
-    door1 = _tf_at(full_log, full_log.messages[C.TOPIC_TF][-1][0])[C.FRAME_DOOR][1]
+    door0 = _tf_at(full_log, full_log.messages[C.TOPIC_TF][spans["push"][1]][0])[SC.FRAME_DOOR][1]
+    door1 = _tf_at(full_log, full_log.messages[C.TOPIC_TF][-1][0])[SC.FRAME_DOOR][1]
     assert Rotation.from_matrix(door0.T @ door1).magnitude() > 0.9
     assert Rotation.from_matrix(door0).magnitude() < 0.01     # shut until the push
 
@@ -139,16 +140,16 @@ def _project(info, pose, point) -> tuple[float, float, float]:
 
 
 @pytest.mark.parametrize("blob,frame,segment,offset", [
-    ("door", C.FRAME_DOOR, "approach", (0.0, 0.0, 0.0)),
-    ("handle", C.FRAME_HANDLE, "approach", (0.05, 0.0, 0.0)),   # the hub's centre
-    ("wrist", C.FRAME_WRIST, "turn", (0.0, 0.0, 0.0)),
+    ("door", SC.FRAME_DOOR, "approach", (0.0, 0.0, 0.0)),
+    ("handle", SC.FRAME_HANDLE, "approach", (0.05, 0.0, 0.0)),   # the hub's centre
+    ("wrist", SC.FRAME_WRIST, "turn", (0.0, 0.0, 0.0)),
 ])
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_camera_shows_blob_where_geometry_says(full_log, blob, frame, segment, offset, side):
     """PNG frames decode with OpenCV; each blob colour is at the projection of its TF frame."""
-    img_topic = C.TOPIC_CAMERA_LEFT_IMAGE if side == "left" else C.TOPIC_CAMERA_RIGHT_IMAGE
-    info_topic = C.TOPIC_CAMERA_LEFT_INFO if side == "left" else C.TOPIC_CAMERA_RIGHT_INFO
-    cam_frame = C.FRAME_CAMERA_LEFT if side == "left" else C.FRAME_CAMERA_RIGHT
+    img_topic = SC.TOPIC_CAMERA_LEFT_IMAGE if side == "left" else SC.TOPIC_CAMERA_RIGHT_IMAGE
+    info_topic = SC.TOPIC_CAMERA_LEFT_INFO if side == "left" else SC.TOPIC_CAMERA_RIGHT_INFO
+    cam_frame = SC.FRAME_CAMERA_LEFT if side == "left" else SC.FRAME_CAMERA_RIGHT
     span = {s[0]: s for s in full_log.segments}[segment]
     lo, hi = span[1], span[2]
     if segment == "approach":     # the handle is only resolvable near the door
@@ -168,7 +169,7 @@ def test_camera_shows_blob_where_geometry_says(full_log, blob, frame, segment, o
         if z <= 0 or not (4 <= u < info.width - 4 and 4 <= v < info.height - 4):
             continue
         checked += 1
-        mask = _hue_mask(rgb, C.BLOB_COLOURS_RGB[blob])
+        mask = _hue_mask(rgb, SC.BLOB_COLOURS_RGB[blob])
         r, c = round(v), round(u)
         # the marker band is seen from behind the forearm, which hides its centre: look nearby
         hits += bool(mask[r - 4:r + 5, c - 4:c + 5].any())
@@ -185,7 +186,7 @@ def test_blob_hues_used_only_by_their_objects(full_log: DecodedLog):
             col = mat.find("color")
             if col is not None:
                 rgba = tuple(float(x) for x in col.get("rgba").split())
-                if rgba[:3] not in C.BLOB_COLOURS_RGB.values():
+                if rgba[:3] not in SC.BLOB_COLOURS_RGB.values():
                     colours.append(rgba[:3])
     for colour in colours:
         _, s, _ = colorsys.rgb_to_hsv(*colour)
@@ -201,10 +202,10 @@ def test_metadata_and_attachments(full_log: DecodedLog):
         att = full_log.attachments[name]
         assert att.media_type == C.ATTACHMENT_MEDIA_URDF
         ET.fromstring(att.data)   # well-formed
-    for seg in C.SEGMENTS:
+    for seg in SC.SEGMENTS:
         assert len(full_log.attachments[f"state/{seg}.bullet"].data) > 1000
         state = json.loads(full_log.attachments[f"state/{seg}.json"].data)
-        assert state["demonstrator"]["segment"] == C.SEGMENTS.index(seg)
+        assert state["demonstrator"]["segment"] == SC.SEGMENTS.index(seg)
 
 
 def test_same_seed_same_bytes_other_seed_differs():
@@ -229,8 +230,8 @@ def test_log_structure_crcs_and_summary(full_log: DecodedLog):
     assert make_reader(io.BytesIO(full_log.data)).get_header().profile == "ros2"
     assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
-    assert {c.topic for c in summary.channels.values()} == set(C.TOPIC_TYPES)
-    assert {s.name for s in summary.schemas.values()} == set(C.TOPIC_TYPES.values())
+    assert {c.topic for c in summary.channels.values()} == set(SC.TOPIC_TYPES)
+    assert {s.name for s in summary.schemas.values()} == set(SC.TOPIC_TYPES.values())
 
 
 def test_full_demonstration_is_byte_identical(full_log: DecodedLog):

@@ -6,8 +6,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.data_files import data_path
+from sas_pipe.robot.spangle import constants as SC
 
 
 def _joints(name: str) -> dict[str, ET.Element]:
@@ -17,19 +17,19 @@ def _joints(name: str) -> dict[str, ET.Element]:
 
 def test_urdf_arm_limits_match_constants():
     joints = _joints("spangle.urdf")
-    for name, (lo, hi) in C.ARM_JOINT_LIMITS_RAD.items():
+    for name, (lo, hi) in SC.ARM_JOINT_LIMITS_RAD.items():
         lim = joints[name].find("limit")
         assert float(lim.get("lower")) == pytest.approx(lo)
         assert float(lim.get("upper")) == pytest.approx(hi)
-        assert float(lim.get("velocity")) == pytest.approx(C.ARM_VELOCITY_LIMIT_RAD_S[name])
+        assert float(lim.get("velocity")) == pytest.approx(SC.ARM_VELOCITY_LIMIT_RAD_S[name])
         assert 0 < float(lim.get("effort")) <= 60   # a small arm's motors
-    for name in C.FINGER_JOINTS:
+    for name in SC.FINGER_JOINTS:
         lim = joints[name].find("limit")
         assert joints[name].get("type") == "prismatic"
-        assert 2 * float(lim.get("upper")) == pytest.approx(C.GRIPPER_OPENING_LIMITS_M[1])
-        assert float(lim.get("lower")) == C.GRIPPER_OPENING_LIMITS_M[0]
-        assert 2 * float(lim.get("velocity")) == pytest.approx(C.GRIPPER_VELOCITY_LIMIT_M_S)
-    for name in C.WHEEL_JOINTS:
+        assert 2 * float(lim.get("upper")) == pytest.approx(SC.GRIPPER_OPENING_LIMITS_M[1])
+        assert float(lim.get("lower")) == SC.GRIPPER_OPENING_LIMITS_M[0]
+        assert 2 * float(lim.get("velocity")) == pytest.approx(SC.GRIPPER_VELOCITY_LIMIT_M_S)
+    for name in SC.WHEEL_JOINTS:
         assert joints[name].get("type") == "continuous"
 
 

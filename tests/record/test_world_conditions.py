@@ -28,11 +28,11 @@ import json
 import numpy as np
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.logs import open_log
 from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle import task
 from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.episode import Episode
@@ -56,7 +56,7 @@ class Probe:
         self.reposition_end = None
 
     def segment_start(self, ep, segment, step):
-        if segment == C.SEGMENTS.index("push"):   # the state reposition ended in
+        if segment == SC.SEGMENTS.index("push"):   # the state reposition ended in
             forward, left, z = task.in_base_frame(ep.robot, task.fingertip_point(ep.robot))
             self.reposition_end = (float(forward), float(left - task.push_min_left(
                 ep.world.layout)), float(z + task.BASE_HEIGHT_M))
@@ -78,11 +78,11 @@ def simulate(seed: int, cfg: SpangleConfig) -> dict:
     finally:
         ep.close()
     rows, arm = np.array(probe.rows, float), np.array(probe.arm, float)
-    limits = np.array([C.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*C.ARM_JOINTS, C.WRIST_JOINT)])
+    limits = np.array([SC.ARM_VELOCITY_LIMIT_RAD_S[j] for j in (*SC.ARM_JOINTS, SC.WRIST_JOINT)])
     arm_rms = {name: float((np.sqrt((arm[arm[:, 0] == k, 1:] ** 2).mean(axis=0)) / limits).max())
-               for k, name in enumerate(C.SEGMENTS) if (arm[:, 0] == k).any()}
-    trav = rows[rows[:, 1] == C.SEGMENTS.index("traverse")]
-    push = rows[rows[:, 1] == C.SEGMENTS.index("push")]
+               for k, name in enumerate(SC.SEGMENTS) if (arm[:, 0] == k).any()}
+    trav = rows[rows[:, 1] == SC.SEGMENTS.index("traverse")]
+    push = rows[rows[:, 1] == SC.SEGMENTS.index("push")]
     return {"success": success, "spans": spans, "transitions": transitions, "held_steps": held,
             "traverse_door_change": float(np.ptp(trav[:, 2])),
             "traverse_contact_steps": int((trav[:, 3] > 0).sum()),
@@ -131,7 +131,7 @@ def test_the_simulation_repeats_the_log_and_succeeds(conditions):
 
 def test_every_segment_is_long_enough_without_waiting_for_the_minimum(conditions):
     lengths = {name: b - a + 1 for name, a, b in conditions["spans"]}
-    assert list(lengths) == list(C.SEGMENTS)
+    assert list(lengths) == list(SC.SEGMENTS)
     assert min(lengths.values()) >= MIN_SEGMENT_STEPS, lengths
     assert conditions["held_steps"] == 0
 

@@ -29,6 +29,7 @@ from sas_pipe.artifacts.selection import (
 )
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.config import CRITERION_COLUMNS, SelectConfig
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.select.decide import decide_segment
 from sas_pipe.select.stage import selection_frame
 
@@ -63,10 +64,10 @@ def _error(phi: np.ndarray, ret: np.ndarray) -> float:
 def _fit_rows(parts_of: dict[str, list[pl.DataFrame]], ranges: dict, active: dict,
               cfg: SelectConfig, criterion: str, fits: list | None = None,
               trends: list | None = None) -> list[dict]:
-    """The selection rows of every segment of C.SEGMENTS over the demonstrations' rows
+    """The selection rows of every segment of SC.SEGMENTS over the demonstrations' rows
     `parts_of[segment]`; the fits and trends go to `fits` and `trends` when given."""
     rows = []
-    for k, seg in enumerate(C.SEGMENTS):
+    for k, seg in enumerate(SC.SEGMENTS):
         parts = parts_of[seg]
         seg_rows = []
         for name, (sensors, motor) in SPACES.items():
@@ -125,10 +126,10 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     ranges = {k: tuple(v) for k, v in json.loads(
         pl.read_parquet_metadata(tables[0])[C.RANGES_METADATA_KEY]).items()}
     active = motors_active or {s: ("navigation",) if s in ("approach", "push", "traverse")
-                               else ("arm",) for s in C.SEGMENTS}
+                               else ("arm",) for s in SC.SEGMENTS}
     cfg = SelectConfig(criterion=criterion, bootstrap_draws=0)
     parts_of = {}
-    for seg in C.SEGMENTS:
+    for seg in SC.SEGMENTS:
         parts = [f.filter(pl.col("segment") == seg).sort("step") for f in frames]
         parts_of[seg] = [p for p in parts if p.height]
     fits, trends = [], []
@@ -137,7 +138,7 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
     for k in range(1, len(frames) + 1):
         rung = rows if k == len(frames) else _fit_rows(
             {s: p[:k] for s, p in parts_of.items()}, ranges, active, cfg, criterion)
-        for seg in C.SEGMENTS:
+        for seg in SC.SEGMENTS:
             seg_rows = [r for r in rung if r["segment"] == seg]
             size = sum(r["equivalent"] for r in seg_rows)
             curve += [{"segment": seg, "segment_index": r["segment_index"], "n_folds": k,
@@ -160,7 +161,7 @@ def write_selection(run_dir: Path, *, criterion: str = "paper",
                                      if r["segment"] == seg and r["equivalent"]],
                       "selected": chosen.get(seg), "n_demos": len(parts_of[seg]),
                       "n_folds": len(frames), "more_demos": None}
-                for seg in C.SEGMENTS}
+                for seg in SC.SEGMENTS}
     # keys sorted, as select writes it (fsutil.write_json_atomic): not in skill order
     (out / SUMMARY_FILE).write_text(json.dumps({
         "chosen": chosen, "verdicts": verdicts, "criterion": criterion,

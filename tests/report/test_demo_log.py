@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.demo_log import read_demo_log_file
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.report_log import DemoSpec, K, base_x, write_log
 
 
@@ -22,27 +22,27 @@ def test_cameras(demo):
     cam = demo.cameras["left"]
     assert len(cam.images) == 12 and cam.media_type == "image/png"
     np.testing.assert_allclose(cam.t_s, np.arange(0, 24, 2) * 0.05)
-    assert (cam.width_px, cam.height_px) == (C.CAMERA_WIDTH_PX, C.CAMERA_HEIGHT_PX)
+    assert (cam.width_px, cam.height_px) == (SC.CAMERA_WIDTH_PX, SC.CAMERA_HEIGHT_PX)
     np.testing.assert_allclose(cam.k, np.reshape(K, (3, 3)))
     assert cam.images[0][:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_sonar_and_poses(demo):
     s = demo.sonar
-    assert s.ranges_m.shape == (24, C.SONAR_COUNT)
+    assert s.ranges_m.shape == (24, SC.SONAR_COUNT)
     assert s.angle_min_rad == 0.0
     assert s.angle_increment_rad == pytest.approx(2 * np.pi / 24, rel=1e-6)  # float32 on wire
     assert np.isinf(s.ranges_m[0, 12])
-    base = demo.poses[C.FRAME_BASE]
+    base = demo.poses[SC.FRAME_BASE]
     np.testing.assert_allclose(base.translation_m[:, 0], [base_x(i) for i in range(24)])
     np.testing.assert_allclose(base.quaternion_xyzw[0], [0, 0, 0, 1])
-    assert set(demo.poses) >= {C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST,
-                               C.FRAME_CAMERA_LEFT, C.FRAME_CAMERA_RIGHT}
+    assert set(demo.poses) >= {SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST,
+                               SC.FRAME_CAMERA_LEFT, SC.FRAME_CAMERA_RIGHT}
 
 
 def test_segments_and_metadata(demo):
     changes = demo.segments.changes()
-    assert changes.names == list(C.SEGMENTS)
+    assert changes.names == list(SC.SEGMENTS)
     np.testing.assert_allclose(changes.t_s, np.arange(6) * 4 * 0.05)
     assert len(demo.segments.names) == 24
     assert demo.metadata["success"] == "true"

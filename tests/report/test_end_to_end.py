@@ -19,6 +19,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.report import recording as R
 from sas_pipe.report.readback import component_values, read_recording
+from sas_pipe.robot.spangle import constants as SC
 from tests.report.conftest import DEMOS, build_run
 
 
@@ -129,4 +130,4 @@ def test_fitted_policy_is_selects_fit(real_run):
                                    "Scalars:scalars")
             np.testing.assert_allclose(np.concatenate(got), expect[:, j], rtol=1e-12)
             checked += 1
-    assert checked >= len(C.SEGMENTS)
+    assert checked >= len(SC.SEGMENTS)

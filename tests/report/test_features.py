@@ -18,6 +18,7 @@ from sas_pipe.report.features import (
     detected_boxes,
     read_features,
 )
+from sas_pipe.robot.spangle import constants as SC
 
 
 def _table(ranges=None):
@@ -53,7 +54,7 @@ def test_declared_range_is_used():
 
 def test_detector_boxes_are_the_bounding_boxes():
     img = np.full((120, 160, 3), 128, np.uint8)
-    r, g, b = C.BLOB_COLOURS_RGB["handle"]
+    r, g, b = SC.BLOB_COLOURS_RGB["handle"]
     cv2.rectangle(img, (30, 40), (49, 49), (round(255 * b), round(255 * g), round(255 * r)), -1)
     png = cv2.imencode(".png", img)[1].tobytes()
     boxes = detected_boxes(np.array([0.1]), [png], ["handle", "door"])
@@ -71,10 +72,10 @@ def test_read_features_ranges_and_camera(tmp_path):
     path = tmp_path / "d.parquet"
     pl.DataFrame({"t": [0.0], "segment": ["approach"]}).write_parquet(path, metadata={
         C.RANGES_METADATA_KEY: json.dumps({"s.x": [0, 2]}),
-        "sas_pipe.featurize": json.dumps({"topics": {"camera": C.TOPIC_CAMERA_RIGHT_IMAGE}})})
+        "sas_pipe.featurize": json.dumps({"topics": {"camera": SC.TOPIC_CAMERA_RIGHT_IMAGE}})})
     t = read_features(path)
     assert t.ranges == {"s.x": (0.0, 2.0)}
-    assert t.camera_topic == C.TOPIC_CAMERA_RIGHT_IMAGE
+    assert t.camera_topic == SC.TOPIC_CAMERA_RIGHT_IMAGE
 
 
 def test_not_a_feature_table(tmp_path):

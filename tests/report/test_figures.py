@@ -11,7 +11,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from sas_pipe import constants as C
 from sas_pipe.report.figures import (
     CHOSEN_COLOUR,
     SET_SHADE,
@@ -21,6 +20,7 @@ from sas_pipe.report.figures import (
     trend_plot,
 )
 from sas_pipe.report.model import LearningCurve, PolicyTrace, SegmentSummary, SpaceScore, Trend
+from sas_pipe.robot.spangle import constants as SC
 
 
 def _red_mask(img_bgr):
@@ -33,7 +33,7 @@ def test_every_figure_of_every_segment_is_written(reported_run):
     """Per segment (skill order) the decision, the trends and the policy fit; then the
     learning curve; every file a real PNG."""
     figures = reported_run[1].figures
-    expect = [name for k, s in enumerate(C.SEGMENTS, 1)
+    expect = [name for k, s in enumerate(SC.SEGMENTS, 1)
               for name in (f"heldout_{s}.png", f"trends_{k}_{s}.png", f"policy_{k}_{s}.png")]
     assert [p.name for p in figures] == [*expect, "learning_curve.png"]
     for p in figures:

@@ -14,6 +14,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.report import recording as R
 from sas_pipe.report.readback import component_values, read_recording
+from sas_pipe.robot.spangle import constants as SC
 from tests.report.conftest import DEMOS
 
 SHOWN = DEMOS[0]  # report() shows the first demonstration by default
@@ -39,21 +40,21 @@ def test_one_blueprint_and_the_application(contents):
 
 def test_demonstration_entities_have_one_row_per_message(contents):
     n, frames = SHOWN.n_steps, SHOWN.n_frames
-    for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
+    for side, frame in (("left", SC.FRAME_CAMERA_LEFT), ("right", SC.FRAME_CAMERA_RIGHT)):
         assert contents.rows[f"/world/{frame}/image"] == frames
         assert "EncodedImage:blob" in contents.components[f"/world/{frame}/image"]
     # boxes: the detector, one row per frame of each camera; the feature table's centroids,
     # one row per control step, on the camera the blob program read (left)
-    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOBS}"] == frames
-    assert contents.rows[f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOBS}"] == frames
-    assert contents.rows[f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"] == n
-    assert f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOB_FEATURES}" not in contents.rows
+    assert contents.rows[f"/world/{SC.FRAME_CAMERA_LEFT}/{R.BLOBS}"] == frames
+    assert contents.rows[f"/world/{SC.FRAME_CAMERA_RIGHT}/{R.BLOBS}"] == frames
+    assert contents.rows[f"/world/{SC.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"] == n
+    assert f"/world/{SC.FRAME_CAMERA_RIGHT}/{R.BLOB_FEATURES}" not in contents.rows
     assert contents.rows[R.SONAR_ENTITY] == n
-    for frame in (C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST):
+    for frame in (SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST):
         assert contents.rows[f"/world/{frame}"] == n
         assert "Transform3D:translation" in contents.components[f"/world/{frame}"]
     assert contents.static[R.PATH_ENTITY] == 1
-    assert contents.rows[R.SEGMENT_ENTITY] == len(C.SEGMENTS)
+    assert contents.rows[R.SEGMENT_ENTITY] == len(SC.SEGMENTS)
     assert contents.static[R.SUMMARY_ENTITY] == 1
     assert {"sim_time"} == contents.timelines[R.SONAR_ENTITY]
 
@@ -85,7 +86,7 @@ def test_the_chosen_trend_stands_out(reported_run):
 def test_policy_rows_for_every_motor_variable_of_the_chosen_space(reported_run, contents):
     table = pl.read_parquet(reported_run[0] / C.SELECTION_DIR / "selection.parquet")
     chosen = table.filter(pl.col("selected"))
-    assert chosen.height == len(C.SEGMENTS)
+    assert chosen.height == len(SC.SEGMENTS)
     for r in chosen.iter_rows(named=True):
         n_vars = {"navigation": 2, "arm": 5}[r["motor"]]
         entities = [e for e in contents.rows
@@ -109,8 +110,8 @@ def test_blob_boxes_are_the_rectangles_drawn(reported_run):
     """Step 0: the door fills x 40..69, y 10..69 in the left image and sits 10 px left in the
     right one: centre (55, 40) / (45, 40), half size (15, 30) in both."""
     rec = reported_run[1].recording
-    left = f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOBS}"
-    right = f"/world/{C.FRAME_CAMERA_RIGHT}/{R.BLOBS}"
+    left = f"/world/{SC.FRAME_CAMERA_LEFT}/{R.BLOBS}"
+    right = f"/world/{SC.FRAME_CAMERA_RIGHT}/{R.BLOBS}"
     for entity, cx in ((left, 55.0), (right, 45.0)):
         labels = component_values(rec, entity, "Boxes2D:labels")[0]
         centers = component_values(rec, entity, "Boxes2D:centers")[0]
@@ -120,7 +121,7 @@ def test_blob_boxes_are_the_rectangles_drawn(reported_run):
         np.testing.assert_allclose(halves[door], [15.0, 30.0], atol=1e-9)
         assert "wrist" not in labels  # the wrist marker shows only in the arm segments
     # the feature table's centroid of a filled rectangle is its centre
-    feats = f"/world/{C.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"
+    feats = f"/world/{SC.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"
     labels = component_values(rec, feats, "Points2D:labels")[0]
     points = component_values(rec, feats, "Points2D:positions")[0]
     np.testing.assert_allclose(points[labels.index("door (features)")], [55.0, 40.0], atol=1e-9)
@@ -135,11 +136,11 @@ def test_sonar_vectors_point_where_the_ranges_say():
     with tempfile.TemporaryDirectory() as d:
         demo = read_demo_log_file(write_log(Path(d) / "x.mcap", DemoSpec(n_steps=6)))
     vec, echo = R.sonar_vectors(demo)
-    assert vec.shape == (6, C.SONAR_COUNT, 3)
+    assert vec.shape == (6, SC.SONAR_COUNT, 3)
     np.testing.assert_allclose(vec[2, 0], [3.0 - base_x(2), 0.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(vec[0, 6], [0.0, 1.5, 0.0], atol=1e-6)  # 90 degrees CCW: +y
     assert not echo[0, 12]  # no echo: drawn at the maximum range, flagged
-    np.testing.assert_allclose(np.linalg.norm(vec[0, 12]), C.SONAR_MAX_RANGE_M)
+    np.testing.assert_allclose(np.linalg.norm(vec[0, 12]), SC.SONAR_MAX_RANGE_M)
 
 
 def test_same_inputs_give_the_same_recording(reported_run, tmp_path):
@@ -211,12 +212,12 @@ def test_blueprint_has_the_views(reported_run):
 
     views = blueprint_views(reported_run[1].recording)
     by_origin = {origin: kind for kind, _, origin in views}
-    assert by_origin[f"/world/{C.FRAME_CAMERA_LEFT}"] == "2D"
-    assert by_origin[f"/world/{C.FRAME_CAMERA_RIGHT}"] == "2D"
+    assert by_origin[f"/world/{SC.FRAME_CAMERA_LEFT}"] == "2D"
+    assert by_origin[f"/world/{SC.FRAME_CAMERA_RIGHT}"] == "2D"
     assert by_origin["/world"] == "3D"
     assert by_origin[R.SEGMENT_ENTITY] == "TextDocument"
     assert by_origin[R.SUMMARY_ENTITY] == "TextDocument"
-    for seg in C.SEGMENTS:
+    for seg in SC.SEGMENTS:
         assert by_origin[f"{R.TRENDS_ROOT}/{seg}"] == "TimeSeries"
     policy_views = [o for o in by_origin if o.startswith(R.POLICY_ROOT + "/")]
     # chosen spaces in the fixture: navigation (2 variables) x 3 segments, arm (5) x 3
@@ -265,5 +266,5 @@ def test_a_log_without_cameras_or_sonar_still_records(reported_run, tmp_path):
     assert out.returncode == 0, out.stderr
     rows = read_recording(path).rows
     assert not [e for e in rows if e.endswith("/image") or e == R.SONAR_ENTITY]
-    assert rows[R.SEGMENT_ENTITY] == len(C.SEGMENTS)
+    assert rows[R.SEGMENT_ENTITY] == len(SC.SEGMENTS)
     assert not [v for v in blueprint_views(path) if v[0] == "2D"]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sas_pipe import constants as C
 from sas_pipe.report import recording as R
 from sas_pipe.report.readback import component_values
 from sas_pipe.report.scene import frame_shapes, link_shapes, room_shapes
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.report_log import ROOM_JSON
 
 URDF = b"""<robot name="t">
@@ -53,8 +53,8 @@ def test_packaged_models_give_the_door_and_base():
 
     shapes = frame_shapes({"model/door.urdf": data_path("door.urdf").read_bytes(),
                            "model/spangle.urdf": data_path("spangle.urdf").read_bytes()})
-    assert set(shapes) == {C.FRAME_BASE, C.FRAME_DOOR, C.FRAME_HANDLE, C.FRAME_WRIST}
-    door = shapes[C.FRAME_DOOR]  # the panel, centred on its centre-of-mass frame
+    assert set(shapes) == {SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST}
+    door = shapes[SC.FRAME_DOOR]  # the panel, centred on its centre-of-mass frame
     assert len(door.box_centres) == 1
     np.testing.assert_allclose(door.box_centres[0], 0.0, atol=1e-9)
 
@@ -63,6 +63,6 @@ def test_recording_draws_room_and_door(reported_run):
     rec = reported_run[1].recording
     room = component_values(rec, f"{R.ROOM_ENTITY}/boxes", "Boxes3D:half_sizes", static=True)
     np.testing.assert_allclose(room[0], [[0.05, 0.7, 0.7], [2.0, 0.05, 0.7]])
-    door = component_values(rec, f"/world/{C.FRAME_DOOR}/model/boxes", "Boxes3D:half_sizes",
+    door = component_values(rec, f"/world/{SC.FRAME_DOOR}/model/boxes", "Boxes3D:half_sizes",
                             static=True)
     assert len(door[0]) == 1

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from sas_pipe.constants import BASE_SPEED_LIMIT_M_S, BASE_TURN_LIMIT_RAD_S
 from sas_pipe.programs.motors.base import MotorProgram
+from sas_pipe.programs.params import positive
 from sas_pipe.programs.program import ROLE_CMD_VEL, Range
 from sas_pipe.programs.registry import MOTORS
 
@@ -13,15 +13,22 @@ from sas_pipe.programs.registry import MOTORS
 @MOTORS.register
 class NavigationMotor(MotorProgram):
     """m.navigation.speed (m/s) = linear.x, m.navigation.turn (rad/s, CCW) = angular.z in
-    force; a.navigation.{speed,turn}: their change this step (motors/base.py)."""
+    force, within the `speed_limit_m_s` and `turn_limit_rad_s` parameters (the base's command
+    limits); a.navigation.{speed,turn}: their change this step (motors/base.py)."""
 
     name = "navigation"
     roles = (ROLE_CMD_VEL,)
     variables = ("speed", "turn")
 
+    def configure(self) -> None:
+        self.speed_limit = positive(self.kind, self.name, "speed_limit_m_s",
+                                    self.param("speed_limit_m_s"))
+        self.turn_limit = positive(self.kind, self.name, "turn_limit_rad_s",
+                                   self.param("turn_limit_rad_s"))
+
     def _level_ranges(self) -> dict[str, Range]:
-        return {"speed": (-BASE_SPEED_LIMIT_M_S, BASE_SPEED_LIMIT_M_S),
-                "turn": (-BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S)}
+        return {"speed": (-self.speed_limit, self.speed_limit),
+                "turn": (-self.turn_limit, self.turn_limit)}
 
     def _levels(self, role: str, msg: Any) -> list[float]:
         return [float(msg.linear.x), float(msg.angular.z)]

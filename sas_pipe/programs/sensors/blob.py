@@ -1,4 +1,5 @@
-"""Sensor program `blob`, bindings door, handle, wrist: the colour blob in the camera image.
+"""Sensor program `blob`, one binding per colour of its `colours_rgb` parameter (Spangle's:
+door, handle, wrist): the colour blob in the camera image.
 
 Camera: the left camera by default (the `camera` role; the config can point it at the right
 one). One camera, not both: the paper's blob features are 2-D positions in one image, and
@@ -8,10 +9,11 @@ rate; each step uses the latest frame at or before it (the program keeps the las
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
-from sas_pipe.constants import BLOB_COLOURS_RGB
-from sas_pipe.programs.blob_detect import FRAME_BLOBS, Blob, ImageDecodeError
+from sas_pipe.programs.blob_detect import FRAME_BLOBS, Blob, ImageDecodeError, hue_of
+from sas_pipe.programs.params import ProgramParameterError
 from sas_pipe.programs.program import (
     ROLE_CAMERA,
     Program,
@@ -23,9 +25,21 @@ from sas_pipe.programs.registry import SENSORS
 BLOB_FEATURES = ("h", "w", "x", "y")
 
 
-def blob_of(program: Program, msg: Any, colour: str) -> Blob | None:
+def colour_hues(kind: str, program: str, value: Any) -> dict[str, int]:
+    """The `colours_rgb` parameter (name -> [r, g, b] in [0, 1]) as name -> OpenCV hue."""
+    ok = isinstance(value, Mapping) and value and all(
+        isinstance(rgb, list) and len(rgb) == 3
+        and all(isinstance(c, (int, float)) and not isinstance(c, bool) and 0 <= c <= 1
+                for c in rgb) for rgb in value.values())
+    if not ok:
+        raise ProgramParameterError(kind, program, "colours_rgb", "must map each blob name to "
+                                    "[r, g, b] in [0, 1]")
+    return {name: hue_of(tuple(rgb)) for name, rgb in value.items()}
+
+
+def blob_of(program: Program, msg: Any, hue: int) -> Blob | None:
     try:
-        return FRAME_BLOBS.get(msg, colour)
+        return FRAME_BLOBS.get(msg, hue)
     except ImageDecodeError as exc:
         raise ProgramInputError(program.label, ROLE_CAMERA,
                                 f"{exc} (format {getattr(msg, 'format', '?')!r})") from None
@@ -38,7 +52,13 @@ class BlobSensor(Program):
     name = "blob"
     kind = "sensor"
     roles = (ROLE_CAMERA,)
-    bindings = tuple(BLOB_COLOURS_RGB)
+
+    @classmethod
+    def binding_names(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        return tuple(params.get("colours_rgb") or ())
+
+    def configure(self) -> None:
+        self.hues = colour_hues(self.kind, self.name, self.param("colours_rgb"))
 
     def _ranges(self) -> dict[str, Range]:
         return {f: (0.0, 1.0) for f in BLOB_FEATURES}
@@ -48,7 +68,7 @@ class BlobSensor(Program):
 
     def update(self, role: str, msg: Any) -> None:
         if role == ROLE_CAMERA:
-            self._blob = blob_of(self, msg, self.binding)
+            self._blob = blob_of(self, msg, self.hues[self.binding])
 
     def feature_values(self) -> list[float | None]:
         b = self._blob

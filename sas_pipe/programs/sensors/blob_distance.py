@@ -1,4 +1,5 @@
-"""Sensor program `blob_distance`, pairs door_handle and handle_wrist: blob a, and b relative to a.
+"""Sensor program `blob_distance`, one binding per pair of its `pairs` parameter (Spangle's:
+door_handle, handle_wrist; the colours are the blob program's): blob a, and b relative to a.
 
 Columns h, w, x, y are blob a's; dh, dw, dx, dy are b's minus a's. While a is not visible every
 column is null; while only b is missing, h..y hold a and the deltas are null.
@@ -6,15 +7,14 @@ column is null; while only b is missing, h..y hold a and the deltas are null.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from sas_pipe.programs.blob_detect import Blob
+from sas_pipe.programs.params import ProgramParameterError
 from sas_pipe.programs.program import ROLE_CAMERA, Program, Range
 from sas_pipe.programs.registry import SENSORS
-from sas_pipe.programs.sensors.blob import BLOB_FEATURES, blob_of
-
-PAIRS: dict[str, tuple[str, str]] = {"door_handle": ("door", "handle"),
-                                     "handle_wrist": ("handle", "wrist")}
+from sas_pipe.programs.sensors.blob import BLOB_FEATURES, blob_of, colour_hues
 
 
 @SENSORS.register
@@ -24,7 +24,21 @@ class BlobDistanceSensor(Program):
     name = "blob_distance"
     kind = "sensor"
     roles = (ROLE_CAMERA,)
-    bindings = tuple(PAIRS)
+    inherits = "blob"   # its colours_rgb
+
+    @classmethod
+    def binding_names(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        return tuple(params.get("pairs") or ())
+
+    def configure(self) -> None:
+        hues = colour_hues(self.kind, self.name, self.param("colours_rgb"))
+        pairs = self.param("pairs")
+        if not isinstance(pairs, Mapping) or not all(
+                isinstance(p, list) and len(p) == 2 and all(b in hues for b in p)
+                for p in pairs.values()):
+            raise ProgramParameterError(self.kind, self.name, "pairs", "must map each binding "
+                                        f"to two blob names among {', '.join(hues)}")
+        self.pair_hues = {k: (hues[a], hues[b]) for k, (a, b) in pairs.items()}
 
     def _ranges(self) -> dict[str, Range]:
         out = {f: (0.0, 1.0) for f in BLOB_FEATURES}
@@ -37,7 +51,7 @@ class BlobDistanceSensor(Program):
 
     def update(self, role: str, msg: Any) -> None:
         if role == ROLE_CAMERA:
-            a, b = PAIRS[self.binding]
+            a, b = self.pair_hues[self.binding]
             self._a, self._b = blob_of(self, msg, a), blob_of(self, msg, b)
 
     def feature_values(self) -> list[float | None]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sas_pipe.constants import SONAR_MAX_RANGE_M
+from sas_pipe.programs.params import positive
 from sas_pipe.programs.program import ROLE_SONAR, Program, Range
 from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.sonar_ring import (
@@ -20,7 +20,8 @@ from sas_pipe.programs.sonar_ring import (
 @SENSORS.register
 class SonarObject(Program):
     """s.sonar_object.{angle_center,angle_left,angle_right} (rad, CCW from forward, [-pi, pi]),
-    s.sonar_object.dist_center (m, [0, SONAR_MAX_RANGE_M]); all null when nothing echoes."""
+    s.sonar_object.dist_center (m, [0, the `max_range_m` parameter]); all null when nothing
+    echoes. The ring's count and bearings are each scan's own."""
 
     name = "sonar_object"
     kind = "sensor"
@@ -28,9 +29,13 @@ class SonarObject(Program):
     jump_m = DEFAULT_JUMP_M
     max_hole_width_m = DEFAULT_MAX_HOLE_WIDTH_M
 
+    def configure(self) -> None:
+        self.max_range_m = positive(self.kind, self.name, "max_range_m",
+                                    self.param("max_range_m"))
+
     def _ranges(self) -> dict[str, Range]:
         return {"angle_center": (-math.pi, math.pi), "angle_left": (-math.pi, math.pi),
-                "angle_right": (-math.pi, math.pi), "dist_center": (0.0, SONAR_MAX_RANGE_M)}
+                "angle_right": (-math.pi, math.pi), "dist_center": (0.0, self.max_range_m)}
 
     def reset(self) -> None:
         self._value: RingFeature | None = None

@@ -9,8 +9,8 @@ import json
 from dataclasses import dataclass, fields
 from typing import Any
 
-from sas_pipe.constants import CAMERA_HEIGHT_PX, CAMERA_WIDTH_PX
 from sas_pipe.errors import ConfigError
+from sas_pipe.robot.spangle.constants import CAMERA_HEIGHT_PX, CAMERA_WIDTH_PX
 from sas_pipe.settings import StageSettings, setting
 
 

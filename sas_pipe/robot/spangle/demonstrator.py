@@ -22,13 +22,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sas_pipe.constants import (
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.constants import (
     ARM_JOINT_LIMITS_RAD,
     ARM_VELOCITY_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
 )
-from sas_pipe.robot.spangle import task
 from sas_pipe.robot.spangle.robot import (
     ARM_DOF,
     FOREARM_M,

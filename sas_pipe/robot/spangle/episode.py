@@ -19,14 +19,14 @@ from typing import Protocol
 
 import numpy as np
 
-from sas_pipe.constants import (
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
 )
-from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
 from sas_pipe.robot.spangle.robot import ARM_DOF, Robot, gripper_rate
 from sas_pipe.robot.spangle.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.constants import SEGMENTS
 from sas_pipe.robot.spangle.episode import Episode
 from sas_pipe.robot.spangle.robot import wrap_angle
 from sas_pipe.robot.spangle.sensors import ContactSensors

@@ -25,6 +25,7 @@ from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
 from sas_pipe.robot.interface import ROBOT_KEY, demo_name
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle.constants import ROBOT_NAME
 from sas_pipe.robot.spangle.demonstrator import phase_label
 from sas_pipe.robot.spangle.episode import Episode, StepData
@@ -62,6 +63,8 @@ class McapSink:
 
     def __init__(self, writer, demo_id: str, seed: int, cfg):
         self.log = writer if isinstance(writer, LogWriter) else LogWriter(writer)
+        if not self.log.declared:   # Spangle's channels, in the one order of every log
+            self.log.declare(SC.TOPIC_TYPES)
         self.log.start(start_time_ns(seed))
         self.writer, self.demo_id, self.seed, self.cfg = self.log, demo_id, seed, cfg
 
@@ -76,7 +79,7 @@ class McapSink:
         """Store the simulator's full state and the demonstrator's at the segment's start."""
         if not self.cfg.save_segment_states:
             return
-        name = C.SEGMENTS[segment]
+        name = SC.SEGMENTS[segment]
         t = step / self.cfg.control_rate_hz
         fd, tmp = tempfile.mkstemp(suffix=".bullet")
         os.close(fd)
@@ -101,51 +104,51 @@ class McapSink:
         def wanted(topic: str) -> bool:
             return topics is None or topic in topics
 
-        if wanted(C.TOPIC_JOINT_STATES):
-            self._write(C.TOPIC_JOINT_STATES, {
-                "header": header(t, C.FRAME_BASE), "name": list(ALL_JOINTS),
+        if wanted(SC.TOPIC_JOINT_STATES):
+            self._write(SC.TOPIC_JOINT_STATES, {
+                "header": header(t, SC.FRAME_BASE), "name": list(ALL_JOINTS),
                 "position": d.joint_position.tolist(), "velocity": d.joint_velocity.tolist(),
                 "effort": d.joint_effort.tolist()}, t)
-        if wanted(C.TOPIC_SONAR):
-            self._write(C.TOPIC_SONAR, {
-                "header": header(t, C.FRAME_BASE), "angle_min": 0.0,
-                "angle_max": 2 * math.pi * (C.SONAR_COUNT - 1) / C.SONAR_COUNT,
-                "angle_increment": 2 * math.pi / C.SONAR_COUNT, "time_increment": 0.0,
+        if wanted(SC.TOPIC_SONAR):
+            self._write(SC.TOPIC_SONAR, {
+                "header": header(t, SC.FRAME_BASE), "angle_min": 0.0,
+                "angle_max": 2 * math.pi * (SC.SONAR_COUNT - 1) / SC.SONAR_COUNT,
+                "angle_increment": 2 * math.pi / SC.SONAR_COUNT, "time_increment": 0.0,
                 "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
-                "range_max": C.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
+                "range_max": SC.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
                 "intensities": []}, t)
-        if wanted(C.TOPIC_CMD_VEL):
-            self._write(C.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
+        if wanted(SC.TOPIC_CMD_VEL):
+            self._write(SC.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
                                           "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t)
-        if wanted(C.TOPIC_ARM_COMMAND):
-            self._write(C.TOPIC_ARM_COMMAND, {
-                "header": header(t, C.FRAME_BASE), "name": list(C.ARM_COMMAND_NAMES),
+        if wanted(SC.TOPIC_ARM_COMMAND):
+            self._write(SC.TOPIC_ARM_COMMAND, {
+                "header": header(t, SC.FRAME_BASE), "name": list(SC.ARM_COMMAND_NAMES),
                 "position": [float(x) for x in cmd.arm_target_rad] + [float(cmd.gripper_target_m)],
                 "velocity": [float(x) for x in cmd.arm_rad_s] + [float(cmd.gripper_m_s)],
                 "effort": []}, t)
         c = d.contacts
-        if wanted(C.TOPIC_CONTACTS):
-            self._write(C.TOPIC_CONTACTS, {
-                "header": header(t, C.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
-                "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
+        if wanted(SC.TOPIC_CONTACTS):
+            self._write(SC.TOPIC_CONTACTS, {
+                "header": header(t, SC.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
+                "gripper_beam": bool(c.gripper_beam), "name": list(SC.CONTACT_SENSORS),
                 "in_contact": [bool(x) for x in c.in_contact],
                 "normal_force": [float(x) for x in c.normal_force_n]}, t)
-        if wanted(C.TOPIC_SEGMENT):
+        if wanted(SC.TOPIC_SEGMENT):
             phase, phase_index = phase_label(cmd.segment, cmd.phase)
-            self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
-                                          "name": C.SEGMENTS[cmd.segment], "phase": phase,
+            self._write(SC.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
+                                          "name": SC.SEGMENTS[cmd.segment], "phase": phase,
                                           "phase_index": phase_index}, t)
         if wanted(C.TOPIC_TF):
             self._write(C.TOPIC_TF, {"transforms": [
-                {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
+                {"header": header(t, SC.FRAME_WORLD), "child_frame_id": child,
                  "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
                 for child, pos, quat in tf_frames(ep)]}, t)
         if d.images is not None:
             for side, (img_topic, info_topic, frame) in {
-                    "left": (C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO,
-                             C.FRAME_CAMERA_LEFT),
-                    "right": (C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO,
-                              C.FRAME_CAMERA_RIGHT)}.items():
+                    "left": (SC.TOPIC_CAMERA_LEFT_IMAGE, SC.TOPIC_CAMERA_LEFT_INFO,
+                             SC.FRAME_CAMERA_LEFT),
+                    "right": (SC.TOPIC_CAMERA_RIGHT_IMAGE, SC.TOPIC_CAMERA_RIGHT_INFO,
+                              SC.FRAME_CAMERA_RIGHT)}.items():
                 if wanted(img_topic):
                     self._write(img_topic, {"header": header(t, frame), "format": "png",
                                             "data": encode_png(d.images[side])}, t)
@@ -184,12 +187,12 @@ class McapSink:
 def tf_frames(ep: Episode) -> list[tuple[str, Any, Any]]:
     """(child frame, position, quaternion xyzw) of every frame published on /tf."""
     robot, world = ep.robot, ep.world
-    frames = [(C.FRAME_BASE, *robot.link_frame("base_link")),
-              (C.FRAME_DOOR, *world.panel_centre_pose()),
-              (C.FRAME_HANDLE, *world.handle_pose()),
-              (C.FRAME_WRIST, *robot.link_frame("wrist_marker_link"))]
+    frames = [(SC.FRAME_BASE, *robot.link_frame("base_link")),
+              (SC.FRAME_DOOR, *world.panel_centre_pose()),
+              (SC.FRAME_HANDLE, *world.handle_pose()),
+              (SC.FRAME_WRIST, *robot.link_frame("wrist_marker_link"))]
     if ep.camera is not None:
-        for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
+        for side, frame in (("left", SC.FRAME_CAMERA_LEFT), ("right", SC.FRAME_CAMERA_RIGHT)):
             pos, rot = ep.camera.optical_pose(side)
             frames.append((frame, pos, Rotation.from_matrix(rot).as_quat()))
     return frames

@@ -8,9 +8,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from sas_pipe import constants as K
 from sas_pipe.errors import InputFileError
 from sas_pipe.robot.interface import DemoOutcome, Robot
+from sas_pipe.robot.spangle import constants as K
 from sas_pipe.robot.spangle.actuate import Actuator
 from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.constants import ROBOT_NAME
@@ -34,6 +34,7 @@ class Spangle(Robot):
         "left": K.TOPIC_CAMERA_LEFT_IMAGE, "right": K.TOPIC_CAMERA_RIGHT_IMAGE}
     tracked_frames = (K.FRAME_BASE, K.FRAME_WRIST)
     models = ("spangle.urdf", "door.urdf")   # robot.py and world.py load them by name
+    library = "abstractions.toml"
 
     def record_demo(self, writer: Any, seed: int, cfg: SpangleConfig,
                     demo_id: str) -> DemoOutcome:

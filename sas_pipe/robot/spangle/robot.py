@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from sas_pipe.constants import (
+from sas_pipe.data_files import data_path
+from sas_pipe.robot.spangle.constants import (
     ARM_JOINTS,
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
@@ -23,7 +24,6 @@ from sas_pipe.constants import (
     WHEEL_JOINTS,
     WRIST_JOINT,
 )
-from sas_pipe.data_files import data_path
 
 WHEEL_RADIUS_M = 0.07
 TRACK_WIDTH_M = 0.35          # distance between the left and right wheel centres

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sas_pipe.constants import CONTACT_SENSORS, SONAR_COUNT, SONAR_MAX_RANGE_M
+from sas_pipe.robot.spangle.constants import CONTACT_SENSORS, SONAR_COUNT, SONAR_MAX_RANGE_M
 from sas_pipe.robot.spangle.robot import SENSOR_LINKS, Robot
 
 SONAR_HEIGHT_M = 0.05        # above base_link: the ring sits on the base's top edge

@@ -146,7 +146,7 @@ def grasped(opening_m: float, beam: bool, pads_touching: tuple[bool, bool]) -> b
 
 def pads_touching(reading) -> tuple[bool, bool]:
     """(left, right) finger pad contact from a sensors.ContactReading."""
-    from sas_pipe.constants import CONTACT_SENSORS
+    from sas_pipe.robot.spangle.constants import CONTACT_SENSORS
 
     return tuple(reading.in_contact[CONTACT_SENSORS.index(f"finger_{side}")]
                  for side in ("left", "right"))
