@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +23,7 @@ from sas_pipe.artifacts.feature_table import (
     write_table,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR, RANGES_METADATA_KEY
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
@@ -157,18 +157,23 @@ def table_path(run_dir: Path, demo_id: str) -> Path:
 
 def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
                 topics: dict[str, str], table_digest: str | None = None,
-                clock: str = ROLE_SEGMENT) -> bool:
+                clock: str = ROLE_SEGMENT, ranges: Mapping[str, Any] | None = None) -> bool:
     """A table is complete when it was made from a log with the same content (SHA-256: a
     touched log is not stale, a log with other bytes of the same size is), with the same
-    topics and columns, has one row per control step of the log, and (when the manifest
-    records it: `table_digest`) is byte for byte the table featurize wrote: a table edited
-    afterwards is written again, not trusted by its name."""
+    topics and columns (and, given `ranges`, the same declared ranges: a library file's
+    parameters can change them), has one row per control step of the log, and (when the
+    manifest records it: `table_digest`) is byte for byte the table featurize wrote: a table
+    edited afterwards is written again, not trusted by its name."""
     if not table.is_file():
         return False
     if table_digest is not None and file_digest(table) != table_digest:
         return False
     try:
-        prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
+        meta = read_metadata(table)
+        prov = json.loads(meta.get(PROVENANCE_METADATA_KEY, "{}"))
+        if ranges is not None and json.loads(meta.get(RANGES_METADATA_KEY, "{}")) != {
+                c: list(r) for c, r in ranges.items()}:
+            return False
     except ValueError:
         return False
     return (prov.get("log_digest") == log_digest
@@ -201,7 +206,8 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
         info = stream.info
         clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
-        if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
+        if is_complete(table, digest, info, feature_columns, topics, table_digest, clock,
+                       featurizer.columns()):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
                     "table_digest": file_digest(table), "labelled": labelled}
         result = _replay(stream, featurizer)

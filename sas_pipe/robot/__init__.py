@@ -1,5 +1,5 @@
-"""The robot and its task in the simulator: Spangle opening a door in PyBullet. The world,
-the robot and its sensors, the demonstrator, one episode (build, step, save and restore),
-the messages it logs, the actuation of a policy's command levels and the segments' goal tests;
-its episode parameters (config.py). record, evaluate and refine run it; no stage reaches into
-another for it."""
+"""The robots and their tasks in the simulator, behind one small interface (interface.py):
+the registry that record's `--robot` chooses from and the closed loop picks by a log's robot
+(registry.py), recording one demonstration to one log (recording.py), and a package per robot
+(Spangle opening a door in PyBullet: spangle/). record, evaluate and refine run them; no stage
+reaches into another for it."""

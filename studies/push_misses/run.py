@@ -2,7 +2,7 @@
 
     python studies/push_misses/run.py RUN_DIR [--space chosen] [--starts 10]
 
-The push goal (sas_pipe/robot/goals.py) has two parts: the door open to the pass angle, and
+The push goal (sas_pipe/robot/spangle/goals.py) has two parts: the door open to the pass angle, and
 the fingertips TIP_CLEAR_M below the open panel's free edge (the robot has let go). A failed
 rollout's residual is the sum of the two shortfalls, so it does not say which part failed.
 This runs the space's fitted push policy (evaluate's own rollout, horizon 1.5x the

@@ -39,7 +39,9 @@ def _bytes(d, pattern="*"):
                    "manifest lists it; the re-run records only it, byte-identical to a clean "
                    "recording")
 def test_record_batch_with_one_failed_demonstration(tmp_path, monkeypatch):
-    from sas_pipe.robot import recording as pipeline
+    from sas_pipe.robot.registry import ROBOTS
+
+    pipeline = ROBOTS["spangle"]   # the robot record_one records with
 
     # 5 s demonstrations (they stop short of the goal) kept as data: fast, and a failed task
     # that is kept is not a failed item; the error below is
@@ -235,7 +237,9 @@ def test_segment_then_select_auto_leave_the_same_table_out(tmp_path):
                    "featurize, select and report run on the other; the failed one is named in "
                    "one line at the end, exit 4")
 def test_run_goes_on_with_what_was_recorded(recorded_logs, tmp_path, monkeypatch):
-    from sas_pipe.robot import recording as pipeline
+    from sas_pipe.robot.registry import ROBOTS
+
+    pipeline = ROBOTS["spangle"]   # the robot record_one records with
 
     run = tmp_path / "run"
     (run / "logs").mkdir(parents=True)

@@ -156,3 +156,28 @@ def test_a_bad_parameter_table_is_one_line_naming_the_file(tmp_path, table, matc
     with pytest.raises(InputFileError, match=match) as info:
         programs_for(load_library(path))
     assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_table_made_with_other_parameters_is_featurized_again(recorded_logs, tmp_path):
+    """The parameters can change a program's declared ranges with its columns unchanged: a
+    table whose ranges are not the programs' is not up to date."""
+    import json
+
+    import polars as pl
+
+    from sas_pipe.constants import RANGES_METADATA_KEY
+    from sas_pipe.featurize import FeaturizeConfig
+    from sas_pipe.featurize.stage import featurize_log, program_specs
+    from sas_pipe.programs.registry import SENSORS
+
+    log, table = recorded_logs / "demo-000000.mcap", tmp_path / "t.parquet"
+    topics = dict(FeaturizeConfig().topics)
+
+    def run(max_range_m):
+        specs = program_specs([SENSORS["sonar_object"](None, {"max_range_m": max_range_m})])
+        return featurize_log(log, table, topics, specs)["status"]
+
+    assert [run(5.0), run(5.0), run(6.0), run(6.0)] == [
+        "written", "up to date", "written", "up to date"]
+    ranges = json.loads(pl.read_parquet_metadata(table)[RANGES_METADATA_KEY])
+    assert ranges["s.sonar_object.dist_center"] == [0.0, 6.0]

@@ -8,7 +8,7 @@ closed-form inverse kinematics of a point in the world), the base's speed and tu
 of its pose. Every phase change, and every segment end, is triggered by a sensed event (a
 distance reached, the heading, touch, the beam across the fingers, the latch released, the door
 angle), never by a clock or a settle wait; `transitions` records each with its trigger, and
-sas_pipe/robot/task.py holds the conditions (shared with evaluate's goal tests).
+sas_pipe/robot/spangle/task.py holds the conditions (shared with evaluate's goal tests).
 
 Each control step the demonstrator returns a Command: the base's (speed, turn), the arm's motor
 velocities (the PID output, which is what is logged and what the motor programs read) and the

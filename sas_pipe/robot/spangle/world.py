@@ -29,7 +29,7 @@ DOOR_THICKNESS_M = 0.04
 DOOR_HEIGHT_M = 1.20
 PANEL_GAP_M = 0.015          # gap between the panel's edges and the jambs
 # The handle pivot from the panel's free edge. It puts the hub on the line the robot drives
-# through the doorway (robot/task.py traverse_line_y: its side 0.06 m off the latch-side jamb),
+# through the doorway (task.py traverse_line_y: its side 0.06 m off the latch-side jamb),
 # so approach, grasp, push and traverse share one line: the push is then a straight drive with
 # the arm held still, a navigation skill as in the paper (tests/record/test_task.py checks it).
 HANDLE_FROM_EDGE_M = 0.23
