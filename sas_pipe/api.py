@@ -127,11 +127,12 @@ class Run:
     # a run loads none). A batch with failed items (sas_pipe.batch) raises BatchError after
     # the others are written: its `failures` name the items, its `result` is the stage's.
     def record(self, cfg=None, *, demos: int = C.DEFAULT_DEMOS, seed: int = 0,
-               keep_failed: bool = False):
+               keep_failed: bool = False, robot: str | None = None):
         from sas_pipe.record.stage import record
 
+        extra = {} if robot is None else {"robot": robot}   # None: record's default robot
         return record(self.path, cfg, self.engine, demos=demos, seed=seed,
-                      keep_failed=keep_failed)
+                      keep_failed=keep_failed, **extra)
 
     def featurize(self, cfg=None):
         from sas_pipe.featurize.stage import featurize

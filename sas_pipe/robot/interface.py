@@ -8,7 +8,8 @@ the closed loop picks the implementation by the name a log records (`robot_of`).
 
 What a robot provides (class attributes describe it, methods run it):
 
-- `name`, `config_class` (its episode parameters, a `StageSettings`: record's settings),
+- `name`, `config_class` (its episode parameters, a `StageSettings` with `control_rate_hz`
+  and `save_segment_states`, checked when built: record's settings),
   `skills` (the demonstrator's skills, in the order it performs them: the segment names of
   its logs), `topics` (role -> topic: featurize's default topic config, and what a rollout's
   programs read), `topic_types` (topic -> ROS 2 type of everything it logs), `command_roles`
@@ -26,9 +27,11 @@ What a robot provides (class attributes describe it, methods run it):
   seed, at a skill's saved start;
 - `goal(skill)`: the skill's `GoalTest`;
 - `actuator(motor, action_columns, held)`: drives the robot with a motor program's command
-  levels (`Actuator`);
+  levels (`Actuator`); `held_commands(commands, first_step)`: what stays commanded at a
+  skill's start that a motor program may not command (Spangle: the gripper's set-point);
 - `sink(writer, demo_id, seed, cfg)`: the object that turns an episode's control steps into
-  the robot's messages (`StepSink`), for a rollout's log and its online features.
+  the robot's messages (`StepSink`), for a rollout's log and its online features;
+- `replay_command(ep, commands)`: send one step's logged commands (evaluate's replay).
 
 A second robot is one new package with these, one registration in `registry.py`, and its
 abstraction library file (its programs' parameters: `sas_pipe.programs.params`); no stage
