@@ -37,6 +37,19 @@ def clock_note(role: str) -> str:
             f"control steps are that role's messages and the {role} labels null")
 
 
+def suggest_topic(role: str, topics: Sequence[str], counts: Mapping[str, int]) -> str:
+    """The channel of the role's type most likely meant for it: the most words of the role's
+    name in the topic's name (joint_states in /robot/joint_states rather than in
+    /robot/arm/joint_command), then the busiest (a stream is usually the most recorded), then
+    the first by name."""
+    words = set(role.split("_"))
+
+    def score(topic: str) -> tuple[int, int]:
+        return len(words & set(topic.replace("/", "_").split("_"))), counts.get(topic, 0)
+
+    return max(sorted(topics), key=score)   # max keeps the first of equal scores
+
+
 def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) -> None:
     """InputFileError unless every topic of `inputs` (topic -> role) is in the log with its
     role's type, in CDR, with messages. Every role without its channel is named in one error,
@@ -46,6 +59,7 @@ def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) 
     unfed: list[str] = []
     fixes: list[str] = []
     hopeless: list[str] = []
+    suggested: set[str] = set()
     reclock = False   # the clock can be another role
     order = list(ROLE_TYPES)
     for topic, role in sorted(inputs.items(), key=lambda x: order.index(x[1])):
@@ -57,10 +71,12 @@ def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) 
         listed = (f"the log's {need} channels: {', '.join(of_type)}" if of_type
                   else f"the log has no {need} channel")
         unfed.append(f"{role} needs {need} ({why}; {listed})")
-        free = [t for t in of_type if t not in inputs]  # not already another role's topic
+        # not already another role's topic, nor suggested for another role
+        free = [t for t in of_type if t not in inputs and t not in suggested]
         if free:
-            # the busiest (then the first by name): a stream is usually the most recorded
-            fixes.append(f"--topic {role}={max(free, key=lambda t: log.counts.get(t, 0))}")
+            pick = suggest_topic(role, free, log.counts)
+            suggested.add(pick)
+            fixes.append(f"--topic {role}={pick}")
         elif role == clock:
             reclock = True
         else:
@@ -92,16 +108,20 @@ class LogStream:
     optional: topics of `inputs` the log may lack (no channel, or one without messages): they
     are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
     without messages on its clock is an error that names `--clock`. clock_topic may be a list
-    of candidates in order (`--clock auto`): the first with messages is `clock_topic`."""
+    of candidates in order (`--clock auto`): the first with messages is `clock_topic`, and
+    where none has any, the first that is not optional."""
 
     def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str | Sequence[str],
                  optional: Iterable[str] = ()) -> None:
         self.path, self.inputs = Path(path), dict(inputs)
         self.log = open_log(self.path)
         # several candidates: the first the log has messages on is the clock (the others are
-        # then ordinary inputs, or absent optional ones); none: the first, which the check names
+        # then ordinary inputs, or absent optional ones)
         candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
-        clock_topic = next((t for t in candidates if self.log.counts.get(t)), candidates[0])
+        # none has messages: the first that is not optional is the clock the check names (with
+        # auto a log without labels needs its joint states, not the labels it may lack)
+        fallback = next((t for t in candidates if t not in set(optional)), candidates[0])
+        clock_topic = next((t for t in candidates if self.log.counts.get(t)), fallback)
         self.clock_topic = clock_topic
         try:
             # an optional topic the log lacks is left out, unless it is the clock: then the

@@ -88,7 +88,7 @@ def _foreign(run, **changes):
     return log
 
 
-RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/cam/image",
+RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/camera/image",
            C.TOPIC_CMD_VEL: "/robot/cmd_vel"}
 
 
@@ -110,9 +110,9 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
             "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
     assert (f"camera needs sensor_msgs/msg/CompressedImage (no channel "
             f"{C.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
-            f"/robot/cam/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
+            f"/robot/camera/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
     assert "cmd_vel needs geometry_msgs/msg/Twist" in line
-    assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/cam/image "
+    assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/camera/image "
             "--topic cmd_vel=/robot/cmd_vel") in line
     # the segment topic is the default step clock: its fix is another role as the clock
     assert "--topic cmd_vel=/robot/cmd_vel --clock joint_states" in line
@@ -127,7 +127,7 @@ def test_the_topic_options_the_error_names_fix_it(make_run):
     _foreign(run, rename=RENAMED)
     (line,) = error_lines(invoke(run))
     fix = line.split("to use the log's channels: ")[1].split()
-    assert fix == ["--topic", "sonar=/robot/scan", "--topic", "camera=/robot/cam/image",
+    assert fix == ["--topic", "sonar=/robot/scan", "--topic", "camera=/robot/camera/image",
                    "--topic", "cmd_vel=/robot/cmd_vel"]
     result = invoke(run, *fix)
     assert result.exit_code == 0, result.output

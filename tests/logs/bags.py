@@ -4,6 +4,7 @@ into several files or not): the bags a robot's `ros2 bag record` would hand over
 from __future__ import annotations
 
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -15,15 +16,19 @@ from sas_pipe.logs.types import qos
 
 
 def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
-                   metadata: bool = True, serialization_format: str = "cdr") -> Path:
+                   metadata: bool = True, serialization_format: str = "cdr", *,
+                   rename: dict[str, str] | None = None, drop: Iterable[str] = ()) -> Path:
     """The messages of `src` (raw CDR, their log times) into the bag directory `dest`, split
     into `parts` storage files of consecutive messages; the sas_pipe metadata goes into
     custom_data (`sas_pipe.<key>`) unless metadata=False; every channel declared with
-    `serialization_format` (rosbag2's wrong_rmw_test bag declares another than cdr)."""
+    `serialization_format` (rosbag2's wrong_rmw_test bag declares another than cdr). `rename`
+    (old topic -> new) and `drop` (topics left out) make another robot's topic layout."""
+    rename, drop = rename or {}, set(drop)
     with open_log(src) as log:
-        messages = [(topic, t + log.start_ns, data)
-                    for topic, t, data in log.messages(decoded=False)]
-        topics, meta = dict(log.topics), dict(log.metadata)
+        messages = [(rename.get(topic, topic), t + log.start_ns, data)
+                    for topic, t, data in log.messages(decoded=False) if topic not in drop]
+        topics = {rename.get(t, t): ty for t, ty in log.topics.items() if t not in drop}
+        meta = dict(log.metadata)
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     size = -(-len(messages) // parts)
     work = dest.parent / f".{dest.name}.parts"
