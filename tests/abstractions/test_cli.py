@@ -218,3 +218,32 @@ def test_unknown_role_in_config_and_missing_logs(make_run, tmp_path):
     result = invoke(tmp_path / "nowhere")
     assert result.exit_code != 0
     assert "no logs/ directory" in error_lines(result)[0]
+
+
+def test_a_ros2_bag_with_no_matching_topic_gets_the_one_error(tmp_path):
+    """As rosbag2's talker test bags: one std_msgs/String topic, nothing sas-pipe's programs
+    read. One line: every role, the type it needs, that the bag has none, and nothing written
+    (the labels are not among them: with --clock auto a bag may have none)."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    bag = tmp_path / "run" / "logs" / "talker"
+    bag.parent.mkdir(parents=True)
+    with Writer(bag, version=8) as writer:
+        conn = writer.add_connection("/topic", "std_msgs/msg/String", typestore=store)
+        String = store.types["std_msgs/msg/String"]
+        for i in range(3):
+            writer.write(conn, 10**9 * (i + 1),
+                         store.serialize_cdr(String(data=f"Hello World: {i}"), conn.msgtype))
+    result = invoke(tmp_path / "run")
+    assert result.exit_code == 4 and "Traceback" not in result.output
+    (line,) = error_lines(result)
+    assert line.startswith(f"error: {bag}: 5 input(s) missing: joint_states needs "
+                           "sensor_msgs/msg/JointState")
+    for role in ("joint_states", "sonar", "camera", "cmd_vel", "arm_command"):
+        assert f"{role} needs " in line
+    assert line.count("the log has no ") == 5 and "segment" not in line
+    assert "to use the log's channels" not in line
+    assert "no other channel of this log can feed" in line
+    assert features(tmp_path / "run") == []
