@@ -26,8 +26,9 @@ class FeaturizeConfig(StageSettings):
     topics: Mapping[str, str] = setting(
         default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
         "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
-        "missing roles take Spangle's topics. The segment topic carries the recorded labels; "
-        "a log without it leaves them null.", option="--topic")
+        "missing roles take Spangle's topics. The segment topic carries the recorded labels "
+        "(a sas_pipe_msgs/Segment, or a std_msgs/String naming the skill); a log without it "
+        "leaves them null.", option="--topic")
     clock: str = setting(
         CLOCK_AUTO, "The role whose messages are the control steps: one table row per message "
         "on its topic. auto: the segment topic where the log has messages on it, else the "

@@ -18,7 +18,12 @@ from typing import Any, Self
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import Log, open_log
 from sas_pipe.logs.reader import CDR, unsupported_serialization
-from sas_pipe.programs.program import ROLE_TYPES
+from sas_pipe.programs.program import (
+    LABEL_STRING_TYPE,
+    ROLE_ALTERNATIVE_TYPES,
+    ROLE_TYPES,
+    role_accepts,
+)
 
 
 @dataclass(frozen=True)
@@ -64,13 +69,16 @@ def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) 
     order = list(ROLE_TYPES)
     for topic, role in sorted(inputs.items(), key=lambda x: order.index(x[1])):
         need, got = ROLE_TYPES[role], log.topics.get(topic)
-        if got == need:
+        if role_accepts(role, got):
             continue
+        # channels of the role's own type only: a String that could be a skill label is as
+        # likely a chatter topic, so it is never suggested for the labels
         of_type = sorted(t for t, ty in log.topics.items() if ty == need)
         why = f"no channel {topic}" if got is None else f"{topic} is a {got}"
         listed = (f"the log's {need} channels: {', '.join(of_type)}" if of_type
                   else f"the log has no {need} channel")
-        unfed.append(f"{role} needs {need} ({why}; {listed})")
+        accepted = " or ".join((need, *ROLE_ALTERNATIVE_TYPES.get(role, ())))
+        unfed.append(f"{role} needs {accepted} ({why}; {listed})")
         # not already another role's topic, nor suggested for another role
         free = [t for t in of_type if t not in inputs and t not in suggested]
         if free:
@@ -118,6 +126,9 @@ class LogStream:
         # several candidates: the first the log has messages on is the clock (the others are
         # then ordinary inputs, or absent optional ones)
         candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
+        if len(candidates) > 1:   # a skill-label String is sampled, not a clock (see program.py)
+            candidates = [t for t in candidates
+                          if self.log.topics.get(t) != LABEL_STRING_TYPE] or candidates
         # none has messages: the first that is not optional is the clock the check names (with
         # auto a log without labels needs its joint states, not the labels it may lack)
         fallback = next((t for t in candidates if t not in set(optional)), candidates[0])

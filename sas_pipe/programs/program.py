@@ -42,6 +42,19 @@ ROLE_TYPES: dict[str, str] = {
     ROLE_ARM_COMMAND: C.TOPIC_TYPES[C.TOPIC_ARM_COMMAND],
 }
 
+# Types a role may carry instead: a robot's own skill-label topic, a std_msgs/String naming the
+# skill (the visits of the label are counted for segment_index; no controller phase). It is
+# sampled, never the step clock under --clock auto: such topics are often published only when
+# the skill changes.
+LABEL_STRING_TYPE = "std_msgs/msg/String"
+ROLE_ALTERNATIVE_TYPES: dict[str, tuple[str, ...]] = {ROLE_SEGMENT: (LABEL_STRING_TYPE,)}
+
+
+def role_accepts(role: str, msgtype: str | None) -> bool:
+    """Whether a channel of `msgtype` can feed `role`."""
+    return msgtype == ROLE_TYPES[role] or msgtype in ROLE_ALTERNATIVE_TYPES.get(role, ())
+
+
 Range = tuple[float, float]
 Features = dict[str, float | None]
 

@@ -56,20 +56,34 @@ class StepFeaturizer:
             p.reset()
         self.segment_index: int | None = None
         self.segment: str | None = None
+        self._visits = 0   # skills entered so far (String labels)
         self.phase: str | None = None
         self.phase_index: int | None = None
 
     def update(self, topic: str, msg: Any) -> None:
         """Feed one message; topics no program reads are ignored."""
         if topic == self._segment_topic:
-            self.segment_index, self.segment = int(msg.index), str(msg.name)
-            # the demonstrator's controller phase: absent from logs recorded before it was
-            # logged, and empty where no controller of the demonstrator ran (a rollout)
-            phase = getattr(msg, "phase", "")
-            self.phase = str(phase) if phase else None
-            self.phase_index = int(msg.phase_index) if phase else None
+            if hasattr(msg, "index"):   # sas_pipe_msgs/Segment
+                self.segment_index, self.segment = int(msg.index), str(msg.name)
+                # the demonstrator's controller phase: absent from logs recorded before it was
+                # logged, and empty where no controller of the demonstrator ran (a rollout)
+                phase = getattr(msg, "phase", "")
+                self.phase = str(phase) if phase else None
+                self.phase_index = int(msg.phase_index) if phase else None
+            else:
+                self._label(str(msg.data))
         for role, p in self._routes.get(topic, ()):
             p.update(role, msg)
+
+    def _label(self, name: str) -> None:
+        """A std_msgs/String skill label: the skill in force until the next label (empty: none);
+        segment_index counts the visits, 0 for the first skill, +1 whenever the name changes
+        (as the Segment topic's index does for skills run once each, in order)."""
+        if not name:
+            self.segment = self.segment_index = None
+        elif name != self.segment:
+            self.segment, self._visits = name, self._visits + 1
+            self.segment_index = self._visits - 1
 
     def features(self) -> Features:
         """The current step's features, every column of `columns()` (None: no reading)."""

@@ -104,7 +104,7 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     assert result.exit_code == 4 and "Traceback" not in result.output
     (line,) = error_lines(result)
     assert line.startswith(f"error: {log}: 4 input(s) missing: ")
-    assert (f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}; the log "
+    assert (f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel {C.TOPIC_SEGMENT}; the log "
             "has no sas_pipe_msgs/msg/Segment channel)") in line
     assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {C.TOPIC_SONAR}; the log's "
             "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
@@ -193,7 +193,7 @@ def test_every_failure_gets_its_line(make_run):
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
-    assert any(f"segment needs sas_pipe_msgs/msg/Segment (no channel {C.TOPIC_SEGMENT}" in x
+    assert any(f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel {C.TOPIC_SEGMENT}" in x
                for x in lines)
 
 

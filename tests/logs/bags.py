@@ -10,6 +10,7 @@ from pathlib import Path
 from rosbags.rosbag2 import StoragePlugin, Writer
 from ruamel.yaml import YAML
 
+from sas_pipe import constants as C
 from sas_pipe.logs import open_log, typestore
 from sas_pipe.logs.reader import CUSTOM_PREFIX
 from sas_pipe.logs.types import qos
@@ -82,3 +83,33 @@ def reindexed_bag(src: Path, dest: Path) -> Path:
     (stored,) = [p for p in bag.iterdir() if p.suffix == ".mcap"]
     shutil.copyfile(src, stored)
     return bag
+
+
+def string_labelled_bag(src: Path, dest: Path, label_topic: str, every_step: bool = False
+                        ) -> Path:
+    """`src` as a bag whose skill labels are a std_msgs/String topic `label_topic` (a robot's
+    own label topic) instead of sas-pipe's Segment topic: the segment's name, published when it
+    changes (every_step: with every Segment message), at the Segment message's log time."""
+    store = typestore()
+    string = store.types["std_msgs/msg/String"]
+    with open_log(src) as log:
+        segment_type = log.topics[C.TOPIC_SEGMENT]
+        messages, last = [], None
+        for topic, t, data in log.messages(decoded=False):
+            if topic != C.TOPIC_SEGMENT:
+                messages.append((topic, t + log.start_ns, data))
+                continue
+            name = store.deserialize_cdr(data, segment_type).name
+            if every_step or name != last:
+                messages.append((label_topic, t + log.start_ns,
+                                 bytes(store.serialize_cdr(string(data=name),
+                                                           "std_msgs/msg/String"))))
+            last = name
+        topics = {t: ty for t, ty in log.topics.items() if t != C.TOPIC_SEGMENT}
+    topics[label_topic] = "std_msgs/msg/String"
+    with Writer(dest, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {t: writer.add_connection(t, ty, typestore=store, offered_qos_profiles=[qos(t)])
+                 for t, ty in topics.items()}
+        for topic, t_ns, data in messages:
+            writer.write(conns[topic], t_ns, data)
+    return dest

@@ -113,3 +113,33 @@ def test_segment_then_select_auto_on_the_stock_bags(stock_run, tmp_path):
     segments = pl.read_parquet(stock_run / "segmentation" / "segments.parquet")
     assert set(chosen["segment"]) == set(segments["skill"]) and chosen.height > 0
     assert chosen["n_demos"].max() == 2
+
+
+@pytest.mark.parametrize("every_step", [False, True])
+def test_skill_labels_from_a_string_topic(recorded_logs, tmp_path, every_step):
+    """A robot's own skill-label topic (std_msgs/String, published when the skill changes or
+    at every step) gives the recorded segment labels; the steps stay the joint states'."""
+    from tests.logs.bags import string_labelled_bag
+
+    demo = DEMOS[0]
+    run = tmp_path / "run"
+    (run / C.LOGS_DIR).mkdir(parents=True)
+    string_labelled_bag(recorded_logs / f"{demo}.mcap", run / C.LOGS_DIR / demo, "/robot/skill",
+                        every_step)
+    result = invoke("featurize", run, "--topic", "segment=/robot/skill")
+    assert result.exit_code == 0, result.output
+    assert "no segment labels" not in result.stderr
+    table = pl.read_parquet(run / C.FEATURES_DIR / f"{demo}.parquet")
+    original = tmp_path / "orig.parquet"
+    featurize_log(recorded_logs / f"{demo}.mcap", original, dict(FeaturizeConfig().topics),
+                  program_specs(all_programs()))
+    original = pl.read_parquet(original)
+    assert table.height == original.height
+    assert table["segment"].to_list() == original["segment"].to_list()
+    assert table["segment_index"].to_list() == original["segment_index"].to_list()
+    assert table["segment"].n_unique() == len(C.SEGMENTS)
+    assert table["phase"].null_count() == table.height   # a String names no controller phase
+    assert table.drop(LABELS).equals(original.drop(LABELS))
+    # the recorded segments' select accepts the tables: their labels are there
+    sel = invoke("select", run, "--no-trends", "--bootstrap", "0")
+    assert sel.exit_code == 0, sel.output
