@@ -15,6 +15,9 @@ from sas_pipe.settings import StageSettings, setting
 # states (DESIGN.md, "the segment topic if present, else the joint states").
 CLOCK_AUTO = "auto"
 AUTO_CLOCK_ROLES = (ROLE_SEGMENT, ROLE_JOINT_STATES)
+# A fixed-rate clock, `rate:<Hz>` (--clock-rate-hz): ticks, not a topic's messages.
+RATE_CLOCK_PREFIX = "rate:"
+MAX_CLOCK_RATE_HZ = 10_000.0
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,11 @@ class FeaturizeConfig(StageSettings):
         "on its topic. auto: the segment topic where the log has messages on it, else the "
         "joint states (DESIGN.md); a role names one clock for every log.",
         choices=(CLOCK_AUTO, *ROLE_TYPES))
+    clock_rate_hz: float | None = setting(
+        None, "Steps at a fixed rate instead of a topic's messages (Hz): rows at 0, 1/rate, "
+        "... s from the log's start to its last input message, each with the latest message of "
+        "every input at that time (for a log whose topics run at other rates than the "
+        "control's). Not with --clock other than auto.")
     abstractions: Path | None = setting(
         None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
         "uses are run.")
@@ -53,3 +61,16 @@ class FeaturizeConfig(StageSettings):
         if self.clock != CLOCK_AUTO and self.clock not in ROLE_TYPES:
             raise ConfigError("featurize.clock", self.clock,
                               f"auto or a role among {', '.join(ROLE_TYPES)}")
+        if self.clock_rate_hz is not None:
+            if not 0 < self.clock_rate_hz <= MAX_CLOCK_RATE_HZ:
+                raise ConfigError("featurize.clock_rate_hz", self.clock_rate_hz,
+                                  f"a rate in (0, {MAX_CLOCK_RATE_HZ:g}] Hz")
+            if self.clock != CLOCK_AUTO:
+                raise ConfigError("featurize.clock", self.clock, "auto (the default) with "
+                                  "--clock-rate-hz: the steps are the rate's, not a topic's")
+
+    @property
+    def step_clock(self) -> str:
+        """The clock as featurize_log takes it: a role, auto, or `rate:<Hz>`."""
+        return (self.clock if self.clock_rate_hz is None
+                else f"{RATE_CLOCK_PREFIX}{self.clock_rate_hz:g}")

@@ -23,11 +23,22 @@ from sas_pipe.artifacts.feature_table import (
     write_table,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.constants import FEATURES_DIR, KEY_COLUMNS, LOGS_DIR
+from sas_pipe.constants import (
+    ACTION_PREFIX,
+    FEATURES_DIR,
+    KEY_COLUMNS,
+    LOGS_DIR,
+    MOTOR_PREFIX,
+)
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import InputFileError, SasPipeError
-from sas_pipe.featurize.config import AUTO_CLOCK_ROLES, CLOCK_AUTO, FeaturizeConfig
+from sas_pipe.featurize.config import (
+    AUTO_CLOCK_ROLES,
+    CLOCK_AUTO,
+    RATE_CLOCK_PREFIX,
+    FeaturizeConfig,
+)
 from sas_pipe.fsutil import (
     atomic_output,
     ensure_writable_dir,
@@ -67,9 +78,16 @@ class StreamResult:
     info: LogInfo
 
 
+def rate_of(clock: str) -> float | None:
+    """The rate (Hz) of a fixed-rate clock (`rate:<Hz>`); None for a topic's clock."""
+    return float(clock[len(RATE_CLOCK_PREFIX):]) if clock.startswith(RATE_CLOCK_PREFIX) else None
+
+
 def clock_roles(clock: str) -> tuple[str, ...]:
-    """The roles that may be the step clock, in order: `--clock auto`'s candidates, or the
-    one role given."""
+    """The roles that may be the step clock, in order: `--clock auto`'s candidates, the one
+    role given, or none (a fixed rate)."""
+    if rate_of(clock) is not None:
+        return ()
     return AUTO_CLOCK_ROLES if clock == CLOCK_AUTO else (clock,)
 
 
@@ -92,7 +110,9 @@ def open_stream(path: Path, featurizer: StepFeaturizer, clock: str) -> LogStream
 
 
 def clock_of(stream: LogStream, topics: dict[str, str], clock: str) -> str:
-    """The role an opened stream's clock is (auto resolved for this log)."""
+    """The role an opened stream's clock is (auto resolved for this log), or the rate clock."""
+    if rate_of(clock) is not None:
+        return clock
     return next(r for r in clock_roles(clock) if topics[r] == stream.clock_topic)
 
 
@@ -106,15 +126,38 @@ def featurize_stream(path: Path, featurizer: StepFeaturizer,
     their order in the file; slower topics (the cameras) keep their latest message.
     """
     with open_stream(path, featurizer, clock) as log:
-        return _replay(log, featurizer)
+        return _replay(log, featurizer, rate_of(clock))
 
 
-def _replay(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+def _replay(log: LogStream, featurizer: StepFeaturizer,
+            rate_hz: float | None = None) -> StreamResult:
     with opencv_single_threaded():
+        if rate_hz is not None:
+            return _replay_ticks(log, featurizer, rate_hz)
         return _replay_steps(log, featurizer)
 
 
+def _update(log: LogStream, featurizer: StepFeaturizer, topic: str, t_ns: int,
+            msg: Any) -> None:
+    """Feed one message; a message a program cannot use names its channel and time."""
+    try:
+        featurizer.update(topic, msg)
+    except ProgramInputError as exc:
+        raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: "
+                             f"{exc}") from None
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
+                             f"does not have the expected fields ({exc})") from None
+
+
+def _columns(rows: list[tuple[Any, ...]], feature_columns: list[str]) -> dict[str, list[Any]]:
+    names = (*KEY_COLUMNS, *feature_columns)
+    return ({c: list(v) for c, v in zip(names, zip(*rows))} if rows
+            else {c: [] for c in names})
+
+
 def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
+    """One row per message on the clock topic, after every message at or before its time."""
     demo_id = log.info.demo_id
     feature_columns = list(featurizer.columns())
     rows: list[tuple[Any, ...]] = []  # one per step: the key columns, then the features
@@ -132,22 +175,73 @@ def _replay_steps(log: LogStream, featurizer: StepFeaturizer) -> StreamResult:
         if pending is not None and t_ns > pending:
             take_row(pending)
             pending = None
-        try:
-            featurizer.update(topic, msg)
-        except ProgramInputError as exc:
-            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: "
-                                 f"{exc}") from None
-        except (AttributeError, TypeError, ValueError) as exc:
-            raise InputFileError(log.path, f"channel {topic} at t={t_ns / 1e9:.3f} s: message "
-                                 f"does not have the expected fields ({exc})") from None
+        _update(log, featurizer, topic, t_ns, msg)
         if topic == clock:
             pending = t_ns
     if pending is not None:
         take_row(pending)
-    names = (*KEY_COLUMNS, *feature_columns)
-    columns = ({c: list(v) for c, v in zip(names, zip(*rows))} if rows
-               else {c: [] for c in names})
-    return StreamResult(columns, feature_columns, log.info)
+    return StreamResult(_columns(rows, feature_columns), feature_columns, log.info)
+
+
+def _replay_ticks(log: LogStream, featurizer: StepFeaturizer, rate_hz: float) -> StreamResult:
+    """One row per tick T_j = j / rate_hz from the log's start to its last input message.
+
+    Step j is [T_j, T_j+1): its sensors and labels are the latest messages at or before T_j;
+    its motor levels m the last command before T_j; its action a the last command within the
+    step minus m (motors/base.py). So a row's sensors are taken once every message at T_j is
+    in, and its motor columns only when the next tick is reached (the step's last command
+    known), before any message at T_j+1 is fed. With messages at the ticks themselves this is
+    the topic clock's table, row for row."""
+    demo_id = log.info.demo_id
+    feature_columns = list(featurizer.columns())
+    motor = [i for i, c in enumerate(feature_columns)
+             if c.startswith((MOTOR_PREFIX, ACTION_PREFIX))]
+    rows: list[tuple[Any, ...]] = []
+    featurizer.reset()
+    sensed: list[Any] | None = None   # the row of the tick whose step is still open
+
+    def tick(j: int) -> int:   # the j-th tick's log time, without a drifting sum
+        return round(j * 1e9 / rate_hz)
+
+    def sense() -> None:
+        nonlocal sensed
+        sensed = [demo_id, len(rows), tick(len(rows)) / 1e9, featurizer.segment,
+                  featurizer.segment_index, featurizer.phase, featurizer.phase_index,
+                  *featurizer.feature_values()]
+
+    def close_step() -> None:
+        nonlocal sensed
+        assert sensed is not None
+        values = featurizer.feature_values()
+        for i in motor:
+            sensed[len(KEY_COLUMNS) + i] = values[i]
+        rows.append(tuple(sensed))
+        sensed = None
+        featurizer.end_step()
+
+    def advance(t_ns: int, inclusive: bool) -> None:
+        """Take and close the ticks a message at t_ns comes after (or at the end: up to it)."""
+        while True:
+            if sensed is not None and tick(len(rows) + 1) <= t_ns and not inclusive:
+                close_step()
+            elif sensed is None and (tick(len(rows)) <= t_ns if inclusive
+                                     else tick(len(rows)) < t_ns):
+                sense()
+                if inclusive:
+                    close_step()
+            else:
+                return
+
+    t_last: int | None = None
+    for topic, t_ns, msg in log.messages():
+        advance(t_ns, inclusive=False)
+        _update(log, featurizer, topic, t_ns, msg)
+        t_last = t_ns
+    if sensed is not None:   # the last open step: no later command can come
+        close_step()
+    if t_last is not None:
+        advance(t_last, inclusive=True)
+    return StreamResult(_columns(rows, feature_columns), feature_columns, log.info)
 
 
 def table_path(run_dir: Path, demo_id: str) -> Path:
@@ -174,8 +268,10 @@ def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Se
             and prov.get("columns") == list(feature_columns)
             and prov.get("topics") == topics
             and prov.get("clock", ROLE_SEGMENT) == clock
-            and prov.get("n_steps") == info.n_steps
-            and n_rows(table) == info.n_steps)
+            # a rate clock's step count is known only by replaying: the same log bytes and
+            # rate give the same ticks, so the table's own count is checked against itself
+            and (rate_of(clock) is not None or prov.get("n_steps") == info.n_steps)
+            and n_rows(table) == prov.get("n_steps"))
 
 
 def featurize_log(log: Path, table: Path, topics: dict[str, str],
@@ -201,12 +297,13 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
         clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
         if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
-            return {"demo_id": info.demo_id, "status": "up to date", "n_steps": info.n_steps,
+            return {"demo_id": info.demo_id, "status": "up to date", "n_steps": n_rows(table),
                     "table_digest": file_digest(table), "labelled": labelled}
-        result = _replay(stream, featurizer)
+        result = _replay(stream, featurizer, rate_of(clock))
     n = len(result.columns["step"])
     if n == 0:
-        raise InputFileError(log, f"no messages on the step clock {topics[clock]}")
+        raise InputFileError(log, f"no messages on the step clock {topics[clock]}"
+                             if rate_of(clock) is None else "no input messages to resample")
     frame = build_frame(result.columns, result.feature_columns)
     provenance = {"log": source.path.name, "log_digest": digest, "n_steps": n,
                   "columns": feature_columns, "topics": topics, "version": __version__,
@@ -329,7 +426,8 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
                    "(the log is gone); restore it or remove the link")
     sources, digests = distinct_logs(sources, batch)
     items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs,
-              written_before.get(src.demo_id), digests[src.path], cfg.clock) for src in sources]
+              written_before.get(src.demo_id), digests[src.path], cfg.step_clock)
+             for src in sources]
     summary = FeaturizeSummary(out_dir)
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize",
                                                  quick_here=True)):

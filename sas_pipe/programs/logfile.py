@@ -117,10 +117,11 @@ class LogStream:
     are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
     without messages on its clock is an error that names `--clock`. clock_topic may be a list
     of candidates in order (`--clock auto`): the first with messages is `clock_topic`, and
-    where none has any, the first that is not optional."""
+    where none has any, the first that is not optional; an empty list: a fixed-rate clock
+    (`clock_topic` None, `info.n_steps` 0 until the replay counts the ticks)."""
 
-    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str | Sequence[str],
-                 optional: Iterable[str] = ()) -> None:
+    def __init__(self, path: Path, inputs: Mapping[str, str],
+                 clock_topic: str | Sequence[str], optional: Iterable[str] = ()) -> None:
         self.path, self.inputs = Path(path), dict(inputs)
         self.log = open_log(self.path)
         # several candidates: the first the log has messages on is the clock (the others are
@@ -131,7 +132,9 @@ class LogStream:
                           if self.log.topics.get(t) != LABEL_STRING_TYPE] or candidates
         # none has messages: the first that is not optional is the clock the check names (with
         # auto a log without labels needs its joint states, not the labels it may lack)
-        fallback = next((t for t in candidates if t not in set(optional)), candidates[0])
+        fallback = next((t for t in candidates if t not in set(optional)),
+                        candidates[0] if candidates else None)
+        # no candidate at all: a fixed-rate clock, whose steps are ticks, not a topic's
         clock_topic = next((t for t in candidates if self.log.counts.get(t)), fallback)
         self.clock_topic = clock_topic
         try:
@@ -146,7 +149,8 @@ class LogStream:
         except InputFileError:
             self.log.close()
             raise
-        self.info = LogInfo(self.path, int(self.log.counts.get(clock_topic, 0)),
+        self.info = LogInfo(self.path, int(self.log.counts.get(clock_topic, 0)
+                                           if clock_topic is not None else 0),
                             dict(self.log.metadata), self.log.demo_id)
 
     def messages(self) -> Iterator[tuple[str, int, Any]]:
