@@ -8,7 +8,7 @@ says which file, column and demonstration is wrong.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +31,8 @@ from sas_pipe.digests import cached_file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
 from sas_pipe.logs.sources import LogSource, logs_by_id
-from sas_pipe.programs.library import ResolvedAbstraction
+from sas_pipe.programs.library import Library, ResolvedAbstraction
+from sas_pipe.programs.registry import all_programs
 
 
 @dataclass(frozen=True)
@@ -264,4 +265,39 @@ def stale_tables(run_dir: Path, tables: Sequence[Path]) -> dict[str, str]:
         if recorded is not None and recorded != logs[demo_id]:
             out[path.name] = (f"{path}: out of date: its log {LOGS_DIR}/{demo_id} changed since "
                               f"the table was made from it; run `sas-pipe featurize {run_dir}`")
+    return out
+
+
+def left_out_programs(paths: Sequence[Path]) -> dict[str, list[str]]:
+    """{program: the tables whose log could not feed it} (featurize's provenance `left_out`:
+    the program's columns are not in those tables; `Program.column_stem` names it)."""
+    out: dict[str, list[str]] = {}
+    for p in paths:
+        for program in provenance(p).get("left_out") or {}:
+            out.setdefault(program, []).append(p.name)
+    return out
+
+
+def without_columns(spec: TableSpec, columns: Iterable[str]) -> TableSpec:
+    """`spec` less `columns` (a left-out program's, compared away between tables)."""
+    gone = set(columns)
+    return TableSpec(tuple(c for c in spec.columns if c[0] not in gone),
+                     tuple(r for r in spec.ranges if r[0] not in gone))
+
+
+def left_out_columns(paths: Sequence[Path]) -> list[str]:
+    """Every column of the programs featurize left out of any of these tables."""
+    stems = set(left_out_programs(paths))
+    return [c for p in all_programs() if p.column_stem in stems for c in p.columns()]
+
+
+def left_out_abstractions(paths: Sequence[Path], library: Library) -> dict[str, str]:
+    """{abstraction: why} for those select and segment leave out of every table: a program
+    they use was left out of some tables, whose logs could not feed it."""
+    out: dict[str, str] = {}
+    for stem, tables in sorted(left_out_programs(paths).items()):
+        columns = [c for p in all_programs() if p.column_stem == stem for c in p.columns()]
+        for name in library.needing(columns):
+            out.setdefault(name, f"program {stem} is missing from {len(tables)} table(s) "
+                           f"(e.g. {tables[0]}), whose logs lack its inputs")
     return out

@@ -43,7 +43,7 @@ def command(run_dir: Path, cfg: FeaturizeConfig, logs: tuple[Path, ...],
     summary, failed = batch_result(featurize, run_dir, cfg, engine, logs=[*logs, *more_logs])
     out.items(summary.item_lines())
     out.summary(summary.line())
-    warning = summary.warning_line()
-    if warning:
-        out.summary(warning, err=True)
+    for warning in [summary.warning_line(), *summary.left_out_lines()]:
+        if warning:
+            out.summary(warning, err=True)
     end_batch(failed)   # a line per failed log, exit 4 (sas_pipe.batch)

@@ -50,8 +50,8 @@ from sas_pipe.logs.integrity import log_damage
 from sas_pipe.logs.sources import LogSource, run_logs
 from sas_pipe.programs.blob_detect import opencv_single_threaded
 from sas_pipe.programs.choose import programs_for
-from sas_pipe.programs.library import load_library
-from sas_pipe.programs.logfile import LogInfo, LogStream
+from sas_pipe.programs.library import Library, load_library
+from sas_pipe.programs.logfile import LogInfo, LogStream, absent_note, check_inputs
 from sas_pipe.programs.program import ROLE_SEGMENT, Program, ProgramInputError
 from sas_pipe.programs.registry import MOTORS, SENSORS
 from sas_pipe.programs.step import StepFeaturizer
@@ -103,10 +103,34 @@ def stream_inputs(featurizer: StepFeaturizer, clock: str) -> dict[str, str]:
 def open_stream(path: Path, featurizer: StepFeaturizer, clock: str) -> LogStream:
     """The log opened for a replay with `clock` as the step clock (auto: the segment topic
     where the log has messages on it, else the joint states); the segment topic (the labels)
-    may be absent unless it is the clock."""
-    return LogStream(Path(path), stream_inputs(featurizer, clock),
-                     [featurizer.topics[r] for r in clock_roles(clock)],
-                     optional=[featurizer.topics[ROLE_SEGMENT]])
+    may be absent unless it is the clock, and so may the programs' other inputs where the log
+    has its clock (`left_out` then drops the programs that read them)."""
+    clocks = [featurizer.topics[r] for r in clock_roles(clock)]
+    return LogStream(Path(path), stream_inputs(featurizer, clock), clocks,
+                     optional=[featurizer.topics[ROLE_SEGMENT]],
+                     droppable=[t for t in featurizer.input_topics if t not in clocks])
+
+
+def left_out(stream: LogStream, topics: dict[str, str], specs: Sequence[ProgramSpec]
+             ) -> tuple[list[ProgramSpec], dict[str, str]]:
+    """The programs the log can feed, and {program: why} for those it cannot (an input role's
+    topic has no channel or no messages in the log). None left: the log's one error naming
+    every missing input."""
+    absent = {t for t in stream.absent if t != topics[ROLE_SEGMENT]}
+    if not absent:
+        return list(specs), {}
+    role_of = {t: r for r, t in topics.items()}
+    kept, dropped = [], {}
+    for spec, program in zip(specs, build_programs(specs)):
+        missing = [absent_note(stream.log, topics[r], r, topics.values())
+                   for r in program.roles if topics[r] in absent]
+        if missing:
+            dropped[program.column_stem] = "; ".join(missing)
+        else:
+            kept.append(spec)
+    if not kept:
+        check_inputs(stream.log, {t: role_of[t] for t in absent})
+    return kept, dropped
 
 
 def clock_of(stream: LogStream, topics: dict[str, str], clock: str) -> str:
@@ -296,9 +320,14 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
         info = stream.info
         clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
+        kept, dropped = left_out(stream, topics, specs)
+        if dropped:   # the programs the log can feed, alone
+            featurizer = StepFeaturizer(build_programs(kept), topics)
+            feature_columns = list(featurizer.columns())
         if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": n_rows(table),
-                    "table_digest": file_digest(table), "labelled": labelled}
+                    "table_digest": file_digest(table), "labelled": labelled,
+                    "left_out": dropped}
         result = _replay(stream, featurizer, rate_of(clock))
     n = len(result.columns["step"])
     if n == 0:
@@ -310,10 +339,12 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
                   "demo_id": info.demo_id}
     if clock != ROLE_SEGMENT:   # recorded only when not the default: older tables stay complete
         provenance["clock"] = clock
+    if dropped:   # likewise: select reads it to leave the same abstractions out of every table
+        provenance["left_out"] = dropped
     with atomic_output(table) as tmp:
         write_table(frame, tmp, featurizer.columns(), provenance)
     return {"demo_id": info.demo_id, "status": "written", "n_steps": n,
-            "table_digest": file_digest(table), "labelled": labelled}
+            "table_digest": file_digest(table), "labelled": labelled, "left_out": dropped}
 
 
 def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec], str | None,
@@ -333,6 +364,34 @@ class FeaturizeSummary:
     tables: dict[str, str] = field(default_factory=dict)   # demo_id -> the table's SHA-256
     statuses: dict[str, tuple[str, int]] = field(default_factory=dict)  # demo_id -> (status, steps)
     unlabelled: list[str] = field(default_factory=list)  # demo ids whose labels are null
+    # demo id -> {program: why} of the programs its log could not feed (left out of its table)
+    left_out: dict[str, dict[str, str]] = field(default_factory=dict)
+    library: Library | None = None   # to name the abstractions those programs leave out
+    specs: list[ProgramSpec] = field(default_factory=list)   # the programs run
+
+    def left_out_lines(self) -> list[str]:
+        """One warning per set of programs left out (the tables that lack them counted), with
+        why, the --topic that would feed them where the log has a channel of the type, and
+        the abstractions select will leave out of every table."""
+        groups: dict[tuple[tuple[str, str], ...], list[str]] = {}
+        for demo_id, dropped in sorted(self.left_out.items()):
+            groups.setdefault(tuple(sorted(dropped.items())), []).append(demo_id)
+        lines = []
+        for dropped, demos in groups.items():
+            programs = [p for p, _ in dropped]
+            why = "; ".join(sorted({w for _, w in dropped}))
+            needs = ""
+            if self.library is not None:
+                columns = [c for prog in build_programs(self.specs)
+                           if prog.column_stem in programs for c in prog.columns()]
+                names = self.library.needing(columns)
+                needs = (f"; the abstractions that need them, which select leaves out of every "
+                         f"table: {', '.join(names)}" if names else "")
+            lines.append(f"warning: {len(demos)} table(s) ({', '.join(demos[:3])}"
+                         f"{', ...' if len(demos) > 3 else ''}) lack the inputs of "
+                         f"{len(programs)} program(s), left out: {', '.join(programs)} ({why})"
+                         f"{needs}; the other programs computed")
+        return lines
 
     def line(self) -> str:
         return (f"featurize: {self.written} table(s) written, {self.up_to_date} up to date, "
@@ -428,7 +487,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs,
               written_before.get(src.demo_id), digests[src.path], cfg.step_clock)
              for src in sources]
-    summary = FeaturizeSummary(out_dir)
+    summary = FeaturizeSummary(out_dir, library=library, specs=list(specs))
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize",
                                                  quick_here=True)):
         done = batch.result(src.path.name, outcome)
@@ -449,6 +508,8 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
         summary.statuses[done["demo_id"]] = (done["status"].replace("_", " "), done["n_steps"])
         if not done.get("labelled", True):
             summary.unlabelled.append(done["demo_id"])
+        if done.get("left_out"):
+            summary.left_out[done["demo_id"]] = done["left_out"]
         if done["status"] == "written":
             summary.written += 1
         else:

@@ -14,7 +14,14 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from sas_pipe.artifacts.features import TableSpec, check_finite, read_rows, read_spec, to_array
+from sas_pipe.artifacts.features import (
+    TableSpec,
+    check_finite,
+    read_rows,
+    read_spec,
+    to_array,
+    without_columns,
+)
 from sas_pipe.artifacts.segments import apply as apply_segments
 from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
 from sas_pipe.errors import InputFileError
@@ -59,6 +66,8 @@ class RunPlan:
     segments_file: Path | None = None  # --segments auto: segment's segments.parquet
     policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
     phases: bool = False               # --segments phases: the tables' phase labels
+    # columns of programs featurize left out of some tables: not compared between tables
+    left_out_columns: tuple[str, ...] = ()
 
     @property
     def state_columns(self) -> list[str]:
@@ -157,7 +166,7 @@ class DemoResult:
 
 def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
     """Read and check one table against the plan's reference table."""
-    spec = read_spec(path)
+    spec = without_columns(read_spec(path), plan.left_out_columns)
     diff = plan.ref_spec.difference(spec)
     if diff:
         raise InputFileError(path, f"schema disagrees with {plan.ref_path.name} ({diff}); "

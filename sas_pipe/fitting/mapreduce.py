@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from sas_pipe.artifacts.features import (
     read_spec,
     sensor_and_motor,
     state_and_actions,
+    without_columns,
 )
 from sas_pipe.constants import REWARD_COLUMN
 from sas_pipe.engine import Engine, EngineConfig, iter_tasks
@@ -52,16 +54,19 @@ def state_basis(kind: str, state: list[str] | tuple[str, ...], ranges: dict,
     return Basis.rbf(state, ranges, cfg.n_rbf, cfg.width_spacings, cfg.cutoff_widths)
 
 
-def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
-    """Bind the library to the first table's columns and build every abstraction's basis.
+def build_plan(paths: list[Path], cfg: SelectConfig, exclude: Sequence[str] = (),
+               left_out_columns: Sequence[str] = ()) -> RunPlan:
+    """Bind the library (less the abstractions in `exclude`) to the first table's columns
+    (less `left_out_columns`, the columns of programs featurize left out of some tables, which
+    no table is compared on) and build every abstraction's basis.
 
     The state of abstraction i is its sensor columns plus its motor program's m columns and
     the actions its a columns (`actions = "increment"`, the paper's), or the state its sensor
     columns alone and the actions its m columns (`"absolute"`). With a policy basis of its own
     (`cfg.distinct_policy_basis`) the policy's is built over the same state by the same rule."""
     ref = paths[0]
-    spec = read_spec(ref)
-    library = load_library(cfg.abstractions)
+    spec = without_columns(read_spec(ref), left_out_columns)
+    library = load_library(cfg.abstractions).without(exclude)
     resolved = library.resolve(spec.names)
     _, _, has_reward = sensor_and_motor(spec)
     if cfg.reward == "column" and not has_reward:
@@ -79,7 +84,8 @@ def build_plan(paths: list[Path], cfg: SelectConfig) -> RunPlan:
         plans.append(AbstractionPlan(r.name, r.motor, basis, actions, r.level_columns,
                                      policy))
     return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation,
-                   policy_weighting=cfg.policy_weighting)
+                   policy_weighting=cfg.policy_weighting,
+                   left_out_columns=tuple(left_out_columns))
 
 
 # Demonstrations per map task. A task folds its demonstrations (all of one held-out fold, in

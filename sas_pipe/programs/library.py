@@ -93,6 +93,14 @@ class Library:
         drop = set(names)
         return Library(self.path, tuple(a for a in self.abstractions if a.name not in drop))
 
+    def needing(self, columns: Iterable[str]) -> list[str]:
+        """The abstractions that use any of `columns` (the columns of programs a log could not
+        feed), by name."""
+        gone = list(columns)
+        return [a.name for a in self.abstractions
+                if any(fnmatch.fnmatchcase(c, pat) for c in gone
+                       for pat in a.sensors + (a.motor_pattern, a.action_pattern))]
+
     def resolve(self, columns: Sequence[str]) -> list[ResolvedAbstraction]:
         """Bind every abstraction to `columns`; a pattern or motor program that matches nothing
         is an error naming the abstraction, the pattern and the library file."""

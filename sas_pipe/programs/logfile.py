@@ -55,6 +55,16 @@ def suggest_topic(role: str, topics: Sequence[str], counts: Mapping[str, int]) -
     return max(sorted(topics), key=score)   # max keeps the first of equal scores
 
 
+def absent_note(log: Log, topic: str, role: str, taken: Iterable[str]) -> str:
+    """Why a role's topic feeds nothing, and the --topic that would map another channel of its
+    type (not one in `taken`), for the line that names the programs left out."""
+    of_type = [t for t, ty in log.topics.items() if ty == ROLE_TYPES[role]
+               and t not in set(taken) and log.counts.get(t)]
+    why = f"no channel {topic}" if topic not in log.topics else f"no messages on {topic}"
+    fix = f"; --topic {role}={suggest_topic(role, of_type, log.counts)}" if of_type else ""
+    return f"{role}: {why}{fix}"
+
+
 def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) -> None:
     """InputFileError unless every topic of `inputs` (topic -> role) is in the log with its
     role's type, in CDR, with messages. Every role without its channel is named in one error,
@@ -114,14 +124,16 @@ class LogStream:
     `close()` (or use it as a context manager).
 
     optional: topics of `inputs` the log may lack (no channel, or one without messages): they
-    are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
+    are left out of the inputs and listed in `absent`; droppable: likewise, where the log has
+    its clock (the programs that read them are then left out by the caller). The clock may not be one of them: a log
     without messages on its clock is an error that names `--clock`. clock_topic may be a list
     of candidates in order (`--clock auto`): the first with messages is `clock_topic`, and
     where none has any, the first that is not optional; an empty list: a fixed-rate clock
     (`clock_topic` None, `info.n_steps` 0 until the replay counts the ticks)."""
 
     def __init__(self, path: Path, inputs: Mapping[str, str],
-                 clock_topic: str | Sequence[str], optional: Iterable[str] = ()) -> None:
+                 clock_topic: str | Sequence[str], optional: Iterable[str] = (),
+                 droppable: Iterable[str] = ()) -> None:
         self.path, self.inputs = Path(path), dict(inputs)
         self.log = open_log(self.path)
         # several candidates: the first the log has messages on is the clock (the others are
@@ -140,7 +152,11 @@ class LogStream:
         try:
             # an optional topic the log lacks is left out, unless it is the clock: then the
             # check names it, with --clock as its fix
-            self.absent = sorted(t for t in set(optional) if t in self.inputs
+            # droppable topics (programs' inputs) too, but only where the clock has messages:
+            # a log without its clock fails naming every missing input, droppable or not
+            may_lack = set(optional) | (set(droppable) if clock_topic is None
+                                        or self.log.counts.get(clock_topic) else set())
+            self.absent = sorted(t for t in may_lack if t in self.inputs
                                  and t != clock_topic and not self.log.counts.get(t))
             for topic in self.absent:
                 del self.inputs[topic]

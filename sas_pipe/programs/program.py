@@ -99,6 +99,11 @@ class Program:
         return f"{base}{self.name}." + (f"{self.binding}." if self.binding else "")
 
     @property
+    def column_stem(self) -> str:
+        """The program as its columns name it: 'blob.door' of 's.blob.door.x', 'navigation'."""
+        return self.name + (f".{self.binding}" if self.binding else "")
+
+    @property
     def label(self) -> str:
         """'sensor blob[door]', for messages."""
         return f"{self.kind} {self.name}" + (f"[{self.binding}]" if self.binding else "")

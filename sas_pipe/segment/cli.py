@@ -37,4 +37,8 @@ def command(run_dir: Path, cfg: SegmentConfig, engine: EngineConfig, out: Output
               .partition_by("demo_id", as_dict=True, maintain_order=True).items())
     out.summary(f"{res.n_demos} demonstrations, {seg.height} segments, "
                f"{seg['skill'].n_unique()} skills; wrote {res.out_path}")
+    if res.left_out_abstractions:
+        whys = "; ".join(sorted(set(res.left_out_abstractions.values())))
+        out.summary(f"warning: {len(res.left_out_abstractions)} abstraction(s) left out of "
+                    f"every table: {', '.join(res.left_out_abstractions)} ({whys})", err=True)
     end_batch(failed)   # a line per failed table, exit 4 (sas_pipe.batch)

@@ -15,19 +15,24 @@ content digest match.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 
-from sas_pipe.artifacts.features import feature_tables
+from sas_pipe.artifacts.features import (
+    feature_tables,
+    left_out_abstractions,
+    left_out_columns,
+)
 from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, iter_tasks
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
+from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import merge_adjacent
@@ -60,6 +65,8 @@ class SegmentResult:
     segments: pl.DataFrame
     n_demos: int
     skipped: int
+    # abstractions left out of every table, and why (a program some logs could not feed)
+    left_out_abstractions: dict[str, str] = field(default_factory=dict)
 
 
 def settings_fingerprint(cfg: SegmentConfig) -> str:
@@ -146,7 +153,9 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
     if not run_dir.is_dir():
         raise RunDirError(run_dir, "no such run directory", "run `sas-pipe featurize` first")
     paths = feature_tables(run_dir, cfg.features_dir or run_dir / FEATURES_DIR)
-    plan = build_plan(paths[0], cfg)
+    # the abstractions whose programs featurize left out of some tables: out of every table
+    dropped = left_out_abstractions(paths, load_library(cfg.abstractions))
+    plan = build_plan(paths[0], cfg, list(dropped), left_out_columns(paths))
     out_dir = ensure_writable_dir(run_dir / SEGMENTATION_DIR)
     demo_dir = ensure_writable_dir(out_dir / DEMOS_SUBDIR)
     remove_stale_temps(out_dir)
@@ -171,7 +180,7 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
     update_manifest(run_dir, "segment", {"config": cfg.to_dict(), "n_demos": len(good),
                                          "n_skills": segments["skill"].n_unique(),
                                          "failed": dict(batch.failures)})
-    return batch.finish(SegmentResult(out_path, segments, len(good), skipped))
+    return batch.finish(SegmentResult(out_path, segments, len(good), skipped, dropped))
 
 
 def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl.DataFrame:

@@ -10,6 +10,7 @@ globs bind (sas_pipe.programs.library).
 from __future__ import annotations
 
 import fnmatch
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from sas_pipe.artifacts.features import (
     check_numeric,
     read_spec,
     to_array,
+    without_columns,
 )
 from sas_pipe.constants import MOTOR_PREFIX, RANGES_METADATA_KEY, REWARD_COLUMN
 from sas_pipe.errors import InputFileError
@@ -51,6 +53,7 @@ class SegmentPlan:
     models: tuple[ModelPlan, ...]
     motor_columns: tuple[str, ...]          # m.<program>.* of every program, table order
     motor_ranges: tuple[tuple[float, float], ...]
+    left_out_columns: tuple[str, ...] = ()   # not compared between tables (build_plan)
 
     @property
     def sensor_columns(self) -> list[str]:
@@ -67,9 +70,12 @@ def read_table_spec(path: Path) -> TableSpec:
     return read_spec(path, required=REQUIRED_COLUMNS)
 
 
-def build_plan(ref: Path, cfg: SegmentConfig) -> SegmentPlan:
-    spec = read_table_spec(ref)
-    library = load_library(cfg.abstractions)
+def build_plan(ref: Path, cfg: SegmentConfig, exclude: Sequence[str] = (),
+               left_out_columns: Sequence[str] = ()) -> SegmentPlan:
+    """Every model of the library (less `exclude`: abstractions whose programs featurize left
+    out of some tables) bound to the reference table (less those programs' columns)."""
+    spec = without_columns(read_table_spec(ref), left_out_columns)
+    library = load_library(cfg.abstractions).without(exclude)
     ranges = spec.range_map
     models = []
     for r in library.resolve(spec.names):
@@ -91,7 +97,8 @@ def build_plan(ref: Path, cfg: SegmentConfig) -> SegmentPlan:
         models.append(ModelPlan(r.name, r.motor, basis, mcols))
     motor_columns = tuple(dict.fromkeys(c for m in models for c in m.motor_columns))
     motor_ranges = tuple(ranges.get(c, (-1.0, 1.0)) for c in motor_columns)
-    return SegmentPlan(ref, spec, tuple(models), motor_columns, motor_ranges)
+    return SegmentPlan(ref, spec, tuple(models), motor_columns, motor_ranges,
+                       tuple(left_out_columns))
 
 
 @dataclass
@@ -137,7 +144,7 @@ class DemoData:
 
 
 def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
-    spec = read_table_spec(path)
+    spec = without_columns(read_table_spec(path), plan.left_out_columns)
     diff = _difference(plan.ref_spec, spec)
     if diff:
         raise InputFileError(path, f"schema disagrees with {plan.ref_path.name} ({diff}); "

@@ -39,6 +39,9 @@ def command(run_dir: Path, cfg: SelectConfig, force: bool, engine: EngineConfig,
     out.items(space_lines(res.selection))
     for line in choice_lines(res.selection, cfg.criterion):
         out.summary(line)
+    warning = res.left_out_line()
+    if warning:
+        out.summary(warning, err=True)
     if res.left_out:
         out.summary(f"select: over {res.n_demos} demonstration(s); {len(res.left_out)} feature "
                     "table(s) left out (one line each on stderr)")

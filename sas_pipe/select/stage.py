@@ -26,12 +26,15 @@ from sas_pipe.artifacts import selection as O
 from sas_pipe.artifacts.features import (
     TableSpec,
     feature_tables,
+    left_out_abstractions,
+    left_out_columns,
     n_table_rows,
     no_labels_fix,
     provenance,
     read_spec,
     stale_tables,
     unlabelled_rows,
+    without_columns,
 )
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
@@ -365,6 +368,16 @@ class SelectResult:
     n_demos: int = 0               # the demonstrations (tables) the selection is over
     left_out: dict[str, str] = field(default_factory=dict)   # tables that failed, and why
     up_to_date: bool = False       # nothing changed since the selection was made: not redone
+    # abstractions left out of every table, and why (a program some logs could not feed)
+    left_out_abstractions: dict[str, str] = field(default_factory=dict)
+
+    def left_out_line(self) -> str | None:
+        """One warning naming the abstractions left out of every table, None if none."""
+        if not self.left_out_abstractions:
+            return None
+        whys = sorted(set(self.left_out_abstractions.values()))
+        return (f"warning: {len(self.left_out_abstractions)} abstraction(s) left out of every "
+                f"table: {', '.join(self.left_out_abstractions)} ({'; '.join(whys)})")
 
 
 # What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
@@ -414,7 +427,8 @@ def up_to_date(out: Path, inputs: dict, cfg: SelectConfig) -> SelectResult | Non
         return None
     return SelectResult(selection, dict(summary.get("chosen", {})), out,
                         summary.get("criterion", cfg.criterion), int(summary.get("n_demos", 0)),
-                        {}, up_to_date=True)
+                        {}, up_to_date=True,
+                        left_out_abstractions=dict(summary.get("left_out_abstractions") or {}))
 
 
 @locks_run("select")
@@ -441,7 +455,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         return done
     batch = Batch("select")
     paths = screen_tables(run_dir, every, batch, cfg, stale)
-    plan = build_plan(paths, cfg)
+    dropped = left_out_abstractions(paths, load_library(cfg.abstractions))
+    plan = build_plan(paths, cfg, exclude=list(dropped), left_out_columns=left_out_columns(paths))
     if segments_file is not None:
         plan = dataclasses.replace(plan, segments_file=segments_file)
     if cfg.segments == "phases":
@@ -480,6 +495,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                "config": cfg.to_dict(),
                "n_demos": red.n_demos, "heldout_folds": red.n_folds,
                "files": [p.name for p in paths], "left_out": dict(batch.failures),
+               "left_out_abstractions": dropped,
                "inputs": inputs, "code": code_digest()}
     # The fits, trends, summary and selection of one run belong together: selection/ is
     # replaced whole or not at all (a failed write used to leave new fits beside old choices).
@@ -494,7 +510,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                                         "inputs": inputs, "code": code_digest(),
                                         "failed": dict(batch.failures)})
     return batch.finish(SelectResult(selection, chosen, out, criterion, red.n_demos,
-                                     dict(batch.failures)))
+                                     dict(batch.failures), left_out_abstractions=dropped))
 
 
 def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectConfig,
@@ -546,6 +562,11 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
     if not specs:
         raise batch.error()
     library = load_library(cfg.abstractions)
+    # the columns of programs some log could not feed: compared away, their abstractions left
+    # out of every table (left_out_abstractions)
+    gone = left_out_columns(list(specs))
+    specs = {p: without_columns(spec, gone) for p, spec in specs.items()}
+    library = library.without(library.needing(gone))
     counts: dict[TableSpec, list[Path]] = {}
     for p, spec in specs.items():
         counts.setdefault(spec, []).append(p)

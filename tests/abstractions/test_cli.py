@@ -1,9 +1,13 @@
 """`sas-pipe featurize` on bad input: one clear line, other logs still done, no partial table."""
 
+import json
+
+import polars as pl
 import pytest
 from click.testing import CliRunner
 
 from sas_pipe import constants as C
+from sas_pipe.artifacts.feature_table import PROVENANCE_METADATA_KEY
 from sas_pipe.cli import main
 from sas_pipe.testing.featurize_log import LogSpec
 
@@ -15,7 +19,8 @@ def invoke(*args):
 
 
 def error_lines(result):
-    return [line for line in result.stderr.splitlines() if line.strip()]
+    return [line for line in result.stderr.splitlines()
+            if line.strip() and not line.startswith("warning:")]
 
 
 def features(run):
@@ -57,15 +62,49 @@ def test_damaged_log_is_named_and_the_others_still_processed(make_run, damage, n
     assert "1 table(s) written, 0 up to date, 1 failed" in result.stdout
 
 
-def test_missing_channel_is_named(make_run):
+def warning_lines(result):
+    return [line for line in result.stderr.splitlines() if line.startswith("warning:")]
+
+
+def test_a_missing_channel_leaves_its_programs_out(make_run):
+    """The log has its clock: the programs that read the missing topic are left out of its
+    table, in one warning naming them and the abstractions that need them; the rest computed."""
     run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
     result = invoke(run)
+    assert result.exit_code == 0, result.output
+    assert error_lines(result) == []
+    (line,) = warning_lines(result)
+    assert line.startswith("warning: 1 table(s) (demo_0000) lack the inputs of 2 program(s), "
+                           "left out: sonar_hole, sonar_object (sonar: no channel "
+                           f"{C.TOPIC_SONAR}); the abstractions that need them")
+    assert "SonarObject, SonarHole, SonarHoleDoorBlob" in line
+    assert features(run) == ["demo_0000.parquet"]
+    table = pl.read_parquet(run / C.FEATURES_DIR / "demo_0000.parquet")
+    assert not [c for c in table.columns if "sonar" in c] and "s.arm.q0" in table.columns
+    prov = json.loads(pl.read_parquet_metadata(run / C.FEATURES_DIR / "demo_0000.parquet")[
+        PROVENANCE_METADATA_KEY])
+    assert set(prov["left_out"]) == {"sonar_hole", "sonar_object"}
+    again = invoke(run)   # up to date, and still said
+    assert "1 up to date" in again.stdout and warning_lines(again) == [line]
+
+
+def test_a_log_that_feeds_no_program_fails_naming_every_input(make_run):
+    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
+    result = invoke(run, "--abstractions", _library(run, "SonarObject", "sonar_object",
+                                                    "navigation"),
+                    "--topic", "cmd_vel=/nothing/here")
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert (f"1 input(s) missing: sonar needs sensor_msgs/msg/LaserScan (no channel "
-            f"{C.TOPIC_SONAR}; the log has no sensor_msgs/msg/LaserScan channel)") in line
-    assert "demo_0000.mcap" in line and "no other channel of this log can feed sonar" in line
+    assert "2 input(s) missing: sonar needs sensor_msgs/msg/LaserScan (no channel " in line
+    assert "cmd_vel needs geometry_msgs/msg/Twist (no channel /nothing/here" in line
     assert features(run) == []
+
+
+def _library(run, name, sensor, motor):
+    path = run / "lib.toml"
+    path.write_text(f'[[abstraction]]\nname = "{name}"\nsensors = ["s.{sensor}.*"]\n'
+                    f'motor = "{motor}"\n')
+    return path
 
 
 def test_channel_with_an_unexpected_schema_is_named(make_run):
@@ -93,27 +132,36 @@ RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/came
 
 
 def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
-    """One line for all of them: each role, the type it needs, the log's channels of that
-    type, and the --topic options that map them; a role nothing can feed is said so."""
+    """Without its clock, the log fails in one line for all of them: each role, the type it
+    needs, the log's channels of that type, and the --topic options that map them; a role
+    nothing can feed is said so."""
     run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SEGMENT,)))
     log = _foreign(run, rename=RENAMED)
-    # with --clock auto (the default) the segment topic is not missing: the joint states clock
-    (auto,) = error_lines(invoke(run))
-    assert auto.startswith(f"error: {log}: 3 input(s) missing: ") and "segment" not in auto
+    # with --clock auto (the default) the joint states are the clock: the programs of the
+    # renamed topics are left out, one warning with the fixes
+    auto = invoke(run)
+    assert auto.exit_code == 0 and error_lines(auto) == []
+    (left,) = [x for x in warning_lines(auto) if "left out" in x]
+    assert ("(camera: no channel /spangle/camera/left/image/compressed; --topic "
+            "camera=/robot/camera/image; cmd_vel: no channel /spangle/cmd_vel; --topic "
+            "cmd_vel=/robot/cmd_vel; sonar: no channel /spangle/sonar; --topic "
+            "sonar=/robot/scan)") in left
+    assert features(run) == ["demo_0000.parquet"]
+    (run / C.FEATURES_DIR / "demo_0000.parquet").unlink()
     result = invoke(run, "--clock", "segment")
     assert result.exit_code == 4 and "Traceback" not in result.output
     (line,) = error_lines(result)
     assert line.startswith(f"error: {log}: 4 input(s) missing: ")
-    assert (f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel {C.TOPIC_SEGMENT}; the log "
-            "has no sas_pipe_msgs/msg/Segment channel)") in line
+    assert (f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel "
+            f"{C.TOPIC_SEGMENT}; the log has no sas_pipe_msgs/msg/Segment channel)") in line
     assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {C.TOPIC_SONAR}; the log's "
             "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
     assert (f"camera needs sensor_msgs/msg/CompressedImage (no channel "
             f"{C.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
             f"/robot/camera/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
     assert "cmd_vel needs geometry_msgs/msg/Twist" in line
-    assert ("to use the log's channels: --topic sonar=/robot/scan --topic camera=/robot/camera/image "
-            "--topic cmd_vel=/robot/cmd_vel") in line
+    assert ("to use the log's channels: --topic sonar=/robot/scan --topic "
+            "camera=/robot/camera/image --topic cmd_vel=/robot/cmd_vel") in line
     # the segment topic is the default step clock: its fix is another role as the clock
     assert "--topic cmd_vel=/robot/cmd_vel --clock joint_states" in line
     assert line.endswith("(segment is the step clock; with --clock joint_states, or another "
@@ -122,15 +170,16 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     assert features(run) == []
 
 
-def test_the_topic_options_the_error_names_fix_it(make_run):
+def test_the_topic_options_the_warning_names_feed_every_program(make_run):
     run = make_run(LogSpec(n_steps=4))
     _foreign(run, rename=RENAMED)
-    (line,) = error_lines(invoke(run))
-    fix = line.split("to use the log's channels: ")[1].split()
-    assert fix == ["--topic", "sonar=/robot/scan", "--topic", "camera=/robot/camera/image",
-                   "--topic", "cmd_vel=/robot/cmd_vel"]
+    (line,) = warning_lines(invoke(run))
+    fix = [w.rstrip(";)") for w in line.split() if w.startswith("--topic") or "=/" in w]
+    assert fix == ["--topic", "camera=/robot/camera/image", "--topic", "cmd_vel=/robot/cmd_vel",
+                   "--topic", "sonar=/robot/scan"]
     result = invoke(run, *fix)
     assert result.exit_code == 0, result.output
+    assert warning_lines(result) == []
     assert features(run) == ["demo_0000.parquet"]
 
 
@@ -187,14 +236,15 @@ def test_image_that_does_not_decode_is_named_with_its_channel_and_time(make_run)
 
 
 def test_every_failure_gets_its_line(make_run):
-    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(C.TOPIC_CMD_VEL,)),
+    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(C.TOPIC_SEGMENT, C.TOPIC_CMD_VEL)),
                    LogSpec(n_steps=2, demo_id="b", omit=(C.TOPIC_SEGMENT,)))
-    result = invoke(run, "--clock", "segment")   # auto would take b's joint states as its clock
+    result = invoke(run, "--clock", "segment")   # auto would take the joint states as the clock
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
-    assert any(f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel {C.TOPIC_SEGMENT}" in x
-               for x in lines)
+    assert all(f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel "
+               f"{C.TOPIC_SEGMENT}" in x for x in lines)
+    assert sum("cmd_vel needs geometry_msgs/msg/Twist" in x for x in lines) == 1
 
 
 def test_library_naming_a_column_that_does_not_exist(make_run, tmp_path):
