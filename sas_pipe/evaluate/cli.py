@@ -36,6 +36,10 @@ def rollout_lines(table) -> list[str]:
               help="Comma-separated segments (default: all six); or `auto`: the selection "
                    "was made with select --segments auto, and each recorded segment runs the "
                    "spaces of the detected skill covering most of it (`recorded`: the default).")
+@click.option("--chain", is_flag=True,
+              help="Run the task chained instead: from each held-out demonstration's start of "
+                   "the first segment, the chosen space's policy of every segment in order, the "
+                   "next taking over when the goal test holds (RUN/evaluate/chain.parquet).")
 @config_options(EvaluateConfig)
 @click.option("--logs", "logs", type=click.Path(path_type=Path), multiple=True,
               help="More logs to start from, besides RUN_DIR/logs/, as featurize --logs "
@@ -44,8 +48,8 @@ def rollout_lines(table) -> list[str]:
 @engine_options
 @output_options
 @reports_errors
-def command(run_dir: Path, demos: str | None, segments: str | None, cfg: EvaluateConfig,
-            logs: tuple[Path, ...], engine: EngineConfig, out: Output) -> None:
+def command(run_dir: Path, demos: str | None, segments: str | None, chain: bool,
+            cfg: EvaluateConfig, logs: tuple[Path, ...], engine: EngineConfig, out: Output) -> None:
     """Run the fitted policies of the chosen, runner-up and worst abstraction (or --spaces) of
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
@@ -55,9 +59,16 @@ def command(run_dir: Path, demos: str | None, segments: str | None, cfg: Evaluat
 
     if segments in SEGMENT_SOURCES:   # --segments auto|recorded: which segmentation, all six
         cfg, segments = cfg.replace(segments=segments), None
-    result, failed = batch_result(evaluate, run_dir, cfg, engine, demos=name_list(demos, "--demos"),
+    if chain:
+        from sas_pipe.evaluate.chain import evaluate_chain
+
+        stage, items = evaluate_chain, None
+    else:
+        stage, items = evaluate, rollout_lines
+    result, failed = batch_result(stage, run_dir, cfg, engine, demos=name_list(demos, "--demos"),
                                   segments=name_list(segments, "--segments"), logs=logs)
-    out.items(rollout_lines(result.table))
+    if items is not None:
+        out.items(items(result.table))
     for line in result.lines():
         out.summary(line)
     end_batch(failed)   # the rollouts that ran are written; a line per failed one, exit 4

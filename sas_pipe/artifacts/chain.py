@@ -1,0 +1,113 @@
+"""RUN/evaluate/chain.parquet: the task chained from the learned policies (`evaluate --chain`),
+one row per episode and skill; its schema, reader, writer and printed summary."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import polars as pl
+
+from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE
+from sas_pipe.errors import RunDirError
+from sas_pipe.fsutil import atomic_output
+
+CHAIN_FILE = "chain.parquet"
+
+CHAIN_SCHEMA = {
+    "demo_id": pl.String, "seed": pl.Int64, "heldout": pl.Boolean, "skill_index": pl.Int32,
+    "skill": pl.String, "space": pl.String, "start_step": pl.Int64, "end_step": pl.Int64,
+    "max_steps": pl.Int64, "reached": pl.Boolean, "end_reason": pl.String,
+    "goal_residual": pl.Float64, "off_support_frac": pl.Float64, "task_success": pl.Boolean,
+    "wall_s": pl.Float64,
+}
+
+
+def chain_path(run_dir: str | Path) -> Path:
+    return Path(run_dir) / EVALUATE_DIR / CHAIN_FILE
+
+
+def write_chain(table: pl.DataFrame, path: Path) -> None:
+    """Written atomically: a complete table or none."""
+    with atomic_output(path) as tmp:
+        table.write_parquet(tmp)
+
+
+def load_chain(run_dir: str | Path) -> pl.DataFrame:
+    """RUN/evaluate/chain.parquet; a one-line error if `evaluate --chain` has not run."""
+    path = chain_path(run_dir)
+    if not path.is_file():
+        raise RunDirError(run_dir, f"no {EVALUATE_DIR}/{CHAIN_FILE}",
+                          "run `sas-pipe evaluate RUN_DIR --chain` first")
+    return pl.read_parquet(path)
+
+
+def skill_rates(evaluation: pl.DataFrame, demos: list[str], skills: list[str],
+                spaces: dict[str, str]) -> dict[str, tuple[int, int]] | None:
+    """skill -> (successes, rollouts) of each skill's chained space in evaluate's own
+    per-segment rollouts (evaluation.parquet) from the same starts; None unless every skill
+    has a rollout from every one of them."""
+    out = {}
+    for skill in skills:
+        rows = evaluation.filter((pl.col("segment") == skill)
+                                 & (pl.col("abstraction") == spaces[skill])
+                                 & (pl.col("role") != "replay")
+                                 & pl.col("demo_id").is_in(demos)).unique("demo_id")
+        if rows.height != len(demos):
+            return None
+        out[skill] = (int(rows["success"].sum()), rows.height)
+    return out
+
+
+@dataclass
+class ChainResult:
+    """What `evaluate --chain` made: the table, where it is, the per-skill rates of the same
+    spaces from the same starts in evaluation.parquet (None when it lacks them), and the
+    episodes that failed to run (name -> cause)."""
+
+    table: pl.DataFrame
+    path: Path
+    rates: dict[str, tuple[int, int]] | None
+    failures: dict[str, str]
+
+    @property
+    def bound(self) -> float | None:
+        """The product of the per-skill success rates: what the chain would reach if each
+        skill's success were independent of the others' (NaN-free; None without rates)."""
+        if self.rates is None:
+            return None
+        return math.prod(s / n for s, n in self.rates.values())
+
+    def lines(self) -> list[str]:
+        t = self.table
+        episodes = t.group_by("demo_id", maintain_order=True).agg(
+            pl.col("task_success").first(), pl.col("reached").sum().alias("n_reached"),
+            pl.len().alias("n_skills"),
+            pl.col("skill").filter(pl.col("end_reason") == "horizon").first().alias("failed"))
+        n = episodes.height
+        ok = int(episodes["task_success"].sum())
+        out = [f"evaluate --chain: {n} episode(s) -> {self.path}"]
+        for r in episodes.iter_rows(named=True):
+            what = ("task done" if r["task_success"] else
+                    f"failed in {r['failed']}" if r["failed"] else "not done")
+            out.append(f"  {r['demo_id']}: {r['n_reached']}/{r['n_skills']} skills, {what}")
+        skills = t.group_by("skill_index", "skill", "space").agg(
+            pl.col("reached").sum().alias("reached"),
+            (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+        out.append("reached per skill (of the episodes that got to it): " + ", ".join(
+            f"{r['skill']} {r['space']} {r['reached']}/{r['ran']}"
+            for r in skills.iter_rows(named=True)))
+        line = f"task success: {ok}/{n} ({100 * ok / n:.0f}%)" if n else "task success: -"
+        if self.rates is not None:
+            line += (f"; bound, the product of the per-skill rates from the same starts in "
+                     f"{EVALUATION_FILE}: {100 * self.bound:.0f}% (" + ", ".join(
+                         f"{s} {k}/{m}" for s, (k, m) in self.rates.items()) + ")")
+        else:
+            line += (f"; no bound: {EVALUATION_FILE} lacks these spaces' rollouts from these "
+                     "starts (run evaluate without --chain on the same starts)")
+        out.append(line)
+        if self.failures:
+            out.append(f"{len(self.failures)} episode(s) failed to run (one line each on "
+                       "stderr); the others are in chain.parquet")
+        return out

@@ -1,0 +1,147 @@
+"""The task chained: the fitted policies of consecutive skills run one after another in one
+simulation, from one demonstration's saved start state of the first skill.
+
+One `Episode` is restored at the first skill's start (the approach's, for the whole task); then,
+per skill in order, its policy runs closed loop exactly as a single rollout's does
+(`closedloop/rollout.py`: goal test on the true state, sensors -> the recorder's messages -> the
+programs -> the fit's basis -> the policy -> the Actuator -> one physics step), until the skill's
+goal test holds, and the next skill takes over at that step, or until the skill's horizon
+(ceil(horizon_factor x the demonstrated length of that skill in this log)), which fails the
+episode: the skills after it do not run.
+
+The featurizer carries on across a switch as a robot's would: one StepFeaturizer over the
+programs of every skill's space (their sensor programs and motor programs) is fed every step of
+the episode, so at a switch the next skill's motor levels in force are the commands the chain
+itself sent, the sonar hole's track and the last camera frame are the chain's own; only what
+happened before the first skill's start comes from the demonstration's log (`prime`, as a
+rollout's does; nothing at the approach's start, step 0). The gripper set-point a skill's motor
+program does not command is the one the chain last sent.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.artifacts.selection import Fit
+from sas_pipe.closedloop.demotrack import DemoTrack
+from sas_pipe.closedloop.online import OnlineFeatures, prime
+from sas_pipe.closedloop.rollout import _command_msg, _held_gripper, leaves_support
+from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
+from sas_pipe.constants import SEGMENTS
+from sas_pipe.programs.registry import all_programs
+from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.actuate import Actuator
+from sas_pipe.robot.goals import GoalTest
+from sas_pipe.robot.topics import DEFAULT_TOPICS
+
+# why a skill's part of an episode ended
+END_GOAL = "goal"          # its goal test held: the next skill took over
+END_HORIZON = "horizon"    # its horizon ran out: the episode failed
+END_NOT_RUN = "not_run"    # an earlier skill failed
+END_REASONS = (END_GOAL, END_HORIZON, END_NOT_RUN)
+
+
+@dataclass
+class SkillOutcome:
+    """One skill's part of a chained episode. start_step: the episode's control step it took
+    over at; end_step: the step it ended at (its goal held there, so the next skill starts
+    there; or its horizon ran out: end_step - start_step = max_steps); None where not run."""
+
+    segment: str
+    abstraction: str
+    start_step: int | None
+    end_step: int | None
+    max_steps: int
+    reached: bool
+    end_reason: str
+    residual: float             # GoalTest.residual where it ended (NaN: not run)
+    off_support_frac: float     # share of its steps off the fit's support (NaN: none run)
+
+
+def consecutive(segments: Sequence[str]) -> bool:
+    """Whether `segments` can be chained: recorded segments in the task's order, none skipped
+    (each starts where the one before it ended)."""
+    if not segments or any(s not in SEGMENTS for s in segments):
+        return False
+    idx = [SEGMENTS.index(s) for s in segments]
+    return idx == list(range(idx[0], idx[0] + len(idx)))
+
+
+def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
+                     ) -> StepFeaturizer:
+    """One StepFeaturizer over the sensor programs producing any column a fit reads and the
+    motor program of every fit: what the robot runs all through the chain."""
+    columns = {c for f in fits for c in f.state_columns}
+    motors = {f.motor for f in fits}
+    progs = [p for p in all_programs()
+             if (p.kind == "sensor" and any(c in columns for c in p.columns()))
+             or (p.kind == "motor" and p.name in motors)]
+    fz = StepFeaturizer(progs, topics or dict(DEFAULT_TOPICS))
+    missing = sorted(c for c in columns if c not in fz.columns())
+    if missing:
+        raise KeyError(f"no registered program produces {', '.join(missing)}")
+    return fz
+
+
+def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]], *,
+              horizon_factor: float = 1.5, topics: dict[str, str] | None = None
+              ) -> list[SkillOutcome]:
+    """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
+    first one's saved start state of `log` (see the module docstring); one SkillOutcome per
+    skill, in order."""
+    segments = [s for s, _ in skills]
+    if not consecutive(segments):
+        raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
+                         f"consecutive segments of {', '.join(SEGMENTS)}")
+    first = log.spans[segments[0]]
+    fz = chain_featurizer([f for _, f in skills], topics)
+    horizons = [math.ceil(horizon_factor * log.spans[s].n_steps) for s in segments]
+    out: list[SkillOutcome] = []
+    ep = restore_segment_start(log, segments[0])
+    try:
+        online = OnlineFeatures(ep, fz, log.demo_id)
+        prime(fz, log.path, round(first.first_step / ep.cfg.control_rate_hz * 1e9))
+        gripper = _held_gripper(track, first.first_step)
+        step = first.first_step
+        failed = False
+        for (segment, fit), max_steps in zip(skills, horizons):
+            if failed:
+                out.append(SkillOutcome(segment, fit.abstraction, None, None, max_steps, False,
+                                        END_NOT_RUN, float("nan"), float("nan")))
+                continue
+            seg_index = SEGMENTS.index(segment)
+            ep.demo.segment = seg_index   # the segment clock the messages carry
+            goal = GoalTest(segment)
+            actuator = Actuator(fit.motor, fit.motor_columns, gripper)
+            policy_basis = fit.pi_basis
+            cols = list(policy_basis.columns)
+            start, reached, off = step, False, []
+            for _ in range(max_steps):
+                if goal.reached(ep):
+                    reached = True
+                    break
+                data, phi = online.step(step)
+                x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
+                m = np.array([phi[c] for c in actuator.level_columns])
+                a = (policy_basis.dense(x) @ fit.w_policy)[0]
+                level = actuator.next_levels(m, a)
+                cmd = actuator.command(level, ep.robot.gripper_opening())
+                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                online.command(data, _command_msg(seg_index, cmd))
+                gripper = cmd.gripper_setpoint_m
+                off.append(leaves_support(fit, phi))
+                ep.physics(ep.cfg.substeps)
+                step += 1
+            out.append(SkillOutcome(segment, fit.abstraction, start, step, max_steps, reached,
+                                    END_GOAL if reached else END_HORIZON,
+                                    float(goal.residual(ep)),
+                                    float(np.mean(off)) if off else float("nan")))
+            failed = not reached
+    finally:
+        ep.close()
+    return out

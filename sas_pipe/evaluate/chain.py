@@ -1,0 +1,193 @@
+"""`evaluate --chain`: the whole task (or consecutive skills of it) run from the chosen spaces'
+fitted policies, one episode per held-out demonstration (`closedloop/chain.py`), written to
+RUN/evaluate/chain.parquet; each episode's rows are stored with a key over what they depend
+on, so a rerun reuses them."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from sas_pipe import __version__
+from sas_pipe.artifacts.chain import CHAIN_SCHEMA, ChainResult, chain_path, skill_rates, write_chain
+from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE
+from sas_pipe.artifacts.segments import check_selection_segments, load_segments, skill_of_recorded
+from sas_pipe.artifacts.selection import (
+    Fit,
+    checked_run,
+    compared,
+    fitted_tables,
+    load_fits,
+    load_selection,
+    load_summary,
+)
+from sas_pipe.batch import Batch
+from sas_pipe.closedloop.chain import consecutive, run_chain
+from sas_pipe.closedloop.heldout import start_logs
+from sas_pipe.constants import SEGMENTS
+from sas_pipe.digests import cached_file_digest, code_digest_of
+from sas_pipe.engine import EngineConfig, run_tasks
+from sas_pipe.errors import ConfigError, RunDirError
+from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.stage import fit_topics
+from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log
+from sas_pipe.fsutil import (
+    ensure_writable_dir,
+    remove_stale_temps,
+    update_manifest,
+    write_json_atomic,
+)
+from sas_pipe.logs.sources import LogSource
+from sas_pipe.runlock import locks_run
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """Digest of the code an episode runs: this module's import closure (the chain, the
+    rollout's parts, the robot, the programs) and the simulator's model files."""
+    return code_digest_of([Path(__file__)])
+
+
+@dataclass(frozen=True)
+class ChainTask:
+    """One episode: the skills' (segment, fit) in order, from one demonstration's start."""
+
+    log: str
+    heldout: bool
+    skills: tuple[tuple[str, Fit], ...]
+    horizon_factor: float
+    out_dir: str
+    topics: dict[str, str] | None = None
+
+
+def task_key(task: ChainTask) -> str:
+    """The code, the log's content, every skill's segment and fit (basis, policy basis,
+    weights), the horizon and the topics: a stored episode with another key is stale."""
+    log = Path(task.log)
+    h = hashlib.sha256()
+    for part in (__version__, code_digest(), str(log.resolve()), cached_file_digest(log),
+                 task.horizon_factor,
+                 None if task.topics is None else sorted(task.topics.items())):
+        h.update(repr(part).encode())
+    for segment, fit in task.skills:
+        h.update(repr((segment, fit.abstraction, fit.motor, fit.motor_columns,
+                       fit.basis.to_json(),
+                       None if fit.policy_basis is None else fit.policy_basis.to_json()))
+                 .encode())
+        h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
+    return h.hexdigest()
+
+
+def part_path(task: ChainTask) -> Path:
+    """RUN/evaluate/parts/<demo>/chain__<first>-<last>.json."""
+    first, last = task.skills[0][0], task.skills[-1][0]
+    return Path(task.out_dir) / PARTS_DIR / Path(task.log).stem / f"chain__{first}-{last}.json"
+
+
+def run_episode(task: ChainTask) -> list[dict]:
+    """One chained episode's rows (a top-level function: the engine's work item), stored
+    atomically with its key; a stored result with the same key is returned instead."""
+    part, key = part_path(task), task_key(task)
+    if part.is_file():
+        try:
+            stored = json.loads(part.read_text())
+        except (OSError, ValueError):
+            stored = {}
+        if stored.get("key") == key:
+            return [{**r, "heldout": task.heldout} for r in stored["rows"]]
+    t0 = time.perf_counter()
+    log, track = load_start_log(task.log)
+    outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
+                         topics=task.topics)
+    done = all(o.reached for o in outcomes)
+    wall = time.perf_counter() - t0
+    rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
+             "skill_index": SEGMENTS.index(o.segment), "skill": o.segment,
+             "space": o.abstraction, "start_step": o.start_step, "end_step": o.end_step,
+             "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
+             "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
+             "task_success": done, "wall_s": wall} for o in outcomes]
+    write_json_atomic(part, {"key": key, "rows": rows})
+    return rows
+
+
+def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None
+                 ) -> tuple[tuple[str, Fit], ...]:
+    """(segment, the chosen space's fit) of every chained segment, in the task's order; a
+    one-line error when the segments are not consecutive or one has no chosen space."""
+    segments = list(segments or SEGMENTS)
+    if not consecutive(segments):
+        raise ConfigError("segments", ",".join(segments), "consecutive segments in the task's "
+                          f"order ({', '.join(SEGMENTS)}), none skipped")
+    selection = load_selection(run_dir)
+    check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
+    fits = load_fits(run_dir)
+    skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
+                if cfg.segments == "auto" else {s: s for s in SEGMENTS})
+    out = []
+    for seg in segments:
+        skill = skill_of.get(seg)
+        picked = compared(selection, skill, ("chosen",)) if skill else []
+        if not picked:
+            raise RunDirError(run_dir, f"the selection has no chosen space for segment "
+                              f"{seg!r}, so the chain cannot run it",
+                              "check RUN/selection/selection.parquet, or chain other segments")
+        out.append((seg, fits[(skill, picked[0][1])]))
+    return tuple(out)
+
+
+@locks_run("evaluate")
+def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
+                   engine: EngineConfig | None = None, *, demos: Sequence[str] | None = None,
+                   segments: Sequence[str] | None = None,
+                   logs: Sequence[str | os.PathLike[str]] = ()) -> ChainResult:
+    """Run the chosen spaces' policies of `segments` (default all six) one after another from
+    the first one's start state in every held-out demonstration (cfg's --heldout,
+    --heldout-seed, --horizon; --spaces and --replay do not apply); write
+    RUN/evaluate/chain.parquet (atomically)."""
+    cfg = cfg or EvaluateConfig()
+    engine = engine or EngineConfig(progress=False)
+    run_dir = checked_run(run_dir, segments)
+    skills = chain_skills(run_dir, cfg, segments)
+    topics = fit_topics(run_dir)
+    fit_ids = {p.stem for p in fitted_tables(run_dir)}
+    starts = start_logs(run_dir, cfg.heldout_demos, cfg.heldout_seed, engine, demos, fit_ids,
+                        logs)
+    out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
+    remove_stale_temps(out_dir)
+    tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics)
+             for log, heldout in starts]
+    rows, batch = [], Batch("evaluate --chain")
+    for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):
+        got = batch.result(f"{LogSource(Path(task.log)).demo_id}/chain", out)
+        if got is not None:
+            rows.extend(got)
+    if not rows:
+        raise batch.error()   # nothing ran: nothing is written
+    table = pl.DataFrame(rows, schema=CHAIN_SCHEMA)
+    path = chain_path(run_dir)
+    write_chain(table, path)
+    names = [s for s, _ in skills]
+    evaluation = out_dir / EVALUATION_FILE
+    rates = (skill_rates(pl.read_parquet(evaluation),
+                         table["demo_id"].unique(maintain_order=True).to_list(), names,
+                         {s: f.abstraction for s, f in skills})
+             if evaluation.is_file() else None)
+    result = ChainResult(table, path, rates, batch.failures)
+    episodes = table.group_by("demo_id").agg(pl.col("task_success").first())
+    update_manifest(run_dir, "evaluate_chain", {
+        "version": __version__, "config": cfg.to_dict(),
+        "demos": [LogSource(p).demo_id for p, _ in starts], "segments": names,
+        "spaces": {s: f.abstraction for s, f in skills},
+        "task_success": [int(episodes["task_success"].sum()), episodes.height],
+        "bound": result.bound, "failed": batch.failures})
+    return batch.finish(result)

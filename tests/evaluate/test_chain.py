@@ -1,0 +1,130 @@
+"""`sas-pipe evaluate --chain` on the tiny run: the skills' policies run one after another from
+one held-out start, the switch at the goal test, the horizon rule, reuse, and bad input."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import shutil
+
+import polars as pl
+import pytest
+from click.testing import CliRunner
+
+from sas_pipe.artifacts.chain import CHAIN_FILE, CHAIN_SCHEMA, load_chain
+from sas_pipe.artifacts.evaluation import EVALUATE_DIR
+from sas_pipe.cli import main
+from sas_pipe.constants import SEGMENTS
+
+from .conftest import HELDOUT, policy_fit
+
+
+def _copy(run, to):
+    """`run` copied to `to` without evaluate's outputs (its held-out logs kept)."""
+    shutil.copytree(run, to)
+    for p in (to / EVALUATE_DIR).iterdir():
+        if p.name != "logs":
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+    return to
+
+
+@pytest.fixture(scope="module")
+def chain_run(run_dir, tmp_path_factory):
+    return _copy(run_dir, tmp_path_factory.mktemp("chain") / "run")
+
+
+def _chosen(run) -> list[str]:
+    sel = pl.read_parquet(run / "selection" / "selection.parquet").filter(pl.col("selected"))
+    return [s for s in SEGMENTS if s in set(sel["segment"].to_list())]
+
+
+def _last_pair(run) -> list[str]:
+    """The last two consecutive segments that both have a chosen space."""
+    chosen = _chosen(run)
+    pairs = [[a, b] for a, b in itertools.pairwise(SEGMENTS) if a in chosen and b in chosen]
+    if not pairs:
+        pytest.skip("the tiny selection chose no two consecutive segments")
+    return pairs[-1]
+
+
+def _invoke(run, *args):
+    return CliRunner().invoke(main, ["evaluate", str(run), "--chain", "--heldout", "1", *args])
+
+
+def test_a_chain_of_two_skills_switches_at_the_goal_test(chain_run):
+    from sas_pipe.evaluate.tasks import load_start_log
+
+    pair = _last_pair(chain_run)
+    r = _invoke(chain_run, "--segments", ",".join(pair))
+    assert r.exit_code == 0, r.output
+    table = load_chain(chain_run)
+    assert dict(table.schema) == CHAIN_SCHEMA
+    assert table["skill"].to_list() == pair and table["demo_id"].to_list() == [HELDOUT] * 2
+    assert table["skill_index"].to_list() == [SEGMENTS.index(s) for s in pair]
+    log, _ = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
+    first, second = table.iter_rows(named=True)
+    # the first skill starts at its saved start state; each horizon is the --horizon rule
+    assert first["start_step"] == log.spans[pair[0]].first_step
+    for row in (first, second):
+        assert row["max_steps"] == math.ceil(1.5 * log.spans[row["skill"]].n_steps)
+    assert 0 <= first["end_step"] - first["start_step"] <= first["max_steps"]
+    if first["reached"]:
+        # the next skill takes over at the step the goal held, in the same simulation
+        assert first["end_reason"] == "goal" and first["goal_residual"] == 0.0
+        assert second["start_step"] == first["end_step"]
+        assert second["end_reason"] in ("goal", "horizon")
+    else:
+        assert first["end_step"] - first["start_step"] == first["max_steps"]
+        assert second["end_reason"] == "not_run" and second["start_step"] is None
+    assert table["task_success"].to_list() == [first["reached"] and second["reached"]] * 2
+    lines = r.output.splitlines()
+    assert lines[0].startswith("evaluate --chain: 1 episode(s)")
+    assert lines[1].startswith(f"  {HELDOUT}: ")
+    assert any(line.startswith("task success: ") for line in lines)
+    # the rerun reuses the stored episode (same key): the same rows, its wall time included
+    part = next((chain_run / EVALUATE_DIR / "parts" / HELDOUT).glob("chain__*.json"))
+    before = part.stat().st_mtime_ns
+    again = _invoke(chain_run, "--segments", ",".join(pair))
+    assert again.exit_code == 0, again.output
+    assert load_chain(chain_run).equals(table) and part.stat().st_mtime_ns == before
+
+
+def test_a_one_skill_chain_is_evaluates_rollout_and_deterministic(chain_run):
+    """Chained alone, a skill runs exactly as evaluate's rollout of it from the same start (the
+    same restore, priming, featurizer and policy): the same outcome in the same steps; and a
+    second run of the episode gives the same rows."""
+    from sas_pipe.closedloop.chain import run_chain
+    from sas_pipe.closedloop.rollout import rollout
+    from sas_pipe.evaluate.tasks import load_start_log
+
+    segment, fit = policy_fit(chain_run)
+    log, track = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
+    ref = rollout(log, track, segment, fit, horizon_factor=0.8)
+    a = run_chain(log, track, [(segment, fit)], horizon_factor=0.8)
+    b = run_chain(log, track, [(segment, fit)], horizon_factor=0.8)
+    assert a == b
+    (o,) = a
+    assert o.reached == ref.success and o.max_steps == ref.max_steps
+    # a rollout counts the step the goal held at; the chain names the step it held at
+    assert o.end_step - o.start_step == (ref.steps - 1 if ref.success else ref.steps)
+    assert o.residual == pytest.approx(ref.residual, abs=1e-12)
+
+
+def test_bad_chain_input_is_one_line_and_writes_nothing(run_dir, tmp_path):
+    run = _copy(run_dir, tmp_path / "run")
+    chosen = _chosen(run)
+    r = _invoke(run, "--segments", "approach,turn")
+    assert r.exit_code != 0
+    (line,) = r.output.strip().splitlines()
+    assert line.startswith("error:") and "consecutive segments" in line, line
+    missing = [s for s in SEGMENTS if s not in chosen]
+    if missing:   # a segment the selection chose no space for cannot be chained
+        r = _invoke(run, "--segments", missing[0])
+        (line,) = r.output.strip().splitlines()
+        assert r.exit_code != 0 and f"no chosen space for segment {missing[0]!r}" in line
+    r = _invoke(run, "--segments", "dance")
+    (line,) = r.output.strip().splitlines()
+    assert r.exit_code != 0 and "unknown segment 'dance'" in line
+    assert not (run / EVALUATE_DIR / CHAIN_FILE).exists()
+    assert "evaluate_chain" not in json.loads((run / "manifest.json").read_text())["stages"]
