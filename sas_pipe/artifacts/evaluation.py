@@ -61,6 +61,7 @@ SCHEMA = {
     "path_dist_base_m": pl.Float64,
     "path_dist_wrist_m": pl.Float64, "end_dist_base_m": pl.Float64,
     "end_dist_wrist_m": pl.Float64, "wall_s": pl.Float64, "rollout_log": pl.String,
+    "handoff": pl.Boolean, "handoff_control": pl.Boolean,
 }
 
 
@@ -188,9 +189,35 @@ class EvaluateResult:
                 out.append(f"  {seg:<11} " + "  ".join(
                     f"{r['criterion']} {r['spearman']:+.2f}" if math.isfinite(r["spearman"])
                     else f"{r['criterion']} n/a" for r in c.iter_rows(named=True)))
+        out += self.handoff_lines()
         if self.failures:
             out.append(f"{len(self.failures)} rollout(s) failed to run (one line each on "
                        "stderr); the others are in evaluation.parquet")
+        return out
+
+    def handoff_lines(self) -> list[str]:
+        """With --handoff: per segment, each space's handoffs (the next segment's controller
+        reached its goal from the rollout's end; the last segment: its goal test) and the
+        no-policy control (that controller from the segment's own start)."""
+        t = self.table
+        if "handoff" not in t.columns or t["handoff"].is_null().all():
+            return []
+        held = t.filter(pl.col("heldout")) if t["heldout"].any() else t
+        out = [("handoff (next segment's controller from the rollout's end) | no-policy "
+                "control (from the segment's start):")]
+        for seg in dict.fromkeys(held["segment"].to_list()):
+            rows = held.filter((pl.col("segment") == seg) & pl.col("handoff").is_not_null())
+            cells = [f"{r['abstraction']} {r['handoffs']}/{r['n']}" for r in rows.group_by(
+                "role", "abstraction").agg(pl.col("handoff").sum().alias("handoffs"),
+                                           pl.len().alias("n"))
+                .with_columns(pl.col("role").replace_strict(
+                    {r: i for i, r in enumerate(ROLE_ORDER)}, return_dtype=pl.Int32)
+                    .alias("_r")).sort("_r", "abstraction").iter_rows(named=True)]
+            ctl = held.filter(pl.col("segment") == seg).unique("demo_id")["handoff_control"]
+            ctl = ctl.drop_nulls()
+            cells.append(f"control {int(ctl.sum())}/{ctl.len()}" if ctl.len() else
+                         "control - (last segment: the handoff is its goal test)")
+            out.append(f"  {seg:<11} " + ", ".join(cells))
         return out
 
 

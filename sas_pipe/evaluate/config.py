@@ -38,6 +38,11 @@ class EvaluateConfig(StageSettings):
         True, "Also replay each demonstration's own logged commands open loop from every "
         "segment start (role replay), judged by the same goal test: the baseline showing the "
         "goal is reachable from that start.")
+    handoff: bool = setting(
+        False, "Also run the handoff test: from each policy rollout's end state, the "
+        "demonstrator's controller of the next segment (state feedback, within its budget); "
+        "column handoff (the last segment: its goal test), and the no-policy control, the "
+        "same controller from the segment's own start (column handoff_control).")
     spaces: tuple[str, ...] = setting(
         ROLES, "Which spaces of each segment run: all (every eligible space), chosen "
         "(select's selected space), runner_up (the best-ranked other eligible space), worst (the "

@@ -43,11 +43,13 @@ from sas_pipe.artifacts.selection import (
     load_summary,
 )
 from sas_pipe.batch import Batch
+from sas_pipe.closedloop.handoff import next_segment
 from sas_pipe.closedloop.heldout import start_logs
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import RunDirError, UnknownNameError
 from sas_pipe.evaluate.config import SPACE_KEYWORDS, EvaluateConfig
+from sas_pipe.evaluate.handoff import CONTROL_NAME, ControlTask, run_control
 from sas_pipe.evaluate.tasks import ROLLOUTS_DIR, Task, run_one, task_name
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.logs.sources import LogSource
@@ -127,7 +129,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                             / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(skill, name)],
-                                  cfg.horizon_factor, save, str(out_dir), topics))
+                                  cfg.horizon_factor, save, str(out_dir), topics, cfg.handoff))
     # one log's tasks back to back, so each worker's log cache (load_start_log) hits
     tasks.sort(key=lambda t: t.log)
     if not tasks:
@@ -139,6 +141,15 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                            f"{task_name(task)}", out)
         if row is not None:
             rows.append(row)
+    if cfg.handoff:   # the no-policy control, once per (start, segment), on every row of it
+        controls = [ControlTask(str(log), seg, str(out_dir)) for log, _ in logs
+                    for seg in segments or SEGMENTS if next_segment(seg) is not None]
+        control = {}
+        for c, out in zip(controls, run_tasks(run_control, controls, engine, "handoff control")):
+            demo = LogSource(Path(c.log)).demo_id
+            control[demo, c.segment] = batch.result(f"{demo}/{c.segment}/{CONTROL_NAME}", out)
+        for r in rows:
+            r["handoff_control"] = control.get((r["demo_id"], r["segment"]))
     failures = batch.failures
     if not rows:
         raise batch.error()   # nothing ran: nothing is written

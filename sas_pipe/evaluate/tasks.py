@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from sas_pipe import __version__
 from sas_pipe.artifacts.evaluation import PATH_KEY, REPLAY_NAME, REPLAY_ROLE
 from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack, read_track
+from sas_pipe.closedloop.handoff import EndState, handoff_from, next_segment
 from sas_pipe.closedloop.rollout import (
     RolloutResult,
     action_distance,
@@ -61,6 +63,7 @@ class Task:
     save_log: str | None
     out_dir: str = ""
     topics: dict[str, str] | None = None   # featurize's topic config of the fit's tables
+    handoff: bool = False                  # also the handoff test from the rollout's end
 
 
 @functools.lru_cache(maxsize=4)
@@ -93,6 +96,8 @@ def task_key(task: Task) -> str:
         h.update(repr(("policy_basis", fit.policy_basis.to_json())).encode())
     if fit is not None:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
+    if task.handoff:
+        h.update(b"handoff")
     return h.hexdigest()
 
 
@@ -134,21 +139,28 @@ def _run_one(task: Task) -> dict:
     fit = task.fit
     if fit is None:
         return _replay_row(task, log, track, t0)
+    has_next = next_segment(task.segment) is not None
+    end = (EndState(task.segment, span.first_step,
+                    math.ceil(task.horizon_factor * span.n_steps))
+           if task.handoff and has_next else None)
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log),
-                  topics=task.topics)
+                  topics=task.topics, observer=end)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
     lo, hi = column_ranges(fit.motor, fit.motor_columns)
+    handoff = None
+    if task.handoff:   # the last segment's handoff is its goal test
+        handoff = handoff_from(log, task.segment, *end.state) if end else res.success
     return _measured_row(task, log, track, res, t0, role=task.role,
                          abstraction=fit.abstraction, motor=fit.motor, rank=task.rank,
                          action_dist=action_distance(res.actions, demo_u, lo, hi),
-                         off_support_frac=res.off_support_frac)
+                         off_support_frac=res.off_support_frac, handoff=handoff)
 
 
 def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult, t0: float,
                   **what: object) -> dict:
     """One row of evaluation.parquet: the rollout's start, `what` ran (role, abstraction,
-    motor, rank, action_dist, off_support_frac) and what it did, measured against the
+    motor, rank, action_dist, off_support_frac, handoff) and what it did, measured against the
     demonstration."""
     span = log.spans[task.segment]
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
@@ -174,4 +186,4 @@ def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
     res = replay_rollout(log, track, task.segment)
     return _measured_row(task, log, track, res, t0, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
                          motor="all", rank=None, action_dist=float("nan"),
-                         off_support_frac=float("nan"))
+                         off_support_frac=float("nan"), handoff=None)
