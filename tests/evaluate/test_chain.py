@@ -128,3 +128,38 @@ def test_bad_chain_input_is_one_line_and_writes_nothing(run_dir, tmp_path):
     assert r.exit_code != 0 and "unknown segment 'dance'" in line
     assert not (run / EVALUATE_DIR / CHAIN_FILE).exists()
     assert "evaluate_chain" not in json.loads((run / "manifest.json").read_text())["stages"]
+
+
+def test_the_bound_is_the_product_of_the_same_starts_per_skill_rates(tmp_path):
+    """Known answers on a small exact table: the rates come from the chained spaces' own
+    rollouts from the chain's starts only (not the replay, not another space, not another
+    start), and the bound is their product."""
+    from sas_pipe.artifacts.chain import ChainResult, skill_rates
+
+    ev = pl.DataFrame({
+        "demo_id": ["a", "b", "a", "b", "a", "b", "c", "a"],
+        "segment": ["push", "push", "traverse", "traverse", "push", "push", "push", "push"],
+        "abstraction": ["P", "P", "T", "T", "demonstration", "demonstration", "P", "Q"],
+        "role": ["chosen", "chosen", "chosen", "chosen", "replay", "replay", "chosen",
+                 "worst"],
+        "success": [True, False, True, True, True, True, False, False]})
+    spaces = {"push": "P", "traverse": "T"}
+    rates = skill_rates(ev, ["a", "b"], ["push", "traverse"], spaces)
+    assert rates == {"push": (1, 2), "traverse": (2, 2)}
+    assert skill_rates(ev, ["a", "b", "d"], ["push", "traverse"], spaces) is None
+    rows = [{"demo_id": d, "seed": 0, "heldout": True, "skill_index": i + 4, "skill": s,
+             "space": spaces[s], "start_step": 0, "end_step": 1, "max_steps": 5,
+             "reached": ok, "end_reason": "goal" if ok else reason, "goal_residual": 0.0,
+             "off_support_frac": 0.0, "task_success": done, "wall_s": 1.0}
+            for d, done, outcome in (("a", True, [(True, ""), (True, "")]),
+                                     ("b", False, [(False, "horizon"), (False, "not_run")]))
+            for i, (s, (ok, reason)) in enumerate(zip(["push", "traverse"], outcome))]
+    res = ChainResult(pl.DataFrame(rows, schema=CHAIN_SCHEMA), tmp_path / CHAIN_FILE, rates, {})
+    assert res.bound == 0.5
+    lines = res.lines()
+    assert lines[1:3] == ["  a: 2/2 skills, task done", "  b: 0/2 skills, failed in push"]
+    assert lines[3] == ("reached per skill (of the episodes that got to it): push P 1/2, "
+                        "traverse T 1/1")
+    assert lines[4].startswith("task success: 1/2 (50%); bound, the product of the per-skill "
+                               "rates") and lines[4].endswith("50% (push 1/2, traverse 2/2)")
+    assert ChainResult(res.table, res.path, None, {}).bound is None
