@@ -19,14 +19,32 @@ once). Two figures:
    the measured wall time of that evaluation's rollouts (sum of wall_s / workers).
 
 Target: under 30 minutes for 20 spaces x 6 segments x 10 starts with 2 workers.
+
+    python benchmarks/evaluate.py RUN_DIR --profile [--segment turn] [--starts 3]
+                                  [--profile-spaces Arm,HandleWristBlobDistance]
+
+`--profile`: where a rollout's control step goes, in a space without image programs and one
+with them (by default the segment's best-ranked eligible space of each kind), rolled out from
+the first `--starts` held-out starts in this process. Each part's CPU time (time.process_time)
+is taken by timers wrapped around the public functions that do it, exclusive of the parts
+nested in it: physics (stepSimulation), rendering (getCameraImage), image encoding (PNG
+encode, and the programs' decode), the simulator's sensor reads (joints, sonar rays, contact
+queries, the noise and the rest of `Episode.observe`), the messages (building, CDR and back),
+the online featurizer, the policy (its basis, weights and support check), actuation and the
+goal test; bookkeeping is the rest of the step. Printed: ms per step and the share of each,
+and what is neither physics nor rendering against the bound, at most 20 % of a step. Only the
+loop's steps are timed (the restore of the start state and the replay that primes the
+programs are not), and the timers' own cost (about 1 us a call) lands in the parts.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])
@@ -73,15 +91,201 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
     return out
 
 
+NEITHER_BOUND = 0.20   # share of a control step neither physics nor rendering (issue 31)
+PHYSICS, RENDERING = "physics", "rendering"
+
+
+class _Parts:
+    """CPU seconds of each part of a control step, each exclusive of the timed parts nested
+    in it; counted only while `active`."""
+
+    def __init__(self) -> None:
+        self.cpu: dict[str, float] = defaultdict(float)
+        self.active = False
+        self._stack: list[float] = []
+        self._undo: list[tuple] = []
+
+    def wrap(self, owner, attr: str, part: str) -> None:
+        """Time owner.attr (a function of a module or class, or a client's method) as `part`;
+        nothing if owner has no such attribute (older code)."""
+        fn = getattr(owner, attr, None)
+        if fn is None:
+            return
+        stack, cpu, clock = self._stack, self.cpu, time.process_time
+
+        @functools.wraps(fn)
+        def timed(*args, **kwargs):
+            if not self.active:
+                return fn(*args, **kwargs)
+            t0 = clock()
+            stack.append(0.0)
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = clock() - t0
+                cpu[part] += dt - stack.pop()
+                if stack:
+                    stack[-1] += dt
+
+        self._undo.append((owner, attr, owner.__dict__.get(attr) if isinstance(owner, type)
+                           else fn))
+        setattr(owner, attr, timed)
+
+    def unwrap(self) -> None:
+        for owner, attr, fn in reversed(self._undo):
+            if fn is None:
+                delattr(owner, attr)
+            else:
+                setattr(owner, attr, fn)
+        self._undo.clear()
+
+
+def _code_parts(parts: _Parts) -> None:
+    """Timers on the Python side of a step (the simulator's calls are wrapped per episode)."""
+    from sas_pipe.closedloop import online, rollout
+    from sas_pipe.model.basis import Basis
+    from sas_pipe.programs import blob_detect
+    from sas_pipe.programs.step import StepFeaturizer
+    from sas_pipe.robot import mcap_log, sensors
+    from sas_pipe.robot.actuate import Actuator
+    from sas_pipe.robot.episode import Episode
+    from sas_pipe.robot.goals import GoalTest
+    from sas_pipe.robot.robot import Robot
+
+    for owner, attr, part in [
+            (mcap_log, "encode_png", "image encoding"),
+            (blob_detect, "decode_bgr", "image encoding"),
+            (Robot, "joint_states", "sensor reads: joints"),
+            (sensors.SonarRing, "read", "sensor reads: sonar rays"),
+            (sensors.ContactSensors, "read", "sensor reads: contacts"),
+            (sensors.StereoCamera, "render", "sensor reads: camera noise"),
+            (Episode, "observe", "sensor reads: noise, rest"),
+            (online.OnlineFeatures, "messages", "messages"),
+            (mcap_log.McapSink, "control_step", "messages"),
+            (StepFeaturizer, "update", "featurizer"),
+            (StepFeaturizer, "features", "featurizer"),
+            (StepFeaturizer, "end_step", "featurizer"),
+            (Basis, "dense", "policy"),
+            (rollout, "leaves_support", "policy"),
+            (Actuator, "next_levels", "actuation"),
+            (Actuator, "command", "actuation"),
+            (Robot, "command_base", "actuation"),
+            (Robot, "command_arm", "actuation"),
+            (GoalTest, "reached", "goal test"),
+            (GoalTest, "residual", "goal test")]:
+        parts.wrap(owner, attr, part)
+
+
+def _profile_spaces(run_dir: Path, segment: str, names: list[str] | None) -> list[str]:
+    """The spaces to profile: `names`, or the segment's best-ranked eligible space without
+    image programs and the best-ranked with them."""
+    import polars as pl
+
+    from sas_pipe.artifacts.selection import load_fits, load_selection
+    from sas_pipe.closedloop.rollout import sensor_featurizer
+    from sas_pipe.constants import TOPIC_CAMERA_LEFT_IMAGE, TOPIC_CAMERA_RIGHT_IMAGE
+
+    if names:
+        return names
+    fits = load_fits(run_dir)
+    sel = load_selection(run_dir)
+    ranked = sel.filter((pl.col("segment") == segment) & pl.col("eligible")
+                        & pl.col("rank").is_not_null()).sort("rank")["abstraction"].to_list()
+    kinds: dict[bool, str] = {}
+    for name in ranked:
+        fit = fits[(segment, name)]
+        topics = sensor_featurizer(fit.state_columns, None, fit.motor).input_topics
+        images = bool({TOPIC_CAMERA_LEFT_IMAGE, TOPIC_CAMERA_RIGHT_IMAGE} & set(topics))
+        kinds.setdefault(images, name)
+    return [kinds[k] for k in (False, True) if k in kinds]
+
+
+def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -> bool:
+    """Print the profile of a control step (module docstring); True if every space is within
+    the bound."""
+    from sas_pipe.artifacts.evaluation import EVALUATE_DIR
+    from sas_pipe.artifacts.selection import load_fits
+    from sas_pipe.closedloop.demotrack import read_track
+    from sas_pipe.closedloop.rollout import rollout
+    from sas_pipe.closedloop.startstate import read_demo_log
+
+    logs = sorted((run_dir / EVALUATE_DIR / "logs").glob("*.mcap"))[:starts]
+    if not logs:
+        sys.exit(f"error: no held-out logs in {run_dir / EVALUATE_DIR / 'logs'}; run "
+                 "`sas-pipe evaluate RUN_DIR` once")
+    fits = load_fits(run_dir)
+    spaces = _profile_spaces(run_dir, segment, names)
+    starts_read = []
+    for path in logs:
+        log = read_demo_log(path)
+        starts_read.append((log, read_track(log.path, log.record_config().control_rate_hz,
+                                            max(s.last_step for s in log.spans.values()) + 1)))
+    parts = _Parts()
+    _code_parts(parts)
+    met = True
+    try:
+        for name in spaces:
+            fit = fits[(segment, name)]
+            parts.cpu.clear()
+            total, steps, outcomes = 0.0, 0, []
+            for log, track in starts_read:
+                clock: list[float] = []
+
+                def start(i, ep, clock=clock):
+                    if i == 0:   # the restored start: the loop's first step begins here
+                        for attr, part in (("stepSimulation", PHYSICS),
+                                           ("getCameraImage", RENDERING)):
+                            parts.wrap(ep.p, attr, part)
+                        parts.active = True
+                        clock.append(time.process_time())
+
+                res = rollout(log, track, segment, fit, observer=start)
+                parts.active = False
+                total += time.process_time() - clock[0]
+                steps += res.steps
+                outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
+            ms = {k: 1e3 * v / steps for k, v in parts.cpu.items()}
+            ms["bookkeeping (the rest)"] = 1e3 * total / steps - sum(ms.values())
+            step_ms = 1e3 * total / steps
+            neither = 1.0 - (ms.get(PHYSICS, 0.0) + ms.get(RENDERING, 0.0)) / step_ms
+            ok = neither <= NEITHER_BOUND
+            met &= ok
+            print(f"{segment} / {name}: {len(starts_read)} rollouts ({', '.join(outcomes)} "
+                  f"steps, +success), {steps} steps, {step_ms:.2f} ms CPU per step")
+            for k, v in sorted(ms.items(), key=lambda kv: -kv[1]):
+                print(f"  {k:<28} {v:7.3f} ms {100 * v / step_ms:5.1f} %")
+            print(f"  neither physics nor rendering: {100 * neither:.1f} % of a step, "
+                  f"{step_ms - ms.get(PHYSICS, 0.0) - ms.get(RENDERING, 0.0):.2f} ms (bound "
+                  f"{100 * NEITHER_BOUND:.0f} %: {'met' if ok else 'NOT met'})")
+    finally:
+        parts.unwrap()
+    return met
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--sample", type=int, default=2, help="rollouts measured per segment")
     ap.add_argument("--spaces", type=int, default=20)
     ap.add_argument("--segments", type=int, default=6)
-    ap.add_argument("--starts", type=int, default=10)
+    ap.add_argument("--starts", type=int, default=None,
+                    help="starts of the projection (default 10), or held-out starts rolled "
+                         "out by --profile (default 3)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--profile", action="store_true",
+                    help="where a control step goes (module docstring), not the projection")
+    ap.add_argument("--segment", default="turn", help="--profile: the segment rolled out")
+    ap.add_argument("--profile-spaces", default="",
+                    help="--profile: comma-separated spaces (default: the best-ranked without "
+                         "image programs and the best-ranked with them)")
     args = ap.parse_args()
+    args.starts = args.starts if args.starts is not None or args.profile else 10
+    if args.profile:
+        names = [n for n in args.profile_spaces.split(",") if n]
+        met = profile(args.run_dir, args.segment, args.starts or 3,
+                      names or None)
+        print(f"load average {os.getloadavg()[0]:.1f}")
+        sys.exit(0 if met else 1)
 
     import polars as pl
 
