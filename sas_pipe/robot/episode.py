@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import math
 import os
 import sys
@@ -84,6 +85,24 @@ def _quiet_stdout() -> Iterator[None]:
             os.close(fd)
 
 
+@functools.cache
+def _client_class() -> type:
+    """A pybullet_utils BulletClient that binds each of its functions once (imported on the
+    first Episode, under `_quiet_stdout`). BulletClient's own `__getattr__` builds a new
+    partial on every call: some 50 calls a control step (12 physics steps, their latch checks,
+    the motor commands, the sensors) at about 3 us each, a tenth of a rollout's step."""
+    from pybullet_utils.bullet_client import BulletClient
+
+    class Client(BulletClient):
+        def __getattr__(self, name: str):
+            attribute = super().__getattr__(name)
+            if name != "disconnect":   # the same function on the same client, kept
+                self.__dict__[name] = attribute
+            return attribute
+
+    return Client
+
+
 def start_pose(rng: np.random.Generator, cfg: SpangleConfig) -> tuple[float, float, float]:
     return (float(rng.uniform(-1, 1) * cfg.start_jitter_m),
             float(rng.uniform(-1, 1) * cfg.start_jitter_m),
@@ -104,9 +123,8 @@ class Episode:
         self.start = start or start_pose(world_rng, cfg)
         with _quiet_stdout():   # imported here: its import prints a banner to fd 1
             import pybullet
-            from pybullet_utils.bullet_client import BulletClient
 
-            self.p = BulletClient(connection_mode=pybullet.DIRECT)
+            self.p = _client_class()(connection_mode=pybullet.DIRECT)
         self.p.setPhysicsEngineParameter(fixedTimeStep=1.0 / cfg.physics_rate_hz,
                                          numSolverIterations=SOLVER_ITERATIONS,
                                          deterministicOverlappingPairs=1)
@@ -132,21 +150,28 @@ class Episode:
             self.p.stepSimulation()
             self.world.update_latch()
 
-    def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, ContactReading,
-                           dict | None]:
+    def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES, *, sonar: bool = True,
+                contacts: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
+                           ContactReading | None, dict | None]:
         """The sensors at `step`: joints (with encoder noise), sonar, contacts, and on camera
         steps the images of `cameras` (rendering is most of a step's cost, so evaluate asks
-        only for the cameras its programs read; the recorder renders both)."""
+        only for the cameras its programs read; the recorder renders both). sonar=False or
+        contacts=False: that reading is not taken (None), for a reader that uses none of it;
+        the noise of the others is the same either way."""
         q, dq, eff = self.robot.joint_states()
         q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
-        sonar = self.sonar.read()
-        contacts = self.contacts.read()
+        if sonar:
+            scan = self.sonar.read()
+        else:
+            scan = None
+            self.sonar.skip()
+        touch = self.contacts.read() if contacts else None
         images = None
         if self.camera is not None and cameras and step % self.cfg.camera_every == 0:
             self.world.show_floor_from(self.camera.floor_start_x())
             images = {side: self.camera.render(side) for side in cameras}
-        return q, dq, eff, sonar, contacts, images
+        return q, dq, eff, scan, touch, images
 
     def run(self, sink: Sink | None = None) -> bool:
         """Run to the end (success, failure or max_duration_s); returns success."""

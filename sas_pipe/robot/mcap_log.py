@@ -51,14 +51,30 @@ def encode_png(rgb: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
+def encode_image(rgb: np.ndarray, fmt: str = "png") -> bytes:
+    """(H, W, 3) RGB uint8 -> a CompressedImage's bytes: "png" (what every log holds) or
+    "bmp" (uncompressed, lossless like png: the same pixels decode from it, at a small part of
+    the cost; evaluate's online messages, which are never written)."""
+    if fmt == "png":
+        return encode_png(rgb)
+    if fmt != "bmp":
+        raise ValueError(f"image format {fmt!r}: png or bmp")
+    ok, buf = cv2.imencode(".bmp", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError("OpenCV could not encode a camera frame as BMP")
+    return buf.tobytes()
+
+
 class McapSink:
     """Receives an Episode's control steps and writes them through `writer`.
 
     writer: a `LogWriter` (on an open stream), or an object with the mcap Writer's methods,
     which is wrapped in one (evaluate's in-memory capture of a step's messages). Its clock
-    starts at `start_time_ns(seed)`."""
+    starts at `start_time_ns(seed)`. image_format: the camera frames' encoding
+    (`encode_image`; a log's is png)."""
 
-    def __init__(self, writer, demo_id: str, seed: int, cfg):
+    def __init__(self, writer, demo_id: str, seed: int, cfg, image_format: str = "png"):
+        self.image_format = image_format
         self.log = writer if isinstance(writer, LogWriter) else LogWriter(writer)
         self.log.start(start_time_ns(seed))
         self.writer, self.demo_id, self.seed, self.cfg = self.log, demo_id, seed, cfg
@@ -145,8 +161,9 @@ class McapSink:
                     "right": (C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO,
                               C.FRAME_CAMERA_RIGHT)}.items():
                 if wanted(img_topic):
-                    self._write(img_topic, {"header": header(t, frame), "format": "png",
-                                            "data": encode_png(d.images[side])}, t)
+                    self._write(img_topic, {
+                        "header": header(t, frame), "format": self.image_format,
+                        "data": encode_image(d.images[side], self.image_format)}, t)
                 if wanted(info_topic):
                     self._write(info_topic, camera_info(ep, side, header(t, frame)), t)
 

@@ -57,6 +57,11 @@ class SonarRing:
         noisy = np.where(np.isfinite(true), np.clip(noisy, SONAR_RANGE_MIN_M, None), np.inf)
         return np.where(noisy > SONAR_MAX_RANGE_M, np.inf, noisy)
 
+    def skip(self) -> None:
+        """Draw what a `read` draws from the noise generator, casting no rays: a reader that
+        needs no scan keeps the noise of every later reading (joints, images) the same."""
+        self.rng.normal(0.0, 1.0, SONAR_COUNT)
+
 
 @dataclass
 class ContactReading:
