@@ -25,16 +25,18 @@ Target: under 30 minutes for 20 spaces x 6 segments x 10 starts with 2 workers.
 
 `--profile`: where a rollout's control step goes, in a space without image programs and one
 with them (by default the segment's best-ranked eligible space of each kind), rolled out from
-the first `--starts` held-out starts in this process. Each part's CPU time (time.process_time)
-is taken by timers wrapped around the public functions that do it, exclusive of the parts
-nested in it: physics (stepSimulation), rendering (getCameraImage), image encoding (PNG
-encode, and the programs' decode), the simulator's sensor reads (joints, sonar rays, contact
-queries, the noise and the rest of `Episode.observe`), the messages (building, CDR and back),
-the online featurizer, the policy (its basis, weights and support check), actuation and the
-goal test; bookkeeping is the rest of the step. Printed: ms per step and the share of each,
-and what is neither physics nor rendering against the bound, at most 20 % of a step. Only the
-loop's steps are timed (the restore of the start state and the replay that primes the
-programs are not), and the timers' own cost (about 1 us a call) lands in the parts.
+the first `--starts` held-out starts in this process. Each part's time is taken by timers
+(time.perf_counter) wrapped around the public functions that do it, exclusive of the parts
+nested in it: physics (stepSimulation), rendering (getCameraImage), image encoding (the
+frames' encoding, and the programs' decoding), the simulator's sensor reads (joints, sonar
+rays, contact queries, the camera's noise, the rest of `Episode.observe`), the messages
+(building them, and CDR and back where that runs), the online featurizer, the policy (its
+basis, weights and support check), actuation and the goal test; bookkeeping is the rest of
+the step. Printed: ms per step and the share of each, and what is neither physics nor
+rendering against the bound, at most 20 % of a step; beside the step's time, its CPU time,
+to show what the machine's load added. Only the loop's steps are timed (the restore of the
+start state and the replay that primes the programs are not); the timers' own cost (under a
+microsecond a call) lands in the parts.
 """
 
 from __future__ import annotations
@@ -96,8 +98,9 @@ PHYSICS, RENDERING = "physics", "rendering"
 
 
 class _Parts:
-    """CPU seconds of each part of a control step, each exclusive of the timed parts nested
-    in it; counted only while `active`."""
+    """Seconds of each part of a control step (time.perf_counter: a tenth of a microsecond a
+    reading, where process_time's is over one), each exclusive of the timed parts nested in
+    it; counted only while `active`."""
 
     def __init__(self) -> None:
         self.cpu: dict[str, float] = defaultdict(float)
@@ -111,7 +114,7 @@ class _Parts:
         fn = getattr(owner, attr, None)
         if fn is None:
             return
-        stack, cpu, clock = self._stack, self.cpu, time.process_time
+        stack, cpu, clock = self._stack, self.cpu, time.perf_counter
 
         @functools.wraps(fn)
         def timed(*args, **kwargs):
@@ -151,11 +154,17 @@ def _code_parts(parts: _Parts) -> None:
     from sas_pipe.robot.episode import Episode
     from sas_pipe.robot.goals import GoalTest
     from sas_pipe.robot.robot import Robot
+    from sas_pipe.robot.world import World
 
     for owner, attr, part in [
             (mcap_log, "encode_png", "image encoding"),
+            (mcap_log, "encode_image", "image encoding"),
             (blob_detect, "decode_bgr", "image encoding"),
             (Robot, "joint_states", "sensor reads: joints"),
+            (Robot, "gripper_opening", "sensor reads: joints"),
+            (World, "update_latch", "latch (after each physics step)"),
+            (World, "show_floor_from", "floor view (for the renderer)"),
+            (sensors.StereoCamera, "floor_start_x", "floor view (for the renderer)"),
             (sensors.SonarRing, "read", "sensor reads: sonar rays"),
             (sensors.ContactSensors, "read", "sensor reads: contacts"),
             (sensors.StereoCamera, "render", "sensor reads: camera noise"),
@@ -167,6 +176,7 @@ def _code_parts(parts: _Parts) -> None:
             (StepFeaturizer, "end_step", "featurizer"),
             (Basis, "dense", "policy"),
             (rollout, "leaves_support", "policy"),
+            (rollout, "off_support_steps", "policy"),
             (Actuator, "next_levels", "actuation"),
             (Actuator, "command", "actuation"),
             (Robot, "command_base", "actuation"),
@@ -227,7 +237,7 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
         for name in spaces:
             fit = fits[(segment, name)]
             parts.cpu.clear()
-            total, steps, outcomes = 0.0, 0, []
+            total, cpu, steps, outcomes = 0.0, 0.0, 0, []
             for log, track in starts_read:
                 clock: list[float] = []
 
@@ -237,11 +247,12 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
                                            ("getCameraImage", RENDERING)):
                             parts.wrap(ep.p, attr, part)
                         parts.active = True
-                        clock.append(time.process_time())
+                        clock += [time.perf_counter(), time.process_time()]
 
                 res = rollout(log, track, segment, fit, observer=start)
                 parts.active = False
-                total += time.process_time() - clock[0]
+                total += time.perf_counter() - clock[0]
+                cpu += time.process_time() - clock[1]
                 steps += res.steps
                 outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
             ms = {k: 1e3 * v / steps for k, v in parts.cpu.items()}
@@ -251,7 +262,8 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
             ok = neither <= NEITHER_BOUND
             met &= ok
             print(f"{segment} / {name}: {len(starts_read)} rollouts ({', '.join(outcomes)} "
-                  f"steps, +success), {steps} steps, {step_ms:.2f} ms CPU per step")
+                  f"steps, +success), {steps} steps, {step_ms:.2f} ms per step "
+                  f"({1e3 * cpu / steps:.2f} ms CPU)")
             for k, v in sorted(ms.items(), key=lambda kv: -kv[1]):
                 print(f"  {k:<28} {v:7.3f} ms {100 * v / step_ms:5.1f} %")
             print(f"  neither physics nor rendering: {100 * neither:.1f} % of a step, "

@@ -1,22 +1,31 @@
 """Sensors -> the recorder's messages -> the abstraction programs, one control step at a time.
 
 The messages are built by the recorder's own `McapSink.control_step` (the code that writes
-every log), CDR-encoded by it, and decoded again by the logs' decoder, so a program sees
-exactly the objects featurize would read back from a log of this rollout. They then go to a
-`StepFeaturizer`, the object featurize's offline loop drives.
+every log), only on the channels the programs read, and reach a `StepFeaturizer`, the object
+featurize's offline loop drives, as the objects featurize would read back from a log of this
+rollout: each message is made the typestore's message object directly (`as_read`: the values
+a CDR round trip gives, float32 fields rounded to float32, sequences as numpy arrays), without
+encoding to CDR and decoding again, and a camera frame is encoded as BMP, not PNG (lossless
+both: the programs decode the same pixels). `OnlineFeatures(direct=False)` takes the log's
+own path instead (PNG, CDR, the logs' decoder): the reference the direct path is checked
+against. Only the sensors whose messages are read are read: no sonar rays without a sonar
+program, no contact queries without a contact reader, only the cameras read rendered.
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from mcap.records import Schema
+from rosbags.interfaces import Nodetype
 
 from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
-from sas_pipe.logs import decode, open_log
+from sas_pipe.logs import LogWriter, decode, open_log, typestore
 from sas_pipe.programs.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL, Features
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.demonstrator import Command
@@ -48,6 +57,64 @@ class _Capture:
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
         self.messages.append((channel_id, data))
+
+
+# CDR's base types as a decoded message holds them: numeric sequences as numpy arrays of these
+ARRAY_DTYPES = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8, "octet": np.uint8,
+                "int8": np.int8, "uint8": np.uint8, "int16": np.int16, "uint16": np.uint16,
+                "int32": np.int32, "uint32": np.uint32, "int64": np.int64,
+                "uint64": np.uint64, "float32": np.float32, "float64": np.float64}
+
+
+# base types' scalars as the decoder gives them (Python floats, ints, bools, strs)
+SCALARS: dict[str, Callable[[Any], Any]] = {
+    "float32": lambda v: float(np.float32(v)), "float64": float, "bool": bool, "string": str,
+    **{t: int for t in ARRAY_DTYPES if t not in ("bool", "float32", "float64")}}
+
+
+def _array(dtype: Any) -> Callable[[Any], np.ndarray]:
+    return lambda v: (np.frombuffer(v, dtype).copy() if isinstance(v, bytes)
+                      else np.array(v, dtype=dtype))
+
+
+@functools.cache
+def _converter(msgtype: str) -> Callable[[Any], Any]:
+    """msgtype's dict -> message object, its fields' conversions looked up once."""
+    store = typestore()
+    cls = store.types[msgtype]
+    convs: list[tuple[str, Callable[[Any], Any]]] = []
+    for name, (nodetype, arg) in store.fielddefs[msgtype][1]:
+        if nodetype == Nodetype.NAME:
+            convs.append((name, _converter(arg)))
+        elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            (subtype, subarg), _ = arg
+            if subtype == Nodetype.BASE and subarg[0] in ARRAY_DTYPES:
+                convs.append((name, _array(ARRAY_DTYPES[subarg[0]])))
+            else:
+                each = SCALARS[subarg[0]] if subtype == Nodetype.BASE else _converter(subarg)
+                convs.append((name, lambda v, each=each: [each(x) for x in v]))
+        else:
+            convs.append((name, SCALARS[arg[0]]))
+    return lambda value: cls(**{name: conv(value[name]) for name, conv in convs})
+
+
+def as_read(msgtype: str, value: Any) -> Any:
+    """A message dict shaped like `msgtype` (the recorder's) -> the typestore's message object
+    that decoding its CDR bytes gives (`sas_pipe.logs.decode`): the same classes, the same
+    values bit for bit (float32 fields rounded to float32, numeric sequences as numpy arrays
+    of their type), without the round trip."""
+    return _converter(msgtype)(value)
+
+
+class _Collect(LogWriter):
+    """A LogWriter that keeps each message as the reader's object (`as_read`), unencoded."""
+
+    def __init__(self, output: Any) -> None:
+        super().__init__(output)
+        self.messages: list[tuple[str, Any]] = []
+
+    def write(self, topic: str, message: Any, t_s: float) -> None:
+        self.messages.append((topic, as_read(self.topic_types[topic], message)))
 
 
 def idle_command(segment: int) -> Command:
@@ -82,18 +149,25 @@ class OnlineFeatures:
     """Reads `ep`'s sensors each step and returns the featurizer's features.
 
     featurizer: a StepFeaturizer over sensor programs and motor programs; only its input
-    topics are decoded and fed. A camera is rendered only when a program reads its topic (or
-    all_cameras). Per control step: `step()` feeds the step's sensor messages and returns the
-    features (a motor program's m is the level in force; its a is None, nothing is commanded
-    yet), then `command()` feeds the command the policy sent and closes the step, exactly as
-    featurize replays a log of it.
+    topics are built and fed, and only the sensors they carry are read (a camera only when a
+    program reads its topic). all_cameras: every sensor is read and both cameras rendered, as
+    the recorder does (the messages are also logged). direct: the messages as `as_read` makes
+    them, BMP frames; False: through PNG, CDR and the logs' decoder (module docstring).
+    Per control step: `step()` feeds the step's sensor messages and returns the features (a
+    motor program's m is the level in force; its a is None, nothing is commanded yet), then
+    `command()` feeds the command the policy sent and closes the step, exactly as featurize
+    replays a log of it.
     """
 
     def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str,
-                 all_cameras: bool = False) -> None:
-        self.ep, self.featurizer = ep, featurizer
+                 all_cameras: bool = False, direct: bool = True) -> None:
+        self.ep, self.featurizer, self.direct = ep, featurizer, direct
         self._capture = _Capture()
-        self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
+        if direct:
+            self._collect = _Collect(self._capture)
+            self._sink = McapSink(self._collect, demo_id, ep.seed, ep.cfg, image_format="bmp")
+        else:
+            self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
         inputs = featurizer.input_topics
         written = {topic for topic, _ in self._capture.channel_schema.values()}
         unknown = sorted(t for t in inputs if t not in written)
@@ -105,34 +179,46 @@ class OnlineFeatures:
                         if topic in inputs and topic not in commands}
         self._commands = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                           if topic in inputs and topic in commands}
+        # channel id -> topic of every channel the sink writes (`messages(wanted=)` takes ids)
+        self.channels = {cid: topic for cid, (topic, _) in self._capture.channel_schema.items()}
         # Rendering dominates the cost of a step, so only the cameras a program reads are
-        # rendered (all of them when the messages are also logged: `all_cameras`).
+        # rendered (all of them when the messages are also logged: `all_cameras`); the sonar's
+        # rays and the contact queries were most of the rest: read only when their messages
+        # are.
         sides = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
         self.sides = tuple(s for s, t in sides.items() if all_cameras or t in inputs)
         self.needs_camera = bool(self.sides)
+        self.reads_sonar = all_cameras or C.TOPIC_SONAR in inputs
+        self.reads_contacts = all_cameras or C.TOPIC_CONTACTS in inputs
         featurizer.reset()
 
     def observe(self, step: int) -> StepData:
-        """The recorder's observation at `step` (`Episode.observe`), rendering only the cameras
-        a program reads."""
+        """The recorder's observation at `step` (`Episode.observe`), reading only the sensors
+        a program reads (the others None)."""
         ep = self.ep
-        q, dq, eff, sonar, contacts, images = ep.observe(step, self.sides)
+        q, dq, eff, sonar, contacts, images = ep.observe(
+            step, self.sides, sonar=self.reads_sonar, contacts=self.reads_contacts)
         if images is not None:
             for side in CAMERA_SIDES:
                 # the recorder's sink writes both sides; an unread, unrendered side repeats
-                # the rendered one (its message is built, never fed and never logged)
+                # the rendered one (its message is never built, fed or logged)
                 images.setdefault(side, images[self.sides[0]])
         return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
                         idle_command(ep.demo.segment), images)
 
     def messages(self, data: StepData, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
-        """(topic, decoded message) of the step, for the featurizer's sensor input topics (or
-        the channels `wanted`), in the order the recorder writes them."""
+        """(topic, message as a log's reader gives it) of the step, for the featurizer's
+        sensor input topics (or the channels `wanted`), in the order the recorder writes
+        them."""
         wanted = self._wanted if wanted is None else wanted
+        topics = {self.channels[c] for c in wanted}
+        if self.direct:
+            self._collect.messages.clear()
+            self._sink.control_step(self.ep, data, topics)
+            return list(self._collect.messages)
         self._capture.messages.clear()
         # only the wanted channels' messages are built and encoded (the same bytes)
-        self._sink.control_step(self.ep, data,
-                                {self._capture.channel_schema[c][0] for c in wanted})
+        self._sink.control_step(self.ep, data, topics)
         out = []
         for cid, raw in self._capture.messages:
             if cid not in wanted:

@@ -97,6 +97,18 @@ def leaves_support(fit: Fit, phi: dict) -> bool:
     return False
 
 
+def off_support_steps(fit: Fit, features: list[dict]) -> np.ndarray:
+    """(len(features),) bool: `leaves_support` of each state, every state of a basis in one
+    call (the per-state answers: a row's band does not depend on the other rows)."""
+    off = np.zeros(len(features), dtype=bool)
+    bases = [b for b in (fit.basis, fit.policy_basis) if b is not None and b.support is not None]
+    for b in bases if features else ():
+        x = np.array([[np.nan if phi[c] is None else phi[c] for c in b.columns]
+                      for phi in features])
+        off |= b.off_support(x)
+    return off
+
+
 def _held_gripper(track: DemoTrack, first_step: int) -> float:
     """The gripper set-point in force at the segment's start (the last command before it)."""
     for step in range(first_step - 1, -1, -1):
@@ -142,7 +154,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     files.enter_context(atomic_output(save_log)).open("wb"))
                 sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
                                 log.seed, ep.cfg)
-            actions, feats, base, wrist, off = [], [], [], [], []
+            actions, feats, base, wrist = [], [], [], []
             success, steps = False, max_steps
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
@@ -172,7 +184,6 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     sink.control_step(ep, replace(data, command=sent))
                 actions.append(level - m if actuator.increments else level)
                 feats.append(phi)
-                off.append(leaves_support(fit, phi))
                 ep.physics(ep.cfg.substeps)
             else:
                 base.append(ep.robot.base_pose()[0])
@@ -192,7 +203,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     n_vars = len(fit.motor_columns)
     return RolloutResult(success, steps, max_steps, float(residual),
                          np.array(actions).reshape(-1, n_vars), feats, np.array(base),
-                         np.array(wrist), save_log, np.array(off, dtype=bool))
+                         np.array(wrist), save_log, off_support_steps(fit, feats))
 
 
 def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:

@@ -127,12 +127,16 @@ def test_rollout_steer_sends_what_it_returns(run_dir, demo):
                 and np.array_equal(held.wrist_xyz, plain.wrist_xyz))
 
 
-def test_building_only_the_read_channels_changes_no_rollout(run_dir, demo, monkeypatch):
-    """OnlineFeatures has the recorder's sink build and encode only the channels its programs
-    read (McapSink.control_step's `topics`): every rollout is the one that building every
-    channel, as a log has them, gives, with and without camera programs."""
+def test_reading_only_what_the_programs_read_changes_no_rollout(run_dir, demo, monkeypatch):
+    """A rollout reads and builds only what its programs read: no sonar rays and no contact
+    queries without a program reading them, only the read channels' messages, made as the
+    log's reader would give them without CDR, camera frames as BMP. Every rollout, with and
+    without camera programs, is the one that reading every sensor and building every channel
+    through PNG, CDR and the logs' decoder gives: the same features, actions and states."""
     from sas_pipe.artifacts.selection import load_fits
+    from sas_pipe.closedloop import rollout as rollout_module
     from sas_pipe.robot.mcap_log import McapSink
+    from sas_pipe.robot.sensors import ContactSensors, SonarRing
 
     log, track = demo
     segment, chosen = policy_fit(run_dir)
@@ -140,7 +144,12 @@ def test_building_only_the_read_channels_changes_no_rollout(run_dir, demo, monke
     camera = next((f for (s, _), f in fits.items() if s == segment
                    and any(c.startswith("s.blob") for c in f.state_columns)), None)
     cases = [chosen] + ([camera] if camera is not None else [])
-    filtered = [rollout(log, track, segment, fit, horizon_factor=0.5) for fit in cases]
+    assert not any(c.startswith("s.sonar") for f in cases for c in f.state_columns)
+    scans: list[int] = []
+    plain_scan, plain_contacts = SonarRing.read, ContactSensors.read
+    monkeypatch.setattr(SonarRing, "read", lambda self: scans.append(1) or plain_scan(self))
+    reduced = [rollout(log, track, segment, fit, horizon_factor=0.5) for fit in cases]
+    assert scans == []                       # no program reads the sonar: no rays cast
 
     built: list[object] = []
     every_channel = McapSink.control_step
@@ -149,12 +158,73 @@ def test_building_only_the_read_channels_changes_no_rollout(run_dir, demo, monke
         built.append(topics)
         return every_channel(self, ep, d)    # every channel, as record writes them
 
+    def read_all(ep, fz, demo_id, all_cameras=False):
+        online = OnlineFeatures(ep, fz, demo_id, all_cameras, direct=False)
+        online.reads_sonar = online.reads_contacts = True
+        return online
+
     monkeypatch.setattr(McapSink, "control_step", build_all)
+    monkeypatch.setattr(rollout_module, "OnlineFeatures", read_all)
+    monkeypatch.setattr(ContactSensors, "read", lambda self: scans.append(2) or
+                        plain_contacts(self))
     full = [rollout(log, track, segment, fit, horizon_factor=0.5) for fit in cases]
     assert built and all(t is not None for t in built)    # the rollouts did ask for fewer
-    for a, b in zip(filtered, full):
+    assert 1 in scans and 2 in scans
+    for a, b in zip(reduced, full):
         assert (a.success, a.steps, a.residual) == (b.success, b.steps, b.residual)
         np.testing.assert_array_equal(a.actions, b.actions)
         np.testing.assert_array_equal(a.base_xyz, b.base_xyz)
         np.testing.assert_array_equal(a.wrist_xyz, b.wrist_xyz)
+        np.testing.assert_array_equal(a.off_support, b.off_support)
         assert a.features == b.features
+
+
+def _same_message(x, y, path: str) -> None:
+    """x and y are the same message: the same classes, dtypes and values bit for bit."""
+    import dataclasses
+
+    assert type(x) is type(y), (path, type(x), type(y))
+    if isinstance(x, np.ndarray):
+        assert (x.dtype, x.shape, x.tobytes()) == (y.dtype, y.shape, y.tobytes()), path
+    elif dataclasses.is_dataclass(x):
+        for f in dataclasses.fields(x):
+            _same_message(getattr(x, f.name), getattr(y, f.name), f"{path}.{f.name}")
+    elif isinstance(x, list):
+        assert len(x) == len(y), path
+        for i, (u, v) in enumerate(zip(x, y)):
+            _same_message(u, v, f"{path}[{i}]")
+    else:
+        assert x == y, (path, x, y)
+
+
+def test_direct_messages_are_what_the_log_reader_gives(demo):
+    """Every channel of an observed camera step, built directly (`as_read`), is the object
+    that CDR encoding and the logs' decoder give (float32 fields rounded, numeric sequences
+    as numpy arrays); a camera frame's BMP decodes to the pixels of its PNG."""
+    from sas_pipe.programs.blob_detect import decode_bgr
+
+    log, _ = demo
+    segment = "grasp"
+    ep = restore_segment_start(log, segment)
+    try:
+        fz = sensor_featurizer(["s.arm.q0"], motor="arm")
+        direct = OnlineFeatures(ep, fz, log.demo_id, all_cameras=True)
+        via_log = OnlineFeatures(ep, fz, log.demo_id, all_cameras=True, direct=False)
+        assert direct.reads_sonar and direct.reads_contacts
+        step = log.spans[segment].first_step
+        step += -step % ep.cfg.camera_every          # a step with camera frames
+        data = via_log.observe(step)
+        every = set(via_log.channels)
+        got, want = direct.messages(data, every), via_log.messages(data, every)
+    finally:
+        ep.close()
+    assert [t for t, _ in got] == [t for t, _ in want] and len(got) == len(every)
+    images = 0
+    for (topic, a), (_, b) in zip(got, want):
+        if topic.endswith("/image/compressed"):
+            assert (a.format, b.format) == ("bmp", "png")
+            assert np.array_equal(decode_bgr(a.data), decode_bgr(b.data))
+            images += 1
+        else:
+            _same_message(a, b, topic)
+    assert images == 2
