@@ -25,18 +25,20 @@ Target: under 30 minutes for 20 spaces x 6 segments x 10 starts with 2 workers.
 
 `--profile`: where a rollout's control step goes, in a space without image programs and one
 with them (by default the segment's best-ranked eligible space of each kind), rolled out from
-the first `--starts` held-out starts in this process. Each part's time is taken by timers
-(time.perf_counter) wrapped around the public functions that do it, exclusive of the parts
-nested in it: physics (stepSimulation), rendering (getCameraImage), image encoding (the
-frames' encoding, and the programs' decoding), the simulator's sensor reads (joints, sonar
-rays, contact queries, the camera's noise, the rest of `Episode.observe`), the messages
-(building them, and CDR and back where that runs), the online featurizer, the policy (its
-basis, weights and support check), actuation and the goal test; bookkeeping is the rest of
-the step. Printed: ms per step and the share of each, and what is neither physics nor
-rendering against the bound, at most 20 % of a step; beside the step's time, its CPU time,
-to show what the machine's load added. Only the loop's steps are timed (the restore of the
-start state and the replay that primes the programs are not); the timers' own cost (under a
-microsecond a call) lands in the parts.
+the first `--starts` held-out starts in this process. Each part's CPU time (time.process_time,
+which the machine's load changes far less than wall time) is taken by timers wrapped around
+the public functions that do it, exclusive of the parts nested in it: physics
+(`Episode.physics`: a control step's stepSimulation calls, one timer for all of them; the
+latch's check after each is timed apart), rendering (getCameraImage), image encoding (the frames' encoding, and the
+programs' decoding), the simulator's sensor reads (joints, sonar rays, contact queries, the
+camera's noise, the rest of `Episode.observe`), the floor view the renderer is given, the
+door's latch (checked after every physics step), the messages (building them, and CDR and
+back where that runs), the online featurizer, the policy (its basis, weights and support
+check), actuation and the goal test; bookkeeping is the rest of the step. The timers' own
+cost (a clock reading is over a microsecond) is measured first and taken out. Printed: ms
+per step and the share of each, and what is neither physics nor rendering against the
+bound, at most 20 % of a step. Only the loop's steps are timed (the restore of the start
+state and the replay that primes the programs are not).
 """
 
 from __future__ import annotations
@@ -98,15 +100,24 @@ PHYSICS, RENDERING = "physics", "rendering"
 
 
 class _Parts:
-    """Seconds of each part of a control step (time.perf_counter: a tenth of a microsecond a
-    reading, where process_time's is over one), each exclusive of the timed parts nested in
-    it; counted only while `active`."""
+    """CPU seconds (time.process_time) of each part of a control step, each exclusive of the
+    timed parts nested in it; counted only while `active`. A reading of the clock costs over
+    a microsecond: `calibrate()` measures what a timed call adds inside its own window and
+    around it, and `ms()` takes both out (the parts' own and their parents')."""
 
     def __init__(self) -> None:
         self.cpu: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+        self.kids: dict[str, int] = defaultdict(int)   # timed calls made directly inside
         self.active = False
-        self._stack: list[float] = []
+        self.inside = self.per_call = 0.0
+        self._stack: list[list] = []
         self._undo: list[tuple] = []
+
+    def clear(self) -> None:
+        self.cpu.clear()
+        self.calls.clear()
+        self.kids.clear()
 
     def wrap(self, owner, attr: str, part: str) -> None:
         """Time owner.attr (a function of a module or class, or a client's method) as `part`;
@@ -114,21 +125,25 @@ class _Parts:
         fn = getattr(owner, attr, None)
         if fn is None:
             return
-        stack, cpu, clock = self._stack, self.cpu, time.perf_counter
+        stack, clock = self._stack, time.process_time
 
         @functools.wraps(fn)
         def timed(*args, **kwargs):
             if not self.active:
                 return fn(*args, **kwargs)
             t0 = clock()
-            stack.append(0.0)
+            stack.append([0.0, 0])
             try:
                 return fn(*args, **kwargs)
             finally:
                 dt = clock() - t0
-                cpu[part] += dt - stack.pop()
+                inner, n = stack.pop()
+                self.cpu[part] += dt - inner
+                self.calls[part] += 1
+                self.kids[part] += n
                 if stack:
-                    stack[-1] += dt
+                    stack[-1][0] += dt
+                    stack[-1][1] += 1
 
         self._undo.append((owner, attr, owner.__dict__.get(attr) if isinstance(owner, type)
                            else fn))
@@ -142,9 +157,51 @@ class _Parts:
                 setattr(owner, attr, fn)
         self._undo.clear()
 
+    def calibrate(self, n: int = 20000, repeats: int = 5) -> None:
+        """The timers' own CPU per call: inside the timed window, and in all (the least of
+        `repeats` runs of `n` calls of a timed no-op against the plain one)."""
+
+        class Probe:
+            def noop(self) -> None:
+                return None
+
+        probe, clock = Probe(), time.process_time
+        plain = Probe.noop
+        timer = _Parts()
+        timer.wrap(Probe, "noop", "probe")
+        inside = per_call = float("inf")
+        for _ in range(repeats):
+            timer.clear()
+            timer.active = True
+            t0 = clock()
+            for _ in range(n):
+                probe.noop()
+            wrapped = clock() - t0
+            timer.active = False
+            Probe.noop, saved = plain, Probe.noop
+            t0 = clock()
+            for _ in range(n):
+                probe.noop()
+            bare = clock() - t0
+            Probe.noop = saved
+            inside = min(inside, max(0.0, (timer.cpu["probe"] - bare) / n))
+            per_call = min(per_call, max(0.0, (wrapped - bare) / n))
+        timer.unwrap()
+        self.inside, self.per_call = inside, per_call
+
+    def ms(self, total_s: float, steps: int) -> dict[str, float]:
+        """ms per step of each part, the timers' cost taken out, and of the rest of the
+        step's `total_s` (bookkeeping)."""
+        out = {k: 1e3 * (v - self.calls[k] * self.inside
+                         - self.kids[k] * (self.per_call - self.inside)) / steps
+               for k, v in self.cpu.items()}
+        own = total_s - sum(self.calls.values()) * self.per_call
+        out["bookkeeping (the rest)"] = 1e3 * own / steps - sum(out.values())
+        return out
+
 
 def _code_parts(parts: _Parts) -> None:
-    """Timers on the Python side of a step (the simulator's calls are wrapped per episode)."""
+    """Timers on the parts of a step (the renderer's call is wrapped per episode)."""
     from sas_pipe.closedloop import online, rollout
     from sas_pipe.model.basis import Basis
     from sas_pipe.programs import blob_detect
@@ -157,6 +214,7 @@ def _code_parts(parts: _Parts) -> None:
     from sas_pipe.robot.world import World
 
     for owner, attr, part in [
+            (Episode, "physics", PHYSICS),
             (mcap_log, "encode_png", "image encoding"),
             (mcap_log, "encode_image", "image encoding"),
             (blob_detect, "decode_bgr", "image encoding"),
@@ -231,39 +289,38 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
         starts_read.append((log, read_track(log.path, log.record_config().control_rate_hz,
                                             max(s.last_step for s in log.spans.values()) + 1)))
     parts = _Parts()
+    parts.calibrate()
+    print(f"the timers' own CPU, taken out of every part: {1e6 * parts.per_call:.2f} us a "
+          f"timed call, {1e6 * parts.inside:.2f} us of it inside the part")
     _code_parts(parts)
     met = True
     try:
         for name in spaces:
             fit = fits[(segment, name)]
-            parts.cpu.clear()
-            total, cpu, steps, outcomes = 0.0, 0.0, 0, []
+            parts.clear()
+            total, steps, outcomes = 0.0, 0, []
             for log, track in starts_read:
                 clock: list[float] = []
 
                 def start(i, ep, clock=clock):
                     if i == 0:   # the restored start: the loop's first step begins here
-                        for attr, part in (("stepSimulation", PHYSICS),
-                                           ("getCameraImage", RENDERING)):
-                            parts.wrap(ep.p, attr, part)
+                        parts.wrap(ep.p, "getCameraImage", RENDERING)
                         parts.active = True
-                        clock += [time.perf_counter(), time.process_time()]
+                        clock.append(time.process_time())
 
                 res = rollout(log, track, segment, fit, observer=start)
                 parts.active = False
-                total += time.perf_counter() - clock[0]
-                cpu += time.process_time() - clock[1]
+                total += time.process_time() - clock[0]
                 steps += res.steps
                 outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
-            ms = {k: 1e3 * v / steps for k, v in parts.cpu.items()}
-            ms["bookkeeping (the rest)"] = 1e3 * total / steps - sum(ms.values())
-            step_ms = 1e3 * total / steps
+            ms = parts.ms(total, steps)
+            step_ms = sum(ms.values())
             neither = 1.0 - (ms.get(PHYSICS, 0.0) + ms.get(RENDERING, 0.0)) / step_ms
             ok = neither <= NEITHER_BOUND
             met &= ok
             print(f"{segment} / {name}: {len(starts_read)} rollouts ({', '.join(outcomes)} "
-                  f"steps, +success), {steps} steps, {step_ms:.2f} ms per step "
-                  f"({1e3 * cpu / steps:.2f} ms CPU)")
+                  f"steps, +success), {steps} steps, {step_ms:.2f} ms CPU per step "
+                  f"(the timers' {1e3 * total / steps - step_ms:.2f} ms out)")
             for k, v in sorted(ms.items(), key=lambda kv: -kv[1]):
                 print(f"  {k:<28} {v:7.3f} ms {100 * v / step_ms:5.1f} %")
             print(f"  neither physics nor rendering: {100 * neither:.1f} % of a step, "

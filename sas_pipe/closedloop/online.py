@@ -190,6 +190,7 @@ class OnlineFeatures:
         self.needs_camera = bool(self.sides)
         self.reads_sonar = all_cameras or C.TOPIC_SONAR in inputs
         self.reads_contacts = all_cameras or C.TOPIC_CONTACTS in inputs
+        self._idle: dict[int, Command] = {}    # per segment: only read (the segment message)
         featurizer.reset()
 
     def observe(self, step: int) -> StepData:
@@ -203,8 +204,12 @@ class OnlineFeatures:
                 # the recorder's sink writes both sides; an unread, unrendered side repeats
                 # the rendered one (its message is never built, fed or logged)
                 images.setdefault(side, images[self.sides[0]])
+        segment = ep.demo.segment
+        idle = self._idle.get(segment)
+        if idle is None:
+            idle = self._idle[segment] = idle_command(segment)
         return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
-                        idle_command(ep.demo.segment), images)
+                        idle, images)
 
     def messages(self, data: StepData, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
         """(topic, message as a log's reader gives it) of the step, for the featurizer's

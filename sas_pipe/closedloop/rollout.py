@@ -77,10 +77,13 @@ class RolloutResult:
         return float(np.mean(self.off_support))
 
 
+NO_TARGETS = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
+NO_TARGETS.flags.writeable = False
+
+
 def _command_msg(segment: int, cmd: RobotCommand) -> Command:
-    nan4 = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
     return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
-                   cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)
+                   cmd.gripper_m_s, NO_TARGETS, cmd.gripper_setpoint_m)
 
 
 def leaves_support(fit: Fit, phi: dict) -> bool:
@@ -156,6 +159,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                                 log.seed, ep.cfg)
             actions, feats, base, wrist = [], [], [], []
             success, steps = False, max_steps
+            sent_base = sent_arm = None
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
             seg_index = SEGMENTS.index(segment)
@@ -176,8 +180,16 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     a = np.asarray(steer(i, m, a), dtype=float)
                 level = actuator.next_levels(m, a)
                 cmd = actuator.command(level, ep.robot.gripper_opening())
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                # a motor keeps its last command: one the same to the bit as the last sent
+                # (the base, for an arm program) is not sent again
+                base_cmd = (float(cmd.speed_m_s).hex(), float(cmd.turn_rad_s).hex())
+                if base_cmd != sent_base:
+                    ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                    sent_base = base_cmd
+                arm_cmd = (cmd.arm_rad_s.tobytes(), float(cmd.gripper_m_s).hex())
+                if arm_cmd != sent_arm:
+                    ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                    sent_arm = arm_cmd
                 sent = _command_msg(seg_index, cmd)
                 online.command(data, sent)
                 if sink is not None:

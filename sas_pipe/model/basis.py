@@ -50,6 +50,7 @@ BASES = ("rbf", "linear", "quadratic")
 DEFAULT_N_RBF = 200
 DEFAULT_WIDTH_SPACINGS = 1.0
 DEFAULT_CUTOFF_WIDTHS = 3.0
+FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 @dataclass(frozen=True)
@@ -279,5 +280,19 @@ class Basis:
 
     def dense(self, X: np.ndarray) -> np.ndarray:
         """Phi(X): (T, n_basis) float64."""
+        if self.kind == "linear":
+            # the banded form's values put in place directly (the same numbers, a few array
+            # operations instead of some twenty: a rollout's policy, once a control step)
+            X = np.asarray(X, dtype=np.float64)
+            Phi = np.ones((X.shape[0], self.n_basis))
+            # np.nan_to_num(X, nan=0.0), as `band` takes it (infinities to the largest
+            # finite floats), in four array operations instead of its dozen
+            raw = Phi[:, :-1]
+            np.copyto(raw, np.where(np.isnan(X), 0.0, X))
+            np.minimum(raw, FLOAT_MAX, out=raw)
+            np.maximum(raw, -FLOAT_MAX, out=raw)
+            if self.support is not None:
+                Phi[:, ~self.kept_mask()] = 0.0
+            return Phi
         cols, vals = self.band(X)
         return dense_from_band(cols, vals, self.n_basis)

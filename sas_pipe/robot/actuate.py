@@ -27,6 +27,8 @@ from sas_pipe.errors import SasPipeError
 from sas_pipe.programs.registry import MOTORS
 from sas_pipe.robot.robot import gripper_rate
 
+FLOAT_MAX = float(np.finfo(np.float64).max)
+
 # motor program -> its variables' targets: ("base", 0|1) speed/turn, ("arm", i) arm DOF i
 # (3 joints + wrist), ("gripper", 0) the opening set-point.
 TARGETS: dict[str, tuple[tuple[str, int], ...]] = {
@@ -86,7 +88,10 @@ class Actuator:
         """The levels for this step's command: m + a (increments) or u (levels), clipped to
         the command limits; a NaN output (no basis function active) changes nothing (an
         increment of 0) or is a level of 0."""
-        u = np.nan_to_num(np.asarray(u, float), nan=0.0)
+        u = np.asarray(u, float)
+        # np.nan_to_num(u, nan=0.0) (infinities to the largest finite floats), in a third of
+        # its time: this runs every control step
+        u = np.minimum(np.maximum(np.where(np.isnan(u), 0.0, u), -FLOAT_MAX), FLOAT_MAX)
         raw = np.asarray(levels, float) + u if self.increments else u
         return np.clip(raw, self.lo, self.hi)
 

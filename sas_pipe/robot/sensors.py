@@ -137,15 +137,17 @@ class StereoCamera:
         self.p, self.robot, self.cfg, self.rng = client, robot, cfg, rng
         self.pinhole = Pinhole(cfg.image_width_px, cfg.image_height_px, cfg.camera_vfov_deg)
         self.proj = self.pinhole.projection_matrix(client)
+        # the image corners' rays in the optical frame (floor_start_x, every camera step)
+        ph = self.pinhole
+        self._corner_rays = np.array([[-0.5, -0.5, 1.0], [ph.width_px - 0.5, -0.5, 1.0],
+                                      [-0.5, ph.height_px - 0.5, 1.0],
+                                      [ph.width_px - 0.5, ph.height_px - 0.5, 1.0]]
+                                     ) @ np.linalg.inv(ph.K).T
 
     def floor_start_x(self) -> float:
         """Smallest world x of floor either camera can see (the frustum's downward edges
         meet the floor there), less a margin; -inf if a camera faces backwards."""
-        ph = self.pinhole
-        k_inv = np.linalg.inv(ph.K)
-        corners = np.array([[-0.5, -0.5, 1.0], [ph.width_px - 0.5, -0.5, 1.0],
-                            [-0.5, ph.height_px - 0.5, 1.0],
-                            [ph.width_px - 0.5, ph.height_px - 0.5, 1.0]]) @ k_inv.T
+        corners = self._corner_rays
         xs = []
         for side in ("left", "right"):
             pos, rot = self.optical_pose(side)
@@ -175,10 +177,13 @@ class StereoCamera:
                                                  renderer=self.p.ER_TINY_RENDERER,
                                                  flags=self.p.ER_NO_SEGMENTATION_MASK)
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        # (in place on the float frames: the same values with fewer copies of the image)
         if self.cfg.camera_gain_noise > 0:   # exposure jitter: the whole frame at once
             gain = 1.0 + self.rng.normal(0.0, self.cfg.camera_gain_noise)
-            rgb = np.clip(rgb * gain, 0, 255).astype(np.uint8)
+            lit = rgb * gain
+            rgb = np.clip(lit, 0, 255, out=lit).astype(np.uint8)
         if self.cfg.camera_noise_levels > 0:
             noise = self.rng.normal(0.0, self.cfg.camera_noise_levels, rgb.shape)
-            rgb = np.clip(rgb + noise, 0, 255).astype(np.uint8)
+            noise += rgb
+            rgb = np.clip(noise, 0, 255, out=noise).astype(np.uint8)
         return rgb

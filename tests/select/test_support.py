@@ -288,3 +288,19 @@ def test_basis_support_is_checked():
     with pytest.raises(ConfigError, match="basis_support"):
         SelectConfig(basis_support="some")
     assert SelectConfig().basis_support == "data"
+
+
+def test_a_linear_basis_dense_is_its_banded_form_bit_for_bit(rng):
+    """`dense` of a linear basis puts the values in place without the banded form: the same
+    bits as `dense_from_band(band(X))`, nulls, infinities, -0.0 and a dropped constant
+    included."""
+    from sas_pipe.model.stats import dense_from_band
+
+    X = rng.normal(size=(40, 4))
+    X[rng.random(X.shape) < 0.2] = np.nan
+    X[0] = [np.inf, -np.inf, -0.0, 0.0]
+    for support in (None, (0, 2, 4), (1, 3)):
+        b = Basis.linear(["a", "b", "c", "d"]).with_support(support)
+        want = dense_from_band(*b.band(X), b.n_basis)
+        got = b.dense(X)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), support
