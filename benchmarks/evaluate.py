@@ -37,8 +37,9 @@ back where that runs), the online featurizer, the policy (its basis, weights and
 check), actuation and the goal test; bookkeeping is the rest of the step. The timers' own
 cost (a clock reading is over a microsecond) is measured first and taken out. Printed: ms
 per step and the share of each, and what is neither physics nor rendering against the
-bound, at most 20 % of a step. Only the loop's steps are timed (the restore of the start
-state and the replay that primes the programs are not).
+bound, at most 20 % of a step, from rollouts with only physics and rendering timed; then the
+same rollouts again with every part timed, for where the rest goes. Only the loop's steps are
+timed (the restore of the start state and the replay that primes the programs are not).
 """
 
 from __future__ import annotations
@@ -214,7 +215,6 @@ def _code_parts(parts: _Parts) -> None:
     from sas_pipe.robot.world import World
 
     for owner, attr, part in [
-            (Episode, "physics", PHYSICS),
             (mcap_log, "encode_png", "image encoding"),
             (mcap_log, "encode_image", "image encoding"),
             (blob_detect, "decode_bgr", "image encoding"),
@@ -292,40 +292,57 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
     parts.calibrate()
     print(f"the timers' own CPU, taken out of every part: {1e6 * parts.per_call:.2f} us a "
           f"timed call, {1e6 * parts.inside:.2f} us of it inside the part")
-    _code_parts(parts)
+
+    def run(fit) -> tuple[dict[str, float], list[str]]:
+        parts.clear()
+        total, steps, outcomes = 0.0, 0, []
+        for log, track in starts_read:
+            clock: list[float] = []
+
+            def start(i, ep, clock=clock):
+                if i == 0:   # the restored start: the loop's first step begins here
+                    parts.wrap(ep.p, "getCameraImage", RENDERING)
+                    parts.active = True
+                    clock.append(time.process_time())
+
+            res = rollout(log, track, segment, fit, observer=start)
+            parts.active = False
+            total += time.process_time() - clock[0]
+            steps += res.steps
+            outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
+        return parts.ms(total, steps), outcomes
+
+    def neither(ms: dict[str, float]) -> tuple[float, float]:
+        rest = sum(ms.values()) - ms.get(PHYSICS, 0.0) - ms.get(RENDERING, 0.0)
+        return rest, rest / sum(ms.values())
+
+    # First only physics and rendering are timed (the bound's figure, the least disturbed by
+    # the timers), then every part (where the rest goes).
+    from sas_pipe.robot.episode import Episode
+
     met = True
     try:
+        parts.wrap(Episode, "physics", PHYSICS)
+        bound = {name: run(fits[(segment, name)]) for name in spaces}
+        _code_parts(parts)
         for name in spaces:
-            fit = fits[(segment, name)]
-            parts.clear()
-            total, steps, outcomes = 0.0, 0, []
-            for log, track in starts_read:
-                clock: list[float] = []
-
-                def start(i, ep, clock=clock):
-                    if i == 0:   # the restored start: the loop's first step begins here
-                        parts.wrap(ep.p, "getCameraImage", RENDERING)
-                        parts.active = True
-                        clock.append(time.process_time())
-
-                res = rollout(log, track, segment, fit, observer=start)
-                parts.active = False
-                total += time.process_time() - clock[0]
-                steps += res.steps
-                outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
-            ms = parts.ms(total, steps)
-            step_ms = sum(ms.values())
-            neither = 1.0 - (ms.get(PHYSICS, 0.0) + ms.get(RENDERING, 0.0)) / step_ms
-            ok = neither <= NEITHER_BOUND
+            ms0, outcomes = bound[name]
+            rest0, share0 = neither(ms0)
+            ok = share0 <= NEITHER_BOUND
             met &= ok
             print(f"{segment} / {name}: {len(starts_read)} rollouts ({', '.join(outcomes)} "
-                  f"steps, +success), {steps} steps, {step_ms:.2f} ms CPU per step "
-                  f"(the timers' {1e3 * total / steps - step_ms:.2f} ms out)")
-            for k, v in sorted(ms.items(), key=lambda kv: -kv[1]):
-                print(f"  {k:<28} {v:7.3f} ms {100 * v / step_ms:5.1f} %")
-            print(f"  neither physics nor rendering: {100 * neither:.1f} % of a step, "
-                  f"{step_ms - ms.get(PHYSICS, 0.0) - ms.get(RENDERING, 0.0):.2f} ms (bound "
+                  f"steps, +success), {sum(ms0.values()):.2f} ms CPU per step: physics "
+                  f"{ms0.get(PHYSICS, 0.0):.2f}, rendering {ms0.get(RENDERING, 0.0):.2f}, "
+                  f"neither {rest0:.2f} ms = {100 * share0:.1f} % (bound "
                   f"{100 * NEITHER_BOUND:.0f} %: {'met' if ok else 'NOT met'})")
+            ms, _ = run(fits[(segment, name)])
+            step_ms = sum(ms.values())
+            print(f"  every part timed (again): {step_ms:.2f} ms per step")
+            for k, v in sorted(ms.items(), key=lambda kv: -kv[1]):
+                print(f"  {k:<32} {v:7.3f} ms {100 * v / step_ms:5.1f} %")
+            rest, share = neither(ms)
+            print(f"  neither physics nor rendering: {rest:.2f} ms, {100 * share:.1f} % of a "
+                  "step")
     finally:
         parts.unwrap()
     return met

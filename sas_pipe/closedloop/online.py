@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -243,7 +242,8 @@ class OnlineFeatures:
         """Feed the step's command messages (as the recorder writes `command`; no images are
         encoded for them) to the motor programs and close the step (`end_step`)."""
         if self._commands:
-            sent = replace(data, command=command, images=None)
+            sent = StepData(data.step, data.t, data.joint_position, data.joint_velocity,
+                            data.joint_effort, data.sonar_m, data.contacts, command, None)
             for topic, msg in self.messages(sent, self._commands):
                 self.featurizer.update(topic, msg)
         self.featurizer.end_step()

@@ -36,6 +36,7 @@ fits.parquet written before the option) keeps every function.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -146,6 +147,11 @@ class Basis:
             mask[:] = False
             mask[list(self.support)] = True
         return mask
+
+    @functools.cached_property
+    def _dropped_functions(self) -> np.ndarray:
+        """Indices of the functions outside the support (made once per basis)."""
+        return np.flatnonzero(~self.kept_mask())
 
     @property
     def band_width(self) -> int:
@@ -292,7 +298,7 @@ class Basis:
             np.minimum(raw, FLOAT_MAX, out=raw)
             np.maximum(raw, -FLOAT_MAX, out=raw)
             if self.support is not None:
-                Phi[:, ~self.kept_mask()] = 0.0
+                Phi[:, self._dropped_functions] = 0.0
             return Phi
         cols, vals = self.band(X)
         return dense_from_band(cols, vals, self.n_basis)

@@ -18,6 +18,7 @@ grasp").
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -82,18 +83,29 @@ class Actuator:
                                f"{', '.join(levels)} (levels); got {', '.join(actions)}")
         self.motor, self.level_columns, self.action_columns = motor, levels, actions
         self.lo, self.hi = column_ranges(motor, levels)
+        self._lo, self._hi = self.lo.tolist(), self.hi.tolist()
         self.held_gripper_setpoint_m = float(held_gripper_setpoint_m)
 
     def next_levels(self, levels: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The levels for this step's command: m + a (increments) or u (levels), clipped to
         the command limits; a NaN output (no basis function active) changes nothing (an
         increment of 0) or is a level of 0."""
-        u = np.asarray(u, float)
-        # np.nan_to_num(u, nan=0.0) (infinities to the largest finite floats), in a third of
-        # its time: this runs every control step
-        u = np.minimum(np.maximum(np.where(np.isnan(u), 0.0, u), -FLOAT_MAX), FLOAT_MAX)
-        raw = np.asarray(levels, float) + u if self.increments else u
-        return np.clip(raw, self.lo, self.hi)
+        m, du = np.asarray(levels, float), np.asarray(u, float)
+        if m.shape != du.shape or m.shape != self.lo.shape:
+            du = np.nan_to_num(du, nan=0.0)
+            return np.clip(m + du if self.increments else du, self.lo, self.hi)
+        # np.clip(m + np.nan_to_num(du, nan=0.0), lo, hi) value by value, to the bit (a NaN
+        # output is 0, an infinite one the largest finite float; a NaN level stays NaN; the
+        # limits compare as np.clip's do, max then min): a few values every control step,
+        # where the array operations cost many times the arithmetic
+        out = []
+        for mi, ui, lo, hi in zip(m.tolist(), du.tolist(), self._lo, self._hi):
+            ui = 0.0 if math.isnan(ui) else min(max(ui, -FLOAT_MAX), FLOAT_MAX)
+            raw = mi + ui if self.increments else ui
+            if not math.isnan(raw):   # the limit first: a tie (0.0, -0.0) gives the limit
+                raw = min(hi, max(lo, raw))
+            out.append(raw)
+        return np.array(out)
 
     def command(self, levels: np.ndarray, gripper_opening_m: float) -> RobotCommand:
         """The robot command that puts `levels` in force (gripper: through its servo, from the

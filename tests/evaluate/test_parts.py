@@ -73,6 +73,30 @@ def test_actuator_takes_levels_from_an_absolute_command_fit():
         Actuator("navigation", ["m.navigation.speed"])
 
 
+def test_actuator_levels_are_np_clip_of_the_sum_to_the_bit():
+    """next_levels works value by value: the bits of np.clip(m + nan_to_num(u), lo, hi) (or
+    of u, absolute), NaNs, infinities, -0.0 and the limits themselves included."""
+    rng = np.random.default_rng(7)
+    special = [np.nan, np.inf, -np.inf, -0.0, 0.0, np.finfo(float).max, 5e-324]
+    for motor, absolute in (("arm", False), ("arm", True), ("navigation", False)):
+        act = Actuator(motor, ([f"m.arm.{n}" for n in ("q0", "q1", "q2", "wrist", "gripper")]
+                               if absolute else None))
+        for _ in range(400):
+            m, u = (rng.normal(size=len(act.lo)) * rng.choice([0.01, 1.0, 10.0])
+                    for _ in range(2))
+            for v in (m, u):
+                hit = rng.random(len(v)) < 0.2
+                v[hit] = rng.choice(special, hit.sum())
+            if rng.random() < 0.2:
+                m = np.where(rng.random(len(m)) < 0.5, act.lo, act.hi)
+            u = -m if rng.random() < 0.1 else u
+            with np.errstate(over="ignore", invalid="ignore"):
+                raw = np.nan_to_num(u, nan=0.0)
+                want = np.clip(m + raw if act.increments else raw, act.lo, act.hi)
+            got = act.next_levels(m, u)
+            assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), (m, u)
+
+
 def test_demonstrated_levels_and_changes_replay_the_log_from_its_start():
     """DemoTrack.actions runs the motor program over every command from step 0, so the level
     in force at a later segment's first step is the last command before it."""
