@@ -77,10 +77,13 @@ class RolloutResult:
         return float(np.mean(self.off_support))
 
 
+NO_TARGETS = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
+NO_TARGETS.flags.writeable = False
+
+
 def _command_msg(segment: int, cmd: RobotCommand) -> Command:
-    nan4 = np.full(4, np.nan)   # a policy has no PID targets for the joints: logged as NaN
     return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
-                   cmd.gripper_m_s, nan4, cmd.gripper_setpoint_m)
+                   cmd.gripper_m_s, NO_TARGETS, cmd.gripper_setpoint_m)
 
 
 def leaves_support(fit: Fit, phi: dict) -> bool:
@@ -95,6 +98,18 @@ def leaves_support(fit: Fit, phi: dict) -> bool:
         if b.off_support(x)[0]:
             return True
     return False
+
+
+def off_support_steps(fit: Fit, features: list[dict]) -> np.ndarray:
+    """(len(features),) bool: `leaves_support` of each state, every state of a basis in one
+    call (the per-state answers: a row's band does not depend on the other rows)."""
+    off = np.zeros(len(features), dtype=bool)
+    bases = [b for b in (fit.basis, fit.policy_basis) if b is not None and b.support is not None]
+    for b in bases if features else ():
+        x = np.array([[np.nan if phi[c] is None else phi[c] for c in b.columns]
+                      for phi in features])
+        off |= b.off_support(x)
+    return off
 
 
 def _held_gripper(track: DemoTrack, first_step: int) -> float:
@@ -142,8 +157,9 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     files.enter_context(atomic_output(save_log)).open("wb"))
                 sink = McapSink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
                                 log.seed, ep.cfg)
-            actions, feats, base, wrist, off = [], [], [], [], []
+            actions, feats, base, wrist = [], [], [], []
             success, steps = False, max_steps
+            sent_base = sent_arm = None
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
             seg_index = SEGMENTS.index(segment)
@@ -164,15 +180,22 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     a = np.asarray(steer(i, m, a), dtype=float)
                 level = actuator.next_levels(m, a)
                 cmd = actuator.command(level, ep.robot.gripper_opening())
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                # a motor keeps its last command: one the same to the bit as the last sent
+                # (the base, for an arm program) is not sent again
+                base_cmd = (float(cmd.speed_m_s).hex(), float(cmd.turn_rad_s).hex())
+                if base_cmd != sent_base:
+                    ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                    sent_base = base_cmd
+                arm_cmd = (cmd.arm_rad_s.tobytes(), float(cmd.gripper_m_s).hex())
+                if arm_cmd != sent_arm:
+                    ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                    sent_arm = arm_cmd
                 sent = _command_msg(seg_index, cmd)
                 online.command(data, sent)
                 if sink is not None:
                     sink.control_step(ep, replace(data, command=sent))
                 actions.append(level - m if actuator.increments else level)
                 feats.append(phi)
-                off.append(leaves_support(fit, phi))
                 ep.physics(ep.cfg.substeps)
             else:
                 base.append(ep.robot.base_pose()[0])
@@ -192,7 +215,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     n_vars = len(fit.motor_columns)
     return RolloutResult(success, steps, max_steps, float(residual),
                          np.array(actions).reshape(-1, n_vars), feats, np.array(base),
-                         np.array(wrist), save_log, np.array(off, dtype=bool))
+                         np.array(wrist), save_log, off_support_steps(fit, feats))
 
 
 def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
