@@ -29,7 +29,7 @@ import numpy as np
 from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack
 from sas_pipe.closedloop.online import OnlineFeatures, prime
-from sas_pipe.closedloop.rollout import _command_msg, _held_gripper, leaves_support
+from sas_pipe.closedloop.rollout import command_msg, held_gripper, leaves_support
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.programs.registry import all_programs
@@ -105,7 +105,7 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     try:
         online = OnlineFeatures(ep, fz, log.demo_id)
         prime(fz, log.path, round(first.first_step / ep.cfg.control_rate_hz * 1e9))
-        gripper = _held_gripper(track, first.first_step)
+        gripper = held_gripper(track, first.first_step)
         step = first.first_step
         failed = False
         for (segment, fit), max_steps in zip(skills, horizons):
@@ -132,7 +132,7 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 cmd = actuator.command(level, ep.robot.gripper_opening())
                 ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
                 ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-                online.command(data, _command_msg(seg_index, cmd))
+                online.command(data, command_msg(seg_index, cmd))
                 gripper = cmd.gripper_setpoint_m
                 off.append(leaves_support(fit, phi))
                 ep.physics(ep.cfg.substeps)

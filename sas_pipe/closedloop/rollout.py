@@ -81,7 +81,7 @@ NO_TARGETS = np.full(4, np.nan)   # a policy has no PID targets for the joints: 
 NO_TARGETS.flags.writeable = False
 
 
-def _command_msg(segment: int, cmd: RobotCommand) -> Command:
+def command_msg(segment: int, cmd: RobotCommand) -> Command:
     return Command(segment, cmd.speed_m_s, cmd.turn_rad_s, cmd.arm_rad_s.copy(),
                    cmd.gripper_m_s, NO_TARGETS, cmd.gripper_setpoint_m)
 
@@ -112,7 +112,7 @@ def off_support_steps(fit: Fit, features: list[dict]) -> np.ndarray:
     return off
 
 
-def _held_gripper(track: DemoTrack, first_step: int) -> float:
+def held_gripper(track: DemoTrack, first_step: int) -> float:
     """The gripper set-point in force at the segment's start (the last command before it)."""
     for step in range(first_step - 1, -1, -1):
         msg = track.commands[TOPIC_ARM_COMMAND][step]
@@ -141,7 +141,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     span = log.spans[segment]
     max_steps = math.ceil(horizon_factor * span.n_steps)
     fz = sensor_featurizer(fit.state_columns, topics, fit.motor)
-    actuator = Actuator(fit.motor, fit.motor_columns, _held_gripper(track, span.first_step))
+    actuator = Actuator(fit.motor, fit.motor_columns, held_gripper(track, span.first_step))
     goal = GoalTest(segment)
     ep = restore_segment_start(log, segment)
     try:
@@ -190,7 +190,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 if arm_cmd != sent_arm:
                     ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
                     sent_arm = arm_cmd
-                sent = _command_msg(seg_index, cmd)
+                sent = command_msg(seg_index, cmd)
                 online.command(data, sent)
                 if sink is not None:
                     sink.control_step(ep, replace(data, command=sent))
