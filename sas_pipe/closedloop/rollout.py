@@ -92,6 +92,18 @@ def leaves_support(fit: Fit, phi: dict) -> bool:
     return False
 
 
+def off_support_steps(fit: Fit, features: list[dict]) -> np.ndarray:
+    """(len(features),) bool: `leaves_support` of each state, every state of a basis in one
+    call (the per-state answers: a row's band does not depend on the other rows)."""
+    off = np.zeros(len(features), dtype=bool)
+    bases = [b for b in (fit.basis, fit.policy_basis) if b is not None and b.support is not None]
+    for b in bases if features else ():
+        x = np.array([[np.nan if phi[c] is None else phi[c] for c in b.columns]
+                      for phi in features])
+        off |= b.off_support(x)
+    return off
+
+
 def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             horizon_factor: float = 1.5, save_log: Path | None = None,
             topics: dict[str, str] | None = None,
@@ -133,7 +145,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     files.enter_context(atomic_output(save_log)).open("wb"))
                 sink = robot.sink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
                                   log.seed, ep.cfg)
-            actions, feats, base, wrist, off = [], [], [], [], []
+            actions, feats, base, wrist = [], [], [], []
             success, steps = False, max_steps
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
@@ -161,7 +173,6 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     sink.control_step(ep, replace(data, command=sent))
                 actions.append(level - m if actuator.increments else level)
                 feats.append(phi)
-                off.append(leaves_support(fit, phi))
                 ep.advance()
             else:
                 _track(ep, base, wrist)
@@ -180,7 +191,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     n_vars = len(fit.motor_columns)
     return RolloutResult(success, steps, max_steps, float(residual),
                          np.array(actions).reshape(-1, n_vars), feats, np.array(base),
-                         np.array(wrist), save_log, np.array(off, dtype=bool))
+                         np.array(wrist), save_log, off_support_steps(fit, feats))
 
 
 def _track(ep: Episode, base: list, wrist: list) -> None:

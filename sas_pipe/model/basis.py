@@ -36,6 +36,7 @@ fits.parquet written before the option) keeps every function.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -50,6 +51,7 @@ BASES = ("rbf", "linear", "quadratic")
 DEFAULT_N_RBF = 200
 DEFAULT_WIDTH_SPACINGS = 1.0
 DEFAULT_CUTOFF_WIDTHS = 3.0
+FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,11 @@ class Basis:
             mask[:] = False
             mask[list(self.support)] = True
         return mask
+
+    @functools.cached_property
+    def _dropped_functions(self) -> np.ndarray:
+        """Indices of the functions outside the support (made once per basis)."""
+        return np.flatnonzero(~self.kept_mask())
 
     @property
     def band_width(self) -> int:
@@ -279,5 +286,19 @@ class Basis:
 
     def dense(self, X: np.ndarray) -> np.ndarray:
         """Phi(X): (T, n_basis) float64."""
+        if self.kind == "linear":
+            # the banded form's values put in place directly (the same numbers, a few array
+            # operations instead of some twenty: a rollout's policy, once a control step)
+            X = np.asarray(X, dtype=np.float64)
+            Phi = np.ones((X.shape[0], self.n_basis))
+            # np.nan_to_num(X, nan=0.0), as `band` takes it (infinities to the largest
+            # finite floats), in four array operations instead of its dozen
+            raw = Phi[:, :-1]
+            np.copyto(raw, np.where(np.isnan(X), 0.0, X))
+            np.minimum(raw, FLOAT_MAX, out=raw)
+            np.maximum(raw, -FLOAT_MAX, out=raw)
+            if self.support is not None:
+                Phi[:, self._dropped_functions] = 0.0
+            return Phi
         cols, vals = self.band(X)
         return dense_from_band(cols, vals, self.n_basis)

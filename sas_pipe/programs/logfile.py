@@ -18,7 +18,12 @@ from typing import Any, Self
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import Log, open_log
 from sas_pipe.logs.reader import CDR, unsupported_serialization
-from sas_pipe.programs.program import ROLE_TYPES
+from sas_pipe.programs.program import (
+    LABEL_STRING_TYPE,
+    ROLE_ALTERNATIVE_TYPES,
+    ROLE_TYPES,
+    role_accepts,
+)
 
 
 @dataclass(frozen=True)
@@ -37,6 +42,29 @@ def clock_note(role: str) -> str:
             f"control steps are that role's messages and the {role} labels null")
 
 
+def suggest_topic(role: str, topics: Sequence[str], counts: Mapping[str, int]) -> str:
+    """The channel of the role's type most likely meant for it: the most words of the role's
+    name in the topic's name (joint_states in /robot/joint_states rather than in
+    /robot/arm/joint_command), then the busiest (a stream is usually the most recorded), then
+    the first by name."""
+    words = set(role.split("_"))
+
+    def score(topic: str) -> tuple[int, int]:
+        return len(words & set(topic.replace("/", "_").split("_"))), counts.get(topic, 0)
+
+    return max(sorted(topics), key=score)   # max keeps the first of equal scores
+
+
+def absent_note(log: Log, topic: str, role: str, taken: Iterable[str]) -> str:
+    """Why a role's topic feeds nothing, and the --topic that would map another channel of its
+    type (not one in `taken`), for the line that names the programs left out."""
+    of_type = [t for t, ty in log.topics.items() if ty == ROLE_TYPES[role]
+               and t not in set(taken) and log.counts.get(t)]
+    why = f"no channel {topic}" if topic not in log.topics else f"no messages on {topic}"
+    fix = f"; --topic {role}={suggest_topic(role, of_type, log.counts)}" if of_type else ""
+    return f"{role}: {why}{fix}"
+
+
 def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) -> None:
     """InputFileError unless every topic of `inputs` (topic -> role) is in the log with its
     role's type, in CDR, with messages. Every role without its channel is named in one error,
@@ -46,21 +74,27 @@ def check_inputs(log: Log, inputs: Mapping[str, str], clock: str | None = None) 
     unfed: list[str] = []
     fixes: list[str] = []
     hopeless: list[str] = []
+    suggested: set[str] = set()
     reclock = False   # the clock can be another role
     order = list(ROLE_TYPES)
     for topic, role in sorted(inputs.items(), key=lambda x: order.index(x[1])):
         need, got = ROLE_TYPES[role], log.topics.get(topic)
-        if got == need:
+        if role_accepts(role, got):
             continue
+        # channels of the role's own type only: a String that could be a skill label is as
+        # likely a chatter topic, so it is never suggested for the labels
         of_type = sorted(t for t, ty in log.topics.items() if ty == need)
         why = f"no channel {topic}" if got is None else f"{topic} is a {got}"
         listed = (f"the log's {need} channels: {', '.join(of_type)}" if of_type
                   else f"the log has no {need} channel")
-        unfed.append(f"{role} needs {need} ({why}; {listed})")
-        free = [t for t in of_type if t not in inputs]  # not already another role's topic
+        accepted = " or ".join((need, *ROLE_ALTERNATIVE_TYPES.get(role, ())))
+        unfed.append(f"{role} needs {accepted} ({why}; {listed})")
+        # not already another role's topic, nor suggested for another role
+        free = [t for t in of_type if t not in inputs and t not in suggested]
         if free:
-            # the busiest (then the first by name): a stream is usually the most recorded
-            fixes.append(f"--topic {role}={max(free, key=lambda t: log.counts.get(t, 0))}")
+            pick = suggest_topic(role, free, log.counts)
+            suggested.add(pick)
+            fixes.append(f"--topic {role}={pick}")
         elif role == clock:
             reclock = True
         else:
@@ -90,23 +124,39 @@ class LogStream:
     `close()` (or use it as a context manager).
 
     optional: topics of `inputs` the log may lack (no channel, or one without messages): they
-    are left out of the inputs and listed in `absent`. The clock may not be one of them: a log
+    are left out of the inputs and listed in `absent`; droppable: likewise, where the log has
+    its clock (the programs that read them are then left out by the caller). The clock may not be one of them: a log
     without messages on its clock is an error that names `--clock`. clock_topic may be a list
-    of candidates in order (`--clock auto`): the first with messages is `clock_topic`."""
+    of candidates in order (`--clock auto`): the first with messages is `clock_topic`, and
+    where none has any, the first that is not optional; an empty list: a fixed-rate clock
+    (`clock_topic` None, `info.n_steps` 0 until the replay counts the ticks)."""
 
-    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str | Sequence[str],
-                 optional: Iterable[str] = ()) -> None:
+    def __init__(self, path: Path, inputs: Mapping[str, str],
+                 clock_topic: str | Sequence[str], optional: Iterable[str] = (),
+                 droppable: Iterable[str] = ()) -> None:
         self.path, self.inputs = Path(path), dict(inputs)
         self.log = open_log(self.path)
         # several candidates: the first the log has messages on is the clock (the others are
-        # then ordinary inputs, or absent optional ones); none: the first, which the check names
+        # then ordinary inputs, or absent optional ones)
         candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
-        clock_topic = next((t for t in candidates if self.log.counts.get(t)), candidates[0])
+        if len(candidates) > 1:   # a skill-label String is sampled, not a clock (see program.py)
+            candidates = [t for t in candidates
+                          if self.log.topics.get(t) != LABEL_STRING_TYPE] or candidates
+        # none has messages: the first that is not optional is the clock the check names (with
+        # auto a log without labels needs its joint states, not the labels it may lack)
+        fallback = next((t for t in candidates if t not in set(optional)),
+                        candidates[0] if candidates else None)
+        # no candidate at all: a fixed-rate clock, whose steps are ticks, not a topic's
+        clock_topic = next((t for t in candidates if self.log.counts.get(t)), fallback)
         self.clock_topic = clock_topic
         try:
             # an optional topic the log lacks is left out, unless it is the clock: then the
             # check names it, with --clock as its fix
-            self.absent = sorted(t for t in set(optional) if t in self.inputs
+            # droppable topics (programs' inputs) too, but only where the clock has messages:
+            # a log without its clock fails naming every missing input, droppable or not
+            may_lack = set(optional) | (set(droppable) if clock_topic is None
+                                        or self.log.counts.get(clock_topic) else set())
+            self.absent = sorted(t for t in may_lack if t in self.inputs
                                  and t != clock_topic and not self.log.counts.get(t))
             for topic in self.absent:
                 del self.inputs[topic]
@@ -115,7 +165,8 @@ class LogStream:
         except InputFileError:
             self.log.close()
             raise
-        self.info = LogInfo(self.path, int(self.log.counts.get(clock_topic, 0)),
+        self.info = LogInfo(self.path, int(self.log.counts.get(clock_topic, 0)
+                                           if clock_topic is not None else 0),
                             dict(self.log.metadata), self.log.demo_id)
 
     def messages(self) -> Iterator[tuple[str, int, Any]]:

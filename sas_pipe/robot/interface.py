@@ -83,19 +83,23 @@ class GoalTest(Protocol):
 class Episode(Protocol):
     """One seeded simulation, as the closed loop drives it.
 
-    Per control step: `observation(step, cameras)` (the sensors, as the step data the robot's
-    sink writes: a dataclass with a `command` field holding a placeholder until the policy
-    has chosen, and `images`, rendered for `cameras` only), `send(command)` (an
+    Per control step: `observation(step, cameras, topics)` (the sensors, as the step data the
+    robot's sink writes, with a placeholder command until the policy has chosen, images
+    rendered for `cameras` only, and, given `topics`, only the sensors whose topics are among
+    them read; the step data's `with_command(command)` is the step with the policy's command
+    and no images), `send(command)` (an
     `Actuator.drive` result), `advance()` (physics to the next control step). `points()`: the
     world positions of the tracked frames (the robot's `tracked_frames` order), for the
-    rollout's path. `skill`: the index of the skill in force."""
+    rollout's path. `skill`: the index of the skill in force (settable: a chain of skills
+    sets it as each takes over)."""
 
     seed: int
     cfg: Any
     step_count: int
     skill: int
 
-    def observation(self, step: int, cameras: Sequence[str]) -> Any: ...
+    def observation(self, step: int, cameras: Sequence[str],
+                    topics: Collection[str] | None = None) -> Any: ...
 
     def send(self, command: Any) -> None: ...
 
@@ -112,7 +116,8 @@ class Actuator(Protocol):
     `level_columns` (m), `action_columns` (the fit's outputs), `increments` (whether the
     outputs are changes of m); `next_levels(m, u)`, `drive(levels, ep)` (the robot command
     that puts the levels in force in `ep`'s state), `logged(skill, command)` (the command as
-    the robot's log records it, fed back to the motor programs)."""
+    the robot's log records it, fed back to the motor programs), `held(command)` (what an
+    actuator taking over after `command` holds: `Robot.actuator`'s `held`)."""
 
     level_columns: list[str]
     action_columns: list[str]
@@ -123,6 +128,8 @@ class Actuator(Protocol):
     def drive(self, levels: np.ndarray, ep: Any) -> Any: ...
 
     def logged(self, skill: int, command: Any) -> Any: ...
+
+    def held(self, command: Any) -> Mapping[str, float]: ...
 
 
 class StepSink(Protocol):
@@ -197,9 +204,11 @@ class Robot(ABC):
         what is in force at `first_step` that a motor program may not command."""
 
     @abstractmethod
-    def sink(self, writer: Any, demo_id: str, seed: int, cfg: Any) -> StepSink:
+    def sink(self, writer: Any, demo_id: str, seed: int, cfg: Any,
+             image_format: str = "png") -> StepSink:
         """The robot's message writer for an episode of `seed` (its clock starts at the
-        seed's start time)."""
+        seed's start time). image_format: the camera frames' encoding ("png", a log's; "bmp",
+        lossless and cheaper, for online features that are never written)."""
 
     @abstractmethod
     def replay_command(self, ep: Any, commands: Mapping[str, Any]) -> None:

@@ -4,6 +4,7 @@ into several files or not): the bags a robot's `ros2 bag record` would hand over
 from __future__ import annotations
 
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -12,18 +13,23 @@ from ruamel.yaml import YAML
 from sas_pipe.logs import open_log, typestore
 from sas_pipe.logs.reader import CUSTOM_PREFIX
 from sas_pipe.logs.types import qos
+from sas_pipe.robot.spangle import constants as SC
 
 
 def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
-                   metadata: bool = True, serialization_format: str = "cdr") -> Path:
+                   metadata: bool = True, serialization_format: str = "cdr", *,
+                   rename: dict[str, str] | None = None, drop: Iterable[str] = ()) -> Path:
     """The messages of `src` (raw CDR, their log times) into the bag directory `dest`, split
     into `parts` storage files of consecutive messages; the sas_pipe metadata goes into
     custom_data (`sas_pipe.<key>`) unless metadata=False; every channel declared with
-    `serialization_format` (rosbag2's wrong_rmw_test bag declares another than cdr)."""
+    `serialization_format` (rosbag2's wrong_rmw_test bag declares another than cdr). `rename`
+    (old topic -> new) and `drop` (topics left out) make another robot's topic layout."""
+    rename, drop = rename or {}, set(drop)
     with open_log(src) as log:
-        messages = [(topic, t + log.start_ns, data)
-                    for topic, t, data in log.messages(decoded=False)]
-        topics, meta = dict(log.topics), dict(log.metadata)
+        messages = [(rename.get(topic, topic), t + log.start_ns, data)
+                    for topic, t, data in log.messages(decoded=False) if topic not in drop]
+        topics = {rename.get(t, t): ty for t, ty in log.topics.items() if t not in drop}
+        meta = dict(log.metadata)
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     size = -(-len(messages) // parts)
     work = dest.parent / f".{dest.name}.parts"
@@ -77,3 +83,33 @@ def reindexed_bag(src: Path, dest: Path) -> Path:
     (stored,) = [p for p in bag.iterdir() if p.suffix == ".mcap"]
     shutil.copyfile(src, stored)
     return bag
+
+
+def string_labelled_bag(src: Path, dest: Path, label_topic: str, every_step: bool = False
+                        ) -> Path:
+    """`src` as a bag whose skill labels are a std_msgs/String topic `label_topic` (a robot's
+    own label topic) instead of sas-pipe's Segment topic: the segment's name, published when it
+    changes (every_step: with every Segment message), at the Segment message's log time."""
+    store = typestore()
+    string = store.types["std_msgs/msg/String"]
+    with open_log(src) as log:
+        segment_type = log.topics[SC.TOPIC_SEGMENT]
+        messages, last = [], None
+        for topic, t, data in log.messages(decoded=False):
+            if topic != SC.TOPIC_SEGMENT:
+                messages.append((topic, t + log.start_ns, data))
+                continue
+            name = store.deserialize_cdr(data, segment_type).name
+            if every_step or name != last:
+                messages.append((label_topic, t + log.start_ns,
+                                 bytes(store.serialize_cdr(string(data=name),
+                                                           "std_msgs/msg/String"))))
+            last = name
+        topics = {t: ty for t, ty in log.topics.items() if t != SC.TOPIC_SEGMENT}
+    topics[label_topic] = "std_msgs/msg/String"
+    with Writer(dest, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {t: writer.add_connection(t, ty, typestore=store, offered_qos_profiles=[qos(t)])
+                 for t, ty in topics.items()}
+        for topic, t_ns, data in messages:
+            writer.write(conns[topic], t_ns, data)
+    return dest

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import math
 import os
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -26,6 +27,8 @@ from sas_pipe.robot.spangle.constants import (
     BASE_TURN_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
+    TOPIC_CONTACTS,
+    TOPIC_SONAR,
 )
 from sas_pipe.robot.spangle.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
 from sas_pipe.robot.spangle.robot import ARM_DOF, Robot, gripper_rate
@@ -52,6 +55,11 @@ class StepData:
     contacts: ContactReading
     command: Command
     images: dict[str, np.ndarray] | None   # {"left": HxWx3 RGB, "right": ...} on camera steps
+
+    def with_command(self, command: Command) -> StepData:
+        """This step with `command` and no images (the step's command messages)."""
+        return StepData(self.step, self.t, self.joint_position, self.joint_velocity,
+                        self.joint_effort, self.sonar_m, self.contacts, command, None)
 
 
 class Sink(Protocol):
@@ -84,6 +92,24 @@ def _quiet_stdout() -> Iterator[None]:
             os.close(fd)
 
 
+@functools.cache
+def _client_class() -> type:
+    """A pybullet_utils BulletClient that binds each of its functions once (imported on the
+    first Episode, under `_quiet_stdout`). BulletClient's own `__getattr__` builds a new
+    partial on every call: some 50 calls a control step (12 physics steps, their latch checks,
+    the motor commands, the sensors) at about 3 us each, a tenth of a rollout's step."""
+    from pybullet_utils.bullet_client import BulletClient
+
+    class Client(BulletClient):
+        def __getattr__(self, name: str):
+            attribute = super().__getattr__(name)
+            if name != "disconnect":   # the same function on the same client, kept
+                self.__dict__[name] = attribute
+            return attribute
+
+    return Client
+
+
 def start_pose(rng: np.random.Generator, cfg: SpangleConfig) -> tuple[float, float, float]:
     return (float(rng.uniform(-1, 1) * cfg.start_jitter_m),
             float(rng.uniform(-1, 1) * cfg.start_jitter_m),
@@ -104,9 +130,8 @@ class Episode:
         self.start = start or start_pose(world_rng, cfg)
         with _quiet_stdout():   # imported here: its import prints a banner to fd 1
             import pybullet
-            from pybullet_utils.bullet_client import BulletClient
 
-            self.p = BulletClient(connection_mode=pybullet.DIRECT)
+            self.p = _client_class()(connection_mode=pybullet.DIRECT)
         self.p.setPhysicsEngineParameter(fixedTimeStep=1.0 / cfg.physics_rate_hz,
                                          numSolverIterations=SOLVER_ITERATIONS,
                                          deterministicOverlappingPairs=1)
@@ -119,6 +144,7 @@ class Episode:
         self.contacts = ContactSensors(self.p, self.robot)
         self.camera = StereoCamera(self.p, self.robot, cfg, noise_rng) if cfg.cameras else None
         self.demo = Demonstrator(self.robot, self.world, cfg)
+        self._idle_commands: dict[int, Command] = {}
         self.step_count = 0
         self.settle()
 
@@ -132,21 +158,28 @@ class Episode:
             self.p.stepSimulation()
             self.world.update_latch()
 
-    def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, ContactReading,
-                           dict | None]:
+    def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES, *, sonar: bool = True,
+                contacts: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
+                           ContactReading | None, dict | None]:
         """The sensors at `step`: joints (with encoder noise), sonar, contacts, and on camera
         steps the images of `cameras` (rendering is most of a step's cost, so evaluate asks
-        only for the cameras its programs read; the recorder renders both)."""
+        only for the cameras its programs read; the recorder renders both). sonar=False or
+        contacts=False: that reading is not taken (None), for a reader that uses none of it;
+        the noise of the others is the same either way."""
         q, dq, eff = self.robot.joint_states()
         q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
-        sonar = self.sonar.read()
-        contacts = self.contacts.read()
+        if sonar:
+            scan = self.sonar.read()
+        else:
+            scan = None
+            self.sonar.skip()
+        touch = self.contacts.read() if contacts else None
         images = None
         if self.camera is not None and cameras and step % self.cfg.camera_every == 0:
             self.world.show_floor_from(self.camera.floor_start_x())
             images = {side: self.camera.render(side) for side in cameras}
-        return q, dq, eff, sonar, contacts, images
+        return q, dq, eff, scan, touch, images
 
     def run(self, sink: Sink | None = None) -> bool:
         """Run to the end (success, failure or max_duration_s); returns success."""
@@ -254,26 +287,48 @@ class Episode:
     # --- the closed loop's Episode (sas_pipe/robot/interface.py) -----------------------------
     @property
     def skill(self) -> int:
-        """The index of the segment in force (the demonstrator's, or a restored one's)."""
+        """The index of the segment in force (the demonstrator's, or a restored one's; set by
+        a controller that runs several skills in turn: the segment clock the messages carry)."""
         return self.demo.segment
 
-    def observation(self, step: int, cameras: Sequence[str]) -> StepData:
-        """The recorder's observation at `step` (`observe`), rendering only `cameras`, with a
-        placeholder command (nothing chosen yet; command topics are never fed to sensor
-        programs). A side not rendered repeats a rendered one (the sink writes both; that
-        message is built, never fed and never logged)."""
-        q, dq, eff, sonar, contacts, images = self.observe(step, cameras)
+    @skill.setter
+    def skill(self, index: int) -> None:
+        self.demo.segment = int(index)
+
+    def observation(self, step: int, cameras: Sequence[str],
+                    topics: Collection[str] | None = None) -> StepData:
+        """The recorder's observation at `step` (`observe`), rendering only `cameras` and, given
+        `topics` (the topics whose messages will be built), taking the sonar and contact
+        readings only where their topics are among them (None: all), with a placeholder
+        command (nothing chosen yet; command topics are never fed to sensor programs). A side
+        not rendered repeats a rendered one (the sink writes both; that message is never
+        built, fed or logged)."""
+        q, dq, eff, sonar, contacts, images = self.observe(
+            step, cameras, sonar=topics is None or TOPIC_SONAR in topics,
+            contacts=topics is None or TOPIC_CONTACTS in topics)
         if images is not None:
             for side in CAMERA_SIDES:
                 images.setdefault(side, images[cameras[0]])
-        idle = Command(self.demo.segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
+        idle = self._idle_commands.get(self.demo.segment)
+        if idle is None:   # one per segment: only read (the segment message)
+            idle = self._idle_commands[self.demo.segment] = Command(
+                self.demo.segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
         return StepData(step, step / self.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
                         idle, images)
 
     def send(self, cmd) -> None:
-        """Send an actuator's RobotCommand (base speed and turn, arm and gripper rates)."""
-        self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-        self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+        """Send an actuator's RobotCommand (base speed and turn, arm and gripper rates). A motor
+        keeps its last command: one the same to the bit as the last sent through `send` (the
+        base, for an arm program) is not sent again, so code that commands the robot directly
+        must not mix with `send` in one episode (a rollout uses only `send`)."""
+        base = (float(cmd.speed_m_s).hex(), float(cmd.turn_rad_s).hex())
+        if base != getattr(self, "_sent_base", None):
+            self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+            self._sent_base = base
+        arm = (cmd.arm_rad_s.tobytes(), float(cmd.gripper_m_s).hex())
+        if arm != getattr(self, "_sent_arm", None):
+            self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+            self._sent_arm = arm
 
     def advance(self) -> None:
         """Physics to the next control step."""

@@ -82,8 +82,9 @@ class Spangle(Robot):
                 return {"gripper_setpoint_m": float(msg.position[-1])}
         return {"gripper_setpoint_m": 0.0}
 
-    def sink(self, writer: Any, demo_id: str, seed: int, cfg: SpangleConfig) -> McapSink:
-        return McapSink(writer, demo_id, seed, cfg)
+    def sink(self, writer: Any, demo_id: str, seed: int, cfg: SpangleConfig,
+             image_format: str = "png") -> McapSink:
+        return McapSink(writer, demo_id, seed, cfg, image_format=image_format)
 
     def replay_command(self, ep: Episode, commands: Mapping[str, Any]) -> None:
         vel, arm = commands[K.TOPIC_CMD_VEL], commands[K.TOPIC_ARM_COMMAND]
