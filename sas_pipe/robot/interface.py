@@ -71,8 +71,6 @@ class DemoOutcome:
 class GoalTest(Protocol):
     """A skill's goal on the simulator's state (call once per control step)."""
 
-    skill: str
-
     def reached(self, ep: Any) -> bool: ...
 
     def residual(self, ep: Any) -> float:

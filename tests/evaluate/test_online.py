@@ -158,8 +158,8 @@ def test_reading_only_what_the_programs_read_changes_no_rollout(run_dir, demo, m
         built.append(topics)
         return every_channel(self, ep, d)    # every channel, as record writes them
 
-    def read_all(ep, fz, demo_id, all_cameras=False):
-        online = OnlineFeatures(ep, fz, demo_id, all_cameras, direct=False)
+    def read_all(ep, fz, demo_id, all_cameras=False, robot=None):
+        online = OnlineFeatures(ep, fz, demo_id, all_cameras, direct=False, robot=robot)
         online.read_topics = None   # every sensor read
         return online
 
