@@ -24,6 +24,7 @@ _COMMANDS = (
     ("report", "sas_pipe.report.cli"),
     ("evaluate", "sas_pipe.evaluate.cli"),
     ("refine", "sas_pipe.refine.cli"),
+    ("export", "sas_pipe.export.cli"),
     ("run", "sas_pipe.run.cli"),
     ("info", "sas_pipe.info.cli"),
 )

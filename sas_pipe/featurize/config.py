@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
+from sas_pipe.logs.lerobot import check_columns
 from sas_pipe.programs.program import ROLE_JOINT_STATES, ROLE_SEGMENT, ROLE_TYPES
 from sas_pipe.robot.topics import DEFAULT_TOPICS
 from sas_pipe.settings import StageSettings, setting
@@ -38,6 +39,12 @@ class FeaturizeConfig(StageSettings):
         "uses are run.")
     all_programs: bool = setting(
         False, "Run every registered program, whatever the library uses.")
+    lerobot: Mapping[str, str] = setting(
+        default_factory=dict, help="For a LeRobot dataset given with --logs: input -> its "
+        "column, e.g. joint_states.position='observation.state[{name}]' (the feature's entries "
+        "by name, {name} the joint) or camera=observation.images.left; keys replace single "
+        "entries of the dataset's own map (sas-pipe's exports) or of sas-pipe's export layout "
+        "(docs/export.md).", option="--lerobot-column")
 
     def __post_init__(self) -> None:
         unknown = set(self.topics) - set(ROLE_TYPES)
@@ -49,6 +56,10 @@ class FeaturizeConfig(StageSettings):
                 raise ConfigError(f"featurize.topics.{role}", topic, "a topic name such as "
                                   f"{DEFAULT_TOPICS[role]!r}")
         object.__setattr__(self, "topics", {**DEFAULT_TOPICS, **self.topics})
+        try:
+            object.__setattr__(self, "lerobot", check_columns(self.lerobot))
+        except ValueError as exc:
+            raise ConfigError("featurize.lerobot", dict(self.lerobot), str(exc)) from None
         if self.clock != CLOCK_AUTO and self.clock not in ROLE_TYPES:
             raise ConfigError("featurize.clock", self.clock,
                               f"auto or a role among {', '.join(ROLE_TYPES)}")

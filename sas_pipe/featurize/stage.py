@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -82,11 +82,12 @@ def stream_inputs(featurizer: StepFeaturizer, clock: str) -> dict[str, str]:
     return inputs
 
 
-def open_stream(path: Path, featurizer: StepFeaturizer, clock: str) -> LogStream:
+def open_stream(path: Path | LogSource, featurizer: StepFeaturizer, clock: str) -> LogStream:
     """The log opened for a replay with `clock` as the step clock (auto: the segment topic
     where the log has messages on it, else the joint states); the segment topic (the labels)
     may be absent unless it is the clock."""
-    return LogStream(Path(path), stream_inputs(featurizer, clock),
+    return LogStream(path if isinstance(path, LogSource) else Path(path),
+                     stream_inputs(featurizer, clock),
                      [featurizer.topics[r] for r in clock_roles(clock)],
                      optional=[featurizer.topics[ROLE_SEGMENT]])
 
@@ -96,7 +97,7 @@ def clock_of(stream: LogStream, topics: dict[str, str], clock: str) -> str:
     return next(r for r in clock_roles(clock) if topics[r] == stream.clock_topic)
 
 
-def featurize_stream(path: Path, featurizer: StepFeaturizer,
+def featurize_stream(path: Path | LogSource, featurizer: StepFeaturizer,
                      clock: str = ROLE_SEGMENT) -> StreamResult:
     """Replay one log (a .mcap or a rosbag2 directory) through `featurizer`, one row per
     message on the `clock` role's topic (default: the segment topic); t is the time since the
@@ -178,25 +179,27 @@ def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Se
             and n_rows(table) == info.n_steps)
 
 
-def featurize_log(log: Path, table: Path, topics: dict[str, str],
+def featurize_log(log: Path | LogSource, table: Path, topics: dict[str, str],
                   specs: Sequence[ProgramSpec], table_digest: str | None = None,
                   log_digest: str | None = None, clock: str = ROLE_SEGMENT) -> dict[str, Any]:
-    """One log (a .mcap or a rosbag2 directory) -> its table (atomically), one row per message
+    """One log (a .mcap, a rosbag2 directory, or a LeRobot dataset's episode: a LogSource
+    with an episode) -> its table (atomically), one row per message
     on the `clock` role's topic; skipped if already complete (`table_digest`: the table's
     SHA-256 as featurize last wrote it, from the manifest). Returns a small summary
     (`labelled`: False when the log has no segment labels and their columns are null)."""
     featurizer = StepFeaturizer(build_programs(specs), topics)
     feature_columns = list(featurizer.columns())
-    source = LogSource(Path(log))
+    source = log if isinstance(log, LogSource) else LogSource(Path(log))
     digest = log_digest or source.digest
     # The chunks' CRCs are checked as the replay reads them; the attachments' (the start
     # states evaluate restores) by no reader: a damaged log is refused here, so that
     # "record it again" is said once, by the stage that reads the log first.
     damaged = log_damage(source.path, chunks=False)
     if damaged:
-        raise InputFileError(log, f"damaged: {damaged}; record it again")
+        raise InputFileError(source.path, f"damaged: {damaged}; record it again")
     # one open for the check and the replay: opening a bag parses its YAML (tens of ms)
-    with open_stream(source.path, featurizer, clock) as stream:
+    with open_stream(source if source.episode is not None else source.path, featurizer,
+                     clock) as stream:
         info = stream.info
         clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
@@ -206,9 +209,9 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
         result = _replay(stream, featurizer)
     n = len(result.columns["step"])
     if n == 0:
-        raise InputFileError(log, f"no messages on the step clock {topics[clock]}")
+        raise InputFileError(source.path, f"no messages on the step clock {topics[clock]}")
     frame = build_frame(result.columns, result.feature_columns)
-    provenance = {"log": source.path.name, "log_digest": digest, "n_steps": n,
+    provenance = {"log": source.name, "log_digest": digest, "n_steps": n,
                   "columns": feature_columns, "topics": topics, "version": __version__,
                   "demo_id": info.demo_id}
     if clock != ROLE_SEGMENT:   # recorded only when not the default: older tables stay complete
@@ -219,11 +222,11 @@ def featurize_log(log: Path, table: Path, topics: dict[str, str],
             "table_digest": file_digest(table), "labelled": labelled}
 
 
-def _featurize_item(item: tuple[str, str, dict[str, str], list[ProgramSpec], str | None,
-                                str | None, str]) -> dict[str, Any]:
+def _featurize_item(item: tuple[str | LogSource, str, dict[str, str], list[ProgramSpec],
+                                str | None, str | None, str]) -> dict[str, Any]:
     log, table, topics, specs, table_digest, log_digest, clock = item
-    return featurize_log(Path(log), Path(table), topics, specs, table_digest, log_digest,
-                         clock)
+    return featurize_log(log if isinstance(log, LogSource) else Path(log), Path(table), topics,
+                         specs, table_digest, log_digest, clock)
 
 
 @dataclass
@@ -276,26 +279,26 @@ def dangling_logs(run_dir: Path) -> list[Path]:
 
 
 def distinct_logs(sources: Sequence[LogSource], batch: Batch
-                  ) -> tuple[list[LogSource], dict[Path, str]]:
+                  ) -> tuple[list[LogSource], dict[LogSource, str]]:
     """The logs with distinct content (SHA-256) and their digests: a log given twice under
     two names (`--logs a.mcap --logs copy.mcap`) is one demonstration, not two; the second
     is a failed item naming the first."""
     seen: dict[str, LogSource] = {}
     keep: list[LogSource] = []
-    digests: dict[Path, str] = {}
+    digests: dict[LogSource, str] = {}
     for src in sources:
         try:
             digest = src.digest
         except OSError as exc:
-            batch.fail(src.path.name, f"{src.path}: cannot read ({exc.strerror or exc})")
+            batch.fail(src.name, f"{src.path}: cannot read ({exc.strerror or exc})")
             continue
         first = seen.get(digest)
         if first is not None:
-            batch.fail(src.path.name, f"{src.path}: the same log as {first.path} (same "
+            batch.fail(src.name, f"{src.path}: the same log as {first.path} (same "
                        "content): one demonstration, featurized once; left out")
             continue
         seen[digest] = src
-        digests[src.path] = digest
+        digests[src] = digest
         keep.append(src)
     return keep, digests
 
@@ -318,6 +321,9 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
         if not dangling:
             raise
         sources = []
+    # a LeRobot dataset's episodes read their columns by the configured map
+    columns = tuple(sorted(cfg.lerobot.items()))
+    sources = [replace(s, columns=columns) if s.episode is not None else s for s in sources]
     written_before = stage_entry(run_dir, "featurize").get("tables") or {}
     library = None if cfg.all_programs else load_library(cfg.abstractions)
     specs = program_specs(programs_for(library))
@@ -328,12 +334,13 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
         batch.fail(link.name, f"a symbolic link to {os.readlink(link)}, which does not exist "
                    "(the log is gone); restore it or remove the link")
     sources, digests = distinct_logs(sources, batch)
-    items = [(str(src.path), str(table_path(run_dir, src.demo_id)), topics, specs,
-              written_before.get(src.demo_id), digests[src.path], cfg.clock) for src in sources]
+    items = [(src if src.episode is not None else str(src.path),
+              str(table_path(run_dir, src.demo_id)), topics, specs,
+              written_before.get(src.demo_id), digests[src], cfg.clock) for src in sources]
     summary = FeaturizeSummary(out_dir)
     for src, outcome in zip(sources, run_tasks(_featurize_item, items, engine, "featurize",
                                                  quick_here=True)):
-        done = batch.result(src.path.name, outcome)
+        done = batch.result(src.name, outcome)
         if done is None:
             stale = table_path(run_dir, src.demo_id)
             if stale.is_file() or stale.is_symlink():
@@ -344,7 +351,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
                     note = f"its old table {stale.name} was removed"
                 except OSError as exc:
                     note = f"its old table {stale.name} could not be removed: {exc.strerror}"
-                batch.fail(src.path.name, f"{outcome.error} ({note})")
+                batch.fail(src.name, f"{outcome.error} ({note})")
             continue
         summary.steps += done["n_steps"]
         summary.tables[done["demo_id"]] = done["table_digest"]

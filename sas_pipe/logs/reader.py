@@ -20,7 +20,7 @@ custom metadata) merged over any record in its MCAP storage files.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Self
 
@@ -35,6 +35,7 @@ from ruamel.yaml import YAML
 
 from sas_pipe.constants import METADATA_NAME
 from sas_pipe.errors import InputFileError
+from sas_pipe.logs.lerobot import LeRobotEpisode
 from sas_pipe.logs.mcap_scan import (
     ScannedMcap,
     attachment_records,
@@ -334,6 +335,12 @@ class Log:
         self.close()
 
 
-def open_log(path: str | Path) -> Log:
-    """Open a bare .mcap or a rosbag2 directory; InputFileError naming it if it cannot be read."""
-    return Log(path)
+def open_log(path: Any, roles: Mapping[str, str] | None = None) -> Any:
+    """Open a bare .mcap or a rosbag2 directory (a path, or a `LogSource`), or a LeRobot
+    dataset's episode (a `LogSource` with an episode: a `LeRobotEpisode`, whose fed roles
+    appear on the topics `roles` gives, role -> topic); InputFileError naming it if it cannot
+    be read."""
+    episode = getattr(path, "episode", None)
+    if episode is not None:
+        return LeRobotEpisode(path.path, episode, path.demo_id, dict(path.columns), roles)
+    return Log(getattr(path, "path", path))

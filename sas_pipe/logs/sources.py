@@ -4,6 +4,10 @@ Each log is one demonstration; its id is its name (a file's stem, a bag director
 two logs with the same name would write the same feature table and are refused together.
 Every stage that reads logs finds them here: `run_logs(RUN, extra)` (RUN/logs/ plus the paths
 given with --logs), `logs_by_id(folder)` (e.g. RUN/evaluate/logs).
+
+A LeRobot dataset directory (meta/info.json, `sas_pipe.logs.lerobot`) given with --logs is one
+source per episode: its id is the episode's `demo_id` (sas-pipe's exports) or
+`<dataset>-episode-<index>`, and `columns` says which of its columns feed which input.
 """
 
 from __future__ import annotations
@@ -16,16 +20,32 @@ from pathlib import Path
 from sas_pipe.constants import LOGS_DIR
 from sas_pipe.digests import file_digest
 from sas_pipe.errors import InputFileError, RunDirError
+from sas_pipe.logs.lerobot import dataset_sources, episode_digest, is_dataset
 from sas_pipe.logs.reader import is_bag, storage_files
 
 
 @dataclass(frozen=True)
 class LogSource:
+    """A log: a file or bag at `path`, or episode `episode` of the LeRobot dataset at `path`
+    (then `demo` is its id and `columns` the column map's entries given by the user)."""
+
     path: Path
+    episode: int | None = None
+    demo: str | None = None
+    columns: tuple[tuple[str, str], ...] = ()
 
     @property
     def demo_id(self) -> str:
+        if self.demo is not None:
+            return self.demo
         return self.path.name if self.path.is_dir() else self.path.stem
+
+    @property
+    def name(self) -> str:
+        """How a batch names the log in its failures: the file, or the dataset's episode."""
+        if self.episode is None:
+            return self.path.name
+        return f"{self.path.name}#episode-{self.episode}"
 
     @property
     def size(self) -> int:
@@ -34,8 +54,11 @@ class LogSource:
 
     @property
     def digest(self) -> str:
-        """SHA-256 of the log's content (a bag's metadata and storage files): what featurize
-        compares to decide that a table is up to date (not sizes or times)."""
+        """SHA-256 of the log's content (a bag's metadata and storage files; a dataset
+        episode's files, index and column map): what featurize compares to decide that a
+        table is up to date (not sizes or times)."""
+        if self.episode is not None:
+            return episode_digest(self.path, self.episode, dict(self.columns))
         return file_digest(self.path, storage_files(self.path) if self.path.is_dir() else None)
 
 
@@ -57,10 +80,12 @@ def expand(path: Path) -> list[LogSource]:
         return [LogSource(path)]
     if is_bag(path):
         return [LogSource(path)]
+    if is_dataset(path):
+        return [LogSource(path, episode, demo) for episode, demo in dataset_sources(path)]
     found = logs_in(path)
     if not found:
-        raise InputFileError(path, "no logs here (no .mcap files and no rosbag2 directories "
-                             "with a metadata.yaml)")
+        raise InputFileError(path, "no logs here (no .mcap files, no rosbag2 directories "
+                             "with a metadata.yaml, not a LeRobot dataset with meta/info.json)")
     return found
 
 
@@ -71,9 +96,12 @@ def collect(paths: Iterable[Path]) -> list[LogSource]:
     for path in paths:
         for src in expand(Path(path)):
             other = by_id.get(src.demo_id)
-            if other is not None and other.path.resolve() != src.path.resolve():
+            if other is not None and (other.path.resolve(), other.episode) != (
+                    src.path.resolve(), src.episode):
+                where = (f"{other.path}" if other.episode is None
+                         else f"episode {other.episode} of {other.path}")
                 raise InputFileError(src.path, f"demonstration id {src.demo_id!r} is also the "
-                                     f"id of {other.path}; rename one of the two logs")
+                                     f"id of {where}; rename one of the two logs")
             by_id[src.demo_id] = src
     return [by_id[k] for k in sorted(by_id)]
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Self
 
 from sas_pipe.errors import InputFileError
-from sas_pipe.logs import Log, open_log
+from sas_pipe.logs import Log, LogSource, open_log
 from sas_pipe.logs.reader import CDR, unsupported_serialization
 from sas_pipe.programs.program import ROLE_TYPES
 
@@ -94,10 +94,13 @@ class LogStream:
     without messages on its clock is an error that names `--clock`. clock_topic may be a list
     of candidates in order (`--clock auto`): the first with messages is `clock_topic`."""
 
-    def __init__(self, path: Path, inputs: Mapping[str, str], clock_topic: str | Sequence[str],
-                 optional: Iterable[str] = ()) -> None:
-        self.path, self.inputs = Path(path), dict(inputs)
-        self.log = open_log(self.path)
+    def __init__(self, path: Path | LogSource, inputs: Mapping[str, str],
+                 clock_topic: str | Sequence[str], optional: Iterable[str] = ()) -> None:
+        # a LeRobot dataset's episode (a LogSource with an episode) shows its roles' messages
+        # on the topics the inputs name
+        source = path if isinstance(path, LogSource) else None
+        self.path, self.inputs = Path(source.path if source else path), dict(inputs)
+        self.log = open_log(source or self.path, roles={r: t for t, r in self.inputs.items()})
         # several candidates: the first the log has messages on is the clock (the others are
         # then ordinary inputs, or absent optional ones); none: the first, which the check names
         candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
