@@ -374,6 +374,7 @@ class DataFiles:
         self.root, self.limit, self.chunks_size = root, limit_mb * 1024 * 1024, chunks_size
         self.chunk = self.file = 0
         self.writer: pq.ParquetWriter | None = None
+        self.path: Path | None = None
         self.bytes = 0
 
     def write(self, table: pa.Table) -> tuple[int, int]:
@@ -383,12 +384,12 @@ class DataFiles:
             if self.file == self.chunks_size:
                 self.chunk, self.file = self.chunk + 1, 0
         if self.writer is None:
-            path = self.root / L.DATA_PATH.format(chunk_index=self.chunk, file_index=self.file)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self.writer = pq.ParquetWriter(path, table.schema, compression="snappy")
-            self.bytes = 0
-        self.writer.write_table(table)
-        self.bytes += table.nbytes
+            self.path = self.root / L.DATA_PATH.format(chunk_index=self.chunk,
+                                                       file_index=self.file)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = pq.ParquetWriter(self.path, table.schema, compression="snappy")
+        self.writer.write_table(table)   # one row group per episode, on disk once written
+        self.bytes = self.path.stat().st_size
         return self.chunk, self.file
 
     def close(self) -> None:

@@ -126,6 +126,22 @@ def test_round_trip_gives_the_same_selection(tmp_path):
     assert a.equals(b, null_equal=True)
 
 
+def test_data_files_roll_over_and_read_back(run, tmp_path):
+    """Past the size limit each episode starts a new data file; the episodes' metadata points
+    at them and reading back finds every frame."""
+    featurize(run, ALL, ONE)
+    export(run, tmp_path / "ds", ExportConfig(data_file_size_mb=0.001))
+    files = sorted((tmp_path / "ds" / "data" / "chunk-000").glob("*.parquet"))
+    assert [f.name for f in files] == ["file-000.parquet", "file-001.parquet", "file-002.parquet"]
+    eps = pq.read_table(tmp_path / "ds/meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert [e["data/file_index"] for e in eps] == [0, 1, 2]
+    back = tmp_path / "back"
+    back.mkdir()
+    featurize(back, ALL, ONE, logs=[tmp_path / "ds"])
+    for demo, frame in tables(run).items():
+        assert tables(back)[demo].equals(frame, null_equal=True)
+
+
 def test_scan_infinities_round_trip_through_the_echo_column():
     ranges = np.array([1.5, np.inf, 0.3, -np.inf], np.float32)
     finite, echo = L.encode_ranges(ranges, 0.02, 5.0)
