@@ -51,6 +51,9 @@ class ExportConfig(StageSettings):
     data_file_size_mb: float = setting(
         100.0, "A data file is closed and the next begun once it holds this many MB "
         "(LeRobot's data_files_size_in_mb).")
+    video: bool = setting(
+        False, "Camera frames as video (videos/<camera>/chunk-*/file-*.mp4, FFV1: lossless) "
+        "instead of PNG image features in the data files; needs frames at a fixed rate.")
     overwrite: bool = setting(False, "Replace OUT if it exists (else an existing OUT is an "
                               "error).")
 

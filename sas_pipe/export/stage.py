@@ -195,6 +195,12 @@ def plan_layout(ep: Episode, cfg: ExportConfig) -> Layout:
             lay.image_shapes[side] = [h, w, c]
             features[L.IMAGES + side] = {"dtype": "image", "shape": [h, w, c],
                                          "names": ["height", "width", "channels"]}
+            if cfg.video:
+                features[L.IMAGES + side] = {**features[L.IMAGES + side], "dtype": "video",
+                                             "shape": [h, w, 3], "info": {
+                    "video.height": h, "video.width": w, "video.codec": L.VIDEO_CODEC,
+                    "video.pix_fmt": L.VIDEO_PIX_FMT, "video.is_depth_map": False,
+                    "video.fps": _fps(ep), "video.channels": 3, "has_audio": False}}
     action_names: list[str] = []
     if "cmd_vel" in ep.held:
         action_names += [f"cmd_vel.{f}" for f in L.TWIST_FIELDS]
@@ -280,7 +286,7 @@ def episode_columns(ep: Episode, lay: Layout, cfg: ExportConfig, episode_index: 
         cols[L.SONAR] = matrix([r for r, _ in pairs], pa.float32(), lay.sonar_count)
         cols[L.SONAR_ECHO] = matrix([e for _, e in pairs], pa.float32(), lay.sonar_count)
     for side in SIDES:
-        if side in lay.image_shapes:
+        if side in lay.image_shapes and not cfg.video:
             images = ep.held[f"camera_{side}"]
             cols[L.IMAGES + side] = pa.array(
                 [{"bytes": bytes(m.data), "path": None} for m in images], IMAGE_TYPE)
@@ -326,7 +332,7 @@ def episode_columns(ep: Episode, lay: Layout, cfg: ExportConfig, episode_index: 
         cols[L.PHASE] = pa.array([str(getattr(m, "phase", "")) for m in segs], pa.string())
         cols[L.PHASE_INDEX] = pa.array([int(getattr(m, "phase_index", -1)) for m in segs],
                                        pa.int64())
-    return {k: cols[k] for k in lay.features}
+    return {k: cols[k] for k in lay.features if lay.features[k]["dtype"] != "video"}
 
 
 # --- statistics (meta/stats.json), as LeRobot's compute_stats gives them ---------------------
@@ -398,11 +404,78 @@ class DataFiles:
             self.writer = None
 
 
+class VideoFiles:
+    """videos/<key>/chunk-XXX/file-YYY.mp4 of one camera: every frame's image, losslessly
+    (FFV1, BGRA), episodes one after another; a new file once one holds `limit_mb`."""
+
+    def __init__(self, root: Path, key: str, fps: int, shape: Sequence[int], limit_mb: float,
+                 chunks_size: int) -> None:
+        self.root, self.key, self.fps = root, key, fps
+        self.size = (int(shape[1]), int(shape[0]))
+        self.limit, self.chunks_size = limit_mb * 1024 * 1024, chunks_size
+        self.chunk = self.file = 0
+        self.writer: cv2.VideoWriter | None = None
+        self.path: Path | None = None
+        self.frames = 0   # frames in the current file
+
+    def write(self, ep: Episode, images: Sequence[Any]) -> dict[str, Any]:
+        """One episode's frames; its metadata columns (file, from/to timestamps)."""
+        if self.writer is not None and self.path is not None and (
+                self.path.stat().st_size >= self.limit):
+            self.close()
+            self.file += 1
+            if self.file == self.chunks_size:
+                self.chunk, self.file = self.chunk + 1, 0
+        if self.writer is None:
+            self.path = self.root / L.VIDEO_PATH.format(video_key=self.key,
+                                                        chunk_index=self.chunk,
+                                                        file_index=self.file)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"FFV1"),
+                                          self.fps, self.size)
+            if not self.writer.isOpened():
+                raise OutputWriteError(self.path, "OpenCV cannot write FFV1 video here (its "
+                                       "FFmpeg lacks the encoder): export without --video")
+            self.frames = 0
+        start = self.frames
+        last: tuple[int, np.ndarray] | None = None
+        for m in images:
+            if last is None or m.data is not last[0]:
+                bgr = cv2.imdecode(np.frombuffer(bytes(m.data), np.uint8), cv2.IMREAD_COLOR)
+                if bgr is None or (bgr.shape[1], bgr.shape[0]) != self.size:
+                    raise InputFileError(ep.path, f"{self.key}: an image that does not "
+                                         f"decode to {self.size[0]}x{self.size[1]}")
+                last = (m.data, bgr)
+            self.writer.write(last[1])
+            self.frames += 1
+        return {f"videos/{self.key}/chunk_index": self.chunk,
+                f"videos/{self.key}/file_index": self.file,
+                f"videos/{self.key}/from_timestamp": start / self.fps,
+                f"videos/{self.key}/to_timestamp": self.frames / self.fps}
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+
+
+def _check_fixed_rate(ep: Episode, fps: int) -> None:
+    """Video frames are found by time (from_timestamp + timestamp, within LeRobot's 1e-4 s):
+    the frames must be at k / fps from t = 0."""
+    for k, t in enumerate(ep.times):
+        if abs(t / 1e9 - k / fps) > L.VIDEO_TOLERANCE_S:
+            raise InputFileError(ep.path, f"frame {k} is at t={t / 1e9:.4f} s, not {k / fps:.4f} "
+                                 f"s: video needs frames at a fixed {fps} Hz from t=0; export "
+                                 "without --video (images)")
+
+
 def _schema(lay: Layout) -> pa.Schema:
     kinds = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(),
              "string": pa.string()}
     out = []
     for key, ft in lay.features.items():
+        if ft["dtype"] == "video":   # in videos/, not in the data files
+            continue
         if ft["dtype"] == "image":
             out.append(pa.field(key, IMAGE_TYPE))
         elif ft["shape"] == [1]:
@@ -417,6 +490,8 @@ def _hf_features(lay: Layout) -> dict[str, Any]:
     `datasets` reads the image columns as images without being told)."""
     out: dict[str, Any] = {}
     for key, ft in lay.features.items():
+        if ft["dtype"] == "video":
+            continue
         if ft["dtype"] == "image":
             out[key] = {"_type": "Image"}
         elif ft["shape"] == [1]:
@@ -436,6 +511,7 @@ def write_dataset(root: Path, episodes: Iterable[Episode], cfg: ExportConfig,
                   summary: ExportSummary, source: Mapping[str, Any]) -> None:
     """The dataset at `root` (an empty directory) from `episodes` in order."""
     data = DataFiles(root, cfg.data_file_size_mb, L_CHUNKS_SIZE)
+    videos: dict[str, VideoFiles] = {}
     stats = Stats()
     meta_rows: list[dict[str, Any]] = []
     lay: Layout | None = None
@@ -452,6 +528,15 @@ def write_dataset(root: Path, episodes: Iterable[Episode], cfg: ExportConfig,
                     {"info": {"features": _hf_features(lay)}}).encode()})
             fps = fps or _fps(ep)
             cols = episode_columns(ep, lay, cfg, index, total)
+            video_meta: dict[str, Any] = {}
+            if cfg.video:
+                _check_fixed_rate(ep, fps)
+                for side, shape in lay.image_shapes.items():
+                    key = L.IMAGES + side
+                    if key not in videos:
+                        videos[key] = VideoFiles(root, key, fps, shape, VIDEO_FILE_SIZE_MB,
+                                                 L_CHUNKS_SIZE)
+                    video_meta.update(videos[key].write(ep, ep.held[f"camera_{side}"]))
             table = pa.table(cols, schema=schema)
             chunk, file = data.write(table)
             for key, col in cols.items():
@@ -463,21 +548,27 @@ def write_dataset(root: Path, episodes: Iterable[Episode], cfg: ExportConfig,
                 L.EP_FROM: total, L.EP_TO: total + n,
                 L.EP_META_CHUNK: 0, L.EP_META_FILE: 0,
                 L.EP_DEMO_ID: ep.demo_id,
-                L.EP_LOG_METADATA: json.dumps(ep.metadata, sort_keys=True)})
+                L.EP_LOG_METADATA: json.dumps(ep.metadata, sort_keys=True), **video_meta})
             total += n
             summary.lines.append(f"  {ep.demo_id}: episode {index}, {n} frames")
     finally:
         data.close()
+        for v in videos.values():
+            v.close()
     if lay is None:
         raise InputFileError(root, "no logs to export")
     episodes_path = root / L.EPISODES_PATH.format(chunk_index=0, file_index=0)
     episodes_path.parent.mkdir(parents=True, exist_ok=True)
+    video_fields = [(f"videos/{key}/{col}", kind) for key in videos
+                    for col, kind in (("chunk_index", pa.int64()), ("file_index", pa.int64()),
+                                      ("from_timestamp", pa.float64()),
+                                      ("to_timestamp", pa.float64()))]
     pq.write_table(pa.Table.from_pylist(meta_rows, schema=pa.schema([
         (L.EPISODE_INDEX, pa.int64()), (L.EP_TASKS, pa.list_(pa.string())),
         (L.EP_LENGTH, pa.int64()), (L.EP_DATA_CHUNK, pa.int64()), (L.EP_DATA_FILE, pa.int64()),
         (L.EP_FROM, pa.int64()), (L.EP_TO, pa.int64()), (L.EP_META_CHUNK, pa.int64()),
         (L.EP_META_FILE, pa.int64()), (L.EP_DEMO_ID, pa.string()),
-        (L.EP_LOG_METADATA, pa.string())])), episodes_path)
+        (L.EP_LOG_METADATA, pa.string()), *video_fields])), episodes_path)
     # LeRobot reads tasks.parquet with pandas: the task text is the frame's index (its
     # pandas metadata says so), task_index its column
     tasks = pa.table({"task_index": pa.array([0], pa.int64()),
@@ -495,14 +586,16 @@ def write_dataset(root: Path, episodes: Iterable[Episode], cfg: ExportConfig,
         "codebase_version": L.CODEBASE_VERSION, "robot_type": cfg.robot_type,
         "total_episodes": len(meta_rows), "total_frames": total, "total_tasks": 1,
         "chunks_size": L_CHUNKS_SIZE, "data_files_size_in_mb": cfg.data_file_size_mb,
-        "video_files_size_in_mb": 200, "fps": fps, "splits": {"train": f"0:{len(meta_rows)}"},
-        "data_path": L.DATA_PATH, "video_path": None, "features": lay.features,
+        "video_files_size_in_mb": VIDEO_FILE_SIZE_MB, "fps": fps,
+        "splits": {"train": f"0:{len(meta_rows)}"}, "data_path": L.DATA_PATH,
+        "video_path": L.VIDEO_PATH if videos else None, "features": lay.features,
         L.INFO_KEY: {"columns": L.applicable_columns(lay.features), "version": __version__, **source}}
     _write_json(root / L.INFO_PATH, info)
     summary.episodes, summary.frames, summary.features = len(meta_rows), total, list(lay.features)
 
 
 L_CHUNKS_SIZE = 1000   # files per chunk (LeRobot's DEFAULT_CHUNK_SIZE)
+VIDEO_FILE_SIZE_MB = 200   # LeRobot's DEFAULT_VIDEO_FILE_SIZE_IN_MB
 
 
 def _fps(ep: Episode) -> int:

@@ -48,6 +48,9 @@ EPISODES_DIR = "meta/episodes"
 DATA_DIR = "data"
 CHUNK_FILE = "chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 DATA_PATH = f"{DATA_DIR}/{CHUNK_FILE}"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+VIDEO_CODEC, VIDEO_PIX_FMT = "ffv1", "bgra"   # lossless: the blob programs see the same pixels
+VIDEO_TOLERANCE_S = 1e-4   # LeRobotDataset's tolerance_s: a frame's time in its video
 EPISODES_PATH = f"{EPISODES_DIR}/{CHUNK_FILE}"
 INFO_KEY = "sas_pipe"   # sas-pipe's own entry in info.json: the column map, the source run
 
@@ -302,12 +305,11 @@ class LeRobotEpisode:
             found = _select(spec, features, key, self.path, strict=key in (columns or {}))
             if found is not None:
                 self._entries[key] = found
-        for key in ("camera",):
-            e = self._entries.get(key)
-            if e is not None and features[e.feature].get("dtype") == "video":
-                raise InputFileError(self.path, f"{key} = {e.feature!r} is a video feature; "
-                                     "sas-pipe reads camera frames stored as image features "
-                                     "(lossless PNG): export with images, or map another key")
+        camera = self._entries.get("camera")
+        self._video = (camera.feature if camera is not None
+                       and features[camera.feature].get("dtype") == "video" else None)
+        self._row = row
+        self._info = info
         fed = [r for r in ROLE_MSGTYPES if self._feeds(r)]
         roles = dict(roles or {})
         self.roles = {r: roles.get(r, f"/lerobot/{r}") for r in fed}
@@ -317,7 +319,7 @@ class LeRobotEpisode:
         self._frames = self._read_frames(row, features)
         n = self._frames.num_rows
         self.counts = {t: n for t in self.topics}
-        if "camera" in self.roles and n:
+        if "camera" in self.roles and n and self._video is None:
             images = self._frames.column(self._entries["camera"].feature)
             self.counts[self.roles["camera"]] = n - images.null_count
 
@@ -339,7 +341,8 @@ class LeRobotEpisode:
         return out
 
     def _read_frames(self, row: Mapping[str, Any], features: Mapping[str, Any]) -> pa.Table:
-        want = sorted({e.feature for e in self._entries.values()} | {TIMESTAMP, FRAME_INDEX})
+        want = sorted({e.feature for e in self._entries.values()
+                       if features[e.feature].get("dtype") != "video"} | {TIMESTAMP, FRAME_INDEX})
         if LOG_TIME in features:
             want.append(LOG_TIME)
         if EP_DATA_CHUNK in row and EP_DATA_FILE in row:
@@ -438,9 +441,43 @@ class LeRobotEpisode:
                                           for a in "xyz"})
             out["cmd_vel"] = [SimpleNamespace(linear=vec("linear", i), angular=vec("angular", i))
                               for i in range(n)]
-        if "camera" in self.roles:
+        if "camera" in self.roles and self._video is not None:
+            out["camera"] = self._video_frames(n)
+        elif "camera" in self.roles:
             images = self._values("camera")
             out["camera"] = [None if im is None else _image_message(im) for im in images]
+        return out
+
+    def _video_frames(self, n: int) -> list[SimpleNamespace]:
+        """The episode's frames of the camera's video (its file and offset in the episode's
+        metadata), each re-encoded as PNG: lossless, so a lossless video (FFV1, as sas-pipe
+        writes) gives the programs the pixels of the images it was made from."""
+        import cv2
+
+        key, row = self._video, self._row
+        try:
+            path = self.path / str(self._info.get("video_path") or VIDEO_PATH).format(
+                video_key=key, chunk_index=int(row[f"videos/{key}/chunk_index"]),
+                file_index=int(row[f"videos/{key}/file_index"]))
+            start = round(float(row[f"videos/{key}/from_timestamp"]) * self.fps)
+        except KeyError as exc:
+            raise InputFileError(self.path, f"episode {self.episode}: no {exc.args[0]} in its "
+                                 "metadata, so its video cannot be found") from None
+        capture = cv2.VideoCapture(str(path))
+        try:
+            if not capture.isOpened():
+                raise InputFileError(path, "does not open as a video")
+            capture.set(cv2.CAP_PROP_POS_FRAMES, start)
+            out = []
+            for i in range(n):
+                ok, bgr = capture.read()
+                if not ok:
+                    raise InputFileError(path, f"episode {self.episode} ends at frame {i} of "
+                                         f"{n} in this video")
+                png = cv2.imencode(".png", bgr)[1]
+                out.append(SimpleNamespace(format="png", data=png.reshape(-1)))
+        finally:
+            capture.release()
         return out
 
     def messages(self, topics: Iterable[str] | None = None, *, decoded: bool = True,

@@ -142,6 +142,47 @@ def test_data_files_roll_over_and_read_back(run, tmp_path):
         assert tables(back)[demo].equals(frame, null_equal=True)
 
 
+def test_video_export_is_lossless_and_reads_back(run, tmp_path):
+    """--video: the cameras as FFV1 video, one frame per dataset frame, episodes one after
+    another in one file; read back, the same tables (the blobs see the same pixels)."""
+    featurize(run, ALL, ONE)
+    export(run, tmp_path / "ds", ExportConfig(video=True))
+    info = json.loads((tmp_path / "ds" / L.INFO_PATH).read_text())
+    left = info["features"]["observation.images.left"]
+    assert left["dtype"] == "video" and left["info"]["video.codec"] == "ffv1"
+    assert info["video_path"] == L.VIDEO_PATH
+    data = pq.read_table(tmp_path / "ds/data/chunk-000/file-000.parquet")
+    assert "observation.images.left" not in data.column_names
+    eps = pq.read_table(tmp_path / "ds/meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    key = "videos/observation.images.left"
+    assert [(e[f"{key}/from_timestamp"], e[f"{key}/to_timestamp"]) for e in eps] == [
+        pytest.approx((0.0, 0.7)), pytest.approx((0.7, 1.3)), pytest.approx((1.3, 2.1))]
+    assert (tmp_path / "ds/videos/observation.images.left/chunk-000/file-000.mp4").is_file()
+    back = tmp_path / "back"
+    back.mkdir()
+    featurize(back, ALL, ONE, logs=[tmp_path / "ds"])
+    for demo, frame in tables(run).items():
+        assert tables(back)[demo].equals(frame, null_equal=True)
+
+
+def test_video_needs_a_fixed_rate(tmp_path):
+    """A log whose steps are not at k / fps cannot be found by time in a video: refused, and
+    the same log exports with images."""
+    from sas_pipe.testing import logwriter
+
+    def steps():   # a step missing: frame 3 is at 0.2 s
+        for k in (0, 1, 2, 4, 5, 6):
+            yield k, [(C.TOPIC_JOINT_STATES, synthlog.M.joint_states(
+                0.05 * k, synthlog.joint_positions(k)))]
+
+    run_dir = tmp_path / "run"
+    (run_dir / "logs").mkdir(parents=True)
+    logwriter.write_log(run_dir / "logs" / "d.mcap", steps(), demo_id="d")
+    export(run_dir, tmp_path / "images")
+    with pytest.raises(InputFileError, match="fixed 20 Hz"):
+        export(run_dir, tmp_path / "video", ExportConfig(video=True))
+
+
 def test_scan_infinities_round_trip_through_the_echo_column():
     ranges = np.array([1.5, np.inf, 0.3, -np.inf], np.float32)
     finite, echo = L.encode_ranges(ranges, 0.02, 5.0)
