@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = {"record", "featurize", "select", "segment", "report", "evaluate", "refine"}
+STAGES = {"record", "featurize", "select", "segment", "report", "evaluate", "refine", "export"}
 OPEN = {"artifacts", "robot", "programs", "model", "fitting", "closedloop", "constants",
         "engine", "logs", "digests", "data_files", "testing"}
 SCRIPTS = sorted((ROOT / "benchmarks").glob("*.py")) + sorted((ROOT / "studies").glob("*/*.py"))

@@ -46,7 +46,8 @@ def test_every_stage_package_exports_its_function_and_config():
             ("record", "record", "RecordConfig"), ("featurize", "featurize", "FeaturizeConfig"),
             ("select", "select", "SelectConfig"), ("segment", "segment", "SegmentConfig"),
             ("report", "report", "ReportConfig"), ("evaluate", "evaluate", "EvaluateConfig"),
-            ("refine", "refine", "RefineConfig"), ("run", "run", "RunConfig")):
+            ("refine", "refine", "RefineConfig"), ("export", "export", "ExportConfig"),
+            ("run", "run", "RunConfig")):
         pkg = importlib.import_module(f"sas_pipe.{package}")
         assert callable(getattr(pkg, function)), package
         assert getattr(pkg, config).__module__ in (f"sas_pipe.{package}.config",
