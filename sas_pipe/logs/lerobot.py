@@ -254,6 +254,8 @@ def _select(spec: str, features: Mapping[str, Any], key: str, where: Path,
     names = features[feature].get("names")
     if isinstance(names, dict):   # LeRobot's older {"motors": [...]} form
         names = next(iter(names.values()), None)
+    if not isinstance(names, list) and not strict:
+        return None
     if not isinstance(names, list):
         raise InputFileError(where, f"{key} = {spec!r}: feature {feature!r} has no entry names "
                              "in meta/info.json to match")

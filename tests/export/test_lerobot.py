@@ -183,6 +183,30 @@ def test_video_needs_a_fixed_rate(tmp_path):
         export(run_dir, tmp_path / "video", ExportConfig(video=True))
 
 
+def test_a_dataset_without_sas_pipes_extras_reads_by_the_default_map(run, tmp_path):
+    """A dataset as another writer leaves it: no sas_pipe entry in info.json, no log_time_ns,
+    no demo_id. The ids come from the dataset's name, the times from `timestamp` (float32),
+    and the features equal the logs' (the times to float32's precision)."""
+    featurize(run, ALL, ONE)
+    export(run, tmp_path / "ds")
+    root = tmp_path / "ds"
+    info = json.loads((root / L.INFO_PATH).read_text())
+    del info[L.INFO_KEY], info["features"][L.LOG_TIME]
+    (root / L.INFO_PATH).write_text(json.dumps(info))
+    data = root / "data/chunk-000/file-000.parquet"
+    pq.write_table(pq.read_table(data).drop_columns([L.LOG_TIME]), data)
+    eps = root / "meta/episodes/chunk-000/file-000.parquet"
+    pq.write_table(pq.read_table(eps).drop_columns([L.EP_DEMO_ID, L.EP_LOG_METADATA]), eps)
+    back = tmp_path / "back"
+    back.mkdir()
+    featurize(back, ALL, ONE, logs=[root])
+    read = tables(back)
+    assert list(read) == ["ds-episode-000000", "ds-episode-000001", "ds-episode-000002"]
+    for (demo, frame), got in zip(tables(run).items(), read.values()):
+        assert got["t"].to_list() == pytest.approx(frame["t"].to_list(), abs=1e-6)
+        assert got.drop("demo_id", "t").equals(frame.drop("demo_id", "t"), null_equal=True)
+
+
 def test_scan_infinities_round_trip_through_the_echo_column():
     ranges = np.array([1.5, np.inf, 0.3, -np.inf], np.float32)
     finite, echo = L.encode_ranges(ranges, 0.02, 5.0)
