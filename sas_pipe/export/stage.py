@@ -612,9 +612,11 @@ def _fps(ep: Episode) -> int:
 
 @locks_run("export")
 def export(run_dir: str | os.PathLike[str], out: str | os.PathLike[str],
-           cfg: ExportConfig | None = None) -> ExportSummary:
-    """RUN/logs/ -> a LeRobot dataset at `out`, written whole or not at all (an existing `out`
-    is an error unless cfg.overwrite)."""
+           cfg: ExportConfig | None = None,
+           logs: Sequence[str | os.PathLike[str]] = ()) -> ExportSummary:
+    """RUN/logs/ and `logs` (files, bags or folders of them) -> a LeRobot dataset at `out`,
+    one episode per log in id order, written whole or not at all (an existing `out` is an
+    error unless cfg.overwrite)."""
     cfg = cfg or ExportConfig()
     run_dir, out = Path(run_dir), Path(out)
     if (out.exists() or out.is_symlink()) and not cfg.overwrite:
@@ -622,7 +624,11 @@ def export(run_dir: str | os.PathLike[str], out: str | os.PathLike[str],
     if out.resolve().is_relative_to(run_dir.resolve() / "logs"):
         raise OutputWriteError(out, "inside RUN/logs/, where it would be read as a log")
     check_directory_target(out)
-    sources = run_logs(run_dir)
+    sources = run_logs(run_dir, logs)
+    datasets = sorted({str(s.path) for s in sources if s.episode is not None})
+    if datasets:
+        raise InputFileError(datasets[0], "a LeRobot dataset: export writes datasets from "
+                             "logs; it is one already")
     summary = ExportSummary(out)
     source = {"run": run_dir.resolve().name, "clock": cfg.clock,
               "topics": dict(cfg.topics)}

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sas_pipe.errors import ConfigError
-from sas_pipe.logs.lerobot import check_columns
+from sas_pipe.logs.lerobot import ColumnMapError, check_columns
 from sas_pipe.programs.program import ROLE_JOINT_STATES, ROLE_SEGMENT, ROLE_TYPES
 from sas_pipe.robot.topics import DEFAULT_TOPICS
 from sas_pipe.settings import StageSettings, setting
@@ -58,8 +58,8 @@ class FeaturizeConfig(StageSettings):
         object.__setattr__(self, "topics", {**DEFAULT_TOPICS, **self.topics})
         try:
             object.__setattr__(self, "lerobot", check_columns(self.lerobot))
-        except ValueError as exc:
-            raise ConfigError("featurize.lerobot", dict(self.lerobot), str(exc)) from None
+        except ColumnMapError as exc:
+            raise ConfigError(f"featurize.lerobot.{exc.key}", exc.spec, exc.expected) from None
         if self.clock != CLOCK_AUTO and self.clock not in ROLE_TYPES:
             raise ConfigError("featurize.clock", self.clock,
                               f"auto or a role among {', '.join(ROLE_TYPES)}")

@@ -133,22 +133,30 @@ def is_dataset(path: Path) -> bool:
     return path.is_dir() and (path / INFO_PATH).is_file()
 
 
+class ColumnMapError(ValueError):
+    """A column map entry that is not one: its key, its spec, and what was expected."""
+
+    def __init__(self, key: str, spec: str, expected: str) -> None:
+        self.key, self.spec, self.expected = key, spec, expected
+        super().__init__(f"{key} = {spec!r}: expected {expected}")
+
+
 def check_columns(columns: Mapping[str, str]) -> dict[str, str]:
-    """The column map's entries checked (known keys, well-formed specs); ValueError naming the
-    first bad entry."""
+    """The column map's entries checked (known keys, well-formed specs); ColumnMapError naming
+    the first bad entry."""
     out = {}
     for key, spec in columns.items():
-        if key not in COLUMN_KEYS:
-            raise ValueError(f"unknown key {key!r}: keys are {', '.join(COLUMN_KEYS)}")
         spec = str(spec)
+        if key not in COLUMN_KEYS:
+            raise ColumnMapError(key, spec, f"a key among {', '.join(COLUMN_KEYS)}")
         if key.startswith("sonar.") and key not in ("sonar.ranges", "sonar.echo"):
             try:
                 float(spec)
             except ValueError:
-                raise ValueError(f"{key} = {spec!r}: a number (the scan's geometry)") from None
+                raise ColumnMapError(key, spec, "a number (the scan's geometry)") from None
         elif not _SPEC.match(spec):
-            raise ValueError(f"{key} = {spec!r}: a feature key, optionally with a name pattern "
-                             "in brackets, e.g. 'action[arm.{name}.velocity]'")
+            raise ColumnMapError(key, spec, "a feature key, optionally with a name pattern in "
+                                 "brackets, e.g. 'action[arm.{name}.velocity]'")
         out[key] = spec
     return out
 

@@ -207,6 +207,17 @@ def test_a_dataset_without_sas_pipes_extras_reads_by_the_default_map(run, tmp_pa
         assert got.drop("demo_id", "t").equals(frame.drop("demo_id", "t"), null_equal=True)
 
 
+def test_logs_from_elsewhere_and_no_dataset_of_a_dataset(run, tmp_path):
+    """--logs adds logs outside RUN/logs/; a LeRobot dataset given as a log is refused."""
+    extra = synthlog.write_log(tmp_path / "more" / "demo_0100.mcap",
+                               LogSpec(n_steps=10, demo_id="demo_0100"))
+    summary = export(run, tmp_path / "ds", logs=[extra])
+    assert (summary.episodes, summary.frames) == (4, 52)
+    with pytest.raises(InputFileError, match="LeRobot dataset"):
+        export(run, tmp_path / "again", logs=[tmp_path / "ds"])
+    assert not (tmp_path / "again").exists()
+
+
 def test_scan_infinities_round_trip_through_the_echo_column():
     ranges = np.array([1.5, np.inf, 0.3, -np.inf], np.float32)
     finite, echo = L.encode_ranges(ranges, 0.02, 5.0)
@@ -287,7 +298,7 @@ def test_cli_one_line_error_and_summary(run, tmp_path):
 
 
 def test_bad_column_maps_are_refused(run, tmp_path):
-    with pytest.raises(ConfigError, match="unknown key"):
+    with pytest.raises(ConfigError, match="lerobot.camera.left.*a key among"):
         FeaturizeConfig(lerobot={"camera.left": "observation.images.left"})
     with pytest.raises(ConfigError, match="a number"):
         FeaturizeConfig(lerobot={"sonar.range_max": "far"})
