@@ -213,8 +213,9 @@ def test_logs_from_elsewhere_and_no_dataset_of_a_dataset(run, tmp_path):
                                LogSpec(n_steps=10, demo_id="demo_0100"))
     summary = export(run, tmp_path / "ds", logs=[extra])
     assert (summary.episodes, summary.frames) == (4, 52)
+    (tmp_path / "empty").mkdir()
     with pytest.raises(InputFileError, match="LeRobot dataset"):
-        export(run, tmp_path / "again", logs=[tmp_path / "ds"])
+        export(tmp_path / "empty", tmp_path / "again", logs=[tmp_path / "ds"])
     assert not (tmp_path / "again").exists()
 
 
