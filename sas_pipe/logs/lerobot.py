@@ -229,11 +229,33 @@ def dataset_sources(root: Path) -> list[tuple[int, str]]:
     return [(int(r[EPISODE_INDEX]), episode_demo_id(root, r)) for r in read_episodes(root)]
 
 
+def episode_files(root: Path, row: Mapping[str, Any], info: Mapping[str, Any]) -> list[Path]:
+    """The files an episode is read from: the dataset's meta files, the data file and the
+    video files its metadata row names (every data file if it names none)."""
+    root = Path(root)
+    meta = sorted(p for p in (root / "meta").rglob("*") if p.is_file())
+    if EP_DATA_CHUNK in row and EP_DATA_FILE in row:
+        data = [root / DATA_PATH.format(chunk_index=int(row[EP_DATA_CHUNK]),
+                                        file_index=int(row[EP_DATA_FILE]))]
+    else:
+        data = sorted((root / DATA_DIR).glob("*/*.parquet"))
+    videos = []
+    for key, ft in (info.get("features") or {}).items():
+        chunk, file = row.get(f"videos/{key}/chunk_index"), row.get(f"videos/{key}/file_index")
+        if ft.get("dtype") == "video" and chunk is not None and file is not None:
+            videos.append(root / str(info.get("video_path") or VIDEO_PATH).format(
+                video_key=key, chunk_index=int(chunk), file_index=int(file)))
+    return [*meta, *(p for p in data + videos if p.is_file())]
+
+
 def episode_digest(root: Path, episode: int, columns: Mapping[str, str]) -> str:
-    """SHA-256 of what an episode reads from: the dataset's meta and data files, the episode's
-    index and the column map (a different map makes other messages)."""
-    h = hashlib.sha256(file_digest(root, [p for p in Path(root).rglob("*.json")] +
-                                   sorted(Path(root).rglob("*.parquet"))).encode())
+    """SHA-256 of what an episode reads from (`episode_files`: not the other episodes' data,
+    so a dataset of many files is not hashed once per episode), the episode's index and the
+    column map (a different map makes other messages)."""
+    info = read_info(root)
+    rows = {int(r[EPISODE_INDEX]): r for r in read_episodes(root)}
+    files = episode_files(root, rows.get(int(episode), {}), info)
+    h = hashlib.sha256(file_digest(root, files).encode())
     h.update(f"\0{episode}\0{json.dumps(dict(columns), sort_keys=True)}".encode())
     return h.hexdigest()
 

@@ -235,6 +235,13 @@ def test_dataset_is_one_source_per_episode(run, tmp_path):
     assert [(s.episode, s.demo_id) for s in sources] == [
         (0, "demo_0000"), (1, "demo_0001"), (2, "demo_0002")]
     assert len({s.digest for s in sources}) == 3
+    # an episode's digest covers its own data file, not the others'
+    export(run, tmp_path / "split", ExportConfig(data_file_size_mb=0.001))
+    before = [s.digest for s in collect([tmp_path / "split"])]
+    other = tmp_path / "split/data/chunk-000/file-002.parquet"
+    pq.write_table(pq.read_table(other), other, compression="gzip")   # same rows, other bytes
+    after = [s.digest for s in collect([tmp_path / "split"])]
+    assert after[:2] == before[:2] and after[2] != before[2]
 
 
 def test_columns_mapped_by_config(run, tmp_path):
