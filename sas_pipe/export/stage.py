@@ -21,8 +21,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sas_pipe import __version__
+from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError, OutputWriteError
-from sas_pipe.export.config import CLOCK_AUTO, ExportConfig
+from sas_pipe.export.config import CLOCK_AUTO, STREAMS, ExportConfig
 from sas_pipe.fsutil import atomic_directory, check_directory_target
 from sas_pipe.logs import lerobot as L
 from sas_pipe.logs import open_log
@@ -69,6 +70,12 @@ def read_episode(src: LogSource, cfg: ExportConfig) -> Episode:
     topics = cfg.topics
     with open_log(src.path) as log:
         present = {s: t for s, t in topics.items() if log.counts.get(t)}
+        for stream, topic in present.items():
+            need = C.TOPIC_TYPES[STREAMS[stream]]
+            if log.topics.get(topic) != need:
+                raise InputFileError(src.path, f"{topic} is a {log.topics.get(topic)}; the "
+                                     f"{stream} stream needs a {need}: map another topic with "
+                                     f"--topic {stream}=/topic")
         clock = cfg.clock
         if clock == CLOCK_AUTO:
             clock = "segment" if "segment" in present else "joint_states"

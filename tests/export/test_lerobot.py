@@ -295,6 +295,13 @@ def test_a_log_that_does_not_fit_writes_nothing(run, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
+def test_a_topic_of_the_wrong_type_is_named(run, tmp_path):
+    cfg = ExportConfig(topics={"joint_states": C.TOPIC_CMD_VEL})
+    with pytest.raises(InputFileError, match="joint_states stream needs a sensor_msgs/msg/Joint"):
+        export(run, tmp_path / "ds", cfg)
+    assert not (tmp_path / "ds").exists()
+
+
 def test_cli_one_line_error_and_summary(run, tmp_path):
     runner = CliRunner()
     ok = runner.invoke(main, ["export", str(run), "--format", "lerobot", str(tmp_path / "ds")])
