@@ -337,6 +337,11 @@ class LeRobotEpisode:
             found = _select(spec, features, key, self.path, strict=key in (columns or {}))
             if found is not None:
                 self._entries[key] = found
+        for key, e in self._entries.items():
+            problem = _kind_problem(key, e, features[e.feature])
+            if problem:
+                raise InputFileError(self.path, f"{key} = {self.columns[key]!r}: {problem}; "
+                                     "map another column with --lerobot-column")
         camera = self._entries.get("camera")
         self._video = (camera.feature if camera is not None
                        and features[camera.feature].get("dtype") == "video" else None)
@@ -521,7 +526,12 @@ class LeRobotEpisode:
             raise InputFileError(self.path, "a LeRobot episode has no raw CDR messages")
         chosen = [t for t in (self.topics if topics is None else topics) if t in self.topics]
         by_topic = {t: r for r, t in self.roles.items()}
-        messages = self._messages_by_role()
+        try:
+            messages = self._messages_by_role()
+        except (TypeError, ValueError, IndexError) as exc:
+            raise InputFileError(self.path, f"episode {self.episode}: a column does not make "
+                                 f"the message its input needs ({type(exc).__name__}: {exc})"
+                                 ) from None
         streams = [(t, messages[by_topic[t]]) for t in chosen]
         for i, t_ns in enumerate(self._times()):
             if (start_ns is not None and t_ns < start_ns) or (stop_ns is not None
@@ -542,6 +552,28 @@ class LeRobotEpisode:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_NUMERIC = ("float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8",
+            "uint16", "uint32", "uint64", "bool")
+
+
+def _kind_problem(key: str, e: _Entries, ft: Mapping[str, Any]) -> str:
+    """'' if feature `ft` can feed column map key `key`, else what is wrong."""
+    dtype, shape = str(ft.get("dtype")), list(ft.get("shape") or [])
+    if key == "camera":
+        return "" if dtype in ("image", "video") else f"a {dtype} feature, not an image or video"
+    if key in ("segment.name", "segment.phase"):
+        return "" if dtype == "string" else f"a {dtype} feature, not a string"
+    if dtype not in _NUMERIC:
+        return f"a {dtype} feature, not numbers"
+    single = key.startswith(("cmd_vel.", "segment."))
+    n = len(e.indices) if e.indices is not None else (shape[0] if len(shape) == 1 else 0)
+    if single and n != 1:
+        return f"selects {n} entries; one number is needed"
+    if not single and (len(shape) != 1 or n < 1):
+        return f"a feature of shape {shape}, not a vector"
+    return ""
 
 
 def scan_ranges(ranges: Any, echo: Any | None) -> np.ndarray:

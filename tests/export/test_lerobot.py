@@ -8,6 +8,7 @@ of the suite: studies/lerobot_roundtrip runs them.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -324,6 +325,20 @@ def test_bad_column_maps_are_refused(run, tmp_path):
     with pytest.raises(Exception, match=r"no entry of 'action' matches"):
         featurize(back, cfg, ONE, logs=[tmp_path / "ds"])
     assert not list((back / "features").glob("*.parquet"))
+
+
+@pytest.mark.parametrize("entry, problem", [
+    ("camera=observation.state", "a float64 feature, not an image or video"),
+    ("sonar.ranges=segment", "a string feature, not numbers"),
+    ("cmd_vel.linear.x=action", "selects 16 entries; one number is needed"),
+    ("segment.name=segment_index", "a int64 feature, not a string")])
+def test_a_column_of_the_wrong_kind_is_named(run, tmp_path, entry, problem):
+    export(run, tmp_path / "ds")
+    back = tmp_path / "back"
+    back.mkdir()
+    key, _, spec = entry.partition("=")
+    with pytest.raises(Exception, match=re.escape(f"{key} = {spec!r}: {problem}")):
+        featurize(back, ALL.replace(lerobot={key: spec}), ONE, logs=[tmp_path / "ds"])
 
 
 def test_an_episode_whose_frames_are_missing_is_named(run, tmp_path):
