@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Self
 
 from sas_pipe.errors import InputFileError
-from sas_pipe.logs import Log, open_log
+from sas_pipe.logs import Log, LogSource, open_log
 from sas_pipe.logs.reader import CDR, unsupported_serialization
 from sas_pipe.programs.program import (
     LABEL_STRING_TYPE,
@@ -131,11 +131,14 @@ class LogStream:
     where none has any, the first that is not optional; an empty list: a fixed-rate clock
     (`clock_topic` None, `info.n_steps` 0 until the replay counts the ticks)."""
 
-    def __init__(self, path: Path, inputs: Mapping[str, str],
+    def __init__(self, path: Path | LogSource, inputs: Mapping[str, str],
                  clock_topic: str | Sequence[str], optional: Iterable[str] = (),
                  droppable: Iterable[str] = ()) -> None:
-        self.path, self.inputs = Path(path), dict(inputs)
-        self.log = open_log(self.path)
+        # a LeRobot dataset's episode (a LogSource with an episode) shows its roles' messages
+        # on the topics the inputs name
+        source = path if isinstance(path, LogSource) else None
+        self.path, self.inputs = Path(source.path if source else path), dict(inputs)
+        self.log = open_log(source or self.path, roles={r: t for t, r in self.inputs.items()})
         # several candidates: the first the log has messages on is the clock (the others are
         # then ordinary inputs, or absent optional ones)
         candidates = [clock_topic] if isinstance(clock_topic, str) else list(clock_topic)
