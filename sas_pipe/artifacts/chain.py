@@ -111,3 +111,47 @@ class ChainResult:
             out.append(f"{len(self.failures)} episode(s) failed to run (one line each on "
                        "stderr); the others are in chain.parquet")
         return out
+
+
+def read_chain(run_dir: str | Path) -> pl.DataFrame | None:
+    """RUN/evaluate/chain.parquet, or None where `evaluate --chain` has not run (report)."""
+    path = chain_path(run_dir)
+    return pl.read_parquet(path) if path.is_file() else None
+
+
+def chain_section(run_dir: str | Path, figure: str | None = None) -> str:
+    """The markdown section report appends to summary.md: "" if `evaluate --chain` has not
+    run. Per skill in order: the space, how often it reached its goal of the episodes that got
+    to it; then the task's success with the bound from evaluation.parquet where it has one, and
+    a link to `figure` (relative to summary.md) where one was drawn."""
+    path = chain_path(run_dir)
+    if not path.is_file():
+        return ""
+    t = pl.read_parquet(path)
+    episodes = t.group_by("demo_id").agg(pl.col("task_success").first())
+    ok, n = int(episodes["task_success"].sum()), episodes.height
+    skills = t.group_by("skill_index", "skill", "space").agg(
+        pl.col("reached").sum().alias("reached"),
+        (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+    intro = (f"From {n} held-out start(s), the chosen space's policy of every skill in order, "
+             "the next skill taking over when the current one's goal test holds, an episode "
+             "failing at a skill's horizon.")
+    lines = ["", "## The task, chained (`evaluate --chain`)", "", intro, "",
+             "| skill | space | reached | of the episodes that got to it |",
+             "| --- | --- | --- | --- |"]
+    lines += [f"| {r['skill']} | {r['space']} | {r['reached']} | {r['ran']} |"
+              for r in skills.iter_rows(named=True)]
+    line = f"\n**Task success: {ok} of {n}.**"
+    evaluation = Path(run_dir) / EVALUATE_DIR / EVALUATION_FILE
+    if evaluation.is_file():
+        spaces = dict(zip(skills["skill"], skills["space"]))
+        rates = skill_rates(pl.read_parquet(evaluation), sorted(episodes["demo_id"]),
+                            list(skills["skill"]), spaces)
+        if rates is not None:
+            bound = math.prod(k / m for k, m in rates.values())
+            line += (f" Its bound, the product of the skills' own success rates from the same "
+                     f"starts: {100 * bound:.0f} %.")
+    lines.append(line)
+    if figure is not None:
+        lines.append(f"\nFigure: [{Path(figure).name}]({figure})")
+    return "\n".join(lines) + "\n"

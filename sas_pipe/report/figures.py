@@ -28,17 +28,20 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import matplotlib.colors
 import matplotlib.lines
 import matplotlib.patches
 import matplotlib.pyplot as plt
 import matplotlib.ticker
 import matplotlib.transforms
 import numpy as np
+import polars as pl
 
 from sas_pipe.constants import ACTION_PREFIX
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.boundaries import DemoBoundaries
 from sas_pipe.report.model import (
+    CHAIN_FIGURE,
     LearningCurve,
     PolicyTrace,
     ReportContent,
@@ -50,6 +53,7 @@ from sas_pipe.report.summary import sig
 
 BOUNDARIES_FILE = "segments.png"   # detected against recorded boundaries (segments="auto")
 CURVE_FILE = "learning_curve.png"  # the decision on growing subsets of the demonstrations
+REACHED_COLOUR, FAILED_COLOUR, NOT_RUN_COLOUR = "#2e8b57", "#d62728", "#c8c8c8"   # chain.png
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
 CHOSEN_COLOUR = "#e62828"
@@ -326,6 +330,54 @@ def curve_plot(curves: list[LearningCurve]):
     return fig
 
 
+def chain_figure(chain: pl.DataFrame, path: Path) -> Path:
+    """Save the chained task's episodes (`chain_plot`)."""
+    return _save(chain_plot(chain), path)
+
+
+def chain_plot(chain: pl.DataFrame):
+    """One row per episode of `evaluate --chain`, one column per skill in order: green where the
+    skill reached its goal, red where the episode failed at its horizon, grey where it never
+    ran; each cell labelled with the steps the skill took."""
+    skills = chain.select("skill_index", "skill", "space").unique().sort("skill_index")
+    demos = sorted(chain["demo_id"].unique())
+    code = {"reached": 2, "failed": 1, "not_run": 0}
+    grid = np.zeros((len(demos), skills.height))
+    steps = np.full(grid.shape, -1)
+    col = {k: j for j, k in enumerate(skills["skill_index"])}
+    for r in chain.iter_rows(named=True):
+        i, j = demos.index(r["demo_id"]), col[r["skill_index"]]
+        state = ("reached" if r["reached"] else
+                 "not_run" if r["end_reason"] == "not_run" else "failed")
+        grid[i, j] = code[state]
+        if state != "not_run":
+            steps[i, j] = r["end_step"] - r["start_step"] + 1
+    colours = matplotlib.colors.ListedColormap([NOT_RUN_COLOUR, FAILED_COLOUR, REACHED_COLOUR])
+    fig, ax = plt.subplots(figsize=(1.2 * skills.height + 2.5, 0.32 * len(demos) + 1.8),
+                           layout="constrained")
+    ax.imshow(grid, cmap=colours, vmin=0, vmax=2, aspect="auto")
+    for (i, j), n in np.ndenumerate(steps):
+        if n >= 0:
+            ax.text(j, i, str(n), ha="center", va="center", fontsize=7, color="white")
+    ax.set_xticks(np.arange(-0.5, skills.height), minor=True)
+    ax.set_yticks(np.arange(-0.5, len(demos)), minor=True)
+    ax.grid(which="minor", color="white", lw=1.5)
+    ax.tick_params(which="minor", length=0)
+    ax.set_xticks(range(skills.height))
+    ax.set_xticklabels([f"{k}\n{s}" for k, s in zip(skills["skill"], skills["space"])],
+                       fontsize=7)
+    ax.set_yticks(range(len(demos)))
+    ax.set_yticklabels(demos, fontsize=7)
+    done = chain.group_by("demo_id").agg(pl.col("task_success").first())["task_success"]
+    ax.set_title(f"The task chained from the learned policies: {int(done.sum())} of "
+                 f"{len(demos)} episodes done (cells: steps the skill took)", fontsize=9)
+    handles = [matplotlib.patches.Patch(color=REACHED_COLOUR, label="goal reached"),
+               matplotlib.patches.Patch(color=FAILED_COLOUR, label="failed at its horizon"),
+               matplotlib.patches.Patch(color=NOT_RUN_COLOUR, label="not run")]
+    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+    return fig
+
+
 def policy_figure(segment: str, traces: list[PolicyTrace], demo_id: str, path: Path) -> Path:
     """Save the sample against the policy fit, one panel per motor variable."""
     return _save(policy_plot(segment, traces, demo_id), path)
@@ -360,7 +412,8 @@ class FigureJob:
 
 def figure_jobs(content: ReportContent, n_demos: int,
                 boundaries: list[DemoBoundaries] | None = None,
-                n_draws: int | None = None) -> list[FigureJob]:
+                n_draws: int | None = None,
+                chain: pl.DataFrame | None = None) -> list[FigureJob]:
     """Every figure of the report, not drawn yet: per segment (in skill order) the decision
     (heldout_<segment>.png, where a space is eligible), the trends and the policy fit; then
     learning_curve.png (when select made a learning curve) and segments.png (`boundaries`:
@@ -388,6 +441,8 @@ def figure_jobs(content: ReportContent, n_demos: int,
     if boundaries:
         jobs.append(FigureJob(BOUNDARIES_FILE, None, lambda d: boundaries_figure(
             boundaries, d / BOUNDARIES_FILE, content.demo_id)))
+    if chain is not None and chain.height:
+        jobs.append(FigureJob(CHAIN_FIGURE, None, lambda d: chain_figure(chain, d / CHAIN_FIGURE)))
     return jobs
 
 
@@ -404,7 +459,8 @@ def write_figures(content: ReportContent, out_dir: str | Path, n_demos: int,
     # A figure of an earlier report that this one did not redraw (a segment no longer in the
     # selection) would pass for a current one: remove it.
     for old in [*out_dir.glob("trends_*.png"), *out_dir.glob("policy_*.png"),
-                *out_dir.glob("heldout_*.png"), out_dir / CURVE_FILE, out_dir / BOUNDARIES_FILE]:
+                *out_dir.glob("heldout_*.png"), out_dir / CURVE_FILE, out_dir / BOUNDARIES_FILE,
+                out_dir / CHAIN_FIGURE]:
         if old not in paths:
             old.unlink(missing_ok=True)
     return paths

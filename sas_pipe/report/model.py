@@ -10,6 +10,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+# the task chained from the learned policies (evaluate --chain), one of the figures
+CHAIN_FIGURE = "chain.png"
+
 
 @dataclass(frozen=True)
 class Trend:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as S
+from sas_pipe.artifacts.chain import CHAIN_FILE, chain_path, chain_section, read_chain
 from sas_pipe.artifacts.curves import CURVES_FILE, REFINE_DIR
 from sas_pipe.artifacts.evaluation import (
     CRITERIA_FILE,
@@ -39,6 +40,7 @@ from sas_pipe.report.config import ReportConfig
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.report.features import blob_bindings, blob_boxes, detected_boxes, read_features
 from sas_pipe.report.inputs import find_inputs
+from sas_pipe.report.model import CHAIN_FIGURE
 from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
@@ -116,6 +118,7 @@ def report_inputs(run_dir: Path, log_path: Path, features_path: Path,
                           S.CURVE_FILE)},
              **{f"{EVALUATE_DIR}/{n}": run_dir / EVALUATE_DIR / n
                 for n in (EVALUATION_FILE, CRITERIA_FILE, PATHS_FILE)},
+             f"{EVALUATE_DIR}/{CHAIN_FILE}": chain_path(run_dir),
              f"{REFINE_DIR}/{CURVES_FILE}": run_dir / REFINE_DIR / CURVES_FILE}
     if segments == "auto":
         files[str(SEGMENTS_PATH)] = run_dir / SEGMENTS_PATH
@@ -214,7 +217,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
 
         n_demos = max((s.n_demos for s in content.summaries), default=0)
         n_draws = (sel.info.get("config") or {}).get("bootstrap_draws")
-        jobs = figure_jobs(content, n_demos, boundaries, n_draws)
+        jobs = figure_jobs(content, n_demos, boundaries, n_draws, read_chain(run_dir))
     # The figures take most of a report's time (about 1 s each): the bar counts them.
     with progress_bar(2 + len(jobs), "report", progress, steps=True) as bar:
         bar.update(0, "blob detection")
@@ -251,7 +254,10 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
             recording.write_recording(out_dir / RECORDING_FILE, demo, boxes, content,
                                       centroids, rollouts, curves, shown)
             write_bytes_atomic(out_dir / SUMMARY_FILE,
-                               (content.summary_markdown + summary_section(run_dir)).encode())
+                               (content.summary_markdown + summary_section(run_dir)
+                                + chain_section(run_dir, next(
+                                    (n for n in figure_names if n.endswith(CHAIN_FIGURE)),
+                                    None))).encode())
             bar.update(1, "done")
             lap("recording")
     rrd, summary = final_dir / RECORDING_FILE, final_dir / SUMMARY_FILE
