@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Self
 
 import click
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from sas_pipe.errors import ConfigError, SasPipeError
 
@@ -114,6 +114,26 @@ class Outcome:
         return self.error is None
 
 
+# (len(sys.modules) when made, the controller): see single_thread_blas
+_CONTROLLER: tuple[int, ThreadpoolController] | None = None
+
+
+def single_thread_blas() -> Any:
+    """A context in which BLAS runs on one thread: threadpoolctl's
+    threadpool_limits(limits=1, user_api="blas"), from a controller kept between calls.
+
+    Why: threadpool_limits finds the loaded BLAS libraries afresh every time (it reads
+    /proc/self/maps and opens every library it names), about 8 ms of mostly system time, and
+    _call is entered once per item: select's 360 solve tasks spent 2.8 s in it. The
+    libraries only change when something is imported, so the controller is made again
+    whenever sys.modules has grown or shrunk since."""
+    global _CONTROLLER
+    n = len(sys.modules)
+    if _CONTROLLER is None or _CONTROLLER[0] != n:
+        _CONTROLLER = (n, ThreadpoolController())
+    return _CONTROLLER[1].limit(limits=1, user_api="blas")
+
+
 def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     """Run one item in a worker (or in this process when workers == 1).
 
@@ -125,7 +145,7 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     directory where a file was expected, a full disk, EACCES: that item fails, in one line
     naming the path, and the others go on); bugs propagate.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_thread_blas():
         try:
             return Outcome(item, fn(item))
         except SasPipeError as exc:

@@ -228,3 +228,20 @@ def test_workers_end_when_their_stage_is_killed():
     if not gone:
         os.kill(worker, signal.SIGKILL)
     assert gone, "the worker outlived its killed stage"
+
+
+def test_tasks_run_with_one_blas_thread_from_a_kept_controller():
+    """Inside _call BLAS is limited to one thread and restored after; the library scan is
+    made once, not once per item (it cost about 8 ms of system time per item)."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads() -> set[int]:
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    before = blas_threads()
+    with engine_module.single_thread_blas():
+        assert blas_threads() <= {1}
+        first = engine_module._CONTROLLER
+    with engine_module.single_thread_blas():
+        assert engine_module._CONTROLLER is first
+    assert blas_threads() == before
