@@ -14,7 +14,6 @@ import warnings
 
 import numpy as np
 import polars as pl
-from scipy.stats import spearmanr
 
 from sas_pipe.model.config import CRITERION_COLUMNS as SELECT_COLUMNS
 
@@ -44,6 +43,10 @@ def spearman(score: np.ndarray, rate: np.ndarray) -> tuple[float, float]:
     ok = np.isfinite(score) & np.isfinite(rate)
     if ok.sum() < 3 or np.ptp(rate[ok]) == 0 or np.ptp(score[ok]) == 0:
         return math.nan, math.nan
+    # imported here: scipy.stats costs about a second of every import of this module, and
+    # select, which reads no correlation, imports it through artifacts.selection
+    from scipy.stats import spearmanr
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = spearmanr(-score[ok], rate[ok])
