@@ -107,7 +107,8 @@ class Partial:
     """The statistics of one chunk of demonstrations, summed in file order."""
 
     fold: int
-    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
+    # Stats while the chunk sums; Packed once chunk_task returns it (Reduced.fold_in unpacks)
+    stats: dict[tuple[str, str], Stats | Packed] = field(default_factory=dict)
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
@@ -129,13 +130,17 @@ class Partial:
 
 
 def chunk_task(item: ChunkItem) -> Partial:
-    """Map: a chunk of one fold's demonstrations -> their summed statistics."""
+    """Map: a chunk of one fold's demonstrations -> their summed statistics, each packed to
+    the functions its samples reach (`pack`: the driver restores the same bits). A chunk of
+    a few demonstrations reaches about a third of each basis, so it sends about a tenth of
+    the bytes (39 MB a chunk for the default library unpacked, pickled through a pipe)."""
     out = Partial(item.fold)
     for path in item.paths:
         try:
             out.add(demo_task(DemoItem(path, item.plan)))
         except SasPipeError as exc:   # this table only: the chunk's others go on
             out.failed[path.name] = str(exc)
+    out.stats = {key: pack(st) for key, st in out.stats.items()}
     return out
 
 
@@ -174,6 +179,8 @@ class Reduced:
             self.demo_ids[demo_id] = path
         f = self.folds[part.fold]
         for key, s in part.stats.items():
+            if isinstance(s, Packed):
+                s = s.unpacked()
             if key in f:
                 f[key].add(s)
             else:
@@ -286,7 +293,8 @@ def _pack(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
     for name in _value_arrays(s):
         x = getattr(s, name)
         parts = [x[dead]] + ([x[:, dead]] if name in ("A", "Ap") else [])
-        if any(pt.any() or np.signbit(pt).any() for pt in parts):
+        # +0.0 is the one float64 whose bits are all zero (-0.0 and NaN are not)
+        if any(pt.view(np.uint64).any() for pt in parts):
             return None
         fields[name] = x[np.ix_(idx, idx)] if name in ("A", "Ap") else x[idx]
     return dataclasses.replace(s, **fields)
@@ -303,6 +311,31 @@ def _unpack(s: Stats, idx: np.ndarray, p: int) -> Stats:
             full[idx] = x
         fields[name] = full
     return dataclasses.replace(s, **fields)
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Statistics with their value-basis arrays restricted to the functions `live` (every
+    entry outside them +0.0, so that `unpacked()` restores the same bits); live None: not
+    packed."""
+
+    stats: Stats
+    live: np.ndarray | None
+    p: int
+
+    def unpacked(self) -> Stats:
+        return self.stats if self.live is None else _unpack(self.stats, self.live, self.p)
+
+
+def pack(s: Stats) -> Packed:
+    """s packed to the functions with a non-zero diagonal in its A, when that loses nothing."""
+    p = s.A.shape[0]
+    diag = np.diagonal(s.A) != 0
+    if diag.all():
+        return Packed(s, None, p)
+    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    packed = _pack(s, idx, dead)
+    return Packed(s, None, p) if packed is None else Packed(packed, idx, p)
 
 
 def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectConfig,
@@ -370,3 +403,23 @@ def fit_task(item: FitItem) -> FitResult:
         # drawn folds' held-out errors, weighted by how often each was drawn (no refit)
         drawn[FOLD_DRAWS] = item.boot @ held.value_folds
     return FitResult(row, sol.w, sol.w_pi, drawn, sol.support, sol.policy_support)
+
+
+@dataclass(frozen=True)
+class FitGroup:
+    """Every rung's solves of one (segment, abstraction) as one engine task: `item` carries
+    all the folds (packed once), `rungs` the fold counts k to fit on (the first k folds) with
+    each one's bootstrap multiplicities (or None). The learning curve's rungs share the
+    folds, so they are sent once, not once per rung; each rung's numbers are those of a
+    FitItem of its first k folds, bit for bit."""
+
+    item: FitItem
+    rungs: tuple[tuple[int, np.ndarray | None], ...]
+
+
+def fit_group_task(group: FitGroup) -> list[FitResult]:
+    """The FitResult of every rung of a FitGroup, in its order (fit_task on each)."""
+    folds = tuple(group.item.full_folds())
+    present = group.item.present
+    return [fit_task(FitItem(folds[:k], present[:k], group.item.cfg, boot))
+            for k, boot in group.rungs]

@@ -37,7 +37,7 @@ from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
 from sas_pipe.constants import SEGMENTS
 from sas_pipe.digests import code_digest_of, file_digest
-from sas_pipe.engine import Engine, EngineConfig, iter_tasks, run_tasks
+from sas_pipe.engine import Engine, EngineConfig, run_tasks
 from sas_pipe.errors import InputFileError, RunDirError, SasPipeError
 from sas_pipe.fitting.demo import (
     AbstractionPlan,
@@ -46,16 +46,18 @@ from sas_pipe.fitting.demo import (
 )
 from sas_pipe.fitting.mapreduce import (
     FOLD_DRAWS,
-    FitItem,
+    FitGroup,
     Reduced,
     build_plan,
+    fit_group_task,
     fit_item,
-    fit_task,
     reduce_demos,
 )
+from sas_pipe.fitting.tasks import solve_task
 from sas_pipe.fitting.trends import (
     TrendItem,
     TrendPart,
+    TrendResult,
     bytes_per_abstraction,
     live_functions,
     trend_task,
@@ -142,39 +144,61 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
     return rows
 
 
-def _solve_rungs(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int],
-                 engine: EngineConfig | Engine):
-    """For each rung (a number of folds, the first ones), every segment's rows and the fit
-    results of its abstractions: [(rung, segment, rows, results or None)]. All the rungs'
-    (segment, abstraction) solves are one batch of engine tasks."""
-    jobs: list[FitItem] = []
-    laid: list[tuple[int, str, list[dict], list[int | None]]] = []
-    for k in rungs:
-        boot = (draws(k, cfg.bootstrap_draws, cfg.bootstrap_seed)
-                if k > 1 and cfg.bootstrap_draws > 0 else None)
-        for segment, seg_index in ordered_segments(red):
-            rows = _base_rows(red, plan, cfg, segment, seg_index, k)
-            idx: list[int | None] = []
-            for a, row in zip(plan.abstractions, rows):
+@dataclass(frozen=True)
+class Solves:
+    """The learning curve's and the full fit's solves, laid out as engine tasks: one FitGroup
+    per (segment, abstraction) with samples (all its rungs: the folds are sent once), and per
+    (rung, segment) the rows and where each abstraction's result is: (task, rung position)
+    or None (no samples in the rung's folds)."""
+
+    rungs: list[int]
+    jobs: list[FitGroup]
+    laid: list[tuple[int, str, list[dict], list[tuple[int, int] | None]]]
+
+    def solved(self, results: list[list]) -> list[tuple[int, str, list[dict], list]]:
+        """[(rung, segment, rows, fit results or None)] from the tasks' results."""
+        return [(k, segment, rows, [results[j[0]][j[1]] if j is not None else None
+                                    for j in idx])
+                for k, segment, rows, idx in self.laid]
+
+
+def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]) -> Solves:
+    """For each rung (a number of folds, the first ones), every segment's rows; the solves of
+    all the rungs of one (segment, abstraction) are one task (`Solves`)."""
+    boots = {k: (draws(k, cfg.bootstrap_draws, cfg.bootstrap_seed)
+                 if k > 1 and cfg.bootstrap_draws > 0 else None) for k in rungs}
+    segments = ordered_segments(red)
+    rows = {(k, segment): _base_rows(red, plan, cfg, segment, seg_index, k)
+            for k in rungs for segment, seg_index in segments}
+    where: dict[tuple[int, str, int], tuple[int, int]] = {}
+    jobs: list[FitGroup] = []
+    k_all = max(rungs)
+    for segment, _ in segments:
+        for i, a in enumerate(plan.abstractions):
+            todo = []
+            for k in rungs:
+                row = rows[(k, segment)][i]
                 if row["n_samples"] == 0:
-                    idx.append(None)
                     continue
-                key = (segment, a.name)
-                folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k])
-                present = tuple(key in f for f in red.folds[:k])
-                jobs.append(fit_item(folds, present, cfg,
-                                     boot if boot is not None and row["eligible"] else None))
-                idx.append(len(jobs) - 1)
-            laid.append((k, segment, rows, idx))
-    # One task per (segment, abstraction): the held-out folds, the fit and the bootstrap were
-    # most of select's serial time (the bootstrap alone 17.5 of 44.7 s for 20 demonstrations,
-    # cProfile, before it moved to the workers).
-    done = list(run_tasks(fit_task, jobs, engine, "select: solving"))
-    for o in done:
+                where[(k, segment, i)] = (len(jobs), len(todo))
+                todo.append((k, boots[k] if boots[k] is not None and row["eligible"] else None))
+            if not todo:
+                continue
+            key = (segment, a.name)
+            folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k_all])
+            present = tuple(key in f for f in red.folds[:k_all])
+            jobs.append(FitGroup(fit_item(folds, present, cfg, None), tuple(todo)))
+    laid = [(k, segment, rows[(k, segment)],
+             [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
+            for k in rungs for segment, _ in segments]
+    return Solves(rungs, jobs, laid)
+
+
+def _outcomes(outcomes: list) -> list:
+    for o in outcomes:
         if not o.ok:
             raise SasPipeError(o.error)
-    return [(k, segment, rows, [done[j].result if j is not None else None for j in idx])
-            for k, segment, rows, idx in laid]
+    return [o.result for o in outcomes]
 
 
 def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
@@ -200,13 +224,25 @@ def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
     return decide_segment(rows, cfg, criterion, crit_draws, n_folds)
 
 
+def rungs_of(red: Reduced, cfg: SelectConfig) -> list[int]:
+    """The fold counts decided on: the learning curve's (with a bootstrap), then all."""
+    return (curve_rungs(red.n_folds) if cfg.learning_curve and cfg.bootstrap_draws > 0
+            else []) + [red.n_folds]
+
+
 def summarise(red: Reduced, plan: RunPlan, cfg: SelectConfig,
-              engine: EngineConfig | Engine | None = None) -> Summary:
+              engine: EngineConfig | Engine | None = None, *,
+              solves: Solves | None = None, results: list[list] | None = None) -> Summary:
     """Fit, rank and decide every segment on all the folds; and, with the learning curve, on
-    the first 3, 5, 10, ... of them."""
-    rungs = (curve_rungs(red.n_folds) if cfg.learning_curve and cfg.bootstrap_draws > 0
-             else []) + [red.n_folds]
-    solved = _solve_rungs(red, plan, cfg, rungs, engine or EngineConfig(progress=False))
+    the first 3, 5, 10, ... of them. `solves` and `results`: the tasks and their results,
+    when run already (select runs them in one batch with the trends)."""
+    rungs = rungs_of(red, cfg)
+    if solves is None:
+        solves = plan_solves(red, plan, cfg, rungs)
+    if results is None:
+        results = _outcomes(run_tasks(fit_group_task, solves.jobs,
+                                      engine or EngineConfig(progress=False), "select: solving"))
+    solved = solves.solved(results)
     rows: list[dict] = []
     fits: list[O.Fit] = []
     chosen: dict[str, str | None] = {}
@@ -287,23 +323,33 @@ def selection_frame(rows: list[dict]) -> pl.DataFrame:
                         orient="row") if rows else pl.DataFrame(schema=_SCHEMA)
 
 
-def _trend_results(items: list[TrendItem], engine: EngineConfig | Engine):
-    """(item index, its parts' TrendResults) as the engine returns them."""
-    for i, outcome in iter_tasks(trend_task, items, engine, "select: trends"):
-        if not outcome.ok:
-            raise SasPipeError(outcome.error)
-        yield i, outcome.result
-
-
 TRENDS_SCHEMA = {"segment": pl.String, "abstraction": pl.String, "step": pl.Int64,
                  "steps_to_end": pl.Int64, "error": pl.Float64, "n_samples": pl.Int64}
 
 
-def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
-                   engine: EngineConfig | Engine) -> pl.DataFrame:
-    """The second pass: trend tasks over parts (a segment, a group of abstractions), packed
-    into as many tasks as there are workers where the memory budget allows, so that each
-    task reads every table once for all its parts."""
+@dataclass(frozen=True)
+class Trends:
+    """The trend pass laid out as engine tasks: `items`, and the (segment, abstraction) order
+    of trends.parquet's rows (segment order, then library order)."""
+
+    items: list[TrendItem]
+    order: list[tuple[str, str]]
+    work: float        # the items' estimated cost (trend_work)
+
+
+def trend_work(t_max: int, q: int, n_demos: int) -> float:
+    """The estimated cost of one abstraction's trends in a segment (floating-point operations:
+    the step sums, a rank-n_demos update of q x q per step, and a Cholesky factorisation and
+    two triangular solves per step)."""
+    return t_max * q * q * (n_demos + q / 3.0 + 2.0)
+
+
+def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
+                n_items: int) -> Trends:
+    """Trend tasks over parts (a segment, a group of abstractions), packed into about
+    `n_items` tasks where the memory budget allows, so that each task reads every table once
+    for all its parts. The grouping changes no number: every abstraction has its own
+    accumulator."""
     parts: list[tuple[TrendPart, int, float]] = []     # (part, bytes, work)
     budget = cfg.trend_memory_mb * 2 ** 20
     for segment, _ in ordered_segments(red):
@@ -322,13 +368,12 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
             group.append(i)
             lives.append(live)
             used += need
-            work += t_max * len(live) ** 2 * (1.0 + len(live) / 48.0)  # the sums and solves
+            work += trend_work(t_max, len(live), red.n_demos)
         if group:
             parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
-    # Consecutive parts share a task up to the memory budget and an equal share of the work
-    # per worker. The grouping changes no number: every abstraction has its own accumulator.
-    workers = (engine if isinstance(engine, Engine) else Engine(engine)).workers  # the default
-    share = sum(w for _, _, w in parts) / max(1, workers)
+    # Consecutive parts share a task up to the memory budget and an equal share of the work.
+    total = sum(w for _, _, w in parts)
+    share = total / max(1, n_items)
     items, cur, used, work = [], [], 0, 0.0
     for part, need, w in parts:
         if cur and (used + need > budget or work >= share):
@@ -339,21 +384,67 @@ def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectCo
         work += w
     if cur:
         items.append(TrendItem(tuple(cur), tuple(paths), plan, cfg.ridge))
+    order = [(p.segment, plan.abstractions[i].name) for p, _, _ in parts for i in p.abstractions]
+    return Trends(items, order, total)
+
+
+def trends_frame(trends: Trends, results: list[list[TrendResult]]) -> pl.DataFrame:
+    """trends.parquet's table from the trend tasks' results (in any order)."""
     frames: dict[tuple[str, str], pl.DataFrame] = {}
-    for _, results in _trend_results(items, engine):
-        for res in results:
+    for res_list in results:
+        for res in res_list:
             for name, err in res.errors.items():
                 frames[(res.segment, name)] = pl.DataFrame({
                     "segment": [res.segment] * len(err), "abstraction": [name] * len(err),
                     "step": np.arange(len(err), dtype=np.int64),
                     "steps_to_end": np.arange(len(err) - 1, -1, -1, dtype=np.int64),
                     "error": err, "n_samples": res.n_samples})
-    schema = TRENDS_SCHEMA
     if not frames:
-        return pl.DataFrame(schema=schema)
-    # segment order, then library order: as the parts were made
-    order = [(p.segment, plan.abstractions[i].name) for p, _, _ in parts for i in p.abstractions]
-    return pl.concat([frames[k] for k in order]).cast(schema)
+        return pl.DataFrame(schema=TRENDS_SCHEMA)
+    return pl.concat([frames[k] for k in trends.order]).cast(TRENDS_SCHEMA)
+
+
+def compute_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
+                   engine: EngineConfig | Engine) -> pl.DataFrame:
+    """The second pass alone: the trend tasks (`plan_trends`), as many as there are
+    workers where the memory budget allows."""
+    workers = (engine if isinstance(engine, Engine) else Engine(engine)).workers  # the default
+    trends = plan_trends(paths, plan, red, cfg, workers)
+    return trends_frame(trends, _outcomes(run_tasks(trend_task, trends.items, engine,
+                                                    "select: trends")))
+
+
+def fit_work(solves: Solves) -> float:
+    """The estimated cost of the solves (floating-point operations, as trend_work's): per
+    rung, a factorisation of the live functions per held-out fold and per distinct bootstrap
+    draw, and an eigendecomposition of the summed fit."""
+    total = 0.0
+    for g in solves.jobs:
+        q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
+        for k, boot in g.rungs:
+            n = k + (len(boot) if boot is not None else 0)
+            total += (n / 3.0 + 10.0) * q ** 3
+    return total
+
+
+def solve_and_trend(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
+                    pool: Engine) -> tuple[Summary, pl.DataFrame]:
+    """The solves and the trends as one batch of tasks: the trends first (they are the longest
+    tasks), then the solves, which the other workers take while the trends run. The trend
+    pass is split into as many tasks as its share of the estimated work earns of the workers
+    (each task reads every table once, so fewer tasks read less), at least one."""
+    solves = plan_solves(red, plan, cfg, rungs_of(red, cfg))
+    trends = Trends([], [], 0.0)
+    if cfg.trends:
+        t_work = plan_trends(paths, plan, red, cfg, 1).work
+        f_work = fit_work(solves)
+        share = t_work / (t_work + f_work) if t_work + f_work > 0 else 1.0
+        trends = plan_trends(paths, plan, red, cfg, max(1, round(pool.workers * share)))
+    out = _outcomes(run_tasks(solve_task, [*trends.items, *solves.jobs], pool,
+                              "select: solving"))
+    n = len(trends.items)
+    frame = trends_frame(trends, out[:n]) if cfg.trends else pl.DataFrame(schema=TRENDS_SCHEMA)
+    return summarise(red, plan, cfg, pool, solves=solves, results=out[n:]), frame
 
 
 @dataclass(frozen=True)
@@ -471,10 +562,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         # the numbers do not depend on the machine's core count (and a loaded machine is not
         # oversubscribed by BLAS threads spinning).
         with threadpool_limits(limits=1, user_api="blas"):
-            result = summarise(red, plan, cfg, pool)
+            result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
-        trends = compute_trends(paths, plan, red, cfg, pool) if cfg.trends else pl.DataFrame(
-            schema=TRENDS_SCHEMA)
     criterion = effective_criterion(cfg, red.n_folds)
     summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
                "config": cfg.to_dict(),

@@ -220,3 +220,51 @@ def test_fit_items_packed_to_the_live_functions_restore_the_same_bits(tmp_path):
                     for k in res.row)
                 assert np.array_equal(res.w, plain.w)
         assert packed_any
+
+
+def test_map_results_packed_restore_the_same_bits_and_refuse_a_negative_zero():
+    """What a map task sends back: each sum packed to the functions its samples reach and
+    restored exactly; statistics with a -0.0 outside them are sent whole."""
+    from sas_pipe.fitting.mapreduce import pack
+    from sas_pipe.model.stats import Stats
+
+    s = Stats.zeros(5, 2)
+    s.A[np.ix_([1, 3], [1, 3])] = [[2.0, 0.5], [0.5, 1.0]]
+    s.b[[1, 3]] = [1.0, -2.0]
+    s.z[1], s.c[3, 1] = 0.25, 7.0
+    p = pack(s)
+    assert p.live.tolist() == [1, 3] and p.stats.A.shape == (2, 2)
+    back = p.unpacked()
+    for k in ("A", "b", "z", "c"):
+        assert np.array_equal(getattr(back, k).view(np.int64), getattr(s, k).view(np.int64))
+    s.b[0] = -0.0
+    assert pack(s).live is None and pack(s).unpacked() is s
+
+
+def test_one_task_per_space_gives_every_rung_the_fit_of_its_first_folds(tmp_path):
+    """The learning curve's rungs of a (segment, abstraction) solved in one task (the folds
+    sent once) give, rung by rung, the results of a task of that rung's first folds."""
+    from sas_pipe.fitting.mapreduce import FitGroup, fit_group_task, fit_item, fit_task
+
+    lib = write_padded_run(tmp_path / "run", 6, 8)
+    cfg = SelectConfig(abstractions=lib, n_rbf=60, trends=False, heldout_folds=6)
+    paths = feature_tables(tmp_path / "run")
+    plan = build_plan(paths, cfg)
+    red = reduce_demos(paths, plan, cfg, ENG)
+    a = plan.abstractions[0]
+    key = (SEGMENTS[0], a.name)
+    folds = tuple(f.get(key, a.zero_stats()) for f in red.folds)
+    present = tuple(key in f for f in red.folds)
+    rungs = ((3, draws(3, 10, 0)), (6, draws(6, 10, 0)), (5, None))
+    got = fit_group_task(FitGroup(fit_item(folds, present, cfg, None), rungs))
+    for res, (k, boot) in zip(got, rungs):
+        want = fit_task(fit_item(folds[:k], present[:k], cfg, boot))
+        assert set(res.row) == set(want.row)
+        for c in res.row:
+            assert res.row[c] == want.row[c] or (res.row[c] != res.row[c]
+                                                 and want.row[c] != want.row[c]), c
+        assert np.array_equal(res.w, want.w) and np.array_equal(res.w_pi, want.w_pi)
+        assert (res.draws is None) == (boot is None)
+        if boot is not None:
+            for c, v in res.draws.items():
+                assert np.array_equal(v, want.draws[c], equal_nan=True), c
