@@ -155,6 +155,11 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
             return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
 
 
+def _import(module: str) -> None:
+    """A worker's first task from Engine.warm: import the stage's task module."""
+    importlib.import_module(module)
+
+
 WORKER_DIED = ("the worker process running it died (a crash in native code, or killed); "
                "the other items went on")
 
@@ -224,6 +229,17 @@ class Engine:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+
+    def warm(self, module: str) -> None:
+        """Start the local pool's workers now, each importing `module` (the stage's task
+        module), so that their start-up (a second or two of imports each) runs while the
+        stage prepares its first batch instead of after it. Nothing with one worker (the
+        items run here) or Ray."""
+        if self.cfg.engine != "local" or self.workers == 1:
+            return
+        pool = self._local_pool()
+        for _ in range(self.workers):   # the pool spawns a process per task while none is idle
+            pool.submit(_import, module)
 
     def _local_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:

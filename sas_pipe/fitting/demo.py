@@ -151,6 +151,7 @@ class DemoResult:
     path: Path
     lengths: dict[str, int] = field(default_factory=dict)          # segment -> samples
     segment_index: dict[str, int] = field(default_factory=dict)    # segment -> index
+    visits: dict[str, int] = field(default_factory=dict)           # segment -> its visits
     stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
 
@@ -229,15 +230,29 @@ class DemoArrays:
         self.reward = (df[REWARD_COLUMN].cast(pl.Float64).to_numpy().astype(np.float64)
                        if plan.reward == "column" else None)
         self.plan = plan
+        self._bands: dict[int, tuple[Basis, np.ndarray, np.ndarray]] = {}
+
+    def visit_rows(self, segment: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """[(row indices, rewards)] per visit of one segment (`visits`): each visit ends with
+        the segment's end reward, and its returns do not run on into the next visit."""
+        return [(idx, self.reward[idx] if self.reward is not None
+                 else segment_rewards(len(idx)))
+                for idx in visits(self.segment, segment)]
 
     def segment_visits(self, segment: str) -> list[tuple[np.ndarray, np.ndarray]]:
-        """[(rows, rewards)] per visit of one segment (`visits`): each visit ends with the
-        segment's end reward, and its returns do not run on into the next visit."""
-        out = []
-        for idx in visits(self.segment, segment):
-            r = self.reward[idx] if self.reward is not None else segment_rewards(len(idx))
-            out.append((self.values[idx], r))
-        return out
+        """[(rows, rewards)] per visit of one segment (`visit_rows`)."""
+        return [(self.values[idx], r) for idx, r in self.visit_rows(segment)]
+
+    def band(self, basis: Basis, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """basis.band of the rows `idx`, cut from the band of every row of the table, made
+        once per basis: a segment's rows are a few hundred, and the band of so few is mostly
+        the cost of numpy's calls, paid again for every segment. Each row's band depends on
+        that row alone, so the cut is the same numbers."""
+        hit = self._bands.get(id(basis))
+        if hit is None or hit[0] is not basis:
+            cols, vals = basis.band(self.take(self.values, basis.columns))
+            hit = self._bands[id(basis)] = (basis, cols, vals)
+        return hit[1][idx], hit[2][idx]
 
     def take(self, rows: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
         return rows[:, [self.index[c] for c in columns]]
@@ -250,19 +265,22 @@ def demo_task(item: DemoItem) -> DemoResult:
     arr = DemoArrays(df, plan)
     out = DemoResult(demo_id, item.path)
     for segment, index in segments_of(df):
-        parts = arr.segment_visits(segment)
+        parts = arr.visit_rows(segment)
         # every row of the segment, in step order (the level moments)
-        rows = parts[0][0] if len(parts) == 1 else np.vstack([v for v, _ in parts])
-        out.lengths[segment] = max(len(v) for v, _ in parts)   # the trends align visits
+        rows = (arr.values[parts[0][0]] if len(parts) == 1
+                else np.vstack([arr.values[i] for i, _ in parts]))
+        out.lengths[segment] = max(len(i) for i, _ in parts)   # the trends align visits
+        out.visits[segment] = len(parts)
         out.segment_index[segment] = index
         for col in plan.level_columns:
             out.moments[(segment, col)] = Moments.of(rows[:, arr.index[col]])
         for a in plan.abstractions:
             total = None
-            for vrows, r in parts:
-                cols, vals = a.basis.band(arr.take(vrows, a.basis.columns))
+            for vidx, r in parts:
+                vrows = arr.values[vidx]
+                cols, vals = arr.band(a.basis, vidx)
                 policy = (None if a.policy_basis is None
-                          else _policy_band(a.policy_basis, arr, vrows, plan))
+                          else _policy_band(a.policy_basis, arr, vidx, plan))
                 s = batch_stats(cols, vals, a.basis.n_basis, arr.take(vrows, a.motor_columns),
                                 r, plan.rho, _method(a.basis, plan), plan.policy_weighting,
                                 policy)
@@ -281,6 +299,6 @@ def _method(basis: Basis, plan: RunPlan) -> str:
     return plan.accumulation if basis.kind == "rbf" else "dense"
 
 
-def _policy_band(basis: Basis, arr: DemoArrays, rows: np.ndarray, plan: RunPlan) -> PolicyBand:
-    cols, vals = basis.band(arr.take(rows, basis.columns))
+def _policy_band(basis: Basis, arr: DemoArrays, idx: np.ndarray, plan: RunPlan) -> PolicyBand:
+    cols, vals = arr.band(basis, idx)
     return PolicyBand(cols, vals, basis.n_basis, _method(basis, plan))

@@ -112,6 +112,7 @@ class Partial:
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
+    visits: dict[str, int] = field(default_factory=dict)      # segment -> visits, summed
     demo_ids: list[tuple[str, Path]] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)    # table name -> why it is left out
 
@@ -127,6 +128,7 @@ class Partial:
         for seg, T in res.lengths.items():
             self.t_max[seg] = max(self.t_max.get(seg, 0), T)
             self.segment_index.setdefault(seg, res.segment_index[seg])
+            self.visits[seg] = self.visits.get(seg, 0) + res.visits.get(seg, 1)
 
 
 def chunk_task(item: ChunkItem) -> Partial:
@@ -165,6 +167,7 @@ class Reduced:
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
+    visits: dict[str, int] = field(default_factory=dict)      # segment -> visits, all demos
     n_demos: int = 0
     demo_ids: dict[str, Path] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)     # table name -> cause
@@ -190,6 +193,7 @@ class Reduced:
         for seg, T in part.t_max.items():
             self.t_max[seg] = max(self.t_max.get(seg, 0), T)
             self.segment_index.setdefault(seg, part.segment_index[seg])
+            self.visits[seg] = self.visits.get(seg, 0) + part.visits.get(seg, 0)
         self.n_demos += len(part.demo_ids)
 
 

@@ -22,6 +22,7 @@ trend task holds as many abstractions of one segment as fit in `trend_memory_mb`
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,10 +84,21 @@ DEMO_BATCH = 64  # demonstrations whose step-k outer products are summed by one 
 STEP_CHUNK = 16  # steps per batched Cholesky
 
 
-def bytes_per_abstraction(t_max: int, p: int) -> int:
-    """Trend memory of one abstraction of p live functions: Inc_A (t_max p^2), Inc_b, and the
-    batch buffer."""
-    return 8 * t_max * (p * p + p + DEMO_BATCH * p)
+def bytes_per_abstraction(t_max: int, p: int, n_visits: int, nnz: int) -> int:
+    """Trend memory one abstraction of p live functions holds through a trend task, over
+    n_visits visits of its segment with nnz banded entries a sample: Inc_b and the summed
+    features (t_max p each), the buffered bands (at most DEMO_BATCH visits of at most t_max
+    samples), and Inc_A (t_max p^2) only when more than DEMO_BATCH visits must be summed
+    in batches (TrendAccumulator)."""
+    inc_A = t_max * p * p if n_visits > DEMO_BATCH else 0
+    return 8 * (t_max * 2 * p + inc_A) + 16 * min(n_visits, DEMO_BATCH) * t_max * nnz
+
+
+def flush_bytes(t_max: int, p: int, n_visits: int) -> int:
+    """The batch's features by step (t_max x up to DEMO_BATCH visits x p) and a chunk of
+    steps' sums, made and dropped by one accumulator at a time: a trend task needs them once,
+    for its largest."""
+    return 8 * (t_max * min(DEMO_BATCH, max(1, n_visits)) * p + STEP_CHUNK * p * p)
 
 
 class TrendAccumulator:
@@ -102,6 +114,13 @@ class TrendAccumulator:
     and, for every step k, their live Phi rows form a (DEMO_BATCH, q) matrix D_k, and
     D_k^T D_k is one symmetric rank-k update per step. Only the lower triangle of Inc_A (and
     so of S_k) is kept: the Cholesky reads nothing else.
+
+    Inc_A is only made (t_max q^2 floats) when more than DEMO_BATCH visits arrive, so that a
+    batch must be summed before the next is buffered. With at most DEMO_BATCH (every run
+    of up to 64 demonstrations) the one batch is still buffered when errors() is asked, and
+    the steps are formed, summed and solved a chunk of STEP_CHUNK at a time, in step order:
+    the same products, sums and factorisations as through Inc_A, in STEP_CHUNK q^2 floats
+    (the default library at 20 demonstrations held about 1 GB per trend task in Inc_A).
     """
 
     def __init__(self, t_max: int, p: int, common_rewards: np.ndarray | None = None,
@@ -118,7 +137,7 @@ class TrendAccumulator:
         self.pos = np.full(p, q, dtype=np.int64)
         self.pos[self.live] = np.arange(q)
         self.t_max = t_max
-        self.inc_A = np.zeros((t_max, q, q))
+        self.inc_A: np.ndarray | None = None      # made by the first flush (see the class doc)
         self.inc_b = np.zeros((t_max, q))
         self.common_rewards = common_rewards
         self.phi_sum = np.zeros((t_max, q))
@@ -153,19 +172,25 @@ class TrendAccumulator:
         if len(self._buffer) >= DEMO_BATCH:
             self.flush()
 
-    def flush(self) -> None:
-        if not self._buffer:
-            return
+    def _batch(self) -> tuple[np.ndarray, int]:
+        """(D, first): the buffered demonstrations' live features by step, D[k - first] the
+        (B, q) rows at step k, from the first step any of them reaches."""
         q, B = self.q, len(self._buffer)
         first = min(off for off, _, _ in self._buffer)
         D = np.zeros((self.t_max - first, B, q))
         for i, (off, cols, vals) in enumerate(self._buffer):
             D[off - first:, i, :] = self._dense(cols, vals)
+        return D, first
+
+    def flush(self) -> None:
+        """Add the buffered demonstrations' products to Inc_A (made on the first flush)."""
+        if not self._buffer:
+            return
+        if self.inc_A is None:
+            self.inc_A = np.zeros((self.t_max, self.q, self.q))
+        D, first = self._batch()
         for k in range(len(D)):
-            # In-place symmetric rank-B update of the lower triangle (C order) of Inc_A[k]: the
-            # Fortran view of a C array is its transpose, so BLAS' "upper" is our lower.
-            dsyrk(1.0, D[k].T, beta=1.0, c=self.inc_A[first + k].T, trans=0, lower=0,
-                  overwrite_c=1)
+            _rank_update(D[k], self.inc_A[first + k])
         self._buffer.clear()
 
     def _ridge(self, A: np.ndarray, ridge: float) -> np.ndarray:
@@ -175,6 +200,47 @@ class TrendAccumulator:
         diag[:, self.live] = np.diagonal(A, axis1=1, axis2=2)
         scale = diag.sum(axis=1) / self.p
         return np.where(scale > 0, ridge * scale, ridge)
+
+    def _sums_b(self, rho: float) -> np.ndarray:
+        """The summed b of every step, S_b[k] (t_max, q)."""
+        q = self.q
+        if self.common_rewards is not None:
+            # sum_d r_k (rho z^d_{k-1} + Phi^d_k) = r_k (rho Z_{k-1} + Phi_k summed), with
+            # Z the summed z (demonstrations not yet started have z = 0).
+            Z = decayed_cumsum(self.phi_sum, rho)
+            Z_prev = np.vstack([np.zeros((1, q)), Z[:-1]])
+            self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
+        return decayed_cumsum(self.inc_b, rho)
+
+    def _steps(self, rho: float) -> Iterator[tuple[int, np.ndarray]]:
+        """(s, S[s:s + STEP_CHUNK]) for every chunk of steps, S_k = rho S_{k-1} + Inc_k.
+
+        Through Inc_A (overwritten with S, in place: one axpy per step) when it was made;
+        else from the one buffered batch, STEP_CHUNK steps at a time: each step's rank
+        update into zeros and its axpy are those Inc_A's would be."""
+        t_max, q = self.t_max, self.q
+        if self.inc_A is not None:
+            self.flush()
+            flat = self.inc_A.reshape(t_max, q * q)
+            for k in range(1, t_max):
+                daxpy(flat[k - 1], flat[k], a=rho)
+            for s in range(0, t_max, STEP_CHUNK):
+                yield s, self.inc_A[s:s + STEP_CHUNK]
+            return
+        D, first = self._batch() if self._buffer else (np.zeros((0, 0, q)), t_max)
+        self._buffer.clear()
+        prev = np.zeros(q * q)
+        for s in range(0, t_max, STEP_CHUNK):
+            S = np.zeros((min(STEP_CHUNK, t_max - s), q, q))
+            flat = S.reshape(len(S), q * q)
+            for j in range(len(S)):
+                k = s + j
+                if k >= first:
+                    _rank_update(D[k - first], S[j])
+                if k >= 1:
+                    daxpy(prev, flat[j], a=rho)
+                prev = flat[j]
+            yield s, S
 
     def errors(self, rho: float, ridge: float) -> np.ndarray:
         """e_value at every step; overwrites inc_A with S_k (the memory is reused).
@@ -190,22 +256,9 @@ class TrendAccumulator:
         rank-20 update of a factor of ~80 live functions would cost about what its
         factorisation does (20 q^2 against q^3 / 3).
         """
-        self.flush()
-        t_max, q = self.inc_b.shape
-        if self.common_rewards is not None:
-            # sum_d r_k (rho z^d_{k-1} + Phi^d_k) = r_k (rho Z_{k-1} + Phi_k summed), with
-            # Z the summed z (demonstrations not yet started have z = 0).
-            Z = decayed_cumsum(self.phi_sum, rho)
-            Z_prev = np.vstack([np.zeros((1, q)), Z[:-1]])
-            self.inc_b = self.common_rewards[:, None] * (rho * Z_prev + self.phi_sum)
-        # S_k = rho S_{k-1} + Inc_k, in place (Inc_A becomes S): one axpy per step.
-        flat = self.inc_A.reshape(t_max, q * q)
-        for k in range(1, t_max):
-            daxpy(flat[k - 1], flat[k], a=rho)
-        Sb_all = decayed_cumsum(self.inc_b, rho)
-        out = np.empty(t_max)
-        for s in range(0, t_max, STEP_CHUNK):
-            A = self.inc_A[s:s + STEP_CHUNK]
+        Sb_all = self._sums_b(rho)
+        out = np.empty(self.t_max)
+        for s, A in self._steps(rho):
             n = len(A)
             lam = self._ridge(A, ridge)
             act = np.flatnonzero(np.diagonal(A[-1]) > 0)
@@ -230,6 +283,12 @@ class TrendAccumulator:
                     wk = np.linalg.lstsq(M[j], b[j], rcond=None)[0]
                     out[s + j] = wk @ Asub[j] @ wk - 2.0 * wk @ b[j]
         return out
+
+
+def _rank_update(D: np.ndarray, C: np.ndarray) -> None:
+    """C += D^T D on the lower triangle of the C-ordered (q, q) C, in place, for D (B, q):
+    the Fortran view of a C array is its transpose, so BLAS' "upper" is our lower."""
+    dsyrk(1.0, D.T, beta=1.0, c=C.T, trans=0, lower=0, overwrite_c=1)
 
 
 def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -279,12 +338,12 @@ def trend_task(item: TrendItem) -> list[TrendResult]:
         arr = DemoArrays(df, plan)
         for part, abst, accs, n_samples in parts:
             # each visit of the segment aligned at its own end, as a demonstration is
-            for rows, r in arr.segment_visits(part.segment):
-                T = len(rows)
+            for idx, r in arr.visit_rows(part.segment):
+                T = len(idx)
                 # samples at or before step k: max(0, T - (t_max - 1 - k))
                 n_samples += np.maximum(0, T - (part.t_max - 1 - np.arange(part.t_max)))
                 for a, acc in zip(abst, accs):
-                    cols, vals = a.basis.band(arr.take(rows, a.basis.columns))
+                    cols, vals = arr.band(a.basis, idx)   # the table's band, made once
                     acc.add_demo(cols, vals, r, plan.rho)
     out = []
     for part, abst, accs, n_samples in parts:

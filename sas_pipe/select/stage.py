@@ -15,6 +15,7 @@ import dataclasses
 import functools
 import json
 import math
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,6 +60,7 @@ from sas_pipe.fitting.trends import (
     TrendPart,
     TrendResult,
     bytes_per_abstraction,
+    flush_bytes,
     live_functions,
     trend_task,
 )
@@ -350,7 +352,8 @@ def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfi
     `n_items` tasks where the memory budget allows, so that each task reads every table once
     for all its parts. The grouping changes no number: every abstraction has its own
     accumulator."""
-    parts: list[tuple[TrendPart, int, float]] = []     # (part, bytes, work)
+    # (part, bytes held, bytes of its largest flush, work)
+    parts: list[tuple[TrendPart, int, int, float]] = []
     budget = cfg.trend_memory_mb * 2 ** 20
     for segment, _ in ordered_segments(red):
         t_max = red.t_max.get(segment, 0)
@@ -358,33 +361,39 @@ def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfi
             continue
         group: list[int] = []
         lives: list[np.ndarray] = []
-        used, work = 0, 0.0
+        used, peak, work = 0, 0, 0.0
         for i, a in enumerate(plan.abstractions):
             live = live_functions(red.folds, (segment, a.name), a.basis.n_basis)
-            need = bytes_per_abstraction(t_max, len(live))
-            if group and used + need > budget:
-                parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
-                group, lives, used, work = [], [], 0, 0.0
+            n_visits = red.visits.get(segment, red.n_demos)
+            need = bytes_per_abstraction(t_max, len(live), n_visits, a.basis.nnz_per_sample)
+            flush = flush_bytes(t_max, len(live), n_visits)
+            if group and used + need + max(peak, flush) > budget:
+                parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, peak,
+                              work))
+                group, lives, used, peak, work = [], [], 0, 0, 0.0
             group.append(i)
             lives.append(live)
             used += need
+            peak = max(peak, flush)
             work += trend_work(t_max, len(live), red.n_demos)
         if group:
-            parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, work))
+            parts.append((TrendPart(segment, tuple(group), t_max, tuple(lives)), used, peak,
+                          work))
     # Consecutive parts share a task up to the memory budget and an equal share of the work.
-    total = sum(w for _, _, w in parts)
+    total = sum(w for *_, w in parts)
     share = total / max(1, n_items)
-    items, cur, used, work = [], [], 0, 0.0
-    for part, need, w in parts:
-        if cur and (used + need > budget or work >= share):
+    items, cur, used, peak, work = [], [], 0, 0, 0.0
+    for part, need, flush, w in parts:
+        if cur and (used + need + max(peak, flush) > budget or work >= share):
             items.append(TrendItem(tuple(cur), tuple(paths), plan, cfg.ridge))
-            cur, used, work = [], 0, 0.0
+            cur, used, peak, work = [], 0, 0, 0.0
         cur.append(part)
         used += need
+        peak = max(peak, flush)
         work += w
     if cur:
         items.append(TrendItem(tuple(cur), tuple(paths), plan, cfg.ridge))
-    order = [(p.segment, plan.abstractions[i].name) for p, _, _ in parts for i in p.abstractions]
+    order = [(p.segment, plan.abstractions[i].name) for p, *_ in parts for i in p.abstractions]
     return Trends(items, order, total)
 
 
@@ -530,19 +539,24 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     stale = stale_tables(run_dir, every)
     if done is not None and not stale:
         return done
-    batch = Batch("select")
-    paths = screen_tables(run_dir, every, batch, cfg, stale)
-    plan = build_plan(paths, cfg)
-    if segments_file is not None:
-        plan = dataclasses.replace(plan, segments_file=segments_file)
-    if cfg.segments == "phases":
-        plan = dataclasses.replace(plan, phases=True)
-    out = O.selection_dir(run_dir)
-    # Before the minutes of fitting: can the outputs be written at all?
-    check_directory_target(out)
-    remove_stale_temps(out.parent)
-    # One pool for both phases: the spawned workers import numpy, polars and scipy once.
+    # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
+    # they start now, while the tables are screened and the plan is built. The code's digest
+    # (it parses every module select imports) is taken meanwhile too.
     with Engine(engine, worker_memory_mb(cfg)) as pool:
+        pool.warm("sas_pipe.fitting.tasks")
+        digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
+        digest.start()
+        batch = Batch("select")
+        paths = screen_tables(run_dir, every, batch, cfg, stale)
+        plan = build_plan(paths, cfg)
+        if segments_file is not None:
+            plan = dataclasses.replace(plan, segments_file=segments_file)
+        if cfg.segments == "phases":
+            plan = dataclasses.replace(plan, phases=True)
+        out = O.selection_dir(run_dir)
+        # Before the minutes of fitting: can the outputs be written at all?
+        check_directory_target(out)
+        remove_stale_temps(out.parent)
         red = reduce_demos(paths, plan, cfg, pool)
         if red.failed:
             # The batch policy: a table that cannot be used is left out, and the selection is
@@ -564,6 +578,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         with threadpool_limits(limits=1, user_api="blas"):
             result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
+    digest.join()
     criterion = effective_criterion(cfg, red.n_folds)
     summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
                "config": cfg.to_dict(),

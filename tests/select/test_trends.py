@@ -120,3 +120,42 @@ def test_trends_do_not_depend_on_how_tasks_are_packed(synthetic_run):
         red = reduce_demos(paths, plan, cfg, eng)
         tables.append(compute_trends(paths, plan, red, cfg, eng))
     assert tables[0].height > 0 and tables[0].equals(tables[1])
+
+
+@pytest.mark.parametrize("common", [False, True])
+def test_chunked_steps_give_the_bits_of_the_step_sums(rng, common):
+    """With one batch of visits (up to DEMO_BATCH) the steps are summed and solved a chunk at
+    a time; summed first into Inc_A (what more visits need), the same products and sums give
+    the same errors, bit for bit, and a pass with more visits than a batch agrees closely."""
+    from sas_pipe.fitting import trends as T
+
+    cols_ = ["s.x", "s.y"]
+    basis = Basis.rbf(cols_, {c: (0.0, 1.0) for c in cols_}, 16)
+    p = basis.n_basis
+    t_max = 40
+    demos = []
+    for _ in range(7):
+        n = int(rng.integers(5, t_max + 1))
+        X = np.clip(rng.uniform(0.2, 0.8, 2) + np.cumsum(rng.normal(0, 0.03, (n, 2)), axis=0),
+                    0, 1)
+        cols, vals = basis.band(X)
+        demos.append((cols, vals, segment_rewards(n) if common else rng.normal(size=n)))
+    t_max = max(len(c) for c, _, _ in demos)
+    rewards = segment_rewards(t_max) if common else None
+    chunked, summed = TrendAccumulator(t_max, p, rewards), TrendAccumulator(t_max, p, rewards)
+    for cols, vals, r in demos:
+        chunked.add_demo(cols, vals, r, 0.9)
+        summed.add_demo(cols, vals, r, 0.9)
+    summed.flush()                      # Inc_A made, as after a full batch
+    assert chunked.inc_A is None and summed.inc_A is not None
+    got, want = chunked.errors(0.9, 1e-6), summed.errors(0.9, 1e-6)
+    assert chunked.inc_A is None        # never made: STEP_CHUNK steps at a time
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))
+    small = TrendAccumulator(t_max, p, rewards)
+    old, T.DEMO_BATCH = T.DEMO_BATCH, 3  # several batches
+    try:
+        for cols, vals, r in demos:
+            small.add_demo(cols, vals, r, 0.9)
+    finally:
+        T.DEMO_BATCH = old
+    np.testing.assert_allclose(small.errors(0.9, 1e-6), want, rtol=1e-9)
