@@ -30,7 +30,6 @@ from sas_pipe.constants import (
 from sas_pipe.digests import cached_file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
-from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.programs.library import ResolvedAbstraction
 
 
@@ -242,6 +241,10 @@ def no_labels_fix(run_dir: Path) -> str:
 
 def log_digests(run_dir: Path) -> dict[str, str]:
     """demo_id -> SHA-256 of each log in RUN/logs/ (cached by size and time)."""
+    # imported here: the log readers (rosbags) cost every process that reads a feature table,
+    # select's workers too, a tenth of a second or more, and only this needs them
+    from sas_pipe.logs.sources import LogSource, logs_by_id
+
     out = {}
     for demo_id, log in logs_by_id(Path(run_dir) / LOGS_DIR).items():
         try:

@@ -87,8 +87,17 @@ def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...],
                      n: int | None = None) -> np.ndarray:
     """The policy's error on fold f for every ridge of the grid, from its own statistics."""
     Ap, cp, _ = train.policy_stats()
-    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r, n)), f, own=True)
-                     for r in grid])
+    lams = [ridge_for(Ap, r, n) for r in grid]
+    # every ridge's system at once: numpy solves a stack one matrix at a time with the same
+    # LAPACK call as a single system, so the weights are ridge_solve's, bit for bit; a
+    # singular one (lstsq) sends the grid back one by one, as ridge_solve does
+    eye = np.eye(Ap.shape[0])
+    try:
+        W = np.linalg.solve(np.stack([Ap + lam * eye for lam in lams]),
+                            np.broadcast_to(cp, (len(lams), *cp.shape)))
+    except np.linalg.LinAlgError:
+        W = [ridge_solve(Ap, cp, lam) for lam in lams]
+    return np.array([policy_error(w, f, own=True) for w in W])
 
 
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
