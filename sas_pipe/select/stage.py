@@ -339,11 +339,17 @@ class Trends:
     work: float        # the items' estimated cost (trend_work)
 
 
+# A trend step's fixed cost beyond its arithmetic (its calls into BLAS and LAPACK, about
+# 50 us), in floating-point operations: measured, the trends and the solves of 20
+# demonstrations of the default library take about the same CPU time (3 s each).
+TREND_STEP_FLOPS = 2e5
+
+
 def trend_work(t_max: int, q: int, n_demos: int) -> float:
     """The estimated cost of one abstraction's trends in a segment (floating-point operations:
-    the step sums, a rank-n_demos update of q x q per step, and a Cholesky factorisation and
-    two triangular solves per step)."""
-    return t_max * q * q * (n_demos + q / 3.0 + 2.0)
+    a rank-n_demos update of q x q per step, a Cholesky factorisation and two triangular
+    solves per step, and each step's fixed cost)."""
+    return t_max * (q * q * (n_demos + q / 3.0 + 2.0) + TREND_STEP_FLOPS)
 
 
 def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfig,
