@@ -3,6 +3,7 @@ run from the repository root:
 
     python benchmarks/select.py                       # the accumulation and the trends
     python benchmarks/select.py --run RUN --workers 2 # + `sas-pipe select RUN` wall time
+    python benchmarks/select.py --run RUN --run-only  # that wall time alone, with the bound
 
 Accumulation: microseconds per sample of the Fig. 2 statistics of one ~200-function RBF basis,
 at 4 variables x 50 and 8 x 25 (the issue's shapes) and at every shape of the default library
@@ -17,9 +18,9 @@ the fit without them (batch_stats + one solve). Trajectories are smooth random w
 robot's features move a little each control step). BLAS is pinned to one thread (--threads)
 because this machine's two cores are shared: the figures are then per core. Timings are
 medians of interleaved repeats, so load changes hit all methods alike; quote them as ratios.
---run: the median wall time of `sas-pipe select RUN --workers W` (imports included, as a
-user waits), against the bound of 6 s at 20 demonstrations on 2 idle cores; it rewrites
-RUN/selection. Memory flat in the number of demonstrations: tests/select/test_memory.py.
+--run: the median wall time of `sas-pipe select --workers W --force` on a copy of RUN (imports
+included, as a user waits; RUN itself is not touched), against the bound of 6 s at 20
+demonstrations on 2 idle cores, with its CPU time (the workers' included) and the load. Memory flat in the number of demonstrations: tests/select/test_memory.py.
 """
 
 from __future__ import annotations
@@ -48,10 +49,13 @@ def parse_args() -> argparse.Namespace:
                     help="a run with feature tables: also time `sas-pipe select RUN`")
     ap.add_argument("--workers", type=int, default=2, help="select's workers with --run")
     ap.add_argument("--run-repeats", type=int, default=3)
+    ap.add_argument("--run-only", action="store_true",
+                    help="with --run: only the select wall time (no accumulation benchmarks)")
     return ap.parse_args()
 
 
 ARGS = parse_args() if __name__ == "__main__" else None
+USER_ENV = dict(os.environ)   # `sas-pipe select` runs as a user runs it: BLAS threads unpinned
 if ARGS is not None:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = ARGS.threads
@@ -181,22 +185,44 @@ def trend_ratio(basis: Basis, n: int, args: argparse.Namespace) -> tuple[float, 
             1e6 * float(np.median(t_tr)) / (n * args.steps))
 
 
+SELECT_BOUND_S = 6.0   # issue 31: select at 20 demonstrations, trends and bootstrap included
+
+
 def select_wall(args: argparse.Namespace) -> None:
-    """Median wall time of `sas-pipe select RUN --workers W`, as a user runs it."""
+    """Median wall time (and CPU time, the workers' included) of `sas-pipe select COPY
+    --workers W --force`, as a user runs it, on a copy of RUN (its selection is not
+    touched); the bound is for 20 demonstrations on 2 idle cores."""
+    import tempfile
+
     exe = shutil.which("sas-pipe") or "sas-pipe"
-    times = []
-    for _ in range(args.run_repeats):
-        t = time.perf_counter()
-        out = subprocess.run([exe, "select", str(args.run), "--workers", str(args.workers),
-                              "-q"], capture_output=True, text=True, check=False)
-        times.append(time.perf_counter() - t)
-        if out.returncode:
-            print(f"  sas-pipe select failed (exit {out.returncode}): {out.stderr[-300:]}")
-            return
+    n_demos = len(list((args.run / "features").glob("*.parquet")))
+    walls, cpus = [], []
+    load_before = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="bench-select-") as tmp:
+        copy = Path(tmp) / args.run.name
+        shutil.copytree(args.run, copy, ignore=shutil.ignore_patterns("selection"))
+        for _ in range(args.run_repeats):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = time.perf_counter()
+            out = subprocess.run([exe, "select", str(copy), "--workers", str(args.workers),
+                                  "--force", "-q"], capture_output=True, text=True, check=False,
+                                 env=USER_ENV)
+            walls.append(time.perf_counter() - t)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            if out.returncode:
+                print(f"  sas-pipe select failed (exit {out.returncode}): {out.stderr[-300:]}")
+                return
     load = os.getloadavg()[0]
-    print(f"\nsas-pipe select {args.run} --workers {args.workers}: median {np.median(times):.1f} s "
-          f"wall of {args.run_repeats} ({', '.join(f'{t:.1f}' for t in times)}); load "
-          f"{load:.1f}; bound 6 s at 20 demonstrations on 2 idle cores (load below 0.5)")
+    bound = (f"bound {SELECT_BOUND_S:.0f} s at 20 demonstrations on 2 idle cores (load below "
+             "0.5)")
+    verdict = ("within" if np.median(walls) <= SELECT_BOUND_S else "over") if n_demos == 20 \
+        else f"not comparable: {n_demos} demonstrations"
+    print(f"\nsas-pipe select RUN --workers {args.workers} --force, {n_demos} demonstrations "
+          f"({args.run}, on a copy): median {np.median(walls):.2f} s wall of "
+          f"{args.run_repeats} ({', '.join(f'{t:.2f}' for t in walls)}), median "
+          f"{np.median(cpus):.2f} s CPU with the workers; load {load_before:.1f} before, "
+          f"{load:.1f} after; {bound}: {verdict}")
 
 
 def main() -> None:
@@ -204,6 +230,9 @@ def main() -> None:
     print(f"load {os.getloadavg()[0]:.1f} (uptime)")
     print(f"benchmarks/select.py  (BLAS threads: {args.threads}; "
           f"command: python benchmarks/select.py {' '.join(sys.argv[1:])})")
+    if args.run is not None and args.run_only:
+        select_wall(args)
+        return
     shapes = [(4, 200, True), (8, 200, True)] + [(n, n * m, False) for n, m in LIBRARY_SHAPES]
     worst, at_4x50 = float("inf"), None
     for n_vars, n_rbf, trends in shapes:
