@@ -245,3 +245,15 @@ def test_tasks_run_with_one_blas_thread_from_a_kept_controller():
     with engine_module.single_thread_blas():
         assert engine_module._CONTROLLER is first
     assert blas_threads() == before
+
+
+def test_warm_starts_every_worker_before_the_first_batch():
+    """Engine.warm spawns the pool's workers (importing a module) so that their start-up
+    overlaps the stage's own; a batch then runs on them as usual. One worker: nothing."""
+    with Engine(EngineConfig(workers=2, progress=False)) as eng:
+        eng.warm("json")
+        assert eng._pool is not None and len(eng._pool._processes) == 2
+        assert [o.result for o in run_tasks(tasks.square, range(4), eng)] == [0, 1, 4, 9]
+    with Engine(EngineConfig(workers=1, progress=False)) as eng:
+        eng.warm("json")
+        assert eng._pool is None
