@@ -130,11 +130,15 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     for i, f in enumerate(folds):
         if f.n == 0:
             continue
-        train = total.minus(f)
+        if supports is not None:   # the fit over what the training folds reach
+            # restricted, then subtracted: the same numbers as the other way round (entry by
+            # entry), without the full n_basis^2 difference
+            f = f.restrict(*supports[i])
+            train = total.restrict(*supports[i]).minus(f)
+        else:
+            train = total.minus(f)
         if train.n_demos <= 0 or train.n <= 0:
             return nan
-        if supports is not None:   # the fit over what the training folds reach
-            train, f = train.restrict(*supports[i]), f.restrict(*supports[i])
         if train.own_policy_basis and ref_err is not None:
             v, ref = _shared_basis_fold(train, f, ridge, grid, n_value)
             ref_err += ref
