@@ -30,9 +30,7 @@ from sas_pipe.constants import (
 from sas_pipe.digests import cached_file_digest
 from sas_pipe.errors import InputFileError, RunDirError
 from sas_pipe.fsutil import TMP_PREFIX
-from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.programs.library import Library, ResolvedAbstraction
-from sas_pipe.programs.registry import all_programs
 
 
 @dataclass(frozen=True)
@@ -243,6 +241,10 @@ def no_labels_fix(run_dir: Path) -> str:
 
 def log_digests(run_dir: Path) -> dict[str, str]:
     """demo_id -> SHA-256 of each log in RUN/logs/ (cached by size and time)."""
+    # imported here: the log readers (rosbags) cost every process that reads a feature table,
+    # select's workers too, a tenth of a second or more, and only this needs them
+    from sas_pipe.logs.sources import LogSource, logs_by_id
+
     out = {}
     for demo_id, log in logs_by_id(Path(run_dir) / LOGS_DIR).items():
         try:
@@ -287,6 +289,8 @@ def without_columns(spec: TableSpec, columns: Iterable[str]) -> TableSpec:
 
 def left_out_columns(paths: Sequence[Path]) -> list[str]:
     """Every column of the programs featurize left out of any of these tables."""
+    from sas_pipe.programs.registry import all_programs  # the programs only when needed
+
     stems = set(left_out_programs(paths))
     return [c for p in all_programs() if p.column_stem in stems for c in p.columns()]
 
@@ -294,6 +298,8 @@ def left_out_columns(paths: Sequence[Path]) -> list[str]:
 def left_out_abstractions(paths: Sequence[Path], library: Library) -> dict[str, str]:
     """{abstraction: why} for those select and segment leave out of every table: a program
     they use was left out of some tables, whose logs could not feed it."""
+    from sas_pipe.programs.registry import all_programs  # the programs only when needed
+
     out: dict[str, str] = {}
     for stem, tables in sorted(left_out_programs(paths).items()):
         columns = [c for p in all_programs() if p.column_stem == stem for c in p.columns()]
