@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Self
 
 import click
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from sas_pipe.errors import ConfigError, SasPipeError
 
@@ -114,6 +114,26 @@ class Outcome:
         return self.error is None
 
 
+# (len(sys.modules) when made, the controller): see single_thread_blas
+_CONTROLLER: tuple[int, ThreadpoolController] | None = None
+
+
+def single_thread_blas() -> Any:
+    """A context in which BLAS runs on one thread: threadpoolctl's
+    threadpool_limits(limits=1, user_api="blas"), from a controller kept between calls.
+
+    Why: threadpool_limits finds the loaded BLAS libraries afresh every time (it reads
+    /proc/self/maps and opens every library it names), about 8 ms of mostly system time, and
+    _call is entered once per item: select's 360 solve tasks spent 2.8 s in it. The
+    libraries only change when something is imported, so the controller is made again
+    whenever sys.modules has grown or shrunk since."""
+    global _CONTROLLER
+    n = len(sys.modules)
+    if _CONTROLLER is None or _CONTROLLER[0] != n:
+        _CONTROLLER = (n, ThreadpoolController())
+    return _CONTROLLER[1].limit(limits=1, user_api="blas")
+
+
 def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     """Run one item in a worker (or in this process when workers == 1).
 
@@ -125,7 +145,7 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
     directory where a file was expected, a full disk, EACCES: that item fails, in one line
     naming the path, and the others go on); bugs propagate.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_thread_blas():
         try:
             return Outcome(item, fn(item))
         except SasPipeError as exc:
@@ -133,6 +153,11 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
         except OSError as exc:
             reason = exc.strerror or str(exc) or type(exc).__name__
             return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
+
+
+def _import(module: str) -> None:
+    """A worker's first task from Engine.warm: import the stage's task module."""
+    importlib.import_module(module)
 
 
 WORKER_DIED = ("the worker process running it died (a crash in native code, or killed); "
@@ -204,6 +229,17 @@ class Engine:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+
+    def warm(self, module: str) -> None:
+        """Start the local pool's workers now, each importing `module` (the stage's task
+        module), so that their start-up (a second or two of imports each) runs while the
+        stage prepares its first batch instead of after it. Nothing with one worker (the
+        items run here) or Ray."""
+        if self.cfg.engine != "local" or self.workers == 1:
+            return
+        pool = self._local_pool()
+        for _ in range(self.workers):   # the pool spawns a process per task while none is idle
+            pool.submit(_import, module)
 
     def _local_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:

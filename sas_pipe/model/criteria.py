@@ -87,8 +87,17 @@ def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...],
                      n: int | None = None) -> np.ndarray:
     """The policy's error on fold f for every ridge of the grid, from its own statistics."""
     Ap, cp, _ = train.policy_stats()
-    return np.array([policy_error(ridge_solve(Ap, cp, ridge_for(Ap, r, n)), f, own=True)
-                     for r in grid])
+    lams = [ridge_for(Ap, r, n) for r in grid]
+    # every ridge's system at once: numpy solves a stack one matrix at a time with the same
+    # LAPACK call as a single system, so the weights are ridge_solve's, bit for bit; a
+    # singular one (lstsq) sends the grid back one by one, as ridge_solve does
+    eye = np.eye(Ap.shape[0])
+    try:
+        W = np.linalg.solve(np.stack([Ap + lam * eye for lam in lams]),
+                            np.broadcast_to(cp, (len(lams), *cp.shape)))
+    except np.linalg.LinAlgError:
+        W = [ridge_solve(Ap, cp, lam) for lam in lams]
+    return np.array([policy_error(w, f, own=True) for w in W])
 
 
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
@@ -121,11 +130,15 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     for i, f in enumerate(folds):
         if f.n == 0:
             continue
-        train = total.minus(f)
+        if supports is not None:   # the fit over what the training folds reach
+            # restricted, then subtracted: the same numbers as the other way round (entry by
+            # entry), without the full n_basis^2 difference
+            f = f.restrict(*supports[i])
+            train = total.restrict(*supports[i]).minus(f)
+        else:
+            train = total.minus(f)
         if train.n_demos <= 0 or train.n <= 0:
             return nan
-        if supports is not None:   # the fit over what the training folds reach
-            train, f = train.restrict(*supports[i]), f.restrict(*supports[i])
         if train.own_policy_basis and ref_err is not None:
             v, ref = _shared_basis_fold(train, f, ridge, grid, n_value)
             ref_err += ref

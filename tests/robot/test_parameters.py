@@ -86,7 +86,10 @@ def test_the_packaged_library_describes_spangle():
     assert [arm_m.columns()[c][1] for c in arm_m.level_columns()[:4]] == [
         SC.ARM_VELOCITY_LIMIT_RAD_S[j] for j in arm_m.joints]
     assert progs["motor grasped_arm"].variables == ("q0", "q1", "q2")
-    # the robot's topics carry the types the programs' roles need
+    # the robot's topics carry the types the programs' roles need; the LeRobot reader agrees
+    from sas_pipe.logs.lerobot import ROLE_MSGTYPES
+
+    assert ROLE_MSGTYPES == ROLE_TYPES
     spangle = ROBOTS["spangle"]
     for role, topic in spangle.topics.items():
         assert spangle.topic_types[topic] == ROLE_TYPES[role], role
