@@ -45,11 +45,12 @@ from abc import ABC, abstractmethod
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Protocol
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 from sas_pipe.settings import StageSettings
+
+if TYPE_CHECKING:   # light to import: the registry and every stage's config import it
+    import numpy as np
 
 ROBOT_KEY = "robot"   # the metadata record's field naming the robot (and the record manifest's)
 

@@ -1,23 +1,26 @@
-"""Spangle behind the robot interface (sas_pipe/robot/interface.py), registered as `spangle`."""
+"""Spangle behind the robot interface (sas_pipe/robot/interface.py), registered as `spangle`.
+
+Light to import (the registry imports it with every stage's config): the simulator's modules
+(PyBullet's episode, OpenCV's sink) are imported by the methods that run them."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, ClassVar
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from sas_pipe.errors import InputFileError
 from sas_pipe.robot.interface import DemoOutcome, Robot
 from sas_pipe.robot.spangle import constants as K
-from sas_pipe.robot.spangle.actuate import Actuator
 from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.constants import ROBOT_NAME
-from sas_pipe.robot.spangle.episode import Episode
-from sas_pipe.robot.spangle.goals import GoalTest
-from sas_pipe.robot.spangle.mcap_log import McapSink, record_demo
 from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
+
+if TYPE_CHECKING:
+    from sas_pipe.robot.spangle.actuate import Actuator
+    from sas_pipe.robot.spangle.episode import Episode
+    from sas_pipe.robot.spangle.goals import GoalTest
+    from sas_pipe.robot.spangle.mcap_log import McapSink
 
 
 class Spangle(Robot):
@@ -38,11 +41,15 @@ class Spangle(Robot):
 
     def record_demo(self, writer: Any, seed: int, cfg: SpangleConfig,
                     demo_id: str) -> DemoOutcome:
+        from sas_pipe.robot.spangle.mcap_log import record_demo
+
         ep = record_demo(writer, seed, cfg, demo_id)
         return DemoOutcome(ep.demo.success, ep.demo.failure, ep.step_count)
 
     def restore(self, log_path: Path, seed: int, cfg: SpangleConfig, layout: Mapping[str, Any],
                 skill: str, bullet: bytes, snapshot: Mapping[str, Any]) -> Episode:
+        from sas_pipe.robot.spangle.episode import Episode
+
         ep = Episode(seed, cfg)
         try:
             if ep.layout.to_dict() != layout:
@@ -65,10 +72,14 @@ class Spangle(Robot):
         return ep
 
     def goal(self, skill: str) -> GoalTest:
+        from sas_pipe.robot.spangle.goals import GoalTest
+
         return GoalTest(skill)
 
     def actuator(self, motor: str, action_columns: Sequence[str] | None,
                  held: Mapping[str, float]) -> Actuator:
+        from sas_pipe.robot.spangle.actuate import Actuator
+
         return Actuator(motor, action_columns, held.get("gripper_setpoint_m", 0.0))
 
     def held_commands(self, commands: Mapping[str, Sequence[Any]], first_step: int
@@ -84,9 +95,13 @@ class Spangle(Robot):
 
     def sink(self, writer: Any, demo_id: str, seed: int, cfg: SpangleConfig,
              image_format: str = "png") -> McapSink:
+        from sas_pipe.robot.spangle.mcap_log import McapSink
+
         return McapSink(writer, demo_id, seed, cfg, image_format=image_format)
 
     def replay_command(self, ep: Episode, commands: Mapping[str, Any]) -> None:
+        import numpy as np
+
         vel, arm = commands[K.TOPIC_CMD_VEL], commands[K.TOPIC_ARM_COMMAND]
         ep.robot.command_base(vel.linear.x, vel.angular.z)
         ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
