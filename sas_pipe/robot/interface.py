@@ -86,10 +86,9 @@ class Episode(Protocol):
     robot's sink writes, with a placeholder command until the policy has chosen, images
     rendered for `cameras` only, and, given `topics`, only the sensors whose topics are among
     them read; the step data's `with_command(command)` is the step with the policy's command
-    and no images), `send(command)` (an
-    `Actuator.drive` result), `advance()` (physics to the next control step). `points()`: the
-    world positions of the tracked frames (the robot's `tracked_frames` order), for the
-    rollout's path. `skill`: the index of the skill in force (settable: a chain of skills
+    and no images), `send(command)` (an `Actuator.drive` result), `advance()` (physics to the
+    next control step). `points()`: the world positions of the tracked frames (the robot's
+    `tracked_frames` order), for the rollout's path. `skill`: the index of the skill in force (settable: a chain of skills
     sets it as each takes over)."""
 
     seed: int
