@@ -142,7 +142,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             rows.append(row)
     if cfg.handoff:   # the no-policy control, once per (start, segment), on every row of it
         controls = [ControlTask(str(log), seg, str(out_dir)) for log, _ in logs
-                    for seg in segments or skills if next_segment(seg) is not None]
+                    for seg in segments or skills if next_segment(seg, skills) is not None]
         control = {}
         for c, out in zip(controls, run_tasks(run_control, controls, engine, "handoff control")):
             demo = LogSource(Path(c.log)).demo_id

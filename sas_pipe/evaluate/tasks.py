@@ -138,9 +138,9 @@ def _run_one(task: Task) -> dict:
     fit = task.fit
     if fit is None:
         return _replay_row(task, log, track, t0)
-    has_next = next_segment(task.segment) is not None
+    has_next = next_segment(task.segment, log.robot.skills) is not None
     end = (EndState(task.segment, span.first_step,
-                    math.ceil(task.horizon_factor * span.n_steps))
+                    math.ceil(task.horizon_factor * span.n_steps), log.robot)
            if task.handoff and has_next else None)
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log),

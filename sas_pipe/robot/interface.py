@@ -31,7 +31,11 @@ What a robot provides (class attributes describe it, methods run it):
   skill's start that a motor program may not command (Spangle: the gripper's set-point);
 - `sink(writer, demo_id, seed, cfg)`: the object that turns an episode's control steps into
   the robot's messages (`StepSink`), for a rollout's log and its online features;
-- `replay_command(ep, commands)`: send one step's logged commands (evaluate's replay).
+- `replay_command(ep, commands)`: send one step's logged commands (evaluate's replay);
+- `save_state(ep, step)`, `restore_state(seed, cfg, bullet, snapshot)`: any state of an
+  episode kept and resumed; `controller_reaches(ep, skill, step)`: the robot's own controller
+  of a skill run from `ep`'s state (evaluate's `--handoff`; a robot without one raises
+  NotImplementedError, the default).
 
 A second robot is one new package with these, one registration in `registry.py`, and its
 abstraction library file (its programs' parameters: `sas_pipe.programs.params`); no stage
@@ -212,3 +216,18 @@ class Robot(ABC):
     def replay_command(self, ep: Any, commands: Mapping[str, Any]) -> None:
         """Send one step's logged command messages (topic -> decoded message) as the
         demonstrator sent them."""
+
+    def save_state(self, ep: Any, step: int) -> tuple[bytes, dict]:
+        """The simulator's full state and the episode's snapshot at `step` (reads `ep` only)."""
+        raise NotImplementedError(f"robot {self.name!r} cannot save an episode's state")
+
+    def restore_state(self, seed: int, cfg: Any, bullet: bytes,
+                      snapshot: Mapping[str, Any]) -> Episode:
+        """A new Episode of `seed` in a state `save_state` kept (the caller closes it)."""
+        raise NotImplementedError(f"robot {self.name!r} cannot restore a saved state")
+
+    def controller_reaches(self, ep: Any, skill: str, step: int) -> tuple[bool, int]:
+        """Run the robot's own controller of `skill` from `ep`'s state (control step `step`)
+        until the skill's goal test holds or its budget runs out: (reached, steps run)."""
+        raise NotImplementedError(f"robot {self.name!r} has no controller of its own to hand "
+                                  "off to (evaluate --handoff)")

@@ -105,3 +105,20 @@ class Spangle(Robot):
         vel, arm = commands[K.TOPIC_CMD_VEL], commands[K.TOPIC_ARM_COMMAND]
         ep.robot.command_base(vel.linear.x, vel.angular.z)
         ep.robot.command_arm(np.asarray(arm.velocity[:4]), float(arm.velocity[4]))
+
+    def save_state(self, ep: Episode, step: int) -> tuple[bytes, dict]:
+        from sas_pipe.robot.spangle.controller import save_state
+
+        return save_state(ep, step)
+
+    def restore_state(self, seed: int, cfg: SpangleConfig, bullet: bytes,
+                      snapshot: Mapping[str, Any]) -> Episode:
+        from sas_pipe.robot.spangle.controller import restore_state
+
+        return restore_state(seed, cfg, bullet, dict(snapshot))
+
+    def controller_reaches(self, ep: Episode, skill: str, step: int) -> tuple[bool, int]:
+        """The demonstrator's controller of `skill` (spangle/controller.py)."""
+        from sas_pipe.robot.spangle.controller import controller_reaches
+
+        return controller_reaches(ep, skill, step)
