@@ -68,7 +68,7 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
     from sas_pipe.closedloop.demotrack import read_track
     from sas_pipe.closedloop.rollout import rollout
     from sas_pipe.closedloop.startstate import read_demo_log
-    from sas_pipe.constants import SEGMENTS
+    from sas_pipe.robot.spangle.constants import SEGMENTS
 
     logs = sorted((run_dir / EVALUATE_DIR / "logs").glob("*.mcap"))
     if not logs:
@@ -207,12 +207,12 @@ def _code_parts(parts: _Parts) -> None:
     from sas_pipe.model.basis import Basis
     from sas_pipe.programs import blob_detect
     from sas_pipe.programs.step import StepFeaturizer
-    from sas_pipe.robot import mcap_log, sensors
-    from sas_pipe.robot.actuate import Actuator
-    from sas_pipe.robot.episode import Episode
-    from sas_pipe.robot.goals import GoalTest
-    from sas_pipe.robot.robot import Robot
-    from sas_pipe.robot.world import World
+    from sas_pipe.robot.spangle import mcap_log, sensors
+    from sas_pipe.robot.spangle.actuate import Actuator
+    from sas_pipe.robot.spangle.episode import Episode
+    from sas_pipe.robot.spangle.goals import GoalTest
+    from sas_pipe.robot.spangle.robot import Robot
+    from sas_pipe.robot.spangle.world import World
 
     for owner, attr, part in [
             (mcap_log, "encode_png", "image encoding"),
@@ -251,7 +251,7 @@ def _profile_spaces(run_dir: Path, segment: str, names: list[str] | None) -> lis
 
     from sas_pipe.artifacts.selection import load_fits, load_selection
     from sas_pipe.closedloop.rollout import sensor_featurizer
-    from sas_pipe.constants import TOPIC_CAMERA_LEFT_IMAGE, TOPIC_CAMERA_RIGHT_IMAGE
+    from sas_pipe.robot.spangle.constants import TOPIC_CAMERA_LEFT_IMAGE, TOPIC_CAMERA_RIGHT_IMAGE
 
     if names:
         return names
@@ -318,7 +318,7 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
 
     # First only physics and rendering are timed (the bound's figure, the least disturbed by
     # the timers), then every part (where the rest goes).
-    from sas_pipe.robot.episode import Episode
+    from sas_pipe.robot.spangle.episode import Episode
 
     met = True
     try:

@@ -29,14 +29,11 @@ import numpy as np
 from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack
 from sas_pipe.closedloop.online import OnlineFeatures, prime
-from sas_pipe.closedloop.rollout import command_msg, held_gripper, leaves_support
+from sas_pipe.closedloop.rollout import leaves_support
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
-from sas_pipe.constants import SEGMENTS
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.actuate import Actuator
-from sas_pipe.robot.goals import GoalTest
-from sas_pipe.robot.topics import DEFAULT_TOPICS
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 # why a skill's part of an episode ended
 END_GOAL = "goal"          # its goal test held: the next skill took over
@@ -62,12 +59,14 @@ class SkillOutcome:
     off_support_frac: float     # share of its steps off the fit's support (NaN: none run)
 
 
-def consecutive(segments: Sequence[str]) -> bool:
-    """Whether `segments` can be chained: recorded segments in the task's order, none skipped
-    (each starts where the one before it ended)."""
-    if not segments or any(s not in SEGMENTS for s in segments):
+def consecutive(segments: Sequence[str], skills: Sequence[str] | None = None) -> bool:
+    """Whether `segments` can be chained: recorded segments in the task's order (`skills`,
+    the robot's; default the default robot's), none skipped (each starts where the one before
+    it ended)."""
+    skills = list(skills if skills is not None else ROBOTS[DEFAULT_ROBOT].skills)
+    if not segments or any(s not in skills for s in segments):
         return False
-    idx = [SEGMENTS.index(s) for s in segments]
+    idx = [skills.index(s) for s in segments]
     return idx == list(range(idx[0], idx[0] + len(idx)))
 
 
@@ -80,7 +79,7 @@ def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
     progs = [p for p in all_programs()
              if (p.kind == "sensor" and any(c in columns for c in p.columns()))
              or (p.kind == "motor" and p.name in motors)]
-    fz = StepFeaturizer(progs, topics or dict(DEFAULT_TOPICS))
+    fz = StepFeaturizer(progs, topics or dict(ROBOTS[DEFAULT_ROBOT].topics))
     missing = sorted(c for c in columns if c not in fz.columns())
     if missing:
         raise KeyError(f"no registered program produces {', '.join(missing)}")
@@ -93,19 +92,20 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
     skill, in order."""
+    robot = log.robot
     segments = [s for s, _ in skills]
-    if not consecutive(segments):
+    if not consecutive(segments, robot.skills):
         raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
-                         f"consecutive segments of {', '.join(SEGMENTS)}")
+                         f"consecutive segments of {', '.join(robot.skills)}")
     first = log.spans[segments[0]]
-    fz = chain_featurizer([f for _, f in skills], topics)
+    fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics))
     horizons = [math.ceil(horizon_factor * log.spans[s].n_steps) for s in segments]
     out: list[SkillOutcome] = []
     ep = restore_segment_start(log, segments[0])
     try:
-        online = OnlineFeatures(ep, fz, log.demo_id)
+        online = OnlineFeatures(ep, fz, log.demo_id, robot=robot)
         prime(fz, log.path, round(first.first_step / ep.cfg.control_rate_hz * 1e9))
-        gripper = held_gripper(track, first.first_step)
+        held = robot.held_commands(track.commands, first.first_step)
         step = first.first_step
         failed = False
         for (segment, fit), max_steps in zip(skills, horizons):
@@ -113,10 +113,10 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 out.append(SkillOutcome(segment, fit.abstraction, None, None, max_steps, False,
                                         END_NOT_RUN, float("nan"), float("nan")))
                 continue
-            seg_index = SEGMENTS.index(segment)
-            ep.demo.segment = seg_index   # the segment clock the messages carry
-            goal = GoalTest(segment)
-            actuator = Actuator(fit.motor, fit.motor_columns, gripper)
+            seg_index = robot.skill_index(segment)
+            ep.skill = seg_index   # the segment clock the messages carry
+            goal = robot.goal(segment)
+            actuator = robot.actuator(fit.motor, fit.motor_columns, held)
             policy_basis = fit.pi_basis
             cols = list(policy_basis.columns)
             start, reached, off = step, False, []
@@ -129,13 +129,12 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 m = np.array([phi[c] for c in actuator.level_columns])
                 a = (policy_basis.dense(x) @ fit.w_policy)[0]
                 level = actuator.next_levels(m, a)
-                cmd = actuator.command(level, ep.robot.gripper_opening())
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-                online.command(data, command_msg(seg_index, cmd))
-                gripper = cmd.gripper_setpoint_m
+                cmd = actuator.drive(level, ep)
+                ep.send(cmd)
+                online.command(data, actuator.logged(seg_index, cmd))
+                held = actuator.held(cmd)   # what the next skill's actuator holds
                 off.append(leaves_support(fit, phi))
-                ep.physics(ep.cfg.substeps)
+                ep.advance()
                 step += 1
             out.append(SkillOutcome(segment, fit.abstraction, start, step, max_steps, reached,
                                     END_GOAL if reached else END_HORIZON,

@@ -22,16 +22,12 @@ import numpy as np
 from mcap.records import Schema
 from rosbags.interfaces import Nodetype
 
-from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
 from sas_pipe.logs import LogWriter, decode, open_log, typestore
-from sas_pipe.programs.program import ROLE_ARM_COMMAND, ROLE_CMD_VEL, Features
+from sas_pipe.programs.program import Features
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.demonstrator import Command
-from sas_pipe.robot.episode import CAMERA_SIDES, Episode, StepData
-from sas_pipe.robot.mcap_log import McapSink
-
-COMMAND_ROLES = (ROLE_CMD_VEL, ROLE_ARM_COMMAND)  # what the policy sends, not what it observes
+from sas_pipe.robot.interface import Episode, Robot
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
 class _Capture:
@@ -116,12 +112,6 @@ class _Collect(LogWriter):
         self.messages.append((topic, as_read(self.topic_types[topic], message)))
 
 
-def idle_command(segment: int) -> Command:
-    """A placeholder command for building a step's sensor messages before the policy has
-    chosen its action (command topics are never fed to sensor programs)."""
-    return Command(segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
-
-
 def prime(featurizer: StepFeaturizer, log_path, before_ns: int) -> int:
     """Replay the log's messages on `featurizer`'s input topics logged before `before_ns`
     (since the log's start), step by step as featurize does (`end_step` at each new log time),
@@ -159,21 +149,24 @@ class OnlineFeatures:
     """
 
     def __init__(self, ep: Episode, featurizer: StepFeaturizer, demo_id: str,
-                 all_cameras: bool = False, direct: bool = True) -> None:
+                 all_cameras: bool = False, direct: bool = True, *,
+                 robot: Robot | None = None) -> None:
+        robot = robot or ROBOTS[DEFAULT_ROBOT]   # the episode's robot (default: the default)
         self.ep, self.featurizer, self.direct = ep, featurizer, direct
         self._capture = _Capture()
         if direct:
             self._collect = _Collect(self._capture)
-            self._sink = McapSink(self._collect, demo_id, ep.seed, ep.cfg, image_format="bmp")
+            self._sink = robot.sink(self._collect, demo_id, ep.seed, ep.cfg, image_format="bmp")
         else:
-            self._sink = McapSink(self._capture, demo_id, ep.seed, ep.cfg)
+            self._sink = robot.sink(self._capture, demo_id, ep.seed, ep.cfg)
         inputs = featurizer.input_topics
         written = {topic for topic, _ in self._capture.channel_schema.values()}
         unknown = sorted(t for t in inputs if t not in written)
         if unknown:   # a featurize topic config for another robot: nothing would be fed
             raise ConfigError(f"featurize.topics.{inputs[unknown[0]]}", unknown[0],
                               "a topic the simulator publishes: " + ", ".join(sorted(written)))
-        commands = {featurizer.topics[r] for r in COMMAND_ROLES if r in featurizer.topics}
+        # what the policy sends, not what it observes
+        commands = {featurizer.topics[r] for r in robot.command_roles if r in featurizer.topics}
         self._wanted = {cid for cid, (topic, _) in self._capture.channel_schema.items()
                         if topic in inputs and topic not in commands}
         self._commands = {cid for cid, (topic, _) in self._capture.channel_schema.items()
@@ -184,33 +177,19 @@ class OnlineFeatures:
         # rendered (all of them when the messages are also logged: `all_cameras`); the sonar's
         # rays and the contact queries were most of the rest: read only when their messages
         # are.
-        sides = {"left": C.TOPIC_CAMERA_LEFT_IMAGE, "right": C.TOPIC_CAMERA_RIGHT_IMAGE}
-        self.sides = tuple(s for s, t in sides.items() if all_cameras or t in inputs)
+        self.sides = tuple(s for s, t in robot.camera_topics.items()
+                           if all_cameras or t in inputs)
         self.needs_camera = bool(self.sides)
-        self.reads_sonar = all_cameras or C.TOPIC_SONAR in inputs
-        self.reads_contacts = all_cameras or C.TOPIC_CONTACTS in inputs
-        self._idle: dict[int, Command] = {}    # per segment: only read (the segment message)
+        # the topics whose sensors are read (None: all, as the recorder reads them)
+        self.read_topics: frozenset[str] | None = None if all_cameras else frozenset(inputs)
         featurizer.reset()
 
-    def observe(self, step: int) -> StepData:
-        """The recorder's observation at `step` (`Episode.observe`), reading only the sensors
-        a program reads (the others None)."""
-        ep = self.ep
-        q, dq, eff, sonar, contacts, images = ep.observe(
-            step, self.sides, sonar=self.reads_sonar, contacts=self.reads_contacts)
-        if images is not None:
-            for side in CAMERA_SIDES:
-                # the recorder's sink writes both sides; an unread, unrendered side repeats
-                # the rendered one (its message is never built, fed or logged)
-                images.setdefault(side, images[self.sides[0]])
-        segment = ep.demo.segment
-        idle = self._idle.get(segment)
-        if idle is None:
-            idle = self._idle[segment] = idle_command(segment)
-        return StepData(step, step / ep.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
-                        idle, images)
+    def observe(self, step: int) -> Any:
+        """The robot's observation at `step` (`Episode.observation`), reading only the sensors
+        whose topics a program reads (the others None) and rendering only those cameras."""
+        return self.ep.observation(step, self.sides, self.read_topics)
 
-    def messages(self, data: StepData, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
+    def messages(self, data: Any, wanted: set[int] | None = None) -> list[tuple[str, Any]]:
         """(topic, message as a log's reader gives it) of the step, for the featurizer's
         sensor input topics (or the channels `wanted`), in the order the recorder writes
         them."""
@@ -231,19 +210,18 @@ class OnlineFeatures:
             out.append((topic, decode(self._capture.schemas[sid].name, raw)))
         return out
 
-    def step(self, step: int) -> tuple[StepData, Features]:
+    def step(self, step: int) -> tuple[Any, Features]:
         """Observe, feed every sensor message of the step, return (observation, features)."""
         data = self.observe(step)
         for topic, msg in self.messages(data):
             self.featurizer.update(topic, msg)
         return data, self.featurizer.features()
 
-    def command(self, data: StepData, command: Command) -> None:
+    def command(self, data: Any, command: Any) -> None:
         """Feed the step's command messages (as the recorder writes `command`; no images are
         encoded for them) to the motor programs and close the step (`end_step`)."""
         if self._commands:
-            sent = StepData(data.step, data.t, data.joint_position, data.joint_velocity,
-                            data.joint_effort, data.sonar_m, data.contacts, command, None)
+            sent = data.with_command(command)
             for topic, msg in self.messages(sent, self._commands):
                 self.featurizer.update(topic, msg)
         self.featurizer.end_step()

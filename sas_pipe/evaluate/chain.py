@@ -32,8 +32,7 @@ from sas_pipe.artifacts.selection import (
 )
 from sas_pipe.batch import Batch
 from sas_pipe.closedloop.chain import consecutive, run_chain
-from sas_pipe.closedloop.heldout import start_logs
-from sas_pipe.constants import SEGMENTS
+from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.digests import cached_file_digest, code_digest_of
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
@@ -111,7 +110,7 @@ def run_episode(task: ChainTask) -> list[dict]:
     done = all(o.reached for o in outcomes)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-             "skill_index": SEGMENTS.index(o.segment), "skill": o.segment,
+             "skill_index": log.robot.skill_index(o.segment), "skill": o.segment,
              "space": o.abstraction, "start_step": o.start_step, "end_step": o.end_step,
              "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
              "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
@@ -124,15 +123,16 @@ def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | N
                  ) -> tuple[tuple[str, Fit], ...]:
     """(segment, the chosen space's fit) of every chained segment, in the task's order; a
     one-line error when the segments are not consecutive or one has no chosen space."""
-    segments = list(segments or SEGMENTS)
-    if not consecutive(segments):
+    skills = run_robot(run_dir).skills   # the run's robot's, in order
+    segments = list(segments or skills)
+    if not consecutive(segments, skills):
         raise ConfigError("segments", ",".join(segments), "consecutive segments in the task's "
-                          f"order ({', '.join(SEGMENTS)}), none skipped")
+                          f"order ({', '.join(skills)}), none skipped")
     selection = load_selection(run_dir)
     check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
     fits = load_fits(run_dir)
     skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
-                if cfg.segments == "auto" else {s: s for s in SEGMENTS})
+                if cfg.segments == "auto" else {s: s for s in skills})
     out = []
     for seg in segments:
         skill = skill_of.get(seg)
@@ -156,7 +156,7 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     RUN/evaluate/chain.parquet (atomically)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = checked_run(run_dir, segments)
+    run_dir = checked_run(run_dir, segments, run_robot(run_dir).skills)
     skills = chain_skills(run_dir, cfg, segments)
     topics = fit_topics(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}

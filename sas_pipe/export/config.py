@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from sas_pipe import constants as C
 from sas_pipe.errors import ConfigError
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.settings import StageSettings, setting
 
 FORMATS = ("lerobot",)
@@ -16,14 +17,14 @@ CLOCKS = (CLOCK_AUTO, "segment", "joint_states")
 # The streams a dataset's frames carry, and Spangle's topic for each (DESIGN.md's channel
 # table). joint_states is required; a log without one of the others leaves its feature out.
 STREAMS: dict[str, str] = {
-    "segment": C.TOPIC_SEGMENT,
-    "joint_states": C.TOPIC_JOINT_STATES,
-    "sonar": C.TOPIC_SONAR,
-    "camera_left": C.TOPIC_CAMERA_LEFT_IMAGE,
-    "camera_right": C.TOPIC_CAMERA_RIGHT_IMAGE,
-    "cmd_vel": C.TOPIC_CMD_VEL,
-    "arm_command": C.TOPIC_ARM_COMMAND,
-    "contacts": C.TOPIC_CONTACTS,
+    "segment": SC.TOPIC_SEGMENT,
+    "joint_states": SC.TOPIC_JOINT_STATES,
+    "sonar": SC.TOPIC_SONAR,
+    "camera_left": SC.TOPIC_CAMERA_LEFT_IMAGE,
+    "camera_right": SC.TOPIC_CAMERA_RIGHT_IMAGE,
+    "cmd_vel": SC.TOPIC_CMD_VEL,
+    "arm_command": SC.TOPIC_ARM_COMMAND,
+    "contacts": SC.TOPIC_CONTACTS,
     "tf": C.TOPIC_TF,
 }
 

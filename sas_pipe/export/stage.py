@@ -21,13 +21,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sas_pipe import __version__
-from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError, OutputWriteError
 from sas_pipe.export.config import CLOCK_AUTO, STREAMS, ExportConfig
 from sas_pipe.fsutil import atomic_directory, check_directory_target
 from sas_pipe.logs import lerobot as L
 from sas_pipe.logs import open_log
 from sas_pipe.logs.sources import LogSource, run_logs
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.runlock import locks_run
 
 IMAGE_TYPE = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
@@ -71,7 +71,7 @@ def read_episode(src: LogSource, cfg: ExportConfig) -> Episode:
     with open_log(src.path) as log:
         present = {s: t for s, t in topics.items() if log.counts.get(t)}
         for stream, topic in present.items():
-            need = C.TOPIC_TYPES[STREAMS[stream]]
+            need = SC.TOPIC_TYPES[STREAMS[stream]]
             if log.topics.get(topic) != need:
                 raise InputFileError(src.path, f"{topic} is a {log.topics.get(topic)}; the "
                                      f"{stream} stream needs a {need}: map another topic with "

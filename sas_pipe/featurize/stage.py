@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from sas_pipe.constants import (
     KEY_COLUMNS,
     LOGS_DIR,
     MOTOR_PREFIX,
+    RANGES_METADATA_KEY,
 )
 from sas_pipe.digests import file_digest
 from sas_pipe.engine import EngineConfig, run_tasks
@@ -57,16 +58,17 @@ from sas_pipe.programs.registry import MOTORS, SENSORS
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.runlock import locks_run
 
-ProgramSpec = tuple[str, str, str | None]  # kind, name, binding: picklable, rebuilt in workers
+# kind, name, binding, parameters (the library's table): picklable, rebuilt in workers
+ProgramSpec = tuple[str, str, str | None, dict[str, Any]]
 
 
 def program_specs(programs: Sequence[Program]) -> list[ProgramSpec]:
-    return [(p.kind, p.name, p.binding) for p in programs]
+    return [(p.kind, p.name, p.binding, p.params) for p in programs]
 
 
 def build_programs(specs: Sequence[ProgramSpec]) -> list[Program]:
-    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding)
-            for kind, name, binding in specs]
+    return [(SENSORS if kind == "sensor" else MOTORS)[name](binding, params)
+            for kind, name, binding, params in specs]
 
 
 @dataclass
@@ -275,18 +277,23 @@ def table_path(run_dir: Path, demo_id: str) -> Path:
 
 def is_complete(table: Path, log_digest: str, info: LogInfo, feature_columns: Sequence[str],
                 topics: dict[str, str], table_digest: str | None = None,
-                clock: str = ROLE_SEGMENT) -> bool:
+                clock: str = ROLE_SEGMENT, ranges: Mapping[str, Any] | None = None) -> bool:
     """A table is complete when it was made from a log with the same content (SHA-256: a
     touched log is not stale, a log with other bytes of the same size is), with the same
-    topics and columns, has one row per control step of the log, and (when the manifest
-    records it: `table_digest`) is byte for byte the table featurize wrote: a table edited
-    afterwards is written again, not trusted by its name."""
+    topics and columns (and, given `ranges`, the same declared ranges: a library file's
+    parameters can change them), has one row per control step of the log, and (when the
+    manifest records it: `table_digest`) is byte for byte the table featurize wrote: a table
+    edited afterwards is written again, not trusted by its name."""
     if not table.is_file():
         return False
     if table_digest is not None and file_digest(table) != table_digest:
         return False
     try:
-        prov = json.loads(read_metadata(table).get(PROVENANCE_METADATA_KEY, "{}"))
+        meta = read_metadata(table)
+        prov = json.loads(meta.get(PROVENANCE_METADATA_KEY, "{}"))
+        if ranges is not None and json.loads(meta.get(RANGES_METADATA_KEY, "{}")) != {
+                c: list(r) for c, r in ranges.items()}:
+            return False
     except ValueError:
         return False
     return (prov.get("log_digest") == log_digest
@@ -327,7 +334,8 @@ def featurize_log(log: Path | LogSource, table: Path, topics: dict[str, str],
         if dropped:   # the programs the log can feed, alone
             featurizer = StepFeaturizer(build_programs(kept), topics)
             feature_columns = list(featurizer.columns())
-        if is_complete(table, digest, info, feature_columns, topics, table_digest, clock):
+        if is_complete(table, digest, info, feature_columns, topics, table_digest, clock,
+                       featurizer.columns()):
             return {"demo_id": info.demo_id, "status": "up to date", "n_steps": n_rows(table),
                     "table_digest": file_digest(table), "labelled": labelled,
                     "left_out": dropped}
@@ -523,7 +531,7 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
             summary.up_to_date += 1
     summary.failures = batch.failures
     update_manifest(run_dir, "featurize", {
-        "config": cfg.to_dict(), "programs": [list(s) for s in specs],
+        "config": cfg.to_dict(), "programs": [list(s[:3]) for s in specs],
         "library": str(library.path) if library is not None else None,
         "logs": len(sources), "tables": dict(sorted(summary.tables.items())),
         "failed": dict(batch.failures)})

@@ -36,7 +36,6 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from sas_pipe import constants as C
 from sas_pipe.digests import file_digest
 from sas_pipe.errors import InputFileError
 
@@ -77,14 +76,15 @@ ACTION = "action"
 SEGMENT, SEGMENT_INDEX, PHASE, PHASE_INDEX = "segment", "segment_index", "phase", "phase_index"
 
 # Roles (the abstraction programs' inputs, sas_pipe.programs.program) and the ROS 2 type each
-# one's messages have.
+# one's messages have (the roles' contract: programs.program.ROLE_TYPES, which this layer may
+# not import; tests/robot checks they agree).
 ROLE_MSGTYPES: dict[str, str] = {
-    "segment": C.TOPIC_TYPES[C.TOPIC_SEGMENT],
-    "joint_states": C.TOPIC_TYPES[C.TOPIC_JOINT_STATES],
-    "sonar": C.TOPIC_TYPES[C.TOPIC_SONAR],
-    "camera": C.TOPIC_TYPES[C.TOPIC_CAMERA_LEFT_IMAGE],
-    "cmd_vel": C.TOPIC_TYPES[C.TOPIC_CMD_VEL],
-    "arm_command": C.TOPIC_TYPES[C.TOPIC_ARM_COMMAND],
+    "segment": "sas_pipe_msgs/msg/Segment",
+    "joint_states": "sensor_msgs/msg/JointState",
+    "sonar": "sensor_msgs/msg/LaserScan",
+    "camera": "sensor_msgs/msg/CompressedImage",
+    "cmd_vel": "geometry_msgs/msg/Twist",
+    "arm_command": "sensor_msgs/msg/JointState",
 }
 TWIST_FIELDS = tuple(f"{p}.{a}" for p in ("linear", "angular") for a in "xyz")
 SONAR_GEOMETRY = ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time",

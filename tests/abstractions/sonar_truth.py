@@ -4,7 +4,7 @@ benchmarks/sonar_hole_truth.py; its test is tests/abstractions/test_real_log.py)
 For every control step with the door open (its yaw more than 30 degrees from the shut pose,
 from /tf), the truth is the open passage the sonar can see: its right and left edges are the
 latch-side jamb and the door panel's free edge (the panel still blocks the hinge side), from
-the /tf door pose and the recorder's door geometry (sas_pipe.robot.world), which featurize
+the /tf door pose and the recorder's door geometry (sas_pipe.robot.spangle.world), which featurize
 never reads. The true bearing is that passage's aim point through the same construction the
 program reports (`sonar_hole.hole_geometry`: the passage's centre while it is at least half
 its width ahead, then a point that stays that far ahead along its normal).
@@ -35,7 +35,8 @@ from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.sensors.sonar_hole import hole_geometry
 from sas_pipe.programs.sonar_ring import wrap
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.world import DOOR_WIDTH_M, PANEL_GAP_M, WALL_THICKNESS_M
+from sas_pipe.robot.spangle import constants as SC
+from sas_pipe.robot.spangle.world import DOOR_WIDTH_M, PANEL_GAP_M, WALL_THICKNESS_M
 
 OPEN_YAW_RAD = math.radians(30)
 BASE_HALF_LENGTH_M = 0.22   # data/spangle.urdf: base_link is a 0.44 x 0.30 m box
@@ -67,11 +68,11 @@ def log_steps(path: Path) -> list[dict]:
                "right": feats["s.sonar_hole.angle_right"],
                "left": feats["s.sonar_hole.angle_left"]}
         rows.append(row)
-        if C.FRAME_DOOR not in first or C.FRAME_BASE not in first:
+        if SC.FRAME_DOOR not in first or SC.FRAME_BASE not in first:
             return
-        (d0, R0), (b0, _) = first[C.FRAME_DOOR], first[C.FRAME_BASE]
-        pd, Rd = frames[C.FRAME_DOOR]
-        tb, Rb = frames[C.FRAME_BASE]
+        (d0, R0), (b0, _) = first[SC.FRAME_DOOR], first[SC.FRAME_BASE]
+        pd, Rd = frames[SC.FRAME_DOOR]
+        tb, Rb = frames[SC.FRAME_BASE]
         if abs(wrap(yaw(Rd) - yaw(R0))) <= OPEN_YAW_RAD:
             return
         normal = R0[:, 0] * -math.copysign(1.0, float((b0 - d0) @ R0[:, 0]))  # through it

@@ -9,6 +9,7 @@ from click.testing import CliRunner
 from sas_pipe import constants as C
 from sas_pipe.artifacts.feature_table import PROVENANCE_METADATA_KEY
 from sas_pipe.cli import main
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.featurize_log import LogSpec
 
 
@@ -69,14 +70,14 @@ def warning_lines(result):
 def test_a_missing_channel_leaves_its_programs_out(make_run):
     """The log has its clock: the programs that read the missing topic are left out of its
     table, in one warning naming them and the abstractions that need them; the rest computed."""
-    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
+    run = make_run(LogSpec(n_steps=4, omit=(SC.TOPIC_SONAR,)))
     result = invoke(run)
     assert result.exit_code == 0, result.output
     assert error_lines(result) == []
     (line,) = warning_lines(result)
     assert line.startswith("warning: 1 table(s) (demo_0000) lack the inputs of 2 program(s), "
                            "left out: sonar_hole, sonar_object (sonar: no channel "
-                           f"{C.TOPIC_SONAR}); the abstractions that need them")
+                           f"{SC.TOPIC_SONAR}); the abstractions that need them")
     assert "SonarObject, SonarHole, SonarHoleDoorBlob" in line
     assert features(run) == ["demo_0000.parquet"]
     table = pl.read_parquet(run / C.FEATURES_DIR / "demo_0000.parquet")
@@ -89,7 +90,7 @@ def test_a_missing_channel_leaves_its_programs_out(make_run):
 
 
 def test_a_log_that_feeds_no_program_fails_naming_every_input(make_run):
-    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SONAR,)))
+    run = make_run(LogSpec(n_steps=4, omit=(SC.TOPIC_SONAR,)))
     result = invoke(run, "--abstractions", _library(run, "SonarObject", "sonar_object",
                                                     "navigation"),
                     "--topic", "cmd_vel=/nothing/here")
@@ -108,11 +109,11 @@ def _library(run, name, sensor, motor):
 
 
 def test_channel_with_an_unexpected_schema_is_named(make_run):
-    run = make_run(LogSpec(n_steps=4, schema_override={C.TOPIC_CMD_VEL: "sas_pipe_msgs/msg/Segment"}))
+    run = make_run(LogSpec(n_steps=4, schema_override={SC.TOPIC_CMD_VEL: "sas_pipe_msgs/msg/Segment"}))
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert (f"cmd_vel needs geometry_msgs/msg/Twist ({C.TOPIC_CMD_VEL} is a "
+    assert (f"cmd_vel needs geometry_msgs/msg/Twist ({SC.TOPIC_CMD_VEL} is a "
             "sas_pipe_msgs/msg/Segment; the log has no geometry_msgs/msg/Twist channel)") in line
     assert features(run) == []
 
@@ -127,15 +128,15 @@ def _foreign(run, **changes):
     return log
 
 
-RENAMED = {C.TOPIC_SONAR: "/robot/scan", C.TOPIC_CAMERA_LEFT_IMAGE: "/robot/camera/image",
-           C.TOPIC_CMD_VEL: "/robot/cmd_vel"}
+RENAMED = {SC.TOPIC_SONAR: "/robot/scan", SC.TOPIC_CAMERA_LEFT_IMAGE: "/robot/camera/image",
+           SC.TOPIC_CMD_VEL: "/robot/cmd_vel"}
 
 
 def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     """Without its clock, the log fails in one line for all of them: each role, the type it
     needs, the log's channels of that type, and the --topic options that map them; a role
     nothing can feed is said so."""
-    run = make_run(LogSpec(n_steps=4, omit=(C.TOPIC_SEGMENT,)))
+    run = make_run(LogSpec(n_steps=4, omit=(SC.TOPIC_SEGMENT,)))
     log = _foreign(run, rename=RENAMED)
     # with --clock auto (the default) the joint states are the clock: the programs of the
     # renamed topics are left out, one warning with the fixes
@@ -153,12 +154,12 @@ def test_every_missing_input_is_named_with_its_type_channels_and_fix(make_run):
     (line,) = error_lines(result)
     assert line.startswith(f"error: {log}: 4 input(s) missing: ")
     assert (f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel "
-            f"{C.TOPIC_SEGMENT}; the log has no sas_pipe_msgs/msg/Segment channel)") in line
-    assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {C.TOPIC_SONAR}; the log's "
+            f"{SC.TOPIC_SEGMENT}; the log has no sas_pipe_msgs/msg/Segment channel)") in line
+    assert (f"sonar needs sensor_msgs/msg/LaserScan (no channel {SC.TOPIC_SONAR}; the log's "
             "sensor_msgs/msg/LaserScan channels: /robot/scan)") in line
     assert (f"camera needs sensor_msgs/msg/CompressedImage (no channel "
-            f"{C.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
-            f"/robot/camera/image, {C.TOPIC_CAMERA_RIGHT_IMAGE})") in line
+            f"{SC.TOPIC_CAMERA_LEFT_IMAGE}; the log's sensor_msgs/msg/CompressedImage channels: "
+            f"/robot/camera/image, {SC.TOPIC_CAMERA_RIGHT_IMAGE})") in line
     assert "cmd_vel needs geometry_msgs/msg/Twist" in line
     assert ("to use the log's channels: --topic sonar=/robot/scan --topic "
             "camera=/robot/camera/image --topic cmd_vel=/robot/cmd_vel") in line
@@ -198,11 +199,11 @@ def test_an_mcap_with_another_profile_is_not_a_ros2_log(make_run, profile):
 
 def test_an_unsupported_serialization_is_named(make_run):
     run = make_run(LogSpec(n_steps=4))
-    log = _foreign(run, encodings={C.TOPIC_SONAR: "json"})
+    log = _foreign(run, encodings={SC.TOPIC_SONAR: "json"})
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert line.startswith(f"error: {log}: channel {C.TOPIC_SONAR} has serialization format "
+    assert line.startswith(f"error: {log}: channel {SC.TOPIC_SONAR} has serialization format "
                            "'json', which sas-pipe does not decode: it reads 'cdr'")
     assert "corrupt" not in line and features(run) == []
 
@@ -219,7 +220,7 @@ def test_a_bag_with_an_unsupported_serialization_is_named(make_run, tmp_path):
     result = invoke(run)
     assert result.exit_code == 4
     (line,) = error_lines(result)
-    assert line.startswith(f"error: {bag}: channels {C.TOPIC_ARM_COMMAND}, ")
+    assert line.startswith(f"error: {bag}: channels {SC.TOPIC_ARM_COMMAND}, ")
     assert "have serialization format 'wrong_format', which sas-pipe does not decode" in line
     assert "corrupt" not in line and features(run) == []
 
@@ -230,20 +231,20 @@ def test_image_that_does_not_decode_is_named_with_its_channel_and_time(make_run)
     result = invoke(run, "--workers", "2")
     assert result.exit_code != 0
     (line,) = error_lines(result)
-    assert "bad.mcap" in line and f"channel {C.TOPIC_CAMERA_LEFT_IMAGE} at t=0.200 s" in line
+    assert "bad.mcap" in line and f"channel {SC.TOPIC_CAMERA_LEFT_IMAGE} at t=0.200 s" in line
     assert "does not decode" in line
     assert features(run) == ["good.parquet"]
 
 
 def test_every_failure_gets_its_line(make_run):
-    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(C.TOPIC_SEGMENT, C.TOPIC_CMD_VEL)),
-                   LogSpec(n_steps=2, demo_id="b", omit=(C.TOPIC_SEGMENT,)))
+    run = make_run(LogSpec(n_steps=2, demo_id="a", omit=(SC.TOPIC_SEGMENT, SC.TOPIC_CMD_VEL)),
+                   LogSpec(n_steps=2, demo_id="b", omit=(SC.TOPIC_SEGMENT,)))
     result = invoke(run, "--clock", "segment")   # auto would take the joint states as the clock
     lines = error_lines(result)
     assert result.exit_code != 0 and len(lines) == 2
     assert "a.mcap" in lines[1] or "a.mcap" in lines[0]
     assert all(f"segment needs sas_pipe_msgs/msg/Segment or std_msgs/msg/String (no channel "
-               f"{C.TOPIC_SEGMENT}" in x for x in lines)
+               f"{SC.TOPIC_SEGMENT}" in x for x in lines)
     assert sum("cmd_vel needs geometry_msgs/msg/Twist" in x for x in lines) == 1
 
 

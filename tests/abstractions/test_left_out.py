@@ -19,6 +19,7 @@ from sas_pipe import constants as C
 from sas_pipe.artifacts.selection import SELECTION_FILE, selection_dir
 from sas_pipe.cli import main
 from sas_pipe.data_files import data_path
+from sas_pipe.robot.spangle import constants as SC
 from tests.abstractions.test_unlabelled import SMALL_LIBRARY
 from tests.logs.mcap_variants import rewrite
 
@@ -38,7 +39,7 @@ def _run(root, recorded_logs, without_sonar=()):
     for demo in DEMOS:
         src, dest = recorded_logs / f"{demo}.mcap", root / C.LOGS_DIR / f"{demo}.mcap"
         if demo in without_sonar:
-            rewrite(src, dest, drop=[C.TOPIC_SONAR])
+            rewrite(src, dest, drop=[SC.TOPIC_SONAR])
         else:
             dest.write_bytes(src.read_bytes())
     return root

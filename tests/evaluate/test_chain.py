@@ -15,7 +15,7 @@ from click.testing import CliRunner
 from sas_pipe.artifacts.chain import CHAIN_FILE, CHAIN_SCHEMA, load_chain
 from sas_pipe.artifacts.evaluation import EVALUATE_DIR
 from sas_pipe.cli import main
-from sas_pipe.constants import SEGMENTS
+from sas_pipe.robot.spangle.constants import SEGMENTS
 
 from .conftest import HELDOUT, policy_fit
 

@@ -36,7 +36,7 @@ def test_online_features_at_a_segment_start_equal_the_feature_table(run_dir, dem
         ep = restore_segment_start(log, segment)
         try:
             fz = sensor_featurizer(SENSORS, motor=motor)
-            online = OnlineFeatures(ep, fz, log.demo_id)
+            online = OnlineFeatures(ep, fz, log.demo_id, robot=log.robot)
             assert online.needs_camera
             # the recorder's cameras run at half the control rate: the last frame before the
             # segment's start is what featurize holds at an odd first step
@@ -135,8 +135,8 @@ def test_reading_only_what_the_programs_read_changes_no_rollout(run_dir, demo, m
     through PNG, CDR and the logs' decoder gives: the same features, actions and states."""
     from sas_pipe.artifacts.selection import load_fits
     from sas_pipe.closedloop import rollout as rollout_module
-    from sas_pipe.robot.mcap_log import McapSink
-    from sas_pipe.robot.sensors import ContactSensors, SonarRing
+    from sas_pipe.robot.spangle.mcap_log import McapSink
+    from sas_pipe.robot.spangle.sensors import ContactSensors, SonarRing
 
     log, track = demo
     segment, chosen = policy_fit(run_dir)
@@ -158,9 +158,9 @@ def test_reading_only_what_the_programs_read_changes_no_rollout(run_dir, demo, m
         built.append(topics)
         return every_channel(self, ep, d)    # every channel, as record writes them
 
-    def read_all(ep, fz, demo_id, all_cameras=False):
-        online = OnlineFeatures(ep, fz, demo_id, all_cameras, direct=False)
-        online.reads_sonar = online.reads_contacts = True
+    def read_all(ep, fz, demo_id, all_cameras=False, robot=None):
+        online = OnlineFeatures(ep, fz, demo_id, all_cameras, direct=False, robot=robot)
+        online.read_topics = None   # every sensor read
         return online
 
     monkeypatch.setattr(McapSink, "control_step", build_all)
@@ -210,7 +210,7 @@ def test_direct_messages_are_what_the_log_reader_gives(demo):
         fz = sensor_featurizer(["s.arm.q0"], motor="arm")
         direct = OnlineFeatures(ep, fz, log.demo_id, all_cameras=True)
         via_log = OnlineFeatures(ep, fz, log.demo_id, all_cameras=True, direct=False)
-        assert direct.reads_sonar and direct.reads_contacts
+        assert direct.read_topics is None   # every sensor read
         step = log.spans[segment].first_step
         step += -step % ep.cfg.camera_every          # a step with camera frames
         data = via_log.observe(step)

@@ -27,6 +27,7 @@ from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.logs import collect, open_log
 from sas_pipe.logs import lerobot as L
+from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing import featurize_log as synthlog
 from sas_pipe.testing import runs
 from sas_pipe.testing.featurize_log import LogSpec
@@ -55,8 +56,8 @@ def test_layout_is_lerobot_v3(run, tmp_path):
     assert (info["total_episodes"], info["total_frames"], info["total_tasks"]) == (3, 42, 1)
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     feats = info["features"]
-    assert feats["observation.state"]["names"] == [*C.WHEEL_JOINTS, *C.ARM_JOINTS,
-                                                   C.WRIST_JOINT, *C.FINGER_JOINTS]
+    assert feats["observation.state"]["names"] == [*SC.WHEEL_JOINTS, *SC.ARM_JOINTS,
+                                                   SC.WRIST_JOINT, *SC.FINGER_JOINTS]
     assert feats["observation.images.left"] == {"dtype": "image", "shape": [120, 160, 3],
                                                 "names": ["height", "width", "channels"]}
     assert "observation.images.right" in feats and feats["observation.sonar"]["shape"] == [24]
@@ -71,11 +72,11 @@ def test_layout_is_lerobot_v3(run, tmp_path):
     # the segment labels per frame, as the log's Segment messages had them
     assert data["segment_index"].to_pylist()[:14] == [synthlog.segment_of(i, 14)
                                                       for i in range(14)]
-    assert data["segment"].to_pylist()[13] == C.SEGMENTS[synthlog.segment_of(13, 14)]
+    assert data["segment"].to_pylist()[13] == SC.SEGMENTS[synthlog.segment_of(13, 14)]
     # images: the log's PNG bytes, held on the frames without a camera message
     with open_log(run / "logs" / "demo_0000.mcap") as log:
         pngs = [bytes(m.data) for t, _, m in
-                log.messages([C.TOPIC_CAMERA_LEFT_IMAGE])]
+                log.messages([SC.TOPIC_CAMERA_LEFT_IMAGE])]
     left = [c["bytes"] for c in data["observation.images.left"].to_pylist()[:14]]
     assert left[0::2] == pngs and left[1::2] == pngs
     eps = pq.read_table(out / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
@@ -173,7 +174,7 @@ def test_video_needs_a_fixed_rate(tmp_path):
 
     def steps():   # a step missing: frame 3 is at 0.2 s
         for k in (0, 1, 2, 4, 5, 6):
-            yield k, [(C.TOPIC_JOINT_STATES, synthlog.M.joint_states(
+            yield k, [(SC.TOPIC_JOINT_STATES, synthlog.M.joint_states(
                 0.05 * k, synthlog.joint_positions(k)))]
 
     run_dir = tmp_path / "run"
@@ -248,7 +249,7 @@ def test_dataset_is_one_source_per_episode(run, tmp_path):
 def test_columns_mapped_by_config(run, tmp_path):
     """The camera input read from the right camera's column gives the right camera's blobs
     (the synthetic right image is the left one mirrored)."""
-    featurize(run, ALL.replace(topics={"camera": C.TOPIC_CAMERA_RIGHT_IMAGE}), ONE)
+    featurize(run, ALL.replace(topics={"camera": SC.TOPIC_CAMERA_RIGHT_IMAGE}), ONE)
     export(run, tmp_path / "ds")
     back = tmp_path / "back"
     back.mkdir()
@@ -265,7 +266,7 @@ def test_columns_mapped_by_config(run, tmp_path):
 
 def test_a_dataset_without_labels_reads_with_null_segments(tmp_path):
     run_dir = runs.make_run(tmp_path / "run", logs=[LogSpec(n_steps=10,
-                                                            omit=(C.TOPIC_SEGMENT,))])
+                                                            omit=(SC.TOPIC_SEGMENT,))])
     featurize(run_dir, ALL, ONE)
     export(run_dir, tmp_path / "ds")
     assert "segment" not in json.loads((tmp_path / "ds" / L.INFO_PATH).read_text())["features"]
@@ -290,14 +291,14 @@ def test_existing_output_is_refused_and_kept(run, tmp_path):
 def test_a_log_that_does_not_fit_writes_nothing(run, tmp_path):
     """A log without joint states fails the export whole: no dataset, no temp left."""
     synthlog.write_log(run / "logs" / "demo_0009.mcap",
-                       LogSpec(n_steps=8, demo_id="demo_0009", omit=(C.TOPIC_JOINT_STATES,)))
+                       LogSpec(n_steps=8, demo_id="demo_0009", omit=(SC.TOPIC_JOINT_STATES,)))
     with pytest.raises(InputFileError, match="joint_states"):
         export(run, tmp_path / "ds")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_a_topic_of_the_wrong_type_is_named(run, tmp_path):
-    cfg = ExportConfig(topics={"joint_states": C.TOPIC_CMD_VEL})
+    cfg = ExportConfig(topics={"joint_states": SC.TOPIC_CMD_VEL})
     with pytest.raises(InputFileError, match="joint_states stream needs a sensor_msgs/msg/Joint"):
         export(run, tmp_path / "ds", cfg)
     assert not (tmp_path / "ds").exists()

@@ -10,10 +10,10 @@ from pathlib import Path
 from rosbags.rosbag2 import StoragePlugin, Writer
 from ruamel.yaml import YAML
 
-from sas_pipe import constants as C
 from sas_pipe.logs import open_log, typestore
 from sas_pipe.logs.reader import CUSTOM_PREFIX
 from sas_pipe.logs.types import qos
+from sas_pipe.robot.spangle import constants as SC
 
 
 def rewrite_as_bag(src: Path, dest: Path, storage: str = "mcap", parts: int = 1,
@@ -93,10 +93,10 @@ def string_labelled_bag(src: Path, dest: Path, label_topic: str, every_step: boo
     store = typestore()
     string = store.types["std_msgs/msg/String"]
     with open_log(src) as log:
-        segment_type = log.topics[C.TOPIC_SEGMENT]
+        segment_type = log.topics[SC.TOPIC_SEGMENT]
         messages, last = [], None
         for topic, t, data in log.messages(decoded=False):
-            if topic != C.TOPIC_SEGMENT:
+            if topic != SC.TOPIC_SEGMENT:
                 messages.append((topic, t + log.start_ns, data))
                 continue
             name = store.deserialize_cdr(data, segment_type).name
@@ -105,7 +105,7 @@ def string_labelled_bag(src: Path, dest: Path, label_topic: str, every_step: boo
                                  bytes(store.serialize_cdr(string(data=name),
                                                            "std_msgs/msg/String"))))
             last = name
-        topics = {t: ty for t, ty in log.topics.items() if t != C.TOPIC_SEGMENT}
+        topics = {t: ty for t, ty in log.topics.items() if t != SC.TOPIC_SEGMENT}
     topics[label_topic] = "std_msgs/msg/String"
     with Writer(dest, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = {t: writer.add_connection(t, ty, typestore=store, offered_qos_profiles=[qos(t)])

@@ -19,6 +19,7 @@ from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize_log, program_specs
 from sas_pipe.logs import open_log
 from sas_pipe.programs.registry import all_programs
+from sas_pipe.robot.spangle import constants as SC
 from tests.abstractions.test_unlabelled import SMALL_LIBRARY
 from tests.logs.bags import rewrite_as_bag
 
@@ -26,23 +27,23 @@ DEMOS = ["demo-000000", "demo-000001"]
 LABELS = ["segment", "segment_index", "phase", "phase_index"]
 # another robot's names for the topics the programs read
 RENAME = {
-    C.TOPIC_JOINT_STATES: "/mobile_manipulator/joint_states",
-    C.TOPIC_SONAR: "/mobile_manipulator/ultrasonic/scan",
-    C.TOPIC_CAMERA_LEFT_IMAGE: "/mobile_manipulator/front_camera/image_raw/compressed",
-    C.TOPIC_CAMERA_RIGHT_IMAGE: "/mobile_manipulator/front_camera_2/image_raw/compressed",
-    C.TOPIC_CAMERA_LEFT_INFO: "/mobile_manipulator/front_camera/camera_info",
-    C.TOPIC_CAMERA_RIGHT_INFO: "/mobile_manipulator/front_camera_2/camera_info",
-    C.TOPIC_CMD_VEL: "/mobile_manipulator/base/cmd_vel",
-    C.TOPIC_ARM_COMMAND: "/mobile_manipulator/arm/joint_command",
+    SC.TOPIC_JOINT_STATES: "/mobile_manipulator/joint_states",
+    SC.TOPIC_SONAR: "/mobile_manipulator/ultrasonic/scan",
+    SC.TOPIC_CAMERA_LEFT_IMAGE: "/mobile_manipulator/front_camera/image_raw/compressed",
+    SC.TOPIC_CAMERA_RIGHT_IMAGE: "/mobile_manipulator/front_camera_2/image_raw/compressed",
+    SC.TOPIC_CAMERA_LEFT_INFO: "/mobile_manipulator/front_camera/camera_info",
+    SC.TOPIC_CAMERA_RIGHT_INFO: "/mobile_manipulator/front_camera_2/camera_info",
+    SC.TOPIC_CMD_VEL: "/mobile_manipulator/base/cmd_vel",
+    SC.TOPIC_ARM_COMMAND: "/mobile_manipulator/arm/joint_command",
 }
 TOPIC_ARGS = [
-    "--topic", f"joint_states={RENAME[C.TOPIC_JOINT_STATES]}",
-    "--topic", f"sonar={RENAME[C.TOPIC_SONAR]}",
-    "--topic", f"camera={RENAME[C.TOPIC_CAMERA_LEFT_IMAGE]}",
-    "--topic", f"cmd_vel={RENAME[C.TOPIC_CMD_VEL]}",
-    "--topic", f"arm_command={RENAME[C.TOPIC_ARM_COMMAND]}",
+    "--topic", f"joint_states={RENAME[SC.TOPIC_JOINT_STATES]}",
+    "--topic", f"sonar={RENAME[SC.TOPIC_SONAR]}",
+    "--topic", f"camera={RENAME[SC.TOPIC_CAMERA_LEFT_IMAGE]}",
+    "--topic", f"cmd_vel={RENAME[SC.TOPIC_CMD_VEL]}",
+    "--topic", f"arm_command={RENAME[SC.TOPIC_ARM_COMMAND]}",
 ]
-CUSTOM = [C.TOPIC_SEGMENT, C.TOPIC_CONTACTS]
+CUSTOM = [SC.TOPIC_SEGMENT, SC.TOPIC_CONTACTS]
 
 
 def invoke(*args):
@@ -64,7 +65,7 @@ def test_the_bag_holds_only_standard_types_under_other_names(stock_run, recorded
     with open_log(stock_run / C.LOGS_DIR / DEMOS[0]) as bag, \
             open_log(recorded_logs / f"{DEMOS[0]}.mcap") as orig:
         assert not any(ty.startswith("sas_pipe_msgs/") for ty in bag.topics.values())
-        assert not set(bag.topics) & set(C.TOPIC_TYPES) - {C.TOPIC_TF}
+        assert not set(bag.topics) & set(SC.TOPIC_TYPES) - {C.TOPIC_TF}
         assert bag.metadata == {}
         assert {RENAME.get(t, t): n for t, n in orig.counts.items() if t not in CUSTOM} \
             == bag.counts
@@ -76,9 +77,9 @@ def test_featurize_with_a_topic_config_gives_the_original_table(stock_run, recor
     assert bare.exit_code == 4 and "Traceback" not in bare.output
     (line, *_) = [x for x in bare.stderr.splitlines() if x.startswith("error:")]
     # every role without a channel is named, with the log's channel of its type to map
-    for role, old in [("joint_states", C.TOPIC_JOINT_STATES), ("sonar", C.TOPIC_SONAR),
-                      ("cmd_vel", C.TOPIC_CMD_VEL), ("arm_command", C.TOPIC_ARM_COMMAND)]:
-        assert f"{role} needs {C.TOPIC_TYPES[old]}" in line
+    for role, old in [("joint_states", SC.TOPIC_JOINT_STATES), ("sonar", SC.TOPIC_SONAR),
+                      ("cmd_vel", SC.TOPIC_CMD_VEL), ("arm_command", SC.TOPIC_ARM_COMMAND)]:
+        assert f"{role} needs {SC.TOPIC_TYPES[old]}" in line
     # with --clock auto the labels are not missing, and the fix it names is the right one: the
     # two JointState channels go to the roles their names say, each to one role
     assert "segment" not in line.split(": ", 2)[2]
@@ -137,7 +138,7 @@ def test_skill_labels_from_a_string_topic(recorded_logs, tmp_path, every_step):
     assert table.height == original.height
     assert table["segment"].to_list() == original["segment"].to_list()
     assert table["segment_index"].to_list() == original["segment_index"].to_list()
-    assert table["segment"].n_unique() == len(C.SEGMENTS)
+    assert table["segment"].n_unique() == len(SC.SEGMENTS)
     assert table["phase"].null_count() == table.height   # a String names no controller phase
     assert table.drop(LABELS).equals(original.drop(LABELS))
     # the recorded segments' select accepts the tables: their labels are there

@@ -8,7 +8,7 @@ closed-form inverse kinematics of a point in the world), the base's speed and tu
 of its pose. Every phase change, and every segment end, is triggered by a sensed event (a
 distance reached, the heading, touch, the beam across the fingers, the latch released, the door
 angle), never by a clock or a settle wait; `transitions` records each with its trigger, and
-sas_pipe/robot/task.py holds the conditions (shared with evaluate's goal tests).
+sas_pipe/robot/spangle/task.py holds the conditions (shared with evaluate's goal tests).
 
 Each control step the demonstrator returns a Command: the base's (speed, turn), the arm's motor
 velocities (the PID output, which is what is logged and what the motor programs read) and the
@@ -22,14 +22,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sas_pipe.constants import (
+from sas_pipe.robot.spangle import task
+from sas_pipe.robot.spangle.constants import (
     ARM_JOINT_LIMITS_RAD,
     ARM_VELOCITY_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
 )
-from sas_pipe.robot import task
-from sas_pipe.robot.robot import (
+from sas_pipe.robot.spangle.robot import (
     ARM_DOF,
     FOREARM_M,
     GRASP_FROM_WRIST_M,
@@ -39,8 +39,8 @@ from sas_pipe.robot.robot import (
     gripper_rate,
     wrap_angle,
 )
-from sas_pipe.robot.sensors import ContactSensors
-from sas_pipe.robot.world import HANDLE_UNLATCH_RAD, World
+from sas_pipe.robot.spangle.sensors import ContactSensors
+from sas_pipe.robot.spangle.world import HANDLE_UNLATCH_RAD, World
 
 STOW_RAD = np.array([0.0, 1.25, -2.5, 0.0])   # arm folded up and back over the base
 GRIPPER_OPEN_M = 0.07

@@ -24,10 +24,13 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
-from sas_pipe.robot.demonstrator import phase_label
-from sas_pipe.robot.episode import Episode, StepData
-from sas_pipe.robot.robot import ALL_JOINTS
-from sas_pipe.robot.sensors import SONAR_RANGE_MIN_M
+from sas_pipe.robot.interface import ROBOT_KEY, demo_name
+from sas_pipe.robot.spangle import constants as SC
+from sas_pipe.robot.spangle.constants import ROBOT_NAME
+from sas_pipe.robot.spangle.demonstrator import phase_label
+from sas_pipe.robot.spangle.episode import Episode, StepData
+from sas_pipe.robot.spangle.robot import ALL_JOINTS
+from sas_pipe.robot.spangle.sensors import SONAR_RANGE_MIN_M
 
 CAMERA_BASELINE_M = 0.10   # left/right camera separation (spangle.urdf camera joints)
 MEDIA_JSON = "application/json"
@@ -76,6 +79,8 @@ class McapSink:
     def __init__(self, writer, demo_id: str, seed: int, cfg, image_format: str = "png"):
         self.image_format = image_format
         self.log = writer if isinstance(writer, LogWriter) else LogWriter(writer)
+        if not self.log.declared:   # Spangle's channels, in the one order of every log
+            self.log.declare(SC.TOPIC_TYPES)
         self.log.start(start_time_ns(seed))
         self.writer, self.demo_id, self.seed, self.cfg = self.log, demo_id, seed, cfg
 
@@ -90,7 +95,7 @@ class McapSink:
         """Store the simulator's full state and the demonstrator's at the segment's start."""
         if not self.cfg.save_segment_states:
             return
-        name = C.SEGMENTS[segment]
+        name = SC.SEGMENTS[segment]
         t = step / self.cfg.control_rate_hz
         fd, tmp = tempfile.mkstemp(suffix=".bullet")
         os.close(fd)
@@ -115,51 +120,51 @@ class McapSink:
         def wanted(topic: str) -> bool:
             return topics is None or topic in topics
 
-        if wanted(C.TOPIC_JOINT_STATES):
-            self._write(C.TOPIC_JOINT_STATES, {
-                "header": header(t, C.FRAME_BASE), "name": list(ALL_JOINTS),
+        if wanted(SC.TOPIC_JOINT_STATES):
+            self._write(SC.TOPIC_JOINT_STATES, {
+                "header": header(t, SC.FRAME_BASE), "name": list(ALL_JOINTS),
                 "position": d.joint_position.tolist(), "velocity": d.joint_velocity.tolist(),
                 "effort": d.joint_effort.tolist()}, t)
-        if wanted(C.TOPIC_SONAR):
-            self._write(C.TOPIC_SONAR, {
-                "header": header(t, C.FRAME_BASE), "angle_min": 0.0,
-                "angle_max": 2 * math.pi * (C.SONAR_COUNT - 1) / C.SONAR_COUNT,
-                "angle_increment": 2 * math.pi / C.SONAR_COUNT, "time_increment": 0.0,
+        if wanted(SC.TOPIC_SONAR):
+            self._write(SC.TOPIC_SONAR, {
+                "header": header(t, SC.FRAME_BASE), "angle_min": 0.0,
+                "angle_max": 2 * math.pi * (SC.SONAR_COUNT - 1) / SC.SONAR_COUNT,
+                "angle_increment": 2 * math.pi / SC.SONAR_COUNT, "time_increment": 0.0,
                 "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
-                "range_max": C.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
+                "range_max": SC.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
                 "intensities": []}, t)
-        if wanted(C.TOPIC_CMD_VEL):
-            self._write(C.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
+        if wanted(SC.TOPIC_CMD_VEL):
+            self._write(SC.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
                                           "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t)
-        if wanted(C.TOPIC_ARM_COMMAND):
-            self._write(C.TOPIC_ARM_COMMAND, {
-                "header": header(t, C.FRAME_BASE), "name": list(C.ARM_COMMAND_NAMES),
+        if wanted(SC.TOPIC_ARM_COMMAND):
+            self._write(SC.TOPIC_ARM_COMMAND, {
+                "header": header(t, SC.FRAME_BASE), "name": list(SC.ARM_COMMAND_NAMES),
                 "position": [float(x) for x in cmd.arm_target_rad] + [float(cmd.gripper_target_m)],
                 "velocity": [float(x) for x in cmd.arm_rad_s] + [float(cmd.gripper_m_s)],
                 "effort": []}, t)
         c = d.contacts
-        if wanted(C.TOPIC_CONTACTS):
-            self._write(C.TOPIC_CONTACTS, {
-                "header": header(t, C.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
-                "gripper_beam": bool(c.gripper_beam), "name": list(C.CONTACT_SENSORS),
+        if wanted(SC.TOPIC_CONTACTS):
+            self._write(SC.TOPIC_CONTACTS, {
+                "header": header(t, SC.FRAME_BASE), "gripper_touch": bool(c.gripper_touch),
+                "gripper_beam": bool(c.gripper_beam), "name": list(SC.CONTACT_SENSORS),
                 "in_contact": [bool(x) for x in c.in_contact],
                 "normal_force": [float(x) for x in c.normal_force_n]}, t)
-        if wanted(C.TOPIC_SEGMENT):
+        if wanted(SC.TOPIC_SEGMENT):
             phase, phase_index = phase_label(cmd.segment, cmd.phase)
-            self._write(C.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
-                                          "name": C.SEGMENTS[cmd.segment], "phase": phase,
+            self._write(SC.TOPIC_SEGMENT, {"header": header(t), "index": int(cmd.segment),
+                                          "name": SC.SEGMENTS[cmd.segment], "phase": phase,
                                           "phase_index": phase_index}, t)
         if wanted(C.TOPIC_TF):
             self._write(C.TOPIC_TF, {"transforms": [
-                {"header": header(t, C.FRAME_WORLD), "child_frame_id": child,
+                {"header": header(t, SC.FRAME_WORLD), "child_frame_id": child,
                  "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
                 for child, pos, quat in tf_frames(ep)]}, t)
         if d.images is not None:
             for side, (img_topic, info_topic, frame) in {
-                    "left": (C.TOPIC_CAMERA_LEFT_IMAGE, C.TOPIC_CAMERA_LEFT_INFO,
-                             C.FRAME_CAMERA_LEFT),
-                    "right": (C.TOPIC_CAMERA_RIGHT_IMAGE, C.TOPIC_CAMERA_RIGHT_INFO,
-                              C.FRAME_CAMERA_RIGHT)}.items():
+                    "left": (SC.TOPIC_CAMERA_LEFT_IMAGE, SC.TOPIC_CAMERA_LEFT_INFO,
+                             SC.FRAME_CAMERA_LEFT),
+                    "right": (SC.TOPIC_CAMERA_RIGHT_IMAGE, SC.TOPIC_CAMERA_RIGHT_INFO,
+                              SC.FRAME_CAMERA_RIGHT)}.items():
                 if wanted(img_topic):
                     self._write(img_topic, {
                         "header": header(t, frame), "format": self.image_format,
@@ -172,14 +177,16 @@ class McapSink:
                        segments: list[list], steps: int, **extra: str) -> None:
         """The log's metadata record (every sas-pipe log has these fields; featurize, report
         and evaluate read them): `segments` [[name, first step, last step], ...], `steps` the
-        control steps logged; `extra` adds fields (a rollout's abstraction)."""
+        control steps logged, `robot` the registry name of the robot that made the log;
+        `extra` adds fields (a rollout's abstraction)."""
         self.log.write_metadata({
             "demo_id": self.demo_id, "seed": str(self.seed), "config": self.cfg.to_json(),
             "version": __version__, "success": "true" if success else "false",
             "failure": failure, "segments": json.dumps([list(s) for s in segments]),
             "layout": json.dumps(ep.layout.to_dict(), sort_keys=True),
             "start_pose": json.dumps(list(ep.start)),
-            "control_rate_hz": repr(self.cfg.control_rate_hz), "steps": str(steps), **extra})
+            "control_rate_hz": repr(self.cfg.control_rate_hz), "steps": str(steps),
+            ROBOT_KEY: ROBOT_NAME, **extra})
 
     def finish(self, ep: Episode) -> None:
         """Metadata (seed, config, version, success, segments) and the model files."""
@@ -197,12 +204,12 @@ class McapSink:
 def tf_frames(ep: Episode) -> list[tuple[str, Any, Any]]:
     """(child frame, position, quaternion xyzw) of every frame published on /tf."""
     robot, world = ep.robot, ep.world
-    frames = [(C.FRAME_BASE, *robot.link_frame("base_link")),
-              (C.FRAME_DOOR, *world.panel_centre_pose()),
-              (C.FRAME_HANDLE, *world.handle_pose()),
-              (C.FRAME_WRIST, *robot.link_frame("wrist_marker_link"))]
+    frames = [(SC.FRAME_BASE, *robot.link_frame("base_link")),
+              (SC.FRAME_DOOR, *world.panel_centre_pose()),
+              (SC.FRAME_HANDLE, *world.handle_pose()),
+              (SC.FRAME_WRIST, *robot.link_frame("wrist_marker_link"))]
     if ep.camera is not None:
-        for side, frame in (("left", C.FRAME_CAMERA_LEFT), ("right", C.FRAME_CAMERA_RIGHT)):
+        for side, frame in (("left", SC.FRAME_CAMERA_LEFT), ("right", SC.FRAME_CAMERA_RIGHT)):
             pos, rot = ep.camera.optical_pose(side)
             frames.append((frame, pos, Rotation.from_matrix(rot).as_quat()))
     return frames
@@ -238,6 +245,3 @@ def record_demo(writer, seed: int, cfg, demo_id: str | None = None) -> Episode:
         ep.close()
     return ep
 
-
-def demo_name(seed: int) -> str:
-    return f"demo-{seed:06d}"

@@ -13,14 +13,14 @@ import math
 
 import numpy as np
 
-from sas_pipe.robot.robot import (
+from sas_pipe.robot.spangle.robot import (
     BASE_HEIGHT_M,
     FINGER_LENGTH_M,
     GRASP_FROM_WRIST_M,
     ROBOT_HALF_WIDTH_M,
     wrap_angle,
 )
-from sas_pipe.robot.world import (
+from sas_pipe.robot.spangle.world import (
     DOOR_THICKNESS_M,
     DOOR_WIDTH_M,
     PANEL_FROM_HINGE_M,
@@ -146,7 +146,7 @@ def grasped(opening_m: float, beam: bool, pads_touching: tuple[bool, bool]) -> b
 
 def pads_touching(reading) -> tuple[bool, bool]:
     """(left, right) finger pad contact from a sensors.ContactReading."""
-    from sas_pipe.constants import CONTACT_SENSORS
+    from sas_pipe.robot.spangle.constants import CONTACT_SENSORS
 
     return tuple(reading.in_contact[CONTACT_SENSORS.index(f"finger_{side}")]
                  for side in ("left", "right"))

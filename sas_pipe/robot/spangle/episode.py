@@ -14,24 +14,26 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from sas_pipe.constants import (
+from sas_pipe.robot.spangle.config import SpangleConfig
+from sas_pipe.robot.spangle.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
     SEGMENTS,
+    TOPIC_CONTACTS,
+    TOPIC_SONAR,
 )
-from sas_pipe.robot.config import SpangleConfig
-from sas_pipe.robot.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
-from sas_pipe.robot.robot import ARM_DOF, Robot, gripper_rate
-from sas_pipe.robot.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
-from sas_pipe.robot.world import World, WorldLayout, random_layout
+from sas_pipe.robot.spangle.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
+from sas_pipe.robot.spangle.robot import ARM_DOF, Robot, gripper_rate
+from sas_pipe.robot.spangle.sensors import ContactReading, ContactSensors, SonarRing, StereoCamera
+from sas_pipe.robot.spangle.world import World, WorldLayout, random_layout
 
 # Contact solver iterations per physics step: 20 holds the grasp and the wheel contacts as well
 # as Bullet's default 50 did in the 20-seed check, at half the cost.
@@ -53,6 +55,11 @@ class StepData:
     contacts: ContactReading
     command: Command
     images: dict[str, np.ndarray] | None   # {"left": HxWx3 RGB, "right": ...} on camera steps
+
+    def with_command(self, command: Command) -> StepData:
+        """This step with `command` and no images (the step's command messages)."""
+        return StepData(self.step, self.t, self.joint_position, self.joint_velocity,
+                        self.joint_effort, self.sonar_m, self.contacts, command, None)
 
 
 class Sink(Protocol):
@@ -137,6 +144,7 @@ class Episode:
         self.contacts = ContactSensors(self.p, self.robot)
         self.camera = StereoCamera(self.p, self.robot, cfg, noise_rng) if cfg.cameras else None
         self.demo = Demonstrator(self.robot, self.world, cfg)
+        self._idle_commands: dict[int, Command] = {}
         self.step_count = 0
         self.settle()
 
@@ -275,6 +283,60 @@ class Episode:
     @property
     def last_step(self) -> int:
         return self.step_count - 1
+
+    # --- the closed loop's Episode (sas_pipe/robot/interface.py) -----------------------------
+    @property
+    def skill(self) -> int:
+        """The index of the segment in force (the demonstrator's, or a restored one's; set by
+        a controller that runs several skills in turn: the segment clock the messages carry)."""
+        return self.demo.segment
+
+    @skill.setter
+    def skill(self, index: int) -> None:
+        self.demo.segment = int(index)
+
+    def observation(self, step: int, cameras: Sequence[str],
+                    topics: Collection[str] | None = None) -> StepData:
+        """The recorder's observation at `step` (`observe`), rendering only `cameras` and, given
+        `topics` (the topics whose messages will be built), taking the sonar and contact
+        readings only where their topics are among them (None: all), with a placeholder
+        command (nothing chosen yet; command topics are never fed to sensor programs). A side
+        not rendered repeats a rendered one (the sink writes both; that message is never
+        built, fed or logged)."""
+        q, dq, eff, sonar, contacts, images = self.observe(
+            step, cameras, sonar=topics is None or TOPIC_SONAR in topics,
+            contacts=topics is None or TOPIC_CONTACTS in topics)
+        if images is not None:
+            for side in CAMERA_SIDES:
+                images.setdefault(side, images[cameras[0]])
+        idle = self._idle_commands.get(self.demo.segment)
+        if idle is None:   # one per segment: only read (the segment message)
+            idle = self._idle_commands[self.demo.segment] = Command(
+                self.demo.segment, 0.0, 0.0, np.zeros(4), 0.0, np.zeros(4), 0.0)
+        return StepData(step, step / self.cfg.control_rate_hz, q, dq, eff, sonar, contacts,
+                        idle, images)
+
+    def send(self, cmd) -> None:
+        """Send an actuator's RobotCommand (base speed and turn, arm and gripper rates). A motor
+        keeps its last command: one the same to the bit as the last sent through `send` (the
+        base, for an arm program) is not sent again, so code that commands the robot directly
+        must not mix with `send` in one episode (a rollout uses only `send`)."""
+        base = (float(cmd.speed_m_s).hex(), float(cmd.turn_rad_s).hex())
+        if base != getattr(self, "_sent_base", None):
+            self.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+            self._sent_base = base
+        arm = (cmd.arm_rad_s.tobytes(), float(cmd.gripper_m_s).hex())
+        if arm != getattr(self, "_sent_arm", None):
+            self.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+            self._sent_arm = arm
+
+    def advance(self) -> None:
+        """Physics to the next control step."""
+        self.physics(self.cfg.substeps)
+
+    def points(self) -> list[np.ndarray]:
+        """World positions of base_link and the wrist marker (Spangle.tracked_frames)."""
+        return [self.robot.base_pose()[0], self.robot.link_frame("wrist_marker_link")[0]]
 
     def close(self) -> None:
         self.p.disconnect()
