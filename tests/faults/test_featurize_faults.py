@@ -7,6 +7,7 @@ import sys
 
 import cv2
 import numpy as np
+import polars as pl
 import pytest
 from click.testing import CliRunner
 
@@ -26,15 +27,21 @@ def _tables(run):
 
 
 @pytest.mark.fault("a channel the programs read is in the log with no message on it",
-                   "that log fails in one line naming the channel; the others are written")
-def test_a_channel_without_messages_is_named(make_run):  # noqa: F811
+                   "the programs that read it are left out of that log's table, in one warning "
+                   "naming the channel and the abstractions that need them; the rest computed")
+def test_a_channel_without_messages_leaves_its_programs_out(make_run):  # noqa: F811
     run = make_run(LogSpec(n_steps=4, demo_id="quiet", empty=(SC.TOPIC_SONAR,)),
                    LogSpec(n_steps=4, demo_id="good"))
     result = _featurize(run)
-    assert result.exit_code == BATCH_FAILED_EXIT
+    assert result.exit_code == 0, result.output
     (line,) = result.stderr.strip().splitlines()
-    assert f"channel {SC.TOPIC_SONAR} (sonar) has no messages" in line and "quiet.mcap" in line
-    assert _tables(run) == ["good.parquet"]
+    assert line.startswith("warning: 1 table(s) (quiet) lack the inputs of 2 program(s), "
+                           f"left out: sonar_hole, sonar_object (sonar: no messages on "
+                           f"{SC.TOPIC_SONAR})")
+    assert _tables(run) == ["good.parquet", "quiet.parquet"]
+    quiet = pl.read_parquet(run / "features" / "quiet.parquet")
+    good = pl.read_parquet(run / "features" / "good.parquet")
+    assert set(good.columns) - set(quiet.columns) == {c for c in good.columns if "sonar" in c}
 
 
 @pytest.mark.fault("a log featurized once, then damaged, then featurized again",
