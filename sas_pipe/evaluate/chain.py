@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import json
 import os
 import time
 from collections.abc import Sequence
@@ -38,7 +37,7 @@ from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate.config import EvaluateConfig
 from sas_pipe.evaluate.stage import fit_topics
-from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log
+from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log, stored_part
 from sas_pipe.fsutil import (
     ensure_writable_dir,
     remove_stale_temps,
@@ -96,13 +95,9 @@ def run_episode(task: ChainTask) -> list[dict]:
     """One chained episode's rows (a top-level function: the engine's work item), stored
     atomically with its key; a stored result with the same key is returned instead."""
     part, key = part_path(task), task_key(task)
-    if part.is_file():
-        try:
-            stored = json.loads(part.read_text())
-        except (OSError, ValueError):
-            stored = {}
-        if stored.get("key") == key:
-            return [{**r, "heldout": task.heldout} for r in stored["rows"]]
+    stored = stored_part(part, key)
+    if stored is not None:
+        return [{**r, "heldout": task.heldout} for r in stored["rows"]]
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,

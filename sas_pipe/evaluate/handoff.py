@@ -5,7 +5,6 @@ key like a rollout's, so a rerun reuses it."""
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,7 +12,7 @@ from sas_pipe import __version__
 from sas_pipe.closedloop.handoff import handoff_control
 from sas_pipe.closedloop.startstate import read_demo_log
 from sas_pipe.digests import cached_file_digest
-from sas_pipe.evaluate.tasks import PARTS_DIR, code_digest
+from sas_pipe.evaluate.tasks import PARTS_DIR, code_digest, stored_part
 from sas_pipe.fsutil import write_json_atomic
 
 CONTROL_NAME = "handoff_control"
@@ -43,13 +42,9 @@ def run_control(task: ControlTask) -> bool | None:
     part = (Path(task.out_dir) / PARTS_DIR / Path(task.log).stem
             / f"{task.segment}__{CONTROL_NAME}.json")
     key = control_key(task)
-    if part.is_file():
-        try:
-            stored = json.loads(part.read_text())
-        except (OSError, ValueError):
-            stored = {}
-        if stored.get("key") == key:
-            return stored["reached"]
+    stored = stored_part(part, key)
+    if stored is not None:
+        return stored["reached"]
     reached = handoff_control(read_demo_log(task.log), task.segment)
     write_json_atomic(part, {"key": key, "reached": reached})
     return reached

@@ -111,6 +111,18 @@ def part_path(task: Task) -> Path:
     return run_eval / PARTS_DIR / log.stem / f"{task.segment}__{task_name(task)}.json"
 
 
+def stored_part(part: Path, key: str) -> dict | None:
+    """The result stored at `part` under `key`, or None: no file, one that does not read, or
+    one stored under another key (the code or the inputs changed since)."""
+    if not part.is_file():
+        return None
+    try:
+        stored = json.loads(part.read_text())
+    except (OSError, ValueError):
+        return None
+    return stored if isinstance(stored, dict) and stored.get("key") == key else None
+
+
 def run_one(task: Task) -> dict:
     """One rollout and its measurements (a top-level function: the engine's work item).
 
@@ -118,14 +130,10 @@ def run_one(task: Task) -> dict:
     rerun returns a stored result with the same key instead of running again, so an
     interrupted evaluation resumes where it stopped."""
     part, key = part_path(task), task_key(task)
-    if part.is_file():
-        try:
-            stored = json.loads(part.read_text())
-        except (OSError, ValueError):
-            stored = {}
-        if stored.get("key") == key:
-            return {**stored["row"], "heldout": task.heldout, "role": task.role,
-                    "rank": None if task.fit is None else task.rank}
+    stored = stored_part(part, key)
+    if stored is not None:
+        return {**stored["row"], "heldout": task.heldout, "role": task.role,
+                "rank": None if task.fit is None else task.rank}
     row = _run_one(task)
     write_json_atomic(part, {"key": key, "row": row})
     return row
