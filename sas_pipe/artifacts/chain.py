@@ -92,9 +92,7 @@ class ChainResult:
             what = ("task done" if r["task_success"] else
                     f"failed in {r['failed']}" if r["failed"] else "not done")
             out.append(f"  {r['demo_id']}: {r['n_reached']}/{r['n_skills']} skills, {what}")
-        skills = t.group_by("skill_index", "skill", "space").agg(
-            pl.col("reached").sum().alias("reached"),
-            (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+        skills = per_skill(t)
         out.append("reached per skill (of the episodes that got to it): " + ", ".join(
             f"{r['skill']} {r['space']} {r['reached']}/{r['ran']}"
             for r in skills.iter_rows(named=True)))
@@ -113,6 +111,14 @@ class ChainResult:
         return out
 
 
+def per_skill(table: pl.DataFrame) -> pl.DataFrame:
+    """skill_index, skill, space, reached (episodes whose skill reached its goal) and ran (the
+    episodes that got to it), in skill order."""
+    return table.group_by("skill_index", "skill", "space").agg(
+        pl.col("reached").sum().alias("reached"),
+        (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+
+
 def read_chain(run_dir: str | Path) -> pl.DataFrame | None:
     """RUN/evaluate/chain.parquet, or None where `evaluate --chain` has not run (report)."""
     path = chain_path(run_dir)
@@ -124,15 +130,12 @@ def chain_section(run_dir: str | Path, figure: str | None = None) -> str:
     run. Per skill in order: the space, how often it reached its goal of the episodes that got
     to it; then the task's success with the bound from evaluation.parquet where it has one, and
     a link to `figure` (relative to summary.md) where one was drawn."""
-    path = chain_path(run_dir)
-    if not path.is_file():
+    t = read_chain(run_dir)
+    if t is None:
         return ""
-    t = pl.read_parquet(path)
     episodes = t.group_by("demo_id").agg(pl.col("task_success").first())
     ok, n = int(episodes["task_success"].sum()), episodes.height
-    skills = t.group_by("skill_index", "skill", "space").agg(
-        pl.col("reached").sum().alias("reached"),
-        (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+    skills = per_skill(t)
     intro = (f"From {n} held-out start(s), the chosen space's policy of every skill in order, "
              "the next skill taking over when the current one's goal test holds, an episode "
              "failing at a skill's horizon.")
@@ -147,8 +150,8 @@ def chain_section(run_dir: str | Path, figure: str | None = None) -> str:
         spaces = dict(zip(skills["skill"], skills["space"]))
         rates = skill_rates(pl.read_parquet(evaluation), sorted(episodes["demo_id"]),
                             list(skills["skill"]), spaces)
-        if rates is not None:
-            bound = math.prod(k / m for k, m in rates.values())
+        bound = ChainResult(t, chain_path(run_dir), rates, {}).bound
+        if bound is not None:
             line += (f" Its bound, the product of the skills' own success rates from the same "
                      f"starts: {100 * bound:.0f} %.")
     lines.append(line)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -287,23 +287,39 @@ def without_columns(spec: TableSpec, columns: Iterable[str]) -> TableSpec:
                      tuple(r for r in spec.ranges if r[0] not in gone))
 
 
-def left_out_columns(paths: Sequence[Path]) -> list[str]:
-    """Every column of the programs featurize left out of any of these tables."""
+@dataclass(frozen=True)
+class LeftOut:
+    """What featurize left out of some of a run's tables: every column of those programs (no
+    table is compared on them) and {abstraction: why} for the abstractions that use them,
+    which select and segment leave out of every table."""
+
+    columns: tuple[str, ...] = ()
+    abstractions: dict[str, str] = field(default_factory=dict)
+
+
+def left_out(paths: Sequence[Path], library: Library) -> LeftOut:
+    """The programs featurize left out of any of these tables (each table's provenance read
+    once), their columns, and the library's abstractions that use them."""
+    programs = left_out_programs(paths)
+    if not programs:
+        return LeftOut()
     from sas_pipe.programs.registry import all_programs  # the programs only when needed
 
-    stems = set(left_out_programs(paths))
-    return [c for p in all_programs() if p.column_stem in stems for c in p.columns()]
-
-
-def left_out_abstractions(paths: Sequence[Path], library: Library) -> dict[str, str]:
-    """{abstraction: why} for those select and segment leave out of every table: a program
-    they use was left out of some tables, whose logs could not feed it."""
-    from sas_pipe.programs.registry import all_programs  # the programs only when needed
-
-    out: dict[str, str] = {}
-    for stem, tables in sorted(left_out_programs(paths).items()):
-        columns = [c for p in all_programs() if p.column_stem == stem for c in p.columns()]
-        for name in library.needing(columns):
-            out.setdefault(name, f"program {stem} is missing from {len(tables)} table(s) "
+    columns: list[str] = []
+    why: dict[str, str] = {}
+    for stem, tables in sorted(programs.items()):
+        mine = [c for p in all_programs() if p.column_stem == stem for c in p.columns()]
+        columns += mine
+        for name in library.needing(mine):
+            why.setdefault(name, f"program {stem} is missing from {len(tables)} table(s) "
                            f"(e.g. {tables[0]}), whose logs lack its inputs")
-    return out
+    return LeftOut(tuple(columns), why)
+
+
+def left_out_line(abstractions: dict[str, str]) -> str | None:
+    """select's and segment's one warning naming the abstractions left out of every table."""
+    if not abstractions:
+        return None
+    whys = "; ".join(sorted(set(abstractions.values())))
+    return (f"warning: {len(abstractions)} abstraction(s) left out of every table: "
+            f"{', '.join(abstractions)} ({whys})")

@@ -106,7 +106,7 @@ def open_stream(path: Path | LogSource, featurizer: StepFeaturizer, clock: str) 
     """The log opened for a replay with `clock` as the step clock (auto: the segment topic
     where the log has messages on it, else the joint states); the segment topic (the labels)
     may be absent unless it is the clock, and so may the programs' other inputs where the log
-    has its clock (`left_out` then drops the programs that read them)."""
+    has its clock (`programs_fed` then drops the programs that read them)."""
     clocks = [featurizer.topics[r] for r in clock_roles(clock)]
     return LogStream(path if isinstance(path, LogSource) else Path(path),
                      stream_inputs(featurizer, clock), clocks,
@@ -114,7 +114,7 @@ def open_stream(path: Path | LogSource, featurizer: StepFeaturizer, clock: str) 
                      droppable=[t for t in featurizer.input_topics if t not in clocks])
 
 
-def left_out(stream: LogStream, topics: dict[str, str], specs: Sequence[ProgramSpec]
+def programs_fed(stream: LogStream, topics: dict[str, str], specs: Sequence[ProgramSpec]
              ) -> tuple[list[ProgramSpec], dict[str, str]]:
     """The programs the log can feed, and {program: why} for those it cannot (an input role's
     topic has no channel or no messages in the log). None left: the log's one error naming
@@ -330,7 +330,7 @@ def featurize_log(log: Path | LogSource, table: Path, topics: dict[str, str],
         info = stream.info
         clock = clock_of(stream, topics, clock)   # this log's, with auto
         labelled = topics[ROLE_SEGMENT] not in stream.absent
-        kept, dropped = left_out(stream, topics, specs)
+        kept, dropped = programs_fed(stream, topics, specs)
         if dropped:   # the programs the log can feed, alone
             featurizer = StepFeaturizer(build_programs(kept), topics)
             feature_columns = list(featurizer.columns())

@@ -28,6 +28,7 @@ from sas_pipe.segment.config import SegmentConfig
 def command(run_dir: Path, cfg: SegmentConfig, engine: EngineConfig, out: Output) -> None:
     """Find the skill segments of RUN_DIR's demonstrations (CST changepoint detection)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
+    from sas_pipe.artifacts.features import left_out_line
     from sas_pipe.segment.stage import segment
 
     res, failed = batch_result(segment, run_dir, cfg, engine)
@@ -37,8 +38,7 @@ def command(run_dir: Path, cfg: SegmentConfig, engine: EngineConfig, out: Output
               .partition_by("demo_id", as_dict=True, maintain_order=True).items())
     out.summary(f"{res.n_demos} demonstrations, {seg.height} segments, "
                f"{seg['skill'].n_unique()} skills; wrote {res.out_path}")
-    if res.left_out_abstractions:
-        whys = "; ".join(sorted(set(res.left_out_abstractions.values())))
-        out.summary(f"warning: {len(res.left_out_abstractions)} abstraction(s) left out of "
-                    f"every table: {', '.join(res.left_out_abstractions)} ({whys})", err=True)
+    warning = left_out_line(res.left_out_abstractions)
+    if warning:
+        out.summary(warning, err=True)
     end_batch(failed)   # a line per failed table, exit 4 (sas_pipe.batch)

@@ -23,8 +23,7 @@ import polars as pl
 
 from sas_pipe.artifacts.features import (
     feature_tables,
-    left_out_abstractions,
-    left_out_columns,
+    left_out,
 )
 from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR
@@ -154,8 +153,9 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
         raise RunDirError(run_dir, "no such run directory", "run `sas-pipe featurize` first")
     paths = feature_tables(run_dir, cfg.features_dir or run_dir / FEATURES_DIR)
     # the abstractions whose programs featurize left out of some tables: out of every table
-    dropped = left_out_abstractions(paths, load_library(cfg.abstractions))
-    plan = build_plan(paths[0], cfg, list(dropped), left_out_columns(paths))
+    gone = left_out(paths, load_library(cfg.abstractions))
+    dropped = gone.abstractions
+    plan = build_plan(paths[0], cfg, list(dropped), gone.columns)
     out_dir = ensure_writable_dir(run_dir / SEGMENTATION_DIR)
     demo_dir = ensure_writable_dir(out_dir / DEMOS_SUBDIR)
     remove_stale_temps(out_dir)

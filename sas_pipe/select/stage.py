@@ -27,8 +27,8 @@ from sas_pipe.artifacts import selection as O
 from sas_pipe.artifacts.features import (
     TableSpec,
     feature_tables,
-    left_out_abstractions,
-    left_out_columns,
+    left_out,
+    left_out_line,
     n_table_rows,
     no_labels_fix,
     provenance,
@@ -480,11 +480,7 @@ class SelectResult:
 
     def left_out_line(self) -> str | None:
         """One warning naming the abstractions left out of every table, None if none."""
-        if not self.left_out_abstractions:
-            return None
-        whys = sorted(set(self.left_out_abstractions.values()))
-        return (f"warning: {len(self.left_out_abstractions)} abstraction(s) left out of every "
-                f"table: {', '.join(self.left_out_abstractions)} ({'; '.join(whys)})")
+        return left_out_line(self.left_out_abstractions)
 
 
 # What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
@@ -569,9 +565,9 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         digest.start()
         batch = Batch("select")
         paths = screen_tables(run_dir, every, batch, cfg, stale)
-        dropped = left_out_abstractions(paths, load_library(cfg.abstractions))
-        plan = build_plan(paths, cfg, exclude=list(dropped),
-                          left_out_columns=left_out_columns(paths))
+        gone = left_out(paths, load_library(cfg.abstractions))
+        dropped = gone.abstractions
+        plan = build_plan(paths, cfg, exclude=list(dropped), left_out_columns=gone.columns)
         if segments_file is not None:
             plan = dataclasses.replace(plan, segments_file=segments_file)
         if cfg.segments == "phases":
@@ -676,9 +672,9 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
     library = load_library(cfg.abstractions)
     # the columns of programs some log could not feed: compared away, their abstractions left
     # out of every table (left_out_abstractions)
-    gone = left_out_columns(list(specs))
-    specs = {p: without_columns(spec, gone) for p, spec in specs.items()}
-    library = library.without(library.needing(gone))
+    gone = left_out(list(specs), library)
+    specs = {p: without_columns(spec, gone.columns) for p, spec in specs.items()}
+    library = library.without(gone.abstractions)
     counts: dict[TableSpec, list[Path]] = {}
     for p, spec in specs.items():
         counts.setdefault(spec, []).append(p)
