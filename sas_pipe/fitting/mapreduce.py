@@ -377,6 +377,9 @@ class FitResult:
     draws: dict[str, np.ndarray] | None
     support: np.ndarray | None = None
     policy_support: np.ndarray | None = None
+    # (K,) each held-out fold's value error (None with one fold): the sign test's
+    # (select.decide)
+    fold_errors: np.ndarray | None = None
 
 
 # The key of FitResult.draws holding the resampled held-out folds (select.decide).
@@ -412,7 +415,8 @@ def fit_task(item: FitItem) -> FitResult:
         # the paired resampling of the full fit's held-out folds: each draw the sum of the
         # drawn folds' held-out errors, weighted by how often each was drawn (no refit)
         drawn[FOLD_DRAWS] = item.boot @ held.value_folds
-    return FitResult(row, sol.w, sol.w_pi, drawn, sol.support, sol.policy_support)
+    return FitResult(row, sol.w, sol.w_pi, drawn, sol.support, sol.policy_support,
+                     held.value_folds if held is not None else None)
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,8 @@ SELECT_SEGMENT_SOURCES = (*SEGMENT_SOURCES, "phases")
 POLICY_BASES = ("same", *BASES)
 # the value fit's: the quadratic basis is a policy basis only (never measured as a value basis)
 VALUE_BASES = ("rbf", "linear")
+# the equivalent set's tests (select/decide.py)
+EQUIVALENCE_TESTS = ("signed_rank", "sign", "bootstrap")
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -143,6 +145,14 @@ class SelectConfig(StageSettings):
         "full fit's held-out error per fold, summed over each draw's folds (paired, no refit); "
         "refit: each draw's refit scored on its out-of-bag folds (the win rates' draws).",
         choices=("folds", "refit"))
+    equivalence_test: str = setting(
+        "signed_rank", "The equivalent set's test against the best space (one-sided, at "
+        "--equivalence-alpha), for the heldout criterion: signed_rank: Wilcoxon's exact "
+        "signed-rank test on the log of each held-out fold's error ratio; sign: the exact "
+        "sign test on the folds (one vote a fold, however large the error); bootstrap: at "
+        "most the best's score in at least alpha of the bootstrap's resamples (--equivalence-draws; the paper's criterion and BIC always take it). "
+        "Either way a space ranking first in at least alpha of the resamples is in.",
+        choices=EQUIVALENCE_TESTS)
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "
         "resamples to separate spaces.")
@@ -180,6 +190,9 @@ class SelectConfig(StageSettings):
         if not (0.0 < self.equivalence_alpha < 1.0):
             raise ConfigError("equivalence_alpha", self.equivalence_alpha,
                               "a number in (0, 1)")
+        if self.equivalence_test not in EQUIVALENCE_TESTS:
+            raise ConfigError("equivalence_test", self.equivalence_test,
+                              f"one of {', '.join(EQUIVALENCE_TESTS)}")
         if self.policy_weighting not in POLICY_WEIGHTINGS:
             raise ConfigError("policy_weighting", self.policy_weighting,
                               f"one of {', '.join(POLICY_WEIGHTINGS)}")

@@ -3,26 +3,38 @@ selected space and the verdict.
 
 1. `rank_segment`: every eligible space ranked by each criterion on the full data; `rank` is the
    selecting criterion's (rank 1: the best score).
-2. `decide_segment`: the **equivalent set** is the best space and every eligible space whose
-   criterion is at most the best's in at least `equivalence_alpha` of the bootstrap's
-   resamples of the folds (a one-sided paired test: the same resample for both). For the
-   heldout criterion a draw's score is by default (`equivalence_draws = "folds"`) the sum of
-   the full fit's held-out fold errors over the drawn folds; `refit` takes the win rates'
-   draws instead (a refit per draw, scored on its out-of-bag folds). Every space
-   that ranks first in at least that share of the resamples (`p_best`) is therefore in it,
-   and a space that is consistently a little worse is not. Without a bootstrap (one fold, or
-   `--bootstrap 0`) the set is the best space and those within the near-tie margin.
+2. `decide_segment`: the **equivalent set** is the best space, every eligible space the test
+   does not find worse than it at `equivalence_alpha` (one-sided, paired), and every space that
+   ranks first in at least that share of the bootstrap's resamples (`p_best`). The test
+   (`equivalence_test`):
+   - `sign` (the default, for the heldout criterion): the exact sign test on the held-out
+     folds (`sign_test`). On each fold the space's held-out error is compared with the best
+     space's; folds where they are equal are set aside. A space is out when it is worse on so
+     many of the folds that a fair coin would give as many in less than `equivalence_alpha`
+     of the cases (at 20 folds: worse on 15 or more). Each fold (a demonstration, up to
+     `heldout_folds`) is one vote, so a space catastrophic on one demonstration loses that
+     vote, neither more (its error does not outweigh the others) nor less (it is not
+     averaged away); a space a little worse on every fold is out.
+   - `bootstrap`: the space's criterion is at most the best's in at least `equivalence_alpha`
+     of the bootstrap's resamples of the folds. For the heldout criterion a draw's score is by
+     default (`equivalence_draws = "folds"`) the sum of the full fit's held-out fold errors
+     over the drawn folds; `refit` takes the win rates' draws instead (a refit per draw,
+     scored on its out-of-bag folds). The paper's criterion and BIC have no per-fold errors:
+     they always take this test.
+   Without a bootstrap (`--bootstrap 0`) the sign test still decides; the bootstrap test's
+   set is then the best space and those within the near-tie margin (also with one fold).
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
    the rank. Never a space outside the set.
 4. The **verdict**: `clear` (the set is one space), `equivalent` (several: any of them),
    `undecided` (the set holds most of the eligible spaces, or the folds are too few for the
-   resampling to separate anything).
+   test to separate anything).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,6 +46,101 @@ from sas_pipe.model.criteria import CRITERIA, rank_scores
 UNDECIDED_SHARE = 0.5
 
 VERDICTS = ("clear", "equivalent", "undecided")
+
+
+def binomial_tail(k: int, n: int) -> float:
+    """P(X >= k) for X ~ Binomial(n, 1/2), exactly (1 for k <= 0)."""
+    if k <= 0:
+        return 1.0
+    if k > n:
+        return 0.0
+    return sum(math.comb(n, j) for j in range(k, n + 1)) / 2.0 ** n
+
+
+@dataclass(frozen=True)
+class SignTest:
+    """Every space of a segment against the best one, fold by fold. worse: the folds on
+    which its held-out error exceeds the best's; compared: the folds where the two differ (a
+    fold the best has no finite error on is left out; one the space has none on counts as
+    worse); p: the one-sided sign test's p-value of "not worse" (P(X >= worse) for X ~
+    Binomial(compared, 1/2); 1 for the best). -1 and NaN where the space is ineligible or has
+    no folds."""
+
+    worse: np.ndarray
+    compared: np.ndarray
+    p: np.ndarray
+
+
+def signed_rank_tail(ranks2: np.ndarray, observed2: int) -> float:
+    """P(W >= observed2) where W is the sum of a random subset of `ranks2` (each in or out
+    with probability 1/2): the exact sign-flip distribution of Wilcoxon's signed-rank
+    statistic, on doubled (mid)ranks so that ties stay whole numbers."""
+    ranks2 = np.asarray(ranks2, dtype=np.int64)
+    total = int(ranks2.sum())
+    if observed2 <= 0:
+        return 1.0
+    if observed2 > total:
+        return 0.0
+    counts = np.zeros(total + 1)
+    counts[0] = 1.0
+    for r in ranks2:
+        if r > 0:
+            counts[r:] = counts[r:] + counts[:-r].copy()
+    return float(counts[observed2:].sum() / counts.sum())
+
+
+def _doubled_ranks(a: np.ndarray) -> np.ndarray:
+    """2 x the average ranks (1-based) of a's values, ties sharing their mean rank."""
+    order = np.argsort(a, kind="stable")
+    srt = a[order]
+    out = np.empty(len(a), dtype=np.int64)
+    i = 0
+    while i < len(a):
+        j = i
+        while j + 1 < len(a) and srt[j + 1] == srt[i]:
+            j += 1
+        out[order[i:j + 1]] = i + j + 2        # 2 x the mean of ranks i+1 .. j+1
+        i = j + 1
+    return out
+
+
+def sign_test(folds: list[np.ndarray | None], eligible: np.ndarray, best: int,
+              ranked: bool = False) -> SignTest:
+    """The exact one-sided sign test of each eligible space's per-fold held-out errors
+    (`folds`: (K,) per space, None without them) against those of space `best`; `ranked`:
+    Wilcoxon's signed-rank test instead, on the log of each fold's error ratio (a fold's
+    vote weighs the rank of its ratio among the folds: a catastrophic fold counts the most,
+    but no more than the largest rank)."""
+    n_ab = len(folds)
+    worse = np.full(n_ab, -1, dtype=np.int64)
+    compared = np.full(n_ab, -1, dtype=np.int64)
+    p = np.full(n_ab, math.nan)
+    ref = folds[best]
+    if ref is None:
+        return SignTest(worse, compared, p)
+    ref = np.asarray(ref, dtype=np.float64)
+    ok = np.isfinite(ref)
+    for i in range(n_ab):
+        if not eligible[i] or folds[i] is None:
+            continue
+        x = np.asarray(folds[i], dtype=np.float64)
+        if x.shape != ref.shape:
+            raise ValueError(f"space {i} has {x.shape} fold errors, the best {ref.shape}")
+        x, r = np.where(np.isfinite(x), x, np.inf)[ok], ref[ok]
+        up, down = x > r, x < r
+        w = int(up.sum())
+        n = w + int(down.sum())
+        if ranked:
+            diff = up | down
+            with np.errstate(divide="ignore", invalid="ignore"):
+                size = np.abs(np.log(x[diff]) - np.log(r[diff]))
+            # a ratio with a zero error on one side is the largest; NaN cannot arise (x != r)
+            ranks2 = _doubled_ranks(np.where(np.isnan(size), np.inf, size))
+            p[i] = signed_rank_tail(ranks2, int(ranks2[up[diff]].sum()))
+        else:
+            p[i] = binomial_tail(w, n)
+        worse[i], compared[i] = w, n
+    return SignTest(worse, compared, p)
 
 
 def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> int | None:
@@ -86,11 +193,15 @@ def compactness(row: dict) -> tuple:
 
 
 def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
-                   draws: list[np.ndarray | None] | None, n_folds: int) -> str | None:
+                   draws: list[np.ndarray | None] | None, n_folds: int,
+                   fold_errors: list[np.ndarray | None] | None = None) -> str | None:
     """Rank the rows (`rank_segment`), then set in place p_best (the share of `draws` in which
-    the space ranks first), p_not_worse, excess_lo/median/hi,
-    equivalent, selected, near_tie (equivalent but not selected) and verdict. `draws`: each
-    row's draw scores under `criterion` (None: not bootstrapped); None for no bootstrap.
+    the space ranks first), p_not_worse (the test's: the sign test's p-value, or the share of
+    draws at most the best's), folds_worse and folds_compared (the sign test's counts),
+    excess_lo/median/hi, equivalent, selected, near_tie (equivalent but not selected) and
+    verdict. `draws`: each row's draw scores under `criterion` (None: not bootstrapped); None
+    for no bootstrap. `fold_errors`: each row's (K,) held-out errors per fold (None: none),
+    which the sign test compares; None for none (the bootstrap test then decides).
     Returns the selected abstraction (None when no row is eligible)."""
     best = rank_segment(seg_rows, cfg, criterion)
     eligible = np.array([r["eligible"] for r in seg_rows], dtype=bool)
@@ -98,10 +209,14 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
         r["win_rate"] = r.get(f"win_rate_{criterion}", math.nan)
         r["p_best"] = math.nan
         r.update(p_not_worse=math.nan, excess_lo=math.nan, excess_median=math.nan,
-                 excess_hi=math.nan, equivalent=False, selected=False, verdict=None)
+                 excess_hi=math.nan, equivalent=False, selected=False, verdict=None,
+                 folds_worse=None, folds_compared=None)
     if best is None:
         return None
     booted = draws is not None and draws[best] is not None
+    signed = (cfg.equivalence_test in ("signed_rank", "sign") and fold_errors is not None
+              and fold_errors[best] is not None)
+    firsts = np.zeros(len(seg_rows))
     if booted:
         cmp = compare_to_best(draws, eligible, best)
         firsts = first_shares(draws, eligible)
@@ -113,7 +228,18 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
             r.update(p_not_worse=float(cmp.p_not_worse[i]), excess_lo=lo, excess_median=mid,
                      excess_hi=hi)
             r["equivalent"] = bool(i == best or cmp.p_not_worse[i] >= cfg.equivalence_alpha)
-    else:
+    if signed:
+        test = sign_test(fold_errors, eligible, best, cfg.equivalence_test == "signed_rank")
+        for i, r in enumerate(seg_rows):
+            if not eligible[i]:
+                continue
+            if test.compared[i] >= 0:
+                r.update(folds_worse=int(test.worse[i]), folds_compared=int(test.compared[i]),
+                         p_not_worse=float(test.p[i]))
+            # the best; not found worse; or first in at least alpha of the resamples
+            r["equivalent"] = bool(i == best or test.p[i] >= cfg.equivalence_alpha
+                                   or firsts[i] >= cfg.equivalence_alpha)
+    elif not booted:
         for i, r in enumerate(seg_rows):
             r["equivalent"] = bool(i == best or (eligible[i] and r["near_tie"]))
     members = [r for r in seg_rows if r["equivalent"]]

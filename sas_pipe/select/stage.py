@@ -227,7 +227,9 @@ def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
     key = FOLD_DRAWS if criterion == "heldout" and cfg.equivalence_draws == "folds" else criterion
     crit_draws = ([s[key] if s is not None and key in s else None for s in scores]
                   if booted else None)
-    return decide_segment(rows, cfg, criterion, crit_draws, n_folds)
+    folds = ([res.fold_errors if res is not None else None for res in results]
+             if criterion == "heldout" else None)
+    return decide_segment(rows, cfg, criterion, crit_draws, n_folds, folds)
 
 
 def rungs_of(red: Reduced, cfg: SelectConfig) -> list[int]:
@@ -302,7 +304,8 @@ _SCHEMA = {
     "selected": pl.Boolean, "criterion": pl.String, "score": pl.Float64,
     "win_rate": pl.Float64, "win_rate_paper": pl.Float64, "win_rate_bic": pl.Float64,
     "win_rate_heldout": pl.Float64, "p_best": pl.Float64, "p_not_worse": pl.Float64,
-    "equivalent": pl.Boolean, "excess_lo": pl.Float64, "excess_median": pl.Float64,
+    "equivalent": pl.Boolean, "folds_worse": pl.Int64, "folds_compared": pl.Int64,
+    "excess_lo": pl.Float64, "excess_median": pl.Float64,
     "excess_hi": pl.Float64, "n_state": pl.Int64, "verdict": pl.String, "margin": pl.Float64,
     "margin_rel": pl.Float64, "near_tie": pl.Boolean, "rank_paper": pl.Int64,
     "rank_bic": pl.Int64, "rank_heldout": pl.Int64, "singular": pl.Boolean,
