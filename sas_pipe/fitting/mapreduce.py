@@ -281,6 +281,9 @@ class FitItem:
     boot: np.ndarray | None        # the bootstrap's fold multiplicities, or None: no draws
     live: np.ndarray | None = None
     p: int = 0                     # the value basis' n_basis when packed
+    # refit each bootstrap draw (the win rates' draws); False: the held-out folds' draws only
+    # (FOLD_DRAWS: what the learning curve's decisions read), no refit
+    refit: bool = True
 
     def full_folds(self) -> list[Stats]:
         if self.live is None:
@@ -409,8 +412,9 @@ def fit_task(item: FitItem) -> FitResult:
            "policy_ridge_abs": sol.policy_ridge_abs, "edf_value": sol.edf,
            "singular": sol.singular, "rank_A": sol.rank, "n_kept": sol.n_kept,
            "ridge_abs": sol.ridge_abs}
-    drawn = (draw_scores(folds, item.boot, cfg.ridge, sol.edf)
-             if item.boot is not None else None)
+    drawn = None
+    if item.boot is not None:
+        drawn = draw_scores(folds, item.boot, cfg.ridge, sol.edf) if item.refit else {}
     if drawn is not None and held is not None and held.value_folds is not None:
         # the paired resampling of the full fit's held-out folds: each draw the sum of the
         # drawn folds' held-out errors, weighted by how often each was drawn (no refit)
@@ -429,11 +433,14 @@ class FitGroup:
 
     item: FitItem
     rungs: tuple[tuple[int, np.ndarray | None], ...]
+    # per rung: refit its bootstrap draws (FitItem.refit); None: every rung does
+    refit: tuple[bool, ...] | None = None
 
 
 def fit_group_task(group: FitGroup) -> list[FitResult]:
     """The FitResult of every rung of a FitGroup, in its order (fit_task on each)."""
     folds = tuple(group.item.full_folds())
     present = group.item.present
-    return [fit_task(FitItem(folds[:k], present[:k], group.item.cfg, boot))
-            for k, boot in group.rungs]
+    refit = group.refit or (True,) * len(group.rungs)
+    return [fit_task(FitItem(folds[:k], present[:k], group.item.cfg, boot, refit=r))
+            for (k, boot), r in zip(group.rungs, refit)]

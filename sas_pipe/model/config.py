@@ -108,8 +108,9 @@ class SelectConfig(StageSettings):
         "levels m exceeds this fraction of the largest magnitude its declared range allows "
         "(docs/select.md).")
     heldout_folds: int = setting(
-        10, "At most this many held-out folds (leave one demonstration out when there are no "
-        "more demonstrations; else demonstration i is in fold i mod K).")
+        20, "At most this many held-out folds (leave one demonstration out when there are no "
+        "more demonstrations; else demonstration i is in fold i mod K). The equivalent set's "
+        "fold tests count one vote a fold: up to 20 demonstrations, one a demonstration.")
     trends: bool = setting(True, "Compute trends.parquet (the error after every step).")
     trend_memory_mb: float = setting(
         1024.0, "Memory budget of one trend task (it groups abstractions to fit).")
@@ -146,12 +147,13 @@ class SelectConfig(StageSettings):
         "refit: each draw's refit scored on its out-of-bag folds (the win rates' draws).",
         choices=("folds", "refit"))
     equivalence_test: str = setting(
-        "signed_rank", "The equivalent set's test against the best space (one-sided, at "
-        "--equivalence-alpha), for the heldout criterion: signed_rank: Wilcoxon's exact "
-        "signed-rank test on the log of each held-out fold's error ratio; sign: the exact "
-        "sign test on the folds (one vote a fold, however large the error); bootstrap: at "
-        "most the best's score in at least alpha of the bootstrap's resamples (--equivalence-draws; the paper's criterion and BIC always take it). "
-        "Either way a space ranking first in at least alpha of the resamples is in.",
+        "sign", "The equivalent set's test against the best space (one-sided, at "
+        "--equivalence-alpha), for the heldout criterion: sign: the exact sign test on the "
+        "held-out folds (out when worse on too many of them; one vote a fold, however large "
+        "the error); signed_rank: Wilcoxon's exact signed-rank test on the log of each fold's "
+        "error ratio; bootstrap: at most the best's score in at least alpha of the "
+        "bootstrap's resamples (--equivalence-draws; the paper's criterion and BIC always "
+        "take it). Either way a space ranking first in at least alpha of the resamples is in.",
         choices=EQUIVALENCE_TESTS)
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "

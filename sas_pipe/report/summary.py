@@ -167,8 +167,10 @@ def answer_table(summaries: Sequence[SegmentSummary]) -> list[str]:
 
 
 def rule_text(deciding: str, n_draws: int | None, alpha: float,
-              draws: str | None = None) -> str:
-    """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit)."""
+              draws: str | None = None, test: str | None = None) -> str:
+    """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit);
+    `test`: its `equivalence_test` (signed_rank, sign, bootstrap; None: a selection made
+    before the option, by the bootstrap)."""
     crit = LABELS.get(deciding, deciding)
     resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
     if deciding == "heldout":
@@ -178,7 +180,19 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
                   "(squared return units, lower is better).")
     else:
         scored = f"Each eligible space is scored by {crit} (lower is better)."
-    if n_draws == 0:
+    if deciding == "heldout" and test in ("signed_rank", "sign"):
+        how = ("Wilcoxon's exact signed-rank test on the log of the ratio of its held-out "
+               "error to the best space's, fold by fold (each fold votes with the rank of its "
+               "ratio: one catastrophic demonstration counts, but no more than the largest "
+               "rank)" if test == "signed_rank" else
+               "the exact sign test on the held-out folds (out when its error is above the "
+               "best space's on too many folds; one vote a fold)")
+        first = (f", and every space that scores best in at least {pct(alpha)} of the "
+                 f"{resamples} of the folds (`p_best`)" if n_draws else "")
+        equivalence = (f"A space is in the segment's *equivalent set* unless {how} finds it "
+                       f"worse than the best space at {pct(alpha)} (one-sided; its p-value is "
+                       f"`p_not_worse`){first}; the space with the best score is always in.")
+    elif n_draws == 0:
         equivalence = ("Without a bootstrap (`--bootstrap 0`), a space is in the segment's "
                        "*equivalent set* when its score is within select's near-tie margin of "
                        "the best space's; the space with the best score is always in.")
@@ -338,7 +352,7 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
         lines += [w, ""]
     lines += [rule_text(deciding, config.get("bootstrap_draws"),
                         float(config.get("equivalence_alpha") or 0.05),
-                        config.get("equivalence_draws")), ""]
+                        config.get("equivalence_draws"), config.get("equivalence_test")), ""]
     lines += [("**Units.** Errors are in squared return units (the return: the discounted sum "
                "of rewards, by default -1 a step and +1000 at the segment's end). The paper's in-sample e_value, "
                "w'Aw - 2 w.b, leaves out the sum of squared returns, so it is large and "

@@ -179,6 +179,10 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
     where: dict[tuple[int, str, int], tuple[int, int]] = {}
     jobs: list[FitGroup] = []
     k_all = max(rungs)
+    # the learning curve's rungs decide on the held-out folds' draws alone (heldout with
+    # equivalence_draws folds): their refits, only the win rates' (not in curve.parquet), are
+    # not made
+    curve_refits = not (cfg.criterion == "heldout" and cfg.equivalence_draws == "folds")
     for segment, _ in segments:
         for i, a in enumerate(plan.abstractions):
             todo = []
@@ -193,7 +197,8 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             key = (segment, a.name)
             folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k_all])
             present = tuple(key in f for f in red.folds[:k_all])
-            jobs.append(FitGroup(fit_item(folds, present, cfg, None), tuple(todo)))
+            jobs.append(FitGroup(fit_item(folds, present, cfg, None), tuple(todo),
+                                 tuple(k == k_all or curve_refits for k, _ in todo)))
     laid = [(k, segment, rows[(k, segment)],
              [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
             for k in rungs for segment, _ in segments]
@@ -220,7 +225,10 @@ def _decide(rows: list[dict], results: list, cfg: SelectConfig, criterion: str,
         booted = booted or res.draws is not None
     elig = np.array([r["eligible"] for r in rows], dtype=bool)
     scores = [res.draws if res is not None else None for res in results]
-    rates = win_rates(scores, elig) if booted else None
+    # the refitted draws (a learning-curve rung's draws may be the held-out folds' alone)
+    refits = [d if d is not None and all(c in d for c in BOOT_CRITERIA) else None
+              for d in scores]
+    rates = win_rates(refits, elig) if any(d is not None for d in refits) else None
     for i, r in enumerate(rows):
         for c in BOOT_CRITERIA:
             r[f"win_rate_{c}"] = float(rates[c][i]) if rates is not None else math.nan
@@ -443,8 +451,8 @@ def fit_work(solves: Solves) -> float:
     total = 0.0
     for g in solves.jobs:
         q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
-        for k, boot in g.rungs:
-            n = k + (len(boot) if boot is not None else 0)
+        for (k, boot), refit in zip(g.rungs, g.refit or (True,) * len(g.rungs)):
+            n = k + (len(boot) if boot is not None and refit else 0)
             total += (n / 3.0 + 10.0) * q ** 3
     return total
 

@@ -123,7 +123,7 @@ def test_the_curve_ends_at_the_selection_and_selection_json_has_the_verdicts(tmp
     spec = SyntheticSpec()
     lib = write_run(tmp_path / "run", spec, 12, seed=1)
     res = select(tmp_path / "run", SelectConfig(abstractions=lib, trends=False,
-                                                bootstrap_draws=50), ENG)
+                                                bootstrap_draws=50, heldout_folds=10), ENG)
     curve = pl.read_parquet(tmp_path / "run" / "selection" / "curve.parquet")
     assert sorted(set(curve["n_folds"])) == [3, 5, 10]
     # demonstration i in fold i mod 10: the first 3 folds hold 0, 1, 2, 10, 11

@@ -19,7 +19,9 @@ from sas_pipe.testing.synthetic import SyntheticSpec, write_run
 
 
 def _peak(run, lib) -> int:
-    cfg = SelectConfig(abstractions=lib, n_rbf=100)
+    # both runs at 10 folds (the default, 20, would give the 10-demonstration run 10 and the
+    # other 20): the reduce keeps one accumulator a fold, so memory is flat beyond them
+    cfg = SelectConfig(abstractions=lib, n_rbf=100, heldout_folds=10)
     eng = EngineConfig(progress=False)
     paths = feature_tables(run)
     plan = build_plan(paths, cfg)
