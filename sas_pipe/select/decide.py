@@ -15,13 +15,15 @@ selected space and the verdict.
      `heldout_folds`) is one vote, so a space catastrophic on one demonstration loses that
      vote, neither more (its error does not outweigh the others) nor less (it is not
      averaged away); a space a little worse on every fold is out.
+   - `signed_rank`: Wilcoxon's exact signed-rank test on the log of each fold's error ratio
+     (`sign_test(ranked=True)`): a fold votes with the rank of its ratio's size.
    - `bootstrap`: the space's criterion is at most the best's in at least `equivalence_alpha`
      of the bootstrap's resamples of the folds. For the heldout criterion a draw's score is by
      default (`equivalence_draws = "folds"`) the sum of the full fit's held-out fold errors
      over the drawn folds; `refit` takes the win rates' draws instead (a refit per draw,
      scored on its out-of-bag folds). The paper's criterion and BIC have no per-fold errors:
      they always take this test.
-   Without a bootstrap (`--bootstrap 0`) the sign test still decides; the bootstrap test's
+   Without a bootstrap (`--bootstrap 0`) the fold tests still decide; the bootstrap test's
    set is then the best space and those within the near-tie margin (also with one fold).
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then

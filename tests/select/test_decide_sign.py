@@ -154,3 +154,34 @@ def test_the_fold_tests_change_the_set_columns_only(tmp_path, test):
     assert el["equivalent"].to_list() == want.to_list()
     for seg in el["segment"].unique():
         assert el.filter((pl.col("segment") == seg) & pl.col("selected")).height == 1
+
+
+def test_a_rung_without_refits_keeps_the_fold_draws_and_the_fit(tmp_path):
+    """The learning curve's rungs skip the bootstrap's refits (FitGroup.refit False): the
+    held-out folds' draws, the row and the weights are those of the rung with them."""
+    from sas_pipe.artifacts.features import feature_tables
+    from sas_pipe.fitting.mapreduce import FOLD_DRAWS, FitGroup, fit_group_task, fit_item
+    from sas_pipe.model.bootstrap import draws
+    from sas_pipe.select.stage import build_plan, reduce_demos
+    from sas_pipe.testing.synthetic import PADDED_SEGMENTS, write_padded_run
+
+    lib = write_padded_run(tmp_path / "run", 6, 8)
+    cfg = SelectConfig(abstractions=lib, n_rbf=60, trends=False, heldout_folds=6)
+    paths = feature_tables(tmp_path / "run")
+    plan = build_plan(paths, cfg)
+    red = reduce_demos(paths, plan, cfg, ENG)
+    a = plan.abstractions[0]
+    key = (PADDED_SEGMENTS[0], a.name)
+    folds = tuple(f.get(key, a.zero_stats()) for f in red.folds)
+    present = tuple(key in f for f in red.folds)
+    rungs = ((3, draws(3, 10, 0)), (6, draws(6, 10, 0)))
+    item = fit_item(folds, present, cfg, None)
+    full = fit_group_task(FitGroup(item, rungs))
+    lean = fit_group_task(FitGroup(item, rungs, (False, True)))
+    assert set(lean[0].draws) == {FOLD_DRAWS} and set(lean[1].draws) == set(full[1].draws)
+    for got, want in zip(lean, full):
+        assert np.array_equal(got.draws[FOLD_DRAWS], want.draws[FOLD_DRAWS])
+        assert np.array_equal(got.w, want.w) and np.array_equal(got.fold_errors,
+                                                                want.fold_errors)
+        assert got.row.keys() == want.row.keys()
+        assert all(got.row[c] == want.row[c] or got.row[c] != got.row[c] for c in got.row)
