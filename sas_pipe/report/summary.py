@@ -187,11 +187,11 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
                "rank)" if test == "signed_rank" else
                "the exact sign test on the held-out folds (out when its error is above the "
                "best space's on too many folds; one vote a fold)")
-        first = (f", and every space that scores best in at least {pct(alpha)} of the "
-                 f"{resamples} of the folds (`p_best`)" if n_draws else "")
+        first = (f" A space that scores best in at least {pct(alpha)} of the {resamples} of "
+                 "the folds (`p_best`) is in regardless." if n_draws else "")
         equivalence = (f"A space is in the segment's *equivalent set* unless {how} finds it "
                        f"worse than the best space at {pct(alpha)} (one-sided; its p-value is "
-                       f"`p_not_worse`){first}; the space with the best score is always in.")
+                       f"`p_not_worse`).{first} The space with the best score is always in.")
     elif n_draws == 0:
         equivalence = ("Without a bootstrap (`--bootstrap 0`), a space is in the segment's "
                        "*equivalent set* when its score is within select's near-tie margin of "

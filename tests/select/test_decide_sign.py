@@ -185,3 +185,14 @@ def test_a_rung_without_refits_keeps_the_fold_draws_and_the_fit(tmp_path):
                                                                 want.fold_errors)
         assert got.row.keys() == want.row.keys()
         assert all(got.row[c] == want.row[c] or got.row[c] != got.row[c] for c in got.row)
+
+
+def test_the_summary_states_the_test_that_decided():
+    from sas_pipe.report.summary import rule_text
+
+    sign = rule_text("heldout", 200, 0.05, "folds", "sign")
+    assert "exact sign test" in sign and "`p_best`) is in regardless" in sign
+    assert "signed-rank" in rule_text("heldout", 200, 0.05, "folds", "signed_rank")
+    # a selection made before the option: the bootstrap's words
+    old = rule_text("heldout", 200, 0.05, "folds", None)
+    assert "drawn again with replacement" in old and "sign test" not in old
