@@ -246,6 +246,16 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     for yi, x in zip(y, spaces):
         ax.text(1.01, yi, f"{100 * x.p_best:.0f}%" if math.isfinite(x.p_best) else "n/a",
                 transform=trans, fontsize=8, va="center")
+    # a fold test decided the set (select's --equivalence-test sign or signed_rank): the folds
+    # on which each space is worse than the best, the test's evidence, beside p_best
+    tested = any(x.folds_compared for x in spaces)
+    if tested:
+        ax.text(1.085, n - 0.45, "worse", transform=trans, fontsize=8, va="bottom",
+                fontweight="bold")
+        for yi, x in zip(y, spaces):
+            if x.folds_compared:
+                ax.text(1.085, yi, f"{x.folds_worse}/{x.folds_compared}", transform=trans,
+                        fontsize=8, va="center")
     crit = {"heldout": "held-out value error", "e_value": "in-sample e_value",
             "bic": "BIC"}.get(deciding, deciding)
     best = summary.space(summary.best)
@@ -255,6 +265,9 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     how = (f"median and 5%-95% interval over {n_draws or 'the'} bootstrap resamples of the "
            f"{summary.n_folds or summary.n_demos} folds" if booted
            else "no bootstrap: the full data's excess only")
+    if tested:
+        how += ("\nin the set: not worse than the best by the fold test (worse on k of n "
+                "folds; one-sided, 5%), or p_best >= 5%")
     unit = " squared return units" if deciding in ("heldout", "e_value") else ""
     ax.set_title(f"{summary.segment}: {summary.verdict}, chosen {summary.chosen}; best score "
                  f"{summary.best} ({sig(best.score if best else math.nan)}{unit})\n{how}",

@@ -95,6 +95,9 @@ class SpaceScore:
     criteria: dict[str, float] = field(default_factory=dict)
     rank_A: int | None = None
     n_functions: int | None = None
+    # the fold test's evidence (select's folds_worse of folds_compared; None without one)
+    folds_worse: int | None = None
+    folds_compared: int | None = None
 
     @property
     def rank_short(self) -> bool:

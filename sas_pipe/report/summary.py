@@ -65,7 +65,8 @@ def _space(row: Mapping, best_score: float, crits: list[str]) -> SpaceScore:
         excess=(_f(row, "excess_lo"), _f(row, "excess_median"), _f(row, "excess_hi")),
         excess_full=full, equivalent=bool(row.get("equivalent")),
         selected=bool(row.get("selected")), criteria={c: _f(row, c) for c in crits},
-        rank_A=_i(row, "rank_A"), n_functions=kept if kept is not None else _i(row, "n_basis"))
+        rank_A=_i(row, "rank_A"), n_functions=kept if kept is not None else _i(row, "n_basis"),
+        folds_worse=_i(row, "folds_worse"), folds_compared=_i(row, "folds_compared") or None)
 
 
 def summarise(table: pl.DataFrame, segments: Iterable[str], deciding: str = DECIDING,

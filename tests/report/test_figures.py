@@ -150,6 +150,24 @@ def test_heldout_plot_draws_each_interval_the_set_and_the_choice():
     plt.close(fig)
 
 
+def test_heldout_plot_gives_the_fold_tests_evidence_beside_p_best():
+    # a set decided by a fold test: each space's folds worse than the best's, and the rule
+    tested = replace(SUMMARY, spaces=tuple(
+        replace(x, folds_worse=k, folds_compared=20 if k is not None else None)
+        for x, k in zip(SUMMARY.spaces, (None, 11, 16))))
+    fig = heldout_plot(tested, "heldout", 200)
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.texts] == ["p_best", "60%", "30%", "10%",
+                                                 "worse", "11/20", "16/20"]
+    assert "by the fold test" in ax.get_title()
+    plt.close(fig)
+    # without one (the bootstrap test), neither the column nor the sentence
+    plain = heldout_plot(SUMMARY, "heldout", 200)
+    assert "worse" not in [t.get_text() for t in plain.axes[0].texts]
+    assert "fold test" not in plain.axes[0].get_title()
+    plt.close(plain)
+
+
 def test_heldout_plot_is_logarithmic_when_an_outlier_would_squash_the_set():
     far = _space("Far", (50.0, 140.0, 340.0), equivalent=False, rank=4)
     fig = heldout_plot(replace(SUMMARY, spaces=(*SUMMARY.spaces, far)), "heldout", 200)
