@@ -49,7 +49,7 @@ class DemoTrack:
         (columns, (last - first + 1, n) float64), through the motor program itself, replayed
         from the log's first step (its level in force m depends on every earlier command).
         columns: which of the program's columns (default its a columns, the increments)."""
-        prog = MOTORS[motor]()
+        prog = MOTORS.build(motor, self.robot.parameters())
         cols = list(columns) if columns is not None else prog.action_columns()
         out = np.full((last - first + 1, len(cols)), np.nan)
         prog.reset()

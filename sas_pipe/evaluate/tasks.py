@@ -154,7 +154,7 @@ def _run_one(task: Task) -> dict:
                   save_log=None if task.save_log is None else Path(task.save_log),
                   topics=task.topics, observer=end)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
-    lo, hi = column_ranges(fit.motor, fit.motor_columns)
+    lo, hi = column_ranges(fit.motor, fit.motor_columns, log.robot.parameters())
     handoff = None
     if task.handoff:   # the last segment's handoff is its goal test
         handoff = handoff_from(log, task.segment, *end.state) if end else res.success

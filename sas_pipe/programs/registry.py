@@ -57,6 +57,12 @@ class Registry:
         self._load()
         return list(self._programs)
 
+    def build(self, name: str, parameters: Parameters | None = None) -> Program:
+        """An instance of program `name` (unbound) with its table of `parameters` (default
+        the packaged library's): a robot's library gives its own."""
+        cls = self[name]
+        return cls(None, parameters_of(self.kind, name, parameters, cls.inherits))
+
     def instances(self, parameters: Parameters | None = None) -> list[Program]:
         """One instance of every program, one per binding for bound programs, each with its
         table of `parameters` (kind -> program -> table; default the packaged library's)."""
@@ -80,7 +86,9 @@ def all_programs(parameters: Parameters | None = None) -> list[Program]:
     return SENSORS.instances(parameters) + MOTORS.instances(parameters)
 
 
-def column_ranges(motor: str, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the declared ranges of `columns` (m or a columns of motor program `motor`)."""
-    ranges = MOTORS[motor]().columns()
+def column_ranges(motor: str, columns: Sequence[str], parameters: Parameters | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the declared ranges of `columns` (m or a columns of motor program `motor`,
+    with its table of `parameters`: default the packaged library's)."""
+    ranges = MOTORS.build(motor, parameters).columns()
     return (np.array([ranges[c][0] for c in columns]), np.array([ranges[c][1] for c in columns]))

@@ -44,6 +44,7 @@ changes.
 
 from __future__ import annotations
 
+import functools
 import json
 from abc import ABC, abstractmethod
 from collections.abc import Collection, Mapping, Sequence
@@ -146,6 +147,14 @@ class StepSink(Protocol):
                        steps: int, **extra: str) -> None: ...
 
 
+@functools.cache
+def _library_parameters(name: str) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+    from sas_pipe.data_files import data_path
+    from sas_pipe.programs.library import load_library
+
+    return load_library(data_path(name)).parameters
+
+
 class Robot(ABC):
     """A robot and its task in a simulator (module docstring). Subclasses set the class
     attributes and implement the methods; `registry.ROBOTS.register` adds one by `name`."""
@@ -168,6 +177,11 @@ class Robot(ABC):
         if isinstance(values, str):
             values = json.loads(values)
         return self.config_class(**values)
+
+    def parameters(self) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+        """Its library file's program parameters (kind -> program -> table: what its programs
+        are built with wherever a stage builds them for its logs), read once."""
+        return _library_parameters(self.library)
 
     def skill_index(self, skill: str) -> int:
         """The position of `skill` in `skills`; a one-line error naming them if unknown."""
