@@ -11,6 +11,7 @@ from collections.abc import Iterable, Iterator, Mapping
 
 from sas_pipe.errors import UnknownNameError
 from sas_pipe.robot.interface import ROBOT_KEY, Robot
+from sas_pipe.robot.panda.plugin import Panda
 from sas_pipe.robot.spangle.plugin import Spangle
 
 DEFAULT_ROBOT = "spangle"
@@ -49,6 +50,7 @@ class RobotRegistry:
 
 ROBOTS = RobotRegistry()
 ROBOTS.register(Spangle())
+ROBOTS.register(Panda())
 
 
 def robot_of(metadata: Mapping[str, str] | None) -> Robot:
