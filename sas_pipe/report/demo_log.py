@@ -16,12 +16,27 @@ import numpy as np
 from sas_pipe import constants as C
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import Log, open_log
-from sas_pipe.robot.spangle import constants as SC
+from sas_pipe.programs.program import ROLE_SEGMENT, ROLE_SONAR
+from sas_pipe.robot.interface import ROBOT_KEY, Robot
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
-CAMERA_SIDES = SC.CAMERA_SIDES
 MODEL_PREFIX = "model/"  # attachments with the room and the URDFs (record's mcap_log)
-_IMAGE_TOPICS = {"left": SC.TOPIC_CAMERA_LEFT_IMAGE, "right": SC.TOPIC_CAMERA_RIGHT_IMAGE}
-_INFO_TOPICS = {"left": SC.TOPIC_CAMERA_LEFT_INFO, "right": SC.TOPIC_CAMERA_RIGHT_INFO}
+CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+
+
+def log_robot(metadata: dict[str, str]) -> Robot:
+    """The robot a log's metadata names (the default robot for a log naming none, or one not
+    registered: a bag from elsewhere shows what it has of the default robot's topics)."""
+    name = metadata.get(ROBOT_KEY) or DEFAULT_ROBOT
+    return ROBOTS[name if name in ROBOTS else DEFAULT_ROBOT]
+
+
+def camera_info_topic(robot: Robot, image_topic: str) -> str | None:
+    """The CameraInfo topic beside a camera's image topic (image_transport's layout:
+    <ns>/image/compressed and <ns>/camera_info), if the robot logs one."""
+    ns = image_topic.rsplit("/image", 1)[0]
+    topic = f"{ns}/camera_info"
+    return topic if robot.topic_types.get(topic) == CAMERA_INFO_TYPE else None
 
 
 @dataclass(frozen=True)
@@ -38,6 +53,7 @@ class CameraStream:
     width_px: int | None
     height_px: int | None
     k: np.ndarray | None
+    frame_id: str = ""   # the images' header frame (the camera's /tf frame, if it has one)
 
 
 @dataclass(frozen=True)
@@ -90,6 +106,10 @@ class DemoLog:
     segments: SegmentTrack
     metadata: dict[str, str] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)  # model/* files record attached
+    # the log's robot's skills, in order, and its base frame (its first tracked frame)
+    skills: tuple[str, ...] = ()
+    base_frame: str | None = None
+    camera_topics: dict[str, str] = field(default_factory=dict)   # camera name -> image topic
 
 
 def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
@@ -99,27 +119,37 @@ def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
 
 
 def read_demo_log(log: Log, demo_id: str) -> DemoLog:
-    """Read one demonstration from an open log."""
-    topics = [*_IMAGE_TOPICS.values(), *_INFO_TOPICS.values(), SC.TOPIC_SONAR, C.TOPIC_TF,
-              SC.TOPIC_SEGMENT]
-    images: dict[str, list[tuple[float, bytes, str]]] = {s: [] for s in CAMERA_SIDES}
+    """Read one demonstration from an open log (the topics of the robot its metadata names:
+    its cameras, sonar, /tf and skill labels)."""
+    robot = log_robot(log.metadata)
+    image_topics = dict(robot.camera_topics)
+    info_topics = {side: info for side, topic in image_topics.items()
+                   if (info := camera_info_topic(robot, topic)) is not None}
+    sonar_topic = robot.topics.get(ROLE_SONAR)
+    segment_topic = robot.topics.get(ROLE_SEGMENT)
+    topics = [*image_topics.values(), *info_topics.values(), sonar_topic, C.TOPIC_TF,
+              segment_topic]
+    topics = [t for t in topics if t is not None]
+    camera_sides = tuple(image_topics)
+    images: dict[str, list[tuple[float, bytes, str, str]]] = {s: [] for s in camera_sides}
     infos: dict[str, object] = {}
     sonar_t: list[float] = []
     sonar_r: list[np.ndarray] = []
     sonar_geom: tuple[float, float, float] | None = None
     tf: dict[str, list[tuple[float, tuple[float, ...], tuple[float, ...]]]] = {}
     seg: list[tuple[float, int, str]] = []
-    image_side = {v: k for k, v in _IMAGE_TOPICS.items()}
-    info_side = {v: k for k, v in _INFO_TOPICS.items()}
+    image_side = {v: k for k, v in image_topics.items()}
+    info_side = {v: k for k, v in info_topics.items()}
 
     for topic, t_ns, msg in log.messages(topics):
         t = t_ns * 1e-9
         if topic in image_side:
             fmt = (msg.format or "png").lower()
-            images[image_side[topic]].append((t, bytes(msg.data), _media_type(fmt)))
+            images[image_side[topic]].append((t, bytes(msg.data), _media_type(fmt),
+                                              str(msg.header.frame_id)))
         elif topic in info_side:
             infos.setdefault(info_side[topic], msg)
-        elif topic == SC.TOPIC_SONAR:
+        elif topic == sonar_topic:
             sonar_t.append(t)
             sonar_r.append(np.asarray(msg.ranges, dtype=np.float64))
             if sonar_geom is None:
@@ -130,17 +160,21 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
                 tt, rot = tr.transform.translation, tr.transform.rotation
                 tf.setdefault(tr.child_frame_id, []).append(
                     (t, (tt.x, tt.y, tt.z), (rot.x, rot.y, rot.z, rot.w)))
-        elif topic == SC.TOPIC_SEGMENT:
-            seg.append((t, int(msg.index), str(msg.name)))
+        elif topic == segment_topic:
+            if hasattr(msg, "index"):   # a sas_pipe_msgs/Segment
+                seg.append((t, int(msg.index), str(msg.name)))
+            else:                       # a std_msgs/String naming the skill
+                name = str(msg.data)
+                seg.append((t, robot.skills.index(name) if name in robot.skills else -1, name))
 
     if not seg and not (tf or sonar_t or any(images.values())):
-        raise InputFileError(f"log of {demo_id}", f"no messages on {SC.TOPIC_SEGMENT} nor on "
+        raise InputFileError(f"log of {demo_id}", f"no messages on {segment_topic} nor on "
                              "any topic the recording shows; record the demonstration again "
                              "with `sas-pipe record`")
     # a log without the segment topic (another robot's) has no recorded labels: the
     # recording shows none, and the detected skills where the selection was made on them
     cameras = {}
-    for side in CAMERA_SIDES:
+    for side in camera_sides:
         if not images[side]:
             continue
         info = infos.get(side)
@@ -151,6 +185,7 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
             width_px=int(info.width) if info is not None else None,
             height_px=int(info.height) if info is not None else None,
             k=np.asarray(info.k, dtype=np.float64).reshape(3, 3) if info is not None else None,
+            frame_id=images[side][0][3],
         )
     sonar = None
     if sonar_t:
@@ -183,6 +218,9 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
                               [x[2] for x in seg]),
         metadata=metadata,
         attachments=attachments,
+        skills=tuple(robot.skills),
+        base_frame=robot.tracked_frames[0] if robot.tracked_frames else None,
+        camera_topics=image_topics,
     )
 
 

@@ -99,11 +99,12 @@ def blob_boxes(table: FeatureTable, width_px: int, height_px: int) -> BlobBoxes:
 
 
 def detected_boxes(t_s: np.ndarray, images: list[bytes], bindings: list[str],
-                   source: str = "camera") -> BlobBoxes:
+                   source: str = "camera", hues: dict[str, int] | None = None) -> BlobBoxes:
     """Run the blob program's own detector on a camera's frames: boxes (pixels) per frame.
 
     For the camera the feature table did not use: the same OpenCV colour segmentation, so both
     images show what the blob program sees. Boxes are the blob's bounding box; NaN when unseen.
+    hues: binding -> hue of the library the table was made with (default the packaged one's).
     """
     n = len(images)
     centers = {b: np.full((n, 2), np.nan) for b in bindings}
@@ -113,7 +114,7 @@ def detected_boxes(t_s: np.ndarray, images: list[bytes], bindings: list[str],
             bgr = decode_bgr(data)
         except ValueError as exc:
             raise InputFileError(source, f"frame {i} at t = {t_s[i]:.3f} s: {exc}") from None
-        for b, blob in detect_blobs(bgr, tuple(bindings)).items():
+        for b, blob in detect_blobs(bgr, tuple(bindings), hues).items():
             if blob is not None:
                 x, y, w, h = blob.bbox_px
                 centers[b][i] = (x + w / 2, y + h / 2)

@@ -89,7 +89,8 @@ def part(name: str) -> str:
 
 def camera_entity(side: str, demo: DemoLog) -> str:
     """Under its TF frame when the log has one (so it sits in the 3D scene), else on its own."""
-    frame = _CAMERA_FRAMES[side]
+    cam = demo.cameras.get(side)
+    frame = cam.frame_id if cam is not None and cam.frame_id else _CAMERA_FRAMES.get(side)
     return f"{WORLD}/{frame}" if frame in demo.poses else f"/cameras/{side}"
 
 
@@ -279,6 +280,7 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
         if room is not None:
             _send_shapes(rec, ROOM_ENTITY, room, solid=False)
     models = frame_shapes(demo.attachments)
+    camera_frames = {*_CAMERA_FRAMES.values(), *(c.frame_id for c in demo.cameras.values())}
     for frame, track in demo.poses.items():
         entity = f"{WORLD}/{part(frame)}"
         rec.send_columns(entity, indexes=[_time(track.t_s)],
@@ -287,10 +289,10 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
         rec.log(entity, rr.TransformAxes3D(0.25), static=True)
         if frame in models:
             _send_shapes(rec, f"{entity}/model", models[frame], solid=True)
-        if frame not in _CAMERA_FRAMES.values():
+        if frame not in camera_frames:
             rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.03, labels=[frame],
                                                    colors=[_frame_rgb(frame)]), static=True)
-    base = demo.poses.get(SC.FRAME_BASE)
+    base = demo.poses.get(demo.base_frame or SC.FRAME_BASE)
     if base is not None:
         floor = base.translation_m.copy()
         floor[:, 2] = 0.0
@@ -393,7 +395,7 @@ def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
     seg = demo.segments.changes()
     if not len(seg.t_s):      # a log without recorded labels
         return
-    total = len(SC.SEGMENTS)
+    total = len(demo.skills or SC.SEGMENTS)
     texts = [f"## {name}\n\nsegment {int(i) + 1} of {total}, from t = {t:.2f} s"
              for t, i, name in zip(seg.t_s, seg.index, seg.names)]
     rec.send_columns(SEGMENT_ENTITY, indexes=[_time(seg.t_s)],

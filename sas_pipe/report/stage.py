@@ -5,8 +5,10 @@ from __future__ import annotations
 import functools
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as S
@@ -33,7 +35,9 @@ from sas_pipe.fsutil import (
     update_manifest,
     write_bytes_atomic,
 )
+from sas_pipe.programs.blob_detect import hue_of
 from sas_pipe.programs.library import load_library
+from sas_pipe.programs.params import parameters_of
 from sas_pipe.report.assemble import assemble, with_summary
 from sas_pipe.report.boundaries import read_boundaries
 from sas_pipe.report.config import ReportConfig
@@ -64,9 +68,21 @@ class ReportResult:
     up_to_date: bool = False       # made from the same inputs, config and code: not redone
 
 
-def camera_side(topic: str | None) -> str:
-    """'left' or 'right' for a camera image topic (left when unknown: featurize's default)."""
+def camera_side(topic: str | None, cameras: Mapping[str, str] | None = None) -> str:
+    """'left' or 'right' for a camera image topic (left when unknown: featurize's default);
+    given the log's cameras (name -> its image topic, `DemoLog.camera_topics`), the one whose
+    topic it is, else the first."""
+    if cameras and "left" not in cameras:
+        return next((name for name, t in cameras.items() if t == topic), next(iter(cameras)))
     return "right" if topic == SC.TOPIC_CAMERA_RIGHT_IMAGE else "left"
+
+
+def selection_hues(config: Mapping[str, Any]) -> dict[str, int]:
+    """The blob colours (binding -> OpenCV hue) of the library the selection was made with (its
+    config's `abstractions`; the packaged library's when it names none)."""
+    colours = parameters_of("sensor", "blob",
+                            load_library(config.get("abstractions")).parameters)
+    return {name: hue_of(tuple(rgb)) for name, rgb in colours.get("colours_rgb", {}).items()}
 
 
 def check_selection_current(run_dir: Path) -> None:
@@ -208,7 +224,7 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
         features = replace(features, frame=apply_segments(features.frame, detected).sort("t"))
     demo = read_demo_log_file(inputs.log_path, inputs.demo_id)
     lap("read")
-    blob_camera = cfg.blob_camera or camera_side(features.camera_topic)
+    blob_camera = cfg.blob_camera or camera_side(features.camera_topic, demo.camera_topics)
     content = assemble(features, sel, demo_id=inputs.demo_id, run_dir=str(run_dir),
                        blob_camera=blob_camera)
     lap("assemble")
@@ -227,10 +243,11 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
         # by the image edge or foreshortened). Points: the table's centroids, on its camera.
         boxes, centroids = {}, {}
         bindings = blob_bindings(features.frame.columns)
+        hues = selection_hues(sel.info.get("config") or {})
         for side, cam in demo.cameras.items():
             if bindings:
                 boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
-                                             f"{inputs.log_path} ({side} camera)")
+                                             f"{inputs.log_path} ({side} camera)", hues)
             if side == blob_camera:
                 centroids[side] = blob_boxes(features, cam.width_px or SC.CAMERA_WIDTH_PX,
                                              cam.height_px or SC.CAMERA_HEIGHT_PX)

@@ -43,16 +43,16 @@ def test_a_log_without_a_robot_name_is_the_default_robots():
     assert robot_of({}) is ROBOTS[DEFAULT_ROBOT]
     assert robot_of(None) is ROBOTS[DEFAULT_ROBOT]
     assert robot_of({ROBOT_KEY: "spangle"}) is ROBOTS["spangle"]
-    with pytest.raises(UnknownNameError, match="known: spangle"):
-        robot_of({ROBOT_KEY: "panda"})
+    with pytest.raises(UnknownNameError, match="known: panda, spangle"):
+        robot_of({ROBOT_KEY: "kuka"})
 
 
 def test_record_an_unknown_robot_is_one_line_and_writes_nothing(tmp_path):
     run = tmp_path / "run"
-    result = CliRunner().invoke(main, ["record", str(run), "--demos", "1", "--robot", "panda"])
+    result = CliRunner().invoke(main, ["record", str(run), "--demos", "1", "--robot", "kuka"])
     assert result.exit_code != 0
     lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and "unknown robot 'panda'; known: spangle" in lines[0], lines
+    assert len(lines) == 1 and "unknown robot 'kuka'; known: panda, spangle" in lines[0], lines
     assert not (run / "logs").exists()
 
 

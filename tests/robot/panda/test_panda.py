@@ -135,3 +135,21 @@ def test_the_logged_commands_replayed_from_a_saved_start_reach_the_goal(run):
     track = read_track(log.path, log.record_config().control_rate_hz, steps, PANDA)
     res = replay_rollout(log, track, "push")
     assert res.success and res.steps == span.n_steps
+
+
+def test_report_reads_its_camera_labels_and_frames(run):
+    from sas_pipe.report.demo_log import read_demo_log_file
+
+    demo = read_demo_log_file(log_of(run))
+    with open_log(log_of(run)) as log:
+        spans = json.loads(log.metadata["segments"])
+        n_frames = log.counts[K.TOPIC_CAMERA_IMAGE]
+    assert list(demo.cameras) == ["overhead"] and len(demo.cameras["overhead"].images) == n_frames
+    cam = demo.cameras["overhead"]
+    assert cam.frame_id == K.FRAME_CAMERA and (cam.width_px, cam.height_px) == (
+        K.CAMERA_WIDTH_PX, K.CAMERA_HEIGHT_PX)
+    changes = demo.segments.changes()
+    assert changes.names == list(K.SKILLS) and changes.index.tolist() == [0, 1, 2]
+    assert demo.skills == K.SKILLS and demo.base_frame == K.FRAME_BASE
+    assert {K.FRAME_HAND, K.FRAME_PUCK, K.FRAME_TARGET} <= set(demo.poses)
+    assert len(demo.poses[K.FRAME_HAND].t_s) == spans[-1][2] + 1
