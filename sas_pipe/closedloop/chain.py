@@ -31,6 +31,7 @@ from sas_pipe.closedloop.demotrack import DemoTrack
 from sas_pipe.closedloop.online import OnlineFeatures, prime
 from sas_pipe.closedloop.rollout import leaves_support
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
+from sas_pipe.programs.params import Parameters
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
@@ -70,13 +71,13 @@ def consecutive(segments: Sequence[str], skills: Sequence[str] | None = None) ->
     return idx == list(range(idx[0], idx[0] + len(idx)))
 
 
-def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
-                     ) -> StepFeaturizer:
+def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None,
+                     parameters: Parameters | None = None) -> StepFeaturizer:
     """One StepFeaturizer over the sensor programs producing any column a fit reads and the
     motor program of every fit: what the robot runs all through the chain."""
     columns = {c for f in fits for c in f.state_columns}
     motors = {f.motor for f in fits}
-    progs = [p for p in all_programs()
+    progs = [p for p in all_programs(parameters)
              if (p.kind == "sensor" and any(c in columns for c in p.columns()))
              or (p.kind == "motor" and p.name in motors)]
     fz = StepFeaturizer(progs, topics or dict(ROBOTS[DEFAULT_ROBOT].topics))
@@ -98,7 +99,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
         raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
                          f"consecutive segments of {', '.join(robot.skills)}")
     first = log.spans[segments[0]]
-    fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics))
+    fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics),
+                          robot.parameters())
     horizons = [math.ceil(horizon_factor * log.spans[s].n_steps) for s in segments]
     out: list[SkillOutcome] = []
     ep = restore_segment_start(log, segments[0])

@@ -149,10 +149,18 @@ class StepSink(Protocol):
 
 @functools.cache
 def _library_parameters(name: str) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+    """The packaged library file `name`'s program tables, each program's over the packaged
+    default library's (a table the file lacks, or a key, is the default's: as featurize
+    builds the programs with a library, `programs.choose.library_programs`)."""
     from sas_pipe.data_files import data_path
     from sas_pipe.programs.library import load_library
+    from sas_pipe.programs.params import default_parameters
 
-    return load_library(data_path(name)).parameters
+    own, defaults = load_library(data_path(name)).parameters, default_parameters()
+    return {kind: {program: {**defaults.get(kind, {}).get(program, {}),
+                             **own.get(kind, {}).get(program, {})}
+                   for program in {**defaults.get(kind, {}), **own.get(kind, {})}}
+            for kind in {**defaults, **own}}
 
 
 class Robot(ABC):
@@ -179,8 +187,9 @@ class Robot(ABC):
         return self.config_class(**values)
 
     def parameters(self) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
-        """Its library file's program parameters (kind -> program -> table: what its programs
-        are built with wherever a stage builds them for its logs), read once."""
+        """Its library file's program parameters (kind -> program -> table, the packaged
+        library's where the file has none: what its programs are built with wherever a stage
+        builds them for its logs), read once."""
         return _library_parameters(self.library)
 
     def skill_index(self, skill: str) -> int:
