@@ -18,7 +18,7 @@ import pytest
 
 from sas_pipe.closedloop.demotrack import read_track
 from sas_pipe.closedloop.rollout import replay_rollout
-from sas_pipe.closedloop.startstate import read_demo_log
+from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
 from sas_pipe.data_files import data_path
 from sas_pipe.featurize import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
@@ -153,3 +153,22 @@ def test_report_reads_its_camera_labels_and_frames(run):
     assert demo.skills == K.SKILLS and demo.base_frame == K.FRAME_BASE
     assert {K.FRAME_HAND, K.FRAME_PUCK, K.FRAME_TARGET} <= set(demo.poses)
     assert len(demo.poses[K.FRAME_HAND].t_s) == spans[-1][2] + 1
+
+
+def test_a_saved_state_restores_and_the_demonstrators_controller_reaches_the_goal(run):
+    log = read_demo_log(log_of(run))
+    ep = restore_segment_start(log, "push")
+    try:
+        bullet, snapshot = PANDA.save_state(ep, ep.step_count)
+        again = PANDA.restore_state(log.seed, ep.cfg, bullet, snapshot)
+    finally:
+        ep.close()
+    fresh = PANDA.restore(log.path, log.seed, log.record_config(), log.layout, "push",
+                          *log.states["push"])
+    try:
+        assert np.array_equal(again.hand(), fresh.hand())
+        reached, steps = PANDA.controller_reaches(again, "push", again.step_count)
+        assert reached and 0 < steps <= log.spans["push"].n_steps * 2
+    finally:
+        again.close()
+        fresh.close()
