@@ -10,11 +10,11 @@ joints not driven hold the home pose and the fingers stay shut, as in the demons
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from sas_pipe.errors import SasPipeError
-from sas_pipe.programs.library import load_library
 from sas_pipe.programs.registry import MOTORS
 from sas_pipe.robot.panda import constants as K
 from sas_pipe.robot.panda.demonstrator import Command
@@ -22,15 +22,16 @@ from sas_pipe.robot.panda.demonstrator import Command
 
 class Actuator:
     """Drives the Panda with motor program `motor`'s levels (only `arm`: its variables are
-    the driven joints, in DRIVEN_JOINTS' order)."""
+    the driven joints, in DRIVEN_JOINTS' order); `parameters`: the robot's library's program
+    tables (`Robot.parameters()`)."""
 
-    def __init__(self, motor: str, action_columns: Sequence[str] | None, library_path):
+    def __init__(self, motor: str, action_columns: Sequence[str] | None,
+                 parameters: Mapping[str, Mapping[str, Mapping[str, Any]]]):
         if motor != "arm":
             raise SasPipeError(f"the panda cannot be driven by motor program {motor!r} (it is "
                                "driven by arm)")
-        params = load_library(library_path).parameters
-        table = params.get("motor", {}).get(motor, {})
-        prog = MOTORS[motor](None, table)
+        table = parameters.get("motor", {}).get(motor, {})
+        prog = MOTORS.build(motor, parameters)
         if tuple(table.get("joints", ())) != K.DRIVEN_JOINTS:
             raise SasPipeError(f"the library's [motors.{motor}] joints must be "
                                f"{', '.join(K.DRIVEN_JOINTS)}")

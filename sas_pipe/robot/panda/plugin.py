@@ -82,10 +82,9 @@ class Panda(Robot):
 
     def actuator(self, motor: str, action_columns: Sequence[str] | None,
                  held: Mapping[str, float]) -> Actuator:
-        from sas_pipe.data_files import data_path
         from sas_pipe.robot.panda.actuate import Actuator
 
-        return Actuator(motor, action_columns, data_path(self.library))
+        return Actuator(motor, action_columns, self.parameters())
 
     def held_commands(self, commands: Mapping[str, Sequence[Any]], first_step: int
                       ) -> dict[str, float]:

@@ -182,22 +182,20 @@ class Episode:
             p.resetJointState(self.robot, self.joint_index[name], q)
         for name in K.FINGER_JOINTS:
             p.resetJointState(self.robot, self.joint_index[name], 0.0)
-        r, h = K.PUCK_RADIUS_M, K.PUCK_HEIGHT_M
-        self.puck = self._cylinder(pybullet, lay.puck_xy, K.PUCK_RGB, collide=True)
-        self.distractor = self._cylinder(pybullet, lay.distractor_xy, K.DISTRACTOR_RGB,
-                                         collide=True)
+        self.puck = self._cylinder(pybullet, lay.puck_xy, K.PUCK_RGB)
+        self.distractor = self._cylinder(pybullet, lay.distractor_xy, K.DISTRACTOR_RGB)
         vis = p.createVisualShape(pybullet.GEOM_CYLINDER, radius=K.TARGET_RADIUS_M,
                                   length=0.002, rgbaColor=[*K.TARGET_RGB, 1])
         self.target = p.createMultiBody(0, -1, vis, [*lay.target_xy, 0.001])
         for body in (self.floor, self.puck, self.distractor):
             p.changeDynamics(body, -1, lateralFriction=0.6, spinningFriction=0.001,
                              rollingFriction=0.0)
-        del r, h
 
-    def _cylinder(self, pybullet, xy, rgb, collide: bool) -> int:
+    def _cylinder(self, pybullet, xy, rgb) -> int:
+        """A puck (the distractor is one too) standing on the floor at `xy`."""
         p = self.p
         col = p.createCollisionShape(pybullet.GEOM_CYLINDER, radius=K.PUCK_RADIUS_M,
-                                     height=K.PUCK_HEIGHT_M) if collide else -1
+                                     height=K.PUCK_HEIGHT_M)
         vis = p.createVisualShape(pybullet.GEOM_CYLINDER, radius=K.PUCK_RADIUS_M,
                                   length=K.PUCK_HEIGHT_M, rgbaColor=[*rgb, 1])
         return p.createMultiBody(K.PUCK_MASS_KG, col, vis, [*xy, K.PUCK_HEIGHT_M / 2])
