@@ -44,6 +44,7 @@ changes.
 
 from __future__ import annotations
 
+import functools
 import json
 from abc import ABC, abstractmethod
 from collections.abc import Collection, Mapping, Sequence
@@ -146,6 +147,22 @@ class StepSink(Protocol):
                        steps: int, **extra: str) -> None: ...
 
 
+@functools.cache
+def _library_parameters(name: str) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+    """The packaged library file `name`'s program tables, each program's over the packaged
+    default library's (a table the file lacks, or a key, is the default's: as featurize
+    builds the programs with a library, `programs.choose.library_programs`)."""
+    from sas_pipe.data_files import data_path
+    from sas_pipe.programs.library import load_library
+    from sas_pipe.programs.params import default_parameters
+
+    own, defaults = load_library(data_path(name)).parameters, default_parameters()
+    return {kind: {program: {**defaults.get(kind, {}).get(program, {}),
+                             **own.get(kind, {}).get(program, {})}
+                   for program in {**defaults.get(kind, {}), **own.get(kind, {})}}
+            for kind in {**defaults, **own}}
+
+
 class Robot(ABC):
     """A robot and its task in a simulator (module docstring). Subclasses set the class
     attributes and implement the methods; `registry.ROBOTS.register` adds one by `name`."""
@@ -168,6 +185,12 @@ class Robot(ABC):
         if isinstance(values, str):
             values = json.loads(values)
         return self.config_class(**values)
+
+    def parameters(self) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+        """Its library file's program parameters (kind -> program -> table, the packaged
+        library's where the file has none: what its programs are built with wherever a stage
+        builds them for its logs), read once."""
+        return _library_parameters(self.library)
 
     def skill_index(self, skill: str) -> int:
         """The position of `skill` in `skills`; a one-line error naming them if unknown."""
