@@ -22,7 +22,7 @@ from sas_pipe.settings import StageSettings, setting
 
 REWARDS = ("task", "column")
 MOTOR_BASES = ("rbf", "linear")
-MERGE_ON = ("abstraction", "motor")
+MERGE_ON = ("abstraction", "motor", "commands")
 
 
 @dataclass(frozen=True)
@@ -64,10 +64,11 @@ class SegmentConfig(StageSettings):
         1e-8, "Prior precision of the constant, in units of the inverse noise variance (near "
         "zero: a free offset).")
     motor_constant_precision: float = setting(
-        1e-8, "Prior precision of the motor regression's constant (--motor-basis linear, "
-        "--motor active), in units of the inverse noise variance: the motor levels lie inside their declared range, so the weights' "
-        "1e-4 (a prior sd of 100 noise sd, at least the range) is enough; the return's "
-        "near-free 1e-8 costs each motor column ~7 nats more per segment.")
+        1e-4, "Prior precision of the motor regression's constant (--motor-basis linear, "
+        "--motor active, the merge's command levels), in units of the inverse noise "
+        "variance: the motor levels lie inside their declared range, so the weights' 1e-4 (a "
+        "prior sd of 100 noise sd, at least the range) is enough; the return's near-free 1e-8 "
+        "costs each motor column ~7 nats more per segment.")
     noise_shape: float = setting(
         1.0, "Shape of the inverse-gamma prior of the noise variance (the return's, and the "
         "motor columns').")
@@ -81,17 +82,17 @@ class SegmentConfig(StageSettings):
         "segment's program may drive, others idle) or policy (its program's commands "
         "regressed on the model's basis, others idle); docs/segment.md.", choices=MOTOR_MODES)
     return_weight: float = setting(
-        1.0, "The return's log evidence is counted this many times (1: CST; below 1 a "
+        0.0, "The return's log evidence is counted this many times (1: CST; below 1 a "
         "tempered likelihood: the return is smooth in time, so its residuals are not "
         "independent and n samples carry less than n samples' evidence; 0: the motor "
         "evidence alone); docs/segment.md.")
     motor_basis: str = setting(
-        "rbf", "The basis the motor levels are regressed on under --motor policy: the "
+        "linear", "The basis the motor levels are regressed on under --motor policy: the "
         "return's RBF basis (rbf), or the model's state columns, each scaled by its declared "
         "range, and a constant (linear: one linear law per skill, as a PD controller's); "
         "docs/segment.md.", choices=MOTOR_BASES)
     motor_variance: str = setting(
-        "segment", "The motor columns' noise variance: per segment, integrated out (segment), "
+        "known-idle", "The motor columns' noise variance: per segment, integrated out (segment), "
         "or known, --motor-noise-scale, for every column (known) or an idle program's only "
         "(known-idle); docs/segment.md, push->traverse.", choices=MOTOR_VARIANCES)
     merge_min_log_bf: float = setting(
@@ -100,8 +101,10 @@ class SegmentConfig(StageSettings):
         "threshold, the Bayes factor only ranks the alignments; docs/segment.md, "
         "\"Merging\").")
     merge_on: str = setting(
-        "motor", "Segments of several demonstrations share a skill when their abstraction "
-        "(CST) or only their motor program is the same.", choices=MERGE_ON)
+        "commands", "Segments of several demonstrations share a skill when their abstraction "
+        "(CST) or only their motor program is the same (motor, commands); commands ranks the "
+        "alignments by the Bayes factor of the segments' command levels, the others by their "
+        "returns' (docs/segment.md, \"Merging\").", choices=MERGE_ON)
     consolidate: str = setting(
         "none", "After the search, merge adjacent segments whose split the return's (return) "
         "or the return's and motor evidence together (total) does not support by "

@@ -18,6 +18,13 @@ abstraction and log BF > merge_min_log_bf; the alignment maximises the number of
 their summed log BF; an unmatched segment becomes a new skill at its place in the chain.
 With match_on="motor" (an extension) a pair may also match when only the motor program is
 the same (the Bayes factor then cannot be computed across the two bases and counts 0).
+With match_on="commands" (an extension, the default) a pair may match when the motor program
+is the same, and the alignment ranks matches by the log Bayes factor of the segments' command
+levels instead of their returns: every motor level (scaled by its declared range) modelled as
+a constant plus noise of unknown variance, one constant for both segments against one each
+(`LevelStats`, the conjugate evidence of evidence.py on a constant-only design). It needs no
+shared basis, so it compares segments whatever abstraction explains them: two segments of
+one controller issue alike commands, and those of two controllers of one program do not.
 Demonstrations are folded in file order, so the result does not depend on the engine; memory
 holds the template (skills x basis^2 floats), never the batch.
 """
@@ -58,11 +65,37 @@ class SegmentStats:
 
 
 @dataclass
+class LevelStats:
+    """Per motor level: the sum and the sum of squares of its (scaled) values, and n."""
+
+    s: np.ndarray
+    ss: np.ndarray
+    n: int
+
+    @classmethod
+    def of(cls, levels: np.ndarray) -> LevelStats:
+        levels = np.asarray(levels, dtype=np.float64)
+        return cls(levels.sum(axis=0), (levels * levels).sum(axis=0), len(levels))
+
+    def plus(self, o: LevelStats) -> LevelStats:
+        return LevelStats(self.s + o.s, self.ss + o.ss, self.n + o.n)
+
+    def log_evidence(self, prior: RegressionPrior) -> float:
+        """Summed over the levels: each a constant (prior precision constant_precision) plus
+        noise of unknown variance (inverse gamma noise_shape, noise_scale)."""
+        lc, n = prior.constant_precision, float(self.n)
+        ev = evidence_from_stats(np.float64(np.log1p(n / lc)), self.s * self.s / (lc + n),
+                                 self.ss, np.float64(n), prior)
+        return float(np.sum(ev))
+
+
+@dataclass
 class Skill:
     abstraction: str
     motor: str
     stats: SegmentStats      # summed over its members explained by `abstraction`
     members: int = 1
+    levels: LevelStats | None = None   # summed over every member (match_on="commands")
 
 
 @dataclass
@@ -71,21 +104,33 @@ class ChainMerger:
 
     prior: RegressionPrior
     min_log_bf: float = 0.0
-    match_on: str = "abstraction"    # or "motor": the same motor program suffices (extension)
+    match_on: str = "abstraction"    # "motor", "commands": the same motor program suffices
+    levels_prior: RegressionPrior | None = None   # the command levels' prior ("commands")
     skills: list[Skill] = field(default_factory=list)   # goal first
     ids: list[int] = field(default_factory=list)        # stable id of each template skill
     next_id: int = 0
 
     def add(self, chain: list[tuple[str, SegmentStats]],
-            motors: list[str] | None = None) -> list[int]:
+            motors: list[str] | None = None,
+            levels: list[LevelStats] | None = None) -> list[int]:
         """Align one demonstration's chain (step order: (abstraction, statistics) per segment,
-        and each segment's motor program) and return each segment's skill id."""
+        each segment's motor program, and with match_on="commands" its command levels'
+        statistics) and return each segment's skill id."""
         motors = motors if motors is not None else [""] * len(chain)
+        commands = self.match_on == "commands"
+        if commands and (levels is None or len(levels) != len(chain)):
+            raise ValueError("match_on='commands' needs every segment's command levels")
+        lp = self.levels_prior or self.prior
         rev = chain[::-1]
         rev_motor = motors[::-1]
+        rev_levels = levels[::-1] if levels is not None else [None] * len(chain)
         n, m = len(rev), len(self.skills)
-        ev_seg = [s.log_evidence(self.prior) for _, s in rev]
-        ev_sk = [k.stats.log_evidence(self.prior) for k in self.skills]
+        if commands:
+            ev_seg = [lv.log_evidence(lp) for lv in rev_levels]
+            ev_sk = [k.levels.log_evidence(lp) for k in self.skills]
+        else:
+            ev_seg = [s.log_evidence(self.prior) for _, s in rev]
+            ev_sk = [k.stats.log_evidence(self.prior) for k in self.skills]
         # score[i, j]: (matches, summed log BF) of the best alignment of rev[:i], skills[:j]
         big = 1e6
         score = np.zeros((n + 1, m + 1))
@@ -93,7 +138,12 @@ class ChainMerger:
         bf = np.full((n, m), -np.inf)
         for i, (name, st) in enumerate(rev):
             for j, k in enumerate(self.skills):
-                if k.abstraction == name:
+                if commands:
+                    if k.motor == rev_motor[i]:
+                        val = k.levels.plus(rev_levels[i]).log_evidence(lp) - ev_sk[j] - ev_seg[i]
+                        if val > self.min_log_bf:
+                            bf[i, j] = val
+                elif k.abstraction == name:
                     val = k.stats.plus(st).log_evidence(self.prior) - ev_sk[j] - ev_seg[i]
                     if val > self.min_log_bf:
                         bf[i, j] = val
@@ -133,12 +183,13 @@ class ChainMerger:
                     j += 1
                 k = self.skills[j]
                 joint = k.stats.plus(rev[i][1]) if k.abstraction == rev[i][0] else k.stats
-                new_skills.append(Skill(k.abstraction, k.motor, joint, k.members + 1))
+                lv = k.levels.plus(rev_levels[i]) if commands else None
+                new_skills.append(Skill(k.abstraction, k.motor, joint, k.members + 1, lv))
                 new_ids.append(self.ids[j])
                 out_ids[i] = self.ids[j]
                 j += 1
             else:
-                new_skills.append(Skill(rev[i][0], rev_motor[i], rev[i][1]))
+                new_skills.append(Skill(rev[i][0], rev_motor[i], rev[i][1], 1, rev_levels[i]))
                 new_ids.append(self.next_id)
                 out_ids[i] = self.next_id
                 self.next_id += 1

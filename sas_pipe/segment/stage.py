@@ -35,7 +35,7 @@ from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import merge_adjacent
-from sas_pipe.segment.merge import ChainMerger, SegmentStats
+from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
 
@@ -43,6 +43,7 @@ SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
+DEMO_FILE_VERSION = 2   # 2: each segment's command-level statistics (levels_s, levels_ss)
 TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
                    "end_step": pl.Int64, "skill": pl.String, "abstraction": pl.String,
@@ -75,18 +76,13 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
-    if d["motor_basis"] == "rbf":       # the default before the option: files stay valid
-        d.pop("motor_basis")
-    if d["return_weight"] == 1.0:
-        d.pop("return_weight")
-    if d["motor_constant_precision"] == 1e-8:
-        d.pop("motor_constant_precision")
     if d["driver_penalty"] == 0:        # the same for the driving-program penalty
         for k in ("driver_penalty", "driver_unit", "driver_active_frac", "driver_idle"):
             d.pop(k)
     elif d["driver_idle"] == "set":     # runs made before the field stay valid
         d.pop("driver_idle")
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
+    d["demo_file"] = DEMO_FILE_VERSION
     return json.dumps(d, sort_keys=True)
 
 
@@ -110,11 +106,13 @@ def demo_task(item: DemoItem) -> int:
         # The skill's own return: -1 a step to the segment's end, where its subgoal is reached.
         y = item.cfg.goal_reward - (s.end - np.arange(s.start, s.end + 1)).astype(np.float64)
         st = SegmentStats.of(Phi, y)
+        lv = LevelStats.of(d.motor[s.start:s.end + 1])
         rows.append({"demo_id": d.demo_id, "segment_index": i,
                      "start_step": int(d.steps[s.start]), "end_step": int(d.steps[s.end]),
                      "abstraction": m.name, "log_evidence": s.log_evidence,
                      "stats_A": st.A.ravel().tolist(), "stats_b": st.b.tolist(),
-                     "stats_yy": st.yy, "stats_n": st.n})
+                     "stats_yy": st.yy, "stats_n": st.n,
+                     "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist()})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
     with atomic_output(item.out) as tmp:
         df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
@@ -185,20 +183,25 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
 
 def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl.DataFrame:
     """The reduce: fold each demonstration's chain into the template, then name the skills."""
-    merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on)
+    merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
+                         levels_prior=cfg.motor_prior)
     n_basis = {m.name: m.basis.n_basis for m in plan.models}
     motor_of = {m.name: m.motor for m in plan.models}
     parts = []
     for f in files:
         df = pl.read_parquet(f)
-        chain = []
+        chain, levels = [], []
         for r in df.iter_rows(named=True):
             n = n_basis[r["abstraction"]]
             chain.append((r["abstraction"], SegmentStats(
                 np.asarray(r["stats_A"]).reshape(n, n), np.asarray(r["stats_b"]),
                 r["stats_yy"], r["stats_n"])))
-        ids = merger.add(chain, [motor_of[a] for a, _ in chain])
-        parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n"])
+            levels.append(LevelStats(np.asarray(r["levels_s"], dtype=np.float64),
+                                     np.asarray(r["levels_ss"], dtype=np.float64),
+                                     r["stats_n"]))
+        ids = merger.add(chain, [motor_of[a] for a, _ in chain], levels)
+        parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
+                              "levels_ss"])
                      .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
     names = merger.names()
     out = pl.concat(parts) if parts else pl.DataFrame(schema=SEGMENTS_SCHEMA)

@@ -23,8 +23,9 @@ def run(tmp_path, tables, **kw):
                                              ("policy", "known"), ("policy", "known-idle")])
 def test_switch_between_two_abstractions_is_found_at_the_planted_steps(tmp_path, motor,
                                                                        variance):
+    # --motor none is CST's return alone: it needs the return's evidence (return_weight 1)
     segs = run(tmp_path, [planted_table([60, 50, 70], "ABA")], motor=motor,
-               motor_variance=variance)
+               motor_variance=variance, return_weight=1.0 if motor == "none" else 0.0)
     assert segs["start_step"].to_list()[1:] == pytest.approx([60, 110], abs=2)
     assert segs["abstraction"].to_list() == ["A", "B", "A"]
     assert segs["end_step"].to_list()[-1] == 179

@@ -18,14 +18,14 @@ from sas_pipe.segment.evidence import direct_log_evidence
 from sas_pipe.segment.stage import segment
 from sas_pipe.segment.tables import build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
-from tests.segment.synth import planted_table, write_library, write_table
+from tests.segment.synth import RBF_RETURN, planted_table, write_library, write_table
 
 QUIET = EngineConfig(progress=False)
 
 
 def loaded(tmp_path, df, **kw):
     path = write_table(df, tmp_path / "features" / "demo-000000.parquet")
-    cfg = SegmentConfig(abstractions=write_library(tmp_path), **kw)
+    cfg = SegmentConfig(abstractions=write_library(tmp_path), **{**RBF_RETURN, **kw})
     plan = build_plan(path, cfg)
     d = load_demo(path, plan, cfg)
     return d, returns(d.reward), cfg, plan

@@ -20,7 +20,7 @@ from sas_pipe.segment.direct import stretch_evidence
 from sas_pipe.segment.stage import segment, settings_fingerprint
 from sas_pipe.segment.tables import DemoData, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import driver_signatures, segment_demo
-from tests.segment.synth import planted_table, write_library, write_table
+from tests.segment.synth import RBF_RETURN, planted_table, write_library, write_table
 from tests.segment.test_program_penalty import compositions, reference_single_map
 
 QUIET = EngineConfig(progress=False)
@@ -163,14 +163,15 @@ def test_penalty_zero_is_the_search_without_it_exactly(tmp_path, motor, particle
     path = write_table(planted_table([40, 30, 25, 45], "ABAB", seed=3),
                        tmp_path / "features" / "demo-000000.parquet")
     cfg = SegmentConfig(abstractions=write_library(tmp_path), motor=motor,
-                        max_particles=particles, min_segment_steps=5)
+                        max_particles=particles, min_segment_steps=5, **RBF_RETURN)
     d = load_demo(path, build_plan(path, cfg), cfg)
     R = returns(d.reward)
     want = reference_single_map(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)
     for unit in ("program", "column"):
         for idle in ("set", "penalised"):
             c = SegmentConfig(abstractions=cfg.abstractions, motor=motor,
-                              max_particles=particles, min_segment_steps=5, driver_idle=idle)
+                              max_particles=particles, min_segment_steps=5, driver_idle=idle,
+                              **RBF_RETURN)
             got = segment_demo(R, d.features, d.precisions, c.changepoints, d.motor, d.own,
                                levels=d.levels, groups=d.driver_groups(unit))
             assert got == want       # starts, ends, models and evidences, bit for bit
@@ -221,10 +222,12 @@ def _jump_table(lengths: list[int], owners: str) -> pl.DataFrame:
 def test_a_cut_inside_one_driver_is_removed(tmp_path, unit):
     lib = write_library(tmp_path)
     write_table(_jump_table([60, 60], "AA"), tmp_path / "run" / "features" / "d.parquet")
-    free = segment(tmp_path / "run", SegmentConfig(abstractions=lib), QUIET).segments
+    free = segment(tmp_path / "run", SegmentConfig(abstractions=lib, **RBF_RETURN),
+                   QUIET).segments
     assert free["start_step"].to_list() == [0, 60]
     pen = segment(tmp_path / "run", SegmentConfig(abstractions=lib, driver_penalty=1e6,
-                                                  driver_unit=unit), QUIET).segments
+                                                  driver_unit=unit, **RBF_RETURN),
+                  QUIET).segments
     assert pen["start_step"].to_list() == [0]
 
 
@@ -235,8 +238,8 @@ def test_a_step_of_the_next_driver_changes_the_driving_set(tmp_path):
     # moving the A -> B cut one step late (the rule's known dodge, docs/segment.md)
     lib = write_library(tmp_path)
     write_table(_jump_table([60, 60, 50], "AAB"), tmp_path / "run" / "features" / "d.parquet")
-    pen = segment(tmp_path / "run", SegmentConfig(abstractions=lib, driver_penalty=1e6),
-                  QUIET).segments
+    pen = segment(tmp_path / "run", SegmentConfig(abstractions=lib, driver_penalty=1e6,
+                                                  **RBF_RETURN), QUIET).segments
     assert pen["start_step"].to_list() == [0, 60, 121]
 
 

@@ -44,3 +44,46 @@ def test_merging_on_the_motor_program_joins_different_abstractions_of_one_progra
     third = m.add([("A3", stats(4)), ("B", stats(5))], ["arm", "arm"])
     assert second == first
     assert third[1] == first[1] and third[0] != first[0]
+
+
+def levels(mean: list[float], n: int = 40, seed: int = 0):
+    from sas_pipe.segment.merge import LevelStats
+
+    rng = np.random.default_rng(seed)
+    return LevelStats.of(np.asarray(mean) + 0.01 * rng.standard_normal((n, len(mean))))
+
+
+def test_level_stats_evidence_is_the_constant_only_regression():
+    from sas_pipe.segment.evidence import direct_log_evidence
+    from sas_pipe.segment.merge import LevelStats
+
+    rng = np.random.default_rng(3)
+    Y = 0.2 + 0.01 * rng.standard_normal((25, 2))
+    prior = RegressionPrior(1e-4, 1e-4, 1.0, 1e-4)
+    want = sum(direct_log_evidence(np.ones((25, 1)), Y[:, c], prior) for c in range(2))
+    assert np.isclose(LevelStats.of(Y).log_evidence(prior), want, rtol=1e-10)
+
+
+def test_merging_on_the_commands_matches_segments_by_their_command_levels():
+    # the second demonstration has an extra segment; its other segments carry other
+    # abstractions (near-tied spaces) but the same commands: they join by their levels
+    m = ChainMerger(RegressionPrior(), match_on="commands",
+                    levels_prior=RegressionPrior(1e-4, 1e-4, 1.0, 1e-4))
+    a, b, c = [0.3, 0.0], [0.0, 0.5], [0.0, -0.4]
+    first = m.add([("A", stats(0)), ("B", stats(1)), ("C", stats(2))], ["arm"] * 3,
+                  [levels(a, seed=1), levels(b, seed=2), levels(c, seed=3)])
+    second = m.add([("A2", stats(3)), ("B", stats(4)), ("X", stats(5)), ("C2", stats(6))],
+                   ["arm"] * 4, [levels(a, seed=4), levels(b, seed=5), levels([0.4, 0.4], seed=6),
+                                 levels(c, seed=7)])
+    assert [second[0], second[1], second[3]] == first
+    assert second[2] not in first
+    names = m.names()
+    assert [names[i] for i in second] == ["skill-00", "skill-01", "skill-02", "skill-03"]
+
+
+def test_merging_on_the_commands_needs_the_levels():
+    import pytest
+
+    m = ChainMerger(RegressionPrior(), match_on="commands")
+    with pytest.raises(ValueError, match="command levels"):
+        m.add([("A", stats(0))], ["arm"])

@@ -55,7 +55,7 @@ def test_the_linear_design_is_the_state_scaled_by_its_range_and_a_constant(tmp_p
     np.testing.assert_allclose(d.motor_features[0, :, 0], want)
     np.testing.assert_array_equal(d.motor_features[:, :, 1], 1.0)
     np.testing.assert_allclose(d.motor_precisions, [[1e-4, 1e-3], [1e-4, 1e-3]])
-    assert loaded(tmp_path, df)[0].motor_design is None        # rbf: the return's basis
+    assert loaded(tmp_path, df, motor_basis="rbf")[0].motor_design is None   # the return's
 
 
 def test_the_searchs_evidence_is_the_closed_form_on_the_linear_design(tmp_path):
@@ -104,9 +104,28 @@ def test_bad_settings_name_the_field(field, value):
         SegmentConfig(return_weight=0.0, motor="none")
 
 
-def test_the_settings_are_in_the_per_demo_fingerprint_only_off_their_defaults():
+def test_the_settings_are_in_the_per_demo_fingerprint():
     from sas_pipe.segment.stage import settings_fingerprint
     base = json.loads(settings_fingerprint(SegmentConfig()))
-    assert not {"motor_basis", "return_weight", "motor_constant_precision"} & set(base)
-    new = json.loads(settings_fingerprint(SegmentConfig(**LINEAR)))
-    assert new["motor_basis"] == "linear" and new["return_weight"] == 0.0
+    assert (base["motor_basis"], base["return_weight"]) == ("linear", 0.0)
+    for k, v in (("motor_basis", "rbf"), ("return_weight", 1.0),
+                 ("motor_constant_precision", 1e-8), ("motor_variance", "segment")):
+        assert json.loads(settings_fingerprint(SegmentConfig(**{k: v})))[k] == v
+    # the merge's settings are not the per-demonstration files' (the merge reruns alone)
+    assert settings_fingerprint(SegmentConfig(merge_on="motor")) == settings_fingerprint(
+        SegmentConfig())
+
+
+def test_the_defaults_find_a_mean_shift_beside_a_variable_monotone_in_time(tmp_path):
+    # a progress column in A's space (t / (T - 1)): a law linear in the state and a constant
+    # cannot take a step in its stride, so the one change is found where it is
+    df = mean_shift_table(T=200, at=90, shift=0.15)
+    df = df.with_columns(pl.Series("s.a.p", np.arange(200) / 199.0))
+    path = tmp_path / "features" / "demo-000000.parquet"
+    path.parent.mkdir(parents=True)
+    df.write_parquet(path, metadata={"sas_pipe.ranges": json.dumps(
+        {**RANGES, "s.a.p": [0.0, 1.0]})})
+    cfg = SegmentConfig(abstractions=write_library(tmp_path))
+    d = load_demo(path, build_plan(path, cfg), cfg)
+    found = search(d, returns(d.reward), cfg)
+    assert [s.start for s in found] == [0, pytest.approx(90, abs=2)]

@@ -19,7 +19,7 @@ from sas_pipe.segment.evidence import RunningEvidence
 from sas_pipe.segment.stage import segment, settings_fingerprint
 from sas_pipe.segment.tables import DemoData, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, _log_evidence, _log_geometric, segment_demo
-from tests.segment.synth import planted_table, write_library, write_table
+from tests.segment.synth import RBF_RETURN, planted_table, write_library, write_table
 
 QUIET = EngineConfig(progress=False)
 PROGRAM = np.array([0, 0, 1])          # models 0 and 1 drive one program, model 2 another
@@ -157,7 +157,7 @@ def test_penalty_zero_is_the_single_map_search_exactly(tmp_path, motor, particle
     path = write_table(planted_table([40, 30, 25, 45], "ABAB", seed=3),
                        tmp_path / "features" / "demo-000000.parquet")
     cfg = SegmentConfig(abstractions=write_library(tmp_path), motor=motor,
-                        max_particles=particles, min_segment_steps=5)
+                        max_particles=particles, min_segment_steps=5, **RBF_RETURN)
     d = load_demo(path, build_plan(path, cfg), cfg)
     R = returns(d.reward)
     want = reference_single_map(R, d.features, d.precisions, cfg.changepoints, d.motor, d.own)

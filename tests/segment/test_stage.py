@@ -130,9 +130,9 @@ def test_cli_motor_variance_is_passed_and_changes_the_settings(tmp_path):
 
     run, cfg = make_run(tmp_path, n=1)
     args = ["segment", str(run), "--abstractions", str(cfg.abstractions)]
-    for extra, want in (([], ("segment", 1e-4)),
-                        (["--motor-variance", "known-idle", "--motor-noise-scale", "0.001"],
-                         ("known-idle", 1e-3))):
+    for extra, want in (([], ("known-idle", 1e-4)),
+                        (["--motor-variance", "segment", "--motor-noise-scale", "0.001"],
+                         ("segment", 1e-3))):
         res = CliRunner().invoke(main, args + extra)
         assert res.exit_code == 0, res.output
         f = run / "segmentation" / "demos" / "demo-000000.parquet"
