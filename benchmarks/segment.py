@@ -318,7 +318,9 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
         libfile.write_text("".join(
             f'[[abstraction]]\nname = "{a.name}"\nsensors = {list(a.sensors)!r}\n'
             f'motor = "{a.motor}"\n\n'.replace("'", '"') for a in lib.abstractions[:Q]))
-        cfg = SegmentConfig(abstractions=libfile, max_particles=K, motor=mode)
+        # --motor none is CST's return alone, which needs the return's evidence
+        cfg = SegmentConfig(abstractions=libfile, max_particles=K, motor=mode,
+                            return_weight=1.0 if mode == "none" else 0.0)
         t0 = time.process_time()
         segment(one, cfg, EngineConfig(workers=1, progress=False))
         dt = time.process_time() - t0
@@ -344,7 +346,9 @@ def cost(run: Path, out: Path, scaling_only: bool = False, length: int | None = 
             t0, c0 = time.time(), _children_cpu()
             driver, worker = _run_watched([sys.executable, "-m", "sas_pipe.cli", "segment",
                                            str(out / f"run{n}"), "--workers", str(w),
-                                           "--motor", motor])
+                                           "--motor", motor]
+                                          + (["--return-weight", "1"] if motor == "none"
+                                             else []))
             dt, cpu = time.time() - t0, _children_cpu() - c0
             print(f"| {n} | {w} | {dt:.1f} | {cpu:.1f} | {cpu / n:.2f} | {driver / 1024:.0f} MiB "
                   f"| {worker / 1024:.0f} MiB |", flush=True)
@@ -449,13 +453,44 @@ def base_clamp_switches(df: pl.DataFrame, window: int = 5, share: float = 0.4) -
     return sorted(set(out))
 
 
+# the base controllers' own velocity caps (sas_pipe.robot.spangle.demonstrator): the line
+# follower's speed cap in the approach (0.3 m/s), the traverse (0.2) and the push (at most 0.15;
+# traverse.clear drives at 0.15), and the skid steer's minimum turn rate, both signs
+BASE_SPEED_CAPS_M_S = (0.3, 0.2, 0.15)
+
+
+def base_cap_switches(df: pl.DataFrame, band: float = 0.02, window: int = 9,
+                      share: float = 0.5) -> list[int]:
+    """Steps where a base command starts or stops being held at one of its controller's own
+    caps, below the robot's limits (the line follower's `np.clip` of its speed, the minimum
+    turn rate): per command and cap, 'held' while at least `share` of the `window` steps
+    around lie within +-band of the cap (2 noise sd); a switch where that changes, at least
+    `window` steps after the last one. The same kind of regime switch as the arm PID's
+    saturation, the controller's law no longer its linear feedback."""
+    from sas_pipe.robot.spangle.demonstrator import MIN_TURN_RAD_S
+
+    out: list[int] = []
+    for col, caps in (("m.navigation.speed", BASE_SPEED_CAPS_M_S),
+                      ("m.navigation.turn", (MIN_TURN_RAD_S,))):
+        x = np.abs(df[col].to_numpy())
+        for cap in caps:
+            at = (np.abs(x - cap) <= band).astype(float)
+            state = np.convolve(at, np.ones(window) / window, mode="same") >= share
+            last = -window
+            for s in np.flatnonzero(np.diff(state.astype(int))) + 1:
+                if s - last >= window:
+                    out.append(int(s))
+                    last = s
+    return sorted(set(out))
+
+
 def score_phases(run: Path, tol: int) -> None:
     """Detections against the recorded `phase` labels and the controller's regime switches,
     per boundary kind; and whether each demonstration's skill sequence is its phase sequence."""
     seg = load_segments(run)
     per_kind: dict[str, list[int]] = {}
-    n_det = m_rec = m_phase = m_all = 0
-    near_steps = all_steps = 0
+    n_det = m_rec = m_phase = m_all = m_caps = 0
+    near_steps = near_caps = all_steps = 0
     seqs: dict[str, list[tuple[str, str]]] = {}
     for p in feature_tables(run):
         df = pl.read_parquet(p).sort("step")
@@ -483,6 +518,11 @@ def score_phases(run: Path, tol: int) -> None:
         for e in events:
             near[max(0, e - tol):e + tol + 1] = True
         near_steps, all_steps = near_steps + int(near.sum()), all_steps + df.height
+        wide = sorted(set(events) | set(base_cap_switches(df)))
+        m_caps += match(wide, found, tol)[1]
+        for e in wide:
+            near[max(0, e - tol):e + tol + 1] = True
+        near_caps += int(near.sum())
         # the skill most of each phase's steps carry, phase by phase in order (re-entries kept)
         k = np.searchsorted(mine["start_step"].to_numpy(), df["step"].to_numpy(),
                             side="right") - 1
@@ -501,6 +541,8 @@ def score_phases(run: Path, tol: int) -> None:
           f"{ka_fmt(m_all, n_det)}")
     print(f"  (steps within +-{tol} of a phase change or switch: {near_steps / all_steps:.0%} "
           "of all, the share a detection at a random step would score)")
+    print(f"  and the base controllers' own caps' switches (speed caps, minimum turn) too: "
+          f"{ka_fmt(m_caps, n_det)} (random: {near_caps / all_steps:.0%})")
     print("\nper phase change (found / demonstrations):")
     print("| phase change | found | of |\n| --- | ---: | ---: |")
     for kind, v in per_kind.items():
