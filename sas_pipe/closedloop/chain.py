@@ -21,25 +21,29 @@ program does not command is the one the chain last sent.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack
+from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.online import OnlineFeatures, prime
+from sas_pipe.closedloop.phases import phase_steps
 from sas_pipe.closedloop.rollout import leaves_support
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.interface import Robot
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 # why a skill's part of an episode ended
 END_GOAL = "goal"          # its goal test held: the next skill took over
 END_HORIZON = "horizon"    # its horizon ran out: the episode failed
 END_NOT_RUN = "not_run"    # an earlier skill failed
-END_REASONS = (END_GOAL, END_HORIZON, END_NOT_RUN)
+END_SWITCH = "switch"      # the learned switch handed over to the next skill
+END_REASONS = (END_GOAL, END_HORIZON, END_NOT_RUN, END_SWITCH)
 
 
 @dataclass
@@ -60,14 +64,21 @@ class SkillOutcome:
 
 
 def consecutive(segments: Sequence[str], skills: Sequence[str] | None = None) -> bool:
-    """Whether `segments` can be chained: recorded segments in the task's order (`skills`,
-    the robot's; default the default robot's), none skipped (each starts where the one before
-    it ended)."""
+    """Whether `segments` can be chained: recorded segments (or phases) in the task's order
+    (`skills`, the robot's skills or its phases; default the default robot's skills), none
+    skipped (each starts where the one before it ended)."""
     skills = list(skills if skills is not None else ROBOTS[DEFAULT_ROBOT].skills)
     if not segments or any(s not in skills for s in segments):
         return False
     idx = [skills.index(s) for s in segments]
     return idx == list(range(idx[0], idx[0] + len(idx)))
+
+
+def chain_order(robot: Robot, names: Sequence[str]) -> tuple[str, ...]:
+    """The order `names` are chained in: the robot's skills, or its phases when they are
+    phases (`--segments phases`: each phase once, in the order the demonstrator first runs
+    them; a phase it re-enters is not run again)."""
+    return robot.phases if names and all(n in robot.phases for n in names) else robot.skills
 
 
 def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
@@ -87,44 +98,73 @@ def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
 
 
 def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]], *,
-              horizon_factor: float = 1.5, topics: dict[str, str] | None = None
+              horizon_factor: float = 1.5, topics: dict[str, str] | None = None,
+              goals: Mapping[str, GoalSpec] | None = None,
+              switches: Sequence[Callable[[dict], bool] | None] | None = None
               ) -> list[SkillOutcome]:
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
-    skill, in order."""
+    skill, in order.
+
+    `skills` may be the robot's phases (`chain_order`): the chain starts at the first one's
+    skill's saved start, each phase's horizon is from its steps in this log (all visits), its
+    goal test the robot's (`Robot.goal(phase)`: where the demonstrator ends it; a skill's last
+    phase: the skill's) unless `goals` gives one.
+    goals: segment -> its derived goal test (`closedloop/goaltests.py`); a segment without one
+    is judged by the robot's (the demonstrator's rule).
+    switches: one per skill, or None: a skill whose entry is a callable hands over to the next
+    when it answers True on the step's online features (`--termination learned`: the next
+    skill's initiation classifier), checked before the step's action, instead of when its goal
+    test holds (end reason "switch"; its goal residual there is still measured); a None entry
+    (the last skill's) ends by the goal test."""
     robot = log.robot
     segments = [s for s, _ in skills]
-    if not consecutive(segments, robot.skills):
+    order = chain_order(robot, segments)
+    if not consecutive(segments, order):
         raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
-                         f"consecutive segments of {', '.join(robot.skills)}")
-    first = log.spans[segments[0]]
+                         f"consecutive segments of {', '.join(order)}")
+    if switches is not None and len(switches) != len(skills):
+        raise ValueError(f"{len(switches)} switches for {len(skills)} skills")
+    switches = list(switches) if switches is not None else [None] * len(skills)
+    goals = goals or {}
+    phases = order is not robot.skills
+    skill_of = robot.skill_of_phase if phases else (lambda s: s)
+    start_skill = skill_of(segments[0])
+    if phases and segments[0] != next(p for p in robot.phases if skill_of(p) == start_skill):
+        raise ValueError(f"a chain of phases starts at a skill's first phase (its saved "
+                         f"state), not at {segments[0]!r}")
+    first = log.spans[start_skill]
     fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics))
-    horizons = [math.ceil(horizon_factor * log.spans[s].n_steps) for s in segments]
+    lengths = phase_steps(log) if phases else {s: log.spans[s].n_steps for s in segments}
+    horizons = [math.ceil(horizon_factor * max(lengths.get(s, 0), 1)) for s in segments]
     out: list[SkillOutcome] = []
-    ep = restore_segment_start(log, segments[0])
+    ep = restore_segment_start(log, start_skill)
     try:
         online = OnlineFeatures(ep, fz, log.demo_id, robot=robot)
         prime(fz, log.path, round(first.first_step / ep.cfg.control_rate_hz * 1e9))
         held = robot.held_commands(track.commands, first.first_step)
         step = first.first_step
-        failed = False
-        for (segment, fit), max_steps in zip(skills, horizons):
-            if failed:
-                out.append(SkillOutcome(segment, fit.abstraction, None, None, max_steps, False,
-                                        END_NOT_RUN, float("nan"), float("nan")))
-                continue
-            seg_index = robot.skill_index(segment)
+        k, pending = 0, None   # pending: a step's (data, phi) a switch read, for the next skill
+        while k < len(skills):
+            segment, fit = skills[k]
+            seg_index = robot.skill_index(skill_of(segment))
             ep.skill = seg_index   # the segment clock the messages carry
-            goal = robot.goal(segment)
+            spec = goals.get(segment)
+            goal = spec.test(robot) if spec is not None else robot.goal(segment)
+            switch = switches[k]
             actuator = robot.actuator(fit.motor, fit.motor_columns, held)
             policy_basis = fit.pi_basis
             cols = list(policy_basis.columns)
-            start, reached, off = step, False, []
-            for _ in range(max_steps):
-                if goal.reached(ep):
-                    reached = True
+            start, reason, off = step, END_HORIZON, []
+            for _ in range(horizons[k]):
+                if switch is None and goal.reached(ep):
+                    reason = END_GOAL
                     break
-                data, phi = online.step(step)
+                data, phi = pending if pending is not None else online.step(step)
+                pending = None
+                if switch is not None and switch(phi):
+                    reason, pending = END_SWITCH, (data, phi)
+                    break
                 x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
                 m = np.array([phi[c] for c in actuator.level_columns])
                 a = (policy_basis.dense(x) @ fit.w_policy)[0]
@@ -136,11 +176,17 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 off.append(leaves_support(fit, phi))
                 ep.advance()
                 step += 1
-            out.append(SkillOutcome(segment, fit.abstraction, start, step, max_steps, reached,
-                                    END_GOAL if reached else END_HORIZON,
-                                    float(goal.residual(ep)),
+            reached = reason != END_HORIZON
+            out.append(SkillOutcome(segment, fit.abstraction, start, step, horizons[k], reached,
+                                    reason, float(goal.residual(ep)),
                                     float(np.mean(off)) if off else float("nan")))
-            failed = not reached
+            k += 1
+            if not reached:
+                break
+        for segment, fit in skills[k:]:
+            out.append(SkillOutcome(segment, fit.abstraction, None, None,
+                                    horizons[segments.index(segment)], False, END_NOT_RUN,
+                                    float("nan"), float("nan")))
     finally:
         ep.close()
     return out

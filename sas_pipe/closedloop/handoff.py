@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
-from sas_pipe.robot.interface import Episode, Robot
+from sas_pipe.robot.interface import Episode, GoalTest, Robot
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
@@ -76,14 +76,14 @@ def handoff_control(log: DemoLog, segment: str) -> bool | None:
 
 class EndState:
     """A rollout observer (`rollout(..., observer=)`) that keeps the state the rollout ends in:
-    the first state where `segment`'s goal holds (the rollout stops there), else the state
+    the first state where `segment`'s goal (`goal`, default the robot's) holds (the rollout stops there), else the state
     after its last step (`max_steps`). `state`: (bullet bytes, snapshot), or None before."""
 
     def __init__(self, segment: str, first_step: int, max_steps: int,
-                 robot: Robot | None = None):
+                 robot: Robot | None = None, goal: GoalTest | None = None):
         self.robot = robot or ROBOTS[DEFAULT_ROBOT]
-        self.goal, self.first_step, self.max_steps = (self.robot.goal(segment), first_step,
-                                                      max_steps)
+        self.goal, self.first_step, self.max_steps = (goal or self.robot.goal(segment),
+                                                      first_step, max_steps)
         self.state: tuple[bytes, dict] | None = None
 
     def __call__(self, i: int, ep: Episode) -> None:

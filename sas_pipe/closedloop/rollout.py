@@ -29,7 +29,7 @@ from sas_pipe.programs.choose import library_programs
 from sas_pipe.programs.library import Library, load_library
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.interface import Episode
+from sas_pipe.robot.interface import Episode, GoalTest
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
@@ -109,7 +109,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             topics: dict[str, str] | None = None,
             observer: Callable[[int, Episode], None] | None = None,
             steer: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
-            ) -> RolloutResult:
+            goal: GoalTest | None = None) -> RolloutResult:
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
 
     topics: featurize's topic config (role -> topic) that the fit's feature tables were made
@@ -129,7 +129,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                            load_library(data_path(robot.library)))
     actuator = robot.actuator(fit.motor, fit.motor_columns,
                               robot.held_commands(track.commands, span.first_step))
-    goal = robot.goal(segment)
+    goal = goal or robot.goal(segment)
     ep = restore_segment_start(log, segment)
     try:
         # the rollout's log, if asked for: renamed into place only when complete (the stream
@@ -209,14 +209,14 @@ def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
 
 
 def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
-                   until_goal: bool = True) -> RolloutResult:
+                   until_goal: bool = True, goal: GoalTest | None = None) -> RolloutResult:
     """The demonstration's own logged commands, open loop from the segment's restored start
     (as the recorder applied them), judged by the same goal test as a policy: the baseline that
     shows the goal is reachable from that start. Runs at most the segment's logged steps; it
     stops when the goal holds, unless until_goal=False (then every logged step runs, and the
     last row of base_xyz / wrist_xyz is the state the logged commands end the segment in)."""
     span = log.spans[segment]
-    goal = log.robot.goal(segment)
+    goal = goal or log.robot.goal(segment)
     ep = restore_segment_start(log, segment)
     base, wrist = [], []
     success, steps = False, span.n_steps

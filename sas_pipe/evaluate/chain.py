@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import itertools
 import os
 import time
 from collections.abc import Sequence
@@ -19,6 +20,7 @@ import polars as pl
 from sas_pipe import __version__
 from sas_pipe.artifacts.chain import CHAIN_SCHEMA, ChainResult, chain_path, skill_rates, write_chain
 from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE
+from sas_pipe.artifacts.goaltests import SWITCHES_FILE
 from sas_pipe.artifacts.segments import check_selection_segments, load_segments, skill_of_recorded
 from sas_pipe.artifacts.selection import (
     Fit,
@@ -30,12 +32,15 @@ from sas_pipe.artifacts.selection import (
     load_summary,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.closedloop.chain import consecutive, run_chain
+from sas_pipe.closedloop.chain import chain_order, consecutive, run_chain
+from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.heldout import run_robot, start_logs
+from sas_pipe.closedloop.termination import InitiationClassifier, fit_classifier
 from sas_pipe.digests import cached_file_digest, code_digest_of
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.goaltests import goal_specs
 from sas_pipe.evaluate.stage import fit_topics
 from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log, stored_part
 from sas_pipe.fsutil import (
@@ -65,6 +70,8 @@ class ChainTask:
     horizon_factor: float
     out_dir: str
     topics: dict[str, str] | None = None
+    goals: tuple[tuple[str, GoalSpec], ...] = ()   # derived goal tests (none: the robot's)
+    switches: tuple[InitiationClassifier | None, ...] | None = None   # the learned switch
 
 
 def task_key(task: ChainTask) -> str:
@@ -82,13 +89,20 @@ def task_key(task: ChainTask) -> str:
                        None if fit.policy_basis is None else fit.policy_basis.to_json()))
                  .encode())
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
+    for segment, spec in task.goals:
+        h.update(repr(("goal", segment, spec.digest_part())).encode())
+    if task.switches is not None:
+        h.update(repr(("switches", [None if c is None else c.to_dict()
+                                    for c in task.switches])).encode())
     return h.hexdigest()
 
 
 def part_path(task: ChainTask) -> Path:
     """RUN/evaluate/parts/<demo>/chain__<first>-<last>.json."""
     first, last = task.skills[0][0], task.skills[-1][0]
-    return Path(task.out_dir) / PARTS_DIR / Path(task.log).stem / f"chain__{first}-{last}.json"
+    how = "" if task.switches is None else "__learned"
+    return (Path(task.out_dir) / PARTS_DIR / Path(task.log).stem
+            / f"chain__{first}-{last}{how}.json")
 
 
 def run_episode(task: ChainTask) -> list[dict]:
@@ -100,12 +114,13 @@ def run_episode(task: ChainTask) -> list[dict]:
         return [{**r, "heldout": task.heldout} for r in stored["rows"]]
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
+    order = chain_order(log.robot, [s for s, _ in task.skills])
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
-                         topics=task.topics)
+                         topics=task.topics, goals=dict(task.goals), switches=task.switches)
     done = all(o.reached for o in outcomes)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-             "skill_index": log.robot.skill_index(o.segment), "skill": o.segment,
+             "skill_index": order.index(o.segment), "skill": o.segment,
              "space": o.abstraction, "start_step": o.start_step, "end_step": o.end_step,
              "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
              "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
@@ -116,9 +131,11 @@ def run_episode(task: ChainTask) -> list[dict]:
 
 def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None
                  ) -> tuple[tuple[str, Fit], ...]:
-    """(segment, the chosen space's fit) of every chained segment, in the task's order; a
-    one-line error when the segments are not consecutive or one has no chosen space."""
-    skills = run_robot(run_dir).skills   # the run's robot's, in order
+    """(segment, the chosen space's fit) of every chained segment (or phase, on a selection
+    made with --segments phases), in the task's order; a one-line error when the segments are
+    not consecutive or one has no chosen space."""
+    robot = run_robot(run_dir)
+    skills = robot.phases if cfg.segments == "phases" else robot.skills
     segments = list(segments or skills)
     if not consecutive(segments, skills):
         raise ConfigError("segments", ",".join(segments), "consecutive segments in the task's "
@@ -151,7 +168,11 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     RUN/evaluate/chain.parquet (atomically)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = checked_run(run_dir, segments, run_robot(run_dir).skills)
+    robot = run_robot(run_dir)
+    if segments and all(s in robot.phases for s in segments):   # phases named: that level
+        cfg = cfg.replace(segments="phases")
+    run_dir = checked_run(run_dir, segments,
+                          robot.phases if cfg.segments == "phases" else robot.skills)
     skills = chain_skills(run_dir, cfg, segments)
     topics = fit_topics(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}
@@ -159,7 +180,15 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
-    tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics)
+    specs = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine) or {}
+    if cfg.segments == "phases":   # a skill's derived test ends its last phase
+        last = {robot.skill_of_phase(p): p for p in robot.phases}
+        specs = {last[s]: spec for s, spec in specs.items() if s in last}
+    goals = tuple((s, specs[s]) for s, _ in skills if s in specs)
+    switches = (learned_switches(run_dir, skills, out_dir, cfg.segments == "phases")
+                if cfg.termination == "learned" else None)
+    tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
+                       goals, switches)
              for log, heldout in starts]
     rows, batch = [], Batch("evaluate --chain")
     for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):
@@ -186,3 +215,25 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "task_success": [int(episodes["task_success"].sum()), episodes.height],
         "bound": result.bound, "failed": batch.failures})
     return batch.finish(result)
+
+
+def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: Path,
+                     phases: bool = False) -> tuple[InitiationClassifier | None, ...]:
+    """Per chained skill but the last, the initiation classifier of the next one, fitted on
+    the training feature tables (closedloop/termination.py) and written to
+    RUN/evaluate/switches.json; None for the last (its goal test ends it)."""
+    columns = sorted({c for _, f in skills for c in f.state_columns})
+    label = "phase" if phases else "segment"   # phases: the tables' phase labels
+    tables = [pl.read_parquet(p, columns=[label, "step", *columns]).rename({label: "segment"})
+              if phases else pl.read_parquet(p, columns=["segment", "step", *columns])
+              for p in fitted_tables(run_dir)]
+    out: list[InitiationClassifier | None] = []
+    for (after, _), (skill, fit) in itertools.pairwise(skills):
+        try:
+            out.append(fit_classifier(tables, after, skill, fit.state_columns))
+        except ValueError as exc:
+            raise RunDirError(run_dir, str(exc), "chain with --termination goal") from None
+    out.append(None)
+    write_json_atomic(out_dir / SWITCHES_FILE,
+                      {"version": __version__, "switches": [c.to_dict() for c in out if c]})
+    return tuple(out)

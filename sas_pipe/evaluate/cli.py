@@ -35,7 +35,9 @@ def rollout_lines(table) -> list[str]:
 @click.option("--segments", default=None,
               help="Comma-separated segments (default: all six); or `auto`: the selection "
                    "was made with select --segments auto, and each recorded segment runs the "
-                   "spaces of the detected skill covering most of it (`recorded`: the default).")
+                   "spaces of the detected skill covering most of it (`recorded`: the default); "
+                   "or `phases` (with --chain, on a selection made with select --segments "
+                   "phases): every phase its own skill; or comma-separated phases to chain.")
 @click.option("--chain", is_flag=True,
               help="Run the task chained instead: from each held-out demonstration's start of "
                    "the first segment, the chosen space's policy of every segment in order, the "
@@ -54,10 +56,10 @@ def command(run_dir: Path, demos: str | None, segments: str | None, chain: bool,
     every segment in the simulator from held-out segment start states; print success rates per
     segment and, per criterion, how well its ranking predicts them (Spearman)."""
     # imported when the command runs, so that `sas-pipe --help` imports no stage
-    from sas_pipe.artifacts.segments import SEGMENT_SOURCES
     from sas_pipe.evaluate.stage import evaluate
+    from sas_pipe.model.config import SELECT_SEGMENT_SOURCES
 
-    if segments in SEGMENT_SOURCES:   # --segments auto|recorded: which segmentation, all six
+    if segments in SELECT_SEGMENT_SOURCES:   # --segments auto|recorded|phases: which level
         cfg, segments = cfg.replace(segments=segments), None
     if chain:
         from sas_pipe.evaluate.chain import evaluate_chain

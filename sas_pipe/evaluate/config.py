@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from sas_pipe.artifacts.evaluation import ROLES
 from sas_pipe.errors import ConfigError
-from sas_pipe.model.config import SEGMENT_SOURCES
+from sas_pipe.model.config import SELECT_SEGMENT_SOURCES
 from sas_pipe.settings import StageSettings, setting
 
 SPACE_KEYWORDS = ("all", *ROLES)
@@ -48,11 +48,26 @@ class EvaluateConfig(StageSettings):
         "(select's selected space), runner_up (the best-ranked other eligible space), worst (the "
         "worst-ranked eligible space), or abstraction names (run "
         "in every segment where they are eligible); any mix.")
+    goal_test: str = setting(
+        "derived", "The goal test that ends a skill's rollout and switches the chain: derived "
+        "(from where the training demonstrations end each skill: their end states' spread, "
+        "RUN_DIR/evaluate/goal_tests.json) or demonstrator (the demonstrator's own stopping "
+        "rule).", choices=("derived", "demonstrator"))
+    goal_quantile: float = setting(
+        0.95, "A derived goal test's tolerance per quantity: this quantile of the training "
+        "demonstrations' absolute deviations from their median end value (at least the "
+        "robot's floor).")
+    termination: str = setting(
+        "goal", "What switches the chain (--chain) from a skill to the next: goal (its goal "
+        "test holds) or learned (a classifier of the robot's own features, fitted on the "
+        "training demonstrations, says the next skill's start is reached; "
+        "RUN_DIR/evaluate/switches.json).", choices=("goal", "learned"))
     # set by the command from --segments auto|recorded (--segments otherwise names segments)
     segments: str = setting(
-        "recorded", "The segments the selection was made on: recorded, or auto (select "
+        "recorded", "The segments the selection was made on: recorded, auto (select "
         "--segments auto: each recorded segment runs the spaces of the detected skill covering "
-        "most of it).", cli=False)
+        "most of it) or phases (select --segments phases: only --chain, every phase its own "
+        "skill).", cli=False)
 
     def __post_init__(self) -> None:
         n = self.heldout_demos
@@ -66,9 +81,18 @@ class EvaluateConfig(StageSettings):
         if isinstance(h, bool) or not isinstance(h, (int, float)) or not 0 < h <= 100:
             raise ConfigError("horizon_factor", h, "a number in (0, 100]")
 
+        if self.goal_test not in ("derived", "demonstrator"):
+            raise ConfigError("goal_test", self.goal_test, "derived or demonstrator")
+        if self.termination not in ("goal", "learned"):
+            raise ConfigError("termination", self.termination, "goal or learned")
+        q = self.goal_quantile
+        if isinstance(q, bool) or not isinstance(q, (int, float)) or not 0 < q <= 1:
+            raise ConfigError("goal_quantile", q, "a number in (0, 1]")
+
         if isinstance(self.spaces, str) or not self.spaces or not all(
                 isinstance(x, str) and x for x in self.spaces):
             raise ConfigError("spaces", self.spaces, "a non-empty list of names")
         object.__setattr__(self, "spaces", tuple(self.spaces))
-        if self.segments not in SEGMENT_SOURCES:
-            raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
+        if self.segments not in SELECT_SEGMENT_SOURCES:
+            raise ConfigError("segments", self.segments,
+                              f"one of {', '.join(SELECT_SEGMENT_SOURCES)}")

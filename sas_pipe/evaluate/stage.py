@@ -46,8 +46,9 @@ from sas_pipe.batch import Batch
 from sas_pipe.closedloop.handoff import next_segment
 from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.engine import EngineConfig, run_tasks
-from sas_pipe.errors import RunDirError, UnknownNameError
+from sas_pipe.errors import ConfigError, RunDirError, UnknownNameError
 from sas_pipe.evaluate.config import SPACE_KEYWORDS, EvaluateConfig
+from sas_pipe.evaluate.goaltests import goal_specs
 from sas_pipe.evaluate.handoff import CONTROL_NAME, ControlTask, run_control
 from sas_pipe.evaluate.tasks import ROLLOUTS_DIR, Task, run_one, task_name
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
@@ -55,8 +56,6 @@ from sas_pipe.logs.sources import LogSource
 from sas_pipe.runlock import locks_run
 
 # the name evaluate's unknown-name error had first (UnknownNameError)
-EvaluateError = UnknownNameError
-
 EvaluateError = UnknownNameError
 
 
@@ -99,6 +98,9 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     besides RUN/logs/ (as featurize's --logs)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
+    if cfg.segments == "phases":
+        raise ConfigError("segments", "phases", "recorded or auto: the phases run only "
+                          "chained (--chain); per-phase rollouts are not built")
     skills = run_robot(run_dir).skills   # the run's robot's skills, in order
     run_dir = checked_run(run_dir, segments, skills)
     selection = load_selection(run_dir)   # one-line error if there is no selection
@@ -115,12 +117,14 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                       logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
+    goals = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine) or {}
     tasks: list[Task] = []
     for seg in segments or skills:
         if cfg.replay:
             for log, heldout in logs:
                 tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
-                                  cfg.horizon_factor, None, str(out_dir), topics))
+                                  cfg.horizon_factor, None, str(out_dir), topics,
+                                  goal=goals.get(seg)))
         skill = skill_of.get(seg)
         for role, name, rank in compared(selection, skill, cfg.spaces) if skill else []:
             for log, heldout in logs:
@@ -128,7 +132,8 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                             / f"{seg}__{name}.mcap")
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(skill, name)],
-                                  cfg.horizon_factor, save, str(out_dir), topics, cfg.handoff))
+                                  cfg.horizon_factor, save, str(out_dir), topics, cfg.handoff,
+                                  goals.get(seg)))
     # one log's tasks back to back, so each worker's log cache (load_start_log) hits
     tasks.sort(key=lambda t: t.log)
     if not tasks:

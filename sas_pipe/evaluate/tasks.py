@@ -17,6 +17,7 @@ from sas_pipe import __version__
 from sas_pipe.artifacts.evaluation import PATH_KEY, REPLAY_NAME, REPLAY_ROLE
 from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack, read_track
+from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.handoff import EndState, handoff_from, next_segment
 from sas_pipe.closedloop.rollout import (
     RolloutResult,
@@ -63,6 +64,7 @@ class Task:
     out_dir: str = ""
     topics: dict[str, str] | None = None   # featurize's topic config of the fit's tables
     handoff: bool = False                  # also the handoff test from the rollout's end
+    goal: GoalSpec | None = None           # the derived goal test; None: the demonstrator's
 
 
 @functools.lru_cache(maxsize=4)
@@ -97,6 +99,8 @@ def task_key(task: Task) -> str:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
     if task.handoff:
         h.update(b"handoff")
+    if task.goal is not None:   # hashed only when derived: the demonstrator's keeps its keys
+        h.update(repr(("goal", task.goal.digest_part())).encode())
     return h.hexdigest()
 
 
@@ -144,15 +148,16 @@ def _run_one(task: Task) -> dict:
     log, track = load_start_log(task.log)
     span = log.spans[task.segment]
     fit = task.fit
+    goal = None if task.goal is None else task.goal.test(log.robot)
     if fit is None:
-        return _replay_row(task, log, track, t0)
+        return _replay_row(task, log, track, t0, goal)
     has_next = next_segment(task.segment, log.robot.skills) is not None
     end = (EndState(task.segment, span.first_step,
-                    math.ceil(task.horizon_factor * span.n_steps), log.robot)
+                    math.ceil(task.horizon_factor * span.n_steps), log.robot, goal)
            if task.handoff and has_next else None)
     res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log),
-                  topics=task.topics, observer=end)
+                  topics=task.topics, observer=end, goal=goal)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
     lo, hi = column_ranges(fit.motor, fit.motor_columns)
     handoff = None
@@ -189,8 +194,8 @@ def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult
     }
 
 
-def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float) -> dict:
-    res = replay_rollout(log, track, task.segment)
+def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float, goal) -> dict:
+    res = replay_rollout(log, track, task.segment, goal=goal)
     return _measured_row(task, log, track, res, t0, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
                          motor="all", rank=None, action_dist=float("nan"),
                          off_support_frac=float("nan"), handoff=None)

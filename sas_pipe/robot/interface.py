@@ -25,7 +25,10 @@ What a robot provides (class attributes describe it, methods run it):
   models as attachments) -> `DemoOutcome`;
 - `restore(log_path, seed, cfg, layout, skill, bullet, snapshot)`: a fresh `Episode` of the
   seed, at a skill's saved start;
-- `goal(skill)`: the skill's `GoalTest`;
+- `goal(skill)`: the skill's `GoalTest`; `goal_state(skill, ep)` and `goal_floors`
+  (optional): the goal split into quantities that evaluate's derived goal tests take
+  tolerances for from the demonstrations' end states, the least tolerance of each, and the
+  events that stay as they are;
 - `actuator(motor, action_columns, held)`: drives the robot with a motor program's command
   levels (`Actuator`); `held_commands(commands, first_step)`: what stays commanded at a
   skill's start that a motor program may not command (Spangle: the gripper's set-point);
@@ -191,6 +194,29 @@ class Robot(ABC):
     @abstractmethod
     def goal(self, skill: str) -> GoalTest:
         """The goal test of `skill`."""
+
+    def goal_state(self, skill: str, ep: Any) -> tuple[dict[str, float], bool]:
+        """(the quantities of `skill`'s goal in `ep`'s state, whether the rest of its goal, the
+        events, holds): what evaluate's derived goal test judges (`goal_floors`: skill ->
+        quantity -> the least tolerance it takes)."""
+        raise NotImplementedError(f"robot {self.name!r} does not split its goals into "
+                                  "quantities (evaluate --goal-test derived)")
+
+    @property
+    def goal_floors(self) -> Mapping[str, Mapping[str, float]]:
+        return {}
+
+    @property
+    def phases(self) -> tuple[str, ...]:
+        """The demonstrator's controller phases, "skill.phase", in the order they first run
+        (`--segments phases`; `goal(phase)` their goal tests); none: a robot without them."""
+        return ()
+
+    def skill_of_phase(self, phase: str) -> str:
+        """The skill a phase belongs to ("grasp.reach" -> "grasp")."""
+        if phase not in self.phases:
+            raise ValueError(f"robot {self.name!r} has no phase {phase!r}")
+        return phase.split(".", 1)[0]
 
     @abstractmethod
     def actuator(self, motor: str, action_columns: Sequence[str] | None,

@@ -39,6 +39,12 @@ class Spangle(Robot):
     models = ("spangle.urdf", "door.urdf")   # robot.py and world.py load them by name
     library = "abstractions.toml"
 
+    @property
+    def goal_floors(self) -> Mapping[str, Mapping[str, float]]:
+        from sas_pipe.robot.spangle.goals import GOAL_FLOORS
+
+        return GOAL_FLOORS
+
     def record_demo(self, writer: Any, seed: int, cfg: SpangleConfig,
                     demo_id: str) -> DemoOutcome:
         from sas_pipe.robot.spangle.mcap_log import record_demo
@@ -71,10 +77,22 @@ class Spangle(Robot):
             raise
         return ep
 
-    def goal(self, skill: str) -> GoalTest:
-        from sas_pipe.robot.spangle.goals import GoalTest
+    @property
+    def phases(self) -> tuple[str, ...]:
+        from sas_pipe.robot.spangle.demonstrator import PHASES
 
-        return GoalTest(skill)
+        return PHASES
+
+    def goal(self, skill: str) -> GoalTest:
+        """A segment's goal test; a phase's ("segment.phase"): where the demonstrator ends it."""
+        from sas_pipe.robot.spangle.goals import GoalTest, phase_goal
+
+        return phase_goal(skill) if "." in skill else GoalTest(skill)
+
+    def goal_state(self, skill: str, ep: Episode) -> tuple[dict[str, float], bool]:
+        from sas_pipe.robot.spangle.goals import goal_state
+
+        return goal_state(skill, ep)
 
     def actuator(self, motor: str, action_columns: Sequence[str] | None,
                  held: Mapping[str, float]) -> Actuator:
