@@ -8,8 +8,8 @@ step in each table), negatives the states inside skill k before its last step (i
 state is the step before the positive, nearly the same state: it is in neither class). The
 features are the chosen space's of skill k+1 (its fit's state columns), each standardised by
 the training rows' mean and standard deviation (a missing sensor reading: the mean, 0). The
-classifier is L2-regularised logistic regression (Newton's method, `L2` on the weights, not
-the bias), the two classes weighted equally whatever their counts (one positive per
+classifier is L2-regularised logistic regression (Newton's method with a line search, `L2` on
+the weights, not the bias), the two classes weighted equally whatever their counts (one positive per
 demonstration against hundreds of negatives); it fires at probability > 0.5.
 """
 
@@ -44,7 +44,7 @@ class InitiationClassifier:
         """(n,) probabilities of rows x (n, len(columns)); NaN: the mean."""
         z = (np.asarray(x, float) - np.array(self.mean)) / np.array(self.std)
         z = np.where(np.isnan(z), 0.0, z)
-        return 1.0 / (1.0 + np.exp(-(z @ np.array(self.w) + self.b)))
+        return 0.5 * (1.0 + np.tanh(0.5 * (z @ np.array(self.w) + self.b)))
 
     def __call__(self, phi: dict) -> bool:
         x = np.array([[np.nan if phi[c] is None else phi[c] for c in self.columns]])
@@ -56,20 +56,33 @@ class InitiationClassifier:
 
 def logistic(z: np.ndarray, y: np.ndarray, weight: np.ndarray, l2: float = L2
              ) -> tuple[np.ndarray, float]:
-    """Weighted L2-regularised logistic regression by Newton's method: (w, b)."""
+    """Weighted L2-regularised logistic regression by Newton's method with a backtracking
+    line search on the penalised loss (a full Newton step diverges on separable data):
+    (w, b)."""
     n, d = z.shape
     X = np.hstack([z, np.ones((n, 1))])
     theta = np.zeros(d + 1)
     reg = np.full(d + 1, l2)
     reg[-1] = 0.0
+
+    def loss(t: np.ndarray) -> float:
+        s = X @ t
+        return float(np.sum(weight * (np.logaddexp(0.0, s) - y * s)) + 0.5 * reg @ (t * t))
+
+    f = loss(theta)
     for _ in range(NEWTON_STEPS):
-        p = 1.0 / (1.0 + np.exp(-(X @ theta)))
+        p = 0.5 * (1.0 + np.tanh(0.5 * (X @ theta)))   # the logistic, without overflow
         grad = X.T @ (weight * (p - y)) + reg * theta
         hess = (X * (weight * p * (1 - p))[:, None]).T @ X + np.diag(reg) + 1e-9 * np.eye(d + 1)
         delta = np.linalg.solve(hess, grad)
-        theta -= delta
-        if np.max(np.abs(delta)) < 1e-8:
+        step = 1.0
+        while step > 1e-6 and loss(theta - step * delta) > f:
+            step /= 2
+        theta = theta - step * delta
+        f_new = loss(theta)
+        if f - f_new < 1e-10 * max(1.0, abs(f)):
             break
+        f = f_new
     return theta[:-1], float(theta[-1])
 
 
@@ -110,7 +123,7 @@ def fit_classifier(tables: Sequence[pl.DataFrame], after: str, skill: str,
     z = np.where(np.isnan(x), 0.0, (x - mean) / std)
     weight = np.where(y > 0, 0.5 / n_pos, 0.5 / n_neg) * len(y)
     w, b = logistic(z, y, weight)
-    p = 1.0 / (1.0 + np.exp(-(z @ w + b)))
+    p = 0.5 * (1.0 + np.tanh(0.5 * (z @ w + b)))
     tpr = float(np.mean(p[y > 0] > 0.5))
     tnr = float(np.mean(p[y == 0] <= 0.5))
     return InitiationClassifier(skill, after, tuple(columns), tuple(map(float, mean)),

@@ -185,7 +185,8 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         last = {robot.skill_of_phase(p): p for p in robot.phases}
         specs = {last[s]: spec for s, spec in specs.items() if s in last}
     goals = tuple((s, specs[s]) for s, _ in skills if s in specs)
-    switches = (learned_switches(run_dir, skills, out_dir, cfg.segments == "phases")
+    switches = (learned_switches(run_dir, skills, out_dir, cfg.segments == "phases",
+                                 cfg.switch_features == "both")
                 if cfg.termination == "learned" else None)
     tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
                        goals, switches)
@@ -218,9 +219,11 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
 
 
 def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: Path,
-                     phases: bool = False) -> tuple[InitiationClassifier | None, ...]:
+                     phases: bool = False, both: bool = False
+                     ) -> tuple[InitiationClassifier | None, ...]:
     """Per chained skill but the last, the initiation classifier of the next one, fitted on
-    the training feature tables (closedloop/termination.py) and written to
+    the training feature tables (closedloop/termination.py) over the next skill's chosen
+    space's features (`both`: and the current skill's), and written to
     RUN/evaluate/switches.json; None for the last (its goal test ends it)."""
     columns = sorted({c for _, f in skills for c in f.state_columns})
     label = "phase" if phases else "segment"   # phases: the tables' phase labels
@@ -228,9 +231,11 @@ def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: 
               if phases else pl.read_parquet(p, columns=["segment", "step", *columns])
               for p in fitted_tables(run_dir)]
     out: list[InitiationClassifier | None] = []
-    for (after, _), (skill, fit) in itertools.pairwise(skills):
+    for (after, before), (skill, fit) in itertools.pairwise(skills):
+        cols = (list(dict.fromkeys([*before.state_columns, *fit.state_columns])) if both
+                else list(fit.state_columns))
         try:
-            out.append(fit_classifier(tables, after, skill, fit.state_columns))
+            out.append(fit_classifier(tables, after, skill, cols))
         except ValueError as exc:
             raise RunDirError(run_dir, str(exc), "chain with --termination goal") from None
     out.append(None)

@@ -62,6 +62,10 @@ class EvaluateConfig(StageSettings):
         "test holds) or learned (a classifier of the robot's own features, fitted on the "
         "training demonstrations, says the next skill's start is reached; "
         "RUN_DIR/evaluate/switches.json).", choices=("goal", "learned"))
+    switch_features: str = setting(
+        "next", "The features the learned switch (--termination learned) classifies: next (the "
+        "next skill's chosen space's, CST's initiation set) or both (the current skill's and "
+        "the next's chosen spaces' together).", choices=("next", "both"))
     # set by the command from --segments auto|recorded (--segments otherwise names segments)
     segments: str = setting(
         "recorded", "The segments the selection was made on: recorded, auto (select "
@@ -85,6 +89,8 @@ class EvaluateConfig(StageSettings):
             raise ConfigError("goal_test", self.goal_test, "derived or demonstrator")
         if self.termination not in ("goal", "learned"):
             raise ConfigError("termination", self.termination, "goal or learned")
+        if self.switch_features not in ("next", "both"):
+            raise ConfigError("switch_features", self.switch_features, "next or both")
         q = self.goal_quantile
         if isinstance(q, bool) or not isinstance(q, (int, float)) or not 0 < q <= 1:
             raise ConfigError("goal_quantile", q, "a number in (0, 1]")
