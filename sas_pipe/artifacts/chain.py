@@ -14,6 +14,11 @@ from sas_pipe.errors import RunDirError
 from sas_pipe.fsutil import atomic_output
 
 CHAIN_FILE = "chain.parquet"
+# the chained episodes' executed paths beside their demonstrations' (evaluation's PATHS_SCHEMA:
+# segment "chain", role "chosen" for the chained policies, "replay" for the demonstration's
+# logged path over the same skills), for the report's recording
+CHAIN_PATHS_FILE = "chain_paths.parquet"
+CHAIN_SEGMENT = "chain"
 
 CHAIN_SCHEMA = {
     "demo_id": pl.String, "seed": pl.Int64, "heldout": pl.Boolean, "skill_index": pl.Int32,
@@ -26,6 +31,10 @@ CHAIN_SCHEMA = {
 
 def chain_path(run_dir: str | Path) -> Path:
     return Path(run_dir) / EVALUATE_DIR / CHAIN_FILE
+
+
+def chain_paths_path(run_dir: str | Path) -> Path:
+    return Path(run_dir) / EVALUATE_DIR / CHAIN_PATHS_FILE
 
 
 def write_chain(table: pl.DataFrame, path: Path) -> None:

@@ -100,8 +100,8 @@ def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None
 def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]], *,
               horizon_factor: float = 1.5, topics: dict[str, str] | None = None,
               goals: Mapping[str, GoalSpec] | None = None,
-              switches: Sequence[Callable[[dict], bool] | None] | None = None
-              ) -> list[SkillOutcome]:
+              switches: Sequence[Callable[[dict], bool] | None] | None = None,
+              points: list | None = None) -> list[SkillOutcome]:
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
     skill, in order.
@@ -116,7 +116,9 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     when it answers True on the step's online features (`--termination learned`: the next
     skill's initiation classifier), checked before the step's action, instead of when its goal
     test holds (end reason "switch"; its goal residual there is still measured); a None entry
-    (the last skill's) ends by the goal test."""
+    (the last skill's) ends by the goal test.
+    points: a list that gets the tracked points (`Episode.points()`: base, end effector) of
+    every state the episode visits, the start's first (the report draws the path)."""
     robot = log.robot
     segments = [s for s, _ in skills]
     order = chain_order(robot, segments)
@@ -144,6 +146,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
         prime(fz, log.path, round(first.first_step / ep.cfg.control_rate_hz * 1e9))
         held = robot.held_commands(track.commands, first.first_step)
         step = first.first_step
+        if points is not None:
+            points.append(ep.points()[:2])
         k, pending = 0, None   # pending: a step's (data, phi) a switch read, for the next skill
         while k < len(skills):
             segment, fit = skills[k]
@@ -176,6 +180,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 off.append(leaves_support(fit, phi))
                 ep.advance()
                 step += 1
+                if points is not None:
+                    points.append(ep.points()[:2])
             reached = reason != END_HORIZON
             out.append(SkillOutcome(segment, fit.abstraction, start, step, horizons[k], reached,
                                     reason, float(goal.residual(ep)),

@@ -18,8 +18,23 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
-from sas_pipe.artifacts.chain import CHAIN_SCHEMA, ChainResult, chain_path, skill_rates, write_chain
-from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE
+from sas_pipe.artifacts.chain import (
+    CHAIN_SCHEMA,
+    CHAIN_SEGMENT,
+    ChainResult,
+    chain_path,
+    chain_paths_path,
+    skill_rates,
+    write_chain,
+)
+from sas_pipe.artifacts.evaluation import (
+    EVALUATE_DIR,
+    EVALUATION_FILE,
+    PATH_KEY,
+    REPLAY_NAME,
+    REPLAY_ROLE,
+    paths_frame,
+)
 from sas_pipe.artifacts.goaltests import SWITCHES_FILE
 from sas_pipe.artifacts.segments import check_selection_segments, load_segments, skill_of_recorded
 from sas_pipe.artifacts.selection import (
@@ -44,6 +59,7 @@ from sas_pipe.evaluate.goaltests import goal_specs
 from sas_pipe.evaluate.stage import fit_topics
 from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log, stored_part
 from sas_pipe.fsutil import (
+    atomic_output,
     ensure_writable_dir,
     remove_stale_temps,
     update_manifest,
@@ -111,12 +127,15 @@ def run_episode(task: ChainTask) -> list[dict]:
     part, key = part_path(task), task_key(task)
     stored = stored_part(part, key)
     if stored is not None:
-        return [{**r, "heldout": task.heldout} for r in stored["rows"]]
+        return [{**r, "heldout": task.heldout, PATH_KEY: stored.get("paths")}
+                for r in stored["rows"]]
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
     order = chain_order(log.robot, [s for s, _ in task.skills])
+    points: list = []
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
-                         topics=task.topics, goals=dict(task.goals), switches=task.switches)
+                         topics=task.topics, goals=dict(task.goals), switches=task.switches,
+                         points=points)
     done = all(o.reached for o in outcomes)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
@@ -125,8 +144,17 @@ def run_episode(task: ChainTask) -> list[dict]:
              "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
              "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
              "task_success": done, "wall_s": wall} for o in outcomes]
-    write_json_atomic(part, {"key": key, "rows": rows})
-    return rows
+    # the demonstration over the same skills: its logged states from the first one's start to
+    # the state the last one ended in
+    spans = [log.spans[log.robot.skill_of_phase(s) if s in log.robot.phases else s]
+             for s, _ in task.skills]
+    a, b = spans[0].first_step, min(spans[-1].last_step + 1, track.n_steps - 1)
+    paths = {"chained": {"base": [[float(v) for v in p[0]] for p in points],
+                         "wrist": [[float(v) for v in p[1]] for p in points]},
+             "demonstration": {"base": track.base_xyz[a:b + 1].tolist(),
+                               "wrist": track.wrist_xyz[a:b + 1].tolist()}}
+    write_json_atomic(part, {"key": key, "rows": rows, "paths": paths})
+    return [{**r, PATH_KEY: paths} for r in rows]
 
 
 def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None
@@ -198,7 +226,10 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             rows.extend(got)
     if not rows:
         raise batch.error()   # nothing ran: nothing is written
-    table = pl.DataFrame(rows, schema=CHAIN_SCHEMA)
+    with atomic_output(chain_paths_path(run_dir)) as tmp:
+        chain_paths(rows).write_parquet(tmp)
+    table = pl.DataFrame([{k: v for k, v in r.items() if k != PATH_KEY} for r in rows],
+                         schema=CHAIN_SCHEMA)
     path = chain_path(run_dir)
     write_chain(table, path)
     names = [s for s, _ in skills]
@@ -216,6 +247,21 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "task_success": [int(episodes["task_success"].sum()), episodes.height],
         "bound": result.bound, "failed": batch.failures})
     return batch.finish(result)
+
+
+def chain_paths(rows: Sequence[dict]) -> pl.DataFrame:
+    """chain_paths.parquet (artifacts/chain.py): per episode the chained path (role chosen)
+    and the demonstration's (role replay), from each episode's first row."""
+    out, seen = [], set()
+    for r in rows:
+        if r["demo_id"] in seen or not r.get(PATH_KEY):
+            continue
+        seen.add(r["demo_id"])
+        for role, name, which in ((REPLAY_ROLE, REPLAY_NAME, "demonstration"),
+                                  ("chosen", "chained policies", "chained")):
+            out.append({"demo_id": r["demo_id"], "segment": CHAIN_SEGMENT, "role": role,
+                        "abstraction": name, PATH_KEY: r[PATH_KEY][which]})
+    return paths_frame(out)
 
 
 def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: Path,

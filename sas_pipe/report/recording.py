@@ -16,7 +16,9 @@ Layout (entity paths), all on the `sim_time` timeline (the demonstration's simul
   /summary                            the summary table (markdown)
   /rollouts/<segment>/<demo>/<role>/{base,wrist}   evaluate's rollouts (static line strips):
                                       the replayed demonstration beside each fitted policy's
-                                      executed path, from every held-out start state
+                                      executed path, from every held-out start state;
+                                      <segment> "chain": evaluate --chain's episodes, the
+                                      chained policies beside the demonstration
   /refine/<segment>/<space>/<start>/{success_rate,mean_return}   refine's learning curves, on
                                       the `episode` timeline (explored episodes run)
 Series (images, poses, scans, boxes, trends, policies) go in with `send_columns`, one call per

@@ -10,7 +10,14 @@ from pathlib import Path
 
 from sas_pipe import constants as C
 from sas_pipe.artifacts import selection as S
-from sas_pipe.artifacts.chain import CHAIN_FILE, chain_path, chain_section, read_chain
+from sas_pipe.artifacts.chain import (
+    CHAIN_FILE,
+    CHAIN_PATHS_FILE,
+    chain_path,
+    chain_paths_path,
+    chain_section,
+    read_chain,
+)
 from sas_pipe.artifacts.curves import CURVES_FILE, REFINE_DIR
 from sas_pipe.artifacts.evaluation import (
     CRITERIA_FILE,
@@ -120,6 +127,7 @@ def report_inputs(run_dir: Path, log_path: Path, features_path: Path,
              **{f"{EVALUATE_DIR}/{n}": run_dir / EVALUATE_DIR / n
                 for n in (EVALUATION_FILE, CRITERIA_FILE, PATHS_FILE)},
              f"{EVALUATE_DIR}/{CHAIN_FILE}": chain_path(run_dir),
+             f"{EVALUATE_DIR}/{CHAIN_PATHS_FILE}": chain_paths_path(run_dir),
              f"{REFINE_DIR}/{CURVES_FILE}": run_dir / REFINE_DIR / CURVES_FILE}
     if segments == "auto":
         files[str(SEGMENTS_PATH)] = run_dir / SEGMENTS_PATH

@@ -62,7 +62,7 @@ def test_a_chain_of_two_skills_switches_at_the_goal_test(chain_run):
     assert dict(table.schema) == CHAIN_SCHEMA
     assert table["skill"].to_list() == pair and table["demo_id"].to_list() == [HELDOUT] * 2
     assert table["skill_index"].to_list() == [SEGMENTS.index(s) for s in pair]
-    log, _ = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
+    log, track = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
     first, second = table.iter_rows(named=True)
     # the first skill starts at its saved start state; each horizon is the --horizon rule
     assert first["start_step"] == log.spans[pair[0]].first_step
@@ -78,6 +78,14 @@ def test_a_chain_of_two_skills_switches_at_the_goal_test(chain_run):
         assert first["end_step"] - first["start_step"] == first["max_steps"]
         assert second["end_reason"] == "not_run" and second["start_step"] is None
     assert table["task_success"].to_list() == [first["reached"] and second["reached"]] * 2
+    # the episode's path (every state it visited) beside the demonstration's over both skills
+    paths = pl.read_parquet(chain_run / EVALUATE_DIR / "chain_paths.parquet")
+    ran = (second["end_step"] if second["start_step"] is not None else first["end_step"])
+    assert paths.filter(pl.col("role") == "chosen").height == ran - first["start_step"] + 1
+    demo = paths.filter(pl.col("role") == "replay").sort("step")
+    end = min(log.spans[pair[1]].last_step + 1, track.n_steps - 1)
+    assert demo.height == end - first["start_step"] + 1
+    assert demo.row(0, named=True)["base_x"] == track.base_xyz[first["start_step"], 0]
     lines = r.output.splitlines()
     assert lines[0].startswith("evaluate --chain: 1 episode(s)")
     assert lines[1].startswith(f"  {HELDOUT}: ")

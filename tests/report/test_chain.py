@@ -67,3 +67,32 @@ def test_the_figure_has_a_cell_per_episode_and_skill(tmp_path):
     path = chain_figure(chain_table(), tmp_path / "chain.png")
     image = cv2.imread(str(path))
     assert image is not None and image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_the_recording_gets_each_chained_episode_beside_its_demonstration(tmp_path):
+    """chain_paths.parquet read back as rollouts of segment "chain": per episode the chained
+    path (role chosen, the task's success) and the demonstration's (role replay), exactly."""
+    import numpy as np
+
+    from sas_pipe.artifacts.chain import chain_paths_path
+    from sas_pipe.artifacts.evaluation import PATH_KEY
+    from sas_pipe.evaluate.chain import chain_paths
+    from sas_pipe.report.rollouts import read_chain_rollouts, read_rollouts
+
+    assert read_chain_rollouts(tmp_path) == []   # not chained: nothing
+    table = chain_table()
+    write_chain(table, chain_path(tmp_path))
+    path = {d: {"chained": {"base": [[i, 0.0, 0.1] for i in range(n)],
+                            "wrist": [[i, 1.0, 0.5] for i in range(n)]},
+                "demonstration": {"base": [[0.0, i, 0.1] for i in range(3)],
+                                  "wrist": [[0.0, i, 0.5] for i in range(3)]}}
+            for d, n in (("d0", 4), ("d1", 2), ("d2", 1))}
+    rows = [{**r, PATH_KEY: path[r["demo_id"]]} for r in table.iter_rows(named=True)]
+    chain_paths(rows).write_parquet(chain_paths_path(tmp_path))
+    got = read_rollouts(tmp_path)   # no evaluation.parquet: the chain's alone
+    assert [(r.demo_id, r.segment, r.role, r.success) for r in got] == [
+        ("d0", "chain", "replay", True), ("d0", "chain", "chosen", True),
+        ("d1", "chain", "replay", True), ("d1", "chain", "chosen", False),
+        ("d2", "chain", "replay", True), ("d2", "chain", "chosen", False)]
+    assert np.array_equal(got[1].base_xyz, np.array(path["d0"]["chained"]["base"]))
+    assert np.array_equal(got[4].wrist_xyz, np.array(path["d2"]["demonstration"]["wrist"]))
