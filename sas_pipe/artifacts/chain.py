@@ -105,6 +105,10 @@ class ChainResult:
         out.append("reached per skill (of the episodes that got to it): " + ", ".join(
             f"{r['skill']} {r['space']} {r['reached']}/{r['ran']}"
             for r in skills.iter_rows(named=True)))
+        if int(skills["switched"].sum()):
+            out.append("learned switch, handovers with the skill's goal test holding there: "
+                       + ", ".join(f"{r['skill']} {r['goal_held']}/{r['switched']}"
+                                   for r in skills.iter_rows(named=True) if r["switched"]))
         line = f"task success: {ok}/{n} ({100 * ok / n:.0f}%)" if n else "task success: -"
         if self.rates is not None:
             line += (f"; bound, the product of the per-skill rates from the same starts in "
@@ -121,11 +125,16 @@ class ChainResult:
 
 
 def per_skill(table: pl.DataFrame) -> pl.DataFrame:
-    """skill_index, skill, space, reached (episodes whose skill reached its goal) and ran (the
-    episodes that got to it), in skill order."""
+    """skill_index, skill, space, reached (episodes whose skill reached its goal, or with the
+    learned switch handed over), ran (the episodes that got to it), switched (handed over by
+    the learned switch) and goal_held (of those, where its goal test held), in skill order."""
+    switched = pl.col("end_reason") == "switch"
     return table.group_by("skill_index", "skill", "space").agg(
         pl.col("reached").sum().alias("reached"),
-        (pl.col("end_reason") != "not_run").sum().alias("ran")).sort("skill_index")
+        (pl.col("end_reason") != "not_run").sum().alias("ran"),
+        switched.sum().alias("switched"),
+        (switched & (pl.col("goal_residual") == 0)).sum().alias("goal_held")
+    ).sort("skill_index")
 
 
 def read_chain(run_dir: str | Path) -> pl.DataFrame | None:
@@ -145,13 +154,18 @@ def chain_section(run_dir: str | Path, figure: str | None = None) -> str:
     episodes = t.group_by("demo_id").agg(pl.col("task_success").first())
     ok, n = int(episodes["task_success"].sum()), episodes.height
     skills = per_skill(t)
+    learned = bool(int(skills["switched"].sum()))
+    how = ("the learned switch (a classifier of the robot's features) handing over to the next "
+           "skill" if learned else "the next skill taking over when the current one's goal "
+           "test holds")
     intro = (f"From {n} held-out start(s), the chosen space's policy of every skill in order, "
-             "the next skill taking over when the current one's goal test holds, an episode "
-             "failing at a skill's horizon.")
+             f"{how}, an episode failing at a skill's horizon.")
     lines = ["", "## The task, chained (`evaluate --chain`)", "", intro, "",
-             "| skill | space | reached | of the episodes that got to it |",
-             "| --- | --- | --- | --- |"]
+             "| skill | space | reached | of the episodes that got to it |"
+             + (" handed over with its goal test holding |" if learned else ""),
+             "| --- | --- | --- | --- |" + (" --- |" if learned else "")]
     lines += [f"| {r['skill']} | {r['space']} | {r['reached']} | {r['ran']} |"
+              + (f" {r['goal_held']} of {r['switched']} |" if learned else "")
               for r in skills.iter_rows(named=True)]
     line = f"\n**Task success: {ok} of {n}.**"
     evaluation = Path(run_dir) / EVALUATE_DIR / EVALUATION_FILE

@@ -54,6 +54,7 @@ from sas_pipe.report.summary import sig
 BOUNDARIES_FILE = "segments.png"   # detected against recorded boundaries (segments="auto")
 CURVE_FILE = "learning_curve.png"  # the decision on growing subsets of the demonstrations
 REACHED_COLOUR, FAILED_COLOUR, NOT_RUN_COLOUR = "#2e8b57", "#d62728", "#c8c8c8"   # chain.png
+SWITCHED_COLOUR = "#ff9f1c"   # chain.png: the learned switch handed over, the goal not holding
 TAIL_SAMPLES = 50  # the paper's Fig. 4b: the last 50 samples of the segment
 TAIL_SHOWN = 5  # ... and the five lowest-error spaces there
 CHOSEN_COLOUR = "#e62828"
@@ -337,25 +338,28 @@ def chain_figure(chain: pl.DataFrame, path: Path) -> Path:
 
 def chain_plot(chain: pl.DataFrame):
     """One row per episode of `evaluate --chain`, one column per skill in order: green where the
-    skill reached its goal, red where the episode failed at its horizon, grey where it never
-    ran; each cell labelled with the steps the skill took."""
+    skill reached its goal, orange where the learned switch handed over with its goal not
+    holding, red where the episode failed at its horizon, grey where it never ran; each cell
+    labelled with the steps the skill took."""
     skills = chain.select("skill_index", "skill", "space").unique().sort("skill_index")
     demos = sorted(chain["demo_id"].unique())
-    code = {"reached": 2, "failed": 1, "not_run": 0}
+    code = {"reached": 3, "switched": 2, "failed": 1, "not_run": 0}
     grid = np.zeros((len(demos), skills.height))
     steps = np.full(grid.shape, -1)
     col = {k: j for j, k in enumerate(skills["skill_index"])}
     for r in chain.iter_rows(named=True):
         i, j = demos.index(r["demo_id"]), col[r["skill_index"]]
-        state = ("reached" if r["reached"] else
+        state = ("switched" if r["end_reason"] == "switch" and r["goal_residual"] != 0 else
+                 "reached" if r["reached"] else
                  "not_run" if r["end_reason"] == "not_run" else "failed")
         grid[i, j] = code[state]
         if state != "not_run":
             steps[i, j] = r["end_step"] - r["start_step"] + 1
-    colours = matplotlib.colors.ListedColormap([NOT_RUN_COLOUR, FAILED_COLOUR, REACHED_COLOUR])
+    colours = matplotlib.colors.ListedColormap([NOT_RUN_COLOUR, FAILED_COLOUR, SWITCHED_COLOUR,
+                                                REACHED_COLOUR])
     fig, ax = plt.subplots(figsize=(1.2 * skills.height + 2.5, 0.32 * len(demos) + 1.8),
                            layout="constrained")
-    ax.imshow(grid, cmap=colours, vmin=0, vmax=2, aspect="auto")
+    ax.imshow(grid, cmap=colours, vmin=0, vmax=3, aspect="auto")
     for (i, j), n in np.ndenumerate(steps):
         if n >= 0:
             ax.text(j, i, str(n), ha="center", va="center", fontsize=7, color="white")
@@ -374,7 +378,11 @@ def chain_plot(chain: pl.DataFrame):
     handles = [matplotlib.patches.Patch(color=REACHED_COLOUR, label="goal reached"),
                matplotlib.patches.Patch(color=FAILED_COLOUR, label="failed at its horizon"),
                matplotlib.patches.Patch(color=NOT_RUN_COLOUR, label="not run")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8, frameon=False)
+    if (grid == code["switched"]).any():
+        handles.insert(1, matplotlib.patches.Patch(
+            color=SWITCHED_COLOUR, label="learned switch, goal not held"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
+               frameon=False)
     return fig
 
 

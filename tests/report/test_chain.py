@@ -62,11 +62,30 @@ def test_the_figure_has_a_cell_per_episode_and_skill(tmp_path):
     (ax,) = fig.axes
     grid = ax.images[0].get_array()
     assert grid.shape == (3, 3)
-    assert grid.tolist() == [[2, 2, 2], [2, 1, 0], [1, 0, 0]]   # reached, failed, not run
+    assert grid.tolist() == [[3, 3, 3], [3, 1, 0], [1, 0, 0]]   # reached, failed, not run
     assert "1 of 3 episodes done" in ax.get_title()
     path = chain_figure(chain_table(), tmp_path / "chain.png")
     image = cv2.imread(str(path))
     assert image is not None and image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_the_learned_switchs_handovers_are_told_from_goals_reached(tmp_path):
+    """A handover by the learned switch counts as reached, but the section, the printed lines
+    and the figure say whether the skill's goal test held there."""
+    from sas_pipe.artifacts.chain import ChainResult
+
+    t = chain_table().with_columns(
+        end_reason=pl.when(pl.col("end_reason") == "goal").then(pl.lit("switch"))
+        .otherwise(pl.col("end_reason")),
+        goal_residual=pl.when((pl.col("demo_id") == "d1") & (pl.col("skill") == "push"))
+        .then(0.5).otherwise(pl.col("goal_residual")))
+    write_chain(t, chain_path(tmp_path))
+    text = chain_section(tmp_path)
+    assert "learned switch" in text and "| push | DoorBlob | 2 | 3 | 1 of 2 |" in text
+    lines = ChainResult(t, chain_path(tmp_path), None, {}).lines()
+    assert any(line.endswith("push 1/2, traverse 1/1, turn 1/1") for line in lines), lines
+    grid = chain_plot(t).axes[0].images[0].get_array()
+    assert grid.tolist() == [[3, 3, 3], [2, 1, 0], [1, 0, 0]]   # d1's push: switched, no goal
 
 
 def test_the_recording_gets_each_chained_episode_beside_its_demonstration(tmp_path):
