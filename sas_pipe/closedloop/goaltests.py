@@ -14,8 +14,9 @@ tolerance their spread gives:
   for it, `Robot.goal_floors`); the test holds when every quantity is within its tolerance of
   its centre and the events hold (the events: the demonstrator's own conditions that are not a
   tolerance, e.g. a grasp closed on the handle);
-- a skill without quantities (its goal an event), or the last skill (no saved state after it),
-  keeps its events alone, which are the demonstrator's test.
+- a skill without quantities (its goal an event) keeps its events alone, which are the
+  demonstrator's test; a skill no demonstration has an end state of (the last skill: no saved
+  state after it; logs without saved states) keeps the robot's own test.
 
 The demonstrator itself is unchanged: the recordings are as they were.
 """
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
-from sas_pipe.robot.interface import Robot
+from sas_pipe.robot.interface import GoalTest, Robot
 
 GOAL_RULES = ("derived", "demonstrator")
 
@@ -57,8 +58,11 @@ class GoalSpec:
     n: int
     events_held: int    # of the n demonstration ends, how many had the events holding
 
-    def test(self, robot: Robot) -> DerivedGoal:
-        return DerivedGoal(robot, self)
+    def test(self, robot: Robot) -> GoalTest:
+        """The derived test; the robot's own (the demonstrator's rule) where no demonstration
+        had an end state of the skill (the last skill; logs without saved states), so that a
+        skill whose quantities were never seen is not judged by its events alone."""
+        return DerivedGoal(robot, self) if self.n else robot.goal(self.skill)
 
     def to_dict(self) -> dict:
         return {"skill": self.skill, "n": self.n, "events_held": self.events_held,

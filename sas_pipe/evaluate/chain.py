@@ -208,7 +208,7 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
-    specs = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine) or {}
+    specs = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine, logs) or {}
     if cfg.segments == "phases":   # a skill's derived test ends its last phase
         last = {robot.skill_of_phase(p): p for p in robot.phases}
         specs = {last[s]: spec for s, spec in specs.items() if s in last}

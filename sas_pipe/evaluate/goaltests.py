@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,12 +31,13 @@ def code_digest() -> str:
     return code_digest_of([Path(goaltests.__file__)])
 
 
-def training_logs(run_dir: Path) -> list[Path]:
-    """The logs of the feature tables the selection was fitted on (RUN/logs), by id; a one-line
-    error naming those missing (their end states cannot be read)."""
+def training_logs(run_dir: Path, extra: Sequence[str | os.PathLike[str]] = ()) -> list[Path]:
+    """The logs of the feature tables the selection was fitted on (RUN/logs and the `extra`
+    paths, evaluate's --logs), by id; a one-line error naming those missing (their end states
+    cannot be read)."""
     ids = sorted(p.stem for p in fitted_tables(run_dir))
     try:
-        found = {src.demo_id: src.path for src in run_logs(run_dir)}
+        found = {src.demo_id: src.path for src in run_logs(run_dir, extra)}
     except RunDirError:
         found = {}
     missing = [i for i in ids if i not in found]
@@ -62,14 +64,14 @@ def goal_key(logs: Sequence[Path], quantile: float, skills: Sequence[str]) -> st
     return h.hexdigest()
 
 
-def goal_specs(run_dir: Path, rule: str, quantile: float, engine: EngineConfig
-               ) -> dict[str, GoalSpec] | None:
+def goal_specs(run_dir: Path, rule: str, quantile: float, engine: EngineConfig,
+               extra: Sequence[str | os.PathLike[str]] = ()) -> dict[str, GoalSpec] | None:
     """skill -> its derived GoalSpec (stored in RUN/evaluate/goal_tests.json, derived where
     missing or stale); None for the demonstrator's rule."""
     if rule == "demonstrator":
         return None
     robot = run_robot(run_dir)
-    logs = training_logs(run_dir)
+    logs = training_logs(run_dir, extra)
     key = goal_key(logs, quantile, robot.skills)
     path = goal_tests_path(run_dir)
     stored = read_goal_tests(path)

@@ -113,11 +113,12 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
                 if cfg.segments == "auto" else {s: s for s in skills})
     topics = fit_topics(run_dir)
+    extra = logs   # --logs: also where the training logs may be (the derived goal tests)
     logs = start_logs(run_dir, cfg.heldout_demos, cfg.heldout_seed, engine, demos, fit_ids,
                       logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
-    goals = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine) or {}
+    goals = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine, extra) or {}
     tasks: list[Task] = []
     for seg in segments or skills:
         if cfg.replay:

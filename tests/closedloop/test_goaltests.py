@@ -42,13 +42,25 @@ def test_the_floor_holds_when_the_demonstrations_agree_exactly():
     assert [(b.spread, b.tol) for b in spec.bands] == [(0.0, 0.5), (0.0, 0.0)]
 
 
-def test_a_skill_without_quantities_or_ends_keeps_its_events_alone():
-    specs = derive(_Robot(), _ends([(0.0, 0.0)]), ["reach", "last"], quantile=0.9)
-    assert specs["last"].bands == () and specs["last"].n == 0
-    goal = DerivedGoal(_Robot(), specs["last"])
+def test_a_skill_without_quantities_keeps_its_events_alone():
+    specs = derive(_Robot(), [{"last": ({}, True)}], ["last"], quantile=0.9)
+    assert specs["last"].bands == () and specs["last"].n == 1
+    goal = specs["last"].test(_Robot())
+    assert isinstance(goal, DerivedGoal)
     assert goal.reached({"q": {}, "events": True})
     assert not goal.reached({"q": {}, "events": False})
     assert goal.residual({"q": {}, "events": False}) == 1.0
+
+
+def test_a_skill_no_demonstration_ended_keeps_the_robots_own_test():
+    """No end state (the last skill; logs without saved states): not its events alone, which
+    for the approach would hold everywhere, but the robot's own test."""
+    class Robot(_Robot):
+        def goal(self, skill):
+            return ("robot's own", skill)
+
+    spec = derive(Robot(), [{}], ["reach"], 0.9)["reach"]
+    assert spec.n == 0 and spec.test(Robot()) == ("robot's own", "reach")
 
 
 def test_the_derived_goal_needs_every_band_and_the_events():
