@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import itertools
 import os
 import time
 from collections.abc import Sequence
@@ -17,8 +18,24 @@ import numpy as np
 import polars as pl
 
 from sas_pipe import __version__
-from sas_pipe.artifacts.chain import CHAIN_SCHEMA, ChainResult, chain_path, skill_rates, write_chain
-from sas_pipe.artifacts.evaluation import EVALUATE_DIR, EVALUATION_FILE
+from sas_pipe.artifacts.chain import (
+    CHAIN_SCHEMA,
+    CHAIN_SEGMENT,
+    ChainResult,
+    chain_path,
+    chain_paths_path,
+    skill_rates,
+    write_chain,
+)
+from sas_pipe.artifacts.evaluation import (
+    EVALUATE_DIR,
+    EVALUATION_FILE,
+    PATH_KEY,
+    REPLAY_NAME,
+    REPLAY_ROLE,
+    paths_frame,
+)
+from sas_pipe.artifacts.goaltests import SWITCHES_FILE
 from sas_pipe.artifacts.segments import check_selection_segments, load_segments, skill_of_recorded
 from sas_pipe.artifacts.selection import (
     Fit,
@@ -30,15 +47,19 @@ from sas_pipe.artifacts.selection import (
     load_summary,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.closedloop.chain import consecutive, run_chain
+from sas_pipe.closedloop.chain import chain_order, consecutive, run_chain
+from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.heldout import run_robot, start_logs
+from sas_pipe.closedloop.termination import InitiationClassifier, fit_classifier
 from sas_pipe.digests import cached_file_digest, code_digest_of
 from sas_pipe.engine import EngineConfig, run_tasks
 from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.evaluate.config import EvaluateConfig
+from sas_pipe.evaluate.goaltests import goal_specs
 from sas_pipe.evaluate.stage import fit_topics
 from sas_pipe.evaluate.tasks import PARTS_DIR, load_start_log, stored_part
 from sas_pipe.fsutil import (
+    atomic_output,
     ensure_writable_dir,
     remove_stale_temps,
     update_manifest,
@@ -65,6 +86,8 @@ class ChainTask:
     horizon_factor: float
     out_dir: str
     topics: dict[str, str] | None = None
+    goals: tuple[tuple[str, GoalSpec], ...] = ()   # derived goal tests (none: the robot's)
+    switches: tuple[InitiationClassifier | None, ...] | None = None   # the learned switch
 
 
 def task_key(task: ChainTask) -> str:
@@ -82,13 +105,20 @@ def task_key(task: ChainTask) -> str:
                        None if fit.policy_basis is None else fit.policy_basis.to_json()))
                  .encode())
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
+    for segment, spec in task.goals:
+        h.update(repr(("goal", segment, spec.digest_part())).encode())
+    if task.switches is not None:
+        h.update(repr(("switches", [None if c is None else c.to_dict()
+                                    for c in task.switches])).encode())
     return h.hexdigest()
 
 
 def part_path(task: ChainTask) -> Path:
     """RUN/evaluate/parts/<demo>/chain__<first>-<last>.json."""
     first, last = task.skills[0][0], task.skills[-1][0]
-    return Path(task.out_dir) / PARTS_DIR / Path(task.log).stem / f"chain__{first}-{last}.json"
+    how = "" if task.switches is None else "__learned"
+    return (Path(task.out_dir) / PARTS_DIR / Path(task.log).stem
+            / f"chain__{first}-{last}{how}.json")
 
 
 def run_episode(task: ChainTask) -> list[dict]:
@@ -97,28 +127,43 @@ def run_episode(task: ChainTask) -> list[dict]:
     part, key = part_path(task), task_key(task)
     stored = stored_part(part, key)
     if stored is not None:
-        return [{**r, "heldout": task.heldout} for r in stored["rows"]]
+        return [{**r, "heldout": task.heldout, PATH_KEY: stored.get("paths")}
+                for r in stored["rows"]]
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
+    order = chain_order(log.robot, [s for s, _ in task.skills])
+    points: list = []
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
-                         topics=task.topics)
+                         topics=task.topics, goals=dict(task.goals), switches=task.switches,
+                         points=points)
     done = all(o.reached for o in outcomes)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-             "skill_index": log.robot.skill_index(o.segment), "skill": o.segment,
+             "skill_index": order.index(o.segment), "skill": o.segment,
              "space": o.abstraction, "start_step": o.start_step, "end_step": o.end_step,
              "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
              "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
              "task_success": done, "wall_s": wall} for o in outcomes]
-    write_json_atomic(part, {"key": key, "rows": rows})
-    return rows
+    # the demonstration over the same skills: its logged states from the first one's start to
+    # the state the last one ended in
+    spans = [log.spans[log.robot.skill_of_phase(s) if s in log.robot.phases else s]
+             for s, _ in task.skills]
+    a, b = spans[0].first_step, min(spans[-1].last_step + 1, track.n_steps - 1)
+    paths = {"chained": {"base": [[float(v) for v in p[0]] for p in points],
+                         "wrist": [[float(v) for v in p[1]] for p in points]},
+             "demonstration": {"base": track.base_xyz[a:b + 1].tolist(),
+                               "wrist": track.wrist_xyz[a:b + 1].tolist()}}
+    write_json_atomic(part, {"key": key, "rows": rows, "paths": paths})
+    return [{**r, PATH_KEY: paths} for r in rows]
 
 
 def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None
                  ) -> tuple[tuple[str, Fit], ...]:
-    """(segment, the chosen space's fit) of every chained segment, in the task's order; a
-    one-line error when the segments are not consecutive or one has no chosen space."""
-    skills = run_robot(run_dir).skills   # the run's robot's, in order
+    """(segment, the chosen space's fit) of every chained segment (or phase, on a selection
+    made with --segments phases), in the task's order; a one-line error when the segments are
+    not consecutive or one has no chosen space."""
+    robot = run_robot(run_dir)
+    skills = robot.phases if cfg.segments == "phases" else robot.skills
     segments = list(segments or skills)
     if not consecutive(segments, skills):
         raise ConfigError("segments", ",".join(segments), "consecutive segments in the task's "
@@ -151,7 +196,11 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     RUN/evaluate/chain.parquet (atomically)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    run_dir = checked_run(run_dir, segments, run_robot(run_dir).skills)
+    robot = run_robot(run_dir)
+    if segments and all(s in robot.phases for s in segments):   # phases named: that level
+        cfg = cfg.replace(segments="phases")
+    run_dir = checked_run(run_dir, segments,
+                          robot.phases if cfg.segments == "phases" else robot.skills)
     skills = chain_skills(run_dir, cfg, segments)
     topics = fit_topics(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}
@@ -159,7 +208,16 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         logs)
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
-    tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics)
+    specs = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine, logs) or {}
+    if cfg.segments == "phases":   # a skill's derived test ends its last phase
+        last = {robot.skill_of_phase(p): p for p in robot.phases}
+        specs = {last[s]: spec for s, spec in specs.items() if s in last}
+    goals = tuple((s, specs[s]) for s, _ in skills if s in specs)
+    switches = (learned_switches(run_dir, skills, out_dir, cfg.segments == "phases",
+                                 cfg.switch_features == "both")
+                if cfg.termination == "learned" else None)
+    tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
+                       goals, switches)
              for log, heldout in starts]
     rows, batch = [], Batch("evaluate --chain")
     for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):
@@ -168,7 +226,10 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             rows.extend(got)
     if not rows:
         raise batch.error()   # nothing ran: nothing is written
-    table = pl.DataFrame(rows, schema=CHAIN_SCHEMA)
+    with atomic_output(chain_paths_path(run_dir)) as tmp:
+        chain_paths(rows).write_parquet(tmp)
+    table = pl.DataFrame([{k: v for k, v in r.items() if k != PATH_KEY} for r in rows],
+                         schema=CHAIN_SCHEMA)
     path = chain_path(run_dir)
     write_chain(table, path)
     names = [s for s, _ in skills]
@@ -186,3 +247,44 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "task_success": [int(episodes["task_success"].sum()), episodes.height],
         "bound": result.bound, "failed": batch.failures})
     return batch.finish(result)
+
+
+def chain_paths(rows: Sequence[dict]) -> pl.DataFrame:
+    """chain_paths.parquet (artifacts/chain.py): per episode the chained path (role chosen)
+    and the demonstration's (role replay), from each episode's first row."""
+    out, seen = [], set()
+    for r in rows:
+        if r["demo_id"] in seen or not r.get(PATH_KEY):
+            continue
+        seen.add(r["demo_id"])
+        for role, name, which in ((REPLAY_ROLE, REPLAY_NAME, "demonstration"),
+                                  ("chosen", "chained policies", "chained")):
+            out.append({"demo_id": r["demo_id"], "segment": CHAIN_SEGMENT, "role": role,
+                        "abstraction": name, PATH_KEY: r[PATH_KEY][which]})
+    return paths_frame(out)
+
+
+def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: Path,
+                     phases: bool = False, both: bool = False
+                     ) -> tuple[InitiationClassifier | None, ...]:
+    """Per chained skill but the last, the initiation classifier of the next one, fitted on
+    the training feature tables (closedloop/termination.py) over the next skill's chosen
+    space's features (`both`: and the current skill's), and written to
+    RUN/evaluate/switches.json; None for the last (its goal test ends it)."""
+    columns = sorted({c for _, f in skills for c in f.state_columns})
+    label = "phase" if phases else "segment"   # phases: the tables' phase labels
+    tables = [pl.read_parquet(p, columns=[label, "step", *columns]).rename({label: "segment"})
+              if phases else pl.read_parquet(p, columns=["segment", "step", *columns])
+              for p in fitted_tables(run_dir)]
+    out: list[InitiationClassifier | None] = []
+    for (after, before), (skill, fit) in itertools.pairwise(skills):
+        cols = (list(dict.fromkeys([*before.state_columns, *fit.state_columns])) if both
+                else list(fit.state_columns))
+        try:
+            out.append(fit_classifier(tables, after, skill, cols))
+        except ValueError as exc:
+            raise RunDirError(run_dir, str(exc), "chain with --termination goal") from None
+    out.append(None)
+    write_json_atomic(out_dir / SWITCHES_FILE,
+                      {"version": __version__, "switches": [c.to_dict() for c in out if c]})
+    return tuple(out)
