@@ -48,8 +48,11 @@ class EvaluateConfig(StageSettings):
         "(select's selected space), runner_up (the best-ranked other eligible space), worst (the "
         "worst-ranked eligible space), or abstraction names (run "
         "in every segment where they are eligible); any mix.")
+    # demonstrator by default: on the validation starts (2000-2009) the derived tests chained
+    # no approach to its end (0 of 10, the demonstrator's rule 1) and failed 2 of 20 unseen
+    # demonstrations' own ends (docs/evaluate.md)
     goal_test: str = setting(
-        "derived", "The goal test that ends a skill's rollout and switches the chain: derived "
+        "demonstrator", "The goal test that ends a skill's rollout and switches the chain: derived "
         "(from where the training demonstrations end each skill: their end states' spread, "
         "RUN_DIR/evaluate/goal_tests.json) or demonstrator (the demonstrator's own stopping "
         "rule).", choices=("derived", "demonstrator"))
