@@ -4,22 +4,15 @@ when `--robot panda`."""
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
-from sas_pipe.errors import ConfigError
-from sas_pipe.settings import StageSettings, setting
+from sas_pipe.robot.simconfig import SimConfig, bounded
 
-
-def _f(default: Any, help: str, lo: float | None = None, hi: float | None = None) -> Any:
-    return setting(default, help[:1].upper() + help[1:] + "."
-                   + (f" In [{lo:g}, {hi:g}]." if lo is not None else ""), lo=lo, hi=hi)
+_f = bounded   # a setting with the bounds SimConfig checks
 
 
 @dataclass(frozen=True)
-class PandaConfig(StageSettings):
+class PandaConfig(SimConfig):
     """Settings of one recording batch of the Panda's task (and of the episodes evaluate
     restores)."""
 
@@ -43,33 +36,3 @@ class PandaConfig(StageSettings):
     max_duration_s: float = _f(25.0, "a demonstration that has not finished by then fails",
                                5.0, 120.0)
     save_segment_states: bool = _f(True, "attach the simulator state at every skill's start")
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.type in ("bool", bool):
-                if not isinstance(value, bool):
-                    raise ConfigError(f.name, value, "true or false")
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f.name, value, "a number")
-            lo, hi = f.metadata["lo"], f.metadata["hi"]
-            if not (lo <= value <= hi):
-                raise ConfigError(f.name, value, f"a value in [{lo}, {hi}]")
-        if abs(self.substeps * self.control_rate_hz - self.physics_rate_hz) > 1e-9:
-            raise ConfigError("physics_rate_hz", self.physics_rate_hz,
-                              f"a whole multiple of control_rate_hz={self.control_rate_hz}")
-        if abs(self.camera_every * self.camera_rate_hz - self.control_rate_hz) > 1e-9:
-            raise ConfigError("camera_rate_hz", self.camera_rate_hz,
-                              f"control_rate_hz={self.control_rate_hz} divided by a whole number")
-
-    @property
-    def substeps(self) -> int:
-        return max(1, round(self.physics_rate_hz / self.control_rate_hz))
-
-    @property
-    def camera_every(self) -> int:
-        return max(1, round(self.control_rate_hz / self.camera_rate_hz))
-
-    def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)

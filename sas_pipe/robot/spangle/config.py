@@ -4,24 +4,16 @@ settings are these (`sas_pipe.record.SpangleConfig`); its own options are record
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
-from sas_pipe.errors import ConfigError
+from sas_pipe.robot.simconfig import SimConfig, bounded
 from sas_pipe.robot.spangle.constants import CAMERA_HEIGHT_PX, CAMERA_WIDTH_PX
-from sas_pipe.settings import StageSettings, setting
 
-
-def _f(default: Any, help: str, lo: float | None = None, hi: float | None = None) -> Any:
-    """A setting (sas_pipe.settings) with the bounds __post_init__ checks."""
-    return setting(default, help[:1].upper() + help[1:] + "."
-                   + (f" In [{lo:g}, {hi:g}]." if lo is not None else ""), lo=lo, hi=hi)
+_f = bounded   # a setting with the bounds SimConfig checks
 
 
 @dataclass(frozen=True)
-class SpangleConfig(StageSettings):
+class SpangleConfig(SimConfig):
     """Settings of one recording batch (and of the episodes evaluate and refine restore). Every field is validated in __post_init__."""
 
     SECTION = "record"
@@ -74,38 +66,3 @@ class SpangleConfig(StageSettings):
     max_duration_s: float = _f(90.0, "a demonstration that has not finished by then fails",
                                5.0, 600.0)
     save_segment_states: bool = _f(True, "attach the simulator state at every segment start")
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.type in ("bool", bool):
-                if not isinstance(value, bool):
-                    raise ConfigError(f.name, value, "true or false")
-                continue
-            want_int = f.type in ("int", int)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-                    want_int and not isinstance(value, int)):
-                raise ConfigError(f.name, value, "a whole number" if want_int else "a number")
-            lo, hi = f.metadata["lo"], f.metadata["hi"]
-            if not (lo <= value <= hi):
-                raise ConfigError(f.name, value, f"a value in [{lo}, {hi}]")
-        if abs(self.substeps * self.control_rate_hz - self.physics_rate_hz) > 1e-9:
-            raise ConfigError("physics_rate_hz", self.physics_rate_hz,
-                              f"a whole multiple of control_rate_hz={self.control_rate_hz}")
-        if abs(self.camera_every * self.camera_rate_hz - self.control_rate_hz) > 1e-9:
-            raise ConfigError("camera_rate_hz", self.camera_rate_hz,
-                              f"control_rate_hz={self.control_rate_hz} divided by a whole number")
-
-    @property
-    def substeps(self) -> int:
-        """Physics steps per control step."""
-        return max(1, round(self.physics_rate_hz / self.control_rate_hz))
-
-    @property
-    def camera_every(self) -> int:
-        """Cameras render on control steps 0, camera_every, 2 * camera_every, ..."""
-        return max(1, round(self.control_rate_hz / self.camera_rate_hz))
-
-    def to_json(self) -> str:
-        """The log metadata's config text (sorted keys: logs compare it byte for byte)."""
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)
