@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sas_pipe.artifacts.evaluation import EVALUATE_DIR
+from sas_pipe.artifacts.run_robot import recorded_robot
 from sas_pipe.closedloop.startstate import read_demo_log
 from sas_pipe.constants import LOGS_DIR
 from sas_pipe.engine import EngineConfig, run_tasks
@@ -15,9 +16,8 @@ from sas_pipe.errors import RunDirError, UnknownNameError
 from sas_pipe.fsutil import ensure_writable_dir, remove_stale_temps, stage_entry
 from sas_pipe.logs.sources import LogSource, logs_by_id
 from sas_pipe.logs.sources import run_logs as find_run_logs
-from sas_pipe.robot.interface import ROBOT_KEY, Robot
+from sas_pipe.robot.interface import Robot
 from sas_pipe.robot.recording import DemoTask, log_path, record_one
-from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 
 def _record_manifest(run_dir: Path) -> dict:
@@ -29,7 +29,7 @@ def _record_manifest(run_dir: Path) -> dict:
 def run_robot(run_dir: str | os.PathLike[str]) -> Robot:
     """The robot a run was recorded with (its record manifest's; the default robot where the
     manifest names none: a run recorded before the name was kept, or logs from elsewhere)."""
-    return ROBOTS[_record_manifest(Path(run_dir)).get(ROBOT_KEY) or DEFAULT_ROBOT]
+    return recorded_robot(run_dir)
 
 
 def _run_seeds(run_dir: Path) -> list[int]:

@@ -33,7 +33,7 @@ class FeaturizeConfig(StageSettings):
     topics: Mapping[str, str] = setting(
         default_factory=dict, help="Role -> topic (roles: segment, joint_states, sonar, "
         "camera, cmd_vel, arm_command), e.g. camera=/spangle/camera/right/image/compressed; "
-        "missing roles take the default robot's topics. The segment topic carries the recorded labels "
+        "missing roles take the run's robot's topics (its record manifest's; the default robot's for logs from elsewhere). The segment topic carries the recorded labels "
         "(a sas_pipe_msgs/Segment, or a std_msgs/String naming the skill); a log without it "
         "leaves them null.", option="--topic")
     clock: str = setting(
@@ -47,7 +47,7 @@ class FeaturizeConfig(StageSettings):
         "every input at that time (for a log whose topics run at other rates than the "
         "control's). Not with --clock other than auto.")
     abstractions: Path | None = setting(
-        None, "Abstraction library TOML (default: the packaged 20). Only the programs it "
+        None, "Abstraction library TOML (default: the run's robot's packaged library, the 20 for the default robot). Only the programs it "
         "uses are run.")
     all_programs: bool = setting(
         False, "Run every registered program, whatever the library uses.")

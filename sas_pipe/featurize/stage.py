@@ -22,6 +22,7 @@ from sas_pipe.artifacts.feature_table import (
     read_metadata,
     write_table,
 )
+from sas_pipe.artifacts.run_robot import recorded_robot, robot_topics, with_robot_library
 from sas_pipe.batch import Batch
 from sas_pipe.constants import (
     ACTION_PREFIX,
@@ -37,6 +38,7 @@ from sas_pipe.errors import InputFileError, SasPipeError
 from sas_pipe.featurize.config import (
     AUTO_CLOCK_ROLES,
     CLOCK_AUTO,
+    DEFAULT_TOPICS,
     RATE_CLOCK_PREFIX,
     FeaturizeConfig,
 )
@@ -56,6 +58,7 @@ from sas_pipe.programs.logfile import LogInfo, LogStream, absent_note, check_inp
 from sas_pipe.programs.program import ROLE_SEGMENT, Program, ProgramInputError
 from sas_pipe.programs.registry import MOTORS, SENSORS
 from sas_pipe.programs.step import StepFeaturizer
+from sas_pipe.robot.registry import DEFAULT_ROBOT
 from sas_pipe.runlock import locks_run
 
 # kind, name, binding, parameters (the library's table): picklable, rebuilt in workers
@@ -477,6 +480,11 @@ def featurize(run_dir: str | os.PathLike[str], cfg: FeaturizeConfig | None = Non
     cfg = cfg or FeaturizeConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
+    robot = recorded_robot(run_dir)
+    if robot.name != DEFAULT_ROBOT:
+        # another registered robot's run: its topics and library where none were given
+        cfg = with_robot_library(replace(
+            cfg, topics=robot_topics(cfg.topics, DEFAULT_TOPICS, robot)), run_dir)
     batch = Batch("featurize")
     dangling = dangling_logs(run_dir)
     try:

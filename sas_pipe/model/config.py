@@ -58,7 +58,7 @@ class SelectConfig(StageSettings):
         None, "Feature tables to read (default RUN_DIR/features).", option="--features",
         aliases=("--features-dir",))
     abstractions: Path | None = setting(
-        None, "Abstraction library TOML (default: the packaged 20-abstraction library).")
+        None, "Abstraction library TOML (default: the run's robot's packaged library, the 20 for the default robot).")
     basis: str = setting(
         "rbf", "rbf: Gaussian RBFs tiled per variable over its declared range; linear: the raw "
         "columns plus a constant.", choices=VALUE_BASES)

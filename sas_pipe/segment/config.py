@@ -36,7 +36,7 @@ class SegmentConfig(StageSettings):
         None, "Feature tables to read (default RUN_DIR/features).", option="--features",
         aliases=("--features-dir",))
     abstractions: Path | None = setting(
-        None, "Abstraction library TOML (default: the packaged 20); one model each.")
+        None, "Abstraction library TOML (default: the run's robot's packaged library, the 20 for the default robot); one model each.")
     n_rbf: int = setting(
         40, "RBF budget per model, shared equally by its sensor variables (plus one "
         "constant): the same setting as select's n_rbf (Basis.rbf's budget), with a smaller "

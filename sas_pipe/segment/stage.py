@@ -25,6 +25,7 @@ from sas_pipe.artifacts.features import (
     feature_tables,
     left_out,
 )
+from sas_pipe.artifacts.run_robot import with_robot_library
 from sas_pipe.batch import Batch
 from sas_pipe.constants import FEATURES_DIR
 from sas_pipe.digests import file_digest
@@ -147,6 +148,7 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
     cfg = cfg or SegmentConfig()
     engine = engine or EngineConfig()
     run_dir = Path(run_dir)
+    cfg = with_robot_library(cfg, run_dir)   # another robot's run: its library by default
     if not run_dir.is_dir():
         raise RunDirError(run_dir, "no such run directory", "run `sas-pipe featurize` first")
     paths = feature_tables(run_dir, cfg.features_dir or run_dir / FEATURES_DIR)

@@ -37,6 +37,7 @@ from sas_pipe.artifacts.features import (
     unlabelled_rows,
     without_columns,
 )
+from sas_pipe.artifacts.run_robot import with_robot_library
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, load_segments
 from sas_pipe.batch import Batch
 from sas_pipe.digests import code_digest_of, file_digest
@@ -557,6 +558,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
+    cfg = with_robot_library(cfg, run_dir)   # another robot's run: its library by default
     every = feature_tables(run_dir, cfg.features_dir)
     if cfg.segments == "auto":  # the segments found by `sas-pipe segment` (a one-line error if none)
         load_segments(run_dir)

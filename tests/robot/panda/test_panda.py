@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import itertools
 import json
+import shutil
 from types import SimpleNamespace
 
 import numpy as np
 import polars as pl
 import pytest
 
+from sas_pipe.artifacts.run_robot import with_robot_library
 from sas_pipe.closedloop.demotrack import read_track
 from sas_pipe.closedloop.rollout import replay_rollout
 from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
@@ -23,12 +25,14 @@ from sas_pipe.data_files import data_path
 from sas_pipe.featurize import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.logs import open_log
+from sas_pipe.model.config import SelectConfig
 from sas_pipe.programs.library import load_library
 from sas_pipe.record.stage import record
 from sas_pipe.robot.interface import ROBOT_KEY
 from sas_pipe.robot.panda import constants as K
 from sas_pipe.robot.panda import task
 from sas_pipe.robot.registry import ROBOTS
+from sas_pipe.segment.config import SegmentConfig
 
 SEED = 4
 PANDA = ROBOTS["panda"]
@@ -83,6 +87,26 @@ def test_it_featurizes_with_its_topics_and_library(run):
     levels = table.select(["m.arm.q0", "m.arm.q1", "m.arm.q3"]).to_numpy()
     np.testing.assert_allclose(levels[1:], qd[:-1], rtol=0, atol=1e-12)   # m: the last sent
     assert table["s.blob.target.x"].null_count() < table.height   # the camera sees the marker
+
+
+def test_bare_featurize_and_select_take_the_runs_robots_topics_and_library(run, tmp_path):
+    # the same log in a second run: featurize with no topics or library given reads the Panda's
+    # (from the record manifest's robot) and writes the table the explicit config writes
+    explicit = tmp_path / "explicit"
+    shutil.copytree(run, explicit)
+    featurize(explicit, FeaturizeConfig(topics=dict(PANDA.topics),
+                                        abstractions=data_path(PANDA.library)))
+    bare = tmp_path / "bare"
+    shutil.copytree(run, bare, ignore=shutil.ignore_patterns("features"))
+    featurize(bare)
+    name = f"features/demo-{SEED:06d}.parquet"
+    assert pl.read_parquet(bare / name).equals(pl.read_parquet(explicit / name))
+    # select's and segment's configs take its library the same way; the default robot's stay
+    assert with_robot_library(SelectConfig(), bare).abstractions == data_path(PANDA.library)
+    assert with_robot_library(SegmentConfig(), bare).abstractions == data_path(PANDA.library)
+    assert with_robot_library(SelectConfig(), tmp_path / "none").abstractions is None
+    given = SelectConfig(abstractions=data_path("abstractions.toml"))
+    assert with_robot_library(given, bare) is given
 
 
 def test_the_library_file_agrees_with_the_simulated_arm():
