@@ -442,15 +442,20 @@ def base_clamp_switches(df: pl.DataFrame, window: int = 5, share: float = 0.4) -
     out: list[int] = []
     for col, lim in (("m.navigation.speed", BASE_SPEED_LIMIT_M_S),
                      ("m.navigation.turn", BASE_TURN_LIMIT_RAD_S)):
-        at = (np.abs(df[col].to_numpy()) >= lim - 1e-9).astype(float)
-        frac = np.convolve(at, np.ones(window) / window, mode="same")
-        state = frac >= share
-        last = -window
-        for s in np.flatnonzero(np.diff(state.astype(int))) + 1:
-            if s - last >= window:
-                out.append(int(s))
-                last = s
+        out += held_switches(np.abs(df[col].to_numpy()) >= lim - 1e-9, window, share)
     return sorted(set(out))
+
+
+def held_switches(at: np.ndarray, window: int, share: float) -> list[int]:
+    """The steps where 'held' (at least `share` of the `window` steps around are `at`)
+    starts or stops, each at least `window` steps after the last one kept."""
+    state = np.convolve(at.astype(float), np.ones(window) / window, mode="same") >= share
+    out, last = [], -window
+    for s in np.flatnonzero(np.diff(state.astype(int))) + 1:
+        if s - last >= window:
+            out.append(int(s))
+            last = s
+    return out
 
 
 # the base controllers' own velocity caps (sas_pipe.robot.spangle.demonstrator): the line
@@ -474,13 +479,7 @@ def base_cap_switches(df: pl.DataFrame, band: float = 0.02, window: int = 9,
                       ("m.navigation.turn", (MIN_TURN_RAD_S,))):
         x = np.abs(df[col].to_numpy())
         for cap in caps:
-            at = (np.abs(x - cap) <= band).astype(float)
-            state = np.convolve(at, np.ones(window) / window, mode="same") >= share
-            last = -window
-            for s in np.flatnonzero(np.diff(state.astype(int))) + 1:
-                if s - last >= window:
-                    out.append(int(s))
-                    last = s
+            out += held_switches(np.abs(x - cap) <= band, window, share)
     return sorted(set(out))
 
 

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
+from sas_pipe.errors import SasPipeError
 from sas_pipe.settings import StageSettings
 
 if TYPE_CHECKING:   # light to import: the registry and every stage's config import it
@@ -136,6 +137,20 @@ class Actuator(Protocol):
     def logged(self, skill: int, command: Any) -> Any: ...
 
     def held(self, command: Any) -> Mapping[str, float]: ...
+
+
+def policy_outputs(motor: str, levels: Sequence[str], increments: Sequence[str],
+                   action_columns: Sequence[str] | None) -> tuple[bool, list[str]]:
+    """(whether a policy's outputs are increments, the outputs) for motor program `motor`, whose
+    level columns are `levels` and increment columns `increments`: an actuator accepts either
+    (None: the increments, select's default), never a mix; anything else is a one-line error."""
+    actions = list(action_columns) if action_columns is not None else list(increments)
+    if actions == list(increments):
+        return True, actions
+    if actions == list(levels):
+        return False, actions
+    raise SasPipeError(f"a policy for {motor!r} must output {', '.join(increments)} "
+                       f"(increments) or {', '.join(levels)} (levels); got {', '.join(actions)}")
 
 
 class StepSink(Protocol):

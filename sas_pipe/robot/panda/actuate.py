@@ -16,6 +16,7 @@ import numpy as np
 
 from sas_pipe.errors import SasPipeError
 from sas_pipe.programs.registry import MOTORS
+from sas_pipe.robot.interface import policy_outputs
 from sas_pipe.robot.panda import constants as K
 from sas_pipe.robot.panda.demonstrator import Command
 
@@ -36,15 +37,8 @@ class Actuator:
             raise SasPipeError(f"the library's [motors.{motor}] joints must be "
                                f"{', '.join(K.DRIVEN_JOINTS)}")
         levels = prog.level_columns()
-        actions = list(action_columns) if action_columns is not None else prog.action_columns()
-        if actions == prog.action_columns():
-            self.increments = True
-        elif actions == levels:
-            self.increments = False
-        else:
-            raise SasPipeError(f"a policy for {motor!r} must output "
-                               f"{', '.join(prog.action_columns())} (increments) or "
-                               f"{', '.join(levels)} (levels); got {', '.join(actions)}")
+        self.increments, actions = policy_outputs(motor, levels, prog.action_columns(),
+                                                  action_columns)
         self.level_columns, self.action_columns = levels, actions
         ranges = prog.columns()
         self.lo = np.array([ranges[c][0] for c in levels])

@@ -16,19 +16,9 @@ from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
 from sas_pipe.robot.interface import ROBOT_KEY, demo_name
+from sas_pipe.robot.log_parts import MEDIA_BULLET, MEDIA_JSON, quaternion, vector3
 from sas_pipe.robot.panda import constants as K
 from sas_pipe.robot.panda.sim import Episode, StepData
-
-MEDIA_JSON = "application/json"
-MEDIA_BULLET = "application/octet-stream"
-
-
-def _vec(v) -> dict[str, float]:
-    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
-
-
-def _quat(q) -> dict[str, float]:
-    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
 
 
 def encode_image(rgb: np.ndarray, fmt: str = "png") -> bytes:
@@ -87,7 +77,7 @@ class PandaSink:
         if wanted(C.TOPIC_TF):
             self.log.write(C.TOPIC_TF, {"transforms": [
                 {"header": header(t, K.FRAME_WORLD), "child_frame_id": child,
-                 "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
+                 "transform": {"translation": vector3(pos), "rotation": quaternion(quat)}}
                 for child, pos, quat in tf_frames(ep)]}, t)
         if d.image is not None:
             if wanted(K.TOPIC_CAMERA_IMAGE):

@@ -15,12 +15,12 @@ import ctypes
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Collection, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sas_pipe.robot.bullet_state import restore_bullet, save_bullet
 from sas_pipe.robot.panda import constants as K
 from sas_pipe.robot.panda.config import PandaConfig
 from sas_pipe.robot.panda.demonstrator import Command, Demonstrator
@@ -306,14 +306,7 @@ class Episode:
 
     # --- saving and restoring -------------------------------------------------------------
     def save_bullet(self) -> bytes:
-        fd, tmp = tempfile.mkstemp(suffix=".bullet")
-        os.close(fd)
-        try:
-            self.p.saveBullet(tmp)
-            with open(tmp, "rb") as f:
-                return f.read()
-        finally:
-            os.unlink(tmp)
+        return save_bullet(self.p)
 
     def snapshot(self, step: int) -> dict:
         return {"step": step, "seed": self.seed, "demonstrator": self.demo.state_dict(),
@@ -323,13 +316,7 @@ class Episode:
     def restore(self, bullet: bytes, snapshot: dict, *, controller: bool = True) -> None:
         if snapshot["seed"] != self.seed:
             raise ValueError(f"snapshot of seed {snapshot['seed']} restored into seed {self.seed}")
-        fd, tmp = tempfile.mkstemp(suffix=".bullet")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(bullet)
-            self.p.restoreState(fileName=tmp)
-        finally:
-            os.unlink(tmp)
+        restore_bullet(self.p, bullet)
         self.hold()
         if controller:
             self.demo.load_state_dict(snapshot["demonstrator"])

@@ -26,6 +26,7 @@ import numpy as np
 
 from sas_pipe.errors import SasPipeError
 from sas_pipe.programs.registry import MOTORS, column_ranges
+from sas_pipe.robot.interface import policy_outputs
 from sas_pipe.robot.spangle.demonstrator import Command
 from sas_pipe.robot.spangle.robot import gripper_rate
 
@@ -69,15 +70,8 @@ class Actuator:
         if len(levels) != len(TARGETS[motor]):
             raise SasPipeError(f"motor program {motor!r} has {len(levels)} variables, "
                                f"evaluate maps {len(TARGETS[motor])}")
-        actions = list(action_columns) if action_columns is not None else prog.action_columns()
-        if actions == prog.action_columns():
-            self.increments = True
-        elif actions == levels:
-            self.increments = False
-        else:
-            raise SasPipeError(f"a policy for {motor!r} must output "
-                               f"{', '.join(prog.action_columns())} (increments) or "
-                               f"{', '.join(levels)} (levels); got {', '.join(actions)}")
+        self.increments, actions = policy_outputs(motor, levels, prog.action_columns(),
+                                                  action_columns)
         self.motor, self.level_columns, self.action_columns = motor, levels, actions
         self.lo, self.hi = column_ranges(motor, levels)
         self._lo, self._hi = self.lo.tolist(), self.hi.tolist()

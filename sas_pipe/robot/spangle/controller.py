@@ -10,9 +10,8 @@ demonstrator holds entering every segment whose controller does not set it itsel
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 
+from sas_pipe.robot.bullet_state import save_bullet
 from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.constants import GRIPPER_OPENING_LIMITS_M, SEGMENTS
 from sas_pipe.robot.spangle.demonstrator import (
@@ -29,15 +28,7 @@ from sas_pipe.robot.spangle.goals import GoalTest
 def save_state(ep: Episode, step: int) -> tuple[bytes, dict]:
     """The simulator's full state (PyBullet `saveBullet`) and the episode's snapshot at `step`:
     what `Episode.restore` takes. Reads `ep` only."""
-    fd, tmp = tempfile.mkstemp(suffix=".bullet")
-    os.close(fd)
-    try:
-        ep.p.saveBullet(tmp)
-        with open(tmp, "rb") as f:
-            bullet = f.read()
-    finally:
-        os.unlink(tmp)
-    return bullet, ep.snapshot(step)
+    return save_bullet(ep.p), ep.snapshot(step)
 
 
 def restore_state(seed: int, cfg: SpangleConfig, bullet: bytes, snapshot: dict) -> Episode:

@@ -13,13 +13,13 @@ import functools
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from sas_pipe.robot.bullet_state import restore_bullet
 from sas_pipe.robot.spangle.config import SpangleConfig
 from sas_pipe.robot.spangle.constants import (
     ARM_VELOCITY_LIMIT_RAD_S,
@@ -258,16 +258,7 @@ class Episode:
         the version of the demonstrator that recorded it."""
         if snapshot["seed"] != self.seed:
             raise ValueError(f"snapshot of seed {snapshot['seed']} restored into seed {self.seed}")
-        if isinstance(bullet, bytes):
-            fd, tmp = tempfile.mkstemp(suffix=".bullet")
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    f.write(bullet)
-                self.p.restoreState(fileName=tmp)
-            finally:
-                os.unlink(tmp)
-        else:
-            self.p.restoreState(fileName=str(bullet))
+        restore_bullet(self.p, bullet)
         self.world.latched = bool(snapshot["latched"])
         # World has no public way to set the latch: a use inside record, where World lives
         self.world._apply_latch_motors()

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Collection
 from pathlib import Path
 from typing import Any
@@ -24,7 +22,9 @@ from scipy.spatial.transform import Rotation
 from sas_pipe import __version__
 from sas_pipe import constants as C
 from sas_pipe.logs import LogWriter, start_time_ns
+from sas_pipe.robot.bullet_state import save_bullet
 from sas_pipe.robot.interface import ROBOT_KEY, demo_name
+from sas_pipe.robot.log_parts import MEDIA_BULLET, MEDIA_JSON, quaternion, vector3
 from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.robot.spangle.constants import ROBOT_NAME
 from sas_pipe.robot.spangle.demonstrator import phase_label
@@ -33,16 +33,6 @@ from sas_pipe.robot.spangle.robot import ALL_JOINTS
 from sas_pipe.robot.spangle.sensors import SONAR_RANGE_MIN_M
 
 CAMERA_BASELINE_M = 0.10   # left/right camera separation (spangle.urdf camera joints)
-MEDIA_JSON = "application/json"
-MEDIA_BULLET = "application/octet-stream"
-
-
-def _vec(v) -> dict[str, float]:
-    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
-
-
-def _quat(q) -> dict[str, float]:
-    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -97,14 +87,7 @@ class McapSink:
             return
         name = SC.SEGMENTS[segment]
         t = step / self.cfg.control_rate_hz
-        fd, tmp = tempfile.mkstemp(suffix=".bullet")
-        os.close(fd)
-        try:
-            ep.p.saveBullet(tmp)
-            data = Path(tmp).read_bytes()
-        finally:
-            os.unlink(tmp)
-        self.log.attach(f"state/{name}.bullet", MEDIA_BULLET, data, t)
+        self.log.attach(f"state/{name}.bullet", MEDIA_BULLET, save_bullet(ep.p), t)
         self.log.attach(f"state/{name}.json", MEDIA_JSON,
                         json.dumps(ep.snapshot(step), sort_keys=True).encode(), t)
 
@@ -134,8 +117,8 @@ class McapSink:
                 "range_max": SC.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
                 "intensities": []}, t)
         if wanted(SC.TOPIC_CMD_VEL):
-            self._write(SC.TOPIC_CMD_VEL, {"linear": _vec((cmd.speed_m_s, 0.0, 0.0)),
-                                          "angular": _vec((0.0, 0.0, cmd.turn_rad_s))}, t)
+            self._write(SC.TOPIC_CMD_VEL, {"linear": vector3((cmd.speed_m_s, 0.0, 0.0)),
+                                          "angular": vector3((0.0, 0.0, cmd.turn_rad_s))}, t)
         if wanted(SC.TOPIC_ARM_COMMAND):
             self._write(SC.TOPIC_ARM_COMMAND, {
                 "header": header(t, SC.FRAME_BASE), "name": list(SC.ARM_COMMAND_NAMES),
@@ -157,7 +140,7 @@ class McapSink:
         if wanted(C.TOPIC_TF):
             self._write(C.TOPIC_TF, {"transforms": [
                 {"header": header(t, SC.FRAME_WORLD), "child_frame_id": child,
-                 "transform": {"translation": _vec(pos), "rotation": _quat(quat)}}
+                 "transform": {"translation": vector3(pos), "rotation": quaternion(quat)}}
                 for child, pos, quat in tf_frames(ep)]}, t)
         if d.images is not None:
             for side, (img_topic, info_topic, frame) in {
