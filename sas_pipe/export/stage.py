@@ -21,17 +21,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from sas_pipe import __version__
+from sas_pipe.artifacts.run_robot import recorded_robot
 from sas_pipe.errors import InputFileError, OutputWriteError
-from sas_pipe.export.config import CLOCK_AUTO, STREAMS, ExportConfig
+from sas_pipe.export.config import CAMERA_PREFIX, CLOCK_AUTO, ExportConfig, stream_types
 from sas_pipe.fsutil import atomic_directory, check_directory_target
 from sas_pipe.logs import lerobot as L
 from sas_pipe.logs import open_log
 from sas_pipe.logs.sources import LogSource, run_logs
-from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.runlock import locks_run
 
 IMAGE_TYPE = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
-SIDES = ("left", "right")
 # streams held per frame, and which of them a dataset must have
 REQUIRED_STREAMS = ("joint_states",)
 
@@ -71,11 +70,11 @@ def read_episode(src: LogSource, cfg: ExportConfig) -> Episode:
     with open_log(src.path) as log:
         present = {s: t for s, t in topics.items() if log.counts.get(t)}
         for stream, topic in present.items():
-            need = SC.TOPIC_TYPES[STREAMS[stream]]
-            if log.topics.get(topic) != need:
+            needs = stream_types(stream)
+            if log.topics.get(topic) not in needs:
                 raise InputFileError(src.path, f"{topic} is a {log.topics.get(topic)}; the "
-                                     f"{stream} stream needs a {need}: map another topic with "
-                                     f"--topic {stream}=/topic")
+                                     f"{stream} stream needs a {' or a '.join(needs)}: map "
+                                     f"another topic with --topic {stream}=/topic")
         clock = cfg.clock
         if clock == CLOCK_AUTO:
             clock = "segment" if "segment" in present else "joint_states"
@@ -188,8 +187,8 @@ def plan_layout(ep: Episode, cfg: ExportConfig) -> Layout:
             {"values": {"1": "a reading", "0": "+inf: nothing within range_max (the range "
                         "column holds range_max)", "-1": "-inf: too close (the range column "
                         "holds range_min)"}})
-    for side in SIDES:
-        stream = f"camera_{side}"
+    for side in _cameras(lay.streams):
+        stream = CAMERA_PREFIX + side
         if stream in ep.held:
             image = _first(ep, stream)
             decoded = cv2.imdecode(np.frombuffer(bytes(image.data), np.uint8),
@@ -237,6 +236,26 @@ def plan_layout(ep: Episode, cfg: ExportConfig) -> Layout:
         features[L.PHASE] = _scalar("string")
         features[L.PHASE_INDEX] = _scalar("int64")
     return lay
+
+
+def _cameras(streams: Iterable[str]) -> list[str]:
+    """The camera names of the `camera_<name>` streams, in stream order."""
+    return [s[len(CAMERA_PREFIX):] for s in streams if s.startswith(CAMERA_PREFIX)]
+
+
+def _string_labels(labels: Sequence[str]) -> tuple[list[str], list[int]]:
+    """std_msgs/String skill labels -> (segment, segment_index) per frame, as featurize reads
+    them: the index counts the skills entered, 0 for the first, +1 whenever the name changes;
+    an empty label is no skill ("", -1)."""
+    names, indexes, current, visits = [], [], "", 0
+    for name in labels:
+        if name and name != current:
+            current, visits = name, visits + 1
+        elif not name:
+            current = ""
+        names.append(current)
+        indexes.append(visits - 1 if current else -1)
+    return names, indexes
 
 
 def _check(ep: Episode, cond: bool, what: str) -> None:
@@ -292,9 +311,9 @@ def episode_columns(ep: Episode, lay: Layout, cfg: ExportConfig, episode_index: 
                                      "a dataset's vectors hold numbers") from None
         cols[L.SONAR] = matrix([r for r, _ in pairs], pa.float32(), lay.sonar_count)
         cols[L.SONAR_ECHO] = matrix([e for _, e in pairs], pa.float32(), lay.sonar_count)
-    for side in SIDES:
+    for side in _cameras(lay.streams):
         if side in lay.image_shapes and not cfg.video:
-            images = ep.held[f"camera_{side}"]
+            images = ep.held[CAMERA_PREFIX + side]
             cols[L.IMAGES + side] = pa.array(
                 [{"bytes": bytes(m.data), "path": None} for m in images], IMAGE_TYPE)
     if L.ACTION in lay.features:
@@ -334,11 +353,18 @@ def episode_columns(ep: Episode, lay: Layout, cfg: ExportConfig, episode_index: 
         cols[L.TF] = matrix(rows, pa.float64(), 7 * len(lay.tf_frames))
     if "segment" in lay.streams:
         segs = ep.held["segment"]
-        cols[L.SEGMENT] = pa.array([str(m.name) for m in segs], pa.string())
-        cols[L.SEGMENT_INDEX] = pa.array([int(m.index) for m in segs], pa.int64())
-        cols[L.PHASE] = pa.array([str(getattr(m, "phase", "")) for m in segs], pa.string())
-        cols[L.PHASE_INDEX] = pa.array([int(getattr(m, "phase_index", -1)) for m in segs],
-                                       pa.int64())
+        if segs and not hasattr(segs[0], "index"):   # std_msgs/String skill labels
+            names, indexes = _string_labels([str(m.data) for m in segs])
+            cols[L.SEGMENT] = pa.array(names, pa.string())
+            cols[L.SEGMENT_INDEX] = pa.array(indexes, pa.int64())
+            cols[L.PHASE] = pa.array([""] * n, pa.string())
+            cols[L.PHASE_INDEX] = pa.array([-1] * n, pa.int64())
+        else:
+            cols[L.SEGMENT] = pa.array([str(m.name) for m in segs], pa.string())
+            cols[L.SEGMENT_INDEX] = pa.array([int(m.index) for m in segs], pa.int64())
+            cols[L.PHASE] = pa.array([str(getattr(m, "phase", "")) for m in segs], pa.string())
+            cols[L.PHASE_INDEX] = pa.array([int(getattr(m, "phase_index", -1)) for m in segs],
+                                           pa.int64())
     return {k: cols[k] for k in lay.features if lay.features[k]["dtype"] != "video"}
 
 
@@ -624,8 +650,8 @@ def export(run_dir: str | os.PathLike[str], out: str | os.PathLike[str],
     """RUN/logs/ and `logs` (files, bags or folders of them) -> a LeRobot dataset at `out`,
     one episode per log in id order, written whole or not at all (an existing `out` is an
     error unless cfg.overwrite)."""
-    cfg = cfg or ExportConfig()
     run_dir, out = Path(run_dir), Path(out)
+    cfg = (cfg or ExportConfig()).for_robot(recorded_robot(run_dir))
     if (out.exists() or out.is_symlink()) and not cfg.overwrite:
         raise OutputWriteError(out, "exists; remove it or pass --overwrite to replace it")
     if out.resolve().is_relative_to(run_dir.resolve() / "logs"):

@@ -6,8 +6,12 @@ from dataclasses import dataclass
 
 from sas_pipe.errors import ConfigError
 from sas_pipe.model.config import SEGMENT_SOURCES
-from sas_pipe.robot.spangle.constants import CAMERA_SIDES
+from sas_pipe.robot.registry import ROBOTS
 from sas_pipe.settings import StageSettings, setting
+
+# every registered robot's camera names (the default robot's first): blob_camera's choices
+CAMERA_NAMES: tuple[str, ...] = tuple(dict.fromkeys(
+    name for robot in ROBOTS for name in ROBOTS[robot].camera_topics))
 
 
 @dataclass(frozen=True)
@@ -22,9 +26,10 @@ class ReportConfig(StageSettings):
     spawn: bool = setting(
         False, "Open the Rerun viewer on the recording when done (where there is a display).")
     blob_camera: str | None = setting(
-        None, "The camera featurize's blob program read (default: the one the feature "
-        "table's metadata names, else left). The table's blobs are drawn on it; the other "
-        "camera gets the blob detector run on its own images.", choices=CAMERA_SIDES)
+        None, "The camera featurize's blob program read, one of the log's robot's cameras "
+        "(default: the one the feature table's metadata names, else its first: Spangle's "
+        "left). The table's blobs are drawn on it; the other cameras get the blob detector "
+        "run on their own images.", choices=CAMERA_NAMES)
     figures: bool = setting(True, "Also write the PNG figures.")
     logs: tuple[str, ...] = setting(
         (), "More logs, besides RUN_DIR/logs/, as featurize's --logs takes them (.mcap "
@@ -37,8 +42,8 @@ class ReportConfig(StageSettings):
         "figures/segments.png).", choices=SEGMENT_SOURCES)
 
     def __post_init__(self) -> None:
-        if self.blob_camera is not None and self.blob_camera not in CAMERA_SIDES:
-            raise ConfigError("blob_camera", self.blob_camera, f"one of {', '.join(CAMERA_SIDES)}")
+        if self.blob_camera is not None and self.blob_camera not in CAMERA_NAMES:
+            raise ConfigError("blob_camera", self.blob_camera, f"one of {', '.join(CAMERA_NAMES)}")
         if self.demo_id is not None and (not self.demo_id or "/" in self.demo_id):
             raise ConfigError("demo_id", self.demo_id, "a demonstration id (a log's file stem)")
         if self.segments not in SEGMENT_SOURCES:

@@ -110,6 +110,9 @@ class DemoLog:
     skills: tuple[str, ...] = ()
     base_frame: str | None = None
     camera_topics: dict[str, str] = field(default_factory=dict)   # camera name -> image topic
+    # the log's robot: what the recording draws of it (its camera frames, its models' links,
+    # its frames' blob colours)
+    robot: Robot = field(default_factory=lambda: ROBOTS[DEFAULT_ROBOT])
 
 
 def read_demo_log_file(path: str | Path, demo_id: str | None = None) -> DemoLog:
@@ -221,6 +224,7 @@ def read_demo_log(log: Log, demo_id: str) -> DemoLog:
         skills=tuple(robot.skills),
         base_frame=robot.tracked_frames[0] if robot.tracked_frames else None,
         camera_topics=image_topics,
+        robot=robot,
     )
 
 

@@ -2,11 +2,11 @@
 
 Layout (entity paths), all on the `sim_time` timeline (the demonstration's simulation time, s):
   /world                              3D scene, z up, from /tf
-  /world/<tf frame>                   Transform3D over time (base_link, door, handle, ...)
+  /world/<tf frame>                   Transform3D over time (Spangle's base_link, door, ...)
   /world/path                         the base's path on the floor (static line strip)
   /world/room                         walls and floor (wireframe), from the log's room model
-  /world/<tf frame>/model             the link that frame follows (door panel, base, ...)
-  /world/base_link/sonar              one arrow per sonar, from the base to the echo
+  /world/<tf frame>/model             the link that frame follows (the robot's frame_models)
+  /world/<base frame>/sonar          one arrow per sonar, from the base to the echo
   /world/<camera frame>               Pinhole (from CameraInfo); /image the PNGs, /blobs the
                                       blob detector's boxes, /blob_features the table's centroids
   /segment                            the current skill segment (a text document per change)
@@ -45,7 +45,6 @@ from sas_pipe.report.model import ReportContent, Trend
 from sas_pipe.report.refine_curves import Curve
 from sas_pipe.report.rollouts import Rollout
 from sas_pipe.report.scene import ROOM_ATTACHMENT, Shapes, frame_shapes, room_shapes
-from sas_pipe.robot.spangle import constants as SC
 
 APPLICATION_ID = "sas_pipe_report"
 TIMELINE = "sim_time"
@@ -57,7 +56,6 @@ PATH_ENTITY = "/world/path"
 ROOM_ENTITY = "/world/room"
 BLOBS = "blobs"  # under a camera: the blob detector's bounding boxes
 BLOB_FEATURES = "blob_features"  # under the blob program's camera: the table's centroids
-SONAR_ENTITY = f"/world/{SC.FRAME_BASE}/sonar"
 SEGMENT_ENTITY = "/segment"
 DETECTED_ENTITY = "/segment_detected"     # the detected skill (report with segments="auto")
 BOUNDARIES_ROOT = "/boundaries"           # recorded and detected segment number over time
@@ -75,9 +73,6 @@ _SPACE_RGB = {"chosen": (230, 40, 40), "runner_up": (31, 119, 180), "worst": (15
 # trends), runner-up blue, worst grey.
 _ROLE_RGB = {"replay": (30, 30, 30), "chosen": (230, 40, 40), "runner_up": (31, 119, 180),
              "worst": (150, 150, 150)}
-_CAMERA_FRAMES = {"left": SC.FRAME_CAMERA_LEFT, "right": SC.FRAME_CAMERA_RIGHT}
-
-_BLOB_RGB = {k: tuple(round(255 * c) for c in v) for k, v in SC.BLOB_COLOURS_RGB.items()}
 _CHOSEN_RGB = (230, 40, 40)
 # Series colours for the other abstractions: matplotlib's tab10 minus its red (the chosen one's).
 _OTHER_RGB = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
@@ -92,8 +87,26 @@ def part(name: str) -> str:
 def camera_entity(side: str, demo: DemoLog) -> str:
     """Under its TF frame when the log has one (so it sits in the 3D scene), else on its own."""
     cam = demo.cameras.get(side)
-    frame = cam.frame_id if cam is not None and cam.frame_id else _CAMERA_FRAMES.get(side)
+    frame = cam.frame_id if cam is not None and cam.frame_id else demo.robot.camera_frames.get(side)
     return f"{WORLD}/{frame}" if frame in demo.poses else f"/cameras/{side}"
+
+
+def base_frame(demo: DemoLog) -> str | None:
+    """The /tf frame of the robot's base (its first tracked frame)."""
+    frames = demo.robot.tracked_frames
+    return demo.base_frame or (frames[0] if frames else None)
+
+
+def sonar_entity(demo: DemoLog) -> str:
+    """The sonar ring's arrows, under the log's robot's base frame."""
+    base = base_frame(demo)
+    return f"{WORLD}/{part(base)}/sonar" if base else f"{WORLD}/sonar"
+
+
+def blob_rgb(demo: DemoLog) -> dict[str, tuple[int, int, int]]:
+    """Blob binding -> its colour (0..255), the log's robot's library's."""
+    return {k: tuple(round(255 * c) for c in v)   # type: ignore[misc]
+            for k, v in demo.robot.blob_colours().items()}
 
 
 def trend_entity(segment: str, abstraction: str, root: str = TRENDS_ROOT) -> str:
@@ -281,8 +294,10 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
             room = None  # a damaged room model only costs the walls in the picture
         if room is not None:
             _send_shapes(rec, ROOM_ENTITY, room, solid=False)
-    models = frame_shapes(demo.attachments)
-    camera_frames = {*_CAMERA_FRAMES.values(), *(c.frame_id for c in demo.cameras.values())}
+    models = frame_shapes(demo.attachments, demo.robot.frame_models)
+    camera_frames = {*demo.robot.camera_frames.values(),
+                     *(c.frame_id for c in demo.cameras.values())}
+    colours = blob_rgb(demo)
     for frame, track in demo.poses.items():
         entity = f"{WORLD}/{part(frame)}"
         rec.send_columns(entity, indexes=[_time(track.t_s)],
@@ -293,8 +308,9 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
             _send_shapes(rec, f"{entity}/model", models[frame], solid=True)
         if frame not in camera_frames:
             rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.03, labels=[frame],
-                                                   colors=[_frame_rgb(frame)]), static=True)
-    base = demo.poses.get(demo.base_frame or SC.FRAME_BASE)
+                                                   colors=[_frame_rgb(frame, demo, colours)]),
+                    static=True)
+    base = demo.poses.get(base_frame(demo) or "")
     if base is not None:
         floor = base.translation_m.copy()
         floor[:, 2] = 0.0
@@ -302,9 +318,11 @@ def _send_world(rec: rr.RecordingStream, demo: DemoLog) -> None:
                                              labels=["base path"]), static=True)
 
 
-def _frame_rgb(frame: str) -> tuple[int, int, int]:
-    binding = {SC.FRAME_DOOR: "door", SC.FRAME_HANDLE: "handle", SC.FRAME_WRIST: "wrist"}.get(frame)
-    return _BLOB_RGB.get(binding, (90, 90, 90)) if binding else (90, 90, 90)
+def _frame_rgb(frame: str, demo: DemoLog, colours: dict[str, tuple[int, int, int]]
+               ) -> tuple[int, int, int]:
+    """A frame's label colour: the blob colour of the object it follows, else grey."""
+    binding = demo.robot.frame_blobs.get(frame)
+    return colours.get(binding, (90, 90, 90)) if binding else (90, 90, 90)
 
 
 def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobBoxes],
@@ -320,7 +338,7 @@ def _send_cameras(rec: rr.RecordingStream, demo: DemoLog, boxes: dict[str, BlobB
         rec.send_columns(f"{entity}/image", indexes=[_time(cam.t_s)],
                          columns=rr.EncodedImage.columns(blob=cam.images, media_type=media))
         if side in boxes:
-            _send_boxes(rec, f"{entity}/{BLOBS}", boxes[side])
+            _send_boxes(rec, f"{entity}/{BLOBS}", boxes[side], blob_rgb(demo))
         if side in centroids:
             _send_centroids(rec, f"{entity}/{BLOB_FEATURES}", centroids[side])
 
@@ -335,7 +353,8 @@ def _seen(boxes: BlobBoxes, with_size: bool) -> tuple[list[str], np.ndarray, np.
     return bindings, np.stack([rows, which], axis=1), seen.sum(axis=1)
 
 
-def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes) -> None:
+def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes,
+                colours: dict[str, tuple[int, int, int]]) -> None:
     """One row per frame with a box for every blob seen then (none: the row is empty)."""
     if not boxes.centers_px:
         return
@@ -343,7 +362,7 @@ def _send_boxes(rec: rr.RecordingStream, entity: str, boxes: BlobBoxes) -> None:
     centers = np.array([boxes.centers_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
     halves = np.array([boxes.half_sizes_px[bindings[j]][i] for i, j in pairs]).reshape(-1, 2)
     labels = [bindings[j] for _, j in pairs]
-    colors = [_BLOB_RGB.get(b, (255, 255, 255)) for b in labels]
+    colors = [colours.get(b, (255, 255, 255)) for b in labels]
     rec.send_columns(entity, indexes=[_time(boxes.t_s)],
                      columns=rr.Boxes2D.columns(centers=centers, half_sizes=halves,
                                                 labels=labels, colors=colors).partition(lengths))
@@ -386,7 +405,7 @@ def _send_sonar(rec: rr.RecordingStream, demo: DemoLog) -> None:
     n, m, _ = vec.shape
     colors = np.where(echo.reshape(-1, 1), np.array([[0, 170, 255, 255]]),
                       np.array([[160, 160, 160, 60]])).astype(np.uint8)
-    rec.send_columns(SONAR_ENTITY, indexes=[_time(demo.sonar.t_s)],
+    rec.send_columns(sonar_entity(demo), indexes=[_time(demo.sonar.t_s)],
                      columns=rr.Arrows3D.columns(vectors=vec.reshape(-1, 3),
                                                  origins=np.zeros((n * m, 3)),
                                                  colors=colors, radii=np.full(n * m, 0.008))
@@ -397,7 +416,7 @@ def _send_segments(rec: rr.RecordingStream, demo: DemoLog) -> None:
     seg = demo.segments.changes()
     if not len(seg.t_s):      # a log without recorded labels
         return
-    total = len(demo.skills or SC.SEGMENTS)
+    total = len(demo.skills or demo.robot.skills)
     texts = [f"## {name}\n\nsegment {int(i) + 1} of {total}, from t = {t:.2f} s"
              for t, i, name in zip(seg.t_s, seg.index, seg.names)]
     rec.send_columns(SEGMENT_ENTITY, indexes=[_time(seg.t_s)],

@@ -1,36 +1,23 @@
 """Shapes for the 3D scene, from the models the log carries as attachments.
 
-record attaches `model/room.json` (the room's walls and floor as boxes), `model/door.urdf` and
-`model/spangle.urdf`. The report draws the room once and, under each /tf frame, the visual boxes
-and cylinders of the link that frame follows, so the door swings and the base drives as in the
-simulation. A log without the attachments still draws: only the frames' axes are shown.
+A robot's record may attach `model/room.json` (the room's walls and floor as boxes) and URDF
+models of itself and its world (Spangle's: `model/door.urdf` and `model/spangle.urdf`). The
+report draws the room once and, under each /tf frame, the visual boxes and cylinders of the link
+that frame follows (the robot's `frame_models`), so the door swings and the base drives as in
+the simulation. A log without the attachments still draws: only the frames' axes are shown.
 """
 
 from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sas_pipe.robot.spangle import constants as SC
-
 ROOM_ATTACHMENT = "model/room.json"
-DOOR_ATTACHMENT = "model/door.urdf"
-ROBOT_ATTACHMENT = "model/spangle.urdf"
-
-# /tf frame -> (attachment, link, whether record publishes the link's centre-of-mass frame
-# rather than its URDF frame). record: base pose from getBasePositionAndOrientation (the base's
-# inertial frame), the door from panel_centre_pose (the panel's inertial frame), the handle and
-# the wrist marker from their URDF link frames.
-FRAME_LINKS: dict[str, tuple[str, str, bool]] = {
-    SC.FRAME_BASE: (ROBOT_ATTACHMENT, "base_link", True),
-    SC.FRAME_DOOR: (DOOR_ATTACHMENT, "door_panel", True),
-    SC.FRAME_HANDLE: (DOOR_ATTACHMENT, "handle", False),
-    SC.FRAME_WRIST: (ROBOT_ATTACHMENT, "wrist_marker_link", False),
-}
 
 
 @dataclass(frozen=True)
@@ -116,10 +103,13 @@ def link_shapes(urdf: bytes, link: str, com_frame: bool) -> Shapes:
     return _shapes(boxes, cyls)
 
 
-def frame_shapes(attachments: dict[str, bytes]) -> dict[str, Shapes]:
-    """Shapes under each /tf frame that has a model in the log's attachments."""
+def frame_shapes(attachments: dict[str, bytes],
+                 frame_models: Mapping[str, tuple[str, str, bool]]) -> dict[str, Shapes]:
+    """Shapes under each /tf frame that has a model in the log's attachments. frame_models:
+    /tf frame -> (attachment, link, whether the frame is the link's centre of mass rather than
+    its URDF frame), the log's robot's `frame_models`."""
     out = {}
-    for frame, (name, link, com) in FRAME_LINKS.items():
+    for frame, (name, link, com) in frame_models.items():
         if name in attachments:
             try:
                 shapes = link_shapes(attachments[name], link, com)

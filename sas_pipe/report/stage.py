@@ -33,7 +33,7 @@ from sas_pipe.artifacts.segments import apply as apply_segments
 from sas_pipe.artifacts.selection import fitted_tables, load_summary
 from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.engine import progress_bar
-from sas_pipe.errors import RunDirError
+from sas_pipe.errors import ConfigError, RunDirError
 from sas_pipe.fsutil import (
     TMP_PREFIX,
     atomic_directory,
@@ -55,7 +55,7 @@ from sas_pipe.report.model import CHAIN_FIGURE
 from sas_pipe.report.refine_curves import read_curves
 from sas_pipe.report.rollouts import read_rollouts
 from sas_pipe.report.selection import load_selection_outputs
-from sas_pipe.robot.spangle import constants as SC
+from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 from sas_pipe.runlock import locks_run
 
 RECORDING_FILE = "report.rrd"
@@ -76,12 +76,25 @@ class ReportResult:
 
 
 def camera_side(topic: str | None, cameras: Mapping[str, str] | None = None) -> str:
-    """'left' or 'right' for a camera image topic (left when unknown: featurize's default);
-    given the log's cameras (name -> its image topic, `DemoLog.camera_topics`), the one whose
-    topic it is, else the first."""
-    if cameras and "left" not in cameras:
-        return next((name for name, t in cameras.items() if t == topic), next(iter(cameras)))
-    return "right" if topic == SC.TOPIC_CAMERA_RIGHT_IMAGE else "left"
+    """The camera whose image topic `topic` is, among the log's cameras (name -> its image
+    topic, `DemoLog.camera_topics`; the default robot's when none are given): the first
+    camera when it is none of them (featurize's default camera topic is the first's)."""
+    cameras = cameras or ROBOTS[DEFAULT_ROBOT].camera_topics
+    return next((name for name, t in cameras.items() if t == topic), next(iter(cameras)))
+
+
+def image_size(cam: Any, fallback: tuple[int, int] | None) -> tuple[int, int]:
+    """A camera's image (width, height) in pixels: its CameraInfo's, else the robot's camera
+    size, else its first image's."""
+    if cam.width_px and cam.height_px:
+        return cam.width_px, cam.height_px
+    if fallback is not None:
+        return cam.width_px or fallback[0], cam.height_px or fallback[1]
+    import cv2
+    import numpy as np
+
+    h, w = cv2.imdecode(np.frombuffer(cam.images[0], np.uint8), cv2.IMREAD_UNCHANGED).shape[:2]
+    return w, h
 
 
 def selection_hues(config: Mapping[str, Any]) -> dict[str, int]:
@@ -232,6 +245,10 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
         features = replace(features, frame=apply_segments(features.frame, detected).sort("t"))
     demo = read_demo_log_file(inputs.log_path, inputs.demo_id)
     lap("read")
+    if cfg.blob_camera is not None and cfg.blob_camera not in demo.camera_topics:
+        raise ConfigError("blob_camera", cfg.blob_camera,
+                          f"one of robot {demo.robot.name!r}'s cameras "
+                          f"({', '.join(demo.camera_topics) or 'none'})")
     blob_camera = cfg.blob_camera or camera_side(features.camera_topic, demo.camera_topics)
     content = assemble(features, sel, demo_id=inputs.demo_id, run_dir=str(run_dir),
                        blob_camera=blob_camera)
@@ -257,8 +274,8 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
                 boxes[side] = detected_boxes(cam.t_s, cam.images, bindings,
                                              f"{inputs.log_path} ({side} camera)", hues)
             if side == blob_camera:
-                centroids[side] = blob_boxes(features, cam.width_px or SC.CAMERA_WIDTH_PX,
-                                             cam.height_px or SC.CAMERA_HEIGHT_PX)
+                width, height = image_size(cam, demo.robot.camera_size_px)
+                centroids[side] = blob_boxes(features, width, height)
         bar.update(1, "figures" if jobs else "recording")
         lap("blobs")
         rollouts = read_rollouts(run_dir)

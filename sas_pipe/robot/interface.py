@@ -40,6 +40,18 @@ What a robot provides (class attributes describe it, methods run it):
   of a skill run from `ep`'s state (evaluate's `--handoff`; a robot without one raises
   NotImplementedError, the default).
 
+What report draws and export writes of a robot's logs (each optional; the report and the
+export of a run or log find its robot by the record manifest or the log's metadata):
+
+- `task` (the task text of export's frames), `streams` (export's stream -> topic: by default
+  the program roles' topics, each camera its own `camera_<name>` stream, and /tf);
+- `camera_frames` (camera name -> its optical /tf frame, where a CameraInfo names none),
+  `camera_size_px` (width, height: where a log has no CameraInfo), `frame_models` (/tf frame
+  -> the model attachment, the URDF link the frame follows, and whether the frame is the
+  link's centre of mass: the scene's shapes), `frame_blobs` (/tf frame -> the blob binding of
+  the object it follows: the frame's label takes its colour), `blob_colours()` (binding ->
+  RGB 0..1, its library's blob program's colours).
+
 A second robot is one new package with these, one registration in `registry.py`, and its
 abstraction library file (its programs' parameters: `sas_pipe.programs.params`); no stage
 changes.
@@ -195,6 +207,30 @@ class Robot(ABC):
     tracked_frames: ClassVar[tuple[str, ...]]
     models: ClassVar[tuple[str, ...]]
     library: ClassVar[str]
+    # what report draws and export writes (module docstring); a robot without them is drawn
+    # with its frames' axes only
+    task: ClassVar[str] = ""
+    camera_frames: ClassVar[Mapping[str, str]] = {}
+    camera_size_px: ClassVar[tuple[int, int] | None] = None
+    frame_models: ClassVar[Mapping[str, tuple[str, str, bool]]] = {}
+    frame_blobs: ClassVar[Mapping[str, str]] = {}
+
+    @property
+    def streams(self) -> Mapping[str, str]:
+        """export's stream -> topic: each program role's topic but the camera role's, a
+        `camera_<name>` stream per camera, and /tf (a robot whose logs carry more sets its own)."""
+        from sas_pipe.constants import TOPIC_TF
+        from sas_pipe.programs.program import ROLE_CAMERA
+
+        return {**{role: topic for role, topic in self.topics.items() if role != ROLE_CAMERA},
+                **{f"camera_{name}": topic for name, topic in self.camera_topics.items()},
+                "tf": TOPIC_TF}
+
+    def blob_colours(self) -> dict[str, tuple[float, float, float]]:
+        """Blob binding -> RGB 0..1: its library's blob program's colours (none: no blobs)."""
+        table = self.parameters().get("sensor", {}).get("blob", {})
+        return {name: tuple(float(c) for c in rgb)   # type: ignore[misc]
+                for name, rgb in table.get("colours_rgb", {}).items()}
 
     def config(self, values: str | Mapping[str, Any] | None = None) -> StageSettings:
         """The robot's config from a log's config JSON or a manifest's dict (defaults: None)."""

@@ -19,6 +19,7 @@ from tests.report.conftest import DEMOS
 
 SHOWN = DEMOS[0]  # report() shows the first demonstration by default
 RERUN = Path(sys.executable).with_name("rerun")
+SONAR = f"/world/{SC.FRAME_BASE}/sonar"   # the sonar ring, under the robot's base frame
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +50,14 @@ def test_demonstration_entities_have_one_row_per_message(contents):
     assert contents.rows[f"/world/{SC.FRAME_CAMERA_RIGHT}/{R.BLOBS}"] == frames
     assert contents.rows[f"/world/{SC.FRAME_CAMERA_LEFT}/{R.BLOB_FEATURES}"] == n
     assert f"/world/{SC.FRAME_CAMERA_RIGHT}/{R.BLOB_FEATURES}" not in contents.rows
-    assert contents.rows[R.SONAR_ENTITY] == n
+    assert contents.rows[SONAR] == n
     for frame in (SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST):
         assert contents.rows[f"/world/{frame}"] == n
         assert "Transform3D:translation" in contents.components[f"/world/{frame}"]
     assert contents.static[R.PATH_ENTITY] == 1
     assert contents.rows[R.SEGMENT_ENTITY] == len(SC.SEGMENTS)
     assert contents.static[R.SUMMARY_ENTITY] == 1
-    assert {"sim_time"} == contents.timelines[R.SONAR_ENTITY]
+    assert {"sim_time"} == contents.timelines[SONAR]
 
 
 def test_trend_rows_cover_every_step_and_align_with_the_demo(reported_run, contents):
@@ -265,6 +266,6 @@ def test_a_log_without_cameras_or_sonar_still_records(reported_run, tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     rows = read_recording(path).rows
-    assert not [e for e in rows if e.endswith("/image") or e == R.SONAR_ENTITY]
+    assert not [e for e in rows if e.endswith("/image") or e == SONAR]
     assert rows[R.SEGMENT_ENTITY] == len(SC.SEGMENTS)
     assert not [v for v in blueprint_views(path) if v[0] == "2D"]

@@ -8,6 +8,7 @@ from scipy.spatial.transform import Rotation
 from sas_pipe.report import recording as R
 from sas_pipe.report.readback import component_values
 from sas_pipe.report.scene import frame_shapes, link_shapes, room_shapes
+from sas_pipe.robot.registry import ROBOTS
 from sas_pipe.robot.spangle import constants as SC
 from sas_pipe.testing.report_log import ROOM_JSON
 
@@ -52,7 +53,8 @@ def test_packaged_models_give_the_door_and_base():
     from sas_pipe.data_files import data_path
 
     shapes = frame_shapes({"model/door.urdf": data_path("door.urdf").read_bytes(),
-                           "model/spangle.urdf": data_path("spangle.urdf").read_bytes()})
+                           "model/spangle.urdf": data_path("spangle.urdf").read_bytes()},
+                          ROBOTS[SC.ROBOT_NAME].frame_models)
     assert set(shapes) == {SC.FRAME_BASE, SC.FRAME_DOOR, SC.FRAME_HANDLE, SC.FRAME_WRIST}
     door = shapes[SC.FRAME_DOOR]  # the panel, centred on its centre-of-mass frame
     assert len(door.box_centres) == 1

@@ -44,6 +44,12 @@ class Panda(Robot):
     tracked_frames = (K.FRAME_BASE, K.FRAME_HAND)
     models = ()   # the arm's URDF and meshes are pybullet_data's; the rest is built in code
     library = LIBRARY_FILE
+    # what report draws and export writes (streams: the default, its roles' topics and /tf)
+    task = "push the puck to the target"
+    camera_frames: ClassVar[Mapping[str, str]] = {"overhead": K.FRAME_CAMERA}
+    camera_size_px = (K.CAMERA_WIDTH_PX, K.CAMERA_HEIGHT_PX)
+    frame_blobs: ClassVar[Mapping[str, str]] = {
+        K.FRAME_HAND: "hand", K.FRAME_PUCK: "puck", K.FRAME_TARGET: "target"}
 
     def record_demo(self, writer: Any, seed: int, cfg: PandaConfig,
                     demo_id: str) -> DemoOutcome:

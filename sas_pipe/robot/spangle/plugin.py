@@ -38,6 +38,26 @@ class Spangle(Robot):
     tracked_frames = (K.FRAME_BASE, K.FRAME_WRIST)
     models = ("spangle.urdf", "door.urdf")   # robot.py and world.py load them by name
     library = "abstractions.toml"
+    # what report draws and export writes
+    task = "open the door and roll through it"
+    streams: ClassVar[Mapping[str, str]] = {   # DESIGN.md's channel table
+        "segment": K.TOPIC_SEGMENT, "joint_states": K.TOPIC_JOINT_STATES, "sonar": K.TOPIC_SONAR,
+        "camera_left": K.TOPIC_CAMERA_LEFT_IMAGE, "camera_right": K.TOPIC_CAMERA_RIGHT_IMAGE,
+        "cmd_vel": K.TOPIC_CMD_VEL, "arm_command": K.TOPIC_ARM_COMMAND,
+        "contacts": K.TOPIC_CONTACTS, "tf": K.TOPIC_TF}
+    camera_frames: ClassVar[Mapping[str, str]] = {
+        "left": K.FRAME_CAMERA_LEFT, "right": K.FRAME_CAMERA_RIGHT}
+    camera_size_px = (K.CAMERA_WIDTH_PX, K.CAMERA_HEIGHT_PX)
+    # the log's models (mcap_log.py attaches them): the base pose is the base's inertial frame
+    # (getBasePositionAndOrientation), the door's the panel's (world.panel_centre_pose), the
+    # handle and the wrist marker their URDF link frames
+    frame_models: ClassVar[Mapping[str, tuple[str, str, bool]]] = {
+        K.FRAME_BASE: ("model/spangle.urdf", "base_link", True),
+        K.FRAME_DOOR: ("model/door.urdf", "door_panel", True),
+        K.FRAME_HANDLE: ("model/door.urdf", "handle", False),
+        K.FRAME_WRIST: ("model/spangle.urdf", "wrist_marker_link", False)}
+    frame_blobs: ClassVar[Mapping[str, str]] = {
+        K.FRAME_DOOR: "door", K.FRAME_HANDLE: "handle", K.FRAME_WRIST: "wrist"}
 
     @property
     def goal_floors(self) -> Mapping[str, Mapping[str, float]]:
