@@ -3,7 +3,7 @@
     python benchmarks/featurize.py [--steps N] [--log PATH ...] [--repeats R] [--profile N]
                                    [--library]
 
-Without --log it writes a synthetic Spangle log (sas_pipe/testing/featurize_log.py: every topic at
+Without --log it writes a synthetic Spangle log (sas_pipe/robot/spangle/testing/featurize_log.py: every topic at
 its real rate, 160x120 PNG frames from both cameras at 10 Hz, TF and contacts too) of N control
 steps; with --log it times the given recorded logs (bare .mcap files or rosbag2 directories).
 Each log is featurized by the stage (`featurize(run, cfg, engine, logs=[log])`, one worker:
@@ -90,7 +90,7 @@ def main() -> None:
         tmp = Path(tmp)
         logs = list(args.log)
         if not logs:
-            from sas_pipe.testing.featurize_log import LogSpec, write_log
+            from sas_pipe.robot.spangle.testing.featurize_log import LogSpec, write_log
 
             logs = [write_log(tmp / "synthetic.mcap", LogSpec(n_steps=args.steps))]
         for log in logs:

@@ -58,7 +58,7 @@ def main() -> None:
     args = ap.parse_args()
     tmp = None
     if args.synthetic:
-        from sas_pipe.testing.report_log import DemoSpec
+        from sas_pipe.robot.spangle.testing.report_log import DemoSpec
         from sas_pipe.testing.runs import make_run
 
         tmp = tempfile.TemporaryDirectory()

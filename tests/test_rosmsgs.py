@@ -17,7 +17,7 @@ from sas_pipe.logs import decode, msgdef, type_hash, typestore
 from sas_pipe.logs.types import build, msg_dir, qos_yaml
 from sas_pipe.logs.writer import stamp
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing import messages as M
+from sas_pipe.robot.spangle.testing import messages as M
 
 ROOT = Path(__file__).resolve().parents[1]
 

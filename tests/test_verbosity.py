@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from sas_pipe.cli import _COMMANDS, main
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from sas_pipe.testing.runs import make_run
 from sas_pipe.testing.synthetic import SyntheticSpec, synthetic_demo
 

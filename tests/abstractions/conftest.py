@@ -1,4 +1,4 @@
-"""Factories for synthetic runs: RUN/logs/*.mcap written by sas_pipe/testing/featurize_log.py."""
+"""Factories for synthetic runs: RUN/logs/*.mcap written by sas_pipe/robot/spangle/testing/featurize_log.py."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from sas_pipe.testing import runs
-from sas_pipe.testing.featurize_log import LogSpec
 
 
 @pytest.fixture

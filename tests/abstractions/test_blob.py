@@ -7,7 +7,7 @@ import pytest
 from sas_pipe.programs.blob_detect import detect_blobs
 from sas_pipe.programs.program import ProgramInputError, as_message
 from sas_pipe.programs.registry import SENSORS
-from sas_pipe.testing.featurize_log import H, W, bgr
+from sas_pipe.robot.spangle.testing.featurize_log import H, W, bgr
 
 
 def canvas():

@@ -10,7 +10,7 @@ from sas_pipe import constants as C
 from sas_pipe.artifacts.feature_table import PROVENANCE_METADATA_KEY
 from sas_pipe.cli import main
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 
 
 def invoke(*args):

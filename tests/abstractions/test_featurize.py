@@ -17,9 +17,9 @@ from sas_pipe.featurize.stage import featurize, featurize_stream
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing import featurize_log as synthlog
-from sas_pipe.testing.featurize_log import LogSpec, write_log
-from sas_pipe.testing.messages import make_reader
+from sas_pipe.robot.spangle.testing import featurize_log as synthlog
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec, write_log
+from sas_pipe.robot.spangle.testing.messages import make_reader
 
 ALL = FeaturizeConfig(all_programs=True)
 
@@ -48,7 +48,7 @@ def test_one_row_per_step_with_key_columns_and_float64_features(make_run):
 
 def check_row(step: int, row: dict) -> None:
     """The features of `step` of a synthetic log, against the closed forms the log was drawn
-    from (sas_pipe.testing.featurize_log): an independent computation, not the featurizer."""
+    from (sas_pipe.robot.spangle.testing.featurize_log): an independent computation, not the featurizer."""
     q = synthlog.joint_positions(step)
     assert row["s.arm.q3"] == q["wrist_roll"] and row["s.grasped_arm.q1"] == q["shoulder_pitch"]
     # motor programs: m = the previous step's command (0 before the first), a = the change

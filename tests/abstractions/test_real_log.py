@@ -1,7 +1,7 @@
 """The programs on a real recorded demonstration against the simulator's truth in its /tf.
 
 One default demonstration (seed 0), recorded by the real recorder (PyBullet) once per suite, is
-then featurized by the stage and checked by sas_pipe/testing/featurize_truth.py, which the featurizer does
+then featurized by the stage and checked by sas_pipe/robot/spangle/testing/featurize_truth.py, which the featurizer does
 not use: door blob centroid vs the door panel's centre projected through the camera, nulls vs
 the panel's visibility, sonar hole vs the true bearing of the doorway's open part.
 """
@@ -15,7 +15,7 @@ from sas_pipe import constants as C
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.featurize_truth import check_log
+from sas_pipe.robot.spangle.testing.featurize_truth import check_log
 from tests.abstractions.sonar_truth import sonar_hole_errors
 
 

@@ -28,9 +28,9 @@ from sas_pipe.featurize.stage import featurize
 from sas_pipe.logs import collect, open_log
 from sas_pipe.logs import lerobot as L
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing import featurize_log as synthlog
+from sas_pipe.robot.spangle.testing import featurize_log as synthlog
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from sas_pipe.testing import runs
-from sas_pipe.testing.featurize_log import LogSpec
 
 ALL = FeaturizeConfig(all_programs=True)
 ONE = EngineConfig(workers=1, progress=False)
@@ -170,7 +170,7 @@ def test_video_export_is_lossless_and_reads_back(run, tmp_path):
 def test_video_needs_a_fixed_rate(tmp_path):
     """A log whose steps are not at k / fps cannot be found by time in a video: refused, and
     the same log exports with images."""
-    from sas_pipe.testing import logwriter
+    from sas_pipe.robot.spangle.testing import logwriter
 
     def steps():   # a step missing: frame 3 is at 0.2 s
         for k in (0, 1, 2, 4, 5, 6):

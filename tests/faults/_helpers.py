@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from sas_pipe import constants as C
 from sas_pipe.cli import main
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
 

@@ -15,7 +15,7 @@ from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from sas_pipe.errors import SasPipeError
-from sas_pipe.testing.featurize_log import LogSpec, write_log
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec, write_log
 from tests.evaluate.conftest import policy_segment
 from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)
 from tests.select.test_cli import select_run

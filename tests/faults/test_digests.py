@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from sas_pipe import constants as C
 from sas_pipe.cli import main
 from sas_pipe.data_files import data_path
-from sas_pipe.testing.featurize_log import LogSpec, write_log
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec, write_log
 
 
 def _invoke(*args):

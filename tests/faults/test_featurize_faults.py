@@ -14,7 +14,7 @@ from click.testing import CliRunner
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.cli import main
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 
 

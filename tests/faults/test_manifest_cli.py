@@ -12,7 +12,7 @@ import time
 import pytest
 
 from sas_pipe import constants as C
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.faults._helpers import (
     _bytes,

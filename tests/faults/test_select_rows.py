@@ -11,7 +11,7 @@ import pytest
 
 from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from sas_pipe.testing.synthetic import SyntheticSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.faults._helpers import (
@@ -41,7 +41,7 @@ def test_select_names_a_directory_among_the_tables(tmp_path):
 @pytest.fixture
 def replaced_log_run(unreported_run, tmp_path):
     """A featurized, selected run whose log demo_0001 was then replaced by another recording."""
-    from sas_pipe.testing.report_log import DemoSpec
+    from sas_pipe.robot.spangle.testing.report_log import DemoSpec
 
     run = shutil.copytree(unreported_run, tmp_path / "run")
     log = run / C.LOGS_DIR / "demo_0001.mcap"
@@ -75,7 +75,7 @@ def test_a_table_out_of_date_with_its_log_is_named(replaced_log_run):
                    "select", "select does not skip: the table is named out of date, exit 4 (the "
                    "skip compared the tables, not their logs)")
 def test_an_up_to_date_selection_is_redone_when_a_log_is_replaced(unreported_run, tmp_path):
-    from sas_pipe.testing.report_log import DemoSpec
+    from sas_pipe.robot.spangle.testing.report_log import DemoSpec
 
     run = shutil.copytree(unreported_run, tmp_path / "run")
     args = ("select", run, "--no-trends", "--bootstrap", "0")

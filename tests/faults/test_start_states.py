@@ -12,7 +12,7 @@ import pytest
 from sas_pipe import constants as C
 from sas_pipe.batch import BATCH_FAILED_EXIT
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.featurize_log import LogSpec
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec
 from tests.abstractions.conftest import make_run  # noqa: F401  (a fixture, used by name)
 from tests.evaluate.conftest import policy_segment
 from tests.evaluate.conftest import run_dir as evaluated_run  # noqa: F401  (a fixture)

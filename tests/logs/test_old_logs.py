@@ -21,7 +21,7 @@ import pytest
 from sas_pipe.logs import LogWriter, open_log
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.messages import make_reader
+from sas_pipe.robot.spangle.testing.messages import make_reader
 
 OLD = Path(__file__).with_name("data") / "old_writer_seed0.mcap"
 CFG = RecordConfig(max_duration_s=5.0, camera_rate_hz=2.0, save_segment_states=False)

@@ -19,7 +19,7 @@ from sas_pipe import constants as C
 from sas_pipe.logs import open_log, type_hash
 from sas_pipe.logs.writer import EPOCH_NS, start_time_ns
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.messages import make_reader as mcap_ros2_reader
+from sas_pipe.robot.spangle.testing.messages import make_reader as mcap_ros2_reader
 
 DEMO = "demo-000000.mcap"
 

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from sas_pipe.cli import main
 from sas_pipe.errors import InputFileError
 from sas_pipe.logs import collect
-from sas_pipe.testing.featurize_log import LogSpec, write_log
+from sas_pipe.robot.spangle.testing.featurize_log import LogSpec, write_log
 from tests.logs.bags import rewrite_as_bag
 
 

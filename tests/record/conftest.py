@@ -12,7 +12,7 @@ from sas_pipe.constants import METADATA_NAME
 from sas_pipe.logs import LogWriter
 from sas_pipe.record.config import RecordConfig
 from sas_pipe.robot.spangle.mcap_log import record_demo
-from sas_pipe.testing.messages import make_reader
+from sas_pipe.robot.spangle.testing.messages import make_reader
 
 
 class DecodedLog:

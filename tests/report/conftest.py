@@ -10,7 +10,7 @@ import pytest
 from sas_pipe.engine import EngineConfig
 from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.featurize.stage import featurize
-from sas_pipe.testing.report_log import DemoSpec
+from sas_pipe.robot.spangle.testing.report_log import DemoSpec
 from sas_pipe.testing.runs import make_run
 from tests.report.synth_selection import write_selection
 

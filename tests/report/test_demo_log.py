@@ -8,7 +8,7 @@ import pytest
 from sas_pipe.errors import InputFileError
 from sas_pipe.report.demo_log import read_demo_log_file
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.report_log import DemoSpec, K, base_x, write_log
+from sas_pipe.robot.spangle.testing.report_log import DemoSpec, K, base_x, write_log
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_segments_and_metadata(demo):
 
 
 def test_log_without_segments_is_rejected(tmp_path):
-    from sas_pipe.testing import messages as rosmsgs
+    from sas_pipe.robot.spangle.testing import messages as rosmsgs
 
     path = tmp_path / "empty.mcap"
     with path.open("wb") as f:

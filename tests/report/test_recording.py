@@ -132,7 +132,7 @@ def test_sonar_vectors_point_where_the_ranges_say():
     import tempfile
 
     from sas_pipe.report.demo_log import read_demo_log_file
-    from sas_pipe.testing.report_log import DemoSpec, base_x, write_log
+    from sas_pipe.robot.spangle.testing.report_log import DemoSpec, base_x, write_log
 
     with tempfile.TemporaryDirectory() as d:
         demo = read_demo_log_file(write_log(Path(d) / "x.mcap", DemoSpec(n_steps=6)))

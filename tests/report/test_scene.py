@@ -10,7 +10,7 @@ from sas_pipe.report.readback import component_values
 from sas_pipe.report.scene import frame_shapes, link_shapes, room_shapes
 from sas_pipe.robot.registry import ROBOTS
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.report_log import ROOM_JSON
+from sas_pipe.robot.spangle.testing.report_log import ROOM_JSON
 
 URDF = b"""<robot name="t">
   <material name="blue"><color rgba="0 0 1 1"/></material>

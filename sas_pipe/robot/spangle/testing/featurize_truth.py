@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from sas_pipe import constants as C
-from sas_pipe.featurize.config import FeaturizeConfig
 from sas_pipe.programs.registry import SENSORS
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.messages import make_reader
+from sas_pipe.robot.spangle.testing.messages import make_reader
+from sas_pipe.robot.spangle.topics import DEFAULT_TOPICS
 
 OPEN_YAW_RAD = math.radians(30)
 try:  # the recorder's door geometry (truth only; the featurizer never uses it)
@@ -145,9 +145,8 @@ def check_log(path: Path, camera: str) -> dict:
     image_topic = SC.TOPIC_CAMERA_LEFT_IMAGE if camera == "left" else SC.TOPIC_CAMERA_RIGHT_IMAGE
     info_topic = SC.TOPIC_CAMERA_LEFT_INFO if camera == "left" else SC.TOPIC_CAMERA_RIGHT_INFO
     cam_frame = SC.FRAME_CAMERA_LEFT if camera == "left" else SC.FRAME_CAMERA_RIGHT
-    cfg = FeaturizeConfig(topics={"camera": image_topic})
     programs = [SENSORS["blob"]("door"), SENSORS["blob"]("handle"), SENSORS["sonar_hole"]()]
-    fz = StepFeaturizer(programs, cfg.topics)
+    fz = StepFeaturizer(programs, {**DEFAULT_TOPICS, "camera": image_topic})
     frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     frame_at_image: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     image_t = None

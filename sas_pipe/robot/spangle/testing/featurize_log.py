@@ -1,5 +1,5 @@
 """Small synthetic Spangle logs for the featurize tests (and benchmarks/featurize.py), written
-by sas_pipe.testing.logwriter.
+by sas_pipe.robot.spangle.testing.logwriter.
 
 Everything a step carries is a simple function of the step index, so tests can compute the
 expected features independently: the arm moves linearly, the door rectangle slides right one
@@ -21,9 +21,9 @@ import numpy as np
 
 from sas_pipe import constants as C
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing import logwriter
-from sas_pipe.testing import messages as M
-from sas_pipe.testing import messages as rosmsgs
+from sas_pipe.robot.spangle.testing import logwriter
+from sas_pipe.robot.spangle.testing import messages as M
+from sas_pipe.robot.spangle.testing import messages as rosmsgs
 
 DT_NS = logwriter.DT_NS  # 20 Hz
 W, H = SC.CAMERA_WIDTH_PX, SC.CAMERA_HEIGHT_PX

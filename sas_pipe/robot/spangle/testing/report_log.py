@@ -1,5 +1,5 @@
 """Small synthetic Spangle demonstrations for the report tests (and benchmarks/report.py),
-written by sas_pipe.testing.logwriter.
+written by sas_pipe.robot.spangle.testing.logwriter.
 
 Every message is a simple function of the step, so tests know what the report must contain:
 the base drives along +x towards a door at x = 3 m (20 Hz), the cameras (10 Hz) see a blue door
@@ -21,9 +21,9 @@ import numpy as np
 from sas_pipe import constants as C
 from sas_pipe.data_files import data_path
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing import logwriter
-from sas_pipe.testing import messages as M
-from sas_pipe.testing import messages as rosmsgs
+from sas_pipe.robot.spangle.testing import logwriter
+from sas_pipe.robot.spangle.testing import messages as M
+from sas_pipe.robot.spangle.testing import messages as rosmsgs
 
 DT_NS = logwriter.DT_NS  # 20 Hz control rate
 W, H = SC.CAMERA_WIDTH_PX, SC.CAMERA_HEIGHT_PX

@@ -16,7 +16,7 @@ from typing import Any
 
 from sas_pipe import constants as C
 from sas_pipe.robot.spangle import constants as SC
-from sas_pipe.testing.messages import make_writer, msgdef
+from sas_pipe.robot.spangle.testing.messages import make_writer, msgdef
 
 DT_NS = 50_000_000  # 20 Hz control rate
 
