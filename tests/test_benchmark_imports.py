@@ -4,7 +4,8 @@ source (neither is imported: a test that loaded a benchmark script would tie the
 Allowed: `sas_pipe` (Run), a stage package's exports (`sas_pipe.<stage>`, not its modules),
 `sas_pipe.artifacts`, the core packages (robot, programs, model, fitting, closedloop), the
 shared utilities the stages' calls take or return (constants, engine, logs, digests,
-data_files) and the synthetic-data writers of sas_pipe.testing; never a name or module
+data_files) and the synthetic-data writers of sas_pipe.testing and of a robot's package
+(sas_pipe.robot.spangle.testing); never a name or module
 starting with `_`, nothing from tests/, benchmarks/ or studies/. benchmarks/ holds at most 12 scripts and no helper
 modules.
 """

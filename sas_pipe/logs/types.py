@@ -114,7 +114,7 @@ _INFINITE = QosTime(9223372036, 854775807)  # rclcpp's "infinite" duration, as r
 
 
 def qos(topic: str) -> Qos:
-    """The QoS profile a Spangle publisher offers on `topic`: reliable, volatile, keep-last 10
+    """The QoS profile a robot's publisher offers on `topic`: reliable, volatile, keep-last 10
     (rclcpp's defaults); /tf as tf2_ros' broadcaster offers it (keep-last 100)."""
     return Qos(QosHistory.KEEP_LAST, 100 if topic == C.TOPIC_TF else 10,
                QosReliability.RELIABLE, QosDurability.VOLATILE, _INFINITE, _INFINITE,

@@ -1,4 +1,5 @@
-"""record: Spangle opens a door in PyBullet, each demonstration logged to MCAP (docs/record.md).
+"""record: a registered robot (Spangle by default, opening a door) performs its task in
+PyBullet, each demonstration logged to MCAP (docs/record.md).
 
 `record(run_dir, cfg, engine, demos=, seed=, keep_failed=)` and `RecordConfig`."""
 
