@@ -91,6 +91,22 @@ SONAR_MAX_RANGE_M = 5.0
 CAMERA_WIDTH_PX = 160
 CAMERA_HEIGHT_PX = 120
 
+# --- collision groups (Bullet's broadphase filter) ---------------------------------------------
+# Bullet puts static bodies in group 2 and moving ones in group 1 (DefaultFilter). PyBullet lets
+# two bodies collide when either one's group is in the other's mask; a ray of rayTestBatch is cast
+# as a body of group 1 and tests a body's shapes only if its group is in the ray's mask AND bit 1
+# is in the body's mask. PyBullet's collisionFilterMask only drops hits after the shape tests, so
+# the sonar's rays, which start inside the robot, test every one of its 16 links (most of the
+# sonar's cost). An Episode with rays_skip_robot gives the robot ROBOT_MASK, without bit 1: the
+# rays skip its links before testing them and hit what they hit before, and every contact pair
+# is the one it was (each other body's mask has the robot's group). The recorder keeps the mask
+# 0xFFFF: its logs' saved states (saveBullet) carry every body's filter bits.
+RAY_GROUP = 1                # Bullet's DefaultFilter: moving bodies (the door), and every ray
+STATIC_GROUP = 2             # Bullet's StaticFilter: the room's boxes
+ROBOT_GROUP = 4
+ROBOT_MASK = 0xFFFF & ~RAY_GROUP
+RAY_MASK = RAY_GROUP | STATIC_GROUP   # the sensors' rays: everything but the robot
+
 # --- colours that make the blob bindings findable by colour segmentation ---------------------
 # Each is used by exactly one thing in the world (the recorder's models) and is what the blob
 # program segments for (in HSV, with tolerance for shading). No other object may use these hues.

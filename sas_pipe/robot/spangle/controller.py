@@ -33,7 +33,7 @@ def save_state(ep: Episode, step: int) -> tuple[bytes, dict]:
 
 def restore_state(seed: int, cfg: SpangleConfig, bullet: bytes, snapshot: dict) -> Episode:
     """A new Episode of `seed` in the saved state (the caller closes it)."""
-    ep = Episode(seed, cfg)
+    ep = Episode(seed, cfg, rays_skip_robot=True)
     try:
         ep.restore(bullet, snapshot, controller=False)
     except BaseException:

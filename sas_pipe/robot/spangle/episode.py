@@ -26,6 +26,7 @@ from sas_pipe.robot.spangle.constants import (
     BASE_SPEED_LIMIT_M_S,
     BASE_TURN_LIMIT_RAD_S,
     GRIPPER_OPENING_LIMITS_M,
+    ROBOT_MASK,
     SEGMENTS,
     TOPIC_CONTACTS,
     TOPIC_SONAR,
@@ -120,7 +121,12 @@ class Episode:
     """The simulation of one seeded demonstration."""
 
     def __init__(self, seed: int, cfg: SpangleConfig, layout: WorldLayout | None = None,
-                 start: tuple[float, float, float] | None = None):
+                 start: tuple[float, float, float] | None = None, *,
+                 rays_skip_robot: bool = False):
+        """rays_skip_robot: the robot's collision mask that lets the sensors' rays skip its
+        links untested (ROBOT_MASK; constants.py, "collision groups": the same contacts and the
+        same ray hits, the sonar at under half its cost), for the closed loop; False, the mask
+        the recorder builds the robot with (its logs' saved states carry it)."""
         self.seed, self.cfg = seed, cfg
         seq = np.random.SeedSequence(seed)
         # a third child for the command noise: the first two (and so the world and the sensor
@@ -137,7 +143,8 @@ class Episode:
                                          deterministicOverlappingPairs=1)
         self.p.setGravity(0, 0, -9.81)
         self.world = World(self.p, self.layout)
-        self.robot = Robot(self.p, *self.start, arm_start_rad=STOW_RAD)
+        self.robot = Robot(self.p, *self.start, arm_start_rad=STOW_RAD,
+                           mask=ROBOT_MASK if rays_skip_robot else 0xFFFF)
         self.noise_rng = noise_rng
         self.command_rng = command_rng
         self.sonar = SonarRing(self.p, self.robot, cfg, noise_rng)

@@ -56,7 +56,7 @@ class Spangle(Robot):
                 skill: str, bullet: bytes, snapshot: Mapping[str, Any]) -> Episode:
         from sas_pipe.robot.spangle.episode import Episode
 
-        ep = Episode(seed, cfg)
+        ep = Episode(seed, cfg, rays_skip_robot=True)
         try:
             if ep.layout.to_dict() != layout:
                 raise InputFileError(log_path, f"seed {seed} builds a different world than the "

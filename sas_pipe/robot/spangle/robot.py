@@ -21,6 +21,7 @@ from sas_pipe.robot.spangle.constants import (
     FINGER_JOINTS,
     GRIPPER_SERVO_GAIN_PER_S,
     GRIPPER_VELOCITY_LIMIT_M_S,
+    ROBOT_GROUP,
     WHEEL_JOINTS,
     WRIST_JOINT,
 )
@@ -31,7 +32,6 @@ WHEEL_WIDTH_M = 0.04
 ROBOT_HALF_WIDTH_M = TRACK_WIDTH_M / 2 + WHEEL_WIDTH_M / 2   # the wheels' outer faces, 0.195 m
 BASE_HEIGHT_M = 0.09          # base_link above the floor when resting on its wheels
 WHEEL_TORQUE_NM = 6.0
-ROBOT_GROUP = 4
 ALL_JOINTS: tuple[str, ...] = WHEEL_JOINTS + ARM_JOINTS + (WRIST_JOINT,) + FINGER_JOINTS
 ARM_DOF: tuple[str, ...] = ARM_JOINTS + (WRIST_JOINT,)
 # Arm geometry the demonstrator's inverse kinematics uses (metres, from the URDF).
@@ -45,10 +45,13 @@ SENSOR_LINKS = {"upper_arm": "upper_arm", "forearm": "forearm", "wrist": "wrist"
 
 
 class Robot:
-    """Spangle loaded into a client at a start pose (x, y in m, yaw in rad)."""
+    """Spangle loaded into a client at a start pose (x, y in m, yaw in rad).
+
+    mask: the collision mask of every link (ROBOT_MASK: the rays skip the robot; 0xFFFF, as
+    the recorder builds it; constants.py, "collision groups")."""
 
     def __init__(self, client, x: float, y: float, yaw: float,
-                 arm_start_rad: np.ndarray | None = None):
+                 arm_start_rad: np.ndarray | None = None, mask: int = 0xFFFF):
         p = self.p = client
         self.urdf_path = data_path("spangle.urdf")
         self.body = p.loadURDF(str(self.urdf_path), [x, y, BASE_HEIGHT_M + 0.005],
@@ -69,10 +72,10 @@ class Robot:
         for name in FINGER_JOINTS:
             p.changeDynamics(self.body, self.joint[name], lateralFriction=1.2)
         # Rays (sonar, beam) must not see the robot itself: it gets a collision group of its
-        # own (ROBOT_GROUP) that still collides with everything. Bullet puts static bodies in
-        # group 2 and moving ones in group 1; the sensors' rays test groups 1 and 2 only.
+        # own (ROBOT_GROUP) that still collides with everything; the rays drop its hits (or,
+        # with mask=ROBOT_MASK, skip its links before testing them).
         for link in [-1] + list(range(p.getNumJoints(self.body))):
-            p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, 0xFFFF)
+            p.setCollisionFilterGroupMask(self.body, link, ROBOT_GROUP, mask)
         if arm_start_rad is not None:   # start with the arm stowed, not stretched out
             for name, q in zip(ARM_DOF, arm_start_rad):
                 p.resetJointState(self.body, self.joint[name], float(q))

@@ -10,13 +10,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sas_pipe.robot.spangle.constants import CONTACT_SENSORS, SONAR_COUNT, SONAR_MAX_RANGE_M
+from sas_pipe.robot.spangle.constants import (
+    CONTACT_SENSORS,
+    RAY_MASK,
+    SONAR_COUNT,
+    SONAR_MAX_RANGE_M,
+)
 from sas_pipe.robot.spangle.robot import SENSOR_LINKS, Robot
 
 SONAR_HEIGHT_M = 0.05        # above base_link: the ring sits on the base's top edge
 SONAR_RANGE_MIN_M = 0.02
 TOUCH_THRESHOLD_N = 0.05     # a finger pad reports touch above this normal force
-RAY_MASK = 1 | 2             # rays hit moving (group 1) and static (2) bodies, never the robot (4)
 CAMERA_NEAR_M, CAMERA_FAR_M = 0.05, 8.0
 
 # optical frame (z forward, x right, y down) in a camera link (x forward, y left, z up)
