@@ -29,15 +29,18 @@ the first `--starts` held-out starts in this process. Each part's CPU time (time
 which the machine's load changes far less than wall time) is taken by timers wrapped around
 the public functions that do it, exclusive of the parts nested in it: physics
 (`Episode.physics`: a control step's stepSimulation calls, one timer for all of them; the
-latch's check after each is timed apart), rendering (getCameraImage), image encoding (the frames' encoding, and the
-programs' decoding), the simulator's sensor reads (joints, sonar rays, contact queries, the
-camera's noise, the rest of `Episode.observe`), the floor view the renderer is given, the
-door's latch (checked after every physics step), the messages (building them, and CDR and
-back where that runs), the online featurizer, the policy (its basis, weights and support
-check), actuation and the goal test; bookkeeping is the rest of the step. The timers' own
-cost (a clock reading is over a microsecond) is measured first and taken out. Printed: ms
-per step and the share of each, and what is neither physics nor rendering against the
-bound, at most 20 % of a step, from rollouts with only physics and rendering timed; then the
+latch's check after each is timed apart), rendering (getCameraImage), ray casting
+(rayTestBatch: PyBullet's work for the sonar's rays and the beam, a sensor's simulation as
+rendering is), image encoding (the frames' encoding, and the programs' decoding), the
+simulator's sensor reads (joints, the sonar's own part: its rays' geometry, the nearest hit
+and the noise; contact queries, the camera's noise, the rest of `Episode.observe`), the floor
+view the renderer is given, the door's latch (checked after every physics step), the messages
+(building them, and CDR and back where that runs), the online featurizer, the policy (its
+basis, weights and support check), actuation and the goal test; bookkeeping is the rest of the
+step. The timers' own cost (a clock reading is over a microsecond) is measured first and taken
+out. Printed: ms per step and the share of each, and what is neither physics nor rendering
+against the bound, at most 20 % of a step (and the share that is not ray casting either),
+from rollouts with only physics, rendering and ray casting timed; then the
 same rollouts again with every part timed, for where the rest goes. Only the loop's steps are
 timed (the restore of the start state and the replay that primes the programs are not).
 """
@@ -98,6 +101,7 @@ def _sample(run_dir: Path, per_segment: int) -> list[dict]:
 
 NEITHER_BOUND = 0.20   # share of a control step neither physics nor rendering (issue 31)
 PHYSICS, RENDERING = "physics", "rendering"
+RAYS = "ray casting (rayTestBatch)"   # PyBullet's work for the sonar and the beam
 
 
 class _Parts:
@@ -223,7 +227,7 @@ def _code_parts(parts: _Parts) -> None:
             (World, "update_latch", "latch (after each physics step)"),
             (World, "show_floor_from", "floor view (for the renderer)"),
             (sensors.StereoCamera, "floor_start_x", "floor view (for the renderer)"),
-            (sensors.SonarRing, "read", "sensor reads: sonar rays"),
+            (sensors.SonarRing, "read", "sensor reads: sonar (ours)"),
             (sensors.ContactSensors, "read", "sensor reads: contacts"),
             (sensors.StereoCamera, "render", "sensor reads: camera noise"),
             (Episode, "observe", "sensor reads: noise, rest"),
@@ -302,6 +306,7 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
             def start(i, ep, clock=clock):
                 if i == 0:   # the restored start: the loop's first step begins here
                     parts.wrap(ep.p, "getCameraImage", RENDERING)
+                    parts.wrap(ep.p, "rayTestBatch", RAYS)
                     parts.active = True
                     clock.append(time.process_time())
 
@@ -312,8 +317,8 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
             outcomes.append(f"{res.steps}{'+' if res.success else '-'}")
         return parts.ms(total, steps), outcomes
 
-    def neither(ms: dict[str, float]) -> tuple[float, float]:
-        rest = sum(ms.values()) - ms.get(PHYSICS, 0.0) - ms.get(RENDERING, 0.0)
+    def neither(ms: dict[str, float], *also: str) -> tuple[float, float]:
+        rest = sum(ms.values()) - sum(ms.get(k, 0.0) for k in (PHYSICS, RENDERING, *also))
         return rest, rest / sum(ms.values())
 
     # First only physics and rendering are timed (the bound's figure, the least disturbed by
@@ -334,7 +339,9 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
                   f"steps, +success), {sum(ms0.values()):.2f} ms CPU per step: physics "
                   f"{ms0.get(PHYSICS, 0.0):.2f}, rendering {ms0.get(RENDERING, 0.0):.2f}, "
                   f"neither {rest0:.2f} ms = {100 * share0:.1f} % (bound "
-                  f"{100 * NEITHER_BOUND:.0f} %: {'met' if ok else 'NOT met'})")
+                  f"{100 * NEITHER_BOUND:.0f} %: {'met' if ok else 'NOT met'}); of it ray "
+                  f"casting {ms0.get(RAYS, 0.0):.2f} ms, the rest "
+                  f"{100 * neither(ms0, RAYS)[1]:.1f} % of a step")
             ms, _ = run(fits[(segment, name)])
             step_ms = sum(ms.values())
             print(f"  every part timed (again): {step_ms:.2f} ms per step")
@@ -343,6 +350,8 @@ def profile(run_dir: Path, segment: str, starts: int, names: list[str] | None) -
             rest, share = neither(ms)
             print(f"  neither physics nor rendering: {rest:.2f} ms, {100 * share:.1f} % of a "
                   "step")
+            rest, share = neither(ms, RAYS)
+            print(f"  nor ray casting: {rest:.2f} ms, {100 * share:.1f} % of a step")
     finally:
         parts.unwrap()
     return met
