@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from sas_pipe.closedloop.startstate import read_demo_log
-from sas_pipe.robot.spangle.constants import RAY_MASK, SONAR_MAX_RANGE_M
+from sas_pipe.record.config import RecordConfig
+from sas_pipe.robot.spangle.constants import RAY_MASK, SONAR_COUNT, SONAR_MAX_RANGE_M
 from sas_pipe.robot.spangle.episode import Episode
-from sas_pipe.robot.spangle.sensors import SONAR_HEIGHT_M
+from sas_pipe.robot.spangle.sensors import SONAR_HEIGHT_M, SONAR_RANGE_MIN_M, sonar_ranges
 
 SEGMENTS = ("approach", "grasp", "push")   # open room; the gripper at the handle; the door pushed
 
@@ -85,3 +86,46 @@ def test_rays_skip_only_the_robot(log):
     finally:
         for ep in eps:
             ep.close()
+
+
+def _numpy_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
+    """SonarRing.read's readings as its array expressions computed them before sonar_ranges."""
+    frac = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
+    true = (frac * SONAR_MAX_RANGE_M).reshape(SONAR_COUNT, -1).min(axis=1)
+    sigma = cfg.sonar_noise_m + cfg.sonar_noise_frac * np.where(np.isfinite(true), true, 0.0)
+    noisy = true + z * sigma
+    noisy = np.where(np.isfinite(true), np.clip(noisy, SONAR_RANGE_MIN_M, None), np.inf)
+    return np.where(noisy > SONAR_MAX_RANGE_M, np.inf, noisy)
+
+
+def test_sonar_ranges_are_the_array_expressions_bit_for_bit(log):
+    """On the real hits of three segment starts, and on made-up hits that reach every branch
+    (misses, whole cones silent, ranges clipped up to the minimum and noised past the maximum),
+    with the default noise and a large one."""
+    real = []
+    for segment in SEGMENTS:
+        ep = _restored(log, segment, True)
+        try:
+            real.append(_sonar_rays(ep))
+        finally:
+            ep.close()
+    rng = np.random.default_rng(5)
+    n = RecordConfig().sonar_rays_per_cone
+    made = []
+    for _ in range(20):
+        frac = rng.choice([0.0, 1e-4, 0.003, 0.5, 0.98, 0.999, 1.0], SONAR_COUNT * n)
+        frac = np.where(rng.random(frac.shape) < 0.5, frac, rng.random(frac.shape))
+        hit = rng.random(frac.shape) < 0.7
+        hit[:n] = False                     # the first cone hears nothing
+        made.append([(1 if h else -1, -1, float(f) if h else 1.0, (0.0,) * 3, (0.0,) * 3)
+                     for h, f in zip(hit, frac)])
+    branches = set()
+    for cfg in (RecordConfig(), RecordConfig(sonar_noise_m=0.2, sonar_noise_frac=0.2)):
+        for hits in real + made:
+            z = rng.normal(0.0, 1.0, SONAR_COUNT)
+            fast, reference = sonar_ranges(hits, cfg, z), _numpy_ranges(hits, cfg, z)
+            assert fast.dtype == reference.dtype and fast.shape == (SONAR_COUNT,)
+            assert fast.tobytes() == reference.tobytes()
+            branches |= {"inf" if np.isinf(r) else "min" if r == SONAR_RANGE_MIN_M else "range"
+                         for r in fast}
+    assert branches == {"inf", "min", "range"}

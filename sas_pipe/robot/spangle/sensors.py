@@ -43,28 +43,45 @@ class SonarRing:
     def __init__(self, client, robot: Robot, cfg, rng: np.random.Generator):
         self.p, self.robot, self.cfg, self.rng = client, robot, cfg, rng
         self.dirs = sonar_directions(cfg)
+        d = self.dirs.reshape(-1, 2)
+        self._dx, self._dy = d[:, :1], d[:, 1:]
 
     def read(self) -> np.ndarray:
         """(24,) ranges in m from base_link's origin; +inf where nothing echoes within range."""
         pos, rot = self.robot.link_matrix("base_link")
         origin = pos + rot[:, 2] * SONAR_HEIGHT_M
-        d = self.dirs.reshape(-1, 2)
-        world_dirs = d[:, :1] * rot[:, 0] + d[:, 1:] * rot[:, 1]
+        world_dirs = self._dx * rot[:, 0] + self._dy * rot[:, 1]
         ends = origin + world_dirs * SONAR_MAX_RANGE_M
         hits = self.p.rayTestBatch([origin.tolist()] * len(ends), ends.tolist(),
                                    collisionFilterMask=RAY_MASK)
-        frac = np.array([h[2] if h[0] >= 0 else np.inf for h in hits])
-        true = (frac * SONAR_MAX_RANGE_M).reshape(SONAR_COUNT, -1).min(axis=1)
-        sigma = self.cfg.sonar_noise_m + self.cfg.sonar_noise_frac * np.where(
-            np.isfinite(true), true, 0.0)
-        noisy = true + self.rng.normal(0.0, 1.0, SONAR_COUNT) * sigma
-        noisy = np.where(np.isfinite(true), np.clip(noisy, SONAR_RANGE_MIN_M, None), np.inf)
-        return np.where(noisy > SONAR_MAX_RANGE_M, np.inf, noisy)
+        return sonar_ranges(hits, self.cfg, self.rng.normal(0.0, 1.0, SONAR_COUNT))
 
     def skip(self) -> None:
         """Draw what a `read` draws from the noise generator, casting no rays: a reader that
         needs no scan keeps the noise of every later reading (joints, images) the same."""
         self.rng.normal(0.0, 1.0, SONAR_COUNT)
+
+
+def sonar_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
+    """(24,) readings from rayTestBatch's `hits` of the 24 cones' rays in order (a ray's range
+    its hit fraction x SONAR_MAX_RANGE_M, +inf if it hits nothing; a sonar's the least of its
+    cone's), with `z` (24 standard normal draws) as the noise: sigma = sonar_noise_m +
+    sonar_noise_frac x range, at least SONAR_RANGE_MIN_M, +inf beyond SONAR_MAX_RANGE_M.
+    Value by value on Python floats: the numpy array expressions of the same operations give the
+    same bits (IEEE arithmetic either way; tests/robot/test_ray_groups.py), at a fraction of
+    their cost on 24 values every control step."""
+    n, inf, top = cfg.sonar_rays_per_cone, math.inf, SONAR_MAX_RANGE_M
+    ranges = [h[2] * top if h[0] >= 0 else inf for h in hits]
+    out = []
+    for i, zi in enumerate(z.tolist()):
+        true = min(ranges[i * n:(i + 1) * n])
+        if true == inf:
+            out.append(inf)
+            continue
+        noisy = true + zi * (cfg.sonar_noise_m + cfg.sonar_noise_frac * true)
+        noisy = max(noisy, SONAR_RANGE_MIN_M)
+        out.append(inf if noisy > top else noisy)
+    return np.array(out)
 
 
 @dataclass
