@@ -128,19 +128,6 @@ class ContactSensors:
                               normal_force_n=forces)
 
 
-def gained(rgb: np.ndarray, gain: float) -> np.ndarray:
-    """uint8 `rgb` x `gain`, clipped to 0..255 and truncated to uint8, as
-    np.clip(rgb * gain, 0, 255).astype(np.uint8) gives it: each of the 256 levels' result (the
-    same float64 product, clip and cast), then one table lookup per pixel (cv2.LUT) instead of
-    three passes over a float64 copy of the frame."""
-    # the image programs' library, loaded with the first frame
-    import cv2
-
-    lit = np.arange(256, dtype=np.float64) * gain
-    table = np.clip(lit, 0, 255, out=lit).astype(np.uint8)
-    return cv2.LUT(np.ascontiguousarray(rgb), table)
-
-
 @dataclass(frozen=True)
 class Pinhole:
     """The pinhole every camera renders with (OpenCV convention: pixel centres at integers)."""
@@ -214,7 +201,8 @@ class StereoCamera:
         # (in place on the float frames: the same values with fewer copies of the image)
         if self.cfg.camera_gain_noise > 0:   # exposure jitter: the whole frame at once
             gain = 1.0 + self.rng.normal(0.0, self.cfg.camera_gain_noise)
-            rgb = gained(rgb, gain)
+            lit = rgb * gain
+            rgb = np.clip(lit, 0, 255, out=lit).astype(np.uint8)
         if self.cfg.camera_noise_levels > 0:
             noise = self.rng.normal(0.0, self.cfg.camera_noise_levels, rgb.shape)
             noise += rgb
