@@ -105,6 +105,13 @@ class SegmentConfig(StageSettings):
         "(CST) or only their motor program is the same (motor, commands); commands ranks the "
         "alignments by the Bayes factor of the segments' command levels, the others by their "
         "returns' (docs/segment.md, \"Merging\").", choices=MERGE_ON)
+    merge_join_z: float = setting(
+        3.0, "Consecutive segments of a demonstration are one skill when no command level "
+        "jumps at the cut between them: the largest jump, each level's line through the "
+        "last and the first 8 steps extrapolated to the cut, over its standard error, below "
+        "this (a controller entering or leaving saturation, or settling, keeps its command "
+        "continuous; a new controller or set-point moves it); 0: every segment its own skill "
+        "(docs/segment.md, \"Merging\").")
     consolidate: str = setting(
         "none", "After the search, merge adjacent segments whose split the return's (return) "
         "or the return's and motor evidence together (total) does not support by "
@@ -148,6 +155,10 @@ class SegmentConfig(StageSettings):
                 raise ConfigError(name, getattr(self, name), "a positive number")
         if self.merge_on not in MERGE_ON:
             raise ConfigError("merge_on", self.merge_on, f"one of {', '.join(MERGE_ON)}")
+        if (isinstance(self.merge_join_z, bool)
+                or not isinstance(self.merge_join_z, (int, float))
+                or not math.isfinite(self.merge_join_z) or self.merge_join_z < 0):
+            raise ConfigError("merge_join_z", self.merge_join_z, "a finite number >= 0")
         if self.consolidate not in CONSOLIDATE:
             raise ConfigError("consolidate", self.consolidate, f"one of {', '.join(CONSOLIDATE)}")
         if not isinstance(self.consolidate_min_log_bf, (int, float)) or not math.isfinite(

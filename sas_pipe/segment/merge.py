@@ -89,6 +89,74 @@ class LevelStats:
         return float(np.sum(ev))
 
 
+JUMP_WINDOW = 8   # steps each side of a cut whose linear trend gives the level at the cut
+
+
+def cut_jumps(motor: np.ndarray, starts: list[int], ends: list[int], noise_sd: float,
+              window: int = JUMP_WINDOW) -> list[float]:
+    """For each segment after the first (index i, row positions in `motor`), how far its
+    command levels jump at its start: each level's straight-line fit to the last `window`
+    steps of the segment before and the first `window` of this one, both extrapolated to the
+    cut (half a step before the first step), and their difference over its standard error;
+    the largest over the levels. The residuals' sd (floored at `noise_sd`, the motor
+    prior's) sets the error. A controller entering or leaving saturation, or a command
+    settling to its set-point, keeps its level continuous (a small value); a new controller,
+    set-point or rate moves it in one step (a large one). The first segment gets 0."""
+    out = [0.0]
+    for i in range(1, len(starts)):
+        b = starts[i]
+        kl, kr = min(window, b - starts[i - 1]), min(window, ends[i] - b + 1)
+        left, right = motor[b - kl:b], motor[b:b + kr]
+        (cl, rl, vl), (cr, rr, vr) = _line_at(left, kl - 0.5), _line_at(right, -0.5)
+        dof = max(kl + kr - 4, 1)
+        res = np.concatenate([rl, rr])
+        sd = np.maximum(noise_sd, np.sqrt((res * res).sum(axis=0) / dof))
+        z = np.abs(cr - cl) / (sd * np.sqrt(vl + vr))
+        out.append(float(z.max()) if z.size else 0.0)
+    return out
+
+
+def _line_at(X: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Least-squares line through X's rows (time 0, 1, ...) evaluated at time t0: the value
+    per column, the residuals, and the value's variance per unit noise variance."""
+    t = np.arange(len(X), dtype=np.float64) - t0
+    A = np.column_stack([np.ones(len(X)), t]) if len(X) > 1 else np.ones((len(X), 1))
+    coef, *_ = np.linalg.lstsq(A, X, rcond=None)
+    return coef[0], X - A @ coef, float(np.linalg.inv(A.T @ A)[0, 0])
+
+
+def join_continuous(chains: list[tuple[list[int], list[float]]],
+                    max_z: float) -> dict[int, int]:
+    """Which merged skills are one controller: each demonstration's chain (its segments'
+    skill ids in step order, and the jump at each segment's start, cut_jumps) votes on every
+    pair of skills it passes from one to the other; a pair whose cuts are continuous (jump
+    below `max_z`) in more than half the demonstrations that pass it is joined (transitively).
+    Returns each skill id's representative (the smallest id of its group); max_z <= 0 joins
+    nothing."""
+    votes: dict[tuple[int, int], list[int]] = {}
+    for ids, jumps in chains:
+        for i in range(1, len(ids)):
+            if ids[i] != ids[i - 1]:
+                key = (min(ids[i - 1], ids[i]), max(ids[i - 1], ids[i]))
+                v = votes.setdefault(key, [0, 0])
+                v[0] += jumps[i] < max_z
+                v[1] += 1
+    parent = {sid: sid for ids, _ in chains for sid in ids}
+
+    def root(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    if max_z > 0:
+        for (a, b), (cont, n) in sorted(votes.items()):
+            if 2 * cont > n:
+                ra, rb = root(a), root(b)
+                parent[max(ra, rb)] = min(ra, rb)
+    return {sid: root(sid) for sid in parent}
+
+
 @dataclass
 class Skill:
     abstraction: str
@@ -198,8 +266,12 @@ class ChainMerger:
         self.skills, self.ids = new_skills, new_ids
         return out_ids[::-1]
 
-    def names(self) -> dict[int, str]:
-        """Skill id -> name, numbered in chain order from the start (skill-00 first)."""
-        order = self.ids[::-1]
+    def names(self, joined: dict[int, int] | None = None) -> dict[int, str]:
+        """Skill id -> name, numbered in chain order from the start (skill-00 first); with
+        `joined` (join_continuous) every id takes its group's name, the groups numbered by
+        their first member along the chain."""
+        joined = joined or {}
+        order = list(dict.fromkeys(joined.get(sid, sid) for sid in self.ids[::-1]))
         width = max(2, len(str(len(order) - 1)))
-        return {sid: f"skill-{i:0{width}d}" for i, sid in enumerate(order)}
+        name = {g: f"skill-{i:0{width}d}" for i, g in enumerate(order)}
+        return {sid: name[joined.get(sid, sid)] for sid in self.ids}

@@ -36,7 +36,7 @@ from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import merge_adjacent
-from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats
+from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats, cut_jumps, join_continuous
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
 
@@ -44,7 +44,8 @@ SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
-DEMO_FILE_VERSION = 2   # 2: each segment's command-level statistics (levels_s, levels_ss)
+DEMO_FILE_VERSION = 3   # 2: each segment's command-level statistics (levels_s, levels_ss);
+#                         3: the command's jump at each segment's start (cut_z)
 TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
                    "end_step": pl.Int64, "skill": pl.String, "abstraction": pl.String,
@@ -73,7 +74,7 @@ class SegmentResult:
 def settings_fingerprint(cfg: SegmentConfig) -> str:
     """What a per-demonstration file depends on (not the merge threshold or the paths)."""
     d = cfg.to_dict()
-    for k in ("features_dir", "merge_min_log_bf", "merge_on"):
+    for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z"):
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
@@ -101,6 +102,8 @@ def demo_task(item: DemoItem) -> int:
     except ValueError as exc:
         raise InputFileError(item.path, str(exc)) from None
     rows = []
+    jumps = cut_jumps(d.motor, [s.start for s in found], [s.end for s in found],
+                      float(np.sqrt(item.cfg.motor_noise_scale)))
     for i, s in enumerate(found):
         m = item.plan.models[s.model]
         Phi = d.features[s.model, s.start:s.end + 1, :m.basis.n_basis]
@@ -113,7 +116,8 @@ def demo_task(item: DemoItem) -> int:
                      "abstraction": m.name, "log_evidence": s.log_evidence,
                      "stats_A": st.A.ravel().tolist(), "stats_b": st.b.tolist(),
                      "stats_yy": st.yy, "stats_n": st.n,
-                     "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist()})
+                     "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist(),
+                     "cut_z": jumps[i]})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
     with atomic_output(item.out) as tmp:
         df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
@@ -190,6 +194,7 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
     n_basis = {m.name: m.basis.n_basis for m in plan.models}
     motor_of = {m.name: m.motor for m in plan.models}
     parts = []
+    chains: list[tuple[list[int], list[float]]] = []
     for f in files:
         df = pl.read_parquet(f)
         chain, levels = [], []
@@ -202,10 +207,12 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
                                      np.asarray(r["levels_ss"], dtype=np.float64),
                                      r["stats_n"]))
         ids = merger.add(chain, [motor_of[a] for a, _ in chain], levels)
+        chains.append((ids, df["cut_z"].to_list()))
         parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
-                              "levels_ss"])
+                              "levels_ss", "cut_z"])
                      .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
-    names = merger.names()
+    # skills the demonstrations pass between with a continuous command: one controller
+    names = merger.names(join_continuous(chains, cfg.merge_join_z))
     out = pl.concat(parts) if parts else pl.DataFrame(schema=SEGMENTS_SCHEMA)
     if parts:
         out = out.with_columns(pl.col("skill_id").replace_strict(names, return_dtype=pl.String)

@@ -87,3 +87,54 @@ def test_merging_on_the_commands_needs_the_levels():
     m = ChainMerger(RegressionPrior(), match_on="commands")
     with pytest.raises(ValueError, match="command levels"):
         m.add([("A", stats(0))], ["arm"])
+
+
+def test_a_command_continuous_across_a_cut_has_a_small_jump_and_a_step_a_large_one():
+    from sas_pipe.segment.merge import cut_jumps
+
+    rng = np.random.default_rng(0)
+    t = np.arange(60, dtype=np.float64)
+    # level 0: a ramp that saturates at step 20 (continuous, its law changes); at step 40 it
+    # steps from 0.3 to 0.0 (a new set-point); level 1 is noise throughout
+    ramp = np.minimum(0.015 * t, 0.3)
+    ramp[40:] = 0.0
+    motor = np.column_stack([ramp, np.zeros(60)]) + 0.01 * rng.standard_normal((60, 2))
+    z = cut_jumps(motor, [0, 20, 40], [19, 39, 59], noise_sd=0.01)
+    assert z[0] == 0.0
+    assert z[1] < 3.0
+    assert z[2] > 10.0
+
+
+def test_skills_passed_with_a_continuous_command_in_most_demonstrations_join():
+    from sas_pipe.segment.merge import join_continuous
+
+    # skills 0 -> 1 continuous in two of three demonstrations (a regime switch), 1 -> 2 a
+    # jump in all; 2 -> 3 continuous in one of two only
+    chains = [([0, 1, 2, 3], [0.0, 1.0, 9.0, 1.0]),
+              ([0, 1, 2], [0.0, 2.0, 12.0]),
+              ([0, 1, 2, 3], [0.0, 7.0, 8.0, 5.0])]
+    assert join_continuous(chains, 3.0) == {0: 0, 1: 0, 2: 2, 3: 3}
+    assert join_continuous(chains, 0.0) == {0: 0, 1: 1, 2: 2, 3: 3}
+
+
+def test_joined_skills_share_one_name_in_chain_order():
+    from sas_pipe.segment.merge import join_continuous
+
+    # two demonstrations; the first skill of each is split in two by a regime switch (a
+    # continuous cut) in one of them: both get one name, and the sequence of names per
+    # demonstration is the sequence of its controllers
+    m = ChainMerger(RegressionPrior(), match_on="commands",
+                    levels_prior=RegressionPrior(1e-4, 1e-4, 1.0, 1e-4))
+    a1, a2, b, c = [0.3, 0.0], [0.25, 0.05], [0.0, 0.5], [0.0, -0.4]
+    one = m.add([("A", stats(0)), ("A", stats(1)), ("B", stats(2)), ("C", stats(3))],
+                ["arm"] * 4, [levels(a1, seed=1), levels(a2, seed=2), levels(b, seed=3),
+                              levels(c, seed=4)])
+    two = m.add([("A", stats(5)), ("A", stats(6)), ("B", stats(7)), ("C", stats(8))],
+                ["arm"] * 4, [levels(a1, seed=5), levels(a2, seed=6), levels(b, seed=7),
+                              levels(c, seed=8)])
+    names = m.names(join_continuous([(one, [0.0, 0.5, 20.0, 30.0]),
+                                     (two, [0.0, 1.5, 25.0, 40.0])], 3.0))
+    assert [names[i] for i in one] == ["skill-00", "skill-00", "skill-01", "skill-02"]
+    assert [names[i] for i in two] == [names[i] for i in one]
+    # without joining: each segment its own skill, as before
+    assert [m.names()[i] for i in one] == ["skill-00", "skill-01", "skill-02", "skill-03"]
