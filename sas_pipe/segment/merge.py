@@ -27,6 +27,11 @@ shared basis, so it compares segments whatever abstraction explains them: two se
 one controller issue alike commands, and those of two controllers of one program do not.
 Demonstrations are folded in file order, so the result does not depend on the engine; memory
 holds the template (skills x basis^2 floats), never the batch.
+
+Then (join_continuous, an extension) two skills the demonstrations pass from one to the other
+with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
+enters or leaves saturation or settles to its set-point) in more than half of them take one
+name: the segments stay, and each demonstration's names follow its sequence of controllers.
 """
 
 from __future__ import annotations
