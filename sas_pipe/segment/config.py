@@ -112,6 +112,11 @@ class SegmentConfig(StageSettings):
         "this (a controller entering or leaving saturation, or settling, keeps its command "
         "continuous; a new controller or set-point moves it); 0: every segment its own skill "
         "(docs/segment.md, \"Merging\").")
+    settle_z: float = setting(
+        3.0, "A cut is dropped where a command settles into its noise: the command continuous "
+        "across it (its jump, as --merge-join-z measures it, below this) and nothing driving "
+        "after it (every level's RMS below --driver-active-frac of its range); 0: every cut "
+        "the search finds is kept (docs/segment.md, \"Settling\").")
     consolidate: str = setting(
         "none", "After the search, merge adjacent segments whose split the return's (return) "
         "or the return's and motor evidence together (total) does not support by "
@@ -159,6 +164,9 @@ class SegmentConfig(StageSettings):
                 or not isinstance(self.merge_join_z, (int, float))
                 or not math.isfinite(self.merge_join_z) or self.merge_join_z < 0):
             raise ConfigError("merge_join_z", self.merge_join_z, "a finite number >= 0")
+        if (isinstance(self.settle_z, bool) or not isinstance(self.settle_z, (int, float))
+                or not math.isfinite(self.settle_z) or self.settle_z < 0):
+            raise ConfigError("settle_z", self.settle_z, "a finite number >= 0")
         if self.consolidate not in CONSOLIDATE:
             raise ConfigError("consolidate", self.consolidate, f"one of {', '.join(CONSOLIDATE)}")
         if not isinstance(self.consolidate_min_log_bf, (int, float)) or not math.isfinite(

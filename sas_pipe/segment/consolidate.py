@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sas_pipe.segment.direct import StretchEvidence, stretch_evidence
+from sas_pipe.segment.merge import cut_jumps
 from sas_pipe.segment.viterbi import ChangepointSettings, FoundSegment
 
 if TYPE_CHECKING:  # tables imports the config, which imports this module
@@ -71,3 +72,36 @@ def merge_adjacent(d: DemoData, R: np.ndarray, found: list[FoundSegment],
         q = int(e.total.argmax())
         out.append(FoundSegment(a, b, q, float(e.total[q])))
     return out
+
+
+def activity(d: DemoData, start: int, end: int) -> float:
+    """The largest RMS over steps start..end of a motor level, over max(|lo|, |hi|) of its
+    range: nothing drives there when it is below select's activity fraction."""
+    assert d.levels is not None
+    x = d.levels[start:end + 1]
+    return float(np.sqrt((x * x).mean(axis=0)).max()) if x.size else 0.0
+
+
+def drop_settling(d: DemoData, R: np.ndarray, found: list[FoundSegment],
+                  cfg: ChangepointSettings, max_z: float, active_frac: float,
+                  noise_sd: float) -> list[FoundSegment]:
+    """`found` without the cuts where a command settles into its noise (an extension): a cut
+    whose command is continuous (merge.cut_jumps below `max_z`) and after which nothing drives
+    (every motor level's RMS over the segment, over max(|lo|, |hi|) of its range, below
+    `active_frac`: select's activity rule) is the same law reaching its set-point, not a new
+    one; the search cuts there only because an idle program's noise costs no parameters.
+    Such a segment joins the one before it, which takes the model that explains the two best
+    (by the total evidence, as the search chooses). max_z <= 0 keeps every cut."""
+    if max_z <= 0 or len(found) < 2:
+        return list(found)
+    segs = list(found)
+    while True:
+        jumps = cut_jumps(d.motor, [s.start for s in segs], [s.end for s in segs], noise_sd)
+        hit = next((k for k in range(1, len(segs)) if jumps[k] < max_z
+                    and activity(d, segs[k].start, segs[k].end) < active_frac), None)
+        if hit is None:
+            return segs
+        a, b = segs[hit - 1].start, segs[hit].end
+        e = stretch_evidence(d, R, a, b, cfg).total
+        q = int(e.argmax())
+        segs[hit - 1:hit + 1] = [FoundSegment(a, b, q, float(e[q]))]

@@ -212,7 +212,9 @@ class ChainMerger:
         for i, (name, st) in enumerate(rev):
             for j, k in enumerate(self.skills):
                 if commands:
-                    if k.motor == rev_motor[i]:
+                    # an idle segment ("": nothing drives) has no program to tell: it may
+                    # join any skill (a skill made of idle segments takes only idle ones)
+                    if k.motor == rev_motor[i] or rev_motor[i] == "":
                         val = k.levels.plus(rev_levels[i]).log_evidence(lp) - ev_sk[j] - ev_seg[i]
                         if val > self.min_log_bf:
                             bf[i, j] = val

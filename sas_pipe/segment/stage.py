@@ -35,7 +35,7 @@ from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_tem
 from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
-from sas_pipe.segment.consolidate import merge_adjacent
+from sas_pipe.segment.consolidate import activity, drop_settling, merge_adjacent
 from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats, cut_jumps, join_continuous
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
@@ -45,7 +45,8 @@ DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
 DEMO_FILE_VERSION = 3   # 2: each segment's command-level statistics (levels_s, levels_ss);
-#                         3: the command's jump at each segment's start (cut_z)
+#                         3: the command's jump at each segment's start (cut_z), the
+#                         program the merge compares (program), its activity (active_rms)
 TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
                    "end_step": pl.Int64, "skill": pl.String, "abstraction": pl.String,
@@ -79,8 +80,10 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
     if d["driver_penalty"] == 0:        # the same for the driving-program penalty
-        for k in ("driver_penalty", "driver_unit", "driver_active_frac", "driver_idle"):
+        for k in ("driver_penalty", "driver_unit", "driver_idle"):
             d.pop(k)
+        if d["settle_z"] == 0:          # the settling rule's activity threshold
+            d.pop("driver_active_frac")
     elif d["driver_idle"] == "set":     # runs made before the field stay valid
         d.pop("driver_idle")
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
@@ -99,8 +102,13 @@ def demo_task(item: DemoItem) -> int:
         found = search(d, R, item.cfg)
         found = merge_adjacent(d, R, found, item.cfg.changepoints, item.cfg.consolidate,
                                item.cfg.consolidate_min_log_bf)
+        found = drop_settling(d, R, found, item.cfg.changepoints, item.cfg.settle_z,
+                              item.cfg.driver_active_frac,
+                              float(np.sqrt(item.cfg.motor_noise_scale)))
     except ValueError as exc:
         raise InputFileError(item.path, str(exc)) from None
+    programs = list(dict.fromkeys(m.motor for m in item.plan.models))
+    merge_program = d.merge_program(programs)
     rows = []
     jumps = cut_jumps(d.motor, [s.start for s in found], [s.end for s in found],
                       float(np.sqrt(item.cfg.motor_noise_scale)))
@@ -117,7 +125,9 @@ def demo_task(item: DemoItem) -> int:
                      "stats_A": st.A.ravel().tolist(), "stats_b": st.b.tolist(),
                      "stats_yy": st.yy, "stats_n": st.n,
                      "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist(),
-                     "cut_z": jumps[i]})
+                     "cut_z": jumps[i],
+                     "program": merge_program[programs.index(m.motor)],
+                     "active_rms": activity(d, s.start, s.end)})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
     with atomic_output(item.out) as tmp:
         df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
@@ -192,7 +202,6 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
     merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
                          levels_prior=cfg.motor_prior)
     n_basis = {m.name: m.basis.n_basis for m in plan.models}
-    motor_of = {m.name: m.motor for m in plan.models}
     parts = []
     chains: list[tuple[list[int], list[float]]] = []
     for f in files:
@@ -206,10 +215,13 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
             levels.append(LevelStats(np.asarray(r["levels_s"], dtype=np.float64),
                                      np.asarray(r["levels_ss"], dtype=np.float64),
                                      r["stats_n"]))
-        ids = merger.add(chain, [motor_of[a] for a, _ in chain], levels)
+        # a segment in which nothing drives has no program to tell ("": it may join any)
+        programs = [p if rms >= cfg.driver_active_frac else "" for p, rms in
+                    zip(df["program"].to_list(), df["active_rms"].to_list())]
+        ids = merger.add(chain, programs, levels)
         chains.append((ids, df["cut_z"].to_list()))
         parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
-                              "levels_ss", "cut_z"])
+                              "levels_ss", "cut_z", "program", "active_rms"])
                      .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
     # skills the demonstrations pass between with a continuous command: one controller
     names = merger.names(join_continuous(chains, cfg.merge_join_z))

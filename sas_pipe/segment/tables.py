@@ -142,6 +142,21 @@ class DemoData:
     def T(self) -> int:
         return len(self.steps)
 
+    def merge_program(self, names: Sequence[str]) -> list[str]:
+        """Each program's name for the merge (`names`: the programs in library order, as
+        `program` numbers them): that of the first program whose command levels every level
+        of this one copies all along in this demonstration (the grasped arm's joints are the
+        arm's), its own otherwise. Two programs that issue the same commands are one."""
+        assert self.program_columns is not None
+        cols = self.program_columns
+        out = []
+        for p, mine in enumerate(cols):
+            same = next((o for o in range(p) if len(mine) and all(
+                any(np.array_equal(self.motor[:, c], self.motor[:, i]) for i in cols[o])
+                for c in mine)), p)
+            out.append(names[same])
+        return out
+
 
 def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
     spec = without_columns(read_table_spec(path), plan.left_out_columns)

@@ -119,3 +119,44 @@ def test_direct_evidence_of_a_flat_stretch_is_finite(tmp_path):
     d, R, cfg, _ = loaded(tmp_path, df)
     ev = stretch_evidence(d, R, 0, 39, cfg.changepoints)
     assert np.isfinite(ev.total).all()
+
+
+def settling_table(jump: bool) -> pl.DataFrame:
+    """nav drives at 0.5 for 40 steps, then its command ramps down to 0 over 20 steps (the law
+    settling: continuous) or, with `jump`, stays at 0.5 and drops to 0 in one step at 60; from
+    step 60 on nothing drives."""
+    df = planted_table([100], "A")
+    t = np.arange(100)
+    level = np.where(t < 40, 0.5, np.where(t < 60, 0.5 * (59 - t) / 19, 0.0))
+    if jump:
+        level = np.where(t < 60, 0.5, 0.0)
+    rng = np.random.default_rng(1)
+    return df.with_columns(pl.Series("m.nav.speed", level + 1e-3 * rng.standard_normal(100)))
+
+
+@pytest.mark.parametrize("jump, want", [(False, [(0, 99)]), (True, [(0, 59), (60, 99)])])
+def test_a_cut_where_the_command_settles_into_its_noise_is_dropped(tmp_path, jump, want):
+    from sas_pipe.segment.consolidate import drop_settling
+
+    d, R, cfg, plan = loaded(tmp_path, settling_table(jump))
+    a = [m.name for m in plan.models].index("A")
+    found = [FoundSegment(0, 59, a, 0.0), FoundSegment(60, 99, a, 0.0)]
+    got = drop_settling(d, R, found, cfg.changepoints, 3.0, 0.05, 0.01)
+    assert [(s.start, s.end) for s in got] == want
+    if len(got) == 1:   # the joined segment takes its best model and that model's evidence
+        ev = stretch_evidence(d, R, 0, 99, cfg.changepoints).total
+        assert got[0].model == int(ev.argmax()) and got[0].log_evidence == float(ev.max())
+    # 0 keeps every cut
+    assert drop_settling(d, R, found, cfg.changepoints, 0.0, 0.05, 0.01) == found
+
+
+def test_a_program_that_copies_another_is_that_program_for_the_merge(tmp_path):
+    from sas_pipe.segment.tables import DemoData
+
+    rng = np.random.default_rng(0)
+    arm = rng.standard_normal((30, 2))
+    motor = np.column_stack([arm, arm[:, 0], rng.standard_normal(30)])  # grasped = arm's q0
+    cols = (np.array([0, 1]), np.array([2]), np.array([3]))
+    d = DemoData("d", np.arange(30), np.zeros(30), np.zeros((1, 30, 1)), np.ones((1, 1)),
+                 motor, np.zeros((1, 4), dtype=bool), program_columns=cols)
+    assert d.merge_program(["arm", "grasped_arm", "nav"]) == ["arm", "arm", "nav"]

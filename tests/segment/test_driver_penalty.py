@@ -182,13 +182,14 @@ def test_the_switch_off_leaves_the_output_and_files_as_they_were(tmp_path):
     for i, (lengths, owners) in enumerate([([60, 50, 70], "ABA"), ([40, 45, 30], "BAB")]):
         write_table(planted_table(lengths, owners, seed=i, demo_id=f"demo-{i:06d}"),
                     tmp_path / "run" / "features" / f"demo-{i:06d}.parquet")
-    old = segment(tmp_path / "run", SegmentConfig(abstractions=lib), QUIET)
+    # (settle_z off: the settling rule reads --driver-active-frac too)
+    old = segment(tmp_path / "run", SegmentConfig(abstractions=lib, settle_z=0.0), QUIET)
     before = {p.name: p.read_bytes()
               for p in (tmp_path / "run" / "segmentation" / "demos").iterdir()}
     # the explicit switch off (any unit or threshold) is the same settings: every per-table
     # file is reused, and segments.parquet is the same
     res = segment(tmp_path / "run", SegmentConfig(abstractions=lib, driver_penalty=0.0,
-                                                  driver_unit="column",
+                                                  driver_unit="column", settle_z=0.0,
                                                   driver_active_frac=0.2), QUIET)
     assert res.skipped == 2
     assert res.segments.equals(old.segments)
@@ -244,9 +245,13 @@ def test_a_step_of_the_next_driver_changes_the_driving_set(tmp_path):
 
 
 def test_settings_fingerprint_only_changes_when_the_penalty_is_on():
-    base = settings_fingerprint(SegmentConfig())
+    base = settings_fingerprint(SegmentConfig(settle_z=0.0))
     assert "driver" not in base
-    assert settings_fingerprint(SegmentConfig(driver_unit="column")) == base
+    assert settings_fingerprint(SegmentConfig(driver_unit="column", settle_z=0.0)) == base
+    # the settling rule (on by default) reads the activity threshold, and only that
+    settled = settings_fingerprint(SegmentConfig())
+    assert "driver_active_frac" in settled and "driver_unit" not in settled
+    assert settings_fingerprint(SegmentConfig(driver_active_frac=0.2)) != settled
     on = settings_fingerprint(SegmentConfig(driver_penalty=50.0))
     assert on != base
     assert on != settings_fingerprint(SegmentConfig(driver_penalty=50.0, driver_unit="column"))

@@ -138,3 +138,18 @@ def test_joined_skills_share_one_name_in_chain_order():
     assert [names[i] for i in two] == [names[i] for i in one]
     # without joining: each segment its own skill, as before
     assert [m.names()[i] for i in one] == ["skill-00", "skill-01", "skill-02", "skill-03"]
+
+
+def test_an_idle_segment_may_join_a_skill_of_any_program_a_driving_one_only_its_own():
+    m = ChainMerger(RegressionPrior(), match_on="commands",
+                    levels_prior=RegressionPrior(1e-4, 1e-4, 1.0, 1e-4))
+    first = m.add([("A", stats(0)), ("B", stats(1))], ["arm", "nav"],
+                  [levels([0.0, 0.0], seed=1), levels([0.0, 0.5], seed=2)])
+    # the first segment is idle ("": nothing drives) and explained by another program's
+    # model: it joins; a driving segment of the other program does not
+    second = m.add([("C", stats(2)), ("B", stats(3))], ["", "nav"],
+                   [levels([0.0, 0.0], seed=3), levels([0.0, 0.5], seed=4)])
+    third = m.add([("C", stats(4)), ("B", stats(5))], ["nav", "nav"],
+                  [levels([0.0, 0.0], seed=5), levels([0.0, 0.5], seed=6)])
+    assert second == first
+    assert third[1] == first[1] and third[0] != first[0]
