@@ -126,13 +126,22 @@ def demo_task(item: DemoItem) -> int:
                      "stats_yy": st.yy, "stats_n": st.n,
                      "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist(),
                      "cut_z": jumps[i],
-                     "program": merge_program[programs.index(m.motor)],
+                     "program": merge_program[driving_program(d, s.start, s.end)],
                      "active_rms": activity(d, s.start, s.end)})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
     with atomic_output(item.out) as tmp:
         df.write_parquet(tmp, metadata={SETTINGS_KEY: item.settings,
                                         TABLE_DIGEST_KEY: digest})
     return len(rows)
+
+
+def driving_program(d: DemoData, start: int, end: int) -> int:
+    """The program that drives most in steps start..end: the largest RMS of one of its levels
+    (over max(|lo|, |hi|) of the level's range), read from the commands, not the model."""
+    assert d.levels is not None and d.program_columns is not None
+    x = d.levels[start:end + 1]
+    rms = np.sqrt((x * x).mean(axis=0))
+    return int(np.argmax([rms[c].max() if len(c) else 0.0 for c in d.program_columns]))
 
 
 def search(d: DemoData, R: np.ndarray, cfg: SegmentConfig) -> list[FoundSegment]:

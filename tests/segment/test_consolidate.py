@@ -160,3 +160,13 @@ def test_a_program_that_copies_another_is_that_program_for_the_merge(tmp_path):
     d = DemoData("d", np.arange(30), np.zeros(30), np.zeros((1, 30, 1)), np.ones((1, 1)),
                  motor, np.zeros((1, 4), dtype=bool), program_columns=cols)
     assert d.merge_program(["arm", "grasped_arm", "nav"]) == ["arm", "arm", "nav"]
+
+
+def test_the_merge_reads_the_driving_program_from_the_commands_not_the_model(tmp_path):
+    from sas_pipe.segment.stage import driving_program
+
+    # planted_table: nav drives in A's segments, arm in B's (whatever model explains them)
+    d, _, _, _ = loaded(tmp_path, planted_table([60, 50], "AB"))
+    names = list(dict.fromkeys(["nav", "arm"]))
+    nav, arm = [names.index(p) for p in ("nav", "arm")]
+    assert driving_program(d, 0, 59) == nav and driving_program(d, 60, 109) == arm
