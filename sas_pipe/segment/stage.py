@@ -44,8 +44,8 @@ SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
-DEMO_FILE_VERSION = 3   # 2: each segment's command-level statistics (levels_s, levels_ss);
-#                         3: the command's jump at each segment's start (cut_z), the
+DEMO_FILE_VERSION = 4   # 2: each segment's command-level statistics (levels_s, levels_ss);
+#                         3-4: the command's jump at each segment's start (cut_z), the
 #                         program the merge compares (program), its activity (active_rms)
 TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
