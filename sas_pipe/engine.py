@@ -221,14 +221,30 @@ class Engine:
         self.workers = (cfg.workers if cfg.workers is not None
                         else default_workers(worker_memory_mb))
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._closing: threading.Thread | None = None
 
     def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._closing is not None:
+            self._closing.join()
+            self._closing = None
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+
+    def release(self) -> None:
+        """The stage has no more batches: the local pool's workers are told to exit now, and
+        leaving the Engine waits for them (their exit, a few tenths of a second of
+        interpreter teardown each, then overlaps what the stage does meanwhile: select
+        writes its outputs). No batch may run on it after this."""
+        if self._pool is not None and self._closing is None:
+            pool, self._pool = self._pool, None
+            self._closing = threading.Thread(target=pool.shutdown,
+                                             kwargs={"cancel_futures": True},
+                                             name="engine-release", daemon=True)
+            self._closing.start()
 
     def warm(self, module: str) -> None:
         """Start the local pool's workers now, each importing `module` (the stage's task
@@ -242,6 +258,8 @@ class Engine:
             pool.submit(_import, module)
 
     def _local_pool(self) -> cf.ProcessPoolExecutor:
+        if self._closing is not None:
+            raise RuntimeError("Engine.release() was called: no batch may run on it after")
         if self._pool is None:
             # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely.
             ctx = multiprocessing.get_context("spawn")

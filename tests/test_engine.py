@@ -257,3 +257,18 @@ def test_warm_starts_every_worker_before_the_first_batch():
     with Engine(EngineConfig(workers=1, progress=False)) as eng:
         eng.warm("json")
         assert eng._pool is None
+
+
+def test_release_lets_the_workers_go_and_leaving_waits_for_them():
+    """Engine.release: the pool's workers are told to exit while the stage goes on (select
+    writes its outputs meanwhile); leaving the Engine waits for them; no batch after it."""
+    with Engine(EngineConfig(workers=2, progress=False)) as eng:
+        assert [o.result for o in run_tasks(tasks.square, range(4), eng)] == [0, 1, 4, 9]
+        procs = list(eng._pool._processes.values())
+        eng.release()
+        with pytest.raises(RuntimeError, match="release"):
+            run_tasks(tasks.square, range(4), eng)
+    assert procs and all(not p.is_alive() for p in procs)
+    with Engine(EngineConfig(workers=1, progress=False)) as eng:
+        eng.release()       # no pool: nothing to let go
+        assert [o.result for o in run_tasks(tasks.square, range(3), eng)] == [0, 1, 4]

@@ -166,10 +166,16 @@ def chunk_items(paths: list[Path], plan: RunPlan, n_folds: int) -> list[ChunkIte
 
 @dataclass
 class Reduced:
-    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data)."""
+    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data).
+
+    packed: each fold's sums as the map sent them, packed to the functions they reach
+    (`Packed`): select builds its solve tasks from these (`fit_item_of`) without ever
+    forming the full n_basis^2 arrays (~800 MB for the default library at 20 folds, and a
+    second of the driver's time to allocate, fill and compact again). `folds`: the same sums
+    unpacked (full arrays, the same bits), made on first use (refine, studies, tests)."""
 
     n_folds: int
-    folds: list[dict[tuple[str, str], Stats]]
+    packed: list[dict[tuple[str, str], Packed]]
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
@@ -177,6 +183,38 @@ class Reduced:
     n_demos: int = 0
     demo_ids: dict[str, Path] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)     # table name -> cause
+    _folds: list[dict[tuple[str, str], Stats]] | None = field(default=None, init=False,
+                                                              repr=False, compare=False)
+
+    @property
+    def folds(self) -> list[dict[tuple[str, str], Stats]]:
+        """Each fold's sums over the full basis (unpacked once, on first use)."""
+        if self._folds is None:
+            self._folds = [{key: s.unpacked() for key, s in f.items()} for f in self.packed]
+        return self._folds
+
+    def counts(self, key: tuple[str, str], n_folds: int | None = None
+               ) -> tuple[int, int, float]:
+        """(samples, demonstrations, summed weights) of `key` over the first `n_folds` folds
+        (all by default), the weights summed in fold order."""
+        n = n_demos = 0
+        sw = 0.0
+        for f in self.packed[:n_folds]:
+            if key in f:
+                s = f[key].stats
+                n += s.n
+                n_demos += s.n_demos
+                sw += s.sw
+        return n, n_demos, sw
+
+    def reached(self, key: tuple[str, str], p: int) -> np.ndarray:
+        """The functions of a p-function value basis some sample of `key` reaches: a
+        positive diagonal in some fold's A (the trends need no others: TrendAccumulator)."""
+        diag = np.zeros(p, dtype=bool)
+        for f in self.packed:
+            if key in f:
+                diag |= f[key].diagonal() > 0
+        return np.flatnonzero(diag)
 
     def fold_in(self, part: Partial) -> None:
         self.failed.update(part.failed)
@@ -186,12 +224,16 @@ class Reduced:
                     path, f"demo_id {demo_id!r} appears in two tables (also "
                     f"{self.demo_ids[demo_id].name})"))
             self.demo_ids[demo_id] = path
-        f = self.folds[part.fold]
+        if self._folds is not None:
+            raise RuntimeError("Reduced.fold_in after its folds were unpacked")
+        f = self.packed[part.fold]
         for key, s in part.stats.items():
-            if isinstance(s, Packed):
-                s = s.unpacked()
+            if not isinstance(s, Packed):
+                s = pack(s)
             if key in f:
-                f[key].add(s)
+                # the same sum of full arrays as before packing, packed again (`pack` keeps
+                # every bit): a fold's second chunk (more than DEMOS_PER_TASK demonstrations)
+                f[key] = pack(f[key].unpacked().copy().add(s.unpacked()))
             else:
                 f[key] = s
         for key, m in part.moments.items():
@@ -339,6 +381,14 @@ class Packed:
     def unpacked(self) -> Stats:
         return self.stats if self.live is None else _unpack(self.stats, self.live, self.p)
 
+    def diagonal(self) -> np.ndarray:
+        """(p,) the diagonal of the unpacked A (its entries outside `live` are +0.0)."""
+        if self.live is None:
+            return np.diagonal(self.stats.A).copy()
+        out = np.zeros(self.p)
+        out[self.live] = np.diagonal(self.stats.A)
+        return out
+
 
 def pack(s: Stats) -> Packed:
     """s packed to the functions with a non-zero diagonal in its A, when that loses nothing."""
@@ -366,6 +416,42 @@ def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectCon
     if any(f is None for f in packed):
         return FitItem(folds, present, cfg, boot)
     return FitItem(tuple(packed), present, cfg, boot, idx, p)
+
+
+def fit_item_of(folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig,
+                boot: np.ndarray | None) -> FitItem:
+    """fit_item of the unpacked folds (`zero` where a fold is None: none of its samples),
+    present = not None, built from the packed folds without unpacking them: the same
+    FitItem, bit for bit (a packed fold's entries outside its functions are +0.0, as are
+    those of its restriction to any superset of them)."""
+    present = tuple(f is not None for f in folds)
+    p = zero.A.shape[0]
+    diag = np.zeros(p, dtype=bool)
+    for f in folds:
+        if f is not None:
+            diag |= f.diagonal() != 0
+    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    if len(dead) == 0:
+        return fit_item(tuple(zero if f is None else f.unpacked() for f in folds), present,
+                        cfg, boot)
+    out = []
+    for f in folds:
+        if f is None:
+            out.append(_pack(zero, idx, dead))
+        elif f.live is None:
+            out.append(_pack(f.stats, idx, dead))
+        else:
+            out.append(_repack(f.stats, np.searchsorted(idx, f.live), len(idx)))
+        if out[-1] is None:    # some entry outside idx is not +0.0: as fit_item, unpacked
+            return fit_item(tuple(zero if f is None else f.unpacked() for f in folds),
+                            present, cfg, boot)
+    return FitItem(tuple(out), present, cfg, boot, idx, p)
+
+
+def _repack(s: Stats, pos: np.ndarray, u: int) -> Stats:
+    """Packed statistics s over u functions, its own at positions `pos` (zeros elsewhere):
+    `_unpack` into a smaller index space."""
+    return _unpack(s, pos, u)
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ from sas_pipe.fitting.mapreduce import (
     Reduced,
     build_plan,
     fit_group_task,
-    fit_item,
+    fit_item_of,
     reduce_demos,
 )
 from sas_pipe.fitting.tasks import solve_task
@@ -64,7 +64,6 @@ from sas_pipe.fitting.trends import (
     TrendResult,
     bytes_per_abstraction,
     flush_bytes,
-    live_functions,
     trend_task,
 )
 from sas_pipe.fsutil import (
@@ -123,15 +122,9 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
     eligibility (from every demonstration's moments: the same for every rung of the curve) and
     the flags of an empty or inactive space."""
     rows = []
-    folds = red.folds[:n_folds]
     for a in plan.abstractions:
         key = (segment, a.name)
-        n = sum(f[key].n for f in folds if key in f)
-        n_demos = sum(f[key].n_demos for f in folds if key in f)
-        sw = 0.0
-        for f in folds:      # fold order, as the total's sum
-            if key in f:
-                sw += f[key].sw
+        n, n_demos, sw = red.counts(key, n_folds)   # sw in fold order, as the total's sum
         activity = _activity(red, plan, segment, a)
         eligible = n > 0 and activity > cfg.motor_active_frac
         row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
@@ -196,9 +189,8 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             if not todo:
                 continue
             key = (segment, a.name)
-            folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k_all])
-            present = tuple(key in f for f in red.folds[:k_all])
-            jobs.append(FitGroup(fit_item(folds, present, cfg, None), tuple(todo),
+            folds = [f.get(key) for f in red.packed[:k_all]]
+            jobs.append(FitGroup(fit_item_of(folds, a.zero_stats(), cfg, None), tuple(todo),
                                  tuple(k == k_all or curve_refits for k, _ in todo)))
     laid = [(k, segment, rows[(k, segment)],
              [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
@@ -385,7 +377,7 @@ def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfi
         lives: list[np.ndarray] = []
         used, peak, work = 0, 0, 0.0
         for i, a in enumerate(plan.abstractions):
-            live = live_functions(red.folds, (segment, a.name), a.basis.n_basis)
+            live = red.reached((segment, a.name), a.basis.n_basis)
             n_visits = red.visits.get(segment, red.n_demos)
             need = bytes_per_abstraction(t_max, len(live), n_visits, a.basis.nnz_per_sample)
             flush = flush_bytes(t_max, len(live), n_visits)
@@ -573,7 +565,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     # they start now, while the tables are screened and the plan is built. The code's digest
     # (it parses every module select imports) is taken meanwhile too.
     with Engine(engine, worker_memory_mb(cfg)) as pool:
-        pool.warm("sas_pipe.fitting.tasks")
+        pool.warm("sas_pipe.fitting.warm")
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
         batch = Batch("select")
@@ -610,26 +602,28 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         with threadpool_limits(limits=1, user_api="blas"):
             result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
-    digest.join()
-    criterion = effective_criterion(cfg, red.n_folds)
-    summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
-               "config": cfg.to_dict(),
-               "n_demos": red.n_demos, "heldout_folds": red.n_folds,
-               "files": [p.name for p in paths], "left_out": dict(batch.failures),
-               "left_out_abstractions": dropped,
-               "inputs": inputs, "code": code_digest()}
-    # The fits, trends, summary and selection of one run belong together: selection/ is
-    # replaced whole or not at all (a failed write used to leave new fits beside old choices).
-    with atomic_directory(out) as tmp:
-        O.fits_frame(fits).write_parquet(tmp / O.FITS_FILE)
-        trends.write_parquet(tmp / O.TRENDS_FILE)
-        write_json_atomic(tmp / O.SUMMARY_FILE, summary)
-        result.curve.write_parquet(tmp / O.CURVE_FILE)
-        selection.write_parquet(tmp / O.SELECTION_FILE)
-    update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
-                                        "criterion": criterion, "chosen": chosen,
-                                        "inputs": inputs, "code": code_digest(),
-                                        "failed": dict(batch.failures)})
+        # no batch is left: the workers exit while the outputs are written
+        pool.release()
+        digest.join()
+        criterion = effective_criterion(cfg, red.n_folds)
+        summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
+                   "config": cfg.to_dict(),
+                   "n_demos": red.n_demos, "heldout_folds": red.n_folds,
+                   "files": [p.name for p in paths], "left_out": dict(batch.failures),
+                   "left_out_abstractions": dropped,
+                   "inputs": inputs, "code": code_digest()}
+        # The fits, trends, summary and selection of one run belong together: selection/ is
+        # replaced whole or not at all (a failed write used to leave new fits beside old choices).
+        with atomic_directory(out) as tmp:
+            O.fits_frame(fits).write_parquet(tmp / O.FITS_FILE)
+            trends.write_parquet(tmp / O.TRENDS_FILE)
+            write_json_atomic(tmp / O.SUMMARY_FILE, summary)
+            result.curve.write_parquet(tmp / O.CURVE_FILE)
+            selection.write_parquet(tmp / O.SELECTION_FILE)
+        update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
+                                            "criterion": criterion, "chosen": chosen,
+                                            "inputs": inputs, "code": code_digest(),
+                                            "failed": dict(batch.failures)})
     return batch.finish(SelectResult(selection, chosen, out, criterion, red.n_demos,
                                      dict(batch.failures), left_out_abstractions=dropped))
 

@@ -222,6 +222,74 @@ def test_fit_items_packed_to_the_live_functions_restore_the_same_bits(tmp_path):
         assert packed_any
 
 
+def test_fit_items_from_the_packed_folds_are_those_of_the_unpacked_folds(tmp_path):
+    """select builds its solve tasks from the reduce's packed folds (`fit_item_of`): the same
+    FitItem, array for array and bit for bit, as `fit_item` of the unpacked folds; a fold's
+    second chunk is summed as full arrays would be; the counts and reached functions are the
+    unpacked folds'."""
+    from sas_pipe.fitting.mapreduce import fit_item, fit_item_of
+
+    lib = write_padded_run(tmp_path / "run", 6, 8)
+    for weighting, folds_k in (("uniform", 3), ("rho", 6)):
+        cfg = SelectConfig(abstractions=lib, n_rbf=60, trends=False, heldout_folds=folds_k,
+                           policy_basis="same", policy_weighting=weighting)
+        paths = feature_tables(tmp_path / "run")
+        plan = build_plan(paths, cfg)
+        red = reduce_demos(paths, plan, cfg, ENG)
+        for seg in SEGMENTS:
+            for a in plan.abstractions:
+                key = (seg, a.name)
+                got = fit_item_of([f.get(key) for f in red.packed], a.zero_stats(), cfg, None)
+                full = red.folds
+                want = fit_item(tuple(f.get(key, a.zero_stats()) for f in full),
+                                tuple(key in f for f in full), cfg, None)
+                assert got.present == want.present and got.p == want.p
+                assert (got.live is None) == (want.live is None)
+                if got.live is not None:
+                    assert np.array_equal(got.live, want.live)
+                for x, y in zip(got.folds, want.folds):
+                    for k in ("A", "b", "z", "c", "d", "Ap", "cp", "dp"):
+                        u, v = getattr(x, k), getattr(y, k)
+                        assert (u is None) == (v is None), k
+                        if u is not None:
+                            assert u.shape == v.shape
+                            assert np.array_equal(u.view(np.int64), v.view(np.int64)), k
+                    assert (x.q, x.y, x.sw, x.n, x.n_demos) == (y.q, y.y, y.sw, y.n, y.n_demos)
+                n, n_demos, sw = red.counts(key)
+                assert n == sum(f[key].n for f in full if key in f)
+                assert n_demos == sum(f[key].n_demos for f in full if key in f)
+                want_sw = 0.0
+                for f in full:
+                    if key in f:
+                        want_sw += f[key].sw
+                assert sw == want_sw
+                diag = np.zeros(a.basis.n_basis, dtype=bool)
+                for f in full:
+                    if key in f:
+                        diag |= np.diagonal(f[key].A) > 0
+                assert np.array_equal(red.reached(key, a.basis.n_basis), np.flatnonzero(diag))
+
+
+def test_a_folds_second_chunk_sums_as_full_arrays(tmp_path, monkeypatch):
+    """More demonstrations in a fold than a map task takes: the chunks' packed sums add up to
+    the sum of their full arrays, bit for bit."""
+    from sas_pipe.fitting import mapreduce
+
+    lib = write_padded_run(tmp_path / "run", 6, 8)
+    cfg = SelectConfig(abstractions=lib, n_rbf=60, trends=False, heldout_folds=2)
+    paths = feature_tables(tmp_path / "run")
+    plan = build_plan(paths, cfg)
+    want = reduce_demos(paths, plan, cfg, ENG).folds
+    monkeypatch.setattr(mapreduce, "DEMOS_PER_TASK", 1)
+    got = reduce_demos(paths, plan, cfg, ENG).folds
+    for f, g in zip(want, got):
+        assert f.keys() == g.keys()
+        for key in f:
+            for k in ("A", "b", "z", "c", "d"):
+                assert np.array_equal(getattr(f[key], k).view(np.int64),
+                                      getattr(g[key], k).view(np.int64)), (key, k)
+
+
 def test_map_results_packed_restore_the_same_bits_and_refuse_a_negative_zero():
     """What a map task sends back: each sum packed to the functions its samples reach and
     restored exactly; statistics with a -0.0 outside them are sent whole."""
