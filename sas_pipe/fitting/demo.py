@@ -26,7 +26,14 @@ from sas_pipe.artifacts.segments import apply as apply_segments
 from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
 from sas_pipe.errors import InputFileError
 from sas_pipe.model.basis import Basis
-from sas_pipe.model.stats import PolicyBand, Stats, batch_stats, segment_rewards
+from sas_pipe.model.packed import Packed, add_packed
+from sas_pipe.model.stats import (
+    PolicyBand,
+    Stats,
+    batch_stats,
+    batch_stats_live,
+    segment_rewards,
+)
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,9 @@ class RunPlan:
 class DemoItem:
     path: Path
     plan: RunPlan
+    # the statistics packed to the functions their samples reach (model/packed.py: the map's
+    # chunks sum them so); False: full arrays
+    packed: bool = False
 
 
 @dataclass
@@ -161,7 +171,7 @@ class DemoResult:
     lengths: dict[str, int] = field(default_factory=dict)          # segment -> samples
     segment_index: dict[str, int] = field(default_factory=dict)    # segment -> index
     visits: dict[str, int] = field(default_factory=dict)           # segment -> its visits
-    stats: dict[tuple[str, str], Stats] = field(default_factory=dict)
+    stats: dict[tuple[str, str], Stats | Packed] = field(default_factory=dict)
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
 
 
@@ -290,14 +300,22 @@ def demo_task(item: DemoItem) -> DemoResult:
                 cols, vals = arr.band(a.basis, vidx)
                 policy = (None if a.policy_basis is None
                           else _policy_band(a.policy_basis, arr, vidx, plan))
-                s = batch_stats(cols, vals, a.basis.n_basis, arr.take(vrows, a.motor_columns),
-                                r, plan.rho, _method(a.basis, plan), plan.policy_weighting,
-                                policy)
+                args = (cols, vals, a.basis.n_basis, arr.take(vrows, a.motor_columns), r,
+                        plan.rho)
+                method = _method(a.basis, plan)
+                if not item.packed:
+                    s = batch_stats(*args, method, plan.policy_weighting, policy)
+                elif method == "live":   # the same bits as batch_stats', packed
+                    s = Packed(*batch_stats_live(*args, plan.policy_weighting, policy),
+                               a.basis.n_basis)
+                else:
+                    s = Packed(batch_stats(*args, method, plan.policy_weighting, policy), None,
+                               a.basis.n_basis)
                 if total is None:
                     total = s
                 else:            # one demonstration, however many visits
-                    s.n_demos = 0
-                    total.add(s)
+                    (s.stats if item.packed else s).n_demos = 0
+                    total = add_packed(total, s) if item.packed else total.add(s)
             out.stats[(segment, a.name)] = total
     return out
 

@@ -7,7 +7,6 @@ folds. select runs it over every space; refine over its `full` space."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from sas_pipe.model.basis import Basis
 from sas_pipe.model.bootstrap import draw_scores
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, HeldOut, Scores, heldout_scores
+from sas_pipe.model.packed import Packed, add_packed, pack, pack_to, repack, unpack_to
 from sas_pipe.model.stats import Solution, Stats, ridge_for, solve
 from sas_pipe.programs.library import load_library
 
@@ -125,10 +125,12 @@ class Partial:
     def add(self, res: DemoResult) -> None:
         self.demo_ids.append((res.demo_id, res.path))
         for key, s in res.stats.items():
-            if key in self.stats:
-                self.stats[key].add(s)
-            else:
+            if key not in self.stats:
                 self.stats[key] = s
+            elif isinstance(s, Packed):
+                self.stats[key] = add_packed(self.stats[key], s)
+            else:
+                self.stats[key].add(s)
         for key, m in res.moments.items():
             self.moments.setdefault(key, Moments()).add(m)
         for seg, T in res.lengths.items():
@@ -139,16 +141,19 @@ class Partial:
 
 def chunk_task(item: ChunkItem) -> Partial:
     """Map: a chunk of one fold's demonstrations -> their summed statistics, each packed to
-    the functions its samples reach (`pack`: the driver restores the same bits). A chunk of
+    the functions its samples reach (`pack`: the driver restores the same bits). They are
+    made and summed packed (`DemoItem.packed`, `add_packed`): the same bits as full arrays
+    summed, then packed. A chunk of
     a few demonstrations reaches about a third of each basis, so it sends about a tenth of
     the bytes (39 MB a chunk for the default library unpacked, pickled through a pipe)."""
     out = Partial(item.fold)
     for path in item.paths:
         try:
-            out.add(demo_task(DemoItem(path, item.plan)))
+            out.add(demo_task(DemoItem(path, item.plan, packed=True)))
         except SasPipeError as exc:   # this table only: the chunk's others go on
             out.failed[path.name] = str(exc)
-    out.stats = {key: pack(st) for key, st in out.stats.items()}
+    out.stats = {key: repack(st) if isinstance(st, Packed) else pack(st)
+                 for key, st in out.stats.items()}
     return out
 
 
@@ -330,75 +335,7 @@ class FitItem:
     def full_folds(self) -> list[Stats]:
         if self.live is None:
             return list(self.folds)
-        return [_unpack(f, self.live, self.p) for f in self.folds]
-
-
-def _value_arrays(s: Stats) -> list[str]:
-    """The Stats fields indexed by the value basis' functions (rows, and columns of A)."""
-    names = ["A", "b", "z", "c"]
-    if s.Ap is not None and not s.own_policy_basis:   # uniform weights in the value basis
-        names += ["Ap", "cp"]
-    return names
-
-
-def _pack(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
-    """s with its value-basis arrays restricted to idx, or None unless every entry outside is
-    +0.0 (then the restriction loses nothing, not even the sign of a zero)."""
-    fields = {}
-    for name in _value_arrays(s):
-        x = getattr(s, name)
-        parts = [x[dead]] + ([x[:, dead]] if name in ("A", "Ap") else [])
-        # +0.0 is the one float64 whose bits are all zero (-0.0 and NaN are not)
-        if any(pt.view(np.uint64).any() for pt in parts):
-            return None
-        fields[name] = x[np.ix_(idx, idx)] if name in ("A", "Ap") else x[idx]
-    return dataclasses.replace(s, **fields)
-
-
-def _unpack(s: Stats, idx: np.ndarray, p: int) -> Stats:
-    fields = {}
-    for name in _value_arrays(s):
-        x = getattr(s, name)
-        full = np.zeros((p, p) if name in ("A", "Ap") else (p,) + x.shape[1:])
-        if name in ("A", "Ap"):
-            full[np.ix_(idx, idx)] = x
-        else:
-            full[idx] = x
-        fields[name] = full
-    return dataclasses.replace(s, **fields)
-
-
-@dataclass(frozen=True)
-class Packed:
-    """Statistics with their value-basis arrays restricted to the functions `live` (every
-    entry outside them +0.0, so that `unpacked()` restores the same bits); live None: not
-    packed."""
-
-    stats: Stats
-    live: np.ndarray | None
-    p: int
-
-    def unpacked(self) -> Stats:
-        return self.stats if self.live is None else _unpack(self.stats, self.live, self.p)
-
-    def diagonal(self) -> np.ndarray:
-        """(p,) the diagonal of the unpacked A (its entries outside `live` are +0.0)."""
-        if self.live is None:
-            return np.diagonal(self.stats.A).copy()
-        out = np.zeros(self.p)
-        out[self.live] = np.diagonal(self.stats.A)
-        return out
-
-
-def pack(s: Stats) -> Packed:
-    """s packed to the functions with a non-zero diagonal in its A, when that loses nothing."""
-    p = s.A.shape[0]
-    diag = np.diagonal(s.A) != 0
-    if diag.all():
-        return Packed(s, None, p)
-    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
-    packed = _pack(s, idx, dead)
-    return Packed(s, None, p) if packed is None else Packed(packed, idx, p)
+        return [unpack_to(f, self.live, self.p) for f in self.folds]
 
 
 def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectConfig,
@@ -412,7 +349,7 @@ def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectCon
     idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
     if len(dead) == 0:
         return FitItem(folds, present, cfg, boot)
-    packed = [_pack(f, idx, dead) for f in folds]
+    packed = [pack_to(f, idx, dead) for f in folds]
     if any(f is None for f in packed):
         return FitItem(folds, present, cfg, boot)
     return FitItem(tuple(packed), present, cfg, boot, idx, p)
@@ -437,21 +374,16 @@ def fit_item_of(folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig,
     out = []
     for f in folds:
         if f is None:
-            out.append(_pack(zero, idx, dead))
+            out.append(pack_to(zero, idx, dead))
         elif f.live is None:
-            out.append(_pack(f.stats, idx, dead))
+            out.append(pack_to(f.stats, idx, dead))
         else:
-            out.append(_repack(f.stats, np.searchsorted(idx, f.live), len(idx)))
+            # its own functions placed among idx, zeros elsewhere
+            out.append(unpack_to(f.stats, np.searchsorted(idx, f.live), len(idx)))
         if out[-1] is None:    # some entry outside idx is not +0.0: as fit_item, unpacked
             return fit_item(tuple(zero if f is None else f.unpacked() for f in folds),
                             present, cfg, boot)
     return FitItem(tuple(out), present, cfg, boot, idx, p)
-
-
-def _repack(s: Stats, pos: np.ndarray, u: int) -> Stats:
-    """Packed statistics s over u functions, its own at positions `pos` (zeros elsewhere):
-    `_unpack` into a smaller index space."""
-    return _unpack(s, pos, u)
 
 
 @dataclass(frozen=True)

@@ -388,13 +388,19 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         wPhi = Phi * w[:, None]
         A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
     elif method == "live":
-        idx = live_columns(cols, vals, p)
-        C = compact_from_band(cols, vals, p, idx)
-        wC = C * w[:, None]
-        A = np.zeros((p, p))
-        A[np.ix_(idx, idx)] = wC.T @ C
-        b, z, c = np.zeros(p), np.zeros(p), np.zeros((p, m))
-        b[idx], z[idx], c[idx] = wC.T @ R, wC.sum(axis=0), wC.T @ a
+        s, idx = batch_stats_live(cols, vals, p, a, r, rho, policy_weighting, policy_band)
+        sub = np.ix_(idx, idx)
+        fields = {}
+        for name in ("A", "b", "z", "c") + (("Ap", "cp") if s.Ap is not None
+                                            and not s.own_policy_basis else ()):
+            x = getattr(s, name)
+            full = np.zeros((p, p) if x.ndim == 2 and name in ("A", "Ap") else (p,) + x.shape[1:])
+            if name in ("A", "Ap"):
+                full[sub] = x
+            else:
+                full[idx] = x
+            fields[name] = full
+        return dataclasses.replace(s, **fields)
     else:
         A = gram_banded(cols, vals, w, p)
         flat = cols.ravel()
@@ -417,6 +423,43 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         s.Ap, s.cp = _weighted_sums(cols, vals, p, np.ones(T), a, method)
         s.dp = (a * a).sum(axis=0)
     return s
+
+
+def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
+                     r: np.ndarray, rho: float, policy_weighting: str = "rho",
+                     policy_band: PolicyBand | None = None) -> tuple[Stats, np.ndarray]:
+    """batch_stats(..., method="live") over the functions the samples activate alone: (s,
+    idx), s's value-basis arrays (A, b, z, c, and a uniform-weight policy's Ap, cp in the
+    value basis) over the functions idx (`live_columns`), the other fields batch_stats'.
+    batch_stats' "live" arrays are these scattered into zeros, so the same bits; the map
+    sums them so (model/packed.py) and never forms the n_basis^2 arrays. T > 0."""
+    if policy_weighting not in POLICY_WEIGHTINGS:
+        raise ValueError(f"policy_weighting must be one of {POLICY_WEIGHTINGS}")
+    T = cols.shape[0]
+    if T == 0:
+        raise ValueError("batch_stats_live needs samples")
+    a = np.asarray(a, np.float64).reshape(T, -1)
+    uniform = policy_weighting == "uniform"
+    w = weights(T, rho)
+    R = returns(r)
+    idx = live_columns(cols, vals, p)
+    C = compact_from_band(cols, vals, p, idx)
+    wC = C * w[:, None]
+    s = Stats(A=wC.T @ C, b=wC.T @ R, z=wC.sum(axis=0), c=wC.T @ a,
+              d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
+              sw=float(w.sum()), n=T, n_demos=1)
+    if policy_band is not None:
+        pw = np.ones(T) if uniform else w
+        pb = policy_band
+        s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
+        s.dp = (pw[:, None] * a * a).sum(axis=0)
+        s.own_policy_basis = True
+    elif uniform:
+        # _weighted_sums(..., "live") over the same functions, without the scatter
+        wC1 = C * np.ones(T)[:, None]
+        s.Ap, s.cp = wC1.T @ C, wC1.T @ a
+        s.dp = (a * a).sum(axis=0)
+    return s, idx
 
 
 @dataclass(frozen=True)

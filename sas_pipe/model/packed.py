@@ -1,0 +1,119 @@
+"""Statistics packed to the functions their samples reach (`Packed`), and their sums.
+
+A segment's samples reach few of a basis' functions (a third, typically): the others' rows
+and columns of A, and entries of b, z, c, are exactly +0.0. Packed statistics hold the
+value-basis arrays over the reached functions alone; `unpacked()` restores the full arrays
+bit for bit (the zeros' signs too). The map builds each demonstration's statistics packed
+(`stats.batch_stats_live`), sums a chunk's packed (`add_packed`) and sends them packed
+(`repack`); the reduce keeps them so and builds the solve tasks from them: the same numbers
+as full arrays summed and packed, without ever forming the n_basis^2 arrays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from sas_pipe.model.stats import Stats
+
+
+def value_arrays(s: Stats) -> list[str]:
+    """The Stats fields indexed by the value basis' functions (rows, and columns of A)."""
+    names = ["A", "b", "z", "c"]
+    if s.Ap is not None and not s.own_policy_basis:   # uniform weights in the value basis
+        names += ["Ap", "cp"]
+    return names
+
+
+def pack_to(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
+    """s with its value-basis arrays restricted to idx, or None unless every entry outside is
+    +0.0 (then the restriction loses nothing, not even the sign of a zero)."""
+    fields = {}
+    for name in value_arrays(s):
+        x = getattr(s, name)
+        parts = [x[dead]] + ([x[:, dead]] if name in ("A", "Ap") else [])
+        # +0.0 is the one float64 whose bits are all zero (-0.0 and NaN are not)
+        if any(pt.view(np.uint64).any() for pt in parts):
+            return None
+        fields[name] = x[np.ix_(idx, idx)] if name in ("A", "Ap") else x[idx]
+    return dataclasses.replace(s, **fields)
+
+
+def unpack_to(s: Stats, idx: np.ndarray, p: int) -> Stats:
+    fields = {}
+    for name in value_arrays(s):
+        x = getattr(s, name)
+        full = np.zeros((p, p) if name in ("A", "Ap") else (p,) + x.shape[1:])
+        if name in ("A", "Ap"):
+            full[np.ix_(idx, idx)] = x
+        else:
+            full[idx] = x
+        fields[name] = full
+    return dataclasses.replace(s, **fields)
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Statistics with their value-basis arrays restricted to the functions `live` (every
+    entry outside them +0.0, so that `unpacked()` restores the same bits); live None: not
+    packed."""
+
+    stats: Stats
+    live: np.ndarray | None
+    p: int
+
+    def unpacked(self) -> Stats:
+        return self.stats if self.live is None else unpack_to(self.stats, self.live, self.p)
+
+    def diagonal(self) -> np.ndarray:
+        """(p,) the diagonal of the unpacked A (its entries outside `live` are +0.0)."""
+        if self.live is None:
+            return np.diagonal(self.stats.A).copy()
+        out = np.zeros(self.p)
+        out[self.live] = np.diagonal(self.stats.A)
+        return out
+
+
+def pack(s: Stats) -> Packed:
+    """s packed to the functions with a non-zero diagonal in its A, when that loses nothing."""
+    p = s.A.shape[0]
+    diag = np.diagonal(s.A) != 0
+    if diag.all():
+        return Packed(s, None, p)
+    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    packed = pack_to(s, idx, dead)
+    return Packed(s, None, p) if packed is None else Packed(packed, idx, p)
+
+
+
+
+def add_packed(x: Packed, y: Packed) -> Packed:
+    """x + y (`Stats.add`) over the union of their functions: the same bits as the sum of
+    their unpacked statistics, restricted to it (entries outside are +0.0 in both; inside,
+    each is the same addition). x is the accumulator: its arrays may be reused."""
+    if x.live is None or y.live is None:
+        return Packed(x.unpacked().add(y.unpacked()), None, x.p)
+    u = np.union1d(x.live, y.live)
+    if len(u) == len(x.live):     # y's functions are among x's
+        xs = x.stats
+    else:
+        xs = unpack_to(x.stats, np.searchsorted(u, x.live), len(u))
+    ys = unpack_to(y.stats, np.searchsorted(u, y.live), len(u))
+    return Packed(xs.add(ys), u, x.p)
+
+
+def repack(s: Packed) -> Packed:
+    """pack(s.unpacked()), without unpacking: packed to the functions with a non-zero
+    diagonal in A when every entry outside them is +0.0, else unpacked."""
+    if s.live is None:
+        return pack(s.stats)
+    diag = np.diagonal(s.stats.A) != 0
+    if diag.all():
+        return Packed(s.stats, None, s.p) if len(s.live) == s.p else s
+    keep, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    packed = pack_to(s.stats, keep, dead)
+    if packed is None:
+        return Packed(s.unpacked(), None, s.p)
+    return Packed(packed, s.live[keep], s.p)
