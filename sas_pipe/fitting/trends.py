@@ -22,25 +22,16 @@ trend task holds as many abstractions of one segment as fit in `trend_memory_mb`
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg.blas import daxpy, dsyrk
+from scipy.linalg.lapack import dtrtrs
 
 from sas_pipe.fitting.demo import DemoArrays, RunPlan, load_demo
 from sas_pipe.model.stats import segment_rewards
-
-
-@functools.cache
-def _scipy() -> tuple:
-    """(daxpy, dsyrk, dtrtrs), imported on first use: scipy.linalg costs a third of a second
-    to import, which select's driver (it plans the trends, the workers run them) never needs
-    (the workers import it while they wait for their first task: fitting/warm.py)."""
-    from scipy.linalg.blas import daxpy, dsyrk
-    from scipy.linalg.lapack import dtrtrs
-    return daxpy, dsyrk, dtrtrs
 
 
 @dataclass(frozen=True)
@@ -228,7 +219,6 @@ class TrendAccumulator:
         else from the one buffered batch, STEP_CHUNK steps at a time: each step's rank
         update into zeros and its axpy are those Inc_A's would be."""
         t_max, q = self.t_max, self.q
-        daxpy = _scipy()[0]
         if self.inc_A is not None:
             self.flush()
             flat = self.inc_A.reshape(t_max, q * q)
@@ -298,7 +288,7 @@ class TrendAccumulator:
 def _rank_update(D: np.ndarray, C: np.ndarray) -> None:
     """C += D^T D on the lower triangle of the C-ordered (q, q) C, in place, for D (B, q):
     the Fortran view of a C array is its transpose, so BLAS' "upper" is our lower."""
-    _scipy()[1](1.0, D.T, beta=1.0, c=C.T, trans=0, lower=0, overwrite_c=1)
+    dsyrk(1.0, D.T, beta=1.0, c=C.T, trans=0, lower=0, overwrite_c=1)
 
 
 def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -308,7 +298,6 @@ def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
     input validation per matrix, which cost more than the solves. L[k].T is the Fortran view of
     the C-ordered L[k], an upper-triangular U = L^T, so L y = b is U^T y = b (trans=1) and
     L^T w = y is U w = y, with no copy of L."""
-    dtrtrs = _scipy()[2]
     y, w = np.empty_like(b), np.empty_like(b)
     for k in range(len(L)):
         U = L[k].T

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dpotrs
 
 from sas_pipe.model.stats import Stats, ridge_solve
 
@@ -79,10 +80,6 @@ def ridge_solves(A: np.ndarray, b: np.ndarray, lam: np.ndarray) -> np.ndarray:
     n, q = b.shape
     if n == 0 or q == 0:
         return np.zeros((n, q))
-    # imported here: scipy.linalg costs a third of a second to import, and select's driver
-    # imports this module (through its config) but solves nothing (its workers do)
-    from scipy.linalg.lapack import dpotrs
-
     ii = np.arange(q)
     A[:, ii, ii] += lam[:, None]
     try:

@@ -565,7 +565,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     # they start now, while the tables are screened and the plan is built. The code's digest
     # (it parses every module select imports) is taken meanwhile too.
     with Engine(engine, worker_memory_mb(cfg)) as pool:
-        pool.warm("sas_pipe.fitting.warm")
+        pool.warm("sas_pipe.fitting.tasks")
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
         batch = Batch("select")
