@@ -158,19 +158,30 @@ def leave_one_out_errors(folds: list[Stats], total: Stats, ridge: float,
 
 def _supported_leave_one_out(folds: list[Stats], total: Stats, ridge: float,
                              supports: list[np.ndarray]) -> np.ndarray:
-    """`leave_one_out_errors`, fold f's fit over the functions supports[f] alone."""
+    """`leave_one_out_errors`, fold f's fit over the functions supports[f] alone. Folds with
+    the same support (most: a fold's support is every function but those it alone reaches)
+    share the total's restriction and one batched factorisation: each system is factorised
+    on its own (numpy's cholesky loops over the stack), so the same numbers as one by one."""
     out = np.full(len(folds), np.nan)
     p = total.A.shape[0]
     diag_t = np.diagonal(total.A)
+    groups: dict[bytes, list[int]] = {}
     for f, fold in enumerate(folds):
-        if fold.n == 0:
-            continue
-        idx = np.asarray(supports[f], dtype=np.int64)
+        if fold.n > 0:
+            idx = np.asarray(supports[f], dtype=np.int64)
+            groups.setdefault(idx.tobytes(), []).append(f)
+    for members in groups.values():
+        idx = np.asarray(supports[members[0]], dtype=np.int64)
         sub = np.ix_(idx, idx)
-        scale = float((diag_t - np.diagonal(fold.A)).sum()) / p
-        lam = ridge * scale if scale > 0 else ridge
-        Af = fold.A[sub]
-        w = ridge_solves((total.A[sub] - Af)[None], (total.b[idx] - fold.b[idx])[None],
-                         np.array([lam]))[0]
-        out[f] = float(w @ Af @ w - 2.0 * w @ fold.b[idx] + fold.q)
+        At, bt = total.A[sub], total.b[idx]
+        Afs = [folds[f].A[sub] for f in members]
+        lam = np.empty(len(members))
+        for j, f in enumerate(members):
+            scale = float((diag_t - np.diagonal(folds[f].A)).sum()) / p
+            lam[j] = ridge * scale if scale > 0 else ridge
+        W = ridge_solves(np.stack([At - Af for Af in Afs]),
+                         np.stack([bt - folds[f].b[idx] for f in members]), lam)
+        for j, f in enumerate(members):
+            w, fold = W[j], folds[f]
+            out[f] = float(w @ Afs[j] @ w - 2.0 * w @ fold.b[idx] + fold.q)
     return out

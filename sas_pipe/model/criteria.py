@@ -31,6 +31,7 @@ from sas_pipe.model.stats import (
     evaluate,
     fold_supports,
     policy_error,
+    policy_error_of,
     ridge_for,
     ridge_solve,
 )
@@ -87,6 +88,14 @@ def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...],
                      n: int | None = None) -> np.ndarray:
     """The policy's error on fold f for every ridge of the grid, from its own statistics."""
     Ap, cp, _ = train.policy_stats()
+    return _policy_grid_errors(Ap, cp, f.policy_stats(), grid, n)
+
+
+def _policy_grid_errors(Ap: np.ndarray, cp: np.ndarray,
+                        held: tuple[np.ndarray, np.ndarray, np.ndarray],
+                        grid: tuple[float, ...], n: int | None = None) -> np.ndarray:
+    """_own_policy_fold from the arrays: the training policy statistics Ap, cp and the
+    held-out fold's (A, c, d) (`policy_error_of`)."""
     lams = [ridge_for(Ap, r, n) for r in grid]
     # every ridge's system at once: numpy solves a stack one matrix at a time with the same
     # LAPACK call as a single system, so the weights are ridge_solve's, bit for bit; a
@@ -97,7 +106,7 @@ def _own_policy_fold(train: Stats, f: Stats, grid: tuple[float, ...],
                             np.broadcast_to(cp, (len(lams), *cp.shape)))
     except np.linalg.LinAlgError:
         W = [ridge_solve(Ap, cp, lam) for lam in lams]
-    return np.array([policy_error(w, f, own=True) for w in W])
+    return np.array([policy_error_of(w, *held) for w in W])
 
 
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
@@ -127,6 +136,29 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
         n_value = total.A.shape[0]
         n_policy = total.Ap.shape[0] if total.own_policy_basis else n_value
     per_fold = np.zeros(len(folds))
+    if (supports is not None and total.separate_policy
+            and not (total.own_policy_basis and ref_err is not None)):
+        # the value fits of every fold are one batched solve from the folds' sums
+        # (leave_one_out_errors), and the policy's need only the policy statistics over
+        # each fold's functions: restricted alone, the same numbers as from the restricted
+        # statistics below, without twice the value basis' n_basis^2 entries per fold
+        value_alone = None
+        for i, f in enumerate(folds):
+            if f.n == 0:
+                continue
+            if total.n_demos - f.n_demos <= 0 or total.n - f.n <= 0:
+                return nan
+            if value_alone is None:
+                value_alone = leave_one_out_errors(folds, total, ridge,
+                                                   [k for k, _ in supports])
+            held = f.policy_restricted(*supports[i])
+            Ap, cp, _ = total.policy_restricted(*supports[i])
+            p_err += _policy_grid_errors(Ap - held[0], cp - held[1], held, grid, n_policy)
+            v = float(value_alone[i])
+            v_err += v
+            per_fold[i] = v
+            used += 1
+        return HeldOut(v_err, p_err, ref_err, per_fold) if used else nan
     for i, f in enumerate(folds):
         if f.n == 0:
             continue

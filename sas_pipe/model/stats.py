@@ -159,6 +159,17 @@ class Stats:
                      self.q, self.y, self.sw, self.n, self.n_demos, *pol,
                      self.own_policy_basis)
 
+    def policy_restricted(self, keep: np.ndarray, keep_policy: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """restrict(keep, keep_policy).policy_stats() of statistics with a policy of their
+        own (Ap, cp, dp), without restricting the value basis' arrays: the same arrays."""
+        if self.own_policy_basis:
+            kp = (np.arange(self.Ap.shape[0]) if keep_policy is None
+                  else np.asarray(keep_policy, dtype=np.int64))
+        else:
+            kp = np.asarray(keep, dtype=np.int64)
+        return self.Ap[np.ix_(kp, kp)], self.cp[kp], self.dp.copy()
+
 
 def segment_rewards(T: int) -> np.ndarray:
     """The paper's default reward for a segment of T samples: -1 a step, +1000 on the last."""
@@ -526,14 +537,16 @@ def fold_supports(folds: list[Stats]) -> list[tuple[np.ndarray, np.ndarray | Non
     only fold f's samples reach is not in it."""
     if not folds:
         return []
+    # a function is reached by the other folds when fewer than all its reaching folds are f
     reach = np.stack([np.diagonal(f.A) != 0 for f in folds])
+    count = reach.sum(axis=0)
     own = folds[0].own_policy_basis
     reach_pi = np.stack([np.diagonal(f.Ap) != 0 for f in folds]) if own else None
+    count_pi = reach_pi.sum(axis=0) if reach_pi is not None else None
     out = []
     for i in range(len(folds)):
-        others = np.delete(np.arange(len(folds)), i)
-        keep = np.flatnonzero(reach[others].any(axis=0))
-        kp = np.flatnonzero(reach_pi[others].any(axis=0)) if reach_pi is not None else None
+        keep = np.flatnonzero(count - reach[i] > 0)
+        kp = np.flatnonzero(count_pi - reach_pi[i] > 0) if reach_pi is not None else None
         out.append((keep, kp))
     return out
 
@@ -566,6 +579,11 @@ def policy_error(w_pi: np.ndarray, s: Stats, own: bool = False) -> float:
     sum_k w_k'A w_k - 2 w_k.c_k + d_k, with the paper's rho-weighted A, c, d, or with the
     policy's own statistics (`own`: uniform weights when kept)."""
     A, c, d = s.policy_stats() if own else (s.A, s.c, s.d)
+    return policy_error_of(w_pi, A, c, d)
+
+
+def policy_error_of(w_pi: np.ndarray, A: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
+    """policy_error from the statistics' arrays: sum_k w_k'A w_k - 2 w_k.c_k + d_k."""
     Aw = A @ w_pi
     return float(np.sum(np.einsum("pk,pk->k", w_pi, Aw)
                         - 2.0 * np.einsum("pk,pk->k", w_pi, c) + d))

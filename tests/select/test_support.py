@@ -304,3 +304,56 @@ def test_a_linear_basis_dense_is_its_banded_form_bit_for_bit(rng):
         want = dense_from_band(*b.band(X), b.n_basis)
         got = b.dense(X)
         assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), support
+
+
+def test_held_out_folds_sharing_a_support_and_the_policy_grid_are_the_direct_refits(rng):
+    """Four folds, three sharing their training support (batched together) and one whose
+    training folds reach less: each fold's value error and the policy's error at every ridge
+    of the grid (uniform weights, a linear policy in its own basis, over the functions its
+    training folds reach) are those of direct ridge solves on the training rows
+    (numpy.linalg.solve), and the grouped factorisations give the fold-by-fold numbers bit
+    for bit."""
+    from sas_pipe.model import batched
+
+    basis = _basis()
+    pol = Basis.linear(basis.columns)
+    ranges = [(0.0, 0.3), (0.05, 0.35), (0.0, 0.32), (0.0, 0.7)]
+    demos = [[_demo(rng, lo, hi, 20)] for lo, hi in ranges]
+    folds = [_stats(basis, d, pol, "uniform") for d in demos]
+    total = folds[0].zeros_like()
+    for f in folds:
+        total.add(f)
+    ridge, grid = 1e-4, (1e-6, 1e-3, 1e-1)
+    sup = fold_supports(folds)
+    assert len({s.tobytes() for s, _ in sup[:3]}) == 1 and len(sup[3][0]) < len(sup[0][0])
+    held = heldout_scores(folds, total, ridge, grid, False, support="data")
+    expect_pol = np.zeros(len(grid))
+    for k in range(4):
+        train = [d for j, dd in enumerate(demos) if j != k for d in dd]
+        keep = _reached(basis, np.vstack([X for X, _, _ in train]))
+        Phi, R, _, w = _rows(basis, train, keep)
+        lam = ridge * sum(np.trace(f.A) for j, f in enumerate(folds) if j != k) / basis.n_basis
+        wk = np.linalg.solve((Phi * w[:, None]).T @ Phi + lam * np.eye(len(keep)),
+                             (Phi * w[:, None]).T @ R)
+        P, Rk, _, wt = _rows(basis, demos[k], keep)
+        assert held.value_folds[k] == pytest.approx(float(wt @ (Rk - P @ wk) ** 2), rel=1e-8)
+        Psi = np.vstack([pol.dense(X) for X, _, _ in train])
+        act = np.vstack([a for _, a, _ in train])
+        Xk, ak, _ = demos[k][0]
+        for g, r in enumerate(grid):
+            lam_p = r * np.trace(Psi.T @ Psi) / pol.n_basis
+            W = np.linalg.solve(Psi.T @ Psi + lam_p * np.eye(pol.n_basis), Psi.T @ act)
+            expect_pol[g] += float(((ak - pol.dense(Xk) @ W) ** 2).sum())
+    np.testing.assert_allclose(held.policy, expect_pol, rtol=1e-8)
+    one_by_one = []
+    p = basis.n_basis
+    for k, (idx, _) in enumerate(sup):
+        sub = np.ix_(idx, idx)
+        scale = float((np.diagonal(total.A) - np.diagonal(folds[k].A)).sum()) / p
+        w = batched.ridge_solves((total.A[sub] - folds[k].A[sub])[None],
+                                 (total.b[idx] - folds[k].b[idx])[None],
+                                 np.array([ridge * scale]))[0]
+        Af = folds[k].A[sub]
+        one_by_one.append(float(w @ Af @ w - 2.0 * w @ folds[k].b[idx] + folds[k].q))
+    got = batched.leave_one_out_errors(folds, total, ridge, [s for s, _ in sup])
+    assert got.tobytes() == np.array(one_by_one).tobytes()
