@@ -558,7 +558,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     inputs = input_digests(every, cfg, segments_file)   # before reading: what it is made from
     done = None if force else up_to_date(O.selection_dir(run_dir), inputs, cfg)
     # up to date only while every table is its log's: a log replaced since is named below
-    stale = stale_tables(run_dir, every)
+    # (with nothing to reuse, the logs are hashed once the workers are starting)
+    stale = stale_tables(run_dir, every) if done is not None else None
     if done is not None and not stale:
         return done
     # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
@@ -569,7 +570,7 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
         batch = Batch("select")
-        paths = screen_tables(run_dir, every, batch, cfg, stale)
+        paths = screen_tables(run_dir, every, batch, cfg, stale)   # (stale None: found here)
         gone = left_out(paths, load_library(cfg.abstractions))
         dropped = gone.abstractions
         plan = build_plan(paths, cfg, exclude=list(dropped), left_out_columns=gone.columns)
@@ -638,7 +639,7 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
     library (not with the first by name: one odd table sorted first used to leave every good
     table out). None left: the batch fails as a whole."""
     specs: dict[Path, TableSpec] = {}
-    if stale is None:   # select has it already (its up-to-date check needs it first)
+    if stale is None:   # (select passes it when its up-to-date check found it first)
         stale = stale_tables(run_dir, paths)
     seen: dict[str, Path] = {}
     unlabelled: list[Path] = []
