@@ -222,6 +222,7 @@ class Engine:
                         else default_workers(worker_memory_mb))
         self._pool: cf.ProcessPoolExecutor | None = None
         self._closing: threading.Thread | None = None
+        self._warmed: set[str] = set()
 
     def __enter__(self) -> Self:
         return self
@@ -251,8 +252,9 @@ class Engine:
         module), so that their start-up (a second or two of imports each) runs while the
         stage prepares its first batch instead of after it. Nothing with one worker (the
         items run here) or Ray."""
-        if self.cfg.engine != "local" or self.workers == 1:
+        if self.cfg.engine != "local" or self.workers == 1 or module in self._warmed:
             return
+        self._warmed.add(module)
         pool = self._local_pool()
         for _ in range(self.workers):   # the pool spawns a process per task while none is idle
             pool.submit(_import, module)

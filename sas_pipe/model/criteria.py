@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sas_pipe.model.batched import leave_one_out_errors
 from sas_pipe.model.stats import (
     Stats,
     evaluate,
@@ -124,6 +123,11 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
     the errors of the value basis' policy, from the solves a run without the policy basis
     makes: its value comes out of a joint solve with that policy, and so, bit for bit, does
     this one's (at ridge 1e-8 a solve alone differs in the 8th digit)."""
+    # imported here: batched imports scipy.linalg (a third of a second), which the config
+    # (it imports this module for the criteria's names) does not need; every task module
+    # imports batched itself (fitting.mapreduce, through bootstrap), before a task's BLAS limit
+    from sas_pipe.model.batched import leave_one_out_errors
+
     grid = tuple(policy_ridges)
     v_err, p_err, used = 0.0, np.zeros(len(grid)), 0
     ref_err = np.zeros(len(grid)) if value_basis_policy else None

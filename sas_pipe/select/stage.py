@@ -11,6 +11,7 @@ trends (a second pass, trends.trend_task) and the outputs.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -79,6 +80,11 @@ from sas_pipe.model.criteria import CRITERIA
 from sas_pipe.programs.library import load_library
 from sas_pipe.robot.registry import skills_naming
 from sas_pipe.runlock import locks_run
+from sas_pipe.select.config import (  # noqa: F401  (WORKER_BASE_MB: its old home)
+    TASK_MODULE,
+    WORKER_BASE_MB,
+    worker_memory_mb,
+)
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
 from sas_pipe.select.decide import decide_segment
 
@@ -487,17 +493,6 @@ class SelectResult:
         return left_out_line(self.left_out_abstractions)
 
 
-# What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
-# the largest of its tasks): the interpreter with numpy, polars and scipy imported (about
-# 200 MB resident). The default number of workers is capped so that they fit in the memory
-# the machine has available (sas_pipe.engine.default_workers).
-WORKER_BASE_MB = 256.0
-
-
-def worker_memory_mb(cfg: SelectConfig) -> float:
-    return cfg.trend_memory_mb + WORKER_BASE_MB
-
-
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
     """Digest of the code a selection is computed by: this module and every sas_pipe module it
@@ -540,13 +535,17 @@ def up_to_date(out: Path, inputs: dict, cfg: SelectConfig) -> SelectResult | Non
 
 @locks_run("select")
 def select(run_dir: str | Path, cfg: SelectConfig | None = None,
-           engine: EngineConfig | None = None, *, force: bool = False) -> SelectResult:
+           engine: EngineConfig | Engine | None = None, *, force: bool = False) -> SelectResult:
     """Fit every abstraction in every segment over all demonstrations and choose one per
     segment; write RUN/selection/ (see sas_pipe.artifacts.selection).
 
     A selection made from the same tables and library (by content), with the same config and
     the same code (`code_digest`) is up to date: it is returned as it is and nothing is
-    written (`force`: compute and write it again anyway)."""
+    written (`force`: compute and write it again anyway).
+
+    engine: where the batches run; an open Engine (its workers started and warmed already:
+    `sas-pipe select` starts them before it imports this module) is used as it is, and left
+    to its owner to close."""
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
@@ -565,8 +564,9 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
     # they start now, while the tables are screened and the plan is built. The code's digest
     # (it parses every module select imports) is taken meanwhile too.
-    with Engine(engine, worker_memory_mb(cfg)) as pool:
-        pool.warm("sas_pipe.fitting.tasks")
+    with (contextlib.nullcontext(engine) if isinstance(engine, Engine)
+          else Engine(engine, worker_memory_mb(cfg))) as pool:
+        pool.warm(TASK_MODULE)
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
         batch = Batch("select")

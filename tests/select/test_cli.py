@@ -162,3 +162,36 @@ def test_one_demonstration_falls_back_to_paper_and_says_so(tmp_path):
     assert summary["criterion"] == "paper" and summary["criterion_asked"] == "heldout"
     table = pl.read_parquet(runp / "selection" / "selection.parquet")
     assert table["heldout"].is_nan().all() and table["win_rate"].is_nan().all()
+
+
+def test_workers_start_before_the_stage_is_imported_unless_a_selection_may_be_reused(
+        tmp_path, monkeypatch):
+    """`sas-pipe select` on a run with no selection starts (warms) its pool before it
+    imports the stage, and select() runs on that pool; a rerun whose selection may be up to
+    date starts none before select() has checked it (and, up to date, none at all)."""
+    from sas_pipe import engine as engine_module
+    from sas_pipe.artifacts.selection import SUMMARY_FILE
+    from sas_pipe.select import cli as select_cli
+
+    assert select_cli.SUMMARY_FILE == SUMMARY_FILE
+    warmed: list[str] = []
+    real_warm = engine_module.Engine.warm
+
+    def warm(self, module):
+        warmed.append(module)
+        return real_warm(self, module)
+
+    monkeypatch.setattr(engine_module.Engine, "warm", warm)
+    runp, lib = select_run(tmp_path)
+    args = (runp, "--abstractions", lib, "--basis", "linear", "--workers", 1, "--no-trends",
+            "--bootstrap", 0)
+    res = run(*args)
+    assert res.exit_code == 0, res.output
+    assert warmed == ["sas_pipe.fitting.tasks", "sas_pipe.fitting.tasks"]  # the CLI's, select's
+    warmed.clear()
+    res = run(*args)
+    assert res.exit_code == 0 and "up to date" in res.output, res.output
+    assert warmed == []
+    res = run(*args, "--force")
+    assert res.exit_code == 0, res.output
+    assert warmed == ["sas_pipe.fitting.tasks", "sas_pipe.fitting.tasks"]
