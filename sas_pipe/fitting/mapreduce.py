@@ -7,7 +7,6 @@ folds. select runs it over every space; refine over its `full` space."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from sas_pipe.model.basis import Basis
 from sas_pipe.model.bootstrap import draw_scores
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, HeldOut, Scores, heldout_scores
+from sas_pipe.model.packed import Packed, add_packed, pack, pack_to, repack, unpack_to
 from sas_pipe.model.stats import Solution, Stats, ridge_for, solve
 from sas_pipe.programs.library import load_library
 
@@ -125,10 +125,12 @@ class Partial:
     def add(self, res: DemoResult) -> None:
         self.demo_ids.append((res.demo_id, res.path))
         for key, s in res.stats.items():
-            if key in self.stats:
-                self.stats[key].add(s)
-            else:
+            if key not in self.stats:
                 self.stats[key] = s
+            elif isinstance(s, Packed):
+                self.stats[key] = add_packed(self.stats[key], s)
+            else:
+                self.stats[key].add(s)
         for key, m in res.moments.items():
             self.moments.setdefault(key, Moments()).add(m)
         for seg, T in res.lengths.items():
@@ -139,16 +141,19 @@ class Partial:
 
 def chunk_task(item: ChunkItem) -> Partial:
     """Map: a chunk of one fold's demonstrations -> their summed statistics, each packed to
-    the functions its samples reach (`pack`: the driver restores the same bits). A chunk of
+    the functions its samples reach (`pack`: the driver restores the same bits). They are
+    made and summed packed (`DemoItem.packed`, `add_packed`): the same bits as full arrays
+    summed, then packed. A chunk of
     a few demonstrations reaches about a third of each basis, so it sends about a tenth of
     the bytes (39 MB a chunk for the default library unpacked, pickled through a pipe)."""
     out = Partial(item.fold)
     for path in item.paths:
         try:
-            out.add(demo_task(DemoItem(path, item.plan)))
+            out.add(demo_task(DemoItem(path, item.plan, packed=True)))
         except SasPipeError as exc:   # this table only: the chunk's others go on
             out.failed[path.name] = str(exc)
-    out.stats = {key: pack(st) for key, st in out.stats.items()}
+    out.stats = {key: repack(st) if isinstance(st, Packed) else pack(st)
+                 for key, st in out.stats.items()}
     return out
 
 
@@ -166,10 +171,16 @@ def chunk_items(paths: list[Path], plan: RunPlan, n_folds: int) -> list[ChunkIte
 
 @dataclass
 class Reduced:
-    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data)."""
+    """The reduce's state: fold accumulators and per-segment bookkeeping (no per-demo data).
+
+    packed: each fold's sums as the map sent them, packed to the functions they reach
+    (`Packed`): select builds its solve tasks from these (`fit_item_of`) without ever
+    forming the full n_basis^2 arrays (~800 MB for the default library at 20 folds, and a
+    second of the driver's time to allocate, fill and compact again). `folds`: the same sums
+    unpacked (full arrays, the same bits), made on first use (refine, studies, tests)."""
 
     n_folds: int
-    folds: list[dict[tuple[str, str], Stats]]
+    packed: list[dict[tuple[str, str], Packed]]
     moments: dict[tuple[str, str], Moments] = field(default_factory=dict)
     t_max: dict[str, int] = field(default_factory=dict)
     segment_index: dict[str, int] = field(default_factory=dict)
@@ -177,6 +188,38 @@ class Reduced:
     n_demos: int = 0
     demo_ids: dict[str, Path] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)     # table name -> cause
+    _folds: list[dict[tuple[str, str], Stats]] | None = field(default=None, init=False,
+                                                              repr=False, compare=False)
+
+    @property
+    def folds(self) -> list[dict[tuple[str, str], Stats]]:
+        """Each fold's sums over the full basis (unpacked once, on first use)."""
+        if self._folds is None:
+            self._folds = [{key: s.unpacked() for key, s in f.items()} for f in self.packed]
+        return self._folds
+
+    def counts(self, key: tuple[str, str], n_folds: int | None = None
+               ) -> tuple[int, int, float]:
+        """(samples, demonstrations, summed weights) of `key` over the first `n_folds` folds
+        (all by default), the weights summed in fold order."""
+        n = n_demos = 0
+        sw = 0.0
+        for f in self.packed[:n_folds]:
+            if key in f:
+                s = f[key].stats
+                n += s.n
+                n_demos += s.n_demos
+                sw += s.sw
+        return n, n_demos, sw
+
+    def reached(self, key: tuple[str, str], p: int) -> np.ndarray:
+        """The functions of a p-function value basis some sample of `key` reaches: a
+        positive diagonal in some fold's A (the trends need no others: TrendAccumulator)."""
+        diag = np.zeros(p, dtype=bool)
+        for f in self.packed:
+            if key in f:
+                diag |= f[key].diagonal() > 0
+        return np.flatnonzero(diag)
 
     def fold_in(self, part: Partial) -> None:
         self.failed.update(part.failed)
@@ -186,12 +229,16 @@ class Reduced:
                     path, f"demo_id {demo_id!r} appears in two tables (also "
                     f"{self.demo_ids[demo_id].name})"))
             self.demo_ids[demo_id] = path
-        f = self.folds[part.fold]
+        if self._folds is not None:
+            raise RuntimeError("Reduced.fold_in after its folds were unpacked")
+        f = self.packed[part.fold]
         for key, s in part.stats.items():
-            if isinstance(s, Packed):
-                s = s.unpacked()
+            if not isinstance(s, Packed):
+                s = pack(s)
             if key in f:
-                f[key].add(s)
+                # the same sum of full arrays as before packing, packed again (`pack` keeps
+                # every bit): a fold's second chunk (more than DEMOS_PER_TASK demonstrations)
+                f[key] = pack(f[key].unpacked().copy().add(s.unpacked()))
             else:
                 f[key] = s
         for key, m in part.moments.items():
@@ -288,67 +335,7 @@ class FitItem:
     def full_folds(self) -> list[Stats]:
         if self.live is None:
             return list(self.folds)
-        return [_unpack(f, self.live, self.p) for f in self.folds]
-
-
-def _value_arrays(s: Stats) -> list[str]:
-    """The Stats fields indexed by the value basis' functions (rows, and columns of A)."""
-    names = ["A", "b", "z", "c"]
-    if s.Ap is not None and not s.own_policy_basis:   # uniform weights in the value basis
-        names += ["Ap", "cp"]
-    return names
-
-
-def _pack(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
-    """s with its value-basis arrays restricted to idx, or None unless every entry outside is
-    +0.0 (then the restriction loses nothing, not even the sign of a zero)."""
-    fields = {}
-    for name in _value_arrays(s):
-        x = getattr(s, name)
-        parts = [x[dead]] + ([x[:, dead]] if name in ("A", "Ap") else [])
-        # +0.0 is the one float64 whose bits are all zero (-0.0 and NaN are not)
-        if any(pt.view(np.uint64).any() for pt in parts):
-            return None
-        fields[name] = x[np.ix_(idx, idx)] if name in ("A", "Ap") else x[idx]
-    return dataclasses.replace(s, **fields)
-
-
-def _unpack(s: Stats, idx: np.ndarray, p: int) -> Stats:
-    fields = {}
-    for name in _value_arrays(s):
-        x = getattr(s, name)
-        full = np.zeros((p, p) if name in ("A", "Ap") else (p,) + x.shape[1:])
-        if name in ("A", "Ap"):
-            full[np.ix_(idx, idx)] = x
-        else:
-            full[idx] = x
-        fields[name] = full
-    return dataclasses.replace(s, **fields)
-
-
-@dataclass(frozen=True)
-class Packed:
-    """Statistics with their value-basis arrays restricted to the functions `live` (every
-    entry outside them +0.0, so that `unpacked()` restores the same bits); live None: not
-    packed."""
-
-    stats: Stats
-    live: np.ndarray | None
-    p: int
-
-    def unpacked(self) -> Stats:
-        return self.stats if self.live is None else _unpack(self.stats, self.live, self.p)
-
-
-def pack(s: Stats) -> Packed:
-    """s packed to the functions with a non-zero diagonal in its A, when that loses nothing."""
-    p = s.A.shape[0]
-    diag = np.diagonal(s.A) != 0
-    if diag.all():
-        return Packed(s, None, p)
-    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
-    packed = _pack(s, idx, dead)
-    return Packed(s, None, p) if packed is None else Packed(packed, idx, p)
+        return [unpack_to(f, self.live, self.p) for f in self.folds]
 
 
 def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectConfig,
@@ -362,10 +349,41 @@ def fit_item(folds: tuple[Stats, ...], present: tuple[bool, ...], cfg: SelectCon
     idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
     if len(dead) == 0:
         return FitItem(folds, present, cfg, boot)
-    packed = [_pack(f, idx, dead) for f in folds]
+    packed = [pack_to(f, idx, dead) for f in folds]
     if any(f is None for f in packed):
         return FitItem(folds, present, cfg, boot)
     return FitItem(tuple(packed), present, cfg, boot, idx, p)
+
+
+def fit_item_of(folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig,
+                boot: np.ndarray | None) -> FitItem:
+    """fit_item of the unpacked folds (`zero` where a fold is None: none of its samples),
+    present = not None, built from the packed folds without unpacking them: the same
+    FitItem, bit for bit (a packed fold's entries outside its functions are +0.0, as are
+    those of its restriction to any superset of them)."""
+    present = tuple(f is not None for f in folds)
+    p = zero.A.shape[0]
+    diag = np.zeros(p, dtype=bool)
+    for f in folds:
+        if f is not None:
+            diag |= f.diagonal() != 0
+    idx, dead = np.flatnonzero(diag), np.flatnonzero(~diag)
+    if len(dead) == 0:
+        return fit_item(tuple(zero if f is None else f.unpacked() for f in folds), present,
+                        cfg, boot)
+    out = []
+    for f in folds:
+        if f is None:
+            out.append(pack_to(zero, idx, dead))
+        elif f.live is None:
+            out.append(pack_to(f.stats, idx, dead))
+        else:
+            # its own functions placed among idx, zeros elsewhere
+            out.append(unpack_to(f.stats, np.searchsorted(idx, f.live), len(idx)))
+        if out[-1] is None:    # some entry outside idx is not +0.0: as fit_item, unpacked
+            return fit_item(tuple(zero if f is None else f.unpacked() for f in folds),
+                            present, cfg, boot)
+    return FitItem(tuple(out), present, cfg, boot, idx, p)
 
 
 @dataclass(frozen=True)

@@ -308,18 +308,6 @@ def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
     return y, w
 
 
-def live_functions(folds: list[dict], key: tuple[str, str], p: int) -> np.ndarray:
-    """The functions of a p-function value basis that some sample of (segment, abstraction)
-    `key` reaches: a non-zero diagonal in some fold's A (the reduce's fold sums, dicts keyed
-    by (segment, abstraction)). The trends need no others (TrendAccumulator)."""
-    diag = np.zeros(p, dtype=bool)
-    for f in folds:
-        s = f.get(key)
-        if s is not None:
-            diag |= np.diagonal(s.A) > 0
-    return np.flatnonzero(diag)
-
-
 def trend_task(item: TrendItem) -> list[TrendResult]:
     """Stream every demonstration (in item.paths order, each table read once) through the
     accumulators of every part; return each part's error per step."""

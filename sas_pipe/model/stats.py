@@ -159,6 +159,17 @@ class Stats:
                      self.q, self.y, self.sw, self.n, self.n_demos, *pol,
                      self.own_policy_basis)
 
+    def policy_restricted(self, keep: np.ndarray, keep_policy: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """restrict(keep, keep_policy).policy_stats() of statistics with a policy of their
+        own (Ap, cp, dp), without restricting the value basis' arrays: the same arrays."""
+        if self.own_policy_basis:
+            kp = (np.arange(self.Ap.shape[0]) if keep_policy is None
+                  else np.asarray(keep_policy, dtype=np.int64))
+        else:
+            kp = np.asarray(keep, dtype=np.int64)
+        return self.Ap[np.ix_(kp, kp)], self.cp[kp], self.dp.copy()
+
 
 def segment_rewards(T: int) -> np.ndarray:
     """The paper's default reward for a segment of T samples: -1 a step, +1000 on the last."""
@@ -388,13 +399,19 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         wPhi = Phi * w[:, None]
         A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
     elif method == "live":
-        idx = live_columns(cols, vals, p)
-        C = compact_from_band(cols, vals, p, idx)
-        wC = C * w[:, None]
-        A = np.zeros((p, p))
-        A[np.ix_(idx, idx)] = wC.T @ C
-        b, z, c = np.zeros(p), np.zeros(p), np.zeros((p, m))
-        b[idx], z[idx], c[idx] = wC.T @ R, wC.sum(axis=0), wC.T @ a
+        s, idx = batch_stats_live(cols, vals, p, a, r, rho, policy_weighting, policy_band)
+        sub = np.ix_(idx, idx)
+        fields = {}
+        for name in ("A", "b", "z", "c") + (("Ap", "cp") if s.Ap is not None
+                                            and not s.own_policy_basis else ()):
+            x = getattr(s, name)
+            full = np.zeros((p, p) if x.ndim == 2 and name in ("A", "Ap") else (p,) + x.shape[1:])
+            if name in ("A", "Ap"):
+                full[sub] = x
+            else:
+                full[idx] = x
+            fields[name] = full
+        return dataclasses.replace(s, **fields)
     else:
         A = gram_banded(cols, vals, w, p)
         flat = cols.ravel()
@@ -417,6 +434,43 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         s.Ap, s.cp = _weighted_sums(cols, vals, p, np.ones(T), a, method)
         s.dp = (a * a).sum(axis=0)
     return s
+
+
+def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
+                     r: np.ndarray, rho: float, policy_weighting: str = "rho",
+                     policy_band: PolicyBand | None = None) -> tuple[Stats, np.ndarray]:
+    """batch_stats(..., method="live") over the functions the samples activate alone: (s,
+    idx), s's value-basis arrays (A, b, z, c, and a uniform-weight policy's Ap, cp in the
+    value basis) over the functions idx (`live_columns`), the other fields batch_stats'.
+    batch_stats' "live" arrays are these scattered into zeros, so the same bits; the map
+    sums them so (model/packed.py) and never forms the n_basis^2 arrays. T > 0."""
+    if policy_weighting not in POLICY_WEIGHTINGS:
+        raise ValueError(f"policy_weighting must be one of {POLICY_WEIGHTINGS}")
+    T = cols.shape[0]
+    if T == 0:
+        raise ValueError("batch_stats_live needs samples")
+    a = np.asarray(a, np.float64).reshape(T, -1)
+    uniform = policy_weighting == "uniform"
+    w = weights(T, rho)
+    R = returns(r)
+    idx = live_columns(cols, vals, p)
+    C = compact_from_band(cols, vals, p, idx)
+    wC = C * w[:, None]
+    s = Stats(A=wC.T @ C, b=wC.T @ R, z=wC.sum(axis=0), c=wC.T @ a,
+              d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
+              sw=float(w.sum()), n=T, n_demos=1)
+    if policy_band is not None:
+        pw = np.ones(T) if uniform else w
+        pb = policy_band
+        s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
+        s.dp = (pw[:, None] * a * a).sum(axis=0)
+        s.own_policy_basis = True
+    elif uniform:
+        # _weighted_sums(..., "live") over the same functions, without the scatter
+        wC1 = C * np.ones(T)[:, None]
+        s.Ap, s.cp = wC1.T @ C, wC1.T @ a
+        s.dp = (a * a).sum(axis=0)
+    return s, idx
 
 
 @dataclass(frozen=True)
@@ -483,14 +537,16 @@ def fold_supports(folds: list[Stats]) -> list[tuple[np.ndarray, np.ndarray | Non
     only fold f's samples reach is not in it."""
     if not folds:
         return []
+    # a function is reached by the other folds when fewer than all its reaching folds are f
     reach = np.stack([np.diagonal(f.A) != 0 for f in folds])
+    count = reach.sum(axis=0)
     own = folds[0].own_policy_basis
     reach_pi = np.stack([np.diagonal(f.Ap) != 0 for f in folds]) if own else None
+    count_pi = reach_pi.sum(axis=0) if reach_pi is not None else None
     out = []
     for i in range(len(folds)):
-        others = np.delete(np.arange(len(folds)), i)
-        keep = np.flatnonzero(reach[others].any(axis=0))
-        kp = np.flatnonzero(reach_pi[others].any(axis=0)) if reach_pi is not None else None
+        keep = np.flatnonzero(count - reach[i] > 0)
+        kp = np.flatnonzero(count_pi - reach_pi[i] > 0) if reach_pi is not None else None
         out.append((keep, kp))
     return out
 
@@ -523,6 +579,11 @@ def policy_error(w_pi: np.ndarray, s: Stats, own: bool = False) -> float:
     sum_k w_k'A w_k - 2 w_k.c_k + d_k, with the paper's rho-weighted A, c, d, or with the
     policy's own statistics (`own`: uniform weights when kept)."""
     A, c, d = s.policy_stats() if own else (s.A, s.c, s.d)
+    return policy_error_of(w_pi, A, c, d)
+
+
+def policy_error_of(w_pi: np.ndarray, A: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
+    """policy_error from the statistics' arrays: sum_k w_k'A w_k - 2 w_k.c_k + d_k."""
     Aw = A @ w_pi
     return float(np.sum(np.einsum("pk,pk->k", w_pi, Aw)
                         - 2.0 * np.einsum("pk,pk->k", w_pi, c) + d))

@@ -11,6 +11,7 @@ trends (a second pass, trends.trend_task) and the outputs.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -54,7 +55,7 @@ from sas_pipe.fitting.mapreduce import (
     Reduced,
     build_plan,
     fit_group_task,
-    fit_item,
+    fit_item_of,
     reduce_demos,
 )
 from sas_pipe.fitting.tasks import solve_task
@@ -64,7 +65,6 @@ from sas_pipe.fitting.trends import (
     TrendResult,
     bytes_per_abstraction,
     flush_bytes,
-    live_functions,
     trend_task,
 )
 from sas_pipe.fsutil import (
@@ -80,6 +80,11 @@ from sas_pipe.model.criteria import CRITERIA
 from sas_pipe.programs.library import load_library
 from sas_pipe.robot.registry import skills_naming
 from sas_pipe.runlock import locks_run
+from sas_pipe.select.config import (  # noqa: F401  (WORKER_BASE_MB: its old home)
+    TASK_MODULE,
+    WORKER_BASE_MB,
+    worker_memory_mb,
+)
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
 from sas_pipe.select.decide import decide_segment
 
@@ -123,15 +128,9 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
     eligibility (from every demonstration's moments: the same for every rung of the curve) and
     the flags of an empty or inactive space."""
     rows = []
-    folds = red.folds[:n_folds]
     for a in plan.abstractions:
         key = (segment, a.name)
-        n = sum(f[key].n for f in folds if key in f)
-        n_demos = sum(f[key].n_demos for f in folds if key in f)
-        sw = 0.0
-        for f in folds:      # fold order, as the total's sum
-            if key in f:
-                sw += f[key].sw
+        n, n_demos, sw = red.counts(key, n_folds)   # sw in fold order, as the total's sum
         activity = _activity(red, plan, segment, a)
         eligible = n > 0 and activity > cfg.motor_active_frac
         row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
@@ -196,9 +195,8 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             if not todo:
                 continue
             key = (segment, a.name)
-            folds = tuple(f.get(key, a.zero_stats()) for f in red.folds[:k_all])
-            present = tuple(key in f for f in red.folds[:k_all])
-            jobs.append(FitGroup(fit_item(folds, present, cfg, None), tuple(todo),
+            folds = [f.get(key) for f in red.packed[:k_all]]
+            jobs.append(FitGroup(fit_item_of(folds, a.zero_stats(), cfg, None), tuple(todo),
                                  tuple(k == k_all or curve_refits for k, _ in todo)))
     laid = [(k, segment, rows[(k, segment)],
              [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
@@ -385,7 +383,7 @@ def plan_trends(paths: list[Path], plan: RunPlan, red: Reduced, cfg: SelectConfi
         lives: list[np.ndarray] = []
         used, peak, work = 0, 0, 0.0
         for i, a in enumerate(plan.abstractions):
-            live = live_functions(red.folds, (segment, a.name), a.basis.n_basis)
+            live = red.reached((segment, a.name), a.basis.n_basis)
             n_visits = red.visits.get(segment, red.n_demos)
             need = bytes_per_abstraction(t_max, len(live), n_visits, a.basis.nnz_per_sample)
             flush = flush_bytes(t_max, len(live), n_visits)
@@ -495,17 +493,6 @@ class SelectResult:
         return left_out_line(self.left_out_abstractions)
 
 
-# What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
-# the largest of its tasks): the interpreter with numpy, polars and scipy imported (about
-# 200 MB resident). The default number of workers is capped so that they fit in the memory
-# the machine has available (sas_pipe.engine.default_workers).
-WORKER_BASE_MB = 256.0
-
-
-def worker_memory_mb(cfg: SelectConfig) -> float:
-    return cfg.trend_memory_mb + WORKER_BASE_MB
-
-
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
     """Digest of the code a selection is computed by: this module and every sas_pipe module it
@@ -548,13 +535,17 @@ def up_to_date(out: Path, inputs: dict, cfg: SelectConfig) -> SelectResult | Non
 
 @locks_run("select")
 def select(run_dir: str | Path, cfg: SelectConfig | None = None,
-           engine: EngineConfig | None = None, *, force: bool = False) -> SelectResult:
+           engine: EngineConfig | Engine | None = None, *, force: bool = False) -> SelectResult:
     """Fit every abstraction in every segment over all demonstrations and choose one per
     segment; write RUN/selection/ (see sas_pipe.artifacts.selection).
 
     A selection made from the same tables and library (by content), with the same config and
     the same code (`code_digest`) is up to date: it is returned as it is and nothing is
-    written (`force`: compute and write it again anyway)."""
+    written (`force`: compute and write it again anyway).
+
+    engine: where the batches run; an open Engine (its workers started and warmed already:
+    `sas-pipe select` starts them before it imports this module) is used as it is, and left
+    to its owner to close."""
     cfg = cfg or SelectConfig()
     engine = engine or EngineConfig(progress=False)
     run_dir = Path(run_dir)
@@ -566,18 +557,20 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     inputs = input_digests(every, cfg, segments_file)   # before reading: what it is made from
     done = None if force else up_to_date(O.selection_dir(run_dir), inputs, cfg)
     # up to date only while every table is its log's: a log replaced since is named below
-    stale = stale_tables(run_dir, every)
+    # (with nothing to reuse, the logs are hashed once the workers are starting)
+    stale = stale_tables(run_dir, every) if done is not None else None
     if done is not None and not stale:
         return done
     # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
     # they start now, while the tables are screened and the plan is built. The code's digest
     # (it parses every module select imports) is taken meanwhile too.
-    with Engine(engine, worker_memory_mb(cfg)) as pool:
-        pool.warm("sas_pipe.fitting.tasks")
+    with (contextlib.nullcontext(engine) if isinstance(engine, Engine)
+          else Engine(engine, worker_memory_mb(cfg))) as pool:
+        pool.warm(TASK_MODULE)
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
         batch = Batch("select")
-        paths = screen_tables(run_dir, every, batch, cfg, stale)
+        paths = screen_tables(run_dir, every, batch, cfg, stale)   # (stale None: found here)
         gone = left_out(paths, load_library(cfg.abstractions))
         dropped = gone.abstractions
         plan = build_plan(paths, cfg, exclude=list(dropped), left_out_columns=gone.columns)
@@ -610,26 +603,28 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         with threadpool_limits(limits=1, user_api="blas"):
             result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
-    digest.join()
-    criterion = effective_criterion(cfg, red.n_folds)
-    summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
-               "config": cfg.to_dict(),
-               "n_demos": red.n_demos, "heldout_folds": red.n_folds,
-               "files": [p.name for p in paths], "left_out": dict(batch.failures),
-               "left_out_abstractions": dropped,
-               "inputs": inputs, "code": code_digest()}
-    # The fits, trends, summary and selection of one run belong together: selection/ is
-    # replaced whole or not at all (a failed write used to leave new fits beside old choices).
-    with atomic_directory(out) as tmp:
-        O.fits_frame(fits).write_parquet(tmp / O.FITS_FILE)
-        trends.write_parquet(tmp / O.TRENDS_FILE)
-        write_json_atomic(tmp / O.SUMMARY_FILE, summary)
-        result.curve.write_parquet(tmp / O.CURVE_FILE)
-        selection.write_parquet(tmp / O.SELECTION_FILE)
-    update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
-                                        "criterion": criterion, "chosen": chosen,
-                                        "inputs": inputs, "code": code_digest(),
-                                        "failed": dict(batch.failures)})
+        # no batch is left: the workers exit while the outputs are written
+        pool.release()
+        digest.join()
+        criterion = effective_criterion(cfg, red.n_folds)
+        summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
+                   "config": cfg.to_dict(),
+                   "n_demos": red.n_demos, "heldout_folds": red.n_folds,
+                   "files": [p.name for p in paths], "left_out": dict(batch.failures),
+                   "left_out_abstractions": dropped,
+                   "inputs": inputs, "code": code_digest()}
+        # The fits, trends, summary and selection of one run belong together: selection/ is
+        # replaced whole or not at all (a failed write used to leave new fits beside old choices).
+        with atomic_directory(out) as tmp:
+            O.fits_frame(fits).write_parquet(tmp / O.FITS_FILE)
+            trends.write_parquet(tmp / O.TRENDS_FILE)
+            write_json_atomic(tmp / O.SUMMARY_FILE, summary)
+            result.curve.write_parquet(tmp / O.CURVE_FILE)
+            selection.write_parquet(tmp / O.SELECTION_FILE)
+        update_manifest(run_dir, "select", {"config": cfg.to_dict(), "n_demos": red.n_demos,
+                                            "criterion": criterion, "chosen": chosen,
+                                            "inputs": inputs, "code": code_digest(),
+                                            "failed": dict(batch.failures)})
     return batch.finish(SelectResult(selection, chosen, out, criterion, red.n_demos,
                                      dict(batch.failures), left_out_abstractions=dropped))
 
@@ -644,7 +639,7 @@ def screen_tables(run_dir: Path, paths: list[Path], batch: Batch, cfg: SelectCon
     library (not with the first by name: one odd table sorted first used to leave every good
     table out). None left: the batch fails as a whole."""
     specs: dict[Path, TableSpec] = {}
-    if stale is None:   # select has it already (its up-to-date check needs it first)
+    if stale is None:   # (select passes it when its up-to-date check found it first)
         stale = stale_tables(run_dir, paths)
     seen: dict[str, Path] = {}
     unlabelled: list[Path] = []
