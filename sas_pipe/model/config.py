@@ -35,6 +35,8 @@ POLICY_BASES = ("same", *BASES)
 VALUE_BASES = ("rbf", "linear")
 # the equivalent set's tests (select/decide.py)
 EQUIVALENCE_TESTS = ("signed_rank", "sign", "bootstrap")
+# Which members of the equivalent set `selected` is taken from (select/decide.py).
+CHOOSE_FROM = ("set", "core")
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -155,6 +157,11 @@ class SelectConfig(StageSettings):
         "bootstrap's resamples (--equivalence-draws; the paper's criterion and BIC always "
         "take it). Either way a space ranking first in at least alpha of the resamples is in.",
         choices=EQUIVALENCE_TESTS)
+    choose_from: str = setting(
+        "set", "Which members of the equivalent set the most compact is chosen from: set: all "
+        "of them; core: those worse than the best space on at most half of the folds the "
+        "fold test compared (the best always; with the bootstrap test, all of them).",
+        choices=CHOOSE_FROM)
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "
         "resamples to separate spaces.")
@@ -195,6 +202,8 @@ class SelectConfig(StageSettings):
         if self.equivalence_test not in EQUIVALENCE_TESTS:
             raise ConfigError("equivalence_test", self.equivalence_test,
                               f"one of {', '.join(EQUIVALENCE_TESTS)}")
+        if self.choose_from not in CHOOSE_FROM:
+            raise ConfigError("choose_from", self.choose_from, f"one of {', '.join(CHOOSE_FROM)}")
         if self.policy_weighting not in POLICY_WEIGHTINGS:
             raise ConfigError("policy_weighting", self.policy_weighting,
                               f"one of {', '.join(POLICY_WEIGHTINGS)}")

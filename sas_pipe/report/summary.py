@@ -168,10 +168,12 @@ def answer_table(summaries: Sequence[SegmentSummary]) -> list[str]:
 
 
 def rule_text(deciding: str, n_draws: int | None, alpha: float,
-              draws: str | None = None, test: str | None = None) -> str:
+              draws: str | None = None, test: str | None = None,
+              choose_from: str | None = None) -> str:
     """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit);
     `test`: its `equivalence_test` (signed_rank, sign, bootstrap; None: a selection made
-    before the option, by the bootstrap)."""
+    before the option, by the bootstrap); `choose_from`: its `choose_from` (set, core; None:
+    before the option, the set)."""
     crit = LABELS.get(deciding, deciding)
     resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
     if deciding == "heldout":
@@ -206,8 +208,12 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
                        "space is in the segment's *equivalent set* when its score is at most "
                        f"the best space's in at least {pct(alpha)} of the resamples "
                        "(`p_not_worse`); the space with the best score is always in.")
+    among = ("member of the set's core (the best space and the members worse than it on at "
+             "most half of the folds the test compared)"
+             if choose_from == "core" and deciding == "heldout" and test in ("signed_rank", "sign")
+             else "member of the set")
     return (f"**How the space is chosen.** {scored} {equivalence} The chosen space is "
-            "the most compact member of the set: the fewest state variables, then the fewest "
+            f"the most compact {among}: the fewest state variables, then the fewest "
             "effective degrees of freedom of its value fit, then the highest `p_best` (the "
             "share of resamples in which it scores best). It is never a space outside the "
             "set, and it need not be the space with the best score. *clear*: the set is one "
@@ -353,7 +359,8 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
         lines += [w, ""]
     lines += [rule_text(deciding, config.get("bootstrap_draws"),
                         float(config.get("equivalence_alpha") or 0.05),
-                        config.get("equivalence_draws"), config.get("equivalence_test")), ""]
+                        config.get("equivalence_draws"), config.get("equivalence_test"),
+                        config.get("choose_from")), ""]
     lines += [("**Units.** Errors are in squared return units (the return: the discounted sum "
                "of rewards, by default -1 a step and +1000 at the segment's end). The paper's in-sample e_value, "
                "w'Aw - 2 w.b, leaves out the sum of squared returns, so it is large and "

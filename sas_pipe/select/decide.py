@@ -27,7 +27,9 @@ selected space and the verdict.
    set is then the best space and those within the near-tie margin (also with one fold).
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
-   the rank. Never a space outside the set.
+   the rank. Never a space outside the set. With `choose_from = "core"` it is taken from the
+   set's core only: the best and the members worse than it on at most half of the compared
+   folds (`chosen_from`).
 4. The **verdict**: `clear` (the set is one space), `equivalent` (several: any of them),
    `undecided` (the set holds most of the eligible spaces, or the folds are too few for the
    test to separate anything).
@@ -194,6 +196,19 @@ def compactness(row: dict) -> tuple:
             -(p if p is not None and np.isfinite(p) else 0.0), row["rank"])
 
 
+def chosen_from(members: list[dict], best: dict, choose_from: str) -> list[dict]:
+    """The members of the equivalent set `selected` is taken from. `core`: the best and the
+    members the fold test found worse than it on at most half of the folds it compared. The
+    set's edge (a space worse on up to 14 of 20 folds is still in) is where the most compact
+    member often sits, and an edge member of one set of demonstrations is often out of
+    another's (studies/equivalence_agreement). Without fold counts (the bootstrap test) every
+    member."""
+    counted = [r for r in members if r is not best and r["folds_compared"] is not None]
+    if choose_from != "core" or not counted:
+        return members
+    return [best] + [r for r in counted if 2 * r["folds_worse"] <= r["folds_compared"]]
+
+
 def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                    draws: list[np.ndarray | None] | None, n_folds: int,
                    fold_errors: list[np.ndarray | None] | None = None) -> str | None:
@@ -245,7 +260,7 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
         for i, r in enumerate(seg_rows):
             r["equivalent"] = bool(i == best or (eligible[i] and r["near_tie"]))
     members = [r for r in seg_rows if r["equivalent"]]
-    pick = min(members, key=compactness)
+    pick = min(chosen_from(members, seg_rows[best], cfg.choose_from), key=compactness)
     pick["selected"] = True
     n_eligible = int(eligible.sum())
     if n_folds < cfg.verdict_min_folds or (n_eligible >= 3

@@ -196,3 +196,44 @@ def test_the_summary_states_the_test_that_decided():
     # a selection made before the option: the bootstrap's words
     old = rule_text("heldout", 200, 0.05, "folds", None)
     assert "drawn again with replacement" in old and "sign test" not in old
+    # the chosen space's pool: the set, or its core
+    assert "member of the set:" in sign and "set's core" not in sign
+    core = rule_text("heldout", 200, 0.05, "folds", "sign", "core")
+    assert "member of the set's core" in core
+    assert "set's core" not in rule_text("heldout", 200, 0.05, "folds", "bootstrap", "core")
+
+
+def test_choose_from_core_skips_the_sets_edge():
+    K = 10
+    folds = [np.ones(K),
+             np.full(K, 1.01),                                  # worse on 10 of 10: out
+             np.r_[np.full(9, 0.5), 1e4],                       # worse on 1 of 10: core
+             np.r_[np.full(8, 1.2), np.full(2, 0.9)],           # worse on 8 of 10: edge
+             np.r_[np.full(5, 1.2), np.full(5, 0.9)]]           # worse on 5 of 10: core
+    rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+    draws = [np.ones(200), *(np.full(200, 2.0) for _ in range(4))]
+    picks = {}
+    for rule in ("set", "core"):
+        rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+        picks[rule] = decide_segment(rows, SelectConfig(choose_from=rule), "heldout", draws,
+                                     K, folds)
+        assert [r["equivalent"] for r in rows] == [True, False, True, True, True]
+    # the set's most compact member (S4, 3 variables, worse on 5 of 10) is in the core too
+    assert picks == {"set": "S4", "core": "S4"}
+    folds[4] = np.r_[np.full(7, 1.2), np.full(3, 0.9)]          # worse on 7 of 10: edge now
+    for rule, want in (("set", "S4"), ("core", "S2")):
+        rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+        assert decide_segment(rows, SelectConfig(choose_from=rule), "heldout", draws, K,
+                              folds) == want
+        assert rows[4]["equivalent"] and rows[3]["equivalent"]   # the set itself unchanged
+    # the bootstrap test counts no folds: the core is the whole set
+    rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+    draws[4][:20] = 0.5
+    assert decide_segment(rows, SelectConfig(choose_from="core", equivalence_test="bootstrap"),
+                          "heldout", draws, K, folds) == "S4"
+
+
+def test_a_bad_choose_from_is_rejected_in_one_line():
+    with pytest.raises(ConfigError) as e:
+        SelectConfig(choose_from="edge")
+    assert "\n" not in str(e.value) and "core" in str(e.value)
