@@ -65,6 +65,17 @@ def main() -> None:
             if xs:
                 print(f"  {part}: {xs}, at least 5 of {len(segments)} in {sum(x >= 5 for x in xs)}"
                       f" of {len(xs)} pairs")
+    # does A's answer hold in B, by the verdict A gave (a `clear` verdict claims the most)
+    held: dict[str, list[int]] = {}
+    for a, b in itertools.permutations(order, 2):
+        for s in segments:
+            verdict = tables[a].filter(pl.col("segment") == s)["verdict"][0] or "-"
+            ok = set(names(tables[a], s, pl.col("selected"))) <= set(
+                names(tables[b], s, pl.col("equivalent")))
+            held.setdefault(verdict, []).append(int(ok))
+    print("== chosen space of A in B's set, by A's verdict (segment pairs)")
+    for verdict, xs in sorted(held.items()):
+        print(f"  {verdict:10s} {sum(xs)} of {len(xs)}")
 
 
 if __name__ == "__main__":
