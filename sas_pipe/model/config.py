@@ -158,7 +158,7 @@ class SelectConfig(StageSettings):
         "take it). Either way a space ranking first in at least alpha of the resamples is in.",
         choices=EQUIVALENCE_TESTS)
     choose_from: str = setting(
-        "set", "Which members of the equivalent set the most compact is chosen from: set: all "
+        "core", "Which members of the equivalent set the most compact is chosen from: set: all "
         "of them; core: those worse than the best space on at most half of the folds the "
         "fold test compared (the best always; with the bootstrap test, all of them).",
         choices=CHOOSE_FROM)

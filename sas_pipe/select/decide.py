@@ -27,9 +27,9 @@ selected space and the verdict.
    set is then the best space and those within the near-tie margin (also with one fold).
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
-   the rank. Never a space outside the set. With `choose_from = "core"` it is taken from the
-   set's core only: the best and the members worse than it on at most half of the compared
-   folds (`chosen_from`).
+   the rank. Never a space outside the set. With `choose_from = "core"` (the default) it is
+   taken from the set's core only: the best and the members worse than it on at most half of
+   the compared folds (`chosen_from`).
 4. The **verdict**: `clear` (the set is one space), `equivalent` (several: any of them),
    `undecided` (the set holds most of the eligible spaces, or the folds are too few for the
    test to separate anything).

@@ -100,8 +100,8 @@ def test_the_sign_test_decides_the_set_and_p_best_over_alpha_stays_in():
     n = 200
     draws = [np.ones(n), np.full(n, 2.0), np.full(n, 3.0), np.full(n, 3.0), np.full(n, 3.0)]
     draws[4][:20] = 0.5
-    pick = decide_segment(rows, SelectConfig(equivalence_test="sign"), "heldout", draws, K,
-                          folds)
+    pick = decide_segment(rows, SelectConfig(equivalence_test="sign", choose_from="set"),
+                          "heldout", draws, K, folds)
     assert [r["equivalent"] for r in rows] == [True, False, True, True, True]
     assert [r["folds_worse"] for r in rows] == [0, 10, 1, 8, 9]
     assert [r["folds_compared"] for r in rows] == [0, 10, 10, 10, 10]
@@ -120,8 +120,8 @@ def test_the_sign_test_decides_the_set_and_p_best_over_alpha_stays_in():
 def test_without_a_bootstrap_the_sign_test_still_decides():
     folds = [np.ones(6), np.full(6, 2.0), np.r_[np.full(5, 2.0), 0.5]]
     rows = _rows([4, 2, 3], [6.0, 12.0, 10.5])
-    pick = decide_segment(rows, SelectConfig(bootstrap_draws=0, equivalence_test="sign"),
-                          "heldout", None, 6, folds)
+    pick = decide_segment(rows, SelectConfig(bootstrap_draws=0, equivalence_test="sign",
+                                             choose_from="set"), "heldout", None, 6, folds)
     # worse on 6 of 6 (p 1/64): out; on 5 of 6 (p 7/64): in
     assert [r["equivalent"] for r in rows] == [True, False, True]
     assert pick == "S2" and math.isnan(rows[0]["p_best"])
