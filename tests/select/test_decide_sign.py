@@ -237,3 +237,26 @@ def test_a_bad_choose_from_is_rejected_in_one_line():
     with pytest.raises(ConfigError) as e:
         SelectConfig(choose_from="edge")
     assert "\n" not in str(e.value) and "core" in str(e.value)
+
+
+def test_the_printed_line_says_when_the_core_passed_a_smaller_member_over():
+    import polars as pl
+
+    from sas_pipe.select.choices import choice_lines
+
+    K = 10
+    folds = [np.ones(K), np.full(K, 1.01), np.r_[np.full(9, 0.5), 1e4],
+             np.r_[np.full(8, 1.2), np.full(2, 0.9)], np.r_[np.full(7, 1.2), np.full(3, 0.9)]]
+    draws = [np.ones(200), *(np.full(200, 2.0) for _ in range(4))]
+    lines = {}
+    for rule in ("set", "core"):
+        rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+        decide_segment(rows, SelectConfig(choose_from=rule), "heldout", draws, K, folds)
+        table = pl.DataFrame([{k: r[k] for k in ("segment", "abstraction", "eligible",
+                                                  "selected", "equivalent", "verdict", "p_best",
+                                                  "score", "n_state", "edf_value")}
+                              | {"n_samples": 100, "n_basis": 10} for r in rows])
+        lines[rule] = choice_lines(table)[0]
+    assert lines["set"].startswith("s: S4 ") and "this one the most compact;" in lines["set"]
+    assert lines["core"].startswith("s: S2 ")
+    assert "worse than the best on at most half of the folds" in lines["core"]
