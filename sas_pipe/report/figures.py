@@ -273,10 +273,17 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     ax.set_title(f"{summary.segment}: {summary.verdict}, chosen {summary.chosen}; best score "
                  f"{summary.best} ({sig(best.score if best else math.nan)}{unit})\n{how}",
                  fontsize=10)
+    # select took the most compact of the set's core when a more compact member was passed over
+    pick = summary.space(summary.chosen)
+    passed = pick is not None and pick.n_state is not None and any(
+        x.equivalent and x.n_state is not None
+        and (x.n_state, x.edf) < (pick.n_state, pick.edf) for x in spaces)
     handles = [
         matplotlib.patches.Patch(color=SET_SHADE, label="equivalent set"),
         matplotlib.lines.Line2D([], [], color=CHOSEN_COLOUR, lw=3, marker="o",
-                                label="chosen (most compact in the set)"),
+                                label="chosen (most compact of the set's core: worse on at "
+                                      "most half the folds)" if passed
+                                else "chosen (most compact in the set)"),
         matplotlib.lines.Line2D([], [], color=EQUIVALENT_COLOUR, lw=2, marker="o",
                                 label="in the set"),
         matplotlib.lines.Line2D([], [], color=OUT_COLOUR, lw=2, marker="o",
