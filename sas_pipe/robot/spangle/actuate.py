@@ -101,9 +101,16 @@ class Actuator:
     def command(self, levels: np.ndarray, gripper_opening_m: float) -> RobotCommand:
         """The robot command that puts `levels` in force (gripper: through its servo, from the
         measured opening)."""
-        levels = np.clip(np.asarray(levels, float), self.lo, self.hi)
+        levels = np.asarray(levels, float)
+        if levels.shape == self.lo.shape:
+            # np.clip(levels, lo, hi) value by value, to the bit: with array limits a tie
+            # (0.0, -0.0) gives the limit, the lower first; a NaN level stays NaN
+            values = [v if math.isnan(v) else min(hi, max(lo, v))
+                      for v, lo, hi in zip(levels.tolist(), self._lo, self._hi)]
+        else:
+            values = np.clip(levels, self.lo, self.hi).tolist()
         cmd = RobotCommand(0.0, 0.0, np.zeros(4), 0.0, self.held_gripper_setpoint_m)
-        for value, (kind, i) in zip(levels, TARGETS[self.motor]):
+        for value, (kind, i) in zip(values, TARGETS[self.motor]):
             if kind == "base":
                 if i == 0:
                     cmd.speed_m_s = float(value)

@@ -100,8 +100,10 @@ class McapSink:
         header = self.header
         cmd = d.command
 
+        everything = topics is None
+
         def wanted(topic: str) -> bool:
-            return topics is None or topic in topics
+            return everything or topic in topics
 
         if wanted(SC.TOPIC_JOINT_STATES):
             self._write(SC.TOPIC_JOINT_STATES, {
@@ -114,7 +116,7 @@ class McapSink:
                 "angle_max": 2 * math.pi * (SC.SONAR_COUNT - 1) / SC.SONAR_COUNT,
                 "angle_increment": 2 * math.pi / SC.SONAR_COUNT, "time_increment": 0.0,
                 "scan_time": 1.0 / self.cfg.control_rate_hz, "range_min": SONAR_RANGE_MIN_M,
-                "range_max": SC.SONAR_MAX_RANGE_M, "ranges": [float(r) for r in d.sonar_m],
+                "range_max": SC.SONAR_MAX_RANGE_M, "ranges": np.asarray(d.sonar_m, float).tolist(),
                 "intensities": []}, t)
         if wanted(SC.TOPIC_CMD_VEL):
             self._write(SC.TOPIC_CMD_VEL, {"linear": vector3((cmd.speed_m_s, 0.0, 0.0)),

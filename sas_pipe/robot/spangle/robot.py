@@ -66,6 +66,11 @@ class Robot:
             self.limits[info[1].decode()] = (info[8], info[9], info[10], info[11])
         self.link["base_link"] = -1
         self.joint_ids = [self.joint[n] for n in ALL_JOINTS]
+        # the motors' joint ids and forces, looked up once (commanded every control step)
+        self._wheel_ids = [self.joint[n] for n in WHEEL_JOINTS]
+        self._arm_motors = [(self.joint[n], self.limits[n][2]) for n in ARM_DOF]
+        self._finger_motors = [(self.joint[n], self.limits[n][2]) for n in FINGER_JOINTS]
+        self._finger_ids = [self.joint[n] for n in FINGER_JOINTS]
         for name in WHEEL_JOINTS:
             p.changeDynamics(self.body, self.joint[name], lateralFriction=1.0,
                              rollingFriction=0.0, spinningFriction=0.0)
@@ -86,25 +91,24 @@ class Robot:
     # --- actuation --------------------------------------------------------------------------
     def command_base(self, speed_m_s: float, turn_rad_s: float) -> tuple[float, float]:
         """Skid-steer: returns the (speed, turn) actually sent, after the limits."""
-        v = float(np.clip(speed_m_s, -BASE_SPEED_LIMIT_M_S, BASE_SPEED_LIMIT_M_S))
-        w = float(np.clip(turn_rad_s, -BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S))
+        v = clip_float(speed_m_s, -BASE_SPEED_LIMIT_M_S, BASE_SPEED_LIMIT_M_S)
+        w = clip_float(turn_rad_s, -BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S)
         left = (v - w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
         right = (v + w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
-        for name, rate in zip(WHEEL_JOINTS, (left, right, left, right)):
-            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
-                                         targetVelocity=rate, force=WHEEL_TORQUE_NM)
+        control, body, velocity = self.p.setJointMotorControl2, self.body, self.p.VELOCITY_CONTROL
+        for joint, rate in zip(self._wheel_ids, (left, right, left, right)):
+            control(body, joint, velocity, targetVelocity=rate, force=WHEEL_TORQUE_NM)
         return v, w
 
     def command_arm(self, arm_rad_s: np.ndarray, gripper_m_s: float) -> None:
         """Velocities for the 3 arm joints + wrist (rad/s) and the gripper opening rate (m/s)."""
-        for name, rate in zip(ARM_DOF, arm_rad_s):
-            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
-                                         targetVelocity=float(rate),
-                                         force=self.limits[name][2])
-        for name in FINGER_JOINTS:
-            self.p.setJointMotorControl2(self.body, self.joint[name], self.p.VELOCITY_CONTROL,
-                                         targetVelocity=float(gripper_m_s) / 2,
-                                         force=self.limits[name][2])
+        control, body, velocity = self.p.setJointMotorControl2, self.body, self.p.VELOCITY_CONTROL
+        rates = arm_rad_s.tolist() if isinstance(arm_rad_s, np.ndarray) else arm_rad_s
+        for (joint, force), rate in zip(self._arm_motors, rates):
+            control(body, joint, velocity, targetVelocity=float(rate), force=force)
+        finger_rate = float(gripper_m_s) / 2
+        for joint, force in self._finger_motors:
+            control(body, joint, velocity, targetVelocity=finger_rate, force=force)
 
     # --- state ------------------------------------------------------------------------------
     def joint_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -120,8 +124,7 @@ class Robot:
 
     def gripper_opening(self) -> float:
         """Distance between the finger pads, m."""
-        return float(sum(s[0] for s in self.p.getJointStates(
-            self.body, [self.joint[n] for n in FINGER_JOINTS])))
+        return float(sum(s[0] for s in self.p.getJointStates(self.body, self._finger_ids)))
 
     def base_pose(self) -> tuple[np.ndarray, float]:
         """((x, y, z) of base_link, yaw) in the world."""
@@ -144,8 +147,16 @@ class Robot:
 def gripper_rate(setpoint_m: float, opening_m: float) -> float:
     """The gripper servo: opening rate (m/s) towards the set-point, within the rate limit (the
     demonstrator, the recorder's command noise and evaluate's actuator all drive it so)."""
-    return float(np.clip(GRIPPER_SERVO_GAIN_PER_S * (setpoint_m - opening_m),
-                         -GRIPPER_VELOCITY_LIMIT_M_S, GRIPPER_VELOCITY_LIMIT_M_S))
+    return clip_float(GRIPPER_SERVO_GAIN_PER_S * (setpoint_m - opening_m),
+                      -GRIPPER_VELOCITY_LIMIT_M_S, GRIPPER_VELOCITY_LIMIT_M_S)
+
+
+def clip_float(x: float, lo: float, hi: float) -> float:
+    """float(np.clip(x, lo, hi)) of one number with float limits on Python floats, to the bit:
+    NaN stays NaN and a tie (0.0, -0.0) keeps x, as np.clip's maximum-then-minimum does with
+    scalar limits (a few clips every control step, where np.clip on a scalar costs many times
+    the comparison)."""
+    return min(max(float(x), lo), hi)
 
 
 def wrap_angle(a: float) -> float:

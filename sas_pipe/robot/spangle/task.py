@@ -86,6 +86,7 @@ def free_edge_xy(layout: WorldLayout, door_angle: float) -> tuple[float, float]:
 
 
 @functools.lru_cache(maxsize=64)   # a layout's pass angle never changes; the push asks every step
+@functools.lru_cache(maxsize=64)
 def pass_angle(layout: WorldLayout) -> float:
     """The smallest door angle at which the robot, on `traverse_line_y`, passes the open panel
     with PASS_MARGIN_M to spare (bisection: free_edge_y rises with the angle up to pi/2)."""
