@@ -14,7 +14,9 @@ program, no contact queries without a contact reader, only the cameras read rend
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -90,7 +92,13 @@ def _converter(msgtype: str) -> Callable[[Any], Any]:
                 convs.append((name, lambda v, each=each: [each(x) for x in v]))
         else:
             convs.append((name, SCALARS[arg[0]]))
-    return lambda value: cls(**{name: conv(value[name]) for name, conv in convs})
+    names = [name for name, _ in convs]
+    if len(names) < 2 or [f.name for f in dataclasses.fields(cls)][:len(names)] != names:
+        return lambda value: cls(**{name: conv(value[name]) for name, conv in convs})
+    # the fields in the class's order: positional arguments, converted in C loops (a few
+    # messages every control step)
+    get, fns = operator.itemgetter(*names), [conv for _, conv in convs]
+    return lambda value: cls(*map(operator.call, fns, get(value)))
 
 
 def as_read(msgtype: str, value: Any) -> Any:

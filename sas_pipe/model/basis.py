@@ -290,6 +290,15 @@ class Basis:
             # the banded form's values put in place directly (the same numbers, a few array
             # operations instead of some twenty: a rollout's policy, once a control step)
             X = np.asarray(X, dtype=np.float64)
+            if X.ndim == 2 and X.shape[0] == 1 and X.shape[1] == self.n_basis - 1:
+                # one state (a rollout's, every control step): the same clamp on Python
+                # floats (NaN to 0, then the minimum, then the maximum; a tie keeps the value,
+                # as np.minimum and np.maximum do), one array made instead of six
+                Phi = np.array([[0.0 if math.isnan(v) else max(min(v, FLOAT_MAX), -FLOAT_MAX)
+                                 for v in X[0].tolist()] + [1.0]])
+                if self.support is not None:
+                    Phi[:, self._dropped_functions] = 0.0
+                return Phi
             Phi = np.ones((X.shape[0], self.n_basis))
             # np.nan_to_num(X, nan=0.0), as `band` takes it (infinities to the largest
             # finite floats), in four array operations instead of its dozen

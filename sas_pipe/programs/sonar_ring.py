@@ -82,9 +82,13 @@ class Ring:
     def __init__(self, ranges: Sequence[float], angle_min: float, increment: float,
                  range_min: float, range_max: float, jump_m: float = DEFAULT_JUMP_M,
                  max_hole_width_m: float = DEFAULT_MAX_HOLE_WIDTH_M) -> None:
-        r = [float(v) for v in ranges]
+        r = list(map(float, ranges))
         self.n = len(r)
-        self.echo = [math.isfinite(v) and range_min <= v < range_max for v in r]
+        if math.isfinite(range_min) and math.isfinite(range_max):
+            # finite limits: a reading between them is finite (NaN compares False)
+            self.echo = [range_min <= v < range_max for v in r]
+        else:
+            self.echo = [math.isfinite(v) and range_min <= v < range_max for v in r]
         self.r = [v if e else math.inf for v, e in zip(r, self.echo)]
         self.angle_min, self.increment = float(angle_min), float(increment)
         self.max_hole_width_m = float(max_hole_width_m)

@@ -129,3 +129,31 @@ def test_sonar_ranges_are_the_array_expressions_bit_for_bit(log):
             branches |= {"inf" if np.isinf(r) else "min" if r == SONAR_RANGE_MIN_M else "range"
                          for r in fast}
     assert branches == {"inf", "min", "range"}
+
+
+def test_sonar_read_casts_the_array_expressions_rays(log):
+    """SonarRing.read's rays (their ends computed in place) are `_sonar_rays`', the array
+    expressions' ends, to the bit: its readings are sonar_ranges of those hits with the same
+    noise draws, over a few control steps of each segment start."""
+    for segment in SEGMENTS:
+        ep = _restored(log, segment, True)
+        try:
+            for _ in range(3):
+                hits = _sonar_rays(ep)
+                state = ep.sonar.rng.bit_generator.state
+                z = ep.sonar.rng.normal(0.0, 1.0, SONAR_COUNT)
+                ep.sonar.rng.bit_generator.state = state
+                expected = sonar_ranges(hits, ep.cfg, z)
+                assert ep.sonar.read().tobytes() == expected.tobytes(), segment
+                pos, rot = ep.robot.link_matrix("base_link")
+                d = ep.sonar.dirs.reshape(-1, 2)
+                ends = (pos + rot[:, 2] * SONAR_HEIGHT_M
+                        + (d[:, :1] * rot[:, 0] + d[:, 1:] * rot[:, 1]) * SONAR_MAX_RANGE_M)
+                assert ep.sonar._ends.tobytes() == ends.tobytes(), segment
+                cmd = ep.demo.step(ep.step_count)
+                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+                ep.advance()
+                ep.step_count += 1
+        finally:
+            ep.close()

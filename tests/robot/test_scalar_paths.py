@@ -95,3 +95,25 @@ def test_pass_angle_cached_is_the_bisection():
         first = task.pass_angle(layout)
         assert task.pass_angle(layout) == first
         assert task.pass_angle.__wrapped__(layout) == first
+
+
+def test_joints_unread_keep_every_later_reading(recorded_logs):
+    """observation(topics=) without the joint states topic takes no joint reading (None) but
+    draws the encoders' noise all the same: the sonar of that step and every reading of the
+    next are the bits of an episode that read everything."""
+    from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
+    from sas_pipe.robot.spangle.constants import TOPIC_SONAR
+
+    log = read_demo_log(recorded_logs / "demo-000000.mcap")
+    eps = [restore_segment_start(log, "push") for _ in range(2)]
+    try:
+        step = log.spans["push"].first_step
+        full, few = eps[0].observation(step, ()), eps[1].observation(step, (), {TOPIC_SONAR})
+        assert few.joint_position is None and few.joint_velocity is None
+        assert full.joint_position is not None and full.sonar_m.tobytes() == few.sonar_m.tobytes()
+        nxt = [ep.observation(step + 1, ()) for ep in eps]
+        for name in ("joint_position", "joint_velocity", "joint_effort", "sonar_m"):
+            assert getattr(nxt[0], name).tobytes() == getattr(nxt[1], name).tobytes(), name
+    finally:
+        for ep in eps:
+            ep.close()

@@ -29,6 +29,7 @@ from sas_pipe.robot.spangle.constants import (
     ROBOT_MASK,
     SEGMENTS,
     TOPIC_CONTACTS,
+    TOPIC_JOINT_STATES,
     TOPIC_SONAR,
 )
 from sas_pipe.robot.spangle.demonstrator import DRIVES, STOW_RAD, Command, Demonstrator
@@ -166,16 +167,21 @@ class Episode:
             self.world.update_latch()
 
     def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES, *, sonar: bool = True,
-                contacts: bool = True
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
-                           ContactReading | None, dict | None]:
+                contacts: bool = True, joints: bool = True
+                ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None,
+                           np.ndarray | None, ContactReading | None, dict | None]:
         """The sensors at `step`: joints (with encoder noise), sonar, contacts, and on camera
         steps the images of `cameras` (rendering is most of a step's cost, so evaluate asks
-        only for the cameras its programs read; the recorder renders both). sonar=False or
-        contacts=False: that reading is not taken (None), for a reader that uses none of it;
-        the noise of the others is the same either way."""
-        q, dq, eff = self.robot.joint_states()
-        q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
+        only for the cameras its programs read; the recorder renders both). sonar=False,
+        contacts=False or joints=False: that reading is not taken (None), for a reader that
+        uses none of it; the noise of the others is the same either way (the encoders' noise
+        is drawn all the same)."""
+        if joints:
+            q, dq, eff = self.robot.joint_states()
+            q = q + self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, q.shape)
+        else:
+            q = dq = eff = None
+            self.noise_rng.normal(0.0, self.cfg.joint_noise_rad, (len(self.robot.joint_ids),))
         if sonar:
             scan = self.sonar.read()
         else:
@@ -296,14 +302,15 @@ class Episode:
     def observation(self, step: int, cameras: Sequence[str],
                     topics: Collection[str] | None = None) -> StepData:
         """The recorder's observation at `step` (`observe`), rendering only `cameras` and, given
-        `topics` (the topics whose messages will be built), taking the sonar and contact
+        `topics` (the topics whose messages will be built), taking the sonar, contact and joint
         readings only where their topics are among them (None: all), with a placeholder
         command (nothing chosen yet; command topics are never fed to sensor programs). A side
         not rendered repeats a rendered one (the sink writes both; that message is never
         built, fed or logged)."""
         q, dq, eff, sonar, contacts, images = self.observe(
             step, cameras, sonar=topics is None or TOPIC_SONAR in topics,
-            contacts=topics is None or TOPIC_CONTACTS in topics)
+            contacts=topics is None or TOPIC_CONTACTS in topics,
+            joints=topics is None or TOPIC_JOINT_STATES in topics)
         if images is not None:
             for side in CAMERA_SIDES:
                 images.setdefault(side, images[cameras[0]])
@@ -334,7 +341,9 @@ class Episode:
 
     def points(self) -> list[np.ndarray]:
         """World positions of base_link and the wrist marker (Spangle.tracked_frames)."""
-        return [self.robot.base_pose()[0], self.robot.link_frame("wrist_marker_link")[0]]
+        robot = self.robot   # base_pose's position (its yaw is not needed here)
+        return [np.asarray(self.p.getBasePositionAndOrientation(robot.body)[0]),
+                robot.link_frame("wrist_marker_link")[0]]
 
     def close(self) -> None:
         self.p.disconnect()

@@ -45,13 +45,21 @@ class SonarRing:
         self.dirs = sonar_directions(cfg)
         d = self.dirs.reshape(-1, 2)
         self._dx, self._dy = d[:, :1], d[:, 1:]
+        # the rays' ends are computed into these every reading (no arrays made each step)
+        self._ends, self._part = np.empty((len(d), 3)), np.empty((len(d), 3))
 
     def read(self) -> np.ndarray:
         """(24,) ranges in m from base_link's origin; +inf where nothing echoes within range."""
         pos, rot = self.robot.link_matrix("base_link")
         origin = pos + rot[:, 2] * SONAR_HEIGHT_M
-        world_dirs = self._dx * rot[:, 0] + self._dy * rot[:, 1]
-        ends = origin + world_dirs * SONAR_MAX_RANGE_M
+        # ends = origin + (dx * x_axis + dy * y_axis) * SONAR_MAX_RANGE_M, the same operations
+        # in the same order, in place
+        ends, part = self._ends, self._part
+        np.multiply(self._dx, rot[:, 0], out=ends)
+        np.multiply(self._dy, rot[:, 1], out=part)
+        np.add(ends, part, out=ends)
+        np.multiply(ends, SONAR_MAX_RANGE_M, out=ends)
+        np.add(origin, ends, out=ends)
         hits = self.p.rayTestBatch([origin.tolist()] * len(ends), ends.tolist(),
                                    collisionFilterMask=RAY_MASK)
         return sonar_ranges(hits, self.cfg, self.rng.normal(0.0, 1.0, SONAR_COUNT))
@@ -72,9 +80,10 @@ def sonar_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
     their cost on 24 values every control step."""
     n, inf, top = cfg.sonar_rays_per_cone, math.inf, SONAR_MAX_RANGE_M
     ranges = [h[2] * top if h[0] >= 0 else inf for h in hits]
+    # each cone's least, its rays compared in order (min over the cone's slice)
+    trues = list(map(min, *(ranges[j::n] for j in range(n)))) if n > 1 else ranges
     out = []
-    for i, zi in enumerate(z.tolist()):
-        true = min(ranges[i * n:(i + 1) * n])
+    for true, zi in zip(trues, z.tolist()):
         if true == inf:
             out.append(inf)
             continue
