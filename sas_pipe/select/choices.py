@@ -48,10 +48,10 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
             n_set, n_elig = len(others) + 1, int(rows["eligible"].sum())
             what = f"equivalent to {', '.join(others)}" if others else "no other space close"
             # a smaller member passed over: select took the most compact of the set's core
-            smaller = rows.filter(rows["equivalent"] & (
-                (rows["n_state"] < b["n_state"]) | ((rows["n_state"] == b["n_state"])
-                                                    & (rows["edf_value"] < b["edf_value"])))
-            ).height
+            smaller = 0 if not {"n_state", "edf_value"} <= set(rows.columns) else rows.filter(
+                rows["equivalent"] & ((rows["n_state"] < b["n_state"])
+                                      | ((rows["n_state"] == b["n_state"])
+                                         & (rows["edf_value"] < b["edf_value"])))).height
             which = ("the most compact of those worse than the best on at most half of the "
                      "folds" if smaller else "the most compact")
             lines.append(f"{segment}: {b['abstraction']} ({verdict}: {what}; {n_set} of "
