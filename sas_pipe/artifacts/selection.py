@@ -265,7 +265,7 @@ def load_fits(run_dir: str | Path) -> Fits:
 def compared(selection: pl.DataFrame, segment: str,
              spaces: Sequence[str] = ROLES) -> list[tuple[str, str, int]]:
     """(role, abstraction, rank) of the spaces of a segment to run, in rank order: by default
-    the chosen (select's `selected`: the most compact of the equivalent set), the runner-up
+    the chosen (select's `selected`: the most compact of the equivalent set's core), the runner-up
     (the best-ranked other eligible space) and the worst (the worst-ranked eligible space);
     fewer when fewer are eligible, each abstraction once. `spaces` (EvaluateConfig.spaces) may
     add "all" (every eligible space) or abstraction names; a space that is not chosen,

@@ -113,7 +113,7 @@ class SegmentSummary:
 
     verdict: "clear" (the equivalent set is one space), "equivalent" (several), "undecided"
     (most eligible spaces, or too few demonstrations); None where no space is eligible.
-    chosen: select's `selected` space, the most compact of the equivalent set; best: rank 1
+    chosen: select's `selected` space, the most compact of the equivalent set's core; best: rank 1
     by the deciding criterion on the full data (may differ from chosen). spaces: the eligible
     spaces in rank order; ineligible: the others (their motor program idle in the segment),
     in library order. winners: {criterion column: the space it ranks first}. n_folds: the

@@ -1,8 +1,8 @@
 """The decision per segment, as select wrote it, and summary.md: the answer first, then why.
 
 Nothing of the decision is recomputed here: the chosen space is select's `selected` row (the
-most compact space of the segment's equivalent set), the set its `equivalent` rows, the verdict
-its `verdict`, the bootstrap's shares and intervals its `p_best`, `p_not_worse` and
+most compact space of the segment's equivalent set's core), the set its `equivalent` rows, the
+verdict its `verdict`, the bootstrap's shares and intervals its `p_best`, `p_not_worse` and
 `excess_lo/median/hi`, the winner under each criterion its `rank_<criterion>` 1. Every
 criterion is lower-is-better (the paper's e_value, a BIC, a held-out error); they are shown
 side by side so that a disagreement between them is said, not hidden.
