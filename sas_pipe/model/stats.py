@@ -425,15 +425,18 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
     s = Stats(A=A, b=b, z=z, c=c, d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)),
               y=float(w @ R), sw=float(w.sum()), n=T, n_demos=1)
     if policy_band is not None:
-        pw = np.ones(T) if uniform else w
-        pb = policy_band
-        s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
-        s.dp = (pw[:, None] * a * a).sum(axis=0)
-        s.own_policy_basis = True
+        _own_policy_sums(s, policy_band, np.ones(T) if uniform else w, a)
     elif uniform:
         s.Ap, s.cp = _weighted_sums(cols, vals, p, np.ones(T), a, method)
         s.dp = (a * a).sum(axis=0)
     return s
+
+
+def _own_policy_sums(s: Stats, pb: PolicyBand, pw: np.ndarray, a: np.ndarray) -> None:
+    """The policy's statistics in its own basis (`pb`), weighted by `pw`, set on `s`."""
+    s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
+    s.dp = (pw[:, None] * a * a).sum(axis=0)
+    s.own_policy_basis = True
 
 
 def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
@@ -460,11 +463,7 @@ def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
               d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
               sw=float(w.sum()), n=T, n_demos=1)
     if policy_band is not None:
-        pw = np.ones(T) if uniform else w
-        pb = policy_band
-        s.Ap, s.cp = _weighted_sums(pb.cols, pb.vals, pb.p, pw, a, pb.method)
-        s.dp = (pw[:, None] * a * a).sum(axis=0)
-        s.own_policy_basis = True
+        _own_policy_sums(s, policy_band, np.ones(T) if uniform else w, a)
     elif uniform:
         # _weighted_sums(..., "live") over the same functions, without the scatter
         wC1 = C * np.ones(T)[:, None]
