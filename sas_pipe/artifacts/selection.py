@@ -93,6 +93,18 @@ def load_summary(run_dir: str | Path) -> dict:
                              "again") from None
 
 
+def core_passed_over(chosen: tuple[int, float],
+                     members: Sequence[tuple[int, float]]) -> bool:
+    """Whether select took its choice from the equivalent set's core rather than the whole
+    set (`--choose-from core`): some member, given as (n_state, edf_value), is more compact
+    than the chosen one (fewer state variables, then fewer effective degrees of freedom; an
+    unknown edf counts as none fewer)."""
+    def key(m: tuple[int, float]) -> tuple[int, float]:
+        edf = m[1]
+        return m[0], edf if edf is not None and np.isfinite(edf) else np.inf
+    return any(key(m) < key(chosen) for m in members)
+
+
 def fitted_tables(run_dir: str | Path) -> list[Path]:
     """The feature tables the selection was fitted on: selection.json's `files`, in the
     directory select read them from (its `features_dir`, default RUN/features)."""

@@ -37,6 +37,7 @@ import matplotlib.transforms
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.selection import core_passed_over
 from sas_pipe.constants import ACTION_PREFIX
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.report.boundaries import DemoBoundaries
@@ -273,11 +274,10 @@ def heldout_plot(summary: SegmentSummary, deciding: str, n_draws: int | None = N
     ax.set_title(f"{summary.segment}: {summary.verdict}, chosen {summary.chosen}; best score "
                  f"{summary.best} ({sig(best.score if best else math.nan)}{unit})\n{how}",
                  fontsize=10)
-    # select took the most compact of the set's core when a more compact member was passed over
     pick = summary.space(summary.chosen)
-    passed = pick is not None and pick.n_state is not None and any(
-        x.equivalent and x.n_state is not None
-        and (x.n_state, x.edf) < (pick.n_state, pick.edf) for x in spaces)
+    passed = pick is not None and pick.n_state is not None and core_passed_over(
+        (pick.n_state, pick.edf),
+        [(x.n_state, x.edf) for x in spaces if x.equivalent and x.n_state is not None])
     handles = [
         matplotlib.patches.Patch(color=SET_SHADE, label="equivalent set"),
         matplotlib.lines.Line2D([], [], color=CHOSEN_COLOUR, lw=3, marker="o",

@@ -6,6 +6,8 @@ import math
 
 import polars as pl
 
+from sas_pipe.artifacts.selection import core_passed_over
+
 
 def _criterion_of(selection: pl.DataFrame, asked: str) -> str:
     if "criterion" in selection.columns and selection.height:
@@ -47,13 +49,11 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
         else:
             n_set, n_elig = len(others) + 1, int(rows["eligible"].sum())
             what = f"equivalent to {', '.join(others)}" if others else "no other space close"
-            # a smaller member passed over: select took the most compact of the set's core
-            smaller = 0 if not {"n_state", "edf_value"} <= set(rows.columns) else rows.filter(
-                rows["equivalent"] & ((rows["n_state"] < b["n_state"])
-                                      | ((rows["n_state"] == b["n_state"])
-                                         & (rows["edf_value"] < b["edf_value"])))).height
+            passed = {"n_state", "edf_value"} <= set(rows.columns) and core_passed_over(
+                (b["n_state"], b["edf_value"]),
+                rows.filter(rows["equivalent"]).select("n_state", "edf_value").rows())
             which = ("the most compact of those worse than the best on at most half of the "
-                     "folds" if smaller else "the most compact")
+                     "folds" if passed else "the most compact")
             lines.append(f"{segment}: {b['abstraction']} ({verdict}: {what}; {n_set} of "
                          f"{n_elig} eligible in the set, this one {which}; "
                          f"{score}{won})")
