@@ -36,6 +36,7 @@ from sas_pipe.artifacts.evaluation import OTHER_ROLE, ROLES
 from sas_pipe.constants import FEATURES_DIR, SELECTION_DIR
 from sas_pipe.errors import InputFileError, RunDirError, UnknownNameError
 from sas_pipe.model.basis import Basis
+from sas_pipe.model.phases import PhaseLevel
 
 SELECTION_FILE = "selection.parquet"
 TRENDS_FILE = "trends.parquet"
@@ -91,6 +92,22 @@ def load_summary(run_dir: str | Path) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputFileError(path, f"unreadable ({exc}); run `sas-pipe select RUN_DIR` "
                              "again") from None
+
+
+def load_phase_level(run_dir: str | Path, summary: Mapping | None = None) -> PhaseLevel:
+    """The skills of a selection made with --segments phases (model/phases.py), from its
+    selection.json; a one-line error for a selection on other segments or one made before
+    the level was stored."""
+    summary = load_summary(run_dir) if summary is None else summary
+    made = summary.get("config", {}).get("segments", "recorded")
+    if made != "phases":
+        raise RunDirError(run_dir, f"the selection was made on the {made} segments, not the "
+                          "phases", f"run `sas-pipe select {run_dir} --segments phases` first")
+    try:
+        return PhaseLevel.from_json(summary["phase_level"])
+    except (KeyError, ValueError) as exc:
+        raise RunDirError(run_dir, f"selection.json holds no phase level ({exc})",
+                          f"run `sas-pipe select {run_dir} --segments phases` again") from None
 
 
 def core_passed_over(chosen: tuple[int, float],

@@ -33,6 +33,7 @@ from sas_pipe.closedloop.online import OnlineFeatures, prime
 from sas_pipe.closedloop.phases import phase_steps
 from sas_pipe.closedloop.rollout import leaves_support
 from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
+from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.programs.params import Parameters
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
@@ -75,11 +76,25 @@ def consecutive(segments: Sequence[str], skills: Sequence[str] | None = None) ->
     return idx == list(range(idx[0], idx[0] + len(idx)))
 
 
-def chain_order(robot: Robot, names: Sequence[str]) -> tuple[str, ...]:
-    """The order `names` are chained in: the robot's skills, or its phases when they are
-    phases (`--segments phases`: each phase once, in the order the demonstrator first runs
-    them; a phase it re-enters is not run again)."""
-    return robot.phases if names and all(n in robot.phases for n in names) else robot.skills
+def phase_level_of(robot: Robot, names: Sequence[str], level: PhaseLevel | None = None
+                   ) -> PhaseLevel | None:
+    """The phase level `names` are skills of: `level` (a selection's, model/phases.py), or,
+    when every name is one of the robot's phases, each phase its own skill; None: the
+    robot's skills (recorded segments)."""
+    if level is not None:
+        return level
+    if names and all(n in robot.phases for n in names):
+        return PhaseLevel(tuple((p, (p,), i) for i, p in enumerate(robot.phases)))
+    return None
+
+
+def chain_order(robot: Robot, names: Sequence[str], level: PhaseLevel | None = None
+                ) -> tuple[str, ...]:
+    """The order `names` are chained in: the robot's skills, or the phase level's skills
+    when they are phases (`--segments phases`: each once, in the order the demonstrator first
+    runs them; a phase it re-enters is not run again)."""
+    level = phase_level_of(robot, names, level)
+    return robot.skills if level is None else level.names
 
 
 def chain_featurizer(fits: Sequence[Fit], topics: dict[str, str] | None = None,
@@ -102,15 +117,18 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
               horizon_factor: float = 1.5, topics: dict[str, str] | None = None,
               goals: Mapping[str, GoalSpec] | None = None,
               switches: Sequence[Callable[[dict], bool] | None] | None = None,
-              points: list | None = None) -> list[SkillOutcome]:
+              points: list | None = None, level: PhaseLevel | None = None
+              ) -> list[SkillOutcome]:
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
     skill, in order.
 
-    `skills` may be the robot's phases (`chain_order`): the chain starts at the first one's
-    skill's saved start, each phase's horizon is from its steps in this log (all visits), its
-    goal test the robot's (`Robot.goal(phase)`: where the demonstrator ends it; a skill's last
-    phase: the skill's) unless `goals` gives one.
+    `skills` may be skills of the phase level (`level`, a selection's: model/phases.py; or,
+    without it, the robot's phases each alone): the chain starts at the first one's segment's
+    saved start (it must be the segment's first skill), each one's horizon is from its phases'
+    steps in this log (all visits), its goal test the robot's of its last phase
+    (`Robot.goal(phase)`: where the demonstrator ends it; a segment's last phase: the
+    segment's) unless `goals` gives one.
     goals: segment -> its derived goal test (`closedloop/goaltests.py`); a segment without one
     is judged by the robot's (the demonstrator's rule).
     switches: one per skill, or None: a skill whose entry is a callable hands over to the next
@@ -122,7 +140,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     every state the episode visits, the start's first (the report draws the path)."""
     robot = log.robot
     segments = [s for s, _ in skills]
-    order = chain_order(robot, segments)
+    level = phase_level_of(robot, segments, level)
+    order = chain_order(robot, segments, level)
     if not consecutive(segments, order):
         raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
                          f"consecutive segments of {', '.join(order)}")
@@ -130,16 +149,19 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
         raise ValueError(f"{len(switches)} switches for {len(skills)} skills")
     switches = list(switches) if switches is not None else [None] * len(skills)
     goals = goals or {}
-    phases = order is not robot.skills
-    skill_of = robot.skill_of_phase if phases else (lambda s: s)
+    skill_of = level.segment if level is not None else (lambda s: s)
     start_skill = skill_of(segments[0])
-    if phases and segments[0] != next(p for p in robot.phases if skill_of(p) == start_skill):
+    if level is not None and not level.first_of_segment(segments[0]):
         raise ValueError(f"a chain of phases starts at a skill's first phase (its saved "
                          f"state), not at {segments[0]!r}")
     first = log.spans[start_skill]
     fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics),
                           robot.parameters())
-    lengths = phase_steps(log) if phases else {s: log.spans[s].n_steps for s in segments}
+    if level is not None:
+        per_phase = phase_steps(log)
+        lengths = {s: level.steps(s, per_phase) for s in segments}
+    else:
+        lengths = {s: log.spans[s].n_steps for s in segments}
     horizons = [math.ceil(horizon_factor * max(lengths.get(s, 0), 1)) for s in segments]
     out: list[SkillOutcome] = []
     ep = restore_segment_start(log, start_skill)
@@ -156,7 +178,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
             seg_index = robot.skill_index(skill_of(segment))
             ep.skill = seg_index   # the segment clock the messages carry
             spec = goals.get(segment)
-            goal = spec.test(robot) if spec is not None else robot.goal(segment)
+            goal = (spec.test(robot) if spec is not None
+                    else robot.goal(segment if level is None else level.last_phase(segment)))
             switch = switches[k]
             actuator = robot.actuator(fit.motor, fit.motor_columns, held)
             policy_basis = fit.pi_basis
@@ -174,8 +197,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 x = np.array([[np.nan if phi[c] is None else phi[c] for c in cols]])
                 m = np.array([phi[c] for c in actuator.level_columns])
                 a = (policy_basis.dense(x) @ fit.w_policy)[0]
-                level = actuator.next_levels(m, a)
-                cmd = actuator.drive(level, ep)
+                levels = actuator.next_levels(m, a)
+                cmd = actuator.drive(levels, ep)
                 ep.send(cmd)
                 online.command(data, actuator.logged(seg_index, cmd))
                 held = actuator.held(cmd)   # what the next skill's actuator holds

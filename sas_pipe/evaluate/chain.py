@@ -43,11 +43,12 @@ from sas_pipe.artifacts.selection import (
     compared,
     fitted_tables,
     load_fits,
+    load_phase_level,
     load_selection,
     load_summary,
 )
 from sas_pipe.batch import Batch
-from sas_pipe.closedloop.chain import chain_order, consecutive, run_chain
+from sas_pipe.closedloop.chain import chain_order, consecutive, phase_level_of, run_chain
 from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.closedloop.termination import InitiationClassifier, fit_classifier
@@ -66,6 +67,7 @@ from sas_pipe.fsutil import (
     write_json_atomic,
 )
 from sas_pipe.logs.sources import LogSource
+from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.runlock import locks_run
 
 
@@ -88,6 +90,7 @@ class ChainTask:
     topics: dict[str, str] | None = None
     goals: tuple[tuple[str, GoalSpec], ...] = ()   # derived goal tests (none: the robot's)
     switches: tuple[InitiationClassifier | None, ...] | None = None   # the learned switch
+    level: PhaseLevel | None = None   # --segments phases: the selection's phase level
 
 
 def task_key(task: ChainTask) -> str:
@@ -107,6 +110,8 @@ def task_key(task: ChainTask) -> str:
         h.update(np.ascontiguousarray(fit.w_policy, np.float64).tobytes())
     for segment, spec in task.goals:
         h.update(repr(("goal", segment, spec.digest_part())).encode())
+    if task.level is not None:
+        h.update(repr(("level", task.level.to_json())).encode())
     if task.switches is not None:
         h.update(repr(("switches", [None if c is None else c.to_dict()
                                     for c in task.switches])).encode())
@@ -131,23 +136,24 @@ def run_episode(task: ChainTask) -> list[dict]:
                 for r in stored["rows"]]
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
-    order = chain_order(log.robot, [s for s, _ in task.skills])
+    level = phase_level_of(log.robot, [s for s, _ in task.skills], task.level)
+    order = chain_order(log.robot, [s for s, _ in task.skills], level)
     points: list = []
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
                          topics=task.topics, goals=dict(task.goals), switches=task.switches,
-                         points=points)
+                         points=points, level=level)
     done = all(o.reached for o in outcomes)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-             "skill_index": order.index(o.segment), "skill": o.segment,
+             "skill_index": (order.index(o.segment) if level is None
+                             else level.index(o.segment)), "skill": o.segment,
              "space": o.abstraction, "start_step": o.start_step, "end_step": o.end_step,
              "max_steps": o.max_steps, "reached": o.reached, "end_reason": o.end_reason,
              "goal_residual": o.residual, "off_support_frac": o.off_support_frac,
              "task_success": done, "wall_s": wall} for o in outcomes]
     # the demonstration over the same skills: its logged states from the first one's start to
     # the state the last one ended in
-    spans = [log.spans[log.robot.skill_of_phase(s) if s in log.robot.phases else s]
-             for s, _ in task.skills]
+    spans = [log.spans[s if level is None else level.segment(s)] for s, _ in task.skills]
     a, b = spans[0].first_step, min(spans[-1].last_step + 1, track.n_steps - 1)
     paths = {"chained": {"base": [[float(v) for v in p[0]] for p in points],
                          "wrist": [[float(v) for v in p[1]] for p in points]},
@@ -157,13 +163,13 @@ def run_episode(task: ChainTask) -> list[dict]:
     return [{**r, PATH_KEY: paths} for r in rows]
 
 
-def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None
-                 ) -> tuple[tuple[str, Fit], ...]:
-    """(segment, the chosen space's fit) of every chained segment (or phase, on a selection
-    made with --segments phases), in the task's order; a one-line error when the segments are
-    not consecutive or one has no chosen space."""
+def chain_skills(run_dir: Path, cfg: EvaluateConfig, segments: Sequence[str] | None,
+                 level: PhaseLevel | None = None) -> tuple[tuple[str, Fit], ...]:
+    """(segment, the chosen space's fit) of every chained segment (or skill of the phase
+    level, on a selection made with --segments phases: `level`), in the task's order; a
+    one-line error when the segments are not consecutive or one has no chosen space."""
     robot = run_robot(run_dir)
-    skills = robot.phases if cfg.segments == "phases" else robot.skills
+    skills = level.names if level is not None else robot.skills
     segments = list(segments or skills)
     if not consecutive(segments, skills):
         raise ConfigError("segments", ",".join(segments), "consecutive segments in the task's "
@@ -197,11 +203,11 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
     robot = run_robot(run_dir)
-    if segments and all(s in robot.phases for s in segments):   # phases named: that level
+    if segments and all("." in s for s in segments):   # "segment.phase...": that level
         cfg = cfg.replace(segments="phases")
-    run_dir = checked_run(run_dir, segments,
-                          robot.phases if cfg.segments == "phases" else robot.skills)
-    skills = chain_skills(run_dir, cfg, segments)
+    level = load_phase_level(run_dir) if cfg.segments == "phases" else None
+    run_dir = checked_run(run_dir, segments, robot.skills if level is None else level.names)
+    skills = chain_skills(run_dir, cfg, segments, level)
     topics = fit_topics(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}
     starts = start_logs(run_dir, cfg.heldout_demos, cfg.heldout_seed, engine, demos, fit_ids,
@@ -209,15 +215,15 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     out_dir = ensure_writable_dir(run_dir / EVALUATE_DIR)
     remove_stale_temps(out_dir)
     specs = goal_specs(run_dir, cfg.goal_test, cfg.goal_quantile, engine, logs) or {}
-    if cfg.segments == "phases":   # a skill's derived test ends its last phase
-        last = {robot.skill_of_phase(p): p for p in robot.phases}
+    if level is not None:   # a segment's derived test ends the skill of its last phase
+        last = {level.segment(n): n for n in level.names}
         specs = {last[s]: spec for s, spec in specs.items() if s in last}
     goals = tuple((s, specs[s]) for s, _ in skills if s in specs)
-    switches = (learned_switches(run_dir, skills, out_dir, cfg.segments == "phases",
+    switches = (learned_switches(run_dir, skills, out_dir, level,
                                  cfg.switch_features == "both")
                 if cfg.termination == "learned" else None)
     tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
-                       goals, switches)
+                       goals, switches, level)
              for log, heldout in starts]
     rows, batch = [], Batch("evaluate --chain")
     for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):
@@ -265,16 +271,19 @@ def chain_paths(rows: Sequence[dict]) -> pl.DataFrame:
 
 
 def learned_switches(run_dir: Path, skills: Sequence[tuple[str, Fit]], out_dir: Path,
-                     phases: bool = False, both: bool = False
+                     level: PhaseLevel | None = None, both: bool = False
                      ) -> tuple[InitiationClassifier | None, ...]:
     """Per chained skill but the last, the initiation classifier of the next one, fitted on
     the training feature tables (closedloop/termination.py) over the next skill's chosen
     space's features (`both`: and the current skill's), and written to
     RUN/evaluate/switches.json; None for the last (its goal test ends it)."""
     columns = sorted({c for _, f in skills for c in f.state_columns})
-    label = "phase" if phases else "segment"   # phases: the tables' phase labels
-    tables = [pl.read_parquet(p, columns=[label, "step", *columns]).rename({label: "segment"})
-              if phases else pl.read_parquet(p, columns=["segment", "step", *columns])
+    # the phase level: the tables' phase labels, as the skills they are part of
+    tables = [pl.read_parquet(p, columns=["phase", "step", *columns]).with_columns(
+                  segment=pl.col("phase").replace_strict(
+                      {ph: n for n, members, _ in level.skills for ph in members},
+                      default=None, return_dtype=pl.String)).drop("phase")
+              if level is not None else pl.read_parquet(p, columns=["segment", "step", *columns])
               for p in fitted_tables(run_dir)]
     out: list[InitiationClassifier | None] = []
     for (after, before), (skill, fit) in itertools.pairwise(skills):

@@ -73,8 +73,8 @@ class EvaluateConfig(StageSettings):
     segments: str = setting(
         "recorded", "The segments the selection was made on: recorded, auto (select "
         "--segments auto: each recorded segment runs the spaces of the detected skill covering "
-        "most of it) or phases (select --segments phases: only --chain, every phase its own "
-        "skill).", cli=False)
+        "most of it) or phases (select --segments phases: only --chain, every skill of the "
+        "selection's phase level).", cli=False)
 
     def __post_init__(self) -> None:
         n = self.heldout_demos

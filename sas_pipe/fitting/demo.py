@@ -8,6 +8,7 @@ the motor program is active, and each segment's length.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from sas_pipe.constants import REWARD_COLUMN, SENSOR_PREFIX
 from sas_pipe.errors import InputFileError
 from sas_pipe.model.basis import Basis
 from sas_pipe.model.packed import Packed, add_packed
+from sas_pipe.model.phases import PhaseLevel, join_short_phases
 from sas_pipe.model.stats import (
     PolicyBand,
     Stats,
@@ -72,7 +74,8 @@ class RunPlan:
     accumulation: str      # "live", "banded" or "dense" (model.stats.batch_stats)
     segments_file: Path | None = None  # --segments auto: segment's segments.parquet
     policy_weighting: str = "rho"      # "rho" (the value fit's) or "uniform" (stats.py)
-    phases: bool = False               # --segments phases: the tables' phase labels
+    # --segments phases: the tables' phase labels, joined into the level's skills
+    phases: PhaseLevel | None = None
     # columns of programs featurize left out of some tables: not compared between tables
     left_out_columns: tuple[str, ...] = ()
 
@@ -185,8 +188,8 @@ def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
                              "declared ranges")
     columns = plan.columns
     extra = [REWARD_COLUMN] if plan.reward == "column" else []
-    if plan.phases:
-        df = _phase_rows(path, columns + extra)
+    if plan.phases is not None:
+        df = _phase_rows(path, columns + extra, plan.phases)
     else:
         df = read_rows(path, columns + extra)
     if plan.segments_file is not None:  # --segments auto: the detected segments, not the labels
@@ -201,10 +204,9 @@ def load_demo(path: Path, plan: RunPlan) -> tuple[str, pl.DataFrame]:
     return (ids[0] if ids else path.stem), df
 
 
-def _phase_rows(path: Path, columns: list[str]) -> pl.DataFrame:
-    """The table's rows with the demonstrator's phase labels as the segments (--segments
-    phases); one line naming the table when it has none (featurized before the labels, or
-    logs without them)."""
+def _phase_labels(path: Path, columns: list[str]) -> pl.DataFrame:
+    """The table's rows with its phase labels; one line naming the table when it has none
+    (featurized before the labels, or logs without them)."""
     if not {"phase", "phase_index"} <= set(read_spec(path).names):
         raise InputFileError(path, "has no phase labels (featurized from logs recorded before "
                              "them, or another robot's); use --segments recorded or auto")
@@ -215,9 +217,47 @@ def _phase_rows(path: Path, columns: list[str]) -> pl.DataFrame:
                  else "recorded or auto")
         raise InputFileError(path, f"{df['phase'].null_count()} row(s) carry no phase label; "
                              f"use --segments {other}")
-    return df.with_columns(segment=pl.col("phase"),
-                           segment_index=pl.col("phase_index").cast(pl.Int32)
-                           ).drop("phase", "phase_index")
+    return df
+
+
+def phase_level(paths: Sequence[Path]) -> PhaseLevel:
+    """The phase level of these tables (`model/phases.py`: the demonstrator's phases, one
+    that ran fewer than MIN_PHASE_STEPS steps in most of them joined to its neighbour in its
+    segment); InputFileError naming a table without phase labels or whose labels disagree with
+    the others' (one name, two indices)."""
+    index: dict[str, int] = {}
+    steps: list[dict[str, int]] = []
+    for path in paths:
+        df = _phase_labels(path, [])
+        counts = df.group_by("phase", "phase_index").len()
+        mine: dict[str, int] = {}
+        for phase, i, n in counts.iter_rows():
+            if index.setdefault(phase, int(i)) != int(i) or phase in mine:
+                raise InputFileError(path, f"phase {phase!r} has phase_index {int(i)} here "
+                                     f"but {index[phase]} in another table")
+            mine[phase] = int(n)
+        steps.append(mine)
+    try:
+        return join_short_phases(index, steps)
+    except ValueError as exc:
+        raise InputFileError(paths[0] if paths else Path("."), f"its phase labels make no "
+                             f"phase level: {exc}") from None
+
+
+def _phase_rows(path: Path, columns: list[str], level: PhaseLevel) -> pl.DataFrame:
+    """The table's rows with the phase level's skills as the segments (--segments phases):
+    each phase's rows labelled by the skill it is part of, indexed by its first phase."""
+    df = _phase_labels(path, columns)
+    try:
+        skill = {p: level.skill_of(p) for p in df["phase"].unique().to_list()}
+    except ValueError as exc:
+        raise InputFileError(path, f"{exc}: select again over these tables") from None
+    return df.with_columns(
+        segment=pl.col("phase").replace_strict(skill, return_dtype=pl.String),
+        segment_index=pl.col("phase").replace_strict({p: level.index(s)
+                                                      for p, s in skill.items()},
+                                                     return_dtype=pl.Int32)
+    ).drop("phase", "phase_index")
 
 
 def visits(labels: np.ndarray, segment: str) -> list[np.ndarray]:

@@ -134,7 +134,9 @@ class SelectConfig(StageSettings):
     segments: str = setting(
         "recorded", "recorded: the tables' segment labels; auto: RUN_DIR/segmentation/"
         "segments.parquet from `sas-pipe segment`; phases: the tables' phase labels (the "
-        "demonstrator's 14 sub-skills; a re-entered phase is several visits).",
+        "demonstrator's 14 sub-skills, one shorter than 10 steps in most demonstrations "
+        "joined to its neighbour in its segment: model/phases.py; a re-entered phase is "
+        "several visits).",
         choices=SELECT_SEGMENT_SOURCES)
     bootstrap_draws: int = setting(
         200, "Resamples of the held-out folds behind each space's win rate (0: none).",

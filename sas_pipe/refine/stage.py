@@ -32,6 +32,7 @@ from sas_pipe.artifacts.selection import (
     checked_run,
     compared,
     load_fits,
+    load_phase_level,
     load_selection,
     load_summary,
 )
@@ -258,6 +259,11 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     selection = load_selection(run_dir)        # one-line error if there is no selection
     summary = load_summary(run_dir)
     scfg = select_config(summary)
+    if scfg.segments == "phases":
+        raise RunDirError(run_dir, "the selection was made on the phase level (its skills: "
+                          f"{', '.join(load_phase_level(run_dir, summary).names)}); refine "
+                          "runs from the recorded segments' saved starts only",
+                          f"run `sas-pipe select {run_dir}` (the recorded segments) first")
     if scfg.reward != "segments":
         raise ConfigError("reward", scfg.reward, "the selection's reward 'segments' (-1 a "
                           "step, the goal reward at the goal): refine has no per-step reward "

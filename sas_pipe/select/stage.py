@@ -48,6 +48,7 @@ from sas_pipe.fitting.demo import (
     AbstractionPlan,
     RunPlan,
     motor_activity,
+    phase_level,
 )
 from sas_pipe.fitting.mapreduce import (
     FOLD_DRAWS,
@@ -576,8 +577,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         plan = build_plan(paths, cfg, exclude=list(dropped), left_out_columns=gone.columns)
         if segments_file is not None:
             plan = dataclasses.replace(plan, segments_file=segments_file)
-        if cfg.segments == "phases":
-            plan = dataclasses.replace(plan, phases=True)
+        if cfg.segments == "phases":   # the phase level's skills (model/phases.py)
+            plan = dataclasses.replace(plan, phases=phase_level(paths))
         out = O.selection_dir(run_dir)
         # Before the minutes of fitting: can the outputs be written at all?
         check_directory_target(out)
@@ -592,6 +593,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
             paths = [p for p in paths if p.name not in red.failed]
             if not paths:
                 raise batch.error()
+            if plan.phases is not None:   # the level of the tables it is fitted on
+                plan = dataclasses.replace(plan, phases=phase_level(paths))
             red = reduce_demos(paths, plan, cfg, pool)
             if red.failed:
                 name, cause = next(iter(red.failed.items()))
@@ -613,6 +616,8 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
                    "files": [p.name for p in paths], "left_out": dict(batch.failures),
                    "left_out_abstractions": dropped,
                    "inputs": inputs, "code": code_digest()}
+        if plan.phases is not None:
+            summary["phase_level"] = plan.phases.to_json()
         # The fits, trends, summary and selection of one run belong together: selection/ is
         # replaced whole or not at all (a failed write used to leave new fits beside old choices).
         with atomic_directory(out) as tmp:

@@ -112,7 +112,8 @@ def test_the_learned_switch_hands_over_from_its_classifier(run):
             / f"chain__{pair[0]}-{pair[1]}__learned.json").is_file()
 
 
-def test_a_chain_of_phases_runs_each_phase_as_a_skill(run, tmp_path):
+def test_a_chain_of_phases_runs_each_skill_of_the_level(run, tmp_path):
+    from sas_pipe.artifacts.selection import load_phase_level
     from sas_pipe.closedloop.phases import phase_steps
     from sas_pipe.closedloop.startstate import read_demo_log
 
@@ -120,24 +121,35 @@ def test_a_chain_of_phases_runs_each_phase_as_a_skill(run, tmp_path):
     r = CliRunner().invoke(main, ["select", str(ph), "--segments", "phases", "-w", "1"])
     assert r.exit_code == 0, r.output
     robot = read_demo_log(ph / "logs" / f"{DEMO}.mcap").robot
-    sel = pl.read_parquet(ph / "selection" / "selection.parquet").filter(pl.col("selected"))
-    chosen = set(sel["segment"].to_list())
-    # a segment every phase of which has a chosen space
+    level = load_phase_level(ph)
+    # the level covers the robot's phases once each, in order, within segments
+    assert [p for _, members, _ in level.skills for p in members] == list(robot.phases)
+    sel = pl.read_parquet(ph / "selection" / "selection.parquet")
+    assert set(sel["segment"].to_list()) <= set(level.names)
+    chosen = set(sel.filter(pl.col("selected"))["segment"].to_list())
+    # a segment every skill of which has a chosen space
     seg = next((s for s in reversed(SEGMENTS)
-                if all(p in chosen for p in robot.phases if p.startswith(s + "."))), None)
+                if all(n in chosen for n in level.names if level.segment(n) == s)), None)
     if seg is None:
-        pytest.skip("the tiny selection chose a space for no segment's every phase")
-    phases = [p for p in robot.phases if p.startswith(seg + ".")]
+        pytest.skip("the tiny selection chose a space for no segment's every skill")
+    names = [n for n in level.names if level.segment(n) == seg]
     r = CliRunner().invoke(main, ["evaluate", str(ph), "--chain", "--heldout", "1",
-                                  "--segments", ",".join(phases)])
+                                  "--segments", ",".join(names)])
     assert r.exit_code == 0, r.output
     table = load_chain(ph)
-    assert table["skill"].to_list() == phases
-    assert table["skill_index"].to_list() == [robot.phases.index(p) for p in phases]
+    assert table["skill"].to_list() == names
+    assert table["skill_index"].to_list() == [robot.phases.index(level.members(n)[0])
+                                              for n in names]
     log = read_demo_log(ph / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap")
     steps = phase_steps(log)
-    assert table["max_steps"].to_list() == [math.ceil(1.5 * steps[p]) for p in phases]
+    assert table["max_steps"].to_list() == [
+        math.ceil(1.5 * sum(steps.get(p, 0) for p in level.members(n))) for n in names]
     assert table["start_step"][0] == log.spans[seg].first_step
+    # a skill not of the level: one line naming the known ones
+    r = CliRunner().invoke(main, ["evaluate", str(ph), "--chain", "--heldout", "1",
+                                  "--segments", f"{seg}.nope"])
+    assert r.exit_code != 0 and len(r.output.strip().splitlines()) == 1
+    assert "unknown segment" in r.output and level.names[0] in r.output
     # the per-phase rollouts are not built: one line
     r = CliRunner().invoke(main, ["evaluate", str(ph), "--segments", "phases", "--heldout", "1"])
     assert r.exit_code != 0 and "only chained" in r.output.strip()

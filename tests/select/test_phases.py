@@ -12,7 +12,7 @@ import pytest
 from sas_pipe.artifacts.selection import load_trends
 from sas_pipe.engine import EngineConfig
 from sas_pipe.errors import SasPipeError
-from sas_pipe.fitting.demo import DemoItem, demo_task, visits
+from sas_pipe.fitting.demo import DemoItem, demo_task, phase_level, visits
 from sas_pipe.fitting.mapreduce import build_plan
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.stats import batch_stats, segment_rewards
@@ -70,7 +70,7 @@ def test_a_reentered_phase_sums_its_visits_each_with_its_own_returns(tmp_path):
     _, lib = _run(tmp_path, 1, _reentered)
     path = tmp_path / "run" / "features" / "demo_0000.parquet"
     cfg = SelectConfig(abstractions=lib, segments="phases")
-    plan = dataclasses.replace(build_plan([path], cfg), phases=True)
+    plan = dataclasses.replace(build_plan([path], cfg), phases=phase_level([path]))
     out = demo_task(DemoItem(path, plan))
     df = _reentered(pl.read_parquet(path)).sort("step")
     a = plan.abstractions[0]
