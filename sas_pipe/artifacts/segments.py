@@ -60,8 +60,9 @@ def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) 
     as a later stage is asked to use: its per-segment rows are named by them."""
     made = summary.get("config", {}).get("segments", "recorded")
     if made == "phases" and segments != "phases":
-        raise RunDirError(run_dir, "the selection was made on the demonstrator's phases, which "
-                          "have no goal tests here yet", f"run `sas-pipe select {run_dir}` "
+        raise RunDirError(run_dir, "the selection was made on the demonstrator's phases (its "
+                          "phase level), which only `evaluate --chain --segments phases` runs",
+                          f"run `sas-pipe select {run_dir}` "
                           "(the recorded segments) or `--segments auto` first")
     if made != segments:
         raise RunDirError(run_dir, f"the selection was made on the {made} segments, not the "

@@ -26,8 +26,8 @@ REWARDS = ("segments", "column")
 ACCUMULATIONS = ACCUMULATION_METHODS
 ACTIONS = ("increment", "absolute")
 SEGMENT_SOURCES = ("recorded", "auto")
-# select alone also fits on the demonstrator's phases (the sub-skills; evaluate and report
-# have no goal tests for them yet)
+# select also fits on the demonstrator's phases (the phase level, model/phases.py; of the
+# other stages only evaluate --chain runs it)
 SELECT_SEGMENT_SOURCES = (*SEGMENT_SOURCES, "phases")
 # the policy's basis: "same" as the value fit's (--basis), or one of BASES of its own
 POLICY_BASES = ("same", *BASES)
