@@ -191,19 +191,31 @@ class _NullBar:
         pass
 
 
-def _exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+def _exit_with_parent(parent: int, period_s: float = 1.0, forked: bool = False) -> None:
     """A worker's initializer: a daemon thread that ends the worker once its parent is gone.
 
     Why: a stage killed by a signal (SIGTERM, SIGKILL) runs no cleanup, and a spawned pool
     worker waits on its task queue for ever: two refine runs stopped with `kill` left their
     workers alive an hour later. The worker is re-parented when its parent dies, so its
-    parent id changes."""
+    parent id changes. `forked`: the worker was forked by a fork server (`Engine`'s
+    `preload`), its parent, which stays while any of its workers does: the stage's process
+    id is probed instead (gone once the stage has exited and been reaped)."""
     def watch() -> None:
-        while os.getppid() == parent:
+        while _alive(parent) if forked else os.getppid() == parent:
             time.sleep(period_s)
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:     # another user's process now has the id: not the stage
+        return False
+    return True
 
 
 class Engine:
@@ -214,10 +226,20 @@ class Engine:
     import numpy, polars and scipy once (about 2 s each) instead of once per phase.
     """
 
-    def __init__(self, cfg: EngineConfig, worker_memory_mb: float = 0.0):
+    def __init__(self, cfg: EngineConfig, worker_memory_mb: float = 0.0,
+                 preload: Sequence[str] = ()):
         """`worker_memory_mb`: what one worker of this stage needs, which caps the default
-        number of workers (`default_workers`); a number given in `cfg.workers` stands."""
+        number of workers (`default_workers`); a number given in `cfg.workers` stands.
+
+        `preload`: modules a fork server imports once, from which the local pool's workers
+        are forked (multiprocessing's forkserver), instead of spawning each to import them
+        (a second or more of CPU each, on cores the stage shares); a forked worker also
+        exits without the interpreter's teardown. Only for modules whose import starts no
+        thread a fork would lose (select's numerics: numpy, SciPy, Polars and pyarrow start
+        their pools when first used, not when imported; PyBullet is not among them). Empty
+        (the default): spawned workers."""
         self.cfg = cfg
+        self.preload = tuple(preload)
         self.workers = (cfg.workers if cfg.workers is not None
                         else default_workers(worker_memory_mb))
         self._pool: cf.ProcessPoolExecutor | None = None
@@ -263,11 +285,17 @@ class Engine:
         if self._closing is not None:
             raise RuntimeError("Engine.release() was called: no batch may run on it after")
         if self._pool is None:
-            # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely.
-            ctx = multiprocessing.get_context("spawn")
+            # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely;
+            # a fork server that has only imported `preload` runs none of them yet
+            forked = bool(self.preload) and "forkserver" in multiprocessing.get_all_start_methods()
+            if forked:
+                ctx = multiprocessing.get_context("forkserver")
+                ctx.set_forkserver_preload(list(self.preload))
+            else:
+                ctx = multiprocessing.get_context("spawn")
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                                 initializer=_exit_with_parent,
-                                                initargs=(os.getpid(),))
+                                                initargs=(os.getpid(), 1.0, forked))
         return self._pool
 
     def iter(self, fn: Callable[[Any], Any], items: Sequence[Any],

@@ -52,3 +52,11 @@ def segfaults_on_three(x: int) -> int:
     if x == 3:
         os.kill(os.getpid(), signal.SIGSEGV)
     return x
+
+
+def loaded(module: str) -> tuple[bool, int]:
+    """(whether `module` was imported in this worker before the item, its parent's pid)."""
+    import os
+    import sys
+
+    return module in sys.modules, os.getppid()

@@ -208,11 +208,12 @@ def _gone(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_workers_end_when_their_stage_is_killed():
+@pytest.mark.parametrize("preload", [(), ("json",)])   # spawned; forked by a fork server
+def test_workers_end_when_their_stage_is_killed(preload):
     # a stage killed by a signal runs no cleanup: its workers must still not outlive it
     script = ("import time\nfrom sas_pipe.engine import Engine, EngineConfig, run_tasks\n"
               "from tests._engine_tasks import slow_pid\n"
-              "with Engine(EngineConfig(workers=2, progress=False)) as e:\n"
+              f"with Engine(EngineConfig(workers=2, progress=False), preload={preload!r}) as e:\n"
               "    print(run_tasks(slow_pid, [0, 1], e)[1].result, flush=True)\n"
               "    time.sleep(120)\n")
     stage = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
@@ -272,3 +273,23 @@ def test_release_lets_the_workers_go_and_leaving_waits_for_them():
     with Engine(EngineConfig(workers=1, progress=False)) as eng:
         eng.release()       # no pool: nothing to let go
         assert [o.result for o in run_tasks(tasks.square, range(3), eng)] == [0, 1, 4]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork server")
+def test_preload_forks_the_workers_from_a_server_that_imported_it():
+    """Engine(preload=...): the workers are forked from a fork server that imported the
+    modules once (they are loaded before a worker's first item, and the worker's parent is
+    the server, not the stage); the results are the spawned pool's. Without: spawned."""
+    mod = "xml.dom.minidom"    # imported by neither a spawned worker nor the engine
+    with Engine(EngineConfig(workers=2, progress=False), preload=(mod,)) as eng:
+        eng.warm("json")
+        out = run_tasks(tasks.loaded, [mod, mod], eng)
+        assert [o.result[0] for o in out] == [True, True]
+        assert all(o.result[1] != os.getpid() for o in out)
+        assert [o.result for o in run_tasks(tasks.square, range(4), eng)] == [0, 1, 4, 9]
+        procs = list(eng._pool._processes.values())
+        eng.release()
+    assert procs and all(not p.is_alive() for p in procs)
+    with Engine(EngineConfig(workers=2, progress=False)) as eng:
+        out = run_tasks(tasks.loaded, [mod, mod], eng)
+        assert [o.result for o in out] == [(False, os.getpid())] * 2

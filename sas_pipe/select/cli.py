@@ -18,7 +18,7 @@ from sas_pipe.cliutil import (
 from sas_pipe.constants import SELECTION_DIR
 from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.model.config import SelectConfig
-from sas_pipe.select.config import TASK_MODULE, worker_memory_mb
+from sas_pipe.select.config import TASK_MODULE, WORKER_PRELOAD, worker_memory_mb
 
 # the selection's summary (sas_pipe.artifacts.selection.SUMMARY_FILE; that module imports
 # polars, which this one does not need before the workers start)
@@ -38,9 +38,9 @@ def command(run_dir: Path, cfg: SelectConfig, force: bool, engine: EngineConfig,
             out: Output) -> None:
     """Choose a state space (abstraction) per skill segment from RUN_DIR's feature tables."""
     # A run with no selection yet (or --force) is fitted for sure: the workers start now,
-    # their imports (a second or more each) overlapping this process' import of the stage.
-    # A selection that may be up to date spawns nothing before select() has checked it.
-    pool = Engine(engine, worker_memory_mb(cfg))
+    # their fork server's imports (a second or more) overlapping this process' import of the
+    # stage. A selection that may be up to date starts nothing before select() has checked it.
+    pool = Engine(engine, worker_memory_mb(cfg), preload=WORKER_PRELOAD)
     if force or not (run_dir / SELECTION_DIR / SUMMARY_FILE).is_file():
         pool.warm(TASK_MODULE)
     # imported when the command runs, so that `sas-pipe --help` imports no stage

@@ -3,11 +3,18 @@ stage's config like every other stage's."""
 
 from sas_pipe.model.config import SelectConfig
 
-__all__ = ["TASK_MODULE", "WORKER_BASE_MB", "SelectConfig", "worker_memory_mb"]
+__all__ = ["TASK_MODULE", "WORKER_BASE_MB", "WORKER_PRELOAD", "SelectConfig",
+           "worker_memory_mb"]
 
 # The module of select's task functions: what its workers import while they wait for their
 # first task (Engine.warm).
 TASK_MODULE = "sas_pipe.fitting.tasks"
+
+# What the fork server of select's workers imports once (sas_pipe.engine.Engine's preload):
+# the task module and the tables' reader (pyarrow.parquet, imported by the first table read),
+# instead of each spawned worker importing them (about 1.3 s of CPU each) on the two cores
+# the driver's own import and screening share.
+WORKER_PRELOAD = (TASK_MODULE, "pyarrow.parquet")
 
 # What one select worker holds at its peak, beyond a trend task's budget (cfg.trend_memory_mb,
 # the largest of its tasks): the interpreter with numpy, polars and scipy imported (about

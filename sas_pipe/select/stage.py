@@ -83,6 +83,7 @@ from sas_pipe.runlock import locks_run
 from sas_pipe.select.config import (  # noqa: F401  (WORKER_BASE_MB: its old home)
     TASK_MODULE,
     WORKER_BASE_MB,
+    WORKER_PRELOAD,
     worker_memory_mb,
 )
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
@@ -561,11 +562,11 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     stale = stale_tables(run_dir, every) if done is not None else None
     if done is not None and not stale:
         return done
-    # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
-    # they start now, while the tables are screened and the plan is built. The code's digest
-    # (it parses every module select imports) is taken meanwhile too.
+    # One pool for every phase: its workers, forked from a server that imports numpy, polars
+    # and scipy once (WORKER_PRELOAD), start now, while the tables are screened and the plan
+    # is built. The code's digest (it parses every module select imports) is taken meanwhile.
     with (contextlib.nullcontext(engine) if isinstance(engine, Engine)
-          else Engine(engine, worker_memory_mb(cfg))) as pool:
+          else Engine(engine, worker_memory_mb(cfg), preload=WORKER_PRELOAD)) as pool:
         pool.warm(TASK_MODULE)
         digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
         digest.start()
