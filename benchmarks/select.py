@@ -20,7 +20,12 @@ because this machine's two cores are shared: the figures are then per core. Timi
 medians of interleaved repeats, so load changes hit all methods alike; quote them as ratios.
 --run: the median wall time of `sas-pipe select --workers W --force` on a copy of RUN (imports
 included, as a user waits; RUN itself is not touched), against the bound of 6 s at 20
-demonstrations on 2 idle cores, with its CPU time (the workers' included) and the load. Memory flat in the number of demonstrations: tests/select/test_memory.py.
+demonstrations on 2 idle cores, with its CPU time and the load. The CPU time is every process
+the command started (the workers, and a fork server whose workers are not the command's
+children: this process is their subreaper and waits for them all). --against DIR: the same
+command run from DIR's code (`python -m sas_pipe.cli` with DIR first on PYTHONPATH) alternately
+with this checkout's, on its own copy, and the ratio of the medians (a loaded machine slows
+both alike). Memory flat in the number of demonstrations: tests/select/test_memory.py.
 """
 
 from __future__ import annotations
@@ -51,6 +56,9 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--run-repeats", type=int, default=3)
     ap.add_argument("--run-only", action="store_true",
                     help="with --run: only the select wall time (no accumulation benchmarks)")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="with --run: a checkout of other code (e.g. `git worktree add DIR "
+                         "COMMIT`), run alternately with this one: the ratio of their times")
     return ap.parse_args()
 
 
@@ -188,41 +196,90 @@ def trend_ratio(basis: Basis, n: int, args: argparse.Namespace) -> tuple[float, 
 SELECT_BOUND_S = 6.0   # issue 31: select at 20 demonstrations, trends and bootstrap included
 
 
+def adopt_orphans() -> bool:
+    """Make this process the subreaper of its descendants (Linux prctl
+    PR_SET_CHILD_SUBREAPER): a fork server's workers, orphaned when the command exits, are
+    then reaped here and their CPU time counted in RUSAGE_CHILDREN. False where unsupported."""
+    import ctypes
+
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def reap_all() -> None:
+    """Wait for every descendant left (the fork server and its workers) to exit."""
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
+def timed(cmd: list[str], env: dict, cwd: str | None = None) -> tuple[float, float, str | None]:
+    """(wall s until the command exits, CPU s of it and every process it left, error)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env, cwd=cwd)
+    wall = time.perf_counter() - t
+    reap_all()
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return wall, cpu, (f"exit {out.returncode}: {out.stderr[-300:]}" if out.returncode
+                       else None)
+
+
 def select_wall(args: argparse.Namespace) -> None:
-    """Median wall time (and CPU time, the workers' included) of `sas-pipe select COPY
-    --workers W --force`, as a user runs it, on a copy of RUN (its selection is not
-    touched); the bound is for 20 demonstrations on 2 idle cores."""
+    """Median wall time (and CPU time, every process it started included) of `sas-pipe
+    select COPY --workers W --force`, as a user runs it, on a copy of RUN (its selection is
+    not touched); the bound is for 20 demonstrations on 2 idle cores. With --against, the
+    other code's alternately, on a copy of its own."""
     import tempfile
 
     exe = shutil.which("sas-pipe") or "sas-pipe"
     n_demos = len(list((args.run / "features").glob("*.parquet")))
-    walls, cpus = [], []
+    counted = adopt_orphans()
+    runs = {"this": ([exe], USER_ENV, None)}
+    if args.against is not None:
+        other = dict(USER_ENV, PYTHONPATH=str(args.against.resolve()))
+        # run from a neutral folder, so that the repository root does not shadow DIR
+        runs["against"] = ([sys.executable, "-m", "sas_pipe.cli"], other, tempfile.gettempdir())
+    walls: dict[str, list[float]] = {k: [] for k in runs}
+    cpus: dict[str, list[float]] = {k: [] for k in runs}
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench-select-") as tmp:
-        copy = Path(tmp) / args.run.name
-        shutil.copytree(args.run, copy, ignore=shutil.ignore_patterns("selection"))
+        copies = {}
+        for k in runs:
+            copies[k] = Path(tmp) / k / args.run.name
+            shutil.copytree(args.run, copies[k], ignore=shutil.ignore_patterns("selection"))
         for _ in range(args.run_repeats):
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t = time.perf_counter()
-            out = subprocess.run([exe, "select", str(copy), "--workers", str(args.workers),
-                                  "--force", "-q"], capture_output=True, text=True, check=False,
-                                 env=USER_ENV)
-            walls.append(time.perf_counter() - t)
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
-            if out.returncode:
-                print(f"  sas-pipe select failed (exit {out.returncode}): {out.stderr[-300:]}")
-                return
+            for k, (cmd, env, cwd) in runs.items():     # alternated: load hits both alike
+                wall, cpu, err = timed([*cmd, "select", str(copies[k]), "--workers",
+                                        str(args.workers), "--force", "-q"], env, cwd)
+                if err:
+                    print(f"  sas-pipe select ({k}) failed ({err})")
+                    return
+                walls[k].append(wall)
+                cpus[k].append(cpu)
     load = os.getloadavg()[0]
     bound = (f"bound {SELECT_BOUND_S:.0f} s at 20 demonstrations on 2 idle cores (load below "
              "0.5)")
-    verdict = ("within" if np.median(walls) <= SELECT_BOUND_S else "over") if n_demos == 20 \
+    med = float(np.median(walls["this"]))
+    verdict = ("within" if med <= SELECT_BOUND_S else "over") if n_demos == 20 \
         else f"not comparable: {n_demos} demonstrations"
+    who = "" if counted else " (the command's children only: no subreaper here)"
     print(f"\nsas-pipe select RUN --workers {args.workers} --force, {n_demos} demonstrations "
-          f"({args.run}, on a copy): median {np.median(walls):.2f} s wall of "
-          f"{args.run_repeats} ({', '.join(f'{t:.2f}' for t in walls)}), median "
-          f"{np.median(cpus):.2f} s CPU with the workers; load {load_before:.1f} before, "
-          f"{load:.1f} after; {bound}: {verdict}")
+          f"({args.run}, on a copy): median {med:.2f} s wall of "
+          f"{args.run_repeats} ({', '.join(f'{t:.2f}' for t in walls['this'])}), median "
+          f"{np.median(cpus['this']):.2f} s CPU with every process it started{who}; load "
+          f"{load_before:.1f} before, {load:.1f} after; {bound}: {verdict}")
+    if "against" in runs:
+        om = float(np.median(walls["against"]))
+        print(f"  against {args.against}: median {om:.2f} s wall "
+              f"({', '.join(f'{t:.2f}' for t in walls['against'])}), "
+              f"{np.median(cpus['against']):.2f} s CPU; this / against: wall "
+              f"{med / om:.2f}, CPU {np.median(cpus['this']) / np.median(cpus['against']):.2f}")
 
 
 def main() -> None:
