@@ -245,11 +245,14 @@ class Engine:
         self._pool: cf.ProcessPoolExecutor | None = None
         self._closing: threading.Thread | None = None
         self._warmed: set[str] = set()
+        self._forked = False
+        self._starting: threading.Thread | None = None   # warm()'s, with a fork server
 
     def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self._started()
         if self._closing is not None:
             self._closing.join()
             self._closing = None
@@ -262,6 +265,7 @@ class Engine:
         leaving the Engine waits for them (their exit, a few tenths of a second of
         interpreter teardown each, then overlaps what the stage does meanwhile: select
         writes its outputs). No batch may run on it after this."""
+        self._started()
         if self._pool is not None and self._closing is None:
             pool, self._pool = self._pool, None
             self._closing = threading.Thread(target=pool.shutdown,
@@ -273,13 +277,35 @@ class Engine:
         """Start the local pool's workers now, each importing `module` (the stage's task
         module), so that their start-up (a second or two of imports each) runs while the
         stage prepares its first batch instead of after it. Nothing with one worker (the
-        items run here) or Ray."""
+        items run here) or Ray.
+
+        With a fork server (`preload`), forking a worker waits for the server to have
+        imported its modules: the workers are started from a thread, so that this process
+        goes on meanwhile (the stage's first batch waits for them, as for any worker)."""
         if self.cfg.engine != "local" or self.workers == 1 or module in self._warmed:
             return
         self._warmed.add(module)
         pool = self._local_pool()
-        for _ in range(self.workers):   # the pool spawns a process per task while none is idle
-            pool.submit(_import, module)
+
+        def start() -> None:
+            try:
+                for _ in range(self.workers):   # a process per task while none is idle
+                    pool.submit(_import, module)
+            except (BrokenProcessPool, RuntimeError):   # broken or shut down meanwhile
+                pass
+
+        if not self._forked:
+            start()
+            return
+        self._started()
+        self._starting = threading.Thread(target=start, name="engine-warm", daemon=True)
+        self._starting.start()
+
+    def _started(self) -> None:
+        """Wait for warm()'s thread, if any, to have started the workers."""
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
 
     def _local_pool(self) -> cf.ProcessPoolExecutor:
         if self._closing is not None:
@@ -287,7 +313,8 @@ class Engine:
         if self._pool is None:
             # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely;
             # a fork server that has only imported `preload` runs none of them yet
-            forked = bool(self.preload) and "forkserver" in multiprocessing.get_all_start_methods()
+            forked = self._forked = (bool(self.preload) and "forkserver"
+                                     in multiprocessing.get_all_start_methods())
             if forked:
                 ctx = multiprocessing.get_context("forkserver")
                 ctx.set_forkserver_preload(list(self.preload))
@@ -412,6 +439,7 @@ class Engine:
             raise
 
     def _drop_pool(self) -> None:
+        self._started()
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
