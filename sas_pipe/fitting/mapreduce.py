@@ -387,6 +387,41 @@ def fit_item_of(folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig,
 
 
 @dataclass(frozen=True)
+class PackedFolds:
+    """One (segment, abstraction)'s folds as the reduce holds them (`Packed`, None where a
+    fold has none of its samples), for a solve task to lay out itself (`item`: fit_item_of,
+    the same FitItem bit for bit). The driver then neither lays them out (a quarter second
+    of its time for the default library, with the workers idle) nor sends the union's zeros.
+    `zero`: the statistics of no samples, sent only when some fold is None."""
+
+    folds: tuple[Packed | None, ...]
+    zero: Stats | None
+    cfg: SelectConfig
+
+    @classmethod
+    def of(cls, folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig) -> PackedFolds:
+        return cls(tuple(folds), zero if any(f is None for f in folds) else None, cfg)
+
+    def item(self) -> FitItem:
+        zero = self.zero
+        if zero is None:    # every fold present: only its shapes are read (fit_item_of)
+            first = next(f for f in self.folds if f is not None)
+            s = first.stats
+            zero = Stats.zeros(first.p, s.c.shape[1],
+                               s.Ap.shape[0] if s.own_policy_basis else None)
+        return fit_item_of(self.folds, zero, self.cfg, None)
+
+    def n_live(self) -> int:
+        """The functions some fold reaches: a non-zero diagonal (FitItem.live's length)."""
+        here = [f for f in self.folds if f is not None]
+        if not here:
+            return 0
+        return len(np.unique(np.concatenate([
+            f.live if f.live is not None else np.flatnonzero(f.diagonal() != 0)
+            for f in here])))
+
+
+@dataclass(frozen=True)
 class FitResult:
     """row: the selection.parquet columns of the fit; w, w_pi: its weights over every
     declared function; support, policy_support: the kept functions of the value basis and of
@@ -449,7 +484,7 @@ class FitGroup:
     folds, so they are sent once, not once per rung; each rung's numbers are those of a
     FitItem of its first k folds, bit for bit."""
 
-    item: FitItem
+    item: FitItem | PackedFolds     # PackedFolds: laid out by the task (the same FitItem)
     rungs: tuple[tuple[int, np.ndarray | None], ...]
     # per rung: refit its bootstrap draws (FitItem.refit); None: every rung does
     refit: tuple[bool, ...] | None = None
@@ -457,8 +492,9 @@ class FitGroup:
 
 def fit_group_task(group: FitGroup) -> list[FitResult]:
     """The FitResult of every rung of a FitGroup, in its order (fit_task on each)."""
-    folds = tuple(group.item.full_folds())
-    present = group.item.present
+    item = group.item.item() if isinstance(group.item, PackedFolds) else group.item
+    folds = tuple(item.full_folds())
+    present = item.present
     refit = group.refit or (True,) * len(group.rungs)
-    return [fit_task(FitItem(folds[:k], present[:k], group.item.cfg, boot, refit=r))
+    return [fit_task(FitItem(folds[:k], present[:k], item.cfg, boot, refit=r))
             for (k, boot), r in zip(group.rungs, refit)]

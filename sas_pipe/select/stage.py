@@ -52,10 +52,10 @@ from sas_pipe.fitting.demo import (
 from sas_pipe.fitting.mapreduce import (
     FOLD_DRAWS,
     FitGroup,
+    PackedFolds,
     Reduced,
     build_plan,
     fit_group_task,
-    fit_item_of,
     reduce_demos,
 )
 from sas_pipe.fitting.tasks import solve_task
@@ -196,8 +196,9 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             if not todo:
                 continue
             key = (segment, a.name)
+            # laid out by the task (fit_item_of), not here: the driver's workers wait meanwhile
             folds = [f.get(key) for f in red.packed[:k_all]]
-            jobs.append(FitGroup(fit_item_of(folds, a.zero_stats(), cfg, None), tuple(todo),
+            jobs.append(FitGroup(PackedFolds.of(folds, a.zero_stats(), cfg), tuple(todo),
                                  tuple(k == k_all or curve_refits for k, _ in todo)))
     laid = [(k, segment, rows[(k, segment)],
              [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
@@ -450,7 +451,10 @@ def fit_work(solves: Solves) -> float:
     draw, and an eigendecomposition of the summed fit."""
     total = 0.0
     for g in solves.jobs:
-        q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
+        if isinstance(g.item, PackedFolds):
+            q = g.item.n_live()
+        else:
+            q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
         for (k, boot), refit in zip(g.rungs, g.refit or (True,) * len(g.rungs)):
             n = k + (len(boot) if boot is not None and refit else 0)
             total += (n / 3.0 + 10.0) * q ** 3

@@ -227,7 +227,7 @@ def test_fit_items_from_the_packed_folds_are_those_of_the_unpacked_folds(tmp_pat
     FitItem, array for array and bit for bit, as `fit_item` of the unpacked folds; a fold's
     second chunk is summed as full arrays would be; the counts and reached functions are the
     unpacked folds'."""
-    from sas_pipe.fitting.mapreduce import fit_item, fit_item_of
+    from sas_pipe.fitting.mapreduce import PackedFolds, fit_item, fit_item_of
 
     lib = write_padded_run(tmp_path / "run", 6, 8)
     for weighting, folds_k in (("uniform", 3), ("rho", 6)):
@@ -240,6 +240,18 @@ def test_fit_items_from_the_packed_folds_are_those_of_the_unpacked_folds(tmp_pat
             for a in plan.abstractions:
                 key = (seg, a.name)
                 got = fit_item_of([f.get(key) for f in red.packed], a.zero_stats(), cfg, None)
+                # as a solve task lays them out (PackedFolds: the zeros sent only if needed)
+                sent = PackedFolds.of([f.get(key) for f in red.packed], a.zero_stats(), cfg)
+                assert sent.n_live() == (len(got.live) if got.live is not None else a.basis.n_basis
+                                         if any(key in f for f in red.packed) else 0)
+                laid = sent.item()
+                assert (laid.live is None) == (got.live is None) and laid.p == got.p
+                for x, y in zip(laid.folds, got.folds):
+                    for k in ("A", "b", "z", "c", "d", "Ap", "cp", "dp"):
+                        u, v = getattr(x, k), getattr(y, k)
+                        assert (u is None) == (v is None), k
+                        if u is not None:
+                            assert np.array_equal(u.view(np.int64), v.view(np.int64)), k
                 full = red.folds
                 want = fit_item(tuple(f.get(key, a.zero_stats()) for f in full),
                                 tuple(key in f for f in full), cfg, None)
