@@ -265,16 +265,30 @@ class TrendAccumulator:
             if len(act) == 0:
                 out[s:s + n] = 0.0
                 continue
-            M = A[:, act[:, None], act[None, :]]
-            b = Sb_all[s:s + n][:, act]
             ii = np.arange(len(act))
+            every = len(act) == self.q
+            if every:
+                # every live function is active (most steps): the chunk's own sums, their
+                # diagonal raised in place and restored after (the next chunk's first step
+                # reads this one's last, the fallback below reads them all), not a copy
+                M = A
+                diag = M[:, ii, ii]
+            else:
+                M = A[:, act[:, None], act[None, :]]
+            # a copy either way: LAPACK's triangular solves round by the vectors' alignment
+            # (a view of Sb_all's rows changed the last bits)
+            b = Sb_all[s:s + n][:, act]
             M[:, ii, ii] += lam[:, None]
             try:
                 L = np.linalg.cholesky(M)
+                if every:
+                    M[:, ii, ii] = diag
                 y, w = _triangular_solves(L, b)
                 out[s:s + n] = (-np.einsum("ki,ki->k", y, y)
                                 - lam * np.einsum("ki,ki->k", w, w))
             except np.linalg.LinAlgError:   # not positive definite (ridge 0 on a singular S)
+                if every:
+                    M[:, ii, ii] = diag
                 Asub = A[:, act[:, None], act[None, :]]
                 Asub = np.tril(Asub) + np.tril(Asub, -1).transpose(0, 2, 1)
                 M = Asub.copy()

@@ -159,3 +159,24 @@ def test_chunked_steps_give_the_bits_of_the_step_sums(rng, common):
     finally:
         T.DEMO_BATCH = old
     np.testing.assert_allclose(small.errors(0.9, 1e-6), want, rtol=1e-9)
+
+
+@pytest.mark.parametrize("ridge", [1e-6, 0.0])    # 0: singular steps take the fallback
+def test_errors_leave_the_step_sums_as_the_recursion_makes_them(rng, ridge):
+    """errors() solves each step with its ridge on the diagonal, added in place and taken off
+    again: Inc_A ends as the sums S_k = rho S_{k-1} + Inc_k, bit for bit, the ridge nowhere."""
+    cols_ = ["s.x", "s.y"]
+    basis = Basis.rbf(cols_, {c: (0.0, 1.0) for c in cols_}, 16)
+    acc, ref = TrendAccumulator(30, basis.n_basis), TrendAccumulator(30, basis.n_basis)
+    for _ in range(2):
+        n = int(rng.integers(10, 31))
+        cols, vals = basis.band(rng.uniform(0.3, 0.5, size=(n, 2)))
+        r = rng.normal(size=n)
+        acc.add_demo(cols, vals, r, 0.9)
+        ref.add_demo(cols, vals, r, 0.9)
+    acc.flush()
+    ref.flush()
+    want = np.concatenate([S.copy() for _, S in ref._steps(0.9)])   # the recursion alone
+    errors = acc.errors(0.9, ridge)
+    assert np.isfinite(errors).all()
+    assert np.array_equal(acc.inc_A.view(np.int64), want.view(np.int64))
