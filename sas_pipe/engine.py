@@ -301,6 +301,27 @@ class Engine:
         self._starting = threading.Thread(target=start, name="engine-warm", daemon=True)
         self._starting.start()
 
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> cf.Future:
+        """Run one item beside the batches, now: on the local pool (started if need be) when
+        there is one, else (one worker, Ray) in a thread of this process. The future's result
+        is the item's Outcome. For work a stage would otherwise do in a thread of its own,
+        where it holds the interpreter's lock against the stage's main thread (select's code
+        digest, a third of a second of parsing, while its driver screens the tables)."""
+        if self.cfg.engine == "local" and self.workers > 1:
+            return self._local_pool().submit(_call, fn, item)
+        fut: cf.Future = cf.Future()
+
+        def run() -> None:   # not _call: its BLAS limit is the process', not this thread's
+            try:
+                fut.set_result(Outcome(item, fn(item)))
+            except SasPipeError as exc:
+                fut.set_result(Outcome(item, None, str(exc)))
+            except BaseException as exc:   # noqa: BLE001 (the caller's .result() raises it)
+                fut.set_exception(exc)
+
+        threading.Thread(target=run, name="engine-submit", daemon=True).start()
+        return fut
+
     def _started(self) -> None:
         """Wait for warm()'s thread, if any, to have started the workers."""
         if self._starting is not None:

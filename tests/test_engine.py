@@ -293,3 +293,15 @@ def test_preload_forks_the_workers_from_a_server_that_imported_it():
     with Engine(EngineConfig(workers=2, progress=False)) as eng:
         out = run_tasks(tasks.loaded, [mod, mod], eng)
         assert [o.result for o in out] == [(False, os.getpid())] * 2
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_submit_runs_one_item_beside_the_batches(workers):
+    """Engine.submit: one item now, on the pool with workers (another process), else in a
+    thread here; its Outcome through the future, a project error as data; batches go on."""
+    with Engine(EngineConfig(workers=workers, progress=False)) as eng:
+        fut = eng.submit(tasks.pid, None)
+        bad = eng.submit(tasks.fails_on_three, 3)
+        assert [o.result for o in run_tasks(tasks.square, range(3), eng)] == [0, 1, 4]
+        assert (fut.result().result != os.getpid()) == (workers > 1)
+        assert not bad.result().ok and bad.result().error == "item 3 is bad"

@@ -16,7 +16,6 @@ import dataclasses
 import functools
 import json
 import math
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -498,12 +497,21 @@ class SelectResult:
         return left_out_line(self.left_out_abstractions)
 
 
-@functools.lru_cache(maxsize=1)
+_CODE_DIGEST: list[str] = []     # code_digest's, once taken (here or by a worker)
+
+
 def code_digest() -> str:
     """Digest of the code a selection is computed by: this module and every sas_pipe module it
     imports, transitively (the fit, the statistics, the bases, the table readers). A selection
     made by other code is recomputed even when the version number did not change."""
-    return code_digest_of([Path(__file__)], data_files=())
+    if not _CODE_DIGEST:
+        _CODE_DIGEST.append(_digest_of([Path(__file__)]))
+    return _CODE_DIGEST[0]
+
+
+# code_digest's computation as an engine task (a worker takes it: `Engine.submit`), named by
+# sas_pipe.digests alone, so that a worker does not import this module to run it
+_digest_of = functools.partial(code_digest_of, data_files=())
 
 
 def _json(obj: object) -> object:
@@ -568,12 +576,12 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
         return done
     # One pool for every phase: its workers, forked from a server that imports numpy, polars
     # and scipy once (WORKER_PRELOAD), start now, while the tables are screened and the plan
-    # is built. The code's digest (it parses every module select imports) is taken meanwhile.
+    # is built. The code's digest (it parses every module select imports) is taken meanwhile,
+    # by a worker (in a thread here, it held the interpreter's lock against the screening).
     with (contextlib.nullcontext(engine) if isinstance(engine, Engine)
           else Engine(engine, worker_memory_mb(cfg), preload=WORKER_PRELOAD)) as pool:
         pool.warm(TASK_MODULE)
-        digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
-        digest.start()
+        digest = None if _CODE_DIGEST else pool.submit(_digest_of, [Path(__file__)])
         batch = Batch("select")
         paths = screen_tables(run_dir, every, batch, cfg, stale)   # (stale None: found here)
         gone = left_out(paths, load_library(cfg.abstractions))
@@ -609,8 +617,12 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
             result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
         # no batch is left: the workers exit while the outputs are written
+        if digest is not None and not _CODE_DIGEST:
+            taken = digest.result()
+            if not taken.ok:
+                raise SasPipeError(taken.error)
+            _CODE_DIGEST.append(taken.result)
         pool.release()
-        digest.join()
         criterion = effective_criterion(cfg, red.n_folds)
         summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
                    "config": cfg.to_dict(),
