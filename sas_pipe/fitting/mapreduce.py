@@ -389,10 +389,12 @@ def fit_item_of(folds: Sequence[Packed | None], zero: Stats, cfg: SelectConfig,
 @dataclass(frozen=True)
 class PackedFolds:
     """One (segment, abstraction)'s folds as the reduce holds them (`Packed`, None where a
-    fold has none of its samples), for a solve task to lay out itself (`item`: fit_item_of,
-    the same FitItem bit for bit). The driver then neither lays them out (a quarter second
-    of its time for the default library, with the workers idle) nor sends the union's zeros.
-    `zero`: the statistics of no samples, sent only when some fold is None."""
+    fold has none of its samples), for a solve task to lay out itself: `full_folds`, each
+    fold over the full basis, the same bits as the FitItem of `item` (fit_item_of) restores,
+    without laying them out over the union of their functions first. The driver then
+    neither lays them out (a quarter second of its time for the default library, with the
+    workers idle) nor sends the union's zeros. `zero`: the statistics of no samples, sent
+    only when some fold is None."""
 
     folds: tuple[Packed | None, ...]
     zero: Stats | None
@@ -410,6 +412,15 @@ class PackedFolds:
             zero = Stats.zeros(first.p, s.c.shape[1],
                                s.Ap.shape[0] if s.own_policy_basis else None)
         return fit_item_of(self.folds, zero, self.cfg, None)
+
+    @property
+    def present(self) -> tuple[bool, ...]:
+        return tuple(f is not None for f in self.folds)
+
+    def full_folds(self) -> list[Stats]:
+        """Every fold unpacked (`Packed.unpacked`: the same bits as `item().full_folds()`,
+        whose entries outside a fold's functions are +0.0 as well), `zero` for a None."""
+        return [self.zero if f is None else f.unpacked() for f in self.folds]
 
     def n_live(self) -> int:
         """The functions some fold reaches: a non-zero diagonal (FitItem.live's length)."""
@@ -492,7 +503,7 @@ class FitGroup:
 
 def fit_group_task(group: FitGroup) -> list[FitResult]:
     """The FitResult of every rung of a FitGroup, in its order (fit_task on each)."""
-    item = group.item.item() if isinstance(group.item, PackedFolds) else group.item
+    item = group.item
     folds = tuple(item.full_folds())
     present = item.present
     refit = group.refit or (True,) * len(group.rungs)

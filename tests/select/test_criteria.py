@@ -246,7 +246,9 @@ def test_fit_items_from_the_packed_folds_are_those_of_the_unpacked_folds(tmp_pat
                                          if any(key in f for f in red.packed) else 0)
                 laid = sent.item()
                 assert (laid.live is None) == (got.live is None) and laid.p == got.p
-                for x, y in zip(laid.folds, got.folds):
+                assert sent.present == got.present
+                pairs = [*zip(laid.folds, got.folds), *zip(sent.full_folds(), got.full_folds())]
+                for x, y in pairs:
                     for k in ("A", "b", "z", "c", "d", "Ap", "cp", "dp"):
                         u, v = getattr(x, k), getattr(y, k)
                         assert (u is None) == (v is None), k
