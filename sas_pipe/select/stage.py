@@ -195,7 +195,7 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             if not todo:
                 continue
             key = (segment, a.name)
-            # laid out by the task (fit_item_of), not here: the driver's workers wait meanwhile
+            # unpacked by the task (PackedFolds.full_folds), not laid out here while the workers wait
             folds = [f.get(key) for f in red.packed[:k_all]]
             jobs.append(FitGroup(PackedFolds.of(folds, a.zero_stats(), cfg), tuple(todo),
                                  tuple(k == k_all or curve_refits for k, _ in todo)))
