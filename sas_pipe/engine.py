@@ -191,19 +191,31 @@ class _NullBar:
         pass
 
 
-def _exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+def _exit_with_parent(parent: int, period_s: float = 1.0, forked: bool = False) -> None:
     """A worker's initializer: a daemon thread that ends the worker once its parent is gone.
 
     Why: a stage killed by a signal (SIGTERM, SIGKILL) runs no cleanup, and a spawned pool
     worker waits on its task queue for ever: two refine runs stopped with `kill` left their
     workers alive an hour later. The worker is re-parented when its parent dies, so its
-    parent id changes."""
+    parent id changes. `forked`: the worker was forked by a fork server (`Engine`'s
+    `preload`), its parent, which stays while any of its workers does: the stage's process
+    id is probed instead (gone once the stage has exited and been reaped)."""
     def watch() -> None:
-        while os.getppid() == parent:
+        while _alive(parent) if forked else os.getppid() == parent:
             time.sleep(period_s)
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:     # another user's process now has the id: not the stage
+        return False
+    return True
 
 
 class Engine:
@@ -214,20 +226,33 @@ class Engine:
     import numpy, polars and scipy once (about 2 s each) instead of once per phase.
     """
 
-    def __init__(self, cfg: EngineConfig, worker_memory_mb: float = 0.0):
+    def __init__(self, cfg: EngineConfig, worker_memory_mb: float = 0.0,
+                 preload: Sequence[str] = ()):
         """`worker_memory_mb`: what one worker of this stage needs, which caps the default
-        number of workers (`default_workers`); a number given in `cfg.workers` stands."""
+        number of workers (`default_workers`); a number given in `cfg.workers` stands.
+
+        `preload`: modules a fork server imports once, from which the local pool's workers
+        are forked (multiprocessing's forkserver), instead of spawning each to import them
+        (a second or more of CPU each, on cores the stage shares); a forked worker also
+        exits without the interpreter's teardown. Only for modules whose import starts no
+        thread a fork would lose (select's numerics: numpy, SciPy, Polars and pyarrow start
+        their pools when first used, not when imported; PyBullet is not among them). Empty
+        (the default): spawned workers."""
         self.cfg = cfg
+        self.preload = tuple(preload)
         self.workers = (cfg.workers if cfg.workers is not None
                         else default_workers(worker_memory_mb))
         self._pool: cf.ProcessPoolExecutor | None = None
         self._closing: threading.Thread | None = None
         self._warmed: set[str] = set()
+        self._forked = False
+        self._starting: threading.Thread | None = None   # warm()'s, with a fork server
 
     def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self._started()
         if self._closing is not None:
             self._closing.join()
             self._closing = None
@@ -240,6 +265,7 @@ class Engine:
         leaving the Engine waits for them (their exit, a few tenths of a second of
         interpreter teardown each, then overlaps what the stage does meanwhile: select
         writes its outputs). No batch may run on it after this."""
+        self._started()
         if self._pool is not None and self._closing is None:
             pool, self._pool = self._pool, None
             self._closing = threading.Thread(target=pool.shutdown,
@@ -251,23 +277,73 @@ class Engine:
         """Start the local pool's workers now, each importing `module` (the stage's task
         module), so that their start-up (a second or two of imports each) runs while the
         stage prepares its first batch instead of after it. Nothing with one worker (the
-        items run here) or Ray."""
+        items run here) or Ray.
+
+        With a fork server (`preload`), forking a worker waits for the server to have
+        imported its modules: the workers are started from a thread, so that this process
+        goes on meanwhile (the stage's first batch waits for them, as for any worker)."""
         if self.cfg.engine != "local" or self.workers == 1 or module in self._warmed:
             return
         self._warmed.add(module)
         pool = self._local_pool()
-        for _ in range(self.workers):   # the pool spawns a process per task while none is idle
-            pool.submit(_import, module)
+
+        def start() -> None:
+            try:
+                for _ in range(self.workers):   # a process per task while none is idle
+                    pool.submit(_import, module)
+            except (BrokenProcessPool, RuntimeError):   # broken or shut down meanwhile
+                pass
+
+        if not self._forked:
+            start()
+            return
+        self._started()
+        self._starting = threading.Thread(target=start, name="engine-warm", daemon=True)
+        self._starting.start()
+
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> cf.Future:
+        """Run one item beside the batches, now: on the local pool (started if need be) when
+        there is one, else (one worker, Ray) in a thread of this process. The future's result
+        is the item's Outcome. For work a stage would otherwise do in a thread of its own,
+        where it holds the interpreter's lock against the stage's main thread (select's code
+        digest, a third of a second of parsing, while its driver screens the tables)."""
+        if self.cfg.engine == "local" and self.workers > 1:
+            return self._local_pool().submit(_call, fn, item)
+        fut: cf.Future = cf.Future()
+
+        def run() -> None:   # not _call: its BLAS limit is the process', not this thread's
+            try:
+                fut.set_result(Outcome(item, fn(item)))
+            except SasPipeError as exc:
+                fut.set_result(Outcome(item, None, str(exc)))
+            except BaseException as exc:   # noqa: BLE001 (the caller's .result() raises it)
+                fut.set_exception(exc)
+
+        threading.Thread(target=run, name="engine-submit", daemon=True).start()
+        return fut
+
+    def _started(self) -> None:
+        """Wait for warm()'s thread, if any, to have started the workers."""
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
 
     def _local_pool(self) -> cf.ProcessPoolExecutor:
         if self._closing is not None:
             raise RuntimeError("Engine.release() was called: no batch may run on it after")
         if self._pool is None:
-            # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely.
-            ctx = multiprocessing.get_context("spawn")
+            # spawn, not fork: PyBullet, Polars and BLAS threads do not survive a fork safely;
+            # a fork server that has only imported `preload` runs none of them yet
+            forked = self._forked = (bool(self.preload) and "forkserver"
+                                     in multiprocessing.get_all_start_methods())
+            if forked:
+                ctx = multiprocessing.get_context("forkserver")
+                ctx.set_forkserver_preload(list(self.preload))
+            else:
+                ctx = multiprocessing.get_context("spawn")
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                                 initializer=_exit_with_parent,
-                                                initargs=(os.getpid(),))
+                                                initargs=(os.getpid(), 1.0, forked))
         return self._pool
 
     def iter(self, fn: Callable[[Any], Any], items: Sequence[Any],
@@ -384,6 +460,7 @@ class Engine:
             raise
 
     def _drop_pool(self) -> None:
+        self._started()
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None

@@ -16,7 +16,6 @@ import dataclasses
 import functools
 import json
 import math
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,10 +52,10 @@ from sas_pipe.fitting.demo import (
 from sas_pipe.fitting.mapreduce import (
     FOLD_DRAWS,
     FitGroup,
+    PackedFolds,
     Reduced,
     build_plan,
     fit_group_task,
-    fit_item_of,
     reduce_demos,
 )
 from sas_pipe.fitting.tasks import solve_task
@@ -84,6 +83,7 @@ from sas_pipe.runlock import locks_run
 from sas_pipe.select.config import (  # noqa: F401  (WORKER_BASE_MB: its old home)
     TASK_MODULE,
     WORKER_BASE_MB,
+    WORKER_PRELOAD,
     worker_memory_mb,
 )
 from sas_pipe.select.curve import CURVE_SCHEMA, curve_rungs, more_demos
@@ -196,8 +196,9 @@ def plan_solves(red: Reduced, plan: RunPlan, cfg: SelectConfig, rungs: list[int]
             if not todo:
                 continue
             key = (segment, a.name)
+            # unpacked by the task (PackedFolds.full_folds), not laid out here while the workers wait
             folds = [f.get(key) for f in red.packed[:k_all]]
-            jobs.append(FitGroup(fit_item_of(folds, a.zero_stats(), cfg, None), tuple(todo),
+            jobs.append(FitGroup(PackedFolds.of(folds, a.zero_stats(), cfg), tuple(todo),
                                  tuple(k == k_all or curve_refits for k, _ in todo)))
     laid = [(k, segment, rows[(k, segment)],
              [where.get((k, segment, i)) for i in range(len(plan.abstractions))])
@@ -450,7 +451,10 @@ def fit_work(solves: Solves) -> float:
     draw, and an eigendecomposition of the summed fit."""
     total = 0.0
     for g in solves.jobs:
-        q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
+        if isinstance(g.item, PackedFolds):
+            q = g.item.n_live()
+        else:
+            q = len(g.item.live) if g.item.live is not None else g.item.folds[0].A.shape[0]
         for (k, boot), refit in zip(g.rungs, g.refit or (True,) * len(g.rungs)):
             n = k + (len(boot) if boot is not None and refit else 0)
             total += (n / 3.0 + 10.0) * q ** 3
@@ -494,12 +498,21 @@ class SelectResult:
         return left_out_line(self.left_out_abstractions)
 
 
-@functools.lru_cache(maxsize=1)
+_CODE_DIGEST: list[str] = []     # code_digest's, once taken (here or by a worker)
+
+
 def code_digest() -> str:
     """Digest of the code a selection is computed by: this module and every sas_pipe module it
     imports, transitively (the fit, the statistics, the bases, the table readers). A selection
     made by other code is recomputed even when the version number did not change."""
-    return code_digest_of([Path(__file__)], data_files=())
+    if not _CODE_DIGEST:
+        _CODE_DIGEST.append(_digest_of([Path(__file__)]))
+    return _CODE_DIGEST[0]
+
+
+# code_digest's computation as an engine task (a worker takes it: `Engine.submit`), named by
+# sas_pipe.digests alone, so that a worker does not import this module to run it
+_digest_of = functools.partial(code_digest_of, data_files=())
 
 
 def _json(obj: object) -> object:
@@ -562,14 +575,14 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
     stale = stale_tables(run_dir, every) if done is not None else None
     if done is not None and not stale:
         return done
-    # One pool for every phase: the spawned workers import numpy, polars and scipy once, and
-    # they start now, while the tables are screened and the plan is built. The code's digest
-    # (it parses every module select imports) is taken meanwhile too.
+    # One pool for every phase: its workers, forked from a server that imports numpy, polars
+    # and scipy once (WORKER_PRELOAD), start now, while the tables are screened and the plan
+    # is built. The code's digest (it parses every module select imports) is taken meanwhile,
+    # by a worker (in a thread here, it held the interpreter's lock against the screening).
     with (contextlib.nullcontext(engine) if isinstance(engine, Engine)
-          else Engine(engine, worker_memory_mb(cfg))) as pool:
+          else Engine(engine, worker_memory_mb(cfg), preload=WORKER_PRELOAD)) as pool:
         pool.warm(TASK_MODULE)
-        digest = threading.Thread(target=code_digest, name="select-code-digest", daemon=True)
-        digest.start()
+        digest = None if _CODE_DIGEST else pool.submit(_digest_of, [Path(__file__)])
         batch = Batch("select")
         paths = screen_tables(run_dir, every, batch, cfg, stale)   # (stale None: found here)
         gone = left_out(paths, load_library(cfg.abstractions))
@@ -607,8 +620,12 @@ def select(run_dir: str | Path, cfg: SelectConfig | None = None,
             result, trends = solve_and_trend(paths, plan, red, cfg, pool)
         selection, fits, chosen = result.selection, result.fits, result.chosen
         # no batch is left: the workers exit while the outputs are written
+        if digest is not None and not _CODE_DIGEST:
+            taken = digest.result()
+            if not taken.ok:
+                raise SasPipeError(taken.error)
+            _CODE_DIGEST.append(taken.result)
         pool.release()
-        digest.join()
         criterion = effective_criterion(cfg, red.n_folds)
         summary = {"chosen": chosen, "verdicts": result.verdicts, "criterion": criterion, "criterion_asked": cfg.criterion,
                    "config": cfg.to_dict(),
