@@ -3,7 +3,7 @@
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
     python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
-    python benchmarks/segment.py RUN --phases    # against the phase labels and regime switches
+    python benchmarks/segment.py RUN --phases [--orders K]   # against the phases and switches
     python benchmarks/segment.py known-answer [--seed 0] [--noise 0.02 0.05 0.08]
         [--min-changepoints 200] [--progress both|yes|no] [--methods sas-pipe,pelt]
         [--set FIELD=VALUE ...] [--save TABLE.parquet]      # needs pip install -e '.[bench]'
@@ -490,7 +490,6 @@ def score_phases(run: Path, tol: int) -> None:
     per_kind: dict[str, list[int]] = {}
     n_det = m_rec = m_phase = m_all = m_caps = 0
     near_steps = near_caps = all_steps = 0
-    seqs: dict[str, list[tuple[str, str]]] = {}
     for p in feature_tables(run):
         df = pl.read_parquet(p).sort("step")
         if "phase_index" not in df.columns or df["phase_index"].null_count() == df.height:
@@ -522,13 +521,6 @@ def score_phases(run: Path, tol: int) -> None:
         for e in wide:
             near[max(0, e - tol):e + tol + 1] = True
         near_caps += int(near.sum())
-        # the skill most of each phase's steps carry, phase by phase in order (re-entries kept)
-        k = np.searchsorted(mine["start_step"].to_numpy(), df["step"].to_numpy(),
-                            side="right") - 1
-        skill = mine["skill"].to_numpy()[k]
-        runs = np.concatenate([[0], np.array(cuts, dtype=int), [df.height]])
-        seqs[demo] = [(names[a], Counter(skill[a:b]).most_common(1)[0][0])
-                      for a, b in pairwise(runs)]
     total = sum(len(v) for v in per_kind.values())
     found_all = sum(sum(v) for v in per_kind.values())
     print(f"phase changes found within +-{tol}: {found_all}/{total} = "
@@ -546,15 +538,83 @@ def score_phases(run: Path, tol: int) -> None:
     print("| phase change | found | of |\n| --- | ---: | ---: |")
     for kind, v in per_kind.items():
         print(f"| {kind} | {sum(v)} | {len(v)} |")
+    seqs = phase_skills(run, seg)
+    ok, modal = sequences_followed(seqs)
+    distinct = len(set(modal.values())) == len(modal)
+    print(f"\nphase -> its modal skill: {dict(sorted(modal.items()))}")
+    print(f"demonstrations whose every phase's most-covering skill is that phase's modal skill: "
+          f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct}")
+
+
+def phase_skills(run: Path, seg: pl.DataFrame) -> dict[str, list[tuple[str, str]]]:
+    """Per demonstration, its phases in order (re-entries kept), each with the skill most of
+    its steps carry."""
+    seqs = {}
+    for p in feature_tables(run):
+        df = pl.read_parquet(p, columns=["demo_id", "step", "phase", "phase_index"]).sort("step")
+        demo, names = df["demo_id"][0], df["phase"].to_list()
+        cuts = np.flatnonzero(np.diff(df["phase_index"].to_numpy())) + 1
+        mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
+        k = np.searchsorted(mine["start_step"].to_numpy(), df["step"].to_numpy(),
+                            side="right") - 1
+        skill = mine["skill"].to_numpy()[k]
+        runs = np.concatenate([[0], cuts, [df.height]])
+        seqs[demo] = [(names[a], Counter(skill[a:b]).most_common(1)[0][0])
+                      for a, b in pairwise(runs)]
+    return seqs
+
+
+def sequences_followed(seqs: dict[str, list[tuple[str, str]]]) -> tuple[int, dict[str, str]]:
+    """How many demonstrations give every phase its modal skill, and the modal skills."""
     modal = {}
     for ph in {n for s in seqs.values() for n, _ in s}:
         modal[ph] = Counter(sk for s in seqs.values() for n, sk in s if n == ph).most_common(
             1)[0][0]
-    distinct = len(set(modal.values())) == len(modal)
-    ok = sum(all(sk == modal[n] for n, sk in s) for s in seqs.values())
-    print(f"\nphase -> its modal skill: {dict(sorted(modal.items()))}")
-    print(f"demonstrations whose every phase's most-covering skill is that phase's modal skill: "
-          f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct}")
+    return sum(all(sk == modal[n] for n, sk in s) for s in seqs.values()), modal
+
+
+def fold_orders(run: Path, k: int) -> None:
+    """The phase-sequence count when the reduce folds the demonstrations in other orders: k
+    rotations of the file order and its reverse. Each order is a scratch run whose feature
+    tables link RUN's under names sorting in that order, with RUN's per-demonstration files
+    copied under the same names (reused: same settings and table digest), so only the merge
+    runs again, with RUN's settings (its manifest)."""
+    import tempfile
+
+    from sas_pipe.segment import SegmentConfig, segment
+
+    conf = json.loads((run / "manifest.json").read_text())["stages"]["segment"]["config"]
+    conf = {f: v for f, v in conf.items() if f != "features_dir"}
+    if conf.get("abstractions"):
+        conf["abstractions"] = Path(conf["abstractions"])
+    cfg = SegmentConfig(**conf)
+    paths = feature_tables(run)
+    n = len(paths)
+    orders = [(f"rotated by {r}", paths[r:] + paths[:r])
+              for r in sorted({round(i * n / k) for i in range(k)})]
+    orders.append(("reversed", paths[::-1]))
+    print("\nphase sequences followed, the reduce folding the demonstrations in other orders "
+          "(RUN's settings; file order first):")
+    counts = []
+    for label, order in orders:
+        with tempfile.TemporaryDirectory() as tmp:
+            scratch = Path(tmp)
+            (scratch / "features").mkdir()
+            demos = scratch / "segmentation" / "demos"
+            demos.mkdir(parents=True)
+            shutil.copy(run / "manifest.json", scratch / "manifest.json")
+            for i, p in enumerate(order):
+                name = f"{i:04d}-{p.name}"
+                (scratch / "features" / name).symlink_to(p.resolve())
+                mine = run / "segmentation" / "demos" / p.name
+                if mine.is_file():
+                    shutil.copy(mine, demos / name)
+            seg = segment(scratch, cfg).segments
+            ok, _ = sequences_followed(phase_skills(scratch, seg))
+        counts.append(ok)
+        print(f"  {label}: {ok}/{n}")
+    print(f"  median {float(np.median(counts)):g}, fewest {min(counts)}, most {max(counts)} "
+          f"of {n}")
 
 
 # --- known answers: synthetic demonstrations with planted changepoints ---------------------------
@@ -854,11 +914,16 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=None, help="--cost: cut the scaling runs' "
                     "tables to this many steps")
     ap.add_argument("--motor", default="policy", help="--cost: the scaling runs' --motor")
+    ap.add_argument("--orders", type=int, default=0, metavar="K", help="--phases: also the "
+                    "phase-sequence count with the demonstrations folded in K rotations of "
+                    "the file order and the reverse (only the merge reruns)")
     args = ap.parse_args()
     if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
     elif args.phases:
         score_phases(args.run, args.tolerance)
+        if args.orders:
+            fold_orders(args.run, args.orders)
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)
     else:
