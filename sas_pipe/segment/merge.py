@@ -25,9 +25,8 @@ a constant plus noise of unknown variance, one constant for both segments agains
 (`LevelStats`, the conjugate evidence of evidence.py on a constant-only design). It needs no
 shared basis, so it compares segments whatever abstraction explains them: two segments of
 one controller issue alike commands, and those of two controllers of one program do not.
-Demonstrations are folded longest chain first (fold_order), ties in file order, so the result
-does not depend on the engine; memory holds the template (skills x basis^2 floats), never the
-batch.
+Demonstrations are folded in file order, so the result does not depend on the engine; memory
+holds the template (skills x basis^2 floats), never the batch.
 
 Then (join_continuous, an extension) two skills the demonstrations pass from one to the other
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
@@ -161,17 +160,6 @@ def join_continuous(chains: list[tuple[list[int], list[float]]],
                 ra, rb = root(a), root(b)
                 parent[max(ra, rb)] = min(ra, rb)
     return {sid: root(sid) for sid in parent}
-
-
-def fold_order(lengths: list[int]) -> list[int]:
-    """The order in which the reduce folds the chains (indices into `lengths`, each chain's
-    number of segments): the longest first, ties in file order. The alignment maximises the
-    number of matched segments first, so a chain with more segments than the template has
-    skills can buy a match only by pairing a segment with the skill of another controller,
-    shifting its neighbours by one; folded first, the longest chains give the template every
-    skill before the shorter ones come, and the result no longer depends on which
-    demonstration happens to sort first."""
-    return sorted(range(len(lengths)), key=lambda i: -lengths[i])
 
 
 @dataclass

@@ -3,9 +3,9 @@
 map (demo_task, one per feature table): the MAP segmentation of the demonstration
 (viterbi.py) and each segment's merge statistics, written atomically to
 RUN/segmentation/demos/<table>.parquet; a table whose file exists with the same settings is
-skipped (resume). reduce: the chains, read back one file at a time, the longest first
-(merge.fold_order), merged into one chain of skills (merge.py), then
-RUN/segmentation/segments.parquet (DESIGN.md "segment") written atomically. A table that fails does not stop the others (the batch policy,
+skipped (resume). reduce: the chains, read back one file at a time in file order, merged into
+one chain of skills (merge.py), then RUN/segmentation/segments.parquet (DESIGN.md "segment")
+written atomically. A table that fails does not stop the others (the batch policy,
 sas_pipe.batch): it is named in one line, segments.parquet is written over the others and the
 stage exits 4; `select --segments auto` then leaves that table out in a line of its own (it has
 no detected segments). A per-table file is reused only when its settings and its table's
@@ -36,14 +36,7 @@ from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import activity, drop_settling, merge_adjacent
-from sas_pipe.segment.merge import (
-    ChainMerger,
-    LevelStats,
-    SegmentStats,
-    cut_jumps,
-    fold_order,
-    join_continuous,
-)
+from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats, cut_jumps, join_continuous
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
 
@@ -214,16 +207,14 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
 
 
 def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl.DataFrame:
-    """The reduce: fold each demonstration's chain into the template (the longest chains
-    first, merge.fold_order), then name the skills; the rows come out in file order."""
+    """The reduce: fold each demonstration's chain into the template, then name the skills."""
     merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
                          levels_prior=cfg.motor_prior)
     n_basis = {m.name: m.basis.n_basis for m in plan.models}
-    lengths = [pl.scan_parquet(f).select(pl.len()).collect().item() for f in files]
-    parts: list[pl.DataFrame | None] = [None] * len(files)
-    chains: list[tuple[list[int], list[float]]] = [([], [])] * len(files)
-    for k in fold_order(lengths):
-        df = pl.read_parquet(files[k])
+    parts = []
+    chains: list[tuple[list[int], list[float]]] = []
+    for f in files:
+        df = pl.read_parquet(f)
         chain, levels = [], []
         for r in df.iter_rows(named=True):
             n = n_basis[r["abstraction"]]
@@ -237,13 +228,13 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
         programs = [p if rms >= cfg.driver_active_frac else "" for p, rms in
                     zip(df["program"].to_list(), df["active_rms"].to_list())]
         ids = merger.add(chain, programs, levels)
-        chains[k] = (ids, df["cut_z"].to_list())
-        parts[k] = (df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
-                             "levels_ss", "cut_z", "program", "active_rms"])
-                    .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
+        chains.append((ids, df["cut_z"].to_list()))
+        parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
+                              "levels_ss", "cut_z", "program", "active_rms"])
+                     .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
     # skills the demonstrations pass between with a continuous command: one controller
     names = merger.names(join_continuous(chains, cfg.merge_join_z))
-    out = pl.concat(parts) if parts else pl.DataFrame(schema=SEGMENTS_SCHEMA)   # file order
+    out = pl.concat(parts) if parts else pl.DataFrame(schema=SEGMENTS_SCHEMA)
     if parts:
         out = out.with_columns(pl.col("skill_id").replace_strict(names, return_dtype=pl.String)
                                .alias("skill"))

@@ -153,10 +153,3 @@ def test_an_idle_segment_may_join_a_skill_of_any_program_a_driving_one_only_its_
                   [levels([0.0, 0.0], seed=5), levels([0.0, 0.5], seed=6)])
     assert second == first
     assert third[1] == first[1] and third[0] != first[0]
-
-
-def test_chains_are_folded_longest_first_ties_in_file_order():
-    from sas_pipe.segment.merge import fold_order
-
-    assert fold_order([3, 5, 4, 5]) == [1, 3, 2, 0]
-    assert fold_order([]) == []
