@@ -25,8 +25,11 @@ a constant plus noise of unknown variance, one constant for both segments agains
 (`LevelStats`, the conjugate evidence of evidence.py on a constant-only design). It needs no
 shared basis, so it compares segments whatever abstraction explains them: two segments of
 one controller issue alike commands, and those of two controllers of one program do not.
-Demonstrations are folded in file order, so the result does not depend on the engine; memory
-holds the template (skills x basis^2 floats), never the batch.
+One fold depends on which chains come first (they make the template), so the stage folds the
+chains in several orders, each a rotation of the file order (fold_starts), and takes the
+consensus: two segments are one skill when most folds name them alike (consensus). The result
+does not depend on the engine; memory holds every chain's statistics and a segments x segments
+count.
 
 Then (join_continuous, an extension) two skills the demonstrations pass from one to the other
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
@@ -39,6 +42,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from sas_pipe.segment.evidence import RegressionPrior, evidence_from_stats
 
@@ -160,6 +165,34 @@ def join_continuous(chains: list[tuple[list[int], list[float]]],
                 ra, rb = root(a), root(b)
                 parent[max(ra, rb)] = min(ra, rb)
     return {sid: root(sid) for sid in parent}
+
+
+CONSENSUS_FOLDS = 20   # the most folds the consensus runs (each a rotation of the file order)
+
+
+def fold_starts(n: int, folds: int = CONSENSUS_FOLDS) -> list[int]:
+    """The rotations of the file order the consensus folds the n chains in (the index of the
+    chain folded first): every chain first once, or `folds` evenly spaced ones."""
+    return list(range(n)) if n <= folds else sorted({i * n // folds for i in range(folds)})
+
+
+def consensus(labels: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """One skill per group of segments that most folds put together. `labels` (F, G): each
+    fold's skill (any int) of every segment of every chain; `positions` (G,): each segment's
+    place in its chain, 0 (first) to 1 (last). Two segments are one skill when they share a
+    label in more than half of the folds (transitively). Returns each segment's group, the
+    groups numbered by their mean position, then by their first segment."""
+    F, G = labels.shape
+    together = np.zeros((G, G), dtype=np.int32)
+    for row in labels:
+        together += row[:, None] == row[None, :]
+    n, comp = connected_components(csr_matrix(2 * together > F), directed=False)
+    mean = np.bincount(comp, positions, n) / np.bincount(comp, minlength=n)
+    first = np.full(n, G)
+    np.minimum.at(first, comp, np.arange(G))
+    rank = np.empty(n, dtype=np.int64)
+    rank[sorted(range(n), key=lambda c: (mean[c], first[c]))] = np.arange(n)
+    return rank[comp]
 
 
 @dataclass

@@ -3,12 +3,12 @@
 map (demo_task, one per feature table): the MAP segmentation of the demonstration
 (viterbi.py) and each segment's merge statistics, written atomically to
 RUN/segmentation/demos/<table>.parquet; a table whose file exists with the same settings is
-skipped (resume). reduce: the chains, read back one file at a time in file order, merged into
-one chain of skills (merge.py), then RUN/segmentation/segments.parquet (DESIGN.md "segment")
-written atomically. A table that fails does not stop the others (the batch policy,
-sas_pipe.batch): it is named in one line, segments.parquet is written over the others and the
-stage exits 4; `select --segments auto` then leaves that table out in a line of its own (it has
-no detected segments). A per-table file is reused only when its settings and its table's
+skipped (resume). reduce: the chains, read back in file order, folded into one chain of
+skills in several orders and named by the folds' consensus (merge.py), then
+RUN/segmentation/segments.parquet (DESIGN.md "segment") written atomically. A table that
+fails does not stop the others (the batch policy, sas_pipe.batch): it is named in one line,
+segments.parquet is written over the others and the stage exits 4; `select --segments auto`
+then leaves that table out in a line of its own (it has no detected segments). A per-table file is reused only when its settings and its table's
 content digest match.
 """
 
@@ -36,7 +36,15 @@ from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import activity, drop_settling, merge_adjacent
-from sas_pipe.segment.merge import ChainMerger, LevelStats, SegmentStats, cut_jumps, join_continuous
+from sas_pipe.segment.merge import (
+    ChainMerger,
+    LevelStats,
+    SegmentStats,
+    consensus,
+    cut_jumps,
+    fold_starts,
+    join_continuous,
+)
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
 
@@ -207,12 +215,11 @@ def segment(run_dir: str | Path, cfg: SegmentConfig | None = None,
 
 
 def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl.DataFrame:
-    """The reduce: fold each demonstration's chain into the template, then name the skills."""
-    merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
-                         levels_prior=cfg.motor_prior)
+    """The reduce: fold the demonstrations' chains into a template in several orders (each a
+    rotation of the file order, merge.fold_starts), each fold's skills joined where the command
+    is continuous; the skills are the consensus of the folds (merge.consensus)."""
     n_basis = {m.name: m.basis.n_basis for m in plan.models}
-    parts = []
-    chains: list[tuple[list[int], list[float]]] = []
+    loaded = []
     for f in files:
         df = pl.read_parquet(f)
         chain, levels = [], []
@@ -227,15 +234,28 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
         # a segment in which nothing drives has no program to tell ("": it may join any)
         programs = [p if rms >= cfg.driver_active_frac else "" for p, rms in
                     zip(df["program"].to_list(), df["active_rms"].to_list())]
-        ids = merger.add(chain, programs, levels)
-        chains.append((ids, df["cut_z"].to_list()))
-        parts.append(df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
-                              "levels_ss", "cut_z", "program", "active_rms"])
-                     .with_columns(pl.Series("skill_id", ids, dtype=pl.Int64)))
-    # skills the demonstrations pass between with a continuous command: one controller
-    names = merger.names(join_continuous(chains, cfg.merge_join_z))
-    out = pl.concat(parts) if parts else pl.DataFrame(schema=SEGMENTS_SCHEMA)
-    if parts:
-        out = out.with_columns(pl.col("skill_id").replace_strict(names, return_dtype=pl.String)
-                               .alias("skill"))
+        loaded.append((df.drop(["stats_A", "stats_b", "stats_yy", "stats_n", "levels_s",
+                                "levels_ss", "program", "active_rms"]),
+                       chain, programs, levels))
+    if not loaded:
+        return pl.DataFrame(schema=SEGMENTS_SCHEMA)
+    labels = []
+    for first in fold_starts(len(loaded)):
+        merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
+                             levels_prior=cfg.motor_prior)
+        ids: dict[int, list[int]] = {}
+        for k in [*range(first, len(loaded)), *range(first)]:
+            _, chain, programs, levels = loaded[k]
+            ids[k] = merger.add(chain, programs, levels)
+        # skills the demonstrations pass between with a continuous command: one controller
+        joined = join_continuous([(ids[k], loaded[k][0]["cut_z"].to_list())
+                                  for k in range(len(loaded))], cfg.merge_join_z)
+        labels.append([joined[sid] for k in range(len(loaded)) for sid in ids[k]])
+    positions = np.concatenate([np.arange(len(c)) / max(len(c) - 1, 1)
+                                for _, c, _, _ in loaded])
+    group = consensus(np.asarray(labels), positions)
+    width = max(2, len(str(int(group.max()))))
+    out = pl.concat([df.drop("cut_z") for df, _, _, _ in loaded])
+    out = out.with_columns(pl.Series("skill", [f"skill-{g:0{width}d}" for g in group],
+                                     dtype=pl.String))
     return out.select(list(SEGMENTS_SCHEMA)).cast(SEGMENTS_SCHEMA)

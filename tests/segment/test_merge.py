@@ -153,3 +153,25 @@ def test_an_idle_segment_may_join_a_skill_of_any_program_a_driving_one_only_its_
                   [levels([0.0, 0.0], seed=5), levels([0.0, 0.5], seed=6)])
     assert second == first
     assert third[1] == first[1] and third[0] != first[0]
+
+
+def test_every_chain_is_folded_first_once_or_twenty_evenly_spaced():
+    from sas_pipe.segment.merge import fold_starts
+
+    assert fold_starts(3) == [0, 1, 2]
+    assert fold_starts(40) == list(range(0, 40, 2))
+    assert fold_starts(0) == []
+
+
+def test_the_consensus_joins_segments_most_folds_put_together():
+    from sas_pipe.segment.merge import consensus
+
+    # five segments, three folds: 0 and 1 together in all; 1 and 2 in two of three (joined,
+    # and so 0 with 2); 3 and 4 together in one only (apart); the groups numbered by position
+    labels = np.array([[7, 7, 7, 5, 5],
+                       [1, 1, 1, 2, 3],
+                       [4, 4, 9, 8, 6]])
+    got = consensus(labels, np.array([0.0, 0.5, 1.0, 0.2, 0.9]))
+    assert got.tolist() == [1, 1, 1, 0, 2]   # means 0.5, 0.2, 0.9
+    # ties of mean position: the group with the earlier first segment first
+    assert consensus(np.array([[0, 1], [0, 1]]), np.array([0.5, 0.5])).tolist() == [0, 1]

@@ -140,3 +140,20 @@ def test_cli_motor_variance_is_passed_and_changes_the_settings(tmp_path):
         assert (settings["motor_variance"], settings["motor_noise_scale"]) == want
     res = CliRunner().invoke(main, args + ["--motor-variance", "bogus"])
     assert res.exit_code != 0 and "bogus" in res.output
+
+
+def test_the_skills_do_not_depend_on_which_file_sorts_first(tmp_path):
+    # the consensus folds the chains starting from each one in turn, so renaming the files to
+    # rotate their order changes nothing; one demonstration has an extra segment
+    lib = write_library(tmp_path)
+    tables = [planted_table([60, 50, 70], "ABA", seed=1, demo_id="demo-a"),
+              planted_table([64, 50, 70], "ABA", seed=2, demo_id="demo-b"),
+              planted_table([60, 40, 50, 70], "ABBA", seed=3, demo_id="demo-c")]
+    got = []
+    for run, names in ((tmp_path / "r1", ["1", "2", "3"]), (tmp_path / "r2", ["2", "3", "1"])):
+        for df, name in zip(tables, names):
+            write_table(df, run / "features" / f"{name}.parquet")
+        seg = segment(run, SegmentConfig(abstractions=lib), QUIET).segments
+        got.append(seg.sort("demo_id", "segment_index").select("demo_id", "start_step", "skill"))
+    assert got[0].equals(got[1])
+    assert got[0]["skill"].n_unique() >= 2
