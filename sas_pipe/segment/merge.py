@@ -28,8 +28,8 @@ one controller issue alike commands, and those of two controllers of one program
 One fold depends on which chains come first (they make the template), so the stage folds the
 chains in several orders, each a rotation of the file order (fold_starts), and takes the
 consensus: two segments are one skill when most folds name them alike (consensus). The result
-does not depend on the engine; memory holds every chain's statistics and a segments x segments
-count.
+does not depend on the engine; memory holds every chain's statistics and a count per pair of
+the folds' distinct labellings of a segment.
 
 Then (join_continuous, an extension) two skills the demonstrations pass from one to the other
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
@@ -183,10 +183,13 @@ def consensus(labels: np.ndarray, positions: np.ndarray) -> np.ndarray:
     label in more than half of the folds (transitively). Returns each segment's group, the
     groups numbered by their mean position, then by their first segment."""
     F, G = labels.shape
-    together = np.zeros((G, G), dtype=np.int32)
-    for row in labels:
+    # segments every fold labels alike are counted once: a count per pair of distinct columns
+    kinds, kind = np.unique(labels.T, axis=0, return_inverse=True)
+    together = np.zeros((len(kinds), len(kinds)), dtype=np.int32)
+    for row in kinds.T:
         together += row[:, None] == row[None, :]
-    n, comp = connected_components(csr_matrix(2 * together > F), directed=False)
+    _, joined = connected_components(csr_matrix(2 * together > F), directed=False)
+    n, comp = int(joined.max()) + 1 if G else 0, joined[kind.ravel()]
     mean = np.bincount(comp, positions, n) / np.bincount(comp, minlength=n)
     first = np.full(n, G)
     np.minimum.at(first, comp, np.arange(G))

@@ -175,3 +175,17 @@ def test_the_consensus_joins_segments_most_folds_put_together():
     assert got.tolist() == [1, 1, 1, 0, 2]   # means 0.5, 0.2, 0.9
     # ties of mean position: the group with the earlier first segment first
     assert consensus(np.array([[0, 1], [0, 1]]), np.array([0.5, 0.5])).tolist() == [0, 1]
+
+
+def test_the_consensus_is_the_majority_graph_of_every_pair_of_segments():
+    from scipy.sparse.csgraph import connected_components
+
+    from sas_pipe.segment.merge import consensus
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        labels = rng.integers(0, 3, (5, 12))
+        together = sum((row[:, None] == row[None, :]).astype(int) for row in labels)
+        _, want = connected_components(2 * together > 5, directed=False)
+        got = consensus(labels, rng.random(12))
+        assert ((want[:, None] == want[None, :]) == (got[:, None] == got[None, :])).all()
