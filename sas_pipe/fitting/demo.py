@@ -223,12 +223,17 @@ def _phase_labels(path: Path, columns: list[str]) -> pl.DataFrame:
 def phase_level(paths: Sequence[Path]) -> PhaseLevel:
     """The phase level of these tables (`model/phases.py`: the demonstrator's phases, one
     that ran fewer than MIN_PHASE_STEPS steps in most of them joined to its neighbour in its
-    segment); InputFileError naming a table without phase labels or whose labels disagree with
-    the others' (one name, two indices)."""
+    segment); InputFileError naming a table whose labels disagree with the others' (one name,
+    two indices). A table without phase labels adds nothing here: the map refuses it in its own
+    line (`_phase_rows`), and it is left out as any unusable table is; with none labelled the
+    level is empty and every table is refused so."""
     index: dict[str, int] = {}
     steps: list[dict[str, int]] = []
     for path in paths:
-        df = _phase_labels(path, [])
+        try:
+            df = _phase_labels(path, [])
+        except InputFileError:
+            continue
         counts = df.group_by("phase", "phase_index").len()
         mine: dict[str, int] = {}
         for phase, i, n in counts.iter_rows():
@@ -237,6 +242,8 @@ def phase_level(paths: Sequence[Path]) -> PhaseLevel:
                                      f"but {index[phase]} in another table")
             mine[phase] = int(n)
         steps.append(mine)
+    if not steps:
+        return PhaseLevel(())
     try:
         return join_short_phases(index, steps)
     except ValueError as exc:

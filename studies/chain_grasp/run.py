@@ -45,12 +45,18 @@ import numpy as np
 import polars as pl
 
 from sas_pipe.artifacts.selection import compared, load_fits, load_selection
+from sas_pipe.closedloop.demotrack import read_track
 from sas_pipe.closedloop.handoff import EndState
 from sas_pipe.closedloop.rollout import rollout
-from sas_pipe.closedloop.startstate import restore_segment_start
-from sas_pipe.evaluate.stage import fit_topics
-from sas_pipe.evaluate.tasks import load_start_log
+from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
 from sas_pipe.robot.spangle.robot import wrap_angle
+
+
+def load_start_log(log_path: str):
+    """The log's start states and demonstrated track, as evaluate reads them."""
+    log = read_demo_log(log_path)
+    n = max(s.last_step for s in log.spans.values()) + 1
+    return log, read_track(log.path, log.record_config().control_rate_hz, n, log.robot)
 
 
 def chosen_fit(run: Path, segment: str):
@@ -107,7 +113,7 @@ def one(args) -> dict:
     run, log_path = Path(args[0]), args[1]
     log, track = load_start_log(log_path)
     robot = log.robot
-    topics = fit_topics(run)
+    topics = None   # the log's robot's topics, which the default featurize reads
     fa, fg = chosen_fit(run, "approach"), chosen_fit(run, "grasp")
     ep = restore_segment_start(log, "grasp")
     try:
@@ -150,7 +156,7 @@ def one(args) -> dict:
 def sweep_one(args) -> list[dict]:
     run, log_path, offsets = Path(args[0]), args[1], args[2]
     log, track = load_start_log(log_path)
-    topics = fit_topics(run)
+    topics = None   # the log's robot's topics, which the default featurize reads
     fg = chosen_fit(run, "grasp")
     ep = restore_segment_start(log, "grasp")
     try:
