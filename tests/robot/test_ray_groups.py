@@ -29,6 +29,16 @@ def _restored(log, segment: str, skip: bool) -> Episode:
     return ep
 
 
+def _demonstrator_step(ep: Episode) -> None:
+    """One control step of the demonstrator's own commands (no command noise), as the
+    recorder sends them."""
+    cmd = ep.demo.step(ep.step_count)
+    ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
+    ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
+    ep.advance()
+    ep.step_count += 1
+
+
 def _sonar_rays(ep: Episode) -> tuple:
     """Every sonar ray's raw hit (object, link, fraction, position, normal), as read() casts."""
     pos, rot = ep.robot.link_matrix("base_link")
@@ -55,11 +65,7 @@ def test_rays_and_simulation_are_the_recorders(log, segment):
             assert joints[0].tobytes() == joints[1].tobytes(), (segment, step)
             assert recorder.world.door_angle() == closed_loop.world.door_angle()
             for ep in eps:
-                cmd = ep.demo.step(ep.step_count)
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-                ep.advance()
-                ep.step_count += 1
+                _demonstrator_step(ep)
     finally:
         recorder.close()
         closed_loop.close()
@@ -150,10 +156,6 @@ def test_sonar_read_casts_the_array_expressions_rays(log):
                 ends = (pos + rot[:, 2] * SONAR_HEIGHT_M
                         + (d[:, :1] * rot[:, 0] + d[:, 1:] * rot[:, 1]) * SONAR_MAX_RANGE_M)
                 assert ep.sonar._ends.tobytes() == ends.tobytes(), segment
-                cmd = ep.demo.step(ep.step_count)
-                ep.robot.command_base(cmd.speed_m_s, cmd.turn_rad_s)
-                ep.robot.command_arm(cmd.arm_rad_s, cmd.gripper_m_s)
-                ep.advance()
-                ep.step_count += 1
+                _demonstrator_step(ep)
         finally:
             ep.close()
