@@ -33,6 +33,9 @@ ENGINES = ("local", "ray")
 # a spawned worker costs 1-2 s of imports before its first item (PyBullet, Polars, SciPy),
 # and a rerun's items (an existing log, an up-to-date table) take milliseconds each.
 QUICK_S = 0.5
+# Imported first by a fork server (Engine's `preload`): it exits without the interpreter's
+# teardown, which held the stage's stdout and stderr open after the stage had exited.
+FORKSERVER_EXIT = "sas_pipe.forkserver_exit"
 RAY_MISSING = "--engine ray needs Ray, which is not installed: pip install 'sas-pipe[ray]'"
 
 
@@ -153,6 +156,40 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
         except OSError as exc:
             reason = exc.strerror or str(exc) or type(exc).__name__
             return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
+
+
+def _call_away(fn: Callable[[Any], Any], item: Any) -> Outcome:
+    """`_call` in a worker: the outcome comes back without its item, which the caller holds
+    and puts back (`_local_iter`, `_in_flight`). Why: a task's input used to travel back
+    through the pipe with its result; select's solve tasks carry a megabyte of fold
+    statistics each, pickled, sent and unpickled again for nothing (a second of CPU of a
+    20-demonstration select)."""
+    outcome = _call(fn, item)
+    outcome.item = None
+    return outcome
+
+
+def _submitted_later(pool: cf.ProcessPoolExecutor, fn: Callable[[Any], Any], item: Any
+                     ) -> cf.Future:
+    """A future of `pool.submit(_call, fn, item)`, submitted from a thread."""
+    outer: cf.Future = cf.Future()
+
+    def copy(inner: cf.Future) -> None:
+        if inner.cancelled():
+            outer.cancel()
+        elif inner.exception() is not None:
+            outer.set_exception(inner.exception())
+        else:
+            outer.set_result(inner.result())
+
+    def run() -> None:
+        try:
+            pool.submit(_call, fn, item).add_done_callback(copy)
+        except BaseException as exc:   # noqa: BLE001 (a broken or shut pool: .result() raises it)
+            outer.set_exception(exc)
+
+    threading.Thread(target=run, name="engine-submit", daemon=True).start()
+    return outer
 
 
 def _import(module: str) -> None:
@@ -308,7 +345,12 @@ class Engine:
         where it holds the interpreter's lock against the stage's main thread (select's code
         digest, a third of a second of parsing, while its driver screens the tables)."""
         if self.cfg.engine == "local" and self.workers > 1:
-            return self._local_pool().submit(_call, fn, item)
+            if self._starting is None:
+                return self._local_pool().submit(_call, fn, item)
+            # warm()'s thread is forking the workers, which holds the pool's lock until the
+            # fork server has imported its modules (a few tenths of a second): submitted from
+            # a thread, so that the caller goes on meanwhile
+            return _submitted_later(self._local_pool(), fn, item)
         fut: cf.Future = cf.Future()
 
         def run() -> None:   # not _call: its BLAS limit is the process', not this thread's
@@ -338,7 +380,7 @@ class Engine:
                                      in multiprocessing.get_all_start_methods())
             if forked:
                 ctx = multiprocessing.get_context("forkserver")
-                ctx.set_forkserver_preload(list(self.preload))
+                ctx.set_forkserver_preload([FORKSERVER_EXIT, *self.preload])
             else:
                 ctx = multiprocessing.get_context("spawn")
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
@@ -396,7 +438,7 @@ class Engine:
             def start_pool(first: int = i + 1, early: dict[Any, int] = early) -> None:
                 pool = self._local_pool()
                 for j in range(first, min(first + self.workers - 1, len(items))):
-                    early[pool.submit(_call, fn, items[j])] = j
+                    early[pool.submit(_call_away, fn, items[j])] = j
 
             timer = threading.Timer(QUICK_S, start_pool)
             timer.daemon = True
@@ -430,16 +472,17 @@ class Engine:
                 if alone:
                     if not running:
                         i, item = alone.popleft()
-                        running[self._local_pool().submit(_call, fn, item)] = (i, item, True)
+                        running[self._local_pool().submit(_call_away, fn, item)] = (i, item, True)
                 else:
                     while todo and len(running) < limit:
                         i, item = todo.popleft()
-                        running[self._local_pool().submit(_call, fn, item)] = (i, item, False)
+                        running[self._local_pool().submit(_call_away, fn, item)] = (i, item, False)
                 broke = False
                 for fut in cf.wait(list(running), return_when=cf.FIRST_COMPLETED)[0]:
                     i, item, solo = running.pop(fut)
                     try:
                         outcome = fut.result()
+                        outcome.item = item
                     except BrokenProcessPool:
                         broke = True
                         if not solo:
@@ -486,7 +529,7 @@ def _ray_backend(fn: Callable[[Any], Any], cfg: EngineConfig, workers: int) -> _
         else:
             kwargs["num_cpus"] = workers
         ray.init(**kwargs)
-    remote = ray.remote(_call)
+    remote = ray.remote(_call_away)
     return _Backend(submit=lambda item: remote.remote(fn, item),
                     wait=lambda handles: ray.wait(handles, num_returns=1)[0],
                     result=ray.get,
@@ -513,7 +556,9 @@ def _in_flight(backend: _Backend, items: Sequence[Any], limit: int, bar: Any, st
                 i = running.pop(handle)
                 submit_next()
                 bar.update(1)
-                yield i, backend.result(handle)
+                outcome = backend.result(handle)
+                outcome.item = items[i]    # the task sent it back without (`_call_away`)
+                yield i, outcome
     except BaseException:
         for handle in running:
             backend.cancel(handle)

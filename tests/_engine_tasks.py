@@ -60,3 +60,29 @@ def loaded(module: str) -> tuple[bool, int]:
     import sys
 
     return module in sys.modules, os.getppid()
+
+
+def fork_server_exit_armed(_: object) -> tuple[int | None, int]:
+    """(the pid sas_pipe.forkserver_exit armed its exit for, this worker's parent's pid)."""
+    import os
+
+    from sas_pipe import forkserver_exit
+
+    return forkserver_exit.ARMED_FOR, os.getppid()
+
+
+class Unpickled:
+    """An item that counts, per process, how often it was unpickled (`__setstate__`)."""
+
+    count = 0
+
+    def __init__(self, x: int):
+        self.x = x
+
+    def __setstate__(self, state: dict) -> None:
+        type(self).count += 1
+        self.__dict__.update(state)
+
+
+def x_of(item: Unpickled) -> int:
+    return item.x

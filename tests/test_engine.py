@@ -305,3 +305,29 @@ def test_submit_runs_one_item_beside_the_batches(workers):
         assert [o.result for o in run_tasks(tasks.square, range(3), eng)] == [0, 1, 4]
         assert (fut.result().result != os.getpid()) == (workers > 1)
         assert not bad.result().ok and bad.result().error == "item 3 is bad"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork server")
+def test_the_fork_server_alone_exits_without_teardown():
+    """sas_pipe.forkserver_exit arms its exit in the fork server that imported it first (the
+    workers' parent) and nowhere else: imported by any other process it does nothing, so
+    that process keeps its own exit code."""
+    with Engine(EngineConfig(workers=2, progress=False), preload=("json",)) as eng:
+        armed, parent = run_tasks(tasks.fork_server_exit_armed, [None], eng)[0].result
+    assert armed == parent != os.getpid()
+    code = "import sys, sas_pipe.forkserver_exit as m; print(m.ARMED_FOR); sys.exit(3)"
+    here = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False)
+    assert (here.returncode, here.stdout.strip()) == (3, "None")
+
+
+def test_an_item_is_not_sent_back_with_its_result():
+    """A pool's worker returns the outcome without its item (the caller holds it and puts it
+    back): the stage never unpickles its own inputs again (select's solve tasks carry a
+    megabyte of statistics each)."""
+    tasks.Unpickled.count = 0
+    items = [tasks.Unpickled(i) for i in range(6)]
+    out = run_tasks(tasks.x_of, items, EngineConfig(workers=2, progress=False))
+    assert [o.result for o in out] == list(range(6))
+    assert [o.item for o in out] == items      # the caller's own objects
+    assert tasks.Unpickled.count == 0
