@@ -27,10 +27,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg.blas import daxpy, dsyrk
-from scipy.linalg.lapack import dtrtrs
 
 from sas_pipe.fitting.demo import DemoArrays, RunPlan, load_demo
+from sas_pipe.model.linalg import routines
 from sas_pipe.model.stats import segment_rewards
 
 
@@ -219,6 +218,7 @@ class TrendAccumulator:
         else from the one buffered batch, STEP_CHUNK steps at a time: each step's rank
         update into zeros and its axpy are those Inc_A's would be."""
         t_max, q = self.t_max, self.q
+        daxpy = routines().daxpy
         if self.inc_A is not None:
             self.flush()
             flat = self.inc_A.reshape(t_max, q * q)
@@ -302,7 +302,7 @@ class TrendAccumulator:
 def _rank_update(D: np.ndarray, C: np.ndarray) -> None:
     """C += D^T D on the lower triangle of the C-ordered (q, q) C, in place, for D (B, q):
     the Fortran view of a C array is its transpose, so BLAS' "upper" is our lower."""
-    dsyrk(1.0, D.T, beta=1.0, c=C.T, trans=0, lower=0, overwrite_c=1)
+    routines().dsyrk(1.0, D.T, beta=1.0, c=C.T, trans=0, lower=0, overwrite_c=1)
 
 
 def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -313,6 +313,7 @@ def _triangular_solves(L: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
     the C-ordered L[k], an upper-triangular U = L^T, so L y = b is U^T y = b (trans=1) and
     L^T w = y is U w = y, with no copy of L."""
     y, w = np.empty_like(b), np.empty_like(b)
+    dtrtrs = routines().dtrtrs
     for k in range(len(L)):
         U = L[k].T
         y[k], info = dtrtrs(U, b[k], lower=0, trans=1)

@@ -25,8 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dpotrs
 
+from sas_pipe.model.linalg import routines
 from sas_pipe.model.stats import Stats, ridge_solve
 
 # Bytes of stacked (n, pa, pa) matrices formed at once: bounds the memory of a batch of draws.
@@ -88,6 +88,7 @@ def ridge_solves(A: np.ndarray, b: np.ndarray, lam: np.ndarray) -> np.ndarray:
         A[:, ii, ii] -= lam[:, None]
         return np.stack([ridge_solve(A[k], b[k], float(lam[k])) for k in range(n)])
     W = np.empty((n, q))
+    dpotrs = routines().dpotrs
     for k in range(n):
         # L[k].T is the Fortran view of the C-ordered L[k]: the upper factor U = L^T, no copy
         W[k], info = dpotrs(L[k].T, b[k], lower=0)
