@@ -12,6 +12,7 @@ from typing import Any
 import click
 
 from sas_pipe import __version__
+from sas_pipe.exiting import exit_program
 
 # (command name, module that defines `command`). A stage's module is imported only when its
 # command runs: importing them all (PyBullet, OpenCV, SciPy, MCAP) cost 0.6 s before any help
@@ -91,5 +92,22 @@ def main() -> None:
     """
 
 
+def entry() -> None:
+    """The `sas-pipe` program (the console script and `python -m sas_pipe.cli`): `main`, then
+    the exit, without the interpreter's teardown where the command allowed it
+    (`cliutil.skip_teardown`). Click's test runner calls `main` itself, so a test process
+    always exits its own way."""
+    try:
+        main()
+        code: int = 0
+    except SystemExit as exc:
+        if exc.code is None or isinstance(exc.code, int):
+            code = exc.code or 0
+        else:    # sys.exit("message"): printed, exit 1, as the interpreter does
+            print(exc.code, file=sys.stderr)
+            code = 1
+    exit_program(code)
+
+
 if __name__ == "__main__":
-    main()
+    entry()

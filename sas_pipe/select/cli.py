@@ -17,6 +17,7 @@ from sas_pipe.cliutil import (
 )
 from sas_pipe.constants import SELECTION_DIR
 from sas_pipe.engine import Engine, EngineConfig
+from sas_pipe.exiting import skip_teardown
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.select.config import TASK_MODULE, WORKER_PRELOAD, worker_memory_mb
 
@@ -59,4 +60,7 @@ def command(run_dir: Path, cfg: SelectConfig, force: bool, engine: EngineConfig,
         out.summary(f"select: over {res.n_demos} demonstration(s); {len(res.left_out)} feature "
                     "table(s) left out (one line each on stderr)")
     out.summary(f"up to date: {res.out_dir}" if res.up_to_date else f"wrote {res.out_dir}")
+    # every output is written and closed, the workers are gone: the program may end without
+    # the interpreter's teardown (sas_pipe.exiting)
+    skip_teardown()
     end_batch(failed)   # exit 4 (sas_pipe.batch)
