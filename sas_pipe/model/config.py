@@ -37,6 +37,7 @@ VALUE_BASES = ("rbf", "linear")
 EQUIVALENCE_TESTS = ("signed_rank", "sign", "bootstrap")
 # Which members of the equivalent set `selected` is taken from (select/decide.py).
 CHOOSE_FROM = ("set", "core")
+BEST_BY = ("sum", "majority")
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -164,6 +165,14 @@ class SelectConfig(StageSettings):
         "of them; core: those worse than the best space on at most half of the folds the "
         "fold test compared (the best always; with the bootstrap test, all of them).",
         choices=CHOOSE_FROM)
+    best_by: str = setting(
+        "sum", "Which space is the best one the equivalent set is tested against, for the "
+        "heldout criterion with a fold test: sum: the least summed held-out error (rank 1); "
+        "majority: the space better than each other on most of the folds, counted over the "
+        "pairs of spaces (Copeland; ties by summed error), so that a few catastrophic "
+        "demonstrations do not decide it (p_best then the share of the resamples in which a "
+        "space is that best).",
+        choices=BEST_BY)
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "
         "resamples to separate spaces.")
@@ -206,6 +215,8 @@ class SelectConfig(StageSettings):
                               f"one of {', '.join(EQUIVALENCE_TESTS)}")
         if self.choose_from not in CHOOSE_FROM:
             raise ConfigError("choose_from", self.choose_from, f"one of {', '.join(CHOOSE_FROM)}")
+        if self.best_by not in BEST_BY:
+            raise ConfigError("best_by", self.best_by, f"one of {', '.join(BEST_BY)}")
         if self.policy_weighting not in POLICY_WEIGHTINGS:
             raise ConfigError("policy_weighting", self.policy_weighting,
                               f"one of {', '.join(POLICY_WEIGHTINGS)}")

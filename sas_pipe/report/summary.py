@@ -169,11 +169,12 @@ def answer_table(summaries: Sequence[SegmentSummary]) -> list[str]:
 
 def rule_text(deciding: str, n_draws: int | None, alpha: float,
               draws: str | None = None, test: str | None = None,
-              choose_from: str | None = None) -> str:
+              choose_from: str | None = None, best_by: str | None = None) -> str:
     """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit);
     `test`: its `equivalence_test` (signed_rank, sign, bootstrap; None: a selection made
     before the option, by the bootstrap); `choose_from`: its `choose_from` (set, core; None:
-    before the option, the set)."""
+    before the option, the set); `best_by`: its `best_by` (sum, majority; None: before the
+    option, sum)."""
     crit = LABELS.get(deciding, deciding)
     resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
     if deciding == "heldout":
@@ -212,6 +213,13 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
              "most half of the folds the test compared)"
              if choose_from == "core" and deciding == "heldout" and test in ("signed_rank", "sign")
              else "member of the set")
+    if best_by == "majority" and deciding == "heldout":
+        equivalence += (" The *best space* here is the fold majority's: the one lower than "
+                        "each other space on more of the folds, counted over the pairs of "
+                        "spaces (ties by the summed error), not necessarily the best score; "
+                        "`p_best` is the share of resamples in which a space is that best.")
+        equivalence = equivalence.replace("The space with the best score is always in.",
+                                          "The best space is always in.")
     return (f"**How the space is chosen.** {scored} {equivalence} The chosen space is "
             f"the most compact {among}: the fewest state variables, then the fewest "
             "effective degrees of freedom of its value fit, then the highest `p_best` (the "
@@ -360,7 +368,7 @@ def summary_markdown(summaries: list[SegmentSummary], table: pl.DataFrame, *, de
     lines += [rule_text(deciding, config.get("bootstrap_draws"),
                         float(config.get("equivalence_alpha") or 0.05),
                         config.get("equivalence_draws"), config.get("equivalence_test"),
-                        config.get("choose_from")), ""]
+                        config.get("choose_from"), config.get("best_by")), ""]
     lines += [("**Units.** Errors are in squared return units (the return: the discounted sum "
                "of rewards, by default -1 a step and +1000 at the segment's end). The paper's in-sample e_value, "
                "w'Aw - 2 w.b, leaves out the sum of squared returns, so it is large and "

@@ -25,6 +25,10 @@ selected space and the verdict.
      they always take this test.
    Without a bootstrap (`--bootstrap 0`) the fold tests still decide; the bootstrap test's
    set is then the best space and those within the near-tie margin (also with one fold).
+   The best space is rank 1 (the least summed criterion) by default (`best_by = "sum"`);
+   with `best_by = "majority"` and the heldout criterion's fold errors it is the fold
+   majority's best (`fold_majority`: better than each other space on most folds, over the
+   pairs; Copeland), and `p_best` the share of the resamples in which a space is that best.
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
    the rank. Never a space outside the set. With `choose_from = "core"` (the default) it is
@@ -43,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.model.bootstrap import compare_to_best, first_shares
+from sas_pipe.model.bootstrap import draws as fold_draws
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, rank_scores
 
@@ -147,6 +152,39 @@ def sign_test(folds: list[np.ndarray | None], eligible: np.ndarray, best: int,
     return SignTest(worse, compared, p)
 
 
+def fold_majority(folds: list[np.ndarray | None], eligible: np.ndarray,
+                  mult: np.ndarray | None = None) -> np.ndarray:
+    """The best space by fold majority (Copeland's rule) among the eligible spaces with fold
+    errors (`folds`: (K,) held-out errors per space, None without them): a space scores +1
+    for each other space it is lower than on more of the folds, -1 for each it is higher than
+    on more (0 for a draw), and the highest score is the best; ties go to the least summed
+    error, then to the first in library order. A non-finite fold error is above every finite
+    one. A catastrophic demonstration is one fold's vote, as in the sign test, so it cannot
+    make a space that is worse on most demonstrations the best. `mult`: (n_draws, K) fold
+    multiplicities (bootstrap.draws), each draw's folds counted as often as drawn, in the
+    votes and the sums; None: every fold once. Returns (n_draws,) indices into `folds` (one
+    for mult None); -1 where no eligible space has fold errors."""
+    live = [i for i, f in enumerate(folds) if eligible[i] and f is not None]
+    n_draws = 1 if mult is None else len(mult)
+    if not live:
+        return np.full(n_draws, -1, dtype=np.int64)
+    e = np.stack([np.asarray(folds[i], dtype=np.float64) for i in live])      # (L, K)
+    finite = np.isfinite(e)
+    e = np.where(finite, e, np.inf)
+    m = np.ones((1, e.shape[1])) if mult is None else np.asarray(mult, dtype=np.float64)
+    lower = (e[:, None, :] < e[None, :, :]).astype(np.float64)       # [i, j, k]: i below j
+    wins = np.einsum("ijk,dk->dij", lower, m)                         # (D, L, L)
+    score = np.sign(wins - wins.transpose(0, 2, 1)).sum(axis=2)       # (D, L)
+    total = m @ np.where(finite, e, 0.0).T                            # (D, L) summed errors
+    total[(m @ (~finite).T.astype(np.float64)) > 0] = np.inf
+    # among the top scores the least sum (an infinite one above every finite one, still
+    # above every lower score); argmin takes the first of equals: library order
+    top = score == score.max(axis=1, keepdims=True)
+    key = np.where(top, np.minimum(total, np.finfo(np.float64).max), np.inf)
+    pick = np.argmin(key, axis=1)
+    return np.asarray(live, dtype=np.int64)[pick]
+
+
 def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> int | None:
     """Rank one segment's rows (dicts with `eligible`, every criterion's score column,
     `rss_value`, a `flags` list) in place: rank_<criterion> for every criterion, then rank,
@@ -230,13 +268,26 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                  folds_worse=None, folds_compared=None)
     if best is None:
         return None
+    majority = (cfg.best_by == "majority" and fold_errors is not None
+                and fold_errors[best] is not None)
+    if majority:
+        best = int(fold_majority(fold_errors, eligible)[0])
     booted = draws is not None and draws[best] is not None
     signed = (cfg.equivalence_test in ("signed_rank", "sign") and fold_errors is not None
               and fold_errors[best] is not None)
     firsts = np.zeros(len(seg_rows))
     if booted:
         cmp = compare_to_best(draws, eligible, best)
-        firsts = first_shares(draws, eligible)
+        if majority:
+            # the resamples behind `draws` (select.stage.plan_solves), each decided as the
+            # full data are
+            mult = fold_draws(len(fold_errors[best]), cfg.bootstrap_draws, cfg.bootstrap_seed)
+            firsts = np.full(len(seg_rows), math.nan)
+            won = fold_majority(fold_errors, eligible, mult)
+            counts = np.bincount(won[won >= 0], minlength=len(seg_rows))
+            firsts[eligible] = counts[eligible] / len(mult)
+        else:
+            firsts = first_shares(draws, eligible)
         for i, r in enumerate(seg_rows):
             if not eligible[i]:
                 continue
