@@ -37,7 +37,7 @@ VALUE_BASES = ("rbf", "linear")
 EQUIVALENCE_TESTS = ("signed_rank", "sign", "bootstrap")
 # Which members of the equivalent set `selected` is taken from (select/decide.py).
 CHOOSE_FROM = ("set", "core")
-BEST_BY = ("sum", "majority")
+BEST_BY = ("sum", "majority", "majority_core")
 
 
 # relative to A's mean diagonal: 1e3 already drowns the data a thousandfold
@@ -171,7 +171,8 @@ class SelectConfig(StageSettings):
         "majority: the space better than each other on most of the folds, counted over the "
         "pairs of spaces (Copeland; ties by summed error), so that a few catastrophic "
         "demonstrations do not decide it (p_best then the share of the resamples in which a "
-        "space is that best).",
+        "space is that best); majority_core: the set as sum's, the core the choice is made "
+        "from (--choose-from core) around the fold majority's best instead.",
         choices=BEST_BY)
     verdict_min_folds: int = setting(
         5, "With fewer held-out folds (demonstrations) the verdict is `undecided`: too few "

@@ -173,8 +173,8 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
     """The choice rule, in words; `draws`: select's `equivalence_draws` (folds, refit);
     `test`: its `equivalence_test` (signed_rank, sign, bootstrap; None: a selection made
     before the option, by the bootstrap); `choose_from`: its `choose_from` (set, core; None:
-    before the option, the set); `best_by`: its `best_by` (sum, majority; None: before the
-    option, sum)."""
+    before the option, the set); `best_by`: its `best_by` (sum, majority, majority_core;
+    None: before the option, sum)."""
     crit = LABELS.get(deciding, deciding)
     resamples = f"{n_draws} bootstrap resamples" if n_draws else "bootstrap resamples"
     if deciding == "heldout":
@@ -209,10 +209,14 @@ def rule_text(deciding: str, n_draws: int | None, alpha: float,
                        "space is in the segment's *equivalent set* when its score is at most "
                        f"the best space's in at least {pct(alpha)} of the resamples "
                        "(`p_not_worse`); the space with the best score is always in.")
+    cored = choose_from == "core" and deciding == "heldout" and test in ("signed_rank", "sign")
     among = ("member of the set's core (the best space and the members worse than it on at "
-             "most half of the folds the test compared)"
-             if choose_from == "core" and deciding == "heldout" and test in ("signed_rank", "sign")
-             else "member of the set")
+             "most half of the folds the test compared)" if cored else "member of the set")
+    if cored and best_by == "majority_core":
+        among = ("member of the set around the fold majority's best (the space lower than "
+                 "each other space on more of the folds, counted over the pairs of spaces; "
+                 "ties by the summed error): it and the members worse than it on at most half "
+                 "of the folds")
     if best_by == "majority" and deciding == "heldout":
         equivalence += (" The *best space* here is the fold majority's: the one lower than "
                         "each other space on more of the folds, counted over the pairs of "

@@ -29,6 +29,8 @@ selected space and the verdict.
    with `best_by = "majority"` and the heldout criterion's fold errors it is the fold
    majority's best (`fold_majority`: better than each other space on most folds, over the
    pairs; Copeland), and `p_best` the share of the resamples in which a space is that best.
+   With `best_by = "majority_core"` the set stays the sum's; only the core (below) is around
+   the fold majority's best.
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
    the rank. Never a space outside the set. With `choose_from = "core"` (the default) it is
@@ -247,6 +249,20 @@ def chosen_from(members: list[dict], best: dict, choose_from: str) -> list[dict]
     return [best] + [r for r in counted if 2 * r["folds_worse"] <= r["folds_compared"]]
 
 
+def core_around(seg_rows: list[dict], members: list[dict], fold_errors: list,
+                eligible: np.ndarray, ranked: bool) -> list[dict]:
+    """`best_by = "majority_core"`: the members of the set (tested against the least summed
+    error) `selected` is taken from: the fold majority's best (`fold_majority`) and the
+    members worse than it on at most half of the folds the fold test compares with it; the
+    whole set if none is. The set's own counts (`folds_worse`) stay against its best."""
+    centre = int(fold_majority(fold_errors, eligible)[0])
+    test = sign_test(fold_errors, eligible, centre, ranked)
+    ids = {id(r) for r in members}
+    pool = [r for i, r in enumerate(seg_rows) if id(r) in ids
+            and (i == centre or 0 <= 2 * test.worse[i] <= test.compared[i])]
+    return pool or members
+
+
 def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                    draws: list[np.ndarray | None] | None, n_folds: int,
                    fold_errors: list[np.ndarray | None] | None = None) -> str | None:
@@ -311,7 +327,13 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
         for i, r in enumerate(seg_rows):
             r["equivalent"] = bool(i == best or (eligible[i] and r["near_tie"]))
     members = [r for r in seg_rows if r["equivalent"]]
-    pick = min(chosen_from(members, seg_rows[best], cfg.choose_from), key=compactness)
+    if (cfg.best_by == "majority_core" and cfg.choose_from == "core" and signed
+            and any(r["folds_compared"] is not None for r in members)):
+        pool = core_around(seg_rows, members, fold_errors, eligible,
+                           cfg.equivalence_test == "signed_rank")
+    else:
+        pool = chosen_from(members, seg_rows[best], cfg.choose_from)
+    pick = min(pool, key=compactness)
     pick["selected"] = True
     n_eligible = int(eligible.sum())
     if n_folds < cfg.verdict_min_folds or (n_eligible >= 3

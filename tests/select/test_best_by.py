@@ -152,3 +152,61 @@ def test_the_summary_says_which_best_the_set_was_tested_against():
     major = rule_text("heldout", 200, 0.05, "folds", "sign", "core", "majority")
     assert "fold majority" in major and "best score is always in" not in major
     assert "The best space is always in." in major
+
+
+def test_majority_core_keeps_the_sums_set_and_chooses_around_the_majoritys_best():
+    K = 10
+    folds = [np.full(K, 2.0),                                  # sum 20
+             np.r_[np.ones(9), 100.0],                         # the majority's best (+3)
+             np.r_[np.full(8, 1.5), np.full(2, 0.5)],          # sum 13
+             np.full(K, 1.2),                                   # the least sum, 12
+             np.r_[np.full(4, 0.9), np.full(5, 1.5), 1.25]]    # a draw with S1 (5-5)
+    mult = fold_draws(K, 200, 0)
+    draws = [mult @ f for f in folds]
+    assert fold_majority(folds, np.ones(5, bool)).tolist() == [1]
+    picks, sets = {}, {}
+    for best_by in ("sum", "majority_core"):
+        rows = _rows([6, 5, 3, 2, 4], folds)
+        picks[best_by] = decide_segment(rows, SelectConfig(best_by=best_by), "heldout", draws,
+                                        K, folds)
+        sets[best_by] = rows
+    s, m = sets["sum"], sets["majority_core"]
+    # the set, its counts and p_best are the sum's, column for column
+    for col in ("equivalent", "folds_worse", "folds_compared", "p_not_worse", "p_best"):
+        assert [r[col] for r in s] == [r[col] for r in m]
+    assert [r["folds_worse"] for r in s] == [10, 1, 8, 0, 6]
+    assert [r["equivalent"] for r in s] == [False, True, True, True, True]
+    # sum: the core around S3 (S1 worse on 1 of 10; S2 on 8, S4 on 6: edge): S3 (2 variables)
+    assert picks["sum"] == "S3"
+    # majority_core: around S1 (S3 worse than it on 9, S2 on 8, S4 on 5 of 10): S1, S4
+    assert picks["majority_core"] == "S4" and m[4]["selected"] and m[1]["near_tie"]
+    # choose_from set ignores the core, whichever best it is around
+    rows = _rows([6, 5, 3, 2, 4], folds)
+    assert decide_segment(rows, SelectConfig(best_by="majority_core", choose_from="set"),
+                          "heldout", draws, K, folds) == "S3"
+    # the core of one: the majority's best S2 (lower than S1 on 9 of 10) over the sum's S1
+    folds2 = [np.full(K, 2.0), np.full(K, 1.0), np.r_[np.full(9, 0.9), 50.0]]
+    rows = _rows([2, 4, 3], folds2)
+    assert decide_segment(rows, SelectConfig(best_by="majority_core"), "heldout",
+                          [mult @ f for f in folds2], K, folds2) == "S2"
+    assert rows[1]["rank"] == 1 and rows[1]["equivalent"] and rows[2]["folds_worse"] == 1
+
+
+def test_the_summary_names_the_core_around_the_majoritys_best():
+    from sas_pipe.report.summary import rule_text
+
+    text = rule_text("heldout", 200, 0.05, "folds", "sign", "core", "majority_core")
+    assert "around the fold majority's best" in text and "best score is always in" in text
+
+
+def test_majority_core_changes_the_choice_columns_only(tmp_path):
+    lib = write_run(tmp_path / "run", SyntheticSpec(), 10, seed=3)
+    base = {"abstractions": lib, "trends": False, "bootstrap_draws": 50}
+    default = select(tmp_path / "run", SelectConfig(**base), ENG).selection
+    core = select(tmp_path / "run", SelectConfig(**base, best_by="majority_core"),
+                  ENG).selection
+    same = [c for c in default.columns if c not in {"selected", "near_tie", "flags"}]
+    assert core.select(same).equals(default.select(same))
+    assert (core["selected"] <= core["equivalent"]).all()
+    for seg in core["segment"].unique():
+        assert core.filter(core["segment"] == seg)["selected"].sum() == 1
