@@ -28,6 +28,10 @@ draw's folds, and the core choice kept):
 - trim: the least sum of those relative errors without each space's 10 % largest;
 - logbest: the least summed log error chooses the best; p_best as core's (summed error);
 - logcore: the best and p_best by the summed log error.
+
+The same robust bests for the choice only (`*_choice`): the set as core's (the sign test
+against the least summed error, p_best by it), the chosen space the most compact member of
+the robust best's core (it and the members worse than it on at most half of the folds).
 """
 
 from __future__ import annotations
@@ -41,13 +45,15 @@ import polars as pl
 from scipy.stats import binom
 
 RULES = ("sum", "log", "sum_nopb", "holm", "core", "majority", "borda", "median", "trim",
-         "logbest", "logcore")
+         "logbest", "logcore", "majority_choice", "median_choice", "logbest_choice")
 ALPHA = 0.05
 # the rule's way of choosing the best space (and of scoring p_best's draws); the others sum
 BEST_BY = {"log": "log", "majority": "majority", "borda": "borda", "median": "median",
            "trim": "trim", "logbest": "log", "logcore": "log"}
 PBEST_BY = {**BEST_BY, "logbest": "sum"}
 CORE = ("core", "majority", "borda", "median", "trim", "logbest", "logcore")
+# the set as core's; only the core the choice is made from is around another best
+CHOICE_BY = {"majority_choice": "majority", "median_choice": "median", "logbest_choice": "log"}
 
 
 def order(e: np.ndarray, by: str, rel: np.ndarray) -> np.ndarray:
@@ -103,6 +109,10 @@ def decide(rows: list[dict], rule: str, rng: np.random.Generator) -> tuple[str, 
     members = [i for i in range(len(rows)) if inset[i]]
     if rule in CORE:
         members = [i for i in members if i == best or worse[i] <= compared[i] / 2] or members
+    elif rule in CHOICE_BY:
+        centre = int(order(e, CHOICE_BY[rule], rel)[0])
+        w_c, c_c = (e > e[centre]).sum(1), (e != e[centre]).sum(1)
+        members = [i for i in members if i == centre or w_c[i] <= c_c[i] / 2] or members
     pick = min(members, key=lambda i: (rows[i]["n_state"], rows[i]["edf"], -p_best[i]))
     return rows[pick]["abstraction"], {rows[i]["abstraction"] for i in inset.nonzero()[0]}, len(rows)
 
