@@ -15,10 +15,13 @@ def _criterion_of(selection: pl.DataFrame, asked: str) -> str:
     return asked
 
 
-def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[str]:
+def choice_lines(selection: pl.DataFrame, criterion: str = "heldout",
+                 best_by: str = "sum") -> list[str]:
     """Lines like 'approach: DoorBlob (clear: no other space is equivalent; heldout 5.7e+07,
     best in 93% of resamples)' in segment order, after a note when the asked criterion could
-    not be computed."""
+    not be computed. `best_by`: select's (the core around the fold majority's best with
+    majority_core)."""
+    centre = "the fold majority's best" if best_by == "majority_core" else "the best"
     used = _criterion_of(selection, criterion)
     lines = []
     if used != criterion:
@@ -52,8 +55,8 @@ def choice_lines(selection: pl.DataFrame, criterion: str = "heldout") -> list[st
             passed = {"n_state", "edf_value"} <= set(rows.columns) and core_passed_over(
                 (b["n_state"], b["edf_value"]),
                 rows.filter(rows["equivalent"]).select("n_state", "edf_value").rows())
-            which = ("the most compact of those worse than the best on at most half of the "
-                     "folds" if passed else "the most compact")
+            which = (f"the most compact of those worse than {centre} on at most half of "
+                     "the folds" if passed else "the most compact")
             lines.append(f"{segment}: {b['abstraction']} ({verdict}: {what}; {n_set} of "
                          f"{n_elig} eligible in the set, this one {which}; "
                          f"{score}{won})")

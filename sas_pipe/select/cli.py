@@ -51,7 +51,7 @@ def command(run_dir: Path, cfg: SelectConfig, force: bool, engine: EngineConfig,
     with pool:
         res, failed = batch_result(select, run_dir, cfg, pool, force=force)
     out.items(space_lines(res.selection))
-    for line in choice_lines(res.selection, cfg.criterion):
+    for line in choice_lines(res.selection, cfg.criterion, cfg.best_by):
         out.summary(line)
     warning = res.left_out_line()
     if warning:

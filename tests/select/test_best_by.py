@@ -210,3 +210,24 @@ def test_majority_core_changes_the_choice_columns_only(tmp_path):
     assert (core["selected"] <= core["equivalent"]).all()
     for seg in core["segment"].unique():
         assert core.filter(core["segment"] == seg)["selected"].sum() == 1
+
+
+def test_the_printed_line_names_the_cores_centre():
+    import polars as pl
+
+    from sas_pipe.select.choices import choice_lines
+
+    K = 10
+    folds = [np.full(K, 2.0), np.r_[np.ones(9), 100.0], np.r_[np.full(8, 1.5), np.full(2, 0.5)],
+             np.full(K, 1.2), np.r_[np.full(4, 0.9), np.full(5, 1.5), 1.25]]
+    mult = fold_draws(K, 200, 0)
+    rows = _rows([6, 5, 3, 2, 4], folds)
+    decide_segment(rows, SelectConfig(best_by="majority_core"), "heldout",
+                   [mult @ f for f in folds], K, folds)
+    table = pl.DataFrame([{k: r[k] for k in ("segment", "abstraction", "eligible", "selected",
+                                              "equivalent", "verdict", "p_best", "score",
+                                              "n_state", "edf_value")}
+                          | {"n_samples": 100, "n_basis": 10} for r in rows])
+    line = choice_lines(table, "heldout", "majority_core")[0]
+    assert line.startswith("s: S4 ") and "worse than the fold majority's best" in line
+    assert "worse than the best on" in choice_lines(table)[0]
