@@ -25,6 +25,12 @@ selected space and the verdict.
      they always take this test.
    Without a bootstrap (`--bootstrap 0`) the fold tests still decide; the bootstrap test's
    set is then the best space and those within the near-tie margin (also with one fold).
+   The best space is rank 1 (the least summed criterion) by default (`best_by = "sum"`);
+   with `best_by = "majority"` and the heldout criterion's fold errors it is the fold
+   majority's best (`fold_majority`: better than each other space on most folds, over the
+   pairs; Copeland), and `p_best` the share of the resamples in which a space is that best.
+   With `best_by = "majority_core"` the set stays the sum's; only the core (below) is around
+   the fold majority's best.
 3. **selected** is, within the set, the most compact space: the fewest state variables, then
    the fewest effective degrees of freedom of the value fit, then the highest `p_best`, then
    the rank. Never a space outside the set. With `choose_from = "core"` (the default) it is
@@ -43,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sas_pipe.model.bootstrap import compare_to_best, first_shares
+from sas_pipe.model.bootstrap import draws as fold_draws
 from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, rank_scores
 
@@ -147,6 +154,39 @@ def sign_test(folds: list[np.ndarray | None], eligible: np.ndarray, best: int,
     return SignTest(worse, compared, p)
 
 
+def fold_majority(folds: list[np.ndarray | None], eligible: np.ndarray,
+                  mult: np.ndarray | None = None) -> np.ndarray:
+    """The best space by fold majority (Copeland's rule) among the eligible spaces with fold
+    errors (`folds`: (K,) held-out errors per space, None without them): a space scores +1
+    for each other space it is lower than on more of the folds, -1 for each it is higher than
+    on more (0 for a draw), and the highest score is the best; ties go to the least summed
+    error, then to the first in library order. A non-finite fold error is above every finite
+    one. A catastrophic demonstration is one fold's vote, as in the sign test, so it cannot
+    make a space that is worse on most demonstrations the best. `mult`: (n_draws, K) fold
+    multiplicities (bootstrap.draws), each draw's folds counted as often as drawn, in the
+    votes and the sums; None: every fold once. Returns (n_draws,) indices into `folds` (one
+    for mult None); -1 where no eligible space has fold errors."""
+    live = [i for i, f in enumerate(folds) if eligible[i] and f is not None]
+    n_draws = 1 if mult is None else len(mult)
+    if not live:
+        return np.full(n_draws, -1, dtype=np.int64)
+    e = np.stack([np.asarray(folds[i], dtype=np.float64) for i in live])      # (L, K)
+    finite = np.isfinite(e)
+    e = np.where(finite, e, np.inf)
+    m = np.ones((1, e.shape[1])) if mult is None else np.asarray(mult, dtype=np.float64)
+    lower = (e[:, None, :] < e[None, :, :]).astype(np.float64)       # [i, j, k]: i below j
+    wins = np.einsum("ijk,dk->dij", lower, m)                         # (D, L, L)
+    score = np.sign(wins - wins.transpose(0, 2, 1)).sum(axis=2)       # (D, L)
+    total = m @ np.where(finite, e, 0.0).T                            # (D, L) summed errors
+    total[(m @ (~finite).T.astype(np.float64)) > 0] = np.inf
+    # among the top scores the least sum (an infinite one above every finite one, still
+    # above every lower score); argmin takes the first of equals: library order
+    top = score == score.max(axis=1, keepdims=True)
+    key = np.where(top, np.minimum(total, np.finfo(np.float64).max), np.inf)
+    pick = np.argmin(key, axis=1)
+    return np.asarray(live, dtype=np.int64)[pick]
+
+
 def rank_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str) -> int | None:
     """Rank one segment's rows (dicts with `eligible`, every criterion's score column,
     `rss_value`, a `flags` list) in place: rank_<criterion> for every criterion, then rank,
@@ -209,6 +249,20 @@ def chosen_from(members: list[dict], best: dict, choose_from: str) -> list[dict]
     return [best] + [r for r in counted if 2 * r["folds_worse"] <= r["folds_compared"]]
 
 
+def core_around(seg_rows: list[dict], members: list[dict], fold_errors: list,
+                eligible: np.ndarray, ranked: bool) -> list[dict]:
+    """`best_by = "majority_core"`: the members of the set (tested against the least summed
+    error) `selected` is taken from: the fold majority's best (`fold_majority`) and the
+    members worse than it on at most half of the folds the fold test compares with it; the
+    whole set if none is. The set's own counts (`folds_worse`) stay against its best."""
+    centre = int(fold_majority(fold_errors, eligible)[0])
+    test = sign_test(fold_errors, eligible, centre, ranked)
+    ids = {id(r) for r in members}
+    pool = [r for i, r in enumerate(seg_rows) if id(r) in ids
+            and (i == centre or 0 <= 2 * test.worse[i] <= test.compared[i])]
+    return pool or members
+
+
 def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                    draws: list[np.ndarray | None] | None, n_folds: int,
                    fold_errors: list[np.ndarray | None] | None = None) -> str | None:
@@ -230,13 +284,26 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
                  folds_worse=None, folds_compared=None)
     if best is None:
         return None
+    majority = (cfg.best_by == "majority" and fold_errors is not None
+                and fold_errors[best] is not None)
+    if majority:
+        best = int(fold_majority(fold_errors, eligible)[0])
     booted = draws is not None and draws[best] is not None
     signed = (cfg.equivalence_test in ("signed_rank", "sign") and fold_errors is not None
               and fold_errors[best] is not None)
     firsts = np.zeros(len(seg_rows))
     if booted:
         cmp = compare_to_best(draws, eligible, best)
-        firsts = first_shares(draws, eligible)
+        if majority:
+            # the resamples behind `draws` (select.stage.plan_solves), each decided as the
+            # full data are
+            mult = fold_draws(len(fold_errors[best]), cfg.bootstrap_draws, cfg.bootstrap_seed)
+            firsts = np.full(len(seg_rows), math.nan)
+            won = fold_majority(fold_errors, eligible, mult)
+            counts = np.bincount(won[won >= 0], minlength=len(seg_rows))
+            firsts[eligible] = counts[eligible] / len(mult)
+        else:
+            firsts = first_shares(draws, eligible)
         for i, r in enumerate(seg_rows):
             if not eligible[i]:
                 continue
@@ -260,7 +327,13 @@ def decide_segment(seg_rows: list[dict], cfg: SelectConfig, criterion: str,
         for i, r in enumerate(seg_rows):
             r["equivalent"] = bool(i == best or (eligible[i] and r["near_tie"]))
     members = [r for r in seg_rows if r["equivalent"]]
-    pick = min(chosen_from(members, seg_rows[best], cfg.choose_from), key=compactness)
+    if (cfg.best_by == "majority_core" and cfg.choose_from == "core" and signed
+            and any(r["folds_compared"] is not None for r in members)):
+        pool = core_around(seg_rows, members, fold_errors, eligible,
+                           cfg.equivalence_test == "signed_rank")
+    else:
+        pool = chosen_from(members, seg_rows[best], cfg.choose_from)
+    pick = min(pool, key=compactness)
     pick["selected"] = True
     n_eligible = int(eligible.sum())
     if n_folds < cfg.verdict_min_folds or (n_eligible >= 3
