@@ -166,7 +166,7 @@ class SelectConfig(StageSettings):
         "fold test compared (the best always; with the bootstrap test, all of them).",
         choices=CHOOSE_FROM)
     best_by: str = setting(
-        "sum", "Which space is the best one the equivalent set is tested against, for the "
+        "majority_core", "Which space is the best one the equivalent set is tested against, for the "
         "heldout criterion with a fold test: sum: the least summed held-out error (rank 1); "
         "majority: the space better than each other on most of the folds, counted over the "
         "pairs of spaces (Copeland; ties by summed error), so that a few catastrophic "

@@ -204,6 +204,8 @@ def test_the_summary_states_the_test_that_decided():
 
 
 def test_choose_from_core_skips_the_sets_edge():
+    """The core around the least summed error (--best-by sum); the default's core is around
+    the fold majority's best (below, and tests/select/test_best_by.py)."""
     K = 10
     folds = [np.ones(K),
              np.full(K, 1.01),                                  # worse on 10 of 10: out
@@ -215,16 +217,21 @@ def test_choose_from_core_skips_the_sets_edge():
     picks = {}
     for rule in ("set", "core"):
         rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
-        picks[rule] = decide_segment(rows, SelectConfig(choose_from=rule), "heldout", draws,
-                                     K, folds)
+        picks[rule] = decide_segment(rows, SelectConfig(choose_from=rule, best_by="sum"),
+                                     "heldout", draws, K, folds)
         assert [r["equivalent"] for r in rows] == [True, False, True, True, True]
     # the set's most compact member (S4, 3 variables, worse on 5 of 10) is in the core too
     assert picks == {"set": "S4", "core": "S4"}
+    # the default: the core around S2, lowest on 9 of the 10 folds (its tenth catastrophic),
+    # which S4 is worse than on 9 of 10: S2 is chosen, from the same set
+    rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
+    assert decide_segment(rows, SelectConfig(), "heldout", draws, K, folds) == "S2"
+    assert [r["equivalent"] for r in rows] == [True, False, True, True, True]
     folds[4] = np.r_[np.full(7, 1.2), np.full(3, 0.9)]          # worse on 7 of 10: edge now
     for rule, want in (("set", "S4"), ("core", "S2")):
         rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
-        assert decide_segment(rows, SelectConfig(choose_from=rule), "heldout", draws, K,
-                              folds) == want
+        assert decide_segment(rows, SelectConfig(choose_from=rule, best_by="sum"), "heldout",
+                              draws, K, folds) == want
         assert rows[4]["equivalent"] and rows[3]["equivalent"]   # the set itself unchanged
     # the bootstrap test counts no folds: the core is the whole set
     rows = _rows([6, 2, 5, 4, 3], [10.0, 10.1, 1e4, 11.0, 10.5])
