@@ -3,7 +3,7 @@
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
     python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
-    python benchmarks/segment.py RUN --phases [--orders K]   # against the phases and switches
+    python benchmarks/segment.py RUN --phases [--phase-level] [--orders K]   # against the phases
     python benchmarks/segment.py known-answer [--seed 0] [--noise 0.02 0.05 0.08]
         [--min-changepoints 200] [--progress both|yes|no] [--methods sas-pipe,pelt]
         [--set FIELD=VALUE ...] [--save TABLE.parquet]      # needs pip install -e '.[bench]'
@@ -28,6 +28,11 @@ saturation, a base command held at its limit: read from the logged levels,
 `arm_saturation_switches`, `base_clamp_switches`), each with its 95 % Wilson interval and the
 share of steps near such an event (what random detections would score); and whether each
 demonstration's phases, in order, carry the skill names every phase carries most often.
+--phase-level adds the same scores (and, with --orders, counts) against the phase level
+(sas_pipe/model/phases.py, built from RUN's own tables as `select --segments phases` builds it):
+each phase replaced by the skill it is part of, so a change between two joined phases
+(approach.drive -> square -> creep, traverse.clear -> drive) is no longer one to find. An extra
+reference beside the raw phases, which the issue's targets are scored against.
 
 known-answer: synthetic demonstrations with planted changepoints (`ka_demo`: the motor levels
 piecewise linear in two sensor columns, changes of the mean, of the slope with the level
@@ -68,6 +73,8 @@ from sas_pipe.artifacts.features import feature_tables
 from sas_pipe.artifacts.segments import load_segments
 from sas_pipe.artifacts.selection import load_selection
 from sas_pipe.constants import RANGES_METADATA_KEY
+from sas_pipe.fitting.demo import phase_level
+from sas_pipe.model.phases import PhaseLevel
 
 
 def recorded(run: Path) -> dict[str, pl.DataFrame]:
@@ -483,9 +490,34 @@ def base_cap_switches(df: pl.DataFrame, band: float = 0.02, window: int = 9,
     return sorted(set(out))
 
 
-def score_phases(run: Path, tol: int) -> None:
+def run_phase_level(run: Path) -> PhaseLevel:
+    """The phase level of RUN's own feature tables, built as `select --segments phases` builds
+    it (sas_pipe.fitting.demo.phase_level: a phase shorter than MIN_PHASE_STEPS steps in most
+    demonstrations joined to its neighbour in its segment)."""
+    level = phase_level(feature_tables(run))
+    if not level.skills:
+        raise SystemExit(f"error: {run}: no table has phase labels: no phase level")
+    return level
+
+
+def as_level(df: pl.DataFrame, level: PhaseLevel | None) -> pl.DataFrame:
+    """The table with each `phase` replaced by its skill of the phase level and `phase_index`
+    by that skill's index (a joined skill's phases then have no change between them); the
+    table itself without a level."""
+    if level is None:
+        return df
+    skill = {p: level.skill_of(p) for p in df["phase"].unique().to_list()}
+    return df.with_columns(
+        phase=pl.col("phase").replace_strict(skill, return_dtype=pl.String),
+        phase_index=pl.col("phase").replace_strict({p: level.index(s) for p, s in skill.items()},
+                                                   return_dtype=pl.Int32))
+
+
+def score_phases(run: Path, tol: int, level: PhaseLevel | None = None) -> None:
     """Detections against the recorded `phase` labels and the controller's regime switches,
-    per boundary kind; and whether each demonstration's skill sequence is its phase sequence."""
+    per boundary kind; and whether each demonstration's skill sequence is its phase sequence.
+    With `level`, the phases are the phase level's skills (`as_level`); the regime switches
+    are the same (read from the levels)."""
     seg = load_segments(run)
     per_kind: dict[str, list[int]] = {}
     n_det = m_rec = m_phase = m_all = m_caps = 0
@@ -495,6 +527,7 @@ def score_phases(run: Path, tol: int) -> None:
         if "phase_index" not in df.columns or df["phase_index"].null_count() == df.height:
             raise SystemExit(f"error: {p}: no phase labels (a table featurized before they "
                              "were logged); record and featurize again")
+        df = as_level(df, level)
         demo = df["demo_id"][0]
         pidx, sidx = df["phase_index"].to_numpy(), df["segment_index"].to_numpy()
         names = df["phase"].to_list()
@@ -538,7 +571,7 @@ def score_phases(run: Path, tol: int) -> None:
     print("| phase change | found | of |\n| --- | ---: | ---: |")
     for kind, v in per_kind.items():
         print(f"| {kind} | {sum(v)} | {len(v)} |")
-    seqs = phase_skills(run, seg)
+    seqs = phase_skills(run, seg, level)
     ok, modal = sequences_followed(seqs)
     distinct = len(set(modal.values())) == len(modal)
     print(f"\nphase -> its modal skill: {dict(sorted(modal.items()))}")
@@ -546,12 +579,14 @@ def score_phases(run: Path, tol: int) -> None:
           f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct}")
 
 
-def phase_skills(run: Path, seg: pl.DataFrame) -> dict[str, list[tuple[str, str]]]:
+def phase_skills(run: Path, seg: pl.DataFrame, level: PhaseLevel | None = None
+                 ) -> dict[str, list[tuple[str, str]]]:
     """Per demonstration, its phases in order (re-entries kept), each with the skill most of
-    its steps carry."""
+    its steps carry; with `level`, the phase level's skills in place of the phases."""
     seqs = {}
     for p in feature_tables(run):
-        df = pl.read_parquet(p, columns=["demo_id", "step", "phase", "phase_index"]).sort("step")
+        df = as_level(pl.read_parquet(p, columns=["demo_id", "step", "phase", "phase_index"]),
+                      level).sort("step")
         demo, names = df["demo_id"][0], df["phase"].to_list()
         cuts = np.flatnonzero(np.diff(df["phase_index"].to_numpy())) + 1
         mine = seg.filter(pl.col("demo_id") == demo).sort("start_step")
@@ -573,7 +608,7 @@ def sequences_followed(seqs: dict[str, list[tuple[str, str]]]) -> tuple[int, dic
     return sum(all(sk == modal[n] for n, sk in s) for s in seqs.values()), modal
 
 
-def fold_orders(run: Path, k: int) -> None:
+def fold_orders(run: Path, k: int, level: PhaseLevel | None = None) -> None:
     """The phase-sequence count when the reduce folds the demonstrations in other orders: k
     rotations of the file order and its reverse. Each order is a scratch run whose feature
     tables link RUN's under names sorting in that order, with RUN's per-demonstration files
@@ -595,7 +630,8 @@ def fold_orders(run: Path, k: int) -> None:
     orders.append(("reversed", paths[::-1]))
     print("\nphase sequences followed, the reduce folding the demonstrations in other orders "
           "(RUN's settings; file order first):")
-    counts = []
+    counts: list[int] = []
+    counts_level: list[int] = []
     for label, order in orders:
         with tempfile.TemporaryDirectory() as tmp:
             scratch = Path(tmp)
@@ -611,10 +647,18 @@ def fold_orders(run: Path, k: int) -> None:
                     shutil.copy(mine, demos / name)
             seg = segment(scratch, cfg).segments
             ok, _ = sequences_followed(phase_skills(scratch, seg))
+            if level is not None:
+                ok_level, _ = sequences_followed(phase_skills(scratch, seg, level))
         counts.append(ok)
-        print(f"  {label}: {ok}/{n}")
+        print(f"  {label}: {ok}/{n}" + ("" if level is None else
+                                          f" (phase level: {ok_level}/{n})"))
+        if level is not None:
+            counts_level.append(ok_level)
     print(f"  median {float(np.median(counts)):g}, fewest {min(counts)}, most {max(counts)} "
           f"of {n}")
+    if level is not None:
+        print(f"  phase level: median {float(np.median(counts_level)):g}, fewest "
+              f"{min(counts_level)}, most {max(counts_level)} of {n}")
 
 
 # --- known answers: synthetic demonstrations with planted changepoints ---------------------------
@@ -917,13 +961,25 @@ def main() -> None:
     ap.add_argument("--orders", type=int, default=0, metavar="K", help="--phases: also the "
                     "phase-sequence count with the demonstrations folded in K rotations of "
                     "the file order and the reverse (only the merge reruns)")
+    ap.add_argument("--phase-level", action="store_true", help="--phases: after the scores "
+                    "against the raw phases, the same scores against the phase level's skills "
+                    "(short phases joined as `select --segments phases` joins them)")
     args = ap.parse_args()
+    if args.phase_level and not args.phases:
+        ap.error("--phase-level goes with --phases")
     if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
     elif args.phases:
         score_phases(args.run, args.tolerance)
+        level = run_phase_level(args.run) if args.phase_level else None
+        if level is not None:
+            print(f"\n--- against the phase level ({len(level.skills)} skills: phases shorter "
+                  f"than {level.min_steps} steps in most demonstrations joined to a neighbour; "
+                  "an extra reference, not the demonstrator's phase changes) ---")
+            print("skills: " + ", ".join(level.names))
+            score_phases(args.run, args.tolerance, level)
         if args.orders:
-            fold_orders(args.run, args.orders)
+            fold_orders(args.run, args.orders, level)
     elif args.recorded_selection is not None:
         compare_selection(args.run, args.recorded_selection)
     else:
