@@ -112,6 +112,11 @@ class SegmentConfig(StageSettings):
         "this (a controller entering or leaving saturation, or settling, keeps its command "
         "continuous; a new controller or set-point moves it); 0: every segment its own skill "
         "(docs/segment.md, \"Merging\").")
+    merge_occasional_share: float = setting(
+        0.5, "A skill found in fewer than this share of the demonstrations, next to one skill "
+        "of its program in every visit, takes that skill's name (an occasional cut inside it; "
+        "of several such neighbours, the one with the smallest median jump across the cuts); "
+        "0: off (docs/segment.md, \"Merging\").")
     settle_z: float = setting(
         3.0, "A cut is dropped where a command settles into its noise: the command continuous "
         "across it (its jump, as --merge-join-z measures it, below this) and nothing driving "
@@ -164,6 +169,11 @@ class SegmentConfig(StageSettings):
                 or not isinstance(self.merge_join_z, (int, float))
                 or not math.isfinite(self.merge_join_z) or self.merge_join_z < 0):
             raise ConfigError("merge_join_z", self.merge_join_z, "a finite number >= 0")
+        if (isinstance(self.merge_occasional_share, bool)
+                or not isinstance(self.merge_occasional_share, (int, float))
+                or not 0 <= self.merge_occasional_share <= 1):
+            raise ConfigError("merge_occasional_share", self.merge_occasional_share,
+                              "a number from 0 to 1")
         if (isinstance(self.settle_z, bool) or not isinstance(self.settle_z, (int, float))
                 or not math.isfinite(self.settle_z) or self.settle_z < 0):
             raise ConfigError("settle_z", self.settle_z, "a finite number >= 0")

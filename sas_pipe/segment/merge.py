@@ -35,6 +35,9 @@ Then (join_continuous, an extension) two skills the demonstrations pass from one
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
 enters or leaves saturation or settles to its set-point) in more than half of them take one
 name: the segments stay, and each demonstration's names follow its sequence of controllers.
+Last (join_occasional, an extension), a skill of the consensus that fewer than a share of the
+demonstrations have, next to one common skill of its program in every visit, takes its name:
+a cut only a few demonstrations make inside one controller's stretch.
 """
 
 from __future__ import annotations
@@ -165,6 +168,63 @@ def join_continuous(chains: list[tuple[list[int], list[float]]],
                 ra, rb = root(a), root(b)
                 parent[max(ra, rb)] = min(ra, rb)
     return {sid: root(sid) for sid in parent}
+
+
+def join_occasional(chains: list[tuple[list[int], list[float], list[str]]],
+                    share: float) -> dict[int, int]:
+    """Which skills are an occasional cut inside a neighbour's: each demonstration's chain
+    (its segments' skill ids in step order, the jump at each segment's start, cut_jumps, and
+    each segment's driving program, "" where nothing drives). A skill found in fewer than
+    `share` of the demonstrations joins a neighbour found in at least that share, of the same
+    program (a skill's program: its segments' commonest non-empty one; "" matches any), that
+    is next to it (just before or just after) in every one of its visits (a visit: a maximal
+    run of its segments); of several, the one whose cuts to it have the smallest median jump
+    (then the smaller id). Decided on the skills as given (one pass, not transitively over
+    joined ones). Returns each skill id's representative; share <= 0 joins nothing."""
+    ids_all = {sid for ids, _, _ in chains for sid in ids}
+    rep = {sid: sid for sid in ids_all}
+    if share <= 0 or not chains:
+        return rep
+    demos: dict[int, int] = {}
+    progs: dict[int, list[str]] = {}
+    # per skill, per neighbour: [visits it is next to, the jumps of the cuts between them]
+    nbr: dict[int, dict[int, list]] = {}
+    n_visits: dict[int, int] = {}
+    for ids, jumps, programs in chains:
+        for sid in set(ids):
+            demos[sid] = demos.get(sid, 0) + 1
+        for sid, pr in zip(ids, programs):
+            progs.setdefault(sid, []).append(pr)
+        i = 0
+        while i < len(ids):
+            j = i
+            while j + 1 < len(ids) and ids[j + 1] == ids[i]:
+                j += 1
+            sid = ids[i]
+            n_visits[sid] = n_visits.get(sid, 0) + 1
+            mine = nbr.setdefault(sid, {})
+            sides = ([(ids[i - 1], jumps[i])] if i > 0 else []) + \
+                    ([(ids[j + 1], jumps[j + 1])] if j + 1 < len(ids) else [])
+            for other in {o for o, _ in sides}:
+                mine.setdefault(other, [0, []])[0] += 1
+            for other, z in sides:
+                mine[other][1].append(z)
+            i = j + 1
+
+    def program(sid: int) -> str:
+        named = [p for p in progs[sid] if p]
+        return max(sorted(set(named)), key=named.count) if named else ""
+
+    n = len(chains)
+    common = {sid for sid in ids_all if demos[sid] >= share * n}
+    for sid in sorted(ids_all - common):
+        me = program(sid)
+        options = [(float(np.median(zs)), other) for other, (k, zs) in nbr[sid].items()
+                   if k == n_visits[sid] and other in common
+                   and (me == program(other) or "" in (me, program(other)))]
+        if options:
+            rep[sid] = min(options)[1]
+    return rep
 
 
 CONSENSUS_FOLDS = 20   # the most folds the consensus runs (each a rotation of the file order)

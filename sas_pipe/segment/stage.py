@@ -44,6 +44,7 @@ from sas_pipe.segment.merge import (
     cut_jumps,
     fold_starts,
     join_continuous,
+    join_occasional,
 )
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
@@ -83,7 +84,8 @@ class SegmentResult:
 def settings_fingerprint(cfg: SegmentConfig) -> str:
     """What a per-demonstration file depends on (not the merge threshold or the paths)."""
     d = cfg.to_dict()
-    for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z"):
+    for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z",
+              "merge_occasional_share"):
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
@@ -254,6 +256,12 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
     positions = np.concatenate([np.arange(len(c)) / max(len(c) - 1, 1)
                                 for _, c, _, _ in loaded])
     group = consensus(np.asarray(labels), positions)
+    # a skill few demonstrations have, always next to a common one of its program: one name
+    offsets = np.cumsum([0] + [len(c) for _, c, _, _ in loaded])
+    rep = join_occasional([(group[offsets[k]:offsets[k + 1]].tolist(),
+                            loaded[k][0]["cut_z"].to_list(), loaded[k][2])
+                           for k in range(len(loaded))], cfg.merge_occasional_share)
+    group = np.unique([rep[int(g)] for g in group], return_inverse=True)[1].ravel()
     width = max(2, len(str(int(group.max()))))
     out = pl.concat([df.drop("cut_z") for df, _, _, _ in loaded])
     out = out.with_columns(pl.Series("skill", [f"skill-{g:0{width}d}" for g in group],

@@ -117,6 +117,38 @@ def test_skills_passed_with_a_continuous_command_in_most_demonstrations_join():
     assert join_continuous(chains, 0.0) == {0: 0, 1: 1, 2: 2, 3: 3}
 
 
+def test_an_occasional_skill_takes_the_name_of_its_continuous_neighbour_of_its_program():
+    from sas_pipe.segment.merge import join_occasional
+
+    # five demonstrations: 0 (nav) -> 1 (arm) -> 2 (arm) -> 3 (nav); skill 4 (arm) cuts skill 1
+    # in two in one of them (a jump of 4 from 1, of 80 into 2): it takes 1's name; skill 5
+    # (arm) in one demonstration after 3 (nav) only: no neighbour of its program, it stays
+    chains = [([0, 1, 2, 3], [0.0, 50.0, 80.0, 60.0], ["nav", "arm", "arm", "nav"]),
+              ([0, 1, 4, 2, 3], [0.0, 50.0, 4.0, 80.0, 60.0],
+               ["nav", "arm", "arm", "arm", "nav"]),
+              ([0, 1, 2, 3], [0.0, 40.0, 70.0, 50.0], ["nav", "arm", "arm", "nav"]),
+              ([0, 1, 2, 3, 5], [0.0, 40.0, 70.0, 50.0, 2.0],
+               ["nav", "arm", "arm", "nav", "arm"]),
+              ([0, 1, 2, 3], [0.0, 45.0, 75.0, 55.0], ["nav", "arm", "arm", "nav"])]
+    rep = join_occasional(chains, 0.5)
+    assert rep == {0: 0, 1: 1, 2: 2, 3: 3, 4: 1, 5: 5}
+    assert join_occasional(chains, 0.0) == {i: i for i in range(6)}
+    # the smaller jump decides between two neighbours of the program: 4 -> 2 when its cut to
+    # 2 is the continuous one; an idle skill ("") may take any program's name
+    chains[1] = ([0, 1, 4, 2, 3], [0.0, 50.0, 30.0, 1.0, 60.0],
+                 ["nav", "arm", "", "arm", "nav"])
+    assert join_occasional(chains, 0.5)[4] == 2
+    # in two demonstrations (still fewer than half): the neighbour next to it in both visits
+    chains[3] = ([0, 1, 2, 4, 3], [0.0, 40.0, 70.0, 9.0, 50.0], ["nav", "arm", "arm", "arm", "nav"])
+    chains[1] = ([0, 1, 4, 2, 3], [0.0, 50.0, 4.0, 80.0, 60.0],
+                 ["nav", "arm", "arm", "arm", "nav"])
+    assert join_occasional(chains, 0.5)[4] == 2     # next to 2 in both: joins 2
+    chains[3] = ([0, 4, 1, 2, 3], [0.0, 9.0, 40.0, 70.0, 50.0], ["nav", "arm", "arm", "arm", "nav"])
+    assert join_occasional(chains, 0.5)[4] == 1     # next to 1 in both (after, before)
+    chains[3] = ([0, 1, 2, 3, 4], [0.0, 40.0, 70.0, 50.0, 9.0], ["nav", "arm", "arm", "nav", "arm"])
+    assert join_occasional(chains, 0.5)[4] == 4     # next to 1, then 3 (nav): stays
+
+
 def test_joined_skills_share_one_name_in_chain_order():
     from sas_pipe.segment.merge import join_continuous
 
