@@ -77,7 +77,7 @@ def run(run_dir: str | Path = DEFAULT_RUN_DIR, cfg: RunConfig | None = None,
     sel = partial(select, run_dir, select_cfg, engine)
     result.chosen = dict(sel.chosen)
     echo_items(space_lines(sel.selection))
-    for line in choice_lines(sel.selection, select_cfg.criterion):
+    for line in choice_lines(sel.selection, select_cfg.criterion, select_cfg.best_by):
         say(line)
     if sel.up_to_date:
         say(f"select: up to date ({sel.out_dir})")
