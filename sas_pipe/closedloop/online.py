@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -68,37 +67,64 @@ SCALARS: dict[str, Callable[[Any], Any]] = {
     "float32": lambda v: float(np.float32(v)), "float64": float, "bool": bool, "string": str,
     **{t: int for t in ARRAY_DTYPES if t not in ("bool", "float32", "float64")}}
 
+_FLOAT32: dict[float, float] = {}   # float -> float(np.float32(it)), of the values seen
+
+
+def _float32(v: Any) -> float:
+    """float(np.float32(v)), remembered for Python floats: a message's float32 fields are
+    mostly the same few constants every control step (a scan's angles and limits). Zeros are
+    converted every time (0.0 and -0.0 are one key); the memo is emptied past 4096 values."""
+    if type(v) is not float or not v:
+        return float(np.float32(v))
+    out = _FLOAT32.get(v)
+    if out is None:
+        if len(_FLOAT32) >= 4096:
+            _FLOAT32.clear()
+        out = _FLOAT32[v] = float(np.float32(v))
+    return out
+
 
 def _array(dtype: Any) -> Callable[[Any], np.ndarray]:
     return lambda v: (np.frombuffer(v, dtype).copy() if isinstance(v, bytes)
                       else np.array(v, dtype=dtype))
 
 
+# the scalar conversions a generated converter calls by name (Python's own types inline)
+_INLINE = {"float64": "float", "bool": "bool", "string": "str", "float32": "_float32",
+           **{t: "int" for t in ARRAY_DTYPES if t not in ("bool", "float32", "float64")}}
+
+
 @functools.cache
 def _converter(msgtype: str) -> Callable[[Any], Any]:
-    """msgtype's dict -> message object, its fields' conversions looked up once."""
+    """msgtype's dict -> message object: one generated function per type that reads and
+    converts every field in one expression (a few messages every control step, where a
+    loop over per-field conversion functions costs several times the conversions)."""
     store = typestore()
     cls = store.types[msgtype]
-    convs: list[tuple[str, Callable[[Any], Any]]] = []
-    for name, (nodetype, arg) in store.fielddefs[msgtype][1]:
+    env: dict[str, Any] = {"_cls": cls, "_float32": _float32}
+    args: list[tuple[str, str]] = []
+    for i, (name, (nodetype, arg)) in enumerate(store.fielddefs[msgtype][1]):
+        field = f"value[{name!r}]"
         if nodetype == Nodetype.NAME:
-            convs.append((name, _converter(arg)))
+            env[f"_c{i}"] = _converter(arg)
+            expr = f"_c{i}({field})"
         elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
             (subtype, subarg), _ = arg
             if subtype == Nodetype.BASE and subarg[0] in ARRAY_DTYPES:
-                convs.append((name, _array(ARRAY_DTYPES[subarg[0]])))
+                env[f"_c{i}"] = _array(ARRAY_DTYPES[subarg[0]])
+                expr = f"_c{i}({field})"
             else:
-                each = SCALARS[subarg[0]] if subtype == Nodetype.BASE else _converter(subarg)
-                convs.append((name, lambda v, each=each: [each(x) for x in v]))
+                env[f"_c{i}"] = (SCALARS[subarg[0]] if subtype == Nodetype.BASE
+                                 else _converter(subarg))
+                expr = f"[_c{i}(x) for x in {field}]"
         else:
-            convs.append((name, SCALARS[arg[0]]))
-    names = [name for name, _ in convs]
-    if len(names) < 2 or [f.name for f in dataclasses.fields(cls)][:len(names)] != names:
-        return lambda value: cls(**{name: conv(value[name]) for name, conv in convs})
-    # the fields in the class's order: positional arguments, converted in C loops (a few
-    # messages every control step)
-    get, fns = operator.itemgetter(*names), [conv for _, conv in convs]
-    return lambda value: cls(*map(operator.call, fns, get(value)))
+            expr = f"{_INLINE[arg[0]]}({field})"
+        args.append((name, expr))
+    names = [name for name, _ in args]
+    positional = [f.name for f in dataclasses.fields(cls)][:len(names)] == names
+    call = ", ".join(expr if positional else f"{name}={expr}" for name, expr in args)
+    exec(f"def convert(value):\n    return _cls({call})\n", env)   # noqa: S102
+    return env["convert"]
 
 
 def as_read(msgtype: str, value: Any) -> Any:
