@@ -97,13 +97,17 @@ class McapSink:
         features build the few a policy's programs read: the others' messages, the /tf
         frames' rotations above all, were most of a rollout's step outside the simulator)."""
         t = d.t
-        header = self.header
         cmd = d.command
+        # one stamp for the step's headers, made on the first (every header of a step carries
+        # the same time; the messages only read it)
+        stamps: list[dict[str, int]] = []
 
-        everything = topics is None
+        def header(t: float, frame_id: str = "") -> dict[str, Any]:
+            if not stamps:
+                stamps.append(self.log.stamp(t))
+            return {"stamp": stamps[0], "frame_id": frame_id}
 
-        def wanted(topic: str) -> bool:
-            return everything or topic in topics
+        wanted = (lambda topic: True) if topics is None else topics.__contains__
 
         if wanted(SC.TOPIC_JOINT_STATES):
             self._write(SC.TOPIC_JOINT_STATES, {
