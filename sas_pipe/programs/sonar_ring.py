@@ -30,6 +30,7 @@ Bearings are counter-clockwise from the base's forward axis, wrapped to [-pi, pi
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -93,12 +94,17 @@ class Ring:
         self.angle_min, self.increment = float(angle_min), float(increment)
         self.max_hole_width_m = float(max_hole_width_m)
         self.jump_m = float(jump_m)
-        self.segments = self._segment(self.jump_m)
+
+    @property
+    def segments(self) -> list[Segment]:
+        """The segments in order of their first sonar."""
+        return [Segment(start, length, self.echo[start])
+                for start, length in self._segment(self.jump_m)]
 
     def bearing(self, i: float) -> float:
         return wrap(self.angle_min + i * self.increment)
 
-    def _segment(self, jump_m: float) -> list[Segment]:
+    def _segment(self, jump_m: float) -> list[tuple[int, int]]:
         n, r, echo = self.n, self.r, self.echo
         if n == 0:
             return []
@@ -107,32 +113,56 @@ class Ring:
                in enumerate(zip(echo, echo[1:] + echo[:1], r, r[1:] + r[:1]))
                if e != e_next or (e and abs(v - v_next) > jump_m)]
         if not cut:
-            return [Segment(0, n, echo[0])]
-        segments = []
-        for a, b in zip(cut, cut[1:] + cut[:1]):
-            start = (a + 1) % n
-            length = (b - a) % n or n
-            segments.append(Segment(start, length, echo[start]))
-        return sorted(segments, key=lambda s: s.start)
+            return [(0, n)]
+        # segment k runs from cut[k] + 1 to cut[k + 1]; their starts rise with k, but for the
+        # one after the last cut, which starts at sonar 0 if that cut is the ring's last sonar
+        spans = [(a + 1, b - a) for a, b in itertools.pairwise(cut)]
+        a, b = cut[-1], cut[0]
+        last = ((a + 1) % n, (b - a) % n or n)
+        return [last, *spans] if last[0] == 0 else [*spans, last]
 
     def nearest_object(self) -> RingFeature | None:
-        best, best_r = None, math.inf
-        for s in self.segments:
-            if not s.echo:
-                continue
-            r_min = min(self._readings(s))
-            if r_min < best_r:
-                best, best_r = s, r_min
-        if best is None:
+        """The echo segment with the smallest single reading (of those, the one whose first
+        sonar comes first): its edges' bearings, its centre's and the reading there. Found
+        from the least reading outwards to the cuts on either side, not by segmenting the
+        whole ring (the same segment: `segments`' that holds it)."""
+        n, r = self.n, self.r
+        least = min(r, default=math.inf)
+        if least == math.inf:   # no echo (every reading without one is +inf)
             return None
-        mid = best.last_offset / 2.0
-        lo, hi = best.index(math.floor(mid), self.n), best.index(math.ceil(mid), self.n)
+        first = r.index(least)
+        spans = [self._span_of(i) for i in range(first, n) if r[i] == least]
+        start, length = min(spans) if len(spans) > 1 else spans[0]
+        mid = (length - 1) / 2.0
+        lo, hi = (start + math.floor(mid)) % n, (start + math.ceil(mid)) % n
         return RingFeature(
-            angle_center=self.bearing(best.start + mid),
-            angle_left=self.bearing(best.start + best.last_offset),
-            angle_right=self.bearing(best.start),
-            dist_center=(self.r[lo] + self.r[hi]) / 2.0,
+            angle_center=self.bearing(start + mid),
+            angle_left=self.bearing(start + length - 1),
+            angle_right=self.bearing(start),
+            dist_center=(r[lo] + r[hi]) / 2.0,
         )
+
+    def _span_of(self, i: int) -> tuple[int, int]:
+        """(start, length) of the segment holding sonar i, which has an echo: `_segment`'s
+        cut rule (a neighbour without an echo, or more than jump_m away) walked from i."""
+        n, r, echo, jump = self.n, self.r, self.echo, self.jump_m
+        start = end = i
+        length = 1
+        while length < n:   # back to the cut before the segment
+            a = (start - 1) % n
+            if not echo[a] or abs(r[a] - r[start]) > jump:
+                break
+            start, length = a, length + 1
+        while length < n:   # on to the cut after it
+            b = (end + 1) % n
+            if not echo[b] or abs(r[end] - r[b]) > jump:
+                break
+            end, length = b, length + 1
+        if length == n:   # the whole ring: one cut (after `end`), or none (then from sonar 0)
+            b = (end + 1) % n
+            if echo[b] and not abs(r[end] - r[b]) > jump:
+                return 0, n
+        return start, length
 
     def _readings(self, s: Segment) -> list[float]:
         end = s.start + s.length

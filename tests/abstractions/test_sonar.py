@@ -104,6 +104,48 @@ def test_segmentation_splits_at_echo_changes_and_depth_jumps():
         (0, 2, True), (2, 2, True), (4, 20, False)]
 
 
+def _nearest_by_segments(ring):
+    """nearest_object as the whole ring's segmentation gives it: of the echo segments in order
+    of their first sonar, the first with the smallest reading."""
+    best, best_r = None, INF
+    for s in ring.segments:
+        end = s.start + s.length
+        readings = ring.r[s.start:end] if end <= ring.n else ring.r[s.start:] + ring.r[:end - 24]
+        if s.echo and min(readings) < best_r:
+            best, best_r = s, min(readings)
+    if best is None:
+        return None
+    mid = (best.length - 1) / 2.0
+    lo, hi = (best.start + math.floor(mid)) % 24, (best.start + math.ceil(mid)) % 24
+    return (ring.bearing(best.start + mid), ring.bearing(best.start + best.length - 1),
+            ring.bearing(best.start), (ring.r[lo] + ring.r[hi]) / 2.0)
+
+
+def test_nearest_object_is_the_segmentations_bit_for_bit():
+    """Walked out from the least reading, on rings with ties between segments, wrap-around
+    segments, one cut, no cut, no echo at all and readings at the limits."""
+    rng = np.random.default_rng(3)
+    cases = [[1.0] * 24, [INF] * 24, [1.0] * 23 + [2.0], [2.0] + [1.0] * 23,
+             [1.0, 1.0] + [INF] * 20 + [1.0, 1.0], [0.5] + [3.0] * 22 + [0.5]]
+    for _ in range(400):
+        r = rng.choice([0.02, 0.5, 0.9, 1.0, 1.3, 2.0, 4.9, 5.0, INF], 24)
+        jitter = rng.random(24) < 0.5
+        cases.append(np.where(jitter, r + rng.normal(0.0, 0.3, 24), r).tolist())
+    found = 0
+    for r in cases:
+        ring = Ring(r, -math.pi, INC, 0.05, 5.0, jump_m=0.5)
+        got = ring.nearest_object()
+        want = _nearest_by_segments(ring)
+        if want is None:
+            assert got is None, r
+            continue
+        found += 1
+        assert (got.angle_center, got.angle_left, got.angle_right, got.dist_center) == want, r
+        assert all(math.copysign(1, a) == math.copysign(1, b)
+                   for a, b in zip((got.angle_center, got.angle_left, got.angle_right), want))
+    assert found > 300
+
+
 def test_the_room_behind_two_near_things_is_not_a_hole():
     # Near echoes at 0 and 60 deg (0.5 m), nothing echoes anywhere else: the "gap" from 60 deg
     # round the back to 0 spans more than half the ring, the one between them (15..45) is a hole.
