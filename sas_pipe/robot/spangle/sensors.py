@@ -51,17 +51,21 @@ class SonarRing:
 
     def read(self) -> np.ndarray:
         """(24,) ranges in m from base_link's origin; +inf where nothing echoes within range."""
-        pos, rot = self.robot.link_matrix("base_link")
-        origin = pos + rot[:, 2] * SONAR_HEIGHT_M
-        # ends = origin + (dx * x_axis + dy * y_axis) * SONAR_MAX_RANGE_M, the same operations
-        # in the same order, in place
+        pos, orn = self.robot.link_frame("base_link")
+        # the rotation's rows (getMatrixFromQuaternion is row-major); its columns are the axes
+        r = self.p.getMatrixFromQuaternion(orn)
+        # origin = pos + z_axis * SONAR_HEIGHT_M and ends = origin + (dx * x_axis + dy * y_axis)
+        # * SONAR_MAX_RANGE_M: each value's operations in the same order as on the arrays
+        # (Python floats for the 3-vector, the 120 ends in place)
+        origin = [pos[0] + r[2] * SONAR_HEIGHT_M, pos[1] + r[5] * SONAR_HEIGHT_M,
+                  pos[2] + r[8] * SONAR_HEIGHT_M]
         ends, part = self._ends, self._part
-        np.multiply(self._dx, rot[:, 0], out=ends)
-        np.multiply(self._dy, rot[:, 1], out=part)
+        np.multiply(self._dx, (r[0], r[3], r[6]), out=ends)
+        np.multiply(self._dy, (r[1], r[4], r[7]), out=part)
         np.add(ends, part, out=ends)
         np.multiply(ends, SONAR_MAX_RANGE_M, out=ends)
         np.add(origin, ends, out=ends)
-        hits = self.p.rayTestBatch([origin.tolist()] * len(ends), ends.tolist(),
+        hits = self.p.rayTestBatch([origin] * len(ends), ends.tolist(),
                                    collisionFilterMask=RAY_MASK)
         return sonar_ranges(hits, self.cfg, self.rng.normal(0.0, 1.0, SONAR_COUNT))
 
