@@ -207,6 +207,9 @@ class OnlineFeatures:
                           if topic in inputs and topic in commands}
         # channel id -> topic of every channel the sink writes (`messages(wanted=)` takes ids)
         self.channels = {cid: topic for cid, (topic, _) in self._capture.channel_schema.items()}
+        # the topics of the two channel sets fed every control step, made once
+        self._wanted_topics = {self.channels[c] for c in self._wanted}
+        self._command_topics = {self.channels[c] for c in self._commands}
         # Rendering dominates the cost of a step, so only the cameras a program reads are
         # rendered (all of them when the messages are also logged: `all_cameras`); the sonar's
         # rays and the contact queries were most of the rest: read only when their messages
@@ -228,7 +231,9 @@ class OnlineFeatures:
         sensor input topics (or the channels `wanted`), in the order the recorder writes
         them."""
         wanted = self._wanted if wanted is None else wanted
-        topics = {self.channels[c] for c in wanted}
+        topics = (self._wanted_topics if wanted is self._wanted
+                  else self._command_topics if wanted is self._commands
+                  else {self.channels[c] for c in wanted})
         if self.direct:
             self._collect.messages.clear()
             self._sink.control_step(self.ep, data, topics)
