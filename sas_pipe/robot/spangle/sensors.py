@@ -6,7 +6,6 @@ contact points, a rendered pinhole image) and adds the seed's noise.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,31 +74,27 @@ class SonarRing:
         self.rng.normal(0.0, 1.0, SONAR_COUNT)
 
 
-_OBJECT, _FRACTION = operator.itemgetter(0), operator.itemgetter(2)
-
-
 def sonar_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
     """(24,) readings from rayTestBatch's `hits` of the 24 cones' rays in order (a ray's range
     its hit fraction x SONAR_MAX_RANGE_M, +inf if it hits nothing; a sonar's the least of its
     cone's), with `z` (24 standard normal draws) as the noise: sigma = sonar_noise_m +
     sonar_noise_frac x range, at least SONAR_RANGE_MIN_M, +inf beyond SONAR_MAX_RANGE_M.
-    Array operations, each value's the same IEEE operations in the same order as on Python
-    floats one by one (tests/robot/test_ray_groups.py checks both against the reference
-    expressions bit for bit), the hits' fields read by C loops: a Python loop over the 120
-    hits and the 24 readings cost several times as much every control step."""
-    count, n, top = len(hits), cfg.sonar_rays_per_cone, SONAR_MAX_RANGE_M
-    frac = np.fromiter(map(_FRACTION, hits), float, count)
-    hit = np.fromiter(map(_OBJECT, hits), np.int64, count) >= 0
-    ranges = np.where(hit, frac * top, np.inf)
-    true = ranges.reshape(-1, n).min(axis=1) if n > 1 else ranges
-    echo = true != np.inf
-    sigma = np.where(echo, true, 0.0)
-    sigma *= cfg.sonar_noise_frac
-    sigma += cfg.sonar_noise_m        # sonar_noise_m + sonar_noise_frac * range
-    noisy = np.asarray(z, float) * sigma
-    noisy += true                      # range + z * sigma
-    np.maximum(noisy, SONAR_RANGE_MIN_M, out=noisy)
-    return np.where(echo & (noisy <= top), noisy, np.inf)
+    Value by value on Python floats: the numpy array expressions of the same operations give the
+    same bits (IEEE arithmetic either way; tests/robot/test_ray_groups.py), at a fraction of
+    their cost on 24 values every control step."""
+    n, inf, top = cfg.sonar_rays_per_cone, math.inf, SONAR_MAX_RANGE_M
+    ranges = [h[2] * top if h[0] >= 0 else inf for h in hits]
+    # each cone's least, its rays compared in order (min over the cone's slice)
+    trues = list(map(min, *(ranges[j::n] for j in range(n)))) if n > 1 else ranges
+    out = []
+    for true, zi in zip(trues, z.tolist()):
+        if true == inf:
+            out.append(inf)
+            continue
+        noisy = true + zi * (cfg.sonar_noise_m + cfg.sonar_noise_frac * true)
+        noisy = max(noisy, SONAR_RANGE_MIN_M)
+        out.append(inf if noisy > top else noisy)
+    return np.array(out)
 
 
 @dataclass
