@@ -25,7 +25,7 @@ from rosbags.interfaces import Nodetype
 
 from sas_pipe.errors import ConfigError
 from sas_pipe.logs import LogWriter, decode, open_log, typestore
-from sas_pipe.programs.program import Features
+from sas_pipe.programs.program import ROLE_SEGMENT, Features
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.interface import Episode, Robot
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
@@ -209,6 +209,14 @@ class OnlineFeatures:
         self.channels = {cid: topic for cid, (topic, _) in self._capture.channel_schema.items()}
         # the topics of the two channel sets fed every control step, made once
         self._wanted_topics = {self.channels[c] for c in self._wanted}
+        # The segment clock's message, when no program reads it, only sets the featurizer's
+        # own segment labels, which a rollout never reads and which stay what they are while
+        # the episode's skill does: fed on the first step and when the skill changes.
+        label = featurizer.topics[ROLE_SEGMENT]
+        self._label_topic = None if featurizer.feeds_programs(label) else label
+        self._unlabelled = self._wanted_topics - {label}
+        self._unlabelled_ids = {c for c in self._wanted if self.channels[c] != label}
+        self._labelled_skill: Any = None
         self._command_topics = {self.channels[c] for c in self._commands}
         # Rendering dominates the cost of a step, so only the cameras a program reads are
         # rendered (all of them when the messages are also logged: `all_cameras`); the sonar's
@@ -234,6 +242,11 @@ class OnlineFeatures:
         topics = (self._wanted_topics if wanted is self._wanted
                   else self._command_topics if wanted is self._commands
                   else {self.channels[c] for c in wanted})
+        return self._messages(data, topics, wanted)
+
+    def _messages(self, data: Any, topics: set[str], wanted: set[int]
+                  ) -> list[tuple[str, Any]]:
+        """`messages` of the channels on `topics` (their ids `wanted`, for the CDR path)."""
         if self.direct:
             self._collect.messages.clear()
             self._sink.control_step(self.ep, data, topics)
@@ -250,9 +263,16 @@ class OnlineFeatures:
         return out
 
     def step(self, step: int) -> tuple[Any, Features]:
-        """Observe, feed every sensor message of the step, return (observation, features)."""
+        """Observe, feed every sensor message of the step, return (observation, features)
+        (the segment clock's only when it can change something: `__init__`)."""
         data = self.observe(step)
-        for topic, msg in self.messages(data):
+        skill = self.ep.skill
+        if self._label_topic is not None and skill == self._labelled_skill:
+            messages = self._messages(data, self._unlabelled, self._unlabelled_ids)
+        else:
+            messages = self.messages(data)
+            self._labelled_skill = skill
+        for topic, msg in messages:
             self.featurizer.update(topic, msg)
         return data, self.featurizer.features()
 

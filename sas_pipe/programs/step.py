@@ -47,6 +47,11 @@ class StepFeaturizer:
             out[topic] = routes[0][0]
         return out
 
+    def feeds_programs(self, topic: str) -> bool:
+        """Whether a program reads `topic` (the segment clock only sets this object's own
+        segment and phase labels, unless a program reads it too)."""
+        return topic in self._routes
+
     def columns(self) -> dict[str, Range]:
         """Every feature column with its declared range, sensors then motors, program order."""
         return dict(self._columns)

@@ -228,3 +228,34 @@ def test_direct_messages_are_what_the_log_reader_gives(demo):
         else:
             _same_message(a, b, topic)
     assert images == 2
+
+
+def test_the_segment_clock_fed_once_per_skill_leaves_the_labels_as_every_step_does(demo):
+    """No program reads the segment clock: its message is fed on the first step and when the
+    skill changes, and the featurizer's labels are the ones feeding it every step gives."""
+    log, _ = demo
+    segment = "approach"
+    step0 = log.spans[segment].first_step
+    labels = []
+    for every_step in (False, True):
+        ep = restore_segment_start(log, segment)
+        try:
+            fz = sensor_featurizer(["s.sonar_object.angle_center"], motor="navigation")
+            online = OnlineFeatures(ep, fz, log.demo_id)
+            seen = []
+            for i in range(4):
+                if i == 2:
+                    ep.skill = ep.skill + 1      # a chain's next skill takes over
+                if every_step:
+                    data = online.observe(step0 + i)
+                    for topic, msg in online.messages(data):
+                        fz.update(topic, msg)
+                else:
+                    online.step(step0 + i)
+                seen.append((fz.segment_index, fz.segment, fz.phase, fz.phase_index))
+                fz.end_step()
+            labels.append(seen)
+        finally:
+            ep.close()
+    assert labels[0] == labels[1]
+    assert labels[0][1][1] == segment and labels[0][2][1] != segment
