@@ -117,3 +117,39 @@ def test_joints_unread_keep_every_later_reading(recorded_logs):
     finally:
         for ep in eps:
             ep.close()
+
+
+def test_the_wheels_in_one_array_command_drive_as_four_calls_did(recorded_logs):
+    """Robot.command_base's one setJointMotorControlArray against the four per-wheel
+    setJointMotorControl2 calls it replaced: the same joint states, efforts and base pose, to
+    the bit, over 40 control steps of random base commands from the approach's start."""
+    from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
+    from sas_pipe.robot.spangle import robot as rb
+
+    def per_wheel(robot, speed, turn):
+        v = clip_float(speed, -BASE_SPEED_LIMIT_M_S, BASE_SPEED_LIMIT_M_S)
+        w = clip_float(turn, -BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S)
+        left = (v - w * rb.TRACK_WIDTH_M / 2) / rb.WHEEL_RADIUS_M
+        right = (v + w * rb.TRACK_WIDTH_M / 2) / rb.WHEEL_RADIUS_M
+        for joint, rate in zip(robot._wheel_ids, (left, right, left, right)):
+            robot.p.setJointMotorControl2(robot.body, joint, robot.p.VELOCITY_CONTROL,
+                                          targetVelocity=rate, force=rb.WHEEL_TORQUE_NM)
+        return v, w
+
+    log = read_demo_log(recorded_logs / "demo-000000.mcap")
+    traces = []
+    for drive in (per_wheel, rb.Robot.command_base):
+        ep = restore_segment_start(log, "approach")
+        rng = np.random.default_rng(1)
+        try:
+            trace = []
+            for _ in range(40):
+                drive(ep.robot, rng.uniform(-0.5, 0.5), rng.uniform(-1.5, 1.5))
+                ep.advance()
+                state = np.concatenate([*ep.robot.joint_states(),
+                                        ep.p.getBasePositionAndOrientation(ep.robot.body)[0]])
+                trace.append(state.tobytes())
+            traces.append(trace)
+        finally:
+            ep.close()
+    assert traces[0] == traces[1]

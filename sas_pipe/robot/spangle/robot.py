@@ -68,6 +68,7 @@ class Robot:
         self.joint_ids = [self.joint[n] for n in ALL_JOINTS]
         # the motors' joint ids and forces, looked up once (commanded every control step)
         self._wheel_ids = [self.joint[n] for n in WHEEL_JOINTS]
+        self._wheel_torques = (WHEEL_TORQUE_NM,) * len(WHEEL_JOINTS)
         self._arm_motors = [(self.joint[n], self.limits[n][2]) for n in ARM_DOF]
         self._finger_motors = [(self.joint[n], self.limits[n][2]) for n in FINGER_JOINTS]
         self._finger_ids = [self.joint[n] for n in FINGER_JOINTS]
@@ -95,9 +96,11 @@ class Robot:
         w = clip_float(turn_rad_s, -BASE_TURN_LIMIT_RAD_S, BASE_TURN_LIMIT_RAD_S)
         left = (v - w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
         right = (v + w * TRACK_WIDTH_M / 2) / WHEEL_RADIUS_M
-        control, body, velocity = self.p.setJointMotorControl2, self.body, self.p.VELOCITY_CONTROL
-        for joint, rate in zip(self._wheel_ids, (left, right, left, right)):
-            control(body, joint, velocity, targetVelocity=rate, force=WHEEL_TORQUE_NM)
+        # one command for the four wheels: each gets the velocity motor setJointMotorControl2
+        # gives it (the target, the default velocity gain 1.0, the torque limit)
+        self.p.setJointMotorControlArray(self.body, self._wheel_ids, self.p.VELOCITY_CONTROL,
+                                         targetVelocities=(left, right, left, right),
+                                         forces=self._wheel_torques)
         return v, w
 
     def command_arm(self, arm_rad_s: np.ndarray, gripper_m_s: float) -> None:
