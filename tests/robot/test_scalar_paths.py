@@ -153,3 +153,22 @@ def test_the_wheels_in_one_array_command_drive_as_four_calls_did(recorded_logs):
         finally:
             ep.close()
     assert traces[0] == traces[1]
+
+
+def test_fingertip_and_grasp_points_are_the_array_expressions(recorded_logs):
+    """task.fingertip_point and grasp_point on the pose's floats against link_matrix's
+    `pos + rot[:, 0] * d`, to the bit, at every segment start of the seed-0 recording."""
+    from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
+
+    log = read_demo_log(recorded_logs / "demo-000000.mcap")
+    for segment in log.spans:
+        ep = restore_segment_start(log, segment)
+        try:
+            pos, rot = ep.robot.link_matrix("wrist")
+            for point, d in ((task.fingertip_point, task.FINGERTIP_FROM_WRIST_M),
+                             (task.grasp_point, task.GRASP_FROM_WRIST_M)):
+                got = point(ep.robot)
+                assert got.dtype == np.float64 and got.shape == (3,)
+                assert got.tobytes() == (pos + rot[:, 0] * d).tobytes(), segment
+        finally:
+            ep.close()

@@ -120,16 +120,24 @@ def in_base_frame(robot, point) -> np.ndarray:
     return rot.T @ (np.asarray(point, float) - pos)
 
 
+def _along_wrist_x(robot, distance_m: float) -> np.ndarray:
+    """The wrist's origin + its x axis x distance_m: `pos + rot[:, 0] * distance_m` of
+    link_matrix, value by value on the pose's floats (the same operations; one array made
+    instead of five, every control step's goal test)."""
+    pos, orn = robot.link_frame("wrist")
+    r = robot.p.getMatrixFromQuaternion(orn)   # row-major: the x axis is r[0], r[3], r[6]
+    return np.array([pos[0] + r[0] * distance_m, pos[1] + r[3] * distance_m,
+                     pos[2] + r[6] * distance_m])
+
+
 def fingertip_point(robot) -> np.ndarray:
     """World point between the fingertips (the wrist's x axis points along the fingers)."""
-    pos, rot = robot.link_matrix("wrist")
-    return pos + rot[:, 0] * FINGERTIP_FROM_WRIST_M
+    return _along_wrist_x(robot, FINGERTIP_FROM_WRIST_M)
 
 
 def grasp_point(robot) -> np.ndarray:
     """World point between the finger pads at mid-length (where the beam crosses)."""
-    pos, rot = robot.link_matrix("wrist")
-    return pos + rot[:, 0] * GRASP_FROM_WRIST_M
+    return _along_wrist_x(robot, GRASP_FROM_WRIST_M)
 
 
 # --- the conditions -------------------------------------------------------------------------
