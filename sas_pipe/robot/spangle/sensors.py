@@ -86,13 +86,15 @@ def sonar_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
     ranges = [h[2] * top if h[0] >= 0 else inf for h in hits]
     # each cone's least, its rays compared in order (min over the cone's slice)
     trues = list(map(min, *(ranges[j::n] for j in range(n)))) if n > 1 else ranges
+    noise_m, noise_frac, least = cfg.sonar_noise_m, cfg.sonar_noise_frac, SONAR_RANGE_MIN_M
+    # (the settings read once per scan, not per reading)
     out = []
     for true, zi in zip(trues, z.tolist()):
         if true == inf:
             out.append(inf)
             continue
-        noisy = true + zi * (cfg.sonar_noise_m + cfg.sonar_noise_frac * true)
-        noisy = max(noisy, SONAR_RANGE_MIN_M)
+        noisy = true + zi * (noise_m + noise_frac * true)
+        noisy = max(noisy, least)
         out.append(inf if noisy > top else noisy)
     return np.array(out)
 
