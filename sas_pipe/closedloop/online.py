@@ -122,7 +122,8 @@ def _converter(msgtype: str) -> Callable[[Any], Any]:
         args.append((name, expr))
     names = [name for name, _ in args]
     positional = [f.name for f in dataclasses.fields(cls)][:len(names)] == names
-    call = ", ".join(expr if positional else f"{name}={expr}" for name, expr in args)
+    call = (", ".join(expr for _, expr in args) if positional
+            else "**{" + ", ".join(f"{name!r}: {expr}" for name, expr in args) + "}")
     exec(f"def convert(value):\n    return _cls({call})\n", env)   # noqa: S102
     return env["convert"]
 
