@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -26,7 +25,7 @@ from rosbags.interfaces import Nodetype
 
 from sas_pipe.errors import ConfigError
 from sas_pipe.logs import LogWriter, decode, open_log, typestore
-from sas_pipe.programs.program import Features
+from sas_pipe.programs.program import ROLE_SEGMENT, Features
 from sas_pipe.programs.step import StepFeaturizer
 from sas_pipe.robot.interface import Episode, Robot
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
@@ -68,37 +67,65 @@ SCALARS: dict[str, Callable[[Any], Any]] = {
     "float32": lambda v: float(np.float32(v)), "float64": float, "bool": bool, "string": str,
     **{t: int for t in ARRAY_DTYPES if t not in ("bool", "float32", "float64")}}
 
+_FLOAT32: dict[float, float] = {}   # float -> float(np.float32(it)), of the values seen
+
+
+def _float32(v: Any) -> float:
+    """float(np.float32(v)), remembered for Python floats: a message's float32 fields are
+    mostly the same few constants every control step (a scan's angles and limits). Zeros are
+    converted every time (0.0 and -0.0 are one key); the memo is emptied past 4096 values."""
+    if type(v) is not float or not v:
+        return float(np.float32(v))
+    out = _FLOAT32.get(v)
+    if out is None:
+        if len(_FLOAT32) >= 4096:
+            _FLOAT32.clear()
+        out = _FLOAT32[v] = float(np.float32(v))
+    return out
+
 
 def _array(dtype: Any) -> Callable[[Any], np.ndarray]:
     return lambda v: (np.frombuffer(v, dtype).copy() if isinstance(v, bytes)
                       else np.array(v, dtype=dtype))
 
 
+# the scalar conversions a generated converter calls by name (Python's own types inline)
+_INLINE = {"float64": "float", "bool": "bool", "string": "str", "float32": "_float32",
+           **{t: "int" for t in ARRAY_DTYPES if t not in ("bool", "float32", "float64")}}
+
+
 @functools.cache
 def _converter(msgtype: str) -> Callable[[Any], Any]:
-    """msgtype's dict -> message object, its fields' conversions looked up once."""
+    """msgtype's dict -> message object: one generated function per type that reads and
+    converts every field in one expression (a few messages every control step, where a
+    loop over per-field conversion functions costs several times the conversions)."""
     store = typestore()
     cls = store.types[msgtype]
-    convs: list[tuple[str, Callable[[Any], Any]]] = []
-    for name, (nodetype, arg) in store.fielddefs[msgtype][1]:
+    env: dict[str, Any] = {"_cls": cls, "_float32": _float32}
+    args: list[tuple[str, str]] = []
+    for i, (name, (nodetype, arg)) in enumerate(store.fielddefs[msgtype][1]):
+        field = f"value[{name!r}]"
         if nodetype == Nodetype.NAME:
-            convs.append((name, _converter(arg)))
+            env[f"_c{i}"] = _converter(arg)
+            expr = f"_c{i}({field})"
         elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
             (subtype, subarg), _ = arg
             if subtype == Nodetype.BASE and subarg[0] in ARRAY_DTYPES:
-                convs.append((name, _array(ARRAY_DTYPES[subarg[0]])))
+                env[f"_c{i}"] = _array(ARRAY_DTYPES[subarg[0]])
+                expr = f"_c{i}({field})"
             else:
-                each = SCALARS[subarg[0]] if subtype == Nodetype.BASE else _converter(subarg)
-                convs.append((name, lambda v, each=each: [each(x) for x in v]))
+                env[f"_c{i}"] = (SCALARS[subarg[0]] if subtype == Nodetype.BASE
+                                 else _converter(subarg))
+                expr = f"[_c{i}(x) for x in {field}]"
         else:
-            convs.append((name, SCALARS[arg[0]]))
-    names = [name for name, _ in convs]
-    if len(names) < 2 or [f.name for f in dataclasses.fields(cls)][:len(names)] != names:
-        return lambda value: cls(**{name: conv(value[name]) for name, conv in convs})
-    # the fields in the class's order: positional arguments, converted in C loops (a few
-    # messages every control step)
-    get, fns = operator.itemgetter(*names), [conv for _, conv in convs]
-    return lambda value: cls(*map(operator.call, fns, get(value)))
+            expr = f"{_INLINE[arg[0]]}({field})"
+        args.append((name, expr))
+    names = [name for name, _ in args]
+    positional = [f.name for f in dataclasses.fields(cls)][:len(names)] == names
+    call = (", ".join(expr for _, expr in args) if positional
+            else "**{" + ", ".join(f"{name!r}: {expr}" for name, expr in args) + "}")
+    exec(f"def convert(value):\n    return _cls({call})\n", env)   # noqa: S102
+    return env["convert"]
 
 
 def as_read(msgtype: str, value: Any) -> Any:
@@ -181,6 +208,17 @@ class OnlineFeatures:
                           if topic in inputs and topic in commands}
         # channel id -> topic of every channel the sink writes (`messages(wanted=)` takes ids)
         self.channels = {cid: topic for cid, (topic, _) in self._capture.channel_schema.items()}
+        # the topics of the two channel sets fed every control step, made once
+        self._wanted_topics = {self.channels[c] for c in self._wanted}
+        # The segment clock's message, when no program reads it, only sets the featurizer's
+        # own segment labels, which a rollout never reads and which stay what they are while
+        # the episode's skill does: fed on the first step and when the skill changes.
+        label = featurizer.topics[ROLE_SEGMENT]
+        self._label_topic = None if featurizer.feeds_programs(label) else label
+        self._unlabelled = self._wanted_topics - {label}
+        self._unlabelled_ids = {c for c in self._wanted if self.channels[c] != label}
+        self._labelled_skill: Any = None
+        self._command_topics = {self.channels[c] for c in self._commands}
         # Rendering dominates the cost of a step, so only the cameras a program reads are
         # rendered (all of them when the messages are also logged: `all_cameras`); the sonar's
         # rays and the contact queries were most of the rest: read only when their messages
@@ -202,7 +240,14 @@ class OnlineFeatures:
         sensor input topics (or the channels `wanted`), in the order the recorder writes
         them."""
         wanted = self._wanted if wanted is None else wanted
-        topics = {self.channels[c] for c in wanted}
+        topics = (self._wanted_topics if wanted is self._wanted
+                  else self._command_topics if wanted is self._commands
+                  else {self.channels[c] for c in wanted})
+        return self._messages(data, topics, wanted)
+
+    def _messages(self, data: Any, topics: set[str], wanted: set[int]
+                  ) -> list[tuple[str, Any]]:
+        """`messages` of the channels on `topics` (their ids `wanted`, for the CDR path)."""
         if self.direct:
             self._collect.messages.clear()
             self._sink.control_step(self.ep, data, topics)
@@ -219,9 +264,16 @@ class OnlineFeatures:
         return out
 
     def step(self, step: int) -> tuple[Any, Features]:
-        """Observe, feed every sensor message of the step, return (observation, features)."""
+        """Observe, feed every sensor message of the step, return (observation, features)
+        (the segment clock's only when it can change something: `__init__`)."""
         data = self.observe(step)
-        for topic, msg in self.messages(data):
+        skill = self.ep.skill
+        if self._label_topic is not None and skill == self._labelled_skill:
+            messages = self._messages(data, self._unlabelled, self._unlabelled_ids)
+        else:
+            messages = self.messages(data)
+            self._labelled_skill = skill
+        for topic, msg in messages:
             self.featurizer.update(topic, msg)
         return data, self.featurizer.features()
 
