@@ -47,13 +47,6 @@ class Segment:
     length: int
     echo: bool
 
-    def index(self, k: int, n: int) -> int:
-        return (self.start + k) % n
-
-    @property
-    def last_offset(self) -> int:
-        return self.length - 1
-
 
 @dataclass(frozen=True)
 class RingFeature:
@@ -132,7 +125,7 @@ class Ring:
             return None
         first = r.index(least)
         spans = [self._span_of(i) for i in range(first, n) if r[i] == least]
-        start, length = min(spans) if len(spans) > 1 else spans[0]
+        start, length = min(spans)
         mid = (length - 1) / 2.0
         lo, hi = (start + math.floor(mid)) % n, (start + math.ceil(mid)) % n
         return RingFeature(
@@ -163,10 +156,6 @@ class Ring:
             if echo[b] and not abs(r[end] - r[b]) > jump:
                 return 0, n
         return start, length
-
-    def _readings(self, s: Segment) -> list[float]:
-        end = s.start + s.length
-        return self.r[s.start:end] if end <= self.n else self.r[s.start:] + self.r[:end - self.n]
 
     def holes(self) -> list[tuple[int, int]]:
         """Every hole as (right jamb sonar a, left jamb sonar b), in order of a."""
