@@ -10,10 +10,10 @@ for a 2.1 MB recorded log, 1445 MB/s (featurizing the log takes about 0.6 s); 29
 
 from __future__ import annotations
 
-import ast
 import functools
 import hashlib
 import os
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -64,18 +64,33 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
+# What `_imports` looks for, in the source's text: the modules of `import a.b, c as d`, of
+# `from a.b import (x, y)` (each name may be a submodule: a.b.x), and module names in string
+# literals (the program registries import their packages by name). Function-local imports
+# are lines like any other. Scanning the text instead of parsing it (ast) takes a select's 94
+# modules from about 0.5 s of CPU to a few milliseconds; it can only find more than a parse
+# does (an import written in a docstring counts), never less: tests/test_code_digest.py
+# checks every module of the package against the parse.
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+([\w.]+(?:[ \t]+as[ \t]+\w+)?"
+                     r"(?:[ \t]*,[ \t]*[\w.]+(?:[ \t]+as[ \t]+\w+)?)*)", re.MULTILINE)
+_FROM = re.compile(r"^[ \t]*from[ \t]+(\w[\w.]*)[ \t]+import[ \t]*(\((?:[^)#]|#[^\n]*)*\)|[^\n]*)",
+                   re.MULTILINE)
+_NAMED = re.compile(r"""["'](sas_pipe\.[\w.]+)["']""")
+_ALIAS = re.compile(r"[ \t]+as[ \t]+\w+")
+
+
 def _imports(path: Path) -> Iterable[str]:
     """The sas_pipe modules `path` imports anywhere: function-local imports included, and
-    module names in strings (the program registries import their packages by name)."""
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) \
-                and node.value.startswith("sas_pipe."):
-            yield node.value
-        elif isinstance(node, ast.Import):
-            yield from (a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-            yield node.module
-            yield from (f"{node.module}.{a.name}" for a in node.names)  # submodules
+    module names in strings (see _IMPORT)."""
+    text = path.read_text()
+    for m in _IMPORT.finditer(text):
+        yield from (_ALIAS.sub("", name).strip() for name in m.group(1).split(","))
+    for m in _FROM.finditer(text):
+        module = m.group(1)
+        yield module
+        names = _ALIAS.sub("", re.sub(r"#[^\n]*", "", m.group(2))).strip("() \t\\\n")
+        yield from (f"{module}.{n.strip()}" for n in names.split(",") if n.strip())
+    yield from _NAMED.findall(text)
 
 
 def source_closure(roots: Iterable[Path], exclude: Iterable[Path] = ()) -> list[Path]:
