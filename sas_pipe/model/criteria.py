@@ -108,6 +108,48 @@ def _policy_grid_errors(Ap: np.ndarray, cp: np.ndarray,
     return np.array([policy_error_of(w, *held) for w in W])
 
 
+def _policy_folds_errors(folds: list[Stats], total: Stats, supports: list, use: list[int],
+                         grid: tuple[float, ...], n: int | None) -> list[np.ndarray]:
+    """`_policy_grid_errors` of every fold in `use` (each fitted to total - fold over its
+    support), in that order. The folds whose policy functions are the same (most) are one
+    stacked solve of every (fold, ridge) system and one stacked error: the same LAPACK call
+    per matrix and the same products and sums per element as fold by fold (the numbers are
+    the same bits; tests/select/test_heldout_batch.py), without twenty sets of small calls."""
+    out: dict[int, np.ndarray] = {}
+    groups: dict[bytes, list[int]] = {}
+    for i in use:
+        keep, kp = supports[i]
+        if total.own_policy_basis:   # its own functions (None: all), whatever the value's
+            key = b"all" if kp is None else b"p" + np.asarray(kp, np.int64).tobytes()
+        else:
+            key = b"v" + np.asarray(keep, np.int64).tobytes()
+        groups.setdefault(key, []).append(i)
+    for members in groups.values():
+        helds = [folds[i].policy_restricted(*supports[i]) for i in members]
+        Ap, cp, _ = total.policy_restricted(*supports[members[0]])
+        trains = [(Ap - h[0], cp - h[1]) for h in helds]
+        G, q = len(grid), Ap.shape[0]
+        eye = np.eye(q)
+        try:
+            M = np.stack([At + ridge_for(At, r, n) * eye for At, _ in trains for r in grid])
+            rhs = np.stack([ct for _, ct in trains for _ in grid])
+            W = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:     # some system singular: fold by fold, as before
+            for i, (At, ct), h in zip(members, trains, helds):
+                out[i] = _policy_grid_errors(At, ct, h, grid, n)
+            continue
+        W = W.reshape(len(members), G, *cp.shape)
+        A = np.stack([h[0] for h in helds])[:, None]          # (F, 1, q, q)
+        c = np.stack([h[1] for h in helds])[:, None]
+        d = np.stack([h[2] for h in helds])[:, None]
+        AW = np.matmul(A, W)
+        e = (np.einsum("fgpk,fgpk->fgk", W, AW) - 2.0 * np.einsum("fgpk,fgpk->fgk", W, c)
+             + d)
+        for j, i in enumerate(members):
+            out[i] = np.array([float(np.sum(e[j, g])) for g in range(G)])
+    return [out[i] for i in use]
+
+
 def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
                    policy_ridges: tuple[float, ...], value_basis_policy: bool = False,
                    support: str = "all") -> HeldOut:
@@ -147,22 +189,24 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
         # each fold's functions: restricted alone, the same numbers as from the restricted
         # statistics below, without twice the value basis' n_basis^2 entries per fold
         value_alone = None
+        use = []
         for i, f in enumerate(folds):
             if f.n == 0:
                 continue
             if total.n_demos - f.n_demos <= 0 or total.n - f.n <= 0:
                 return nan
-            if value_alone is None:
-                value_alone = leave_one_out_errors(folds, total, ridge,
-                                                   [k for k, _ in supports])
-            held = f.policy_restricted(*supports[i])
-            Ap, cp, _ = total.policy_restricted(*supports[i])
-            p_err += _policy_grid_errors(Ap - held[0], cp - held[1], held, grid, n_policy)
+            use.append(i)
+        if not use:
+            return nan
+        value_alone = leave_one_out_errors(folds, total, ridge, [k for k, _ in supports])
+        for errs in _policy_folds_errors(folds, total, supports, use, grid, n_policy):
+            p_err += errs          # in fold order, as one fold at a time summed them
+        for i in use:
             v = float(value_alone[i])
             v_err += v
             per_fold[i] = v
             used += 1
-        return HeldOut(v_err, p_err, ref_err, per_fold) if used else nan
+        return HeldOut(v_err, p_err, ref_err, per_fold)
     for i, f in enumerate(folds):
         if f.n == 0:
             continue
