@@ -162,9 +162,10 @@ class Episode:
             self.p.stepSimulation()
 
     def physics(self, n: int) -> None:
+        step, latch = self.p.stepSimulation, self.world.update_latch
         for _ in range(n):
-            self.p.stepSimulation()
-            self.world.update_latch()
+            step()
+            latch()
 
     def observe(self, step: int, cameras: Sequence[str] = CAMERA_SIDES, *, sonar: bool = True,
                 contacts: bool = True, joints: bool = True
@@ -190,8 +191,9 @@ class Episode:
         touch = self.contacts.read() if contacts else None
         images = None
         if self.camera is not None and cameras and step % self.cfg.camera_every == 0:
-            self.world.show_floor_from(self.camera.floor_start_x())
-            images = {side: self.camera.render(side) for side in cameras}
+            poses = self.camera.optical_poses()
+            self.world.show_floor_from(self.camera.floor_start_x(poses))
+            images = {side: self.camera.render(side, poses[side]) for side in cameras}
         return q, dq, eff, scan, touch, images
 
     def run(self, sink: Sink | None = None) -> bool:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from sas_pipe.robot.spangle.constants import (
@@ -83,16 +84,19 @@ def sonar_ranges(hits, cfg, z: np.ndarray) -> np.ndarray:
     same bits (IEEE arithmetic either way; tests/robot/test_ray_groups.py), at a fraction of
     their cost on 24 values every control step."""
     n, inf, top = cfg.sonar_rays_per_cone, math.inf, SONAR_MAX_RANGE_M
-    ranges = [h[2] * top if h[0] >= 0 else inf for h in hits]
-    # each cone's least, its rays compared in order (min over the cone's slice)
-    trues = list(map(min, *(ranges[j::n] for j in range(n)))) if n > 1 else ranges
+    fractions = [h[2] if h[0] >= 0 else inf for h in hits]
+    # each cone's least, its rays compared in order (min over the cone's slice); its range
+    # the least fraction x SONAR_MAX_RANGE_M: rounding a product by a positive constant keeps
+    # the order, so that is the least of the rays' ranges, to the bit (24 products, not 120)
+    cones = list(map(min, *(fractions[j::n] for j in range(n)))) if n > 1 else fractions
     noise_m, noise_frac, least = cfg.sonar_noise_m, cfg.sonar_noise_frac, SONAR_RANGE_MIN_M
     # (the settings read once per scan, not per reading)
     out = []
-    for true, zi in zip(trues, z.tolist()):
-        if true == inf:
+    for fraction, zi in zip(cones, z.tolist()):
+        if fraction == inf:
             out.append(inf)
             continue
+        true = fraction * top
         noisy = true + zi * (noise_m + noise_frac * true)
         noisy = max(noisy, least)
         out.append(inf if noisy > top else noisy)
@@ -166,6 +170,22 @@ class Pinhole:
                                                  CAMERA_NEAR_M, CAMERA_FAR_M)
 
 
+LEVELS = np.arange(256, dtype=np.uint8)   # every value of an 8-bit channel
+LEVELS.flags.writeable = False
+
+
+def exposure_table(gain: float) -> np.ndarray:
+    """(256,) uint8: each 8-bit level v at exposure `gain`, v * gain (float64) clipped to
+    [0, 255] and truncated, as `(rgb * gain).clip(0, 255).astype(np.uint8)` gives every
+    pixel of an image to the bit (the value depends on v alone): an image is exposed by
+    looking its values up (`cv2.LUT`), not through a float frame of 8 bytes a channel."""
+    table = LEVELS * gain
+    # np.clip's maximum then minimum, without np.clip's own overhead (the same values)
+    np.maximum(table, 0, out=table)
+    np.minimum(table, 255, out=table)
+    return table.astype(np.uint8)
+
+
 class StereoCamera:
     """The two head cameras; renders RGB with PyBullet's TinyRenderer (CPU, deterministic)."""
 
@@ -180,30 +200,44 @@ class StereoCamera:
                                       [ph.width_px - 0.5, ph.height_px - 0.5, 1.0]]
                                      ) @ np.linalg.inv(ph.K).T
 
-    def floor_start_x(self) -> float:
+    def optical_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """side -> `optical_pose(side)` of both cameras (a camera step's floor view and its
+        renders take the same poses: read once)."""
+        return {side: self.optical_pose(side) for side in ("left", "right")}
+
+    def floor_start_x(self, poses: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
+                      ) -> float:
         """Smallest world x of floor either camera can see (the frustum's downward edges
-        meet the floor there), less a margin; -inf if a camera faces backwards."""
+        meet the floor there), less a margin; -inf if a camera faces backwards. poses: the
+        cameras' `optical_poses()` in the state (default: read here)."""
         corners = self._corner_rays
         xs = []
-        for side in ("left", "right"):
-            pos, rot = self.optical_pose(side)
-            rays = corners @ rot.T
+        for pos, rot in (poses or self.optical_poses()).values():
             # The visible floor is the polygon where the frustum meets the floor plane; its
             # smallest x is at a corner ray that goes down, or (if a corner ray points back,
-            # -x) unbounded: then draw the whole floor.
-            if np.any(rays[:, 0] <= 0.0):
-                return -np.inf
-            xs += [pos[0] + ray[0] * (-pos[2] / ray[2]) for ray in rays if ray[2] < -1e-9]
-        return float(min(xs)) - 0.05 if xs else np.inf
+            # -x) unbounded: then draw the whole floor. (The rays' floats: the arithmetic of
+            # numpy's scalars, without them.)
+            rays = (corners @ rot.T).tolist()
+            if any(ray[0] <= 0.0 for ray in rays):
+                return -math.inf
+            x, z = float(pos[0]), float(pos[2])
+            xs += [x + ray[0] * (-z / ray[2]) for ray in rays if ray[2] < -1e-9]
+        return min(xs) - 0.05 if xs else math.inf
 
     def optical_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, 3x3 rotation) of the camera's optical frame in the world."""
         pos, rot = self.robot.link_matrix(f"camera_{side}")
         return pos, rot @ OPTICAL_IN_LINK
 
-    def render(self, side: str) -> np.ndarray:
-        """(H, W, 3) uint8 RGB image, with the seed's pixel noise."""
-        pos, rot = self.optical_pose(side)
+    def render(self, side: str, pose: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image, with the seed's pixel noise. pose: the camera's
+        `optical_pose(side)` in the state (default: read here)."""
+        pos, rot = pose or self.optical_pose(side)
+        # exposure jitter, the whole frame at once: drawn (and its table made) before the
+        # render, which draws nothing, so the generator's stream is the same
+        table = (exposure_table(1.0 + self.rng.normal(0.0, self.cfg.camera_gain_noise))
+                 if self.cfg.camera_gain_noise > 0 else None)
         # optical z forward, y down: look along z, up is -y
         view = self.p.computeViewMatrix(pos.tolist(), (pos + rot[:, 2]).tolist(),
                                         (-rot[:, 1]).tolist())
@@ -212,12 +246,11 @@ class StereoCamera:
                                                  lightDirection=[0.4, 0.3, 1.0],
                                                  renderer=self.p.ER_TINY_RENDERER,
                                                  flags=self.p.ER_NO_SEGMENTATION_MASK)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
-        # (in place on the float frames: the same values with fewer copies of the image)
-        if self.cfg.camera_gain_noise > 0:   # exposure jitter: the whole frame at once
-            gain = 1.0 + self.rng.normal(0.0, self.cfg.camera_gain_noise)
-            lit = rgb * gain
-            rgb = np.clip(lit, 0, 255, out=lit).astype(np.uint8)
+        rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4),
+                           cv2.COLOR_RGBA2RGB)
+        if table is not None:
+            cv2.LUT(rgb, table, dst=rgb)
+        # (in place on the float frame: the same values with fewer copies of the image)
         if self.cfg.camera_noise_levels > 0:
             noise = self.rng.normal(0.0, self.cfg.camera_noise_levels, rgb.shape)
             noise += rgb
