@@ -199,7 +199,7 @@ class Demonstrator:
     def approach_goal(self) -> tuple[float, float]:
         """Base (x, y) from which the arm reaches the hub with its forearm level."""
         hub = self.world.handle_grasp_point(GRASP_DEPTH_M)
-        base_z = self.robot.base_pose()[0][2]
+        base_z = self.robot.link_frame("base_link")[0][2]   # (base_pose's, without its yaw)
         rise = hub[2] - (base_z + SHOULDER_IN_BASE_M[2])
         reach = math.sqrt(max(UPPER_ARM_M ** 2 - rise ** 2, 0.0)) + FOREARM_M + GRASP_FROM_WRIST_M
         return hub[0] - reach - SHOULDER_IN_BASE_M[0], hub[1]

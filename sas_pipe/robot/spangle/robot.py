@@ -72,6 +72,8 @@ class Robot:
         self._arm_motors = [(self.joint[n], self.limits[n][2]) for n in ARM_DOF]
         self._finger_motors = [(self.joint[n], self.limits[n][2]) for n in FINGER_JOINTS]
         self._finger_ids = [self.joint[n] for n in FINGER_JOINTS]
+        self._arm_finger_ids = [j for j, _ in self._arm_motors + self._finger_motors]
+        self._arm_finger_forces = [f for _, f in self._arm_motors + self._finger_motors]
         for name in WHEEL_JOINTS:
             p.changeDynamics(self.body, self.joint[name], lateralFriction=1.0,
                              rollingFriction=0.0, spinningFriction=0.0)
@@ -105,13 +107,18 @@ class Robot:
 
     def command_arm(self, arm_rad_s: np.ndarray, gripper_m_s: float) -> None:
         """Velocities for the 3 arm joints + wrist (rad/s) and the gripper opening rate (m/s)."""
-        control, body, velocity = self.p.setJointMotorControl2, self.body, self.p.VELOCITY_CONTROL
-        rates = arm_rad_s.tolist() if isinstance(arm_rad_s, np.ndarray) else arm_rad_s
-        for (joint, force), rate in zip(self._arm_motors, rates):
-            control(body, joint, velocity, targetVelocity=float(rate), force=force)
+        rates = [float(r) for r in (arm_rad_s.tolist() if isinstance(arm_rad_s, np.ndarray)
+                                    else arm_rad_s)]
+        if len(rates) != len(self._arm_motors):
+            raise ValueError(f"command_arm takes {len(self._arm_motors)} arm rates "
+                             f"({', '.join(ARM_DOF)}), got {len(rates)}")
         finger_rate = float(gripper_m_s) / 2
-        for joint, force in self._finger_motors:
-            control(body, joint, velocity, targetVelocity=finger_rate, force=force)
+        # one command for the six motors: each gets the velocity motor setJointMotorControl2
+        # gives it (the target, the default velocity gain 1.0, its force limit)
+        self.p.setJointMotorControlArray(
+            self.body, self._arm_finger_ids, self.p.VELOCITY_CONTROL,
+            targetVelocities=rates + [finger_rate] * len(self._finger_ids),
+            forces=self._arm_finger_forces)
 
     # --- state ------------------------------------------------------------------------------
     def joint_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

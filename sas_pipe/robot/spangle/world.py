@@ -36,6 +36,7 @@ HANDLE_FROM_EDGE_M = 0.23
 PANEL_FROM_HINGE_M = 0.005   # the panel's hinge-side edge is this far off the hinge axis
 HUB_LENGTH_M = 0.10          # the square hub sticks out of the panel this far into the room
 HANDLE_UNLATCH_RAD = math.pi / 4
+LATCH_RELEASE_RAD = HANDLE_UNLATCH_RAD - 0.01   # the bolt releases a little short of it
 HANDLE_SPRING_NM = 0.3       # return spring on the handle until it is turned
 HANDLE_PAWL_NM = 4.0         # ratchet pawl that holds the turned handle
 LATCH_HOLD_NM = 5000.0       # the bolt: far above any push the robot can give
@@ -187,8 +188,11 @@ class World:
         return self.p.getJointState(self.door, self.handle_joint)[0]
 
     def update_latch(self) -> None:
-        """Called every physics step: release the bolt once the handle reaches pi/4."""
-        if self.latched and self.handle_angle() >= HANDLE_UNLATCH_RAD - 0.01:
+        """Called every physics step: release the bolt once the handle reaches pi/4, less a
+        margin (LATCH_RELEASE_RAD; `handle_angle`, read here without the call: 12 times a
+        control step)."""
+        if self.latched and (self.p.getJointState(self.door, self.handle_joint)[0]
+                             >= LATCH_RELEASE_RAD):
             self.latched = False
             self._apply_latch_motors()
 
@@ -222,8 +226,11 @@ class World:
     def handle_grasp_point(self, depth_from_face_m: float) -> np.ndarray:
         """World point on the hub's axis, `depth_from_face_m` out from the panel's face."""
         pos, orn = self.handle_pose()
-        rot = np.array(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        return np.asarray(pos) + rot[:, 0] * depth_from_face_m  # handle x points into the room
+        # the handle's x axis points into the room: pos + rot[:, 0] * depth, value by value on
+        # the pose's floats (the same operations as on the arrays; every approach goal test)
+        r = self.p.getMatrixFromQuaternion(orn)   # row-major: the x axis is r[0], r[3], r[6]
+        d = depth_from_face_m
+        return np.array([pos[0] + r[0] * d, pos[1] + r[3] * d, pos[2] + r[6] * d])
 
 
 def random_layout(rng: np.random.Generator, cfg) -> WorldLayout:
