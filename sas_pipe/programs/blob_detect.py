@@ -93,32 +93,31 @@ def close_mask(mask: np.ndarray) -> np.ndarray:
 
 
 def largest_blob(mask: np.ndarray) -> Blob | None:
-    """The largest 8-connected component of `mask` after closing, or None if none has at least
-    MIN_AREA_PX pixels."""
+    """The largest 8-connected component of `mask` after closing (of several as large, the
+    first labelled), or None if none has at least MIN_AREA_PX pixels."""
     if not cv2.hasNonZero(mask):  # the colour is not in view (closing keeps an empty mask empty)
         return None
     mask = close_mask(mask)
-    # Work inside the bounding box of what is set: labelling is the costly step, and a lone
-    # blob (the usual case) then needs no labels at all.
+    # Work inside the bounding box of what is set: labelling is the costly step.
     rx, ry, rw, rh = cv2.boundingRect(mask)
     if rw == 0:
         return None
-    roi = mask[ry:ry + rh, rx:rx + rw]
-    n, labels = cv2.connectedComponents(roi, connectivity=8)
-    if n > 2:
-        areas = np.bincount(labels.ravel(), minlength=n)
-        areas[0] = 0
-        roi = np.where(labels == int(np.argmax(areas)), np.uint8(255), np.uint8(0))
-        bx, by, bw, bh = cv2.boundingRect(roi)
-    else:
-        bx, by, bw, bh = 0, 0, rw, rh
-    m = cv2.moments(roi, binaryImage=True)
-    if m["m00"] < MIN_AREA_PX:
+    # One labelling gives every component's bounding box, area and centroid: its pixels' sums
+    # of x and of y over its area, the moments' m10 / m00 and m01 / m00 (exact integer sums
+    # in float64 either way, so the same bits)
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(
+        mask[ry:ry + rh, rx:rx + rw], connectivity=8)
+    if n < 2:
         return None
-    cx, cy = rx + m["m10"] / m["m00"], ry + m["m01"] / m["m00"]
+    best = 1 if n == 2 else 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    bx, by, bw, bh, area = stats[best].tolist()
+    if area < MIN_AREA_PX:
+        return None
+    mx, my = centroids[best].tolist()
+    cx, cy = rx + mx, ry + my
     height, width = mask.shape
     return Blob(h=bh / height, w=bw / width, x=(cx + 0.5) / width, y=(cy + 0.5) / height,
-                area_px=round(m["m00"]), bbox_px=(rx + bx, ry + by, bw, bh))
+                area_px=area, bbox_px=(rx + bx, ry + by, bw, bh))
 
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
