@@ -25,6 +25,7 @@ from sas_pipe.closedloop.startstate import DemoLog, restore_segment_start
 from sas_pipe.data_files import data_path
 from sas_pipe.fsutil import atomic_output
 from sas_pipe.logs import LogWriter
+from sas_pipe.programs.blob_detect import opencv_single_threaded
 from sas_pipe.programs.choose import library_programs
 from sas_pipe.programs.library import Library, load_library
 from sas_pipe.programs.registry import all_programs
@@ -135,6 +136,9 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
         # the rollout's log, if asked for: renamed into place only when complete (the stream
         # is closed before atomic_output renames; an exception discards both)
         with ExitStack() as files:
+            # OpenCV on this thread only, as featurize runs the programs: on a 160x120 frame
+            # its thread pool costs more CPU than it saves (blob_detect.opencv_single_threaded)
+            files.enter_context(opencv_single_threaded())
             online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None,
                                     robot=robot)
             prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
@@ -145,7 +149,9 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                     files.enter_context(atomic_output(save_log)).open("wb"))
                 sink = robot.sink(LogWriter(stream), f"{log.demo_id}/{segment}/{fit.abstraction}",
                                   log.seed, ep.cfg)
-            actions, feats, base, wrist = [], [], [], []
+            # the levels sent and those in force before them (the actions, made at the end:
+            # one array operation, not one a step)
+            levels, in_force, feats, base, wrist = [], [], [], [], []
             success, steps = False, max_steps
             policy_basis = fit.pi_basis      # the policy's own basis, if it has one
             cols = list(policy_basis.columns)
@@ -171,7 +177,8 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 online.command(data, sent)
                 if sink is not None:
                     sink.control_step(ep, replace(data, command=sent))
-                actions.append(level - m if actuator.increments else level)
+                levels.append(level)
+                in_force.append(m)
                 feats.append(phi)
                 ep.advance()
             else:
@@ -183,14 +190,17 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 sink.write_metadata(
                     ep, success=success,
                     failure="" if success else f"goal not reached in {max_steps} steps",
-                    segments=[[segment, span.first_step, span.first_step + len(actions) - 1]],
-                    steps=len(actions), abstraction=fit.abstraction)
+                    segments=[[segment, span.first_step, span.first_step + len(levels) - 1]],
+                    steps=len(levels), abstraction=fit.abstraction)
                 sink.log.finish()
     finally:
         ep.close()
     n_vars = len(fit.motor_columns)
+    actions = np.array(levels).reshape(-1, n_vars)
+    if actuator.increments:   # the change of the levels (row by row the same differences)
+        actions = actions - np.array(in_force).reshape(-1, n_vars)
     return RolloutResult(success, steps, max_steps, float(residual),
-                         np.array(actions).reshape(-1, n_vars), feats, np.array(base),
+                         actions, feats, np.array(base),
                          np.array(wrist), save_log, off_support_steps(fit, feats))
 
 
