@@ -33,8 +33,8 @@ latch's check after each is timed apart), rendering (getCameraImage), ray castin
 (rayTestBatch: PyBullet's work for the sonar's rays and the beam, a sensor's simulation as
 rendering is), image encoding (the frames' encoding, and the programs' decoding), the
 simulator's sensor reads (joints, the sonar's own part: its rays' geometry, the nearest hit
-and the noise; contact queries, the camera's noise, the rest of `Episode.observe`), the floor
-view the renderer is given, the door's latch (checked after every physics step), the messages
+and the noise; contact queries, the cameras' poses and noise, the rest of `Episode.observe`),
+the floor view the renderer is given, the door's latch (checked after every physics step), the messages
 (building them, and CDR and back where that runs), the online featurizer, the policy (its
 basis, weights and support check), actuation and the goal test; bookkeeping is the rest of the
 step. The timers' own cost (a clock reading is over a microsecond) is measured first and taken
@@ -230,6 +230,7 @@ def _code_parts(parts: _Parts) -> None:
             (sensors.SonarRing, "read", "sensor reads: sonar (ours)"),
             (sensors.ContactSensors, "read", "sensor reads: contacts"),
             (sensors.StereoCamera, "render", "sensor reads: camera noise"),
+            (sensors.StereoCamera, "optical_poses", "sensor reads: camera poses"),
             (Episode, "observe", "sensor reads: noise, rest"),
             (online.OnlineFeatures, "messages", "messages"),
             (mcap_log.McapSink, "control_step", "messages"),
