@@ -117,6 +117,12 @@ class SegmentConfig(StageSettings):
         "of its program in every visit, takes that skill's name (an occasional cut inside it; "
         "of several such neighbours, the one with the smallest median jump across the cuts); "
         "0: off (docs/segment.md, \"Merging\").")
+    merge_align_margin: float = setting(
+        3.0, "Each demonstration's cuts are aligned, in order, to the skill boundaries of the "
+        "skills at least half the demonstrations have (the command levels at a skill's entry "
+        "and exit); a stretch of its segments takes the alignment's names when they explain "
+        "its cuts better by more than this many nats (log likelihood ratio); inf: off "
+        "(docs/segment.md, \"Merging\").")
     settle_z: float = setting(
         3.0, "A cut is dropped where a command settles into its noise: the command continuous "
         "across it (its jump, as --merge-join-z measures it, below this) and nothing driving "
@@ -174,6 +180,11 @@ class SegmentConfig(StageSettings):
                 or not 0 <= self.merge_occasional_share <= 1):
             raise ConfigError("merge_occasional_share", self.merge_occasional_share,
                               "a number from 0 to 1")
+        if (isinstance(self.merge_align_margin, bool)
+                or not isinstance(self.merge_align_margin, (int, float))
+                or math.isnan(self.merge_align_margin) or self.merge_align_margin < 0):
+            raise ConfigError("merge_align_margin", self.merge_align_margin,
+                              "a number >= 0 (nats), or inf (off)")
         if (isinstance(self.settle_z, bool) or not isinstance(self.settle_z, (int, float))
                 or not math.isfinite(self.settle_z) or self.settle_z < 0):
             raise ConfigError("settle_z", self.settle_z, "a finite number >= 0")

@@ -35,14 +35,20 @@ Then (join_continuous, an extension) two skills the demonstrations pass from one
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
 enters or leaves saturation or settles to its set-point) in more than half of them take one
 name: the segments stay, and each demonstration's names follow its sequence of controllers.
-Last (join_occasional, an extension), a skill of the consensus that fewer than a share of the
+Then (join_occasional, an extension), a skill of the consensus that fewer than a share of the
 demonstrations have, next to one common skill of its program in every visit, takes its name:
-a cut only a few demonstrations make inside one controller's stretch.
+a cut only a few demonstrations make inside one controller's stretch. Last (align_boundaries,
+an extension), each demonstration's cuts are aligned, in order, to the boundaries between
+the consensus' common skills, each skill described by the command levels at its entry and
+exit; a stretch whose cuts the alignment explains clearly better takes its names (a
+demonstration that makes one cut fewer or more than the others no longer shifts its
+neighbours' names).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -225,6 +231,173 @@ def join_occasional(chains: list[tuple[list[int], list[float], list[str]]],
         if options:
             rep[sid] = min(options)[1]
     return rep
+
+
+def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
+                     exits: list[np.ndarray], steps: list[list[int]],
+                     noise_sd: float, share: float = 0.5, margin: float = 3.0,
+                     rounds: int = 5) -> list[list[int]]:
+    """Each demonstration's skills named again by aligning its cuts to the consensus' skill
+    boundaries (an extension). `groups`: per demonstration, its segments' skill ids in step
+    order (ids numbered along the chain); `entries`, `exits`: per demonstration, (S, C) its
+    segments' mean command levels over their first and over their last steps; `steps`: the
+    segments' lengths.
+
+    The consensus sequence is the skills found in at least `share` of the demonstrations, in
+    id order. Each is described at its entry and at its exit, per level, by the mean and sd
+    of the levels at the first steps of its visits that begin at a cut and at the last steps
+    of those that end at one (the sd's prior: one pseudo-visit at `noise_sd`). A
+    demonstration's chain is cut into runs of segments, each run a span a..b of the
+    consensus (a <= b, the spans in order, the first from its first skill, the last to its
+    last), maximising the summed log likelihood ratio, at every cut between two runs, of the
+    levels before it under b's exit and of those after it under the next run's entry, each
+    against the pooled levels of all cuts; a cut inside a run scores 0. A run takes the
+    skill of its span with the most steps (median over its visits): a demonstration that
+    does not make a cut the others make is named by the longer skill, one that makes an
+    extra cut keeps one name across it. The names change only in a stretch of segments
+    (between two segments both namings agree on) whose cuts the alignment scores higher by
+    more than `margin` nats: where the consensus' own names explain the cuts about as well
+    (a cut the line of the others could place at several of its cuts), they stay. Repeated
+    with the new names' visits until nothing changes (at most `rounds` times). A
+    demonstration whose names revisit a skill of the consensus or leave its order keeps
+    them."""
+    n = len(groups)
+    out = [list(g) for g in groups]
+    for _ in range(rounds):
+        counts: dict[int, int] = {}
+        for gs in out:
+            for g in set(gs):
+                counts[g] = counts.get(g, 0) + 1
+        seq = sorted(g for g, c in counts.items() if c >= share * n)
+        if len(seq) < 2:
+            return out
+        place = {g: i for i, g in enumerate(seq)}
+        K = len(seq)
+        steps_of: list[list[int]] = [[] for _ in seq]
+        ins: list[list[np.ndarray]] = [[] for _ in seq]
+        outs: list[list[np.ndarray]] = [[] for _ in seq]
+        for gs, en_d, ex_d, st in zip(out, entries, exits, steps):
+            for i, j, g in _visits(gs):
+                if g not in place:
+                    continue
+                k = place[g]
+                steps_of[k].append(sum(st[i:j + 1]))
+                if i > 0:
+                    ins[k].append(en_d[i])
+                if j + 1 < len(gs):
+                    outs[k].append(ex_d[j])
+        if not any(len(e) > 1 for e in entries):
+            return out
+        pin = np.concatenate([e[1:] for e in entries])
+        pout = np.concatenate([e[:-1] for e in exits])
+        mu_in, sd_in = pin.mean(axis=0), np.sqrt(pin.var(axis=0) + noise_sd ** 2)
+        mu_out, sd_out = pout.mean(axis=0), np.sqrt(pout.var(axis=0) + noise_sd ** 2)
+        longest = [float(np.median(v)) if v else 0.0 for v in steps_of]
+        new = []
+        for gs, en_d, ex_d in zip(out, entries, exits):
+            runs = [g for _, _, g in _visits(gs) if g in place]
+            if len(gs) < 2 or any(place[b] <= place[a] for a, b in pairwise(runs)):
+                new.append(gs)
+                continue
+            m = len(gs) - 1   # cuts
+            # per cut: the exit score of every skill (levels before) and the entry score
+            ex = np.stack([_llr(ex_d[:-1], outs[k], mu_out, sd_out, noise_sd)
+                           for k in range(K)], axis=1)
+            en = np.stack([_llr(en_d[1:], ins[k], mu_in, sd_in, noise_sd) for k in range(K)],
+                          axis=1)
+            spans = _spans(ex, en, m, K)
+            # per cut, the score of the names' own boundaries and of the alignment's
+            orig, best = np.zeros(m), np.zeros(m)
+            vis = _visits(gs)
+            for (_, j, g), nxt in pairwise(vis):
+                if g in place and nxt[2] in place:   # a cut next to a rare skill counts 0
+                    orig[j] = ex[j, place[g]] + en[j, place[nxt[2]]]
+            named, c = [], -1
+            for (a, b, cnt), nxt in zip(spans, spans[1:] + [None]):
+                g = max(range(a, b + 1), key=lambda k: (longest[k], -k))
+                named.extend([seq[g]] * cnt)
+                c += cnt
+                if nxt is not None:
+                    best[c] = ex[c, b] + en[c, nxt[0]]
+            # the names change only in a stretch (between two cuts where both agree on both
+            # sides' names) whose alignment explains its cuts better by more than the margin
+            keep = list(gs)
+            same = [gs[i] == named[i] for i in range(len(gs))]
+            i = 0
+            while i < len(gs):
+                if same[i]:
+                    i += 1
+                    continue
+                j = i
+                while j + 1 < len(gs) and not same[j + 1]:
+                    j += 1
+                lo, hi = max(i - 1, 0), min(j, m - 1)   # the cuts around segments i..j
+                if (best[lo:hi + 1] - orig[lo:hi + 1]).sum() > margin:
+                    keep[i:j + 1] = named[i:j + 1]
+                i = j + 1
+            new.append(keep)
+        if new == out:
+            break
+        out = new
+    return out
+
+
+def _visits(gs: list[int]) -> list[tuple[int, int, int]]:
+    """The maximal runs of one skill in a chain: (first index, last index, skill)."""
+    out, i = [], 0
+    while i < len(gs):
+        j = i
+        while j + 1 < len(gs) and gs[j + 1] == gs[i]:
+            j += 1
+        out.append((i, j, gs[i]))
+        i = j + 1
+    return out
+
+
+def _llr(x: np.ndarray, samples: list[np.ndarray], mu0: np.ndarray, sd0: np.ndarray,
+         noise_sd: float) -> np.ndarray:
+    """Per row of x, the log likelihood ratio (summed over the columns) of the samples'
+    normal (mean, sd with one pseudo-sample at noise_sd) against the pooled one; -inf with
+    fewer than 2 samples."""
+    if len(samples) < 2:
+        return np.full(len(x), -np.inf)
+    s = np.asarray(samples)
+    mu = s.mean(axis=0)
+    sd = np.sqrt((((s - mu) ** 2).sum(axis=0) + noise_sd ** 2) / len(s))
+    return (-0.5 * ((x - mu) / sd) ** 2 - np.log(sd)
+            + 0.5 * ((x - mu0) / sd0) ** 2 + np.log(sd0)).sum(axis=1)
+
+
+def _spans(ex: np.ndarray, en: np.ndarray, m: int, K: int) -> list[tuple[int, int, int]]:
+    """The best cutting of a chain of m + 1 segments into runs, each a span a..b of the K
+    consensus skills in order, the first beginning at skill 0 and the last ending at K - 1:
+    a cut between two runs scores the first's exit ex[c, b] plus the next's entry en[c, a']
+    (a' > b); a cut inside a run scores 0. Returns (a, b, number of segments) per run."""
+    g = np.full((m + 1, K), -np.inf)
+    g[0, 0] = 0.0
+    kind = np.zeros((m + 1, K), dtype=np.int8)    # 1: a run began at this segment
+    pa = np.zeros((m + 1, K), dtype=np.int64)
+    pb = np.zeros((m + 1, K), dtype=np.int64)
+    for c in range(m):
+        g[c + 1] = g[c]
+        best, arg = -np.inf, 0
+        for b in range(K - 1):
+            if g[c, b] > best:
+                best, arg = g[c, b], b
+            if not np.isfinite(best) or not np.isfinite(ex[c, b]):
+                continue
+            v = best + ex[c, b] + en[c, b + 1:]
+            better = np.flatnonzero(v > g[c + 1, b + 1:]) + b + 1
+            g[c + 1, better] = v[better - b - 1]
+            kind[c + 1, better], pa[c + 1, better], pb[c + 1, better] = 1, arg, b
+    a, b_end, count, runs = int(np.argmax(g[m])), K - 1, 0, []
+    for i in range(m, 0, -1):
+        count += 1
+        if kind[i, a]:
+            runs.append((a, b_end, count))
+            a, b_end, count = int(pa[i, a]), int(pb[i, a]), 0
+    runs.append((a, b_end, count + 1))
+    return runs[::-1]
 
 
 CONSENSUS_FOLDS = 20   # the most folds the consensus runs (each a rotation of the file order)

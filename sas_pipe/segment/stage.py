@@ -15,6 +15,7 @@ content digest match.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,9 +38,11 @@ from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
 from sas_pipe.segment.consolidate import activity, drop_settling, merge_adjacent
 from sas_pipe.segment.merge import (
+    JUMP_WINDOW,
     ChainMerger,
     LevelStats,
     SegmentStats,
+    align_boundaries,
     consensus,
     cut_jumps,
     fold_starts,
@@ -53,9 +56,10 @@ SEGMENTATION_DIR = "segmentation"
 DEMOS_SUBDIR = "demos"
 SEGMENTS_FILE = "segments.parquet"
 SETTINGS_KEY = "sas_pipe.segment_settings"
-DEMO_FILE_VERSION = 4   # 2: each segment's command-level statistics (levels_s, levels_ss);
+DEMO_FILE_VERSION = 5   # 2: each segment's command-level statistics (levels_s, levels_ss);
 #                         3-4: the command's jump at each segment's start (cut_z), the
-#                         program the merge compares (program), its activity (active_rms)
+#                         program the merge compares (program), its activity (active_rms);
+#                         5: the mean levels of its first and last steps (levels_in, _out)
 TABLE_DIGEST_KEY = "sas_pipe.segment_table_digest"   # SHA-256 of the feature table segmented
 SEGMENTS_SCHEMA = {"demo_id": pl.String, "segment_index": pl.Int32, "start_step": pl.Int64,
                    "end_step": pl.Int64, "skill": pl.String, "abstraction": pl.String,
@@ -85,7 +89,7 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     """What a per-demonstration file depends on (not the merge threshold or the paths)."""
     d = cfg.to_dict()
     for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z",
-              "merge_occasional_share"):
+              "merge_occasional_share", "merge_align_margin"):
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
@@ -129,6 +133,7 @@ def demo_task(item: DemoItem) -> int:
         y = item.cfg.goal_reward - (s.end - np.arange(s.start, s.end + 1)).astype(np.float64)
         st = SegmentStats.of(Phi, y)
         lv = LevelStats.of(d.motor[s.start:s.end + 1])
+        w = min(JUMP_WINDOW, s.end - s.start + 1)
         rows.append({"demo_id": d.demo_id, "segment_index": i,
                      "start_step": int(d.steps[s.start]), "end_step": int(d.steps[s.end]),
                      "abstraction": m.name, "log_evidence": s.log_evidence,
@@ -136,6 +141,8 @@ def demo_task(item: DemoItem) -> int:
                      "stats_yy": st.yy, "stats_n": st.n,
                      "levels_s": lv.s.tolist(), "levels_ss": lv.ss.tolist(),
                      "cut_z": jumps[i],
+                     "levels_in": d.motor[s.start:s.start + w].mean(axis=0).tolist(),
+                     "levels_out": d.motor[s.end + 1 - w:s.end + 1].mean(axis=0).tolist(),
                      "program": merge_program[driving_program(d, s.start, s.end)],
                      "active_rms": activity(d, s.start, s.end)})
     df = pl.DataFrame(rows, schema_overrides={"segment_index": pl.Int32})
@@ -262,6 +269,17 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
                             loaded[k][0]["cut_z"].to_list(), loaded[k][2])
                            for k in range(len(loaded))], cfg.merge_occasional_share)
     group = np.unique([rep[int(g)] for g in group], return_inverse=True)[1].ravel()
+    # each demonstration's cuts aligned to the consensus' skill boundaries: its names again
+    if math.isfinite(cfg.merge_align_margin):
+        entries = [np.asarray(df["levels_in"].to_list(), dtype=np.float64).reshape(df.height, -1)
+                   for df, _, _, _ in loaded]
+        exits = [np.asarray(df["levels_out"].to_list(), dtype=np.float64).reshape(df.height, -1)
+                 for df, _, _, _ in loaded]
+        aligned = align_boundaries(
+            [group[offsets[k]:offsets[k + 1]].tolist() for k in range(len(loaded))],
+            entries, exits, [[st.n for _, st in c] for _, c, _, _ in loaded],
+            float(np.sqrt(cfg.motor_noise_scale)), margin=cfg.merge_align_margin)
+        group = np.unique(np.concatenate(aligned), return_inverse=True)[1].ravel()
     width = max(2, len(str(int(group.max()))))
     out = pl.concat([df.drop("cut_z") for df, _, _, _ in loaded])
     out = out.with_columns(pl.Series("skill", [f"skill-{g:0{width}d}" for g in group],
