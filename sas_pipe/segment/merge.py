@@ -256,13 +256,17 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
     does not make a cut the others make is named by the longer skill, one that makes an
     extra cut keeps one name across it. The names change only in a stretch of segments
     (between two segments both namings agree on) whose cuts the alignment scores higher by
-    more than `margin` nats: where the consensus' own names explain the cuts about as well
-    (a cut the line of the others could place at several of its cuts), they stay. Repeated
+    more than `margin` nats, or whose runs change at the same cuts as its names (only a
+    run's name differs): where the consensus' names place a boundary elsewhere and explain
+    the cuts about as well (a boundary the others' levels could place at several of its
+    cuts), they stay. Repeated
     with the new names' visits until nothing changes (at most `rounds` times). A
     demonstration whose names revisit a skill of the consensus or leave its order keeps
-    them."""
+    them. margin = inf changes nothing."""
     n = len(groups)
     out = [list(g) for g in groups]
+    if not np.isfinite(margin):   # inf: off
+        return out
     for _ in range(rounds):
         counts: dict[int, int] = {}
         for gs in out:
@@ -308,6 +312,7 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
             spans = _spans(ex, en, m, K)
             # per cut, the score of the names' own boundaries and of the alignment's
             orig, best = np.zeros(m), np.zeros(m)
+            moved = np.zeros(m, dtype=bool)   # the alignment's runs change at the cut
             vis = _visits(gs)
             for (_, j, g), nxt in pairwise(vis):
                 if g in place and nxt[2] in place:   # a cut next to a rare skill counts 0
@@ -318,9 +323,10 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                 named.extend([seq[g]] * cnt)
                 c += cnt
                 if nxt is not None:
-                    best[c] = ex[c, b] + en[c, nxt[0]]
-            # the names change only in a stretch (between two cuts where both agree on both
-            # sides' names) whose alignment explains its cuts better by more than the margin
+                    best[c], moved[c] = ex[c, b] + en[c, nxt[0]], True
+            # the names change only in a stretch (between two segments both agree on) whose
+            # runs change at the cuts its names change at (only a run's name differs), or
+            # whose alignment explains its cuts better by more than the margin
             keep = list(gs)
             same = [gs[i] == named[i] for i in range(len(gs))]
             i = 0
@@ -332,7 +338,9 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                 while j + 1 < len(gs) and not same[j + 1]:
                     j += 1
                 lo, hi = max(i - 1, 0), min(j, m - 1)   # the cuts around segments i..j
-                if (best[lo:hi + 1] - orig[lo:hi + 1]).sum() > margin:
+                changes = np.array([gs[c] != gs[c + 1] for c in range(lo, hi + 1)])
+                if (np.array_equal(changes, moved[lo:hi + 1])
+                        or (best[lo:hi + 1] - orig[lo:hi + 1]).sum() > margin):
                     keep[i:j + 1] = named[i:j + 1]
                 i = j + 1
             new.append(keep)

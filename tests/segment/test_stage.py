@@ -157,3 +157,15 @@ def test_the_skills_do_not_depend_on_which_file_sorts_first(tmp_path):
         got.append(seg.sort("demo_id", "segment_index").select("demo_id", "start_step", "skill"))
     assert got[0].equals(got[1])
     assert got[0]["skill"].n_unique() >= 2
+
+
+def test_the_names_alignment_moves_no_boundary_and_reuses_the_chains(tmp_path):
+    run, cfg = make_run(tmp_path, n=4)
+    on = segment(run, cfg, QUIET)
+    off = segment(run, SegmentConfig(abstractions=cfg.abstractions,
+                                     merge_align_margin=float("inf")), QUIET)
+    assert off.skipped == 4   # a merge setting: the per-demonstration files are reused
+    cols = ["demo_id", "segment_index", "start_step", "end_step", "abstraction"]
+    assert on.segments.select(cols).equals(off.segments.select(cols))
+    demo = pl.read_parquet(min((run / "segmentation" / "demos").glob("*.parquet")))
+    assert {"levels_in", "levels_out"} <= set(demo.columns)
