@@ -23,6 +23,7 @@ from sas_pipe.settings import StageSettings, setting
 REWARDS = ("task", "column")
 MOTOR_BASES = ("rbf", "linear")
 MERGE_ON = ("abstraction", "motor", "commands")
+MERGE_JOIN_BY = ("length", "fixed")
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,11 @@ class SegmentConfig(StageSettings):
         "this (a controller entering or leaving saturation, or settling, keeps its command "
         "continuous; a new controller or set-point moves it); 0: every segment its own skill "
         "(docs/segment.md, \"Merging\").")
+    merge_join_by: str = setting(
+        "length", "The jump below which --merge-join-z's cuts are continuous: fixed, "
+        "--merge-join-z itself; length, sqrt(2 ln n) of the two segments' n steps (about the "
+        "largest of n noise jumps: 3.0 at 90 steps, 3.4 at 300); --merge-join-z 0 joins "
+        "nothing either way (docs/segment.md, \"Merging\").", choices=MERGE_JOIN_BY)
     merge_occasional_share: float = setting(
         0.5, "A skill found in fewer than this share of the demonstrations, next to one skill "
         "of its program in every visit, takes that skill's name (an occasional cut inside it; "
@@ -171,6 +177,9 @@ class SegmentConfig(StageSettings):
                 raise ConfigError(name, getattr(self, name), "a positive number")
         if self.merge_on not in MERGE_ON:
             raise ConfigError("merge_on", self.merge_on, f"one of {', '.join(MERGE_ON)}")
+        if self.merge_join_by not in MERGE_JOIN_BY:
+            raise ConfigError("merge_join_by", self.merge_join_by,
+                              f"one of {', '.join(MERGE_JOIN_BY)}")
         if (isinstance(self.merge_join_z, bool)
                 or not isinstance(self.merge_join_z, (int, float))
                 or not math.isfinite(self.merge_join_z) or self.merge_join_z < 0):

@@ -33,7 +33,8 @@ the folds' distinct labellings of a segment.
 
 Then (join_continuous, an extension) two skills the demonstrations pass from one to the other
 with a continuous command (cut_jumps: no level jumps at the cut, as when one controller
-enters or leaves saturation or settles to its set-point) in more than half of them take one
+enters or leaves saturation or settles to its set-point; by default below a threshold that
+grows with the two segments' length, join_limit) in more than half of them take one
 name: the segments stay, and each demonstration's names follow its sequence of controllers.
 Then (join_occasional, an extension), a skill of the consensus that fewer than a share of the
 demonstrations have, next to one common skill of its program in every visit, takes its name:
@@ -144,21 +145,33 @@ def _line_at(X: np.ndarray, t0: float) -> tuple[np.ndarray, np.ndarray, float]:
     return coef[0], X - A @ coef, float(np.linalg.inv(A.T @ A)[0, 0])
 
 
+def join_limit(n: int) -> float:
+    """The jump below which a cut between segments of n steps together is continuous, with
+    the threshold scaled by length: sqrt(2 ln n), about the largest of n standard normal
+    jumps (the search puts a cut where the change's evidence peaks among the steps around it,
+    so a cut inside one law shows about the largest of its noise jumps): 3.0 at 90 steps,
+    3.4 at 300."""
+    return float(np.sqrt(2.0 * np.log(max(n, 2))))
+
+
 def join_continuous(chains: list[tuple[list[int], list[float]]],
-                    max_z: float) -> dict[int, int]:
+                    max_z: float, lengths: list[list[int]] | None = None) -> dict[int, int]:
     """Which merged skills are one controller: each demonstration's chain (its segments'
     skill ids in step order, and the jump at each segment's start, cut_jumps) votes on every
     pair of skills it passes from one to the other; a pair whose cuts are continuous (jump
-    below `max_z`) in more than half the demonstrations that pass it is joined (transitively).
-    Returns each skill id's representative (the smallest id of its group); max_z <= 0 joins
-    nothing."""
+    below `max_z`, or with `lengths`, each chain's segments' steps, below join_limit of the
+    two segments' steps) in more than half the demonstrations that pass it is joined
+    (transitively). Returns each skill id's representative (the smallest id of its group);
+    max_z <= 0 joins nothing."""
     votes: dict[tuple[int, int], list[int]] = {}
-    for ids, jumps in chains:
+    for c, (ids, jumps) in enumerate(chains):
         for i in range(1, len(ids)):
             if ids[i] != ids[i - 1]:
                 key = (min(ids[i - 1], ids[i]), max(ids[i - 1], ids[i]))
                 v = votes.setdefault(key, [0, 0])
-                v[0] += jumps[i] < max_z
+                limit = (max_z if lengths is None
+                         else join_limit(lengths[c][i - 1] + lengths[c][i]))
+                v[0] += jumps[i] < limit
                 v[1] += 1
     parent = {sid: sid for ids, _ in chains for sid in ids}
 

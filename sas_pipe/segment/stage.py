@@ -89,7 +89,7 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     """What a per-demonstration file depends on (not the merge threshold or the paths)."""
     d = cfg.to_dict()
     for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z",
-              "merge_occasional_share", "merge_align_margin"):
+              "merge_occasional_share", "merge_align_margin", "merge_join_by"):
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
@@ -248,6 +248,7 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
                        chain, programs, levels))
     if not loaded:
         return pl.DataFrame(schema=SEGMENTS_SCHEMA)
+    lengths = [[st.n for _, st in c] for _, c, _, _ in loaded]
     labels = []
     for first in fold_starts(len(loaded)):
         merger = ChainMerger(cfg.return_prior, cfg.merge_min_log_bf, cfg.merge_on,
@@ -258,7 +259,8 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
             ids[k] = merger.add(chain, programs, levels)
         # skills the demonstrations pass between with a continuous command: one controller
         joined = join_continuous([(ids[k], loaded[k][0]["cut_z"].to_list())
-                                  for k in range(len(loaded))], cfg.merge_join_z)
+                                  for k in range(len(loaded))], cfg.merge_join_z,
+                                 lengths if cfg.merge_join_by == "length" else None)
         labels.append([joined[sid] for k in range(len(loaded)) for sid in ids[k]])
     positions = np.concatenate([np.arange(len(c)) / max(len(c) - 1, 1)
                                 for _, c, _, _ in loaded])
@@ -277,7 +279,7 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
                  for df, _, _, _ in loaded]
         aligned = align_boundaries(
             [group[offsets[k]:offsets[k + 1]].tolist() for k in range(len(loaded))],
-            entries, exits, [[st.n for _, st in c] for _, c, _, _ in loaded],
+            entries, exits, lengths,
             float(np.sqrt(cfg.motor_noise_scale)), margin=cfg.merge_align_margin)
         group = np.unique(np.concatenate(aligned), return_inverse=True)[1].ravel()
     width = max(2, len(str(int(group.max()))))

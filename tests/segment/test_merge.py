@@ -1,6 +1,7 @@
 """Chain merging: alignment from the goal backwards, same abstraction only."""
 
 import numpy as np
+import pytest
 
 from sas_pipe.segment.evidence import RegressionPrior
 from sas_pipe.segment.merge import ChainMerger, SegmentStats
@@ -115,6 +116,20 @@ def test_skills_passed_with_a_continuous_command_in_most_demonstrations_join():
               ([0, 1, 2, 3], [0.0, 7.0, 8.0, 5.0])]
     assert join_continuous(chains, 3.0) == {0: 0, 1: 0, 2: 2, 3: 3}
     assert join_continuous(chains, 0.0) == {0: 0, 1: 1, 2: 2, 3: 3}
+
+
+def test_the_join_threshold_scaled_by_length():
+    from sas_pipe.segment.merge import join_continuous, join_limit
+
+    assert join_limit(90) == pytest.approx(3.0, abs=0.01)
+    assert join_limit(300) == pytest.approx(3.38, abs=0.01)
+    # jumps of 3.2 between two skills: a jump at 3 fixed; continuous between segments of
+    # 150 steps each (limit 3.38), not between segments of 20 (2.45)
+    chains = [([0, 1], [0.0, 3.2]), ([0, 1], [0.0, 3.2])]
+    assert join_continuous(chains, 3.0) == {0: 0, 1: 1}
+    assert join_continuous(chains, 3.0, [[150, 150], [150, 150]]) == {0: 0, 1: 0}
+    assert join_continuous(chains, 3.0, [[20, 20], [20, 20]]) == {0: 0, 1: 1}
+    assert join_continuous(chains, 0.0, [[150, 150], [150, 150]]) == {0: 0, 1: 1}
 
 
 def test_an_occasional_skill_takes_the_name_of_its_continuous_neighbour_of_its_program():
