@@ -249,12 +249,14 @@ def join_occasional(chains: list[tuple[list[int], list[float], list[str]]],
 def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                      exits: list[np.ndarray], steps: list[list[int]],
                      noise_sd: float, share: float = 0.5, margin: float = 3.0,
-                     rounds: int = 5) -> list[list[int]]:
+                     rounds: int = 5, programs: list[list[str]] | None = None
+                     ) -> list[list[int]]:
     """Each demonstration's skills named again by aligning its cuts to the consensus' skill
     boundaries (an extension). `groups`: per demonstration, its segments' skill ids in step
     order (ids numbered along the chain); `entries`, `exits`: per demonstration, (S, C) its
     segments' mean command levels over their first and over their last steps; `steps`: the
-    segments' lengths.
+    segments' lengths; `programs`: the segments' driving programs ("" where nothing drives),
+    a cut between two that differ being always one between runs (a name never covers two).
 
     The consensus sequence is the skills found in at least `share` of the demonstrations, in
     id order. Each is described at its entry and at its exit, per level, by the mean and sd
@@ -311,7 +313,7 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
         mu_out, sd_out = pout.mean(axis=0), np.sqrt(pout.var(axis=0) + noise_sd ** 2)
         longest = [float(np.median(v)) if v else 0.0 for v in steps_of]
         new = []
-        for gs, en_d, ex_d in zip(out, entries, exits):
+        for d, (gs, en_d, ex_d) in enumerate(zip(out, entries, exits)):
             runs = [g for _, _, g in _visits(gs) if g in place]
             if len(gs) < 2 or any(place[b] <= place[a] for a, b in pairwise(runs)):
                 new.append(gs)
@@ -322,7 +324,12 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                            for k in range(K)], axis=1)
             en = np.stack([_llr(en_d[1:], ins[k], mu_in, sd_in, noise_sd) for k in range(K)],
                           axis=1)
-            spans = _spans(ex, en, m, K)
+            prs = programs[d] if programs is not None else [""] * len(gs)
+            must = np.array([bool(a and b and a != b) for a, b in pairwise(prs)], dtype=bool)
+            spans = _spans(ex, en, m, K, must)
+            if spans is None:   # no cutting keeps the programs apart: the names stay
+                new.append(gs)
+                continue
             # per cut, the score of the names' own boundaries and of the alignment's
             orig, best = np.zeros(m), np.zeros(m)
             moved = np.zeros(m, dtype=bool)   # the alignment's runs change at the cut
@@ -389,18 +396,21 @@ def _llr(x: np.ndarray, samples: list[np.ndarray], mu0: np.ndarray, sd0: np.ndar
             + 0.5 * ((x - mu0) / sd0) ** 2 + np.log(sd0)).sum(axis=1)
 
 
-def _spans(ex: np.ndarray, en: np.ndarray, m: int, K: int) -> list[tuple[int, int, int]]:
+def _spans(ex: np.ndarray, en: np.ndarray, m: int, K: int,
+           must: np.ndarray | None = None) -> list[tuple[int, int, int]] | None:
     """The best cutting of a chain of m + 1 segments into runs, each a span a..b of the K
     consensus skills in order, the first beginning at skill 0 and the last ending at K - 1:
     a cut between two runs scores the first's exit ex[c, b] plus the next's entry en[c, a']
-    (a' > b); a cut inside a run scores 0. Returns (a, b, number of segments) per run."""
+    (a' > b); a cut inside a run scores 0, and is not allowed where `must` (a cut between
+    two driving programs). Returns (a, b, number of segments) per run; None when no cutting
+    scores above -inf."""
     g = np.full((m + 1, K), -np.inf)
     g[0, 0] = 0.0
     kind = np.zeros((m + 1, K), dtype=np.int8)    # 1: a run began at this segment
     pa = np.zeros((m + 1, K), dtype=np.int64)
     pb = np.zeros((m + 1, K), dtype=np.int64)
     for c in range(m):
-        g[c + 1] = g[c]
+        g[c + 1] = -np.inf if must is not None and must[c] else g[c]
         best, arg = -np.inf, 0
         for b in range(K - 1):
             if g[c, b] > best:
@@ -411,6 +421,8 @@ def _spans(ex: np.ndarray, en: np.ndarray, m: int, K: int) -> list[tuple[int, in
             better = np.flatnonzero(v > g[c + 1, b + 1:]) + b + 1
             g[c + 1, better] = v[better - b - 1]
             kind[c + 1, better], pa[c + 1, better], pb[c + 1, better] = 1, arg, b
+    if not np.isfinite(g[m]).any():
+        return None
     a, b_end, count, runs = int(np.argmax(g[m])), K - 1, 0, []
     for i in range(m, 0, -1):
         count += 1

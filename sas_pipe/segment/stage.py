@@ -280,7 +280,8 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
         aligned = align_boundaries(
             [group[offsets[k]:offsets[k + 1]].tolist() for k in range(len(loaded))],
             entries, exits, lengths,
-            float(np.sqrt(cfg.motor_noise_scale)), margin=cfg.merge_align_margin)
+            float(np.sqrt(cfg.motor_noise_scale)), margin=cfg.merge_align_margin,
+            programs=[p for _, _, p, _ in loaded])
         group = np.unique(np.concatenate(aligned), return_inverse=True)[1].ravel()
     width = max(2, len(str(int(group.max()))))
     out = pl.concat([df.drop("cut_z") for df, _, _, _ in loaded])

@@ -105,3 +105,16 @@ def test_spans_are_the_best_cutting(seed):
 def test_a_bad_margin_is_rejected(bad):
     with pytest.raises(ConfigError, match="merge_align_margin"):
         SegmentConfig(merge_align_margin=bad)
+
+
+def test_a_cut_between_two_driving_programs_always_ends_a_run():
+    ex, en = np.full((1, 2), -5.0), np.full((1, 2), -5.0)
+    assert _spans(ex, en, 1, 2) == [(0, 1, 2)]
+    assert _spans(ex, en, 1, 2, np.array([True])) == [(0, 0, 1), (1, 1, 1)]
+    assert _spans(ex, en, 1, 1, np.array([True])) is None   # one skill: no cutting fits
+    # a chain whose one segment spans skills 0 and 1 of one program, 2 of another: the names
+    # of the two programs' segments stay apart however badly the cut fits
+    groups, en, ex, st = _data([([(0, 1, 70), (None, None, 40)], [0, 1])])
+    progs = [["a", "a", "b"]] * 6 + [["a", "b"]]
+    out = align_boundaries(groups, en, ex, st, noise_sd=0.01, programs=progs)
+    assert out[6][0] != out[6][1]
