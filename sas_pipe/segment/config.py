@@ -23,6 +23,7 @@ from sas_pipe.settings import StageSettings, setting
 REWARDS = ("task", "column")
 MOTOR_BASES = ("rbf", "linear")
 MERGE_ON = ("abstraction", "motor", "commands")
+MERGE_JOIN_BY = ("length", "fixed")
 
 
 @dataclass(frozen=True)
@@ -112,11 +113,22 @@ class SegmentConfig(StageSettings):
         "this (a controller entering or leaving saturation, or settling, keeps its command "
         "continuous; a new controller or set-point moves it); 0: every segment its own skill "
         "(docs/segment.md, \"Merging\").")
+    merge_join_by: str = setting(
+        "length", "The jump below which --merge-join-z's cuts are continuous: fixed, "
+        "--merge-join-z itself; length, sqrt(2 ln n) of the two segments' n steps (about the "
+        "largest of n noise jumps: 3.0 at 90 steps, 3.4 at 300); --merge-join-z 0 joins "
+        "nothing either way (docs/segment.md, \"Merging\").", choices=MERGE_JOIN_BY)
     merge_occasional_share: float = setting(
         0.5, "A skill found in fewer than this share of the demonstrations, next to one skill "
         "of its program in every visit, takes that skill's name (an occasional cut inside it; "
         "of several such neighbours, the one with the smallest median jump across the cuts); "
         "0: off (docs/segment.md, \"Merging\").")
+    merge_align_margin: float = setting(
+        3.0, "Each demonstration's cuts are aligned, in order, to the skill boundaries of the "
+        "skills at least half the demonstrations have (the command levels at a skill's entry "
+        "and exit); a stretch of its segments takes the alignment's names when they explain "
+        "its cuts better by more than this many nats (log likelihood ratio); inf: off "
+        "(docs/segment.md, \"Merging\").")
     settle_z: float = setting(
         3.0, "A cut is dropped where a command settles into its noise: the command continuous "
         "across it (its jump, as --merge-join-z measures it, below this) and nothing driving "
@@ -165,6 +177,9 @@ class SegmentConfig(StageSettings):
                 raise ConfigError(name, getattr(self, name), "a positive number")
         if self.merge_on not in MERGE_ON:
             raise ConfigError("merge_on", self.merge_on, f"one of {', '.join(MERGE_ON)}")
+        if self.merge_join_by not in MERGE_JOIN_BY:
+            raise ConfigError("merge_join_by", self.merge_join_by,
+                              f"one of {', '.join(MERGE_JOIN_BY)}")
         if (isinstance(self.merge_join_z, bool)
                 or not isinstance(self.merge_join_z, (int, float))
                 or not math.isfinite(self.merge_join_z) or self.merge_join_z < 0):
@@ -174,6 +189,11 @@ class SegmentConfig(StageSettings):
                 or not 0 <= self.merge_occasional_share <= 1):
             raise ConfigError("merge_occasional_share", self.merge_occasional_share,
                               "a number from 0 to 1")
+        if (isinstance(self.merge_align_margin, bool)
+                or not isinstance(self.merge_align_margin, (int, float))
+                or math.isnan(self.merge_align_margin) or self.merge_align_margin < 0):
+            raise ConfigError("merge_align_margin", self.merge_align_margin,
+                              "a number >= 0 (nats), or inf (off)")
         if (isinstance(self.settle_z, bool) or not isinstance(self.settle_z, (int, float))
                 or not math.isfinite(self.settle_z) or self.settle_z < 0):
             raise ConfigError("settle_z", self.settle_z, "a finite number >= 0")
