@@ -26,7 +26,6 @@ import click
 from threadpoolctl import ThreadpoolController
 
 from sas_pipe.errors import ConfigError, SasPipeError
-from sas_pipe.parcels import ParcelDir, unwrap, wrap
 
 ENGINES = ("local", "ray")
 
@@ -159,16 +158,15 @@ def _call(fn: Callable[[Any], Any], item: Any) -> Outcome:
             return Outcome(item, None, f"{exc.filename}: {reason}" if exc.filename else reason)
 
 
-def _call_away(fn: Callable[[Any], Any], item: Any, parcels: str | None = None) -> Any:
+def _call_away(fn: Callable[[Any], Any], item: Any) -> Outcome:
     """`_call` in a worker: the outcome comes back without its item, which the caller holds
     and puts back (`_local_iter`, `_in_flight`). Why: a task's input used to travel back
     through the pipe with its result; select's solve tasks carry a megabyte of fold
     statistics each, pickled, sent and unpickled again for nothing (a second of CPU of a
-    20-demonstration select). With `parcels` (a local pool's directory in /dev/shm), a large
-    item arrives and a large outcome leaves as a file there (sas_pipe.parcels)."""
-    outcome = _call(fn, unwrap(item))
+    20-demonstration select)."""
+    outcome = _call(fn, item)
     outcome.item = None
-    return wrap(outcome, parcels)
+    return outcome
 
 
 def _submitted_later(pool: cf.ProcessPoolExecutor, fn: Callable[[Any], Any], item: Any
@@ -286,7 +284,6 @@ class Engine:
         self._warmed: set[str] = set()
         self._forked = False
         self._starting: threading.Thread | None = None   # warm()'s, with a fork server
-        self._parcels = ParcelDir()    # the local pool's large items and outcomes
 
     def __enter__(self) -> Self:
         return self
@@ -299,7 +296,6 @@ class Engine:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
-        self._parcels.close()
 
     def release(self) -> None:
         """The stage has no more batches: the local pool's workers are told to exit now, and
@@ -442,7 +438,7 @@ class Engine:
             def start_pool(first: int = i + 1, early: dict[Any, int] = early) -> None:
                 pool = self._local_pool()
                 for j in range(first, min(first + self.workers - 1, len(items))):
-                    early[self._send(pool, fn, items[j])] = j
+                    early[pool.submit(_call_away, fn, items[j])] = j
 
             timer = threading.Timer(QUICK_S, start_pool)
             timer.daemon = True
@@ -476,16 +472,16 @@ class Engine:
                 if alone:
                     if not running:
                         i, item = alone.popleft()
-                        running[self._send(self._local_pool(), fn, item)] = (i, item, True)
+                        running[self._local_pool().submit(_call_away, fn, item)] = (i, item, True)
                 else:
                     while todo and len(running) < limit:
                         i, item = todo.popleft()
-                        running[self._send(self._local_pool(), fn, item)] = (i, item, False)
+                        running[self._local_pool().submit(_call_away, fn, item)] = (i, item, False)
                 broke = False
                 for fut in cf.wait(list(running), return_when=cf.FIRST_COMPLETED)[0]:
                     i, item, solo = running.pop(fut)
                     try:
-                        outcome = unwrap(fut.result())
+                        outcome = fut.result()
                         outcome.item = item
                     except BrokenProcessPool:
                         broke = True
@@ -505,12 +501,6 @@ class Engine:
             for fut in running:
                 fut.cancel()
             raise
-
-    def _send(self, pool: cf.ProcessPoolExecutor, fn: Callable[[Any], Any], item: Any
-              ) -> cf.Future:
-        """Submit `_call_away(fn, item)` to the local pool, a large item as a parcel."""
-        folder = self._parcels.get()
-        return pool.submit(_call_away, fn, wrap(item, folder), folder)
 
     def _drop_pool(self) -> None:
         self._started()

@@ -86,13 +86,3 @@ class Unpickled:
 
 def x_of(item: Unpickled) -> int:
     return item.x
-
-
-def arrays_and_pid(item: dict) -> dict:
-    """The item's arrays doubled (a large result), whether they arrived writable, the pid."""
-    import os
-
-    out = {k: v * 2 for k, v in item.items()}
-    out["writable"] = all(v.flags.writeable for v in item.values())
-    out["pid"] = os.getpid()
-    return out
