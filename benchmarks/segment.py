@@ -981,6 +981,10 @@ def main() -> None:
         if args.orders:
             fold_orders(args.run, args.orders, level)
     elif args.recorded_selection is not None:
+        for run in (args.run, args.recorded_selection):   # one line, as the stages say it
+            if not (run / "selection" / "selection.parquet").is_file():
+                sys.exit(f"error: {run}: no selection/selection.parquet; run `sas-pipe select "
+                         f"{run}` first")
         compare_selection(args.run, args.recorded_selection)
     else:
         score(args.run, args.tolerance)
