@@ -188,7 +188,6 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
         # (leave_one_out_errors), and the policy's need only the policy statistics over
         # each fold's functions: restricted alone, the same numbers as from the restricted
         # statistics below, without twice the value basis' n_basis^2 entries per fold
-        value_alone = None
         use = []
         for i, f in enumerate(folds):
             if f.n == 0:
@@ -205,7 +204,6 @@ def heldout_scores(folds: list[Stats], total: Stats, ridge: float,
             v = float(value_alone[i])
             v_err += v
             per_fold[i] = v
-            used += 1
         return HeldOut(v_err, p_err, ref_err, per_fold)
     for i, f in enumerate(folds):
         if f.n == 0:

@@ -392,14 +392,7 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         if uniform and policy_band is None:
             s._own_policy()
         return s
-    if method != "live":     # (batch_stats_live makes its own)
-        w = weights(T, rho)
-        R = returns(r)
-    if method == "dense":
-        Phi = dense_from_band(cols, vals, p)
-        wPhi = Phi * w[:, None]
-        A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
-    elif method == "live":
+    if method == "live":   # (batch_stats_live makes its weights and returns)
         s, idx = batch_stats_live(cols, vals, p, a, r, rho, policy_weighting, policy_band)
         # the q x q blocks go to their places by flat index (np.put: a third of the time of
         # an np.ix_ assignment at 4 variables x 50; the same entries, copied)
@@ -415,6 +408,12 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
                 full[idx] = x
             setattr(s, name, full)     # s is batch_stats_live's own, new object
         return s
+    w = weights(T, rho)
+    R = returns(r)
+    if method == "dense":
+        Phi = dense_from_band(cols, vals, p)
+        wPhi = Phi * w[:, None]
+        A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
     else:
         A = gram_banded(cols, vals, w, p)
         flat = cols.ravel()

@@ -280,8 +280,13 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
     them. margin = inf changes nothing."""
     n = len(groups)
     out = [list(g) for g in groups]
-    if not np.isfinite(margin):   # inf: off
+    if not np.isfinite(margin) or not any(len(e) > 1 for e in entries):   # inf: off; no cut
         return out
+    # the pooled levels at every cut (the null of _llr): the same in every round
+    pin = np.concatenate([e[1:] for e in entries])
+    pout = np.concatenate([e[:-1] for e in exits])
+    mu_in, sd_in = pin.mean(axis=0), np.sqrt(pin.var(axis=0) + noise_sd ** 2)
+    mu_out, sd_out = pout.mean(axis=0), np.sqrt(pout.var(axis=0) + noise_sd ** 2)
     for _ in range(rounds):
         counts: dict[int, int] = {}
         for gs in out:
@@ -305,16 +310,11 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                     ins[k].append(en_d[i])
                 if j + 1 < len(gs):
                     outs[k].append(ex_d[j])
-        if not any(len(e) > 1 for e in entries):
-            return out
-        pin = np.concatenate([e[1:] for e in entries])
-        pout = np.concatenate([e[:-1] for e in exits])
-        mu_in, sd_in = pin.mean(axis=0), np.sqrt(pin.var(axis=0) + noise_sd ** 2)
-        mu_out, sd_out = pout.mean(axis=0), np.sqrt(pout.var(axis=0) + noise_sd ** 2)
         longest = [float(np.median(v)) if v else 0.0 for v in steps_of]
         new = []
         for d, (gs, en_d, ex_d) in enumerate(zip(out, entries, exits)):
-            runs = [g for _, _, g in _visits(gs) if g in place]
+            vis = _visits(gs)
+            runs = [g for _, _, g in vis if g in place]
             if len(gs) < 2 or any(place[b] <= place[a] for a, b in pairwise(runs)):
                 new.append(gs)
                 continue
@@ -333,7 +333,6 @@ def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
             # per cut, the score of the names' own boundaries and of the alignment's
             orig, best = np.zeros(m), np.zeros(m)
             moved = np.zeros(m, dtype=bool)   # the alignment's runs change at the cut
-            vis = _visits(gs)
             for (_, j, g), nxt in pairwise(vis):
                 if g in place and nxt[2] in place:   # a cut next to a rare skill counts 0
                     orig[j] = ex[j, place[g]] + en[j, place[nxt[2]]]
