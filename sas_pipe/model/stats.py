@@ -337,7 +337,8 @@ def _weighted_sums(cols: np.ndarray, vals: np.ndarray, p: int, w: np.ndarray,
     """(sum_j w_j Phi_j Phi_j^T, sum_j w_j Phi_j x_j^T) for x (T, k)."""
     if method == "dense":
         Phi = dense_from_band(cols, vals, p)
-        return gram_dense(Phi, w), (Phi * w[:, None]).T @ x
+        wPhi = Phi * w[:, None]     # gram_dense's product, made once for both sums
+        return wPhi.T @ Phi, wPhi.T @ x
     if method == "live":
         idx = live_columns(cols, vals, p)
         C = compact_from_band(cols, vals, p, idx)
@@ -394,15 +395,16 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
         return s
     if method == "live":   # (batch_stats_live makes its weights and returns)
         s, idx = batch_stats_live(cols, vals, p, a, r, rho, policy_weighting, policy_band)
-        # the q x q blocks go to their places by flat index (np.put: a third of the time of
-        # an np.ix_ assignment at 4 variables x 50; the same entries, copied)
+        # the q x q blocks go to their places by flat index (a fancy assignment to the
+        # raveled array: a third of the time of np.ix_'s or np.put's at 4 variables x 50;
+        # the same entries, copied)
         flat = (idx[:, None] * p + idx).ravel()
         for name in ("A", "b", "z", "c") + (("Ap", "cp") if s.Ap is not None
                                             and not s.own_policy_basis else ()):
             x = getattr(s, name)
             if name in ("A", "Ap"):
                 full = np.zeros((p, p))
-                np.put(full, flat, x)
+                full.reshape(-1)[flat] = x.ravel()
             else:
                 full = np.zeros((p,) + x.shape[1:])
                 full[idx] = x
@@ -413,7 +415,10 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
     if method == "dense":
         Phi = dense_from_band(cols, vals, p)
         wPhi = Phi * w[:, None]
-        A, b, z, c = gram_dense(Phi, w), wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
+        # gram_dense(Phi, w) from the weighted features already made: the same product,
+        # and one (T, p) array fewer (a third array of that size alive made glibc hand the
+        # heap's top back and fault it in again on every call: 2.2x the time at 4 x 50)
+        A, b, z, c = wPhi.T @ Phi, wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
     else:
         A = gram_banded(cols, vals, w, p)
         flat = cols.ravel()
