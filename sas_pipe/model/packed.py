@@ -43,12 +43,19 @@ def pack_to(s: Stats, idx: np.ndarray, dead: np.ndarray) -> Stats | None:
 
 def unpack_to(s: Stats, idx: np.ndarray, p: int) -> Stats:
     fields = {}
+    flat = None
     for name in value_arrays(s):
         x = getattr(s, name)
-        full = np.zeros((p, p) if name in ("A", "Ap") else (p,) + x.shape[1:])
         if name in ("A", "Ap"):
-            full[np.ix_(idx, idx)] = x
+            # the q x q block to its places by flat index (a fancy assignment to the raveled
+            # array: a third of the time of np.ix_'s or np.put's, which were most of a
+            # chunk's sum; the same entries, copied)
+            if flat is None:
+                flat = (idx[:, None] * p + idx).ravel()
+            full = np.zeros((p, p))
+            full.reshape(-1)[flat] = x.ravel()
         else:
+            full = np.zeros((p,) + x.shape[1:])
             full[idx] = x
         fields[name] = full
     return dataclasses.replace(s, **fields)
@@ -95,13 +102,50 @@ def add_packed(x: Packed, y: Packed) -> Packed:
     each is the same addition). x is the accumulator: its arrays may be reused."""
     if x.live is None or y.live is None:
         return Packed(x.unpacked().add(y.unpacked()), None, x.p)
-    u = np.union1d(x.live, y.live)
-    if len(u) == len(x.live):     # y's functions are among x's
-        xs = x.stats
+    xs, ys = x.stats, y.stats
+    inside = np.zeros(x.p, dtype=bool)
+    inside[x.live] = True
+    if inside[y.live].all():     # y's functions are among x's (most of a chunk's sums)
+        u = x.live
     else:
-        xs = unpack_to(x.stats, np.searchsorted(u, x.live), len(u))
-    ys = unpack_to(y.stats, np.searchsorted(u, y.live), len(u))
-    return Packed(xs.add(ys), u, x.p)
+        u = np.union1d(x.live, y.live)
+        xs = unpack_to(xs, np.searchsorted(u, x.live), len(u))
+    pos = np.searchsorted(u, y.live)
+    if xs.separate_policy != ys.separate_policy:    # Stats.add's own-policy rules
+        return Packed(xs.add(unpack_to(ys, pos, len(u))), u, x.p)
+    _add_block(xs, ys, pos, len(u))
+    return Packed(xs, u, x.p)
+
+
+def _add_block(xs: Stats, ys: Stats, pos: np.ndarray, n: int) -> None:
+    """xs.add(unpack_to(ys, pos, n)), in place, without unpacking ys' matrices: the same bits.
+
+    The unpacked form adds +0.0 to the entries of A (and of a value-basis policy's Ap) outside
+    ys' block, which changes an entry only if it is -0.0, and those never are: they are sums
+    of products of non-negative numbers (the RBF values and the weights). The vectors (b, c,
+    can hold -0.0) are unpacked and added whole, as Stats.add does."""
+    xs._same_policy_basis(ys)
+    names = value_arrays(ys)
+    flat = (pos[:, None] * n + pos).ravel()
+    for name in names:
+        x, y = getattr(xs, name), getattr(ys, name)
+        if name in ("A", "Ap"):
+            x.reshape(-1)[flat] += y.ravel()   # flat indices are distinct: a plain add
+        else:
+            full = np.zeros((n,) + y.shape[1:])
+            full[pos] = y
+            x += full
+    if ys.own_policy_basis:        # a policy in its own basis: its arrays are not packed
+        xs.Ap += ys.Ap
+        xs.cp += ys.cp
+    if ys.separate_policy:
+        xs.dp += ys.dp
+    xs.d += ys.d
+    xs.q += ys.q
+    xs.y += ys.y
+    xs.sw += ys.sw
+    xs.n += ys.n
+    xs.n_demos += ys.n_demos
 
 
 def repack(s: Packed) -> Packed:

@@ -58,16 +58,25 @@ def test_packed_statistics_are_the_full_ones_and_equal_the_literal_loop(rng, wei
 
 
 @pytest.mark.parametrize("weighting", ["rho", "uniform"])
-def test_packed_sums_are_the_full_sums_packed(rng, weighting):
-    """Demonstrations reaching overlapping, nested and disjoint functions: their packed sum
-    (add_packed) and its repack are pack() of the full arrays' sum, bit for bit."""
+@pytest.mark.parametrize("own_policy", [False, True])
+def test_packed_sums_are_the_full_sums_packed(rng, weighting, own_policy):
+    """Demonstrations reaching overlapping, nested and disjoint functions (the sum adds in
+    place when a demonstration's functions are among the sum's, and widens it otherwise):
+    their packed sum (add_packed) and its repack are pack() of the full arrays' sum, bit for
+    bit, a policy in its own basis included."""
     p = BASIS.n_basis
+    lin = Basis.linear(BASIS.columns)
     demos = []
-    for start, T in ((0.3, 60), (0.32, 40), (0.7, 50), (0.31, 10)):
+    for start, T in ((0.3, 60), (0.32, 40), (0.7, 50), (0.31, 10), (0.69, 12)):
         X = walk(rng, T, start)
         cols, vals = BASIS.band(X)
         a, r = rng.normal(size=(T, 2)), rng.normal(size=T)
-        demos.append(batch_stats_live(cols, vals, p, a, r, RHO, weighting))
+        pb = PolicyBand(*lin.band(X), lin.n_basis, "dense") if own_policy else None
+        demos.append(batch_stats_live(cols, vals, p, a, r, RHO, weighting, pb))
+    # both of add_packed's ways are taken: some demonstration's functions are among the sum's
+    reached = [set(idx.tolist()) for _, idx in demos]
+    assert any(reached[k] <= set().union(*reached[:k]) for k in range(1, len(reached)))
+    assert any(not reached[k] <= set().union(*reached[:k]) for k in range(1, len(reached)))
     total_full = None
     total = None
     for s, idx in demos:
