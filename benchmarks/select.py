@@ -12,7 +12,10 @@ at 4 variables x 50 and 8 x 25 (the issue's shapes) and at every shape of the de
   (b) dense matrix products over all functions (batch_stats method "dense"),
   (c) the blocked banded accumulation (method "banded"),
   (d) one product over the functions the samples activate (method "live", the default),
-with the bounds: live no slower than dense at every shape, at least 5x faster at 4 x 50.
+  (e) the same, as select's map makes and sums them: packed to those functions
+      (batch_stats_live, model.packed.add_packed), never the full arrays,
+with the bounds: live no slower than dense at every shape, at least 5x faster at 4 x 50, for
+(d) and for (e), which is what select runs.
 Then the per-step trends (fitting.trends.TrendAccumulator over the live functions) against
 the fit without them (batch_stats + one solve). Trajectories are smooth random walks (a
 robot's features move a little each control step). BLAS is pinned to one thread (--threads)
@@ -48,7 +51,7 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--trend-demos", type=int, nargs="+", default=(20, 100),
                     help="demonstration counts at which the trends / fit ratio is measured")
     ap.add_argument("--steps", type=int, default=200, help="samples per demonstration")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--threads", default="1", help="BLAS threads (OPENBLAS_NUM_THREADS)")
     ap.add_argument("--run", type=Path, default=None,
                     help="a run with feature tables: also time `sas-pipe select RUN`")
@@ -77,9 +80,11 @@ import numpy as np
 
 from sas_pipe.fitting.trends import TrendAccumulator
 from sas_pipe.model.basis import Basis
+from sas_pipe.model.packed import Packed, add_packed
 from sas_pipe.model.stats import (
     Stats,
     batch_stats,
+    batch_stats_live,
     live_columns,
     segment_rewards,
     sequential_stats,
@@ -111,7 +116,7 @@ def median_time(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-METHODS = ("dense", "banded", "live")
+METHODS = ("dense", "banded", "live", "packed")
 
 
 def speed(n_vars: int, n_rbf: int, args: argparse.Namespace, trends: bool) -> dict:
@@ -126,6 +131,12 @@ def speed(n_vars: int, n_rbf: int, args: argparse.Namespace, trends: bool) -> di
     n_samples = args.demos * args.steps
 
     def fit(method: str, which=None) -> Stats:
+        if method == "packed":       # as the map does (fitting.demo, fitting.mapreduce)
+            packed = None
+            for (c, v), a in zip(which or bands, acts):
+                s = Packed(*batch_stats_live(c, v, p, a, r, RHO), p)
+                packed = s if packed is None else add_packed(packed, s)
+            return packed.unpacked()
         total = Stats.zeros(p, 2)
         for (c, v), a in zip(which or bands, acts):
             total.add(batch_stats(c, v, p, a, r, RHO, method))
@@ -148,9 +159,10 @@ def speed(n_vars: int, n_rbf: int, args: argparse.Namespace, trends: bool) -> di
     for k, label in (("literal", "(a) literal per-sample loop"),
                      ("dense", "(b) dense matrix products"),
                      ("banded", "(c) blocked banded"),
-                     ("live", "(d) live functions (default)")):
+                     ("live", "(d) live functions (default)"),
+                     ("packed", "(e) live, packed, as select sums")):
         print(f"  {label:32s} {us[k]:8.2f} us/sample  dense / this {us['dense'] / us[k]:5.2f}")
-    for m in ("banded", "live"):
+    for m in ("banded", "live", "packed"):
         e = solve(fit(m), 1e-8).e_value
         print(f"  e_value {m} vs dense: {abs(e - ref.e_value) / abs(ref.e_value):.1e} relative")
     if trends:
@@ -291,14 +303,18 @@ def main() -> None:
         select_wall(args)
         return
     shapes = [(4, 200, True), (8, 200, True)] + [(n, n * m, False) for n, m in LIBRARY_SHAPES]
-    worst, at_4x50 = float("inf"), None
+    worst = {"live": float("inf"), "packed": float("inf")}
+    at_4x50 = {}
     for n_vars, n_rbf, trends in shapes:
         us = speed(n_vars, n_rbf, args, trends)
-        worst = min(worst, us["dense"] / us["live"])
-        if n_vars == 4:
-            at_4x50 = us["dense"] / us["live"]
-    print(f"\nlive vs dense: at least {worst:.2f}x at every shape (bound: 1, never slower); "
-          f"{at_4x50:.2f}x at 4 x 50 (bound: 5)")
+        for k in worst:
+            worst[k] = min(worst[k], us["dense"] / us[k])
+            if n_vars == 4:
+                at_4x50[k] = us["dense"] / us[k]
+    print()
+    for k, label in (("live", "live (d)"), ("packed", "live, packed (e), as select runs it")):
+        print(f"{label} vs dense: at least {worst[k]:.2f}x at every shape (bound: 1, never "
+              f"slower); {at_4x50[k]:.2f}x at 4 x 50 (bound: 5)")
     if args.run is not None:
         select_wall(args)
     print(f"\nbenchmark peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
