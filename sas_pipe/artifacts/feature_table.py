@@ -10,6 +10,8 @@ from typing import Any
 import polars as pl
 
 from sas_pipe.constants import KEY_COLUMNS, RANGES_METADATA_KEY
+from sas_pipe.errors import InputFileError
+from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.programs.program import Range
 
 PROVENANCE_METADATA_KEY = "sas_pipe.featurize"  # log name/size, step count, topics, version
@@ -68,3 +70,23 @@ def n_rows(path: Path) -> int | None:
         return int(pl.scan_parquet(path).select(pl.len()).collect().item())
     except Exception:  # noqa: BLE001  (unreadable means not complete)
         return None
+
+
+def with_phase_skills(df: pl.DataFrame, level: PhaseLevel, path: Path) -> pl.DataFrame:
+    """A table's rows with the phase level's skills as their segments (`--segments phases`):
+    each phase's rows labelled by the skill it is part of (`segment`), indexed by its first
+    phase (`segment_index`); the phase columns stay. One line naming the table (`path`) when
+    a row has no phase label or its phase is in no skill of the level."""
+    if "phase" not in df.columns or df["phase"].null_count():
+        raise InputFileError(path, "has rows without phase labels (featurized from logs "
+                             "recorded before them, or another robot's); use --segments "
+                             "recorded or auto")
+    try:
+        skill = {p: level.skill_of(p) for p in df["phase"].unique().to_list()}
+    except ValueError as exc:
+        raise InputFileError(path, f"{exc}: select again over these tables") from None
+    return df.with_columns(
+        segment=pl.col("phase").replace_strict(skill, return_dtype=pl.String),
+        segment_index=pl.col("phase").replace_strict({p: level.index(s)
+                                                      for p, s in skill.items()},
+                                                     return_dtype=pl.Int32))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from sas_pipe.artifacts.feature_table import with_phase_skills
 from sas_pipe.artifacts.features import (
     TableSpec,
     check_finite,
@@ -254,17 +255,8 @@ def phase_level(paths: Sequence[Path]) -> PhaseLevel:
 def _phase_rows(path: Path, columns: list[str], level: PhaseLevel) -> pl.DataFrame:
     """The table's rows with the phase level's skills as the segments (--segments phases):
     each phase's rows labelled by the skill it is part of, indexed by its first phase."""
-    df = _phase_labels(path, columns)
-    try:
-        skill = {p: level.skill_of(p) for p in df["phase"].unique().to_list()}
-    except ValueError as exc:
-        raise InputFileError(path, f"{exc}: select again over these tables") from None
-    return df.with_columns(
-        segment=pl.col("phase").replace_strict(skill, return_dtype=pl.String),
-        segment_index=pl.col("phase").replace_strict({p: level.index(s)
-                                                      for p, s in skill.items()},
-                                                     return_dtype=pl.Int32)
-    ).drop("phase", "phase_index")
+    return with_phase_skills(_phase_labels(path, columns), level, path).drop("phase",
+                                                                             "phase_index")
 
 
 def visits(labels: np.ndarray, segment: str) -> list[np.ndarray]:
