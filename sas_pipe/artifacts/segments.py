@@ -61,7 +61,8 @@ def check_selection_segments(run_dir: str | Path, segments: str, summary: dict) 
     made = summary.get("config", {}).get("segments", "recorded")
     if made == "phases" and segments != "phases":
         raise RunDirError(run_dir, "the selection was made on the demonstrator's phases (its "
-                          "phase level), which only `evaluate --chain --segments phases` runs",
+                          "phase level), which only `evaluate --chain --segments phases` and "
+                          "`report --segments phases` read",
                           f"run `sas-pipe select {run_dir}` "
                           "(the recorded segments) or `--segments auto` first")
     if made != segments:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sas_pipe.errors import ConfigError
-from sas_pipe.model.config import SEGMENT_SOURCES
+from sas_pipe.model.config import SELECT_SEGMENT_SOURCES
 from sas_pipe.robot.registry import ROBOTS
 from sas_pipe.settings import StageSettings, setting
 
@@ -36,15 +36,17 @@ class ReportConfig(StageSettings):
         "files, rosbag2 directories, folders of them); the shown demonstration's log is found "
         "among them by id.", multiple=True)
     segments: str = setting(
-        "recorded", "The segments the selection was made on: recorded, or auto (the detected "
+        "recorded", "The segments the selection was made on: recorded; auto (the detected "
         "skills of `select --segments auto`: the trends and policies are then the skills', and "
         "the detected boundaries are drawn against the recorded ones on the timeline and in "
-        "figures/segments.png).", choices=SEGMENT_SOURCES)
+        "figures/segments.png); or phases (the phase level of `select --segments phases`: the "
+        "trends, policies and timeline are its skills').", choices=SELECT_SEGMENT_SOURCES)
 
     def __post_init__(self) -> None:
         if self.blob_camera is not None and self.blob_camera not in CAMERA_NAMES:
             raise ConfigError("blob_camera", self.blob_camera, f"one of {', '.join(CAMERA_NAMES)}")
         if self.demo_id is not None and (not self.demo_id or "/" in self.demo_id):
             raise ConfigError("demo_id", self.demo_id, "a demonstration id (a log's file stem)")
-        if self.segments not in SEGMENT_SOURCES:
-            raise ConfigError("segments", self.segments, f"one of {', '.join(SEGMENT_SOURCES)}")
+        if self.segments not in SELECT_SEGMENT_SOURCES:
+            raise ConfigError("segments", self.segments,
+                              f"one of {', '.join(SELECT_SEGMENT_SOURCES)}")

@@ -28,9 +28,10 @@ from sas_pipe.artifacts.evaluation import (
     PATHS_FILE,
     summary_section,
 )
+from sas_pipe.artifacts.feature_table import with_phase_skills
 from sas_pipe.artifacts.segments import SEGMENTS_PATH, check_selection_segments, load_segments
 from sas_pipe.artifacts.segments import apply as apply_segments
-from sas_pipe.artifacts.selection import fitted_tables, load_summary
+from sas_pipe.artifacts.selection import fitted_tables, load_phase_level, load_summary
 from sas_pipe.digests import code_digest_of, file_digest
 from sas_pipe.engine import progress_bar
 from sas_pipe.errors import ConfigError, RunDirError
@@ -243,6 +244,10 @@ def report(run_dir: str | Path, cfg: ReportConfig | None = None, *,
         boundaries = read_boundaries(fitted_tables(run_dir), detected)
         shown = next((b for b in boundaries if b.demo_id == inputs.demo_id), None)
         features = replace(features, frame=apply_segments(features.frame, detected).sort("t"))
+    elif cfg.segments == "phases":   # the selection's segments are the phase level's skills
+        level = load_phase_level(run_dir)
+        features = replace(features, frame=with_phase_skills(features.frame, level,
+                                                             inputs.features_path))
     demo = read_demo_log_file(inputs.log_path, inputs.demo_id)
     lap("read")
     if cfg.blob_camera is not None and cfg.blob_camera not in demo.camera_topics:
