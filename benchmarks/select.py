@@ -307,8 +307,8 @@ def main() -> None:
     at_4x50 = {}
     for n_vars, n_rbf, trends in shapes:
         us = speed(n_vars, n_rbf, args, trends)
-        for k in worst:
-            worst[k] = min(worst[k], us["dense"] / us[k])
+        for k, low in worst.items():
+            worst[k] = min(low, us["dense"] / us[k])
             if n_vars == 4:
                 at_4x50[k] = us["dense"] / us[k]
     print()
