@@ -110,8 +110,14 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             topics: dict[str, str] | None = None,
             observer: Callable[[int, Episode], None] | None = None,
             steer: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
-            goal: GoalTest | None = None) -> RolloutResult:
+            goal: GoalTest | None = None, start_step: int | None = None,
+            n_steps: int | None = None) -> RolloutResult:
     """Run `fit`'s policy from the segment's start state of `log` (see module docstring).
+
+    start_step: start later in the segment, at that control step of the log (a skill of the
+    phase level): from the segment's saved start the demonstration's logged commands run up to
+    it (`advance_logged`), then the policy; n_steps: the demonstrated steps the horizon is
+    from (default the segment's).
 
     topics: featurize's topic config (role -> topic) that the fit's feature tables were made
     with, so the programs read the same topics (the same camera) online; default the log's
@@ -125,14 +131,19 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
     actions into the policy's (studies/grasp_dagger's beta mixture); None sends a."""
     robot = log.robot
     span = log.spans[segment]
-    max_steps = math.ceil(horizon_factor * span.n_steps)
+    first = span.first_step if start_step is None else start_step
+    if not span.first_step <= first <= span.last_step:
+        raise ValueError(f"step {first} is not in segment {segment!r} "
+                         f"({span.first_step}-{span.last_step})")
+    max_steps = math.ceil(horizon_factor * (span.n_steps if n_steps is None else n_steps))
     fz = sensor_featurizer(fit.state_columns, topics or dict(robot.topics), fit.motor,
                            load_library(data_path(robot.library)))
     actuator = robot.actuator(fit.motor, fit.motor_columns,
-                              robot.held_commands(track.commands, span.first_step))
+                              robot.held_commands(track.commands, first))
     goal = goal or robot.goal(segment)
     ep = restore_segment_start(log, segment)
     try:
+        advance_logged(ep, track, span.first_step, first)
         # the rollout's log, if asked for: renamed into place only when complete (the stream
         # is closed before atomic_output renames; an exception discards both)
         with ExitStack() as files:
@@ -141,7 +152,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             files.enter_context(opencv_single_threaded())
             online = OnlineFeatures(ep, fz, log.demo_id, all_cameras=save_log is not None,
                                     robot=robot)
-            prime(fz, log.path, round(span.first_step / ep.cfg.control_rate_hz * 1e9))
+            prime(fz, log.path, round(first / ep.cfg.control_rate_hz * 1e9))
             sink = None
             if save_log is not None:
                 save_log.parent.mkdir(parents=True, exist_ok=True)
@@ -157,7 +168,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
             cols = list(policy_basis.columns)
             seg_index = robot.skill_index(segment)
             for i in range(max_steps):
-                step = span.first_step + i
+                step = first + i
                 _track(ep, base, wrist)
                 if observer is not None:
                     observer(i, ep)
@@ -190,7 +201,7 @@ def rollout(log: DemoLog, track: DemoTrack, segment: str, fit: Fit, *,
                 sink.write_metadata(
                     ep, success=success,
                     failure="" if success else f"goal not reached in {max_steps} steps",
-                    segments=[[segment, span.first_step, span.first_step + len(levels) - 1]],
+                    segments=[[segment, first, first + len(levels) - 1]],
                     steps=len(levels), abstraction=fit.abstraction)
                 sink.log.finish()
     finally:
@@ -218,20 +229,33 @@ def apply_logged_command(ep: Episode, track: DemoTrack, step: int) -> None:
     ep.advance()
 
 
+def advance_logged(ep: Episode, track: DemoTrack, first: int, until: int) -> None:
+    """Run the demonstration's logged commands of steps first..until-1 (none when until <=
+    first): from a segment's restored start, the state the log was in at `until` (the saved
+    start of the next segment is reproduced to the last bit, tests/evaluate)."""
+    for step in range(first, until):
+        apply_logged_command(ep, track, step)
+
+
 def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
-                   until_goal: bool = True, goal: GoalTest | None = None) -> RolloutResult:
+                   until_goal: bool = True, goal: GoalTest | None = None,
+                   start_step: int | None = None) -> RolloutResult:
     """The demonstration's own logged commands, open loop from the segment's restored start
     (as the recorder applied them), judged by the same goal test as a policy: the baseline that
     shows the goal is reachable from that start. Runs at most the segment's logged steps; it
     stops when the goal holds, unless until_goal=False (then every logged step runs, and the
-    last row of base_xyz / wrist_xyz is the state the logged commands end the segment in)."""
+    last row of base_xyz / wrist_xyz is the state the logged commands end the segment in).
+    start_step: judged from that step of the segment on (a skill of the phase level; the
+    steps before it run unjudged and untracked)."""
     span = log.spans[segment]
+    first = span.first_step if start_step is None else start_step
     goal = goal or log.robot.goal(segment)
     ep = restore_segment_start(log, segment)
     base, wrist = [], []
-    success, steps = False, span.n_steps
+    success, steps = False, span.last_step + 1 - first
     try:
-        for i, step in enumerate(range(span.first_step, span.last_step + 1)):
+        advance_logged(ep, track, span.first_step, first)
+        for i, step in enumerate(range(first, span.last_step + 1)):
             _track(ep, base, wrist)
             if not success and goal.reached(ep):
                 success, steps = True, i + 1
@@ -243,8 +267,8 @@ def replay_rollout(log: DemoLog, track: DemoTrack, segment: str, *,
         residual = goal.residual(ep)
     finally:
         ep.close()
-    return RolloutResult(success, steps, span.n_steps, float(residual), np.zeros((0, 0)), [],
-                         np.array(base), np.array(wrist))
+    return RolloutResult(success, steps, span.last_step + 1 - first, float(residual),
+                         np.zeros((0, 0)), [], np.array(base), np.array(wrist))
 
 
 def path_distance(executed: np.ndarray, demonstrated: np.ndarray) -> float:
