@@ -36,9 +36,10 @@ def rollout_lines(table) -> list[str]:
               help="Comma-separated segments (default: all six); or `auto`: the selection "
                    "was made with select --segments auto, and each recorded segment runs the "
                    "spaces of the detected skill covering most of it (`recorded`: the default); "
-                   "or `phases` (with --chain, on a selection made with select --segments "
-                   "phases): every skill of its phase level (short phases joined); or "
-                   "comma-separated skills of that level to chain.")
+                   "or `phases` (on a selection made with select --segments phases): every "
+                   "skill of its phase level (short phases joined), each from its first step "
+                   "in the log; or comma-separated skills of that level (to chain; without "
+                   "--chain with -c segments=phases).")
 @click.option("--chain", is_flag=True,
               help="Run the task chained instead: from each held-out demonstration's start of "
                    "the first segment, the chosen space's policy of every segment in order, the "

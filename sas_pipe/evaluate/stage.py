@@ -39,6 +39,7 @@ from sas_pipe.artifacts.selection import (
     compared,
     fitted_tables,
     load_fits,
+    load_phase_level,
     load_selection,
     load_summary,
 )
@@ -98,20 +99,37 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     besides RUN/logs/ (as featurize's --logs)."""
     cfg = cfg or EvaluateConfig()
     engine = engine or EngineConfig(progress=False)
-    if cfg.segments == "phases":
-        raise ConfigError("segments", "phases", "recorded or auto: the phases run only "
-                          "chained (--chain); per-phase rollouts are not built")
+    phases = cfg.segments == "phases"
+    if phases and cfg.handoff:
+        raise ConfigError("handoff", True, "off with --segments phases (the handoff test runs "
+                          "the next recorded segment's controller; not built for the phases)")
+    if phases and cfg.goal_test != "demonstrator":
+        raise ConfigError("goal_test", cfg.goal_test, "demonstrator with --segments phases "
+                          "(a skill of the phase level ends where the demonstrator ends its "
+                          "last phase; derived tests are the recorded segments')")
     skills = run_robot(run_dir).skills   # the run's robot's skills, in order
-    run_dir = checked_run(run_dir, segments, skills)
+    run_dir = checked_run(run_dir, None if phases else segments, skills)
     selection = load_selection(run_dir)   # one-line error if there is no selection
     check_spaces(selection, cfg.spaces)
-    check_selection_segments(run_dir, cfg.segments, load_summary(run_dir))
+    summary = load_summary(run_dir)
+    check_selection_segments(run_dir, cfg.segments, summary)
+    level = load_phase_level(run_dir, summary) if phases else None
+    if level is not None:   # the skills are the phase level's; a rollout of one starts at
+        skills = level.names  # its first step in the log (closedloop/phases.skill_start)
+        for name in segments or ():
+            if name not in skills:
+                raise UnknownNameError("skill", name, skills)
     fits = load_fits(run_dir)
     fit_ids = {p.stem for p in fitted_tables(run_dir)}
     # The selection's rows are named by the segments it was made on; with "auto" those are the
     # detected skills, judged on the recorded segment (start state, goal test) each covers most.
     skill_of = (skill_of_recorded(fitted_tables(run_dir), load_segments(run_dir))
                 if cfg.segments == "auto" else {s: s for s in skills})
+
+    def phase_fields(seg: str) -> dict:   # a skill of the phase level: its phases, its index
+        return ({} if level is None
+                else {"phases": level.members(seg), "skill_index": level.index(seg)})
+
     topics = fit_topics(run_dir)
     extra = logs   # --logs: also where the training logs may be (the derived goal tests)
     logs = start_logs(run_dir, cfg.heldout_demos, cfg.heldout_seed, engine, demos, fit_ids,
@@ -125,7 +143,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
             for log, heldout in logs:
                 tasks.append(Task(str(log), heldout, seg, REPLAY_ROLE, 0, None,
                                   cfg.horizon_factor, None, str(out_dir), topics,
-                                  goal=goals.get(seg)))
+                                  goal=goals.get(seg), **phase_fields(seg)))
         skill = skill_of.get(seg)
         for role, name, rank in compared(selection, skill, cfg.spaces) if skill else []:
             for log, heldout in logs:
@@ -134,7 +152,7 @@ def evaluate(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                         if cfg.save_rollouts else None)
                 tasks.append(Task(str(log), heldout, seg, role, rank, fits[(skill, name)],
                                   cfg.horizon_factor, save, str(out_dir), topics, cfg.handoff,
-                                  goals.get(seg)))
+                                  goals.get(seg), **phase_fields(seg)))
     # one log's tasks back to back, so each worker's log cache (load_start_log) hits
     tasks.sort(key=lambda t: t.log)
     if not tasks:

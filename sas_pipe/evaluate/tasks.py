@@ -19,6 +19,7 @@ from sas_pipe.artifacts.selection import Fit
 from sas_pipe.closedloop.demotrack import DemoTrack, read_track
 from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.handoff import EndState, handoff_from, next_segment
+from sas_pipe.closedloop.phases import skill_start
 from sas_pipe.closedloop.rollout import (
     RolloutResult,
     action_distance,
@@ -26,10 +27,11 @@ from sas_pipe.closedloop.rollout import (
     replay_rollout,
     rollout,
 )
-from sas_pipe.closedloop.startstate import DemoLog, read_demo_log
+from sas_pipe.closedloop.startstate import DemoLog, SegmentSpan, read_demo_log
 from sas_pipe.digests import cached_file_digest, code_digest_of, source_closure
 from sas_pipe.fsutil import write_json_atomic
 from sas_pipe.programs.registry import column_ranges
+from sas_pipe.robot.interface import GoalTest
 
 ROLLOUTS_DIR = "rollouts"
 PARTS_DIR = "parts"
@@ -65,6 +67,35 @@ class Task:
     topics: dict[str, str] | None = None   # featurize's topic config of the fit's tables
     handoff: bool = False                  # also the handoff test from the rollout's end
     goal: GoalSpec | None = None           # the derived goal test; None: the demonstrator's
+    # a skill of the phase level (`segment` is its name): its phases and its index; it starts
+    # at its first step in the log, after the logged commands from its segment's saved start
+    phases: tuple[str, ...] | None = None
+    skill_index: int | None = None
+
+
+@dataclass(frozen=True)
+class Where:
+    """Where a task's rollout runs in its log: the recorded segment whose saved state it
+    restores, the span it starts at and is measured against, the demonstrated steps its
+    horizon is from, its default goal test and its index (evaluation.parquet's)."""
+
+    segment: str
+    span: SegmentSpan
+    n_steps: int
+    goal: GoalTest
+    index: int
+
+
+def where(task: Task, log: DemoLog) -> Where:
+    if task.phases is None:
+        span = log.spans[task.segment]
+        return Where(task.segment, span, span.n_steps, log.robot.goal(task.segment),
+                     log.robot.skill_index(task.segment))
+    start = skill_start(log, task.phases)
+    # a skill's goal is where the demonstrator ends its last phase (a segment's last: the
+    # segment's goal test), as in the chain
+    return Where(start.segment, SegmentSpan(task.segment, start.first_step, start.last_step),
+                 start.n_steps, log.robot.goal(task.phases[-1]), int(task.skill_index))
 
 
 @functools.lru_cache(maxsize=4)
@@ -101,6 +132,8 @@ def task_key(task: Task) -> str:
         h.update(b"handoff")
     if task.goal is not None:   # hashed only when derived: the demonstrator's keeps its keys
         h.update(repr(("goal", task.goal.digest_part())).encode())
+    if task.phases is not None:  # a skill of the phase level: its phases and index
+        h.update(repr(("phases", task.phases, task.skill_index)).encode())
     return h.hexdigest()
 
 
@@ -146,41 +179,43 @@ def run_one(task: Task) -> dict:
 def _run_one(task: Task) -> dict:
     t0 = time.perf_counter()
     log, track = load_start_log(task.log)
-    span = log.spans[task.segment]
+    at = where(task, log)
+    span = at.span
     fit = task.fit
-    goal = None if task.goal is None else task.goal.test(log.robot)
+    goal = at.goal if task.goal is None else task.goal.test(log.robot)
     if fit is None:
-        return _replay_row(task, log, track, t0, goal)
-    has_next = next_segment(task.segment, log.robot.skills) is not None
+        return _replay_row(task, log, track, t0, goal, at)
+    has_next = task.handoff and next_segment(task.segment, log.robot.skills) is not None
     end = (EndState(task.segment, span.first_step,
                     math.ceil(task.horizon_factor * span.n_steps), log.robot, goal)
            if task.handoff and has_next else None)
-    res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor,
+    res = rollout(log, track, at.segment, fit, horizon_factor=task.horizon_factor,
                   save_log=None if task.save_log is None else Path(task.save_log),
-                  topics=task.topics, observer=end, goal=goal)
+                  topics=task.topics, observer=end, goal=goal, start_step=span.first_step,
+                  n_steps=at.n_steps)
     _, demo_u = track.actions(fit.motor, span.first_step, span.last_step, fit.motor_columns)
     lo, hi = column_ranges(fit.motor, fit.motor_columns, log.robot.parameters())
     handoff = None
     if task.handoff:   # the last segment's handoff is its goal test
         handoff = handoff_from(log, task.segment, *end.state) if end else res.success
-    return _measured_row(task, log, track, res, t0, role=task.role,
+    return _measured_row(task, log, track, res, t0, at, role=task.role,
                          abstraction=fit.abstraction, motor=fit.motor, rank=task.rank,
                          action_dist=action_distance(res.actions, demo_u, lo, hi),
                          off_support_frac=res.off_support_frac, handoff=handoff)
 
 
 def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult, t0: float,
-                  **what: object) -> dict:
+                  at: Where, **what: object) -> dict:
     """One row of evaluation.parquet: the rollout's start, `what` ran (role, abstraction,
     motor, rank, action_dist, off_support_frac, handoff) and what it did, measured against the
-    demonstration."""
-    span = log.spans[task.segment]
+    demonstration (a skill of the phase level: its first visit)."""
+    span = at.span
     end = min(span.last_step + 1, track.n_steps - 1)   # the state the segment ended in
     return {
         "demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
-        "segment": task.segment, "segment_index": log.robot.skill_index(task.segment), **what,
-        "success": res.success, "steps": res.steps, "demo_steps": span.n_steps,
-        "max_steps": res.max_steps, "step_ratio": res.steps / span.n_steps,
+        "segment": task.segment, "segment_index": at.index, **what,
+        "success": res.success, "steps": res.steps, "demo_steps": at.n_steps,
+        "max_steps": res.max_steps, "step_ratio": res.steps / at.n_steps,
         "goal_residual": res.residual,
         "path_dist_base_m": path_distance(res.base_xyz[:, :2],
                                           track.base_xyz[span.first_step:end + 1, :2]),
@@ -194,8 +229,9 @@ def _measured_row(task: Task, log: DemoLog, track: DemoTrack, res: RolloutResult
     }
 
 
-def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float, goal) -> dict:
-    res = replay_rollout(log, track, task.segment, goal=goal)
-    return _measured_row(task, log, track, res, t0, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
+def _replay_row(task: Task, log: DemoLog, track: DemoTrack, t0: float, goal,
+                at: Where) -> dict:
+    res = replay_rollout(log, track, at.segment, goal=goal, start_step=at.span.first_step)
+    return _measured_row(task, log, track, res, t0, at, role=REPLAY_ROLE, abstraction=REPLAY_NAME,
                          motor="all", rank=None, action_dist=float("nan"),
                          off_support_frac=float("nan"), handoff=None)

@@ -150,10 +150,7 @@ def test_a_chain_of_phases_runs_each_skill_of_the_level(run, tmp_path):
                                   "--segments", f"{seg}.nope"])
     assert r.exit_code != 0 and len(r.output.strip().splitlines()) == 1
     assert "unknown segment" in r.output and level.names[0] in r.output
-    # the per-phase rollouts are not built: one line
-    r = CliRunner().invoke(main, ["evaluate", str(ph), "--segments", "phases", "--heldout", "1"])
-    assert r.exit_code != 0 and "only chained" in r.output.strip()
-    assert len(r.output.strip().splitlines()) == 1
+    # per-skill rollouts of the level: tests/evaluate/test_phase_rollouts.py
 
 
 def test_a_chain_of_phases_must_start_at_a_skills_first_phase(run):
