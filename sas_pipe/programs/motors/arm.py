@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from sas_pipe.programs.joints import named_values
-from sas_pipe.programs.motors.base import MotorProgram
+from sas_pipe.programs.motors.base import HOLD_START, HOLD_ZERO, MotorProgram
 from sas_pipe.programs.params import ProgramParameterError, names, number_pairs, positive
 from sas_pipe.programs.program import ROLE_ARM_COMMAND, Range
 from sas_pipe.programs.registry import MOTORS
@@ -47,6 +47,14 @@ class ArmMotor(MotorProgram):
         out = {v: (-lim, lim) for v, lim in zip(self.variables, self.velocity_limits)}
         if self.gripper:
             out[self.variables[-1]] = self.gripper_opening_m
+        return out
+
+    def channels(self) -> dict[str, tuple[str, str]]:
+        out = {self.prefix + v: (f"{ROLE_ARM_COMMAND}.velocity.{j}", HOLD_ZERO)
+               for v, j in zip(self.variables, self.joints)}
+        if self.gripper:   # the opening set-point: held where it was when the skill started
+            out[self.prefix + self.variables[-1]] = (
+                f"{ROLE_ARM_COMMAND}.position.{self.gripper}", HOLD_START)
         return out
 
     def _levels(self, role: str, msg: Any) -> list[float]:

@@ -27,12 +27,24 @@ from typing import Any
 from sas_pipe.constants import ACTION_PREFIX
 from sas_pipe.programs.program import Program, Range
 
+# How the robot holds a command channel while a program that does not drive it runs the robot
+# (the actuators': robot/spangle/actuate.py): a velocity at zero, a set-point at its value at
+# the skill's start.
+HOLD_ZERO = "zero"
+HOLD_START = "start"
+
 
 class MotorProgram(Program):
     """Subclasses set `variables` and implement `_level_ranges()` and `_levels(role, msg)`."""
 
     kind = "motor"
     variables: tuple[str, ...]
+
+    def channels(self) -> dict[str, tuple[str, str]]:
+        """Each level column's robot command channel ("role.field.entry") and how the robot
+        holds that channel while a program that does not drive it runs (HOLD_ZERO or
+        HOLD_START). {}: the program does not say, and select's coverage rule leaves it be."""
+        return {}
 
     @property
     def action_prefix(self) -> str:

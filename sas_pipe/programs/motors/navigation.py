@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sas_pipe.programs.motors.base import MotorProgram
+from sas_pipe.programs.motors.base import HOLD_ZERO, MotorProgram
 from sas_pipe.programs.params import positive
 from sas_pipe.programs.program import ROLE_CMD_VEL, Range
 from sas_pipe.programs.registry import MOTORS
@@ -32,3 +32,7 @@ class NavigationMotor(MotorProgram):
 
     def _levels(self, role: str, msg: Any) -> list[float]:
         return [float(msg.linear.x), float(msg.angular.z)]
+
+    def channels(self) -> dict[str, tuple[str, str]]:
+        return {self.prefix + "speed": (f"{ROLE_CMD_VEL}.linear.x", HOLD_ZERO),
+                self.prefix + "turn": (f"{ROLE_CMD_VEL}.angular.z", HOLD_ZERO)}
