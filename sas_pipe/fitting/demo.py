@@ -8,6 +8,7 @@ the motor program is active, and each segment's length.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,7 @@ from sas_pipe.model.stats import (
     batch_stats_live,
     segment_rewards,
 )
+from sas_pipe.programs.motors.base import HOLD_START
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,12 @@ class RunPlan:
     phases: PhaseLevel | None = None
     # columns of programs featurize left out of some tables: not compared between tables
     left_out_columns: tuple[str, ...] = ()
+    # per motor program, the command channels it does not drive that another program's level
+    # column shows, with how the robot holds them meanwhile (`undriven_channels`)
+    undriven: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+
+    def undriven_of(self, motor: str) -> tuple[tuple[str, str], ...]:
+        return dict(self.undriven).get(motor, ())
 
     @property
     def state_columns(self) -> list[str]:
@@ -166,6 +174,33 @@ def motor_activity(moments: dict[tuple[str, str], Moments], segment: str,
         scale = max(abs(lo), abs(hi))
         best = max(best, m.rms / scale if scale > 0 else m.rms)
     return best
+
+
+def held_but_moved(moments: dict[tuple[str, str], Moments], segment: str,
+                   undriven: Sequence[tuple[str, str]],
+                   ranges: dict[str, tuple[float, float]], frac: float) -> list[str]:
+    """The level columns, among a program's `undriven` channels ((column, hold) pairs), that
+    the demonstrations move in `segment` though the robot would hold them while the program
+    runs: a velocity (HOLD_ZERO) active by motor_activity's measure (its RMS about zero over
+    the largest magnitude its range allows) above `frac`, or a set-point (HOLD_START) whose
+    standard deviation over the segment's samples exceeds `frac` of its range. A policy over
+    that program cannot reproduce such a segment (the gripper closing in a grasp, for a
+    program that holds the grasp), so select makes it ineligible there."""
+    out = []
+    for col, hold in undriven:
+        m = moments.get((segment, col))
+        if m is None or m.n == 0:
+            continue
+        lo, hi = ranges.get(col, (-1.0, 1.0))
+        if hold == HOLD_START:
+            width = hi - lo
+            moved = math.sqrt(max(m.m2, 0.0) / m.n) / width if width > 0 else 0.0
+        else:
+            scale = max(abs(lo), abs(hi))
+            moved = m.rms / scale if scale > 0 else m.rms
+        if moved > frac:
+            out.append(col)
+    return out
 
 
 @dataclass

@@ -31,6 +31,7 @@ from sas_pipe.model.config import SelectConfig
 from sas_pipe.model.criteria import CRITERIA, HeldOut, Scores, heldout_scores
 from sas_pipe.model.packed import Packed, add_packed, pack, pack_to, repack, unpack_to
 from sas_pipe.model.stats import Solution, Stats, ridge_for, solve
+from sas_pipe.programs.choose import library_programs
 from sas_pipe.programs.library import load_library
 
 
@@ -85,7 +86,33 @@ def build_plan(paths: list[Path], cfg: SelectConfig, exclude: Sequence[str] = ()
                                      policy))
     return RunPlan(ref, spec, tuple(plans), cfg.rho, cfg.reward, cfg.accumulation,
                    policy_weighting=cfg.policy_weighting,
-                   left_out_columns=tuple(left_out_columns))
+                   left_out_columns=tuple(left_out_columns),
+                   undriven=undriven_channels(library, plans))
+
+
+def undriven_channels(library, plans: Sequence[AbstractionPlan]
+                      ) -> tuple[tuple[str, tuple[tuple[str, str], ...]], ...]:
+    """Per motor program of the abstractions, the robot command channels it does not drive
+    that another of their programs does, each as that program's level column (whose moments
+    the map keeps) and how the robot holds the channel while the first runs
+    (`MotorProgram.channels`). Only programs that name their channels take part."""
+    used = list(dict.fromkeys(a.motor for a in plans))
+    programs = {p.name: p for p in library_programs(library) if p.kind == "motor"}
+    channels = {m: programs[m].channels() for m in used if m in programs}
+    present = {c for a in plans for c in a.level_columns}
+    out = []
+    for motor in used:
+        mine = channels.get(motor) or {}
+        if not mine:
+            continue
+        driven = {ch for ch, _ in mine.values()}
+        held: dict[str, tuple[str, str]] = {}
+        for other in used:
+            for col, (ch, hold) in (channels.get(other) or {}).items():
+                if ch not in driven and ch not in held and col in present:
+                    held[ch] = (col, hold)
+        out.append((motor, tuple(held.values())))
+    return tuple(out)
 
 
 # Demonstrations per map task. A task folds its demonstrations (all of one held-out fold, in

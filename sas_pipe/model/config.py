@@ -110,6 +110,11 @@ class SelectConfig(StageSettings):
         0.05, "A motor program is active in a segment when the RMS of one of its command "
         "levels m exceeds this fraction of the largest magnitude its declared range allows "
         "(docs/select.md).")
+    motor_coverage: bool = setting(
+        True, "A motor program is also ineligible in a segment where the demonstrations move "
+        "a command it leaves to the robot's hold (a velocity it does not drive active, a "
+        "set-point it holds changing by more than motor_active_frac of its range: "
+        "docs/select.md, Coverage); --no-motor-coverage: activity alone.")
     heldout_folds: int = setting(
         20, "At most this many held-out folds (leave one demonstration out when there are no "
         "more demonstrations; else demonstration i is in fold i mod K). The equivalent set's "

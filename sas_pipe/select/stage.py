@@ -46,6 +46,7 @@ from sas_pipe.errors import InputFileError, RunDirError, SasPipeError
 from sas_pipe.fitting.demo import (
     AbstractionPlan,
     RunPlan,
+    held_but_moved,
     motor_activity,
     phase_level,
 )
@@ -133,7 +134,11 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
         key = (segment, a.name)
         n, n_demos, sw = red.counts(key, n_folds)   # sw in fold order, as the total's sum
         activity = _activity(red, plan, segment, a)
-        eligible = n > 0 and activity > cfg.motor_active_frac
+        # a command the program leaves to the robot's hold, yet the demonstrations move it
+        moved = (held_but_moved(red.moments, segment, plan.undriven_of(a.motor),
+                                plan.ref_spec.range_map, cfg.motor_active_frac)
+                 if cfg.motor_coverage else [])
+        eligible = n > 0 and activity > cfg.motor_active_frac and not moved
         row = {"segment": segment, "segment_index": seg_index, "abstraction": a.name,
                "motor": a.motor, "basis": a.basis.kind, "n_basis": a.basis.n_basis,
                "n_state": len(a.basis.columns), "n_demos": n_demos, "n_samples": n,
@@ -145,8 +150,10 @@ def _base_rows(red: Reduced, plan: RunPlan, cfg: SelectConfig, segment: str, seg
                        bic=math.nan, heldout=math.nan, heldout_policy=math.nan,
                        policy_ridge=math.nan, policy_ridge_abs=0.0, edf_value=math.nan,
                        singular=False, rank_A=0, ridge_abs=0.0)
-        elif not eligible:
+        elif activity <= cfg.motor_active_frac:
             row["flags"].append("inactive_motor")
+        elif moved:
+            row["flags"].append("holds_moved_command")
         rows.append(row)
     return rows
 

@@ -36,7 +36,10 @@ def real_run(tmp_path_factory):
     try:
         run_dir = build_run(tmp_path_factory.mktemp("e2e"), selection=False)
         # A smaller RBF budget than the default 200: the same code, in a fraction of the time.
-        select(run_dir, SelectConfig(n_rbf=40))
+        # The synthetic logs drive the base and the arm at once in every segment, which no one
+        # program reproduces (select's coverage rule would leave no space eligible): activity
+        # alone decides here, as the report is what is tested.
+        select(run_dir, SelectConfig(n_rbf=40, motor_coverage=False))
         # figures are checked in test_figures; here only what the data says
         return run_dir, report(run_dir, ReportConfig(demo_id=DEMOS[1].demo_id, figures=False))
     finally:

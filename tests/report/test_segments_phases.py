@@ -43,7 +43,8 @@ def phase_run(unreported_run, tmp_path_factory):
     shutil.rmtree(run / "selection")
     for path in sorted((run / "features").glob("*.parquet")):
         _relabel(path)
-    select(run, SelectConfig(n_rbf=40, segments="phases", trends=True),
+    # motor_coverage off: the synthetic logs drive base and arm at once (test_end_to_end)
+    select(run, SelectConfig(n_rbf=40, segments="phases", trends=True, motor_coverage=False),
            EngineConfig(progress=False))
     shown = DEMOS[1].demo_id
     return run, report(run, ReportConfig(demo_id=shown, segments="phases",
