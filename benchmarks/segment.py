@@ -576,7 +576,8 @@ def score_phases(run: Path, tol: int, level: PhaseLevel | None = None) -> None:
     distinct = len(set(modal.values())) == len(modal)
     print(f"\nphase -> its modal skill: {dict(sorted(modal.items()))}")
     print(f"demonstrations whose every phase's most-covering skill is that phase's modal skill: "
-          f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct}")
+          f"{ok}/{len(seqs)}; modal skills distinct across phases: {distinct} "
+          f"({len(set(modal.values()))} names for {len(modal)} phases)")
 
 
 def phase_skills(run: Path, seg: pl.DataFrame, level: PhaseLevel | None = None

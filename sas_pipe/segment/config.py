@@ -123,6 +123,12 @@ class SegmentConfig(StageSettings):
         "of its program in every visit, takes that skill's name (an occasional cut inside it; "
         "of several such neighbours, the one with the smallest median jump across the cuts); "
         "0: off (docs/segment.md, \"Merging\").")
+    merge_recurrent_sd: float = setting(
+        3.0, "Two skills passed between with a jump are one skill when the jump recurs inside "
+        "one of them: a cut inside it (that jumps too, in any demonstration) with every "
+        "command level before and after it within this many motor noise sd "
+        "(sqrt(--motor-noise-scale)) of the cut's, in more than half the cuts between them "
+        "(the others continuous); 0: off (docs/segment.md, \"Merging\").")
     merge_align_margin: float = setting(
         3.0, "Each demonstration's cuts are aligned, in order, to the skill boundaries of the "
         "skills at least half the demonstrations have (the command levels at a skill's entry "
@@ -189,6 +195,11 @@ class SegmentConfig(StageSettings):
                 or not 0 <= self.merge_occasional_share <= 1):
             raise ConfigError("merge_occasional_share", self.merge_occasional_share,
                               "a number from 0 to 1")
+        if (isinstance(self.merge_recurrent_sd, bool)
+                or not isinstance(self.merge_recurrent_sd, (int, float))
+                or not math.isfinite(self.merge_recurrent_sd) or self.merge_recurrent_sd < 0):
+            raise ConfigError("merge_recurrent_sd", self.merge_recurrent_sd,
+                              "a finite number >= 0")
         if (isinstance(self.merge_align_margin, bool)
                 or not isinstance(self.merge_align_margin, (int, float))
                 or math.isnan(self.merge_align_margin) or self.merge_align_margin < 0):

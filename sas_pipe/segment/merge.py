@@ -246,6 +246,60 @@ def join_occasional(chains: list[tuple[list[int], list[float], list[str]]],
     return rep
 
 
+RECURRENT_DEMOS = 2   # a jump inside a skill seen in one demonstration only may be a misnamed cut
+
+
+def join_recurrent(chains: list[tuple[list[int], list[bool], np.ndarray]],
+                   tol: float) -> dict[int, int]:
+    """Which skills are one controller whose regime switch recurs (an extension): each
+    demonstration's chain (its segments' skill ids in step order; whether the command jumps
+    at each segment's start, by join_continuous's rule; and each cut's levels, (S, 2C): the
+    mean levels over the last steps before it and the first steps after it, row 0 unused).
+    A cut between two skills X and Y that jumps is a *recurrent* switch when cuts that jump
+    inside X or inside Y (between two of their segments), in at least RECURRENT_DEMOS
+    demonstrations, have the same levels before and after them: every one within `tol`
+    (scaled units). Such a jump is
+    one the skill's controller makes within its own stretch (a line follower leaving its
+    minimum turn rate), not a change of controller. X and Y join when more than half the
+    cuts between them (in every demonstration passing between them) are continuous or
+    recurrent, as join_continuous joins on continuous ones; repeated on the joined skills
+    (their cuts are then inside) until nothing joins. Returns each skill id's
+    representative (the smallest id of its group); tol <= 0 joins nothing."""
+    parent = {sid: sid for ids, _, _ in chains for sid in ids}
+
+    def root(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    changed = tol > 0
+    while changed:
+        changed = False
+        inside: dict[int, list[tuple[int, np.ndarray]]] = {}   # (demonstration, levels)
+        between: dict[tuple[int, int], list[tuple[bool, np.ndarray]]] = {}
+        for d, (ids, jumps, at) in enumerate(chains):
+            for i in range(1, len(ids)):
+                a, b = root(ids[i - 1]), root(ids[i])
+                if a == b:
+                    if jumps[i]:
+                        inside.setdefault(a, []).append((d, at[i]))
+                else:
+                    between.setdefault((min(a, b), max(a, b)), []).append((jumps[i], at[i]))
+
+        def recurs(x: np.ndarray, twins: list[tuple[int, np.ndarray]]) -> bool:
+            return len({d for d, t in twins if np.abs(t - x).max() <= tol}) >= RECURRENT_DEMOS
+
+        for (a, b), cuts in sorted(between.items()):
+            twins = inside.get(a, []) + inside.get(b, [])
+            ok = sum(not j or recurs(x, twins) for j, x in cuts)
+            if 2 * ok > len(cuts):
+                parent[b] = a
+                changed = True
+                break   # the joined skill's cuts are inside it now: count again
+    return {sid: root(sid) for sid in parent}
+
+
 def align_boundaries(groups: list[list[int]], entries: list[np.ndarray],
                      exits: list[np.ndarray], steps: list[list[int]],
                      noise_sd: float, share: float = 0.5, margin: float = 3.0,

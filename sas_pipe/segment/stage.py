@@ -47,7 +47,9 @@ from sas_pipe.segment.merge import (
     cut_jumps,
     fold_starts,
     join_continuous,
+    join_limit,
     join_occasional,
+    join_recurrent,
 )
 from sas_pipe.segment.tables import DemoData, SegmentPlan, build_plan, load_demo, returns
 from sas_pipe.segment.viterbi import FoundSegment, segment_demo
@@ -89,7 +91,8 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
     """What a per-demonstration file depends on (not the merge threshold or the paths)."""
     d = cfg.to_dict()
     for k in ("features_dir", "merge_min_log_bf", "merge_on", "merge_join_z",
-              "merge_occasional_share", "merge_align_margin", "merge_join_by"):
+              "merge_occasional_share", "merge_align_margin", "merge_join_by",
+              "merge_recurrent_sd"):
         d.pop(k)
     if d["same_program_penalty"] == 0:  # the model without it: files made before it stay valid
         d.pop("same_program_penalty")
@@ -271,6 +274,13 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
                             loaded[k][0]["cut_z"].to_list(), loaded[k][2])
                            for k in range(len(loaded))], cfg.merge_occasional_share)
     group = np.unique([rep[int(g)] for g in group], return_inverse=True)[1].ravel()
+    # skills passed between with a jump their own stretches make too: one controller
+    if cfg.merge_recurrent_sd > 0:
+        rep = join_recurrent([(group[offsets[k]:offsets[k + 1]].tolist(),
+                               _jumps(loaded[k][0], lengths[k], cfg),
+                               _cut_levels(loaded[k][0])) for k in range(len(loaded))],
+                             cfg.merge_recurrent_sd * float(np.sqrt(cfg.motor_noise_scale)))
+        group = np.unique([rep[int(g)] for g in group], return_inverse=True)[1].ravel()
     # each demonstration's cuts aligned to the consensus' skill boundaries: its names again
     if math.isfinite(cfg.merge_align_margin):
         entries = [np.asarray(df["levels_in"].to_list(), dtype=np.float64).reshape(df.height, -1)
@@ -288,3 +298,24 @@ def merge_chains(files: list[Path], plan: SegmentPlan, cfg: SegmentConfig) -> pl
     out = out.with_columns(pl.Series("skill", [f"skill-{g:0{width}d}" for g in group],
                                      dtype=pl.String))
     return out.select(list(SEGMENTS_SCHEMA)).cast(SEGMENTS_SCHEMA)
+
+
+def _jumps(df: pl.DataFrame, lengths: list[int], cfg: SegmentConfig) -> list[bool]:
+    """Whether the command jumps at each segment's start, by join_continuous's rule (the
+    first segment: False); with --merge-join-z 0 (no cut counts as continuous) every cut."""
+    z = df["cut_z"].to_list()
+    if cfg.merge_join_z <= 0:
+        return [False] + [True] * (len(z) - 1)
+    return [False] + [z[i] >= (join_limit(lengths[i - 1] + lengths[i])
+                               if cfg.merge_join_by == "length" else cfg.merge_join_z)
+                      for i in range(1, len(z))]
+
+
+def _cut_levels(df: pl.DataFrame) -> np.ndarray:
+    """Per segment, the levels around the cut at its start: the mean levels of the last
+    steps before it (the segment before's levels_out) and of its first steps (levels_in),
+    (S, 2C); row 0 (no cut) zeros."""
+    ins = np.asarray(df["levels_in"].to_list(), dtype=np.float64).reshape(df.height, -1)
+    outs = np.asarray(df["levels_out"].to_list(), dtype=np.float64).reshape(df.height, -1)
+    prev = np.vstack([np.zeros_like(outs[:1]), outs[:-1]])
+    return np.hstack([prev, ins])

@@ -96,6 +96,7 @@ def test_toml_table_or_top_level_then_key_value_then_options(tmp_path):
     (["-c", "driver_penalty=5", "--same-program-penalty", "5"], "driver_penalty"),
     (["--merge-join-z", "-1"], "merge_join_z"),
     (["--merge-occasional-share", "1.5"], "merge_occasional_share"),
+    (["--merge-recurrent-sd", "-1"], "merge_recurrent_sd"),
 ])
 def test_bad_settings_are_one_line_exit_2(tmp_path, args, needle):
     res = CliRunner().invoke(main, ["segment", str(tmp_path / "run"), *args])

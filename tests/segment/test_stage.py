@@ -159,11 +159,12 @@ def test_the_skills_do_not_depend_on_which_file_sorts_first(tmp_path):
     assert got[0]["skill"].n_unique() >= 2
 
 
-def test_the_names_alignment_moves_no_boundary_and_reuses_the_chains(tmp_path):
+@pytest.mark.parametrize("off", [{"merge_align_margin": float("inf")},
+                                 {"merge_recurrent_sd": 0.0}])
+def test_the_names_alignment_moves_no_boundary_and_reuses_the_chains(tmp_path, off):
     run, cfg = make_run(tmp_path, n=4)
     on = segment(run, cfg, QUIET)
-    off = segment(run, SegmentConfig(abstractions=cfg.abstractions,
-                                     merge_align_margin=float("inf")), QUIET)
+    off = segment(run, SegmentConfig(abstractions=cfg.abstractions, **off), QUIET)
     assert off.skipped == 4   # a merge setting: the per-demonstration files are reused
     cols = ["demo_id", "segment_index", "start_step", "end_step", "abstraction"]
     assert on.segments.select(cols).equals(off.segments.select(cols))
