@@ -2,7 +2,8 @@
 angles? The oracle_state study's approach (studies/oracle_state/run.py) at the phase level.
 
     python studies/grasp_phase_target/run.py RUN_DIR OUT_DIR [--demos 10] [--workers 2]
-        [--policy-basis B]
+        [--policy-basis B] [--actions A] [--horizon-factor 1.5] [--starts DIR]
+        [--only whole,phases]
 
 RUN_DIR: a run with training logs, feature tables and held-out logs (RUN/evaluate/logs, from
 `sas-pipe evaluate`). OUT_DIR (made, or reused) gets:
@@ -28,7 +29,8 @@ Then, from the first --demos held-out grasp starts (the demonstrator's saved gra
   space given by a configuration: `phase` (reach OraclePre+X, insert and close OracleHub+X),
   `whole` (every phase OracleHub+X: the whole-grasp target only) and `library` (every phase X).
 Each skill ends at its goal test (the robot's: where the demonstrator ends that phase; the
-last, the grasp's), or fails the episode at its horizon.
+last, the grasp's), or fails the episode at its horizon. With the linear policy basis it also
+prints each oracle-only fit's rest point (`rest_point`): where its policy stops moving the arm.
 
 The diagnostic sensor program (registered by main() only) computes the columns from the
 simulator's state at each step of a rollout or chain. run_chain has no observer hook (rollout
@@ -54,6 +56,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, 
 # after the path: benchmarks/select.py would shadow the standard library `select`
 import subprocess
 
+import numpy as np
 import polars as pl
 
 from sas_pipe.constants import RANGES_METADATA_KEY
@@ -190,7 +193,8 @@ def write_library(out: Path) -> Path:
     return path
 
 
-def select(out: Path, level: str, lib: Path, workers: int, policy_basis: str | None) -> Path:
+def select(out: Path, level: str, lib: Path, workers: int, policy_basis: str | None,
+           actions: str | None = None) -> Path:
     """OUT/<level>: the tables selected at `level` (select's defaults otherwise)."""
     run = out / level
     run.mkdir(exist_ok=True)
@@ -202,6 +206,8 @@ def select(out: Path, level: str, lib: Path, workers: int, policy_basis: str | N
                "--abstractions", str(lib), "--workers", str(workers), "--segments", level]
         if policy_basis:
             cmd += ["--policy-basis", policy_basis]
+        if actions:
+            cmd += ["--actions", actions]
         print(" ".join(cmd), flush=True)
         subprocess.run(cmd, check=True)
     return run
@@ -222,6 +228,23 @@ def configurations(level) -> dict[str, list[tuple[str, str]]]:
     out["phase oracle alone"] = [(s, "OraclePre" if reach(s) else "OracleHub") for s in skills]
     out["whole oracle alone"] = [(s, "OracleHub") for s in skills]
     return out
+
+
+def rest_point(fit, target: str, gripper_m: float) -> np.ndarray:
+    """Where a fit of the oracle columns alone comes to rest: the error e* (rad, per joint, in
+    `target`'s columns) at which its policy, with the arm's velocity levels at zero and the
+    gripper's at `gripper_m`, changes no joint's velocity (a(e*, m) = 0 for the four joints;
+    the policy is affine in e for the linear basis: solved from five evaluations). Zero
+    where the fit would stop at the set-point."""
+    cols = list(fit.pi_basis.columns)
+
+    def a(e):
+        row = dict.fromkeys(cols, 0.0) | {"m.arm.gripper": gripper_m}
+        row |= {f"s.oracle.pose.{target}_{j}": float(v) for j, v in zip(JOINTS, e)}
+        return fit.policy(pl.DataFrame({c: [v] for c, v in row.items()}))[0][:4]
+    c = a(np.zeros(4))
+    jac = np.stack([a(np.eye(4)[k]) - c for k in range(4)], axis=1)
+    return np.linalg.solve(jac, -c)
 
 
 def _fmt(v) -> str:
@@ -273,9 +296,13 @@ def main() -> None:
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("out_dir", type=Path)
     ap.add_argument("--demos", type=int, default=10)
+    ap.add_argument("--starts", type=Path, default=None,
+                    help="a folder of held-out logs to start from (default RUN/evaluate/logs)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--policy-basis", default=None,
                     help="select's --policy-basis for both levels (default: select's default)")
+    ap.add_argument("--actions", default=None, choices=("increment", "absolute"),
+                    help="select's --actions for both levels (default: select's default)")
     ap.add_argument("--horizon-factor", type=float, default=1.5,
                     help="each skill's horizon, in its demonstrated length (evaluate's 1.5)")
     ap.add_argument("--only", default="", help="comma-separated: whole, phases (default both)")
@@ -288,8 +315,8 @@ def main() -> None:
     if not (out / "logs").exists():
         (out / "logs").symlink_to(run / "logs")
     lib = write_library(out)
-    rec = select(out, "recorded", lib, args.workers, args.policy_basis)
-    ph = select(out, "phases", lib, args.workers, args.policy_basis)
+    rec = select(out, "recorded", lib, args.workers, args.policy_basis, args.actions)
+    ph = select(out, "phases", lib, args.workers, args.policy_basis, args.actions)
     print(f"tables and select: {time.monotonic() - t0:.0f} s", flush=True)
     from sas_pipe.artifacts.selection import load_phase_level, load_selection
     for r in (rec, ph):
@@ -299,7 +326,19 @@ def main() -> None:
             print(f"{r.name} {seg} heldout ranks:", ", ".join(
                 f"{a} {k}" for a, k in sel.filter(pl.col("segment") == seg).sort("rank")
                 .select("abstraction", "rank").iter_rows()))
-    logs = [str(p) for p in sorted((run / "evaluate" / "logs").glob("*.mcap"))[:args.demos]]
+    if (args.policy_basis or "linear") == "linear" and (args.actions or "increment") == "increment":
+        from sas_pipe.artifacts.selection import load_fits
+        for r in (rec, ph):
+            fits = load_fits(r)
+            for seg, space in sorted(fits):
+                if space in SENSORS_OF and seg.startswith(SEGMENT):
+                    # the gripper's level the skill runs at: open, but closed in the close
+                    grip = 0.0 if seg.endswith("close") else 0.07
+                    e = rest_point(fits[(seg, space)], space[len("Oracle"):].lower(), grip)
+                    print(f"rest point of {r.name} {seg} {space} (gripper level {grip}): "
+                          + " ".join(f"{j} {v:+.4f}" for j, v in zip(JOINTS, e)))
+    starts = args.starts.resolve() if args.starts else run / "evaluate" / "logs"
+    logs = [str(p) for p in sorted(starts.glob("*.mcap"))[:args.demos]]
     only = set(args.only.split(",")) if args.only else {"whole", "phases"}
     # spawned, not forked: a fork after polars' threads ran can deadlock the child
     pool = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=setup)
