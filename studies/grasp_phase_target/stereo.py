@@ -38,12 +38,20 @@ from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, not this folder
 
+import cv2
 import numpy as np
 
 from sas_pipe.closedloop.startstate import read_demo_log
 from sas_pipe.data_files import data_path
 from sas_pipe.logs import open_log
-from sas_pipe.programs.blob_detect import decode_bgr, detect_blobs
+from sas_pipe.programs.blob_detect import (
+    MIN_AREA_PX,
+    close_mask,
+    colour_mask,
+    decode_bgr,
+    default_hues,
+    detect_blobs,
+)
 from sas_pipe.robot.spangle import constants as C
 from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
 from sas_pipe.robot.spangle.robot import (
@@ -119,7 +127,17 @@ def triangulate(c1, d1, c2, d2) -> tuple[np.ndarray, float]:
     return (p1 + p2) / 2, float(np.linalg.norm(p1 - p2))
 
 
-def frames(path: str, segment: str, cams: dict, rate_hz: float):
+def mask_centroid(bgr: np.ndarray) -> tuple[float, float] | None:
+    """(u, v) pixels: the centroid of every handle-coloured pixel after the closing (not only
+    the largest component: at higher resolutions the closing no longer joins the hub and the
+    lever's stub); None below MIN_AREA_PX pixels."""
+    mask = close_mask(colour_mask(cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV),
+                                  default_hues()["handle"]))
+    v, u = np.nonzero(mask)
+    return None if len(u) < MIN_AREA_PX else (float(u.mean()), float(v.mean()))
+
+
+def frames(path: str, segment: str, cams: dict, rate_hz: float, whole_mask: bool = False):
     """Per camera time stamp of `segment` in the log: a dict with the phase, the step, the
     joints, the truth's hub and pre-grasp points in base_link, the blob centroids (u, v) per
     side (None: not in view) and the logged P matrices."""
@@ -158,9 +176,12 @@ def frames(path: str, segment: str, cams: dict, rate_hz: float):
             cam_err = max(cam_err, float(np.max(np.abs(c_pos - cams[side][0]))),
                           float(np.max(np.abs(c_rot - cams[side][1]))))
             img = decode_bgr(m[side].data)
-            blob = detect_blobs(img, ("handle",))["handle"]
-            hh, ww = img.shape[:2]
-            uv[side] = None if blob is None else (blob.x * ww - 0.5, blob.y * hh - 0.5)
+            if whole_mask:
+                uv[side] = mask_centroid(img)
+            else:
+                blob = detect_blobs(img, ("handle",))["handle"]
+                hh, ww = img.shape[:2]
+                uv[side] = None if blob is None else (blob.x * ww - 0.5, blob.y * hh - 0.5)
             P[side] = np.asarray(m[f"info_{side}"].p, dtype=float).reshape(3, 4)
         out.append({"t": t, "step": round(t * rate_hz / 1e9), "phase": m["segment"].phase, "q": q,
                     "hub": hub, "pre": pre, "uv": uv, "P": P, "cam_err": cam_err})
@@ -192,6 +213,9 @@ def main() -> None:
     ap.add_argument("logs", nargs="+")
     ap.add_argument("--segment", default="grasp")
     ap.add_argument("--per-frame", action="store_true")
+    ap.add_argument("--whole-mask", action="store_true",
+                    help="the centroid of every handle-coloured pixel, not blob_detect's "
+                         "largest component")
     ap.add_argument("--check-table", type=Path, default=None,
                     help="a features dir with run.py's s.oracle.pose.* columns")
     args = ap.parse_args()
@@ -204,7 +228,7 @@ def main() -> None:
     cam_err = 0.0
     for k, path in enumerate(args.logs):
         rate = read_demo_log(path).record_config().control_rate_hz
-        for f in frames(path, args.segment, cams, rate):
+        for f in frames(path, args.segment, cams, rate, args.whole_mask):
             cam_err = max(cam_err, f["cam_err"])
             p, gap = estimate(f, cams)
             rows.append((k, f["phase"], p, gap, f["hub"], f["pre"], f["q"], f["step"], f["uv"]))
@@ -262,11 +286,34 @@ def main() -> None:
             mean[k] = (n + 1, s + r[2])
         if k in mean:
             held.append((*r[:2], mean[k][1] / mean[k][0], *r[3:]))
-    print(f"held estimate: {len(held)} of {len(rows)} frames have one (after the first in "
+    # the first estimate: the segment's first frame in view (the arm still stowed, the hub
+    # whole in both images), held for the rest of the segment
+    first, at = [], {}
+    for r in rows:
+        if r[2] is not None and r[0] not in at:
+            at[r[0]] = r[2]
+        if r[0] in at:
+            first.append((*r[:2], at[r[0]], *r[3:]))
+    print(f"held estimates: {len(held)} of {len(rows)} frames have one (after the first in "
           "view)")
+    e3 = np.array([r[2] - r[4] for r in first])
+    print("first estimate, 3D error mm: median " + " ".join(
+        f"{a} {v * 1e3:+.1f}" for a, v in zip("xyz", np.median(e3, axis=0)))
+        + "; per log " + "; ".join(" ".join(f"{v * 1e3:+.0f}" for v in at[k] - next(
+            r[4] for r in rows if r[0] == k and r[2] is not None)) for k in sorted(at)))
+    # the first estimate's constant offset: the median of the other logs' first estimates' errors
+    firsts = {k: at[k] - next(r[4] for r in rows if r[0] == k and r[2] is not None) for k in at}
+    offsets_first = {k: np.median(np.array([v for j, v in firsts.items() if j != k])
+                                  .reshape(-1, 3), axis=0) for k in at}
     for ph in ["all", *sorted({r[1] for r in seen})]:
         sel = [r for r in seen if ph == "all" or r[1] == ph]
         hel = [r for r in held if ph == "all" or r[1] == ph]
+        fir = [r for r in first if ph == "all" or r[1] == ph]
+        print(summary(f"{ph} hub first", np.array([ik(r[2]) - ik(r[4]) for r in fir])))
+        print(summary(f"{ph} hub first corrected",
+                      np.array([ik(r[2] - offsets_first[r[0]]) - ik(r[4]) for r in fir])))
+        print(summary(f"{ph} pre first corrected",
+                      np.array([ik(r[2] - offsets_first[r[0]] - back) - ik(r[5]) for r in fir])))
         print(summary(f"{ph} hub held", np.array([ik(r[2]) - ik(r[4]) for r in hel])))
         print(summary(f"{ph} hub held corrected",
                       np.array([ik(r[2] - offsets[r[0]]) - ik(r[4]) for r in hel])))
