@@ -71,12 +71,14 @@ BASES = ("HandleBlob@arm", "ArmHandleBlob")
 SENSORS_OF = {"OraclePre": ["s.oracle.pose.pre_*"], "OracleHub": ["s.oracle.pose.hub_*"]}
 
 
-def truth(ep) -> list[float]:
-    """The eight columns at the episode's state: IK(pre-grasp point) - q, IK(hub point) - q."""
+def truth(ep, error_m: np.ndarray | None = None) -> list[float]:
+    """The eight columns at the episode's state: IK(pre-grasp point) - q, IK(hub point) - q;
+    error_m: both points moved by this vector in the base frame first (a sensor's error)."""
     from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
     d, w, q = ep.demo, ep.world, ep.robot.arm_positions()
-    pre = d.ik(w.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M), 0.0) - q
-    hub = d.ik(w.handle_grasp_point(GRASP_DEPTH_M), 0.0) - q
+    shift = 0.0 if error_m is None else ep.robot.link_matrix("base_link")[1] @ error_m
+    pre = d.ik(w.handle_grasp_point(GRASP_DEPTH_M + PREGRASP_BACK_M) + shift, 0.0) - q
+    hub = d.ik(w.handle_grasp_point(GRASP_DEPTH_M) + shift, 0.0) - q
     return [float(v) for v in (*pre, *hub)]
 
 
@@ -84,6 +86,7 @@ class _Truth:
     """The episode the running rollout or chain restored, and what the sensor read there."""
     ep = None
     seen: ClassVar[list[list[float]]] = []
+    error_m: np.ndarray | None = None    # --point-error-mm: the rollouts' sensor only
 
 
 class OracleSensor(Program):
@@ -101,7 +104,7 @@ class OracleSensor(Program):
         pass
 
     def feature_values(self) -> list[float | None]:
-        v = truth(_Truth.ep)
+        v = truth(_Truth.ep, _Truth.error_m)
         _Truth.seen.append(v)
         return v
 
@@ -284,10 +287,11 @@ def run_phases(task):
     return log.demo_id, rows
 
 
-def setup() -> None:
+def setup(error_m: np.ndarray | None = None) -> None:
     """In every process that rolls out: the oracle program registered (the rollouts'
-    featurizers find its columns) and the restores watched."""
+    featurizers find its columns), its error set and the restores watched."""
     SENSORS.register(OracleSensor)
+    _Truth.error_m = error_m
     watch_restores()
 
 
@@ -305,15 +309,29 @@ def main() -> None:
                     help="select's --actions for both levels (default: select's default)")
     ap.add_argument("--horizon-factor", type=float, default=1.5,
                     help="each skill's horizon, in its demonstrated length (evaluate's 1.5)")
+    ap.add_argument("--point-error-mm", default=None,
+                    help="x,y,z: the rollouts' oracle points moved by this in the base frame "
+                         "(a sensor's constant error; the training tables keep the truth)")
+    ap.add_argument("--configs", default="",
+                    help="comma-separated phase configurations to run (default all)")
     ap.add_argument("--only", default="", help="comma-separated: whole, phases (default both)")
     args = ap.parse_args()
     run, out = args.run_dir.resolve(), args.out_dir.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    setup()
+    error = (None if args.point_error_mm is None
+             else np.array([float(v) for v in args.point_error_mm.split(",")]) / 1e3)
+    setup(error)
     t0 = time.monotonic()
     write_tables(run, out)
     if not (out / "logs").exists():
         (out / "logs").symlink_to(run / "logs")
+    tables = pl.concat([pl.read_parquet(t) for t in sorted((out / "features").glob("*.parquet"))])
+    for j in JOINTS[:3]:
+        # reach's set-point against the hub's: a near-constant shift is one a fit's constant
+        # term absorbs
+        d = tables[f"s.oracle.pose.pre_{j}"] - tables[f"s.oracle.pose.hub_{j}"]
+        print(f"training rows: pre_{j} - hub_{j} mean {d.mean():+.4f} std {d.std():.4f} rad; "
+              f"hub_{j} std {tables[f's.oracle.pose.hub_{j}'].std():.4f}")
     lib = write_library(out)
     rec = select(out, "recorded", lib, args.workers, args.policy_basis, args.actions)
     ph = select(out, "phases", lib, args.workers, args.policy_basis, args.actions)
@@ -341,7 +359,8 @@ def main() -> None:
     logs = [str(p) for p in sorted(starts.glob("*.mcap"))[:args.demos]]
     only = set(args.only.split(",")) if args.only else {"whole", "phases"}
     # spawned, not forked: a fork after polars' threads ran can deadlock the child
-    pool = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=setup)
+    pool = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=setup,
+                               initargs=(error,))
     if "whole" in only:
         spaces = [*BASES, *SENSORS_OF, *(f"{o}+{b}" for o in SENSORS_OF for b in BASES)]
         for space in spaces:
@@ -352,7 +371,10 @@ def main() -> None:
                 print(f"    {demo} {'ok  ' if ok else 'fail'} steps {steps:4d} residual "
                       f"{resid:.4f} last {_fmt(v)}", flush=True)
     if "phases" in only:
+        wanted = set(args.configs.split(",")) if args.configs else None
         for name, skills in configurations(load_phase_level(ph)).items():
+            if wanted is not None and name not in wanted:
+                continue
             res = list(pool.map(run_phases, [(ph, p, skills, args.horizon_factor) for p in logs]))
             per = [sum(rows[k][1] for _, rows in res) for k in range(len(skills))]
             print(f"phases {name} ({', '.join(f'{s} {a}' for s, a in skills)}): reached "
