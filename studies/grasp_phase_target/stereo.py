@@ -305,6 +305,8 @@ def main() -> None:
     firsts = {k: at[k] - next(r[4] for r in rows if r[0] == k and r[2] is not None) for k in at}
     offsets_first = {k: np.median(np.array([v for j, v in firsts.items() if j != k])
                                   .reshape(-1, 3), axis=0) for k in at}
+    print("first estimate minus the other logs' offset, per log, mm: " + "; ".join(
+        " ".join(f"{v * 1e3:+.1f}" for v in firsts[k] - offsets_first[k]) for k in sorted(at)))
     for ph in ["all", *sorted({r[1] for r in seen})]:
         sel = [r for r in seen if ph == "all" or r[1] == ph]
         hel = [r for r in held if ph == "all" or r[1] == ph]
