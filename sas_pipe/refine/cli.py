@@ -20,7 +20,7 @@ from sas_pipe.refine.config import RefineConfig
 
 @click.command("refine")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
-@click.option("--segments", default=None, help="Comma-separated segments (default: all six).")
+@click.option("--segments", default=None, help="Comma-separated segments (default: all six), or on a selection made with select --segments phases its skills (default: all of its phase level).")
 @config_options(RefineConfig)
 @engine_options
 @output_options

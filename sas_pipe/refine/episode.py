@@ -26,6 +26,9 @@ class EpisodeTask:
     fit: Fit               # the space's fit; its w_policy is ignored (weights below)
     weights: np.ndarray    # (n_basis, n_motor) the policy's weights for this episode
     horizon_factor: float
+    # a skill of the phase level (`segment` is its name): its phases; the episode starts at
+    # its first step in the log, as evaluate's rollout of it (closedloop/phases.skill_start)
+    phases: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,15 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     t0 = time.perf_counter()
     log, track = _load(str(Path(task.log)))
     fit = dataclasses.replace(task.fit, w_policy=np.asarray(task.weights, np.float64))
-    res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor)
+    if task.phases is None:
+        res = rollout(log, track, task.segment, fit, horizon_factor=task.horizon_factor)
+    else:
+        from sas_pipe.closedloop.phases import skill_start
+
+        at = skill_start(log, task.phases)
+        res = rollout(log, track, at.segment, fit, horizon_factor=task.horizon_factor,
+                      start_step=at.first_step, n_steps=at.n_steps,
+                      goal=log.robot.goal(task.phases[-1]))
     return EpisodeOutcome(bool(res.success), int(res.steps), int(res.max_steps),
                           float(res.residual), time.perf_counter() - t0)
 

@@ -25,6 +25,7 @@ from sas_pipe.engine import Engine, EngineConfig
 from sas_pipe.errors import RunDirError
 from sas_pipe.fitting.mapreduce import build_plan, fit_solution, reduce_demos
 from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.programs.library import load_library
 
 FULL_PREFIX = "full@"
@@ -51,7 +52,8 @@ def full_library_text(sensors: list[str], motors: list[str]) -> str:
 
 
 def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str],
-             engine: EngineConfig | Engine, sensors: list[str] | None = None) -> dict[str, Fit]:
+             engine: EngineConfig | Engine, sensors: list[str] | None = None,
+             phases: PhaseLevel | None = None) -> dict[str, Fit]:
     """segment -> the full space's fit with that segment's motor program (`segment_motor`),
     from the training tables `paths` under the selection's config `scfg`. `sensors`: the
     space's sensor columns (default: every one the library reads; the tests give one
@@ -67,6 +69,8 @@ def fit_full(paths: list[Path], scfg: SelectConfig, segment_motor: dict[str, str
         # trends are not needed; the library is the full spaces alone
         cfg = dataclasses.replace(scfg, abstractions=lib, trends=False)
         plan = build_plan(paths, cfg)
+    if phases is not None:   # the selection's phase level: its skills are the segments
+        plan = dataclasses.replace(plan, phases=phases)
     red = reduce_demos(paths, plan, cfg, engine)
     by_name = {a.name: a for a in plan.abstractions}
     out: dict[str, Fit] = {}

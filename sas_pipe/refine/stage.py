@@ -39,9 +39,10 @@ from sas_pipe.artifacts.selection import (
 from sas_pipe.closedloop.heldout import run_robot, start_logs
 from sas_pipe.digests import code_digest_of, source_closure
 from sas_pipe.engine import Engine, EngineConfig
-from sas_pipe.errors import BatchError, ConfigError, RunDirError
+from sas_pipe.errors import BatchError, ConfigError, RunDirError, UnknownNameError
 from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_temps, update_manifest
 from sas_pipe.model.config import SelectConfig
+from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.model.stats import segment_rewards
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.config import FULL_SPACE, RefineConfig
@@ -115,15 +116,20 @@ def training_tables(run_dir: Path, scfg: SelectConfig, summary: dict) -> list[Pa
     return [p for p in feature_tables(run_dir, scfg.features_dir) if p.name in files]
 
 
-def exploration_sigma(paths: list[Path], segment: str, fit: Fit, explore: float) -> np.ndarray:
+def exploration_sigma(paths: list[Path], segment: str, fit: Fit, explore: float,
+                      level: PhaseLevel | None = None) -> np.ndarray:
     """Per motor variable, the per-weight standard deviation that makes the policy's output
     noise at a demonstrated state `explore` x the demonstrated action's RMS in the segment:
     Var(Phi(s) @ eps) = sigma^2 ||Phi(s)||^2, averaged over the segment's training samples,
     Phi the features of the basis the policy (and so the learner) is in."""
     basis = fit.pi_basis
     cols = list(dict.fromkeys([*basis.columns, *fit.motor_columns]))
-    df = (pl.concat([pl.scan_parquet(p).select(["segment", *cols]) for p in paths])
-          .filter(pl.col("segment") == segment).collect())
+    if level is None:
+        df = (pl.concat([pl.scan_parquet(p).select(["segment", *cols]) for p in paths])
+              .filter(pl.col("segment") == segment).collect())
+    else:   # a skill of the phase level: the rows of its phases
+        df = (pl.concat([pl.scan_parquet(p).select(["phase", *cols]) for p in paths])
+              .filter(pl.col("phase").is_in(list(level.members(segment)))).collect())
     if df.height == 0:
         raise RunDirError(paths[0].parent, f"no training samples of segment {segment!r}",
                           "check the selection's feature tables")
@@ -140,7 +146,7 @@ def exploration_sigma(paths: list[Path], segment: str, fit: Fit, explore: float)
 
 def spaces_of(run_dir: Path, selection: pl.DataFrame, cfg: RefineConfig,
               segments: Sequence[str], paths: list[Path], scfg: SelectConfig,
-              engine: EngineConfig | Engine) -> list[Space]:
+              engine: EngineConfig | Engine, level: PhaseLevel | None = None) -> list[Space]:
     fits = load_fits(run_dir)
     out: list[Space] = []
     chosen_motor: dict[str, str] = {}
@@ -155,9 +161,10 @@ def spaces_of(run_dir: Path, selection: pl.DataFrame, cfg: RefineConfig,
     if FULL_SPACE in cfg.spaces and chosen_motor:
         from sas_pipe.refine.full import fit_full
 
-        for seg, fit in fit_full(paths, scfg, chosen_motor, engine).items():
+        for seg, fit in fit_full(paths, scfg, chosen_motor, engine, phases=level).items():
             out.append(Space(seg, FULL_SPACE, fit))
-    order = {s: i for i, s in enumerate(run_robot(run_dir).skills)}
+    skills = run_robot(run_dir).skills if level is None else level.names
+    order = {s: i for i, s in enumerate(skills)}
     role_order = {r: i for i, r in enumerate((*ROLES, FULL_SPACE))}
     return sorted(out, key=lambda s: (order[s.segment], role_order[s.space]))
 
@@ -190,7 +197,7 @@ def curve_digest(space: Space, start: str, theta0: np.ndarray, sigma: np.ndarray
 
 
 def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: RefineConfig,
-                    engine: Engine):
+                    engine: Engine, level: PhaseLevel | None = None):
     g = goal_reward()
 
     def run(requests: list[Request]) -> list[Result]:
@@ -200,7 +207,8 @@ def _episode_runner(spaces: list[tuple[Space, str]], starts: list[Path], cfg: Re
             log = starts[q.start]
             tasks.append(EpisodeTask(str(log), sp.segment, sp.fit,
                                      repeat_weights(q.params, q.draw, cfg.seed),
-                                     cfg.horizon_factor))
+                                     cfg.horizon_factor,
+                                     None if level is None else level.members(sp.segment)))
         outs = run_in_log_order(tasks, engine, "refine")
         results: list[Result | None] = [None] * len(tasks)
         failures = {}
@@ -254,16 +262,18 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
     cfg = cfg or RefineConfig()
     engine = engine or EngineConfig(progress=False)
     skills = run_robot(run_dir).skills   # the run's robot's skills, in order
-    run_dir = checked_run(run_dir, segments, skills)
-    segs = [s for s in skills if s in (segments or skills)]
+    run_dir = checked_run(run_dir, None, skills)
     selection = load_selection(run_dir)        # one-line error if there is no selection
     summary = load_summary(run_dir)
     scfg = select_config(summary)
-    if scfg.segments == "phases":
-        raise RunDirError(run_dir, "the selection was made on the phase level (its skills: "
-                          f"{', '.join(load_phase_level(run_dir, summary).names)}); refine "
-                          "runs from the recorded segments' saved starts only",
-                          f"run `sas-pipe select {run_dir}` (the recorded segments) first")
+    # a selection on the phase level: its skills, each run from its first step in the log
+    level = load_phase_level(run_dir, summary) if scfg.segments == "phases" else None
+    if level is not None:
+        skills = level.names
+    for name in segments or ():
+        if name not in skills:
+            raise UnknownNameError("segment", name, skills)
+    segs = [s for s in skills if s in (segments or skills)]
     if scfg.reward != "segments":
         raise ConfigError("reward", scfg.reward, "the selection's reward 'segments' (-1 a "
                           "step, the goal reward at the goal): refine has no per-step reward "
@@ -284,7 +294,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         # the learning starts are the first --heldout by name, as without --unseen
         starts = logs if not n_pool else logs[:cfg.heldout_demos]
         unseen = logs[len(starts):]
-        spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool)
+        spaces = spaces_of(run_dir, selection, cfg, segs, paths, scfg, pool, level)
         if not spaces:
             raise RunDirError(run_dir, "no eligible space in the chosen segment(s)",
                               "check RUN/selection/selection.parquet")
@@ -293,7 +303,7 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         curves: list[tuple[Space, str]] = []
         specs: list[CurveSpec] = []
         for sp in spaces:
-            sigma = exploration_sigma(paths, sp.segment, sp.fit, cfg.explore)
+            sigma = exploration_sigma(paths, sp.segment, sp.fit, cfg.explore, level)
             for start in cfg.initial:
                 theta0 = (np.asarray(sp.fit.w_policy, float) if start == "fitted"
                           else np.zeros_like(sp.fit.w_policy, dtype=float))
@@ -306,7 +316,8 @@ def refine(run_dir: str | Path, cfg: RefineConfig | None = None,
         store = FileRoundStore(out_dir)
         rounds = run_curves(specs, cfg.batches(len(starts) * cfg.repeats), cfg.batch_samples,
                             cfg.n_best, cfg.seed,
-                            _episode_runner(curves, [*starts, *unseen], cfg, pool), store)
+                            _episode_runner(curves, [*starts, *unseen], cfg, pool, level),
+                            store)
     rows, weights = [], []
     for (sp, start), rs in zip(curves, rounds):
         rows += _curve_rows(sp, start, rs, cfg.batch_samples, len(starts), cfg.explore_adapt,
