@@ -242,11 +242,6 @@ def dense_from_band(cols: np.ndarray, vals: np.ndarray, p: int) -> np.ndarray:
     return Phi
 
 
-def gram_dense(Phi: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """sum_j w_j Phi_j Phi_j^T as one dense matrix product (the BLAS bound)."""
-    return (Phi * w[:, None]).T @ Phi
-
-
 BLOCK_SAMPLES = 32  # samples per block of the banded accumulation
 
 
@@ -313,21 +308,6 @@ def compact_from_band(cols: np.ndarray, vals: np.ndarray, p: int, idx: np.ndarra
     return C[:, :q]
 
 
-def gram_live(cols: np.ndarray, vals: np.ndarray, w: np.ndarray, p: int) -> np.ndarray:
-    """sum_j w_j Phi_j Phi_j^T as one dense product over the functions the samples activate.
-
-    A demonstration's segment reaches few of the p functions (in the default library 36 %
-    on average: a trajectory covers part of each variable's range), and the others' rows
-    and columns of A are zero, so the product of the (T, q) live columns costs T q^2, not
-    T p^2, with nothing else per sample: never slower than dense beyond the scatter of the
-    q^2 result. The same sums as dense up to rounding (the kernels differ with the size)."""
-    idx = live_columns(cols, vals, p)
-    C = compact_from_band(cols, vals, p, idx)
-    A = np.zeros((p, p))
-    A[np.ix_(idx, idx)] = (C * w[:, None]).T @ C
-    return A
-
-
 POLICY_WEIGHTINGS = ("rho", "uniform")
 ACCUMULATION_METHODS = ("live", "banded", "dense")
 
@@ -337,7 +317,7 @@ def _weighted_sums(cols: np.ndarray, vals: np.ndarray, p: int, w: np.ndarray,
     """(sum_j w_j Phi_j Phi_j^T, sum_j w_j Phi_j x_j^T) for x (T, k)."""
     if method == "dense":
         Phi = dense_from_band(cols, vals, p)
-        wPhi = Phi * w[:, None]     # gram_dense's product, made once for both sums
+        wPhi = Phi * w[:, None]     # made once for both sums
         return wPhi.T @ Phi, wPhi.T @ x
     if method == "live":
         idx = live_columns(cols, vals, p)
@@ -374,7 +354,7 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
     """The Fig. 2 statistics from whole arrays (same numbers as `sequential_stats`).
 
     cols, vals: (T, K) banded features (Basis.band), p: n_basis, a: (T, m), r: (T,).
-    method: "live" (one matrix product over the functions the samples activate, gram_live),
+    method: "live" (one matrix product over the functions the samples activate),
     "dense" (scatter to Phi, one matrix product over all p) or "banded" (blocks of samples,
     gram_banded). The same numbers up to rounding.
     policy_weighting: "rho" (the policy shares A, c, d) or "uniform" (Ap, cp, dp with every
@@ -415,9 +395,9 @@ def batch_stats(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray, r: np
     if method == "dense":
         Phi = dense_from_band(cols, vals, p)
         wPhi = Phi * w[:, None]
-        # gram_dense(Phi, w) from the weighted features already made: the same product,
-        # and one (T, p) array fewer (a third array of that size alive made glibc hand the
-        # heap's top back and fault it in again on every call: 2.2x the time at 4 x 50)
+        # A from the weighted features already made: one (T, p) array fewer (a third array
+        # of that size alive made glibc hand the heap's top back and fault it in again on
+        # every call: 2.2x the time at 4 x 50)
         A, b, z, c = wPhi.T @ Phi, wPhi.T @ R, wPhi.sum(axis=0), wPhi.T @ a
     else:
         A = gram_banded(cols, vals, w, p)
