@@ -120,11 +120,7 @@ def test_select_fits_and_stores_the_joined_skills(tmp_path):
     assert _skills(level) == [("one.p+q", ["one.p", "one.q"]), ("two.r", ["two.r"])]
     summary = json.loads((tmp_path / "run" / "selection" / "selection.json").read_text())
     assert summary["phase_level"] == level.to_json()
-    # refine runs from the recorded segments' saved starts: it refuses the level in one line
-    from sas_pipe.refine.stage import refine
-
-    with pytest.raises(RunDirError, match="made on the phase level .its skills: one.p.q, two.r"):
-        refine(tmp_path / "run")
+    # (refine, evaluate and report run on the level: tests/refine/test_phases.py and beside)
     # a selection on the recorded segments has no phase level: one line
     select(tmp_path / "run", SelectConfig(abstractions=lib), ENG)
     with pytest.raises(RunDirError, match="not the phases"):
