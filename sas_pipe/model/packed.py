@@ -109,6 +109,11 @@ def add_packed(x: Packed, y: Packed) -> Packed:
         u = x.live
     else:
         u = np.union1d(x.live, y.live)
+        if 2 * len(u) > x.p:
+            # past half the basis the sum takes every function: later sums then add in place
+            # instead of widening again (the entries no sample reached stay +0.0, and repack
+            # packs them away as before)
+            u = np.arange(x.p)
         xs = unpack_to(xs, np.searchsorted(u, x.live), len(u))
     pos = np.searchsorted(u, y.live)
     if xs.separate_policy != ys.separate_policy:    # Stats.add's own-policy rules

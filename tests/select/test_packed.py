@@ -108,3 +108,27 @@ def test_a_negative_zero_outside_the_reached_functions_sends_them_whole():
     got, want = repack(Packed(compact, np.array([0, 1, 2]), 4)), pack(s)
     assert got.live.tolist() == want.live.tolist() == [0, 2]
     assert bits_equal(got.stats, want.stats)
+
+
+def test_a_sum_past_half_the_basis_takes_every_function_with_the_same_bits(rng):
+    """Once the union of the reached functions passes half the basis the packed sum holds all
+    of them (add_packed's widening), and later sums add in place: still the full sums' bits,
+    and repack still packs to the reached functions alone."""
+    p = BASIS.n_basis
+    sweep = np.repeat(np.linspace(0.0, 1.0, 40)[:, None], 3, axis=1)   # every function of a
+    sweep[:, 2] = 0.5                                                  # and b, one spot of c
+    parts = [walk(rng, 50, 0.3), sweep, walk(rng, 30, 0.6)]
+    total_full, total = None, None
+    for X in parts:
+        cols, vals = BASIS.band(X)
+        a, r = rng.normal(size=(len(X), 2)), rng.normal(size=len(X))
+        s, idx = batch_stats_live(cols, vals, p, a, r, RHO)
+        full = Packed(s, idx, p).unpacked()
+        total_full = full.copy() if total_full is None else total_full.add(full)
+        part = Packed(s.copy(), idx, p)
+        total = part if total is None else add_packed(total, part)
+        assert bits_equal(total.unpacked(), total_full)
+    assert total.live is not None and len(total.live) == p      # widened to every function
+    want, got = pack(total_full), repack(total)
+    assert got.live is not None and len(got.live) < p
+    assert np.array_equal(want.live, got.live) and bits_equal(got.stats, want.stats)
