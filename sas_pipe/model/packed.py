@@ -145,12 +145,7 @@ def _add_block(xs: Stats, ys: Stats, pos: np.ndarray, n: int) -> None:
         xs.cp += ys.cp
     if ys.separate_policy:
         xs.dp += ys.dp
-    xs.d += ys.d
-    xs.q += ys.q
-    xs.y += ys.y
-    xs.sw += ys.sw
-    xs.n += ys.n
-    xs.n_demos += ys.n_demos
+    xs.add_sample_sums(ys)
 
 
 def repack(s: Packed) -> Packed:

@@ -116,13 +116,18 @@ class Stats:
         self.b += other.b
         self.z += other.z
         self.c += other.c
+        self.add_sample_sums(other)
+        return self
+
+    def add_sample_sums(self, other: Stats) -> None:
+        """The sums no basis function indexes (d, q, y, sw, n, n_demos), in place: `add`'s
+        last part, which a packed sum (model/packed.py) shares."""
         self.d += other.d
         self.q += other.q
         self.y += other.y
         self.sw += other.sw
         self.n += other.n
         self.n_demos += other.n_demos
-        return self
 
     def copy(self) -> Stats:
         pol = ((self.Ap.copy(), self.cp.copy(), self.dp.copy()) if self.separate_policy
