@@ -53,13 +53,7 @@ from sas_pipe.programs.blob_detect import (
     detect_blobs,
 )
 from sas_pipe.robot.spangle import constants as C
-from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M
-from sas_pipe.robot.spangle.robot import (
-    FOREARM_M,
-    GRASP_FROM_WRIST_M,
-    SHOULDER_IN_BASE_M,
-    UPPER_ARM_M,
-)
+from sas_pipe.robot.spangle.demonstrator import GRASP_DEPTH_M, PREGRASP_BACK_M, ik_in_base
 from sas_pipe.robot.spangle.sensors import OPTICAL_IN_LINK
 
 ARM = ("shoulder_yaw", "shoulder_pitch", "elbow_pitch", "wrist_roll")
@@ -95,19 +89,9 @@ def camera_in_base(urdf: Path, side: str) -> tuple[np.ndarray, np.ndarray]:
     return pos, rot @ OPTICAL_IN_LINK
 
 
-def ik(p_base: np.ndarray, wrist: float = 0.0, tool_m: float = GRASP_FROM_WRIST_M) -> np.ndarray:
-    """Demonstrator.ik's formula for a point already in base_link's frame, clipped as clip_arm
-    clips it (its limits 1e-3 inside the joints')."""
-    local = np.asarray(p_base) - np.array(SHOULDER_IN_BASE_M)
-    q0 = math.atan2(local[1], local[0])
-    r, z = math.hypot(local[0], local[1]), local[2]
-    l1, l2 = UPPER_ARM_M, FOREARM_M + tool_m
-    c = np.clip((r * r + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
-    q2 = -math.acos(c)
-    q1 = math.atan2(z, r) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-    lo = np.array([C.ARM_JOINT_LIMITS_RAD[n][0] for n in ARM]) + 1e-3
-    hi = np.array([C.ARM_JOINT_LIMITS_RAD[n][1] for n in ARM]) - 1e-3
-    return np.clip(np.array([q0, q1, q2, wrist]), lo, hi)
+def ik(p_base: np.ndarray, wrist: float = 0.0) -> np.ndarray:
+    """Demonstrator.ik's formula for a point already in base_link's frame (no simulator)."""
+    return ik_in_base(p_base, wrist)
 
 
 def quat_matrix(q) -> np.ndarray:

@@ -155,6 +155,21 @@ def clip_arm(q: np.ndarray) -> np.ndarray:
     return np.clip(q, lo + 1e-3, hi - 1e-3)
 
 
+def ik_in_base(p_base: np.ndarray, wrist: float, tool_m: float = GRASP_FROM_WRIST_M
+               ) -> np.ndarray:
+    """Demonstrator.ik for a point already in base_link's frame: the arm angles that put the
+    tool point there, clipped (`clip_arm`). Needs no simulator: a program or a study that
+    knows the point from the robot's own sensors can run it."""
+    local = np.asarray(p_base) - np.array(SHOULDER_IN_BASE_M)
+    q0 = math.atan2(local[1], local[0])
+    r, z = math.hypot(local[0], local[1]), local[2]
+    l1, l2 = UPPER_ARM_M, FOREARM_M + tool_m
+    c = np.clip((r * r + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+    q2 = -math.acos(c)
+    q1 = math.atan2(z, r) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+    return clip_arm(np.array([q0, q1, q2, wrist]))
+
+
 class Demonstrator:
     """Runs the six segments; call `step(step)` once per control step, read `done`/`success`."""
 
@@ -185,16 +200,9 @@ class Demonstrator:
         fingers: the grasp point by default) at a world point.
 
         Shoulder yaw aims the arm's plane at the point; elbow-up planar two-link solution with the
-        forearm + wrist + fingers as one link of FOREARM_M + tool_m."""
+        forearm + wrist + fingers as one link of FOREARM_M + tool_m (`ik_in_base`)."""
         pos, rot = self.robot.link_matrix("base_link")
-        local = rot.T @ (np.asarray(point) - pos) - np.array(SHOULDER_IN_BASE_M)
-        q0 = math.atan2(local[1], local[0])
-        r, z = math.hypot(local[0], local[1]), local[2]
-        l1, l2 = UPPER_ARM_M, FOREARM_M + tool_m
-        c = np.clip((r * r + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
-        q2 = -math.acos(c)
-        q1 = math.atan2(z, r) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-        return clip_arm(np.array([q0, q1, q2, wrist]))
+        return ik_in_base(rot.T @ (np.asarray(point) - pos), wrist, tool_m)
 
     def approach_goal(self) -> tuple[float, float]:
         """Base (x, y) from which the arm reaches the hub with its forearm level."""
