@@ -4,9 +4,11 @@ phase level starts in the log (`skill_start`: a rollout of it starts there)."""
 
 from __future__ import annotations
 
+import functools
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from sas_pipe.closedloop.startstate import DemoLog
 from sas_pipe.errors import InputFileError
@@ -18,22 +20,29 @@ from sas_pipe.programs.program import ROLE_SEGMENT
 def phase_step_sets(log: DemoLog) -> dict[str, list[int]]:
     """phase name -> the control steps it ran in the log (all its visits), ascending;
     InputFileError when the log carries no phase labels (recorded before them, or another
-    robot's)."""
-    topic = log.robot.topics[ROLE_SEGMENT]
-    rate = log.record_config().control_rate_hz
+    robot's). Read once per log and worker: evaluate's tasks of one log run back to back,
+    each skill's asking for its start (as `evaluate.tasks.load_start_log` caches the log)."""
+    sets = _phase_step_sets(str(log.path), log.robot.topics[ROLE_SEGMENT],
+                            float(log.record_config().control_rate_hz))
+    return {k: list(v) for k, v in sets.items()}
+
+
+@functools.lru_cache(maxsize=4)
+def _phase_step_sets(path: str, topic: str, rate: float) -> dict[str, tuple[int, ...]]:
     steps: dict[str, set[int]] = defaultdict(set)
+    log_path = Path(path)
     try:
-        with open_log(log.path) as f:
+        with open_log(log_path) as f:
             for _, t_ns, msg in f.messages([topic]):
                 phase = getattr(msg, "phase", "")
                 if phase:
                     steps[str(phase)].add(round(t_ns * rate / 1e9))
     except OSError as exc:
-        raise InputFileError(log.path, f"cannot read the log ({exc.strerror or exc})") from None
+        raise InputFileError(log_path, f"cannot read the log ({exc.strerror or exc})") from None
     if not steps:
-        raise InputFileError(log.path, "carries no phase labels: it cannot start a chain of "
+        raise InputFileError(log_path, "carries no phase labels: it cannot start a chain of "
                              "phases (record it again, or use --segments recorded)")
-    return {k: sorted(v) for k, v in steps.items()}
+    return {k: tuple(sorted(v)) for k, v in steps.items()}
 
 
 def phase_steps(log: DemoLog) -> dict[str, int]:
