@@ -50,7 +50,7 @@ def phase_run(run_dir, tmp_path_factory):
     return run
 
 
-def _later_skill(run):
+def later_skill(run):
     """A skill of the level that is not its segment's first and has a chosen space."""
     from sas_pipe.artifacts.selection import load_phase_level
 
@@ -67,7 +67,7 @@ def test_a_later_skill_starts_at_its_first_step_and_its_replay_reaches_its_goal(
     from sas_pipe.closedloop.phases import phase_step_sets
     from sas_pipe.closedloop.startstate import read_demo_log
 
-    level, skill = _later_skill(phase_run)
+    level, skill = later_skill(phase_run)
     r = CliRunner().invoke(main, ["evaluate", str(phase_run), "--segments", "phases",
                                   "--heldout", "1", "--spaces", "chosen", "-q"])
     assert r.exit_code == 0, r.output

@@ -5,27 +5,20 @@ evaluate's rollout of it."""
 from __future__ import annotations
 
 import polars as pl
-import pytest
 from click.testing import CliRunner
 
 from sas_pipe.artifacts.evaluation import EVALUATE_DIR
-from sas_pipe.artifacts.selection import load_phase_level
 from sas_pipe.cli import main
 from sas_pipe.refine import outputs as O
 from sas_pipe.refine.learner import goal_return
 from sas_pipe.refine.stage import goal_reward
+from tests.evaluate.test_phase_rollouts import later_skill
 
 
 def test_a_later_skills_first_evaluation_is_evaluates_rollout_of_it(run_copy):
     r = CliRunner().invoke(main, ["select", str(run_copy), "--segments", "phases", "-w", "1"])
     assert r.exit_code == 0, r.output
-    level = load_phase_level(run_copy)
-    sel = pl.read_parquet(run_copy / "selection" / "selection.parquet")
-    chosen = set(sel.filter(pl.col("selected"))["segment"].to_list())
-    later = [n for n in level.names if not level.first_of_segment(n) and n in chosen]
-    if not later:
-        pytest.skip("the tiny selection chose a space for no later skill of a segment")
-    skill = later[0]
+    level, skill = later_skill(run_copy)
     r = CliRunner().invoke(main, ["evaluate", str(run_copy), "-c", "segments=phases",
                                   "--segments", skill, "--heldout", "0", "--spaces", "chosen",
                                   "--no-replay", "-q"])
