@@ -103,19 +103,22 @@ def add_packed(x: Packed, y: Packed) -> Packed:
     if x.live is None or y.live is None:
         return Packed(x.unpacked().add(y.unpacked()), None, x.p)
     xs, ys = x.stats, y.stats
-    inside = np.zeros(x.p, dtype=bool)
-    inside[x.live] = True
-    if inside[y.live].all():     # y's functions are among x's (most of a chunk's sums)
-        u = x.live
+    if len(x.live) == x.p:       # the sum has every function (widened): y's are in place
+        u, pos = x.live, y.live
     else:
-        u = np.union1d(x.live, y.live)
-        if 2 * len(u) > x.p:
-            # past half the basis the sum takes every function: later sums then add in place
-            # instead of widening again (the entries no sample reached stay +0.0, and repack
-            # packs them away as before)
-            u = np.arange(x.p)
-        xs = unpack_to(xs, np.searchsorted(u, x.live), len(u))
-    pos = np.searchsorted(u, y.live)
+        inside = np.zeros(x.p, dtype=bool)
+        inside[x.live] = True
+        if inside[y.live].all():     # y's functions are among x's (most of a chunk's sums)
+            u = x.live
+        else:
+            u = np.union1d(x.live, y.live)
+            if 2 * len(u) > x.p:
+                # past half the basis the sum takes every function: later sums then add in
+                # place instead of widening again (the entries no sample reached stay +0.0,
+                # and repack packs them away as before)
+                u = np.arange(x.p)
+            xs = unpack_to(xs, np.searchsorted(u, x.live), len(u))
+        pos = np.searchsorted(u, y.live)
     if xs.separate_policy != ys.separate_policy:    # Stats.add's own-policy rules
         return Packed(xs.add(unpack_to(ys, pos, len(u))), u, x.p)
     _add_block(xs, ys, pos, len(u))

@@ -438,30 +438,79 @@ def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
     idx), s's value-basis arrays (A, b, z, c, and a uniform-weight policy's Ap, cp in the
     value basis) over the functions idx (`live_columns`), the other fields batch_stats'.
     batch_stats' "live" arrays are these scattered into zeros, so the same bits; the map
-    sums them so (model/packed.py) and never forms the n_basis^2 arrays. T > 0."""
+    sums them so (model/packed.py) and never forms the n_basis^2 arrays. T > 0.
+
+    Every rho-weighted sum is one matrix product: the columns [Phi_idx, R, 1, a] of the
+    samples, each row scaled by sqrt(w_j), times their own transpose, gives A, b, z, c in
+    its first q rows and q, y, sw, d in the rest. At 4 variables x 50 one product instead of
+    seven numpy calls is most of the time saved (the calls, not the arithmetic, cost it);
+    the sums equal batch_stats(..., "dense")'s up to rounding (w_j = sqrt(w_j)^2 to an ulp).
+    """
     if policy_weighting not in POLICY_WEIGHTINGS:
         raise ValueError(f"policy_weighting must be one of {POLICY_WEIGHTINGS}")
     T = cols.shape[0]
     if T == 0:
         raise ValueError("batch_stats_live needs samples")
     a = np.asarray(a, np.float64).reshape(T, -1)
+    m = a.shape[1]
     uniform = policy_weighting == "uniform"
-    w = weights(T, rho)
-    R = returns(r)
     idx = live_columns(cols, vals, p)
-    C = compact_from_band(cols, vals, p, idx)
-    wC = C * w[:, None]
-    s = Stats(A=wC.T @ C, b=wC.T @ R, z=wC.sum(axis=0), c=wC.T @ a,
-              d=(w[:, None] * a * a).sum(axis=0), q=float(w @ (R * R)), y=float(w @ R),
-              sw=float(w.sum()), n=T, n_demos=1)
+    q = len(idx)
+    M = _live_design(cols, vals, p, idx, m)
+    if uniform and policy_band is None:
+        C1 = M[:, :q].copy()        # before the weights: the policy's own sums are unweighted
+    M[:, q] = returns(r)
+    M[:, q + 1] = 1.0
+    M[:, q + 2:] = a
+    M *= root_weights(T, rho)[:, None]
+    G = M.T @ M
+    # each array its own contiguous copy: the sums add into them in place through flat
+    # views (model/packed.py), which a block of G would silently copy instead
+    s = Stats(A=G[:q, :q].copy(), b=G[:q, q].copy(), z=G[:q, q + 1].copy(),
+              c=G[:q, q + 2:].copy(),
+              d=np.diagonal(G[q + 2:, q + 2:]).copy(), q=float(G[q, q]),
+              y=float(G[q, q + 1]), sw=float(G[q + 1, q + 1]), n=T, n_demos=1)
     if policy_band is not None:
-        _own_policy_sums(s, policy_band, np.ones(T) if uniform else w, a)
+        _own_policy_sums(s, policy_band, np.ones(T) if uniform else weights(T, rho), a)
     elif uniform:
         # _weighted_sums(..., "live") over the same functions, without the scatter
-        wC1 = C * np.ones(T)[:, None]
-        s.Ap, s.cp = wC1.T @ C, wC1.T @ a
+        s.Ap, s.cp = C1.T @ C1, C1.T @ a
         s.dp = (a * a).sum(axis=0)
     return s, idx
+
+
+def _live_design(cols: np.ndarray, vals: np.ndarray, p: int, idx: np.ndarray, m: int
+                 ) -> np.ndarray:
+    """(T, len(idx) + 2 + m) zeros with the columns idx of Phi (compact_from_band) in front,
+    by one flat scatter. Every function a sample activates is in idx; a slot whose value is
+    0 goes to the constant's column (the last of idx), which is then set whole."""
+    T, q = cols.shape[0], len(idx)
+    n = q + 2 + m
+    pos = np.full(p, q - 1, dtype=np.int64)
+    pos[idx] = np.arange(q)
+    flat = pos[cols]
+    flat += np.arange(0, T * n, n)[:, None]
+    M = np.zeros((T, n))
+    M.reshape(-1)[flat.ravel()] = vals.ravel()
+    M[:, q - 1] = vals[:, -1]          # the constant (parked zeros share its column)
+    return M
+
+
+def root_weights(T: int, rho: float) -> np.ndarray:
+    """sqrt(weights(T, rho)), kept per (T, rho): a segment's length recurs in every
+    abstraction of a demonstration (read-only: the arrays are shared)."""
+    key = (T, rho)
+    hit = _ROOT_WEIGHTS.get(key)
+    if hit is None:
+        if len(_ROOT_WEIGHTS) >= 256:
+            _ROOT_WEIGHTS.clear()
+        hit = np.sqrt(weights(T, rho))
+        hit.flags.writeable = False
+        _ROOT_WEIGHTS[key] = hit
+    return hit
+
+
+_ROOT_WEIGHTS: dict[tuple[int, float], np.ndarray] = {}
 
 
 @dataclass(frozen=True)
