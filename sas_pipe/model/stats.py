@@ -32,6 +32,7 @@ demonstrations are summed (`Stats.add`) before the single solve in `solve`.
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -463,7 +464,8 @@ def batch_stats_live(cols: np.ndarray, vals: np.ndarray, p: int, a: np.ndarray,
     M[:, q + 1] = 1.0
     M[:, q + 2:] = a
     M *= root_weights(T, rho)[:, None]
-    G = M.T @ M
+    n = M.shape[1]
+    G = np.matmul(M.T, M, out=_scratch("gram", n * n).reshape(n, n))
     # each array its own contiguous copy: the sums add into them in place through flat
     # views (model/packed.py), which a block of G would silently copy instead
     s = Stats(A=G[:q, :q].copy(), b=G[:q, q].copy(), z=G[:q, q + 1].copy(),
@@ -490,10 +492,28 @@ def _live_design(cols: np.ndarray, vals: np.ndarray, p: int, idx: np.ndarray, m:
     pos[idx] = np.arange(q)
     flat = pos[cols]
     flat += np.arange(0, T * n, n)[:, None]
-    M = np.zeros((T, n))
+    M = _scratch("design", T * n).reshape(T, n)
+    M.fill(0.0)
     M.reshape(-1)[flat.ravel()] = vals.ravel()
     M[:, q - 1] = vals[:, -1]          # the constant (parked zeros share its column)
     return M
+
+
+def _scratch(name: str, size: int) -> np.ndarray:
+    """A flat float64 buffer of at least `size`, this thread's own, reused from call to call.
+    A demonstration's design and its product are up to a few hundred kB, made and freed again
+    for every (segment, abstraction), and glibc may hand the heap's top back to the OS and
+    fault it in again on the next call. Callers copy out what they keep."""
+    bufs = getattr(_SCRATCH, "bufs", None)
+    if bufs is None:
+        bufs = _SCRATCH.bufs = {}
+    buf = bufs.get(name)
+    if buf is None or buf.size < size:
+        buf = bufs[name] = np.empty(max(size, 2 * (0 if buf is None else buf.size)))
+    return buf[:size]
+
+
+_SCRATCH = threading.local()
 
 
 def root_weights(T: int, rho: float) -> np.ndarray:
