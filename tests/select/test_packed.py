@@ -132,3 +132,16 @@ def test_a_sum_past_half_the_basis_takes_every_function_with_the_same_bits(rng):
     want, got = pack(total_full), repack(total)
     assert got.live is not None and len(got.live) < p
     assert np.array_equal(want.live, got.live) and bits_equal(got.stats, want.stats)
+
+
+def test_statistics_made_one_after_another_own_their_arrays(rng):
+    """batch_stats_live reuses its working buffers from call to call: what it returns must be
+    its own, so a later call (a longer segment, another abstraction) leaves it as it was."""
+    X1, X2 = walk(rng, 60, 0.3), walk(rng, 140, 0.6)
+    a1, a2 = rng.normal(size=(60, 2)), rng.normal(size=(140, 2))
+    r1, r2 = rng.normal(size=60), rng.normal(size=140)
+    first, _ = batch_stats_live(*BASIS.band(X1), BASIS.n_basis, a1, r1, RHO)
+    kept = {k: getattr(first, k).copy() for k in ("A", "b", "z", "c", "d")}
+    batch_stats_live(*BASIS.band(X2), BASIS.n_basis, a2, r2, RHO)
+    for k, v in kept.items():
+        assert getattr(first, k).tobytes() == v.tobytes(), k
