@@ -7,7 +7,8 @@ per skill in order, its policy runs closed loop exactly as a single rollout's do
 programs -> the fit's basis -> the policy -> the Actuator -> one physics step), until the skill's
 goal test holds, and the next skill takes over at that step, or until the skill's horizon
 (ceil(horizon_factor x the demonstrated length of that skill in this log)), which fails the
-episode: the skills after it do not run.
+episode: the skills after it do not run (with on_horizon "next" the next skill takes over
+there instead).
 
 The featurizer carries on across a switch as a robot's would: one StepFeaturizer over the
 programs of every skill's space (their sensor programs and motor programs) is fed every step of
@@ -37,15 +38,17 @@ from sas_pipe.model.phases import PhaseLevel
 from sas_pipe.programs.params import Parameters
 from sas_pipe.programs.registry import all_programs
 from sas_pipe.programs.step import StepFeaturizer
-from sas_pipe.robot.interface import Robot
+from sas_pipe.robot.interface import Episode, Robot
 from sas_pipe.robot.registry import DEFAULT_ROBOT, ROBOTS
 
 # why a skill's part of an episode ended
 END_GOAL = "goal"          # its goal test held: the next skill took over
-END_HORIZON = "horizon"    # its horizon ran out: the episode failed
+END_HORIZON = "horizon"    # its horizon ran out: the episode failed (on_horizon "next": handed on)
 END_NOT_RUN = "not_run"    # an earlier skill failed
 END_SWITCH = "switch"      # the learned switch handed over to the next skill
 END_REASONS = (END_GOAL, END_HORIZON, END_NOT_RUN, END_SWITCH)
+# what a skill's horizon running out does: fail the episode, or hand over to the next skill
+ON_HORIZON = ("fail", "next")
 
 
 @dataclass
@@ -117,8 +120,9 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
               horizon_factor: float = 1.5, topics: dict[str, str] | None = None,
               goals: Mapping[str, GoalSpec] | None = None,
               switches: Sequence[Callable[[dict], bool] | None] | None = None,
-              points: list | None = None, level: PhaseLevel | None = None
-              ) -> list[SkillOutcome]:
+              points: list | None = None, level: PhaseLevel | None = None,
+              observer: Callable[[int, int, Episode, dict | None], None] | None = None,
+              on_horizon: str = "fail") -> list[SkillOutcome]:
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
     skill, in order.
@@ -137,7 +141,15 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     test holds (end reason "switch"; its goal residual there is still measured); a None entry
     (the last skill's) ends by the goal test.
     points: a list that gets the tracked points (`Episode.points()`: base, end effector) of
-    every state the episode visits, the start's first (the report draws the path)."""
+    every state the episode visits, the start's first (the report draws the path).
+    observer: called as observer(k, step, ep, phi) with skill k's every state before its
+    action (phi: the step's online features), and once where skill k ended (phi None: the
+    state the next skill starts from, or the horizon's), to measure what the outcomes do not
+    keep (studies/push_chain); it must not change `ep`.
+    on_horizon: "fail" (a skill whose horizon runs out fails the episode: the skills after it
+    do not run) or "next" (the next skill takes over there, as at its goal test; the outcome
+    keeps reached False and end reason "horizon"), so that the task's own goal, the last
+    skill's test, judges the episode."""
     robot = log.robot
     segments = [s for s, _ in skills]
     level = phase_level_of(robot, segments, level)
@@ -145,6 +157,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     if not consecutive(segments, order):
         raise ValueError(f"cannot chain {', '.join(segments) or 'no segments'}: not "
                          f"consecutive segments of {', '.join(order)}")
+    if on_horizon not in ON_HORIZON:
+        raise ValueError(f"on_horizon {on_horizon!r}: one of {', '.join(ON_HORIZON)}")
     if switches is not None and len(switches) != len(skills):
         raise ValueError(f"{len(switches)} switches for {len(skills)} skills")
     switches = list(switches) if switches is not None else [None] * len(skills)
@@ -191,6 +205,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                     break
                 data, phi = pending if pending is not None else online.step(step)
                 pending = None
+                if observer is not None:
+                    observer(k, step, ep, phi)
                 if switch is not None and switch(phi):
                     reason, pending = END_SWITCH, (data, phi)
                     break
@@ -208,11 +224,13 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
                 if points is not None:
                     points.append(ep.points()[:2])
             reached = reason != END_HORIZON
+            if observer is not None:
+                observer(k, step, ep, None)
             out.append(SkillOutcome(segment, fit.abstraction, start, step, horizons[k], reached,
                                     reason, float(goal.residual(ep)),
                                     float(np.mean(off)) if off else float("nan")))
             k += 1
-            if not reached:
+            if not reached and on_horizon == "fail":
                 break
         for segment, fit in skills[k:]:
             out.append(SkillOutcome(segment, fit.abstraction, None, None,

@@ -91,6 +91,7 @@ class ChainTask:
     goals: tuple[tuple[str, GoalSpec], ...] = ()   # derived goal tests (none: the robot's)
     switches: tuple[InitiationClassifier | None, ...] | None = None   # the learned switch
     level: PhaseLevel | None = None   # --segments phases: the selection's phase level
+    on_horizon: str = "fail"   # --on-horizon: a skill's horizon fails the episode, or hands on
 
 
 def task_key(task: ChainTask) -> str:
@@ -115,13 +116,16 @@ def task_key(task: ChainTask) -> str:
     if task.switches is not None:
         h.update(repr(("switches", [None if c is None else c.to_dict()
                                     for c in task.switches])).encode())
+    if task.on_horizon != "fail":   # hashed only when not the default: the default keeps keys
+        h.update(repr(("on_horizon", task.on_horizon)).encode())
     return h.hexdigest()
 
 
 def part_path(task: ChainTask) -> Path:
     """RUN/evaluate/parts/<demo>/chain__<first>-<last>.json."""
     first, last = task.skills[0][0], task.skills[-1][0]
-    how = "" if task.switches is None else "__learned"
+    how = ("" if task.switches is None else "__learned") + (
+        "" if task.on_horizon == "fail" else f"__{task.on_horizon}")
     return (Path(task.out_dir) / PARTS_DIR / Path(task.log).stem
             / f"chain__{first}-{last}{how}.json")
 
@@ -141,8 +145,11 @@ def run_episode(task: ChainTask) -> list[dict]:
     points: list = []
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
                          topics=task.topics, goals=dict(task.goals), switches=task.switches,
-                         points=points, level=level)
-    done = all(o.reached for o in outcomes)
+                         points=points, level=level, on_horizon=task.on_horizon)
+    # the task's success: every skill reached its goal; handing on at a horizon, the task's
+    # own goal (the last skill's test) judges it
+    done = (all(o.reached for o in outcomes) if task.on_horizon == "fail"
+            else outcomes[-1].reached)
     wall = time.perf_counter() - t0
     rows = [{"demo_id": log.demo_id, "seed": log.seed, "heldout": task.heldout,
              "skill_index": (order.index(o.segment) if level is None
@@ -223,7 +230,7 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
                                  cfg.switch_features == "both")
                 if cfg.termination == "learned" else None)
     tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
-                       goals, switches, level)
+                       goals, switches, level, cfg.on_horizon)
              for log, heldout in starts]
     rows, batch = [], Batch("evaluate --chain")
     for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):

@@ -65,6 +65,11 @@ class EvaluateConfig(StageSettings):
         "test holds) or learned (a classifier of the robot's own features, fitted on the "
         "training demonstrations, says the next skill's start is reached; "
         "RUN_DIR/evaluate/switches.json).", choices=("goal", "learned"))
+    on_horizon: str = setting(
+        "fail", "What a skill's horizon running out does in the chain (--chain): fail (the "
+        "episode fails there, the skills after it do not run) or next (the next skill takes "
+        "over there, and the task's own goal, the last skill's goal test, judges the "
+        "episode).", choices=("fail", "next"))
     switch_features: str = setting(
         "next", "The features the learned switch (--termination learned) classifies: next (the "
         "next skill's chosen space's, CST's initiation set) or both (the current skill's and "
@@ -92,6 +97,8 @@ class EvaluateConfig(StageSettings):
             raise ConfigError("goal_test", self.goal_test, "derived or demonstrator")
         if self.termination not in ("goal", "learned"):
             raise ConfigError("termination", self.termination, "goal or learned")
+        if self.on_horizon not in ("fail", "next"):
+            raise ConfigError("on_horizon", self.on_horizon, "fail or next")
         if self.switch_features not in ("next", "both"):
             raise ConfigError("switch_features", self.switch_features, "next or both")
         q = self.goal_quantile

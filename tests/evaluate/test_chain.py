@@ -171,3 +171,72 @@ def test_the_bound_is_the_product_of_the_same_starts_per_skill_rates(tmp_path):
     assert lines[4].startswith("task success: 1/2 (50%); bound, the product of the per-skill "
                                "rates") and lines[4].endswith("50% (push 1/2, traverse 2/2)")
     assert ChainResult(res.table, res.path, None, {}).bound is None
+
+
+def _chosen_fit(run, segment):
+    from sas_pipe.artifacts.selection import load_fits, load_selection
+
+    sel = load_selection(run)
+    name = sel.filter((pl.col("segment") == segment) & pl.col("selected"))["abstraction"][0]
+    return load_fits(run)[(segment, name)]
+
+
+def test_on_horizon_next_hands_over_where_the_horizon_ran_out(chain_run):
+    """--on-horizon next: a skill whose horizon runs out hands over to the next skill at that
+    step (reached False, end reason horizon) instead of failing the episode; the observer sees
+    every skill's states and its end; a bad value is rejected."""
+    from sas_pipe.closedloop.chain import run_chain
+    from sas_pipe.evaluate.tasks import load_start_log
+
+    pair = _last_pair(chain_run)
+    skills = [(s, _chosen_fit(chain_run, s)) for s in pair]
+    log, track = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
+    # a horizon of a few steps: the first skill cannot reach its goal in it (40+ demonstrated)
+    factor = 3 / log.spans[pair[0]].n_steps
+    failed = run_chain(log, track, skills, horizon_factor=factor)
+    seen: list[tuple[int, int, bool]] = []
+    handed = run_chain(log, track, skills, horizon_factor=factor, on_horizon="next",
+                       observer=lambda k, step, ep, phi: seen.append((k, step, phi is None)))
+    first = failed[0]
+    assert not first.reached and first.end_reason == "horizon" and first.max_steps == 3
+    assert failed[1].end_reason == "not_run" and failed[1].start_step is None
+    # the same first skill, then the next one from the step where its horizon ran out
+    assert handed[0] == first
+    second = handed[1]
+    assert second.start_step == first.end_step and second.end_reason in ("goal", "horizon")
+    assert second.end_step - second.start_step <= second.max_steps
+    # the observer: each skill's every step before its action, then its end (phi None)
+    ends = [(k, step) for k, step, end in seen if end]
+    assert ends == [(0, first.end_step), (1, second.end_step)]
+    assert [step for k, step, end in seen if k == 0 and not end] == list(
+        range(first.start_step, first.end_step))
+    with pytest.raises(ValueError, match="on_horizon 'later'"):
+        run_chain(log, track, skills, on_horizon="later")
+
+
+def test_on_horizon_next_task_success_is_the_last_skills_goal(chain_run, tmp_path):
+    """With --on-horizon next an episode's task_success is its last skill's goal test, whatever
+    the skills before it reached (the default: every skill reached its goal); the option is
+    part of the stored episode's key and file name; a bad value is one line."""
+    from sas_pipe.errors import ConfigError
+    from sas_pipe.evaluate.chain import ChainTask, part_path, run_episode, task_key
+    from sas_pipe.evaluate.config import EvaluateConfig
+    from sas_pipe.evaluate.tasks import load_start_log
+
+    pair = _last_pair(chain_run)
+    skills = tuple((s, _chosen_fit(chain_run, s)) for s in pair)
+    path = str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap")
+    log, _ = load_start_log(path)
+    factor = 3 / log.spans[pair[0]].n_steps
+    tasks = [ChainTask(path, True, skills, factor, str(tmp_path), on_horizon=how)
+             for how in ("fail", "next")]
+    assert task_key(tasks[0]) != task_key(tasks[1])
+    assert part_path(tasks[0]).name == f"chain__{pair[0]}-{pair[1]}.json"
+    assert part_path(tasks[1]).name == f"chain__{pair[0]}-{pair[1]}__next.json"
+    failed, handed = (run_episode(t) for t in tasks)
+    assert [r["end_reason"] for r in failed] == ["horizon", "not_run"]
+    assert not any(r["task_success"] for r in failed)
+    assert handed[0]["end_reason"] == "horizon" and not handed[0]["reached"]
+    assert [r["task_success"] for r in handed] == [handed[1]["reached"]] * 2
+    with pytest.raises(ConfigError, match="on_horizon"):
+        EvaluateConfig(on_horizon="later")
