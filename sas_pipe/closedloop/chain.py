@@ -122,7 +122,8 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
               switches: Sequence[Callable[[dict], bool] | None] | None = None,
               points: list | None = None, level: PhaseLevel | None = None,
               observer: Callable[[int, int, Episode, dict | None], None] | None = None,
-              on_horizon: str = "fail") -> list[SkillOutcome]:
+              on_horizon: str = "fail", lengths: Mapping[str, int] | None = None
+              ) -> list[SkillOutcome]:
     """Run `skills` ((segment, fit) in the task's order, consecutive) as one episode from the
     first one's saved start state of `log` (see the module docstring); one SkillOutcome per
     skill, in order.
@@ -149,7 +150,10 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     on_horizon: "fail" (a skill whose horizon runs out fails the episode: the skills after it
     do not run) or "next" (the next skill takes over there, as at its goal test; the outcome
     keeps reached False and end reason "horizon"), so that the task's own goal, the last
-    skill's test, judges the episode."""
+    skill's test, judges the episode.
+    lengths: the steps each skill's horizon is a multiple of (default: its steps in this log;
+    a hand-over at the horizon must not know how long the demonstrator took from this start,
+    so evaluate passes the training demonstrations' there)."""
     robot = log.robot
     segments = [s for s, _ in skills]
     level = phase_level_of(robot, segments, level)
@@ -171,7 +175,9 @@ def run_chain(log: DemoLog, track: DemoTrack, skills: Sequence[tuple[str, Fit]],
     first = log.spans[start_skill]
     fz = chain_featurizer([f for _, f in skills], topics or dict(robot.topics),
                           robot.parameters())
-    if level is not None:
+    if lengths is not None:
+        lengths = dict(lengths)
+    elif level is not None:
         per_phase = phase_steps(log)
         lengths = {s: level.steps(s, per_phase) for s in segments}
     else:

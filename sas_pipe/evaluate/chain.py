@@ -92,6 +92,9 @@ class ChainTask:
     switches: tuple[InitiationClassifier | None, ...] | None = None   # the learned switch
     level: PhaseLevel | None = None   # --segments phases: the selection's phase level
     on_horizon: str = "fail"   # --on-horizon: a skill's horizon fails the episode, or hands on
+    # the steps each skill's horizon is a multiple of (None: this log's; --on-horizon next:
+    # the training demonstrations' median, `training_lengths`)
+    lengths: tuple[tuple[str, int], ...] | None = None
 
 
 def task_key(task: ChainTask) -> str:
@@ -118,6 +121,8 @@ def task_key(task: ChainTask) -> str:
                                     for c in task.switches])).encode())
     if task.on_horizon != "fail":   # hashed only when not the default: the default keeps keys
         h.update(repr(("on_horizon", task.on_horizon)).encode())
+    if task.lengths is not None:
+        h.update(repr(("lengths", task.lengths)).encode())
     return h.hexdigest()
 
 
@@ -145,7 +150,8 @@ def run_episode(task: ChainTask) -> list[dict]:
     points: list = []
     outcomes = run_chain(log, track, task.skills, horizon_factor=task.horizon_factor,
                          topics=task.topics, goals=dict(task.goals), switches=task.switches,
-                         points=points, level=level, on_horizon=task.on_horizon)
+                         points=points, level=level, on_horizon=task.on_horizon,
+                         lengths=None if task.lengths is None else dict(task.lengths))
     # the task's success: every skill reached its goal; handing on at a horizon, the task's
     # own goal (the last skill's test) judges it
     done = (all(o.reached for o in outcomes) if task.on_horizon == "fail"
@@ -229,8 +235,12 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
     switches = (learned_switches(run_dir, skills, out_dir, level,
                                  cfg.switch_features == "both")
                 if cfg.termination == "learned" else None)
+    # a hand-over at the horizon is the executive's decision: its horizons come from the
+    # training demonstrations, not from how long the demonstrator took from this start
+    lengths = (training_lengths(run_dir, [s for s, _ in skills], level)
+               if cfg.on_horizon == "next" else None)
     tasks = [ChainTask(str(log), heldout, skills, cfg.horizon_factor, str(out_dir), topics,
-                       goals, switches, level, cfg.on_horizon)
+                       goals, switches, level, cfg.on_horizon, lengths)
              for log, heldout in starts]
     rows, batch = [], Batch("evaluate --chain")
     for task, out in zip(tasks, run_tasks(run_episode, tasks, engine, "evaluate --chain")):
@@ -260,6 +270,27 @@ def evaluate_chain(run_dir: str | Path, cfg: EvaluateConfig | None = None,
         "task_success": [int(episodes["task_success"].sum()), episodes.height],
         "bound": result.bound, "failed": batch.failures})
     return batch.finish(result)
+
+
+def training_lengths(run_dir: Path, names: Sequence[str], level: PhaseLevel | None
+                     ) -> tuple[tuple[str, int], ...]:
+    """Per skill, the median over the training feature tables of its steps in each (all its
+    visits; tables without it left out), rounded up: the steps `--on-horizon next`'s horizons
+    are a multiple of. A recorded segment's steps are its rows; a phase-level skill's, its
+    phases' rows. A skill no table has is a one-line error."""
+    counts: dict[str, list[int]] = {n: [] for n in names}
+    label = "segment" if level is None else "phase"
+    for p in fitted_tables(run_dir):
+        per = dict(pl.read_parquet(p, columns=[label]).group_by(label).len().iter_rows())
+        for n in names:
+            k = (level.steps(n, per) if level is not None else int(per.get(n, 0)))
+            if k > 0:
+                counts[n].append(k)
+    missing = [n for n, c in counts.items() if not c]
+    if missing:
+        raise RunDirError(run_dir, f"no training table has {', '.join(missing)}: no horizon "
+                          "to hand on at (--on-horizon next)")
+    return tuple((n, int(np.ceil(np.median(c)))) for n, c in counts.items())
 
 
 def chain_paths(rows: Sequence[dict]) -> pl.DataFrame:

@@ -240,3 +240,37 @@ def test_on_horizon_next_task_success_is_the_last_skills_goal(chain_run, tmp_pat
     assert [r["task_success"] for r in handed] == [handed[1]["reached"]] * 2
     with pytest.raises(ConfigError, match="on_horizon"):
         EvaluateConfig(on_horizon="later")
+
+
+def test_horizons_from_given_lengths_not_the_logs(chain_run):
+    """run_chain's `lengths`: each skill's horizon is ceil(factor x its given steps), not its
+    steps in the start log (a hand-over at the horizon must not know the demonstrator's)."""
+    from sas_pipe.closedloop.chain import run_chain
+    from sas_pipe.evaluate.tasks import load_start_log
+
+    pair = _last_pair(chain_run)
+    skills = [(s, _chosen_fit(chain_run, s)) for s in pair]
+    log, track = load_start_log(str(chain_run / EVALUATE_DIR / "logs" / f"{HELDOUT}.mcap"))
+    out = run_chain(log, track, skills, horizon_factor=1.5, on_horizon="next",
+                    lengths={pair[0]: 2, pair[1]: 7})
+    assert [o.max_steps for o in out] == [3, 11]
+    assert out[0].end_step - out[0].start_step <= 3
+
+
+def test_training_lengths_are_the_tables_median_steps(chain_run):
+    """training_lengths: per skill the median over the training tables of its rows, rounded
+    up, checked against the tables counted here; a skill no table has is one line."""
+    import numpy as np
+
+    from sas_pipe.artifacts.selection import fitted_tables
+    from sas_pipe.errors import RunDirError
+    from sas_pipe.evaluate.chain import training_lengths
+
+    pair = _last_pair(chain_run)
+    got = dict(training_lengths(chain_run, pair, None))
+    for s in pair:
+        n = [pl.read_parquet(p, columns=["segment"]).filter(pl.col("segment") == s).height
+             for p in fitted_tables(chain_run)]
+        assert got[s] == int(np.ceil(np.median([k for k in n if k > 0])))
+    with pytest.raises(RunDirError, match="no training table has nowhere"):
+        training_lengths(chain_run, ["nowhere"], None)
