@@ -75,6 +75,7 @@ from sas_pipe.artifacts.selection import load_selection
 from sas_pipe.constants import RANGES_METADATA_KEY
 from sas_pipe.fitting.demo import phase_level
 from sas_pipe.model.phases import PhaseLevel
+from sas_pipe.segment import command_jumps
 
 
 def recorded(run: Path) -> dict[str, pl.DataFrame]:
@@ -490,6 +491,24 @@ def base_cap_switches(df: pl.DataFrame, band: float = 0.02, window: int = 9,
     return sorted(set(out))
 
 
+JUMP_Z = 5.0          # command_jumps' threshold: under white noise |z| > 5 is 6e-7 a test
+JUMP_NOISE = 0.01     # its noise floor per level, of the level's declared range (record's 2 %
+# command noise of a limit, the segmenter's --motor-noise-scale 1e-4 as a variance)
+
+
+def command_jump_switches(path: Path, df: pl.DataFrame) -> list[int]:
+    """Steps where a logged command level (every m.* column, scaled by its declared range)
+    jumps by more than JUMP_Z standard errors (sas_pipe.segment.command_jumps): the law
+    changed in one step (a new controller or set-point, or a branch of a piecewise law left
+    with a jump, such as the line follower's minimum turn rate), whatever the demonstrator's
+    code names it. It reads no segmentation."""
+    ranges = json.loads(pl.read_parquet_metadata(path)[RANGES_METADATA_KEY])
+    cols = [c for c in df.columns if c.startswith("m.")]
+    width = np.array([ranges[c][1] - ranges[c][0] for c in cols])
+    levels = df.select(cols).to_numpy() / width
+    return command_jumps(levels, JUMP_NOISE, JUMP_Z)
+
+
 def run_phase_level(run: Path) -> PhaseLevel:
     """The phase level of RUN's own feature tables, built as `select --segments phases` builds
     it (sas_pipe.fitting.demo.phase_level: a phase shorter than MIN_PHASE_STEPS steps in most
@@ -513,15 +532,17 @@ def as_level(df: pl.DataFrame, level: PhaseLevel | None) -> pl.DataFrame:
                                                    return_dtype=pl.Int32))
 
 
-def score_phases(run: Path, tol: int, level: PhaseLevel | None = None) -> None:
+def score_phases(run: Path, tol: int, level: PhaseLevel | None = None,
+                 events_out: Path | None = None) -> None:
     """Detections against the recorded `phase` labels and the controller's regime switches,
     per boundary kind; and whether each demonstration's skill sequence is its phase sequence.
     With `level`, the phases are the phase level's skills (`as_level`); the regime switches
     are the same (read from the levels)."""
     seg = load_segments(run)
     per_kind: dict[str, list[int]] = {}
-    n_det = m_rec = m_phase = m_all = m_caps = 0
-    near_steps = near_caps = all_steps = 0
+    n_det = m_rec = m_phase = m_all = m_caps = m_jumps = 0
+    near_steps = near_caps = near_jumps = all_steps = 0
+    rows = []
     for p in feature_tables(run):
         df = pl.read_parquet(p).sort("step")
         if "phase_index" not in df.columns or df["phase_index"].null_count() == df.height:
@@ -554,6 +575,16 @@ def score_phases(run: Path, tol: int, level: PhaseLevel | None = None) -> None:
         for e in wide:
             near[max(0, e - tol):e + tol + 1] = True
         near_caps += int(near.sum())
+        jumps = command_jump_switches(p, df)
+        law = sorted(set(wide) | set(jumps))
+        m_jumps += match(law, found, tol)[1]
+        for e in law:
+            near[max(0, e - tol):e + tol + 1] = True
+        near_jumps += int(near.sum())
+        rows += [{"demo_id": demo, "kind": k, "step": e} for k, v in (
+            ("phase change", cuts), ("arm saturation", arm_saturation_switches(df)),
+            ("base clamp", base_clamp_switches(df)), ("base cap", base_cap_switches(df)),
+            ("command jump", jumps)) for e in v]
     total = sum(len(v) for v in per_kind.values())
     found_all = sum(sum(v) for v in per_kind.values())
     print(f"phase changes found within +-{tol}: {found_all}/{total} = "
@@ -567,6 +598,11 @@ def score_phases(run: Path, tol: int, level: PhaseLevel | None = None) -> None:
           "of all, the share a detection at a random step would score)")
     print(f"  and the base controllers' own caps' switches (speed caps, minimum turn) too: "
           f"{ka_fmt(m_caps, n_det)} (random: {near_caps / all_steps:.0%})")
+    print(f"  and the commands' jumps too (a law changed in one step, |z| > {JUMP_Z:g}): "
+          f"{ka_fmt(m_jumps, n_det)} (random: {near_jumps / all_steps:.0%})")
+    if events_out is not None:
+        pl.DataFrame(rows, schema={"demo_id": pl.String, "kind": pl.String, "step": pl.Int64}
+                     ).write_parquet(events_out)
     print("\nper phase change (found / demonstrations):")
     print("| phase change | found | of |\n| --- | ---: | ---: |")
     for kind, v in per_kind.items():
@@ -965,13 +1001,18 @@ def main() -> None:
     ap.add_argument("--phase-level", action="store_true", help="--phases: after the scores "
                     "against the raw phases, the same scores against the phase level's skills "
                     "(short phases joined as `select --segments phases` joins them)")
+    ap.add_argument("--events-out", type=Path, default=None, metavar="FILE", help="--phases: "
+                    "write every demonstration's phase changes and switches (demo_id, kind, "
+                    "step) to this parquet file (studies/segment_unmatched reads it)")
     args = ap.parse_args()
+    if args.events_out is not None and not args.phases:
+        ap.error("--events-out goes with --phases")
     if args.phase_level and not args.phases:
         ap.error("--phase-level goes with --phases")
     if args.cost:
         cost(args.run, args.out, args.scaling_only, args.length, args.motor)
     elif args.phases:
-        score_phases(args.run, args.tolerance)
+        score_phases(args.run, args.tolerance, events_out=args.events_out)
         level = run_phase_level(args.run) if args.phase_level else None
         if level is not None:
             print(f"\n--- against the phase level ({len(level.skills)} skills: phases shorter "
