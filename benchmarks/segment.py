@@ -593,13 +593,13 @@ def score_phases(run: Path, tol: int, level: PhaseLevel | None = None,
     print(f"  against the recorded segment boundaries: {ka_fmt(m_rec, n_det)}")
     print(f"  against every phase change:              {ka_fmt(m_phase, n_det)}")
     print(f"  against the phase changes and the controller's regime switches: "
-          f"{ka_fmt(m_all, n_det)}")
+          f"{ka_fmt(m_all, n_det)} ({m_all}/{n_det})")
     print(f"  (steps within +-{tol} of a phase change or switch: {near_steps / all_steps:.0%} "
           "of all, the share a detection at a random step would score)")
     print(f"  and the base controllers' own caps' switches (speed caps, minimum turn) too: "
-          f"{ka_fmt(m_caps, n_det)} (random: {near_caps / all_steps:.0%})")
+          f"{ka_fmt(m_caps, n_det)} ({m_caps}/{n_det}; random: {near_caps / all_steps:.0%})")
     print(f"  and the commands' jumps too (a law changed in one step, |z| > {JUMP_Z:g}): "
-          f"{ka_fmt(m_jumps, n_det)} (random: {near_jumps / all_steps:.0%})")
+          f"{ka_fmt(m_jumps, n_det)} ({m_jumps}/{n_det}; random: {near_jumps / all_steps:.0%})")
     if events_out is not None:
         pl.DataFrame(rows, schema={"demo_id": pl.String, "kind": pl.String, "step": pl.Int64}
                      ).write_parquet(events_out)

@@ -24,6 +24,7 @@ REWARDS = ("task", "column")
 MOTOR_BASES = ("rbf", "linear")
 MERGE_ON = ("abstraction", "motor", "commands")
 MERGE_JOIN_BY = ("length", "fixed")
+FIRST_LEVELS = ("next", "recorded")
 
 
 @dataclass(frozen=True)
@@ -135,11 +136,22 @@ class SegmentConfig(StageSettings):
         "and exit); a stretch of its segments takes the alignment's names when they explain "
         "its cuts better by more than this many nats (log likelihood ratio); inf: off "
         "(docs/segment.md, \"Merging\").")
+    first_level: str = setting(
+        "next", "The command levels of a demonstration's first step, in force before its first "
+        "command (the level of step t is the one in force during it, set at step t - 1), are "
+        "taken as the second step's (next), so no law is asked to explain the level the log "
+        "starts from; recorded: as logged (docs/segment.md, \"The first step\").",
+        choices=FIRST_LEVELS)
     settle_z: float = setting(
         3.0, "A cut is dropped where a command settles into its noise: the command continuous "
         "across it (its jump, as --merge-join-z measures it, below this) and nothing driving "
         "after it (every level's RMS below --driver-active-frac of its range); 0: every cut "
         "the search finds is kept (docs/segment.md, \"Settling\").")
+    smooth_f: float = setting(
+        0.0, "A cut is dropped where the commands are one smooth curve: over up to 30 steps "
+        "each side (within its two segments), two straight lines in time explain the levels "
+        "by less than this (chi-square, one degree of freedom) better than one quadratic; "
+        "0: off (docs/segment.md, \"Smooth laws\").")
     consolidate: str = setting(
         "none", "After the search, merge adjacent segments whose split the return's (return) "
         "or the return's and motor evidence together (total) does not support by "
@@ -183,6 +195,8 @@ class SegmentConfig(StageSettings):
                 raise ConfigError(name, getattr(self, name), "a positive number")
         if self.merge_on not in MERGE_ON:
             raise ConfigError("merge_on", self.merge_on, f"one of {', '.join(MERGE_ON)}")
+        if self.first_level not in FIRST_LEVELS:
+            raise ConfigError("first_level", self.first_level, f"one of {', '.join(FIRST_LEVELS)}")
         if self.merge_join_by not in MERGE_JOIN_BY:
             raise ConfigError("merge_join_by", self.merge_join_by,
                               f"one of {', '.join(MERGE_JOIN_BY)}")
@@ -208,6 +222,9 @@ class SegmentConfig(StageSettings):
         if (isinstance(self.settle_z, bool) or not isinstance(self.settle_z, (int, float))
                 or not math.isfinite(self.settle_z) or self.settle_z < 0):
             raise ConfigError("settle_z", self.settle_z, "a finite number >= 0")
+        if (isinstance(self.smooth_f, bool) or not isinstance(self.smooth_f, (int, float))
+                or not math.isfinite(self.smooth_f) or self.smooth_f < 0):
+            raise ConfigError("smooth_f", self.smooth_f, "a finite number >= 0")
         if self.consolidate not in CONSOLIDATE:
             raise ConfigError("consolidate", self.consolidate, f"one of {', '.join(CONSOLIDATE)}")
         if not isinstance(self.consolidate_min_log_bf, (int, float)) or not math.isfinite(

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sas_pipe.segment.direct import StretchEvidence, stretch_evidence
-from sas_pipe.segment.merge import cut_jumps
+from sas_pipe.segment.merge import JUMP_WINDOW, cut_jumps
 from sas_pipe.segment.viterbi import ChangepointSettings, FoundSegment
 
 if TYPE_CHECKING:  # tables imports the config, which imports this module
@@ -105,3 +105,66 @@ def drop_settling(d: DemoData, R: np.ndarray, found: list[FoundSegment],
         e = stretch_evidence(d, R, a, b, cfg).total
         q = int(e.argmax())
         segs[hit - 1:hit + 1] = [FoundSegment(a, b, q, float(e[q]))]
+
+
+SMOOTH_WINDOW = 60   # steps each side of a cut that smooth_f looks at (within the two segments)
+SMOOTH_JUMP_Z = 5.0  # a jump this large (jumps.jump_z; as command_jumps: no noise makes one)
+#                    within JUMP_WINDOW steps keeps a cut
+
+
+def smooth_f(motor: np.ndarray, start: int, cut: int, end: int, noise_sd: float,
+             window: int = SMOOTH_WINDOW) -> float:
+    """How much better two straight lines in time, one each side of `cut`, fit the command
+    levels over the `window` steps around it (within start..end) than one quadratic: the
+    difference of their residual sums of squares over the lines' residual variance (at least
+    noise_sd^2), the largest over the levels (chi-square with one degree of freedom when the
+    levels are one smooth curve there). A jump or an abrupt change of slope scores high; a cut
+    in a smooth curve near 0."""
+    w = min(window, cut - start, end - cut + 1)
+    if w < 3:
+        return float("inf")    # too short to tell: kept
+    t = np.arange(-w, w, dtype=np.float64) + 0.5
+    Y = motor[cut - w:cut + w]
+    quad = np.column_stack([np.ones_like(t), t, t * t])
+    lines = np.column_stack([t < 0, (t < 0) * t, t > 0, (t > 0) * t]).astype(np.float64)
+    rq = Y - quad @ np.linalg.lstsq(quad, Y, rcond=None)[0]
+    rl = Y - lines @ np.linalg.lstsq(lines, Y, rcond=None)[0]
+    s2 = np.maximum(noise_sd ** 2, (rl * rl).sum(axis=0) / max(2 * w - 4, 1))
+    return float((((rq * rq).sum(axis=0) - (rl * rl).sum(axis=0)) / s2).max(initial=0.0))
+
+
+def drop_smooth(d: DemoData, R: np.ndarray, found: list[FoundSegment],
+                cfg: ChangepointSettings, min_f: float, noise_sd: float) -> list[FoundSegment]:
+    """`found` without the cuts at which the commands are one smooth curve (an extension):
+    while some cut's `smooth_f` is below `min_f`, the one with the smallest joins its two
+    segments, which take the model that explains them best (by the total evidence, as the
+    search chooses). A law nonlinear in every abstraction's state (a line follower's
+    arctangent) is fitted piecewise by the search's linear laws, which buys cuts at arbitrary
+    places along it; a change of law shows as a break. A cut with a level's jump (jump_z over
+    SMOOTH_JUMP_Z) within JUMP_WINDOW steps of it, inside its two segments, is kept whatever
+    its smooth_f: a short phase's pulse in the window spoils both fits. min_f <= 0 keeps every
+    cut."""
+    if min_f <= 0 or len(found) < 2:
+        return list(found)
+    from sas_pipe.segment.jumps import jump_z  # jumps imports merge, as this module does
+
+    jz = np.abs(jump_z(d.motor, noise_sd)).max(axis=1, initial=0.0)
+
+    def f_of(k: int) -> float:
+        a, c, b = segs[k - 1].start, segs[k].start, segs[k].end
+        near = jz[max(a, c - JUMP_WINDOW):min(b + 1, c + JUMP_WINDOW + 1)]
+        if near.size and near.max() > SMOOTH_JUMP_Z:
+            return float("inf")
+        return smooth_f(d.motor, a, c, b, noise_sd)
+
+    segs = list(found)
+    while len(segs) > 1:
+        f = [f_of(k) for k in range(1, len(segs))]
+        k = int(np.argmin(f)) + 1
+        if not f[k - 1] < min_f:
+            break
+        a, b = segs[k - 1].start, segs[k].end
+        e = stretch_evidence(d, R, a, b, cfg).total
+        q = int(e.argmax())
+        segs[k - 1:k + 1] = [FoundSegment(a, b, q, float(e[q]))]
+    return segs

@@ -7,7 +7,9 @@ discontinuity (a minimum turn rate left, a clip whose other side is far) moves u
 a cut: at every step, each level's straight-line fits to the `window` steps before and the
 `window` after, extrapolated to the step, and their difference over its standard error (the
 residuals' sd, floored at the known noise sd). A run of steps over the threshold is one jump,
-at its largest value. A kink (a clip entered continuously) or a smooth curve stays under it.
+at its largest value. A kink (a clip entered continuously) or a smooth curve stays under it;
+so does a level that flickers between two branches step by step (the flicker inflates the
+residuals' sd around it): not found.
 
 It reads no segmentation: benchmarks/segment.py scores detections against it, beside the
 demonstrator's phase changes and saturation switches (docs/segment.md).
@@ -44,21 +46,19 @@ def jump_z(levels: np.ndarray, noise_sd: np.ndarray | float,
 
 
 def command_jumps(levels: np.ndarray, noise_sd: np.ndarray | float, z: float = 5.0,
-                  window: int = JUMP_WINDOW) -> list[int]:
-    """The steps at which some level jumps by more than `z` standard errors (`jump_z`): each
-    run of steps over it (within `window` of each other) gives one step, its largest |z|."""
+                  window: int = JUMP_WINDOW, gap: int = 2) -> list[int]:
+    """The steps at which some level jumps by more than `z` standard errors (`jump_z`). The
+    steps over it that lie at most `gap` apart make one run: one jump shows over a few steps
+    (the windows around it hold it), given at the run's largest |z|. Two jumps more than
+    `gap` steps apart are two (a branch entered and left a few steps later)."""
     if z <= 0:
         raise ValueError(f"z must be positive, got {z}")
     zz = np.abs(jump_z(levels, noise_sd, window)).max(axis=1, initial=0.0)
     over = np.flatnonzero(zz > z)
-    out: list[int] = []
-    group: list[int] = []
+    runs: list[list[int]] = []
     for s in over:
-        if group and s - group[-1] > window:
-            out.append(int(max(group, key=lambda i: zz[i])))
-            group = []
-        group.append(int(s))
-    if group:
-        out.append(int(max(group, key=lambda i: zz[i])))
-    return out
-
+        if runs and s - runs[-1][-1] <= gap:
+            runs[-1].append(int(s))
+        else:
+            runs.append([int(s)])
+    return [max(r, key=lambda i: zz[i]) for r in runs]

@@ -36,7 +36,7 @@ from sas_pipe.fsutil import atomic_output, ensure_writable_dir, remove_stale_tem
 from sas_pipe.programs.library import load_library
 from sas_pipe.runlock import locks_run
 from sas_pipe.segment.config import SegmentConfig
-from sas_pipe.segment.consolidate import activity, drop_settling, merge_adjacent
+from sas_pipe.segment.consolidate import activity, drop_settling, drop_smooth, merge_adjacent
 from sas_pipe.segment.merge import (
     JUMP_WINDOW,
     ChainMerger,
@@ -103,6 +103,10 @@ def settings_fingerprint(cfg: SegmentConfig) -> str:
             d.pop("driver_active_frac")
     elif d["driver_idle"] == "set":     # runs made before the field stay valid
         d.pop("driver_idle")
+    if d["first_level"] == "recorded":  # the model before the field: its files stay valid
+        d.pop("first_level")
+    if d["smooth_f"] == 0:
+        d.pop("smooth_f")
     d["abstractions"] = Path(cfg.abstractions).read_text() if cfg.abstractions else "default"
     d["demo_file"] = DEMO_FILE_VERSION
     return json.dumps(d, sort_keys=True)
@@ -122,6 +126,8 @@ def demo_task(item: DemoItem) -> int:
         found = drop_settling(d, R, found, item.cfg.changepoints, item.cfg.settle_z,
                               item.cfg.driver_active_frac,
                               float(np.sqrt(item.cfg.motor_noise_scale)))
+        found = drop_smooth(d, R, found, item.cfg.changepoints, item.cfg.smooth_f,
+                            float(np.sqrt(item.cfg.motor_noise_scale)))
     except ValueError as exc:
         raise InputFileError(item.path, str(exc)) from None
     programs = list(dict.fromkeys(m.motor for m in item.plan.models))

@@ -206,6 +206,10 @@ def load_demo(path: Path, plan: SegmentPlan, cfg: SegmentConfig) -> DemoData:
     if cfg.motor_basis == "linear":
         motor_feats, motor_lam = linear_design(df, plan, cfg.motor_prior)
     raw = to_array(df, motors)
+    if cfg.first_level == "next" and T > 1:
+        # the first step's levels were set before the demonstration's first command: no law
+        # of it explains them (docs/segment.md, "The first step")
+        raw = np.concatenate([raw[1:2], raw[1:]])
     lo = np.array([a for a, _ in plan.motor_ranges])
     hi = np.array([b for _, b in plan.motor_ranges])
     motor = raw / np.where(hi > lo, hi - lo, 1.0)

@@ -39,6 +39,12 @@ def test_two_jumps_of_two_levels_and_sign():
     assert z[100, 0] > 5 and z[220, 1] < -5
 
 
+def test_jumps_nine_steps_apart():
+    y = synthetic(5)
+    y[109:, 0] -= 0.1                      # the ramp's law changes back 9 steps later
+    assert command_jumps(y, SD) == [100, 109]
+
+
 def test_floor_per_column_and_threshold():
     y = synthetic(4)
     # a floor of 5 x the noise on the jumping level hides its 10-sd jump at z = 5 ...

@@ -170,3 +170,71 @@ def test_the_merge_reads_the_driving_program_from_the_commands_not_the_model(tmp
     names = list(dict.fromkeys(["nav", "arm"]))
     nav, arm = [names.index(p) for p in ("nav", "arm")]
     assert driving_program(d, 0, 59) == nav and driving_program(d, 60, 109) == arm
+
+
+def smooth_table(kind: str) -> pl.DataFrame:
+    """nav drives for 120 steps: one smooth hump (a law nonlinear in the state, one law), a
+    kink at step 60 (the slope changes from +0.01 to -0.01 a step: a change of law with the
+    level continuous), or a 0.3 jump at step 60; noise sd 0.01 of the range."""
+    df = planted_table([120], "A")
+    t = np.arange(120, dtype=float)
+    level = {"hump": 0.2 + 0.4 * np.sin(np.pi * t / 119),
+             "kink": 0.2 + np.where(t < 60, 0.01 * t, 0.6 - 0.01 * (t - 60)),
+             "jump": 0.2 + 0.002 * t + np.where(t >= 60, 0.3, 0.0)}[kind]
+    rng = np.random.default_rng(2)
+    return df.with_columns(pl.Series("m.nav.speed", level + 0.02 * rng.standard_normal(120)))
+
+
+@pytest.mark.parametrize("kind, want", [("hump", [(0, 119)]), ("kink", [(0, 59), (60, 119)]),
+                                        ("jump", [(0, 59), (60, 119)])])
+def test_a_cut_in_one_smooth_curve_is_dropped_a_break_kept(tmp_path, kind, want):
+    from sas_pipe.segment.consolidate import drop_smooth, smooth_f
+
+    d, R, cfg, plan = loaded(tmp_path, smooth_table(kind))
+    a = [m.name for m in plan.models].index("A")
+    found = [FoundSegment(0, 59, a, 0.0), FoundSegment(60, 119, a, 0.0)]
+    got = drop_smooth(d, R, found, cfg.changepoints, 3.0, 0.01)
+    assert [(s.start, s.end) for s in got] == want
+    if len(got) == 1:   # the joined segment takes its best model and that model's evidence
+        ev = stretch_evidence(d, R, 0, 119, cfg.changepoints).total
+        assert got[0].model == int(ev.argmax()) and got[0].log_evidence == float(ev.max())
+    assert (smooth_f(d.motor, 0, 60, 119, 0.01) < 3.0) == (kind == "hump")
+    assert drop_smooth(d, R, found, cfg.changepoints, 0.0, 0.01) == found   # 0: off
+
+
+def test_a_cut_next_to_a_short_pulse_is_kept(tmp_path):
+    """A cut 4 steps before a 5-step pulse (a short phase) at the end of a 10-step segment:
+    both fits of the window miss the pulse, so smooth_f is small; the jump beside the cut
+    keeps it."""
+    from sas_pipe.segment.consolidate import drop_smooth, smooth_f
+
+    df = smooth_table("hump")
+    x = df["m.nav.speed"].to_numpy().copy()
+    x[64:69] -= 0.5
+    d, R, cfg, plan = loaded(tmp_path, df.with_columns(pl.Series("m.nav.speed", x)))
+    a = [m.name for m in plan.models].index("A")
+    found = [FoundSegment(0, 59, a, 0.0), FoundSegment(60, 69, a, 0.0),
+             FoundSegment(70, 119, a, 0.0)]
+    assert smooth_f(d.motor, 0, 60, 69, 0.01) < 3.0
+    assert drop_smooth(d, R, found, cfg.changepoints, 3.0, 0.01) == found
+
+
+@pytest.mark.parametrize("first, cut_at_min", [("next", False), ("recorded", True)])
+def test_the_first_steps_level_is_the_seconds(tmp_path, first, cut_at_min):
+    """One law all along, but the log's first level is 0 (set before the first command): as
+    recorded the search isolates it in a segment of the minimum length; with `next` it does
+    not."""
+    from sas_pipe.segment.stage import search
+
+    df = planted_table([100], "A")
+    rng = np.random.default_rng(3)
+    x = 0.5 + 0.01 * rng.standard_normal(100)
+    x[0] = 0.0
+    path = write_table(df.with_columns(pl.Series("m.nav.speed", x)),
+                       tmp_path / "features" / "demo-000000.parquet")
+    cfg = SegmentConfig(abstractions=write_library(tmp_path), first_level=first)  # defaults
+    d = load_demo(path, build_plan(path, cfg), cfg)
+    R = returns(d.reward)
+    assert (d.motor[0] == d.motor[1]).all() == (first == "next")
+    starts = [s.start for s in search(d, R, cfg)]
+    assert (cfg.min_segment_steps in starts) == cut_at_min
