@@ -148,7 +148,7 @@ class SegmentConfig(StageSettings):
         "after it (every level's RMS below --driver-active-frac of its range); 0: every cut "
         "the search finds is kept (docs/segment.md, \"Settling\").")
     smooth_f: float = setting(
-        0.0, "A cut is dropped where the commands are one smooth curve: over up to 30 steps "
+        0.0, "A cut is dropped where the commands are one smooth curve: over up to 60 steps "
         "each side (within its two segments), two straight lines in time explain the levels "
         "by less than this (chi-square, one degree of freedom) better than one quadratic; "
         "0: off (docs/segment.md, \"Smooth laws\").")

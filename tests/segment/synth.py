@@ -27,10 +27,11 @@ motor = "arm"
 """
 
 # The model the defaults were before issue 34 (CST's return on the RBF basis, the motor levels
-# on the same basis, their variance per segment, merging on the motor program): the tests of
+# on the same basis, their variance per segment, merging on the motor program, every cut the
+# search finds kept, whatever the commands show there): the tests of
 # the return's evidence and of the extensions built on it ask for it by name.
 RBF_RETURN = {"motor_basis": "rbf", "return_weight": 1.0, "motor_constant_precision": 1e-8,
-              "motor_variance": "segment", "merge_on": "motor"}
+              "motor_variance": "segment", "merge_on": "motor", "smooth_f": 0.0}
 
 RANGES = {"s.a.x": [0.0, 1.0], "s.b.x": [0.0, 1.0], "m.nav.speed": [-1.0, 1.0],
           "m.arm.q0": [-1.0, 1.0], "a.nav.speed": [-2.0, 2.0], "a.arm.q0": [-2.0, 2.0]}
