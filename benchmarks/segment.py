@@ -3,7 +3,7 @@
     python benchmarks/segment.py RUN [--tolerance 5]     # RUN has features/ and segmentation/
     python benchmarks/segment.py RUN --cost [--out DIR]  # timings (docs/segment.md, "Cost")
     python benchmarks/segment.py RUN --recorded-selection RECORDED_RUN   # select --segments auto
-    python benchmarks/segment.py RUN --phases [--phase-level] [--orders K]   # against the phases
+    python benchmarks/segment.py RUN --phases [--phase-level] [--orders K] [--events-out FILE]
     python benchmarks/segment.py known-answer [--seed 0] [--noise 0.02 0.05 0.08]
         [--min-changepoints 200] [--progress both|yes|no] [--methods sas-pipe,pelt]
         [--set FIELD=VALUE ...] [--save TABLE.parquet]      # needs pip install -e '.[bench]'
@@ -26,7 +26,10 @@ skill most of its steps carry, against the space chosen for it directly.
 and the phase changes with the controller's regime switches (the arm PID entering or leaving
 saturation, a base command held at its limit: read from the logged levels,
 `arm_saturation_switches`, `base_clamp_switches`), each with its 95 % Wilson interval and the
-share of steps near such an event (what random detections would score); and whether each
+share of steps near such an event (what random detections would score); then with the base
+controllers' own caps (`base_cap_switches`), then with the steps where a command level jumps
+(`command_jump_switches`: the law changed in one step, whatever the code names it); `--events-out
+FILE` writes every event scored against (demo_id, kind, step); and whether each
 demonstration's phases, in order, carry the skill names every phase carries most often.
 --phase-level adds the same scores (and, with --orders, counts) against the phase level
 (sas_pipe/model/phases.py, built from RUN's own tables as `select --segments phases` builds it):
