@@ -54,17 +54,14 @@ sys.path[0] = str(Path(__file__).resolve().parents[2])   # the repository root, 
 import numpy as np
 import polars as pl
 
-from sas_pipe.artifacts.selection import load_phase_level
+from sas_pipe.artifacts.goaltests import goal_tests_path, read_goal_tests
+from sas_pipe.artifacts.selection import compared, load_fits, load_phase_level, load_selection
 from sas_pipe.closedloop.chain import run_chain
+from sas_pipe.closedloop.demotrack import read_track
+from sas_pipe.closedloop.goaltests import GoalSpec
 from sas_pipe.closedloop.phases import skill_start
 from sas_pipe.closedloop.rollout import advance_logged, leaves_support, rollout
-from sas_pipe.closedloop.startstate import restore_segment_start
-from sas_pipe.engine import EngineConfig
-from sas_pipe.evaluate.chain import chain_skills
-from sas_pipe.evaluate.config import EvaluateConfig
-from sas_pipe.evaluate.goaltests import goal_specs
-from sas_pipe.evaluate.stage import fit_topics
-from sas_pipe.evaluate.tasks import load_start_log
+from sas_pipe.closedloop.startstate import read_demo_log, restore_segment_start
 from sas_pipe.robot.spangle import task
 
 WATCH = ("push.push", "push.let_go")
@@ -178,21 +175,44 @@ def patch_arm_hold() -> None:
     actuate.Actuator.drive = held_drive
 
 
+def chosen_fits(run_dir: Path, skills: list[str]) -> list[tuple[str, object]]:
+    """(skill, the chosen space's fit) of each skill, from the selection's files."""
+    selection, fits = load_selection(run_dir), load_fits(run_dir)
+    out = []
+    for skill in skills:
+        picked = compared(selection, skill, ("chosen",))
+        if not picked:
+            sys.exit(f"error: the selection has no chosen space for {skill}")
+        out.append((skill, fits[(skill, picked[0][1])]))
+    return out
+
+
+def derived_goals(run_dir: Path) -> dict[str, GoalSpec]:
+    """The derived goal tests evaluate stored (RUN/evaluate/goal_tests.json: run `sas-pipe
+    evaluate RUN --goal-test derived` once first)."""
+    stored = read_goal_tests(goal_tests_path(run_dir))
+    if stored is None:
+        sys.exit(f"error: no {goal_tests_path(run_dir)}: run sas-pipe evaluate RUN --goal-test "
+                 "derived first")
+    return {s: GoalSpec.from_dict(d) for s, d in stored["skills"].items()}
+
+
 def run(run_dir: Path, log_path: str, rule: str, horizon: float, put: list[tuple[str, str]],
         clear: float | None = None):
     level = load_phase_level(run_dir)
-    cfg = EvaluateConfig().replace(segments="phases")
     names = list(level.names)
-    skills = chain_skills(run_dir, cfg, names[names.index(FIRST):names.index(LAST) + 1], level)
+    skills = chosen_fits(run_dir, names[names.index(FIRST):names.index(LAST) + 1])
     fits = dict(skills)
-    topics = fit_topics(run_dir)
-    specs = goal_specs(run_dir, rule, 0.95, EngineConfig(progress=False)) or {}
+    topics = None      # the robot's own topics: the run's tables were featurized with them
+    specs = derived_goals(run_dir) if rule == "derived" else {}
     last = {level.segment(n): n for n in level.names}
     specs = {last[s]: spec for s, spec in specs.items() if s in last}
     goals = {s: specs[s] for s, _ in skills if s in specs}
     if clear is not None:
         goals["push.let_go"] = LetGoClear(clear)
-    log, track = load_start_log(log_path)
+    log = read_demo_log(log_path)
+    n = max(sp.last_step for sp in log.spans.values()) + 1
+    track = read_track(log.path, log.record_config().control_rate_hz, n, log.robot)
     robot = log.robot
     rows = []
 
