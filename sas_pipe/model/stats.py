@@ -32,6 +32,7 @@ demonstrations are summed (`Stats.add`) before the single solve in `solve`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import threading
 from dataclasses import dataclass
 
@@ -516,21 +517,13 @@ def _scratch(name: str, size: int) -> np.ndarray:
 _SCRATCH = threading.local()
 
 
+@functools.lru_cache(maxsize=256)
 def root_weights(T: int, rho: float) -> np.ndarray:
     """sqrt(weights(T, rho)), kept per (T, rho): a segment's length recurs in every
     abstraction of a demonstration (read-only: the arrays are shared)."""
-    key = (T, rho)
-    hit = _ROOT_WEIGHTS.get(key)
-    if hit is None:
-        if len(_ROOT_WEIGHTS) >= 256:
-            _ROOT_WEIGHTS.clear()
-        hit = np.sqrt(weights(T, rho))
-        hit.flags.writeable = False
-        _ROOT_WEIGHTS[key] = hit
-    return hit
-
-
-_ROOT_WEIGHTS: dict[tuple[int, float], np.ndarray] = {}
+    out = np.sqrt(weights(T, rho))
+    out.flags.writeable = False
+    return out
 
 
 @dataclass(frozen=True)
